@@ -1,0 +1,224 @@
+"""Wall time per decision step of the SUMO backend against raw libsumo.
+
+Scenario: ``highway9``, episodes of ``T = 8`` decision steps, decision interval
+10 s, step length 1 s (10 ``simulationStep`` calls per decision), with 50 and
+500 agent vehicles. Configurations:
+
+* ``raw``: plain libsumo, the same load and insertions (same positions, lanes,
+  lane change mode) and the same number of ``simulationStep`` calls; no lane
+  commands, no reads.
+* ``raw+lc``: ``raw`` plus the same kind of random ``changeLane`` commands (sent
+  against the lanes the commands intended, with no reads). It separates the
+  work SUMO itself does for lane changes from the backend's own cost.
+* ``backend``: :class:`~quicr_traffic.sumo.SumoHighway` on libsumo, random
+  targets ``clip(lane + U{-1,0,1}, 0, 8)`` from a numpy Generator, lanes read back.
+* ``traci``: ``backend`` with ``use_traci=True`` (headless ``sumo`` over TraCI).
+
+libsumo holds one simulation per process, so each worker runs in its own
+subprocess (this script calling itself with ``--worker``); inside the libsumo
+worker ``raw``, ``raw+lc`` and ``backend`` alternate repetition by repetition,
+each opening and closing its own simulation, so they are measured side by side.
+The time per decision step is the median over one repetition's decision steps
+(robust to the odd scheduler hiccup on a shared machine); the table shows the
+median over repetitions.
+
+Usage, from the repository root (or anywhere once the package is installed)::
+
+    python -m benchmarks.bench_sumo [--reps 9] [--episodes 4] [--drivers 50 500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+NETWORK = ROOT / "networks" / "highway9.net.xml"
+ROADS = 9
+T = 8
+DECISION_INTERVAL = 10.0
+STEP_LENGTH = 1.0
+LANE_CHANGE_DURATION = 5.0
+
+
+def _start_layout(drivers: int, episode_seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start lanes and positions used by every configuration for one episode."""
+    from quicr_traffic.sumo import layout
+
+    lanes = np.random.default_rng([episode_seed, 1]).integers(0, ROADS, drivers)
+    # Same draw as SumoHighway.reset (rng = default_rng(episode_seed), no background).
+    pos = layout.start_positions(lanes, np.random.default_rng(episode_seed), 1000.0)
+    return lanes, pos
+
+
+def _raw_args() -> list[str]:
+    return [
+        "--net-file", str(NETWORK), "--step-length", repr(STEP_LENGTH), "--begin", "0",
+        "--no-step-log", "true", "--no-warnings", "true",
+    ]
+
+
+def run_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -> dict[str, Any]:
+    """Plain libsumo episodes; returns per-step and per-reset wall times (s)."""
+    import libsumo
+
+    args = _raw_args()
+    libsumo.start(["sumo", *args, "--seed", "1"])
+    ids = [f"agent{i}" for i in range(drivers)]
+    steps = round(DECISION_INTERVAL / STEP_LENGTH)
+    step_times, reset_times = [], []
+    try:
+        for ep in range(episodes):
+            seed = seed0 + ep
+            lanes, pos = _start_layout(drivers, seed)
+            t = time.perf_counter()
+            libsumo.load(args + ["--seed", str(seed)])
+            libsumo.route.add("quicr_route", ["highway"])
+            for k in np.argsort(-pos, kind="stable"):
+                libsumo.vehicle.add(
+                    ids[k], "quicr_route", departLane=str(int(lanes[k])),
+                    departPos=f"{pos[k]:.2f}", departSpeed="max",
+                )
+                libsumo.vehicle.setLaneChangeMode(ids[k], 512)
+            libsumo.simulationStep()
+            reset_times.append(time.perf_counter() - t)
+            rng = np.random.default_rng(seed + 10_000)
+            intended = lanes.copy()
+            for _ in range(T):
+                t = time.perf_counter()
+                if lane_commands:
+                    target = np.clip(intended + rng.integers(-1, 2, drivers), 0, ROADS - 1)
+                    for i in np.flatnonzero(target != intended).tolist():
+                        libsumo.vehicle.changeLane(ids[i], int(target[i]), LANE_CHANGE_DURATION)
+                    intended = target
+                for _ in range(steps):
+                    libsumo.simulationStep()
+                step_times.append(time.perf_counter() - t)
+    finally:
+        libsumo.close()
+    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+
+
+def run_backend(drivers: int, episodes: int, seed0: int, use_traci: bool) -> dict[str, Any]:
+    """SumoHighway episodes with random targets; returns times (s) and change counts."""
+    from quicr_traffic.sumo import SumoConfig, SumoHighway
+
+    cfg = SumoConfig(
+        network=NETWORK, decision_interval=DECISION_INTERVAL,
+        lane_change_duration=LANE_CHANGE_DURATION, step_length=STEP_LENGTH,
+    )
+    step_times, reset_times = [], []
+    requested = completed = collisions = teleports = 0
+    with SumoHighway(cfg, roads=ROADS, drivers=drivers, seed=1, use_traci=use_traci) as hw:
+        for ep in range(episodes):
+            seed = seed0 + ep
+            start, _ = _start_layout(drivers, seed)
+            t = time.perf_counter()
+            lanes = hw.reset(start, episode_seed=seed)
+            reset_times.append(time.perf_counter() - t)
+            rng = np.random.default_rng(seed + 10_000)
+            for _ in range(T):
+                t = time.perf_counter()
+                target = np.clip(lanes + rng.integers(-1, 2, drivers), 0, ROADS - 1)
+                r = hw.step(target)
+                lanes = r.lanes
+                step_times.append(time.perf_counter() - t)
+                requested += r.requested
+                completed += r.completed
+            m = hw.episode_measures()
+            collisions += int(m["collisions"])
+            teleports += int(m["teleports"])
+    return {
+        "step": float(np.median(step_times)), "reset": float(np.median(reset_times)),
+        "requested": requested, "completed": completed,
+        "collisions": collisions, "teleports": teleports,
+    }
+
+
+def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:
+    """Run one worker's repetitions; ``kind`` is ``libsumo`` or ``traci``."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    # One warm-up repetition of each configuration, not recorded.
+    for rep in range(reps + 1):
+        seed0 = 1000 * rep
+        if kind == "libsumo":
+            results = {
+                "raw": run_raw(drivers, episodes, seed0, lane_commands=False),
+                "raw+lc": run_raw(drivers, episodes, seed0, lane_commands=True),
+                "backend": run_backend(drivers, episodes, seed0, use_traci=False),
+            }
+        else:
+            results = {"traci": run_backend(drivers, episodes, seed0, use_traci=True)}
+        if rep:
+            for name, res in results.items():
+                out.setdefault(name, []).append(res)
+    return out
+
+
+def _spawn(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:
+    # ``-m`` from the repository root makes the package importable without an install.
+    cmd = [
+        sys.executable, "-m", "benchmarks.bench_sumo", "--worker", kind,
+        "--drivers", str(drivers), "--reps", str(reps), "--episodes", str(episodes),
+    ]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"worker {kind} failed:\n{done.stdout}\n{done.stderr}")
+    # libsumo may print a warning line on import; the JSON is the last line.
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse arguments; run the workers (or one worker) and print the table."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--drivers", type=int, nargs="+", default=[50, 500])
+    p.add_argument("--reps", type=int, default=15, help="repetitions per configuration (median)")
+    p.add_argument("--episodes", type=int, default=4, help="episodes per repetition")
+    p.add_argument("--worker", choices=["libsumo", "traci"], help=argparse.SUPPRESS)
+    p.add_argument("--json", type=Path, help="also write the raw results here")
+    a = p.parse_args(argv)
+    if a.worker:
+        print(json.dumps(worker(a.worker, a.drivers[0], a.reps, a.episodes)))
+        return 0
+
+    rows = []
+    everything: dict[str, Any] = {}
+    for n in a.drivers:
+        res = _spawn("libsumo", n, a.reps, a.episodes) | _spawn("traci", n, a.reps, a.episodes)
+        everything[str(n)] = res
+        med = {k: float(np.median([r["step"] for r in v])) for k, v in res.items()}
+        rst = {k: float(np.median([r["reset"] for r in v])) for k, v in res.items()}
+        req = sum(r["requested"] for r in res["backend"])
+        comp = sum(r["completed"] for r in res["backend"])
+        rows.append((n, med, rst, comp / req if req else float("nan"),
+                     sum(r["collisions"] + r["teleports"] for r in res["backend"])))
+
+    print(f"highway9, T={T} decisions x {DECISION_INTERVAL:g} s, step {STEP_LENGTH:g} s; "
+          f"median of {a.reps} reps x {a.episodes} episodes; ms per decision step")
+    head = (f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'backend':>8} {'traci':>8} "
+            f"{'ovh b/a':>8} {'ovh b/a+lc':>10} {'traci/b':>8} {'reset b':>8} {'reset tr':>9} "
+            f"{'done/req':>8} {'col+tel':>7}")
+    print(head)
+    for n, med, rst, frac, bad in rows:
+        print(
+            f"{n:>7} {med['raw'] * 1e3:>8.3f} {med['raw+lc'] * 1e3:>8.3f} "
+            f"{med['backend'] * 1e3:>8.3f} {med['traci'] * 1e3:>8.3f} "
+            f"{(med['backend'] - med['raw']) / med['raw']:>8.1%} "
+            f"{(med['backend'] - med['raw+lc']) / med['raw+lc']:>10.1%} "
+            f"{med['traci'] / med['backend']:>8.1f} {rst['backend'] * 1e3:>8.1f} "
+            f"{rst['traci'] * 1e3:>9.1f} {frac:>8.1%} {bad:>7d}"
+        )
+    if a.json:
+        a.json.write_text(json.dumps(everything, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

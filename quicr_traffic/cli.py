@@ -1,0 +1,179 @@
+"""The ``quicr-traffic`` command.
+
+``quicr-traffic run [SCENARIO]`` runs a scenario (a file, or a built-in name;
+``traffic_50`` by default) and writes a results directory; ``quicr-traffic plot
+DIR`` redraws its figures from the saved tables; ``quicr-traffic scenarios``
+lists the built-ins. Errors the user can fix print one line and exit with 2;
+Ctrl-C exits with 130, keeping every finished run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from quicr_traffic import __version__
+from quicr_traffic.errors import QuicrError, ScenarioError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    return tuple(_positive_int(part) for part in text.split(",") if part.strip())
+
+
+def _name_list(text: str) -> tuple[str, ...]:
+    return tuple(part.strip() for part in text.split(",") if part.strip())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quicr-traffic",
+        description="QUICR-learning vs Q, local Q and DL on traffic congestion (abstract roads or SUMO lanes).",
+    )
+    parser.add_argument("--version", action="version", version=f"quicr-traffic {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario and write a results directory")
+    run.add_argument("scenario", nargs="?", default=None,
+                     help="scenario file, or a built-in name (default: traffic_50)")
+    run.add_argument("--out", type=Path, default=None, help="results directory (default: results/<scenario name>)")
+    run.add_argument("--seeds", type=_positive_int, help="override [learning].seeds")
+    run.add_argument("--episodes", type=_positive_int, help="override [learning].episodes")
+    run.add_argument("--drivers", type=_int_list, help="override [drivers].count, e.g. 50 or 40,100,200")
+    run.add_argument("--algorithms", type=_name_list, help="override [learning].algorithms, e.g. q,quicr")
+    run.add_argument("--workers", type=_positive_int, help="local worker processes (default: the machine's cores)")
+    run.add_argument("--scheduler", help="run on Dask: tcp://HOST:PORT of a scheduler, or 'local'")
+    run.add_argument("--force", action="store_true", help="replace results of a different scenario in --out")
+    run.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+    plot = sub.add_parser("plot", help="redraw the figures of a results directory from its tables")
+    plot.add_argument("directory", type=Path)
+    plot.add_argument("--svg", action="store_true", help="also write SVG")
+
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return _run(args)
+        if args.command == "plot":
+            return _plot(args)
+        return _scenarios()
+    except KeyboardInterrupt:
+        print("quicr-traffic: interrupted; finished runs are saved; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    except QuicrError as exc:
+        print(f"quicr-traffic: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _load_scenario(arg: str | None):
+    from quicr_traffic import scenario as scenario_io
+
+    if arg is None:
+        return scenario_io.builtin(scenario_io.DEFAULT_SCENARIO)
+    path = Path(arg)
+    if path.suffix == ".toml" or path.exists() or "/" in arg:
+        return scenario_io.load(path)
+    return scenario_io.builtin(arg)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.executors import default_workers, make_executor
+    from quicr_traffic.experiment import plan_tasks
+    from quicr_traffic.progress import Progress
+    from quicr_traffic.results import ResultStore
+
+    s = scenario_io.with_overrides(
+        _load_scenario(args.scenario),
+        seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms,
+    )
+    out = args.out if args.out is not None else Path("results") / s.name
+    executor = make_executor(workers=args.workers, scheduler=args.scheduler)
+    store = ResultStore(out, s, force=args.force)
+    store.prepare()  # everything above validated; only now is the directory touched
+
+    pending = store.pending()
+    total_runs = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
+    workers = args.workers or default_workers()
+    tasks = plan_tasks(s, pending=pending, workers=workers)
+    skipped = total_runs - len(pending)
+    if skipped:
+        print(f"quicr-traffic: {skipped} of {total_runs} runs already finished in {out}; running the other {len(pending)}",
+              file=sys.stderr)
+    started = time.perf_counter()
+    with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name) as bar:
+        def on_result(task, result):
+            store.save(result)
+            bar.runs_done(len(result.tables))
+
+        outcome = executor.run(tasks, on_result, bar.advance)
+    failures = store.record_failures(outcome.failures)
+    episodes, summary = store.assemble()
+    if not args.no_plots and not episodes.empty:
+        from quicr_traffic.plots import standard_figures
+
+        standard_figures(episodes, summary, out, title=s.name)
+    print(_summary_text(summary))
+    print(f"\nresults: {out}  ({time.perf_counter() - started:.1f} s)")
+    if failures is not None:
+        failed = sum(len(task.runs) for task, _, _ in outcome.failures)
+        print(f"quicr-traffic: {failed} runs failed twice; see {failures}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _summary_text(summary) -> str:
+    if summary.empty:
+        return "no finished runs"
+    lines = ["final performance (mean ± σ over seeds, last 10 % of episodes):",
+             f"{'model':<9} {'algorithm':<11} {'drivers':>7} {'seeds':>5}  {'final':>15}  {'peak':>6}"]
+    for _, row in summary.iterrows():
+        lines.append(
+            f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} {int(row['seeds']):>5}  "
+            f"{row['final_performance_mean']:>7.3f} ± {row['final_performance_std']:<5.3f}  {row['peak_performance']:>6.3f}"
+        )
+    return "\n".join(lines)
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from quicr_traffic import plots
+    from quicr_traffic.results import read_results
+
+    episodes, summary = read_results(args.directory)
+    if episodes.empty:
+        raise ScenarioError(f"{args.directory}: episodes.csv holds no runs")
+    for path in plots.standard_figures(episodes, summary, args.directory, svg=args.svg):
+        print(path)
+    return 0
+
+
+def _scenarios() -> int:
+    from quicr_traffic import scenario as scenario_io
+
+    for path in scenario_io.builtin_paths():
+        s = scenario_io.load(path)
+        counts = ",".join(str(n) for n in s.drivers.count)
+        print(f"{path.stem:<18} {s.model:<9} {s.episode.kind:<12} drivers={counts:<22} {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

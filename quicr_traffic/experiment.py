@@ -1,0 +1,235 @@
+"""Runs and tasks: what one unit of a study computes, as a tidy table.
+
+A **run** is one (scenario, model, algorithm, drivers, seed); it is the unit
+of a result file and of resuming. A **task** is what one worker executes:
+
+* abstract model: one (algorithm, drivers) and a block of seeds, trained in one
+  call. A trial's random stream depends only on (run seed, trial index), so any
+  split of the seeds over tasks gives identical results; blocks only amortise
+  the kernel's per-call setup;
+* SUMO model: exactly one run per task, because libsumo holds one simulation
+  per process.
+
+Tasks carry the resolved scenario as TOML text, so they are self-contained and
+cheap to ship to another process or a Dask worker.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+import pandas as pd
+
+from quicr_traffic import __version__
+from quicr_traffic import scenario as scenario_io
+from quicr_traffic.learners import train
+
+#: Columns every episode table has, in order; per-road occupancy ``k_0..k_{m-1}`` follows,
+#: and SUMO runs add ``SUMO_COLUMNS``.
+EPISODE_COLUMNS: Final = ("model", "algorithm", "drivers", "seed", "episode", "global_reward", "optimum", "performance")
+SUMO_COLUMNS: Final = (
+    "requested_shifts", "completed_shifts", "mean_speed", "time_loss", "collisions", "teleports",
+)
+
+
+@dataclass(frozen=True)
+class RunId:
+    """Identity of one run inside a scenario."""
+
+    algorithm: str
+    drivers: int
+    seed: int
+
+    @property
+    def stem(self) -> str:
+        """File name stem of the run's result files."""
+        return f"{self.algorithm}-n{self.drivers}-s{self.seed}"
+
+
+@dataclass(frozen=True)
+class Task:
+    """A unit of work for one worker: one (algorithm, drivers) and some seeds."""
+
+    scenario_toml: str
+    algorithm: str
+    drivers: int
+    seeds: tuple[int, ...]
+
+    @property
+    def runs(self) -> tuple[RunId, ...]:
+        """The runs this task produces."""
+        return tuple(RunId(self.algorithm, self.drivers, s) for s in self.seeds)
+
+    @property
+    def label(self) -> str:
+        """Short human-readable description, for messages."""
+        seeds = f"{self.seeds[0]}" if len(self.seeds) == 1 else f"{self.seeds[0]}..{self.seeds[-1]}"
+        return f"{self.algorithm} n={self.drivers} seed {seeds}"
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """What a task returns: per-run episode tables and provenance."""
+
+    tables: dict[RunId, pd.DataFrame]
+    provenance: dict[str, str]
+    seconds: float
+
+
+def plan_tasks(s: scenario_io.Scenario, *, pending: set[RunId] | None = None, workers: int = 1) -> list[Task]:
+    """Split a scenario's runs into tasks.
+
+    Args:
+        s: the resolved scenario.
+        pending: runs still to do (default: all).
+        workers: how many workers will share the tasks; abstract seed blocks
+            are cut so that there are at least about four tasks per worker.
+
+    Returns:
+        Tasks, largest driver counts first (they take longest).
+    """
+    text = scenario_io.to_toml(s)
+    tasks: list[Task] = []
+    combos = [(a, n) for n in sorted(s.drivers.count, reverse=True) for a in s.learning.algorithms]
+    for algorithm, drivers in combos:
+        seeds = [
+            seed for seed in range(s.learning.seeds)
+            if pending is None or RunId(algorithm, drivers, seed) in pending
+        ]
+        if not seeds:
+            continue
+        if s.model == "sumo":
+            block = 1
+        else:
+            wanted = max(1, math.ceil(4 * workers / len(combos)))
+            block = max(1, math.ceil(len(seeds) / wanted))
+        for start in range(0, len(seeds), block):
+            tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block])))
+    return tasks
+
+
+def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> TaskResult:
+    """Compute a task (in whichever process runs it).
+
+    Args:
+        task: the task.
+        progress: called with numbers of trial-episodes as they finish.
+    """
+    s = scenario_io.loads(task.scenario_toml)
+    started = time.perf_counter()
+    if s.model == "sumo":
+        from quicr_traffic.sumo.training import run_sumo  # libsumo only where it is used
+
+        (seed,) = task.seeds
+        table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress)
+        tables = {RunId(task.algorithm, task.drivers, seed): table}
+    else:
+        tables = _run_abstract(s, task, progress)
+        sumo_version = "not used"
+    provenance = {
+        "package_version": __version__,
+        "sumo_version": sumo_version,
+        "scenario_digest": s.digest(),
+    }
+    return TaskResult(tables=tables, provenance=provenance, seconds=time.perf_counter() - started)
+
+
+def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:
+    problem = s.problem(task.drivers)
+    result = train(
+        problem,
+        task.algorithm,
+        s.learning.episodes,
+        seed=s.learning.seed,
+        trials=list(task.seeds),
+        config=s.learning_config(),
+        engine=s.learning.engine,
+        progress=progress,
+    )
+    tables = {}
+    for row, seed in enumerate(task.seeds):
+        tables[RunId(task.algorithm, task.drivers, seed)] = episode_table(
+            model="abstract",
+            algorithm=task.algorithm,
+            drivers=task.drivers,
+            seed=seed,
+            global_reward=result.global_reward[row],
+            optimum=result.optimum[row],
+            occupancy=result.occupancy[row],
+        )
+    return tables
+
+
+def episode_table(
+    *,
+    model: str,
+    algorithm: str,
+    drivers: int,
+    seed: int,
+    global_reward: np.ndarray,
+    optimum: np.ndarray,
+    occupancy: np.ndarray,
+    extra: dict[str, np.ndarray] | None = None,
+) -> pd.DataFrame:
+    """The tidy table of one run: one row per episode.
+
+    Args:
+        global_reward: ``G`` per episode, shape ``(episodes,)``.
+        optimum: ``G*`` per episode, shape ``(episodes,)``.
+        occupancy: final drivers per road, shape ``(episodes, m)``; becomes ``k_0..k_{m-1}``.
+        extra: further per-episode columns (the SUMO measures).
+    """
+    episodes = len(global_reward)
+    data: dict[str, object] = {
+        "model": model,
+        "algorithm": algorithm,
+        "drivers": drivers,
+        "seed": seed,
+        "episode": np.arange(episodes),
+        "global_reward": global_reward,
+        "optimum": optimum,
+        "performance": np.asarray(global_reward) / np.asarray(optimum),
+    }
+    for j in range(occupancy.shape[1]):
+        data[f"k_{j}"] = occupancy[:, j]
+    for key, values in (extra or {}).items():
+        data[key] = values
+    return pd.DataFrame(data)
+
+
+def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.DataFrame:
+    """Final performance per (model, algorithm, drivers): mean and σ over seeds.
+
+    A seed's final performance is its mean over the last ``final_fraction`` of
+    episodes. Also reports the mean first episode at which a seed's 20-episode
+    running mean reaches 90 % of the optimum (NaN if never; ``reached_90`` counts seeds).
+    """
+    rows = []
+    for (model, algorithm, drivers), group in episodes.groupby(["model", "algorithm", "drivers"], sort=True):
+        n_episodes = int(group["episode"].max()) + 1
+        cutoff = n_episodes - max(1, int(round(final_fraction * n_episodes)))
+        per_seed = group[group["episode"] >= cutoff].groupby("seed")["performance"].mean()
+        to_90 = []
+        for _, seed_rows in group.groupby("seed"):
+            running = seed_rows.sort_values("episode")["performance"].rolling(20, min_periods=1).mean().to_numpy()
+            hit = np.flatnonzero(running >= 0.9)
+            to_90.append(float(hit[0]) if hit.size else math.nan)
+        reached = [x for x in to_90 if not math.isnan(x)]
+        rows.append({
+            "model": model,
+            "algorithm": algorithm,
+            "drivers": drivers,
+            "seeds": int(per_seed.size),
+            "episodes": n_episodes,
+            "final_performance_mean": float(per_seed.mean()),
+            "final_performance_std": float(per_seed.std(ddof=1)) if per_seed.size > 1 else 0.0,
+            "peak_performance": float(group.groupby("episode")["performance"].mean().max()),
+            "episodes_to_90_mean": float(np.mean(reached)) if reached else math.nan,
+            "reached_90": len(reached),
+        })
+    return pd.DataFrame(rows)

@@ -1,0 +1,328 @@
+"""Tabular TD(0) Q-learners, one per driver, batched over independent trials.
+
+The learning rule is the seed's Sec. 4.1, identical for every reward scheme
+(QUICR *is* Q-learning; only the reward differs):
+
+* epsilon-greedy action choice, ties among the greedy actions broken uniformly
+  at random (all Q start at 0, so early choices are uniform);
+* ``Q(s_t, a_t) += alpha * (r_t + max_a Q(s_{t+1}, a) - Q(s_t, a_t))``,
+  undiscounted, with ``max_a Q(s_T, a) = 0`` after the last step;
+* updates online in time order. The state is ``(t, own road)`` in the
+  multi-step problem, so the update of step ``t`` writes layer ``t`` and reads
+  layer ``t + 1`` before that layer's own update: applying the updates of an
+  episode in forward order once its final reward is known is exactly online.
+
+Randomness: every action choice consumes one uniform ``u`` in ``[0, 1)``. If
+``u < epsilon`` the action is ``floor(u / epsilon * A)`` (explore); otherwise
+``v = (u - epsilon) / (1 - epsilon)`` picks the ``floor(v * ties)``-th of the
+tied greedy actions. Both engines below consume the same draws in the same
+order, so they produce bit-identical Q-tables.
+
+Shapes: ``q`` is ``(trials, n, T, S, A)`` with ``S = m`` road-states in the
+multi-step problem and ``S = 1`` in the single-step one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Final, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from quicr_traffic.errors import ConfigError, DependencyError
+from quicr_traffic.optimum import optimal_allocation, optimal_allocation_reachable
+from quicr_traffic.rewards import SCHEME_CODES, driver_rewards, occupancy, reward_tables, system_utility
+from quicr_traffic.road import RoadProblem, start_roads
+
+#: Algorithm names of the study and the reward scheme each learns from.
+ALGORITHM_SCHEMES: Final[dict[str, str]] = {
+    "q": "global",
+    "local": "local",
+    "quicr": "quicr",
+    "dl": "dl",
+    "per_driver": "per_driver",
+}
+ALGORITHMS: Final[tuple[str, ...]] = tuple(ALGORITHM_SCHEMES)
+
+Engine = Literal["numba", "numpy"]
+ENGINES: Final[tuple[str, ...]] = ("numba", "numpy")
+
+#: Episodes whose draws are generated in one call per trial. Part of the random
+#: stream's definition: a run of E episodes is a prefix of a longer run.
+DRAW_CHUNK: Final = 32
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    """Hyper-parameters of the TD(0) learners (seed Sec. 4.1 defaults for traffic).
+
+    Attributes:
+        epsilon: exploration probability per action choice, in ``[0, 1]``.
+        alpha: learning rate, in ``(0, 1]``.
+    """
+
+    epsilon: float = 0.05
+    alpha: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.epsilon, (int, float)) or not 0.0 <= self.epsilon <= 1.0:
+            raise ConfigError(f"epsilon must be in [0, 1], got {self.epsilon!r}")
+        if not isinstance(self.alpha, (int, float)) or not 0.0 < self.alpha <= 1.0:
+            raise ConfigError(f"alpha must be in (0, 1], got {self.alpha!r}")
+
+
+def scheme_for(algorithm: str) -> str:
+    """Reward scheme of a study algorithm (``q`` learns from ``global``)."""
+    try:
+        return ALGORITHM_SCHEMES[algorithm]
+    except KeyError:
+        raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}; got {algorithm!r}") from None
+
+
+# --------------------------------------------------------------------------- the rule, vectorised
+
+
+def select_actions(q_rows: NDArray[np.float64], u: NDArray[np.float64], epsilon: float) -> NDArray[np.int64]:
+    """Epsilon-greedy choice with random tie-breaking, one uniform per choice.
+
+    Args:
+        q_rows: Q-values of the current state, shape ``(..., A)``.
+        u: uniforms in ``[0, 1)``, shape ``(...)``.
+        epsilon: exploration probability.
+
+    Returns:
+        Actions, int64, shape ``(...)``.
+    """
+    actions = q_rows.shape[-1]
+    explore = u < epsilon
+    with np.errstate(divide="ignore", invalid="ignore"):
+        random_action = np.minimum((u / epsilon * actions).astype(np.int64), actions - 1) if epsilon > 0 else 0
+        v = (u - epsilon) / (1.0 - epsilon) if epsilon < 1 else u
+    ties = q_rows == q_rows.max(axis=-1, keepdims=True)
+    count = ties.sum(axis=-1)
+    pick = np.minimum((v * count).astype(np.int64), count - 1)
+    greedy = np.argmax(np.cumsum(ties, axis=-1) > pick[..., None], axis=-1)
+    return np.where(explore, random_action, greedy).astype(np.int64)
+
+
+def td_update(
+    q: NDArray[np.float64],
+    states: NDArray[np.int64],
+    actions: NDArray[np.int64],
+    rewards: NDArray[np.float64],
+    alpha: float,
+) -> None:
+    """Apply one episode's TD(0) updates to one trial's Q-table, in place, in time order.
+
+    Args:
+        q: Q-table of one trial, shape ``(n, T, S, A)``.
+        states: road-state visited at each step, shape ``(n, T + 1)`` (all 0 if
+            the problem does not observe roads).
+        actions: action taken at each step, shape ``(n, T)``.
+        rewards: reward at each step, shape ``(n, T)`` (zero before the last step).
+        alpha: learning rate.
+    """
+    n, horizon = actions.shape
+    agent = np.arange(n)
+    for t in range(horizon):
+        if t + 1 < horizon:
+            future = q[agent, t + 1, states[:, t + 1]].max(axis=-1)
+        else:
+            future = 0.0
+        s, a = states[:, t], actions[:, t]
+        q[agent, t, s, a] += alpha * (rewards[:, t] + future - q[agent, t, s, a])
+
+
+# --------------------------------------------------------------------------- training on the abstract model
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    """What a training run on the abstract model produced.
+
+    Attributes:
+        global_reward: ``G`` at the end of each episode, shape ``(trials, episodes)``.
+        optimum: exact ``G*`` for each episode, same shape.
+        occupancy: final drivers per road of each episode, shape ``(trials, episodes, m)``.
+        q: final Q-tables, shape ``(trials, n, T, S, A)``.
+    """
+
+    global_reward: NDArray[np.float64]
+    optimum: NDArray[np.float64]
+    occupancy: NDArray[np.int64]
+    q: NDArray[np.float64]
+
+    @property
+    def performance(self) -> NDArray[np.float64]:
+        """``G / G*`` per trial and episode; 1.0 is the best achievable."""
+        return self.global_reward / self.optimum
+
+
+def trial_seeds(seed: int, trial_indices: Sequence[int]) -> list[np.random.SeedSequence]:
+    """Independent seed sequences for trials, derived from the run seed.
+
+    Trial ``i``'s stream depends only on ``(seed, i)``, not on which other trials
+    share its batch or which algorithm runs it, so the four algorithms see the
+    same start roads and draws (common random numbers) and any split of the
+    trials over workers gives identical results.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
+    return [np.random.SeedSequence(entropy=int(seed), spawn_key=(int(i),)) for i in trial_indices]
+
+
+def trial_generators(seed: int, trial_indices: Sequence[int]) -> list[np.random.Generator]:
+    """One generator per trial on SFC64, seeded by :func:`trial_seeds`.
+
+    SFC64 rather than numpy's default PCG64 because it draws doubles about 5x
+    faster on this machine's CPUs, and the learners draw one per agent-step.
+    """
+    return [np.random.Generator(np.random.SFC64(s)) for s in trial_seeds(seed, trial_indices)]
+
+
+def train(
+    problem: RoadProblem,
+    algorithm: str,
+    episodes: int,
+    *,
+    seed: int = 0,
+    trials: Sequence[int] | int = 1,
+    config: LearningConfig = LearningConfig(),
+    engine: Engine = "numba",
+    progress: Callable[[int], None] | None = None,
+) -> TrainingResult:
+    """Train one algorithm on the abstract model, for independent trials.
+
+    Args:
+        problem: road set, drivers and episode shape.
+        algorithm: ``q``, ``local``, ``quicr``, ``dl`` or ``per_driver``.
+        episodes: number of episodes ``>= 1``.
+        seed: run seed; trial streams derive from it (:func:`trial_seeds`).
+        trials: the trial indices to run, or a count ``N`` meaning ``0..N-1``.
+        config: epsilon and alpha.
+        engine: ``"numba"`` (compiled kernel) or ``"numpy"`` (the plain
+            reference). They give bit-identical results.
+        progress: called with a number of trial-episodes just finished.
+
+    Returns:
+        A :class:`TrainingResult`.
+    """
+    scheme = scheme_for(algorithm)
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}")
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    trial_ids = list(range(trials)) if isinstance(trials, (int, np.integer)) else list(trials)
+    if not trial_ids:
+        raise ConfigError("trials must name at least one trial")
+    n, horizon, m = problem.drivers, problem.horizon, problem.m
+    cap, wts = problem.roads.arrays()
+    q = np.zeros((len(trial_ids), n, horizon, problem.states, problem.actions), dtype=np.float64)
+    occ_out = np.empty((len(trial_ids), episodes, m), dtype=np.int64)
+    opt_out = np.empty((len(trial_ids), episodes))
+    constant_optimum = optimal_allocation(n, cap, wts).value if problem.all_reachable else None
+    trainer = _NumbaTrial if engine == "numba" else _NumpyTrial
+
+    for tr, generator in enumerate(trial_generators(seed, trial_ids)):
+        run = trainer(problem, scheme, q[tr], config)
+        for first in range(0, episodes, DRAW_CHUNK):
+            count = min(DRAW_CHUNK, episodes - first)
+            # Always draw a whole chunk, so a shorter run is a prefix of a longer one.
+            draws = generator.random((DRAW_CHUNK, n, horizon + 1))[:count]
+            occ_out[tr, first : first + count] = run.episodes(draws)
+            if constant_optimum is None:
+                for e, starts in enumerate(start_roads(draws[:, :, 0], m)):
+                    opt_out[tr, first + e] = optimal_allocation_reachable(starts, horizon, cap, wts).value
+            if progress is not None:
+                progress(count)
+        run.finish()
+    if constant_optimum is not None:
+        opt_out[:] = constant_optimum
+    return TrainingResult(
+        global_reward=system_utility(occ_out, cap, wts), optimum=opt_out, occupancy=occ_out, q=q
+    )
+
+
+class _NumpyTrial:
+    """Reference engine: one trial, vectorised over drivers, one step at a time."""
+
+    def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
+        self.problem, self.q, self.config = problem, q, config
+        self.code = SCHEME_CODES[scheme]
+        self.utility, self.share = reward_tables(problem.drivers, *problem.roads.arrays())
+
+    def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
+        problem, q = self.problem, self.q
+        n, horizon, m = problem.drivers, problem.horizon, problem.m
+        agent = np.arange(n)
+        final_occupancy = np.empty((draws.shape[0], m), dtype=np.int64)
+        for e, u in enumerate(draws):
+            roads = np.empty((n, horizon + 1), dtype=np.int64)
+            actions = np.empty((n, horizon), dtype=np.int64)
+            states = np.zeros((n, horizon + 1), dtype=np.int64)
+            roads[:, 0] = start_roads(u[:, 0], m)
+            for t in range(horizon):
+                if problem.observes_road:
+                    states[:, t] = roads[:, t]
+                actions[:, t] = select_actions(q[agent, t, states[:, t]], u[:, t + 1], self.config.epsilon)
+                roads[:, t + 1] = problem.next_road[roads[:, t], actions[:, t]]
+            if problem.observes_road:
+                states[:, horizon] = roads[:, horizon]
+            final_occupancy[e] = occupancy(roads[:, horizon], m)
+            rewards = np.zeros((n, horizon))
+            rewards[:, -1] = driver_rewards(
+                self.code, roads[:, horizon], roads[:, horizon - 1], final_occupancy[e], self.utility, self.share
+            )
+            td_update(q, states, actions, rewards, self.config.alpha)
+        return final_occupancy
+
+    def finish(self) -> None:
+        """Nothing is pending: every episode's updates were applied in :meth:`episodes`."""
+
+
+class _NumbaTrial:
+    """Compiled engine: one kernel call per block of episodes of one trial."""
+
+    def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
+        self.kernels = load_kernels().kernels_for(problem.actions)
+        self.problem, self.q, self.config = problem, q, config
+        self.code = SCHEME_CODES[scheme]
+        self.utility, self.share = reward_tables(problem.drivers, *problem.roads.arrays())
+        n, horizon = problem.drivers, problem.horizon
+        self.roads = np.zeros((n, horizon + 1), dtype=np.int64)
+        self.actions = np.zeros((n, horizon), dtype=np.int64)
+        self.pending_reward = np.zeros(n)
+        self.has_pending = False
+
+    def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
+        out = np.empty((draws.shape[0], self.problem.m), dtype=np.int64)
+        self.has_pending = self.kernels.train_trial(
+            self.q, np.ascontiguousarray(draws), self.problem.next_road, self.problem.observes_road,
+            self.config.epsilon, self.config.alpha, self.code, self.utility, self.share,
+            self.roads, self.actions, self.pending_reward, self.has_pending, out,
+        )
+        return out
+
+    def finish(self) -> None:
+        """Apply the last episode's updates, which the kernel defers to the next rollout."""
+        if self.has_pending:
+            self.kernels.update(self.q, self.roads, self.actions, self.pending_reward,
+                                self.problem.observes_road, self.config.alpha)
+            self.has_pending = False
+
+
+def load_kernels():
+    """Import the numba kernels, compiling them on first use.
+
+    Raises:
+        DependencyError: when numba is not installed; ``engine="numpy"`` works without it.
+    """
+    try:
+        from quicr_traffic import _kernels
+    except ImportError as exc:  # numba missing or broken
+        raise DependencyError(
+            f"the 'numba' engine needs numba ({exc}); pip install numba, or pass engine='numpy'"
+        ) from exc
+    return _kernels

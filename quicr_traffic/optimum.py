@@ -1,0 +1,125 @@
+"""Exact maximum of the system utility, used to normalise performance to 1.0.
+
+``max sum_j f_j(k_j)`` over integer allocations with ``sum_j k_j = n``. Greedy
+allocation is wrong because ``f_j`` is convex beyond ``k = 2 c_j``, so this is a
+dynamic programme over roads, ``O(m n^2)``.
+
+When the horizon is shorter than the line (``T < m - 1``) a driver can only
+reach roads within ``T`` of where it started. An order-preserving assignment
+(drivers sorted by start, roads in order) is then without loss of generality —
+swapping two crossed drivers keeps both within reach, because every driver's
+reach has the same width — so each road takes a contiguous block of the sorted
+drivers and the same DP applies, with a feasibility mask per block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from quicr_traffic.errors import ConfigError
+from quicr_traffic.rewards import system_utility, utility_terms, validate_roads
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """An optimal allocation.
+
+    Attributes:
+        value: the maximal ``G``.
+        occupancy: an allocation attaining it, shape ``(m,)``, sums to ``n``.
+    """
+
+    value: float
+    occupancy: NDArray[np.int64]
+
+
+def optimal_allocation(drivers: int, capacity: ArrayLike, weight: ArrayLike) -> Optimum:
+    """Exact optimum when every driver may use every road.
+
+    Args:
+        drivers: ``n >= 1``.
+        capacity: ``c_j``, shape ``(m,)``.
+        weight: ``w_j``, shape ``(m,)``.
+    """
+    if isinstance(drivers, bool) or not isinstance(drivers, (int, np.integer)) or drivers < 1:
+        raise ConfigError(f"drivers must be an integer >= 1, got {drivers!r}")
+    return _block_dp(drivers, capacity, weight, block_ok=None)
+
+
+def optimal_allocation_reachable(
+    start_road: ArrayLike, horizon: int, capacity: ArrayLike, weight: ArrayLike
+) -> Optimum:
+    """Exact optimum when each driver can end at most ``horizon`` roads from its start.
+
+    Args:
+        start_road: start road of each driver, shape ``(n,)``.
+        horizon: decision steps ``T >= 1``; one road per step at most.
+        capacity: ``c_j``, shape ``(m,)``.
+        weight: ``w_j``, shape ``(m,)``.
+    """
+    cap, wts = validate_roads(capacity, weight)
+    m = cap.size
+    starts = np.sort(np.asarray(start_road, dtype=np.int64).ravel())
+    if starts.size < 1:
+        raise ConfigError("start_road must hold at least one driver")
+    if starts.min() < 0 or starts.max() >= m:
+        raise ConfigError(f"start_road indices must lie in [0, {m})")
+    if horizon < 1:
+        raise ConfigError(f"horizon must be >= 1, got {horizon}")
+    if horizon >= m - 1:
+        return _block_dp(starts.size, cap, wts, block_ok=None)
+
+    unconstrained = _block_dp(starts.size, cap, wts, block_ok=None)
+    if allocation_reachable(unconstrained.occupancy, starts, horizon):
+        return unconstrained
+
+    def block_ok(road: int) -> NDArray[np.bool_]:
+        # ok[q, p]: drivers p..q-1 (sorted by start) may all end on `road`.
+        n = starts.size
+        first_ok = np.append(starts >= road - horizon, True)  # index p: driver p is the block's first
+        last_ok = np.insert(starts <= road + horizon, 0, True)  # index q: driver q-1 is the block's last
+        ok = first_ok[None, :] & last_ok[:, None]
+        ok[np.arange(n + 1), np.arange(n + 1)] = True  # an empty block is always fine
+        return ok
+
+    return _block_dp(starts.size, cap, wts, block_ok=block_ok)
+
+
+def allocation_reachable(occupancy: ArrayLike, start_road: ArrayLike, horizon: int) -> bool:
+    """Whether drivers starting at ``start_road`` can realise ``occupancy`` within ``horizon`` moves."""
+    starts = np.sort(np.asarray(start_road, dtype=np.int64).ravel())
+    target = np.repeat(np.arange(len(occupancy)), np.asarray(occupancy, dtype=np.int64))
+    if target.size != starts.size:
+        return False
+    return bool(np.all(np.abs(target - starts) <= horizon))
+
+
+def _block_dp(drivers, capacity, weight, block_ok) -> Optimum:
+    cap, wts = validate_roads(capacity, weight)
+    m = cap.size
+    n = int(drivers)
+    counts = np.arange(n + 1)
+    # take[q, p] = q - p drivers go on this road, having placed p on the earlier roads.
+    take = counts[:, None] - counts[None, :]
+    feasible_shape = take >= 0
+    best = np.where(counts == 0, 0.0, -np.inf)  # best[p]: value of placing p drivers so far
+    choice = np.zeros((m, n + 1), dtype=np.int64)
+    for j in range(m):
+        f = utility_terms(counts.astype(np.float64), cap[j : j + 1], wts[j : j + 1])  # f_j(0..n)
+        cand = np.where(feasible_shape, best[None, :] + f[np.clip(take, 0, n)], -np.inf)
+        if block_ok is not None:
+            cand = np.where(block_ok(j), cand, -np.inf)
+        choice[j] = np.argmax(cand, axis=1)
+        best = cand[counts, choice[j]]
+    if not np.isfinite(best[n]):
+        raise ConfigError("no feasible allocation: some driver cannot reach any road")
+    alloc = np.zeros(m, dtype=np.int64)
+    q = n
+    for j in range(m - 1, -1, -1):
+        p = choice[j, q]
+        alloc[j] = q - p
+        q = p
+    return Optimum(value=float(system_utility(alloc, cap, wts)), occupancy=alloc)

@@ -1,0 +1,338 @@
+"""The reward layer: the one place where road-occupancy counts become rewards.
+
+Everything here is a pure function of occupancy. It does not know whether the
+counts came from the abstract road model or from SUMO lanes; both call these
+functions, so there is exactly one copy of every reward formula.
+
+Notation (seed paper Sec. 5, with the per-road weight of its text):
+
+* ``k_j``  drivers on road ``j``; ``c_j > 0`` capacity; ``w_j >= 0`` weight.
+* ``f_j(k) = w_j * k * exp(-k / c_j)``, the road's utility term.
+* ``G(k) = sum_j f_j(k_j)``, the system utility (seed eq. 13 when all w_j = 1).
+
+The four learners of the paper differ only in the reward they are given:
+
+==============  ===============================================  ==============
+scheme          reward of a driver on road j (previous road p)    seed
+==============  ===============================================  ==============
+``global``      ``G(k)``                                          eq. 14
+``local``       ``f_j(k_j)``                                      Sec. 5.1
+``quicr``       ``G(k) - G(k - e_j) = f_j(k_j) - f_j(k_j - 1)``   eq. 4
+``dl``          ``G(k) - G(k - e_j + e_p)``                       eq. 10
+``per_driver``  ``w_j * exp(-k_j / c_j)`` (selfish share)         --
+==============  ===============================================  ==============
+
+Each counterfactual touches one or two roads, so all n rewards cost O(n + m):
+the reward layer evaluates per-road tables of size m (or m x m for ``dl``) and
+gathers them by each driver's road; ``G`` is never recomputed per driver.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Final, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from quicr_traffic.errors import ConfigError
+
+Scheme = Literal["global", "local", "quicr", "dl", "per_driver"]
+SCHEMES: Final[tuple[str, ...]] = ("global", "local", "quicr", "dl", "per_driver")
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def validate_roads(capacity: ArrayLike, weight: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Check a road set and return it as float arrays.
+
+    Args:
+        capacity: ideal capacity ``c_j`` per road, shape ``(m,)``, vehicles; every entry > 0.
+        weight: benefit weight ``w_j`` per road, shape ``(m,)``; every entry >= 0.
+
+    Returns:
+        ``(capacity, weight)`` as 1-D float64 arrays.
+
+    Raises:
+        ConfigError: naming the argument, when a value is out of range or the lengths differ.
+    """
+    cap = np.asarray(capacity, dtype=np.float64)
+    wts = np.asarray(weight, dtype=np.float64)
+    if cap.ndim != 1 or cap.size == 0:
+        raise ConfigError(f"capacity must be a non-empty 1-D sequence, got shape {cap.shape}")
+    if wts.ndim != 1:
+        raise ConfigError(f"weight must be a 1-D sequence, got shape {wts.shape}")
+    if cap.shape != wts.shape:
+        raise ConfigError(f"capacity and weight must have the same length, got {cap.size} and {wts.size}")
+    if not np.all(np.isfinite(cap)) or np.any(cap <= 0):
+        raise ConfigError(f"capacity must be finite and > 0 on every road, got {cap.tolist()}")
+    if not np.all(np.isfinite(wts)) or np.any(wts < 0):
+        raise ConfigError(f"weight must be finite and >= 0 on every road, got {wts.tolist()}")
+    return cap, wts
+
+
+def _validate_road_index(name: str, road: ArrayLike, roads: int) -> NDArray[np.int64]:
+    arr = np.asarray(road)
+    if arr.ndim == 0:
+        raise ConfigError(f"{name} must be an array of road indices of shape (..., n), got a scalar")
+    if arr.shape[-1] < 1:
+        raise ConfigError(f"{name} must hold at least one driver, got shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise ConfigError(f"{name} must hold integer road indices, got dtype {arr.dtype}")
+    if arr.size and (arr.min() < 0 or arr.max() >= roads):
+        bad = arr[(arr < 0) | (arr >= roads)].ravel()[0]
+        raise ConfigError(f"{name} holds road index {int(bad)}, outside [0, {roads})")
+    return arr.astype(np.int64, copy=False)
+
+
+def _validate_scheme(scheme: str) -> str:
+    if scheme not in SCHEMES:
+        raise ConfigError(f"scheme must be one of {', '.join(SCHEMES)}; got {scheme!r}")
+    return scheme
+
+
+# --------------------------------------------------------------------------- the formulas
+#
+# ``road_utility`` and ``per_driver_share`` are the only places where reward
+# formulas are written. Counts are integers in ``0..n``, so the learners
+# evaluate them once into dense tables over counts (``reward_tables``), and the
+# counterfactual rules read those tables in ``driver_rewards``. That function
+# uses only indexing, a loop and ``np.where``: numpy runs it vectorised over
+# drivers, and the compiled kernel (``quicr_traffic._kernels``) compiles this
+# very function with numba. Both engines therefore add the very same floats.
+
+#: Integer codes of the schemes, as the compiled kernel takes them.
+SCHEME_CODES: Final[dict[str, int]] = {name: code for code, name in enumerate(SCHEMES)}
+
+
+def road_utility(k, capacity, weight):
+    """``f_j(k) = w_j * k * exp(-k / c_j)`` elementwise (scalars or broadcastable arrays)."""
+    return weight * k * np.exp(-k / capacity)
+
+
+def per_driver_share(k, capacity, weight):
+    """``w_j * exp(-k / c_j)``: one driver's share ``f_j(k) / k`` of its road, the selfish payoff."""
+    return weight * np.exp(-k / capacity)
+
+
+def reward_tables(max_count: int, capacity: ArrayLike, weight: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``f_j`` and the per-driver share tabulated over integer counts.
+
+    Args:
+        max_count: the largest occupancy that can occur (the driver count ``n``).
+        capacity: ``c_j``, shape ``(m,)``.
+        weight: ``w_j``, shape ``(m,)``.
+
+    Returns:
+        ``(utility, share)``, each shape ``(m, max_count + 2)``: entry ``[j, x]`` is
+        ``f_j(x)`` resp. ``w_j exp(-x / c_j)``. Column ``max_count + 1`` serves the
+        ``dl`` counterfactual that adds a driver to a road.
+    """
+    cap = np.asarray(capacity, dtype=np.float64)[:, None]
+    wts = np.asarray(weight, dtype=np.float64)[:, None]
+    x = np.arange(max_count + 2, dtype=np.float64)[None, :]
+    return np.ascontiguousarray(road_utility(x, cap, wts)), np.ascontiguousarray(per_driver_share(x, cap, wts))
+
+
+def driver_rewards(code, road, prev_road, k, utility, share):
+    """Rewards of one trial's drivers from the tabulated formulas.
+
+    Args:
+        code: ``SCHEME_CODES[scheme]``.
+        road: each driver's road at the rewarded step, int64, shape ``(n,)``.
+        prev_road: its road one step earlier (read by ``dl`` only), shape ``(n,)``.
+        k: drivers per road at the rewarded step, int64, shape ``(m,)``.
+        utility, share: the tables of :func:`reward_tables`, shape ``(m, X)``.
+
+    Returns:
+        float64 rewards, shape ``(n,)``.
+    """
+    width = utility.shape[1]
+    flat = utility.ravel()
+    if code == 0:  # global: G(k), summed in road order
+        total = 0.0
+        for j in range(k.shape[0]):
+            total += flat[j * width + k[j]]
+        return np.full(road.shape[0], total)
+    own = road * width + k[road]
+    if code == 1:  # local: f_j(k_j)
+        return flat[own]
+    if code == 4:  # per_driver: w_j exp(-k_j / c_j)
+        return share.ravel()[own]
+    # G(k) - G(k - e_j): removing the driver changes only its own road's term.
+    leave = flat[own] - flat[own - 1]
+    if code == 2:  # quicr
+        return leave
+    # dl: G(k) - G(k - e_j + e_p); a driver who stayed (p == j) changes nothing.
+    joined = prev_road * width + k[prev_road]
+    join = flat[joined + 1] - flat[joined]
+    return np.where(road == prev_road, 0.0, leave - join)
+
+
+# --------------------------------------------------------------------------- utility
+
+
+def utility_terms(k: ArrayLike, capacity: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
+    """Per-road utility ``f_j(k_j)``.
+
+    Args:
+        k: occupancy, shape ``(..., m)``; counts (may be any real, e.g. ``k - 1``).
+        capacity: ``c_j``, shape ``(m,)``.
+        weight: ``w_j``, shape ``(m,)``.
+
+    Returns:
+        ``f``, shape ``(..., m)``.
+    """
+    return road_utility(
+        np.asarray(k, dtype=np.float64), np.asarray(capacity, dtype=np.float64), np.asarray(weight, dtype=np.float64)
+    )
+
+
+def system_utility(k: ArrayLike, capacity: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
+    """System utility ``G(k) = sum_j f_j(k_j)``.
+
+    Args:
+        k: occupancy, shape ``(..., m)``.
+        capacity: ``c_j``, shape ``(m,)``.
+        weight: ``w_j``, shape ``(m,)``.
+
+    Returns:
+        ``G``, shape ``(...)`` (a 0-d array for a single state).
+    """
+    return utility_terms(k, capacity, weight).sum(axis=-1)
+
+
+def occupancy(road: ArrayLike, roads: int) -> NDArray[np.int64]:
+    """Count drivers per road.
+
+    Args:
+        road: road index of every driver, shape ``(..., n)``, ints in ``[0, roads)``.
+        roads: number of roads ``m``.
+
+    Returns:
+        ``k``, shape ``(..., m)``, int64.
+    """
+    road = np.asarray(road, dtype=np.int64)
+    lead = road.shape[:-1]
+    flat = road.reshape(-1, road.shape[-1])
+    # One bincount over offset indices counts every batch row at once.
+    offsets = (np.arange(flat.shape[0], dtype=np.int64) * roads)[:, None]
+    counts = np.bincount((flat + offsets).ravel(), minlength=flat.shape[0] * roads)
+    return counts.reshape(*lead, roads)
+
+
+# --------------------------------------------------------------------------- agent rewards
+
+
+def agent_rewards(
+    scheme: str,
+    road: ArrayLike,
+    prev_road: ArrayLike | None,
+    capacity: Sequence[float] | ArrayLike,
+    weight: Sequence[float] | ArrayLike,
+    *,
+    k: ArrayLike | None = None,
+    tables: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    validate: bool = True,
+) -> NDArray[np.float64]:
+    """Reward of every driver at the rewarded (final) step, for one scheme.
+
+    Each counterfactual touches one or two roads and ``G`` is summed once per
+    trial, so with ``tables`` given the cost is O(n + m) per trial; without,
+    tabulating the formulas adds O(m * max_j k_j).
+
+    Args:
+        scheme: one of ``global``, ``local``, ``quicr``, ``dl``, ``per_driver``.
+        road: each driver's road at the rewarded step, shape ``(..., n)``; leading
+            axes are batches of independent trials.
+        prev_road: each driver's road one step earlier, same shape as ``road``; the
+            ``dl`` counterfactual puts the driver back there ("action 0 = stay").
+            Only ``dl`` reads it; may be ``None`` for the other schemes.
+        capacity: ``c_j``, length ``m``, > 0.
+        weight: ``w_j``, length ``m``, >= 0.
+        k: occupancy of ``road`` if the caller already has it, shape ``(..., m)``;
+            otherwise it is counted here. SUMO passes the counts it read.
+        tables: :func:`reward_tables` for at least ``max_j k_j`` drivers, when the
+            caller reuses them across episodes (the learners do).
+        validate: check arguments (skip only for inputs already checked).
+
+    Returns:
+        Rewards, float64, shape ``(..., n)``.
+
+    Raises:
+        ConfigError: for an unknown scheme, a bad road set, or road indices out of range.
+    """
+    if validate:
+        _validate_scheme(scheme)
+        cap, wts = validate_roads(capacity, weight)
+        road = _validate_road_index("road", road, cap.size)
+        if scheme == "dl":
+            if prev_road is None:
+                raise ConfigError("prev_road is required for the 'dl' scheme")
+            prev_road = _validate_road_index("prev_road", prev_road, cap.size)
+            if prev_road.shape != road.shape:
+                raise ConfigError(f"prev_road shape {prev_road.shape} differs from road shape {road.shape}")
+    else:
+        cap = np.asarray(capacity, dtype=np.float64)
+        wts = np.asarray(weight, dtype=np.float64)
+        road = np.asarray(road, dtype=np.int64)
+    m = cap.size
+    if k is None:
+        k = occupancy(road, m)
+    k = np.asarray(k, dtype=np.float64)
+    if validate and k.shape != road.shape[:-1] + (m,):
+        raise ConfigError(f"k must have shape {road.shape[:-1] + (m,)}, got {k.shape}")
+    prev = road if prev_road is None else np.asarray(prev_road, dtype=np.int64)
+    counts = np.rint(k).astype(np.int64)
+    if validate and not np.array_equal(counts, k):
+        raise ConfigError("k must hold whole vehicle counts")
+    if validate and np.any(counts > road.shape[-1]):
+        raise ConfigError(f"k counts more vehicles than the {road.shape[-1]} drivers given")
+    if tables is None:
+        tables = reward_tables(int(counts.max(initial=0)), cap, wts)
+    utility, share = tables
+    if validate and (utility.shape != share.shape or utility.shape[0] != m or utility.shape[1] < counts.max(initial=0) + 2):
+        raise ConfigError(f"tables of shape {utility.shape} do not cover {m} roads and counts up to {counts.max(initial=0)}")
+    code = SCHEME_CODES[scheme]
+    rows = [
+        driver_rewards(code, r, p, c, utility, share)
+        for r, p, c in zip(road.reshape(-1, road.shape[-1]), prev.reshape(-1, road.shape[-1]), counts.reshape(-1, m))
+    ]
+    return np.stack(rows).reshape(road.shape)
+
+
+def step_rewards(
+    scheme: str,
+    road: ArrayLike,
+    prev_road: ArrayLike | None,
+    capacity: Sequence[float] | ArrayLike,
+    weight: Sequence[float] | ArrayLike,
+    *,
+    step: int,
+    horizon: int,
+    k: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """Rewards at decision step ``step`` of an episode of ``horizon`` steps.
+
+    The seed's traffic problem pays the system reward only at the last step
+    (Sec. 5), so every scheme, counterfactual ones included, yields 0 before it:
+    a counterfactual of a zero reward is zero. A single-step problem is
+    ``horizon=1``, whose one step is the last.
+
+    Args:
+        scheme, road, prev_road, capacity, weight, k: as :func:`agent_rewards`.
+        step: 0-based index of the step whose move produced ``road``.
+        horizon: number of decision steps ``T >= 1``.
+
+    Returns:
+        Shape ``(..., n)``.
+    """
+    if horizon < 1:
+        raise ConfigError(f"horizon must be >= 1, got {horizon}")
+    if not 0 <= step < horizon:
+        raise ConfigError(f"step must be in [0, {horizon}), got {step}")
+    if step < horizon - 1:
+        _validate_scheme(scheme)
+        return np.zeros(np.shape(road), dtype=np.float64)
+    return agent_rewards(scheme, road, prev_road, capacity, weight, k=k)

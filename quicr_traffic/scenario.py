@@ -1,0 +1,401 @@
+"""Scenario files: TOML into frozen, validated dataclasses, and back.
+
+A scenario describes one experiment completely. Every key is checked: an
+unknown key, a wrong type or an out-of-range value raises
+:class:`~quicr_traffic.errors.ScenarioError` whose message names the file, the
+key, the value and what was expected. ``to_toml`` writes the fully resolved
+scenario, which ``loads`` reads back to an equal object (the CLI stores it as
+``config.toml`` so that a run can be reproduced bit for bit).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Final
+
+from quicr_traffic.errors import ConfigError, ScenarioError
+from quicr_traffic.learners import ALGORITHMS, ENGINES, LearningConfig
+from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadProblem, RoadSet
+
+MODELS: Final[tuple[str, ...]] = ("abstract", "sumo")
+#: The scenario `quicr-traffic run` uses when given none.
+DEFAULT_SCENARIO: Final = "traffic_50"
+
+
+# --------------------------------------------------------------------------- sections
+
+
+@dataclass(frozen=True)
+class RoadsSection:
+    """``[roads]``: the road (lane) set."""
+
+    capacity: tuple[float, ...] = DEFAULT_CAPACITY
+    """Ideal capacity ``c_j`` of each road, vehicles, > 0 (before scaling)."""
+    weight: tuple[float, ...] = DEFAULT_WEIGHT
+    """Benefit weight ``w_j`` of each road, >= 0; same length as ``capacity``."""
+    scale_capacity: bool = True
+    """Multiply capacities by ``drivers / reference_drivers`` (the seed's scaling)."""
+    reference_drivers: int = REFERENCE_DRIVERS
+    """Driver count at which ``capacity`` holds unscaled, >= 1."""
+
+    def road_set(self, drivers: int) -> RoadSet:
+        """The road set for ``drivers`` drivers, scaled if asked."""
+        roads = RoadSet(self.capacity, self.weight)
+        return roads.scaled(drivers, self.reference_drivers) if self.scale_capacity else roads
+
+
+@dataclass(frozen=True)
+class DriversSection:
+    """``[drivers]``."""
+
+    count: tuple[int, ...] = (50,)
+    """Number of drivers, >= 1; several values make a scaling sweep."""
+
+
+@dataclass(frozen=True)
+class EpisodeSection:
+    """``[episode]``."""
+
+    kind: str = "multi-step"
+    """``multi-step`` (seed Sec. 5) or ``single-step`` (Sec. 6)."""
+    horizon: int = 8
+    """Decision steps per episode, >= 1; must be 1 for ``single-step``."""
+
+
+@dataclass(frozen=True)
+class LearningSection:
+    """``[learning]``."""
+
+    algorithms: tuple[str, ...] = ("q", "local", "quicr", "dl")
+    """Learners to compare: ``q``, ``local``, ``quicr``, ``dl``, ``per_driver``."""
+    episodes: int = 2000
+    """Episodes per run, >= 1."""
+    epsilon: float = 0.05
+    """Exploration probability, in [0, 1]."""
+    alpha: float = 0.5
+    """Learning rate, in (0, 1]."""
+    seeds: int = 30
+    """Independent trials per (algorithm, drivers), >= 1; trial ``i`` is seed ``i``."""
+    seed: int = 0
+    """Run seed, >= 0; every trial's random stream derives from it."""
+    engine: str = "numba"
+    """Abstract-model engine: ``numba`` (compiled) or ``numpy`` (reference); same results."""
+
+
+@dataclass(frozen=True)
+class SumoSection:
+    """``[sumo]``: only for ``model = "sumo"``; see :class:`quicr_traffic.sumo.SumoConfig`."""
+
+    network: str = "../networks/highway9.net.xml"
+    """SUMO ``.net.xml``; a relative path is relative to the scenario file."""
+    edge: str = "highway"
+    """Edge id the vehicles drive on; needs at least as many lanes as roads."""
+    decision_interval: float = 10.0
+    """Simulated seconds between decisions, > 0."""
+    lane_change_duration: float = 5.0
+    """Seconds a lane-change request stays active, > 0."""
+    step_length: float = 1.0
+    """SUMO simulation step, seconds, > 0."""
+    background_vehicles: int = 0
+    """Non-learning vehicles with SUMO's own lane changing, >= 0."""
+    gui: bool = False
+    """Watch in sumo-gui (TraCI) instead of running headless libsumo."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment, fully resolved."""
+
+    name: str = "traffic-50"
+    """Free-form label."""
+    model: str = "abstract"
+    """``abstract`` (the road model) or ``sumo`` (lanes of a SUMO highway)."""
+    roads: RoadsSection = field(default_factory=RoadsSection)
+    drivers: DriversSection = field(default_factory=DriversSection)
+    episode: EpisodeSection = field(default_factory=EpisodeSection)
+    learning: LearningSection = field(default_factory=LearningSection)
+    sumo: SumoSection | None = None
+    source: Path | None = field(default=None, compare=False)
+    """The file it came from (relative SUMO paths resolve against it)."""
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    def problem(self, drivers: int) -> RoadProblem:
+        """The abstract road problem for ``drivers`` drivers."""
+        return RoadProblem(self.roads.road_set(drivers), drivers, self.episode.kind, self.episode.horizon)
+
+    def learning_config(self) -> LearningConfig:
+        """Epsilon and alpha as the learners take them."""
+        return LearningConfig(self.learning.epsilon, self.learning.alpha)
+
+    def network_path(self) -> Path:
+        """The SUMO network, resolved against the scenario file's folder."""
+        if self.sumo is None:
+            raise ConfigError("network_path: this scenario has no [sumo] table")
+        path = Path(self.sumo.network)
+        if not path.is_absolute() and self.source is not None:
+            path = self.source.parent / path
+        return path
+
+    def digest(self) -> str:
+        """A short hash of the resolved scenario (what makes its results)."""
+        return hashlib.sha256(to_toml(self).encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises:
+        ScenarioError: the file is missing or malformed, or a key is unknown,
+            of the wrong type or out of range; the message names file and key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
+    return loads(text, source=path)
+
+
+def loads(text: str, *, source: Path | None = None) -> Scenario:
+    """Validate a scenario from TOML text; ``source`` names it in errors and anchors paths."""
+    where = str(source) if source is not None else "<scenario>"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: malformed TOML: {exc}") from None
+    try:
+        return _from_dict(data, source)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    except ConfigError as exc:  # raised by a dataclass's own validation
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def builtin(name: str) -> Scenario:
+    """A scenario shipped with the package (``traffic_50``, ``traffic_scaling``, ...)."""
+    for path in builtin_paths():
+        if path.stem == name:
+            return load(path)
+    names = ", ".join(sorted(p.stem for p in builtin_paths()))
+    raise ScenarioError(f"no built-in scenario {name!r}; the built-ins are: {names}")
+
+
+def builtin_paths() -> list[Path]:
+    """Paths of the shipped scenario files: the installed data package, else the repository's ``scenarios/``."""
+    try:
+        folder = Path(str(resources.files("quicr_traffic.scenarios")))
+    except ModuleNotFoundError:
+        folder = Path(__file__).resolve().parent.parent / "scenarios"
+    return sorted(folder.glob("*.toml"))
+
+
+_SECTIONS: Final = {
+    "roads": RoadsSection,
+    "drivers": DriversSection,
+    "episode": EpisodeSection,
+    "learning": LearningSection,
+    "sumo": SumoSection,
+}
+_TOP_KEYS: Final = ("name", "model")
+
+
+def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
+    unknown = sorted(set(data) - set(_SECTIONS) - set(_TOP_KEYS))
+    if unknown:
+        raise ScenarioError(f"unknown key {unknown[0]!r}; expected one of {', '.join((*_TOP_KEYS, *_SECTIONS))}")
+    top = {key: _typed(key, data[key], str) for key in _TOP_KEYS if key in data}
+    sections: dict[str, Any] = {}
+    for name, cls in _SECTIONS.items():
+        if name not in data:
+            continue
+        table = data[name]
+        if not isinstance(table, dict):
+            raise ScenarioError(f"[{name}] must be a table, got {table!r}")
+        sections[name] = _section(name, cls, table)
+    model = top.get("model", "abstract")
+    if model == "sumo" and "sumo" not in sections:
+        sections["sumo"] = SumoSection()
+    return Scenario(**top, **sections, source=source)
+
+
+def _section(name: str, cls: type, table: dict[str, Any]) -> Any:
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise ScenarioError(f"unknown key [{name}].{unknown[0]}; expected one of {', '.join(known)}")
+    values = {}
+    for key, value in table.items():
+        default = getattr(cls(), key)
+        values[key] = _coerce(f"[{name}].{key}", value, default)
+    return cls(**values)
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    """Check ``value`` against the type of the field's default."""
+    if key == "[drivers].count":
+        items = value if isinstance(value, list) else [value]
+        if not items:
+            raise ScenarioError(f"{key}: expected an integer or a non-empty list of integers, got []")
+        return tuple(_typed(key, v, int) for v in items)
+    if isinstance(default, tuple):
+        if not isinstance(value, list):
+            raise ScenarioError(f"{key}: expected a list, got {value!r}")
+        item_type = str if key == "[learning].algorithms" else float
+        return tuple(_typed(key, v, item_type) for v in value)
+    return _typed(key, value, type(default))
+
+
+def _typed(key: str, value: Any, expected: type) -> Any:
+    if expected is bool:
+        ok = isinstance(value, bool)
+    elif expected is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif expected is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, expected)
+    if not ok:
+        raise ScenarioError(f"{key}: expected {_type_name(expected)}, got {value!r}")
+    return float(value) if expected is float else value
+
+
+def _type_name(expected: type) -> str:
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(expected, expected.__name__)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _validate(s: Scenario) -> None:
+    def fail(key: str, value: Any, expected: str) -> None:
+        raise ScenarioError(f"{key}: expected {expected}, got {value!r}")
+
+    if s.model not in MODELS:
+        fail("model", s.model, f"one of {', '.join(MODELS)}")
+    r = s.roads
+    if len(r.capacity) == 0:
+        fail("[roads].capacity", list(r.capacity), "a non-empty list")
+    if len(r.capacity) != len(r.weight):
+        raise ScenarioError(
+            f"[roads].weight: has {len(r.weight)} entries but [roads].capacity has {len(r.capacity)}; "
+            "they must have the same length"
+        )
+    for c in r.capacity:
+        if not math.isfinite(c) or c <= 0:
+            fail("[roads].capacity", list(r.capacity), "every capacity > 0")
+    for w in r.weight:
+        if not math.isfinite(w) or w < 0:
+            fail("[roads].weight", list(r.weight), "every weight >= 0")
+    if r.reference_drivers < 1:
+        fail("[roads].reference_drivers", r.reference_drivers, "an integer >= 1")
+    for n in s.drivers.count:
+        if n < 1:
+            fail("[drivers].count", n, "driver counts >= 1")
+    if len(set(s.drivers.count)) != len(s.drivers.count):
+        fail("[drivers].count", list(s.drivers.count), "distinct driver counts")
+    e = s.episode
+    if e.kind not in EPISODE_KINDS:
+        fail("[episode].kind", e.kind, f"one of {', '.join(EPISODE_KINDS)}")
+    if e.horizon < 1:
+        fail("[episode].horizon", e.horizon, "an integer >= 1")
+    if e.kind == "single-step" and e.horizon != 1:
+        fail("[episode].horizon", e.horizon, "1 for a single-step episode")
+    ln = s.learning
+    if not ln.algorithms:
+        fail("[learning].algorithms", [], "at least one algorithm")
+    for a in ln.algorithms:
+        if a not in ALGORITHMS:
+            fail("[learning].algorithms", a, f"algorithms among {', '.join(ALGORITHMS)}")
+    if len(set(ln.algorithms)) != len(ln.algorithms):
+        fail("[learning].algorithms", list(ln.algorithms), "distinct algorithms")
+    if ln.episodes < 1:
+        fail("[learning].episodes", ln.episodes, "an integer >= 1")
+    if not 0.0 <= ln.epsilon <= 1.0:
+        fail("[learning].epsilon", ln.epsilon, "a number in [0, 1]")
+    if not 0.0 < ln.alpha <= 1.0:
+        fail("[learning].alpha", ln.alpha, "a number in (0, 1]")
+    if ln.seeds < 1:
+        fail("[learning].seeds", ln.seeds, "an integer >= 1")
+    if ln.seed < 0:
+        fail("[learning].seed", ln.seed, "an integer >= 0")
+    if ln.engine not in ENGINES:
+        fail("[learning].engine", ln.engine, f"one of {', '.join(ENGINES)}")
+    if s.model == "abstract" and s.sumo is not None:
+        raise ScenarioError('[sumo]: only allowed with model = "sumo"')
+    if s.sumo is not None:
+        sm = s.sumo
+        for key in ("decision_interval", "lane_change_duration", "step_length"):
+            value = getattr(sm, key)
+            if not math.isfinite(value) or value <= 0:
+                fail(f"[sumo].{key}", value, "a number > 0")
+        if sm.background_vehicles < 0:
+            fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
+        if not s.network_path().is_file():
+            raise ScenarioError(f"[sumo].network: SUMO network file {str(s.network_path())!r} does not exist")
+
+
+# --------------------------------------------------------------------------- overrides and writing
+
+
+def with_overrides(
+    s: Scenario,
+    *,
+    seeds: int | None = None,
+    episodes: int | None = None,
+    drivers: tuple[int, ...] | None = None,
+    algorithms: tuple[str, ...] | None = None,
+) -> Scenario:
+    """The scenario with CLI overrides applied (validated again)."""
+    learning = s.learning
+    if seeds is not None:
+        learning = replace(learning, seeds=seeds)
+    if episodes is not None:
+        learning = replace(learning, episodes=episodes)
+    if algorithms is not None:
+        learning = replace(learning, algorithms=tuple(algorithms))
+    driver_section = s.drivers if drivers is None else DriversSection(tuple(drivers))
+    try:
+        return replace(s, learning=learning, drivers=driver_section)
+    except ScenarioError as exc:
+        raise ScenarioError(f"command-line override: {exc}") from None
+
+
+def to_toml(s: Scenario) -> str:
+    """The fully resolved scenario as TOML (SUMO network as an absolute path)."""
+    lines = [f"name = {toml_value(s.name)}", f"model = {toml_value(s.model)}"]
+    for name in _SECTIONS:
+        section = getattr(s, name)
+        if section is None:
+            continue
+        lines += ["", f"[{name}]"]
+        for f in fields(section):
+            value = getattr(section, f.name)
+            if name == "sumo" and f.name == "network":
+                value = str(s.network_path().resolve())
+            lines.append(f"{f.name} = {toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def toml_value(value: Any) -> str:
+    """One TOML value (string, number, boolean or list of them)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")

@@ -1,0 +1,87 @@
+"""Typed configuration of the SUMO highway backend."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from quicr_traffic.errors import ConfigError
+
+
+def _positive(name: str, value: float) -> float:
+    """Return ``value`` as float if it is a finite number > 0, else raise ConfigError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name}: expected a number > 0, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"{name}: expected a finite number > 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class SumoConfig:
+    """How the SUMO highway is simulated.
+
+    Road ``j`` of the abstract model is lane ``j`` of :attr:`edge` (lane 0 is the
+    rightmost lane). Values are checked when the object is built; a bad value
+    raises :class:`~quicr_traffic.errors.ConfigError` naming the key and value.
+    """
+
+    network: Path
+    """Path of the SUMO ``.net.xml`` file; must exist."""
+
+    edge: str = "highway"
+    """Id of the edge the vehicles drive on; needs at least ``roads`` lanes
+    (checked by :class:`~quicr_traffic.sumo.SumoHighway`, which knows ``roads``)."""
+
+    decision_interval: float = 10.0
+    """Simulated seconds between two decisions, > 0; a whole multiple of
+    :attr:`step_length`."""
+
+    lane_change_duration: float = 5.0
+    """Seconds a lane-change request stays active (``vehicle.changeLane``), > 0."""
+
+    step_length: float = 1.0
+    """SUMO ``--step-length``, simulated seconds per simulation step, > 0."""
+
+    background_vehicles: int = 0
+    """Non-learning vehicles with SUMO's own lane changing, >= 0. They are spread
+    over every lane of :attr:`edge` and never counted in occupancy."""
+
+    gui: bool = False
+    """Run ``sumo-gui`` over TraCI instead of libsumo (for watching, not speed)."""
+
+    start_region: float = 1000.0
+    """Metres at the start of the edge over which vehicles are placed at reset, > 0.
+    It grows automatically (10 m per vehicle on the fullest lane) when a lane
+    would otherwise be too crowded."""
+
+    def __post_init__(self) -> None:
+        network = self.network
+        if isinstance(network, str):
+            network = Path(network)
+            object.__setattr__(self, "network", network)
+        if not isinstance(network, Path):
+            raise ConfigError(f"network: expected a path to a .net.xml file, got {network!r}")
+        if not network.is_file():
+            raise ConfigError(f"network: SUMO network file {str(network)!r} does not exist")
+        if not isinstance(self.edge, str) or not self.edge:
+            raise ConfigError(f"edge: expected a non-empty edge id, got {self.edge!r}")
+        for name in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        ratio = self.decision_interval / self.step_length
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ConfigError(
+                f"decision_interval: {self.decision_interval!r} s is not a whole multiple of "
+                f"step_length {self.step_length!r} s"
+            )
+        bg = self.background_vehicles
+        if isinstance(bg, bool) or not isinstance(bg, int) or bg < 0:
+            raise ConfigError(f"background_vehicles: expected an integer >= 0, got {bg!r}")
+        if not isinstance(self.gui, bool):
+            raise ConfigError(f"gui: expected true or false, got {self.gui!r}")
+
+    @property
+    def steps_per_decision(self) -> int:
+        """Simulation steps per decision, ``decision_interval / step_length``, >= 1."""
+        return round(self.decision_interval / self.step_length)

@@ -1,0 +1,569 @@
+"""The SUMO multi-lane highway: one SUMO vehicle per driver, road ``j`` = lane ``j``.
+
+:class:`SumoHighway` owns one SUMO simulation (libsumo by default, ``sumo`` or
+``sumo-gui`` over TraCI on request). The learner decides target lanes; the
+backend asks SUMO for those lane changes and reports the lanes SUMO actually put
+the vehicles on, which may differ because a change was unsafe or not finished.
+
+Vehicles that leave the simulation (collision, teleport, end of the edge) keep
+their last known lane in :attr:`StepResult.lanes`, so the driver state stays
+defined; they are counted in :attr:`StepResult.missing` and in the
+collision/teleport/arrival counts of :meth:`SumoHighway.episode_measures`.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from dataclasses import dataclass
+from types import ModuleType, TracebackType
+from typing import Any
+
+import numpy as np
+
+from quicr_traffic.errors import ConfigError, SimulatorError
+from quicr_traffic.sumo._deps import import_libsumo, import_traci, sumo_binary
+from quicr_traffic.sumo.config import SumoConfig
+from quicr_traffic.sumo import layout
+from quicr_traffic.sumo.network import EdgeInfo, read_edge
+
+#: Lane change mode of agent vehicles: no lane change of their own, but SUMO's
+#: safety checks stay on for the changes we request (bit 9, "respect others").
+AGENT_LANE_CHANGE_MODE = 512
+
+_ROUTE_ID = "quicr_route"
+
+# libsumo holds one simulation per process, and a second libsumo.start() does not
+# fail: it silently discards the running simulation. This flag is the guard of that
+# real process-level constraint, so it must live at module level; it is the only
+# module state here, set and cleared under the lock by SumoHighway alone.
+_LIBSUMO_LOCK = threading.Lock()
+_libsumo_in_use = False
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one decision step did.
+
+    Attributes:
+        lanes: Actual lane of each agent after the step, shape ``(drivers,)``, int64.
+            An agent no longer in the simulation keeps its last known lane.
+        occupancy: Agents per road, ``np.bincount(lanes, minlength=roads)``,
+            shape ``(roads,)``, int64; background vehicles are not counted.
+        requested: Agents (present in the simulation) whose target lane differed
+            from their lane before the step.
+        completed: Of those, how many are on their target lane after the step.
+        missing: Agents not found on the edge after the step (collided, teleporting,
+            or arrived at the edge end).
+    """
+
+    lanes: np.ndarray
+    occupancy: np.ndarray
+    requested: int
+    completed: int
+    missing: int = 0
+
+
+def _as_lanes(name: str, value: Any, drivers: int, roads: int) -> np.ndarray:
+    """Validate a per-agent lane array and return it as int64 of shape ``(drivers,)``."""
+    arr = np.asarray(value)
+    if arr.shape != (drivers,):
+        raise ConfigError(f"{name}: expected shape ({drivers},), got shape {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        if arr.dtype.kind != "f" or not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
+            raise ConfigError(f"{name}: expected integer lane indices, got dtype {arr.dtype}")
+    out = arr.astype(np.int64, copy=True)
+    if drivers and (out.min() < 0 or out.max() >= roads):
+        bad = out[(out < 0) | (out >= roads)][0]
+        raise ConfigError(f"{name}: lane {int(bad)} is outside [0, {roads})")
+    return out
+
+
+def _as_int(name: str, value: Any, low: int, high: int | None = None) -> int:
+    """Validate an integer argument in ``[low, high)``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(f"{name}: expected an integer, got {value!r}")
+    if value < low or (high is not None and value >= high):
+        upper = "" if high is None else f" and < {high}"
+        raise ConfigError(f"{name}: expected an integer >= {low}{upper}, got {value!r}")
+    return int(value)
+
+
+class SumoHighway:
+    """A SUMO highway whose lanes are the roads of the traffic problem.
+
+    Use it as a context manager; :meth:`close` is idempotent::
+
+        with SumoHighway(SumoConfig(network=path), roads=9, drivers=50, seed=1) as hw:
+            lanes = hw.reset(start_lanes, episode_seed=7)
+            result = hw.step(target_lanes)
+
+    Only one libsumo-backed instance may be open per process (libsumo's own
+    limit); opening a second raises :class:`~quicr_traffic.errors.SimulatorError`.
+    TraCI-backed instances (``use_traci=True`` or ``config.gui``) run SUMO as a
+    separate process and have no such limit.
+
+    Agent ``i`` is SUMO vehicle ``"agent{i}"``; background vehicles are
+    ``"bg{k}"``. Road ``j`` is lane ``j`` of ``config.edge`` (0 = rightmost).
+
+    Any error SUMO raises is turned into a :class:`SimulatorError` after the
+    simulation has been closed.
+    """
+
+    def __init__(
+        self,
+        config: SumoConfig,
+        *,
+        roads: int,
+        drivers: int,
+        seed: int,
+        use_traci: bool = False,
+    ) -> None:
+        """Start SUMO on ``config.network``.
+
+        Args:
+            config: Network, timing and traffic settings.
+            roads: Number of roads ``m``; lanes ``0 .. m-1`` of the edge are used, >= 1.
+            drivers: Number of agent vehicles ``n``, >= 1.
+            seed: SUMO ``--seed`` of the started simulation, in ``[0, 2**31)``.
+                Each :meth:`reset` reloads with its own ``episode_seed``.
+            use_traci: Run headless ``sumo`` over TraCI instead of libsumo
+                (slower; for comparison). ``config.gui`` implies TraCI.
+
+        Raises:
+            ConfigError: a bad argument, an unreadable network, a missing edge, or
+                an edge with fewer lanes than ``roads``.
+            SimulatorError: another libsumo simulation is open in this process, or
+                SUMO failed to start.
+        """
+        if not isinstance(config, SumoConfig):
+            raise ConfigError(f"config: expected a SumoConfig, got {type(config).__name__}")
+        self._config = config
+        self._roads = _as_int("roads", roads, 1)
+        self._drivers = _as_int("drivers", drivers, 1)
+        self._seed = _as_int("seed", seed, 0, 2**31)
+        if not isinstance(use_traci, bool):
+            raise ConfigError(f"use_traci: expected true or false, got {use_traci!r}")
+        self._edge: EdgeInfo = read_edge(config.network, config.edge)
+        if self._edge.lanes < self._roads:
+            raise ConfigError(
+                f"network/edge: edge {config.edge!r} of {str(config.network)!r} has "
+                f"{self._edge.lanes} lanes, fewer than roads={self._roads}"
+            )
+        self._backend = "sumo-gui" if config.gui else ("traci" if use_traci else "libsumo")
+        self._closed = True
+        self._holds_guard = False
+        self._api: Any = None
+        self._episode = False
+
+        self._agent_ids = [f"agent{i}" for i in range(self._drivers)]
+        self._bg_ids = [f"bg{k}" for k in range(config.background_vehicles)]
+        self._index = {v: i for i, v in enumerate(self._agent_ids)}
+        self._lane_ids = [f"{config.edge}_{j}" for j in range(self._edge.lanes)]
+        self._steps = config.steps_per_decision
+        self._args = [
+            "--net-file", str(config.network.resolve()),
+            "--step-length", repr(config.step_length),
+            "--begin", "0",
+            "--no-step-log", "true",
+            # Collisions and teleports are counted by episode_measures(), so the
+            # per-event warnings would only flood stderr.
+            "--no-warnings", "true",
+        ]
+        self._lanes = np.zeros(self._drivers, dtype=np.int64)
+        self._present = np.zeros(self._drivers, dtype=bool)
+        self._counts = {"collisions": 0, "teleports": 0, "arrived": 0}
+        self._t0 = 0.0
+        self._distance0 = np.zeros(self._drivers)
+        self._time_loss0 = np.zeros(self._drivers)
+        self._distance = np.zeros(self._drivers)
+        self._time_loss = np.zeros(self._drivers)
+        self._start()
+
+    # ------------------------------------------------------------------ start/close
+
+    def _start(self) -> None:
+        global _libsumo_in_use
+        cmd_args = self._args + ["--seed", str(self._seed)]
+        if self._backend == "libsumo":
+            libsumo = import_libsumo()
+            self._errors: tuple[type[BaseException], ...] = (
+                libsumo.TraCIException,
+                libsumo.FatalTraCIError,
+            )
+            with _LIBSUMO_LOCK:
+                if _libsumo_in_use:
+                    raise SimulatorError(
+                        "a libsumo SumoHighway is already open in this process; libsumo holds one "
+                        "simulation per process (a second start would silently wipe the first). "
+                        "close() the open one first, or pass use_traci=True"
+                    )
+                if libsumo.simulation.isLoaded():
+                    raise SimulatorError(
+                        "libsumo already runs a simulation in this process (started outside "
+                        "SumoHighway); close it first, or pass use_traci=True"
+                    )
+                _libsumo_in_use = True
+                self._holds_guard = True
+            try:
+                libsumo.start([sumo_binary("sumo"), *cmd_args])
+            except self._errors as exc:
+                self._release_guard()
+                raise SimulatorError(f"libsumo failed to start on {self._args[1]!r}: {exc}") from exc
+            except BaseException:
+                self._release_guard()
+                raise
+            self._api = libsumo
+            constants = libsumo.constants
+        else:
+            traci = import_traci()
+            self._errors = (traci.exceptions.TraCIException, traci.exceptions.FatalTraCIError, OSError)
+            binary = sumo_binary("sumo-gui" if self._backend == "sumo-gui" else "sumo")
+            extra = ["--start", "true", "--quit-on-end", "true"] if self._backend == "sumo-gui" else []
+            # The label only has to be unique among this process's live connections.
+            self._label = f"quicr-traffic-{os.getpid()}-{id(self):x}"
+            try:
+                traci.start([binary, *cmd_args, *extra], label=self._label, doSwitch=False)
+                self._api = traci.getConnection(self._label)
+            except self._errors as exc:
+                raise SimulatorError(f"{binary} failed to start over TraCI: {exc}") from exc
+            constants = traci.constants
+        # Simulation variables summed over steps: colliding, teleporting, arrived vehicles.
+        self._sim_vars = [
+            constants.VAR_COLLIDING_VEHICLES_NUMBER,
+            constants.VAR_TELEPORT_STARTING_VEHICLES_NUMBER,
+            constants.VAR_ARRIVED_VEHICLES_NUMBER,
+        ]
+        self._closed = False
+
+    def _release_guard(self) -> None:
+        global _libsumo_in_use
+        if self._holds_guard:
+            with _LIBSUMO_LOCK:
+                _libsumo_in_use = False
+            self._holds_guard = False
+
+    def close(self) -> None:
+        """Close the simulation and release the libsumo guard; safe to call again."""
+        if self._closed:
+            return
+        self._closed = True
+        self._episode = False
+        api, self._api = self._api, None
+        try:
+            api.close()
+        except (*self._errors, KeyError):
+            # Closing after a SUMO failure: nothing is left to release (TraCI has
+            # already dropped a dead connection, hence KeyError).
+            pass
+        finally:
+            self._release_guard()
+
+    def __enter__(self) -> SumoHighway:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def _failure(self, exc: BaseException, during: str) -> SimulatorError:
+        """Close the simulation and build the SimulatorError for ``exc``."""
+        self.close()
+        return SimulatorError(
+            f"SUMO ({self._backend}) failed during {during}: {type(exc).__name__}: {exc}; "
+            "the simulation was closed"
+        )
+
+    def _check_open(self, what: str) -> None:
+        if self._closed:
+            raise SimulatorError(f"{what}: this SumoHighway is closed")
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def config(self) -> SumoConfig:
+        """The configuration this highway was built with."""
+        return self._config
+
+    @property
+    def roads(self) -> int:
+        """Number of roads (lanes used by agents)."""
+        return self._roads
+
+    @property
+    def drivers(self) -> int:
+        """Number of agent vehicles."""
+        return self._drivers
+
+    @property
+    def backend(self) -> str:
+        """``"libsumo"``, ``"traci"`` or ``"sumo-gui"``."""
+        return self._backend
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` has run."""
+        return self._closed
+
+    @property
+    def edge(self) -> EdgeInfo:
+        """Lane count, length and lane speeds of the edge driven on."""
+        return self._edge
+
+    @property
+    def agent_ids(self) -> tuple[str, ...]:
+        """SUMO vehicle id of each agent, index ``i`` = driver ``i``."""
+        return tuple(self._agent_ids)
+
+    @property
+    def lane_ids(self) -> tuple[str, ...]:
+        """SUMO lane id of every lane of the edge, index = lane index."""
+        return tuple(self._lane_ids)
+
+    @property
+    def sumo(self) -> ModuleType | Any:
+        """The raw ``libsumo`` module or TraCI connection, for inspection.
+
+        Commands sent through it bypass this object's bookkeeping; reading is safe.
+        """
+        self._check_open("sumo")
+        return self._api
+
+    # ------------------------------------------------------------------ episodes
+
+    def reset(
+        self,
+        start_lanes: np.ndarray,
+        *,
+        episode_seed: int,
+        start_positions: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Start a new episode in the running simulation (``load``, no new process).
+
+        The simulation is reloaded with ``--seed episode_seed``; agent ``i`` is
+        inserted on lane ``start_lanes[i]`` at a position drawn from
+        ``numpy.random.default_rng(episode_seed)`` in the first
+        ``config.start_region`` metres (fronts at least 10 m apart per lane), with
+        ``departSpeed="max"`` (the fastest safe speed), and lane change mode 512.
+        Background vehicles get random lanes among all lanes of the edge and keep
+        SUMO's own lane changing.
+
+        Args:
+            start_lanes: Start lane of each agent, shape ``(drivers,)``, ints in ``[0, roads)``.
+            episode_seed: Seed of SUMO and of the placement, in ``[0, 2**31)``.
+            start_positions: Optional agent start positions (vehicle front), metres
+                from the edge start, shape ``(drivers,)``; replaces the drawn ones.
+                Overlapping positions can delay insertion.
+
+        Returns:
+            The agents' actual lanes, shape ``(drivers,)``, int64.
+
+        Raises:
+            ConfigError: a bad argument, or the vehicles do not fit on the edge.
+            SimulatorError: the highway is closed, SUMO failed, or some vehicles
+                could not be inserted within one decision interval.
+        """
+        self._check_open("reset")
+        self._episode = False
+        lanes = _as_lanes("start_lanes", start_lanes, self._drivers, self._roads)
+        seed = _as_int("episode_seed", episode_seed, 0, 2**31)
+        rng = np.random.default_rng(seed)
+        n_bg = len(self._bg_ids)
+        bg_lanes = rng.integers(0, self._edge.lanes, size=n_bg)
+        all_lanes = np.concatenate([lanes, bg_lanes])
+        need = layout.required_length(all_lanes, self._config.start_region)
+        if need > self._edge.length:
+            raise ConfigError(
+                f"start_lanes: {int(np.bincount(all_lanes).max())} vehicles on one lane need "
+                f"{need:.0f} m, more than the {self._edge.length:.0f} m edge {self._edge.edge!r}"
+            )
+        pos = layout.start_positions(all_lanes, rng, self._config.start_region)
+        if start_positions is not None:
+            given = np.asarray(start_positions, dtype=np.float64)
+            if given.shape != (self._drivers,):
+                raise ConfigError(
+                    f"start_positions: expected shape ({self._drivers},), got shape {given.shape}"
+                )
+            if not np.all((given >= 0) & (given <= self._edge.length)):
+                raise ConfigError(
+                    f"start_positions: expected metres in [0, {self._edge.length:g}], got {given!r}"
+                )
+            pos[: self._drivers] = given
+        ids = self._agent_ids + self._bg_ids
+        api = self._api
+        try:
+            api.load(self._args + ["--seed", str(seed)])
+            api.route.add(_ROUTE_ID, [self._edge.edge])
+            # Front to back, so each vehicle is inserted behind an already placed
+            # leader and departSpeed="max" sees it.
+            for k in np.argsort(-pos, kind="stable"):
+                vid = ids[k]
+                api.vehicle.add(
+                    vid, _ROUTE_ID, departLane=str(int(all_lanes[k])),
+                    departPos=f"{pos[k]:.2f}", departSpeed="max",
+                )
+                if k < self._drivers:
+                    api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
+            api.simulation.subscribe(self._sim_vars)
+            api.simulationStep()
+            settle = 0
+            total = len(ids)
+            while api.vehicle.getIDCount() < total and settle < self._steps:
+                api.simulationStep()
+                settle += 1
+            inserted = api.vehicle.getIDCount()
+            self._t0 = api.simulation.getTime()
+            self._lanes[:] = lanes
+            self._read_lanes()
+            if settle:
+                # Vehicles already moved while others waited: measure from here.
+                self._distance0 = np.array([api.vehicle.getDistance(v) for v in self._agent_ids])
+                self._time_loss0 = np.array([api.vehicle.getTimeLoss(v) for v in self._agent_ids])
+            else:
+                self._distance0 = np.zeros(self._drivers)
+                self._time_loss0 = np.zeros(self._drivers)
+        except self._errors as exc:
+            raise self._failure(exc, "reset") from exc
+        if inserted < total or not self._present.all():
+            raise SimulatorError(
+                f"reset: only {inserted} of {total} vehicles were inserted after {settle + 1} "
+                f"simulation steps ({int(self._present.sum())} of {self._drivers} agents); "
+                "start positions overlap or the edge is too full"
+            )
+        self._distance = self._distance0.copy()
+        self._time_loss = self._time_loss0.copy()
+        self._counts = {"collisions": 0, "teleports": 0, "arrived": 0}
+        self._episode = True
+        return self._lanes.copy()
+
+    def _read_lanes(self) -> None:
+        """Update ``_lanes`` (keeping last known lanes) and ``_present`` from SUMO.
+
+        One ``lane.getLastStepVehicleIDs`` call per lane of the edge, not one call
+        per vehicle.
+        """
+        get_ids = self._api.lane.getLastStepVehicleIDs
+        index_get = self._index.get
+        lanes = self._lanes
+        present = self._present
+        present[:] = False
+        for j, lane_id in enumerate(self._lane_ids):
+            rows = [r for r in map(index_get, get_ids(lane_id)) if r is not None]
+            if rows:
+                lanes[rows] = j
+                present[rows] = True
+        if self._edge.lanes > self._roads and lanes.max(initial=0) >= self._roads:
+            raise SimulatorError(
+                f"an agent is on lane {int(lanes.max())}, outside the {self._roads} roads"
+            )
+
+    def step(self, target_lanes: np.ndarray) -> StepResult:
+        """Request lane changes, simulate one decision interval, read the lanes.
+
+        ``vehicle.changeLane(v, target, config.lane_change_duration)`` is sent only
+        for agents whose target differs from their current lane. Then
+        ``config.steps_per_decision`` simulation steps run.
+
+        Args:
+            target_lanes: Target lane of each agent, shape ``(drivers,)``, ints in ``[0, roads)``.
+
+        Returns:
+            The :class:`StepResult` of this decision step.
+
+        Raises:
+            ConfigError: bad ``target_lanes``.
+            SimulatorError: the highway is closed, :meth:`reset` was not called, or
+                SUMO failed.
+        """
+        self._check_open("step")
+        if not self._episode:
+            raise SimulatorError("step: call reset() before the first step()")
+        target = _as_lanes("target_lanes", target_lanes, self._drivers, self._roads)
+        before = self._lanes
+        change = np.flatnonzero((target != before) & self._present)
+        api = self._api
+        ids = self._agent_ids
+        duration = self._config.lane_change_duration
+        c = self._sim_vars
+        counts = self._counts
+        try:
+            change_lane = api.vehicle.changeLane
+            for i in change.tolist():
+                change_lane(ids[i], int(target[i]), duration)
+            step = api.simulationStep
+            results = api.simulation.getSubscriptionResults
+            col = tel = arr = 0
+            for _ in range(self._steps):
+                step()
+                r = results()
+                col += r[c[0]]
+                tel += r[c[1]]
+                arr += r[c[2]]
+            self._read_lanes()
+        except self._errors as exc:
+            raise self._failure(exc, "step") from exc
+        counts["collisions"] += col
+        counts["teleports"] += tel
+        counts["arrived"] += arr
+        lanes = self._lanes.copy()
+        occupancy = np.bincount(lanes, minlength=self._roads)
+        completed = int(np.count_nonzero(lanes[change] == target[change]))
+        return StepResult(
+            lanes=lanes,
+            occupancy=occupancy,
+            requested=int(change.size),
+            completed=completed,
+            missing=int(self._drivers - np.count_nonzero(self._present)),
+        )
+
+    def episode_measures(self) -> dict[str, float]:
+        """Traffic measures since the last :meth:`reset`.
+
+        Returns:
+            A dict with
+
+            * ``mean_speed``: m/s, the agents' mean speed over agents and simulation
+              steps, computed as total odometer distance / (drivers * elapsed time);
+              an agent that left the simulation counts its distance up to the
+              last call of this method while it was present, and 0 after;
+            * ``time_loss``: s, total SUMO time loss of the agents (time lost against
+              driving at their desired speed), same rule for agents that left;
+            * ``collisions``: vehicles in collisions, summed over simulation steps
+              (``simulation.getCollidingVehiclesNumber``; all vehicles);
+            * ``teleports``: teleports started, summed over steps (all vehicles);
+            * ``arrived``: vehicles that reached the end of the edge (all vehicles);
+            * ``missing``: agents not on the edge after the last step;
+            * ``elapsed``: simulated seconds since the end of :meth:`reset`.
+
+        Raises:
+            SimulatorError: the highway is closed, :meth:`reset` was not called, or
+                SUMO failed.
+        """
+        self._check_open("episode_measures")
+        if not self._episode:
+            raise SimulatorError("episode_measures: call reset() first")
+        api = self._api
+        try:
+            elapsed = api.simulation.getTime() - self._t0
+            # One pair of getters per agent, but once per call (episode), not per step.
+            for i in np.flatnonzero(self._present).tolist():
+                v = self._agent_ids[i]
+                self._distance[i] = api.vehicle.getDistance(v)
+                self._time_loss[i] = api.vehicle.getTimeLoss(v)
+        except self._errors as exc:
+            raise self._failure(exc, "episode_measures") from exc
+        distance = float(np.sum(self._distance - self._distance0))
+        return {
+            "mean_speed": distance / (self._drivers * elapsed) if elapsed > 0 else 0.0,
+            "time_loss": float(np.sum(self._time_loss - self._time_loss0)),
+            "collisions": int(self._counts["collisions"]),
+            "teleports": int(self._counts["teleports"]),
+            "arrived": int(self._counts["arrived"]),
+            "missing": int(self._drivers - np.count_nonzero(self._present)),
+            "elapsed": float(elapsed),
+        }
+
