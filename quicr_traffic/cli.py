@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from quicr_traffic import __version__
@@ -96,46 +95,21 @@ def _load_scenario(arg: str | None):
 
 def _run(args: argparse.Namespace) -> int:
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.executors import default_workers, make_executor
-    from quicr_traffic.experiment import plan_tasks
-    from quicr_traffic.progress import Progress
-    from quicr_traffic.results import ResultStore
+    from quicr_traffic.study import run_study
 
     s = scenario_io.with_overrides(
         _load_scenario(args.scenario),
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms,
     )
     out = args.out if args.out is not None else Path("results") / s.name
-    executor = make_executor(workers=args.workers, scheduler=args.scheduler)
-    store = ResultStore(out, s, force=args.force)
-    store.prepare()  # everything above validated; only now is the directory touched
-
-    pending = store.pending()
-    total_runs = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
-    workers = args.workers or default_workers()
-    tasks = plan_tasks(s, pending=pending, workers=workers)
-    skipped = total_runs - len(pending)
-    if skipped:
-        print(f"quicr-traffic: {skipped} of {total_runs} runs already finished in {out}; running the other {len(pending)}",
-              file=sys.stderr)
-    started = time.perf_counter()
-    with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name) as bar:
-        def on_result(task, result):
-            store.save(result)
-            bar.runs_done(len(result.tables))
-
-        outcome = executor.run(tasks, on_result, bar.advance)
-    failures = store.record_failures(outcome.failures)
-    episodes, summary = store.assemble()
-    if not args.no_plots and not episodes.empty:
-        from quicr_traffic.plots import standard_figures
-
-        standard_figures(episodes, summary, out, title=s.name)
-    print(_summary_text(summary))
-    print(f"\nresults: {out}  ({time.perf_counter() - started:.1f} s)")
-    if failures is not None:
-        failed = sum(len(task.runs) for task, _, _ in outcome.failures)
-        print(f"quicr-traffic: {failed} runs failed twice; see {failures}", file=sys.stderr)
+    study = run_study(s, out, workers=args.workers, scheduler=args.scheduler, force=args.force,
+                      plots=not args.no_plots)
+    if study.skipped:
+        print(f"{study.skipped} runs were already finished in {out} and were not recomputed", file=sys.stderr)
+    print(_summary_text(study.summary))
+    print(f"\nresults: {out}  ({study.computed} runs computed in {study.seconds:.1f} s)")
+    if study.failed:
+        print(f"quicr-traffic: {study.failed} runs failed twice; see {out / 'failures.csv'}", file=sys.stderr)
         return 1
     return 0
 

@@ -57,18 +57,28 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def make_executor(*, workers: int | None = None, scheduler: str | None = None) -> Executor:
-    """The executor for ``--workers`` / ``--scheduler``."""
+TaskFn = Callable[[Task, "OnProgress | None"], TaskResult]
+
+
+def make_executor(*, workers: int | None = None, scheduler: str | None = None, task_fn: TaskFn = execute_task) -> Executor:
+    """The executor for ``--workers`` / ``--scheduler``.
+
+    ``task_fn`` computes a task; it must be importable by name (a module-level
+    function) to run in other processes.
+    """
     if workers is not None and (isinstance(workers, bool) or workers < 1):
         raise ConfigError(f"--workers must be >= 1, got {workers!r}")
     if scheduler is not None:
-        return DaskCluster(scheduler, workers=workers or default_workers())
+        return DaskCluster(scheduler, workers=workers or default_workers(), task_fn=task_fn)
     count = workers or default_workers()
-    return InProcess() if count == 1 else LocalPool(count)
+    return InProcess(task_fn) if count == 1 else LocalPool(count, task_fn)
 
 
 class InProcess:
     """Run tasks one after another in this process."""
+
+    def __init__(self, task_fn: TaskFn = execute_task):
+        self.task_fn = task_fn
 
     def run(self, tasks: Sequence[Task], on_result: OnResult, on_progress: OnProgress) -> Outcome:
         failures = []
@@ -76,7 +86,7 @@ class InProcess:
         for task in tasks:
             for attempt in range(1, ATTEMPTS + 1):
                 try:
-                    result = execute_task(task, on_progress)
+                    result = self.task_fn(task, on_progress)
                 except Exception:  # noqa: BLE001 - any failure of a run is reported, not fatal
                     if attempt == ATTEMPTS:
                         failures.append((task, attempt, traceback.format_exc()))
@@ -93,15 +103,16 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _execute_with_queue(task: Task, queue) -> TaskResult:
-    return execute_task(task, queue.put if queue is not None else None)
+def _execute_with_queue(task_fn: TaskFn, task: Task, queue) -> TaskResult:
+    return task_fn(task, queue.put)
 
 
 class LocalPool:
     """A pool of ``workers`` local processes."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, task_fn: TaskFn = execute_task):
         self.workers = workers
+        self.task_fn = task_fn
 
     def run(self, tasks: Sequence[Task], on_result: OnResult, on_progress: OnProgress) -> Outcome:
         ctx = get_context("spawn")
@@ -117,7 +128,7 @@ class LocalPool:
                 try:
                     for index in queue_of_tasks:
                         attempts[index] = attempts.get(index, 0) + 1
-                        futures[pool.submit(_execute_with_queue, tasks[index], progress)] = index
+                        futures[pool.submit(_execute_with_queue, self.task_fn, tasks[index], progress)] = index
                     queue_of_tasks = []
                     pending = set(futures)
                     while pending:
@@ -143,7 +154,7 @@ class LocalPool:
                                     failures.append((tasks[index], attempts[index], traceback.format_exc()))
                                 else:
                                     attempts[index] += 1
-                                    retry = pool.submit(_execute_with_queue, tasks[index], progress)
+                                    retry = pool.submit(_execute_with_queue, self.task_fn, tasks[index], progress)
                                     futures[retry] = index
                                     pending.add(retry)
                             else:
@@ -172,11 +183,12 @@ class DaskCluster:
         workers: worker processes of a ``local`` cluster.
     """
 
-    def __init__(self, address: str, *, workers: int):
+    def __init__(self, address: str, *, workers: int, task_fn: TaskFn = execute_task):
         if address != "local" and not address.startswith(("tcp://", "tls://")):
             raise ConfigError(f"--scheduler must be 'local' or an address like tcp://HOST:PORT, got {address!r}")
         self.address = address
         self.workers = workers
+        self.task_fn = task_fn
 
     def run(self, tasks: Sequence[Task], on_result: OnResult, on_progress: OnProgress) -> Outcome:
         try:
@@ -196,7 +208,7 @@ class DaskCluster:
         finished = 0
         try:
             # pure=False: identical tasks in two sweeps must not be deduplicated by key.
-            futures = {client.submit(execute_task, task, pure=False, retries=ATTEMPTS - 1): task for task in tasks}
+            futures = {client.submit(self.task_fn, task, None, pure=False, retries=ATTEMPTS - 1): task for task in tasks}
             for future in as_completed(futures):
                 task = futures[future]
                 if future.status == "error":

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quicr_traffic.errors import ConfigError, DependencyError
-from quicr_traffic.optimum import optimal_allocation, optimal_allocation_reachable
+from quicr_traffic.optimum import EpisodeOptimum
 from quicr_traffic.rewards import SCHEME_CODES, driver_rewards, occupancy, reward_tables, system_utility
 from quicr_traffic.road import RoadProblem, start_roads
 
@@ -222,7 +222,7 @@ def train(
     q = np.zeros((len(trial_ids), n, horizon, problem.states, problem.actions), dtype=np.float64)
     occ_out = np.empty((len(trial_ids), episodes, m), dtype=np.int64)
     opt_out = np.empty((len(trial_ids), episodes))
-    constant_optimum = optimal_allocation(n, cap, wts).value if problem.all_reachable else None
+    optimum = EpisodeOptimum(problem)
     trainer = _NumbaTrial if engine == "numba" else _NumpyTrial
 
     for tr, generator in enumerate(trial_generators(seed, trial_ids)):
@@ -232,17 +232,82 @@ def train(
             # Always draw a whole chunk, so a shorter run is a prefix of a longer one.
             draws = generator.random((DRAW_CHUNK, n, horizon + 1))[:count]
             occ_out[tr, first : first + count] = run.episodes(draws)
-            if constant_optimum is None:
+            if optimum.constant is None:
                 for e, starts in enumerate(start_roads(draws[:, :, 0], m)):
-                    opt_out[tr, first + e] = optimal_allocation_reachable(starts, horizon, cap, wts).value
+                    opt_out[tr, first + e] = optimum(starts)
             if progress is not None:
                 progress(count)
         run.finish()
-    if constant_optimum is not None:
-        opt_out[:] = constant_optimum
+    if optimum.constant is not None:
+        opt_out[:] = optimum.constant
     return TrainingResult(
         global_reward=system_utility(occ_out, cap, wts), optimum=opt_out, occupancy=occ_out, q=q
     )
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One played episode of one trial.
+
+    Attributes:
+        roads: road of each driver after each step, shape ``(n, T + 1)`` (index 0: start).
+        actions: action of each driver at each step, shape ``(n, T)``.
+        occupancy: drivers per road after the last step, shape ``(m,)``.
+        rewards: each driver's final-step reward, shape ``(n,)``.
+    """
+
+    roads: NDArray[np.int64]
+    actions: NDArray[np.int64]
+    occupancy: NDArray[np.int64]
+    rewards: NDArray[np.float64]
+
+
+def play_episode(
+    q: NDArray[np.float64],
+    u: NDArray[np.float64],
+    problem: RoadProblem,
+    config: LearningConfig,
+    code: int,
+    tables: tuple[NDArray[np.float64], NDArray[np.float64]],
+    *,
+    start: Callable[[NDArray[np.int64]], NDArray[np.int64]] | None = None,
+    move: Callable[[int, NDArray[np.int64]], NDArray[np.int64]] | None = None,
+) -> Episode:
+    """Play and learn one episode of one trial (the reference rule, vectorised over drivers).
+
+    The road model is pluggable: by default the start roads are the drawn ones
+    and a step moves each driver to the road it asked for (the abstract model).
+    The SUMO backend passes ``start`` (insert vehicles, return their lanes) and
+    ``move`` (request lanes, return the lanes SUMO put them on).
+
+    Args:
+        q: one trial's Q-table, shape ``(n, T, S, A)``, updated in place.
+        u: the episode's draws, shape ``(n, T + 1)``.
+        problem: the road problem (transition table, horizon, observation).
+        config: epsilon and alpha.
+        code: reward scheme, ``rewards.SCHEME_CODES``.
+        tables: ``rewards.reward_tables(n, ...)``.
+        start: maps drawn start roads to actual ones.
+        move: maps ``(step, requested roads)`` to actual roads after the step.
+    """
+    n, horizon, m = problem.drivers, problem.horizon, problem.m
+    agent = np.arange(n)
+    roads = np.empty((n, horizon + 1), dtype=np.int64)
+    actions = np.empty((n, horizon), dtype=np.int64)
+    drawn = start_roads(u[:, 0], m)
+    roads[:, 0] = drawn if start is None else start(drawn)
+    for t in range(horizon):
+        state = roads[:, t] if problem.observes_road else np.zeros(n, dtype=np.int64)
+        actions[:, t] = select_actions(q[agent, t, state], u[:, t + 1], config.epsilon)
+        requested = problem.next_road[roads[:, t], actions[:, t]]
+        roads[:, t + 1] = requested if move is None else move(t, requested)
+    final_occupancy = occupancy(roads[:, horizon], m)
+    rewards = driver_rewards(code, roads[:, horizon], roads[:, horizon - 1], final_occupancy, *tables)
+    states = roads if problem.observes_road else np.zeros_like(roads)
+    step_rewards = np.zeros((n, horizon))
+    step_rewards[:, -1] = rewards
+    td_update(q, states, actions, step_rewards, config.alpha)
+    return Episode(roads=roads, actions=actions, occupancy=final_occupancy, rewards=rewards)
 
 
 class _NumpyTrial:
@@ -251,32 +316,12 @@ class _NumpyTrial:
     def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
         self.problem, self.q, self.config = problem, q, config
         self.code = SCHEME_CODES[scheme]
-        self.utility, self.share = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.tables = reward_tables(problem.drivers, *problem.roads.arrays())
 
     def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
-        problem, q = self.problem, self.q
-        n, horizon, m = problem.drivers, problem.horizon, problem.m
-        agent = np.arange(n)
-        final_occupancy = np.empty((draws.shape[0], m), dtype=np.int64)
-        for e, u in enumerate(draws):
-            roads = np.empty((n, horizon + 1), dtype=np.int64)
-            actions = np.empty((n, horizon), dtype=np.int64)
-            states = np.zeros((n, horizon + 1), dtype=np.int64)
-            roads[:, 0] = start_roads(u[:, 0], m)
-            for t in range(horizon):
-                if problem.observes_road:
-                    states[:, t] = roads[:, t]
-                actions[:, t] = select_actions(q[agent, t, states[:, t]], u[:, t + 1], self.config.epsilon)
-                roads[:, t + 1] = problem.next_road[roads[:, t], actions[:, t]]
-            if problem.observes_road:
-                states[:, horizon] = roads[:, horizon]
-            final_occupancy[e] = occupancy(roads[:, horizon], m)
-            rewards = np.zeros((n, horizon))
-            rewards[:, -1] = driver_rewards(
-                self.code, roads[:, horizon], roads[:, horizon - 1], final_occupancy[e], self.utility, self.share
-            )
-            td_update(q, states, actions, rewards, self.config.alpha)
-        return final_occupancy
+        return np.stack([
+            play_episode(self.q, u, self.problem, self.config, self.code, self.tables).occupancy for u in draws
+        ])
 
     def finish(self) -> None:
         """Nothing is pending: every episode's updates were applied in :meth:`episodes`."""

@@ -36,6 +36,30 @@ class Optimum:
     occupancy: NDArray[np.int64]
 
 
+class EpisodeOptimum:
+    """``G*`` of each episode of a road problem, as performance's denominator.
+
+    When every road is reachable within the horizon the optimum is one number,
+    computed once; otherwise it depends on where the drivers started.
+
+    Args:
+        problem: a :class:`quicr_traffic.road.RoadProblem`.
+    """
+
+    def __init__(self, problem):
+        self.problem = problem
+        self.capacity, self.weight = problem.roads.arrays()
+        self.constant = (
+            optimal_allocation(problem.drivers, self.capacity, self.weight).value if problem.all_reachable else None
+        )
+
+    def __call__(self, start_road: ArrayLike) -> float:
+        """``G*`` for drivers starting on ``start_road``, shape ``(n,)``."""
+        if self.constant is not None:
+            return self.constant
+        return optimal_allocation_reachable(start_road, self.problem.horizon, self.capacity, self.weight).value
+
+
 def optimal_allocation(drivers: int, capacity: ArrayLike, weight: ArrayLike) -> Optimum:
     """Exact optimum when every driver may use every road.
 

@@ -325,6 +325,15 @@ class SumoHighway:
         return tuple(self._lane_ids)
 
     @property
+    def sumo_version(self) -> str:
+        """SUMO's version string, e.g. ``"SUMO 1.28.0"``."""
+        self._check_open("sumo_version")
+        try:
+            return str(self._api.getVersion()[1])
+        except self._errors as exc:
+            raise self._failure(exc, "sumo_version") from exc
+
+    @property
     def sumo(self) -> ModuleType | Any:
         """The raw ``libsumo`` module or TraCI connection, for inspection.
 

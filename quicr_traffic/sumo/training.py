@@ -1,0 +1,130 @@
+"""Learning on the SUMO highway: the same learners and reward layer, SUMO as the road model.
+
+A run trains one algorithm for one seed. Each episode:
+
+1. the start lanes are drawn exactly as in the abstract model (same stream:
+   trial ``seed`` of the run seed), and the vehicles are inserted there
+   (``SumoHighway.reset`` reuses the running simulation through ``load``);
+2. at each of the ``T`` decision steps the learners pick stay / lane -1 /
+   lane +1 (or any lane in the single-step problem) with the abstract model's
+   rule and draws; the requested lanes go to SUMO, which may refuse or delay a
+   change. **The state is the lane SUMO actually reports.**
+3. the occupancy SUMO reports after the last step goes into
+   ``rewards.driver_rewards`` — the very function the abstract engines use —
+   and the TD(0) updates follow (:func:`quicr_traffic.learners.play_episode`).
+
+If SUMO completed every requested change, a run would reproduce the abstract
+run of the same seed exactly; the gap between the two is what real traffic
+dynamics cost. Requested and completed shifts are counted per episode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from quicr_traffic.experiment import episode_table
+from quicr_traffic.learners import DRAW_CHUNK, play_episode, scheme_for, trial_generators
+from quicr_traffic.optimum import EpisodeOptimum
+from quicr_traffic.rewards import SCHEME_CODES, reward_tables, system_utility
+from quicr_traffic.sumo.config import SumoConfig
+from quicr_traffic.sumo.highway import SumoHighway
+
+#: Spawn-key component that separates SUMO's seeds from the learners' draws.
+_SUMO_STREAM = 0x5E5E
+
+
+def sumo_seeds(run_seed: int, seed: int, episodes: int) -> np.ndarray:
+    """SUMO ``--seed`` for the start and for each episode's reload, derived from the run seed.
+
+    Returns:
+        ``episodes + 1`` ints in ``[0, 2**31)``; index 0 starts SUMO.
+    """
+    sequence = np.random.SeedSequence(entropy=int(run_seed), spawn_key=(int(seed), _SUMO_STREAM))
+    return (sequence.generate_state(episodes + 1, dtype=np.uint32) >> 1).astype(np.int64)
+
+
+def sumo_config(s) -> SumoConfig:
+    """The backend configuration of a scenario's ``[sumo]`` table."""
+    sm = s.sumo
+    return SumoConfig(
+        network=s.network_path(),
+        edge=sm.edge,
+        decision_interval=sm.decision_interval,
+        lane_change_duration=sm.lane_change_duration,
+        step_length=sm.step_length,
+        background_vehicles=sm.background_vehicles,
+        gui=sm.gui,
+    )
+
+
+def run_sumo(
+    s, algorithm: str, drivers: int, seed: int, *, progress: Callable[[int], None] | None = None,
+    use_traci: bool = False,
+) -> tuple[pd.DataFrame, str]:
+    """Train one algorithm for one seed on SUMO.
+
+    Args:
+        s: a resolved :class:`quicr_traffic.scenario.Scenario` with ``model = "sumo"``.
+        algorithm: ``q``, ``local``, ``quicr``, ``dl`` or ``per_driver``.
+        drivers: number of agent vehicles.
+        seed: trial index (the study's seed column).
+        progress: called with 1 after each episode.
+        use_traci: drive SUMO over TraCI instead of libsumo (for comparisons).
+
+    Returns:
+        The run's episode table (with the SUMO measure columns) and SUMO's version string.
+    """
+    problem = s.problem(drivers)
+    config = s.learning_config()
+    episodes = s.learning.episodes
+    capacity, weight = problem.roads.arrays()
+    code = SCHEME_CODES[scheme_for(algorithm)]
+    tables = reward_tables(drivers, capacity, weight)
+    optimum = EpisodeOptimum(problem)
+    (generator,) = trial_generators(s.learning.seed, [seed])
+    seeds = sumo_seeds(s.learning.seed, seed, episodes)
+
+    n, horizon, m = drivers, problem.horizon, problem.m
+    q = np.zeros((n, horizon, problem.states, problem.actions))
+    occupancy = np.empty((episodes, m), dtype=np.int64)
+    opt = np.empty(episodes)
+    measures = {key: np.zeros(episodes) for key in ("requested_shifts", "completed_shifts", "mean_speed",
+                                                   "time_loss", "collisions", "teleports")}
+    with SumoHighway(sumo_config(s), roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
+        version = highway.sumo_version
+        for first in range(0, episodes, DRAW_CHUNK):
+            # The same draws, chunk by chunk, as the abstract engines consume.
+            draws = generator.random((DRAW_CHUNK, n, horizon + 1))
+            for offset in range(min(DRAW_CHUNK, episodes - first)):
+                e = first + offset
+                shifts = [0, 0]
+
+                def start(lanes, e=e):
+                    return highway.reset(lanes, episode_seed=int(seeds[e + 1]))
+
+                def move(t, requested, shifts=shifts):
+                    step = highway.step(requested)
+                    shifts[0] += step.requested
+                    shifts[1] += step.completed
+                    return step.lanes
+
+                played = play_episode(q, draws[offset], problem, config, code, tables, start=start, move=move)
+                occupancy[e] = played.occupancy
+                opt[e] = optimum(played.roads[:, 0])
+                traffic = highway.episode_measures()
+                measures["requested_shifts"][e], measures["completed_shifts"][e] = shifts
+                for key in ("mean_speed", "time_loss", "collisions", "teleports"):
+                    measures[key][e] = traffic[key]
+                if progress is not None:
+                    progress(1)
+    for key in ("requested_shifts", "completed_shifts", "collisions", "teleports"):
+        measures[key] = measures[key].astype(np.int64)
+    table = episode_table(
+        model="sumo", algorithm=algorithm, drivers=drivers, seed=seed,
+        global_reward=system_utility(occupancy, capacity, weight), optimum=opt, occupancy=occupancy,
+        extra=measures,
+    )
+    return table, version
