@@ -12,7 +12,10 @@ Scenario: ``highway9``, episodes of ``T = 8`` decision steps, decision interval
   work SUMO itself does for lane changes from the backend's own cost.
 * ``backend``: :class:`~quicr_traffic.sumo.SumoHighway` on libsumo, random
   targets ``clip(lane + U{-1,0,1}, 0, 8)`` from a numpy Generator, lanes read back.
-* ``traci``: ``backend`` with ``use_traci=True`` (headless ``sumo`` over TraCI).
+* ``learning``: the whole learning loop of ``quicr_traffic.sumo.training``
+  (QUICR learners, reward layer, TD updates) on ``backend``.
+* ``traci`` / ``traci+learning``: ``backend`` / ``learning`` with ``use_traci=True``
+  (headless ``sumo`` over TraCI).
 
 libsumo holds one simulation per process, so each worker runs in its own
 subprocess (this script calling itself with ``--worker``); inside the libsumo
@@ -142,6 +145,50 @@ def run_backend(drivers: int, episodes: int, seed0: int, use_traci: bool) -> dic
     }
 
 
+def run_learning(drivers: int, episodes: int, seed0: int, use_traci: bool) -> dict[str, Any]:
+    """The full learning loop of ``quicr_traffic.sumo.training`` (QUICR learners, reward layer,
+    TD updates) on SumoHighway; returns per-decision and per-reset wall times (s).
+
+    A decision step's time is the episode's wall time without its reset, over ``T``:
+    action choice, lane requests, simulation, lane reads, and the episode's share of
+    the reward and TD-update work.
+    """
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.learners import LearningConfig, play_episode, trial_generators
+    from quicr_traffic.rewards import SCHEME_CODES, reward_tables
+    from quicr_traffic.sumo import SumoConfig, SumoHighway
+
+    s = scenario_io.with_overrides(scenario_io.builtin("sumo_highway"), drivers=(drivers,))
+    problem = s.problem(drivers)
+    tables = reward_tables(drivers, *problem.roads.arrays())
+    q = np.zeros((drivers, T, problem.states, problem.actions))
+    (generator,) = trial_generators(seed0, [0])
+    cfg = SumoConfig(
+        network=NETWORK, decision_interval=DECISION_INTERVAL,
+        lane_change_duration=LANE_CHANGE_DURATION, step_length=STEP_LENGTH,
+    )
+    step_times, reset_times = [], []
+    with SumoHighway(cfg, roads=ROADS, drivers=drivers, seed=1, use_traci=use_traci) as hw:
+        for ep in range(episodes):
+            seed = seed0 + ep
+            reset_time = []
+
+            def start(lanes, seed=seed, reset_time=reset_time):
+                t = time.perf_counter()
+                actual = hw.reset(lanes, episode_seed=seed)
+                reset_time.append(time.perf_counter() - t)
+                return actual
+
+            u = generator.random((drivers, T + 1))
+            t = time.perf_counter()
+            play_episode(q, u, problem, LearningConfig(), SCHEME_CODES["quicr"], tables,
+                         start=start, move=lambda step, requested: hw.step(requested).lanes)
+            episode = time.perf_counter() - t
+            reset_times.append(reset_time[0])
+            step_times.append((episode - reset_time[0]) / T)
+    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+
+
 def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:
     """Run one worker's repetitions; ``kind`` is ``libsumo`` or ``traci``."""
     out: dict[str, list[dict[str, Any]]] = {}
@@ -153,9 +200,13 @@ def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[
                 "raw": run_raw(drivers, episodes, seed0, lane_commands=False),
                 "raw+lc": run_raw(drivers, episodes, seed0, lane_commands=True),
                 "backend": run_backend(drivers, episodes, seed0, use_traci=False),
+                "learning": run_learning(drivers, episodes, seed0, use_traci=False),
             }
         else:
-            results = {"traci": run_backend(drivers, episodes, seed0, use_traci=True)}
+            results = {
+                "traci": run_backend(drivers, episodes, seed0, use_traci=True),
+                "traci+learning": run_learning(drivers, episodes, seed0, use_traci=True),
+            }
         if rep:
             for name, res in results.items():
                 out.setdefault(name, []).append(res)
@@ -202,19 +253,22 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"highway9, T={T} decisions x {DECISION_INTERVAL:g} s, step {STEP_LENGTH:g} s; "
           f"median of {a.reps} reps x {a.episodes} episodes; ms per decision step")
-    head = (f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'backend':>8} {'traci':>8} "
-            f"{'ovh b/a':>8} {'ovh b/a+lc':>10} {'traci/b':>8} {'reset b':>8} {'reset tr':>9} "
+    head = (f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'backend':>8} {'learning':>8} {'traci+l':>8} "
+            f"{'ovh l/raw':>9} {'ovh b/raw':>9} {'traci/lib':>9} {'reset b':>8} {'reset tr':>9} "
             f"{'done/req':>8} {'col+tel':>7}")
     print(head)
     for n, med, rst, frac, bad in rows:
         print(
             f"{n:>7} {med['raw'] * 1e3:>8.3f} {med['raw+lc'] * 1e3:>8.3f} "
-            f"{med['backend'] * 1e3:>8.3f} {med['traci'] * 1e3:>8.3f} "
-            f"{(med['backend'] - med['raw']) / med['raw']:>8.1%} "
-            f"{(med['backend'] - med['raw+lc']) / med['raw+lc']:>10.1%} "
-            f"{med['traci'] / med['backend']:>8.1f} {rst['backend'] * 1e3:>8.1f} "
+            f"{med['backend'] * 1e3:>8.3f} {med['learning'] * 1e3:>8.3f} {med['traci+learning'] * 1e3:>8.3f} "
+            f"{(med['learning'] - med['raw']) / med['raw']:>9.1%} "
+            f"{(med['backend'] - med['raw']) / med['raw']:>9.1%} "
+            f"{med['traci+learning'] / med['learning']:>9.1f} {rst['backend'] * 1e3:>8.1f} "
             f"{rst['traci'] * 1e3:>9.1f} {frac:>8.1%} {bad:>7d}"
         )
+    print("raw: plain libsumo stepping; raw+lc: plus random changeLane; backend: SumoHighway with random")
+    print("targets; learning: the QUICR learning loop on SumoHighway (libsumo); traci+l: the same over TraCI.")
+    print("ovh l/raw is the learning system's overhead per decision step over raw libsumo stepping.")
     if a.json:
         a.json.write_text(json.dumps(everything, indent=1))
     return 0

@@ -344,6 +344,19 @@ def _validate(s: Scenario) -> None:
             fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
         if not s.network_path().is_file():
             raise ScenarioError(f"[sumo].network: SUMO network file {str(s.network_path())!r} does not exist")
+        # Read the network now (sumolib, no simulation), so that a net that cannot
+        # hold the road set fails here, before any output is written.
+        from quicr_traffic.sumo.network import read_edge
+
+        try:
+            edge = read_edge(s.network_path(), sm.edge)
+        except ConfigError as exc:
+            raise ScenarioError(f"[sumo].{exc}") from None
+        if edge.lanes < len(r.capacity):
+            raise ScenarioError(
+                f"[sumo].network: edge {sm.edge!r} of {str(s.network_path())!r} has {edge.lanes} lanes, "
+                f"fewer than the {len(r.capacity)} roads of [roads].capacity"
+            )
 
 
 # --------------------------------------------------------------------------- overrides and writing
