@@ -67,9 +67,9 @@ class LearningConfig:
     alpha: float = 0.5
 
     def __post_init__(self) -> None:
-        if not isinstance(self.epsilon, (int, float)) or not 0.0 <= self.epsilon <= 1.0:
+        if isinstance(self.epsilon, bool) or not isinstance(self.epsilon, (int, float)) or not 0.0 <= self.epsilon <= 1.0:
             raise ConfigError(f"epsilon must be in [0, 1], got {self.epsilon!r}")
-        if not isinstance(self.alpha, (int, float)) or not 0.0 < self.alpha <= 1.0:
+        if isinstance(self.alpha, bool) or not isinstance(self.alpha, (int, float)) or not 0.0 < self.alpha <= 1.0:
             raise ConfigError(f"alpha must be in (0, 1], got {self.alpha!r}")
 
 
@@ -170,6 +170,9 @@ def trial_seeds(seed: int, trial_indices: Sequence[int]) -> list[np.random.SeedS
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
+    for i in trial_indices:
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or i < 0:
+            raise ConfigError(f"trials must be integer indices >= 0, got {i!r}")
     return [np.random.SeedSequence(entropy=int(seed), spawn_key=(int(i),)) for i in trial_indices]
 
 

@@ -91,8 +91,8 @@ def optimal_allocation_reachable(
         raise ConfigError("start_road must hold at least one driver")
     if starts.min() < 0 or starts.max() >= m:
         raise ConfigError(f"start_road indices must lie in [0, {m})")
-    if horizon < 1:
-        raise ConfigError(f"horizon must be >= 1, got {horizon}")
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
     if horizon >= m - 1:
         return _block_dp(starts.size, cap, wts, block_ok=None)
 

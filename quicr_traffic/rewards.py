@@ -267,28 +267,30 @@ def agent_rewards(
         _validate_scheme(scheme)
         cap, wts = validate_roads(capacity, weight)
         road = _validate_road_index("road", road, cap.size)
-        if scheme == "dl":
-            if prev_road is None:
-                raise ConfigError("prev_road is required for the 'dl' scheme")
+        if prev_road is not None:
             prev_road = _validate_road_index("prev_road", prev_road, cap.size)
             if prev_road.shape != road.shape:
                 raise ConfigError(f"prev_road shape {prev_road.shape} differs from road shape {road.shape}")
+        elif scheme == "dl":
+            raise ConfigError("prev_road is required for the 'dl' scheme")
     else:
         cap = np.asarray(capacity, dtype=np.float64)
         wts = np.asarray(weight, dtype=np.float64)
         road = np.asarray(road, dtype=np.int64)
     m = cap.size
     if k is None:
-        k = occupancy(road, m)
-    k = np.asarray(k, dtype=np.float64)
-    if validate and k.shape != road.shape[:-1] + (m,):
-        raise ConfigError(f"k must have shape {road.shape[:-1] + (m,)}, got {k.shape}")
+        counts = occupancy(road, m)
+    else:
+        given = np.asarray(k)
+        counts = np.rint(given).astype(np.int64)
+        if validate:
+            if given.shape != road.shape[:-1] + (m,):
+                raise ConfigError(f"k must have shape {road.shape[:-1] + (m,)}, got {given.shape}")
+            if not np.array_equal(counts, given):
+                raise ConfigError("k must hold whole vehicle counts")
+            if not np.array_equal(counts, occupancy(road, m)):
+                raise ConfigError(f"k = {given.tolist()} does not count the drivers' roads (road)")
     prev = road if prev_road is None else np.asarray(prev_road, dtype=np.int64)
-    counts = np.rint(k).astype(np.int64)
-    if validate and not np.array_equal(counts, k):
-        raise ConfigError("k must hold whole vehicle counts")
-    if validate and np.any(counts > road.shape[-1]):
-        raise ConfigError(f"k counts more vehicles than the {road.shape[-1]} drivers given")
     if tables is None:
         tables = reward_tables(int(counts.max(initial=0)), cap, wts)
     utility, share = tables
@@ -299,7 +301,7 @@ def agent_rewards(
         driver_rewards(code, r, p, c, utility, share)
         for r, p, c in zip(road.reshape(-1, road.shape[-1]), prev.reshape(-1, road.shape[-1]), counts.reshape(-1, m))
     ]
-    return np.stack(rows).reshape(road.shape)
+    return np.stack(rows).reshape(road.shape) if rows else np.zeros(road.shape)
 
 
 def step_rewards(
@@ -328,11 +330,9 @@ def step_rewards(
     Returns:
         Shape ``(..., n)``.
     """
-    if horizon < 1:
-        raise ConfigError(f"horizon must be >= 1, got {horizon}")
-    if not 0 <= step < horizon:
-        raise ConfigError(f"step must be in [0, {horizon}), got {step}")
-    if step < horizon - 1:
-        _validate_scheme(scheme)
-        return np.zeros(np.shape(road), dtype=np.float64)
-    return agent_rewards(scheme, road, prev_road, capacity, weight, k=k)
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
+    if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not 0 <= step < horizon:
+        raise ConfigError(f"step must be an integer in [0, {horizon}), got {step!r}")
+    rewards = agent_rewards(scheme, road, prev_road, capacity, weight, k=k)  # validates at every step
+    return rewards if step == horizon - 1 else np.zeros_like(rewards)
