@@ -89,6 +89,8 @@ def _load_scenario(arg: str | None):
         return scenario_io.builtin(scenario_io.DEFAULT_SCENARIO)
     path = Path(arg)
     if path.suffix == ".toml" or path.exists() or "/" in arg:
+        if not path.exists() and path.stem in {p.stem for p in scenario_io.builtin_paths()}:
+            raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
         return scenario_io.load(path)
     return scenario_io.builtin(arg)
 
@@ -105,13 +107,17 @@ def _run(args: argparse.Namespace) -> int:
     study = run_study(s, out, workers=args.workers, scheduler=args.scheduler, force=args.force,
                       plots=not args.no_plots)
     if study.skipped:
-        print(f"{study.skipped} runs were already finished in {out} and were not recomputed", file=sys.stderr)
+        print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)
     print(_summary_text(study.summary))
-    print(f"\nresults: {out}  ({study.computed} runs computed in {study.seconds:.1f} s)")
+    print(f"\nresults: {out}  ({_runs(study.computed)} computed in {study.seconds:.1f} s)")
     if study.failed:
-        print(f"quicr-traffic: {study.failed} runs failed twice; see {out / 'failures.csv'}", file=sys.stderr)
+        print(f"quicr-traffic: {_runs(study.failed)} failed twice; see {out / 'failures.csv'}", file=sys.stderr)
         return 1
     return 0
+
+
+def _runs(count: int) -> str:
+    return f"{count} run" if count == 1 else f"{count} runs"
 
 
 def _summary_text(summary) -> str:

@@ -116,54 +116,81 @@ class LocalPool:
 
     def run(self, tasks: Sequence[Task], on_result: OnResult, on_progress: OnProgress) -> Outcome:
         ctx = get_context("spawn")
-        attempts: dict[int, int] = {}
+        attempts = [0] * len(tasks)
         failures: list[tuple[Task, int, str]] = []
         finished = 0
-        queue_of_tasks = list(range(len(tasks)))
+        todo = list(range(len(tasks)))
         with ctx.Manager() as manager:
             progress = manager.Queue()
-            while queue_of_tasks:
+            while todo:
+                # A new pool per round: a worker that died (killed, out of memory, a crash
+                # inside SUMO) breaks the whole pool, and its unfinished tasks go to the next.
                 pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_worker_init)
-                futures: dict[Future, int] = {}
                 try:
-                    for index in queue_of_tasks:
-                        attempts[index] = attempts.get(index, 0) + 1
-                        futures[pool.submit(_execute_with_queue, self.task_fn, tasks[index], progress)] = index
-                    queue_of_tasks = []
-                    pending = set(futures)
-                    while pending:
-                        done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                        _drain(progress, on_progress)
-                        for future in done:
-                            index = futures[future]
-                            try:
-                                result = future.result()
-                            except BrokenProcessPool:
-                                # A worker died (killed, out of memory, a crash in SUMO): the
-                                # pool is unusable, so every unfinished task goes to a new one.
-                                lost = [index] + [futures[f] for f in pending]
-                                pending = set()
-                                for i in lost:
-                                    if attempts[i] >= ATTEMPTS:
-                                        failures.append((tasks[i], attempts[i], "worker process lost (BrokenProcessPool)"))
-                                    else:
-                                        queue_of_tasks.append(i)
-                                break
-                            except Exception:  # noqa: BLE001
-                                if attempts[index] >= ATTEMPTS:
-                                    failures.append((tasks[index], attempts[index], traceback.format_exc()))
-                                else:
-                                    attempts[index] += 1
-                                    retry = pool.submit(_execute_with_queue, self.task_fn, tasks[index], progress)
-                                    futures[retry] = index
-                                    pending.add(retry)
-                            else:
-                                on_result(tasks[index], result)
-                                finished += 1
-                    _drain(progress, on_progress)
+                    todo, done_now, failed_now = self._round(pool, tasks, todo, attempts, progress, on_result, on_progress)
+                    finished += done_now
+                    failures += failed_now
+                except BaseException:
+                    _terminate(pool)
+                    raise
                 finally:
                     pool.shutdown(wait=True, cancel_futures=True)
         return Outcome(finished, failures)
+
+    def _round(self, pool, tasks, todo, attempts, progress, on_result, on_progress):
+        futures: dict[Future, int] = {}
+
+        def submit(index: int) -> Future:
+            attempts[index] += 1
+            future = pool.submit(_execute_with_queue, self.task_fn, tasks[index], progress)
+            futures[future] = index
+            return future
+
+        for index in todo:
+            submit(index)
+        pending = set(futures)
+        lost: list[int] = []
+        finished = 0
+        failures = []
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            _drain(progress, on_progress)
+            for future in done:
+                index = futures[future]
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    lost.append(index)
+                except Exception:  # noqa: BLE001 - a failing run is reported, not fatal
+                    if attempts[index] >= ATTEMPTS:
+                        failures.append((tasks[index], attempts[index], traceback.format_exc()))
+                    elif lost:  # the pool is broken: retry in the next round
+                        lost.append(index)
+                    else:
+                        pending.add(submit(index))
+                else:
+                    on_result(tasks[index], result)
+                    finished += 1
+            if lost:
+                # Every future still pending is lost with the pool; collect them all.
+                lost += [futures[f] for f in pending]
+                pending = set()
+        _drain(progress, on_progress)
+        retry = []
+        for index in lost:
+            if attempts[index] >= ATTEMPTS:
+                failures.append((tasks[index], attempts[index], "worker process lost (BrokenProcessPool)"))
+            else:
+                retry.append(index)
+        return retry, finished, failures
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    # On Ctrl-C, stop the workers now instead of letting their tasks run to the end
+    # (a SUMO run can take minutes); finished runs were saved as they came in.
+    # ProcessPoolExecutor has no public terminate, hence the private attribute.
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.terminate()
 
 
 def _drain(queue, on_progress: OnProgress) -> None:

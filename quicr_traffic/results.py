@@ -91,7 +91,11 @@ class ResultStore:
         if config.exists():
             try:
                 previous = scenario_io.load(config).digest()
-            except ScenarioError:
+            except ScenarioError as exc:
+                if not self.force:
+                    raise ScenarioError(
+                        f"{self.out}: its {CONFIG} cannot be read ({exc}); use another --out, or --force to replace it"
+                    ) from None
                 previous = None
             if previous != self.digest:
                 if not self.force:
@@ -104,7 +108,8 @@ class ResultStore:
             if not self.force:
                 raise ScenarioError(f"{self.out}: exists and is not a quicr-traffic results directory; use another --out")
         (self.out / RUNS).mkdir(parents=True, exist_ok=True)
-        header = f"# Resolved scenario, written by quicr-traffic {__version__}.\n# Rerun: quicr-traffic run {config}\n"
+        header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
+                  f"# Rerun: quicr-traffic run {config.resolve()}\n")
         atomic_write_text(config, header + scenario_io.to_toml(self.scenario))
         (self.out / FAILURES).unlink(missing_ok=True)
 
@@ -152,7 +157,8 @@ class ResultStore:
                 "seed": run.seed,
                 "run_seed": self.scenario.learning.seed,
                 **result.provenance,
-                "task_seconds": round(result.seconds, 3),
+                # A task may batch several runs; each is charged its share of the task's time.
+                "seconds": round(result.seconds / len(result.tables), 4),
                 "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             }
             lines = [f"{key} = {scenario_io.toml_value(value)}" for key, value in meta.items()]
@@ -208,7 +214,10 @@ def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     episodes_path = out / EPISODES
     if not episodes_path.is_file():
         raise ScenarioError(f"{out}: no {EPISODES} here; is it a quicr-traffic results directory?")
-    episodes = pd.read_csv(episodes_path)
+    try:
+        episodes = pd.read_csv(episodes_path)
+    except pd.errors.EmptyDataError:
+        raise ScenarioError(f"{out}: {EPISODES} holds no runs: none finished (see {FAILURES} if it exists)") from None
     summary_path = out / SUMMARY
     summary = pd.read_csv(summary_path) if summary_path.is_file() else summarize(episodes)
     return episodes, summary

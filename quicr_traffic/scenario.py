@@ -4,8 +4,8 @@ A scenario describes one experiment completely. Every key is checked: an
 unknown key, a wrong type or an out-of-range value raises
 :class:`~quicr_traffic.errors.ScenarioError` whose message names the file, the
 key, the value and what was expected. ``to_toml`` writes the fully resolved
-scenario, which ``loads`` reads back to an equal object (the CLI stores it as
-``config.toml`` so that a run can be reproduced bit for bit).
+scenario, which ``loads`` reads back to an equal object with the same digest (the CLI stores
+it as ``config.toml`` so that a run can be reproduced bit for bit).
 """
 
 from __future__ import annotations
@@ -42,6 +42,12 @@ class RoadsSection:
     """Multiply capacities by ``drivers / reference_drivers`` (the seed's scaling)."""
     reference_drivers: int = REFERENCE_DRIVERS
     """Driver count at which ``capacity`` holds unscaled, >= 1."""
+
+    def __post_init__(self) -> None:
+        # Floats whether the values came from the defaults or a file, so that equal
+        # scenarios serialise, and hash, identically.
+        object.__setattr__(self, "capacity", tuple(float(c) for c in self.capacity))
+        object.__setattr__(self, "weight", tuple(float(w) for w in self.weight))
 
     def road_set(self, drivers: int) -> RoadSet:
         """The road set for ``drivers`` drivers, scaled if asked."""
@@ -92,7 +98,7 @@ class SumoSection:
     """``[sumo]``: only for ``model = "sumo"``; see :class:`quicr_traffic.sumo.SumoConfig`."""
 
     network: str = "../networks/highway9.net.xml"
-    """SUMO ``.net.xml``; a relative path is relative to the scenario file."""
+    """SUMO ``.net.xml``; a relative path is relative to the scenario file (resolved on loading)."""
     edge: str = "highway"
     """Edge id the vehicles drive on; needs at least as many lanes as roads."""
     decision_interval: float = 10.0
@@ -227,6 +233,11 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
     model = top.get("model", "abstract")
     if model == "sumo" and "sumo" not in sections:
         sections["sumo"] = SumoSection()
+    if "sumo" in sections and source is not None and not Path(sections["sumo"].network).is_absolute():
+        # Resolve against the file now, so that the scenario, its TOML and its digest
+        # do not depend on where it was read from.
+        network = (Path(source).parent / sections["sumo"].network).resolve()
+        sections["sumo"] = replace(sections["sumo"], network=str(network))
     return Scenario(**top, **sections, source=source)
 
 
@@ -300,6 +311,8 @@ def _validate(s: Scenario) -> None:
             fail("[roads].weight", list(r.weight), "every weight >= 0")
     if r.reference_drivers < 1:
         fail("[roads].reference_drivers", r.reference_drivers, "an integer >= 1")
+    if not s.drivers.count:
+        fail("[drivers].count", [], "at least one driver count")
     for n in s.drivers.count:
         if n < 1:
             fail("[drivers].count", n, "driver counts >= 1")
@@ -401,6 +414,9 @@ def to_toml(s: Scenario) -> str:
     return "\n".join(lines) + "\n"
 
 
+_TOML_ESCAPES: Final = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
 def toml_value(value: Any) -> str:
     """One TOML value (string, number, boolean or list of them)."""
     if isinstance(value, bool):
@@ -408,7 +424,8 @@ def toml_value(value: Any) -> str:
     if isinstance(value, (int, float)):
         return repr(value)
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_TOML_ESCAPES.get(ch, ch if ch.isprintable() or ch == " " else f"\\u{ord(ch):04X}")
+                             for ch in value) + '"'
     if isinstance(value, (tuple, list)):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
     raise TypeError(f"cannot write {value!r} as TOML")

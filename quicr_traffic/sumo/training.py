@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from quicr_traffic.experiment import episode_table
-from quicr_traffic.learners import DRAW_CHUNK, play_episode, scheme_for, trial_generators
+from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_generators
 from quicr_traffic.optimum import EpisodeOptimum
 from quicr_traffic.rewards import SCHEME_CODES, reward_tables, system_utility
 from quicr_traffic.sumo.config import SumoConfig
@@ -62,7 +62,7 @@ def sumo_config(s) -> SumoConfig:
 
 def run_sumo(
     s, algorithm: str, drivers: int, seed: int, *, progress: Callable[[int], None] | None = None,
-    use_traci: bool = False,
+    use_traci: bool = False, on_episode: Callable[[int, Episode], None] | None = None,
 ) -> tuple[pd.DataFrame, str]:
     """Train one algorithm for one seed on SUMO.
 
@@ -73,6 +73,8 @@ def run_sumo(
         seed: trial index (the study's seed column).
         progress: called with 1 after each episode.
         use_traci: drive SUMO over TraCI instead of libsumo (for comparisons).
+        on_episode: called with ``(episode index, Episode)`` after each episode, e.g. to
+            collect the lanes SUMO produced for an analysis.
 
     Returns:
         The run's episode table (with the SUMO measure columns) and SUMO's version string.
@@ -118,6 +120,8 @@ def run_sumo(
                 measures["requested_shifts"][e], measures["completed_shifts"][e] = shifts
                 for key in ("mean_speed", "time_loss", "collisions", "teleports"):
                     measures[key][e] = traffic[key]
+                if on_episode is not None:
+                    on_episode(e, played)
                 if progress is not None:
                     progress(1)
     for key in ("requested_shifts", "completed_shifts", "collisions", "teleports"):

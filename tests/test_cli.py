@@ -1,0 +1,483 @@
+"""CLI smoke runs of ``quicr-traffic`` through ``subprocess``, with tiny budgets.
+
+Each run is ``python -m quicr_traffic.cli ...`` in a temporary directory with
+PYTHONPATH at the repository root, so the subprocess imports this checkout.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from quicr_traffic import scenario as sio
+from quicr_traffic.experiment import EPISODE_COLUMNS
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = ["--seeds", "2", "--episodes", "30", "--algorithms", "q,quicr", "--workers", "1"]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def cli_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO)
+    env.pop("PYTHONWARNINGS", None)
+    return env
+
+
+def cli(*args, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+    """Run ``quicr-traffic ARGS`` in ``cwd``; returns the finished process (text output)."""
+    return subprocess.run(
+        [sys.executable, "-m", "quicr_traffic.cli", *map(str, args)],
+        cwd=cwd, env=cli_env(), capture_output=True, text=True, timeout=timeout,
+    )
+
+
+def assert_ok(proc: subprocess.CompletedProcess) -> None:
+    assert proc.returncode == 0, f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    assert "Traceback" not in proc.stderr
+
+
+def assert_user_error(proc: subprocess.CompletedProcess, *needles: str) -> str:
+    """Exit 2, one ``quicr-traffic: error:`` line on stderr naming every needle, no traceback."""
+    assert proc.returncode == 2, f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    line = lines[0]
+    assert line.startswith("quicr-traffic: error: "), line
+    for needle in needles:
+        assert needle in line, f"{needle!r} not in {line!r}"
+    assert proc.stdout == ""
+    return line
+
+
+def no_progress_bar(stderr: str) -> bool:
+    """True when ``stderr`` shows no trace of a tqdm bar."""
+    return "\r" not in stderr and "ep/s" not in stderr and "%|" not in stderr and "runs 0/" not in stderr
+
+
+def run_mtimes(out: Path) -> dict[str, int]:
+    return {p.name: p.stat().st_mtime_ns for p in sorted((out / "runs").iterdir())}
+
+
+def config_body(path: Path) -> str:
+    """config.toml without its comment header (which names the directory)."""
+    return "".join(line for line in path.read_text().splitlines(keepends=True) if not line.startswith("#"))
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """One tiny run of the default scenario: ``run traffic_50 --seeds 2 --episodes 30 --algorithms q,quicr``."""
+    cwd = tmp_path_factory.mktemp("smoke")
+    proc = cli("run", "traffic_50", "--out", "A", *TINY, cwd=cwd)
+    assert_ok(proc)
+    return cwd, cwd / "A", proc
+
+
+def copy_of(out: Path, tmp_path: Path) -> Path:
+    """A private copy of a results directory (mtimes kept) for tests that change it."""
+    dest = tmp_path / out.name
+    shutil.copytree(out, dest)
+    return dest
+
+
+# --------------------------------------------------------------------------- B: bad input
+
+
+def _write(tmp_path: Path, name: str, text: str) -> str:
+    (tmp_path / name).write_text(text, encoding="utf-8")
+    return name
+
+
+BAD_FILES = {
+    "malformed": ("[learning\nepisodes = 30\n", ["malformed TOML", "line 1"]),
+    "unknown_key": ("[roads]\ncapacty = [1, 2]\n", ["[roads].capacty"]),
+    "unknown_top_key": ('name = "x"\nepisodes = 30\n', ["'episodes'"]),
+    "wrong_type": ('[learning]\nepisodes = "ten"\n', ["[learning].episodes", "'ten'"]),
+    "capacity_not_positive": ("[roads]\ncapacity = [10, 0, 5]\nweight = [1, 1, 1]\n", ["[roads].capacity", "> 0"]),
+    "length_mismatch": ("[roads]\ncapacity = [10, 20, 30]\nweight = [1, 2]\n", ["[roads].weight", "[roads].capacity"]),
+    "unknown_algorithm": ('[learning]\nalgorithms = ["q", "sarsa"]\n', ["[learning].algorithms", "'sarsa'"]),
+    "episodes_zero": ("[learning]\nepisodes = 0\n", ["[learning].episodes", "got 0"]),
+}
+
+
+@pytest.mark.parametrize("case", BAD_FILES, ids=list(BAD_FILES))
+def test_bad_scenario_file_is_one_line_exit_2(case, tmp_path):
+    text, needles = BAD_FILES[case]
+    name = _write(tmp_path, f"{case}.toml", text)
+    proc = cli("run", name, "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, f"{case}.toml", *needles)
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_scenario_file(tmp_path):
+    proc = cli("run", "nope.toml", "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, "nope.toml", "not found")
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_builtin_name_lists_the_builtins(tmp_path):
+    proc = cli("run", "traffic_51", "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, "'traffic_51'", "traffic_50", "traffic_scaling")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [(["--seeds", "0"], "--seeds"), (["--episodes", "-3"], "--episodes"), (["--workers", "0"], "--workers"),
+     (["--drivers", "20,x"], "--drivers"), (["--episodes", "many"], "--episodes")],
+)
+def test_bad_numeric_override_is_an_argparse_error(args, needle, tmp_path):
+    proc = cli("run", *args, "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert needle in proc.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [(["--algorithms", "q,sarsa"], ["command-line override", "[learning].algorithms", "'sarsa'"]),
+     (["--drivers", "20,20"], ["command-line override", "[drivers].count"]),
+     (["--scheduler", "example.org:8786"], ["--scheduler", "example.org:8786"])],
+)
+def test_bad_override_value_is_one_line_exit_2(args, needles, tmp_path):
+    proc = cli("run", *args, "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, *needles)
+    assert not (tmp_path / "out").exists()
+
+
+def test_empty_driver_override_is_refused(tmp_path):
+    proc = cli("run", "--drivers", ",", "--seeds", "1", "--episodes", "5", "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, "[drivers].count")
+    assert not (tmp_path / "out").exists()
+
+
+def test_out_that_is_not_a_results_directory_is_refused(tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "thesis.tex").write_text("precious")
+    proc = cli("run", *TINY, "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, "out", "not a quicr-traffic results directory")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["thesis.tex"]
+
+
+def test_plot_of_a_missing_directory(tmp_path):
+    proc = cli("plot", "nowhere", cwd=tmp_path)
+    assert_user_error(proc, "nowhere", "episodes.csv")
+
+
+def test_plot_of_a_directory_without_finished_runs(tmp_path):
+    import faulty_tasks
+    from quicr_traffic.study import run_study
+
+    s = sio.with_overrides(sio.builtin("traffic_50"), seeds=1, episodes=5, algorithms=("q",))
+    result = run_study(s, tmp_path / "out", workers=1, progress=False, task_fn=faulty_tasks.always_fail)
+    assert result.failed == 1 and result.episodes.empty
+    proc = cli("plot", "out", cwd=tmp_path)
+    assert_user_error(proc, "out", "no runs")
+
+
+def test_failed_runs_exit_1_and_point_to_failures_csv(tmp_path, monkeypatch, capsys):
+    # In-process: a subprocess cannot take an injected task function.
+    import functools
+
+    import faulty_tasks
+    from quicr_traffic import cli as cli_module
+    from quicr_traffic import study
+
+    monkeypatch.setattr(study, "run_study", functools.partial(study.run_study, task_fn=faulty_tasks.always_fail_for_dl))
+    monkeypatch.chdir(tmp_path)
+    code = cli_module.main(["run", "--seeds", "1", "--episodes", "10", "--algorithms", "q,dl", "--workers", "1",
+                            "--out", "out", "--no-plots"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert captured.err.strip() == f"quicr-traffic: 1 run failed twice; see {Path('out') / 'failures.csv'}"
+    assert [line.split()[1] for line in captured.out.splitlines() if line.startswith("abstract")] == ["q"]
+    assert list(pd.read_csv(tmp_path / "out" / "failures.csv")["run"]) == ["dl-n50-s0"]
+
+
+# --------------------------------------------------------------------------- C: smoke run
+
+
+def test_run_writes_every_file(smoke):
+    _, out, proc = smoke
+    assert (out / "config.toml").is_file()
+    assert (out / "episodes.csv").is_file() and (out / "summary.csv").is_file()
+    assert (out / "learning_curves.png").read_bytes()[:8] == PNG_MAGIC
+    assert not (out / "scaling.png").exists()  # one driver count: no scaling figure
+    assert not (out / "failures.csv").exists()
+    stems = {f"{a}-n50-s{s}" for a in ("q", "quicr") for s in (0, 1)}
+    assert {p.name for p in (out / "runs").iterdir()} == {f"{stem}{ext}" for stem in stems for ext in (".csv", ".toml")}
+    meta = tomllib.loads((out / "runs" / "q-n50-s1.toml").read_text())
+    assert (meta["algorithm"], meta["drivers"], meta["seed"]) == ("q", 50, 1)
+    assert meta["scenario_digest"] == sio.load(out / "config.toml").digest()
+    assert sio.loads(meta["scenario"]) == sio.load(out / "config.toml")
+    assert "(4 runs computed" in proc.stdout
+
+
+def test_summary_table_is_printed(smoke):
+    _, _, proc = smoke
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("final performance")
+    rows = [line.split() for line in lines if line.startswith("abstract")]
+    assert [row[1] for row in rows] == ["q", "quicr"]
+    for row in rows:
+        assert row[2] == "50" and row[3] == "2"
+        assert 0.0 < float(row[4]) <= 1.0
+
+
+def test_no_progress_bar_when_stderr_is_not_a_terminal(smoke):
+    _, _, proc = smoke
+    assert no_progress_bar(proc.stderr)
+    assert proc.stderr.strip() == ""
+
+
+def test_episodes_table(smoke):
+    _, out, _ = smoke
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert list(episodes.columns[: len(EPISODE_COLUMNS)]) == list(EPISODE_COLUMNS)
+    assert list(episodes.columns[len(EPISODE_COLUMNS):]) == [f"k_{j}" for j in range(9)]
+    assert len(episodes) == 2 * 2 * 30
+    sizes = episodes.groupby(["algorithm", "drivers", "seed"]).size()
+    assert sizes.to_dict() == {(a, 50, s): 30 for a in ("q", "quicr") for s in (0, 1)}
+    assert (episodes.groupby(["algorithm", "seed"])["episode"].apply(list) == [list(range(30))] * 4).all()
+    assert (episodes["model"] == "abstract").all()
+    np.testing.assert_allclose(episodes["performance"], episodes["global_reward"] / episodes["optimum"], rtol=1e-12)
+    assert episodes["optimum"].nunique() == 1 and episodes["optimum"].iloc[0] > 0
+    assert (episodes["global_reward"] <= episodes["optimum"] * (1 + 1e-9)).all()
+    k = episodes[[f"k_{j}" for j in range(9)]].to_numpy()
+    assert (k >= 0).all() and (k.sum(axis=1) == 50).all()
+
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["algorithm"]) == ["q", "quicr"]
+    assert (summary["seeds"] == 2).all() and (summary["episodes"] == 30).all()
+    # Final performance = per-seed mean over the last 10 % (3 episodes), then mean over seeds.
+    for _, row in summary.iterrows():
+        last = episodes[(episodes["algorithm"] == row["algorithm"]) & (episodes["episode"] >= 27)]
+        assert row["final_performance_mean"] == pytest.approx(last.groupby("seed")["performance"].mean().mean())
+
+
+def test_plot_regenerates_the_figure_from_the_tables(smoke, tmp_path):
+    _, out, _ = smoke
+    out = copy_of(out, tmp_path)
+    (out / "learning_curves.png").unlink()
+    proc = cli("plot", out, cwd=tmp_path)
+    assert_ok(proc)
+    assert proc.stdout.split() == [str(out / "learning_curves.png")]
+    assert (out / "learning_curves.png").read_bytes()[:8] == PNG_MAGIC
+
+    # The tables alone are enough: without runs/ (and config.toml), with --svg.
+    shutil.rmtree(out / "runs")
+    (out / "config.toml").unlink()
+    (out / "learning_curves.png").unlink()
+    proc = cli("plot", out, "--svg", cwd=tmp_path)
+    assert_ok(proc)
+    assert (out / "learning_curves.png").read_bytes()[:8] == PNG_MAGIC
+    assert "<svg" in (out / "learning_curves.svg").read_text()[:1000]
+
+
+def test_scenarios_lists_the_builtins(tmp_path):
+    proc = cli("scenarios", cwd=tmp_path)
+    assert_ok(proc)
+    listed = {line.split()[0]: line for line in proc.stdout.splitlines()}
+    assert set(listed) == {p.stem for p in sio.builtin_paths()}
+    assert "drivers=40,100,200,300,400,500" in listed["traffic_scaling"]
+    assert "sumo" in listed["sumo_highway"].split()[1]
+
+
+def test_run_without_a_scenario_uses_traffic_50(tmp_path):
+    proc = cli("run", "--seeds", "1", "--episodes", "20", "--workers", "1", "--no-plots", cwd=tmp_path)
+    assert_ok(proc)
+    out = tmp_path / "results" / "traffic-50"  # the default --out is results/<scenario name>
+    config = sio.load(out / "config.toml")
+    assert config.name == "traffic-50"
+    assert config == sio.with_overrides(sio.builtin("traffic_50"), seeds=1, episodes=20)
+    assert not (out / "learning_curves.png").exists()  # --no-plots
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert sorted(episodes["algorithm"].unique()) == ["dl", "local", "q", "quicr"]
+    assert len(episodes) == 4 * 1 * 20
+
+
+# --------------------------------------------------------------------------- D: overrides and a driver sweep
+
+
+def test_overrides_and_driver_sweep(tmp_path):
+    proc = cli("run", "traffic_scaling", "--out", "sweep", "--seeds", "3", "--episodes", "25",
+               "--drivers", "20,40", "--algorithms", "dl,local", "--workers", "1", cwd=tmp_path)
+    assert_ok(proc)
+    out = tmp_path / "sweep"
+    config = sio.load(out / "config.toml")
+    assert config.name == "traffic-scaling"
+    assert config.learning.seeds == 3 and config.learning.episodes == 25
+    assert config.drivers.count == (20, 40)
+    assert config.learning.algorithms == ("dl", "local")
+
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert len(episodes) == 2 * 2 * 3 * 25
+    assert set(episodes["algorithm"]) == {"dl", "local"}
+    assert set(episodes["drivers"]) == {20, 40}
+    assert set(episodes["seed"]) == {0, 1, 2}
+    assert episodes["episode"].max() == 24
+    k = episodes[[f"k_{j}" for j in range(9)]].to_numpy()
+    assert (k.sum(axis=1) == episodes["drivers"].to_numpy()).all()
+    # The optimum depends on the driver count only.
+    assert episodes.groupby("drivers")["optimum"].nunique().eq(1).all()
+    assert episodes.groupby("drivers")["optimum"].first().is_monotonic_increasing
+
+    summary = pd.read_csv(out / "summary.csv")
+    assert sorted(zip(summary["algorithm"], summary["drivers"])) == [("dl", 20), ("dl", 40), ("local", 20), ("local", 40)]
+    for row in [line.split() for line in proc.stdout.splitlines() if line.startswith("abstract")]:
+        assert row[1] in {"dl", "local"} and row[2] in {"20", "40"} and row[3] == "3"
+    assert (out / "scaling.png").read_bytes()[:8] == PNG_MAGIC
+    assert (out / "learning_curves.png").read_bytes()[:8] == PNG_MAGIC
+    assert no_progress_bar(proc.stderr)
+
+    # `plot` redraws both figures of a sweep.
+    (out / "scaling.png").unlink()
+    proc = cli("plot", out, cwd=tmp_path)
+    assert_ok(proc)
+    assert set(proc.stdout.split()) == {str(out / "learning_curves.png"), str(out / "scaling.png")}
+    assert (out / "scaling.png").read_bytes()[:8] == PNG_MAGIC
+
+
+# --------------------------------------------------------------------------- E: reproducibility
+
+
+def test_config_toml_reproduces_the_run_bit_for_bit(smoke):
+    cwd, out, _ = smoke
+    proc = cli("run", out / "config.toml", "--out", cwd / "B", "--workers", "1", "--no-plots", cwd=cwd)
+    assert_ok(proc)
+    b = cwd / "B"
+    assert "(4 runs computed" in proc.stdout  # a fresh directory: everything recomputed
+    assert (b / "episodes.csv").read_bytes() == (out / "episodes.csv").read_bytes()
+    assert (b / "summary.csv").read_bytes() == (out / "summary.csv").read_bytes()
+    for run in (out / "runs").glob("*.csv"):
+        assert (b / "runs" / run.name).read_bytes() == run.read_bytes()
+    assert config_body(b / "config.toml") == config_body(out / "config.toml")
+    assert sio.load(b / "config.toml").digest() == sio.load(out / "config.toml").digest()
+
+
+# --------------------------------------------------------------------------- F: resume, refuse, force
+
+
+def test_rerun_skips_finished_runs(smoke, tmp_path):
+    cwd, out, _ = smoke
+    out = copy_of(out, tmp_path)
+    before = run_mtimes(out)
+    episodes_before = (out / "episodes.csv").read_bytes()
+    # The same command; a different --workers does not change the scenario.
+    proc = cli("run", "traffic_50", "--out", out, *TINY[:-1], "2", cwd=tmp_path)
+    assert_ok(proc)
+    assert "4 runs already finished" in proc.stderr
+    assert "not recomputed" in proc.stderr
+    assert "(0 runs computed" in proc.stdout
+    assert run_mtimes(out) == before
+    assert (out / "episodes.csv").read_bytes() == episodes_before
+    assert "q" in proc.stdout and "quicr" in proc.stdout  # the summary is printed again
+
+
+def test_changed_scenario_is_refused_then_forced(smoke, tmp_path):
+    cwd, out, _ = smoke
+    out = copy_of(out, tmp_path)
+    before = run_mtimes(out)
+    config_before = (out / "config.toml").read_text()
+    changed = ["run", "traffic_50", "--out", out, "--seeds", "1", "--episodes", "30", "--algorithms", "dl",
+               "--workers", "1"]
+    proc = cli(*changed, cwd=tmp_path)
+    line = assert_user_error(proc, str(out), "different scenario", "--force")
+    assert "config.toml" in line
+    # Nothing was touched.
+    assert run_mtimes(out) == before
+    assert (out / "config.toml").read_text() == config_before
+
+    proc = cli(*changed, "--force", cwd=tmp_path)
+    assert_ok(proc)
+    assert {p.name for p in (out / "runs").iterdir()} == {"dl-n50-s0.csv", "dl-n50-s0.toml"}
+    assert sio.load(out / "config.toml").learning.algorithms == ("dl",)
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert set(episodes["algorithm"]) == {"dl"} and len(episodes) == 30
+
+
+def test_rerun_resumes_a_scenario_file_without_roads(tmp_path):
+    (tmp_path / "short.toml").write_text('name = "short"\n\n[learning]\nalgorithms = ["q"]\nepisodes = 10\nseeds = 1\n')
+    command = ["run", "short.toml", "--out", "out", "--workers", "1", "--no-plots"]
+    assert_ok(cli(*command, cwd=tmp_path))
+    proc = cli(*command, cwd=tmp_path)
+    assert_ok(proc)
+    assert "1 run already finished" in proc.stderr
+
+
+# --------------------------------------------------------------------------- G: interrupt and resume
+
+INTERRUPT_SCENARIO = """\
+name = "interrupt-me"
+
+[roads]
+capacity = [167, 83, 33, 17, 9, 17, 33, 83, 167]
+weight = [1, 5, 10, 1, 5, 10, 1, 5, 10]
+
+[drivers]
+count = [100, 200, 300]
+
+[learning]
+algorithms = ["q", "local", "quicr", "dl"]
+episodes = 1500
+seeds = 3
+"""
+
+
+def test_interrupt_then_resume(tmp_path):
+    (tmp_path / "long.toml").write_text(INTERRUPT_SCENARIO)
+    command = [sys.executable, "-m", "quicr_traffic.cli", "run", "long.toml", "--out", "out", "--workers", "1",
+               "--no-plots"]
+    total = 4 * 3 * 3
+    runs = tmp_path / "out" / "runs"
+    proc = subprocess.Popen(command, cwd=tmp_path, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 90
+        while not (runs.is_dir() and any(runs.glob("*.toml"))):
+            assert proc.poll() is None, f"finished before it could be interrupted: {proc.communicate()}"
+            assert time.monotonic() < deadline, "no run finished within 90 s"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        started = time.monotonic()
+        stdout, stderr = proc.communicate(timeout=15)
+        stopped_after = time.monotonic() - started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, (stdout, stderr)
+    assert stopped_after < 5
+    assert "Traceback" not in stderr
+    assert "interrupted" in stderr and "rerun the same command to resume" in stderr
+    assert not list(runs.glob(".*.tmp")), "a temporary file was left behind"
+
+    finished = {p.stem for p in runs.glob("*.toml")}
+    assert 1 <= len(finished) < total
+    kept = {name: mtime for name, mtime in run_mtimes(tmp_path / "out").items() if Path(name).stem in finished}
+
+    again = subprocess.run(command, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=180)
+    assert_ok(again)
+    assert f"{len(finished)} runs already finished" in again.stderr
+    assert f"({total - len(finished)} runs computed" in again.stdout
+    after = run_mtimes(tmp_path / "out")
+    assert {name: after[name] for name in kept} == kept  # finished runs were not rewritten
+
+    episodes = pd.read_csv(tmp_path / "out" / "episodes.csv")
+    sizes = episodes.groupby(["algorithm", "drivers", "seed"]).size()
+    assert len(sizes) == total
+    assert (sizes == 1500).all()
+    assert not episodes.duplicated(["algorithm", "drivers", "seed", "episode"]).any()
+    assert len(list(runs.glob("*.toml"))) == total and len(list(runs.glob("*.csv"))) == total

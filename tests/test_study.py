@@ -1,0 +1,206 @@
+"""run_study, the library form of ``quicr-traffic run``: results, resuming, refusing, failures, progress."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import stat
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import faulty_tasks
+from quicr_traffic import scenario as sio
+from quicr_traffic.errors import ScenarioError
+from quicr_traffic.experiment import RunId
+from quicr_traffic.progress import Progress
+from quicr_traffic.results import ResultStore, read_results
+from quicr_traffic.study import run_study
+
+
+def tiny(name: str = "tiny", **overrides) -> sio.Scenario:
+    """traffic_50 with a tiny budget: q and dl, 20 drivers, 3 seeds, 20 episodes."""
+    base = dataclasses.replace(sio.builtin("traffic_50"), name=name)
+    values = {"seeds": 3, "episodes": 20, "drivers": (20,), "algorithms": ("q", "dl")} | overrides
+    return sio.with_overrides(base, **values)
+
+
+def runs_of(episodes: pd.DataFrame) -> set[RunId]:
+    keys = episodes[["algorithm", "drivers", "seed"]].drop_duplicates().itertuples(index=False)
+    return {RunId(a, int(n), int(s)) for a, n, s in keys}
+
+
+def all_runs(s: sio.Scenario) -> set[RunId]:
+    return {RunId(a, n, seed) for a in s.learning.algorithms for n in s.drivers.count for seed in range(s.learning.seeds)}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The tiny scenario computed in-process with the real task function: the expected numbers."""
+    out = tmp_path_factory.mktemp("reference") / "out"
+    result = run_study(tiny(), out, workers=1, progress=False, plots=False)
+    return result
+
+
+def test_run_study_result_and_files(reference):
+    s = tiny()
+    result = reference
+    assert (result.computed, result.skipped, result.failed) == (6, 0, 0)
+    assert result.seconds > 0
+    assert runs_of(result.episodes) == all_runs(s)
+    assert len(result.episodes) == 6 * 20
+    on_disk, summary = read_results(result.out)
+    pd.testing.assert_frame_equal(on_disk, result.episodes)
+    pd.testing.assert_frame_equal(summary, result.summary)
+    assert list(result.summary["algorithm"]) == ["dl", "q"]
+    assert sio.load(result.out / "config.toml") == s
+    assert not (result.out / "learning_curves.png").exists()  # plots=False
+    assert not (result.out / "failures.csv").exists()
+
+
+def test_results_files_get_ordinary_permissions(reference):
+    # mkstemp makes 0600 files; written results must follow the umask like any other file.
+    mask = os.umask(0)
+    os.umask(mask)
+    expected = 0o666 & ~mask
+    for path in [reference.out / "config.toml", reference.out / "episodes.csv", reference.out / "summary.csv",
+                 *(reference.out / "runs").iterdir()]:
+        assert stat.S_IMODE(path.stat().st_mode) == expected, path
+
+
+def test_rerun_skips_and_changes_nothing(reference, tmp_path):
+    s = tiny()
+    out = tmp_path / "out"
+    first = run_study(s, out, workers=1, progress=False, plots=False)
+    pd.testing.assert_frame_equal(first.episodes, reference.episodes)  # same scenario, same bits
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    again = run_study(s, out, workers=1, progress=False, plots=False)
+    assert (again.computed, again.skipped, again.failed) == (0, 6, 0)
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == mtimes
+    pd.testing.assert_frame_equal(again.episodes, first.episodes)
+
+
+def test_partial_directory_computes_only_the_missing_runs(reference, tmp_path):
+    s = tiny()
+    out = tmp_path / "out"
+    run_study(s, out, workers=1, progress=False, plots=False)
+    (out / "runs" / "q-n20-s1.toml").unlink()  # provenance marks completion: without it the run is pending
+    (out / "runs" / "dl-n20-s2.csv").unlink()
+    assert ResultStore(out, s).pending() == {RunId("q", 20, 1), RunId("dl", 20, 2)}
+    result = run_study(s, out, workers=1, progress=False, plots=False)
+    assert (result.computed, result.skipped) == (2, 4)
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def test_a_different_scenario_is_refused_unless_forced(tmp_path):
+    out = tmp_path / "out"
+    run_study(tiny(), out, workers=1, progress=False)
+    assert (out / "learning_curves.png").exists()
+    other = tiny(seeds=1, algorithms=("q",))
+    with pytest.raises(ScenarioError, match="different scenario"):
+        run_study(other, out, workers=1, progress=False)
+    assert len(list((out / "runs").glob("*.toml"))) == 6  # untouched
+
+    result = run_study(other, out, workers=1, progress=False, plots=False, force=True)
+    assert (result.computed, result.skipped) == (1, 0)
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["q-n20-s0.csv", "q-n20-s0.toml"]
+    assert not (out / "learning_curves.png").exists()  # the old figure went with the old results
+    assert sio.load(out / "config.toml") == other
+
+
+# --------------------------------------------------------------------------- failures (through run_study)
+
+
+def marked(tmp_path: Path, **overrides) -> sio.Scenario:
+    """The tiny scenario named after a marker directory (see faulty_tasks)."""
+    return tiny(name=str(tmp_path / "markers"), **overrides)
+
+
+def attempts_log(s: sio.Scenario, stem: str) -> list[str]:
+    return [line.split()[0] for line in (Path(s.name) / f"{stem}.attempts").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "local-pool"])
+def test_a_task_failing_once_is_retried(workers, tmp_path, reference):
+    s = marked(tmp_path)
+    result = run_study(s, tmp_path / "out", workers=workers, progress=False, plots=False,
+                       task_fn=faulty_tasks.fail_first_attempt)
+    # The first attempt really failed, and the retry succeeded.
+    assert attempts_log(s, "q-n20-s0") == ["failed", "succeeded"]
+    assert (result.computed, result.failed) == (6, 0)
+    assert not (tmp_path / "out" / "failures.csv").exists()
+    assert runs_of(result.episodes) == all_runs(s)
+    # A retried task gives the same numbers (only the name, hence the digest, differs).
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "local-pool"])
+def test_a_task_failing_twice_is_reported_and_the_others_complete(workers, tmp_path, reference):
+    s = marked(tmp_path)
+    out = tmp_path / "out"
+    result = run_study(s, out, workers=workers, progress=False, plots=True, task_fn=faulty_tasks.always_fail_for_dl)
+    dl_runs = {RunId("dl", 20, seed) for seed in range(3)}
+    assert result.failed == len(dl_runs) == 3
+    assert result.computed == 3
+    assert runs_of(result.episodes) == all_runs(s) - dl_runs
+    pd.testing.assert_frame_equal(
+        result.episodes, reference.episodes[reference.episodes["algorithm"] == "q"].reset_index(drop=True)
+    )
+    assert (out / "learning_curves.png").exists()  # the finished runs are still plotted
+
+    failures = pd.read_csv(out / "failures.csv")
+    assert set(failures["run"]) == {r.stem for r in dl_runs}
+    assert set(zip(failures["algorithm"], failures["drivers"], failures["seed"])) == {
+        (r.algorithm, r.drivers, r.seed) for r in dl_runs
+    }
+    assert (failures["attempts"] == 2).all()
+    assert failures["error"].str.startswith("RuntimeError: injected failure: dl n=20").all()
+    assert failures["traceback"].str.contains("Traceback").all()
+    assert failures["traceback"].str.contains("always_fail_for_dl").all()
+    assert (failures["scenario"] == sio.to_toml(s)).all()
+    assert sio.loads(failures["scenario"].iloc[0]) == s
+
+    # Rerunning with the real task function computes just the failed runs, and failures.csv goes away.
+    again = run_study(s, out, workers=1, progress=False, plots=False)
+    assert (again.computed, again.skipped, again.failed) == (3, 3, 0)
+    assert not (out / "failures.csv").exists()
+    assert runs_of(again.episodes) == all_runs(s)
+    pd.testing.assert_frame_equal(again.episodes, reference.episodes)
+
+
+def test_every_task_failing(tmp_path):
+    s = marked(tmp_path)
+    out = tmp_path / "out"
+    result = run_study(s, out, workers=1, progress=False, task_fn=faulty_tasks.always_fail)
+    assert (result.computed, result.failed) == (0, 6)
+    assert result.episodes.empty and result.summary.empty
+    assert len(pd.read_csv(out / "failures.csv")) == 6
+    assert not list(out.glob("*.png"))
+
+
+# --------------------------------------------------------------------------- progress
+
+
+def test_progress_is_silent_when_stderr_is_not_a_terminal(capsys):
+    assert not sys.stderr.isatty()
+    with Progress(total=100, runs=2, label="x") as bar:
+        assert not bar.enabled
+        bar.advance(50)
+        bar.runs_done(1)
+    assert capsys.readouterr().err == ""
+
+
+def test_progress_draws_a_bar_when_asked(capsys):
+    with Progress(total=100, runs=2, label="demo", enabled=True) as bar:
+        bar.advance(100)
+        bar.runs_done(2)
+    err = capsys.readouterr().err
+    assert "demo" in err and "runs 2/2" in err and "100/100" in err
+
+
+def test_run_study_is_silent_by_default_off_a_terminal(tmp_path, capsys):
+    run_study(tiny(seeds=1, algorithms=("q",)), tmp_path / "out", workers=1, plots=False)
+    captured = capsys.readouterr()
+    assert captured.err == "" and captured.out == ""
