@@ -74,9 +74,14 @@ class Task:
 
 @dataclass(frozen=True)
 class TaskResult:
-    """What a task returns: per-run episode tables and provenance."""
+    """What a task returns: per-run episode tables (also as CSV text) and provenance.
+
+    The CSV text is rendered where the task ran: formatting floats is the slow
+    part of saving a run, and this way it happens in parallel in the workers.
+    """
 
     tables: dict[RunId, pd.DataFrame]
+    csv: dict[RunId, str]
     provenance: dict[str, str]
     seconds: float
 
@@ -136,7 +141,8 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         "sumo_version": sumo_version,
         "scenario_digest": s.digest(),
     }
-    return TaskResult(tables=tables, provenance=provenance, seconds=time.perf_counter() - started)
+    csv = {run: table.to_csv(index=False) for run, table in tables.items()}
+    return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started)
 
 
 def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:

@@ -148,8 +148,8 @@ class ResultStore:
 
     def save(self, result: TaskResult) -> None:
         """Write each run of a finished task: table first, provenance last (it marks completion)."""
-        for run, table in result.tables.items():
-            atomic_write_frame(self.out / RUNS / f"{run.stem}.csv", table)
+        for run, text in result.csv.items():
+            atomic_write_text(self.out / RUNS / f"{run.stem}.csv", text)
             meta = {
                 "run": run.stem,
                 "algorithm": run.algorithm,
@@ -190,15 +190,23 @@ class ResultStore:
 
     def assemble(self) -> tuple[pd.DataFrame, pd.DataFrame]:
         """Build ``episodes.csv`` and ``summary.csv`` from the finished runs' files."""
-        tables = [
-            pd.read_csv(self.out / RUNS / f"{run.stem}.csv")
-            for run in sorted(self.finished(), key=lambda r: (r.algorithm, r.drivers, r.seed))
-        ]
-        episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
-        if not episodes.empty:
-            episodes = episodes.sort_values(["model", "algorithm", "drivers", "seed", "episode"], ignore_index=True)
+        # The run files are concatenated as text, in (algorithm, drivers, seed) order, each
+        # already in episode order: no float is parsed and formatted again just to copy it.
+        runs = sorted(self.finished(), key=lambda r: (r.algorithm, r.drivers, r.seed))
+        header = None
+        parts = []
+        for run in runs:
+            text = (self.out / RUNS / f"{run.stem}.csv").read_text(encoding="utf-8")
+            first, _, body = text.partition("\n")
+            if header is None:
+                header = first
+                parts.append(first + "\n")
+            elif first != header:
+                raise ScenarioError(f"{self.out / RUNS / run.stem}.csv: columns differ from the other runs' ({first!r})")
+            parts.append(body)
+        atomic_write_text(self.out / EPISODES, "".join(parts) if parts else "\n")
+        episodes = pd.read_csv(self.out / EPISODES) if parts else pd.DataFrame()
         summary = summarize(episodes) if not episodes.empty else pd.DataFrame()
-        atomic_write_frame(self.out / EPISODES, episodes)
         atomic_write_frame(self.out / SUMMARY, summary)
         _write_parquet(self.out / "episodes.parquet", episodes)
         return episodes, summary

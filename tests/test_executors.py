@@ -118,7 +118,8 @@ def test_dask_reports_a_task_failing_twice(tmp_path):
 
 
 def _fake_result(task: Task) -> TaskResult:
-    return TaskResult(tables={run: pd.DataFrame({"episode": [0]}) for run in task.runs}, provenance={}, seconds=0.0)
+    return TaskResult(tables={run: pd.DataFrame({"episode": [0]}) for run in task.runs},
+                      csv={run: "episode\n0\n" for run in task.runs}, provenance={}, seconds=0.0)
 
 
 def _tasks(n: int) -> list[Task]:

@@ -1,0 +1,1 @@
+"""Analyses of quicr-traffic results and models: equilibria, reward alignment and sensitivity."""

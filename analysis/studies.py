@@ -1,0 +1,66 @@
+"""The studies behind the report, in full and in quick mode.
+
+Each study is a :class:`quicr_traffic.scenario.Scenario` built from a shipped
+scenario file with explicit overrides, so the report says exactly what ran.
+Full mode is what ``analysis/REPORT.md`` is made from; quick mode shrinks seeds,
+episodes and driver counts so the whole pipeline runs in minutes (CI runs it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from quicr_traffic import scenario as scenario_io
+from quicr_traffic.scenario import DriversSection, EpisodeSection, Scenario
+
+#: Abstract studies and their SUMO counterparts, in report order.
+ABSTRACT = ("abstract_50", "abstract_scaling", "abstract_single")
+SUMO = ("sumo_50", "sumo_scaling", "sumo_single")
+COUNTERPART = dict(zip(SUMO, ABSTRACT))
+
+
+def _learning(s: Scenario, *, seeds: int, episodes: int) -> Scenario:
+    return replace(s, learning=replace(s.learning, seeds=seeds, episodes=episodes))
+
+
+def _sumo_single_step(s: Scenario) -> Scenario:
+    # One decision per episode, to any lane: allow time for changes across several lanes.
+    return replace(
+        s,
+        name="sumo-single-step",
+        episode=EpisodeSection(kind="single-step", horizon=1),
+        sumo=replace(s.sumo, decision_interval=30.0, lane_change_duration=30.0),
+    )
+
+
+def studies(quick: bool) -> dict[str, Scenario]:
+    """The report's studies by key."""
+    t50 = scenario_io.builtin("traffic_50")
+    scaling = scenario_io.builtin("traffic_scaling")
+    single = scenario_io.builtin("single_step")
+    sumo = scenario_io.builtin("sumo_highway")
+    sumo_scaling = replace(sumo, name="sumo-scaling", drivers=DriversSection((40, 100, 200, 500)))
+    if quick:
+        return {
+            "abstract_50": _learning(t50, seeds=4, episodes=400),
+            "abstract_scaling": replace(_learning(scaling, seeds=3, episodes=400),
+                                        drivers=DriversSection((40, 100, 200))),
+            "abstract_single": _learning(single, seeds=4, episodes=400),
+            "sumo_50": _learning(sumo, seeds=1, episodes=40),
+            "sumo_scaling": replace(_learning(sumo_scaling, seeds=1, episodes=8),
+                                    drivers=DriversSection((40, 100))),
+            "sumo_single": _learning(_sumo_single_step(sumo), seeds=1, episodes=40),
+        }
+    return {
+        "abstract_50": t50,
+        "abstract_scaling": scaling,
+        "abstract_single": single,
+        "sumo_50": sumo,
+        "sumo_scaling": _learning(sumo_scaling, seeds=3, episodes=500),
+        "sumo_single": _sumo_single_step(sumo),
+    }
+
+
+def abstract_counterpart(s: Scenario) -> Scenario:
+    """The abstract-model scenario with the same roads, drivers, episodes and seeds as a SUMO one."""
+    return replace(s, model="abstract", sumo=None, name=s.name + "-abstract")
