@@ -194,8 +194,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     local = pivot["local"]
     quicr = pivot["quicr"]
     claims = [
-        ("QUICR up to ten times better than Q", f"QUICR/Q between {ratio.min():.2f} and {ratio.max():.2f}; "
-         gain_text(gain), verdict(ratio.max() >= 10, partly=bool((gain >= 10).any()))),
+        ("QUICR up to ten times better than Q", f"QUICR/Q between {ratio.min():.2f} and {ratio.max():.2f}"
+         + gain_text(gain), verdict(ratio.max() >= 10, partly=bool((gain >= 10).any()))),
         ("Q scales badly (falls as drivers grow)", f"Q final {q.iloc[0]:.3f} at {q.index[0]} → {q.iloc[-1]:.3f} at {q.index[-1]}",
          verdict(q.iloc[-1] < q.iloc[0] - 0.02, partly=q.iloc[-1] < q.iloc[0])),
         ("Local Q is mostly unaffected by scaling, constant and low", f"Local final from {local.min():.3f} to {local.max():.3f}",
@@ -387,14 +387,17 @@ def sumo_learned_episodes(s: Scenario, *, episodes: int, keep: int) -> dict:
     return out
 
 
-def section_performance(report: Report, timings: dict[str, dict], quick: bool) -> None:
+def section_performance(report: Report, timings: dict[str, dict], quick: bool, *, benchmarks: bool = True) -> None:
     """The software's own speed: core kernel, SUMO overhead, study times."""
-    report.add("### 7.1 Core learners", "", "`python benchmarks/bench_core.py" + (" --quick" if quick else "") + "`:", "")
-    report.add("```", run_benchmark([sys.executable, "benchmarks/bench_core.py"] + (["--quick"] if quick else [])), "```", "")
-    report.add("### 7.2 SUMO: learning loop against raw libsumo, and TraCI", "")
-    command = [sys.executable, "-m", "benchmarks.bench_sumo", "--reps", "3" if quick else "15"]
-    report.add(f"`python -m benchmarks.bench_sumo --reps {command[-1]}`:", "")
-    report.add("```", run_benchmark(command), "```", "")
+    if benchmarks:
+        report.add("### 7.1 Core learners", "", "`python benchmarks/bench_core.py" + (" --quick" if quick else "") + "`:", "")
+        report.add("```", run_benchmark([sys.executable, "benchmarks/bench_core.py"] + (["--quick"] if quick else [])), "```", "")
+        report.add("### 7.2 SUMO: learning loop against raw libsumo, and TraCI", "")
+        command = [sys.executable, "-m", "benchmarks.bench_sumo", "--reps", "3" if quick else "15"]
+        report.add(f"`python -m benchmarks.bench_sumo --reps {command[-1]}`:", "")
+        report.add("```", run_benchmark(command), "```", "")
+    else:
+        report.add("(Benchmarks skipped: `--skip-benchmarks`.)", "")
     report.add("### 7.3 Time of the studies", "")
     rows = [{"study": k, "runs": v["runs"], "wall seconds": v["seconds"], "workers": v["workers"]} for k, v in timings.items()]
     frame = pd.DataFrame(rows)
@@ -437,6 +440,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="few seeds and episodes; minutes, not the report")
     parser.add_argument("--out", type=Path, help="output folder (default: analysis/, or analysis/quick/ with --quick)")
     parser.add_argument("--workers", type=int, help="local worker processes (default: the machine's cores)")
+    parser.add_argument("--skip-benchmarks", action="store_true",
+                        help="leave out section 7's benchmark runs (the test suite uses this)")
     args = parser.parse_args(argv)
     out = args.out or (ROOT / "analysis" / ("quick" if args.quick else ""))
     out.mkdir(parents=True, exist_ok=True)
@@ -478,7 +483,7 @@ def main(argv: list[str] | None = None) -> int:
     report.add("## 6. Alignment and sensitivity, measured", "", ALIGNMENT_NOTE, "")
     section_alignment(report, data, specs, args.quick)
     report.add("## 7. Performance of the software", "")
-    section_performance(report, timings, args.quick)
+    section_performance(report, timings, args.quick, benchmarks=not args.skip_benchmarks)
     report.add("## Appendix: the studies", "",
                f"Produced by `python -m analysis{' --quick' if args.quick else ''}`; results under `{out / 'data'}` "
                "(one folder per study, resumable). Seeds are trial indices 0 … seeds−1 of run seed 0.", "")
