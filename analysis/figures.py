@@ -12,7 +12,8 @@ import pandas as pd
 from quicr_traffic.plots import COLORS, LABELS, _pyplot
 
 
-def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms: tuple[str, ...], *, bins: int = 40):
+def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms: tuple[str, ...], *, bins: int = 40,
+                       clip: float = 3.0):
     """``k_j / c_j`` per road over episodes (mean over seeds, episodes binned), one panel per algorithm.
 
     Args:
@@ -20,6 +21,7 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
         capacity: scaled capacities ``c_j``, shape ``(m,)``.
         algorithms: the panels.
         bins: episode bins on the x axis.
+        clip: top of the colour scale; the first, random episodes overload tiny roads far beyond it.
     """
     plt = _pyplot()
     m = len(capacity)
@@ -35,6 +37,7 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
         ratio = per_bin.to_numpy().T / capacity[:, None]
         vmax = max(vmax, float(ratio.max()))
         images.append((ax, ratio, algorithm))
+    vmax = min(vmax, clip)
     for ax, ratio, algorithm in images:
         image = ax.imshow(ratio, aspect="auto", origin="lower", cmap="magma", vmin=0, vmax=vmax,
                           extent=(0, n_episodes, -0.5, m - 0.5), interpolation="nearest")
@@ -42,7 +45,7 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
         ax.set_xlabel("episode")
         ax.set_yticks(range(m))
     axes[0, 0].set_ylabel("road j")
-    fig.colorbar(image, ax=axes[0].tolist(), label="k_j / c_j")
+    fig.colorbar(image, ax=axes[0].tolist(), label=f"k_j / c_j (scale capped at {vmax:g})", extend="max")
     return fig
 
 

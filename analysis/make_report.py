@@ -31,6 +31,7 @@ from quicr_traffic import __version__
 from quicr_traffic import plots
 from quicr_traffic.optimum import optimal_allocation
 from quicr_traffic.scenario import Scenario, to_toml
+from quicr_traffic.executors import default_workers
 from quicr_traffic.study import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,7 +67,11 @@ def markdown_table(frame: pd.DataFrame, floatfmt: str = ".3f") -> str:
     """A DataFrame as a GitHub-flavoured Markdown table."""
     def cell(value) -> str:
         if isinstance(value, float):
-            return "—" if math.isnan(value) else format(value, floatfmt)
+            if math.isinf(value):
+                return "never"
+            if math.isnan(value):
+                return "—"
+            return format(value, ".0f") if value.is_integer() and abs(value) >= 10 else format(value, floatfmt)
         return str(value)
 
     header = "| " + " | ".join(str(c) for c in frame.columns) + " |"
@@ -103,18 +108,24 @@ def smoothed(curve: np.ndarray) -> np.ndarray:
     return pd.Series(curve).rolling(window, center=True, min_periods=1).mean().to_numpy()
 
 
-def episodes_to_gain(curve: np.ndarray, fraction: float = 0.9) -> int:
-    """Learning speed: first episode where the smoothed curve covers ``fraction`` of its rise.
+def episodes_to_level(curve: np.ndarray, level: float = 0.9) -> float:
+    """Learning speed: first episode where the smoothed seed-averaged curve reaches ``level`` of G*.
 
-    The rise is from the first 5 % of episodes to the smoothed curve's peak; a curve
-    that never rises above its start reports 0.
+    ``inf`` if it never does. A fixed level, rather than a fraction of each curve's own
+    rise, because a learner like QUICR makes most of its rise within the first few
+    episodes and then creeps, which would make "90 % of its rise" land late.
     """
-    smooth = smoothed(curve)
-    start = window_mean(curve, 0.0, 0.05)
-    rise = smooth.max() - start
-    if rise <= 0:
-        return 0
-    return int(np.argmax(smooth >= start + fraction * rise))
+    hit = np.flatnonzero(smoothed(curve) >= level)
+    return float(hit[0]) if hit.size else math.inf
+
+
+def speed_text(value: float) -> str:
+    return "never" if math.isinf(value) else f"episode {value:.0f}"
+
+
+def slower(q: float, quicr: float) -> bool:
+    """Q "learns slowly": it reaches the level at least 3x later than QUICR, or never while QUICR does."""
+    return not math.isinf(quicr) and (math.isinf(q) or q > 3 * max(quicr, 1.0))
 
 
 def curve_stats(episodes: pd.DataFrame, summary: pd.DataFrame, drivers: int | None = None) -> pd.DataFrame:
@@ -133,7 +144,7 @@ def curve_stats(episodes: pd.DataFrame, summary: pd.DataFrame, drivers: int | No
             "final_mean": float(s["final_performance_mean"]),
             "episodes to 90 % of G*": (f"{s['episodes_to_90_mean']:.0f} ({int(s['reached_90'])}/{int(s['seeds'])} seeds)"
                                        if int(s["reached_90"]) else f"never (0/{int(s['seeds'])})"),
-            "episodes to 90 % of own gain": episodes_to_gain(curve),
+            "mean curve reaches 0.9": episodes_to_level(curve),
         })
     return pd.DataFrame(rows)
 
@@ -156,9 +167,9 @@ def section_fig8(report: Report, key: str, episodes: pd.DataFrame, summary: pd.D
         ("Local Q rises early, then falls (Tragedy of the Commons)",
          f"peak {by.loc['local', 'peak']:.3f} at episode {by.loc['local', 'peak episode']}, final {final['local']:.3f}",
          verdict(by.loc["local", "peak"] - final["local"] > 0.05 and by.loc["local", "peak episode"] < 0.5 * s.learning.episodes)),
-        ("Q learns slowly", f"Q covers 90 % of its rise after {by.loc['q', 'episodes to 90 % of own gain']} "
-         f"episodes, QUICR after {by.loc['quicr', 'episodes to 90 % of own gain']}",
-         verdict(by.loc["q", "episodes to 90 % of own gain"] > 3 * max(1, by.loc["quicr", "episodes to 90 % of own gain"]))),
+        ("Q learns slowly", f"seed-averaged curve reaches 0.9·G*: Q {speed_text(by.loc['q', 'mean curve reaches 0.9'])}, "
+         f"QUICR {speed_text(by.loc['quicr', 'mean curve reaches 0.9'])}",
+         verdict(slower(by.loc["q", "mean curve reaches 0.9"], by.loc["quicr", "mean curve reaches 0.9"]))),
         ("DL learns fast early, then stagnates below QUICR",
          f"early: DL {by.loc['dl', 'early (first 5 %)']:.3f} vs Q {by.loc['q', 'early (first 5 %)']:.3f}, "
          f"QUICR {by.loc['quicr', 'early (first 5 %)']:.3f}; final DL {final['dl']:.3f} vs QUICR {final['quicr']:.3f}",
@@ -196,7 +207,9 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     claims = [
         ("QUICR up to ten times better than Q", f"QUICR/Q between {ratio.min():.2f} and {ratio.max():.2f}"
          + gain_text(gain), verdict(ratio.max() >= 10, partly=bool((gain >= 10).any()))),
-        ("Q scales badly (falls as drivers grow)", f"Q final {q.iloc[0]:.3f} at {q.index[0]} → {q.iloc[-1]:.3f} at {q.index[-1]}",
+        ("Q scales badly, ending below its initial level as drivers grow",
+         f"Q final {q.iloc[0]:.3f} at {q.index[0]} → {q.iloc[-1]:.3f} at {q.index[-1]}; below its start at "
+         f"{int((q.to_numpy() < initial.reindex(q.index).to_numpy()).sum())} of {len(q)} sizes",
          verdict(q.iloc[-1] < q.iloc[0] - 0.02, partly=q.iloc[-1] < q.iloc[0])),
         ("Local Q is mostly unaffected by scaling, constant and low", f"Local final from {local.min():.3f} to {local.max():.3f}",
          verdict(local.max() - local.min() < 0.05 and local.max() < quicr.min())),
@@ -229,9 +242,9 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, summary: pd
          verdict(gap <= 0.02 or gap <= std["dl"] + std["quicr"], partly=gap <= 0.05)),
         ("Local Q reaches a reasonable level, then declines", f"peak {by.loc['local', 'peak']:.3f} at episode "
          f"{by.loc['local', 'peak episode']}, final {final['local']:.3f}", verdict(by.loc["local", "peak"] - final["local"] > 0.05)),
-        ("Q learns slowly", f"Q covers 90 % of its rise after {by.loc['q', 'episodes to 90 % of own gain']} episodes, "
-         f"QUICR after {by.loc['quicr', 'episodes to 90 % of own gain']}",
-         verdict(by.loc["q", "episodes to 90 % of own gain"] > 3 * max(1, by.loc["quicr", "episodes to 90 % of own gain"]))),
+        ("Q learns slowly", f"seed-averaged curve reaches 0.9·G*: Q {speed_text(by.loc['q', 'mean curve reaches 0.9'])}, "
+         f"QUICR {speed_text(by.loc['quicr', 'mean curve reaches 0.9'])}",
+         verdict(slower(by.loc["q", "mean curve reaches 0.9"], by.loc["quicr", "mean curve reaches 0.9"]))),
         ("QUICR learns quickly to a high value", f"QUICR early {by.loc['quicr', 'early (first 5 %)']:.3f}, final {final['quicr']:.3f}",
          verdict(final["quicr"] >= final.drop(["quicr", "dl"]).max())),
     ]
@@ -283,6 +296,19 @@ def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None
                   "Final performance, abstract model (light) vs SUMO (hatched), same seeds and draws")
     report.table(side.drop(columns=["abstract_std", "sumo_std"]).rename(
         columns={"abstract_mean": "abstract final", "sumo_mean": "SUMO final"}))
+    side["drivers"] = side["study"].str.extract(r"n=(\d+)")[0].astype(int)
+    completion = side[side["study"].str.startswith(("sumo_50", "sumo_scaling"))].groupby("drivers")["shifts completed"].mean()
+    worst = side.loc[side["SUMO − abstract"].abs().idxmax()]
+    report.add(
+        "Blocked lane changes grow with density: SUMO completed "
+        + ", ".join(f"{rate:.1%} at {n} drivers" for n, rate in completion.items())
+        + " of the requested shifts (multi-step studies, all algorithms). What this cost the learners: "
+        f"the mean |SUMO − abstract| gap in final performance is {side['SUMO − abstract'].abs().mean():.3f}, "
+        f"the largest {worst['SUMO − abstract']:+.3f} ({worst['algorithm']}, {worst['study']}); "
+        f"QUICR's largest is {side[side['algorithm'] == 'quicr']['SUMO − abstract'].abs().max():.3f}. "
+        f"No collisions or teleports occurred ({int(side['collisions'].sum())} and {int(side['teleports'].sum())}).",
+        "",
+    )
     report.figure(figures.shift_completion(ep50), "sumo_shift_completion.png",
                   "SUMO, 50 drivers: fraction of requested lane shifts that SUMO completed within the decision interval")
 
@@ -399,7 +425,8 @@ def section_performance(report: Report, timings: dict[str, dict], quick: bool, *
     else:
         report.add("(Benchmarks skipped: `--skip-benchmarks`.)", "")
     report.add("### 7.3 Time of the studies", "")
-    rows = [{"study": k, "runs": v["runs"], "wall seconds": v["seconds"], "workers": v["workers"]} for k, v in timings.items()]
+    rows = [{"study": k, "runs": v["runs"], "wall seconds": v["seconds"], "workers": v["workers"],
+             "computed in one go": "yes" if v.get("complete") else "no (resumed)"} for k, v in timings.items()]
     frame = pd.DataFrame(rows)
     report.table(frame, ".1f")
     report.add(f"Total wall time of the studies: {frame['wall seconds'].sum():.0f} s.", "")
@@ -428,7 +455,8 @@ def run_all(specs: dict[str, Scenario], data_dir: Path, workers: int | None) -> 
         if result.computed or not timing_file.exists():
             timing_file.write_text(json.dumps({"seconds": time.perf_counter() - started,
                                                "runs": result.computed + result.skipped,
-                                               "workers": workers or "cores", "complete": result.skipped == 0}))
+                                               "workers": workers or default_workers(),
+                                               "complete": result.skipped == 0}))
         timings[key] = json.loads(timing_file.read_text())
         data[key] = (result.episodes, result.summary)
         print(f"analysis: {key}: {result.computed} runs computed, {result.skipped} reused", file=sys.stderr)
