@@ -246,6 +246,11 @@ def main(argv: list[str] | None = None) -> int:
         everything[str(n)] = res
         med = {k: float(np.median([r["step"] for r in v])) for k, v in res.items()}
         rst = {k: float(np.median([r["reset"] for r in v])) for k, v in res.items()}
+        # Overheads are paired: the configurations of one repetition ran back to back in one
+        # process, so their ratio cancels the machine's drift; the median is over repetitions.
+        for name, (top, base) in {"ovh l/raw": ("learning", "raw"), "ovh l/raw+lc": ("learning", "raw+lc"),
+                                  "ovh b/raw": ("backend", "raw")}.items():
+            med[name] = float(np.median([a["step"] / b["step"] - 1 for a, b in zip(res[top], res[base])]))
         req = sum(r["requested"] for r in res["backend"])
         comp = sum(r["completed"] for r in res["backend"])
         rows.append((n, med, rst, comp / req if req else float("nan"),
@@ -254,21 +259,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"highway9, T={T} decisions x {DECISION_INTERVAL:g} s, step {STEP_LENGTH:g} s; "
           f"median of {a.reps} reps x {a.episodes} episodes; ms per decision step")
     head = (f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'backend':>8} {'learning':>8} {'traci+l':>8} "
-            f"{'ovh l/raw':>9} {'ovh b/raw':>9} {'traci/lib':>9} {'reset b':>8} {'reset tr':>9} "
+            f"{'ovh l/raw':>9} {'ovh l/lc':>9} {'ovh b/raw':>9} {'traci/lib':>9} {'reset b':>8} {'reset tr':>9} "
             f"{'done/req':>8} {'col+tel':>7}")
     print(head)
     for n, med, rst, frac, bad in rows:
         print(
             f"{n:>7} {med['raw'] * 1e3:>8.3f} {med['raw+lc'] * 1e3:>8.3f} "
             f"{med['backend'] * 1e3:>8.3f} {med['learning'] * 1e3:>8.3f} {med['traci+learning'] * 1e3:>8.3f} "
-            f"{(med['learning'] - med['raw']) / med['raw']:>9.1%} "
-            f"{(med['backend'] - med['raw']) / med['raw']:>9.1%} "
+            f"{med['ovh l/raw']:>9.1%} {med['ovh l/raw+lc']:>9.1%} {med['ovh b/raw']:>9.1%} "
             f"{med['traci+learning'] / med['learning']:>9.1f} {rst['backend'] * 1e3:>8.1f} "
             f"{rst['traci'] * 1e3:>9.1f} {frac:>8.1%} {bad:>7d}"
         )
     print("raw: plain libsumo stepping; raw+lc: plus random changeLane; backend: SumoHighway with random")
     print("targets; learning: the QUICR learning loop on SumoHighway (libsumo); traci+l: the same over TraCI.")
-    print("ovh l/raw is the learning system's overhead per decision step over raw libsumo stepping.")
+    print("ovh l/raw: the learning system's overhead per decision step over raw libsumo stepping; ovh l/lc: over")
+    print("raw stepping with the same kind of lane changes; medians of per-repetition (paired) ratios.")
     if a.json:
         a.json.write_text(json.dumps(everything, indent=1))
     return 0
