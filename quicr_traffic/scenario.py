@@ -14,7 +14,6 @@ import hashlib
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any, Final
 
@@ -199,12 +198,17 @@ def builtin(name: str) -> Scenario:
 
 
 def builtin_paths() -> list[Path]:
-    """Paths of the shipped scenario files: the installed data package, else the repository's ``scenarios/``."""
-    try:
-        folder = Path(str(resources.files("quicr_traffic.scenarios")))
-    except ModuleNotFoundError:
-        folder = Path(__file__).resolve().parent.parent / "scenarios"
-    return sorted(folder.glob("*.toml"))
+    """Paths of the shipped scenario files.
+
+    An installed wheel carries them in ``quicr_traffic/scenarios/`` (the top-level
+    ``scenarios/`` mapped into the package by pyproject.toml); a source checkout
+    has them in the repository's ``scenarios/``.
+    """
+    package = Path(__file__).resolve().parent
+    for folder in (package / "scenarios", package.parent / "scenarios"):
+        if folder.is_dir():
+            return sorted(folder.glob("*.toml"))
+    return []
 
 
 _SECTIONS: Final = {

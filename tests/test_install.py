@@ -1,0 +1,44 @@
+"""The installed package, as a user gets it from `pip install .`: built-in scenarios and networks ship inside it.
+
+The other CLI tests put the repository on PYTHONPATH; these run the installed
+`quicr-traffic` console script with no PYTHONPATH, from an empty folder, so a
+packaging mistake (a scenario or .net.xml left out of the wheel) fails here.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+SCRIPT = Path(sys.executable).parent / "quicr-traffic"
+pytestmark = pytest.mark.skipif(not SCRIPT.exists(), reason="quicr-traffic is not installed in this environment")
+
+
+def run_installed(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    return subprocess.run([str(SCRIPT), *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_installed_package_lists_its_builtin_scenarios(tmp_path: Path) -> None:
+    proc = run_installed(tmp_path, "scenarios")
+    assert proc.returncode == 0, proc.stderr
+    for name in ("traffic_50", "traffic_scaling", "single_step", "sumo_highway"):
+        assert name in proc.stdout
+
+
+def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path) -> None:
+    proc = run_installed(tmp_path, "run", "--seeds", "1", "--episodes", "5", "--workers", "1", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    episodes = pd.read_csv(tmp_path / "results" / "traffic-50" / "episodes.csv")
+    assert len(episodes) == 4 * 5
+    proc = run_installed(tmp_path, "run", "sumo_highway", "--seeds", "1", "--episodes", "2", "--algorithms", "quicr",
+                         "--workers", "1", "--no-plots", "--out", "sumo")
+    assert proc.returncode == 0, proc.stderr
+    config = (tmp_path / "sumo" / "config.toml").read_text()
+    assert "site-packages/quicr_traffic/networks/highway9.net.xml" in config
+    assert len(pd.read_csv(tmp_path / "sumo" / "episodes.csv")) == 2
