@@ -18,7 +18,7 @@ import platform
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import figures
-from analysis.studies import ABSTRACT, COUNTERPART, SUMO, abstract_counterpart, studies
+from analysis.studies import SUMO, abstract_counterpart, studies
 from quicr_traffic import __version__
 from quicr_traffic import plots
 from quicr_traffic.optimum import optimal_allocation
@@ -479,8 +479,6 @@ def main(argv: list[str] | None = None) -> int:
     for key in SUMO:
         specs[key + "_abstract"] = abstract_counterpart(specs[key])
     single = specs["abstract_single"]
-    from dataclasses import replace
-
     specs["abstract_single_selfish"] = replace(single, name=single.name + "-selfish",
                                                learning=replace(single.learning, algorithms=("per_driver",)))
     data, timings = run_all(specs, out / "data", args.workers)

@@ -13,10 +13,8 @@ from dataclasses import replace
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.scenario import DriversSection, EpisodeSection, Scenario
 
-#: Abstract studies and their SUMO counterparts, in report order.
-ABSTRACT = ("abstract_50", "abstract_scaling", "abstract_single")
+#: The SUMO studies; each is paired with an abstract run of the same scenario.
 SUMO = ("sumo_50", "sumo_scaling", "sumo_single")
-COUNTERPART = dict(zip(SUMO, ABSTRACT))
 
 
 def _learning(s: Scenario, *, seeds: int, episodes: int) -> Scenario:
