@@ -44,6 +44,7 @@ class Report:
 
     out: Path
     quick: bool
+    svg: bool = False
     lines: list[str] = field(default_factory=list)
 
     @property
@@ -56,7 +57,7 @@ class Report:
         self.lines.extend(lines)
 
     def figure(self, fig, name: str, caption: str) -> None:
-        plots.save(fig, self.figures / name)
+        plots.save(fig, self.figures / name, svg=self.svg)
         self.add(f"![{caption}](figures/{name})", "", f"*{caption}*", "")
 
     def table(self, frame: pd.DataFrame, floatfmt: str = ".3f") -> None:
@@ -468,6 +469,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="few seeds and episodes; minutes, not the report")
     parser.add_argument("--out", type=Path, help="output folder (default: analysis/, or analysis/quick/ with --quick)")
     parser.add_argument("--workers", type=int, help="local worker processes (default: the machine's cores)")
+    parser.add_argument("--svg", action="store_true", help="also write every figure as SVG")
     parser.add_argument("--skip-benchmarks", action="store_true",
                         help="leave out section 7's benchmark runs (the test suite uses this)")
     args = parser.parse_args(argv)
@@ -483,7 +485,7 @@ def main(argv: list[str] | None = None) -> int:
                                                learning=replace(single.learning, algorithms=("per_driver",)))
     data, timings = run_all(specs, out / "data", args.workers)
 
-    report = Report(out=out, quick=args.quick)
+    report = Report(out=out, quick=args.quick, svg=args.svg)
     mode = "quick (`python -m analysis --quick`): NOT the report's figures" if args.quick else "full (`python -m analysis`)"
     report.add(
         "# QUICR-learning on traffic congestion: what reproduces, abstract and on SUMO", "",

@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=_positive_int, help="local worker processes (default: the machine's cores)")
     run.add_argument("--scheduler", help="run on Dask: tcp://HOST:PORT of a scheduler, or 'local'")
     run.add_argument("--force", action="store_true", help="replace results of a different scenario in --out")
+    run.add_argument("--gui", action="store_true", default=None,
+                     help="SUMO scenarios: watch in sumo-gui (over TraCI; needs a display; one run at a time)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
 
     plot = sub.add_parser("plot", help="redraw the figures of a results directory from its tables")
@@ -101,10 +103,12 @@ def _run(args: argparse.Namespace) -> int:
 
     s = scenario_io.with_overrides(
         _load_scenario(args.scenario),
-        seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms,
+        seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
     )
     out = args.out if args.out is not None else Path("results") / s.name
-    study = run_study(s, out, workers=args.workers, scheduler=args.scheduler, force=args.force,
+    # One sumo-gui window at a time: several workers would open several.
+    workers = 1 if args.gui else args.workers
+    study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
                       plots=not args.no_plots)
     if study.skipped:
         print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)

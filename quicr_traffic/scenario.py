@@ -386,8 +386,11 @@ def with_overrides(
     episodes: int | None = None,
     drivers: tuple[int, ...] | None = None,
     algorithms: tuple[str, ...] | None = None,
+    gui: bool | None = None,
 ) -> Scenario:
     """The scenario with CLI overrides applied (validated again)."""
+    if gui is not None and s.sumo is None:
+        raise ScenarioError('command-line override: --gui needs a SUMO scenario (model = "sumo")')
     learning = s.learning
     if seeds is not None:
         learning = replace(learning, seeds=seeds)
@@ -396,8 +399,9 @@ def with_overrides(
     if algorithms is not None:
         learning = replace(learning, algorithms=tuple(algorithms))
     driver_section = s.drivers if drivers is None else DriversSection(tuple(drivers))
+    sumo = s.sumo if gui is None else replace(s.sumo, gui=gui)
     try:
-        return replace(s, learning=learning, drivers=driver_section)
+        return replace(s, learning=learning, drivers=driver_section, sumo=sumo)
     except ScenarioError as exc:
         raise ScenarioError(f"command-line override: {exc}") from None
 

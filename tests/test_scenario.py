@@ -271,3 +271,11 @@ def test_round_trip_of_names_with_control_characters(name):
     assert s.name == name
     # ... but the resolved text written from it does not load back.
     assert sio.loads(sio.to_toml(s)) == s
+
+
+def test_gui_override_sets_the_sumo_table_and_is_refused_for_the_abstract_model() -> None:
+    sumo = sio.builtin("sumo_highway")
+    assert sumo.sumo.gui is False
+    assert sio.with_overrides(sumo, gui=True).sumo.gui is True
+    with pytest.raises(ScenarioError, match="--gui needs a SUMO scenario"):
+        sio.with_overrides(sio.builtin("traffic_50"), gui=True)
