@@ -16,6 +16,7 @@ read back as CSV or TOML, never unpickled.
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import tempfile
@@ -38,8 +39,10 @@ SUMMARY = "summary.csv"
 FAILURES = "failures.csv"
 
 
+@functools.cache
 def _umask_mode() -> int:
     # mkstemp creates files 0600; results should get the user's usual permissions.
+    # Reading the umask means setting it, so do it once per process, not per file.
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
