@@ -316,7 +316,7 @@ def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None
 
 def section_tragedy(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     """Tragedy of the Commons in numbers: occupancy heatmaps, Nash equilibrium, price of anarchy."""
-    from analysis import nash
+    from quicr_traffic import equilibrium as nash
 
     ep50, _ = data["abstract_50"]
     s50 = specs["abstract_50"]
@@ -366,7 +366,7 @@ def section_tragedy(report: Report, data: dict, specs: dict[str, Scenario]) -> N
 
 def section_alignment(report: Report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
     """Alignment and sensitivity measured on learned trajectories of both models."""
-    from analysis import alignment
+    from quicr_traffic import alignment
 
     s = specs["abstract_50"]
     n = int(s.drivers.count[0])

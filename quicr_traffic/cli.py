@@ -85,16 +85,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _load_scenario(arg: str | None):
-    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.scenario import load_scenario
 
-    if arg is None:
-        return scenario_io.builtin(scenario_io.DEFAULT_SCENARIO)
-    path = Path(arg)
-    if path.suffix == ".toml" or path.exists() or "/" in arg:
-        if not path.exists() and path.stem in {p.stem for p in scenario_io.builtin_paths()}:
-            raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
-        return scenario_io.load(path)
-    return scenario_io.builtin(arg)
+    return load_scenario(arg)
 
 
 def _run(args: argparse.Namespace) -> int:

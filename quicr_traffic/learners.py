@@ -33,7 +33,9 @@ from numpy.typing import NDArray
 
 from quicr_traffic.errors import ConfigError, DependencyError
 from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, driver_rewards, occupancy, reward_tables, system_utility
+from quicr_traffic.rewards import (
+    SCHEME_CODES, RewardFunction, driver_rewards, occupancy, resolve_reward, reward_tables, system_utility,
+)
 from quicr_traffic.road import RoadProblem, start_roads
 
 #: Algorithm names of the study and the reward scheme each learns from.
@@ -187,7 +189,7 @@ def trial_generators(seed: int, trial_indices: Sequence[int]) -> list[np.random.
 
 def train(
     problem: RoadProblem,
-    algorithm: str,
+    algorithm: str | RewardFunction,
     episodes: int,
     *,
     seed: int = 0,
@@ -200,7 +202,10 @@ def train(
 
     Args:
         problem: road set, drivers and episode shape.
-        algorithm: ``q``, ``local``, ``quicr``, ``dl`` or ``per_driver``.
+        algorithm: ``q``, ``local``, ``quicr``, ``dl`` or ``per_driver``; or a
+            user-defined reward function with the contract of
+            :data:`quicr_traffic.rewards.RewardFunction`, which runs on the numpy
+            reference engine (a Python function cannot enter the compiled kernel).
         episodes: number of episodes ``>= 1``.
         seed: run seed; trial streams derive from it (:func:`trial_seeds`).
         trials: the trial indices to run, or a count ``N`` meaning ``0..N-1``.
@@ -212,7 +217,11 @@ def train(
     Returns:
         A :class:`TrainingResult`.
     """
-    scheme = scheme_for(algorithm)
+    if callable(algorithm):
+        _, scheme = resolve_reward(algorithm)
+        engine = "numpy"
+    else:
+        scheme = scheme_for(algorithm)
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}")
     if engine not in ENGINES:
@@ -270,7 +279,7 @@ def play_episode(
     u: NDArray[np.float64],
     problem: RoadProblem,
     config: LearningConfig,
-    code: int,
+    code: int | RewardFunction,
     tables: tuple[NDArray[np.float64], NDArray[np.float64]],
     *,
     start: Callable[[NDArray[np.int64]], NDArray[np.int64]] | None = None,
@@ -288,7 +297,8 @@ def play_episode(
         u: the episode's draws, shape ``(n, T + 1)``.
         problem: the road problem (transition table, horizon, observation).
         config: epsilon and alpha.
-        code: reward scheme, ``rewards.SCHEME_CODES``.
+        code: reward scheme, ``rewards.SCHEME_CODES``, or a user-defined
+            :data:`~quicr_traffic.rewards.RewardFunction`.
         tables: ``rewards.reward_tables(n, ...)``.
         start: maps drawn start roads to actual ones.
         move: maps ``(step, requested roads)`` to actual roads after the step.
@@ -305,7 +315,10 @@ def play_episode(
         requested = problem.next_road[roads[:, t], actions[:, t]]
         roads[:, t + 1] = requested if move is None else move(t, requested)
     final_occupancy = occupancy(roads[:, horizon], m)
-    rewards = driver_rewards(code, roads[:, horizon], roads[:, horizon - 1], final_occupancy, *tables)
+    if callable(code):
+        rewards = code(roads[:, horizon], roads[:, horizon - 1], final_occupancy, *tables)
+    else:
+        rewards = driver_rewards(code, roads[:, horizon], roads[:, horizon - 1], final_occupancy, *tables)
     states = roads if problem.observes_road else np.zeros_like(roads)
     step_rewards = np.zeros((n, horizon))
     step_rewards[:, -1] = rewards
@@ -316,9 +329,10 @@ def play_episode(
 class _NumpyTrial:
     """Reference engine: one trial, vectorised over drivers, one step at a time."""
 
-    def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
+    def __init__(self, problem: RoadProblem, scheme: str | RewardFunction, q: NDArray[np.float64],
+                 config: LearningConfig):
         self.problem, self.q, self.config = problem, q, config
-        self.code = SCHEME_CODES[scheme]
+        self.code = scheme if callable(scheme) else SCHEME_CODES[scheme]
         self.tables = reward_tables(problem.drivers, *problem.roads.arrays())
 
     def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:

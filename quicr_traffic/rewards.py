@@ -29,7 +29,7 @@ gathers them by each driver's road; ``G`` is never recomputed per driver.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Final, Literal
 
 import numpy as np
@@ -336,3 +336,53 @@ def step_rewards(
         raise ConfigError(f"step must be an integer in [0, {horizon}), got {step!r}")
     rewards = agent_rewards(scheme, road, prev_road, capacity, weight, k=k)  # validates at every step
     return rewards if step == horizon - 1 else np.zeros_like(rewards)
+
+
+# --------------------------------------------------------------------------- user-defined schemes
+
+#: A reward scheme as a function, with the contract of :func:`driver_rewards` minus the code:
+#: ``fn(road, prev_road, k, utility, share) -> rewards`` where ``road``/``prev_road`` are the
+#: drivers' roads at and one step before the rewarded step (int64, shape ``(n,)``), ``k`` the
+#: occupancy (int64, shape ``(m,)``), ``utility[j, x] = f_j(x)`` and ``share[j, x] = f_j(x) / x``
+#: the tables of :func:`reward_tables` (shape ``(m, n + 2)``); it returns float64 rewards of shape
+#: ``(n,)``. It must be pure: the learners call it once per episode and trial.
+RewardFunction = Callable[
+    [NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]],
+    NDArray[np.float64],
+]
+
+
+def scheme_function(scheme: str) -> RewardFunction:
+    """A built-in scheme as a :data:`RewardFunction` (``driver_rewards`` with its code bound)."""
+    code = SCHEME_CODES[_validate_scheme(scheme)]
+
+    def rewards(road, prev_road, k, utility, share):
+        return driver_rewards(code, road, prev_road, k, utility, share)
+
+    rewards.__name__ = rewards.__qualname__ = scheme
+    return rewards
+
+
+def resolve_reward(reward: str | RewardFunction) -> tuple[str, RewardFunction]:
+    """``(name, function)`` of a scheme name or a user-defined :data:`RewardFunction`.
+
+    A user function is wrapped so that its output is checked: float rewards of shape ``(n,)``.
+
+    Raises:
+        ConfigError: an unknown name, something that is neither a name nor callable, or
+            (when called) a function returning the wrong shape.
+    """
+    if isinstance(reward, str):
+        return reward, scheme_function(reward)
+    if not callable(reward):
+        raise ConfigError(f"reward must be a scheme name ({', '.join(SCHEMES)}) or a function, got {reward!r}")
+    name = getattr(reward, "__name__", type(reward).__name__)
+
+    def checked(road, prev_road, k, utility, share):
+        out = np.asarray(reward(road, prev_road, k, utility, share), dtype=np.float64)
+        if out.shape != road.shape:
+            raise ConfigError(f"reward function {name!r} returned shape {out.shape}, expected {road.shape}")
+        return out
+
+    checked.__name__ = checked.__qualname__ = name
+    return name, checked

@@ -197,6 +197,26 @@ def builtin(name: str) -> Scenario:
     raise ScenarioError(f"no built-in scenario {name!r}; the built-ins are: {names}")
 
 
+def load_scenario(scenario: str | Path | None = None) -> Scenario:
+    """A scenario by built-in name or file path; ``None`` gives the default (``traffic_50``).
+
+    A string that ends in ``.toml``, contains a ``/`` or names an existing file is read
+    as a file; any other string is a built-in name.
+
+    Raises:
+        ScenarioError: no such file or built-in, or an invalid scenario.
+    """
+    if scenario is None:
+        return builtin(DEFAULT_SCENARIO)
+    path = Path(scenario)
+    text = str(scenario)
+    if isinstance(scenario, Path) or path.suffix == ".toml" or path.exists() or "/" in text:
+        if not path.exists() and path.stem in {p.stem for p in builtin_paths()}:
+            raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
+        return load(path)
+    return builtin(text)
+
+
 def builtin_paths() -> list[Path]:
     """Paths of the shipped scenario files.
 

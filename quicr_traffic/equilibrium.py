@@ -1,17 +1,35 @@
-"""Pure Nash equilibria of the selfish single-step congestion game, and the price of anarchy.
+"""Pure Nash equilibria of the single-step reward games, and the price of anarchy.
 
-The game: ``n`` identical drivers each pick one of ``m`` roads; a driver on road
-``j`` is paid its selfish share ``w_j exp(-k_j / c_j)`` (the ``per_driver``
-scheme of :mod:`quicr_traffic.rewards`, read from its ``share`` table). This is
-a singleton congestion game, hence a potential game (Rosenthal 1973) with
-potential
+The game: ``n`` identical drivers each pick one of ``m`` roads and are paid by a
+reward scheme of :mod:`quicr_traffic.rewards`. For every scheme, one driver's
+payoff depends on the occupancy through a **payoff table** ``P[j, x]``, the
+payoff of a driver on road ``j`` shared by ``x`` drivers (:func:`payoff_table`):
 
-    Phi(k) = sum_j sum_{x=1..k_j} share_j(x),
+==============  =======================================  ==================================
+scheme          ``P[j, x]``                              why
+==============  =======================================  ==================================
+``per_driver``  ``w_j exp(-x / c_j)``                    the selfish share
+``local``       ``f_j(x)``                               the whole road's utility
+``quicr``       ``f_j(x) - f_j(x - 1)``                  the driver's marginal contribution
+``global``      ``f_j(x) - f_j(x - 1)``                  a move changes ``G`` by the marginals
+``dl``          ``f_j(x) - f_j(x - 1)``                  see below
+==============  =======================================  ==================================
 
-and a driver moving from road ``a`` to road ``b`` changes ``Phi`` by exactly its
-own payoff gain ``share_b(k_b + 1) - share_a(k_a)``. Best-response dynamics that
-only make strictly profitable moves therefore increase ``Phi`` strictly, visit
-no state twice, and stop at a pure Nash equilibrium.
+Each is then a singleton congestion game, hence a potential game (Rosenthal
+1973) with potential ``Phi(k) = sum_j sum_{x=1..k_j} P[j, x]``, and a driver
+moving from road ``a`` to road ``b`` changes ``Phi`` by exactly its own payoff
+gain ``P[b, k_b + 1] - P[a, k_a]``. Best-response dynamics that only make
+strictly profitable moves therefore increase ``Phi`` strictly, visit no state
+twice, and stop at a pure Nash equilibrium.
+
+Under ``global`` every driver is paid ``G``, and a move changes ``G`` by exactly
+the marginal difference above; under ``quicr`` the potential telescopes to
+``Phi = G``. Under ``dl`` a driver that stays is paid 0 and one that moved from
+``a`` to ``b`` is paid ``G(k') - G(k)``: the one-shot deviation gains are again
+``G``'s. So the three aligned schemes share their equilibria, the local maxima
+of ``G`` under single-driver moves; they differ in how learnable the reward is
+(sensitivity), not in where they may rest. ``local`` and ``per_driver`` are the
+two selfish games: the Tragedy of the Commons lives there.
 
 Drivers on the same road are interchangeable, so everything works on occupancy
 counts ``k`` of shape ``(m,)``; one iteration scans all ``m x m`` moves.
@@ -31,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.errors import ConfigError, QuicrError
 from quicr_traffic.optimum import optimal_allocation
-from quicr_traffic.rewards import reward_tables, system_utility, validate_roads
+from quicr_traffic.rewards import SCHEMES, reward_tables, system_utility, validate_roads
 
 
 class NoEquilibriumError(QuicrError, RuntimeError):
@@ -110,12 +128,33 @@ class EquilibriumSpread:
 # --------------------------------------------------------------------------- the game
 
 
+def payoff_table(scheme: str, utility: NDArray[np.float64], share: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The payoff ``P[j, x]`` of one driver on road ``j`` shared by ``x`` drivers, under ``scheme``.
+
+    Args:
+        scheme: one of :data:`quicr_traffic.rewards.SCHEMES`.
+        utility, share: the tables of :func:`quicr_traffic.rewards.reward_tables`, shape ``(m, X)``.
+
+    Returns:
+        Shape ``(m, X)``; column 0 (no driver) is 0 for the marginal schemes.
+    """
+    if scheme not in SCHEMES:
+        raise ConfigError(f"scheme must be one of {', '.join(SCHEMES)}; got {scheme!r}")
+    if scheme == "per_driver":
+        return share
+    if scheme == "local":
+        return utility
+    marginal = np.zeros_like(utility)
+    marginal[:, 1:] = utility[:, 1:] - utility[:, :-1]
+    return marginal
+
+
 def rosenthal_potential(k: ArrayLike, share: NDArray[np.float64]) -> float:
     """Rosenthal potential ``Phi(k) = sum_j sum_{x=1..k_j} share[j, x]``.
 
     Args:
         k: occupancy, ints, shape ``(m,)``.
-        share: the per-driver share table of :func:`quicr_traffic.rewards.reward_tables`,
+        share: a payoff table (:func:`payoff_table`; e.g. the per-driver share of :func:`quicr_traffic.rewards.reward_tables`),
             shape ``(m, X)`` with ``X > max_j k_j``.
 
     Returns:
@@ -132,7 +171,7 @@ def deviation_gains(k: ArrayLike, share: NDArray[np.float64]) -> NDArray[np.floa
 
     Args:
         k: occupancy, ints, shape ``(m,)``.
-        share: per-driver share table, shape ``(m, X)`` with ``X >= max_j k_j + 2``
+        share: a payoff table (:func:`payoff_table`), shape ``(m, X)`` with ``X >= max_j k_j + 2``
             (``reward_tables(n, ...)`` suffices).
 
     Returns:
@@ -177,6 +216,7 @@ def best_response_dynamics(
     *,
     tol: float = 0.0,
     max_iterations: int | None = None,
+    scheme: str = "per_driver",
 ) -> Equilibrium:
     """Move one driver at a time along its best strictly profitable deviation, until none is left.
 
@@ -191,6 +231,8 @@ def best_response_dynamics(
         tol: a move counts as profitable only if its gain exceeds ``tol`` (>= 0).
         max_iterations: cap on moves; default ``100 * n * m + 1000``, far above
             what the dynamics need on any game we run.
+        scheme: the reward game (:func:`payoff_table`); ``per_driver`` is the selfish
+            per-vehicle share.
 
     Returns:
         The :class:`Equilibrium` reached.
@@ -212,7 +254,7 @@ def best_response_dynamics(
     cap_iterations = 100 * n * m + 1000 if max_iterations is None else max_iterations
     if isinstance(cap_iterations, bool) or not isinstance(cap_iterations, (int, np.integer)) or cap_iterations < 0:
         raise ConfigError(f"max_iterations must be an integer >= 0, got {max_iterations!r}")
-    _, share = reward_tables(n, cap, wts)
+    share = payoff_table(scheme, *reward_tables(n, cap, wts))
 
     utilities = [float(system_utility(k, cap, wts))]
     potentials = [rosenthal_potential(k, share)]
@@ -269,6 +311,7 @@ def equilibria_from_random_starts(
     *,
     starts: int = 32,
     tol: float = 0.0,
+    scheme: str = "per_driver",
 ) -> EquilibriumSpread:
     """Run best-response dynamics from ``starts`` uniform random allocations.
 
@@ -277,7 +320,7 @@ def equilibria_from_random_starts(
         capacity, weight: the road set, shape ``(m,)``.
         rng: source of the random starts (:func:`random_occupancy`).
         starts: number of runs ``>= 1``.
-        tol: as :func:`best_response_dynamics`.
+        tol, scheme: as :func:`best_response_dynamics`.
 
     Returns:
         An :class:`EquilibriumSpread` with the worst and best equilibrium found,
@@ -286,7 +329,8 @@ def equilibria_from_random_starts(
     _check_positive_int("starts", starts)
     cap, wts = validate_roads(capacity, weight)
     runs = tuple(
-        best_response_dynamics(random_occupancy(drivers, cap.size, rng), cap, wts, tol=tol) for _ in range(starts)
+        best_response_dynamics(random_occupancy(drivers, cap.size, rng), cap, wts, tol=tol, scheme=scheme)
+        for _ in range(starts)
     )
     values = np.array([run.value for run in runs])
     worst, best = float(values.min()), float(values.max())

@@ -2,7 +2,7 @@
 
 The brute-force references check equilibria on explicit road arrays with the
 reward layer's ``per_driver`` scheme (``agent_rewards``), so they share no code
-with :mod:`analysis.nash` beyond the reward layer itself.
+with :mod:`quicr_traffic.equilibrium` beyond the reward layer itself.
 """
 
 from __future__ import annotations
@@ -14,13 +14,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.nash import (
+from quicr_traffic.equilibrium import (
     Equilibrium,
     NoEquilibriumError,
     best_response_dynamics,
     deviation_gains,
     equilibria_from_random_starts,
     is_nash,
+    payoff_table,
     price_of_anarchy,
     random_occupancy,
     rosenthal_potential,
@@ -42,10 +43,14 @@ def roads_of(k) -> np.ndarray:
     return np.repeat(np.arange(len(k)), np.asarray(k, dtype=np.int64))
 
 
-def best_gain_brute(k, capacity, weight) -> float:
-    """Largest payoff gain of any single driver moving, from per_driver rewards on road arrays."""
+def best_gain_brute(k, capacity, weight, scheme: str = "per_driver") -> float:
+    """Largest payoff gain of any single driver moving, from the scheme's rewards on road arrays.
+
+    A driver that stays is its own previous road (``dl`` pays it 0); one that moves came from
+    its old road, which is what ``dl``'s counterfactual puts back.
+    """
     road = roads_of(k)
-    before = agent_rewards("per_driver", road, None, capacity, weight)
+    before = agent_rewards(scheme, road, road, capacity, weight)
     best = -np.inf
     for i in range(road.size):
         for b in range(len(k)):
@@ -53,7 +58,7 @@ def best_gain_brute(k, capacity, weight) -> float:
                 continue
             moved = road.copy()
             moved[i] = b
-            best = max(best, agent_rewards("per_driver", moved, None, capacity, weight)[i] - before[i])
+            best = max(best, agent_rewards(scheme, moved, road, capacity, weight)[i] - before[i])
     return best
 
 
@@ -64,8 +69,9 @@ def all_occupancies(drivers: int, roads: int):
         yield np.array([edges[j + 1] - edges[j] - 1 for j in range(roads)], dtype=np.int64)
 
 
-def brute_equilibria(drivers, capacity, weight) -> set[tuple[int, ...]]:
-    return {tuple(k) for k in all_occupancies(drivers, len(capacity)) if best_gain_brute(k, capacity, weight) <= 0}
+def brute_equilibria(drivers, capacity, weight, scheme: str = "per_driver") -> set[tuple[int, ...]]:
+    return {tuple(k) for k in all_occupancies(drivers, len(capacity))
+            if best_gain_brute(k, capacity, weight, scheme) <= 1e-12}
 
 
 # --------------------------------------------------------------------------- the game on a tiny instance
@@ -251,3 +257,46 @@ def test_random_occupancy() -> None:
     assert k.shape == (9,) and k.sum() == 50 and k.dtype == np.int64
     with pytest.raises(ConfigError, match="drivers"):
         random_occupancy(0, 9, np.random.default_rng(0))
+
+
+# --------------------------------------------------------------------------- every reward game
+
+
+@pytest.mark.parametrize("scheme", ["per_driver", "local", "quicr", "global", "dl"])
+def test_every_reward_game_ends_at_a_brute_force_equilibrium_of_that_scheme(scheme: str) -> None:
+    # The brute force pays drivers through agent_rewards(scheme) on explicit road arrays,
+    # so it checks payoff_table against the reward layer itself.
+    equilibria = brute_equilibria(TINY_DRIVERS, TINY_CAPACITY, TINY_WEIGHT, scheme)
+    assert equilibria
+    for start in all_occupancies(TINY_DRIVERS, 3):
+        result = best_response_dynamics(start, TINY_CAPACITY, TINY_WEIGHT, scheme=scheme)
+        assert tuple(result.occupancy) in equilibria
+        assert np.all(np.diff(result.potential_trace) > 0)
+
+
+def test_the_aligned_games_have_g_as_potential_and_share_their_equilibria() -> None:
+    utility, share = reward_tables(TINY_DRIVERS, TINY_CAPACITY, TINY_WEIGHT)
+    for k in all_occupancies(TINY_DRIVERS, 3):
+        g = float(system_utility(k, TINY_CAPACITY, TINY_WEIGHT))
+        for scheme in ("quicr", "global", "dl"):
+            assert rosenthal_potential(k, payoff_table(scheme, utility, share)) == pytest.approx(g, abs=1e-12)
+    found = {scheme: brute_equilibria(TINY_DRIVERS, TINY_CAPACITY, TINY_WEIGHT, scheme) for scheme in ("quicr", "global", "dl")}
+    assert found["quicr"] == found["global"] == found["dl"]
+
+
+def test_local_game_on_the_default_roads_is_the_tragedy_of_the_commons() -> None:
+    # Paid its whole road's utility, every driver crowds the heaviest, widest road:
+    # all 50 on road 8 from every start, at 0.211 of the optimum (hand-checked below).
+    capacity, weight = default_roads(50).arrays()
+    spread = equilibria_from_random_starts(50, capacity, weight, np.random.default_rng(0), starts=20, scheme="local")
+    assert {tuple(eq.occupancy) for eq in spread.equilibria} == {(0,) * 8 + (50,)}
+    c8 = 167 * 50 / 500
+    assert spread.worst == pytest.approx(10 * 50 * np.exp(-50 / c8), rel=1e-12)
+    assert spread.worst / spread.optimum == pytest.approx(0.211, abs=5e-4)
+    aligned = equilibria_from_random_starts(50, capacity, weight, np.random.default_rng(0), starts=20, scheme="quicr")
+    assert aligned.price_of_anarchy == pytest.approx(1.0, abs=1e-9)
+
+
+def test_payoff_table_rejects_an_unknown_scheme() -> None:
+    with pytest.raises(ConfigError, match="scheme must be one of"):
+        payoff_table("selfish", *reward_tables(3, [1.0], [1.0]))

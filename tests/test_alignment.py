@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.alignment import (
+from quicr_traffic.alignment import (
     COLUMNS,
     DEFAULT_SCHEMES,
     Deviations,

@@ -1,0 +1,217 @@
+"""The PettingZoo environments: the standard checkers, and the engine's semantics step for step."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pettingzoo", reason="the [envs] extra (pettingzoo, gymnasium) is not installed")
+
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test  # noqa: E402
+
+from quicr_traffic import envs  # noqa: E402
+from quicr_traffic.errors import ConfigError  # noqa: E402
+from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, select_actions, td_update, train, trial_generators  # noqa: E402
+from quicr_traffic.rewards import SCHEMES, agent_rewards, scheme_function  # noqa: E402
+from quicr_traffic.road import RoadProblem, default_roads, start_roads  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _quiet_checkers():
+    # PettingZoo's checkers advise Box/Discrete observations; (t, road) is a MultiDiscrete on purpose
+    # (it is what a tabular learner indexes), and the first observation at t = 0 on road 0 is all zeros.
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Observation space for each agent probably should be")
+        warnings.filterwarnings("ignore", message="Observation numpy array is all zeros")
+        warnings.filterwarnings("ignore", message="Observation is not a NumPy array")
+        yield
+
+
+@pytest.mark.parametrize("scenario", ["traffic_50", "single_step"])
+@pytest.mark.parametrize("observation", ["position", "occupancy"])
+def test_parallel_env_passes_pettingzoos_checkers(scenario: str, observation: str) -> None:
+    parallel_api_test(envs.parallel_env(scenario, observation=observation), num_cycles=40)
+    parallel_seed_test(lambda: envs.parallel_env(scenario, observation=observation), num_cycles=40)
+
+
+def test_aec_env_passes_the_aec_checker() -> None:
+    api_test(envs.aec_env("traffic_50", reward="dl"), num_cycles=40)
+
+
+def _td_rollouts(env, problem: RoadProblem, config: LearningConfig, episodes: int, seed: int):
+    """The package's own TD(0) rule driving the env, with the engine's draws."""
+    n, horizon = problem.drivers, problem.horizon
+    q = np.zeros((n, horizon, problem.states, problem.actions))
+    agent = np.arange(n)
+    (generator,) = trial_generators(seed, [0])
+    g = []
+    for first in range(0, episodes, DRAW_CHUNK):
+        draws = generator.random((DRAW_CHUNK, n, horizon + 1))
+        for u in draws[: min(DRAW_CHUNK, episodes - first)]:
+            obs, _ = env.reset(options={"start_roads": start_roads(u[:, 0], problem.m)})
+            roads = np.empty((n, horizon + 1), dtype=np.int64)
+            actions = np.empty((n, horizon), dtype=np.int64)
+            step_rewards = np.zeros((n, horizon))
+            for t in range(horizon):
+                roads[:, t] = [obs[f"driver_{i}"][1] for i in range(n)]
+                state = roads[:, t] if problem.observes_road else np.zeros(n, dtype=np.int64)
+                actions[:, t] = select_actions(q[agent, t, state], u[:, t + 1], config.epsilon)
+                obs, rew, term, _, info = env.step({f"driver_{i}": actions[i, t] for i in range(n)})
+                step_rewards[:, t] = [rew[f"driver_{i}"] for i in range(n)]
+            roads[:, horizon] = [obs[f"driver_{i}"][1] for i in range(n)]
+            assert all(term.values()) and env.agents == []
+            states = roads if problem.observes_road else np.zeros_like(roads)
+            td_update(q, states, actions, step_rewards, config.alpha)
+            g.append(info["driver_0"]["G"])
+    return np.array(g), q
+
+
+@pytest.mark.parametrize("kind, algorithm", [("multi-step", "quicr"), ("multi-step", "dl"), ("single-step", "local")])
+def test_env_with_the_td_rule_reproduces_the_engine_bit_for_bit(kind: str, algorithm: str) -> None:
+    problem = RoadProblem(default_roads(12), 12, kind, 4 if kind == "multi-step" else 1)
+    config = LearningConfig()
+    reward = {"quicr": "quicr", "dl": "dl", "local": "local"}[algorithm]
+    env = envs.env_from_problem(problem, reward)
+    g, q = _td_rollouts(env, problem, config, episodes=70, seed=3)
+    result = train(problem, algorithm, 70, seed=3, trials=[0], config=config, engine="numba")
+    np.testing.assert_array_equal(g, result.global_reward[0])
+    np.testing.assert_array_equal(q, result.q[0])
+
+
+def test_rewards_are_zero_before_the_last_step_and_the_reward_layers_at_it() -> None:
+    problem = RoadProblem(default_roads(20), 20, "multi-step", 3)
+    for scheme in SCHEMES:
+        env = envs.env_from_problem(problem, scheme)
+        obs, _ = env.reset(seed=11)
+        rng = np.random.default_rng(0)
+        for t in range(problem.horizon):
+            before = np.array([obs[f"driver_{i}"][1] for i in range(20)])
+            obs, rew, term, trunc, info = env.step({a: int(rng.integers(3)) for a in env.agents})
+            after = np.array([obs[f"driver_{i}"][1] for i in range(20)])
+            got = np.array([rew[f"driver_{i}"] for i in range(20)])
+            if t < problem.horizon - 1:
+                assert not any(term.values()) and np.all(got == 0.0)
+        expected = agent_rewards(scheme, after, before, *problem.roads.arrays())
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+        assert all(term.values()) and not any(trunc.values())
+        np.testing.assert_array_equal(info["driver_0"]["occupancy"], np.bincount(after, minlength=9))
+
+
+def test_reset_with_a_seed_is_deterministic_and_observations_are_t_and_road() -> None:
+    a, b = envs.parallel_env("traffic_50"), envs.parallel_env("traffic_50")
+    obs_a, info_a = a.reset(seed=5)
+    obs_b, _ = b.reset(seed=5)
+    assert all(np.array_equal(obs_a[k], obs_b[k]) for k in obs_a)
+    assert obs_a["driver_0"].tolist()[0] == 0 and 0 <= obs_a["driver_0"][1] < 9
+    assert a.observation_space("driver_0").contains(obs_a["driver_0"])
+    assert info_a["driver_0"]["G_star"] > info_a["driver_0"]["G"] > 0
+    obs_c, _ = a.reset(seed=6)
+    assert any(not np.array_equal(obs_a[k], obs_c[k]) for k in obs_a)
+
+
+def test_a_user_defined_reward_function_drives_the_env_and_train() -> None:
+    problem = RoadProblem(default_roads(10), 10, "multi-step", 3)
+
+    def own_road_count(road, prev_road, k, utility, share):
+        """Minus the number of drivers on one's own road: prefer empty roads."""
+        return -k[road].astype(float)
+
+    env = envs.env_from_problem(problem, own_road_count)
+    env.reset(seed=0)
+    for _ in range(3):
+        obs, rew, *_ = env.step({a: 0 for a in env.agents})
+    roads = np.array([obs[f"driver_{i}"][1] for i in range(10)])
+    assert [rew[f"driver_{i}"] for i in range(10)] == (-np.bincount(roads, minlength=9)[roads]).tolist()
+    # A built-in scheme as a function is the built-in scheme, bit for bit, through train.
+    custom = train(problem, scheme_function("quicr"), 40, seed=2, trials=2)
+    builtin = train(problem, "quicr", 40, seed=2, trials=2)
+    np.testing.assert_array_equal(custom.q, builtin.q)
+    np.testing.assert_array_equal(custom.global_reward, builtin.global_reward)
+
+    def wrong_shape(road, prev_road, k, utility, share):
+        return np.zeros(3)
+
+    with pytest.raises(ConfigError, match="returned shape"):
+        train(problem, wrong_shape, 1)
+
+
+def test_bad_use_gives_clear_errors() -> None:
+    env = envs.parallel_env("traffic_50")
+    env.reset(seed=0)
+    with pytest.raises(ConfigError, match="no action for driver_1"):
+        env.step({"driver_0": 0})
+    with pytest.raises(ConfigError, match="must be an integer in"):
+        env.step({a: 3 for a in env.agents})
+    with pytest.raises(ConfigError, match="start_roads"):
+        env.reset(options={"start_roads": np.zeros(3, dtype=int)})
+    with pytest.raises(ConfigError, match="render_mode"):
+        envs.parallel_env("traffic_50", render_mode="human")
+    with pytest.raises(ConfigError, match="not one of the scenario's driver counts"):
+        envs.parallel_env("traffic_50", drivers=7)
+    with pytest.raises(ConfigError, match="scheme must be one of"):
+        envs.parallel_env("traffic_50", reward="selfish")
+    single = envs.parallel_env("single_step")
+    single.reset(seed=0)
+    single.step({a: 0 for a in single.agents})
+    with pytest.raises(ConfigError, match="episode is over"):
+        single.step({})
+
+
+def test_render_modes_show_the_occupancy() -> None:
+    text_env = envs.parallel_env("traffic_50", render_mode="ansi")
+    text_env.reset(seed=1)
+    text = text_env.render()
+    counts = [int(line.split()[4]) for line in text.splitlines()[1:]]
+    assert counts == text_env.occupancy().tolist() and sum(counts) == 50
+    image_env = envs.parallel_env("traffic_50", render_mode="rgb_array")
+    image_env.reset(seed=1)
+    image = image_env.render()
+    assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3 and image.std() > 0
+
+
+def test_sumo_env_moves_real_vehicles_and_matches_the_abstract_env_when_uncongested() -> None:
+    pytest.importorskip("libsumo")
+    from quicr_traffic.scenario import builtin, with_overrides
+
+    s = with_overrides(builtin("sumo_highway"), drivers=(9,))
+    sumo_env = envs.parallel_env(s, reward="quicr")
+    abstract_env = envs.env_from_problem(s.problem(9), "quicr")
+    try:
+        starts = np.arange(9)
+        rng = np.random.default_rng(4)
+        sumo_env.reset(seed=0, options={"start_roads": starts})
+        abstract_env.reset(options={"start_roads": starts})
+        requested = 0
+        for _ in range(s.episode.horizon):
+            actions = {a: int(rng.integers(3)) for a in sumo_env.agents}
+            obs_s, rew_s, _, _, info_s = sumo_env.step(actions)
+            obs_a, rew_a, _, _, info_a = abstract_env.step(actions)
+            requested += info_s["driver_0"]["requested_shifts"]
+            assert info_s["driver_0"]["completed_shifts"] <= info_s["driver_0"]["requested_shifts"]
+        # Nine vehicles, one per lane and far apart: SUMO completes every change.
+        assert requested > 0
+        assert {a: o.tolist() for a, o in obs_s.items()} == {a: o.tolist() for a, o in obs_a.items()}
+        assert rew_s == rew_a
+    finally:
+        sumo_env.close()
+
+
+def test_the_package_exports_its_api_lazily() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, quicr_traffic as q\n"
+        "heavy = [m for m in ('numba', 'libsumo', 'traci', 'pettingzoo', 'gymnasium') if m in sys.modules]\n"
+        "assert not heavy, heavy\n"
+        "assert set(q.__all__) <= set(dir(q))\n"
+        "from quicr_traffic import train, parallel_env, RoadProblem, agent_rewards, run_study, load_scenario\n"
+        "assert train.__module__ == 'quicr_traffic.learners' and parallel_env.__module__ == 'quicr_traffic.envs'\n"
+        "assert load_scenario('traffic_50').name == 'traffic-50'\n"
+        "try:\n    q.no_such_name\nexcept AttributeError as e:\n    print('ok', e)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "ok module 'quicr_traffic' has no attribute 'no_such_name'" in done.stdout
