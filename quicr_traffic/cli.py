@@ -62,6 +62,17 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("directory", type=Path)
     plot.add_argument("--svg", action="store_true", help="also write SVG")
 
+    analyze = sub.add_parser(
+        "analyze", help="Tragedy-of-the-Commons analysis of a results directory (occupancy, equilibria, alignment)")
+    analyze.add_argument("directory", type=Path)
+    analyze.add_argument("--starts", type=_positive_int, default=100,
+                         help="random starts of best-response dynamics per reward game (default 100)")
+    analyze.add_argument("--alignment-episodes", type=_positive_int, default=200,
+                         help="episodes sampled per policy for alignment and sensitivity (default 200)")
+    analyze.add_argument("--learned", action="store_true",
+                         help="also measure alignment on each learner's own (retrained) policy")
+    analyze.add_argument("--no-plots", action="store_true", help="skip the figures")
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return parser
 
@@ -74,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "analyze":
+            return _analyze(args)
         return _scenarios()
     except KeyboardInterrupt:
         print("quicr-traffic: interrupted; finished runs are saved; rerun the same command to resume",
@@ -139,6 +152,15 @@ def _plot(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{args.directory}: episodes.csv holds no runs")
     for path in plots.standard_figures(episodes, summary, args.directory, svg=args.svg):
         print(path)
+    return 0
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from quicr_traffic.analyze import analyze, report_text
+
+    result = analyze(args.directory, starts=args.starts, alignment_episodes=args.alignment_episodes,
+                     learned_policies=args.learned, plots=not args.no_plots)
+    print(report_text(result))
     return 0
 
 

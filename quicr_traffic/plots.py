@@ -115,3 +115,32 @@ def standard_figures(
     if summary["drivers"].nunique() > 1:
         written += save(scaling(summary, title=title), Path(out) / "scaling.png", svg=svg)
     return written
+
+
+def occupancy_against_capacity(occupancy: pd.DataFrame, *, title: str | None = None):
+    """Final drivers per road over its capacity, one bar group per road, the optimum as a marker.
+
+    Args:
+        occupancy: rows of :func:`quicr_traffic.analyze.analyze` for one driver count
+            (columns ``algorithm, road, weight, capacity, final_k, optimum_k``).
+    """
+    plt = _pyplot()
+    algorithms = sorted(occupancy["algorithm"].unique())
+    roads = np.sort(occupancy["road"].unique())
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * roads.size + 2), 4.0))
+    width = 0.8 / max(1, len(algorithms))
+    for i, algorithm in enumerate(algorithms):
+        rows = occupancy[occupancy["algorithm"] == algorithm].groupby("road")[["final_k", "capacity"]].mean()
+        ax.bar(roads - 0.4 + (i + 0.5) * width, rows["final_k"] / rows["capacity"], width,
+               color=COLORS.get(algorithm), label=LABELS.get(algorithm, algorithm))
+    first = occupancy.drop_duplicates("road").set_index("road").loc[roads]
+    ax.plot(roads, first["optimum_k"] / first["capacity"], "k_", markersize=22, mew=2, label="optimum")
+    ax.axhline(1.0, color="grey", ls=":", lw=1)
+    ax.set_xticks(roads, [f"{j}\nw={w:g}\nc={c:.3g}" for j, w, c in zip(roads, first["weight"], first["capacity"])],
+                  fontsize=8)
+    ax.set_ylabel("final drivers / capacity  k_j / c_j")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=9)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
