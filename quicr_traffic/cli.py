@@ -28,11 +28,17 @@ def _positive_int(text: str) -> int:
 
 
 def _int_list(text: str) -> tuple[int, ...]:
-    return tuple(_positive_int(part) for part in text.split(",") if part.strip())
+    parts = text.split(",")
+    if any(not part.strip() for part in parts):
+        raise argparse.ArgumentTypeError(f"expected integers >= 1 separated by commas, with no empty item; got {text!r}")
+    return tuple(_positive_int(part) for part in parts)
 
 
 def _name_list(text: str) -> tuple[str, ...]:
-    return tuple(part.strip() for part in text.split(",") if part.strip())
+    parts = [part.strip() for part in text.split(",")]
+    if any(not part for part in parts):
+        raise argparse.ArgumentTypeError(f"expected names separated by commas, with no empty item; got {text!r}")
+    return tuple(parts)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -105,6 +111,7 @@ def _load_scenario(arg: str | None):
 
 def _run(args: argparse.Namespace) -> int:
     from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.road import DEFAULT_CAPACITY
     from quicr_traffic.study import run_study
 
     s = scenario_io.with_overrides(
@@ -116,6 +123,13 @@ def _run(args: argparse.Namespace) -> int:
     workers = 1 if args.gui else args.workers
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
                       plots=not args.no_plots)
+    # After the study, so that an error before it stays the only line printed. The default road
+    # set's scaling is documented; a user's own capacities being rescaled can surprise.
+    if (s.roads.scale_capacity and s.roads.capacity != DEFAULT_CAPACITY
+            and any(n != s.roads.reference_drivers for n in s.drivers.count)):
+        print(f"note: [roads] scale_capacity = true: capacities are multiplied by drivers / "
+              f"{s.roads.reference_drivers} (the seed's scaling); set it to false to use them as given",
+              file=sys.stderr)
     if study.skipped:
         print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)
     print(_summary_text(study.summary))
@@ -167,10 +181,11 @@ def _analyze(args: argparse.Namespace) -> int:
 def _scenarios() -> int:
     from quicr_traffic import scenario as scenario_io
 
+    print(f"{'name':<18} {'model':<9} {'kind':<12} {'drivers':<22} description")
     for path in scenario_io.builtin_paths():
         s = scenario_io.load(path)
         counts = ",".join(str(n) for n in s.drivers.count)
-        print(f"{path.stem:<18} {s.model:<9} {s.episode.kind:<12} drivers={counts:<22} {path}")
+        print(f"{path.stem:<18} {s.model:<9} {s.episode.kind:<12} {counts:<22} {scenario_io.description(path)}")
     return 0
 
 

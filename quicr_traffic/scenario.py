@@ -217,6 +217,17 @@ def load_scenario(scenario: str | Path | None = None) -> Scenario:
     return builtin(text)
 
 
+def description(path: str | Path) -> str:
+    """A scenario file's one-line description: its first comment line (``""`` if it has none)."""
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            return stripped.lstrip("#").strip()
+        if stripped:
+            return ""
+    return ""
+
+
 def builtin_paths() -> list[Path]:
     """Paths of the shipped scenario files.
 

@@ -135,7 +135,9 @@ def test_unknown_builtin_name_lists_the_builtins(tmp_path):
 @pytest.mark.parametrize(
     ("args", "needle"),
     [(["--seeds", "0"], "--seeds"), (["--episodes", "-3"], "--episodes"), (["--workers", "0"], "--workers"),
-     (["--drivers", "20,x"], "--drivers"), (["--episodes", "many"], "--episodes")],
+     (["--drivers", "20,x"], "--drivers"), (["--episodes", "many"], "--episodes"),
+     (["--drivers", "50,,60"], "no empty item"), (["--drivers", ","], "no empty item"),
+     (["--algorithms", "q,,quicr"], "no empty item")],
 )
 def test_bad_numeric_override_is_an_argparse_error(args, needle, tmp_path):
     proc = cli("run", *args, "--out", "out", cwd=tmp_path)
@@ -154,12 +156,6 @@ def test_bad_numeric_override_is_an_argparse_error(args, needle, tmp_path):
 def test_bad_override_value_is_one_line_exit_2(args, needles, tmp_path):
     proc = cli("run", *args, "--out", "out", cwd=tmp_path)
     assert_user_error(proc, *needles)
-    assert not (tmp_path / "out").exists()
-
-
-def test_empty_driver_override_is_refused(tmp_path):
-    proc = cli("run", "--drivers", ",", "--seeds", "1", "--episodes", "5", "--out", "out", cwd=tmp_path)
-    assert_user_error(proc, "[drivers].count")
     assert not (tmp_path / "out").exists()
 
 
@@ -289,10 +285,26 @@ def test_plot_regenerates_the_figure_from_the_tables(smoke, tmp_path):
 def test_scenarios_lists_the_builtins(tmp_path):
     proc = cli("scenarios", cwd=tmp_path)
     assert_ok(proc)
-    listed = {line.split()[0]: line for line in proc.stdout.splitlines()}
+    header, *rows = proc.stdout.splitlines()
+    assert header.split() == ["name", "model", "kind", "drivers", "description"]
+    listed = {line.split()[0]: line for line in rows}
     assert set(listed) == {p.stem for p in sio.builtin_paths()}
-    assert "drivers=40,100,200,300,400,500" in listed["traffic_scaling"]
+    assert listed["traffic_scaling"].split()[3] == "40,100,200,300,400,500"
     assert "sumo" in listed["sumo_highway"].split()[1]
+    # The description is the file's first comment line.
+    assert listed["traffic_50"].endswith("Seed paper Fig. 8: 50 drivers, 9 roads, 8 decision steps, reward only at the last step.")
+
+
+def test_scale_capacity_is_announced_when_it_rescales_the_users_capacities(tmp_path):
+    own = tmp_path / "own.toml"
+    own.write_text('name = "own"\n[roads]\ncapacity = [5, 10]\nweight = [1, 2]\n[drivers]\ncount = 20\n')
+    run = ["--seeds", "1", "--episodes", "5", "--workers", "1", "--no-plots"]
+    proc = cli("run", own, *run, "--out", "a", cwd=tmp_path)
+    assert_ok(proc)
+    assert "note: [roads] scale_capacity = true: capacities are multiplied by drivers / 500" in proc.stderr
+    proc = cli("run", "traffic_50", *run, "--out", "b", cwd=tmp_path)  # the documented default set
+    assert_ok(proc)
+    assert "scale_capacity" not in proc.stderr
 
 
 def test_run_without_a_scenario_uses_traffic_50(tmp_path):
