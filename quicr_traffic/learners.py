@@ -149,17 +149,68 @@ class TrainingResult:
         optimum: exact ``G*`` for each episode, same shape.
         occupancy: final drivers per road of each episode, shape ``(trials, episodes, m)``.
         q: final Q-tables, shape ``(trials, n, T, S, A)``.
+        evaluation: the greedy evaluations, when asked for (``eval_every``).
     """
 
     global_reward: NDArray[np.float64]
     optimum: NDArray[np.float64]
     occupancy: NDArray[np.int64]
     q: NDArray[np.float64]
+    evaluation: Evaluation | None = None
 
     @property
     def performance(self) -> NDArray[np.float64]:
         """``G / G*`` per trial and episode; 1.0 is the best achievable."""
         return self.global_reward / self.optimum
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Greedy (epsilon = 0) episodes played without learning at fixed points of training.
+
+    They measure the learned policy itself, without the exploration that the
+    training episodes' performance includes. Their draws come from a stream of
+    their own per trial (:func:`evaluation_generators`), so asking for them does
+    not change the training run in any bit.
+
+    Attributes:
+        after: training episodes completed at each evaluation point, shape ``(points,)``:
+            ``0, N, 2N, …`` up to the run's length (0 is the untrained, uniformly random policy).
+        global_reward: ``G`` of each greedy episode, shape ``(trials, points, K)``.
+        optimum: its ``G*``, same shape.
+        occupancy: final drivers per road, shape ``(trials, points, K, m)``.
+    """
+
+    after: NDArray[np.int64]
+    global_reward: NDArray[np.float64]
+    optimum: NDArray[np.float64]
+    occupancy: NDArray[np.int64]
+
+    @property
+    def performance(self) -> NDArray[np.float64]:
+        """``G / G*`` of each greedy episode, shape ``(trials, points, K)``."""
+        return self.global_reward / self.optimum
+
+
+#: Spawn-key component of the evaluation episodes' draws; no training stream uses it.
+EVAL_STREAM: Final = 0x4556414C
+
+
+def evaluation_points(episodes: int, eval_every: int | None) -> NDArray[np.int64]:
+    """Training-episode counts after which a greedy evaluation runs: ``0, N, 2N, … <= episodes``."""
+    if eval_every is None:
+        return np.zeros(0, dtype=np.int64)
+    if isinstance(eval_every, bool) or not isinstance(eval_every, (int, np.integer)) or eval_every < 1:
+        raise ConfigError(f"eval_every must be an integer >= 1, got {eval_every!r}")
+    return np.arange(0, episodes + 1, eval_every, dtype=np.int64)
+
+
+def evaluation_generators(seed: int, trial_indices: Sequence[int]) -> list[np.random.Generator]:
+    """One generator per trial for the greedy evaluation episodes, apart from the training draws."""
+    return [
+        np.random.Generator(np.random.SFC64(np.random.SeedSequence(int(s.entropy), spawn_key=(*s.spawn_key, EVAL_STREAM))))
+        for s in trial_seeds(seed, trial_indices)
+    ]
 
 
 def trial_seeds(seed: int, trial_indices: Sequence[int]) -> list[np.random.SeedSequence]:
@@ -197,6 +248,8 @@ def train(
     config: LearningConfig = LearningConfig(),
     engine: Engine = "numba",
     progress: Callable[[int], None] | None = None,
+    eval_every: int | None = None,
+    eval_episodes: int = 10,
 ) -> TrainingResult:
     """Train one algorithm on the abstract model, for independent trials.
 
@@ -213,6 +266,10 @@ def train(
         engine: ``"numba"`` (compiled kernel) or ``"numpy"`` (the plain
             reference). They give bit-identical results.
         progress: called with a number of trial-episodes just finished.
+        eval_every: if given, play ``eval_episodes`` greedy episodes without learning
+            before training and after every ``eval_every`` training episodes
+            (:class:`Evaluation`); the training itself is unchanged.
+        eval_episodes: greedy episodes per evaluation point, ``>= 1``.
 
     Returns:
         A :class:`TrainingResult`.
@@ -229,6 +286,9 @@ def train(
     trial_ids = list(range(trials)) if isinstance(trials, (int, np.integer)) else list(trials)
     if not trial_ids:
         raise ConfigError("trials must name at least one trial")
+    points = evaluation_points(episodes, eval_every)
+    if isinstance(eval_episodes, bool) or not isinstance(eval_episodes, (int, np.integer)) or eval_episodes < 1:
+        raise ConfigError(f"eval_episodes must be an integer >= 1, got {eval_episodes!r}")
     n, horizon, m = problem.drivers, problem.horizon, problem.m
     cap, wts = problem.roads.arrays()
     q = np.zeros((len(trial_ids), n, horizon, problem.states, problem.actions), dtype=np.float64)
@@ -236,14 +296,24 @@ def train(
     opt_out = np.empty((len(trial_ids), episodes))
     optimum = EpisodeOptimum(problem)
     trainer = _NumbaTrial if engine == "numba" else _NumpyTrial
+    evaluator = _Evaluator(problem, scheme, optimum, points, eval_episodes, len(trial_ids)) if points.size else None
+    eval_streams = evaluation_generators(seed, trial_ids) if evaluator else [None] * len(trial_ids)
 
-    for tr, generator in enumerate(trial_generators(seed, trial_ids)):
+    for tr, (generator, eval_stream) in enumerate(zip(trial_generators(seed, trial_ids), eval_streams)):
         run = trainer(problem, scheme, q[tr], config)
+        if evaluator:
+            evaluator.evaluate(tr, 0, q[tr], eval_stream)
         for first in range(0, episodes, DRAW_CHUNK):
             count = min(DRAW_CHUNK, episodes - first)
             # Always draw a whole chunk, so a shorter run is a prefix of a longer one.
             draws = generator.random((DRAW_CHUNK, n, horizon + 1))[:count]
-            occ_out[tr, first : first + count] = run.episodes(draws)
+            # Cut the chunk at evaluation points: the Q-tables must be up to date there.
+            cuts = [0, *(int(p) - first for p in points if first < p < first + count), count]
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                occ_out[tr, first + a : first + b] = run.episodes(draws[a:b])
+                if evaluator and first + b in evaluator.index:
+                    run.finish()
+                    evaluator.evaluate(tr, first + b, q[tr], eval_stream)
             if optimum.constant is None:
                 for e, starts in enumerate(start_roads(draws[:, :, 0], m)):
                     opt_out[tr, first + e] = optimum(starts)
@@ -253,8 +323,39 @@ def train(
     if optimum.constant is not None:
         opt_out[:] = optimum.constant
     return TrainingResult(
-        global_reward=system_utility(occ_out, cap, wts), optimum=opt_out, occupancy=occ_out, q=q
+        global_reward=system_utility(occ_out, cap, wts), optimum=opt_out, occupancy=occ_out, q=q,
+        evaluation=evaluator.result() if evaluator else None,
     )
+
+
+class _Evaluator:
+    """Greedy episodes of one trial's current Q-tables, played by the reference rule without learning.
+
+    One implementation for every engine (the Q-tables are the same bits), so the
+    evaluations of the numba and numpy engines agree exactly.
+    """
+
+    def __init__(self, problem: RoadProblem, scheme, optimum: EpisodeOptimum, points, episodes: int, trials: int):
+        self.problem, self.optimum, self.points, self.episodes = problem, optimum, points, episodes
+        self.code = scheme if callable(scheme) else SCHEME_CODES[scheme]
+        self.tables = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.greedy = LearningConfig(epsilon=0.0)
+        self.index = {int(p): i for i, p in enumerate(points)}
+        self.occupancy = np.zeros((trials, points.size, episodes, problem.m), dtype=np.int64)
+        self.opt = np.zeros((trials, points.size, episodes))
+
+    def evaluate(self, trial: int, after: int, q: NDArray[np.float64], stream: np.random.Generator) -> None:
+        point = self.index[after]
+        draws = stream.random((self.episodes, self.problem.drivers, self.problem.horizon + 1))
+        for e, u in enumerate(draws):
+            played = play_episode(q, u, self.problem, self.greedy, self.code, self.tables, learn=False)
+            self.occupancy[trial, point, e] = played.occupancy
+            self.opt[trial, point, e] = self.optimum(played.roads[:, 0])
+
+    def result(self) -> Evaluation:
+        cap, wts = self.problem.roads.arrays()
+        return Evaluation(after=self.points, global_reward=system_utility(self.occupancy, cap, wts),
+                          optimum=self.opt, occupancy=self.occupancy)
 
 
 @dataclass(frozen=True)
@@ -284,6 +385,7 @@ def play_episode(
     *,
     start: Callable[[NDArray[np.int64]], NDArray[np.int64]] | None = None,
     move: Callable[[int, NDArray[np.int64]], NDArray[np.int64]] | None = None,
+    learn: bool = True,
 ) -> Episode:
     """Play and learn one episode of one trial (the reference rule, vectorised over drivers).
 
@@ -302,6 +404,8 @@ def play_episode(
         tables: ``rewards.reward_tables(n, ...)``.
         start: maps drawn start roads to actual ones.
         move: maps ``(step, requested roads)`` to actual roads after the step.
+        learn: apply the episode's TD updates to ``q``; ``False`` only plays (greedy
+            evaluation passes ``epsilon = 0`` and ``learn=False``).
     """
     n, horizon, m = problem.drivers, problem.horizon, problem.m
     agent = np.arange(n)
@@ -322,7 +426,8 @@ def play_episode(
     states = roads if problem.observes_road else np.zeros_like(roads)
     step_rewards = np.zeros((n, horizon))
     step_rewards[:, -1] = rewards
-    td_update(q, states, actions, step_rewards, config.alpha)
+    if learn:
+        td_update(q, states, actions, step_rewards, config.alpha)
     return Episode(roads=roads, actions=actions, occupancy=final_occupancy, rewards=rewards)
 
 

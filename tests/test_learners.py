@@ -460,3 +460,54 @@ def test_single_step_dl_matches_quicr_and_local_collapses(single_step_curves) ->
     assert quicr > final(single_step_curves["q"])
     assert quicr > final(single_step_curves["local"])
     assert final(single_step_curves["local"]) < early_peak(single_step_curves["local"]) - 0.05
+
+
+# --------------------------------------------------------------------------- greedy evaluation
+
+
+@pytest.mark.parametrize("kind, horizon", [("multi-step", 4), ("single-step", 1)])
+def test_greedy_evaluation_leaves_training_untouched_and_agrees_across_engines(kind: str, horizon: int) -> None:
+    problem = RoadProblem(default_roads(15), 15, kind, horizon)
+    plain = train(problem, "quicr", 70, seed=4, trials=2)
+    evaluated = {engine: train(problem, "quicr", 70, seed=4, trials=2, engine=engine, eval_every=32, eval_episodes=3)
+                 for engine in ("numba", "numpy")}
+    for result in evaluated.values():
+        np.testing.assert_array_equal(result.q, plain.q)
+        np.testing.assert_array_equal(result.global_reward, plain.global_reward)
+    a, b = evaluated["numba"].evaluation, evaluated["numpy"].evaluation
+    np.testing.assert_array_equal(a.after, [0, 32, 64])  # 70 is no multiple of 32
+    assert a.global_reward.shape == (2, 3, 3) and a.occupancy.shape == (2, 3, 3, 9)
+    np.testing.assert_array_equal(a.occupancy, b.occupancy)
+    np.testing.assert_array_equal(a.global_reward, b.global_reward)
+    assert np.all(a.occupancy.sum(axis=-1) == 15)
+
+
+def test_greedy_evaluation_plays_the_argmax_policy_of_the_q_tables_then() -> None:
+    # Evaluating a run of E episodes at its end must equal a greedy replay of its final Q-tables
+    # with the evaluation stream's draws, done by hand here.
+    from quicr_traffic.learners import evaluation_generators, select_actions
+
+    problem = RoadProblem(default_roads(10), 10, "multi-step", 3)
+    result = train(problem, "dl", 40, seed=1, trials=[5], eval_every=20, eval_episodes=2)
+    stream = evaluation_generators(1, [5])[0]
+    stream.random((2, 10, 4))  # point 0
+    stream.random((2, 10, 4))  # point 20
+    draws = stream.random((2, 10, 4))  # point 40, the final Q-tables
+    q, agent = result.q[0], np.arange(10)
+    for e, u in enumerate(draws):
+        roads = start_roads(u[:, 0], 9)
+        for t in range(3):
+            greedy = select_actions(q[agent, t, roads], u[:, t + 1], 0.0)
+            assert np.all(q[agent, t, roads, greedy] == q[agent, t, roads].max(axis=-1))
+            roads = problem.next_road[roads, greedy]
+        np.testing.assert_array_equal(result.evaluation.occupancy[0, 2, e], np.bincount(roads, minlength=9))
+    # Before training every action ties: the greedy policy is uniformly random, the "random level".
+    assert 0 < result.evaluation.performance[0, 0].mean() < 1
+
+
+def test_bad_evaluation_arguments_name_the_key() -> None:
+    problem = RoadProblem(default_roads(5), 5, "multi-step", 2)
+    with pytest.raises(ConfigError, match="eval_every"):
+        train(problem, "q", 5, eval_every=0)
+    with pytest.raises(ConfigError, match="eval_episodes"):
+        train(problem, "q", 5, eval_every=2, eval_episodes=0)
