@@ -39,6 +39,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from quicr_traffic.dynamics import RoadDynamics, SumoDynamics, episode_streams
 from quicr_traffic.errors import ConfigError, DependencyError
 from quicr_traffic.optimum import EpisodeOptimum
 from quicr_traffic.rewards import RewardFunction, occupancy, resolve_reward, reward_tables, system_utility
@@ -58,65 +59,6 @@ def _pettingzoo():
             'pip install "quicr-traffic[envs]"'
         ) from exc
     return gymnasium, ParallelEnv
-
-
-class RoadDynamics:
-    """How drivers move in the abstract model: every driver gets the road it asked for."""
-
-    requested_shifts = 0
-    completed_shifts = 0
-
-    def start(self, roads: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Place the drivers on their start roads; returns the roads they are on."""
-        return roads
-
-    def move(self, step: int, requested: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Move every driver to ``requested``; returns the roads they are on."""
-        return requested
-
-    def close(self) -> None:
-        """Nothing to release."""
-
-
-class SumoDynamics:
-    """Drivers as SUMO vehicles: lanes are roads, and SUMO may refuse or delay a change.
-
-    The simulation starts at the first ``reset`` and is reused through SUMO's
-    ``load`` at every later one (one libsumo simulation per process).
-    """
-
-    def __init__(self, scenario, drivers: int, roads: int):
-        from quicr_traffic.sumo.training import sumo_config
-
-        self._config = sumo_config(scenario)
-        self._drivers, self._roads = drivers, roads
-        self._highway = None
-        self._seeds: np.random.Generator | None = None
-        self.requested_shifts = 0
-        self.completed_shifts = 0
-
-    def reseed(self, rng: np.random.Generator) -> None:
-        """Derive SUMO's per-episode ``--seed`` from the env's generator."""
-        self._seeds = rng
-
-    def start(self, roads: NDArray[np.int64]) -> NDArray[np.int64]:
-        from quicr_traffic.sumo.highway import SumoHighway
-
-        seed = int(self._seeds.integers(2**31)) if self._seeds is not None else 0
-        if self._highway is None:
-            self._highway = SumoHighway(self._config, roads=self._roads, drivers=self._drivers, seed=seed)
-        self.requested_shifts = self.completed_shifts = 0
-        return self._highway.reset(roads, episode_seed=seed)
-
-    def move(self, step: int, requested: NDArray[np.int64]) -> NDArray[np.int64]:
-        result = self._highway.step(requested)
-        self.requested_shifts, self.completed_shifts = result.requested, result.completed
-        return result.lanes
-
-    def close(self) -> None:
-        if self._highway is not None:
-            self._highway.close()
-            self._highway = None
 
 
 class _EnvBase:
@@ -169,6 +111,7 @@ class _EnvBase:
         self._observation_spaces = {a: self._observation_space for a in self.possible_agents}
         self._action_spaces = {a: self._action_space for a in self.possible_agents}
         self._rng = np.random.Generator(np.random.SFC64())
+        self._dynamics.reseed(np.random.Generator(np.random.SFC64()))
         self._roads = np.zeros(n, dtype=np.int64)
         self._prev = np.zeros(n, dtype=np.int64)
         self._t = 0
@@ -199,9 +142,8 @@ class _EnvBase:
             ``(observations, infos)``, dicts keyed by agent.
         """
         if seed is not None:
-            self._rng = np.random.Generator(np.random.SFC64(np.random.SeedSequence(int(seed))))
-        if hasattr(self._dynamics, "reseed"):
-            self._dynamics.reseed(self._rng)
+            self._rng, simulator = episode_streams(int(seed))
+            self._dynamics.reseed(simulator)
         n, m = self.problem.drivers, self.problem.m
         given = (options or {}).get("start_roads")
         if given is None:

@@ -1,0 +1,90 @@
+"""How drivers move: the road models as objects with a ``start`` and a ``move``.
+
+These are the hooks of :func:`quicr_traffic.learners.play_episode` as objects,
+for code that steps a model from outside the learners: the PettingZoo env
+(:mod:`quicr_traffic.envs`) and policy evaluation (:mod:`quicr_traffic.policy`).
+
+* :class:`RoadDynamics`: the abstract model, every driver gets the road it asked for;
+* :class:`SumoDynamics`: SUMO vehicles on the lanes of a scenario's network, where a
+  lane change can be refused or delayed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def episode_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The drivers' stream and, apart from it, the simulator's (SUMO's per-episode seeds).
+
+    Apart, so that a SUMO run whose lane changes all complete sees exactly the start
+    roads of the abstract run of the same seed.
+    """
+    drivers, simulator = np.random.SeedSequence(seed).spawn(2)
+    return np.random.Generator(np.random.SFC64(drivers)), np.random.Generator(np.random.SFC64(simulator))
+
+
+class RoadDynamics:
+    """How drivers move in the abstract model: every driver gets the road it asked for."""
+
+    requested_shifts = 0
+    completed_shifts = 0
+
+    def reseed(self, rng: np.random.Generator) -> None:
+        """The abstract model draws nothing of its own."""
+
+    def start(self, roads: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Place the drivers on their start roads; returns the roads they are on."""
+        return roads
+
+    def move(self, step: int, requested: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Move every driver to ``requested``; returns the roads they are on."""
+        return requested
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class SumoDynamics:
+    """Drivers as SUMO vehicles: lanes are roads, and SUMO may refuse or delay a change.
+
+    The simulation starts at the first ``reset`` and is reused through SUMO's
+    ``load`` at every later one (one libsumo simulation per process).
+    """
+
+    def __init__(self, scenario, drivers: int, roads: int):
+        from quicr_traffic.sumo.training import sumo_config
+
+        self._config = sumo_config(scenario)
+        self._drivers, self._roads = drivers, roads
+        self._highway = None
+        self._seeds: np.random.Generator | None = None
+        self.requested_shifts = 0
+        self.completed_shifts = 0
+
+    def reseed(self, rng: np.random.Generator) -> None:
+        """Derive SUMO's per-episode ``--seed`` from ``rng`` (the caller's generator)."""
+        self._seeds = rng
+
+    def start(self, roads: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Insert the vehicles on their start lanes (starting SUMO once); returns their lanes."""
+        from quicr_traffic.sumo.highway import SumoHighway
+
+        seed = int(self._seeds.integers(2**31)) if self._seeds is not None else 0
+        if self._highway is None:
+            self._highway = SumoHighway(self._config, roads=self._roads, drivers=self._drivers, seed=seed)
+        self.requested_shifts = self.completed_shifts = 0
+        return self._highway.reset(roads, episode_seed=seed)
+
+    def move(self, step: int, requested: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Request the lanes and simulate one decision interval; returns the lanes SUMO reports."""
+        result = self._highway.step(requested)
+        self.requested_shifts, self.completed_shifts = result.requested, result.completed
+        return result.lanes
+
+    def close(self) -> None:
+        """Close the simulation (idempotent)."""
+        if self._highway is not None:
+            self._highway.close()
+            self._highway = None
