@@ -13,8 +13,8 @@ from typing import Final
 import numpy as np
 import pandas as pd
 
-#: One colour per algorithm, the same in every figure.
-COLORS: Final = {"q": "#1f77b4", "local": "#d62728", "quicr": "#2ca02c", "dl": "#ff7f0e", "per_driver": "#9467bd"}
+#: One colour per algorithm, the same in every figure: the colour-blind-safe Okabe-Ito palette.
+COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7"}
 LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "Selfish share"}
 
 

@@ -34,3 +34,17 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     # The price of anarchy was computed from best-response dynamics.
     anarchy = re.search(r"price of anarchy G\* / G\(worst NE\) \| ([0-9.]+)", report)
     assert anarchy and float(anarchy.group(1)) >= 1.0
+    # The header names the software and the machine.
+    assert "numpy " in report and "numba " in report and "eclipse-sumo " in report and "cores)" in report
+
+
+def test_markdown_table_prints_whole_columns_as_integers_and_others_at_full_precision() -> None:
+    import pandas as pd
+
+    from analysis.make_report import markdown_table
+
+    frame = pd.DataFrame({"episodes": [0.0, 9.0, 40.0], "performance": [1.0, 0.9371, 9.0], "name": ["a", "b", "c"]})
+    lines = markdown_table(frame).splitlines()
+    assert lines[2] == "| 0 | 1.000 | a |"
+    assert lines[3] == "| 9 | 0.937 | b |"
+    assert lines[4] == "| 40 | 9.000 | c |"
