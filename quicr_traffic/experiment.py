@@ -34,6 +34,7 @@ from quicr_traffic.learners import train
 EPISODE_COLUMNS: Final = ("model", "algorithm", "drivers", "seed", "episode", "global_reward", "optimum", "performance")
 SUMO_COLUMNS: Final = (
     "requested_shifts", "completed_shifts", "mean_speed", "time_loss", "collisions", "teleports",
+    "arrived", "missing",
 )
 
 

@@ -113,7 +113,7 @@ class ResultStore:
         (self.out / RUNS).mkdir(parents=True, exist_ok=True)
         header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
                   f"# Rerun: quicr-traffic run {config.resolve()}\n")
-        atomic_write_text(config, header + scenario_io.to_toml(self.scenario))
+        atomic_write_text(config, header + scenario_io.to_toml(self.scenario, relative_to=self.out))
         (self.out / FAILURES).unlink(missing_ok=True)
 
     def _clear(self) -> None:

@@ -12,18 +12,24 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.learners import ALGORITHMS, ENGINES, LearningConfig
 from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadProblem, RoadSet
 
+if TYPE_CHECKING:
+    from quicr_traffic.sumo.config import SumoConfig
+
 MODELS: Final[tuple[str, ...]] = ("abstract", "sumo")
 #: The scenario `quicr-traffic run` uses when given none.
 DEFAULT_SCENARIO: Final = "traffic_50"
+#: ``[sumo].network = "package:NAME"`` names a network shipped with quicr-traffic.
+PACKAGED: Final = "package:"
 
 
 # --------------------------------------------------------------------------- sections
@@ -96,18 +102,25 @@ class LearningSection:
 class SumoSection:
     """``[sumo]``: only for ``model = "sumo"``; see :class:`quicr_traffic.sumo.SumoConfig`."""
 
-    network: str = "../networks/highway9.net.xml"
-    """SUMO ``.net.xml``; a relative path is relative to the scenario file (resolved on loading)."""
-    edge: str = "highway"
-    """Edge id the vehicles drive on; needs at least as many lanes as roads."""
+    network: str = "package:highway9.net.xml"
+    """SUMO ``.net.xml``: ``package:NAME`` for a network shipped with quicr-traffic, else a
+    path; a relative path is relative to the scenario file (made absolute on loading)."""
+    route: tuple[str, ...] = ("highway",)
+    """Edge ids the vehicles drive along, in order, each once: the same lane count, at
+    least as many lanes as roads, lane indices kept across junctions; a route that
+    leads back into its first edge is a ring. In the file, ``edge = "id"`` is short
+    for ``route = ["id"]``."""
     decision_interval: float = 10.0
-    """Simulated seconds between decisions, > 0."""
+    """Simulated seconds between decisions, > 0; a whole multiple of ``step_length``."""
     lane_change_duration: float = 5.0
-    """Seconds a lane-change request stays active, > 0."""
+    """Seconds a lane-change request stays active, > 0 (a request still active at the next
+    decision is cancelled there if the driver stays)."""
     step_length: float = 1.0
     """SUMO simulation step, seconds, > 0."""
     background_vehicles: int = 0
     """Non-learning vehicles with SUMO's own lane changing, >= 0."""
+    start_region: float = 1000.0
+    """Metres from the route start over which vehicles are placed, > 0 (at most a ring's length)."""
     gui: bool = False
     """Watch in sumo-gui (TraCI) instead of running headless libsumo."""
 
@@ -140,13 +153,34 @@ class Scenario:
         return LearningConfig(self.learning.epsilon, self.learning.alpha)
 
     def network_path(self) -> Path:
-        """The SUMO network, resolved against the scenario file's folder."""
+        """The SUMO network file: a packaged one, or resolved against the scenario file's folder."""
         if self.sumo is None:
             raise ConfigError("network_path: this scenario has no [sumo] table")
-        path = Path(self.sumo.network)
+        network = self.sumo.network
+        if network.startswith(PACKAGED):
+            return packaged_networks() / network[len(PACKAGED):]
+        path = Path(network)
         if not path.is_absolute() and self.source is not None:
             path = self.source.parent / path
         return path
+
+    def sumo_config(self, *, gui: bool | None = None) -> SumoConfig:
+        """The SUMO backend's configuration of this scenario's ``[sumo]`` table."""
+        from quicr_traffic.sumo.config import SumoConfig  # no SUMO import: plain dataclass
+
+        if self.sumo is None:
+            raise ConfigError("sumo_config: this scenario has no [sumo] table")
+        sm = self.sumo
+        return SumoConfig(
+            network=self.network_path(),
+            route=sm.route,
+            decision_interval=sm.decision_interval,
+            lane_change_duration=sm.lane_change_duration,
+            step_length=sm.step_length,
+            background_vehicles=sm.background_vehicles,
+            start_region=sm.start_region,
+            gui=sm.gui if gui is None else gui,
+        )
 
     def digest(self) -> str:
         """A short hash of the resolved scenario (what makes its results)."""
@@ -211,6 +245,37 @@ def builtin_paths() -> list[Path]:
     return []
 
 
+def packaged_networks() -> Path:
+    """The folder of the networks shipped with quicr-traffic (``package:NAME``).
+
+    An installed wheel carries them in ``quicr_traffic/networks/``; a source
+    checkout has them in the repository's ``networks/``.
+    """
+    package = Path(__file__).resolve().parent
+    installed = package / "networks"
+    return installed if installed.is_dir() else package.parent / "networks"
+
+
+def _canonical_network(network: str, source: Path | None) -> str:
+    """``package:NAME`` for a packaged network, else an absolute path (relative ones against ``source``).
+
+    A path that points into the packaged folder becomes ``package:NAME`` too, so that the
+    resolved scenario, its ``config.toml`` and its digest do not depend on where it is installed.
+    """
+    if network.startswith(PACKAGED):
+        return network
+    path = Path(network)
+    if not path.is_absolute():
+        if source is None:
+            return network
+        path = Path(source).parent / path
+    path = path.resolve()
+    folder = packaged_networks().resolve()
+    if path.parent == folder:
+        return PACKAGED + path.name
+    return str(path)
+
+
 _SECTIONS: Final = {
     "roads": RoadsSection,
     "drivers": DriversSection,
@@ -237,15 +302,21 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
     model = top.get("model", "abstract")
     if model == "sumo" and "sumo" not in sections:
         sections["sumo"] = SumoSection()
-    if "sumo" in sections and source is not None and not Path(sections["sumo"].network).is_absolute():
+    if "sumo" in sections:
         # Resolve against the file now, so that the scenario, its TOML and its digest
         # do not depend on where it was read from.
-        network = (Path(source).parent / sections["sumo"].network).resolve()
-        sections["sumo"] = replace(sections["sumo"], network=str(network))
+        network = _canonical_network(sections["sumo"].network, source)
+        sections["sumo"] = replace(sections["sumo"], network=network)
     return Scenario(**top, **sections, source=source)
 
 
 def _section(name: str, cls: type, table: dict[str, Any]) -> Any:
+    if cls is SumoSection and "edge" in table:
+        # ``edge = "id"``: the one-edge route, as scenarios wrote it before routes existed.
+        if "route" in table:
+            raise ScenarioError("[sumo].edge: give either edge or route, not both")
+        table = {**table, "route": [_typed("[sumo].edge", table["edge"], str)]}
+        del table["edge"]
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(table) - set(known))
     if unknown:
@@ -267,7 +338,7 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     if isinstance(default, tuple):
         if not isinstance(value, list):
             raise ScenarioError(f"{key}: expected a list, got {value!r}")
-        item_type = str if key == "[learning].algorithms" else float
+        item_type = str if key in ("[learning].algorithms", "[sumo].route") else float
         return tuple(_typed(key, v, item_type) for v in value)
     return _typed(key, value, type(default))
 
@@ -353,7 +424,7 @@ def _validate(s: Scenario) -> None:
         raise ScenarioError('[sumo]: only allowed with model = "sumo"')
     if s.sumo is not None:
         sm = s.sumo
-        for key in ("decision_interval", "lane_change_duration", "step_length"):
+        for key in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
             value = getattr(sm, key)
             if not math.isfinite(value) or value <= 0:
                 fail(f"[sumo].{key}", value, "a number > 0")
@@ -361,19 +432,17 @@ def _validate(s: Scenario) -> None:
             fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
         if not s.network_path().is_file():
             raise ScenarioError(f"[sumo].network: SUMO network file {str(s.network_path())!r} does not exist")
-        # Read the network now (sumolib, no simulation), so that a net that cannot
-        # hold the road set fails here, before any output is written.
-        from quicr_traffic.sumo.network import read_edge
+        # Check the network and the episodes on it now (sumolib, no simulation), so that
+        # what would fail or go wrong in the middle of a run fails here, before any output.
+        from quicr_traffic.sumo.checks import check_setup
 
         try:
-            edge = read_edge(s.network_path(), sm.edge)
+            check_setup(s.sumo_config(), roads=len(r.capacity), drivers=max(s.drivers.count),
+                        horizon=s.episode.horizon)
         except ConfigError as exc:
-            raise ScenarioError(f"[sumo].{exc}") from None
-        if edge.lanes < len(r.capacity):
-            raise ScenarioError(
-                f"[sumo].network: edge {sm.edge!r} of {str(s.network_path())!r} has {edge.lanes} lanes, "
-                f"fewer than the {len(r.capacity)} roads of [roads].capacity"
-            )
+            message = str(exc)
+            key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
+            raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
 
 
 # --------------------------------------------------------------------------- overrides and writing
@@ -406,8 +475,13 @@ def with_overrides(
         raise ScenarioError(f"command-line override: {exc}") from None
 
 
-def to_toml(s: Scenario) -> str:
-    """The fully resolved scenario as TOML (SUMO network as an absolute path)."""
+def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
+    """The fully resolved scenario as TOML.
+
+    A packaged SUMO network is written as ``package:NAME``; any other as an
+    absolute path, or, with ``relative_to``, as a path relative to that folder
+    (the results folder, where ``config.toml`` is read back from).
+    """
     lines = [f"name = {toml_value(s.name)}", f"model = {toml_value(s.model)}"]
     for name in _SECTIONS:
         section = getattr(s, name)
@@ -416,8 +490,10 @@ def to_toml(s: Scenario) -> str:
         lines += ["", f"[{name}]"]
         for f in fields(section):
             value = getattr(section, f.name)
-            if name == "sumo" and f.name == "network":
+            if name == "sumo" and f.name == "network" and not value.startswith(PACKAGED):
                 value = str(s.network_path().resolve())
+                if relative_to is not None:
+                    value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
             lines.append(f"{f.name} = {toml_value(value)}")
     return "\n".join(lines) + "\n"
 

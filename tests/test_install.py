@@ -40,5 +40,10 @@ def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path)
                          "--workers", "1", "--no-plots", "--out", "sumo")
     assert proc.returncode == 0, proc.stderr
     config = (tmp_path / "sumo" / "config.toml").read_text()
-    assert "site-packages/quicr_traffic/networks/highway9.net.xml" in config
-    assert len(pd.read_csv(tmp_path / "sumo" / "episodes.csv")) == 2
+    # Package-relative, so that a colleague's installation resolves it to its own copy.
+    assert 'network = "package:highway9.net.xml"' in config
+    first = pd.read_csv(tmp_path / "sumo" / "episodes.csv")
+    assert len(first) == 2
+    proc = run_installed(tmp_path, "run", "sumo/config.toml", "--workers", "1", "--no-plots", "--out", "again")
+    assert proc.returncode == 0, proc.stderr
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "again" / "episodes.csv"), first)

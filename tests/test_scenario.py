@@ -35,12 +35,11 @@ def test_every_shipped_scenario_loads_and_round_trips(path):
 
     text = sio.to_toml(s)
     again = sio.loads(text, source=path)
-    if s.sumo is None:
-        assert again == s
-    else:
-        # to_toml writes the network as an absolute path; everything else is equal.
-        assert again.network_path() == s.network_path().resolve()
-        assert again == dataclasses.replace(s, sumo=dataclasses.replace(s.sumo, network=str(s.network_path().resolve())))
+    assert again == s
+    if s.sumo is not None:
+        # A shipped scenario names a shipped network, and writes it package-relative.
+        assert s.sumo.network.startswith(sio.PACKAGED) and f'network = "{s.sumo.network}"' in text
+        assert again.network_path() == s.network_path() and s.network_path().is_file()
     assert again.digest() == s.digest()
     # Writing is a fixed point: the resolved text reproduces itself.
     assert sio.to_toml(again) == text

@@ -22,39 +22,44 @@ def _positive(name: str, value: float) -> float:
 class SumoConfig:
     """How the SUMO highway is simulated.
 
-    Road ``j`` of the abstract model is lane ``j`` of :attr:`edge` (lane 0 is the
-    rightmost lane). Values are checked when the object is built; a bad value
+    Road ``j`` of the abstract model is lane ``j`` of every edge of :attr:`route`
+    (lane 0 is the rightmost lane). Values are checked when the object is built; a bad value
     raises :class:`~quicr_traffic.errors.ConfigError` naming the key and value.
     """
 
     network: Path
     """Path of the SUMO ``.net.xml`` file; must exist."""
 
-    edge: str = "highway"
-    """Id of the edge the vehicles drive on; needs at least ``roads`` lanes
-    (checked by :class:`~quicr_traffic.sumo.SumoHighway`, which knows ``roads``)."""
+    route: tuple[str, ...] = ("highway",)
+    """Ids of the edges the vehicles drive along, in order, each once. They need the
+    same lane count, at least ``roads``, and junctions that keep lane indices; a
+    route whose last edge leads back into the first is a ring, driven in a loop
+    (checked by :func:`~quicr_traffic.sumo.network.read_route`, which knows ``roads``)."""
 
     decision_interval: float = 10.0
     """Simulated seconds between two decisions, > 0; a whole multiple of
     :attr:`step_length`."""
 
     lane_change_duration: float = 5.0
-    """Seconds a lane-change request stays active (``vehicle.changeLane``), > 0."""
+    """Seconds a lane-change request stays active (``vehicle.changeLane``), > 0. It may
+    exceed :attr:`decision_interval`: a request still active at the next decision is
+    cancelled there unless the driver asks for the same lane again."""
 
     step_length: float = 1.0
     """SUMO ``--step-length``, simulated seconds per simulation step, > 0."""
 
     background_vehicles: int = 0
     """Non-learning vehicles with SUMO's own lane changing, >= 0. They are spread
-    over every lane of :attr:`edge` and never counted in occupancy."""
+    over every lane of the route that allows passenger cars and never counted in occupancy."""
 
     gui: bool = False
     """Run ``sumo-gui`` over TraCI instead of libsumo (for watching, not speed)."""
 
     start_region: float = 1000.0
-    """Metres at the start of the edge over which vehicles are placed at reset, > 0.
+    """Metres from the start of the route over which vehicles are placed at reset, > 0.
     It grows automatically (10 m per vehicle on the fullest lane) when a lane
-    would otherwise be too crowded."""
+    would otherwise be too crowded, and is capped at the length of a closed route
+    (on a ring the vehicles spread all the way round)."""
 
     def __post_init__(self) -> None:
         network = self.network
@@ -65,8 +70,12 @@ class SumoConfig:
             raise ConfigError(f"network: expected a path to a .net.xml file, got {network!r}")
         if not network.is_file():
             raise ConfigError(f"network: SUMO network file {str(network)!r} does not exist")
-        if not isinstance(self.edge, str) or not self.edge:
-            raise ConfigError(f"edge: expected a non-empty edge id, got {self.edge!r}")
+        route = self.route
+        if isinstance(route, list):
+            route = tuple(route)
+            object.__setattr__(self, "route", route)
+        if not isinstance(route, tuple) or not route or not all(isinstance(e, str) and e for e in route):
+            raise ConfigError(f"route: expected a non-empty list of edge ids, got {self.route!r}")
         for name in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         ratio = self.decision_interval / self.step_length

@@ -5,7 +5,12 @@
 backend asks SUMO for those lane changes and reports the lanes SUMO actually put
 the vehicles on, which may differ because a change was unsafe or not finished.
 
-Vehicles that leave the simulation (collision, teleport, end of the edge) keep
+The road is a route of one or more edges with the same lane count (checked by
+:func:`~quicr_traffic.sumo.network.read_route`); lane ``j`` of every edge, and
+of the junction lanes between them, is road ``j``. A closed route (a ring) is
+driven in a loop.
+
+Vehicles that leave the simulation (collision, teleport, end of the route) keep
 their last known lane in :attr:`StepResult.lanes`, so the driver state stays
 defined; they are counted in :attr:`StepResult.missing` and in the
 collision/teleport/arrival counts of :meth:`SumoHighway.episode_measures`.
@@ -13,6 +18,7 @@ collision/teleport/arrival counts of :meth:`SumoHighway.episode_measures`.
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from dataclasses import dataclass
@@ -22,16 +28,22 @@ from typing import Any
 import numpy as np
 
 from quicr_traffic.errors import ConfigError, SimulatorError
+from quicr_traffic.sumo import layout
 from quicr_traffic.sumo._deps import import_libsumo, import_traci, sumo_binary
 from quicr_traffic.sumo.config import SumoConfig
-from quicr_traffic.sumo import layout
-from quicr_traffic.sumo.network import EdgeInfo, read_edge
+from quicr_traffic.sumo.network import RouteInfo, read_route
+from quicr_traffic.sumo.process import SumoProcess, check_display
 
 #: Lane change mode of agent vehicles: no lane change of their own, but SUMO's
 #: safety checks stay on for the changes we request (bit 9, "respect others").
 AGENT_LANE_CHANGE_MODE = 512
 
 _ROUTE_ID = "quicr_route"
+
+#: A closed route is repeated in each vehicle's SUMO route so that it covers this
+#: many simulated seconds at twice the fastest speed limit (SUMO caps the speed
+#: factor at 2); a vehicle that still gets to its end is counted as arrived.
+_LOOP_SECONDS = 3600.0
 
 # libsumo holds one simulation per process, and a second libsumo.start() does not
 # fail: it silently discards the running simulation. This flag is the guard of that
@@ -53,8 +65,8 @@ class StepResult:
         requested: Agents (present in the simulation) whose target lane differed
             from their lane before the step.
         completed: Of those, how many are on their target lane after the step.
-        missing: Agents not found on the edge after the step (collided, teleporting,
-            or arrived at the edge end).
+        missing: Agents not found on the route after the step (collided, teleporting,
+            or arrived at the route's end).
     """
 
     lanes: np.ndarray
@@ -77,6 +89,30 @@ def _as_lanes(name: str, value: Any, drivers: int, roads: int) -> np.ndarray:
         bad = out[(out < 0) | (out >= roads)][0]
         raise ConfigError(f"{name}: lane {int(bad)} is outside [0, {roads})")
     return out
+
+
+def lane_requests(
+    before: np.ndarray, target: np.ndarray, present: np.ndarray, pending: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which agents get a lane-change request at a decision, and whose old request is cancelled.
+
+    A ``changeLane`` request stays active for ``lane_change_duration``; when that
+    is longer than the decision interval, a change refused at one decision could
+    still happen during a later one, after the driver chose to stay. So every
+    driver that stays while a request of theirs is still active gets it cancelled.
+
+    Args:
+        before: Each agent's lane at the decision, shape ``(drivers,)``.
+        target: Each agent's chosen lane, shape ``(drivers,)``.
+        present: Whether each agent is in the simulation, shape ``(drivers,)``, bool.
+        pending: Whether each agent has an earlier request still active, shape ``(drivers,)``, bool.
+
+    Returns:
+        ``(change, cancel)``: indices of agents to send a request to their target,
+        and of agents (staying) whose active request is to be replaced by "stay".
+    """
+    stay = target == before
+    return np.flatnonzero(~stay & present), np.flatnonzero(stay & present & pending)
 
 
 def _as_int(name: str, value: Any, low: int, high: int | None = None) -> int:
@@ -104,7 +140,8 @@ class SumoHighway:
     separate process and have no such limit.
 
     Agent ``i`` is SUMO vehicle ``"agent{i}"``; background vehicles are
-    ``"bg{k}"``. Road ``j`` is lane ``j`` of ``config.edge`` (0 = rightmost).
+    ``"bg{k}"``. Road ``j`` is lane ``j`` (0 = rightmost) of every edge of
+    ``config.route``.
 
     Any error SUMO raises is turned into a :class:`SimulatorError` after the
     simulation has been closed.
@@ -131,10 +168,10 @@ class SumoHighway:
                 (slower; for comparison). ``config.gui`` implies TraCI.
 
         Raises:
-            ConfigError: a bad argument, an unreadable network, a missing edge, or
-                an edge with fewer lanes than ``roads``.
-            SimulatorError: another libsumo simulation is open in this process, or
-                SUMO failed to start.
+            ConfigError: a bad argument, or a network or route that fails
+                :func:`~quicr_traffic.sumo.network.read_route` (e.g. fewer lanes than ``roads``).
+            SimulatorError: another libsumo simulation is open in this process, no
+                display for ``config.gui``, or SUMO failed to start.
         """
         if not isinstance(config, SumoConfig):
             raise ConfigError(f"config: expected a SumoConfig, got {type(config).__name__}")
@@ -144,22 +181,23 @@ class SumoHighway:
         self._seed = _as_int("seed", seed, 0, 2**31)
         if not isinstance(use_traci, bool):
             raise ConfigError(f"use_traci: expected true or false, got {use_traci!r}")
-        self._edge: EdgeInfo = read_edge(config.network, config.edge)
-        if self._edge.lanes < self._roads:
-            raise ConfigError(
-                f"network/edge: edge {config.edge!r} of {str(config.network)!r} has "
-                f"{self._edge.lanes} lanes, fewer than roads={self._roads}"
-            )
+        self._route: RouteInfo = read_route(config.network, config.route, roads=self._roads)
         self._backend = "sumo-gui" if config.gui else ("traci" if use_traci else "libsumo")
         self._closed = True
         self._holds_guard = False
         self._api: Any = None
+        self._process: SumoProcess | None = None
         self._episode = False
 
         self._agent_ids = [f"agent{i}" for i in range(self._drivers)]
         self._bg_ids = [f"bg{k}" for k in range(config.background_vehicles)]
         self._index = {v: i for i, v in enumerate(self._agent_ids)}
-        self._lane_ids = [f"{config.edge}_{j}" for j in range(self._edge.lanes)]
+        route = self._route
+        # Every lane a vehicle on the route can be on, with its road index: the
+        # edges' lanes and the junction lanes between consecutive edges.
+        self._lane_index = [(f"{e.edge}_{j}", j) for e in route.edges for j in range(route.lanes)]
+        self._lane_index += list(route.junction_lanes)
+        self._vehicle_routes = self._build_vehicle_routes()
         self._steps = config.steps_per_decision
         self._args = [
             "--net-file", str(config.network.resolve()),
@@ -170,8 +208,15 @@ class SumoHighway:
             # per-event warnings would only flood stderr.
             "--no-warnings", "true",
         ]
+        if self._backend == "sumo-gui":
+            # On the first start and on every reload: without --start sumo-gui waits
+            # for a click and the next TraCI call blocks for ever.
+            self._args += ["--start", "true", "--quit-on-end", "true"]
         self._lanes = np.zeros(self._drivers, dtype=np.int64)
         self._present = np.zeros(self._drivers, dtype=bool)
+        # Simulated time until which each agent's last lane-change request is active.
+        self._request_until = np.full(self._drivers, -math.inf)
+        self._start_pos = np.zeros(self._drivers)
         self._counts = {"collisions": 0, "teleports": 0, "arrived": 0}
         self._t0 = 0.0
         self._distance0 = np.zeros(self._drivers)
@@ -218,15 +263,13 @@ class SumoHighway:
         else:
             traci = import_traci()
             self._errors = (traci.exceptions.TraCIException, traci.exceptions.FatalTraCIError, OSError)
+            if self._backend == "sumo-gui":
+                check_display()
             binary = sumo_binary("sumo-gui" if self._backend == "sumo-gui" else "sumo")
-            extra = ["--start", "true", "--quit-on-end", "true"] if self._backend == "sumo-gui" else []
             # The label only has to be unique among this process's live connections.
-            self._label = f"quicr-traffic-{os.getpid()}-{id(self):x}"
-            try:
-                traci.start([binary, *cmd_args, *extra], label=self._label, doSwitch=False)
-                self._api = traci.getConnection(self._label)
-            except self._errors as exc:
-                raise SimulatorError(f"{binary} failed to start over TraCI: {exc}") from exc
+            label = f"quicr-traffic-{os.getpid()}-{id(self):x}"
+            self._process = SumoProcess([binary, *cmd_args], label)
+            self._api = self._process.connection
             constants = traci.constants
         # Simulation variables summed over steps: colliding, teleporting, arrived vehicles.
         self._sim_vars = [
@@ -250,12 +293,14 @@ class SumoHighway:
         self._closed = True
         self._episode = False
         api, self._api = self._api, None
+        process, self._process = self._process, None
         try:
-            api.close()
-        except (*self._errors, KeyError):
-            # Closing after a SUMO failure: nothing is left to release (TraCI has
-            # already dropped a dead connection, hence KeyError).
-            pass
+            if process is not None:
+                process.close()  # the TraCI connection and the child process
+            else:
+                api.close()
+        except self._errors:
+            pass  # closing after a SUMO failure: nothing is left to release
         finally:
             self._release_guard()
 
@@ -310,9 +355,9 @@ class SumoHighway:
         return self._closed
 
     @property
-    def edge(self) -> EdgeInfo:
-        """Lane count, length and lane speeds of the edge driven on."""
-        return self._edge
+    def route(self) -> RouteInfo:
+        """The edges driven along: lane count, lengths, lane speeds, closed or not."""
+        return self._route
 
     @property
     def agent_ids(self) -> tuple[str, ...]:
@@ -321,8 +366,19 @@ class SumoHighway:
 
     @property
     def lane_ids(self) -> tuple[str, ...]:
-        """SUMO lane id of every lane of the edge, index = lane index."""
-        return tuple(self._lane_ids)
+        """SUMO id of every lane read for occupancy: the edges' lanes in route order,
+        then the junction lanes; on a one-edge route, index = lane index."""
+        return tuple(lane for lane, _ in self._lane_index)
+
+    @property
+    def lanes(self) -> np.ndarray:
+        """Each agent's lane as last read (a copy), shape ``(drivers,)``, int64."""
+        return self._lanes.copy()
+
+    @property
+    def process_id(self) -> int | None:
+        """Process id of the ``sumo``/``sumo-gui`` child over TraCI (None for libsumo)."""
+        return None if self._process is None else self._process.pid
 
     @property
     def sumo_version(self) -> str:
@@ -356,23 +412,24 @@ class SumoHighway:
         The simulation is reloaded with ``--seed episode_seed``; agent ``i`` is
         inserted on lane ``start_lanes[i]`` at a position drawn from
         ``numpy.random.default_rng(episode_seed)`` in the first
-        ``config.start_region`` metres (fronts at least 10 m apart per lane), with
-        ``departSpeed="max"`` (the fastest safe speed), and lane change mode 512.
-        Background vehicles get random lanes among all lanes of the edge and keep
-        SUMO's own lane changing.
+        ``config.start_region`` metres of the route (fronts at least 10 m apart per
+        lane; the whole ring at most on a closed route), with ``departSpeed="max"``
+        (the fastest safe speed), and lane change mode 512. A vehicle placed on a
+        later edge of the route starts its SUMO route there. Background vehicles get
+        random lanes among the route's passenger lanes and keep SUMO's own lane changing.
 
         Args:
             start_lanes: Start lane of each agent, shape ``(drivers,)``, ints in ``[0, roads)``.
             episode_seed: Seed of SUMO and of the placement, in ``[0, 2**31)``.
             start_positions: Optional agent start positions (vehicle front), metres
-                from the edge start, shape ``(drivers,)``; replaces the drawn ones.
-                Overlapping positions can delay insertion.
+                along the route from its start, shape ``(drivers,)``; replaces the
+                drawn ones. Overlapping positions can delay insertion.
 
         Returns:
             The agents' actual lanes, shape ``(drivers,)``, int64.
 
         Raises:
-            ConfigError: a bad argument, or the vehicles do not fit on the edge.
+            ConfigError: a bad argument, or the vehicles do not fit on the route.
             SimulatorError: the highway is closed, SUMO failed, or some vehicles
                 could not be inserted within one decision interval.
         """
@@ -381,39 +438,46 @@ class SumoHighway:
         lanes = _as_lanes("start_lanes", start_lanes, self._drivers, self._roads)
         seed = _as_int("episode_seed", episode_seed, 0, 2**31)
         rng = np.random.default_rng(seed)
-        n_bg = len(self._bg_ids)
-        bg_lanes = rng.integers(0, self._edge.lanes, size=n_bg)
+        route = self._route
+        passenger = np.asarray(route.passenger_lanes, dtype=np.int64)
+        bg_lanes = passenger[rng.integers(0, passenger.size, size=len(self._bg_ids))]
         all_lanes = np.concatenate([lanes, bg_lanes])
-        need = layout.required_length(all_lanes, self._config.start_region)
-        if need > self._edge.length:
+        region = min(self._config.start_region, route.length) if route.closed else self._config.start_region
+        need = layout.required_length(all_lanes, region)
+        if need > route.length:
             raise ConfigError(
                 f"start_lanes: {int(np.bincount(all_lanes).max())} vehicles on one lane need "
-                f"{need:.0f} m, more than the {self._edge.length:.0f} m edge {self._edge.edge!r}"
+                f"{need:.0f} m, more than the {route.length:.0f} m route {list(route.edge_ids)}"
             )
-        pos = layout.start_positions(all_lanes, rng, self._config.start_region)
+        pos = layout.start_positions(all_lanes, rng, region)
         if start_positions is not None:
             given = np.asarray(start_positions, dtype=np.float64)
             if given.shape != (self._drivers,):
                 raise ConfigError(
                     f"start_positions: expected shape ({self._drivers},), got shape {given.shape}"
                 )
-            if not np.all((given >= 0) & (given <= self._edge.length)):
+            if not np.all((given >= 0) & (given <= route.length)):
                 raise ConfigError(
-                    f"start_positions: expected metres in [0, {self._edge.length:g}], got {given!r}"
+                    f"start_positions: expected metres in [0, {route.length:g}], got {given!r}"
                 )
             pos[: self._drivers] = given
+        # The edge each vehicle starts on, and its position on that edge.
+        offsets = np.asarray(route.offsets)
+        edge_of = np.clip(np.searchsorted(offsets, pos, side="right") - 1, 0, offsets.size - 1)
+        local = pos - offsets[edge_of]
         ids = self._agent_ids + self._bg_ids
         api = self._api
         try:
             api.load(self._args + ["--seed", str(seed)])
-            api.route.add(_ROUTE_ID, [self._edge.edge])
+            for k, edges in enumerate(self._vehicle_routes):
+                api.route.add(f"{_ROUTE_ID}{k}", edges)
             # Front to back, so each vehicle is inserted behind an already placed
             # leader and departSpeed="max" sees it.
             for k in np.argsort(-pos, kind="stable"):
                 vid = ids[k]
                 api.vehicle.add(
-                    vid, _ROUTE_ID, departLane=str(int(all_lanes[k])),
-                    departPos=f"{pos[k]:.2f}", departSpeed="max",
+                    vid, f"{_ROUTE_ID}{edge_of[k]}", departLane=str(int(all_lanes[k])),
+                    departPos=f"{local[k]:.2f}", departSpeed="max",
                 )
                 if k < self._drivers:
                     api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
@@ -426,6 +490,8 @@ class SumoHighway:
                 settle += 1
             inserted = api.vehicle.getIDCount()
             self._t0 = api.simulation.getTime()
+            self._start_pos = pos[: self._drivers].copy()
+            self._request_until[:] = -math.inf
             self._lanes[:] = lanes
             self._read_lanes()
             if settle:
@@ -441,7 +507,7 @@ class SumoHighway:
             raise SimulatorError(
                 f"reset: only {inserted} of {total} vehicles were inserted after {settle + 1} "
                 f"simulation steps ({int(self._present.sum())} of {self._drivers} agents); "
-                "start positions overlap or the edge is too full"
+                "start positions overlap or the route is too full"
             )
         self._distance = self._distance0.copy()
         self._time_loss = self._time_loss0.copy()
@@ -449,10 +515,23 @@ class SumoHighway:
         self._episode = True
         return self._lanes.copy()
 
+    def _build_vehicle_routes(self) -> list[list[str]]:
+        """The SUMO route of a vehicle that starts on edge ``k`` of the route, for every ``k``.
+
+        On an open route it is the rest of the route; on a closed one the loop
+        from edge ``k``, repeated to last :data:`_LOOP_SECONDS` at full speed.
+        """
+        edges = list(self._route.edge_ids)
+        if not self._route.closed:
+            return [edges[k:] for k in range(len(edges))]
+        reach = _LOOP_SECONDS * 2.0 * self._route.max_speed()
+        loops = math.ceil(reach / self._route.length) + 1
+        return [(edges[k:] + edges[:k]) * loops for k in range(len(edges))]
+
     def _read_lanes(self) -> None:
         """Update ``_lanes`` (keeping last known lanes) and ``_present`` from SUMO.
 
-        One ``lane.getLastStepVehicleIDs`` call per lane of the edge, not one call
+        One ``lane.getLastStepVehicleIDs`` call per lane of the route, not one call
         per vehicle.
         """
         get_ids = self._api.lane.getLastStepVehicleIDs
@@ -460,12 +539,12 @@ class SumoHighway:
         lanes = self._lanes
         present = self._present
         present[:] = False
-        for j, lane_id in enumerate(self._lane_ids):
+        for lane_id, j in self._lane_index:
             rows = [r for r in map(index_get, get_ids(lane_id)) if r is not None]
             if rows:
                 lanes[rows] = j
                 present[rows] = True
-        if self._edge.lanes > self._roads and lanes.max(initial=0) >= self._roads:
+        if self._route.lanes > self._roads and lanes.max(initial=0) >= self._roads:
             raise SimulatorError(
                 f"an agent is on lane {int(lanes.max())}, outside the {self._roads} roads"
             )
@@ -474,8 +553,10 @@ class SumoHighway:
         """Request lane changes, simulate one decision interval, read the lanes.
 
         ``vehicle.changeLane(v, target, config.lane_change_duration)`` is sent only
-        for agents whose target differs from their current lane. Then
-        ``config.steps_per_decision`` simulation steps run.
+        for agents whose target differs from their current lane; an agent that
+        stays while an earlier request of theirs is still active (a duration longer
+        than the decision interval) has it replaced by a request to stay
+        (:func:`lane_requests`). Then ``config.steps_per_decision`` simulation steps run.
 
         Args:
             target_lanes: Target lane of each agent, shape ``(drivers,)``, ints in ``[0, roads)``.
@@ -493,16 +574,11 @@ class SumoHighway:
             raise SimulatorError("step: call reset() before the first step()")
         target = _as_lanes("target_lanes", target_lanes, self._drivers, self._roads)
         before = self._lanes
-        change = np.flatnonzero((target != before) & self._present)
         api = self._api
-        ids = self._agent_ids
-        duration = self._config.lane_change_duration
         c = self._sim_vars
         counts = self._counts
         try:
-            change_lane = api.vehicle.changeLane
-            for i in change.tolist():
-                change_lane(ids[i], int(target[i]), duration)
+            change = self._send_lane_requests(before, target)
             step = api.simulationStep
             results = api.simulation.getSubscriptionResults
             col = tel = arr = 0
@@ -529,6 +605,50 @@ class SumoHighway:
             missing=int(self._drivers - np.count_nonzero(self._present)),
         )
 
+    def _send_lane_requests(self, before: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Send this decision's ``changeLane`` commands; return the agents asked to change.
+
+        Cancelling is a request for the current lane for one decision interval: it
+        replaces the vehicle's active request, and with lane-change mode 512 the
+        vehicle would not change lanes by itself anyway.
+        """
+        now = self._api.simulation.getTime()
+        change, cancel = lane_requests(before, target, self._present, self._request_until > now)
+        change_lane = self._api.vehicle.changeLane
+        ids = self._agent_ids
+        duration = self._config.lane_change_duration
+        for i in change.tolist():
+            change_lane(ids[i], int(target[i]), duration)
+        interval = self._config.decision_interval
+        for i in cancel.tolist():
+            change_lane(ids[i], int(before[i]), interval)
+        self._request_until[change] = now + duration
+        self._request_until[cancel] = now + interval
+        return change
+
+    def positions(self) -> np.ndarray:
+        """Each agent's position along the route (vehicle front), metres from its start.
+
+        The start position plus the odometer, taken modulo the loop length on a
+        closed route. One getter per agent: meant for pictures, not every step.
+
+        Returns:
+            Shape ``(drivers,)``, float64; NaN for agents no longer in the simulation.
+
+        Raises:
+            SimulatorError: the highway is closed, :meth:`reset` was not called, or SUMO failed.
+        """
+        self._check_open("positions")
+        if not self._episode:
+            raise SimulatorError("positions: call reset() first")
+        out = np.full(self._drivers, np.nan)
+        try:
+            for i in np.flatnonzero(self._present).tolist():
+                out[i] = self._start_pos[i] + self._api.vehicle.getDistance(self._agent_ids[i])
+        except self._errors as exc:
+            raise self._failure(exc, "positions") from exc
+        return np.mod(out, self._route.length) if self._route.closed else out
+
     def episode_measures(self) -> dict[str, float]:
         """Traffic measures since the last :meth:`reset`.
 
@@ -544,8 +664,8 @@ class SumoHighway:
             * ``collisions``: vehicles in collisions, summed over simulation steps
               (``simulation.getCollidingVehiclesNumber``; all vehicles);
             * ``teleports``: teleports started, summed over steps (all vehicles);
-            * ``arrived``: vehicles that reached the end of the edge (all vehicles);
-            * ``missing``: agents not on the edge after the last step;
+            * ``arrived``: vehicles that reached the end of the route (all vehicles);
+            * ``missing``: agents not on the route after the last step;
             * ``elapsed``: simulated seconds since the end of :meth:`reset`.
 
         Raises:

@@ -15,22 +15,24 @@ A run trains one algorithm for one seed. Each episode:
 
 If SUMO completed every requested change, a run would reproduce the abstract
 run of the same seed exactly; the gap between the two is what real traffic
-dynamics cost. Requested and completed shifts are counted per episode.
+dynamics cost. Requested and completed shifts are counted per episode, and so
+are agents that left the route (``missing``; a warning says so once per run).
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.experiment import episode_table
+from quicr_traffic.experiment import SUMO_COLUMNS, episode_table
 from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_generators
 from quicr_traffic.optimum import EpisodeOptimum
 from quicr_traffic.rewards import SCHEME_CODES, reward_tables, system_utility
-from quicr_traffic.sumo.config import SumoConfig
 from quicr_traffic.sumo.highway import SumoHighway
+from quicr_traffic.sumo.snapshots import SnapshotRecorder
 
 #: Spawn-key component that separates SUMO's seeds from the learners' draws.
 _SUMO_STREAM = 0x5E5E
@@ -46,23 +48,14 @@ def sumo_seeds(run_seed: int, seed: int, episodes: int) -> np.ndarray:
     return (sequence.generate_state(episodes + 1, dtype=np.uint32) >> 1).astype(np.int64)
 
 
-def sumo_config(s) -> SumoConfig:
-    """The backend configuration of a scenario's ``[sumo]`` table."""
-    sm = s.sumo
-    return SumoConfig(
-        network=s.network_path(),
-        edge=sm.edge,
-        decision_interval=sm.decision_interval,
-        lane_change_duration=sm.lane_change_duration,
-        step_length=sm.step_length,
-        background_vehicles=sm.background_vehicles,
-        gui=sm.gui,
-    )
+#: The integer ones among the per-episode measures (``SUMO_COLUMNS``).
+_COUNTS = ("requested_shifts", "completed_shifts", "collisions", "teleports", "arrived", "missing")
 
 
 def run_sumo(
     s, algorithm: str, drivers: int, seed: int, *, progress: Callable[[int], None] | None = None,
     use_traci: bool = False, on_episode: Callable[[int, Episode], None] | None = None,
+    snapshots: SnapshotRecorder | None = None,
 ) -> tuple[pd.DataFrame, str]:
     """Train one algorithm for one seed on SUMO.
 
@@ -75,6 +68,8 @@ def run_sumo(
         use_traci: drive SUMO over TraCI instead of libsumo (for comparisons).
         on_episode: called with ``(episode index, Episode)`` after each episode, e.g. to
             collect the lanes SUMO produced for an analysis.
+        snapshots: records lanes, positions and refused changes at every decision of
+            the episodes it wants (one position getter per agent and decision there).
 
     Returns:
         The run's episode table (with the SUMO measure columns) and SUMO's version string.
@@ -93,9 +88,9 @@ def run_sumo(
     q = np.zeros((n, horizon, problem.states, problem.actions))
     occupancy = np.empty((episodes, m), dtype=np.int64)
     opt = np.empty(episodes)
-    measures = {key: np.zeros(episodes) for key in ("requested_shifts", "completed_shifts", "mean_speed",
-                                                   "time_loss", "collisions", "teleports")}
-    with SumoHighway(sumo_config(s), roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
+    measures = {key: np.zeros(episodes) for key in SUMO_COLUMNS}
+    warned = False
+    with SumoHighway(s.sumo_config(), roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
         version = highway.sumo_version
         for first in range(0, episodes, DRAW_CHUNK):
             # The same draws, chunk by chunk, as the abstract engines consume.
@@ -107,10 +102,18 @@ def run_sumo(
                 def start(lanes, e=e):
                     return highway.reset(lanes, episode_seed=int(seeds[e + 1]))
 
-                def move(t, requested, shifts=shifts):
+                record = snapshots is not None and snapshots.wants(e)
+
+                def move(t, requested, shifts=shifts, e=e, record=record):
+                    if record:
+                        lanes, where = highway.lanes, highway.positions()
                     step = highway.step(requested)
                     shifts[0] += step.requested
                     shifts[1] += step.completed
+                    if record:
+                        snapshots.add(e, t, lanes, where, requested, step.lanes)
+                        if t == horizon - 1:
+                            snapshots.add(e, horizon, step.lanes, highway.positions(), step.lanes, step.lanes)
                     return step.lanes
 
                 played = play_episode(q, draws[offset], problem, config, code, tables, start=start, move=move)
@@ -118,13 +121,21 @@ def run_sumo(
                 opt[e] = optimum(played.roads[:, 0])
                 traffic = highway.episode_measures()
                 measures["requested_shifts"][e], measures["completed_shifts"][e] = shifts
-                for key in ("mean_speed", "time_loss", "collisions", "teleports"):
+                for key in ("mean_speed", "time_loss", "collisions", "teleports", "arrived", "missing"):
                     measures[key][e] = traffic[key]
+                if traffic["missing"] and not warned:
+                    warned = True
+                    warnings.warn(
+                        f"SUMO run {algorithm} n={drivers} seed {seed}: {traffic['missing']} of {drivers} agents "
+                        f"left the route in episode {e} (arrived at its end, collided or teleporting); their "
+                        "lanes are stale from then on (see the missing column of episodes.csv)",
+                        RuntimeWarning, stacklevel=2,
+                    )
                 if on_episode is not None:
                     on_episode(e, played)
                 if progress is not None:
                     progress(1)
-    for key in ("requested_shifts", "completed_shifts", "collisions", "teleports"):
+    for key in _COUNTS:
         measures[key] = measures[key].astype(np.int64)
     table = episode_table(
         model="sumo", algorithm=algorithm, drivers=drivers, seed=seed,

@@ -33,7 +33,9 @@ def test_decision_interval_must_be_positive(highway3: Path, value: object) -> No
         ("background_vehicles", -1),
         ("background_vehicles", 1.5),
         ("start_region", 0.0),
-        ("edge", ""),
+        ("route", ()),
+        ("route", ("highway", "")),
+        ("route", "highway"),
         ("gui", "yes"),
     ],
 )
@@ -58,12 +60,12 @@ def test_network_with_fewer_lanes_than_roads(highway3: Path) -> None:
     with pytest.raises(ConfigError) as info:
         SumoHighway(SumoConfig(network=highway3), roads=9, drivers=5, seed=1)
     msg = str(info.value)
-    assert "network/edge" in msg and "3 lanes" in msg and "roads=9" in msg
+    assert "network/route" in msg and "3 lanes" in msg and "fewer than the 9 roads" in msg
 
 
 def test_unknown_edge(highway3: Path) -> None:
-    with pytest.raises(ConfigError, match="edge: 'ring'"):
-        SumoHighway(SumoConfig(network=highway3, edge="ring"), roads=3, drivers=5, seed=1)
+    with pytest.raises(ConfigError, match="route: 'ring' is not an edge"):
+        SumoHighway(SumoConfig(network=highway3, route=("ring",)), roads=3, drivers=5, seed=1)
 
 
 def test_malformed_network_is_a_config_error_not_a_crash(tmp_path: Path) -> None:

@@ -11,9 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from quicr_traffic.errors import SimulatorError
-from quicr_traffic.sumo import SumoConfig, SumoHighway
+from quicr_traffic.sumo import SumoConfig, SumoHighway, lane_requests
 
 
 def test_stay_right_left_are_realized_on_highway3(highway3: Path) -> None:
@@ -245,3 +247,99 @@ def test_sumo_binaries_are_found() -> None:
 
     for name in ("sumo", "sumo-gui"):
         assert Path(sumo_binary(name)).is_file()
+
+
+# ---------------------------------------------------------------------------- lane requests
+
+
+def test_lane_requests_by_hand() -> None:
+    before = np.array([0, 1, 2, 1, 1, 2])
+    target = np.array([1, 1, 2, 0, 1, 1])
+    present = np.array([True, True, True, True, False, False])
+    pending = np.array([True, True, False, True, True, True])
+    change, cancel = lane_requests(before, target, present, pending)
+    # Agents 0 and 3 change; agent 1 stays with an active request; agent 2 stays with none;
+    # agents 4 and 5 are gone.
+    np.testing.assert_array_equal(change, [0, 3])
+    np.testing.assert_array_equal(cancel, [1])
+
+
+@given(
+    st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4), st.booleans(), st.booleans()), min_size=1, max_size=40)
+)
+def test_lane_requests_never_leave_a_staying_driver_with_an_active_request(rows) -> None:
+    before, target, present, pending = (np.array(column) for column in zip(*rows))
+    change, cancel = lane_requests(before, target, present, pending)
+    assert set(change.tolist()).isdisjoint(cancel.tolist())
+    stays = np.flatnonzero((before == target) & present & pending)
+    np.testing.assert_array_equal(cancel, stays)
+    np.testing.assert_array_equal(change, np.flatnonzero((before != target) & present))
+
+
+def test_a_refused_change_is_not_executed_after_the_driver_chose_to_stay(highway3: Path) -> None:
+    # A request lasts 40 s, four decisions of 10 s. Agent 0 on lane 2 asks for lane 1,
+    # where a dense column drives beside it: refused. At the next decision the column
+    # moves to lane 0 and agent 0 stays. Before the fix the old request then put it on lane 1.
+    cfg = SumoConfig(network=highway3, decision_interval=10.0, lane_change_duration=40.0)
+    n = 81
+    start = np.array([2] + [1] * (n - 1))
+    pos = np.concatenate([[200.0], 40.0 + 8.0 * np.arange(n - 1)])
+    with SumoHighway(cfg, roads=3, drivers=n, seed=1) as hw:
+        for again, expected in ((False, 2), (True, 1)):
+            hw.reset(start, episode_seed=3, start_positions=pos)
+            target = start.copy()
+            target[0] = 1
+            r = hw.step(target)
+            assert (r.requested, r.completed, int(r.lanes[0])) == (1, 0, 2)
+            column_leaves = np.zeros(n, dtype=np.int64)
+            column_leaves[0] = 1 if again else 2
+            r = hw.step(column_leaves)
+            # Staying means staying; asking again (the control) does move it.
+            assert int(r.lanes[0]) == expected
+            assert np.count_nonzero(r.lanes[1:] == 0) > 60
+
+
+# ---------------------------------------------------------------------------- routes and rings
+
+
+def test_a_multi_edge_route_keeps_every_vehicle_on_its_road(nets, tmp_path: Path) -> None:
+    net = nets.straight(tmp_path, lengths=(400.0, 300.0, 2500.0))
+    cfg = SumoConfig(network=net, route=("e0", "e1", "e2"), start_region=900.0)
+    drivers = 40
+    rng = np.random.default_rng(4)
+    with SumoHighway(cfg, roads=3, drivers=drivers, seed=2) as hw:
+        lanes = hw.reset(rng.integers(0, 3, drivers), episode_seed=5)
+        starts = hw.positions()
+        # Vehicles start on all three edges (the region reaches into e2).
+        edges = {hw.sumo.vehicle.getRoadID(v) for v in hw.agent_ids}
+        assert edges == {"e0", "e1", "e2"}
+        for _ in range(6):
+            r = hw.step(np.clip(lanes + rng.integers(-1, 2, drivers), 0, 2))
+            lanes = r.lanes
+            assert r.missing == 0 and r.occupancy.sum() == drivers
+            for i in (0, 17, 39):
+                assert hw.sumo.vehicle.getLaneIndex(hw.agent_ids[i]) == lanes[i]
+        moved = hw.positions() - starts
+        # 60 s at 12 to 30 m/s: everyone drove on, across the junctions.
+        assert np.all(moved > 300.0) and np.all(moved < 60 * 30 * 1.3)
+        assert hw.episode_measures()["arrived"] == 0
+
+
+def test_a_ring_is_driven_in_a_loop_and_nobody_leaves(nets, tmp_path: Path) -> None:
+    net = nets.ring(tmp_path, length=600.0)
+    cfg = SumoConfig(network=net, route=("ab", "ba"), start_region=600.0)
+    drivers = 45
+    rng = np.random.default_rng(8)
+    with SumoHighway(cfg, roads=3, drivers=drivers, seed=3) as hw:
+        assert hw.route.closed
+        lanes = hw.reset(np.repeat([0, 1, 2], 15), episode_seed=9)
+        for _ in range(12):
+            r = hw.step(np.clip(lanes + rng.integers(-1, 2, drivers), 0, 2))
+            lanes = r.lanes
+            assert r.missing == 0 and r.occupancy.sum() == drivers
+        pos = hw.positions()
+        assert np.all((pos >= 0) & (pos < hw.route.length))
+        m = hw.episode_measures()
+        # 120 s on a 568 m loop: the fast vehicles went round several times.
+        assert m["mean_speed"] * 120 > hw.route.length
+        assert m["arrived"] == 0 and m["missing"] == 0 and m["teleports"] == 0

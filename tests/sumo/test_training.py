@@ -20,7 +20,7 @@ from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, play_episode, tri
 from quicr_traffic.rewards import SCHEME_CODES, agent_rewards, reward_tables
 from quicr_traffic.road import SHIFT_DOWN, SHIFT_UP, STAY
 from quicr_traffic.sumo import SumoHighway
-from quicr_traffic.sumo.training import run_sumo, sumo_config, sumo_seeds
+from quicr_traffic.sumo.training import run_sumo, sumo_seeds
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "scenarios" / "sumo_highway.toml"
@@ -34,7 +34,7 @@ def small(drivers: int, episodes: int, **learning) -> scenario_io.Scenario:
 def test_actions_map_to_lanes_including_both_edges() -> None:
     s = small(3, 1)
     problem = s.problem(3)
-    with SumoHighway(sumo_config(s), roads=9, drivers=3, seed=5) as hw:
+    with SumoHighway(s.sumo_config(), roads=9, drivers=3, seed=5) as hw:
         lanes = hw.reset(np.array([0, 4, 8]), episode_seed=3, start_positions=np.array([100.0, 400.0, 700.0]))
         # Down off lane 0 and up off lane 8 are stays; lane 4 shifts up.
         target = problem.next_road[lanes, [SHIFT_DOWN, SHIFT_UP, SHIFT_UP]]
@@ -71,7 +71,7 @@ def test_sumo_counts_give_the_same_rewards_as_the_abstract_reward_layer() -> Non
     tables = reward_tables(50, capacity, weight)
     (generator,) = trial_generators(0, [0])
     draws = generator.random((DRAW_CHUNK, 50, problem.horizon + 1))
-    with SumoHighway(sumo_config(s), roads=9, drivers=50, seed=7) as hw:
+    with SumoHighway(s.sumo_config(), roads=9, drivers=50, seed=7) as hw:
         counted = []
 
         def move(t, requested):
