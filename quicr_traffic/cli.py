@@ -31,6 +31,16 @@ def _int_list(text: str) -> tuple[int, ...]:
     return tuple(_positive_int(part) for part in text.split(",") if part.strip())
 
 
+def _episode_list(text: str) -> tuple[int, ...]:
+    episodes = []
+    for part in text.split(","):
+        if part.strip():
+            if not part.strip().isdigit():
+                raise argparse.ArgumentTypeError(f"expected episode numbers >= 0 such as 0,99, got {text!r}")
+            episodes.append(int(part))
+    return tuple(sorted(set(episodes)))
+
+
 def _name_list(text: str) -> tuple[str, ...]:
     return tuple(part.strip() for part in text.split(",") if part.strip())
 
@@ -57,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", default=None,
                      help="SUMO scenarios: watch in sumo-gui (over TraCI; needs a display; one run at a time)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument("--snapshots", type=_episode_list, default=(), metavar="E[,E...]",
+                     help="SUMO scenarios: picture the vehicles at each decision of these episodes (0 = first), "
+                          "lane by position, in DIR/snapshots/")
 
     plot = sub.add_parser("plot", help="redraw the figures of a results directory from its tables")
     plot.add_argument("directory", type=Path)
@@ -106,10 +119,21 @@ def _run(args: argparse.Namespace) -> int:
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
     )
     out = args.out if args.out is not None else Path("results") / s.name
+    if args.snapshots:
+        if s.sumo is None:
+            raise ScenarioError('--snapshots: needs a SUMO scenario (model = "sumo")')
+        if max(args.snapshots) >= s.learning.episodes:
+            raise ScenarioError(f"--snapshots: episode {max(args.snapshots)} is past the last episode "
+                                f"{s.learning.episodes - 1}")
+    gui = s.sumo is not None and s.sumo.gui
+    if gui:
+        from quicr_traffic.sumo.process import check_display  # before anything is written
+
+        check_display()
     # One sumo-gui window at a time: several workers would open several.
-    workers = 1 if args.gui else args.workers
+    workers = 1 if gui else args.workers
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
-                      plots=not args.no_plots)
+                      plots=not args.no_plots, snapshots=args.snapshots)
     if study.skipped:
         print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)
     print(_summary_text(study.summary))
@@ -145,6 +169,8 @@ def _plot(args: argparse.Namespace) -> int:
     if episodes.empty:
         raise ScenarioError(f"{args.directory}: episodes.csv holds no runs")
     for path in plots.standard_figures(episodes, summary, args.directory, svg=args.svg):
+        print(path)
+    for path in plots.snapshot_figures(args.directory, svg=args.svg):
         print(path)
     return 0
 

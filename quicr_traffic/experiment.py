@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -60,6 +60,8 @@ class Task:
     algorithm: str
     drivers: int
     seeds: tuple[int, ...]
+    snapshots: tuple[int, ...] = ()
+    """SUMO only: episodes whose every decision is recorded for a snapshot picture."""
 
     @property
     def runs(self) -> tuple[RunId, ...]:
@@ -85,9 +87,13 @@ class TaskResult:
     csv: dict[RunId, str]
     provenance: dict[str, str]
     seconds: float
+    snapshots: dict[RunId, pd.DataFrame] = field(default_factory=dict)
+    """SUMO only: each run's snapshot table (``quicr_traffic.sumo.snapshots``), if asked for."""
 
 
-def plan_tasks(s: scenario_io.Scenario, *, pending: set[RunId] | None = None, workers: int = 1) -> list[Task]:
+def plan_tasks(
+    s: scenario_io.Scenario, *, pending: set[RunId] | None = None, workers: int = 1, snapshots: tuple[int, ...] = (),
+) -> list[Task]:
     """Split a scenario's runs into tasks.
 
     Args:
@@ -95,6 +101,7 @@ def plan_tasks(s: scenario_io.Scenario, *, pending: set[RunId] | None = None, wo
         pending: runs still to do (default: all).
         workers: how many workers will share the tasks; abstract seed blocks
             are cut so that there are at least about four tasks per worker.
+        snapshots: SUMO episodes to record in every run, for snapshot pictures.
 
     Returns:
         Tasks, largest driver counts first (they take longest).
@@ -115,7 +122,7 @@ def plan_tasks(s: scenario_io.Scenario, *, pending: set[RunId] | None = None, wo
             wanted = max(1, math.ceil(4 * workers / len(combos)))
             block = max(1, math.ceil(len(seeds) / wanted))
         for start in range(0, len(seeds), block):
-            tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block])))
+            tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block]), snapshots=snapshots))
     return tasks
 
 
@@ -128,12 +135,18 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
     """
     s = scenario_io.loads(task.scenario_toml)
     started = time.perf_counter()
+    snapshots = {}
     if s.model == "sumo":
+        from quicr_traffic.sumo.snapshots import SnapshotRecorder
         from quicr_traffic.sumo.training import run_sumo  # libsumo only where it is used
 
         (seed,) = task.seeds
-        table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress)
-        tables = {RunId(task.algorithm, task.drivers, seed): table}
+        run = RunId(task.algorithm, task.drivers, seed)
+        recorder = SnapshotRecorder(task.snapshots) if task.snapshots else None
+        table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress, snapshots=recorder)
+        tables = {run: table}
+        if recorder is not None:
+            snapshots[run] = recorder.frame()
     else:
         tables = _run_abstract(s, task, progress)
         sumo_version = "not used"
@@ -143,7 +156,8 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         "scenario_digest": s.digest(),
     }
     csv = {run: table.to_csv(index=False) for run, table in tables.items()}
-    return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started)
+    return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started,
+                      snapshots=snapshots)
 
 
 def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:

@@ -115,3 +115,71 @@ def standard_figures(
     if summary["drivers"].nunique() > 1:
         written += save(scaling(summary, title=title), Path(out) / "scaling.png", svg=svg)
     return written
+
+
+def snapshot_figure(frame: pd.DataFrame, *, title: str | None = None):
+    """The vehicles of one SUMO episode, lane by position, one panel per decision step.
+
+    Args:
+        frame: One episode's rows of a snapshot table (``quicr_traffic.sumo.snapshots``):
+            ``step, driver, lane, position, target, refused``.
+        title: Figure title.
+
+    Each dot is an agent at the moment of a decision, coloured by driver (the same
+    colour in every panel); a thin line points to the lane it asked for, and a red
+    cross marks a change SUMO refused (the agent was not on that lane one interval later).
+    """
+    plt = _pyplot()
+    steps = sorted(frame["step"].unique())
+    lanes = int(max(frame["lane"].max(), frame["target"].max())) + 1
+    drivers = int(frame["driver"].max()) + 1
+    cmap = plt.get_cmap("hsv")
+    cols = 3 if len(steps) > 4 else 1
+    rows_n = int(np.ceil(len(steps) / cols))
+    fig, axes = plt.subplots(rows_n, cols, figsize=(5.2 * cols if cols > 1 else 11.0, (0.3 * lanes + 0.9) * rows_n + 0.8),
+                             sharex=True, sharey=True, squeeze=False)
+    flat = list(axes.flat)
+    for ax in flat[len(steps):]:
+        ax.set_visible(False)
+    for ax, step in zip(flat, steps):
+        rows = frame[(frame["step"] == step) & frame["position"].notna()]
+        x, y = rows["position"].to_numpy(), rows["lane"].to_numpy()
+        colors = cmap(rows["driver"].to_numpy() / max(drivers, 1))
+        asked = (rows["target"] != rows["lane"]).to_numpy()
+        for xi, yi, ti in zip(x[asked], y[asked], rows["target"].to_numpy()[asked]):
+            ax.plot([xi, xi], [yi, yi + 0.8 * (ti - yi)], color="0.45", lw=0.8, zorder=1)
+        ax.scatter(x, y, c=colors, s=22, edgecolors="k", linewidths=0.3, zorder=2)
+        refused = rows["refused"].to_numpy().astype(bool)
+        ax.scatter(x[refused], y[refused], marker="x", s=55, color="red", linewidths=1.4, zorder=3)
+        ax.set_ylim(-0.6, lanes - 0.4)
+        ax.set_yticks(range(lanes))
+        ax.tick_params(labelsize=7)
+        ax.grid(axis="y", alpha=0.3)
+        final = step == steps[-1] and not asked.any()
+        ax.set_title("after the last decision" if final else f"decision {step}", fontsize=8, pad=2)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("position along the route (m)", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("lane (0 = right)", fontsize=8)
+    handles = [plt.Line2D([], [], marker="x", color="red", ls="", label="change refused"),
+               plt.Line2D([], [], color="0.45", label="lane asked for")]
+    fig.legend(handles=handles, loc="upper right", fontsize=8, ncol=2)
+    if title:
+        fig.suptitle(title, fontsize=10, x=0.02, ha="left")
+    fig.tight_layout(rect=(0, 0, 1, 0.95 if rows_n > 1 else 0.9))
+    return fig
+
+
+def snapshot_figures(out: Path, *, svg: bool = False) -> list[Path]:
+    """Draw ``snapshots/<run>-e<episode>.png`` for every snapshot table under ``out/runs``."""
+    written: list[Path] = []
+    for path in sorted((Path(out) / "runs").glob("*.snapshots.csv")):
+        table = pd.read_csv(path)
+        stem = path.name[: -len(".snapshots.csv")]
+        for episode, frame in table.groupby("episode"):
+            (Path(out) / "snapshots").mkdir(exist_ok=True)
+            refused = int(frame["refused"].sum())
+            fig = snapshot_figure(frame, title=f"{stem}, episode {episode}: agents at each decision, "
+                                               f"coloured by driver ({refused} changes refused)")
+            written += save(fig, Path(out) / "snapshots" / f"{stem}-e{episode}.png", svg=svg)
+    return written

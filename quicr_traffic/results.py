@@ -5,6 +5,7 @@ Layout of ``DIR``::
     config.toml            the fully resolved scenario (+ package version, as a comment)
     runs/<run>.csv         one finished run's episode table     } written to a temp file,
     runs/<run>.toml        its provenance (seed, config, versions) } then renamed
+    runs/<run>.snapshots.csv  SUMO --snapshots: agents at each decision of chosen episodes
     episodes.csv           every run's episodes, assembled from runs/ (+ .parquet with pyarrow)
     summary.csv            final performance per (model, algorithm, drivers)
     failures.csv           runs that failed twice, with config and traceback (only if any)
@@ -153,6 +154,8 @@ class ResultStore:
         """Write each run of a finished task: table first, provenance last (it marks completion)."""
         for run, text in result.csv.items():
             atomic_write_text(self.out / RUNS / f"{run.stem}.csv", text)
+            if run in result.snapshots:
+                atomic_write_frame(self.out / RUNS / f"{run.stem}.snapshots.csv", result.snapshots[run])
             meta = {
                 "run": run.stem,
                 "algorithm": run.algorithm,

@@ -52,6 +52,7 @@ def run_study(
     force: bool = False,
     progress: bool | None = None,
     plots: bool = True,
+    snapshots: tuple[int, ...] = (),
     task_fn: Callable[[Task, Callable[[int], None] | None], TaskResult] = execute_task,
 ) -> StudyResult:
     """Run every unfinished run of ``s`` and assemble ``out``.
@@ -64,6 +65,7 @@ def run_study(
         force: replace results of a different scenario found in ``out``.
         progress: show a progress bar (default: when stderr is a terminal).
         plots: draw the standard figures.
+        snapshots: SUMO episodes to picture in each run computed now (``snapshots/``).
         task_fn: what computes a task (tests inject failures through it).
     """
     started = time.perf_counter()
@@ -72,7 +74,7 @@ def run_study(
     store.prepare()
     pending = store.pending()
     total = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
-    tasks = plan_tasks(s, pending=pending, workers=workers or default_workers())
+    tasks = plan_tasks(s, pending=pending, workers=workers or default_workers(), snapshots=snapshots)
     computed = 0
     with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name, enabled=progress) as bar:
         def on_result(task: Task, result: TaskResult) -> None:
@@ -88,6 +90,10 @@ def run_study(
         from quicr_traffic.plots import standard_figures
 
         standard_figures(episodes, summary, out, title=s.name)
+    if plots and snapshots:
+        from quicr_traffic.plots import snapshot_figures
+
+        snapshot_figures(out)
     return StudyResult(
         out=Path(out), episodes=episodes, summary=summary, skipped=total - len(pending), computed=computed,
         failed=sum(len(task.runs) for task, _, _ in outcome.failures), seconds=time.perf_counter() - started,

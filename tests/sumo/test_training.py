@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.experiment import Task, execute_task
+from quicr_traffic.experiment import SUMO_COLUMNS, Task, execute_task
 from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, play_episode, trial_generators
 from quicr_traffic.rewards import SCHEME_CODES, agent_rewards, reward_tables
 from quicr_traffic.road import SHIFT_DOWN, SHIFT_UP, STAY
@@ -95,8 +95,10 @@ def test_congested_run_records_blocked_shifts_and_traffic_measures() -> None:
     s = small(200, 3)
     table, _ = run_sumo(s, "quicr", 200, 0)
     assert len(table) == 3
-    for column in ("requested_shifts", "completed_shifts", "mean_speed", "time_loss", "collisions", "teleports"):
+    for column in SUMO_COLUMNS:
         assert column in table.columns
+    # The 8 km highway is long enough for 8 decisions: nobody leaves.
+    assert (table["missing"] == 0).all() and (table["arrived"] == 0).all()
     assert (table["completed_shifts"] <= table["requested_shifts"]).all()
     assert table["requested_shifts"].sum() > 0
     assert (table["mean_speed"] > 5).all() and (table["mean_speed"] < 31).all()
@@ -157,3 +159,24 @@ def test_bad_sumo_scenarios_fail_with_one_line_and_exit_2(tmp_path: Path, edit, 
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and message in lines[0] and "bad.toml" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_agents_that_leave_are_counted_per_episode_and_warned_about_once(nets, tmp_path: Path) -> None:
+    # The scenario is checked against a 6 km stretch; then the file is swapped for a 700 m
+    # one with the same edge ids (a network edited after loading): agents now drive off it.
+    long = nets.straight(tmp_path / "long", lengths=(6000.0,), lanes=3)
+    short = nets.straight(tmp_path / "short", lengths=(700.0,), lanes=3)
+    text = SCENARIO.read_text().replace('"package:highway9.net.xml"', f'"{long}"').replace('["highway"]', '["e0"]')
+    text = text.replace("capacity = [167, 83, 33, 17, 9, 17, 33, 83, 167]", "capacity = [10, 10, 10]")
+    text = text.replace("weight   = [1, 5, 10, 1, 5, 10, 1, 5, 10]", "weight = [1, 5, 10]")
+    text = text.replace("start_region = 1000.0", "start_region = 300.0")
+    path = tmp_path / "own.toml"
+    path.write_text(text)
+    s = scenario_io.with_overrides(scenario_io.load(path), episodes=3, seeds=1, drivers=(12,))
+    long.write_bytes(short.read_bytes())
+    with pytest.warns(RuntimeWarning, match=r"left the route in episode 0") as caught:
+        table, _ = run_sumo(s, "quicr", 12, 0)
+    assert len([w for w in caught if issubclass(w.category, RuntimeWarning)]) == 1
+    # 80 s at 12-30 m/s from the first 300 m: everyone has left the 700 m edge.
+    assert (table["missing"] == 12).all() and (table["arrived"] == 12).all()
+    assert table["missing"].dtype == np.int64 and table["arrived"].dtype == np.int64
