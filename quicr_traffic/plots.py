@@ -146,8 +146,8 @@ def snapshot_figure(frame: pd.DataFrame, *, title: str | None = None):
         x, y = rows["position"].to_numpy(), rows["lane"].to_numpy()
         colors = cmap(rows["driver"].to_numpy() / max(drivers, 1))
         asked = (rows["target"] != rows["lane"]).to_numpy()
-        for xi, yi, ti in zip(x[asked], y[asked], rows["target"].to_numpy()[asked]):
-            ax.plot([xi, xi], [yi, yi + 0.8 * (ti - yi)], color="0.45", lw=0.8, zorder=1)
+        tips = y[asked] + 0.8 * (rows["target"].to_numpy()[asked] - y[asked])
+        ax.vlines(x[asked], y[asked], tips, color="0.45", lw=0.8, zorder=1)
         ax.scatter(x, y, c=colors, s=22, edgecolors="k", linewidths=0.3, zorder=2)
         refused = rows["refused"].to_numpy().astype(bool)
         ax.scatter(x[refused], y[refused], marker="x", s=55, color="red", linewidths=1.4, zorder=3)

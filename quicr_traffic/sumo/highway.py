@@ -414,7 +414,7 @@ class SumoHighway:
         ``numpy.random.default_rng(episode_seed)`` in the first
         ``config.start_region`` metres of the route (fronts at least 10 m apart per
         lane; the whole ring at most on a closed route), with ``departSpeed="max"``
-        (the fastest safe speed), and lane change mode 512. A vehicle placed on a
+        (the fastest safe speed; 0 on a closed route), and lane change mode 512. A vehicle placed on a
         later edge of the route starts its SUMO route there. Background vehicles get
         random lanes among the route's passenger lanes and keep SUMO's own lane changing.
 
@@ -472,12 +472,15 @@ class SumoHighway:
             for k, edges in enumerate(self._vehicle_routes):
                 api.route.add(f"{_ROUTE_ID}{k}", edges)
             # Front to back, so each vehicle is inserted behind an already placed
-            # leader and departSpeed="max" sees it.
+            # leader and departSpeed="max" sees it. On a ring every vehicle has a
+            # leader, and the first one inserted cannot see its own: there all start
+            # at rest, so no vehicle is inserted onto a faster follower.
+            speed = "0" if route.closed else "max"
             for k in np.argsort(-pos, kind="stable"):
                 vid = ids[k]
                 api.vehicle.add(
                     vid, f"{_ROUTE_ID}{edge_of[k]}", departLane=str(int(all_lanes[k])),
-                    departPos=f"{local[k]:.2f}", departSpeed="max",
+                    departPos=f"{local[k]:.2f}", departSpeed=speed,
                 )
                 if k < self._drivers:
                     api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
