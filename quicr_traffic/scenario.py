@@ -164,7 +164,7 @@ class Scenario:
             path = self.source.parent / path
         return path
 
-    def sumo_config(self, *, gui: bool | None = None) -> SumoConfig:
+    def sumo_config(self) -> SumoConfig:
         """The SUMO backend's configuration of this scenario's ``[sumo]`` table."""
         from quicr_traffic.sumo.config import SumoConfig  # no SUMO import: plain dataclass
 
@@ -179,7 +179,7 @@ class Scenario:
             step_length=sm.step_length,
             background_vehicles=sm.background_vehicles,
             start_region=sm.start_region,
-            gui=sm.gui if gui is None else gui,
+            gui=sm.gui,
         )
 
     def digest(self) -> str:
