@@ -343,3 +343,28 @@ def test_a_ring_is_driven_in_a_loop_and_nobody_leaves(nets, tmp_path: Path) -> N
         # 120 s on a 568 m loop: the fast vehicles went round several times.
         assert m["mean_speed"] * 120 > hw.route.length
         assert m["arrived"] == 0 and m["missing"] == 0 and m["teleports"] == 0
+
+
+def test_same_seed_same_rollout_on_a_multi_edge_route_and_a_ring(nets, tmp_path: Path) -> None:
+    routes = (
+        (nets.straight(tmp_path / "s", lengths=(400.0, 300.0, 2500.0)), ("e0", "e1", "e2")),
+        (nets.ring(tmp_path / "r", length=600.0), ("ab", "ba")),
+    )
+
+    def rollout(network: Path, route: tuple[str, ...]) -> list[object]:
+        cfg = SumoConfig(network=network, route=route, start_region=600.0, background_vehicles=6,
+                         lane_change_duration=25.0)
+        out: list[object] = []
+        rng = np.random.default_rng(3)
+        with SumoHighway(cfg, roads=3, drivers=24, seed=7) as hw:
+            for episode in range(2):
+                lanes = hw.reset(rng.integers(0, 3, 24), episode_seed=50 + episode)
+                for _ in range(4):
+                    r = hw.step(np.clip(lanes + rng.integers(-1, 2, 24), 0, 2))
+                    lanes = r.lanes
+                    out += [r.lanes, r.requested, r.completed, hw.positions()]
+                out.append(hw.episode_measures())
+        return out
+
+    for network, route in routes:
+        _assert_same(rollout(network, route), rollout(network, route))
