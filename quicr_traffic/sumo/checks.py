@@ -23,12 +23,12 @@ SPEED_FACTOR_BOUND = 1.3
 def check_setup(config: SumoConfig, *, roads: int, drivers: int, horizon: int) -> RouteInfo:
     """Check that the episodes of a scenario fit on its network, before SUMO runs.
 
-    On an open route the vehicle placed furthest along (at the end of the start
-    region) must not reach the route's end within ``horizon`` decisions at
-    :data:`SPEED_FACTOR_BOUND` times the fastest road's speed limit; a closed
-    route (a ring) is exempt. The start region must have room for the vehicles
-    at 10 m per vehicle and lane, agents spread over the ``roads`` lanes and
-    background vehicles over every passenger lane.
+    The route must have room for the vehicles at 10 m per vehicle and lane, on
+    average: agents spread over the ``roads`` lanes and background vehicles over
+    every passenger lane. On an open route the vehicle placed furthest along (at
+    the end of the start region, grown to that average load) must not reach the
+    route's end within ``horizon`` decisions at :data:`SPEED_FACTOR_BOUND` times
+    the fastest road's speed limit; a closed route (a ring) is exempt.
 
     Args:
         config: The backend configuration (network, route, timing, traffic).
@@ -44,17 +44,6 @@ def check_setup(config: SumoConfig, *, roads: int, drivers: int, horizon: int) -
             drive off the route's end, or the vehicles do not fit.
     """
     route = read_route(config.network, config.route, roads=roads)
-    region = min(config.start_region, route.length)
-    if not route.closed:
-        speed = route.max_speed(roads)
-        reach = region + horizon * config.decision_interval * speed * SPEED_FACTOR_BOUND
-        if reach > route.length:
-            raise ConfigError(
-                f"route: vehicles would drive off the end: {route.length:.0f} m of route {list(route.edge_ids)} "
-                f"is less than the {region:.0f} m start region plus {horizon} decisions x "
-                f"{config.decision_interval:g} s at up to {SPEED_FACTOR_BOUND:g} x {speed:g} m/s "
-                f"({reach:.0f} m); use a longer route, a closed one (a ring), or fewer or shorter decisions"
-            )
     per_lane = math.floor(route.length / layout.SLOT)
     lanes = len(route.passenger_lanes)
     load = drivers / roads + (config.background_vehicles / lanes if lanes else math.inf)
@@ -65,4 +54,17 @@ def check_setup(config: SumoConfig, *, roads: int, drivers: int, horizon: int) -
             f"on {lanes} lanes need {load:.1f} places per lane, but the {route.length:.0f} m route holds "
             f"{per_lane} vehicles per lane ({layout.SLOT:g} m each)"
         )
+    if not route.closed:
+        # The start region grows to fit a crowded lane (layout.required_length); the
+        # mean load per lane is the least it grows to.
+        region = max(min(config.start_region, route.length), math.ceil(load) * layout.SLOT)
+        speed = route.max_speed(roads)
+        reach = region + horizon * config.decision_interval * speed * SPEED_FACTOR_BOUND
+        if reach > route.length:
+            raise ConfigError(
+                f"route: vehicles would drive off the end: {route.length:.0f} m of route {list(route.edge_ids)} "
+                f"is less than the {region:.0f} m start region plus {horizon} decisions x "
+                f"{config.decision_interval:g} s at up to {SPEED_FACTOR_BOUND:g} x {speed:g} m/s "
+                f"({reach:.0f} m); use a longer route, a closed one (a ring), or fewer or shorter decisions"
+            )
     return route

@@ -168,3 +168,22 @@ def test_config_toml_stores_a_user_network_relative_to_the_results_folder(nets, 
                    "--workers", "1", "--no-plots")
     assert proc.returncode == 0, proc.stderr
     assert (moved / "rerun" / "episodes.csv").read_text() == (moved / "results" / "episodes.csv").read_text()
+
+
+def test_drive_off_boundary_by_hand() -> None:
+    from quicr_traffic.errors import ConfigError
+    from quicr_traffic.sumo import SumoConfig
+    from quicr_traffic.sumo.checks import check_setup
+
+    config = SumoConfig(network=REPO / "networks" / "highway9.net.xml")
+    # 1000 m start region + T x 10 s x 1.3 x 30 m/s <= 8000 m holds up to T = 17 (7630 m).
+    assert check_setup(config, roads=9, drivers=50, horizon=17).length == 8000.0
+    with pytest.raises(ConfigError, match=r"8000 m of route \['highway'\] is less than .* \(8020 m\)"):
+        check_setup(config, roads=9, drivers=50, horizon=18)
+    # 2700 agents on 9 lanes: 300 per lane start over 3000 m, not 1000: then T = 12 (7680 m) is the most.
+    check_setup(config, roads=9, drivers=2700, horizon=12)
+    with pytest.raises(ConfigError, match=r"the 3000 m start region"):
+        check_setup(config, roads=9, drivers=2700, horizon=13)
+    # 800 vehicles per lane is the most 8000 m hold at 10 m each.
+    with pytest.raises(ConfigError, match="drivers: 7209 agents on 9 lanes .* need 801.0 places per lane"):
+        check_setup(config, roads=9, drivers=7209, horizon=1)
