@@ -54,9 +54,7 @@ class SumoDynamics:
     """
 
     def __init__(self, scenario, drivers: int, roads: int):
-        from quicr_traffic.sumo.training import sumo_config
-
-        self._config = sumo_config(scenario)
+        self._config = scenario.sumo_config()
         self._drivers, self._roads = drivers, roads
         self._highway = None
         self._seeds: np.random.Generator | None = None

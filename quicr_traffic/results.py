@@ -5,6 +5,7 @@ Layout of ``DIR``::
     config.toml            the fully resolved scenario (+ package version, as a comment)
     runs/<run>.csv         one finished run's episode table     } written to a temp file,
     runs/<run>.toml        its provenance (seed, config, versions) } then renamed
+    runs/<run>.snapshots.csv  SUMO --snapshots: agents at each decision of chosen episodes
     episodes.csv           every run's episodes, assembled from runs/ (+ .parquet with pyarrow)
     summary.csv            final performance per (model, algorithm, drivers)
     failures.csv           runs that failed twice, with config and traceback (only if any)
@@ -113,7 +114,7 @@ class ResultStore:
         (self.out / RUNS).mkdir(parents=True, exist_ok=True)
         header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
                   f"# Rerun: quicr-traffic run {config.resolve()}\n")
-        atomic_write_text(config, header + scenario_io.to_toml(self.scenario))
+        atomic_write_text(config, header + scenario_io.to_toml(self.scenario, relative_to=self.out))
         (self.out / FAILURES).unlink(missing_ok=True)
 
     def _clear(self) -> None:
@@ -153,6 +154,8 @@ class ResultStore:
         """Write each run of a finished task: table first, provenance last (it marks completion)."""
         for run, text in result.csv.items():
             atomic_write_text(self.out / RUNS / f"{run.stem}.csv", text)
+            if run in result.snapshots:
+                atomic_write_frame(self.out / RUNS / f"{run.stem}.snapshots.csv", result.snapshots[run])
             meta = {
                 "run": run.stem,
                 "algorithm": run.algorithm,
