@@ -81,6 +81,15 @@ def _choose(q, base, u, epsilon, n_actions):
 
 
 @register_jitable(inline="always")
+def _td_step(flat, idx, target, alpha):
+    # The one TD(0) rule of every model: Q += alpha * (target - Q), with
+    # target = r_t + max_a Q(s_{t+1}, a) (and max_a Q = 0 after the last step).
+    # The road model's reward is 0 before its last step, so its caller passes
+    # the max alone there, and the reward alone at the end: the same floats.
+    flat[idx] += alpha * (target - flat[idx])
+
+
+@register_jitable(inline="always")
 def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha, n_actions):
     # TD(0) updates of driver i's last episode, in time order.
     for t in range(horizon):
@@ -94,7 +103,7 @@ def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, 
                 target = max(target, flat[nxt + b])
         else:
             target = reward
-        flat[idx] += alpha * (target - flat[idx])
+        _td_step(flat, idx, target, alpha)
 
 
 @numba.njit(cache=True, nogil=True)

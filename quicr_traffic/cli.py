@@ -155,7 +155,8 @@ def _scenarios() -> int:
     for path in scenario_io.builtin_paths():
         s = scenario_io.load(path)
         counts = ",".join(str(n) for n in s.drivers.count)
-        print(f"{path.stem:<18} {s.model:<9} {s.episode.kind:<12} drivers={counts:<22} {path}")
+        kind = f"{s.grid.distribution} grid" if s.grid is not None else s.episode.kind
+        print(f"{path.stem:<18} {s.model:<9} {kind:<12} drivers={counts:<22} {path}")
     return 0
 
 

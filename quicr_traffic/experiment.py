@@ -27,7 +27,7 @@ import pandas as pd
 
 from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.learners import train
+from quicr_traffic.learners import train, train_grid
 
 #: Columns every episode table has, in order; per-road occupancy ``k_0..k_{m-1}`` follows,
 #: and SUMO runs add ``SUMO_COLUMNS``.
@@ -133,6 +133,9 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         (seed,) = task.seeds
         table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress)
         tables = {RunId(task.algorithm, task.drivers, seed): table}
+    elif s.model == "gridworld":
+        tables = _run_gridworld(s, task, progress)
+        sumo_version = "not used"
     else:
         tables = _run_abstract(s, task, progress)
         sumo_version = "not used"
@@ -167,6 +170,24 @@ def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, 
             global_reward=result.global_reward[row],
             optimum=result.optimum[row],
             occupancy=result.occupancy[row],
+        )
+    return tables
+
+
+def _run_gridworld(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:
+    problem = s.grid_problem(task.drivers)
+    tables = {}
+    # One trial at a time: a time-indexed Q-table of 400 agents on 63 x 63 is 3.2 GB.
+    for seed in task.seeds:
+        result = train_grid(
+            problem, task.algorithm, s.learning.episodes, seed=s.learning.seed, trials=[seed],
+            config=s.learning_config(), engine=s.learning.engine, observe_time=s.grid.observe_time,
+            progress=progress,
+        )
+        tables[RunId(task.algorithm, task.drivers, seed)] = episode_table(
+            model="gridworld", algorithm=task.algorithm, drivers=task.drivers, seed=seed,
+            global_reward=result.global_reward[0], optimum=result.optimum[0],
+            occupancy=np.empty((s.learning.episodes, 0), dtype=np.int64),
         )
     return tables
 

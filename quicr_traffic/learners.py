@@ -32,8 +32,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quicr_traffic.errors import ConfigError, DependencyError
+from quicr_traffic.gridworld import RIGHT, GridProblem, step_outcome
 from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, driver_rewards, occupancy, reward_tables, system_utility
+from quicr_traffic.rewards import (
+    SCHEME_CODES,
+    driver_rewards,
+    occupancy,
+    reward_tables,
+    system_utility,
+    token_rewards,
+    token_step_value,
+)
 from quicr_traffic.road import RoadProblem, start_roads
 
 #: Algorithm names of the study and the reward scheme each learns from.
@@ -374,3 +383,154 @@ def load_kernels():
             f"the 'numba' engine needs numba ({exc}); pip install numba, or pass engine='numpy'"
         ) from exc
     return _kernels
+
+
+# --------------------------------------------------------------------------- training on the grid world
+#
+# The same rule on the seed's grid world (Sec. 4; quicr_traffic.gridworld).
+# Its reward arrives at every step and the state is the square alone (no step
+# index), so a square can recur within an episode: the updates are applied
+# online, step by step, each agent's before its next choice. The random stream
+# of a trial is one uniform per agent-step, drawn as ``(DRAW_CHUNK, n, T)``
+# blocks of the trial's generator (:func:`trial_generators`).
+
+#: Study algorithms the grid world has (the selfish share is a road-model notion).
+GRID_ALGORITHMS: Final[tuple[str, ...]] = ("q", "local", "quicr", "dl")
+
+
+@dataclass(frozen=True)
+class GridTrainingResult:
+    """What a training run on the grid world produced.
+
+    Attributes:
+        global_reward: episode value ``G = sum_t r_t``, shape ``(trials, episodes)``.
+        optimum: the normaliser (:meth:`GridProblem.upper_bound`), same shape.
+        visits: agent-steps on each square over the last ``visit_episodes``
+            episodes, shape ``(trials, S)``.
+        q: final Q-tables, shape ``(trials, n, L, S, 4)``; ``L = T`` when the state
+            includes the step index, else 1.
+    """
+
+    global_reward: NDArray[np.float64]
+    optimum: NDArray[np.float64]
+    visits: NDArray[np.int64]
+    q: NDArray[np.float64]
+
+    @property
+    def performance(self) -> NDArray[np.float64]:
+        """``G / bound`` per trial and episode."""
+        return self.global_reward / self.optimum
+
+
+def play_grid_episode(
+    q: NDArray[np.float64], u: NDArray[np.float64], problem: GridProblem, config: LearningConfig, code: int,
+    visits: NDArray[np.int64] | None = None,
+) -> float:
+    """Play and learn one grid-world episode of one trial (the reference rule, vectorised over agents).
+
+    Args:
+        q: one trial's Q-table, shape ``(n, L, S, 4)``, updated in place: ``L = T``
+            layers when the state includes the step index, else ``L = 1``.
+        u: the episode's draws, shape ``(n, T)``.
+        problem: the grid world.
+        config: epsilon and alpha.
+        code: reward scheme, ``rewards.SCHEME_CODES`` (``global``, ``local``, ``quicr``, ``dl``).
+        visits: if given, shape ``(S,)``; each agent-step adds 1 on the square it ends on.
+
+    Returns:
+        The episode value ``G``.
+    """
+    n, horizon, squares = problem.agents, problem.horizon, problem.squares
+    agent = np.arange(n)
+    remaining = problem.token_values.copy()
+    square = np.full(n, problem.start, dtype=np.int64)
+    total = 0.0
+    timed = q.shape[1] > 1
+    for t in range(horizon):
+        layer, after = (t, t + 1) if timed else (0, 0)
+        action = select_actions(q[agent, layer, square], u[:, t], config.epsilon)
+        new = problem.next_square[square, action]
+        count, occupied = step_outcome(new, squares)
+        rewards = token_rewards(code, new, problem.next_square[square, RIGHT], count, occupied, remaining)
+        total += token_step_value(occupied, remaining)
+        future = q[agent, after, new].max(axis=-1) if t + 1 < horizon else 0.0
+        q[agent, layer, square, action] += config.alpha * (rewards + future - q[agent, layer, square, action])
+        remaining[occupied] = 0.0
+        if visits is not None:
+            np.add.at(visits, new, 1)
+        square = new
+    return total
+
+
+def train_grid(
+    problem: GridProblem,
+    algorithm: str,
+    episodes: int,
+    *,
+    seed: int = 0,
+    trials: Sequence[int] | int = 1,
+    config: LearningConfig = LearningConfig(epsilon=0.15),
+    engine: Engine = "numba",
+    visit_episodes: int = 0,
+    observe_time: bool = True,
+    progress: Callable[[int], None] | None = None,
+) -> GridTrainingResult:
+    """Train one algorithm on the grid world, for independent trials.
+
+    Args:
+        problem: the grid world.
+        algorithm: ``q``, ``local``, ``quicr`` or ``dl``.
+        episodes: number of episodes ``>= 1``.
+        seed: run seed; trial streams derive from it (:func:`trial_seeds`).
+        trials: the trial indices to run, or a count ``N`` meaning ``0..N-1``.
+        config: epsilon and alpha (default: the seed's grid world, 0.15 and 0.5).
+        engine: ``"numba"`` or ``"numpy"``; bit-identical results.
+        visit_episodes: count square visits over this many final episodes.
+        observe_time: the state is ``(t, square)`` (default) rather than the square alone.
+        progress: called with a number of trial-episodes just finished.
+    """
+    if algorithm not in GRID_ALGORITHMS:
+        raise ConfigError(f"algorithm must be one of {', '.join(GRID_ALGORITHMS)} on the grid world; got {algorithm!r}")
+    code = SCHEME_CODES[scheme_for(algorithm)]
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}")
+    if isinstance(visit_episodes, bool) or not isinstance(visit_episodes, (int, np.integer)) or not 0 <= visit_episodes <= episodes:
+        raise ConfigError(f"visit_episodes must be an integer in [0, episodes], got {visit_episodes!r}")
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    trial_ids = list(range(trials)) if isinstance(trials, (int, np.integer)) else list(trials)
+    if not trial_ids:
+        raise ConfigError("trials must name at least one trial")
+    n, horizon, squares = problem.agents, problem.horizon, problem.squares
+    q = np.zeros((len(trial_ids), n, horizon if observe_time else 1, squares, 4), dtype=np.float64)
+    values = np.empty((len(trial_ids), episodes))
+    visits = np.zeros((len(trial_ids), squares), dtype=np.int64)
+    visit_from = episodes - visit_episodes
+    kernel = _load_grid_kernel() if engine == "numba" else None
+    token_values = np.ascontiguousarray(problem.token_values)
+    for tr, generator in enumerate(trial_generators(seed, trial_ids)):
+        for first in range(0, episodes, DRAW_CHUNK):
+            count = min(DRAW_CHUNK, episodes - first)
+            draws = generator.random((DRAW_CHUNK, n, horizon))[:count]
+            if kernel is not None:
+                kernel(q[tr], draws, problem.next_square, problem.start, token_values, float(config.epsilon),
+                       float(config.alpha), code, visit_from - first, values[tr, first : first + count], visits[tr])
+            else:
+                for e in range(count):
+                    counted = visits[tr] if first + e >= visit_from else None
+                    values[tr, first + e] = play_grid_episode(q[tr], draws[e], problem, config, code, counted)
+            if progress is not None:
+                progress(count)
+    bound = problem.upper_bound()
+    return GridTrainingResult(global_reward=values, optimum=np.full_like(values, bound), visits=visits, q=q)
+
+
+def _load_grid_kernel():
+    """The compiled grid kernel (see :func:`load_kernels`)."""
+    try:
+        from quicr_traffic import _grid_kernels
+    except ImportError as exc:
+        raise DependencyError(
+            f"the 'numba' engine needs numba ({exc}); pip install numba, or pass engine='numpy'"
+        ) from exc
+    return _grid_kernels.grid_kernel()

@@ -60,7 +60,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
             ax.plot(curve["episode"], curve["mean"], color=color, label=LABELS.get(algorithm, algorithm), lw=1.6)
             ax.fill_between(curve["episode"], curve["mean"] - curve["std"], curve["mean"] + curve["std"],
                             color=color, alpha=0.18, lw=0)
-        ax.set_title(f"{model}, {drivers} drivers")
+        ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}")
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:

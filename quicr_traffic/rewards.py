@@ -336,3 +336,75 @@ def step_rewards(
         raise ConfigError(f"step must be an integer in [0, {horizon}), got {step!r}")
     rewards = agent_rewards(scheme, road, prev_road, capacity, weight, k=k)  # validates at every step
     return rewards if step == horizon - 1 else np.zeros_like(rewards)
+
+
+# --------------------------------------------------------------------------- the grid world's token rewards
+#
+# The seed's grid world (Sec. 4, eq. 11) pays for tokens: each square holds a
+# token of value V_x in [0, 1], and only its first observation in an episode
+# pays. The model (quicr_traffic.gridworld) tracks what is still unobserved as
+# ``remaining[x]`` (V_x, or 0.0 once observed), so the four schemes below are
+# functions of one step's outcome only. Like ``driver_rewards`` they use only
+# indexing, loops and ``np.where``: numpy runs them vectorised over agents and
+# the grid kernel (quicr_traffic._grid_kernels) compiles these very functions.
+#
+# Counterfactuals act on the current step only; the observation history stays
+# the factual one (the absorbing state observes nothing, so removing agent i at
+# step t cannot change which tokens were observed before t).
+#
+#   global  r_t = sum of remaining[x] over the distinct occupied squares x
+#   local   remaining[x_i]: the token the agent itself observes, in full,
+#           even when other agents observe the same token at the same step
+#   quicr   r_t - r_t(agent i in the absorbing state)
+#           = remaining[x_i] if agent i is alone on x_i, else 0
+#   dl      r_t - r_t(agent i on c_i), c_i the square "action 0" (move right)
+#           would have reached from its previous square
+#           = [quicr term] - remaining[c_i] * (nobody is on c_i), or 0 if c_i == x_i
+#
+# Consequence: two agents entering an unobserved token's square at the same
+# step pay it once in r_t, twice under local, and zero times under quicr
+# (each one's removal leaves the token observed by the other).
+
+
+def token_step_value(occupied, remaining):
+    """``r_t``: the value of the tokens first observed at this step.
+
+    Args:
+        occupied: the distinct squares occupied after the step, int64, shape
+            ``(o,)``, in order of their first agent (the sum runs in this order).
+        remaining: value of each square's token if still unobserved before this
+            step, else 0.0, float64, shape ``(S,)``.
+    """
+    total = 0.0
+    for j in range(occupied.shape[0]):
+        total += remaining[occupied[j]]
+    return total
+
+
+def token_rewards(code, square, counterfactual, count, occupied, remaining):
+    """Rewards of one step's agents in the token grid world, in O(n).
+
+    Args:
+        code: ``SCHEME_CODES`` of ``global``, ``local``, ``quicr`` or ``dl``.
+        square: each agent's square after the step, int64, shape ``(n,)``.
+        counterfactual: the square action 0 would have reached from the agent's
+            previous square (read by ``dl`` only), int64, shape ``(n,)``.
+        count: agents on each square after the step, int64, shape ``(S,)``.
+        occupied: distinct occupied squares, as :func:`token_step_value`.
+        remaining: as :func:`token_step_value`.
+
+    Returns:
+        float64 rewards, shape ``(n,)``.
+    """
+    if code == 0:  # global
+        return np.full(square.shape[0], token_step_value(occupied, remaining))
+    own = remaining[square]
+    if code == 1:  # local
+        return own
+    # Removing agent i loses its token only if nobody else observes it too.
+    leave = np.where(count[square] == 1, own, 0.0)
+    if code == 2:  # quicr
+        return leave
+    # dl: agent i on c_i instead gains that token only if nobody is there.
+    join = np.where(count[counterfactual] == 0, remaining[counterfactual], 0.0)
+    return np.where(counterfactual == square, 0.0, leave - join)

@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import Any, Final
 
 from quicr_traffic.errors import ConfigError, ScenarioError
-from quicr_traffic.learners import ALGORITHMS, ENGINES, LearningConfig
+from quicr_traffic.gridworld import DISTRIBUTIONS, GridProblem, scaled_size
+from quicr_traffic.learners import ALGORITHMS, ENGINES, GRID_ALGORITHMS, LearningConfig
 from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadProblem, RoadSet
 
-MODELS: Final[tuple[str, ...]] = ("abstract", "sumo")
+MODELS: Final[tuple[str, ...]] = ("abstract", "sumo", "gridworld")
 #: The scenario `quicr-traffic run` uses when given none.
 DEFAULT_SCENARIO: Final = "traffic_50"
 
@@ -113,6 +114,28 @@ class SumoSection:
 
 
 @dataclass(frozen=True)
+class GridSection:
+    """``[grid]``: only for ``model = "gridworld"`` (seed Sec. 4); ``[drivers].count`` is the agent count."""
+
+    distribution: str = "edge"
+    """Token values: ``edge`` (seed Fig. 2) or ``random`` (Fig. 5); see :mod:`quicr_traffic.gridworld`."""
+    side: int = 20
+    """Grid side N at ``reference_agents`` agents, squares, >= 2."""
+    horizon: int = 20
+    """Steps per episode at ``reference_agents`` agents, >= 1."""
+    reference_agents: int = 40
+    """Agent count at which ``side`` and ``horizon`` hold, >= 1."""
+    scale: bool = True
+    """Scale side and horizon with the agent count, holding agents per square and distance per step."""
+    observe_time: bool = True
+    """The state is (step, square); false: the square alone."""
+    attractor_sigma: float = 1.5
+    """Width of the ``random`` distribution's Gaussian attractors, squares, > 0."""
+    token_seed: int = 0
+    """Seed of the ``random`` layout, >= 0 (one instance per scenario)."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment, fully resolved."""
 
@@ -125,6 +148,7 @@ class Scenario:
     episode: EpisodeSection = field(default_factory=EpisodeSection)
     learning: LearningSection = field(default_factory=LearningSection)
     sumo: SumoSection | None = None
+    grid: GridSection | None = None
     source: Path | None = field(default=None, compare=False)
     """The file it came from (relative SUMO paths resolve against it)."""
 
@@ -134,6 +158,14 @@ class Scenario:
     def problem(self, drivers: int) -> RoadProblem:
         """The abstract road problem for ``drivers`` drivers."""
         return RoadProblem(self.roads.road_set(drivers), drivers, self.episode.kind, self.episode.horizon)
+
+    def grid_problem(self, agents: int) -> GridProblem:
+        """The grid world for ``agents`` agents (``model = "gridworld"``)."""
+        if self.grid is None:
+            raise ConfigError("grid_problem: this scenario has no [grid] table")
+        g = self.grid
+        side, horizon = scaled_size(agents, g.reference_agents, g.side, g.horizon) if g.scale else (g.side, g.horizon)
+        return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma)
 
     def learning_config(self) -> LearningConfig:
         """Epsilon and alpha as the learners take them."""
@@ -217,7 +249,10 @@ _SECTIONS: Final = {
     "episode": EpisodeSection,
     "learning": LearningSection,
     "sumo": SumoSection,
+    "grid": GridSection,
 }
+#: Sections the grid world does not read; a gridworld scenario may not set them.
+_ROAD_ONLY: Final = ("roads", "episode", "sumo")
 _TOP_KEYS: Final = ("name", "model")
 
 
@@ -235,6 +270,11 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
             raise ScenarioError(f"[{name}] must be a table, got {table!r}")
         sections[name] = _section(name, cls, table)
     model = top.get("model", "abstract")
+    if model == "gridworld":
+        for name in _ROAD_ONLY:
+            if name in sections:
+                raise ScenarioError(f'[{name}]: not used with model = "gridworld"; the grid world is set in [grid]')
+        sections.setdefault("grid", GridSection())
     if model == "sumo" and "sumo" not in sections:
         sections["sumo"] = SumoSection()
     if "sumo" in sections and source is not None and not Path(sections["sumo"].network).is_absolute():
@@ -349,6 +389,24 @@ def _validate(s: Scenario) -> None:
         fail("[learning].seed", ln.seed, "an integer >= 0")
     if ln.engine not in ENGINES:
         fail("[learning].engine", ln.engine, f"one of {', '.join(ENGINES)}")
+    if s.model != "gridworld" and s.grid is not None:
+        raise ScenarioError('[grid]: only allowed with model = "gridworld"')
+    if s.grid is not None:
+        g = s.grid
+        if g.distribution not in DISTRIBUTIONS:
+            fail("[grid].distribution", g.distribution, f"one of {', '.join(DISTRIBUTIONS)}")
+        if g.side < 2:
+            fail("[grid].side", g.side, "an integer >= 2")
+        for key in ("horizon", "reference_agents"):
+            if getattr(g, key) < 1:
+                fail(f"[grid].{key}", getattr(g, key), "an integer >= 1")
+        if not math.isfinite(g.attractor_sigma) or g.attractor_sigma <= 0:
+            fail("[grid].attractor_sigma", g.attractor_sigma, "a number > 0")
+        if g.token_seed < 0:
+            fail("[grid].token_seed", g.token_seed, "an integer >= 0")
+        for a in ln.algorithms:
+            if a not in GRID_ALGORITHMS:
+                fail("[learning].algorithms", a, f"grid-world algorithms among {', '.join(GRID_ALGORITHMS)}")
     if s.model == "abstract" and s.sumo is not None:
         raise ScenarioError('[sumo]: only allowed with model = "sumo"')
     if s.sumo is not None:
@@ -411,7 +469,7 @@ def to_toml(s: Scenario) -> str:
     lines = [f"name = {toml_value(s.name)}", f"model = {toml_value(s.model)}"]
     for name in _SECTIONS:
         section = getattr(s, name)
-        if section is None:
+        if section is None or (s.model == "gridworld" and name in _ROAD_ONLY):
             continue
         lines += ["", f"[{name}]"]
         for f in fields(section):

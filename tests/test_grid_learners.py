@@ -1,0 +1,118 @@
+"""The TD(0) learners on the grid world: the rule by hand, engine identity, determinism, learning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quicr_traffic.errors import ConfigError
+from quicr_traffic.gridworld import GridProblem
+from quicr_traffic.learners import (
+    DRAW_CHUNK,
+    GRID_ALGORITHMS,
+    LearningConfig,
+    GridTrainingResult,
+    play_grid_episode,
+    train_grid,
+)
+from quicr_traffic.rewards import SCHEME_CODES
+
+VALUES_3X3 = tuple((s + 1) / 10 for s in range(9))
+#: 21 agents on the Random distribution of a 9 x 9 grid, 70 episodes: crosses two draw chunks.
+SMALL = GridProblem.build("random", 9, 21, 9, token_seed=5)
+SMALL_EPISODES = 70
+
+
+def assert_equal(a: GridTrainingResult, b: GridTrainingResult) -> None:
+    assert np.array_equal(a.q, b.q)
+    assert np.array_equal(a.global_reward, b.global_reward)
+    assert np.array_equal(a.visits, b.visits)
+    assert np.array_equal(a.optimum, b.optimum)
+
+
+def test_one_episode_by_hand() -> None:
+    p = GridProblem(3, 1, 2, VALUES_3X3)
+    q = np.zeros((1, 2, 9, 4))
+    # epsilon = 0 and all-zero Q: four tied actions, the draw picks floor(4 u): right, then up.
+    u = np.array([[0.1, 0.3]])
+    visits = np.zeros(9, dtype=np.int64)
+    value = play_grid_episode(q, u, p, LearningConfig(epsilon=0.0, alpha=0.5), SCHEME_CODES["local"], visits)
+    assert value == pytest.approx(0.6 + 0.9)  # 4 -> 5 (0.6) -> 8 (0.9)
+    # Step 0: Q(0, 4, right) += 0.5 (0.6 + max Q(1, 5, .) - 0) = 0.3; step 1, the last: 0.5 * 0.9.
+    assert q[0, 0, 4, 0] == pytest.approx(0.3)
+    assert q[0, 1, 5, 1] == pytest.approx(0.45)
+    assert np.count_nonzero(q) == 2
+    assert visits.tolist() == [0, 0, 0, 0, 0, 1, 0, 0, 1]
+
+
+def test_second_episode_bootstraps_from_the_first() -> None:
+    p = GridProblem(3, 1, 2, VALUES_3X3)
+    q = np.zeros((1, 2, 9, 4))
+    config = LearningConfig(epsilon=0.0, alpha=0.5)
+    u = np.array([[0.1, 0.3]])
+    play_grid_episode(q, u, p, config, SCHEME_CODES["local"])
+    # Greedy now: right at step 0 (0.3 > 0); at step 1 up on 5 (0.45). Same path, same rewards.
+    play_grid_episode(q, u, p, config, SCHEME_CODES["local"])
+    assert q[0, 0, 4, 0] == pytest.approx(0.3 + 0.5 * (0.6 + 0.45 - 0.3))
+    assert q[0, 1, 5, 1] == pytest.approx(0.45 + 0.5 * (0.9 - 0.45))
+
+
+def test_untimed_state_shares_one_table_across_steps() -> None:
+    p = GridProblem(3, 1, 2, VALUES_3X3)
+    q = np.zeros((1, 1, 9, 4))
+    play_grid_episode(q, np.array([[0.1, 0.3]]), p, LearningConfig(epsilon=0.0), SCHEME_CODES["local"])
+    assert q[0, 0, 4, 0] == pytest.approx(0.3) and q[0, 0, 5, 1] == pytest.approx(0.45)
+
+
+@pytest.mark.parametrize("observe_time", [True, False])
+@pytest.mark.parametrize("algorithm", GRID_ALGORITHMS)
+def test_compiled_and_reference_engines_are_bit_identical(algorithm: str, observe_time: bool) -> None:
+    pytest.importorskip("numba")
+    kwargs = dict(seed=3, trials=[0, 4], visit_episodes=25, observe_time=observe_time)
+    fast = train_grid(SMALL, algorithm, SMALL_EPISODES, engine="numba", **kwargs)
+    slow = train_grid(SMALL, algorithm, SMALL_EPISODES, engine="numpy", **kwargs)
+    assert_equal(fast, slow)
+    assert fast.q.shape == (2, 21, 9 if observe_time else 1, 81, 4)
+    assert fast.visits.sum() == 2 * 25 * 21 * 9
+    assert np.count_nonzero(fast.q) > 0
+
+
+def test_same_seed_same_bits_other_seed_other_bits() -> None:
+    a = train_grid(SMALL, "quicr", 40, seed=1, trials=2)
+    b = train_grid(SMALL, "quicr", 40, seed=1, trials=2)
+    c = train_grid(SMALL, "quicr", 40, seed=2, trials=2)
+    assert_equal(a, b)
+    assert not np.array_equal(a.global_reward, c.global_reward)
+
+
+def test_trial_streams_do_not_depend_on_the_batch_and_runs_are_prefixes() -> None:
+    both = train_grid(SMALL, "dl", SMALL_EPISODES, seed=1, trials=[0, 1])
+    alone = train_grid(SMALL, "dl", SMALL_EPISODES, seed=1, trials=[1])
+    assert np.array_equal(both.global_reward[1], alone.global_reward[0])
+    assert np.array_equal(both.q[1], alone.q[0])
+    short = train_grid(SMALL, "dl", DRAW_CHUNK + 3, seed=1, trials=[0, 1])
+    assert np.array_equal(short.global_reward, both.global_reward[:, : DRAW_CHUNK + 3])
+
+
+def test_normaliser_is_the_problems_bound() -> None:
+    result = train_grid(SMALL, "q", 5)
+    assert np.all(result.optimum == SMALL.upper_bound())
+    assert np.all(result.performance <= 1.0) and np.all(result.performance > 0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"algorithm": "per_driver"}, "algorithm"), ({"episodes": 0}, "episodes"), ({"engine": "cuda"}, "engine"),
+    ({"trials": []}, "trials"), ({"visit_episodes": 6}, "visit_episodes"), ({"seed": -1}, "seed"),
+])
+def test_train_grid_rejects_bad_arguments(kwargs, match) -> None:
+    args = {"problem": SMALL, "algorithm": "quicr", "episodes": 5} | kwargs
+    with pytest.raises(ConfigError, match=match):
+        train_grid(**args)
+
+
+def test_quicr_learns_and_global_q_barely_moves_on_the_edge_grid() -> None:
+    """The seed's Fig. 3 setting, 1500 episodes, 2 seeds: QUICR far above Q, and above its own start."""
+    p = GridProblem.build("edge", 20, 40, 20)
+    perf = {a: train_grid(p, a, 1500, trials=2).performance.mean(axis=0) for a in ("q", "quicr")}
+    assert perf["quicr"][-200:].mean() > perf["quicr"][:50].mean() + 0.15
+    assert perf["quicr"][-200:].mean() > perf["q"][-200:].mean() + 0.2
