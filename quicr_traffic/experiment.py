@@ -189,6 +189,7 @@ def _run_gridworld(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId,
             global_reward=result.global_reward[0], optimum=result.optimum[0],
             occupancy=np.empty((s.learning.episodes, 0), dtype=np.int64),
         )
+        del result  # free this Q-table before the next trial allocates its own
     return tables
 
 

@@ -19,7 +19,8 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = (out / "REPORT.md").read_text()
     for heading in ("## 1. Seed Fig. 8", "## 2. Seed Fig. 9", "## 3. Seed Fig. 10", "## 4. The same on SUMO",
-                    "## 5. The Tragedy of the Commons", "## 6. Alignment and sensitivity", "## 7. Performance"):
+                    "## 5. The Tragedy of the Commons", "## 6. Alignment and sensitivity", "## 7. Performance",
+                    "## 8. The grid world"):
         assert heading in report
     assert "mode: quick" in report
     figures = re.findall(r"\]\((figures/[^)]+\.png)\)", report)

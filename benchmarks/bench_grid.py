@@ -1,0 +1,61 @@
+"""Speed of the grid-world learners: compiled kernel vs the straightforward vectorised numpy version.
+
+Workloads (issue 14): the seed's 40 agents on 20 x 20 for 20 steps, and 400
+agents on 63 x 63 for 63 steps, Edge tokens, all four rewards. One agent-step
+= one action choice, its reward and its TD update. The baseline is the
+package's numpy reference engine (``play_grid_episode``): vectorised over
+agents, one step at a time. Both run side by side in this process,
+interleaved, pinned to one core; the figures are medians over repetitions.
+The 400-agent Q-table, indexed by (step, square), is 3.2 GB.
+
+    python benchmarks/bench_grid.py            # about two minutes
+    python benchmarks/bench_grid.py --quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+from quicr_traffic.gridworld import GridProblem
+from quicr_traffic.learners import GRID_ALGORITHMS, train_grid
+
+
+def agent_steps_per_second(problem: GridProblem, algorithm: str, episodes: int, engine: str) -> float:
+    started = time.perf_counter()
+    train_grid(problem, algorithm, episodes, seed=1, trials=1, engine=engine)
+    return problem.agents * problem.horizon * episodes / (time.perf_counter() - started)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and episodes")
+    args = parser.parse_args()
+    repeats = 2 if args.quick else args.repeats
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    small = GridProblem.build("edge", 20, 40, 20)
+    train_grid(small, "q", 2)  # compile (or load the cached kernel) outside the timing
+    workloads = [  # (problem, numba episodes, numpy episodes)
+        (small, 200 if args.quick else 1000, 10 if args.quick else 40),
+        (GridProblem.build("edge", 63, 400, 63), 8 if args.quick else 30, 2 if args.quick else 4),
+    ]
+    print(f"medians of {repeats} repeats, one core; agent-steps per second")
+    print(f"{'agents':>6} {'grid':>7} {'T':>3} {'reward':<6} {'numba':>10} {'numpy':>10} {'ratio':>7}")
+    for problem, fast_episodes, slow_episodes in workloads:
+        for algorithm in GRID_ALGORITHMS:
+            fast, slow = [], []
+            for _ in range(repeats):  # interleaved, so drifting machine load hits both alike
+                fast.append(agent_steps_per_second(problem, algorithm, fast_episodes, "numba"))
+                slow.append(agent_steps_per_second(problem, algorithm, slow_episodes, "numpy"))
+            f, s = statistics.median(fast), statistics.median(slow)
+            grid = f"{problem.side}x{problem.side}"
+            print(f"{problem.agents:>6} {grid:>7} {problem.horizon:>3} {algorithm:<6} {f:>10.3e} {s:>10.3e} {f / s:>6.0f}x",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
