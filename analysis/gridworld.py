@@ -169,6 +169,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     report.table(pd.DataFrame([{**r, "best final (learner)": f"{r['best final (learner)'][0]:.3f} "
                                 f"({r['best final (learner)'][1]})"} for r in best_rows]))
 
+    report.add("Why the state includes the step (an ablation, Edge tokens, 40 agents, "
+               f"{2 if quick else 3} seeds × {500 if quick else 2000} episodes, `train_grid(..., observe_time=...)`):", "")
+    report.table(state_ablation(problems["Edge"], edge, seeds=2 if quick else 3, episodes=500 if quick else 2000))
+
     visits = {}
     visit_seeds = 2 if quick else 3
     for name, s in (("Edge", edge), ("Random", rand)):
@@ -225,6 +229,20 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
     report.add("</details>", "")
+
+
+def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> pd.DataFrame:
+    """First 1 % and last 10 % of episodes with the state (step, square) and with the square alone."""
+    rows = []
+    for algorithm in ALGORITHMS:
+        row = {"algorithm": algorithm}
+        for timed, label in ((True, "(step, square)"), (False, "square alone")):
+            perf = train_grid(p, algorithm, episodes, seed=s.learning.seed, trials=seeds, config=s.learning_config(),
+                              observe_time=timed).performance
+            row[f"{label}: first 1 %"] = float(perf[:, : max(1, episodes // 100)].mean())
+            row[f"{label}: last 10 %"] = float(perf[:, -episodes // 10:].mean())
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def claims_table(report, claims: list[tuple[str, str, str]]) -> None:
@@ -301,9 +319,9 @@ GRID_NOTE = (
     "the centre square; four moves, action 0 = right; a move off the grid stays put; after each step an agent observes "
     "its square's token, which pays its value only the first time anyone observes it in the episode, once however "
     "many observe it at that step. The state is (step, square): with undiscounted returns to a fixed final step the "
-    "value of a square depends on the time left, and with the square alone the agents learn to shuttle between two "
-    "squares whose Q-values feed each other (measured: all four learners fall below their starting level; "
-    "`observe_time = false` reproduces it). QUICR's counterfactual removes the agent at the current step only "
+    "value of a square depends on the time left, and with the square alone the bootstrapped values of neighbouring "
+    "squares feed each other (undiscounted, nothing pays on a revisit), so agents learn to shuttle; the ablation in "
+    "8.1 measures it (`observe_time = false` in a scenario's [grid] runs that variant). QUICR's counterfactual removes the agent at the current step only "
     "(the absorbing state observes nothing); DL's puts it on the square right of its previous one. A consequence of "
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "
     "under local Q. Performance is G divided by an upper bound: the best assignment of distinct tokens to the n·T "

@@ -6,9 +6,11 @@ agents on 63 x 63 for 63 steps, Edge tokens, all four rewards. One agent-step
 package's numpy reference engine (``play_grid_episode``): vectorised over
 agents, one step at a time. Both run side by side in this process,
 interleaved, pinned to one core; the figures are medians over repetitions.
-The 400-agent Q-table, indexed by (step, square), is 3.2 GB.
+The 400-agent Q-table, indexed by (step, square), is 3.2 GB, so that workload
+is bound by memory (each run also first-touches a fresh table); the last rows
+rerun it with the square-alone state (a 51 MB table) to show how much.
 
-    python benchmarks/bench_grid.py            # about two minutes
+    python benchmarks/bench_grid.py            # about four minutes
     python benchmarks/bench_grid.py --quick
 """
 
@@ -23,9 +25,9 @@ from quicr_traffic.gridworld import GridProblem
 from quicr_traffic.learners import GRID_ALGORITHMS, train_grid
 
 
-def agent_steps_per_second(problem: GridProblem, algorithm: str, episodes: int, engine: str) -> float:
+def agent_steps_per_second(problem: GridProblem, algorithm: str, episodes: int, engine: str, timed: bool) -> float:
     started = time.perf_counter()
-    train_grid(problem, algorithm, episodes, seed=1, trials=1, engine=engine)
+    train_grid(problem, algorithm, episodes, seed=1, trials=1, engine=engine, observe_time=timed)
     return problem.agents * problem.horizon * episodes / (time.perf_counter() - started)
 
 
@@ -39,21 +41,25 @@ def main() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     small = GridProblem.build("edge", 20, 40, 20)
     train_grid(small, "q", 2)  # compile (or load the cached kernel) outside the timing
-    workloads = [  # (problem, numba episodes, numpy episodes)
-        (small, 200 if args.quick else 1000, 10 if args.quick else 40),
-        (GridProblem.build("edge", 63, 400, 63), 8 if args.quick else 30, 2 if args.quick else 4),
+    large = GridProblem.build("edge", 63, 400, 63)
+    workloads = [  # (problem, state includes the step, numba episodes, numpy episodes)
+        (small, True, 200 if args.quick else 1000, 10 if args.quick else 40),
+        (large, True, 8 if args.quick else 100, 2 if args.quick else 4),
+        (large, False, 8 if args.quick else 30, 2 if args.quick else 4),
     ]
     print(f"medians of {repeats} repeats, one core; agent-steps per second")
-    print(f"{'agents':>6} {'grid':>7} {'T':>3} {'reward':<6} {'numba':>10} {'numpy':>10} {'ratio':>7}")
-    for problem, fast_episodes, slow_episodes in workloads:
+    print(f"{'agents':>6} {'grid':>7} {'T':>3} {'state':<13} {'reward':<6} {'numba':>10} {'numpy':>10} {'ratio':>7}")
+    for problem, timed, fast_episodes, slow_episodes in workloads:
         for algorithm in GRID_ALGORITHMS:
             fast, slow = [], []
             for _ in range(repeats):  # interleaved, so drifting machine load hits both alike
-                fast.append(agent_steps_per_second(problem, algorithm, fast_episodes, "numba"))
-                slow.append(agent_steps_per_second(problem, algorithm, slow_episodes, "numpy"))
+                fast.append(agent_steps_per_second(problem, algorithm, fast_episodes, "numba", timed))
+                slow.append(agent_steps_per_second(problem, algorithm, slow_episodes, "numpy", timed))
             f, s = statistics.median(fast), statistics.median(slow)
             grid = f"{problem.side}x{problem.side}"
-            print(f"{problem.agents:>6} {grid:>7} {problem.horizon:>3} {algorithm:<6} {f:>10.3e} {s:>10.3e} {f / s:>6.0f}x",
+            state = "(step,square)" if timed else "square"
+            print(f"{problem.agents:>6} {grid:>7} {problem.horizon:>3} {state:<13} {algorithm:<6} {f:>10.3e} {s:>10.3e} "
+                  f"{f / s:>6.0f}x",
                   flush=True)
 
 
