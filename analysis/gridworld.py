@@ -199,7 +199,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         } for a in ALGORITHMS]))
         report.add(f"(Token value underfoot: the mean value of the squares the agents stand on, whether observed or "
                    f"not; {visit_seeds} further seeds of local Q and QUICR, last 10 % of episodes.)", "")
-        claims_table(report, fig_claims(name, early, final, problems[name], visits))
+        first = {a: per_seed(episodes, a, 0, 0.01) for a in ALGORITHMS}
+        claims_table(report, fig_claims(name, early, final, problems[name], visits, first))
 
     report.add("### 8.4 Congregation: where the agents spend their steps", "")
     report.figure(visit_maps(problems, visits, ("local", "quicr")), "grid_visits.png",
@@ -249,7 +250,8 @@ def claims_table(report, claims: list[tuple[str, str, str]]) -> None:
     report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "verdict"]))
 
 
-def fig_claims(name: str, early: dict, final: dict, p: GridProblem, visits: dict) -> list[tuple[str, str, str]]:
+def fig_claims(name: str, early: dict, final: dict, p: GridProblem, visits: dict,
+               first: dict) -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule."""
     quicr_local = welch_ci(final["quicr"], final["local"])
     q_local = welch_ci(final["q"], final["local"])
@@ -258,6 +260,8 @@ def fig_claims(name: str, early: dict, final: dict, p: GridProblem, visits: dict
     runner_up = max(others, key=lambda a: final[a].mean())
     best = welch_ci(final["quicr"], final[runner_up])
     dl_early, dl_final = welch_ci(early["dl"], early["quicr"]), welch_ci(final["quicr"], final["dl"])
+    dl_first = welch_ci(first["dl"], first["quicr"])
+    fastest = max(ALGORITHMS, key=lambda a: first[a].mean())
     q_quicr = welch_ci(final["quicr"], final["q"])
     claims = [
         # Rule: local ends below QUICR (interval above 0) and stands on more valuable squares than QUICR.
@@ -281,7 +285,8 @@ def fig_claims(name: str, early: dict, final: dict, p: GridProblem, visits: dict
          verdict(above(best), partly=best[0] > 0)),
         # Rule: DL's early window above QUICR's and its final below QUICR's (both intervals); partly: one of them.
         ("DL is better than QUICR at first, then stagnates below it",
-         f"early {ci_text('DL', 'QUICR', dl_early)}; final {ci_text('QUICR', 'DL', dl_final)}",
+         f"early {ci_text('DL', 'QUICR', dl_early)} (first 1 %: {dl_first[0]:+.3f}; fastest there: {fastest}); "
+         f"final {ci_text('QUICR', 'DL', dl_final)}",
          verdict(above(dl_early) and above(dl_final), partly=above(dl_early) or above(dl_final))),
     ]
     return claims

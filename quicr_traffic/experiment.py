@@ -9,6 +9,8 @@ of a result file and of resuming. A **task** is what one worker executes:
   the kernel's per-call setup;
 * SUMO model: exactly one run per task, because libsumo holds one simulation
   per process.
+* grid world: like the abstract model, but the trials of a task are trained
+  one after another, so that only one (possibly 3.2 GB) Q-table is alive.
 
 Tasks carry the resolved scenario as TOML text, so they are self-contained and
 cheap to ship to another process or a Dask worker.

@@ -80,11 +80,12 @@ def scaling(summary: pd.DataFrame, *, title: str | None = None):
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     for (model, algorithm), rows in summary.groupby(["model", "algorithm"]):
         rows = rows.sort_values("drivers")
-        style = "-" if model == "abstract" else "--"
+        alone = model in ("abstract", "gridworld")  # the grid world is never drawn beside a traffic model
+        style = "-" if alone else "--"
         ax.errorbar(rows["drivers"], rows["final_performance_mean"], yerr=rows["final_performance_std"],
                     color=COLORS.get(algorithm), ls=style, marker="o", capsize=3,
-                    label=f"{LABELS.get(algorithm, algorithm)}" + ("" if model == "abstract" else f" ({model})"))
-    ax.set_xlabel("drivers")
+                    label=f"{LABELS.get(algorithm, algorithm)}" + ("" if alone else f" ({model})"))
+    ax.set_xlabel("agents" if set(summary["model"]) == {"gridworld"} else "drivers")
     ax.set_ylabel("final performance  G / G*")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
