@@ -60,7 +60,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
             ax.plot(curve["episode"], curve["mean"], color=color, label=LABELS.get(algorithm, algorithm), lw=1.6)
             ax.fill_between(curve["episode"], curve["mean"] - curve["std"], curve["mean"] + curve["std"],
                             color=color, alpha=0.18, lw=0)
-        ax.set_title(f"{model}, {drivers} drivers")
+        ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}")
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
@@ -80,11 +80,12 @@ def scaling(summary: pd.DataFrame, *, title: str | None = None):
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     for (model, algorithm), rows in summary.groupby(["model", "algorithm"]):
         rows = rows.sort_values("drivers")
-        style = "-" if model == "abstract" else "--"
+        alone = model in ("abstract", "gridworld")  # the grid world is never drawn beside a traffic model
+        style = "-" if alone else "--"
         ax.errorbar(rows["drivers"], rows["final_performance_mean"], yerr=rows["final_performance_std"],
                     color=COLORS.get(algorithm), ls=style, marker="o", capsize=3,
-                    label=f"{LABELS.get(algorithm, algorithm)}" + ("" if model == "abstract" else f" ({model})"))
-    ax.set_xlabel("drivers")
+                    label=f"{LABELS.get(algorithm, algorithm)}" + ("" if alone else f" ({model})"))
+    ax.set_xlabel("agents" if set(summary["model"]) == {"gridworld"} else "drivers")
     ax.set_ylabel("final performance  G / G*")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
