@@ -2,7 +2,9 @@
 
 ``max sum_j f_j(k_j)`` over integer allocations with ``sum_j k_j = n``. Greedy
 allocation is wrong because ``f_j`` is convex beyond ``k = 2 c_j``, so this is a
-dynamic programme over roads, ``O(m n^2)``.
+dynamic programme over roads, ``O(m n^2)`` time. Its memory is ``O(m n)``: the
+``(n+1) x (n+1)`` candidate table of one road is never held at once, but built a
+block of rows at a time (at 20,000 drivers the whole table would take 3.2 GB per copy).
 
 When the horizon is shorter than the line (``T < m - 1``) a driver can only
 reach roads within ``T`` of where it started. An order-preserving assignment
@@ -100,14 +102,12 @@ def optimal_allocation_reachable(
     if allocation_reachable(unconstrained.occupancy, starts, horizon):
         return unconstrained
 
-    def block_ok(road: int) -> NDArray[np.bool_]:
-        # ok[q, p]: drivers p..q-1 (sorted by start) may all end on `road`.
-        n = starts.size
+    def block_ok(road: int) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        # Drivers p..q-1 (sorted by start) may all end on `road` when first_ok[p] and last_ok[q]
+        # (or the block is empty, p == q).
         first_ok = np.append(starts >= road - horizon, True)  # index p: driver p is the block's first
         last_ok = np.insert(starts <= road + horizon, 0, True)  # index q: driver q-1 is the block's last
-        ok = first_ok[None, :] & last_ok[:, None]
-        ok[np.arange(n + 1), np.arange(n + 1)] = True  # an empty block is always fine
-        return ok
+        return first_ok, last_ok
 
     return _block_dp(starts.size, cap, wts, block_ok=block_ok)
 
@@ -121,23 +121,34 @@ def allocation_reachable(occupancy: ArrayLike, start_road: ArrayLike, horizon: i
     return bool(np.all(np.abs(target - starts) <= horizon))
 
 
+#: Candidate-table cells the DP builds at once (8 MB per float64 temporary).
+_BLOCK_CELLS = 1 << 20
+
+
 def _block_dp(drivers, capacity, weight, block_ok) -> Optimum:
     cap, wts = validate_roads(capacity, weight)
     m = cap.size
     n = int(drivers)
     counts = np.arange(n + 1)
-    # take[q, p] = q - p drivers go on this road, having placed p on the earlier roads.
-    take = counts[:, None] - counts[None, :]
-    feasible_shape = take >= 0
+    rows = max(1, _BLOCK_CELLS // (n + 1))
     best = np.where(counts == 0, 0.0, -np.inf)  # best[p]: value of placing p drivers so far
     choice = np.zeros((m, n + 1), dtype=np.int64)
     for j in range(m):
         f = utility_terms(counts.astype(np.float64), cap[j : j + 1], wts[j : j + 1])  # f_j(0..n)
-        cand = np.where(feasible_shape, best[None, :] + f[np.clip(take, 0, n)], -np.inf)
-        if block_ok is not None:
-            cand = np.where(block_ok(j), cand, -np.inf)
-        choice[j] = np.argmax(cand, axis=1)
-        best = cand[counts, choice[j]]
+        ok = block_ok(j) if block_ok is not None else None
+        new_best = np.empty(n + 1)
+        for lo in range(0, n + 1, rows):
+            q = counts[lo : lo + rows]
+            # take[q, p] = q - p drivers go on this road, having placed p on the earlier roads.
+            take = q[:, None] - counts[None, :]
+            cand = np.where(take >= 0, best[None, :] + f[np.clip(take, 0, n)], -np.inf)
+            if ok is not None:
+                first_ok, last_ok = ok
+                allowed = (first_ok[None, :] & last_ok[q][:, None]) | (take == 0)
+                cand = np.where(allowed, cand, -np.inf)
+            choice[j, lo : lo + rows] = np.argmax(cand, axis=1)
+            new_best[lo : lo + rows] = cand[np.arange(q.size), choice[j, lo : lo + rows]]
+        best = new_best
     if not np.isfinite(best[n]):
         raise ConfigError("no feasible allocation: some driver cannot reach any road")
     alloc = np.zeros(m, dtype=np.int64)

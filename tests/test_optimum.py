@@ -181,3 +181,54 @@ def test_allocation_reachable() -> None:
 def test_reachable_rejects_bad_arguments(starts, horizon: int, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         optimal_allocation_reachable(starts, horizon, [1.0] * 5, [1.0] * 5)
+
+
+# --------------------------------------------------------------------------- memory: the DP builds its table in blocks
+
+
+@settings(deadline=None, max_examples=60)
+@given(
+    st.lists(st.integers(0, 4), min_size=1, max_size=5),
+    st.sampled_from([1, 2]),
+    st.lists(st.floats(0.2, 5.0), min_size=5, max_size=5),
+    st.lists(st.floats(0.0, 10.0), min_size=5, max_size=5),
+)
+def test_the_dp_in_blocks_of_one_row_matches_brute_force(starts, horizon, cap, wts) -> None:
+    from quicr_traffic import optimum
+
+    saved = optimum._BLOCK_CELLS
+    optimum._BLOCK_CELLS = 1  # one row of the candidate table at a time: every block boundary is exercised
+    try:
+        reach = optimal_allocation_reachable(starts, horizon, cap, wts)
+        free = optimal_allocation(len(starts), cap, wts)
+    finally:
+        optimum._BLOCK_CELLS = saved
+    assert reach.value == pytest.approx(brute_force_reachable(starts, horizon, cap, wts), rel=1e-12, abs=1e-12)
+    assert allocation_reachable(reach.occupancy, starts, horizon)
+    best = max(g_of(k, cap, wts) for k in compositions(len(starts), 5))
+    assert free.value == pytest.approx(best, rel=1e-12, abs=1e-12)
+
+
+def test_the_optimum_of_many_drivers_does_not_hold_a_drivers_squared_table() -> None:
+    import tracemalloc
+
+    n = 3000  # a whole (n+1)^2 float64 table would be 72 MB; numpy reports its buffers to tracemalloc
+    roads = default_roads(n)
+    cap, wts = roads.arrays()
+    tracemalloc.start()
+    try:
+        opt = optimal_allocation(n, cap, wts)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert opt.occupancy.sum() == n
+    assert peak < 40e6, f"peak {peak / 1e6:.0f} MB"
+    starts = np.repeat(np.arange(9), [n // 9 + (i < n % 9) for i in range(9)])
+    tracemalloc.start()
+    try:
+        reach = optimal_allocation_reachable(starts, 1, cap, wts)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert reach.value <= opt.value + 1e-9 and allocation_reachable(reach.occupancy, starts, 1)
+    assert peak < 40e6, f"peak {peak / 1e6:.0f} MB"
