@@ -4,12 +4,13 @@
 ``traffic_50`` by default) and writes a results directory; ``quicr-traffic plot
 DIR`` redraws its figures from the saved tables; ``quicr-traffic scenarios``
 lists the built-ins. Errors the user can fix print one line and exit with 2;
-Ctrl-C exits with 130, keeping every finished run.
+Ctrl-C exits with 130 and SIGTERM with 143, keeping every finished run.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -66,22 +67,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, unwound like Ctrl-C: the workers are stopped and finished runs kept."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command == "run":
             return _run(args)
         if args.command == "plot":
             return _plot(args)
         return _scenarios()
-    except KeyboardInterrupt:
-        print("quicr-traffic: interrupted; finished runs are saved; rerun the same command to resume",
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        print(f"quicr-traffic: {what}; finished runs are saved; rerun the same command to resume",
               file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, _Terminated) else 130
     except QuicrError as exc:
         print(f"quicr-traffic: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _load_scenario(arg: str | None):
@@ -109,7 +122,7 @@ def _run(args: argparse.Namespace) -> int:
     # One sumo-gui window at a time: several workers would open several.
     workers = 1 if args.gui else args.workers
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
-                      plots=not args.no_plots)
+                      plots=not args.no_plots, notice=lambda line: print(f"quicr-traffic: {line}", file=sys.stderr))
     if study.skipped:
         print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)
     print(_summary_text(study.summary))

@@ -27,3 +27,7 @@ class SimulatorError(QuicrError, RuntimeError):
 
 class DependencyError(QuicrError, ImportError):
     """An optional dependency is missing; the message says what to install."""
+
+
+class OutputError(QuicrError):
+    """The results folder cannot be used: another run holds it, it is not this tool's, or writing failed."""

@@ -59,6 +59,8 @@ class Task:
     algorithm: str
     drivers: int
     seeds: tuple[int, ...]
+    exclusive: bool = False
+    """It needs a process of its own while it runs (libsumo: one simulation per process)."""
 
     @property
     def runs(self) -> tuple[RunId, ...]:
@@ -108,14 +110,77 @@ def plan_tasks(s: scenario_io.Scenario, *, pending: set[RunId] | None = None, wo
         ]
         if not seeds:
             continue
-        if s.model == "sumo":
-            block = 1
-        else:
-            wanted = max(1, math.ceil(4 * workers / len(combos)))
-            block = max(1, math.ceil(len(seeds) / wanted))
+        block = _seed_block(s, len(seeds), len(combos), workers)
         for start in range(0, len(seeds), block):
-            tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block])))
+            tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block]), exclusive=s.model == "sumo"))
     return tasks
+
+
+def _seed_block(s: scenario_io.Scenario, seeds: int, combos: int, workers: int) -> int:
+    if s.model == "sumo":
+        return 1
+    wanted = max(1, math.ceil(4 * workers / combos))
+    return max(1, math.ceil(seeds / wanted))
+
+
+# --------------------------------------------------------------------------- memory, estimated before anything runs
+
+#: What a worker process holds before its first task (Python, numpy, pandas, numba), bytes.
+WORKER_BASE_BYTES: Final = 250 * 2**20
+#: What one SUMO simulation adds (libsumo and a small network), bytes.
+SUMO_BYTES: Final = 300 * 2**20
+#: Bytes per cell of an episode table while it exists as a DataFrame and as CSV text.
+_CELL_BYTES: Final = 40
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Memory a study needs at its peak, in bytes (an upper-bound style estimate).
+
+    Attributes:
+        per_worker: the largest task, in the process that runs it.
+        main: the main process: the list of runs, and assembling ``episodes.csv``.
+        workers: processes running tasks at once.
+    """
+
+    per_worker: int
+    main: int
+    workers: int
+
+    @property
+    def total(self) -> int:
+        """Everything at once."""
+        return self.main + self.workers * self.per_worker
+
+
+def estimate_memory(s: scenario_io.Scenario, *, workers: int) -> MemoryEstimate:
+    """What a study of ``s`` on ``workers`` processes will need, from the scenario's sizes alone.
+
+    A task holds its Q-tables ``(seeds, n, T, states, actions)``, a chunk of random draws,
+    the optimum's DP (``O(m n)`` plus bounded blocks) and its episode tables; the main
+    process holds one record per run and the assembled table.
+    """
+    from quicr_traffic.learners import DRAW_CHUNK
+    from quicr_traffic.optimum import _BLOCK_CELLS
+
+    runs = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
+    combos = len(s.learning.algorithms) * len(s.drivers.count)
+    block = _seed_block(s, s.learning.seeds, combos, workers)
+    m = len(s.roads.capacity)
+    columns = len(EPISODE_COLUMNS) + m + (len(SUMO_COLUMNS) if s.model == "sumo" else 0)
+    episodes = s.learning.episodes
+    per_worker = 0
+    for n in s.drivers.count:
+        problem = s.problem(n)
+        q = block * n * problem.horizon * problem.states * problem.actions * 8
+        draws = DRAW_CHUNK * n * (problem.horizon + 1) * 8
+        optimum = m * (n + 1) * 8 + 6 * _BLOCK_CELLS * 8
+        tables = block * episodes * columns * _CELL_BYTES
+        sim = SUMO_BYTES + n * 20_000 if s.model == "sumo" else 0  # ~20 kB per simulated vehicle
+        per_worker = max(per_worker, WORKER_BASE_BYTES + q + draws + optimum + tables + sim)
+    main = WORKER_BASE_BYTES + runs * 1_000 + runs * episodes * columns * _CELL_BYTES
+    tasks = combos * math.ceil(s.learning.seeds / block)
+    return MemoryEstimate(per_worker=per_worker, main=main, workers=max(1, min(workers, tasks)))
 
 
 def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> TaskResult:

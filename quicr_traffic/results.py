@@ -2,26 +2,34 @@
 
 Layout of ``DIR``::
 
+    .quicr-traffic         marks a folder this tool wrote (only such a folder may be --force'd)
+    .quicr-traffic.lock    held (flock) by the one run writing here
     config.toml            the fully resolved scenario (+ package version, as a comment)
-    runs/<run>.csv         one finished run's episode table     } written to a temp file,
-    runs/<run>.toml        its provenance (seed, config, versions) } then renamed
+    runs/<run>.csv         one finished run's episode table     } fsync'ed temp files,
+    runs/<run>.toml        its provenance and its CSV's record  } then renamed
     episodes.csv           every run's episodes, assembled from runs/ (+ .parquet with pyarrow)
     summary.csv            final performance per (model, algorithm, drivers)
     failures.csv           runs that failed twice, with config and traceback (only if any)
 
-A run counts as finished when both of its files exist and its provenance names
-the scenario's digest, so rerunning the same command skips it. Everything is
-read back as CSV or TOML, never unpickled.
+A run counts as finished when its provenance names the scenario's digest and its
+CSV matches the row count and sha256 recorded there; a run that fails this check
+is recomputed. Every run also records a *fingerprint*: the digest, a sha256 of each
+input file (``Scenario.input_paths``), and the package and SUMO versions. Runs with
+another fingerprint are refused like another scenario, so edited inputs never mix
+old and new numbers in one table. Everything is read back as CSV or TOML, never unpickled.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import io
 import os
-import shutil
+import re
 import tempfile
 import tomllib
 from collections.abc import Iterable
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -29,14 +37,22 @@ import pandas as pd
 
 from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.errors import ScenarioError
+from quicr_traffic.errors import OutputError, ScenarioError
 from quicr_traffic.experiment import RunId, Task, TaskResult, summarize
 
+MARKER = ".quicr-traffic"
+LOCK = ".quicr-traffic.lock"
 CONFIG = "config.toml"
 RUNS = "runs"
 EPISODES = "episodes.csv"
 SUMMARY = "summary.csv"
 FAILURES = "failures.csv"
+#: Every top-level file this tool writes; --force deletes these and nothing else.
+OWN_FILES = (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet",
+             "learning_curves.png", "learning_curves.svg", "scaling.png", "scaling.svg")
+_RUN_FILE = re.compile(r"^(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)-s(?P<seed>[0-9]+)\.(csv|toml)$")
+#: Temporary files of atomic_write_text: ``.<name>.<random>.tmp``.
+_TEMP_FILE = re.compile(r"^\..+\.[A-Za-z0-9_]+\.tmp$")
 
 
 @functools.cache
@@ -49,16 +65,29 @@ def _umask_mode() -> int:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    """Write ``text`` to ``path`` through an fsync'ed temporary file and a rename.
+
+    Raises:
+        OutputError: the folder cannot be written (read-only, disk full, file too large).
+    """
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
+            handle.flush()
+            # Without it a power cut after the rename can leave a renamed but empty file.
+            os.fsync(handle.fileno())
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
+    except OSError as exc:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         raise
 
 
@@ -67,13 +96,72 @@ def atomic_write_frame(path: Path, frame: pd.DataFrame) -> None:
     atomic_write_text(path, frame.to_csv(index=False))
 
 
+# --------------------------------------------------------------------------- fingerprint
+
+
+@dataclass(frozen=True)
+class Fingerprint:
+    """What a run's numbers depend on, beyond its seed.
+
+    Attributes:
+        digest: the resolved scenario's digest.
+        inputs: ``path=sha256`` of each file of ``Scenario.input_paths()``.
+        package_version: quicr-traffic's version.
+        sumo_version: libsumo's distribution version for SUMO scenarios, ``not used`` otherwise.
+    """
+
+    digest: str
+    inputs: tuple[str, ...]
+    package_version: str
+    sumo_version: str
+
+    @property
+    def key(self) -> str:
+        """A short hash of all of it."""
+        text = "\n".join((self.digest, *self.inputs, self.package_version, self.sumo_version))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def fingerprint(s: scenario_io.Scenario) -> Fingerprint:
+    """The fingerprint of a scenario's runs (hashes its input files)."""
+    inputs = []
+    for path in s.input_paths():
+        try:
+            inputs.append(f"{path}={_file_sha256(path)}")
+        except OSError as exc:
+            raise ScenarioError(f"{path}: cannot read input file ({exc.strerror or exc})") from None
+    return Fingerprint(s.digest(), tuple(inputs), __version__, _sumo_version() if s.model == "sumo" else "not used")
+
+
+def _sumo_version() -> str:
+    # From the installed distribution's metadata: importing libsumo just for its version
+    # would load SUMO into the main process.
+    from importlib import metadata
+
+    try:
+        return f"libsumo {metadata.version('libsumo')}"
+    except metadata.PackageNotFoundError:
+        return "libsumo not installed"
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+# --------------------------------------------------------------------------- the store
+
+
 class ResultStore:
-    """The output directory of one scenario.
+    """The output directory of one scenario; a context manager holding its lock.
 
     Args:
         out: the directory.
         s: the resolved scenario.
-        force: replace results of a different scenario found in ``out``.
+        force: replace results of a different scenario (or other inputs) found in ``out``.
     """
 
     def __init__(self, out: Path, s: scenario_io.Scenario, *, force: bool = False):
@@ -81,65 +169,195 @@ class ResultStore:
         self.scenario = s
         self.force = force
         self.digest = s.digest()
+        self.fingerprint = fingerprint(s)
+        #: Runs found damaged by the last scan, with the reason (they are recomputed).
+        self.damaged: dict[RunId, str] = {}
+        self._lock_fd: int | None = None
+        self._done: dict[RunId, str] | None = None  # run -> sha256 of its CSV
+        self._records: dict[RunId, dict] = {}
 
     # ------------------------------------------------------------------ setup
 
+    def __enter__(self) -> ResultStore:
+        self.prepare()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     def prepare(self) -> None:
-        """Create the directory, or check that it holds this same scenario.
+        """Create or check the directory, take its lock, and clean up after a killed run.
 
         Raises:
-            ScenarioError: ``out`` holds results of another scenario and ``force`` is off.
+            ScenarioError: ``out`` holds results of another scenario or other inputs and
+                ``force`` is off.
+            OutputError: ``out`` is not this tool's folder, another run holds it, or it
+                cannot be written.
         """
+        if self.out.exists() and not self.out.is_dir():
+            raise OutputError(f"{self.out}: exists and is not a folder; use another --out")
+        if self.out.is_dir() and any(self.out.iterdir()) and not self._ours():
+            raise OutputError(
+                f"{self.out}: exists and is not a quicr-traffic results directory (no {MARKER} marker); "
+                "use another --out (--force replaces only quicr-traffic's own folders)"
+            )
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{self.out}: cannot create the results folder ({exc.strerror or exc})") from None
+        self._lock()
+        try:
+            self._remove_stale_temp_files()
+            self._check_config()
+            (self.out / RUNS).mkdir(exist_ok=True)
+            self._scan()
+            self._check_fingerprints()
+            atomic_write_text(self.out / MARKER, f"quicr-traffic {__version__} results folder\n")
+            header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
+                      f"# Rerun: quicr-traffic run {(self.out / CONFIG).resolve()}\n")
+            atomic_write_text(self.out / CONFIG, header + scenario_io.to_toml(self.scenario))
+            (self.out / FAILURES).unlink(missing_ok=True)
+        except OSError as exc:
+            self.close()
+            raise OutputError(f"{self.out}: cannot write ({exc.strerror or exc})") from None
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Release the lock (idempotent)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)  # closing the descriptor releases the flock
+            self._lock_fd = None
+
+    def _ours(self) -> bool:
+        if (self.out / MARKER).is_file():
+            return True
+        # A results folder of quicr-traffic 0.1 before the marker existed: a readable config and runs/.
+        if not (self.out / RUNS).is_dir():
+            return False
+        try:
+            scenario_io.load(self.out / CONFIG)
+        except ScenarioError:
+            return False
+        return True
+
+    def _lock(self) -> None:
+        import fcntl  # POSIX; a lock taken on an open file is released by the kernel if the process dies
+
+        path = self.out / LOCK
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise OutputError(f"{self.out}: cannot create its lock file ({exc.strerror or exc})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise OutputError(
+                f"{self.out}: another quicr-traffic run (pid {holder}) is writing here; "
+                "wait for it to finish or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self._lock_fd = fd
+
+    def _remove_stale_temp_files(self) -> None:
+        # Under the lock no other writer exists, so any temp file is a leftover of a killed run.
+        for folder in (self.out, self.out / RUNS):
+            if folder.is_dir():
+                for path in folder.iterdir():
+                    if _TEMP_FILE.match(path.name) and path.is_file():
+                        path.unlink(missing_ok=True)
+
+    def _check_config(self) -> None:
         config = self.out / CONFIG
-        if config.exists():
-            try:
-                previous = scenario_io.load(config).digest()
-            except ScenarioError as exc:
-                if not self.force:
-                    raise ScenarioError(
-                        f"{self.out}: its {CONFIG} cannot be read ({exc}); use another --out, or --force to replace it"
-                    ) from None
-                previous = None
-            if previous != self.digest:
-                if not self.force:
-                    raise ScenarioError(
-                        f"{self.out}: holds results of a different scenario ({config}); "
-                        "use another --out, or --force to replace them"
-                    )
-                self._clear()
-        elif self.out.exists() and any(self.out.iterdir()) and not (self.out / RUNS).is_dir():
+        if not config.exists():
+            return
+        try:
+            previous = scenario_io.load(config).digest()
+        except ScenarioError as exc:
             if not self.force:
-                raise ScenarioError(f"{self.out}: exists and is not a quicr-traffic results directory; use another --out")
-        (self.out / RUNS).mkdir(parents=True, exist_ok=True)
-        header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
-                  f"# Rerun: quicr-traffic run {config.resolve()}\n")
-        atomic_write_text(config, header + scenario_io.to_toml(self.scenario))
-        (self.out / FAILURES).unlink(missing_ok=True)
+                raise ScenarioError(
+                    f"{self.out}: its {CONFIG} cannot be read ({exc}); use another --out, or --force to replace it"
+                ) from None
+            previous = None
+        if previous != self.digest:
+            if not self.force:
+                raise ScenarioError(
+                    f"{self.out}: holds results of a different scenario ({config}); "
+                    "use another --out, or --force to replace them"
+                )
+            self._clear()
+
+    def _check_fingerprints(self) -> None:
+        others = {info["fingerprint_detail"] for info in self._records.values()
+                  if info["fingerprint"] != self.fingerprint.key}
+        if not others:
+            return
+        if not self.force:
+            raise ScenarioError(
+                f"{self.out}: its runs were computed from other inputs ({_difference(others, self.fingerprint)}); "
+                "use another --out, or --force to replace them"
+            )
+        self._clear()
+        (self.out / RUNS).mkdir(exist_ok=True)
+        self._scan()
 
     def _clear(self) -> None:
-        shutil.rmtree(self.out / RUNS, ignore_errors=True)
-        for name in (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet"):
+        runs = self.out / RUNS
+        if runs.is_dir():
+            for path in runs.iterdir():
+                if _RUN_FILE.match(path.name) or _TEMP_FILE.match(path.name):
+                    path.unlink(missing_ok=True)
+            try:
+                runs.rmdir()
+            except OSError:  # the user keeps something of theirs in runs/: leave it
+                pass
+        for name in OWN_FILES:
             (self.out / name).unlink(missing_ok=True)
-        for png in self.out.glob("*.png"):
-            png.unlink()
+        self._done = {}
+        self._records = {}
 
     # ------------------------------------------------------------------ runs
 
-    def finished(self) -> set[RunId]:
-        """Runs of this scenario whose files are complete."""
-        done = set()
-        for meta in (self.out / RUNS).glob("*.toml"):
+    def _scan(self) -> None:
+        """Read every run record, verify its CSV, and sort runs into done and damaged."""
+        self._done, self.damaged, self._records = {}, {}, {}
+        episodes = self.scenario.learning.episodes
+        for meta in sorted((self.out / RUNS).glob("*.toml")):
+            name = _RUN_FILE.match(meta.name)
+            if name is None:
+                continue
+            run = RunId(name["algorithm"], int(name["drivers"]), int(name["seed"]))
             try:
                 info = tomllib.loads(meta.read_text(encoding="utf-8"))
-            except (tomllib.TOMLDecodeError, OSError):
+            except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError) as exc:
+                self.damaged[run] = f"{meta.name} cannot be read ({type(exc).__name__})"
                 continue
-            if info.get("scenario_digest") != self.digest or not meta.with_suffix(".csv").exists():
+            if info.get("scenario_digest") != self.digest:
+                continue  # another scenario's run (kept only until --force clears it)
+            problem = _check_record(info, run, episodes)
+            if problem is None:
+                problem = _check_csv(meta.with_suffix(".csv"), info)
+            if problem is not None:
+                self.damaged[run] = problem
                 continue
-            done.add(RunId(str(info["algorithm"]), int(info["drivers"]), int(info["seed"])))
-        return done
+            self._done[run] = info["sha256"]
+            self._records[run] = {
+                "fingerprint": info["fingerprint"],
+                "fingerprint_detail": (tuple(info["inputs"]), info["package_version"], info["fingerprint_sumo"]),
+            }
+
+    def finished(self) -> set[RunId]:
+        """Runs of this scenario whose files are complete and match their records."""
+        if self._done is None:
+            self._scan()
+        return set(self._done)
 
     def pending(self) -> set[RunId]:
-        """Runs of the scenario not yet finished."""
+        """Runs of the scenario not yet finished (damaged ones included)."""
         s = self.scenario
         every = {
             RunId(a, n, seed)
@@ -151,14 +369,23 @@ class ResultStore:
 
     def save(self, result: TaskResult) -> None:
         """Write each run of a finished task: table first, provenance last (it marks completion)."""
+        if self._done is None:
+            self._scan()
+        fp = self.fingerprint
         for run, text in result.csv.items():
             atomic_write_text(self.out / RUNS / f"{run.stem}.csv", text)
+            sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
             meta = {
                 "run": run.stem,
                 "algorithm": run.algorithm,
                 "drivers": run.drivers,
                 "seed": run.seed,
                 "run_seed": self.scenario.learning.seed,
+                "rows": len(result.tables[run]),
+                "sha256": sha,
+                "fingerprint": fp.key,
+                "inputs": list(fp.inputs),
+                "fingerprint_sumo": fp.sumo_version,
                 **result.provenance,
                 # A task may batch several runs; each is charged its share of the task's time.
                 "seconds": round(result.seconds / len(result.tables), 4),
@@ -167,6 +394,8 @@ class ResultStore:
             lines = [f"{key} = {scenario_io.toml_value(value)}" for key, value in meta.items()]
             lines.append("scenario = '''\n" + scenario_io.to_toml(self.scenario) + "'''")
             atomic_write_text(self.out / RUNS / f"{run.stem}.toml", "\n".join(lines) + "\n")
+            self._done[run] = sha
+            self.damaged.pop(run, None)
 
     def record_failures(self, failures: Iterable[tuple[Task, int, str]]) -> Path | None:
         """Write ``failures.csv`` (one row per failed run); returns its path, or None if nothing failed."""
@@ -192,27 +421,79 @@ class ResultStore:
     # ------------------------------------------------------------------ assembly
 
     def assemble(self) -> tuple[pd.DataFrame, pd.DataFrame]:
-        """Build ``episodes.csv`` and ``summary.csv`` from the finished runs' files."""
+        """Build ``episodes.csv`` and ``summary.csv`` from the finished runs' files.
+
+        Both tables are built in memory first and only then replace the old files, so a
+        failure leaves the previous tables as they were.
+        """
         # The run files are concatenated as text, in (algorithm, drivers, seed) order, each
         # already in episode order: no float is parsed and formatted again just to copy it.
         runs = sorted(self.finished(), key=lambda r: (r.algorithm, r.drivers, r.seed))
         header = None
         parts = []
         for run in runs:
-            text = (self.out / RUNS / f"{run.stem}.csv").read_text(encoding="utf-8")
-            first, _, body = text.partition("\n")
+            path = self.out / RUNS / f"{run.stem}.csv"
+            data = path.read_bytes()
+            if hashlib.sha256(data).hexdigest() != self._done[run]:
+                raise OutputError(f"{path}: changed while this run held the folder's lock; rerun to recompute it")
+            first, _, body = data.decode("utf-8").partition("\n")
             if header is None:
                 header = first
                 parts.append(first + "\n")
             elif first != header:
-                raise ScenarioError(f"{self.out / RUNS / run.stem}.csv: columns differ from the other runs' ({first!r})")
+                raise ScenarioError(f"{path}: columns differ from the other runs' ({first!r})")
             parts.append(body)
-        atomic_write_text(self.out / EPISODES, "".join(parts) if parts else "\n")
-        episodes = pd.read_csv(self.out / EPISODES) if parts else pd.DataFrame()
+        text = "".join(parts) if parts else "\n"
+        episodes = pd.read_csv(io.StringIO(text)) if parts else pd.DataFrame()
         summary = summarize(episodes) if not episodes.empty else pd.DataFrame()
-        atomic_write_frame(self.out / SUMMARY, summary)
+        summary_text = summary.to_csv(index=False)
+        atomic_write_text(self.out / EPISODES, text)
+        atomic_write_text(self.out / SUMMARY, summary_text)
         _write_parquet(self.out / "episodes.parquet", episodes)
         return episodes, summary
+
+
+def _check_record(info: dict, run: RunId, episodes: int) -> str | None:
+    """Why a run's provenance cannot be trusted, or None."""
+    expected = {"algorithm": str, "drivers": int, "seed": int, "rows": int, "sha256": str, "fingerprint": str,
+                "inputs": list, "package_version": str, "fingerprint_sumo": str}
+    for key, kind in expected.items():
+        value = info.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            return f"{run.stem}.toml: {key} = {value!r} is not valid"
+    if (info["algorithm"], info["drivers"], info["seed"]) != (run.algorithm, run.drivers, run.seed):
+        return f"{run.stem}.toml: names another run ({info['algorithm']}-n{info['drivers']}-s{info['seed']})"
+    if info["rows"] != episodes:
+        return f"{run.stem}.toml: records {info['rows']} rows, the scenario has {episodes} episodes"
+    return None
+
+
+def _check_csv(path: Path, info: dict) -> str | None:
+    """Why a run's CSV does not match its record, or None."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        return f"{path.name} cannot be read ({exc.strerror or exc})"
+    if hashlib.sha256(data).hexdigest() != info["sha256"]:
+        return f"{path.name} does not match its record (sha256 differs)"
+    rows = data.count(b"\n") - 1  # a header line, then one line per episode
+    if rows != info["rows"]:
+        return f"{path.name} holds {rows} rows, its record says {info['rows']}"
+    return None
+
+
+def _difference(others: set, current: Fingerprint) -> str:
+    inputs, package, sumo = sorted(others)[0]
+    if package != current.package_version:
+        return f"quicr-traffic {package}, now {current.package_version}"
+    if sumo != current.sumo_version:
+        return f"{sumo}, now {current.sumo_version}"
+    before = dict(item.rsplit("=", 1) for item in inputs)
+    for item in current.inputs:
+        path, sha = item.rsplit("=", 1)
+        if before.get(path) != sha:
+            return f"{path} changed"
+    return "another set of input files"
 
 
 def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -245,6 +526,9 @@ def _write_parquet(path: Path, frame: pd.DataFrame) -> None:
         frame.to_parquet(tmp, index=False)
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -117,7 +117,8 @@ class Scenario:
     """One experiment, fully resolved."""
 
     name: str = "traffic-50"
-    """Free-form label."""
+    """Label, and the default output folder ``results/<name>``: one safe path component
+    (no slash, backslash, control character or NUL; not empty, ``.`` or ``..``)."""
     model: str = "abstract"
     """``abstract`` (the road model) or ``sumo`` (lanes of a SUMO highway)."""
     roads: RoadsSection = field(default_factory=RoadsSection)
@@ -147,6 +148,17 @@ class Scenario:
         if not path.is_absolute() and self.source is not None:
             path = self.source.parent / path
         return path
+
+    def input_paths(self) -> tuple[Path, ...]:
+        """Every file the results depend on besides the scenario itself (the SUMO network today).
+
+        Resuming hashes these files into the run fingerprint, so an input edited between an
+        interrupted run and its rerun is refused instead of mixed in. A new input file kind
+        (a calibration, say) is added here, and only here.
+        """
+        if self.sumo is None:
+            return ()
+        return (self.network_path().resolve(),)
 
     def digest(self) -> str:
         """A short hash of the resolved scenario (what makes its results)."""
@@ -299,6 +311,7 @@ def _validate(s: Scenario) -> None:
 
     if s.model not in MODELS:
         fail("model", s.model, f"one of {', '.join(MODELS)}")
+    _validate_name(s.name)
     r = s.roads
     if len(r.capacity) == 0:
         fail("[roads].capacity", list(r.capacity), "a non-empty list")
@@ -374,6 +387,19 @@ def _validate(s: Scenario) -> None:
                 f"[sumo].network: edge {sm.edge!r} of {str(s.network_path())!r} has {edge.lanes} lanes, "
                 f"fewer than the {len(r.capacity)} roads of [roads].capacity"
             )
+
+
+def _validate_name(name: str) -> None:
+    # The name is the default output folder results/<name>: it must stay one folder inside
+    # results/, and survive a round trip through TOML and the file system.
+    if not name.strip() or name in (".", ".."):
+        raise ScenarioError(f"name: expected a non-empty folder name, got {name!r}")
+    bad = [ch for ch in name if ch in "/\\" or not ch.isprintable()]
+    if bad:
+        raise ScenarioError(
+            f"name: expected one safe folder name (no '/', a backslash, control characters or NUL), "
+            f"got {name!r} (it contains {bad[0]!r})"
+        )
 
 
 # --------------------------------------------------------------------------- overrides and writing

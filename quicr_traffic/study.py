@@ -1,11 +1,15 @@
 """A whole study: a scenario's runs executed somewhere, saved as they finish, then assembled.
 
 This is what ``quicr-traffic run`` does, as a function. Rerunning it on the same
-directory skips finished runs; a different scenario is refused unless ``force``.
+directory skips finished runs and recomputes damaged ones; a different scenario is
+refused unless ``force``. Before anything is written it checks the memory the study
+will need and connects to the Dask scheduler, if any; the output folder is locked
+for the whole study.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -14,8 +18,9 @@ from pathlib import Path
 import pandas as pd
 
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.executors import Outcome, default_workers, make_executor
-from quicr_traffic.experiment import Task, TaskResult, execute_task, plan_tasks
+from quicr_traffic.errors import ConfigError
+from quicr_traffic.executors import RETRY_DELAY, Outcome, default_workers, make_executor
+from quicr_traffic.experiment import Task, TaskResult, estimate_memory, execute_task, plan_tasks
 from quicr_traffic.progress import Progress
 from quicr_traffic.results import ResultStore
 
@@ -31,6 +36,7 @@ class StudyResult:
         skipped: runs found finished and not recomputed.
         computed: runs computed now.
         failed: runs that failed twice (listed in ``failures.csv``).
+        damaged: runs whose files did not match their records, recomputed now.
         seconds: wall time.
     """
 
@@ -41,6 +47,7 @@ class StudyResult:
     computed: int
     failed: int
     seconds: float
+    damaged: int = 0
 
 
 def run_study(
@@ -53,6 +60,8 @@ def run_study(
     progress: bool | None = None,
     plots: bool = True,
     task_fn: Callable[[Task, Callable[[int], None] | None], TaskResult] = execute_task,
+    notice: Callable[[str], None] | None = None,
+    retry_delay: float = RETRY_DELAY,
 ) -> StudyResult:
     """Run every unfinished run of ``s`` and assemble ``out``.
 
@@ -65,30 +74,87 @@ def run_study(
         progress: show a progress bar (default: when stderr is a terminal).
         plots: draw the standard figures.
         task_fn: what computes a task (tests inject failures through it).
+        notice: called with one line per damaged run found (it is recomputed).
+        retry_delay: seconds before a failed task is retried.
+
+    Raises:
+        ConfigError: the study would need more memory than this machine should give it,
+            or the Dask scheduler does not answer.
+        ScenarioError, OutputError: ``out`` cannot take these results.
     """
     started = time.perf_counter()
-    executor = make_executor(workers=workers, scheduler=scheduler, task_fn=task_fn)
-    store = ResultStore(out, s, force=force)
-    store.prepare()
-    pending = store.pending()
-    total = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
-    tasks = plan_tasks(s, pending=pending, workers=workers or default_workers())
-    computed = 0
-    with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name, enabled=progress) as bar:
-        def on_result(task: Task, result: TaskResult) -> None:
-            nonlocal computed
-            store.save(result)
-            computed += len(result.tables)
-            bar.runs_done(len(result.tables))
+    count = workers or default_workers()
+    check_memory(s, workers=count, remote=scheduler not in (None, "local"))
+    executor = make_executor(workers=workers, scheduler=scheduler, task_fn=task_fn, retry_delay=retry_delay)
+    with executor, ResultStore(out, s, force=force) as store:
+        damaged = len(store.damaged)
+        for run, reason in sorted(store.damaged.items(), key=lambda item: item[0].stem):
+            if notice is not None:
+                notice(f"{run.stem}: {reason}; recomputing it")
+        pending = store.pending()
+        total = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
+        tasks = plan_tasks(s, pending=pending, workers=count)
+        computed = 0
+        with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name,
+                      enabled=progress) as bar:
+            def on_result(task: Task, result: TaskResult) -> None:
+                nonlocal computed
+                store.save(result)
+                computed += len(result.tables)
+                bar.runs_done(len(result.tables))
 
-        outcome: Outcome = executor.run(tasks, on_result, bar.advance)
-    store.record_failures(outcome.failures)
-    episodes, summary = store.assemble()
-    if plots and not episodes.empty:
-        from quicr_traffic.plots import standard_figures
+            outcome: Outcome = executor.run(tasks, on_result, bar.advance)
+        store.record_failures(outcome.failures)
+        episodes, summary = store.assemble()
+        if plots and not episodes.empty:
+            from quicr_traffic.plots import standard_figures
 
-        standard_figures(episodes, summary, out, title=s.name)
+            standard_figures(episodes, summary, out, title=s.name)
     return StudyResult(
         out=Path(out), episodes=episodes, summary=summary, skipped=total - len(pending), computed=computed,
         failed=sum(len(task.runs) for task, _, _ in outcome.failures), seconds=time.perf_counter() - started,
+        damaged=damaged,
     )
+
+
+#: The share of the machine's memory a study may plan to use.
+MEMORY_SHARE = 0.75
+
+
+def check_memory(s: scenario_io.Scenario, *, workers: int, remote: bool = False) -> None:
+    """Refuse a study whose estimated peak memory exceeds ``MEMORY_SHARE`` of this machine.
+
+    With a remote Dask cluster only the main process (this machine's share) is checked.
+
+    Raises:
+        ConfigError: naming the estimate and what to reduce.
+    """
+    estimate = estimate_memory(s, workers=workers)
+    need = estimate.main if remote else estimate.total
+    have = machine_memory()
+    if have is None or need <= MEMORY_SHARE * have:
+        return
+    where = "" if remote else f" ({estimate.workers} worker(s) x {_gb(estimate.per_worker)} + {_gb(estimate.main)} main)"
+    raise ConfigError(
+        f"this study needs about {_gb(need)} of memory{where}, more than {MEMORY_SHARE:.0%} of this machine's "
+        f"{_gb(have)}; use fewer --seeds, --drivers or --episodes, or fewer --workers"
+    )
+
+
+def machine_memory() -> int | None:
+    """Bytes of memory this process may use: physical memory, or a smaller cgroup limit."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit.isdigit():
+            total = min(total, int(limit))
+    except OSError:
+        pass
+    return total
+
+
+def _gb(count: int) -> str:
+    return f"{count / 2**30:.1f} GB"

@@ -5,15 +5,20 @@ at module level, so spawned pool workers and Dask workers can import it by name.
 
 A task carries nothing but its scenario text, algorithm, drivers and seeds, so
 the functions that must remember earlier attempts (across processes) use the
-*scenario name* as a directory for marker files: a test sets
-``name = str(tmp_path / "markers")``. Every attempt at a targeted task appends a
-line to ``<markers>/<stem>.attempts``, so a test can count attempts.
+*scenario name* to find a directory for marker files: a test sets
+``name = marker_name()`` (a fresh ``markers-<hex>``; a name is one folder name, never a
+path), and the markers live in ``marker_dir_of(name)`` under the system's temporary
+folder. Every attempt at a targeted task appends a line to ``<markers>/<stem>.attempts``,
+so a test can count attempts.
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
+import time
 import tomllib
+import uuid
 from pathlib import Path
 
 from quicr_traffic.experiment import Task, TaskResult, execute_task
@@ -24,9 +29,19 @@ TARGET_ALGORITHM = "q"
 BROKEN_ALGORITHM = "dl"
 
 
+def marker_name() -> str:
+    """A fresh scenario name whose marker directory no earlier test used."""
+    return f"markers-{uuid.uuid4().hex[:12]}"
+
+
+def marker_dir_of(name: str) -> Path:
+    """Where the functions below keep their markers for scenario ``name``."""
+    return Path(tempfile.gettempdir()) / "quicr-traffic-markers" / name
+
+
 def marker_dir(task: Task) -> Path:
-    """The marker directory a test put in the scenario name."""
-    return Path(tomllib.loads(task.scenario_toml)["name"])
+    """The marker directory of a task's scenario."""
+    return marker_dir_of(tomllib.loads(task.scenario_toml)["name"])
 
 
 def _stem(task: Task) -> str:
@@ -86,3 +101,60 @@ def always_fail_for_dl(task: Task, progress=None) -> TaskResult:
 def always_fail(task: Task, progress=None) -> TaskResult:
     """Raise on every attempt at every task."""
     raise RuntimeError(f"injected failure: {task.label} always fails")
+
+
+def die_on_first_attempt_at_seed_0(task: Task, progress=None) -> TaskResult:
+    """Kill the worker on the first attempt at every task holding seed 0: several deaths in one sweep."""
+    if 0 in task.seeds:
+        if _first_attempt(task):
+            _log_attempt(task, "died")
+            os._exit(3)
+        _log_attempt(task, "succeeded")
+    return execute_task(task, progress)
+
+
+def _siblings() -> list[int]:
+    """Other children of this process's parent (pool workers, a progress helper), not the resource tracker."""
+    parent, found = os.getppid(), []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == parent and b"resource_tracker" not in cmdline:
+            found.append(int(entry.name))
+    return found
+
+
+def kill_siblings_on_first_attempt(task: Task, progress=None) -> TaskResult:
+    """On the first attempt at the target, SIGKILL every sibling process (the other workers and any
+    progress helper process), then compute normally, reporting progress as usual."""
+    if is_target(task) and _first_attempt(task):
+        killed = _siblings()
+        for pid in killed:
+            os.kill(pid, 9)
+        _log_attempt(task, f"killed={len(killed)}")
+    return execute_task(task, progress)
+
+
+#: How long the fault of ``fail_for_a_moment`` lasts, seconds.
+FAULT_SECONDS = 1.0
+
+
+def fail_for_a_moment(task: Task, progress=None) -> TaskResult:
+    """The target task fails for FAULT_SECONDS after its first attempt (a disk being cleared,
+    a network blip), then works."""
+    if is_target(task):
+        folder = marker_dir(task)
+        folder.mkdir(parents=True, exist_ok=True)
+        start = folder / f"{_stem(task)}.fault"
+        if _first_attempt(task):
+            start.write_text(repr(time.time()))
+        if time.time() - float(start.read_text()) < FAULT_SECONDS:
+            _log_attempt(task, "failed")
+            raise RuntimeError(f"injected failure: {task.label} within {FAULT_SECONDS} s of the fault")
+        _log_attempt(task, "succeeded")
+    return execute_task(task, progress)

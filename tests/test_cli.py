@@ -181,7 +181,7 @@ def test_plot_of_a_directory_without_finished_runs(tmp_path):
     from quicr_traffic.study import run_study
 
     s = sio.with_overrides(sio.builtin("traffic_50"), seeds=1, episodes=5, algorithms=("q",))
-    result = run_study(s, tmp_path / "out", workers=1, progress=False, task_fn=faulty_tasks.always_fail)
+    result = run_study(s, tmp_path / "out", workers=1, progress=False, task_fn=faulty_tasks.always_fail, retry_delay=0.1)
     assert result.failed == 1 and result.episodes.empty
     proc = cli("plot", "out", cwd=tmp_path)
     assert_user_error(proc, "out", "no runs")
@@ -195,7 +195,7 @@ def test_failed_runs_exit_1_and_point_to_failures_csv(tmp_path, monkeypatch, cap
     from quicr_traffic import cli as cli_module
     from quicr_traffic import study
 
-    monkeypatch.setattr(study, "run_study", functools.partial(study.run_study, task_fn=faulty_tasks.always_fail_for_dl))
+    monkeypatch.setattr(study, "run_study", functools.partial(study.run_study, task_fn=faulty_tasks.always_fail_for_dl, retry_delay=0.1))
     monkeypatch.chdir(tmp_path)
     code = cli_module.main(["run", "--seeds", "1", "--episodes", "10", "--algorithms", "q,dl", "--workers", "1",
                             "--out", "out", "--no-plots"])
@@ -470,7 +470,7 @@ def test_interrupt_then_resume(tmp_path):
 
     again = subprocess.run(command, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=180)
     assert_ok(again)
-    assert f"{len(finished)} runs already finished" in again.stderr
+    assert f"{len(finished)} run{'s' if len(finished) != 1 else ''} already finished" in again.stderr
     assert f"({total - len(finished)} runs computed" in again.stdout
     after = run_mtimes(tmp_path / "out")
     assert {name: after[name] for name in kept} == kept  # finished runs were not rewritten
@@ -481,3 +481,185 @@ def test_interrupt_then_resume(tmp_path):
     assert (sizes == 1500).all()
     assert not episodes.duplicated(["algorithm", "drivers", "seed", "episode"]).any()
     assert len(list(runs.glob("*.toml"))) == total and len(list(runs.glob("*.csv"))) == total
+
+
+# --------------------------------------------------------------------------- faults: signals, a killed parent, bad input
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"  # a zombie has exited; only its exit status waits to be collected
+
+
+def start_long_run(tmp_path: Path, workers: int = 2) -> subprocess.Popen:
+    """The interrupt scenario on a local pool, once a run has finished and the pool is busy."""
+    (tmp_path / "long.toml").write_text(INTERRUPT_SCENARIO)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quicr_traffic.cli", "run", "long.toml", "--out", "out", "--workers", str(workers),
+         "--no-plots"], cwd=tmp_path, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runs = tmp_path / "out" / "runs"
+    deadline = time.monotonic() + 120
+    while not (runs.is_dir() and any(runs.glob("*.toml"))):
+        assert proc.poll() is None, f"finished before it could be stopped: {proc.communicate()}"
+        assert time.monotonic() < deadline, "no run finished within 120 s"
+        time.sleep(0.05)
+    return proc
+
+
+def wait_gone(pids: set[int], seconds: float) -> set[int]:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and any(alive(p) for p in pids):
+        time.sleep(0.1)
+    return {p for p in pids if alive(p)}
+
+
+def test_sigterm_is_handled_like_ctrl_c_and_leaves_no_process_behind(tmp_path):
+    proc = start_long_run(tmp_path)
+    try:
+        helpers = descendants(proc.pid)
+        assert len(helpers) >= 2  # the pool's workers (and the resource tracker)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, (stdout, stderr)
+    assert stderr.strip().splitlines() == [
+        "quicr-traffic: terminated; finished runs are saved; rerun the same command to resume"]
+    assert wait_gone(helpers, 10) == set()
+    runs = tmp_path / "out" / "runs"
+    assert list(runs.glob("*.toml")) and not list(runs.glob(".*.tmp"))
+
+
+def test_workers_exit_when_the_main_process_is_killed(tmp_path):
+    proc = start_long_run(tmp_path)
+    try:
+        helpers = descendants(proc.pid)
+        assert len(helpers) >= 2
+        proc.kill()  # SIGKILL: no handler runs in the main process
+        proc.wait(timeout=10)
+        assert wait_gone(helpers, 10) == set()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for pid in descendants(proc.pid) | {p for p in locals().get("helpers", set()) if alive(p)}:
+            os.kill(pid, signal.SIGKILL)
+    # The kernel released the folder's lock with the process: the next run may take it.
+    from quicr_traffic.results import ResultStore
+
+    s = sio.load(tmp_path / "out" / "config.toml")
+    with ResultStore(tmp_path / "out", s) as store:
+        assert store.finished()
+
+
+def test_a_study_too_large_for_memory_is_refused_before_anything_is_written(tmp_path):
+    started = time.monotonic()
+    proc = cli("run", "--seeds", "100000000", "--out", "out", cwd=tmp_path)
+    line = assert_user_error(proc, "needs about", "GB", "--seeds")
+    assert time.monotonic() - started < 30
+    assert not (tmp_path / "out").exists(), line
+
+
+@pytest.mark.parametrize("name", ["../../x", "/tmp/quicr-abs", "", "a\\nb", "a\\u0000b"])
+def test_a_scenario_name_that_is_not_one_folder_name_is_refused(name, tmp_path):
+    (tmp_path / "deep" / "er").mkdir(parents=True)
+    (tmp_path / "deep" / "er" / "bad.toml").write_text(f'name = "{name}"\n')
+    proc = cli("run", "bad.toml", *TINY, cwd=tmp_path / "deep" / "er")
+    assert_user_error(proc, "bad.toml", "name: expected")
+    assert sorted(p.name for p in (tmp_path / "deep" / "er").iterdir()) == ["bad.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep"]
+
+
+def test_an_unreachable_scheduler_is_one_line_quickly_and_creates_nothing(tmp_path):
+    import socket
+
+    with socket.socket() as sock:  # a port nobody listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    started = time.monotonic()
+    proc = cli("run", *TINY[:-2], "--scheduler", f"tcp://127.0.0.1:{port}", "--out", "out", cwd=tmp_path)
+    assert_user_error(proc, f"--scheduler tcp://127.0.0.1:{port}", "no Dask scheduler answered")
+    assert time.monotonic() - started < 30
+    assert not (tmp_path / "out").exists()
+
+
+def _mount_tmpfs(where: Path, options: str) -> bool:
+    where.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        return False
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)],
+                          capture_output=True).returncode == 0
+
+
+def _unmount(where: Path) -> None:
+    subprocess.run(["umount", str(where)], capture_output=True)
+
+
+def test_a_read_only_output_folder_is_one_line(tmp_path):
+    ro = tmp_path / "ro"
+    mounted = _mount_tmpfs(ro, "ro,size=1m")
+    if not mounted:
+        if os.geteuid() == 0:
+            pytest.skip("root ignores permissions and tmpfs cannot be mounted here")
+        ro.chmod(0o555)
+    try:
+        proc = cli("run", *TINY, "--out", ro / "out", cwd=tmp_path)
+        assert_user_error(proc, str(ro / "out"), "Read-only file system" if mounted else "Permission denied")
+    finally:
+        if mounted:
+            _unmount(ro)
+        else:
+            ro.chmod(0o755)
+
+
+def test_a_full_disk_is_one_line(tmp_path):
+    small = tmp_path / "small"
+    if not _mount_tmpfs(small, "size=48k"):
+        pytest.skip("needs root to mount a small tmpfs")
+    try:
+        proc = cli("run", *TINY, "--out", small / "out", cwd=tmp_path)
+        assert_user_error(proc, str(small / "out"), "No space left on device")
+        assert not list((small / "out").rglob(".*.tmp"))  # no half-written temp file is left
+    finally:
+        _unmount(small)
+
+
+def test_a_file_too_large_is_one_line_and_finished_runs_survive(tmp_path):
+    import resource
+
+    def limit_file_size():
+        # Writes past 8 kB (a run file is 3 kB, episodes.csv 12 kB) fail with EFBIG instead of killing the process with SIGXFSZ.
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (8_000, 8_000))
+
+    args = [sys.executable, "-m", "quicr_traffic.cli", "run", *TINY, "--out", "out", "--no-plots"]
+    proc = subprocess.run(args, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=120,
+                          preexec_fn=limit_file_size)
+    assert_user_error(proc, "episodes.csv", "File too large")
+    assert len(list((tmp_path / "out" / "runs").glob("*.toml"))) == 4  # every run was saved
+    again = cli("run", *TINY, "--out", "out", "--no-plots", cwd=tmp_path)
+    assert_ok(again)
+    assert "4 runs already finished" in again.stderr

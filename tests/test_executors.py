@@ -102,10 +102,10 @@ def test_dask_local_cluster_gives_the_in_process_results(in_process, tmp_path):
 
 @needs_dask
 def test_dask_reports_a_task_failing_twice(tmp_path):
-    s = sweep(name=str(tmp_path / "markers"))
+    s = sweep(name=faulty_tasks.marker_name())
     s = sio.with_overrides(s, algorithms=("q", "dl"), drivers=(20,), seeds=2, episodes=10)
     result = run_study(s, tmp_path / "out", workers=2, scheduler="local", progress=False, plots=False,
-                       task_fn=faulty_tasks.always_fail_for_dl)
+                       task_fn=faulty_tasks.always_fail_for_dl, retry_delay=0.1)
     assert result.failed == 2 and result.computed == 2
     assert runs_of(result.episodes) == {RunId("q", 20, 0), RunId("q", 20, 1)}
     failures = pd.read_csv(tmp_path / "out" / "failures.csv")
@@ -138,7 +138,7 @@ def test_in_process_retries_once_then_reports():
         return _fake_result(task)
 
     results: list[Task] = []
-    outcome = InProcess(flaky).run(_tasks(4), lambda task, result: results.append(task), lambda n: None)
+    outcome = InProcess(flaky, retry_delay=0.0).run(_tasks(4), lambda task, result: results.append(task), lambda n: None)
     assert calls == [0, 1, 1, 2, 2, 3]  # one retry each for seeds 1 and 2, none for the others
     assert outcome.finished == 3
     assert [t.seeds for t in results] == [(0,), (1,), (3,)]
@@ -159,11 +159,123 @@ def test_in_process_does_not_swallow_keyboard_interrupt():
 
 
 def test_local_pool_survives_a_worker_dying_once(tmp_path):
-    s = sio.with_overrides(sweep(name=str(tmp_path / "markers")), drivers=(20,), seeds=4, episodes=10)
+    s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=4, episodes=10)
     result = run_study(s, tmp_path / "out", workers=2, progress=False, plots=False,
-                       task_fn=faulty_tasks.die_on_first_attempt)
-    assert (Path(s.name) / "q-n20-s0.attempts").read_text().split()[0] == "died"  # it did die
+                       task_fn=faulty_tasks.die_on_first_attempt, retry_delay=0.1)
+    assert (faulty_tasks.marker_dir_of(s.name) / "q-n20-s0.attempts").read_text().split()[0] == "died"  # it did die
     # Every run is accounted for: computed, or reported as failed ...
     assert result.computed + result.failed == len(every_run(s))
     # ... and, since only one attempt died, all of them computed.
     assert result.failed == 0 and runs_of(result.episodes) == every_run(s)
+
+
+# --------------------------------------------------------------------------- faults: deaths, a killed helper, short faults
+
+
+def test_two_worker_deaths_fail_no_run_and_charge_only_the_running_tasks(tmp_path):
+    # Six tasks on two workers; the first attempts at the two tasks holding seed 0 kill their workers.
+    s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=6, episodes=10)
+    tasks = plan_tasks(s, workers=2)
+    assert len(tasks) == 6 and sum(0 in t.seeds for t in tasks) == 2
+    result = run_study(s, tmp_path / "out", workers=2, progress=False, plots=False,
+                       task_fn=faulty_tasks.die_on_first_attempt_at_seed_0, retry_delay=0.1)
+    markers = faulty_tasks.marker_dir_of(s.name)
+    for stem in ("q-n20-s0", "quicr-n20-s0"):
+        assert (markers / f"{stem}.attempts").read_text().split()[0] == "died"
+    assert result.failed == 0 and result.computed == 12
+    assert runs_of(result.episodes) == every_run(s)
+    assert not (tmp_path / "out" / "failures.csv").exists()
+
+
+def test_killing_the_other_processes_of_the_pool_fails_no_run(tmp_path):
+    # The target kills every sibling: the other worker, and the progress helper if there is one.
+    s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=6, episodes=10)
+    result = run_study(s, tmp_path / "out", workers=2, progress=True, plots=False,
+                       task_fn=faulty_tasks.kill_siblings_on_first_attempt, retry_delay=0.1)
+    log = (faulty_tasks.marker_dir_of(s.name) / "q-n20-s0.attempts").read_text().split()
+    assert log[0].startswith("killed=") and int(log[0].split("=")[1]) >= 1  # it did kill something
+    assert result.failed == 0 and runs_of(result.episodes) == every_run(s)
+
+
+def test_a_progress_callback_that_raises_fails_no_run():
+    def broken_progress(count: int) -> None:
+        raise OSError("the terminal went away")
+
+    def task_fn(task, progress):
+        progress(5)
+        return _fake_result(task)
+
+    outcome = InProcess(task_fn, retry_delay=0.0).run(_tasks(3), lambda task, result: None, broken_progress)
+    assert outcome.finished == 3 and outcome.failures == []
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "local-pool"])
+def test_a_retry_waits_out_a_short_fault(workers, tmp_path):
+    s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=2, episodes=10)
+    result = run_study(s, tmp_path / "out", workers=workers, progress=False, plots=False,
+                       task_fn=faulty_tasks.fail_for_a_moment, retry_delay=1.5 * faulty_tasks.FAULT_SECONDS)
+    log = (faulty_tasks.marker_dir_of(s.name) / "q-n20-s0.attempts").read_text().split()
+    assert log[::2] == ["failed", "succeeded"]
+    assert result.failed == 0 and runs_of(result.episodes) == every_run(s)
+
+
+def test_without_a_pause_the_retry_lands_inside_the_short_fault(tmp_path):
+    # The control of the test above: the injected fault is real, and an immediate retry fails.
+    s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=2, episodes=10)
+    result = run_study(s, tmp_path / "out", workers=1, progress=False, plots=False,
+                       task_fn=faulty_tasks.fail_for_a_moment, retry_delay=0.0)
+    assert result.failed == 1
+    log = (faulty_tasks.marker_dir_of(s.name) / "q-n20-s0.attempts").read_text().split()
+    assert log[::2] == ["failed", "failed"]
+
+
+def test_the_default_pause_before_a_retry_outlasts_a_two_second_fault():
+    from quicr_traffic.executors import RETRY_DELAY
+
+    assert RETRY_DELAY > 2.0
+    assert make_executor(workers=2).retry_delay == make_executor(workers=1).retry_delay == RETRY_DELAY
+
+
+# --------------------------------------------------------------------------- SUMO on Dask: one simulation per process
+
+
+def tiny_sumo(name: str) -> sio.Scenario:
+    network = Path(__file__).resolve().parents[1] / "networks" / "highway3.net.xml"
+    return sio.loads(f"""
+name = "{name}"
+model = "sumo"
+[roads]
+capacity = [10, 5, 3]
+weight = [1, 5, 10]
+[drivers]
+count = 6
+[episode]
+horizon = 2
+[learning]
+algorithms = ["quicr"]
+episodes = 2
+seeds = 4
+[sumo]
+network = "{network}"
+edge = "highway"
+""")
+
+
+@needs_dask
+def test_sumo_on_a_multithreaded_dask_worker_is_refused_or_given_one_process_per_run(tmp_path):
+    from dask.distributed import LocalCluster
+
+    s = tiny_sumo("sumo-dask")
+    options = {"n_workers": 1, "threads_per_worker": 2, "processes": True, "host": "127.0.0.1",
+               "dashboard_address": None}
+    # A plain worker with 2 threads: two SUMO runs would share one libsumo. Refused, before any run.
+    with LocalCluster(**options) as cluster:
+        with pytest.raises(ConfigError, match=r"runs 2 threads.*--nthreads 1 --resources sumo=1"):
+            run_study(s, tmp_path / "plain", scheduler=cluster.scheduler_address, progress=False, plots=False)
+    assert not list((tmp_path / "plain" / "runs").glob("*.toml"))
+    # The same worker declaring the resource sumo=1: one SUMO run at a time in it, all succeed.
+    with LocalCluster(**options, resources={"sumo": 1}) as cluster:
+        result = run_study(s, tmp_path / "declared", scheduler=cluster.scheduler_address, progress=False,
+                           plots=False)
+    assert (result.computed, result.failed) == (4, 0)
+    assert len(result.episodes) == 4 * 2 and (result.episodes["model"] == "sumo").all()

@@ -1,8 +1,10 @@
-"""The installed package, as a user gets it from `pip install .`: built-in scenarios and networks ship inside it.
+"""The installed package, as a user gets it from `pip install .` or `pip install -e .`: built-in scenarios and networks.
 
 The other CLI tests put the repository on PYTHONPATH; these run the installed
 `quicr-traffic` console script with no PYTHONPATH, from an empty folder, so a
-packaging mistake (a scenario or .net.xml left out of the wheel) fails here.
+packaging mistake (a scenario or .net.xml left out of the wheel) fails here. The
+assertions hold whichever way the package was installed: where the network lives
+is asked of the installed package itself, not assumed to be site-packages.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pandas as pd
@@ -22,6 +25,15 @@ pytestmark = pytest.mark.skipif(not SCRIPT.exists(), reason="quicr-traffic is no
 def run_installed(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     return subprocess.run([str(SCRIPT), *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+
+
+def installed_network(tmp_path: Path) -> Path:
+    """Where the installed package (wheel or editable) finds the built-in SUMO network."""
+    code = "from quicr_traffic import scenario; print(scenario.builtin('sumo_highway').network_path().resolve())"
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120, check=True)
+    return Path(proc.stdout.strip())
 
 
 def test_installed_package_lists_its_builtin_scenarios(tmp_path: Path) -> None:
@@ -39,6 +51,7 @@ def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path)
     proc = run_installed(tmp_path, "run", "sumo_highway", "--seeds", "1", "--episodes", "2", "--algorithms", "quicr",
                          "--workers", "1", "--no-plots", "--out", "sumo")
     assert proc.returncode == 0, proc.stderr
-    config = (tmp_path / "sumo" / "config.toml").read_text()
-    assert "site-packages/quicr_traffic/networks/highway9.net.xml" in config
+    network = Path(tomllib.loads((tmp_path / "sumo" / "config.toml").read_text())["sumo"]["network"])
+    assert network == installed_network(tmp_path) and network.is_file()
+    assert network.name == "highway9.net.xml" and tmp_path not in network.parents
     assert len(pd.read_csv(tmp_path / "sumo" / "episodes.csv")) == 2

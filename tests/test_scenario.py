@@ -214,8 +214,10 @@ def test_with_overrides_rejects_an_empty_driver_list():
 
 # --------------------------------------------------------------------------- round trip, property-based
 
+# A name is one safe folder name (results/<name>): printable, no slash or backslash, not "", "." or "..".
 _names = st.text(alphabet=st.characters(min_codepoint=32, max_codepoint=0x2FFF, blacklist_categories=("Cs", "Cc")),
-                 max_size=20)
+                 min_size=1, max_size=20).filter(
+    lambda n: n.strip() and n not in (".", "..") and "/" not in n and "\\" not in n and n.isprintable())
 _positive = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False, allow_infinity=False)
 _nonneg = st.floats(min_value=0.0, max_value=1e6, allow_nan=False, allow_infinity=False)
 
@@ -263,14 +265,14 @@ def test_digest_survives_the_round_trip_with_default_roads():
     assert again.digest() == s.digest()
 
 
-@pytest.mark.parametrize("name", ["two\nlines", "bell\x07", "del\x7f"])
-def test_round_trip_of_names_with_control_characters(name):
-    # Such a name is legal in a scenario file (TOML escapes), and loads:
+@pytest.mark.parametrize("name", ["two\nlines", "bell\x07", "del\x7f", "nul\x00"])
+def test_names_with_control_characters_are_refused(name):
+    # TOML can spell them (escapes), but the name is the output folder results/<name>, and a
+    # newline in it broke resuming: refused, naming the key and the character.
     escaped = "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in name)
-    s = sio.loads(f'name = "{escaped}"\n')
-    assert s.name == name
-    # ... but the resolved text written from it does not load back.
-    assert sio.loads(sio.to_toml(s)) == s
+    with pytest.raises(ScenarioError, match=r"^<scenario>: name: expected one safe folder name") as info:
+        sio.loads(f'name = "{escaped}"\n')
+    assert repr(next(c for c in name if not c.isprintable())) in str(info.value)
 
 
 def test_gui_override_sets_the_sumo_table_and_is_refused_for_the_abstract_model() -> None:

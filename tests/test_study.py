@@ -115,18 +115,18 @@ def test_a_different_scenario_is_refused_unless_forced(tmp_path):
 
 def marked(tmp_path: Path, **overrides) -> sio.Scenario:
     """The tiny scenario named after a marker directory (see faulty_tasks)."""
-    return tiny(name=str(tmp_path / "markers"), **overrides)
+    return tiny(name=faulty_tasks.marker_name(), **overrides)
 
 
 def attempts_log(s: sio.Scenario, stem: str) -> list[str]:
-    return [line.split()[0] for line in (Path(s.name) / f"{stem}.attempts").read_text().splitlines()]
+    return [line.split()[0] for line in (faulty_tasks.marker_dir_of(s.name) / f"{stem}.attempts").read_text().splitlines()]
 
 
 @pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "local-pool"])
 def test_a_task_failing_once_is_retried(workers, tmp_path, reference):
     s = marked(tmp_path)
     result = run_study(s, tmp_path / "out", workers=workers, progress=False, plots=False,
-                       task_fn=faulty_tasks.fail_first_attempt)
+                       task_fn=faulty_tasks.fail_first_attempt, retry_delay=0.1)
     # The first attempt really failed, and the retry succeeded.
     assert attempts_log(s, "q-n20-s0") == ["failed", "succeeded"]
     assert (result.computed, result.failed) == (6, 0)
@@ -140,7 +140,7 @@ def test_a_task_failing_once_is_retried(workers, tmp_path, reference):
 def test_a_task_failing_twice_is_reported_and_the_others_complete(workers, tmp_path, reference):
     s = marked(tmp_path)
     out = tmp_path / "out"
-    result = run_study(s, out, workers=workers, progress=False, plots=True, task_fn=faulty_tasks.always_fail_for_dl)
+    result = run_study(s, out, workers=workers, progress=False, plots=True, task_fn=faulty_tasks.always_fail_for_dl, retry_delay=0.1)
     dl_runs = {RunId("dl", 20, seed) for seed in range(3)}
     assert result.failed == len(dl_runs) == 3
     assert result.computed == 3
@@ -173,7 +173,7 @@ def test_a_task_failing_twice_is_reported_and_the_others_complete(workers, tmp_p
 def test_every_task_failing(tmp_path):
     s = marked(tmp_path)
     out = tmp_path / "out"
-    result = run_study(s, out, workers=1, progress=False, task_fn=faulty_tasks.always_fail)
+    result = run_study(s, out, workers=1, progress=False, task_fn=faulty_tasks.always_fail, retry_delay=0.1)
     assert (result.computed, result.failed) == (0, 6)
     assert result.episodes.empty and result.summary.empty
     assert len(pd.read_csv(out / "failures.csv")) == 6

@@ -1,0 +1,268 @@
+"""The results folder under faults: damaged run files, changed inputs, a second writer, --force, leftovers.
+
+Each test reproduces one fault of issue 11 on a tiny scenario and checks what happens to the
+finished runs and to the tables; the README's "What survives what" lists them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import shutil
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import faulty_tasks
+from quicr_traffic import results
+from quicr_traffic import scenario as sio
+from quicr_traffic.errors import OutputError, ScenarioError
+from quicr_traffic.experiment import RunId
+from quicr_traffic.results import ResultStore, fingerprint
+from quicr_traffic.study import run_study
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def tiny(name: str = "tiny", **overrides) -> sio.Scenario:
+    """traffic_50 with a tiny budget: q and dl, 20 drivers, 3 seeds, 20 episodes."""
+    base = dataclasses.replace(sio.builtin("traffic_50"), name=name)
+    values = {"seeds": 3, "episodes": 20, "drivers": (20,), "algorithms": ("q", "dl")} | overrides
+    return sio.with_overrides(base, **values)
+
+
+def study(out: Path, s: sio.Scenario | None = None, **kwargs):
+    kwargs = {"workers": 1, "progress": False, "plots": False} | kwargs
+    return run_study(s or tiny(), out, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The tiny scenario, computed once: the expected tables, and a folder to copy."""
+    out = tmp_path_factory.mktemp("reference") / "out"
+    return study(out)
+
+
+@pytest.fixture
+def folder(reference, tmp_path) -> Path:
+    """A private copy of the reference results folder."""
+    dest = tmp_path / "out"
+    shutil.copytree(reference.out, dest)
+    return dest
+
+
+def rerun(out: Path, **kwargs):
+    notices: list[str] = []
+    result = study(out, notice=notices.append, **kwargs)
+    return result, notices
+
+
+# --------------------------------------------------------------------------- 1. damaged run files
+
+
+def test_a_run_record_holds_the_row_count_and_sha256_of_its_csv(reference):
+    info = tomllib.loads((reference.out / "runs" / "q-n20-s1.toml").read_text())
+    data = (reference.out / "runs" / "q-n20-s1.csv").read_bytes()
+    assert info["rows"] == 20 == len(pd.read_csv(reference.out / "runs" / "q-n20-s1.csv"))
+    assert info["sha256"] == hashlib.sha256(data).hexdigest()
+
+
+@pytest.mark.parametrize("damage", ["halved", "empty", "wrong columns", "one digit changed"])
+def test_a_damaged_run_csv_is_recomputed_and_said_so(damage, folder, reference):
+    # q-n20-s1 sits in the middle of the sort order, where a truncation used to break the
+    # assembly halfway (after episodes.csv had been overwritten).
+    path = folder / "runs" / "q-n20-s1.csv"
+    text = path.read_text()
+    if damage == "halved":
+        path.write_text(text[: len(text) // 2])
+    elif damage == "empty":
+        path.write_text("")
+    elif damage == "wrong columns":
+        path.write_text("a,b\n1,2\n")
+    else:
+        second = text.splitlines()[2]
+        changed = second[:-1] + ("1" if second[-1] != "1" else "2")
+        path.write_text(text.replace(second, changed))
+    result, notices = rerun(folder)
+    assert (result.computed, result.skipped, result.damaged) == (1, 5, 1)
+    assert len(notices) == 1 and notices[0].startswith("q-n20-s1: q-n20-s1.csv") and "recomputing it" in notices[0]
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+    pd.testing.assert_frame_equal(pd.read_csv(folder / "summary.csv"), reference.summary)
+    assert (folder / "episodes.csv").read_bytes() == (reference.out / "episodes.csv").read_bytes()
+    assert not result.episodes.isna().any().any() and result.summary["final_performance_mean"].notna().all()
+
+
+@pytest.mark.parametrize("garbage", ['drivers = "abc"', "rows = 7", "sha256 = 12", "= broken toml ="])
+def test_a_garbage_value_in_a_run_toml_is_recomputed_not_a_traceback(garbage, folder, reference):
+    path = folder / "runs" / "dl-n20-s0.toml"
+    key = garbage.split(" = ")[0]
+    lines = [line for line in path.read_text().splitlines() if not line.startswith(f"{key} =")]
+    path.write_text("\n".join([garbage, *lines]) + "\n")
+    result, notices = rerun(folder)
+    assert (result.computed, result.damaged) == (1, 1)
+    assert len(notices) == 1 and notices[0].startswith("dl-n20-s0: ")
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def test_tables_are_replaced_only_once_both_are_built(folder, monkeypatch):
+    # A failure while building the tables (here: the summary) leaves the previous ones intact.
+    before = {name: (folder / name).read_bytes() for name in ("episodes.csv", "summary.csv")}
+    for suffix in (".csv", ".toml"):
+        (folder / "runs" / f"q-n20-s2{suffix}").unlink()  # the tables would change
+
+    def broken(episodes, **kwargs):
+        raise RuntimeError("injected: summary fails")
+
+    monkeypatch.setattr(results, "summarize", broken)
+    with pytest.raises(RuntimeError, match="injected"):
+        study(folder, task_fn=faulty_tasks.always_fail, retry_delay=0.0)
+    assert {name: (folder / name).read_bytes() for name in before} == before
+
+
+def test_run_files_are_fsynced_before_they_are_renamed(tmp_path, monkeypatch):
+    synced: set[int] = set()
+    renamed: list[tuple[str, bool]] = []
+    fsync, replace = os.fsync, os.replace
+
+    def spy_fsync(fd):
+        synced.add(os.fstat(fd).st_ino)
+        fsync(fd)
+
+    def spy_replace(src, dst):
+        renamed.append((Path(dst).name, os.stat(src).st_ino in synced))
+        replace(src, dst)
+
+    monkeypatch.setattr(results.os, "fsync", spy_fsync)
+    monkeypatch.setattr(results.os, "replace", spy_replace)
+    study(tmp_path / "out", tiny(seeds=1, algorithms=("q",)))
+    names = dict(renamed)
+    assert {"q-n20-s0.csv", "q-n20-s0.toml", "episodes.csv", "summary.csv", "config.toml"} <= set(names)
+    assert all(names.values()), [name for name, ok in renamed if not ok]
+
+
+# --------------------------------------------------------------------------- 2. what a run depends on
+
+
+def test_the_inputs_of_a_scenario_come_from_one_place(tmp_path):
+    abstract = tiny()
+    assert abstract.input_paths() == ()
+    fp = fingerprint(abstract)
+    assert fp.inputs == () and fp.sumo_version == "not used" and fp.package_version == results.__version__
+    sumo = sio.builtin("sumo_highway")
+    assert sumo.input_paths() == (sumo.network_path().resolve(),)
+    fp = fingerprint(sumo)
+    sha = hashlib.sha256(sumo.network_path().read_bytes()).hexdigest()
+    assert fp.inputs == (f"{sumo.network_path().resolve()}={sha}",)
+    assert fp.sumo_version.startswith("libsumo 1.")
+
+
+def test_another_package_version_is_refused_like_another_scenario(folder, monkeypatch):
+    monkeypatch.setattr(results, "__version__", "9.9.9")
+    with pytest.raises(ScenarioError, match=r"other inputs \(quicr-traffic 0\.1\.0, now 9\.9\.9\)"):
+        study(folder)
+    assert len(list((folder / "runs").glob("*.toml"))) == 6
+    result = study(folder, force=True)
+    assert (result.computed, result.skipped) == (6, 0)
+
+
+def sumo_scenario(network: Path, name: str = "net-edit") -> sio.Scenario:
+    text = f"""
+name = "{name}"
+model = "sumo"
+[roads]
+capacity = [10, 5, 3]
+weight = [1, 5, 10]
+[drivers]
+count = 6
+[episode]
+horizon = 2
+[learning]
+algorithms = ["quicr"]
+episodes = 2
+seeds = 2
+[sumo]
+network = "{network}"
+edge = "highway"
+"""
+    return sio.loads(text)
+
+
+def test_an_edited_network_between_runs_is_refused_not_mixed(tmp_path):
+    network = tmp_path / "highway3.net.xml"
+    shutil.copy(REPO / "networks" / "highway3.net.xml", network)
+    s = sumo_scenario(network)
+    out = tmp_path / "out"
+    first = study(out, sio.with_overrides(s, seeds=1))  # an "interrupted" sweep: 1 of its 2 runs
+    assert first.computed == 1
+    network.write_text(network.read_text().replace('speed="30.00"', 'speed="20.00"'))
+    with pytest.raises(ScenarioError, match=f"other inputs \\({network} changed\\)"):
+        study(out, sio.with_overrides(s, seeds=1))
+    assert len(list((out / "runs").glob("*.toml"))) == 1  # the old run is kept, untouched
+    again = study(out, sio.with_overrides(s, seeds=1), force=True)
+    assert (again.computed, again.skipped) == (1, 0)
+
+
+# --------------------------------------------------------------------------- 6. one writer, and --force only on our folders
+
+
+def test_a_second_writer_is_refused_while_the_first_holds_the_folder(folder):
+    with ResultStore(folder, tiny()):
+        with pytest.raises(OutputError, match=rf"another quicr-traffic run \(pid {os.getpid()}\) is writing here"):
+            study(folder)
+        with pytest.raises(OutputError, match="another quicr-traffic run"):
+            study(folder, tiny(seeds=1), force=True)
+    assert sio.load(folder / "config.toml") == tiny()  # the first writer's scenario is still there
+    assert len(list((folder / "runs").glob("*.toml"))) == 6
+    result = study(folder)  # released
+    assert result.skipped == 6
+
+
+def test_force_is_refused_on_a_folder_this_tool_did_not_write(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "summary.csv").write_text("my,own\n1,2\n")
+    (out / "figure.png").write_bytes(b"png")
+    (out / "config.toml").write_text('name = "not a scenario of this tool"\n')
+    with pytest.raises(OutputError, match="not a quicr-traffic results directory"):
+        study(out, force=True)
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "figure.png", "summary.csv"]
+    assert (out / "summary.csv").read_text() == "my,own\n1,2\n"
+
+
+def test_force_deletes_only_the_files_this_tool_wrote(folder):
+    (folder / "notes.txt").write_text("mine")
+    (folder / "poster.png").write_bytes(b"mine")
+    (folder / "runs" / "mine.txt").write_text("mine")
+    result = study(folder, tiny(seeds=1, algorithms=("q",)), force=True)
+    assert result.computed == 1
+    assert (folder / "notes.txt").read_text() == "mine" and (folder / "poster.png").read_bytes() == b"mine"
+    assert sorted(p.name for p in (folder / "runs").iterdir()) == ["mine.txt", "q-n20-s0.csv", "q-n20-s0.toml"]
+
+
+# --------------------------------------------------------------------------- 7. leftovers of a killed run
+
+
+def test_stale_temporary_files_of_a_killed_run_are_removed_on_the_next(folder):
+    stale = [folder / ".episodes.csv.k2j4_x9a.tmp", folder / "runs" / ".q-n20-s0.csv.abc_123.tmp"]
+    for path in stale:
+        path.write_text("half a file")
+    (folder / "keep.tmp").write_text("not ours")
+    result = study(folder)
+    assert result.skipped == 6
+    assert not any(path.exists() for path in stale)
+    assert (folder / "keep.tmp").exists()
+
+
+# --------------------------------------------------------------------------- 9. the name is one folder
+
+
+@pytest.mark.parametrize("name", ["../../x", "/tmp/x", "", " ", "..", "a\nb", "a\x00b", "a\\b"])
+def test_a_name_that_is_not_one_safe_folder_name_is_refused(name):
+    with pytest.raises(ScenarioError, match="^name: expected"):
+        tiny(name=name)
+    text = "name = " + sio.toml_value(name) + "\n"
+    with pytest.raises(ScenarioError, match="<scenario>: name: expected"):
+        sio.loads(text)
