@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.errors import ConfigError
+from quicr_traffic.errors import ConfigError, OutputError
 from quicr_traffic.executors import RETRY_DELAY, Outcome, default_workers, make_executor
 from quicr_traffic.experiment import Task, TaskResult, estimate_memory, execute_task, plan_tasks
 from quicr_traffic.progress import Progress
@@ -109,7 +109,10 @@ def run_study(
         if plots and not episodes.empty:
             from quicr_traffic.plots import standard_figures
 
-            standard_figures(episodes, summary, out, title=s.name)
+            try:
+                standard_figures(episodes, summary, out, title=s.name)
+            except OSError as exc:
+                raise OutputError(f"{out}: cannot write the figures ({exc.strerror or exc})") from None
     return StudyResult(
         out=Path(out), episodes=episodes, summary=summary, skipped=total - len(pending), computed=computed,
         failed=sum(len(task.runs) for task, _, _ in outcome.failures), seconds=time.perf_counter() - started,

@@ -204,3 +204,44 @@ def test_run_study_is_silent_by_default_off_a_terminal(tmp_path, capsys):
     run_study(tiny(seeds=1, algorithms=("q",)), tmp_path / "out", workers=1, plots=False)
     captured = capsys.readouterr()
     assert captured.err == "" and captured.out == ""
+
+
+# --------------------------------------------------------------------------- memory, estimated up front
+
+
+MEASURE_TASK = """
+import resource, sys
+from quicr_traffic import scenario as sio
+from quicr_traffic.experiment import execute_task, plan_tasks
+s = sio.loads(sys.stdin.read())
+execute_task(plan_tasks(s, workers=1)[0])
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+@pytest.mark.parametrize("drivers", [50, 3000])
+def test_the_memory_estimate_of_a_task_bounds_what_it_really_takes(drivers):
+    import subprocess
+
+    from quicr_traffic.experiment import estimate_memory
+
+    s = tiny(drivers=(drivers,), seeds=2, episodes=40, algorithms=("quicr",))
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    proc = subprocess.run([sys.executable, "-c", MEASURE_TASK], input=sio.to_toml(s), capture_output=True,
+                          text=True, env=env, timeout=300, check=True)
+    peak = int(proc.stdout.split()[-1])
+    estimate = estimate_memory(s, workers=1)
+    assert peak <= estimate.per_worker, (peak, estimate)
+    assert estimate.per_worker < 4 * peak  # an upper bound, but not a useless one
+
+
+def test_a_study_larger_than_the_machine_is_refused_before_the_folder_exists(tmp_path):
+    from quicr_traffic.errors import ConfigError
+    from quicr_traffic.study import check_memory, machine_memory
+
+    with pytest.raises(ConfigError, match=r"needs about .* GB of memory .* more than 75% of this machine's"):
+        run_study(tiny(seeds=100_000_000), tmp_path / "out", workers=2, progress=False)
+    assert not (tmp_path / "out").exists()
+    assert machine_memory() > 0
+    check_memory(tiny(), workers=2)  # a small study passes
