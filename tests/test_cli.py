@@ -512,9 +512,22 @@ def alive(pid: int) -> bool:
     return state != "Z"  # a zombie has exited; only its exit status waits to be collected
 
 
+LONG_SCENARIO = """\
+name = "stop-me"
+
+[drivers]
+count = [100]
+
+[learning]
+algorithms = ["q", "local", "quicr", "dl"]
+episodes = 300
+seeds = 40
+"""
+
+
 def start_long_run(tmp_path: Path, workers: int = 2) -> subprocess.Popen:
-    """The interrupt scenario on a local pool, once a run has finished and the pool is busy."""
-    (tmp_path / "long.toml").write_text(INTERRUPT_SCENARIO)
+    """A sweep of many short runs on a local pool, once a run has finished and the pool is busy."""
+    (tmp_path / "long.toml").write_text(LONG_SCENARIO)
     proc = subprocess.Popen(
         [sys.executable, "-m", "quicr_traffic.cli", "run", "long.toml", "--out", "out", "--workers", str(workers),
          "--no-plots"], cwd=tmp_path, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -534,6 +547,7 @@ def wait_gone(pids: set[int], seconds: float) -> set[int]:
     return {p for p in pids if alive(p)}
 
 
+@pytest.mark.faults
 def test_sigterm_is_handled_like_ctrl_c_and_leaves_no_process_behind(tmp_path):
     proc = start_long_run(tmp_path)
     try:
@@ -553,6 +567,7 @@ def test_sigterm_is_handled_like_ctrl_c_and_leaves_no_process_behind(tmp_path):
     assert list(runs.glob("*.toml")) and not list(runs.glob(".*.tmp"))
 
 
+@pytest.mark.faults
 def test_workers_exit_when_the_main_process_is_killed(tmp_path):
     proc = start_long_run(tmp_path)
     try:
@@ -575,6 +590,7 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
         assert store.finished()
 
 
+@pytest.mark.faults
 def test_a_study_too_large_for_memory_is_refused_before_anything_is_written(tmp_path):
     started = time.monotonic()
     proc = cli("run", "--seeds", "100000000", "--out", "out", cwd=tmp_path)
@@ -583,6 +599,7 @@ def test_a_study_too_large_for_memory_is_refused_before_anything_is_written(tmp_
     assert not (tmp_path / "out").exists(), line
 
 
+@pytest.mark.faults
 @pytest.mark.parametrize("name", ["../../x", "/tmp/quicr-abs", "", "a\\nb", "a\\u0000b"])
 def test_a_scenario_name_that_is_not_one_folder_name_is_refused(name, tmp_path):
     (tmp_path / "deep" / "er").mkdir(parents=True)
@@ -593,6 +610,7 @@ def test_a_scenario_name_that_is_not_one_folder_name_is_refused(name, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["deep"]
 
 
+@pytest.mark.faults
 def test_an_unreachable_scheduler_is_one_line_quickly_and_creates_nothing(tmp_path):
     import socket
 
@@ -618,6 +636,7 @@ def _unmount(where: Path) -> None:
     subprocess.run(["umount", str(where)], capture_output=True)
 
 
+@pytest.mark.faults
 def test_a_read_only_output_folder_is_one_line(tmp_path):
     ro = tmp_path / "ro"
     mounted = _mount_tmpfs(ro, "ro,size=1m")
@@ -635,6 +654,7 @@ def test_a_read_only_output_folder_is_one_line(tmp_path):
             ro.chmod(0o755)
 
 
+@pytest.mark.faults
 def test_a_full_disk_is_one_line(tmp_path):
     small = tmp_path / "small"
     if not _mount_tmpfs(small, "size=48k"):
@@ -647,6 +667,7 @@ def test_a_full_disk_is_one_line(tmp_path):
         _unmount(small)
 
 
+@pytest.mark.faults
 def test_a_file_too_large_is_one_line_and_finished_runs_survive(tmp_path):
     import resource
 

@@ -172,6 +172,7 @@ def test_local_pool_survives_a_worker_dying_once(tmp_path):
 # --------------------------------------------------------------------------- faults: deaths, a killed helper, short faults
 
 
+@pytest.mark.faults
 def test_two_worker_deaths_fail_no_run_and_charge_only_the_running_tasks(tmp_path):
     # Six tasks on two workers; the first attempts at the two tasks holding seed 0 kill their workers.
     s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=6, episodes=10)
@@ -187,6 +188,7 @@ def test_two_worker_deaths_fail_no_run_and_charge_only_the_running_tasks(tmp_pat
     assert not (tmp_path / "out" / "failures.csv").exists()
 
 
+@pytest.mark.faults
 def test_killing_the_other_processes_of_the_pool_fails_no_run(tmp_path):
     # The target kills every sibling: the other worker, and the progress helper if there is one.
     s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=6, episodes=10)
@@ -197,6 +199,7 @@ def test_killing_the_other_processes_of_the_pool_fails_no_run(tmp_path):
     assert result.failed == 0 and runs_of(result.episodes) == every_run(s)
 
 
+@pytest.mark.faults
 def test_a_progress_callback_that_raises_fails_no_run():
     def broken_progress(count: int) -> None:
         raise OSError("the terminal went away")
@@ -209,6 +212,7 @@ def test_a_progress_callback_that_raises_fails_no_run():
     assert outcome.finished == 3 and outcome.failures == []
 
 
+@pytest.mark.faults
 @pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "local-pool"])
 def test_a_retry_waits_out_a_short_fault(workers, tmp_path):
     s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=2, episodes=10)
@@ -219,6 +223,7 @@ def test_a_retry_waits_out_a_short_fault(workers, tmp_path):
     assert result.failed == 0 and runs_of(result.episodes) == every_run(s)
 
 
+@pytest.mark.faults
 def test_without_a_pause_the_retry_lands_inside_the_short_fault(tmp_path):
     # The control of the test above: the injected fault is real, and an immediate retry fails.
     s = sio.with_overrides(sweep(name=faulty_tasks.marker_name()), drivers=(20,), seeds=2, episodes=10)
@@ -229,6 +234,7 @@ def test_without_a_pause_the_retry_lands_inside_the_short_fault(tmp_path):
     assert log[::2] == ["failed", "failed"]
 
 
+@pytest.mark.faults
 def test_the_default_pause_before_a_retry_outlasts_a_two_second_fault():
     from quicr_traffic.executors import RETRY_DELAY
 
@@ -261,6 +267,7 @@ edge = "highway"
 """)
 
 
+@pytest.mark.faults
 @needs_dask
 def test_sumo_on_a_multithreaded_dask_worker_is_refused_or_given_one_process_per_run(tmp_path):
     from dask.distributed import LocalCluster

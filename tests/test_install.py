@@ -43,6 +43,7 @@ def test_installed_package_lists_its_builtin_scenarios(tmp_path: Path) -> None:
         assert name in proc.stdout
 
 
+@pytest.mark.faults
 def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path) -> None:
     proc = run_installed(tmp_path, "run", "--seeds", "1", "--episodes", "5", "--workers", "1", "--no-plots")
     assert proc.returncode == 0, proc.stderr

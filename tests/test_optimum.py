@@ -186,6 +186,7 @@ def test_reachable_rejects_bad_arguments(starts, horizon: int, match: str) -> No
 # --------------------------------------------------------------------------- memory: the DP builds its table in blocks
 
 
+@pytest.mark.faults
 @settings(deadline=None, max_examples=60)
 @given(
     st.lists(st.integers(0, 4), min_size=1, max_size=5),
@@ -209,6 +210,7 @@ def test_the_dp_in_blocks_of_one_row_matches_brute_force(starts, horizon, cap, w
     assert free.value == pytest.approx(best, rel=1e-12, abs=1e-12)
 
 
+@pytest.mark.faults
 def test_the_optimum_of_many_drivers_does_not_hold_a_drivers_squared_table() -> None:
     import tracemalloc
 

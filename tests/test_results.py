@@ -25,6 +25,7 @@ from quicr_traffic.results import ResultStore, fingerprint
 from quicr_traffic.study import run_study
 
 REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.faults
 
 
 def tiny(name: str = "tiny", **overrides) -> sio.Scenario:

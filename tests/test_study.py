@@ -209,16 +209,22 @@ def test_run_study_is_silent_by_default_off_a_terminal(tmp_path, capsys):
 # --------------------------------------------------------------------------- memory, estimated up front
 
 
+# The peak from VmHWM, not ru_maxrss: Linux carries ru_maxrss over from the forking parent
+# (here a pytest that may have grown past the task's own peak) across execve.
 MEASURE_TASK = """
-import resource, sys
+import sys
+from pathlib import Path
 from quicr_traffic import scenario as sio
 from quicr_traffic.experiment import execute_task, plan_tasks
 s = sio.loads(sys.stdin.read())
 execute_task(plan_tasks(s, workers=1)[0])
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+status = Path("/proc/self/status").read_text()
+print(int(next(line for line in status.splitlines() if line.startswith("VmHWM:")).split()[1]) * 1024)
 """
 
 
+@pytest.mark.faults
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the peak from /proc (Linux)")
 @pytest.mark.parametrize("drivers", [50, 3000])
 def test_the_memory_estimate_of_a_task_bounds_what_it_really_takes(drivers):
     import subprocess
@@ -236,6 +242,7 @@ def test_the_memory_estimate_of_a_task_bounds_what_it_really_takes(drivers):
     assert estimate.per_worker < 4 * peak  # an upper bound, but not a useless one
 
 
+@pytest.mark.faults
 def test_a_study_larger_than_the_machine_is_refused_before_the_folder_exists(tmp_path):
     from quicr_traffic.errors import ConfigError
     from quicr_traffic.study import check_memory, machine_memory
