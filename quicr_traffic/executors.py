@@ -292,7 +292,7 @@ class LocalPool(_NoSession):
                     fail(index, "worker process lost (BrokenProcessPool)")
         except BaseException:
             for pool in {shared, *alone.values()} - {None}:
-                pool.terminate()
+                pool.abandon()
             raise
         finally:
             for pool in {shared, *alone.values()} - {None}:
@@ -309,6 +309,7 @@ class _Pool:
     def __init__(self, size: int, *, alone: bool = False):
         ctx = get_context("spawn")
         self.alone = alone
+        self.closed = False
         self.queue = ctx.Queue()
         self.executor = ProcessPoolExecutor(size, mp_context=ctx, initializer=_worker_init,
                                             initargs=(self.queue, os.getpid()))
@@ -319,12 +320,21 @@ class _Pool:
     def drain(self, on_progress: OnProgress) -> None:
         _drain(self.queue, on_progress)
 
-    def terminate(self) -> None:
+    def abandon(self) -> None:
+        """Kill the workers now and do not wait for the pool's threads (Ctrl-C, SIGTERM).
+
+        A worker killed halfway through sending its result leaves the pool's result
+        reader blocked on the rest of the message, so waiting for it could hang forever.
+        """
         _terminate(self.executor)
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        self.closed = True
 
     def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
-        self.queue.close()
+        if not self.closed:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+            self.queue.close()
+            self.closed = True
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:

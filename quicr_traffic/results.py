@@ -243,7 +243,12 @@ class ResultStore:
         return True
 
     def _lock(self) -> None:
-        import fcntl  # POSIX; a lock taken on an open file is released by the kernel if the process dies
+        # fcntl, not a lock-file package: flock is released by the kernel when the holder dies
+        # (even by SIGKILL), so a killed run never leaves a stale lock behind. POSIX only.
+        try:
+            import fcntl
+        except ImportError:
+            raise OutputError(f"{self.out}: locking the results folder needs a POSIX system (fcntl)") from None
 
         path = self.out / LOCK
         try:
