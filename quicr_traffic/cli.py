@@ -4,12 +4,13 @@
 ``traffic_50`` by default) and writes a results directory; ``quicr-traffic plot
 DIR`` redraws its figures from the saved tables; ``quicr-traffic scenarios``
 lists the built-ins. Errors the user can fix print one line and exit with 2;
-Ctrl-C exits with 130, keeping every finished run.
+Ctrl-C exits with 130 and SIGTERM with 143, keeping every finished run.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -96,9 +97,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, unwound like Ctrl-C: the workers are stopped and finished runs kept."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command == "run":
             return _run(args)
@@ -107,13 +117,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "analyze":
             return _analyze(args)
         return _scenarios()
-    except KeyboardInterrupt:
-        print("quicr-traffic: interrupted; finished runs are saved; rerun the same command to resume",
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        print(f"quicr-traffic: {what}; finished runs are saved; rerun the same command to resume",
               file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, _Terminated) else 130
     except QuicrError as exc:
         print(f"quicr-traffic: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _load_scenario(arg: str | None):
@@ -146,7 +159,8 @@ def _run(args: argparse.Namespace) -> int:
     # One sumo-gui window at a time: several workers would open several.
     workers = 1 if gui else args.workers
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
-                      plots=not args.no_plots, snapshots=args.snapshots)
+                      plots=not args.no_plots, snapshots=args.snapshots,
+                      notice=lambda line: print(f"quicr-traffic: {line}", file=sys.stderr))
     # After the study, so that an error before it stays the only line printed. The default road
     # set's scaling is documented; a user's own capacities being rescaled can surprise.
     if (s.roads.scale_capacity and s.roads.capacity != DEFAULT_CAPACITY

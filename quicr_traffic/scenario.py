@@ -153,7 +153,8 @@ class Scenario:
     """One experiment, fully resolved."""
 
     name: str = "traffic-50"
-    """Free-form label."""
+    """Label, and the default output folder ``results/<name>``: one safe path component
+    (no slash, backslash, control character or NUL; not empty, ``.`` or ``..``)."""
     model: str = "abstract"
     """``abstract`` (the road model) or ``sumo`` (lanes of a SUMO highway)."""
     roads: RoadsSection = field(default_factory=RoadsSection)
@@ -213,6 +214,17 @@ class Scenario:
             start_region=sm.start_region,
             gui=sm.gui,
         )
+
+    def input_paths(self) -> tuple[Path, ...]:
+        """Every file the results depend on besides the scenario itself (the SUMO network today).
+
+        Resuming hashes these files into the run fingerprint, so an input edited between an
+        interrupted run and its rerun is refused instead of mixed in. A new input file kind
+        (a calibration, say) is added here, and only here.
+        """
+        if self.sumo is None:
+            return ()
+        return (self.network_path().resolve(),)
 
     def digest(self) -> str:
         """A short hash of the resolved scenario (what makes its results)."""
@@ -441,6 +453,7 @@ def _validate(s: Scenario) -> None:
 
     if s.model not in MODELS:
         fail("model", s.model, f"one of {', '.join(MODELS)}")
+    _validate_name(s.name)
     r = s.roads
     if len(r.capacity) == 0:
         fail("[roads].capacity", list(r.capacity), "a non-empty list")
@@ -532,6 +545,19 @@ def _validate(s: Scenario) -> None:
             message = str(exc)
             key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
             raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
+
+
+def _validate_name(name: str) -> None:
+    # The name is the default output folder results/<name>: it must stay one folder inside
+    # results/, and survive a round trip through TOML and the file system.
+    if not name.strip() or name in (".", ".."):
+        raise ScenarioError(f"name: expected a non-empty folder name, got {name!r}")
+    bad = [ch for ch in name if ch in "/\\" or not ch.isprintable()]
+    if bad:
+        raise ScenarioError(
+            f"name: expected one safe folder name (no '/', a backslash, control characters or NUL), "
+            f"got {name!r} (it contains {bad[0]!r})"
+        )
 
 
 # --------------------------------------------------------------------------- overrides and writing

@@ -115,18 +115,18 @@ def test_a_different_scenario_is_refused_unless_forced(tmp_path):
 
 def marked(tmp_path: Path, **overrides) -> sio.Scenario:
     """The tiny scenario named after a marker directory (see faulty_tasks)."""
-    return tiny(name=str(tmp_path / "markers"), **overrides)
+    return tiny(name=faulty_tasks.marker_name(), **overrides)
 
 
 def attempts_log(s: sio.Scenario, stem: str) -> list[str]:
-    return [line.split()[0] for line in (Path(s.name) / f"{stem}.attempts").read_text().splitlines()]
+    return [line.split()[0] for line in (faulty_tasks.marker_dir_of(s.name) / f"{stem}.attempts").read_text().splitlines()]
 
 
 @pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "local-pool"])
 def test_a_task_failing_once_is_retried(workers, tmp_path, reference):
     s = marked(tmp_path)
     result = run_study(s, tmp_path / "out", workers=workers, progress=False, plots=False,
-                       task_fn=faulty_tasks.fail_first_attempt)
+                       task_fn=faulty_tasks.fail_first_attempt, retry_delay=0.1)
     # The first attempt really failed, and the retry succeeded.
     assert attempts_log(s, "q-n20-s0") == ["failed", "succeeded"]
     assert (result.computed, result.failed) == (6, 0)
@@ -140,7 +140,7 @@ def test_a_task_failing_once_is_retried(workers, tmp_path, reference):
 def test_a_task_failing_twice_is_reported_and_the_others_complete(workers, tmp_path, reference):
     s = marked(tmp_path)
     out = tmp_path / "out"
-    result = run_study(s, out, workers=workers, progress=False, plots=True, task_fn=faulty_tasks.always_fail_for_dl)
+    result = run_study(s, out, workers=workers, progress=False, plots=True, task_fn=faulty_tasks.always_fail_for_dl, retry_delay=0.1)
     dl_runs = {RunId("dl", 20, seed) for seed in range(3)}
     assert result.failed == len(dl_runs) == 3
     assert result.computed == 3
@@ -173,7 +173,7 @@ def test_a_task_failing_twice_is_reported_and_the_others_complete(workers, tmp_p
 def test_every_task_failing(tmp_path):
     s = marked(tmp_path)
     out = tmp_path / "out"
-    result = run_study(s, out, workers=1, progress=False, task_fn=faulty_tasks.always_fail)
+    result = run_study(s, out, workers=1, progress=False, task_fn=faulty_tasks.always_fail, retry_delay=0.1)
     assert (result.computed, result.failed) == (0, 6)
     assert result.episodes.empty and result.summary.empty
     assert len(pd.read_csv(out / "failures.csv")) == 6
@@ -204,3 +204,51 @@ def test_run_study_is_silent_by_default_off_a_terminal(tmp_path, capsys):
     run_study(tiny(seeds=1, algorithms=("q",)), tmp_path / "out", workers=1, plots=False)
     captured = capsys.readouterr()
     assert captured.err == "" and captured.out == ""
+
+
+# --------------------------------------------------------------------------- memory, estimated up front
+
+
+# The peak from VmHWM, not ru_maxrss: Linux carries ru_maxrss over from the forking parent
+# (here a pytest that may have grown past the task's own peak) across execve.
+MEASURE_TASK = """
+import sys
+from pathlib import Path
+from quicr_traffic import scenario as sio
+from quicr_traffic.experiment import execute_task, plan_tasks
+s = sio.loads(sys.stdin.read())
+execute_task(plan_tasks(s, workers=1)[0])
+status = Path("/proc/self/status").read_text()
+print(int(next(line for line in status.splitlines() if line.startswith("VmHWM:")).split()[1]) * 1024)
+"""
+
+
+@pytest.mark.faults
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the peak from /proc (Linux)")
+@pytest.mark.parametrize("drivers", [50, 3000])
+def test_the_memory_estimate_of_a_task_bounds_what_it_really_takes(drivers):
+    import subprocess
+
+    from quicr_traffic.experiment import estimate_memory
+
+    s = tiny(drivers=(drivers,), seeds=2, episodes=40, algorithms=("quicr",))
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    proc = subprocess.run([sys.executable, "-c", MEASURE_TASK], input=sio.to_toml(s), capture_output=True,
+                          text=True, env=env, timeout=300, check=True)
+    peak = int(proc.stdout.split()[-1])
+    estimate = estimate_memory(s, workers=1)
+    assert peak <= estimate.per_worker, (peak, estimate)
+    assert estimate.per_worker < 4 * peak  # an upper bound, but not a useless one
+
+
+@pytest.mark.faults
+def test_a_study_larger_than_the_machine_is_refused_before_the_folder_exists(tmp_path):
+    from quicr_traffic.errors import ConfigError
+    from quicr_traffic.study import check_memory, machine_memory
+
+    with pytest.raises(ConfigError, match=r"needs about .* GB of memory .* more than 75% of this machine's"):
+        run_study(tiny(seeds=100_000_000), tmp_path / "out", workers=2, progress=False)
+    assert not (tmp_path / "out").exists()
+    assert machine_memory() > 0
+    check_memory(tiny(), workers=2)  # a small study passes
