@@ -145,6 +145,9 @@ def analyze(
 
 
 def _occupancy_rows(episodes: pd.DataFrame, capacity, weight, optimum_occupancy) -> list[dict]:
+    from quicr_traffic.experiment import training_rows
+
+    episodes = training_rows(episodes)
     columns = [f"k_{j}" for j in range(capacity.size)]
     rows = []
     for (model, algorithm), group in episodes.groupby(["model", "algorithm"], sort=True):

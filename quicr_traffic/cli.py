@@ -185,12 +185,16 @@ def _runs(count: int) -> str:
 def _summary_text(summary) -> str:
     if summary.empty:
         return "no finished runs"
-    lines = ["final performance (mean ± σ over seeds, last 10 % of episodes):",
-             f"{'model':<9} {'algorithm':<11} {'drivers':>7} {'seeds':>5}  {'final':>15}  {'peak':>6}"]
+    greedy = "greedy_final_mean" in summary.columns
+    lines = ["final performance (mean ± σ over seeds, last 10 % of episodes"
+             + ("; greedy: epsilon = 0 at the last evaluation" if greedy else "") + "):",
+             f"{'model':<9} {'algorithm':<11} {'drivers':>7} {'seeds':>5}  {'final':>15}  {'peak':>6}"
+             + (f"  {'greedy':>15}" if greedy else "")]
     for _, row in summary.iterrows():
         lines.append(
             f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} {int(row['seeds']):>5}  "
             f"{row['final_performance_mean']:>7.3f} ± {row['final_performance_std']:<5.3f}  {row['peak_performance']:>6.3f}"
+            + (f"  {row['greedy_final_mean']:>7.3f} ± {row['greedy_final_std']:<5.3f}" if greedy else "")
         )
     return "\n".join(lines)
 

@@ -251,19 +251,22 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
 
 def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:
     problem = s.problem(task.drivers)
+    ln = s.learning
     result = train(
         problem,
         task.algorithm,
-        s.learning.episodes,
-        seed=s.learning.seed,
+        ln.episodes,
+        seed=ln.seed,
         trials=list(task.seeds),
         config=s.learning_config(),
-        engine=s.learning.engine,
+        engine=ln.engine,
         progress=progress,
+        eval_every=ln.eval_every or None,
+        eval_episodes=ln.eval_episodes,
     )
     tables = {}
     for row, seed in enumerate(task.seeds):
-        tables[RunId(task.algorithm, task.drivers, seed)] = episode_table(
+        table = episode_table(
             model="abstract",
             algorithm=task.algorithm,
             drivers=task.drivers,
@@ -272,7 +275,48 @@ def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, 
             optimum=result.optimum[row],
             occupancy=result.occupancy[row],
         )
+        if result.evaluation is not None:
+            table = with_evaluation(table, result.evaluation, row)
+        tables[RunId(task.algorithm, task.drivers, seed)] = table
     return tables
+
+
+def with_evaluation(table: pd.DataFrame, evaluation, row: int) -> pd.DataFrame:
+    """A run's training rows (``phase = "train"``) followed by its greedy evaluation rows.
+
+    An evaluation row's ``episode`` is the number of training episodes done before it
+    and ``eval_episode`` numbers the greedy episodes of that point (empty on training rows).
+
+    Args:
+        table: the run's :func:`episode_table`.
+        evaluation: :class:`quicr_traffic.learners.Evaluation` of the task's trials.
+        row: the run's trial row in ``evaluation``.
+    """
+    points, per_point = evaluation.global_reward.shape[1:]
+    occupancy = evaluation.occupancy[row].reshape(points * per_point, -1)
+    first = table.iloc[0]
+    evals = episode_table(
+        model=first["model"], algorithm=first["algorithm"], drivers=int(first["drivers"]), seed=int(first["seed"]),
+        global_reward=evaluation.global_reward[row].ravel(), optimum=evaluation.optimum[row].ravel(),
+        occupancy=occupancy,
+    )
+    evals["episode"] = np.repeat(evaluation.after, per_point)
+    evals.insert(5, "phase", "eval")
+    evals.insert(6, "eval_episode", np.tile(np.arange(per_point), points))
+    train_rows = table.copy()
+    train_rows.insert(5, "phase", "train")
+    train_rows.insert(6, "eval_episode", pd.array([pd.NA] * len(train_rows), dtype="Int64"))
+    return pd.concat([train_rows, evals.astype({"eval_episode": "Int64"})], ignore_index=True)
+
+
+def training_rows(episodes: pd.DataFrame) -> pd.DataFrame:
+    """The training episodes of a table (all of it when it has no greedy evaluation rows)."""
+    return episodes[episodes["phase"] == "train"] if "phase" in episodes.columns else episodes
+
+
+def evaluation_rows(episodes: pd.DataFrame) -> pd.DataFrame:
+    """The greedy evaluation episodes of a table (none when it has no ``phase`` column)."""
+    return episodes[episodes["phase"] == "eval"] if "phase" in episodes.columns else episodes.iloc[:0]
 
 
 def _run_gridworld(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:
@@ -337,8 +381,12 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
     A seed's final performance is its mean over the last ``final_fraction`` of
     episodes. Also reports the mean first episode at which a seed's 20-episode
     running mean reaches 90 % of the optimum (NaN if never; ``reached_90`` counts seeds).
+    With greedy evaluation rows, also the greedy policy's performance at the last
+    evaluation point (``greedy_final_mean``/``_std`` over seeds, ``greedy_after`` episodes).
     """
     rows = []
+    evaluations = evaluation_rows(episodes)
+    episodes = training_rows(episodes)
     for (model, algorithm, drivers), group in episodes.groupby(["model", "algorithm", "drivers"], sort=True):
         n_episodes = int(group["episode"].max()) + 1
         cutoff = n_episodes - max(1, int(round(final_fraction * n_episodes)))
@@ -361,4 +409,13 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
             "episodes_to_90_mean": float(np.mean(reached)) if reached else math.nan,
             "reached_90": len(reached),
         })
+        if not evaluations.empty:
+            mine = evaluations[(evaluations["model"] == model) & (evaluations["algorithm"] == algorithm)
+                               & (evaluations["drivers"] == drivers)]
+            last = mine[mine["episode"] == mine["episode"].max()].groupby("seed")["performance"].mean()
+            rows[-1].update({
+                "greedy_after": int(mine["episode"].max()),
+                "greedy_final_mean": float(last.mean()),
+                "greedy_final_std": float(last.std(ddof=1)) if last.size > 1 else 0.0,
+            })
     return pd.DataFrame(rows)

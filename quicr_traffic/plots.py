@@ -33,6 +33,9 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
     Each seed's curve is first smoothed with a centred running mean of
     ``window`` episodes (default: 1 % of the episodes, at least 1).
     """
+    from quicr_traffic.experiment import training_rows
+
+    episodes = training_rows(episodes)
     n_episodes = int(episodes["episode"].max()) + 1
     window = window or max(1, n_episodes // 100)
     frame = episodes.sort_values(["model", "algorithm", "drivers", "seed", "episode"])
@@ -46,9 +49,16 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
 
 
 def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window: int | None = None):
-    """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers)."""
+    """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers).
+
+    Greedy evaluation rows, where there are any, are drawn as markers: the mean over
+    seeds and greedy episodes at each evaluation point.
+    """
+    from quicr_traffic.experiment import evaluation_rows
+
     plt = _pyplot()
     stats = smoothed_curves(episodes, window=window)
+    greedy = evaluation_rows(episodes).groupby(["model", "algorithm", "drivers", "episode"])["performance"].mean()
     panels = sorted(stats.groupby(["model", "drivers"]).groups)
     cols = min(3, len(panels))
     rows = int(np.ceil(len(panels) / cols))
@@ -60,6 +70,10 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
             ax.plot(curve["episode"], curve["mean"], color=color, label=LABELS.get(algorithm, algorithm), lw=1.6)
             ax.fill_between(curve["episode"], curve["mean"] - curve["std"], curve["mean"] + curve["std"],
                             color=color, alpha=0.18, lw=0)
+            if (model, algorithm, drivers) in greedy.index.droplevel("episode"):
+                points = greedy.loc[(model, algorithm, drivers)]
+                ax.plot(points.index, points.to_numpy(), "o", color=color, ms=4, mec="black", mew=0.5,
+                        label=f"{LABELS.get(algorithm, algorithm)}, greedy (ε = 0)")
         ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}")
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)

@@ -343,7 +343,7 @@ class ResultStore:
     def _scan(self) -> None:
         """Read every run record, verify its CSV, and sort runs into done and damaged."""
         self._done, self.damaged, self._records = {}, {}, {}
-        episodes = self.scenario.learning.episodes
+        episodes = expected_rows(self.scenario)
         for meta in sorted((self.out / RUNS).glob("*.toml")):
             name = _RUN_FILE.match(meta.name)
             if name is None:
@@ -484,8 +484,17 @@ def _check_record(info: dict, run: RunId, episodes: int) -> str | None:
     if (info["algorithm"], info["drivers"], info["seed"]) != (run.algorithm, run.drivers, run.seed):
         return f"{run.stem}.toml: names another run ({info['algorithm']}-n{info['drivers']}-s{info['seed']})"
     if info["rows"] != episodes:
-        return f"{run.stem}.toml: records {info['rows']} rows, the scenario has {episodes} episodes"
+        return f"{run.stem}.toml: records {info['rows']} rows, the scenario makes {episodes} per run"
     return None
+
+
+def expected_rows(s: scenario_io.Scenario) -> int:
+    """Rows of one run's table: its episodes, plus its greedy evaluation episodes if any."""
+    from quicr_traffic.learners import evaluation_points
+
+    ln = s.learning
+    points = evaluation_points(ln.episodes, ln.eval_every or None)
+    return ln.episodes + points.size * ln.eval_episodes
 
 
 def _check_csv(path: Path, info: dict) -> str | None:

@@ -97,6 +97,11 @@ class LearningSection:
     """Run seed, >= 0; every trial's random stream derives from it."""
     engine: str = "numba"
     """Abstract-model engine: ``numba`` (compiled) or ``numpy`` (reference); same results."""
+    eval_every: int = 0
+    """Greedy evaluation: every this many episodes (and before training), ``eval_episodes``
+    epsilon-0 episodes run without learning and are written as ``phase = "eval"`` rows; 0 = off."""
+    eval_episodes: int = 10
+    """Greedy episodes per evaluation point, >= 1."""
 
 
 @dataclass(frozen=True)
@@ -504,6 +509,12 @@ def _validate(s: Scenario) -> None:
         fail("[learning].seed", ln.seed, "an integer >= 0")
     if ln.engine not in ENGINES:
         fail("[learning].engine", ln.engine, f"one of {', '.join(ENGINES)}")
+    if ln.eval_every < 0:
+        fail("[learning].eval_every", ln.eval_every, "an integer >= 0 (0: no greedy evaluation)")
+    if ln.eval_episodes < 1:
+        fail("[learning].eval_episodes", ln.eval_episodes, "an integer >= 1")
+    if ln.eval_every and s.model != "abstract":
+        fail("[learning].eval_every", ln.eval_every, "0 on this model: greedy evaluation runs on the abstract model so far")
     if s.model != "gridworld" and s.grid is not None:
         raise ScenarioError('[grid]: only allowed with model = "gridworld"')
     if s.grid is not None:
@@ -590,6 +601,10 @@ def with_overrides(
         raise ScenarioError(f"command-line override: {exc}") from None
 
 
+#: Optional keys that a resolved scenario lists only when they differ from their default.
+_WRITTEN_WHEN_SET: Final = {("learning", "eval_every"), ("learning", "eval_episodes")}
+
+
 def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
     """The fully resolved scenario as TOML.
 
@@ -605,6 +620,8 @@ def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
         lines += ["", f"[{name}]"]
         for f in fields(section):
             value = getattr(section, f.name)
+            if (name, f.name) in _WRITTEN_WHEN_SET and value == f.default:
+                continue  # so that the scenarios (and digests) of studies without the option stay as they were
             if name == "sumo" and f.name == "network" and not value.startswith(PACKAGED):
                 value = str(s.network_path().resolve())
                 if relative_to is not None:
