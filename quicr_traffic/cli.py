@@ -74,6 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", default=None,
                      help="SUMO scenarios: watch in sumo-gui (over TraCI; needs a display; one run at a time)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument("--save-q", action="store_true",
+                     help="abstract scenarios: save each run's final Q-tables as DIR/runs/<run>.q.npz "
+                          "(load with quicr_traffic.policy.load_policy)")
     run.add_argument("--snapshots", type=_episode_list, default=(), metavar="E[,E...]",
                      help="SUMO scenarios: picture the vehicles at each decision of these episodes (0 = first), "
                           "lane by position, in DIR/snapshots/")
@@ -145,6 +148,8 @@ def _run(args: argparse.Namespace) -> int:
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
     )
     out = args.out if args.out is not None else Path("results") / s.name
+    if args.save_q and s.model != "abstract":
+        raise ScenarioError(f"--save-q: saves policies of the abstract model; this scenario's model is {s.model!r}")
     if args.snapshots:
         if s.sumo is None:
             raise ScenarioError('--snapshots: needs a SUMO scenario (model = "sumo")')
@@ -159,7 +164,7 @@ def _run(args: argparse.Namespace) -> int:
     # One sumo-gui window at a time: several workers would open several.
     workers = 1 if gui else args.workers
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
-                      plots=not args.no_plots, snapshots=args.snapshots,
+                      plots=not args.no_plots, snapshots=args.snapshots, save_q=args.save_q,
                       notice=lambda line: print(f"quicr-traffic: {line}", file=sys.stderr))
     # After the study, so that an error before it stays the only line printed. The default road
     # set's scaling is documented; a user's own capacities being rescaled can surprise.

@@ -66,6 +66,8 @@ class Task:
     """SUMO only: episodes whose every decision is recorded for a snapshot picture."""
     exclusive: bool = False
     """It needs a process of its own while it runs (libsumo: one simulation per process)."""
+    save_q: bool = False
+    """Return each run's final Q-tables (abstract model), to be saved as a policy file."""
 
     @property
     def runs(self) -> tuple[RunId, ...]:
@@ -93,10 +95,13 @@ class TaskResult:
     seconds: float
     snapshots: dict[RunId, pd.DataFrame] = field(default_factory=dict)
     """SUMO only: each run's snapshot table (``quicr_traffic.sumo.snapshots``), if asked for."""
+    q: dict[RunId, np.ndarray] = field(default_factory=dict)
+    """Each run's final Q-tables ``(n, T, S, A)``, if the task was asked to save them."""
 
 
 def plan_tasks(
     s: scenario_io.Scenario, *, pending: set[RunId] | None = None, workers: int = 1, snapshots: tuple[int, ...] = (),
+    save_q: bool = False,
 ) -> list[Task]:
     """Split a scenario's runs into tasks.
 
@@ -106,6 +111,7 @@ def plan_tasks(
         workers: how many workers will share the tasks; abstract seed blocks
             are cut so that there are at least about four tasks per worker.
         snapshots: SUMO episodes to record in every run, for snapshot pictures.
+        save_q: have every task return its runs' final Q-tables.
 
     Returns:
         Tasks, largest driver counts first (they take longest).
@@ -123,7 +129,7 @@ def plan_tasks(
         block = _seed_block(s, len(seeds), len(combos), workers)
         for start in range(0, len(seeds), block):
             tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block]), snapshots=snapshots,
-                              exclusive=s.model == "sumo"))
+                              exclusive=s.model == "sumo", save_q=save_q))
     return tasks
 
 
@@ -221,7 +227,7 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
     """
     s = scenario_io.loads(task.scenario_toml)
     started = time.perf_counter()
-    snapshots = {}
+    snapshots, q = {}, {}
     if s.model == "sumo":
         from quicr_traffic.sumo.snapshots import SnapshotRecorder
         from quicr_traffic.sumo.training import run_sumo  # libsumo only where it is used
@@ -237,7 +243,7 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         tables = _run_gridworld(s, task, progress)
         sumo_version = "not used"
     else:
-        tables = _run_abstract(s, task, progress)
+        tables, q = _run_abstract(s, task, progress)
         sumo_version = "not used"
     provenance = {
         "package_version": __version__,
@@ -246,10 +252,10 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
     }
     csv = {run: table.to_csv(index=False) for run, table in tables.items()}
     return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started,
-                      snapshots=snapshots)
+                      snapshots=snapshots, q=q)
 
 
-def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, pd.DataFrame]:
+def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> tuple[dict[RunId, pd.DataFrame], dict]:
     problem = s.problem(task.drivers)
     ln = s.learning
     result = train(
@@ -278,7 +284,9 @@ def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId, 
         if result.evaluation is not None:
             table = with_evaluation(table, result.evaluation, row)
         tables[RunId(task.algorithm, task.drivers, seed)] = table
-    return tables
+    q = {RunId(task.algorithm, task.drivers, seed): result.q[row] for row, seed in enumerate(task.seeds)} \
+        if task.save_q else {}
+    return tables, q
 
 
 def with_evaluation(table: pd.DataFrame, evaluation, row: int) -> pd.DataFrame:

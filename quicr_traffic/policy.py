@@ -17,7 +17,7 @@ import json
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,15 +61,21 @@ def save_policy(path: str | Path, policy: Policy) -> Path:
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as handle:
+        write_policy(handle, policy)
+    return path
+
+
+def write_policy(handle: BinaryIO, policy: Policy) -> None:
+    """Write ``policy`` into an open binary file (for callers that write atomically)."""
     p = policy.problem
     header = {
         "format": FORMAT, "algorithm": policy.algorithm, "drivers": p.drivers, "kind": p.kind, "horizon": p.horizon,
         "meta": policy.meta, "version": __version__,
     }
     capacity, weight = p.roads.arrays()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, q=policy.q, capacity=capacity, weight=weight, header=np.array(json.dumps(header)))
-    return path
+    np.savez_compressed(handle, q=policy.q, capacity=capacity, weight=weight, header=np.array(json.dumps(header)))
 
 
 def load_policy(path: str | Path) -> Policy:

@@ -8,6 +8,7 @@ Layout of ``DIR``::
     runs/<run>.csv         one finished run's episode table     } fsync'ed temp files,
     runs/<run>.toml        its provenance and its CSV's record  } then renamed
     runs/<run>.snapshots.csv  SUMO --snapshots: agents at each decision of chosen episodes
+    runs/<run>.q.npz       --save-q: the run's final Q-tables as a policy file (quicr_traffic.policy)
     snapshots/<run>-e<E>.png  their pictures
     episodes.csv           every run's episodes, assembled from runs/ (+ .parquet with pyarrow)
     summary.csv            final performance per (model, algorithm, drivers)
@@ -52,7 +53,7 @@ FAILURES = "failures.csv"
 #: Every top-level file this tool writes; --force deletes these and nothing else.
 OWN_FILES = (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet",
              "learning_curves.png", "learning_curves.svg", "scaling.png", "scaling.svg")
-_RUN_FILE = re.compile(r"^(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)-s(?P<seed>[0-9]+)\.(csv|toml|snapshots\.csv)$")
+_RUN_FILE = re.compile(r"^(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)-s(?P<seed>[0-9]+)\.(csv|toml|snapshots\.csv|q\.npz)$")
 #: Snapshot pictures (``snapshots/``), written by plots.snapshot_figures.
 _SNAPSHOT_FILE = re.compile(r"^[a-z_]+-n[0-9]+-s[0-9]+-e[0-9]+\.(png|svg)$")
 #: Temporary files of atomic_write_text: ``.<name>.<random>.tmp``.
@@ -394,6 +395,8 @@ class ResultStore:
             atomic_write_text(self.out / RUNS / f"{run.stem}.csv", text)
             if run in result.snapshots:
                 atomic_write_frame(self.out / RUNS / f"{run.stem}.snapshots.csv", result.snapshots[run])
+            if run in result.q:
+                self._save_policy(run, result.q[run])
             sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
             meta = {
                 "run": run.stem,
@@ -416,6 +419,27 @@ class ResultStore:
             atomic_write_text(self.out / RUNS / f"{run.stem}.toml", "\n".join(lines) + "\n")
             self._done[run] = sha
             self.damaged.pop(run, None)
+
+    def _save_policy(self, run: RunId, q) -> None:
+        """Write ``runs/<run>.q.npz`` through an fsync'ed temporary file and a rename, like every run file."""
+        from quicr_traffic.policy import Policy, write_policy
+
+        policy = Policy(q=q, algorithm=run.algorithm, problem=self.scenario.problem(run.drivers), meta={
+            "scenario": self.scenario.name, "run_seed": self.scenario.learning.seed, "trial": run.seed,
+            "episodes": self.scenario.learning.episodes,
+        })
+        final = self.out / RUNS / f"{run.stem}.q.npz"
+        fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                write_policy(handle, policy)
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.chmod(tmp, _umask_mode())
+            os.replace(tmp, final)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
 
     def record_failures(self, failures: Iterable[tuple[Task, int, str]]) -> Path | None:
         """Write ``failures.csv`` (one row per failed run); returns its path, or None if nothing failed."""

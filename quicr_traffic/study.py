@@ -60,6 +60,7 @@ def run_study(
     progress: bool | None = None,
     plots: bool = True,
     snapshots: tuple[int, ...] = (),
+    save_q: bool = False,
     task_fn: Callable[[Task, Callable[[int], None] | None], TaskResult] = execute_task,
     notice: Callable[[str], None] | None = None,
     retry_delay: float = RETRY_DELAY,
@@ -75,6 +76,7 @@ def run_study(
         progress: show a progress bar (default: when stderr is a terminal).
         plots: draw the standard figures.
         snapshots: SUMO episodes to picture in each run computed now (``snapshots/``).
+        save_q: save each run computed now as a policy file ``runs/<run>.q.npz`` (abstract model).
         task_fn: what computes a task (tests inject failures through it).
         notice: called with one line per damaged run found (it is recomputed).
         retry_delay: seconds before a failed task is retried.
@@ -95,7 +97,7 @@ def run_study(
                 notice(f"{run.stem}: {reason}; recomputing it")
         pending = store.pending()
         total = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
-        tasks = plan_tasks(s, pending=pending, workers=count, snapshots=snapshots)
+        tasks = plan_tasks(s, pending=pending, workers=count, snapshots=snapshots, save_q=save_q)
         computed = 0
         with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name,
                       enabled=progress) as bar:

@@ -76,3 +76,19 @@ def test_bad_policies_and_arguments_are_clear_errors(learned: Policy, tmp_path) 
 
     with pytest.raises(ConfigError, match="expected a SUMO scenario"):
         evaluate(learned, 1, scenario=builtin("traffic_50"))
+
+
+def test_save_q_writes_a_policy_per_run_that_evaluates(tmp_path) -> None:
+    from tests.test_cli import assert_ok, assert_user_error, cli
+
+    proc = cli("run", "--drivers", "9", "--seeds", "2", "--episodes", "40", "--algorithms", "quicr", "--workers", "1",
+               "--no-plots", "--save-q", "--out", "out", cwd=tmp_path)
+    assert_ok(proc)
+    policy = load_policy(tmp_path / "out" / "runs" / "quicr-n9-s1.q.npz")
+    # The saved Q-tables are the run's own: training the same trial again gives the same bits.
+    again = train(policy.problem, "quicr", 40, seed=0, trials=[1])
+    np.testing.assert_array_equal(policy.q, again.q[0])
+    assert policy.meta == {"scenario": "traffic-50", "run_seed": 0, "trial": 1, "episodes": 40}
+    assert evaluate(policy, 3).shape == (3,)
+    assert not list((tmp_path / "out" / "runs").glob(".*.tmp"))
+    assert_user_error(cli("run", "sumo_highway", "--save-q", "--out", "s", cwd=tmp_path), "--save-q")
