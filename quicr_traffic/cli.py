@@ -173,8 +173,6 @@ def _run(args: argparse.Namespace) -> int:
         print(f"note: [roads] scale_capacity = true: capacities are multiplied by drivers / "
               f"{s.roads.reference_drivers} (the seed's scaling); set it to false to use them as given",
               file=sys.stderr)
-    if study.skipped:
-        print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)
     print(_summary_text(study.summary))
     print(f"\nresults: {out}  ({_runs(study.computed)} computed in {study.seconds:.1f} s)")
     if study.failed:

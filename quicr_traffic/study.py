@@ -78,7 +78,8 @@ def run_study(
         snapshots: SUMO episodes to picture in each run computed now (``snapshots/``).
         save_q: save each run computed now as a policy file ``runs/<run>.q.npz`` (abstract model).
         task_fn: what computes a task (tests inject failures through it).
-        notice: called with one line per damaged run found (it is recomputed).
+        notice: called with one line per damaged run found (it is recomputed), and with
+            the count of runs already finished, before anything runs.
         retry_delay: seconds before a failed task is retried.
 
     Raises:
@@ -97,6 +98,9 @@ def run_study(
                 notice(f"{run.stem}: {reason}; recomputing it")
         pending = store.pending()
         total = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
+        finished = total - len(pending)
+        if finished and notice is not None:  # before the progress bar, which would hide it
+            notice(f"{finished} run{'s' if finished != 1 else ''} already finished in {out}, not recomputed")
         tasks = plan_tasks(s, pending=pending, workers=count, snapshots=snapshots, save_q=save_q)
         computed = 0
         with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name,

@@ -252,3 +252,24 @@ def test_a_study_larger_than_the_machine_is_refused_before_the_folder_exists(tmp
     assert not (tmp_path / "out").exists()
     assert machine_memory() > 0
     check_memory(tiny(), workers=2)  # a small study passes
+
+
+def test_the_already_finished_notice_comes_before_any_run(tmp_path) -> None:
+    # With --workers 1 the runs execute in-process; the notice must be out before them
+    # (and so before the progress bar they drive), not after the study.
+    from quicr_traffic import scenario as sio
+    from quicr_traffic.experiment import execute_task
+    from quicr_traffic.study import run_study
+
+    s = sio.with_overrides(sio.builtin("traffic_50"), seeds=2, episodes=5, drivers=(6,), algorithms=("q",))
+    run_study(s, tmp_path / "out", workers=1, progress=False, plots=False)
+    for path in (tmp_path / "out" / "runs").glob("q-n6-s1.*"):
+        path.unlink()  # one run left to do
+    events: list[str] = []
+
+    def task_fn(task, progress=None):
+        events.append(f"task {task.algorithm}")
+        return execute_task(task, progress)
+
+    run_study(s, tmp_path / "out", workers=1, progress=False, plots=False, task_fn=task_fn, notice=events.append)
+    assert events == [f"1 run already finished in {tmp_path / 'out'}, not recomputed", "task q"]
