@@ -248,7 +248,8 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
     provenance = {
         "package_version": __version__,
         "sumo_version": sumo_version,
-        "scenario_digest": s.digest(),
+        "scenario_digest": s.run_digest(),
+        "study_digest": s.study_digest(),
     }
     csv = {run: table.to_csv(index=False) for run, table in tables.items()}
     return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started,

@@ -135,7 +135,7 @@ def fingerprint(s: scenario_io.Scenario) -> Fingerprint:
             inputs.append(f"{path}={_file_sha256(path)}")
         except OSError as exc:
             raise ScenarioError(f"{path}: cannot read input file ({exc.strerror or exc})") from None
-    return Fingerprint(s.digest(), tuple(inputs), __version__, _sumo_version() if s.model == "sumo" else "not used")
+    return Fingerprint(s.run_digest(), tuple(inputs), __version__, _sumo_version() if s.model == "sumo" else "not used")
 
 
 def _sumo_version() -> str:
@@ -173,7 +173,8 @@ class ResultStore:
         self.out = Path(out)
         self.scenario = s
         self.force = force
-        self.digest = s.digest()
+        self.digest = s.run_digest()
+        self.study_digest = s.study_digest()
         self.fingerprint = fingerprint(s)
         #: Runs found damaged by the last scan, with the reason (they are recomputed).
         self.damaged: dict[RunId, str] = {}
@@ -286,14 +287,14 @@ class ResultStore:
         if not config.exists():
             return
         try:
-            previous = scenario_io.load(config).digest()
+            previous = scenario_io.load(config).study_digest()
         except ScenarioError as exc:
             if not self.force:
                 raise ScenarioError(
                     f"{self.out}: its {CONFIG} cannot be read ({exc}); use another --out, or --force to replace it"
                 ) from None
             previous = None
-        if previous != self.digest:
+        if previous != self.study_digest:
             if not self.force:
                 raise ScenarioError(
                     f"{self.out}: holds results of a different scenario ({config}); "
@@ -356,6 +357,9 @@ class ResultStore:
                 self.damaged[run] = f"{meta.name} cannot be read ({type(exc).__name__})"
                 continue
             if info.get("scenario_digest") != self.digest:
+                if info.get("study_digest") == self.study_digest:  # the same study, extended
+                    self.damaged[run] = (f"computed with {info.get('rows')} rows, the study now makes "
+                                         f"{episodes} per run")
                 continue  # another scenario's run (kept only until --force clears it)
             problem = _check_record(info, run, episodes)
             if problem is None:
@@ -377,14 +381,17 @@ class ResultStore:
 
     def pending(self) -> set[RunId]:
         """Runs of the scenario not yet finished (damaged ones included)."""
+        return self.planned() - self.finished()
+
+    def planned(self) -> set[RunId]:
+        """Every run of the scenario."""
         s = self.scenario
-        every = {
+        return {
             RunId(a, n, seed)
             for a in s.learning.algorithms
             for n in s.drivers.count
             for seed in range(s.learning.seeds)
         }
-        return every - self.finished()
 
     def save(self, result: TaskResult) -> None:
         """Write each run of a finished task: table first, provenance last (it marks completion)."""
@@ -472,7 +479,8 @@ class ResultStore:
         """
         # The run files are concatenated as text, in (algorithm, drivers, seed) order, each
         # already in episode order: no float is parsed and formatted again just to copy it.
-        runs = sorted(self.finished(), key=lambda r: (r.algorithm, r.drivers, r.seed))
+        # Only this scenario's runs: a folder extended and then cut back keeps the others on disk.
+        runs = sorted(self.finished() & self.planned(), key=lambda r: (r.algorithm, r.drivers, r.seed))
         header = None
         parts = []
         for run in runs:

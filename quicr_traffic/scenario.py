@@ -235,6 +235,23 @@ class Scenario:
         """A short hash of the resolved scenario (what makes its results)."""
         return hashlib.sha256(to_toml(self).encode()).hexdigest()[:16]
 
+    def run_digest(self) -> str:
+        """A hash of what one run's numbers depend on: everything but the seed count.
+
+        Trial ``i``'s random stream depends only on (run seed, ``i``), so a run is the
+        same whether the study has 10 seeds or 30: adding seeds reuses every finished run.
+        """
+        return replace(self, learning=replace(self.learning, seeds=1)).digest()
+
+    def study_digest(self) -> str:
+        """A hash of the study a results folder holds: everything but the seed and episode counts.
+
+        A folder may be extended with more seeds (finished runs are reused) or more
+        episodes (runs are recomputed; their first episodes come out bit for bit the
+        same, as a run of E episodes is a prefix of a longer one) without ``--force``.
+        """
+        return replace(self, learning=replace(self.learning, seeds=1, episodes=1)).digest()
+
 
 # --------------------------------------------------------------------------- loading
 

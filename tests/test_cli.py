@@ -216,7 +216,7 @@ def test_run_writes_every_file(smoke):
     assert {p.name for p in (out / "runs").iterdir()} == {f"{stem}{ext}" for stem in stems for ext in (".csv", ".toml")}
     meta = tomllib.loads((out / "runs" / "q-n50-s1.toml").read_text())
     assert (meta["algorithm"], meta["drivers"], meta["seed"]) == ("q", 50, 1)
-    assert meta["scenario_digest"] == sio.load(out / "config.toml").digest()
+    assert meta["scenario_digest"] == sio.load(out / "config.toml").run_digest()
     assert sio.loads(meta["scenario"]) == sio.load(out / "config.toml")
     assert "(4 runs computed" in proc.stdout
 

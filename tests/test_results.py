@@ -56,9 +56,11 @@ def folder(reference, tmp_path) -> Path:
 
 
 def rerun(out: Path, **kwargs):
+    """Rerun the study; returns it and its notices about damaged runs (the count of finished
+    runs is announced too, and checked where it matters)."""
     notices: list[str] = []
     result = study(out, notice=notices.append, **kwargs)
-    return result, notices
+    return result, [line for line in notices if "already finished" not in line]
 
 
 # --------------------------------------------------------------------------- 1. damaged run files

@@ -273,3 +273,37 @@ def test_the_already_finished_notice_comes_before_any_run(tmp_path) -> None:
 
     run_study(s, tmp_path / "out", workers=1, progress=False, plots=False, task_fn=task_fn, notice=events.append)
     assert events == [f"1 run already finished in {tmp_path / 'out'}, not recomputed", "task q"]
+
+
+def test_a_finished_study_extends_with_more_seeds_and_episodes_without_force(tmp_path) -> None:
+    from quicr_traffic import scenario as sio
+    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.study import run_study
+
+    out = tmp_path / "out"
+    base = sio.with_overrides(sio.builtin("traffic_50"), seeds=2, episodes=40, drivers=(8,), algorithms=("q", "quicr"))
+    first = run_study(base, out, workers=1, progress=False, plots=False)
+    # More seeds: the four finished runs are reused, two per algorithm are added.
+    notices: list[str] = []
+    wider = run_study(sio.with_overrides(base, seeds=4), out, workers=1, progress=False, plots=False,
+                      notice=notices.append)
+    assert (wider.skipped, wider.computed) == (4, 4)
+    assert notices == [f"4 runs already finished in {out}, not recomputed"]
+    old = first.episodes.sort_values(["algorithm", "seed", "episode"]).reset_index(drop=True)
+    kept = wider.episodes[wider.episodes["seed"] < 2].sort_values(["algorithm", "seed", "episode"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(kept, old)
+    # More episodes: every run is recomputed, saying why, and its first 40 episodes are the old ones bit for bit.
+    notices.clear()
+    longer = run_study(sio.with_overrides(base, seeds=4, episodes=70), out, workers=1, progress=False, plots=False,
+                       notice=notices.append)
+    assert longer.computed == 8 and len(notices) == 8
+    assert all("now makes 70 per run; recomputing it" in line for line in notices)
+    prefix = training_rows(longer.episodes)
+    prefix = prefix[(prefix["seed"] < 2) & (prefix["episode"] < 40)].sort_values(["algorithm", "seed", "episode"])
+    pd.testing.assert_frame_equal(prefix.reset_index(drop=True), old)
+    # Fewer seeds again: the table holds only the scenario's runs, the others stay on disk.
+    back = run_study(sio.with_overrides(base, seeds=3, episodes=70), out, workers=1, progress=False, plots=False)
+    assert back.computed == 0 and sorted(back.episodes["seed"].unique()) == [0, 1, 2]
+    # A different study is still refused without --force.
+    with pytest.raises(ScenarioError, match="different scenario"):
+        run_study(sio.with_overrides(base, drivers=(9,)), out, workers=1, progress=False, plots=False)
