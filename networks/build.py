@@ -51,6 +51,10 @@ def build(name: str, netconvert: str) -> Path:
         "--output-file", out.name,
         "--no-turnarounds", "true",
     ]
+    if name.startswith("ring"):
+        # Junctions without corner detail keep a ring's junction lanes at full speed
+        # (networks/make_rings.py explains the ring's geometry).
+        cmd += ["--junctions.corner-detail", "0"]
     # Relative paths from the networks folder keep absolute paths out of the
     # header that netconvert writes into the checked-in file.
     subprocess.run(cmd, check=True, cwd=HERE)

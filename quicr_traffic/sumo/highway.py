@@ -110,6 +110,10 @@ class SumoHighway:
     simulation has been closed.
     """
 
+    #: Called after every simulation step of :meth:`step` when set; a subclass
+    #: (the ring, :mod:`quicr_traffic.sumo.ring`) samples lane speeds through it.
+    _sample_step: Any = None
+
     def __init__(
         self,
         config: SumoConfig,
@@ -506,12 +510,15 @@ class SumoHighway:
             step = api.simulationStep
             results = api.simulation.getSubscriptionResults
             col = tel = arr = 0
+            sample = self._sample_step
             for _ in range(self._steps):
                 step()
                 r = results()
                 col += r[c[0]]
                 tel += r[c[1]]
                 arr += r[c[2]]
+                if sample is not None:
+                    sample()
             self._read_lanes()
         except self._errors as exc:
             raise self._failure(exc, "step") from exc

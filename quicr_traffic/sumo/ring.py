@@ -1,0 +1,349 @@
+"""The congestible SUMO ring: a closed two-edge loop whose density stays constant.
+
+On the straight highway, vehicles spread over 8 km drive in free flow, where a
+lane's speed does not depend on how many vehicles share it. On a closed ring
+(``networks/ring9_n{N}.net.xml``, built by ``networks/make_rings.py``) nobody
+leaves and the lap length scales with the driver count, so a lane's density is
+set by its vehicle count alone and runs from free flow to a jam.
+
+:class:`SumoRing` is a :class:`~quicr_traffic.sumo.highway.SumoHighway` with
+three differences:
+
+* vehicles loop over the route ``ab, ba, ab, ...`` and are placed around the
+  whole lap at reset, evenly spread per lane with a random offset and jitter;
+* a lane index is read on both edges and on the ~1 m junction lanes between
+  them (netconvert keeps lane ``i`` -> lane ``i`` across the junctions), so a
+  vehicle crossing the junction keeps its road;
+* ``step(..., measure=True)`` samples each lane's sum of vehicle speeds after
+  every simulation step of the interval: the lane's *flow* in vehicle-metres per
+  second, the quantity the road utility ``f_j(k) = w_j k v_j(k)`` models.
+
+Background vehicles are not supported on the ring (every vehicle is an agent),
+so the lane sums are sums over agents.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quicr_traffic.errors import ConfigError, SimulatorError
+from quicr_traffic.sumo._deps import import_sumolib
+from quicr_traffic.sumo.config import SumoConfig
+from quicr_traffic.sumo.highway import AGENT_LANE_CHANGE_MODE, StepResult, SumoHighway, _as_int, _as_lanes
+
+#: The ring's two edges, in driving order.
+RING_EDGES = ("ab", "ba")
+#: Smallest front-to-front distance between two vehicles placed on one lane, metres:
+#: SUMO's default car is 5 m long and keeps a 2.5 m minimum gap.
+MIN_SPACING = 7.6
+#: Metres kept free at the start of each edge, so that a vehicle's body is on its edge.
+EDGE_MARGIN = 7.5
+#: Metres of route per vehicle: far more than any episode drives (30 m/s for an hour).
+_ROUTE_METRES = 120_000.0
+
+
+@dataclass(frozen=True)
+class RingInfo:
+    """The geometry of a ring network.
+
+    Attributes:
+        lanes: lanes per edge (the same on both edges).
+        edge_lengths: length of ``ab`` and ``ba``, metres.
+        lap: metres of one lap of a lane (both edges plus the junction lanes).
+        speeds: speed limit per lane index, m/s.
+        lane_index: lane id -> lane index, for every lane of the ring (junction lanes included).
+        digest: :func:`network_digest` of the file.
+    """
+
+    lanes: int
+    edge_lengths: tuple[float, float]
+    lap: float
+    speeds: tuple[float, ...]
+    lane_index: dict[str, int]
+    digest: str
+
+    @property
+    def usable(self) -> float:
+        """Metres of lap on which vehicle fronts are placed at reset."""
+        return sum(self.edge_lengths) - 2 * EDGE_MARGIN
+
+    def capacity(self) -> int:
+        """Most vehicles one lane holds at reset (``usable / MIN_SPACING``)."""
+        return int(self.usable // MIN_SPACING)
+
+
+def network_digest(network: Path) -> str:
+    """SHA-256 (first 16 hex digits) of a ``.net.xml`` without its comments.
+
+    netconvert writes the build time into a comment, so a rebuilt but identical
+    network keeps its digest.
+    """
+    text = Path(network).read_text(encoding="utf-8")
+    body = re.sub(r"<!--.*?-->", "", text, flags=re.S)
+    return hashlib.sha256(body.encode()).hexdigest()[:16]
+
+
+def read_ring(network: Path) -> RingInfo:
+    """Read and check a ring network.
+
+    Raises:
+        ConfigError: the file is not a readable network, or not a ring: edges other
+            than ``ab`` and ``ba``, different lane counts or speeds on the two, or a
+            junction that does not keep the lane index.
+    """
+    sumolib = import_sumolib()
+    try:
+        net = sumolib.net.readNet(str(network), withInternal=True)
+    except Exception as exc:  # sumolib raises KeyError, SAXParseException, ... on bad files
+        raise ConfigError(f"network: {str(network)!r} is not a readable SUMO network ({type(exc).__name__}: {exc})") from exc
+    edges = sorted(e.getID() for e in net.getEdges(withInternal=False))
+    if edges != sorted(RING_EDGES):
+        raise ConfigError(f"network: {str(network)!r} is not a ring: expected edges 'ab' and 'ba', found {edges}")
+    ab, ba = net.getEdge("ab"), net.getEdge("ba")
+    speeds = tuple(float(lane.getSpeed()) for lane in ab.getLanes())
+    if ab.getLaneNumber() != ba.getLaneNumber() or speeds != tuple(float(lane.getSpeed()) for lane in ba.getLanes()):
+        raise ConfigError(f"network: the ring {str(network)!r} has different lanes on 'ab' and 'ba'")
+    lane_index: dict[str, int] = {}
+    junction = 0.0
+    for here, there in ((ab, ba), (ba, ab)):
+        for lane in here.getLanes():
+            lane_index[lane.getID()] = lane.getIndex()
+            outgoing = [c for c in lane.getOutgoing() if c.getToLane().getEdge() is there]
+            if [c.getToLane().getIndex() for c in outgoing] != [lane.getIndex()]:
+                raise ConfigError(
+                    f"network: lane {lane.getID()!r} of the ring {str(network)!r} does not continue on lane "
+                    f"{lane.getIndex()} of {there.getID()!r} (build it with networks/build.py)"
+                )
+            via = outgoing[0].getViaLaneID()
+            if via:
+                lane_index[via] = lane.getIndex()
+                if lane.getIndex() == 0:
+                    junction += net.getLane(via).getLength()
+    return RingInfo(
+        lanes=ab.getLaneNumber(),
+        edge_lengths=(float(ab.getLength()), float(ba.getLength())),
+        lap=float(ab.getLength() + ba.getLength() + junction),
+        speeds=speeds,
+        lane_index=lane_index,
+        digest=network_digest(network),
+    )
+
+
+def ring_positions(lanes: np.ndarray, rng: np.random.Generator, usable: float) -> np.ndarray:
+    """Where each vehicle's front starts, as metres along the usable lap.
+
+    The ``k`` vehicles of a lane are spread evenly (spacing ``s = usable / k``),
+    with a random offset of the whole lane and a random jitter of each vehicle of
+    up to a quarter of the free gap ``s - MIN_SPACING``, so two vehicles are
+    always at least ``MIN_SPACING`` apart.
+
+    Args:
+        lanes: lane index of each vehicle, shape ``(n,)``.
+        rng: source of randomness; the result is a pure function of its state.
+        usable: metres of lap available, > 0.
+
+    Returns:
+        Positions in ``[0, usable)``, shape ``(n,)``.
+    """
+    lanes = np.asarray(lanes, dtype=np.int64)
+    pos = np.empty(lanes.shape[0], dtype=np.float64)
+    for lane in np.unique(lanes):
+        idx = np.flatnonzero(lanes == lane)
+        k = idx.size
+        spacing = usable / k
+        jitter = max(0.0, spacing - MIN_SPACING) / 4
+        slots = rng.uniform(0.0, spacing) + spacing * np.arange(k) + rng.uniform(-jitter, jitter, size=k)
+        pos[idx[rng.permutation(k)]] = np.mod(slots, usable)
+    return pos
+
+
+class SumoRing(SumoHighway):
+    """A SUMO ring whose lanes are the roads of the traffic problem.
+
+    Same use as :class:`SumoHighway` (context manager, ``reset``/``step``,
+    ``episode_measures``); ``config.edge`` must be ``"ab"``. On top,
+    ``step(targets, measure=True)`` returns, in :attr:`last_flow`, each lane's
+    flow averaged over the interval's simulation steps.
+    """
+
+    def __init__(self, config: SumoConfig, *, roads: int, drivers: int, seed: int, use_traci: bool = False) -> None:
+        """Start SUMO on the ring ``config.network``.
+
+        Raises:
+            ConfigError: as :class:`SumoHighway`, or the network is not a ring, the
+                config asks for background vehicles, or ``drivers`` vehicles would not
+                fit on one lane.
+        """
+        if not isinstance(config, SumoConfig):
+            raise ConfigError(f"config: expected a SumoConfig, got {type(config).__name__}")
+        self._ring = read_ring(config.network)
+        if config.background_vehicles:
+            raise ConfigError("background_vehicles: the ring has no background traffic (every vehicle is an agent); use 0")
+        if config.edge != RING_EDGES[0]:
+            raise ConfigError(f"edge: a ring is driven from edge 'ab', got {config.edge!r}")
+        capacity = self._ring.capacity()
+        if isinstance(drivers, (int, np.integer)) and not isinstance(drivers, bool) and drivers > capacity:
+            raise ConfigError(
+                f"drivers: {drivers} vehicles do not fit on one lane of the {self._ring.lap:.0f} m ring "
+                f"{str(config.network)!r} (at most {capacity}); use the ring built for this driver count"
+            )
+        super().__init__(config, roads=roads, drivers=drivers, seed=seed, use_traci=use_traci)
+        self._ring_lanes = list(self._ring.lane_index.items())
+        laps = math.ceil(_ROUTE_METRES / self._ring.lap)
+        self._routes = {"ab": ["ab", "ba"] * laps, "ba": ["ba", "ab"] * laps}
+        self._flow_sum = np.zeros(self._roads)
+        self._samples = 0
+        self.last_flow = np.zeros(self._roads)
+
+    @property
+    def ring(self) -> RingInfo:
+        """The ring's geometry."""
+        return self._ring
+
+    # ------------------------------------------------------------------ episodes
+
+    def reset(self, start_lanes: np.ndarray, *, episode_seed: int, start_positions: np.ndarray | None = None) -> np.ndarray:
+        """Start a new episode: reload SUMO and place every agent on its lane around the ring.
+
+        Args:
+            start_lanes: start lane of each agent, shape ``(drivers,)``, ints in ``[0, roads)``.
+            episode_seed: seed of SUMO and of the placement, in ``[0, 2**31)``.
+            start_positions: optional metres along the usable lap per agent,
+                shape ``(drivers,)``, replacing the drawn ones.
+
+        Returns:
+            The agents' actual lanes, shape ``(drivers,)``.
+
+        Raises:
+            ConfigError: a bad argument.
+            SimulatorError: the ring is closed, SUMO failed, or some vehicles could
+                not be inserted within one decision interval.
+        """
+        self._check_open("reset")
+        self._episode = False
+        lanes = _as_lanes("start_lanes", start_lanes, self._drivers, self._roads)
+        seed = _as_int("episode_seed", episode_seed, 0, 2**31)
+        rng = np.random.default_rng(seed)
+        usable = self._ring.usable
+        pos = ring_positions(lanes, rng, usable)
+        if start_positions is not None:
+            given = np.asarray(start_positions, dtype=np.float64)
+            if given.shape != (self._drivers,) or not np.all((given >= 0) & (given < usable)):
+                raise ConfigError(f"start_positions: expected shape ({self._drivers},) and metres in [0, {usable:g})")
+            pos = given
+        first = self._ring.edge_lengths[0] - EDGE_MARGIN
+        api = self._api
+        try:
+            api.load(self._args + ["--seed", str(seed)])
+            for edge, route in self._routes.items():
+                api.route.add(f"quicr_loop_{edge}", route)
+            # Standing starts: on a closed lap some vehicle always has a follower inserted
+            # behind it, and a moving one would make that insertion unsafe (refused).
+            for i in np.argsort(-pos, kind="stable").tolist():
+                on_ab = pos[i] < first
+                edge = "ab" if on_ab else "ba"
+                front = EDGE_MARGIN + (pos[i] if on_ab else pos[i] - first)
+                vid = self._agent_ids[i]
+                api.vehicle.add(vid, f"quicr_loop_{edge}", departLane=str(int(lanes[i])),
+                                departPos=f"{front:.2f}", departSpeed="0")
+                api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
+            api.simulation.subscribe(self._sim_vars)
+            api.simulationStep()
+            settle = 0
+            while api.vehicle.getIDCount() < self._drivers and settle < self._steps:
+                api.simulationStep()
+                settle += 1
+            inserted = api.vehicle.getIDCount()
+            self._t0 = api.simulation.getTime()
+            self._lanes[:] = lanes
+            self._read_lanes()
+            self._distance0 = np.array([api.vehicle.getDistance(v) for v in self._agent_ids]) if settle else np.zeros(self._drivers)
+            self._time_loss0 = np.array([api.vehicle.getTimeLoss(v) for v in self._agent_ids]) if settle else np.zeros(self._drivers)
+        except self._errors as exc:
+            raise self._failure(exc, "reset") from exc
+        if inserted < self._drivers or not self._present.all():
+            raise SimulatorError(
+                f"reset: only {inserted} of {self._drivers} vehicles were inserted on the ring after {settle + 1} "
+                "simulation steps; the lane is too full"
+            )
+        self._distance = self._distance0.copy()
+        self._time_loss = self._time_loss0.copy()
+        self._counts = {"collisions": 0, "teleports": 0, "arrived": 0}
+        self._episode = True
+        return self._lanes.copy()
+
+    def _read_lanes(self) -> None:
+        """Update lanes and presence from both edges and the junction lanes."""
+        get_ids = self._api.lane.getLastStepVehicleIDs
+        index_get = self._index.get
+        lanes, present = self._lanes, self._present
+        present[:] = False
+        for lane_id, j in self._ring_lanes:
+            rows = [r for r in map(index_get, get_ids(lane_id)) if r is not None]
+            if rows:
+                lanes[rows] = j
+                present[rows] = True
+        if lanes.max(initial=0) >= self._roads:
+            raise SimulatorError(f"an agent is on lane {int(lanes.max())}, outside the {self._roads} roads")
+
+    def _sample_flow(self) -> None:
+        # Sum of speeds per lane index = mean speed x vehicle count, over both edges
+        # and the junction lanes; every vehicle on the ring is an agent.
+        lane = self._api.lane
+        flow = self._flow_sum
+        for lane_id, j in self._ring_lanes:
+            count = lane.getLastStepVehicleNumber(lane_id)
+            if count and j < self._roads:
+                flow[j] += lane.getLastStepMeanSpeed(lane_id) * count
+        self._samples += 1
+
+    def step(self, target_lanes: np.ndarray, *, measure: bool = False) -> StepResult:
+        """One decision step as :meth:`SumoHighway.step`; with ``measure``, also the lane flows.
+
+        Args:
+            target_lanes: target lane of each agent, shape ``(drivers,)``.
+            measure: sample every lane's sum of speeds after each simulation step and
+                store the mean over the interval in :attr:`last_flow` (vehicle-m/s per lane,
+                shape ``(roads,)``).
+        """
+        if not measure:
+            return super().step(target_lanes)
+        self._flow_sum = np.zeros(self._roads)
+        self._samples = 0
+        self._sample_step = self._sample_flow
+        try:
+            result = super().step(target_lanes)
+        finally:
+            self._sample_step = None
+        self.last_flow = self._flow_sum / max(self._samples, 1)
+        return result
+
+    def hold(self, intervals: int) -> np.ndarray:
+        """Drive ``intervals`` decision intervals with no lane-change requests; mean lane flows.
+
+        Returns:
+            Each lane's flow averaged over the intervals' simulation steps, shape ``(roads,)``.
+        """
+        total = np.zeros(self._roads)
+        for _ in range(intervals):
+            self.step(self._lanes.copy(), measure=True)
+            total += self.last_flow
+        return total / max(intervals, 1)
+
+    def close(self) -> None:
+        """Close the simulation (idempotent)."""
+        self._sample_step = None
+        super().close()
+
+
+def is_ring(network: Path) -> bool:
+    """Whether ``network`` has exactly the ring's edges ``ab`` and ``ba`` (a cheap text check)."""
+    text = Path(network).read_text(encoding="utf-8")
+    ids = set(re.findall(r'<edge id="([^":][^"]*)"', text))
+    return ids == set(RING_EDGES)
