@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.errors import ConfigError, QuicrError
 from quicr_traffic.optimum import optimal_allocation
-from quicr_traffic.rewards import reward_tables, system_utility, validate_roads
+from quicr_traffic.rewards import reward_tables, table_utility, validate_roads
 
 
 class NoEquilibriumError(QuicrError, RuntimeError):
@@ -177,6 +177,7 @@ def best_response_dynamics(
     *,
     tol: float = 0.0,
     max_iterations: int | None = None,
+    speed: ArrayLike | None = None,
 ) -> Equilibrium:
     """Move one driver at a time along its best strictly profitable deviation, until none is left.
 
@@ -191,6 +192,9 @@ def best_response_dynamics(
         tol: a move counts as profitable only if its gain exceeds ``tol`` (>= 0).
         max_iterations: cap on moves; default ``100 * n * m + 1000``, far above
             what the dynamics need on any game we run.
+        speed: a calibrated speed table (SUMO's ``v̂_j(k)``, see
+            :func:`quicr_traffic.rewards.reward_tables`): the selfish payoff is then
+            ``w_j v̂_j(k_j)``, a driver's own weighted speed.
 
     Returns:
         The :class:`Equilibrium` reached.
@@ -212,9 +216,9 @@ def best_response_dynamics(
     cap_iterations = 100 * n * m + 1000 if max_iterations is None else max_iterations
     if isinstance(cap_iterations, bool) or not isinstance(cap_iterations, (int, np.integer)) or cap_iterations < 0:
         raise ConfigError(f"max_iterations must be an integer >= 0, got {max_iterations!r}")
-    _, share = reward_tables(n, cap, wts)
+    utility, share = reward_tables(n, cap, wts, speed=speed)
 
-    utilities = [float(system_utility(k, cap, wts))]
+    utilities = [float(table_utility(k, utility))]
     potentials = [rosenthal_potential(k, share)]
     moves: list[tuple[int, int]] = []
     while True:
@@ -231,7 +235,7 @@ def best_response_dynamics(
         k[a] -= 1
         k[b] += 1
         moves.append((a, b))
-        utilities.append(float(system_utility(k, cap, wts)))
+        utilities.append(float(table_utility(k, utility)))
         potentials.append(rosenthal_potential(k, share))
     return Equilibrium(
         occupancy=k,

@@ -28,6 +28,13 @@ median over repetitions.
 Usage, from the repository root (or anywhere once the package is installed)::
 
     python -m benchmarks.bench_sumo [--reps 9] [--episodes 4] [--drivers 50 500]
+    python -m benchmarks.bench_sumo --ring [--drivers 50 500]
+
+``--ring`` runs the congestible ring instead (``networks/ring9_n{N}``, standing
+starts, looping routes): ``raw`` / ``raw+lc`` as above on the ring, and
+``learning``, the ring's whole learning loop (QUICR on the calibrated table,
+:class:`~quicr_traffic.sumo.ring.SumoRing`, the final interval's lane flows
+sampled after every simulation step).
 """
 
 from __future__ import annotations
@@ -189,13 +196,112 @@ def run_learning(drivers: int, episodes: int, seed0: int, use_traci: bool) -> di
     return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
 
 
+# --------------------------------------------------------------------------- the ring
+
+
+def _ring_network(drivers: int) -> Path:
+    return ROOT / "networks" / f"ring9_n{drivers}.net.xml"
+
+
+def run_ring_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -> dict[str, Any]:
+    """Plain libsumo on the ring: the same looping routes, placements (standing starts) and steps."""
+    import libsumo
+
+    from quicr_traffic.sumo.ring import read_ring, ring_departures, ring_positions
+
+    info = read_ring(_ring_network(drivers))
+    args = [a if a != str(NETWORK) else str(_ring_network(drivers)) for a in _raw_args()]
+    libsumo.start(["sumo", *args, "--seed", "1"])
+    ids = [f"agent{i}" for i in range(drivers)]
+    steps = round(DECISION_INTERVAL / STEP_LENGTH)
+    laps = 400
+    step_times, reset_times = [], []
+    try:
+        for ep in range(episodes):
+            seed = seed0 + ep
+            lanes, _ = _start_layout(drivers, seed)
+            pos = ring_positions(lanes, np.random.default_rng(seed), info.usable)
+            departures = ring_departures(pos, info.edge_lengths)
+            t = time.perf_counter()
+            libsumo.load(args + ["--seed", str(seed)])
+            libsumo.route.add("loop_ab", ["ab", "ba"] * laps)
+            libsumo.route.add("loop_ba", ["ba", "ab"] * laps)
+            for k in np.argsort(-pos, kind="stable").tolist():
+                edge, front = departures[k]
+                libsumo.vehicle.add(ids[k], f"loop_{edge}", departLane=str(int(lanes[k])),
+                                    departPos=f"{front:.2f}", departSpeed="0")
+                libsumo.vehicle.setLaneChangeMode(ids[k], 512)
+            libsumo.simulationStep()
+            reset_times.append(time.perf_counter() - t)
+            rng = np.random.default_rng(seed + 10_000)
+            intended = lanes.copy()
+            for _ in range(T):
+                t = time.perf_counter()
+                if lane_commands:
+                    target = np.clip(intended + rng.integers(-1, 2, drivers), 0, ROADS - 1)
+                    for i in np.flatnonzero(target != intended).tolist():
+                        libsumo.vehicle.changeLane(ids[i], int(target[i]), LANE_CHANGE_DURATION)
+                    intended = target
+                for _ in range(steps):
+                    libsumo.simulationStep()
+                step_times.append(time.perf_counter() - t)
+    finally:
+        libsumo.close()
+    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+
+
+def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]:
+    """The ring's learning loop as ``quicr_traffic.sumo.training`` runs it: QUICR on the
+    calibrated table, SumoRing lanes, the final interval measured (SUMO's flow)."""
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.learners import LearningConfig, play_episode, trial_generators
+    from quicr_traffic.rewards import SCHEME_CODES, measured_utility
+    from quicr_traffic.sumo.ring import SumoRing
+    from quicr_traffic.sumo.training import sumo_config
+
+    base = scenario_io.builtin("sumo_ring" if drivers == 50 else "sumo_ring_scaling")
+    s = scenario_io.with_overrides(base, drivers=(drivers,))
+    problem = s.problem(drivers)
+    tables = problem.roads.tables(drivers)
+    weight = np.asarray(problem.roads.weight)
+    q = np.zeros((drivers, T, problem.states, problem.actions))
+    (generator,) = trial_generators(seed0, [0])
+    step_times, reset_times = [], []
+    with SumoRing(sumo_config(s, drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
+        for ep in range(episodes):
+            seed = seed0 + ep
+            reset_time = []
+
+            def start(lanes, seed=seed, reset_time=reset_time):
+                t = time.perf_counter()
+                actual = ring.reset(lanes, episode_seed=seed)
+                reset_time.append(time.perf_counter() - t)
+                return actual
+
+            u = generator.random((drivers, T + 1))
+            t = time.perf_counter()
+            play_episode(q, u, problem, LearningConfig(), SCHEME_CODES["quicr"], tables, start=start,
+                         move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes)
+            measured_utility(ring.last_flow, weight)
+            episode = time.perf_counter() - t
+            reset_times.append(reset_time[0])
+            step_times.append((episode - reset_time[0]) / T)
+    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+
+
 def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:
     """Run one worker's repetitions; ``kind`` is ``libsumo`` or ``traci``."""
     out: dict[str, list[dict[str, Any]]] = {}
     # One warm-up repetition of each configuration, not recorded.
     for rep in range(reps + 1):
         seed0 = 1000 * rep
-        if kind == "libsumo":
+        if kind == "ring":
+            results = {
+                "raw": run_ring_raw(drivers, episodes, seed0, lane_commands=False),
+                "raw+lc": run_ring_raw(drivers, episodes, seed0, lane_commands=True),
+                "learning": run_ring_learning(drivers, episodes, seed0),
+            }
+        elif kind == "libsumo":
             results = {
                 "raw": run_raw(drivers, episodes, seed0, lane_commands=False),
                 "raw+lc": run_raw(drivers, episodes, seed0, lane_commands=True),
@@ -232,13 +338,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drivers", type=int, nargs="+", default=[50, 500])
     p.add_argument("--reps", type=int, default=15, help="repetitions per configuration (median)")
     p.add_argument("--episodes", type=int, default=4, help="episodes per repetition")
-    p.add_argument("--worker", choices=["libsumo", "traci"], help=argparse.SUPPRESS)
+    p.add_argument("--worker", choices=["libsumo", "traci", "ring"], help=argparse.SUPPRESS)
+    p.add_argument("--ring", action="store_true",
+                   help="benchmark the congestible ring (networks/ring9_n{N}) instead of highway9")
     p.add_argument("--json", type=Path, help="also write the raw results here")
     a = p.parse_args(argv)
     if a.worker:
         print(json.dumps(worker(a.worker, a.drivers[0], a.reps, a.episodes)))
         return 0
 
+    if a.ring:
+        return ring_table(a)
     rows = []
     everything: dict[str, Any] = {}
     for n in a.drivers:
@@ -274,6 +384,30 @@ def main(argv: list[str] | None = None) -> int:
     print("targets; learning: the QUICR learning loop on SumoHighway (libsumo); traci+l: the same over TraCI.")
     print("ovh l/raw: the learning system's overhead per decision step over raw libsumo stepping; ovh l/lc: over")
     print("raw stepping with the same kind of lane changes; medians of per-repetition (paired) ratios.")
+    if a.json:
+        a.json.write_text(json.dumps(everything, indent=1))
+    return 0
+
+
+def ring_table(a: argparse.Namespace) -> int:
+    """The ring's table: the learning loop against raw libsumo, paired per repetition."""
+    print(f"ring9_n{{N}}, T={T} decisions x {DECISION_INTERVAL:g} s, step {STEP_LENGTH:g} s; "
+          f"median of {a.reps} reps x {a.episodes} episodes; ms per decision step")
+    print(f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'learning':>8} {'ovh l/raw':>9} {'ovh l/lc':>9} "
+          f"{'reset raw':>9} {'reset l':>8}")
+    everything: dict[str, Any] = {}
+    for n in a.drivers:
+        res = _spawn("ring", n, a.reps, a.episodes)
+        everything[str(n)] = res
+        med = {k: float(np.median([r["step"] for r in v])) for k, v in res.items()}
+        rst = {k: float(np.median([r["reset"] for r in v])) for k, v in res.items()}
+        ovh = {base: float(np.median([x["step"] / y["step"] - 1 for x, y in zip(res["learning"], res[base])]))
+               for base in ("raw", "raw+lc")}
+        print(f"{n:>7} {med['raw'] * 1e3:>8.3f} {med['raw+lc'] * 1e3:>8.3f} {med['learning'] * 1e3:>8.3f} "
+              f"{ovh['raw']:>9.1%} {ovh['raw+lc']:>9.1%} {rst['raw'] * 1e3:>9.1f} {rst['learning'] * 1e3:>8.1f}")
+    print("raw: plain libsumo on the ring (same routes, placements, steps); raw+lc: plus random changeLane;")
+    print("learning: QUICR on the calibrated table with SumoRing, the final interval's flow measured.")
+    print("ovh: the learning loop's overhead per decision step; medians of per-repetition (paired) ratios.")
     if a.json:
         a.json.write_text(json.dumps(everything, indent=1))
     return 0

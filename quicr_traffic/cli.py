@@ -1,6 +1,7 @@
 """The ``quicr-traffic`` command.
 
-``quicr-traffic run [SCENARIO]`` runs a scenario (a file, or a built-in name;
+``quicr-traffic calibrate SCENARIO`` measures a SUMO ring's lane speeds
+(the calibrated road utility). ``quicr-traffic run [SCENARIO]`` runs a scenario (a file, or a built-in name;
 ``traffic_50`` by default) and writes a results directory; ``quicr-traffic plot
 DIR`` redraws its figures from the saved tables; ``quicr-traffic scenarios``
 lists the built-ins. Errors the user can fix print one line and exit with 2;
@@ -62,6 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("directory", type=Path)
     plot.add_argument("--svg", action="store_true", help="also write SVG")
 
+    cal = sub.add_parser("calibrate", help="SUMO ring scenarios: measure every lane's speed v_j(k) and fit the road utility")
+    cal.add_argument("scenario", help="scenario file, or a built-in name (e.g. sumo_ring)")
+    cal.add_argument("--out", type=Path, default=None, help="output folder (default: calibration/<scenario name>)")
+    cal.add_argument("--seeds", type=_positive_int, default=3, help="SUMO seeds per (lane, load) (default: 3)")
+    cal.add_argument("--drivers", type=_int_list, help="override [drivers].count, e.g. 50 or 40,100")
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return parser
 
@@ -74,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "calibrate":
+            return _calibrate(args)
         return _scenarios()
     except KeyboardInterrupt:
         print("quicr-traffic: interrupted; finished runs are saved; rerun the same command to resume",
@@ -84,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-def _load_scenario(arg: str | None):
+def _load_scenario(arg: str | None, *, calibration: bool = True):
     from quicr_traffic import scenario as scenario_io
 
     if arg is None:
@@ -93,8 +102,34 @@ def _load_scenario(arg: str | None):
     if path.suffix == ".toml" or path.exists() or "/" in arg:
         if not path.exists() and path.stem in {p.stem for p in scenario_io.builtin_paths()}:
             raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
-        return scenario_io.load(path)
+        return scenario_io.load(path, calibration=calibration)
+    if not calibration:
+        for builtin_path in scenario_io.builtin_paths():
+            if builtin_path.stem == arg:
+                return scenario_io.load(builtin_path, calibration=False)
     return scenario_io.builtin(arg)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.progress import Progress
+    from quicr_traffic.sumo.calibrate import calibrate, episodes_needed
+
+    s = scenario_io.with_overrides(_load_scenario(args.scenario, calibration=False), drivers=args.drivers)
+    if s.sumo is None:
+        raise ScenarioError(f"{args.scenario}: calibrate needs a SUMO ring scenario (model = \"sumo\")")
+    out = args.out if args.out is not None else Path("calibration") / s.name
+    with Progress(total=episodes_needed(s, args.seeds), runs=1, label=f"calibrate {s.name}") as bar:
+        result = calibrate(s, out, seeds=args.seeds, progress=bar.advance)
+    for _, row in result.fit.iterrows():
+        print(f"drivers {int(row['drivers']):>4}  lane {int(row['lane'])} ({row['speed_limit']:.0f} m/s): "
+              f"v(1) {row['free_speed']:5.2f}  v(n) {row['full_lane_speed']:5.2f} m/s  "
+              f"R² speed {row['r2_speed']:.3f}  flow {row['r2_flow']:.3f}  (Underwood R² {row['underwood_r2_speed']:.3f})")
+    for path in result.files:
+        print(path)
+    print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"calibrated\", "
+          f"calibration = \"{result.files[0]}\"")
+    return 0
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -127,13 +162,18 @@ def _runs(count: int) -> str:
 def _summary_text(summary) -> str:
     if summary.empty:
         return "no finished runs"
+    measured = "final_measured_mean" in summary and summary["final_measured_mean"].notna().any()
     lines = ["final performance (mean ± σ over seeds, last 10 % of episodes):",
-             f"{'model':<9} {'algorithm':<11} {'drivers':>7} {'seeds':>5}  {'final':>15}  {'peak':>6}"]
+             f"{'model':<9} {'algorithm':<11} {'drivers':>7} {'seeds':>5}  {'final':>15}  {'peak':>6}"
+             + ("  measured/measured optimum" if measured else "")]
     for _, row in summary.iterrows():
-        lines.append(
+        line = (
             f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} {int(row['seeds']):>5}  "
             f"{row['final_performance_mean']:>7.3f} ± {row['final_performance_std']:<5.3f}  {row['peak_performance']:>6.3f}"
         )
+        if measured:
+            line += f"  {row['final_measured_mean']:>7.3f} ± {row['final_measured_std']:.3f}"
+        lines.append(line)
     return "\n".join(lines)
 
 

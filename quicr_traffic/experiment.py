@@ -35,6 +35,9 @@ EPISODE_COLUMNS: Final = ("model", "algorithm", "drivers", "seed", "episode", "g
 SUMO_COLUMNS: Final = (
     "requested_shifts", "completed_shifts", "mean_speed", "time_loss", "collisions", "teleports",
 )
+#: Columns SUMO runs on the ring add: SUMO's measured utility of the final interval,
+#: the model's G of the final counts, and the DP optimum placed on the ring and measured.
+RING_COLUMNS: Final = ("measured_utility", "model_utility", "measured_optimum")
 
 
 @dataclass(frozen=True)
@@ -212,7 +215,8 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
     """Final performance per (model, algorithm, drivers): mean and σ over seeds.
 
     A seed's final performance is its mean over the last ``final_fraction`` of
-    episodes. Also reports the mean first episode at which a seed's 20-episode
+    episodes; on the SUMO ring, ``final_measured_*`` is the same for SUMO's measured
+    utility over the measured optimum (NaN for other runs). Also reports the mean first episode at which a seed's 20-episode
     running mean reaches 90 % of the optimum (NaN if never; ``reached_90`` counts seeds).
     """
     rows = []
@@ -226,6 +230,7 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
             hit = np.flatnonzero(running >= 0.9)
             to_90.append(float(hit[0]) if hit.size else math.nan)
         reached = [x for x in to_90 if not math.isnan(x)]
+        measured = _final_measured(group, cutoff)
         rows.append({
             "model": model,
             "algorithm": algorithm,
@@ -237,5 +242,16 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
             "peak_performance": float(group.groupby("episode")["performance"].mean().max()),
             "episodes_to_90_mean": float(np.mean(reached)) if reached else math.nan,
             "reached_90": len(reached),
+            "final_measured_mean": float(measured.mean()) if measured.size else math.nan,
+            "final_measured_std": float(measured.std(ddof=1)) if measured.size > 1 else (0.0 if measured.size else math.nan),
         })
     return pd.DataFrame(rows)
+
+
+def _final_measured(group: pd.DataFrame, cutoff: int) -> np.ndarray:
+    """Per-seed final ``measured_utility / measured_optimum`` (ring runs), else empty."""
+    if "measured_utility" not in group or group["measured_utility"].isna().all():
+        return np.zeros(0)
+    last = group[group["episode"] >= cutoff]
+    ratio = last["measured_utility"] / last["measured_optimum"]
+    return ratio.groupby(last["seed"]).mean().to_numpy()

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from quicr_traffic.errors import ConfigError, DependencyError
 from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, driver_rewards, occupancy, reward_tables, system_utility
+from quicr_traffic.rewards import SCHEME_CODES, driver_rewards, occupancy
 from quicr_traffic.road import RoadProblem, start_roads
 
 #: Algorithm names of the study and the reward scheme each learns from.
@@ -221,7 +221,6 @@ def train(
     if not trial_ids:
         raise ConfigError("trials must name at least one trial")
     n, horizon, m = problem.drivers, problem.horizon, problem.m
-    cap, wts = problem.roads.arrays()
     q = np.zeros((len(trial_ids), n, horizon, problem.states, problem.actions), dtype=np.float64)
     occ_out = np.empty((len(trial_ids), episodes, m), dtype=np.int64)
     opt_out = np.empty((len(trial_ids), episodes))
@@ -244,7 +243,7 @@ def train(
     if optimum.constant is not None:
         opt_out[:] = optimum.constant
     return TrainingResult(
-        global_reward=system_utility(occ_out, cap, wts), optimum=opt_out, occupancy=occ_out, q=q
+        global_reward=problem.roads.utility(occ_out), optimum=opt_out, occupancy=occ_out, q=q
     )
 
 
@@ -319,7 +318,7 @@ class _NumpyTrial:
     def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
         self.problem, self.q, self.config = problem, q, config
         self.code = SCHEME_CODES[scheme]
-        self.tables = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.tables = problem.roads.tables(problem.drivers)
 
     def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
         return np.stack([
@@ -337,7 +336,7 @@ class _NumbaTrial:
         self.kernels = load_kernels().kernels_for(problem.actions)
         self.problem, self.q, self.config = problem, q, config
         self.code = SCHEME_CODES[scheme]
-        self.utility, self.share = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.utility, self.share = problem.roads.tables(problem.drivers)
         n, horizon = problem.drivers, problem.horizon
         self.roads = np.zeros((n, horizon + 1), dtype=np.int64)
         self.actions = np.zeros((n, horizon), dtype=np.int64)

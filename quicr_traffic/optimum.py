@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.rewards import system_utility, utility_terms, validate_roads
+from quicr_traffic.rewards import reward_tables, table_utility, validate_roads
 
 
 @dataclass(frozen=True)
@@ -49,32 +49,38 @@ class EpisodeOptimum:
     def __init__(self, problem):
         self.problem = problem
         self.capacity, self.weight = problem.roads.arrays()
-        self.constant = (
-            optimal_allocation(problem.drivers, self.capacity, self.weight).value if problem.all_reachable else None
+        self.speed = None if problem.roads.speed is None else np.asarray(problem.roads.speed)
+        self.allocation = (
+            optimal_allocation(problem.drivers, self.capacity, self.weight, speed=self.speed)
+            if problem.all_reachable else None
         )
+        self.constant = None if self.allocation is None else self.allocation.value
 
     def __call__(self, start_road: ArrayLike) -> float:
         """``G*`` for drivers starting on ``start_road``, shape ``(n,)``."""
         if self.constant is not None:
             return self.constant
-        return optimal_allocation_reachable(start_road, self.problem.horizon, self.capacity, self.weight).value
+        return optimal_allocation_reachable(
+            start_road, self.problem.horizon, self.capacity, self.weight, speed=self.speed
+        ).value
 
 
-def optimal_allocation(drivers: int, capacity: ArrayLike, weight: ArrayLike) -> Optimum:
+def optimal_allocation(drivers: int, capacity: ArrayLike, weight: ArrayLike, *, speed: ArrayLike | None = None) -> Optimum:
     """Exact optimum when every driver may use every road.
 
     Args:
         drivers: ``n >= 1``.
         capacity: ``c_j``, shape ``(m,)``.
         weight: ``w_j``, shape ``(m,)``.
+        speed: a calibrated speed table (see :func:`quicr_traffic.rewards.reward_tables`).
     """
     if isinstance(drivers, bool) or not isinstance(drivers, (int, np.integer)) or drivers < 1:
         raise ConfigError(f"drivers must be an integer >= 1, got {drivers!r}")
-    return _block_dp(drivers, capacity, weight, block_ok=None)
+    return _block_dp(drivers, capacity, weight, block_ok=None, speed=speed)
 
 
 def optimal_allocation_reachable(
-    start_road: ArrayLike, horizon: int, capacity: ArrayLike, weight: ArrayLike
+    start_road: ArrayLike, horizon: int, capacity: ArrayLike, weight: ArrayLike, *, speed: ArrayLike | None = None
 ) -> Optimum:
     """Exact optimum when each driver can end at most ``horizon`` roads from its start.
 
@@ -83,6 +89,7 @@ def optimal_allocation_reachable(
         horizon: decision steps ``T >= 1``; one road per step at most.
         capacity: ``c_j``, shape ``(m,)``.
         weight: ``w_j``, shape ``(m,)``.
+        speed: a calibrated speed table (see :func:`quicr_traffic.rewards.reward_tables`).
     """
     cap, wts = validate_roads(capacity, weight)
     m = cap.size
@@ -94,9 +101,9 @@ def optimal_allocation_reachable(
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
         raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
     if horizon >= m - 1:
-        return _block_dp(starts.size, cap, wts, block_ok=None)
+        return _block_dp(starts.size, cap, wts, block_ok=None, speed=speed)
 
-    unconstrained = _block_dp(starts.size, cap, wts, block_ok=None)
+    unconstrained = _block_dp(starts.size, cap, wts, block_ok=None, speed=speed)
     if allocation_reachable(unconstrained.occupancy, starts, horizon):
         return unconstrained
 
@@ -109,7 +116,7 @@ def optimal_allocation_reachable(
         ok[np.arange(n + 1), np.arange(n + 1)] = True  # an empty block is always fine
         return ok
 
-    return _block_dp(starts.size, cap, wts, block_ok=block_ok)
+    return _block_dp(starts.size, cap, wts, block_ok=block_ok, speed=speed)
 
 
 def allocation_reachable(occupancy: ArrayLike, start_road: ArrayLike, horizon: int) -> bool:
@@ -121,10 +128,12 @@ def allocation_reachable(occupancy: ArrayLike, start_road: ArrayLike, horizon: i
     return bool(np.all(np.abs(target - starts) <= horizon))
 
 
-def _block_dp(drivers, capacity, weight, block_ok) -> Optimum:
+def _block_dp(drivers, capacity, weight, block_ok, speed=None) -> Optimum:
     cap, wts = validate_roads(capacity, weight)
     m = cap.size
     n = int(drivers)
+    # The reward layer's own table of f_j(0..n): the learners read the same one.
+    utility = reward_tables(n, cap, wts, speed=speed)[0]
     counts = np.arange(n + 1)
     # take[q, p] = q - p drivers go on this road, having placed p on the earlier roads.
     take = counts[:, None] - counts[None, :]
@@ -132,7 +141,7 @@ def _block_dp(drivers, capacity, weight, block_ok) -> Optimum:
     best = np.where(counts == 0, 0.0, -np.inf)  # best[p]: value of placing p drivers so far
     choice = np.zeros((m, n + 1), dtype=np.int64)
     for j in range(m):
-        f = utility_terms(counts.astype(np.float64), cap[j : j + 1], wts[j : j + 1])  # f_j(0..n)
+        f = utility[j, : n + 1]  # f_j(0..n)
         cand = np.where(feasible_shape, best[None, :] + f[np.clip(take, 0, n)], -np.inf)
         if block_ok is not None:
             cand = np.where(block_ok(j), cand, -np.inf)
@@ -146,4 +155,4 @@ def _block_dp(drivers, capacity, weight, block_ok) -> Optimum:
         p = choice[j, q]
         alloc[j] = q - p
         q = p
-    return Optimum(value=float(system_utility(alloc, cap, wts)), occupancy=alloc)
+    return Optimum(value=float(table_utility(alloc, utility)), occupancy=alloc)

@@ -45,7 +45,8 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
     return stats.fillna({"std": 0.0})
 
 
-def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window: int | None = None):
+def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window: int | None = None,
+                    ylabel: str = "performance  G / G*"):
     """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers)."""
     plt = _pyplot()
     stats = smoothed_curves(episodes, window=window)
@@ -64,7 +65,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
-        ax.set_ylabel("performance  G / G*")
+        ax.set_ylabel(ylabel)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     axes.flat[0].legend(loc="lower right", fontsize=9)
@@ -112,6 +113,54 @@ def standard_figures(
 ) -> list[Path]:
     """The figures a results directory gets: learning curves, and scaling for a sweep over drivers."""
     written = save(learning_curves(episodes, title=title), Path(out) / "learning_curves.png", svg=svg)
+    measured = measured_performance(episodes)
+    if measured is not None:
+        written += save(learning_curves(measured, title=title, ylabel="measured / measured optimum"),
+                        Path(out) / "measured_curves.png", svg=svg)
     if summary["drivers"].nunique() > 1:
         written += save(scaling(summary, title=title), Path(out) / "scaling.png", svg=svg)
     return written
+
+
+def measured_performance(episodes: pd.DataFrame) -> pd.DataFrame | None:
+    """The SUMO-ring rows with ``performance`` replaced by measured / measured optimum (None if none)."""
+    if "measured_utility" not in episodes or episodes["measured_utility"].isna().all():
+        return None
+    rows = episodes.dropna(subset=["measured_utility"])
+    return rows.assign(performance=rows["measured_utility"] / rows["measured_optimum"])
+
+
+def fundamental_diagram(samples: pd.DataFrame, table: pd.DataFrame, fit: pd.DataFrame, *, title: str | None = None):
+    """Speed-density and flow-density per lane of a ring calibration, samples and the fitted ``v̂``.
+
+    One row of two panels per driver count (its own ring); lanes are coloured by
+    speed limit, and the legend gives each lane's R² of the fitted speed.
+    """
+    plt = _pyplot()
+    counts = sorted(samples["drivers"].unique())
+    fig, axes = plt.subplots(len(counts), 2, figsize=(11.0, 3.9 * len(counts)), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for row, n in enumerate(counts):
+        lap = float(fit[fit["drivers"] == n]["lap_m"].iloc[0])
+        limits = fit[fit["drivers"] == n].set_index("lane")["speed_limit"]
+        lo, hi = limits.min(), limits.max()
+        for lane, rows in samples[samples["drivers"] == n].groupby("lane"):
+            color = cmap(0.1 + 0.8 * (limits[lane] - lo) / max(hi - lo, 1e-9))
+            curve = table[(table["drivers"] == n) & (table["lane"] == lane) & (table["k"] >= 1) & (table["k"] <= n)]
+            r2 = float(fit[(fit["drivers"] == n) & (fit["lane"] == lane)]["r2_speed"].iloc[0])
+            density = curve["k"] / lap * 1000.0
+            axes[row, 0].scatter(rows["density_per_km"], rows["speed"], s=4, color=color, alpha=0.25, lw=0)
+            axes[row, 0].plot(density, curve["speed"], color=color, lw=1.3,
+                              label=f"lane {lane} ({limits[lane]:.0f} m/s) R²={r2:.3f}")
+            axes[row, 1].scatter(rows["density_per_km"], rows["flow"], s=4, color=color, alpha=0.25, lw=0)
+            axes[row, 1].plot(density, curve["k"] * curve["speed"], color=color, lw=1.3)
+        axes[row, 0].set_ylabel("mean lane speed  v (m/s)")
+        axes[row, 1].set_ylabel("lane flow  k·v (veh·m/s)")
+        for ax in axes[row]:
+            ax.set_xlabel(f"density (vehicles per km), ring of {lap:.0f} m, {n} drivers")
+            ax.grid(alpha=0.3)
+        axes[row, 0].legend(fontsize=7, ncol=1)
+    if title:
+        fig.suptitle(f"{title}: SUMO fundamental diagram per lane (dots: samples; lines: isotonic fit v̂)")
+    fig.tight_layout()
+    return fig

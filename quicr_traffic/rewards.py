@@ -7,7 +7,10 @@ functions, so there is exactly one copy of every reward formula.
 Notation (seed paper Sec. 5, with the per-road weight of its text):
 
 * ``k_j``  drivers on road ``j``; ``c_j > 0`` capacity; ``w_j >= 0`` weight.
-* ``f_j(k) = w_j * k * exp(-k / c_j)``, the road's utility term.
+* ``f_j(k) = w_j * k * v_j(k)``, the road's utility term: its weighted flow. The
+  speed ``v_j`` is Underwood's ``exp(-k / c_j)`` (the seed's term, ``utility =
+  "exponential"``) or SUMO's measured ``v̂_j(k)`` (``utility = "calibrated"``,
+  :mod:`quicr_traffic.calibration`); both enter the same tables.
 * ``G(k) = sum_j f_j(k_j)``, the system utility (seed eq. 13 when all w_j = 1).
 
 The four learners of the paper differ only in the reward they are given:
@@ -94,8 +97,8 @@ def _validate_scheme(scheme: str) -> str:
 
 # --------------------------------------------------------------------------- the formulas
 #
-# ``road_utility`` and ``per_driver_share`` are the only places where reward
-# formulas are written. Counts are integers in ``0..n``, so the learners
+# ``flow_utility`` (with ``exponential_speed`` for the seed's term) and
+# ``per_driver_share`` are the only places where reward formulas are written. Counts are integers in ``0..n``, so the learners
 # evaluate them once into dense tables over counts (``reward_tables``), and the
 # counterfactual rules read those tables in ``driver_rewards``. That function
 # uses only indexing, a loop and ``np.where``: numpy runs it vectorised over
@@ -106,33 +109,84 @@ def _validate_scheme(scheme: str) -> str:
 SCHEME_CODES: Final[dict[str, int]] = {name: code for code, name in enumerate(SCHEMES)}
 
 
+def exponential_speed(k, capacity):
+    """``exp(-k / c_j)``: Underwood's speed-density model, speed relative to free flow."""
+    return np.exp(-k / capacity)
+
+
+def flow_utility(k, speed, weight):
+    """``w_j * k * v_j``: a road's weighted flow, ``k`` vehicles at mean speed ``v_j``.
+
+    The one road-utility formula. With ``v_j = exp(-k / c_j)`` it is the seed's
+    term; with a SUMO-calibrated ``v̂_j(k)`` (m/s) it is vehicle-metres per
+    second; with a lane's measured mean speed it is what SUMO measured.
+    """
+    return weight * k * speed
+
+
 def road_utility(k, capacity, weight):
     """``f_j(k) = w_j * k * exp(-k / c_j)`` elementwise (scalars or broadcastable arrays)."""
-    return weight * k * np.exp(-k / capacity)
+    return flow_utility(k, exponential_speed(k, capacity), weight)
 
 
 def per_driver_share(k, capacity, weight):
     """``w_j * exp(-k / c_j)``: one driver's share ``f_j(k) / k`` of its road, the selfish payoff."""
-    return weight * np.exp(-k / capacity)
+    return weight * exponential_speed(k, capacity)
 
 
-def reward_tables(max_count: int, capacity: ArrayLike, weight: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def reward_tables(
+    max_count: int, capacity: ArrayLike, weight: ArrayLike, *, speed: ArrayLike | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``f_j`` and the per-driver share tabulated over integer counts.
 
     Args:
         max_count: the largest occupancy that can occur (the driver count ``n``).
-        capacity: ``c_j``, shape ``(m,)``.
+        capacity: ``c_j``, shape ``(m,)`` (unused when ``speed`` is given).
         weight: ``w_j``, shape ``(m,)``.
+        speed: a calibrated speed table ``v̂_j(x)`` for ``x = 0 ..``, shape
+            ``(m, >= max_count + 2)`` (:mod:`quicr_traffic.calibration`); the
+            default is the exponential ``exp(-x / c_j)``.
 
     Returns:
         ``(utility, share)``, each shape ``(m, max_count + 2)``: entry ``[j, x]`` is
-        ``f_j(x)`` resp. ``w_j exp(-x / c_j)``. Column ``max_count + 1`` serves the
-        ``dl`` counterfactual that adds a driver to a road.
+        ``f_j(x) = w_j x v_j(x)`` resp. the driver's share ``w_j v_j(x)``. Column
+        ``max_count + 1`` serves the ``dl`` counterfactual that adds a driver to a road.
     """
-    cap = np.asarray(capacity, dtype=np.float64)[:, None]
     wts = np.asarray(weight, dtype=np.float64)[:, None]
     x = np.arange(max_count + 2, dtype=np.float64)[None, :]
-    return np.ascontiguousarray(road_utility(x, cap, wts)), np.ascontiguousarray(per_driver_share(x, cap, wts))
+    if speed is None:
+        cap = np.asarray(capacity, dtype=np.float64)[:, None]
+        return np.ascontiguousarray(road_utility(x, cap, wts)), np.ascontiguousarray(per_driver_share(x, cap, wts))
+    v = np.asarray(speed, dtype=np.float64)
+    if v.ndim != 2 or v.shape[0] != wts.shape[0] or v.shape[1] < max_count + 2:
+        raise ConfigError(f"speed table of shape {v.shape} does not cover {wts.shape[0]} roads and counts 0..{max_count + 1}")
+    v = v[:, : max_count + 2]
+    return np.ascontiguousarray(flow_utility(x, v, wts)), np.ascontiguousarray(wts * v)
+
+
+def table_utility(k: ArrayLike, utility: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``G(k) = sum_j f_j(k_j)`` read from a utility table of :func:`reward_tables`.
+
+    Args:
+        k: occupancy, int, shape ``(..., m)``.
+        utility: ``f_j(x)``, shape ``(m, X)`` with ``X > max k``.
+
+    Returns:
+        ``G``, shape ``(...)``.
+    """
+    counts = np.asarray(k, dtype=np.int64)
+    return utility[np.arange(utility.shape[0]), counts].sum(axis=-1)
+
+
+def measured_utility(lane_flow: ArrayLike, weight: ArrayLike) -> float:
+    """``sum_j w_j sum_{i on lane j} v_i``: the system utility SUMO measured.
+
+    Args:
+        lane_flow: each lane's sum of vehicle speeds (``k_j`` times its mean speed),
+            averaged over an interval, shape ``(m,)``, vehicle-m/s.
+        weight: ``w_j``, shape ``(m,)``.
+    """
+    return float(np.sum(flow_utility(1.0, np.asarray(lane_flow, dtype=np.float64), np.asarray(weight, dtype=np.float64))))
 
 
 def driver_rewards(code, road, prev_road, k, utility, share):

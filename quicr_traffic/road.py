@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.rewards import validate_roads
+from quicr_traffic.rewards import reward_tables, table_utility, validate_roads
 
 STAY: Final = 0
 SHIFT_DOWN: Final = 1
@@ -51,22 +51,48 @@ class RoadSet:
 
     capacity: tuple[float, ...]
     weight: tuple[float, ...]
+    speed: tuple[tuple[float, ...], ...] | None = None
+    """A calibrated speed table ``v̂_j(x)``, m/s, for ``x = 0 .. drivers + 1`` per road
+    (:mod:`quicr_traffic.calibration`); ``None`` uses the exponential ``exp(-x / c_j)``."""
 
     def __post_init__(self) -> None:
         cap, wts = validate_roads(self.capacity, self.weight)
         object.__setattr__(self, "capacity", tuple(float(c) for c in cap))
         object.__setattr__(self, "weight", tuple(float(w) for w in wts))
+        if self.speed is not None:
+            table = np.asarray(self.speed, dtype=np.float64)
+            if table.ndim != 2 or table.shape[0] != wts.size or table.shape[1] < 2:
+                raise ConfigError(f"speed must be a table of shape ({wts.size}, counts), got shape {table.shape}")
+            if not np.all(np.isfinite(table)) or np.any(table < 0):
+                raise ConfigError("speed must hold finite speeds >= 0")
+            object.__setattr__(self, "speed", tuple(tuple(float(v) for v in row) for row in table))
 
     @property
     def roads(self) -> int:
         """Number of roads ``m``."""
         return len(self.capacity)
 
+    @property
+    def calibrated(self) -> bool:
+        """Whether the road utility reads a calibrated speed table."""
+        return self.speed is not None
+
     def scaled(self, drivers: int, reference: int = REFERENCE_DRIVERS) -> RoadSet:
         """Capacities multiplied by ``drivers / reference`` (the seed's scaling, Sec. 5.2)."""
         _check_positive_int("drivers", drivers)
         _check_positive_int("reference", reference)
-        return RoadSet(tuple(c * drivers / reference for c in self.capacity), self.weight)
+        return RoadSet(tuple(c * drivers / reference for c in self.capacity), self.weight, self.speed)
+
+    def tables(self, max_count: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:func:`quicr_traffic.rewards.reward_tables` of this road set, shape ``(m, max_count + 2)`` each."""
+        cap, wts = self.arrays()
+        speed = None if self.speed is None else np.asarray(self.speed, dtype=np.float64)
+        return reward_tables(max_count, cap, wts, speed=speed)
+
+    def utility(self, k: ArrayLike) -> NDArray[np.float64]:
+        """``G(k)`` for occupancy ``k`` of shape ``(..., m)``, from this road set's table."""
+        counts = np.asarray(k, dtype=np.int64)
+        return table_utility(counts, self.tables(int(counts.max(initial=0)))[0])
 
     def arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(capacity, weight)`` as float64 arrays of shape ``(m,)``."""
@@ -104,6 +130,11 @@ class RoadProblem:
         _check_positive_int("horizon", self.horizon)
         if self.kind == "single-step" and self.horizon != 1:
             raise ConfigError(f"horizon must be 1 for a single-step problem, got {self.horizon}")
+        if self.roads.speed is not None and len(self.roads.speed[0]) < self.drivers + 2:
+            raise ConfigError(
+                f"the calibrated speed table covers counts 0..{len(self.roads.speed[0]) - 1}, "
+                f"not 0..{self.drivers + 1} for {self.drivers} drivers"
+            )
         table = transition_table(self.roads.roads, self.kind)
         table.setflags(write=False)
         object.__setattr__(self, "_next_road", table)

@@ -22,6 +22,10 @@ from quicr_traffic.learners import ALGORITHMS, ENGINES, LearningConfig
 from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadProblem, RoadSet
 
 MODELS: Final[tuple[str, ...]] = ("abstract", "sumo")
+#: Road speed models of ``[roads].utility``.
+UTILITIES: Final[tuple[str, ...]] = ("exponential", "calibrated")
+#: Placeholder in ``[sumo].network`` for the driver count.
+DRIVERS_PLACEHOLDER: Final = "{drivers}"
 #: The scenario `quicr-traffic run` uses when given none.
 DEFAULT_SCENARIO: Final = "traffic_50"
 
@@ -41,6 +45,12 @@ class RoadsSection:
     """Multiply capacities by ``drivers / reference_drivers`` (the seed's scaling)."""
     reference_drivers: int = REFERENCE_DRIVERS
     """Driver count at which ``capacity`` holds unscaled, >= 1."""
+    utility: str = "exponential"
+    """Road speed model: ``exponential`` (the seed's ``w k exp(-k / c)``) or ``calibrated``
+    (``w k v̂(k)`` with SUMO's measured lane speeds; ``capacity`` is then unused)."""
+    calibration: str = ""
+    """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV); a
+    relative path is relative to the scenario file (resolved on loading)."""
 
     def __post_init__(self) -> None:
         # Floats whether the values came from the defaults or a file, so that equal
@@ -49,7 +59,12 @@ class RoadsSection:
         object.__setattr__(self, "weight", tuple(float(w) for w in self.weight))
 
     def road_set(self, drivers: int) -> RoadSet:
-        """The road set for ``drivers`` drivers, scaled if asked."""
+        """The road set for ``drivers`` drivers, scaled if asked (or read from its calibration)."""
+        if self.utility == "calibrated":
+            from quicr_traffic.calibration import load_calibration
+
+            speed = load_calibration(self.calibration).speed_table(drivers)
+            return RoadSet(self.capacity, self.weight, speed)
         roads = RoadSet(self.capacity, self.weight)
         return roads.scaled(drivers, self.reference_drivers) if self.scale_capacity else roads
 
@@ -139,11 +154,19 @@ class Scenario:
         """Epsilon and alpha as the learners take them."""
         return LearningConfig(self.learning.epsilon, self.learning.alpha)
 
-    def network_path(self) -> Path:
-        """The SUMO network, resolved against the scenario file's folder."""
+    def network_path(self, drivers: int | None = None) -> Path:
+        """The SUMO network, resolved against the scenario file's folder.
+
+        A ``{drivers}`` in ``[sumo].network`` (the ring networks, whose length scales
+        with the driver count) is replaced by ``drivers``; without ``drivers`` the
+        path keeps the placeholder.
+        """
         if self.sumo is None:
             raise ConfigError("network_path: this scenario has no [sumo] table")
-        path = Path(self.sumo.network)
+        text = self.sumo.network
+        if drivers is not None and DRIVERS_PLACEHOLDER in text:
+            text = text.replace(DRIVERS_PLACEHOLDER, str(int(drivers)))
+        path = Path(text)
         if not path.is_absolute() and self.source is not None:
             path = self.source.parent / path
         return path
@@ -156,8 +179,11 @@ class Scenario:
 # --------------------------------------------------------------------------- loading
 
 
-def load(path: str | Path) -> Scenario:
+def load(path: str | Path, *, calibration: bool = True) -> Scenario:
     """Read and validate a scenario file.
+
+    ``calibration=False`` drops ``[roads].utility`` and ``[roads].calibration`` (the
+    exponential utility), for ``quicr-traffic calibrate``, which makes the table.
 
     Raises:
         ScenarioError: the file is missing or malformed, or a key is unknown,
@@ -170,16 +196,18 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: scenario file not found") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
-    return loads(text, source=path)
+    return loads(text, source=path, calibration=calibration)
 
 
-def loads(text: str, *, source: Path | None = None) -> Scenario:
+def loads(text: str, *, source: Path | None = None, calibration: bool = True) -> Scenario:
     """Validate a scenario from TOML text; ``source`` names it in errors and anchors paths."""
     where = str(source) if source is not None else "<scenario>"
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{where}: malformed TOML: {exc}") from None
+    if not calibration and isinstance(data.get("roads"), dict):
+        data["roads"] = {k: v for k, v in data["roads"].items() if k not in ("utility", "calibration")}
     try:
         return _from_dict(data, source)
     except ScenarioError as exc:
@@ -242,6 +270,9 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
         # do not depend on where it was read from.
         network = (Path(source).parent / sections["sumo"].network).resolve()
         sections["sumo"] = replace(sections["sumo"], network=str(network))
+    roads = sections.get("roads")
+    if roads is not None and roads.calibration and source is not None and not Path(roads.calibration).is_absolute():
+        sections["roads"] = replace(roads, calibration=str((Path(source).parent / roads.calibration).resolve()))
     return Scenario(**top, **sections, source=source)
 
 
@@ -315,6 +346,12 @@ def _validate(s: Scenario) -> None:
             fail("[roads].weight", list(r.weight), "every weight >= 0")
     if r.reference_drivers < 1:
         fail("[roads].reference_drivers", r.reference_drivers, "an integer >= 1")
+    if r.utility not in UTILITIES:
+        fail("[roads].utility", r.utility, f"one of {', '.join(UTILITIES)}")
+    if r.utility == "calibrated" and not r.calibration:
+        raise ScenarioError('[roads].calibration: utility = "calibrated" needs a calibration table (quicr-traffic calibrate)')
+    if r.utility != "calibrated" and r.calibration:
+        raise ScenarioError('[roads].calibration: only used with utility = "calibrated"')
     if not s.drivers.count:
         fail("[drivers].count", [], "at least one driver count")
     for n in s.drivers.count:
@@ -359,21 +396,40 @@ def _validate(s: Scenario) -> None:
                 fail(f"[sumo].{key}", value, "a number > 0")
         if sm.background_vehicles < 0:
             fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
-        if not s.network_path().is_file():
-            raise ScenarioError(f"[sumo].network: SUMO network file {str(s.network_path())!r} does not exist")
-        # Read the network now (sumolib, no simulation), so that a net that cannot
+        # Read the network(s) now (sumolib, no simulation), so that a net that cannot
         # hold the road set fails here, before any output is written.
         from quicr_traffic.sumo.network import read_edge
 
-        try:
-            edge = read_edge(s.network_path(), sm.edge)
-        except ConfigError as exc:
-            raise ScenarioError(f"[sumo].{exc}") from None
-        if edge.lanes < len(r.capacity):
-            raise ScenarioError(
-                f"[sumo].network: edge {sm.edge!r} of {str(s.network_path())!r} has {edge.lanes} lanes, "
-                f"fewer than the {len(r.capacity)} roads of [roads].capacity"
-            )
+        for n in s.drivers.count:
+            network = s.network_path(n)
+            if not network.is_file():
+                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
+            try:
+                edge = read_edge(network, sm.edge)
+            except ConfigError as exc:
+                raise ScenarioError(f"[sumo].{exc}") from None
+            if edge.lanes < len(r.capacity):
+                raise ScenarioError(
+                    f"[sumo].network: edge {sm.edge!r} of {str(network)!r} has {edge.lanes} lanes, "
+                    f"fewer than the {len(r.capacity)} roads of [roads].capacity"
+                )
+    if r.utility == "calibrated":
+        _check_calibration(s)
+
+
+def _check_calibration(s: Scenario) -> None:
+    """The calibration table must exist and match the lanes, drivers and (SUMO) networks."""
+    from quicr_traffic.calibration import load_calibration
+
+    digests = None
+    if s.sumo is not None:
+        from quicr_traffic.calibration import network_digest
+
+        digests = {n: network_digest(s.network_path(n)) for n in s.drivers.count}
+    try:
+        load_calibration(s.roads.calibration).check(len(s.roads.weight), s.drivers.count, digests)
+    except ConfigError as exc:
+        raise ScenarioError(f"[roads].calibration: {exc}") from None
 
 
 # --------------------------------------------------------------------------- overrides and writing

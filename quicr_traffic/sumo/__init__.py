@@ -9,7 +9,8 @@ Importing this package does not import SUMO; libsumo, traci and sumolib are
 imported when a :class:`SumoHighway` is built, and a missing one raises
 :class:`~quicr_traffic.errors.DependencyError` with the install command.
 
-Networks live in the repository's ``networks/`` folder (``highway9``, ``highway3``).
+Networks live in the repository's ``networks/`` folder (``highway9``, ``highway3``, and
+the congestible rings ``ring9_n{N}``, driven by :class:`~quicr_traffic.sumo.ring.SumoRing`).
 """
 
 from __future__ import annotations

@@ -24,7 +24,6 @@ so the lane sums are sums over agents.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 from dataclasses import dataclass
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quicr_traffic.calibration import network_digest
 from quicr_traffic.errors import ConfigError, SimulatorError
 from quicr_traffic.sumo._deps import import_sumolib
 from quicr_traffic.sumo.config import SumoConfig
@@ -76,17 +76,6 @@ class RingInfo:
     def capacity(self) -> int:
         """Most vehicles one lane holds at reset (``usable / MIN_SPACING``)."""
         return int(self.usable // MIN_SPACING)
-
-
-def network_digest(network: Path) -> str:
-    """SHA-256 (first 16 hex digits) of a ``.net.xml`` without its comments.
-
-    netconvert writes the build time into a comment, so a rebuilt but identical
-    network keeps its digest.
-    """
-    text = Path(network).read_text(encoding="utf-8")
-    body = re.sub(r"<!--.*?-->", "", text, flags=re.S)
-    return hashlib.sha256(body.encode()).hexdigest()[:16]
 
 
 def read_ring(network: Path) -> RingInfo:
@@ -163,6 +152,16 @@ def ring_positions(lanes: np.ndarray, rng: np.random.Generator, usable: float) -
     return pos
 
 
+def ring_departures(pos: np.ndarray, edge_lengths: tuple[float, float]) -> list[tuple[str, float]]:
+    """``(edge, departPos)`` of each position along the usable lap (see :func:`ring_positions`).
+
+    The first ``EDGE_MARGIN`` metres of each edge are skipped, so a vehicle's body
+    (5 m) is on its own edge and not across the junction.
+    """
+    first = edge_lengths[0] - EDGE_MARGIN
+    return [("ab", EDGE_MARGIN + p) if p < first else ("ba", EDGE_MARGIN + p - first) for p in np.asarray(pos).tolist()]
+
+
 class SumoRing(SumoHighway):
     """A SUMO ring whose lanes are the roads of the traffic problem.
 
@@ -237,7 +236,7 @@ class SumoRing(SumoHighway):
             if given.shape != (self._drivers,) or not np.all((given >= 0) & (given < usable)):
                 raise ConfigError(f"start_positions: expected shape ({self._drivers},) and metres in [0, {usable:g})")
             pos = given
-        first = self._ring.edge_lengths[0] - EDGE_MARGIN
+        departures = ring_departures(pos, self._ring.edge_lengths)
         api = self._api
         try:
             api.load(self._args + ["--seed", str(seed)])
@@ -246,9 +245,7 @@ class SumoRing(SumoHighway):
             # Standing starts: on a closed lap some vehicle always has a follower inserted
             # behind it, and a moving one would make that insertion unsafe (refused).
             for i in np.argsort(-pos, kind="stable").tolist():
-                on_ab = pos[i] < first
-                edge = "ab" if on_ab else "ba"
-                front = EDGE_MARGIN + (pos[i] if on_ab else pos[i] - first)
+                edge, front = departures[i]
                 vid = self._agent_ids[i]
                 api.vehicle.add(vid, f"quicr_loop_{edge}", departLane=str(int(lanes[i])),
                                 departPos=f"{front:.2f}", departSpeed="0")
@@ -323,18 +320,6 @@ class SumoRing(SumoHighway):
             self._sample_step = None
         self.last_flow = self._flow_sum / max(self._samples, 1)
         return result
-
-    def hold(self, intervals: int) -> np.ndarray:
-        """Drive ``intervals`` decision intervals with no lane-change requests; mean lane flows.
-
-        Returns:
-            Each lane's flow averaged over the intervals' simulation steps, shape ``(roads,)``.
-        """
-        total = np.zeros(self._roads)
-        for _ in range(intervals):
-            self.step(self._lanes.copy(), measure=True)
-            total += self.last_flow
-        return total / max(intervals, 1)
 
     def close(self) -> None:
         """Close the simulation (idempotent)."""

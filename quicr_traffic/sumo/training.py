@@ -16,6 +16,11 @@ A run trains one algorithm for one seed. Each episode:
 If SUMO completed every requested change, a run would reproduce the abstract
 run of the same seed exactly; the gap between the two is what real traffic
 dynamics cost. Requested and completed shifts are counted per episode.
+
+On a ring network (:mod:`quicr_traffic.sumo.ring`) each episode also records
+SUMO's own utility of the final interval (``measured_utility``), the model's
+``G`` of the final counts (``model_utility``) and the DP optimum placed on the
+ring and measured (``measured_optimum``, :mod:`quicr_traffic.sumo.measure`).
 """
 
 from __future__ import annotations
@@ -25,12 +30,14 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.experiment import episode_table
+from quicr_traffic.experiment import RING_COLUMNS, episode_table
 from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_generators
-from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, reward_tables, system_utility
+from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
+from quicr_traffic.rewards import SCHEME_CODES, measured_utility
 from quicr_traffic.sumo.config import SumoConfig
 from quicr_traffic.sumo.highway import SumoHighway
+from quicr_traffic.sumo.measure import measure_seeds, measured_optimum
+from quicr_traffic.sumo.ring import SumoRing, is_ring
 
 #: Spawn-key component that separates SUMO's seeds from the learners' draws.
 _SUMO_STREAM = 0x5E5E
@@ -46,11 +53,11 @@ def sumo_seeds(run_seed: int, seed: int, episodes: int) -> np.ndarray:
     return (sequence.generate_state(episodes + 1, dtype=np.uint32) >> 1).astype(np.int64)
 
 
-def sumo_config(s) -> SumoConfig:
-    """The backend configuration of a scenario's ``[sumo]`` table."""
+def sumo_config(s, drivers: int | None = None) -> SumoConfig:
+    """The backend configuration of a scenario's ``[sumo]`` table (its network for ``drivers``)."""
     sm = s.sumo
     return SumoConfig(
-        network=s.network_path(),
+        network=s.network_path(drivers),
         edge=sm.edge,
         decision_interval=sm.decision_interval,
         lane_change_duration=sm.lane_change_duration,
@@ -58,6 +65,13 @@ def sumo_config(s) -> SumoConfig:
         background_vehicles=sm.background_vehicles,
         gui=sm.gui,
     )
+
+
+def open_backend(s, *, roads: int, drivers: int, seed: int, use_traci: bool = False) -> SumoHighway:
+    """The scenario's SUMO backend: a :class:`SumoRing` on a ring network, else a :class:`SumoHighway`."""
+    config = sumo_config(s, drivers)
+    backend = SumoRing if is_ring(config.network) else SumoHighway
+    return backend(config, roads=roads, drivers=drivers, seed=seed, use_traci=use_traci)
 
 
 def run_sumo(
@@ -82,9 +96,9 @@ def run_sumo(
     problem = s.problem(drivers)
     config = s.learning_config()
     episodes = s.learning.episodes
-    capacity, weight = problem.roads.arrays()
+    _, weight = problem.roads.arrays()
     code = SCHEME_CODES[scheme_for(algorithm)]
-    tables = reward_tables(drivers, capacity, weight)
+    tables = problem.roads.tables(drivers)
     optimum = EpisodeOptimum(problem)
     (generator,) = trial_generators(s.learning.seed, [seed])
     seeds = sumo_seeds(s.learning.seed, seed, episodes)
@@ -95,8 +109,19 @@ def run_sumo(
     opt = np.empty(episodes)
     measures = {key: np.zeros(episodes) for key in ("requested_shifts", "completed_shifts", "mean_speed",
                                                    "time_loss", "collisions", "teleports")}
-    with SumoHighway(sumo_config(s), roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
+    with open_backend(s, roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
         version = highway.sumo_version
+        ring = isinstance(highway, SumoRing)
+        if ring:
+            # The ring also measures SUMO's own utility: per episode, and once for the
+            # DP optimum's allocation (the measured normaliser).
+            for key in RING_COLUMNS:
+                measures[key] = np.zeros(episodes)
+            best = optimum.allocation
+            if best is None:  # a horizon too short to reach every lane: optimum of the drawn starts
+                best = optimal_allocation(n, *problem.roads.arrays(), speed=optimum.speed)
+            measures["measured_optimum"][:] = measured_optimum(
+                highway, best.occupancy, horizon=horizon, weight=weight, seeds=measure_seeds(s.learning.seed))
         for first in range(0, episodes, DRAW_CHUNK):
             # The same draws, chunk by chunk, as the abstract engines consume.
             draws = generator.random((DRAW_CHUNK, n, horizon + 1))
@@ -108,7 +133,7 @@ def run_sumo(
                     return highway.reset(lanes, episode_seed=int(seeds[e + 1]))
 
                 def move(t, requested, shifts=shifts):
-                    step = highway.step(requested)
+                    step = highway.step(requested, measure=t == horizon - 1) if ring else highway.step(requested)
                     shifts[0] += step.requested
                     shifts[1] += step.completed
                     return step.lanes
@@ -120,6 +145,9 @@ def run_sumo(
                 measures["requested_shifts"][e], measures["completed_shifts"][e] = shifts
                 for key in ("mean_speed", "time_loss", "collisions", "teleports"):
                     measures[key][e] = traffic[key]
+                if ring:
+                    measures["measured_utility"][e] = measured_utility(highway.last_flow, weight)
+                    measures["model_utility"][e] = problem.roads.utility(played.occupancy)
                 if on_episode is not None:
                     on_episode(e, played)
                 if progress is not None:
@@ -128,7 +156,7 @@ def run_sumo(
         measures[key] = measures[key].astype(np.int64)
     table = episode_table(
         model="sumo", algorithm=algorithm, drivers=drivers, seed=seed,
-        global_reward=system_utility(occupancy, capacity, weight), optimum=opt, occupancy=occupancy,
+        global_reward=problem.roads.utility(occupancy), optimum=opt, occupancy=occupancy,
         extra=measures,
     )
     return table, version

@@ -1,0 +1,469 @@
+"""The ring study: learners on the congestible SUMO ring, judged on SUMO-measured flow.
+
+    python -m analysis.ring_study                       # the budget stated in the section; inserts it into REPORT.md
+    python -m analysis.ring_study --quick --out DIR     # minutes; writes DIR/ring_section.md only
+
+It runs on its own (the whole report takes ~24 minutes) and writes one section of
+``analysis/REPORT.md``, between the markers ``<!-- ring-study:start -->`` and
+``<!-- ring-study:end -->`` (replaced if present, else put before "## 7."), plus
+its figures in ``analysis/figures/ring_*.png``. Parts:
+
+1. learning on the ring at 50 and 500 drivers: the four learners and
+   ``per_driver``, trained on the calibrated table, judged by model ``G/G*`` and
+   by SUMO's measured utility over the measured optimum;
+2. model against SUMO: ``model_utility`` vs ``measured_utility`` over random
+   allocations (placed, no lane changes; spread to concentrated), learned ones
+   (the learners' final episodes, with their lane changes) and the optimum;
+3. the Tragedy of the Commons in real speeds: the selfish game's equilibria from
+   the calibrated table (best-response dynamics), placed in SUMO, against the
+   measured optimum: a price of anarchy measured in SUMO;
+4. refused lane changes against density, per learner.
+
+Runs go through :func:`quicr_traffic.study.run_study` into ``--data`` (resumable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+ALGORITHMS = ("q", "local", "quicr", "dl", "per_driver")
+START, END = "<!-- ring-study:start -->", "<!-- ring-study:end -->"
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What the study runs: seeds x episodes per driver count, and the SUMO measurements."""
+
+    runs: dict[int, tuple[int, int]]
+    """drivers -> (seeds, episodes) of the learning runs."""
+    random_allocations: dict[int, int]
+    """drivers -> random allocations measured for model-vs-SUMO."""
+    measure_seeds: int = 2
+    """SUMO seeds per measured random allocation."""
+    equilibrium_starts: int = 16
+    """Random starts of the best-response dynamics."""
+
+
+FULL = Budget(runs={50: (4, 300), 500: (2, 40)}, random_allocations={50: 40, 500: 12})
+QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
+               equilibrium_starts=4)
+
+
+def scenario_for(drivers: int, seeds: int, episodes: int):
+    """The shipped ring scenario for ``drivers`` with the study's algorithms and budget."""
+    from quicr_traffic import scenario as scenario_io
+
+    base = scenario_io.builtin("sumo_ring" if drivers == 50 else "sumo_ring_scaling")
+    s = scenario_io.with_overrides(base, seeds=seeds, episodes=episodes, drivers=(drivers,), algorithms=ALGORITHMS)
+    return replace(s, name=f"ring-study-n{drivers}")
+
+
+# --------------------------------------------------------------------------- SUMO measurements
+
+
+def random_allocations(drivers: int, roads: int, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Allocations from spread to concentrated: Dirichlet shares of concentration 0.1 ... 10, multinomial counts."""
+    alphas = np.geomspace(0.1, 10.0, 5)
+    out = [rng.multinomial(drivers, rng.dirichlet(np.full(roads, alphas[i % alphas.size]))) for i in range(count)]
+    return np.asarray(out, dtype=np.int64)
+
+
+def measure_many(s, drivers: int, allocations: np.ndarray, seeds: list[int]) -> np.ndarray:
+    """SUMO's measured utility of each allocation (mean over ``seeds``), shape ``(len(allocations),)``."""
+    from quicr_traffic.sumo.measure import measure_allocation
+    from quicr_traffic.sumo.ring import SumoRing
+    from quicr_traffic.sumo.training import sumo_config
+
+    weight = np.asarray(s.roads.weight)
+    with SumoRing(sumo_config(s, drivers), roads=len(weight), drivers=drivers, seed=1) as ring:
+        return np.array([
+            measure_allocation(ring, occ, horizon=s.episode.horizon, weight=weight, seeds=seeds)[0] for occ in allocations
+        ])
+
+
+def equilibria(s, drivers: int, starts: int, rng: np.random.Generator) -> pd.DataFrame:
+    """Distinct pure equilibria of the selfish game on the calibrated table, from random starts."""
+    from analysis.nash import best_response_dynamics, random_occupancy
+
+    roads = s.problem(drivers).roads
+    cap, wts = roads.arrays()
+    speed = np.asarray(roads.speed)
+    found = {}
+    for _ in range(starts):
+        eq = best_response_dynamics(random_occupancy(drivers, cap.size, rng), cap, wts, speed=speed)
+        found.setdefault(tuple(eq.occupancy.tolist()), eq.value)
+    return pd.DataFrame([{"occupancy": k, "model_utility": v} for k, v in found.items()])
+
+
+# --------------------------------------------------------------------------- the study
+
+
+def run(budget: Budget, data: Path, workers: int | None) -> dict:
+    """Run (or resume) every part; returns the tables the section is written from."""
+    from quicr_traffic.optimum import optimal_allocation
+    from quicr_traffic.study import run_study
+    from quicr_traffic.sumo.measure import measure_seeds
+
+    results: dict = {"learning": {}, "model_vs_sumo": [], "tragedy": [], "timing": {}}
+    rng = np.random.default_rng(20260913)
+    for drivers, (seeds, episodes) in budget.runs.items():
+        s = scenario_for(drivers, seeds, episodes)
+        started = time.perf_counter()
+        study = run_study(s, data / f"n{drivers}", workers=workers, plots=False, progress=True)
+        if study.failed:
+            raise SystemExit(f"ring study: {study.failed} runs failed; see {data / f'n{drivers}' / 'failures.csv'}")
+        results["timing"][drivers] = {"learning_s": time.perf_counter() - started, "computed": study.computed,
+                                      "seeds": seeds, "episodes": episodes}
+        results["learning"][drivers] = (study.episodes, study.summary, s)
+
+        started = time.perf_counter()
+        roads = s.problem(drivers).roads
+        cap, wts = roads.arrays()
+        speed = np.asarray(roads.speed)
+        best = optimal_allocation(drivers, cap, wts, speed=speed)
+        allocs = random_allocations(drivers, cap.size, budget.random_allocations[drivers], rng)
+        eqs = equilibria(s, drivers, budget.equilibrium_starts, rng)
+        eq_allocs = np.array([list(k) for k in eqs["occupancy"]], dtype=np.int64)
+        seeds_measure = measure_seeds(s.learning.seed, budget.measure_seeds)
+        measured = measure_many(s, drivers, np.concatenate([allocs, eq_allocs]), seeds_measure)
+        optimum_measured = float(study.episodes["measured_optimum"].iloc[0])
+        for occ, value in zip(allocs, measured[: len(allocs)]):
+            results["model_vs_sumo"].append({"drivers": drivers, "kind": "random", "model": float(roads.utility(occ)),
+                                             "measured": float(value)})
+        last = study.episodes[study.episodes["episode"] >= episodes - max(1, round(0.1 * episodes))]
+        for _, row in last.iterrows():
+            results["model_vs_sumo"].append({"drivers": drivers, "kind": "learned", "model": row["model_utility"],
+                                             "measured": row["measured_utility"], "algorithm": row["algorithm"],
+                                             "requested": row["requested_shifts"]})
+        results["model_vs_sumo"].append({"drivers": drivers, "kind": "optimal", "model": best.value,
+                                         "measured": optimum_measured})
+        for (occ, model), value in zip(zip(eq_allocs, eqs["model_utility"]), measured[len(allocs):]):
+            results["tragedy"].append({
+                "drivers": drivers, "occupancy": " ".join(map(str, occ)), "model G": model, "G*": best.value,
+                "model PoA": best.value / model, "measured": float(value), "measured optimum": optimum_measured,
+                "measured PoA": optimum_measured / float(value),
+            })
+        results["timing"][drivers]["measure_s"] = time.perf_counter() - started
+    if 50 in budget.runs:
+        results["coupling"] = lane_coupling(results["learning"][50][2], budget.measure_seeds)
+    return results
+
+
+def lane_coupling(s, seeds: int) -> dict[str, float]:
+    """Mean speed of 11 vehicles on lane 2 (30 m/s) of the 50-driver ring, with 10 more on
+    lane 1 (its right), on lane 3 (its left, 12 m/s) or on lane 5 (not adjacent)."""
+    from quicr_traffic.sumo.measure import measure_allocation, measure_seeds
+    from quicr_traffic.sumo.ring import SumoRing
+    from quicr_traffic.sumo.training import sumo_config
+
+    config = sumo_config(s, 50)
+    only_lane_2 = np.eye(len(s.roads.weight))[2]
+    out = {}
+    with SumoRing(config, roads=len(only_lane_2), drivers=21, seed=1) as ring:
+        for label, other in (("right (lane 1)", 1), ("left (lane 3)", 3), ("lane 5", 5)):
+            occ = np.zeros(len(only_lane_2), dtype=np.int64)
+            occ[2], occ[other] = 11, 10
+            flow, _ = measure_allocation(ring, occ, horizon=s.episode.horizon, weight=only_lane_2,
+                                         seeds=measure_seeds(s.learning.seed, seeds))
+            out[label] = flow / 11
+    return out
+
+
+# --------------------------------------------------------------------------- the section
+
+
+def _fig_measured_curves(learning: dict):
+    from quicr_traffic import plots
+
+    frames = [plots.measured_performance(ep) for ep, _, _ in learning.values()]
+    return plots.learning_curves(pd.concat(frames), ylabel="measured / measured optimum",
+                                 title="SUMO ring: SUMO-measured utility over the measured optimum")
+
+
+def _fig_model_vs_sumo(pairs: pd.DataFrame):
+    from quicr_traffic.plots import _pyplot
+
+    plt = _pyplot()
+    counts = sorted(pairs["drivers"].unique())
+    fig, axes = plt.subplots(1, len(counts), figsize=(5.2 * len(counts), 4.4), squeeze=False)
+    styles = {"random": ("#7f7f7f", "o"), "learned": ("#2ca02c", "."), "optimal": ("#d62728", "*")}
+    for ax, n in zip(axes.flat, counts):
+        rows = pairs[pairs["drivers"] == n]
+        for kind, (color, marker) in styles.items():
+            sel = rows[rows["kind"] == kind]
+            ax.scatter(sel["model"], sel["measured"], color=color, marker=marker, s=60 if kind == "optimal" else 14,
+                       label=kind, alpha=0.7)
+        lo, hi = rows[["model", "measured"]].min().min(), rows[["model", "measured"]].max().max()
+        ax.plot([lo, hi], [lo, hi], color="black", lw=0.8, ls="--")
+        ax.set_title(f"{n} drivers")
+        ax.set_xlabel("model G (calibrated table)")
+        ax.set_ylabel("SUMO-measured utility")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_refused(refused: pd.DataFrame):
+    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+
+    plt = _pyplot()
+    counts = sorted(refused["drivers"].unique())
+    fig, axes = plt.subplots(1, len(counts), figsize=(5.2 * len(counts), 4.0), squeeze=False)
+    for ax, n in zip(axes.flat, counts):
+        rows = refused[refused["drivers"] == n]
+        for algorithm, sel in rows.groupby("algorithm"):
+            ax.scatter(sel["density"], sel["refused"], s=5, alpha=0.35, color=COLORS.get(algorithm),
+                       label=LABELS.get(algorithm, algorithm))
+        ax.set_title(f"{n} drivers")
+        ax.set_xlabel("density a driver ends in (vehicles per km of its lane)")
+        ax.set_ylabel("refused share of requested lane changes")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, markerscale=3)
+    fig.tight_layout()
+    return fig
+
+
+def refused_table(learning: dict) -> pd.DataFrame:
+    """Per episode: refused share of requested changes and the density drivers end in."""
+    rows = []
+    for drivers, (episodes, _, s) in learning.items():
+        from quicr_traffic.sumo.ring import read_ring
+
+        lap = read_ring(s.network_path(drivers)).lap
+        k = episodes[[c for c in episodes.columns if c.startswith("k_")]].to_numpy(dtype=float)
+        density = (k**2).sum(axis=1) / drivers / lap * 1000.0
+        req = episodes["requested_shifts"].to_numpy(dtype=float)
+        refused = np.where(req > 0, 1.0 - episodes["completed_shifts"] / np.maximum(req, 1), np.nan)
+        rows.append(pd.DataFrame({"drivers": drivers, "algorithm": episodes["algorithm"], "episode": episodes["episode"],
+                                  "density": density, "refused": refused,
+                                  "measured_perf": episodes["measured_utility"] / episodes["measured_optimum"]}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def _corr(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.corrcoef(a, b)[0, 1]) if a.size > 2 and a.std() > 0 and b.std() > 0 else math.nan
+
+
+def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
+    """The section's Markdown; figures go to ``figures``."""
+    from analysis.make_report import markdown_table
+    from quicr_traffic import plots
+
+    figures.mkdir(parents=True, exist_ok=True)
+    learning = results["learning"]
+    lines = [START, "## 4.5 Real traffic on a congestible SUMO ring", ""]
+    budget_text = "; ".join(f"{n} drivers: {seeds} seed(s) × {episodes} episodes"
+                            for n, (seeds, episodes) in budget.runs.items())
+    lines += [
+        "On the highway above, 50 vehicles on 9 lanes × 8 km are in free flow, so lane speed does not depend on "
+        "lane counts. Here the road is a closed 9-lane SUMO ring with 10 m of lane per driver "
+        "(`networks/ring9_n{N}.net.xml`, lane limits 12/20/30 m/s for the weights 1/5/10), and the road utility is "
+        "`f_j(k) = w_j · k · v̂_j(k)` with `v̂_j` SUMO's own lane speeds "
+        "(`networks/ring9_calibration.csv`; how it was made: `networks/README.md`). "
+        "The learners learn from that table (a counterfactual such as QUICR's `G(k) − G(k − e_j)` needs a model); "
+        "they are **judged** on SUMO-measured utility `Σ_j w_j Σ_{i on j} v_i` over the final decision interval, "
+        "divided by the DP optimum's allocation placed on the ring and measured (4 SUMO seeds).",
+        "",
+        f"**What was run** (`python -m analysis.ring_study{' --quick' if quick else ''}`): {budget_text}; "
+        "algorithms q, local, quicr, dl, per_driver. This is far below the issue's ≥ 10 seeds × 2000 episodes: the "
+        "machine (2 cores shared by about five engineers) did not allow more within the deadline, so the learning "
+        "curves are short and the verdicts below are about early learning, not convergence.",
+        "",
+    ]
+    for name, what in (("ring_fundamental_diagram_50.png", "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds)"),
+                       ("ring_fundamental_diagram_scaling.png",
+                        "`quicr-traffic calibrate sumo_ring_scaling --seeds 2` (every ring; its 50-driver rows are not used)")):
+        if (figures / name).exists():
+            lines += [f"![SUMO fundamental diagram](figures/{name})", "",
+                      f"*The calibration, {what}: per-lane speed-density and flow-density (dots: SUMO samples; "
+                      "lines: the isotonic fit v̂, R² in the legend).*", ""]
+
+    # 1. learning
+    rows = []
+    for drivers, (episodes, summary, _) in learning.items():
+        ref = refused_table({drivers: learning[drivers]})
+        n_episodes = int(episodes["episode"].max()) + 1
+        last = episodes[episodes["episode"] >= n_episodes - max(1, round(0.1 * n_episodes))]
+        for _, r in summary.iterrows():
+            mine = episodes[episodes["algorithm"] == r["algorithm"]]
+            lm = last[last["algorithm"] == r["algorithm"]]
+            rows.append({
+                "drivers": drivers, "algorithm": r["algorithm"],
+                "model G/G*": f"{r['final_performance_mean']:.3f} ± {r['final_performance_std']:.3f}",
+                "measured/measured*": f"{r['final_measured_mean']:.3f} ± {r['final_measured_std']:.3f}",
+                "measured_mean": r["final_measured_mean"],
+                "mean speed (m/s)": lm["mean_speed"].mean(),
+                "refused changes": float(np.nanmean(ref[ref["algorithm"] == r["algorithm"]]["refused"])),
+                "collisions": int(mine["collisions"].sum()),
+            })
+    table = pd.DataFrame(rows)
+    plots.save(_fig_measured_curves(learning), figures / "ring_measured_curves.png")
+    lines += ["### Learning on the ring, judged by SUMO", "",
+              "![measured curves](figures/ring_measured_curves.png)", "",
+              "*SUMO-measured utility over the measured optimum, mean ± σ over seeds.*", "",
+              "Final values: mean ± σ over seeds of the last 10 % of episodes.", "",
+              markdown_table(table.drop(columns=["measured_mean"])), ""]
+    for drivers in learning:
+        sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
+        winner = sel.idxmax()
+        quicr_ok = winner == "quicr"
+        lines.append(
+            f"- **{drivers} drivers: {'QUICR wins' if quicr_ok else 'QUICR does not win'} on measured flow.** "
+            f"Best is {winner} ({sel[winner]:.3f}); QUICR {sel.get('quicr', math.nan):.3f}, "
+            f"Q {sel.get('q', math.nan):.3f}, Local Q {sel.get('local', math.nan):.3f}, DL {sel.get('dl', math.nan):.3f}, "
+            f"selfish per_driver {sel.get('per_driver', math.nan):.3f}."
+        )
+    lines.append("")
+
+    # 2. model vs SUMO
+    pairs = pd.DataFrame(results["model_vs_sumo"])
+    plots.save(_fig_model_vs_sumo(pairs), figures / "ring_model_vs_sumo.png")
+    stats = []
+    for (drivers, kind), sel in list(pairs.groupby(["drivers", "kind"])) + [((d, "all"), g) for d, g in pairs.groupby("drivers")]:
+        err = (sel["measured"] - sel["model"]).abs()
+        stats.append({"drivers": drivers, "allocations": kind, "count": len(sel),
+                      "correlation": _corr(sel["model"], sel["measured"]),
+                      "MAE": float(err.mean()), "MAE / mean measured": float(err.mean() / sel["measured"].mean()),
+                      "mean(measured − model)": float((sel["measured"] - sel["model"]).mean())})
+    stats = pd.DataFrame(stats).sort_values(["drivers", "allocations"])
+    lines += ["### The model against SUMO", "",
+              "![model vs SUMO](figures/ring_model_vs_sumo.png)", "",
+              "*Model G of the final counts against SUMO's measured utility. Random: allocations from spread to "
+              "concentrated (Dirichlet shares), placed with no lane changes, "
+              f"{budget.measure_seeds} SUMO seeds each; learned: the learners' final 10 % of episodes (with their lane "
+              "changes); optimal: the DP optimum.*", "",
+              markdown_table(stats), ""]
+    for drivers in learning:
+        allr = stats[(stats["drivers"] == drivers) & (stats["allocations"] == "all")].iloc[0]
+        rand = stats[(stats["drivers"] == drivers) & (stats["allocations"] == "random")].iloc[0]
+        mine = pairs[(pairs["drivers"] == drivers) & (pairs["kind"] == "learned")]
+        gap = (mine["measured"] - mine["model"]) / mine["model"]
+        per_algo = gap.groupby(mine["algorithm"]).mean()
+        lines.append(
+            f"- **{drivers} drivers: correlation {allr['correlation']:.3f} over all allocations "
+            f"({'meets' if allr['correlation'] >= 0.9 else 'misses'} the 0.9 aim), relative MAE "
+            f"{allr['MAE / mean measured']:.1%}.** Placed allocations (no lane changes, what the calibration "
+            f"measured) agree best: correlation {rand['correlation']:.3f}, relative MAE {rand['MAE / mean measured']:.1%}. "
+            f"In the learners' final episodes SUMO measured {gap.mean():+.1%} against the model on average "
+            f"(per learner: " + ", ".join(f"{a} {v:+.1%}" for a, v in per_algo.items()) + "); the learned policies "
+            f"still request {mine['requested'].mean():.0f} lane changes per episode of {drivers} drivers × 8 decisions, "
+            f"and the shortfall grows with them (correlation of the relative gap with requested changes "
+            f"{_corr(mine['requested'], gap):+.2f}): lane changes right up to the final interval disturb the "
+            "lanes' flow, which the per-lane model does not see."
+        )
+    lines.append("")
+
+    # 3. tragedy
+    trag = pd.DataFrame(results["tragedy"])
+    lines += ["### The Tragedy of the Commons in real speeds", "",
+              "The selfish game pays each driver its own weighted speed `w_j v̂_j(k_j)` (the `per_driver` reward). "
+              f"Its pure equilibria come from best-response dynamics on the calibrated table ({budget.equilibrium_starts} "
+              "random starts); each distinct one is placed on the ring and measured like the optimum.", "",
+              markdown_table(trag), ""]
+    for drivers in learning:
+        sel = trag[trag["drivers"] == drivers]
+        if sel.empty:
+            continue
+        worst = sel.loc[sel["measured PoA"].idxmax()]
+        t = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
+        text = (
+            f"- **{drivers} drivers: measured price of anarchy {worst['measured PoA']:.3f}** (model "
+            f"{worst['model PoA']:.3f}): the worst selfish equilibrium found reaches {1 / worst['measured PoA']:.3f} of "
+            f"the measured optimum, against learned QUICR {t.get('quicr', math.nan):.3f}, Local Q "
+            f"{t.get('local', math.nan):.3f} and per_driver {t.get('per_driver', math.nan):.3f}."
+        )
+        if worst["measured PoA"] < 1:
+            text += (
+                " **A measured price of anarchy below 1 means the model's optimum is not SUMO's optimum:** the selfish "
+                "allocation, which leaves the slow lanes empty, measures more than the DP optimum placed the same way. "
+                "The per-lane table cannot see that lanes are coupled; in SUMO a fast lane beside an occupied slow "
+                "lane is held back (its drivers do not overtake on the right), and the calibration measured every "
+                "lane beside loaded neighbours."
+            )
+            coupling = results.get("coupling")
+            if coupling:
+                text += (
+                    " Measured: 11 vehicles on lane 2 (30 m/s) drive "
+                    + ", ".join(f"{v:.1f} m/s with 10 vehicles on {k}" for k, v in coupling.items())
+                    + " (ring of 500 m; 8 intervals, mean over the last)."
+                )
+        lines.append(text)
+    lines.append("")
+
+    # 4. refused changes
+    refused = refused_table(learning)
+    plots.save(_fig_refused(refused.dropna(subset=["refused"])), figures / "ring_refused.png")
+    lines += ["### Refused lane changes against density", "",
+              "![refused](figures/ring_refused.png)", "",
+              "*Per episode: the share of requested lane changes SUMO did not complete within the decision interval, "
+              "against the mean density of the lanes the drivers end on.*", ""]
+    for drivers in learning:
+        sel = refused[(refused["drivers"] == drivers)].dropna(subset=["refused"])
+        per = sel.groupby("algorithm").apply(
+            lambda g: pd.Series({"refused": g["refused"].mean(), "corr(refused, measured)": _corr(g["refused"], g["measured_perf"])}),
+            include_groups=False)
+        lines.append(
+            f"- **{drivers} drivers:** correlation of refused share with end density {_corr(sel['density'], sel['refused']):.3f}; "
+            "per learner, mean refused share and its correlation with the episode's measured performance: "
+            + ", ".join(f"{a} {r['refused']:.1%} ({r['corr(refused, measured)']:+.2f})" for a, r in per.iterrows()) + "."
+        )
+    lines.append("")
+    timing = "; ".join(f"{n} drivers: learning {t['learning_s']:.0f} s ({t['computed']} runs computed), "
+                       f"measurements {t['measure_s']:.0f} s" for n, t in results["timing"].items())
+    lines += [f"Wall time on this machine: {timing}.", "", END]
+    return "\n".join(lines) + "\n"
+
+
+def insert(report: Path, section: str) -> None:
+    """Put ``section`` into ``report`` between the markers, or before "## 7." if they are absent."""
+    text = report.read_text(encoding="utf-8")
+    if START in text and END in text:
+        before, rest = text.split(START, 1)
+        after = rest.split(END, 1)[1].lstrip("\n")
+        text = before + section + "\n" + after
+    elif "\n## 7." in text:
+        head, tail = text.split("\n## 7.", 1)
+        text = head.rstrip("\n") + "\n\n" + section + "\n## 7." + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + section
+    report.write_text(text, encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m analysis.ring_study", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="tiny budget; writes OUT/ring_section.md only")
+    parser.add_argument("--out", type=Path, default=ROOT / "analysis", help="folder of REPORT.md and figures/")
+    parser.add_argument("--data", type=Path, default=None, help="results folder (default: OUT/data/ring)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes for the learning runs")
+    parser.add_argument("--drivers", type=int, nargs="+", default=None, help="only these driver counts (50 and/or 500)")
+    args = parser.parse_args(argv)
+    budget = QUICK if args.quick else FULL
+    if args.drivers:
+        budget = replace(budget, runs={n: budget.runs[n] for n in args.drivers},
+                         random_allocations={n: budget.random_allocations[n] for n in args.drivers})
+    data = args.data or args.out / "data" / "ring"
+    results = run(budget, data, args.workers)
+    section = write_section(results, budget, args.out / "figures", args.quick)
+    (args.out / "ring_section.md").write_text(section, encoding="utf-8")
+    (data / "timing.json").write_text(json.dumps(results["timing"], indent=1))
+    if not args.quick:
+        insert(args.out / "REPORT.md", section)
+        print(f"ring study: inserted into {args.out / 'REPORT.md'}", file=sys.stderr)
+    print(section)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

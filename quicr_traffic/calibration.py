@@ -1,0 +1,270 @@
+"""Calibrated road speeds: SUMO's measured ``v_j(k)`` as a table the reward layer reads.
+
+``quicr-traffic calibrate`` (:mod:`quicr_traffic.sumo.calibrate`) measures the
+mean speed of each lane of a ring with ``k`` agent vehicles on it. This module
+holds the part that needs no SUMO: fitting a curve ``v̂_j(k)`` to those
+measurements, writing and reading the calibration table, and checking that a
+table fits a scenario. The abstract model can therefore run on a calibrated
+table without SUMO installed.
+
+The fit is **isotonic regression**: the non-increasing function of ``k`` closest
+in least squares to the measured speeds (pool-adjacent-violators on the
+per-``k`` means, weighted by sample counts), linearly interpolated between the
+measured ``k``. It assumes only that adding a vehicle to a lane never makes it
+faster, which is the fundamental diagram's one law; its R² against the raw
+samples is reported per lane. The road utility is then
+``f_j(k) = w_j k v̂_j(k)`` (:func:`quicr_traffic.rewards.reward_tables`).
+
+The table file (CSV) has one row per ``(drivers, lane, k)`` for ``k = 0 ..
+drivers + 1`` with the fitted ``speed`` and the provenance columns
+``sumo_version``, ``network``, ``network_digest`` and ``seeds``. ``k = 0`` and
+``k = drivers + 1`` repeat the nearest fitted value: ``f_j(0) = 0`` whatever the
+speed, and the ``dl`` counterfactual reads column ``drivers + 1`` only on a
+driver's own road, where its value is discarded.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from quicr_traffic.errors import ConfigError
+
+#: Columns of a calibration table file, in order.
+TABLE_COLUMNS: Final = ("drivers", "lane", "k", "speed", "speed_mean", "samples", "r2",
+                        "sumo_version", "network", "network_digest", "seeds")
+
+
+def isotonic_decreasing(y: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
+    """Weighted least-squares non-increasing fit of ``y`` (pool adjacent violators).
+
+    Args:
+        y: values in order of increasing ``k``, shape ``(p,)``.
+        weight: positive weight of each value (e.g. its sample count), shape ``(p,)``.
+
+    Returns:
+        The fitted values, shape ``(p,)``, non-increasing.
+    """
+    values: list[float] = []
+    weights: list[float] = []
+    sizes: list[int] = []
+    for v, w in zip(np.asarray(y, dtype=np.float64), np.asarray(weight, dtype=np.float64)):
+        values.append(float(v))
+        weights.append(float(w))
+        sizes.append(1)
+        # A block that rises above the one before it violates "non-increasing": merge them.
+        while len(values) > 1 and values[-1] > values[-2]:
+            w2 = weights[-1] + weights[-2]
+            values[-2] = (values[-1] * weights[-1] + values[-2] * weights[-2]) / w2
+            weights[-2] = w2
+            sizes[-2] += sizes[-1]
+            del values[-1], weights[-1], sizes[-1]
+    return np.repeat(values, sizes)
+
+
+@dataclass(frozen=True)
+class SpeedFit:
+    """The fitted speed curve of one lane.
+
+    Attributes:
+        speed: ``v̂(k)`` for ``k = 0 .. drivers + 1``, m/s, shape ``(drivers + 2,)``.
+        mean: measured mean speed per ``k`` (NaN where not measured), same shape.
+        samples: measurements per ``k``, same shape.
+        r2: coefficient of determination of ``v̂`` against the raw samples.
+        r2_flow: the same for flow ``k v̂(k)`` against ``k v``.
+    """
+
+    speed: NDArray[np.float64]
+    mean: NDArray[np.float64]
+    samples: NDArray[np.int64]
+    r2: float
+    r2_flow: float
+
+
+def fit_speed(k: ArrayLike, speed: ArrayLike, drivers: int) -> SpeedFit:
+    """Fit ``v̂(k)`` on ``0 .. drivers + 1`` to measured ``(k, speed)`` samples of one lane.
+
+    Args:
+        k: vehicle count of each sample, ints in ``[1, drivers]``, shape ``(s,)``.
+        speed: the lane's measured mean speed in that sample, m/s, shape ``(s,)``.
+        drivers: the largest count the table must cover.
+
+    Raises:
+        ConfigError: no samples, or counts outside ``[1, drivers]``.
+    """
+    k = np.asarray(k, dtype=np.int64)
+    v = np.asarray(speed, dtype=np.float64)
+    if k.size == 0:
+        raise ConfigError("fit_speed: no samples")
+    if k.min() < 1 or k.max() > drivers:
+        raise ConfigError(f"fit_speed: counts must lie in [1, {drivers}], got {int(k.min())}..{int(k.max())}")
+    samples = np.bincount(k, minlength=drivers + 2)
+    sums = np.bincount(k, weights=v, minlength=drivers + 2)
+    measured = np.flatnonzero(samples)
+    mean = np.full(drivers + 2, np.nan)
+    mean[measured] = sums[measured] / samples[measured]
+    fitted = isotonic_decreasing(mean[measured], samples[measured])
+    grid = np.arange(drivers + 2)
+    # Interpolate between measured counts; hold the end values beyond them.
+    table = np.interp(grid, measured, fitted)
+    resid = v - table[k]
+    r2 = _r2(v, resid)
+    r2_flow = _r2(k * v, k * resid)
+    return SpeedFit(speed=table, mean=mean, samples=samples, r2=r2, r2_flow=r2_flow)
+
+
+def _r2(y: NDArray[np.float64], resid: NDArray[np.float64]) -> float:
+    total = float(np.sum((y - y.mean()) ** 2))
+    return 1.0 - float(np.sum(resid**2)) / total if total > 0 else float("nan")
+
+
+def underwood_fit(k: ArrayLike, speed: ArrayLike) -> tuple[float, float, float]:
+    """Least-squares fit of Underwood's ``v = v_f exp(-k / k_c)`` (the seed's model) in log space.
+
+    Returns:
+        ``(v_f, k_c, r2)`` with ``r2`` of the fitted speeds against the samples (in m/s);
+        ``k_c`` is ``inf`` when speed does not fall with ``k``.
+    """
+    k = np.asarray(k, dtype=np.float64)
+    v = np.asarray(speed, dtype=np.float64)
+    keep = v > 0
+    slope, intercept = np.polyfit(k[keep], np.log(v[keep]), 1)
+    v_f = float(np.exp(intercept))
+    k_c = float(-1.0 / slope) if slope < 0 else float("inf")
+    return v_f, k_c, _r2(v, v - v_f * np.exp(-k / k_c))
+
+
+# --------------------------------------------------------------------------- the table file
+
+
+def network_digest(network: str | Path) -> str:
+    """SHA-256 (first 16 hex digits) of a ``.net.xml`` without its comments.
+
+    netconvert writes the build time into a comment, so a rebuilt but otherwise
+    identical network keeps its digest.
+    """
+    text = Path(network).read_text(encoding="utf-8")
+    body = re.sub(r"<!--.*?-->", "", text, flags=re.S)
+    return hashlib.sha256(body.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibration table read from its CSV.
+
+    Attributes:
+        path: the file.
+        lanes: number of lanes ``m``.
+        speeds: drivers -> ``v̂_j(k)``, shape ``(m, drivers + 2)``, m/s.
+        digests: drivers -> network digest the table was measured on.
+        networks: drivers -> network file name.
+        sumo_version: SUMO's version string.
+        seeds: the SUMO seeds, as written (``"0 1 2"``).
+    """
+
+    path: Path
+    lanes: int
+    speeds: dict[int, NDArray[np.float64]]
+    digests: dict[int, str]
+    networks: dict[int, str]
+    sumo_version: str
+    seeds: str
+
+    @property
+    def drivers(self) -> tuple[int, ...]:
+        """The calibrated driver counts, ascending."""
+        return tuple(sorted(self.speeds))
+
+    def speed_table(self, drivers: int) -> NDArray[np.float64]:
+        """``v̂_j(k)`` for ``k = 0 .. drivers + 1``, shape ``(m, drivers + 2)``.
+
+        Raises:
+            ConfigError: ``drivers`` was not calibrated.
+        """
+        if drivers not in self.speeds:
+            raise ConfigError(
+                f"calibration {str(self.path)!r} covers drivers {list(self.drivers)}, not {drivers}; "
+                "run quicr-traffic calibrate on this scenario"
+            )
+        return self.speeds[drivers]
+
+    def check(self, lanes: int, drivers: tuple[int, ...], digests: dict[int, str] | None = None) -> None:
+        """Check the table against a scenario: lane count, driver counts and (SUMO) networks.
+
+        Raises:
+            ConfigError: one line naming what does not match.
+        """
+        where = f"calibration {str(self.path)!r}"
+        if lanes != self.lanes:
+            raise ConfigError(f"{where} has {self.lanes} lanes, the scenario {lanes} roads")
+        missing = [n for n in drivers if n not in self.speeds]
+        if missing:
+            raise ConfigError(f"{where} covers drivers {list(self.drivers)}, not {missing}; recalibrate")
+        for n, digest in (digests or {}).items():
+            if self.digests[n] != digest:
+                raise ConfigError(
+                    f"{where} was measured on network {self.networks[n]!r} (digest {self.digests[n]}), "
+                    f"not on the scenario's network for {n} drivers (digest {digest}); recalibrate"
+                )
+
+
+def load_calibration(path: str | Path) -> Calibration:
+    """Read and check a calibration table file (cached per path and modification time).
+
+    Raises:
+        ConfigError: a one-line message when the file is missing, is not a
+            calibration table, or is incomplete.
+    """
+    path = Path(path)
+    try:
+        stat = path.stat()
+    except OSError:
+        raise ConfigError(f"calibration file {str(path)!r} not found; create it with quicr-traffic calibrate") from None
+    return _load(path.resolve(), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _load(path: Path, mtime: int, size: int) -> Calibration:
+    import pandas as pd  # pandas only where a table is read
+
+    where = f"calibration file {str(path)!r}"
+    try:
+        table = pd.read_csv(path)
+    except Exception as exc:  # pandas raises many types on a malformed file
+        raise ConfigError(f"{where} is not a readable CSV ({type(exc).__name__}: {exc})") from None
+    missing = [c for c in TABLE_COLUMNS if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{where} lacks the column(s) {missing}; expected a table written by quicr-traffic calibrate")
+    if table.empty:
+        raise ConfigError(f"{where} holds no rows")
+    speed = pd.to_numeric(table["speed"], errors="coerce")
+    if speed.isna().any() or not np.all(np.isfinite(speed)) or (speed < 0).any():
+        raise ConfigError(f"{where}: column 'speed' must hold finite speeds >= 0 m/s")
+    for column in ("drivers", "lane", "k"):
+        values = pd.to_numeric(table[column], errors="coerce")
+        if values.isna().any() or (values != values.round()).any() or (values < 0).any():
+            raise ConfigError(f"{where}: column {column!r} must hold whole numbers >= 0")
+        table[column] = values.astype(np.int64)
+    if (table["k"] > table["drivers"] + 1).any() or (table["drivers"] < 1).any():
+        raise ConfigError(f"{where}: every row needs drivers >= 1 and k in 0..drivers + 1")
+    lanes = int(table["lane"].max()) + 1
+    speeds, digests, networks = {}, {}, {}
+    for n, rows in table.groupby("drivers"):
+        n = int(n)
+        grid = np.full((lanes, n + 2), np.nan)
+        grid[rows["lane"].to_numpy(dtype=np.int64), rows["k"].to_numpy(dtype=np.int64)] = rows["speed"].to_numpy()
+        if np.isnan(grid).any() or len(rows) != lanes * (n + 2):
+            raise ConfigError(f"{where}: drivers {n} must have one row per lane 0..{lanes - 1} and k 0..{n + 1}")
+        grid.setflags(write=False)
+        speeds[n] = grid
+        digests[n] = str(rows["network_digest"].iloc[0])
+        networks[n] = str(rows["network"].iloc[0])
+    return Calibration(path=path, lanes=lanes, speeds=speeds, digests=digests, networks=networks,
+                       sumo_version=str(table["sumo_version"].iloc[0]), seeds=str(table["seeds"].iloc[0]))

@@ -1,0 +1,72 @@
+"""Allocations placed on the SUMO ring and measured: the SUMO side of "model against SUMO".
+
+An allocation (drivers per lane, shape ``(m,)``) is inserted on the ring with no
+lane changes, driven for ``horizon`` decision intervals (an episode's length),
+and its utility ``sum_j w_j sum_{i on lane j} v_i`` is averaged over the final
+interval, exactly as an episode's ``measured_utility``. The DP optimum measured
+this way is the ``measured_optimum`` of every episode of a (scenario, drivers).
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from quicr_traffic.rewards import measured_utility
+from quicr_traffic.sumo.ring import SumoRing
+
+#: SUMO seeds per measured allocation (its value is their mean).
+MEASURE_SEEDS: Final = 4
+#: Spawn-key component of the measuring seeds, apart from the learners' and episodes' streams.
+_MEASURE_STREAM = 0x0971
+
+
+def measure_seeds(run_seed: int, count: int = MEASURE_SEEDS) -> list[int]:
+    """SUMO seeds for measuring allocations, derived from the run seed alone (not the trial)."""
+    sequence = np.random.SeedSequence(entropy=int(run_seed), spawn_key=(_MEASURE_STREAM,))
+    return [int(x) for x in sequence.generate_state(count, dtype=np.uint32) >> 1]
+
+
+def measure_allocation(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, weight: ArrayLike,
+                       seeds: list[int]) -> tuple[float, np.ndarray]:
+    """Place ``occupancy`` on the ring, drive ``horizon`` intervals, measure the last one.
+
+    Args:
+        ring: an open ring with ``sum(occupancy)`` agents.
+        occupancy: drivers per lane, shape ``(m,)``.
+        horizon: decision intervals to drive, >= 1.
+        weight: ``w_j``, shape ``(m,)``.
+        seeds: SUMO seeds; one episode each.
+
+    Returns:
+        ``(mean measured utility over seeds, per-seed values)``.
+    """
+    lanes = np.repeat(np.arange(len(occupancy)), np.asarray(occupancy, dtype=np.int64))
+    values = []
+    for seed in seeds:
+        ring.reset(lanes, episode_seed=seed)
+        for t in range(horizon):
+            ring.step(lanes, measure=t == horizon - 1)
+        values.append(measured_utility(ring.last_flow, weight))
+    per_seed = np.asarray(values)
+    return float(per_seed.mean()), per_seed
+
+
+# The measured optimum depends only on the network, the timing, the allocation and
+# the seeds, and measuring it costs a few episodes; a worker process that runs
+# several runs of one (scenario, drivers) measures it once. The key holds every
+# input, so a hit returns exactly what a new measurement would.
+_OPTIMUM_CACHE: dict[tuple, float] = {}
+
+
+def measured_optimum(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, weight: ArrayLike,
+                     seeds: list[int]) -> float:
+    """:func:`measure_allocation` of the DP optimum, cached per process on all its inputs."""
+    c = ring.config
+    key = (ring.ring.digest, c.decision_interval, c.lane_change_duration, c.step_length,
+           tuple(int(x) for x in occupancy), int(horizon), tuple(float(w) for w in weight), tuple(seeds))
+    if key not in _OPTIMUM_CACHE:
+        _OPTIMUM_CACHE[key] = measure_allocation(ring, occupancy, horizon=horizon, weight=weight, seeds=seeds)[0]
+    return _OPTIMUM_CACHE[key]
