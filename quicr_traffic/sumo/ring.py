@@ -33,7 +33,7 @@ import numpy as np
 
 from quicr_traffic.calibration import network_digest
 from quicr_traffic.errors import ConfigError, SimulatorError
-from quicr_traffic.sumo._deps import import_sumolib
+from quicr_traffic.sumo._deps import import_libsumo, import_sumolib, import_traci
 from quicr_traffic.sumo.config import SumoConfig
 from quicr_traffic.sumo.highway import AGENT_LANE_CHANGE_MODE, StepResult, SumoHighway, _as_int, _as_lanes
 
@@ -194,6 +194,9 @@ class SumoRing(SumoHighway):
             )
         super().__init__(config, roads=roads, drivers=drivers, seed=seed, use_traci=use_traci)
         self._ring_lanes = list(self._ring.lane_index.items())
+        constants = (import_libsumo() if self._backend == "libsumo" else import_traci()).constants
+        self._lane_vars = (constants.LAST_STEP_VEHICLE_ID_LIST, constants.LAST_STEP_VEHICLE_NUMBER,
+                           constants.LAST_STEP_MEAN_SPEED)
         laps = math.ceil(_ROUTE_METRES / self._ring.lap)
         self._routes = {"ab": ["ab", "ba"] * laps, "ba": ["ba", "ab"] * laps}
         self._flow_sum = np.zeros(self._roads)
@@ -251,6 +254,10 @@ class SumoRing(SumoHighway):
                                 departPos=f"{front:.2f}", departSpeed="0")
                 api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
             api.simulation.subscribe(self._sim_vars)
+            # One subscription per lane: reading every lane (both edges and the junction
+            # lanes, 4 x lanes ids) then costs one call per read instead of one per lane.
+            for lane_id, _ in self._ring_lanes:
+                api.lane.subscribe(lane_id, self._lane_vars)
             api.simulationStep()
             settle = 0
             while api.vehicle.getIDCount() < self._drivers and settle < self._steps:
@@ -277,12 +284,13 @@ class SumoRing(SumoHighway):
 
     def _read_lanes(self) -> None:
         """Update lanes and presence from both edges and the junction lanes."""
-        get_ids = self._api.lane.getLastStepVehicleIDs
+        results = self._api.lane.getAllSubscriptionResults()
+        ids_var = self._lane_vars[0]
         index_get = self._index.get
         lanes, present = self._lanes, self._present
         present[:] = False
         for lane_id, j in self._ring_lanes:
-            rows = [r for r in map(index_get, get_ids(lane_id)) if r is not None]
+            rows = [r for r in map(index_get, results[lane_id][ids_var]) if r is not None]
             if rows:
                 lanes[rows] = j
                 present[rows] = True
@@ -292,12 +300,14 @@ class SumoRing(SumoHighway):
     def _sample_flow(self) -> None:
         # Sum of speeds per lane index = mean speed x vehicle count, over both edges
         # and the junction lanes; every vehicle on the ring is an agent.
-        lane = self._api.lane
+        results = self._api.lane.getAllSubscriptionResults()
+        _, count_var, speed_var = self._lane_vars
         flow = self._flow_sum
         for lane_id, j in self._ring_lanes:
-            count = lane.getLastStepVehicleNumber(lane_id)
+            values = results[lane_id]
+            count = values[count_var]
             if count and j < self._roads:
-                flow[j] += lane.getLastStepMeanSpeed(lane_id) * count
+                flow[j] += values[speed_var] * count
         self._samples += 1
 
     def step(self, target_lanes: np.ndarray, *, measure: bool = False) -> StepResult:
