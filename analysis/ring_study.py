@@ -93,7 +93,7 @@ def measure_many(s, drivers: int, allocations: np.ndarray, seeds: list[int]) -> 
 
 def equilibria(s, drivers: int, starts: int, rng: np.random.Generator) -> pd.DataFrame:
     """Distinct pure equilibria of the selfish game on the calibrated table, from random starts."""
-    from analysis.nash import best_response_dynamics, random_occupancy
+    from quicr_traffic.equilibrium import best_response_dynamics, random_occupancy
 
     roads = s.problem(drivers).roads
     cap, wts = roads.arrays()
@@ -464,6 +464,13 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                        for n, t in results["timing"].items())
     lines += [f"Wall time on this machine: {timing}.", "", END]
     return "\n".join(lines) + "\n"
+
+
+def report_section(out: Path, quick: bool, workers: int | None) -> str:
+    """The section as ``python -m analysis`` includes it: the full (or quick) budget, data in ``out/data/ring``."""
+    budget = QUICK if quick else FULL
+    results = run(budget, out / "data" / "ring", workers)
+    return write_section(results, budget, out / "figures", quick)
 
 
 def insert(report: Path, section: str) -> None:

@@ -29,11 +29,17 @@ def _positive_int(text: str) -> int:
 
 
 def _int_list(text: str) -> tuple[int, ...]:
-    return tuple(_positive_int(part) for part in text.split(",") if part.strip())
+    parts = text.split(",")
+    if any(not part.strip() for part in parts):
+        raise argparse.ArgumentTypeError(f"expected integers >= 1 separated by commas, with no empty item; got {text!r}")
+    return tuple(_positive_int(part) for part in parts)
 
 
 def _name_list(text: str) -> tuple[str, ...]:
-    return tuple(part.strip() for part in text.split(",") if part.strip())
+    parts = [part.strip() for part in text.split(",")]
+    if any(not part for part in parts):
+        raise argparse.ArgumentTypeError(f"expected names separated by commas, with no empty item; got {text!r}")
+    return tuple(parts)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,6 +69,17 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("directory", type=Path)
     plot.add_argument("--svg", action="store_true", help="also write SVG")
 
+    analyze = sub.add_parser(
+        "analyze", help="Tragedy-of-the-Commons analysis of a results directory (occupancy, equilibria, alignment)")
+    analyze.add_argument("directory", type=Path)
+    analyze.add_argument("--starts", type=_positive_int, default=100,
+                         help="random starts of best-response dynamics per reward game (default 100)")
+    analyze.add_argument("--alignment-episodes", type=_positive_int, default=200,
+                         help="episodes sampled per policy for alignment and sensitivity (default 200)")
+    analyze.add_argument("--learned", action="store_true",
+                         help="also measure alignment on each learner's own (retrained) policy")
+    analyze.add_argument("--no-plots", action="store_true", help="skip the figures")
+
     cal = sub.add_parser("calibrate", help="SUMO ring scenarios: measure every lane's speed v_j(k) and fit the road utility")
     cal.add_argument("scenario", help="scenario file, or a built-in name (e.g. sumo_ring)")
     cal.add_argument("--out", type=Path, default=None, help="output folder (default: calibration/<scenario name>)")
@@ -81,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "analyze":
+            return _analyze(args)
         if args.command == "calibrate":
             return _calibrate(args)
         return _scenarios()
@@ -94,20 +113,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _load_scenario(arg: str | None, *, calibration: bool = True):
-    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.scenario import load_scenario
 
-    if arg is None:
-        return scenario_io.builtin(scenario_io.DEFAULT_SCENARIO)
-    path = Path(arg)
-    if path.suffix == ".toml" or path.exists() or "/" in arg:
-        if not path.exists() and path.stem in {p.stem for p in scenario_io.builtin_paths()}:
-            raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
-        return scenario_io.load(path, calibration=calibration)
-    if not calibration:
-        for builtin_path in scenario_io.builtin_paths():
-            if builtin_path.stem == arg:
-                return scenario_io.load(builtin_path, calibration=False)
-    return scenario_io.builtin(arg)
+    return load_scenario(arg, calibration=calibration)
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -134,6 +142,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.road import DEFAULT_CAPACITY
     from quicr_traffic.study import run_study
 
     s = scenario_io.with_overrides(
@@ -145,6 +154,13 @@ def _run(args: argparse.Namespace) -> int:
     workers = 1 if args.gui else args.workers
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
                       plots=not args.no_plots)
+    # After the study, so that an error before it stays the only line printed. The default road
+    # set's scaling is documented; a user's own capacities being rescaled can surprise.
+    if (s.roads.scale_capacity and s.roads.capacity != DEFAULT_CAPACITY
+            and any(n != s.roads.reference_drivers for n in s.drivers.count)):
+        print(f"note: [roads] scale_capacity = true: capacities are multiplied by drivers / "
+              f"{s.roads.reference_drivers} (the seed's scaling); set it to false to use them as given",
+              file=sys.stderr)
     if study.skipped:
         print(f"{_runs(study.skipped)} already finished in {out}, not recomputed", file=sys.stderr)
     print(_summary_text(study.summary))
@@ -189,13 +205,23 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _analyze(args: argparse.Namespace) -> int:
+    from quicr_traffic.analyze import analyze, report_text
+
+    result = analyze(args.directory, starts=args.starts, alignment_episodes=args.alignment_episodes,
+                     learned_policies=args.learned, plots=not args.no_plots)
+    print(report_text(result))
+    return 0
+
+
 def _scenarios() -> int:
     from quicr_traffic import scenario as scenario_io
 
+    print(f"{'name':<18} {'model':<9} {'kind':<12} {'drivers':<22} description")
     for path in scenario_io.builtin_paths():
         s = scenario_io.load(path)
         counts = ",".join(str(n) for n in s.drivers.count)
-        print(f"{path.stem:<18} {s.model:<9} {s.episode.kind:<12} drivers={counts:<22} {path}")
+        print(f"{path.stem:<18} {s.model:<9} {s.episode.kind:<12} {counts:<22} {scenario_io.description(path)}")
     return 0
 
 

@@ -13,8 +13,8 @@ from typing import Final
 import numpy as np
 import pandas as pd
 
-#: One colour per algorithm, the same in every figure.
-COLORS: Final = {"q": "#1f77b4", "local": "#d62728", "quicr": "#2ca02c", "dl": "#ff7f0e", "per_driver": "#9467bd"}
+#: One colour per algorithm, the same in every figure: the colour-blind-safe Okabe-Ito palette.
+COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7"}
 LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "Selfish share"}
 
 
@@ -120,6 +120,35 @@ def standard_figures(
     if summary["drivers"].nunique() > 1:
         written += save(scaling(summary, title=title), Path(out) / "scaling.png", svg=svg)
     return written
+
+
+def occupancy_against_capacity(occupancy: pd.DataFrame, *, title: str | None = None):
+    """Final drivers per road over its capacity, one bar group per road, the optimum as a marker.
+
+    Args:
+        occupancy: rows of :func:`quicr_traffic.analyze.analyze` for one driver count
+            (columns ``algorithm, road, weight, capacity, final_k, optimum_k``).
+    """
+    plt = _pyplot()
+    algorithms = sorted(occupancy["algorithm"].unique())
+    roads = np.sort(occupancy["road"].unique())
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * roads.size + 2), 4.0))
+    width = 0.8 / max(1, len(algorithms))
+    for i, algorithm in enumerate(algorithms):
+        rows = occupancy[occupancy["algorithm"] == algorithm].groupby("road")[["final_k", "capacity"]].mean()
+        ax.bar(roads - 0.4 + (i + 0.5) * width, rows["final_k"] / rows["capacity"], width,
+               color=COLORS.get(algorithm), label=LABELS.get(algorithm, algorithm))
+    first = occupancy.drop_duplicates("road").set_index("road").loc[roads]
+    ax.plot(roads, first["optimum_k"] / first["capacity"], "k_", markersize=22, mew=2, label="optimum")
+    ax.axhline(1.0, color="grey", ls=":", lw=1)
+    ax.set_xticks(roads, [f"{j}\nw={w:g}\nc={c:.3g}" for j, w, c in zip(roads, first["weight"], first["capacity"])],
+                  fontsize=8)
+    ax.set_ylabel("final drivers / capacity  k_j / c_j")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=9)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
 
 
 def measured_performance(episodes: pd.DataFrame) -> pd.DataFrame | None:

@@ -216,13 +216,44 @@ def loads(text: str, *, source: Path | None = None, calibration: bool = True) ->
         raise ScenarioError(f"{where}: {exc}") from None
 
 
-def builtin(name: str) -> Scenario:
+def builtin(name: str, *, calibration: bool = True) -> Scenario:
     """A scenario shipped with the package (``traffic_50``, ``traffic_scaling``, ...)."""
     for path in builtin_paths():
         if path.stem == name:
-            return load(path)
+            return load(path, calibration=calibration)
     names = ", ".join(sorted(p.stem for p in builtin_paths()))
     raise ScenarioError(f"no built-in scenario {name!r}; the built-ins are: {names}")
+
+
+def load_scenario(scenario: str | Path | None = None, *, calibration: bool = True) -> Scenario:
+    """A scenario by built-in name or file path; ``None`` gives the default (``traffic_50``).
+
+    A string that ends in ``.toml``, contains a ``/`` or names an existing file is read
+    as a file; any other string is a built-in name. ``calibration=False``: as :func:`load`.
+
+    Raises:
+        ScenarioError: no such file or built-in, or an invalid scenario.
+    """
+    if scenario is None:
+        return builtin(DEFAULT_SCENARIO)
+    path = Path(scenario)
+    text = str(scenario)
+    if isinstance(scenario, Path) or path.suffix == ".toml" or path.exists() or "/" in text:
+        if not path.exists() and path.stem in {p.stem for p in builtin_paths()}:
+            raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
+        return load(path, calibration=calibration)
+    return builtin(text, calibration=calibration)
+
+
+def description(path: str | Path) -> str:
+    """A scenario file's one-line description: its first comment line (``""`` if it has none)."""
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            return stripped.lstrip("#").strip()
+        if stripped:
+            return ""
+    return ""
 
 
 def builtin_paths() -> list[Path]:

@@ -58,8 +58,6 @@ from quicr_traffic.rewards import (
     agent_rewards,
     driver_rewards,
     occupancy,
-    reward_tables,
-    system_utility,
 )
 from quicr_traffic.road import RoadProblem, start_roads
 
@@ -261,7 +259,7 @@ def deviation_effects(
         if dev is not None:
             _validate_deviations(name, dev, (episodes, n), horizon, problem.actions)
     cap, wts = problem.roads.arrays()
-    tables = reward_tables(n, cap, wts)
+    tables = problem.roads.tables(n)  # the problem's own table (exponential or calibrated)
     wanted = tuple(dict.fromkeys(("global",) + tuple(schemes)))  # G is the global scheme's reward
 
     final, prev = roads[..., horizon], roads[..., horizon - 1]
@@ -389,8 +387,7 @@ def random_policy_episodes(problem: RoadProblem, episodes: int, rng: np.random.G
     actions = rng.integers(0, problem.actions, size=(episodes, n, horizon)).astype(np.int64)
     for t in range(horizon):
         roads[..., t + 1] = problem.next_road[roads[..., t], actions[..., t]]
-    cap, wts = problem.roads.arrays()
-    g = system_utility(occupancy(roads[..., horizon], m), cap, wts)
+    g = problem.roads.utility(occupancy(roads[..., horizon], m))
     return EpisodeSample(
         roads=roads, actions=actions, trial=np.zeros(episodes, dtype=np.int64), global_reward=g,
         optimum=_episode_optima(problem, roads),
@@ -438,8 +435,7 @@ def sample_learned_episodes(
     if rng is None:
         rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(PLAY_STREAM,)))
     n, horizon, m = problem.drivers, problem.horizon, problem.m
-    cap, wts = problem.roads.arrays()
-    tables = reward_tables(n, cap, wts)
+    tables = problem.roads.tables(n)
     code = SCHEME_CODES[scheme]
     per_trial = samples // seeds + (np.arange(seeds) < samples % seeds)
     trial = np.repeat(np.arange(seeds, dtype=np.int64), per_trial)
@@ -450,7 +446,7 @@ def sample_learned_episodes(
         episode = play_episode(result.q[tr].copy(), rng.random((n, horizon + 1)), problem, config, code, tables)
         roads[e], actions[e], occ[e] = episode.roads, episode.actions, episode.occupancy
     return EpisodeSample(
-        roads=roads, actions=actions, trial=trial, global_reward=system_utility(occ, cap, wts),
+        roads=roads, actions=actions, trial=trial, global_reward=problem.roads.utility(occ),
         optimum=_episode_optima(problem, roads),
     )
 
