@@ -82,10 +82,8 @@ def measure_many(s, drivers: int, allocations: np.ndarray, seeds: list[int]) -> 
     """SUMO's measured utility of each allocation (mean over ``seeds``), shape ``(len(allocations),)``."""
     from quicr_traffic.sumo.measure import measure_allocation
     from quicr_traffic.sumo.ring import SumoRing
-    from quicr_traffic.sumo.training import sumo_config
-
     weight = np.asarray(s.roads.weight)
-    with SumoRing(sumo_config(s, drivers), roads=len(weight), drivers=drivers, seed=1) as ring:
+    with SumoRing(s.sumo_config(drivers), roads=len(weight), drivers=drivers, seed=1) as ring:
         return np.array([
             measure_allocation(ring, occ, horizon=s.episode.horizon, weight=weight, seeds=seeds)[0] for occ in allocations
         ])
@@ -174,9 +172,7 @@ def lane_coupling(s, seeds: int) -> dict[str, float]:
     lane 1 (its right), on lane 3 (its left, 12 m/s) or on lane 5 (not adjacent)."""
     from quicr_traffic.sumo.measure import measure_allocation, measure_seeds
     from quicr_traffic.sumo.ring import SumoRing
-    from quicr_traffic.sumo.training import sumo_config
-
-    config = sumo_config(s, 50)
+    config = s.sumo_config(50)
     only_lane_2 = np.eye(len(s.roads.weight))[2]
     out = {}
     with SumoRing(config, roads=len(only_lane_2), drivers=21, seed=1) as ring:

@@ -257,7 +257,6 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     from quicr_traffic.learners import LearningConfig, play_episode, trial_generators
     from quicr_traffic.rewards import SCHEME_CODES, measured_utility
     from quicr_traffic.sumo.ring import SumoRing
-    from quicr_traffic.sumo.training import sumo_config
 
     base = scenario_io.builtin("sumo_ring" if drivers == 50 else "sumo_ring_scaling")
     s = scenario_io.with_overrides(base, drivers=(drivers,))
@@ -267,7 +266,7 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     q = np.zeros((drivers, T, problem.states, problem.actions))
     (generator,) = trial_generators(seed0, [0])
     step_times, reset_times = [], []
-    with SumoRing(sumo_config(s, drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
+    with SumoRing(s.sumo_config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
         for ep in range(episodes):
             seed = seed0 + ep
             reset_time = []

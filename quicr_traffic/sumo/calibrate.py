@@ -105,8 +105,6 @@ def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] |
     Raises:
         ConfigError: not a SUMO scenario on a ring network, or ``seeds < 1``.
     """
-    from quicr_traffic.sumo.training import sumo_config  # the one [sumo] -> SumoConfig mapping
-
     started = time.perf_counter()
     if s.sumo is None:
         raise ConfigError(f"calibrate: scenario {s.name!r} is not a SUMO scenario (model = \"sumo\")")
@@ -117,7 +115,7 @@ def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] |
     sample_rows, table_rows, fit_rows = [], [], []
     version = ""
     for n in sorted(s.drivers.count):
-        config = sumo_config(s, n)
+        config = s.sumo_config(n)
         if not is_ring(config.network):
             raise ConfigError(f"calibrate: {str(config.network)!r} is not a ring network (edges 'ab' and 'ba')")
         # No lane changes are requested, so the scenario's lane-change settings do not matter.

@@ -166,7 +166,7 @@ class SumoRing(SumoHighway):
     """A SUMO ring whose lanes are the roads of the traffic problem.
 
     Same use as :class:`SumoHighway` (context manager, ``reset``/``step``,
-    ``episode_measures``); ``config.edge`` must be ``"ab"``. On top,
+    ``episode_measures``); ``config.route`` must be ``["ab", "ba"]``. On top,
     ``step(targets, measure=True)`` returns, in :attr:`last_flow`, each lane's
     flow averaged over the interval's simulation steps.
     """
@@ -184,8 +184,8 @@ class SumoRing(SumoHighway):
         self._ring = read_ring(config.network)
         if config.background_vehicles:
             raise ConfigError("background_vehicles: the ring has no background traffic (every vehicle is an agent); use 0")
-        if config.edge != RING_EDGES[0]:
-            raise ConfigError(f"edge: a ring is driven from edge 'ab', got {config.edge!r}")
+        if tuple(config.route) != RING_EDGES:
+            raise ConfigError(f"route: a ring is driven along ['ab', 'ba'], got {list(config.route)!r}")
         capacity = self._ring.capacity()
         if isinstance(drivers, (int, np.integer)) and not isinstance(drivers, bool) and drivers > capacity:
             raise ConfigError(
@@ -279,6 +279,12 @@ class SumoRing(SumoHighway):
         self._distance = self._distance0.copy()
         self._time_loss = self._time_loss0.copy()
         self._counts = {"collisions": 0, "teleports": 0, "arrived": 0}
+        # The base class's bookkeeping: no lane-change request is active, and positions()
+        # counts along the lap from where each agent was placed.
+        self._request_until[:] = -math.inf
+        junction = self._ring.lap - sum(self._ring.edge_lengths)
+        self._start_pos = np.array([front if edge == "ab" else self._ring.edge_lengths[0] + junction / 2 + front
+                                    for edge, front in departures])
         self._episode = True
         return self._lanes.copy()
 

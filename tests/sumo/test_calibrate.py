@@ -30,7 +30,7 @@ def scenario_text(*, drivers: int = 40, network: str = "ring9_n{drivers}.net.xml
             f'[episode]\nkind = "multi-step"\nhorizon = {horizon}\n\n'
             '[learning]\nalgorithms = ["quicr", "per_driver"]\nepisodes = 3\nseeds = 1\n')
     if model == "sumo":
-        text += f'\n[sumo]\nnetwork = "{REPO / "networks" / network}"\nedge = "ab"\n'
+        text += f'\n[sumo]\nnetwork = "{REPO / "networks" / network}"\nroute = ["ab", "ba"]\n'
     return text
 
 

@@ -18,7 +18,7 @@ RING50 = NETWORKS / "ring9_n50.net.xml"
 
 
 def ring_config(**kw) -> SumoConfig:
-    return SumoConfig(network=RING50, edge="ab", **kw)
+    return SumoConfig(network=RING50, route=("ab", "ba"), **kw)
 
 
 @pytest.mark.parametrize("drivers", [40, 50, 100, 200, 300, 400, 500])
