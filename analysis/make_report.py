@@ -552,6 +552,9 @@ def main(argv: list[str] | None = None) -> int:
     section_single(report, "abstract_single", *data["abstract_single"], specs["abstract_single"], "Abstract single step")
     report.add("## 4. The same on SUMO", "")
     section_sumo(report, data, specs)
+    from analysis import ring_study  # it also runs on its own: python -m analysis.ring_study
+
+    report.add(ring_study.report_section(out, args.quick, args.workers))
     report.add("## 5. The Tragedy of the Commons, in numbers", "")
     section_tragedy(report, data, specs)
     report.add("## 6. Alignment and sensitivity, measured", "", ALIGNMENT_NOTE, "")

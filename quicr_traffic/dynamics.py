@@ -54,7 +54,7 @@ class SumoDynamics:
     """
 
     def __init__(self, scenario, drivers: int, roads: int):
-        self._config = scenario.sumo_config()
+        self._scenario = scenario
         self._drivers, self._roads = drivers, roads
         self._highway = None
         self._seeds: np.random.Generator | None = None
@@ -67,11 +67,12 @@ class SumoDynamics:
 
     def start(self, roads: NDArray[np.int64]) -> NDArray[np.int64]:
         """Insert the vehicles on their start lanes (starting SUMO once); returns their lanes."""
-        from quicr_traffic.sumo.highway import SumoHighway
+        from quicr_traffic.sumo.training import open_backend
 
         seed = int(self._seeds.integers(2**31)) if self._seeds is not None else 0
         if self._highway is None:
-            self._highway = SumoHighway(self._config, roads=self._roads, drivers=self._drivers, seed=seed)
+            # The scenario's network for this driver count: a highway, or a ring.
+            self._highway = open_backend(self._scenario, roads=self._roads, drivers=self._drivers, seed=seed)
         self.requested_shifts = self.completed_shifts = 0
         return self._highway.reset(roads, episode_seed=seed)
 

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from quicr_traffic.dynamics import RoadDynamics, SumoDynamics, episode_streams
 from quicr_traffic.errors import ConfigError, DependencyError
 from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import RewardFunction, occupancy, resolve_reward, reward_tables, system_utility
+from quicr_traffic.rewards import RewardFunction, occupancy, resolve_reward
 from quicr_traffic.road import RoadProblem, start_roads
 
 OBSERVATIONS: Final[tuple[str, ...]] = ("position", "occupancy")
@@ -93,7 +93,7 @@ class _EnvBase:
         self.render_mode = render_mode
         self._dynamics = dynamics if dynamics is not None else RoadDynamics()
         n, m, horizon = problem.drivers, problem.m, problem.horizon
-        self._tables = tables if tables is not None else reward_tables(n, *problem.roads.arrays())
+        self._tables = tables if tables is not None else problem.roads.tables(n)
         self._optimum = EpisodeOptimum(problem)
         self.possible_agents = [f"driver_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -217,7 +217,7 @@ class _EnvBase:
 
     def global_reward(self) -> float:
         """``G`` of the current occupancy."""
-        return float(system_utility(self.occupancy(), *self.problem.roads.arrays()))
+        return float(self.problem.roads.utility(self.occupancy()))
 
     def render(self):
         """``ansi``: a text bar per road; ``rgb_array``: an occupancy-against-capacity picture."""

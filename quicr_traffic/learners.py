@@ -40,8 +40,6 @@ from quicr_traffic.rewards import (
     driver_rewards,
     occupancy,
     resolve_reward,
-    reward_tables,
-    system_utility,
     token_rewards,
     token_step_value,
 )
@@ -299,7 +297,6 @@ def train(
     if isinstance(eval_episodes, bool) or not isinstance(eval_episodes, (int, np.integer)) or eval_episodes < 1:
         raise ConfigError(f"eval_episodes must be an integer >= 1, got {eval_episodes!r}")
     n, horizon, m = problem.drivers, problem.horizon, problem.m
-    cap, wts = problem.roads.arrays()
     q = np.zeros((len(trial_ids), n, horizon, problem.states, problem.actions), dtype=np.float64)
     occ_out = np.empty((len(trial_ids), episodes, m), dtype=np.int64)
     opt_out = np.empty((len(trial_ids), episodes))
@@ -332,7 +329,7 @@ def train(
     if optimum.constant is not None:
         opt_out[:] = optimum.constant
     return TrainingResult(
-        global_reward=system_utility(occ_out, cap, wts), optimum=opt_out, occupancy=occ_out, q=q,
+        global_reward=problem.roads.utility(occ_out), optimum=opt_out, occupancy=occ_out, q=q,
         evaluation=evaluator.result() if evaluator else None,
     )
 
@@ -347,7 +344,7 @@ class _Evaluator:
     def __init__(self, problem: RoadProblem, scheme, optimum: EpisodeOptimum, points, episodes: int, trials: int):
         self.problem, self.optimum, self.points, self.episodes = problem, optimum, points, episodes
         self.code = scheme if callable(scheme) else SCHEME_CODES[scheme]
-        self.tables = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.tables = problem.roads.tables(problem.drivers)
         self.greedy = LearningConfig(epsilon=0.0)
         self.index = {int(p): i for i, p in enumerate(points)}
         self.occupancy = np.zeros((trials, points.size, episodes, problem.m), dtype=np.int64)
@@ -362,8 +359,7 @@ class _Evaluator:
             self.opt[trial, point, e] = self.optimum(played.roads[:, 0])
 
     def result(self) -> Evaluation:
-        cap, wts = self.problem.roads.arrays()
-        return Evaluation(after=self.points, global_reward=system_utility(self.occupancy, cap, wts),
+        return Evaluation(after=self.points, global_reward=self.problem.roads.utility(self.occupancy),
                           optimum=self.opt, occupancy=self.occupancy)
 
 
@@ -447,7 +443,7 @@ class _NumpyTrial:
                  config: LearningConfig):
         self.problem, self.q, self.config = problem, q, config
         self.code = scheme if callable(scheme) else SCHEME_CODES[scheme]
-        self.tables = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.tables = problem.roads.tables(problem.drivers)
 
     def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
         return np.stack([
@@ -465,7 +461,7 @@ class _NumbaTrial:
         self.kernels = load_kernels().kernels_for(problem.actions)
         self.problem, self.q, self.config = problem, q, config
         self.code = SCHEME_CODES[scheme]
-        self.utility, self.share = reward_tables(problem.drivers, *problem.roads.arrays())
+        self.utility, self.share = problem.roads.tables(problem.drivers)
         n, horizon = problem.drivers, problem.horizon
         self.roads = np.zeros((n, horizon + 1), dtype=np.int64)
         self.actions = np.zeros((n, horizon), dtype=np.int64)

@@ -26,7 +26,7 @@ from quicr_traffic import __version__
 from quicr_traffic.errors import ConfigError
 from quicr_traffic.learners import LearningConfig, play_episode, scheme_for
 from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, reward_tables, system_utility
+from quicr_traffic.rewards import SCHEME_CODES
 from quicr_traffic.road import RoadProblem, RoadSet
 
 FORMAT = "quicr-traffic policy 1"
@@ -141,14 +141,14 @@ def evaluate(
     dynamics.reseed(simulator)
     config = LearningConfig(epsilon=epsilon)
     code = SCHEME_CODES[scheme_for(policy.algorithm)]
-    tables = reward_tables(n, *problem.roads.arrays())
+    tables = problem.roads.tables(n)
     optimum = EpisodeOptimum(problem)
     g, g_star = np.empty(episodes), np.empty(episodes)
     try:
         for e in range(episodes):
             played = play_episode(policy.q, rng.random((n, horizon + 1)), problem, config, code, tables,
                                   start=dynamics.start, move=dynamics.move, learn=False)
-            g[e] = system_utility(played.occupancy, *problem.roads.arrays())
+            g[e] = problem.roads.utility(played.occupancy)
             g_star[e] = optimum(played.roads[:, 0])
     finally:
         dynamics.close()

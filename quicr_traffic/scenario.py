@@ -27,6 +27,10 @@ if TYPE_CHECKING:
     from quicr_traffic.sumo.config import SumoConfig
 
 MODELS: Final[tuple[str, ...]] = ("abstract", "sumo", "gridworld")
+#: Road speed models of ``[roads].utility``.
+UTILITIES: Final[tuple[str, ...]] = ("exponential", "calibrated")
+#: Placeholder in ``[sumo].network`` for the driver count.
+DRIVERS_PLACEHOLDER: Final = "{drivers}"
 #: The scenario `quicr-traffic run` uses when given none.
 DEFAULT_SCENARIO: Final = "traffic_50"
 #: ``[sumo].network = "package:NAME"`` names a network shipped with quicr-traffic.
@@ -48,6 +52,12 @@ class RoadsSection:
     """Multiply capacities by ``drivers / reference_drivers`` (the seed's scaling)."""
     reference_drivers: int = REFERENCE_DRIVERS
     """Driver count at which ``capacity`` holds unscaled, >= 1."""
+    utility: str = "exponential"
+    """Road speed model: ``exponential`` (the seed's ``w k exp(-k / c)``) or ``calibrated``
+    (``w k v̂(k)`` with SUMO's measured lane speeds; ``capacity`` is then unused)."""
+    calibration: str = ""
+    """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV); a
+    relative path is relative to the scenario file (resolved on loading)."""
 
     def __post_init__(self) -> None:
         # Floats whether the values came from the defaults or a file, so that equal
@@ -56,7 +66,12 @@ class RoadsSection:
         object.__setattr__(self, "weight", tuple(float(w) for w in self.weight))
 
     def road_set(self, drivers: int) -> RoadSet:
-        """The road set for ``drivers`` drivers, scaled if asked."""
+        """The road set for ``drivers`` drivers, scaled if asked (or read from its calibration)."""
+        if self.utility == "calibrated":
+            from quicr_traffic.calibration import load_calibration
+
+            speed = load_calibration(self.calibration).speed_table(drivers)
+            return RoadSet(self.capacity, self.weight, speed)
         roads = RoadSet(self.capacity, self.weight)
         return roads.scaled(drivers, self.reference_drivers) if self.scale_capacity else roads
 
@@ -190,11 +205,18 @@ class Scenario:
         """Epsilon and alpha as the learners take them."""
         return LearningConfig(self.learning.epsilon, self.learning.alpha)
 
-    def network_path(self) -> Path:
-        """The SUMO network file: a packaged one, or resolved against the scenario file's folder."""
+    def network_path(self, drivers: int | None = None) -> Path:
+        """The SUMO network file: a packaged one, or resolved against the scenario file's folder.
+
+        A ``{drivers}`` in ``[sumo].network`` (the ring networks, whose length scales
+        with the driver count) is replaced by ``drivers``; without ``drivers`` the
+        path keeps the placeholder.
+        """
         if self.sumo is None:
             raise ConfigError("network_path: this scenario has no [sumo] table")
         network = self.sumo.network
+        if drivers is not None and DRIVERS_PLACEHOLDER in network:
+            network = network.replace(DRIVERS_PLACEHOLDER, str(int(drivers)))
         if network.startswith(PACKAGED):
             return packaged_networks() / network[len(PACKAGED):]
         path = Path(network)
@@ -202,15 +224,15 @@ class Scenario:
             path = self.source.parent / path
         return path
 
-    def sumo_config(self) -> SumoConfig:
-        """The SUMO backend's configuration of this scenario's ``[sumo]`` table."""
+    def sumo_config(self, drivers: int | None = None) -> SumoConfig:
+        """The SUMO backend's configuration of this scenario's ``[sumo]`` table (its network for ``drivers``)."""
         from quicr_traffic.sumo.config import SumoConfig  # no SUMO import: plain dataclass
 
         if self.sumo is None:
             raise ConfigError("sumo_config: this scenario has no [sumo] table")
         sm = self.sumo
         return SumoConfig(
-            network=self.network_path(),
+            network=self.network_path(drivers),
             route=sm.route,
             decision_interval=sm.decision_interval,
             lane_change_duration=sm.lane_change_duration,
@@ -221,15 +243,19 @@ class Scenario:
         )
 
     def input_paths(self) -> tuple[Path, ...]:
-        """Every file the results depend on besides the scenario itself (the SUMO network today).
+        """Every file the results depend on besides the scenario itself.
 
-        Resuming hashes these files into the run fingerprint, so an input edited between an
-        interrupted run and its rerun is refused instead of mixed in. A new input file kind
-        (a calibration, say) is added here, and only here.
+        These are the SUMO network of each driver count (a ``{drivers}`` network names one per
+        count) and the calibration table of a calibrated road utility. Resuming hashes these
+        files into the run fingerprint, so an input edited between an interrupted run and its
+        rerun is refused instead of mixed in. A new input file kind is added here, and only here.
         """
-        if self.sumo is None:
-            return ()
-        return (self.network_path().resolve(),)
+        paths: list[Path] = []
+        if self.sumo is not None:
+            paths += sorted({self.network_path(n).resolve() for n in self.drivers.count})
+        if self.roads.calibration:
+            paths.append(Path(self.roads.calibration).resolve())
+        return tuple(paths)
 
     def digest(self) -> str:
         """A short hash of the resolved scenario (what makes its results)."""
@@ -256,8 +282,11 @@ class Scenario:
 # --------------------------------------------------------------------------- loading
 
 
-def load(path: str | Path) -> Scenario:
+def load(path: str | Path, *, calibration: bool = True) -> Scenario:
     """Read and validate a scenario file.
+
+    ``calibration=False`` drops ``[roads].utility`` and ``[roads].calibration`` (the
+    exponential utility), for ``quicr-traffic calibrate``, which makes the table.
 
     Raises:
         ScenarioError: the file is missing or malformed, or a key is unknown,
@@ -270,16 +299,18 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: scenario file not found") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
-    return loads(text, source=path)
+    return loads(text, source=path, calibration=calibration)
 
 
-def loads(text: str, *, source: Path | None = None) -> Scenario:
+def loads(text: str, *, source: Path | None = None, calibration: bool = True) -> Scenario:
     """Validate a scenario from TOML text; ``source`` names it in errors and anchors paths."""
     where = str(source) if source is not None else "<scenario>"
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{where}: malformed TOML: {exc}") from None
+    if not calibration and isinstance(data.get("roads"), dict):
+        data["roads"] = {k: v for k, v in data["roads"].items() if k not in ("utility", "calibration")}
     try:
         return _from_dict(data, source)
     except ScenarioError as exc:
@@ -288,20 +319,20 @@ def loads(text: str, *, source: Path | None = None) -> Scenario:
         raise ScenarioError(f"{where}: {exc}") from None
 
 
-def builtin(name: str) -> Scenario:
+def builtin(name: str, *, calibration: bool = True) -> Scenario:
     """A scenario shipped with the package (``traffic_50``, ``traffic_scaling``, ...)."""
     for path in builtin_paths():
         if path.stem == name:
-            return load(path)
+            return load(path, calibration=calibration)
     names = ", ".join(sorted(p.stem for p in builtin_paths()))
     raise ScenarioError(f"no built-in scenario {name!r}; the built-ins are: {names}")
 
 
-def load_scenario(scenario: str | Path | None = None) -> Scenario:
+def load_scenario(scenario: str | Path | None = None, *, calibration: bool = True) -> Scenario:
     """A scenario by built-in name or file path; ``None`` gives the default (``traffic_50``).
 
     A string that ends in ``.toml``, contains a ``/`` or names an existing file is read
-    as a file; any other string is a built-in name.
+    as a file; any other string is a built-in name. ``calibration=False``: as :func:`load`.
 
     Raises:
         ScenarioError: no such file or built-in, or an invalid scenario.
@@ -313,8 +344,8 @@ def load_scenario(scenario: str | Path | None = None) -> Scenario:
     if isinstance(scenario, Path) or path.suffix == ".toml" or path.exists() or "/" in text:
         if not path.exists() and path.stem in {p.stem for p in builtin_paths()}:
             raise ScenarioError(f"{path}: scenario file not found; for the built-in, run: quicr-traffic run {path.stem}")
-        return load(path)
-    return builtin(text)
+        return load(path, calibration=calibration)
+    return builtin(text, calibration=calibration)
 
 
 def description(path: str | Path) -> str:
@@ -412,6 +443,9 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
         # do not depend on where it was read from.
         network = _canonical_network(sections["sumo"].network, source)
         sections["sumo"] = replace(sections["sumo"], network=network)
+    roads = sections.get("roads")
+    if roads is not None and roads.calibration and source is not None and not Path(roads.calibration).is_absolute():
+        sections["roads"] = replace(roads, calibration=str((Path(source).parent / roads.calibration).resolve()))
     return Scenario(**top, **sections, source=source)
 
 
@@ -492,6 +526,12 @@ def _validate(s: Scenario) -> None:
             fail("[roads].weight", list(r.weight), "every weight >= 0")
     if r.reference_drivers < 1:
         fail("[roads].reference_drivers", r.reference_drivers, "an integer >= 1")
+    if r.utility not in UTILITIES:
+        fail("[roads].utility", r.utility, f"one of {', '.join(UTILITIES)}")
+    if r.utility == "calibrated" and not r.calibration:
+        raise ScenarioError('[roads].calibration: utility = "calibrated" needs a calibration table (quicr-traffic calibrate)')
+    if r.utility != "calibrated" and r.calibration:
+        raise ScenarioError('[roads].calibration: only used with utility = "calibrated"')
     if not s.drivers.count:
         fail("[drivers].count", [], "at least one driver count")
     for n in s.drivers.count:
@@ -560,19 +600,37 @@ def _validate(s: Scenario) -> None:
                 fail(f"[sumo].{key}", value, "a number > 0")
         if sm.background_vehicles < 0:
             fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
-        if not s.network_path().is_file():
-            raise ScenarioError(f"[sumo].network: SUMO network file {str(s.network_path())!r} does not exist")
-        # Check the network and the episodes on it now (sumolib, no simulation), so that
+        # Check the network(s) and the episodes on them now (sumolib, no simulation), so that
         # what would fail or go wrong in the middle of a run fails here, before any output.
         from quicr_traffic.sumo.checks import check_setup
 
-        try:
-            check_setup(s.sumo_config(), roads=len(r.capacity), drivers=max(s.drivers.count),
-                        horizon=s.episode.horizon)
-        except ConfigError as exc:
-            message = str(exc)
-            key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
-            raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
+        for n in s.drivers.count:
+            network = s.network_path(n)
+            if not network.is_file():
+                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
+            try:
+                check_setup(s.sumo_config(n), roads=len(r.capacity), drivers=n, horizon=s.episode.horizon)
+            except ConfigError as exc:
+                message = str(exc)
+                key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
+                raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
+    if r.utility == "calibrated":
+        _check_calibration(s)
+
+
+def _check_calibration(s: Scenario) -> None:
+    """The calibration table must exist and match the lanes, drivers and (SUMO) networks."""
+    from quicr_traffic.calibration import load_calibration
+
+    digests = None
+    if s.sumo is not None:
+        from quicr_traffic.calibration import network_digest
+
+        digests = {n: network_digest(s.network_path(n)) for n in s.drivers.count}
+    try:
+        load_calibration(s.roads.calibration).check(len(s.roads.weight), s.drivers.count, digests)
+    except ConfigError as exc:
+        raise ScenarioError(f"[roads].calibration: {exc}") from None
 
 
 def _validate_name(name: str) -> None:

@@ -39,7 +39,9 @@ def test_every_shipped_scenario_loads_and_round_trips(path):
     if s.sumo is not None:
         # A shipped scenario names a shipped network, and writes it package-relative.
         assert s.sumo.network.startswith(sio.PACKAGED) and f'network = "{s.sumo.network}"' in text
-        assert again.network_path() == s.network_path() and s.network_path().is_file()
+        # (A ring scenario's network names its driver count: ring9_n{drivers}.)
+        assert again.network_path() == s.network_path()
+        assert all(s.network_path(n).is_file() for n in s.drivers.count)
     assert again.digest() == s.digest()
     # Writing is a fixed point: the resolved text reproduces itself.
     assert sio.to_toml(again) == text

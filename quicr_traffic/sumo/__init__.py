@@ -13,7 +13,8 @@ The roads can also be the lanes along a route of several edges, or around a
 ring (:func:`read_route` checks a network before SUMO starts, and
 :func:`~quicr_traffic.sumo.checks.check_setup` checks that a scenario's episodes
 fit on it). The packaged networks live in the repository's ``networks/`` folder
-(``highway9``, ``highway3``).
+(``highway9``, ``highway3``, and the congestible rings ``ring9_n{N}``, driven by
+:class:`~quicr_traffic.sumo.ring.SumoRing`, which also measures lane flows).
 """
 
 from __future__ import annotations

@@ -17,6 +17,11 @@ If SUMO completed every requested change, a run would reproduce the abstract
 run of the same seed exactly; the gap between the two is what real traffic
 dynamics cost. Requested and completed shifts are counted per episode, and so
 are agents that left the route (``missing``; a warning says so once per run).
+
+On a ring network (:mod:`quicr_traffic.sumo.ring`) each episode also records
+SUMO's own utility of the final interval (``measured_utility``), the model's
+``G`` of the final counts (``model_utility``) and the DP optimum placed on the
+ring and measured (``measured_optimum``, :mod:`quicr_traffic.sumo.measure`).
 """
 
 from __future__ import annotations
@@ -27,11 +32,13 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.experiment import SUMO_COLUMNS, episode_table
+from quicr_traffic.experiment import RING_COLUMNS, SUMO_COLUMNS, episode_table
 from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_generators
-from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, reward_tables, system_utility
+from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
+from quicr_traffic.rewards import SCHEME_CODES, measured_utility
 from quicr_traffic.sumo.highway import SumoHighway
+from quicr_traffic.sumo.measure import measure_seeds, measured_optimum
+from quicr_traffic.sumo.ring import SumoRing, is_ring
 from quicr_traffic.sumo.snapshots import SnapshotRecorder
 
 #: Spawn-key component that separates SUMO's seeds from the learners' draws.
@@ -50,6 +57,13 @@ def sumo_seeds(run_seed: int, seed: int, episodes: int) -> np.ndarray:
 
 #: The integer ones among the per-episode measures (``SUMO_COLUMNS``).
 _COUNTS = ("requested_shifts", "completed_shifts", "collisions", "teleports", "arrived", "missing")
+
+
+def open_backend(s, *, roads: int, drivers: int, seed: int, use_traci: bool = False) -> SumoHighway:
+    """The scenario's SUMO backend: a :class:`SumoRing` on a ring network, else a :class:`SumoHighway`."""
+    config = s.sumo_config(drivers)
+    backend = SumoRing if is_ring(config.network) else SumoHighway
+    return backend(config, roads=roads, drivers=drivers, seed=seed, use_traci=use_traci)
 
 
 def run_sumo(
@@ -77,9 +91,9 @@ def run_sumo(
     problem = s.problem(drivers)
     config = s.learning_config()
     episodes = s.learning.episodes
-    capacity, weight = problem.roads.arrays()
+    _, weight = problem.roads.arrays()
     code = SCHEME_CODES[scheme_for(algorithm)]
-    tables = reward_tables(drivers, capacity, weight)
+    tables = problem.roads.tables(drivers)
     optimum = EpisodeOptimum(problem)
     (generator,) = trial_generators(s.learning.seed, [seed])
     seeds = sumo_seeds(s.learning.seed, seed, episodes)
@@ -90,8 +104,19 @@ def run_sumo(
     opt = np.empty(episodes)
     measures = {key: np.zeros(episodes) for key in SUMO_COLUMNS}
     warned = False
-    with SumoHighway(s.sumo_config(), roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
+    with open_backend(s, roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
         version = highway.sumo_version
+        ring = isinstance(highway, SumoRing)
+        if ring:
+            # The ring also measures SUMO's own utility: per episode, and once for the
+            # DP optimum's allocation (the measured normaliser).
+            for key in RING_COLUMNS:
+                measures[key] = np.zeros(episodes)
+            best = optimum.allocation
+            if best is None:  # a horizon too short to reach every lane: optimum of the drawn starts
+                best = optimal_allocation(n, *problem.roads.arrays(), speed=optimum.speed)
+            measures["measured_optimum"][:] = measured_optimum(
+                highway, best.occupancy, horizon=horizon, weight=weight, seeds=measure_seeds(s.learning.seed))
         for first in range(0, episodes, DRAW_CHUNK):
             # The same draws, chunk by chunk, as the abstract engines consume.
             draws = generator.random((DRAW_CHUNK, n, horizon + 1))
@@ -107,7 +132,7 @@ def run_sumo(
                 def move(t, requested, shifts=shifts, e=e, record=record):
                     if record:
                         lanes, where = highway.lanes, highway.positions()
-                    step = highway.step(requested)
+                    step = highway.step(requested, measure=t == horizon - 1) if ring else highway.step(requested)
                     shifts[0] += step.requested
                     shifts[1] += step.completed
                     if record:
@@ -123,6 +148,9 @@ def run_sumo(
                 measures["requested_shifts"][e], measures["completed_shifts"][e] = shifts
                 for key in ("mean_speed", "time_loss", "collisions", "teleports", "arrived", "missing"):
                     measures[key][e] = traffic[key]
+                if ring:
+                    measures["measured_utility"][e] = measured_utility(highway.last_flow, weight)
+                    measures["model_utility"][e] = problem.roads.utility(played.occupancy)
                 if traffic["missing"] and not warned:
                     warned = True
                     warnings.warn(
@@ -139,7 +167,7 @@ def run_sumo(
         measures[key] = measures[key].astype(np.int64)
     table = episode_table(
         model="sumo", algorithm=algorithm, drivers=drivers, seed=seed,
-        global_reward=system_utility(occupancy, capacity, weight), optimum=opt, occupancy=occupancy,
+        global_reward=problem.roads.utility(occupancy), optimum=opt, occupancy=occupancy,
         extra=measures,
     )
     return table, version
