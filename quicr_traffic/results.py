@@ -51,8 +51,9 @@ EPISODES = "episodes.csv"
 SUMMARY = "summary.csv"
 FAILURES = "failures.csv"
 #: Every top-level file this tool writes; --force deletes these and nothing else.
-OWN_FILES = (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet",
-             "learning_curves.png", "learning_curves.svg", "scaling.png", "scaling.svg")
+#: The standard figures a study draws (plots.standard_figures), PNG and SVG.
+FIGURES = tuple(f"{name}.{ext}" for name in ("learning_curves", "scaling", "measured_curves") for ext in ("png", "svg"))
+OWN_FILES = (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet", *FIGURES)
 _RUN_FILE = re.compile(r"^(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)-s(?P<seed>[0-9]+)\.(csv|toml|snapshots\.csv|q\.npz)$")
 #: Snapshot pictures (``snapshots/``), written by plots.snapshot_figures.
 _SNAPSHOT_FILE = re.compile(r"^[a-z_]+-n[0-9]+-s[0-9]+-e[0-9]+\.(png|svg)$")
@@ -447,6 +448,13 @@ class ResultStore:
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
+
+    def remove_figures(self) -> list[Path]:
+        """Delete the standard figures (when the tables changed and they were not redrawn)."""
+        removed = [self.out / name for name in FIGURES if (self.out / name).exists()]
+        for path in removed:
+            path.unlink(missing_ok=True)
+        return removed
 
     def record_failures(self, failures: Iterable[tuple[Task, int, str]]) -> Path | None:
         """Write ``failures.csv`` (one row per failed run); returns its path, or None if nothing failed."""

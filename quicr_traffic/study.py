@@ -74,7 +74,8 @@ def run_study(
         scheduler: a Dask scheduler address, or ``"local"``.
         force: replace results of a different scenario found in ``out``.
         progress: show a progress bar (default: when stderr is a terminal).
-        plots: draw the standard figures.
+        plots: draw the standard figures; without them, figures of earlier runs are removed
+            once runs were computed (they would no longer match the tables).
         snapshots: SUMO episodes to picture in each run computed now (``snapshots/``).
         save_q: save each run computed now as a policy file ``runs/<run>.q.npz`` (abstract model).
         task_fn: what computes a task (tests inject failures through it).
@@ -114,6 +115,8 @@ def run_study(
             outcome: Outcome = executor.run(tasks, on_result, bar.advance)
         store.record_failures(outcome.failures)
         episodes, summary = store.assemble()
+        if not plots and computed:
+            store.remove_figures()  # they would show the tables as they were before these runs
         if plots and not episodes.empty:
             from quicr_traffic.plots import standard_figures
 

@@ -215,3 +215,20 @@ def test_the_package_exports_its_api_lazily() -> None:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "ok module 'quicr_traffic' has no attribute 'no_such_name'" in done.stdout
+
+
+def test_sumo_ring_env_passes_the_parallel_checker_on_real_sumo() -> None:
+    pytest.importorskip("libsumo")
+    env = envs.parallel_env("sumo_ring", reward="quicr")
+    try:
+        parallel_api_test(env, num_cycles=16)
+        env.reset(seed=1)
+        for i, agent in enumerate(env.possible_agents):
+            env.action_space(agent).seed(i)
+        while env.agents:
+            *_, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+        info = infos["driver_0"]
+        assert info["occupancy"].sum() == 50 and 0 < info["G"] <= info["G_star"]
+        assert 0 < info["completed_shifts"] <= info["requested_shifts"]
+    finally:
+        env.close()

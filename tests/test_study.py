@@ -307,3 +307,25 @@ def test_a_finished_study_extends_with_more_seeds_and_episodes_without_force(tmp
     # A different study is still refused without --force.
     with pytest.raises(ScenarioError, match="different scenario"):
         run_study(sio.with_overrides(base, drivers=(9,)), out, workers=1, progress=False, plots=False)
+
+
+def test_no_plots_removes_figures_the_new_runs_made_stale(tmp_path) -> None:
+    from quicr_traffic import scenario as sio
+    from quicr_traffic.plots import standard_figures
+    from quicr_traffic.study import run_study
+
+    out = tmp_path / "out"
+    s = sio.with_overrides(sio.builtin("traffic_50"), seeds=1, episodes=10, drivers=(6,), algorithms=("q",))
+    first = run_study(s, out, workers=1, progress=False)
+    standard_figures(first.episodes, first.summary, out, svg=True)
+    assert (out / "learning_curves.svg").is_file()
+    # Nothing computed: the figures still show the tables, and stay.
+    run_study(s, out, workers=1, progress=False, plots=False)
+    assert (out / "learning_curves.png").is_file() and (out / "learning_curves.svg").is_file()
+    # More seeds computed without plots: the old figures go, SVGs too.
+    run_study(sio.with_overrides(s, seeds=2), out, workers=1, progress=False, plots=False)
+    assert not (out / "learning_curves.png").exists() and not (out / "learning_curves.svg").exists()
+    # --force --no-plots clears them as well.
+    standard_figures(first.episodes, first.summary, out, svg=True)
+    run_study(sio.with_overrides(s, drivers=(7,)), out, workers=1, progress=False, plots=False, force=True)
+    assert not list(out.glob("*.svg")) and not list(out.glob("*.png"))
