@@ -75,6 +75,25 @@ def _raw_args() -> list[str]:
     ]
 
 
+def _timed_decisions(libsumo, ids: list[str], lanes: np.ndarray, seed: int, steps: int,
+                     lane_commands: bool) -> list[float]:
+    """Wall time (s) of each of an episode's T decisions of raw stepping, with random lane commands if asked."""
+    rng = np.random.default_rng(seed + 10_000)
+    intended = lanes.copy()
+    times = []
+    for _ in range(T):
+        t = time.perf_counter()
+        if lane_commands:
+            target = np.clip(intended + rng.integers(-1, 2, len(ids)), 0, ROADS - 1)
+            for i in np.flatnonzero(target != intended).tolist():
+                libsumo.vehicle.changeLane(ids[i], int(target[i]), LANE_CHANGE_DURATION)
+            intended = target
+        for _ in range(steps):
+            libsumo.simulationStep()
+        times.append(time.perf_counter() - t)
+    return times
+
+
 def run_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -> dict[str, Any]:
     """Plain libsumo episodes; returns per-step and per-reset wall times (s)."""
     import libsumo
@@ -99,18 +118,7 @@ def run_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -> dic
                 libsumo.vehicle.setLaneChangeMode(ids[k], 512)
             libsumo.simulationStep()
             reset_times.append(time.perf_counter() - t)
-            rng = np.random.default_rng(seed + 10_000)
-            intended = lanes.copy()
-            for _ in range(T):
-                t = time.perf_counter()
-                if lane_commands:
-                    target = np.clip(intended + rng.integers(-1, 2, drivers), 0, ROADS - 1)
-                    for i in np.flatnonzero(target != intended).tolist():
-                        libsumo.vehicle.changeLane(ids[i], int(target[i]), LANE_CHANGE_DURATION)
-                    intended = target
-                for _ in range(steps):
-                    libsumo.simulationStep()
-                step_times.append(time.perf_counter() - t)
+            step_times += _timed_decisions(libsumo, ids, lanes, seed, steps, lane_commands)
     finally:
         libsumo.close()
     return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
@@ -233,18 +241,7 @@ def run_ring_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -
                 libsumo.vehicle.setLaneChangeMode(ids[k], 512)
             libsumo.simulationStep()
             reset_times.append(time.perf_counter() - t)
-            rng = np.random.default_rng(seed + 10_000)
-            intended = lanes.copy()
-            for _ in range(T):
-                t = time.perf_counter()
-                if lane_commands:
-                    target = np.clip(intended + rng.integers(-1, 2, drivers), 0, ROADS - 1)
-                    for i in np.flatnonzero(target != intended).tolist():
-                        libsumo.vehicle.changeLane(ids[i], int(target[i]), LANE_CHANGE_DURATION)
-                    intended = target
-                for _ in range(steps):
-                    libsumo.simulationStep()
-                step_times.append(time.perf_counter() - t)
+            step_times += _timed_decisions(libsumo, ids, lanes, seed, steps, lane_commands)
     finally:
         libsumo.close()
     return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
