@@ -29,6 +29,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
 def _int_list(text: str) -> tuple[int, ...]:
     parts = text.split(",")
     if any(not part.strip() for part in parts):
@@ -67,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="results directory (default: results/<scenario name>)")
     run.add_argument("--seeds", type=_positive_int, help="override [learning].seeds")
     run.add_argument("--episodes", type=_positive_int, help="override [learning].episodes")
+    run.add_argument("--seed", type=_non_negative_int, help="override [learning].seed, the run seed every trial derives from")
     run.add_argument("--drivers", type=_int_list, help="override [drivers].count, e.g. 50 or 40,100,200")
     run.add_argument("--algorithms", type=_name_list, help="override [learning].algorithms, e.g. q,quicr")
     run.add_argument("--workers", type=_positive_int, help="local worker processes (default: the machine's cores)")
@@ -177,6 +188,7 @@ def _run(args: argparse.Namespace) -> int:
     s = scenario_io.with_overrides(
         _load_scenario(args.scenario),
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
+        seed=args.seed,
     )
     out = args.out if args.out is not None else Path("results") / s.name
     if args.save_q and s.model != "abstract":

@@ -657,6 +657,7 @@ def with_overrides(
     drivers: tuple[int, ...] | None = None,
     algorithms: tuple[str, ...] | None = None,
     gui: bool | None = None,
+    seed: int | None = None,
 ) -> Scenario:
     """The scenario with CLI overrides applied (validated again)."""
     if gui is not None and s.sumo is None:
@@ -668,6 +669,8 @@ def with_overrides(
         learning = replace(learning, episodes=episodes)
     if algorithms is not None:
         learning = replace(learning, algorithms=tuple(algorithms))
+    if seed is not None:
+        learning = replace(learning, seed=seed)
     driver_section = s.drivers if drivers is None else DriversSection(tuple(drivers))
     sumo = s.sumo if gui is None else replace(s.sumo, gui=gui)
     try:

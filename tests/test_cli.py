@@ -696,3 +696,14 @@ def test_a_file_too_large_is_one_line_and_finished_runs_survive(tmp_path):
     again = cli("run", *TINY, "--out", "out", "--no-plots", cwd=tmp_path)
     assert_ok(again)
     assert "4 runs already finished" in again.stderr
+
+
+def test_seed_overrides_the_run_seed(tmp_path):
+    args = ["--drivers", "6", "--seeds", "1", "--episodes", "5", "--algorithms", "q", "--workers", "1", "--no-plots"]
+    assert_ok(cli("run", *args, "--seed", "7", "--out", "a", cwd=tmp_path))
+    assert_ok(cli("run", *args, "--out", "b", cwd=tmp_path))
+    assert sio.load(tmp_path / "a" / "config.toml").learning.seed == 7
+    a, b = (pd.read_csv(tmp_path / d / "episodes.csv") for d in ("a", "b"))
+    assert not np.array_equal(a["global_reward"], b["global_reward"])  # another run seed, other draws
+    proc = cli("run", "--seed", "-1", "--out", "c", cwd=tmp_path)
+    assert proc.returncode == 2 and "--seed" in proc.stderr.strip().splitlines()[-1]
