@@ -1,8 +1,9 @@
 """Compiled (numba) kernels of the learners in :mod:`quicr_traffic.learners`.
 
-They implement the same rule, with the same draws in the same order, as the
-plain numpy reference there (``select_actions`` and ``td_update``); a test
-asserts bit-identical Q-tables. Rewards come from the reward layer: numba
+They implement the same rules, with the same draws in the same order, as the
+plain numpy reference there (``select_actions`` and ``apply_rule``: TD(0),
+Sarsa, Watkins's Q(lambda), Sarsa(lambda), Monte Carlo); a test asserts
+bit-identical Q-tables for each. Rewards come from the reward layer: numba
 compiles :func:`quicr_traffic.rewards.driver_rewards` itself, so no formula is
 copied here.
 
@@ -82,33 +83,79 @@ def _choose(q, base, u, epsilon, n_actions):
 
 @register_jitable(inline="always")
 def _td_step(flat, idx, target, alpha):
-    # The one TD(0) rule of every model: Q += alpha * (target - Q), with
-    # target = r_t + max_a Q(s_{t+1}, a) (and max_a Q = 0 after the last step).
-    # The road model's reward is 0 before its last step, so its caller passes
-    # the max alone there, and the reward alone at the end: the same floats.
+    # The one-step update of every model: Q += alpha * (target - Q), with the
+    # target of the rule: r_t + max_a Q(s_{t+1}, a) for TD(0), r_t + Q(s_{t+1},
+    # a_{t+1}) for Sarsa, the return for Monte Carlo (and 0 future after the
+    # last step). The road model's reward is 0 before its last step, so its
+    # caller passes the future alone there, and the reward alone at the end:
+    # the same floats as the numpy reference's 0 + future and reward + 0.
     flat[idx] += alpha * (target - flat[idx])
 
 
+# Rule codes of learners.RULES (asserted equal by a test).
+Q, SARSA, Q_LAMBDA, TD_LAMBDA, MONTE_CARLO = 0, 1, 2, 3, 4
+
+
 @register_jitable(inline="always")
-def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha, n_actions):
-    # TD(0) updates of driver i's last episode, in time order.
+def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
+                  rule, lam, trace, n_actions):
+    # The updates of driver i's last episode under `rule`, in time order: the
+    # float operations of the matching numpy function in learners, one driver at a time.
+    if rule == Q_LAMBDA or rule == TD_LAMBDA:
+        _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
+                     rule == Q_LAMBDA, lam, trace, n_actions)
+        return
     for t in range(horizon):
         s = roads[i, t] if observes_road else 0
         idx = ((agent_base + t) * states + s) * n_actions + actions[i, t]
-        if t + 1 < horizon:
+        if t + 1 < horizon and rule != MONTE_CARLO:
             s_next = roads[i, t + 1] if observes_road else 0
             nxt = ((agent_base + t + 1) * states + s_next) * n_actions
-            target = flat[nxt]
-            for b in range(1, n_actions):
-                target = max(target, flat[nxt + b])
+            if rule == SARSA:
+                target = flat[nxt + actions[i, t + 1]]
+            else:
+                target = flat[nxt]
+                for b in range(1, n_actions):
+                    target = max(target, flat[nxt + b])
         else:
+            # The return: the road model pays its one reward at the last step.
             target = reward
         _td_step(flat, idx, target, alpha)
 
 
+@register_jitable(inline="always")
+def _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
+                 watkins, lam, trace, n_actions):
+    # learners.lambda_update for driver i: backward view with traces trace[0..T-1].
+    for t in range(horizon):
+        s = roads[i, t] if observes_road else 0
+        idx = ((agent_base + t) * states + s) * n_actions + actions[i, t]
+        greedy = True
+        if t + 1 < horizon:
+            s_next = roads[i, t + 1] if observes_road else 0
+            nxt = ((agent_base + t + 1) * states + s_next) * n_actions
+            best = flat[nxt]
+            for b in range(1, n_actions):
+                best = max(best, flat[nxt + b])
+            taken = flat[nxt + actions[i, t + 1]]
+            greedy = taken == best
+            delta = (best if watkins else taken) - flat[idx]
+        else:
+            delta = reward - flat[idx]
+        trace[t] = 1.0
+        for k in range(t + 1):
+            sk = roads[i, k] if observes_road else 0
+            kdx = ((agent_base + k) * states + sk) * n_actions + actions[i, k]
+            flat[kdx] += alpha * delta * trace[k]
+            trace[k] *= lam
+        if watkins and not greedy:
+            for k in range(t + 1):
+                trace[k] = 0.0
+
+
 @numba.njit(cache=True, nogil=True)
-def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, code, utility, share,
-                roads, actions, pending_reward, has_pending, occupancy_out):
+def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, rule, lam, code, utility,
+                share, roads, actions, pending_reward, has_pending, occupancy_out):
     """Run a block of episodes of one trial.
 
     Args:
@@ -120,6 +167,7 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
         next_road: ``(m, A)`` int64 transition table of the road model.
         observes_road: whether the state includes the road (else state 0).
         epsilon, alpha: exploration probability and learning rate.
+        rule, lam: learning rule (``learners.RULES``) and trace decay.
         code: reward scheme, ``rewards.SCHEME_CODES``.
         utility, share: ``rewards.reward_tables(n, ...)``, shape ``(m, n + 2)``.
         roads: ``(n, T + 1)`` int64; in: the pending episode's roads; out: the block's last.
@@ -138,13 +186,14 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
     flat = q.reshape(-1)
     road = np.empty(GROUP, dtype=np.int64)
     k = np.empty(m, dtype=np.int64)
+    trace = np.zeros(horizon)
     for e in range(u.shape[0]):
         for g0 in range(0, n, GROUP):
             g1 = min(g0 + GROUP, n)
             for i in range(g0, g1):
                 if has_pending:
                     _update_agent(flat, i * horizon, states, horizon, roads, actions, i,
-                                  pending_reward[i], observes_road, alpha, n_actions)
+                                  pending_reward[i], observes_road, alpha, rule, lam, trace, n_actions)
                 r0 = min(int(u[e, i, 0] * m), m - 1)
                 road[i - g0] = r0
                 roads[i, 0] = r0
@@ -169,14 +218,15 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
 
 
 @numba.njit(cache=True, nogil=True)
-def update(n_actions, q, roads, actions, final_reward, observes_road, alpha):
-    """Apply one pending episode's TD(0) updates of one trial, in time order."""
+def update(n_actions, q, roads, actions, final_reward, observes_road, alpha, rule, lam):
+    """Apply one pending episode's updates of one trial, in time order."""
     numba.literally(n_actions)
     n, horizon, states, _ = q.shape
     flat = q.reshape(-1)
+    trace = np.zeros(horizon)
     for i in range(n):
         _update_agent(flat, i * horizon, states, horizon, roads, actions, i,
-                      final_reward[i], observes_road, alpha, n_actions)
+                      final_reward[i], observes_road, alpha, rule, lam, trace, n_actions)
 
 
 class Kernels(NamedTuple):
@@ -198,13 +248,13 @@ def kernels_for(n_actions: int) -> Kernels:
     digest = reward_layer_digest()
 
     @numba.njit(nogil=True)
-    def train_entry(q, u, next_road, observes_road, epsilon, alpha, code, utility, share,
+    def train_entry(q, u, next_road, observes_road, epsilon, alpha, rule, lam, code, utility, share,
                     roads, actions, pending_reward, has_pending, occupancy_out):
-        return train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, code,
+        return train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, rule, lam, code,
                            utility, share, roads, actions, pending_reward, has_pending, occupancy_out)
 
     @numba.njit(nogil=True)
-    def update_entry(q, roads, actions, final_reward, observes_road, alpha):
-        update(n_actions, q, roads, actions, final_reward, observes_road, alpha)
+    def update_entry(q, roads, actions, final_reward, observes_road, alpha, rule, lam):
+        update(n_actions, q, roads, actions, final_reward, observes_road, alpha, rule, lam)
 
     return Kernels(train_trial=train_entry, update=update_entry)

@@ -1,7 +1,8 @@
-"""Tabular TD(0) Q-learners, one per driver, batched over independent trials.
+"""Tabular learners, one per driver, batched over independent trials.
 
-The learning rule is the seed's Sec. 4.1, identical for every reward scheme
-(QUICR *is* Q-learning; only the reward differs):
+The default rule is the seed's Sec. 4.1 TD(0) Q-learning, identical for every
+reward scheme (QUICR *is* Q-learning; only the reward differs); the other
+rules of ``LearningConfig.rule`` are listed at :data:`RULES`:
 
 * epsilon-greedy action choice, ties among the greedy actions broken uniformly
   at random (all Q start at 0, so early choices are uniform);
@@ -62,24 +63,60 @@ ENGINES: Final[tuple[str, ...]] = ("numba", "numpy")
 #: stream's definition: a run of E episodes is a prefix of a longer run.
 DRAW_CHUNK: Final = 32
 
+#: Learning rules and their codes in the compiled kernel. All are undiscounted and
+#: tabular, and all apply an episode's updates in time order once it is played:
+#:
+#: * ``q``: TD(0) Q-learning, target ``r_t + max_a Q(s_{t+1}, a)`` (the seed's rule);
+#: * ``sarsa``: Sarsa(0), target ``r_t + Q(s_{t+1}, a_{t+1})`` with the action actually taken;
+#: * ``q_lambda``: Watkins's Q(lambda): the Q-learning error ``delta_t`` is passed back along
+#:   traces decaying by ``lambda`` per step, and every trace is cut to 0 when the next action
+#:   taken is not greedy (its Q-value is below the state's maximum; a tie counts as greedy);
+#: * ``td_lambda``: Sarsa(lambda), i.e. TD(lambda) on action values, the Sarsa error along the
+#:   same traces, never cut;
+#: * ``monte_carlo``: constant-alpha Monte Carlo, target the return ``G_t = sum_{j>=t} r_j``.
+#:
+#: Watkins's variant (not Peng's) because it is the one whose lambda-return is a
+#: return of the greedy policy, so it still learns ``Q*`` under exploration, and it is
+#: the one the issue names; "not greedy" is judged on the values rather than on the draw,
+#: so an exploration draw that happens to pick a greedy action does not cut the traces.
+#: Accumulating and replacing traces coincide here: a driver's state ``(t, road)`` carries
+#: the step, so no (state, action) recurs within an episode; for the same reason
+#: first-visit and every-visit Monte Carlo coincide on this model (:func:`first_visits`).
+RULES: Final[dict[str, int]] = {"q": 0, "sarsa": 1, "q_lambda": 2, "td_lambda": 3, "monte_carlo": 4}
+#: Rules that read ``LearningConfig.lam``.
+TRACE_RULES: Final[tuple[str, ...]] = ("q_lambda", "td_lambda")
+
 
 @dataclass(frozen=True)
 class LearningConfig:
-    """Hyper-parameters of the TD(0) learners (seed Sec. 4.1 defaults for traffic).
+    """Hyper-parameters of the learners (seed Sec. 4.1 defaults for traffic).
 
     Attributes:
         epsilon: exploration probability per action choice, in ``[0, 1]``.
         alpha: learning rate, in ``(0, 1]``.
+        rule: the learning rule, one of :data:`RULES`.
+        lam: trace decay ``lambda`` of ``q_lambda`` and ``td_lambda``, in ``[0, 1]``.
+        first_visit: ``monte_carlo`` updates a (state, action) pair only at its first
+            occurrence in an episode (else at every one).
     """
 
     epsilon: float = 0.05
     alpha: float = 0.5
+    rule: str = "q"
+    lam: float = 0.9
+    first_visit: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.epsilon, bool) or not isinstance(self.epsilon, (int, float)) or not 0.0 <= self.epsilon <= 1.0:
             raise ConfigError(f"epsilon must be in [0, 1], got {self.epsilon!r}")
         if isinstance(self.alpha, bool) or not isinstance(self.alpha, (int, float)) or not 0.0 < self.alpha <= 1.0:
             raise ConfigError(f"alpha must be in (0, 1], got {self.alpha!r}")
+        if self.rule not in RULES:
+            raise ConfigError(f"rule must be one of {', '.join(RULES)}; got {self.rule!r}")
+        if isinstance(self.lam, bool) or not isinstance(self.lam, (int, float)) or not 0.0 <= self.lam <= 1.0:
+            raise ConfigError(f"lambda must be in [0, 1], got {self.lam!r}")
+        if not isinstance(self.first_visit, bool):
+            raise ConfigError(f"first_visit must be true or false, got {self.first_visit!r}")
 
 
 def scheme_for(algorithm: str) -> str:
@@ -123,7 +160,7 @@ def td_update(
     rewards: NDArray[np.float64],
     alpha: float,
 ) -> None:
-    """Apply one episode's TD(0) updates to one trial's Q-table, in place, in time order.
+    """Apply one episode's TD(0) Q-learning updates to one trial's Q-table, in place, in time order.
 
     Args:
         q: Q-table of one trial, shape ``(n, T, S, A)``.
@@ -142,6 +179,136 @@ def td_update(
             future = 0.0
         s, a = states[:, t], actions[:, t]
         q[agent, t, s, a] += alpha * (rewards[:, t] + future - q[agent, t, s, a])
+
+
+def sarsa_update(
+    q: NDArray[np.float64],
+    states: NDArray[np.int64],
+    actions: NDArray[np.int64],
+    rewards: NDArray[np.float64],
+    alpha: float,
+) -> None:
+    """Apply one episode's Sarsa(0) updates, in place, in time order (arguments as :func:`td_update`).
+
+    The target is ``r_t + Q(s_{t+1}, a_{t+1})`` with ``a_{t+1}`` the action the driver
+    actually took next. Layer ``t + 1`` is read before its own update, as online.
+    """
+    n, horizon = actions.shape
+    agent = np.arange(n)
+    for t in range(horizon):
+        if t + 1 < horizon:
+            future = q[agent, t + 1, states[:, t + 1], actions[:, t + 1]]
+        else:
+            future = 0.0
+        s, a = states[:, t], actions[:, t]
+        q[agent, t, s, a] += alpha * (rewards[:, t] + future - q[agent, t, s, a])
+
+
+def lambda_update(
+    q: NDArray[np.float64],
+    states: NDArray[np.int64],
+    actions: NDArray[np.int64],
+    rewards: NDArray[np.float64],
+    alpha: float,
+    lam: float,
+    *,
+    watkins: bool,
+) -> None:
+    """Apply one episode's Q(lambda) (``watkins``) or Sarsa(lambda) updates, in place, in time order.
+
+    The backward view, step by step: ``delta_t`` is the Q-learning (Watkins) or Sarsa
+    error of step ``t``; the trace of step ``t`` is set to 1; every step ``k <= t`` gets
+    ``Q += alpha * delta_t * e_k``; then every trace decays by ``lambda``, and with
+    ``watkins`` is cut to 0 if the next action is not greedy. Each step's error reads
+    layers ``t`` and ``t + 1``, which no earlier step of the episode has written, so
+    this equals the online algorithm.
+
+    Args:
+        q, states, actions, rewards, alpha: as :func:`td_update`.
+        lam: trace decay, in ``[0, 1]``.
+        watkins: Q-learning errors and trace cuts (``q_lambda``); else Sarsa errors (``td_lambda``).
+    """
+    n, horizon = actions.shape
+    agent = np.arange(n)
+    trace = np.zeros((n, horizon))
+    for t in range(horizon):
+        s, a = states[:, t], actions[:, t]
+        greedy = np.ones(n, dtype=bool)
+        if t + 1 < horizon:
+            row = q[agent, t + 1, states[:, t + 1]]
+            best = row.max(axis=-1)
+            taken = row[agent, actions[:, t + 1]]
+            future = best if watkins else taken
+            greedy = taken == best
+        else:
+            future = 0.0
+        delta = rewards[:, t] + future - q[agent, t, s, a]
+        trace[:, t] = 1.0
+        for k in range(t + 1):
+            q[agent, k, states[:, k], actions[:, k]] += alpha * delta * trace[:, k]
+            trace[:, k] *= lam
+        if watkins:
+            trace[~greedy, : t + 1] = 0.0
+
+
+def first_visits(keys: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Which entries of each row of ``keys`` (shape ``(n, T)``) are the first occurrence of their value."""
+    first = np.zeros(keys.shape, dtype=bool)
+    for i, row in enumerate(keys):
+        first[i, np.unique(row, return_index=True)[1]] = True
+    return first
+
+
+def monte_carlo_update(
+    q: NDArray[np.float64],
+    states: NDArray[np.int64],
+    actions: NDArray[np.int64],
+    rewards: NDArray[np.float64],
+    alpha: float,
+    *,
+    first_visit: bool = False,
+) -> None:
+    """Apply one episode's constant-alpha Monte Carlo updates, in place, in time order.
+
+    ``Q(s_t, a_t) += alpha * (G_t - Q(s_t, a_t))`` with the undiscounted return
+    ``G_t = sum_{j >= t} r_j``. With ``first_visit`` only the first occurrence of a
+    (state, action) in the episode is updated (with the return from there). On the
+    road model the state ``(t, road)`` includes the step, so nothing recurs and both
+    variants update every step; the pair key below is ``(t, s, a)`` for that reason.
+
+    Args:
+        q, states, actions, rewards, alpha: as :func:`td_update`.
+        first_visit: first-visit rather than every-visit.
+    """
+    n, horizon = actions.shape
+    agent = np.arange(n)
+    returns = np.cumsum(rewards[:, ::-1], axis=1)[:, ::-1]
+    steps = np.arange(horizon)
+    keys = (steps * q.shape[2] + states[:, :horizon]) * q.shape[3] + actions
+    update = first_visits(keys) if first_visit else np.ones(keys.shape, dtype=bool)
+    for t in range(horizon):
+        who = agent[update[:, t]]
+        s, a = states[who, t], actions[who, t]
+        q[who, t, s, a] += alpha * (returns[who, t] - q[who, t, s, a])
+
+
+def apply_rule(
+    q: NDArray[np.float64],
+    states: NDArray[np.int64],
+    actions: NDArray[np.int64],
+    rewards: NDArray[np.float64],
+    config: LearningConfig,
+) -> None:
+    """Apply one episode's updates of ``config.rule`` (arguments as :func:`td_update`)."""
+    rule = config.rule
+    if rule == "q":
+        td_update(q, states, actions, rewards, config.alpha)
+    elif rule == "sarsa":
+        sarsa_update(q, states, actions, rewards, config.alpha)
+    elif rule in TRACE_RULES:
+        lambda_update(q, states, actions, rewards, config.alpha, config.lam, watkins=rule == "q_lambda")
+    else:
+        monte_carlo_update(q, states, actions, rewards, config.alpha, first_visit=config.first_visit)
 
 
 # --------------------------------------------------------------------------- training on the abstract model
@@ -269,9 +436,9 @@ def train(
         episodes: number of episodes ``>= 1``.
         seed: run seed; trial streams derive from it (:func:`trial_seeds`).
         trials: the trial indices to run, or a count ``N`` meaning ``0..N-1``.
-        config: epsilon and alpha.
+        config: epsilon, alpha and the learning rule.
         engine: ``"numba"`` (compiled kernel) or ``"numpy"`` (the plain
-            reference). They give bit-identical results.
+            reference). They give bit-identical results, for every rule.
         progress: called with a number of trial-episodes just finished.
         eval_every: if given, play ``eval_episodes`` greedy episodes without learning
             before training and after every ``eval_every`` training episodes
@@ -403,7 +570,7 @@ def play_episode(
         q: one trial's Q-table, shape ``(n, T, S, A)``, updated in place.
         u: the episode's draws, shape ``(n, T + 1)``.
         problem: the road problem (transition table, horizon, observation).
-        config: epsilon and alpha.
+        config: epsilon, alpha and the learning rule (:func:`apply_rule`).
         code: reward scheme, ``rewards.SCHEME_CODES``, or a user-defined
             :data:`~quicr_traffic.rewards.RewardFunction`.
         tables: ``rewards.reward_tables(n, ...)``.
@@ -432,7 +599,7 @@ def play_episode(
     step_rewards = np.zeros((n, horizon))
     step_rewards[:, -1] = rewards
     if learn:
-        td_update(q, states, actions, step_rewards, config.alpha)
+        apply_rule(q, states, actions, step_rewards, config)
     return Episode(roads=roads, actions=actions, occupancy=final_occupancy, rewards=rewards)
 
 
@@ -461,6 +628,8 @@ class _NumbaTrial:
         self.kernels = load_kernels().kernels_for(problem.actions)
         self.problem, self.q, self.config = problem, q, config
         self.code = SCHEME_CODES[scheme]
+        # First- and every-visit Monte Carlo are one kernel rule: nothing recurs (see RULES).
+        self.rule = RULES[config.rule]
         self.utility, self.share = problem.roads.tables(problem.drivers)
         n, horizon = problem.drivers, problem.horizon
         self.roads = np.zeros((n, horizon + 1), dtype=np.int64)
@@ -472,8 +641,8 @@ class _NumbaTrial:
         out = np.empty((draws.shape[0], self.problem.m), dtype=np.int64)
         self.has_pending = self.kernels.train_trial(
             self.q, np.ascontiguousarray(draws), self.problem.next_road, self.problem.observes_road,
-            self.config.epsilon, self.config.alpha, self.code, self.utility, self.share,
-            self.roads, self.actions, self.pending_reward, self.has_pending, out,
+            self.config.epsilon, self.config.alpha, self.rule, float(self.config.lam), self.code,
+            self.utility, self.share, self.roads, self.actions, self.pending_reward, self.has_pending, out,
         )
         return out
 
@@ -481,7 +650,7 @@ class _NumbaTrial:
         """Apply the last episode's updates, which the kernel defers to the next rollout."""
         if self.has_pending:
             self.kernels.update(self.q, self.roads, self.actions, self.pending_reward,
-                                self.problem.observes_road, self.config.alpha)
+                                self.problem.observes_road, self.config.alpha, self.rule, float(self.config.lam))
             self.has_pending = False
 
 
@@ -548,7 +717,7 @@ def play_grid_episode(
             layers when the state includes the step index, else ``L = 1``.
         u: the episode's draws, shape ``(n, T)``.
         problem: the grid world.
-        config: epsilon and alpha.
+        config: epsilon, alpha and the learning rule (:func:`apply_rule`).
         code: reward scheme, ``rewards.SCHEME_CODES`` (``global``, ``local``, ``quicr``, ``dl``).
         visits: if given, shape ``(S,)``; each agent-step adds 1 on the square it ends on.
 
@@ -606,6 +775,8 @@ def train_grid(
     """
     if algorithm not in GRID_ALGORITHMS:
         raise ConfigError(f"algorithm must be one of {', '.join(GRID_ALGORITHMS)} on the grid world; got {algorithm!r}")
+    if config.rule != "q":
+        raise ConfigError(f"rule must be 'q' on the grid world so far; got {config.rule!r}")
     code = SCHEME_CODES[scheme_for(algorithm)]
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}")

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.gridworld import DISTRIBUTIONS, GridProblem, scaled_size
-from quicr_traffic.learners import ALGORITHMS, ENGINES, GRID_ALGORITHMS, LearningConfig
+from quicr_traffic.learners import ALGORITHMS, ENGINES, GRID_ALGORITHMS, RULES, TRACE_RULES, LearningConfig
 from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadProblem, RoadSet
 
 if TYPE_CHECKING:
@@ -117,6 +117,13 @@ class LearningSection:
     epsilon-0 episodes run without learning and are written as ``phase = "eval"`` rows; 0 = off."""
     eval_episodes: int = 10
     """Greedy episodes per evaluation point, >= 1."""
+    rule: str = "q"
+    """Learning rule (``learners.RULES``): ``q`` (TD(0), the seed's), ``sarsa``, ``q_lambda``
+    (Watkins), ``td_lambda`` (Sarsa(lambda)) or ``monte_carlo``; abstract model only so far."""
+    lambda_: float = 0.9
+    """TOML key ``lambda``: trace decay of ``q_lambda`` and ``td_lambda``, in [0, 1]."""
+    first_visit: bool = False
+    """``monte_carlo`` only: first-visit rather than every-visit (the same on the road model)."""
 
 
 @dataclass(frozen=True)
@@ -202,8 +209,9 @@ class Scenario:
         return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma)
 
     def learning_config(self) -> LearningConfig:
-        """Epsilon and alpha as the learners take them."""
-        return LearningConfig(self.learning.epsilon, self.learning.alpha)
+        """Epsilon, alpha and the learning rule as the learners take them."""
+        ln = self.learning
+        return LearningConfig(ln.epsilon, ln.alpha, rule=ln.rule, lam=ln.lambda_, first_visit=ln.first_visit)
 
     def network_path(self, drivers: int | None = None) -> Path:
         """The SUMO network file: a packaged one, or resolved against the scenario file's folder.
@@ -456,15 +464,20 @@ def _section(name: str, cls: type, table: dict[str, Any]) -> Any:
             raise ScenarioError("[sumo].edge: give either edge or route, not both")
         table = {**table, "route": [_typed("[sumo].edge", table["edge"], str)]}
         del table["edge"]
-    known = {f.name: f for f in fields(cls)}
+    known = {_toml_key(f.name): f for f in fields(cls)}
     unknown = sorted(set(table) - set(known))
     if unknown:
         raise ScenarioError(f"unknown key [{name}].{unknown[0]}; expected one of {', '.join(known)}")
     values = {}
     for key, value in table.items():
-        default = getattr(cls(), key)
-        values[key] = _coerce(f"[{name}].{key}", value, default)
+        attribute = known[key].name
+        values[attribute] = _coerce(f"[{name}].{key}", value, getattr(cls(), attribute))
     return cls(**values)
+
+
+def _toml_key(attribute: str) -> str:
+    """The TOML key of a section field: a trailing ``_`` only dodges a Python keyword (``lambda_``)."""
+    return attribute.removesuffix("_")
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
@@ -572,6 +585,16 @@ def _validate(s: Scenario) -> None:
         fail("[learning].eval_episodes", ln.eval_episodes, "an integer >= 1")
     if ln.eval_every and s.model != "abstract":
         fail("[learning].eval_every", ln.eval_every, "0 on this model: greedy evaluation runs on the abstract model so far")
+    if ln.rule not in RULES:
+        fail("[learning].rule", ln.rule, f"one of {', '.join(RULES)}")
+    if ln.rule != "q" and s.model != "abstract":
+        fail("[learning].rule", ln.rule, '"q" on this model: the other rules run on the abstract model so far')
+    if not 0.0 <= ln.lambda_ <= 1.0:
+        fail("[learning].lambda", ln.lambda_, "a number in [0, 1]")
+    if ln.lambda_ != LearningSection.lambda_ and ln.rule not in TRACE_RULES:
+        raise ScenarioError(f"[learning].lambda: only used with rule = {' or '.join(TRACE_RULES)}, not {ln.rule!r}")
+    if ln.first_visit and ln.rule != "monte_carlo":
+        raise ScenarioError(f'[learning].first_visit: only used with rule = "monte_carlo", not {ln.rule!r}')
     if s.model != "gridworld" and s.grid is not None:
         raise ScenarioError('[grid]: only allowed with model = "gridworld"')
     if s.grid is not None:
@@ -677,7 +700,10 @@ def with_overrides(
 
 
 #: Optional keys that a resolved scenario lists only when they differ from their default.
-_WRITTEN_WHEN_SET: Final = {("learning", "eval_every"), ("learning", "eval_episodes")}
+_WRITTEN_WHEN_SET: Final = {
+    ("learning", "eval_every"), ("learning", "eval_episodes"),
+    ("learning", "rule"), ("learning", "lambda_"), ("learning", "first_visit"),
+}
 
 
 def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
@@ -701,7 +727,7 @@ def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
                 value = str(s.network_path().resolve())
                 if relative_to is not None:
                     value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
-            lines.append(f"{f.name} = {toml_value(value)}")
+            lines.append(f"{_toml_key(f.name)} = {toml_value(value)}")
     return "\n".join(lines) + "\n"
 
 

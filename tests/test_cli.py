@@ -108,6 +108,8 @@ BAD_FILES = {
     "length_mismatch": ("[roads]\ncapacity = [10, 20, 30]\nweight = [1, 2]\n", ["[roads].weight", "[roads].capacity"]),
     "unknown_algorithm": ('[learning]\nalgorithms = ["q", "sarsa"]\n', ["[learning].algorithms", "'sarsa'"]),
     "episodes_zero": ("[learning]\nepisodes = 0\n", ["[learning].episodes", "got 0"]),
+    "unknown_rule": ('[learning]\nrule = "td"\n', ["[learning].rule", "'td'"]),
+    "lambda_out_of_range": ('[learning]\nrule = "q_lambda"\nlambda = 2\n', ["[learning].lambda", "[0, 1]"]),
 }
 
 
@@ -360,6 +362,21 @@ def test_overrides_and_driver_sweep(tmp_path):
     assert_ok(proc)
     assert set(proc.stdout.split()) == {str(out / "learning_curves.png"), str(out / "scaling.png")}
     assert (out / "scaling.png").read_bytes()[:8] == PNG_MAGIC
+
+
+def test_sarsa_scenario_runs_and_records_its_rule(smoke, tmp_path):
+    name = _write(tmp_path, "sarsa.toml", '[learning]\nrule = "sarsa"\n')
+    proc = cli("run", name, "--out", "S", *TINY, "--no-plots", cwd=tmp_path)
+    assert_ok(proc)
+    out = tmp_path / "S"
+    config = sio.load(out / "config.toml")
+    assert config.learning.rule == "sarsa"
+    assert 'rule = "sarsa"' in (out / "config.toml").read_text()
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert len(episodes) == 2 * 2 * 30
+    # Same scenario, same draws, another rule: the learners diverge from the TD(0) smoke run.
+    q_run = pd.read_csv(smoke[1] / "episodes.csv")
+    assert not np.array_equal(episodes["global_reward"].to_numpy(), q_run["global_reward"].to_numpy())
 
 
 # --------------------------------------------------------------------------- E: reproducibility

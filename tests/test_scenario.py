@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ConfigError, ScenarioError
-from quicr_traffic.learners import ALGORITHMS
+from quicr_traffic.learners import ALGORITHMS, RULES, TRACE_RULES
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((REPO / "scenarios").glob("*.toml"))
@@ -245,8 +245,21 @@ def scenarios(draw):
             seeds=draw(st.integers(1, 1000)),
             seed=draw(st.integers(0, 2**63 - 1)),
             engine=draw(st.sampled_from(["numba", "numpy"])),
+            **draw(_rules()),
         ),
     )
+
+
+@st.composite
+def _rules(draw) -> dict:
+    """``rule`` with the keys it reads: ``lambda`` for the trace rules, ``first_visit`` for Monte Carlo."""
+    rule = draw(st.sampled_from(list(RULES)))
+    keys = {"rule": rule}
+    if rule in TRACE_RULES:
+        keys["lambda_"] = draw(st.floats(0.0, 1.0))
+    if rule == "monte_carlo":
+        keys["first_visit"] = draw(st.booleans())
+    return keys
 
 
 @settings(max_examples=150, deadline=None, database=None)
@@ -282,3 +295,58 @@ def test_gui_override_sets_the_sumo_table_and_is_refused_for_the_abstract_model(
     assert sio.with_overrides(sumo, gui=True).sumo.gui is True
     with pytest.raises(ScenarioError, match="--gui needs a SUMO scenario"):
         sio.with_overrides(sio.builtin("traffic_50"), gui=True)
+
+
+# --------------------------------------------------------------------------- [learning] rule, lambda, first_visit
+
+
+def test_default_rule_is_q_and_is_not_written():
+    s = sio.builtin("traffic_50")
+    assert (s.learning.rule, s.learning.lambda_, s.learning.first_visit) == ("q", 0.9, False)
+    text = sio.to_toml(s)
+    # Existing scenarios, and the digests of their results, stay exactly as they were.
+    assert "rule" not in text and "lambda" not in text and "first_visit" not in text
+
+
+def test_rule_keys_load_and_are_written_when_set():
+    s = sio.loads('[learning]\nrule = "q_lambda"\nlambda = 0.0\n')
+    assert (s.learning.rule, s.learning.lambda_) == ("q_lambda", 0.0)
+    config = s.learning_config()
+    assert (config.rule, config.lam, config.first_visit) == ("q_lambda", 0.0, False)
+    text = sio.to_toml(s)
+    assert 'rule = "q_lambda"' in text and "lambda = 0.0" in text and "lambda_" not in text
+    assert sio.loads(text) == s
+    mc = sio.loads('[learning]\nrule = "monte_carlo"\nfirst_visit = true\n')
+    assert mc.learning_config().first_visit is True
+    assert "first_visit = true" in sio.to_toml(mc)
+    assert sio.loads('[learning]\nrule = "sarsa"\n').digest() != sio.loads("").digest()
+
+
+@pytest.mark.parametrize(
+    "text, needles",
+    [
+        ('[learning]\nrule = "td0"\n', ["[learning].rule", "one of q, sarsa, q_lambda, td_lambda, monte_carlo", "'td0'"]),
+        ("[learning]\nrule = 1\n", ["[learning].rule", "a string"]),
+        ('[learning]\nrule = "q_lambda"\nlambda = 1.5\n', ["[learning].lambda", "[0, 1]", "1.5"]),
+        ('[learning]\nrule = "q_lambda"\nlambda = -0.1\n', ["[learning].lambda", "[0, 1]"]),
+        ('[learning]\nrule = "td_lambda"\nlambda = "high"\n', ["[learning].lambda", "a number"]),
+        ('[learning]\nrule = "sarsa"\nlambda = 0.5\n', ["[learning].lambda", "q_lambda or td_lambda", "'sarsa'"]),
+        ("[learning]\nlambda = 0.5\n", ["[learning].lambda", "'q'"]),
+        ('[learning]\nrule = "monte_carlo"\nfirst_visit = 1\n', ["[learning].first_visit", "true or false"]),
+        ('[learning]\nrule = "q_lambda"\nfirst_visit = true\n', ["[learning].first_visit", "monte_carlo"]),
+        ('[learning]\nlambda_ = 0.5\n', ["unknown key [learning].lambda_"]),
+        ('model = "gridworld"\n[learning]\nrule = "sarsa"\nalgorithms = ["q"]\n', ["[learning].rule", "abstract model"]),
+    ],
+)
+def test_bad_rule_keys_name_the_key(text, needles):
+    with pytest.raises(ScenarioError) as info:
+        sio.loads(text)
+    message = str(info.value)
+    assert "\n" not in message
+    for needle in needles:
+        assert needle in message, f"{needle!r} not in {message!r}"
+
+
+def test_sumo_refuses_a_rule_other_than_q():
+    with pytest.raises(ScenarioError, match=r"\[learning\]\.rule: .*abstract model"):
+        sio.loads('model = "sumo"\n[learning]\nrule = "monte_carlo"\n')
