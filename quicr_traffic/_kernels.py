@@ -17,7 +17,9 @@ Speed comes from choices that are invisible in the results:
 * drivers rolled out in small groups with the time step as the outer loop, so
   the independent dependency chains of a group overlap in the CPU;
 * the action count is a compile-time literal (one specialisation per count),
-  so the loops over actions unroll; with a run-time count they cost 2-3x.
+  so the loops over actions unroll; with a run-time count they cost 2-3x;
+* so is the learning rule: the branches of the other rules then compile
+  away (as a run-time argument they slowed TD(0) by about a third).
 
 Kernels are cached on disk by numba (compiling takes about 5 s).
 """
@@ -154,12 +156,13 @@ def _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, o
 
 
 @numba.njit(cache=True, nogil=True)
-def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, rule, lam, code, utility,
+def train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon, alpha, lam, code, utility,
                 share, roads, actions, pending_reward, has_pending, occupancy_out):
     """Run a block of episodes of one trial.
 
     Args:
         n_actions: actions per state, a compile-time literal (``q.shape[-1]``).
+        rule: learning rule (``learners.RULES``), a compile-time literal.
         digest: :func:`reward_layer_digest`, a compile-time literal.
         q: ``(n, T, S, A)`` float64, C-contiguous, updated in place.
         u: ``(E, n, T + 1)`` uniforms; ``[e, i, 0]`` places driver i's start
@@ -167,7 +170,7 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
         next_road: ``(m, A)`` int64 transition table of the road model.
         observes_road: whether the state includes the road (else state 0).
         epsilon, alpha: exploration probability and learning rate.
-        rule, lam: learning rule (``learners.RULES``) and trace decay.
+        lam: trace decay of the trace rules.
         code: reward scheme, ``rewards.SCHEME_CODES``.
         utility, share: ``rewards.reward_tables(n, ...)``, shape ``(m, n + 2)``.
         roads: ``(n, T + 1)`` int64; in: the pending episode's roads; out: the block's last.
@@ -180,6 +183,7 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
         ``True``: the block's last episode is pending (flush with :func:`update`).
     """
     numba.literally(n_actions)
+    numba.literally(rule)
     numba.literally(digest)
     n, horizon, states, _ = q.shape
     m = next_road.shape[0]
@@ -218,9 +222,10 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
 
 
 @numba.njit(cache=True, nogil=True)
-def update(n_actions, q, roads, actions, final_reward, observes_road, alpha, rule, lam):
+def update(n_actions, rule, q, roads, actions, final_reward, observes_road, alpha, lam):
     """Apply one pending episode's updates of one trial, in time order."""
     numba.literally(n_actions)
+    numba.literally(rule)
     n, horizon, states, _ = q.shape
     flat = q.reshape(-1)
     trace = np.zeros(horizon)
@@ -237,8 +242,8 @@ class Kernels(NamedTuple):
 
 
 @functools.lru_cache(maxsize=None)
-def kernels_for(n_actions: int) -> Kernels:
-    """Entry points with ``n_actions`` and the digest bound as compile-time constants.
+def kernels_for(n_actions: int, rule: int = Q) -> Kernels:
+    """Entry points with ``n_actions``, the rule and the digest bound as compile-time constants.
 
     Calling a literal-argument kernel from Python re-resolves its literal types on
     every call (milliseconds); these thin wrappers resolve them once, at their
@@ -248,13 +253,13 @@ def kernels_for(n_actions: int) -> Kernels:
     digest = reward_layer_digest()
 
     @numba.njit(nogil=True)
-    def train_entry(q, u, next_road, observes_road, epsilon, alpha, rule, lam, code, utility, share,
+    def train_entry(q, u, next_road, observes_road, epsilon, alpha, lam, code, utility, share,
                     roads, actions, pending_reward, has_pending, occupancy_out):
-        return train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, rule, lam, code,
+        return train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon, alpha, lam, code,
                            utility, share, roads, actions, pending_reward, has_pending, occupancy_out)
 
     @numba.njit(nogil=True)
-    def update_entry(q, roads, actions, final_reward, observes_road, alpha, rule, lam):
-        update(n_actions, q, roads, actions, final_reward, observes_road, alpha, rule, lam)
+    def update_entry(q, roads, actions, final_reward, observes_road, alpha, lam):
+        update(n_actions, rule, q, roads, actions, final_reward, observes_road, alpha, lam)
 
     return Kernels(train_trial=train_entry, update=update_entry)

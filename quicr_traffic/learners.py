@@ -625,11 +625,10 @@ class _NumbaTrial:
     """Compiled engine: one kernel call per block of episodes of one trial."""
 
     def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
-        self.kernels = load_kernels().kernels_for(problem.actions)
+        # First- and every-visit Monte Carlo are one kernel rule: nothing recurs (see RULES).
+        self.kernels = load_kernels().kernels_for(problem.actions, RULES[config.rule])
         self.problem, self.q, self.config = problem, q, config
         self.code = SCHEME_CODES[scheme]
-        # First- and every-visit Monte Carlo are one kernel rule: nothing recurs (see RULES).
-        self.rule = RULES[config.rule]
         self.utility, self.share = problem.roads.tables(problem.drivers)
         n, horizon = problem.drivers, problem.horizon
         self.roads = np.zeros((n, horizon + 1), dtype=np.int64)
@@ -641,7 +640,7 @@ class _NumbaTrial:
         out = np.empty((draws.shape[0], self.problem.m), dtype=np.int64)
         self.has_pending = self.kernels.train_trial(
             self.q, np.ascontiguousarray(draws), self.problem.next_road, self.problem.observes_road,
-            self.config.epsilon, self.config.alpha, self.rule, float(self.config.lam), self.code,
+            self.config.epsilon, self.config.alpha, float(self.config.lam), self.code,
             self.utility, self.share, self.roads, self.actions, self.pending_reward, self.has_pending, out,
         )
         return out
@@ -650,7 +649,7 @@ class _NumbaTrial:
         """Apply the last episode's updates, which the kernel defers to the next rollout."""
         if self.has_pending:
             self.kernels.update(self.q, self.roads, self.actions, self.pending_reward,
-                                self.problem.observes_road, self.config.alpha, self.rule, float(self.config.lam))
+                                self.problem.observes_road, self.config.alpha, float(self.config.lam))
             self.has_pending = False
 
 
