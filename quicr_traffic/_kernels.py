@@ -1,8 +1,9 @@
 """Compiled (numba) kernels of the learners in :mod:`quicr_traffic.learners`.
 
-They implement the same rule, with the same draws in the same order, as the
-plain numpy reference there (``select_actions`` and ``td_update``); a test
-asserts bit-identical Q-tables. Rewards come from the reward layer: numba
+They implement the same rules, with the same draws in the same order, as the
+plain numpy reference there (``select_actions`` and ``apply_rule``: TD(0),
+Sarsa, Watkins's Q(lambda), Sarsa(lambda), Monte Carlo); a test asserts
+bit-identical Q-tables for each. Rewards come from the reward layer: numba
 compiles :func:`quicr_traffic.rewards.driver_rewards` itself, so no formula is
 copied here.
 
@@ -16,7 +17,9 @@ Speed comes from choices that are invisible in the results:
 * drivers rolled out in small groups with the time step as the outer loop, so
   the independent dependency chains of a group overlap in the CPU;
 * the action count is a compile-time literal (one specialisation per count),
-  so the loops over actions unroll; with a run-time count they cost 2-3x.
+  so the loops over actions unroll; with a run-time count they cost 2-3x;
+* so is the learning rule: the branches of the other rules then compile
+  away (as a run-time argument they slowed TD(0) by about a third).
 
 Kernels are cached on disk by numba (compiling takes about 5 s).
 """
@@ -82,37 +85,84 @@ def _choose(q, base, u, epsilon, n_actions):
 
 @register_jitable(inline="always")
 def _td_step(flat, idx, target, alpha):
-    # The one TD(0) rule of every model: Q += alpha * (target - Q), with
-    # target = r_t + max_a Q(s_{t+1}, a) (and max_a Q = 0 after the last step).
-    # The road model's reward is 0 before its last step, so its caller passes
-    # the max alone there, and the reward alone at the end: the same floats.
+    # The one-step update of every model: Q += alpha * (target - Q), with the
+    # target of the rule: r_t + max_a Q(s_{t+1}, a) for TD(0), r_t + Q(s_{t+1},
+    # a_{t+1}) for Sarsa, the return for Monte Carlo (and 0 future after the
+    # last step). The road model's reward is 0 before its last step, so its
+    # caller passes the future alone there, and the reward alone at the end:
+    # the same floats as the numpy reference's 0 + future and reward + 0.
     flat[idx] += alpha * (target - flat[idx])
 
 
+# Rule codes of learners.RULES (asserted equal by a test).
+Q, SARSA, Q_LAMBDA, TD_LAMBDA, MONTE_CARLO = 0, 1, 2, 3, 4
+
+
 @register_jitable(inline="always")
-def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha, n_actions):
-    # TD(0) updates of driver i's last episode, in time order.
+def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
+                  rule, lam, trace, n_actions):
+    # The updates of driver i's last episode under `rule`, in time order: the
+    # float operations of the matching numpy function in learners, one driver at a time.
+    if rule == Q_LAMBDA or rule == TD_LAMBDA:
+        _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
+                     rule == Q_LAMBDA, lam, trace, n_actions)
+        return
     for t in range(horizon):
         s = roads[i, t] if observes_road else 0
         idx = ((agent_base + t) * states + s) * n_actions + actions[i, t]
-        if t + 1 < horizon:
+        if t + 1 < horizon and rule != MONTE_CARLO:
             s_next = roads[i, t + 1] if observes_road else 0
             nxt = ((agent_base + t + 1) * states + s_next) * n_actions
-            target = flat[nxt]
-            for b in range(1, n_actions):
-                target = max(target, flat[nxt + b])
+            if rule == SARSA:
+                target = flat[nxt + actions[i, t + 1]]
+            else:
+                target = flat[nxt]
+                for b in range(1, n_actions):
+                    target = max(target, flat[nxt + b])
         else:
+            # The return: the road model pays its one reward at the last step.
             target = reward
         _td_step(flat, idx, target, alpha)
 
 
+@register_jitable(inline="always")
+def _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
+                 watkins, lam, trace, n_actions):
+    # learners.lambda_update for driver i: backward view with traces trace[0..T-1].
+    for t in range(horizon):
+        s = roads[i, t] if observes_road else 0
+        idx = ((agent_base + t) * states + s) * n_actions + actions[i, t]
+        greedy = True
+        if t + 1 < horizon:
+            s_next = roads[i, t + 1] if observes_road else 0
+            nxt = ((agent_base + t + 1) * states + s_next) * n_actions
+            best = flat[nxt]
+            for b in range(1, n_actions):
+                best = max(best, flat[nxt + b])
+            taken = flat[nxt + actions[i, t + 1]]
+            greedy = taken == best
+            delta = (best if watkins else taken) - flat[idx]
+        else:
+            delta = reward - flat[idx]
+        trace[t] = 1.0
+        for k in range(t + 1):
+            sk = roads[i, k] if observes_road else 0
+            kdx = ((agent_base + k) * states + sk) * n_actions + actions[i, k]
+            flat[kdx] += alpha * delta * trace[k]
+            trace[k] *= lam
+        if watkins and not greedy:
+            for k in range(t + 1):
+                trace[k] = 0.0
+
+
 @numba.njit(cache=True, nogil=True)
-def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, code, utility, share,
-                roads, actions, pending_reward, has_pending, occupancy_out):
+def train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon, alpha, lam, code, utility,
+                share, roads, actions, pending_reward, has_pending, occupancy_out):
     """Run a block of episodes of one trial.
 
     Args:
         n_actions: actions per state, a compile-time literal (``q.shape[-1]``).
+        rule: learning rule (``learners.RULES``), a compile-time literal.
         digest: :func:`reward_layer_digest`, a compile-time literal.
         q: ``(n, T, S, A)`` float64, C-contiguous, updated in place.
         u: ``(E, n, T + 1)`` uniforms; ``[e, i, 0]`` places driver i's start
@@ -120,6 +170,7 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
         next_road: ``(m, A)`` int64 transition table of the road model.
         observes_road: whether the state includes the road (else state 0).
         epsilon, alpha: exploration probability and learning rate.
+        lam: trace decay of the trace rules.
         code: reward scheme, ``rewards.SCHEME_CODES``.
         utility, share: ``rewards.reward_tables(n, ...)``, shape ``(m, n + 2)``.
         roads: ``(n, T + 1)`` int64; in: the pending episode's roads; out: the block's last.
@@ -132,19 +183,21 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
         ``True``: the block's last episode is pending (flush with :func:`update`).
     """
     numba.literally(n_actions)
+    numba.literally(rule)
     numba.literally(digest)
     n, horizon, states, _ = q.shape
     m = next_road.shape[0]
     flat = q.reshape(-1)
     road = np.empty(GROUP, dtype=np.int64)
     k = np.empty(m, dtype=np.int64)
+    trace = np.zeros(horizon)
     for e in range(u.shape[0]):
         for g0 in range(0, n, GROUP):
             g1 = min(g0 + GROUP, n)
             for i in range(g0, g1):
                 if has_pending:
                     _update_agent(flat, i * horizon, states, horizon, roads, actions, i,
-                                  pending_reward[i], observes_road, alpha, n_actions)
+                                  pending_reward[i], observes_road, alpha, rule, lam, trace, n_actions)
                 r0 = min(int(u[e, i, 0] * m), m - 1)
                 road[i - g0] = r0
                 roads[i, 0] = r0
@@ -169,14 +222,16 @@ def train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alph
 
 
 @numba.njit(cache=True, nogil=True)
-def update(n_actions, q, roads, actions, final_reward, observes_road, alpha):
-    """Apply one pending episode's TD(0) updates of one trial, in time order."""
+def update(n_actions, rule, q, roads, actions, final_reward, observes_road, alpha, lam):
+    """Apply one pending episode's updates of one trial, in time order."""
     numba.literally(n_actions)
+    numba.literally(rule)
     n, horizon, states, _ = q.shape
     flat = q.reshape(-1)
+    trace = np.zeros(horizon)
     for i in range(n):
         _update_agent(flat, i * horizon, states, horizon, roads, actions, i,
-                      final_reward[i], observes_road, alpha, n_actions)
+                      final_reward[i], observes_road, alpha, rule, lam, trace, n_actions)
 
 
 class Kernels(NamedTuple):
@@ -187,8 +242,8 @@ class Kernels(NamedTuple):
 
 
 @functools.lru_cache(maxsize=None)
-def kernels_for(n_actions: int) -> Kernels:
-    """Entry points with ``n_actions`` and the digest bound as compile-time constants.
+def kernels_for(n_actions: int, rule: int = Q) -> Kernels:
+    """Entry points with ``n_actions``, the rule and the digest bound as compile-time constants.
 
     Calling a literal-argument kernel from Python re-resolves its literal types on
     every call (milliseconds); these thin wrappers resolve them once, at their
@@ -198,13 +253,13 @@ def kernels_for(n_actions: int) -> Kernels:
     digest = reward_layer_digest()
 
     @numba.njit(nogil=True)
-    def train_entry(q, u, next_road, observes_road, epsilon, alpha, code, utility, share,
+    def train_entry(q, u, next_road, observes_road, epsilon, alpha, lam, code, utility, share,
                     roads, actions, pending_reward, has_pending, occupancy_out):
-        return train_trial(n_actions, digest, q, u, next_road, observes_road, epsilon, alpha, code,
+        return train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon, alpha, lam, code,
                            utility, share, roads, actions, pending_reward, has_pending, occupancy_out)
 
     @numba.njit(nogil=True)
-    def update_entry(q, roads, actions, final_reward, observes_road, alpha):
-        update(n_actions, q, roads, actions, final_reward, observes_road, alpha)
+    def update_entry(q, roads, actions, final_reward, observes_road, alpha, lam):
+        update(n_actions, rule, q, roads, actions, final_reward, observes_road, alpha, lam)
 
     return Kernels(train_trial=train_entry, update=update_entry)
