@@ -169,8 +169,8 @@ def run_learning(drivers: int, episodes: int, seed0: int, use_traci: bool) -> di
     the reward and TD-update work.
     """
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.learners import LearningConfig, play_episode, trial_generators
-    from quicr_traffic.rewards import SCHEME_CODES, reward_tables
+    from quicr_traffic.learners import trial_generators
+    from quicr_traffic.rewards import reward_tables
     from quicr_traffic.sumo import SumoConfig, SumoHighway
 
     s = scenario_io.with_overrides(scenario_io.builtin("sumo_highway"), drivers=(drivers,))
@@ -182,26 +182,9 @@ def run_learning(drivers: int, episodes: int, seed0: int, use_traci: bool) -> di
         network=NETWORK, decision_interval=DECISION_INTERVAL,
         lane_change_duration=LANE_CHANGE_DURATION, step_length=STEP_LENGTH,
     )
-    step_times, reset_times = [], []
     with SumoHighway(cfg, roads=ROADS, drivers=drivers, seed=1, use_traci=use_traci) as hw:
-        for ep in range(episodes):
-            seed = seed0 + ep
-            reset_time = []
-
-            def start(lanes, seed=seed, reset_time=reset_time):
-                t = time.perf_counter()
-                actual = hw.reset(lanes, episode_seed=seed)
-                reset_time.append(time.perf_counter() - t)
-                return actual
-
-            u = generator.random((drivers, T + 1))
-            t = time.perf_counter()
-            play_episode(q, u, problem, LearningConfig(), SCHEME_CODES["quicr"], tables,
-                         start=start, move=lambda step, requested: hw.step(requested).lanes)
-            episode = time.perf_counter() - t
-            reset_times.append(reset_time[0])
-            step_times.append((episode - reset_time[0]) / T)
-    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+        return _timed_learning(hw, problem, tables, q, generator, episodes, seed0,
+                               move=lambda step, requested: hw.step(requested).lanes)
 
 
 # --------------------------------------------------------------------------- the ring
@@ -247,12 +230,45 @@ def run_ring_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -
     return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
 
 
+def _timed_learning(backend, problem, tables, q, generator, episodes: int, seed0: int, *, move,
+                    after=None) -> dict[str, Any]:
+    """QUICR learning episodes on an open SUMO backend; median per-decision and per-reset times (s).
+
+    ``move`` is the step hook of ``play_episode``; ``after`` runs inside each episode's timing
+    (the ring's measured utility).
+    """
+    from quicr_traffic.learners import LearningConfig, play_episode
+    from quicr_traffic.rewards import SCHEME_CODES
+
+    drivers = problem.drivers
+    step_times, reset_times = [], []
+    for ep in range(episodes):
+        seed = seed0 + ep
+        reset_time = []
+
+        def start(lanes, seed=seed, reset_time=reset_time):
+            t = time.perf_counter()
+            actual = backend.reset(lanes, episode_seed=seed)
+            reset_time.append(time.perf_counter() - t)
+            return actual
+
+        u = generator.random((drivers, T + 1))
+        t = time.perf_counter()
+        play_episode(q, u, problem, LearningConfig(), SCHEME_CODES["quicr"], tables, start=start, move=move)
+        if after is not None:
+            after()
+        episode = time.perf_counter() - t
+        reset_times.append(reset_time[0])
+        step_times.append((episode - reset_time[0]) / T)
+    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+
+
 def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]:
     """The ring's learning loop as ``quicr_traffic.sumo.training`` runs it: QUICR on the
     calibrated table, SumoRing lanes, the final interval measured (SUMO's flow)."""
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.learners import LearningConfig, play_episode, trial_generators
-    from quicr_traffic.rewards import SCHEME_CODES, measured_utility
+    from quicr_traffic.learners import trial_generators
+    from quicr_traffic.rewards import measured_utility
     from quicr_traffic.sumo.ring import SumoRing
 
     base = scenario_io.builtin("sumo_ring" if drivers == 50 else "sumo_ring_scaling")
@@ -262,27 +278,10 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     weight = np.asarray(problem.roads.weight)
     q = np.zeros((drivers, T, problem.states, problem.actions))
     (generator,) = trial_generators(seed0, [0])
-    step_times, reset_times = [], []
     with SumoRing(s.sumo_config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
-        for ep in range(episodes):
-            seed = seed0 + ep
-            reset_time = []
-
-            def start(lanes, seed=seed, reset_time=reset_time):
-                t = time.perf_counter()
-                actual = ring.reset(lanes, episode_seed=seed)
-                reset_time.append(time.perf_counter() - t)
-                return actual
-
-            u = generator.random((drivers, T + 1))
-            t = time.perf_counter()
-            play_episode(q, u, problem, LearningConfig(), SCHEME_CODES["quicr"], tables, start=start,
-                         move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes)
-            measured_utility(ring.last_flow, weight)
-            episode = time.perf_counter() - t
-            reset_times.append(reset_time[0])
-            step_times.append((episode - reset_time[0]) / T)
-    return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
+        return _timed_learning(ring, problem, tables, q, generator, episodes, seed0,
+                               move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes,
+                               after=lambda: measured_utility(ring.last_flow, weight))
 
 
 def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:

@@ -20,7 +20,6 @@ import faulty_tasks
 from quicr_traffic import results
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import OutputError, ScenarioError
-from quicr_traffic.experiment import RunId
 from quicr_traffic.results import ResultStore, fingerprint
 from quicr_traffic.study import run_study
 

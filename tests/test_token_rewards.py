@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quicr_traffic.gridworld import RIGHT, UP, GridProblem, step_outcome, transition_table
+from quicr_traffic.gridworld import RIGHT, GridProblem, step_outcome, transition_table
 from quicr_traffic.rewards import SCHEME_CODES, token_rewards, token_step_value
 
 VALUES = np.array([(s + 1) / 10 for s in range(9)])  # 3 x 3, square s holds (s + 1) / 10

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,6 @@ import pytest
 
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.calibration import load_calibration, network_digest
-from quicr_traffic.learners import trial_generators  # noqa: F401  (the shared random-stream contract)
 from quicr_traffic.optimum import EpisodeOptimum
 from quicr_traffic.rewards import SCHEME_CODES, driver_rewards
 from quicr_traffic.sumo.training import run_sumo
