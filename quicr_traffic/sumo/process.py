@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from quicr_traffic.errors import SimulatorError
-from quicr_traffic.sumo._deps import import_sumolib, import_traci
+from quicr_traffic.sumo._deps import child_environment, import_sumolib, import_traci
 
 #: Seconds to wait for the child to exit after a close request, then after SIGTERM.
 _EXIT_WAIT = 5.0
@@ -73,7 +73,8 @@ class SumoProcess:
         failure = "no attempt made"
         for _ in range(_PORT_ATTEMPTS):
             port = import_sumolib().miscutils.getFreeSocketPort()
-            self._proc = subprocess.Popen([*command, "--remote-port", str(port)], preexec_fn=preexec)
+            self._proc = subprocess.Popen([*command, "--remote-port", str(port)], preexec_fn=preexec,
+                                          env=child_environment())
             try:
                 traci.init(port, label=label, proc=self._proc, doSwitch=False)
                 self.connection = traci.getConnection(label)

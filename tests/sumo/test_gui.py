@@ -37,7 +37,30 @@ def cli(*args: str, env: dict[str, str], **kwargs) -> subprocess.Popen:
 
 
 def base_env() -> dict[str, str]:
-    return {"PYTHONPATH": str(REPO), "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"}
+    # PYTHONFAULTHANDLER: a run that hangs can be made to print every thread's stack (SIGABRT).
+    return {"PYTHONPATH": str(REPO), "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin",
+            "PYTHONFAULTHANDLER": "1"}
+
+
+def finish(proc: subprocess.Popen, gui: int, timeout: float) -> None:
+    """Wait for the stopped run; if it does not end, fail saying who hung, with the run's stacks.
+
+    communicate() also waits for sumo-gui, which inherits the run's pipes, so a
+    timeout alone cannot tell a hung run from a sumo-gui left behind.
+    """
+    try:
+        proc.communicate(timeout=timeout)
+        return
+    except subprocess.TimeoutExpired:
+        pass
+    state = "the run still runs" if proc.poll() is None else f"the run exited ({proc.returncode})"
+    state += "; sumo-gui still runs" if running(gui) else "; sumo-gui has exited"
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGABRT)  # the fault handler dumps the stacks to stderr
+    if running(gui):
+        os.kill(gui, signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=30)
+    pytest.fail(f"no exit within {timeout} s of the signal: {state}\n{stderr[-4000:]}")
 
 
 @pytest.fixture
@@ -134,7 +157,7 @@ def test_no_sumo_gui_is_left_behind_when_a_run_is_stopped(display: str, tmp_path
         (gui,) = children(proc.pid, "sumo-gui")
         time.sleep(1.0)  # let it get into the episodes
         proc.send_signal(getattr(signal, how))
-        proc.communicate(timeout=60)
+        finish(proc, gui, 60)
         assert wait_for(lambda: not running(gui), 15), f"sumo-gui {gui} still runs after {how}"
         if how == "SIGINT":
             assert proc.returncode == 130

@@ -1,0 +1,102 @@
+"""SumoProcess: the child is reaped on every exit path, even a half-read TraCI reply."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import struct
+import threading
+import time
+from pathlib import Path
+import pytest
+
+pytest.importorskip("traci")
+
+from quicr_traffic.scenario import packaged_networks  # noqa: E402
+from quicr_traffic.sumo._deps import sumo_binary  # noqa: E402
+from quicr_traffic.sumo.process import SumoProcess  # noqa: E402
+
+
+def _start(label: str) -> SumoProcess:
+    network = packaged_networks() / "highway9.net.xml"
+    return SumoProcess([sumo_binary("sumo"), "-n", str(network), "--no-step-log", "true"], label)
+
+
+def test_close_reaps_the_child() -> None:
+    process = _start("close-reaps")
+    child = process._proc
+    process.close()
+    assert child.poll() is not None
+    process.close()  # a second close is harmless
+
+
+def test_close_does_not_hang_on_a_half_read_reply() -> None:
+    """A signal that lands inside a TraCI read leaves the rest of a reply in the socket.
+
+    TraCI's close then reads a length from the middle of that reply (here
+    0x07000000 bytes); close() must still return, and reap the child, instead
+    of waiting for bytes that are never sent.
+    """
+    process = _start("half-read")
+    child = process._proc
+    sock = process.connection._socket
+    get_version = bytes([2, 0x00])  # [length, CMD_GETVERSION]
+    sock.sendall(struct.pack("!i", 4 + len(get_version)) + get_version)
+    header = b""
+    while len(header) < 4:  # the whole message's length, as an interrupted read would have taken it
+        header += sock.recv(4 - len(header))
+    closer = threading.Thread(target=process.close, daemon=True)
+    closer.start()
+    closer.join(timeout=60)
+    try:
+        assert not closer.is_alive(), "close() is stuck reading a reply SUMO will never finish"
+        assert child.poll() is not None
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_the_child_is_sumo_itself_not_the_wheels_python_wrapper() -> None:
+    """The wheel's ``bin/sumo`` is a Python script that runs SUMO as its own child;
+    terminating that script left SUMO (and sumo-gui windows) behind."""
+    process = _start("real-binary")
+    try:
+        assert Path(os.readlink(f"/proc/{process.pid}/exe")).name == "sumo"
+    finally:
+        process.close()
+
+
+def _sumo_processes_with(marker: str) -> list[int]:
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            argv = cmdline.read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if marker.encode() in argv and Path(argv[0].decode(errors="replace")).name == "sumo":
+            found.append(int(cmdline.parent.name))
+    return found
+
+
+@pytest.mark.parametrize("after", [0.01, 0.2, 0.6])
+def test_an_interrupt_while_connecting_leaves_no_sumo_behind(after: float) -> None:
+    marker = str(random.randrange(10**8, 10**9))  # a seed no other SUMO on the machine uses
+    command = [sumo_binary("sumo"), "-n", str(packaged_networks() / "highway9.net.xml"), "--seed", marker]
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, after)
+    try:
+        SumoProcess(command, f"interrupted-{marker}").close()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    deadline = time.monotonic() + 15
+    while _sumo_processes_with(marker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _sumo_processes_with(marker) == []
