@@ -424,6 +424,7 @@ def train(
     progress: Callable[[int], None] | None = None,
     eval_every: int | None = None,
     eval_episodes: int = 10,
+    episode_optimum: Callable[[NDArray[np.int64]], float] | None = None,
 ) -> TrainingResult:
     """Train one algorithm on the abstract model, for independent trials.
 
@@ -444,6 +445,12 @@ def train(
             before training and after every ``eval_every`` training episodes
             (:class:`Evaluation`); the training itself is unchanged.
         eval_episodes: greedy episodes per evaluation point, ``>= 1``.
+        episode_optimum: ``G*`` of a training episode from its drivers' start roads,
+            shape ``(n,)``, used when not every road is reachable (``T < m - 1``); it is
+            called once per episode, in episode order, trial by trial. Default
+            :class:`EpisodeOptimum` of ``problem``. Runs that share start roads (every
+            algorithm and every ``config`` of one seed and trial) can pass one that
+            remembers its answers, since the DP costs ``O(m n^2)`` per episode.
 
     Returns:
         A :class:`TrainingResult`.
@@ -468,6 +475,7 @@ def train(
     occ_out = np.empty((len(trial_ids), episodes, m), dtype=np.int64)
     opt_out = np.empty((len(trial_ids), episodes))
     optimum = EpisodeOptimum(problem)
+    per_episode = optimum if episode_optimum is None else episode_optimum
     trainer = _NumbaTrial if engine == "numba" else _NumpyTrial
     evaluator = _Evaluator(problem, scheme, optimum, points, eval_episodes, len(trial_ids)) if points.size else None
     eval_streams = evaluation_generators(seed, trial_ids) if evaluator else [None] * len(trial_ids)
@@ -489,7 +497,7 @@ def train(
                     evaluator.evaluate(tr, first + b, q[tr], eval_stream)
             if optimum.constant is None:
                 for e, starts in enumerate(start_roads(draws[:, :, 0], m)):
-                    opt_out[tr, first + e] = optimum(starts)
+                    opt_out[tr, first + e] = per_episode(starts)
             if progress is not None:
                 progress(count)
         run.finish()

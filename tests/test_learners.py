@@ -312,6 +312,27 @@ def test_reach_limited_optimum_follows_each_episodes_start_roads() -> None:
     np.testing.assert_array_equal(train(problem, "local", episodes, seed=4, trials=[0, 5]).optimum, result.optimum)
 
 
+def test_episode_optimum_hook_is_called_per_episode_in_order_and_changes_nothing_else() -> None:
+    problem = SMALL_PROBLEMS["multi-step-T3"]
+    default = train(problem, "quicr", 40, seed=4, trials=[0, 5])
+    seen: list[np.ndarray] = []
+
+    def recorded(starts: np.ndarray) -> float:
+        seen.append(starts.copy())
+        return float(len(seen))  # the call's index: shows the order the values land in
+
+    hooked = train(problem, "quicr", 40, seed=4, trials=[0, 5], episode_optimum=recorded)
+    assert len(seen) == 80
+    np.testing.assert_array_equal(hooked.optimum, np.arange(1.0, 81.0).reshape(2, 40))
+    np.testing.assert_array_equal(hooked.occupancy, default.occupancy)
+    np.testing.assert_array_equal(hooked.q, default.q)
+    cap, wts = problem.roads.arrays()
+    assert optimal_allocation_reachable(seen[41], 3, cap, wts).value == default.optimum[1, 1]
+    # Every road reachable: G* is one constant and the hook is never asked.
+    train(SMALL_PROBLEMS["multi-step-T8"], "q", 5, episode_optimum=recorded)
+    assert len(seen) == 80
+
+
 def test_progress_counts_every_trial_episode() -> None:
     seen: list[int] = []
     train(TINY, "quicr", 70, trials=2, progress=seen.append)
