@@ -1,0 +1,110 @@
+"""The robustness grid (issue 13, Major 7): its quick budget end to end, the shared optimum and the insertion."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis import robustness
+from analysis.robustness import END, QUICK, START, SharedOptimum, insert, needed_episodes, problem_for
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("robustness")
+    return out, robustness.report_section(out, quick=True, workers=None)
+
+
+def test_quick_section_has_markers_figures_and_every_table(quick) -> None:
+    out, section = quick
+    assert section.startswith(START) and section.rstrip().endswith(END)
+    for name in ("curves", "performance_n50", "performance_n500", "margin"):
+        figure = out / "figures" / f"robustness_quick_{name}.png"
+        assert f"](figures/{figure.name})" in section
+        with open(figure, "rb") as fh:
+            png = fh.read()
+        # pHYs chunk: pixels per metre, 200 dpi = 7874 px/m.
+        ppm = int.from_bytes(png[png.index(b"pHYs") + 4: png.index(b"pHYs") + 8], "big")
+        assert ppm == pytest.approx(200 / 0.0254, abs=1)
+    for heading in ("Where the defaults come from", "Convergence", "QUICR against the best rival",
+                    "The seed's claims", "Scaling claims", "three fragile points", "Sensitivity of the project's choices",
+                    "Where the seed's claims hold"):
+        assert heading in section
+    assert "/tmp/" not in section and "/work/" not in section
+
+
+def test_quick_grid_values_are_performances_and_margins_are_paired_differences(quick) -> None:
+    out, _ = quick
+    grid = robustness.load_grid(QUICK, out / "data" / "robustness-quick")
+    # 2 sizes x 2 road sets x 2 T x 2 alpha x 1 epsilon cells, 4 learners, 3 or 2 seeds.
+    assert len(grid) == 8 * 4 * 3 + 8 * 4 * 2
+    assert grid["final"].between(0.0, 1.0 + 1e-12).all()
+    # Episode 0: every Q-table is zero and the draws are common, so all four learners play the same episode.
+    starts = grid.groupby(robustness.CELL + ["seed"])["start"].nunique()
+    assert (starts == 1).all()
+    summary = robustness.cell_summary(grid)
+    assert len(summary) == 16
+    for _, row in summary.iterrows():
+        rivals = {a: row[a] for a in robustness.RIVALS}
+        assert row["rival"] == max(rivals, key=rivals.get)
+        assert row["margin"] == pytest.approx(row["quicr"] - row[row["rival"]])
+        assert row["lo"] <= row["margin"] <= row["hi"]
+    # The section's cell table prints every cell's margin with its interval.
+    _, section = quick
+    assert len(re.findall(r"\| [+-]\d\.\d{3} \[[+-]\d\.\d{3}, [+-]\d\.\d{3}\] \|", section)) == 16
+
+
+def test_grid_resumes_without_recomputing(quick) -> None:
+    out, _ = quick
+    data = out / "data" / "robustness-quick"
+    files = sorted(data.glob("n*/*.npz"))
+    stamps = {f: f.stat().st_mtime_ns for f in files}
+    robustness.run_grid(QUICK, data, progress=False)
+    assert {f: f.stat().st_mtime_ns for f in files} == stamps
+
+
+def test_needed_episodes_are_every_kth_and_the_last_tenth() -> None:
+    mask = needed_episodes(100, 20)
+    assert np.flatnonzero(mask).tolist() == [0, 20, 40, 60, 80, *range(90, 100)]
+    assert needed_episodes(30, 1).all()
+
+
+def test_shared_optimum_matches_the_episode_optimum_and_computes_each_histogram_once(tmp_path: Path) -> None:
+    from quicr_traffic.learners import train
+
+    problem = problem_for(30, "default", 4)
+    assert not problem.all_reachable
+    needed = needed_episodes(40, 5)
+    shared = SharedOptimum(problem, needed, tmp_path / "opt.npz")
+    first = train(problem, "quicr", 40, trials=2, episode_optimum=shared.for_run())
+    computed = shared.computed
+    second = train(problem, "local", 40, trials=2, episode_optimum=shared.for_run())
+    assert shared.computed == computed  # the second learner found every G* in the cache
+    reference = train(problem, "quicr", 40, trials=2)
+    np.testing.assert_array_equal(first.optimum[:, needed], reference.optimum[:, needed])
+    np.testing.assert_array_equal(second.optimum[:, needed], reference.optimum[:, needed])
+    assert np.isnan(first.optimum[:, ~needed]).all()
+    shared.save()
+    reloaded = SharedOptimum(problem, needed, tmp_path / "opt.npz")
+    assert reloaded.cache == shared.cache
+
+
+def test_unweighted_roads_keep_the_default_capacities_with_unit_weights() -> None:
+    default, flat = problem_for(50, "default", 8), problem_for(50, "unweighted", 8)
+    assert default.roads.capacity == flat.roads.capacity
+    assert flat.roads.weight == (1.0,) * 9 and default.roads.weight != flat.roads.weight
+
+
+def test_insert_puts_the_section_before_section_7_then_replaces_it(tmp_path: Path) -> None:
+    report = tmp_path / "REPORT.md"
+    report.write_text("# R\n\n## 6. Alignment\n\ntext\n\n## 7. Performance\n\nfast\n")
+    insert(report, f"{START}\n### 6.5 Robustness\n\nfirst\n{END}\n")
+    text = report.read_text()
+    assert text.index("## 6. Alignment") < text.index("first") < text.index("## 7. Performance")
+    insert(report, f"{START}\n### 6.5 Robustness\n\nsecond\n{END}\n")
+    text = report.read_text()
+    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index("## 7.")
+    assert text.endswith("## 7. Performance\n\nfast\n")
