@@ -80,7 +80,7 @@ class Budget:
                 for a in self.alphas for e in self.epsilons]
 
 
-FULL = Budget(runs={50: (16, 2000), 500: (8, 1000)}, optimum_every={500: 20})
+FULL = Budget(runs={50: (16, 2000), 500: (6, 1000)}, optimum_every={500: 20})
 QUICK = Budget(runs={50: (3, 100), 500: (2, 20)}, alphas=(0.5, 1.0), epsilons=(0.05,), horizons=(4, 8),
                optimum_every={500: 10})
 
@@ -182,17 +182,34 @@ def run_grid(budget: Budget, data: Path, workers: int | None = None, progress: b
     jobs = [(budget, data, key, cells) for key, cells in groups.items()]
     total = sum(len(c) for c in groups.values())
     bar = _bar(total, progress)
+    started, computed = time.perf_counter(), 0
     if workers and workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for done in pool.map(_run_group, jobs):
+            for done, fresh in pool.map(_run_group, jobs):
                 bar.update(done)
+                computed += fresh
     else:
         for job in jobs:
-            bar.update(_run_group(job))
+            done, fresh = _run_group(job)
+            bar.update(done)
+            computed += fresh
     bar.close()
+    if computed:
+        # Wall time of the invocations that computed cells, summed over resumptions, per driver count.
+        timing_file = data / "timing.json"
+        timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
+        key = ",".join(map(str, budget.runs))
+        timing[key] = timing.get(key, 0.0) + time.perf_counter() - started
+        timing_file.write_text(json.dumps(timing, indent=1))
     return load_grid(budget, data)
+
+
+def wall_times(data: Path) -> dict[str, float]:
+    """Seconds of wall time spent computing cells, keyed by the driver counts of the invocation."""
+    path = data / "timing.json"
+    return json.loads(path.read_text()) if path.exists() else {}
 
 
 def _bar(total: int, enabled: bool):
@@ -210,6 +227,7 @@ def _run_group(job) -> int:
     if not problem.all_reachable:
         needed = needed_episodes(episodes, budget.optimum_every.get(n, 1))
         shared = SharedOptimum(problem, needed, data / f"n{n}" / f"optimum_{roads}_T{horizon}.npz")
+    fresh = 0
     for alpha, epsilon in cells:
         path = cell_path(data, n, roads, horizon, alpha, epsilon)
         if path.exists():
@@ -221,7 +239,8 @@ def _run_group(job) -> int:
         if shared is not None:
             shared.save()
         _atomic_savez(path, seeds=seeds, episodes=episodes, cpu_s=time.process_time() - started, **arrays)
-    return len(cells)
+        fresh += 1
+    return len(cells), fresh
 
 
 def load_grid(budget: Budget, data: Path) -> pd.DataFrame:
@@ -274,7 +293,8 @@ def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
         local = np.stack(cell[cell["algorithm"] == "local"]["curve"].to_list())
         curve = _blocks(_nanmean(local, axis=0))
         row["local_peak"] = float(np.nanmax(curve))
-        row["local_falls"] = bool(row["local"] < row["local_peak"] - FALL)
+        # "Rises, then falls" (seed Sec. 5.2): the peak clears the random level and the end is below the peak.
+        row["local_falls"] = bool(row["local_peak"] > row["random"] + FALL and row["local"] < row["local_peak"] - FALL)
         q = cell[cell["algorithm"] == "q"].sort_values("seed")
         row["q_gain_lo"] = paired_comparison(q["final"].to_numpy(), q["start"].to_numpy()).ci[0]
         rows.append(row)
@@ -303,7 +323,8 @@ def claims(summary: pd.DataFrame) -> pd.DataFrame:
         "QUICR ends highest or tied (CI does not exclude 0 from above: hi ≥ 0)": lambda s: s["hi"] >= 0,
         "Q ends below QUICR (learns slowly)": lambda s: s["q"] < s["quicr"],
         "Q improves on its start (paired 95 % CI of final − episode 0 > 0)": lambda s: s["q_gain_lo"] > 0,
-        f"Local Q rises, then falls (final < peak − {FALL})": lambda s: s["local_falls"],
+        f"Local Q rises, then falls (peak > random + {FALL}, final < peak − {FALL})": lambda s: s["local_falls"],
+        "Local Q ends above random (episode 0)": lambda s: s["local"] > s["random"],
         "Local Q ends below QUICR": lambda s: s["local"] < s["quicr"],
         "DL ends below QUICR (\"similar problems\" to Local Q)": lambda s: s["dl"] < s["quicr"],
     }
@@ -347,6 +368,32 @@ def scaling_claims(summary: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+FACTORS = (("roads", "road set"), ("horizon", "T"), ("alpha", "α"), ("epsilon", "ε"))
+
+
+def factor_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """Per driver count and level of one factor, averaged over the other factors' cells: each learner's
+    mean final, QUICR's mean margin and how many of those cells have its CI above or below 0."""
+    rows = []
+    for n, sel in summary.groupby("drivers"):
+        for factor, label in FACTORS:
+            for level, g in sel.groupby(factor):
+                rows.append({
+                    "drivers": n, "factor": label, "level": level if isinstance(level, str) else f"{level:g}",
+                    **{a: float(g[a].mean()) for a in ALGORITHMS},
+                    "mean margin": float(g["margin"].mean()),
+                    "CI > 0": f"{int((g['lo'] > 0).sum())} / {len(g)}", "CI < 0": f"{int((g['hi'] < 0).sum())} / {len(g)}",
+                })
+    return pd.DataFrame(rows)
+
+
+def strongest_factor(table: pd.DataFrame, drivers: int) -> tuple[str, float]:
+    """The factor whose levels' mean margins spread most at ``drivers``, and that spread."""
+    sel = table[table["drivers"] == drivers]
+    spread = sel.groupby("factor")["mean margin"].agg(lambda m: m.max() - m.min())
+    return str(spread.idxmax()), float(spread.max())
+
+
 # --------------------------------------------------------------------------- figures
 
 
@@ -360,7 +407,8 @@ def _heat(ax, values: np.ndarray, alphas, epsilons, cmap, vmin, vmax, fmt="{:.2f
             if not np.isfinite(v):
                 continue
             shade = (v - vmin) / (vmax - vmin) if vmax > vmin else 0.5
-            colour = "white" if (cmap == "viridis" and shade < 0.55) else "black"
+            dark = shade < 0.55 if cmap == "viridis" else abs(shade - 0.5) > 0.32  # diverging: both ends are dark
+            colour = "white" if dark else "black"
             text = fmt.format(v) + (marks[i][j] if marks is not None else "")
             ax.text(j, i, text, ha="center", va="center", fontsize=size, color=colour)
     return image
@@ -443,7 +491,8 @@ def fig_curves(grid: pd.DataFrame, budget: Budget, window: int = 20):
 
     plt = _pyplot()
     panels = [(n, r) for n in budget.runs for r in budget.roads]
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.9 * len(panels) + 1.6, 3.6), squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(len(budget.runs), len(budget.roads), figsize=(4.6 * len(budget.roads) + 1.8, 3.4 * len(budget.runs)),
+                             squeeze=False, constrained_layout=True)
     cell = grid[(grid["alpha"] == DEFAULT_CELL["alpha"]) & (grid["epsilon"] == DEFAULT_CELL["epsilon"])
                 & (grid["horizon"] == DEFAULT_CELL["horizon"])]
     for ax, (n, roads) in zip(axes.flat, panels):
@@ -485,14 +534,17 @@ def save_figure(fig, path: Path) -> Path:
 
 
 def _table(frame: pd.DataFrame) -> str:
-    def cell(v) -> str:
+    """A DataFrame as Markdown: floats to 3 decimals, grid coordinates (α, ε) as written."""
+    def cell(v, column) -> str:
         if isinstance(v, (float, np.floating)):
-            return "—" if not np.isfinite(v) else f"{v:.3f}"
+            if not np.isfinite(v):
+                return "—"
+            return f"{v:g}" if column in ("alpha", "epsilon", "α", "ε") else f"{v:.3f}"
         return str(v)
 
     head = "| " + " | ".join(map(str, frame.columns)) + " |"
     rule = "|" + "|".join("---" for _ in frame.columns) + "|"
-    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    body = ["| " + " | ".join(cell(v, c) for v, c in zip(row, frame.columns)) + " |" for row in frame.itertuples(index=False)]
     return "\n".join([head, rule, *body])
 
 
@@ -516,7 +568,7 @@ def _pair(grid: pd.DataFrame, a: str, b: str, **where) -> str:
     return f"{a} {x.mean():.3f} vs {b} {y.mean():.3f}: {paired_comparison(x, y).text()}"
 
 
-def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool, wall_s: float) -> str:
+def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool, wall: dict[str, float]) -> str:
     """The section's Markdown; figures go to ``figures``."""
     figures.mkdir(parents=True, exist_ok=True)
     prefix = "robustness_quick" if quick else "robustness"
@@ -531,8 +583,9 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
         f"ε ∈ {{{', '.join(f'{e:g}' for e in budget.epsilons)}}}, T ∈ {{{', '.join(map(str, budget.horizons))}}}, "
         f"road sets {', '.join(budget.roads)}, on the abstract multi-step model; {budget_text}; run seed {RUN_SEED}, "
         "trial i of every learner and cell seeing the same start roads and draws (common random numbers). "
-        f"Learning CPU time {cpu / 60:.1f} core-minutes (wall time of this invocation {wall_s / 60:.1f} min; "
-        "cells already on disk are not re-run). "
+        f"Learning CPU time {cpu / 60:.1f} core-minutes, measured per cell (process time, one worker); wall time "
+        + ("; ".join(f"{k} drivers {v / 60:.1f} min" for k, v in wall.items()) or "not recorded")
+        + " on this shared 2-core machine (cells on disk are not re-run). "
         "**Final** = each seed's mean G/G* over the last 10 % of episodes; a cell's value is the mean over seeds. "
         "**Margin** = QUICR − the rival (Q, Local Q or DL) with the highest mean in that cell, paired by seed: "
         "`quicr_traffic.stats.paired_comparison`, a percentile bootstrap 95 % CI of the mean paired difference "
@@ -577,11 +630,16 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
     drift_rows = []
     for n in budget.runs:
         sel = summary[summary["drivers"] == n]
-        drift_rows.append({"drivers": n, **{
-            f"{a}: cells still moving": f"{int((sel[f'drift_{a}'].abs() > DRIFT).sum())} / {len(sel)} "
-                                        f"(max {sel[f'drift_{a}'].abs().max():.3f})" for a in ALGORITHMS}})
+        drift_rows.append({"drivers": n, "cells": len(sel), **{
+            f"{a}: still rising / falling": f"{int((sel[f'drift_{a}'] > DRIFT).sum())} / "
+                                            f"{int((sel[f'drift_{a}'] < -DRIFT).sum())} "
+                                            f"(largest {sel[f'drift_{a}'].abs().max():.3f})" for a in ALGORITHMS}})
     lines += [f"**Convergence.** Drift = a cell's mean over the last 10 % of episodes minus its mean over the 10 % "
-              f"before; a learner is still moving where |drift| > {DRIFT}.", "", _table(pd.DataFrame(drift_rows)), ""]
+              f"before; a learner is still rising (falling) where drift > {DRIFT} (< −{DRIFT}). QUICR is still moving in "
+              f"{int((summary['drift_quicr'].abs() > DRIFT).sum())} of {cells} cells. Where Local Q is still falling, its final value overstates where it settles, and "
+              "QUICR's margin over it would only grow; where Q or DL is still rising, a longer run could narrow "
+              "QUICR's margin over them, so cells won against a rising rival are the least secure.", "",
+              _table(pd.DataFrame(drift_rows)), ""]
 
     # heatmaps
     for n in budget.runs:
@@ -605,10 +663,19 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
             "QUICR better, CI > 0": int((sel["lo"] > 0).sum()),
             "no difference, CI ∋ 0": int(((sel["lo"] <= 0) & (sel["hi"] >= 0)).sum()),
             "QUICR worse, CI < 0": int((sel["hi"] < 0).sum()),
+            "significant but < 0.01": int(((sel["lo"] > 0) & (sel["margin"] < 0.01)).sum()),
             "margin range": f"{sel['margin'].min():+.3f} … {sel['margin'].max():+.3f}",
             "best rival (cells)": ", ".join(f"{a} {c}" for a, c in sel["rival"].value_counts().items()),
         })
-    lines += ["**QUICR against the best rival, cell counts.**", "", _table(pd.DataFrame(rows)), ""]
+    excludes = (summary["lo"] > 0) | (summary["hi"] < 0)
+    agree = int((excludes == (summary["p"] < 0.05)).sum())
+    floors = "; ".join(f"{n} drivers (n = {budget.runs[n][0]}): {2 / 2 ** budget.runs[n][0]:.2g}" for n in budget.runs
+                       if budget.runs[n][0] <= 16)
+    lines += ["**QUICR against the best rival, cell counts.**", "", _table(pd.DataFrame(rows)), "",
+              f"The bootstrap CI and the sign-flip test (p < 0.05) agree on significance in {agree} of {len(summary)} "
+              f"cells. The smallest p the exact sign-flip test can give is 2/2^n ({floors}): at "
+              f"{min(s for s, _ in budget.runs.values())} seeds a cell is significant only when every seed's "
+              "difference has the same sign.", ""]
 
     lines += ["**The seed's claims, cell by cell** (Sec. 5.2; \"fails at\" counts the failing cells by T, α and ε).", "",
               _table(claims(summary)), ""]
@@ -634,12 +701,16 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
                 if r is None:
                     continue
                 rows.append({"drivers": n, "roads": roads, "T": horizon, "random": r["random"],
-                             **{a: r[a] for a in ALGORITHMS},
+                             **{a: r[a] for a in ALGORITHMS}, "order": order(r),
                              "QUICR − best rival [95 % CI]": f"{r['margin']:+.3f} [{r['lo']:+.3f}, {r['hi']:+.3f}] vs {r['rival']}"})
     lines += ["**Sensitivity of the project's choices** (α = 0.5, ε = 0.05; T and road set varied; final G/G*, "
               "mean over seeds):", "", _table(pd.DataFrame(rows)), ""]
 
-    lines += _verdict_paragraph(summary, grid, budget)
+    factors = factor_table(summary)
+    lines += ["**By factor** (each row averages the cells at one level of one factor over every level of the others; "
+              "final G/G* and QUICR's margin over the best rival):", "", _table(factors), ""]
+
+    lines += _verdict_paragraph(summary, factors)
 
     # the full table
     full = summary[CELL + ["random", *ALGORITHMS, "rival"]].copy()
@@ -650,7 +721,12 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
     return "\n".join(lines) + "\n"
 
 
-def _verdict_paragraph(summary: pd.DataFrame, grid: pd.DataFrame, budget: Budget) -> list[str]:
+def order(row: pd.Series) -> str:
+    """The learners of one cell from best to worst mean final, e.g. ``quicr > q > dl > local``."""
+    return " > ".join(sorted(ALGORITHMS, key=lambda a: -row[a]))
+
+
+def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str]:
     """The short paragraph on where the seed's claims hold, written from the counts."""
     out = ["**Where the seed's claims hold and where they do not.**", ""]
     for (n, roads), sel in summary.groupby(["drivers", "roads"]):
@@ -665,6 +741,27 @@ def _verdict_paragraph(summary: pd.DataFrame, grid: pd.DataFrame, budget: Budget
             f"Local Q rises and falls in {falls} of {len(sel)} cells; DL ends below QUICR in "
             f"{int((sel['dl'] < sel['quicr']).sum())}; Q ends below QUICR in {int((sel['q'] < sel['quicr']).sum())}."
         )
+    weak = summary[summary["lo"] <= 0]
+    if not weak.empty:
+        out.append("- **Cells where QUICR is not significantly best** (margin over the best rival, 95 % CI): "
+                   + "; ".join(f"{r.drivers} drivers, {r.roads}, T = {r.horizon}, α = {r.alpha:g}, ε = {r.epsilon:g}: "
+                               f"{r.margin:+.3f} [{r.lo:+.3f}, {r.hi:+.3f}] vs {r.rival}" for r in weak.itertuples()) + ".")
+    for n, sel in summary.groupby("drivers"):
+        by_alpha = factors[(factors["drivers"] == n) & (factors["factor"] == "α")].set_index("level")
+        closest = {a: sel.loc[(sel["quicr"] - sel[a]).idxmin()] for a in RIVALS}
+        falls = sel.groupby("alpha")["local_falls"].agg(["sum", "size"])
+        name, spread = strongest_factor(factors, n)
+        out.append(
+            f"- **{n} drivers, what moves the ranking:** QUICR's mean margin varies most with {name} (spread "
+            f"{spread:.3f} between its levels' means, table above). QUICR's mean final is "
+            + ", ".join(f"{by_alpha.loc[f'{a:g}', 'quicr']:.3f} at α = {a:g}" for a in sorted(sel["alpha"].unique()))
+            + "; Q's is " + ", ".join(f"{by_alpha.loc[f'{a:g}', 'q']:.3f}" for a in sorted(sel["alpha"].unique()))
+            + ". Each rival's best cell against QUICR (smallest QUICR − rival): "
+            + "; ".join(f"{a} {r[a]:.3f} vs QUICR {r['quicr']:.3f} ({r['roads']}, T = {r['horizon']}, α = {r['alpha']:g}, "
+                        f"ε = {r['epsilon']:g})" for a, r in closest.items())
+            + ". Local Q's rise-and-fall shows in "
+            + ", ".join(f"{int(f['sum'])}/{int(f['size'])} cells at α = {a:g}" for a, f in falls.iterrows()) + "."
+        )
     out.append("")
     return out
 
@@ -672,9 +769,9 @@ def _verdict_paragraph(summary: pd.DataFrame, grid: pd.DataFrame, budget: Budget
 def report_section(out: Path, quick: bool, workers: int | None) -> str:
     """The section as ``python -m analysis`` includes it: data in ``out/data/robustness[-quick]``, figures in ``out/figures``."""
     budget = QUICK if quick else FULL
-    started = time.perf_counter()
-    grid = run_grid(budget, out / "data" / ("robustness-quick" if quick else "robustness"), workers)
-    return write_section(grid, budget, out / "figures", quick, time.perf_counter() - started)
+    data = out / "data" / ("robustness-quick" if quick else "robustness")
+    grid = run_grid(budget, data, workers)
+    return write_section(grid, budget, out / "figures", quick, wall_times(data))
 
 
 def insert(report: Path, section: str) -> None:
@@ -707,9 +804,8 @@ def main(argv: list[str] | None = None) -> int:
         budget = Budget(runs={n: budget.runs[n] for n in args.drivers}, alphas=budget.alphas, epsilons=budget.epsilons,
                         horizons=budget.horizons, roads=budget.roads, optimum_every=budget.optimum_every)
     data = args.out / "data" / ("robustness-quick" if args.quick else "robustness")
-    started = time.perf_counter()
     grid = run_grid(budget, data, args.workers)
-    section = write_section(grid, budget, args.out / "figures", args.quick, time.perf_counter() - started)
+    section = write_section(grid, budget, args.out / "figures", args.quick, wall_times(data))
     (data / "robustness_section.md").write_text(section, encoding="utf-8")
     cell_summary(grid).to_csv(data / "summary.csv", index=False)
     if not args.quick and not args.drivers:
