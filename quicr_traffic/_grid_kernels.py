@@ -4,10 +4,14 @@ The same rule as the road model's kernel, and the same pieces: the action
 choice (``_kernels._choose``) and the TD(0) step (``_kernels._td_step``) are
 shared, and the rewards are the reward layer's own
 :func:`quicr_traffic.rewards.token_rewards`, compiled here. The grid world
-differs only in paying a reward at every step, so its updates run online, one
-step at a time, rather than once per episode. The numpy reference there
-(``play_grid_episode``) consumes the same draws in the same order; a test
-asserts bit-identical Q-tables.
+differs only in paying a reward at every step, so its TD(0) updates (rule
+``q``, the seed's) run online, one step at a time. The other rules of
+``learners.RULES`` record the episode and apply its updates in time order at
+its end (:func:`_update_agent`, the float operations of ``learners.apply_rule``
+with a reward at every step); with the step index in the state that equals
+online, as on the road model. The rule is a compile-time literal, as in
+``_kernels``. The numpy reference (``play_grid_episode``) consumes the same
+draws in the same order; a test asserts bit-identical Q-tables for each rule.
 
 The per-step bookkeeping is O(n): agents per square are counted into a
 scratch array of ``S`` zeros and cleared by the same agents afterwards, and
@@ -30,6 +34,7 @@ _token_rewards = register_jitable(rewards.token_rewards)
 _token_step_value = register_jitable(rewards.token_step_value)
 _choose = _kernels._choose
 _td_step = _kernels._td_step
+Q, SARSA, Q_LAMBDA, MONTE_CARLO = _kernels.Q, _kernels.SARSA, _kernels.Q_LAMBDA, _kernels.MONTE_CARLO
 
 #: Moves per state (right, up, left, down); a literal so the loops over actions unroll.
 N_ACTIONS = 4
@@ -42,12 +47,63 @@ def source_digest() -> int:
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
 
 
+@register_jitable(inline="always")
+def _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rule, lam, first_visit, trace,
+                  ret):
+    # learners.apply_rule for agent i's recorded episode (rules other than the online q):
+    # path (n, T + 1) squares, acts (n, T), rew (n, T) step rewards; layer t, or 0 untimed.
+    timed = layers > 1
+    if rule == MONTE_CARLO:
+        g = rew[i, horizon - 1]
+        ret[horizon - 1] = g
+        for t in range(horizon - 2, -1, -1):
+            g = g + rew[i, t]  # the order of numpy's cumsum over the reversed rewards
+            ret[t] = g
+    for t in range(horizon):
+        layer = t if timed else 0
+        idx = ((i * layers + layer) * squares + path[i, t]) * N_ACTIONS + acts[i, t]
+        if rule == MONTE_CARLO:
+            if first_visit:
+                seen = False
+                for k in range(t):
+                    if (k if timed else 0) == layer and path[i, k] == path[i, t] and acts[i, k] == acts[i, t]:
+                        seen = True
+                if seen:
+                    continue
+            _td_step(flat, idx, ret[t], alpha)
+            continue
+        future = 0.0
+        greedy = True
+        if t + 1 < horizon:
+            nxt = ((i * layers + (t + 1 if timed else 0)) * squares + path[i, t + 1]) * N_ACTIONS
+            best = flat[nxt]
+            for b in range(1, N_ACTIONS):
+                best = max(best, flat[nxt + b])
+            taken = flat[nxt + acts[i, t + 1]]
+            greedy = taken == best
+            future = taken if rule == SARSA or rule == _kernels.TD_LAMBDA else best
+        if rule == SARSA:
+            _td_step(flat, idx, rew[i, t] + future, alpha)
+            continue
+        # Q(lambda) / Sarsa(lambda): learners.lambda_update, backward view, one trace per step.
+        delta = rew[i, t] + future - flat[idx]
+        trace[t] = 1.0
+        for k in range(t + 1):
+            kdx = ((i * layers + (k if timed else 0)) * squares + path[i, k]) * N_ACTIONS + acts[i, k]
+            flat[kdx] += alpha * delta * trace[k]
+            trace[k] *= lam
+        if rule == Q_LAMBDA and not greedy:
+            for k in range(t + 1):
+                trace[k] = 0.0
+
+
 @numba.njit(cache=True, nogil=True)
-def train_grid_trial(digest, q, u, next_square, start, values, epsilon, alpha, code, visit_from,
-                     value_out, visits):
+def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code,
+                     visit_from, value_out, visits):
     """Run a block of episodes of one trial on the grid world.
 
     Args:
+        rule: learning rule (``learners.RULES``), a compile-time literal.
         digest: :func:`source_digest`, a compile-time literal.
         q: ``(n, L, S, 4)`` float64, C-contiguous, updated in place; ``L = T``
             layers when the state includes the step index, else ``L = 1``.
@@ -56,11 +112,14 @@ def train_grid_trial(digest, q, u, next_square, start, values, epsilon, alpha, c
         start: the common start square.
         values: ``(S,)`` token values.
         epsilon, alpha: exploration probability and learning rate.
+        lam: trace decay of the trace rules.
+        first_visit: first-visit Monte Carlo (a square may recur when the state has no step index).
         code: reward scheme, ``rewards.SCHEME_CODES`` (0..3).
         visit_from: episodes ``e >= visit_from`` of this block add to ``visits``.
         value_out: out, ``(E,)`` the episode values ``G``.
         visits: ``(S,)`` int64, agent-steps spent on each square, accumulated.
     """
+    numba.literally(rule)
     numba.literally(digest)
     n, layers, squares, _ = q.shape
     horizon = u.shape[2]
@@ -73,6 +132,13 @@ def train_grid_trial(digest, q, u, next_square, start, values, epsilon, alpha, c
     occupied = np.empty(n, dtype=np.int64)
     count = np.zeros(squares, dtype=np.int64)
     remaining = np.empty(squares)
+    online = rule == Q
+    # The recorded episode of the rules applied at its end.
+    path = np.empty((n, horizon + 1), dtype=np.int64)
+    acts = np.empty((n, horizon), dtype=np.int64)
+    rew = np.empty((n, horizon))
+    trace = np.zeros(horizon)
+    ret = np.empty(horizon)
     for e in range(u.shape[0]):
         remaining[:] = values
         pos[:] = start
@@ -84,6 +150,8 @@ def train_grid_trial(digest, q, u, next_square, start, values, epsilon, alpha, c
                 s = pos[i]
                 a = _choose(flat, ((i * layers + layer) * squares + s) * N_ACTIONS, u[e, i, t], epsilon, N_ACTIONS)
                 act[i] = a
+                path[i, t] = s
+                acts[i, t] = a
                 new[i] = next_square[s, a]
                 cf[i] = next_square[s, 0]
             o = 0
@@ -98,30 +166,40 @@ def train_grid_trial(digest, q, u, next_square, start, values, epsilon, alpha, c
             total += _token_step_value(seen, remaining)
             last = t + 1 == horizon
             for i in range(n):
-                future = 0.0
-                if not last:
-                    nxt = ((i * layers + after) * squares + new[i]) * N_ACTIONS
-                    future = flat[nxt]
-                    for b in range(1, N_ACTIONS):
-                        future = max(future, flat[nxt + b])
-                _td_step(flat, ((i * layers + layer) * squares + pos[i]) * N_ACTIONS + act[i], r[i] + future, alpha)
+                if online:
+                    future = 0.0
+                    if not last:
+                        nxt = ((i * layers + after) * squares + new[i]) * N_ACTIONS
+                        future = flat[nxt]
+                        for b in range(1, N_ACTIONS):
+                            future = max(future, flat[nxt + b])
+                    _td_step(flat, ((i * layers + layer) * squares + pos[i]) * N_ACTIONS + act[i], r[i] + future,
+                             alpha)
+                else:
+                    rew[i, t] = r[i]
                 count[new[i]] = 0
                 pos[i] = new[i]
                 if e >= visit_from:
                     visits[new[i]] += 1
             for j in range(o):
                 remaining[occupied[j]] = 0.0
+        if not online:
+            for i in range(n):
+                path[i, horizon] = pos[i]
+                _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rule, lam, first_visit,
+                              trace, ret)
         value_out[e] = total
 
 
 @functools.lru_cache(maxsize=None)
-def grid_kernel():
-    """The entry point with the digest bound as a compile-time constant (see ``_kernels.kernels_for``)."""
+def grid_kernel(rule: int = Q):
+    """The entry point with the rule and the digest bound as compile-time constants (see ``_kernels.kernels_for``)."""
     digest = source_digest()
 
     @numba.njit(nogil=True)
-    def entry(q, u, next_square, start, values, epsilon, alpha, code, visit_from, value_out, visits):
-        train_grid_trial(digest, q, u, next_square, start, values, epsilon, alpha, code, visit_from,
-                         value_out, visits)
+    def entry(q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code, visit_from, value_out,
+              visits):
+        train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code,
+                         visit_from, value_out, visits)
 
     return entry

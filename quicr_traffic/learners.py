@@ -159,26 +159,35 @@ def td_update(
     actions: NDArray[np.int64],
     rewards: NDArray[np.float64],
     alpha: float,
+    layers: NDArray[np.int64] | None = None,
 ) -> None:
     """Apply one episode's TD(0) Q-learning updates to one trial's Q-table, in place, in time order.
 
     Args:
-        q: Q-table of one trial, shape ``(n, T, S, A)``.
-        states: road-state visited at each step, shape ``(n, T + 1)`` (all 0 if
+        q: Q-table of one trial, shape ``(n, L, S, A)``.
+        states: state visited at each step, shape ``(n, T + 1)`` (all 0 if
             the problem does not observe roads).
         actions: action taken at each step, shape ``(n, T)``.
-        rewards: reward at each step, shape ``(n, T)`` (zero before the last step).
+        rewards: reward at each step, shape ``(n, T)`` (zero before the last step on the road model).
         alpha: learning rate.
+        layers: the Q-table layer of each step, shape ``(T + 1,)``; default ``t`` (the
+            step is part of the state, ``L = T``). The grid world without the step in its
+            state passes zeros (``L = 1``): a state may then recur within the episode.
     """
     n, horizon = actions.shape
     agent = np.arange(n)
+    layer = _layers(layers, horizon)
     for t in range(horizon):
         if t + 1 < horizon:
-            future = q[agent, t + 1, states[:, t + 1]].max(axis=-1)
+            future = q[agent, layer[t + 1], states[:, t + 1]].max(axis=-1)
         else:
             future = 0.0
         s, a = states[:, t], actions[:, t]
-        q[agent, t, s, a] += alpha * (rewards[:, t] + future - q[agent, t, s, a])
+        q[agent, layer[t], s, a] += alpha * (rewards[:, t] + future - q[agent, layer[t], s, a])
+
+
+def _layers(layers: NDArray[np.int64] | None, horizon: int) -> NDArray[np.int64]:
+    return np.arange(horizon + 1) if layers is None else layers
 
 
 def sarsa_update(
@@ -187,6 +196,7 @@ def sarsa_update(
     actions: NDArray[np.int64],
     rewards: NDArray[np.float64],
     alpha: float,
+    layers: NDArray[np.int64] | None = None,
 ) -> None:
     """Apply one episode's Sarsa(0) updates, in place, in time order (arguments as :func:`td_update`).
 
@@ -195,13 +205,14 @@ def sarsa_update(
     """
     n, horizon = actions.shape
     agent = np.arange(n)
+    layer = _layers(layers, horizon)
     for t in range(horizon):
         if t + 1 < horizon:
-            future = q[agent, t + 1, states[:, t + 1], actions[:, t + 1]]
+            future = q[agent, layer[t + 1], states[:, t + 1], actions[:, t + 1]]
         else:
             future = 0.0
         s, a = states[:, t], actions[:, t]
-        q[agent, t, s, a] += alpha * (rewards[:, t] + future - q[agent, t, s, a])
+        q[agent, layer[t], s, a] += alpha * (rewards[:, t] + future - q[agent, layer[t], s, a])
 
 
 def lambda_update(
@@ -213,6 +224,7 @@ def lambda_update(
     lam: float,
     *,
     watkins: bool,
+    layers: NDArray[np.int64] | None = None,
 ) -> None:
     """Apply one episode's Q(lambda) (``watkins``) or Sarsa(lambda) updates, in place, in time order.
 
@@ -224,28 +236,31 @@ def lambda_update(
     this equals the online algorithm.
 
     Args:
-        q, states, actions, rewards, alpha: as :func:`td_update`.
+        q, states, actions, rewards, alpha, layers: as :func:`td_update`. With a recurring
+            state (``layers`` all 0) each visit keeps a trace of its own, and they add up
+            (accumulating traces).
         lam: trace decay, in ``[0, 1]``.
         watkins: Q-learning errors and trace cuts (``q_lambda``); else Sarsa errors (``td_lambda``).
     """
     n, horizon = actions.shape
     agent = np.arange(n)
+    layer = _layers(layers, horizon)
     trace = np.zeros((n, horizon))
     for t in range(horizon):
         s, a = states[:, t], actions[:, t]
         greedy = np.ones(n, dtype=bool)
         if t + 1 < horizon:
-            row = q[agent, t + 1, states[:, t + 1]]
+            row = q[agent, layer[t + 1], states[:, t + 1]]
             best = row.max(axis=-1)
             taken = row[agent, actions[:, t + 1]]
             future = best if watkins else taken
             greedy = taken == best
         else:
             future = 0.0
-        delta = rewards[:, t] + future - q[agent, t, s, a]
+        delta = rewards[:, t] + future - q[agent, layer[t], s, a]
         trace[:, t] = 1.0
         for k in range(t + 1):
-            q[agent, k, states[:, k], actions[:, k]] += alpha * delta * trace[:, k]
+            q[agent, layer[k], states[:, k], actions[:, k]] += alpha * delta * trace[:, k]
             trace[:, k] *= lam
         if watkins:
             trace[~greedy, : t + 1] = 0.0
@@ -267,6 +282,7 @@ def monte_carlo_update(
     alpha: float,
     *,
     first_visit: bool = False,
+    layers: NDArray[np.int64] | None = None,
 ) -> None:
     """Apply one episode's constant-alpha Monte Carlo updates, in place, in time order.
 
@@ -274,22 +290,23 @@ def monte_carlo_update(
     ``G_t = sum_{j >= t} r_j``. With ``first_visit`` only the first occurrence of a
     (state, action) in the episode is updated (with the return from there). On the
     road model the state ``(t, road)`` includes the step, so nothing recurs and both
-    variants update every step; the pair key below is ``(t, s, a)`` for that reason.
+    variants update every step; the pair key below is ``(layer, s, a)`` for that reason
+    (on the grid world without the step in its state, squares recur and the two differ).
 
     Args:
-        q, states, actions, rewards, alpha: as :func:`td_update`.
+        q, states, actions, rewards, alpha, layers: as :func:`td_update`.
         first_visit: first-visit rather than every-visit.
     """
     n, horizon = actions.shape
     agent = np.arange(n)
+    layer = _layers(layers, horizon)
     returns = np.cumsum(rewards[:, ::-1], axis=1)[:, ::-1]
-    steps = np.arange(horizon)
-    keys = (steps * q.shape[2] + states[:, :horizon]) * q.shape[3] + actions
+    keys = (layer[:horizon] * q.shape[2] + states[:, :horizon]) * q.shape[3] + actions
     update = first_visits(keys) if first_visit else np.ones(keys.shape, dtype=bool)
     for t in range(horizon):
         who = agent[update[:, t]]
         s, a = states[who, t], actions[who, t]
-        q[who, t, s, a] += alpha * (returns[who, t] - q[who, t, s, a])
+        q[who, layer[t], s, a] += alpha * (returns[who, t] - q[who, layer[t], s, a])
 
 
 def apply_rule(
@@ -298,17 +315,18 @@ def apply_rule(
     actions: NDArray[np.int64],
     rewards: NDArray[np.float64],
     config: LearningConfig,
+    layers: NDArray[np.int64] | None = None,
 ) -> None:
     """Apply one episode's updates of ``config.rule`` (arguments as :func:`td_update`)."""
     rule = config.rule
     if rule == "q":
-        td_update(q, states, actions, rewards, config.alpha)
+        td_update(q, states, actions, rewards, config.alpha, layers)
     elif rule == "sarsa":
-        sarsa_update(q, states, actions, rewards, config.alpha)
+        sarsa_update(q, states, actions, rewards, config.alpha, layers)
     elif rule in TRACE_RULES:
-        lambda_update(q, states, actions, rewards, config.alpha, config.lam, watkins=rule == "q_lambda")
+        lambda_update(q, states, actions, rewards, config.alpha, config.lam, watkins=rule == "q_lambda", layers=layers)
     else:
-        monte_carlo_update(q, states, actions, rewards, config.alpha, first_visit=config.first_visit)
+        monte_carlo_update(q, states, actions, rewards, config.alpha, first_visit=config.first_visit, layers=layers)
 
 
 # --------------------------------------------------------------------------- training on the abstract model
@@ -670,12 +688,18 @@ def load_kernels():
 
 # --------------------------------------------------------------------------- training on the grid world
 #
-# The same rule on the seed's grid world (Sec. 4; quicr_traffic.gridworld).
-# Its reward arrives at every step and the state is the square alone (no step
-# index), so a square can recur within an episode: the updates are applied
-# online, step by step, each agent's before its next choice. The random stream
-# of a trial is one uniform per agent-step, drawn as ``(DRAW_CHUNK, n, T)``
-# blocks of the trial's generator (:func:`trial_generators`).
+# The same rules on the seed's grid world (Sec. 4; quicr_traffic.gridworld).
+# Its reward arrives at every step. TD(0) (rule ``q``, the seed's) applies its
+# updates online, step by step, each agent's before its next choice. The other
+# rules record the episode and apply ``apply_rule`` to it at its end, in time
+# order: with the step index in the state (the default) nothing an update writes
+# is read later in the episode, so that is exactly online, as on the road model.
+# Without it (``observe_time=False``) a square can recur within an episode, and
+# those rules then update after the episode (offline within it, online across
+# episodes); Monte Carlo can only do that. The random stream of a trial is one
+# uniform per agent-step, drawn as ``(DRAW_CHUNK, n, T)`` blocks of the trial's
+# generator (:func:`trial_generators`); greedy evaluations draw from
+# :func:`evaluation_generators`, as on the road model.
 
 #: Study algorithms the grid world has (the selfish share is a road-model notion).
 GRID_ALGORITHMS: Final[tuple[str, ...]] = ("q", "local", "quicr", "dl")
@@ -692,12 +716,15 @@ class GridTrainingResult:
             episodes, shape ``(trials, S)``.
         q: final Q-tables, shape ``(trials, n, L, S, 4)``; ``L = T`` when the state
             includes the step index, else 1.
+        evaluation: the greedy evaluations, when asked for (``eval_every``); their
+            ``occupancy`` has no roads (shape ``(trials, points, K, 0)``).
     """
 
     global_reward: NDArray[np.float64]
     optimum: NDArray[np.float64]
     visits: NDArray[np.int64]
     q: NDArray[np.float64]
+    evaluation: Evaluation | None = None
 
     @property
     def performance(self) -> NDArray[np.float64]:
@@ -707,7 +734,7 @@ class GridTrainingResult:
 
 def play_grid_episode(
     q: NDArray[np.float64], u: NDArray[np.float64], problem: GridProblem, config: LearningConfig, code: int,
-    visits: NDArray[np.int64] | None = None,
+    visits: NDArray[np.int64] | None = None, *, learn: bool = True,
 ) -> float:
     """Play and learn one grid-world episode of one trial (the reference rule, vectorised over agents).
 
@@ -719,6 +746,7 @@ def play_grid_episode(
         config: epsilon, alpha and the learning rule (:func:`apply_rule`).
         code: reward scheme, ``rewards.SCHEME_CODES`` (``global``, ``local``, ``quicr``, ``dl``).
         visits: if given, shape ``(S,)``; each agent-step adds 1 on the square it ends on.
+        learn: update ``q``; ``False`` only plays (greedy evaluation, with ``epsilon = 0``).
 
     Returns:
         The episode value ``G``.
@@ -729,6 +757,11 @@ def play_grid_episode(
     square = np.full(n, problem.start, dtype=np.int64)
     total = 0.0
     timed = q.shape[1] > 1
+    online = learn and config.rule == "q"
+    path = np.empty((n, horizon + 1), dtype=np.int64)
+    actions = np.empty((n, horizon), dtype=np.int64)
+    step_rewards = np.empty((n, horizon))
+    path[:, 0] = square
     for t in range(horizon):
         layer, after = (t, t + 1) if timed else (0, 0)
         action = select_actions(q[agent, layer, square], u[:, t], config.epsilon)
@@ -736,12 +769,17 @@ def play_grid_episode(
         count, occupied = step_outcome(new, squares)
         rewards = token_rewards(code, new, problem.next_square[square, RIGHT], count, occupied, remaining)
         total += token_step_value(occupied, remaining)
-        future = q[agent, after, new].max(axis=-1) if t + 1 < horizon else 0.0
-        q[agent, layer, square, action] += config.alpha * (rewards + future - q[agent, layer, square, action])
+        if online:
+            future = q[agent, after, new].max(axis=-1) if t + 1 < horizon else 0.0
+            q[agent, layer, square, action] += config.alpha * (rewards + future - q[agent, layer, square, action])
         remaining[occupied] = 0.0
         if visits is not None:
             np.add.at(visits, new, 1)
+        path[:, t + 1], actions[:, t], step_rewards[:, t] = new, action, rewards
         square = new
+    if learn and not online:
+        layers = np.arange(horizon + 1) if timed else np.zeros(horizon + 1, dtype=np.int64)
+        apply_rule(q, path, actions, step_rewards, config, layers)
     return total
 
 
@@ -757,6 +795,8 @@ def train_grid(
     visit_episodes: int = 0,
     observe_time: bool = True,
     progress: Callable[[int], None] | None = None,
+    eval_every: int | None = None,
+    eval_episodes: int = 10,
 ) -> GridTrainingResult:
     """Train one algorithm on the grid world, for independent trials.
 
@@ -766,16 +806,17 @@ def train_grid(
         episodes: number of episodes ``>= 1``.
         seed: run seed; trial streams derive from it (:func:`trial_seeds`).
         trials: the trial indices to run, or a count ``N`` meaning ``0..N-1``.
-        config: epsilon and alpha (default: the seed's grid world, 0.15 and 0.5).
+        config: epsilon, alpha and the learning rule (default: the seed's grid world,
+            0.15 and 0.5, TD(0)).
         engine: ``"numba"`` or ``"numpy"``; bit-identical results.
         visit_episodes: count square visits over this many final episodes.
         observe_time: the state is ``(t, square)`` (default) rather than the square alone.
         progress: called with a number of trial-episodes just finished.
+        eval_every, eval_episodes: greedy evaluation, as :func:`train` (the reference
+            rule plays them for both engines; training is unchanged).
     """
     if algorithm not in GRID_ALGORITHMS:
         raise ConfigError(f"algorithm must be one of {', '.join(GRID_ALGORITHMS)} on the grid world; got {algorithm!r}")
-    if config.rule != "q":
-        raise ConfigError(f"rule must be 'q' on the grid world so far; got {config.rule!r}")
     code = SCHEME_CODES[scheme_for(algorithm)]
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}")
@@ -786,36 +827,61 @@ def train_grid(
     trial_ids = list(range(trials)) if isinstance(trials, (int, np.integer)) else list(trials)
     if not trial_ids:
         raise ConfigError("trials must name at least one trial")
+    points = evaluation_points(episodes, eval_every)
+    if isinstance(eval_episodes, bool) or not isinstance(eval_episodes, (int, np.integer)) or eval_episodes < 1:
+        raise ConfigError(f"eval_episodes must be an integer >= 1, got {eval_episodes!r}")
     n, horizon, squares = problem.agents, problem.horizon, problem.squares
     q = np.zeros((len(trial_ids), n, horizon if observe_time else 1, squares, 4), dtype=np.float64)
     values = np.empty((len(trial_ids), episodes))
     visits = np.zeros((len(trial_ids), squares), dtype=np.int64)
     visit_from = episodes - visit_episodes
-    kernel = _load_grid_kernel() if engine == "numba" else None
+    kernel = _load_grid_kernel(RULES[config.rule]) if engine == "numba" else None
     token_values = np.ascontiguousarray(problem.token_values)
-    for tr, generator in enumerate(trial_generators(seed, trial_ids)):
+    greedy = LearningConfig(epsilon=0.0)
+    eval_values = np.zeros((len(trial_ids), points.size, eval_episodes))
+    eval_streams = evaluation_generators(seed, trial_ids) if points.size else [None] * len(trial_ids)
+
+    def evaluate(tr: int, after: int, stream: np.random.Generator) -> None:
+        point = int(np.searchsorted(points, after))
+        for k, u in enumerate(stream.random((eval_episodes, n, horizon))):
+            eval_values[tr, point, k] = play_grid_episode(q[tr], u, problem, greedy, code, learn=False)
+
+    for tr, (generator, eval_stream) in enumerate(zip(trial_generators(seed, trial_ids), eval_streams)):
+        if points.size:
+            evaluate(tr, 0, eval_stream)
         for first in range(0, episodes, DRAW_CHUNK):
             count = min(DRAW_CHUNK, episodes - first)
             draws = generator.random((DRAW_CHUNK, n, horizon))[:count]
-            if kernel is not None:
-                kernel(q[tr], draws, problem.next_square, problem.start, token_values, float(config.epsilon),
-                       float(config.alpha), code, visit_from - first, values[tr, first : first + count], visits[tr])
-            else:
-                for e in range(count):
-                    counted = visits[tr] if first + e >= visit_from else None
-                    values[tr, first + e] = play_grid_episode(q[tr], draws[e], problem, config, code, counted)
+            # Cut the chunk at evaluation points (every update is applied by the end of its episode).
+            cuts = [0, *(int(p) - first for p in points if first < p < first + count), count]
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                if kernel is not None:
+                    kernel(q[tr], draws[a:b], problem.next_square, problem.start, token_values,
+                           float(config.epsilon), float(config.alpha), float(config.lam), bool(config.first_visit),
+                           code, visit_from - first - a, values[tr, first + a : first + b], visits[tr])
+                else:
+                    for e in range(a, b):
+                        counted = visits[tr] if first + e >= visit_from else None
+                        values[tr, first + e] = play_grid_episode(q[tr], draws[e], problem, config, code, counted)
+                if points.size and first + b in points and first + b > 0:
+                    evaluate(tr, first + b, eval_stream)
             if progress is not None:
                 progress(count)
     bound = problem.upper_bound()
-    return GridTrainingResult(global_reward=values, optimum=np.full_like(values, bound), visits=visits, q=q)
+    evaluation = Evaluation(
+        after=points, global_reward=eval_values, optimum=np.full_like(eval_values, bound),
+        occupancy=np.zeros((*eval_values.shape, 0), dtype=np.int64),
+    ) if points.size else None
+    return GridTrainingResult(global_reward=values, optimum=np.full_like(values, bound), visits=visits, q=q,
+                              evaluation=evaluation)
 
 
-def _load_grid_kernel():
-    """The compiled grid kernel (see :func:`load_kernels`)."""
+def _load_grid_kernel(rule: int):
+    """The compiled grid kernel of a rule code (see :func:`load_kernels`)."""
     try:
         from quicr_traffic import _grid_kernels
     except ImportError as exc:
         raise DependencyError(
             f"the 'numba' engine needs numba ({exc}); pip install numba, or pass engine='numpy'"
         ) from exc
-    return _grid_kernels.grid_kernel()
+    return _grid_kernels.grid_kernel(rule)

@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from quicr_traffic import _kernels
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.gridworld import GridProblem
 from quicr_traffic.learners import (
     RULES,
     LearningConfig,
@@ -25,7 +24,6 @@ from quicr_traffic.learners import (
     sarsa_update,
     td_update,
     train,
-    train_grid,
 )
 from quicr_traffic.road import RoadProblem, default_roads
 
@@ -277,9 +275,3 @@ def test_the_rules_learn_different_tables() -> None:
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             assert not np.array_equal(tables[a], tables[b]), (a, b)
-
-
-def test_grid_world_refuses_other_rules() -> None:
-    problem = GridProblem.build("edge", 4, 2, 3)
-    with pytest.raises(ConfigError, match="rule must be 'q' on the grid world"):
-        train_grid(problem, "quicr", 1, config=LearningConfig(rule="sarsa"), engine="numpy")
