@@ -293,7 +293,7 @@ def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> tuple[dict[R
     return tables, q
 
 
-def with_evaluation(table: pd.DataFrame, evaluation, row: int) -> pd.DataFrame:
+def with_evaluation(table: pd.DataFrame, evaluation, row: int, *, extra: dict[str, np.ndarray] | None = None) -> pd.DataFrame:
     """A run's training rows (``phase = "train"``) followed by its greedy evaluation rows.
 
     An evaluation row's ``episode`` is the number of training episodes done before it
@@ -303,6 +303,8 @@ def with_evaluation(table: pd.DataFrame, evaluation, row: int) -> pd.DataFrame:
         table: the run's :func:`episode_table`.
         evaluation: :class:`quicr_traffic.learners.Evaluation` of the task's trials.
         row: the run's trial row in ``evaluation``.
+        extra: further columns of the evaluation rows, one value per greedy episode in
+            ``(point, episode)`` order (the SUMO measures).
     """
     points, per_point = evaluation.global_reward.shape[1:]
     occupancy = evaluation.occupancy[row].reshape(points * per_point, -1)
@@ -310,7 +312,7 @@ def with_evaluation(table: pd.DataFrame, evaluation, row: int) -> pd.DataFrame:
     evals = episode_table(
         model=first["model"], algorithm=first["algorithm"], drivers=int(first["drivers"]), seed=int(first["seed"]),
         global_reward=evaluation.global_reward[row].ravel(), optimum=evaluation.optimum[row].ravel(),
-        occupancy=occupancy,
+        occupancy=occupancy, extra=extra,
     )
     evals["episode"] = np.repeat(evaluation.after, per_point)
     evals.insert(5, "phase", "eval")
@@ -339,13 +341,16 @@ def _run_gridworld(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId,
         result = train_grid(
             problem, task.algorithm, s.learning.episodes, seed=s.learning.seed, trials=[seed],
             config=s.learning_config(), engine=s.learning.engine, observe_time=s.grid.observe_time,
-            progress=progress,
+            progress=progress, eval_every=s.learning.eval_every or None, eval_episodes=s.learning.eval_episodes,
         )
-        tables[RunId(task.algorithm, task.drivers, seed)] = episode_table(
+        table = episode_table(
             model="gridworld", algorithm=task.algorithm, drivers=task.drivers, seed=seed,
             global_reward=result.global_reward[0], optimum=result.optimum[0],
             occupancy=np.empty((s.learning.episodes, 0), dtype=np.int64),
         )
+        if result.evaluation is not None:
+            table = with_evaluation(table, result.evaluation, 0)
+        tables[RunId(task.algorithm, task.drivers, seed)] = table
         del result  # free this Q-table before the next trial allocates its own
     return tables
 

@@ -119,11 +119,12 @@ class LearningSection:
     """Greedy episodes per evaluation point, >= 1."""
     rule: str = "q"
     """Learning rule (``learners.RULES``): ``q`` (TD(0), the seed's), ``sarsa``, ``q_lambda``
-    (Watkins), ``td_lambda`` (Sarsa(lambda)) or ``monte_carlo``; abstract model only so far."""
+    (Watkins), ``td_lambda`` (Sarsa(lambda)) or ``monte_carlo``; on every model."""
     lambda_: float = 0.9
     """TOML key ``lambda``: trace decay of ``q_lambda`` and ``td_lambda``, in [0, 1]."""
     first_visit: bool = False
-    """``monte_carlo`` only: first-visit rather than every-visit (the same on the road model)."""
+    """``monte_carlo`` only: first-visit rather than every-visit (the same on the road models;
+    they differ on the grid world with ``observe_time = false``, where a square can recur)."""
 
 
 @dataclass(frozen=True)
@@ -583,12 +584,8 @@ def _validate(s: Scenario) -> None:
         fail("[learning].eval_every", ln.eval_every, "an integer >= 0 (0: no greedy evaluation)")
     if ln.eval_episodes < 1:
         fail("[learning].eval_episodes", ln.eval_episodes, "an integer >= 1")
-    if ln.eval_every and s.model != "abstract":
-        fail("[learning].eval_every", ln.eval_every, "0 on this model: greedy evaluation runs on the abstract model so far")
     if ln.rule not in RULES:
         fail("[learning].rule", ln.rule, f"one of {', '.join(RULES)}")
-    if ln.rule != "q" and s.model != "abstract":
-        fail("[learning].rule", ln.rule, '"q" on this model: the other rules run on the abstract model so far')
     if not 0.0 <= ln.lambda_ <= 1.0:
         fail("[learning].lambda", ln.lambda_, "a number in [0, 1]")
     if ln.lambda_ != LearningSection.lambda_ and ln.rule not in TRACE_RULES:

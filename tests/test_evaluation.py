@@ -62,6 +62,7 @@ def test_evaluation_keys_are_validated_and_invisible_when_off() -> None:
         sio.loads(base.replace("[learning]\n", "[learning]\neval_every = -1\n"))
     with pytest.raises(ScenarioError, match=r"\[learning\]\.eval_episodes"):
         sio.loads(base.replace("[learning]\n", "[learning]\neval_every = 5\neval_episodes = 0\n"))
-    sumo = sio.to_toml(sio.builtin("sumo_highway"))
-    with pytest.raises(ScenarioError, match="abstract model so far"):
-        sio.loads(sumo.replace("[learning]\n", "[learning]\neval_every = 5\n"))
+    # Every model takes it (SUMO: tests/sumo/test_rules_and_evaluation.py; grid: tests/test_grid_rules.py).
+    for name in ("sumo_highway", "grid_edge_40"):
+        text = sio.to_toml(sio.builtin(name)).replace("[learning]\n", "[learning]\neval_every = 5\nrule = \"sarsa\"\n")
+        assert (sio.loads(text).learning.eval_every, sio.loads(text).learning.rule) == (5, "sarsa")

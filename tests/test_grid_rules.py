@@ -164,3 +164,40 @@ def test_grid_greedy_evaluation_leaves_training_alone_and_engines_agree() -> Non
     q = runs[0].q[1].copy()
     value = play_grid_episode(q, draws[2][1], SMALL, LearningConfig(epsilon=0.0), SCHEME_CODES["quicr"], learn=False)
     assert value == ev.global_reward[1, 2, 1] and np.array_equal(q, runs[0].q[1])
+
+
+def test_grid_scenario_with_a_rule_and_greedy_evaluation_through_the_cli(tmp_path) -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import pandas as pd
+
+    from quicr_traffic import scenario as sio
+
+    repo = Path(__file__).resolve().parents[1]
+    text = sio.to_toml(sio.builtin("grid_edge_40")).replace(
+        "[learning]\n", '[learning]\nrule = "monte_carlo"\nfirst_visit = true\neval_every = 5\neval_episodes = 2\n')
+    path = tmp_path / "grid.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "quicr_traffic.cli", "run", str(path), "--out", str(out), "--seeds", "2",
+         "--episodes", "10", "--algorithms", "quicr,dl", "--workers", "1", "--no-plots"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        env={"PYTHONPATH": str(repo), "PATH": "/usr/bin:/bin"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    episodes = pd.read_csv(out / "episodes.csv")
+    evals = episodes[episodes["phase"] == "eval"]
+    assert len(episodes) == 2 * 2 * (10 + 3 * 2) and sorted(evals["episode"].unique()) == [0, 5, 10]
+    # The rows are train_grid's own, bit for bit.
+    s = sio.loads(text)
+    result = train_grid(s.grid_problem(40), "dl", 10, seed=0, trials=[1], config=s.learning_config(),
+                        eval_every=5, eval_episodes=2)
+    mine = evals[(evals["algorithm"] == "dl") & (evals["seed"] == 1)]
+    np.testing.assert_allclose(mine["global_reward"].to_numpy(), result.evaluation.global_reward[0].ravel(), rtol=1e-12)
+    train_rows = episodes[(episodes["phase"] == "train") & (episodes["algorithm"] == "dl") & (episodes["seed"] == 1)]
+    np.testing.assert_allclose(train_rows["global_reward"].to_numpy(), result.global_reward[0], rtol=1e-12)
+    summary = pd.read_csv(out / "summary.csv")
+    assert (summary["greedy_after"] == 10).all()

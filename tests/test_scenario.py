@@ -320,6 +320,9 @@ def test_rule_keys_load_and_are_written_when_set():
     assert mc.learning_config().first_visit is True
     assert "first_visit = true" in sio.to_toml(mc)
     assert sio.loads('[learning]\nrule = "sarsa"\n').digest() != sio.loads("").digest()
+    # Every model takes every rule.
+    grid = sio.loads('model = "gridworld"\n[learning]\nrule = "td_lambda"\nlambda = 0.3\nalgorithms = ["q"]\n')
+    assert (grid.learning_config().rule, grid.learning_config().lam) == ("td_lambda", 0.3)
 
 
 @pytest.mark.parametrize(
@@ -335,7 +338,6 @@ def test_rule_keys_load_and_are_written_when_set():
         ('[learning]\nrule = "monte_carlo"\nfirst_visit = 1\n', ["[learning].first_visit", "true or false"]),
         ('[learning]\nrule = "q_lambda"\nfirst_visit = true\n', ["[learning].first_visit", "monte_carlo"]),
         ('[learning]\nlambda_ = 0.5\n', ["unknown key [learning].lambda_"]),
-        ('model = "gridworld"\n[learning]\nrule = "sarsa"\nalgorithms = ["q"]\n', ["[learning].rule", "abstract model"]),
     ],
 )
 def test_bad_rule_keys_name_the_key(text, needles):
@@ -347,6 +349,6 @@ def test_bad_rule_keys_name_the_key(text, needles):
         assert needle in message, f"{needle!r} not in {message!r}"
 
 
-def test_sumo_refuses_a_rule_other_than_q():
-    with pytest.raises(ScenarioError, match=r"\[learning\]\.rule: .*abstract model"):
-        sio.loads('model = "sumo"\n[learning]\nrule = "monte_carlo"\n')
+def test_sumo_takes_every_rule():
+    s = sio.loads('model = "sumo"\n[learning]\nrule = "monte_carlo"\neval_every = 3\n')
+    assert (s.learning_config().rule, s.learning.eval_every) == ("monte_carlo", 3)

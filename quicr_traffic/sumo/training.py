@@ -11,7 +11,14 @@ A run trains one algorithm for one seed. Each episode:
    change. **The state is the lane SUMO actually reports.**
 3. the occupancy SUMO reports after the last step goes into
    ``rewards.driver_rewards`` — the very function the abstract engines use —
-   and the TD(0) updates follow (:func:`quicr_traffic.learners.play_episode`).
+   and the updates of the scenario's learning rule follow
+   (:func:`quicr_traffic.learners.play_episode`, which calls ``apply_rule``).
+
+With ``[learning] eval_every = N``, before training and after every ``N``
+episodes, ``eval_episodes`` greedy episodes run: real SUMO episodes, played
+with epsilon = 0 and no updates, on draws and SUMO seeds of streams of their
+own, so the training episodes are the same bits with or without them. They
+become ``phase = "eval"`` rows, with their SUMO measures, as on the abstract model.
 
 If SUMO completed every requested change, a run would reproduce the abstract
 run of the same seed exactly; the gap between the two is what real traffic
@@ -32,8 +39,19 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.experiment import RING_COLUMNS, SUMO_COLUMNS, episode_table
-from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_generators
+from quicr_traffic.experiment import RING_COLUMNS, SUMO_COLUMNS, episode_table, with_evaluation
+from quicr_traffic.learners import (
+    DRAW_CHUNK,
+    EVAL_STREAM,
+    Episode,
+    Evaluation,
+    LearningConfig,
+    evaluation_generators,
+    evaluation_points,
+    play_episode,
+    scheme_for,
+    trial_generators,
+)
 from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
 from quicr_traffic.rewards import SCHEME_CODES, measured_utility
 from quicr_traffic.sumo.highway import SumoHighway
@@ -55,6 +73,12 @@ def sumo_seeds(run_seed: int, seed: int, episodes: int) -> np.ndarray:
     return (sequence.generate_state(episodes + 1, dtype=np.uint32) >> 1).astype(np.int64)
 
 
+def eval_sumo_seeds(run_seed: int, seed: int, episodes: int) -> np.ndarray:
+    """SUMO ``--seed`` of each greedy evaluation episode, apart from the training episodes' (:func:`sumo_seeds`)."""
+    sequence = np.random.SeedSequence(entropy=int(run_seed), spawn_key=(int(seed), _SUMO_STREAM, EVAL_STREAM))
+    return (sequence.generate_state(episodes, dtype=np.uint32) >> 1).astype(np.int64)
+
+
 #: The integer ones among the per-episode measures (``SUMO_COLUMNS``).
 _COUNTS = ("requested_shifts", "completed_shifts", "collisions", "teleports", "arrived", "missing")
 
@@ -69,7 +93,7 @@ def open_backend(s, *, roads: int, drivers: int, seed: int, use_traci: bool = Fa
 def run_sumo(
     s, algorithm: str, drivers: int, seed: int, *, progress: Callable[[int], None] | None = None,
     use_traci: bool = False, on_episode: Callable[[int, Episode], None] | None = None,
-    snapshots: SnapshotRecorder | None = None,
+    snapshots: SnapshotRecorder | None = None, q: np.ndarray | None = None,
 ) -> tuple[pd.DataFrame, str]:
     """Train one algorithm for one seed on SUMO.
 
@@ -84,6 +108,8 @@ def run_sumo(
             collect the lanes SUMO produced for an analysis.
         snapshots: records lanes, positions and refused changes at every decision of
             the episodes it wants (one position getter per agent and decision there).
+        q: the Q-table to learn into, shape ``(drivers, T, S, A)``, float64, zeros at the
+            start; updated in place, so a caller can keep or inspect it (default: a fresh one).
 
     Returns:
         The run's episode table (with the SUMO measure columns) and SUMO's version string.
@@ -99,11 +125,20 @@ def run_sumo(
     seeds = sumo_seeds(s.learning.seed, seed, episodes)
 
     n, horizon, m = drivers, problem.horizon, problem.m
-    q = np.zeros((n, horizon, problem.states, problem.actions))
+    shape = (n, horizon, problem.states, problem.actions)
+    if q is None:
+        q = np.zeros(shape)
+    elif q.shape != shape:
+        raise ValueError(f"q must have shape {shape}, got {q.shape}")
     occupancy = np.empty((episodes, m), dtype=np.int64)
     opt = np.empty(episodes)
     measures = {key: np.zeros(episodes) for key in SUMO_COLUMNS}
     warned = False
+    points = evaluation_points(episodes, s.learning.eval_every or None)
+    per_point = s.learning.eval_episodes
+    greedy = _GreedyEpisodes(problem, code, tables, optimum, weight, points.size * per_point,
+                             evaluation_generators(s.learning.seed, [seed])[0],
+                             eval_sumo_seeds(s.learning.seed, seed, points.size * per_point)) if points.size else None
     with open_backend(s, roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
         version = highway.sumo_version
         ring = isinstance(highway, SumoRing)
@@ -117,6 +152,8 @@ def run_sumo(
                 best = optimal_allocation(n, *problem.roads.arrays(), speed=optimum.speed)
             measures["measured_optimum"][:] = measured_optimum(
                 highway, best.occupancy, horizon=horizon, weight=weight, seeds=measure_seeds(s.learning.seed))
+        if greedy is not None:
+            greedy.play(highway, q, per_point)  # the untrained policy (point 0)
         for first in range(0, episodes, DRAW_CHUNK):
             # The same draws, chunk by chunk, as the abstract engines consume.
             draws = generator.random((DRAW_CHUNK, n, horizon + 1))
@@ -161,6 +198,8 @@ def run_sumo(
                     )
                 if on_episode is not None:
                     on_episode(e, played)
+                if greedy is not None and e + 1 in points:
+                    greedy.play(highway, q, per_point)
                 if progress is not None:
                     progress(1)
     for key in _COUNTS:
@@ -170,4 +209,62 @@ def run_sumo(
         global_reward=problem.roads.utility(occupancy), optimum=opt, occupancy=occupancy,
         extra=measures,
     )
+    if greedy is not None:
+        if ring:
+            greedy.measures["measured_optimum"][:] = measures["measured_optimum"][0]
+        table = with_evaluation(table, greedy.evaluation(points, per_point), 0, extra=greedy.columns(ring))
     return table, version
+
+
+class _GreedyEpisodes:
+    """Greedy evaluation episodes on SUMO: epsilon = 0, no updates, their own draws and SUMO seeds."""
+
+    def __init__(self, problem, code, tables, optimum, weight, total: int, stream: np.random.Generator,
+                 seeds: np.ndarray):
+        self.problem, self.code, self.tables, self.optimum, self.weight = problem, code, tables, optimum, weight
+        self.stream, self.seeds, self.done = stream, seeds, 0
+        self.config = LearningConfig(epsilon=0.0)
+        self.occupancy = np.zeros((total, problem.m), dtype=np.int64)
+        self.opt = np.zeros(total)
+        self.measures = {key: np.zeros(total) for key in (*SUMO_COLUMNS, *RING_COLUMNS)}
+
+    def play(self, highway, q: np.ndarray, count: int) -> None:
+        """Play ``count`` greedy episodes of the current ``q`` (left unchanged) on ``highway``."""
+        ring = isinstance(highway, SumoRing)
+        horizon = self.problem.horizon
+        n = self.problem.drivers
+        for u in self.stream.random((count, n, horizon + 1)):
+            i = self.done
+            shifts = [0, 0]
+
+            def start(lanes, i=i):
+                return highway.reset(lanes, episode_seed=int(self.seeds[i]))
+
+            def move(t, requested, shifts=shifts):
+                step = highway.step(requested, measure=t == horizon - 1) if ring else highway.step(requested)
+                shifts[0] += step.requested
+                shifts[1] += step.completed
+                return step.lanes
+
+            played = play_episode(q, u, self.problem, self.config, self.code, self.tables, start=start, move=move,
+                                  learn=False)
+            self.occupancy[i] = played.occupancy
+            self.opt[i] = self.optimum(played.roads[:, 0])
+            traffic = highway.episode_measures()
+            self.measures["requested_shifts"][i], self.measures["completed_shifts"][i] = shifts
+            for key in ("mean_speed", "time_loss", "collisions", "teleports", "arrived", "missing"):
+                self.measures[key][i] = traffic[key]
+            if ring:
+                self.measures["measured_utility"][i] = measured_utility(highway.last_flow, self.weight)
+                self.measures["model_utility"][i] = self.problem.roads.utility(played.occupancy)
+            self.done += 1
+
+    def evaluation(self, points: np.ndarray, per_point: int) -> Evaluation:
+        shape = (1, points.size, per_point)
+        return Evaluation(after=points, global_reward=self.problem.roads.utility(self.occupancy).reshape(shape),
+                          optimum=self.opt.reshape(shape), occupancy=self.occupancy.reshape(*shape, -1))
+
+    def columns(self, ring: bool) -> dict[str, np.ndarray]:
+        """The SUMO measure columns of the evaluation rows, in the training table's order and types."""
+        keys = (*SUMO_COLUMNS, *RING_COLUMNS) if ring else SUMO_COLUMNS
+        return {key: self.measures[key].astype(np.int64) if key in _COUNTS else self.measures[key] for key in keys}
