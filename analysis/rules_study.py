@@ -2,6 +2,7 @@
 
     python -m analysis.rules_study            # the budget stated in the section; inserts it into REPORT.md
     python -m analysis.rules_study --quick    # seconds; prints the section, writes nothing into REPORT.md
+    python -m analysis.rules_study --reuse    # rewrite the section from the stored per-seed values
 
 The seed's last sentence says QUICR-learning "extends to TD(lambda), Sarsa-learning
 and Monte Carlo estimation". This study trains global Q (``q``), ``local``,
@@ -10,7 +11,8 @@ traffic_50 problem (9 roads, 8 steps, capacities scaled with the drivers) at 50
 and 500 drivers, with greedy (epsilon = 0) evaluations during training, and
 writes one section of ``analysis/REPORT.md`` between ``<!-- rules-study:start -->``
 and ``<!-- rules-study:end -->`` (replaced if present, else put before "## 7."),
-plus ``analysis/figures/rules_study.png``.
+plus ``analysis/figures/rules_study.png``. The full budget ends with a small
+spot check on the SUMO ring (one non-TD(0) rule, :data:`RING_CHECK`).
 
 Seeds are common random numbers: trial ``i`` draws the same uniforms under every
 scheme and rule (:func:`quicr_traffic.learners.trial_seeds`), so comparisons pair
@@ -53,6 +55,11 @@ class Budget:
 
 
 FULL = Budget(runs={50: (20, 2000), 500: (10, 2000)})
+#: The SUMO ring spot check: (seeds, episodes, eval_every, eval_episodes), 50 drivers, QUICR and DL
+#: under TD(0) and Monte Carlo. Not part of the quick budget (SUMO costs seconds per run).
+RING_CHECK = (2, 300, 100, 5)
+RING_RULES = ("q", "monte_carlo")
+RING_ALGORITHMS = ("quicr", "dl")
 QUICK = Budget(runs={50: (2, 60), 500: (2, 10)}, eval_points=2, eval_episodes=2, engine="numpy")
 
 
@@ -100,6 +107,35 @@ def run(budget: Budget, *, progress: bool = True) -> dict:
                     curves[n, rule, scheme] = perf.mean(axis=0)
         seconds[n] = time.perf_counter() - started
     return {"final": final, "greedy": greedy, "curves": curves, "seconds": seconds}
+
+
+def ring_check(data: Path, *, progress: bool = True) -> dict:
+    """The SUMO ring spot check through :func:`quicr_traffic.study.run_study` (one worker, resumable).
+
+    Returns:
+        ``{rule: summary rows}`` (``quicr_traffic.experiment.summarize`` of each rule's runs)
+        and ``"seconds"``: the wall time.
+    """
+    from dataclasses import replace
+
+    import pandas as pd
+
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.experiment import summarize
+    from quicr_traffic.study import run_study
+
+    seeds, episodes, every, per_point = RING_CHECK
+    started = time.perf_counter()
+    out: dict = {}
+    for rule in RING_RULES:
+        s = scenario_io.with_overrides(scenario_io.builtin("sumo_ring"), seeds=seeds, episodes=episodes,
+                                       algorithms=RING_ALGORITHMS)
+        s = replace(s, name=f"rules-ring-{rule}",
+                    learning=replace(s.learning, rule=rule, eval_every=every, eval_episodes=per_point))
+        run_study(s, data / f"ring-{rule}", workers=1, progress=progress, plots=False)
+        out[rule] = summarize(pd.read_csv(data / f"ring-{rule}" / "episodes.csv"))
+    out["seconds"] = time.perf_counter() - started
+    return out
 
 
 # --------------------------------------------------------------------------- figure
@@ -322,8 +358,30 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         lines.append(f"- Convergence at {n} drivers: from the second-last to the last 10 % of episodes, the seed-mean "
                      f"G/G* of the 20 (rule, scheme) pairs changes by {drop:+.3f} ({SCHEME_LABELS[scheme_d]}, "
                      f"{RULE_LABELS[rule_d]}) to {change:+.3f} ({SCHEME_LABELS[scheme]}, {RULE_LABELS[rule]}).")
+    lines += _ring_lines(results.get("ring"))
     lines += ["", END]
     return "\n".join(lines) + "\n"
+
+
+def _ring_lines(ring: dict | None) -> list[str]:
+    seeds, episodes, every, per_point = RING_CHECK
+    if ring is None:
+        return ["", "*SUMO ring spot check: not run in this budget* (`--quick` skips it).", ""]
+    lines = ["", "**SUMO ring spot check (one non-TD(0) rule on real traffic).** The 9-lane SUMO ring at 50 drivers "
+             f"(`scenarios/sumo_ring.toml`, calibrated utility), QUICR and DL under TD(0) and under Monte Carlo, "
+             f"{seeds} seeds × {episodes} episodes, greedy evaluation every {every} episodes ({per_point} real SUMO "
+             f"episodes with ε = 0 and no updates), {ring['seconds']:.0f} s of one process. Final = last 10 % of "
+             "training episodes; *SUMO-measured* is SUMO's measured utility over the measured optimum "
+             "(section 4.5). Mean ± sd over the seeds; with 2 seeds this is a spot check that the rule runs and "
+             "learns on SUMO, not a test.", "",
+             "| rule | scheme | model G/G* (ε-greedy) | greedy G/G* | SUMO-measured (ε-greedy) |", "|---|---|---|---|---|"]
+    for rule in RING_RULES:
+        for _, row in ring[rule].iterrows():
+            lines.append(
+                f"| {RULE_LABELS[rule]} | {SCHEME_LABELS[row['algorithm']]} | {row['final_performance_mean']:.3f} ± "
+                f"{row['final_performance_std']:.3f} | {row['greedy_final_mean']:.3f} ± {row['greedy_final_std']:.3f} "
+                f"| {row['final_measured_mean']:.3f} ± {row['final_measured_std']:.3f} |")
+    return lines
 
 
 def save(results: dict, path: Path) -> None:
@@ -357,6 +415,9 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
     budget = QUICK if quick else FULL
     results = run(budget, progress=not quick)
     save(results, out / "data" / "rules" / ("quick.npz" if quick else "results.npz"))
+    if not quick:
+        results["ring"] = ring_check(out / "data" / "rules")
+        (out / "data" / "rules" / "ring_seconds.json").write_text(f"{results['ring']['seconds']:.1f}")
     return write_section(results, budget, out / "figures", quick)
 
 
@@ -389,7 +450,13 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(tempfile.mkdtemp(prefix="rules-study-quick-"))
     cached = out / "data" / "rules" / "results.npz"
     if args.reuse and not args.quick and cached.exists():
-        section = write_section(load(cached), FULL, out / "figures", False)
+        results = load(cached)
+        # Finished ring runs are reused by run_study; its stored wall time is the one that ran them.
+        seconds = out / "data" / "rules" / "ring_seconds.json"
+        if seconds.exists():
+            results["ring"] = ring_check(out / "data" / "rules", progress=False)
+            results["ring"]["seconds"] = float(seconds.read_text())
+        section = write_section(results, FULL, out / "figures", False)
     else:
         section = report_section(out, args.quick, None)
     if not args.quick:
