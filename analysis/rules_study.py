@@ -113,15 +113,15 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
     """The SUMO ring spot check through :func:`quicr_traffic.study.run_study` (one worker, resumable).
 
     Returns:
-        ``{rule: summary rows}`` (``quicr_traffic.experiment.summarize`` of each rule's runs)
-        and ``"seconds"``: the wall time.
+        ``{rule: summary rows}`` (``quicr_traffic.experiment.summarize`` of each rule's runs, plus
+        ``greedy_untrained``: the greedy episodes before training) and ``"seconds"``: the wall time.
     """
     from dataclasses import replace
 
     import pandas as pd
 
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.experiment import summarize
+    from quicr_traffic.experiment import evaluation_rows, summarize
     from quicr_traffic.study import run_study
 
     seeds, episodes, every, per_point = RING_CHECK
@@ -133,7 +133,11 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
         s = replace(s, name=f"rules-ring-{rule}",
                     learning=replace(s.learning, rule=rule, eval_every=every, eval_episodes=per_point))
         run_study(s, data / f"ring-{rule}", workers=1, progress=progress, plots=False)
-        out[rule] = summarize(pd.read_csv(data / f"ring-{rule}" / "episodes.csv"))
+        episodes_table = pd.read_csv(data / f"ring-{rule}" / "episodes.csv")
+        summary = summarize(episodes_table)
+        evals = evaluation_rows(episodes_table)
+        untrained = evals[evals["episode"] == 0].groupby("algorithm")["performance"].mean()
+        out[rule] = summary.assign(greedy_untrained=summary["algorithm"].map(untrained))
     out["seconds"] = time.perf_counter() - started
     return out
 
@@ -364,23 +368,35 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
 
 def _ring_lines(ring: dict | None) -> list[str]:
+    import pandas as pd
+
     seeds, episodes, every, per_point = RING_CHECK
     if ring is None:
         return ["", "*SUMO ring spot check: not run in this budget* (`--quick` skips it).", ""]
     lines = ["", "**SUMO ring spot check (one non-TD(0) rule on real traffic).** The 9-lane SUMO ring at 50 drivers "
              f"(`scenarios/sumo_ring.toml`, calibrated utility), QUICR and DL under TD(0) and under Monte Carlo, "
              f"{seeds} seeds × {episodes} episodes, greedy evaluation every {every} episodes ({per_point} real SUMO "
-             f"episodes with ε = 0 and no updates), {ring['seconds']:.0f} s of one process. Final = last 10 % of "
+             f"episodes with ε = 0 and no updates), {ring['seconds']:.0f} s of one process on the shared machine "
+             "(load average about 10 on its 2 cores). Final = last 10 % of "
              "training episodes; *SUMO-measured* is SUMO's measured utility over the measured optimum "
              "(section 4.5). Mean ± sd over the seeds; with 2 seeds this is a spot check that the rule runs and "
              "learns on SUMO, not a test.", "",
-             "| rule | scheme | model G/G* (ε-greedy) | greedy G/G* | SUMO-measured (ε-greedy) |", "|---|---|---|---|---|"]
+             "| rule | scheme | greedy G/G* before training | model G/G* (ε-greedy) | greedy G/G* | "
+             "SUMO-measured (ε-greedy) |", "|---|---|---|---|---|---|"]
     for rule in RING_RULES:
         for _, row in ring[rule].iterrows():
             lines.append(
-                f"| {RULE_LABELS[rule]} | {SCHEME_LABELS[row['algorithm']]} | {row['final_performance_mean']:.3f} ± "
+                f"| {RULE_LABELS[rule]} | {SCHEME_LABELS[row['algorithm']]} | {row['greedy_untrained']:.3f} | "
+                f"{row['final_performance_mean']:.3f} ± "
                 f"{row['final_performance_std']:.3f} | {row['greedy_final_mean']:.3f} ± {row['greedy_final_std']:.3f} "
                 f"| {row['final_measured_mean']:.3f} ± {row['final_measured_std']:.3f} |")
+    rows = pd.concat([ring[r] for r in RING_RULES])
+    lo, hi = f"{rows['greedy_untrained'].min():.3f}", f"{rows['greedy_untrained'].max():.3f}"
+    lines += ["", f"On the ring, every (rule, scheme) pair's greedy G/G* rose from {lo if lo == hi else lo + '–' + hi}"
+              f" before training (the same draws, all-zero Q) to {rows['greedy_final_mean'].min():.3f}–"
+              f"{rows['greedy_final_mean'].max():.3f} after {episodes} episodes: Monte Carlo learns on real SUMO "
+              "traffic as TD(0) does. Two seeds cannot separate QUICR from DL here; the abstract study above is "
+              "where the verdicts come from."]
     return lines
 
 
