@@ -214,7 +214,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     evals = ", ".join(f"every {max(1, e // budget.eval_points)} episodes at {n}" for n, (_, e) in budget.runs.items())
     command = "python -m analysis.rules_study" + (" --quick" if quick else "")
     timing = ", ".join(f"{results['seconds'][n]:.0f} s at {n} drivers" for n in drivers)
-    lines = [START, "## 6.5 The learning rules: does QUICR's advantage survive Sarsa, Q(λ), TD(λ) and Monte Carlo?", ""]
+    lines = [START, "## 6.6 The learning rules: does QUICR's advantage survive Sarsa, Q(λ), TD(λ) and Monte Carlo?", ""]
     if quick:
         lines += ["*Quick budget (a smoke run): the numbers below are not the study's.*", ""]
     lines += [
