@@ -333,6 +333,38 @@ def summarize(effects: DeviationEffects) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
+def alignment_by_step(effects: DeviationEffects, step: NDArray[np.int64]) -> pd.DataFrame:
+    """Alignment per scheme and deviation step: alignment *through time* (seed Fig. 1).
+
+    A deviation at step ``t < T - 1`` changes the final road through the replayed
+    later steps, so it tests whether a reward stays aligned over time; one at
+    ``t = T - 1`` tests alignment within a step.
+
+    Args:
+        effects: from :func:`deviation_effects`.
+        step: the own deviations' steps (``Deviations.step``), shape ``(episodes, n)``.
+
+    Returns:
+        Rows ``scheme, step, alignment, samples`` (deviations with ``delta G != 0``).
+    """
+    step = np.asarray(step)
+    if step.shape != effects.delta_g.shape:
+        raise ConfigError(f"step must have shape {effects.delta_g.shape}, got {step.shape}")
+    band = effects.zero_band
+
+    def sign(x: NDArray[np.float64]) -> NDArray[np.int64]:
+        return np.where(x > band, 1, np.where(x < -band, -1, 0))
+
+    sign_g = sign(effects.delta_g)
+    rows = []
+    for scheme, delta in effects.own.items():
+        agree = sign(delta) == sign_g
+        for t in np.unique(step):
+            mask = (sign_g != 0) & (step == t)
+            rows.append({"scheme": scheme, "step": int(t), "alignment": _fraction(agree, mask), "samples": int(mask.sum())})
+    return pd.DataFrame(rows, columns=["scheme", "step", "alignment", "samples"])
+
+
 def measure(
     problem: RoadProblem,
     sample: EpisodeSample | tuple[NDArray[np.int64], NDArray[np.int64]],
@@ -489,6 +521,52 @@ def learned_alignment(
         frame.insert(0, "algorithm", algorithm)
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
+
+
+# --------------------------------------------------------------------------- the seed's Figure 1
+
+#: Leaves of the two-step tree of seed Fig. 1, in the order of their road index.
+FIGURE1_LEAVES: tuple[str, ...] = ("left, left", "left, right", "right, left", "right, right")
+
+
+def figure1_example(leaf_reward: Sequence[float] = (10.0, 8.0, 5.0, 0.0)) -> pd.DataFrame:
+    """The two-step example of seed Fig. 1, on the reward layer: ``d`` keeps ``G``'s ranking, ``dl`` does not.
+
+    One agent starts at the root and takes one of two actions (left, right) at
+    each of two steps; only the final step pays. The seed's figure gives no
+    numbers, so the system rewards of the four leaves are a parameter; the
+    default is one instance with the properties the caption states. Each leaf
+    is a road holding the one agent (capacity 1, weight ``r e``, so
+    ``f(1) = r``). As in the seed, action 0 is "right": ``dl``'s counterfactual
+    at the last step is the leaf that going right would have reached from the
+    same intermediate node; ``d`` (QUICR) removes the agent to the absorbing state.
+
+    Args:
+        leaf_reward: system reward ``G`` of the leaves ``FIGURE1_LEAVES``, each ``>= 0``.
+
+    Returns:
+        One row per leaf: ``path``, ``G``, ``d`` and ``dl`` (sums over both steps,
+        the first step paying 0), and the Q-value of the first action under each
+        reward (the best sum reachable after it), so a greedy learner's path is
+        visible: ``first_step_value_G``, ``first_step_value_d``, ``first_step_value_dl``.
+    """
+    r = np.asarray(leaf_reward, dtype=np.float64)
+    if r.shape != (4,) or not np.all(np.isfinite(r)) or np.any(r < 0):
+        raise ConfigError(f"leaf_reward must be 4 finite values >= 0, got {list(leaf_reward)!r}")
+    capacity, weight = np.ones(4), r * np.e
+    leaf = np.arange(4)
+    # Going right from the intermediate node of leaf j reaches leaf 1 (from left) or 3 (from right).
+    counterfactual = np.where(leaf < 2, 1, 3)
+    rewards = {
+        scheme: np.array([agent_rewards(scheme, [j], [c], capacity, weight)[0] for j, c in zip(leaf, counterfactual)])
+        for scheme in ("global", "quicr", "dl")
+    }
+    frame = pd.DataFrame({"path": FIGURE1_LEAVES, "G": rewards["global"], "d": rewards["quicr"], "dl": rewards["dl"]})
+    first = leaf // 2  # 0: went left first, 1: right
+    for column in ("G", "d", "dl"):
+        best_after = frame.groupby(first)[column].transform("max")
+        frame[f"first_step_value_{column}"] = best_after
+    return frame
 
 
 # --------------------------------------------------------------------------- checks

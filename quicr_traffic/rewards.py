@@ -417,6 +417,53 @@ def scheme_function(scheme: str) -> RewardFunction:
     return rewards
 
 
+#: The counterfactual roads of :func:`dl_counterfactual`: what "the state action 0 would have
+#: reached" (seed eq. 10) is taken to be.
+DL_COUNTERFACTUALS: Final[tuple[str, ...]] = ("previous", "road")
+
+
+def dl_counterfactual(kind: str = "previous", road: int = 0) -> RewardFunction:
+    """The ``dl`` reward of seed eq. 10 with an explicit counterfactual road ``cl``.
+
+    ``dl_i = G(k) - G(k - e_j + e_cl)``: the driver is moved from its road ``j``
+    to ``cl`` (0 if ``j == cl``). Which road ``cl`` is, is a modelling choice the
+    seed leaves open in the single-step problem:
+
+    * ``"previous"``: the road one step earlier. In the multi-step problem that
+      is where action 0 (stay) leads, the seed's Sec. 5.1 reading and the
+      built-in ``dl`` scheme. In the single-step problem (``T = 1``) it is the
+      driver's random start road, which the learner never observes.
+    * ``"road"``: the fixed road ``road`` for every driver. ``road = 0`` is the
+      literal single-step eq. 10: action ``a`` picks road ``a``, so action 0 is road 0.
+
+    The formula is the built-in scheme's (``driver_rewards`` with the ``dl`` code);
+    only the road handed to it as "previous" changes.
+
+    Args:
+        kind: one of :data:`DL_COUNTERFACTUALS`.
+        road: the fixed counterfactual road for ``kind = "road"``, ``>= 0`` (checked
+            against the road count when called).
+
+    Returns:
+        A :data:`RewardFunction` named ``dl`` (previous) or ``dl_road<road>``.
+    """
+    if kind not in DL_COUNTERFACTUALS:
+        raise ConfigError(f"kind must be one of {', '.join(DL_COUNTERFACTUALS)}; got {kind!r}")
+    if kind == "previous":
+        return scheme_function("dl")
+    if isinstance(road, bool) or not isinstance(road, (int, np.integer)) or road < 0:
+        raise ConfigError(f"road must be an integer >= 0, got {road!r}")
+    code, fixed = SCHEME_CODES["dl"], int(road)
+
+    def rewards(driver_road, prev_road, k, utility, share):
+        if fixed >= k.shape[0]:
+            raise ConfigError(f"road must be below the {k.shape[0]} roads, got {fixed}")
+        return driver_rewards(code, driver_road, np.full_like(driver_road, fixed), k, utility, share)
+
+    rewards.__name__ = rewards.__qualname__ = f"dl_road{fixed}"
+    return rewards
+
+
 def resolve_reward(reward: str | RewardFunction) -> tuple[str, RewardFunction]:
     """``(name, function)`` of a scheme name or a user-defined :data:`RewardFunction`.
 

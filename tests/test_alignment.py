@@ -21,7 +21,10 @@ from quicr_traffic.alignment import (
     DEFAULT_SCHEMES,
     Deviations,
     EpisodeSample,
+    FIGURE1_LEAVES,
+    alignment_by_step,
     deviation_effects,
+    figure1_example,
     draw_deviations,
     learned_alignment,
     sample_learned_episodes,
@@ -352,3 +355,45 @@ def test_learned_alignment_table() -> None:
     assert quicr_rows.loc[("quicr", "quicr"), "alignment"] == 1.0
     assert quicr_rows.loc[("dl", "global"), "alignment"] == 1.0
     assert (frame["performance"] > 0).all() and (frame["performance"] <= 1 + 1e-12).all()
+
+
+# --------------------------------------------------------------------------- alignment through time, seed Fig. 1
+
+
+def test_alignment_by_step_of_the_hand_case() -> None:
+    fx = deviation_effects(HAND_ROADS, HAND_ACTIONS, HAND, HAND_OWN, HAND_OTHERS)
+    frame = alignment_by_step(fx, HAND_OWN.step).set_index(["scheme", "step"])
+    # Driver 1 deviated at t = 0 (delta G != 0), driver 2 at t = 1; driver 0's deviation changed nothing.
+    assert frame.loc[("quicr", 0), "samples"] == 1 and frame.loc[("quicr", 1), "samples"] == 1
+    assert frame.loc[("quicr", 0), "alignment"] == frame.loc[("quicr", 1), "alignment"] == 1.0
+    assert frame.loc[("local", 0), "alignment"] == 0.0  # driver 1: local gains while G falls
+    with pytest.raises(ConfigError, match="step must have shape"):
+        alignment_by_step(fx, np.zeros((2, 3), dtype=np.int64))
+
+
+def test_figure1_example_exactly() -> None:
+    # Leaves LL, LR, RL, RR with G = 10, 8, 5, 0; action 0 is "right", as in the seed's grid world.
+    frame = figure1_example().set_index("path")
+    assert tuple(frame.index) == FIGURE1_LEAVES
+    assert frame["G"].tolist() == pytest.approx([10.0, 8.0, 5.0, 0.0], rel=1e-12)
+    # d: the absorbing counterfactual pays G(one agent) - G(nobody) = G.
+    assert frame["d"].tolist() == pytest.approx([10.0, 8.0, 5.0, 0.0], rel=1e-12)
+    # dl: G(leaf) - G(the leaf "right" reaches from the same node): LL 10 - 8, LR 0, RL 5 - 0, RR 0.
+    assert frame["dl"].tolist() == pytest.approx([2.0, 0.0, 5.0, 0.0], abs=1e-12)
+    # The caption's three statements.
+    assert list(frame["d"].rank()) == list(frame["G"].rank())  # d orders the leaves as G does
+    assert frame["G"].idxmax() == frame["d"].idxmax() == "left, left"  # go left twice
+    assert frame["dl"].idxmax() == "right, left"  # dl: right, then left
+    # Within one step dl is aligned: from each intermediate node it prefers the leaf G prefers.
+    assert frame.loc["left, left", "dl"] > frame.loc["left, right", "dl"]
+    assert frame.loc["right, left", "dl"] > frame.loc["right, right", "dl"]
+    # Through time it is not: Q-learning's first-step values choose "right" under dl, "left" under G and d.
+    assert frame.loc["right, left", "first_step_value_dl"] > frame.loc["left, left", "first_step_value_dl"]
+    assert frame.loc["left, left", "first_step_value_d"] > frame.loc["right, left", "first_step_value_d"]
+
+
+def test_figure1_example_rejects_bad_rewards() -> None:
+    with pytest.raises(ConfigError, match="leaf_reward"):
+        figure1_example((1.0, 2.0, 3.0))
+    with pytest.raises(ConfigError, match="leaf_reward"):
+        figure1_example((1.0, -2.0, 3.0, 0.0))

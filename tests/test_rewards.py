@@ -20,6 +20,7 @@ from quicr_traffic.errors import ConfigError, QuicrError
 from quicr_traffic.rewards import (
     SCHEMES,
     agent_rewards,
+    dl_counterfactual,
     occupancy,
     reward_tables,
     step_rewards,
@@ -492,3 +493,61 @@ def test_config_error_is_a_value_error_and_a_quicr_error() -> None:
         agent_rewards("quicr", ROAD, None, [0.0, 1.0], WTS)
     with pytest.raises(QuicrError):
         agent_rewards("quicr", ROAD, None, [0.0, 1.0], WTS)
+
+
+# --------------------------------------------------------------------------- the dl counterfactual road
+
+
+def test_dl_counterfactual_fixed_road_hand_computed() -> None:
+    # Drivers on [0, 0, 1] (k = [2, 1]), counterfactual road 1 for everyone.
+    utility, share = reward_tables(3, CAP, WTS)
+    fn = dl_counterfactual("road", 1)
+    out = fn(np.array(ROAD), np.array([1, 1, 1]), np.array([2, 1]), utility, share)
+    g = 5 * E(-1)
+    # a road-0 driver moved to road 1: k = [1, 2]; G = e^-0.5 + 6 e^-2.
+    on_road0 = g - (E(-0.5) + 6 * E(-2))
+    assert out == pytest.approx([on_road0, on_road0, 0.0], rel=1e-12)
+    assert out[2] == 0.0  # a driver already on the counterfactual road is paid 0
+    assert fn.__name__ == "dl_road1"
+
+
+def test_dl_counterfactual_ignores_the_previous_road() -> None:
+    utility, share = reward_tables(3, CAP, WTS)
+    fn = dl_counterfactual("road", 0)
+    k = np.array([2, 1])
+    a = fn(np.array(ROAD), np.array([0, 1, 0]), k, utility, share)
+    b = fn(np.array(ROAD), np.array([1, 1, 1]), k, utility, share)
+    assert np.array_equal(a, b)
+    # ...and equals the built-in dl when every previous road is road 0.
+    assert np.array_equal(a, agent_rewards("dl", ROAD, [0, 0, 0], CAP, WTS))
+
+
+def test_dl_counterfactual_previous_is_the_builtin_scheme() -> None:
+    utility, share = reward_tables(3, CAP, WTS)
+    out = dl_counterfactual("previous")(np.array(ROAD), np.array([0, 1, 0]), np.array([2, 1]), utility, share)
+    assert np.array_equal(out, agent_rewards("dl", ROAD, [0, 1, 0], CAP, WTS))
+
+
+@settings(deadline=None)
+@given(road_states(), st.data())
+def test_dl_counterfactual_equals_brute_force(state, data) -> None:
+    road, cap, wts = state
+    c = data.draw(st.integers(0, len(cap) - 1))
+    utility, share = reward_tables(len(road), cap, wts)
+    k = occupancy(road, len(cap))
+    out = dl_counterfactual("road", c)(np.array(road), np.array(road), k, utility, share)
+    g = brute_g(road, cap, wts)
+    for i, j in enumerate(road):
+        moved = list(road)
+        moved[i] = c
+        assert out[i] == pytest.approx(g - brute_g(moved, cap, wts), rel=1e-9, abs=1e-9)
+
+
+def test_dl_counterfactual_rejects_bad_arguments() -> None:
+    with pytest.raises(ConfigError, match="kind"):
+        dl_counterfactual("start")
+    with pytest.raises(ConfigError, match="road"):
+        dl_counterfactual("road", -1)
+    utility, share = reward_tables(3, CAP, WTS)
+    with pytest.raises(ConfigError, match="below the 2 roads"):
+        dl_counterfactual("road", 2)(np.array(ROAD), np.array(ROAD), np.array([2, 1]), utility, share)
