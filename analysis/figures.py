@@ -13,7 +13,7 @@ from quicr_traffic.plots import COLORS, LABELS, _pyplot
 
 
 def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms: tuple[str, ...], *, bins: int = 40,
-                       clip: float = 3.0):
+                       clip: float = 3.0, weight: np.ndarray | None = None, optimum: np.ndarray | None = None):
     """``k_j / c_j`` per road over episodes (mean over seeds, episodes binned), one panel per algorithm.
 
     Args:
@@ -22,13 +22,18 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
         algorithms: the panels.
         bins: episode bins on the x axis.
         clip: top of the colour scale; the first, random episodes overload tiny roads far beyond it.
+        weight: ``w_j``, shape ``(m,)``: road labels then read ``j (w_j, c_j)``.
+        optimum: the optimal occupancy ``k*_j``, shape ``(m,)``: drawn as a strip (★) right of each panel.
     """
+    from quicr_traffic.experiment import training_rows
+
     plt = _pyplot()
+    episodes = training_rows(episodes)
     m = len(capacity)
     columns = [f"k_{j}" for j in range(m)]
     n_episodes = int(episodes["episode"].max()) + 1
     edges = np.linspace(0, n_episodes, bins + 1)
-    fig, axes = plt.subplots(1, len(algorithms), figsize=(5.4 * len(algorithms), 3.8), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(algorithms), figsize=(5.6 * len(algorithms), 3.9), squeeze=False, sharey=True)
     vmax = 0.0
     images = []
     for ax, algorithm in zip(axes[0], algorithms):
@@ -38,13 +43,23 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
         vmax = max(vmax, float(ratio.max()))
         images.append((ax, ratio, algorithm))
     vmax = min(vmax, clip)
+    strip = 0.06 * n_episodes
     for ax, ratio, algorithm in images:
         image = ax.imshow(ratio, aspect="auto", origin="lower", cmap="magma", vmin=0, vmax=vmax,
                           extent=(0, n_episodes, -0.5, m - 0.5), interpolation="nearest")
-        ax.set_title(f"{LABELS.get(algorithm, algorithm)}: occupancy / capacity")
+        if optimum is not None:
+            ax.imshow((np.asarray(optimum, dtype=float) / capacity)[:, None], aspect="auto", origin="lower", cmap="magma",
+                      vmin=0, vmax=vmax, extent=(n_episodes + 0.02 * n_episodes, n_episodes + 0.02 * n_episodes + strip,
+                                                 -0.5, m - 0.5), interpolation="nearest")
+            ax.text(n_episodes + 0.02 * n_episodes + strip / 2, m - 0.3, "★ opt.", ha="center", va="bottom", fontsize=8)
+            ax.set_xlim(0, n_episodes * 1.02 + strip)
+        ax.set_title(f"{LABELS.get(algorithm, algorithm)}", fontsize=10)
         ax.set_xlabel("episode")
         ax.set_yticks(range(m))
-    axes[0, 0].set_ylabel("road j")
+        if weight is not None:
+            ax.set_yticklabels([f"{j} ({weight[j]:g}, {capacity[j]:.1f})" for j in range(m)], fontsize=8)
+    axes[0, 0].set_ylabel("road j (w_j, c_j)" if weight is not None else "road j")
+    fig.suptitle("Occupancy / capacity during learning")
     fig.colorbar(image, ax=axes[0].tolist(), label=f"k_j / c_j (scale capped at {vmax:g})", extend="max")
     return fig
 
@@ -99,18 +114,86 @@ def abstract_vs_sumo(table: pd.DataFrame):
 
 
 def shift_completion(episodes: pd.DataFrame, *, window: int = 20):
-    """Completed / requested lane shifts over episodes per algorithm (SUMO), mean over seeds."""
+    """Completed / requested lane shifts over episodes per algorithm (SUMO), one panel per driver count, y from 0 to 1."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.2, 3.8))
-    for algorithm, rows in episodes.groupby("algorithm"):
-        per_episode = rows.groupby("episode")[["requested_shifts", "completed_shifts"]].sum()
-        rate = (per_episode["completed_shifts"].rolling(window, min_periods=1).sum()
-                / per_episode["requested_shifts"].rolling(window, min_periods=1).sum().clip(lower=1))
-        ax.plot(per_episode.index, rate, color=COLORS.get(algorithm), label=LABELS.get(algorithm, algorithm))
-    ax.set_xlabel("episode")
-    ax.set_ylabel("completed / requested shifts")
+    counts = sorted(set(episodes["drivers"]))
+    fig, axes = plt.subplots(1, len(counts), figsize=(3.2 * len(counts) + 1.8, 3.4), squeeze=False, sharey=True)
+    for ax, drivers in zip(axes[0], counts):
+        for algorithm, rows in episodes[episodes["drivers"] == drivers].groupby("algorithm"):
+            per_episode = rows.groupby("episode")[["requested_shifts", "completed_shifts"]].sum()
+            rate = (per_episode["completed_shifts"].rolling(window, min_periods=1).sum()
+                    / per_episode["requested_shifts"].rolling(window, min_periods=1).sum().clip(lower=1))
+            ax.plot(per_episode.index, rate, color=COLORS.get(algorithm), label=LABELS.get(algorithm, algorithm))
+        ax.set_title(f"{drivers} drivers", fontsize=10)
+        ax.set_xlabel("episode")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("completed / requested shifts")
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8,
+               frameon=False)
+    fig.suptitle("SUMO: lane shifts completed within the decision interval")
+    fig.tight_layout()
+    return fig
+
+
+def alignment_through_time(table: pd.DataFrame, horizon: int):
+    """Alignment per deviation step, one line per scheme.
+
+    Args:
+        table: columns ``scheme, step, alignment``.
+        horizon: T (the x axis runs 0 .. T - 1).
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for scheme, rows in table.groupby("scheme", sort=False):
+        algorithm = {"global": "q"}.get(scheme, scheme)
+        ax.plot(rows["step"], rows["alignment"], marker="o", color=COLORS.get(algorithm), label=scheme,
+                ls="--" if scheme == "global" else "-")
+    ax.axhline(0.5, color="0.3", ls=":", lw=1.0, label="coin flip")
+    ax.set_xticks(range(horizon))
+    ax.set_xlabel("step t of the deviation (T − 1 = the rewarded step)")
+    ax.set_ylabel("alignment")
+    ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+    ax.set_title("Alignment through time")
+    fig.tight_layout()
+    return fig
+
+
+def figure1_tree(table: pd.DataFrame):
+    """The seed's Fig. 1 two-step tree with G, d and dl under each leaf (``alignment.figure1_example``)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    nodes = {"root": (0.5, 1.0), "L": (0.25, 0.6), "R": (0.75, 0.6)}
+    leaves = {"left, left": (0.125, 0.2), "left, right": (0.375, 0.2), "right, left": (0.625, 0.2), "right, right": (0.875, 0.2)}
+    for parent, kids in (("root", ("L", "R")), ("L", ("left, left", "left, right")), ("R", ("right, left", "right, right"))):
+        for kid in kids:
+            x0, y0 = nodes[parent]
+            x1, y1 = nodes.get(kid, leaves.get(kid))
+            ax.plot([x0, x1], [y0, y1], color="0.4", lw=1.2, zorder=1)
+    for name, (x, y) in nodes.items():
+        ax.scatter(x, y, s=300, color="white", edgecolor="k", zorder=2)
+    best = {c: table.loc[table[c].idxmax(), "path"] for c in ("G", "d", "dl")}
+    for _, row in table.iterrows():
+        x, y = leaves[row["path"]]
+        ax.scatter(x, y, s=700, color="#F0E442" if row["path"] == best["G"] else "white", edgecolor="k", zorder=2)
+        ax.text(x, y, f"{row['G']:g}", ha="center", va="center", fontsize=9, zorder=3)
+        text = f"d = {row['d']:.0f}\ndl = {row['dl']:.0f}"
+        ax.text(x, y - 0.14, text, ha="center", va="top", fontsize=9,
+                color=COLORS["dl"] if row["path"] == best["dl"] else "k",
+                fontweight="bold" if row["path"] == best["dl"] else "normal")
+    for parent in ("L", "R"):
+        x0, y0 = nodes[parent]
+        x1, y1 = leaves["left, right" if parent == "L" else "right, right"]
+        ax.annotate("", xy=(x1 + 0.02, y1 + 0.06), xytext=(x0 + 0.02, y0 - 0.04),
+                    arrowprops=dict(arrowstyle="->", ls=":", color=COLORS["dl"]))
+    ax.text(0.5, 1.1, "two steps, actions left / right; leaf value: G (only the last step pays)", ha="center", fontsize=9)
+    ax.text(0.02, -0.28, f"G and d are maximised by {best['G']}; dl by {best['dl']} (dotted: dl's counterfactual, "
+            "action 0 = right)", fontsize=8.5)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(-0.32, 1.18)
+    ax.axis("off")
     fig.tight_layout()
     return fig
 

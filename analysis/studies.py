@@ -21,6 +21,11 @@ def _learning(s: Scenario, *, seeds: int, episodes: int) -> Scenario:
     return replace(s, learning=replace(s.learning, seeds=seeds, episodes=episodes))
 
 
+def _greedy(s: Scenario, every: int) -> Scenario:
+    # Greedy (epsilon = 0) evaluation beside the epsilon-greedy curves; it does not change the training.
+    return replace(s, learning=replace(s.learning, eval_every=every, eval_episodes=10))
+
+
 def _sumo_single_step(s: Scenario) -> Scenario:
     # One decision per episode, to any lane: allow time for changes across several lanes.
     return replace(
@@ -40,21 +45,23 @@ def studies(quick: bool) -> dict[str, Scenario]:
     sumo_scaling = replace(sumo, name="sumo-scaling", drivers=DriversSection((40, 100, 200, 500)))
     if quick:
         return {
-            "abstract_50": _learning(t50, seeds=4, episodes=400),
+            "abstract_50": _greedy(_learning(t50, seeds=4, episodes=400), 50),
             "abstract_scaling": replace(_learning(scaling, seeds=3, episodes=400),
                                         drivers=DriversSection((40, 100, 200))),
-            "abstract_single": _learning(single, seeds=4, episodes=400),
+            "abstract_single": _greedy(_learning(single, seeds=4, episodes=400), 50),
             "sumo_50": _learning(sumo, seeds=1, episodes=40),
             "sumo_scaling": replace(_learning(sumo_scaling, seeds=1, episodes=8),
                                     drivers=DriversSection((40, 100))),
             "sumo_single": _learning(_sumo_single_step(sumo), seeds=1, episodes=40),
         }
     return {
-        "abstract_50": t50,
+        "abstract_50": _greedy(t50, 50),
         "abstract_scaling": scaling,
-        "abstract_single": single,
+        "abstract_single": _greedy(single, 50),
         "sumo_50": sumo,
-        "sumo_scaling": _learning(sumo_scaling, seeds=3, episodes=500),
+        # Descriptive only (no verdicts): 10 seeds x 2,000 episodes at 40-500 drivers would take about
+        # six core-hours here, so the report shows this small budget beside its abstract counterpart.
+        "sumo_scaling": _learning(sumo_scaling, seeds=2, episodes=250),
         "sumo_single": _sumo_single_step(sumo),
     }
 

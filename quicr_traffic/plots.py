@@ -27,21 +27,27 @@ def _pyplot():
     return plt
 
 
+def default_window(episodes: int) -> int:
+    """The smoothing window of every learning curve: 2 % of the episodes, at least 5."""
+    return max(5, episodes // 50)
+
+
 def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.DataFrame:
     """Per (model, algorithm, drivers, episode): mean and σ over seeds of the smoothed performance.
 
-    Each seed's curve is first smoothed with a centred running mean of
-    ``window`` episodes (default: 1 % of the episodes, at least 1).
+    Each seed's curve is first smoothed with a *trailing* running mean of
+    ``window`` episodes (default :func:`default_window`): the value at episode
+    ``e`` uses episodes ``e - window + 1 .. e`` only, so no curve looks ahead.
     """
     from quicr_traffic.experiment import training_rows
 
     episodes = training_rows(episodes)
     n_episodes = int(episodes["episode"].max()) + 1
-    window = window or max(1, n_episodes // 100)
+    window = window or default_window(n_episodes)
     frame = episodes.sort_values(["model", "algorithm", "drivers", "seed", "episode"])
     smooth = (
         frame.groupby(["model", "algorithm", "drivers", "seed"])["performance"]
-        .transform(lambda s: s.rolling(window, center=True, min_periods=1).mean())
+        .transform(lambda s: s.rolling(window, min_periods=1).mean())
     )
     frame = frame.assign(smooth=smooth.to_numpy())
     stats = frame.groupby(["model", "algorithm", "drivers", "episode"])["smooth"].agg(["mean", "std"]).reset_index()
@@ -49,11 +55,14 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
 
 
 def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window: int | None = None,
-                    ylabel: str = "performance  G / G*"):
+                    ylabel: str = "performance  G / G*", random_level: float | dict | None = None):
     """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers).
 
-    Greedy evaluation rows, where there are any, are drawn as markers: the mean over
-    seeds and greedy episodes at each evaluation point.
+    Curves are trailing running means (:func:`smoothed_curves`); the band is ± one
+    σ over seeds of the smoothed curves. Greedy evaluation rows, where there are
+    any, are drawn as markers: the mean over seeds and greedy episodes at each
+    evaluation point. ``random_level`` (one value, or one per driver count) is
+    drawn as a dashed line. The legend sits outside the data, right of the panels.
     """
     from quicr_traffic.experiment import evaluation_rows
 
@@ -63,7 +72,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
     panels = sorted(stats.groupby(["model", "drivers"]).groups)
     cols = min(3, len(panels))
     rows = int(np.ceil(len(panels) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.8 * rows), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols + 2.4, 3.8 * rows), squeeze=False, sharey=True)
     for ax, (model, drivers) in zip(axes.flat, panels):
         panel = stats[(stats["model"] == model) & (stats["drivers"] == drivers)]
         for algorithm, curve in panel.groupby("algorithm"):
@@ -75,24 +84,28 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
                 points = greedy.loc[(model, algorithm, drivers)]
                 ax.plot(points.index, points.to_numpy(), "o", color=color, ms=4, mec="black", mew=0.5,
                         label=f"{LABELS.get(algorithm, algorithm)}, greedy (ε = 0)")
-        ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}")
+        level = random_level.get(drivers) if isinstance(random_level, dict) else random_level
+        if level is not None:
+            ax.axhline(level, color="0.3", ls="--", lw=1.0, label="random allocation")
+        if len(panels) > 1:
+            ax.set_title(f"{drivers} {'agents' if model == 'gridworld' else 'drivers'}", fontsize=10)
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    axes.flat[0].legend(loc="lower right", fontsize=9)
-    if title:
-        fig.suptitle(title)
+    axes.flat[0].figure.legend(*axes.flat[0].get_legend_handles_labels(), loc="center left",
+                               bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+    fig.suptitle(title or ", ".join(f"{m}, {d} {'agents' if m == 'gridworld' else 'drivers'}" for m, d in panels[:1]))
     fig.tight_layout()
     return fig
 
 
-def scaling(summary: pd.DataFrame, *, title: str | None = None):
-    """Final performance vs number of drivers, mean ± σ over seeds, per algorithm."""
+def scaling(summary: pd.DataFrame, *, title: str | None = None, random_level: dict | None = None):
+    """Final performance vs number of drivers, mean ± σ over seeds, per algorithm; dashed: the random level."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = plt.subplots(figsize=(7.6, 4.2))
     for (model, algorithm), rows in summary.groupby(["model", "algorithm"]):
         rows = rows.sort_values("drivers")
         alone = model in ("abstract", "gridworld")  # the grid world is never drawn beside a traffic model
@@ -100,10 +113,13 @@ def scaling(summary: pd.DataFrame, *, title: str | None = None):
         ax.errorbar(rows["drivers"], rows["final_performance_mean"], yerr=rows["final_performance_std"],
                     color=COLORS.get(algorithm), ls=style, marker="o", capsize=3,
                     label=f"{LABELS.get(algorithm, algorithm)}" + ("" if alone else f" ({model})"))
+    if random_level:
+        x = sorted(random_level)
+        ax.plot(x, [random_level[d] for d in x], color="0.3", ls="--", lw=1.0, label="random allocation")
     ax.set_xlabel("agents" if set(summary["model"]) == {"gridworld"} else "drivers")
     ax.set_ylabel("final performance  G / G*")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=9)
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     if title:
         ax.set_title(title)
     fig.tight_layout()
@@ -115,10 +131,10 @@ def save(fig, path: Path, *, svg: bool = False) -> list[Path]:
     plt = _pyplot()
     path = Path(path)
     written = [path.with_suffix(".png")]
-    fig.savefig(written[0], dpi=120)
+    fig.savefig(written[0], dpi=200, bbox_inches="tight")
     if svg:
         written.append(path.with_suffix(".svg"))
-        fig.savefig(written[1])
+        fig.savefig(written[1], bbox_inches="tight")
     plt.close(fig)
     return written
 

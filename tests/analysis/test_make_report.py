@@ -18,25 +18,78 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = (out / "REPORT.md").read_text()
-    for heading in ("## 1. Seed Fig. 8", "## 2. Seed Fig. 9", "## 3. Seed Fig. 10", "## 4. The same on SUMO",
-                    "## 5. The Tragedy of the Commons", "## 6. Alignment and sensitivity", "## 7. Performance",
-                    "## 8. The grid world"):
+    for heading in ("## Scope", "### Definitions and verdict rules", "## 1. Seed Fig. 8", "## 2. Seed Fig. 9",
+                    "## 3. Seed Fig. 10", "## 4. The same on SUMO", "## 5. The Tragedy of the Commons",
+                    "## 6. Alignment and sensitivity", "## 7. Performance", "## 8. The grid world"):
         assert heading in report
     assert "mode: quick" in report
+    assert "reproduced**" not in report.split("## 8. The grid world")[0]  # "consistent with", not "reproduced"
     figures = re.findall(r"\]\((figures/[^)]+\.png)\)", report)
-    assert len(figures) >= 11
+    assert len(figures) >= 13
     for figure in figures:
         assert (out / figure).stat().st_size > 5000, figure
-    verdicts = re.findall(r"\*\*(reproduced|partly|not reproduced)\*\*", report)
-    assert len(verdicts) >= 20  # every claim table got a verdict
-    # Alignment is measured, and QUICR's is exact on both models.
-    rows = [line for line in report.splitlines() if re.match(r"\| (abstract|sumo) \| quicr \| 1\.000 \| 1\.000 \|", line)]
-    assert len(rows) == 2
-    # The price of anarchy was computed from best-response dynamics.
-    anarchy = re.search(r"price of anarchy G\* / G\(worst NE\) \| ([0-9.]+)", report)
-    assert anarchy and float(anarchy.group(1)) >= 1.0
-    # The header names the software and the machine.
+    # Quick budgets are below the rules' minimum: every traffic claim gets "no verdict", and says so.
+    verdicts = re.findall(r"\*\*(consistent|partly consistent|not consistent|no verdict)\*\*", report)
+    assert len(verdicts) >= 20
+    assert "1. A verdict needs at least 10 seeds" in report  # the rules are printed
+    # Paired statistics are stated with n, the test and the interval.
+    assert re.search(r"95 % CI \[[-+]\d\.\d+, [-+]\d\.\d+\], sign-flip p = [0-9.e-]+, n = \d+", report)
+    # QUICR's alignment is an identity, and said to be.
+    assert "is an identity here, not a measurement" in report
+    assert re.search(r"\| q \| quicr \| 1\.000 \[1\.000, 1\.000\]", report)
+    # The equilibria of every game, with a price of anarchy.
+    for game in ("global", "local", "per_driver", "quicr", "dl"):
+        assert re.search(rf"\| {game} \| \d+ \| \d+ \| [0-9.]+ \| [0-9.]+ \| [0-9.]+ \|", report), game
+    local = re.search(r"\| local \| \d+ \| \d+ \| ([0-9.]+) \| [0-9.]+ \| ([0-9.]+) \|", report)
+    assert float(local.group(2)) > 2.0  # the local game's tragedy
+    # DL's single-step counterfactual, side by side.
+    assert "fixed road 0 (literal eq. 10)" in report and "start road (built-in `dl`)" in report
+    # The header names the software and the machine; every section is marked for --only.
     assert "numpy " in report and "numba " in report and "eclipse-sumo " in report and "cores)" in report
+    for key in ("scope", "fig8", "scaling", "single", "sumo", "ring", "tragedy", "alignment", "gridworld", "appendix"):
+        assert f"<!-- section:{key} -->" in report and f"<!-- /section:{key} -->" in report, key
+
+    # --only rebuilds one section in place and keeps the others, bit for bit.
+    before = report
+    proc = subprocess.run(
+        [sys.executable, "-m", "analysis", "--quick", "--skip-benchmarks", "--out", str(out), "--only", "scope"],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    after = (out / "REPORT.md").read_text()
+    from analysis.make_report import split_sections
+
+    old, new = split_sections(before), split_sections(after)
+    assert old.keys() == new.keys()
+    for key in old:
+        if key not in ("scope", "appendix"):
+            assert new[key] == old[key], key
+
+
+def test_sections_are_replaced_in_place_and_kept_in_order() -> None:
+    from analysis.make_report import ORDER, assemble, split_sections
+
+    first = assemble("", {"fig8": "## 1. one\n", "scope": "# Title\n", "tragedy": "## 5. five\n"})
+    assert first.index("# Title") < first.index("## 1. one") < first.index("## 5. five")
+    second = assemble(first, {"fig8": "## 1. new\n"})
+    assert "## 1. one" not in second and "## 1. new" in second
+    assert split_sections(second)["tragedy"] == split_sections(first)["tragedy"]
+    assert list(split_sections(second)) == [k for k in ORDER if k in ("scope", "fig8", "tragedy")]
+
+
+def test_a_report_without_markers_keeps_its_ring_benchmark_and_grid_sections() -> None:
+    from analysis import gridworld
+    from analysis.make_report import assemble, split_sections
+    from analysis.ring_study import END, START
+
+    legacy = (f"# Old\n\n## 4. SUMO\n\nold\n\n{START}\n### 4.5 ring\n\nring text\n{END}\n\n"
+              "## 7. Performance of the software\n\n### 7.1 Core\n\nbench\n\n### 7.3 Time\n\nt\n\n"
+              f"{gridworld.HEADING}\n\ngrid text\n\n## Appendix: the studies\n\nend\n")
+    sections = split_sections(assemble(legacy, {"scope": "# New\n"}))
+    assert "ring text" in sections["ring"] and START in sections["ring"] and END in sections["ring"]
+    assert "grid text" in sections["gridworld"] and "Appendix" not in sections["gridworld"]
+    assert "bench" in sections["benchmarks"] and "7.3" not in sections["benchmarks"]
+    assert "old" not in "".join(sections.values())
 
 
 def test_markdown_table_prints_whole_columns_as_integers_and_others_at_full_precision() -> None:

@@ -1,0 +1,301 @@
+"""Learning-curve statistics and the verdict rules of the report, in one place.
+
+Every definition the report prints ("final", "peak", "episodes to 90 %", the
+random level, the normalised gain) and every rule that turns a measurement into
+a verdict is a function here, and :data:`DEFINITIONS` / :data:`RULES` are the
+sentences the report prints about them, so the text and the code cannot drift.
+
+Seeds share common random numbers (trial ``i`` of every algorithm sees the same
+start roads and draws), so comparisons between learners are paired by seed
+(:func:`quicr_traffic.stats.paired_comparison`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from quicr_traffic.experiment import evaluation_rows, training_rows
+from quicr_traffic.stats import bootstrap_ci, paired_comparison, PairedComparison
+
+#: Fraction of a run's episodes whose mean is its "final" performance.
+FINAL_FRACTION = 0.1
+#: Level of "episodes to 90 %", in units of G*.
+LEVEL = 0.9
+#: Significance level of every test in the report.
+ALPHA = 0.05
+#: Equivalence margin of "nearly identical", in units of G*.
+MARGIN = 0.02
+#: A verdict needs at least this many seeds.
+MIN_SEEDS = 10
+
+DEFINITIONS = (
+    "**Performance** is G/G*, with G* the exact optimum (1.0 is the best achievable). "
+    "**final**: each seed's mean over the last 10 % of episodes; the tables give the mean over seeds ± σ over seeds. "
+    "**Smoothing** is a *trailing* running mean of W episodes (W = 2 % of the episodes, at least 5), so a smoothed "
+    "value at episode e uses episodes e − W + 1 … e only (no look-ahead). "
+    "**peak**: the maximum of the seed-averaged curve after that smoothing; **peak episode** is the last episode of "
+    "the window where it occurs. "
+    "**episodes to 90 %**: per seed, the first episode at which its trailing W-episode mean reaches 0.9·G*; seeds "
+    "that never do are censored at the budget, and the tables give the median over seeds (\"> budget\" when half "
+    "or more never reach it) beside the count of seeds that did. "
+    "**random level** G_random: the exact expectation of G/G* when every driver is on an independent uniform "
+    "road (drivers who act uniformly at random end there in both problems: uniform starts, and a symmetric walk "
+    "keeps the uniform distribution), shown as a dashed line; **episode 0** is each algorithm's own first episode "
+    "(all Q-tables zero, so all algorithms play the same random episode on a seed). "
+    "**normalised gain** (G − G_random)/(G* − G_random): 0 at random, 1 at the optimum. "
+    "**greedy**: the ε = 0 policy evaluated without learning (`eval_every`), drawn as markers."
+)
+
+RULES = (
+    "Verdict words compare a measurement with the seed's sentence: **consistent** (the sentence holds), "
+    "**partly consistent**, **not consistent**, or **no verdict** (the study is too small to judge). The seed's "
+    "text has no figure data, so \"consistent\" means the qualitative sentence holds here, not that a number was "
+    "reproduced. Rules, applied by `analysis/curves.py`:\n\n"
+    f"1. A verdict needs at least {MIN_SEEDS} seeds and the scenario's full episode budget; otherwise **no verdict**.\n"
+    "2. \"A ends above B\": the paired per-seed difference of final performance has a two-sided sign-flip p < 0.05 "
+    "and a 95 % bootstrap CI above 0 (n seeds, the test and the CI are printed with it).\n"
+    f"3. \"A and B perform nearly identically\": the 95 % CI of the paired difference lies inside ±{MARGIN} of G* "
+    "(an equivalence margin); a significant difference inside the margin is stated as such.\n"
+    "4. \"rises, then falls\": the peak comes in the first half of the episodes and every seed's mean over the peak "
+    "window exceeds its final mean, with a paired 95 % CI of the drop above 0.05.\n"
+    "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
+    "while QUICR's is not.\n"
+    "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10."
+)
+
+
+# --------------------------------------------------------------------------- curves
+
+
+def window_size(episodes: int) -> int:
+    """The smoothing window W: 2 % of the episodes, at least 5."""
+    return max(5, episodes // 50)
+
+
+def trailing(curve: np.ndarray, window: int) -> np.ndarray:
+    """Trailing running mean over ``window`` episodes (the first ``window - 1`` use what exists so far)."""
+    return pd.Series(np.asarray(curve, dtype=float)).rolling(window, min_periods=1).mean().to_numpy()
+
+
+def seed_matrix(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Performance per (seed, episode) of one algorithm's training rows, and the seed ids (sorted)."""
+    rows = training_rows(episodes)
+    rows = rows[rows["algorithm"] == algorithm]
+    if drivers is not None:
+        rows = rows[rows["drivers"] == drivers]
+    table = rows.pivot_table(index="seed", columns="episode", values="performance", aggfunc="mean").sort_index()
+    return table.to_numpy(), table.index.to_numpy()
+
+
+def final_per_seed(matrix: np.ndarray) -> np.ndarray:
+    """Each seed's mean over the last 10 % of its episodes."""
+    n = matrix.shape[1]
+    return matrix[:, n - max(1, int(round(FINAL_FRACTION * n))):].mean(axis=1)
+
+
+def episodes_to_level(matrix: np.ndarray, level: float = LEVEL) -> np.ndarray:
+    """Per seed: first episode whose trailing W-episode mean reaches ``level``; ``inf`` if never (censored)."""
+    window = window_size(matrix.shape[1])
+    out = np.full(matrix.shape[0], math.inf)
+    for i, row in enumerate(matrix):
+        hit = np.flatnonzero(trailing(row, window) >= level)
+        if hit.size:
+            out[i] = float(hit[0])
+    return out
+
+
+def censored_median(values: np.ndarray) -> float:
+    """Median of right-censored times (``inf`` = censored at the budget): ``inf`` when half or more are censored.
+
+    With every censoring time at the budget (above every observed time) the
+    Kaplan-Meier median is the plain median of the sample with censored values
+    sorted last, which is this.
+    """
+    ordered = np.sort(np.asarray(values, dtype=float))
+    return float(np.median(ordered))  # an infinite middle value makes the median infinite
+
+
+def speed_text(times: np.ndarray, budget: int) -> str:
+    """``median 41 (30/30 seeds reach it)`` or ``> 2000 (13/30 reach it)``."""
+    reached = int(np.isfinite(times).sum())
+    median = censored_median(times)
+    head = f"> {budget}" if math.isinf(median) else f"{median:.0f}"
+    return f"{head} ({reached}/{times.size} seeds reach it)"
+
+
+@dataclass(frozen=True)
+class CurveStats:
+    """One algorithm's curve statistics over seeds (see :data:`DEFINITIONS`)."""
+
+    algorithm: str
+    seeds: int
+    episodes: int
+    episode0: float
+    early: float
+    peak: float
+    peak_episode: int
+    final: np.ndarray
+    peak_window: np.ndarray
+    to_level: np.ndarray
+    greedy_final: float
+
+    @property
+    def final_mean(self) -> float:
+        return float(self.final.mean())
+
+    @property
+    def final_std(self) -> float:
+        return float(self.final.std(ddof=1)) if self.final.size > 1 else 0.0
+
+
+def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> CurveStats:
+    """Statistics of one algorithm's runs (one driver count)."""
+    matrix, _ = seed_matrix(episodes, algorithm, drivers)
+    n = matrix.shape[1]
+    window = window_size(n)
+    smooth = trailing(matrix.mean(axis=0), window)
+    peak_episode = int(np.argmax(smooth))
+    start = max(0, peak_episode - window + 1)
+    greedy = evaluation_rows(episodes)
+    greedy = greedy[greedy["algorithm"] == algorithm]
+    if drivers is not None:
+        greedy = greedy[greedy["drivers"] == drivers]
+    greedy_final = float(greedy[greedy["episode"] == greedy["episode"].max()]["performance"].mean()) if len(greedy) else math.nan
+    return CurveStats(
+        algorithm=algorithm, seeds=matrix.shape[0], episodes=n, episode0=float(matrix[:, 0].mean()),
+        early=float(matrix[:, : max(1, int(0.05 * n))].mean()), peak=float(smooth[peak_episode]),
+        peak_episode=peak_episode, final=final_per_seed(matrix),
+        peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
+        greedy_final=greedy_final,
+    )
+
+
+def stats_table(stats: dict[str, CurveStats], random_level: float) -> pd.DataFrame:
+    """The per-algorithm table of a learning-curve section."""
+    rows = []
+    for a, s in stats.items():
+        rows.append({
+            "algorithm": a,
+            "episode 0": s.episode0,
+            "early (first 5 %)": s.early,
+            "peak": s.peak,
+            "peak episode": float(s.peak_episode),
+            "final": f"{s.final_mean:.3f} ± {s.final_std:.3f}",
+            "greedy (ε = 0) at the end": s.greedy_final,
+            "normalised gain": normalised_gain(s.final_mean, random_level),
+            "episodes to 90 % of G* (median)": speed_text(s.to_level, s.episodes),
+        })
+    frame = pd.DataFrame(rows)
+    if frame["greedy (ε = 0) at the end"].isna().all():
+        frame = frame.drop(columns=["greedy (ε = 0) at the end"])
+    return frame
+
+
+# --------------------------------------------------------------------------- baselines and gains
+
+
+def random_level(drivers: int, utility: np.ndarray, optimum: float) -> float:
+    """Exact E[G]/G* when each of ``drivers`` drivers is on an independent uniform road.
+
+    Args:
+        drivers: n.
+        utility: ``f_j(x)`` for ``x = 0 .. n`` at least, shape ``(m, >= n + 1)``.
+        optimum: G*.
+    """
+    m = utility.shape[0]
+    if m == 1:
+        return float(utility[0, drivers] / optimum)
+    x = np.arange(drivers + 1)
+    # Binomial(n, 1/m) probabilities through log-gamma: exact to rounding for every n we run.
+    log_choose = np.array([math.lgamma(drivers + 1) - math.lgamma(k + 1) - math.lgamma(drivers - k + 1) for k in x])
+    pmf = np.exp(log_choose + x * math.log(1.0 / m) + (drivers - x) * math.log1p(-1.0 / m))
+    return float((utility[:, : drivers + 1] @ pmf).sum() / optimum)
+
+
+def normalised_gain(performance: float | np.ndarray, random: float) -> float | np.ndarray:
+    """(G − G_random)/(G* − G_random) in units of G* (G* = 1)."""
+    return (np.asarray(performance) - random) / (1.0 - random)
+
+
+def interval(values: np.ndarray) -> tuple[float, float]:
+    """95 % percentile bootstrap CI of the mean over seeds; NaNs for a single seed."""
+    values = np.asarray(values, dtype=float)
+    return bootstrap_ci(values) if values.size > 1 else (math.nan, math.nan)
+
+
+def gain_ratio(a: np.ndarray, b: np.ndarray, random: float) -> tuple[float, tuple[float, float]]:
+    """Ratio of mean normalised gains a/b over paired seeds, with a 95 % bootstrap CI (seeds resampled in pairs)."""
+    ga, gb = normalised_gain(a, random), normalised_gain(b, random)
+    index = np.arange(ga.size, dtype=float)
+
+    def ratio(resampled: np.ndarray) -> np.ndarray:
+        i = resampled.astype(int)
+        return ga[i].mean(axis=1) / gb[i].mean(axis=1)
+
+    return float(ga.mean() / gb.mean()), bootstrap_ci(index, statistic=ratio)
+
+
+# --------------------------------------------------------------------------- verdicts
+
+
+@dataclass(frozen=True)
+class Untested:
+    """A difference over fewer than two seeds: stated, never tested."""
+
+    difference: float
+    n: int
+    ci: tuple[float, float] = (math.nan, math.nan)
+    p_value: float = math.nan
+
+    def text(self, digits: int = 3) -> str:
+        return f"{self.difference:+.{digits}f} (n = {self.n}: no test)"
+
+
+def compare(a: np.ndarray, b: np.ndarray) -> PairedComparison | Untested:
+    """:func:`quicr_traffic.stats.paired_comparison`, or an :class:`Untested` difference for a single seed."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.size < 2:
+        return Untested(float((a - b).mean()), int(a.size))
+    return paired_comparison(a, b)
+
+
+def enough(seeds: int, episodes: int, budget: int) -> bool:
+    """Rule 1: at least MIN_SEEDS seeds and the full episode budget."""
+    return seeds >= MIN_SEEDS and episodes >= budget
+
+
+def word(ok: bool, partly: bool = False) -> str:
+    return "**consistent**" if ok else ("**partly consistent**" if partly else "**not consistent**")
+
+
+NO_VERDICT = "**no verdict**"
+
+
+def above(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Untested]:
+    """Rule 2: a ends above b."""
+    c = compare(a, b)
+    return c.p_value < ALPHA and c.ci[0] > 0, c
+
+
+def identical(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Untested]:
+    """Rule 3: the paired difference's CI lies inside ±MARGIN."""
+    c = compare(a, b)
+    return -MARGIN < c.ci[0] and c.ci[1] < MARGIN, c
+
+
+def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
+    """Rule 4: early peak, and a paired drop from the peak window to the end, CI above 0.05."""
+    c = compare(s.peak_window, s.final)
+    return s.peak_episode < 0.5 * s.episodes and bool(np.all(s.peak_window > s.final)) and c.ci[0] > 0.05, c
+
+
+def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool:
+    """Rule 5."""
+    mq, mquicr = censored_median(q.to_level), censored_median(quicr.to_level)
+    if math.isinf(mquicr):
+        return False
+    return math.isinf(mq) or mq >= 3 * max(mquicr, 1.0)

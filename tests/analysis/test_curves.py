@@ -1,0 +1,112 @@
+"""The report's curve statistics and verdict rules (analysis/curves.py), on hand-computed cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import curves
+from quicr_traffic.optimum import optimal_allocation
+from quicr_traffic.road import RoadSet
+
+
+def test_trailing_mean_never_looks_ahead() -> None:
+    curve = np.array([0.0, 0.0, 1.0, 1.0, 1.0])
+    smooth = curves.trailing(curve, 2)
+    assert smooth.tolist() == [0.0, 0.0, 0.5, 1.0, 1.0]
+    # Changing a later value leaves every earlier smoothed value as it was.
+    later = curve.copy()
+    later[4] = 9.0
+    assert curves.trailing(later, 2)[:4].tolist() == smooth[:4].tolist()
+
+
+def test_window_is_two_percent_and_at_least_five() -> None:
+    assert curves.window_size(2000) == 40
+    assert curves.window_size(100) == 5
+
+
+def test_episodes_to_level_per_seed_with_censoring() -> None:
+    # Window 5 (100 episodes): seed 0 is at 1.0 from episode 10 on, so its trailing mean of 5 first
+    # reaches 0.9 at episode 14; seed 1 never does.
+    matrix = np.zeros((2, 100))
+    matrix[0, 10:] = 1.0
+    times = curves.episodes_to_level(matrix)
+    assert times[0] == 14.0 and math.isinf(times[1])
+
+
+def test_censored_median() -> None:
+    assert curves.censored_median(np.array([3.0, 5.0, math.inf])) == 5.0
+    assert math.isinf(curves.censored_median(np.array([3.0, math.inf])))  # half censored
+    assert curves.speed_text(np.array([3.0, 5.0, math.inf]), 400) == "5 (2/3 seeds reach it)"
+    assert curves.speed_text(np.array([3.0, math.inf, math.inf]), 400) == "> 400 (1/3 seeds reach it)"
+
+
+def test_random_level_equals_the_binomial_expectation_by_monte_carlo() -> None:
+    roads = RoadSet((2.0, 1.0, 4.0), (1.0, 5.0, 2.0))
+    n = 6
+    utility, _ = roads.tables(n)
+    cap, wts = roads.arrays()
+    star = optimal_allocation(n, cap, wts).value
+    level = curves.random_level(n, utility, star)
+    rng = np.random.default_rng(0)
+    k = np.stack([np.bincount(rng.integers(0, 3, n), minlength=3) for _ in range(200_000)])
+    simulated = float(roads.utility(k).mean() / star)
+    assert level == pytest.approx(simulated, abs=2e-3)
+    # One road: every driver is on it, so the level is G(n) / G(n) = 1.
+    single = RoadSet((2.0,), (1.0,))
+    assert curves.random_level(4, single.tables(4)[0], optimal_allocation(4, (2.0,), (1.0,)).value) == pytest.approx(1.0)
+
+
+def test_normalised_gain_and_gain_ratio() -> None:
+    assert curves.normalised_gain(0.75, 0.5) == pytest.approx(0.5)
+    assert curves.normalised_gain(1.0, 0.7) == pytest.approx(1.0)
+    a, b = np.array([0.9, 0.9, 0.9]), np.array([0.6, 0.6, 0.6])
+    ratio, (lo, hi) = curves.gain_ratio(a, b, 0.5)
+    assert ratio == pytest.approx(4.0) and lo == pytest.approx(4.0) and hi == pytest.approx(4.0)
+
+
+def _episodes(curves_by_algorithm: dict[str, np.ndarray]) -> pd.DataFrame:
+    rows = []
+    for algorithm, matrix in curves_by_algorithm.items():
+        for seed, row in enumerate(matrix):
+            rows.append(pd.DataFrame({"model": "abstract", "algorithm": algorithm, "drivers": 50, "seed": seed,
+                                      "episode": np.arange(row.size), "performance": row}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_curve_stats_and_the_rise_and_fall_rule() -> None:
+    # 10 seeds x 100 episodes: up to 0.9 by episode 20, down to 0.6 from episode 50 (with seed noise).
+    base = np.concatenate([np.linspace(0.5, 0.9, 20), np.full(30, 0.9), np.full(50, 0.6)])
+    matrix = np.stack([base + 0.001 * i for i in range(10)])
+    s = curves.curve_stats(_episodes({"local": matrix}), "local")
+    assert s.seeds == 10 and s.episodes == 100
+    assert s.final == pytest.approx(0.6 + 0.001 * np.arange(10))
+    # The first trailing window of 5 lying wholly on the plateau (episodes 19-23) ends at episode 23.
+    assert s.peak == pytest.approx(0.9045, abs=1e-9) and s.peak_episode == 23
+    ok, cmp = curves.rises_then_falls(s)
+    assert ok and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    flat = curves.curve_stats(_episodes({"local": np.stack([np.full(100, 0.8) + 0.001 * i for i in range(10)])}), "local")
+    assert not curves.rises_then_falls(flat)[0]
+
+
+def test_the_comparison_rules() -> None:
+    rng = np.random.default_rng(1)
+    a = 0.9 + 0.01 * rng.standard_normal(10)
+    assert curves.above(a + 0.05, a)[0]
+    assert not curves.above(a, a + 0.05)[0]
+    assert curves.identical(a + 0.001, a)[0]
+    assert not curves.identical(a + 0.05, a)[0]
+    assert curves.enough(10, 2000, 2000) and not curves.enough(3, 2000, 2000) and not curves.enough(10, 500, 2000)
+
+
+def test_learns_slowly_rule() -> None:
+    def stats(times: list[float]) -> curves.CurveStats:
+        return curves.CurveStats("x", len(times), 100, 0.7, 0.7, 0.9, 10, np.zeros(2), np.zeros(2), np.array(times), math.nan)
+
+    assert curves.learns_slowly(stats([90.0, 99.0]), stats([10.0, 20.0]))
+    assert curves.learns_slowly(stats([math.inf, math.inf]), stats([10.0, 20.0]))
+    assert not curves.learns_slowly(stats([20.0, 30.0]), stats([10.0, 20.0]))
+    assert not curves.learns_slowly(stats([math.inf, math.inf]), stats([math.inf, math.inf]))
