@@ -64,30 +64,6 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
     return fig
 
 
-def nash_convergence(trajectories: list[np.ndarray], optimum: float, learners: dict[str, float]):
-    """Best-response dynamics: G / G* per iteration from several starts, with learners' endpoints.
-
-    Args:
-        trajectories: G after each best-response move, one array per start.
-        optimum: G*.
-        learners: final G / G* of learners, drawn as horizontal lines.
-    """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.2, 4.0))
-    for i, g in enumerate(trajectories):
-        ax.plot(np.arange(len(g)), np.asarray(g) / optimum, color="0.35", lw=1, alpha=0.7,
-                label="best-response dynamics" if i == 0 else None)
-    for algorithm, value in learners.items():
-        ax.axhline(value, color=COLORS.get(algorithm), ls="--", lw=1.2, label=f"{LABELS.get(algorithm, algorithm)} (learned)")
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_xlabel("best-response move")
-    ax.set_ylabel("G / G*")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    return fig
-
-
 def abstract_vs_sumo(table: pd.DataFrame):
     """Final performance on the abstract model and on SUMO, per study and algorithm (bars, ± σ).
 
@@ -194,33 +170,5 @@ def figure1_tree(table: pd.DataFrame):
     ax.set_xlim(0, 1)
     ax.set_ylim(-0.32, 1.18)
     ax.axis("off")
-    fig.tight_layout()
-    return fig
-
-
-def alignment_sensitivity(table: pd.DataFrame):
-    """Measured alignment and sensitivity per reward scheme and model (two bar panels).
-
-    Args:
-        table: columns ``model, scheme, alignment, sensitivity``.
-    """
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 3.8))
-    models = list(dict.fromkeys(table["model"]))
-    schemes = list(dict.fromkeys(table["scheme"]))
-    width = 0.8 / len(models)
-    for k, model in enumerate(models):
-        rows = table[table["model"] == model].set_index("scheme").reindex(schemes)
-        x = np.arange(len(schemes)) + (k - (len(models) - 1) / 2) * width
-        for ax, column in zip(axes, ("alignment", "sensitivity")):
-            ax.bar(x, rows[column], width, label=model, alpha=0.85 if k == 0 else 0.5,
-                   color=[COLORS.get({"global": "q"}.get(s, s)) for s in schemes], edgecolor="k", lw=0.4,
-                   hatch=None if k == 0 else "//")
-    for ax, column in zip(axes, ("alignment", "sensitivity")):
-        ax.set_xticks(np.arange(len(schemes)), schemes)
-        ax.set_title(column)
-        ax.grid(alpha=0.3, axis="y")
-    axes[1].set_yscale("log")
-    axes[0].legend(fontsize=8)
     fig.tight_layout()
     return fig

@@ -351,17 +351,23 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
 def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     """SUMO versions of the three experiments, side by side with the abstract model."""
     ep50, _ = data["sumo_50"]
+    budgets = "; ".join(f"{k}: {budget_text(specs[k])}" for k in SUMO)
+    report.add(
+        f"**No verdicts in 4.1–4.4.** The SUMO highway studies ran at {budgets}. The rules (≥ {curves.MIN_SEEDS} seeds "
+        "and the scenario's full budget: 10 seeds × 1,000 episodes for `sumo_highway`, 10 × 2,000 for scaling) did not "
+        "fit this revision's CPU budget on the shared 2-core machine with one worker (the 50-driver study alone ran at "
+        "about 2 minutes of wall time per run under load; the 500-driver runs cost ~10× more), so every claim below gets "
+        "**no verdict** and the numbers, paired CIs included, are descriptive. An earlier 10-seed run is not quoted: "
+        "the report shows only what this revision ran.", "")
     report.add("### 4.1 Fig. 8 on SUMO", "")
     section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=1000)
     report.add("### 4.2 Fig. 9 on SUMO", "")
     eps, sums = data["sumo_scaling"]
     s = specs["sumo_scaling"]
     report.add(
-        f"**Descriptive only.** This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers. "
-        f"The rules need ≥ {curves.MIN_SEEDS} seeds and the full budget; 10 seeds × 2,000 episodes here would cost "
-        "about six core-hours (the 500-driver runs alone take ~10× the 50-driver ones), beyond this revision's budget, "
-        "so the claims below get **no verdict**. The abstract run of the same scenario (section 4.4) shows what such a "
-        "short run can and cannot show.", "")
+        f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
+        "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
+        "cost about six core-hours here.", "")
     section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=2000)
     report.add("### 4.3 Fig. 10 on SUMO", "")
     ep1, _ = data["sumo_single"]
@@ -715,9 +721,10 @@ def section_scope(report: Report, quick: bool) -> None:
         "* **Not covered:** Sec. 2's centralised and full-state formulations (no experiment in the seed), and the "
         "seed's figures themselves (there is nothing to overlay).",
         "* **The project's choices, not the seed's:** the road set (9 roads, weights [1, 5, 10] repeated, capacities "
-        "[167, 83, 33, 17, 9, 17, 33, 83, 167] × n/500) is the lane domain of the difference-rewards traffic work the "
-        "seed builds on (Tumer & Agogino's multiagent traffic experiments, seed refs. [3, 50]); the seed names weights "
-        "and capacities but gives no values. T = 8 is the smallest horizon at which every one of the 9 roads is "
+        "[167, 83, 33, 17, 9, 17, 33, 83, 167] × n/500) follows the lane domain of the difference-rewards traffic "
+        "literature the seed builds on (the seed names weights and capacities but gives no values; we found no source "
+        "in the seed to check these numbers against, so they are the project's choice: high-weight roads of every "
+        "size, so that selfish drivers crowd the beneficial ones). T = 8 is the smallest horizon at which every one of the 9 roads is "
         "reachable from every start road, so the optimum does not depend on where drivers start; the seed gives no T. "
         "Both are sensitivity-tested in the robustness section.",
         "",
@@ -874,11 +881,19 @@ def _write_appendix(ctx: Context, report: Report) -> None:
                f"Produced by `python -m analysis{quick}`; results under `{_relative(ctx.out / 'data')}` "
                "(one folder per study, resumable). Seeds are trial indices 0 … seeds−1 of run seed 0.", "")
     times = _section_times(ctx.out)
+
+    def study_time(keys: tuple[str, ...]) -> float:
+        files = [ctx.out / "data" / k / "timing.json" for k in keys]
+        return sum(json.loads(f.read_text())["seconds"] for f in files if f.exists()) if keys else math.nan
+
     rows = [{"key": s.key, "section": s.help, "studies": ", ".join(s.studies) or "—",
-             "last wall time (s)": times.get(s.key, {}).get("seconds", math.nan),
+             "its studies: wall s (as last computed)": study_time(s.studies),
+             "the section itself: wall s": times.get(s.key, {}).get("seconds", math.nan),
              "last generated (UTC)": times.get(s.key, {}).get("at", "—")} for s in SECTIONS]
-    report.add("Sections, rebuilt one at a time with `python -m analysis --only KEY [KEY ...]` (wall time of the "
-               "last rebuild of each, studies included, measured on this shared 2-core machine):", "")
+    report.add("Sections, rebuilt one at a time with `python -m analysis --only KEY [KEY ...]`: wall time of the "
+               "studies each reads (when they were computed; a study shared by two sections is listed under both) and "
+               "of the section's own work (tests, training of its own, figures) at its last rebuild, measured on this "
+               "shared 2-core machine with other jobs running:", "")
     report.table(pd.DataFrame(rows), ".0f")
     for key, s in ctx.specs.items():
         report.add(f"<details><summary>{key}</summary>", "", "```toml", to_toml(s).strip(), "```", "</details>", "")
@@ -1009,11 +1024,8 @@ def main(argv: list[str] | None = None) -> int:
     ctx = Context(args=args, out=out, specs=specs)
     needed = [k for k in dict.fromkeys(k for key in wanted for k in BY_KEY[key].studies)]
     started = {key: time.perf_counter() for key in wanted}
-    study_seconds: dict[str, float] = {}
     for key in needed:
-        t0 = time.perf_counter()
         ctx.data.update(run_all({key: specs[key]}, out / "data", args.workers)[0])
-        study_seconds[key] = time.perf_counter() - t0
     fresh = {}
     for key in wanted:
         if key == "appendix":
@@ -1028,8 +1040,7 @@ def main(argv: list[str] | None = None) -> int:
         if stamp and text.strip():
             text += "\n" + stamp + "\n"
         fresh[key] = text
-        elapsed = time.perf_counter() - t0 + sum(study_seconds.get(s, 0.0) for s in section.studies)
-        _record_time(out, key, elapsed)
+        _record_time(out, key, time.perf_counter() - t0)
     # The appendix lists the section times, so it is written last, after every other time is recorded.
     report = Report(out=out, quick=args.quick, svg=args.svg)
     _write_appendix(ctx, report)
