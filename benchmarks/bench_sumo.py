@@ -34,7 +34,10 @@ Usage, from the repository root (or anywhere once the package is installed)::
 starts, looping routes): ``raw`` / ``raw+lc`` as above on the ring, and
 ``learning``, the ring's whole learning loop (QUICR on the calibrated table,
 :class:`~quicr_traffic.sumo.ring.SumoRing`, the final interval's lane flows
-sampled after every simulation step).
+sampled after every simulation step, the episode's traffic measures read). The
+three alternate in one worker, and their order flips every repetition (raw
+first, then learning first), so a drift of the machine within a repetition
+does not favour one side; overheads are medians of per-repetition ratios.
 """
 
 from __future__ import annotations
@@ -278,10 +281,15 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     weight = np.asarray(problem.roads.weight)
     q = np.zeros((drivers, T, problem.states, problem.actions))
     (generator,) = trial_generators(seed0, [0])
+    def after() -> None:
+        # The per-episode reads of the training loop: traffic measures and SUMO's utility.
+        ring.episode_measures()
+        measured_utility(ring.last_flow, weight)
+
     with SumoRing(s.sumo_config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
         return _timed_learning(ring, problem, tables, q, generator, episodes, seed0,
                                move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes,
-                               after=lambda: measured_utility(ring.last_flow, weight))
+                               after=after)
 
 
 def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:
@@ -291,11 +299,15 @@ def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[
     for rep in range(reps + 1):
         seed0 = 1000 * rep
         if kind == "ring":
-            results = {
-                "raw": run_ring_raw(drivers, episodes, seed0, lane_commands=False),
-                "raw+lc": run_ring_raw(drivers, episodes, seed0, lane_commands=True),
-                "learning": run_ring_learning(drivers, episodes, seed0),
+            jobs = {
+                "raw": lambda: run_ring_raw(drivers, episodes, seed0, lane_commands=False),
+                "raw+lc": lambda: run_ring_raw(drivers, episodes, seed0, lane_commands=True),
+                "learning": lambda: run_ring_learning(drivers, episodes, seed0),
             }
+            # The order flips every repetition (raw first, then learning first), so a drift of
+            # the machine's speed within a repetition does not always favour one side.
+            order = list(jobs) if rep % 2 else list(jobs)[::-1]
+            results = {name: jobs[name]() for name in order}
         elif kind == "libsumo":
             results = {
                 "raw": run_raw(drivers, episodes, seed0, lane_commands=False),

@@ -33,7 +33,7 @@ import numpy as np
 
 from quicr_traffic.calibration import network_digest
 from quicr_traffic.errors import ConfigError, SimulatorError
-from quicr_traffic.sumo._deps import import_libsumo, import_sumolib, import_traci
+from quicr_traffic.sumo._deps import import_sumolib
 from quicr_traffic.sumo.config import SumoConfig
 from quicr_traffic.sumo.highway import AGENT_LANE_CHANGE_MODE, StepResult, SumoHighway, _as_int, _as_lanes
 
@@ -111,6 +111,12 @@ def read_ring(network: Path) -> RingInfo:
                 )
             via = outgoing[0].getViaLaneID()
             if via:
+                # SumoRing reads a vehicle's road as its lane index, on the junction too.
+                if net.getLane(via).getIndex() != lane.getIndex():
+                    raise ConfigError(
+                        f"network: the junction lane {via!r} of the ring {str(network)!r} has index "
+                        f"{net.getLane(via).getIndex()}, not that of {lane.getID()!r} ({lane.getIndex()})"
+                    )
                 lane_index[via] = lane.getIndex()
                 if lane.getIndex() == 0:
                     junction += net.getLane(via).getLength()
@@ -193,10 +199,9 @@ class SumoRing(SumoHighway):
                 f"{str(config.network)!r} (at most {capacity}); use the ring built for this driver count"
             )
         super().__init__(config, roads=roads, drivers=drivers, seed=seed, use_traci=use_traci)
-        self._ring_lanes = list(self._ring.lane_index.items())
-        constants = (import_libsumo() if self._backend == "libsumo" else import_traci()).constants
-        self._lane_vars = (constants.LAST_STEP_VEHICLE_ID_LIST, constants.LAST_STEP_VEHICLE_NUMBER,
-                           constants.LAST_STEP_MEAN_SPEED)
+        # Every lane of the ring (both edges and the junction lanes) with its road index: the
+        # base class's bulk lane read then covers the junctions too.
+        self._lane_index = list(self._ring.lane_index.items())
         laps = math.ceil(_ROUTE_METRES / self._ring.lap)
         self._routes = {"ab": ["ab", "ba"] * laps, "ba": ["ba", "ab"] * laps}
         self._flow_sum = np.zeros(self._roads)
@@ -253,11 +258,10 @@ class SumoRing(SumoHighway):
                 api.vehicle.add(vid, f"quicr_loop_{edge}", departLane=str(int(lanes[i])),
                                 departPos=f"{front:.2f}", departSpeed="0")
                 api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
+            # No lane subscriptions: SUMO refreshes a subscription after every simulation
+            # step, and 4 x lanes vehicle-id lists per step cost more than the one bulk
+            # read per decision they would replace (measured: benchmarks/bench_sumo.py --ring).
             api.simulation.subscribe(self._sim_vars)
-            # One subscription per lane: reading every lane (both edges and the junction
-            # lanes, 4 x lanes ids) then costs one call per read instead of one per lane.
-            for lane_id, _ in self._ring_lanes:
-                api.lane.subscribe(lane_id, self._lane_vars)
             api.simulationStep()
             settle = 0
             while api.vehicle.getIDCount() < self._drivers and settle < self._steps:
@@ -289,31 +293,33 @@ class SumoRing(SumoHighway):
         return self._lanes.copy()
 
     def _read_lanes(self) -> None:
-        """Update lanes and presence from both edges and the junction lanes."""
-        results = self._api.lane.getAllSubscriptionResults()
-        ids_var = self._lane_vars[0]
-        index_get = self._index.get
-        lanes, present = self._lanes, self._present
-        present[:] = False
-        for lane_id, j in self._ring_lanes:
-            rows = [r for r in map(index_get, results[lane_id][ids_var]) if r is not None]
-            if rows:
-                lanes[rows] = j
-                present[rows] = True
-        if lanes.max(initial=0) >= self._roads:
-            raise SimulatorError(f"an agent is on lane {int(lanes.max())}, outside the {self._roads} roads")
+        """Update lanes and presence: each vehicle's lane index, on the edges and the junction lanes alike.
+
+        Every vehicle on the ring is an agent and :func:`read_ring` checked that a
+        junction lane has the index of the lanes it joins, so one id list and one
+        getter per present vehicle replace one id list per lane (a third of the time).
+        """
+        api = self._api
+        on_road = api.vehicle.getIDList()  # collided, teleporting or arrived vehicles are not listed
+        rows = [self._index[v] for v in on_road]
+        lane_of = api.vehicle.getLaneIndex
+        self._present[:] = False
+        self._present[rows] = True
+        self._lanes[rows] = [lane_of(v) for v in on_road]
+        if self._lanes.max(initial=0) >= self._roads:
+            raise SimulatorError(f"an agent is on lane {int(self._lanes.max())}, outside the {self._roads} roads")
 
     def _sample_flow(self) -> None:
         # Sum of speeds per lane index = mean speed x vehicle count, over both edges
-        # and the junction lanes; every vehicle on the ring is an agent.
-        results = self._api.lane.getAllSubscriptionResults()
-        _, count_var, speed_var = self._lane_vars
-        flow = self._flow_sum
-        for lane_id, j in self._ring_lanes:
-            values = results[lane_id]
-            count = values[count_var]
-            if count and j < self._roads:
-                flow[j] += values[speed_var] * count
+        # and the junction lanes; every vehicle on the ring is an agent. Two plain
+        # getters per lane: cheaper than a subscription refreshed after every step.
+        count_of = self._api.lane.getLastStepVehicleNumber
+        speed_of = self._api.lane.getLastStepMeanSpeed
+        flow, roads = self._flow_sum, self._roads
+        for lane_id, j in self._lane_index:
+            count = count_of(lane_id)
+            if count and j < roads:
+                flow[j] += speed_of(lane_id) * count
         self._samples += 1
 
     def step(self, target_lanes: np.ndarray, *, measure: bool = False) -> StepResult:

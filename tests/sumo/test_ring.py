@@ -113,3 +113,21 @@ def test_ring_episodes_are_deterministic_for_a_seed() -> None:
         _, per_c = measure_allocation(ring, occ, horizon=3, weight=weight, seeds=[7])
     assert a == b and per_a.tolist() == per_b.tolist()
     assert per_c[0] != per_a[0]
+
+
+def test_lanes_read_per_vehicle_match_sumos_lane_membership_across_junctions() -> None:
+    # The ring reads each vehicle's lane index; SUMO's own lists of the vehicles on every
+    # lane of the ring (both edges and the junction lanes) must give the same roads.
+    rng = np.random.default_rng(3)
+    with SumoRing(ring_config(lane_change_duration=5.0), roads=9, drivers=50, seed=1) as ring:
+        lanes = ring.reset(rng.integers(0, 9, 50), episode_seed=11)
+        api = ring.sumo
+        for _ in range(12):
+            lanes = ring.step(np.clip(lanes + rng.integers(-1, 2, 50), 0, 8)).lanes
+            expected = np.full(50, -1)
+            for lane_id, j in ring.ring.lane_index.items():
+                for v in api.lane.getLastStepVehicleIDs(lane_id):
+                    expected[ring.agent_ids.index(v)] = j
+            np.testing.assert_array_equal(lanes, expected)
+        # Nothing is subscribed per lane: SUMO would refresh it after every simulation step.
+        assert api.lane.getAllSubscriptionResults() == {}
