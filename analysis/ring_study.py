@@ -17,7 +17,13 @@ its figures in ``analysis/figures/ring_*.png``. Parts:
 3. the Tragedy of the Commons in real speeds: the selfish game's equilibria from
    the calibrated table (best-response dynamics), placed in SUMO, against the
    measured optimum: a price of anarchy measured in SUMO;
-4. refused lane changes against density, per learner.
+4. refused lane changes against density, per learner;
+5. the highway (``highway9``, free flow) and the ring side by side: density per
+   lane, mean speed spread over the lanes and all on one lane, and per learner
+   G/G*, measured/measured optimum and mean speed.
+
+The headline comparisons (QUICR against each rival) are paired by seed
+(:func:`quicr_traffic.stats.paired_comparison`: sign-flip test and bootstrap CI).
 
 Runs go through :func:`quicr_traffic.study.run_study` into ``--data`` (resumable).
 """
@@ -52,11 +58,15 @@ class Budget:
     """SUMO seeds per measured random allocation."""
     equilibrium_starts: int = 16
     """Random starts of the best-response dynamics."""
+    highway: tuple[int, int] = (2, 300)
+    """(seeds, episodes) of the ``sumo_highway`` runs (50 drivers) set beside the ring."""
 
 
-FULL = Budget(runs={50: (4, 300), 500: (2, 40)}, random_allocations={50: 40, 500: 12})
+#: The issue's budget for the learning runs: at least this many seeds x episodes.
+ASKED = (10, 2000)
+FULL = Budget(runs={50: (8, 150)}, random_allocations={50: 40})
 QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
-               equilibrium_starts=4)
+               equilibrium_starts=4, highway=(1, 10))
 
 
 def scenario_for(drivers: int, seeds: int, episodes: int):
@@ -66,6 +76,15 @@ def scenario_for(drivers: int, seeds: int, episodes: int):
     base = scenario_io.builtin("sumo_ring" if drivers == 50 else "sumo_ring_scaling")
     s = scenario_io.with_overrides(base, seeds=seeds, episodes=episodes, drivers=(drivers,), algorithms=ALGORITHMS)
     return replace(s, name=f"ring-study-n{drivers}")
+
+
+def highway_scenario(seeds: int, episodes: int, drivers: int = 50):
+    """The shipped ``sumo_highway`` (highway9) with the study's algorithms and budget."""
+    from quicr_traffic import scenario as scenario_io
+
+    s = scenario_io.with_overrides(scenario_io.builtin("sumo_highway"), seeds=seeds, episodes=episodes,
+                                   drivers=(drivers,), algorithms=ALGORITHMS)
+    return replace(s, name=f"ring-study-highway-n{drivers}")
 
 
 # --------------------------------------------------------------------------- SUMO measurements
@@ -103,6 +122,66 @@ def equilibria(s, drivers: int, starts: int, rng: np.random.Generator) -> pd.Dat
     return pd.DataFrame([{"occupancy": k, "model_utility": v} for k, v in found.items()])
 
 
+def free_and_loaded(s, drivers: int, seeds: list[int]) -> dict[str, float]:
+    """Mean speed (m/s, odometer over simulated time) of the drivers on lane 2 (30 m/s) in one
+    episode without lane changes, mean over ``seeds``: with the drivers spread evenly over the
+    lanes (``spread``: about n / 9 on lane 2) and with all of them on lane 2 (``one lane``)."""
+    from quicr_traffic.errors import ConfigError
+    from quicr_traffic.sumo.training import open_backend
+
+    m = len(s.roads.weight)
+    out = {}
+    with open_backend(s, roads=m, drivers=drivers, seed=1) as backend:
+        api = backend.sumo
+        for label, lanes in (("spread", np.arange(drivers) % m), ("one lane", np.full(drivers, 2))):
+            speeds = []
+            for seed in seeds:
+                try:
+                    backend.reset(lanes, episode_seed=seed)
+                except ConfigError:  # the highway's start region cannot hold them on one lane
+                    break
+                for _ in range(s.episode.horizon):
+                    backend.step(lanes)
+                elapsed = api.simulation.getTime()
+                speeds += [api.vehicle.getDistance(v) / elapsed for v, lane in zip(backend.agent_ids, lanes) if lane == 2]
+            out[label] = float(np.mean(speeds)) if speeds else math.nan
+    return out
+
+
+def per_seed_final(episodes: pd.DataFrame) -> pd.DataFrame:
+    """Per (algorithm, seed), the mean over the last 10 % of training episodes of model G/G*
+    (``performance``), measured / measured optimum (``measured``, NaN off the ring) and ``mean_speed``."""
+    from quicr_traffic.experiment import training_rows
+
+    rows = training_rows(episodes)
+    n = int(rows["episode"].max()) + 1
+    last = rows[rows["episode"] >= n - max(1, int(round(0.1 * n)))]
+    measured = last["measured_utility"] / last["measured_optimum"] if "measured_utility" in last else np.nan
+    last = last.assign(measured=measured)
+    return last.groupby(["algorithm", "seed"])[["performance", "measured", "mean_speed"]].mean()
+
+
+def paired_table(learning: dict) -> pd.DataFrame:
+    """QUICR against each rival, paired by seed: n, means, mean difference, 95 % bootstrap CI, sign-flip p."""
+    from quicr_traffic.stats import paired_comparison
+
+    rows = []
+    for drivers, (episodes, _, _) in learning.items():
+        finals = per_seed_final(episodes)
+        for metric, label in (("measured", "measured / measured*"), ("performance", "model G/G*")):
+            wide = finals[metric].unstack("algorithm")
+            for rival in (a for a in ALGORITHMS if a != "quicr" and a in wide):
+                pair = wide[["quicr", rival]].dropna()
+                if len(pair) < 2:
+                    continue
+                c = paired_comparison(pair["quicr"].to_numpy(), pair[rival].to_numpy(),
+                                      rng=np.random.default_rng(drivers))
+                rows.append({"drivers": drivers, "score": label, "QUICR vs": rival, "n (seeds)": c.n,
+                             "QUICR": c.mean_a, "rival": c.mean_b, "QUICR − rival": c.difference,
+                             "95 % CI": f"[{c.ci[0]:+.3f}, {c.ci[1]:+.3f}]", "p (sign-flip)": c.p_value})
+    return pd.DataFrame(rows)
+
+
 # --------------------------------------------------------------------------- the study
 
 
@@ -111,9 +190,22 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
     from quicr_traffic.optimum import optimal_allocation
     from quicr_traffic.study import run_study
     from quicr_traffic.sumo.measure import measure_seeds
+    from quicr_traffic.sumo.ring import read_ring
 
-    results: dict = {"learning": {}, "model_vs_sumo": [], "tragedy": [], "timing": {}}
+    results: dict = {"learning": {}, "model_vs_sumo": [], "tragedy": [], "timing": {}, "networks": []}
     rng = np.random.default_rng(20260913)
+    # The highway beside the ring: its own learning runs (50 drivers) ...
+    s_hw = highway_scenario(*budget.highway)
+    started = time.perf_counter()
+    study = run_study(s_hw, data / "highway_n50", workers=workers, plots=False, progress=True)
+    if study.failed:
+        raise SystemExit(f"ring study: {study.failed} highway runs failed; see {data / 'highway_n50' / 'failures.csv'}")
+    results["highway"] = (study.episodes, study.summary, s_hw)
+    timing_file = data / "highway_n50" / "timing.json"
+    if study.computed or not timing_file.exists():
+        timing_file.write_text(json.dumps({"learning_s": time.perf_counter() - started, "computed": study.computed}))
+    results["timing"]["highway"] = json.loads(timing_file.read_text()) | {"seeds": budget.highway[0],
+                                                                         "episodes": budget.highway[1]}
     for drivers, (seeds, episodes) in budget.runs.items():
         s = scenario_for(drivers, seeds, episodes)
         started = time.perf_counter()
@@ -137,6 +229,7 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
         eqs = equilibria(s, drivers, budget.equilibrium_starts, rng)
         eq_allocs = np.array([list(k) for k in eqs["occupancy"]], dtype=np.int64)
         seeds_measure = measure_seeds(s.learning.seed, budget.measure_seeds)
+        results["measure_seeds"] = seeds_measure
         measured = measure_many(s, drivers, np.concatenate([allocs, eq_allocs]), seeds_measure)
         optimum_measured = float(study.episodes["measured_optimum"].iloc[0])
         for occ, value in zip(allocs, measured[: len(allocs)]):
@@ -161,6 +254,13 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
                 "model PoA": best.value / model, "measured": float(value), "measured optimum": optimum_measured,
                 "measured PoA": optimum_measured / float(value),
             })
+        # ... and both networks' speeds spread over the lanes and all on one lane.
+        ring_info = read_ring(s.network_path(drivers))
+        for network, scen in (("ring", s), ("highway9", highway_scenario(1, 1, drivers))):
+            speeds = free_and_loaded(scen, drivers, seeds_measure)
+            metres = ring_info.lap if network == "ring" else scen.sumo.start_region
+            results["networks"].append({"network": network, "drivers": drivers, "metres": metres,
+                                        "spread": speeds["spread"], "one lane": speeds["one lane"]})
         results["timing"][drivers]["measure_s"] = time.perf_counter() - started
     if 50 in budget.runs:
         results["coupling"] = lane_coupling(results["learning"][50][2], budget.measure_seeds)
@@ -277,20 +377,31 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         "lane counts. Here the road is a closed 9-lane SUMO ring with 10 m of lane per driver "
         "(`networks/ring9_n{N}.net.xml`, lane limits 12/20/30 m/s for the weights 1/5/10), and the road utility is "
         "`f_j(k) = w_j · k · v̂_j(k)` with `v̂_j` SUMO's own lane speeds "
-        "(`networks/ring9_calibration.csv`; how it was made: `networks/README.md`). "
+        "(`networks/ring9_n50_calibration.csv` at 50 drivers, `networks/ring9_calibration.csv` for every ring; how "
+        "they were made: `networks/README.md`). "
         "The learners learn from that table (a counterfactual such as QUICR's `G(k) − G(k − e_j)` needs a model); "
         "they are **judged** on SUMO-measured utility `Σ_j w_j Σ_{i on j} v_i` over the final decision interval, "
         "divided by the DP optimum's allocation placed on the ring and measured (4 SUMO seeds).",
         "",
         f"**What was run** (`python -m analysis.ring_study{' --quick' if quick else ''}`): {budget_text}; "
-        "algorithms q, local, quicr, dl, per_driver. This is far below the issue's ≥ 10 seeds × 2000 episodes: the "
-        "machine (2 cores shared by about five engineers) did not allow more within the deadline, so the learning "
-        "curves are short and the verdicts below are about early learning, not convergence.",
+        "algorithms q, local, quicr, dl, per_driver; beside them the highway (`sumo_highway`, 50 drivers): "
+        f"{budget.highway[0]} seed(s) × {budget.highway[1]} episodes.",
         "",
     ]
-    for name, what in (("ring_fundamental_diagram_50.png", "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds)"),
+    short = {n: r for n, r in budget.runs.items() if r[0] < ASKED[0] or r[1] < ASKED[1]}
+    if short:
+        lines += [
+            "Below the issue's ≥ 10 seeds × 2000 episodes at "
+            + " and ".join(f"{n} drivers" for n in short)
+            + ": the SUMO budget (2 cores shared by several engineers, about 60 core-minutes for this section) did "
+            "not allow more, so those learning curves are shorter and their verdicts weaker (see the paired tests).", ""]
+    for name, what in (("ring_fundamental_diagram_50.png",
+                        "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds; `networks/ring9_n50_calibration.csv`)"),
                        ("ring_fundamental_diagram_scaling.png",
-                        "`quicr-traffic calibrate sumo_ring_scaling --seeds 2` (every ring; its 50-driver rows are not used)")):
+                        f"`networks/ring9_calibration.csv` (every ring, {_seed_counts()} SUMO seeds per driver count)"),
+                       ("ring_fundamental_diagram_single.png",
+                        "`quicr-traffic calibrate sumo_ring_single` (the 50-driver ring in the single-step timing: one 60 s "
+                        "interval from a standing start; `networks/ring9_single_calibration.csv`)")):
         if (figures / name).exists():
             lines += [f"![SUMO fundamental diagram](figures/{name})", "",
                       f"*The calibration, {what}: per-lane speed-density and flow-density (dots: SUMO samples; "
@@ -321,13 +432,19 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "*SUMO-measured utility over the measured optimum, mean ± σ over seeds.*", "",
               "Final values: mean ± σ over seeds of the last 10 % of episodes.", "",
               markdown_table(table.drop(columns=["measured_mean"])), ""]
+    paired = paired_table(learning)
+    lines += ["Paired by seed (trial i of every learner sees the same start lanes, draws and SUMO seeds): QUICR's "
+              "per-seed final score minus each rival's, the mean difference with its 95 % percentile-bootstrap CI "
+              "and the two-sided sign-flip test (exact over all 2ⁿ sign flips; with n seeds the smallest "
+              "possible p is 2/2ⁿ) — `quicr_traffic.stats.paired_comparison`.", ""]
+    if not paired.empty:
+        lines += [markdown_table(paired), ""]
     for drivers in learning:
         sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
         winner = sel.idxmax()
-        quicr_ok = winner == "quicr"
         lines.append(
-            f"- **{drivers} drivers: {'QUICR wins' if quicr_ok else 'QUICR does not win'} on measured flow.** "
-            f"Best is {winner} ({sel[winner]:.3f}); QUICR {sel.get('quicr', math.nan):.3f}, "
+            f"- **{drivers} drivers: {_verdict(paired, drivers, sel)}.** "
+            f"Best mean is {winner} ({sel[winner]:.3f}); QUICR {sel.get('quicr', math.nan):.3f}, "
             f"Q {sel.get('q', math.nan):.3f}, Local Q {sel.get('local', math.nan):.3f}, DL {sel.get('dl', math.nan):.3f}, "
             f"selfish per_driver {sel.get('per_driver', math.nan):.3f}."
         )
@@ -434,6 +551,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                 "and barely move measured performance, so on the ring refusals are not what separates the learners.",
               ""]
 
+    # 5. highway and ring side by side
+    lines += side_by_side(results, figures)
+
     # verdicts
     fit_path = ROOT / "networks" / "ring9_calibration_fit.csv"
     lines += ["#### Verdicts", ""]
@@ -449,17 +569,172 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                      f"{fit['underwood_r2_speed'].max():.2f}).")
     for drivers in learning:
         sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
-        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {'wins' if sel.idxmax() == 'quicr' else 'does not win'}**"
-                     f" (best: {sel.idxmax()} {sel.max():.3f}, QUICR {sel['quicr']:.3f}; short runs, see above).")
+        n_seeds, n_episodes = budget.runs[drivers]
+        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel)}**"
+                     f" (best mean: {sel.idxmax()} {sel.max():.3f}, QUICR {sel['quicr']:.3f}; "
+                     f"{n_seeds} seeds × {n_episodes} episodes).")
     lines.append("- **The model against SUMO (partly):** the correlation aim of 0.9 is met, but the per-lane model "
                  "overrates the learners' episodes (lane changes in the final interval) and its optimum is not SUMO's "
                  "(lanes are coupled), so measured / measured-optimum is a conservative score and can exceed 1.")
     lines.append("")
-    timing = "; ".join(f"{n} drivers: learning {t['learning_s']:.0f} s ({t['seeds']} seeds × {t['episodes']} episodes × "
-                       f"{len(ALGORITHMS)} algorithms, 2 workers), measurements {t['measure_s']:.0f} s"
-                       for n, t in results["timing"].items())
+    def learned(t: dict) -> str:
+        what = f"{t['seeds']} seeds × {t['episodes']} episodes × {len(ALGORITHMS)} algorithms"
+        return f"learning {t['learning_s']:.0f} s ({what})" if t["computed"] else f"learning resumed, not timed ({what})"
+
+    timing = "; ".join(f"{n} drivers: {learned(t)}, measurements {t['measure_s']:.0f} s"
+                       for n, t in results["timing"].items() if n != "highway")
+    timing += (f"; highway, 50 drivers: {learned(results['timing']['highway'])}. A learning time is that of the "
+               "process that computed the runs; the machine's 2 cores were shared with other work")
     lines += [f"Wall time on this machine: {timing}.", "", END]
     return "\n".join(lines) + "\n"
+
+
+def _seed_counts() -> str:
+    """How many SUMO seeds the shipped all-rings table used per driver count, e.g. ``3`` or ``2–3``."""
+    table = pd.read_csv(ROOT / "networks" / "ring9_calibration.csv", usecols=["drivers", "seeds"])
+    counts = table.groupby("drivers")["seeds"].first().map(lambda text: len(str(text).split()))
+    low, high = int(counts.min()), int(counts.max())
+    return str(low) if low == high else f"{low}–{high}"
+
+
+def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series) -> str:
+    """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival."""
+    rivals = means.drop("quicr")
+    best = rivals.idxmax()
+    row = paired[(paired["drivers"] == drivers) & (paired["score"] == "measured / measured*")
+                 & (paired["QUICR vs"] == best)] if not paired.empty else paired
+    if row.empty:
+        evidence = "no paired test (fewer than 2 seeds)"
+    else:
+        r = row.iloc[0]
+        evidence = (f"QUICR − {best} = {r['QUICR − rival']:+.3f}, 95 % CI {r['95 % CI']}, sign-flip p = "
+                    f"{r['p (sign-flip)']:.3g}, n = {r['n (seeds)']}")
+    if means["quicr"] > rivals.max():
+        significant = not row.empty and row.iloc[0]["p (sign-flip)"] < 0.05
+        head = "QUICR wins on measured flow" + ("" if significant else " on the mean, not significantly")
+    else:
+        head = "QUICR does not win on measured flow"
+    return f"{head} ({evidence})"
+
+
+def side_by_side(results: dict, figures: Path) -> list[str]:
+    """The highway and the ring side by side: the networks' speeds, then the learners."""
+    from analysis.make_report import markdown_table
+    from quicr_traffic import plots
+
+    nets = pd.DataFrame(results["networks"])
+    nets = nets.assign(**{
+        "veh/km/lane, spread": nets["drivers"] / 9 / (nets["metres"] / 1000.0),
+        "veh/km, all on lane 2": nets["drivers"] / (nets["metres"] / 1000.0),
+        "loaded / free": nets["one lane"] / nets["spread"],
+    }).rename(columns={"spread": "lane 2 speed, spread (m/s)", "one lane": "lane 2 speed, all on it (m/s)",
+                       "metres": "lane length (m)"})
+    rows = []
+    sources = [("highway9", 50, results["highway"])] + [("ring", n, v) for n, v in results["learning"].items()]
+    for network, drivers, (episodes, _, s) in sources:
+        finals = per_seed_final(episodes).groupby("algorithm").mean()
+        lap = None
+        if network == "ring":
+            from quicr_traffic.sumo.ring import read_ring
+
+            lap = read_ring(s.network_path(drivers)).lap
+        last = per_seed_final_density(episodes, drivers, lap)
+        for algorithm in (a for a in ALGORITHMS if a in finals.index):
+            rows.append({"network": network, "drivers": drivers, "algorithm": algorithm,
+                         "model G/G*": finals.loc[algorithm, "performance"],
+                         "measured / measured*": finals.loc[algorithm, "measured"],
+                         "mean speed (m/s)": finals.loc[algorithm, "mean_speed"],
+                         "density of a driver's final lane (veh/km)": last.get(algorithm, math.nan)})
+    learners = pd.DataFrame(rows)
+    plots.save(_fig_side_by_side(nets, learners), figures / "ring_vs_highway.png")
+    lines = ["#### The highway and the ring side by side", "",
+             "![highway vs ring](figures/ring_vs_highway.png)", "",
+             "*Left: mean speed of the drivers on lane 2 (30 m/s) over an episode without lane changes, with the "
+             "drivers spread evenly over the 9 lanes (free) and all on lane 2 (loaded). Right: per learner, model "
+             "G/G*, SUMO-measured / measured optimum (ring only) and mean speed over the last 10 % of episodes, divided "
+             "by the network's free lane-2 speed.*", "",
+             "The networks, measured in SUMO (no lane changes, one episode of 8 × 10 s, odometer over simulated time, "
+             f"mean over {len(results['measure_seeds'])} SUMO seeds). On the highway the vehicles start in the first "
+             "`start_region` metres (the lane length given) and spread out as they drive; on the ring the density "
+             "stays.", "",
+             markdown_table(nets), "",
+             "The learners (mean over seeds of the last 10 % of episodes; measured / measured* exists on the ring only):",
+             "", markdown_table(learners), ""]
+    for drivers in sorted(nets["drivers"].unique()):
+        hw = nets[(nets["network"] == "highway9") & (nets["drivers"] == drivers)].iloc[0]
+        ring = nets[(nets["network"] == "ring") & (nets["drivers"] == drivers)].iloc[0]
+        lines.append(
+            f"- **{drivers} drivers:** with every driver on lane 2, the highway's lane 2 keeps {hw['loaded / free']:.0%} "
+            f"of its free speed ({hw['lane 2 speed, all on it (m/s)']:.1f} against {hw['lane 2 speed, spread (m/s)']:.1f} "
+            f"m/s), the ring's {ring['loaded / free']:.0%} ({ring['lane 2 speed, all on it (m/s)']:.1f} against "
+            f"{ring['lane 2 speed, spread (m/s)']:.1f} m/s)."
+            + (" The highway is in free flow here: a lane's count barely changes its speed, so its capacities are "
+               "the model's, not SUMO's." if hw["loaded / free"] > 0.8 else
+               " The highway congests too, but only while the vehicles are packed in the start region; they spread "
+               "out as they drive, so its density is not a property of the lane."))
+    for network, drivers in {(r["network"], r["drivers"]) for r in rows}:
+        sel = learners[(learners["network"] == network) & (learners["drivers"] == drivers)].set_index("algorithm")
+        score = "measured / measured*" if network == "ring" else "model G/G*"
+        order = sel[score].sort_values(ascending=False).index.tolist()
+        fast = sel["mean speed (m/s)"].sort_values(ascending=False).index.tolist()
+        lines.append(f"- {network}, {drivers} drivers: ranked by {score}: {', '.join(order)}; by mean speed: "
+                     f"{', '.join(fast)}.")
+    lines.append("")
+    return lines
+
+
+def per_seed_final_density(episodes: pd.DataFrame, drivers: int, lap: float | None) -> dict[str, float]:
+    """Per learner, the mean density (vehicles per km) of the lane a driver ends on, last 10 % of episodes (ring)."""
+    if lap is None:
+        return {}
+    from quicr_traffic.experiment import training_rows
+
+    rows = training_rows(episodes)
+    n = int(rows["episode"].max()) + 1
+    last = rows[rows["episode"] >= n - max(1, int(round(0.1 * n)))]
+    k = last[[c for c in last.columns if c.startswith("k_")]].to_numpy(dtype=float)
+    density = (k**2).sum(axis=1) / drivers / lap * 1000.0
+    return pd.Series(density, index=last.index).groupby(last["algorithm"]).mean().to_dict()
+
+
+def _fig_side_by_side(nets: pd.DataFrame, learners: pd.DataFrame):
+    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12.5, 4.4), gridspec_kw={"width_ratios": [1, 2]})
+    labels = [f"{r['network']}\nn={r['drivers']}" for _, r in nets.iterrows()]
+    x = np.arange(len(nets))
+    left.bar(x - 0.2, nets["lane 2 speed, spread (m/s)"], 0.4, label="free: spread over 9 lanes", color="#9ecae1")
+    left.bar(x + 0.2, nets["lane 2 speed, all on it (m/s)"], 0.4, label="loaded: all on lane 2", color="#de2d26")
+    left.set_xticks(x, labels)
+    left.set_ylabel("mean speed on lane 2 (m/s)")
+    left.legend(fontsize=8)
+    left.grid(alpha=0.3, axis="y")
+    groups = [(r["network"], r["drivers"]) for _, r in learners[["network", "drivers"]].drop_duplicates().iterrows()]
+    algos = [a for a in ALGORITHMS if a in set(learners["algorithm"])]
+    width = 0.8 / len(algos)
+    for gi, (network, drivers) in enumerate(groups):
+        spread = nets[(nets["network"] == network) & (nets["drivers"] == drivers)]["lane 2 speed, spread (m/s)"]
+        for ai, algorithm in enumerate(algos):
+            r = learners[(learners["network"] == network) & (learners["drivers"] == drivers)
+                         & (learners["algorithm"] == algorithm)]
+            if r.empty:
+                continue
+            r = r.iloc[0]
+            values = (r["model G/G*"], r["measured / measured*"],
+                      r["mean speed (m/s)"] / float(spread.iloc[0]) if len(spread) else math.nan)
+            for mi, v in enumerate(values):
+                xpos = gi * 3.4 + mi * 1.1 + ai * width / 1.2
+                right.bar(xpos, v, width / 1.2, color=COLORS.get(algorithm),
+                          label=LABELS.get(algorithm, algorithm) if gi == 0 and mi == 0 else None)
+    ticks = [gi * 3.4 + mi * 1.1 + 0.35 for gi in range(len(groups)) for mi in range(3)]
+    right.set_xticks(ticks, [f"{m}\n{n} n={d}" for n, d in groups for m in ("G/G*", "meas./meas.*", "speed/free")],
+                     fontsize=7)
+    right.set_ylabel("score")
+    right.grid(alpha=0.3, axis="y")
+    right.legend(fontsize=8, ncol=len(algos))
+    fig.tight_layout()
+    return fig
 
 
 def report_section(out: Path, quick: bool, workers: int | None) -> str:

@@ -400,7 +400,7 @@ def ring_table(a: argparse.Namespace) -> int:
     """The ring's table: the learning loop against raw libsumo, paired per repetition."""
     print(f"ring9_n{{N}}, T={T} decisions x {DECISION_INTERVAL:g} s, step {STEP_LENGTH:g} s; "
           f"median of {a.reps} reps x {a.episodes} episodes; ms per decision step")
-    print(f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'learning':>8} {'ovh l/raw':>9} {'ovh l/lc':>9} "
+    print(f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'learning':>8} {'ovh l/raw':>9} {'IQR l/raw':>15} {'ovh l/lc':>9} "
           f"{'reset raw':>9} {'reset l':>8}")
     everything: dict[str, Any] = {}
     for n in a.drivers:
@@ -408,13 +408,17 @@ def ring_table(a: argparse.Namespace) -> int:
         everything[str(n)] = res
         med = {k: float(np.median([r["step"] for r in v])) for k, v in res.items()}
         rst = {k: float(np.median([r["reset"] for r in v])) for k, v in res.items()}
-        ovh = {base: float(np.median([x["step"] / y["step"] - 1 for x, y in zip(res["learning"], res[base])]))
-               for base in ("raw", "raw+lc")}
+        ratios = {base: np.array([x["step"] / y["step"] - 1 for x, y in zip(res["learning"], res[base])])
+                  for base in ("raw", "raw+lc")}
+        ovh = {base: float(np.median(r)) for base, r in ratios.items()}
+        q1, q3 = np.percentile(ratios["raw"], [25, 75])
         print(f"{n:>7} {med['raw'] * 1e3:>8.3f} {med['raw+lc'] * 1e3:>8.3f} {med['learning'] * 1e3:>8.3f} "
-              f"{ovh['raw']:>9.1%} {ovh['raw+lc']:>9.1%} {rst['raw'] * 1e3:>9.1f} {rst['learning'] * 1e3:>8.1f}")
+              f"{ovh['raw']:>9.1%} {f'[{q1:.1%}, {q3:.1%}]':>15} {ovh['raw+lc']:>9.1%} {rst['raw'] * 1e3:>9.1f} "
+              f"{rst['learning'] * 1e3:>8.1f}")
     print("raw: plain libsumo on the ring (same routes, placements, steps); raw+lc: plus random changeLane;")
     print("learning: QUICR on the calibrated table with SumoRing, the final interval's flow measured.")
-    print("ovh: the learning loop's overhead per decision step; medians of per-repetition (paired) ratios.")
+    print("ovh: the learning loop's overhead per decision step; medians of per-repetition (paired) ratios;")
+    print("IQR: their interquartile range (the machine's noise).")
     if a.json:
         a.json.write_text(json.dumps(everything, indent=1))
     return 0

@@ -17,7 +17,12 @@ samples is reported per lane. The road utility is then
 
 The table file (CSV) has one row per ``(drivers, lane, k)`` for ``k = 0 ..
 drivers + 1`` with the fitted ``speed`` and the provenance columns
-``sumo_version``, ``network``, ``network_digest`` and ``seeds``. ``k = 0`` and
+``sumo_version``, ``network``, ``network_digest``, ``seeds`` and the timing it was
+measured in: ``horizon`` decision intervals of ``decision_interval`` seconds
+(simulation step ``step_length``), the speed being the mean over the last one. A
+SUMO scenario must have the same timing: lane speeds measured over the 8th
+10 s interval are not those of one 60 s interval from a standing start. (A table
+written before the timing columns existed is read without them, unchecked.) ``k = 0`` and
 ``k = drivers + 1`` repeat the nearest fitted value: ``f_j(0) = 0`` whatever the
 speed, and the ``dl`` counterfactual reads column ``drivers + 1`` only on a
 driver's own road, where its value is discarded.
@@ -39,7 +44,10 @@ from quicr_traffic.errors import ConfigError
 
 #: Columns of a calibration table file, in order.
 TABLE_COLUMNS: Final = ("drivers", "lane", "k", "speed", "speed_mean", "samples", "r2",
-                        "sumo_version", "network", "network_digest", "seeds")
+                        "sumo_version", "network", "network_digest", "seeds",
+                        "horizon", "decision_interval", "step_length")
+#: The timing columns; a table written before they existed has none and is not checked for timing.
+TIMING_COLUMNS: Final = ("horizon", "decision_interval", "step_length")
 
 
 def isotonic_decreasing(y: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
@@ -167,6 +175,8 @@ class Calibration:
         networks: drivers -> network file name.
         sumo_version: SUMO's version string.
         seeds: the SUMO seeds, as written (``"0 1 2"``).
+        timing: ``(horizon, decision_interval, step_length)`` the speeds were measured with
+            (``None`` for a table without the timing columns).
     """
 
     path: Path
@@ -176,6 +186,7 @@ class Calibration:
     networks: dict[int, str]
     sumo_version: str
     seeds: str
+    timing: tuple[int, float, float] | None
 
     @property
     def drivers(self) -> tuple[int, ...]:
@@ -195,8 +206,13 @@ class Calibration:
             )
         return self.speeds[drivers]
 
-    def check(self, lanes: int, drivers: tuple[int, ...], digests: dict[int, str] | None = None) -> None:
-        """Check the table against a scenario: lane count, driver counts and (SUMO) networks.
+    def check(self, lanes: int, drivers: tuple[int, ...], digests: dict[int, str] | None = None,
+              timing: tuple[int, float, float] | None = None) -> None:
+        """Check the table against a scenario: lane count, driver counts, (SUMO) networks and timing.
+
+        Args:
+            timing: the SUMO scenario's ``(horizon, decision_interval, step_length)``;
+                ``None`` (the abstract model) skips the check.
 
         Raises:
             ConfigError: one line naming what does not match.
@@ -213,6 +229,13 @@ class Calibration:
                     f"{where} was measured on network {self.networks[n]!r} (digest {self.digests[n]}), "
                     f"not on the scenario's network for {n} drivers (digest {digest}); recalibrate"
                 )
+        if timing is not None and self.timing is not None and (
+                (int(timing[0]), float(timing[1]), float(timing[2])) != self.timing):
+            h, d, st = self.timing
+            raise ConfigError(
+                f"{where} was measured over {h} decision interval(s) of {d:g} s (step {st:g} s), the scenario "
+                f"runs {timing[0]} of {timing[1]:g} s (step {timing[2]:g} s); calibrate this scenario"
+            )
 
 
 def load_calibration(path: str | Path) -> Calibration:
@@ -239,7 +262,7 @@ def _load(path: Path, mtime: int, size: int) -> Calibration:
         table = pd.read_csv(path)
     except Exception as exc:  # pandas raises many types on a malformed file
         raise ConfigError(f"{where} is not a readable CSV ({type(exc).__name__}: {exc})") from None
-    missing = [c for c in TABLE_COLUMNS if c not in table.columns]
+    missing = [c for c in TABLE_COLUMNS if c not in table.columns and c not in TIMING_COLUMNS]
     if missing:
         raise ConfigError(f"{where} lacks the column(s) {missing}; expected a table written by quicr-traffic calibrate")
     if table.empty:
@@ -247,13 +270,19 @@ def _load(path: Path, mtime: int, size: int) -> Calibration:
     speed = pd.to_numeric(table["speed"], errors="coerce")
     if speed.isna().any() or not np.all(np.isfinite(speed)) or (speed < 0).any():
         raise ConfigError(f"{where}: column 'speed' must hold finite speeds >= 0 m/s")
-    for column in ("drivers", "lane", "k"):
+    timed = all(c in table.columns for c in TIMING_COLUMNS)
+    for column in ("drivers", "lane", "k") + (("horizon",) if timed else ()):
         values = pd.to_numeric(table[column], errors="coerce")
         if values.isna().any() or (values != values.round()).any() or (values < 0).any():
             raise ConfigError(f"{where}: column {column!r} must hold whole numbers >= 0")
         table[column] = values.astype(np.int64)
     if (table["k"] > table["drivers"] + 1).any() or (table["drivers"] < 1).any():
         raise ConfigError(f"{where}: every row needs drivers >= 1 and k in 0..drivers + 1")
+    timings = {(int(h), float(d), float(st)) for h, d, st in
+               zip(table["horizon"], pd.to_numeric(table["decision_interval"], errors="coerce"),
+                   pd.to_numeric(table["step_length"], errors="coerce"))} if timed else {None}
+    if timed and (len(timings) != 1 or not all(np.isfinite(x) and x > 0 for x in next(iter(timings)))):
+        raise ConfigError(f"{where}: columns horizon, decision_interval and step_length must hold one timing > 0")
     lanes = int(table["lane"].max()) + 1
     speeds, digests, networks = {}, {}, {}
     for n, rows in table.groupby("drivers"):
@@ -267,4 +296,5 @@ def _load(path: Path, mtime: int, size: int) -> Calibration:
         digests[n] = str(rows["network_digest"].iloc[0])
         networks[n] = str(rows["network"].iloc[0])
     return Calibration(path=path, lanes=lanes, speeds=speeds, digests=digests, networks=networks,
-                       sumo_version=str(table["sumo_version"].iloc[0]), seeds=str(table["seeds"].iloc[0]))
+                       sumo_version=str(table["sumo_version"].iloc[0]), seeds=str(table["seeds"].iloc[0]),
+                       timing=next(iter(timings)))

@@ -111,6 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--out", type=Path, default=None, help="output folder (default: calibration/<scenario name>)")
     cal.add_argument("--seeds", type=_positive_int, default=3, help="SUMO seeds per (lane, load) (default: 3)")
     cal.add_argument("--drivers", type=_int_list, help="override [drivers].count, e.g. 50 or 40,100")
+    cal.add_argument("--workers", type=_positive_int, default=1,
+                     help="processes measuring driver counts in parallel (default 1; same outputs for any number)")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return parser
@@ -166,7 +168,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{args.scenario}: calibrate needs a SUMO ring scenario (model = \"sumo\")")
     out = args.out if args.out is not None else Path("calibration") / s.name
     with Progress(total=episodes_needed(s, args.seeds), runs=1, label=f"calibrate {s.name}") as bar:
-        result = calibrate(s, out, seeds=args.seeds, progress=bar.advance)
+        result = calibrate(s, out, seeds=args.seeds, progress=bar.advance, workers=args.workers)
     for _, row in result.fit.iterrows():
         print(f"drivers {int(row['drivers']):>4}  lane {int(row['lane'])} ({row['speed_limit']:.0f} m/s): "
               f"v(1) {row['free_speed']:5.2f}  v(n) {row['full_lane_speed']:5.2f} m/s  "

@@ -56,8 +56,9 @@ class RoadsSection:
     """Road speed model: ``exponential`` (the seed's ``w k exp(-k / c)``) or ``calibrated``
     (``w k v̂(k)`` with SUMO's measured lane speeds; ``capacity`` is then unused)."""
     calibration: str = ""
-    """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV); a
-    relative path is relative to the scenario file (resolved on loading)."""
+    """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV);
+    ``package:NAME`` for a table shipped with quicr-traffic (beside its networks), else a
+    path, relative to the scenario file (resolved on loading)."""
 
     def __post_init__(self) -> None:
         # Floats whether the values came from the defaults or a file, so that equal
@@ -70,10 +71,14 @@ class RoadsSection:
         if self.utility == "calibrated":
             from quicr_traffic.calibration import load_calibration
 
-            speed = load_calibration(self.calibration).speed_table(drivers)
+            speed = load_calibration(self.calibration_path()).speed_table(drivers)
             return RoadSet(self.capacity, self.weight, speed)
         roads = RoadSet(self.capacity, self.weight)
         return roads.scaled(drivers, self.reference_drivers) if self.scale_capacity else roads
+
+    def calibration_path(self) -> Path:
+        """The calibration table file (``package:NAME`` resolved to the packaged folder)."""
+        return _packaged_path(self.calibration)
 
 
 @dataclass(frozen=True)
@@ -262,7 +267,7 @@ class Scenario:
         if self.sumo is not None:
             paths += sorted({self.network_path(n).resolve() for n in self.drivers.count})
         if self.roads.calibration:
-            paths.append(Path(self.roads.calibration).resolve())
+            paths.append(self.roads.calibration_path().resolve())
         return tuple(paths)
 
     def digest(self) -> str:
@@ -412,6 +417,11 @@ def _canonical_network(network: str, source: Path | None) -> str:
     return str(path)
 
 
+def _packaged_path(name: str) -> Path:
+    """The file a ``package:NAME`` (or plain path) string names."""
+    return packaged_networks() / name[len(PACKAGED):] if name.startswith(PACKAGED) else Path(name)
+
+
 _SECTIONS: Final = {
     "roads": RoadsSection,
     "drivers": DriversSection,
@@ -452,8 +462,10 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
         network = _canonical_network(sections["sumo"].network, source)
         sections["sumo"] = replace(sections["sumo"], network=network)
     roads = sections.get("roads")
-    if roads is not None and roads.calibration and source is not None and not Path(roads.calibration).is_absolute():
-        sections["roads"] = replace(roads, calibration=str((Path(source).parent / roads.calibration).resolve()))
+    if roads is not None and roads.calibration:
+        # Like the network: a shipped table is written package:NAME, so that the digest does
+        # not depend on where quicr-traffic is installed.
+        sections["roads"] = replace(roads, calibration=_canonical_network(roads.calibration, source))
     return Scenario(**top, **sections, source=source)
 
 
@@ -645,13 +657,14 @@ def _check_calibration(s: Scenario) -> None:
     """The calibration table must exist and match the lanes, drivers and (SUMO) networks."""
     from quicr_traffic.calibration import load_calibration
 
-    digests = None
+    digests = timing = None
     if s.sumo is not None:
         from quicr_traffic.calibration import network_digest
 
         digests = {n: network_digest(s.network_path(n)) for n in s.drivers.count}
+        timing = (s.episode.horizon, s.sumo.decision_interval, s.sumo.step_length)
     try:
-        load_calibration(s.roads.calibration).check(len(s.roads.weight), s.drivers.count, digests)
+        load_calibration(s.roads.calibration_path()).check(len(s.roads.weight), s.drivers.count, digests, timing)
     except ConfigError as exc:
         raise ScenarioError(f"[roads].calibration: {exc}") from None
 
@@ -712,9 +725,9 @@ _WRITTEN_WHEN_SET: Final = {
 def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
     """The fully resolved scenario as TOML.
 
-    A packaged SUMO network is written as ``package:NAME``; any other as an
-    absolute path, or, with ``relative_to``, as a path relative to that folder
-    (the results folder, where ``config.toml`` is read back from).
+    A packaged SUMO network or calibration table is written as ``package:NAME``; any
+    other as an absolute path, or, with ``relative_to``, as a path relative to that
+    folder (the results folder, where ``config.toml`` is read back from).
     """
     lines = [f"name = {toml_value(s.name)}", f"model = {toml_value(s.model)}"]
     for name in _SECTIONS:
@@ -728,6 +741,10 @@ def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
                 continue  # so that the scenarios (and digests) of studies without the option stay as they were
             if name == "sumo" and f.name == "network" and not value.startswith(PACKAGED):
                 value = str(s.network_path().resolve())
+                if relative_to is not None:
+                    value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
+            if name == "roads" and f.name == "calibration" and value and not value.startswith(PACKAGED):
+                value = str(Path(value).resolve())
                 if relative_to is not None:
                     value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
             lines.append(f"{_toml_key(f.name)} = {toml_value(value)}")

@@ -90,7 +90,8 @@ def test_road_set_refuses_a_bad_speed_table() -> None:
 def write_table(path: Path, drivers: int = 3, lanes: int = 2, digest: str = "abc", drop: str | None = None) -> Path:
     rows = [
         {"drivers": drivers, "lane": j, "k": k, "speed": 10.0 - k, "speed_mean": 10.0 - k, "samples": 1, "r2": 0.9,
-         "sumo_version": "SUMO 1.28.0", "network": "ring.net.xml", "network_digest": digest, "seeds": "1 2"}
+         "sumo_version": "SUMO 1.28.0", "network": "ring.net.xml", "network_digest": digest, "seeds": "1 2",
+         "horizon": 8, "decision_interval": 10.0, "step_length": 1.0}
         for j in range(lanes) for k in range(drivers + 2)
     ]
     table = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
@@ -111,6 +112,11 @@ def test_a_table_file_round_trips_and_checks_lanes_drivers_and_network(tmp_path:
         cal.check(2, (3, 50))
     with pytest.raises(ConfigError, match="measured on network 'ring.net.xml'"):
         cal.check(2, (3,), {3: "other"})
+    assert cal.timing == (8, 10.0, 1.0)
+    cal.check(2, (3,), timing=(8, 10.0, 1.0))
+    with pytest.raises(ConfigError, match=r"measured over 8 decision interval\(s\) of 10 s \(step 1 s\), the scenario "
+                                          r"runs 1 of 60 s \(step 1 s\); calibrate this scenario"):
+        cal.check(2, (3,), timing=(1, 60.0, 1.0))
 
 
 @pytest.mark.parametrize(
@@ -119,6 +125,8 @@ def test_a_table_file_round_trips_and_checks_lanes_drivers_and_network(tmp_path:
         (lambda p: p, "not found"),
         (lambda p: (p.write_text("a,b\n1,2\n"), p)[1], "lacks the column"),
         (lambda p: write_table(p, drop="network_digest"), "lacks the column(s) ['network_digest']"),
+        (lambda p: (write_table(p), p.write_text(p.read_text().replace(",8,10.0,1.0", ",8,60.0,1.0", 1)), p)[2],
+         "must hold one timing"),
         (lambda p: (write_table(p), p.write_text(p.read_text().replace(",7.0,", ",x,", 1)), p)[2], "finite speeds"),
         (lambda p: (write_table(p), p.write_text("\n".join(p.read_text().splitlines()[:-1]) + "\n"), p)[2], "one row per lane"),
         (lambda p: (write_table(p), p.write_text(p.read_text().replace("3,1,4,", "3,1,9,")), p)[2], "k in 0..drivers + 1"),
@@ -158,3 +166,60 @@ def test_the_abstract_model_runs_on_a_calibrated_table_with_both_engines(tmp_pat
     assert (frames[0]["optimum"] == 42.0).all()
     k = frames[0][["k_0", "k_1"]].to_numpy()
     np.testing.assert_array_equal(frames[0]["global_reward"], 2 * k[:, 0] * (10 - k[:, 0]) + k[:, 1] * (10 - k[:, 1]))
+
+
+def test_a_shipped_table_is_written_package_name_and_a_users_relative_to_the_results_folder(tmp_path: Path) -> None:
+    from quicr_traffic import scenario as scenario_io
+
+    ring = scenario_io.builtin("sumo_ring_scaling")
+    assert ring.roads.calibration == "package:ring9_calibration.csv"
+    assert ring.roads.calibration_path() == scenario_io.packaged_networks() / "ring9_calibration.csv"
+    assert 'calibration = "package:ring9_calibration.csv"' in scenario_io.to_toml(ring, relative_to=tmp_path)
+
+    (tmp_path / "tables").mkdir()
+    write_table(tmp_path / "tables" / "cal.csv")
+    text = ('model = "abstract"\n[roads]\nweight = [2, 1]\ncapacity = [1, 1]\nutility = "calibrated"\n'
+            'calibration = "tables/cal.csv"\n[drivers]\ncount = 3\n[episode]\nhorizon = 2\n')
+    s = scenario_io.loads(text, source=tmp_path / "s.toml")
+    assert s.roads.calibration == str((tmp_path / "tables" / "cal.csv").resolve())
+    results = tmp_path / "results"
+    results.mkdir()
+    config = scenario_io.to_toml(s, relative_to=results)
+    assert 'calibration = "../tables/cal.csv"' in config
+    # Read back from the results folder, it names the same file, and the digest is the same.
+    again = scenario_io.loads(config, source=results / "config.toml")
+    assert again.roads.calibration_path() == s.roads.calibration_path()
+    assert again.digest() == s.digest()
+
+
+def test_a_sumo_scenario_refuses_a_table_measured_in_another_timing(tmp_path: Path) -> None:
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.errors import ScenarioError
+
+    # The multi-step ring's table (8 intervals of 10 s) for the single-step timing (one of 60 s).
+    (path,) = [p for p in scenario_io.builtin_paths() if p.stem == "sumo_ring_single"]
+    text = path.read_text().replace("ring9_single_calibration.csv", "ring9_n50_calibration.csv")
+    with pytest.raises(ScenarioError, match=r"measured over 8 decision interval\(s\) of 10 s \(step 1 s\), the "
+                                            r"scenario runs 1 of 60 s"):
+        scenario_io.loads(text, source=path)
+
+
+def test_the_shipped_50_driver_table_holds_the_scaling_tables_50_driver_rows() -> None:
+    # Both are quicr-traffic calibrate runs (sumo_ring, sumo_ring_scaling) with the same seeds and
+    # timing; a driver count's episodes depend only on the run seed and that count.
+    from quicr_traffic import scenario as scenario_io
+
+    folder = scenario_io.packaged_networks()
+    n50, every = load_calibration(folder / "ring9_n50_calibration.csv"), load_calibration(folder / "ring9_calibration.csv")
+    assert n50.drivers == (50,) and 50 in every.drivers
+    np.testing.assert_array_equal(n50.speed_table(50), every.speed_table(50))
+    assert n50.digests[50] == every.digests[50] and n50.timing == (8, 10.0, 1.0)
+
+
+def test_a_table_without_timing_columns_is_read_and_not_checked_for_timing(tmp_path: Path) -> None:
+    path = write_table(tmp_path / "cal.csv")
+    pd.read_csv(path).drop(columns=["horizon", "decision_interval", "step_length"]).to_csv(path, index=False)
+    cal = load_calibration(path)
+    assert cal.timing is None
+    cal.check(2, (3,), {3: "abc"}, timing=(1, 60.0, 1.0))
+    np.testing.assert_allclose(cal.speed_table(3), [[10, 9, 8, 7, 6]] * 2)

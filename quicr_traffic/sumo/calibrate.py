@@ -17,7 +17,8 @@ samples at low loads. :func:`quicr_traffic.calibration.fit_speed` fits the
 non-increasing ``v̂_j(k)``. The outputs in ``--out``:
 
 * ``calibration.csv``: the table ``[roads] calibration`` points to (provenance
-  columns: SUMO version, network and its digest, seeds);
+  columns: SUMO version, network and its digest, seeds, and the timing measured in:
+  a scenario with other decision intervals needs its own calibration);
 * ``samples.csv``: every measured sample;
 * ``fit.csv``: per (drivers, lane) the R² of ``v̂`` (speed and flow), the free-flow
   and jam speeds, and Underwood's exponential fit ``v_f exp(-k / k_c)`` for comparison;
@@ -37,7 +38,7 @@ import pandas as pd
 
 from quicr_traffic.calibration import TABLE_COLUMNS, fit_speed, underwood_fit
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.sumo.ring import SumoRing, is_ring
+from quicr_traffic.sumo.ring import RingInfo, SumoRing, is_ring
 
 #: Loads measured on every integer up to this many drivers; a grid of about
 #: ``GRID_POINTS`` beyond (the fit interpolates between them).
@@ -93,51 +94,93 @@ def design(drivers: int, lanes: int, seeds: int, run_seed: int) -> list[tuple[in
     return episodes
 
 
-def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] | None = None) -> CalibrationResult:
+def measure_ring(s, n: int, seeds: int, progress: Callable[[int], None] | None = None) -> tuple[list[dict], str, RingInfo]:
+    """Drive the calibration episodes of the ``n``-driver ring of ``s``.
+
+    Returns:
+        ``(samples, SUMO version, ring geometry)``: one sample row per loaded lane of each episode.
+    """
+    lanes = len(s.roads.weight)
+    horizon = s.episode.horizon
+    config = s.sumo_config(n)
+    if not is_ring(config.network):
+        raise ConfigError(f"calibrate: {str(config.network)!r} is not a ring network (edges 'ab' and 'ba')")
+    # No lane changes are requested, so the scenario's lane-change settings do not matter.
+    config = replace(config, gui=False)
+    plan = design(n, lanes, seeds, s.learning.seed)
+    rows = []
+    with SumoRing(config, roads=lanes, drivers=n, seed=int(plan[0][2])) as ring:
+        version = ring.sumo_version
+        info = ring.ring
+        for j, k, seed, alloc in plan:
+            ring.reset(alloc, episode_seed=seed)
+            for t in range(horizon):
+                ring.step(alloc, measure=t == horizon - 1)
+            counts = np.bincount(alloc, minlength=lanes)
+            for lane in np.flatnonzero(counts):
+                rows.append({
+                    "drivers": n, "target_lane": j, "target_k": k, "seed": seed, "lane": int(lane),
+                    "k": int(counts[lane]), "density_per_km": counts[lane] / info.lap * 1000.0,
+                    "speed": ring.last_flow[lane] / counts[lane], "flow": ring.last_flow[lane],
+                })
+            if progress is not None:
+                progress(1)
+    return rows, version, info
+
+
+def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] | None = None,
+              workers: int = 1) -> CalibrationResult:
     """Calibrate the ring of scenario ``s`` for each of its driver counts and write ``out``.
 
     Args:
         s: a SUMO ring scenario (its ``[roads]`` utility is not read).
         out: folder for the outputs; created.
         seeds: SUMO seeds per (lane, load), >= 1.
-        progress: called with 1 after each calibration episode.
+        progress: called with 1 after each calibration episode (with ``workers > 1``, with a
+            driver count's episodes when it is done).
+        workers: processes measuring driver counts in parallel (libsumo runs one simulation
+            per process), >= 1. Every episode reloads SUMO with its own seed, so the outputs
+            are the same for any number of workers.
 
     Raises:
-        ConfigError: not a SUMO scenario on a ring network, or ``seeds < 1``.
+        ConfigError: not a SUMO scenario on a ring network, or ``seeds`` or ``workers < 1``.
     """
     started = time.perf_counter()
     if s.sumo is None:
         raise ConfigError(f"calibrate: scenario {s.name!r} is not a SUMO scenario (model = \"sumo\")")
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"--seeds: expected an integer >= 1, got {seeds!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"--workers: expected an integer >= 1, got {workers!r}")
     lanes = len(s.roads.weight)
     horizon = s.episode.horizon
+    counts = sorted(s.drivers.count)
+    for n in counts:
+        if not is_ring(s.sumo_config(n).network):
+            raise ConfigError(f"calibrate: {str(s.network_path(n))!r} is not a ring network (edges 'ab' and 'ba')")
+    measured: dict[int, tuple[list[dict], str, RingInfo]] = {}
+    if workers == 1 or len(counts) == 1:
+        for n in counts:
+            measured[n] = measure_ring(s, n, seeds, progress)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from multiprocessing import get_context
+
+        with ProcessPoolExecutor(min(workers, len(counts)), mp_context=get_context("spawn")) as pool:
+            # The largest rings first, so that the smaller ones fill in behind them.
+            jobs = {pool.submit(measure_ring, s, n, seeds): n for n in sorted(counts, reverse=True)}
+            for job in as_completed(jobs):
+                measured[jobs[job]] = job.result()
+                if progress is not None:
+                    progress(lanes * len(load_grid(jobs[job])) * seeds)
     sample_rows, table_rows, fit_rows = [], [], []
     version = ""
-    for n in sorted(s.drivers.count):
+    for n in counts:
+        measured_rows, version, info = measured[n]
+        sample_rows += measured_rows
         config = s.sumo_config(n)
-        if not is_ring(config.network):
-            raise ConfigError(f"calibrate: {str(config.network)!r} is not a ring network (edges 'ab' and 'ba')")
-        # No lane changes are requested, so the scenario's lane-change settings do not matter.
-        config = replace(config, gui=False)
         plan = design(n, lanes, seeds, s.learning.seed)
-        with SumoRing(config, roads=lanes, drivers=n, seed=int(plan[0][2])) as ring:
-            version = ring.sumo_version
-            info = ring.ring
-            for j, k, seed, alloc in plan:
-                ring.reset(alloc, episode_seed=seed)
-                for t in range(horizon):
-                    ring.step(alloc, measure=t == horizon - 1)
-                counts = np.bincount(alloc, minlength=lanes)
-                for lane in np.flatnonzero(counts):
-                    sample_rows.append({
-                        "drivers": n, "target_lane": j, "target_k": k, "seed": seed, "lane": int(lane),
-                        "k": int(counts[lane]), "density_per_km": counts[lane] / info.lap * 1000.0,
-                        "speed": ring.last_flow[lane] / counts[lane], "flow": ring.last_flow[lane],
-                    })
-                if progress is not None:
-                    progress(1)
-        samples = pd.DataFrame([r for r in sample_rows if r["drivers"] == n])
+        samples = pd.DataFrame(measured_rows)
         seed_text = " ".join(str(x) for x in sorted({p[2] for p in plan}))
         for lane in range(lanes):
             rows = samples[samples["lane"] == lane]
@@ -154,7 +197,8 @@ def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] |
                     "drivers": n, "lane": lane, "k": k, "speed": fit.speed[k],
                     "speed_mean": fit.mean[k], "samples": int(fit.samples[k]), "r2": fit.r2,
                     "sumo_version": version, "network": config.network.name, "network_digest": info.digest,
-                    "seeds": seed_text,
+                    "seeds": seed_text, "horizon": horizon, "decision_interval": config.decision_interval,
+                    "step_length": config.step_length,
                 })
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

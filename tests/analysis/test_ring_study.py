@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from analysis.ring_study import END, START, insert, random_allocations
 
@@ -26,3 +27,42 @@ def test_insert_puts_the_section_after_section_4_then_replaces_it(tmp_path: Path
     text = report.read_text()
     assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index("## 5.")
     assert text.endswith("## 5. Tragedy\n\nsad\n")
+
+
+def test_paired_table_compares_quicr_with_each_rival_seed_by_seed_on_the_final_tenth() -> None:
+    import pandas as pd
+
+    from analysis.ring_study import paired_table, per_seed_final
+
+    rows = []
+    # 10 episodes: the final 10 % is episode 9 alone; earlier episodes must not count.
+    final = {("quicr", 0): 0.9, ("quicr", 1): 0.8, ("q", 0): 0.8, ("q", 1): 0.6}
+    for (algorithm, seed), value in final.items():
+        for episode in range(10):
+            measured = value if episode == 9 else 0.0
+            rows.append({"model": "sumo", "algorithm": algorithm, "drivers": 50, "seed": seed, "episode": episode,
+                         "performance": measured / 2, "measured_utility": 100.0 * measured,
+                         "measured_optimum": 100.0, "mean_speed": 10.0 + episode})
+    episodes = pd.DataFrame(rows)
+    finals = per_seed_final(episodes)
+    assert finals.loc[("quicr", 1), "measured"] == pytest.approx(0.8)
+    assert finals.loc[("q", 0), "mean_speed"] == 19.0
+    table = paired_table({50: (episodes, None, None)})
+    measured = table[table["score"] == "measured / measured*"].iloc[0]
+    assert (measured["QUICR vs"], measured["n (seeds)"]) == ("q", 2)
+    assert measured["QUICR − rival"] == pytest.approx(0.15)  # differences 0.1 and 0.2
+    # Exact sign-flip over the 4 flips of (0.1, 0.2): |mean| >= 0.15 for 2 of them.
+    assert measured["p (sign-flip)"] == pytest.approx(0.5)
+    model = table[table["score"] == "model G/G*"].iloc[0]
+    assert model["QUICR − rival"] == pytest.approx(0.075)
+
+
+def test_all_drivers_on_one_lane_jam_the_ring_but_not_the_highway() -> None:
+    # Real SUMO, one seed: lane 2's speed with every driver on it against its speed with the
+    # drivers spread over the nine lanes.
+    from analysis.ring_study import free_and_loaded, highway_scenario, scenario_for
+
+    ring = free_and_loaded(scenario_for(50, 1, 1), 50, [7])
+    highway = free_and_loaded(highway_scenario(1, 1), 50, [7])
+    assert ring["one lane"] < 0.5 * ring["spread"]
+    assert highway["one lane"] > 0.8 * highway["spread"]

@@ -120,3 +120,18 @@ def test_calibrate_refuses_an_abstract_scenario(tmp_path: Path) -> None:
     proc = cli("calibrate", "traffic_50", cwd=tmp_path, timeout=60)
     assert proc.returncode == 2
     assert "needs a SUMO ring scenario" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_parallel_workers_give_the_same_table_as_one_process(calibrated: Path, tmp_path: Path) -> None:
+    import pandas as pd
+
+    from quicr_traffic.sumo.calibrate import calibrate
+
+    s = scenario_io.loads(scenario_text(drivers="[40, 50]"), source=tmp_path / "two.toml")
+    result = calibrate(s, tmp_path / "cal", seeds=1, workers=2)
+    assert sorted(result.table["drivers"].unique()) == [40, 50]
+    serial = pd.read_csv(calibrated / "cal" / "calibration.csv")
+    parallel = pd.read_csv(tmp_path / "cal" / "calibration.csv")
+    pd.testing.assert_frame_equal(parallel[parallel["drivers"] == 40].reset_index(drop=True), serial)
+    assert (parallel[["horizon", "decision_interval", "step_length"]].drop_duplicates().values.tolist()
+            == [[3, 10.0, 1.0]])
