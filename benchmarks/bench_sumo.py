@@ -34,7 +34,10 @@ Usage, from the repository root (or anywhere once the package is installed)::
 starts, looping routes): ``raw`` / ``raw+lc`` as above on the ring, and
 ``learning``, the ring's whole learning loop (QUICR on the calibrated table,
 :class:`~quicr_traffic.sumo.ring.SumoRing`, the final interval's lane flows
-sampled after every simulation step).
+sampled after every simulation step, the episode's traffic measures read). The
+three alternate in one worker, and their order flips every repetition (raw
+first, then learning first), so a drift of the machine within a repetition
+does not favour one side; overheads are medians of per-repetition ratios.
 """
 
 from __future__ import annotations
@@ -278,10 +281,15 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     weight = np.asarray(problem.roads.weight)
     q = np.zeros((drivers, T, problem.states, problem.actions))
     (generator,) = trial_generators(seed0, [0])
+    def after() -> None:
+        # The per-episode reads of the training loop: traffic measures and SUMO's utility.
+        ring.episode_measures()
+        measured_utility(ring.last_flow, weight)
+
     with SumoRing(s.sumo_config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
         return _timed_learning(ring, problem, tables, q, generator, episodes, seed0,
                                move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes,
-                               after=lambda: measured_utility(ring.last_flow, weight))
+                               after=after)
 
 
 def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[dict[str, Any]]]:
@@ -291,11 +299,15 @@ def worker(kind: str, drivers: int, reps: int, episodes: int) -> dict[str, list[
     for rep in range(reps + 1):
         seed0 = 1000 * rep
         if kind == "ring":
-            results = {
-                "raw": run_ring_raw(drivers, episodes, seed0, lane_commands=False),
-                "raw+lc": run_ring_raw(drivers, episodes, seed0, lane_commands=True),
-                "learning": run_ring_learning(drivers, episodes, seed0),
+            jobs = {
+                "raw": lambda: run_ring_raw(drivers, episodes, seed0, lane_commands=False),
+                "raw+lc": lambda: run_ring_raw(drivers, episodes, seed0, lane_commands=True),
+                "learning": lambda: run_ring_learning(drivers, episodes, seed0),
             }
+            # The order flips every repetition (raw first, then learning first), so a drift of
+            # the machine's speed within a repetition does not always favour one side.
+            order = list(jobs) if rep % 2 else list(jobs)[::-1]
+            results = {name: jobs[name]() for name in order}
         elif kind == "libsumo":
             results = {
                 "raw": run_raw(drivers, episodes, seed0, lane_commands=False),
@@ -388,7 +400,7 @@ def ring_table(a: argparse.Namespace) -> int:
     """The ring's table: the learning loop against raw libsumo, paired per repetition."""
     print(f"ring9_n{{N}}, T={T} decisions x {DECISION_INTERVAL:g} s, step {STEP_LENGTH:g} s; "
           f"median of {a.reps} reps x {a.episodes} episodes; ms per decision step")
-    print(f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'learning':>8} {'ovh l/raw':>9} {'ovh l/lc':>9} "
+    print(f"{'drivers':>7} {'raw':>8} {'raw+lc':>8} {'learning':>8} {'ovh l/raw':>9} {'IQR l/raw':>15} {'ovh l/lc':>9} "
           f"{'reset raw':>9} {'reset l':>8}")
     everything: dict[str, Any] = {}
     for n in a.drivers:
@@ -396,13 +408,17 @@ def ring_table(a: argparse.Namespace) -> int:
         everything[str(n)] = res
         med = {k: float(np.median([r["step"] for r in v])) for k, v in res.items()}
         rst = {k: float(np.median([r["reset"] for r in v])) for k, v in res.items()}
-        ovh = {base: float(np.median([x["step"] / y["step"] - 1 for x, y in zip(res["learning"], res[base])]))
-               for base in ("raw", "raw+lc")}
+        ratios = {base: np.array([x["step"] / y["step"] - 1 for x, y in zip(res["learning"], res[base])])
+                  for base in ("raw", "raw+lc")}
+        ovh = {base: float(np.median(r)) for base, r in ratios.items()}
+        q1, q3 = np.percentile(ratios["raw"], [25, 75])
         print(f"{n:>7} {med['raw'] * 1e3:>8.3f} {med['raw+lc'] * 1e3:>8.3f} {med['learning'] * 1e3:>8.3f} "
-              f"{ovh['raw']:>9.1%} {ovh['raw+lc']:>9.1%} {rst['raw'] * 1e3:>9.1f} {rst['learning'] * 1e3:>8.1f}")
+              f"{ovh['raw']:>9.1%} {f'[{q1:.1%}, {q3:.1%}]':>15} {ovh['raw+lc']:>9.1%} {rst['raw'] * 1e3:>9.1f} "
+              f"{rst['learning'] * 1e3:>8.1f}")
     print("raw: plain libsumo on the ring (same routes, placements, steps); raw+lc: plus random changeLane;")
     print("learning: QUICR on the calibrated table with SumoRing, the final interval's flow measured.")
-    print("ovh: the learning loop's overhead per decision step; medians of per-repetition (paired) ratios.")
+    print("ovh: the learning loop's overhead per decision step; medians of per-repetition (paired) ratios;")
+    print("IQR: their interquartile range (the machine's noise).")
     if a.json:
         a.json.write_text(json.dumps(everything, indent=1))
     return 0
