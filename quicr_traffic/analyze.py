@@ -30,6 +30,7 @@ import pandas as pd
 
 from quicr_traffic import alignment, equilibrium
 from quicr_traffic.errors import ScenarioError
+from quicr_traffic.experiment import AXIS_TAGS, axis_columns, point_label
 from quicr_traffic.learners import ALGORITHM_SCHEMES
 from quicr_traffic.optimum import optimal_allocation
 from quicr_traffic.results import atomic_write_frame, read_results
@@ -94,38 +95,50 @@ def analyze(
         raise ScenarioError(f"{directory}: episodes.csv holds no runs")
     rng = np.random.default_rng(seed)
     occupancy_rows, equilibrium_rows, alignment_tables = [], [], []
-    for drivers in sorted(set(int(d) for d in episodes["drivers"])):
-        problem = s.problem(drivers)
-        capacity, weight = problem.roads.arrays()
-        optimum = optimal_allocation(drivers, capacity, weight)
-        occupancy_rows += _occupancy_rows(episodes[episodes["drivers"] == drivers], capacity, weight, optimum.occupancy)
-        learned = summary[summary["drivers"] == drivers].set_index("algorithm")["final_performance_mean"]
-        for scheme in SCHEMES:
-            spread = equilibrium.equilibria_from_random_starts(
-                drivers, capacity, weight, rng, starts=starts, scheme=scheme
-            )
-            distinct = {tuple(eq.occupancy) for eq in spread.equilibria}
-            learner = LEARNER_OF[scheme]
-            equilibrium_rows.append({
-                "drivers": drivers, "scheme": scheme, "learner": learner, "starts": starts,
-                "distinct_equilibria": len(distinct),
-                "worst_G_over_G_star": spread.worst / spread.optimum,
-                "best_G_over_G_star": spread.best / spread.optimum,
-                "price_of_anarchy": spread.price_of_anarchy,
-                "price_of_stability": spread.price_of_stability,
-                "worst_equilibrium": " ".join(str(x) for x in spread.worst_equilibrium.occupancy),
-                "learned_final_G_over_G_star": float(learned.get(learner, np.nan)),
-                "reachable_bound": not problem.all_reachable,
-            })
-        sample = alignment.random_policy_episodes(problem, alignment_episodes, rng)
-        alignment_tables.append(alignment.measure(problem, sample, rng).assign(drivers=drivers, policy="random"))
-        if learned_policies:
-            for algorithm in sorted(set(episodes["algorithm"]) & set(ALGORITHM_SCHEMES)):
-                played = alignment.sample_learned_episodes(
-                    problem, algorithm, episodes=learned_training_episodes or s.learning.episodes,
-                    samples=alignment_episodes, seeds=2, seed=s.learning.seed, config=s.learning_config(),
-                )
-                alignment_tables.append(alignment.measure(problem, played, rng).assign(drivers=drivers, policy=algorithm))
+    spreads: dict[tuple[int, str], equilibrium.EquilibriumSpread] = {}  # they depend on the road set alone
+    axes = axis_columns(episodes)
+    for point in s.points():
+        at = s.at(point)
+        values = tuple(value for _, value in point)
+        mine, learned_here = _rows_at(episodes, axes, values), _rows_at(summary, axes, values)
+        columns = dict(point)
+        for drivers in sorted(set(int(d) for d in mine["drivers"])):
+            problem = at.problem(drivers)
+            capacity, weight = problem.roads.arrays()
+            optimum = optimal_allocation(drivers, capacity, weight)
+            occupancy_rows += [{**row, **columns} for row in _occupancy_rows(
+                mine[mine["drivers"] == drivers], capacity, weight, optimum.occupancy)]
+            learned = learned_here[learned_here["drivers"] == drivers].set_index("algorithm")["final_performance_mean"]
+            for scheme in SCHEMES:
+                if (drivers, scheme) not in spreads:
+                    spreads[drivers, scheme] = equilibrium.equilibria_from_random_starts(
+                        drivers, capacity, weight, rng, starts=starts, scheme=scheme
+                    )
+                spread = spreads[drivers, scheme]
+                distinct = {tuple(eq.occupancy) for eq in spread.equilibria}
+                learner = LEARNER_OF[scheme]
+                equilibrium_rows.append({
+                    "drivers": drivers, **columns, "scheme": scheme, "learner": learner, "starts": starts,
+                    "distinct_equilibria": len(distinct),
+                    "worst_G_over_G_star": spread.worst / spread.optimum,
+                    "best_G_over_G_star": spread.best / spread.optimum,
+                    "price_of_anarchy": spread.price_of_anarchy,
+                    "price_of_stability": spread.price_of_stability,
+                    "worst_equilibrium": " ".join(str(x) for x in spread.worst_equilibrium.occupancy),
+                    "learned_final_G_over_G_star": float(learned.get(learner, np.nan)),
+                    "reachable_bound": not problem.all_reachable,
+                })
+            sample = alignment.random_policy_episodes(problem, alignment_episodes, rng)
+            alignment_tables.append(alignment.measure(problem, sample, rng).assign(drivers=drivers, **columns,
+                                                                                   policy="random"))
+            if learned_policies:
+                for algorithm in sorted(set(mine["algorithm"]) & set(ALGORITHM_SCHEMES)):
+                    played = alignment.sample_learned_episodes(
+                        problem, algorithm, episodes=learned_training_episodes or at.learning.episodes,
+                        samples=alignment_episodes, seeds=2, seed=at.learning.seed, config=at.learning_config(),
+                    )
+                    alignment_tables.append(alignment.measure(problem, played, rng).assign(
+                        drivers=drivers, **columns, policy=algorithm))
     result_dir = directory / "analysis"
     result_dir.mkdir(exist_ok=True)
     occupancy = pd.DataFrame(occupancy_rows)
@@ -138,10 +151,21 @@ def analyze(
     if plots:
         from quicr_traffic.plots import occupancy_against_capacity, save
 
-        for drivers in sorted(occupancy["drivers"].unique()):
-            figure = occupancy_against_capacity(occupancy[occupancy["drivers"] == drivers], title=f"{s.name}, {drivers} drivers")
-            files += save(figure, result_dir / f"occupancy-n{drivers}.png")
+        for values, rows in occupancy.groupby(["drivers", *axes], sort=True):
+            drivers, point = values[0], tuple(zip(axes, values[1:]))
+            label = f", {point_label(point)}" if point else ""
+            tags = "".join(f"-{AXIS_TAGS[axis]}{value!r}" for axis, value in point)
+            figure = occupancy_against_capacity(rows, title=f"{s.name}, {drivers} drivers{label}")
+            files += save(figure, result_dir / f"occupancy-n{drivers}{tags}.png")
     return Analysis(occupancy=occupancy, equilibria=equilibria, alignment=aligned, files=tuple(files))
+
+
+def _rows_at(frame: pd.DataFrame, keys: list[str], values: tuple) -> pd.DataFrame:
+    """The rows whose ``keys`` columns equal ``values`` (all of them for no keys)."""
+    mask = np.ones(len(frame), dtype=bool)
+    for key, value in zip(keys, values):
+        mask &= (frame[key] == value).to_numpy()
+    return frame[mask]
 
 
 def _occupancy_rows(episodes: pd.DataFrame, capacity, weight, optimum_occupancy) -> list[dict]:
@@ -166,8 +190,11 @@ def _occupancy_rows(episodes: pd.DataFrame, capacity, weight, optimum_occupancy)
 def report_text(analysis: Analysis) -> str:
     """A short plain-text summary for the terminal."""
     lines = []
-    for drivers, group in analysis.equilibria.groupby("drivers"):
-        lines.append(f"{drivers} drivers: equilibria of each reward game ({int(group['starts'].iloc[0])} random starts)")
+    axes = axis_columns(analysis.equilibria)
+    for values, group in analysis.equilibria.groupby(["drivers", *axes], sort=True):
+        drivers, point = values[0], tuple(zip(axes, values[1:]))
+        label = f" ({point_label(point)})" if point else ""
+        lines.append(f"{drivers} drivers{label}: equilibria of each reward game ({int(group['starts'].iloc[0])} random starts)")
         lines.append(f"  {'scheme':<11} {'learner':<11} {'distinct':>8} {'worst G/G*':>11} {'PoA':>7} {'learned G/G*':>13}")
         for _, row in group.iterrows():
             lines.append(
@@ -176,7 +203,7 @@ def report_text(analysis: Analysis) -> str:
             )
         if bool(group["reachable_bound"].iloc[0]):
             lines.append("  (horizon < m - 1: not every road is reachable, so these equilibria are a bound)")
-        aligned = analysis.alignment[analysis.alignment["drivers"] == drivers]
+        aligned = _rows_at(analysis.alignment, ["drivers", *axes], values)
         lines.append("  alignment / sensitivity per scheme and policy:")
         for _, row in aligned.iterrows():
             lines.append(f"    {row['policy']:<10} {row['scheme']:<11} alignment {row['alignment']:.3f}  "

@@ -44,6 +44,29 @@ def _int_list(text: str) -> tuple[int, ...]:
     return tuple(_positive_int(part) for part in parts)
 
 
+def _number_list(low: float, high: float, *, low_open: bool):
+    """An argparse type: numbers in [low, high] (or (low, high]) separated by commas, as ``_int_list``."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+
+    def parse(text: str) -> tuple[float, ...]:
+        parts = text.split(",")
+        if any(not part.strip() for part in parts):
+            raise argparse.ArgumentTypeError(
+                f"expected numbers in {interval} separated by commas, with no empty item; got {text!r}")
+        values = []
+        for part in parts:
+            try:
+                value = float(part)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"expected numbers in {interval}, got {part.strip()!r}") from None
+            if not (low < value <= high if low_open else low <= value <= high):
+                raise argparse.ArgumentTypeError(f"expected numbers in {interval}, got {part.strip()!r}")
+            values.append(value)
+        return tuple(values)
+
+    return parse
+
+
 def _episode_list(text: str) -> tuple[int, ...]:
     episodes = []
     for part in text.split(","):
@@ -78,6 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=_non_negative_int, help="override [learning].seed, the run seed every trial derives from")
     run.add_argument("--drivers", type=_int_list, help="override [drivers].count, e.g. 50 or 40,100,200")
     run.add_argument("--algorithms", type=_name_list, help="override [learning].algorithms, e.g. q,quicr")
+    run.add_argument("--epsilon", type=_number_list(0.0, 1.0, low_open=False),
+                     help="override [learning].epsilon, e.g. 0.05 or 0.01,0.05,0.2 (several values: a sweep axis)")
+    run.add_argument("--alpha", type=_number_list(0.0, 1.0, low_open=True),
+                     help="override [learning].alpha, e.g. 0.5 or 0.1,0.5 (several values: a sweep axis)")
+    run.add_argument("--horizon", type=_int_list,
+                     help="override [episode].horizon, e.g. 8 or 4,8,16 (several values: a sweep axis; "
+                          "the runs are the product of every swept axis)")
     run.add_argument("--workers", type=_positive_int, help="local worker processes (default: the machine's cores)")
     run.add_argument("--scheduler", help="run on Dask: tcp://HOST:PORT of a scheduler, or 'local'")
     run.add_argument("--force", action="store_true", help="replace results of a different scenario in --out")
@@ -164,6 +194,9 @@ def _calibrate(args: argparse.Namespace) -> int:
     s = scenario_io.with_overrides(_load_scenario(args.scenario, calibration=False), drivers=args.drivers)
     if s.sumo is None:
         raise ScenarioError(f"{args.scenario}: calibrate needs a SUMO ring scenario (model = \"sumo\")")
+    if s.axes():
+        raise ScenarioError(f"{args.scenario}: calibrate measures one setting; this scenario sweeps "
+                            f"{', '.join(s.axes())} (give each key one value)")
     out = args.out if args.out is not None else Path("calibration") / s.name
     with Progress(total=episodes_needed(s, args.seeds), runs=1, label=f"calibrate {s.name}") as bar:
         result = calibrate(s, out, seeds=args.seeds, progress=bar.advance)
@@ -186,7 +219,7 @@ def _run(args: argparse.Namespace) -> int:
     s = scenario_io.with_overrides(
         _load_scenario(args.scenario),
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
-        seed=args.seed,
+        seed=args.seed, epsilon=args.epsilon, alpha=args.alpha, horizon=args.horizon,
     )
     out = args.out if args.out is not None else Path("results") / s.name
     if args.save_q and s.model != "abstract":
@@ -229,16 +262,21 @@ def _runs(count: int) -> str:
 def _summary_text(summary) -> str:
     if summary.empty:
         return "no finished runs"
+    from quicr_traffic.experiment import axis_columns
+
     greedy = "greedy_final_mean" in summary.columns
     measured = "final_measured_mean" in summary and summary["final_measured_mean"].notna().any()
+    axes = axis_columns(summary)
     lines = ["final performance (mean ± σ over seeds, last 10 % of episodes"
              + ("; greedy: epsilon = 0 at the last evaluation" if greedy else "") + "):",
-             f"{'model':<9} {'algorithm':<11} {'drivers':>7} {'seeds':>5}  {'final':>15}  {'peak':>6}"
+             f"{'model':<9} {'algorithm':<11} {'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
+             + f"{'seeds':>5}  {'final':>15}  {'peak':>6}"
              + (f"  {'greedy':>15}" if greedy else "")
              + ("  measured/measured optimum" if measured else "")]
     for _, row in summary.iterrows():
         line = (
-            f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} {int(row['seeds']):>5}  "
+            f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} "
+            + "".join(f"{row[axis]:>8g} " for axis in axes) + f"{int(row['seeds']):>5}  "
             f"{row['final_performance_mean']:>7.3f} ± {row['final_performance_std']:<5.3f}  {row['peak_performance']:>6.3f}"
             + (f"  {row['greedy_final_mean']:>7.3f} ± {row['greedy_final_std']:<5.3f}" if greedy else "")
         )

@@ -1,7 +1,10 @@
 """Runs and tasks: what one unit of a study computes, as a tidy table.
 
-A **run** is one (scenario, model, algorithm, drivers, seed); it is the unit
-of a result file and of resuming. A **task** is what one worker executes:
+A **run** is one (scenario, model, algorithm, drivers, sweep point, seed); it is
+the unit of a result file and of resuming. A sweep point is one value of each
+swept axis (``[learning] epsilon``, ``alpha``, ``[episode] horizon`` given as
+lists); a scenario that sweeps none has the one point ``()``, and its runs, file
+names and tables are those of an unswept study. A **task** is what one worker executes:
 
 * abstract model: one (algorithm, drivers) and a block of seeds, trained in one
   call. A trial's random stream depends only on (run seed, trial index), so any
@@ -38,6 +41,10 @@ SUMO_COLUMNS: Final = (
     "requested_shifts", "completed_shifts", "mean_speed", "time_loss", "collisions", "teleports",
     "arrived", "missing",
 )
+#: Sweep axes, in the order their columns follow ``drivers`` in the tables of a swept study.
+AXES: Final = tuple(scenario_io.SWEEP_AXES)
+#: Short names of the axes in run file names (``quicr-n50-eps0.1-alpha0.5-s3``).
+AXIS_TAGS: Final = {"epsilon": "eps", "alpha": "alpha", "horizon": "T"}
 #: Columns SUMO runs on the ring add: SUMO's measured utility of the final interval,
 #: the model's G of the final counts, and the DP optimum placed on the ring and measured.
 RING_COLUMNS: Final = ("measured_utility", "model_utility", "measured_optimum")
@@ -50,11 +57,25 @@ class RunId:
     algorithm: str
     drivers: int
     seed: int
+    point: scenario_io.Point = ()
+    """The run's sweep point, ``()`` in a study that sweeps nothing."""
 
     @property
     def stem(self) -> str:
-        """File name stem of the run's result files."""
-        return f"{self.algorithm}-n{self.drivers}-s{self.seed}"
+        """File name stem of the run's result files; the swept axes' values come before the seed."""
+        axes = "".join(f"-{AXIS_TAGS[axis]}{value!r}" for axis, value in self.point)
+        return f"{self.algorithm}-n{self.drivers}{axes}-s{self.seed}"
+
+
+def axis_columns(frame: pd.DataFrame) -> list[str]:
+    """The sweep-axis columns a result table has (none for an unswept study), in ``AXES`` order."""
+    return [axis for axis in AXES if axis in frame.columns]
+
+
+def point_label(point: scenario_io.Point) -> str:
+    """``ε = 0.05, α = 0.5, T = 8`` for titles and messages (``""`` for no point)."""
+    names = {"epsilon": "ε", "alpha": "α", "horizon": "T"}
+    return ", ".join(f"{names[axis]} = {value:g}" for axis, value in point)
 
 
 @dataclass(frozen=True)
@@ -71,17 +92,20 @@ class Task:
     """It needs a process of its own while it runs (libsumo: one simulation per process)."""
     save_q: bool = False
     """Return each run's final Q-tables (abstract model), to be saved as a policy file."""
+    point: scenario_io.Point = ()
+    """The sweep point of every run of the task."""
 
     @property
     def runs(self) -> tuple[RunId, ...]:
         """The runs this task produces."""
-        return tuple(RunId(self.algorithm, self.drivers, s) for s in self.seeds)
+        return tuple(RunId(self.algorithm, self.drivers, s, self.point) for s in self.seeds)
 
     @property
     def label(self) -> str:
         """Short human-readable description, for messages."""
         seeds = f"{self.seeds[0]}" if len(self.seeds) == 1 else f"{self.seeds[0]}..{self.seeds[-1]}"
-        return f"{self.algorithm} n={self.drivers} seed {seeds}"
+        point = f" ({point_label(self.point)})" if self.point else ""
+        return f"{self.algorithm} n={self.drivers}{point} seed {seeds}"
 
 
 @dataclass(frozen=True)
@@ -121,19 +145,30 @@ def plan_tasks(
     """
     text = scenario_io.to_toml(s)
     tasks: list[Task] = []
-    combos = [(a, n) for n in sorted(s.drivers.count, reverse=True) for a in s.learning.algorithms]
-    for algorithm, drivers in combos:
+    combos = [(a, n, p) for n in sorted(s.drivers.count, reverse=True) for p in s.points() for a in s.learning.algorithms]
+    for algorithm, drivers, point in combos:
         seeds = [
             seed for seed in range(s.learning.seeds)
-            if pending is None or RunId(algorithm, drivers, seed) in pending
+            if pending is None or RunId(algorithm, drivers, seed, point) in pending
         ]
         if not seeds:
             continue
         block = _seed_block(s, len(seeds), len(combos), workers)
         for start in range(0, len(seeds), block):
             tasks.append(Task(text, algorithm, drivers, tuple(seeds[start : start + block]), snapshots=snapshots,
-                              exclusive=s.model == "sumo", save_q=save_q))
+                              exclusive=s.model == "sumo", save_q=save_q, point=point))
     return tasks
+
+
+def planned_runs(s: scenario_io.Scenario) -> set[RunId]:
+    """Every run of a scenario: algorithms x driver counts x sweep points x seeds."""
+    return {
+        RunId(a, n, seed, point)
+        for a in s.learning.algorithms
+        for n in s.drivers.count
+        for point in s.points()
+        for seed in range(s.learning.seeds)
+    }
 
 
 def _seed_block(s: scenario_io.Scenario, seeds: int, combos: int, workers: int) -> int:
@@ -183,11 +218,14 @@ def estimate_memory(s: scenario_io.Scenario, *, workers: int) -> MemoryEstimate:
     from quicr_traffic.learners import DRAW_CHUNK
     from quicr_traffic.optimum import _BLOCK_CELLS
 
-    runs = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
-    combos = len(s.learning.algorithms) * len(s.drivers.count)
+    points = [s.at(p) for p in s.points()]
+    combos = len(s.learning.algorithms) * len(s.drivers.count) * len(points)
+    runs = combos * s.learning.seeds
     block = _seed_block(s, s.learning.seeds, combos, workers)
     if s.model == "gridworld":
         return _estimate_grid_memory(s, runs=runs, combos=combos, block=block, workers=workers)
+    # The longest horizon of a sweep makes the largest Q-tables.
+    s = max(points, key=lambda p: p.episode.horizon)
     m = len(s.roads.capacity)
     columns = len(EPISODE_COLUMNS) + m + (len(SUMO_COLUMNS) if s.model == "sumo" else 0)
     episodes = s.learning.episodes
@@ -228,7 +266,8 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         task: the task.
         progress: called with numbers of trial-episodes as they finish.
     """
-    s = scenario_io.loads(task.scenario_toml)
+    study = scenario_io.loads(task.scenario_toml)
+    s = study.at(task.point)  # the point's values and run seed; the records name the whole study
     started = time.perf_counter()
     snapshots, q = {}, {}
     if s.model == "sumo":
@@ -236,7 +275,7 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         from quicr_traffic.sumo.training import run_sumo  # libsumo only where it is used
 
         (seed,) = task.seeds
-        run = RunId(task.algorithm, task.drivers, seed)
+        (run,) = task.runs
         recorder = SnapshotRecorder(task.snapshots) if task.snapshots else None
         table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress, snapshots=recorder)
         tables = {run: table}
@@ -251,9 +290,11 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
     provenance = {
         "package_version": __version__,
         "sumo_version": sumo_version,
-        "scenario_digest": s.run_digest(),
-        "study_digest": s.study_digest(),
+        "scenario_digest": study.run_digest(),
+        "study_digest": study.study_digest(),
     }
+    if task.point:
+        tables = {run: with_point(table, task.point) for run, table in tables.items()}
     csv = {run: table.to_csv(index=False) for run, table in tables.items()}
     return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started,
                       snapshots=snapshots, q=q)
@@ -287,10 +328,18 @@ def _run_abstract(s: scenario_io.Scenario, task: Task, progress) -> tuple[dict[R
         )
         if result.evaluation is not None:
             table = with_evaluation(table, result.evaluation, row)
-        tables[RunId(task.algorithm, task.drivers, seed)] = table
-    q = {RunId(task.algorithm, task.drivers, seed): result.q[row] for row, seed in enumerate(task.seeds)} \
-        if task.save_q else {}
+        tables[task.runs[row]] = table
+    q = {run: result.q[row] for row, run in enumerate(task.runs)} if task.save_q else {}
     return tables, q
+
+
+def with_point(table: pd.DataFrame, point: scenario_io.Point) -> pd.DataFrame:
+    """A run's table with one column per swept axis (its value on every row), right after ``drivers``."""
+    table = table.copy()
+    at = table.columns.get_loc("drivers") + 1
+    for offset, (axis, value) in enumerate(point):
+        table.insert(at + offset, axis, value)
+    return table
 
 
 def with_evaluation(table: pd.DataFrame, evaluation, row: int) -> pd.DataFrame:
@@ -335,13 +384,13 @@ def _run_gridworld(s: scenario_io.Scenario, task: Task, progress) -> dict[RunId,
     problem = s.grid_problem(task.drivers)
     tables = {}
     # One trial at a time: a time-indexed Q-table of 400 agents on 63 x 63 is 3.2 GB.
-    for seed in task.seeds:
+    for run, seed in zip(task.runs, task.seeds):
         result = train_grid(
             problem, task.algorithm, s.learning.episodes, seed=s.learning.seed, trials=[seed],
             config=s.learning_config(), engine=s.learning.engine, observe_time=s.grid.observe_time,
             progress=progress,
         )
-        tables[RunId(task.algorithm, task.drivers, seed)] = episode_table(
+        tables[run] = episode_table(
             model="gridworld", algorithm=task.algorithm, drivers=task.drivers, seed=seed,
             global_reward=result.global_reward[0], optimum=result.optimum[0],
             occupancy=np.empty((s.learning.episodes, 0), dtype=np.int64),
@@ -388,7 +437,7 @@ def episode_table(
 
 
 def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.DataFrame:
-    """Final performance per (model, algorithm, drivers): mean and σ over seeds.
+    """Final performance per (model, algorithm, drivers, swept axes): mean and σ over seeds.
 
     A seed's final performance is its mean over the last ``final_fraction`` of
     episodes; on the SUMO ring, ``final_measured_*`` is the same for SUMO's measured
@@ -400,7 +449,10 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
     rows = []
     evaluations = evaluation_rows(episodes)
     episodes = training_rows(episodes)
-    for (model, algorithm, drivers), group in episodes.groupby(["model", "algorithm", "drivers"], sort=True):
+    axes = axis_columns(episodes)
+    keys = ["model", "algorithm", "drivers", *axes]
+    for values, group in episodes.groupby(keys, sort=True):
+        model, algorithm, drivers = values[:3]
         n_episodes = int(group["episode"].max()) + 1
         cutoff = n_episodes - max(1, int(round(final_fraction * n_episodes)))
         per_seed = group[group["episode"] >= cutoff].groupby("seed")["performance"].mean()
@@ -415,6 +467,7 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
             "model": model,
             "algorithm": algorithm,
             "drivers": drivers,
+            **dict(zip(axes, values[3:])),
             "seeds": int(per_seed.size),
             "episodes": n_episodes,
             "final_performance_mean": float(per_seed.mean()),
@@ -426,8 +479,7 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
             "final_measured_std": float(measured.std(ddof=1)) if measured.size > 1 else (0.0 if measured.size else math.nan),
         })
         if not evaluations.empty:
-            mine = evaluations[(evaluations["model"] == model) & (evaluations["algorithm"] == algorithm)
-                               & (evaluations["drivers"] == drivers)]
+            mine = evaluations[(evaluations[keys] == pd.Series(dict(zip(keys, values)))).all(axis=1)]
             last = mine[mine["episode"] == mine["episode"].max()].groupby("seed")["performance"].mean()
             rows[-1].update({
                 "greedy_after": int(mine["episode"].max()),

@@ -27,8 +27,28 @@ def _pyplot():
     return plt
 
 
+def _axes_of(frame: pd.DataFrame) -> list[str]:
+    from quicr_traffic.experiment import axis_columns
+
+    return axis_columns(frame)
+
+
+def _rows_at(frame: pd.DataFrame, keys: list[str], values: tuple) -> pd.DataFrame:
+    """The rows whose ``keys`` columns equal ``values``."""
+    mask = np.ones(len(frame), dtype=bool)
+    for key, value in zip(keys, values):
+        mask &= (frame[key] == value).to_numpy()
+    return frame[mask]
+
+
+def _point_text(axes: list[str], values: tuple) -> str:
+    from quicr_traffic.experiment import point_label
+
+    return point_label(tuple(zip(axes, values)))
+
+
 def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.DataFrame:
-    """Per (model, algorithm, drivers, episode): mean and σ over seeds of the smoothed performance.
+    """Per (model, algorithm, drivers, swept axes, episode): mean and σ over seeds of the smoothed performance.
 
     Each seed's curve is first smoothed with a centred running mean of
     ``window`` episodes (default: 1 % of the episodes, at least 1).
@@ -36,46 +56,55 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
     from quicr_traffic.experiment import training_rows
 
     episodes = training_rows(episodes)
+    keys = ["model", "algorithm", "drivers", *_axes_of(episodes)]
     n_episodes = int(episodes["episode"].max()) + 1
     window = window or max(1, n_episodes // 100)
-    frame = episodes.sort_values(["model", "algorithm", "drivers", "seed", "episode"])
+    frame = episodes.sort_values([*keys, "seed", "episode"])
     smooth = (
-        frame.groupby(["model", "algorithm", "drivers", "seed"])["performance"]
+        frame.groupby([*keys, "seed"])["performance"]
         .transform(lambda s: s.rolling(window, center=True, min_periods=1).mean())
     )
     frame = frame.assign(smooth=smooth.to_numpy())
-    stats = frame.groupby(["model", "algorithm", "drivers", "episode"])["smooth"].agg(["mean", "std"]).reset_index()
+    stats = frame.groupby([*keys, "episode"])["smooth"].agg(["mean", "std"]).reset_index()
     return stats.fillna({"std": 0.0})
 
 
 def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window: int | None = None,
                     ylabel: str = "performance  G / G*"):
-    """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers).
+    """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers, sweep point).
 
-    Greedy evaluation rows, where there are any, are drawn as markers: the mean over
+    In a swept study the panels of one row differ in the last swept axis. Greedy
+    evaluation rows, where there are any, are drawn as markers: the mean over
     seeds and greedy episodes at each evaluation point.
     """
     from quicr_traffic.experiment import evaluation_rows
 
     plt = _pyplot()
     stats = smoothed_curves(episodes, window=window)
-    greedy = evaluation_rows(episodes).groupby(["model", "algorithm", "drivers", "episode"])["performance"].mean()
-    panels = sorted(stats.groupby(["model", "drivers"]).groups)
-    cols = min(3, len(panels))
+    axes_names = _axes_of(stats)
+    keys = ["model", "drivers", *axes_names]
+    greedy = evaluation_rows(episodes).groupby(["model", "algorithm", "drivers", *axes_names, "episode"])[
+        "performance"].mean()
+    panels = sorted(stats.groupby(keys).groups)
+    last = stats[axes_names[-1]].nunique() if axes_names else 0
+    cols = last if 1 < last <= 4 else min(3, len(panels))
     rows = int(np.ceil(len(panels) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.8 * rows), squeeze=False, sharey=True)
-    for ax, (model, drivers) in zip(axes.flat, panels):
-        panel = stats[(stats["model"] == model) & (stats["drivers"] == drivers)]
+    for ax, values in zip(axes.flat, panels):
+        model, drivers = values[:2]
+        panel = _rows_at(stats, keys, values)
         for algorithm, curve in panel.groupby("algorithm"):
             color = COLORS.get(algorithm)
             ax.plot(curve["episode"], curve["mean"], color=color, label=LABELS.get(algorithm, algorithm), lw=1.6)
             ax.fill_between(curve["episode"], curve["mean"] - curve["std"], curve["mean"] + curve["std"],
                             color=color, alpha=0.18, lw=0)
-            if (model, algorithm, drivers) in greedy.index.droplevel("episode"):
-                points = greedy.loc[(model, algorithm, drivers)]
+            index = (model, algorithm, drivers, *values[2:])
+            if index in greedy.index.droplevel("episode"):
+                points = greedy.loc[index]
                 ax.plot(points.index, points.to_numpy(), "o", color=color, ms=4, mec="black", mew=0.5,
                         label=f"{LABELS.get(algorithm, algorithm)}, greedy (ε = 0)")
-        ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}")
+        point = f"\n{_point_text(axes_names, values[2:])}" if axes_names else ""
+        ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}{point}")
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
@@ -90,9 +119,36 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
 
 
 def scaling(summary: pd.DataFrame, *, title: str | None = None):
-    """Final performance vs number of drivers, mean ± σ over seeds, per algorithm."""
+    """Final performance vs number of drivers, mean ± σ over seeds, per algorithm.
+
+    A swept study gets one panel per sweep point (same y scale), titled by its values.
+    """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    axes_names = _axes_of(summary)
+    if not axes_names:
+        fig, ax = plt.subplots(figsize=(6.0, 4.2))
+        _scaling_panel(ax, summary)
+        if title:
+            ax.set_title(title)
+        fig.tight_layout()
+        return fig
+    points = sorted(values for values, _ in summary.groupby(axes_names))  # tuples, even for one axis
+    last = summary[axes_names[-1]].nunique()
+    cols = last if 1 < last <= 4 else min(3, len(points))
+    rows = int(np.ceil(len(points) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.9 * rows), squeeze=False, sharey=True)
+    for ax, values in zip(axes.flat, points):
+        _scaling_panel(ax, _rows_at(summary, axes_names, values))
+        ax.set_title(_point_text(axes_names, values), fontsize=10)
+    for ax in list(axes.flat)[len(points):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _scaling_panel(ax, summary: pd.DataFrame) -> None:
     for (model, algorithm), rows in summary.groupby(["model", "algorithm"]):
         rows = rows.sort_values("drivers")
         alone = model in ("abstract", "gridworld")  # the grid world is never drawn beside a traffic model
@@ -104,8 +160,50 @@ def scaling(summary: pd.DataFrame, *, title: str | None = None):
     ax.set_ylabel("final performance  G / G*")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
+
+
+#: Axis labels of the sweep figure.
+AXIS_LABELS: Final = {"epsilon": "exploration  ε", "alpha": "learning rate  α", "horizon": "horizon  T (steps)"}
+
+
+def sweep(summary: pd.DataFrame, *, title: str | None = None):
+    """Final performance against each swept axis, mean ± σ over seeds, one line per algorithm.
+
+    One row of panels per swept axis, its values on x; the panels of a row differ in
+    (model, drivers) and the values of the other swept axes, named in their titles.
+
+    Raises:
+        ValueError: the summary has no sweep-axis column.
+    """
+    axes_names = _axes_of(summary)
+    if not axes_names:
+        raise ValueError("sweep: the summary has no swept axis (epsilon, alpha or horizon column)")
+    plt = _pyplot()
+    layout = []
+    for axis in axes_names:
+        others = ["model", "drivers", *(a for a in axes_names if a != axis)]
+        layout.append((axis, others, sorted(summary.groupby(others).groups)))
+    cols = max(len(groups) for _, _, groups in layout)
+    fig, grid = plt.subplots(len(layout), cols, figsize=(4.8 * cols, 3.6 * len(layout)), squeeze=False, sharey=True)
+    for row, (axis, others, groups) in enumerate(layout):
+        for ax, values in zip(grid[row], groups):
+            panel = _rows_at(summary, others, values)
+            for algorithm, rows in panel.groupby("algorithm"):
+                rows = rows.sort_values(axis)
+                ax.errorbar(rows[axis], rows["final_performance_mean"], yerr=rows["final_performance_std"],
+                            color=COLORS.get(algorithm), marker="o", capsize=3, label=LABELS.get(algorithm, algorithm))
+            model, drivers = values[:2]
+            fixed = _point_text(others[2:], values[2:])
+            ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}"
+                         + (f", {fixed}" if fixed else ""), fontsize=10)
+            ax.set_xlabel(AXIS_LABELS[axis])
+            ax.grid(alpha=0.3)
+        for ax in grid[row][len(groups):]:
+            ax.set_visible(False)
+        grid[row][0].set_ylabel("final performance  G / G*")
+    grid[0][0].legend(fontsize=9)
     if title:
-        ax.set_title(title)
+        fig.suptitle(title)
     fig.tight_layout()
     return fig
 
@@ -126,7 +224,8 @@ def save(fig, path: Path, *, svg: bool = False) -> list[Path]:
 def standard_figures(
     episodes: pd.DataFrame, summary: pd.DataFrame, out: Path, *, title: str | None = None, svg: bool = False
 ) -> list[Path]:
-    """The figures a results directory gets: learning curves, and scaling for a sweep over drivers."""
+    """The figures a results directory gets: learning curves, scaling for a sweep over drivers, and
+    ``sweep`` (final performance against each axis) for a sweep over epsilon, alpha or horizon."""
     written = save(learning_curves(episodes, title=title), Path(out) / "learning_curves.png", svg=svg)
     measured = measured_performance(episodes)
     if measured is not None:
@@ -134,6 +233,8 @@ def standard_figures(
                         Path(out) / "measured_curves.png", svg=svg)
     if summary["drivers"].nunique() > 1:
         written += save(scaling(summary, title=title), Path(out) / "scaling.png", svg=svg)
+    if _axes_of(summary):
+        written += save(sweep(summary, title=title), Path(out) / "sweep.png", svg=svg)
     return written
 
 

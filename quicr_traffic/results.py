@@ -6,12 +6,14 @@ Layout of ``DIR``::
     .quicr-traffic.lock    held (flock) by the one run writing here
     config.toml            the fully resolved scenario (+ package version, as a comment)
     runs/<run>.csv         one finished run's episode table     } fsync'ed temp files,
+                           (<run> = ALG-nDRIVERS-sSEED; a swept study adds its axes'
+                           values before the seed: quicr-n50-eps0.1-alpha0.5-T8-s3)
     runs/<run>.toml        its provenance and its CSV's record  } then renamed
     runs/<run>.snapshots.csv  SUMO --snapshots: agents at each decision of chosen episodes
     runs/<run>.q.npz       --save-q: the run's final Q-tables as a policy file (quicr_traffic.policy)
     snapshots/<run>-e<E>.png  their pictures
     episodes.csv           every run's episodes, assembled from runs/ (+ .parquet with pyarrow)
-    summary.csv            final performance per (model, algorithm, drivers)
+    summary.csv            final performance per (model, algorithm, drivers, swept axes)
     failures.csv           runs that failed twice, with config and traceback (only if any)
 
 A run counts as finished when its provenance names the scenario's digest and its
@@ -41,7 +43,7 @@ import pandas as pd
 from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
-from quicr_traffic.experiment import RunId, Task, TaskResult, summarize
+from quicr_traffic.experiment import AXES, AXIS_TAGS, RunId, Task, TaskResult, planned_runs, summarize
 
 MARKER = ".quicr-traffic"
 LOCK = ".quicr-traffic.lock"
@@ -52,11 +54,17 @@ SUMMARY = "summary.csv"
 FAILURES = "failures.csv"
 #: Every top-level file this tool writes; --force deletes these and nothing else.
 #: The standard figures a study draws (plots.standard_figures), PNG and SVG.
-FIGURES = tuple(f"{name}.{ext}" for name in ("learning_curves", "scaling", "measured_curves") for ext in ("png", "svg"))
+FIGURES = tuple(f"{name}.{ext}" for name in ("learning_curves", "scaling", "measured_curves", "sweep")
+                for ext in ("png", "svg"))
 OWN_FILES = (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet", *FIGURES)
-_RUN_FILE = re.compile(r"^(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)-s(?P<seed>[0-9]+)\.(csv|toml|snapshots\.csv|q\.npz)$")
+#: A run stem (``RunId.stem``): algorithm, drivers, the swept axes' values (a float's repr), seed.
+_AXIS_VALUE = {"epsilon": r"[0-9.]+(?:e-?[0-9]+)?", "alpha": r"[0-9.]+(?:e-?[0-9]+)?", "horizon": r"[0-9]+"}
+_STEM = (r"(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)"
+         + "".join(f"(?:-{AXIS_TAGS[axis]}(?P<{axis}>{_AXIS_VALUE[axis]}))?" for axis in AXES)
+         + r"-s(?P<seed>[0-9]+)")
+_RUN_FILE = re.compile(rf"^{_STEM}\.(csv|toml|snapshots\.csv|q\.npz)$")
 #: Snapshot pictures (``snapshots/``), written by plots.snapshot_figures.
-_SNAPSHOT_FILE = re.compile(r"^[a-z_]+-n[0-9]+-s[0-9]+-e[0-9]+\.(png|svg)$")
+_SNAPSHOT_FILE = re.compile(rf"^{_STEM}-e[0-9]+\.(png|svg)$")
 #: Temporary files of atomic_write_text: ``.<name>.<random>.tmp``.
 _TEMP_FILE = re.compile(r"^\..+\.[A-Za-z0-9_]+\.tmp$")
 
@@ -351,7 +359,7 @@ class ResultStore:
             name = _RUN_FILE.match(meta.name)
             if name is None:
                 continue
-            run = RunId(name["algorithm"], int(name["drivers"]), int(name["seed"]))
+            run = run_of(name)
             try:
                 info = tomllib.loads(meta.read_text(encoding="utf-8"))
             except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError) as exc:
@@ -386,13 +394,7 @@ class ResultStore:
 
     def planned(self) -> set[RunId]:
         """Every run of the scenario."""
-        s = self.scenario
-        return {
-            RunId(a, n, seed)
-            for a in s.learning.algorithms
-            for n in s.drivers.count
-            for seed in range(s.learning.seeds)
-        }
+        return planned_runs(self.scenario)
 
     def save(self, result: TaskResult) -> None:
         """Write each run of a finished task: table first, provenance last (it marks completion)."""
@@ -410,8 +412,10 @@ class ResultStore:
                 "run": run.stem,
                 "algorithm": run.algorithm,
                 "drivers": run.drivers,
+                **dict(run.point),
                 "seed": run.seed,
                 "run_seed": self.scenario.learning.seed,
+                **({"point_seed": self.scenario.at(run.point).learning.seed} if run.point else {}),
                 "rows": len(result.tables[run]),
                 "sha256": sha,
                 "fingerprint": fp.key,
@@ -432,9 +436,10 @@ class ResultStore:
         """Write ``runs/<run>.q.npz`` through an fsync'ed temporary file and a rename, like every run file."""
         from quicr_traffic.policy import Policy, write_policy
 
-        policy = Policy(q=q, algorithm=run.algorithm, problem=self.scenario.problem(run.drivers), meta={
-            "scenario": self.scenario.name, "run_seed": self.scenario.learning.seed, "trial": run.seed,
-            "episodes": self.scenario.learning.episodes,
+        point = self.scenario.at(run.point)
+        policy = Policy(q=q, algorithm=run.algorithm, problem=point.problem(run.drivers), meta={
+            "scenario": self.scenario.name, "run_seed": point.learning.seed, "trial": run.seed,
+            "episodes": self.scenario.learning.episodes, **dict(run.point),
         })
         final = self.out / RUNS / f"{run.stem}.q.npz"
         fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp")
@@ -465,6 +470,7 @@ class ResultStore:
                     "run": run.stem,
                     "algorithm": run.algorithm,
                     "drivers": run.drivers,
+                    **dict(run.point),
                     "seed": run.seed,
                     "attempts": attempts,
                     "error": trace.strip().splitlines()[-1] if trace.strip() else "",
@@ -485,10 +491,10 @@ class ResultStore:
         Both tables are built in memory first and only then replace the old files, so a
         failure leaves the previous tables as they were.
         """
-        # The run files are concatenated as text, in (algorithm, drivers, seed) order, each
+        # The run files are concatenated as text, in (algorithm, drivers, point, seed) order, each
         # already in episode order: no float is parsed and formatted again just to copy it.
         # Only this scenario's runs: a folder extended and then cut back keeps the others on disk.
-        runs = sorted(self.finished() & self.planned(), key=lambda r: (r.algorithm, r.drivers, r.seed))
+        runs = sorted(self.finished() & self.planned(), key=lambda r: (r.algorithm, r.drivers, r.point, r.seed))
         header = None
         parts = []
         for run in runs:
@@ -521,11 +527,18 @@ def _check_record(info: dict, run: RunId, episodes: int) -> str | None:
         value = info.get(key)
         if not isinstance(value, kind) or isinstance(value, bool):
             return f"{run.stem}.toml: {key} = {value!r} is not valid"
-    if (info["algorithm"], info["drivers"], info["seed"]) != (run.algorithm, run.drivers, run.seed):
-        return f"{run.stem}.toml: names another run ({info['algorithm']}-n{info['drivers']}-s{info['seed']})"
+    named = RunId(info["algorithm"], info["drivers"], info["seed"], tuple((axis, info.get(axis)) for axis, _ in run.point))
+    if named != run:
+        return f"{run.stem}.toml: names another run ({named.stem})"
     if info["rows"] != episodes:
         return f"{run.stem}.toml: records {info['rows']} rows, the scenario makes {episodes} per run"
     return None
+
+
+def run_of(name: re.Match) -> RunId:
+    """The run a file name (a match of the run-file pattern) names."""
+    point = tuple((axis, (int if axis == "horizon" else float)(name[axis])) for axis in AXES if name[axis] is not None)
+    return RunId(name["algorithm"], int(name["drivers"]), int(name["seed"]), point)
 
 
 def expected_rows(s: scenario_io.Scenario) -> int:

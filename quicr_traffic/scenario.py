@@ -11,6 +11,7 @@ it as ``config.toml`` so that a run can be reproduced bit for bit).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import os
 import tomllib
@@ -35,6 +36,24 @@ DRIVERS_PLACEHOLDER: Final = "{drivers}"
 DEFAULT_SCENARIO: Final = "traffic_50"
 #: ``[sumo].network = "package:NAME"`` names a network shipped with quicr-traffic.
 PACKAGED: Final = "package:"
+#: Keys that may hold a list of values, each a sweep axis (besides ``[drivers].count``):
+#: axis name (also its column in the result tables) -> (section, field, item type).
+SWEEP_AXES: Final[dict[str, tuple[str, str, type]]] = {
+    "epsilon": ("learning", "epsilon", float),
+    "alpha": ("learning", "alpha", float),
+    "horizon": ("episode", "horizon", int),
+}
+#: One point of a sweep: ``((axis, value), ...)`` for the swept axes, in ``SWEEP_AXES`` order;
+#: ``()`` for a scenario that sweeps none.
+Point = tuple[tuple[str, "float | int"], ...]
+
+
+def _one_or_many(values: Any) -> Any:
+    """A list of one value is that value (so that ``epsilon = [0.05]`` is ``epsilon = 0.05``,
+    with the same digest); a longer list becomes a tuple (a sweep axis)."""
+    if isinstance(values, (list, tuple)):
+        return values[0] if len(values) == 1 else tuple(values)
+    return values
 
 
 # --------------------------------------------------------------------------- sections
@@ -90,8 +109,12 @@ class EpisodeSection:
 
     kind: str = "multi-step"
     """``multi-step`` (seed Sec. 5) or ``single-step`` (Sec. 6)."""
-    horizon: int = 8
-    """Decision steps per episode, >= 1; must be 1 for ``single-step``."""
+    horizon: int | tuple[int, ...] = 8
+    """Decision steps per episode, >= 1; must be 1 for ``single-step``. A list of distinct
+    values is a sweep axis (``Scenario.points``)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "horizon", _one_or_many(self.horizon))
 
 
 @dataclass(frozen=True)
@@ -102,10 +125,10 @@ class LearningSection:
     """Learners to compare: ``q``, ``local``, ``quicr``, ``dl``, ``per_driver``."""
     episodes: int = 2000
     """Episodes per run, >= 1."""
-    epsilon: float = 0.05
-    """Exploration probability, in [0, 1]."""
-    alpha: float = 0.5
-    """Learning rate, in (0, 1]."""
+    epsilon: float | tuple[float, ...] = 0.05
+    """Exploration probability, in [0, 1]; a list of distinct values is a sweep axis."""
+    alpha: float | tuple[float, ...] = 0.5
+    """Learning rate, in (0, 1]; a list of distinct values is a sweep axis."""
     seeds: int = 30
     """Independent trials per (algorithm, drivers), >= 1; trial ``i`` is seed ``i``."""
     seed: int = 0
@@ -124,6 +147,10 @@ class LearningSection:
     """TOML key ``lambda``: trace decay of ``q_lambda`` and ``td_lambda``, in [0, 1]."""
     first_visit: bool = False
     """``monte_carlo`` only: first-visit rather than every-visit (the same on the road model)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "epsilon", _one_or_many(self.epsilon))
+        object.__setattr__(self, "alpha", _one_or_many(self.alpha))
 
 
 @dataclass(frozen=True)
@@ -196,8 +223,53 @@ class Scenario:
     def __post_init__(self) -> None:
         _validate(self)
 
+    def axes(self) -> dict[str, tuple[float | int, ...]]:
+        """The swept axes (``SWEEP_AXES`` keys holding several values) and their values, in order."""
+        swept = {}
+        for axis, (section, attribute, _) in SWEEP_AXES.items():
+            value = getattr(getattr(self, section), attribute)
+            if isinstance(value, tuple):
+                swept[axis] = value
+        return swept
+
+    def points(self) -> list[Point]:
+        """Every point of the sweep: the Cartesian product of the swept axes (``[()]`` if none)."""
+        axes = self.axes()
+        return [tuple(zip(axes, values)) for values in itertools.product(*axes.values())]
+
+    def at(self, point: Point) -> Scenario:
+        """The scalar scenario of one sweep point: its axis values, and its own run seed.
+
+        The run seed is :func:`point_seed` of this scenario's seed and the point, so every
+        point has random streams independent of the other points' (and of the same values
+        run unswept), and the returned scenario, run on its own, reproduces the point's
+        runs bit for bit. ``at(())`` is the scenario itself.
+
+        Raises:
+            ConfigError: ``point`` does not name exactly this scenario's swept axes, or a
+                value that is not on its axis.
+        """
+        axes = self.axes()
+        if tuple(axis for axis, _ in point) != tuple(axes):
+            raise ConfigError(f"point: expected values of the swept axes ({', '.join(axes) or 'none'}), got {point!r}")
+        if not point:
+            return self
+        sections = {"learning": self.learning, "episode": self.episode}
+        for axis, value in point:
+            if value not in axes[axis]:
+                raise ConfigError(f"point: {axis} = {value!r} is not one of the scenario's values {list(axes[axis])}")
+            section, attribute, _ = SWEEP_AXES[axis]
+            sections[section] = replace(sections[section], **{attribute: value})
+        sections["learning"] = replace(sections["learning"], seed=point_seed(self.learning.seed, point))
+        return replace(self, **sections)
+
+    def _scalar(self, axis: str, what: str) -> None:
+        if axis in self.axes():
+            raise ConfigError(f"{what}: this scenario sweeps {axis}; take one point first with Scenario.at(point)")
+
     def problem(self, drivers: int) -> RoadProblem:
-        """The abstract road problem for ``drivers`` drivers."""
+        """The abstract road problem for ``drivers`` drivers (of a scenario whose horizon is one value)."""
+        self._scalar("horizon", "problem")
         return RoadProblem(self.roads.road_set(drivers), drivers, self.episode.kind, self.episode.horizon)
 
     def grid_problem(self, agents: int) -> GridProblem:
@@ -209,7 +281,9 @@ class Scenario:
         return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma)
 
     def learning_config(self) -> LearningConfig:
-        """Epsilon, alpha and the learning rule as the learners take them."""
+        """Epsilon, alpha and the learning rule as the learners take them (of one sweep point)."""
+        self._scalar("epsilon", "learning_config")
+        self._scalar("alpha", "learning_config")
         ln = self.learning
         return LearningConfig(ln.epsilon, ln.alpha, rule=ln.rule, lam=ln.lambda_, first_visit=ln.first_visit)
 
@@ -285,6 +359,18 @@ class Scenario:
         same, as a run of E episodes is a prefix of a longer one) without ``--force``.
         """
         return replace(self, learning=replace(self.learning, seeds=1, episodes=1)).digest()
+
+
+def point_seed(seed: int, point: Point) -> int:
+    """The run seed of one sweep point: a 63-bit hash of the study's run seed and the point's values.
+
+    It depends on the values, not on their place in the lists, so adding a value to an axis
+    leaves every other point's streams as they were. Within a point, trial ``i`` of every
+    algorithm derives from ``(point seed, i)`` as in an unswept study (common random numbers
+    across algorithms).
+    """
+    text = f"{int(seed)}|" + "|".join(f"{axis}={value!r}" for axis, value in point)
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1
 
 
 # --------------------------------------------------------------------------- loading
@@ -482,6 +568,13 @@ def _toml_key(attribute: str) -> str:
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
     """Check ``value`` against the type of the field's default."""
+    sweep = {f"[{section}].{attribute}": item for section, attribute, item in SWEEP_AXES.values()}
+    if key in sweep:
+        if not isinstance(value, list):
+            return _typed(key, value, sweep[key])
+        if not value:
+            raise ScenarioError(f"{key}: expected {_type_name(sweep[key])} or a non-empty list of them, got []")
+        return _one_or_many([_typed(key, v, sweep[key]) for v in value])
     if key == "[drivers].count":
         items = value if isinstance(value, list) else [value]
         if not items:
@@ -555,10 +648,11 @@ def _validate(s: Scenario) -> None:
     e = s.episode
     if e.kind not in EPISODE_KINDS:
         fail("[episode].kind", e.kind, f"one of {', '.join(EPISODE_KINDS)}")
-    if e.horizon < 1:
-        fail("[episode].horizon", e.horizon, "an integer >= 1")
-    if e.kind == "single-step" and e.horizon != 1:
-        fail("[episode].horizon", e.horizon, "1 for a single-step episode")
+    for horizon in _values(e.horizon):
+        if horizon < 1:
+            fail("[episode].horizon", horizon, "an integer >= 1")
+        if e.kind == "single-step" and horizon != 1:
+            fail("[episode].horizon", horizon, "1 for a single-step episode")
     ln = s.learning
     if not ln.algorithms:
         fail("[learning].algorithms", [], "at least one algorithm")
@@ -569,10 +663,16 @@ def _validate(s: Scenario) -> None:
         fail("[learning].algorithms", list(ln.algorithms), "distinct algorithms")
     if ln.episodes < 1:
         fail("[learning].episodes", ln.episodes, "an integer >= 1")
-    if not 0.0 <= ln.epsilon <= 1.0:
-        fail("[learning].epsilon", ln.epsilon, "a number in [0, 1]")
-    if not 0.0 < ln.alpha <= 1.0:
-        fail("[learning].alpha", ln.alpha, "a number in (0, 1]")
+    for epsilon in _values(ln.epsilon):
+        if not 0.0 <= epsilon <= 1.0:
+            fail("[learning].epsilon", epsilon, "a number in [0, 1]")
+    for alpha in _values(ln.alpha):
+        if not 0.0 < alpha <= 1.0:
+            fail("[learning].alpha", alpha, "a number in (0, 1]")
+    for axis, values in s.axes().items():
+        section, attribute, _ = SWEEP_AXES[axis]
+        if len(set(values)) != len(values):
+            fail(f"[{section}].{attribute}", list(values), "distinct values")
     if ln.seeds < 1:
         fail("[learning].seeds", ln.seeds, "an integer >= 1")
     if ln.seed < 0:
@@ -632,13 +732,19 @@ def _validate(s: Scenario) -> None:
             if not network.is_file():
                 raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
             try:
-                check_setup(s.sumo_config(n), roads=len(r.capacity), drivers=n, horizon=s.episode.horizon)
+                for horizon in _values(s.episode.horizon):
+                    check_setup(s.sumo_config(n), roads=len(r.capacity), drivers=n, horizon=horizon)
             except ConfigError as exc:
                 message = str(exc)
                 key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
                 raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
     if r.utility == "calibrated":
         _check_calibration(s)
+
+
+def _values(value: Any) -> tuple:
+    """The values of a key that may be a sweep axis: one, or the tuple of them."""
+    return value if isinstance(value, tuple) else (value,)
 
 
 def _check_calibration(s: Scenario) -> None:
@@ -681,8 +787,11 @@ def with_overrides(
     algorithms: tuple[str, ...] | None = None,
     gui: bool | None = None,
     seed: int | None = None,
+    epsilon: tuple[float, ...] | None = None,
+    alpha: tuple[float, ...] | None = None,
+    horizon: tuple[int, ...] | None = None,
 ) -> Scenario:
-    """The scenario with CLI overrides applied (validated again)."""
+    """The scenario with CLI overrides applied (validated again); several values make a sweep axis."""
     if gui is not None and s.sumo is None:
         raise ScenarioError('command-line override: --gui needs a SUMO scenario (model = "sumo")')
     learning = s.learning
@@ -694,10 +803,18 @@ def with_overrides(
         learning = replace(learning, algorithms=tuple(algorithms))
     if seed is not None:
         learning = replace(learning, seed=seed)
+    if epsilon is not None:
+        learning = replace(learning, epsilon=tuple(float(v) for v in epsilon))
+    if alpha is not None:
+        learning = replace(learning, alpha=tuple(float(v) for v in alpha))
+    episode = s.episode if horizon is None else replace(s.episode, horizon=tuple(int(v) for v in horizon))
+    if horizon is not None and s.model == "gridworld":
+        raise ScenarioError("command-line override: --horizon: the grid world's horizon is [grid].horizon (scaled "
+                            "with the agents), not a sweep axis")
     driver_section = s.drivers if drivers is None else DriversSection(tuple(drivers))
     sumo = s.sumo if gui is None else replace(s.sumo, gui=gui)
     try:
-        return replace(s, learning=learning, drivers=driver_section, sumo=sumo)
+        return replace(s, learning=learning, drivers=driver_section, episode=episode, sumo=sumo)
     except ScenarioError as exc:
         raise ScenarioError(f"command-line override: {exc}") from None
 

@@ -32,7 +32,7 @@ class StudyResult:
     Attributes:
         out: the results directory.
         episodes: the assembled episode table (every finished run).
-        summary: final performance per (model, algorithm, drivers).
+        summary: final performance per (model, algorithm, drivers, swept axes).
         skipped: runs found finished and not recomputed.
         computed: runs computed now.
         failed: runs that failed twice (listed in ``failures.csv``).
@@ -98,7 +98,7 @@ def run_study(
             if notice is not None:
                 notice(f"{run.stem}: {reason}; recomputing it")
         pending = store.pending()
-        total = len(s.learning.algorithms) * len(s.drivers.count) * s.learning.seeds
+        total = len(store.planned())
         finished = total - len(pending)
         if finished and notice is not None:  # before the progress bar, which would hide it
             notice(f"{finished} run{'s' if finished != 1 else ''} already finished in {out}, not recomputed")
