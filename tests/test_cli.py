@@ -724,3 +724,54 @@ def test_seed_overrides_the_run_seed(tmp_path):
     assert not np.array_equal(a["global_reward"], b["global_reward"])  # another run seed, other draws
     proc = cli("run", "--seed", "-1", "--out", "c", cwd=tmp_path)
     assert proc.returncode == 2 and "--seed" in proc.stderr.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [(["--epsilon", "0.05,,0.1"], ["--epsilon", "no empty item"]), (["--epsilon", "1.5"], ["--epsilon", "[0, 1]"]),
+     (["--epsilon", "x"], ["--epsilon", "'x'"]), (["--epsilon", "nan"], ["--epsilon", "'nan'"]),
+     (["--alpha", "0"], ["--alpha", "(0, 1]"]), (["--alpha", "0.5,"], ["--alpha", "no empty item"]),
+     (["--horizon", "0"], ["--horizon", ">= 1"]), (["--horizon", "4,,8"], ["--horizon", "no empty item"])],
+)
+def test_bad_sweep_flag_is_an_argparse_error_naming_it(args, needles, tmp_path):
+    proc = cli("run", *args, "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    for needle in needles:
+        assert needle in proc.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [(["--alpha", "0.5,0.5"], ["command-line override", "[learning].alpha", "distinct"]),
+     (["single_step", "--horizon", "1,2"], ["command-line override", "[episode].horizon", "single-step"])],
+)
+def test_bad_sweep_value_is_one_line_exit_2(args, needles, tmp_path):
+    assert_user_error(cli("run", *args, "--out", "out", cwd=tmp_path), *needles)
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_epsilon_by_alpha_sweep_runs_plots_and_analyzes(tmp_path):
+    proc = cli("run", "--out", "out", "--drivers", "10", "--epsilon", "0.05,0.2", "--alpha", "0.5,0.1",
+               "--seeds", "2", "--episodes", "20", "--algorithms", "q,quicr", "--workers", "1", cwd=tmp_path)
+    assert_ok(proc)
+    header = next(line for line in proc.stdout.splitlines() if line.startswith("model"))
+    assert header.split()[:5] == ["model", "algorithm", "drivers", "epsilon", "alpha"]
+    assert "16 runs computed" in proc.stdout
+    out = tmp_path / "out"
+    assert len(list((out / "runs").glob("*-eps*-alpha*-s*.csv"))) == 16
+    summary = pd.read_csv(out / "summary.csv")
+    assert len(summary) == 8 and {"epsilon", "alpha"} <= set(summary.columns)
+    assert (out / "sweep.png").read_bytes()[:8] == PNG_MAGIC
+    config = tomllib.loads((out / "config.toml").read_text())
+    assert config["learning"]["epsilon"] == [0.05, 0.2] and config["learning"]["alpha"] == [0.5, 0.1]
+    # Rerunning the resolved config finds every run finished.
+    again = cli("run", out / "config.toml", "--out", "out", "--workers", "1", cwd=tmp_path)
+    assert_ok(again)
+    assert "16 runs already finished" in again.stderr and "0 runs computed" in again.stdout
+    plotted = cli("plot", "out", cwd=tmp_path)
+    assert_ok(plotted)
+    assert plotted.stdout.split() == ["out/learning_curves.png", "out/sweep.png"]
+    analyzed = cli("analyze", "out", "--starts", "3", "--alignment-episodes", "5", cwd=tmp_path)
+    assert_ok(analyzed)
+    assert "10 drivers (ε = 0.2, α = 0.1)" in analyzed.stdout
