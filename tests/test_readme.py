@@ -23,7 +23,7 @@ def python_blocks(section: str) -> list[str]:
 def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     pytest.importorskip("pettingzoo", reason="the env example needs the [envs] extra")
     blocks = python_blocks("Using it from Python")
-    assert len(blocks) == 6
+    assert len(blocks) == 7
     namespace: dict = {"__name__": "readme"}
     output = io.StringIO()
     cwd = os.getcwd()
@@ -39,6 +39,11 @@ def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     final = float(re.search(r"QUICR, last 30 episodes: ([0-9.]+)", printed).group(1))
     assert 0.8 < final <= 1.0
     assert printed.count("alpha=") == 6 and "price of anarchy" in printed
+    # The study sweep: 2 algorithms x 2 epsilons x 2 alphas, one summary row each, and its figure.
+    header = next(line for line in printed.splitlines() if line.split()[:3] == ["algorithm", "epsilon", "alpha"])
+    rows = printed.splitlines()[printed.splitlines().index(header) + 1:][:8]
+    assert len({tuple(row.split()[:3]) for row in rows}) == 8
+    assert (tmp_path / "results" / "sweep" / "sweep.png").stat().st_size > 1000
     # G of k = (2, 3, 1) on c = (2, 4, 1), w = (1, 2, 5), by hand.
     e = 2.718281828459045
     assert f"G = {2 * e ** -1 + 2 * 3 * e ** -0.75 + 5 * e ** -1:.4f}" in printed
