@@ -1,6 +1,6 @@
 """The Tragedy-of-the-Commons analysis of any results folder (``quicr-traffic analyze DIR``).
 
-For each driver count of the folder's scenario it sets what the learners did
+For each driver count (and sweep point) of the folder's scenario it sets what the learners did
 beside what the theory says they may do:
 
 * **occupancy against capacity**: each learner's final occupancy ``k_j`` (mean

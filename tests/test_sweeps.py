@@ -349,3 +349,13 @@ def test_plot_and_analyze_work_on_a_swept_folder(sweep_study, tmp_path):
 def test_a_sumo_scenario_checks_each_horizon_of_its_sweep():
     s = sio.with_overrides(sio.builtin("sumo_highway"), horizon=(4, 8))
     assert s.axes() == {"horizon": (4, 8)} and s.at((("horizon", 4),)).sumo_config(s.drivers.count[0]).route
+
+
+def test_an_unswept_study_draws_the_figures_it_drew_before(tmp_path):
+    """No axis columns: the same panels and titles as before sweeps, and no sweep.png (the pixels
+    were compared once against the code before sweeps: byte-identical PNGs)."""
+    result = run_study(swept(drivers=(10, 12), seeds=1, episodes=5), tmp_path / "out", workers=1, progress=False)
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.png")) == ["learning_curves.png", "scaling.png"]
+    curves = plots.learning_curves(result.episodes)
+    assert [ax.get_title() for ax in curves.axes if ax.get_visible()] == ["abstract, 10 drivers", "abstract, 12 drivers"]
+    assert len(plots.scaling(result.summary).axes) == 1
