@@ -224,8 +224,9 @@ def _run(args: argparse.Namespace) -> int:
         seed=args.seed, epsilon=args.epsilon, alpha=args.alpha, horizon=args.horizon,
     )
     out = args.out if args.out is not None else Path("results") / s.name
-    if args.save_q and s.model != "abstract":
-        raise ScenarioError(f"--save-q: saves policies of the abstract model; this scenario's model is {s.model!r}")
+    if args.save_q and s.model == "gridworld":
+        raise ScenarioError("--save-q: saves policies of the road models (abstract and SUMO); "
+                            "this scenario's model is 'gridworld'")
     if args.snapshots:
         if s.sumo is None:
             raise ScenarioError('--snapshots: needs a SUMO scenario (model = "sumo")')

@@ -277,8 +277,15 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
         (seed,) = task.seeds
         (run,) = task.runs
         recorder = SnapshotRecorder(task.snapshots) if task.snapshots else None
-        table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress, snapshots=recorder)
+        learned = None
+        if task.save_q:  # run_sumo learns into the table it is given
+            problem = s.problem(task.drivers)
+            learned = np.zeros((task.drivers, problem.horizon, problem.states, problem.actions))
+        table, sumo_version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress, snapshots=recorder,
+                                       q=learned)
         tables = {run: table}
+        if learned is not None:
+            q = {run: learned}
         if recorder is not None:
             snapshots[run] = recorder.frame()
     elif s.model == "gridworld":

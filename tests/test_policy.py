@@ -91,4 +91,23 @@ def test_save_q_writes_a_policy_per_run_that_evaluates(tmp_path) -> None:
     assert policy.meta == {"scenario": "traffic-50", "run_seed": 0, "trial": 1, "episodes": 40}
     assert evaluate(policy, 3).shape == (3,)
     assert not list((tmp_path / "out" / "runs").glob(".*.tmp"))
-    assert_user_error(cli("run", "sumo_highway", "--save-q", "--out", "s", cwd=tmp_path), "--save-q")
+    assert_user_error(cli("run", "grid_edge_40", "--save-q", "--out", "g", cwd=tmp_path), "--save-q")
+
+
+def test_save_q_on_sumo_writes_the_runs_own_table_and_it_plays_on_sumo(tmp_path) -> None:
+    pytest.importorskip("libsumo")
+    from quicr_traffic.scenario import builtin, with_overrides
+    from quicr_traffic.sumo.training import run_sumo
+    from tests.test_cli import assert_ok, cli
+
+    proc = cli("run", "sumo_highway", "--drivers", "6", "--seeds", "1", "--episodes", "6", "--algorithms", "quicr",
+               "--workers", "1", "--no-plots", "--save-q", "--out", "out", cwd=tmp_path)
+    assert_ok(proc)
+    policy = load_policy(tmp_path / "out" / "runs" / "quicr-n6-s0.q.npz")
+    s = with_overrides(builtin("sumo_highway"), drivers=(6,), episodes=6, seeds=1)
+    again = np.zeros_like(policy.q)
+    run_sumo(s, "quicr", 6, 0, q=again)  # the same trial once more: SUMO is deterministic per seed
+    np.testing.assert_array_equal(policy.q, again)
+    assert np.count_nonzero(policy.q) > 0
+    played = evaluate(policy, 2, seed=3, scenario=s)
+    assert played.shape == (2,) and np.all((played > 0) & (played <= 1 + 1e-12))
