@@ -126,7 +126,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
         ax.set_visible(False)
     axes.flat[0].figure.legend(*axes.flat[0].get_legend_handles_labels(), loc="center left",
                                bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
-    fig.suptitle(title or ", ".join(f"{m}, {d} {'agents' if m == 'gridworld' else 'drivers'}" for m, d in panels[:1]))
+    fig.suptitle(title or ", ".join(f"{m}, {d} {'agents' if m == 'gridworld' else 'drivers'}" for m, d, *_ in panels[:1]))
     fig.tight_layout()
     return fig
 

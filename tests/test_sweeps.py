@@ -352,10 +352,10 @@ def test_a_sumo_scenario_checks_each_horizon_of_its_sweep():
 
 
 def test_an_unswept_study_draws_the_figures_it_drew_before(tmp_path):
-    """No axis columns: the same panels and titles as before sweeps, and no sweep.png (the pixels
-    were compared once against the code before sweeps: byte-identical PNGs)."""
+    """No axis columns: one panel per driver count, titled by it alone as before sweeps, and no
+    sweep.png (the pixels were compared once against the code before sweeps: byte-identical PNGs)."""
     result = run_study(swept(drivers=(10, 12), seeds=1, episodes=5), tmp_path / "out", workers=1, progress=False)
     assert sorted(p.name for p in (tmp_path / "out").glob("*.png")) == ["learning_curves.png", "scaling.png"]
     curves = plots.learning_curves(result.episodes)
-    assert [ax.get_title() for ax in curves.axes if ax.get_visible()] == ["abstract, 10 drivers", "abstract, 12 drivers"]
+    assert [ax.get_title() for ax in curves.axes if ax.get_visible()] == ["10 drivers", "12 drivers"]
     assert len(plots.scaling(result.summary).axes) == 1
