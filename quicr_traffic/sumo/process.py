@@ -48,9 +48,11 @@ def check_display(environ: dict[str, str] | None = None) -> None:
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    # PR_SET_PDEATHSIG = 1: the kernel sends SIGTERM to the child when its parent dies,
-    # even when the parent is killed with SIGKILL and runs no cleanup.
-    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
+    # PR_SET_PDEATHSIG = 1: the kernel signals the child when its parent dies, even when
+    # the parent is killed with SIGKILL and runs no cleanup. SIGKILL, not SIGTERM: a SUMO
+    # left mid-conversation by a dead client was seen spinning on, ignoring SIGTERM, and
+    # nobody is left to read what a graceful exit would write.
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
 
 
 class SumoProcess:

@@ -6,6 +6,8 @@ import os
 import random
 import signal
 import struct
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -100,3 +102,33 @@ def test_an_interrupt_while_connecting_leaves_no_sumo_behind(after: float) -> No
     while _sumo_processes_with(marker) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _sumo_processes_with(marker) == []
+
+
+def test_the_child_dies_with_a_killed_parent(tmp_path) -> None:
+    """SIGKILL leaves the parent no cleanup: the kernel's parent-death signal must end SUMO."""
+    script = (
+        "import os, signal\n"
+        "from quicr_traffic.scenario import packaged_networks\n"
+        "from quicr_traffic.sumo._deps import sumo_binary\n"
+        "from quicr_traffic.sumo.process import SumoProcess\n"
+        "p = SumoProcess([sumo_binary('sumo'), '-n', str(packaged_networks() / 'highway9.net.xml')], 'orphan')\n"
+        "print('child', p.pid, flush=True)\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    repo = Path(__file__).resolve().parents[2]
+    parent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "PYTHONPATH": str(repo)}, cwd=tmp_path)
+    assert parent.returncode == -signal.SIGKILL, parent.stderr
+    (child,) = [int(line.split()[1]) for line in parent.stdout.splitlines() if line.startswith("child ")]
+    deadline = time.monotonic() + 15
+    while _alive(child) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(child)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
