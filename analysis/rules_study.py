@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.markers import insert_between
+
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMES = ("q", "local", "quicr", "dl")
 RULE_ORDER = ("q", "sarsa", "q_lambda", "td_lambda", "monte_carlo")
@@ -439,17 +441,7 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
 
 def insert(report: Path, section: str) -> None:
     """Put ``section`` into ``report`` between the markers, or before "## 7." if they are absent."""
-    text = report.read_text(encoding="utf-8")
-    if START in text and END in text:
-        before, rest = text.split(START, 1)
-        after = rest.split(END, 1)[1].lstrip("\n")
-        text = before + section + "\n" + after
-    elif "\n## 7." in text:
-        head, tail = text.split("\n## 7.", 1)
-        text = head.rstrip("\n") + "\n\n" + section + "\n## 7." + tail
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    report.write_text(text, encoding="utf-8")
+    insert_between(report, section, START, END, before="## 7.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,25 @@
+"""Putting a study's section into REPORT.md between its own markers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def insert_between(report: Path, section: str, start: str, end: str, *, before: str) -> None:
+    """Replace the text from ``start`` to ``end`` in ``report`` by ``section`` (which carries the markers).
+
+    Where the markers are absent the section goes just before the heading ``before``
+    (e.g. ``"## 7."``), or at the end of the report if that heading is absent too.
+    """
+    text = report.read_text(encoding="utf-8")
+    heading = "\n" + before
+    if start in text and end in text:
+        head, rest = text.split(start, 1)
+        tail = rest.split(end, 1)[1].lstrip("\n")
+        text = head + section + "\n" + tail
+    elif heading in text:
+        head, tail = text.split(heading, 1)
+        text = head.rstrip("\n") + "\n\n" + section + heading + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + section
+    report.write_text(text, encoding="utf-8")
