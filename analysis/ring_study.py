@@ -66,7 +66,7 @@ class Budget:
 
 #: The issue's budget for the learning runs: at least this many seeds x episodes.
 ASKED = (10, 2000)
-FULL = Budget(runs={50: (8, 150)}, random_allocations={50: 40})
+FULL = Budget(runs={50: (10, 1000)}, random_allocations={50: 40})
 QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
                equilibrium_starts=4, highway=(1, 10))
 
