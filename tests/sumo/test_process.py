@@ -69,39 +69,55 @@ def test_the_child_is_sumo_itself_not_the_wheels_python_wrapper() -> None:
         process.close()
 
 
-def _sumo_processes_with(marker: str) -> list[int]:
+#: Run in a child interpreter: an interrupt that lands inside fork() can leave that process's
+#: logging lock held (an at-fork handler interrupted), which would hang later tests here.
+_INTERRUPTED_START = """
+import signal, sys, time
+from pathlib import Path
+from quicr_traffic.scenario import packaged_networks
+from quicr_traffic.sumo._deps import sumo_binary
+from quicr_traffic.sumo.process import SumoProcess
+
+after, marker = float(sys.argv[1]), sys.argv[2]
+
+def interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+def left():
     found = []
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
         try:
-            argv = cmdline.read_bytes().split(b"\0")
+            argv = cmdline.read_bytes().split(b"\\0")
         except OSError:
             continue
         if marker.encode() in argv and Path(argv[0].decode(errors="replace")).name == "sumo":
             found.append(int(cmdline.parent.name))
     return found
 
+signal.signal(signal.SIGALRM, interrupt)
+signal.setitimer(signal.ITIMER_REAL, after)
+try:
+    SumoProcess([sumo_binary("sumo"), "-n", str(packaged_networks() / "highway9.net.xml"), "--seed", marker],
+                "interrupted").close()
+except KeyboardInterrupt:
+    pass
+signal.setitimer(signal.ITIMER_REAL, 0)
+deadline = time.monotonic() + 15
+while left() and time.monotonic() < deadline:
+    time.sleep(0.1)
+# Checked before this process exits: its exit would end SUMO through the parent-death signal.
+print("left", *left(), flush=True)
+"""
+
 
 @pytest.mark.parametrize("after", [0.01, 0.2, 0.6])
-def test_an_interrupt_while_connecting_leaves_no_sumo_behind(after: float) -> None:
+def test_an_interrupt_while_connecting_leaves_no_sumo_behind(after: float, tmp_path) -> None:
     marker = str(random.randrange(10**8, 10**9))  # a seed no other SUMO on the machine uses
-    command = [sumo_binary("sumo"), "-n", str(packaged_networks() / "highway9.net.xml"), "--seed", marker]
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGALRM, interrupt)
-    signal.setitimer(signal.ITIMER_REAL, after)
-    try:
-        SumoProcess(command, f"interrupted-{marker}").close()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
-    deadline = time.monotonic() + 15
-    while _sumo_processes_with(marker) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert _sumo_processes_with(marker) == []
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-c", _INTERRUPTED_START, str(after), marker], capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(repo)}, cwd=tmp_path)
+    (line,) = [line for line in proc.stdout.splitlines() if line.startswith("left")]
+    assert line == "left", proc.stderr
 
 
 def test_the_child_dies_with_a_killed_parent(tmp_path) -> None:
