@@ -35,37 +35,42 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from quicr_traffic import rewards
+from quicr_traffic import rewards, streams
 
-# Compiled code calls the reward layer's own function, not a copy of it.
+# Compiled code calls the reward layer's and the stream's own functions, not copies of them.
 _driver_rewards = register_jitable(rewards.driver_rewards)
+register_jitable(inline="always")(streams.splitmix64)  # so that streams.uniform compiles as written
+_uniform = register_jitable(inline="always")(streams.uniform)
 
 #: Drivers rolled out together; small enough that their Q rows stay in L1.
 GROUP = 16
 
 
 def reward_layer_digest() -> int:
-    """A digest of the reward-layer source compiled into the kernels.
+    """A digest of the reward-layer and random-stream source compiled into the kernels.
 
     It is passed to every kernel as a literal argument, so it is part of each
     compiled signature: numba's on-disk cache then misses, instead of serving
-    a stale kernel, when ``rewards.driver_rewards`` changes. (numba keys its
-    cache on the kernel file alone and would not notice an edit there.)
+    a stale kernel, when ``rewards.driver_rewards`` or ``streams.uniform`` changes.
+    (numba keys its cache on the kernel file alone and would not notice an edit there.)
     """
-    source = inspect.getsource(rewards.driver_rewards).encode()
+    source = "".join(inspect.getsource(f) for f in (rewards.driver_rewards, streams.splitmix64, streams.uniform))
+    source = source.encode()
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
 
 
 @register_jitable(inline="always")
-def _choose(q, base, u, epsilon, n_actions):
+def _choice(q, base, u, epsilon, n_actions):
     # The rule of learners.select_actions: explore below epsilon, else the
     # floor(v * ties)-th tied greedy action with v = (u - eps) / (1 - eps).
+    # Returns (action, max_a q[base + a]): the road kernel keeps the maximum
+    # as the next update's TD(0) target (see train_trial).
     last = n_actions - 1
-    if u < epsilon:
-        return min(int(u / epsilon * n_actions), last)
     best = q[base]
     for a in range(1, n_actions):
         best = max(best, q[base + a])
+    if u < epsilon:
+        return min(int(u / epsilon * n_actions), last), best
     first = 0
     ties = 0
     for a in range(last, -1, -1):
@@ -73,14 +78,20 @@ def _choose(q, base, u, epsilon, n_actions):
         first = a if tied else first
         ties += tied
     if ties == 1:
-        return first
+        return first, best
     pick = min(int((u - epsilon) / (1.0 - epsilon) * ties), ties - 1)
     for a in range(n_actions):
         if q[base + a] == best:
             if pick == 0:
-                return a
+                return a, best
             pick -= 1
-    return last  # unreachable: pick < ties
+    return last, best  # unreachable: pick < ties
+
+
+@register_jitable(inline="always")
+def _choose(q, base, u, epsilon, n_actions):
+    # The action alone (the grid kernel's entry to the rule).
+    return _choice(q, base, u, epsilon, n_actions)[0]
 
 
 @register_jitable(inline="always")
@@ -99,56 +110,39 @@ Q, SARSA, Q_LAMBDA, TD_LAMBDA, MONTE_CARLO = 0, 1, 2, 3, 4
 
 
 @register_jitable(inline="always")
-def _update_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
-                  rule, lam, trace, n_actions):
+def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, lam, trace):
     # The updates of driver i's last episode under `rule`, in time order: the
-    # float operations of the matching numpy function in learners, one driver at a time.
+    # float operations of the matching numpy function in learners, one driver
+    # at a time. idx[i, t] is the flat index of (t, s_t, a_t); best[i, t] and
+    # taken[i, t] are max_a Q(s_t, a) and Q(s_t, a_t) as the rollout saw them,
+    # which are the values the reference reads here: only this driver's own
+    # updates touch its rows, and step t's update reads layer t + 1 before any
+    # update of the episode has written it.
     if rule == Q_LAMBDA or rule == TD_LAMBDA:
-        _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
-                     rule == Q_LAMBDA, lam, trace, n_actions)
+        _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule == Q_LAMBDA, lam, trace)
         return
     for t in range(horizon):
-        s = roads[i, t] if observes_road else 0
-        idx = ((agent_base + t) * states + s) * n_actions + actions[i, t]
         if t + 1 < horizon and rule != MONTE_CARLO:
-            s_next = roads[i, t + 1] if observes_road else 0
-            nxt = ((agent_base + t + 1) * states + s_next) * n_actions
-            if rule == SARSA:
-                target = flat[nxt + actions[i, t + 1]]
-            else:
-                target = flat[nxt]
-                for b in range(1, n_actions):
-                    target = max(target, flat[nxt + b])
+            target = taken[i, t + 1] if rule == SARSA else best[i, t + 1]
         else:
             # The return: the road model pays its one reward at the last step.
             target = reward
-        _td_step(flat, idx, target, alpha)
+        _td_step(flat, idx[i, t], target, alpha)
 
 
 @register_jitable(inline="always")
-def _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, observes_road, alpha,
-                 watkins, lam, trace, n_actions):
+def _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, watkins, lam, trace):
     # learners.lambda_update for driver i: backward view with traces trace[0..T-1].
     for t in range(horizon):
-        s = roads[i, t] if observes_road else 0
-        idx = ((agent_base + t) * states + s) * n_actions + actions[i, t]
         greedy = True
         if t + 1 < horizon:
-            s_next = roads[i, t + 1] if observes_road else 0
-            nxt = ((agent_base + t + 1) * states + s_next) * n_actions
-            best = flat[nxt]
-            for b in range(1, n_actions):
-                best = max(best, flat[nxt + b])
-            taken = flat[nxt + actions[i, t + 1]]
-            greedy = taken == best
-            delta = (best if watkins else taken) - flat[idx]
+            greedy = taken[i, t + 1] == best[i, t + 1]
+            delta = (best[i, t + 1] if watkins else taken[i, t + 1]) - flat[idx[i, t]]
         else:
-            delta = reward - flat[idx]
+            delta = reward - flat[idx[i, t]]
         trace[t] = 1.0
         for k in range(t + 1):
-            sk = roads[i, k] if observes_road else 0
-            kdx = ((agent_base + k) * states + sk) * n_actions + actions[i, k]
-            flat[kdx] += alpha * delta * trace[k]
+            flat[idx[i, k]] += alpha * delta * trace[k]
             trace[k] *= lam
         if watkins and not greedy:
             for k in range(t + 1):
@@ -156,28 +150,28 @@ def _trace_agent(flat, agent_base, states, horizon, roads, actions, i, reward, o
 
 
 @numba.njit(cache=True, nogil=True)
-def train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon, alpha, lam, code, utility,
-                share, roads, actions, pending_reward, has_pending, occupancy_out):
-    """Run a block of episodes of one trial.
+def train_trial(n_actions, rule, digest, q, key, first, count, next_road, observes_road, epsilon, alpha, lam,
+                code, utility, share, idx, best, taken, pending_reward, has_pending, occupancy_out):
+    """Run a block of episodes of one trial, drawing its uniforms from the trial's stream.
 
     Args:
         n_actions: actions per state, a compile-time literal (``q.shape[-1]``).
         rule: learning rule (``learners.RULES``), a compile-time literal.
         digest: :func:`reward_layer_digest`, a compile-time literal.
         q: ``(n, T, S, A)`` float64, C-contiguous, updated in place.
-        u: ``(E, n, T + 1)`` uniforms; ``[e, i, 0]`` places driver i's start
-            road, ``[e, i, t + 1]`` is its action draw at step t.
+        key: the trial's stream key (``streams.trial_key``), uint64.
+        first, count: the block is episodes ``first .. first + count - 1`` of the trial.
         next_road: ``(m, A)`` int64 transition table of the road model.
         observes_road: whether the state includes the road (else state 0).
         epsilon, alpha: exploration probability and learning rate.
         lam: trace decay of the trace rules.
         code: reward scheme, ``rewards.SCHEME_CODES``.
         utility, share: ``rewards.reward_tables(n, ...)``, shape ``(m, n + 2)``.
-        roads: ``(n, T + 1)`` int64; in: the pending episode's roads; out: the block's last.
-        actions: ``(n, T)`` int64; in/out like ``roads``.
-        pending_reward: ``(n,)`` final rewards of the episode in ``roads``/``actions``.
+        idx: ``(n, T)`` int64; in: the pending episode's flat indices of ``(t, s_t, a_t)``; out: the block's last.
+        best, taken: ``(n, T)`` float64, ``max_a Q(s_t, a)`` and ``Q(s_t, a_t)`` at those choices; in/out like ``idx``.
+        pending_reward: ``(n,)`` final rewards of the episode in ``idx``.
         has_pending: whether that episode's updates are still to be applied.
-        occupancy_out: out, ``(E, m)`` int64 final occupancy of each episode.
+        occupancy_out: out, ``(count, m)`` int64 final occupancy of each episode.
 
     Returns:
         ``True``: the block's last episode is pending (flush with :func:`update`).
@@ -187,51 +181,55 @@ def train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon
     numba.literally(digest)
     n, horizon, states, _ = q.shape
     m = next_road.shape[0]
+    width = horizon + 1
     flat = q.reshape(-1)
     road = np.empty(GROUP, dtype=np.int64)
+    final = np.empty(n, dtype=np.int64)
+    before = np.empty(n, dtype=np.int64)
     k = np.empty(m, dtype=np.int64)
     trace = np.zeros(horizon)
-    for e in range(u.shape[0]):
+    for e in range(count):
+        episode_base = (first + e) * n
         for g0 in range(0, n, GROUP):
             g1 = min(g0 + GROUP, n)
             for i in range(g0, g1):
                 if has_pending:
-                    _update_agent(flat, i * horizon, states, horizon, roads, actions, i,
-                                  pending_reward[i], observes_road, alpha, rule, lam, trace, n_actions)
-                r0 = min(int(u[e, i, 0] * m), m - 1)
-                road[i - g0] = r0
-                roads[i, 0] = r0
+                    _update_agent(flat, idx, best, taken, i, horizon, pending_reward[i], alpha, rule, lam, trace)
+                u0 = _uniform(key, np.uint64((episode_base + i) * width))
+                road[i - g0] = min(int(u0 * m), m - 1)
             for t in range(horizon):
                 for i in range(g0, g1):
                     r = road[i - g0]
-                    s = r if observes_road else 0
-                    base = ((i * horizon + t) * states + s) * n_actions
-                    a = _choose(flat, base, u[e, i, t + 1], epsilon, n_actions)
-                    actions[i, t] = a
-                    r = next_road[r, a]
-                    road[i - g0] = r
-                    roads[i, t + 1] = r
+                    base = ((i * horizon + t) * states + (r if observes_road else 0)) * n_actions
+                    u = _uniform(key, np.uint64((episode_base + i) * width + t + 1))
+                    a, top = _choice(flat, base, u, epsilon, n_actions)
+                    idx[i, t] = base + a
+                    best[i, t] = top
+                    if rule != Q and rule != MONTE_CARLO:
+                        taken[i, t] = flat[base + a]
+                    if t + 1 == horizon:
+                        before[i] = r
+                    road[i - g0] = next_road[r, a]
+            for i in range(g0, g1):
+                final[i] = road[i - g0]
         k[:] = 0
         for i in range(n):
-            k[roads[i, horizon]] += 1
-        pending_reward[:] = _driver_rewards(code, roads[:, horizon].copy(), roads[:, horizon - 1].copy(),
-                                            k, utility, share)
+            k[final[i]] += 1
+        pending_reward[:] = _driver_rewards(code, final, before, k, utility, share)
         has_pending = True
         occupancy_out[e] = k
     return has_pending
 
 
 @numba.njit(cache=True, nogil=True)
-def update(n_actions, rule, q, roads, actions, final_reward, observes_road, alpha, lam):
+def update(rule, q, idx, best, taken, final_reward, alpha, lam):
     """Apply one pending episode's updates of one trial, in time order."""
-    numba.literally(n_actions)
     numba.literally(rule)
-    n, horizon, states, _ = q.shape
+    n, horizon = idx.shape
     flat = q.reshape(-1)
     trace = np.zeros(horizon)
     for i in range(n):
-        _update_agent(flat, i * horizon, states, horizon, roads, actions, i,
-                      final_reward[i], observes_road, alpha, rule, lam, trace, n_actions)
+        _update_agent(flat, idx, best, taken, i, horizon, final_reward[i], alpha, rule, lam, trace)
 
 
 class Kernels(NamedTuple):
@@ -253,13 +251,13 @@ def kernels_for(n_actions: int, rule: int = Q) -> Kernels:
     digest = reward_layer_digest()
 
     @numba.njit(nogil=True)
-    def train_entry(q, u, next_road, observes_road, epsilon, alpha, lam, code, utility, share,
-                    roads, actions, pending_reward, has_pending, occupancy_out):
-        return train_trial(n_actions, rule, digest, q, u, next_road, observes_road, epsilon, alpha, lam, code,
-                           utility, share, roads, actions, pending_reward, has_pending, occupancy_out)
+    def train_entry(q, key, first, count, next_road, observes_road, epsilon, alpha, lam, code, utility, share,
+                    idx, best, taken, pending_reward, has_pending, occupancy_out):
+        return train_trial(n_actions, rule, digest, q, key, first, count, next_road, observes_road, epsilon, alpha,
+                           lam, code, utility, share, idx, best, taken, pending_reward, has_pending, occupancy_out)
 
     @numba.njit(nogil=True)
-    def update_entry(q, roads, actions, final_reward, observes_road, alpha, lam):
-        update(n_actions, rule, q, roads, actions, final_reward, observes_road, alpha, lam)
+    def update_entry(q, idx, best, taken, final_reward, alpha, lam):
+        update(rule, q, idx, best, taken, final_reward, alpha, lam)
 
     return Kernels(train_trial=train_entry, update=update_entry)

@@ -16,8 +16,11 @@ rules of ``LearningConfig.rule`` are listed at :data:`RULES`:
 Randomness: every action choice consumes one uniform ``u`` in ``[0, 1)``. If
 ``u < epsilon`` the action is ``floor(u / epsilon * A)`` (explore); otherwise
 ``v = (u - epsilon) / (1 - epsilon)`` picks the ``floor(v * ties)``-th of the
-tied greedy actions. Both engines below consume the same draws in the same
-order, so they produce bit-identical Q-tables.
+tied greedy actions. On the abstract model the uniforms of a trial are its
+counter-based stream (:mod:`quicr_traffic.streams`), which the compiled kernel
+generates where it uses them and the numpy reference computes as arrays; both
+engines consume the same draws in the same order, so they produce
+bit-identical Q-tables.
 
 Shapes: ``q`` is ``(trials, n, T, S, A)`` with ``S = m`` road-states in the
 multi-step problem and ``S = 1`` in the single-step one.
@@ -45,6 +48,7 @@ from quicr_traffic.rewards import (
     token_step_value,
 )
 from quicr_traffic.road import RoadProblem, start_roads
+from quicr_traffic.streams import episode_draws, start_draws, trial_key
 
 #: Algorithm names of the study and the reward scheme each learns from.
 ALGORITHM_SCHEMES: Final[dict[str, str]] = {
@@ -59,8 +63,10 @@ ALGORITHMS: Final[tuple[str, ...]] = tuple(ALGORITHM_SCHEMES)
 Engine = Literal["numba", "numpy"]
 ENGINES: Final[tuple[str, ...]] = ("numba", "numpy")
 
-#: Episodes whose draws are generated in one call per trial. Part of the random
-#: stream's definition: a run of E episodes is a prefix of a longer run.
+#: Episodes per block: one kernel call (and one progress report) per block of a trial.
+#: On the grid world and in SUMO runs it is also part of the random stream's definition
+#: (``(DRAW_CHUNK, n, T)`` draws of :func:`trial_generators` at a time); the abstract
+#: model's counter-based stream does not depend on it.
 DRAW_CHUNK: Final = 32
 
 #: Learning rules and their codes in the compiled kernel. All are undiscounted and
@@ -403,8 +409,13 @@ def trial_seeds(seed: int, trial_indices: Sequence[int]) -> list[np.random.SeedS
     return [np.random.SeedSequence(entropy=int(seed), spawn_key=(int(i),)) for i in trial_indices]
 
 
+def trial_keys(seed: int, trial_indices: Sequence[int]) -> list[np.uint64]:
+    """The stream key of each trial on the abstract model (:mod:`quicr_traffic.streams`)."""
+    return [trial_key(s) for s in trial_seeds(seed, trial_indices)]
+
+
 def trial_generators(seed: int, trial_indices: Sequence[int]) -> list[np.random.Generator]:
-    """One generator per trial on SFC64, seeded by :func:`trial_seeds`.
+    """One generator per trial on SFC64, seeded by :func:`trial_seeds` (grid world and SUMO runs).
 
     SFC64 rather than numpy's default PCG64 because it draws doubles about 5x
     faster on this machine's CPUs, and the learners draw one per agent-step.
@@ -472,23 +483,22 @@ def train(
     evaluator = _Evaluator(problem, scheme, optimum, points, eval_episodes, len(trial_ids)) if points.size else None
     eval_streams = evaluation_generators(seed, trial_ids) if evaluator else [None] * len(trial_ids)
 
-    for tr, (generator, eval_stream) in enumerate(zip(trial_generators(seed, trial_ids), eval_streams)):
-        run = trainer(problem, scheme, q[tr], config)
+    width = horizon + 1
+    for tr, (key, eval_stream) in enumerate(zip(trial_keys(seed, trial_ids), eval_streams)):
+        run = trainer(problem, scheme, q[tr], config, key)
         if evaluator:
             evaluator.evaluate(tr, 0, q[tr], eval_stream)
         for first in range(0, episodes, DRAW_CHUNK):
             count = min(DRAW_CHUNK, episodes - first)
-            # Always draw a whole chunk, so a shorter run is a prefix of a longer one.
-            draws = generator.random((DRAW_CHUNK, n, horizon + 1))[:count]
-            # Cut the chunk at evaluation points: the Q-tables must be up to date there.
+            # Cut the block at evaluation points: the Q-tables must be up to date there.
             cuts = [0, *(int(p) - first for p in points if first < p < first + count), count]
             for a, b in zip(cuts[:-1], cuts[1:]):
-                occ_out[tr, first + a : first + b] = run.episodes(draws[a:b])
+                occ_out[tr, first + a : first + b] = run.episodes(first + a, b - a)
                 if evaluator and first + b in evaluator.index:
                     run.finish()
                     evaluator.evaluate(tr, first + b, q[tr], eval_stream)
             if optimum.constant is None:
-                for e, starts in enumerate(start_roads(draws[:, :, 0], m)):
+                for e, starts in enumerate(start_roads(start_draws(key, first, count, n, width), m)):
                     opt_out[tr, first + e] = optimum(starts)
             if progress is not None:
                 progress(count)
@@ -607,14 +617,16 @@ class _NumpyTrial:
     """Reference engine: one trial, vectorised over drivers, one step at a time."""
 
     def __init__(self, problem: RoadProblem, scheme: str | RewardFunction, q: NDArray[np.float64],
-                 config: LearningConfig):
-        self.problem, self.q, self.config = problem, q, config
+                 config: LearningConfig, key: np.uint64):
+        self.problem, self.q, self.config, self.key = problem, q, config, key
         self.code = scheme if callable(scheme) else SCHEME_CODES[scheme]
         self.tables = problem.roads.tables(problem.drivers)
 
-    def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
+    def episodes(self, first: int, count: int) -> NDArray[np.int64]:
+        problem = self.problem
+        draws = episode_draws(self.key, first, count, problem.drivers, problem.horizon + 1)
         return np.stack([
-            play_episode(self.q, u, self.problem, self.config, self.code, self.tables).occupancy for u in draws
+            play_episode(self.q, u, problem, self.config, self.code, self.tables).occupancy for u in draws
         ])
 
     def finish(self) -> None:
@@ -622,34 +634,37 @@ class _NumpyTrial:
 
 
 class _NumbaTrial:
-    """Compiled engine: one kernel call per block of episodes of one trial."""
+    """Compiled engine: one kernel call per block of episodes of one trial, drawing in the kernel."""
 
-    def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig):
+    def __init__(self, problem: RoadProblem, scheme: str, q: NDArray[np.float64], config: LearningConfig,
+                 key: np.uint64):
         # First- and every-visit Monte Carlo are one kernel rule: nothing recurs (see RULES).
         self.kernels = load_kernels().kernels_for(problem.actions, RULES[config.rule])
-        self.problem, self.q, self.config = problem, q, config
+        self.problem, self.q, self.config, self.key = problem, q, config, np.uint64(key)
         self.code = SCHEME_CODES[scheme]
         self.utility, self.share = problem.roads.tables(problem.drivers)
         n, horizon = problem.drivers, problem.horizon
-        self.roads = np.zeros((n, horizon + 1), dtype=np.int64)
-        self.actions = np.zeros((n, horizon), dtype=np.int64)
+        # The pending episode, as the kernel keeps it (see _kernels.train_trial).
+        self.idx = np.zeros((n, horizon), dtype=np.int64)
+        self.best = np.zeros((n, horizon))
+        self.taken = np.zeros((n, horizon))
         self.pending_reward = np.zeros(n)
         self.has_pending = False
 
-    def episodes(self, draws: NDArray[np.float64]) -> NDArray[np.int64]:
-        out = np.empty((draws.shape[0], self.problem.m), dtype=np.int64)
+    def episodes(self, first: int, count: int) -> NDArray[np.int64]:
+        out = np.empty((count, self.problem.m), dtype=np.int64)
         self.has_pending = self.kernels.train_trial(
-            self.q, np.ascontiguousarray(draws), self.problem.next_road, self.problem.observes_road,
+            self.q, self.key, first, count, self.problem.next_road, self.problem.observes_road,
             self.config.epsilon, self.config.alpha, float(self.config.lam), self.code,
-            self.utility, self.share, self.roads, self.actions, self.pending_reward, self.has_pending, out,
+            self.utility, self.share, self.idx, self.best, self.taken, self.pending_reward, self.has_pending, out,
         )
         return out
 
     def finish(self) -> None:
         """Apply the last episode's updates, which the kernel defers to the next rollout."""
         if self.has_pending:
-            self.kernels.update(self.q, self.roads, self.actions, self.pending_reward,
-                                self.problem.observes_road, self.config.alpha, float(self.config.lam))
+            self.kernels.update(self.q, self.idx, self.best, self.taken, self.pending_reward,
+                                self.config.alpha, float(self.config.lam))
             self.has_pending = False
 
 

@@ -13,7 +13,8 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test  # n
 
 from quicr_traffic import envs  # noqa: E402
 from quicr_traffic.errors import ConfigError  # noqa: E402
-from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, select_actions, td_update, train, trial_generators  # noqa: E402
+from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, select_actions, td_update, train, trial_keys  # noqa: E402
+from quicr_traffic.streams import episode_draws  # noqa: E402
 from quicr_traffic.rewards import SCHEMES, agent_rewards, scheme_function  # noqa: E402
 from quicr_traffic.road import RoadProblem, default_roads, start_roads  # noqa: E402
 
@@ -45,11 +46,10 @@ def _td_rollouts(env, problem: RoadProblem, config: LearningConfig, episodes: in
     n, horizon = problem.drivers, problem.horizon
     q = np.zeros((n, horizon, problem.states, problem.actions))
     agent = np.arange(n)
-    (generator,) = trial_generators(seed, [0])
+    (key,) = trial_keys(seed, [0])
     g = []
     for first in range(0, episodes, DRAW_CHUNK):
-        draws = generator.random((DRAW_CHUNK, n, horizon + 1))
-        for u in draws[: min(DRAW_CHUNK, episodes - first)]:
+        for u in episode_draws(key, first, min(DRAW_CHUNK, episodes - first), n, horizon + 1):
             obs, _ = env.reset(options={"start_roads": start_roads(u[:, 0], problem.m)})
             roads = np.empty((n, horizon + 1), dtype=np.int64)
             actions = np.empty((n, horizon), dtype=np.int64)

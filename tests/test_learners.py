@@ -21,11 +21,12 @@ from quicr_traffic.learners import (
     play_episode,
     td_update,
     train,
-    trial_generators,
+    trial_keys,
 )
 from quicr_traffic.optimum import optimal_allocation, optimal_allocation_reachable
 from quicr_traffic.rewards import SCHEME_CODES, agent_rewards, reward_tables, system_utility
 from quicr_traffic.road import RoadProblem, default_roads, start_roads
+from quicr_traffic.streams import episode_draws
 
 #: Small problems for identity and determinism: 21 drivers is more than one
 #: kernel group of 16, and 70 episodes cross two draw-chunk boundaries.
@@ -302,8 +303,8 @@ def test_reach_limited_optimum_follows_each_episodes_start_roads() -> None:
     result = train(problem, "q", episodes, seed=4, trials=[0, 5])
     cap, wts = problem.roads.arrays()
     for row, trial in enumerate([0, 5]):
-        (generator,) = trial_generators(4, [trial])
-        draws = np.concatenate([generator.random((DRAW_CHUNK, SMALL_DRIVERS, 4)) for _ in range(2)])
+        (key,) = trial_keys(4, [trial])
+        draws = episode_draws(key, 0, episodes, SMALL_DRIVERS, 4)
         for e in range(episodes):
             starts = start_roads(draws[e, :, 0], problem.m)
             assert result.optimum[row, e] == optimal_allocation_reachable(starts, 3, cap, wts).value
