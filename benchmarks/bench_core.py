@@ -1,10 +1,22 @@
-"""Speed of the learners on the abstract model: compiled kernel vs the plain numpy baseline.
+"""Speed of the TD(0) learner on the abstract model: compiled kernel, its memory/RNG limit, numpy baseline.
 
-Workload (issue 2): 500 drivers, 9 roads, T = 8, all four schemes, several seeds.
-One agent-step = one action choice plus its TD update. The baseline is the
-package's own numpy reference engine: vectorised over drivers, one trial and one
-step at a time, the way most researchers write it. Both run side by side in this
-process, interleaved, on one core; the figures are medians over repetitions.
+Workload (issue 2, issue 15): 500 drivers, the default nine roads, T = 8, several
+seeds. One agent-step = one action choice plus its TD update. Three engines run
+side by side in this process, interleaved, on one core; figures are medians over
+repetitions:
+
+* ``numba``: ``learners.train(engine="numba")``, the whole call (stream, kernel,
+  rewards, bookkeeping);
+* ``limit``: a kernel that only draws the trial's uniforms (the same
+  counter-based stream) and touches the Q rows the rule touches (reads the
+  chosen state's row, writes one entry), with the rollout's data-dependent walk
+  over the roads; no action rule, no rewards, no bookkeeping. It is what memory
+  and the RNG allow; ``numba / limit`` says how close the learner gets;
+* ``numpy``: the package's own numpy reference engine, vectorised over drivers,
+  one trial and one step at a time, the way most researchers write it.
+
+Rates are agent-steps per second of CPU time of this process (``time.process_time``):
+on a machine shared with other jobs, wall time would also count their time slices.
 
     python benchmarks/bench_core.py            # about a minute
     python benchmarks/bench_core.py --quick
@@ -17,49 +29,92 @@ import os
 import statistics
 import time
 
-from quicr_traffic.learners import train
+import numba
+import numpy as np
+
+from quicr_traffic import _kernels
+from quicr_traffic.learners import train, trial_keys
 from quicr_traffic.road import RoadProblem, default_roads
 
 ALGORITHMS = ("q", "local", "quicr", "dl")
 
 
-def agent_steps_per_second(problem: RoadProblem, algorithm: str, episodes: int, trials: int, engine: str) -> float:
-    started = time.perf_counter()
-    train(problem, algorithm, episodes, seed=1, trials=trials, engine=engine)
-    elapsed = time.perf_counter() - started
-    return problem.drivers * problem.horizon * episodes * trials / elapsed
+@numba.njit(nogil=True)
+def limit_kernel(q, key, first, count):
+    """Draw every uniform of ``count`` episodes and read-modify-write one Q entry per agent-step."""
+    n, horizon, states, actions = q.shape
+    width = horizon + 1
+    flat = q.reshape(-1)
+    road = np.empty(_kernels.GROUP, dtype=np.int64)
+    for e in range(count):
+        episode_base = (first + e) * n
+        for g0 in range(0, n, _kernels.GROUP):
+            g1 = min(g0 + _kernels.GROUP, n)
+            for i in range(g0, g1):
+                road[i - g0] = min(int(_kernels._uniform(key, np.uint64((episode_base + i) * width)) * states),
+                                   states - 1)
+            for t in range(horizon):
+                for i in range(g0, g1):
+                    u = _kernels._uniform(key, np.uint64((episode_base + i) * width + t + 1))
+                    s = road[i - g0]
+                    base = ((i * horizon + t) * states + s) * actions
+                    a = min(int(u * actions), actions - 1)
+                    flat[base + a] += u - flat[base]  # read the row, write one entry
+                    road[i - g0] = min(max(s + a - 1, 0), states - 1)  # a walk like the rollout's
+    return flat[0]
+
+
+def limit_run(problem: RoadProblem, episodes: int, trials: int) -> None:
+    for key in trial_keys(1, range(trials)):
+        q = np.zeros((problem.drivers, problem.horizon, problem.states, problem.actions))
+        for first in range(0, episodes, 32):
+            limit_kernel(q, key, first, min(32, episodes - first))
+
+
+def rate(run, steps: int) -> float:
+    started = time.process_time()
+    run()
+    return steps / (time.process_time() - started)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--drivers", type=int, default=500)
-    parser.add_argument("--trials", type=int, default=8, help="seeds per measurement")
+    parser.add_argument("--trials", type=int, default=4, help="seeds per measurement")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="fewer repeats and episodes")
     args = parser.parse_args()
     repeats = 2 if args.quick else args.repeats
-    problem = RoadProblem(default_roads(args.drivers), args.drivers, "multi-step", 8)
-    fast_episodes = 64 if args.quick else 256
+    n = args.drivers
+    problem = RoadProblem(default_roads(n), n, "multi-step", 8)
+    fast_episodes = 64 if args.quick else 512
     slow_episodes = 4 if args.quick else 16
     for algorithm in ALGORITHMS:  # compile (or load the cached kernel) outside the timing
         train(problem, algorithm, 2, trials=1)
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]}) if hasattr(os, "sched_setaffinity") else None
+    limit_run(problem, 2, 1)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
-    print(f"workload: {args.drivers} drivers, 9 roads, T = 8, {args.trials} seeds; medians of {repeats} repeats")
-    print(f"{'scheme':<8} {'numba (steps/s)':>16} {'numpy baseline':>16} {'ratio':>8}")
-    ratios, fast_all, slow_all = [], [], []
+    steps = n * problem.horizon * args.trials
+    print(f"workload: {n} drivers, 9 roads, T = 8, {args.trials} seeds; medians of {repeats} repeats, "
+          f"agent-steps per CPU-second")
+    print(f"{'scheme':<8} {'numba':>10} {'limit':>10} {'numpy':>10} {'numba/numpy':>12} {'limit/numba':>12}")
+    fast_all, limit_all, slow_all = [], [], []
     for algorithm in ALGORITHMS:
-        fast, slow = [], []
-        for _ in range(repeats):  # interleaved, so drifting machine load hits both alike
-            fast.append(agent_steps_per_second(problem, algorithm, fast_episodes, args.trials, "numba"))
-            slow.append(agent_steps_per_second(problem, algorithm, slow_episodes, args.trials, "numpy"))
-        f, s = statistics.median(fast), statistics.median(slow)
-        ratios.append(f / s)
+        fast, limit, slow = [], [], []
+        for _ in range(repeats):  # interleaved, so drifting machine load hits all alike
+            fast.append(rate(lambda: train(problem, algorithm, fast_episodes, seed=1, trials=args.trials),
+                             steps * fast_episodes))
+            limit.append(rate(lambda: limit_run(problem, fast_episodes, args.trials), steps * fast_episodes))
+            slow.append(rate(lambda: train(problem, algorithm, slow_episodes, seed=1, trials=args.trials,
+                                           engine="numpy"), steps * slow_episodes))
+        f, lim, s = statistics.median(fast), statistics.median(limit), statistics.median(slow)
         fast_all.append(f)
+        limit_all.append(lim)
         slow_all.append(s)
-        print(f"{algorithm:<8} {f:>16.3e} {s:>16.3e} {f / s:>7.1f}x")
-    print(f"{'median':<8} {statistics.median(fast_all):>16.3e} {statistics.median(slow_all):>16.3e} "
-          f"{statistics.median(ratios):>7.1f}x")
+        print(f"{algorithm:<8} {f:>10.3e} {lim:>10.3e} {s:>10.3e} {f / s:>11.1f}x {lim / f:>11.2f}x")
+    f, lim, s = (statistics.median(x) for x in (fast_all, limit_all, slow_all))
+    print(f"{'median':<8} {f:>10.3e} {lim:>10.3e} {s:>10.3e} {f / s:>11.1f}x {lim / f:>11.2f}x")
 
 
 if __name__ == "__main__":

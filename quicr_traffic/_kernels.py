@@ -244,19 +244,20 @@ def kernels_for(n_actions: int, rule: int = Q) -> Kernels:
     """Entry points with ``n_actions``, the rule and the digest bound as compile-time constants.
 
     Calling a literal-argument kernel from Python re-resolves its literal types on
-    every call (milliseconds); these thin wrappers resolve them once, at their
-    own (uncached, sub-second) compilation, and then dispatch like any njit.
-    The heavy kernels behind them still come from numba's disk cache.
+    every call (60 ms at 500 drivers); these thin wrappers resolve them once and
+    then dispatch like any njit. They are cached on disk too: numba keys a cached
+    closure on the values it captures (action count, rule, digest), and compiling
+    them afresh cost every process about a CPU-second each.
     """
     digest = reward_layer_digest()
 
-    @numba.njit(nogil=True)
+    @numba.njit(cache=True, nogil=True)
     def train_entry(q, key, first, count, next_road, observes_road, epsilon, alpha, lam, code, utility, share,
                     idx, best, taken, pending_reward, has_pending, occupancy_out):
         return train_trial(n_actions, rule, digest, q, key, first, count, next_road, observes_road, epsilon, alpha,
                            lam, code, utility, share, idx, best, taken, pending_reward, has_pending, occupancy_out)
 
-    @numba.njit(nogil=True)
+    @numba.njit(cache=True, nogil=True)
     def update_entry(q, idx, best, taken, final_reward, alpha, lam):
         update(rule, q, idx, best, taken, final_reward, alpha, lam)
 

@@ -16,6 +16,7 @@ drivers and the same DP applies, with a feasibility mask per block.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,10 +53,7 @@ class EpisodeOptimum:
         self.problem = problem
         self.capacity, self.weight = problem.roads.arrays()
         self.speed = None if problem.roads.speed is None else np.asarray(problem.roads.speed)
-        self.allocation = (
-            optimal_allocation(problem.drivers, self.capacity, self.weight, speed=self.speed)
-            if problem.all_reachable else None
-        )
+        self.allocation = _unconstrained_optimum(problem) if problem.all_reachable else None
         self.constant = None if self.allocation is None else self.allocation.value
 
     def __call__(self, start_road: ArrayLike) -> float:
@@ -65,6 +63,22 @@ class EpisodeOptimum:
         return optimal_allocation_reachable(
             start_road, self.problem.horizon, self.capacity, self.weight, speed=self.speed
         ).value
+
+
+@functools.lru_cache(maxsize=64)
+def _unconstrained_optimum_of(roads, drivers: int) -> Optimum:
+    capacity, weight = roads.arrays()
+    return optimal_allocation(drivers, capacity, weight, speed=None if roads.speed is None else np.asarray(roads.speed))
+
+
+def _unconstrained_optimum(problem) -> Optimum:
+    """:func:`optimal_allocation` of a problem, computed once per process, road set and driver count.
+
+    The DP is ``O(m n^2)`` (0.1 s at 500 drivers, as long as ten million agent-steps
+    of the kernel), and every task of a study on the same roads needs the same number.
+    A road set is a frozen dataclass of tuples, so it is its own cache key.
+    """
+    return _unconstrained_optimum_of(problem.roads, int(problem.drivers))
 
 
 def optimal_allocation(drivers: int, capacity: ArrayLike, weight: ArrayLike, *, speed: ArrayLike | None = None) -> Optimum:
