@@ -1,6 +1,6 @@
 """Compiled (numba) kernels of the learners in :mod:`quicr_traffic.learners`.
 
-They implement the same rules, with the same draws in the same order, as the
+They implement the same rules, with the same uniforms in the same order, as the
 plain numpy reference there (``select_actions`` and ``apply_rule``: TD(0),
 Sarsa, Watkins's Q(lambda), Sarsa(lambda), Monte Carlo); a test asserts
 bit-identical Q-tables for each. Rewards come from the reward layer: numba
@@ -19,7 +19,13 @@ Speed comes from choices that are invisible in the results:
 * the action count is a compile-time literal (one specialisation per count),
   so the loops over actions unroll; with a run-time count they cost 2-3x;
 * so is the learning rule: the branches of the other rules then compile
-  away (as a run-time argument they slowed TD(0) by about a third).
+  away (as a run-time argument they slowed TD(0) by about a third);
+* the uniforms are generated where they are used, from the trial's
+  counter-based stream (:mod:`quicr_traffic.streams`), instead of being drawn
+  into an array by numpy, written to memory and read back;
+* each choice keeps its flat index, its row's maximum and (for the rules that
+  need it) the chosen value, so the next episode's updates read no Q row but
+  the entry they write.
 
 Kernels are cached on disk by numba (compiling takes about 5 s).
 """
@@ -110,7 +116,7 @@ Q, SARSA, Q_LAMBDA, TD_LAMBDA, MONTE_CARLO = 0, 1, 2, 3, 4
 
 
 @register_jitable(inline="always")
-def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, lam, trace):
+def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, powers, delta, cut):
     # The updates of driver i's last episode under `rule`, in time order: the
     # float operations of the matching numpy function in learners, one driver
     # at a time. idx[i, t] is the flat index of (t, s_t, a_t); best[i, t] and
@@ -119,7 +125,7 @@ def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, lam, 
     # updates touch its rows, and step t's update reads layer t + 1 before any
     # update of the episode has written it.
     if rule == Q_LAMBDA or rule == TD_LAMBDA:
-        _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule == Q_LAMBDA, lam, trace)
+        _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule == Q_LAMBDA, powers, delta, cut)
         return
     for t in range(horizon):
         if t + 1 < horizon and rule != MONTE_CARLO:
@@ -131,22 +137,44 @@ def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, lam, 
 
 
 @register_jitable(inline="always")
-def _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, watkins, lam, trace):
-    # learners.lambda_update for driver i: backward view with traces trace[0..T-1].
+def _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, watkins, powers, delta, cut):
+    # learners.lambda_update for driver i, with its loops turned inside out. Every
+    # error delta_t reads layers t and t + 1, which no earlier step of the episode
+    # has written, so all of them are known before any update. Each entry k then
+    # receives alpha * delta_t * e_k for t = k, k + 1, ... in the reference's order,
+    # its trace e_k decaying by lambda and (Watkins) cut to 0 after a non-greedy
+    # next action: the same float operations on each entry, held in a register
+    # instead of T(T + 1) / 2 loads and stores. The reference's factors are
+    # (alpha * delta_t) * e_k, and e_k is 1.0 times lambda once per step since k,
+    # i.e. powers[t - k] (powers[j]: 1.0 times lambda j times, made the same way),
+    # so both are computed once rather than per entry. Stopping at a cut skips only
+    # additions of a zero, which change no Q (no Q is ever -0.0: sums starting
+    # from +0.0 never give it).
     for t in range(horizon):
-        greedy = True
         if t + 1 < horizon:
-            greedy = taken[i, t + 1] == best[i, t + 1]
-            delta = (best[i, t + 1] if watkins else taken[i, t + 1]) - flat[idx[i, t]]
+            delta[t] = alpha * ((best[i, t + 1] if watkins else taken[i, t + 1]) - flat[idx[i, t]])
+            cut[t] = watkins and taken[i, t + 1] != best[i, t + 1]
         else:
-            delta = reward - flat[idx[i, t]]
-        trace[t] = 1.0
-        for k in range(t + 1):
-            flat[idx[i, k]] += alpha * delta * trace[k]
-            trace[k] *= lam
-        if watkins and not greedy:
-            for k in range(t + 1):
-                trace[k] = 0.0
+            delta[t] = alpha * (reward - flat[idx[i, t]])
+            cut[t] = False
+    for k in range(horizon):
+        value = flat[idx[i, k]]
+        for t in range(k, horizon):
+            value += delta[t] * powers[t - k]
+            if watkins and cut[t]:
+                break
+        flat[idx[i, k]] = value
+
+
+@register_jitable
+def _powers(lam, horizon):
+    # powers[j] = 1.0 * lam * ... * lam (j factors), the traces' values j steps on.
+    powers = np.empty(horizon)
+    value = 1.0
+    for j in range(horizon):
+        powers[j] = value
+        value *= lam
+    return powers
 
 
 @numba.njit(cache=True, nogil=True)
@@ -187,14 +215,17 @@ def train_trial(n_actions, rule, digest, q, key, first, count, next_road, observ
     final = np.empty(n, dtype=np.int64)
     before = np.empty(n, dtype=np.int64)
     k = np.empty(m, dtype=np.int64)
-    trace = np.zeros(horizon)
+    delta = np.zeros(horizon)
+    cut = np.zeros(horizon, dtype=np.bool_)
+    powers = _powers(lam, horizon)
     for e in range(count):
         episode_base = (first + e) * n
         for g0 in range(0, n, GROUP):
             g1 = min(g0 + GROUP, n)
             for i in range(g0, g1):
                 if has_pending:
-                    _update_agent(flat, idx, best, taken, i, horizon, pending_reward[i], alpha, rule, lam, trace)
+                    _update_agent(flat, idx, best, taken, i, horizon, pending_reward[i], alpha, rule, powers,
+                                  delta, cut)
                 u0 = _uniform(key, np.uint64((episode_base + i) * width))
                 road[i - g0] = min(int(u0 * m), m - 1)
             for t in range(horizon):
@@ -227,9 +258,11 @@ def update(rule, q, idx, best, taken, final_reward, alpha, lam):
     numba.literally(rule)
     n, horizon = idx.shape
     flat = q.reshape(-1)
-    trace = np.zeros(horizon)
+    delta = np.zeros(horizon)
+    cut = np.zeros(horizon, dtype=np.bool_)
+    powers = _powers(lam, horizon)
     for i in range(n):
-        _update_agent(flat, idx, best, taken, i, horizon, final_reward[i], alpha, rule, lam, trace)
+        _update_agent(flat, idx, best, taken, i, horizon, final_reward[i], alpha, rule, powers, delta, cut)
 
 
 class Kernels(NamedTuple):

@@ -283,3 +283,27 @@ def test_grid_world_refuses_other_rules() -> None:
     problem = GridProblem.build("edge", 4, 2, 3)
     with pytest.raises(ConfigError, match="rule must be 'q' on the grid world"):
         train_grid(problem, "quicr", 1, config=LearningConfig(rule="sarsa"), engine="numpy")
+
+
+@settings(max_examples=12, deadline=None, database=None)
+@given(rule=st.sampled_from(["q_lambda", "td_lambda"]), lam=st.sampled_from([0.0, 0.37, 0.9, 1.0]),
+       epsilon=st.sampled_from([0.0, 0.3, 0.8]), alpha=st.sampled_from([0.1, 0.5, 1.0]))
+def test_the_kernels_reordered_trace_updates_equal_the_reference(rule: str, lam: float, epsilon: float,
+                                                                  alpha: float) -> None:
+    # The kernel sums each entry's trace updates entry by entry and stops at a Watkins cut;
+    # high epsilon makes cuts frequent, epsilon 0 makes them rare.
+    problem = SMALL_PROBLEMS["multi-step-T8"]
+    config = LearningConfig(rule=rule, lam=lam, epsilon=epsilon, alpha=alpha)
+    fast = train(problem, "dl", 30, seed=4, engine="numba", config=config)
+    reference = train(problem, "dl", 30, seed=4, engine="numpy", config=config)
+    assert_results_equal(fast, reference)
+
+
+@pytest.mark.parametrize("rule", ["sarsa", "q_lambda", "td_lambda", "monte_carlo"])
+def test_engines_agree_when_greedy_evaluations_flush_the_pending_episode(rule: str) -> None:
+    # Evaluation points cut the kernel's blocks and apply the pending episode (the update entry).
+    problem, config = SMALL_PROBLEMS["multi-step-T3"], LearningConfig(rule=rule, lam=0.6, epsilon=0.2)
+    fast = train(problem, "quicr", 45, seed=2, engine="numba", config=config, eval_every=7, eval_episodes=2)
+    reference = train(problem, "quicr", 45, seed=2, engine="numpy", config=config, eval_every=7, eval_episodes=2)
+    assert_results_equal(fast, reference)
+    np.testing.assert_array_equal(fast.evaluation.global_reward, reference.evaluation.global_reward)

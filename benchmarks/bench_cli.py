@@ -1,0 +1,111 @@
+"""Whole-process speed of ``quicr-traffic run`` against the numpy reference engine (issue 15).
+
+Workload: the issue's sweep, 500 drivers x 2 algorithms (q, quicr) x 4 seeds x
+4,000 episodes on the default nine roads, T = 8: 128 million agent-steps. Each
+measurement is one whole ``quicr-traffic run`` process (startup, imports, kernel
+cache loads, training, result files with their sha256 records, summary, figures)
+on one worker, timed by its CPU time (user + system, from ``os.wait4``; on a shared
+machine wall time would also count other jobs) and its peak resident memory.
+
+* ``numba``: the default engine, with the default figures, and with ``--no-plots``;
+* ``numpy``: the same CLI with ``[learning] engine = "numpy"``, the straightforward
+  reference (vectorised over drivers, one step at a time). It runs a proportional
+  sub-sweep (``--numpy-episodes``, default 500 of the 4,000 episodes) whose
+  agent-steps per CPU-second are compared. Its fixed costs (startup, figures) then
+  weigh 8x more than on the full sweep, which flatters the reference: the ratio
+  is a lower bound.
+
+The variants run interleaved, ``--repeats`` times; figures are medians.
+
+    python benchmarks/bench_cli.py             # about 2 CPU-minutes
+    python benchmarks/bench_cli.py --quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+SCENARIO = """name = "bench-cli"
+model = "abstract"
+
+[roads]
+capacity = [167, 83, 33, 17, 9, 17, 33, 83, 167]
+weight   = [1, 5, 10, 1, 5, 10, 1, 5, 10]
+scale_capacity = true
+
+[drivers]
+count = 500
+
+[episode]
+kind = "multi-step"
+horizon = 8
+
+[learning]
+algorithms = ["q", "quicr"]
+episodes = 4000
+epsilon = 0.05
+alpha = 0.5
+seeds = 4
+engine = "{engine}"
+"""
+
+
+def run_cli(scenario: Path, out: Path, episodes: int, *extra: str) -> tuple[float, float, float]:
+    """One whole process: (CPU seconds, peak RSS in MiB, agent-steps per CPU-second)."""
+    shutil.rmtree(out, ignore_errors=True)
+    cli = Path(sys.executable).with_name("quicr-traffic")
+    command = [str(cli), "run", str(scenario), "--out", str(out), "--workers", "1", "--episodes", str(episodes), *extra]
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)
+    stderr = child.stderr.read().decode()
+    child.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{' '.join(command)} failed:\n{stderr}")
+    cpu = usage.ru_utime + usage.ru_stime
+    steps = 500 * 2 * 4 * 8 * episodes
+    return cpu, usage.ru_maxrss / 1024, steps / cpu
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=4000)
+    parser.add_argument("--numpy-episodes", type=int, default=500)
+    parser.add_argument("--quick", action="store_true", help="one repeat, a tenth of the episodes")
+    args = parser.parse_args()
+    repeats, episodes, numpy_episodes = (1, 400, 50) if args.quick else (args.repeats, args.episodes,
+                                                                          args.numpy_episodes)
+    with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
+        root = Path(tmp)
+        for engine in ("numba", "numpy"):
+            (root / f"{engine}.toml").write_text(SCENARIO.format(engine=engine))
+        run_cli(root / "numba.toml", root / "warm", 2)  # kernels into numba's disk cache, outside the timing
+        variants = {
+            "numba": (root / "numba.toml", episodes, ()),
+            "numba --no-plots": (root / "numba.toml", episodes, ("--no-plots",)),
+            "numpy": (root / "numpy.toml", numpy_episodes, ()),
+        }
+        measured: dict[str, list[tuple[float, float, float]]] = {name: [] for name in variants}
+        for _ in range(repeats):
+            for name, (scenario, n_episodes, extra) in variants.items():
+                measured[name].append(run_cli(scenario, root / "out", n_episodes, *extra))
+    print(f"quicr-traffic run, 500 drivers x 2 algorithms x 4 seeds, one worker; medians of {repeats}")
+    print(f"{'variant':<18} {'episodes':>8} {'CPU s':>8} {'peak RSS MiB':>13} {'agent-steps/CPU-s':>18}")
+    rates = {}
+    for name, rows in measured.items():
+        cpu, rss, rate = (statistics.median(x) for x in zip(*rows))
+        rates[name] = rate
+        print(f"{name:<18} {variants[name][1]:>8} {cpu:>8.2f} {rss:>13.0f} {rate:>18.3e}")
+    for name in ("numba", "numba --no-plots"):
+        print(f"{name} / numpy reference: {rates[name] / rates['numpy']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
