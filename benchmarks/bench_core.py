@@ -18,7 +18,7 @@ repetitions:
 Rates are agent-steps per second of CPU time of this process (``time.process_time``):
 on a machine shared with other jobs, wall time would also count their time slices.
 
-    python benchmarks/bench_core.py            # about a minute
+    python benchmarks/bench_core.py            # about 30 CPU-seconds
     python benchmarks/bench_core.py --quick
 """
 
@@ -80,14 +80,14 @@ def rate(run, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--drivers", type=int, default=500)
-    parser.add_argument("--trials", type=int, default=4, help="seeds per measurement")
+    parser.add_argument("--trials", type=int, default=2, help="seeds per measurement")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="fewer repeats and episodes")
     args = parser.parse_args()
     repeats = 2 if args.quick else args.repeats
     n = args.drivers
     problem = RoadProblem(default_roads(n), n, "multi-step", 8)
-    fast_episodes = 64 if args.quick else 512
+    fast_episodes = 64 if args.quick else 2000
     slow_episodes = 4 if args.quick else 16
     for algorithm in ALGORITHMS:  # compile (or load the cached kernel) outside the timing
         train(problem, algorithm, 2, trials=1)

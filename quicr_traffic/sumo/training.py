@@ -33,9 +33,10 @@ import numpy as np
 import pandas as pd
 
 from quicr_traffic.experiment import RING_COLUMNS, SUMO_COLUMNS, episode_table
-from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_generators
+from quicr_traffic.learners import DRAW_CHUNK, Episode, play_episode, scheme_for, trial_keys
 from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
 from quicr_traffic.rewards import SCHEME_CODES, measured_utility
+from quicr_traffic.streams import episode_draws
 from quicr_traffic.sumo.highway import SumoHighway
 from quicr_traffic.sumo.measure import measure_seeds, measured_optimum
 from quicr_traffic.sumo.ring import SumoRing, is_ring
@@ -95,7 +96,7 @@ def run_sumo(
     code = SCHEME_CODES[scheme_for(algorithm)]
     tables = problem.roads.tables(drivers)
     optimum = EpisodeOptimum(problem)
-    (generator,) = trial_generators(s.learning.seed, [seed])
+    (stream_key,) = trial_keys(s.learning.seed, [seed])
     seeds = sumo_seeds(s.learning.seed, seed, episodes)
 
     n, horizon, m = drivers, problem.horizon, problem.m
@@ -118,8 +119,8 @@ def run_sumo(
             measures["measured_optimum"][:] = measured_optimum(
                 highway, best.occupancy, horizon=horizon, weight=weight, seeds=measure_seeds(s.learning.seed))
         for first in range(0, episodes, DRAW_CHUNK):
-            # The same draws, chunk by chunk, as the abstract engines consume.
-            draws = generator.random((DRAW_CHUNK, n, horizon + 1))
+            # The same draws (the trial's counter-based stream) as the abstract engines consume.
+            draws = episode_draws(stream_key, first, min(DRAW_CHUNK, episodes - first), n, horizon + 1)
             for offset in range(min(DRAW_CHUNK, episodes - first)):
                 e = first + offset
                 shifts = [0, 0]
