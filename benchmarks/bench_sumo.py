@@ -172,7 +172,7 @@ def run_learning(drivers: int, episodes: int, seed0: int, use_traci: bool) -> di
     the reward and TD-update work.
     """
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.learners import trial_generators
+    from quicr_traffic.learners import trial_keys
     from quicr_traffic.rewards import reward_tables
     from quicr_traffic.sumo import SumoConfig, SumoHighway
 
@@ -180,13 +180,13 @@ def run_learning(drivers: int, episodes: int, seed0: int, use_traci: bool) -> di
     problem = s.problem(drivers)
     tables = reward_tables(drivers, *problem.roads.arrays())
     q = np.zeros((drivers, T, problem.states, problem.actions))
-    (generator,) = trial_generators(seed0, [0])
+    (stream_key,) = trial_keys(seed0, [0])
     cfg = SumoConfig(
         network=NETWORK, decision_interval=DECISION_INTERVAL,
         lane_change_duration=LANE_CHANGE_DURATION, step_length=STEP_LENGTH,
     )
     with SumoHighway(cfg, roads=ROADS, drivers=drivers, seed=1, use_traci=use_traci) as hw:
-        return _timed_learning(hw, problem, tables, q, generator, episodes, seed0,
+        return _timed_learning(hw, problem, tables, q, stream_key, episodes, seed0,
                                move=lambda step, requested: hw.step(requested).lanes)
 
 
@@ -233,7 +233,7 @@ def run_ring_raw(drivers: int, episodes: int, seed0: int, lane_commands: bool) -
     return {"step": float(np.median(step_times)), "reset": float(np.median(reset_times))}
 
 
-def _timed_learning(backend, problem, tables, q, generator, episodes: int, seed0: int, *, move,
+def _timed_learning(backend, problem, tables, q, stream_key, episodes: int, seed0: int, *, move,
                     after=None) -> dict[str, Any]:
     """QUICR learning episodes on an open SUMO backend; median per-decision and per-reset times (s).
 
@@ -242,6 +242,7 @@ def _timed_learning(backend, problem, tables, q, generator, episodes: int, seed0
     """
     from quicr_traffic.learners import LearningConfig, play_episode
     from quicr_traffic.rewards import SCHEME_CODES
+    from quicr_traffic.streams import episode_draws
 
     drivers = problem.drivers
     step_times, reset_times = [], []
@@ -255,7 +256,7 @@ def _timed_learning(backend, problem, tables, q, generator, episodes: int, seed0
             reset_time.append(time.perf_counter() - t)
             return actual
 
-        u = generator.random((drivers, T + 1))
+        (u,) = episode_draws(stream_key, ep, 1, drivers, T + 1)  # the training loop's stream
         t = time.perf_counter()
         play_episode(q, u, problem, LearningConfig(), SCHEME_CODES["quicr"], tables, start=start, move=move)
         if after is not None:
@@ -270,7 +271,7 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     """The ring's learning loop as ``quicr_traffic.sumo.training`` runs it: QUICR on the
     calibrated table, SumoRing lanes, the final interval measured (SUMO's flow)."""
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.learners import trial_generators
+    from quicr_traffic.learners import trial_keys
     from quicr_traffic.rewards import measured_utility
     from quicr_traffic.sumo.ring import SumoRing
 
@@ -280,14 +281,14 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
     tables = problem.roads.tables(drivers)
     weight = np.asarray(problem.roads.weight)
     q = np.zeros((drivers, T, problem.states, problem.actions))
-    (generator,) = trial_generators(seed0, [0])
+    (stream_key,) = trial_keys(seed0, [0])
     def after() -> None:
         # The per-episode reads of the training loop: traffic measures and SUMO's utility.
         ring.episode_measures()
         measured_utility(ring.last_flow, weight)
 
     with SumoRing(s.sumo_config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
-        return _timed_learning(ring, problem, tables, q, generator, episodes, seed0,
+        return _timed_learning(ring, problem, tables, q, stream_key, episodes, seed0,
                                move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes,
                                after=after)
 

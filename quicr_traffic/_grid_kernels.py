@@ -42,7 +42,7 @@ N_ACTIONS = 4
 
 def source_digest() -> int:
     """A digest of the shared source compiled into this kernel (a literal argument; see ``_kernels``)."""
-    parts = (rewards.token_rewards, rewards.token_step_value, _kernels._choose, _kernels._td_step)
+    parts = (rewards.token_rewards, rewards.token_step_value, _kernels._choice, _kernels._choose, _kernels._td_step)
     source = "".join(inspect.getsource(getattr(f, "py_func", f)) for f in parts).encode()
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
 

@@ -20,7 +20,8 @@ import pytest
 
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.experiment import evaluation_rows, summarize, training_rows
-from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, apply_rule, select_actions, trial_generators
+from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, apply_rule, select_actions, trial_keys
+from quicr_traffic.streams import episode_draws
 from quicr_traffic.sumo.training import eval_sumo_seeds, run_sumo, sumo_seeds
 
 REPO = Path(__file__).resolve().parents[2]
@@ -44,8 +45,8 @@ def recorded_run(s: scenario_io.Scenario, algorithm: str, drivers: int):
 def replay(s: scenario_io.Scenario, drivers: int, episodes, config: LearningConfig) -> tuple[int, np.ndarray]:
     """The replayed Q-table, and the recorded actions that it and the run's draws would not choose."""
     problem = s.problem(drivers)
-    (generator,) = trial_generators(s.learning.seed, [0])
-    draws = generator.random((DRAW_CHUNK, drivers, problem.horizon + 1))
+    (key,) = trial_keys(s.learning.seed, [0])
+    draws = episode_draws(key, 0, DRAW_CHUNK, drivers, problem.horizon + 1)
     q = np.zeros((drivers, problem.horizon, problem.states, problem.actions))
     agent = np.arange(drivers)
     wrong = 0
