@@ -352,13 +352,15 @@ def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None
     """SUMO versions of the three experiments, side by side with the abstract model."""
     ep50, _ = data["sumo_50"]
     budgets = "; ".join(f"{k}: {budget_text(specs[k])}" for k in SUMO)
-    report.add(
-        f"**No verdicts in 4.1–4.4.** The SUMO highway studies ran at {budgets}. The rules (≥ {curves.MIN_SEEDS} seeds "
-        "and the scenario's full budget: 10 seeds × 1,000 episodes for `sumo_highway`, 10 × 2,000 for scaling) did not "
-        "fit this revision's CPU budget on the shared 2-core machine with one worker (the 50-driver study alone ran at "
-        "about 2 minutes of wall time per run under load; the 500-driver runs cost ~10× more), so every claim below gets "
-        "**no verdict** and the numbers, paired CIs included, are descriptive. An earlier 10-seed run is not quoted: "
-        "the report shows only what this revision ran.", "")
+    full = {"sumo_50": 1000, "sumo_scaling": 2000, "sumo_single": 1000}
+    short = [k for k in SUMO if not curves.enough(specs[k].learning.seeds, specs[k].learning.episodes, full[k])]
+    report.add(f"**What ran.** The SUMO highway studies ran at {budgets}. Rule 1 asks for ≥ {curves.MIN_SEEDS} seeds and "
+               "the scenario's full budget (10 seeds × 1,000 episodes for `sumo_highway`, 10 × 2,000 for scaling).", "")
+    if short:
+        report.add(
+            f"Below it: {', '.join(f'`{k}`' for k in short)}. Those claims get **no verdict** and their numbers, paired CIs "
+            "included, are descriptive: on the shared 2-core machine the full budget did not fit this revision's CPU time "
+            "(a 500-driver SUMO episode costs about 10× a 50-driver one).", "")
     report.add("### 4.1 Fig. 8 on SUMO", "")
     section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=1000)
     report.add("### 4.2 Fig. 9 on SUMO", "")
@@ -367,7 +369,7 @@ def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None
     report.add(
         f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
         "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
-        "cost about six core-hours here.", "")
+        f"cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time (§7.3).", "")
     section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=2000)
     report.add("### 4.3 Fig. 10 on SUMO", "")
     ep1, _ = data["sumo_single"]

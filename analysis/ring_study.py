@@ -66,7 +66,8 @@ class Budget:
 
 #: The issue's budget for the learning runs: at least this many seeds x episodes.
 ASKED = (10, 2000)
-FULL = Budget(runs={50: (10, 1000)}, random_allocations={50: 40})
+# 500 drivers: a ring episode costs ~10x a 50-driver one, so 10 x 2000 there (~9 core-hours) is out of reach.
+FULL = Budget(runs={50: (10, 2000), 500: (10, 200)}, random_allocations={50: 40, 500: 20})
 QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
                equilibrium_starts=4, highway=(1, 10))
 
@@ -395,8 +396,13 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         lines += [
             "Below the issue's ≥ 10 seeds × 2000 episodes at "
             + " and ".join(f"{n} drivers" for n in short)
-            + ": the SUMO budget (2 cores shared by several engineers, about 60 core-minutes for this section) did "
-            "not allow more, so those learning curves are shorter and their verdicts weaker (see the paired tests).", ""]
+            + ": the asked budget would cost "
+            + " and ".join(
+                f"{ASKED[0] * ASKED[1] / (seeds * episodes) * results['timing'][n]['learning_s'] / 3600:.1f} core-hours "
+                f"at {n} drivers (this run's {results['timing'][n]['learning_s'] / 60:.0f} core-minutes × "
+                f"{ASKED[0] * ASKED[1] / (seeds * episodes):.0f})" for n, (seeds, episodes) in short.items())
+            + " on this shared 2-core machine, so those learning curves are shorter and their verdicts weaker (see the "
+            "paired tests).", ""]
     for name, what in (("ring_fundamental_diagram_50.png",
                         "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds; `networks/ring9_n50_calibration.csv`)"),
                        ("ring_fundamental_diagram_scaling.png",

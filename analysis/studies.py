@@ -58,13 +58,12 @@ def studies(quick: bool) -> dict[str, Scenario]:
         "abstract_50": _greedy(t50, 50),
         "abstract_scaling": scaling,
         "abstract_single": _greedy(single, 50),
-        # The SUMO highway studies run below the verdict rule (analysis/curves.py: >= 10 seeds and the
-        # scenario's full budget) in this revision: on the shared 2-core machine with one worker, the
-        # full budgets (10 seeds x 1000 episodes; 10 x 2000 for scaling) did not fit the CPU budget.
-        # Section 4 says so and gives no verdicts; the numbers are descriptive.
-        "sumo_50": _learning(sumo, seeds=5, episodes=1000),
+        # The 50-driver and single-step SUMO studies run the verdict rule's budget (analysis/curves.py:
+        # >= 10 seeds and the scenario's full 1000 episodes). The scaling study runs far below its
+        # 10 x 2000 (about 20 core-hours at 40-500 drivers here): section 4.2 says so and gives no verdicts.
+        "sumo_50": _learning(sumo, seeds=10, episodes=1000),
         "sumo_scaling": _learning(sumo_scaling, seeds=1, episodes=50),
-        "sumo_single": _learning(_sumo_single_step(sumo), seeds=3, episodes=300),
+        "sumo_single": _learning(_sumo_single_step(sumo), seeds=10, episodes=1000),
     }
 
 
