@@ -1,17 +1,18 @@
 """Compiled (numba) kernel of the grid-world learners in :mod:`quicr_traffic.learners`.
 
 The same rule as the road model's kernel, and the same pieces: the action
-choice (``_kernels._choose``) and the TD(0) step (``_kernels._td_step``) are
-shared, and the rewards are the reward layer's own
-:func:`quicr_traffic.rewards.token_rewards`, compiled here. The grid world
-differs only in paying a reward at every step, so its TD(0) updates (rule
-``q``, the seed's) run online, one step at a time. The other rules of
-``learners.RULES`` record the episode and apply its updates in time order at
-its end (:func:`_update_agent`, the float operations of ``learners.apply_rule``
-with a reward at every step); with the step index in the state that equals
-online, as on the road model. The rule is a compile-time literal, as in
-``_kernels``. The numpy reference (``play_grid_episode``) consumes the same
-draws in the same order; a test asserts bit-identical Q-tables for each rule.
+choice (``_kernels._choose``), the TD(0) step (``_kernels._td_step``) and the
+trace rules' update (``_kernels._apply_traces``) are shared, and the rewards
+are the reward layer's own :func:`quicr_traffic.rewards.token_rewards`,
+compiled here. The grid world differs only in paying a reward at every step,
+so its TD(0) updates (rule ``q``, the seed's) run online, one step at a time.
+The other rules of ``learners.RULES`` record the episode and apply its
+updates at its end (:func:`_update_agent`, the float operations of
+``learners.apply_rule`` with a reward at every step); with the step index in
+the state that equals online, as on the road model. The rule is a
+compile-time literal, as in ``_kernels``. The numpy reference
+(``play_grid_episode``) consumes the same draws in the same order; a test
+asserts bit-identical Q-tables for each rule.
 
 The per-step bookkeeping is O(n): agents per square are counted into a
 scratch array of ``S`` zeros and cleared by the same agents afterwards, and
@@ -28,13 +29,15 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from quicr_traffic import _kernels, rewards
+from quicr_traffic import _kernels, rewards, traces
 
 _token_rewards = register_jitable(rewards.token_rewards)
 _token_step_value = register_jitable(rewards.token_step_value)
 _choose = _kernels._choose
 _td_step = _kernels._td_step
-Q, SARSA, Q_LAMBDA, MONTE_CARLO = _kernels.Q, _kernels.SARSA, _kernels.Q_LAMBDA, _kernels.MONTE_CARLO
+_apply_traces = _kernels._apply_traces
+Q, SARSA, Q_LAMBDA, TD_LAMBDA, MONTE_CARLO = (_kernels.Q, _kernels.SARSA, _kernels.Q_LAMBDA, _kernels.TD_LAMBDA,
+                                              _kernels.MONTE_CARLO)
 
 #: Moves per state (right, up, left, down); a literal so the loops over actions unroll.
 N_ACTIONS = 4
@@ -42,17 +45,19 @@ N_ACTIONS = 4
 
 def source_digest() -> int:
     """A digest of the shared source compiled into this kernel (a literal argument; see ``_kernels``)."""
-    parts = (rewards.token_rewards, rewards.token_step_value, _kernels._choice, _kernels._choose, _kernels._td_step)
+    parts = (rewards.token_rewards, rewards.token_step_value, _kernels._choice, _kernels._choose, _kernels._td_step,
+             _kernels._apply_traces, traces.trace_sums)
     source = "".join(inspect.getsource(getattr(f, "py_func", f)) for f in parts).encode()
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
 
 
 @register_jitable(inline="always")
-def _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rule, lam, first_visit, trace,
-                  ret):
+def _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rule, lam, first_visit, where, step,
+                  decay, ret):
     # learners.apply_rule for agent i's recorded episode (rules other than the online q):
     # path (n, T + 1) squares, acts (n, T), rew (n, T) step rewards; layer t, or 0 untimed.
     timed = layers > 1
+    traced = rule == Q_LAMBDA or rule == TD_LAMBDA
     if rule == MONTE_CARLO:
         g = rew[i, horizon - 1]
         ret[horizon - 1] = g
@@ -81,20 +86,17 @@ def _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rul
                 best = max(best, flat[nxt + b])
             taken = flat[nxt + acts[i, t + 1]]
             greedy = taken == best
-            future = taken if rule == SARSA or rule == _kernels.TD_LAMBDA else best
+            future = taken if rule == SARSA or rule == TD_LAMBDA else best
         if rule == SARSA:
             _td_step(flat, idx, rew[i, t] + future, alpha)
             continue
-        # Q(lambda) / Sarsa(lambda): learners.lambda_update, backward view, one trace per step.
-        delta = rew[i, t] + future - flat[idx]
-        trace[t] = 1.0
-        for k in range(t + 1):
-            kdx = ((i * layers + (k if timed else 0)) * squares + path[i, k]) * N_ACTIONS + acts[i, k]
-            flat[kdx] += alpha * delta * trace[k]
-            trace[k] *= lam
-        if rule == Q_LAMBDA and not greedy:
-            for k in range(t + 1):
-                trace[k] = 0.0
+        # Q(lambda) / Sarsa(lambda): learners.lambda_update. Nothing is written until
+        # every error is known, so each reads the table the episode was played with.
+        where[t] = idx
+        step[t] = alpha * (rew[i, t] + future - flat[idx])
+        decay[t] = lam if greedy or rule == TD_LAMBDA else 0.0
+    if traced:
+        _apply_traces(flat, where, step, decay)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -137,7 +139,9 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
     path = np.empty((n, horizon + 1), dtype=np.int64)
     acts = np.empty((n, horizon), dtype=np.int64)
     rew = np.empty((n, horizon))
-    trace = np.zeros(horizon)
+    where = np.zeros(horizon, dtype=np.int64)
+    step = np.zeros(horizon)
+    decay = np.empty(horizon)
     ret = np.empty(horizon)
     for e in range(u.shape[0]):
         remaining[:] = values
@@ -187,7 +191,7 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
             for i in range(n):
                 path[i, horizon] = pos[i]
                 _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rule, lam, first_visit,
-                              trace, ret)
+                              where, step, decay, ret)
         value_out[e] = total
 
 

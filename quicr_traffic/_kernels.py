@@ -41,10 +41,11 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from quicr_traffic import rewards, streams
+from quicr_traffic import rewards, streams, traces
 
-# Compiled code calls the reward layer's and the stream's own functions, not copies of them.
+# Compiled code calls the reward layer's, the stream's and the traces' own functions, not copies of them.
 _driver_rewards = register_jitable(rewards.driver_rewards)
+_trace_sums = register_jitable(inline="always")(traces.trace_sums)
 register_jitable(inline="always")(streams.splitmix64)  # so that streams.uniform compiles as written
 _uniform = register_jitable(inline="always")(streams.uniform)
 
@@ -53,14 +54,15 @@ GROUP = 16
 
 
 def reward_layer_digest() -> int:
-    """A digest of the reward-layer and random-stream source compiled into the kernels.
+    """A digest of the reward-layer, random-stream and trace-sum source compiled into the kernels.
 
     It is passed to every kernel as a literal argument, so it is part of each
     compiled signature: numba's on-disk cache then misses, instead of serving
-    a stale kernel, when ``rewards.driver_rewards`` or ``streams.uniform`` changes.
+    a stale kernel, when ``rewards.driver_rewards``, ``streams.uniform`` or ``traces.trace_sums`` changes.
     (numba keys its cache on the kernel file alone and would not notice an edit there.)
     """
-    source = "".join(inspect.getsource(f) for f in (rewards.driver_rewards, streams.splitmix64, streams.uniform))
+    source = "".join(inspect.getsource(f) for f in (rewards.driver_rewards, streams.splitmix64, streams.uniform,
+                                                         traces.trace_sums))
     source = source.encode()
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
 
@@ -116,7 +118,7 @@ Q, SARSA, Q_LAMBDA, TD_LAMBDA, MONTE_CARLO = 0, 1, 2, 3, 4
 
 
 @register_jitable(inline="always")
-def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, powers, delta, cut):
+def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, lam, step, decay):
     # The updates of driver i's last episode under `rule`, in time order: the
     # float operations of the matching numpy function in learners, one driver
     # at a time. idx[i, t] is the flat index of (t, s_t, a_t); best[i, t] and
@@ -125,7 +127,7 @@ def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, power
     # updates touch its rows, and step t's update reads layer t + 1 before any
     # update of the episode has written it.
     if rule == Q_LAMBDA or rule == TD_LAMBDA:
-        _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule == Q_LAMBDA, powers, delta, cut)
+        _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule == Q_LAMBDA, lam, step, decay)
         return
     for t in range(horizon):
         if t + 1 < horizon and rule != MONTE_CARLO:
@@ -137,44 +139,30 @@ def _update_agent(flat, idx, best, taken, i, horizon, reward, alpha, rule, power
 
 
 @register_jitable(inline="always")
-def _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, watkins, powers, delta, cut):
-    # learners.lambda_update for driver i, with its loops turned inside out. Every
-    # error delta_t reads layers t and t + 1, which no earlier step of the episode
-    # has written, so all of them are known before any update. Each entry k then
-    # receives alpha * delta_t * e_k for t = k, k + 1, ... in the reference's order,
-    # its trace e_k decaying by lambda and (Watkins) cut to 0 after a non-greedy
-    # next action: the same float operations on each entry, held in a register
-    # instead of T(T + 1) / 2 loads and stores. The reference's factors are
-    # (alpha * delta_t) * e_k, and e_k is 1.0 times lambda once per step since k,
-    # i.e. powers[t - k] (powers[j]: 1.0 times lambda j times, made the same way),
-    # so both are computed once rather than per entry. Stopping at a cut skips only
-    # additions of a zero, which change no Q (no Q is ever -0.0: sums starting
-    # from +0.0 never give it).
+def _trace_agent(flat, idx, best, taken, i, horizon, reward, alpha, watkins, lam, step, decay):
+    # learners.lambda_update for driver i. Its errors read the table the episode
+    # was played with: the rollout's best and taken, and Q(s_t, a_t) itself, which
+    # no other step's entry aliases (the state carries the step). The reward-less
+    # steps pass the future alone, as in _td_step. decay stays lam for Sarsa(lambda).
     for t in range(horizon):
         if t + 1 < horizon:
-            delta[t] = alpha * ((best[i, t + 1] if watkins else taken[i, t + 1]) - flat[idx[i, t]])
-            cut[t] = watkins and taken[i, t + 1] != best[i, t + 1]
+            step[t] = alpha * ((best[i, t + 1] if watkins else taken[i, t + 1]) - flat[idx[i, t]])
+            if watkins:
+                decay[t] = lam if taken[i, t + 1] == best[i, t + 1] else 0.0
         else:
-            delta[t] = alpha * (reward - flat[idx[i, t]])
-            cut[t] = False
-    for k in range(horizon):
-        value = flat[idx[i, k]]
-        for t in range(k, horizon):
-            value += delta[t] * powers[t - k]
-            if watkins and cut[t]:
-                break
-        flat[idx[i, k]] = value
+            step[t] = alpha * (reward - flat[idx[i, t]])
+    _apply_traces(flat, idx[i], step, decay)
 
 
-@register_jitable
-def _powers(lam, horizon):
-    # powers[j] = 1.0 * lam * ... * lam (j factors), the traces' values j steps on.
-    powers = np.empty(horizon)
-    value = 1.0
-    for j in range(horizon):
-        powers[j] = value
-        value *= lam
-    return powers
+@register_jitable(inline="always")
+def _apply_traces(flat, where, step, decay):
+    # The trace rules' update of one agent's episode, shared by the road and grid
+    # kernels: traces.trace_sums turns the scaled errors step[t] into the entries'
+    # totals, and entry where[k] gets its total in time order, the reference's
+    # order (with a recurring entry, on the untimed grid, the order is part of the result).
+    _trace_sums(step, decay)
+    for k in range(step.shape[0]):
+        flat[where[k]] += step[k]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -215,17 +203,16 @@ def train_trial(n_actions, rule, digest, q, key, first, count, next_road, observ
     final = np.empty(n, dtype=np.int64)
     before = np.empty(n, dtype=np.int64)
     k = np.empty(m, dtype=np.int64)
-    delta = np.zeros(horizon)
-    cut = np.zeros(horizon, dtype=np.bool_)
-    powers = _powers(lam, horizon)
+    step = np.zeros(horizon)
+    decay = np.full(horizon, lam)
     for e in range(count):
         episode_base = (first + e) * n
         for g0 in range(0, n, GROUP):
             g1 = min(g0 + GROUP, n)
             for i in range(g0, g1):
                 if has_pending:
-                    _update_agent(flat, idx, best, taken, i, horizon, pending_reward[i], alpha, rule, powers,
-                                  delta, cut)
+                    _update_agent(flat, idx, best, taken, i, horizon, pending_reward[i], alpha, rule, lam, step,
+                                  decay)
                 u0 = _uniform(key, np.uint64((episode_base + i) * width))
                 road[i - g0] = min(int(u0 * m), m - 1)
             for t in range(horizon):
@@ -258,11 +245,10 @@ def update(rule, q, idx, best, taken, final_reward, alpha, lam):
     numba.literally(rule)
     n, horizon = idx.shape
     flat = q.reshape(-1)
-    delta = np.zeros(horizon)
-    cut = np.zeros(horizon, dtype=np.bool_)
-    powers = _powers(lam, horizon)
+    step = np.zeros(horizon)
+    decay = np.full(horizon, lam)
     for i in range(n):
-        _update_agent(flat, idx, best, taken, i, horizon, final_reward[i], alpha, rule, powers, delta, cut)
+        _update_agent(flat, idx, best, taken, i, horizon, final_reward[i], alpha, rule, lam, step, decay)
 
 
 class Kernels(NamedTuple):

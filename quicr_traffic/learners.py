@@ -49,6 +49,7 @@ from quicr_traffic.rewards import (
 )
 from quicr_traffic.road import RoadProblem, start_roads
 from quicr_traffic.streams import episode_draws, start_draws, trial_key
+from quicr_traffic.traces import trace_sums
 
 #: Algorithm names of the study and the reward scheme each learns from.
 ALGORITHM_SCHEMES: Final[dict[str, str]] = {
@@ -78,7 +79,8 @@ DRAW_CHUNK: Final = 32
 #:   traces decaying by ``lambda`` per step, and every trace is cut to 0 when the next action
 #:   taken is not greedy (its Q-value is below the state's maximum; a tie counts as greedy);
 #: * ``td_lambda``: Sarsa(lambda), i.e. TD(lambda) on action values, the Sarsa error along the
-#:   same traces, never cut;
+#:   same traces, never cut (both: all errors from the table the episode was played with,
+#:   summed backwards per step, :func:`lambda_update`);
 #: * ``monte_carlo``: constant-alpha Monte Carlo, target the return ``G_t = sum_{j>=t} r_j``.
 #:
 #: Watkins's variant (not Peng's) because it is the one whose lambda-return is a
@@ -232,44 +234,59 @@ def lambda_update(
     watkins: bool,
     layers: NDArray[np.int64] | None = None,
 ) -> None:
-    """Apply one episode's Q(lambda) (``watkins``) or Sarsa(lambda) updates, in place, in time order.
+    """Apply one episode's Q(lambda) (``watkins``) or Sarsa(lambda) updates, in place, at its end.
 
-    The backward view, step by step: ``delta_t`` is the Q-learning (Watkins) or Sarsa
-    error of step ``t``; the trace of step ``t`` is set to 1; every step ``k <= t`` gets
-    ``Q += alpha * delta_t * e_k``; then every trace decays by ``lambda``, and with
-    ``watkins`` is cut to 0 if the next action is not greedy. Each step's error reads
-    layers ``t`` and ``t + 1``, which no earlier step of the episode has written, so
-    this equals the online algorithm.
+    The definition, in three passes over the episode:
+
+    1. every error reads the Q-table as the episode found it: ``delta_t = r_t +
+       future_t - Q(s_t, a_t)``, with ``future_t = max_a Q(s_{t+1}, a)`` (Watkins)
+       or ``Q(s_{t+1}, a_{t+1})`` (Sarsa), and 0 after the last step;
+    2. :func:`quicr_traffic.traces.trace_sums` turns the ``alpha * delta_t`` into
+       each step's total ``S_k = alpha * delta_k + lambda * S_{k+1}``, from the last
+       step back (``S_T = 0``), where with ``watkins`` the ``lambda * S_{k+1}`` term is
+       dropped if the next action ``a_{k+1}`` is not greedy (its Q-value below the
+       row's maximum; a tie counts as greedy);
+    3. ``Q(s_k, a_k) += S_k`` for ``k = 0 .. T - 1``, in that order.
+
+    Why this is accumulating-trace Watkins Q(lambda) / Sarsa(lambda) with its
+    increments applied at the episode's end (offline): the backward view adds
+    ``alpha * delta_t * e_k(t)`` to step ``k``'s entry at every step ``t >= k``, where
+    the trace of step ``k`` is ``e_k(t) = lambda^(t - k)`` for ``k <= t <= c_k``, ``c_k``
+    being the first step at or after ``k`` whose next action is not greedy (else
+    ``T - 1``), and 0 after it. The total is ``S_k = sum_{t=k}^{c_k} lambda^(t - k) alpha
+    delta_t = alpha delta_k + lambda S_{k+1}`` (factor one ``lambda`` out of the later
+    terms; at a cut, ``c_k = k`` and ``S_k = alpha delta_k``). Horner's rule makes it O(T)
+    rather than the T(T + 1) / 2 trace additions of the step-by-step view; the floats
+    differ from that order's by rounding only, and both engines run this one. When
+    the state carries the step (the road model, SUMO, the timed grid), no error reads
+    an entry that another step writes, so this is also the online algorithm.
 
     Args:
         q, states, actions, rewards, alpha, layers: as :func:`td_update`. With a recurring
-            state (``layers`` all 0) each visit keeps a trace of its own, and they add up
-            (accumulating traces).
+            state (``layers`` all 0) each visit keeps a trace of its own, and their sums
+            add up (accumulating traces); errors still read the table the episode found.
         lam: trace decay, in ``[0, 1]``.
         watkins: Q-learning errors and trace cuts (``q_lambda``); else Sarsa errors (``td_lambda``).
     """
     n, horizon = actions.shape
     agent = np.arange(n)
     layer = _layers(layers, horizon)
-    trace = np.zeros((n, horizon))
+    step = np.empty((n, horizon))
+    decay = np.full((n, horizon), float(lam))
     for t in range(horizon):
-        s, a = states[:, t], actions[:, t]
-        greedy = np.ones(n, dtype=bool)
         if t + 1 < horizon:
             row = q[agent, layer[t + 1], states[:, t + 1]]
             best = row.max(axis=-1)
             taken = row[agent, actions[:, t + 1]]
             future = best if watkins else taken
-            greedy = taken == best
+            if watkins:
+                decay[taken != best, t] = 0.0
         else:
             future = 0.0
-        delta = rewards[:, t] + future - q[agent, layer[t], s, a]
-        trace[:, t] = 1.0
-        for k in range(t + 1):
-            q[agent, layer[k], states[:, k], actions[:, k]] += alpha * delta * trace[:, k]
-            trace[:, k] *= lam
-        if watkins:
-            trace[~greedy, : t + 1] = 0.0
+        step[:, t] = alpha * (rewards[:, t] + future - q[agent, layer[t], states[:, t], actions[:, t]])
+    trace_sums(step.T, decay.T)
+    for k in range(horizon):
+        q[agent, layer[k], states[:, k], actions[:, k]] += step[:, k]
 
 
 def first_visits(keys: NDArray[np.int64]) -> NDArray[np.bool_]:
@@ -719,7 +736,10 @@ def load_kernels():
 # is read later in the episode, so that is exactly online, as on the road model.
 # Without it (``observe_time=False``) a square can recur within an episode, and
 # those rules then update after the episode (offline within it, online across
-# episodes); Monte Carlo can only do that. The random stream of a trial is one
+# episodes); Monte Carlo can only do that. Sarsa's later updates then read its
+# earlier ones; the trace rules' errors all read the table the episode was
+# played with (:func:`lambda_update`), so lambda = 0 gives the one-step rule's
+# table only when the step is in the state. The random stream of a trial is one
 # uniform per agent-step, drawn as ``(DRAW_CHUNK, n, T)`` blocks of the trial's
 # generator (:func:`trial_generators`); greedy evaluations draw from
 # :func:`evaluation_generators`, as on the road model.

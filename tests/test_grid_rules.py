@@ -69,6 +69,45 @@ def test_untimed_first_visit_differs_from_every_visit_when_a_square_recurs() -> 
     assert every[0, 0, 4, 3] == pytest.approx(0.175) and first[0, 0, 4, 3] == pytest.approx(0.35)
 
 
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_untimed_trace_errors_read_the_table_the_episode_was_played_with(engine: str) -> None:
+    # The recurring path above, Sarsa(0.5), alpha 0.5, zero Q: every error is its step's reward
+    # (0.2, 0, 0.5, 0), the Q-values it reads being those the episode was played with, all 0, so
+    # step = (0.1, 0, 0.25, 0) and, from the last step back, S = (0.1625, 0.125, 0.25, 0).
+    # (4, down) gets S_0 + S_3, (1, down) S_1, (1, up) S_2. Step by step, step 2's error would
+    # have read the 0.1 that step 0 had written into (4, down).
+    p = GridProblem(3, 1, 4, VALUES_3X3)
+    u = np.array([[0.8, 0.8, 0.3, 0.8]])
+    q = np.zeros((1, 1, 9, 4))
+    config = LearningConfig(epsilon=0.0, alpha=0.5, rule="td_lambda", lam=0.5)
+    if engine == "numpy":
+        value = play_grid_episode(q, u, p, config, SCHEME_CODES["local"])
+    else:
+        pytest.importorskip("numba")
+        from quicr_traffic import _grid_kernels
+
+        out = np.zeros(1)
+        _grid_kernels.grid_kernel(RULES["td_lambda"])(
+            q, u[None], p.next_square, p.start, np.ascontiguousarray(p.token_values), 0.0, 0.5, 0.5, False,
+            SCHEME_CODES["local"], 1, out, np.zeros(9, dtype=np.int64))
+        value = out[0]
+    assert value == pytest.approx(0.7)
+    assert (q[0, 0, 4, 3], q[0, 0, 1, 3], q[0, 0, 1, 1]) == pytest.approx((0.1625, 0.125, 0.25), abs=1e-15)
+    assert np.count_nonzero(q) == 3
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+@pytest.mark.parametrize("trace_rule, one_step", [("q_lambda", "q"), ("td_lambda", "sarsa")])
+def test_timed_grid_lambda_zero_reproduces_the_one_step_tables_exactly(engine: str, trace_rule: str,
+                                                                       one_step: str) -> None:
+    if engine == "numba":
+        pytest.importorskip("numba")
+    runs = [train_grid(SMALL, "quicr", 40, seed=6, trials=2, engine=engine,
+                       config=LearningConfig(epsilon=0.15, rule=rule, lam=0.0)) for rule in (trace_rule, one_step)]
+    assert np.array_equal(runs[0].q, runs[1].q) and np.array_equal(runs[0].global_reward, runs[1].global_reward)
+    assert np.count_nonzero(runs[0].q) > 0
+
+
 @pytest.mark.parametrize("algorithm", GRID_ALGORITHMS)
 def test_timed_td0_online_equals_apply_rule_on_the_recorded_episode(algorithm: str) -> None:
     # The grid's online TD(0) and learners.apply_rule give the same bits when the step is in the state,

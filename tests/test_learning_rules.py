@@ -26,6 +26,7 @@ from quicr_traffic.learners import (
     train,
 )
 from quicr_traffic.road import RoadProblem, default_roads
+from quicr_traffic.traces import trace_sums
 
 SMALL_DRIVERS = 21
 SMALL_EPISODES = 70
@@ -149,6 +150,98 @@ def test_lambda_one_and_zero_on_the_example() -> None:
     assert np.array_equal(updated("td_lambda", lam=0.0), updated("sarsa"))
 
 
+# --------------------------------------------------------------------------- the trace sums
+
+
+def test_trace_sums_by_hand() -> None:
+    # S_2 = 4; S_1 = 2 + 0.5 * 4 = 4; S_0 = 1 + 0.5 * 4 = 3 (exact in binary, any summation order).
+    step = np.array([1.0, 2.0, 4.0])
+    trace_sums(step, np.full(3, 0.5))
+    assert step.tolist() == [3.0, 4.0, 4.0]
+    # A cut after step 1: step 2's error stops there; S_1 = 2, S_0 = 1 + 0.5 * 2 = 2.
+    step = np.array([1.0, 2.0, 4.0])
+    trace_sums(step, np.array([0.5, 0.0, 0.5]))
+    assert step.tolist() == [2.0, 2.0, 4.0]
+
+
+def forward_sums(step: np.ndarray, decay: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The definition, summed forward: S_k = sum_{t=k}^{c_k} step_t * prod_{j=k}^{t-1} decay_j; and sum |terms|."""
+    horizon = step.shape[0]
+    total, size = np.zeros_like(step), np.zeros_like(step)
+    for k in range(horizon):
+        factor = np.ones(step.shape[1:])
+        for t in range(k, horizon):
+            total[k] += factor * step[t]
+            size[k] += np.abs(factor * step[t])
+            if t + 1 < horizon:
+                factor = factor * decay[t]
+    return total, size
+
+
+trace_cases = st.integers(1, 12).flatmap(lambda horizon: st.tuples(
+    st.lists(st.lists(st.floats(-1e3, 1e3), min_size=4, max_size=4), min_size=horizon, max_size=horizon),
+    st.lists(st.lists(st.booleans(), min_size=4, max_size=4), min_size=horizon, max_size=horizon),
+    st.floats(0.0, 1.0),
+))
+
+
+@settings(max_examples=300, deadline=None, database=None)
+@given(trace_cases)
+def test_trace_sums_equal_the_forward_sum_of_the_traces(case) -> None:
+    # Random errors and Watkins cuts, four agents side by side as the numpy reference runs them:
+    # the Horner recursion is the explicit sum of alpha * delta_t * e_k(t), up to rounding
+    # (1e-12 relative to the size of its terms, since terms of both signs may cancel).
+    values, cuts, lam = case
+    step = np.array(values)
+    decay = np.where(np.array(cuts), 0.0, lam)
+    expected, size = forward_sums(step, decay)
+    got = step.copy()
+    trace_sums(got, decay)
+    assert np.all(np.abs(got - expected) <= 1e-12 * size)
+    # Column by column (the kernels' one agent at a time) gives the same bits as all at once.
+    for i in range(step.shape[1]):
+        column = step[:, i].copy()
+        trace_sums(column, decay[:, i].copy())
+        assert np.array_equal(column, got[:, i])
+
+
+@settings(max_examples=50, deadline=None, database=None)
+@given(trace_cases)
+def test_the_compiled_trace_sums_are_the_reference_bit_for_bit(case) -> None:
+    numba = pytest.importorskip("numba")
+    values, cuts, lam = case
+    step = np.array(values)
+    decay = np.where(np.array(cuts), 0.0, lam)
+    reference = step.copy()
+    trace_sums(reference, decay)
+    compiled = compiled_trace_sums(numba)
+    for i in range(step.shape[1]):
+        column = np.ascontiguousarray(step[:, i])
+        compiled(column, np.ascontiguousarray(decay[:, i]))
+        assert np.array_equal(column, reference[:, i])
+
+
+def compiled_trace_sums(numba):
+    """The kernels' trace sums (``_kernels._apply_traces``'s), compiled on one agent's column."""
+
+    @numba.njit
+    def run(step, decay):
+        _kernels._trace_sums(step, decay)
+
+    return run
+
+
+def test_lambda_update_adds_each_steps_sum_to_its_entry() -> None:
+    # One driver, T = 3, all Q 0 except the visited entries, Sarsa(0.5), alpha = 1, reward 7 at the end:
+    # delta = (Q1 - Q0, Q2 - Q1, 7 - Q2) = (1, 2, 4) with Q = (0, 1, 3); S = (3, 4, 4) as by hand above.
+    q = np.zeros((1, 3, 1, 2))
+    q[0, :, 0, 1] = [0.0, 1.0, 3.0]
+    lambda_update(q, np.zeros((1, 4), dtype=np.int64), np.ones((1, 3), dtype=np.int64),
+                  np.array([[0.0, 0.0, 7.0]]), 1.0, 0.5, watkins=False)
+    assert q[0, :, 0, 1].tolist() == [3.0, 5.0, 7.0]
+    assert not q[0, :, 0, 0].any()
+
+
 # --------------------------------------------------------------------------- first visit
 
 
@@ -199,9 +292,9 @@ episodes = st.integers(1, 5).flatmap(lambda horizon: st.tuples(
 @given(episodes, st.sampled_from([0.5, 1.0]))
 def test_sarsa_lambda_one_is_every_visit_monte_carlo(episode, alpha: float) -> None:
     # Theory: offline TD(1) is constant-alpha every-visit Monte Carlo, because the errors
-    # telescope, sum_{t >= k} delta_t = G_k - Q(s_k, a_k). Here it holds for the online
-    # updates too, and for any alpha: an episode never reads a Q-value it has written
-    # (the state includes the step). Equal up to float rounding of that sum.
+    # telescope, sum_{t >= k} delta_t = G_k - Q(s_k, a_k). The trace rules are the offline
+    # updates (errors from the table the episode found), for any alpha; with the step in the
+    # state they are the online ones too. Equal up to float rounding of that sum.
     horizon, values, choices, final = episode
     q = np.array(values).reshape(3, horizon, 3, 3)
     choices = np.array(choices)
@@ -280,10 +373,9 @@ def test_the_rules_learn_different_tables() -> None:
 @settings(max_examples=12, deadline=None, database=None)
 @given(rule=st.sampled_from(["q_lambda", "td_lambda"]), lam=st.sampled_from([0.0, 0.37, 0.9, 1.0]),
        epsilon=st.sampled_from([0.0, 0.3, 0.8]), alpha=st.sampled_from([0.1, 0.5, 1.0]))
-def test_the_kernels_reordered_trace_updates_equal_the_reference(rule: str, lam: float, epsilon: float,
-                                                                  alpha: float) -> None:
-    # The kernel sums each entry's trace updates entry by entry and stops at a Watkins cut;
-    # high epsilon makes cuts frequent, epsilon 0 makes them rare.
+def test_the_kernels_trace_updates_equal_the_reference(rule: str, lam: float, epsilon: float, alpha: float) -> None:
+    # The kernel runs traces.trace_sums on one driver at a time, the reference on all at once;
+    # high epsilon makes Watkins cuts frequent, epsilon 0 makes them rare.
     problem = SMALL_PROBLEMS["multi-step-T8"]
     config = LearningConfig(rule=rule, lam=lam, epsilon=epsilon, alpha=alpha)
     fast = train(problem, "dl", 30, seed=4, engine="numba", config=config)
