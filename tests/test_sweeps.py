@@ -182,14 +182,16 @@ def test_unswept_builtins_keep_their_digests(name):
 
 
 def test_an_unswept_study_writes_the_files_it_wrote_before_sweeps(tmp_path):
-    """Same run files, same bytes: sha256 prefixes measured with the code before sweeps existed
-    (traffic_50, q and quicr, 10 and 12 drivers, 2 seeds, 20 episodes)."""
+    """Same run files, same bytes: sha256 prefixes of an unswept study's files
+    (traffic_50, q and quicr, 10 and 12 drivers, 2 seeds, 20 episodes). First measured with the
+    code before sweeps existed; re-measured once when the abstract model's random stream was
+    redefined (counter-based SplitMix64, quicr_traffic/streams.py), with the sweep code unchanged."""
     before = {
-        "q-n10-s0.csv": "46b8cf1b3250df68", "q-n10-s1.csv": "6d2dfbf8a3b88f9f",
-        "q-n12-s0.csv": "ab94787bce9e7fa5", "q-n12-s1.csv": "deb155b640d442ae",
-        "quicr-n10-s0.csv": "93695a636b62b1fb", "quicr-n10-s1.csv": "2cf3217bc06b2579",
-        "quicr-n12-s0.csv": "ad02f3ed9b031e62", "quicr-n12-s1.csv": "6c99b22b83e4b731",
-        "episodes.csv": "77ff59b85696c9f4", "summary.csv": "ca8d4a80bf5859d1",
+        "q-n10-s0.csv": "2a8e405269104ba8", "q-n10-s1.csv": "fd13a167f66f868b",
+        "q-n12-s0.csv": "325f86a5cf32f0f4", "q-n12-s1.csv": "ac4f5292f3788f45",
+        "quicr-n10-s0.csv": "35cc08c11f40ad14", "quicr-n10-s1.csv": "a7b4a411dacd51b0",
+        "quicr-n12-s0.csv": "0e4e3dc3b760a0c5", "quicr-n12-s1.csv": "e2b9a0da1140d496",
+        "episodes.csv": "8be5b4400fdb299f", "summary.csv": "376747db20e83d33",
     }
     s = swept(drivers=(10, 12))
     run_study(s, tmp_path / "out", workers=1, plots=False, progress=False)
