@@ -4,8 +4,11 @@
     python -m analysis --only gridworld --quick   # minutes; into analysis/quick/REPORT.md
 
 Studies are the shipped ``grid_*`` scenarios (quick mode shrinks them). Every
-verdict follows the rule written next to its claim below; confidence intervals
-are 95 % Welch intervals over seeds for a difference of two learners' means.
+verdict follows the rule written next to its claim below, and the report's rule 1
+(``curves.enough``: at least ten seeds). Two learners of one study share their
+seeds' random streams, so they are compared seed by seed
+(:func:`quicr_traffic.stats.paired_comparison`: bootstrap CI and sign-flip p);
+one learner at two sizes is compared by a 95 % Welch interval.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
+from analysis import curves
 from quicr_traffic import plots
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.gridworld import GridProblem, brute_force_optimum
@@ -76,9 +80,17 @@ def t975(dof: float) -> float:
             + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * dof**3))
 
 
-def ci_text(name_a: str, name_b: str, ci: tuple[float, float, float]) -> str:
-    diff, lo, hi = ci
-    return f"{name_a} − {name_b} = {diff:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+def paired(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float, int]:
+    """``a − b`` over paired seeds: (difference, CI low, CI high, sign-flip p, n) (:func:`curves.compare`)."""
+    c = curves.compare(a, b)
+    return c.difference, c.ci[0], c.ci[1], c.p_value, c.n
+
+
+def ci_text(name_a: str, name_b: str, ci: tuple) -> str:
+    """A difference and its interval; paired ones (:func:`paired`) also give p and n."""
+    diff, lo, hi = ci[:3]
+    text = f"{name_a} − {name_b} = {diff:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+    return text + (f" (p = {ci[3]:.2g}, n = {ci[4]})" if len(ci) == 5 else "")
 
 
 def above(ci: tuple[float, float, float]) -> bool:
@@ -87,7 +99,8 @@ def above(ci: tuple[float, float, float]) -> bool:
 
 
 def verdict(ok: bool, partly: bool = False) -> str:
-    return "**reproduced**" if ok else ("**partly**" if partly else "**not reproduced**")
+    # The seed has no figure data: a verdict says whether its sentence holds (the report's words, curves.word).
+    return curves.word(ok, partly)
 
 
 # --------------------------------------------------------------------------- figures
@@ -142,8 +155,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"(40 agents, 20×20, T = 20; ε = {edge.learning.epsilon}, α = {edge.learning.alpha}). Figs. 4 and 7: "
         f"{specs['grid_edge_scaling'].learning.seeds} seeds × {specs['grid_edge_scaling'].learning.episodes} episodes "
         f"at {', '.join(str(n) for n in specs['grid_edge_scaling'].drivers.count)} agents. \"early\" is each seed's mean "
-        f"over the first {EARLY:.0%} of episodes, \"final\" over the last {FINAL:.0%}; brackets are 95 % Welch "
-        "intervals over seeds.", "",
+        f"over the first {EARLY:.0%} of episodes, \"final\" over the last {FINAL:.0%}; brackets are 95 % "
+        "intervals: paired over seeds (bootstrap, with the sign-flip p and n) between learners of one study, Welch "
+        "between sizes.", "",
     )
     report.add("### 8.1 The domain and its normaliser", "")
     report.figure(token_maps(problems), "grid_tokens.png",
@@ -200,7 +214,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         report.add(f"(Token value underfoot: the mean value of the squares the agents stand on, whether observed or "
                    f"not; {visit_seeds} further seeds of local Q and QUICR, last 10 % of episodes.)", "")
         first = {a: per_seed(episodes, a, 0, 0.01) for a in ALGORITHMS}
-        claims_table(report, fig_claims(name, early, final, problems[name], visits, first))
+        claims_table(report, fig_claims(name, early, final, problems[name], visits, first), s, key)
 
     report.add("### 8.4 Congregation: where the agents spend their steps", "")
     report.figure(visit_maps(problems, visits, ("local", "quicr")), "grid_visits.png",
@@ -225,7 +239,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             table.append(row)
         table = pd.DataFrame(table)
         report.table(table)
-        claims_table(report, scaling_claims(episodes, table, counts, name))
+        claims_table(report, scaling_claims(episodes, table, counts, name), s, key)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -246,23 +260,29 @@ def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) ->
     return pd.DataFrame(rows)
 
 
-def claims_table(report, claims: list[tuple[str, str, str]]) -> None:
+def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str) -> None:
+    """The claims, each verdict withdrawn where the study is below rule 1 (``curves.enough``)."""
+    full = scenario_io.builtin(key).learning.episodes
+    if not curves.enough(s.learning.seeds, s.learning.episodes, full):
+        report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
+                   f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
+        claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
     report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "verdict"]))
 
 
 def fig_claims(name: str, early: dict, final: dict, p: GridProblem, visits: dict,
                first: dict) -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule."""
-    quicr_local = welch_ci(final["quicr"], final["local"])
-    q_local = welch_ci(final["q"], final["local"])
+    quicr_local = paired(final["quicr"], final["local"])
+    q_local = paired(final["q"], final["local"])
     crowd_local, crowd_quicr = value_underfoot(p, visits[(name, "local")]), value_underfoot(p, visits[(name, "quicr")])
     others = [a for a in ALGORITHMS if a != "quicr"]
     runner_up = max(others, key=lambda a: final[a].mean())
-    best = welch_ci(final["quicr"], final[runner_up])
-    dl_early, dl_final = welch_ci(early["dl"], early["quicr"]), welch_ci(final["quicr"], final["dl"])
-    dl_first = welch_ci(first["dl"], first["quicr"])
+    best = paired(final["quicr"], final[runner_up])
+    dl_early, dl_final = paired(early["dl"], early["quicr"]), paired(final["quicr"], final["dl"])
+    dl_first = paired(first["dl"], first["quicr"])
     fastest = max(ALGORITHMS, key=lambda a: first[a].mean())
-    q_quicr = welch_ci(final["quicr"], final["q"])
+    q_quicr = paired(final["quicr"], final["q"])
     claims = [
         # Rule: local ends below QUICR (interval above 0) and stands on more valuable squares than QUICR.
         ("Local Q is poor: all agents go for the valuable tokens",
