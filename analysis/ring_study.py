@@ -67,7 +67,7 @@ class Budget:
 #: The issue's budget for the learning runs: at least this many seeds x episodes.
 ASKED = (10, 2000)
 # 500 drivers: a ring episode costs ~10x a 50-driver one, so 10 x 2000 there (~9 core-hours) is out of reach.
-FULL = Budget(runs={50: (10, 2000), 500: (10, 200)}, random_allocations={50: 40, 500: 20})
+FULL = Budget(runs={50: (10, 2000), 500: (10, 150)}, random_allocations={50: 40, 500: 20})
 QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
                equilibrium_starts=4, highway=(1, 10))
 
