@@ -21,6 +21,7 @@ import pytest
 
 from quicr_traffic.errors import SimulatorError
 from quicr_traffic.sumo.process import check_display
+from tests.sumo.processes import running
 
 REPO = Path(__file__).resolve().parents[2]
 GUI_RUN = ["run", "sumo_highway", "--gui", "--seeds", "1", "--drivers", "5", "--algorithms", "quicr", "--no-plots"]
@@ -93,15 +94,6 @@ def children(pid: int, name: str) -> list[int]:
         if int(fields[1]) == pid and comm == name and fields[0] != "Z":
             found.append(int(stat.parent.name))
     return found
-
-
-def running(pid: int) -> bool:
-    """Whether ``pid`` exists and is not a zombie (dead, waiting to be reaped)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
 
 
 def wait_for(predicate, timeout: float) -> bool:

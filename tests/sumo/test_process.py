@@ -18,6 +18,7 @@ pytest.importorskip("traci")
 from quicr_traffic.scenario import packaged_networks  # noqa: E402
 from quicr_traffic.sumo._deps import sumo_binary  # noqa: E402
 from quicr_traffic.sumo.process import SumoProcess  # noqa: E402
+from tests.sumo.processes import running  # noqa: E402
 
 
 def _start(label: str) -> SumoProcess:
@@ -137,14 +138,6 @@ def test_the_child_dies_with_a_killed_parent(tmp_path) -> None:
     assert parent.returncode == -signal.SIGKILL, parent.stderr
     (child,) = [int(line.split()[1]) for line in parent.stdout.splitlines() if line.startswith("child ")]
     deadline = time.monotonic() + 15
-    while _alive(child) and time.monotonic() < deadline:
+    while running(child) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not _alive(child)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
+    assert not running(child)
