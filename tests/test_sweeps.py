@@ -182,12 +182,10 @@ def test_unswept_builtins_keep_their_digests(name):
 
 
 def test_an_unswept_study_writes_the_files_it_wrote_before_sweeps(tmp_path):
-    """Same run files, same bytes (traffic_50, q and quicr, 10 and 12 drivers, 2 seeds, 20 episodes).
-
-    The sha256 prefixes were first measured with the code before sweeps existed, and this
-    test held them until the counter-based random streams (issue 15, merge 9940489)
-    redefined every run's draws; they are re-measured at 90e129c, just after that merge,
-    and pin the unswept study's bytes from there on."""
+    """Same run files, same bytes: sha256 prefixes of an unswept study's files
+    (traffic_50, q and quicr, 10 and 12 drivers, 2 seeds, 20 episodes). First measured with the
+    code before sweeps existed; re-measured once when the abstract model's random stream was
+    redefined (counter-based SplitMix64, quicr_traffic/streams.py), with the sweep code unchanged."""
     before = {
         "q-n10-s0.csv": "2a8e405269104ba8", "q-n10-s1.csv": "fd13a167f66f868b",
         "q-n12-s0.csv": "325f86a5cf32f0f4", "q-n12-s1.csv": "ac4f5292f3788f45",
