@@ -396,10 +396,10 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         lines += [
             "Below the issue's ≥ 10 seeds × 2000 episodes at "
             + " and ".join(f"{n} drivers" for n in short)
-            + ": the asked budget would cost "
+            + ": at this run's pace the asked budget would take "
             + " and ".join(
-                f"{ASKED[0] * ASKED[1] / (seeds * episodes) * results['timing'][n]['learning_s'] / 3600:.1f} core-hours "
-                f"at {n} drivers (this run's {results['timing'][n]['learning_s'] / 60:.0f} core-minutes × "
+                f"{ASKED[0] * ASKED[1] / (seeds * episodes) * results['timing'][n]['learning_s'] / 3600:.1f} hours "
+                f"at {n} drivers (this run's {results['timing'][n]['learning_s'] / 60:.0f} minutes of wall time × "
                 f"{ASKED[0] * ASKED[1] / (seeds * episodes):.0f})" for n, (seeds, episodes) in short.items())
             + " on this shared 2-core machine, so those learning curves are shorter and their verdicts weaker (see the "
             "paired tests).", ""]
@@ -516,14 +516,20 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             f"{t.get('local', math.nan):.3f} and per_driver {t.get('per_driver', math.nan):.3f}."
         )
         if worst["measured PoA"] < 1:
-            text += (
-                " **A measured price of anarchy below 1 means the model's optimum is not SUMO's optimum.** Both "
-                "allocations leave the 12 and 20 m/s lanes empty. Then the interior 30 m/s lanes 2 and 5 drive like "
-                "the unobstructed leftmost lane 8, faster than their calibrated v̂, which was measured beside loaded "
-                "12 m/s lanes on their left (SUMO's drivers do not overtake on the right). The DP, trusting v̂, "
-                "loads lanes 2 and 5 beyond where their real flow peaks. The equilibrium splits the drivers more "
-                "evenly and measures more. The per-lane table cannot represent this coupling between lanes."
-            )
+            text += " **A measured price of anarchy below 1 means the model's optimum is not SUMO's optimum.**"
+            weights = np.asarray(results["learning"][drivers][2].problem(drivers).roads.arrays()[1])
+            best_row = trag[(trag["drivers"] == drivers) & (trag["allocation"] == "DP optimum")].iloc[0]
+            occupancies = [np.array(r["occupancy"].split(), dtype=int) for r in (best_row, worst)]
+            if all((occ[weights != weights.max()] == 0).all() for occ in occupancies):
+                # The mechanism below holds only when both allocations use the fast lanes alone.
+                text += (
+                    " Both allocations leave the 12 and 20 m/s lanes empty. Then the interior 30 m/s lanes 2 and 5 "
+                    "drive like the unobstructed leftmost lane 8, faster than their calibrated v̂, which was measured "
+                    "beside loaded 12 m/s lanes on their left (SUMO's drivers do not overtake on the right). The DP, "
+                    "trusting v̂, loads lanes 2 and 5 beyond where their real flow peaks. The equilibrium splits the "
+                    "drivers more evenly and measures more."
+                )
+            text += " The per-lane table cannot represent this coupling between lanes."
             coupling = results.get("coupling") if drivers == min(learning) else None
             if coupling:
                 text += (
@@ -581,9 +587,19 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel)}**"
                      f" (best mean: {sel.idxmax()} {sel.max():.3f}, QUICR {sel['quicr']:.3f}; "
                      f"{n_seeds} seeds × {n_episodes} episodes).")
-    lines.append("- **The model against SUMO (partly):** the correlation aim of 0.9 is met, but the per-lane model "
-                 "overrates the learners' episodes (lane changes in the final interval) and its optimum is not SUMO's "
-                 "(lanes are coupled), so measured / measured-optimum is a conservative score and can exceed 1.")
+    def correlation(drivers: int, kind: str) -> float:
+        return float(stats[(stats["drivers"] == drivers) & (stats["allocations"] == kind)]["correlation"].iloc[0])
+
+    every = {n: correlation(n, "all") for n in learning}
+    placed = {n: correlation(n, "random") for n in learning}
+    word = "yes" if min(every.values()) >= 0.9 else ("partly" if min(placed.values()) >= 0.9 else "no")
+    lines.append(f"- **The model against SUMO ({word}):** correlation over all allocations "
+                 + ", ".join(f"{v:.3f} at {n} drivers" for n, v in every.items())
+                 + ", over placed allocations (no lane changes) "
+                 + ", ".join(f"{v:.3f}" for v in placed.values())
+                 + ", against the 0.9 aim. The per-lane model overrates the learners' episodes (lane changes in the "
+                 "final interval) and its optimum is not SUMO's (lanes are coupled), so measured / measured-optimum "
+                 "is a conservative score and can exceed 1.")
     lines.append("")
     def learned(t: dict) -> str:
         what = f"{t['seeds']} seeds × {t['episodes']} episodes × {len(ALGORITHMS)} algorithms"
