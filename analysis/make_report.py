@@ -348,12 +348,15 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
 # --------------------------------------------------------------------------- section 4 (4.1-4.4)
 
 
+#: Each SUMO study's full episode budget (rule 1): the shipped ``sumo_highway``'s 1000, 2000 for the scaling sweep.
+SUMO_BUDGET = {"sumo_50": 1000, "sumo_scaling": 2000, "sumo_single": 1000}
+
+
 def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     """SUMO versions of the three experiments, side by side with the abstract model."""
     ep50, _ = data["sumo_50"]
     budgets = "; ".join(f"{k}: {budget_text(specs[k])}" for k in SUMO)
-    full = {"sumo_50": 1000, "sumo_scaling": 2000, "sumo_single": 1000}
-    short = [k for k in SUMO if not curves.enough(specs[k].learning.seeds, specs[k].learning.episodes, full[k])]
+    short = [k for k in SUMO if not curves.enough(specs[k].learning.seeds, specs[k].learning.episodes, SUMO_BUDGET[k])]
     report.add(f"**What ran.** The SUMO highway studies ran at {budgets}. Rule 1 asks for ≥ {curves.MIN_SEEDS} seeds and "
                "the scenario's full budget (10 seeds × 1,000 episodes for `sumo_highway`, 10 × 2,000 for scaling).", "")
     if short:
@@ -362,7 +365,7 @@ def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None
             "included, are descriptive: on the shared 2-core machine the full budget did not fit this revision's CPU time "
             "(a 500-driver SUMO episode costs about 10× a 50-driver one).", "")
     report.add("### 4.1 Fig. 8 on SUMO", "")
-    section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=1000)
+    section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=SUMO_BUDGET["sumo_50"])
     report.add("### 4.2 Fig. 9 on SUMO", "")
     eps, sums = data["sumo_scaling"]
     s = specs["sumo_scaling"]
@@ -370,10 +373,10 @@ def section_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None
         f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
         "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
         f"cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time (§7.3).", "")
-    section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=2000)
+    section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"])
     report.add("### 4.3 Fig. 10 on SUMO", "")
     ep1, _ = data["sumo_single"]
-    section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=1000)
+    section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=SUMO_BUDGET["sumo_single"])
 
     report.add(
         "### 4.4 Abstract model and SUMO side by side", "",
