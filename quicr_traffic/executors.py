@@ -97,6 +97,23 @@ def make_executor(
     return LocalPool(count, task_fn, retry_delay=retry_delay)
 
 
+def interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM (a ``KeyboardInterrupt``) that ``exc`` was raised while unwinding, if any.
+
+    Cleanup that fails during an interrupt (closing a SUMO connection whose reply
+    was cut off, say) raises an ordinary exception with the interrupt as its
+    ``__context__``; such a run was stopped, not failed, and must not be retried.
+    """
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
 def _safe(on_progress: OnProgress) -> OnProgress:
     """``on_progress`` that swallows its own failures: a progress bar must not fail a run."""
     def report(count: int) -> None:
@@ -134,7 +151,10 @@ class InProcess(_NoSession):
                     time.sleep(self.retry_delay)
                 try:
                     result = self.task_fn(task, report)
-                except Exception:  # noqa: BLE001 - any failure of a run is reported, not fatal
+                except Exception as exc:  # noqa: BLE001 - any failure of a run is reported, not fatal
+                    stop = interruption(exc)
+                    if stop is not None:
+                        raise stop from exc
                     if attempt == ATTEMPTS:
                         failures.append((task, attempt, traceback.format_exc()))
                     continue

@@ -12,7 +12,15 @@ import pytest
 import faulty_tasks
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.executors import ATTEMPTS, DaskCluster, InProcess, LocalPool, default_workers, make_executor
+from quicr_traffic.executors import (
+    ATTEMPTS,
+    DaskCluster,
+    InProcess,
+    LocalPool,
+    default_workers,
+    interruption,
+    make_executor,
+)
 from quicr_traffic.experiment import RunId, Task, TaskResult, plan_tasks
 from quicr_traffic.study import run_study
 
@@ -153,6 +161,46 @@ def test_in_process_does_not_swallow_keyboard_interrupt():
 
     with pytest.raises(KeyboardInterrupt):
         InProcess(interrupted).run(_tasks(2), lambda task, result: None, lambda n: None)
+
+
+def test_in_process_stops_a_run_whose_cleanup_failed_during_an_interrupt():
+    """Cleanup that fails while an interrupt unwinds raises an ordinary exception; the run was
+    stopped, so InProcess re-raises the interrupt itself (the CLI's 130/143) and retries nothing."""
+    calls = []
+
+    class Stop(KeyboardInterrupt):
+        pass
+
+    stop = Stop()
+
+    def interrupted_then_cleanup_fails(task, progress):
+        calls.append(task.seeds)
+        try:
+            raise stop
+        finally:
+            raise ValueError("closing a connection whose reply was cut off")
+
+    with pytest.raises(Stop) as caught:
+        InProcess(interrupted_then_cleanup_fails, retry_delay=0.0).run(_tasks(2), lambda task, result: None,
+                                                                       lambda n: None)
+    assert caught.value is stop
+    assert calls == [(0,)]
+
+
+def test_interruption_finds_the_interrupt_anywhere_in_the_chain():
+    stop = KeyboardInterrupt()
+    try:
+        try:
+            raise stop
+        except KeyboardInterrupt:
+            try:
+                raise OSError("first cleanup")
+            except OSError as exc:
+                raise RuntimeError("second cleanup") from exc
+    except RuntimeError as exc:
+        assert interruption(exc) is stop
+    assert interruption(ValueError("plain failure")) is None
+    assert interruption(stop) is stop
 
 
 # --------------------------------------------------------------------------- a worker process dying

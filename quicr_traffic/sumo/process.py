@@ -100,12 +100,21 @@ class SumoProcess:
     def close(self) -> None:
         """Close the connection and make sure the child has exited; safe to call again."""
         conn, self.connection = self.connection, None
+        graceful = conn is not None
         if conn is not None:
             try:
                 conn.close(wait=False)
-            except (self._traci.exceptions.TraCIException, self._traci.exceptions.FatalTraCIError, OSError, KeyError):
-                pass  # the child is gone already; only the process is left to reap
-        self._stop(graceful=conn is not None)
+            except Exception:  # noqa: BLE001 - any failure here means the child must be stopped by force
+                # Either the child is gone already, or a signal (Ctrl-C, SIGTERM) landed while
+                # an exchange was in flight: TraCI then reads that exchange's pending reply as
+                # the answer to "close" and fails to parse it (struct.error, seen with sumo-gui).
+                # That failure must not replace the interrupt being unwound, or the run would
+                # be retried instead of stopped; the socket's state is unknown, so drop it.
+                graceful = False
+                sock = getattr(conn, "_socket", None)
+                if sock is not None:
+                    sock.close()
+        self._stop(graceful=graceful)
 
     def _stop(self, *, graceful: bool) -> None:
         """Reap the child: after a close request give it time to exit, then SIGTERM, then SIGKILL."""

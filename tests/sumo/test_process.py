@@ -60,6 +60,38 @@ def test_close_does_not_hang_on_a_half_read_reply() -> None:
         child.wait()
 
 
+@pytest.mark.parametrize("command", ["route.add", "vehicle.add", "simulationStep"])
+def test_close_after_an_interrupted_exchange_returns_and_reaps_the_child(command: str) -> None:
+    """A signal that lands while a command waits for its reply leaves that whole reply pending.
+
+    TraCI's close then sends "close" and parses the pending reply as its answer,
+    which raised struct.error: during a SIGTERM that error replaced the interrupt,
+    and the run was retried instead of stopped (the sumo-gui stop test hung).
+    """
+    process = _start(f"interrupted-{command}")
+    child = process._proc
+    conn = process.connection
+    conn.route.add("r0", ["highway"])
+    real = conn._recvExact
+
+    def signal_lands_here():  # the reply is sent by SUMO but never read, as after a signal
+        conn._recvExact = real
+        raise KeyboardInterrupt
+
+    conn._recvExact = signal_lands_here
+    with pytest.raises(KeyboardInterrupt):
+        {"route.add": lambda: conn.route.add("r1", ["highway"]),
+         "vehicle.add": lambda: conn.vehicle.add("v0", "r0"),
+         "simulationStep": conn.simulationStep}[command]()
+    try:
+        process.close()  # must not raise: it runs while the interrupt unwinds
+        assert child.poll() is not None
+        assert process.connection is None
+    finally:
+        child.kill()
+        child.wait()
+
+
 def test_the_child_is_sumo_itself_not_the_wheels_python_wrapper() -> None:
     """The wheel's ``bin/sumo`` is a Python script that runs SUMO as its own child;
     terminating that script left SUMO (and sumo-gui windows) behind."""
