@@ -130,10 +130,28 @@ class Fingerprint:
     sumo_version: str
 
     @property
+    def contents(self) -> tuple[str, ...]:
+        """The inputs' sha256s, in order: what the numbers depend on, wherever the files are."""
+        return _contents(self.inputs)
+
+    @property
     def key(self) -> str:
-        """A short hash of all of it."""
-        text = "\n".join((self.digest, *self.inputs, self.package_version, self.sumo_version))
+        """A short hash of all of it but the inputs' locations (a moved checkout keeps its results)."""
+        text = "\n".join((self.digest, *self.contents, self.package_version, self.sumo_version))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def same_inputs(self, inputs: tuple[str, ...], package_version: str, sumo_version: str) -> bool:
+        """Whether a record's ``inputs``/versions are these, up to where the input files are.
+
+        Records written before keys ignored locations hold keys of their absolute
+        paths; they are still this fingerprint's runs if the contents agree.
+        """
+        return (_contents(inputs) == self.contents and package_version == self.package_version
+                and sumo_version == self.sumo_version)
+
+
+def _contents(inputs: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(item.rsplit("=", 1)[1] for item in inputs)
 
 
 def fingerprint(s: scenario_io.Scenario) -> Fingerprint:
@@ -313,7 +331,8 @@ class ResultStore:
 
     def _check_fingerprints(self) -> None:
         others = {info["fingerprint_detail"] for info in self._records.values()
-                  if info["fingerprint"] != self.fingerprint.key}
+                  if info["fingerprint"] != self.fingerprint.key
+                  and not self.fingerprint.same_inputs(*info["fingerprint_detail"])}
         if not others:
             return
         if not self.force:
@@ -570,11 +589,10 @@ def _difference(others: set, current: Fingerprint) -> str:
         return f"quicr-traffic {package}, now {current.package_version}"
     if sumo != current.sumo_version:
         return f"{sumo}, now {current.sumo_version}"
-    before = dict(item.rsplit("=", 1) for item in inputs)
-    for item in current.inputs:
-        path, sha = item.rsplit("=", 1)
-        if before.get(path) != sha:
-            return f"{path} changed"
+    if len(inputs) == len(current.inputs):
+        for old, new in zip(inputs, current.inputs):
+            if old.rsplit("=", 1)[1] != new.rsplit("=", 1)[1]:
+                return f"{new.rsplit('=', 1)[0]} changed"
     return "another set of input files"
 
 

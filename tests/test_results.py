@@ -207,6 +207,36 @@ def test_an_edited_network_between_runs_is_refused_not_mixed(tmp_path):
     assert (again.computed, again.skipped) == (1, 0)
 
 
+def test_a_moved_checkout_keeps_its_runs_and_an_edit_after_the_move_is_still_refused(tmp_path, monkeypatch):
+    """Records name their inputs by absolute path; the check compares contents, so results
+    computed in one checkout (or worktree) are reused from another, and only an edit is refused."""
+    s = sio.with_overrides(sio.builtin("sumo_highway"), drivers=(6,), seeds=1, episodes=2, algorithms=("quicr",))
+    out = tmp_path / "out"
+    assert study(out, s).computed == 1
+    record = next((out / "runs").glob("*.toml"))
+    network = str(s.network_path().resolve())
+    elsewhere = "/somewhere/else/networks/highway9.net.xml"
+    # As if computed where the network had another absolute path, with that path's key:
+    # a record from before the key ignored locations.
+    old_inputs = (f"{elsewhere}={hashlib.sha256(s.network_path().read_bytes()).hexdigest()}",)
+    old = results.Fingerprint(s.run_digest(), old_inputs, results.__version__, fingerprint(s).sumo_version)
+    old_key = hashlib.sha256("\n".join((old.digest, *old.inputs, old.package_version, old.sumo_version))
+                             .encode()).hexdigest()[:16]
+    text = record.read_text().replace(network, elsewhere)
+    text = text.replace(f'fingerprint = "{fingerprint(s).key}"', f'fingerprint = "{old_key}"')
+    assert elsewhere in text and old_key in text
+    record.write_text(text)
+    again = study(out, s)
+    assert (again.computed, again.skipped) == (0, 1)
+    # The same record against an edited network: refused, naming the file.
+    edited = tmp_path / "highway9.net.xml"
+    edited.write_text(s.network_path().read_text().replace('speed="30.00"', 'speed="20.00"', 1))
+    assert edited.read_text() != s.network_path().read_text()
+    monkeypatch.setattr(sio.Scenario, "input_paths", lambda self: (edited,))
+    with pytest.raises(ScenarioError, match=f"other inputs \\({edited} changed\\)"):
+        study(out, s)
+
+
 # --------------------------------------------------------------------------- 6. one writer, and --force only on our folders
 
 
