@@ -131,6 +131,12 @@ def window_text(s: Scenario) -> str:
     return f"trailing mean over {plots.default_window(s.learning.episodes)} episodes"
 
 
+def _bracket(ci: tuple[float, float], digits: int = 3) -> str:
+    """`` [lo, hi]`` of a 95 % interval, or nothing where there is none (one seed gives NaN bounds)."""
+    lo, hi = ci
+    return f" [{lo:.{digits}f}, {hi:.{digits}f}]" if math.isfinite(lo) and math.isfinite(hi) else ""
+
+
 def claims_table(report: Report, claims: list[tuple[str, str, str, str]]) -> None:
     report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "rule", "verdict"]))
 
@@ -216,7 +222,7 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
             row[a] = st[a].final_mean
         for a in ALGORITHMS:
             row[f"gain {a}"] = float(curves.normalised_gain(st[a].final_mean, level))
-        row["QUICR/Q gain ratio [95 % CI]"] = f"{ratio:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+        row["QUICR/Q gain ratio [95 % CI]"] = f"{ratio:.2f}{_bracket(ci, 2)}"
         row["Q final − Q episode 0 (mean, seeds above)"] = f"{q_vs_start.mean():+.3f} ({int((q_vs_start > 0).sum())}/{q_vs_start.size})"
         rows.append(row)
         gains[n] = {"ratio": ratio, "ci": ci, "stats": st, "q_vs_start": q_vs_start}
@@ -236,12 +242,12 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
     claims = [
         ("QUICR up to ten times better than Q",
-         f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× (largest upper 95 % bound "
-         f"{max(highs):.1f}); the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
+         f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× ("
+         f"{f'largest upper 95 % bound {max(highs):.1f}' if math.isfinite(max(highs)) else 'no interval: one seed'}); the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
          f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
         ("Q scales badly, ending below its initial level as drivers grow",
-         f"Q's normalised gain {q_gain[first].mean():.3f} [{q_ci[first][0]:.3f}, {q_ci[first][1]:.3f}] at {first} → "
-         f"{q_gain[last].mean():.3f} [{q_ci[last][0]:.3f}, {q_ci[last][1]:.3f}] at {last} drivers; Q ends below its own "
+         f"Q's normalised gain {q_gain[first].mean():.3f}{_bracket(q_ci[first])} at {first} → "
+         f"{q_gain[last].mean():.3f}{_bracket(q_ci[last])} at {last} drivers; Q ends below its own "
          f"episode 0 at {len(q_below)} of {len(counts)} sizes",
          "below its start (mean paired difference < 0) at the largest size; partly: its gain falls (95 % CIs apart)",
          v(bool(q_below) and q_below[-1] == last, partly=q_ci[last][1] < q_ci[first][0])),
@@ -249,8 +255,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}",
          "range ≤ 0.05 and below QUICR at every size", v(max(local) - min(local) <= 0.05 and max(local) < min(r['quicr'] for r in rows))),
         ("QUICR scales well, improving with more drivers",
-         f"QUICR final {quicr[first].mean():.3f} [{quicr_ci[first][0]:.3f}, {quicr_ci[first][1]:.3f}] at {first} → "
-         f"{quicr[last].mean():.3f} [{quicr_ci[last][0]:.3f}, {quicr_ci[last][1]:.3f}] at {last}",
+         f"QUICR final {quicr[first].mean():.3f}{_bracket(quicr_ci[first])} at {first} → "
+         f"{quicr[last].mean():.3f}{_bracket(quicr_ci[last])} at {last}",
          "the 95 % CIs at the smallest and largest size apart, rising", v(quicr_ci[last][0] > quicr_ci[first][1])),
     ]
     claims_table(report, claims)
