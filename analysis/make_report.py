@@ -240,10 +240,11 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     local = [gains[n]["stats"]["local"].final_mean for n in counts]
     quicr = {n: gains[n]["stats"]["quicr"].final for n in (first, last)}
     quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
+    upper = f"largest upper 95 % bound {max(highs):.1f}" if math.isfinite(max(highs)) else "no interval: one seed"
     claims = [
         ("QUICR up to ten times better than Q",
-         f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× ("
-         f"{f'largest upper 95 % bound {max(highs):.1f}' if math.isfinite(max(highs)) else 'no interval: one seed'}); the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
+         f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
+         f"the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
          f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
         ("Q scales badly, ending below its initial level as drivers grow",
          f"Q's normalised gain {q_gain[first].mean():.3f}{_bracket(q_ci[first])} at {first} → "

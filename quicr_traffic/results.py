@@ -143,8 +143,9 @@ class Fingerprint:
     def same_inputs(self, inputs: tuple[str, ...], package_version: str, sumo_version: str) -> bool:
         """Whether a record's ``inputs``/versions are these, up to where the input files are.
 
-        Records written before keys ignored locations hold keys of their absolute
-        paths; they are still this fingerprint's runs if the contents agree.
+        The check of a results folder: its records' scenario digests were matched
+        already, and records written before the key ignored locations hold keys of
+        their absolute paths, so contents are compared, not keys.
         """
         return (_contents(inputs) == self.contents and package_version == self.package_version
                 and sumo_version == self.sumo_version)
@@ -331,8 +332,7 @@ class ResultStore:
 
     def _check_fingerprints(self) -> None:
         others = {info["fingerprint_detail"] for info in self._records.values()
-                  if info["fingerprint"] != self.fingerprint.key
-                  and not self.fingerprint.same_inputs(*info["fingerprint_detail"])}
+                  if not self.fingerprint.same_inputs(*info["fingerprint_detail"])}
         if not others:
             return
         if not self.force:
@@ -590,9 +590,9 @@ def _difference(others: set, current: Fingerprint) -> str:
     if sumo != current.sumo_version:
         return f"{sumo}, now {current.sumo_version}"
     if len(inputs) == len(current.inputs):
-        for old, new in zip(inputs, current.inputs):
-            if old.rsplit("=", 1)[1] != new.rsplit("=", 1)[1]:
-                return f"{new.rsplit('=', 1)[0]} changed"
+        for item, before, now in zip(current.inputs, _contents(inputs), current.contents):
+            if before != now:
+                return f"{item.rsplit('=', 1)[0]} changed"
     return "another set of input files"
 
 
