@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.experiment import evaluation_rows, training_rows
+from quicr_traffic.tables import evaluation_rows, training_rows
 from quicr_traffic.stats import bootstrap_ci, paired_comparison, PairedComparison
 
 #: Fraction of a run's episodes whose mean is its "final" performance.

@@ -25,7 +25,7 @@ def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms:
         weight: ``w_j``, shape ``(m,)``: road labels then read ``j (w_j, c_j)``.
         optimum: the optimal occupancy ``k*_j``, shape ``(m,)``: drawn as a strip (★) right of each panel.
     """
-    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.tables import training_rows
 
     plt = _pyplot()
     episodes = training_rows(episodes)

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from quicr_traffic import equilibrium as nash
-from quicr_traffic.experiment import training_rows
+from quicr_traffic.tables import training_rows
 from quicr_traffic.optimum import optimal_allocation
 from quicr_traffic.plots import COLORS, LABELS, _pyplot
 

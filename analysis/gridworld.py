@@ -148,7 +148,7 @@ def value_underfoot(p: GridProblem, visits: np.ndarray) -> float:
 def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
     """Append section 8 to ``report`` (an ``analysis.make_report.Report``)."""
     edge, rand = specs["grid_edge_40"], specs["grid_random_40"]
-    problems = {"Edge": edge.grid_problem(40), "Random": rand.grid_problem(40)}
+    problems = {"Edge": edge.problem(40), "Random": rand.problem(40)}
     report.add(HEADING, "", GRID_NOTE, "")
     report.add(
         f"**Budget.** Figs. 3 and 6: {edge.learning.seeds} seeds × {edge.learning.episodes} episodes per learner "
@@ -231,7 +231,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         counts = sorted(s.drivers.count)
         table = []
         for n in counts:
-            p = s.grid_problem(n)
+            p = s.problem(n)
             row = {"agents": n, "grid": f"{p.side}×{p.side}", "T": p.horizon}
             for a in ALGORITHMS:
                 row[a] = float(per_seed(episodes, a, 1 - FINAL, 1, n).mean())

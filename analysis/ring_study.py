@@ -105,7 +105,7 @@ def measure_many(s, drivers: int, allocations: np.ndarray, seeds: list[int]) -> 
     from quicr_traffic.sumo.measure import measure_allocation
     from quicr_traffic.sumo.ring import SumoRing
     weight = np.asarray(s.roads.weight)
-    with SumoRing(s.sumo_config(drivers), roads=len(weight), drivers=drivers, seed=1) as ring:
+    with SumoRing(s.sumo.config(drivers), roads=len(weight), drivers=drivers, seed=1) as ring:
         return np.array([
             measure_allocation(ring, occ, horizon=s.episode.horizon, weight=weight, seeds=seeds)[0] for occ in allocations
         ])
@@ -154,7 +154,7 @@ def free_and_loaded(s, drivers: int, seeds: list[int]) -> dict[str, float]:
 def per_seed_final(episodes: pd.DataFrame) -> pd.DataFrame:
     """Per (algorithm, seed), the mean over the last 10 % of training episodes of model G/G*
     (``performance``), measured / measured optimum (``measured``, NaN off the ring) and ``mean_speed``."""
-    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.tables import training_rows
 
     rows = training_rows(episodes)
     n = int(rows["episode"].max()) + 1
@@ -258,7 +258,7 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
                 "measured PoA": optimum_measured / float(value),
             })
         # ... and both networks' speeds spread over the lanes and all on one lane.
-        ring_info = read_ring(s.network_path(drivers))
+        ring_info = read_ring(s.sumo.network_path(drivers))
         for network, scen in (("ring", s), ("highway9", highway_scenario(1, 1, drivers))):
             speeds = free_and_loaded(scen, drivers, seeds_measure)
             metres = ring_info.lap if network == "ring" else scen.sumo.start_region
@@ -275,7 +275,7 @@ def lane_coupling(s, seeds: int) -> dict[str, float]:
     lane 1 (its right), on lane 3 (its left, 12 m/s) or on lane 5 (not adjacent)."""
     from quicr_traffic.sumo.measure import measure_allocation, measure_seeds
     from quicr_traffic.sumo.ring import SumoRing
-    config = s.sumo_config(50)
+    config = s.sumo.config(50)
     only_lane_2 = np.eye(len(s.roads.weight))[2]
     out = {}
     with SumoRing(config, roads=len(only_lane_2), drivers=21, seed=1) as ring:
@@ -349,7 +349,7 @@ def refused_table(learning: dict) -> pd.DataFrame:
     for drivers, (episodes, _, s) in learning.items():
         from quicr_traffic.sumo.ring import read_ring
 
-        lap = read_ring(s.network_path(drivers)).lap
+        lap = read_ring(s.sumo.network_path(drivers)).lap
         k = episodes[[c for c in episodes.columns if c.startswith("k_")]].to_numpy(dtype=float)
         density = (k**2).sum(axis=1) / drivers / lap * 1000.0
         req = episodes["requested_shifts"].to_numpy(dtype=float)
@@ -661,7 +661,7 @@ def side_by_side(results: dict, figures: Path) -> list[str]:
         if network == "ring":
             from quicr_traffic.sumo.ring import read_ring
 
-            lap = read_ring(s.network_path(drivers)).lap
+            lap = read_ring(s.sumo.network_path(drivers)).lap
         last = per_seed_final_density(episodes, drivers, lap)
         for algorithm in (a for a in ALGORITHMS if a in finals.index):
             rows.append({"network": network, "drivers": drivers, "algorithm": algorithm,
@@ -711,7 +711,7 @@ def per_seed_final_density(episodes: pd.DataFrame, drivers: int, lap: float | No
     """Per learner, the mean density (vehicles per km) of the lane a driver ends on, last 10 % of episodes (ring)."""
     if lap is None:
         return {}
-    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.tables import training_rows
 
     rows = training_rows(episodes)
     n = int(rows["episode"].max()) + 1

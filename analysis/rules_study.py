@@ -115,7 +115,7 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
     """The SUMO ring spot check through :func:`quicr_traffic.study.run_study` (one worker, resumable).
 
     Returns:
-        ``{rule: summary rows}`` (``quicr_traffic.experiment.summarize`` of each rule's runs, plus
+        ``{rule: summary rows}`` (``quicr_traffic.tables.summarize`` of each rule's runs, plus
         ``greedy_untrained``: the greedy episodes before training) and ``"seconds"``: the wall time.
     """
     from dataclasses import replace
@@ -123,7 +123,7 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
     import pandas as pd
 
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.experiment import evaluation_rows, summarize
+    from quicr_traffic.tables import evaluation_rows, summarize
     from quicr_traffic.study import run_study
 
     seeds, episodes, every, per_point = RING_CHECK

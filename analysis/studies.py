@@ -32,7 +32,7 @@ def _sumo_single_step(s: Scenario) -> Scenario:
         s,
         name="sumo-single-step",
         episode=EpisodeSection(kind="single-step", horizon=1),
-        sumo=replace(s.sumo, decision_interval=30.0, lane_change_duration=30.0),
+        options=replace(s.sumo, decision_interval=30.0, lane_change_duration=30.0),
     )
 
 
@@ -69,4 +69,4 @@ def studies(quick: bool) -> dict[str, Scenario]:
 
 def abstract_counterpart(s: Scenario) -> Scenario:
     """The abstract-model scenario with the same roads, drivers, episodes and seeds as a SUMO one."""
-    return replace(s, model="abstract", sumo=None, name=s.name + "-abstract")
+    return replace(s, model="abstract", options=None, name=s.name + "-abstract")

@@ -287,7 +287,7 @@ def run_ring_learning(drivers: int, episodes: int, seed0: int) -> dict[str, Any]
         ring.episode_measures()
         measured_utility(ring.last_flow, weight)
 
-    with SumoRing(s.sumo_config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
+    with SumoRing(s.sumo.config(drivers), roads=ROADS, drivers=drivers, seed=1) as ring:
         return _timed_learning(ring, problem, tables, q, stream_key, episodes, seed0,
                                move=lambda step, requested: ring.step(requested, measure=step == T - 1).lanes,
                                after=after)

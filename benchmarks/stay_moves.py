@@ -27,7 +27,7 @@ def main() -> int:
     duration = float(sys.argv[2]) if len(sys.argv) > 2 else 30.0
     path = Path(__file__).resolve().parents[1] / "scenarios" / "sumo_highway.toml"
     s = scenario_io.with_overrides(scenario_io.load(path), episodes=episodes, seeds=1, drivers=(500,))
-    s = replace(s, sumo=replace(s.sumo, lane_change_duration=duration, decision_interval=10.0))
+    s = replace(s, options=replace(s.sumo, lane_change_duration=duration, decision_interval=10.0))
     counts = {"stays": 0, "moved": 0}
 
     def on_episode(e, played) -> None:

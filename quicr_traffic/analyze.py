@@ -30,7 +30,7 @@ import pandas as pd
 
 from quicr_traffic import alignment, equilibrium
 from quicr_traffic.errors import ScenarioError
-from quicr_traffic.experiment import AXIS_TAGS, axis_columns, point_label
+from quicr_traffic.tables import AXIS_TAGS, axis_columns, point_label
 from quicr_traffic.learners import ALGORITHM_SCHEMES
 from quicr_traffic.optimum import optimal_allocation
 from quicr_traffic.results import atomic_write_frame, read_results
@@ -104,15 +104,19 @@ def analyze(
         columns = dict(point)
         for drivers in sorted(set(int(d) for d in mine["drivers"])):
             problem = at.problem(drivers)
+            # The folder's own utility: the scaled exponential, or the calibrated table (whose
+            # capacities mean nothing), for the optimum, the equilibria and the figure alike.
             capacity, weight = problem.roads.arrays()
-            optimum = optimal_allocation(drivers, capacity, weight)
+            speed = problem.roads.speed_table
+            optimum = optimal_allocation(drivers, capacity, weight, speed=speed)
+            shown_capacity = capacity if speed is None else np.full_like(capacity, np.nan)
             occupancy_rows += [{**row, **columns} for row in _occupancy_rows(
-                mine[mine["drivers"] == drivers], capacity, weight, optimum.occupancy)]
+                mine[mine["drivers"] == drivers], shown_capacity, weight, optimum.occupancy)]
             learned = learned_here[learned_here["drivers"] == drivers].set_index("algorithm")["final_performance_mean"]
             for scheme in SCHEMES:
                 if (drivers, scheme) not in spreads:
                     spreads[drivers, scheme] = equilibrium.equilibria_from_random_starts(
-                        drivers, capacity, weight, rng, starts=starts, scheme=scheme
+                        drivers, capacity, weight, rng, starts=starts, scheme=scheme, speed=speed
                     )
                 spread = spreads[drivers, scheme]
                 distinct = {tuple(eq.occupancy) for eq in spread.equilibria}
@@ -169,7 +173,7 @@ def _rows_at(frame: pd.DataFrame, keys: list[str], values: tuple) -> pd.DataFram
 
 
 def _occupancy_rows(episodes: pd.DataFrame, capacity, weight, optimum_occupancy) -> list[dict]:
-    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.tables import training_rows
 
     episodes = training_rows(episodes)
     columns = [f"k_{j}" for j in range(capacity.size)]

@@ -117,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--save-q", action="store_true",
                      help="abstract scenarios: save each run's final Q-tables as DIR/runs/<run>.q.npz "
                           "(load with quicr_traffic.policy.load_policy)")
+    run.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                     help="import this Python module first: it registers a model of its own "
+                          "(quicr_traffic.models.register); may be given more than once")
     run.add_argument("--snapshots", type=_episode_list, default=(), metavar="E[,E...]",
                      help="SUMO scenarios: picture the vehicles at each decision of these episodes (0 = first), "
                           "lane by position, in DIR/snapshots/")
@@ -213,20 +216,31 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _import_plugins(modules: list[str]) -> None:
+    import importlib
+
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ScenarioError(f"--plugin: cannot import {module!r} ({exc})") from None
+
+
 def _run(args: argparse.Namespace) -> int:
     from quicr_traffic import scenario as scenario_io
     from quicr_traffic.road import DEFAULT_CAPACITY
     from quicr_traffic.study import run_study
 
+    _import_plugins(args.plugin)
     s = scenario_io.with_overrides(
         _load_scenario(args.scenario),
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
         seed=args.seed, epsilon=args.epsilon, alpha=args.alpha, horizon=args.horizon,
     )
     out = args.out if args.out is not None else Path("results") / s.name
-    if args.save_q and s.model == "gridworld":
+    if args.save_q and not s.plugin.saves_q:
         raise ScenarioError("--save-q: saves policies of the road models (abstract and SUMO); "
-                            "this scenario's model is 'gridworld'")
+                            f"this scenario's model is {s.model!r}")
     if args.snapshots:
         if s.sumo is None:
             raise ScenarioError('--snapshots: needs a SUMO scenario (model = "sumo")')
@@ -265,7 +279,7 @@ def _runs(count: int) -> str:
 def _summary_text(summary) -> str:
     if summary.empty:
         return "no finished runs"
-    from quicr_traffic.experiment import axis_columns
+    from quicr_traffic.tables import axis_columns
 
     greedy = "greedy_final_mean" in summary.columns
     measured = "final_measured_mean" in summary and summary["final_measured_mean"].notna().any()

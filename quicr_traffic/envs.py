@@ -323,7 +323,7 @@ def parallel_env(
         counts = ", ".join(str(c) for c in s.drivers.count)
         raise ConfigError(f"drivers: {drivers!r} is not one of the scenario's driver counts ({counts})")
     problem = s.problem(drivers)
-    dynamics = SumoDynamics(s, drivers, problem.m) if s.model == "sumo" else None
+    dynamics = s.plugin.dynamics(s, drivers)
     return _env_class()(problem, reward, observation=observation, render_mode=render_mode, dynamics=dynamics)
 
 

@@ -317,6 +317,7 @@ def equilibria_from_random_starts(
     starts: int = 32,
     tol: float = 0.0,
     scheme: str = "per_driver",
+    speed: ArrayLike | None = None,
 ) -> EquilibriumSpread:
     """Run best-response dynamics from ``starts`` uniform random allocations.
 
@@ -325,7 +326,8 @@ def equilibria_from_random_starts(
         capacity, weight: the road set, shape ``(m,)``.
         rng: source of the random starts (:func:`random_occupancy`).
         starts: number of runs ``>= 1``.
-        tol, scheme: as :func:`best_response_dynamics`.
+        tol, scheme, speed: as :func:`best_response_dynamics` (``speed``: a calibrated road set's
+            table, which the optimum then reads too).
 
     Returns:
         An :class:`EquilibriumSpread` with the worst and best equilibrium found,
@@ -334,12 +336,13 @@ def equilibria_from_random_starts(
     _check_positive_int("starts", starts)
     cap, wts = validate_roads(capacity, weight)
     runs = tuple(
-        best_response_dynamics(random_occupancy(drivers, cap.size, rng), cap, wts, tol=tol, scheme=scheme)
+        best_response_dynamics(random_occupancy(drivers, cap.size, rng), cap, wts, tol=tol, scheme=scheme,
+                               speed=speed)
         for _ in range(starts)
     )
     values = np.array([run.value for run in runs])
     worst, best = float(values.min()), float(values.max())
-    optimum = optimal_allocation(drivers, cap, wts).value
+    optimum = optimal_allocation(drivers, cap, wts, speed=speed).value
     return EquilibriumSpread(
         equilibria=runs,
         values=values,

@@ -35,7 +35,8 @@ from multiprocessing import get_context
 from typing import Protocol
 
 from quicr_traffic.errors import ConfigError, DependencyError
-from quicr_traffic.experiment import Task, TaskResult, execute_task
+from quicr_traffic.tasks import Task, TaskResult
+from quicr_traffic.experiment import execute_task
 
 #: Attempts per task: the first, and one retry.
 ATTEMPTS = 2

@@ -13,9 +13,13 @@ from typing import Final
 import numpy as np
 import pandas as pd
 
+from quicr_traffic.errors import ConfigError
+
 #: One colour per algorithm, the same in every figure: the colour-blind-safe Okabe-Ito palette.
 COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7"}
 LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "Selfish share"}
+#: Bar hatches, so that learners stay apart in print and for colour-blind readers.
+HATCHES: Final = {"q": "", "local": "//", "quicr": "", "dl": "..", "per_driver": "xx"}
 
 
 def _pyplot():
@@ -33,7 +37,7 @@ def default_window(episodes: int) -> int:
 
 
 def _axes_of(frame: pd.DataFrame) -> list[str]:
-    from quicr_traffic.experiment import axis_columns
+    from quicr_traffic.tables import axis_columns
 
     return axis_columns(frame)
 
@@ -47,7 +51,7 @@ def _rows_at(frame: pd.DataFrame, keys: list[str], values: tuple) -> pd.DataFram
 
 
 def _point_text(axes: list[str], values: tuple) -> str:
-    from quicr_traffic.experiment import point_label
+    from quicr_traffic.tables import point_label
 
     return point_label(tuple(zip(axes, values)))
 
@@ -59,7 +63,7 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
     ``window`` episodes (default :func:`default_window`): the value at episode
     ``e`` uses episodes ``e - window + 1 .. e`` only, so no curve looks ahead.
     """
-    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.tables import training_rows
 
     episodes = training_rows(episodes)
     keys = ["model", "algorithm", "drivers", *_axes_of(episodes)]
@@ -86,7 +90,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
     evaluation point. ``random_level`` (one value, or one per driver count) is
     drawn as a dashed line. The legend sits outside the data, right of the panels.
     """
-    from quicr_traffic.experiment import evaluation_rows
+    from quicr_traffic.tables import evaluation_rows
 
     plt = _pyplot()
     stats = smoothed_curves(episodes, window=window)
@@ -117,7 +121,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
             ax.axhline(level, color="0.3", ls="--", lw=1.0, label="random allocation")
         if len(panels) > 1:
             point = f"\n{_point_text(axes_names, values[2:])}" if axes_names else ""
-            ax.set_title(f"{drivers} {'agents' if model == 'gridworld' else 'drivers'}{point}", fontsize=10)
+            ax.set_title(f"{drivers} {_agent_noun(model)}{point}", fontsize=10)
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
@@ -212,7 +216,7 @@ def sweep(summary: pd.DataFrame, *, title: str | None = None):
                             color=COLORS.get(algorithm), marker="o", capsize=3, label=LABELS.get(algorithm, algorithm))
             model, drivers = values[:2]
             fixed = _point_text(others[2:], values[2:])
-            ax.set_title(f"{model}, {drivers} {'agents' if model == 'gridworld' else 'drivers'}"
+            ax.set_title(f"{model}, {drivers} {_agent_noun(model)}"
                          + (f", {fixed}" if fixed else ""), fontsize=10)
             ax.set_xlabel(AXIS_LABELS[axis])
             ax.grid(alpha=0.3)
@@ -266,18 +270,26 @@ def occupancy_against_capacity(occupancy: pd.DataFrame, *, title: str | None = N
     plt = _pyplot()
     algorithms = sorted(occupancy["algorithm"].unique())
     roads = np.sort(occupancy["road"].unique())
+    # A calibrated road set has no capacities (NaN): its bars are plain counts.
+    per_capacity = bool(occupancy["capacity"].notna().all())
     fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * roads.size + 2), 4.0))
     width = 0.8 / max(1, len(algorithms))
     for i, algorithm in enumerate(algorithms):
         rows = occupancy[occupancy["algorithm"] == algorithm].groupby("road")[["final_k", "capacity"]].mean()
-        ax.bar(roads - 0.4 + (i + 0.5) * width, rows["final_k"] / rows["capacity"], width,
-               color=COLORS.get(algorithm), label=LABELS.get(algorithm, algorithm))
+        height = rows["final_k"] / rows["capacity"] if per_capacity else rows["final_k"]
+        ax.bar(roads - 0.4 + (i + 0.5) * width, height, width, color=COLORS.get(algorithm),
+               label=LABELS.get(algorithm, algorithm), hatch=HATCHES.get(algorithm, ""))
     first = occupancy.drop_duplicates("road").set_index("road").loc[roads]
-    ax.plot(roads, first["optimum_k"] / first["capacity"], "k_", markersize=22, mew=2, label="optimum")
-    ax.axhline(1.0, color="grey", ls=":", lw=1)
-    ax.set_xticks(roads, [f"{j}\nw={w:g}\nc={c:.3g}" for j, w, c in zip(roads, first["weight"], first["capacity"])],
-                  fontsize=8)
-    ax.set_ylabel("final drivers / capacity  k_j / c_j")
+    optimum = first["optimum_k"] / first["capacity"] if per_capacity else first["optimum_k"]
+    ax.plot(roads, optimum, "k_", markersize=22, mew=2, label="optimum")
+    if per_capacity:
+        ax.axhline(1.0, color="grey", ls=":", lw=1)
+        labels = [f"{j}\nw={w:g}\nc={c:.3g}" for j, w, c in zip(roads, first["weight"], first["capacity"])]
+        ax.set_ylabel("final drivers / capacity  k_j / c_j")
+    else:
+        labels = [f"{j}\nw={w:g}" for j, w in zip(roads, first["weight"])]
+        ax.set_ylabel("final drivers  k_j  (calibrated lane speeds)")
+    ax.set_xticks(roads, labels, fontsize=8)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=9)
     if title:
         ax.set_title(title)
@@ -395,3 +407,14 @@ def snapshot_figures(out: Path, *, svg: bool = False) -> list[Path]:
                                                f"coloured by driver ({refused} changes refused)")
             written += save(fig, Path(out) / "snapshots" / f"{stem}-e{episode}.png", svg=svg)
     return written
+
+
+def _agent_noun(model: str) -> str:
+    """``drivers`` or ``agents``: what a model's table calls the ``drivers`` column (a model that
+    is not registered in this process, e.g. a plug-in's results, is labelled ``agents``)."""
+    from quicr_traffic import models
+
+    try:
+        return models.get(model).agent_noun
+    except ConfigError:
+        return "agents"

@@ -123,20 +123,18 @@ def evaluate(
     Returns:
         Performance per episode, shape ``(episodes,)``.
     """
-    from quicr_traffic.dynamics import RoadDynamics, SumoDynamics, episode_streams
+    from quicr_traffic.dynamics import RoadDynamics, episode_streams
 
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}")
     problem = policy.problem
-    n, horizon, m = problem.drivers, problem.horizon, problem.m
+    n, horizon = problem.drivers, problem.horizon
     if scenario is None:
         dynamics = RoadDynamics()
     else:
-        if scenario.model != "sumo":
-            raise ConfigError(f"scenario: expected a SUMO scenario to evaluate on, got model {scenario.model!r}")
         if scenario.problem(n) != problem:
             raise ConfigError("scenario: its road problem differs from the one the policy was learned on")
-        dynamics = SumoDynamics(scenario, n, m)
+        dynamics = scenario.plugin.dynamics(scenario, n)
     rng, simulator = episode_streams(int(seed))
     dynamics.reseed(simulator)
     config = LearningConfig(epsilon=epsilon)

@@ -43,7 +43,9 @@ import pandas as pd
 from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
-from quicr_traffic.experiment import AXES, AXIS_TAGS, RunId, Task, TaskResult, planned_runs, summarize
+from quicr_traffic.tables import AXES, AXIS_TAGS, summarize
+from quicr_traffic.tasks import RunId, Task, TaskResult
+from quicr_traffic.experiment import planned_runs
 
 MARKER = ".quicr-traffic"
 LOCK = ".quicr-traffic.lock"
@@ -163,18 +165,7 @@ def fingerprint(s: scenario_io.Scenario) -> Fingerprint:
             inputs.append(f"{path}={_file_sha256(path)}")
         except OSError as exc:
             raise ScenarioError(f"{path}: cannot read input file ({exc.strerror or exc})") from None
-    return Fingerprint(s.run_digest(), tuple(inputs), __version__, _sumo_version() if s.model == "sumo" else "not used")
-
-
-def _sumo_version() -> str:
-    # From the installed distribution's metadata: importing libsumo just for its version
-    # would load SUMO into the main process.
-    from importlib import metadata
-
-    try:
-        return f"libsumo {metadata.version('libsumo')}"
-    except metadata.PackageNotFoundError:
-        return "libsumo not installed"
+    return Fingerprint(s.run_digest(), tuple(inputs), __version__, s.plugin.simulator_version())
 
 
 def _file_sha256(path: Path) -> str:

@@ -77,6 +77,16 @@ class RoadSet:
         """Whether the road utility reads a calibrated speed table."""
         return self.speed is not None
 
+    @property
+    def speed_table(self) -> NDArray[np.float64] | None:
+        """The calibrated speed table as an array ``(m, counts)``, or None on the exponential utility.
+
+        Pass it as ``speed=`` to every function that takes ``(capacity, weight)`` (the optimum,
+        the equilibria, the reward tables): without it they compute the exponential formula,
+        whose capacities mean nothing on a calibrated road set.
+        """
+        return None if self.speed is None else np.asarray(self.speed, dtype=np.float64)
+
     def scaled(self, drivers: int, reference: int = REFERENCE_DRIVERS) -> RoadSet:
         """Capacities multiplied by ``drivers / reference`` (the seed's scaling, Sec. 5.2)."""
         _check_positive_int("drivers", drivers)
@@ -86,8 +96,7 @@ class RoadSet:
     def tables(self, max_count: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:func:`quicr_traffic.rewards.reward_tables` of this road set, shape ``(m, max_count + 2)`` each."""
         cap, wts = self.arrays()
-        speed = None if self.speed is None else np.asarray(self.speed, dtype=np.float64)
-        return reward_tables(max_count, cap, wts, speed=speed)
+        return reward_tables(max_count, cap, wts, speed=self.speed_table)
 
     def utility(self, k: ArrayLike) -> NDArray[np.float64]:
         """``G(k)`` for occupancy ``k`` of shape ``(..., m)``, from this road set's table."""

@@ -1,11 +1,15 @@
-"""Scenario files: TOML into frozen, validated dataclasses, and back.
+"""Scenario files: TOML into frozen, validated dataclasses, and back. Only data.
 
-A scenario describes one experiment completely. Every key is checked: an
-unknown key, a wrong type or an out-of-range value raises
+A scenario describes one experiment completely: the shared tables (``[roads]``,
+``[drivers]``, ``[episode]``, ``[learning]``) defined here, and the table of its
+model (``[sumo]``, ``[grid]``), which the model defines (:mod:`quicr_traffic.models`).
+Every key is checked: an unknown key, a wrong type or an out-of-range value raises
 :class:`~quicr_traffic.errors.ScenarioError` whose message names the file, the
-key, the value and what was expected. ``to_toml`` writes the fully resolved
-scenario, which ``loads`` reads back to an equal object with the same digest (the CLI stores
-it as ``config.toml`` so that a run can be reproduced bit for bit).
+key, the value and what was expected; the model's load-time checks (its files,
+its network) run through the registry before anything is written. ``to_toml``
+writes the fully resolved scenario, which ``loads`` reads back to an equal object
+with the same digest (the CLI stores it as ``config.toml`` so that a run can be
+reproduced bit for bit).
 """
 
 from __future__ import annotations
@@ -17,35 +21,38 @@ import os
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import Any, Final
 
+from quicr_traffic import models
 from quicr_traffic.errors import ConfigError, ScenarioError
-from quicr_traffic.gridworld import DISTRIBUTIONS, GridProblem, scaled_size
-from quicr_traffic.learners import ALGORITHMS, ENGINES, GRID_ALGORITHMS, RULES, TRACE_RULES, LearningConfig
-from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadProblem, RoadSet
+from quicr_traffic.learners.config import ALGORITHMS, ENGINES, RULES, TRACE_RULES, LearningConfig
+from quicr_traffic.paths import PACKAGED, builtin_paths, canonical, packaged_networks, resolve
+from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadSet
+from quicr_traffic.tables import AXES, Point
 
-if TYPE_CHECKING:
-    from quicr_traffic.sumo.config import SumoConfig
+__all__ = [
+    "DEFAULT_SCENARIO", "PACKAGED", "SWEEP_AXES", "DriversSection", "EpisodeSection", "LearningSection", "Point",
+    "RoadsSection", "Scenario", "builtin", "builtin_paths", "description", "load", "load_scenario", "loads",
+    "packaged_networks", "point_seed", "to_toml", "toml_value", "with_overrides",
+]
 
-MODELS: Final[tuple[str, ...]] = ("abstract", "sumo", "gridworld")
 #: Road speed models of ``[roads].utility``.
 UTILITIES: Final[tuple[str, ...]] = ("exponential", "calibrated")
-#: Placeholder in ``[sumo].network`` for the driver count.
-DRIVERS_PLACEHOLDER: Final = "{drivers}"
 #: The scenario `quicr-traffic run` uses when given none.
 DEFAULT_SCENARIO: Final = "traffic_50"
-#: ``[sumo].network = "package:NAME"`` names a network shipped with quicr-traffic.
-PACKAGED: Final = "package:"
 #: Keys that may hold a list of values, each a sweep axis (besides ``[drivers].count``):
-#: axis name (also its column in the result tables) -> (section, field, item type).
-SWEEP_AXES: Final[dict[str, tuple[str, str, type]]] = {
-    "epsilon": ("learning", "epsilon", float),
-    "alpha": ("learning", "alpha", float),
-    "horizon": ("episode", "horizon", int),
-}
-#: One point of a sweep: ``((axis, value), ...)`` for the swept axes, in ``SWEEP_AXES`` order;
-#: ``()`` for a scenario that sweeps none.
-Point = tuple[tuple[str, "float | int"], ...]
+#: axis name (also its column in the result tables, :data:`quicr_traffic.tables.AXES`) ->
+#: (section, field, item type).
+SWEEP_AXES: Final[dict[str, tuple[str, str, type]]] = dict(zip(AXES, (
+    ("learning", "epsilon", float),
+    ("learning", "alpha", float),
+    ("episode", "horizon", int),
+)))
+#: Marks a field that names a file: ``package:NAME`` or a path, resolved against the
+#: scenario file on loading and written absolute (or relative to the results folder).
+PATH_FIELD: Final = {"path": True}
+#: Marks an optional field that a resolved scenario lists only when it differs from its default.
+WRITTEN_WHEN_SET: Final = {"set_only": True}
 
 
 def _one_or_many(values: Any) -> Any:
@@ -56,7 +63,7 @@ def _one_or_many(values: Any) -> Any:
     return values
 
 
-# --------------------------------------------------------------------------- sections
+# --------------------------------------------------------------------------- the shared tables
 
 
 @dataclass(frozen=True)
@@ -74,7 +81,7 @@ class RoadsSection:
     utility: str = "exponential"
     """Road speed model: ``exponential`` (the seed's ``w k exp(-k / c)``) or ``calibrated``
     (``w k v̂(k)`` with SUMO's measured lane speeds; ``capacity`` is then unused)."""
-    calibration: str = ""
+    calibration: str = field(default="", metadata=PATH_FIELD)
     """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV);
     ``package:NAME`` for a table shipped with quicr-traffic (beside its networks), else a
     path, relative to the scenario file (resolved on loading)."""
@@ -97,7 +104,7 @@ class RoadsSection:
 
     def calibration_path(self) -> Path:
         """The calibration table file (``package:NAME`` resolved to the packaged folder)."""
-        return _packaged_path(self.calibration)
+        return resolve(self.calibration)
 
 
 @dataclass(frozen=True)
@@ -140,72 +147,23 @@ class LearningSection:
     """Run seed, >= 0; every trial's random stream derives from it."""
     engine: str = "numba"
     """Abstract-model engine: ``numba`` (compiled) or ``numpy`` (reference); same results."""
-    eval_every: int = 0
+    eval_every: int = field(default=0, metadata=WRITTEN_WHEN_SET)
     """Greedy evaluation: every this many episodes (and before training), ``eval_episodes``
     epsilon-0 episodes run without learning and are written as ``phase = "eval"`` rows; 0 = off."""
-    eval_episodes: int = 10
+    eval_episodes: int = field(default=10, metadata=WRITTEN_WHEN_SET)
     """Greedy episodes per evaluation point, >= 1."""
-    rule: str = "q"
+    rule: str = field(default="q", metadata=WRITTEN_WHEN_SET)
     """Learning rule (``learners.RULES``): ``q`` (TD(0), the seed's), ``sarsa``, ``q_lambda``
     (Watkins), ``td_lambda`` (Sarsa(lambda)) or ``monte_carlo``; on every model."""
-    lambda_: float = 0.9
+    lambda_: float = field(default=0.9, metadata=WRITTEN_WHEN_SET)
     """TOML key ``lambda``: trace decay of ``q_lambda`` and ``td_lambda``, in [0, 1]."""
-    first_visit: bool = False
+    first_visit: bool = field(default=False, metadata=WRITTEN_WHEN_SET)
     """``monte_carlo`` only: first-visit rather than every-visit (the same on the road models;
     they differ on the grid world with ``observe_time = false``, where a square can recur)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "epsilon", _one_or_many(self.epsilon))
         object.__setattr__(self, "alpha", _one_or_many(self.alpha))
-
-
-@dataclass(frozen=True)
-class SumoSection:
-    """``[sumo]``: only for ``model = "sumo"``; see :class:`quicr_traffic.sumo.SumoConfig`."""
-
-    network: str = "package:highway9.net.xml"
-    """SUMO ``.net.xml``: ``package:NAME`` for a network shipped with quicr-traffic, else a
-    path; a relative path is relative to the scenario file (made absolute on loading)."""
-    route: tuple[str, ...] = ("highway",)
-    """Edge ids the vehicles drive along, in order, each once: the same lane count, at
-    least as many lanes as roads, lane indices kept across junctions; a route that
-    leads back into its first edge is a ring. In the file, ``edge = "id"`` is short
-    for ``route = ["id"]``."""
-    decision_interval: float = 10.0
-    """Simulated seconds between decisions, > 0; a whole multiple of ``step_length``."""
-    lane_change_duration: float = 5.0
-    """Seconds a lane-change request stays active, > 0 (a request still active at the next
-    decision is cancelled there if the driver stays)."""
-    step_length: float = 1.0
-    """SUMO simulation step, seconds, > 0."""
-    background_vehicles: int = 0
-    """Non-learning vehicles with SUMO's own lane changing, >= 0."""
-    start_region: float = 1000.0
-    """Metres from the route start over which vehicles are placed, > 0 (at most a ring's length)."""
-    gui: bool = False
-    """Watch in sumo-gui (TraCI) instead of running headless libsumo."""
-
-
-@dataclass(frozen=True)
-class GridSection:
-    """``[grid]``: only for ``model = "gridworld"`` (seed Sec. 4); ``[drivers].count`` is the agent count."""
-
-    distribution: str = "edge"
-    """Token values: ``edge`` (seed Fig. 2) or ``random`` (Fig. 5); see :mod:`quicr_traffic.gridworld`."""
-    side: int = 20
-    """Grid side N at ``reference_agents`` agents, squares, >= 2."""
-    horizon: int = 20
-    """Steps per episode at ``reference_agents`` agents, >= 1."""
-    reference_agents: int = 40
-    """Agent count at which ``side`` and ``horizon`` hold, >= 1."""
-    scale: bool = True
-    """Scale side and horizon with the agent count, holding agents per square and distance per step."""
-    observe_time: bool = True
-    """The state is (step, square); false: the square alone."""
-    attractor_sigma: float = 1.5
-    """Width of the ``random`` distribution's Gaussian attractors, squares, > 0."""
-    token_seed: int = 0
-    """Seed of the ``random`` layout, >= 0 (one instance per scenario)."""
 
 
 @dataclass(frozen=True)
@@ -216,18 +174,34 @@ class Scenario:
     """Label, and the default output folder ``results/<name>``: one safe path component
     (no slash, backslash, control character or NUL; not empty, ``.`` or ``..``)."""
     model: str = "abstract"
-    """``abstract`` (the road model) or ``sumo`` (lanes of a SUMO highway)."""
+    """The model (:func:`quicr_traffic.models.names`): ``abstract`` (the road model), ``sumo``
+    (lanes of a SUMO road) or ``gridworld`` (the seed's Sec. 4)."""
     roads: RoadsSection = field(default_factory=RoadsSection)
     drivers: DriversSection = field(default_factory=DriversSection)
     episode: EpisodeSection = field(default_factory=EpisodeSection)
     learning: LearningSection = field(default_factory=LearningSection)
-    sumo: SumoSection | None = None
-    grid: GridSection | None = None
+    options: Any = None
+    """The model's own table (``[sumo]``, ``[grid]``: the model's ``options`` dataclass), or
+    None for a model without one; also readable under the table's name (``s.sumo``)."""
     source: Path | None = field(default=None, compare=False)
-    """The file it came from (relative SUMO paths resolve against it)."""
+    """The file it came from (relative paths resolve against it)."""
 
     def __post_init__(self) -> None:
         _validate(self)
+
+    def __getattr__(self, name: str) -> Any:
+        # ``s.sumo``/``s.grid``: the model's table under its name, None under another model's.
+        if name.startswith("_"):
+            raise AttributeError(name)
+        owners = models.section_owners()
+        if name not in owners:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        return self.options if owners[name] == self.model else None
+
+    @property
+    def plugin(self) -> models.Model:
+        """The scenario's model (:mod:`quicr_traffic.models`)."""
+        return models.get(self.model)
 
     def axes(self) -> dict[str, tuple[float | int, ...]]:
         """The swept axes (``SWEEP_AXES`` keys holding several values) and their values, in order."""
@@ -273,18 +247,12 @@ class Scenario:
         if axis in self.axes():
             raise ConfigError(f"{what}: this scenario sweeps {axis}; take one point first with Scenario.at(point)")
 
-    def problem(self, drivers: int) -> RoadProblem:
-        """The abstract road problem for ``drivers`` drivers (of a scenario whose horizon is one value)."""
+    def problem(self, agents: int) -> Any:
+        """The model's problem for ``agents`` agents (of a scenario whose horizon is one value):
+        a :class:`~quicr_traffic.road.RoadProblem` on the road models, a
+        :class:`~quicr_traffic.gridworld.GridProblem` on the grid world."""
         self._scalar("horizon", "problem")
-        return RoadProblem(self.roads.road_set(drivers), drivers, self.episode.kind, self.episode.horizon)
-
-    def grid_problem(self, agents: int) -> GridProblem:
-        """The grid world for ``agents`` agents (``model = "gridworld"``)."""
-        if self.grid is None:
-            raise ConfigError("grid_problem: this scenario has no [grid] table")
-        g = self.grid
-        side, horizon = scaled_size(agents, g.reference_agents, g.side, g.horizon) if g.scale else (g.side, g.horizon)
-        return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma)
+        return self.plugin.problem(self, agents)
 
     def learning_config(self) -> LearningConfig:
         """Epsilon, alpha and the learning rule as the learners take them (of one sweep point)."""
@@ -293,57 +261,13 @@ class Scenario:
         ln = self.learning
         return LearningConfig(ln.epsilon, ln.alpha, rule=ln.rule, lam=ln.lambda_, first_visit=ln.first_visit)
 
-    def network_path(self, drivers: int | None = None) -> Path:
-        """The SUMO network file: a packaged one, or resolved against the scenario file's folder.
-
-        A ``{drivers}`` in ``[sumo].network`` (the ring networks, whose length scales
-        with the driver count) is replaced by ``drivers``; without ``drivers`` the
-        path keeps the placeholder.
-        """
-        if self.sumo is None:
-            raise ConfigError("network_path: this scenario has no [sumo] table")
-        network = self.sumo.network
-        if drivers is not None and DRIVERS_PLACEHOLDER in network:
-            network = network.replace(DRIVERS_PLACEHOLDER, str(int(drivers)))
-        if network.startswith(PACKAGED):
-            return packaged_networks() / network[len(PACKAGED):]
-        path = Path(network)
-        if not path.is_absolute() and self.source is not None:
-            path = self.source.parent / path
-        return path
-
-    def sumo_config(self, drivers: int | None = None) -> SumoConfig:
-        """The SUMO backend's configuration of this scenario's ``[sumo]`` table (its network for ``drivers``)."""
-        from quicr_traffic.sumo.config import SumoConfig  # no SUMO import: plain dataclass
-
-        if self.sumo is None:
-            raise ConfigError("sumo_config: this scenario has no [sumo] table")
-        sm = self.sumo
-        return SumoConfig(
-            network=self.network_path(drivers),
-            route=sm.route,
-            decision_interval=sm.decision_interval,
-            lane_change_duration=sm.lane_change_duration,
-            step_length=sm.step_length,
-            background_vehicles=sm.background_vehicles,
-            start_region=sm.start_region,
-            gui=sm.gui,
-        )
-
     def input_paths(self) -> tuple[Path, ...]:
-        """Every file the results depend on besides the scenario itself.
+        """Every file the results depend on besides the scenario itself (the model says which).
 
-        These are the SUMO network of each driver count (a ``{drivers}`` network names one per
-        count) and the calibration table of a calibrated road utility. Resuming hashes these
-        files into the run fingerprint, so an input edited between an interrupted run and its
-        rerun is refused instead of mixed in. A new input file kind is added here, and only here.
+        Resuming hashes these files into the run fingerprint, so an input edited between
+        an interrupted run and its rerun is refused instead of mixed in.
         """
-        paths: list[Path] = []
-        if self.sumo is not None:
-            paths += sorted({self.network_path(n).resolve() for n in self.drivers.count})
-        if self.roads.calibration:
-            paths.append(self.roads.calibration_path().resolve())
-        return tuple(paths)
+        return self.plugin.input_paths(self)
 
     def digest(self) -> str:
         """A short hash of the resolved scenario (what makes its results)."""
@@ -459,118 +383,63 @@ def description(path: str | Path) -> str:
     return ""
 
 
-def builtin_paths() -> list[Path]:
-    """Paths of the shipped scenario files.
-
-    An installed wheel carries them in ``quicr_traffic/scenarios/`` (the top-level
-    ``scenarios/`` mapped into the package by pyproject.toml); a source checkout
-    has them in the repository's ``scenarios/``.
-    """
-    package = Path(__file__).resolve().parent
-    for folder in (package / "scenarios", package.parent / "scenarios"):
-        if folder.is_dir():
-            return sorted(folder.glob("*.toml"))
-    return []
-
-
-def packaged_networks() -> Path:
-    """The folder of the networks shipped with quicr-traffic (``package:NAME``).
-
-    An installed wheel carries them in ``quicr_traffic/networks/``; a source
-    checkout has them in the repository's ``networks/``.
-    """
-    package = Path(__file__).resolve().parent
-    installed = package / "networks"
-    return installed if installed.is_dir() else package.parent / "networks"
-
-
-def _canonical_network(network: str, source: Path | None) -> str:
-    """``package:NAME`` for a packaged network, else an absolute path (relative ones against ``source``).
-
-    A path that points into the packaged folder becomes ``package:NAME`` too, so that the
-    resolved scenario, its ``config.toml`` and its digest do not depend on where it is installed.
-    """
-    if network.startswith(PACKAGED):
-        return network
-    path = Path(network)
-    if not path.is_absolute():
-        if source is None:
-            return network
-        path = Path(source).parent / path
-    path = path.resolve()
-    folder = packaged_networks().resolve()
-    if path.parent == folder:
-        return PACKAGED + path.name
-    return str(path)
-
-
-def _packaged_path(name: str) -> Path:
-    """The file a ``package:NAME`` (or plain path) string names."""
-    return packaged_networks() / name[len(PACKAGED):] if name.startswith(PACKAGED) else Path(name)
-
-
 _SECTIONS: Final = {
     "roads": RoadsSection,
     "drivers": DriversSection,
     "episode": EpisodeSection,
     "learning": LearningSection,
-    "sumo": SumoSection,
-    "grid": GridSection,
 }
-#: Sections the grid world does not read; a gridworld scenario may not set them.
-_ROAD_ONLY: Final = ("roads", "episode", "sumo")
 _TOP_KEYS: Final = ("name", "model")
 
 
 def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
-    unknown = sorted(set(data) - set(_SECTIONS) - set(_TOP_KEYS))
-    if unknown:
-        raise ScenarioError(f"unknown key {unknown[0]!r}; expected one of {', '.join((*_TOP_KEYS, *_SECTIONS))}")
     top = {key: _typed(key, data[key], str) for key in _TOP_KEYS if key in data}
-    sections: dict[str, Any] = {}
-    for name, cls in _SECTIONS.items():
-        if name not in data:
-            continue
+    model_name = top.get("model", Scenario.model)
+    try:
+        model = models.get(model_name)
+    except ConfigError:
+        raise ScenarioError(f"model: expected one of {', '.join(models.names())}, got {model_name!r} (a plug-in's "
+                            "model is known once its module is imported: quicr-traffic run --plugin MODULE)") from None
+    owners = models.section_owners()
+    known = (*_TOP_KEYS, *_SECTIONS, *owners)
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ScenarioError(f"unknown key {unknown[0]!r}; expected one of {', '.join(known)}")
+    for name in data:
         table = data[name]
+        if name in _TOP_KEYS:
+            continue
         if not isinstance(table, dict):
             raise ScenarioError(f"[{name}] must be a table, got {table!r}")
-        sections[name] = _section(name, cls, table)
-    model = top.get("model", "abstract")
-    if model == "gridworld":
-        for name in _ROAD_ONLY:
-            if name in sections:
-                raise ScenarioError(f'[{name}]: not used with model = "gridworld"; the grid world is set in [grid]')
-        sections.setdefault("grid", GridSection())
-    if model == "sumo" and "sumo" not in sections:
-        sections["sumo"] = SumoSection()
-    if "sumo" in sections:
-        # Resolve against the file now, so that the scenario, its TOML and its digest
-        # do not depend on where it was read from.
-        network = _canonical_network(sections["sumo"].network, source)
-        sections["sumo"] = replace(sections["sumo"], network=network)
-    roads = sections.get("roads")
-    if roads is not None and roads.calibration:
-        # Like the network: a shipped table is written package:NAME, so that the digest does
-        # not depend on where quicr-traffic is installed.
-        sections["roads"] = replace(roads, calibration=_canonical_network(roads.calibration, source))
+        if name in owners and owners[name] != model.name:
+            raise ScenarioError(f'[{name}]: only allowed with model = "{owners[name]}"')
+        if name in _SECTIONS and name not in (*models.ALWAYS_READ, *model.reads):
+            own = f"; it is set in [{model.section}]" if model.section else ""
+            raise ScenarioError(f'[{name}]: not used with model = "{model.name}"{own}')
+    sections = {name: _section(name, cls, data[name], source) for name, cls in _SECTIONS.items() if name in data}
+    if model.options is not None:
+        sections["options"] = _section(model.section, model.options, data.get(model.section, {}), source)
     return Scenario(**top, **sections, source=source)
 
 
-def _section(name: str, cls: type, table: dict[str, Any]) -> Any:
-    if cls is SumoSection and "edge" in table:
-        # ``edge = "id"``: the one-edge route, as scenarios wrote it before routes existed.
-        if "route" in table:
-            raise ScenarioError("[sumo].edge: give either edge or route, not both")
-        table = {**table, "route": [_typed("[sumo].edge", table["edge"], str)]}
-        del table["edge"]
+def _section(name: str, cls: type, table: dict[str, Any], source: Path | None) -> Any:
+    """One table as its dataclass: keys checked and typed, path fields resolved against ``source``."""
+    normalize = getattr(cls, "normalized_table", None)
+    if normalize is not None:  # a table's own short forms (``[sumo] edge = "id"``)
+        table = normalize(table)
     known = {_toml_key(f.name): f for f in fields(cls)}
     unknown = sorted(set(table) - set(known))
     if unknown:
         raise ScenarioError(f"unknown key [{name}].{unknown[0]}; expected one of {', '.join(known)}")
     values = {}
     for key, value in table.items():
-        attribute = known[key].name
-        values[attribute] = _coerce(f"[{name}].{key}", value, getattr(cls(), attribute))
+        f = known[key]
+        value = _coerce(f"[{name}].{key}", value, getattr(cls(), f.name))
+        if f.metadata.get("path") and value:
+            # Resolve against the file now, so that the scenario, its TOML and its digest do
+            # not depend on where it was read from (a shipped file is written package:NAME).
+            value = canonical(value, source)
+        values[f.name] = value
     return cls(**values)
 
 
@@ -596,7 +465,7 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     if isinstance(default, tuple):
         if not isinstance(value, list):
             raise ScenarioError(f"{key}: expected a list, got {value!r}")
-        item_type = str if key in ("[learning].algorithms", "[sumo].route") else float
+        item_type = str if default and isinstance(default[0], str) else float
         return tuple(_typed(key, v, item_type) for v in value)
     return _typed(key, value, type(default))
 
@@ -626,8 +495,10 @@ def _validate(s: Scenario) -> None:
     def fail(key: str, value: Any, expected: str) -> None:
         raise ScenarioError(f"{key}: expected {expected}, got {value!r}")
 
-    if s.model not in MODELS:
-        fail("model", s.model, f"one of {', '.join(MODELS)}")
+    try:
+        model = models.get(s.model)
+    except ConfigError:
+        fail("model", s.model, f"one of {', '.join(models.names())}")
     _validate_name(s.name)
     r = s.roads
     if len(r.capacity) == 0:
@@ -704,72 +575,21 @@ def _validate(s: Scenario) -> None:
         raise ScenarioError(f"[learning].lambda: only used with rule = {' or '.join(TRACE_RULES)}, not {ln.rule!r}")
     if ln.first_visit and ln.rule != "monte_carlo":
         raise ScenarioError(f'[learning].first_visit: only used with rule = "monte_carlo", not {ln.rule!r}')
-    if s.model != "gridworld" and s.grid is not None:
-        raise ScenarioError('[grid]: only allowed with model = "gridworld"')
-    if s.grid is not None:
-        g = s.grid
-        if g.distribution not in DISTRIBUTIONS:
-            fail("[grid].distribution", g.distribution, f"one of {', '.join(DISTRIBUTIONS)}")
-        if g.side < 2:
-            fail("[grid].side", g.side, "an integer >= 2")
-        for key in ("horizon", "reference_agents"):
-            if getattr(g, key) < 1:
-                fail(f"[grid].{key}", getattr(g, key), "an integer >= 1")
-        if not math.isfinite(g.attractor_sigma) or g.attractor_sigma <= 0:
-            fail("[grid].attractor_sigma", g.attractor_sigma, "a number > 0")
-        if g.token_seed < 0:
-            fail("[grid].token_seed", g.token_seed, "an integer >= 0")
-        for a in ln.algorithms:
-            if a not in GRID_ALGORITHMS:
-                fail("[learning].algorithms", a, f"grid-world algorithms among {', '.join(GRID_ALGORITHMS)}")
-    if s.model == "abstract" and s.sumo is not None:
-        raise ScenarioError('[sumo]: only allowed with model = "sumo"')
-    if s.sumo is not None:
-        sm = s.sumo
-        for key in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
-            value = getattr(sm, key)
-            if not math.isfinite(value) or value <= 0:
-                fail(f"[sumo].{key}", value, "a number > 0")
-        if sm.background_vehicles < 0:
-            fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
-        # Check the network(s) and the episodes on them now (sumolib, no simulation), so that
-        # what would fail or go wrong in the middle of a run fails here, before any output.
-        from quicr_traffic.sumo.checks import check_setup
-
-        for n in s.drivers.count:
-            network = s.network_path(n)
-            if not network.is_file():
-                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
-            try:
-                for horizon in _values(s.episode.horizon):
-                    check_setup(s.sumo_config(n), roads=len(r.capacity), drivers=n, horizon=horizon)
-            except ConfigError as exc:
-                message = str(exc)
-                key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
-                raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
-    if r.utility == "calibrated":
-        _check_calibration(s)
+    for a in ln.algorithms:
+        if a not in model.algorithms:
+            fail("[learning].algorithms", a, f"algorithms of model {model.name!r} among {', '.join(model.algorithms)}")
+    if (model.options is None) != (s.options is None) or (
+            model.options is not None and not isinstance(s.options, model.options)):
+        expected = f"a {model.options.__name__} ([{model.section}])" if model.options else "None"
+        fail("options", s.options, f"{expected} for model = {model.name!r}")
+    # What would fail or go wrong in the middle of a run fails here, before any output:
+    # the model's own files and networks (SUMO: read with sumolib, no simulation).
+    model.check(s)
 
 
 def _values(value: Any) -> tuple:
     """The values of a key that may be a sweep axis: one, or the tuple of them."""
     return value if isinstance(value, tuple) else (value,)
-
-
-def _check_calibration(s: Scenario) -> None:
-    """The calibration table must exist and match the lanes, drivers and (SUMO) networks."""
-    from quicr_traffic.calibration import load_calibration
-
-    digests = timing = None
-    if s.sumo is not None:
-        from quicr_traffic.calibration import network_digest
-
-        digests = {n: network_digest(s.network_path(n)) for n in s.drivers.count}
-        timing = (s.episode.horizon, s.sumo.decision_interval, s.sumo.step_length)
-    try:
-        load_calibration(s.roads.calibration_path()).check(len(s.roads.weight), s.drivers.count, digests, timing)
-    except ConfigError as exc:
-        raise ScenarioError(f"[roads].calibration: {exc}") from None
 
 
 def _validate_name(name: str) -> None:
@@ -802,7 +622,7 @@ def with_overrides(
     horizon: tuple[int, ...] | None = None,
 ) -> Scenario:
     """The scenario with CLI overrides applied (validated again); several values make a sweep axis."""
-    if gui is not None and s.sumo is None:
+    if gui is not None and not hasattr(s.options, "gui"):
         raise ScenarioError('command-line override: --gui needs a SUMO scenario (model = "sumo")')
     learning = s.learning
     if seeds is not None:
@@ -818,46 +638,39 @@ def with_overrides(
     if alpha is not None:
         learning = replace(learning, alpha=tuple(float(v) for v in alpha))
     episode = s.episode if horizon is None else replace(s.episode, horizon=tuple(int(v) for v in horizon))
-    if horizon is not None and s.model == "gridworld":
-        raise ScenarioError("command-line override: --horizon: the grid world's horizon is [grid].horizon (scaled "
+    if horizon is not None and "episode" not in s.plugin.reads:
+        raise ScenarioError(f"command-line override: --horizon: model {s.model!r} has no [episode].horizon (the grid "
+                            "world's horizon is [grid].horizon, scaled "
                             "with the agents), not a sweep axis")
     driver_section = s.drivers if drivers is None else DriversSection(tuple(drivers))
-    sumo = s.sumo if gui is None else replace(s.sumo, gui=gui)
+    options = s.options if gui is None else replace(s.options, gui=gui)
     try:
-        return replace(s, learning=learning, drivers=driver_section, episode=episode, sumo=sumo)
+        return replace(s, learning=learning, drivers=driver_section, episode=episode, options=options)
     except ScenarioError as exc:
         raise ScenarioError(f"command-line override: {exc}") from None
-
-
-#: Optional keys that a resolved scenario lists only when they differ from their default.
-_WRITTEN_WHEN_SET: Final = {
-    ("learning", "eval_every"), ("learning", "eval_episodes"),
-    ("learning", "rule"), ("learning", "lambda_"), ("learning", "first_visit"),
-}
 
 
 def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
     """The fully resolved scenario as TOML.
 
-    A packaged SUMO network or calibration table is written as ``package:NAME``; any
+    A packaged file (network, calibration table) is written as ``package:NAME``; any
     other as an absolute path, or, with ``relative_to``, as a path relative to that
-    folder (the results folder, where ``config.toml`` is read back from).
+    folder (the results folder, where ``config.toml`` is read back from). A field marked
+    :data:`WRITTEN_WHEN_SET` is left out at its default, so that adding an option leaves
+    the scenarios (and digests) of studies without it as they were.
     """
     lines = [f"name = {toml_value(s.name)}", f"model = {toml_value(s.model)}"]
-    for name in _SECTIONS:
-        section = getattr(s, name)
-        if section is None or (s.model == "gridworld" and name in _ROAD_ONLY):
-            continue
+    reads = (*models.ALWAYS_READ, *s.plugin.reads)
+    tables = [(name, getattr(s, name)) for name in _SECTIONS if name in reads]
+    if s.options is not None:
+        tables.append((s.plugin.section, s.options))
+    for name, section in tables:
         lines += ["", f"[{name}]"]
         for f in fields(section):
             value = getattr(section, f.name)
-            if (name, f.name) in _WRITTEN_WHEN_SET and value == f.default:
-                continue  # so that the scenarios (and digests) of studies without the option stay as they were
-            if name == "sumo" and f.name == "network" and not value.startswith(PACKAGED):
-                value = str(s.network_path().resolve())
-                if relative_to is not None:
-                    value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
-            if name == "roads" and f.name == "calibration" and value and not value.startswith(PACKAGED):
+            if f.metadata.get("set_only") and value == f.default:
+                continue
+            if f.metadata.get("path") and value and not value.startswith(PACKAGED):
                 value = str(Path(value).resolve())
                 if relative_to is not None:
                     value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()

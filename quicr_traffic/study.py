@@ -20,7 +20,8 @@ import pandas as pd
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import ConfigError, OutputError
 from quicr_traffic.executors import RETRY_DELAY, Outcome, default_workers, make_executor
-from quicr_traffic.experiment import Task, TaskResult, estimate_memory, execute_task, plan_tasks
+from quicr_traffic.tasks import Task, TaskResult
+from quicr_traffic.experiment import estimate_memory, execute_task, plan_tasks
 from quicr_traffic.progress import Progress
 from quicr_traffic.results import ResultStore
 

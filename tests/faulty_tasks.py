@@ -21,7 +21,9 @@ import tomllib
 import uuid
 from pathlib import Path
 
-from quicr_traffic.experiment import Task, TaskResult, execute_task
+from quicr_traffic.tasks import Task, TaskResult
+
+from quicr_traffic.experiment import execute_task
 
 #: The run the "once" functions target: algorithm ``TARGET_ALGORITHM``, seed 0 (any drivers).
 TARGET_ALGORITHM = "q"

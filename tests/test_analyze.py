@@ -67,3 +67,43 @@ def test_analyze_command_prints_the_games_and_refuses_a_non_results_folder(finis
     assert_user_error(cli("analyze", tmp_path, cwd=tmp_path), "no config.toml here")
     with pytest.raises(ScenarioError, match="no config.toml"):
         analyze(tmp_path)
+
+
+CALIBRATED = """
+name = "calibrated"
+[roads]
+weight = [1, 5, 10, 1, 5, 10, 1, 5, 10]
+utility = "calibrated"
+calibration = "package:ring9_n50_calibration.csv"
+[drivers]
+count = 50
+[learning]
+algorithms = ["local", "quicr"]
+episodes = 20
+seeds = 1
+"""
+
+
+def test_a_calibrated_folder_is_analysed_on_its_calibrated_utility(tmp_path: Path) -> None:
+    # The ring's calibrated road set: the optimum of its table is 17 / 19 / 14 on the fast
+    # lanes; the exponential formula with the (meaningless) default capacities would put
+    # 8 / 4 / 38 there, which is what analyze computed before it read the table.
+    scenario = tmp_path / "calibrated.toml"
+    scenario.write_text(CALIBRATED)
+    out = tmp_path / "out"
+    run_study(sio.load(scenario), out, workers=1, progress=False, plots=False)
+    result = analyze(out, starts=4, alignment_episodes=10, plots=True)
+    roads = sio.load(out / "config.toml").problem(50).roads
+    capacity, weight = roads.arrays()
+    calibrated = optimal_allocation(50, capacity, weight, speed=roads.speed_table).occupancy
+    np.testing.assert_array_equal(calibrated, [0, 0, 17, 0, 0, 19, 0, 0, 14])
+    shown = result.occupancy[result.occupancy["algorithm"] == "quicr"].sort_values("road")["optimum_k"].to_numpy()
+    np.testing.assert_array_equal(shown, calibrated)
+    assert result.occupancy["capacity"].isna().all()  # no capacities to divide by on a table
+    # The equilibria are of the calibrated game: no allocation beats its optimum.
+    assert (result.equilibria["best_G_over_G_star"] <= 1 + 1e-12).all()
+    expected = equilibria_from_random_starts(50, capacity, weight, np.random.default_rng(0), starts=4,
+                                             scheme="global", speed=roads.speed_table)
+    row = result.equilibria[result.equilibria["scheme"] == "global"].iloc[0]
+    assert row["price_of_anarchy"] == pytest.approx(expected.price_of_anarchy, rel=1e-12)
+    assert (out / "analysis" / "occupancy-n50.png").stat().st_size > 1000

@@ -151,7 +151,8 @@ def test_network_digest_ignores_netconverts_build_comment(tmp_path: Path) -> Non
 
 def test_the_abstract_model_runs_on_a_calibrated_table_with_both_engines(tmp_path: Path) -> None:
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.experiment import Task, execute_task
+    from quicr_traffic.tasks import Task
+    from quicr_traffic.experiment import execute_task
 
     write_table(tmp_path / "cal.csv")  # v(k) = 10 - k on both lanes, 3 drivers
     text = ('model = "abstract"\n[roads]\nweight = [2, 1]\ncapacity = [1, 1]\nutility = "calibrated"\n'

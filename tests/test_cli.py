@@ -20,7 +20,7 @@ import pandas as pd
 import pytest
 
 from quicr_traffic import scenario as sio
-from quicr_traffic.experiment import EPISODE_COLUMNS
+from quicr_traffic.tables import EPISODE_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--seeds", "2", "--episodes", "30", "--algorithms", "q,quicr", "--workers", "1"]

@@ -10,7 +10,7 @@ import pytest
 
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ScenarioError
-from quicr_traffic.experiment import evaluation_rows, summarize, training_rows
+from quicr_traffic.tables import evaluation_rows, summarize, training_rows
 from quicr_traffic.learners import train
 from quicr_traffic.study import run_study
 

@@ -21,7 +21,8 @@ from quicr_traffic.executors import (
     interruption,
     make_executor,
 )
-from quicr_traffic.experiment import RunId, Task, TaskResult, plan_tasks
+from quicr_traffic.tasks import RunId, Task, TaskResult
+from quicr_traffic.experiment import plan_tasks
 from quicr_traffic.study import run_study
 
 HAVE_DASK = importlib.util.find_spec("dask") is not None and importlib.util.find_spec("distributed") is not None

@@ -232,7 +232,7 @@ def test_grid_scenario_with_a_rule_and_greedy_evaluation_through_the_cli(tmp_pat
     assert len(episodes) == 2 * 2 * (10 + 3 * 2) and sorted(evals["episode"].unique()) == [0, 5, 10]
     # The rows are train_grid's own, bit for bit.
     s = sio.loads(text)
-    result = train_grid(s.grid_problem(40), "dl", 10, seed=0, trials=[1], config=s.learning_config(),
+    result = train_grid(s.problem(40), "dl", 10, seed=0, trials=[1], config=s.learning_config(),
                         eval_every=5, eval_episodes=2)
     mine = evals[(evals["algorithm"] == "dl") & (evals["seed"] == 1)]
     np.testing.assert_allclose(mine["global_reward"].to_numpy(), result.evaluation.global_reward[0].ravel(), rtol=1e-12)

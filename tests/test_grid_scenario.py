@@ -34,12 +34,12 @@ def test_builtin_grid_scenarios_hold_the_seeds_settings() -> None:
     edge = sio.builtin("grid_edge_40")
     assert (edge.model, edge.grid.distribution, edge.drivers.count) == ("gridworld", "edge", (40,))
     assert (edge.learning.epsilon, edge.learning.alpha, edge.learning.seeds) == (0.15, 0.5, 30)
-    p = edge.grid_problem(40)
+    p = edge.problem(40)
     assert (p.side, p.horizon, p.agents) == (20, 20, 40)
     assert sio.builtin("grid_random_40").grid.distribution == "random"
     for name in ("grid_edge_scaling", "grid_random_scaling"):
         s = sio.builtin(name)
-        sizes = [(s.grid_problem(n).side, s.grid_problem(n).horizon) for n in s.drivers.count]
+        sizes = [(s.problem(n).side, s.problem(n).horizon) for n in s.drivers.count]
         assert s.drivers.count[0] == 40 and s.drivers.count[-1] == 400
         assert sizes[0] == (20, 20) and sizes[-1] == (63, 63)
 

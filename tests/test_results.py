@@ -154,10 +154,10 @@ def test_the_inputs_of_a_scenario_come_from_one_place(tmp_path):
     fp = fingerprint(abstract)
     assert fp.inputs == () and fp.sumo_version == "not used" and fp.package_version == results.__version__
     sumo = sio.builtin("sumo_highway")
-    assert sumo.input_paths() == (sumo.network_path().resolve(),)
+    assert sumo.input_paths() == (sumo.sumo.network_path().resolve(),)
     fp = fingerprint(sumo)
-    sha = hashlib.sha256(sumo.network_path().read_bytes()).hexdigest()
-    assert fp.inputs == (f"{sumo.network_path().resolve()}={sha}",)
+    sha = hashlib.sha256(sumo.sumo.network_path().read_bytes()).hexdigest()
+    assert fp.inputs == (f"{sumo.sumo.network_path().resolve()}={sha}",)
     assert fp.sumo_version.startswith("libsumo 1.")
 
 
@@ -214,11 +214,11 @@ def test_a_moved_checkout_keeps_its_runs_and_an_edit_after_the_move_is_still_ref
     out = tmp_path / "out"
     assert study(out, s).computed == 1
     record = next((out / "runs").glob("*.toml"))
-    network = str(s.network_path().resolve())
+    network = str(s.sumo.network_path().resolve())
     elsewhere = "/somewhere/else/networks/highway9.net.xml"
     # As if computed where the network had another absolute path, with that path's key:
     # a record from before the key ignored locations.
-    old_inputs = (f"{elsewhere}={hashlib.sha256(s.network_path().read_bytes()).hexdigest()}",)
+    old_inputs = (f"{elsewhere}={hashlib.sha256(s.sumo.network_path().read_bytes()).hexdigest()}",)
     old = results.Fingerprint(s.run_digest(), old_inputs, results.__version__, fingerprint(s).sumo_version)
     old_key = hashlib.sha256("\n".join((old.digest, *old.inputs, old.package_version, old.sumo_version))
                              .encode()).hexdigest()[:16]
@@ -230,8 +230,8 @@ def test_a_moved_checkout_keeps_its_runs_and_an_edit_after_the_move_is_still_ref
     assert (again.computed, again.skipped) == (0, 1)
     # The same record against an edited network: refused, naming the file.
     edited = tmp_path / "highway9.net.xml"
-    edited.write_text(s.network_path().read_text().replace('speed="30.00"', 'speed="20.00"', 1))
-    assert edited.read_text() != s.network_path().read_text()
+    edited.write_text(s.sumo.network_path().read_text().replace('speed="30.00"', 'speed="20.00"', 1))
+    assert edited.read_text() != s.sumo.network_path().read_text()
     monkeypatch.setattr(sio.Scenario, "input_paths", lambda self: (edited,))
     with pytest.raises(ScenarioError, match=f"other inputs \\({edited} changed\\)"):
         study(out, s)

@@ -40,8 +40,8 @@ def test_every_shipped_scenario_loads_and_round_trips(path):
         # A shipped scenario names a shipped network, and writes it package-relative.
         assert s.sumo.network.startswith(sio.PACKAGED) and f'network = "{s.sumo.network}"' in text
         # (A ring scenario's network names its driver count: ring9_n{drivers}.)
-        assert again.network_path() == s.network_path()
-        assert all(s.network_path(n).is_file() for n in s.drivers.count)
+        assert again.sumo.network_path() == s.sumo.network_path()
+        assert all(s.sumo.network_path(n).is_file() for n in s.drivers.count)
     assert again.digest() == s.digest()
     # Writing is a fixed point: the resolved text reproduces itself.
     assert sio.to_toml(again) == text

@@ -14,7 +14,7 @@ import pytest
 import faulty_tasks
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ScenarioError
-from quicr_traffic.experiment import RunId
+from quicr_traffic.tasks import RunId
 from quicr_traffic.progress import Progress
 from quicr_traffic.results import ResultStore, read_results
 from quicr_traffic.study import run_study
@@ -277,7 +277,7 @@ def test_the_already_finished_notice_comes_before_any_run(tmp_path) -> None:
 
 def test_a_finished_study_extends_with_more_seeds_and_episodes_without_force(tmp_path) -> None:
     from quicr_traffic import scenario as sio
-    from quicr_traffic.experiment import training_rows
+    from quicr_traffic.tables import training_rows
     from quicr_traffic.study import run_study
 
     out = tmp_path / "out"

@@ -17,7 +17,9 @@ from hypothesis import strategies as st
 from quicr_traffic import plots
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ConfigError, ScenarioError
-from quicr_traffic.experiment import RunId, axis_columns, estimate_memory, plan_tasks, planned_runs
+from quicr_traffic.tables import axis_columns
+from quicr_traffic.tasks import RunId
+from quicr_traffic.experiment import estimate_memory, plan_tasks, planned_runs
 from quicr_traffic.results import _RUN_FILE, ResultStore, expected_rows, run_of
 from quicr_traffic.study import run_study
 

@@ -19,18 +19,34 @@ fit on it). The packaged networks live in the repository's ``networks/`` folder
 
 from __future__ import annotations
 
-from quicr_traffic.sumo.config import SumoConfig
-from quicr_traffic.sumo.highway import AGENT_LANE_CHANGE_MODE, StepResult, SumoHighway, lane_requests
-from quicr_traffic.sumo.network import EdgeInfo, RouteInfo, read_edge, read_route
+import importlib
+from typing import Any
 
-__all__ = [
-    "AGENT_LANE_CHANGE_MODE",
-    "EdgeInfo",
-    "RouteInfo",
-    "StepResult",
-    "SumoConfig",
-    "SumoHighway",
-    "lane_requests",
-    "read_edge",
-    "read_route",
-]
+#: Public name -> the submodule that defines it; loaded on first use, so that reading a
+#: scenario's ``[sumo]`` table (:mod:`.config`) imports no backend.
+_EXPORTS: dict[str, str] = {
+    "SumoConfig": "config",
+    "AGENT_LANE_CHANGE_MODE": "highway",
+    "StepResult": "highway",
+    "SumoHighway": "highway",
+    "lane_requests": "highway",
+    "EdgeInfo": "network",
+    "RouteInfo": "network",
+    "read_edge": "network",
+    "read_route": "network",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'quicr_traffic.sumo' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"quicr_traffic.sumo.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -102,7 +102,7 @@ def measure_ring(s, n: int, seeds: int, progress: Callable[[int], None] | None =
     """
     lanes = len(s.roads.weight)
     horizon = s.episode.horizon
-    config = s.sumo_config(n)
+    config = s.sumo.config(n)
     if not is_ring(config.network):
         raise ConfigError(f"calibrate: {str(config.network)!r} is not a ring network (edges 'ab' and 'ba')")
     # No lane changes are requested, so the scenario's lane-change settings do not matter.
@@ -156,8 +156,8 @@ def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] |
     horizon = s.episode.horizon
     counts = sorted(s.drivers.count)
     for n in counts:
-        if not is_ring(s.sumo_config(n).network):
-            raise ConfigError(f"calibrate: {str(s.network_path(n))!r} is not a ring network (edges 'ab' and 'ba')")
+        if not is_ring(s.sumo.config(n).network):
+            raise ConfigError(f"calibrate: {str(s.sumo.network_path(n))!r} is not a ring network (edges 'ab' and 'ba')")
     measured: dict[int, tuple[list[dict], str, RingInfo]] = {}
     if workers == 1 or len(counts) == 1:
         for n in counts:
@@ -178,7 +178,7 @@ def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] |
     for n in counts:
         measured_rows, version, info = measured[n]
         sample_rows += measured_rows
-        config = s.sumo_config(n)
+        config = s.sumo.config(n)
         plan = design(n, lanes, seeds, s.learning.seed)
         samples = pd.DataFrame(measured_rows)
         seed_text = " ".join(str(x) for x in sorted({p[2] for p in plan}))

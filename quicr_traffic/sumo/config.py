@@ -1,12 +1,17 @@
-"""Typed configuration of the SUMO highway backend."""
+"""Typed configuration of the SUMO backend: the scenario's ``[sumo]`` table and the backend's own config."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Final
 
-from quicr_traffic.errors import ConfigError
+from quicr_traffic.errors import ConfigError, ScenarioError
+from quicr_traffic.paths import resolve
+
+#: Placeholder in ``[sumo].network`` for the driver count.
+DRIVERS_PLACEHOLDER: Final = "{drivers}"
 
 
 def _positive(name: str, value: float) -> float:
@@ -94,3 +99,76 @@ class SumoConfig:
     def steps_per_decision(self) -> int:
         """Simulation steps per decision, ``decision_interval / step_length``, >= 1."""
         return round(self.decision_interval / self.step_length)
+
+
+@dataclass(frozen=True)
+class SumoSection:
+    """``[sumo]``: only for ``model = "sumo"``; see :class:`quicr_traffic.sumo.SumoConfig`."""
+
+    network: str = field(default="package:highway9.net.xml", metadata={"path": True})
+    """SUMO ``.net.xml``: ``package:NAME`` for a network shipped with quicr-traffic, else a
+    path; a relative path is relative to the scenario file (made absolute on loading)."""
+    route: tuple[str, ...] = ("highway",)
+    """Edge ids the vehicles drive along, in order, each once: the same lane count, at
+    least as many lanes as roads, lane indices kept across junctions; a route that
+    leads back into its first edge is a ring. In the file, ``edge = "id"`` is short
+    for ``route = ["id"]``."""
+    decision_interval: float = 10.0
+    """Simulated seconds between decisions, > 0; a whole multiple of ``step_length``."""
+    lane_change_duration: float = 5.0
+    """Seconds a lane-change request stays active, > 0 (a request still active at the next
+    decision is cancelled there if the driver stays)."""
+    step_length: float = 1.0
+    """SUMO simulation step, seconds, > 0."""
+    background_vehicles: int = 0
+    """Non-learning vehicles with SUMO's own lane changing, >= 0."""
+    start_region: float = 1000.0
+    """Metres from the route start over which vehicles are placed, > 0 (at most a ring's length)."""
+    gui: bool = False
+    """Watch in sumo-gui (TraCI) instead of running headless libsumo."""
+
+    def __post_init__(self) -> None:
+        for key in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
+            value = getattr(self, key)
+            if not math.isfinite(value) or value <= 0:
+                raise ScenarioError(f"[sumo].{key}: expected a number > 0, got {value!r}")
+        if self.background_vehicles < 0:
+            raise ScenarioError(f"[sumo].background_vehicles: expected an integer >= 0, got {self.background_vehicles!r}")
+
+    @staticmethod
+    def normalized_table(table: dict) -> dict:
+        """``edge = "id"`` is the one-edge route, as scenarios wrote it before routes existed."""
+        if "edge" not in table:
+            return table
+        if "route" in table:
+            raise ScenarioError("[sumo].edge: give either edge or route, not both")
+        edge = table["edge"]
+        if not isinstance(edge, str):
+            raise ScenarioError(f"[sumo].edge: expected a string, got {edge!r}")
+        return {**{k: v for k, v in table.items() if k != "edge"}, "route": [edge]}
+
+    def network_path(self, drivers: int | None = None) -> Path:
+        """The network file: a packaged one, or the (resolved) path.
+
+        A ``{drivers}`` in :attr:`network` (the ring networks, whose length scales with
+        the driver count) is replaced by ``drivers``; without ``drivers`` the path keeps
+        the placeholder.
+        """
+        network = self.network
+        if drivers is not None and DRIVERS_PLACEHOLDER in network:
+            network = network.replace(DRIVERS_PLACEHOLDER, str(int(drivers)))
+        return resolve(network)
+
+    def config(self, drivers: int | None = None) -> SumoConfig:
+        """The backend's :class:`SumoConfig` of this table (its network for ``drivers``)."""
+        return SumoConfig(
+            network=self.network_path(drivers),
+            route=self.route,
+            decision_interval=self.decision_interval,
+            lane_change_duration=self.lane_change_duration,
+            step_length=self.step_length,
+            background_vehicles=self.background_vehicles,
+            start_region=self.start_region,
+            gui=self.gui,
+        )
+

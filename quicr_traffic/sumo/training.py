@@ -39,7 +39,7 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.experiment import RING_COLUMNS, SUMO_COLUMNS, episode_table, with_evaluation
+from quicr_traffic.tables import RING_COLUMNS, SUMO_COLUMNS, episode_table, with_evaluation
 from quicr_traffic.learners import (
     DRAW_CHUNK,
     EVAL_STREAM,
@@ -86,7 +86,7 @@ _COUNTS = ("requested_shifts", "completed_shifts", "collisions", "teleports", "a
 
 def open_backend(s, *, roads: int, drivers: int, seed: int, use_traci: bool = False) -> SumoHighway:
     """The scenario's SUMO backend: a :class:`SumoRing` on a ring network, else a :class:`SumoHighway`."""
-    config = s.sumo_config(drivers)
+    config = s.sumo.config(drivers)
     backend = SumoRing if is_ring(config.network) else SumoHighway
     return backend(config, roads=roads, drivers=drivers, seed=seed, use_traci=use_traci)
 

@@ -123,7 +123,7 @@ def test_a_ring_is_exempt_from_the_drive_off_check(nets, tmp_path: Path) -> None
     path = tmp_path / "ring.toml"
     path.write_text(scenario_text(str(ring), 'route = ["ab", "ba"]\nstart_region = 600.0', horizon=50))
     s = scenario_io.load(path)
-    assert s.sumo.route == ("ab", "ba") and s.sumo_config().route == ("ab", "ba")
+    assert s.sumo.route == ("ab", "ba") and s.sumo.config().route == ("ab", "ba")
     # The same 50 decisions on half of the ring, an open route, would drive off it.
     path.write_text(scenario_text(str(ring), 'route = ["ab"]\nstart_region = 100.0', horizon=50))
     with pytest.raises(ScenarioError, match="vehicles would drive off the end"):
@@ -147,7 +147,7 @@ def test_a_sumo_scenario_without_a_network_uses_the_packaged_default(tmp_path: P
     path.write_text('name = "mine"\nmodel = "sumo"\n[sumo]\ndecision_interval = 10.0\n')
     s = scenario_io.load(path)
     assert s.sumo.network == "package:highway9.net.xml"
-    assert s.network_path() == scenario_io.packaged_networks() / "highway9.net.xml" and s.network_path().is_file()
+    assert s.sumo.network_path() == scenario_io.packaged_networks() / "highway9.net.xml" and s.sumo.network_path().is_file()
     assert 'network = "package:highway9.net.xml"' in scenario_io.to_toml(s)
 
 

@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.experiment import evaluation_rows, summarize, training_rows
+from quicr_traffic.tables import evaluation_rows, summarize, training_rows
 from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, apply_rule, select_actions, trial_keys
 from quicr_traffic.streams import episode_draws
 from quicr_traffic.sumo.training import eval_sumo_seeds, run_sumo, sumo_seeds

@@ -15,7 +15,9 @@ import pandas as pd
 import pytest
 
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.experiment import SUMO_COLUMNS, Task, execute_task
+from quicr_traffic.tables import SUMO_COLUMNS
+from quicr_traffic.tasks import Task
+from quicr_traffic.experiment import execute_task
 from quicr_traffic.learners import DRAW_CHUNK, LearningConfig, play_episode, trial_generators
 from quicr_traffic.rewards import SCHEME_CODES, agent_rewards, reward_tables
 from quicr_traffic.road import SHIFT_DOWN, SHIFT_UP, STAY
@@ -34,7 +36,7 @@ def small(drivers: int, episodes: int, **learning) -> scenario_io.Scenario:
 def test_actions_map_to_lanes_including_both_edges() -> None:
     s = small(3, 1)
     problem = s.problem(3)
-    with SumoHighway(s.sumo_config(), roads=9, drivers=3, seed=5) as hw:
+    with SumoHighway(s.sumo.config(), roads=9, drivers=3, seed=5) as hw:
         lanes = hw.reset(np.array([0, 4, 8]), episode_seed=3, start_positions=np.array([100.0, 400.0, 700.0]))
         # Down off lane 0 and up off lane 8 are stays; lane 4 shifts up.
         target = problem.next_road[lanes, [SHIFT_DOWN, SHIFT_UP, SHIFT_UP]]
@@ -61,7 +63,7 @@ def test_uncongested_sumo_run_reproduces_the_abstract_run_exactly() -> None:
     exact = int(incomplete[0]) if incomplete.size else len(table)
     assert exact >= 10
     assert table["requested_shifts"][:exact].sum() > 100
-    abstract = replace(s, model="abstract", sumo=None)
+    abstract = replace(s, model="abstract", options=None)
     (reference,) = execute_task(Task(scenario_io.to_toml(abstract), "dl", 9, (0,))).tables.values()
     occupancy = [f"k_{j}" for j in range(9)]
     pd.testing.assert_frame_equal(table[occupancy][:exact], reference[occupancy][:exact])
@@ -76,7 +78,7 @@ def test_sumo_counts_give_the_same_rewards_as_the_abstract_reward_layer() -> Non
     tables = reward_tables(50, capacity, weight)
     (generator,) = trial_generators(0, [0])
     draws = generator.random((DRAW_CHUNK, 50, problem.horizon + 1))
-    with SumoHighway(s.sumo_config(), roads=9, drivers=50, seed=7) as hw:
+    with SumoHighway(s.sumo.config(), roads=9, drivers=50, seed=7) as hw:
         counted = []
 
         def move(t, requested):

@@ -1,0 +1,105 @@
+"""The abstract road model (seed Secs. 5 and 6): ``n`` drivers on ``m`` roads, run natively.
+
+Each task trains one (algorithm, drivers) for a block of seeds in one call of
+:func:`quicr_traffic.learners.train`. A trial's random stream depends only on
+(run seed, trial index), so any split of the seeds over tasks gives identical
+results; blocks only amortise the kernel's per-call setup.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Final
+
+from quicr_traffic.errors import ConfigError, ScenarioError
+from quicr_traffic.learners.config import ALGORITHMS, DRAW_CHUNK
+from quicr_traffic.models import Trained
+from quicr_traffic.road import RoadProblem
+
+#: Bounded DP blocks the exact optimum holds at once (:mod:`quicr_traffic.optimum`).
+_OPTIMUM_BLOCKS: Final = 6
+
+
+class RoadModel:
+    """The abstract road model: every driver gets the road it asks for."""
+
+    name = "abstract"
+    section = None
+    options = None
+    reads = ("roads", "episode")
+    algorithms = ALGORITHMS
+    agent_noun = "drivers"
+    exclusive = False
+    saves_q = True
+
+    def check(self, s: Any) -> None:
+        """A calibrated utility's table must exist and match the lanes and driver counts."""
+        if s.roads.utility == "calibrated":
+            check_calibration(s)
+
+    def input_paths(self, s: Any) -> tuple[Path, ...]:
+        """The calibration table of a calibrated road utility, if any."""
+        return (s.roads.calibration_path().resolve(),) if s.roads.calibration else ()
+
+    def problem(self, s: Any, agents: int) -> RoadProblem:
+        return RoadProblem(s.roads.road_set(agents), agents, s.episode.kind, s.episode.horizon)
+
+    def extra_columns(self, s: Any, agents: int) -> tuple[str, ...]:
+        """The final drivers per road, ``k_0 .. k_{m-1}``."""
+        return tuple(f"k_{j}" for j in range(len(s.roads.capacity)))
+
+    def task_bytes(self, s: Any, agents: int, seeds: int) -> int:
+        """Q-tables ``(seeds, n, T, S, A)``, a chunk of draws, and the optimum's DP."""
+        from quicr_traffic.optimum import _BLOCK_CELLS
+
+        problem = self.problem(s, agents)
+        m = problem.m
+        q = seeds * agents * problem.horizon * problem.states * problem.actions * 8
+        draws = DRAW_CHUNK * agents * (problem.horizon + 1) * 8
+        optimum = m * (agents + 1) * 8 + _OPTIMUM_BLOCKS * _BLOCK_CELLS * 8
+        return q + draws + optimum
+
+    def train(self, s: Any, task: Any, progress: Callable[[int], None] | None) -> Trained:
+        from quicr_traffic.learners import train
+        from quicr_traffic.tables import episode_table, with_evaluation
+
+        ln = s.learning
+        result = train(
+            self.problem(s, task.drivers), task.algorithm, ln.episodes, seed=ln.seed, trials=list(task.seeds),
+            config=s.learning_config(), engine=ln.engine, progress=progress,
+            eval_every=ln.eval_every or None, eval_episodes=ln.eval_episodes,
+        )
+        tables = {}
+        for row, seed in enumerate(task.seeds):
+            table = episode_table(
+                model=self.name, algorithm=task.algorithm, drivers=task.drivers, seed=seed,
+                global_reward=result.global_reward[row], optimum=result.optimum[row], occupancy=result.occupancy[row],
+            )
+            if result.evaluation is not None:
+                table = with_evaluation(table, result.evaluation, row)
+            tables[task.runs[row]] = table
+        q = {run: result.q[row] for row, run in enumerate(task.runs)} if task.save_q else {}
+        return Trained(tables=tables, q=q)
+
+    def simulator_version(self) -> str:
+        return "not used"
+
+    def dynamics(self, s: Any, agents: int) -> Any:
+        from quicr_traffic.dynamics import RoadDynamics
+
+        return RoadDynamics()
+
+
+def check_calibration(s: Any, digests: dict[int, str] | None = None, timing: tuple | None = None) -> None:
+    """The calibration table must exist and match the lanes, drivers and (SUMO: ``digests`` of the
+    networks, ``timing`` of the episodes) what it was measured on."""
+    from quicr_traffic.calibration import load_calibration
+
+    try:
+        load_calibration(s.roads.calibration_path()).check(len(s.roads.weight), s.drivers.count, digests, timing)
+    except ConfigError as exc:
+        raise ScenarioError(f"[roads].calibration: {exc}") from None
+
+
+MODEL = RoadModel()

@@ -1,0 +1,125 @@
+"""The seed's multiagent grid world (Sec. 4) as a model: its ``[grid]`` table and its training step.
+
+``[drivers].count`` is the agent count. The trials of a task are trained one after
+another, so that only one (possibly 3.2 GB) Q-table is alive at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quicr_traffic.errors import ConfigError, ScenarioError
+from quicr_traffic.gridworld import DISTRIBUTIONS, GridProblem, scaled_size
+from quicr_traffic.learners.config import GRID_ALGORITHMS
+from quicr_traffic.models import Trained
+
+
+@dataclass(frozen=True)
+class GridSection:
+    """``[grid]``: only for ``model = "gridworld"`` (seed Sec. 4); ``[drivers].count`` is the agent count."""
+
+    distribution: str = "edge"
+    """Token values: ``edge`` (seed Fig. 2) or ``random`` (Fig. 5); see :mod:`quicr_traffic.gridworld`."""
+    side: int = 20
+    """Grid side N at ``reference_agents`` agents, squares, >= 2."""
+    horizon: int = 20
+    """Steps per episode at ``reference_agents`` agents, >= 1."""
+    reference_agents: int = 40
+    """Agent count at which ``side`` and ``horizon`` hold, >= 1."""
+    scale: bool = True
+    """Scale side and horizon with the agent count, holding agents per square and distance per step."""
+    observe_time: bool = True
+    """The state is (step, square); false: the square alone."""
+    attractor_sigma: float = 1.5
+    """Width of the ``random`` distribution's Gaussian attractors, squares, > 0."""
+    token_seed: int = 0
+    """Seed of the ``random`` layout, >= 0 (one instance per scenario)."""
+
+    def __post_init__(self) -> None:
+        def fail(key: str, expected: str) -> None:
+            raise ScenarioError(f"[grid].{key}: expected {expected}, got {getattr(self, key)!r}")
+
+        if self.distribution not in DISTRIBUTIONS:
+            fail("distribution", f"one of {', '.join(DISTRIBUTIONS)}")
+        if self.side < 2:
+            fail("side", "an integer >= 2")
+        for key in ("horizon", "reference_agents"):
+            if getattr(self, key) < 1:
+                fail(key, "an integer >= 1")
+        if not math.isfinite(self.attractor_sigma) or self.attractor_sigma <= 0:
+            fail("attractor_sigma", "a number > 0")
+        if self.token_seed < 0:
+            fail("token_seed", "an integer >= 0")
+
+
+class GridModel:
+    """The token grid world: agents step on squares and collect the tokens there."""
+
+    name = "gridworld"
+    section = "grid"
+    options = GridSection
+    reads = ()
+    algorithms = GRID_ALGORITHMS
+    agent_noun = "agents"
+    exclusive = False
+    saves_q = False
+
+    def check(self, s: Any) -> None:
+        """Nothing beyond the table's own checks: the grid world reads no file."""
+
+    def input_paths(self, s: Any) -> tuple[Path, ...]:
+        return ()
+
+    def problem(self, s: Any, agents: int) -> GridProblem:
+        g = s.options
+        side, horizon = scaled_size(agents, g.reference_agents, g.side, g.horizon) if g.scale else (g.side, g.horizon)
+        return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma)
+
+    def extra_columns(self, s: Any, agents: int) -> tuple[str, ...]:
+        return ()
+
+    def task_bytes(self, s: Any, agents: int, seeds: int) -> int:
+        """One Q-table ``(n, T or 1, squares, 4)`` at a time, whatever the block of seeds."""
+        grid = self.problem(s, agents)
+        layers = grid.horizon if s.options.observe_time else 1
+        return agents * layers * grid.squares * 4 * 8
+
+    def train(self, s: Any, task: Any, progress: Callable[[int], None] | None) -> Trained:
+        import numpy as np
+
+        from quicr_traffic.learners import train_grid
+        from quicr_traffic.tables import episode_table, with_evaluation
+
+        problem = self.problem(s, task.drivers)
+        ln = s.learning
+        tables = {}
+        # One trial at a time: a time-indexed Q-table of 400 agents on 63 x 63 is 3.2 GB.
+        for run, seed in zip(task.runs, task.seeds):
+            result = train_grid(
+                problem, task.algorithm, ln.episodes, seed=ln.seed, trials=[seed], config=s.learning_config(),
+                engine=ln.engine, observe_time=s.options.observe_time, progress=progress,
+                eval_every=ln.eval_every or None, eval_episodes=ln.eval_episodes,
+            )
+            table = episode_table(
+                model=self.name, algorithm=task.algorithm, drivers=task.drivers, seed=seed,
+                global_reward=result.global_reward[0], optimum=result.optimum[0],
+                occupancy=np.empty((ln.episodes, 0), dtype=np.int64),
+            )
+            if result.evaluation is not None:
+                table = with_evaluation(table, result.evaluation, 0)
+            tables[run] = table
+            del result  # free this Q-table before the next trial allocates its own
+        return Trained(tables=tables)
+
+    def simulator_version(self) -> str:
+        return "not used"
+
+    def dynamics(self, s: Any, agents: int) -> Any:
+        raise ConfigError("the grid world has no road dynamics (its environments and policies are the road models')")
+
+
+MODEL = GridModel()

@@ -1,0 +1,113 @@
+"""SUMO lanes as the road model: road ``j`` is lane ``j`` of a real SUMO simulation.
+
+The same learners, the same reward layer and the same problem as the abstract model
+(:class:`~quicr_traffic.models.abstract.RoadModel`); only the step differs: the
+requested lanes go to SUMO through libsumo, which may refuse or delay a change
+(:mod:`quicr_traffic.sumo.training`). A task holds exactly one run, because libsumo
+holds one simulation per process. The ``[sumo]`` table is
+:class:`quicr_traffic.sumo.config.SumoSection`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Final
+
+from quicr_traffic.errors import ConfigError, ScenarioError
+from quicr_traffic.models import Trained
+from quicr_traffic.models.abstract import RoadModel, check_calibration
+from quicr_traffic.sumo.config import SumoSection
+from quicr_traffic.tables import RING_COLUMNS, SUMO_COLUMNS
+
+#: What one SUMO simulation adds to a worker (libsumo and a small network), bytes.
+SUMO_BYTES: Final = 300 * 2**20
+#: What one simulated vehicle adds, bytes.
+VEHICLE_BYTES: Final = 20_000
+
+
+class SumoModel(RoadModel):
+    """Lanes of a SUMO road (a straight highway, a route of edges, or a ring)."""
+
+    name = "sumo"
+    section = "sumo"
+    options = SumoSection
+    exclusive = True
+
+    def check(self, s: Any) -> None:
+        """Each driver count's network exists and its episodes fit on it (sumolib, no simulation);
+        a calibration table matches the networks and the episodes' timing."""
+        from quicr_traffic.calibration import network_digest
+        from quicr_traffic.sumo.checks import check_setup
+
+        for n in s.drivers.count:
+            network = s.options.network_path(n)
+            if not network.is_file():
+                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
+            horizons = s.episode.horizon if isinstance(s.episode.horizon, tuple) else (s.episode.horizon,)
+            try:
+                for horizon in horizons:
+                    check_setup(s.options.config(n), roads=len(s.roads.capacity), drivers=n, horizon=horizon)
+            except ConfigError as exc:
+                message = str(exc)
+                key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
+                raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
+        if s.roads.utility == "calibrated":
+            digests = {n: network_digest(s.options.network_path(n)) for n in s.drivers.count}
+            timing = (s.episode.horizon, s.options.decision_interval, s.options.step_length)
+            check_calibration(s, digests, timing)
+
+    def input_paths(self, s: Any) -> tuple[Path, ...]:
+        """The network of each driver count (a ``{drivers}`` network names one per count), then
+        the calibration table."""
+        networks = sorted({s.options.network_path(n).resolve() for n in s.drivers.count})
+        return (*networks, *super().input_paths(s))
+
+    def extra_columns(self, s: Any, agents: int) -> tuple[str, ...]:
+        """The per-lane counts, SUMO's per-episode measures and, on a ring, its measured utilities."""
+        from quicr_traffic.sumo.ring import is_ring
+
+        ring = RING_COLUMNS if is_ring(s.options.network_path(agents)) else ()
+        return (*super().extra_columns(s, agents), *SUMO_COLUMNS, *ring)
+
+    def task_bytes(self, s: Any, agents: int, seeds: int) -> int:
+        return super().task_bytes(s, agents, seeds) + SUMO_BYTES + agents * VEHICLE_BYTES
+
+    def train(self, s: Any, task: Any, progress: Callable[[int], None] | None) -> Trained:
+        import numpy as np
+
+        from quicr_traffic.sumo.snapshots import SnapshotRecorder
+        from quicr_traffic.sumo.training import run_sumo
+
+        (seed,) = task.seeds
+        (run,) = task.runs
+        recorder = SnapshotRecorder(task.snapshots) if task.snapshots else None
+        learned = None
+        if task.save_q:  # run_sumo learns into the table it is given
+            problem = self.problem(s, task.drivers)
+            learned = np.zeros((task.drivers, problem.horizon, problem.states, problem.actions))
+        table, version = run_sumo(s, task.algorithm, task.drivers, seed, progress=progress, snapshots=recorder,
+                                  q=learned)
+        return Trained(
+            tables={run: table}, simulator=version,
+            q={run: learned} if learned is not None else {},
+            snapshots={run: recorder.frame()} if recorder is not None else {},
+        )
+
+    def simulator_version(self) -> str:
+        # From the installed distribution's metadata: importing libsumo just for its version
+        # would load SUMO into the main process.
+        from importlib import metadata
+
+        try:
+            return f"libsumo {metadata.version('libsumo')}"
+        except metadata.PackageNotFoundError:
+            return "libsumo not installed"
+
+    def dynamics(self, s: Any, agents: int) -> Any:
+        from quicr_traffic.dynamics import SumoDynamics
+
+        return SumoDynamics(s, agents, len(s.roads.capacity))
+
+
+MODEL = SumoModel()
