@@ -208,7 +208,7 @@ def test_the_package_exports_its_api_lazily() -> None:
         "assert not heavy, heavy\n"
         "assert set(q.__all__) <= set(dir(q))\n"
         "from quicr_traffic import train, parallel_env, RoadProblem, agent_rewards, run_study, load_scenario\n"
-        "assert train.__module__ == 'quicr_traffic.learners' and parallel_env.__module__ == 'quicr_traffic.envs'\n"
+        "assert train.__module__ == 'quicr_traffic.learners.traffic' and parallel_env.__module__ == 'quicr_traffic.envs'\n"
         "assert load_scenario('traffic_50').name == 'traffic-50'\n"
         "try:\n    q.no_such_name\nexcept AttributeError as e:\n    print('ok', e)\n"
     )
