@@ -28,7 +28,7 @@ def run_installed(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
 
 def installed_network(tmp_path: Path) -> Path:
     """Where the installed package (wheel or editable) finds the built-in SUMO network."""
-    code = "from quicr_traffic import scenario; print(scenario.builtin('sumo_highway').network_path().resolve())"
+    code = "from quicr_traffic import scenario; print(scenario.builtin('sumo_highway').sumo.network_path().resolve())"
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120, check=True)

@@ -352,7 +352,7 @@ def test_plot_and_analyze_work_on_a_swept_folder(sweep_study, tmp_path):
 
 def test_a_sumo_scenario_checks_each_horizon_of_its_sweep():
     s = sio.with_overrides(sio.builtin("sumo_highway"), horizon=(4, 8))
-    assert s.axes() == {"horizon": (4, 8)} and s.at((("horizon", 4),)).sumo_config(s.drivers.count[0]).route
+    assert s.axes() == {"horizon": (4, 8)} and s.at((("horizon", 4),)).sumo.config(s.drivers.count[0]).route
 
 
 def test_an_unswept_study_draws_the_figures_it_drew_before(tmp_path):
