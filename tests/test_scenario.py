@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from quicr_traffic import models
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.learners import ALGORITHMS, RULES, TRACE_RULES
@@ -27,7 +28,7 @@ def test_scenarios_are_shipped():
 def test_every_shipped_scenario_loads_and_round_trips(path):
     s = sio.load(path)
     assert s.source == path
-    assert s.model in sio.MODELS
+    assert s.model in models.names()
     assert s.learning.episodes >= 1 and s.learning.seeds >= 1
     assert len(s.roads.capacity) == len(s.roads.weight) > 0
     assert set(s.learning.algorithms) <= set(ALGORITHMS)
