@@ -1,4 +1,18 @@
-"""The README's Python examples run as written, in order, and print what they promise."""
+"""Every code block of the README and of ``docs/*.md`` runs as written, and the documents say what the package has.
+
+A document's blocks run in order, in a fresh folder, by language:
+
+* ``python``: in one namespace per document, so a later block may use an earlier one's names;
+* ``sh``: every line that is not a comment is a command, run with this interpreter (``quicr-traffic``
+  is ``python -m quicr_traffic.cli``, ``netconvert`` the ``eclipse-sumo`` wheel's);
+* ``toml``: a scenario, loaded and validated; ``xml``: a file. A block whose paragraph starts with a
+  file name in backticks (`` `my_nets/ring3.toml`: ``) is written to that file first, so the commands
+  after it can read it.
+
+A block that cannot run in a test says why on the line before it, ``<!-- not run: REASON -->``
+(rendered as nothing); there are few. The README's Quickstart is the exception with a rule of its
+own: its second command is what CI runs (``.ci/run``), and the first is the full study.
+"""
 
 from __future__ import annotations
 
@@ -6,35 +20,137 @@ import contextlib
 import io
 import os
 import re
+import shlex
+import shutil
+import subprocess
+import sys
+import unicodedata
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = sorted((ROOT / "docs").glob("*.md"))
+DOCUMENTS = [README, *DOCS]
+QUICKSTART = "## Quickstart\n"
+QUICKSTART_COMMANDS = ['pip install . && quicr-traffic run', 'pip install ".[test]" && pytest -q']
+NOT_RUN = re.compile(r"<!-- not run: ([^>]+?) -->\n\Z")
+#: A paragraph that starts with a file name in backticks names the block after it.
+FILE_NAME = re.compile(r"`([\w./-]+\.(?:toml|xml))`")
 
 
-def python_blocks(section: str) -> list[str]:
-    text = README.read_text(encoding="utf-8")
-    start = text.index(f"## {section}\n")
-    end = text.find("\n## ", start + 1)
-    return re.findall(r"```python\n(.*?)```", text[start:end if end >= 0 else None], flags=re.S)
+@dataclass(frozen=True)
+class Block:
+    """One fenced code block of a document."""
+
+    document: Path
+    line: int
+    language: str
+    body: str
+    section: str
+    file: str | None
+    not_run: str | None
+
+    def where(self) -> str:
+        return f"{self.document.relative_to(ROOT)}:{self.line}"
+
+
+def blocks(document: Path) -> list[Block]:
+    """The fenced blocks of ``document``, in order."""
+    text = document.read_text(encoding="utf-8")
+    found = []
+    for match in re.finditer(r"^```([\w-]*)\n(.*?)^```[ \t]*$", text, flags=re.S | re.M):
+        before = text[: match.start()]
+        paragraph = before.rstrip("\n").rsplit("\n\n", 1)[-1]
+        named = FILE_NAME.match(paragraph)
+        marker = NOT_RUN.search(before)
+        headings = re.findall(r"^#{1,6} .*$", before, flags=re.M)
+        found.append(Block(document, before.count("\n") + 1, match.group(1), match.group(2),
+                           headings[-1] + "\n" if headings else "", named.group(1) if named else None,
+                           marker.group(1) if marker else None))
+    return found
+
+
+def command(line: str) -> list[str]:
+    """A documented shell line as an argument list, with this interpreter and the repository's code."""
+    head, *args = shlex.split(line)
+    if head == "quicr-traffic":
+        return [sys.executable, "-m", "quicr_traffic.cli", *args]
+    if head == "python":
+        return [sys.executable, *args]
+    if head == "netconvert":
+        from quicr_traffic.sumo._deps import sumo_binary
+
+        return [sumo_binary("netconvert"), *args]
+    return [head, *args]
+
+
+def run_document(document: Path, folder: Path) -> tuple[str, list[str]]:
+    """Run every block of ``document`` in ``folder``; returns what the Python blocks printed and what was skipped."""
+    from quicr_traffic import load_scenario
+
+    namespace: dict = {"__name__": "docs"}
+    printed = io.StringIO()
+    skipped: list[str] = []
+    env = os.environ | {"PYTHONPATH": str(ROOT), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+                        "MPLBACKEND": "Agg"}
+    for block in blocks(document):
+        if block.not_run or block.section == QUICKSTART:
+            continue
+        if block.file:
+            (folder / block.file).parent.mkdir(parents=True, exist_ok=True)
+            (folder / block.file).write_text(block.body, encoding="utf-8")
+        if block.language == "python":
+            cwd = os.getcwd()
+            os.chdir(folder)
+            try:
+                with contextlib.redirect_stdout(printed):
+                    exec(compile(block.body, block.where(), "exec"), namespace)  # noqa: S102 - our own documents
+            finally:
+                os.chdir(cwd)
+        elif block.language == "toml":
+            path = folder / (block.file or f"block-{block.line}.toml")
+            path.write_text(block.body, encoding="utf-8")
+            load_scenario(str(path))
+        elif block.language == "sh":
+            for line in block.body.splitlines():
+                if not line.strip() or line.lstrip().startswith("#"):
+                    continue
+                argv = command(line)
+                if shutil.which(argv[0], path=env["PATH"]) is None:
+                    skipped.append(f"{block.where()}: `{argv[0]}` is not installed")
+                    continue
+                done = subprocess.run(argv, cwd=folder, env=env, capture_output=True, text=True, timeout=600)
+                assert done.returncode == 0, f"{block.where()}: {line}\n{done.stderr[-3000:]}"
+        elif block.language != "xml" or not block.file:
+            pytest.fail(f"{block.where()}: a ```{block.language} block must run, or say <!-- not run: why -->")
+    return printed.getvalue(), skipped
+
+
+@pytest.mark.parametrize("document", [d for d in DOCUMENTS if d.name != "python.md"],
+                         ids=lambda d: str(d.relative_to(ROOT)))
+def test_every_code_block_of_the_document_runs(document: Path, tmp_path: Path) -> None:
+    printed, skipped = run_document(document, tmp_path)
+    if document == README:
+        final = float(re.search(r"QUICR after 200 episodes: ([0-9.]+)", printed).group(1))
+        assert 0.7 < final <= 1.0
+        assert (tmp_path / "results" / "first" / "analysis" / "equilibria.csv").is_file()
+    if document.name == "cli.md":
+        # Resumed, and rerun from its own config.toml: the same table, byte for byte.
+        try_, again = tmp_path / "results" / "try", tmp_path / "results" / "again"
+        assert (try_ / "episodes.csv").read_bytes() == (again / "episodes.csv").read_bytes()
+        assert (try_ / "sweep.svg").is_file()
+    if skipped:
+        pytest.skip("every other block ran; " + "; ".join(skipped))
 
 
 def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     pytest.importorskip("pettingzoo", reason="the env example needs the [envs] extra")
-    blocks = python_blocks("Using it from Python")
-    assert len(blocks) == 7
-    namespace: dict = {"__name__": "readme"}
-    output = io.StringIO()
-    cwd = os.getcwd()
-    os.chdir(tmp_path)
-    try:
-        with contextlib.redirect_stdout(output):
-            for block in blocks:
-                exec(compile(block, str(README), "exec"), namespace)  # noqa: S102 - our own README
-    finally:
-        os.chdir(cwd)
-    printed = output.getvalue()
+    document = ROOT / "docs" / "python.md"
+    assert len([b for b in blocks(document) if b.language == "python"]) == 7
+    printed, _ = run_document(document, tmp_path)
     assert (tmp_path / "quicr.png").stat().st_size > 1000
     final = float(re.search(r"QUICR, last 30 episodes: ([0-9.]+)", printed).group(1))
     assert 0.8 < final <= 1.0
@@ -52,3 +168,49 @@ def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     # k = (2, 3, 1) on c = (2, 4, 1), w = (1, 2, 5): road 2's driver is worth f_2(1) - f_2(0) = 5/e.
     quicr_line = next(line for line in printed.splitlines() if line.startswith("quicr "))
     assert quicr_line.split()[-1].rstrip("]") == f"{5 * 2.718281828459045 ** -1:.4f}"
+
+
+def test_few_blocks_are_left_unrun_and_each_says_why() -> None:
+    unrun = [b for d in DOCUMENTS for b in blocks(d) if b.not_run]
+    assert len(unrun) <= 3, [b.where() for b in unrun]
+    assert all(b.language == "text" for b in unrun), [b.where() for b in unrun if b.language != "text"]
+
+
+def test_the_quickstart_is_two_commands_and_ci_runs_the_second() -> None:
+    (block,) = [b for b in blocks(README) if b.section == QUICKSTART]
+    assert block.body.splitlines() == QUICKSTART_COMMANDS
+    assert QUICKSTART_COMMANDS[1] in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+
+
+def test_the_readme_lists_every_built_in_scenario_and_its_model() -> None:
+    from quicr_traffic import load_scenario
+    from quicr_traffic.scenario import builtin_paths
+
+    text = README.read_text(encoding="utf-8")
+    table = text.split("The built-in scenarios", 1)[1].split("\n\n", 2)[1]
+    rows = dict(re.findall(r"^\| `(\w+)` \| (\w+) \|", table, flags=re.M))
+    assert sorted(rows) == sorted(p.stem for p in builtin_paths())
+    for name, model in rows.items():
+        assert load_scenario(name, calibration=False).model == model, name
+
+
+def anchor(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation and symbols dropped, spaces to hyphens."""
+    text = re.sub(r"`", "", heading.strip().lower())
+    kept = "".join(c for c in text if c in " -_" or unicodedata.category(c)[0] in "LNM")
+    return kept.replace(" ", "-")
+
+
+def test_every_link_between_the_documents_resolves() -> None:
+    for document in [*DOCUMENTS, ROOT / "networks" / "README.md"]:
+        text = document.read_text(encoding="utf-8")
+        assert not re.search(r"(/work/|/tmp/[a-z]|/home/[a-z]|/root/)", text), f"{document}: a machine's path"
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+:", target):
+                continue
+            path, _, fragment = target.partition("#")
+            linked = (document.parent / path).resolve() if path else document
+            assert linked.exists(), f"{document.relative_to(ROOT)}: {target}"
+            if fragment and linked.suffix == ".md":
+                headings = re.findall(r"^#{1,6} (.*)$", linked.read_text(encoding="utf-8"), flags=re.M)
+                assert fragment in {anchor(h) for h in headings}, f"{document.relative_to(ROOT)}: {target}"
