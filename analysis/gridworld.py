@@ -146,7 +146,7 @@ def value_underfoot(p: GridProblem, visits: np.ndarray) -> float:
 
 
 def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
-    """Append section 8 to ``report`` (an ``analysis.make_report.Report``)."""
+    """Append section 8 to ``report`` (an ``analysis.text.Report``)."""
     edge, rand = specs["grid_edge_40"], specs["grid_random_40"]
     problems = {"Edge": edge.grid_problem(40), "Random": rand.grid_problem(40)}
     report.add(HEADING, "", GRID_NOTE, "")

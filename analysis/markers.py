@@ -1,7 +1,8 @@
-"""Putting a study's section into REPORT.md between its own markers."""
+"""The markers that delimit REPORT.md's sections: finding the sections, and putting a study's section between its own."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 
@@ -23,3 +24,20 @@ def insert_between(report: Path, section: str, start: str, end: str, *, before: 
     else:
         text = text.rstrip("\n") + "\n\n" + section
     report.write_text(text, encoding="utf-8")
+
+
+def start_marker(key: str) -> str:
+    return f"<!-- section:{key} -->"
+
+
+def end_marker(key: str) -> str:
+    return f"<!-- /section:{key} -->"
+
+
+def split_sections(text: str) -> dict[str, str]:
+    """The marker-delimited sections of a report, by key (markers excluded)."""
+    out = {}
+    for match in re.finditer(r"<!-- section:([a-z0-9_]+) -->\n(.*?)<!-- /section:\1 -->", text, flags=re.S):
+        out[match.group(1)] = match.group(2)
+    return out
+

@@ -367,7 +367,7 @@ def _corr(a, b) -> float:
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
     """The section's Markdown; figures go to ``figures``."""
-    from analysis.make_report import markdown_table
+    from analysis.text import markdown_table
     from quicr_traffic import plots
 
     figures.mkdir(parents=True, exist_ok=True)
@@ -643,7 +643,7 @@ def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series) -> str:
 
 def side_by_side(results: dict, figures: Path) -> list[str]:
     """The highway and the ring side by side: the networks' speeds, then the learners."""
-    from analysis.make_report import markdown_table
+    from analysis.text import markdown_table
     from quicr_traffic import plots
 
     nets = pd.DataFrame(results["networks"])

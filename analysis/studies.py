@@ -4,14 +4,23 @@ Each study is a :class:`quicr_traffic.scenario.Scenario` built from a shipped
 scenario file with explicit overrides, so the report says exactly what ran.
 Full mode is what ``analysis/REPORT.md`` is made from; quick mode shrinks seeds,
 episodes and driver counts so the whole pipeline runs in minutes (CI runs it).
+:func:`run_all` runs (or resumes) them and records their wall times; the sections'
+own times are kept beside them (:func:`section_times`).
 """
 
 from __future__ import annotations
 
+import json
+import sys
+import time
 from dataclasses import replace
+from datetime import datetime, timezone
+from pathlib import Path
 
 from quicr_traffic import scenario as scenario_io
+from quicr_traffic.executors import default_workers
 from quicr_traffic.scenario import DriversSection, EpisodeSection, Scenario
+from quicr_traffic.study import run_study
 
 #: The SUMO studies; each is paired with an abstract run of the same scenario.
 SUMO = ("sumo_50", "sumo_scaling", "sumo_single")
@@ -70,3 +79,49 @@ def studies(quick: bool) -> dict[str, Scenario]:
 def abstract_counterpart(s: Scenario) -> Scenario:
     """The abstract-model scenario with the same roads, drivers, episodes and seeds as a SUMO one."""
     return replace(s, model="abstract", sumo=None, name=s.name + "-abstract")
+
+
+def all_specs(quick: bool) -> dict[str, Scenario]:
+    """Every study of the report by key: :func:`studies`, each SUMO study's abstract counterpart, the selfish learner."""
+    specs = studies(quick)
+    for key in SUMO:
+        specs[key + "_abstract"] = abstract_counterpart(specs[key])
+    single = specs["abstract_single"]
+    specs["abstract_single_selfish"] = replace(single, name=single.name + "-selfish",
+                                               learning=replace(single.learning, algorithms=("per_driver",),
+                                                                eval_every=0))
+    return specs
+
+
+def run_all(specs: dict[str, Scenario], data_dir: Path, workers: int | None) -> tuple[dict, dict]:
+    """Run (or resume) every study; returns tables and wall times per study."""
+    data, timings = {}, {}
+    for key, s in specs.items():
+        started = time.perf_counter()
+        result = run_study(s, data_dir / key, workers=workers, plots=False)
+        if result.failed:
+            raise SystemExit(f"analysis: {result.failed} runs of {key} failed; see {data_dir / key / 'failures.csv'}")
+        timing_file = data_dir / key / "timing.json"
+        if result.computed or not timing_file.exists():
+            timing_file.write_text(json.dumps({"seconds": time.perf_counter() - started,
+                                               "runs": result.computed + result.skipped,
+                                               "workers": workers or default_workers(),
+                                               "complete": result.skipped == 0}))
+        timings[key] = json.loads(timing_file.read_text())
+        data[key] = (result.episodes, result.summary)
+        print(f"analysis: {key}: {result.computed} runs computed, {result.skipped} reused", file=sys.stderr)
+    return data, timings
+
+
+def section_times(out: Path) -> dict:
+    path = out / "data" / "section_times.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def record_time(out: Path, key: str, seconds: float) -> None:
+    times = section_times(out)
+    times[key] = {"seconds": round(seconds, 1), "at": f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M}"}
+    path = out / "data" / "section_times.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(times, indent=1, sort_keys=True))
+

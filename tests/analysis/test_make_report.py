@@ -95,7 +95,7 @@ def test_a_report_without_markers_keeps_its_ring_benchmark_and_grid_sections() -
 def test_markdown_table_prints_whole_columns_as_integers_and_others_at_full_precision() -> None:
     import pandas as pd
 
-    from analysis.make_report import markdown_table
+    from analysis.text import markdown_table
 
     frame = pd.DataFrame({"episodes": [0.0, 9.0, 40.0], "performance": [1.0, 0.9371, 9.0], "name": ["a", "b", "c"]})
     lines = markdown_table(frame).splitlines()

@@ -1,0 +1,152 @@
+"""Report section ``alignment`` (6): alignment and sensitivity with intervals over seeds, through time, the seed's Fig. 1, and on SUMO."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from analysis import figures
+from analysis.seed_figures import ALGORITHMS
+from analysis.text import Context, Report
+from quicr_traffic.scenario import Scenario
+
+
+ALIGNMENT_NOTE = (
+    "States are sampled from learned trajectories (the last episodes of trained policies; on SUMO, the lanes SUMO "
+    "produced). A deviation changes one driver's action at one random step and replays its later actions on the "
+    "abstract dynamics. **Alignment** is the fraction of deviations (with ΔG ≠ 0) where the driver's own reward "
+    "changes with the sign of ΔG; **sensitivity** is the mean |Δ reward| from the driver's own deviation over the "
+    "mean |Δ reward| when all other drivers deviate once.\n\n"
+    "**QUICR's alignment of 1.000 is an identity here, not a measurement.** Only the last step pays, and QUICR's "
+    "reward is d_i = G(k) − G(k − e_i): the second term does not contain driver i, so any change of driver i alone "
+    "changes d_i by exactly ΔG. The same holds for Q (its reward is G). What is measured, not implied, is the "
+    "alignment of local and DL, all sensitivities, and how alignment depends on the step of the deviation (alignment "
+    "through time)."
+)
+
+
+def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) -> None:
+    """Alignment and sensitivity with CIs over seeds, through time, and the seed's Fig. 1."""
+    from quicr_traffic import alignment
+    from quicr_traffic.stats import bootstrap_ci, paired_comparison
+
+    s = specs["abstract_50"]
+    n = int(s.drivers.count[0])
+    problem = s.problem(n)
+    seeds = 3 if quick else 10
+    episodes = 300 if quick else s.learning.episodes
+    per_seed = 10 if quick else 40
+    rng = np.random.default_rng(1)
+    rows, steps = [], []
+    for policy in ALGORITHMS:
+        sample = alignment.sample_learned_episodes(problem, policy, episodes=episodes, seeds=seeds,
+                                                   samples=per_seed * seeds, config=s.learning_config())
+        for seed in range(seeds):
+            mask = sample.trial == seed
+            roads, actions = sample.roads[mask], sample.actions[mask]
+            own = alignment.draw_deviations(actions, problem.actions, rng)
+            others = alignment.draw_deviations(actions, problem.actions, rng)
+            fx = alignment.deviation_effects(roads, actions, problem, own, others)
+            rows.append(alignment.summarize(fx).assign(policy=policy, seed=seed))
+            steps.append(alignment.alignment_by_step(fx, own.step).assign(policy=policy, seed=seed))
+    measured = pd.concat(rows, ignore_index=True)
+    by_step = pd.concat(steps, ignore_index=True)
+
+    def ci_text(values: np.ndarray) -> str:
+        values = values[np.isfinite(values)]
+        if values.size < 2:
+            return "—"
+        lo, hi = bootstrap_ci(values)
+        return f"{values.mean():.3f} [{lo:.3f}, {hi:.3f}]"
+
+    table = []
+    for (policy, scheme), g in measured.groupby(["policy", "scheme"], sort=False):
+        table.append({"policy (trained by)": policy, "scheme": scheme,
+                      "alignment [95 % CI]": ci_text(g["alignment"].to_numpy()),
+                      "within the last step": ci_text(g["alignment_last_step"].to_numpy()),
+                      "sensitivity [95 % CI]": ci_text(g["sensitivity"].to_numpy())})
+    report.add(f"Abstract model, {n} drivers: {seeds} seeds × {episodes} training episodes per policy, {per_seed} "
+               "sampled episodes per seed, one own and one others' deviation per (episode, driver); intervals are 95 % "
+               "percentile bootstrap CIs over seeds (the seed is the unit).", "")
+    report.table(pd.DataFrame(table))
+
+    own_rows = []
+    for policy in ("quicr", "dl"):
+        mine = measured[measured["policy"] == policy]
+        dl = mine[mine["scheme"] == "dl"].sort_values("seed")["sensitivity"].to_numpy()
+        qu = mine[mine["scheme"] == "quicr"].sort_values("seed")["sensitivity"].to_numpy()
+        own_rows.append({"states of": policy, "DL sensitivity": ci_text(dl), "QUICR sensitivity": ci_text(qu),
+                         "DL − QUICR (paired by seed)": paired_comparison(dl, qu).text()})
+    dl_own = measured[(measured["policy"] == "dl") & (measured["scheme"] == "dl")]["sensitivity"].to_numpy()
+    qu_own = measured[(measured["policy"] == "quicr") & (measured["scheme"] == "quicr")]["sensitivity"].to_numpy()
+    report.add("**DL against QUICR sensitivity.** The comparison depends on whose states are sampled, so both are "
+               "shown, and each learner under its *own* policy:", "")
+    report.table(pd.DataFrame(own_rows))
+    report.add(f"Each under its own policy: DL {ci_text(dl_own)} on DL's states, QUICR {ci_text(qu_own)} on QUICR's "
+               "(different states: not paired).", "")
+
+    pooled = by_step.groupby(["scheme", "step"], sort=False).apply(
+        lambda g: pd.Series({"alignment": np.average(g["alignment"].fillna(0), weights=g["samples"]) if g["samples"].sum() else np.nan,
+                             "samples": g["samples"].sum()}), include_groups=False).reset_index()
+    report.figure(figures.alignment_through_time(pooled, problem.horizon), "alignment_through_time.png",
+                  "Alignment through time: fraction of deviations at step t whose reward change has the sign of ΔG, per "
+                  f"scheme, pooled over the four learned policies and {seeds} seeds each (abstract, {n} drivers, T = "
+                  f"{problem.horizon}); a deviation at t < T − 1 changes the final road through the later steps")
+    wide = pooled.pivot(index="step", columns="scheme", values="alignment").reset_index()
+    wide["step"] = wide["step"].astype(float)
+    report.table(wide[["step"] + [c for c in ("global", "local", "quicr", "dl") if c in wide.columns]])
+    dl_steps = pooled[pooled["scheme"] == "dl"].set_index("step")["alignment"]
+    report.add(f"DL is aligned at the last step ({dl_steps.iloc[-1]:.3f}) and not before it "
+               f"({dl_steps.iloc[:-1].min():.3f}–{dl_steps.iloc[:-1].max():.3f}): aligned within a step, not through "
+               "time, as seed Sec. 3.4 argues. Local is not aligned at any step.", "")
+
+    fig1 = alignment.figure1_example()
+    report.add("**The seed's Fig. 1, exactly.** The figure gives no numbers; `quicr_traffic.alignment.figure1_example` "
+               "builds the two-step, two-action tree on the reward layer with leaf rewards G = 10, 8, 5, 0 (an instance "
+               "with the caption's properties; action 0 is \"right\", as in the seed), and "
+               "`tests/test_alignment.py::test_figure1_example_exactly` asserts every statement of the caption:", "")
+    report.table(fig1.rename(columns={"first_step_value_G": "Q(first move) under G", "first_step_value_d": "… under d",
+                                      "first_step_value_dl": "… under dl"}))
+    report.figure(figures.figure1_tree(fig1), "figure1_example.png",
+                  "Seed Fig. 1 reproduced: G, d (QUICR) and dl at the four leaves of the two-step tree; dotted: the dl "
+                  "counterfactual (the leaf \"right\" reaches from the same node). G and d are maximised by left, left; "
+                  "dl by right, left")
+
+    sumo = sumo_learned_episodes(specs["sumo_50"], episodes=30 if quick else 300, keep=10 if quick else 100)
+    srows = []
+    for policy, sample in sumo.items():
+        t = alignment.measure(specs["sumo_50"].problem(n), sample, rng)
+        srows.append(t.assign(policy=policy))
+    sumo_table = pd.concat(srows, ignore_index=True)
+    report.add(f"SUMO highway, {n} drivers, one seed × {30 if quick else 300} episodes per policy, its last "
+               f"{10 if quick else 100} episodes (one seed: no interval):", "")
+    report.table(sumo_table[["policy", "scheme", "alignment", "alignment_samples", "alignment_last_step", "sensitivity"]])
+
+
+def sumo_learned_episodes(s: Scenario, *, episodes: int, keep: int) -> dict:
+    """Roads and actions of the last ``keep`` of ``episodes`` SUMO episodes, per algorithm (seed 0)."""
+    from quicr_traffic.scenario import with_overrides
+    from quicr_traffic.sumo.training import run_sumo
+
+    s = with_overrides(s, episodes=episodes)
+    n = int(s.drivers.count[0])
+    out = {}
+    for algorithm in ALGORITHMS:
+        roads, actions = [], []
+
+        def collect(e, played, roads=roads, actions=actions):
+            if e >= episodes - keep:
+                roads.append(played.roads)
+                actions.append(played.actions)
+
+        run_sumo(s, algorithm, n, 0, on_episode=collect)
+        out[algorithm] = (np.stack(roads), np.stack(actions))
+    return out
+
+
+def section(ctx: Context) -> str:
+    """Section 6: alignment and sensitivity, measured, and the seed's Fig. 1."""
+    report = ctx.report()
+    report.add("## 6. Alignment and sensitivity, measured", "", ALIGNMENT_NOTE, "")
+    _write_alignment(report, ctx.specs, ctx.args.quick)
+    return report.text()

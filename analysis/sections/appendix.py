@@ -1,0 +1,48 @@
+"""Report section ``appendix``: the sections with the time of their studies and of their own work, and every study's scenario."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.studies import section_times
+from analysis.text import ROOT, Context
+from quicr_traffic.scenario import to_toml
+
+
+def _relative(path: Path) -> str:
+    """``path`` relative to the repository when it lies inside it (a report names no machine's paths)."""
+    try:
+        return str(Path(path).resolve().relative_to(ROOT.resolve()))
+    except ValueError:
+        return Path(path).name
+
+
+def section(ctx: Context) -> str:
+    """The appendix: the sections with their times, and every study's scenario."""
+    report = ctx.report()
+    quick = " --quick" if ctx.args.quick else ""
+    report.add("## Appendix: the studies and the sections", "",
+               f"Produced by `python -m analysis{quick}`; results under `{_relative(ctx.out / 'data')}` "
+               "(one folder per study, resumable). Seeds are trial indices 0 … seeds−1 of run seed 0.", "")
+    times = section_times(ctx.out)
+
+    def study_time(keys: tuple[str, ...]) -> float:
+        files = [ctx.out / "data" / k / "timing.json" for k in keys]
+        return sum(json.loads(f.read_text())["seconds"] for f in files if f.exists()) if keys else math.nan
+
+    rows = [{"key": s.key, "section": s.help, "studies": ", ".join(s.studies) or "—",
+             "its studies: wall s (as last computed)": study_time(s.studies),
+             "the section itself: wall s": times.get(s.key, {}).get("seconds", math.nan),
+             "last generated (UTC)": times.get(s.key, {}).get("at", "—")} for s in ctx.sections]
+    report.add("Sections, rebuilt one at a time with `python -m analysis --only KEY [KEY ...]`: wall time of the "
+               "studies each reads (when they were computed; a study shared by two sections is listed under both) and "
+               "of the section's own work (tests, training of its own, figures) at its last rebuild, measured on this "
+               "shared 2-core machine with other jobs running:", "")
+    report.table(pd.DataFrame(rows), ".0f")
+    for key, s in ctx.specs.items():
+        report.add(f"<details><summary>{key}</summary>", "", "```toml", to_toml(s).strip(), "```", "</details>", "")
+    return report.text()

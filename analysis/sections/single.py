@@ -1,0 +1,20 @@
+"""Report section ``single`` (3): seed Fig. 10, the single-step problem, and DL's counterfactual road."""
+
+from __future__ import annotations
+
+from analysis import curves
+from analysis.seed_figures import dl_variants, section_single
+from analysis.text import Context
+
+
+def section(ctx: Context) -> str:
+    """Section 3: seed Fig. 10, the single-step problem, with DL's counterfactual variants."""
+    report = ctx.report()
+    report.add("## 3. Seed Fig. 10: the single-step problem", "")
+    episodes, _ = ctx.data["abstract_single"]
+    s = ctx.specs["abstract_single"]
+    quicr = curves.final_per_seed(curves.seed_matrix(episodes, "quicr")[0])
+    start = curves.final_per_seed(curves.seed_matrix(episodes, "dl")[0])
+    variants = dl_variants(s, ctx.out / "data", quicr, start)
+    section_single(report, "abstract_single", episodes, s, "Abstract single step", budget=2000, variants=variants)
+    return report.text()

@@ -1,0 +1,105 @@
+"""Report section ``sumo`` (4.1-4.4): Figs. 8-10 on the SUMO highway, side by side with the abstract model."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from analysis import curves
+from analysis import figures
+from analysis.seed_figures import ALGORITHMS, section_fig8, section_scaling, section_single
+from analysis.studies import SUMO
+from analysis.text import Context, Report, budget_text
+from quicr_traffic.scenario import Scenario
+
+
+SUMO_BUDGET = {"sumo_50": 1000, "sumo_scaling": 2000, "sumo_single": 1000}
+
+
+def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
+    """SUMO versions of the three experiments, side by side with the abstract model."""
+    ep50, _ = data["sumo_50"]
+    budgets = "; ".join(f"{k}: {budget_text(specs[k])}" for k in SUMO)
+    short = [k for k in SUMO if not curves.enough(specs[k].learning.seeds, specs[k].learning.episodes, SUMO_BUDGET[k])]
+    report.add(f"**What ran.** The SUMO highway studies ran at {budgets}. Rule 1 asks for ≥ {curves.MIN_SEEDS} seeds and "
+               "the scenario's full budget (10 seeds × 1,000 episodes for `sumo_highway`, 10 × 2,000 for scaling).", "")
+    if short:
+        report.add(
+            f"Below it: {', '.join(f'`{k}`' for k in short)}. Those claims get **no verdict** and their numbers, paired CIs "
+            "included, are descriptive: on the shared 2-core machine the full budget did not fit this revision's CPU time "
+            "(a 500-driver SUMO episode costs about 10× a 50-driver one).", "")
+    report.add("### 4.1 Fig. 8 on SUMO", "")
+    section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=SUMO_BUDGET["sumo_50"])
+    report.add("### 4.2 Fig. 9 on SUMO", "")
+    eps, sums = data["sumo_scaling"]
+    s = specs["sumo_scaling"]
+    report.add(
+        f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
+        "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
+        f"cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time (§7.3).", "")
+    section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"])
+    report.add("### 4.3 Fig. 10 on SUMO", "")
+    ep1, _ = data["sumo_single"]
+    section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=SUMO_BUDGET["sumo_single"])
+
+    report.add(
+        "### 4.4 Abstract model and SUMO side by side", "",
+        "Each SUMO study is paired with an abstract run of the *same* scenario (roads, drivers, episodes, "
+        "seeds). Both draw start roads and exploration from the same random streams, so where they differ, "
+        "SUMO's dynamics (refused or delayed lane changes, car following) made the difference. The paired column "
+        "compares seed with seed (sign-flip test and 95 % bootstrap CI of SUMO − abstract).", "",
+    )
+    rows = []
+    for key in SUMO:
+        sumo_ep, sumo_sum = data[key]
+        abs_ep, _ = data[key + "_abstract"]
+        for drivers in sorted(set(sumo_ep["drivers"])):
+            for algorithm in ALGORITHMS:
+                sumo_final = curves.final_per_seed(curves.seed_matrix(sumo_ep, algorithm, drivers)[0])
+                abs_final = curves.final_per_seed(curves.seed_matrix(abs_ep, algorithm, drivers)[0])
+                mine = sumo_ep[(sumo_ep["algorithm"] == algorithm) & (sumo_ep["drivers"] == drivers)]
+                requested = mine["requested_shifts"].sum()
+                gap = curves.compare(sumo_final, abs_final).text()
+                rows.append({
+                    "study": f"{key} (n={drivers})", "algorithm": algorithm,
+                    "abstract_mean": abs_final.mean(), "abstract_std": abs_final.std(ddof=1) if abs_final.size > 1 else 0.0,
+                    "sumo_mean": sumo_final.mean(), "sumo_std": sumo_final.std(ddof=1) if sumo_final.size > 1 else 0.0,
+                    "SUMO − abstract (paired)": gap, "gap": (sumo_final - abs_final).mean(),
+                    "shifts completed": mine["completed_shifts"].sum() / requested if requested else float("nan"),
+                    "requested / episode": requested / len(mine),
+                    "collisions": float(mine["collisions"].sum()), "teleports": float(mine["teleports"].sum()),
+                    "mean speed (m/s)": mine["mean_speed"].mean(),
+                })
+    side = pd.DataFrame(rows)
+    focus = side[side["study"].str.startswith(("sumo_50", "sumo_single"))]
+    report.figure(figures.abstract_vs_sumo(focus), "abstract_vs_sumo.png",
+                  "Final performance (last 10 % of episodes), abstract model (light) vs SUMO (hatched), same seeds and "
+                  "draws; bars: mean over seeds, whiskers: ± σ over seeds")
+    report.table(side.drop(columns=["abstract_std", "sumo_std", "gap"]).rename(
+        columns={"abstract_mean": "abstract final", "sumo_mean": "SUMO final"}))
+    side["drivers"] = side["study"].str.extract(r"n=(\d+)")[0].astype(int)
+    completion = side[side["study"].str.startswith(("sumo_50", "sumo_scaling"))].groupby("drivers")["shifts completed"].mean()
+    worst = side.loc[side["gap"].abs().idxmax()]
+    report.add(
+        "Blocked lane changes grow with density: SUMO completed "
+        + ", ".join(f"{rate:.1%} at {n} drivers" for n, rate in completion.items())
+        + " of the requested shifts (multi-step studies, all algorithms). What this cost the learners: "
+        f"the mean |SUMO − abstract| gap in final performance is {side['gap'].abs().mean():.3f}, "
+        f"the largest {worst['gap']:+.3f} ({worst['algorithm']}, {worst['study']}); "
+        f"QUICR's largest is {side[side['algorithm'] == 'quicr']['gap'].abs().max():.3f}. "
+        f"Collisions and teleports: {int(side['collisions'].sum())} and {int(side['teleports'].sum())}.",
+        "",
+    )
+    multi = pd.concat([data["sumo_50"][0], data["sumo_scaling"][0]], ignore_index=True)
+    window = 20
+    report.figure(figures.shift_completion(multi, window=window), "sumo_shift_completion.png",
+                  f"SUMO, multi-step studies at every driver count (50: sumo_50; 40–500: sumo_scaling): fraction of "
+                  f"requested lane shifts completed within the decision interval, per algorithm, trailing {window}-episode "
+                  "window, all seeds pooled")
+
+
+def section(ctx: Context) -> str:
+    """Section 4.1-4.4: the three experiments on the SUMO highway, beside the abstract model."""
+    report = ctx.report()
+    report.add("## 4. The same on SUMO", "")
+    _write_sumo(report, ctx.data, ctx.specs)
+    return report.text()

@@ -1,0 +1,113 @@
+"""Report section ``tragedy`` (5): the reward games, their equilibria and price of anarchy, and where the learners ended."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from analysis import figures
+from analysis import games
+from analysis.seed_figures import road_arrays
+from analysis.text import Context, Report
+from quicr_traffic.optimum import optimal_allocation
+from quicr_traffic.scenario import Scenario
+
+
+def _write_tragedy(report: Report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
+    """The reward games: occupancy, equilibria of every game, price of anarchy, where learners ended."""
+    ep50, _ = data["abstract_50"]
+    s50 = specs["abstract_50"]
+    drivers = int(s50.drivers.count[0])
+    capacity, weight = road_arrays(s50, drivers)
+    optimum = optimal_allocation(drivers, capacity, weight)
+    report.figure(figures.occupancy_heatmaps(ep50, capacity, ("local", "quicr"), weight=weight,
+                                             optimum=optimum.occupancy),
+                  "tragedy_heatmap.png",
+                  f"Occupancy over capacity k_j/c_j per road during learning, {drivers} drivers, mean over "
+                  f"{s50.learning.seeds} seeds in bins of {s50.learning.episodes // 40} episodes; road labels give "
+                  "(w_j, c_j); the right-hand strip (★) is the exact optimum k*_j/c_j")
+    last = ep50[(ep50.get("phase", "train") == "train") & (ep50["episode"] >= int(0.9 * s50.learning.episodes))]
+    columns = [f"k_{j}" for j in range(len(capacity))]
+    table = pd.DataFrame({"road": range(len(capacity)), "weight w_j": weight, "capacity c_j": capacity,
+                          "optimum k_j": optimum.occupancy.astype(float)})
+    for algorithm in ("local", "quicr"):
+        table[f"{algorithm} k_j (final)"] = last[last["algorithm"] == algorithm][columns].mean().to_numpy()
+        table[f"{algorithm} k_j / c_j"] = table[f"{algorithm} k_j (final)"] / capacity
+    report.add("Multi-step, end of learning (last 10 % of episodes, mean over seeds) against the exact optimum:", "")
+    report.table(table, ".2f")
+
+    starts = 20 if quick else 200
+    s1 = specs["abstract_single"]
+    n1 = int(s1.drivers.count[0])
+    cap1, w1 = road_arrays(s1, n1)
+    eq = games.equilibria_table(n1, cap1, w1, starts)
+    report.add(
+        f"**The games.** Each learner is paid its own reward, so it plays its own game: Q the *global* game, local Q "
+        "the *local* game (the whole road's utility f_j(k_j)), QUICR the *quicr* game (its marginal contribution), DL "
+        "the *dl* game and the selfish learner the *per_driver* game (w_j e^(−k_j/c_j)). Each is a congestion game "
+        "with a potential, so best-response dynamics end at a pure Nash equilibrium. Below: the equilibria reached "
+        f"from {starts} uniform random starts per game ({n1} drivers; uniqueness means all {starts} runs ended in the "
+        "same allocation, which is evidence, not proof), and the price of anarchy G*/G(worst equilibrium found). "
+        "global, quicr and dl share one payoff table (a move changes every one of them by ΔG), hence the same "
+        "equilibria; for dl this holds for *any* fixed counterfactual road, the start road included, because the "
+        "counterfactual term does not depend on the driver's choice.", "")
+    learned_rows = []
+    selfish_ep, _ = data["abstract_single_selfish"]
+    reached: dict[str, dict[str, float]] = {}
+    for algorithm in ("q", "local", "quicr", "dl", "per_driver"):
+        one = games.learned_outcome(selfish_ep if algorithm == "per_driver" else data["abstract_single"][0],
+                                    algorithm, cap1, w1)
+        reached.setdefault(algorithm, {})["single-step"] = one["performance"]
+        multi = games.learned_outcome(ep50, algorithm, capacity, weight) if algorithm in set(ep50["algorithm"]) else None
+        if multi is not None:
+            reached[algorithm]["multi-step"] = multi["performance"]
+        game = games.GAME_OF[algorithm]
+        row = eq.set_index("game").loc[game]
+        learned_rows.append({
+            "learner": algorithm, "its game": game, "worst equilibrium G/G*": row["worst G/G*"],
+            "price of anarchy": row["price of anarchy"],
+            "single-step: learned G/G*": one["performance"],
+            "single-step: moves to an equilibrium (median)": one["moves"],
+            "multi-step: learned G/G*": multi["performance"] if multi else math.nan,
+            "multi-step: moves to an equilibrium (median)": multi["moves"] if multi else math.nan,
+            "multi-step: G/G* of that equilibrium": multi["equilibrium reached"] if multi else math.nan,
+        })
+    report.table(eq.drop(columns=["_values"]))
+    report.figure(games.figure(eq, reached), "nash_equilibria.png",
+                  f"G/G* of every equilibrium found per reward game (bars; best-response dynamics from {starts} random "
+                  f"starts, {n1} drivers) and where each learner ended (circle: single-step, square: multi-step "
+                  "T = 8; mean over seeds of the last 10 % of episodes)")
+    report.add("Each learner beside its game's equilibrium. From every final episode's allocation (last 10 %), "
+               "best-response dynamics of the learner's *own* game run to an equilibrium; \"moves\" is the median "
+               "number of single-driver moves that takes (0: the learner sat at an equilibrium of its game):", "")
+    report.table(pd.DataFrame(learned_rows))
+    local_single = games.learned_outcome(data["abstract_single"][0], "local", cap1, w1)
+    local_multi = games.learned_outcome(ep50, "local", capacity, weight)
+    top = int(np.argmax(local_single["occupancy"]))
+    heavy = np.argsort(local_multi["occupancy"])[::-1][:2]
+    loc = eq.set_index("game").loc["local"]
+    report.add(
+        f"**Reading.** Single-step local Q puts {local_single['occupancy'][top]:.1f} of {n1} drivers on road {top}: its "
+        f"G/G* of {local_single['performance']:.3f} is the local game's equilibrium (G/G* {loc['worst G/G*']:.3f}, price "
+        f"of anarchy {loc['price of anarchy']:.1f}) plus exploration. The Tragedy of the Commons the seed describes is "
+        "this game, not the per-driver one (equilibrium "
+        f"{eq.set_index('game').loc['per_driver', 'worst G/G*']:.3f} of G*, which the selfish learner approaches). "
+        f"In the multi-step problem (T = 8, so every road is reachable from every start and the games on final "
+        f"allocations are the same) local Q ends at {local_multi['performance']:.3f} with "
+        f"{local_multi['occupancy'][heavy[0]]:.1f} drivers on road {heavy[0]} and {local_multi['occupancy'][heavy[1]]:.1f} "
+        f"on road {heavy[1]}: short of its game's equilibrium, a median of {local_multi['moves']:.0f} selfish moves away "
+        f"from it (which would end at {local_multi['equilibrium reached']:.3f} of G*). Reaching road 8 takes up to 8 consecutive right moves, each explored with ε = 0.05, and the "
+        "learners see only their own (time, road) state; the multi-step learners sit between the random level and "
+        "their games' equilibria rather than at them. The aligned learners' equilibria are local optima of G; QUICR "
+        "gets closest to the global one. DL's multi-step reward also depends on the road at step T − 1, which a game on "
+        "final allocations cannot express; its through-time misalignment is measured in section 6.", "")
+
+
+def section(ctx: Context) -> str:
+    """Section 5: the reward games, their equilibria and where the learners ended."""
+    report = ctx.report()
+    report.add("## 5. The Tragedy of the Commons: the reward games", "")
+    _write_tragedy(report, ctx.data, ctx.specs, ctx.args.quick)
+    return report.text()

@@ -1,0 +1,246 @@
+"""Seed Figs. 8, 9 and 10 written up for one study: curves, statistics tables and claim tables.
+
+The abstract sections (1-3) and the SUMO highway's 4.1-4.3 write the same figures for
+different studies, so they share these functions. Verdicts follow :mod:`analysis.curves`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import curves
+from analysis.text import Report, bracket, budget_text, verdict_words, window_text
+from quicr_traffic import plots
+from quicr_traffic.optimum import optimal_allocation
+from quicr_traffic.scenario import Scenario
+
+ALGORITHMS = ("q", "local", "quicr", "dl")
+
+
+
+def road_arrays(s: Scenario, drivers: int) -> tuple[np.ndarray, np.ndarray]:
+    return s.roads.road_set(drivers).arrays()
+
+
+def random_level_of(s: Scenario, drivers: int) -> float:
+    """Exact E[G_random]/G* for a study's road set at ``drivers`` (see :data:`analysis.curves.DEFINITIONS`)."""
+    roads = s.roads.road_set(drivers)
+    cap, wts = roads.arrays()
+    utility, _ = roads.tables(drivers)
+    return curves.random_level(drivers, utility, optimal_allocation(drivers, cap, wts).value)
+
+
+def claims_table(report: Report, claims: list[tuple[str, str, str, str]]) -> None:
+    report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "rule", "verdict"]))
+
+
+def all_stats(episodes: pd.DataFrame, drivers: int | None = None, algorithms=ALGORITHMS) -> dict[str, curves.CurveStats]:
+    present = set(episodes["algorithm"])
+    return {a: curves.curve_stats(episodes, a, drivers) for a in algorithms if a in present}
+
+
+def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int) -> dict:
+    """Seed Fig. 8 (multi-step, one driver count): curves, table, claims."""
+    drivers = int(s.drivers.count[0])
+    level = random_level_of(s, drivers)
+    stats = all_stats(episodes)
+    report.figure(plots.learning_curves(episodes, title=f"{label}: {drivers} drivers", random_level=level),
+                  f"{key}_curves.png",
+                  f"{label}, {drivers} drivers: performance G/G* per episode, {window_text(s)}; line: mean over "
+                  f"{s.learning.seeds} seeds, band: ± σ over seeds of the smoothed curves; dashed: the random level "
+                  f"{level:.3f}" + ("; markers: greedy (ε = 0) evaluation, mean of 10 episodes × seeds"
+                                     if s.learning.eval_every else ""))
+    report.table(curves.stats_table(stats, level))
+    claims = fig8_claims(stats, s, budget)
+    claims_table(report, claims)
+    return stats
+
+
+def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int) -> list[tuple[str, str, str, str]]:
+    ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
+    final = {a: st.final for a, st in stats.items()}
+    best_other = max((a for a in final if a != "quicr"), key=lambda a: final[a].mean())
+    top, top_cmp = curves.above(final["quicr"], final[best_other])
+    falls, falls_cmp = curves.rises_then_falls(stats["local"])
+    slow = curves.learns_slowly(stats["q"], stats["quicr"])
+    dl_below, dl_cmp = curves.above(final["quicr"], final["dl"])
+    n = s.learning.episodes
+    v = verdict_words(ok)
+    return [
+        ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}", "2", v(top)),
+        ("Local Q rises early, then falls (Tragedy of the Commons)",
+         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode} of {n}; peak window − final: "
+         f"{falls_cmp.text()}", "4", v(falls)),
+        ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
+         f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
+        ("DL has \"similar problems\" to local Q (not aligned through time): it ends below QUICR",
+         f"QUICR − DL: {dl_cmp.text()}; DL's normalised gain ends at "
+         f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f} of QUICR's "
+         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}"
+         " (each from its own episode 0)", "2", v(dl_below)),
+    ]
+
+
+def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, str]:
+    """The grid world's "DL faster than QUICR at first", which the seed does not claim for traffic: is it seen?"""
+    window = plots.default_window(s.learning.episodes)
+    mean = {a: curves.trailing(curves.seed_matrix(episodes, a)[0].mean(axis=0), window) for a in ("dl", "quicr")}
+    above = int((mean["dl"] > mean["quicr"]).sum())
+    return ("(a grid-world claim, not made for traffic) DL learns faster than QUICR at first",
+            f"the smoothed DL curve is above QUICR's in {above} of {s.learning.episodes} episodes", "—",
+            "**not seen**" if above == 0 else f"**seen in {above} episodes**")
+
+
+def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: pd.DataFrame, s: Scenario,
+                    label: str, budget: int) -> None:
+    """Seed Fig. 9: final performance vs drivers, each algorithm against its own start, the normalised gain."""
+    counts = sorted(int(n) for n in s.drivers.count)
+    levels = {n: random_level_of(s, n) for n in counts}
+    report.figure(plots.scaling(summary, title=label, random_level=levels), f"{key}_scaling.png",
+                  f"{label}: final performance (each seed's mean over the last 10 % of episodes) vs drivers; points: "
+                  f"mean over {s.learning.seeds} seeds, bars: ± σ over seeds; dashed: the random level")
+    rows, gains = [], {}
+    for n in counts:
+        st = all_stats(episodes, n)
+        level = levels[n]
+        ratio, ci = (curves.gain_ratio(st["quicr"].final, st["q"].final, level) if st["q"].seeds > 1 else
+                     (float(curves.normalised_gain(st["quicr"].final_mean, level)
+                            / curves.normalised_gain(st["q"].final_mean, level)), (math.nan, math.nan)))
+        q_vs_start = np.array(st["q"].final) - curves.seed_matrix(episodes, "q", n)[0][:, 0]
+        row = {"drivers": float(n), "random level": level, "episode 0 (every algorithm)": st["q"].episode0}
+        for a in ALGORITHMS:
+            row[a] = st[a].final_mean
+        for a in ALGORITHMS:
+            row[f"gain {a}"] = float(curves.normalised_gain(st[a].final_mean, level))
+        row["QUICR/Q gain ratio [95 % CI]"] = f"{ratio:.2f}{bracket(ci, 2)}"
+        row["Q final − Q episode 0 (mean, seeds above)"] = f"{q_vs_start.mean():+.3f} ({int((q_vs_start > 0).sum())}/{q_vs_start.size})"
+        rows.append(row)
+        gains[n] = {"ratio": ratio, "ci": ci, "stats": st, "q_vs_start": q_vs_start}
+    report.add("\"gain a\" is the normalised gain (G − G_random)/(G* − G_random) of a's final performance; the gain "
+               "ratio's interval resamples seeds in pairs (percentile bootstrap, 10,000 resamples).", "")
+    report.table(pd.DataFrame(rows))
+    ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
+    v = verdict_words(ok)
+    first, last = counts[0], counts[-1]
+    ratios = [gains[n]["ratio"] for n in counts]
+    highs = [gains[n]["ci"][1] for n in counts if math.isfinite(gains[n]["ci"][1])] or [math.nan]
+    q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
+    q_gain = {n: curves.normalised_gain(gains[n]["stats"]["q"].final, levels[n]) for n in (first, last)}
+    q_ci = {n: curves.interval(q_gain[n]) for n in (first, last)}
+    local = [gains[n]["stats"]["local"].final_mean for n in counts]
+    quicr = {n: gains[n]["stats"]["quicr"].final for n in (first, last)}
+    quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
+    upper = f"largest upper 95 % bound {max(highs):.1f}" if math.isfinite(max(highs)) else "no interval: one seed"
+    claims = [
+        ("QUICR up to ten times better than Q",
+         f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
+         f"the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
+         f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
+        ("Q scales badly, ending below its initial level as drivers grow",
+         f"Q's normalised gain {q_gain[first].mean():.3f}{bracket(q_ci[first])} at {first} → "
+         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers; Q ends below its own "
+         f"episode 0 at {len(q_below)} of {len(counts)} sizes",
+         "below its start (mean paired difference < 0) at the largest size; partly: its gain falls (95 % CIs apart)",
+         v(bool(q_below) and q_below[-1] == last, partly=q_ci[last][1] < q_ci[first][0])),
+        ("Local Q is mostly unaffected by scaling, constant and low",
+         f"Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}",
+         "range ≤ 0.05 and below QUICR at every size", v(max(local) - min(local) <= 0.05 and max(local) < min(r['quicr'] for r in rows))),
+        ("QUICR scales well, improving with more drivers",
+         f"QUICR final {quicr[first].mean():.3f}{bracket(quicr_ci[first])} at {first} → "
+         f"{quicr[last].mean():.3f}{bracket(quicr_ci[last])} at {last}",
+         "the 95 % CIs at the smallest and largest size apart, rising", v(quicr_ci[last][0] > quicr_ci[first][1])),
+    ]
+    claims_table(report, claims)
+    if not ok:
+        report.add(f"**No verdicts here:** {budget_text(s)} is below the rule of {curves.MIN_SEEDS} seeds and the full "
+                   f"episode budget ({budget}); the abstract study (section 2) needs about 1,500 episodes before Local Q "
+                   "declines. The table is descriptive.", "")
+
+
+def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int,
+                   variants: pd.DataFrame | None = None) -> dict:
+    """Seed Fig. 10: the single-step problem."""
+    drivers = int(s.drivers.count[0])
+    level = random_level_of(s, drivers)
+    stats = all_stats(episodes)
+    report.figure(plots.learning_curves(episodes, title=label, random_level=level), f"{key}_curves.png",
+                  f"{label}, {drivers} drivers: performance per episode, {window_text(s)}; line: mean over "
+                  f"{s.learning.seeds} seeds, band: ± σ over seeds; dashed: the random level {level:.3f}"
+                  + ("; markers: greedy (ε = 0) evaluation" if s.learning.eval_every else ""))
+    report.table(curves.stats_table(stats, level))
+    ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
+    v = verdict_words(ok)
+    final = {a: st.final for a, st in stats.items()}
+    same, cmp = curves.identical(final["dl"], final["quicr"])
+    falls, falls_cmp = curves.rises_then_falls(stats["local"])
+    high, high_cmp = curves.above(final["quicr"], final["q"])
+    n = s.learning.episodes
+    significant = cmp.p_value < curves.ALPHA
+    claims = [
+        ("DL performs nearly identically to QUICR",
+         f"DL − QUICR: {cmp.text()}" + (" — a significant difference" if significant else "")
+         + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else ""),
+         "3", v(same, partly=significant and abs(cmp.difference) < 2 * curves.MARGIN)),
+        ("Local Q reaches a reasonable level, then declines",
+         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode}; peak window − final: {falls_cmp.text()}",
+         "4", v(falls)),
+        ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
+         f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),
+        ("QUICR learns quickly to a high value",
+         f"QUICR reaches 90 % at median episode {curves.censored_median(stats['quicr'].to_level):.0f}; QUICR − Q final: "
+         f"{high_cmp.text()}", "2 (against Q)", v(high)),
+    ]
+    claims_table(report, claims)
+    if variants is not None:
+        report.add(
+            "**DL's counterfactual in the single-step problem.** Eq. 10 replaces the driver's state by \"the state entered "
+            "by taking action zero\". In the multi-step problem action 0 is *stay*, so the counterfactual is the previous "
+            "road. With T = 1 there is no previous decision: the built-in `dl` uses the driver's random *start road* (drawn "
+            "each episode, never observed by the learner); read literally, action 0 of the single-step problem is *road 0*; "
+            "any other fixed road is as defensible. All are aligned within the step (the counterfactual term does not depend "
+            "on the driver's choice), so they share equilibria (section 5), but they differ in variance and sensitivity. "
+            "The option is `quicr_traffic.rewards.dl_counterfactual(kind, road)`; same seeds, draws and budget as above:", "")
+        report.table(variants)
+        verdicts = set(variants["verdict (rule 3)"])
+        report.add("The verdict on \"DL ≈ QUICR in the single-step problem\" **depends on this choice**: "
+                   + ("the variants disagree (" + ", ".join(sorted(verdicts)) + ")." if len(verdicts) > 1
+                      else f"here every variant gives {next(iter(verdicts))}."), "")
+    return stats
+
+
+def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_final: np.ndarray) -> pd.DataFrame:
+    """Single-step DL with its counterfactual at the start road (the study's own runs), road 0, and other fixed roads."""
+    from quicr_traffic.learners import train
+    from quicr_traffic.rewards import dl_counterfactual
+
+    drivers = int(s.drivers.count[0])
+    problem = s.problem(drivers)
+    cache = data_dir / "dl_counterfactual"
+    cache.mkdir(parents=True, exist_ok=True)
+    rows = []
+    options = [("start road (built-in `dl`)", None)] + [(f"fixed road {r}" + (" (literal eq. 10)" if r == 0 else ""), r)
+                                                        for r in (0, 4, 8)]
+    cap, wts = road_arrays(s, drivers)
+    for name, road in options:
+        if road is None:
+            final = start_final
+        else:
+            path = cache / f"road{road}_{s.digest()[:16]}.npy"
+            if path.exists():
+                final = np.load(path)
+            else:
+                result = train(problem, dl_counterfactual("road", road), s.learning.episodes, seed=s.learning.seed,
+                               trials=s.learning.seeds, config=s.learning_config())
+                final = curves.final_per_seed(result.global_reward / result.optimum)
+                np.save(path, final)
+        same, cmp = curves.identical(final, quicr_final)
+        rows.append({"DL counterfactual": name,
+                     "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
+                     "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
+                     "DL − QUICR (paired)": cmp.text(),
+                     "verdict (rule 3)": curves.word(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)})
+    return pd.DataFrame(rows)
