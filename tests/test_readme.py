@@ -214,3 +214,22 @@ def test_every_link_between_the_documents_resolves() -> None:
             if fragment and linked.suffix == ".md":
                 headings = re.findall(r"^#{1,6} (.*)$", linked.read_text(encoding="utf-8"), flags=re.M)
                 assert fragment in {anchor(h) for h in headings}, f"{document.relative_to(ROOT)}: {target}"
+
+
+def test_the_readme_headline_figures_are_the_report_sections_own() -> None:
+    """Each number of the README's results table appears in the report section its row links to."""
+    report = (ROOT / "analysis" / "REPORT.md").read_text(encoding="utf-8")
+    headings = [(m.start(), len(m.group(1)), anchor(m.group(2)))
+                for m in re.finditer(r"^(#{1,6}) (.*)$", report, flags=re.M)]
+    table = README.read_text(encoding="utf-8").split("## Results\n", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in table.splitlines() if line.startswith("| `") or line.startswith("| the ")]
+    assert len(rows) >= 6
+    for row in rows:
+        figures = row.split(" | ")[2]
+        fragment = re.search(r"\(analysis/REPORT\.md#([^)]+)\)", row).group(1)
+        i = next(i for i, h in enumerate(headings) if h[2] == fragment)
+        start, level = headings[i][:2]
+        end = next((h[0] for h in headings[i + 1:] if h[1] <= level), len(report))
+        section = report[start:end]
+        for number in re.findall(r"[+−-]?\d+\.\d+", figures):
+            assert number in section, f"README's {number} is not in report #{fragment}"
