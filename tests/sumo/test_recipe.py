@@ -1,4 +1,4 @@
-"""The README's "Your own SUMO network" recipe, performed step by step from the README's own text.
+"""The SUMO guide's "Your own SUMO network" recipe (docs/sumo.md), performed step by step from its own text.
 
 Every file the section names (a line "`my_nets/NAME`..." followed by a fenced block)
 is written as printed, and every line of its ``sh`` blocks is run, with the wheel's
@@ -23,7 +23,7 @@ SECTION = "## Your own SUMO network"
 
 def recipe() -> tuple[dict[str, str], list[str]]:
     """The section's files (path -> text) and its shell commands, in order."""
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    readme = (REPO / "docs" / "sumo.md").read_text(encoding="utf-8")
     start = readme.index(SECTION)
     end = readme.find("\n## ", start + len(SECTION))
     text = readme[start : end if end > 0 else None]
