@@ -203,7 +203,9 @@ def report_text(analysis: Analysis) -> str:
         for _, row in group.iterrows():
             lines.append(
                 f"  {row['scheme']:<11} {row['learner']:<11} {row['distinct_equilibria']:>8} "
-                f"{row['worst_G_over_G_star']:>11.3f} {row['price_of_anarchy']:>7.3f} {row['learned_final_G_over_G_star']:>13.3f}"
+                f"{row['worst_G_over_G_star']:>11.3f} {row['price_of_anarchy']:>7.3f} "
+                + (f"{row['learned_final_G_over_G_star']:>13.3f}" if pd.notna(row['learned_final_G_over_G_star'])
+                   else f"{'not run':>13}")
             )
         if bool(group["reachable_bound"].iloc[0]):
             lines.append("  (horizon < m - 1: not every road is reachable, so these equilibria are a bound)")

@@ -115,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="SUMO scenarios: watch in sumo-gui (over TraCI; needs a display; one run at a time)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument("--save-q", action="store_true",
-                     help="abstract scenarios: save each run's final Q-tables as DIR/runs/<run>.q.npz "
+                     help="road models (abstract and SUMO): save each run's final Q-tables as DIR/runs/<run>.q.npz "
                           "(load with quicr_traffic.policy.load_policy)")
     run.add_argument("--plugin", action="append", default=[], metavar="MODULE",
                      help="import this Python module first: it registers a model of its own "
@@ -125,12 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
                           "lane by position, in DIR/snapshots/")
 
     plot = sub.add_parser("plot", help="redraw the figures of a results directory from its tables")
-    plot.add_argument("directory", type=Path)
+    plot.add_argument("directory", type=Path, help="a results directory written by quicr-traffic run")
     plot.add_argument("--svg", action="store_true", help="also write SVG")
 
     analyze = sub.add_parser(
         "analyze", help="Tragedy-of-the-Commons analysis of a results directory (occupancy, equilibria, alignment)")
-    analyze.add_argument("directory", type=Path)
+    analyze.add_argument("directory", type=Path, help="a results directory written by quicr-traffic run")
     analyze.add_argument("--starts", type=_positive_int, default=100,
                          help="random starts of best-response dynamics per reward game (default 100)")
     analyze.add_argument("--alignment-episodes", type=_positive_int, default=200,
@@ -147,7 +147,10 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--workers", type=_positive_int, default=1,
                      help="processes measuring driver counts in parallel (default 1; same outputs for any number)")
 
-    sub.add_parser("scenarios", help="list the built-in scenarios")
+    scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, or print one to copy and edit")
+    scenarios.add_argument("--show", metavar="NAME",
+                           help="print the built-in scenario NAME as resolved TOML, ready to save, edit and "
+                                "run, after a comment naming the file it comes from")
     return parser
 
 
@@ -172,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             return _analyze(args)
         if args.command == "calibrate":
             return _calibrate(args)
-        return _scenarios()
+        return _scenarios(args.show)
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
         print(f"quicr-traffic: {what}; finished runs are saved; rerun the same command to resume",
@@ -228,7 +231,6 @@ def _import_plugins(modules: list[str]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.road import DEFAULT_CAPACITY
     from quicr_traffic.study import run_study
 
     _import_plugins(args.plugin)
@@ -257,13 +259,9 @@ def _run(args: argparse.Namespace) -> int:
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
                       plots=not args.no_plots, snapshots=args.snapshots, save_q=args.save_q,
                       notice=lambda line: print(f"quicr-traffic: {line}", file=sys.stderr))
-    # After the study, so that an error before it stays the only line printed. The default road
-    # set's scaling is documented; a user's own capacities being rescaled can surprise.
-    if (s.roads.scale_capacity and s.roads.capacity != DEFAULT_CAPACITY
-            and any(n != s.roads.reference_drivers for n in s.drivers.count)):
-        print(f"note: [roads] scale_capacity = true: capacities are multiplied by drivers / "
-              f"{s.roads.reference_drivers} (the seed's scaling); set it to false to use them as given",
-              file=sys.stderr)
+    # After the study, so that an error before it stays the only line printed.
+    for line in s.plugin.notices(s):
+        print(f"note: {line}", file=sys.stderr)
     print(_summary_text(study.summary))
     print(f"\nresults: {out}  ({_runs(study.computed)} computed in {study.seconds:.1f} s)")
     if study.failed:
@@ -274,6 +272,12 @@ def _run(args: argparse.Namespace) -> int:
 
 def _runs(count: int) -> str:
     return f"{count} run" if count == 1 else f"{count} runs"
+
+
+def _mean_sd(mean: float, sd: float, seeds: int) -> str:
+    """``0.912 ± 0.013``, or ``0.912 ± n/a`` for one seed (no spread to give), 15 wide."""
+    spread = "n/a" if int(seeds) < 2 else f"{sd:.3f}"
+    return f"{mean:>7.3f} ± {spread:<5}"
 
 
 def _summary_text(summary) -> str:
@@ -294,13 +298,24 @@ def _summary_text(summary) -> str:
         line = (
             f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} "
             + "".join(f"{row[axis]:>8g} " for axis in axes) + f"{int(row['seeds']):>5}  "
-            f"{row['final_performance_mean']:>7.3f} ± {row['final_performance_std']:<5.3f}  {row['peak_performance']:>6.3f}"
-            + (f"  {row['greedy_final_mean']:>7.3f} ± {row['greedy_final_std']:<5.3f}" if greedy else "")
+            f"{_mean_sd(row['final_performance_mean'], row['final_performance_std'], row['seeds'])}  "
+            f"{row['peak_performance']:>6.3f}"
+            + (f"  {_mean_sd(row['greedy_final_mean'], row['greedy_final_std'], row['seeds'])}" if greedy else "")
         )
         if measured:
-            line += f"  {row['final_measured_mean']:>7.3f} ± {row['final_measured_std']:.3f}"
+            line += f"  {_mean_sd(row['final_measured_mean'], row['final_measured_std'], row['seeds'])}"
         lines.append(line)
     return "\n".join(lines)
+
+
+def _folder_name(directory: Path) -> str | None:
+    """The scenario name a results folder records (its figures' title, as ``run`` gives them)."""
+    import tomllib
+
+    try:
+        return str(tomllib.loads((directory / "config.toml").read_text(encoding="utf-8"))["name"])
+    except (OSError, KeyError, ValueError, tomllib.TOMLDecodeError):
+        return None
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -310,7 +325,8 @@ def _plot(args: argparse.Namespace) -> int:
     episodes, summary = read_results(args.directory)
     if episodes.empty:
         raise ScenarioError(f"{args.directory}: episodes.csv holds no runs")
-    for path in plots.standard_figures(episodes, summary, args.directory, svg=args.svg):
+    title = _folder_name(args.directory)
+    for path in plots.standard_figures(episodes, summary, args.directory, title=title, svg=args.svg):
         print(path)
     for path in plots.snapshot_figures(args.directory, svg=args.svg):
         print(path)
@@ -326,15 +342,30 @@ def _analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scenarios() -> int:
+def _scenarios(show: str | None = None) -> int:
     from quicr_traffic import scenario as scenario_io
 
-    print(f"{'name':<18} {'model':<9} {'kind':<12} {'drivers':<22} description")
-    for path in scenario_io.builtin_paths():
+    paths = scenario_io.builtin_paths()
+    if show is not None:
+        (path,) = [p for p in paths if p.stem == show] or [None]
+        if path is None:
+            raise ScenarioError(f"--show: no built-in scenario {show!r}; the built-ins are: "
+                                + ", ".join(p.stem for p in paths))
+        # The resolved scenario: shipped networks and tables as package:NAME, so the copy
+        # runs from any folder (the file's own relative paths would not).
+        print(f"# {scenario_io.description(path)}\n# the built-in {show!r}, from {path}")
+        print(scenario_io.to_toml(scenario_io.load(path)), end="")
+        return 0
+    rows = []
+    for path in paths:
         s = scenario_io.load(path)
         counts = ",".join(str(n) for n in s.drivers.count)
         kind = f"{s.grid.distribution} grid" if s.grid is not None else s.episode.kind
-        print(f"{path.stem:<18} {s.model:<9} {kind:<12} {counts:<22} {scenario_io.description(path)}")
+        rows.append((path.stem, s.model, kind, counts, scenario_io.description(path)))
+    header = ("name", "model", "kind", "drivers", "description")
+    widths = [max(len(row[i]) for row in (header, *rows)) for i in range(4)]
+    for row in (header, *rows):
+        print("  ".join(f"{cell:<{w}}" for cell, w in zip(row[:4], widths)) + "  " + row[4])
     return 0
 
 

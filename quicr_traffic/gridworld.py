@@ -25,9 +25,12 @@ from the centre the furthest square is ``N`` (even ``N``) or ``N - 1`` moves
 away, i.e. about ``T``. The Edge distribution's valuable edge tokens are then
 "observed close to the end of an episode", as the seed says.
 
-**State.** The learner's state is its own square only (the seed: "the
-observable state space for the agent is its grid coordinate"); the step index
-is not part of it.
+**State.** By default (``[grid] observe_time = true``, every shipped grid
+scenario) the learner's state is (step, square): the seed says "the observable
+state space for the agent is its grid coordinate", and the report's ablation
+shows that on the square alone (``observe_time = false``) every learner fails,
+so the step index is this package's addition. This module defines the squares;
+the learners (:mod:`quicr_traffic.learners.grid`) add the step.
 
 **Token distributions.**
 

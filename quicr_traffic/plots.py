@@ -18,6 +18,8 @@ from quicr_traffic.errors import ConfigError
 #: One colour per algorithm, the same in every figure: the colour-blind-safe Okabe-Ito palette.
 COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7"}
 LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "Selfish share"}
+#: Line styles: learners whose curves coincide (local Q and QUICR early on, DL) stay apart.
+LINESTYLES: Final = {"q": "-", "local": "--", "quicr": "-", "dl": "-.", "per_driver": ":"}
 #: Bar hatches, so that learners stay apart in print and for colour-blind readers.
 HATCHES: Final = {"q": "", "local": "//", "quicr": "", "dl": "..", "per_driver": "xx"}
 
@@ -108,7 +110,8 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
         panel = _rows_at(stats, keys, values)
         for algorithm, curve in panel.groupby("algorithm"):
             color = COLORS.get(algorithm)
-            ax.plot(curve["episode"], curve["mean"], color=color, label=LABELS.get(algorithm, algorithm), lw=1.6)
+            ax.plot(curve["episode"], curve["mean"], color=color, label=LABELS.get(algorithm, algorithm), lw=1.6,
+                    ls=LINESTYLES.get(algorithm, "-"))
             ax.fill_between(curve["episode"], curve["mean"] - curve["std"], curve["mean"] + curve["std"],
                             color=color, alpha=0.18, lw=0)
             index = (model, algorithm, drivers, *values[2:])

@@ -82,5 +82,8 @@ class TinyModel:
     def dynamics(self, s: Any, agents: int) -> Any:
         raise ConfigError("the tiny model has no dynamics")
 
+    def notices(self, s: Any) -> tuple[str, ...]:
+        return ()
+
 
 models.register(TinyModel())

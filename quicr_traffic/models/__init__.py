@@ -104,6 +104,10 @@ class Model(Protocol):
         """Episode dynamics for the environments and policy evaluation (:mod:`quicr_traffic.dynamics`);
         raise ConfigError for a model that has none."""
 
+    def notices(self, s: Any) -> tuple[str, ...]:
+        """Lines a user should read before a run of ``s`` starts (a setting that runs but
+        probably misleads); the CLI prints them."""
+
 
 _registered: dict[str, Model] = {}
 

@@ -90,6 +90,17 @@ class RoadModel:
 
         return RoadDynamics()
 
+    def notices(self, s: Any) -> tuple[str, ...]:
+        """The default road set's scaling is documented; a user's own capacities being rescaled can surprise."""
+        from quicr_traffic.road import DEFAULT_CAPACITY
+
+        r = s.roads
+        if r.scale_capacity and r.capacity != DEFAULT_CAPACITY and any(n != r.reference_drivers
+                                                                       for n in s.drivers.count):
+            return (f"[roads] scale_capacity = true: capacities are multiplied by drivers / {r.reference_drivers} "
+                    "(the seed's scaling); set it to false to use them as given",)
+        return ()
+
 
 def check_calibration(s: Any, digests: dict[int, str] | None = None, timing: tuple | None = None) -> None:
     """The calibration table must exist and match the lanes, drivers and (SUMO: ``digests`` of the

@@ -121,5 +121,8 @@ class GridModel:
     def dynamics(self, s: Any, agents: int) -> Any:
         raise ConfigError("the grid world has no road dynamics (its environments and policies are the road models')")
 
+    def notices(self, s: Any) -> tuple[str, ...]:
+        return ()
+
 
 MODEL = GridModel()

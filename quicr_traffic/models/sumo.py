@@ -104,6 +104,19 @@ class SumoModel(RoadModel):
         except metadata.PackageNotFoundError:
             return "libsumo not installed"
 
+    def notices(self, s: Any) -> tuple[str, ...]:
+        """A ring judged on the exponential formula: its capacities mean nothing in SUMO, so the
+        model's "optimum" can measure worse than random play (scores above 1)."""
+        from quicr_traffic.sumo.ring import is_ring
+
+        notes = super().notices(s)
+        if s.roads.utility == "calibrated" or not any(is_ring(s.options.network_path(n)) for n in s.drivers.count):
+            return notes
+        return notes + (f"{s.name}: a SUMO ring on the exponential road utility; its capacities are not SUMO's, so the "
+                "model optimum the learners are divided by may measure worse than random play (measured scores "
+                f"above 1). Calibrate the lanes first: quicr-traffic calibrate {s.source or 'SCENARIO'}, then "
+                'utility = "calibrated" with the table it writes.',)
+
     def dynamics(self, s: Any, agents: int) -> Any:
         from quicr_traffic.dynamics import SumoDynamics
 
