@@ -11,6 +11,8 @@ for code that steps a model from outside the learners: the PettingZoo env
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -53,8 +55,9 @@ class SumoDynamics:
     ``load`` at every later one (one libsumo simulation per process).
     """
 
-    def __init__(self, scenario, drivers: int, roads: int):
+    def __init__(self, scenario, drivers: int, roads: int, *, backend: str = "auto"):
         self._scenario = scenario
+        self._backend = backend
         self._drivers, self._roads = drivers, roads
         self._highway = None
         self._seeds: np.random.Generator | None = None
@@ -67,12 +70,21 @@ class SumoDynamics:
 
     def start(self, roads: NDArray[np.int64]) -> NDArray[np.int64]:
         """Insert the vehicles on their start lanes (starting SUMO once); returns their lanes."""
+        from quicr_traffic.sumo.highway import libsumo_in_use
         from quicr_traffic.sumo.training import open_backend
 
         seed = int(self._seeds.integers(2**31)) if self._seeds is not None else 0
         if self._highway is None:
+            use_traci = self._backend == "traci"
+            if self._backend == "auto" and libsumo_in_use():
+                # libsumo holds one simulation per process: a second env runs its own sumo.
+                warnings.warn("another libsumo simulation is open in this process, so this SUMO env runs "
+                              "over TraCI (a sumo child process; slower per step); pass backend='traci' to "
+                              "choose it, or close the other env", RuntimeWarning, stacklevel=3)
+                use_traci = True
             # The scenario's network for this driver count: a highway, or a ring.
-            self._highway = open_backend(self._scenario, roads=self._roads, drivers=self._drivers, seed=seed)
+            self._highway = open_backend(self._scenario, roads=self._roads, drivers=self._drivers, seed=seed,
+                                         use_traci=use_traci)
         self.requested_shifts = self.completed_shifts = 0
         return self._highway.reset(roads, episode_seed=seed)
 

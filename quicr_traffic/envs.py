@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,8 +45,13 @@ from quicr_traffic.optimum import EpisodeOptimum
 from quicr_traffic.rewards import RewardFunction, occupancy, resolve_reward
 from quicr_traffic.road import RoadProblem, start_roads
 
+if TYPE_CHECKING:
+    from pettingzoo import AECEnv, ParallelEnv
+
 OBSERVATIONS: Final[tuple[str, ...]] = ("position", "occupancy")
 RENDER_MODES: Final[tuple[str, ...]] = ("ansi", "rgb_array")
+#: How a SUMO env drives SUMO (:func:`parallel_env`).
+BACKENDS: Final[tuple[str, ...]] = ("auto", "libsumo", "traci")
 
 
 def _pettingzoo():
@@ -219,9 +224,21 @@ class _EnvBase:
         """``G`` of the current occupancy."""
         return float(self.problem.roads.utility(self.occupancy()))
 
+    @property
+    def state_space(self):
+        """The space of :meth:`state`: ``[t, k_0, …, k_{m-1}]``, ``t`` in ``0..T``, counts in ``0..n``."""
+        gymnasium, _ = _pettingzoo()
+        n, m = self.problem.drivers, self.problem.m
+        return gymnasium.spaces.MultiDiscrete([self.problem.horizon + 1] + [n + 1] * m)
+
     def render(self):
-        """``ansi``: a text bar per road; ``rgb_array``: an occupancy-against-capacity picture."""
+        """``ansi``: a text bar per road; ``rgb_array``: an occupancy picture (an RGB array)."""
         if self.render_mode is None:
+            gymnasium, _ = _pettingzoo()
+            gymnasium.logger.warn(
+                "You are calling render method without specifying any render mode. You can specify the "
+                f"render_mode at initialization, e.g. parallel_env(..., render_mode={RENDER_MODES[1]!r})"
+            )
             return None
         if self.render_mode == "ansi":
             return self._render_text()
@@ -257,9 +274,12 @@ class _EnvBase:
         cap, wts = self.problem.roads.arrays()
         width = max(1, int(k.max(initial=1)))
         lines = [f"t = {self._t}/{self.problem.horizon}   G = {self.global_reward():.3f}   G* = {self._g_star:.3f}"]
-        for j in range(self.problem.m):
-            bar = "#" * round(40 * k[j] / width)
-            lines.append(f"road {j:>2} (w={wts[j]:g}, c={cap[j]:.3g}) {k[j]:>5} {bar}")
+        labels = [f"road {j} (w={wts[j]:g}" + ("" if self.problem.roads.calibrated else f", c={cap[j]:.3g}") + ")"
+                  for j in range(self.problem.m)]
+        pad = max(map(len, labels))  # one column for every bar, whatever the labels' widths
+        count = len(str(self.problem.drivers))
+        for j, label in enumerate(labels):
+            lines.append(f"{label:<{pad}} {k[j]:>{count}} {'#' * round(40 * k[j] / width)}")
         return "\n".join(lines)
 
     def _render_image(self) -> NDArray[np.uint8]:
@@ -295,7 +315,8 @@ def parallel_env(
     drivers: int | None = None,
     observation: str = "position",
     render_mode: str | None = None,
-):
+    backend: str = "auto",
+) -> ParallelEnv:
     """A PettingZoo ``ParallelEnv`` of a scenario's traffic problem.
 
     Args:
@@ -307,6 +328,10 @@ def parallel_env(
         observation: ``"position"`` (``(t, own road)``) or ``"occupancy"`` (adds the
             occupancy vector).
         render_mode: ``None``, ``"ansi"`` or ``"rgb_array"``.
+        backend: SUMO scenarios: ``"libsumo"`` (in this process, fastest; one simulation per
+            process), ``"traci"`` (a ``sumo`` child process per env, so several envs live side
+            by side), or ``"auto"``: libsumo unless a libsumo simulation is already open in this
+            process when the env starts SUMO (its first ``reset``), then TraCI, with a warning.
 
     Returns:
         The environment. SUMO scenarios drive a real SUMO simulation (one per process).
@@ -323,11 +348,13 @@ def parallel_env(
         counts = ", ".join(str(c) for c in s.drivers.count)
         raise ConfigError(f"drivers: {drivers!r} is not one of the scenario's driver counts ({counts})")
     problem = s.problem(drivers)
-    dynamics = s.plugin.dynamics(s, drivers)
+    if backend not in BACKENDS:
+        raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+    dynamics = s.plugin.dynamics(s, drivers, backend=backend)
     return _env_class()(problem, reward, observation=observation, render_mode=render_mode, dynamics=dynamics)
 
 
-def aec_env(*args: Any, **kwargs: Any):
+def aec_env(*args: Any, **kwargs: Any) -> AECEnv:
     """The AEC (turn-by-turn) version, through PettingZoo's own ``parallel_to_aec``."""
     _pettingzoo()
     from pettingzoo.utils.conversions import parallel_to_aec

@@ -134,7 +134,7 @@ def evaluate(
     else:
         if scenario.problem(n) != problem:
             raise ConfigError("scenario: its road problem differs from the one the policy was learned on")
-        dynamics = scenario.plugin.dynamics(scenario, n)
+        dynamics = scenario.plugin.dynamics(scenario, n)  # libsumo, or TraCI beside an open one
     rng, simulator = episode_streams(int(seed))
     dynamics.reseed(simulator)
     config = LearningConfig(epsilon=epsilon)

@@ -79,7 +79,7 @@ class TinyModel:
     def simulator_version(self) -> str:
         return "not used"
 
-    def dynamics(self, s: Any, agents: int) -> Any:
+    def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         raise ConfigError("the tiny model has no dynamics")
 
     def notices(self, s: Any) -> tuple[str, ...]:

@@ -100,9 +100,10 @@ class Model(Protocol):
     def simulator_version(self) -> str:
         """The simulator's version (part of a run's fingerprint), ``"not used"`` without one."""
 
-    def dynamics(self, s: Any, agents: int) -> Any:
+    def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         """Episode dynamics for the environments and policy evaluation (:mod:`quicr_traffic.dynamics`);
-        raise ConfigError for a model that has none."""
+        ``backend`` is a simulator's (:data:`quicr_traffic.envs.BACKENDS`). Raise ConfigError for a
+        model that has none."""
 
     def notices(self, s: Any) -> tuple[str, ...]:
         """Lines a user should read before a run of ``s`` starts (a setting that runs but

@@ -85,9 +85,11 @@ class RoadModel:
     def simulator_version(self) -> str:
         return "not used"
 
-    def dynamics(self, s: Any, agents: int) -> Any:
+    def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         from quicr_traffic.dynamics import RoadDynamics
 
+        if backend != "auto":
+            raise ConfigError(f"backend: the abstract model runs no simulator; got {backend!r}")
         return RoadDynamics()
 
     def notices(self, s: Any) -> tuple[str, ...]:

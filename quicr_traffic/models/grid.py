@@ -118,7 +118,7 @@ class GridModel:
     def simulator_version(self) -> str:
         return "not used"
 
-    def dynamics(self, s: Any, agents: int) -> Any:
+    def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         raise ConfigError("the grid world has no road dynamics (its environments and policies are the road models')")
 
     def notices(self, s: Any) -> tuple[str, ...]:

@@ -117,10 +117,10 @@ class SumoModel(RoadModel):
                 f"above 1). Calibrate the lanes first: quicr-traffic calibrate {s.source or 'SCENARIO'}, then "
                 'utility = "calibrated" with the table it writes.',)
 
-    def dynamics(self, s: Any, agents: int) -> Any:
+    def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         from quicr_traffic.dynamics import SumoDynamics
 
-        return SumoDynamics(s, agents, len(s.roads.capacity))
+        return SumoDynamics(s, agents, len(s.roads.capacity), backend=backend)
 
 
 MODEL = SumoModel()

@@ -125,6 +125,12 @@ def _as_int(name: str, value: Any, low: int, high: int | None = None) -> int:
     return int(value)
 
 
+def libsumo_in_use() -> bool:
+    """Whether a :class:`SumoHighway` holds this process's one libsumo simulation now."""
+    with _LIBSUMO_LOCK:
+        return _libsumo_in_use
+
+
 class SumoHighway:
     """A SUMO highway whose lanes are the roads of the traffic problem.
 
