@@ -232,3 +232,64 @@ def test_sumo_ring_env_passes_the_parallel_checker_on_real_sumo() -> None:
         assert 0 < info["completed_shifts"] <= info["requested_shifts"]
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("scenario", ["sumo_ring", "sumo_highway"])
+def test_pettingzoos_seed_test_passes_on_sumo_with_two_envs_in_one_process(scenario: str) -> None:
+    # parallel_seed_test opens two envs at once: the first takes libsumo, the second, by the
+    # automatic rule, a sumo child process over TraCI; both must play the same bits.
+    pytest.importorskip("libsumo")
+    made = []
+
+    def make():
+        made.append(envs.parallel_env(scenario, reward="quicr"))
+        return made[-1]
+
+    try:
+        with pytest.warns(RuntimeWarning, match="runs over TraCI"):
+            parallel_seed_test(make, num_cycles=10)
+    finally:
+        for env in made:
+            env.close()
+
+
+def test_two_sumo_envs_side_by_side_over_traci_play_the_same_episode() -> None:
+    pytest.importorskip("libsumo")
+    first = envs.parallel_env("sumo_ring", backend="traci")
+    second = envs.parallel_env("sumo_ring", backend="traci")
+    try:
+        a, _ = first.reset(seed=4)
+        b, _ = second.reset(seed=4)
+        for agent in first.possible_agents:
+            assert (a[agent] == b[agent]).all()
+        actions = {agent: i % 3 for i, agent in enumerate(first.agents)}
+        *_, info_a = first.step(actions)
+        *_, info_b = second.step(actions)
+        assert (info_a["driver_0"]["occupancy"] == info_b["driver_0"]["occupancy"]).all()
+    finally:
+        first.close()
+        second.close()
+
+
+def test_a_backend_is_a_sumo_choice_and_checked() -> None:
+    with pytest.raises(ConfigError, match="backend must be one of auto, libsumo, traci"):
+        envs.parallel_env("sumo_ring", backend="socket")
+    with pytest.raises(ConfigError, match="the abstract model runs no simulator"):
+        envs.parallel_env("traffic_50", backend="traci")
+
+
+def test_render_without_a_mode_warns_and_the_state_has_a_space() -> None:
+    env = envs.parallel_env("traffic_50")
+    env.reset(seed=2)
+    with pytest.warns(UserWarning, match="without specifying any render mode"):
+        assert env.render() is None
+    assert env.state_space.contains(env.state())
+    assert env.state_space.shape == (1 + env.problem.m,)
+
+
+def test_the_ansi_bars_start_in_one_column() -> None:
+    env = envs.parallel_env("traffic_scaling", drivers=500, render_mode="ansi")
+    env.reset(seed=3)
+    rows = env.render().splitlines()[1:]
+    starts = {row.index("#") for row in rows if "#" in row}
+    assert len(starts) == 1, rows
