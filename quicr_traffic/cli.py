@@ -117,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--save-q", action="store_true",
                      help="abstract scenarios: save each run's final Q-tables as DIR/runs/<run>.q.npz "
                           "(load with quicr_traffic.policy.load_policy)")
+    run.add_argument("--rewards", choices=("model", "measured"), default=None,
+                     help="SUMO scenarios: override [sumo].rewards: the road utility of the final lane counts "
+                          "(model), or SUMO's measured objective with re-simulated counterfactuals (measured)")
     run.add_argument("--plugin", action="append", default=[], metavar="MODULE",
                      help="import this Python module first: it registers a model of its own "
                           "(quicr_traffic.models.register); may be given more than once")
@@ -235,7 +238,7 @@ def _run(args: argparse.Namespace) -> int:
     s = scenario_io.with_overrides(
         _load_scenario(args.scenario),
         seeds=args.seeds, episodes=args.episodes, drivers=args.drivers, algorithms=args.algorithms, gui=args.gui,
-        seed=args.seed, epsilon=args.epsilon, alpha=args.alpha, horizon=args.horizon,
+        seed=args.seed, epsilon=args.epsilon, alpha=args.alpha, horizon=args.horizon, rewards=args.rewards,
     )
     out = args.out if args.out is not None else Path("results") / s.name
     if args.save_q and not s.plugin.saves_q:

@@ -189,6 +189,63 @@ def measured_utility(lane_flow: ArrayLike, weight: ArrayLike) -> float:
     return float(np.sum(flow_utility(1.0, np.asarray(lane_flow, dtype=np.float64), np.asarray(weight, dtype=np.float64))))
 
 
+def measured_terms(lane_flow: ArrayLike, weight: ArrayLike, objective: str) -> NDArray[np.float64]:
+    """Each lane's term of SUMO's measured objective, shape ``(m,)``.
+
+    Args:
+        lane_flow: each lane's sum of vehicle speeds over the measured interval, veh·m/s, ``(m,)``.
+        weight: ``w_j``, ``(m,)``.
+        objective: ``weighted`` (``w_j F_j``, the seed-style utility :func:`measured_utility`
+            sums) or ``throughput`` (``F_j``: travel, veh·m/s).
+    """
+    flow = np.asarray(lane_flow, dtype=np.float64)
+    if objective == "throughput":
+        return flow.copy()
+    if objective == "weighted":
+        return flow_utility(1.0, flow, np.asarray(weight, dtype=np.float64))
+    raise ConfigError(f"objective must be weighted or throughput; got {objective!r}")
+
+
+def counterfactual_rewards(code, road, prev_road, factual, lane_term, own_term, removed, moved):
+    """Rewards of one trial's drivers from measured utilities: :func:`driver_rewards` with
+    measurements in place of the tables.
+
+    The schemes are the same differences; only where the numbers come from changes. With the
+    model's own values (``factual = G(k)``, ``lane_term = f_j(k_j)``, ``own_term`` the share,
+    ``removed[j] = G(k - e_j)``, ``moved[j, p] = G(k - e_j + e_p)``) the result is exactly
+    :func:`driver_rewards`' (a test holds them to it).
+
+    Args:
+        code: ``SCHEME_CODES[scheme]``.
+        road: each driver's lane in the measured interval, int64, ``(n,)``.
+        prev_road: its lane one decision earlier (``dl``'s counterfactual lane), ``(n,)``.
+        factual: the measured system utility ``G``.
+        lane_term: each lane's measured term, ``(m,)`` (``local``).
+        own_term: each driver's own measured term, ``(n,)`` (``per_driver``).
+        removed: ``G`` re-measured with one vehicle of lane ``j`` removed, ``(m,)`` (``quicr``;
+            only the lanes in ``road`` are read).
+        moved: ``G`` re-measured with one vehicle moved from lane ``j`` to lane ``p``,
+            ``(m, m)`` (``dl``; only the pairs ``(road, prev_road)`` with ``road != prev_road``).
+
+    Returns:
+        float64 rewards, shape ``(n,)``.
+    """
+    road = np.asarray(road, dtype=np.int64)
+    if code == 0:
+        return np.full(road.shape[0], float(factual))
+    if code == 1:
+        return np.asarray(lane_term, dtype=np.float64)[road]
+    if code == 4:
+        return np.asarray(own_term, dtype=np.float64).copy()
+    if code == 2:
+        return factual - np.asarray(removed, dtype=np.float64)[road]
+    prev_road = np.asarray(prev_road, dtype=np.int64)
+    stayed = road == prev_road
+    # Pairs of drivers who stayed are never measured (NaN); their reward is 0 by definition.
+    gain = factual - np.asarray(moved, dtype=np.float64)[road, prev_road]
+    return np.where(stayed, 0.0, gain)
+
+
 def driver_rewards(code, road, prev_road, k, utility, share):
     """Rewards of one trial's drivers from the tabulated formulas.
 

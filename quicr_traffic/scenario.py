@@ -616,6 +616,7 @@ def with_overrides(
     drivers: tuple[int, ...] | None = None,
     algorithms: tuple[str, ...] | None = None,
     gui: bool | None = None,
+    rewards: str | None = None,
     seed: int | None = None,
     epsilon: tuple[float, ...] | None = None,
     alpha: tuple[float, ...] | None = None,
@@ -624,6 +625,9 @@ def with_overrides(
     """The scenario with CLI overrides applied (validated again); several values make a sweep axis."""
     if gui is not None and not hasattr(s.options, "gui"):
         raise ScenarioError('command-line override: --gui needs a SUMO scenario (model = "sumo")')
+    if rewards is not None and not hasattr(s.options, "rewards"):
+        raise ScenarioError('command-line override: --rewards needs a SUMO scenario (model = "sumo"); the abstract '
+                            "model's rewards are its formulas")
     learning = s.learning
     if seeds is not None:
         learning = replace(learning, seeds=seeds)
@@ -643,7 +647,14 @@ def with_overrides(
                             "world's horizon is [grid].horizon, scaled "
                             "with the agents), not a sweep axis")
     driver_section = s.drivers if drivers is None else DriversSection(tuple(drivers))
-    options = s.options if gui is None else replace(s.options, gui=gui)
+    options = s.options
+    try:
+        if gui is not None:
+            options = replace(options, gui=gui)
+        if rewards is not None:
+            options = replace(options, rewards=rewards)
+    except ScenarioError as exc:
+        raise ScenarioError(f"command-line override: {exc}") from None
     try:
         return replace(s, learning=learning, drivers=driver_section, episode=episode, options=options)
     except ScenarioError as exc:

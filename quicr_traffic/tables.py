@@ -22,7 +22,7 @@ Point = tuple[tuple[str, "float | int"], ...]
 EPISODE_COLUMNS: Final = ("model", "algorithm", "drivers", "seed", "episode", "global_reward", "optimum", "performance")
 SUMO_COLUMNS: Final = (
     "requested_shifts", "completed_shifts", "mean_speed", "time_loss", "collisions", "teleports",
-    "arrived", "missing",
+    "arrived", "missing", "throughput",
 )
 #: Sweep axes, in the order their columns follow ``drivers`` in the tables of a swept study.
 AXES: Final = ("epsilon", "alpha", "horizon")

@@ -18,8 +18,10 @@ from hypothesis import strategies as st
 
 from quicr_traffic.errors import ConfigError, QuicrError
 from quicr_traffic.rewards import (
+    SCHEME_CODES,
     SCHEMES,
     agent_rewards,
+    counterfactual_rewards,
     dl_counterfactual,
     occupancy,
     reward_tables,
@@ -551,3 +553,30 @@ def test_dl_counterfactual_rejects_bad_arguments() -> None:
     utility, share = reward_tables(3, CAP, WTS)
     with pytest.raises(ConfigError, match="below the 2 roads"):
         dl_counterfactual("road", 2)(np.array(ROAD), np.array(ROAD), np.array([2, 1]), utility, share)
+
+
+# --------------------------------------------------------------------------- measured counterfactuals
+
+
+@settings(deadline=None)
+@given(moves())
+def test_counterfactual_rewards_with_the_models_values_are_the_models_rewards(move) -> None:
+    # The measured path (SUMO's re-simulations) and the model path compute one formula: fed
+    # the model's own G(k), f_j, shares, G(k - e_j) and G(k - e_j + e_p), the measured one
+    # reproduces every scheme's model reward.
+    road, prev, cap, wts = move
+    m = len(cap)
+    k = np.bincount(road, minlength=m)
+    factual = brute_g(road, cap, wts)
+    lane_term = np.array([f(k[j], c, w) for j, (c, w) in enumerate(zip(cap, wts))])
+    own = np.array([wts[j] * math.exp(-k[j] / cap[j]) for j in road])
+    removed = np.full(m, np.nan)
+    moved = np.full((m, m), np.nan)
+    for i, (j, p) in enumerate(zip(road, prev)):
+        removed[j] = brute_g(road[:i] + road[i + 1:], cap, wts)
+        if j != p:
+            moved[j, p] = brute_g(road[:i] + [p] + road[i + 1:], cap, wts)
+    for scheme in SCHEMES:
+        expected = agent_rewards(scheme, road, prev, cap, wts)
+        got = counterfactual_rewards(SCHEME_CODES[scheme], road, prev, factual, lane_term, own, removed, moved)
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-10)

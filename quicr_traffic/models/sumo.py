@@ -39,6 +39,7 @@ class SumoModel(RoadModel):
         a calibration table matches the networks and the episodes' timing."""
         from quicr_traffic.calibration import network_digest
         from quicr_traffic.sumo.checks import check_setup
+        from quicr_traffic.sumo.ring import is_ring
 
         for n in s.drivers.count:
             network = s.options.network_path(n)
@@ -52,6 +53,9 @@ class SumoModel(RoadModel):
                 message = str(exc)
                 key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
                 raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
+        if s.options.rewards == "measured" and not all(is_ring(s.options.network_path(n)) for n in s.drivers.count):
+            raise ScenarioError('[sumo].rewards: "measured" rewards need a ring network, whose lane flows SUMO '
+                                "measures (networks/make_rings.py)")
         if s.roads.utility == "calibrated":
             digests = {n: network_digest(s.options.network_path(n)) for n in s.drivers.count}
             timing = (s.episode.horizon, s.options.decision_interval, s.options.step_length)

@@ -12,6 +12,15 @@ from quicr_traffic.paths import resolve
 
 #: Placeholder in ``[sumo].network`` for the driver count.
 DRIVERS_PLACEHOLDER: Final = "{drivers}"
+#: ``[sumo].objective``: what SUMO's measured utility counts.
+OBJECTIVES: Final = ("weighted", "throughput")
+#: ``[sumo].rewards``: where the learners' rewards come from.
+REWARD_SOURCES: Final = ("model", "measured")
+#: SUMO's default car's driver imperfection (Krauss ``sigma``).
+DEFAULT_IMPERFECTION: Final = 0.5
+#: Optional keys written to a resolved scenario only when set, so that the digests of
+#: scenarios without them stay as they were.
+_SET_ONLY: Final = {"set_only": True}
 
 
 def _positive(name: str, value: float) -> float:
@@ -66,6 +75,14 @@ class SumoConfig:
     would otherwise be too crowded, and is capped at the length of a closed route
     (on a ring the vehicles spread all the way round)."""
 
+    overtake_right: bool = False
+    """Let agents pass a slower leader on their left lane (LC2013's ``lcOvertakeRight = 1``,
+    as on US freeways); by default SUMO's European rule holds them behind it above 60 km/h."""
+
+    imperfection: float | None = None
+    """The agents' Krauss driver imperfection ``sigma`` in ``[0, 1]`` (random dawdling);
+    None keeps SUMO's default car (0.5). 0 makes a replay from a saved state exact."""
+
     def __post_init__(self) -> None:
         network = self.network
         if isinstance(network, str):
@@ -94,6 +111,12 @@ class SumoConfig:
             raise ConfigError(f"background_vehicles: expected an integer >= 0, got {bg!r}")
         if not isinstance(self.gui, bool):
             raise ConfigError(f"gui: expected true or false, got {self.gui!r}")
+        if not isinstance(self.overtake_right, bool):
+            raise ConfigError(f"overtake_right: expected true or false, got {self.overtake_right!r}")
+        sigma = self.imperfection
+        if sigma is not None and (isinstance(sigma, bool) or not isinstance(sigma, (int, float))
+                                  or not 0.0 <= sigma <= 1.0):
+            raise ConfigError(f"imperfection: expected a number in [0, 1], got {sigma!r}")
 
     @property
     def steps_per_decision(self) -> int:
@@ -126,6 +149,27 @@ class SumoSection:
     """Metres from the route start over which vehicles are placed, > 0 (at most a ring's length)."""
     gui: bool = False
     """Watch in sumo-gui (TraCI) instead of running headless libsumo."""
+    overtake_right: bool = field(default=False, metadata=_SET_ONLY)
+    """Agents may pass a slower leader on their left (LC2013's ``lcOvertakeRight``; US rules);
+    false keeps SUMO's European rule, which couples a lane to a slower lane on its left."""
+    imperfection: float = field(default=DEFAULT_IMPERFECTION, metadata=_SET_ONLY)
+    """The agents' Krauss driver imperfection ``sigma``, in [0, 1]; 0.5 is SUMO's default car.
+    ``rewards = "measured"`` needs 0: SUMO 1.28 does not restore the dawdling's random numbers
+    from a saved state, so only drivers without dawdling replay an interval exactly."""
+    objective: str = field(default="weighted", metadata=_SET_ONLY)
+    """What SUMO's measured utility counts (``measured_utility``): ``weighted``, the seed-style
+    ``sum_j w_j sum_i v_i`` (veh·m/s, weighted by lane, so a fast lane's speed counts in its
+    flow and again in its weight), or ``throughput``, ``sum_i v_i`` alone (veh·m/s of
+    travel; the ``throughput`` column gives it in veh·km/h)."""
+    settle: bool = field(default=False, metadata=_SET_ONLY)
+    """After the last decision, cancel every pending lane-change request and run one more
+    decision interval without changes; SUMO's measures (and measured rewards) are of that
+    interval, so no allocation is judged while its drivers are still changing lanes."""
+    rewards: str = field(default="model", metadata=_SET_ONLY)
+    """Where the learners' rewards come from: ``model``, the road utility of the final lane
+    counts (the reward layer's tables), or ``measured``: SUMO's measured objective, with
+    QUICR's and DL's counterfactuals re-simulated from the saved state of the measured interval
+    (needs a ring, ``settle = true`` and ``imperfection = 0``)."""
 
     def __post_init__(self) -> None:
         for key in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
@@ -134,6 +178,18 @@ class SumoSection:
                 raise ScenarioError(f"[sumo].{key}: expected a number > 0, got {value!r}")
         if self.background_vehicles < 0:
             raise ScenarioError(f"[sumo].background_vehicles: expected an integer >= 0, got {self.background_vehicles!r}")
+        if not 0.0 <= self.imperfection <= 1.0:
+            raise ScenarioError(f"[sumo].imperfection: expected a number in [0, 1], got {self.imperfection!r}")
+        if self.objective not in OBJECTIVES:
+            raise ScenarioError(f"[sumo].objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.rewards not in REWARD_SOURCES:
+            raise ScenarioError(f"[sumo].rewards: expected one of {', '.join(REWARD_SOURCES)}, got {self.rewards!r}")
+        if self.rewards == "measured" and not self.settle:
+            raise ScenarioError('[sumo].rewards: "measured" rewards are measured on the settled interval; '
+                                "set settle = true")
+        if self.rewards == "measured" and self.imperfection != 0.0:
+            raise ScenarioError('[sumo].rewards: "measured" counterfactuals replay a saved state, which is exact '
+                                f"only for drivers without dawdling; set imperfection = 0 (got {self.imperfection!r})")
 
     @staticmethod
     def normalized_table(table: dict) -> dict:
@@ -170,5 +226,7 @@ class SumoSection:
             background_vehicles=self.background_vehicles,
             start_region=self.start_region,
             gui=self.gui,
+            overtake_right=self.overtake_right,
+            imperfection=None if self.imperfection == DEFAULT_IMPERFECTION else self.imperfection,
         )
 

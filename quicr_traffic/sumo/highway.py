@@ -227,6 +227,9 @@ class SumoHighway:
         self._time_loss0 = np.zeros(self._drivers)
         self._distance = np.zeros(self._drivers)
         self._time_loss = np.zeros(self._drivers)
+        #: Each agent's mean speed over the last measured interval (``step(..., measure=True)``),
+        #: m/s, shape ``(drivers,)``.
+        self.last_speeds = np.zeros(self._drivers)
         self._start()
 
     # ------------------------------------------------------------------ start/close
@@ -487,7 +490,7 @@ class SumoHighway:
                     departPos=f"{local[k]:.2f}", departSpeed=speed,
                 )
                 if k < self._drivers:
-                    api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
+                    self._configure_agent(vid)
             api.simulation.subscribe(self._sim_vars)
             api.simulationStep()
             settle = 0
@@ -556,7 +559,27 @@ class SumoHighway:
                 f"an agent is on lane {int(lanes.max())}, outside the {self._roads} roads"
             )
 
-    def step(self, target_lanes: np.ndarray) -> StepResult:
+    def _configure_agent(self, vid: str) -> None:
+        """An agent's driving settings: lane-change mode 512 (no lane change of its own, safety
+        kept) and the config's overtaking rule and driver imperfection. SUMO forgets the mode
+        when it loads a saved state, so a replay calls this again for every agent."""
+        vehicle = self._api.vehicle
+        vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
+        if self._config.overtake_right:
+            vehicle.setParameter(vid, "laneChangeModel.lcOvertakeRight", "1")
+        if self._config.imperfection is not None:
+            vehicle.setImperfection(vid, self._config.imperfection)
+
+    def settle(self) -> StepResult:
+        """One more decision interval in which every agent stays: each pending lane-change
+        request is cancelled (:func:`lane_requests`), so the lanes at its start are the lanes
+        all through it, and it is measured (:attr:`last_speeds`)."""
+        self._check_open("settle")
+        if not self._episode:
+            raise SimulatorError("settle: call reset() first")
+        return self.step(self._lanes.copy(), measure=True)
+
+    def step(self, target_lanes: np.ndarray, *, measure: bool = False) -> StepResult:
         """Request lane changes, simulate one decision interval, read the lanes.
 
         ``vehicle.changeLane(v, target, config.lane_change_duration)`` is sent only
@@ -567,6 +590,9 @@ class SumoHighway:
 
         Args:
             target_lanes: Target lane of each agent, shape ``(drivers,)``, ints in ``[0, roads)``.
+            measure: also measure each agent's mean speed over the interval (odometer
+                difference over the interval's duration, m/s) into :attr:`last_speeds`;
+                two getters per agent.
 
         Returns:
             The :class:`StepResult` of this decision step.
@@ -586,6 +612,8 @@ class SumoHighway:
         counts = self._counts
         try:
             change = self._send_lane_requests(before, target)
+            if measure:
+                started = self._odometers()
             step = api.simulationStep
             results = api.simulation.getSubscriptionResults
             col = tel = arr = 0
@@ -599,6 +627,10 @@ class SumoHighway:
                 if sample is not None:
                     sample()
             self._read_lanes()
+            if measure:
+                # An agent that left during the interval counts as standing still.
+                moved = np.nan_to_num(self._odometers() - started, nan=0.0)
+                self.last_speeds = moved / (self._steps * self._config.step_length)
         except self._errors as exc:
             raise self._failure(exc, "step") from exc
         counts["collisions"] += col
@@ -635,6 +667,15 @@ class SumoHighway:
         self._request_until[change] = now + duration
         self._request_until[cancel] = now + interval
         return change
+
+    def _odometers(self) -> np.ndarray:
+        """Each present agent's odometer (m); NaN for agents not in the simulation."""
+        out = np.full(self._drivers, np.nan)
+        distance = self._api.vehicle.getDistance
+        ids = self._agent_ids
+        for i in np.flatnonzero(self._present).tolist():
+            out[i] = distance(ids[i])
+        return out
 
     def positions(self) -> np.ndarray:
         """Each agent's position along the route (vehicle front), metres from its start.

@@ -30,7 +30,7 @@ def measure_seeds(run_seed: int, count: int = MEASURE_SEEDS) -> list[int]:
 
 
 def measure_allocation(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, weight: ArrayLike,
-                       seeds: list[int]) -> tuple[float, np.ndarray]:
+                       seeds: list[int], settle: bool = False) -> tuple[float, np.ndarray]:
     """Place ``occupancy`` on the ring, drive ``horizon`` intervals, measure the last one.
 
     Args:
@@ -39,6 +39,8 @@ def measure_allocation(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, we
         horizon: decision intervals to drive, >= 1.
         weight: ``w_j``, shape ``(m,)``.
         seeds: SUMO seeds; one episode each.
+        settle: measure one more interval after the ``horizon`` ones (as an episode with
+            ``[sumo] settle = true`` is measured); there is no request to cancel here.
 
     Returns:
         ``(mean measured utility over seeds, per-seed values)``.
@@ -48,7 +50,9 @@ def measure_allocation(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, we
     for seed in seeds:
         ring.reset(lanes, episode_seed=seed)
         for t in range(horizon):
-            ring.step(lanes, measure=t == horizon - 1)
+            ring.step(lanes, measure=t == horizon - 1 and not settle)
+        if settle:
+            ring.settle()
         values.append(measured_utility(ring.last_flow, weight))
     per_seed = np.asarray(values)
     return float(per_seed.mean()), per_seed
@@ -62,11 +66,13 @@ _OPTIMUM_CACHE: dict[tuple, float] = {}
 
 
 def measured_optimum(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, weight: ArrayLike,
-                     seeds: list[int]) -> float:
+                     seeds: list[int], settle: bool = False) -> float:
     """:func:`measure_allocation` of the DP optimum, cached per process on all its inputs."""
     c = ring.config
-    key = (ring.ring.digest, c.decision_interval, c.lane_change_duration, c.step_length,
-           tuple(int(x) for x in occupancy), int(horizon), tuple(float(w) for w in weight), tuple(seeds))
+    key = (ring.ring.digest, c.decision_interval, c.lane_change_duration, c.step_length, c.overtake_right,
+           c.imperfection, tuple(int(x) for x in occupancy), int(horizon), tuple(float(w) for w in weight),
+           tuple(seeds), settle)
     if key not in _OPTIMUM_CACHE:
-        _OPTIMUM_CACHE[key] = measure_allocation(ring, occupancy, horizon=horizon, weight=weight, seeds=seeds)[0]
+        _OPTIMUM_CACHE[key] = measure_allocation(ring, occupancy, horizon=horizon, weight=weight, seeds=seeds,
+                                                 settle=settle)[0]
     return _OPTIMUM_CACHE[key]

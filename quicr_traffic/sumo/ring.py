@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import math
 import re
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,10 +37,13 @@ from quicr_traffic.calibration import network_digest
 from quicr_traffic.errors import ConfigError, SimulatorError
 from quicr_traffic.sumo._deps import import_sumolib
 from quicr_traffic.sumo.config import SumoConfig
-from quicr_traffic.sumo.highway import AGENT_LANE_CHANGE_MODE, StepResult, SumoHighway, _as_int, _as_lanes
+from quicr_traffic.sumo.highway import StepResult, SumoHighway, _as_int, _as_lanes
 
 #: The ring's two edges, in driving order.
 RING_EDGES = ("ab", "ba")
+#: The edge a vehicle enters from each junction of the ring (``networks/make_rings.py``: node
+#: ``a`` joins ``ba`` to ``ab``, node ``b`` joins ``ab`` to ``ba``), by internal edge id prefix.
+_EDGE_AFTER = {":a": "ab", ":b": "ba"}
 #: Smallest front-to-front distance between two vehicles placed on one lane, metres:
 #: SUMO's default car is 5 m long and keeps a 2.5 m minimum gap.
 MIN_SPACING = 7.6
@@ -207,6 +212,10 @@ class SumoRing(SumoHighway):
         self._flow_sum = np.zeros(self._roads)
         self._samples = 0
         self.last_flow = np.zeros(self._roads)
+        # The saved state of the settled interval: (file, lanes, presence, request bookkeeping).
+        self._state_dir: str | None = None
+        self._state: tuple[str, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._measures_before_replay: dict[str, float] | None = None
 
     @property
     def ring(self) -> RingInfo:
@@ -234,6 +243,8 @@ class SumoRing(SumoHighway):
         """
         self._check_open("reset")
         self._episode = False
+        self._state = None
+        self._measures_before_replay = None
         lanes = _as_lanes("start_lanes", start_lanes, self._drivers, self._roads)
         seed = _as_int("episode_seed", episode_seed, 0, 2**31)
         rng = np.random.default_rng(seed)
@@ -257,7 +268,7 @@ class SumoRing(SumoHighway):
                 vid = self._agent_ids[i]
                 api.vehicle.add(vid, f"quicr_loop_{edge}", departLane=str(int(lanes[i])),
                                 departPos=f"{front:.2f}", departSpeed="0")
-                api.vehicle.setLaneChangeMode(vid, AGENT_LANE_CHANGE_MODE)
+                self._configure_agent(vid)
             # No lane subscriptions: SUMO refreshes a subscription after every simulation
             # step, and 4 x lanes vehicle-id lists per step cost more than the one bulk
             # read per decision they would replace (measured: benchmarks/bench_sumo.py --ring).
@@ -337,16 +348,122 @@ class SumoRing(SumoHighway):
         self._samples = 0
         self._sample_step = self._sample_flow
         try:
-            result = super().step(target_lanes)
+            result = super().step(target_lanes, measure=True)
         finally:
             self._sample_step = None
         self.last_flow = self._flow_sum / max(self._samples, 1)
         return result
 
+    # ------------------------------------------------------------------ counterfactual replays
+
+    def settle(self, *, save_state: bool = False) -> StepResult:
+        """The settled interval (:meth:`SumoHighway.settle`), measured: :attr:`last_flow` and
+        :attr:`last_speeds` are of it.
+
+        Args:
+            save_state: first save SUMO's state, so that :meth:`replay` can re-simulate the
+                interval with a vehicle removed or moved.
+        """
+        self._check_open("settle")
+        if not self._episode:
+            raise SimulatorError("settle: call reset() first")
+        if save_state:
+            if self._state_dir is None:
+                self._state_dir = tempfile.mkdtemp(prefix="quicr-traffic-state-")
+            self._state = (str(Path(self._state_dir) / "settle.xml"), self._lanes.copy(), self._present.copy(),
+                           self._request_until.copy())
+            try:
+                self._api.simulation.saveState(self._state[0])
+            except self._errors as exc:
+                raise self._failure(exc, "settle") from exc
+        self._measures_before_replay = None
+        step = self.step(self._lanes.copy(), measure=True)
+        return step
+
+    def replay(self, *, remove: int | None = None, move: tuple[int, int] | None = None) -> np.ndarray:
+        """Re-simulate the settled interval from its saved state with one agent removed or moved.
+
+        The same SUMO state and, with drivers that do not dawdle (``imperfection = 0``), the
+        same dynamics: a replay with no edit reproduces the interval's flows to within the
+        state file's rounding. The simulation is left at the end of the replay; the episode's
+        measures (:meth:`episode_measures`) stay those of the factual interval.
+
+        Args:
+            remove: an agent index: that vehicle leaves before the interval (QUICR's
+                counterfactual: the driver in the absorbing state).
+            move: ``(agent, lane)``: that vehicle is put on ``lane`` of its current edge, in the
+                middle of the largest gap between that lane's vehicles there (DL's counterfactual:
+                the driver on the lane it came from).
+
+        Returns:
+            Each lane's flow over the replayed interval, veh·m/s, shape ``(roads,)``.
+
+        Raises:
+            SimulatorError: no saved state (``settle(save_state=True)``), or SUMO failed.
+        """
+        self._check_open("replay")
+        if self._state is None:
+            raise SimulatorError("replay: no saved state; call settle(save_state=True) first")
+        if remove is not None and move is not None:
+            raise ConfigError("replay: give remove or move, not both")
+        if self._measures_before_replay is None:
+            self._measures_before_replay = SumoHighway.episode_measures(self)
+        path, lanes, present, request_until = self._state
+        api = self._api
+        try:
+            api.simulation.loadState(path)
+            api.simulation.subscribe(self._sim_vars)  # a load drops the subscription too
+            for i in np.flatnonzero(present).tolist():
+                self._configure_agent(self._agent_ids[i])
+            self._lanes[:], self._present[:], self._request_until[:] = lanes, present, request_until
+            if remove is not None:
+                api.vehicle.remove(self._agent_ids[remove])
+                self._present[remove] = False
+            if move is not None:
+                self._move_into_gap(*move)
+            self._flow_sum = np.zeros(self._roads)
+            self._samples = 0
+            self._sample_step = self._sample_flow
+            try:
+                SumoHighway.step(self, self._lanes.copy())
+            finally:
+                self._sample_step = None
+        except self._errors as exc:
+            raise self._failure(exc, "replay") from exc
+        return self._flow_sum / max(self._samples, 1)
+
+    def _move_into_gap(self, agent: int, lane: int) -> None:
+        vehicle = self._api.vehicle
+        vid = self._agent_ids[agent]
+        edge = vehicle.getRoadID(vid)
+        if edge not in RING_EDGES:
+            # Its front is on a junction lane (node a joins ba to ab, node b ab to ba): put it on
+            # the edge it is entering, which is on its route.
+            edge = _EDGE_AFTER.get(edge[:2])
+            if edge is None:
+                raise SimulatorError(f"replay: agent {agent} is on {vehicle.getRoadID(vid)!r}, not on the ring")
+        taken = sorted(vehicle.getLanePosition(v) for v in self._api.lane.getLastStepVehicleIDs(f"{edge}_{lane}"))
+        length = self._ring.edge_lengths[RING_EDGES.index(edge)]
+        bounds = [EDGE_MARGIN, *taken, length]
+        gaps = np.diff(bounds)
+        widest = int(np.argmax(gaps))
+        vehicle.moveTo(vid, f"{edge}_{lane}", float(bounds[widest] + gaps[widest] / 2))
+        self._lanes[agent] = lane
+
+    def episode_measures(self) -> dict[str, float]:
+        """As :meth:`SumoHighway.episode_measures`; after a :meth:`replay`, those of the factual episode."""
+        if self._measures_before_replay is not None:
+            return dict(self._measures_before_replay)
+        return super().episode_measures()
+
     def close(self) -> None:
-        """Close the simulation (idempotent)."""
+        """Close the simulation (idempotent) and remove the saved state."""
         self._sample_step = None
         super().close()
+        if self._state_dir is not None:
+            shutil.rmtree(self._state_dir, ignore_errors=True)
+            self._state_dir = None
+            self._state = None
 
 
 def is_ring(network: Path) -> bool:

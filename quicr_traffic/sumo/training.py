@@ -53,9 +53,9 @@ from quicr_traffic.learners import (
     trial_keys,
 )
 from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
-from quicr_traffic.rewards import SCHEME_CODES, measured_utility
+from quicr_traffic.rewards import SCHEME_CODES, counterfactual_rewards, measured_terms
 from quicr_traffic.streams import episode_draws
-from quicr_traffic.sumo.highway import SumoHighway
+from quicr_traffic.sumo.highway import StepResult, SumoHighway
 from quicr_traffic.sumo.measure import measure_seeds, measured_optimum
 from quicr_traffic.sumo.ring import SumoRing, is_ring
 from quicr_traffic.sumo.snapshots import SnapshotRecorder
@@ -119,7 +119,10 @@ def run_sumo(
     config = s.learning_config()
     episodes = s.learning.episodes
     _, weight = problem.roads.arrays()
+    sm = s.sumo
     code = SCHEME_CODES[scheme_for(algorithm)]
+    # The weights SUMO's measured objective reads: the lanes' weights, or none (throughput).
+    objective_weight = weight if sm.objective == "weighted" else np.ones_like(weight)
     tables = problem.roads.tables(drivers)
     optimum = EpisodeOptimum(problem)
     (stream_key,) = trial_keys(s.learning.seed, [seed])
@@ -137,7 +140,7 @@ def run_sumo(
     warned = False
     points = evaluation_points(episodes, s.learning.eval_every or None)
     per_point = s.learning.eval_episodes
-    greedy = _GreedyEpisodes(problem, code, tables, optimum, weight, points.size * per_point,
+    greedy = _GreedyEpisodes(problem, code, tables, optimum, weight, sm.objective, sm.settle, points.size * per_point,
                              evaluation_generators(s.learning.seed, [seed])[0],
                              eval_sumo_seeds(s.learning.seed, seed, points.size * per_point)) if points.size else None
     with open_backend(s, roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
@@ -152,7 +155,9 @@ def run_sumo(
             if best is None:  # a horizon too short to reach every lane: optimum of the drawn starts
                 best = optimal_allocation(n, *problem.roads.arrays(), speed=optimum.speed)
             measures["measured_optimum"][:] = measured_optimum(
-                highway, best.occupancy, horizon=horizon, weight=weight, seeds=measure_seeds(s.learning.seed))
+                highway, best.occupancy, horizon=horizon, weight=objective_weight,
+                seeds=measure_seeds(s.learning.seed), settle=sm.settle)
+        reward = MeasuredRewards(highway, code, weight, sm.objective) if sm.rewards == "measured" else code
         if greedy is not None:
             greedy.play(highway, q, per_point)  # the untrained policy (point 0)
         for first in range(0, episodes, DRAW_CHUNK):
@@ -170,7 +175,8 @@ def run_sumo(
                 def move(t, requested, shifts=shifts, e=e, record=record):
                     if record:
                         lanes, where = highway.lanes, highway.positions()
-                    step = highway.step(requested, measure=t == horizon - 1) if ring else highway.step(requested)
+                    step = _decide(highway, requested, last=t == horizon - 1, settle=sm.settle,
+                                   save_state=sm.rewards == "measured")
                     shifts[0] += step.requested
                     shifts[1] += step.completed
                     if record:
@@ -179,15 +185,16 @@ def run_sumo(
                             snapshots.add(e, horizon, step.lanes, highway.positions(), step.lanes, step.lanes)
                     return step.lanes
 
-                played = play_episode(q, draws[offset], problem, config, code, tables, start=start, move=move)
+                played = play_episode(q, draws[offset], problem, config, reward, tables, start=start, move=move)
                 occupancy[e] = played.occupancy
                 opt[e] = optimum(played.roads[:, 0])
                 traffic = highway.episode_measures()
                 measures["requested_shifts"][e], measures["completed_shifts"][e] = shifts
                 for key in ("mean_speed", "time_loss", "collisions", "teleports", "arrived", "missing"):
                     measures[key][e] = traffic[key]
+                measures["throughput"][e] = throughput(highway.last_speeds)
                 if ring:
-                    measures["measured_utility"][e] = measured_utility(highway.last_flow, weight)
+                    measures["measured_utility"][e] = measured_terms(highway.last_flow, weight, sm.objective).sum()
                     measures["model_utility"][e] = problem.roads.utility(played.occupancy)
                 if traffic["missing"] and not warned:
                     warned = True
@@ -217,12 +224,75 @@ def run_sumo(
     return table, version
 
 
+def _decide(highway: SumoHighway, requested: np.ndarray, *, last: bool, settle: bool,
+            save_state: bool = False) -> StepResult:
+    """One decision on SUMO; the last one is measured: its own interval, or with ``settle`` the
+    interval after it in which every pending request is cancelled (the lanes it returns are
+    the lanes of that interval)."""
+    step = highway.step(requested, measure=last and not settle)
+    if last and settle:
+        if isinstance(highway, SumoRing):
+            highway.settle(save_state=save_state)
+        else:
+            highway.settle()
+    return step
+
+
+def throughput(speeds: np.ndarray) -> float:
+    """The agents' travel over a measured interval, ``3.6 * sum_i v_i`` in veh·km/h (speeds in m/s)."""
+    return float(3.6 * np.sum(speeds))
+
+
+class MeasuredRewards:
+    """The rewards of the final decision measured by SUMO (``[sumo] rewards = "measured"``).
+
+    Called by :func:`~quicr_traffic.learners.play_episode` as a
+    :data:`~quicr_traffic.rewards.RewardFunction` after the settled interval
+    (:meth:`SumoRing.settle` with its state saved). The factual terms are SUMO's measures of
+    that interval; QUICR's ``G(k - e_j)`` is re-simulated once per occupied lane ``j`` with one of
+    its vehicles removed, DL's ``G(k - e_j + e_p)`` once per lane pair in use with one vehicle
+    moved from ``j`` to ``p``; then :func:`~quicr_traffic.rewards.counterfactual_rewards`, the reward
+    layer's formula, turns them into each driver's reward.
+    """
+
+    def __init__(self, ring: SumoRing, code: int, weight: np.ndarray, objective: str):
+        self.ring, self.code, self.weight, self.objective = ring, code, weight, objective
+        #: Re-simulations run so far (for cost accounting).
+        self.replays = 0
+
+    def _measured(self, flow: np.ndarray) -> float:
+        return float(measured_terms(flow, self.weight, self.objective).sum())
+
+    def __call__(self, road, prev_road, k, utility, share) -> np.ndarray:
+        ring, m = self.ring, k.shape[0]
+        terms = measured_terms(ring.last_flow, self.weight, self.objective)
+        factual = float(terms.sum())
+        own = ring.last_speeds * (self.weight[road] if self.objective == "weighted" else 1.0)
+        removed = np.full(m, np.nan)
+        moved = np.full((m, m), np.nan)
+        if self.code == SCHEME_CODES["quicr"]:
+            for j in np.unique(road).tolist():
+                removed[j] = self._measured(ring.replay(remove=int(np.flatnonzero(road == j)[0])))
+                self.replays += 1
+        elif self.code == SCHEME_CODES["dl"]:
+            for j, p in sorted({(int(a), int(b)) for a, b in zip(road, prev_road) if a != b}):
+                moved[j, p] = self._measured(self._move(road, prev_road, j, p))
+                self.replays += 1
+        return counterfactual_rewards(self.code, road, prev_road, factual, terms, own, removed, moved)
+
+    def _move(self, road, prev_road, j: int, p: int) -> np.ndarray:
+        """A replay with the first driver of lane ``j`` that came from ``p`` put back on ``p``."""
+        agent = int(np.flatnonzero((road == j) & (prev_road == p))[0])
+        return self.ring.replay(move=(agent, p))
+
+
 class _GreedyEpisodes:
     """Greedy evaluation episodes on SUMO: epsilon = 0, no updates, their own draws and SUMO seeds."""
 
-    def __init__(self, problem, code, tables, optimum, weight, total: int, stream: np.random.Generator,
-                 seeds: np.ndarray):
+    def __init__(self, problem, code, tables, optimum, weight, objective: str, settle: bool, total: int,
+                 stream: np.random.Generator, seeds: np.ndarray):
         self.problem, self.code, self.tables, self.optimum, self.weight = problem, code, tables, optimum, weight
+        self.objective, self.settle = objective, settle
         self.stream, self.seeds, self.done = stream, seeds, 0
         self.config = LearningConfig(epsilon=0.0)
         self.occupancy = np.zeros((total, problem.m), dtype=np.int64)
@@ -242,7 +312,7 @@ class _GreedyEpisodes:
                 return highway.reset(lanes, episode_seed=int(self.seeds[i]))
 
             def move(t, requested, shifts=shifts):
-                step = highway.step(requested, measure=t == horizon - 1) if ring else highway.step(requested)
+                step = _decide(highway, requested, last=t == horizon - 1, settle=self.settle)
                 shifts[0] += step.requested
                 shifts[1] += step.completed
                 return step.lanes
@@ -255,8 +325,10 @@ class _GreedyEpisodes:
             self.measures["requested_shifts"][i], self.measures["completed_shifts"][i] = shifts
             for key in ("mean_speed", "time_loss", "collisions", "teleports", "arrived", "missing"):
                 self.measures[key][i] = traffic[key]
+            self.measures["throughput"][i] = throughput(highway.last_speeds)
             if ring:
-                self.measures["measured_utility"][i] = measured_utility(highway.last_flow, self.weight)
+                self.measures["measured_utility"][i] = measured_terms(highway.last_flow, self.weight,
+                                                                      self.objective).sum()
                 self.measures["model_utility"][i] = self.problem.roads.utility(played.occupancy)
             self.done += 1
 

@@ -77,7 +77,8 @@ def straight_route(folder: Path, name: str = "stretch", *, lengths=(400.0, 300.0
     return build_network(folder, name, nodes, edges, connections=connections)
 
 
-def ring_network(folder: Path, name: str = "ring", *, length: float = 600.0, lanes: int = 3, points: int = 24) -> Path:
+def ring_network(folder: Path, name: str = "ring", *, length: float = 600.0, lanes: int = 3, points: int = 24,
+                 speeds: list[float] | None = None) -> Path:
     """A closed ring of two semicircle edges ``ab`` (upper) and ``ba`` (lower), ``length`` m per lane."""
     import math
 
@@ -89,7 +90,7 @@ def ring_network(folder: Path, name: str = "ring", *, length: float = 600.0, lan
             for i in range(points + 1)
         )
 
-    speeds = ([12.0, 20.0, 30.0] * lanes)[:lanes]
+    speeds = speeds or ([12.0, 20.0, 30.0] * lanes)[:lanes]
     nodes = f'<node id="a" x="{-radius:.3f}" y="0"/><node id="b" x="{radius:.3f}" y="0"/>'
     edges = (
         f'<edge id="ab" from="a" to="b" numLanes="{lanes}" speed="30" shape="{arc(math.pi, 0.0)}">'
