@@ -16,6 +16,8 @@ DRIVERS_PLACEHOLDER: Final = "{drivers}"
 OBJECTIVES: Final = ("weighted", "throughput")
 #: ``[sumo].rewards``: where the learners' rewards come from.
 REWARD_SOURCES: Final = ("model", "measured")
+#: ``[sumo].counterfactuals``: how measured QUICR counterfactuals are re-simulated.
+COUNTERFACTUALS: Final = ("separate", "joint")
 #: SUMO's default car's driver imperfection (Krauss ``sigma``).
 DEFAULT_IMPERFECTION: Final = 0.5
 #: Optional keys written to a resolved scenario only when set, so that the digests of
@@ -171,6 +173,12 @@ class SumoSection:
     QUICR's and DL's counterfactuals re-simulated from the saved state of the measured interval
     (needs a ring, ``settle = true`` and ``imperfection = 0``)."""
 
+    counterfactuals: str = field(default="separate", metadata=_SET_ONLY)
+    """How measured QUICR rewards re-simulate ``G(k - e_j)``: ``separate``, one replay per
+    occupied lane (exact), or ``joint``, one replay with one vehicle removed from every occupied
+    lane at once, each lane's own flow change taken as its counterfactual (one replay instead of
+    up to ``m``; right where lanes do not couple, see docs/sumo.md for the measured error)."""
+
     def __post_init__(self) -> None:
         for key in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
             value = getattr(self, key)
@@ -182,6 +190,9 @@ class SumoSection:
             raise ScenarioError(f"[sumo].imperfection: expected a number in [0, 1], got {self.imperfection!r}")
         if self.objective not in OBJECTIVES:
             raise ScenarioError(f"[sumo].objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.counterfactuals not in COUNTERFACTUALS:
+            raise ScenarioError(f"[sumo].counterfactuals: expected one of {', '.join(COUNTERFACTUALS)}, "
+                                f"got {self.counterfactuals!r}")
         if self.rewards not in REWARD_SOURCES:
             raise ScenarioError(f"[sumo].rewards: expected one of {', '.join(REWARD_SOURCES)}, got {self.rewards!r}")
         if self.rewards == "measured" and not self.settle:

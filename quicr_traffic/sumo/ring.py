@@ -28,6 +28,7 @@ import math
 import re
 import shutil
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -380,7 +381,7 @@ class SumoRing(SumoHighway):
         step = self.step(self._lanes.copy(), measure=True)
         return step
 
-    def replay(self, *, remove: int | None = None, move: tuple[int, int] | None = None) -> np.ndarray:
+    def replay(self, *, remove: int | Sequence[int] | None = None, move: tuple[int, int] | None = None) -> np.ndarray:
         """Re-simulate the settled interval from its saved state with one agent removed or moved.
 
         The same SUMO state and, with drivers that do not dawdle (``imperfection = 0``), the
@@ -389,8 +390,9 @@ class SumoRing(SumoHighway):
         measures (:meth:`episode_measures`) stay those of the factual interval.
 
         Args:
-            remove: an agent index: that vehicle leaves before the interval (QUICR's
-                counterfactual: the driver in the absorbing state).
+            remove: an agent index, or several: those vehicles leave before the interval (QUICR's
+                counterfactual: the driver in the absorbing state; several at once for the joint
+                estimate, one per lane).
             move: ``(agent, lane)``: that vehicle is put on ``lane`` of its current edge, in the
                 middle of the largest gap between that lane's vehicles there (DL's counterfactual:
                 the driver on the lane it came from).
@@ -416,9 +418,9 @@ class SumoRing(SumoHighway):
             for i in np.flatnonzero(present).tolist():
                 self._configure_agent(self._agent_ids[i])
             self._lanes[:], self._present[:], self._request_until[:] = lanes, present, request_until
-            if remove is not None:
-                api.vehicle.remove(self._agent_ids[remove])
-                self._present[remove] = False
+            for agent in ([] if remove is None else np.atleast_1d(remove).tolist()):
+                api.vehicle.remove(self._agent_ids[agent])
+                self._present[agent] = False
             if move is not None:
                 self._move_into_gap(*move)
             self._flow_sum = np.zeros(self._roads)

@@ -157,7 +157,8 @@ def run_sumo(
             measures["measured_optimum"][:] = measured_optimum(
                 highway, best.occupancy, horizon=horizon, weight=objective_weight,
                 seeds=measure_seeds(s.learning.seed), settle=sm.settle)
-        reward = MeasuredRewards(highway, code, weight, sm.objective) if sm.rewards == "measured" else code
+        reward = (MeasuredRewards(highway, code, weight, sm.objective, joint=sm.counterfactuals == "joint")
+                  if sm.rewards == "measured" else code)
         if greedy is not None:
             greedy.play(highway, q, per_point)  # the untrained policy (point 0)
         for first in range(0, episodes, DRAW_CHUNK):
@@ -255,8 +256,8 @@ class MeasuredRewards:
     layer's formula, turns them into each driver's reward.
     """
 
-    def __init__(self, ring: SumoRing, code: int, weight: np.ndarray, objective: str):
-        self.ring, self.code, self.weight, self.objective = ring, code, weight, objective
+    def __init__(self, ring: SumoRing, code: int, weight: np.ndarray, objective: str, *, joint: bool = False):
+        self.ring, self.code, self.weight, self.objective, self.joint = ring, code, weight, objective, joint
         #: Re-simulations run so far (for cost accounting).
         self.replays = 0
 
@@ -271,9 +272,18 @@ class MeasuredRewards:
         removed = np.full(m, np.nan)
         moved = np.full((m, m), np.nan)
         if self.code == SCHEME_CODES["quicr"]:
-            for j in np.unique(road).tolist():
-                removed[j] = self._measured(ring.replay(remove=int(np.flatnonzero(road == j)[0])))
+            lanes = np.unique(road).tolist()
+            first = [int(np.flatnonzero(road == j)[0]) for j in lanes]
+            if self.joint:
+                # One vehicle off every occupied lane at once; lane j's own change stands for
+                # removing one of its vehicles alone (the lanes' coupling is neglected).
+                without = measured_terms(ring.replay(remove=first), self.weight, self.objective)
+                removed[lanes] = factual - (terms[lanes] - without[lanes])
                 self.replays += 1
+            else:
+                for j, agent in zip(lanes, first):
+                    removed[j] = self._measured(ring.replay(remove=agent))
+                    self.replays += 1
         elif self.code == SCHEME_CODES["dl"]:
             for j, p in sorted({(int(a), int(b)) for a, b in zip(road, prev_road) if a != b}):
                 moved[j, p] = self._measured(self._move(road, prev_road, j, p))

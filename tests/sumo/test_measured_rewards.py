@@ -230,3 +230,20 @@ def test_a_replayed_counterfactual_agrees_with_a_whole_episode_rerun_without_the
     assert noise > 1.0  # placements matter: a real spread to compare against
     assert np.median(gap) < noise
     assert np.max(gap) < 3 * noise
+
+
+def test_the_joint_counterfactual_takes_one_replay_and_matches_where_lanes_do_not_touch(small_ring: Path):
+    # Lanes 0 and 2 loaded, lane 1 between them empty: removing a vehicle from one lane cannot
+    # change the other, so one joint replay gives each lane's separate counterfactual.
+    config = SumoConfig(network=small_ring, route=("ab", "ba"), imperfection=0.0)
+    lanes = np.array([0, 0, 2, 2, 2])
+    weight = np.array([1.0, 5.0, 10.0])
+    with SumoRing(config, roads=3, drivers=5, seed=3) as ring:
+        _settled(ring, lanes, lanes)
+        k = np.bincount(lanes, minlength=3)
+        separate = MeasuredRewards(ring, SCHEME_CODES["quicr"], weight, "weighted")
+        joint = MeasuredRewards(ring, SCHEME_CODES["quicr"], weight, "weighted", joint=True)
+        apart = separate(lanes, lanes, k, None, None)
+        together = joint(lanes, lanes, k, None, None)
+    assert (separate.replays, joint.replays) == (2, 1)
+    np.testing.assert_allclose(together, apart, atol=0.05)
