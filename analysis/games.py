@@ -64,7 +64,6 @@ def learned_outcome(episodes: pd.DataFrame, algorithm: str, capacity: np.ndarray
     from quicr_traffic.rewards import reward_tables
 
     utility, share = reward_tables(drivers, capacity, weight)
-    payoff = nash.payoff_table(GAME_OF[algorithm], utility, share)
     unique, inverse = np.unique(k, axis=0, return_inverse=True)
     # Each distinct allocation counts as often as it occurred.
     weights = np.bincount(inverse.ravel(), minlength=len(unique)) / len(k)
