@@ -8,6 +8,10 @@ and its TD update. The env rows drive the env with the package's own TD(0) rule
 drivers), so they time the env, not a slow learner; "env steps/s" counts
 ``env.step`` calls (every driver acts in one call).
 
+It also times a SUMO env step (the ring, 50 drivers, random actions) over libsumo and over
+TraCI (``parallel_env(..., backend="traci")``: a sumo child process, every call a socket round
+trip), alternating episode by episode.
+
     python benchmarks/bench_envs.py            # about a minute
     python benchmarks/bench_envs.py --quick
 """
@@ -58,6 +62,28 @@ def engine_rate(problem: RoadProblem, episodes: int) -> float:
     return problem.drivers * problem.horizon * episodes / (time.perf_counter() - started)
 
 
+def sumo_step_times(backend: str, episodes: int, seed: int) -> list[float]:
+    """Wall seconds of each ``env.step`` of ``episodes`` random episodes on the 50-driver ring."""
+    from quicr_traffic.envs import parallel_env
+
+    env = parallel_env("sumo_ring", reward="quicr", backend=backend)
+    times = []
+    try:
+        env.reset(seed=seed)
+        for i, agent in enumerate(env.possible_agents):
+            env.action_space(agent).seed(seed + i)
+        for _ in range(episodes):
+            env.reset()
+            while env.agents:
+                actions = {a: env.action_space(a).sample() for a in env.agents}
+                started = time.perf_counter()
+                env.step(actions)
+                times.append(time.perf_counter() - started)
+    finally:
+        env.close()
+    return times
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -81,6 +107,14 @@ def main() -> None:
             engine.append(engine_rate(problem, engine_episodes))
         s, a, e = (statistics.median(x) for x in (env_steps, env_agent, engine))
         print(f"{drivers:>7} {s:>12.0f} {a:>18.3e} {e:>21.3e} {e / a:>10.0f}x")
+    episodes = 2 if args.quick else 6
+    steps: dict[str, list[float]] = {"libsumo": [], "traci": []}
+    for repeat in range(repeats):
+        for backend in steps:  # alternating, each in its own env (one libsumo simulation at a time)
+            steps[backend] += sumo_step_times(backend, episodes, seed=repeat)
+    lib, traci = (statistics.median(steps[b]) for b in ("libsumo", "traci"))
+    print(f"SUMO ring env, 50 drivers, one env.step (10 simulated s): median libsumo {1e3 * lib:.1f} ms, "
+          f"TraCI {1e3 * traci:.1f} ms ({traci / lib:.1f}x), over {len(steps['libsumo'])} steps each")
 
 
 if __name__ == "__main__":
