@@ -39,7 +39,7 @@ class SumoModel(RoadModel):
         a calibration table matches the networks and the episodes' timing."""
         from quicr_traffic.calibration import network_digest
         from quicr_traffic.sumo.checks import check_setup
-        from quicr_traffic.sumo.ring import is_ring
+        from quicr_traffic.sumo.network import is_ring
 
         for n in s.drivers.count:
             network = s.options.network_path(n)
@@ -69,7 +69,7 @@ class SumoModel(RoadModel):
 
     def extra_columns(self, s: Any, agents: int) -> tuple[str, ...]:
         """The per-lane counts, SUMO's per-episode measures and, on a ring, its measured utilities."""
-        from quicr_traffic.sumo.ring import is_ring
+        from quicr_traffic.sumo.network import is_ring
 
         ring = RING_COLUMNS if is_ring(s.options.network_path(agents)) else ()
         return (*super().extra_columns(s, agents), *SUMO_COLUMNS, *ring)
@@ -111,7 +111,7 @@ class SumoModel(RoadModel):
     def notices(self, s: Any) -> tuple[str, ...]:
         """A ring judged on the exponential formula: its capacities mean nothing in SUMO, so the
         model's "optimum" can measure worse than random play (scores above 1)."""
-        from quicr_traffic.sumo.ring import is_ring
+        from quicr_traffic.sumo.network import is_ring
 
         notes = super().notices(s)
         if s.roads.utility == "calibrated" or not any(is_ring(s.options.network_path(n)) for n in s.drivers.count):

@@ -38,7 +38,8 @@ import pandas as pd
 
 from quicr_traffic.calibration import TABLE_COLUMNS, fit_speed, underwood_fit
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.sumo.ring import RingInfo, SumoRing, is_ring
+from quicr_traffic.sumo.network import is_ring
+from quicr_traffic.sumo.ring import RingInfo, SumoRing
 
 #: Loads measured on every integer up to this many drivers; a grid of about
 #: ``GRID_POINTS`` beyond (the fit interpolates between them).

@@ -15,6 +15,7 @@ A route whose last edge connects back to its first in the same way is
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -264,3 +265,14 @@ def _lane_keeping_links(net: Any, a: Any, b: Any, lanes: int, *, strict: bool) -
             # A long junction splits its lane into a chain of internal lanes.
             via = next((c.getViaLaneID() for c in net.getLane(via).getOutgoing() if c.getViaLaneID()), "")
     return out
+
+
+#: A ring's two edges, in driving order (:mod:`quicr_traffic.sumo.ring`).
+RING_EDGES = ("ab", "ba")
+
+
+def is_ring(network: Path) -> bool:
+    """Whether ``network`` has exactly the ring's edges ``ab`` and ``ba`` (a cheap text check)."""
+    text = Path(network).read_text(encoding="utf-8")
+    ids = set(re.findall(r'<edge id="([^":][^"]*)"', text))
+    return ids == set(RING_EDGES)

@@ -25,7 +25,6 @@ so the lane sums are sums over agents.
 from __future__ import annotations
 
 import math
-import re
 import shutil
 import tempfile
 from collections.abc import Sequence
@@ -38,10 +37,9 @@ from quicr_traffic.calibration import network_digest
 from quicr_traffic.errors import ConfigError, SimulatorError
 from quicr_traffic.sumo._deps import import_sumolib
 from quicr_traffic.sumo.config import SumoConfig
+from quicr_traffic.sumo.network import RING_EDGES
 from quicr_traffic.sumo.highway import StepResult, SumoHighway, _as_int, _as_lanes
 
-#: The ring's two edges, in driving order.
-RING_EDGES = ("ab", "ba")
 #: The edge a vehicle enters from each junction of the ring (``networks/make_rings.py``: node
 #: ``a`` joins ``ba`` to ``ab``, node ``b`` joins ``ab`` to ``ba``), by internal edge id prefix.
 _EDGE_AFTER = {":a": "ab", ":b": "ba"}
@@ -466,10 +464,3 @@ class SumoRing(SumoHighway):
             shutil.rmtree(self._state_dir, ignore_errors=True)
             self._state_dir = None
             self._state = None
-
-
-def is_ring(network: Path) -> bool:
-    """Whether ``network`` has exactly the ring's edges ``ab`` and ``ba`` (a cheap text check)."""
-    text = Path(network).read_text(encoding="utf-8")
-    ids = set(re.findall(r'<edge id="([^":][^"]*)"', text))
-    return ids == set(RING_EDGES)

@@ -57,7 +57,8 @@ from quicr_traffic.rewards import SCHEME_CODES, counterfactual_rewards, measured
 from quicr_traffic.streams import episode_draws
 from quicr_traffic.sumo.highway import StepResult, SumoHighway
 from quicr_traffic.sumo.measure import measure_seeds, measured_optimum
-from quicr_traffic.sumo.ring import SumoRing, is_ring
+from quicr_traffic.sumo.network import is_ring
+from quicr_traffic.sumo.ring import SumoRing
 from quicr_traffic.sumo.snapshots import SnapshotRecorder
 
 #: Spawn-key component that separates SUMO's seeds from the learners' draws.

@@ -11,7 +11,8 @@ from quicr_traffic.errors import ConfigError
 from quicr_traffic.rewards import measured_utility
 from quicr_traffic.sumo import SumoConfig
 from quicr_traffic.sumo.measure import measure_allocation
-from quicr_traffic.sumo.ring import EDGE_MARGIN, SumoRing, is_ring, read_ring, ring_positions
+from quicr_traffic.sumo.network import is_ring
+from quicr_traffic.sumo.ring import EDGE_MARGIN, SumoRing, read_ring, ring_positions
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 RING50 = NETWORKS / "ring9_n50.net.xml"
