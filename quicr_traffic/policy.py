@@ -116,9 +116,9 @@ def evaluate(
         episodes: ``>= 1``.
         seed: seed of the start roads and action draws (and of SUMO's seeds).
         epsilon: exploration while playing; 0 is the greedy policy.
-        scenario: a SUMO :class:`~quicr_traffic.scenario.Scenario` to play it on real
-            SUMO vehicles (its road set and driver count must be the policy's);
-            ``None`` plays it on the abstract model.
+        scenario: a :class:`~quicr_traffic.scenario.Scenario` whose model's dynamics play it
+            (its road set and driver count must be the policy's): a SUMO scenario plays it on
+            real SUMO vehicles, an abstract one as ``None`` does, on the abstract model.
 
     Returns:
         Performance per episode, shape ``(episodes,)``.

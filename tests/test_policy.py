@@ -74,8 +74,13 @@ def test_bad_policies_and_arguments_are_clear_errors(learned: Policy, tmp_path) 
         evaluate(learned, 0)
     from quicr_traffic.scenario import builtin
 
-    with pytest.raises(ConfigError, match="expected a SUMO scenario"):
-        evaluate(learned, 1, scenario=builtin("traffic_50"))
+    with pytest.raises(ConfigError, match="its road problem differs"):
+        evaluate(learned, 1, scenario=builtin("grid_edge_40"))
+    # A scenario plays the policy on its own model's dynamics: the abstract model's are the
+    # default's, so the same seed gives the same episodes.
+    abstract = builtin("traffic_50")
+    if abstract.problem(learned.problem.drivers) == learned.problem:
+        np.testing.assert_array_equal(evaluate(learned, 3, scenario=abstract), evaluate(learned, 3))
 
 
 def test_save_q_writes_a_policy_per_run_that_evaluates(tmp_path) -> None:
