@@ -90,6 +90,9 @@ def analyze(
     if not config.is_file():
         raise ScenarioError(f"{directory}: no config.toml here; is it a quicr-traffic results directory?")
     s = scenario_io.load(config)
+    if "roads" not in s.plugin.reads:
+        raise ScenarioError(f"{directory}: analyze studies the road models' reward games (occupancy, equilibria, "
+                            f"alignment); this folder's model is {s.model!r}, which has no roads")
     episodes, summary = read_results(directory)
     if episodes.empty:
         raise ScenarioError(f"{directory}: episodes.csv holds no runs")

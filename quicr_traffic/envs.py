@@ -348,6 +348,10 @@ def parallel_env(
         counts = ", ".join(str(c) for c in s.drivers.count)
         raise ConfigError(f"drivers: {drivers!r} is not one of the scenario's driver counts ({counts})")
     problem = s.problem(drivers)
+    if getattr(s.options, "rewards", "model") == "measured":
+        raise ConfigError('scenario: [sumo] rewards = "measured" runs in quicr-traffic run (it re-simulates SUMO '
+                          "after the episode); the env's rewards come from the reward layer's tables: use "
+                          'rewards = "model" here')
     if backend not in BACKENDS:
         raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     dynamics = s.plugin.dynamics(s, drivers, backend=backend)

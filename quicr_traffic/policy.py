@@ -116,7 +116,7 @@ def evaluate(
         episodes: ``>= 1``.
         seed: seed of the start roads and action draws (and of SUMO's seeds).
         epsilon: exploration while playing; 0 is the greedy policy.
-        scenario: a :class:`~quicr_traffic.scenario.Scenario` whose model's dynamics play it
+        scenario: a :class:`~quicr_traffic.scenario.Scenario` (or a built-in name or file) whose model's dynamics play it
             (its road set and driver count must be the policy's): a SUMO scenario plays it on
             real SUMO vehicles, an abstract one as ``None`` does, on the abstract model.
 
@@ -132,6 +132,10 @@ def evaluate(
     if scenario is None:
         dynamics = RoadDynamics()
     else:
+        if not hasattr(scenario, "problem"):  # a built-in name or a file, as parallel_env and run take
+            from quicr_traffic.scenario import load_scenario
+
+            scenario = load_scenario(scenario)
         if scenario.problem(n) != problem:
             raise ConfigError("scenario: its road problem differs from the one the policy was learned on")
         dynamics = scenario.plugin.dynamics(scenario, n)  # libsumo, or TraCI beside an open one

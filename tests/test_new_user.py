@@ -105,3 +105,23 @@ def test_learners_whose_curves_coincide_are_drawn_apart() -> None:
 
 def test_the_grid_worlds_docstring_names_the_default_state() -> None:
     assert "(step, square)" in gridworld.__doc__ and "observe_time" in gridworld.__doc__
+
+
+def test_analyze_on_a_grid_world_folder_is_one_clear_line(tmp_path: Path) -> None:
+    (tmp_path / "grid.toml").write_text(
+        'name = "grid"\nmodel = "gridworld"\n[drivers]\ncount = 8\n[learning]\nalgorithms = ["quicr"]\n'
+        'episodes = 3\nseeds = 1\nengine = "numpy"\n[grid]\nside = 6\nhorizon = 4\nreference_agents = 8\n')
+    assert_ok(cli("run", "grid.toml", "--no-plots", "--workers", "1", "--out", tmp_path / "out", cwd=tmp_path))
+    assert_user_error(cli("analyze", tmp_path / "out", cwd=tmp_path), "analyze studies the road models",
+                      "'gridworld'")
+
+
+def test_a_policy_plays_on_a_scenario_given_by_name() -> None:
+    import numpy as np
+
+    from quicr_traffic.policy import Policy, evaluate
+
+    s = sio.builtin("traffic_50")
+    problem = s.problem(50)
+    policy = Policy(np.zeros((50, problem.horizon, problem.states, problem.actions)), "quicr", problem, {})
+    np.testing.assert_array_equal(evaluate(policy, 2, scenario="traffic_50"), evaluate(policy, 2, scenario=s))

@@ -53,9 +53,7 @@ class SumoModel(RoadModel):
                 message = str(exc)
                 key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
                 raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
-        if s.options.rewards == "measured" and not all(is_ring(s.options.network_path(n)) for n in s.drivers.count):
-            raise ScenarioError('[sumo].rewards: "measured" rewards need a ring network, whose lane flows SUMO '
-                                "measures (networks/make_rings.py)")
+        _check_measurement(s.options, ring=all(is_ring(s.options.network_path(n)) for n in s.drivers.count))
         if s.roads.utility == "calibrated":
             digests = {n: network_digest(s.options.network_path(n)) for n in s.drivers.count}
             timing = (s.episode.horizon, s.options.decision_interval, s.options.step_length)
@@ -128,3 +126,22 @@ class SumoModel(RoadModel):
 
 
 MODEL = SumoModel()
+
+
+def _check_measurement(options: SumoSection, *, ring: bool) -> None:
+    """The keys of SUMO's measurements fit together: measured rewards need all of their
+    conditions (named at once), and a key that would change nothing is refused."""
+    if options.rewards == "measured":
+        missing = [what for what, met in (
+            ("a ring network, whose lane flows SUMO measures (networks/make_rings.py)", ring),
+            ("settle = true, the interval they are measured on", options.settle),
+            ("imperfection = 0: a saved state replays exactly only for drivers without dawdling "
+             f"(got {options.imperfection!r})", options.imperfection == 0.0),
+        ) if not met]
+        if missing:
+            raise ScenarioError('[sumo].rewards: "measured" rewards need ' + "; ".join(missing))
+    elif options.counterfactuals != "separate":
+        raise ScenarioError('[sumo].counterfactuals: only used with rewards = "measured"')
+    if not ring and options.objective != "weighted":
+        raise ScenarioError("[sumo].objective: SUMO's measured utility is measured on a ring; this network is not "
+                            "one (every SUMO run records the throughput column all the same)")

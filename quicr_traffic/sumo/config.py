@@ -195,12 +195,6 @@ class SumoSection:
                                 f"got {self.counterfactuals!r}")
         if self.rewards not in REWARD_SOURCES:
             raise ScenarioError(f"[sumo].rewards: expected one of {', '.join(REWARD_SOURCES)}, got {self.rewards!r}")
-        if self.rewards == "measured" and not self.settle:
-            raise ScenarioError('[sumo].rewards: "measured" rewards are measured on the settled interval; '
-                                "set settle = true")
-        if self.rewards == "measured" and self.imperfection != 0.0:
-            raise ScenarioError('[sumo].rewards: "measured" counterfactuals replay a saved state, which is exact '
-                                f"only for drivers without dawdling; set imperfection = 0 (got {self.imperfection!r})")
 
     @staticmethod
     def normalized_table(table: dict) -> dict:

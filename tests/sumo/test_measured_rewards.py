@@ -140,8 +140,9 @@ def test_measured_reward_runs_are_deterministic_and_record_throughput():
 
 @pytest.mark.parametrize(("change", "message"), [
     ('settle = true\nimperfection = 0.0\nrewards = "measured"\nobjective = "fast"', r"\[sumo\]\.objective: expected one of"),
-    ('rewards = "measured"', r"set settle = true"),
-    ('settle = true\nrewards = "measured"', r"set imperfection = 0"),
+    ('rewards = "measured"', r"need settle = true, the interval they are measured on; imperfection = 0"),
+    ('settle = true\nrewards = "measured"', r"need imperfection = 0: a saved state replays exactly"),
+    ('counterfactuals = "joint"', r"\[sumo\]\.counterfactuals: only used with rewards = \"measured\""),
     ('overtake_right = "yes"', r"\[sumo\]\.overtake_right: expected true or false"),
     ('imperfection = 2.0', r"\[sumo\]\.imperfection: expected a number in \[0, 1\]"),
 ])
@@ -151,11 +152,26 @@ def test_bad_measured_reward_settings_are_refused_naming_the_key(change, message
         sio.loads(text)
 
 
-def test_measured_rewards_need_a_ring():
-    text = MEASURED.replace('network = "package:ring9_n{drivers}.net.xml"\nroute = ["ab", "ba"]',
-                            'network = "package:highway9.net.xml"')
-    with pytest.raises(ScenarioError, match=r"\[sumo\]\.rewards: \"measured\" rewards need a ring"):
-        sio.loads(text)
+def test_measured_rewards_need_a_ring_and_name_every_missing_condition_at_once():
+    highway = MEASURED.replace('network = "package:ring9_n{drivers}.net.xml"\nroute = ["ab", "ba"]',
+                               'network = "package:highway9.net.xml"')
+    with pytest.raises(ScenarioError, match=r"\[sumo\]\.rewards: \"measured\" rewards need a ring network"):
+        sio.loads(highway)
+    bare = highway.replace("settle = true\nimperfection = 0.0\n", "")
+    with pytest.raises(ScenarioError, match=r"need a ring network.*; settle = true.*; imperfection = 0"):
+        sio.loads(bare)
+    # objective changes only a ring's measured utility: elsewhere it would change nothing.
+    with pytest.raises(ScenarioError, match=r"\[sumo\]\.objective: SUMO's measured utility is measured on a ring"):
+        sio.loads(bare.replace('rewards = "measured"\n', ""))
+
+
+def test_the_env_refuses_measured_rewards_it_would_not_compute():
+    pytest.importorskip("pettingzoo")
+    from quicr_traffic.envs import parallel_env
+    from quicr_traffic.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r'rewards = "measured" runs in quicr-traffic run'):
+        parallel_env(sio.loads(MEASURED))
 
 
 def test_a_throughput_objective_counts_flows_unweighted():
