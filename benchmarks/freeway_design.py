@@ -358,6 +358,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="3 limit sets x 2 spacings, fewer seeds")
     p.add_argument("--coupling", action="store_true", help="only the lane-coupling table on the chosen design")
+    p.add_argument("--lane-changes", action="store_true",
+                   help="only the lane-change completion check on the chosen design")
     p.add_argument("--workers", type=int, default=2, choices=(1, 2))
     p.add_argument("--warm", type=int, default=100, help="warm-up, s")
     p.add_argument("--meas", type=int, default=200, help="measurement window, s")
@@ -387,6 +389,8 @@ def main(argv: list[str] | None = None) -> int:
     with ctx.Pool(args.workers, maxtasksperchild=None) as pool:
         if args.coupling:
             return coupling(pool, workdir, args)
+        if args.lane_changes:
+            return lane_changes(pool, workdir, args)
         limits = LIMITS_QUICK if quick else LIMITS_FULL
         metres = METRES_QUICK if quick else METRES_FULL
         rows = []
@@ -495,7 +499,7 @@ def coupling(pool, workdir: Path, args) -> int:
     net = make_freeway.build_freeway(lim, DRIVERS, m, workdir, name="fw_coupling")
     seeds = tuple(range(1, 1 + (args.search_seeds or 6)))
     n = len(lim)
-    loads = (6, 12, 20)  # the test lane's own load
+    loads = (6, 16)  # the test lane's own load
     neighbour = (25, 35)  # the loaded neighbour's load
     print(f"# coupling on {fmt(lim)} @ {m} m/driver (lap {lap:.0f} m), seeds {seeds}, warm {args.warm} s, "
           f"window {args.meas} s; lane mean speed m/s, mean ± sd over seeds")
@@ -528,6 +532,58 @@ def coupling(pool, workdir: Path, args) -> int:
         w.writeheader()
         w.writerows(rows)
     print(f"wrote {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------- #
+# Do requested lane changes complete within a decision interval?
+# --------------------------------------------------------------------------- #
+def _lc_run(task: tuple) -> dict:
+    """From an allocation, every ``interval`` s ask ``movers`` random drivers for a +-1 change."""
+    import libsumo as ts
+
+    net, lap, alloc, seed, interval, duration, movers, decisions = task
+    simulate((net, lap, alloc, seed, 100, 1, None, "param"))  # place and warm up (mode 512)
+    rng = np.random.default_rng(seed)
+    ids = sorted(ts.vehicle.getIDList())
+    n = len(alloc)
+    asked = done = 0
+    for _ in range(decisions):
+        want = {}
+        for v in rng.choice(ids, size=movers, replace=False):
+            lane = ts.vehicle.getLaneIndex(v)
+            target = lane + int(rng.choice([-1, 1]))
+            target = min(max(target, 0), n - 1) if target in (-1, n) else target
+            if target == lane:
+                target = lane + 1 if lane + 1 < n else lane - 1
+            ts.vehicle.changeLane(v, target, float(duration))
+            want[v] = target
+        ts.simulationStep(ts.simulation.getTime() + interval)
+        asked += len(want)
+        done += sum(ts.vehicle.getLaneIndex(v) == t for v, t in want.items())
+        for v in want:  # cancel what is left, so no request outlives its decision
+            ts.vehicle.changeLane(v, ts.vehicle.getLaneIndex(v), 0.0)
+    return {"asked": asked, "done": done, "present": len(ts.vehicle.getIDList()),
+            "collisions": ts.simulation.getCollidingVehiclesNumber()}
+
+
+def lane_changes(pool, workdir: Path, args) -> int:
+    """Completion of requested +-1 changes on the chosen design, for a few interval / duration pairs."""
+    lim = tuple(make_freeway.DESIGN["lane_speeds"])
+    m = make_freeway.DESIGN["metres_per_driver"]
+    lap = DRIVERS * m
+    net = str(make_freeway.build_freeway(lim, DRIVERS, m, workdir, name="fw_lc"))
+    seeds = tuple(range(1, 1 + (args.search_seeds or 6)))
+    print(f"# lane-change completion on {fmt(lim)} @ {m} m/driver, 10 random +-1 requests per decision, "
+          f"20 decisions, requests left over cancelled at the next decision, seeds {seeds}")
+    print(f"{'start':<10} {'interval s':>10} {'duration s':>10} {'completed':>10} {'present':>8}")
+    for label, alloc in make_freeway.DESIGN["check_allocations"].items():
+        for interval, duration in ((5, 5), (10, 5), (10, 10), (20, 10)):
+            tasks = [(net, lap, tuple(alloc), s, interval, duration, 10, 20) for s in seeds]
+            out = pool.map(_lc_run, tasks, chunksize=1)
+            frac = sum(o["done"] for o in out) / sum(o["asked"] for o in out)
+            print(f"{label:<10} {interval:>10} {duration:>10} {100 * frac:9.1f}% {min(o['present'] for o in out):>8}",
+                  flush=True)
     return 0
 
 

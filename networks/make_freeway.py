@@ -41,7 +41,12 @@ HERE = Path(__file__).resolve().parent
 
 #: The shipped design: lane speed limits (m/s, rightmost lane first) and metres of
 #: lane per driver. Chosen by measurement in docs/sumo-freeway-design.md.
-DESIGN = {"lane_speeds": (12.0, 30.0, 30.0), "metres_per_driver": 20.0}
+DESIGN = {
+    "lane_speeds": (12.0, 30.0, 30.0),
+    "metres_per_driver": 10.0,
+    # the measured selfish equilibrium and best allocation at 50 drivers (for checks)
+    "check_allocations": {"equilibrium": (2, 24, 24), "best": (22, 14, 14)},
+}
 #: Driver counts of the shipped networks.
 DRIVER_COUNTS = (50, 500)
 #: Points per semicircle of the drawn shape.
