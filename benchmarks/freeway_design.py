@@ -105,7 +105,7 @@ def simulate(task: tuple) -> dict:
         ts.load(args)
     half = ts.lane.getLength("ab_0")
     junction = lap / 2 - half
-    reps = int(40 * (warm + meas) / lap) + 3
+    reps = int(40 * max(warm + meas, 1000) / lap) + 3  # no vehicle reaches the end of its route
     ts.route.add("r_ab", ["ab", "ba"] * reps)
     ts.route.add("r_ba", ["ba", "ab"] * reps)
     n = len(alloc)
@@ -360,6 +360,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--coupling", action="store_true", help="only the lane-coupling table on the chosen design")
     p.add_argument("--lane-changes", action="store_true",
                    help="only the lane-change completion check on the chosen design")
+    p.add_argument("--check", action="store_true",
+                   help="only re-verify the chosen design under overtake_right 0 and 1, and its 500-driver scaling")
     p.add_argument("--workers", type=int, default=2, choices=(1, 2))
     p.add_argument("--warm", type=int, default=100, help="warm-up, s")
     p.add_argument("--meas", type=int, default=200, help="measurement window, s")
@@ -391,6 +393,8 @@ def main(argv: list[str] | None = None) -> int:
             return coupling(pool, workdir, args)
         if args.lane_changes:
             return lane_changes(pool, workdir, args)
+        if args.check:
+            return check_design(pool, workdir, args, search_seeds, eval_seeds)
         limits = LIMITS_QUICK if quick else LIMITS_FULL
         metres = METRES_QUICK if quick else METRES_FULL
         rows = []
@@ -532,6 +536,44 @@ def coupling(pool, workdir: Path, args) -> int:
         w.writeheader()
         w.writerows(rows)
     print(f"wrote {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------- #
+# The chosen design under overtake_right 0 / 1, and at 500 drivers
+# --------------------------------------------------------------------------- #
+def check_design(pool, workdir: Path, args, search_seeds, eval_seeds) -> int:
+    """Measured BR from the shipped equilibrium and local search from the shipped best, OR = 0 and 1."""
+    lim = tuple(make_freeway.DESIGN["lane_speeds"])
+    m = make_freeway.DESIGN["metres_per_driver"]
+    eq0 = tuple(make_freeway.DESIGN["check_allocations"]["equilibrium"])
+    best0 = tuple(make_freeway.DESIGN["check_allocations"]["best"])
+    net = str(make_freeway.build_freeway(lim, DRIVERS, m, workdir, name="fw_check"))
+    print(f"# check of {fmt(lim)} @ {m} m/driver: search seeds {search_seeds}, eval seeds {eval_seeds}")
+    for orr in (0, 1):
+        t = time.time()
+        ev = Evaluator(pool, net, DRIVERS * m, args.warm, args.meas, overtake_right=orr, how="param")
+        best, _, steps = local_search(ev, best0, search_seeds, max_iter=10)
+        eq = br_dynamics(ev, eq0, search_seeds, max_iter=16)
+        r = ev.measure([best, eq["alloc"]], eval_seeds)
+        ratio = r[1]["total"] / r[0]["total"]
+        print(f"overtake_right={orr}: best {fmt(best)} ({steps} steps) {r[0]['total'].mean():.1f}; "
+              f"BR from {fmt(eq0)}: {fmt(eq['alloc'])} {eq['status']} (max gain {eq['max_gain']:.3f} m/s) "
+              f"{r[1]['total'].mean():.1f}; ratio {ratio.mean():.3f} ± {ratio.std(ddof=1) / math.sqrt(len(ratio)):.3f}; "
+              f"{ev.sims} sims, {time.time() - t:.0f} s", flush=True)
+    # 500 drivers, same metres per driver: the two allocations scaled by 10 (no equilibrium test)
+    t = time.time()
+    big = 10 * DRIVERS
+    net5 = str(make_freeway.build_freeway(lim, big, m, workdir, name="fw_check500"))
+    ev = Evaluator(pool, net5, big * m, args.warm, args.meas)
+    seeds = eval_seeds[:4]
+    a_eq, a_best = tuple(10 * x for x in eq0), tuple(10 * x for x in best0)
+    r = ev.measure([a_best, a_eq], seeds)
+    ratio = r[1]["total"] / r[0]["total"]
+    print(f"500 drivers (lap {big * m:.0f} m): {fmt(a_eq)} {r[1]['total'].mean():.0f} / {fmt(a_best)} "
+          f"{r[0]['total'].mean():.0f} = {ratio.mean():.3f} ± {ratio.std(ddof=1) / math.sqrt(len(ratio)):.3f} "
+          f"(seeds {seeds}); lane means eq {np.round(r[1]['lane'].mean(axis=0), 2)}, "
+          f"best {np.round(r[0]['lane'].mean(axis=0), 2)}; {time.time() - t:.0f} s")
     return 0
 
 
