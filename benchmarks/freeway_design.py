@@ -370,6 +370,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-seeds", type=int, default=None)
     p.add_argument("--verify", type=int, default=None, help="how many designs to verify by direct simulation")
     p.add_argument("--csv", type=Path, default=None)
+    p.add_argument("--only", nargs="+", default=None, metavar="LIMITS@M",
+                   help="screen and verify only these designs, e.g. 12/30/30@12 (all of them are verified)")
     args = p.parse_args(argv)
     quick = args.quick
     t_seeds = args.table_seeds or 2
@@ -397,11 +399,16 @@ def main(argv: list[str] | None = None) -> int:
             return check_design(pool, workdir, args, search_seeds, eval_seeds)
         limits = LIMITS_QUICK if quick else LIMITS_FULL
         metres = METRES_QUICK if quick else METRES_FULL
+        designs = list(itertools.product(limits, metres))
+        if args.only:
+            designs = [(tuple(int(x) for x in d.split("@")[0].split("/")), int(d.split("@")[1])) for d in args.only]
+            limits = (designs[0][0],)
+            n_verify = len(designs)
         rows = []
         evs = {}
         # ---- screen
         print(f"{'design':<28} {'screen opt':>18} {'screen Nash':>18} {'ratio':>6} {'s':>5}")
-        for lim, m in itertools.product(limits, metres):
+        for lim, m in designs:
             t = time.time()
             lap = DRIVERS * m
             name = f"fw_{fmt(lim).replace('/', '-')}_m{m}"
