@@ -1,4 +1,4 @@
-"""Write and build the periodic multi-lane test bed ``freeway{L}_n{N}`` (``sumo_freeway``).
+"""Write and build the periodic multi-lane test bed ``freeway{lanes}_n{drivers}`` (``sumo_freeway``).
 
 The test bed is a closed loop, not a road: two edges, ``ab`` (the upper
 semicircle, node ``a`` at (-R, 0) to node ``b`` at (R, 0)) and ``ba`` (the lower
