@@ -36,8 +36,11 @@ divided by the window.
 
 Usage::
 
-    python benchmarks/freeway_design.py            # the full search (~15-20 min on 2 cores)
-    python benchmarks/freeway_design.py --quick    # a few designs, fewer seeds
+    python benchmarks/freeway_design.py            # the full search (~12 min on 2 free cores; 45 min at load 5-7)
+    python benchmarks/freeway_design.py --quick    # a few designs, fewer seeds (~1.5 min on 2 free cores)
+    python benchmarks/freeway_design.py --check    # the chosen design under overtake_right 0 / 1, and at 500
+    python benchmarks/freeway_design.py --lane-changes  # lane-change completion on the chosen design
+    python benchmarks/freeway_design.py --only 12/30/30@12  # screen and verify named designs
     python benchmarks/freeway_design.py --coupling # the lane-coupling table only
 
 Plain libsumo + numpy. One libsumo simulation per process (``libsumo.load`` for
