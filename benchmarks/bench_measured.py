@@ -6,7 +6,7 @@ measured one adds one saved state and one replay per occupied lane (QUICR) or la
 use (DL). The variants alternate run by run, so machine load falls on both alike; the
 per-episode times are medians over repetitions.
 
-    python benchmarks/bench_measured.py [--episodes 40] [--repeats 5] [--network ring9_n50.net.xml]
+    python benchmarks/bench_measured.py [--episodes 40] [--repeats 5] [--scenario sumo_freeway]
 
 It also measures what the joint counterfactual (``counterfactuals = "joint"``: one replay
 with a vehicle off every occupied lane) gets wrong against separate replays, on random
@@ -23,35 +23,18 @@ from dataclasses import replace
 
 from quicr_traffic import scenario as sio
 
-SCENARIO = """
-name = "bench-measured"
-model = "sumo"
-[roads]
-weight = [1, 5, 10, 1, 5, 10, 1, 5, 10]
-[drivers]
-count = 50
-[learning]
-episodes = {episodes}
-seeds = 1
-[sumo]
-network = "package:{network}"
-route = ["ab", "ba"]
-settle = true
-imperfection = 0.0
-rewards = "measured"
-"""
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=40, help="episodes per timed run")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved repetitions of each variant")
-    parser.add_argument("--network", default="ring9_n50.net.xml", help="a shipped 50-driver ring network")
+    parser.add_argument("--scenario", default="sumo_freeway", help="a built-in 50-driver SUMO ring scenario")
     parser.add_argument("--allocations", type=int, default=20, help="random allocations for the joint error")
     args = parser.parse_args(argv)
     from quicr_traffic.sumo.training import run_sumo
 
-    measured = sio.loads(SCENARIO.format(episodes=args.episodes, network=args.network))
+    base = sio.builtin(args.scenario)
+    measured = replace(base, learning=replace(base.learning, episodes=args.episodes, seeds=1),
+                       options=replace(base.sumo, settle=True, imperfection=0.0, rewards="measured"))
     model = replace(measured, options=replace(measured.sumo, rewards="model"))
     joint = replace(measured, options=replace(measured.sumo, counterfactuals="joint"))
     variants = {"quicr": (("model", model), ("measured", measured), ("joint", joint)),
@@ -63,8 +46,8 @@ def main(argv: list[str] | None = None) -> int:
                 started = time.perf_counter()
                 run_sumo(s, algorithm, 50, repeat)
                 times.setdefault((algorithm, name), []).append((time.perf_counter() - started) / args.episodes)
-    print(f"per-episode wall time, median of {args.repeats} interleaved runs of {args.episodes} episodes "
-          "(each run includes its start and the measured optimum)")
+    print(f"{args.scenario}: per-episode wall time, median of {args.repeats} interleaved runs of "
+          f"{args.episodes} episodes (each run includes its start and the measured optimum)")
     for algorithm, runs in variants.items():
         base = statistics.median(times[algorithm, "model"])
         for name, _ in runs[1:]:
