@@ -17,8 +17,12 @@ Layout of ``DIR``::
     failures.csv           runs that failed twice, with config and traceback (only if any)
 
 A run counts as finished when its provenance names the scenario's digest and its
-CSV matches the row count and sha256 recorded there; a run that fails this check
-is recomputed. Every run also records a *fingerprint*: the digest, a sha256 of each
+CSV matches the size, row count and sha256 recorded there, the record's ``binding``
+(a sha256 of the run's name, the digest and the CSV) and the identity columns inside
+the CSV (algorithm, drivers, axes, seed); a run that fails this check is recomputed.
+Files are opened only if they are regular files inside the folder (no link is followed,
+no FIFO or device read), and at most their recorded size is read; a lock file, a
+``runs/`` or a ``snapshots/`` that is a link refuses the folder. Every run also records a *fingerprint*: the digest, a sha256 of each
 input file (``Scenario.input_paths``), and the package and SUMO versions. Runs with
 another fingerprint are refused like another scenario, so edited inputs never mix
 old and new numbers in one table. Everything is read back as CSV or TOML, never unpickled.
@@ -31,6 +35,7 @@ import hashlib
 import io
 import os
 import re
+import stat
 import tempfile
 import tomllib
 from collections.abc import Iterable
@@ -44,6 +49,7 @@ from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
 from quicr_traffic.experiment import AXES, AXIS_TAGS, RunId, Task, TaskResult, planned_runs, summarize
+from quicr_traffic.safe_io import UnsafeFileError, is_link_or_not_folder, is_regular, open_regular, read_regular
 
 MARKER = ".quicr-traffic"
 LOCK = ".quicr-traffic.lock"
@@ -67,6 +73,12 @@ _RUN_FILE = re.compile(rf"^{_STEM}\.(csv|toml|snapshots\.csv|q\.npz)$")
 _SNAPSHOT_FILE = re.compile(rf"^{_STEM}-e[0-9]+\.(png|svg)$")
 #: Temporary files of atomic_write_text: ``.<name>.<random>.tmp``.
 _TEMP_FILE = re.compile(r"^\..+\.[A-Za-z0-9_]+\.tmp$")
+#: The first line of every config.toml this tool writes (how a folder from before the marker is told apart).
+CONFIG_HEADER = "# Resolved scenario, written by quicr-traffic "
+#: The most bytes a config.toml or a run record may hold (a scenario is a few kB; its name is bounded).
+TEXT_LIMIT = 16 * 2**20
+#: Subfolders this tool writes into: each must be a plain folder inside the results folder, never a link.
+SUBFOLDERS = (RUNS, "snapshots")
 
 
 @functools.cache
@@ -179,7 +191,7 @@ def _sumo_version() -> str:
 
 def _file_sha256(path: Path) -> str:
     digest = hashlib.sha256()
-    with open(path, "rb") as handle:
+    with open_regular(path, follow=True) as handle:  # a FIFO or a device is refused, not read forever
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
@@ -208,6 +220,7 @@ class ResultStore:
         self.damaged: dict[RunId, str] = {}
         self._lock_fd: int | None = None
         self._done: dict[RunId, str] | None = None  # run -> sha256 of its CSV
+        self._sizes: dict[RunId, int] = {}  # run -> bytes of its CSV
         self._records: dict[RunId, dict] = {}
 
     # ------------------------------------------------------------------ setup
@@ -228,18 +241,23 @@ class ResultStore:
             OutputError: ``out`` is not this tool's folder, another run holds it, or it
                 cannot be written.
         """
-        if self.out.exists() and not self.out.is_dir():
-            raise OutputError(f"{self.out}: exists and is not a folder; use another --out")
-        if self.out.is_dir() and any(self.out.iterdir()) and not self._ours():
-            raise OutputError(
-                f"{self.out}: exists and is not a quicr-traffic results directory (no {MARKER} marker); "
-                "use another --out (--force replaces only quicr-traffic's own folders)"
-            )
         try:
-            self.out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"{self.out}: cannot create the results folder ({exc.strerror or exc})") from None
-        self._lock()
+            if self.out.exists() and not self.out.is_dir():
+                raise OutputError(f"{self.out}: exists and is not a folder; use another --out")
+            if self.out.is_dir() and any(self.out.iterdir()) and not self._ours():
+                raise OutputError(
+                    f"{self.out}: exists and is not a quicr-traffic results directory (no {MARKER} marker); "
+                    "use another --out (--force replaces only quicr-traffic's own folders)"
+                )
+            self._check_subfolders()
+        except OSError as exc:  # a name too long, a folder that cannot be listed
+            raise OutputError(f"{self.out}: cannot use it as the results folder ({exc.strerror or exc})") from None
+        created = _make_folder(self.out)
+        try:
+            self._lock()
+        except BaseException:
+            _remove_created(created, self.out)
+            raise
         try:
             self._remove_stale_temp_files()
             self._check_config()
@@ -253,9 +271,11 @@ class ResultStore:
             (self.out / FAILURES).unlink(missing_ok=True)
         except OSError as exc:
             self.close()
+            _remove_created(created, self.out)
             raise OutputError(f"{self.out}: cannot write ({exc.strerror or exc})") from None
         except BaseException:
             self.close()
+            _remove_created(created, self.out)
             raise
 
     def close(self) -> None:
@@ -265,16 +285,34 @@ class ResultStore:
             self._lock_fd = None
 
     def _ours(self) -> bool:
-        if (self.out / MARKER).is_file():
+        if is_regular(self.out / MARKER, follow=False):
             return True
-        # A results folder of quicr-traffic 0.1 before the marker existed: a readable config and runs/.
-        if not (self.out / RUNS).is_dir():
+        # A results folder of quicr-traffic 0.1 before the marker existed: runs/, and a config.toml
+        # that this tool wrote (its header line) and that reads as a scenario. A user's folder with
+        # a runs/ and a config.toml of their own (even an empty one, which loads as the defaults) is not.
+        if not (self.out / RUNS).is_dir() or (self.out / RUNS).is_symlink():
             return False
         try:
-            scenario_io.load(self.out / CONFIG)
+            text = read_regular(self.out / CONFIG, limit=TEXT_LIMIT).decode("utf-8")
+        except (OSError, UnicodeDecodeError):
+            return False
+        if not text.startswith(CONFIG_HEADER):
+            return False
+        try:
+            scenario_io.loads(text, source=self.out / CONFIG)
         except ScenarioError:
             return False
         return True
+
+    def _check_subfolders(self) -> None:
+        # A runs/ that links elsewhere would have this tool overwrite (or, with --force, delete)
+        # the files of the folder it points to.
+        for name in SUBFOLDERS:
+            path = self.out / name
+            if is_link_or_not_folder(path):
+                what = "a symbolic link" if path.is_symlink() else "not a folder"
+                raise OutputError(f"{path}: is {what}; a results folder's {name}/ must be a plain folder inside it; "
+                                  "use another --out")
 
     def _lock(self) -> None:
         # fcntl, not a lock-file package: flock is released by the kernel when the holder dies
@@ -285,10 +323,21 @@ class ResultStore:
             raise OutputError(f"{self.out}: locking the results folder needs a POSIX system (fcntl)") from None
 
         path = self.out / LOCK
+        # O_NOFOLLOW and the checks below: a lock file that is a link (or a second name of a user's
+        # file) would have the pid written into, and the file truncated, wherever it points.
+        flags = os.O_RDWR | os.O_CREAT | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            fd = os.open(path, flags, 0o666)
         except OSError as exc:
-            raise OutputError(f"{self.out}: cannot create its lock file ({exc.strerror or exc})") from None
+            reason = "it is a symbolic link" if path.is_symlink() else (exc.strerror or str(exc))
+            raise OutputError(f"{path}: cannot use it as the folder's lock file ({reason}); "
+                              "remove it or use another --out") from None
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_nlink != 1:
+            os.close(fd)
+            reason = "not a regular file" if not stat.S_ISREG(info.st_mode) else "a file with other names (a hard link)"
+            raise OutputError(f"{path}: is {reason}, not this tool's lock file; remove it or use another --out")
+        os.set_blocking(fd, True)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -312,10 +361,14 @@ class ResultStore:
 
     def _check_config(self) -> None:
         config = self.out / CONFIG
-        if not config.exists():
+        if not config.exists() and not config.is_symlink():
             return
         try:
-            previous = scenario_io.load(config).study_digest()
+            try:
+                text = read_regular(config, limit=TEXT_LIMIT).decode("utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ScenarioError(str(exc) if isinstance(exc, UnsafeFileError) else f"{type(exc).__name__}") from None
+            previous = scenario_io.loads(text, source=config).study_digest()
         except ScenarioError as exc:
             if not self.force:
                 raise ScenarioError(
@@ -367,12 +420,13 @@ class ResultStore:
             (self.out / name).unlink(missing_ok=True)
         self._done = {}
         self._records = {}
+        self._sizes = {}
 
     # ------------------------------------------------------------------ runs
 
     def _scan(self) -> None:
         """Read every run record, verify its CSV, and sort runs into done and damaged."""
-        self._done, self.damaged, self._records = {}, {}, {}
+        self._done, self.damaged, self._records, self._sizes = {}, {}, {}, {}
         episodes = expected_rows(self.scenario)
         for meta in sorted((self.out / RUNS).glob("*.toml")):
             name = _RUN_FILE.match(meta.name)
@@ -380,8 +434,11 @@ class ResultStore:
                 continue
             run = run_of(name)
             try:
-                info = tomllib.loads(meta.read_text(encoding="utf-8"))
-            except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError) as exc:
+                info = tomllib.loads(read_regular(meta, limit=TEXT_LIMIT).decode("utf-8"))
+            except UnsafeFileError as exc:
+                self.damaged[run] = f"{meta.name} cannot be read ({str(exc).rpartition(': ')[2]})"
+                continue
+            except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, RecursionError) as exc:
                 self.damaged[run] = f"{meta.name} cannot be read ({type(exc).__name__})"
                 continue
             if info.get("scenario_digest") != self.digest:
@@ -391,11 +448,12 @@ class ResultStore:
                 continue  # another scenario's run (kept only until --force clears it)
             problem = _check_record(info, run, episodes)
             if problem is None:
-                problem = _check_csv(meta.with_suffix(".csv"), info)
+                problem = _check_csv(meta.with_suffix(".csv"), info, run, self.digest)
             if problem is not None:
                 self.damaged[run] = problem
                 continue
             self._done[run] = info["sha256"]
+            self._sizes[run] = info["bytes"]
             self._records[run] = {
                 "fingerprint": info["fingerprint"],
                 "fingerprint_detail": (tuple(info["inputs"]), info["package_version"], info["fingerprint_sumo"]),
@@ -426,7 +484,8 @@ class ResultStore:
                 atomic_write_frame(self.out / RUNS / f"{run.stem}.snapshots.csv", result.snapshots[run])
             if run in result.q:
                 self._save_policy(run, result.q[run])
-            sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
+            data = text.encode("utf-8")
+            sha = hashlib.sha256(data).hexdigest()
             meta = {
                 "run": run.stem,
                 "algorithm": run.algorithm,
@@ -437,6 +496,8 @@ class ResultStore:
                 **({"point_seed": self.scenario.at(run.point).learning.seed} if run.point else {}),
                 "rows": len(result.tables[run]),
                 "sha256": sha,
+                "bytes": len(data),
+                "binding": binding(run, self.digest, data),
                 "fingerprint": fp.key,
                 "inputs": list(fp.inputs),
                 "fingerprint_sumo": fp.sumo_version,
@@ -449,6 +510,7 @@ class ResultStore:
             lines.append("scenario = '''\n" + scenario_io.to_toml(self.scenario) + "'''")
             atomic_write_text(self.out / RUNS / f"{run.stem}.toml", "\n".join(lines) + "\n")
             self._done[run] = sha
+            self._sizes[run] = len(data)
             self.damaged.pop(run, None)
 
     def _save_policy(self, run: RunId, q) -> None:
@@ -518,7 +580,11 @@ class ResultStore:
         parts = []
         for run in runs:
             path = self.out / RUNS / f"{run.stem}.csv"
-            data = path.read_bytes()
+            try:
+                data = read_regular(path, limit=self._sizes[run])
+            except OSError as exc:
+                raise OutputError(f"{path}: changed while this run held the folder's lock ({exc}); "
+                                  "rerun to recompute it") from None
             if hashlib.sha256(data).hexdigest() != self._done[run]:
                 raise OutputError(f"{path}: changed while this run held the folder's lock; rerun to recompute it")
             first, _, body = data.decode("utf-8").partition("\n")
@@ -540,8 +606,8 @@ class ResultStore:
 
 def _check_record(info: dict, run: RunId, episodes: int) -> str | None:
     """Why a run's provenance cannot be trusted, or None."""
-    expected = {"algorithm": str, "drivers": int, "seed": int, "rows": int, "sha256": str, "fingerprint": str,
-                "inputs": list, "package_version": str, "fingerprint_sumo": str}
+    expected = {"algorithm": str, "drivers": int, "seed": int, "rows": int, "sha256": str, "bytes": int,
+                "binding": str, "fingerprint": str, "inputs": list, "package_version": str, "fingerprint_sumo": str}
     for key, kind in expected.items():
         value = info.get(key)
         if not isinstance(value, kind) or isinstance(value, bool):
@@ -569,17 +635,50 @@ def expected_rows(s: scenario_io.Scenario) -> int:
     return ln.episodes + points.size * ln.eval_episodes
 
 
-def _check_csv(path: Path, info: dict) -> str | None:
-    """Why a run's CSV does not match its record, or None."""
+def binding(run: RunId, digest: str, data: bytes) -> str:
+    """The sha256 that binds a run's CSV to its identity: the run's name and scenario digest, then the bytes.
+
+    A CSV copied under another run's name, with its record's run and seed lines edited and
+    its ``sha256`` left valid, fails this (and the identity columns inside the CSV).
+    """
+    return hashlib.sha256(f"{run.stem}\n{digest}\n".encode() + data).hexdigest()
+
+
+def _check_csv(path: Path, info: dict, run: RunId, digest: str) -> str | None:
+    """Why a run's CSV does not match its record (and the record its run), or None.
+
+    The CSV is opened only if it is a regular file inside ``runs/`` (a link, a FIFO or a
+    device is damage), and at most the recorded size is read.
+    """
     try:
-        data = path.read_bytes()
+        data = read_regular(path, limit=info["bytes"])
+    except UnsafeFileError as exc:
+        return f"{path.name} {str(exc).rpartition(': ')[2]}"
     except OSError as exc:
         return f"{path.name} cannot be read ({exc.strerror or exc})"
+    if len(data) != info["bytes"]:
+        return f"{path.name} holds {len(data)} bytes, its record says {info['bytes']}"
     if hashlib.sha256(data).hexdigest() != info["sha256"]:
         return f"{path.name} does not match its record (sha256 differs)"
+    if binding(run, digest, data) != info["binding"]:
+        return f"{path.name}: its record was written for another run or scenario (binding differs)"
     rows = data.count(b"\n") - 1  # a header line, then one line per episode
     if rows != info["rows"]:
         return f"{path.name} holds {rows} rows, its record says {info['rows']}"
+    return _check_identity(path, data, run)
+
+
+def _check_identity(path: Path, data: bytes, run: RunId) -> str | None:
+    """Why the identity columns inside a run's CSV (algorithm, drivers, axes, seed) name another run, or None."""
+    wanted = {"algorithm": run.algorithm, "drivers": run.drivers, "seed": run.seed, **dict(run.point)}
+    try:
+        table = pd.read_csv(io.BytesIO(data), usecols=list(wanted))
+    except (ValueError, pd.errors.ParserError) as exc:
+        return f"{path.name} lacks its identity columns ({type(exc).__name__})"
+    for column, value in wanted.items():
+        found = [item.item() if hasattr(item, "item") else item for item in table[column].unique()]
+        if found != [value]:
+            return f"{path.name} holds rows of {column} = {found[0] if found else None!r}, not {value!r}"
     return None
 
 
@@ -604,15 +703,90 @@ def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """
     out = Path(out)
     episodes_path = out / EPISODES
-    if not episodes_path.is_file():
+    if not episodes_path.exists() and not episodes_path.is_symlink():
         raise ScenarioError(f"{out}: no {EPISODES} here; is it a quicr-traffic results directory?")
-    try:
-        episodes = pd.read_csv(episodes_path)
-    except pd.errors.EmptyDataError:
-        raise ScenarioError(f"{out}: {EPISODES} holds no runs: none finished (see {FAILURES} if it exists)") from None
+    episodes = _read_table(episodes_path, out)
+    if episodes is None:
+        raise ScenarioError(f"{out}: {EPISODES} holds no runs: none finished (see {FAILURES} if it exists)")
     summary_path = out / SUMMARY
-    summary = pd.read_csv(summary_path) if summary_path.is_file() else summarize(episodes)
-    return episodes, summary
+    summary = None
+    if summary_path.exists() or summary_path.is_symlink():
+        summary = _read_table(summary_path, out)
+    return episodes, summary if summary is not None else summarize(episodes)
+
+
+def _read_table(path: Path, out: Path) -> pd.DataFrame | None:
+    """A table of a results folder (None if empty); only a regular file inside it is read.
+
+    Raises:
+        ScenarioError: a link, a FIFO, a device, or not a CSV.
+    """
+    try:
+        with open_regular(path) as handle:
+            return pd.read_csv(handle)
+    except pd.errors.EmptyDataError:
+        return None
+    except UnsafeFileError as exc:
+        raise ScenarioError(f"{exc}; is {out} a quicr-traffic results directory?") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: is not a readable table ({type(exc).__name__})") from None
+
+
+def _make_folder(out: Path) -> list[Path]:
+    """Create ``out`` and any missing parents; returns those created, outermost first.
+
+    Raises:
+        OutputError: a folder cannot be created (what was created is removed again).
+    """
+    missing = []
+    folder = Path(out)
+    while folder != folder.parent:
+        try:
+            os.lstat(folder)
+            break
+        except FileNotFoundError:
+            missing.append(folder)
+            folder = folder.parent
+        except OSError as exc:
+            raise OutputError(f"{out}: cannot create the results folder ({exc.strerror or exc})") from None
+    missing.reverse()
+    created: list[Path] = []
+    for folder in missing:
+        try:
+            folder.mkdir()
+        except OSError as exc:
+            _remove_created(created, out)
+            raise OutputError(f"{out}: cannot create the results folder ({exc.strerror or exc})") from None
+        created.append(folder)
+    return created
+
+
+def _remove_created(created: list[Path], out: Path) -> None:
+    """Undo :func:`_make_folder` after a refusal: a refused study leaves no folder behind.
+
+    Only this tool's own files are removed from a folder it created, and only empty folders.
+    """
+    if not created:
+        return
+    out = Path(out)
+    if out in created:  # the results folder is this tool's own: its files go too
+        for name in (LOCK, MARKER, CONFIG, FAILURES):
+            try:
+                (out / name).unlink(missing_ok=True)
+            except OSError:
+                pass
+        for name in SUBFOLDERS:
+            try:
+                (out / name).rmdir()
+            except OSError:
+                pass
+    for folder in reversed(created):
+        try:
+            folder.rmdir()
+        except OSError:
+            return
 
 
 def _write_parquet(path: Path, frame: pd.DataFrame) -> None:

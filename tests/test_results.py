@@ -298,3 +298,196 @@ def test_a_name_that_is_not_one_safe_folder_name_is_refused(name):
     text = "name = " + sio.toml_value(name) + "\n"
     with pytest.raises(ScenarioError, match="<scenario>: name: expected"):
         sio.loads(text)
+
+
+# --------------------------------------------------------------------------- 10. a folder turned against its owner (issue 23)
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every regular file under ``folder`` (links not followed), by relative path, with its bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and not p.is_symlink()}
+
+
+@pytest.mark.parametrize("link", ["symbolic", "hard"])
+def test_a_lock_file_linked_to_a_users_file_is_refused_and_the_file_untouched(link, folder, tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("my notes\n")
+    (folder / ".quicr-traffic.lock").unlink()
+    if link == "symbolic":
+        (folder / ".quicr-traffic.lock").symlink_to(notes)
+    else:
+        os.link(notes, folder / ".quicr-traffic.lock")
+    before = snapshot(folder)
+    with pytest.raises(OutputError, match=r"\.quicr-traffic\.lock: .*(symbolic link|hard link)"):
+        study(folder)
+    assert notes.read_text() == "my notes\n"
+    assert snapshot(folder) == before
+
+
+@pytest.mark.parametrize("config", ["", 'name = "x"\n'])
+@pytest.mark.parametrize("force", [False, True])
+def test_a_users_folder_with_runs_and_a_config_is_not_taken_for_a_results_folder(config, force, tmp_path):
+    out = tmp_path / "mine"
+    (out / "runs").mkdir(parents=True)
+    (out / "config.toml").write_text(config)
+    for name in ("summary.csv", "episodes.csv", "runs/q-n20-s0.csv"):
+        (out / name).write_text("my own table\n")
+    before = snapshot(out)
+    with pytest.raises(OutputError, match="not a quicr-traffic results directory"):
+        study(out, force=force)
+    assert snapshot(out) == before
+    assert not (out / ".quicr-traffic.lock").exists()
+
+
+def test_a_results_folder_from_before_the_marker_is_still_resumed(folder):
+    # What the marker-less heuristic is for: a folder this tool wrote (its config.toml's header).
+    (folder / ".quicr-traffic").unlink()
+    (folder / ".quicr-traffic.lock").unlink()
+    assert (folder / "config.toml").read_text().startswith(results.CONFIG_HEADER)
+    assert study(folder).skipped == 6
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_a_runs_folder_linked_out_of_the_results_folder_is_refused(force, folder, tmp_path):
+    user = tmp_path / "userruns"
+    shutil.move(folder / "runs", user)
+    (folder / "runs").symlink_to(user)
+    (user / "mine.txt").write_text("mine")
+    before, mine = snapshot(folder), snapshot(user)
+    with pytest.raises(OutputError, match=r"runs: is a symbolic link"):
+        study(folder, tiny(seeds=1) if force else None, force=force)
+    assert snapshot(user) == mine  # no run file there overwritten or deleted
+    assert snapshot(folder) == before
+
+
+def test_a_snapshots_folder_linked_out_is_refused(folder, tmp_path):
+    (tmp_path / "elsewhere").mkdir()
+    (folder / "snapshots").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(OutputError, match=r"snapshots: is a symbolic link"):
+        study(folder, force=True)
+
+
+def _alarm(seconds: int):
+    import signal
+
+    def fail(signum, frame):
+        raise AssertionError(f"blocked for {seconds} s")
+
+    signal.signal(signal.SIGALRM, fail)
+    signal.alarm(seconds)
+
+
+@pytest.mark.parametrize("special", ["fifo", "/dev/zero", "link to a user's file", "folder"])
+def test_a_special_file_among_the_run_files_is_recomputed_not_read(special, folder, reference, tmp_path):
+    import signal
+
+    path = folder / "runs" / "q-n20-s2.csv"
+    path.unlink()
+    user = tmp_path / "user.csv"
+    user.write_bytes((reference.out / "runs" / "q-n20-s2.csv").read_bytes())  # even the right bytes
+    if special == "fifo":
+        os.mkfifo(path)
+    elif special == "/dev/zero":
+        path.symlink_to("/dev/zero")
+    elif special == "folder":
+        path.mkdir()
+    else:
+        path.symlink_to(user)
+    before = user.read_bytes()
+    _alarm(60)
+    try:
+        if special == "folder":  # a folder cannot be replaced by a file: one line, nothing deleted
+            with pytest.raises(OutputError, match="q-n20-s2.csv"):
+                rerun(folder)
+            return
+        result, notices = rerun(folder)
+    finally:
+        signal.alarm(0)
+    assert (result.computed, result.damaged) == (1, 1)
+    assert len(notices) == 1 and notices[0].startswith("q-n20-s2: q-n20-s2.csv") and "regular" in notices[0] \
+        or "symbolic link" in notices[0]
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+    assert user.read_bytes() == before
+    assert not path.is_symlink() and path.is_file()
+
+
+def test_a_special_run_record_is_recomputed_not_read(folder, reference):
+    import signal
+
+    meta = folder / "runs" / "dl-n20-s1.toml"
+    meta.unlink()
+    os.mkfifo(meta)
+    _alarm(60)
+    try:
+        result, notices = rerun(folder)
+    finally:
+        signal.alarm(0)
+    assert (result.computed, result.damaged) == (1, 1)
+    assert "FIFO" in notices[0]
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def _forge(folder: Path, source: str, target: str, seed: int) -> None:
+    """Copy ``source``'s CSV as ``target``'s, and its record with the run and seed lines edited."""
+    runs = folder / "runs"
+    shutil.copy(runs / f"{source}.csv", runs / f"{target}.csv")
+    lines = (runs / f"{source}.toml").read_text().splitlines()
+    edited = [f'run = "{target}"' if line.startswith("run =") else f"seed = {seed}" if line.startswith("seed =")
+              else line for line in lines]
+    (runs / f"{target}.toml").write_text("\n".join(edited) + "\n")
+
+
+def test_a_run_record_forged_from_another_run_is_recomputed(folder, reference):
+    _forge(folder, "q-n20-s0", "q-n20-s1", 1)
+    info = tomllib.loads((folder / "runs" / "q-n20-s1.toml").read_text())
+    assert info["sha256"] == hashlib.sha256((folder / "runs" / "q-n20-s1.csv").read_bytes()).hexdigest()
+    result, notices = rerun(folder)
+    assert (result.computed, result.damaged) == (1, 1)
+    assert notices[0].startswith("q-n20-s1: q-n20-s1.csv")
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+    assert sorted(result.episodes.query("algorithm == 'q'")["seed"].unique()) == [0, 1, 2]
+
+
+def test_a_forged_record_with_a_recomputed_binding_is_still_caught_by_the_seed_column(folder, reference):
+    _forge(folder, "q-n20-s0", "q-n20-s1", 1)
+    path = folder / "runs" / "q-n20-s1.toml"
+    data = (folder / "runs" / "q-n20-s1.csv").read_bytes()
+    run = results.RunId("q", 20, 1, ())
+    forged = results.binding(run, tiny().run_digest(), data)
+    path.write_text("\n".join(f'binding = "{forged}"' if line.startswith("binding =") else line
+                              for line in path.read_text().splitlines()) + "\n")
+    result, notices = rerun(folder)
+    assert result.damaged == 1 and "seed = 0, not 1" in notices[0]
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def test_a_record_binds_its_csv_to_the_run_and_scenario(reference):
+    info = tomllib.loads((reference.out / "runs" / "dl-n20-s2.toml").read_text())
+    data = (reference.out / "runs" / "dl-n20-s2.csv").read_bytes()
+    assert info["bytes"] == len(data)
+    assert info["binding"] == hashlib.sha256(f"dl-n20-s2\n{tiny().run_digest()}\n".encode() + data).hexdigest()
+
+
+def test_a_refused_results_folder_leaves_no_parent_folder_behind(tmp_path):
+    out = tmp_path / "a" / "b" / ("x" * 300)  # too long a file name for the file system
+    with pytest.raises(OutputError, match="cannot create the results folder"):
+        study(out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_reads_no_fifo_or_device_as_the_episode_table(folder):
+    import signal
+
+    (folder / "episodes.csv").unlink()
+    os.mkfifo(folder / "episodes.csv")
+    _alarm(60)
+    try:
+        with pytest.raises(ScenarioError, match="FIFO"):
+            results.read_results(folder)
+    finally:
+        signal.alarm(0)
+    (folder / "episodes.csv").unlink()
+    (folder / "episodes.csv").symlink_to("/dev/zero")
+    with pytest.raises(ScenarioError, match="symbolic link"):
+        results.read_results(folder)
