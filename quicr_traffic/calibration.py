@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.errors import ConfigError
+from quicr_traffic.safe_io import is_regular, kind
 
 #: Columns of a calibration table file, in order.
 TABLE_COLUMNS: Final = ("drivers", "lane", "k", "speed", "speed_mean", "samples", "r2",
@@ -250,6 +251,8 @@ def load_calibration(path: str | Path) -> Calibration:
         stat = path.stat()
     except OSError:
         raise ConfigError(f"calibration file {str(path)!r} not found; create it with quicr-traffic calibrate") from None
+    if not is_regular(path):  # a folder, a FIFO (read forever) or a device (never ends)
+        raise ConfigError(f"calibration file {str(path)!r} {kind(path)}, not a table of quicr-traffic calibrate")
     return _load(path.resolve(), stat.st_mtime_ns, stat.st_size)
 
 

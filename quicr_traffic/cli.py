@@ -84,8 +84,31 @@ def _name_list(text: str) -> tuple[str, ...]:
     return tuple(parts)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (``quicr-traffic: error: ...``) and exit status 2."""
+
+    def error(self, message: str):
+        command = self.prog.removeprefix("quicr-traffic").strip()
+        print(f"quicr-traffic: error: {command + ': ' if command else ''}{_one_line(message)} "
+              f"(see {self.prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+
+#: The longest error message printed; a longer one (a huge value echoed back) is cut in the middle.
+MESSAGE_CHARACTERS = 2000
+
+
+def _one_line(message: str) -> str:
+    """``message`` as one bounded line: line breaks escaped, the middle of a huge one left out."""
+    line = message.replace("\r", "\\r").replace("\n", "\\n")
+    if len(line) > MESSAGE_CHARACTERS:
+        half = MESSAGE_CHARACTERS // 2
+        line = f"{line[:half]} [... {len(line) - 2 * half} characters ...] {line[-half:]}"
+    return line
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="quicr-traffic",
         description="QUICR-learning vs Q, local Q and DL on traffic congestion (abstract roads or SUMO lanes).",
     )
@@ -111,6 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=_positive_int, help="local worker processes (default: the machine's cores)")
     run.add_argument("--scheduler", help="run on Dask: tcp://HOST:PORT of a scheduler, or 'local'")
     run.add_argument("--force", action="store_true", help="replace results of a different scenario in --out")
+    run.add_argument("--yes", action="store_true",
+                     help="start a study estimated to take over an hour without asking (needed when stdin is not "
+                          "a terminal)")
     run.add_argument("--gui", action="store_true", default=None,
                      help="SUMO scenarios: watch in sumo-gui (over TraCI; needs a display; one run at a time)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -176,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 143 if isinstance(exc, _Terminated) else 130
     except QuicrError as exc:
-        print(f"quicr-traffic: error: {exc}", file=sys.stderr)
+        print(f"quicr-traffic: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -240,6 +266,9 @@ def _run(args: argparse.Namespace) -> int:
         check_display()
     # One sumo-gui window at a time: several workers would open several.
     workers = 1 if gui else args.workers
+    if not _confirm_long_study(s, workers=workers, scheduler=args.scheduler, yes=args.yes):
+        print("quicr-traffic: not started", file=sys.stderr)
+        return 1
     study = run_study(s, out, workers=workers, scheduler=args.scheduler, force=args.force,
                       plots=not args.no_plots, snapshots=args.snapshots, save_q=args.save_q,
                       notice=lambda line: print(f"quicr-traffic: {line}", file=sys.stderr))
@@ -250,12 +279,58 @@ def _run(args: argparse.Namespace) -> int:
         print(f"note: [roads] scale_capacity = true: capacities are multiplied by drivers / "
               f"{s.roads.reference_drivers} (the seed's scaling); set it to false to use them as given",
               file=sys.stderr)
+    if _without_roads(s):
+        print(f"note: {s.source} has no [roads] section: the default road set was used "
+              f"(capacity {list(s.roads.capacity)}, weight {list(s.roads.weight)}); every value used is in "
+              f"{out / 'config.toml'}", file=sys.stderr)
     print(_summary_text(study.summary))
     print(f"\nresults: {out}  ({_runs(study.computed)} computed in {study.seconds:.1f} s)")
     if study.failed:
         print(f"quicr-traffic: {_runs(study.failed)} failed twice; see {out / 'failures.csv'}", file=sys.stderr)
         return 1
     return 0
+
+
+def _confirm_long_study(s, *, workers: int | None, scheduler: str | None, yes: bool) -> bool:
+    """Whether to start: a study estimated past an hour is announced and needs ``--yes`` or a yes typed.
+
+    Raises:
+        ConfigError: the estimate is over the threshold, stdin is not a terminal, and no ``--yes``
+            (so that a script never starts days of computing unawares); the one line says how long.
+    """
+    from quicr_traffic.errors import ConfigError
+    from quicr_traffic.estimate import THRESHOLD, estimate_time
+    from quicr_traffic.executors import default_workers
+    from quicr_traffic.study import check_memory
+
+    count = workers or default_workers()
+    check_memory(s, workers=count, remote=scheduler not in (None, "local"))  # a study too large is refused first
+    estimate = estimate_time(s, workers=count)
+    if estimate is None or estimate.seconds <= THRESHOLD or yes:
+        return True
+    if not sys.stdin.isatty():
+        raise ConfigError(f"this study would take {estimate.text()}; pass --yes to start it anyway, or use fewer "
+                          "--seeds, --drivers or --episodes")
+    print(f"quicr-traffic: this study would take {estimate.text()}", file=sys.stderr)
+    try:
+        answer = input("start it? [y/N] ")
+    except EOFError:
+        answer = ""
+    return answer.strip().lower() in ("y", "yes")
+
+
+def _without_roads(s) -> bool:
+    """Whether a road-model scenario file left out its [roads] section (the default road set is used)."""
+    if s.model == "gridworld" or s.source is None:
+        return False
+    import tomllib
+
+    from quicr_traffic.safe_io import read_regular
+
+    try:
+        return "roads" not in tomllib.loads(read_regular(s.source, follow=True, limit=2**24).decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return False
 
 
 def _runs(count: int) -> str:

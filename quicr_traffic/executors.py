@@ -21,6 +21,7 @@ best effort and can never fail a run.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
@@ -374,6 +375,37 @@ def _drain(queue, on_progress: OnProgress) -> None:
         on_progress(count)
 
 
+#: Dask's loggers that warn while a stopped local cluster shuts down (in this process).
+_SHUTDOWN_LOGGERS = ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
+                     "distributed.core", "distributed.client", "distributed.worker.state_machine")
+
+
+@contextlib.contextmanager
+def _dask_logs_quiet(quiet: bool):
+    """Raise Dask's loggers to ERROR for the block (if ``quiet``), then restore their levels."""
+    if not quiet:
+        yield
+        return
+    import logging
+
+    loggers = [logging.getLogger(name) for name in _SHUTDOWN_LOGGERS]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
+
+
+def _quiet_cancellations() -> None:
+    """In a local Dask worker: no warning for a task cancelled by a stop (the CLI prints one line)."""
+    import logging
+
+    logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+
+
 class DaskCluster:
     """Submit tasks to a Dask distributed scheduler.
 
@@ -412,6 +444,8 @@ class DaskCluster:
                 host="127.0.0.1", dashboard_address=None, resources={"sumo": 1},
             )
             self._client = Client(self._cluster)
+            # A stop cancels the tasks the local workers run; they would each log a warning for it.
+            self._client.run(_quiet_cancellations)
         else:
             try:
                 self._client = Client(self.address, timeout=CONNECT_TIMEOUT)
@@ -421,13 +455,17 @@ class DaskCluster:
                 ) from None
         return self
 
-    def __exit__(self, *exc) -> None:
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+    def __exit__(self, exc_type, *exc) -> None:
+        # On Ctrl-C or SIGTERM the local cluster's nannies kill workers still computing, and say so
+        # in warnings: the tool's own line says what happened. Any other exit keeps Dask's logs.
+        stopped = exc_type is not None and issubclass(exc_type, KeyboardInterrupt)
+        with _dask_logs_quiet(stopped and self._cluster is not None):
+            if self._client is not None:
+                self._client.close()
+                self._client = None
+            if self._cluster is not None:
+                self._cluster.close()
+                self._cluster = None
 
     def sumo_resources(self) -> dict[str, float]:
         """The resources to ask for a SUMO task on this cluster.

@@ -228,7 +228,8 @@ def estimate_memory(s: scenario_io.Scenario, *, workers: int) -> MemoryEstimate:
     s = max(points, key=lambda p: p.episode.horizon)
     m = len(s.roads.capacity)
     columns = len(EPISODE_COLUMNS) + m + (len(SUMO_COLUMNS) if s.model == "sumo" else 0)
-    episodes = s.learning.episodes
+    episodes = rows_per_run(s)
+    evaluations, greedy = _evaluation_size(s)
     per_worker = 0
     for n in s.drivers.count:
         problem = s.problem(n)
@@ -237,17 +238,36 @@ def estimate_memory(s: scenario_io.Scenario, *, workers: int) -> MemoryEstimate:
         optimum = m * (n + 1) * 8 + 6 * _BLOCK_CELLS * 8
         tables = block * episodes * columns * _CELL_BYTES
         sim = SUMO_BYTES + n * 20_000 if s.model == "sumo" else 0  # ~20 kB per simulated vehicle
-        per_worker = max(per_worker, WORKER_BASE_BYTES + q + draws + optimum + tables + sim)
+        # The greedy evaluation: occupancy, optimum and value of every evaluation episode, and
+        # one evaluation point's draws at once.
+        evaluation = block * evaluations * greedy * (m + 2) * 8 + (greedy * n * (problem.horizon + 1) * 8
+                                                                    if evaluations else 0)
+        per_worker = max(per_worker, WORKER_BASE_BYTES + q + draws + optimum + tables + sim + evaluation)
     main = WORKER_BASE_BYTES + runs * 1_000 + runs * episodes * columns * _CELL_BYTES
     tasks = combos * math.ceil(s.learning.seeds / block)
     return MemoryEstimate(per_worker=per_worker, main=main, workers=max(1, min(workers, tasks)))
+
+
+def _evaluation_size(s: scenario_io.Scenario) -> tuple[int, int]:
+    """(evaluation points, greedy episodes per point) of one run; (0, 0) without evaluation."""
+    from quicr_traffic.learners import evaluation_points
+
+    ln = s.learning
+    points = evaluation_points(ln.episodes, ln.eval_every or None).size
+    return (points, ln.eval_episodes) if points else (0, 0)
+
+
+def rows_per_run(s: scenario_io.Scenario) -> int:
+    """Rows of one run's episode table: its training episodes and its greedy evaluation episodes."""
+    points, greedy = _evaluation_size(s)
+    return s.learning.episodes + points * greedy
 
 
 def _estimate_grid_memory(s: scenario_io.Scenario, *, runs: int, combos: int, block: int, workers: int) -> MemoryEstimate:
     """The grid world's share: a task trains its trials one at a time, so one Q-table
     ``(n, T or 1, squares, 4)`` lives at once, beside the episode tables of the block."""
     columns = len(EPISODE_COLUMNS)
-    episodes = s.learning.episodes
+    episodes = rows_per_run(s)
     per_worker = 0
     for n in s.drivers.count:
         grid = s.grid_problem(n)

@@ -48,7 +48,7 @@ import pandas as pd
 from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
-from quicr_traffic.experiment import AXES, AXIS_TAGS, RunId, Task, TaskResult, planned_runs, summarize
+from quicr_traffic.experiment import AXES, AXIS_TAGS, RunId, Task, TaskResult, planned_runs, rows_per_run, summarize
 from quicr_traffic.safe_io import UnsafeFileError, is_link_or_not_folder, is_regular, open_regular, read_regular
 
 MARKER = ".quicr-traffic"
@@ -628,11 +628,7 @@ def run_of(name: re.Match) -> RunId:
 
 def expected_rows(s: scenario_io.Scenario) -> int:
     """Rows of one run's table: its episodes, plus its greedy evaluation episodes if any."""
-    from quicr_traffic.learners import evaluation_points
-
-    ln = s.learning
-    points = evaluation_points(ln.episodes, ln.eval_every or None)
-    return ln.episodes + points.size * ln.eval_episodes
+    return rows_per_run(s)
 
 
 def binding(run: RunId, digest: str, data: bytes) -> str:

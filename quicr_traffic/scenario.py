@@ -393,13 +393,31 @@ def load(path: str | Path, *, calibration: bool = True) -> Scenario:
             of the wrong type or out of range; the message names file and key.
     """
     path = Path(path)
+    return loads(_read_scenario_file(path), source=path, calibration=calibration)
+
+
+#: The most bytes a scenario file may hold (the shipped ones are under 2 kB).
+SCENARIO_BYTES: Final = 16 * 2**20
+
+
+def _read_scenario_file(path: Path) -> str:
+    """The text of a scenario file: a regular file (or a link to one) of at most ``SCENARIO_BYTES``.
+
+    A FIFO would block forever and ``/dev/zero`` would be read until memory runs out.
+    """
+    from quicr_traffic.safe_io import UnsafeFileError, read_regular
+
     try:
-        text = path.read_text(encoding="utf-8")
+        return read_regular(path, follow=True, limit=SCENARIO_BYTES).decode("utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: scenario file not found") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
-    return loads(text, source=path, calibration=calibration)
+    except UnsafeFileError as exc:
+        reason = str(exc).removeprefix(f"{path}: ")
+        raise ScenarioError(f"{path}: cannot read scenario file ({reason}; expected a TOML file of at most "
+                            f"{SCENARIO_BYTES // 2**20} MiB)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise ScenarioError(f"{path}: cannot read scenario file ({reason})") from None
 
 
 def loads(text: str, *, source: Path | None = None, calibration: bool = True) -> Scenario:
@@ -409,6 +427,8 @@ def loads(text: str, *, source: Path | None = None, calibration: bool = True) ->
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{where}: malformed TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ScenarioError(f"{where}: malformed TOML: arrays or tables nested too deeply") from None
     if not calibration and isinstance(data.get("roads"), dict):
         data["roads"] = {k: v for k, v in data["roads"].items() if k not in ("utility", "calibration")}
     try:
@@ -643,6 +663,7 @@ def _validate(s: Scenario) -> None:
     for w in r.weight:
         if not math.isfinite(w) or w < 0:
             fail("[roads].weight", list(r.weight), "every weight >= 0")
+    _check_some_weight(r)
     if r.reference_drivers < 1:
         fail("[roads].reference_drivers", r.reference_drivers, "an integer >= 1")
     if r.utility not in UTILITIES:
@@ -732,14 +753,14 @@ def _validate(s: Scenario) -> None:
                 fail(f"[sumo].{key}", value, "a number > 0")
         if sm.background_vehicles < 0:
             fail("[sumo].background_vehicles", sm.background_vehicles, "an integer >= 0")
+        _check_sumo_step(sm)
         # Check the network(s) and the episodes on them now (sumolib, no simulation), so that
         # what would fail or go wrong in the middle of a run fails here, before any output.
         from quicr_traffic.sumo.checks import check_setup
 
         for n in s.drivers.count:
             network = s.network_path(n)
-            if not network.is_file():
-                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
+            _check_network_file(network)
             try:
                 for horizon in _values(s.episode.horizon):
                     check_setup(s.sumo_config(n), roads=len(r.capacity), drivers=n, horizon=horizon)
@@ -749,6 +770,35 @@ def _validate(s: Scenario) -> None:
                 raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
     if r.utility == "calibrated":
         _check_calibration(s)
+
+
+def _check_some_weight(r: RoadsSection) -> None:
+    """All weights 0 make every utility 0, the optimum G* too, and performance G / G* NaN."""
+    if not any(w > 0 for w in r.weight):
+        raise ScenarioError(f"[roads].weight: expected at least one weight > 0 (with every weight 0 no road is "
+                            f"worth anything and G / G* is undefined), got {list(r.weight)}")
+
+
+def _check_sumo_step(sm: SumoSection) -> None:
+    """SUMO refuses a step under its minimum at run time; refuse it (and an interval under it) here."""
+    from quicr_traffic.sumo.config import MIN_STEP_LENGTH, check_step_length
+
+    try:
+        check_step_length(sm.step_length)
+    except ConfigError as exc:
+        raise ScenarioError(f"[sumo].{exc}") from None
+    if sm.decision_interval < MIN_STEP_LENGTH:
+        raise ScenarioError(f"[sumo].decision_interval: expected at least SUMO's minimum step of "
+                            f"{MIN_STEP_LENGTH:g} s, got {sm.decision_interval!r}")
+
+
+def _check_network_file(network: Path) -> None:
+    """The network must be a regular file: a folder or ``/dev/zero`` is named for what it is."""
+    from quicr_traffic.sumo.config import network_file_problem
+
+    problem = network_file_problem(network)
+    if problem is not None:
+        raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} {problem}")
 
 
 def _values(value: Any) -> tuple:
@@ -777,12 +827,27 @@ def _validate_name(name: str) -> None:
     # results/, and survive a round trip through TOML and the file system.
     if not name.strip() or name in (".", ".."):
         raise ScenarioError(f"name: expected a non-empty folder name, got {name!r}")
+    _check_name_length(name)
     bad = [ch for ch in name if ch in "/\\" or not ch.isprintable()]
     if bad:
         raise ScenarioError(
             f"name: expected one safe folder name (no '/', a backslash, control characters or NUL), "
             f"got {name!r} (it contains {bad[0]!r})"
         )
+
+
+#: The longest scenario name, in characters (and ``NAME_BYTES`` in UTF-8): one folder name on
+#: any file system (most allow 255 bytes), with room to spare, and run records of a few kB.
+NAME_CHARACTERS: Final = 100
+NAME_BYTES: Final = 200
+
+
+def _check_name_length(name: str) -> None:
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if len(name) > NAME_CHARACTERS or size > NAME_BYTES:
+        shown = name[:20] + "..."
+        raise ScenarioError(f"name: expected at most {NAME_CHARACTERS} characters ({NAME_BYTES} bytes in UTF-8), "
+                            f"got {len(name)} characters, {size} bytes ({shown!r})")
 
 
 # --------------------------------------------------------------------------- overrides and writing

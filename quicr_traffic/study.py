@@ -156,9 +156,10 @@ def check_memory(s: scenario_io.Scenario, *, workers: int, remote: bool = False)
     if have is None or need <= MEMORY_SHARE * have:
         return
     where = "" if remote else f" ({estimate.workers} worker(s) x {_gb(estimate.per_worker)} + {_gb(estimate.main)} main)"
+    greedy = ", a smaller [learning].eval_episodes or a larger eval_every" if s.learning.eval_every else ""
     raise ConfigError(
         f"this study needs about {_gb(need)} of memory{where}, more than {MEMORY_SHARE:.0%} of this machine's "
-        f"{_gb(have)}; use fewer --seeds, --drivers or --episodes, or fewer --workers"
+        f"{_gb(have)}; use fewer --seeds, --drivers or --episodes{greedy}, or fewer --workers"
     )
 
 

@@ -231,7 +231,8 @@ def scenarios(draw):
         name=draw(_names),
         roads=sio.RoadsSection(
             capacity=tuple(draw(st.lists(_positive, min_size=m, max_size=m))),
-            weight=tuple(draw(st.lists(_nonneg, min_size=m, max_size=m))),
+            # At least one weight > 0: with every weight 0, G* = 0 and the scenario is refused.
+            weight=tuple(draw(st.lists(_nonneg, min_size=m, max_size=m).filter(lambda ws: any(w > 0 for w in ws)))),
             scale_capacity=draw(st.booleans()),
             reference_drivers=draw(st.integers(1, 10_000)),
         ),

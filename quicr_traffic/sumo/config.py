@@ -7,6 +7,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quicr_traffic.errors import ConfigError
+from quicr_traffic.safe_io import kind
+
+#: SUMO's smallest simulation step, seconds (``sumo --step-length`` refuses less).
+MIN_STEP_LENGTH = 0.001
 
 
 def _positive(name: str, value: float) -> float:
@@ -68,8 +72,9 @@ class SumoConfig:
             object.__setattr__(self, "network", network)
         if not isinstance(network, Path):
             raise ConfigError(f"network: expected a path to a .net.xml file, got {network!r}")
-        if not network.is_file():
-            raise ConfigError(f"network: SUMO network file {str(network)!r} does not exist")
+        problem = network_file_problem(network)
+        if problem is not None:
+            raise ConfigError(f"network: SUMO network file {str(network)!r} {problem}")
         route = self.route
         if isinstance(route, list):
             route = tuple(route)
@@ -78,6 +83,7 @@ class SumoConfig:
             raise ConfigError(f"route: expected a non-empty list of edge ids, got {self.route!r}")
         for name in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        check_step_length(self.step_length)
         ratio = self.decision_interval / self.step_length
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
             raise ConfigError(
@@ -94,3 +100,25 @@ class SumoConfig:
     def steps_per_decision(self) -> int:
         """Simulation steps per decision, ``decision_interval / step_length``, >= 1."""
         return round(self.decision_interval / self.step_length)
+
+
+def network_file_problem(network: Path) -> str | None:
+    """Why ``network`` cannot be read as a SUMO network file ("does not exist", "is a folder, ...", ...), or None.
+
+    Only a regular file (or a link to one) is read: a folder, a FIFO or a device is named as such.
+    """
+    what = kind(network)
+    if what == "is a regular file":
+        return None
+    return what if what == "does not exist" or what.startswith("cannot") else f"{what}, not a .net.xml file"
+
+
+def check_step_length(step_length: float) -> None:
+    """Refuse a step SUMO would refuse at run time (it needs at least ``MIN_STEP_LENGTH`` seconds).
+
+    Raises:
+        ConfigError: ``step_length`` below the minimum.
+    """
+    if step_length < MIN_STEP_LENGTH:
+        raise ConfigError(f"step_length: expected at least SUMO's minimum step of {MIN_STEP_LENGTH:g} s, "
+                          f"got {step_length!r}")

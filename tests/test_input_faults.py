@@ -1,0 +1,288 @@
+"""Input that passed loading and failed later, or never (issue 23, items 7, 8, 10-15, and Dask's lines on SIGTERM).
+
+Each case is refused when the scenario is read, with one line naming the key, before any
+output is written; or, for the run-time estimate, before the study starts.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from quicr_traffic import estimate
+from quicr_traffic import scenario as sio
+from quicr_traffic.errors import ConfigError, ScenarioError
+from quicr_traffic.experiment import estimate_memory
+from quicr_traffic.study import check_memory
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.faults
+HIGHWAY = (REPO / "scenarios" / "sumo_highway.toml").read_text()
+TINY = ["--seeds", "1", "--episodes", "5", "--drivers", "6", "--algorithms", "q", "--workers", "1", "--no-plots"]
+
+
+def cli(*args, cwd: Path, timeout: float = 120, stdin=subprocess.DEVNULL) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    env.pop("PYTHONWARNINGS", None)
+    return subprocess.run([sys.executable, "-m", "quicr_traffic.cli", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout, stdin=stdin)
+
+
+def one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> str:
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr[-3000:])
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("quicr-traffic: error: "), proc.stderr[-3000:]
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    return lines[0]
+
+
+def highway(**sumo) -> str:
+    """sumo_highway.toml with some [sumo] keys replaced."""
+    lines = []
+    for line in HIGHWAY.splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {sio.toml_value(sumo[key])}" if key in sumo and "=" in line else line)
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- 7. deep nesting
+
+
+@pytest.mark.parametrize("text", ["x = " + "[" * 100_000 + "]" * 100_000, "x = " + "{a = " * 5000 + "1" + "}" * 5000])
+def test_a_toml_nested_too_deeply_is_a_scenario_error_not_a_recursion_error(text, tmp_path):
+    with pytest.raises(ScenarioError, match="nested too deeply"):
+        sio.loads(text)
+    (tmp_path / "deep.toml").write_text(text)
+    one_line_error(cli("run", "deep.toml", "--out", "out", cwd=tmp_path), "deep.toml", "nested too deeply")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.toml"]
+
+
+# --------------------------------------------------------------------------- 8, 9. the name's length
+
+
+def test_a_huge_name_is_refused_in_a_short_message():
+    with pytest.raises(ScenarioError, match=r"name: expected at most 100 characters") as info:
+        sio.loads(f'name = "{"x" * 10_000_000}"\n')
+    assert len(str(info.value)) < 300
+    sio.loads(f'name = "{"x" * 100}"\n')  # the longest allowed
+    with pytest.raises(ScenarioError, match="bytes in UTF-8"):
+        sio.loads(f'name = "{"é" * 101}"\n')
+
+
+@pytest.mark.parametrize("size", [300, 10_000_000])
+@pytest.mark.parametrize("with_out", [False, True])
+def test_a_long_name_is_one_line_and_writes_nothing(size, with_out, tmp_path):
+    (tmp_path / "long.toml").write_text(f'name = "{"n" * size}"\n')
+    out = ["--out", "out"] if with_out else []
+    line = one_line_error(cli("run", "long.toml", *out, *TINY, cwd=tmp_path), "name: expected at most 100")
+    assert len(line) < 400
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]  # no results/, no out/
+
+
+# --------------------------------------------------------------------------- 10. SUMO's minimum step
+
+
+@pytest.mark.parametrize(("keys", "key"), [({"decision_interval": 1e-300, "step_length": 1e-300}, "step_length"),
+                                           ({"step_length": 0.0005, "decision_interval": 0.001}, "step_length"),
+                                           ({"step_length": 1e-300, "decision_interval": 10.0}, "step_length")])
+def test_a_step_below_sumos_minimum_is_refused_at_load(keys, key, tmp_path):
+    (tmp_path / "s.toml").write_text(highway(**keys))
+    with pytest.raises(ScenarioError, match=rf"\[sumo\]\.{key}: expected at least SUMO's minimum step of 0.001 s"):
+        sio.load(tmp_path / "s.toml")
+    one_line_error(cli("run", "s.toml", "--out", "out", cwd=tmp_path), f"[sumo].{key}", "0.001")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_smallest_step_sumo_takes_is_accepted(tmp_path):
+    (tmp_path / "s.toml").write_text(highway(step_length=0.001, decision_interval=0.01))
+    assert sio.load(tmp_path / "s.toml").sumo.step_length == 0.001
+
+
+# --------------------------------------------------------------------------- 11. every weight 0
+
+
+def test_all_weights_zero_is_refused_at_load(tmp_path):
+    text = "[roads]\ncapacity = [10, 20]\nweight = [0, 0]\n"
+    with pytest.raises(ScenarioError, match=r"\[roads\]\.weight: expected at least one weight > 0"):
+        sio.loads(text)
+    sio.loads("[roads]\ncapacity = [10, 20]\nweight = [0, 1]\n")  # one road worth something is enough
+    (tmp_path / "z.toml").write_text(text)
+    one_line_error(cli("run", "z.toml", *TINY, "--out", "out", cwd=tmp_path), "[roads].weight", "> 0")
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- 12. evaluation in the memory estimate
+
+
+def test_evaluation_episodes_count_in_the_memory_estimate(tmp_path):
+    base = sio.loads("[learning]\nseeds = 2\nepisodes = 100\n")
+    greedy = sio.loads("[learning]\nseeds = 2\nepisodes = 100\neval_every = 1\neval_episodes = 1000000000\n")
+    assert estimate_memory(greedy, workers=2).per_worker > 1000 * estimate_memory(base, workers=2).per_worker
+    assert estimate_memory(greedy, workers=2).per_worker > 2**40  # the TiB the workers would allocate
+    with pytest.raises(ConfigError, match="eval_episodes"):
+        check_memory(greedy, workers=2)
+    (tmp_path / "g.toml").write_text("[learning]\neval_every = 1\neval_episodes = 1000000000\n")
+    started = time.monotonic()
+    one_line_error(cli("run", "g.toml", "--out", "out", cwd=tmp_path), "memory", "eval_episodes")
+    assert time.monotonic() - started < 60 and not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- 13. the network's kind
+
+
+@pytest.mark.parametrize(("network", "words"), [("DIR", "is a folder"), ("/dev/zero", "is a device"),
+                                                ("FIFO", "is a FIFO"), ("missing.net.xml", "does not exist")])
+def test_a_network_that_is_not_a_file_is_refused_for_what_it_is(network, words, tmp_path):
+    if network == "DIR":
+        (tmp_path / "net.d").mkdir()
+        network = str(tmp_path / "net.d")
+    elif network == "FIFO":
+        os.mkfifo(tmp_path / "net.fifo")
+        network = str(tmp_path / "net.fifo")
+    (tmp_path / "s.toml").write_text(highway(network=network))
+    with pytest.raises(ScenarioError, match=rf"\[sumo\]\.network: SUMO network file .* {words}"):
+        sio.load(tmp_path / "s.toml")
+
+
+@pytest.mark.parametrize("table", ["/dev/zero", "FIFO"])
+def test_a_calibration_table_that_is_not_a_file_is_refused_not_read(table, tmp_path):
+    if table == "FIFO":
+        os.mkfifo(tmp_path / "t.csv")
+        table = str(tmp_path / "t.csv")
+    text = f'[roads]\nutility = "calibrated"\ncalibration = "{table}"\n'
+    with pytest.raises(ScenarioError, match=r"\[roads\]\.calibration: calibration file .* is a (device|FIFO)"):
+        sio.loads(text)
+
+
+@pytest.mark.parametrize("special", ["/dev/zero", "FIFO", "DIR"])
+def test_a_scenario_path_that_is_not_a_file_is_refused_not_read(special, tmp_path):
+    path = {"/dev/zero": Path("/dev/zero"), "FIFO": tmp_path / "s.toml", "DIR": tmp_path / "d.toml"}[special]
+    if special == "FIFO":
+        os.mkfifo(path)
+    if special == "DIR":
+        path.mkdir()
+    with pytest.raises(ScenarioError, match="(is a device|is a FIFO|is a folder)"):
+        sio.load(path)
+
+
+# --------------------------------------------------------------------------- 14. no [roads]: the defaults, said
+
+
+def test_a_scenario_without_roads_runs_on_the_default_road_set_and_says_so(tmp_path):
+    # The choice: a missing [roads] keeps the documented defaults (minimal scenario files stay valid);
+    # the run says so on stderr, and config.toml lists every [roads] value used.
+    (tmp_path / "s.toml").write_text('name = "no-roads"\n')
+    proc = cli("run", "s.toml", *TINY, "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    notes = [line for line in proc.stderr.splitlines() if "[roads]" in line]
+    assert len(notes) == 1 and "default road set" in notes[0] and "config.toml" in notes[0]
+    roads = tomllib.loads((tmp_path / "out" / "config.toml").read_text())["roads"]
+    defaults = sio.RoadsSection()
+    assert roads == {"capacity": list(defaults.capacity), "weight": list(defaults.weight),
+                     "scale_capacity": defaults.scale_capacity, "reference_drivers": defaults.reference_drivers,
+                     "utility": defaults.utility, "calibration": defaults.calibration}
+    (tmp_path / "r.toml").write_text('name = "roads"\n[roads]\ncapacity = [5, 5]\nweight = [1, 2]\nscale_capacity = false\n')
+    proc = cli("run", "r.toml", *TINY, "--out", "out2", cwd=tmp_path)
+    assert proc.returncode == 0 and "[roads]" not in proc.stderr
+
+
+# --------------------------------------------------------------------------- 15. the run-time estimate
+
+
+def test_the_estimate_is_agent_steps_over_the_measured_speed():
+    s = sio.with_overrides(sio.builtin("traffic_50"), drivers=(150_000,))
+    steps = 4 * 30 * 2000 * 150_000 * 8
+    asked = []
+    found = estimate.estimate_time(s, workers=2, measure=lambda s, a: asked.append(a) or 1e7)
+    assert found.steps == steps and asked == ["q", "local", "quicr", "dl"]
+    assert found.seconds == pytest.approx(steps / 2e7) and found.seconds > estimate.THRESHOLD
+    assert "h (" in found.text() and "agent-steps/s per worker on 2 workers" in found.text()
+    # An ordinary study is not timed at all.
+    assert estimate.estimate_time(sio.builtin("traffic_50"), workers=2, measure=lambda s, a: 1 / 0) is None
+
+
+def test_a_sumo_study_is_costed_in_vehicle_steps():
+    s = sio.builtin("sumo_highway")
+    assert estimate.study_steps(s) == 4 * 10 * 1000 * 50 * 8 * 10
+    huge = sio.with_overrides(s, seeds=1000)
+    assert estimate.estimate_time(huge, workers=2).unit == "vehicle-steps"
+
+
+def test_a_study_of_days_needs_yes_when_stdin_is_not_a_terminal(tmp_path):
+    started = time.monotonic()
+    proc = cli("run", "--drivers", "150000", "--out", "out", cwd=tmp_path)
+    line = one_line_error(proc, "would take about", "agent-steps", "--yes")
+    assert time.monotonic() - started < 60
+    assert not (tmp_path / "out").exists(), line
+
+
+def test_a_long_study_typed_no_at_the_prompt_is_not_started(tmp_path):
+    # A terminal on stdin: the estimate is printed and a yes is asked for; "n" starts nothing.
+    import pty
+
+    leader, follower = pty.openpty()
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "quicr_traffic.cli", "run", "--drivers", "150000", "--out", "out"],
+                            cwd=tmp_path, env=env, stdin=follower, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    os.close(follower)
+    try:
+        os.write(leader, b"n\n")
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        os.close(leader)
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, stderr
+    assert "would take about" in stderr and "not started" in stderr
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- Dask's lines on SIGTERM
+
+
+LONG = """\
+name = "stop-me"
+
+[drivers]
+count = [100]
+
+[learning]
+algorithms = ["q", "local", "quicr", "dl"]
+episodes = 300
+seeds = 40
+"""
+
+
+def test_sigterm_on_a_dask_run_prints_only_the_tools_line(tmp_path):
+    pytest.importorskip("dask.distributed")
+    (tmp_path / "long.toml").write_text(LONG)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "quicr_traffic.cli", "run", "long.toml", "--out", "out",
+                             "--workers", "2", "--scheduler", "local", "--no-plots"], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 180
+        while not list((tmp_path / "out" / "runs").glob("*.toml")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no run finished within 180 s"
+            time.sleep(0.1)
+        time.sleep(1.0)  # both workers busy with their next tasks
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, stderr
+    assert stderr.strip().splitlines() == [
+        "quicr-traffic: terminated; finished runs are saved; rerun the same command to resume"]
