@@ -231,12 +231,34 @@ def save(fig, path: Path, *, svg: bool = False) -> list[Path]:
     plt = _pyplot()
     path = Path(path)
     written = [path.with_suffix(".png")]
-    fig.savefig(written[0], dpi=200, bbox_inches="tight")
+    _save_replacing(fig, written[0], dpi=200, bbox_inches="tight")
     if svg:
         written.append(path.with_suffix(".svg"))
-        fig.savefig(written[1], bbox_inches="tight")
+        _save_replacing(fig, written[1], bbox_inches="tight")
     plt.close(fig)
     return written
+
+
+def _save_replacing(fig, path: Path, **options) -> None:
+    """Draw into a temporary file beside ``path``, then rename it over ``path``.
+
+    A figure's name that is a link (to a user's file outside the results folder) is replaced
+    by the new file, never written through; a half-drawn figure is never left under its name.
+    """
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format=path.suffix.lstrip("."), **options)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def standard_figures(
@@ -385,7 +407,11 @@ def snapshot_figure(frame: pd.DataFrame, *, title: str | None = None):
 def snapshot_figures(out: Path, *, svg: bool = False) -> list[Path]:
     """Draw ``snapshots/<run>-e<episode>.png`` for every snapshot table under ``out/runs``."""
     written: list[Path] = []
+    from quicr_traffic.safe_io import is_regular
+
     for path in sorted((Path(out) / "runs").glob("*.snapshots.csv")):
+        if not is_regular(path, follow=False):  # a link, a FIFO or a device: not a table this tool wrote
+            continue
         table = pd.read_csv(path)
         stem = path.name[: -len(".snapshots.csv")]
         for episode, frame in table.groupby("episode"):
