@@ -16,7 +16,6 @@ from pathlib import Path
 
 import pytest
 
-from quicr_traffic import estimate
 from quicr_traffic import scenario as sio
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.experiment import estimate_memory
@@ -43,6 +42,19 @@ def one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> str:
     for needle in needles:
         assert needle in lines[0], (needle, lines[0])
     return lines[0]
+
+
+@pytest.fixture
+def no_hang():
+    """Fail, instead of blocking forever, if the test is still running after 60 s (a FIFO read)."""
+    def fail(signum, frame):
+        raise AssertionError("blocked for 60 s")
+
+    previous = signal.signal(signal.SIGALRM, fail)
+    signal.alarm(60)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
 
 
 def highway(**sumo) -> str:
@@ -141,7 +153,7 @@ def test_evaluation_episodes_count_in_the_memory_estimate(tmp_path):
 
 @pytest.mark.parametrize(("network", "words"), [("DIR", "is a folder"), ("/dev/zero", "is a device"),
                                                 ("FIFO", "is a FIFO"), ("missing.net.xml", "does not exist")])
-def test_a_network_that_is_not_a_file_is_refused_for_what_it_is(network, words, tmp_path):
+def test_a_network_that_is_not_a_file_is_refused_for_what_it_is(network, words, tmp_path, no_hang):
     if network == "DIR":
         (tmp_path / "net.d").mkdir()
         network = str(tmp_path / "net.d")
@@ -154,7 +166,7 @@ def test_a_network_that_is_not_a_file_is_refused_for_what_it_is(network, words, 
 
 
 @pytest.mark.parametrize("table", ["/dev/zero", "FIFO"])
-def test_a_calibration_table_that_is_not_a_file_is_refused_not_read(table, tmp_path):
+def test_a_calibration_table_that_is_not_a_file_is_refused_not_read(table, tmp_path, no_hang):
     if table == "FIFO":
         os.mkfifo(tmp_path / "t.csv")
         table = str(tmp_path / "t.csv")
@@ -164,7 +176,7 @@ def test_a_calibration_table_that_is_not_a_file_is_refused_not_read(table, tmp_p
 
 
 @pytest.mark.parametrize("special", ["/dev/zero", "FIFO", "DIR"])
-def test_a_scenario_path_that_is_not_a_file_is_refused_not_read(special, tmp_path):
+def test_a_scenario_path_that_is_not_a_file_is_refused_not_read(special, tmp_path, no_hang):
     path = {"/dev/zero": Path("/dev/zero"), "FIFO": tmp_path / "s.toml", "DIR": tmp_path / "d.toml"}[special]
     if special == "FIFO":
         os.mkfifo(path)
@@ -199,6 +211,8 @@ def test_a_scenario_without_roads_runs_on_the_default_road_set_and_says_so(tmp_p
 
 
 def test_the_estimate_is_agent_steps_over_the_measured_speed():
+    from quicr_traffic import estimate  # the module this item added
+
     s = sio.with_overrides(sio.builtin("traffic_50"), drivers=(150_000,))
     steps = 4 * 30 * 2000 * 150_000 * 8
     asked = []
@@ -211,6 +225,8 @@ def test_the_estimate_is_agent_steps_over_the_measured_speed():
 
 
 def test_a_sumo_study_is_costed_in_vehicle_steps():
+    from quicr_traffic import estimate  # the module this item added
+
     s = sio.builtin("sumo_highway")
     assert estimate.study_steps(s) == 4 * 10 * 1000 * 50 * 8 * 10
     huge = sio.with_overrides(s, seeds=1000)
