@@ -19,6 +19,7 @@ from typing import Final
 from quicr_traffic import __version__
 from quicr_traffic import models
 from quicr_traffic import scenario as scenario_io
+from quicr_traffic.learners.trials import evaluation_size
 from quicr_traffic.tables import EPISODE_COLUMNS, with_point
 from quicr_traffic.tasks import RunId, Task, TaskResult
 
@@ -118,17 +119,24 @@ def estimate_memory(s: scenario_io.Scenario, *, workers: int) -> MemoryEstimate:
     combos = len(s.learning.algorithms) * len(s.drivers.count) * len(points)
     runs = combos * s.learning.seeds
     block = _seed_block(s, s.learning.seeds, combos, workers)
-    episodes = s.learning.episodes
+    rows = rows_per_run(s)
     per_worker = columns = 0
     for point in points:
         for n in s.drivers.count:
             width = len(EPISODE_COLUMNS) + len(model.extra_columns(point, n))
-            tables = block * episodes * width * _CELL_BYTES
+            tables = block * rows * width * _CELL_BYTES
             per_worker = max(per_worker, WORKER_BASE_BYTES + model.task_bytes(point, n, block) + tables)
             columns = max(columns, width)
-    main = WORKER_BASE_BYTES + runs * 1_000 + runs * episodes * columns * _CELL_BYTES
+    main = WORKER_BASE_BYTES + runs * 1_000 + runs * rows * columns * _CELL_BYTES
     tasks = combos * math.ceil(s.learning.seeds / block)
     return MemoryEstimate(per_worker=per_worker, main=main, workers=max(1, min(workers, tasks)))
+
+
+def rows_per_run(s: scenario_io.Scenario) -> int:
+    """Rows of one run's episode table: its training episodes and its greedy evaluation episodes."""
+    ln = s.learning
+    points, greedy = evaluation_size(ln.episodes, ln.eval_every, ln.eval_episodes)
+    return ln.episodes + points * greedy
 
 
 def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> TaskResult:

@@ -82,6 +82,9 @@ class TinyModel:
     def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         raise ConfigError("the tiny model has no dynamics")
 
+    def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
+        return agents, None
+
     def notices(self, s: Any) -> tuple[str, ...]:
         return ()
 

@@ -55,6 +55,12 @@ def evaluation_points(episodes: int, eval_every: int | None) -> NDArray[np.int64
     return np.arange(0, episodes + 1, eval_every, dtype=np.int64)
 
 
+def evaluation_size(episodes: int, eval_every: int, eval_episodes: int) -> tuple[int, int]:
+    """``(evaluation points, greedy episodes per point)`` of one run (``eval_every = 0``: ``(0, 0)``)."""
+    points = evaluation_points(episodes, eval_every or None).size
+    return (points, eval_episodes) if points else (0, 0)
+
+
 def evaluation_generators(seed: int, trial_indices: Sequence[int]) -> list[np.random.Generator]:
     """One generator per trial for the greedy evaluation episodes, apart from the training draws."""
     return [

@@ -105,6 +105,11 @@ class Model(Protocol):
         ``backend`` is a simulator's (:data:`quicr_traffic.envs.BACKENDS`). Raise ConfigError for a
         model that has none."""
 
+    def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
+        """``(steps of one episode, steps per second of one worker)`` for the run-time estimate:
+        agent-steps and None (the CLI times a short run), or a simulator's vehicle-steps and its
+        measured speed."""
+
     def notices(self, s: Any) -> tuple[str, ...]:
         """Lines a user should read before a run of ``s`` starts (a setting that runs but
         probably misleads); the CLI prints them."""

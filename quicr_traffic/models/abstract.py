@@ -14,6 +14,7 @@ from typing import Any, Final
 
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.learners.config import ALGORITHMS, DRAW_CHUNK
+from quicr_traffic.learners.trials import evaluation_size
 from quicr_traffic.models import Trained
 from quicr_traffic.road import RoadProblem
 
@@ -50,15 +51,19 @@ class RoadModel:
         return tuple(f"k_{j}" for j in range(len(s.roads.capacity)))
 
     def task_bytes(self, s: Any, agents: int, seeds: int) -> int:
-        """Q-tables ``(seeds, n, T, S, A)``, a chunk of draws, and the optimum's DP."""
+        """Q-tables ``(seeds, n, T, S, A)``, a chunk of draws, the optimum's DP, and the greedy
+        evaluation's occupancy, optimum and value per episode with one point's draws at once."""
         from quicr_traffic.optimum import _BLOCK_CELLS
 
         problem = self.problem(s, agents)
-        m = problem.m
+        m, steps = problem.m, problem.horizon + 1
         q = seeds * agents * problem.horizon * problem.states * problem.actions * 8
-        draws = DRAW_CHUNK * agents * (problem.horizon + 1) * 8
+        draws = DRAW_CHUNK * agents * steps * 8
         optimum = m * (agents + 1) * 8 + _OPTIMUM_BLOCKS * _BLOCK_CELLS * 8
-        return q + draws + optimum
+        ln = s.learning
+        points, greedy = evaluation_size(ln.episodes, ln.eval_every, ln.eval_episodes)
+        evaluation = seeds * points * greedy * (m + 2) * 8 + (greedy * agents * steps * 8 if points else 0)
+        return q + draws + optimum + evaluation
 
     def train(self, s: Any, task: Any, progress: Callable[[int], None] | None) -> Trained:
         from quicr_traffic.learners import train
@@ -92,16 +97,38 @@ class RoadModel:
             raise ConfigError(f"backend: the abstract model runs no simulator; got {backend!r}")
         return RoadDynamics()
 
+    def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
+        return agents * self.problem(s, agents).horizon, None
+
     def notices(self, s: Any) -> tuple[str, ...]:
         """The default road set's scaling is documented; a user's own capacities being rescaled can surprise."""
         from quicr_traffic.road import DEFAULT_CAPACITY
 
         r = s.roads
+        notes = []
         if r.scale_capacity and r.capacity != DEFAULT_CAPACITY and any(n != r.reference_drivers
                                                                        for n in s.drivers.count):
-            return (f"[roads] scale_capacity = true: capacities are multiplied by drivers / {r.reference_drivers} "
-                    "(the seed's scaling); set it to false to use them as given",)
-        return ()
+            notes.append(f"[roads] scale_capacity = true: capacities are multiplied by drivers / "
+                         f"{r.reference_drivers} (the seed's scaling); set it to false to use them as given")
+        if _without_roads(s):
+            notes.append(f"{s.source} has no [roads] section: the default road set was used (capacity "
+                         f"{list(r.capacity)}, weight {list(r.weight)}); the results folder's config.toml lists "
+                         "every value used")
+        return tuple(notes)
+
+
+def _without_roads(s: Any) -> bool:
+    """Whether the scenario's file left out its [roads] section (the default road set is used)."""
+    if s.source is None:
+        return False
+    import tomllib
+
+    from quicr_traffic.safe_io import read_regular
+
+    try:
+        return "roads" not in tomllib.loads(read_regular(s.source, follow=True, limit=2**24).decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return False
 
 
 def check_calibration(s: Any, digests: dict[int, str] | None = None, timing: tuple | None = None) -> None:

@@ -121,6 +121,9 @@ class GridModel:
     def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         raise ConfigError("the grid world has no road dynamics (its environments and policies are the road models')")
 
+    def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
+        return agents * self.problem(s, agents).horizon, None
+
     def notices(self, s: Any) -> tuple[str, ...]:
         return ()
 

@@ -24,6 +24,9 @@ from quicr_traffic.tables import RING_COLUMNS, SUMO_COLUMNS
 SUMO_BYTES: Final = 300 * 2**20
 #: What one simulated vehicle adds, bytes.
 VEHICLE_BYTES: Final = 20_000
+#: Simulated vehicle-steps per second per worker (the 500-driver ring: 8 decisions of 10
+#: one-second steps in about 0.5 s, benchmarks/bench_ring_study.py).
+SUMO_VEHICLE_STEPS_PER_SECOND: Final = 8e4
 
 
 class SumoModel(RoadModel):
@@ -41,10 +44,13 @@ class SumoModel(RoadModel):
         from quicr_traffic.sumo.checks import check_setup
         from quicr_traffic.sumo.network import is_ring
 
+        from quicr_traffic.sumo.config import network_file_problem
+
         for n in s.drivers.count:
             network = s.options.network_path(n)
-            if not network.is_file():
-                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} does not exist")
+            problem = network_file_problem(network)  # a folder or /dev/zero is named for what it is
+            if problem is not None:
+                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} {problem}")
             horizons = s.episode.horizon if isinstance(s.episode.horizon, tuple) else (s.episode.horizon,)
             try:
                 for horizon in horizons:
@@ -105,6 +111,14 @@ class SumoModel(RoadModel):
             return f"libsumo {metadata.version('libsumo')}"
         except metadata.PackageNotFoundError:
             return "libsumo not installed"
+
+    def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
+        """Simulated vehicle-steps: every vehicle, every simulation step of the episode's decision
+        intervals (and of the settled one), at the speed the ring study measured."""
+        o = s.options
+        intervals = s.episode.horizon + (1 if o.settle else 0)
+        steps = (agents + o.background_vehicles) * intervals * o.config(agents).steps_per_decision
+        return steps, SUMO_VEHICLE_STEPS_PER_SECOND
 
     def notices(self, s: Any) -> tuple[str, ...]:
         """A ring judged on the exponential formula: its capacities mean nothing in SUMO, so the

@@ -9,6 +9,7 @@ from typing import Final
 
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.paths import resolve
+from quicr_traffic.safe_io import kind
 
 #: Placeholder in ``[sumo].network`` for the driver count.
 DRIVERS_PLACEHOLDER: Final = "{drivers}"
@@ -23,6 +24,8 @@ DEFAULT_IMPERFECTION: Final = 0.5
 #: Optional keys written to a resolved scenario only when set, so that the digests of
 #: scenarios without them stay as they were.
 _SET_ONLY: Final = {"set_only": True}
+#: SUMO's smallest simulation step, seconds (``sumo --step-length`` refuses less).
+MIN_STEP_LENGTH: Final = 0.001
 
 
 def _positive(name: str, value: float) -> float:
@@ -92,8 +95,9 @@ class SumoConfig:
             object.__setattr__(self, "network", network)
         if not isinstance(network, Path):
             raise ConfigError(f"network: expected a path to a .net.xml file, got {network!r}")
-        if not network.is_file():
-            raise ConfigError(f"network: SUMO network file {str(network)!r} does not exist")
+        problem = network_file_problem(network)
+        if problem is not None:
+            raise ConfigError(f"network: SUMO network file {str(network)!r} {problem}")
         route = self.route
         if isinstance(route, list):
             route = tuple(route)
@@ -102,6 +106,7 @@ class SumoConfig:
             raise ConfigError(f"route: expected a non-empty list of edge ids, got {self.route!r}")
         for name in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        check_step_length(self.step_length)
         ratio = self.decision_interval / self.step_length
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
             raise ConfigError(
@@ -124,6 +129,28 @@ class SumoConfig:
     def steps_per_decision(self) -> int:
         """Simulation steps per decision, ``decision_interval / step_length``, >= 1."""
         return round(self.decision_interval / self.step_length)
+
+
+def network_file_problem(network: Path) -> str | None:
+    """Why ``network`` cannot be read as a SUMO network file ("does not exist", "is a folder, ...", ...), or None.
+
+    Only a regular file (or a link to one) is read: a folder, a FIFO or a device is named as such.
+    """
+    what = kind(network)
+    if what == "is a regular file":
+        return None
+    return what if what == "does not exist" or what.startswith("cannot") else f"{what}, not a .net.xml file"
+
+
+def check_step_length(step_length: float) -> None:
+    """Refuse a step SUMO would refuse at run time (it needs at least ``MIN_STEP_LENGTH`` seconds).
+
+    Raises:
+        ConfigError: ``step_length`` below the minimum.
+    """
+    if step_length < MIN_STEP_LENGTH:
+        raise ConfigError(f"step_length: expected at least SUMO's minimum step of {MIN_STEP_LENGTH:g} s, "
+                          f"got {step_length!r}")
 
 
 @dataclass(frozen=True)
@@ -186,6 +213,14 @@ class SumoSection:
                 raise ScenarioError(f"[sumo].{key}: expected a number > 0, got {value!r}")
         if self.background_vehicles < 0:
             raise ScenarioError(f"[sumo].background_vehicles: expected an integer >= 0, got {self.background_vehicles!r}")
+        # SUMO refuses a step under its minimum at run time: refuse it (and an interval under it) here.
+        try:
+            check_step_length(self.step_length)
+        except ConfigError as exc:
+            raise ScenarioError(f"[sumo].{exc}") from None
+        if self.decision_interval < MIN_STEP_LENGTH:
+            raise ScenarioError(f"[sumo].decision_interval: expected at least SUMO's minimum step of "
+                                f"{MIN_STEP_LENGTH:g} s, got {self.decision_interval!r}")
         if not 0.0 <= self.imperfection <= 1.0:
             raise ScenarioError(f"[sumo].imperfection: expected a number in [0, 1], got {self.imperfection!r}")
         if self.objective not in OBJECTIVES:
