@@ -255,6 +255,7 @@ class ResultStore:
             (self.out / RUNS).mkdir(exist_ok=True)
             self._scan()
             self._check_fingerprints()
+            self._check_shorter()
             atomic_write_text(self.out / MARKER, f"quicr-traffic {__version__} results folder\n")
             header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
                       f"# Rerun: quicr-traffic run {(self.out / CONFIG).resolve()}\n")
@@ -374,6 +375,16 @@ class ResultStore:
                 )
             self._clear()
 
+    def _check_shorter(self) -> None:
+        # Fewer episodes than the finished runs hold would recompute them shorter and drop the
+        # folder's longer study from its tables: a new study, not an extension.
+        if self._shorter and not self.force:
+            raise ScenarioError(
+                f"{self.out}: holds {len(self._shorter)} finished runs of up to {max(self._shorter)} rows; this study "
+                f"makes {expected_rows(self.scenario)} per run and would replace them; use another --out (or "
+                "another name), or --force to replace them"
+            )
+
     def _check_fingerprints(self) -> None:
         others = {info["fingerprint_detail"] for info in self._records.values()
                   if not self.fingerprint.same_inputs(*info["fingerprint_detail"])}
@@ -418,6 +429,8 @@ class ResultStore:
     def _scan(self) -> None:
         """Read every run record, verify its CSV, and sort runs into done and damaged."""
         self._done, self.damaged, self._records, self._sizes = {}, {}, {}, {}
+        self._shorter: list[int] = []  # rows of finished runs that this study would cut short
+        planned = self.planned()
         episodes = expected_rows(self.scenario)
         for meta in sorted((self.out / RUNS).glob("*.toml")):
             name = _RUN_FILE.match(meta.name)
@@ -433,9 +446,12 @@ class ResultStore:
                 self.damaged[run] = f"{meta.name} cannot be read ({type(exc).__name__})"
                 continue
             if info.get("scenario_digest") != self.digest:
-                if info.get("study_digest") == self.study_digest:  # the same study, extended
-                    self.damaged[run] = (f"computed with {info.get('rows')} rows, the study now makes "
-                                         f"{episodes} per run")
+                if info.get("study_digest") == self.study_digest:  # the same study, with other episodes
+                    rows = info.get("rows")
+                    if isinstance(rows, int) and rows > episodes:
+                        self._shorter.append(rows)
+                    if run in planned:
+                        self.damaged[run] = f"computed with {rows} rows, the study now makes {episodes} per run"
                 continue  # another scenario's run (kept only until --force clears it)
             problem = _check_record(info, run, episodes)
             if problem is None:

@@ -329,3 +329,21 @@ def test_no_plots_removes_figures_the_new_runs_made_stale(tmp_path) -> None:
     standard_figures(first.episodes, first.summary, out, svg=True)
     run_study(sio.with_overrides(s, drivers=(7,)), out, workers=1, progress=False, plots=False, force=True)
     assert not list(out.glob("*.svg")) and not list(out.glob("*.png"))
+
+
+def test_fewer_episodes_than_the_finished_runs_is_refused_without_force(tmp_path) -> None:
+    # More episodes extend a folder (the first ones are the old ones bit for bit); fewer would
+    # recompute its runs shorter and drop the longer study from its tables, so it is a new study.
+    from quicr_traffic.errors import ScenarioError
+    from quicr_traffic.study import run_study
+
+    out = tmp_path / "out"
+    long = sio.with_overrides(sio.builtin("traffic_50"), seeds=2, episodes=60, drivers=(8,), algorithms=("quicr",))
+    run_study(long, out, workers=1, progress=False, plots=False)
+    before = sorted((out / "runs").glob("*.csv"))
+    shorter = sio.with_overrides(long, episodes=20)
+    with pytest.raises(ScenarioError, match=r"holds 2 finished runs of up to 60 rows; this study makes 20 .*--force"):
+        run_study(shorter, out, workers=1, progress=False, plots=False)
+    assert sorted((out / "runs").glob("*.csv")) == before
+    forced = run_study(shorter, out, workers=1, progress=False, plots=False, force=True)
+    assert forced.computed == 2 and int(forced.episodes["episode"].max()) == 19
