@@ -33,7 +33,7 @@ from quicr_traffic.errors import ScenarioError
 from quicr_traffic.tables import AXIS_TAGS, axis_columns, point_label
 from quicr_traffic.learners import ALGORITHM_SCHEMES
 from quicr_traffic.optimum import optimal_allocation
-from quicr_traffic.results import atomic_write_frame, read_results
+from quicr_traffic.results import CONFIG_HEADER, MARKER, atomic_write_frame, read_results
 from quicr_traffic.rewards import SCHEMES
 
 #: The learner that is paid by each reward scheme.
@@ -89,6 +89,13 @@ def analyze(
     config = directory / "config.toml"
     if not config.is_file():
         raise ScenarioError(f"{directory}: no config.toml here; is it a quicr-traffic results directory?")
+    if not (directory / MARKER).is_file() and not _written_by_this_tool(config):
+        raise ScenarioError(f"{directory}: not a quicr-traffic results directory (no {MARKER} marker, and its "
+                            "config.toml was not written by quicr-traffic)")
+    analysis_dir = directory / "analysis"
+    if analysis_dir.is_symlink() or (analysis_dir.exists() and not analysis_dir.is_dir()):
+        raise ScenarioError(f"{analysis_dir}: is {'a symbolic link' if analysis_dir.is_symlink() else 'not a folder'}; "
+                            "analyze writes its tables into a plain folder analysis/ inside the results folder")
     s = scenario_io.load(config)
     if "roads" not in s.plugin.reads:
         raise ScenarioError(f"{directory}: analyze studies the road models' reward games (occupancy, equilibria, "
@@ -96,6 +103,11 @@ def analyze(
     episodes, summary = read_results(directory)
     if episodes.empty:
         raise ScenarioError(f"{directory}: episodes.csv holds no runs")
+    strangers = sorted(set(pd.to_numeric(episodes["drivers"], errors="coerce").dropna().astype(int))
+                       - set(s.drivers.count))
+    if strangers or episodes["drivers"].isna().any():
+        raise ScenarioError(f"{directory}: episodes.csv holds driver counts its config.toml does not run "
+                            f"({strangers[:3] or 'not numbers'}); the tables were edited")
     rng = np.random.default_rng(seed)
     occupancy_rows, equilibrium_rows, alignment_tables = [], [], []
     spreads: dict[tuple[int, str], equilibrium.EquilibriumSpread] = {}  # they depend on the road set alone
@@ -147,7 +159,7 @@ def analyze(
                     alignment_tables.append(alignment.measure(problem, played, rng).assign(
                         drivers=drivers, **columns, policy=algorithm))
     result_dir = directory / "analysis"
-    result_dir.mkdir(exist_ok=True)
+    result_dir.mkdir(exist_ok=True)  # checked to be a plain folder (or absent) before anything ran
     occupancy = pd.DataFrame(occupancy_rows)
     equilibria = pd.DataFrame(equilibrium_rows)
     aligned = pd.concat(alignment_tables, ignore_index=True)
@@ -165,6 +177,13 @@ def analyze(
             figure = occupancy_against_capacity(rows, title=f"{s.name}, {drivers} drivers{label}")
             files += save(figure, result_dir / f"occupancy-n{drivers}{tags}.png")
     return Analysis(occupancy=occupancy, equilibria=equilibria, alignment=aligned, files=tuple(files))
+
+
+def _written_by_this_tool(config: Path) -> bool:
+    try:
+        return config.read_text(encoding="utf-8", errors="replace").startswith(CONFIG_HEADER)
+    except OSError:
+        return False
 
 
 def _rows_at(frame: pd.DataFrame, keys: list[str], values: tuple) -> pd.DataFrame:

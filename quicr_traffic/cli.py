@@ -19,21 +19,27 @@ from quicr_traffic import __version__
 from quicr_traffic.errors import QuicrError, ScenarioError
 
 
-def _int_at_least(low: int):
-    """An argparse type: an integer >= ``low``."""
+def _int_at_least(low: int, high: int | None = None):
+    """An argparse type: an integer >= ``low`` (and <= ``high``), written in ASCII digits (Python's
+    ``int`` would also take ``1_0`` and full-width digits)."""
+    expected = f"an integer >= {low}" + (f" and <= {high:,}" if high is not None else "")
+
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
+        digits = text.strip()
+        if not (digits.isascii() and digits.lstrip("+-").isdigit()):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        value = int(digits)
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
         return value
 
     return parse
 
 
 _positive_int = _int_at_least(1)
+#: ``analyze --starts`` and ``--alignment-episodes``: each is a loop over games or episodes, and a
+#: million of either is already hours; beyond it a typo would just compute for ever.
+MAX_ANALYZE_SAMPLES = 1_000_000
 _non_negative_int = _int_at_least(0)
 
 
@@ -71,10 +77,12 @@ def _episode_list(text: str) -> tuple[int, ...]:
     episodes = []
     for part in text.split(","):
         if part.strip():
-            if not part.strip().isdigit():
+            if not (part.strip().isascii() and part.strip().isdigit()):
                 raise argparse.ArgumentTypeError(f"expected episode numbers >= 0 such as 0,99, got {text!r}")
             episodes.append(int(part))
-    return tuple(sorted(set(episodes)))
+    if len(set(episodes)) != len(episodes):
+        raise argparse.ArgumentTypeError(f"expected distinct episode numbers, got {text!r}")
+    return tuple(sorted(episodes))
 
 
 def _name_list(text: str) -> tuple[str, ...]:
@@ -160,9 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     analyze = sub.add_parser(
         "analyze", help="Tragedy-of-the-Commons analysis of a results directory (occupancy, equilibria, alignment)")
     analyze.add_argument("directory", type=Path, help="a results directory written by quicr-traffic run")
-    analyze.add_argument("--starts", type=_positive_int, default=100,
+    analyze.add_argument("--starts", type=_int_at_least(1, MAX_ANALYZE_SAMPLES), default=100,
                          help="random starts of best-response dynamics per reward game (default 100)")
-    analyze.add_argument("--alignment-episodes", type=_positive_int, default=200,
+    analyze.add_argument("--alignment-episodes", type=_int_at_least(1, MAX_ANALYZE_SAMPLES), default=200,
                          help="episodes sampled per policy for alignment and sensitivity (default 200)")
     analyze.add_argument("--learned", action="store_true",
                          help="also measure alignment on each learner's own (retrained) policy")
@@ -252,6 +260,8 @@ def _import_plugins(modules: list[str]) -> None:
     import importlib
 
     for module in modules:
+        if not module.strip() or not all(part.isidentifier() for part in module.split(".")):
+            raise ScenarioError(f"--plugin: expected an importable module name such as my_models.tiny, got {module!r}")
         try:
             importlib.import_module(module)
         except ImportError as exc:

@@ -50,7 +50,7 @@ from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
 from quicr_traffic.experiment import planned_runs, rows_per_run
 from quicr_traffic.safe_io import UnsafeFileError, is_link_or_not_folder, is_regular, open_regular, read_regular
-from quicr_traffic.tables import AXES, AXIS_TAGS, summarize
+from quicr_traffic.tables import AXES, AXIS_TAGS, EPISODE_COLUMNS, summarize
 from quicr_traffic.tasks import RunId, Task, TaskResult
 
 MARKER = ".quicr-traffic"
@@ -711,6 +711,9 @@ def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     episodes = _read_table(episodes_path, out)
     if episodes is None:
         raise ScenarioError(f"{out}: {EPISODES} holds no runs: none finished (see {FAILURES} if it exists)")
+    missing = [column for column in EPISODE_COLUMNS if column not in episodes.columns]
+    if missing:
+        raise ScenarioError(f"{out}: {EPISODES} lacks the columns {', '.join(missing)}; it is not this tool's table")
     summary_path = out / SUMMARY
     summary = None
     if summary_path.exists() or summary_path.is_symlink():

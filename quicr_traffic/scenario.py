@@ -608,11 +608,21 @@ def _validate(s: Scenario) -> None:
     model.check(s)
 
 
+#: The largest weight or capacity: far beyond any road, and small enough that G over half a
+#: million drivers cannot overflow a float.
+MAX_ROAD_VALUE: Final = 1e12
+
+
 def _check_some_weight(r: RoadsSection) -> None:
     """All weights 0 make every utility 0, the optimum G* too, and performance G / G* NaN."""
     if not any(w > 0 for w in r.weight):
         raise ScenarioError(f"[roads].weight: expected at least one weight > 0 (with every weight 0 no road is "
                             f"worth anything and G / G* is undefined), got {list(r.weight)}")
+    # G sums w_j k_j v_j over drivers and roads: keep it, and every difference of it, a finite float.
+    for key, values in (("weight", r.weight), ("capacity", r.capacity)):
+        if max(values) > MAX_ROAD_VALUE:
+            raise ScenarioError(f"[roads].{key}: expected values <= {MAX_ROAD_VALUE:g} (G and its differences must "
+                                f"stay finite floats), got {max(values)!r}")
 
 
 def _values(value: Any) -> tuple:

@@ -302,3 +302,100 @@ def test_sigterm_on_a_dask_run_prints_only_the_tools_line(tmp_path):
     assert proc.returncode == 143, stderr
     assert stderr.strip().splitlines() == [
         "quicr-traffic: terminated; finished runs are saved; rerun the same command to resume"]
+
+
+# --------------------------------------------------------------------------- the black-box campaign's finds
+
+
+def _small_study(tmp_path):
+    from tests.test_cli import assert_ok, cli
+
+    (tmp_path / "s.toml").write_text('name = "s"\n[roads]\ncapacity = [2, 2, 2]\nweight = [1, 5, 10]\n'
+                                     '[drivers]\ncount = 10\n[learning]\nalgorithms = ["quicr"]\nepisodes = 5\n'
+                                     'seeds = 1\nengine = "numpy"\n')
+    assert_ok(cli("run", "s.toml", "--out", "res", "--no-plots", "--workers", "1", cwd=tmp_path))
+    return tmp_path / "res"
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize("kind", ["link", "fifo", "file"])
+def test_analyze_writes_only_into_a_plain_analysis_folder(tmp_path, kind):
+    from tests.test_cli import assert_user_error, cli
+
+    res = _small_study(tmp_path)
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "occupancy.csv").write_text("mine\n")
+    if kind == "link":
+        (res / "analysis").symlink_to(outside)
+    elif kind == "fifo":
+        os.mkfifo(res / "analysis")
+    else:
+        (res / "analysis").write_text("x")
+    proc = cli("analyze", "res", "--starts", "2", "--alignment-episodes", "2", cwd=tmp_path)
+    assert_user_error(proc, "analysis")
+    assert sorted(p.name for p in outside.iterdir()) == ["occupancy.csv"]
+    assert (outside / "occupancy.csv").read_text() == "mine\n"
+
+
+@pytest.mark.faults
+def test_analyze_and_plot_refuse_tables_that_are_not_this_tools(tmp_path):
+    from tests.test_cli import assert_user_error, cli
+
+    res = _small_study(tmp_path)
+    episodes = (res / "episodes.csv").read_text()
+    (res / "episodes.csv").write_text("a,b\n1,2\n")
+    assert_user_error(cli("plot", "res", cwd=tmp_path), "lacks the columns")
+    assert_user_error(cli("analyze", "res", "--starts", "2", cwd=tmp_path), "lacks the columns")
+    (res / "episodes.csv").write_text(episodes.replace(",10,", ",1000000000,"))
+    assert_user_error(cli("analyze", "res", "--starts", "2", "--alignment-episodes", "2", cwd=tmp_path),
+                      "driver counts its config.toml does not run")
+    (res / "episodes.csv").write_text(episodes)
+    (res / ".quicr-traffic").unlink()
+    (res / "config.toml").write_text('name = "x"\n')
+    assert_user_error(cli("analyze", "res", cwd=tmp_path), "not a quicr-traffic results directory")
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("args", "needle"), [
+    (["analyze", "res", "--starts", "99999999999999"], "--starts"),
+    (["run", "s.toml", "--drivers", "１０"], "--drivers"),
+    (["run", "s.toml", "--drivers", "1_0"], "--drivers"),
+    (["run", "sumo_freeway", "--snapshots", "0,0"], "distinct episode numbers"),
+    (["run", "s.toml", "--plugin", ""], "--plugin: expected an importable module name"),
+    (["run", "s.toml", "--plugin", "..foo"], "--plugin: expected an importable module name"),
+    (["run", "s.toml", "--plugin", "./evil.py"], "--plugin: expected an importable module name"),
+])
+def test_flags_a_typo_could_turn_into_a_traceback_or_a_run_for_ever(tmp_path, args, needle):
+    from tests.test_cli import assert_user_error, cli
+
+    (tmp_path / "s.toml").write_text('name = "s"\n[drivers]\ncount = 10\n[learning]\nepisodes = 5\nseeds = 1\n')
+    (tmp_path / "res").mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert_user_error(cli(*args, "--out", "out", cwd=tmp_path) if args[0] == "run" else cli(*args, cwd=tmp_path),
+                      needle)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("text", "needle"), [
+    ('[roads]\ncapacity = [2, 2]\nweight = [1e308, 1]\n', r"\[roads\]\.weight: expected values <= 1e\+12"),
+    ('model = "gridworld"\n[grid]\nside = 10000000\n', r"\[grid\]\.side: expected an integer in \[2, 1024\]"),
+    ('model = "gridworld"\n[drivers]\ncount = 10000000\n', r"\[drivers\]\.count: 10000000 agents scale the grid"),
+])
+def test_values_that_would_overflow_or_outgrow_memory_are_refused_at_load(text, needle):
+    from quicr_traffic import scenario as sio
+    from quicr_traffic.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=needle):
+        sio.loads('name = "big"\n' + text)
+
+
+@pytest.mark.faults
+def test_background_vehicles_on_a_ring_are_refused_at_load():
+    from quicr_traffic import scenario as sio
+    from quicr_traffic.errors import ScenarioError
+
+    text = sio.to_toml(sio.builtin("sumo_freeway")).replace("background_vehicles = 0", "background_vehicles = 5")
+    with pytest.raises(ScenarioError, match=r"\[sumo\]\.background_vehicles: a ring has no background traffic"):
+        sio.loads(text)

@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 #: The layers, bottom first. A module may import modules of its own layer or below.
 LAYERS: list[tuple[str, set[str]]] = [
     ("foundations", {
-        "errors", "streams", "traces", "progress", "paths", "tables", "tasks", "models",
+        "errors", "streams", "traces", "progress", "paths", "safe_io", "tables", "tasks", "models",
         "sumo.layout", "sumo.snapshots", "sumo._deps",
     }),
     ("math and data", {
@@ -34,7 +34,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("scenario (only data)", {"scenario"}),
     ("trainers", {"learners", "learners.traffic", "learners.grid", "sumo.training", "dynamics", "alignment"}),
     ("models", {"models.abstract", "models.grid", "models.sumo", "policy"}),
-    ("runner", {"experiment", "executors", "results", "study"}),
+    ("runner", {"experiment", "executors", "results", "study", "estimate"}),
     ("surfaces", {"", "envs", "analyze", "cli"}),
 ]
 

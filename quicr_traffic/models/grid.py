@@ -18,6 +18,11 @@ from quicr_traffic.learners.config import GRID_ALGORITHMS
 from quicr_traffic.models import Trained
 
 
+#: The largest grid side: 1,024 x 1,024 squares, 16 times the seed's largest; beyond it a grid's
+#: token table alone outgrows a machine's memory before any estimate can refuse it.
+MAX_SIDE = 1024
+
+
 @dataclass(frozen=True)
 class GridSection:
     """``[grid]``: only for ``model = "gridworld"`` (seed Sec. 4); ``[drivers].count`` is the agent count."""
@@ -45,11 +50,11 @@ class GridSection:
 
         if self.distribution not in DISTRIBUTIONS:
             fail("distribution", f"one of {', '.join(DISTRIBUTIONS)}")
-        if self.side < 2:
-            fail("side", "an integer >= 2")
+        if not 2 <= self.side <= MAX_SIDE:
+            fail("side", f"an integer in [2, {MAX_SIDE}] (the seed's largest grid is 63 x 63)")
         for key in ("horizon", "reference_agents"):
-            if getattr(self, key) < 1:
-                fail(key, "an integer >= 1")
+            if not 1 <= getattr(self, key) <= MAX_SIDE * MAX_SIDE:
+                fail(key, f"an integer in [1, {MAX_SIDE * MAX_SIDE}]")
         if not math.isfinite(self.attractor_sigma) or self.attractor_sigma <= 0:
             fail("attractor_sigma", "a number > 0")
         if self.token_seed < 0:
@@ -69,7 +74,13 @@ class GridModel:
     saves_q = False
 
     def check(self, s: Any) -> None:
-        """Nothing beyond the table's own checks: the grid world reads no file."""
+        """The grid of every agent count, scaled, stays within ``MAX_SIDE`` (it reads no file)."""
+        g = s.options
+        for n in s.drivers.count:
+            side = scaled_size(n, g.reference_agents, g.side, g.horizon)[0] if g.scale else g.side
+            if side > MAX_SIDE:
+                raise ScenarioError(f"[drivers].count: {n} agents scale the grid to {side} x {side} squares; expected "
+                                    f"at most {MAX_SIDE} x {MAX_SIDE} (fewer agents, or [grid] scale = false)")
 
     def input_paths(self, s: Any) -> tuple[Path, ...]:
         return ()

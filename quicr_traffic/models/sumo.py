@@ -59,7 +59,11 @@ class SumoModel(RoadModel):
                 message = str(exc)
                 key = "[drivers].count" if message.startswith("drivers:") else "[sumo]." + message.split(":")[0]
                 raise ScenarioError(f"{key}:{message.partition(':')[2]}") from None
-        _check_measurement(s.options, ring=all(is_ring(s.options.network_path(n)) for n in s.drivers.count))
+        ring = all(is_ring(s.options.network_path(n)) for n in s.drivers.count)
+        if ring and s.options.background_vehicles:
+            raise ScenarioError(f"[sumo].background_vehicles: a ring has no background traffic (every vehicle is an "
+                                f"agent); expected 0, got {s.options.background_vehicles!r}")
+        _check_measurement(s.options, ring=ring)
         if s.roads.utility == "calibrated":
             digests = {n: network_digest(s.options.network_path(n)) for n in s.drivers.count}
             timing = (s.episode.horizon, s.options.decision_interval, s.options.step_length)
