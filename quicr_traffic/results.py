@@ -256,6 +256,7 @@ class ResultStore:
             self._scan()
             self._check_fingerprints()
             self._check_shorter()
+            self._sign_lock()
             atomic_write_text(self.out / MARKER, f"quicr-traffic {__version__} results folder\n")
             header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
                       f"# Rerun: quicr-traffic run {(self.out / CONFIG).resolve()}\n")
@@ -339,9 +340,12 @@ class ResultStore:
                 f"{self.out}: another quicr-traffic run (pid {holder}) is writing here; "
                 "wait for it to finish or use another --out"
             ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
         self._lock_fd = fd
+
+    def _sign_lock(self) -> None:
+        # The pid goes in only once the folder is accepted: a refused run leaves the lock file as it was.
+        os.ftruncate(self._lock_fd, 0)
+        os.pwrite(self._lock_fd, str(os.getpid()).encode(), 0)
 
     def _remove_stale_temp_files(self) -> None:
         # Under the lock no other writer exists, so any temp file is a leftover of a killed run.
@@ -714,11 +718,30 @@ def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     missing = [column for column in EPISODE_COLUMNS if column not in episodes.columns]
     if missing:
         raise ScenarioError(f"{out}: {EPISODES} lacks the columns {', '.join(missing)}; it is not this tool's table")
+    for column in ("drivers", "seed", "episode"):
+        if not pd.api.types.is_integer_dtype(episodes[column]) or (episodes[column] < 0).any():
+            raise ScenarioError(f"{out}: {EPISODES}'s {column} column holds values that are not whole numbers >= 0; "
+                                "the table was edited")
+    longest = _episodes_of(out)
+    if longest is not None and int(episodes["episode"].max()) > longest:
+        raise ScenarioError(f"{out}: {EPISODES} holds episode {int(episodes['episode'].max())}, past the "
+                            f"{longest} episodes of its {CONFIG}; the table was edited")
     summary_path = out / SUMMARY
     summary = None
     if summary_path.exists() or summary_path.is_symlink():
         summary = _read_table(summary_path, out)
     return episodes, summary if summary is not None else summarize(episodes)
+
+
+def _episodes_of(out: Path) -> int | None:
+    """``[learning].episodes`` of the folder's ``config.toml`` (None if it cannot be read): an
+    evaluation row's ``episode`` counts training episodes done, so it reaches this number."""
+    try:
+        text = read_regular(out / CONFIG, limit=TEXT_LIMIT).decode("utf-8")
+        episodes = tomllib.loads(text)["learning"]["episodes"]
+    except (OSError, UnicodeDecodeError, KeyError, TypeError, tomllib.TOMLDecodeError, RecursionError):
+        return None
+    return episodes if isinstance(episodes, int) else None
 
 
 def _read_table(path: Path, out: Path) -> pd.DataFrame | None:

@@ -399,3 +399,32 @@ def test_background_vehicles_on_a_ring_are_refused_at_load():
     text = sio.to_toml(sio.builtin("sumo_freeway")).replace("background_vehicles = 0", "background_vehicles = 5")
     with pytest.raises(ScenarioError, match=r"\[sumo\]\.background_vehicles: a ring has no background traffic"):
         sio.loads(text)
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("edit", "needle"), [
+    (lambda t: t.replace("\nabstract,quicr,10,0,4,", "\nabstract,quicr,10,0,999999999999,"), "past the 5 episodes"),
+    (lambda t: t.replace("\nabstract,quicr,10,0,4,", "\nabstract,quicr,abc,0,4,"), "drivers column"),
+])
+def test_plot_refuses_an_edited_table(tmp_path, edit, needle):
+    from tests.test_cli import assert_user_error, cli
+
+    res = _small_study(tmp_path)
+    table = (res / "episodes.csv").read_text()
+    edited = edit(table)
+    assert edited != table
+    (res / "episodes.csv").write_text(edited)
+    assert_user_error(cli("plot", "res", cwd=tmp_path), needle)
+
+
+@pytest.mark.faults
+def test_a_refused_run_leaves_the_lock_file_as_it_was(tmp_path):
+    from tests.test_cli import assert_user_error, cli
+
+    res = _small_study(tmp_path)
+    lock = res / ".quicr-traffic.lock"
+    before = (lock.read_bytes(), lock.stat().st_mtime_ns)
+    (res / "config.toml").unlink()
+    os.mkfifo(res / "config.toml")
+    assert_user_error(cli("run", "s.toml", "--out", "res", "--no-plots", cwd=tmp_path), "config.toml")
+    assert (lock.read_bytes(), lock.stat().st_mtime_ns) == before
