@@ -179,10 +179,19 @@ def build_parser() -> argparse.ArgumentParser:
     cal = sub.add_parser("calibrate", help="SUMO ring scenarios: measure every lane's speed v_j(k) and fit the road utility")
     cal.add_argument("scenario", help="scenario file, or a built-in name (e.g. sumo_ring)")
     cal.add_argument("--out", type=Path, default=None, help="output folder (default: calibration/<scenario name>)")
-    cal.add_argument("--seeds", type=_positive_int, default=3, help="SUMO seeds per (lane, load) (default: 3)")
+    cal.add_argument("--seeds", type=_positive_int, default=3,
+                     help="SUMO seeds per (lane, load), or with --neighbours per allocation (default: 3)")
     cal.add_argument("--drivers", type=_int_list, help="override [drivers].count, e.g. 50 or 40,100")
     cal.add_argument("--workers", type=_positive_int, default=1,
                      help="processes measuring driver counts in parallel (default 1; same outputs for any number)")
+    cal.add_argument("--neighbours", action="store_true",
+                     help="measure whole allocations and fit lane speeds on their neighbours' counts too "
+                          "(needs [sumo] settle = true; writes neighbours.csv for [roads] utility = \"neighbours\")")
+    cal.add_argument("--uniform", type=_positive_int, default=150,
+                     help="with --neighbours: allocations drawn uniformly (default 150)")
+    cal.add_argument("--near", type=_positive_int, default=90,
+                     help="with --neighbours: allocations nearest the first fit's optimum and selfish equilibrium "
+                          "(default 90)")
 
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, or print one to copy and edit")
     scenarios.add_argument("--show", metavar="NAME",
@@ -243,6 +252,8 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{args.scenario}: calibrate measures one setting; this scenario sweeps "
                             f"{', '.join(s.axes())} (give each key one value)")
     out = args.out if args.out is not None else Path("calibration") / s.name
+    if args.neighbours:
+        return _calibrate_neighbours(args, s, out)
     with Progress(total=episodes_needed(s, args.seeds), runs=1, label=f"calibrate {s.name}") as bar:
         result = calibrate(s, out, seeds=args.seeds, progress=bar.advance, workers=args.workers)
     for _, row in result.fit.iterrows():
@@ -252,6 +263,32 @@ def _calibrate(args: argparse.Namespace) -> int:
     for path in result.files:
         print(path)
     print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"calibrated\", "
+          f"calibration = \"{result.files[0]}\"")
+    return 0
+
+
+def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
+    from quicr_traffic.progress import Progress
+    from quicr_traffic.sumo.neighbours import calibrate_neighbours, episodes_needed
+
+    if len(s.drivers.count) != 1:
+        raise ScenarioError(f"--neighbours calibrates one driver count; give --drivers N (the scenario has "
+                            f"{list(s.drivers.count)})")
+    n = s.drivers.count[0]
+    seeds = args.seeds
+    with Progress(total=episodes_needed(args.uniform, args.near, seeds), runs=1,
+                  label=f"calibrate --neighbours {s.name}") as bar:
+        result = calibrate_neighbours(s, out, drivers=n, uniform=args.uniform, near=args.near, seeds=seeds,
+                                      workers=args.workers, progress=bar.advance)
+    errors = result.choice.errors
+    for r in sorted({r for r, _ in errors}):
+        h = min((h for rr, h in errors if rr == r), key=lambda h: errors[(r, h)])
+        print(f"reach {r}: cross-validated RMSE {errors[(r, h)]:.3f} m/s (bandwidth {h:g})")
+    print(f"chosen: reach {result.choice.reach}, bandwidth {result.choice.bandwidth:g} vehicles; "
+          f"{len(result.samples)} measured intervals")
+    for path in result.files:
+        print(path)
+    print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"neighbours\", "
           f"calibration = \"{result.files[0]}\"")
     return 0
 

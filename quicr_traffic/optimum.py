@@ -50,6 +50,9 @@ class EpisodeOptimum:
     """
 
     def __init__(self, problem):
+        if problem.roads.neighbours is not None and not problem.all_reachable:
+            raise ConfigError('utility = "neighbours": the optimum of drivers who cannot reach every lane is not '
+                              f"implemented; use a horizon >= {problem.m - 1}")
         self.problem = problem
         self.capacity, self.weight = problem.roads.arrays()
         self.speed = None if problem.roads.speed is None else np.asarray(problem.roads.speed)
@@ -68,6 +71,11 @@ class EpisodeOptimum:
 @functools.lru_cache(maxsize=64)
 def _unconstrained_optimum_of(roads, drivers: int) -> Optimum:
     capacity, weight = roads.arrays()
+    if roads.neighbours is not None:
+        from quicr_traffic.neighbours import neighbour_optimum
+
+        best = neighbour_optimum(roads.neighbours, drivers, weight)
+        return Optimum(best.value, best.occupancy)
     return optimal_allocation(drivers, capacity, weight, speed=None if roads.speed is None else np.asarray(roads.speed))
 
 

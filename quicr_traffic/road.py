@@ -18,13 +18,16 @@ each other in this model; they are coupled only through the reward.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Final, Literal
+from typing import TYPE_CHECKING, Final, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.errors import ConfigError
 from quicr_traffic.rewards import reward_tables, table_utility, validate_roads
+
+if TYPE_CHECKING:
+    from quicr_traffic.neighbours import NeighbourSpeeds
 
 STAY: Final = 0
 SHIFT_DOWN: Final = 1
@@ -54,6 +57,11 @@ class RoadSet:
     speed: tuple[tuple[float, ...], ...] | None = None
     """A calibrated speed table ``v̂_j(x)``, m/s, for ``x = 0 .. drivers + 1`` per road
     (:mod:`quicr_traffic.calibration`); ``None`` uses the exponential ``exp(-x / c_j)``."""
+    neighbours: NeighbourSpeeds | None = None
+    """Lane speeds measured beside their neighbours (:mod:`quicr_traffic.neighbours`):
+    ``G(k) = Σ_j w_j k_j v̂_j(k)`` with each ``v̂_j`` reading its neighbours' counts too. Such a
+    road set has no per-lane tables (:meth:`tables` refuses); its rewards come from
+    :func:`quicr_traffic.neighbours.neighbour_rewards`."""
 
     def __post_init__(self) -> None:
         cap, wts = validate_roads(self.capacity, self.weight)
@@ -66,6 +74,11 @@ class RoadSet:
             if not np.all(np.isfinite(table)) or np.any(table < 0):
                 raise ConfigError("speed must hold finite speeds >= 0")
             object.__setattr__(self, "speed", tuple(tuple(float(v) for v in row) for row in table))
+        if self.neighbours is not None:
+            from quicr_traffic.neighbours import NeighbourSpeeds
+
+            if not isinstance(self.neighbours, NeighbourSpeeds) or self.neighbours.lanes != wts.size:
+                raise ConfigError(f"neighbours must be a NeighbourSpeeds of {wts.size} lanes")
 
     @property
     def roads(self) -> int:
@@ -74,8 +87,8 @@ class RoadSet:
 
     @property
     def calibrated(self) -> bool:
-        """Whether the road utility reads a calibrated speed table."""
-        return self.speed is not None
+        """Whether the road utility reads calibrated speeds (a per-lane table or the neighbour model)."""
+        return self.speed is not None or self.neighbours is not None
 
     @property
     def speed_table(self) -> NDArray[np.float64] | None:
@@ -91,16 +104,26 @@ class RoadSet:
         """Capacities multiplied by ``drivers / reference`` (the seed's scaling, Sec. 5.2)."""
         _check_positive_int("drivers", drivers)
         _check_positive_int("reference", reference)
-        return RoadSet(tuple(c * drivers / reference for c in self.capacity), self.weight, self.speed)
+        return RoadSet(tuple(c * drivers / reference for c in self.capacity), self.weight, self.speed, self.neighbours)
 
     def tables(self, max_count: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """:func:`quicr_traffic.rewards.reward_tables` of this road set, shape ``(m, max_count + 2)`` each."""
+        """:func:`quicr_traffic.rewards.reward_tables` of this road set, shape ``(m, max_count + 2)`` each.
+
+        Raises:
+            ConfigError: a neighbour-aware road set, whose lane terms are not per-lane tables.
+        """
+        if self.neighbours is not None:
+            raise ConfigError('utility = "neighbours": a lane\'s speed reads its neighbours\' counts, so there are '
+                              "no per-lane reward tables; this part of quicr-traffic reads per-lane tables only "
+                              "(SUMO runs, their rewards and optimum read the neighbour model)")
         cap, wts = self.arrays()
         return reward_tables(max_count, cap, wts, speed=self.speed_table)
 
     def utility(self, k: ArrayLike) -> NDArray[np.float64]:
-        """``G(k)`` for occupancy ``k`` of shape ``(..., m)``, from this road set's table."""
+        """``G(k)`` for occupancy ``k`` of shape ``(..., m)``, from this road set's table or neighbour model."""
         counts = np.asarray(k, dtype=np.int64)
+        if self.neighbours is not None:
+            return self.neighbours.utility(counts, self.arrays()[1])
         return table_utility(counts, self.tables(int(counts.max(initial=0)))[0])
 
     def arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 #: Road speed models of ``[roads].utility``.
-UTILITIES: Final[tuple[str, ...]] = ("exponential", "calibrated")
+UTILITIES: Final[tuple[str, ...]] = ("exponential", "calibrated", "neighbours")
 #: The scenario `quicr-traffic run` uses when given none.
 DEFAULT_SCENARIO: Final = "traffic_50"
 #: Keys that may hold a list of values, each a sweep axis (besides ``[drivers].count``):
@@ -79,10 +79,13 @@ class RoadsSection:
     reference_drivers: int = REFERENCE_DRIVERS
     """Driver count at which ``capacity`` holds unscaled, >= 1."""
     utility: str = "exponential"
-    """Road speed model: ``exponential`` (the seed's ``w k exp(-k / c)``) or ``calibrated``
-    (``w k v̂(k)`` with SUMO's measured lane speeds; ``capacity`` is then unused)."""
+    """Road speed model: ``exponential`` (the seed's ``w k exp(-k / c)``), ``calibrated``
+    (``w k v̂(k)`` with SUMO's measured lane speeds; ``capacity`` is then unused) or
+    ``neighbours`` (SUMO models only: each lane's measured speed read from its own and its
+    neighbours' counts, :mod:`quicr_traffic.neighbours`)."""
     calibration: str = field(default="", metadata=PATH_FIELD)
-    """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV);
+    """With ``utility = "calibrated"``: the table of ``quicr-traffic calibrate`` (CSV); with
+    ``"neighbours"``, the file of ``quicr-traffic calibrate --neighbours``;
     ``package:NAME`` for a table shipped with quicr-traffic (beside its networks), else a
     path, relative to the scenario file (resolved on loading)."""
 
@@ -99,6 +102,10 @@ class RoadsSection:
 
             speed = load_calibration(self.calibration_path()).speed_table(drivers)
             return RoadSet(self.capacity, self.weight, speed)
+        if self.utility == "neighbours":
+            from quicr_traffic.neighbours import load_neighbours
+
+            return RoadSet(self.capacity, self.weight, neighbours=load_neighbours(self.calibration_path()).model)
         roads = RoadSet(self.capacity, self.weight)
         return roads.scaled(drivers, self.reference_drivers) if self.scale_capacity else roads
 
@@ -541,8 +548,11 @@ def _validate(s: Scenario) -> None:
         fail("[roads].utility", r.utility, f"one of {', '.join(UTILITIES)}")
     if r.utility == "calibrated" and not r.calibration:
         raise ScenarioError('[roads].calibration: utility = "calibrated" needs a calibration table (quicr-traffic calibrate)')
-    if r.utility != "calibrated" and r.calibration:
-        raise ScenarioError('[roads].calibration: only used with utility = "calibrated"')
+    if r.utility == "neighbours" and not r.calibration:
+        raise ScenarioError('[roads].calibration: utility = "neighbours" needs a neighbour calibration '
+                            "(quicr-traffic calibrate SCENARIO --neighbours)")
+    if r.utility == "exponential" and r.calibration:
+        raise ScenarioError('[roads].calibration: only used with utility = "calibrated" or "neighbours"')
     if not s.drivers.count:
         fail("[drivers].count", [], "at least one driver count")
     for n in s.drivers.count:

@@ -24,12 +24,12 @@ LAYERS: list[tuple[str, set[str]]] = [
         "sumo.layout", "sumo.snapshots", "sumo._deps",
     }),
     ("math and data", {
-        "rewards", "calibration", "stats", "road", "gridworld", "optimum", "equilibrium", "plots",
+        "rewards", "calibration", "neighbours", "stats", "road", "gridworld", "optimum", "equilibrium", "plots",
         "learners.config", "learners.rule", "learners.traces", "learners.trials", "_kernels", "_grid_kernels",
     }),
     ("simulator", {
         "sumo", "sumo.config", "sumo.network", "sumo.process", "sumo.checks", "sumo.highway", "sumo.ring",
-        "sumo.measure", "sumo.calibrate",
+        "sumo.measure", "sumo.calibrate", "sumo.neighbours",
     }),
     ("scenario (only data)", {"scenario"}),
     ("trainers", {"learners", "learners.traffic", "learners.grid", "sumo.training", "dynamics", "alignment"}),

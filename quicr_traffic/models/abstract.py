@@ -36,6 +36,10 @@ class RoadModel:
 
     def check(self, s: Any) -> None:
         """A calibrated utility's table must exist and match the lanes and driver counts."""
+        if s.roads.utility == "neighbours":
+            raise ScenarioError('[roads].utility: "neighbours" is measured on a SUMO ring and read by SUMO runs '
+                                '(model = "sumo"); the abstract model\'s kernels read per-lane tables '
+                                '(utility = "calibrated")')
         if s.roads.utility == "calibrated":
             check_calibration(s)
 
@@ -106,8 +110,10 @@ class RoadModel:
 
         r = s.roads
         notes = []
-        if r.scale_capacity and r.capacity != DEFAULT_CAPACITY and any(n != r.reference_drivers
-                                                                       for n in s.drivers.count):
+        # A calibrated utility reads measured speeds, never the capacities: their scaling changes nothing.
+        rescaled = r.scale_capacity and r.capacity != DEFAULT_CAPACITY and any(n != r.reference_drivers
+                                                                              for n in s.drivers.count)
+        if r.utility == "exponential" and rescaled:
             notes.append(f"[roads] scale_capacity = true: capacities are multiplied by drivers / "
                          f"{r.reference_drivers} (the seed's scaling); set it to false to use them as given")
         if _without_roads(s):

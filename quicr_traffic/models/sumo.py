@@ -68,6 +68,8 @@ class SumoModel(RoadModel):
             digests = {n: network_digest(s.options.network_path(n)) for n in s.drivers.count}
             timing = (s.episode.horizon, s.options.decision_interval, s.options.step_length)
             check_calibration(s, digests, timing)
+        if s.roads.utility == "neighbours":
+            check_neighbours(s)
 
     def input_paths(self, s: Any) -> tuple[Path, ...]:
         """The network of each driver count (a ``{drivers}`` network names one per count), then
@@ -130,7 +132,7 @@ class SumoModel(RoadModel):
         from quicr_traffic.sumo.network import is_ring
 
         notes = super().notices(s)
-        if s.roads.utility == "calibrated" or not any(is_ring(s.options.network_path(n)) for n in s.drivers.count):
+        if s.roads.utility != "exponential" or not any(is_ring(s.options.network_path(n)) for n in s.drivers.count):
             return notes
         return notes + (f"{s.name}: a SUMO ring on the exponential road utility; its capacities are not SUMO's, so the "
                 "model optimum the learners are divided by may measure worse than random play (measured scores "
@@ -160,6 +162,29 @@ def _check_measurement(options: SumoSection, *, ring: bool) -> None:
             raise ScenarioError('[sumo].rewards: "measured" rewards need ' + "; ".join(missing))
     elif options.counterfactuals != "separate":
         raise ScenarioError('[sumo].counterfactuals: only used with rewards = "measured"')
+    if not ring and options.normaliser != "model-optimum":
+        raise ScenarioError("[sumo].normaliser: the best measured allocation is searched on a ring; this network "
+                            "is not one")
     if not ring and options.objective != "weighted":
         raise ScenarioError("[sumo].objective: SUMO's measured utility is measured on a ring; this network is not "
                             "one (every SUMO run records the throughput column all the same)")
+
+
+def check_neighbours(s: Any) -> None:
+    """The neighbour calibration must exist and match the lanes, driver count, network, timing,
+    ``imperfection`` and ``overtake_right``, and the episodes must be measured settled."""
+    from quicr_traffic.calibration import network_digest
+    from quicr_traffic.neighbours import load_neighbours
+
+    sm = s.options
+    if not sm.settle:
+        raise ScenarioError('[sumo].settle: utility = "neighbours" is measured on the settled interval; '
+                            "set settle = true")
+    try:
+        table = load_neighbours(s.roads.calibration_path())
+        n = s.drivers.count[0]
+        table.check(len(s.roads.weight), s.drivers.count, network_digest(sm.network_path(n)),
+                    (s.episode.horizon, sm.decision_interval, sm.step_length), sm.imperfection, sm.overtake_right)
+    except ConfigError as exc:
+        raise ScenarioError(f"[roads].calibration: {exc}") from None
+

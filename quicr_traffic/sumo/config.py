@@ -19,6 +19,8 @@ OBJECTIVES: Final = ("weighted", "throughput")
 REWARD_SOURCES: Final = ("model", "measured")
 #: ``[sumo].counterfactuals``: how measured QUICR counterfactuals are re-simulated.
 COUNTERFACTUALS: Final = ("separate", "joint")
+#: What a ring run's measured scores are divided by (``measured_optimum``).
+NORMALISERS: Final = ("model-optimum", "best-measured")
 #: SUMO's default car's driver imperfection (Krauss ``sigma``).
 DEFAULT_IMPERFECTION: Final = 0.5
 #: Optional keys written to a resolved scenario only when set, so that the digests of
@@ -206,6 +208,13 @@ class SumoSection:
     lane at once, each lane's own flow change taken as its counterfactual (one replay instead of
     up to ``m``; right where lanes do not couple, see docs/sumo.md for the measured error)."""
 
+    normaliser: str = field(default="model-optimum", metadata=_SET_ONLY)
+    """A ring run's ``measured_optimum``: ``model-optimum``, the model's optimal allocation placed
+    on the ring and measured on 4 SUMO seeds, or ``best-measured``: a steepest ascent on SUMO's
+    measured objective over one-driver moves, started at the model optimum, each allocation
+    measured on 12 seeds (``quicr_traffic.sumo.measure.best_measured_allocation``), so that a
+    score is at most 1 within noise even where the model's optimum is not SUMO's."""
+
     def __post_init__(self) -> None:
         for key in ("decision_interval", "lane_change_duration", "step_length", "start_region"):
             value = getattr(self, key)
@@ -228,6 +237,8 @@ class SumoSection:
         if self.counterfactuals not in COUNTERFACTUALS:
             raise ScenarioError(f"[sumo].counterfactuals: expected one of {', '.join(COUNTERFACTUALS)}, "
                                 f"got {self.counterfactuals!r}")
+        if self.normaliser not in NORMALISERS:
+            raise ScenarioError(f"[sumo].normaliser: expected one of {', '.join(NORMALISERS)}, got {self.normaliser!r}")
         if self.rewards not in REWARD_SOURCES:
             raise ScenarioError(f"[sumo].rewards: expected one of {', '.join(REWARD_SOURCES)}, got {self.rewards!r}")
 

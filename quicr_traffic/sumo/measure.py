@@ -9,6 +9,7 @@ this way is the ``measured_optimum`` of every episode of a (scenario, drivers).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
@@ -19,6 +20,8 @@ from quicr_traffic.sumo.ring import SumoRing
 
 #: SUMO seeds per measured allocation (its value is their mean).
 MEASURE_SEEDS: Final = 4
+#: SUMO seeds per allocation in the search for the best measured allocation.
+SEARCH_SEEDS: Final = 12
 #: Spawn-key component of the measuring seeds, apart from the learners' and episodes' streams.
 _MEASURE_STREAM = 0x0971
 
@@ -76,3 +79,66 @@ def measured_optimum(ring: SumoRing, occupancy: ArrayLike, *, horizon: int, weig
         _OPTIMUM_CACHE[key] = measure_allocation(ring, occupancy, horizon=horizon, weight=weight, seeds=seeds,
                                                  settle=settle)[0]
     return _OPTIMUM_CACHE[key]
+
+
+@dataclass(frozen=True)
+class BestMeasured:
+    """The best allocation a steepest ascent on SUMO's measured objective found.
+
+    Attributes:
+        occupancy: drivers per lane, int64 ``(m,)``.
+        value: its mean measured utility over the search's seeds.
+        start_value: the start's (the model optimum's) mean measured utility on the same seeds;
+            ``value - start_value`` is the model optimum's measured regret.
+        steps: moves made.
+        measured: allocations measured.
+    """
+
+    occupancy: np.ndarray
+    value: float
+    start_value: float
+    steps: int
+    measured: int
+
+
+_BEST_CACHE: dict[tuple, BestMeasured] = {}
+
+
+def best_measured_allocation(ring: SumoRing, start: ArrayLike, *, horizon: int, weight: ArrayLike,
+                             seeds: list[int], settle: bool = False, max_steps: int = 100) -> BestMeasured:
+    """Steepest ascent on the measured objective over one-driver moves, from ``start``.
+
+    Every allocation is measured with :func:`measure_allocation` on the same ``seeds`` (common
+    random numbers, so that two allocations differ by their traffic, not their seeds). Each step
+    measures every allocation one move away and takes the best, until none is better. Cached per
+    process on all inputs, as :func:`measured_optimum`.
+    """
+    c = ring.config
+    key = (ring.ring.digest, c.decision_interval, c.lane_change_duration, c.step_length, c.overtake_right,
+           c.imperfection, tuple(int(x) for x in start), int(horizon), tuple(float(w) for w in weight),
+           tuple(seeds), settle, int(max_steps))
+    if key in _BEST_CACHE:
+        return _BEST_CACHE[key]
+    values: dict[tuple[int, ...], float] = {}
+
+    def value(alloc: tuple[int, ...]) -> float:
+        if alloc not in values:
+            values[alloc] = measure_allocation(ring, alloc, horizon=horizon, weight=weight, seeds=seeds,
+                                               settle=settle)[0]
+        return values[alloc]
+
+    current = tuple(int(x) for x in start)
+    m = len(current)
+    steps = 0
+    for steps in range(max_steps + 1):
+        moves = [tuple(x - (i == j) + (i == p) for i, x in enumerate(current))
+                 for j in range(m) for p in range(m) if j != p and current[j] > 0]
+        best = max(moves, key=lambda a: (value(a), a))
+        if value(best) <= value(current) or steps == max_steps:
+            break
+        current = best
+    found = BestMeasured(np.array(current, dtype=np.int64), value(current), value(tuple(int(x) for x in start)),
+                         steps, len(values))
+    _BEST_CACHE[key] = found
+    return found
+

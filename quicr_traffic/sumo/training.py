@@ -56,7 +56,7 @@ from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
 from quicr_traffic.rewards import SCHEME_CODES, counterfactual_rewards, measured_terms
 from quicr_traffic.streams import episode_draws
 from quicr_traffic.sumo.highway import StepResult, SumoHighway
-from quicr_traffic.sumo.measure import measure_seeds, measured_optimum
+from quicr_traffic.sumo.measure import SEARCH_SEEDS, best_measured_allocation, measure_seeds, measured_optimum
 from quicr_traffic.sumo.network import is_ring
 from quicr_traffic.sumo.ring import SumoRing
 from quicr_traffic.sumo.snapshots import SnapshotRecorder
@@ -124,7 +124,15 @@ def run_sumo(
     code = SCHEME_CODES[scheme_for(algorithm)]
     # The weights SUMO's measured objective reads: the lanes' weights, or none (throughput).
     objective_weight = weight if sm.objective == "weighted" else np.ones_like(weight)
-    tables = problem.roads.tables(drivers)
+    neighbours = problem.roads.neighbours
+    if neighbours is None:
+        tables = problem.roads.tables(drivers)
+        model_reward = code
+    else:  # the lanes' terms read their neighbours: no per-lane tables, the model's own differences
+        from quicr_traffic.neighbours import NeighbourRewardFunction
+
+        tables = (None, None)
+        model_reward = NeighbourRewardFunction(neighbours, code, weight)
     optimum = EpisodeOptimum(problem)
     (stream_key,) = trial_keys(s.learning.seed, [seed])
     seeds = sumo_seeds(s.learning.seed, seed, episodes)
@@ -141,7 +149,7 @@ def run_sumo(
     warned = False
     points = evaluation_points(episodes, s.learning.eval_every or None)
     per_point = s.learning.eval_episodes
-    greedy = _GreedyEpisodes(problem, code, tables, optimum, weight, sm.objective, sm.settle, points.size * per_point,
+    greedy = _GreedyEpisodes(problem, model_reward, tables, optimum, weight, sm.objective, sm.settle, points.size * per_point,
                              evaluation_generators(s.learning.seed, [seed])[0],
                              eval_sumo_seeds(s.learning.seed, seed, points.size * per_point)) if points.size else None
     with open_backend(s, roads=m, drivers=n, seed=int(seeds[0]), use_traci=use_traci) as highway:
@@ -155,11 +163,16 @@ def run_sumo(
             best = optimum.allocation
             if best is None:  # a horizon too short to reach every lane: optimum of the drawn starts
                 best = optimal_allocation(n, *problem.roads.arrays(), speed=optimum.speed)
-            measures["measured_optimum"][:] = measured_optimum(
-                highway, best.occupancy, horizon=horizon, weight=objective_weight,
-                seeds=measure_seeds(s.learning.seed), settle=sm.settle)
+            if sm.normaliser == "best-measured":
+                measures["measured_optimum"][:] = best_measured_allocation(
+                    highway, best.occupancy, horizon=horizon, weight=objective_weight,
+                    seeds=measure_seeds(s.learning.seed, SEARCH_SEEDS), settle=sm.settle).value
+            else:
+                measures["measured_optimum"][:] = measured_optimum(
+                    highway, best.occupancy, horizon=horizon, weight=objective_weight,
+                    seeds=measure_seeds(s.learning.seed), settle=sm.settle)
         reward = (MeasuredRewards(highway, code, weight, sm.objective, joint=sm.counterfactuals == "joint")
-                  if sm.rewards == "measured" else code)
+                  if sm.rewards == "measured" else model_reward)
         if greedy is not None:
             greedy.play(highway, q, per_point)  # the untrained policy (point 0)
         for first in range(0, episodes, DRAW_CHUNK):
