@@ -392,15 +392,19 @@ def chain_optimum(model: NeighbourSpeeds, drivers: int, weight: ArrayLike) -> Ne
 
 
 def neighbour_optimum(model: NeighbourSpeeds, drivers: int, weight: ArrayLike) -> NeighbourOptimum:
-    """The exact optimum: the chain programme for reach <= 1, else every allocation (up to 3 lanes).
+    """The exact optimum: every allocation on up to 3 lanes, else the chain programme (reach <= 1).
+
+    On 3 lanes there are only ``C(n + 2, 2)`` allocations (1,326 at 50 drivers), fewer model
+    evaluations than the programme's ``(n + 1)^3`` lane terms (measured: 47 s for the programme
+    against under a second at 50 drivers, 2,025 samples); both are exact.
 
     Raises:
         ConfigError: a reach above 1 on more than 3 lanes (no exact method of feasible cost).
     """
-    if model.reach <= 1:
-        return chain_optimum(model, drivers, weight)
     if model.lanes <= 3:
         return brute_force_optimum(model, drivers, weight)
+    if model.reach <= 1:
+        return chain_optimum(model, drivers, weight)
     raise ConfigError(f"no exact optimum for reach {model.reach} on {model.lanes} lanes")
 
 

@@ -35,7 +35,7 @@ README = ROOT / "README.md"
 DOCS = sorted((ROOT / "docs").glob("*.md"))
 DOCUMENTS = [README, *DOCS]
 QUICKSTART = "## Quickstart\n"
-QUICKSTART_COMMANDS = ['pip install . && quicr-traffic run', 'pip install ".[test]" && pytest -q']
+QUICKSTART_COMMANDS = ['pip install . && quicr-traffic run', 'pip install ".[test]" && pytest -q -n auto']
 NOT_RUN = re.compile(r"<!-- not run: ([^>]+?) -->\n\Z")
 #: Sections whose blocks a test of their own performs with stronger assertions (so they run once).
 RUN_ELSEWHERE = {("sumo.md", "## Your own SUMO network\n"): "tests/sumo/test_recipe.py"}

@@ -26,7 +26,11 @@ def test_sumo_freeway_is_taught_by_sumo_and_judged_after_settling():
     s = sio.builtin("sumo_freeway")
     assert (s.sumo.rewards, s.sumo.settle, s.sumo.imperfection, s.sumo.objective) == (
         "measured", True, 0.0, "throughput")
-    short = replace(s, learning=replace(s.learning, episodes=2, seeds=1))
+    assert (s.roads.utility, s.sumo.normaliser) == ("neighbours", "best-measured")
+    assert s.problem(50).roads.neighbours.reach == 1  # the coupling reaches the next lane, no further
+    # The normaliser's search costs a minute; its own test (test_neighbour_calibration) runs it on a small ring.
+    short = replace(s, learning=replace(s.learning, episodes=2, seeds=1),
+                    options=replace(s.sumo, normaliser="model-optimum"))
     table, _ = run_sumo(short, "quicr", 50, 0)
     assert len(table) == 2
     assert (table[["k_0", "k_1", "k_2"]].sum(axis=1) == 50).all()
