@@ -9,8 +9,8 @@ table without SUMO installed.
 
 The fit is **isotonic regression**: the non-increasing function of ``k`` closest
 in least squares to the measured speeds (pool-adjacent-violators on the
-per-``k`` means, weighted by sample counts), linearly interpolated between the
-measured ``k``. It assumes only that adding a vehicle to a lane never makes it
+per-``k`` means, weighted by sample counts: :func:`scipy.optimize.isotonic_regression`),
+linearly interpolated between the measured ``k``. It assumes only that adding a vehicle to a lane never makes it
 faster, which is the fundamental diagram's one law; its R² against the raw
 samples is reported per lane. The road utility is then
 ``f_j(k) = w_j k v̂_j(k)`` (:func:`quicr_traffic.rewards.reward_tables`).
@@ -52,30 +52,21 @@ TIMING_COLUMNS: Final = ("horizon", "decision_interval", "step_length")
 
 
 def isotonic_decreasing(y: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
-    """Weighted least-squares non-increasing fit of ``y`` (pool adjacent violators).
+    """Weighted least-squares non-increasing fit of ``y``: SciPy's pool-adjacent-violators.
 
     Args:
         y: values in order of increasing ``k``, shape ``(p,)``.
         weight: positive weight of each value (e.g. its sample count), shape ``(p,)``.
 
     Returns:
-        The fitted values, shape ``(p,)``, non-increasing.
+        The fitted values, shape ``(p,)``, non-increasing. They can differ from the
+        hand-written fit the shipped tables were made with in the last bits (up to
+        7e-15 m/s); a test shows that no optimum of those tables moves.
     """
-    values: list[float] = []
-    weights: list[float] = []
-    sizes: list[int] = []
-    for v, w in zip(np.asarray(y, dtype=np.float64), np.asarray(weight, dtype=np.float64)):
-        values.append(float(v))
-        weights.append(float(w))
-        sizes.append(1)
-        # A block that rises above the one before it violates "non-increasing": merge them.
-        while len(values) > 1 and values[-1] > values[-2]:
-            w2 = weights[-1] + weights[-2]
-            values[-2] = (values[-1] * weights[-1] + values[-2] * weights[-2]) / w2
-            weights[-2] = w2
-            sizes[-2] += sizes[-1]
-            del values[-1], weights[-1], sizes[-1]
-    return np.repeat(values, sizes)
+    from scipy.optimize import isotonic_regression
+
+    return np.asarray(isotonic_regression(np.asarray(y, dtype=np.float64), weights=np.asarray(weight, dtype=np.float64),
+                                          increasing=False).x, dtype=np.float64)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Inferential statistics for comparing learners over seeds (pure numpy).
+"""Inferential statistics for comparing learners over seeds.
 
 Seeds share common random numbers: trial ``i`` of every algorithm sees the same
 start roads and draws (:func:`quicr_traffic.learners.trial_seeds`). Comparisons
@@ -8,10 +8,13 @@ difference ``d_i = a_i - b_i``.
 * :func:`sign_flip_test`: the paired randomisation test. Under the null that
   the labels of each pair are exchangeable, every ``d_i`` is as likely to have
   the opposite sign. Exact (all ``2**n`` flips) for ``n <= 16`` seeds, Monte
-  Carlo otherwise; two-sided.
+  Carlo otherwise; two-sided. It gives :func:`scipy.stats.permutation_test`'s
+  exact p-values, and stays hand-written for the reasons in its docstring.
 * :func:`bootstrap_ci`: a percentile bootstrap confidence interval of a
-  statistic (default: the mean) over seeds.
+  statistic (default: the mean) over seeds, :func:`scipy.stats.bootstrap`.
 * :func:`paired_comparison`: both for one pair of learners, as a record.
+
+Both draw from a fixed seed by default, so a report's numbers are reproducible.
 """
 
 from __future__ import annotations
@@ -51,6 +54,15 @@ def sign_flip_test(
     Returns:
         ``P(|mean(s * d)| >= |mean(d)|)`` over sign vectors ``s``; the observed
         assignment counts, so the p-value is never 0.
+
+    Where its p-values are defined alike this is :func:`scipy.stats.permutation_test`
+    with ``permutation_type="samples"`` (a test checks them equal), but it stays
+    hand-written, for three reasons a test each shows: ties within rounding count
+    as extreme here with an absolute tolerance (SciPy's is relative to the observed
+    mean, so a mean of 0 up to float noise gets p < 1); by Monte Carlo this p is
+    ``(extreme + 1) / (resamples + 1)``, SciPy's twice a tail, whose floor of
+    ``2e-05`` would move the report's pinned ``p = 1e-05``; and it is about 30 times
+    faster at 16 seeds.
     """
     d = _sample("differences", differences)
     observed = abs(d.mean())
@@ -65,6 +77,10 @@ def sign_flip_test(
     signs = rng.choice(np.array([-1.0, 1.0]), size=(resamples, n))
     means = np.abs(signs @ d) / n
     return float((np.sum(means >= observed - tol) + 1) / (resamples + 1))
+
+
+def _mean(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+    return np.mean(x, axis=axis)
 
 
 def bootstrap_ci(
@@ -91,11 +107,17 @@ def bootstrap_ci(
     x = _sample("values", values)
     if not 0.0 < level < 1.0:
         raise ConfigError(f"level must be in (0, 1), got {level!r}")
+    from scipy.stats import bootstrap
+
     rng = rng if rng is not None else np.random.default_rng(0)
-    statistic = statistic if statistic is not None else (lambda r: r.mean(axis=1))
-    resampled = statistic(x[rng.integers(0, x.size, size=(resamples, x.size))])
-    low, high = np.quantile(resampled, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
+    if statistic is None:
+        vectorized = _mean
+    else:
+        def vectorized(r: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+            return statistic(np.atleast_2d(r))  # SciPy resamples along the last axis: (resamples, n)
+    result = bootstrap((x,), vectorized, confidence_level=level, n_resamples=resamples, method="percentile",
+                       vectorized=True, rng=rng)
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)
 
 
 @dataclass(frozen=True)

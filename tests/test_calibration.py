@@ -224,3 +224,33 @@ def test_a_table_without_timing_columns_is_read_and_not_checked_for_timing(tmp_p
     assert cal.timing is None
     cal.check(2, (3,), {3: "abc"}, timing=(1, 60.0, 1.0))
     np.testing.assert_allclose(cal.speed_table(3), [[10, 9, 8, 7, 6]] * 2)
+
+
+def test_the_fit_is_scipys_isotonic_regression_and_moves_no_optimum_of_the_shipped_tables() -> None:
+    from scipy.optimize import isotonic_regression
+
+    from quicr_traffic import scenario as scenario_io
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        y, w = -rng.normal(size=20).cumsum(), rng.integers(1, 5, 20).astype(float)
+        np.testing.assert_array_equal(isotonic_decreasing(y, w), isotonic_regression(y, weights=w, increasing=False).x)
+    # Refit every shipped table from its per-k means and sample counts: the speeds agree to rounding
+    # (the tables were fitted by a hand-written pool-adjacent-violators), and every optimum stays.
+    checked = 0
+    for path in sorted(scenario_io.packaged_networks().glob("*_calibration.csv")):
+        table = pd.read_csv(path)
+        for n, rows in table.groupby("drivers"):
+            shipped, refit = [], []
+            for _, lane in rows.groupby("lane"):
+                measured = lane[lane["samples"] > 0]
+                fitted = isotonic_decreasing(measured["speed_mean"], measured["samples"])
+                refit.append(np.interp(lane["k"], measured["k"], fitted))
+                shipped.append(lane["speed"].to_numpy())
+            np.testing.assert_allclose(refit, shipped, rtol=0, atol=1e-13)
+            m = len(shipped)
+            a = optimal_allocation(int(n), np.ones(m), np.ones(m), speed=np.array(shipped))
+            b = optimal_allocation(int(n), np.ones(m), np.ones(m), speed=np.array(refit))
+            assert a.occupancy.tolist() == b.occupancy.tolist()
+            checked += 1
+    assert checked >= 9

@@ -76,3 +76,69 @@ def test_bad_samples_name_the_argument() -> None:
         bootstrap_ci([1.0, 2.0], level=1.0)
     with pytest.raises(ConfigError, match="finite"):
         bootstrap_ci([1.0, float("nan")])
+
+
+def _scipy_sign_flip(d: np.ndarray, resamples: int = 100_000) -> float:
+    from scipy import stats
+
+    return stats.permutation_test((d,), lambda x, axis: x.mean(axis=axis), permutation_type="samples",
+                                  vectorized=True, n_resamples=resamples, rng=np.random.default_rng(0)).pvalue
+
+
+def test_the_exact_sign_flip_test_gives_scipys_permutation_test_p_values() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        n = int(rng.integers(2, 12))
+        d = np.round(rng.normal(0.05, 0.05, n), int(rng.integers(2, 5)))  # rounded: ties
+        assert sign_flip_test(d) == _scipy_sign_flip(d)
+    d16 = np.linspace(-0.3, 1.0, 16)  # 2**16 patterns fit in 100,000 resamples: both enumerate
+    assert sign_flip_test(d16) == _scipy_sign_flip(d16)
+
+
+def test_why_the_sign_flip_test_stays_hand_written() -> None:
+    import time
+
+    # 1. A mean of 0 up to float noise: every flip is as extreme, p = 1. SciPy's tie tolerance is
+    #    relative to the observed mean (about 1e-18 here), so float noise splits the ties.
+    d = np.array([-0.0, -0.04, -0.01, -0.02, 0.05, 0.03, -0.0, -0.02, 0.01])
+    assert abs(d.mean()) < 1e-17
+    assert sign_flip_test(d) == 1.0 and _scipy_sign_flip(d) < 0.95
+    # 2. The report's pinned p-values: 30 seeds, no flip as extreme, "p = 1e-05" (REPORT.md).
+    #    SciPy's Monte Carlo two-sided p doubles a tail, so its floor is 2e-05.
+    same_sign = np.linspace(0.1, 0.11, 30)
+    assert f"{sign_flip_test(same_sign):.2g}" == "1e-05"
+    assert f"{_scipy_sign_flip(same_sign):.2g}" == "2e-05"
+    from pathlib import Path
+
+    report = (Path(__file__).resolve().parents[1] / "analysis" / "REPORT.md").read_text(encoding="utf-8")
+    assert "sign-flip p = 1e-05, n = 30" in report
+    # 3. Speed at 16 seeds, enumerated by both (best of three, so a busy machine does not decide it).
+    d16 = np.linspace(-0.3, 1.0, 16)
+
+    def best(f) -> float:
+        times = []
+        for _ in range(3):
+            t = time.perf_counter()
+            f(d16)
+            times.append(time.perf_counter() - t)
+        return min(times)
+
+    assert best(_scipy_sign_flip) > 5 * best(sign_flip_test)
+
+
+def test_the_bootstrap_interval_is_scipys_percentile_bootstrap() -> None:
+    from scipy import stats
+
+    rng = np.random.default_rng(7)
+    for n in (2, 5, 10, 30):
+        x = rng.normal(size=n)
+        ci = stats.bootstrap((x,), lambda r, axis: r.mean(axis=axis), method="percentile", n_resamples=10_000,
+                             vectorized=True, rng=np.random.default_rng(0)).confidence_interval
+        assert bootstrap_ci(x) == (ci.low, ci.high)
+        # The hand-written percentile bootstrap drew the same resamples: the same interval up to
+        # rounding, so no reported (3-digit) interval moves.
+        old = np.quantile(x[np.random.default_rng(0).integers(0, n, size=(10_000, n))].mean(axis=1), [0.025, 0.975])
+        np.testing.assert_allclose(bootstrap_ci(x), old, rtol=0, atol=1e-14)
+    # A statistic over resamples of shape (resamples, n) still works.
+    lo, hi = bootstrap_ci([1.0, 2.0, 3.0, 10.0], statistic=lambda r: np.median(r, axis=1))
+    assert 1.0 <= lo <= hi <= 10.0
