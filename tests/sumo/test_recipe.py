@@ -55,16 +55,20 @@ def test_the_readme_recipe_builds_and_runs_a_highway_and_a_ring(tmp_path: Path) 
     files, commands = recipe()
     assert sorted(files) == ["my_nets/highway4.edg.xml", "my_nets/highway4.nod.xml", "my_nets/highway4.toml",
                              "my_nets/ring3.edg.xml", "my_nets/ring3.nod.xml", "my_nets/ring3.toml"]
-    assert [c.split()[0] for c in commands] == ["netconvert", "netconvert", "quicr-traffic", "quicr-traffic"]
+    assert [c.split()[:2] for c in commands] == [["netconvert", "-n"], ["netconvert", "-n"],
+                                                 ["quicr-traffic", "calibrate"], ["quicr-traffic", "run"],
+                                                 ["quicr-traffic", "run"]]
     for name, body in files.items():
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_text(body)
     program = {"netconvert": [sumo_binary("netconvert")], "quicr-traffic": [sys.executable, "-m", "quicr_traffic.cli"]}
+    printed = {}
     for command in commands:
         head, *args = shlex.split(command)
-        proc = subprocess.run([*program[head], *args], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        proc = subprocess.run([*program[head], *args], cwd=tmp_path, capture_output=True, text=True, timeout=600,
                               env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"})
         assert proc.returncode == 0, f"{command}\n{proc.stderr}"
+        printed[command] = proc.stdout + proc.stderr
     for name, roads, drivers in (("highway4", 4, 40), ("ring3", 3, 30)):
         out = tmp_path / "results" / name
         episodes = pd.read_csv(out / "episodes.csv")
@@ -79,3 +83,13 @@ def test_the_readme_recipe_builds_and_runs_a_highway_and_a_ring(tmp_path: Path) 
                 assert (out / "snapshots" / f"{run}-n{drivers}-s0-e{episode}.png").is_file()
         # The network is named relative to the results folder.
         assert f'network = "../../my_nets/{name}.net.xml"' in (out / "config.toml").read_text()
+
+    # The ring runs on its own calibration, so its model optimum is SUMO's best allocation: the learners'
+    # measured utility over the measured optimum stays at or below 1, up to one allocation's seed-to-seed
+    # noise (about 3 %). Uncalibrated, this ring printed 1.58 (DL) and 1.09 (QUICR).
+    ring_run = next(c for c in commands if "ring3.toml" in c and " run " in f" {c} ")
+    assert "Calibrate the lanes first" not in printed[ring_run]
+    summary = pd.read_csv(tmp_path / "results" / "ring3" / "summary.csv")
+    assert summary["final_measured_mean"].notna().all()
+    assert (summary["final_measured_mean"] <= 1.03).all(), summary[["algorithm", "final_measured_mean"]]
+    assert (tmp_path / "my_nets" / "ring3_calibration" / "calibration.csv").is_file()
