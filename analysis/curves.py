@@ -1,7 +1,8 @@
 """Learning-curve statistics and the verdict rules of the report, in one place.
 
 Every definition the report prints ("final", "peak", "episodes to 90 %", the
-random level, the normalised gain) and every rule that turns a measurement into
+random level, the normalised gain; the first three from :mod:`quicr_traffic.curves`,
+shared with ``quicr-traffic run``'s summary) and every rule that turns a measurement into
 a verdict is a function here, and :data:`DEFINITIONS` / :data:`RULES` are the
 sentences the report prints about them, so the text and the code cannot drift.
 
@@ -18,13 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+# The definitions of "final", "peak" and "episodes to 90 %" live in the package, so that
+# quicr-traffic run's summary and this report print the same numbers under the same names.
+from quicr_traffic.curves import (  # noqa: F401 (re-exported for the report's sections)
+    FINAL_FRACTION, LEVEL, censored_median, episodes_to_level, final_per_seed, peak, trailing, window_size,
+)
 from quicr_traffic.tables import evaluation_rows, training_rows
 from quicr_traffic.stats import bootstrap_ci, paired_comparison, PairedComparison
 
-#: Fraction of a run's episodes whose mean is its "final" performance.
-FINAL_FRACTION = 0.1
-#: Level of "episodes to 90 %", in units of G*.
-LEVEL = 0.9
 #: Significance level of every test in the report.
 ALPHA = 0.05
 #: Equivalence margin of "nearly identical", in units of G*.
@@ -72,16 +74,6 @@ RULES = (
 # --------------------------------------------------------------------------- curves
 
 
-def window_size(episodes: int) -> int:
-    """The smoothing window W: 2 % of the episodes, at least 5."""
-    return max(5, episodes // 50)
-
-
-def trailing(curve: np.ndarray, window: int) -> np.ndarray:
-    """Trailing running mean over ``window`` episodes (the first ``window - 1`` use what exists so far)."""
-    return pd.Series(np.asarray(curve, dtype=float)).rolling(window, min_periods=1).mean().to_numpy()
-
-
 def seed_matrix(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Performance per (seed, episode) of one algorithm's training rows, and the seed ids (sorted)."""
     rows = training_rows(episodes)
@@ -90,34 +82,6 @@ def seed_matrix(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
         rows = rows[rows["drivers"] == drivers]
     table = rows.pivot_table(index="seed", columns="episode", values="performance", aggfunc="mean").sort_index()
     return table.to_numpy(), table.index.to_numpy()
-
-
-def final_per_seed(matrix: np.ndarray) -> np.ndarray:
-    """Each seed's mean over the last 10 % of its episodes."""
-    n = matrix.shape[1]
-    return matrix[:, n - max(1, int(round(FINAL_FRACTION * n))):].mean(axis=1)
-
-
-def episodes_to_level(matrix: np.ndarray, level: float = LEVEL) -> np.ndarray:
-    """Per seed: first episode whose trailing W-episode mean reaches ``level``; ``inf`` if never (censored)."""
-    window = window_size(matrix.shape[1])
-    out = np.full(matrix.shape[0], math.inf)
-    for i, row in enumerate(matrix):
-        hit = np.flatnonzero(trailing(row, window) >= level)
-        if hit.size:
-            out[i] = float(hit[0])
-    return out
-
-
-def censored_median(values: np.ndarray) -> float:
-    """Median of right-censored times (``inf`` = censored at the budget): ``inf`` when half or more are censored.
-
-    With every censoring time at the budget (above every observed time) the
-    Kaplan-Meier median is the plain median of the sample with censored values
-    sorted last, which is this.
-    """
-    ordered = np.sort(np.asarray(values, dtype=float))
-    return float(np.median(ordered))  # an infinite middle value makes the median infinite
 
 
 def speed_text(times: np.ndarray, budget: int) -> str:
@@ -157,10 +121,8 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
     """Statistics of one algorithm's runs (one driver count)."""
     matrix, _ = seed_matrix(episodes, algorithm, drivers)
     n = matrix.shape[1]
-    window = window_size(n)
-    smooth = trailing(matrix.mean(axis=0), window)
-    peak_episode = int(np.argmax(smooth))
-    start = max(0, peak_episode - window + 1)
+    peak_value, peak_episode = peak(matrix)
+    start = max(0, peak_episode - window_size(n) + 1)
     greedy = evaluation_rows(episodes)
     greedy = greedy[greedy["algorithm"] == algorithm]
     if drivers is not None:
@@ -168,7 +130,7 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
     greedy_final = float(greedy[greedy["episode"] == greedy["episode"].max()]["performance"].mean()) if len(greedy) else math.nan
     return CurveStats(
         algorithm=algorithm, seeds=matrix.shape[0], episodes=n, episode0=float(matrix[:, 0].mean()),
-        early=float(matrix[:, : max(1, int(0.05 * n))].mean()), peak=float(smooth[peak_episode]),
+        early=float(matrix[:, : max(1, int(0.05 * n))].mean()), peak=peak_value,
         peak_episode=peak_episode, final=final_per_seed(matrix),
         peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
         greedy_final=greedy_final,

@@ -11,6 +11,7 @@ Ctrl-C exits with 130 and SIGTERM with 143, keeping every finished run.
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -350,6 +351,14 @@ def _mean_sd(mean: float, sd: float, seeds: int) -> str:
     return f"{mean:>7.3f} ± {spread:<5}"
 
 
+def _to_90(row) -> str:
+    """``41 (30/30)``: the median over seeds of the episodes to 90 % of G*, and the seeds that reach it;
+    ``> 2000 (13/30)`` when half of them or more never do (the report's censored median)."""
+    median = float(row["episodes_to_90_median"])
+    head = f"> {int(row['episodes'])}" if math.isinf(median) else f"{median:.0f}"
+    return f"{head} ({int(row['reached_90'])}/{int(row['seeds'])})"
+
+
 def _summary_text(summary) -> str:
     if summary.empty:
         return "no finished runs"
@@ -359,9 +368,11 @@ def _summary_text(summary) -> str:
     measured = "final_measured_mean" in summary and summary["final_measured_mean"].notna().any()
     axes = axis_columns(summary)
     lines = ["final performance (mean ± σ over seeds, last 10 % of episodes"
-             + ("; greedy: epsilon = 0 at the last evaluation" if greedy else "") + "):",
+             + ("; greedy: epsilon = 0 at the last evaluation" if greedy else "") + "); peak of the seed-mean "
+             "curve after a trailing mean, at its episode; episodes until a seed's trailing mean reaches 90 % of "
+             "the optimum (analysis/REPORT.md's definitions):",
              f"{'model':<9} {'algorithm':<11} {'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
-             + f"{'seeds':>5}  {'final':>15}  {'peak':>6}"
+             + f"{'seeds':>5}  {'final':>15}  {'peak':>6} {'at':>6}  {'to 90 % (median)':>16}"
              + (f"  {'greedy':>15}" if greedy else "")
              + ("  measured/measured optimum" if measured else "")]
     for _, row in summary.iterrows():
@@ -369,7 +380,7 @@ def _summary_text(summary) -> str:
             f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} "
             + "".join(f"{row[axis]:>8g} " for axis in axes) + f"{int(row['seeds']):>5}  "
             f"{_mean_sd(row['final_performance_mean'], row['final_performance_std'], row['seeds'])}  "
-            f"{row['peak_performance']:>6.3f}"
+            f"{row['peak_performance']:>6.3f} {int(row['peak_episode']):>6}  {_to_90(row):>16}"
             + (f"  {_mean_sd(row['greedy_final_mean'], row['greedy_final_std'], row['seeds'])}" if greedy else "")
         )
         if measured:

@@ -135,11 +135,15 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
 
     A seed's final performance is its mean over the last ``final_fraction`` of
     episodes; on the SUMO ring, ``final_measured_*`` is the same for SUMO's measured
-    utility over the measured optimum (NaN for other runs). Also reports the mean first episode at which a seed's 20-episode
-    running mean reaches 90 % of the optimum (NaN if never; ``reached_90`` counts seeds).
+    utility over the measured optimum (NaN for other runs). ``peak_performance``,
+    ``peak_episode``, ``episodes_to_90_median`` (``inf`` when half the seeds or more never
+    reach 0.9) and ``reached_90`` (the seeds that do) are the report's, from
+    :mod:`quicr_traffic.curves`: trailing smoothing, a censored median over seeds.
     With greedy evaluation rows, also the greedy policy's performance at the last
     evaluation point (``greedy_final_mean``/``_std`` over seeds, ``greedy_after`` episodes).
     """
+    from quicr_traffic import curves
+
     rows = []
     evaluations = evaluation_rows(episodes)
     episodes = training_rows(episodes)
@@ -150,12 +154,9 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
         n_episodes = int(group["episode"].max()) + 1
         cutoff = n_episodes - max(1, int(round(final_fraction * n_episodes)))
         per_seed = group[group["episode"] >= cutoff].groupby("seed")["performance"].mean()
-        to_90 = []
-        for _, seed_rows in group.groupby("seed"):
-            running = seed_rows.sort_values("episode")["performance"].rolling(20, min_periods=1).mean().to_numpy()
-            hit = np.flatnonzero(running >= 0.9)
-            to_90.append(float(hit[0]) if hit.size else math.nan)
-        reached = [x for x in to_90 if not math.isnan(x)]
+        matrix = group.pivot_table(index="seed", columns="episode", values="performance", aggfunc="mean").to_numpy()
+        peak, peak_episode = curves.peak(matrix)
+        to_90 = curves.episodes_to_level(matrix)
         measured = _final_measured(group, cutoff)
         rows.append({
             "model": model,
@@ -166,9 +167,10 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
             "episodes": n_episodes,
             "final_performance_mean": float(per_seed.mean()),
             "final_performance_std": float(per_seed.std(ddof=1)) if per_seed.size > 1 else 0.0,
-            "peak_performance": float(group.groupby("episode")["performance"].mean().max()),
-            "episodes_to_90_mean": float(np.mean(reached)) if reached else math.nan,
-            "reached_90": len(reached),
+            "peak_performance": peak,
+            "peak_episode": peak_episode,
+            "episodes_to_90_median": curves.censored_median(to_90),
+            "reached_90": int(np.isfinite(to_90).sum()),
             "final_measured_mean": float(measured.mean()) if measured.size else math.nan,
             "final_measured_std": float(measured.std(ddof=1)) if measured.size > 1 else (0.0 if measured.size else math.nan),
         })

@@ -235,3 +235,21 @@ def test_the_readme_headline_figures_are_the_report_sections_own() -> None:
         section = report[start:end]
         for number in re.findall(r"[+−-]?\d+\.\d+", figures):
             assert number in section, f"README's {number} is not in report #{fragment}"
+
+
+def test_the_quickstart_quotes_what_its_first_command_prints(tmp_path: Path) -> None:
+    """The Quickstart's numbers are those ``quicr-traffic run`` prints (the full traffic_50 study, ~10 s)."""
+    quickstart = README.read_text(encoding="utf-8").split(QUICKSTART, 1)[1].split("\n## ", 1)[0]
+    quoted = " ".join(quickstart.split("its rows read, for example,", 1)[1].split(".\n", 1)[0].split())
+    done = subprocess.run([sys.executable, "-m", "quicr_traffic.cli", "run", "--no-plots", "--out", str(tmp_path / "r")],
+                          capture_output=True, text=True, timeout=900, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0, done.stderr
+    rows = {line.split()[1]: line for line in done.stdout.splitlines() if line.startswith("abstract ")}
+    segments = re.findall(r"`(\w+)`: ([^;]+)", quoted)
+    assert {name for name, _ in segments} == {"local", "quicr"}
+    for name, segment in segments:
+        # Every number of the segment but "90 %" (the level's name) is in the learner's printed row.
+        numbers = re.findall(r"\d+(?:\.\d+)?(?:/\d+)?(?!\d| %)", segment)
+        assert len(numbers) >= 3, segment
+        printed = rows[name].replace("(", " ").replace(")", " ").split()
+        assert all(n in printed for n in numbers), (name, numbers, rows[name])

@@ -1,0 +1,51 @@
+"""``summary.csv``'s peak and episodes to 90 %: the report's definitions (quicr_traffic.curves), by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from quicr_traffic.tables import episode_table, summarize
+
+
+def _table(performance: np.ndarray, algorithm: str = "quicr") -> pd.DataFrame:
+    """An episode table with performance per (seed, episode) as given (G* = 1)."""
+    return pd.concat([
+        episode_table(model="abstract", algorithm=algorithm, drivers=4, seed=seed, global_reward=row,
+                      optimum=np.ones_like(row), occupancy=np.zeros((row.size, 1), dtype=np.int64))
+        for seed, row in enumerate(performance)
+    ], ignore_index=True)
+
+
+def test_peak_and_episodes_to_90_are_smoothed_and_a_censored_median() -> None:
+    # 100 episodes: window 5. Seeds 0 and 1 play 1.0 from episode 10 on (their trailing mean of 5 first
+    # reaches 0.9 at episode 14); seed 2 plays 0.5 throughout and never does (censored).
+    performance = np.zeros((3, 100))
+    performance[:2, 10:] = 1.0
+    performance[2] = 0.5
+    performance[0, 50] = 3.0  # one outlying episode: the raw seed-mean curve peaks at 1.5 there
+    (row,) = summarize(_table(performance)).to_dict("records")
+    # The seed-mean curve is 1/6, then 5/6, and 4.5/3 at episode 50; its trailing mean of 5 peaks on
+    # episodes 50..54 (the first is reported):
+    smooth_at_50 = (4 * (2.5 / 3) + (4.5 / 3)) / 5
+    assert math.isclose(row["peak_performance"], smooth_at_50) and row["peak_episode"] == 50
+    assert row["episodes_to_90_median"] == 14.0 and row["reached_90"] == 2
+    # Half the seeds censored: the median is beyond the budget.
+    (half,) = summarize(_table(performance[1:])).to_dict("records")
+    assert math.isinf(half["episodes_to_90_median"]) and half["reached_90"] == 1
+
+
+def test_the_summary_is_the_reports_curve_statistics() -> None:
+    from analysis import curves
+
+    rng = np.random.default_rng(0)
+    performance = np.clip(np.linspace(0.5, 0.95, 300)[None, :] + rng.normal(0, 0.05, (6, 300)), 0, 1)
+    episodes = _table(performance)
+    (row,) = summarize(episodes).to_dict("records")
+    stats = curves.curve_stats(episodes, "quicr")
+    assert (row["peak_performance"], row["peak_episode"]) == (stats.peak, stats.peak_episode)
+    assert row["episodes_to_90_median"] == curves.censored_median(stats.to_level)
+    assert row["reached_90"] == int(np.isfinite(stats.to_level).sum())
+    assert math.isclose(row["final_performance_mean"], stats.final_mean)
