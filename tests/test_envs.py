@@ -30,7 +30,7 @@ def _quiet_checkers():
         yield
 
 
-@pytest.mark.parametrize("scenario", ["traffic_50", "single_step"])
+@pytest.mark.parametrize("scenario", ["traffic_50", "single_step", "grid_edge_40", "grid_random_40"])
 @pytest.mark.parametrize("observation", ["position", "occupancy"])
 def test_parallel_env_passes_pettingzoos_checkers(scenario: str, observation: str) -> None:
     parallel_api_test(envs.parallel_env(scenario, observation=observation), num_cycles=40)
@@ -234,6 +234,15 @@ def test_sumo_ring_env_passes_the_parallel_checker_on_real_sumo() -> None:
         env.close()
 
 
+def test_sumo_highway_env_passes_the_parallel_checker_on_real_sumo() -> None:
+    pytest.importorskip("libsumo")
+    env = envs.parallel_env("sumo_highway", reward="dl")
+    try:
+        parallel_api_test(env, num_cycles=16)
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("scenario", ["sumo_ring", "sumo_highway"])
 def test_pettingzoos_seed_test_passes_on_sumo_with_two_envs_in_one_process(scenario: str) -> None:
     # parallel_seed_test opens two envs at once: the first takes libsumo, the second, by the
@@ -293,3 +302,56 @@ def test_the_ansi_bars_start_in_one_column() -> None:
     rows = env.render().splitlines()[1:]
     starts = {row.index("#") for row in rows if "#" in row}
     assert len(starts) == 1, rows
+
+
+def test_the_grid_env_plays_the_grid_engine_bit_for_bit() -> None:
+    # The engine's reference rule, play_grid_episode, and the env driven by the same actions agree
+    # on every step's rewards and on the episode value, for every scheme.
+    from quicr_traffic.gridworld import GridProblem
+    from quicr_traffic.learners.config import LearningConfig
+    from quicr_traffic.learners.grid import play_grid_episode
+    from quicr_traffic.rewards import SCHEME_CODES
+
+    problem = GridProblem.build("random", 6, 5, 6, token_seed=2)
+    rng = np.random.default_rng(8)
+    for scheme in ("global", "local", "quicr", "dl"):
+        env = envs.env_from_problem(problem, scheme)
+        obs, info = env.reset(seed=0)
+        assert {o[1] for o in obs.values()} == {problem.start} and info["agent_0"]["G"] == 0.0
+        # Random Q-tables with epsilon 0: play_grid_episode's greedy actions are argmax of q.
+        q = rng.normal(size=(problem.agents, problem.horizon, problem.squares, 4))
+        config = LearningConfig(epsilon=0.0)
+        expected_value = play_grid_episode(q.copy(), rng.random((problem.agents, problem.horizon)), problem, config,
+                                           SCHEME_CODES[scheme], learn=False)
+        total = np.zeros(problem.agents)
+        for t in range(problem.horizon):
+            squares = np.array([obs[f"agent_{i}"][1] for i in range(problem.agents)])
+            actions = q[np.arange(problem.agents), t, squares].argmax(axis=1)
+            obs, rewards, term, trunc, info = env.step({f"agent_{i}": int(a) for i, a in enumerate(actions)})
+            total += [rewards[f"agent_{i}"] for i in range(problem.agents)]
+        assert all(term.values()) and not any(trunc.values()) and env.agents == []
+        assert info["agent_0"]["G"] == expected_value
+        assert info["agent_0"]["G_star"] == problem.upper_bound()
+        if scheme == "global":
+            assert total[0] == pytest.approx(expected_value)
+
+
+def test_the_grid_env_is_made_through_the_model_registry_and_checks_its_arguments() -> None:
+    env = envs.parallel_env("grid_edge_40", reward="dl", render_mode="ansi")
+    assert type(env).__name__ == "GridParallelEnv" and len(env.possible_agents) == 40
+    obs, _ = env.reset(seed=1)
+    assert env.observation_space("agent_0").contains(obs["agent_0"]) and env.action_space("agent_0").n == 4
+    assert env.state_space.contains(env.state())
+    text = env.render().splitlines()
+    side = env.problem.side
+    # Top row first: all 40 agents on the centre square (x, y) = (10, 10), shown as "+" (more than 9).
+    assert len(text) == 1 + side and text[1 + (side - 1 - side // 2)][side // 2] == "+"
+    assert sum(row.count("+") for row in text[1:]) == 1
+    with pytest.raises(ConfigError, match="the grid world's schemes are global, local, quicr, dl"):
+        envs.parallel_env("grid_edge_40", reward="per_driver")
+    with pytest.raises(ConfigError, match="the grid world runs no simulator"):
+        envs.parallel_env("grid_edge_40", backend="traci")
+    image = envs.parallel_env("grid_random_40", render_mode="rgb_array")
+    image.reset(seed=0)
+    frame = image.render()
+    assert frame.dtype == np.uint8 and frame.shape[2] == 3 and frame.std() > 0

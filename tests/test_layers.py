@@ -32,7 +32,7 @@ LAYERS: list[tuple[str, set[str]]] = [
         "sumo.measure", "sumo.calibrate",
     }),
     ("scenario (only data)", {"scenario"}),
-    ("trainers", {"learners", "learners.traffic", "learners.grid", "sumo.training", "dynamics", "alignment"}),
+    ("trainers", {"learners", "learners.traffic", "learners.grid", "sumo.training", "dynamics", "alignment", "env_core"}),
     ("models", {"models.abstract", "models.grid", "models.sumo", "policy"}),
     ("runner", {"experiment", "executors", "results", "study", "estimate"}),
     ("surfaces", {"", "envs", "analyze", "cli"}),

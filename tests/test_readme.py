@@ -151,7 +151,7 @@ def test_every_code_block_of_the_document_runs(document: Path, tmp_path: Path) -
 def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     pytest.importorskip("pettingzoo", reason="the env example needs the [envs] extra")
     document = ROOT / "docs" / "python.md"
-    assert len([b for b in blocks(document) if b.language == "python"]) == 7
+    assert len([b for b in blocks(document) if b.language == "python"]) == 8
     printed, _ = run_document(document, tmp_path)
     assert (tmp_path / "quicr.png").stat().st_size > 1000
     final = float(re.search(r"QUICR, last 30 episodes: ([0-9.]+)", printed).group(1))
@@ -166,6 +166,8 @@ def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     e = 2.718281828459045
     assert f"G = {2 * e ** -1 + 2 * 3 * e ** -0.75 + 5 * e ** -1:.4f}" in printed
     assert "random drivers: G/G* = " in printed
+    grid = float(re.search(r"random agents: G/bound = ([0-9.]+)", printed).group(1))
+    assert 0 < grid < 1
     # The quicr rewards of the allocation example, by hand: f_j(k) = w k exp(-k/c) with
     # k = (2, 3, 1) on c = (2, 4, 1), w = (1, 2, 5): road 2's driver is worth f_2(1) - f_2(0) = 5/e.
     quicr_line = next(line for line in printed.splitlines() if line.startswith("quicr "))

@@ -82,6 +82,12 @@ class TinyModel:
     def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
         raise ConfigError("the tiny model has no dynamics")
 
+    def environment(self, s: Any, agents: int, *, backend: str = "auto") -> tuple[type, dict[str, Any]]:
+        from quicr_traffic.dynamics import RoadDynamics
+        from quicr_traffic.env_core import RoadEnvCore
+
+        return RoadEnvCore, {"problem": self.problem(s, agents), "dynamics": RoadDynamics()}
+
     def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
         return agents, None
 

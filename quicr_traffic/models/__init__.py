@@ -105,6 +105,11 @@ class Model(Protocol):
         ``backend`` is a simulator's (:data:`quicr_traffic.envs.BACKENDS`). Raise ConfigError for a
         model that has none."""
 
+    def environment(self, s: Any, agents: int, *, backend: str = "auto") -> tuple[type, dict[str, Any]]:
+        """The PettingZoo env of ``s`` (:func:`quicr_traffic.envs.parallel_env`): a logic class of
+        :mod:`quicr_traffic.env_core` and the keyword arguments it takes besides ``reward``,
+        ``observation`` and ``render_mode``. Raise ConfigError for a ``backend`` it cannot use."""
+
     def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
         """``(steps of one episode, steps per second of one worker)`` for the run-time estimate:
         agent-steps and None (the CLI times a short run), or a simulator's vehicle-steps and its

@@ -97,6 +97,12 @@ class RoadModel:
             raise ConfigError(f"backend: the abstract model runs no simulator; got {backend!r}")
         return RoadDynamics()
 
+    def environment(self, s: Any, agents: int, *, backend: str = "auto") -> tuple[type, dict[str, Any]]:
+        """Drivers on roads, moved by the model's own dynamics (a SUMO model's: SUMO)."""
+        from quicr_traffic.env_core import RoadEnvCore
+
+        return RoadEnvCore, {"problem": self.problem(s, agents), "dynamics": self.dynamics(s, agents, backend=backend)}
+
     def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
         return agents * self.problem(s, agents).horizon, None
 

@@ -130,7 +130,16 @@ class GridModel:
         return "not used"
 
     def dynamics(self, s: Any, agents: int, *, backend: str = "auto") -> Any:
-        raise ConfigError("the grid world has no road dynamics (its environments and policies are the road models')")
+        raise ConfigError("the grid world has no road dynamics (policies are the road models'; its "
+                          "PettingZoo env is quicr_traffic.env_core.GridEnvCore)")
+
+    def environment(self, s: Any, agents: int, *, backend: str = "auto") -> tuple[type, dict[str, Any]]:
+        """Agents on the token grid (:class:`quicr_traffic.env_core.GridEnvCore`)."""
+        from quicr_traffic.env_core import GridEnvCore
+
+        if backend != "auto":
+            raise ConfigError(f"backend: the grid world runs no simulator; got {backend!r}")
+        return GridEnvCore, {"problem": self.problem(s, agents)}
 
     def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
         return agents * self.problem(s, agents).horizon, None
