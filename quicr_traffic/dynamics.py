@@ -44,6 +44,19 @@ class RoadDynamics:
         """Move every driver to ``requested``; returns the roads they are on."""
         return requested
 
+    def watch(self, mode: str) -> bool:
+        """Prepare for an env's render mode; True if the simulator shows it itself (never here)."""
+        return False
+
+    def snapshot(self):
+        """The episode so far as a snapshot table; None: the abstract model has no positions."""
+        return None
+
+    @property
+    def simulator(self) -> str | None:
+        """The simulator that runs the episodes: none."""
+        return None
+
     def close(self) -> None:
         """Nothing to release."""
 
@@ -63,6 +76,8 @@ class SumoDynamics:
         self._seeds: np.random.Generator | None = None
         self.requested_shifts = 0
         self.completed_shifts = 0
+        self._recorder = None  # a SnapshotRecorder of the current episode, when an env draws rgb_array frames
+        self._step = 0
 
     def reseed(self, rng: np.random.Generator) -> None:
         """Derive SUMO's per-episode ``--seed`` from ``rng`` (the caller's generator)."""
@@ -86,13 +101,59 @@ class SumoDynamics:
             self._highway = open_backend(self._scenario, roads=self._roads, drivers=self._drivers, seed=seed,
                                          use_traci=use_traci)
         self.requested_shifts = self.completed_shifts = 0
-        return self._highway.reset(roads, episode_seed=seed)
+        lanes = self._highway.reset(roads, episode_seed=seed)
+        if self._recorder is not None:
+            from quicr_traffic.sumo.snapshots import SnapshotRecorder
+
+            self._recorder, self._step = SnapshotRecorder([0]), 0
+        return lanes
 
     def move(self, step: int, requested: NDArray[np.int64]) -> NDArray[np.int64]:
         """Request the lanes and simulate one decision interval; returns the lanes SUMO reports."""
+        if self._recorder is not None:
+            lanes, where = self._highway.lanes, self._highway.positions()
         result = self._highway.step(requested)
         self.requested_shifts, self.completed_shifts = result.requested, result.completed
+        if self._recorder is not None:
+            # What --snapshots records at a decision: lanes and positions before it, the lane asked for.
+            self._recorder.add(0, step, lanes, where, requested, result.lanes)
+            self._step = step + 1
         return result.lanes
+
+    def watch(self, mode: str) -> bool:
+        """Prepare for an env's render mode (before the first ``start``).
+
+        ``"human"`` runs sumo-gui over TraCI (SUMO shows the episode itself: True);
+        ``"rgb_array"`` records every decision as ``--snapshots`` does (:meth:`snapshot`).
+        """
+        if mode == "human":
+            from quicr_traffic.scenario import with_overrides
+
+            self._scenario = with_overrides(self._scenario, gui=True)
+            return True
+        if mode == "rgb_array":
+            from quicr_traffic.sumo.snapshots import SnapshotRecorder
+
+            self._recorder = SnapshotRecorder([0])
+        return False
+
+    def snapshot(self):
+        """The episode so far as ``--snapshots`` records it (:data:`~quicr_traffic.sumo.snapshots.SNAPSHOT_COLUMNS`,
+        episode 0): a row per driver at every decision taken, and the current state at the next
+        step; None unless :meth:`watch` was asked for ``rgb_array``, or before the first ``start``."""
+        if self._recorder is None or self._highway is None:
+            return None
+        import pandas as pd
+
+        now = self._highway.lanes
+        current = type(self._recorder)([0])
+        current.add(0, self._step, now, self._highway.positions(), now, now)
+        return pd.concat([self._recorder.frame(), current.frame()], ignore_index=True)
+
+    @property
+    def simulator(self) -> str | None:
+        """``"libsumo"``, ``"traci"`` or ``"sumo-gui"`` once SUMO runs, else None."""
+        return None if self._highway is None else self._highway.backend
 
     def close(self) -> None:
         """Close the simulation (idempotent)."""

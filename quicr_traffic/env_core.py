@@ -26,7 +26,9 @@ from quicr_traffic.rewards import SCHEME_CODES, RewardFunction, occupancy, resol
 from quicr_traffic.road import RoadProblem, start_roads
 
 OBSERVATIONS: Final[tuple[str, ...]] = ("position", "occupancy")
-RENDER_MODES: Final[tuple[str, ...]] = ("ansi", "rgb_array")
+RENDER_MODES: Final[tuple[str, ...]] = ("ansi", "rgb_array", "human")
+#: Frames per second of a ``human`` render's matplotlib window.
+RENDER_FPS: Final = 4
 #: The grid world's reward schemes (the road model's ``per_driver`` and reward functions have no grid form).
 GRID_SCHEMES: Final[tuple[str, ...]] = ("global", "local", "quicr", "dl")
 
@@ -51,6 +53,7 @@ class RoadEnvCore:
     metadata: dict[str, Any] = {
         "name": "quicr_traffic_v0",
         "render_modes": list(RENDER_MODES),
+        "render_fps": RENDER_FPS,
         "is_parallelizable": True,
     }
 
@@ -76,6 +79,9 @@ class RoadEnvCore:
         self.observation_kind = observation
         self.render_mode = render_mode
         self._dynamics = dynamics if dynamics is not None else RoadDynamics()
+        # "human" on SUMO opens sumo-gui (SUMO draws the episode); on the abstract model a matplotlib window.
+        self._simulator_shows = self._dynamics.watch(render_mode) if render_mode is not None else False
+        self.window = None
         n, m, horizon = problem.drivers, problem.m, problem.horizon
         self._tables = tables if tables is not None else problem.roads.tables(n)
         self._optimum = EpisodeOptimum(problem)
@@ -211,17 +217,47 @@ class RoadEnvCore:
         return gymnasium.spaces.MultiDiscrete([self.problem.horizon + 1] + [n + 1] * m)
 
     def render(self):
-        """``ansi``: a text bar per road; ``rgb_array``: an occupancy picture (an RGB array)."""
+        """Draw the current state in the env's ``render_mode``.
+
+        * ``ansi``: a text bar per road (returned);
+        * ``rgb_array`` (returned, shape ``(height, width, 3)``): on SUMO the picture
+          ``--snapshots`` draws of the episode so far (:meth:`snapshot`), the same PNG's
+          pixels; on the abstract model the occupancy picture;
+        * ``human``: on SUMO, sumo-gui shows the episode as it runs (it opened at the first
+          ``reset``; it needs a display: ``xvfb-run -a`` gives a virtual one); on the abstract
+          model the occupancy picture in a matplotlib window (:attr:`window`). Returns None.
+        """
         if self.render_mode is None:
             _warn_no_render_mode()
             return None
         if self.render_mode == "ansi":
             return self._render_text()
+        if self.render_mode == "human":
+            if not self._simulator_shows:
+                self.window = _show(self.window, self._draw, (6, 3))
+            return None
+        frame = self.snapshot()
+        if frame is not None:
+            refused = int(frame["refused"].sum())
+            return snapshot_pixels(frame, f"t = {self._t}/{self.problem.horizon}: agents at each decision, "
+                                          f"coloured by driver ({refused} changes refused)")
         return self._render_image()
 
+    def snapshot(self):
+        """On a SUMO env rendering ``rgb_array``, this episode so far as ``--snapshots`` records it
+        (:data:`quicr_traffic.sumo.snapshots.SNAPSHOT_COLUMNS`); else None."""
+        return self._dynamics.snapshot()
+
+    @property
+    def simulator(self) -> str | None:
+        """What runs the episodes: None (the abstract model), ``"libsumo"``, ``"traci"`` or
+        ``"sumo-gui"`` (once SUMO has started, at the first ``reset``)."""
+        return self._dynamics.simulator
+
     def close(self) -> None:
-        """Release the simulator (idempotent)."""
+        """Release the simulator and close the window (idempotent)."""
         self._dynamics.close()
+        self.window = _close_window(self.window)
 
     # -------------------------------------------------------------- helpers
 
@@ -287,6 +323,7 @@ class GridEnvCore:
     metadata: dict[str, Any] = {
         "name": "quicr_gridworld_v0",
         "render_modes": list(RENDER_MODES),
+        "render_fps": RENDER_FPS,
         "is_parallelizable": True,
     }
 
@@ -331,6 +368,7 @@ class GridEnvCore:
         self._remaining = problem.token_values.copy()
         self._t = 0
         self._value = 0.0
+        self.window = None
 
     def observation_space(self, agent: str):
         """The observation space of ``agent`` (the same for every agent)."""
@@ -417,16 +455,21 @@ class GridEnvCore:
         return self._value
 
     def render(self):
-        """``ansi``: the grid as text; ``rgb_array``: the unobserved tokens and the agents (an RGB array)."""
+        """``ansi``: the grid as text; ``rgb_array``: the unobserved tokens and the agents (an RGB
+        array); ``human``: that picture in a matplotlib window (:attr:`window`), returns None."""
         if self.render_mode is None:
             _warn_no_render_mode()
             return None
         if self.render_mode == "ansi":
             return self._render_text()
+        if self.render_mode == "human":
+            self.window = _show(self.window, self._draw, (4, 4))
+            return None
         return self._render_image()
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Close the window, if any (idempotent)."""
+        self.window = _close_window(self.window)
 
     def _observations(self) -> dict[str, Any]:
         position = np.stack([np.full(self.problem.agents, self._t), self._squares], axis=1).astype(np.int64)
@@ -491,3 +534,48 @@ def _figure_pixels(draw, size: tuple[float, float]) -> NDArray[np.uint8]:
     fig.tight_layout()
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
+
+
+def _show(window, draw, size: tuple[float, float]):
+    """Redraw ``draw(fig)`` in a matplotlib window (one per env, reused); returns the figure.
+
+    Under a non-interactive backend (Agg: no display) the figure is drawn but not shown.
+    """
+    import matplotlib.pyplot as plt
+
+    if window is None or not plt.fignum_exists(window.number):
+        window = plt.figure(figsize=size)
+    window.clear()
+    draw(window)
+    window.tight_layout()
+    window.canvas.draw()
+    if window.canvas.required_interactive_framework:  # a real window, not Agg's canvas
+        plt.show(block=False)
+        plt.pause(1 / RENDER_FPS)
+    return window
+
+
+def _close_window(window) -> None:
+    if window is not None:
+        import matplotlib.pyplot as plt
+
+        plt.close(window)
+    return None
+
+
+def snapshot_pixels(frame, title: str) -> NDArray[np.uint8]:
+    """The pixels, shape ``(height, width, 3)``, of the PNG ``--snapshots`` writes of a snapshot
+    table: :func:`quicr_traffic.plots.snapshot_figure`, saved as :func:`quicr_traffic.plots.save` saves."""
+    import io
+
+    import matplotlib.pyplot as plt
+    from matplotlib.image import imread
+
+    from quicr_traffic import plots
+
+    fig = plots.snapshot_figure(frame, title=title)  # drawn on Agg (plots selects it), off-screen
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=plots.SAVE_DPI, bbox_inches="tight")
+    plt.close(fig)
+    buffer.seek(0)
+    return np.round(imread(buffer)[:, :, :3] * 255).astype(np.uint8)

@@ -147,7 +147,7 @@ def test_bad_use_gives_clear_errors() -> None:
     with pytest.raises(ConfigError, match="start_roads"):
         env.reset(options={"start_roads": np.zeros(3, dtype=int)})
     with pytest.raises(ConfigError, match="render_mode"):
-        envs.parallel_env("traffic_50", render_mode="human")
+        envs.parallel_env("traffic_50", render_mode="video")
     with pytest.raises(ConfigError, match="not one of the scenario's driver counts"):
         envs.parallel_env("traffic_50", drivers=7)
     with pytest.raises(ConfigError, match="scheme must be one of"):
@@ -355,3 +355,129 @@ def test_the_grid_env_is_made_through_the_model_registry_and_checks_its_argument
     image.reset(seed=0)
     frame = image.render()
     assert frame.dtype == np.uint8 and frame.shape[2] == 3 and frame.std() > 0
+
+
+@pytest.mark.parametrize("scenario", ["traffic_50", "grid_edge_40"])
+def test_human_render_draws_in_one_matplotlib_window(scenario: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display here: the window's figure is drawn, not shown
+    import matplotlib.pyplot as plt
+
+    env = envs.parallel_env(scenario, render_mode="human")
+    env.reset(seed=3)
+    before = set(plt.get_fignums())
+    assert env.render() is None and env.window is not None
+    env.step({a: 1 for a in env.agents})
+    assert env.render() is None
+    assert set(plt.get_fignums()) | before == before | {env.window.number}  # one window, redrawn
+    (ax,) = env.window.axes
+    if scenario == "traffic_50":
+        # The bars are the drivers per road after the step.
+        assert [round(p.get_height()) for p in ax.patches] == env.occupancy().tolist()
+    else:
+        # One dot per occupied square, where the agents are (all 40 moved up from the centre).
+        (dots,) = ax.collections
+        side = env.problem.side
+        assert dots.get_offsets().tolist() == [[side // 2, side // 2 + 1]]
+    assert "t = 1/" in ax.get_title()
+    window = env.window.number
+    env.close()
+    assert env.window is None and window not in plt.get_fignums()
+
+
+def test_sumo_rgb_array_is_the_snapshots_picture(tmp_path) -> None:
+    pytest.importorskip("libsumo")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import pandas as pd
+    from matplotlib.image import imread
+
+    from quicr_traffic.env_core import snapshot_pixels
+    from quicr_traffic.scenario import builtin, with_overrides
+    from quicr_traffic.sumo.snapshots import SNAPSHOT_COLUMNS
+
+    # The picture --snapshots writes, from the table it writes, is what the env's frames are made of.
+    out = tmp_path / "run"
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-m", "quicr_traffic.cli", "run", "sumo_highway", "--seeds", "1",
+                           "--drivers", "5", "--episodes", "1", "--algorithms", "quicr", "--snapshots", "0",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600,
+                          env={"PYTHONPATH": str(root), "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr
+    (table_path,) = (out / "runs").glob("*.snapshots.csv")
+    table = pd.read_csv(table_path)
+    stem = table_path.name[: -len(".snapshots.csv")]
+    title = (f"{stem}, episode 0: agents at each decision, coloured by driver "
+             f"({int(table['refused'].sum())} changes refused)")
+    png = np.round(imread(out / "snapshots" / f"{stem}-e0.png")[:, :, :3] * 255).astype(np.uint8)
+    assert np.array_equal(snapshot_pixels(table, title), png)
+
+    # The env records the same table as it plays, and renders it.
+    s = with_overrides(builtin("sumo_highway"), drivers=(5,))
+    env = envs.parallel_env(s, render_mode="rgb_array")
+    try:
+        env.reset(seed=0)
+        assert env.snapshot()["step"].tolist() == [0] * 5
+        for i, agent in enumerate(env.possible_agents):
+            env.action_space(agent).seed(i)
+        while env.agents:
+            env.step({a: env.action_space(a).sample() for a in env.agents})
+        frame, own = env.render(), env.snapshot()
+    finally:
+        env.close()
+    assert list(own.columns) == list(SNAPSHOT_COLUMNS) == list(table.columns)
+    assert own.groupby("step").size().tolist() == table.groupby("step").size().tolist() == [5] * 9
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    refused = int(own["refused"].sum())
+    assert np.array_equal(frame, snapshot_pixels(own, f"t = 8/8: agents at each decision, coloured by driver "
+                                                      f"({refused} changes refused)"))
+
+
+HUMAN_SUMO = """
+import os, sys
+from pathlib import Path
+from quicr_traffic import envs
+from quicr_traffic.scenario import builtin, with_overrides
+
+def gui_children():
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        name, rest = text.split("(", 1)[1].rsplit(")", 1)
+        if rest.split()[0] != "Z" and int(rest.split()[1]) == os.getpid() and name.startswith("sumo-gui"):
+            found.append(int(stat.parent.name))
+    return found
+
+env = envs.parallel_env(with_overrides(builtin("sumo_highway"), drivers=(5,)), render_mode="human")
+env.reset(seed=0)
+print("simulator", env.simulator, "children", len(gui_children()))
+while env.agents:
+    env.step({a: 0 for a in env.agents})
+    assert env.render() is None
+env.reset(seed=1)  # a second episode reloads sumo-gui without hanging
+env.close()
+print("after close", len(gui_children()))
+"""
+
+
+@pytest.mark.skipif(__import__("shutil").which("xvfb-run") is None,
+                    reason="no virtual X server: xvfb-run is not installed (Debian: apt-get install -y xvfb)")
+def test_human_render_on_sumo_opens_sumo_gui() -> None:
+    pytest.importorskip("libsumo")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run(["xvfb-run", "-a", sys.executable, "-c", HUMAN_SUMO], capture_output=True, text=True,
+                          timeout=300, env={"PYTHONPATH": str(root),
+                                            "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr
+    assert "simulator sumo-gui children 1" in done.stdout
+    assert "after close 0" in done.stdout
