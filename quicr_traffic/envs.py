@@ -86,7 +86,8 @@ def parallel_env(
         drivers: driver (or agent) count; must be one of the scenario's counts (default: its first).
         observation: ``"position"`` (``(t, own road)``; the grid world: ``(t, own square)``) or
             ``"occupancy"`` (adds the drivers per road, or agents per square).
-        render_mode: ``None``, ``"ansi"`` or ``"rgb_array"``.
+        render_mode: ``None``, ``"ansi"``, ``"rgb_array"`` (on SUMO the ``--snapshots`` picture)
+            or ``"human"`` (sumo-gui for a SUMO env, else a matplotlib window); see ``render``.
         backend: SUMO scenarios: ``"libsumo"`` (in this process, fastest; one simulation per
             process), ``"traci"`` (a ``sumo`` child process per env, so several envs live side
             by side), or ``"auto"``: libsumo unless a libsumo simulation is already open in this
