@@ -187,19 +187,27 @@ def test_an_unswept_study_writes_the_files_it_wrote_before_sweeps(tmp_path):
     """Same run files, same bytes: sha256 prefixes of an unswept study's files
     (traffic_50, q and quicr, 10 and 12 drivers, 2 seeds, 20 episodes). First measured with the
     code before sweeps existed; re-measured once when the abstract model's random stream was
-    redefined (counter-based SplitMix64, quicr_traffic/streams.py), with the sweep code unchanged."""
+    redefined (counter-based SplitMix64, quicr_traffic/streams.py), with the sweep code unchanged.
+    ``summary.csv`` alone was re-measured when its peak and episodes to 90 % took the report's
+    definitions (quicr_traffic.curves; tests/test_summary.py): its other columns are what the code
+    before wrote from the same episodes (checked then against it; ``kept`` is their digest)."""
     before = {
         "q-n10-s0.csv": "2a8e405269104ba8", "q-n10-s1.csv": "fd13a167f66f868b",
         "q-n12-s0.csv": "325f86a5cf32f0f4", "q-n12-s1.csv": "ac4f5292f3788f45",
         "quicr-n10-s0.csv": "35cc08c11f40ad14", "quicr-n10-s1.csv": "a7b4a411dacd51b0",
         "quicr-n12-s0.csv": "0e4e3dc3b760a0c5", "quicr-n12-s1.csv": "e2b9a0da1140d496",
-        "episodes.csv": "8be5b4400fdb299f", "summary.csv": "376747db20e83d33",
+        "episodes.csv": "8be5b4400fdb299f", "summary.csv": "3a42638776c3ff4f",
     }
+    kept = "5920b40c74f8f580"  # summary.csv without peak_performance, peak_episode, episodes_to_90_*, reached_90
     s = swept(drivers=(10, 12))
     run_study(s, tmp_path / "out", workers=1, plots=False, progress=False)
     written = {path.name: path for path in (tmp_path / "out" / "runs").glob("*.csv")}
     written |= {name: tmp_path / "out" / name for name in ("episodes.csv", "summary.csv")}
     assert {name: hashlib.sha256(path.read_bytes()).hexdigest()[:16] for name, path in written.items()} == before
+    summary = pd.read_csv(tmp_path / "out" / "summary.csv")
+    curves = ["peak_performance", "peak_episode", "episodes_to_90_median", "reached_90"]
+    other = summary.drop(columns=curves).to_csv(index=False).encode()
+    assert hashlib.sha256(other).hexdigest()[:16] == kept
 
 
 # --------------------------------------------------------------------------- studies
