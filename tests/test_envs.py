@@ -30,7 +30,7 @@ def _quiet_checkers():
         yield
 
 
-@pytest.mark.parametrize("scenario", ["traffic_50", "single_step"])
+@pytest.mark.parametrize("scenario", ["traffic_50", "single_step", "grid_edge_40", "grid_random_40"])
 @pytest.mark.parametrize("observation", ["position", "occupancy"])
 def test_parallel_env_passes_pettingzoos_checkers(scenario: str, observation: str) -> None:
     parallel_api_test(envs.parallel_env(scenario, observation=observation), num_cycles=40)
@@ -147,7 +147,7 @@ def test_bad_use_gives_clear_errors() -> None:
     with pytest.raises(ConfigError, match="start_roads"):
         env.reset(options={"start_roads": np.zeros(3, dtype=int)})
     with pytest.raises(ConfigError, match="render_mode"):
-        envs.parallel_env("traffic_50", render_mode="human")
+        envs.parallel_env("traffic_50", render_mode="video")
     with pytest.raises(ConfigError, match="not one of the scenario's driver counts"):
         envs.parallel_env("traffic_50", drivers=7)
     with pytest.raises(ConfigError, match="scheme must be one of"):
@@ -234,6 +234,15 @@ def test_sumo_ring_env_passes_the_parallel_checker_on_real_sumo() -> None:
         env.close()
 
 
+def test_sumo_highway_env_passes_the_parallel_checker_on_real_sumo() -> None:
+    pytest.importorskip("libsumo")
+    env = envs.parallel_env("sumo_highway", reward="dl")
+    try:
+        parallel_api_test(env, num_cycles=16)
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("scenario", ["sumo_ring", "sumo_highway"])
 def test_pettingzoos_seed_test_passes_on_sumo_with_two_envs_in_one_process(scenario: str) -> None:
     # parallel_seed_test opens two envs at once: the first takes libsumo, the second, by the
@@ -293,3 +302,182 @@ def test_the_ansi_bars_start_in_one_column() -> None:
     rows = env.render().splitlines()[1:]
     starts = {row.index("#") for row in rows if "#" in row}
     assert len(starts) == 1, rows
+
+
+def test_the_grid_env_plays_the_grid_engine_bit_for_bit() -> None:
+    # The engine's reference rule, play_grid_episode, and the env driven by the same actions agree
+    # on every step's rewards and on the episode value, for every scheme.
+    from quicr_traffic.gridworld import GridProblem
+    from quicr_traffic.learners.config import LearningConfig
+    from quicr_traffic.learners.grid import play_grid_episode
+    from quicr_traffic.rewards import SCHEME_CODES
+
+    problem = GridProblem.build("random", 6, 5, 6, token_seed=2)
+    rng = np.random.default_rng(8)
+    for scheme in ("global", "local", "quicr", "dl"):
+        env = envs.env_from_problem(problem, scheme)
+        obs, info = env.reset(seed=0)
+        assert {o[1] for o in obs.values()} == {problem.start} and info["agent_0"]["G"] == 0.0
+        # Random Q-tables with epsilon 0: play_grid_episode's greedy actions are argmax of q.
+        q = rng.normal(size=(problem.agents, problem.horizon, problem.squares, 4))
+        config = LearningConfig(epsilon=0.0)
+        expected_value = play_grid_episode(q.copy(), rng.random((problem.agents, problem.horizon)), problem, config,
+                                           SCHEME_CODES[scheme], learn=False)
+        total = np.zeros(problem.agents)
+        for t in range(problem.horizon):
+            squares = np.array([obs[f"agent_{i}"][1] for i in range(problem.agents)])
+            actions = q[np.arange(problem.agents), t, squares].argmax(axis=1)
+            obs, rewards, term, trunc, info = env.step({f"agent_{i}": int(a) for i, a in enumerate(actions)})
+            total += [rewards[f"agent_{i}"] for i in range(problem.agents)]
+        assert all(term.values()) and not any(trunc.values()) and env.agents == []
+        assert info["agent_0"]["G"] == expected_value
+        assert info["agent_0"]["G_star"] == problem.upper_bound()
+        if scheme == "global":
+            assert total[0] == pytest.approx(expected_value)
+
+
+def test_the_grid_env_is_made_through_the_model_registry_and_checks_its_arguments() -> None:
+    env = envs.parallel_env("grid_edge_40", reward="dl", render_mode="ansi")
+    assert type(env).__name__ == "GridParallelEnv" and len(env.possible_agents) == 40
+    obs, _ = env.reset(seed=1)
+    assert env.observation_space("agent_0").contains(obs["agent_0"]) and env.action_space("agent_0").n == 4
+    assert env.state_space.contains(env.state())
+    text = env.render().splitlines()
+    side = env.problem.side
+    # Top row first: all 40 agents on the centre square (x, y) = (10, 10), shown as "+" (more than 9).
+    assert len(text) == 1 + side and text[1 + (side - 1 - side // 2)][side // 2] == "+"
+    assert sum(row.count("+") for row in text[1:]) == 1
+    with pytest.raises(ConfigError, match="the grid world's schemes are global, local, quicr, dl"):
+        envs.parallel_env("grid_edge_40", reward="per_driver")
+    with pytest.raises(ConfigError, match="the grid world runs no simulator"):
+        envs.parallel_env("grid_edge_40", backend="traci")
+    image = envs.parallel_env("grid_random_40", render_mode="rgb_array")
+    image.reset(seed=0)
+    frame = image.render()
+    assert frame.dtype == np.uint8 and frame.shape[2] == 3 and frame.std() > 0
+
+
+@pytest.mark.parametrize("scenario", ["traffic_50", "grid_edge_40"])
+def test_human_render_draws_in_one_matplotlib_window(scenario: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display here: the window's figure is drawn, not shown
+    import matplotlib.pyplot as plt
+
+    env = envs.parallel_env(scenario, render_mode="human")
+    env.reset(seed=3)
+    before = set(plt.get_fignums())
+    assert env.render() is None and env.window is not None
+    env.step({a: 1 for a in env.agents})
+    assert env.render() is None
+    assert set(plt.get_fignums()) | before == before | {env.window.number}  # one window, redrawn
+    (ax,) = env.window.axes
+    if scenario == "traffic_50":
+        # The bars are the drivers per road after the step.
+        assert [round(p.get_height()) for p in ax.patches] == env.occupancy().tolist()
+    else:
+        # One dot per occupied square, where the agents are (all 40 moved up from the centre).
+        (dots,) = ax.collections
+        side = env.problem.side
+        assert dots.get_offsets().tolist() == [[side // 2, side // 2 + 1]]
+    assert "t = 1/" in ax.get_title()
+    window = env.window.number
+    env.close()
+    assert env.window is None and window not in plt.get_fignums()
+
+
+def test_sumo_rgb_array_is_the_snapshots_picture(tmp_path) -> None:
+    pytest.importorskip("libsumo")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import pandas as pd
+    from matplotlib.image import imread
+
+    from quicr_traffic.env_core import snapshot_pixels
+    from quicr_traffic.scenario import builtin, with_overrides
+    from quicr_traffic.sumo.snapshots import SNAPSHOT_COLUMNS
+
+    # The picture --snapshots writes, from the table it writes, is what the env's frames are made of.
+    out = tmp_path / "run"
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-m", "quicr_traffic.cli", "run", "sumo_highway", "--seeds", "1",
+                           "--drivers", "5", "--episodes", "1", "--algorithms", "quicr", "--snapshots", "0",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600,
+                          env={"PYTHONPATH": str(root), "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr
+    (table_path,) = (out / "runs").glob("*.snapshots.csv")
+    table = pd.read_csv(table_path)
+    stem = table_path.name[: -len(".snapshots.csv")]
+    title = (f"{stem}, episode 0: agents at each decision, coloured by driver "
+             f"({int(table['refused'].sum())} changes refused)")
+    png = np.round(imread(out / "snapshots" / f"{stem}-e0.png")[:, :, :3] * 255).astype(np.uint8)
+    assert np.array_equal(snapshot_pixels(table, title), png)
+
+    # The env records the same table as it plays, and renders it.
+    s = with_overrides(builtin("sumo_highway"), drivers=(5,))
+    env = envs.parallel_env(s, render_mode="rgb_array")
+    try:
+        env.reset(seed=0)
+        assert env.snapshot()["step"].tolist() == [0] * 5
+        for i, agent in enumerate(env.possible_agents):
+            env.action_space(agent).seed(i)
+        while env.agents:
+            env.step({a: env.action_space(a).sample() for a in env.agents})
+        frame, own = env.render(), env.snapshot()
+    finally:
+        env.close()
+    assert list(own.columns) == list(SNAPSHOT_COLUMNS) == list(table.columns)
+    assert own.groupby("step").size().tolist() == table.groupby("step").size().tolist() == [5] * 9
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    refused = int(own["refused"].sum())
+    assert np.array_equal(frame, snapshot_pixels(own, f"t = 8/8: agents at each decision, coloured by driver "
+                                                      f"({refused} changes refused)"))
+
+
+HUMAN_SUMO = """
+import os, sys
+from pathlib import Path
+from quicr_traffic import envs
+from quicr_traffic.scenario import builtin, with_overrides
+
+def gui_children():
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        name, rest = text.split("(", 1)[1].rsplit(")", 1)
+        if rest.split()[0] != "Z" and int(rest.split()[1]) == os.getpid() and name.startswith("sumo-gui"):
+            found.append(int(stat.parent.name))
+    return found
+
+env = envs.parallel_env(with_overrides(builtin("sumo_highway"), drivers=(5,)), render_mode="human")
+env.reset(seed=0)
+print("simulator", env.simulator, "children", len(gui_children()))
+while env.agents:
+    env.step({a: 0 for a in env.agents})
+    assert env.render() is None
+env.reset(seed=1)  # a second episode reloads sumo-gui without hanging
+env.close()
+print("after close", len(gui_children()))
+"""
+
+
+@pytest.mark.skipif(__import__("shutil").which("xvfb-run") is None,
+                    reason="no virtual X server: xvfb-run is not installed (Debian: apt-get install -y xvfb)")
+def test_human_render_on_sumo_opens_sumo_gui() -> None:
+    pytest.importorskip("libsumo")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run(["xvfb-run", "-a", sys.executable, "-c", HUMAN_SUMO], capture_output=True, text=True,
+                          timeout=300, env={"PYTHONPATH": str(root),
+                                            "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr
+    assert "simulator sumo-gui children 1" in done.stdout
+    assert "after close 0" in done.stdout
