@@ -83,7 +83,20 @@ class RoadEnvCore:
         self._simulator_shows = self._dynamics.watch(render_mode) if render_mode is not None else False
         self.window = None
         n, m, horizon = problem.drivers, problem.m, problem.horizon
-        self._tables = tables if tables is not None else problem.roads.tables(n)
+        neighbours = problem.roads.neighbours
+        if tables is None and neighbours is not None:
+            # A neighbour-aware road set has no per-lane tables: a scheme's rewards are the model's
+            # own differences (the same function SUMO's training loop uses).
+            if self.reward_name not in SCHEME_CODES:
+                raise ConfigError(f'utility = "neighbours": reward {self.reward_name!r} reads per-lane tables, which '
+                                  "this road set has none of; use a scheme name")
+            from quicr_traffic.neighbours import NeighbourRewardFunction
+
+            self._reward_fn = NeighbourRewardFunction(neighbours, SCHEME_CODES[self.reward_name],
+                                                      problem.roads.arrays()[1])
+            self._tables = (None, None)
+        else:
+            self._tables = tables if tables is not None else problem.roads.tables(n)
         self._optimum = EpisodeOptimum(problem)
         self.possible_agents = [f"driver_{i}" for i in range(n)]
         self.agents: list[str] = []

@@ -154,3 +154,29 @@ def test_the_normaliser_key_is_checked():
         sio.loads(text.replace("settle = true", 'settle = true\nnormaliser = "best"'))
     with pytest.raises(ScenarioError, match=r"\[sumo\]\.normaliser: the best measured allocation is searched on a ring"):
         sio.loads(text.replace("settle = true", 'settle = true\nnormaliser = "best-measured"'))
+
+
+def test_the_env_rewards_a_neighbour_scenario_with_the_models_differences(calibrated):
+    from quicr_traffic.envs import parallel_env
+    from quicr_traffic.neighbours import neighbour_rewards
+    from quicr_traffic.rewards import SCHEME_CODES
+
+    folder, network, _, result = calibrated
+    text = SMALL.format(network=network).replace(
+        "weight = [1, 1, 1]", f'weight = [1, 1, 1]\nutility = "neighbours"\ncalibration = "{result.files[0]}"')
+    path = folder / "env.toml"
+    path.write_text(text)
+    env = parallel_env(path, reward="quicr", backend="libsumo")
+    try:
+        env.reset(seed=3)
+        while env.agents:
+            observations, rewards, *_ = env.step({a: 0 for a in env.agents})  # everyone stays
+        agents = sorted(rewards, key=lambda a: int(a.split("_")[1]))
+        lanes = np.array([observations[a][1] for a in agents])  # position observation: (t, own lane)
+        k = env.unwrapped.occupancy()
+        assert (np.bincount(lanes, minlength=3) == k).all()
+        expected = neighbour_rewards(SCHEME_CODES["quicr"], lanes, lanes, k, result.model, np.ones(3))
+        np.testing.assert_allclose([rewards[a] for a in agents], expected)
+        assert env.unwrapped.global_reward() == pytest.approx(float(result.model.utility(k, np.ones(3))))
+    finally:
+        env.close()
