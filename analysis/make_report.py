@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m analysis", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="few seeds and episodes; minutes, not the report")
     parser.add_argument("--out", type=Path, help="output folder (default: analysis/, or analysis/quick/ with --quick)")
-    parser.add_argument("--workers", type=int, help="local worker processes (default: the machine's cores)")
+    parser.add_argument("--workers", type=int,
+                        help="local worker processes (default: the machine's cores; 1 with --quick)")
     parser.add_argument("--svg", action="store_true", help="also write every figure as SVG")
     parser.add_argument("--skip-benchmarks", action="store_true",
                         help="leave out section 7's benchmark runs (the test suite uses this)")
@@ -130,6 +131,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="rebuild these sections and keep the others of the existing REPORT.md "
                              f"(keys: {', '.join(ORDER)})")
     args = parser.parse_args(argv)
+    if args.quick and args.workers is None:
+        # Quick studies are seconds of work each: spawning a pool of workers (each importing pandas
+        # and numba and loading the kernels) cost more than the runs, 5-8 s per study against 0.2-3 s
+        # in this process, and SUMO runs were twice as fast here too on a loaded 2-core machine.
+        args.workers = 1
     out = args.out or (ROOT / "analysis" / ("quick" if args.quick else ""))
     out.mkdir(parents=True, exist_ok=True)
     wanted = [k for k in ORDER if args.only is None or k in args.only]
