@@ -42,7 +42,7 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
     small = {}
     for key, s in specs.items():
         scaling = "scaling" in key
-        s = replace(s, learning=replace(s.learning, seeds=2 if scaling else 4, episodes=300 if scaling else 600))
+        s = replace(s, learning=replace(s.learning, seeds=2 if scaling else 3, episodes=200 if scaling else 400))
         small[key] = replace(s, drivers=DriversSection((40, 100))) if scaling else s
     return small
 

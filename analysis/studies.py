@@ -58,10 +58,12 @@ def studies(quick: bool) -> dict[str, Scenario]:
             "abstract_scaling": replace(_learning(scaling, seeds=3, episodes=400),
                                         drivers=DriversSection((40, 100, 200))),
             "abstract_single": _greedy(_learning(single, seeds=4, episodes=400), 50),
-            "sumo_50": _learning(sumo, seeds=1, episodes=40),
+            # SUMO's simulation steps are most of the quick report's time: 20 episodes still draw the
+            # curves and fill every table of section 4 (its verdicts are withheld by rule 1 anyway).
+            "sumo_50": _learning(sumo, seeds=1, episodes=20),
             "sumo_scaling": replace(_learning(sumo_scaling, seeds=1, episodes=8),
                                     drivers=DriversSection((40, 100))),
-            "sumo_single": _learning(_sumo_single_step(sumo), seeds=1, episodes=40),
+            "sumo_single": _learning(_sumo_single_step(sumo), seeds=1, episodes=20),
         }
     return {
         "abstract_50": _greedy(t50, 50),

@@ -112,14 +112,15 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
                   "counterfactual (the leaf \"right\" reaches from the same node). G and d are maximised by left, left; "
                   "dl by right, left")
 
-    sumo = sumo_learned_episodes(specs["sumo_50"], episodes=30 if quick else 300, keep=10 if quick else 100)
+    sumo_episodes, sumo_kept = (10, 5) if quick else (300, 100)
+    sumo = sumo_learned_episodes(specs["sumo_50"], episodes=sumo_episodes, keep=sumo_kept)
     srows = []
     for policy, sample in sumo.items():
         t = alignment.measure(specs["sumo_50"].problem(n), sample, rng)
         srows.append(t.assign(policy=policy))
     sumo_table = pd.concat(srows, ignore_index=True)
-    report.add(f"SUMO highway, {n} drivers, one seed × {30 if quick else 300} episodes per policy, its last "
-               f"{10 if quick else 100} episodes (one seed: no interval):", "")
+    report.add(f"SUMO highway, {n} drivers, one seed × {sumo_episodes} episodes per policy, its last "
+               f"{sumo_kept} episodes (one seed: no interval):", "")
     report.table(sumo_table[["policy", "scheme", "alignment", "alignment_samples", "alignment_last_step", "sensitivity"]])
 
 
