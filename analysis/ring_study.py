@@ -68,8 +68,8 @@ class Budget:
 ASKED = (10, 2000)
 # 500 drivers: a ring episode costs ~10x a 50-driver one, so 10 x 2000 there (~9 core-hours) is out of reach.
 FULL = Budget(runs={50: (10, 2000), 500: (10, 150)}, random_allocations={50: 40, 500: 20})
-QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
-               equilibrium_starts=4, highway=(1, 10))
+QUICK = Budget(runs={50: (1, 10), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
+               equilibrium_starts=4, highway=(1, 5))
 
 
 def scenario_for(drivers: int, seeds: int, episodes: int):
@@ -367,6 +367,7 @@ def _corr(a, b) -> float:
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
     """The section's Markdown; figures go to ``figures``."""
+    from analysis import curves
     from analysis.text import markdown_table
     from quicr_traffic import plots
 
@@ -441,6 +442,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "Final values: mean ± σ over seeds of the last 10 % of episodes.", "",
               markdown_table(table.drop(columns=["measured_mean"])), ""]
     paired = paired_table(learning)
+    # Rule 1 withholds the quick budget's verdicts (one seed, a few episodes). Full mode keeps the
+    # verdicts it printed before; rule 1 for its 500-driver runs is the ring's rebuild (issue 22, M1).
+    judged = {n: not quick or curves.enough(seeds, episodes, ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
     lines += ["Paired by seed (trial i of every learner sees the same start lanes, draws and SUMO seeds): QUICR's "
               "per-seed final score minus each rival's, the mean difference with its 95 % percentile-bootstrap CI "
               "and the two-sided sign-flip test (exact over all 2ⁿ sign flips; with n seeds the smallest "
@@ -451,7 +455,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
         winner = sel.idxmax()
         lines.append(
-            f"- **{drivers} drivers: {_verdict(paired, drivers, sel)}.** "
+            f"- **{drivers} drivers: {_verdict(paired, drivers, sel, judged[drivers])}.** "
             f"Best mean is {winner} ({sel[winner]:.3f}); QUICR {sel.get('quicr', math.nan):.3f}, "
             f"Q {sel.get('q', math.nan):.3f}, Local Q {sel.get('local', math.nan):.3f}, DL {sel.get('dl', math.nan):.3f}, "
             f"selfish per_driver {sel.get('per_driver', math.nan):.3f}."
@@ -584,7 +588,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     for drivers in learning:
         sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
         n_seeds, n_episodes = budget.runs[drivers]
-        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel)}**"
+        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel, judged[drivers])}**"
                      f" (best mean: {sel.idxmax()} {sel.max():.3f}, QUICR {sel['quicr']:.3f}; "
                      f"{n_seeds} seeds × {n_episodes} episodes).")
     def correlation(drivers: int, kind: str) -> float:
@@ -621,8 +625,11 @@ def _seed_counts() -> str:
     return str(low) if low == high else f"{low}–{high}"
 
 
-def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series) -> str:
-    """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival."""
+def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series, judged: bool) -> str:
+    """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival;
+    no verdict where rule 1 withholds it (``judged`` false)."""
+    if not judged:
+        return "no verdict (quick mode: budget too small for a verdict, rule 1)"
     rivals = means.drop("quicr")
     best = rivals.idxmax()
     row = paired[(paired["drivers"] == drivers) & (paired["score"] == "measured / measured*")
