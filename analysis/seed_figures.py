@@ -206,14 +206,22 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
             "The option is `quicr_traffic.rewards.dl_counterfactual(kind, road)`; same seeds, draws and budget as above:", "")
         report.table(variants)
         verdicts = set(variants["verdict (rule 3)"])
-        report.add("The verdict on \"DL ≈ QUICR in the single-step problem\" **depends on this choice**: "
-                   + ("the variants disagree (" + ", ".join(sorted(verdicts)) + ")." if len(verdicts) > 1
-                      else f"here every variant gives {next(iter(verdicts))}."), "")
+        if verdicts == {curves.NO_VERDICT}:
+            report.add(f"Rule 1: {budget_text(s)} is below {curves.MIN_SEEDS} seeds × {budget} episodes, so every "
+                       "variant gets **no verdict**, and whether the verdict depends on this choice is not judged here.", "")
+        else:
+            report.add("The verdict on \"DL ≈ QUICR in the single-step problem\" **depends on this choice**: "
+                       + ("the variants disagree (" + ", ".join(sorted(verdicts)) + ")." if len(verdicts) > 1
+                          else f"here every variant gives {next(iter(verdicts))}."), "")
     return stats
 
 
-def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_final: np.ndarray) -> pd.DataFrame:
-    """Single-step DL with its counterfactual at the start road (the study's own runs), road 0, and other fixed roads."""
+def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_final: np.ndarray,
+                budget: int) -> pd.DataFrame:
+    """Single-step DL with its counterfactual at the start road (the study's own runs), road 0, and other fixed roads.
+
+    ``budget`` is the episode budget of rule 1 (:func:`analysis.curves.enough`); below it every variant gets no verdict.
+    """
     from quicr_traffic.learners import train
     from quicr_traffic.rewards import dl_counterfactual
 
@@ -225,6 +233,7 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
     options = [("start road (built-in `dl`)", None)] + [(f"fixed road {r}" + (" (literal eq. 10)" if r == 0 else ""), r)
                                                         for r in (0, 4, 8)]
     cap, wts = road_arrays(s, drivers)
+    v = verdict_words(curves.enough(s.learning.seeds, s.learning.episodes, budget))
     for name, road in options:
         if road is None:
             final = start_final
@@ -242,5 +251,5 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
                      "DL − QUICR (paired)": cmp.text(),
-                     "verdict (rule 3)": curves.word(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)})
+                     "verdict (rule 3)": v(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)})
     return pd.DataFrame(rows)

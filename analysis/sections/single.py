@@ -15,6 +15,7 @@ def section(ctx: Context) -> str:
     s = ctx.specs["abstract_single"]
     quicr = curves.final_per_seed(curves.seed_matrix(episodes, "quicr")[0])
     start = curves.final_per_seed(curves.seed_matrix(episodes, "dl")[0])
-    variants = dl_variants(s, ctx.out / "data", quicr, start)
-    section_single(report, "abstract_single", episodes, s, "Abstract single step", budget=2000, variants=variants)
+    budget = 2000  # rule 1's episode budget for seed Fig. 10
+    variants = dl_variants(s, ctx.out / "data", quicr, start, budget)
+    section_single(report, "abstract_single", episodes, s, "Abstract single step", budget=budget, variants=variants)
     return report.text()
