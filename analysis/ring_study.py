@@ -368,9 +368,10 @@ def _corr(a, b) -> float:
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
     """The section's Markdown; figures go to ``figures``."""
     from analysis import curves
-    from analysis.text import markdown_table
+    from analysis.text import QUICK_DPI, markdown_table
     from quicr_traffic import plots
 
+    dpi = QUICK_DPI if quick else plots.PNG_DPI
     figures.mkdir(parents=True, exist_ok=True)
     learning = results["learning"]
     lines = [START, "### 4.5 Real traffic on a congestible SUMO ring", ""]
@@ -435,7 +436,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                 "collisions": int(mine["collisions"].sum()),
             })
     table = pd.DataFrame(rows)
-    plots.save(_fig_measured_curves(learning), figures / "ring_measured_curves.png")
+    plots.save(_fig_measured_curves(learning), figures / "ring_measured_curves.png", dpi=dpi)
     lines += ["#### Learning on the ring, judged by SUMO", "",
               "![measured curves](figures/ring_measured_curves.png)", "",
               "*SUMO-measured utility over the measured optimum, mean ± σ over seeds.*", "",
@@ -464,7 +465,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
     # 2. model vs SUMO
     pairs = pd.DataFrame(results["model_vs_sumo"])
-    plots.save(_fig_model_vs_sumo(pairs), figures / "ring_model_vs_sumo.png")
+    plots.save(_fig_model_vs_sumo(pairs), figures / "ring_model_vs_sumo.png", dpi=dpi)
     stats = []
     for (drivers, kind), sel in list(pairs.groupby(["drivers", "kind"])) + [((d, "all"), g) for d, g in pairs.groupby("drivers")]:
         err = (sel["measured"] - sel["model"]).abs()
@@ -546,7 +547,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
     # 4. refused changes
     refused = refused_table(learning)
-    plots.save(_fig_refused(refused.dropna(subset=["refused"])), figures / "ring_refused.png")
+    plots.save(_fig_refused(refused.dropna(subset=["refused"])), figures / "ring_refused.png", dpi=dpi)
     lines += ["#### Refused lane changes against density", "",
               "![refused](figures/ring_refused.png)", "",
               "*Per episode: the share of requested lane changes SUMO did not complete within the decision interval, "
@@ -570,7 +571,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               ""]
 
     # 5. highway and ring side by side
-    lines += side_by_side(results, figures)
+    lines += side_by_side(results, figures, dpi)
 
     # verdicts
     fit_path = ROOT / "networks" / "ring9_calibration_fit.csv"
@@ -648,8 +649,8 @@ def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series, judged: bool)
     return f"{head} ({evidence})"
 
 
-def side_by_side(results: dict, figures: Path) -> list[str]:
-    """The highway and the ring side by side: the networks' speeds, then the learners."""
+def side_by_side(results: dict, figures: Path, dpi: int) -> list[str]:
+    """The highway and the ring side by side: the networks' speeds, then the learners (figure at ``dpi``)."""
     from analysis.text import markdown_table
     from quicr_traffic import plots
 
@@ -677,7 +678,7 @@ def side_by_side(results: dict, figures: Path) -> list[str]:
                          "mean speed (m/s)": finals.loc[algorithm, "mean_speed"],
                          "density of a driver's final lane (veh/km)": last.get(algorithm, math.nan)})
     learners = pd.DataFrame(rows)
-    plots.save(_fig_side_by_side(nets, learners), figures / "ring_vs_highway.png")
+    plots.save(_fig_side_by_side(nets, learners), figures / "ring_vs_highway.png", dpi=dpi)
     lines = ["#### The highway and the ring side by side", "",
              "![highway vs ring](figures/ring_vs_highway.png)", "",
              "*Left: mean speed of the drivers on lane 2 (30 m/s) over an episode without lane changes, with the "

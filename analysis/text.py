@@ -21,6 +21,10 @@ from quicr_traffic import plots
 from quicr_traffic.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The quick report draws its figures at half the report's resolution: rasterising and PNG-encoding
+#: them at 200 dpi took about a sixth of its time. (The robustness section keeps its 200 dpi, which
+#: tests/analysis/test_robustness.py asserts for legibility.)
+QUICK_DPI = 100
 
 
 @dataclass
@@ -42,7 +46,7 @@ class Report:
         self.lines.extend(lines)
 
     def figure(self, fig, name: str, caption: str) -> None:
-        plots.save(fig, self.figures / name, svg=self.svg)
+        plots.save(fig, self.figures / name, svg=self.svg, dpi=QUICK_DPI if self.quick else plots.PNG_DPI)
         self.add(f"![{caption}](figures/{name})", "", f"*{caption}*", "")
 
     def table(self, frame: pd.DataFrame, floatfmt: str = ".3f") -> None:

@@ -233,12 +233,16 @@ def sweep(summary: pd.DataFrame, *, title: str | None = None):
     return fig
 
 
-def save(fig, path: Path, *, svg: bool = False) -> list[Path]:
-    """Write a figure as PNG (and SVG), then close it; returns the paths written."""
+#: Resolution of the PNG figures, dots per inch.
+PNG_DPI = 200
+
+
+def save(fig, path: Path, *, svg: bool = False, dpi: int = PNG_DPI) -> list[Path]:
+    """Write a figure as PNG at ``dpi`` (and SVG), then close it; returns the paths written."""
     plt = _pyplot()
     path = Path(path)
     written = [path.with_suffix(".png")]
-    _save_replacing(fig, written[0], dpi=200, bbox_inches="tight")
+    _save_replacing(fig, written[0], dpi=dpi, bbox_inches="tight")
     if svg:
         written.append(path.with_suffix(".svg"))
         _save_replacing(fig, written[1], bbox_inches="tight")
