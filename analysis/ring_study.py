@@ -68,8 +68,8 @@ class Budget:
 ASKED = (10, 2000)
 # 500 drivers: a ring episode costs ~10x a 50-driver one, so 10 x 2000 there (~9 core-hours) is out of reach.
 FULL = Budget(runs={50: (10, 2000), 500: (10, 150)}, random_allocations={50: 40, 500: 20})
-QUICK = Budget(runs={50: (1, 20), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
-               equilibrium_starts=4, highway=(1, 10))
+QUICK = Budget(runs={50: (1, 10), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
+               equilibrium_starts=4, highway=(1, 5))
 
 
 def scenario_for(drivers: int, seeds: int, episodes: int):
@@ -367,9 +367,11 @@ def _corr(a, b) -> float:
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
     """The section's Markdown; figures go to ``figures``."""
-    from analysis.text import markdown_table
+    from analysis import curves
+    from analysis.text import QUICK_DPI, markdown_table
     from quicr_traffic import plots
 
+    dpi = QUICK_DPI if quick else plots.SAVE_DPI
     figures.mkdir(parents=True, exist_ok=True)
     learning = results["learning"]
     lines = [START, "### 4.5 Real traffic on a congestible SUMO ring", ""]
@@ -434,13 +436,16 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                 "collisions": int(mine["collisions"].sum()),
             })
     table = pd.DataFrame(rows)
-    plots.save(_fig_measured_curves(learning), figures / "ring_measured_curves.png")
+    plots.save(_fig_measured_curves(learning), figures / "ring_measured_curves.png", dpi=dpi)
     lines += ["#### Learning on the ring, judged by SUMO", "",
               "![measured curves](figures/ring_measured_curves.png)", "",
               "*SUMO-measured utility over the measured optimum, mean ± σ over seeds.*", "",
               "Final values: mean ± σ over seeds of the last 10 % of episodes.", "",
               markdown_table(table.drop(columns=["measured_mean"])), ""]
     paired = paired_table(learning)
+    # Rule 1 withholds the quick budget's verdicts (one seed, a few episodes). Full mode keeps the
+    # verdicts it printed before; rule 1 for its 500-driver runs is the ring's rebuild (issue 22, M1).
+    judged = {n: not quick or curves.enough(seeds, episodes, ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
     lines += ["Paired by seed (trial i of every learner sees the same start lanes, draws and SUMO seeds): QUICR's "
               "per-seed final score minus each rival's, the mean difference with its 95 % percentile-bootstrap CI "
               "and the two-sided sign-flip test (exact over all 2ⁿ sign flips; with n seeds the smallest "
@@ -451,7 +456,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
         winner = sel.idxmax()
         lines.append(
-            f"- **{drivers} drivers: {_verdict(paired, drivers, sel)}.** "
+            f"- **{drivers} drivers: {_verdict(paired, drivers, sel, judged[drivers])}.** "
             f"Best mean is {winner} ({sel[winner]:.3f}); QUICR {sel.get('quicr', math.nan):.3f}, "
             f"Q {sel.get('q', math.nan):.3f}, Local Q {sel.get('local', math.nan):.3f}, DL {sel.get('dl', math.nan):.3f}, "
             f"selfish per_driver {sel.get('per_driver', math.nan):.3f}."
@@ -460,7 +465,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
     # 2. model vs SUMO
     pairs = pd.DataFrame(results["model_vs_sumo"])
-    plots.save(_fig_model_vs_sumo(pairs), figures / "ring_model_vs_sumo.png")
+    plots.save(_fig_model_vs_sumo(pairs), figures / "ring_model_vs_sumo.png", dpi=dpi)
     stats = []
     for (drivers, kind), sel in list(pairs.groupby(["drivers", "kind"])) + [((d, "all"), g) for d, g in pairs.groupby("drivers")]:
         err = (sel["measured"] - sel["model"]).abs()
@@ -542,7 +547,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
     # 4. refused changes
     refused = refused_table(learning)
-    plots.save(_fig_refused(refused.dropna(subset=["refused"])), figures / "ring_refused.png")
+    plots.save(_fig_refused(refused.dropna(subset=["refused"])), figures / "ring_refused.png", dpi=dpi)
     lines += ["#### Refused lane changes against density", "",
               "![refused](figures/ring_refused.png)", "",
               "*Per episode: the share of requested lane changes SUMO did not complete within the decision interval, "
@@ -566,7 +571,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               ""]
 
     # 5. highway and ring side by side
-    lines += side_by_side(results, figures)
+    lines += side_by_side(results, figures, dpi)
 
     # verdicts
     fit_path = ROOT / "networks" / "ring9_calibration_fit.csv"
@@ -584,7 +589,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     for drivers in learning:
         sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
         n_seeds, n_episodes = budget.runs[drivers]
-        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel)}**"
+        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel, judged[drivers])}**"
                      f" (best mean: {sel.idxmax()} {sel.max():.3f}, QUICR {sel['quicr']:.3f}; "
                      f"{n_seeds} seeds × {n_episodes} episodes).")
     def correlation(drivers: int, kind: str) -> float:
@@ -621,8 +626,11 @@ def _seed_counts() -> str:
     return str(low) if low == high else f"{low}–{high}"
 
 
-def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series) -> str:
-    """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival."""
+def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series, judged: bool) -> str:
+    """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival;
+    no verdict where rule 1 withholds it (``judged`` false)."""
+    if not judged:
+        return "no verdict (quick mode: budget too small for a verdict, rule 1)"
     rivals = means.drop("quicr")
     best = rivals.idxmax()
     row = paired[(paired["drivers"] == drivers) & (paired["score"] == "measured / measured*")
@@ -641,8 +649,8 @@ def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series) -> str:
     return f"{head} ({evidence})"
 
 
-def side_by_side(results: dict, figures: Path) -> list[str]:
-    """The highway and the ring side by side: the networks' speeds, then the learners."""
+def side_by_side(results: dict, figures: Path, dpi: int) -> list[str]:
+    """The highway and the ring side by side: the networks' speeds, then the learners (figure at ``dpi``)."""
     from analysis.text import markdown_table
     from quicr_traffic import plots
 
@@ -670,7 +678,7 @@ def side_by_side(results: dict, figures: Path) -> list[str]:
                          "mean speed (m/s)": finals.loc[algorithm, "mean_speed"],
                          "density of a driver's final lane (veh/km)": last.get(algorithm, math.nan)})
     learners = pd.DataFrame(rows)
-    plots.save(_fig_side_by_side(nets, learners), figures / "ring_vs_highway.png")
+    plots.save(_fig_side_by_side(nets, learners), figures / "ring_vs_highway.png", dpi=dpi)
     lines = ["#### The highway and the ring side by side", "",
              "![highway vs ring](figures/ring_vs_highway.png)", "",
              "*Left: mean speed of the drivers on lane 2 (30 m/s) over an episode without lane changes, with the "

@@ -233,16 +233,16 @@ def sweep(summary: pd.DataFrame, *, title: str | None = None):
     return fig
 
 
-#: Resolution of every PNG this module writes (and of the envs' snapshot frames).
+#: Resolution of every PNG this module writes (and of the envs' snapshot frames), dots per inch.
 SAVE_DPI: Final = 200
 
 
-def save(fig, path: Path, *, svg: bool = False) -> list[Path]:
-    """Write a figure as PNG (and SVG), then close it; returns the paths written."""
+def save(fig, path: Path, *, svg: bool = False, dpi: int = SAVE_DPI) -> list[Path]:
+    """Write a figure as PNG at ``dpi`` (and SVG), then close it; returns the paths written."""
     plt = _pyplot()
     path = Path(path)
     written = [path.with_suffix(".png")]
-    _save_replacing(fig, written[0], dpi=SAVE_DPI, bbox_inches="tight")
+    _save_replacing(fig, written[0], dpi=dpi, bbox_inches="tight")
     if svg:
         written.append(path.with_suffix(".svg"))
         _save_replacing(fig, written[1], bbox_inches="tight")
