@@ -237,25 +237,42 @@ def load_calibration(path: str | Path) -> Calibration:
         ConfigError: a one-line message when the file is missing, is not a
             calibration table, or is incomplete.
     """
+    return _load(*table_file_key(path, "calibration file", "quicr-traffic calibrate"))
+
+
+def table_file_key(path: str | Path, what: str, maker: str) -> tuple[Path, int, int]:
+    """``(resolved path, mtime, size)`` of a table file, the cache key of its reader.
+
+    Raises:
+        ConfigError: the file is missing, or is a folder, a FIFO (read forever) or a device
+            (never ends); the message names ``what`` and the command that makes one (``maker``).
+    """
     path = Path(path)
     try:
         stat = path.stat()
     except OSError:
-        raise ConfigError(f"calibration file {str(path)!r} not found; create it with quicr-traffic calibrate") from None
-    if not is_regular(path):  # a folder, a FIFO (read forever) or a device (never ends)
-        raise ConfigError(f"calibration file {str(path)!r} {kind(path)}, not a table of quicr-traffic calibrate")
-    return _load(path.resolve(), stat.st_mtime_ns, stat.st_size)
+        raise ConfigError(f"{what} {str(path)!r} not found; create it with {maker}") from None
+    if not is_regular(path):
+        raise ConfigError(f"{what} {str(path)!r} {kind(path)}, not a table of {maker}")
+    return path.resolve(), stat.st_mtime_ns, stat.st_size
+
+
+def read_table_csv(path: Path, where: str):
+    """A table file as a DataFrame, or a one-line error naming ``where``."""
+    import pandas as pd  # pandas only where a table is read
+
+    try:
+        return pd.read_csv(path)
+    except Exception as exc:  # pandas raises many types on a malformed file
+        raise ConfigError(f"{where} is not a readable CSV ({type(exc).__name__}: {exc})") from None
 
 
 @functools.lru_cache(maxsize=16)
 def _load(path: Path, mtime: int, size: int) -> Calibration:
-    import pandas as pd  # pandas only where a table is read
+    import pandas as pd
 
     where = f"calibration file {str(path)!r}"
-    try:
-        table = pd.read_csv(path)
-    except Exception as exc:  # pandas raises many types on a malformed file
-        raise ConfigError(f"{where} is not a readable CSV ({type(exc).__name__}: {exc})") from None
+    table = read_table_csv(path, where)
     missing = [c for c in TABLE_COLUMNS if c not in table.columns and c not in TIMING_COLUMNS]
     if missing:
         raise ConfigError(f"{where} lacks the column(s) {missing}; expected a table written by quicr-traffic calibrate")

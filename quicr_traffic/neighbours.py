@@ -38,6 +38,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from quicr_traffic.calibration import read_table_csv, table_file_key
 from quicr_traffic.errors import ConfigError
 from quicr_traffic.rewards import counterfactual_rewards
 
@@ -500,28 +501,14 @@ def load_neighbours(path: str | Path) -> NeighbourTable:
         ConfigError: a one-line message when the file is missing, is a per-lane table (made
             without neighbour terms) or is malformed.
     """
-    from quicr_traffic.safe_io import is_regular, kind
-
-    path = Path(path)
-    try:
-        stat = path.stat()
-    except OSError:
-        raise ConfigError(f"neighbour calibration {str(path)!r} not found; create it with "
-                          "quicr-traffic calibrate SCENARIO --neighbours") from None
-    if not is_regular(path):
-        raise ConfigError(f"neighbour calibration {str(path)!r} {kind(path)}, not a file")
-    return _load_neighbours(path.resolve(), stat.st_mtime_ns, stat.st_size)
+    return _load_neighbours(*table_file_key(path, "neighbour calibration",
+                                            "quicr-traffic calibrate SCENARIO --neighbours"))
 
 
 @functools.lru_cache(maxsize=8)
 def _load_neighbours(path: Path, mtime: int, size: int) -> NeighbourTable:
-    import pandas as pd
-
     where = f"neighbour calibration {str(path)!r}"
-    try:
-        table = pd.read_csv(path)
-    except Exception as exc:  # pandas raises many types on a malformed file
-        raise ConfigError(f"{where} is not a readable CSV ({type(exc).__name__}: {exc})") from None
+    table = read_table_csv(path, where)
     if "count_0" not in table.columns and {"lane", "k", "speed"} <= set(table.columns):
         raise ConfigError(f"{where} is a per-lane table, made without neighbour terms; utility = \"neighbours\" "
                           "needs quicr-traffic calibrate SCENARIO --neighbours")
