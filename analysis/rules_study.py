@@ -135,7 +135,7 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
         s = replace(s, name=f"rules-ring-{rule}",
                     learning=replace(s.learning, rule=rule, eval_every=every, eval_episodes=per_point))
         run_study(s, data / f"ring-{rule}", workers=1, progress=progress, plots=False)
-        episodes_table = pd.read_csv(data / f"ring-{rule}" / "episodes.csv")
+        episodes_table = pd.read_parquet(data / f"ring-{rule}" / "episodes.parquet")
         summary = summarize(episodes_table)
         evals = evaluation_rows(episodes_table)
         untrained = evals[evals["episode"] == 0].groupby("algorithm")["performance"].mean()

@@ -3,7 +3,8 @@
 ``quicr-traffic calibrate SCENARIO`` measures a SUMO ring's lane speeds
 (the calibrated road utility). ``quicr-traffic run [SCENARIO]`` runs a scenario (a file, or a built-in name;
 ``traffic_50`` by default) and writes a results directory; ``quicr-traffic plot
-DIR`` redraws its figures from the saved tables; ``quicr-traffic scenarios``
+DIR`` redraws its figures from the saved tables; ``quicr-traffic export DIR`` writes its
+episode table as CSV; ``quicr-traffic scenarios``
 lists the built-ins. Errors the user can fix print one line and exit with 2;
 Ctrl-C exits with 130 and SIGTERM with 143, keeping every finished run.
 """
@@ -148,6 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", default=None,
                      help="SUMO scenarios: watch in sumo-gui (over TraCI; needs a display; one run at a time)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument("--csv", action="store_true",
+                     help="also write the episode table as DIR/episodes.csv (it is DIR/episodes.parquet; "
+                          "quicr-traffic export DIR writes the CSV later)")
     run.add_argument("--save-q", action="store_true",
                      help="road models (abstract and SUMO): save each run's final Q-tables as DIR/runs/<run>.q.npz "
                           "(load with quicr_traffic.policy.load_policy)")
@@ -164,6 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="redraw the figures of a results directory from its tables")
     plot.add_argument("directory", type=Path, help="a results directory written by quicr-traffic run")
     plot.add_argument("--svg", action="store_true", help="also write SVG")
+
+    export = sub.add_parser("export", help="write a results directory's episode table as CSV (DIR/episodes.csv)")
+    export.add_argument("directory", type=Path, help="a results directory written by quicr-traffic run")
 
     analyze = sub.add_parser(
         "analyze", help="Tragedy-of-the-Commons analysis of a results directory (occupancy, equilibria, alignment)")
@@ -210,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
             return _plot(args)
         if args.command == "analyze":
             return _analyze(args)
+        if args.command == "export":
+            return _export(args)
         if args.command == "calibrate":
             return _calibrate(args)
         return _scenarios(args.show)
@@ -304,6 +313,10 @@ def _run(args: argparse.Namespace) -> int:
     # After the study, so that an error before it stays the only line printed.
     for line in s.plugin.notices(s):
         print(f"note: {line}", file=sys.stderr)
+    if args.csv and not study.episodes.empty:
+        from quicr_traffic.results import export_csv
+
+        export_csv(out)
     print(_summary_text(study.summary))
     print(f"\nresults: {out}  ({_runs(study.computed)} computed in {study.seconds:.1f} s)")
     if study.failed:
@@ -394,12 +407,19 @@ def _plot(args: argparse.Namespace) -> int:
 
     episodes, summary = read_results(args.directory)
     if episodes.empty:
-        raise ScenarioError(f"{args.directory}: episodes.csv holds no runs")
+        raise ScenarioError(f"{args.directory}: episodes.parquet holds no runs")
     title = _folder_name(args.directory)
     for path in plots.standard_figures(episodes, summary, args.directory, title=title, svg=args.svg):
         print(path)
     for path in plots.snapshot_figures(args.directory, svg=args.svg):
         print(path)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from quicr_traffic.results import export_csv
+
+    print(export_csv(args.directory))
     return 0
 
 

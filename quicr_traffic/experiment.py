@@ -20,6 +20,7 @@ from quicr_traffic import __version__
 from quicr_traffic import models
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.learners.trials import evaluation_size
+from quicr_traffic.table_files import table_bytes
 from quicr_traffic.tables import EPISODE_COLUMNS, with_point
 from quicr_traffic.tasks import RunId, Task, TaskResult
 
@@ -92,7 +93,7 @@ class MemoryEstimate:
 
     Attributes:
         per_worker: the largest task, in the process that runs it.
-        main: the main process: the list of runs, and assembling ``episodes.csv``.
+        main: the main process: the list of runs, and assembling ``episodes.parquet``.
         workers: processes running tasks at once.
     """
 
@@ -161,6 +162,6 @@ def execute_task(task: Task, progress: Callable[[int], None] | None = None) -> T
     tables = trained.tables
     if task.point:
         tables = {run: with_point(table, task.point) for run, table in tables.items()}
-    csv = {run: table.to_csv(index=False) for run, table in tables.items()}
-    return TaskResult(tables=tables, csv=csv, provenance=provenance, seconds=time.perf_counter() - started,
+    files = {run: table_bytes(table) for run, table in tables.items()}
+    return TaskResult(tables=tables, files=files, provenance=provenance, seconds=time.perf_counter() - started,
                       snapshots=trained.snapshots, q=trained.q)

@@ -5,34 +5,36 @@ Layout of ``DIR``::
     .quicr-traffic         marks a folder this tool wrote (only such a folder may be --force'd)
     .quicr-traffic.lock    held (flock) by the one run writing here
     config.toml            the fully resolved scenario (+ package version, as a comment)
-    runs/<run>.csv         one finished run's episode table     } fsync'ed temp files,
+    runs/<run>.parquet     one finished run's episode table     } fsync'ed temp files,
                            (<run> = ALG-nDRIVERS-sSEED; a swept study adds its axes'
                            values before the seed: quicr-n50-eps0.1-alpha0.5-T8-s3)
-    runs/<run>.toml        its provenance and its CSV's record  } then renamed
+    runs/<run>.toml        its provenance and its file's record } then renamed
     runs/<run>.snapshots.csv  SUMO --snapshots: agents at each decision of chosen episodes
     runs/<run>.q.npz       --save-q: the run's final Q-tables as a policy file (quicr_traffic.policy)
     snapshots/<run>-e<E>.png  their pictures
-    episodes.csv           every run's episodes, assembled from runs/ (+ .parquet with pyarrow)
+    episodes.parquet       every run's episodes, assembled from runs/ (pandas.read_parquet opens it)
+    episodes.csv           the same table as CSV, only on request (run --csv, export)
     summary.csv            final performance per (model, algorithm, drivers, swept axes)
     failures.csv           runs that failed twice, with config and traceback (only if any)
 
+Tables are Parquet files (:mod:`quicr_traffic.table_files`); a run's CSV of an earlier
+version is recomputed, and a folder's ``episodes.csv`` of an earlier version is still read.
 A run counts as finished when its provenance names the scenario's digest and its
-CSV matches the size, row count and sha256 recorded there, the record's ``binding``
-(a sha256 of the run's name, the digest and the CSV) and the identity columns inside
-the CSV (algorithm, drivers, axes, seed); a run that fails this check is recomputed.
+file matches the size, row count and sha256 recorded there, the record's ``binding``
+(a sha256 of the run's name, the digest and the file) and the identity columns inside
+the file (algorithm, drivers, axes, seed); a run that fails this check is recomputed.
 Files are opened only if they are regular files inside the folder (no link is followed,
 no FIFO or device read), and at most their recorded size is read; a lock file, a
 ``runs/`` or a ``snapshots/`` that is a link refuses the folder. Every run also records a *fingerprint*: the digest, a sha256 of each
 input file (``Scenario.input_paths``), and the package and SUMO versions. Runs with
 another fingerprint are refused like another scenario, so edited inputs never mix
-old and new numbers in one table. Everything is read back as CSV or TOML, never unpickled.
+old and new numbers in one table. Everything is read back as Parquet, CSV or TOML, never unpickled.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
-import io
 import os
 import re
 import stat
@@ -50,6 +52,7 @@ from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
 from quicr_traffic.experiment import planned_runs, rows_per_run
 from quicr_traffic.safe_io import UnsafeFileError, is_link_or_not_folder, is_regular, open_regular, read_regular
+from quicr_traffic.table_files import concat_arrow, csv_text, read_arrow, read_bytes, row_count, write_arrow
 from quicr_traffic.tables import AXES, AXIS_TAGS, EPISODE_COLUMNS, summarize
 from quicr_traffic.tasks import RunId, Task, TaskResult
 
@@ -57,20 +60,24 @@ MARKER = ".quicr-traffic"
 LOCK = ".quicr-traffic.lock"
 CONFIG = "config.toml"
 RUNS = "runs"
-EPISODES = "episodes.csv"
+EPISODES = "episodes.parquet"
+#: The episode table as CSV, written only on request (``run --csv``, ``export``); earlier versions' table.
+EPISODES_CSV = "episodes.csv"
+#: The suffix of a run's table file (and of the record's ``format``).
+RUN_TABLE = ".parquet"
 SUMMARY = "summary.csv"
 FAILURES = "failures.csv"
 #: Every top-level file this tool writes; --force deletes these and nothing else.
 #: The standard figures a study draws (plots.standard_figures), PNG and SVG.
 FIGURES = tuple(f"{name}.{ext}" for name in ("learning_curves", "scaling", "measured_curves", "sweep")
                 for ext in ("png", "svg"))
-OWN_FILES = (CONFIG, EPISODES, SUMMARY, FAILURES, "episodes.parquet", *FIGURES)
+OWN_FILES = (CONFIG, EPISODES, EPISODES_CSV, SUMMARY, FAILURES, *FIGURES)
 #: A run stem (``RunId.stem``): algorithm, drivers, the swept axes' values (a float's repr), seed.
 _AXIS_VALUE = {"epsilon": r"[0-9.]+(?:e-?[0-9]+)?", "alpha": r"[0-9.]+(?:e-?[0-9]+)?", "horizon": r"[0-9]+"}
 _STEM = (r"(?P<algorithm>[a-z_]+)-n(?P<drivers>[0-9]+)"
          + "".join(f"(?:-{AXIS_TAGS[axis]}(?P<{axis}>{_AXIS_VALUE[axis]}))?" for axis in AXES)
          + r"-s(?P<seed>[0-9]+)")
-_RUN_FILE = re.compile(rf"^{_STEM}\.(csv|toml|snapshots\.csv|q\.npz)$")
+_RUN_FILE = re.compile(rf"^{_STEM}\.(parquet|csv|toml|snapshots\.csv|q\.npz)$")
 #: Snapshot pictures (``snapshots/``), written by plots.snapshot_figures.
 _SNAPSHOT_FILE = re.compile(rf"^{_STEM}-e[0-9]+\.(png|svg)$")
 #: Temporary files of atomic_write_text: ``.<name>.<random>.tmp``.
@@ -98,12 +105,24 @@ def atomic_write_text(path: Path, text: str) -> None:
     Raises:
         OutputError: the folder cannot be written (read-only, disk full, file too large).
     """
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: Path, data: bytes | None, *, write=None) -> None:
+    """Write ``data`` (or what ``write(handle)`` writes) to ``path`` through an fsync'ed temporary file and a rename.
+
+    Raises:
+        OutputError: the folder cannot be written (read-only, disk full, file too large).
+    """
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "wb") as handle:
+            if write is None:
+                handle.write(data)
+            else:
+                write(handle)
             handle.flush()
             # Without it a power cut after the rename can leave a renamed but empty file.
             os.fsync(handle.fileno())
@@ -121,7 +140,7 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def atomic_write_frame(path: Path, frame: pd.DataFrame) -> None:
     """Write a table as CSV atomically."""
-    atomic_write_text(path, frame.to_csv(index=False))
+    atomic_write_text(path, csv_text(frame))
 
 
 # --------------------------------------------------------------------------- fingerprint
@@ -210,8 +229,8 @@ class ResultStore:
         #: Runs found damaged by the last scan, with the reason (they are recomputed).
         self.damaged: dict[RunId, str] = {}
         self._lock_fd: int | None = None
-        self._done: dict[RunId, str] | None = None  # run -> sha256 of its CSV
-        self._sizes: dict[RunId, int] = {}  # run -> bytes of its CSV
+        self._done: dict[RunId, str] | None = None  # run -> sha256 of its table file
+        self._sizes: dict[RunId, int] = {}  # run -> bytes of its table file
         self._records: dict[RunId, dict] = {}
 
     # ------------------------------------------------------------------ setup
@@ -431,7 +450,7 @@ class ResultStore:
     # ------------------------------------------------------------------ runs
 
     def _scan(self) -> None:
-        """Read every run record, verify its CSV, and sort runs into done and damaged."""
+        """Read every run record, verify its table file, and sort runs into done and damaged."""
         self._done, self.damaged, self._records, self._sizes = {}, {}, {}, {}
         self._shorter: list[int] = []  # rows of finished runs that this study would cut short
         planned = self.planned()
@@ -459,7 +478,7 @@ class ResultStore:
                 continue  # another scenario's run (kept only until --force clears it)
             problem = _check_record(info, run, episodes)
             if problem is None:
-                problem = _check_csv(meta.with_suffix(".csv"), info, run, self.digest)
+                problem = _check_table(meta.with_suffix(RUN_TABLE), info, run, self.digest)
             if problem is not None:
                 self.damaged[run] = problem
                 continue
@@ -489,13 +508,12 @@ class ResultStore:
         if self._done is None:
             self._scan()
         fp = self.fingerprint
-        for run, text in result.csv.items():
-            atomic_write_text(self.out / RUNS / f"{run.stem}.csv", text)
+        for run, data in result.files.items():
+            atomic_write_bytes(self.out / RUNS / f"{run.stem}{RUN_TABLE}", data)
             if run in result.snapshots:
                 atomic_write_frame(self.out / RUNS / f"{run.stem}.snapshots.csv", result.snapshots[run])
             if run in result.q:
                 self._save_policy(run, result.q[run])
-            data = text.encode("utf-8")
             sha = hashlib.sha256(data).hexdigest()
             meta = {
                 "run": run.stem,
@@ -506,6 +524,7 @@ class ResultStore:
                 "run_seed": self.scenario.learning.seed,
                 **({"point_seed": self.scenario.at(run.point).learning.seed} if run.point else {}),
                 "rows": len(result.tables[run]),
+                "format": "parquet",
                 "sha256": sha,
                 "bytes": len(data),
                 "binding": binding(run, self.digest, data),
@@ -578,19 +597,19 @@ class ResultStore:
     # ------------------------------------------------------------------ assembly
 
     def assemble(self) -> tuple[pd.DataFrame, pd.DataFrame]:
-        """Build ``episodes.csv`` and ``summary.csv`` from the finished runs' files.
+        """Build ``episodes.parquet`` and ``summary.csv`` from the finished runs' files.
 
         Both tables are built in memory first and only then replace the old files, so a
-        failure leaves the previous tables as they were.
+        failure leaves the previous tables as they were. An ``episodes.csv`` of an earlier
+        assembly is removed (it would be stale; :func:`export_csv` writes it again).
         """
-        # The run files are concatenated as text, in (algorithm, drivers, point, seed) order, each
-        # already in episode order: no float is parsed and formatted again just to copy it.
+        # The run files' Arrow tables are concatenated in (algorithm, drivers, point, seed) order, each
+        # already in episode order, and written once; pandas converts the whole table once.
         # Only this scenario's runs: a folder extended and then cut back keeps the others on disk.
         runs = sorted(self.finished() & self.planned(), key=lambda r: (r.algorithm, r.drivers, r.point, r.seed))
-        header = None
-        parts = []
+        tables = []
         for run in runs:
-            path = self.out / RUNS / f"{run.stem}.csv"
+            path = self.out / RUNS / f"{run.stem}{RUN_TABLE}"
             try:
                 data = read_regular(path, limit=self._sizes[run])
             except OSError as exc:
@@ -598,20 +617,20 @@ class ResultStore:
                                   "rerun to recompute it") from None
             if hashlib.sha256(data).hexdigest() != self._done[run]:
                 raise OutputError(f"{path}: changed while this run held the folder's lock; rerun to recompute it")
-            first, _, body = data.decode("utf-8").partition("\n")
-            if header is None:
-                header = first
-                parts.append(first + "\n")
-            elif first != header:
-                raise ScenarioError(f"{path}: columns differ from the other runs' ({first!r})")
-            parts.append(body)
-        text = "".join(parts) if parts else "\n"
-        episodes = pd.read_csv(io.StringIO(text)) if parts else pd.DataFrame()
+            table = read_arrow(data)
+            if tables and table.schema.names != tables[0].schema.names:
+                raise ScenarioError(f"{path}: columns differ from the other runs' ({','.join(table.schema.names)!r})")
+            tables.append(table)
+        try:
+            whole = concat_arrow(tables)
+        except ValueError as exc:
+            raise ScenarioError(f"{self.out / RUNS}: the runs' column types differ ({exc})") from None
+        episodes = whole.to_pandas() if tables else pd.DataFrame()
         summary = summarize(episodes) if not episodes.empty else pd.DataFrame()
         summary_text = summary.to_csv(index=False)
-        atomic_write_text(self.out / EPISODES, text)
+        atomic_write_bytes(self.out / EPISODES, None, write=lambda handle: write_arrow(whole, handle))
         atomic_write_text(self.out / SUMMARY, summary_text)
-        _write_parquet(self.out / "episodes.parquet", episodes)
+        (self.out / EPISODES_CSV).unlink(missing_ok=True)
         return episodes, summary
 
 
@@ -643,20 +662,22 @@ def expected_rows(s: scenario_io.Scenario) -> int:
 
 
 def binding(run: RunId, digest: str, data: bytes) -> str:
-    """The sha256 that binds a run's CSV to its identity: the run's name and scenario digest, then the bytes.
+    """The sha256 that binds a run's file to its identity: the run's name and scenario digest, then the bytes.
 
-    A CSV copied under another run's name, with its record's run and seed lines edited and
-    its ``sha256`` left valid, fails this (and the identity columns inside the CSV).
+    A file copied under another run's name, with its record's run and seed lines edited and
+    its ``sha256`` left valid, fails this (and the identity columns inside the file).
     """
     return hashlib.sha256(f"{run.stem}\n{digest}\n".encode() + data).hexdigest()
 
 
-def _check_csv(path: Path, info: dict, run: RunId, digest: str) -> str | None:
-    """Why a run's CSV does not match its record (and the record its run), or None.
+def _check_table(path: Path, info: dict, run: RunId, digest: str) -> str | None:
+    """Why a run's table file does not match its record (and the record its run), or None.
 
-    The CSV is opened only if it is a regular file inside ``runs/`` (a link, a FIFO or a
+    The file is opened only if it is a regular file inside ``runs/`` (a link, a FIFO or a
     device is damage), and at most the recorded size is read.
     """
+    if info.get("format") != "parquet":
+        return f"{path.with_suffix('.csv').name} is the CSV of an earlier version"
     try:
         data = read_regular(path, limit=info["bytes"])
     except UnsafeFileError as exc:
@@ -669,20 +690,25 @@ def _check_csv(path: Path, info: dict, run: RunId, digest: str) -> str | None:
         return f"{path.name} does not match its record (sha256 differs)"
     if binding(run, digest, data) != info["binding"]:
         return f"{path.name}: its record was written for another run or scenario (binding differs)"
-    rows = data.count(b"\n") - 1  # a header line, then one line per episode
+    try:
+        rows = row_count(data)
+    except ValueError:
+        return f"{path.name} is not a readable table"
     if rows != info["rows"]:
         return f"{path.name} holds {rows} rows, its record says {info['rows']}"
     return _check_identity(path, data, run)
 
 
 def _check_identity(path: Path, data: bytes, run: RunId) -> str | None:
-    """Why the identity columns inside a run's CSV (algorithm, drivers, axes, seed) name another run, or None."""
+    """Why the identity columns inside a run's file (algorithm, drivers, axes, seed) name another run, or None."""
     wanted = {"algorithm": run.algorithm, "drivers": run.drivers, "seed": run.seed, **dict(run.point)}
     try:
-        table = pd.read_csv(io.BytesIO(data), usecols=list(wanted))
-    except (ValueError, pd.errors.ParserError) as exc:
+        table = read_bytes(data, columns=list(wanted))
+    except (ValueError, KeyError) as exc:
         return f"{path.name} lacks its identity columns ({type(exc).__name__})"
     for column, value in wanted.items():
+        if column not in table.columns:
+            return f"{path.name} lacks its identity columns (no {column})"
         found = [item.item() if hasattr(item, "item") else item for item in table[column].unique()]
         if found != [value]:
             return f"{path.name} holds rows of {column} = {found[0] if found else None!r}, not {value!r}"
@@ -703,34 +729,57 @@ def _difference(others: set, current: Fingerprint) -> str:
 
 
 def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Read ``episodes.csv`` and ``summary.csv`` of a results directory.
+    """Read ``episodes.parquet`` (or an earlier version's ``episodes.csv``) and ``summary.csv`` of a results directory.
 
     Raises:
         ScenarioError: the directory holds no assembled results.
     """
     out = Path(out)
     episodes_path = out / EPISODES
-    if not episodes_path.exists() and not episodes_path.is_symlink():
+    if not _present(episodes_path) and _present(out / EPISODES_CSV):
+        episodes_path = out / EPISODES_CSV  # a folder of an earlier version
+    if not _present(episodes_path):
         raise ScenarioError(f"{out}: no {EPISODES} here; is it a quicr-traffic results directory?")
     episodes = _read_table(episodes_path, out)
     if episodes is None:
-        raise ScenarioError(f"{out}: {EPISODES} holds no runs: none finished (see {FAILURES} if it exists)")
+        raise ScenarioError(f"{out}: {episodes_path.name} holds no runs: none finished (see {FAILURES} if it exists)")
     missing = [column for column in EPISODE_COLUMNS if column not in episodes.columns]
     if missing:
-        raise ScenarioError(f"{out}: {EPISODES} lacks the columns {', '.join(missing)}; it is not this tool's table")
+        raise ScenarioError(f"{out}: {episodes_path.name} lacks the columns {', '.join(missing)}; "
+                            "it is not this tool's table")
     for column in ("drivers", "seed", "episode"):
         if not pd.api.types.is_integer_dtype(episodes[column]) or (episodes[column] < 0).any():
-            raise ScenarioError(f"{out}: {EPISODES}'s {column} column holds values that are not whole numbers >= 0; "
-                                "the table was edited")
+            raise ScenarioError(f"{out}: {episodes_path.name}'s {column} column holds values that are not whole "
+                                "numbers >= 0; the table was edited")
     longest = _episodes_of(out)
     if longest is not None and int(episodes["episode"].max()) > longest:
-        raise ScenarioError(f"{out}: {EPISODES} holds episode {int(episodes['episode'].max())}, past the "
+        raise ScenarioError(f"{out}: {episodes_path.name} holds episode {int(episodes['episode'].max())}, past the "
                             f"{longest} episodes of its {CONFIG}; the table was edited")
     summary_path = out / SUMMARY
     summary = None
     if summary_path.exists() or summary_path.is_symlink():
         summary = _read_table(summary_path, out)
     return episodes, summary if summary is not None else summarize(episodes)
+
+
+def export_csv(out: Path) -> Path:
+    """Write ``episodes.csv`` beside a folder's ``episodes.parquet``: the same table as CSV, the bytes
+    earlier versions wrote (``quicr-traffic export DIR``, ``run --csv``); returns its path.
+
+    Raises:
+        ScenarioError: not a folder this tool wrote, or its table cannot be read.
+        OutputError: the file cannot be written.
+    """
+    out = Path(out)
+    if not is_regular(out / MARKER, follow=False):
+        raise ScenarioError(f"{out}: not a quicr-traffic results directory (no {MARKER} marker); export writes "
+                            "only into folders this tool wrote")
+    if not _present(out / EPISODES):
+        raise ScenarioError(f"{out}: no {EPISODES} here; is it a quicr-traffic results directory?")
+    episodes, _ = read_results(out)
+    path = out / EPISODES_CSV
+    atomic_write_text(path, csv_text(episodes))
+    return path
 
 
 def _episodes_of(out: Path) -> int | None:
@@ -744,14 +793,22 @@ def _episodes_of(out: Path) -> int | None:
     return episodes if isinstance(episodes, int) else None
 
 
+def _present(path: Path) -> bool:
+    return path.exists() or path.is_symlink()
+
+
 def _read_table(path: Path, out: Path) -> pd.DataFrame | None:
-    """A table of a results folder (None if empty); only a regular file inside it is read.
+    """A table of a results folder, Parquet or CSV by its name (None if empty); only a regular file
+    inside it is read.
 
     Raises:
-        ScenarioError: a link, a FIFO, a device, or not a CSV.
+        ScenarioError: a link, a FIFO, a device, or not a table.
     """
     try:
         with open_regular(path) as handle:
+            if path.suffix == RUN_TABLE:
+                table = read_bytes(handle.read())
+                return None if table.empty and not len(table.columns) else table
             return pd.read_csv(handle)
     except pd.errors.EmptyDataError:
         return None
@@ -816,22 +873,3 @@ def _remove_created(created: list[Path], out: Path) -> None:
             folder.rmdir()
         except OSError:
             return
-
-
-def _write_parquet(path: Path, frame: pd.DataFrame) -> None:
-    try:
-        import pyarrow  # noqa: F401  (optional: Parquet is a convenience beside the CSV)
-    except ImportError:
-        return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        frame.to_parquet(tmp, index=False)
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

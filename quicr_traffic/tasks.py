@@ -69,14 +69,14 @@ class Task:
 
 @dataclass(frozen=True)
 class TaskResult:
-    """What a task returns: per-run episode tables (also as CSV text) and provenance.
+    """What a task returns: per-run episode tables (also as the bytes of their files) and provenance.
 
-    The CSV text is rendered where the task ran: formatting floats is the slow
-    part of saving a run, and this way it happens in parallel in the workers.
+    The files are encoded where the task ran (:func:`quicr_traffic.table_files.table_bytes`),
+    so that this part of saving a run happens in parallel in the workers.
     """
 
     tables: dict[RunId, pd.DataFrame]
-    csv: dict[RunId, str]
+    files: dict[RunId, bytes]
     provenance: dict[str, str]
     seconds: float
     snapshots: dict[RunId, pd.DataFrame] = field(default_factory=dict)

@@ -122,7 +122,7 @@ def replace_with(relative: str, how: str) -> Callable[[Path, Path], None]:
         elif how == "outside-dir":
             target = outside / ("user-" + path.name)
             target.mkdir()
-            (target / "q-n6-s0.csv").write_text("mine\n")
+            (target / "q-n6-s0.parquet").write_text("mine\n")
             path.symlink_to(target)
         elif how == "file":
             path.write_text("not a folder\n")
@@ -135,7 +135,7 @@ def foreign(config: str) -> Callable[[Path, Path], None]:
     def setup(root: Path, outside: Path) -> None:
         (root / "out" / "runs").mkdir(parents=True)
         (root / "out" / "config.toml").write_text(config)
-        (root / "out" / "runs" / "q-n6-s0.csv").write_text("mine\n")
+        (root / "out" / "runs" / "q-n6-s0.parquet").write_text("mine\n")
         (root / "s.toml").write_text(ROADS)
     return setup
 
@@ -216,10 +216,10 @@ CASES: list[Case] = [
     Case("a built-in that does not exist", lambda r, o: None, ("run", "nope", "--out", "out")),
     # plot, analyze, calibrate.
     Case("plot a folder that does not exist", lambda r, o: None, ("plot", "nowhere")),
-    Case("plot: episodes.csv a FIFO", with_folder(replace_with("episodes.csv", "fifo")), ("plot", "out")),
-    Case("plot: episodes.csv binary garbage",
-         with_folder(lambda out, o: (out / "episodes.csv").write_bytes(bytes(range(256)) * 64)), ("plot", "out")),
-    Case("plot: episodes.csv links to /dev/zero", with_folder(replace_with("episodes.csv", "zero")), ("plot", "out")),
+    Case("plot: episodes.parquet a FIFO", with_folder(replace_with("episodes.parquet", "fifo")), ("plot", "out")),
+    Case("plot: episodes.parquet binary garbage",
+         with_folder(lambda out, o: (out / "episodes.parquet").write_bytes(bytes(range(256)) * 64)), ("plot", "out")),
+    Case("plot: episodes.parquet links to /dev/zero", with_folder(replace_with("episodes.parquet", "zero")), ("plot", "out")),
     Case("analyze a folder without tables", lambda r, o: (r / "empty").mkdir(), ("analyze", "empty")),
     Case("calibrate an abstract scenario", toml(ROADS), ("calibrate", "s.toml", "--out", "cal")),
     # Results folders.
@@ -238,12 +238,12 @@ CASES: list[Case] = [
     Case("a foreign folder with runs/ and an empty config.toml", foreign(""), run("--force")),
     Case("a foreign folder whose config.toml names a scenario", foreign('name = "x"\n'), run("--force")),
     # Hostile but valid: the study survives, and nothing outside --out is touched.
-    Case("a run CSV links to a user's file", with_folder(replace_with("runs/q-n6-s0.csv", "outside")), run(),
+    Case("a run CSV links to a user's file", with_folder(replace_with("runs/q-n6-s0.parquet", "outside")), run(),
          refusal=False),
     Case("a run record links to a user's file", with_folder(replace_with("runs/q-n6-s0.toml", "outside")), run(),
          refusal=False),
-    Case("a run CSV is a FIFO", with_folder(replace_with("runs/q-n6-s0.csv", "fifo")), run(), refusal=False),
-    Case("episodes.csv links to a user's file", with_folder(replace_with("episodes.csv", "outside")), run(),
+    Case("a run CSV is a FIFO", with_folder(replace_with("runs/q-n6-s0.parquet", "fifo")), run(), refusal=False),
+    Case("episodes.parquet links to a user's file", with_folder(replace_with("episodes.parquet", "outside")), run(),
          refusal=False),
     Case("plot: a figure links to a user's file", with_folder(replace_with("learning_curves.png", "outside")),
          ("plot", "out"), refusal=False),

@@ -171,7 +171,7 @@ def test_out_that_is_not_a_results_directory_is_refused(tmp_path):
 
 def test_plot_of_a_missing_directory(tmp_path):
     proc = cli("plot", "nowhere", cwd=tmp_path)
-    assert_user_error(proc, "nowhere", "episodes.csv")
+    assert_user_error(proc, "nowhere", "episodes.parquet")
 
 
 def test_plot_of_a_directory_without_finished_runs(tmp_path):
@@ -210,12 +210,12 @@ def test_failed_runs_exit_1_and_point_to_failures_csv(tmp_path, monkeypatch, cap
 def test_run_writes_every_file(smoke):
     _, out, proc = smoke
     assert (out / "config.toml").is_file()
-    assert (out / "episodes.csv").is_file() and (out / "summary.csv").is_file()
+    assert (out / "episodes.parquet").is_file() and (out / "summary.csv").is_file()
     assert (out / "learning_curves.png").read_bytes()[:8] == PNG_MAGIC
     assert not (out / "scaling.png").exists()  # one driver count: no scaling figure
     assert not (out / "failures.csv").exists()
     stems = {f"{a}-n50-s{s}" for a in ("q", "quicr") for s in (0, 1)}
-    assert {p.name for p in (out / "runs").iterdir()} == {f"{stem}{ext}" for stem in stems for ext in (".csv", ".toml")}
+    assert {p.name for p in (out / "runs").iterdir()} == {f"{stem}{ext}" for stem in stems for ext in (".parquet", ".toml")}
     meta = tomllib.loads((out / "runs" / "q-n50-s1.toml").read_text())
     assert (meta["algorithm"], meta["drivers"], meta["seed"]) == ("q", 50, 1)
     assert meta["scenario_digest"] == sio.load(out / "config.toml").run_digest()
@@ -240,9 +240,22 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(smoke):
     assert proc.stderr.strip() == ""
 
 
+def test_export_and_run_csv_write_the_episode_table_as_csv(smoke, tmp_path):
+    cwd, out, _ = smoke
+    out = copy_of(out, tmp_path)
+    proc = cli("export", out, cwd=tmp_path)
+    assert_ok(proc)
+    assert proc.stdout.strip() == str(out / "episodes.csv")
+    exported = (out / "episodes.csv").read_text()
+    assert exported == pd.read_parquet(out / "episodes.parquet").to_csv(index=False)
+    assert_ok(cli("run", "traffic_50", *TINY, "--out", tmp_path / "with-csv", "--no-plots", "--csv", cwd=tmp_path))
+    assert (tmp_path / "with-csv" / "episodes.csv").read_text() == exported
+    assert_user_error(cli("export", tmp_path / "nowhere", cwd=tmp_path), "not a quicr-traffic results directory")
+
+
 def test_episodes_table(smoke):
     _, out, _ = smoke
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert list(episodes.columns[: len(EPISODE_COLUMNS)]) == list(EPISODE_COLUMNS)
     assert list(episodes.columns[len(EPISODE_COLUMNS):]) == [f"k_{j}" for j in range(9)]
     assert len(episodes) == 2 * 2 * 30
@@ -317,7 +330,7 @@ def test_run_without_a_scenario_uses_traffic_50(tmp_path):
     assert config.name == "traffic-50"
     assert config == sio.with_overrides(sio.builtin("traffic_50"), seeds=1, episodes=20)
     assert not (out / "learning_curves.png").exists()  # --no-plots
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert sorted(episodes["algorithm"].unique()) == ["dl", "local", "q", "quicr"]
     assert len(episodes) == 4 * 1 * 20
 
@@ -336,7 +349,7 @@ def test_overrides_and_driver_sweep(tmp_path):
     assert config.drivers.count == (20, 40)
     assert config.learning.algorithms == ("dl", "local")
 
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert len(episodes) == 2 * 2 * 3 * 25
     assert set(episodes["algorithm"]) == {"dl", "local"}
     assert set(episodes["drivers"]) == {20, 40}
@@ -372,10 +385,10 @@ def test_sarsa_scenario_runs_and_records_its_rule(smoke, tmp_path):
     config = sio.load(out / "config.toml")
     assert config.learning.rule == "sarsa"
     assert 'rule = "sarsa"' in (out / "config.toml").read_text()
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert len(episodes) == 2 * 2 * 30
     # Same scenario, same draws, another rule: the learners diverge from the TD(0) smoke run.
-    q_run = pd.read_csv(smoke[1] / "episodes.csv")
+    q_run = pd.read_parquet(smoke[1] / "episodes.parquet")
     assert not np.array_equal(episodes["global_reward"].to_numpy(), q_run["global_reward"].to_numpy())
 
 
@@ -388,9 +401,9 @@ def test_config_toml_reproduces_the_run_bit_for_bit(smoke):
     assert_ok(proc)
     b = cwd / "B"
     assert "(4 runs computed" in proc.stdout  # a fresh directory: everything recomputed
-    assert (b / "episodes.csv").read_bytes() == (out / "episodes.csv").read_bytes()
+    assert (b / "episodes.parquet").read_bytes() == (out / "episodes.parquet").read_bytes()
     assert (b / "summary.csv").read_bytes() == (out / "summary.csv").read_bytes()
-    for run in (out / "runs").glob("*.csv"):
+    for run in (out / "runs").glob("*.parquet"):
         assert (b / "runs" / run.name).read_bytes() == run.read_bytes()
     assert config_body(b / "config.toml") == config_body(out / "config.toml")
     assert sio.load(b / "config.toml").digest() == sio.load(out / "config.toml").digest()
@@ -403,7 +416,7 @@ def test_rerun_skips_finished_runs(smoke, tmp_path):
     cwd, out, _ = smoke
     out = copy_of(out, tmp_path)
     before = run_mtimes(out)
-    episodes_before = (out / "episodes.csv").read_bytes()
+    episodes_before = (out / "episodes.parquet").read_bytes()
     # The same command; a different --workers does not change the scenario.
     proc = cli("run", "traffic_50", "--out", out, *TINY[:-1], "2", cwd=tmp_path)
     assert_ok(proc)
@@ -411,7 +424,7 @@ def test_rerun_skips_finished_runs(smoke, tmp_path):
     assert "not recomputed" in proc.stderr
     assert "(0 runs computed" in proc.stdout
     assert run_mtimes(out) == before
-    assert (out / "episodes.csv").read_bytes() == episodes_before
+    assert (out / "episodes.parquet").read_bytes() == episodes_before
     assert "q" in proc.stdout and "quicr" in proc.stdout  # the summary is printed again
 
 
@@ -431,9 +444,9 @@ def test_changed_scenario_is_refused_then_forced(smoke, tmp_path):
 
     proc = cli(*changed, "--force", cwd=tmp_path)
     assert_ok(proc)
-    assert {p.name for p in (out / "runs").iterdir()} == {"dl-n50-s0.csv", "dl-n50-s0.toml"}
+    assert {p.name for p in (out / "runs").iterdir()} == {"dl-n50-s0.parquet", "dl-n50-s0.toml"}
     assert sio.load(out / "config.toml").learning.algorithms == ("dl",)
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert set(episodes["algorithm"]) == {"dl"} and len(episodes) == 30
 
 
@@ -504,12 +517,12 @@ def test_interrupt_then_resume(tmp_path):
     after = run_mtimes(tmp_path / "out")
     assert {name: after[name] for name in kept} == kept  # finished runs were not rewritten
 
-    episodes = pd.read_csv(tmp_path / "out" / "episodes.csv")
+    episodes = pd.read_parquet(tmp_path / "out" / "episodes.parquet")
     sizes = episodes.groupby(["algorithm", "drivers", "seed"]).size()
     assert len(sizes) == total
     assert (sizes == 1500).all()
     assert not episodes.duplicated(["algorithm", "drivers", "seed", "episode"]).any()
-    assert len(list(runs.glob("*.toml"))) == total and len(list(runs.glob("*.csv"))) == total
+    assert len(list(runs.glob("*.toml"))) == total and len(list(runs.glob("*.parquet"))) == total
 
 
 # --------------------------------------------------------------------------- faults: signals, a killed parent, bad input
@@ -701,14 +714,15 @@ def test_a_file_too_large_is_one_line_and_finished_runs_survive(tmp_path):
     import resource
 
     def limit_file_size():
-        # Writes past 8 kB (a run file is 3 kB, episodes.csv 12 kB) fail with EFBIG instead of killing the process with SIGXFSZ.
+        # Writes past 5.5 kB (a run file is 4.7 kB, episodes.parquet 6.5 kB) fail with EFBIG instead of killing the
+        # process with SIGXFSZ.
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (8_000, 8_000))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (5_500, 5_500))
 
     args = [sys.executable, "-m", "quicr_traffic.cli", "run", *TINY, "--out", "out", "--no-plots"]
     proc = subprocess.run(args, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=120,
                           preexec_fn=limit_file_size)
-    assert_user_error(proc, "episodes.csv", "File too large")
+    assert_user_error(proc, "episodes.parquet", "File too large")
     assert len(list((tmp_path / "out" / "runs").glob("*.toml"))) == 4  # every run was saved
     again = cli("run", *TINY, "--out", "out", "--no-plots", cwd=tmp_path)
     assert_ok(again)
@@ -720,7 +734,7 @@ def test_seed_overrides_the_run_seed(tmp_path):
     assert_ok(cli("run", *args, "--seed", "7", "--out", "a", cwd=tmp_path))
     assert_ok(cli("run", *args, "--out", "b", cwd=tmp_path))
     assert sio.load(tmp_path / "a" / "config.toml").learning.seed == 7
-    a, b = (pd.read_csv(tmp_path / d / "episodes.csv") for d in ("a", "b"))
+    a, b = (pd.read_parquet(tmp_path / d / "episodes.parquet") for d in ("a", "b"))
     assert not np.array_equal(a["global_reward"], b["global_reward"])  # another run seed, other draws
     proc = cli("run", "--seed", "-1", "--out", "c", cwd=tmp_path)
     assert proc.returncode == 2 and "--seed" in proc.stderr.strip().splitlines()[-1]
@@ -759,7 +773,7 @@ def test_an_epsilon_by_alpha_sweep_runs_plots_and_analyzes(tmp_path):
     assert header.split()[:5] == ["model", "algorithm", "drivers", "epsilon", "alpha"]
     assert "16 runs computed" in proc.stdout
     out = tmp_path / "out"
-    assert len(list((out / "runs").glob("*-eps*-alpha*-s*.csv"))) == 16
+    assert len(list((out / "runs").glob("*-eps*-alpha*-s*.parquet"))) == 16
     summary = pd.read_csv(out / "summary.csv")
     assert len(summary) == 8 and {"epsilon", "alpha"} <= set(summary.columns)
     assert (out / "sweep.png").read_bytes()[:8] == PNG_MAGIC

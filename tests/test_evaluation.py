@@ -23,7 +23,7 @@ def evaluated(every: int = 25, per_point: int = 4) -> sio.Scenario:
 def test_evaluation_rows_follow_the_training_rows_and_match_train(tmp_path) -> None:
     s = evaluated()
     study = run_study(s, tmp_path / "out", workers=1, progress=False, plots=True)
-    episodes = pd.read_csv(tmp_path / "out" / "episodes.csv")
+    episodes = pd.read_parquet(tmp_path / "out" / "episodes.parquet")
     train_part, eval_part = training_rows(episodes), evaluation_rows(episodes)
     assert len(train_part) == 2 * 2 * 60
     # Points 0, 25, 50 (60 is no multiple of 25), 4 greedy episodes each.

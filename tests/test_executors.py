@@ -93,9 +93,9 @@ def _assert_same_study(result, reference):
     assert runs_of(result.episodes) == every_run(sweep())
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
     pd.testing.assert_frame_equal(result.summary, reference.summary)
-    for run in (reference.out / "runs").glob("*.csv"):
+    for run in (reference.out / "runs").glob("*.parquet"):
         assert (result.out / "runs" / run.name).read_bytes() == run.read_bytes()
-    assert (result.out / "episodes.csv").read_bytes() == (reference.out / "episodes.csv").read_bytes()
+    assert (result.out / "episodes.parquet").read_bytes() == (reference.out / "episodes.parquet").read_bytes()
 
 
 def test_local_pool_gives_the_in_process_results(in_process, tmp_path):
@@ -128,7 +128,7 @@ def test_dask_reports_a_task_failing_twice(tmp_path):
 
 def _fake_result(task: Task) -> TaskResult:
     return TaskResult(tables={run: pd.DataFrame({"episode": [0]}) for run in task.runs},
-                      csv={run: "episode\n0\n" for run in task.runs}, provenance={}, seconds=0.0)
+                      files={run: b"" for run in task.runs}, provenance={}, seconds=0.0)
 
 
 def _tasks(n: int) -> list[Task]:

@@ -227,7 +227,7 @@ def test_grid_scenario_with_a_rule_and_greedy_evaluation_through_the_cli(tmp_pat
         env={"PYTHONPATH": str(repo), "PATH": "/usr/bin:/bin"},
     )
     assert proc.returncode == 0, proc.stderr
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     evals = episodes[episodes["phase"] == "eval"]
     assert len(episodes) == 2 * 2 * (10 + 3 * 2) and sorted(evals["episode"].unique()) == [0, 5, 10]
     # The rows are train_grid's own, bit for bit.

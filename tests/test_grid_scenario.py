@@ -93,7 +93,7 @@ def test_cli_runs_and_plots_a_grid_scenario(tmp_path: Path) -> None:
     proc = cli("run", path, "--out", "out", "--workers", "1", cwd=tmp_path)
     assert_ok(proc)
     assert "gridworld" in proc.stdout
-    episodes = pd.read_csv(tmp_path / "out" / "episodes.csv")
+    episodes = pd.read_parquet(tmp_path / "out" / "episodes.parquet")
     assert len(episodes) == 4 * 2 * 20 and (episodes["model"] == "gridworld").all()
     assert sio.load(tmp_path / "out" / "config.toml") == dataclasses.replace(sio.loads(GRID), source=None)
     (tmp_path / "out" / "learning_curves.png").unlink()

@@ -14,6 +14,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from quicr_traffic import scenario as sio
@@ -343,14 +344,14 @@ def test_analyze_and_plot_refuse_tables_that_are_not_this_tools(tmp_path):
     from tests.test_cli import assert_user_error, cli
 
     res = _small_study(tmp_path)
-    episodes = (res / "episodes.csv").read_text()
-    (res / "episodes.csv").write_text("a,b\n1,2\n")
+    episodes = pd.read_parquet(res / "episodes.parquet")
+    pd.DataFrame({"a": [1], "b": [2]}).to_parquet(res / "episodes.parquet")
     assert_user_error(cli("plot", "res", cwd=tmp_path), "lacks the columns")
     assert_user_error(cli("analyze", "res", "--starts", "2", cwd=tmp_path), "lacks the columns")
-    (res / "episodes.csv").write_text(episodes.replace(",10,", ",1000000000,"))
+    episodes.assign(drivers=episodes["drivers"].replace(10, 1000000000)).to_parquet(res / "episodes.parquet")
     assert_user_error(cli("analyze", "res", "--starts", "2", "--alignment-episodes", "2", cwd=tmp_path),
                       "driver counts its config.toml does not run")
-    (res / "episodes.csv").write_text(episodes)
+    episodes.to_parquet(res / "episodes.parquet")
     (res / ".quicr-traffic").unlink()
     (res / "config.toml").write_text('name = "x"\n')
     assert_user_error(cli("analyze", "res", cwd=tmp_path), "not a quicr-traffic results directory")
@@ -403,17 +404,17 @@ def test_background_vehicles_on_a_ring_are_refused_at_load():
 
 @pytest.mark.faults
 @pytest.mark.parametrize(("edit", "needle"), [
-    (lambda t: t.replace("\nabstract,quicr,10,0,4,", "\nabstract,quicr,10,0,999999999999,"), "past the 5 episodes"),
-    (lambda t: t.replace("\nabstract,quicr,10,0,4,", "\nabstract,quicr,abc,0,4,"), "drivers column"),
+    (lambda t: t.assign(episode=t["episode"].replace(4, 999999999999)), "past the 5 episodes"),
+    (lambda t: t.assign(drivers=t["drivers"].astype(str).replace("10", "abc")), "drivers column"),
 ])
 def test_plot_refuses_an_edited_table(tmp_path, edit, needle):
     from tests.test_cli import assert_user_error, cli
 
     res = _small_study(tmp_path)
-    table = (res / "episodes.csv").read_text()
+    table = pd.read_parquet(res / "episodes.parquet")
     edited = edit(table)
-    assert edited != table
-    (res / "episodes.csv").write_text(edited)
+    assert not edited.equals(table)
+    edited.to_parquet(res / "episodes.parquet")
     assert_user_error(cli("plot", "res", cwd=tmp_path), needle)
 
 

@@ -46,7 +46,7 @@ def test_installed_package_lists_its_builtin_scenarios(tmp_path: Path) -> None:
 def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path) -> None:
     proc = run_installed(tmp_path, "run", "--seeds", "1", "--episodes", "5", "--workers", "1", "--no-plots")
     assert proc.returncode == 0, proc.stderr
-    episodes = pd.read_csv(tmp_path / "results" / "traffic-50" / "episodes.csv")
+    episodes = pd.read_parquet(tmp_path / "results" / "traffic-50" / "episodes.parquet")
     assert len(episodes) == 4 * 5
     proc = run_installed(tmp_path, "run", "sumo_highway", "--seeds", "1", "--episodes", "2", "--algorithms", "quicr",
                          "--workers", "1", "--no-plots", "--out", "sumo")
@@ -54,8 +54,8 @@ def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path)
     config = (tmp_path / "sumo" / "config.toml").read_text()
     # Package-relative, so that a colleague's installation resolves it to its own copy.
     assert 'network = "package:highway9.net.xml"' in config
-    first = pd.read_csv(tmp_path / "sumo" / "episodes.csv")
+    first = pd.read_parquet(tmp_path / "sumo" / "episodes.parquet")
     assert len(first) == 2
     proc = run_installed(tmp_path, "run", "sumo/config.toml", "--workers", "1", "--no-plots", "--out", "again")
     assert proc.returncode == 0, proc.stderr
-    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "again" / "episodes.csv"), first)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "episodes.parquet"), first)

@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 #: The layers, bottom first. A module may import modules of its own layer or below.
 LAYERS: list[tuple[str, set[str]]] = [
     ("foundations", {
-        "errors", "streams", "traces", "progress", "paths", "safe_io", "tables", "tasks", "models",
+        "errors", "streams", "traces", "progress", "paths", "safe_io", "tables", "table_files", "tasks", "models",
         "sumo.layout", "sumo.snapshots", "sumo._deps",
     }),
     ("math and data", {

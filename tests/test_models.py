@@ -87,7 +87,7 @@ def test_a_model_from_outside_the_package_registers_itself_and_runs_through_the_
                "--out", str(out), "--workers", "2", "--no-plots"]
     proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert set(episodes["model"]) == {"tiny"}
     assert len(episodes) == 2 * 2 * 3 * 30  # algorithms x driver counts x seeds x episodes
     assert [c for c in episodes.columns if c.startswith("k_")] == ["k_0", "k_1", "k_2"]
@@ -97,7 +97,7 @@ def test_a_model_from_outside_the_package_registers_itself_and_runs_through_the_
     # Resuming reads the folder back through the registry: nothing left to do, same table.
     again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 0, again.stderr[-3000:]
-    pd.testing.assert_frame_equal(pd.read_csv(out / "episodes.csv"), episodes)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "episodes.parquet"), episodes)
 
 
 def test_without_its_plugin_the_model_is_unknown_in_one_line(tmp_path):

@@ -142,7 +142,7 @@ def test_every_code_block_of_the_document_runs(document: Path, tmp_path: Path) -
     if document.name == "cli.md":
         # Resumed, and rerun from its own config.toml: the same table, byte for byte.
         try_, again = tmp_path / "results" / "try", tmp_path / "results" / "again"
-        assert (try_ / "episodes.csv").read_bytes() == (again / "episodes.csv").read_bytes()
+        assert (try_ / "episodes.parquet").read_bytes() == (again / "episodes.parquet").read_bytes()
         assert (try_ / "sweep.svg").is_file()
     if skipped:
         pytest.skip("every other block ran; " + "; ".join(skipped))

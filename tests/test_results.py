@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import os
 import shutil
 import tomllib
@@ -65,35 +66,36 @@ def rerun(out: Path, **kwargs):
 # --------------------------------------------------------------------------- 1. damaged run files
 
 
-def test_a_run_record_holds_the_row_count_and_sha256_of_its_csv(reference):
+def test_a_run_record_holds_the_row_count_and_sha256_of_its_file(reference):
     info = tomllib.loads((reference.out / "runs" / "q-n20-s1.toml").read_text())
-    data = (reference.out / "runs" / "q-n20-s1.csv").read_bytes()
-    assert info["rows"] == 20 == len(pd.read_csv(reference.out / "runs" / "q-n20-s1.csv"))
-    assert info["sha256"] == hashlib.sha256(data).hexdigest()
+    data = (reference.out / "runs" / "q-n20-s1.parquet").read_bytes()
+    assert info["rows"] == 20 == len(pd.read_parquet(reference.out / "runs" / "q-n20-s1.parquet"))
+    assert info["sha256"] == hashlib.sha256(data).hexdigest() and info["format"] == "parquet"
 
 
-@pytest.mark.parametrize("damage", ["halved", "empty", "wrong columns", "one digit changed"])
-def test_a_damaged_run_csv_is_recomputed_and_said_so(damage, folder, reference):
+@pytest.mark.parametrize("damage", ["halved", "empty", "not a table", "one byte changed", "another run's table"])
+def test_a_damaged_run_file_is_recomputed_and_said_so(damage, folder, reference):
     # q-n20-s1 sits in the middle of the sort order, where a truncation used to break the
-    # assembly halfway (after episodes.csv had been overwritten).
-    path = folder / "runs" / "q-n20-s1.csv"
-    text = path.read_text()
+    # assembly halfway (after the episode table had been overwritten).
+    path = folder / "runs" / "q-n20-s1.parquet"
+    data = path.read_bytes()
     if damage == "halved":
-        path.write_text(text[: len(text) // 2])
+        path.write_bytes(data[: len(data) // 2])
     elif damage == "empty":
-        path.write_text("")
-    elif damage == "wrong columns":
-        path.write_text("a,b\n1,2\n")
-    else:
-        second = text.splitlines()[2]
-        changed = second[:-1] + ("1" if second[-1] != "1" else "2")
-        path.write_text(text.replace(second, changed))
+        path.write_bytes(b"")
+    elif damage == "not a table":
+        path.write_bytes(b"a,b\n1,2\n")
+    elif damage == "one byte changed":
+        middle = len(data) // 2
+        path.write_bytes(data[:middle] + bytes([data[middle] ^ 1]) + data[middle + 1:])
+    else:  # a valid Parquet table, of another run
+        shutil.copy(folder / "runs" / "q-n20-s0.parquet", path)
     result, notices = rerun(folder)
     assert (result.computed, result.skipped, result.damaged) == (1, 5, 1)
-    assert len(notices) == 1 and notices[0].startswith("q-n20-s1: q-n20-s1.csv") and "recomputing it" in notices[0]
+    assert len(notices) == 1 and notices[0].startswith("q-n20-s1: q-n20-s1.parquet") and "recomputing it" in notices[0]
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
     pd.testing.assert_frame_equal(pd.read_csv(folder / "summary.csv"), reference.summary)
-    assert (folder / "episodes.csv").read_bytes() == (reference.out / "episodes.csv").read_bytes()
+    assert (folder / "episodes.parquet").read_bytes() == (reference.out / "episodes.parquet").read_bytes()
     assert not result.episodes.isna().any().any() and result.summary["final_performance_mean"].notna().all()
 
 
@@ -111,8 +113,8 @@ def test_a_garbage_value_in_a_run_toml_is_recomputed_not_a_traceback(garbage, fo
 
 def test_tables_are_replaced_only_once_both_are_built(folder, monkeypatch):
     # A failure while building the tables (here: the summary) leaves the previous ones intact.
-    before = {name: (folder / name).read_bytes() for name in ("episodes.csv", "summary.csv")}
-    for suffix in (".csv", ".toml"):
+    before = {name: (folder / name).read_bytes() for name in ("episodes.parquet", "summary.csv")}
+    for suffix in (".parquet", ".toml"):
         (folder / "runs" / f"q-n20-s2{suffix}").unlink()  # the tables would change
 
     def broken(episodes, **kwargs):
@@ -141,7 +143,7 @@ def test_run_files_are_fsynced_before_they_are_renamed(tmp_path, monkeypatch):
     monkeypatch.setattr(results.os, "replace", spy_replace)
     study(tmp_path / "out", tiny(seeds=1, algorithms=("q",)))
     names = dict(renamed)
-    assert {"q-n20-s0.csv", "q-n20-s0.toml", "episodes.csv", "summary.csv", "config.toml"} <= set(names)
+    assert {"q-n20-s0.parquet", "q-n20-s0.toml", "episodes.parquet", "summary.csv", "config.toml"} <= set(names)
     assert all(names.values()), [name for name, ok in renamed if not ok]
 
 
@@ -271,14 +273,14 @@ def test_force_deletes_only_the_files_this_tool_wrote(folder):
     result = study(folder, tiny(seeds=1, algorithms=("q",)), force=True)
     assert result.computed == 1
     assert (folder / "notes.txt").read_text() == "mine" and (folder / "poster.png").read_bytes() == b"mine"
-    assert sorted(p.name for p in (folder / "runs").iterdir()) == ["mine.txt", "q-n20-s0.csv", "q-n20-s0.toml"]
+    assert sorted(p.name for p in (folder / "runs").iterdir()) == ["mine.txt", "q-n20-s0.parquet", "q-n20-s0.toml"]
 
 
 # --------------------------------------------------------------------------- 7. leftovers of a killed run
 
 
 def test_stale_temporary_files_of_a_killed_run_are_removed_on_the_next(folder):
-    stale = [folder / ".episodes.csv.k2j4_x9a.tmp", folder / "runs" / ".q-n20-s0.csv.abc_123.tmp"]
+    stale = [folder / ".episodes.parquet.k2j4_x9a.tmp", folder / "runs" / ".q-n20-s0.parquet.abc_123.tmp"]
     for path in stale:
         path.write_text("half a file")
     (folder / "keep.tmp").write_text("not ours")
@@ -382,10 +384,10 @@ def _alarm(seconds: int):
 def test_a_special_file_among_the_run_files_is_recomputed_not_read(special, folder, reference, tmp_path):
     import signal
 
-    path = folder / "runs" / "q-n20-s2.csv"
+    path = folder / "runs" / "q-n20-s2.parquet"
     path.unlink()
     user = tmp_path / "user.csv"
-    user.write_bytes((reference.out / "runs" / "q-n20-s2.csv").read_bytes())  # even the right bytes
+    user.write_bytes((reference.out / "runs" / "q-n20-s2.parquet").read_bytes())  # even the right bytes
     if special == "fifo":
         os.mkfifo(path)
     elif special == "/dev/zero":
@@ -398,14 +400,14 @@ def test_a_special_file_among_the_run_files_is_recomputed_not_read(special, fold
     _alarm(60)
     try:
         if special == "folder":  # a folder cannot be replaced by a file: one line, nothing deleted
-            with pytest.raises(OutputError, match="q-n20-s2.csv"):
+            with pytest.raises(OutputError, match="q-n20-s2.parquet"):
                 rerun(folder)
             return
         result, notices = rerun(folder)
     finally:
         signal.alarm(0)
     assert (result.computed, result.damaged) == (1, 1)
-    assert len(notices) == 1 and notices[0].startswith("q-n20-s2: q-n20-s2.csv") and "regular" in notices[0] \
+    assert len(notices) == 1 and notices[0].startswith("q-n20-s2: q-n20-s2.parquet") and "regular" in notices[0] \
         or "symbolic link" in notices[0]
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
     assert user.read_bytes() == before
@@ -429,9 +431,9 @@ def test_a_special_run_record_is_recomputed_not_read(folder, reference):
 
 
 def _forge(folder: Path, source: str, target: str, seed: int) -> None:
-    """Copy ``source``'s CSV as ``target``'s, and its record with the run and seed lines edited."""
+    """Copy ``source``'s table file as ``target``'s, and its record with the run and seed lines edited."""
     runs = folder / "runs"
-    shutil.copy(runs / f"{source}.csv", runs / f"{target}.csv")
+    shutil.copy(runs / f"{source}.parquet", runs / f"{target}.parquet")
     lines = (runs / f"{source}.toml").read_text().splitlines()
     edited = [f'run = "{target}"' if line.startswith("run =") else f"seed = {seed}" if line.startswith("seed =")
               else line for line in lines]
@@ -441,10 +443,10 @@ def _forge(folder: Path, source: str, target: str, seed: int) -> None:
 def test_a_run_record_forged_from_another_run_is_recomputed(folder, reference):
     _forge(folder, "q-n20-s0", "q-n20-s1", 1)
     info = tomllib.loads((folder / "runs" / "q-n20-s1.toml").read_text())
-    assert info["sha256"] == hashlib.sha256((folder / "runs" / "q-n20-s1.csv").read_bytes()).hexdigest()
+    assert info["sha256"] == hashlib.sha256((folder / "runs" / "q-n20-s1.parquet").read_bytes()).hexdigest()
     result, notices = rerun(folder)
     assert (result.computed, result.damaged) == (1, 1)
-    assert notices[0].startswith("q-n20-s1: q-n20-s1.csv")
+    assert notices[0].startswith("q-n20-s1: q-n20-s1.parquet")
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
     assert sorted(result.episodes.query("algorithm == 'q'")["seed"].unique()) == [0, 1, 2]
 
@@ -452,7 +454,7 @@ def test_a_run_record_forged_from_another_run_is_recomputed(folder, reference):
 def test_a_forged_record_with_a_recomputed_binding_is_still_caught_by_the_seed_column(folder, reference):
     _forge(folder, "q-n20-s0", "q-n20-s1", 1)
     path = folder / "runs" / "q-n20-s1.toml"
-    data = (folder / "runs" / "q-n20-s1.csv").read_bytes()
+    data = (folder / "runs" / "q-n20-s1.parquet").read_bytes()
     run = results.RunId("q", 20, 1, ())
     forged = results.binding(run, tiny().run_digest(), data)
     path.write_text("\n".join(f'binding = "{forged}"' if line.startswith("binding =") else line
@@ -462,9 +464,9 @@ def test_a_forged_record_with_a_recomputed_binding_is_still_caught_by_the_seed_c
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
 
 
-def test_a_record_binds_its_csv_to_the_run_and_scenario(reference):
+def test_a_record_binds_its_file_to_the_run_and_scenario(reference):
     info = tomllib.loads((reference.out / "runs" / "dl-n20-s2.toml").read_text())
-    data = (reference.out / "runs" / "dl-n20-s2.csv").read_bytes()
+    data = (reference.out / "runs" / "dl-n20-s2.parquet").read_bytes()
     assert info["bytes"] == len(data)
     assert info["binding"] == hashlib.sha256(f"dl-n20-s2\n{tiny().run_digest()}\n".encode() + data).hexdigest()
 
@@ -479,15 +481,84 @@ def test_a_refused_results_folder_leaves_no_parent_folder_behind(tmp_path):
 def test_plot_reads_no_fifo_or_device_as_the_episode_table(folder):
     import signal
 
-    (folder / "episodes.csv").unlink()
-    os.mkfifo(folder / "episodes.csv")
+    (folder / "episodes.parquet").unlink()
+    os.mkfifo(folder / "episodes.parquet")
     _alarm(60)
     try:
         with pytest.raises(ScenarioError, match="FIFO"):
             results.read_results(folder)
     finally:
         signal.alarm(0)
-    (folder / "episodes.csv").unlink()
-    (folder / "episodes.csv").symlink_to("/dev/zero")
+    (folder / "episodes.parquet").unlink()
+    (folder / "episodes.parquet").symlink_to("/dev/zero")
     with pytest.raises(ScenarioError, match="symbolic link"):
+        results.read_results(folder)
+
+
+# --------------------------------------------------------------------------- 11. the file format (issue 26)
+
+
+def test_pandas_opens_the_episode_table_in_one_line_and_it_is_the_study_table(reference):
+    episodes = pd.read_parquet(reference.out / "episodes.parquet")
+    pd.testing.assert_frame_equal(episodes, reference.episodes)
+    assert episodes["drivers"].dtype == "int64" and episodes["global_reward"].dtype == "float64"
+
+
+def test_export_writes_the_csv_of_earlier_versions_byte_for_byte(folder, reference):
+    # Earlier versions wrote each run's table.to_csv(index=False) and episodes.csv as their concatenation.
+    runs = sorted(results.ResultStore(folder, tiny()).planned(), key=lambda r: (r.algorithm, r.drivers, r.point, r.seed))
+    texts = [pd.read_parquet(folder / "runs" / f"{run.stem}.parquet").to_csv(index=False) for run in runs]
+    before = texts[0].partition("\n")[0] + "\n" + "".join(text.partition("\n")[2] for text in texts)
+    path = results.export_csv(folder)
+    assert path == folder / "episodes.csv" and path.read_text() == before
+    assert pd.read_csv(path).equals(pd.read_csv(io.StringIO(reference.episodes.to_csv(index=False))))
+
+
+def test_export_refuses_a_folder_this_tool_did_not_write(tmp_path):
+    (tmp_path / "episodes.parquet").write_bytes(b"mine")
+    with pytest.raises(ScenarioError, match="not a quicr-traffic results directory"):
+        results.export_csv(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episodes.parquet"]
+
+
+def test_an_exported_csv_is_removed_when_the_tables_change(folder):
+    results.export_csv(folder)
+    for suffix in (".parquet", ".toml"):
+        (folder / "runs" / f"q-n20-s2{suffix}").unlink()
+    result, _ = rerun(folder)
+    assert result.computed == 1 and not (folder / "episodes.csv").exists()
+
+
+def test_a_run_in_the_csv_of_an_earlier_version_is_recomputed(folder, reference):
+    run = folder / "runs" / "dl-n20-s1"
+    table = pd.read_parquet(run.with_suffix(".parquet"))
+    data = table.to_csv(index=False).encode()
+    run.with_suffix(".parquet").unlink()
+    run.with_suffix(".csv").write_bytes(data)
+    lines = [line for line in run.with_suffix(".toml").read_text().splitlines() if not line.startswith("format =")]
+    lines = [f'sha256 = "{hashlib.sha256(data).hexdigest()}"' if line.startswith("sha256 =") else
+             f"bytes = {len(data)}" if line.startswith("bytes =") else line for line in lines]
+    run.with_suffix(".toml").write_text("\n".join(lines) + "\n")
+    result, notices = rerun(folder)
+    assert (result.computed, result.damaged) == (1, 1)
+    assert notices == ["dl-n20-s1: dl-n20-s1.csv is the CSV of an earlier version; recomputing it"]
+    pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def test_plot_and_analyze_read_the_episode_table_of_an_earlier_version(folder, reference):
+    results.export_csv(folder)
+    (folder / "episodes.parquet").unlink()
+    episodes, summary = results.read_results(folder)
+    pd.testing.assert_frame_equal(episodes, pd.read_csv(folder / "episodes.csv"))
+    assert len(episodes) == len(reference.episodes)
+
+
+def test_a_forged_episode_table_is_refused_as_before(folder):
+    table = pd.read_parquet(folder / "episodes.parquet")
+    table["seed"] = table["seed"].astype(float) + 0.5
+    table.to_parquet(folder / "episodes.parquet")
+    with pytest.raises(ScenarioError, match="episodes.parquet's seed column holds values that are not whole"):
+        results.read_results(folder)
+    (folder / "episodes.parquet").write_bytes(b"PAR1 not really")
+    with pytest.raises(ScenarioError, match="episodes.parquet: is not a readable table"):
         results.read_results(folder)

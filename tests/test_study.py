@@ -65,7 +65,7 @@ def test_results_files_get_ordinary_permissions(reference):
     mask = os.umask(0)
     os.umask(mask)
     expected = 0o666 & ~mask
-    for path in [reference.out / "config.toml", reference.out / "episodes.csv", reference.out / "summary.csv",
+    for path in [reference.out / "config.toml", reference.out / "episodes.parquet", reference.out / "summary.csv",
                  *(reference.out / "runs").iterdir()]:
         assert stat.S_IMODE(path.stat().st_mode) == expected, path
 
@@ -87,7 +87,7 @@ def test_partial_directory_computes_only_the_missing_runs(reference, tmp_path):
     out = tmp_path / "out"
     run_study(s, out, workers=1, progress=False, plots=False)
     (out / "runs" / "q-n20-s1.toml").unlink()  # provenance marks completion: without it the run is pending
-    (out / "runs" / "dl-n20-s2.csv").unlink()
+    (out / "runs" / "dl-n20-s2.parquet").unlink()
     assert ResultStore(out, s).pending() == {RunId("q", 20, 1), RunId("dl", 20, 2)}
     result = run_study(s, out, workers=1, progress=False, plots=False)
     assert (result.computed, result.skipped) == (2, 4)
@@ -105,7 +105,7 @@ def test_a_different_scenario_is_refused_unless_forced(tmp_path):
 
     result = run_study(other, out, workers=1, progress=False, plots=False, force=True)
     assert (result.computed, result.skipped) == (1, 0)
-    assert sorted(p.name for p in (out / "runs").iterdir()) == ["q-n20-s0.csv", "q-n20-s0.toml"]
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["q-n20-s0.parquet", "q-n20-s0.toml"]
     assert not (out / "learning_curves.png").exists()  # the old figure went with the old results
     assert sio.load(out / "config.toml") == other
 
@@ -340,10 +340,10 @@ def test_fewer_episodes_than_the_finished_runs_is_refused_without_force(tmp_path
     out = tmp_path / "out"
     long = sio.with_overrides(sio.builtin("traffic_50"), seeds=2, episodes=60, drivers=(8,), algorithms=("quicr",))
     run_study(long, out, workers=1, progress=False, plots=False)
-    before = sorted((out / "runs").glob("*.csv"))
+    before = sorted((out / "runs").glob("*.parquet"))
     shorter = sio.with_overrides(long, episodes=20)
     with pytest.raises(ScenarioError, match=r"holds 2 finished runs of up to 60 rows; this study makes 20 .*--force"):
         run_study(shorter, out, workers=1, progress=False, plots=False)
-    assert sorted((out / "runs").glob("*.csv")) == before
+    assert sorted((out / "runs").glob("*.parquet")) == before
     forced = run_study(shorter, out, workers=1, progress=False, plots=False, force=True)
     assert forced.computed == 2 and int(forced.episodes["episode"].max()) == 19

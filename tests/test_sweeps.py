@@ -20,7 +20,7 @@ from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.tables import axis_columns
 from quicr_traffic.tasks import RunId
 from quicr_traffic.experiment import estimate_memory, plan_tasks, planned_runs
-from quicr_traffic.results import _RUN_FILE, ResultStore, expected_rows, run_of
+from quicr_traffic.results import _RUN_FILE, ResultStore, expected_rows, export_csv, run_of
 from quicr_traffic.study import run_study
 
 BASE = """
@@ -146,7 +146,7 @@ def test_unswept_stems_are_unchanged_and_swept_stems_carry_the_point():
     assert RunId("per_driver", 50, 3, point).stem == "per_driver-n50-eps0.1-alpha0.5-T8-s3"
     assert RunId("q", 50, 0, (("alpha", 1e-05),)).stem == "q-n50-alpha1e-05-s0"
     for run in (RunId("quicr", 50, 3), RunId("per_driver", 50, 3, point), RunId("q", 50, 0, (("alpha", 1e-05),))):
-        for suffix in (".csv", ".toml", ".q.npz"):
+        for suffix in (".parquet", ".csv", ".toml", ".q.npz"):
             assert run_of(_RUN_FILE.match(run.stem + suffix)) == run
 
 
@@ -196,10 +196,13 @@ def test_an_unswept_study_writes_the_files_it_wrote_before_sweeps(tmp_path):
         "episodes.csv": "8be5b4400fdb299f", "summary.csv": "376747db20e83d33",
     }
     s = swept(drivers=(10, 12))
-    run_study(s, tmp_path / "out", workers=1, plots=False, progress=False)
-    written = {path.name: path for path in (tmp_path / "out" / "runs").glob("*.csv")}
-    written |= {name: tmp_path / "out" / name for name in ("episodes.csv", "summary.csv")}
-    assert {name: hashlib.sha256(path.read_bytes()).hexdigest()[:16] for name, path in written.items()} == before
+    out = tmp_path / "out"
+    run_study(s, out, workers=1, plots=False, progress=False)
+    # The files are Parquet now (issue 26); their tables as CSV are the bytes the CSV files held.
+    written = {path.with_suffix(".csv").name: pd.read_parquet(path).to_csv(index=False).encode()
+               for path in (out / "runs").glob("*.parquet")}
+    written |= {"episodes.csv": export_csv(out).read_bytes(), "summary.csv": (out / "summary.csv").read_bytes()}
+    assert {name: hashlib.sha256(data).hexdigest()[:16] for name, data in written.items()} == before
 
 
 # --------------------------------------------------------------------------- studies
@@ -218,9 +221,9 @@ def sweep_study(tmp_path_factory):
 def test_a_sweep_writes_one_run_per_point_and_its_axes_as_columns(sweep_study):
     s, out, result = sweep_study
     assert result.computed == 16 and result.failed == 0
-    names = sorted(p.name for p in (out / "runs").glob("*.csv"))
-    assert names[0] == "q-n10-eps0.05-alpha0.1-s0.csv" and len(names) == 16
-    episodes = pd.read_csv(out / "episodes.csv")
+    names = sorted(p.name for p in (out / "runs").glob("*.parquet"))
+    assert names[0] == "q-n10-eps0.05-alpha0.1-s0.parquet" and len(names) == 16
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert list(episodes.columns[:6]) == ["model", "algorithm", "drivers", "epsilon", "alpha", "seed"]
     assert axis_columns(episodes) == ["epsilon", "alpha"]
     combos = episodes[["algorithm", "epsilon", "alpha", "seed"]].drop_duplicates()
@@ -244,7 +247,7 @@ def test_a_point_is_its_own_scalar_scenario_bit_for_bit(sweep_study, tmp_path):
     s, out, _ = sweep_study
     point = (("epsilon", 0.3), ("alpha", 0.1))
     alone = run_study(s.at(point), tmp_path / "alone", workers=1, plots=False, progress=False)
-    ours = pd.read_csv(out / "episodes.csv")
+    ours = pd.read_parquet(out / "episodes.parquet")
     ours = ours[(ours["epsilon"] == 0.3) & (ours["alpha"] == 0.1)].drop(columns=["epsilon", "alpha"])
     theirs = alone.episodes.sort_values(["algorithm", "seed", "phase", "episode"]).reset_index(drop=True)
     ours = ours.sort_values(["algorithm", "seed", "phase", "episode"]).reset_index(drop=True)
@@ -265,14 +268,14 @@ def test_points_have_independent_streams_that_do_not_depend_on_the_lists():
 def test_the_same_sweep_twice_gives_the_same_bytes(sweep_study, tmp_path):
     s, out, _ = sweep_study
     run_study(s, tmp_path / "again", workers=1, plots=False, progress=False)
-    assert (tmp_path / "again" / "episodes.csv").read_bytes() == (out / "episodes.csv").read_bytes()
+    assert (tmp_path / "again" / "episodes.parquet").read_bytes() == (out / "episodes.parquet").read_bytes()
 
 
 def test_a_horizon_sweep_runs_each_horizon(tmp_path):
     s = swept(horizon=(2, 5), algorithms=("quicr",), seeds=1, episodes=5)
     result = run_study(s, tmp_path / "out", workers=1, plots=False, progress=False)
-    assert sorted(p.name for p in (tmp_path / "out" / "runs").glob("*.csv")) == [
-        "quicr-n10-T2-s0.csv", "quicr-n10-T5-s0.csv"]
+    assert sorted(p.name for p in (tmp_path / "out" / "runs").glob("*.parquet")) == [
+        "quicr-n10-T2-s0.parquet", "quicr-n10-T5-s0.parquet"]
     assert list(result.summary["horizon"]) == [2, 5]
     store = ResultStore(tmp_path / "out", s)
     with store:
@@ -302,7 +305,7 @@ def test_the_sweep_figures_facet_by_point(sweep_study):
     _, out, _ = sweep_study
     assert (out / "learning_curves.png").is_file() and (out / "sweep.png").is_file()
     assert not (out / "scaling.png").exists()  # one driver count
-    episodes, summary = pd.read_csv(out / "episodes.csv"), pd.read_csv(out / "summary.csv")
+    episodes, summary = pd.read_parquet(out / "episodes.parquet"), pd.read_csv(out / "summary.csv")
     curves = plots.learning_curves(episodes)
     titles = [ax.get_title() for ax in curves.axes if ax.get_visible()]
     assert len(titles) == 4 and "ε = 0.05, α = 0.1" in titles[0] and "ε = 0.3, α = 0.5" in titles[-1]
@@ -337,7 +340,7 @@ def test_plot_and_analyze_work_on_a_swept_folder(sweep_study, tmp_path):
     _, out, _ = sweep_study
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
-    episodes, summary = pd.read_csv(copy / "episodes.csv"), pd.read_csv(copy / "summary.csv")
+    episodes, summary = pd.read_parquet(copy / "episodes.parquet"), pd.read_csv(copy / "summary.csv")
     written = {p.name for p in plots.standard_figures(episodes, summary, copy)}
     assert written == {"learning_curves.png", "sweep.png"}
     result = analyze(copy, starts=3, alignment_episodes=5)

@@ -135,7 +135,7 @@ def test_gui_run_finishes_every_episode_under_a_virtual_display(display: str, tm
     finally:
         proc.kill()
     assert proc.returncode == 0, stderr
-    episodes = pd.read_csv(tmp_path / "out" / "episodes.csv")
+    episodes = pd.read_parquet(tmp_path / "out" / "episodes.parquet")
     assert len(episodes) == 3 and (episodes["k_0"] + episodes[[f"k_{j}" for j in range(1, 9)]].sum(axis=1) == 5).all()
 
 

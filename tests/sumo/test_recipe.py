@@ -67,7 +67,7 @@ def test_the_readme_recipe_builds_and_runs_a_highway_and_a_ring(tmp_path: Path) 
         assert proc.returncode == 0, f"{command}\n{proc.stderr}"
     for name, roads, drivers in (("highway4", 4, 40), ("ring3", 3, 30)):
         out = tmp_path / "results" / name
-        episodes = pd.read_csv(out / "episodes.csv")
+        episodes = pd.read_parquet(out / "episodes.parquet")
         assert len(episodes) == 2 * 100 and set(episodes["algorithm"]) == {"quicr", "dl"}
         assert (episodes[[f"k_{j}" for j in range(roads)]].sum(axis=1) == drivers).all()
         # Nobody drove off the highway's end; nobody left the ring.

@@ -125,7 +125,7 @@ def test_cli_runs_a_sumo_rule_with_greedy_evaluation(tmp_path: Path) -> None:
         env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"},
     )
     assert proc.returncode == 0, proc.stderr
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert episodes["phase"].tolist() == ["train", "train", "eval", "eval"]
     assert episodes.loc[episodes["phase"] == "eval", "episode"].tolist() == [0, 2]
     assert 'rule = "td_lambda"' in (out / "config.toml").read_text()

@@ -44,7 +44,7 @@ def test_run_with_snapshots_draws_the_chosen_episodes(tmp_path: Path) -> None:
         assert (out / "snapshots" / f"quicr-n60-s0-e{episode}.png").stat().st_size > 20_000
     assert not (out / "snapshots" / "quicr-n60-s0-e1.png").exists()
     table = pd.read_csv(out / "runs" / "quicr-n60-s0.snapshots.csv")
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     horizon = 8
     assert sorted(table["episode"].unique()) == [0, 2]
     assert len(table) == 2 * (horizon + 1) * 60

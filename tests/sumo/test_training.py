@@ -134,7 +134,7 @@ def test_cli_runs_the_sumo_scenario_end_to_end(tmp_path: Path) -> None:
         env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"},
     )
     assert proc.returncode == 0, proc.stderr
-    episodes = pd.read_csv(out / "episodes.csv")
+    episodes = pd.read_parquet(out / "episodes.parquet")
     assert set(episodes["model"]) == {"sumo"}
     assert set(episodes["algorithm"]) == {"quicr", "local"}
     assert len(episodes) == 6

@@ -1,0 +1,129 @@
+"""The on-disk format of episode tables: Parquet (written by pyarrow), and CSV on request.
+
+A run's table and a folder's episode table are Parquet files; the CSV a user asks for
+(``quicr-traffic run --csv``, ``quicr-traffic export DIR``) is the same table's
+``to_csv(index=False)``, the bytes earlier versions wrote. Columns are encoded by type,
+chosen by measurement (docs/performance.md, "Result files"): floats split into byte
+streams (``BYTE_STREAM_SPLIT``: their exponent bytes then compress), integers as
+deltas (``DELTA_BINARY_PACKED``: occupancy counts take a few bits), text through a
+dictionary, every column compressed with zstd. Every value round-trips exactly
+(float64 stays float64; pandas' own metadata restores nullable integers and text).
+
+pyarrow is imported inside the functions that use it, so loading a scenario or the
+package stays light. This module imports nothing of the package but its errors.
+"""
+
+from __future__ import annotations
+
+import io
+
+import pandas as pd
+
+from quicr_traffic.errors import DependencyError
+
+#: The compression of every column (zstd at its default level: level 6 gained 1 %, at 2x the time).
+COMPRESSION = "zstd"
+
+
+def _pyarrow():
+    try:
+        import pyarrow
+        import pyarrow.parquet
+    except ImportError as exc:
+        raise DependencyError(f"result files are Parquet and need pyarrow ({exc}); pip install pyarrow") from exc
+    return pyarrow
+
+
+def _write(table, sink) -> None:
+    """Write an Arrow table to ``sink`` with the encodings of this module."""
+    pa = _pyarrow()
+    encoding, dictionary = {}, []
+    for field in table.schema:
+        if pa.types.is_floating(field.type):
+            encoding[field.name] = "BYTE_STREAM_SPLIT"
+        elif pa.types.is_integer(field.type):
+            encoding[field.name] = "DELTA_BINARY_PACKED"
+        else:
+            dictionary.append(field.name)
+    # No column statistics, and no copy of the Arrow schema (with pandas' metadata inside it once
+    # more): pandas' own metadata alone restores every dtype these tables use (nullable integers,
+    # text). A 30-episode run's file: 8.6 kB with them, 3 kB without.
+    with pa.parquet.ParquetWriter(sink, table.schema, compression=COMPRESSION, use_dictionary=dictionary or False,
+                                  column_encoding=encoding or None, write_statistics=False,
+                                  store_schema=False) as writer:
+        writer.write_table(table)
+        if table.schema.metadata and b"pandas" in table.schema.metadata:
+            writer.add_key_value_metadata({b"pandas": table.schema.metadata[b"pandas"]})
+
+
+def arrow_table(frame: pd.DataFrame):
+    """``frame`` as an Arrow table (without its index)."""
+    # One thread: for a run's table the thread pool's start-up costs more than it saves (5.5 -> 2.5 ms).
+    return _pyarrow().Table.from_pandas(frame, preserve_index=False, nthreads=1)
+
+
+def table_bytes(frame: pd.DataFrame) -> bytes:
+    """The Parquet file of a table, as bytes (what a run file holds)."""
+    sink = io.BytesIO()
+    _write(arrow_table(frame), sink)
+    return sink.getvalue()
+
+
+def write_arrow(table, sink) -> None:
+    """Write an Arrow table (an assembled episode table) to a path or a binary file."""
+    _write(table, sink)
+
+
+def concat_arrow(tables: list):
+    """Arrow tables of the same columns as one, in order (no columns for no tables).
+
+    Raises:
+        ValueError: their columns' types differ.
+    """
+    pa = _pyarrow()
+    if not tables:
+        return pa.table({})
+    try:
+        return pa.concat_tables(tables)
+    except pa.ArrowException as exc:
+        raise ValueError(str(exc)) from None
+
+
+def read_arrow(data: bytes, columns: list[str] | None = None):
+    """The Arrow table of a Parquet file's bytes (only ``columns``, if given).
+
+    Raises:
+        ValueError: the bytes are not a Parquet file, or lack a column asked for.
+    """
+    pa = _pyarrow()
+    try:
+        return pa.parquet.read_table(pa.BufferReader(data), columns=columns)
+    except (pa.ArrowException, OSError) as exc:
+        raise ValueError(f"not a readable Parquet table ({type(exc).__name__}: {exc})") from None
+
+
+def read_bytes(data: bytes, columns: list[str] | None = None) -> pd.DataFrame:
+    """The table of a Parquet file's bytes, as pandas reads it.
+
+    Raises:
+        ValueError: as :func:`read_arrow`.
+    """
+    return read_arrow(data, columns).to_pandas()
+
+
+def row_count(data: bytes) -> int:
+    """Rows of a Parquet file, from its footer alone.
+
+    Raises:
+        ValueError: the bytes are not a Parquet file.
+    """
+    pa = _pyarrow()
+    try:
+        return pa.parquet.ParquetFile(pa.BufferReader(data)).metadata.num_rows
+    except (pa.ArrowException, OSError) as exc:
+        raise ValueError(f"not a readable Parquet table ({type(exc).__name__}: {exc})") from None
+
+
+def csv_text(frame: pd.DataFrame) -> str:
+    """The CSV of a table: the bytes (as text) of the CSV files of earlier versions."""
+    return frame.to_csv(index=False)
