@@ -205,17 +205,30 @@ def train_trial(n_actions, rule, digest, q, key, first, count, next_road, observ
     k = np.empty(m, dtype=np.int64)
     step = np.zeros(horizon)
     decay = np.full(horizon, lam)
+    # The one-step rules' update of step t touches layer t alone, so it is applied just
+    # before the choice at step t reads that layer (fused: one pass over idx/best instead
+    # of two); the trace rules need the whole episode's errors first.
+    fused = rule == Q or rule == SARSA or rule == MONTE_CARLO
     for e in range(count):
         episode_base = (first + e) * n
         for g0 in range(0, n, GROUP):
             g1 = min(g0 + GROUP, n)
             for i in range(g0, g1):
-                if has_pending:
+                if has_pending and not fused:
                     _update_agent(flat, idx, best, taken, i, horizon, pending_reward[i], alpha, rule, lam, step,
                                   decay)
                 u0 = _uniform(key, np.uint64((episode_base + i) * width))
                 road[i - g0] = min(int(u0 * m), m - 1)
             for t in range(horizon):
+                if fused and has_pending:
+                    for i in range(g0, g1):
+                        # _update_agent's step t: it reads the pending episode's entries t and
+                        # t + 1 of idx/best/taken, which the choices below have not yet overwritten.
+                        if t + 1 < horizon and rule != MONTE_CARLO:
+                            target = taken[i, t + 1] if rule == SARSA else best[i, t + 1]
+                        else:
+                            target = pending_reward[i]
+                        _td_step(flat, idx[i, t], target, alpha)
                 for i in range(g0, g1):
                     r = road[i - g0]
                     base = ((i * horizon + t) * states + (r if observes_road else 0)) * n_actions
