@@ -20,6 +20,11 @@ on a machine shared with other jobs, wall time would also count their time slice
 
     python benchmarks/bench_core.py            # about 30 CPU-seconds
     python benchmarks/bench_core.py --quick
+    python benchmarks/bench_core.py --sizes 40,100,200,300,400,500   # the kernel at each Fig. 9 size
+
+With ``--sizes`` it measures the kernel alone (``numba``) at each driver count, the sizes
+interleaved within each repetition, and the limit at the largest; each rate is then also given
+as a fraction of the largest size's rate (issue 26: at least 0.8) and of the limit.
 """
 
 from __future__ import annotations
@@ -77,17 +82,52 @@ def rate(run, steps: int) -> float:
     return steps / (time.process_time() - started)
 
 
+def sizes_table(sizes: list[int], trials: int, repeats: int, episodes: int) -> None:
+    """The kernel's rate at each driver count, and the memory-and-RNG limit at the largest."""
+    problems = {n: RoadProblem(default_roads(n), n, "multi-step", 8) for n in sizes}
+    for n, problem in problems.items():
+        for algorithm in ALGORITHMS:
+            train(problem, algorithm, 2, trials=1)
+    top = max(sizes)
+    limit_run(problems[top], 2, 1)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    rates: dict[tuple[str, int], list[float]] = {(a, n): [] for a in ALGORITHMS for n in sizes}
+    limits = []
+    for _ in range(repeats):
+        for algorithm in ALGORITHMS:
+            for n in sizes:
+                steps = n * 8 * trials * episodes
+                rates[algorithm, n].append(rate(lambda: train(problems[n], algorithm, episodes, seed=1, trials=trials),
+                                                steps))
+        limits.append(rate(lambda: limit_run(problems[top], episodes, trials), top * 8 * trials * episodes))
+    limit = statistics.median(limits)
+    print(f"workload: 9 roads, T = 8, {trials} seeds x {episodes} episodes; medians of {repeats} repeats, "
+          f"agent-steps per CPU-second; limit at {top} drivers {limit:.3e}")
+    print(f"{'scheme':<8} " + " ".join(f"{n:>10}" for n in sizes) + f"  {'min / ' + str(top):>10} {top:>4}/limit")
+    for algorithm in ALGORITHMS:
+        medians = [statistics.median(rates[algorithm, n]) for n in sizes]
+        at_top = medians[sizes.index(top)]
+        print(f"{algorithm:<8} " + " ".join(f"{r:>10.3e}" for r in medians)
+              + f"  {min(medians) / at_top:>10.2f} {at_top / limit:>9.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--drivers", type=int, default=500)
     parser.add_argument("--trials", type=int, default=2, help="seeds per measurement")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="fewer repeats and episodes")
+    parser.add_argument("--sizes", help="driver counts, e.g. 40,100,200,300,400,500: the kernel at each size")
+    parser.add_argument("--episodes", type=int, default=2000, help="episodes per measurement of the kernel")
     args = parser.parse_args()
     repeats = 2 if args.quick else args.repeats
+    if args.sizes:
+        sizes_table([int(n) for n in args.sizes.split(",")], args.trials, repeats, 64 if args.quick else args.episodes)
+        return
     n = args.drivers
     problem = RoadProblem(default_roads(n), n, "multi-step", 8)
-    fast_episodes = 64 if args.quick else 2000
+    fast_episodes = 64 if args.quick else args.episodes
     slow_episodes = 4 if args.quick else 16
     for algorithm in ALGORITHMS:  # compile (or load the cached kernel) outside the timing
         train(problem, algorithm, 2, trials=1)

@@ -336,9 +336,24 @@ def test_episode_optimum_hook_is_called_per_episode_in_order_and_changes_nothing
 
 def test_progress_counts_every_trial_episode() -> None:
     seen: list[int] = []
+    train(TINY, "quicr", 70, trials=2, progress=seen.append, engine="numpy")
+    assert seen == [32, 32, 6, 32, 32, 6]  # the numpy engine's draw chunks
+    seen.clear()
     train(TINY, "quicr", 70, trials=2, progress=seen.append)
-    assert sum(seen) == 140
+    assert seen == [70, 70]  # the kernel's blocks hold about 2**20 agent-steps
+
+
+@pytest.mark.parametrize("rule", ["q", "sarsa", "q_lambda"])
+def test_the_kernels_blocks_are_invisible_in_the_results(rule: str, monkeypatch) -> None:
+    from quicr_traffic.learners import traffic
+
+    config = LearningConfig(rule=rule)
+    whole = train(TINY, "dl", 70, trials=2, config=config)
+    monkeypatch.setattr(traffic, "KERNEL_BLOCK_STEPS", 1)  # blocks of DRAW_CHUNK = 32 episodes
+    seen: list[int] = []
+    cut = train(TINY, "dl", 70, trials=2, config=config, progress=seen.append)
     assert seen == [32, 32, 6, 32, 32, 6]
+    assert np.array_equal(whole.q, cut.q) and np.array_equal(whole.occupancy, cut.occupancy)
 
 
 # --------------------------------------------------------------------------- determinism

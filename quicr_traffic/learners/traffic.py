@@ -18,6 +18,14 @@ from quicr_traffic.rewards import SCHEME_CODES, RewardFunction, driver_rewards, 
 from quicr_traffic.road import RoadProblem, start_roads
 from quicr_traffic.streams import episode_draws, start_draws
 
+#: Agent-steps per call of the compiled kernel (about 10 ms of it): the numpy engine draws
+#: ``DRAW_CHUNK`` episodes at a time, but the kernel draws its own uniforms, so its blocks are
+#: sized to make the per-call work (Python, argument unboxing, scratch arrays) negligible at
+#: every driver count while progress still advances every few milliseconds. Any block gives
+#: the same bits (the kernel carries the pending episode across calls).
+KERNEL_BLOCK_STEPS = 2**20
+
+
 @dataclass(frozen=True)
 class TrainingResult:
     """What a training run on the abstract model produced.
@@ -111,12 +119,13 @@ def train(
     eval_streams = evaluation_generators(seed, trial_ids) if evaluator else [None] * len(trial_ids)
 
     width = horizon + 1
+    block = DRAW_CHUNK if engine == "numpy" else max(DRAW_CHUNK, KERNEL_BLOCK_STEPS // (n * horizon))
     for tr, (key, eval_stream) in enumerate(zip(trial_keys(seed, trial_ids), eval_streams)):
         run = trainer(problem, scheme, q[tr], config, key)
         if evaluator:
             evaluator.evaluate(tr, 0, q[tr], eval_stream)
-        for first in range(0, episodes, DRAW_CHUNK):
-            count = min(DRAW_CHUNK, episodes - first)
+        for first in range(0, episodes, block):
+            count = min(block, episodes - first)
             # Cut the block at evaluation points: the Q-tables must be up to date there.
             cuts = [0, *(int(p) - first for p in points if first < p < first + count), count]
             for a, b in zip(cuts[:-1], cuts[1:]):
