@@ -15,10 +15,15 @@ machine wall time would also count other jobs) and its peak resident memory.
   weigh 8x more than on the full sweep, which flatters the reference: the ratio
   is a lower bound.
 
-The variants run interleaved, ``--repeats`` times; figures are medians.
+The variants run interleaved, ``--repeats`` times; figures are medians. Wall time (start-up
+included) is given beside CPU time, and the ratios to the reference are given for both.
+``--old PATH`` adds the numba variants of another checkout (``git worktree add /tmp/old46
+46da02d``), run through ``PYTHONPATH`` from a neutral folder with pyarrow hidden (as the issue
+measured it), interleaved with this one's.
 
     python benchmarks/bench_cli.py             # about 2 CPU-minutes
     python benchmarks/bench_cli.py --quick
+    python benchmarks/bench_cli.py --old /tmp/old46
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 SCENARIO = """name = "bench-cli"
@@ -57,20 +63,25 @@ engine = "{engine}"
 """
 
 
-def run_cli(scenario: Path, out: Path, episodes: int, *extra: str) -> tuple[float, float, float]:
-    """One whole process: (CPU seconds, peak RSS in MiB, agent-steps per CPU-second)."""
+def run_cli(scenario: Path, out: Path, episodes: int, *extra: str,
+            code: str | None = None) -> tuple[float, float, float, float, float]:
+    """One whole process: (CPU seconds, peak RSS in MiB, agent-steps per CPU-second, wall seconds,
+    agent-steps per wall second); ``code``: a ``PYTHONPATH`` to run instead of this checkout."""
     shutil.rmtree(out, ignore_errors=True)
     cli = Path(sys.executable).with_name("quicr-traffic")
     command = [str(cli), "run", str(scenario), "--out", str(out), "--workers", "1", "--episodes", str(episodes), *extra]
-    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    env = {**os.environ, "PYTHONPATH": code} if code else None
+    started = time.perf_counter()
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=out.parent)
     _, status, usage = os.wait4(child.pid, 0)
+    wall = time.perf_counter() - started
     stderr = child.stderr.read().decode()
     child.stderr.close()
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"{' '.join(command)} failed:\n{stderr}")
     cpu = usage.ru_utime + usage.ru_stime
     steps = 500 * 2 * 4 * 8 * episodes
-    return cpu, usage.ru_maxrss / 1024, steps / cpu
+    return cpu, usage.ru_maxrss / 1024, steps / cpu, wall, steps / wall
 
 
 def main() -> None:
@@ -79,6 +90,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4000)
     parser.add_argument("--numpy-episodes", type=int, default=500)
     parser.add_argument("--quick", action="store_true", help="one repeat, a tenth of the episodes")
+    parser.add_argument("--old", type=Path, help="a checkout of the previous code, run beside this one")
     args = parser.parse_args()
     repeats, episodes, numpy_episodes = (1, 400, 50) if args.quick else (args.repeats, args.episodes,
                                                                           args.numpy_episodes)
@@ -88,23 +100,35 @@ def main() -> None:
             (root / f"{engine}.toml").write_text(SCENARIO.format(engine=engine))
         run_cli(root / "numba.toml", root / "warm", 2)  # kernels into numba's disk cache, outside the timing
         variants = {
-            "numba": (root / "numba.toml", episodes, ()),
-            "numba --no-plots": (root / "numba.toml", episodes, ("--no-plots",)),
-            "numpy": (root / "numpy.toml", numpy_episodes, ()),
+            "numba": (root / "numba.toml", episodes, (), None),
+            "numba --no-plots": (root / "numba.toml", episodes, ("--no-plots",), None),
+            "numpy": (root / "numpy.toml", numpy_episodes, (), None),
         }
-        measured: dict[str, list[tuple[float, float, float]]] = {name: [] for name in variants}
+        if args.old:
+            # pyarrow hidden: the old code wrote a Parquet copy beside its CSV when it was installed,
+            # which the issue's measurements (and its 294 MB) did not include.
+            hide = root / "no-pyarrow"
+            hide.mkdir()
+            (hide / "pyarrow.py").write_text("raise ImportError('hidden')\n")
+            old = f"{args.old.resolve()}{os.pathsep}{hide}"
+            run_cli(root / "numba.toml", root / "warm", 2, code=old)
+            variants["old numba"] = (root / "numba.toml", episodes, (), old)
+            variants["old numba --no-plots"] = (root / "numba.toml", episodes, ("--no-plots",), old)
+        measured: dict[str, list[tuple[float, ...]]] = {name: [] for name in variants}
         for _ in range(repeats):
-            for name, (scenario, n_episodes, extra) in variants.items():
-                measured[name].append(run_cli(scenario, root / "out", n_episodes, *extra))
+            for name, (scenario, n_episodes, extra, code) in variants.items():
+                measured[name].append(run_cli(scenario, root / "out", n_episodes, *extra, code=code))
     print(f"quicr-traffic run, 500 drivers x 2 algorithms x 4 seeds, one worker; medians of {repeats}")
-    print(f"{'variant':<18} {'episodes':>8} {'CPU s':>8} {'peak RSS MiB':>13} {'agent-steps/CPU-s':>18}")
-    rates = {}
+    print(f"{'variant':<22} {'episodes':>8} {'CPU s':>7} {'wall s':>7} {'peak RSS MiB':>13} {'steps/CPU-s':>12} "
+          f"{'steps/wall-s':>13}")
+    rates, walls = {}, {}
     for name, rows in measured.items():
-        cpu, rss, rate = (statistics.median(x) for x in zip(*rows))
-        rates[name] = rate
-        print(f"{name:<18} {variants[name][1]:>8} {cpu:>8.2f} {rss:>13.0f} {rate:>18.3e}")
-    for name in ("numba", "numba --no-plots"):
-        print(f"{name} / numpy reference: {rates[name] / rates['numpy']:.1f}x")
+        cpu, rss, rate, wall, wall_rate = (statistics.median(x) for x in zip(*rows))
+        rates[name], walls[name] = rate, wall_rate
+        print(f"{name:<22} {variants[name][1]:>8} {cpu:>7.2f} {wall:>7.2f} {rss:>13.0f} {rate:>12.3e} {wall_rate:>13.3e}")
+    for name in [n for n in variants if n.startswith(("numba", "old numba"))]:
+        print(f"{name} / numpy reference: {rates[name] / rates['numpy']:.1f}x in CPU time, "
+              f"{walls[name] / walls['numpy']:.1f}x in wall time")
 
 
 if __name__ == "__main__":

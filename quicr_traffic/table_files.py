@@ -97,8 +97,9 @@ def read_arrow(data: bytes, columns: list[str] | None = None):
     """
     pa = _pyarrow()
     try:
-        return pa.parquet.read_table(pa.BufferReader(data), columns=columns)
-    except (pa.ArrowException, OSError) as exc:
+        # ParquetFile, not read_table: a dataset's machinery doubles the time of a run's small file.
+        return pa.parquet.ParquetFile(pa.BufferReader(data)).read(columns=columns)
+    except (pa.ArrowException, OSError, KeyError) as exc:
         raise ValueError(f"not a readable Parquet table ({type(exc).__name__}: {exc})") from None
 
 
