@@ -167,7 +167,7 @@ def test_config_toml_stores_a_user_network_relative_to_the_results_folder(nets, 
     proc = run_cli(tmp_path, str(moved / "results" / "config.toml"), "--out", str(moved / "rerun"),
                    "--workers", "1", "--no-plots")
     assert proc.returncode == 0, proc.stderr
-    assert (moved / "rerun" / "episodes.parquet").read_text() == (moved / "results" / "episodes.parquet").read_text()
+    assert (moved / "rerun" / "episodes.parquet").read_bytes() == (moved / "results" / "episodes.parquet").read_bytes()
 
 
 def test_drive_off_boundary_by_hand() -> None:
