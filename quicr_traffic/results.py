@@ -510,6 +510,7 @@ class ResultStore:
         fp = self.fingerprint
         for run, data in result.files.items():
             atomic_write_bytes(self.out / RUNS / f"{run.stem}{RUN_TABLE}", data)
+            (self.out / RUNS / f"{run.stem}.csv").unlink(missing_ok=True)  # an earlier version's, now replaced
             if run in result.snapshots:
                 atomic_write_frame(self.out / RUNS / f"{run.stem}.snapshots.csv", result.snapshots[run])
             if run in result.q:

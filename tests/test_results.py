@@ -543,6 +543,7 @@ def test_a_run_in_the_csv_of_an_earlier_version_is_recomputed(folder, reference)
     assert (result.computed, result.damaged) == (1, 1)
     assert notices == ["dl-n20-s1: dl-n20-s1.csv is the CSV of an earlier version; recomputing it"]
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+    assert not run.with_suffix(".csv").exists() and run.with_suffix(".parquet").is_file()
 
 
 def test_plot_and_analyze_read_the_episode_table_of_an_earlier_version(folder, reference):
