@@ -71,7 +71,7 @@ def analyze(
     """Analyse a results folder written by ``quicr-traffic run``.
 
     Args:
-        directory: the results folder (needs ``config.toml`` and ``episodes.csv``).
+        directory: the results folder (needs ``config.toml`` and ``episodes.parquet``).
         starts: random starts of best-response dynamics per game, ``>= 1``.
         seed: seed of the random starts and of the alignment deviations.
         alignment_episodes: episodes sampled per policy for alignment and sensitivity.
@@ -102,11 +102,11 @@ def analyze(
                             f"alignment); this folder's model is {s.model!r}, which has no roads")
     episodes, summary = read_results(directory)
     if episodes.empty:
-        raise ScenarioError(f"{directory}: episodes.csv holds no runs")
+        raise ScenarioError(f"{directory}: episodes.parquet holds no runs")
     strangers = sorted(set(pd.to_numeric(episodes["drivers"], errors="coerce").dropna().astype(int))
                        - set(s.drivers.count))
     if strangers or episodes["drivers"].isna().any():
-        raise ScenarioError(f"{directory}: episodes.csv holds driver counts its config.toml does not run "
+        raise ScenarioError(f"{directory}: episodes.parquet holds driver counts its config.toml does not run "
                             f"({strangers[:3] or 'not numbers'}); the tables were edited")
     rng = np.random.default_rng(seed)
     occupancy_rows, equilibrium_rows, alignment_tables = [], [], []
