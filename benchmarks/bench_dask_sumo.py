@@ -6,8 +6,8 @@ A scheduler and its workers are started as separate processes, exactly as on a c
     dask worker --scheduler-file FILE --nthreads 1 --resources sumo=1      # once per worker
 
 and ``quicr-traffic run SCENARIO --scheduler tcp://…`` submits the study to it, unchanged. For each
-worker count the same study runs into a fresh folder (its tables are compared byte for byte with a
-``--workers 1`` run). The per-task overhead is the wall time the study takes beyond its runs' own
+worker count the same study runs into a fresh folder (its episode table is compared with a
+``--workers 1`` run's, value for value). The per-task overhead is the wall time the study takes beyond its runs' own
 compute (read from each run file's ``seconds``), divided by the number of runs and the workers:
 ``(wall × workers − Σ run seconds) / runs``.
 
@@ -108,7 +108,7 @@ def main() -> None:
                     p.terminate()
                 for p in procs:
                     p.wait(timeout=30)
-            same = (out / "episodes.csv").read_bytes() == (reference / "episodes.csv").read_bytes()
+            same = pd.read_parquet(out / "episodes.parquet").equals(pd.read_parquet(reference / "episodes.parquet"))
             rows.append({"executor": "dask cluster", "workers": workers, "wall_s": wall,
                          "run_s": _run_seconds(out), "same_table": same})
         probe = folder / "probe"

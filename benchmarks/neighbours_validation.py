@@ -4,7 +4,7 @@ Validation allocations, each measured on fresh SUMO seeds (not the calibration's
 lane changes and measured over the settled interval, as the calibration and the episodes are:
 
 * ``near``: the ``--near`` allocations of highest model ``G`` (the region the optimum and QUICR reach);
-* ``learned``: the final allocations of learner runs, read from results folders' ``episodes.csv``
+* ``learned``: the final allocations of learner runs, read from results folders' ``episodes.parquet``
   (``--results``; the last ``--last`` training episodes of each run, distinct allocations).
 
 It prints, per set and per model (neighbour-aware and the per-lane table), the correlation of
@@ -56,7 +56,7 @@ def main() -> None:
     sets = {"near": near} if args.near > 0 else {}
     learned = []
     for folder in args.results:
-        episodes = pd.read_csv(folder / "episodes.csv")
+        episodes = pd.read_parquet(folder / "episodes.parquet")
         train = episodes[episodes.get("phase", "train") == "train"] if "phase" in episodes else episodes
         cols = [f"k_{j}" for j in range(m)]
         for _, run in train.groupby(["algorithm", "seed"]):
