@@ -118,6 +118,7 @@ class RoadEnvCore:
         self._roads = np.zeros(n, dtype=np.int64)
         self._prev = np.zeros(n, dtype=np.int64)
         self._t = 0
+        self._started = False
         self._g_star = float("nan")
 
     # -------------------------------------------------------------- spaces
@@ -144,6 +145,7 @@ class RoadEnvCore:
         Returns:
             ``(observations, infos)``, dicts keyed by agent.
         """
+        _check_seed(seed)
         if seed is not None:
             self._rng, simulator = episode_streams(int(seed))
             self._dynamics.reseed(simulator)
@@ -159,6 +161,7 @@ class RoadEnvCore:
         self._roads = np.asarray(self._dynamics.start(starts), dtype=np.int64).copy()
         self._prev = self._roads.copy()
         self._t = 0
+        self._started = True
         self._g_star = float(self._optimum(self._roads))
         self.agents = list(self.possible_agents)
         return self._observations(), self._infos()
@@ -177,7 +180,7 @@ class RoadEnvCore:
                 or the episode is over (call :meth:`reset`).
         """
         if not self.agents:
-            raise ConfigError("step: the episode is over; call reset() first")
+            raise ConfigError(_over_or_not_started(self._started))
         chosen = np.empty(self.problem.drivers, dtype=np.int64)
         missing = set(self.agents) - set(actions)
         if missing:
@@ -215,7 +218,13 @@ class RoadEnvCore:
         return occupancy(self._roads, self.problem.m)
 
     def state(self) -> NDArray[np.int64]:
-        """The global state: ``[t, k_0, …, k_{m-1}]``."""
+        """The global state: ``[t, k_0, …, k_{m-1}]``.
+
+        Raises:
+            ConfigError: before the first :meth:`reset` (there is no state yet).
+        """
+        if not self._started:
+            raise ConfigError("state: no episode has started; call reset() first")
         return np.concatenate([[self._t], self.occupancy()]).astype(np.int64)
 
     def global_reward(self) -> float:
@@ -380,6 +389,7 @@ class GridEnvCore:
         self._squares = np.full(n, problem.start, dtype=np.int64)
         self._remaining = problem.token_values.copy()
         self._t = 0
+        self._started = False
         self._value = 0.0
         self.window = None
 
@@ -401,9 +411,11 @@ class GridEnvCore:
         Returns:
             ``(observations, infos)``, dicts keyed by agent.
         """
+        _check_seed(seed)
         self._squares = np.full(self.problem.agents, self.problem.start, dtype=np.int64)
         self._remaining = self.problem.token_values.copy()
         self._t = 0
+        self._started = True
         self._value = 0.0
         self.agents = list(self.possible_agents)
         return self._observations(), self._infos()
@@ -419,7 +431,7 @@ class GridEnvCore:
                 episode is over (call :meth:`reset`).
         """
         if not self.agents:
-            raise ConfigError("step: the episode is over; call reset() first")
+            raise ConfigError(_over_or_not_started(self._started))
         missing = set(self.agents) - set(actions)
         if missing:
             raise ConfigError(f"step: no action for {sorted(missing, key=self._index.get)[0]} (every live agent acts)")
@@ -454,8 +466,23 @@ class GridEnvCore:
         return np.bincount(self._squares, minlength=self.problem.squares)
 
     def state(self) -> NDArray[np.int64]:
-        """The global state: ``[t, agents on square 0, …]``."""
+        """The global state: ``[t, agents on square 0, …]``.
+
+        Raises:
+            ConfigError: before the first :meth:`reset` (there is no state yet).
+        """
+        if not self._started:
+            raise ConfigError("state: no episode has started; call reset() first")
         return np.concatenate([[self._t], self.occupancy()]).astype(np.int64)
+
+    def snapshot(self) -> None:
+        """None: ``--snapshots`` tables exist for SUMO envs only (as on the abstract model)."""
+        return None
+
+    @property
+    def simulator(self) -> None:
+        """None: the grid world runs in this process, without a simulator."""
+        return None
 
     @property
     def state_space(self):
@@ -526,6 +553,17 @@ class GridEnvCore:
 
     def _render_image(self) -> NDArray[np.uint8]:
         return _figure_pixels(self._draw, (4, 4))
+
+
+def _check_seed(seed: object) -> None:
+    """``reset(seed=…)`` takes None or an integer >= 0 (NumPy's seeding rule), named in one line."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ConfigError(f"reset: seed must be None or an integer >= 0, got {seed!r}")
+
+
+def _over_or_not_started(started: bool) -> str:
+    return ("step: the episode is over; call reset() first" if started
+            else "step: no episode has started; call reset() first")
 
 
 def _warn_no_render_mode() -> None:

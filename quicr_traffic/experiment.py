@@ -81,8 +81,10 @@ def _seed_block(s: scenario_io.Scenario, seeds: int, combos: int, workers: int) 
 
 # --------------------------------------------------------------------------- memory, estimated before anything runs
 
-#: What a worker process holds before its first task (Python, numpy, pandas, numba), bytes.
-WORKER_BASE_BYTES: Final = 250 * 2**20
+#: What a worker process holds before its first task (Python, numpy, pandas, numba, pyarrow; numba
+#: also loads SciPy, a dependency since the statistics use it), with the LLVM compiler's peak on a
+#: cold kernel cache, bytes. Measured: a 50-driver task peaked at 318 MiB in a fresh environment.
+WORKER_BASE_BYTES: Final = 300 * 2**20
 #: Bytes per cell of an episode table while it exists as a DataFrame and as CSV text.
 _CELL_BYTES: Final = 40
 

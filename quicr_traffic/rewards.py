@@ -294,10 +294,19 @@ def utility_terms(k: ArrayLike, capacity: ArrayLike, weight: ArrayLike) -> NDArr
 
     Returns:
         ``f``, shape ``(..., m)``.
+
+    Raises:
+        ConfigError: ``capacity`` and ``weight`` are not of one length ``m``, or ``k``'s last axis is not ``m``
+            (numpy would stretch a length-1 road set over every road, silently).
     """
-    return road_utility(
-        np.asarray(k, dtype=np.float64), np.asarray(capacity, dtype=np.float64), np.asarray(weight, dtype=np.float64)
-    )
+    counts = np.asarray(k, dtype=np.float64)
+    cap = np.asarray(capacity, dtype=np.float64)
+    wts = np.asarray(weight, dtype=np.float64)
+    if cap.ndim != 1 or cap.shape != wts.shape:
+        raise ConfigError(f"capacity and weight must be 1-D of one length, got shapes {cap.shape} and {wts.shape}")
+    if counts.ndim == 0 or counts.shape[-1] != cap.size:
+        raise ConfigError(f"k must have {cap.size} roads on its last axis (the length of capacity), got shape {counts.shape}")
+    return road_utility(counts, cap, wts)
 
 
 def system_utility(k: ArrayLike, capacity: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:

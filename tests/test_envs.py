@@ -481,3 +481,23 @@ def test_human_render_on_sumo_opens_sumo_gui() -> None:
     assert done.returncode == 0, done.stderr
     assert "simulator sumo-gui children 1" in done.stdout
     assert "after close 0" in done.stdout
+
+
+@pytest.mark.parametrize("scenario", ["traffic_50", "grid_edge_40"])
+def test_calls_before_reset_and_bad_seeds_say_what_is_wrong(scenario: str) -> None:
+    env = envs.parallel_env(scenario)
+    with pytest.raises(ConfigError, match=r"state: no episode has started; call reset\(\) first"):
+        env.state()
+    with pytest.raises(ConfigError, match=r"step: no episode has started; call reset\(\) first"):
+        env.step({})
+    for seed in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="reset: seed must be None or an integer >= 0"):
+            env.reset(seed=seed)
+    env.reset(seed=0)
+    assert env.state()[0] == 0
+    # Every env names its simulator and snapshot, None where there is none.
+    assert env.unwrapped.simulator is None and env.unwrapped.snapshot() is None
+    while env.agents:
+        env.step({a: 0 for a in env.agents})
+    with pytest.raises(ConfigError, match=r"step: the episode is over; call reset\(\) first"):
+        env.step({})

@@ -580,3 +580,15 @@ def test_counterfactual_rewards_with_the_models_values_are_the_models_rewards(mo
         expected = agent_rewards(scheme, road, prev, cap, wts)
         got = counterfactual_rewards(SCHEME_CODES[scheme], road, prev, factual, lane_term, own, removed, moved)
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-10)
+
+
+def test_utility_refuses_road_sets_and_counts_of_other_lengths():
+    from quicr_traffic.errors import ConfigError
+    from quicr_traffic.rewards import system_utility
+
+    with pytest.raises(ConfigError, match="k must have 1 roads"):
+        system_utility(np.array([1, 2]), [1.0], [1.0])  # numpy alone would stretch the one road over two
+    with pytest.raises(ConfigError, match="capacity and weight must be 1-D of one length"):
+        system_utility(np.array([1, 2, 3]), [1.0, 2.0, 3.0], [1.0, 1.0])
+    assert float(system_utility(np.array([1, 2]), [1.0, 2.0], [1.0, 1.0])) == pytest.approx(
+        np.exp(-1.0) + 2 * np.exp(-1.0))

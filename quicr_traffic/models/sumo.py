@@ -27,6 +27,9 @@ VEHICLE_BYTES: Final = 20_000
 #: Simulated vehicle-steps per second per worker (the 500-driver ring: 8 decisions of 10
 #: one-second steps in about 0.5 s, benchmarks/bench_ring_study.py).
 SUMO_VEHICLE_STEPS_PER_SECOND: Final = 8e4
+#: Seconds to save or load one SUMO state, as measured rewards do per replay (14–17 ms,
+#: ``../shared/notes/sumo-facts.md``).
+STATE_FILE_SECONDS: Final = 0.015
 
 
 class SumoModel(RoadModel):
@@ -120,10 +123,16 @@ class SumoModel(RoadModel):
 
     def episode_cost(self, s: Any, agents: int) -> tuple[float, float | None]:
         """Simulated vehicle-steps: every vehicle, every simulation step of the episode's decision
-        intervals (and of the settled one), at the speed the ring study measured."""
+        intervals (and of the settled one), at the speed the ring study measured. Measured rewards add
+        one replayed interval per lane (QUICR's counterfactuals; DL's lane pairs are about as many)
+        and a state save and load each, counted as the vehicle-steps they take as long as."""
         o = s.options
         intervals = s.episode.horizon + (1 if o.settle else 0)
-        steps = (agents + o.background_vehicles) * intervals * o.config(agents).steps_per_decision
+        per_interval = (agents + o.background_vehicles) * o.config(agents).steps_per_decision
+        steps = per_interval * intervals
+        if o.rewards == "measured":
+            replays = len(s.roads.weight)
+            steps += replays * per_interval + (replays + 1) * STATE_FILE_SECONDS * SUMO_VEHICLE_STEPS_PER_SECOND
         return steps, SUMO_VEHICLE_STEPS_PER_SECOND
 
     def notices(self, s: Any) -> tuple[str, ...]:

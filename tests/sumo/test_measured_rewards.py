@@ -263,3 +263,16 @@ def test_the_joint_counterfactual_takes_one_replay_and_matches_where_lanes_do_no
         together = joint(lanes, lanes, k, None, None)
     assert (separate.replays, joint.replays) == (2, 1)
     np.testing.assert_allclose(together, apart, atol=0.05)
+
+
+def test_the_run_time_estimate_counts_the_replays_of_measured_rewards():
+    from quicr_traffic.models.sumo import STATE_FILE_SECONDS, SUMO_VEHICLE_STEPS_PER_SECOND
+
+    s = sio.loads(MEASURED)
+    model = replace(s, options=replace(s.sumo, rewards="model"))
+    measured_steps, rate = s.plugin.episode_cost(s, 50)
+    model_steps, _ = model.plugin.episode_cost(model, 50)
+    # 9 lanes: 9 replayed 10 s intervals of 50 vehicles, and 10 state files.
+    assert model_steps == 50 * 9 * 10  # 8 decisions and the settled interval
+    assert measured_steps == model_steps + 9 * 50 * 10 + 10 * STATE_FILE_SECONDS * SUMO_VEHICLE_STEPS_PER_SECOND
+    assert rate == SUMO_VEHICLE_STEPS_PER_SECOND
