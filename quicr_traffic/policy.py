@@ -92,7 +92,10 @@ def load_policy(path: str | Path) -> Policy:
     except FileNotFoundError:
         raise ConfigError(f"{path}: policy file not found") from None
     except (KeyError, ValueError, OSError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{path}: not a quicr-traffic policy file ({exc})") from None
+        # numpy's own message for a file that is not an .npz suggests allow_pickle, which a policy
+        # never needs (and this tool never uses): name the file's problem instead.
+        reason = "not an .npz archive" if "allow_pickle" in str(exc) else str(exc)
+        raise ConfigError(f"{path}: not a quicr-traffic policy file ({reason})") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise ConfigError(f"{path}: not a quicr-traffic policy file (format {header.get('format')!r})")
     problem = RoadProblem(RoadSet(tuple(capacity), tuple(weight)), int(header["drivers"]), header["kind"],
@@ -136,6 +139,9 @@ def evaluate(
             from quicr_traffic.scenario import load_scenario
 
             scenario = load_scenario(scenario)
+        if not scenario.plugin.saves_q:
+            raise ConfigError(f"scenario: a policy plays the road models (abstract and SUMO); {scenario.name!r} is "
+                              f"a {scenario.model!r} scenario")
         if scenario.problem(n) != problem:
             raise ConfigError("scenario: its road problem differs from the one the policy was learned on")
         dynamics = scenario.plugin.dynamics(scenario, n)  # libsumo, or TraCI beside an open one

@@ -74,8 +74,14 @@ def test_bad_policies_and_arguments_are_clear_errors(learned: Policy, tmp_path) 
         evaluate(learned, 0)
     from quicr_traffic.scenario import builtin
 
-    with pytest.raises(ConfigError, match="its road problem differs"):
+    with pytest.raises(ConfigError, match="a policy plays the road models .*'gridworld' scenario"):
         evaluate(learned, 1, scenario=builtin("grid_edge_40"))
+    with pytest.raises(ConfigError, match="its road problem differs"):
+        evaluate(learned, 1, scenario=builtin("single_step"))
+    (tmp_path / "table.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ConfigError, match=r"not a quicr-traffic policy file \(not an .npz archive\)") as err:
+        load_policy(tmp_path / "table.csv")
+    assert "pickle" not in str(err.value)
     # A scenario plays the policy on its own model's dynamics: the abstract model's are the
     # default's, so the same seed gives the same episodes.
     abstract = builtin("traffic_50")
