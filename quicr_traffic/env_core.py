@@ -46,7 +46,52 @@ def pettingzoo():
     return gymnasium, ParallelEnv
 
 
-class RoadEnvCore:
+class _AgentsCore:
+    """What the road and grid envs share: the global state, and a step's five dicts.
+
+    A subclass sets ``_t``, ``_started``, ``agents`` and ``_index`` and implements
+    ``occupancy``, ``_observations`` and ``_infos``.
+    """
+
+    def state(self) -> NDArray[np.int64]:
+        """The global state: ``[t, *occupancy()]`` (drivers per road, or agents per square).
+
+        Raises:
+            ConfigError: before the first :meth:`reset` (there is no state yet).
+        """
+        if not self._started:
+            raise ConfigError("state: no episode has started; call reset() first")
+        return np.concatenate([[self._t], self.occupancy()]).astype(np.int64)
+
+    def _name_agents(self, noun: str, count: int) -> None:
+        self.possible_agents = [f"{noun}_{i}" for i in range(count)]
+        self.agents: list[str] = []
+        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+
+    @staticmethod
+    def _observations_space(observation: str, agents: int, horizon: int, places: int):
+        """``(t, own place)``, with the agents per place beside it for ``"occupancy"``."""
+        gymnasium, _ = pettingzoo()
+        spaces = gymnasium.spaces
+        position = spaces.MultiDiscrete([horizon + 1, places])
+        if observation == "position":
+            return position
+        return spaces.Dict({"position": position,
+                            "occupancy": spaces.Box(0, agents, shape=(places,), dtype=np.int64)})
+
+    def _step_result(self, values: NDArray[np.float64], last: bool):
+        """``(observations, rewards, terminations, truncations, infos)`` of a step; the last one ends the episode."""
+        agents = self.agents
+        observations, infos = self._observations(), self._infos()
+        rewards = {a: float(values[self._index[a]]) for a in agents}
+        terminations = {a: last for a in agents}
+        truncations = {a: False for a in agents}
+        if last:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+
+class RoadEnvCore(_AgentsCore):
     """The road models' env logic (abstract and SUMO); :func:`quicr_traffic.envs.parallel_env` mixes it
     with PettingZoo's ``ParallelEnv``."""
 
@@ -98,18 +143,9 @@ class RoadEnvCore:
         else:
             self._tables = tables if tables is not None else problem.roads.tables(n)
         self._optimum = EpisodeOptimum(problem)
-        self.possible_agents = [f"driver_{i}" for i in range(n)]
-        self.agents: list[str] = []
-        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        self._name_agents("driver", n)
+        self._observation_space = self._observations_space(observation, n, horizon, m)
         spaces = gymnasium.spaces
-        position = spaces.MultiDiscrete([horizon + 1, m])
-        if observation == "position":
-            self._observation_space = position
-        else:
-            self._observation_space = spaces.Dict({
-                "position": position,
-                "occupancy": spaces.Box(0, n, shape=(m,), dtype=np.int64),
-            })
         self._action_space = spaces.Discrete(problem.actions)
         self._observation_spaces = {a: self._observation_space for a in self.possible_agents}
         self._action_spaces = {a: self._action_space for a in self.possible_agents}
@@ -202,30 +238,13 @@ class RoadEnvCore:
             values = self._reward_fn(self._roads, self._prev, k, *self._tables)
         else:
             values = np.zeros(self.problem.drivers)
-        agents = self.agents
-        observations, infos = self._observations(), self._infos()
-        rewards = {a: float(values[self._index[a]]) for a in agents}
-        terminations = {a: last for a in agents}
-        truncations = {a: False for a in agents}
-        if last:
-            self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return self._step_result(values, last)
 
     # -------------------------------------------------------------- views
 
     def occupancy(self) -> NDArray[np.int64]:
         """Drivers per road now, shape ``(m,)``."""
         return occupancy(self._roads, self.problem.m)
-
-    def state(self) -> NDArray[np.int64]:
-        """The global state: ``[t, k_0, …, k_{m-1}]``.
-
-        Raises:
-            ConfigError: before the first :meth:`reset` (there is no state yet).
-        """
-        if not self._started:
-            raise ConfigError("state: no episode has started; call reset() first")
-        return np.concatenate([[self._t], self.occupancy()]).astype(np.int64)
 
     def global_reward(self) -> float:
         """``G`` of the current occupancy."""
@@ -331,7 +350,7 @@ class RoadEnvCore:
         return _figure_pixels(self._draw, (6, 3))
 
 
-class GridEnvCore:
+class GridEnvCore(_AgentsCore):
     """The token grid world's env logic (seed Sec. 4; :mod:`quicr_traffic.gridworld`).
 
     Every agent starts on the centre square; each step it moves right / up / left /
@@ -372,18 +391,9 @@ class GridEnvCore:
         self.observation_kind = observation
         self.render_mode = render_mode
         n, squares, horizon = problem.agents, problem.squares, problem.horizon
-        self.possible_agents = [f"agent_{i}" for i in range(n)]
-        self.agents: list[str] = []
-        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        self._name_agents("agent", n)
+        self._observation_space = self._observations_space(observation, n, horizon, squares)
         spaces = gymnasium.spaces
-        position = spaces.MultiDiscrete([horizon + 1, squares])
-        if observation == "position":
-            self._observation_space = position
-        else:
-            self._observation_space = spaces.Dict({
-                "position": position,
-                "occupancy": spaces.Box(0, n, shape=(squares,), dtype=np.int64),
-            })
         self._action_space = spaces.Discrete(ACTIONS)
         self._bound = float(problem.upper_bound())
         self._squares = np.full(n, problem.start, dtype=np.int64)
@@ -452,28 +462,11 @@ class GridEnvCore:
         self._squares = new
         self._t += 1
         last = self._t == self.problem.horizon
-        agents = self.agents
-        observations, infos = self._observations(), self._infos()
-        rewards = {a: float(values[self._index[a]]) for a in agents}
-        terminations = {a: last for a in agents}
-        truncations = {a: False for a in agents}
-        if last:
-            self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return self._step_result(values, last)
 
     def occupancy(self) -> NDArray[np.int64]:
         """Agents per square now, shape ``(N * N,)``."""
         return np.bincount(self._squares, minlength=self.problem.squares)
-
-    def state(self) -> NDArray[np.int64]:
-        """The global state: ``[t, agents on square 0, …]``.
-
-        Raises:
-            ConfigError: before the first :meth:`reset` (there is no state yet).
-        """
-        if not self._started:
-            raise ConfigError("state: no episode has started; call reset() first")
-        return np.concatenate([[self._t], self.occupancy()]).astype(np.int64)
 
     def snapshot(self) -> None:
         """None: ``--snapshots`` tables exist for SUMO envs only (as on the abstract model)."""
