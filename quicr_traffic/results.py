@@ -37,8 +37,8 @@ import functools
 import hashlib
 import os
 import re
+import secrets
 import stat
-import tempfile
 import tomllib
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -108,6 +108,11 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def _temporary_name(path: Path) -> str:
+    """A fresh hidden name beside ``path`` for its temporary file (``.NAME.XXXXXXXX.tmp``)."""
+    return str(path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp")
+
+
 def atomic_write_bytes(path: Path, data: bytes | None, *, write=None) -> None:
     """Write ``data`` (or what ``write(handle)`` writes) to ``path`` through an fsync'ed temporary file and a rename.
 
@@ -117,7 +122,10 @@ def atomic_write_bytes(path: Path, data: bytes | None, *, write=None) -> None:
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        # The name is known before the file exists, so a Ctrl-C that lands while the file is being
+        # created (inside tempfile.mkstemp it could, before its name came back) still removes it.
+        tmp = _temporary_name(path)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         with os.fdopen(fd, "wb") as handle:
             if write is None:
                 handle.write(data)
@@ -554,8 +562,9 @@ class ResultStore:
             "episodes": self.scenario.learning.episodes, **dict(run.point),
         })
         final = self.out / RUNS / f"{run.stem}.q.npz"
-        fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp")
+        tmp = _temporary_name(final)
         try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
             with os.fdopen(fd, "wb") as handle:
                 write_policy(handle, policy)
                 handle.flush()
