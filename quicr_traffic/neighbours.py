@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quicr_traffic.calibration import read_table_csv, table_file_key
 from quicr_traffic.errors import ConfigError
-from quicr_traffic.rewards import counterfactual_rewards
+from quicr_traffic.rewards import counterfactual_rewards, flow_utility
 
 #: Bandwidths (vehicles) and reaches (lanes) the cross-validation chooses from.
 BANDWIDTHS: Final[tuple[float, ...]] = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
@@ -67,6 +67,7 @@ class NeighbourSpeeds:
     speeds: NDArray[np.float64]
     reach: int
     bandwidth: float
+    _lane_samples: tuple = field(init=False, repr=False)
     digest: str = field(init=False)
     """A hash of the samples and settings: equal models have equal digests (the cache key)."""
 
@@ -97,6 +98,10 @@ class NeighbourSpeeds:
         object.__setattr__(self, "speeds", speeds)
         object.__setattr__(self, "reach", int(self.reach))
         object.__setattr__(self, "bandwidth", float(self.bandwidth))
+        # Each lane's samples with a vehicle on it, read by every query (the rewards' hot path).
+        object.__setattr__(self, "_lane_samples", tuple(
+            (occupied[:, j], counts[occupied[:, j], slice(*self.window(j))].astype(np.float64), speeds[occupied[:, j], j])
+            for j in range(counts.shape[1])))
         h = hashlib.sha256(counts.tobytes() + np.nan_to_num(speeds, nan=-1.0).tobytes())
         h.update(f"{self.reach} {self.bandwidth!r}".encode())
         object.__setattr__(self, "digest", h.hexdigest()[:16])
@@ -131,9 +136,7 @@ class NeighbourSpeeds:
         x = np.atleast_2d(np.asarray(features, dtype=np.float64))
         if x.shape[1] != hi - lo:
             raise ValueError(f"lane {lane} reads {hi - lo} counts, got features of shape {x.shape}")
-        usable = self.counts[:, lane] > 0
-        samples = self.counts[usable, lo:hi].astype(np.float64)
-        y = self.speeds[usable, lane]
+        usable, samples, y = self._lane_samples[lane]
         top = float(y.max())
         out = np.empty(x.shape[0])
         d = hi - lo
@@ -173,7 +176,7 @@ class NeighbourSpeeds:
     def terms(self, k: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
         """Each lane's term ``w_j k_j v̂_j(k)``, shape of ``k``."""
         counts = np.asarray(k, dtype=np.int64)
-        return np.asarray(weight, dtype=np.float64) * counts * self.speed(counts)
+        return flow_utility(counts, self.speed(counts), np.asarray(weight, dtype=np.float64))
 
     def utility(self, k: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
         """``G(k) = Σ_j w_j k_j v̂_j(k)``, shape ``k.shape[:-1]``."""
@@ -278,7 +281,7 @@ def neighbour_rewards(code: int, road: ArrayLike, prev_road: ArrayLike, k: Array
             queries.append(k - np.eye(m, dtype=np.int64)[j] + np.eye(m, dtype=np.int64)[p])
     batch = np.stack(queries)
     speeds = model.speed(batch)
-    terms = weight * batch * speeds
+    terms = flow_utility(batch, speeds, weight)
     g = terms.sum(axis=1)
     removed = np.full(m, np.nan)
     for j, i in removed_at.items():
@@ -286,7 +289,7 @@ def neighbour_rewards(code: int, road: ArrayLike, prev_road: ArrayLike, k: Array
     moved = np.full((m, m), np.nan)
     for (j, p), i in moved_at.items():
         moved[j, p] = g[i]
-    own = weight[road] * speeds[0][road]
+    own = flow_utility(1, speeds[0], weight)[road]  # a driver's own term: its lane's weighted speed
     return counterfactual_rewards(code, road, prev_road, float(g[0]), terms[0], own, removed, moved)
 
 

@@ -198,11 +198,16 @@ def measured_terms(lane_flow: ArrayLike, weight: ArrayLike, objective: str) -> N
         objective: ``weighted`` (``w_j F_j``, the seed-style utility :func:`measured_utility`
             sums) or ``throughput`` (``F_j``: travel, veh·m/s).
     """
-    flow = np.asarray(lane_flow, dtype=np.float64)
+    return flow_utility(1.0, np.asarray(lane_flow, dtype=np.float64), objective_weights(weight, objective))
+
+
+def objective_weights(weight: ArrayLike, objective: str) -> NDArray[np.float64]:
+    """The lane weights SUMO's measured objective reads: ``w_j`` (``weighted``) or ones (``throughput``)."""
+    w = np.asarray(weight, dtype=np.float64)
     if objective == "throughput":
-        return flow.copy()
+        return np.ones_like(w)
     if objective == "weighted":
-        return flow_utility(1.0, flow, np.asarray(weight, dtype=np.float64))
+        return w
     raise ConfigError(f"objective must be weighted or throughput; got {objective!r}")
 
 

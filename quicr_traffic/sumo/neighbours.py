@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from quicr_traffic.errors import ConfigError
+from quicr_traffic.rewards import objective_weights
 from quicr_traffic.neighbours import (
     FitChoice,
     NeighbourSpeeds,
@@ -221,7 +222,7 @@ def calibrate_neighbours(s, out: Path, *, drivers: int, uniform: int = 150, near
     rows = measure_in_parallel(config, first, first_seeds, horizon=horizon, workers=workers, progress=progress)
     for r in rows:
         r["round"] = "uniform"
-    weight = _objective_weight(s)
+    weight = objective_weights(s.roads.weight, s.sumo.objective)
     counts, speeds = fit_samples(pd.DataFrame(rows), m)
     choice = choose_fit(counts, speeds)
     model = NeighbourSpeeds(counts, speeds, choice.reach, choice.bandwidth)
@@ -265,9 +266,3 @@ def calibrate_neighbours(s, out: Path, *, drivers: int, uniform: int = 150, near
 def episodes_needed(uniform: int, near: int, seeds: int) -> int:
     """The (allocation, seed) episodes :func:`calibrate_neighbours` drives (for a progress bar)."""
     return (uniform + max(1, uniform // 2) + near + max(1, near // 2)) * seeds
-
-
-def _objective_weight(s) -> np.ndarray:
-    """The weights SUMO's measured objective reads: the lanes' (weighted) or ones (throughput)."""
-    weight = np.asarray(s.roads.weight, dtype=np.float64)
-    return weight if s.sumo.objective == "weighted" else np.ones_like(weight)

@@ -53,7 +53,7 @@ from quicr_traffic.learners import (
     trial_keys,
 )
 from quicr_traffic.optimum import EpisodeOptimum, optimal_allocation
-from quicr_traffic.rewards import SCHEME_CODES, counterfactual_rewards, measured_terms
+from quicr_traffic.rewards import SCHEME_CODES, counterfactual_rewards, measured_terms, objective_weights
 from quicr_traffic.streams import episode_draws
 from quicr_traffic.sumo.highway import StepResult, SumoHighway
 from quicr_traffic.sumo.measure import SEARCH_SEEDS, best_measured_allocation, measure_seeds, measured_optimum
@@ -123,7 +123,7 @@ def run_sumo(
     sm = s.sumo
     code = SCHEME_CODES[scheme_for(algorithm)]
     # The weights SUMO's measured objective reads: the lanes' weights, or none (throughput).
-    objective_weight = weight if sm.objective == "weighted" else np.ones_like(weight)
+    objective_weight = objective_weights(weight, sm.objective)
     neighbours = problem.roads.neighbours
     if neighbours is None:
         tables = problem.roads.tables(drivers)
