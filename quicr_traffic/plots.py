@@ -257,11 +257,12 @@ def _save_replacing(fig, path: Path, **options) -> None:
     by the new file, never written through; a half-drawn figure is never left under its name.
     """
     import os
-    import tempfile
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    from quicr_traffic.safe_io import temporary_name
+
+    tmp = temporary_name(path)
     try:
+        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
         fig.savefig(tmp, format=path.suffix.lstrip("."), **options)
         mask = os.umask(0)
         os.umask(mask)

@@ -37,7 +37,6 @@ import functools
 import hashlib
 import os
 import re
-import secrets
 import stat
 import tomllib
 from collections.abc import Iterable
@@ -51,7 +50,14 @@ from quicr_traffic import __version__
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.errors import OutputError, ScenarioError
 from quicr_traffic.experiment import planned_runs, rows_per_run
-from quicr_traffic.safe_io import UnsafeFileError, is_link_or_not_folder, is_regular, open_regular, read_regular
+from quicr_traffic.safe_io import (
+    UnsafeFileError,
+    is_link_or_not_folder,
+    is_regular,
+    open_regular,
+    read_regular,
+    temporary_name,
+)
 from quicr_traffic.table_files import concat_arrow, csv_text, read_arrow, read_bytes, row_count, write_arrow
 from quicr_traffic.tables import AXES, AXIS_TAGS, EPISODE_COLUMNS, summarize
 from quicr_traffic.tasks import RunId, Task, TaskResult
@@ -92,7 +98,7 @@ SUBFOLDERS = (RUNS, "snapshots")
 
 @functools.cache
 def _umask_mode() -> int:
-    # mkstemp creates files 0600; results should get the user's usual permissions.
+    # Temporary files are created 0600; results should get the user's usual permissions.
     # Reading the umask means setting it, so do it once per process, not per file.
     mask = os.umask(0)
     os.umask(mask)
@@ -108,11 +114,6 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _temporary_name(path: Path) -> str:
-    """A fresh hidden name beside ``path`` for its temporary file (``.NAME.XXXXXXXX.tmp``)."""
-    return str(path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp")
-
-
 def atomic_write_bytes(path: Path, data: bytes | None, *, write=None) -> None:
     """Write ``data`` (or what ``write(handle)`` writes) to ``path`` through an fsync'ed temporary file and a rename.
 
@@ -122,9 +123,7 @@ def atomic_write_bytes(path: Path, data: bytes | None, *, write=None) -> None:
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        # The name is known before the file exists, so a Ctrl-C that lands while the file is being
-        # created (inside tempfile.mkstemp it could, before its name came back) still removes it.
-        tmp = _temporary_name(path)
+        tmp = temporary_name(path)
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         with os.fdopen(fd, "wb") as handle:
             if write is None:
@@ -562,7 +561,7 @@ class ResultStore:
             "episodes": self.scenario.learning.episodes, **dict(run.point),
         })
         final = self.out / RUNS / f"{run.stem}.q.npz"
-        tmp = _temporary_name(final)
+        tmp = temporary_name(final)
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
             with os.fdopen(fd, "wb") as handle:

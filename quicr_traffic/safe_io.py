@@ -123,3 +123,16 @@ def is_link_or_not_folder(path: Path) -> bool:
     except FileNotFoundError:
         return False
     return not stat.S_ISDIR(mode)
+
+
+def temporary_name(path: Path) -> str:
+    """A fresh hidden name beside ``path`` for its temporary file (``.NAME.XXXXXXXX.tmp``).
+
+    Writers choose it before creating the file (``os.open(..., O_CREAT | O_EXCL)``), so a
+    Ctrl-C that lands while the file is being created still finds it to remove; inside
+    ``tempfile.mkstemp`` it could land after the file existed and before its name came back.
+    """
+    import secrets
+
+    return str(Path(path).parent / f".{Path(path).name}.{secrets.token_hex(4)}.tmp")
+
