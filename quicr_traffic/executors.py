@@ -363,8 +363,18 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
     # On Ctrl-C, stop the workers now instead of letting their tasks run to the end
     # (a SUMO run can take minutes); finished runs were saved as they came in.
     # ProcessPoolExecutor has no public terminate, hence the private attribute.
-    for process in list(getattr(pool, "_processes", {}).values()):
+    processes = list(getattr(pool, "_processes", {}).values())
+    for process in processes:
         process.terminate()
+    # A worker killed halfway through sending its result leaves the pool's manager thread
+    # in recv(), waiting for the rest of the message, and the interpreter joins that thread
+    # at exit. With the workers gone, closing this process's own copy of the result pipe's
+    # writing end leaves no writer at all, so recv() ends (EOF) and the thread exits.
+    for process in processes:
+        process.join(timeout=5)
+    writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
+    if writer is not None:
+        writer.close()
 
 
 def _drain(queue, on_progress: OnProgress) -> None:

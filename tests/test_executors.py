@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import os
+import struct
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -17,6 +20,7 @@ from quicr_traffic.executors import (
     DaskCluster,
     InProcess,
     LocalPool,
+    _Pool,
     default_workers,
     interruption,
     make_executor,
@@ -335,3 +339,26 @@ def test_sumo_on_a_multithreaded_dask_worker_is_refused_or_given_one_process_per
                            plots=False)
     assert (result.computed, result.failed) == (4, 0)
     assert len(result.episodes) == 4 * 2 and (result.episodes["model"] == "sumo").all()
+
+
+
+def _sleep_then_answer(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def test_abandoning_a_pool_whose_result_reader_waits_on_half_a_message_does_not_hang():
+    # A worker killed halfway through sending its result leaves concurrent.futures'
+    # manager thread in recv(), waiting for the rest of the message; the interpreter joins
+    # that thread at exit, so the command printed "terminated" and then hung (a CI run did).
+    pool = _Pool(1)
+    future = pool.executor.submit(_sleep_then_answer, 60.0)
+    manager = pool.executor._executor_manager_thread  # started by the first submit
+    # The first bytes of a 1,000-byte message, as a killed worker would leave them.
+    os.write(pool.executor._result_queue._writer.fileno(), struct.pack("!i", 1000) + b"x" * 10)
+    time.sleep(0.5)
+    assert manager.is_alive()  # now blocked in recv()
+    pool.abandon()
+    manager.join(timeout=20)
+    assert not manager.is_alive(), "the manager thread still waits for the rest of the message"
+    assert future.done()
