@@ -72,6 +72,7 @@ SECTIONS: tuple[Section, ...] = (
     Section("single", ("abstract_single",), single.section, "3. seed Fig. 10, abstract, DL counterfactuals"),
     Section("sumo", SUMO + tuple(k + "_abstract" for k in SUMO), sumo.section, "4.1–4.4 the SUMO highway"),
     Section("ring", (), _external("ring_study"), "4.5 the SUMO ring (analysis/ring_study.py)"),
+    Section("freeway", (), _external("freeway_study"), "4.6 SUMO that teaches: the freeway (analysis/freeway_study.py)"),
     Section("tragedy", ("abstract_50", "abstract_single", "abstract_single_selfish"), tragedy.section,
             "5. the reward games and their equilibria"),
     Section("alignment", (), alignment.section, "6. alignment and sensitivity, seed Fig. 1"),

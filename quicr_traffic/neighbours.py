@@ -50,6 +50,10 @@ REACHES: Final[tuple[int, ...]] = (0, 1, 2)
 _RIDGE: Final = 1e-3
 #: Queries evaluated per block (memory: block x samples x (features + 1) floats).
 _BLOCK: Final = 2048
+#: Queries of at most this many allocations are remembered per lane. The rewards ask a few
+#: allocations per episode, and learners revisit the same ones; big batches (the optimum's
+#: programme, cross-validation) would only fill memory.
+_MEMO_BATCH: Final = 64
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +72,7 @@ class NeighbourSpeeds:
     reach: int
     bandwidth: float
     _lane_samples: tuple = field(init=False, repr=False)
+    _memo: tuple = field(init=False, repr=False, compare=False)
     digest: str = field(init=False)
     """A hash of the samples and settings: equal models have equal digests (the cache key)."""
 
@@ -102,6 +107,9 @@ class NeighbourSpeeds:
         object.__setattr__(self, "_lane_samples", tuple(
             (occupied[:, j], counts[occupied[:, j], slice(*self.window(j))].astype(np.float64), speeds[occupied[:, j], j])
             for j in range(counts.shape[1])))
+        # Each lane's remembered speeds by window counts: a cache of a pure function, so the
+        # frozen model's answers never depend on what was asked before.
+        object.__setattr__(self, "_memo", tuple({} for _ in range(counts.shape[1])))
         h = hashlib.sha256(counts.tobytes() + np.nan_to_num(speeds, nan=-1.0).tobytes())
         h.update(f"{self.reach} {self.bandwidth!r}".encode())
         object.__setattr__(self, "digest", h.hexdigest()[:16])
@@ -170,8 +178,22 @@ class NeighbourSpeeds:
         batch = np.atleast_2d(counts)
         if batch.shape[-1] != self.lanes:
             raise ValueError(f"allocations must have {self.lanes} lanes, got shape {counts.shape}")
-        out = np.column_stack([self.lane_speed(j, batch[:, slice(*self.window(j))]) for j in range(self.lanes)])
+        if batch.shape[0] > _MEMO_BATCH:
+            out = np.column_stack([self.lane_speed(j, batch[:, slice(*self.window(j))]) for j in range(self.lanes)])
+        else:
+            out = np.column_stack([self._remembered_speed(j, batch[:, slice(*self.window(j))])
+                                   for j in range(self.lanes)])
         return out if counts.ndim == 2 else out[0]
+
+    def _remembered_speed(self, lane: int, features: NDArray[np.int64]) -> NDArray[np.float64]:
+        """``lane_speed`` for a few allocations, each window's answer computed once."""
+        memo = self._memo[lane]
+        keys = [row.tobytes() for row in features]
+        missing = {key: i for i, key in enumerate(keys) if key not in memo}
+        if missing:
+            fresh = self.lane_speed(lane, features[list(missing.values())])
+            memo.update(zip(missing, fresh.tolist()))
+        return np.array([memo[key] for key in keys])
 
     def terms(self, k: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
         """Each lane's term ``w_j k_j v̂_j(k)``, shape of ``k``."""

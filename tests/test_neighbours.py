@@ -72,6 +72,21 @@ def test_speeds_are_clipped_to_the_measured_range():
     assert (far >= 0).all() and far[:, 0].max() <= 10.0 and far[:, 1].max() <= 20.0
 
 
+
+def test_remembered_speeds_are_the_computed_ones_whatever_was_asked_before():
+    counts, speeds = samples(12, 40, seed=3)
+    model = NeighbourSpeeds(counts, speeds, reach=1, bandwidth=1.5)
+    every = compositions(12, 3)
+    direct = np.column_stack([model.lane_speed(j, every[:, slice(*model.window(j))]) for j in range(3)])
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # small batches, overlapping and repeated, are answered from memory
+        pick = rng.choice(len(every), size=int(rng.integers(1, 6)))
+        np.testing.assert_allclose(model.speed(every[pick]), direct[pick], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(model.speed(every[7]), direct[7], rtol=0, atol=1e-12)
+    assert 0 < len(model._memo[1]) <= len(every)
+    # A fresh model with the same samples answers the same: the memory is no part of its identity.
+    assert NeighbourSpeeds(counts, speeds, reach=1, bandwidth=1.5) == model
+
 def test_cross_validation_finds_the_coupling_and_no_coupling_where_there_is_none():
     counts, speeds = samples(20, 120, seed=0)
     assert choose_fit(counts, speeds).reach >= 1

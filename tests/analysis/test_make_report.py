@@ -23,6 +23,11 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
                     "## 6. Alignment and sensitivity", "## 7. Performance", "## 8. The grid world"):
         assert heading in report
     assert "mode: quick" in report
+    # SUMO teaches on the freeway: both reward sources, the placed-afresh score and the plain answer, withheld.
+    freeway = report.split("### 4.6 SUMO that teaches", 1)[1].split("## 5.", 1)[0]
+    assert "| SUMO's measurements | quicr |" in freeway and "| the model | quicr |" in freeway
+    assert "placed afresh" in freeway and "selfish equilibrium of the model" in freeway
+    assert "**Does QUICR's counterfactual help on SUMO's own objective?** **No verdict** (rule 1)" in freeway
     assert "reproduced**" not in report.split("## 8. The grid world")[0]  # "consistent with", not "reproduced"
     figures = re.findall(r"\]\((figures/[^)]+\.png)\)", report)
     assert len(figures) >= 13
@@ -46,7 +51,8 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     assert "fixed road 0 (literal eq. 10)" in report and "start road (built-in `dl`)" in report
     # The header names the software and the machine; every section is marked for --only.
     assert "numpy " in report and "numba " in report and "eclipse-sumo " in report and "cores)" in report
-    for key in ("scope", "fig8", "scaling", "single", "sumo", "ring", "tragedy", "alignment", "gridworld", "appendix"):
+    for key in ("scope", "fig8", "scaling", "single", "sumo", "ring", "freeway", "tragedy", "alignment", "gridworld",
+                "appendix"):
         assert f"<!-- section:{key} -->" in report and f"<!-- /section:{key} -->" in report, key
 
     # --only rebuilds one section in place and keeps the others, bit for bit.

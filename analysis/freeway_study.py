@@ -1,0 +1,511 @@
+"""The freeway study: does QUICR's credit assignment help real traffic, taught and judged by SUMO?
+
+    python -m analysis.freeway_study                     # 10 seeds x 2,000 episodes; inserts into REPORT.md
+    python -m analysis.freeway_study --quick --out DIR   # minutes; writes DIR/data/freeway/freeway_section.md only
+
+The five learners on the shipped ``sumo_freeway`` test bed (50 drivers, 3 lanes, limits
+12/30/30 m/s rising to the left, a measured Tragedy of the Commons) are trained twice:
+
+* ``rewards = "model"``: every reward from the neighbour-aware lane model fitted to SUMO;
+* ``rewards = "measured"``: every reward measured by SUMO, QUICR's and DL's counterfactuals
+  re-simulated from the saved state of the measured interval.
+
+Both are judged by SUMO on its own objective, the throughput Σ_i v_i of the settled interval
+(after every requested lane change has completed or been cancelled), divided by the best
+measured allocation. A second score places each run's final allocation afresh, without lane
+changes, and measures it on fresh SUMO seeds. The seed's claims become rows of a verdict table
+through :mod:`analysis.curves` (rule 1 withholds a verdict below 10 seeds or below the
+scenario's episode budget). Every comparison is paired by seed.
+
+It writes one section of ``analysis/REPORT.md`` between ``<!-- freeway-study:start -->`` and
+``<!-- freeway-study:end -->`` and its figures ``analysis/figures/freeway_*.png``. Runs go
+through :func:`quicr_traffic.study.run_study` into ``--data`` and resume.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.markers import insert_between
+
+ROOT = Path(__file__).resolve().parents[1]
+ALGORITHMS = ("q", "local", "quicr", "dl", "per_driver")
+REWARDS = ("model", "measured")
+#: The seed's learners, whose claims get verdicts; per_driver is this project's extension.
+JUDGED = ("q", "local", "quicr", "dl")
+#: Who teaches the learners under each reward source, as the section says it.
+TEACHER = {"model": "the model", "measured": "SUMO's measurements"}
+START, END = "<!-- freeway-study:start -->", "<!-- freeway-study:end -->"
+DRIVERS = 50
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What the study runs."""
+
+    seeds: int
+    """Learning seeds per learner and reward source."""
+    episodes: int
+    """Episodes per run."""
+
+
+#: The issue's budget, the scenario's own: 10 seeds x 2,000 episodes.
+FULL = Budget(seeds=10, episodes=2000)
+QUICK = Budget(seeds=2, episodes=8)
+
+
+def scenario_for(rewards: str, budget: Budget):
+    """The shipped ``sumo_freeway`` with the study's budget and reward source."""
+    from quicr_traffic import scenario as scenario_io
+
+    s = scenario_io.with_overrides(scenario_io.builtin("sumo_freeway"), seeds=budget.seeds,
+                                   episodes=budget.episodes, algorithms=ALGORITHMS, rewards=rewards)
+    return replace(s, name=f"freeway-study-{rewards}")
+
+
+def run_learning(budget: Budget, data: Path, workers: int | None, *, compute: bool = True) -> dict:
+    """Run (or resume) the learning runs; returns ``{rewards: (episodes, scenario, timing)}``.
+
+    With ``compute`` off, nothing runs: the finished runs in ``data`` are read as they are (a
+    study stopped part-way is written up from what it finished, and rule 1 judges that).
+    """
+    from quicr_traffic.results import ResultStore
+    from quicr_traffic.study import run_study
+
+    out = {}
+    for rewards in REWARDS:
+        s = scenario_for(rewards, budget)
+        folder = data / rewards
+        timing_file = folder / "timing.json"
+        if not compute:
+            with ResultStore(folder, s) as store:
+                episodes, _ = store.assemble()
+            if episodes.empty:
+                continue
+            timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
+            out[rewards] = (episodes, s, timing)
+            continue
+        started = time.perf_counter()
+        study = run_study(s, folder, workers=workers, plots=False, progress=True)
+        if study.failed:
+            raise SystemExit(f"freeway study: {study.failed} runs failed; see {folder / 'failures.csv'}")
+        if study.computed or not timing_file.exists():
+            # Only a pass that computed every run says how long the learning takes.
+            timing_file.write_text(json.dumps({"learning_s": time.perf_counter() - started,
+                                               "computed": study.computed, "complete": study.skipped == 0}))
+        out[rewards] = (study.episodes, s, json.loads(timing_file.read_text()))
+    return out
+
+
+# --------------------------------------------------------------------------- SUMO's own measurements
+
+
+def final_allocations(episodes: pd.DataFrame) -> pd.DataFrame:
+    """Per (algorithm, seed), the mean allocation of the last 10 % of training episodes, rounded to
+    whole drivers that still sum to the run's count (largest remainders), as ``k_0 ... k_{m-1}``."""
+    from quicr_traffic.curves import FINAL_FRACTION
+    from quicr_traffic.tables import training_rows
+
+    rows = training_rows(episodes)
+    n_episodes = int(rows["episode"].max()) + 1
+    last = rows[rows["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
+    lanes = sorted(c for c in last.columns if c.startswith("k_"))
+    means = last.groupby(["algorithm", "seed"])[lanes].mean()
+    drivers = int(last["drivers"].iloc[0])
+    out = []
+    for key, mean in means.iterrows():
+        whole = np.floor(mean.to_numpy()).astype(np.int64)
+        short = drivers - int(whole.sum())
+        whole[np.argsort(-(mean.to_numpy() - whole), kind="stable")[:short]] += 1
+        out.append((*key, *whole))
+    return pd.DataFrame(out, columns=["algorithm", "seed", *lanes]).set_index(["algorithm", "seed"])
+
+
+def sumo_judgements(s, allocations: list[tuple[int, ...]]) -> dict:
+    """The normaliser and the Tragedy, measured as the learners are judged, and ``allocations`` placed afresh.
+
+    Every allocation is placed without lane changes and measured on the normaliser's own SUMO seeds
+    (:data:`quicr_traffic.sumo.measure.SEARCH_SEEDS` of them, common to every allocation compared).
+    """
+    from quicr_traffic.neighbours import neighbour_optimum, selfish_equilibrium
+    from quicr_traffic.rewards import objective_weights
+    from quicr_traffic.sumo.measure import SEARCH_SEEDS, best_measured_allocation, measure_allocation, measure_seeds
+    from quicr_traffic.sumo.training import open_backend
+
+    roads = s.problem(DRIVERS).roads
+    weight = np.asarray(roads.weight, dtype=np.float64)
+    judged = objective_weights(weight, s.sumo.objective)
+    optimum = neighbour_optimum(roads.neighbours, DRIVERS, weight)
+    uniform = np.full(len(weight), DRIVERS // len(weight))
+    uniform[: DRIVERS - int(uniform.sum())] += 1
+    selfish = selfish_equilibrium(roads.neighbours, uniform)
+    seeds = measure_seeds(s.learning.seed, SEARCH_SEEDS)
+    with open_backend(s, roads=len(weight), drivers=DRIVERS, seed=1) as backend:
+        def measure(occupancy) -> float:
+            return measure_allocation(backend, occupancy, horizon=s.episode.horizon, weight=judged, seeds=seeds,
+                                      settle=s.sumo.settle)[0]
+
+        best = best_measured_allocation(backend, optimum.occupancy, horizon=s.episode.horizon, weight=judged,
+                                        seeds=seeds, settle=s.sumo.settle)
+        placed = {tuple(int(x) for x in a): measure(a) for a in dict.fromkeys(allocations)}
+        selfish_measured = measure(selfish)
+    return {
+        "seeds": len(seeds), "best": best, "model_optimum": optimum, "selfish": selfish,
+        "selfish_model": float(roads.neighbours.utility(selfish, weight)), "selfish_measured": selfish_measured,
+        "placed": placed,
+    }
+
+
+def per_seed_scores(episodes: pd.DataFrame, placed: dict, best: float) -> pd.DataFrame:
+    """Per (algorithm, seed): SUMO's score in the episodes (``sumo``), the final allocation placed
+    afresh (``placed``), model ``G/G*`` (``model``) and the throughput, veh·km/h (``throughput``)."""
+    from analysis.ring_study import per_seed_final
+    from quicr_traffic.curves import FINAL_FRACTION
+    from quicr_traffic.tables import training_rows
+
+    finals = per_seed_final(episodes).rename(columns={"measured": "sumo", "performance": "model"})
+    rows = training_rows(episodes)
+    n_episodes = int(rows["episode"].max()) + 1
+    last = rows[rows["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
+    finals["throughput"] = last.groupby(["algorithm", "seed"])["throughput"].mean()
+    allocations = final_allocations(episodes)
+    finals["placed"] = [placed[tuple(int(x) for x in allocations.loc[key])] / best for key in finals.index]
+    finals["allocation"] = ["/".join(map(str, allocations.loc[key])) for key in finals.index]
+    return finals
+
+
+def sumo_curves(episodes: pd.DataFrame) -> pd.DataFrame:
+    """The episodes with ``performance`` replaced by SUMO's score (measured / best measured)."""
+    from quicr_traffic import plots
+
+    return plots.measured_performance(episodes)
+
+
+# --------------------------------------------------------------------------- the claims
+
+
+def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, ok: bool, rewards: str) -> list[dict]:
+    """The seed's claims on SUMO's score, each a verdict by :mod:`analysis.curves` (rule 1 through ``ok``)."""
+    from analysis import curves
+    from analysis.text import verdict_words
+
+    word = verdict_words(ok)
+    scored = sumo_curves(episodes)
+    stats = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
+    wide = finals["sumo"].unstack("algorithm")
+    rows = []
+
+    def effect(c) -> str:
+        return c.text() if isinstance(c, curves.Untested) else (
+            f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], p = {c.p_value:.2g}, n = {c.n}")
+
+    for rival, claim in (("q", "QUICR ends above Q (global reward)"),
+                         ("local", "QUICR ends above Local Q"),
+                         ("dl", "QUICR ends above DL")):
+        if {"quicr", rival} <= set(wide):
+            pair = wide[["quicr", rival]].dropna()
+            holds, c = curves.above(pair["quicr"].to_numpy(), pair[rival].to_numpy())
+            rows.append({"rewards": rewards, "seed's claim": claim, "verdict": word(holds), "effect": effect(c)})
+    if "local" in stats:
+        holds, c = curves.rises_then_falls(stats["local"])
+        s = stats["local"]
+        rows.append({"rewards": rewards, "seed's claim": "Local Q rises, then falls (the Tragedy)",
+                     "verdict": word(holds),
+                     "effect": f"peak {s.peak:.3f} at episode {s.peak_episode}, final {s.final_mean:.3f}; "
+                               f"drop {effect(c)}"})
+    if {"q", "quicr"} <= set(stats):
+        holds = curves.learns_slowly(stats["q"], stats["quicr"])
+        budget = stats["q"].episodes
+        rows.append({"rewards": rewards, "seed's claim": "Q learns slowly (episodes to 90 % ≥ 3× QUICR's)",
+                     "verdict": word(holds),
+                     "effect": f"Q {curves.speed_text(stats['q'].to_level, budget)}; "
+                               f"QUICR {curves.speed_text(stats['quicr'].to_level, budget)}"})
+    return rows
+
+
+def paired_rows(finals: pd.DataFrame, rewards: str) -> list[dict]:
+    """QUICR against each rival on each score, paired by seed (``per_driver`` as the extension)."""
+    from analysis import curves
+
+    rows = []
+    for score, label in (("sumo", "SUMO, in the episodes"), ("placed", "SUMO, placed afresh"),
+                         ("model", "model G/G*"), ("throughput", "throughput, veh·km/h")):
+        wide = finals[score].unstack("algorithm")
+        for rival in (a for a in ALGORITHMS if a != "quicr" and a in wide):
+            pair = wide[["quicr", rival]].dropna()
+            c = curves.compare(pair["quicr"].to_numpy(), pair[rival].to_numpy())
+            rows.append({"rewards": rewards, "score": label, "QUICR vs": rival, "n": c.n,
+                         "QUICR": float(pair["quicr"].mean()), "rival": float(pair[rival].mean()),
+                         "difference": c.difference, "95 % CI": _ci(c.ci, 1 if score == "throughput" else 3),
+                         "p (sign-flip)": c.p_value})
+    return rows
+
+
+def _ci(ci: tuple[float, float], digits: int) -> str:
+    lo, hi = ci
+    return f"[{lo:+.{digits}f}, {hi:+.{digits}f}]" if np.isfinite(lo) and np.isfinite(hi) else "—"
+
+
+def source_rows(finals: dict[str, pd.DataFrame]) -> list[dict]:
+    """Each learner taught by SUMO's measurements against the same learner taught by the model, paired by seed."""
+    from analysis import curves
+
+    if not set(REWARDS) <= set(finals):
+        return []
+    rows = []
+    present = set.intersection(*(set(finals[r].index.get_level_values("algorithm")) for r in REWARDS))
+    for algorithm in (a for a in ALGORITHMS if a in present):
+        measured = finals["measured"]["sumo"].xs(algorithm, level="algorithm", drop_level=True)
+        model = finals["model"]["sumo"].xs(algorithm, level="algorithm", drop_level=True)
+        both = pd.concat([measured.rename("measured"), model.rename("model")], axis=1).dropna()
+        if both.empty:
+            continue
+        c = curves.compare(both["measured"].to_numpy(), both["model"].to_numpy())
+        rows.append({"learner": algorithm, "n": c.n, "taught by SUMO": float(both["measured"].mean()),
+                     "taught by the model": float(both["model"].mean()), "difference": c.difference,
+                     "95 % CI": _ci(c.ci, 3), "p (sign-flip)": c.p_value})
+    return rows
+
+
+def answer(claims: pd.DataFrame, ok: bool) -> str:
+    """The section's plain answer, from the verdicts under measured rewards (rule 1 first)."""
+    if not ok:
+        return ("**No verdict** (rule 1): the study ran below 10 seeds × 2,000 episodes, so whether QUICR's "
+                "counterfactual helps on SUMO's own objective is not decided here; the tables describe what ran.")
+    measured = claims[claims["rewards"] == "measured"].set_index("seed's claim")["verdict"]
+    against = {"Q": "QUICR ends above Q (global reward)", "DL": "QUICR ends above DL",
+               "Local Q": "QUICR ends above Local Q"}
+    won = [name for name, claim in against.items() if measured.get(claim) == "**consistent**"]
+    lost = [name for name in against if name not in won]
+    if not lost:
+        return ("**Yes.** Taught by SUMO's own measurements, QUICR ends above Q, DL and Local Q on SUMO's "
+                "objective (paired by seed; table below).")
+    if not won:
+        return ("**No.** Taught by SUMO's own measurements, QUICR does not end significantly above Q, DL or "
+                "Local Q on SUMO's objective (paired by seed; table below).")
+    return (f"**In part.** Taught by SUMO's own measurements, QUICR ends significantly above {', '.join(won)} "
+            f"on SUMO's objective, but not above {', '.join(lost)} (paired by seed; table below).")
+
+
+# --------------------------------------------------------------------------- the section
+
+
+def _fig_curves(learning: dict):
+    from quicr_traffic import plots
+
+    frames = [sumo_curves(episodes).assign(model=f"taught by {TEACHER[r]}")
+              for r, (episodes, _, _) in learning.items()]
+    return plots.learning_curves(pd.concat(frames), ylabel="SUMO throughput / best measured",
+                                 title="SUMO freeway, 50 drivers: SUMO's score in the episodes")
+
+
+def _fig_finals(finals: dict[str, pd.DataFrame]):
+    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+
+    plt = _pyplot()
+    scores = (("sumo", "in the episodes"), ("placed", "final allocation placed afresh"))
+    fig, axes = plt.subplots(1, len(finals), figsize=(5.6 * len(finals), 4.2), squeeze=False, sharey=True)
+    for ax, (rewards, frame) in zip(axes.flat, finals.items()):
+        for x, algorithm in enumerate(a for a in ALGORITHMS if a in frame.index.get_level_values("algorithm")):
+            rows = frame.xs(algorithm, level="algorithm")
+            for offset, (score, _), marker in zip((-0.15, 0.15), scores, ("o", "s")):
+                values = rows[score].to_numpy()
+                ax.scatter(np.full(values.size, x + offset), values, color=COLORS.get(algorithm), marker=marker,
+                           s=18, alpha=0.6)
+                ax.plot([x + offset - 0.1, x + offset + 0.1], [values.mean()] * 2, color="black", lw=1.5)
+        names = [a for a in ALGORITHMS if a in frame.index.get_level_values("algorithm")]
+        ax.set_xticks(range(len(names)), [LABELS.get(a, a) for a in names], rotation=20)
+        ax.set_title(f"taught by {TEACHER[rewards]}")
+        ax.grid(alpha=0.3, axis="y")
+    axes.flat[0].set_ylabel("SUMO throughput / best measured")
+    for (score, label), marker in zip(scores, ("o", "s")):
+        axes.flat[-1].scatter([], [], color="grey", marker=marker, label=label)
+    axes.flat[-1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, title="per seed; bar = mean")
+    fig.tight_layout()
+    return fig
+
+
+def _hms(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 60:.0f} min" if seconds >= 120 else f"{seconds:.0f} s"
+
+
+def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, quick: bool) -> str:
+    """The section's Markdown from the learning runs and SUMO's judgements; figures go to ``figures``."""
+    from analysis import curves
+    from analysis.text import QUICK_DPI, markdown_table
+    from quicr_traffic import plots
+
+    dpi = QUICK_DPI if quick else plots.SAVE_DPI
+    figures.mkdir(parents=True, exist_ok=True)
+    best = judged["best"]
+    normaliser = {r: float(e["measured_optimum"].iloc[0]) for r, (e, _, _) in learning.items()}
+    finals = {r: per_seed_scores(e, judged["placed"], normaliser[r]) for r, (e, _, _) in learning.items()}
+    runs = {r: e.groupby("algorithm")["seed"].nunique() for r, (e, _, _) in learning.items()}
+    seeds = {r: int(runs[r].min()) for r in learning}
+    episodes_run = {r: int(e["episode"].max()) + 1 for r, (e, _, _) in learning.items()}
+    # Rule 1 per reward source, on the seed's four learners (per_driver is compared, never judged).
+    ok = {r: all(curves.enough(int(runs[r].get(a, 0)), episodes_run[r], FULL.episodes) for a in JUDGED)
+          for r in learning}
+    claims = pd.DataFrame([row for r, (e, _, _) in learning.items() for row in claim_rows(e, finals[r], ok[r], r)])
+    command = "python -m analysis.freeway_study" + (" --quick" if quick else "")
+    lines = [START, "### 4.6 SUMO that teaches: the freeway test bed", ""]
+    lines += [
+        "Sections 4.1–4.5 train the learners on a model and let SUMO only judge them. Here SUMO also teaches. "
+        "The test bed is `sumo_freeway`: a closed 3-lane loop of 500 m per lane (a periodic test bed, not a "
+        "road) whose lane limits rise from the rightmost lane, 12/30/30 m/s, as real roads' do; its design was "
+        "chosen by measurement for a Tragedy of the Commons (docs/sumo-freeway-design.md). The objective is "
+        "SUMO's unweighted throughput Σ_i v_i over the settled interval after the last decision, once every "
+        "requested lane change has completed or been cancelled (veh·m/s; ×3.6 gives veh·km/h travelled). "
+        "Each learner is trained twice on the same seeds: **taught by the model** (`rewards = \"model\"`: every "
+        "reward from the neighbour-aware lane model fitted to SUMO) and **taught by SUMO** (`rewards = "
+        "\"measured\"`: the factual terms measured in the episode, QUICR's and DL's counterfactuals re-simulated "
+        "from SUMO's saved state with one vehicle removed or moved). Both are judged the same way.",
+        "",
+        f"**Scores.** *In the episodes*: SUMO's throughput over the settled interval, mean of the last 10 % of "
+        f"episodes, divided by the **best measured allocation** ({best.value:.1f} veh·m/s: a steepest ascent on "
+        f"SUMO's objective from the model optimum, {judged['seeds']} SUMO seeds per allocation). *Placed afresh*: "
+        "each run's final allocation (the mean of its last 10 % of episodes, rounded) placed on the loop without "
+        "lane changes and measured on the same seeds as the normaliser. *Model*: the model's `G/G*`.",
+        "",
+        f"**What ran** (`{command}`), 50 drivers, {budget.episodes} episodes per run; seeds finished per "
+        "learner: " + "; ".join(f"taught by {TEACHER[r]}: " + ", ".join(f"{a} {int(runs[r].get(a, 0))}"
+                                                                      for a in ALGORITHMS)
+                               for r in learning) + ". "
+        + "; ".join(f"learning taught by {TEACHER[r]}: " + (
+            f"{_hms(t['learning_s'])} wall" + ("" if t.get("complete", True) else " (the last pass, resumed)")
+            if "learning_s" in t else "stopped part-way, not timed") for r, (_, _, t) in learning.items()) + ".",
+        "",
+    ]
+    short = [TEACHER[r] for r in learning if not ok[r]]
+    if short:
+        lines += [f"Rule 1: taught by {' and by '.join(short)}, the seed's learners ran below {curves.MIN_SEEDS} "
+                  f"seeds × {FULL.episodes} episodes, so those verdicts are **no verdict**; the numbers describe "
+                  "what ran.", ""]
+
+    # The Tragedy on the test bed, measured as the learners are judged.
+    opt, selfish = judged["model_optimum"], judged["selfish"]
+    tragedy = pd.DataFrame([
+        {"allocation": "best measured", "lanes 0/1/2": "/".join(map(str, best.occupancy)),
+         "measured / best measured": 1.0},
+        {"allocation": "model optimum", "lanes 0/1/2": "/".join(map(str, opt.occupancy)),
+         "measured / best measured": best.start_value / best.value},
+        {"allocation": "selfish equilibrium of the model", "lanes 0/1/2": "/".join(map(str, selfish)),
+         "measured / best measured": judged["selfish_measured"] / best.value},
+    ])
+    lines += [
+        "**The Tragedy on the test bed.** Best-response dynamics of the selfish game on the model (each driver "
+        "maximising its own lane speed) from the uniform allocation, placed and measured:", "",
+        markdown_table(tragedy), "",
+        f"The model optimum's measured regret is {1 - best.start_value / best.value:.1%} of the best measured "
+        f"allocation; the selfish equilibrium measures {judged['selfish_measured'] / best.value:.3f} of it "
+        f"(the model says {judged['selfish_model'] / opt.value:.3f} of its own optimum).", "",
+    ]
+
+    starts = {r: {a: curves.curve_stats(sumo_curves(e), a).early for a in set(e["algorithm"])}
+              for r, (e, _, _) in learning.items()}
+    table = []
+    for r, frame in finals.items():
+        for algorithm in (a for a in ALGORITHMS if a in frame.index.get_level_values("algorithm")):
+            rows = frame.xs(algorithm, level="algorithm")
+            common = rows["allocation"].mode().iloc[0]
+            table.append({"taught by": TEACHER[r], "learner": algorithm,
+                          "first 5 % of episodes": f"{starts[r][algorithm]:.3f}",
+                          "in the episodes": f"{rows['sumo'].mean():.3f} ± {rows['sumo'].std(ddof=1):.3f}",
+                          "placed afresh": f"{rows['placed'].mean():.3f} ± {rows['placed'].std(ddof=1):.3f}",
+                          "model G/G*": f"{rows['model'].mean():.3f}",
+                          "throughput, veh·km/h": f"{rows['throughput'].mean():.0f}",
+                          "most common final allocation": f"{common} ({(rows['allocation'] == common).sum()}/{len(rows)})"})
+    lines += ["**Final scores** (mean ± σ over seeds; the first column is SUMO's score over the first 5 % of "
+              "episodes, where the learners start from random lanes):", "", markdown_table(pd.DataFrame(table)), ""]
+    lines += ["**The seed's claims on SUMO's objective** (score in the episodes; rules of the Scope, paired "
+              "by seed; per_driver is this project's extension and is compared below, not judged):", "",
+              markdown_table(claims), "",
+              "**Does QUICR's counterfactual help on SUMO's own objective?** "
+              + answer(claims, ok.get("measured", False)), ""]
+    paired = pd.DataFrame([row for r, frame in finals.items() for row in paired_rows(frame, r)])
+    lines += ["**Every comparison, paired by seed** (QUICR − rival; 95 % bootstrap CI; sign-flip p, whose floor "
+              f"at n = {min(seeds.values())} seeds is {2 / 2 ** min(seeds.values()):.2g}). The throughput rows are "
+              "the same score unnormalised:", "", markdown_table(paired), ""]
+    sources = pd.DataFrame(source_rows(finals))
+    if not sources.empty:
+        lines += ["**Taught by SUMO against taught by the model** (SUMO's score in the episodes; same learner, "
+                  "same seeds):", "", markdown_table(sources), ""]
+    plot_curves = _fig_curves(learning)
+    plots.save(plot_curves, figures / "freeway_curves.png", dpi=dpi)
+    plot_finals = _fig_finals(finals)
+    plots.save(plot_finals, figures / "freeway_finals.png", dpi=dpi)
+    window = plots.default_window(max(episodes_run.values()))
+    lines += [
+        "![SUMO's score over the episodes](figures/freeway_curves.png)", "",
+        f"*SUMO's throughput over the settled interval / best measured, mean ± σ over seeds of a trailing mean "
+        f"over {window} episodes; left taught by the model, right by SUMO's measurements.*", "",
+        "![Final scores per seed](figures/freeway_finals.png)", "",
+        "*Each seed's final score in the episodes (circles) and its final allocation placed afresh (squares); "
+        "the bar is the mean.*", "",
+        "**500 drivers** were not run: the neighbour-aware calibration shipped with `sumo_freeway` covers 50 "
+        "drivers (`networks/freeway3_n50_neighbours.csv`), and `--drivers 500` is refused with that reason. A "
+        "500-driver loop needs its own network and calibration first (docs/sumo-freeway-design.md gives the "
+        "cost; docs/sweeps-and-dask.md the cluster commands).", "",
+    ]
+    lines.append(END)
+    return "\n".join(lines) + "\n"
+
+
+def report_section(out: Path, quick: bool, workers: int | None) -> str:
+    """The section as ``python -m analysis`` includes it: the full (or quick) budget, data in ``out/data/freeway``."""
+    budget = QUICK if quick else FULL
+    data = out / "data" / "freeway"
+    return _section(budget, data, out / "figures", workers, quick)
+
+
+def _section(budget: Budget, data: Path, figures: Path, workers: int | None, quick: bool,
+             compute: bool = True) -> str:
+    learning = run_learning(budget, data, workers, compute=compute)
+    allocations = [tuple(int(x) for x in row) for _, (e, _, _) in learning.items()
+                   for row in final_allocations(e).to_numpy()]
+    judged = sumo_judgements(next(iter(learning.values()))[1], allocations)
+    section = write_section(learning, judged, budget, figures, quick)
+    (data / "freeway_section.md").write_text(section, encoding="utf-8")
+    return section
+
+
+def insert(report: Path, section: str) -> None:
+    """Put ``section`` into ``report`` between the markers, or before section 5 if they are absent."""
+    insert_between(report, section, START, END, before="## 5.")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m analysis.freeway_study", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="tiny budget; writes the section to DATA only")
+    parser.add_argument("--out", type=Path, default=ROOT / "analysis", help="folder of REPORT.md and figures/")
+    parser.add_argument("--data", type=Path, default=None, help="results folder (default: OUT/data/freeway)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes for the learning runs")
+    parser.add_argument("--learning-only", action="store_true", help="run (or resume) the learning runs and stop")
+    parser.add_argument("--finished-only", action="store_true",
+                        help="run nothing more: write the section from the runs already finished in DATA")
+    args = parser.parse_args(argv)
+    budget = QUICK if args.quick else FULL
+    data = args.data or args.out / "data" / "freeway"
+    if args.learning_only:
+        run_learning(budget, data, args.workers)
+        return 0
+    section = _section(budget, data, args.out / "figures", args.workers, args.quick, compute=not args.finished_only)
+    if not args.quick:
+        insert(args.out / "REPORT.md", section)
+        print(f"freeway study: inserted into {args.out / 'REPORT.md'}", file=sys.stderr)
+    print(section)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

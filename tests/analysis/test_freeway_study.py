@@ -1,0 +1,82 @@
+"""The freeway study's tables, on hand-made episodes (SUMO itself runs in the report pipeline's test)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import freeway_study as fs
+
+
+def episodes(finals: dict[str, list[float]], episodes: int = 20, allocation=(20, 16, 14)) -> pd.DataFrame:
+    """Training rows of 50 drivers whose SUMO score is ``finals[algorithm][seed]`` in every episode."""
+    rows = []
+    for algorithm, values in finals.items():
+        for seed, value in enumerate(values):
+            for e in range(episodes):
+                rows.append({"model": "sumo", "algorithm": algorithm, "drivers": 50, "seed": seed, "episode": e,
+                             "performance": 0.9, "measured_utility": value * 900.0, "measured_optimum": 900.0,
+                             "throughput": value * 900.0 * 3.6, "mean_speed": 10.0,
+                             "k_0": allocation[0], "k_1": allocation[1], "k_2": allocation[2]})
+    return pd.DataFrame(rows)
+
+
+def test_final_allocations_round_the_last_tenth_to_whole_drivers_that_sum_to_the_count():
+    frame = episodes({"q": [0.9]}, episodes=20)
+    # The last 10 % (episodes 18 and 19): 20/16/14 and 21/16/13, mean 20.5/16/13.5.
+    last = frame["episode"] == 19
+    frame.loc[last, ["k_0", "k_1", "k_2"]] = [21, 16, 13]
+    frame.loc[frame["episode"] < 18, ["k_0", "k_1", "k_2"]] = [0, 25, 25]  # earlier episodes do not count
+    got = fs.final_allocations(frame).loc[("q", 0)].tolist()
+    assert sum(got) == 50
+    assert got == [21, 16, 13]  # equal remainders (0.5, 0, 0.5): the first lane gets the spare driver
+
+
+def test_per_seed_scores_divide_by_the_normaliser_and_read_each_runs_placed_allocation():
+    frame = episodes({"q": [0.8, 0.9], "quicr": [0.95, 0.97]})
+    scores = fs.per_seed_scores(frame, {(20, 16, 14): 891.0}, best=900.0)
+    assert scores.loc[("q", 1), "sumo"] == pytest.approx(0.9)
+    assert scores.loc[("quicr", 0), "placed"] == pytest.approx(0.99)
+    assert scores.loc[("q", 0), "throughput"] == pytest.approx(0.8 * 900 * 3.6)
+    assert scores.loc[("q", 0), "allocation"] == "20/16/14"
+
+
+def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
+    rng = np.random.default_rng(1)
+    finals = {"q": list(0.80 + 0.01 * rng.standard_normal(10)), "local": list(0.70 + 0.01 * rng.standard_normal(10)),
+              "dl": list(0.93 + 0.01 * rng.standard_normal(10)), "quicr": list(0.93 + 0.01 * rng.standard_normal(10))}
+    frame = episodes(finals, episodes=40)
+    scores = fs.per_seed_scores(frame, {(20, 16, 14): 900.0}, best=900.0)
+    claims = pd.DataFrame(fs.claim_rows(frame, scores, True, "measured")).set_index("seed's claim")["verdict"]
+    assert claims["QUICR ends above Q (global reward)"] == "**consistent**"
+    assert claims["QUICR ends above Local Q"] == "**consistent**"
+    assert claims["QUICR ends above DL"] == "**not consistent**"  # the same level: no difference
+    assert claims["Local Q rises, then falls (the Tragedy)"] == "**not consistent**"  # a flat curve
+    withheld = fs.claim_rows(frame, scores, False, "measured")
+    assert {row["verdict"] for row in withheld} == {"**no verdict**"}
+
+
+def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
+    def claims(q: str, dl: str, local: str) -> pd.DataFrame:
+        return pd.DataFrame([
+            {"rewards": "measured", "seed's claim": "QUICR ends above Q (global reward)", "verdict": q},
+            {"rewards": "measured", "seed's claim": "QUICR ends above DL", "verdict": dl},
+            {"rewards": "measured", "seed's claim": "QUICR ends above Local Q", "verdict": local},
+            {"rewards": "model", "seed's claim": "QUICR ends above Q (global reward)", "verdict": "**consistent**"},
+        ])
+
+    yes, no = "**consistent**", "**not consistent**"
+    assert fs.answer(claims(yes, yes, yes), True).startswith("**Yes.**")
+    assert fs.answer(claims(no, no, no), True).startswith("**No.**")
+    partly = fs.answer(claims(yes, no, yes), True)
+    assert partly.startswith("**In part.**") and "not above DL" in partly and "above Q, Local Q" in partly
+    assert fs.answer(claims(yes, yes, yes), False).startswith("**No verdict** (rule 1)")
+
+
+def test_source_rows_pair_each_learner_taught_by_sumo_with_itself_taught_by_the_model():
+    measured = fs.per_seed_scores(episodes({"quicr": [0.90, 0.92, 0.94]}), {(20, 16, 14): 900.0}, 900.0)
+    model = fs.per_seed_scores(episodes({"quicr": [0.80, 0.83, 0.86]}), {(20, 16, 14): 900.0}, 900.0)
+    (row,) = fs.source_rows({"model": model, "measured": measured})
+    assert row["learner"] == "quicr" and row["n"] == 3
+    assert row["difference"] == pytest.approx(np.mean([0.10, 0.09, 0.08]))
