@@ -46,9 +46,12 @@ from quicr_traffic.safe_io import is_regular, kind
 #: Columns of a calibration table file, in order.
 TABLE_COLUMNS: Final = ("drivers", "lane", "k", "speed", "speed_mean", "samples", "r2",
                         "sumo_version", "network", "network_digest", "seeds",
-                        "horizon", "decision_interval", "step_length")
+                        "horizon", "decision_interval", "step_length", "imperfection", "overtake_right")
 #: The timing columns; a table written before they existed has none and is not checked for timing.
 TIMING_COLUMNS: Final = ("horizon", "decision_interval", "step_length")
+#: How the vehicles drove (Krauss ``sigma`` and the rule against overtaking on the right: both
+#: change lane speeds); a table written before these columns existed is not checked for them.
+DRIVING_COLUMNS: Final = ("imperfection", "overtake_right")
 
 
 def isotonic_decreasing(y: ArrayLike, weight: ArrayLike) -> NDArray[np.float64]:
@@ -169,6 +172,8 @@ class Calibration:
         seeds: the SUMO seeds, as written (``"0 1 2"``).
         timing: ``(horizon, decision_interval, step_length)`` the speeds were measured with
             (``None`` for a table without the timing columns).
+        driving: ``(imperfection, overtake_right)`` the vehicles drove with (``None`` for a
+            table without those columns).
     """
 
     path: Path
@@ -179,6 +184,7 @@ class Calibration:
     sumo_version: str
     seeds: str
     timing: tuple[int, float, float] | None
+    driving: tuple[float, bool] | None = None
 
     @property
     def drivers(self) -> tuple[int, ...]:
@@ -199,12 +205,13 @@ class Calibration:
         return self.speeds[drivers]
 
     def check(self, lanes: int, drivers: tuple[int, ...], digests: dict[int, str] | None = None,
-              timing: tuple[int, float, float] | None = None) -> None:
-        """Check the table against a scenario: lane count, driver counts, (SUMO) networks and timing.
+              timing: tuple[int, float, float] | None = None, driving: tuple[float, bool] | None = None) -> None:
+        """Check the table against a scenario: lane count, driver counts, (SUMO) networks, timing and driving.
 
         Args:
             timing: the SUMO scenario's ``(horizon, decision_interval, step_length)``;
                 ``None`` (the abstract model) skips the check.
+            driving: the SUMO scenario's ``(imperfection, overtake_right)``; ``None`` skips it.
 
         Raises:
             ConfigError: one line naming what does not match.
@@ -227,6 +234,13 @@ class Calibration:
             raise ConfigError(
                 f"{where} was measured over {h} decision interval(s) of {d:g} s (step {st:g} s), the scenario "
                 f"runs {timing[0]} of {timing[1]:g} s (step {timing[2]:g} s); calibrate this scenario"
+            )
+        if driving is not None and self.driving is not None and (
+                (float(driving[0]), bool(driving[1])) != self.driving):
+            sigma, right = self.driving
+            raise ConfigError(
+                f"{where} was measured with imperfection {sigma:g}, overtake_right {str(right).lower()}; the "
+                f"scenario has {float(driving[0]):g}, {str(bool(driving[1])).lower()}; calibrate this scenario"
             )
 
 
@@ -273,7 +287,7 @@ def _load(path: Path, mtime: int, size: int) -> Calibration:
 
     where = f"calibration file {str(path)!r}"
     table = read_table_csv(path, where)
-    missing = [c for c in TABLE_COLUMNS if c not in table.columns and c not in TIMING_COLUMNS]
+    missing = [c for c in TABLE_COLUMNS if c not in table.columns and c not in TIMING_COLUMNS + DRIVING_COLUMNS]
     if missing:
         raise ConfigError(f"{where} lacks the column(s) {missing}; expected a table written by quicr-traffic calibrate")
     if table.empty:
@@ -294,6 +308,15 @@ def _load(path: Path, mtime: int, size: int) -> Calibration:
                    pd.to_numeric(table["step_length"], errors="coerce"))} if timed else {None}
     if timed and (len(timings) != 1 or not all(np.isfinite(x) and x > 0 for x in next(iter(timings)))):
         raise ConfigError(f"{where}: columns horizon, decision_interval and step_length must hold one timing > 0")
+    driving = None
+    if all(c in table.columns for c in DRIVING_COLUMNS):
+        sigma = pd.to_numeric(table["imperfection"], errors="coerce")
+        right = table["overtake_right"].astype(str).str.lower()
+        if sigma.isna().any() or sigma.nunique() != 1 or not 0 <= float(sigma.iloc[0]) <= 1 \
+                or right.nunique() != 1 or right.iloc[0] not in ("true", "false"):
+            raise ConfigError(f"{where}: columns imperfection and overtake_right must hold one value each "
+                              "(a number in [0, 1]; true or false)")
+        driving = (float(sigma.iloc[0]), right.iloc[0] == "true")
     lanes = int(table["lane"].max()) + 1
     speeds, digests, networks = {}, {}, {}
     for n, rows in table.groupby("drivers"):
@@ -308,4 +331,4 @@ def _load(path: Path, mtime: int, size: int) -> Calibration:
         networks[n] = str(rows["network"].iloc[0])
     return Calibration(path=path, lanes=lanes, speeds=speeds, digests=digests, networks=networks,
                        sumo_version=str(table["sumo_version"].iloc[0]), seeds=str(table["seeds"].iloc[0]),
-                       timing=next(iter(timings)))
+                       timing=next(iter(timings)), driving=driving)

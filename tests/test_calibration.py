@@ -91,7 +91,7 @@ def write_table(path: Path, drivers: int = 3, lanes: int = 2, digest: str = "abc
     rows = [
         {"drivers": drivers, "lane": j, "k": k, "speed": 10.0 - k, "speed_mean": 10.0 - k, "samples": 1, "r2": 0.9,
          "sumo_version": "SUMO 1.28.0", "network": "ring.net.xml", "network_digest": digest, "seeds": "1 2",
-         "horizon": 8, "decision_interval": 10.0, "step_length": 1.0}
+         "horizon": 8, "decision_interval": 10.0, "step_length": 1.0, "imperfection": 0.5, "overtake_right": False}
         for j in range(lanes) for k in range(drivers + 2)
     ]
     table = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
@@ -119,10 +119,25 @@ def test_a_table_file_round_trips_and_checks_lanes_drivers_and_network(tmp_path:
         cal.check(2, (3,), timing=(1, 60.0, 1.0))
 
 
+def test_a_table_records_how_the_vehicles_drove_and_a_scenario_driving_otherwise_is_refused(tmp_path: Path) -> None:
+    cal = load_calibration(write_table(tmp_path / "cal.csv"))
+    assert cal.driving == (0.5, False)
+    cal.check(2, (3,), driving=(0.5, False))
+    with pytest.raises(ConfigError, match=r"measured with imperfection 0.5, overtake_right false; the scenario has "
+                                          r"0, true; calibrate this scenario"):
+        cal.check(2, (3,), driving=(0.0, True))
+    # A table written before the columns existed is read, and not checked for them.
+    old = load_calibration(write_table(tmp_path / "old.csv", drop="imperfection"))
+    assert old.driving is None
+    old.check(2, (3,), driving=(0.0, True))
+
+
 @pytest.mark.parametrize(
     "make, needle",
     [
         (lambda p: p, "not found"),
+        (lambda p: (write_table(p), p.write_text(p.read_text().replace(",0.5,False", ",0.5,maybe", 1)), p)[2],
+         "columns imperfection and overtake_right must hold one value each"),
         (lambda p: (p.write_text("a,b\n1,2\n"), p)[1], "lacks the column"),
         (lambda p: write_table(p, drop="network_digest"), "lacks the column(s) ['network_digest']"),
         (lambda p: (write_table(p), p.write_text(p.read_text().replace(",8,10.0,1.0", ",8,60.0,1.0", 1)), p)[2],

@@ -143,13 +143,16 @@ def _without_roads(s: Any) -> bool:
         return False
 
 
-def check_calibration(s: Any, digests: dict[int, str] | None = None, timing: tuple | None = None) -> None:
+def check_calibration(s: Any, digests: dict[int, str] | None = None, timing: tuple | None = None,
+                      driving: tuple | None = None) -> None:
     """The calibration table must exist and match the lanes, drivers and (SUMO: ``digests`` of the
-    networks, ``timing`` of the episodes) what it was measured on."""
+    networks, ``timing`` of the episodes, ``driving``: imperfection and overtake_right) what it was
+    measured on."""
     from quicr_traffic.calibration import load_calibration
 
     try:
-        load_calibration(s.roads.calibration_path()).check(len(s.roads.weight), s.drivers.count, digests, timing)
+        load_calibration(s.roads.calibration_path()).check(len(s.roads.weight), s.drivers.count, digests, timing,
+                                                           driving)
     except ConfigError as exc:
         raise ScenarioError(f"[roads].calibration: {exc}") from None
 

@@ -70,7 +70,7 @@ class SumoModel(RoadModel):
         if s.roads.utility == "calibrated":
             digests = {n: network_digest(s.options.network_path(n)) for n in s.drivers.count}
             timing = (s.episode.horizon, s.options.decision_interval, s.options.step_length)
-            check_calibration(s, digests, timing)
+            check_calibration(s, digests, timing, (s.options.imperfection, s.options.overtake_right))
         if s.roads.utility == "neighbours":
             check_neighbours(s)
 

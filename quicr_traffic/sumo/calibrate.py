@@ -199,7 +199,8 @@ def calibrate(s, out: Path, *, seeds: int = 3, progress: Callable[[int], None] |
                     "speed_mean": fit.mean[k], "samples": int(fit.samples[k]), "r2": fit.r2,
                     "sumo_version": version, "network": config.network.name, "network_digest": info.digest,
                     "seeds": seed_text, "horizon": horizon, "decision_interval": config.decision_interval,
-                    "step_length": config.step_length,
+                    "step_length": config.step_length, "imperfection": s.sumo.imperfection,
+                    "overtake_right": s.sumo.overtake_right,
                 })
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -58,6 +58,7 @@ def test_calibrate_writes_the_table_samples_fit_and_figure(calibrated: Path) -> 
     assert (cal.lanes, cal.drivers) == (3, (40,))
     assert cal.digests[40] == network_digest(RING40)
     assert cal.sumo_version.startswith("SUMO ")
+    assert cal.driving == (0.5, False)  # SUMO's default car's imperfection; no overtaking on the right
 
 
 def test_calibration_reproduces_the_fundamental_diagram(calibrated: Path) -> None:
@@ -103,6 +104,8 @@ def test_a_calibrated_table_drives_rewards_and_the_dp_identically_in_both_paths(
         (lambda t: scenario_text(network="ring9_n50.net.xml", calibration=t), "measured on network 'ring9_n40.net.xml'"),
         (lambda t: scenario_text(weight="[1, 5, 10, 1]", calibration=t), "has 3 lanes, the scenario 4 roads"),
         (lambda t: scenario_text(calibration="missing.csv"), "not found"),
+        (lambda t: scenario_text(calibration=t) + "overtake_right = true\n",
+         "measured with imperfection 0.5, overtake_right false; the scenario has 0.5, true"),
         (lambda t: scenario_text().replace('[drivers]', 'utility = "calibrated"\n[drivers]'), "needs a calibration"),
         (lambda t: scenario_text().replace('[drivers]', 'utility = "linear"\n[drivers]'), "[roads].utility"),
     ],
