@@ -62,12 +62,18 @@ FULL = Budget(seeds=10, episodes=2000)
 QUICK = Budget(seeds=2, episodes=8)
 
 
+#: The order the runs are computed in, per reward source. Measured rewards cost most, so a pass
+#: stopped part-way has finished the runs the plain answer reads first (QUICR, Q, DL), and the
+#: extension (per_driver) last.
+RUN_ORDER = {"model": ALGORITHMS, "measured": ("quicr", "q", "dl", "local", "per_driver")}
+
+
 def scenario_for(rewards: str, budget: Budget):
     """The shipped ``sumo_freeway`` with the study's budget and reward source."""
     from quicr_traffic import scenario as scenario_io
 
     s = scenario_io.with_overrides(scenario_io.builtin("sumo_freeway"), seeds=budget.seeds,
-                                   episodes=budget.episodes, algorithms=ALGORITHMS, rewards=rewards)
+                                   episodes=budget.episodes, algorithms=RUN_ORDER[rewards], rewards=rewards)
     return replace(s, name=f"freeway-study-{rewards}")
 
 

@@ -445,7 +445,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     paired = paired_table(learning)
     # Rule 1 withholds the quick budget's verdicts (one seed, a few episodes). Full mode keeps the
     # verdicts it printed before; rule 1 for its 500-driver runs is the ring's rebuild (issue 22, M1).
-    judged = {n: not quick or curves.enough(seeds, episodes, ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
+    # Rule 1 in full mode too: the 500-driver ring's 10 x 150 episodes are below the budget.
+    judged = {n: curves.enough(seeds, episodes, ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
     lines += ["Paired by seed (trial i of every learner sees the same start lanes, draws and SUMO seeds): QUICR's "
               "per-seed final score minus each rival's, the mean difference with its 95 % percentile-bootstrap CI "
               "and the two-sided sign-flip test (exact over all 2ⁿ sign flips; with n seeds the smallest "
@@ -630,7 +631,7 @@ def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series, judged: bool)
     """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival;
     no verdict where rule 1 withholds it (``judged`` false)."""
     if not judged:
-        return "no verdict (quick mode: budget too small for a verdict, rule 1)"
+        return f"no verdict (below {ASKED[0]} seeds × {ASKED[1]} episodes, rule 1)"
     rivals = means.drop("quicr")
     best = rivals.idxmax()
     row = paired[(paired["drivers"] == drivers) & (paired["score"] == "measured / measured*")
