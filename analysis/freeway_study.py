@@ -307,10 +307,14 @@ def answer(claims: pd.DataFrame, ok: bool) -> str:
 def _fig_curves(learning: dict):
     from quicr_traffic import plots
 
-    frames = [sumo_curves(episodes).assign(model=f"taught by {TEACHER[r]}")
-              for r, (episodes, _, _) in learning.items()]
-    return plots.learning_curves(pd.concat(frames), ylabel="SUMO throughput / best measured",
-                                 title="SUMO freeway, 50 drivers: SUMO's score in the episodes")
+    labels = {r: f"taught by {TEACHER[r]}" for r in learning}
+    frames = [sumo_curves(episodes).assign(model=labels[r]) for r, (episodes, _, _) in learning.items()]
+    fig = plots.learning_curves(pd.concat(frames), ylabel="SUMO throughput / best measured",
+                                title="SUMO freeway, 50 drivers: SUMO's score in the episodes")
+    # The panels come in the sorted order of their labels; each is titled by who taught it.
+    for ax, label in zip(fig.axes, sorted(labels.values())):
+        ax.set_title(label, fontsize=10)
+    return fig
 
 
 def _fig_finals(finals: dict[str, pd.DataFrame]):
@@ -454,7 +458,7 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     lines += [
         "![SUMO's score over the episodes](figures/freeway_curves.png)", "",
         f"*SUMO's throughput over the settled interval / best measured, mean ± σ over seeds of a trailing mean "
-        f"over {window} episodes; left taught by the model, right by SUMO's measurements.*", "",
+        f"over {window} episodes; one panel per teacher.*", "",
         "![Final scores per seed](figures/freeway_finals.png)", "",
         "*Each seed's final score in the episodes (circles) and its final allocation placed afresh (squares); "
         "the bar is the mean.*", "",
