@@ -26,8 +26,8 @@ def _write_scope(report: Report, quick: bool) -> None:
         "None of the seed's numbers can be *reproduced*, so the report says \"consistent with\", never \"reproduced\".",
         "* **Covered:** the traffic experiments (seed Sec. 5–6, Figs. 8–10) on the abstract road model (sections 1–3) "
         "and on SUMO (section 4: a free-flow 9-lane highway, 4.1–4.4, a congestible ring, 4.5, and the freeway "
-        "test bed where SUMO also teaches, 4.6); the reward games behind the Tragedy of the Commons (section 5); alignment and sensitivity (Sec. 3.3–3.4, Fig. 1; section 6); "
-        "the grid world (Sec. 4, Figs. 2–7) in section 8.",
+        "test bed where SUMO also teaches, 4.6); the reward games behind the Tragedy of the Commons (section 5); "
+        "alignment and sensitivity (Sec. 3.3–3.4, Fig. 1; section 6); the grid world (Sec. 4, Figs. 2–7) in section 8.",
         "* **Not covered:** Sec. 2's centralised and full-state formulations (no experiment in the seed), and the "
         "seed's figures themselves (there is nothing to overlay).",
         "* **The project's choices, not the seed's:** the road set (9 roads, weights [1, 5, 10] repeated, capacities "
