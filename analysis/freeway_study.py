@@ -13,7 +13,7 @@ The five learners on the shipped ``sumo_freeway`` test bed (50 drivers, 3 lanes,
 Both are judged by SUMO on its own objective, the throughput Σ_i v_i of the settled interval
 (after every requested lane change has completed or been cancelled), divided by the best
 measured allocation. A second score places each run's final allocation afresh, without lane
-changes, and measures it on fresh SUMO seeds. The seed's claims become rows of a verdict table
+changes, and measures it on the normaliser's own SUMO seeds. The seed's claims become rows of a verdict table
 through :mod:`analysis.curves` (rule 1 withholds a verdict below 10 seeds or below the
 scenario's episode budget). Every comparison is paired by seed.
 
@@ -121,9 +121,10 @@ def final_allocations(episodes: pd.DataFrame) -> pd.DataFrame:
     rows = training_rows(episodes)
     n_episodes = int(rows["episode"].max()) + 1
     last = rows[rows["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
-    lanes = sorted(c for c in last.columns if c.startswith("k_"))
+    lanes = sorted((c for c in last.columns if c.startswith("k_")), key=lambda c: int(c[2:]))
     means = last.groupby(["algorithm", "seed"])[lanes].mean()
     drivers = int(last["drivers"].iloc[0])
+    # Largest remainders; equal remainders go to the lower lane index (deterministic).
     out = []
     for key, mean in means.iterrows():
         whole = np.floor(mean.to_numpy()).astype(np.int64)
@@ -186,6 +187,18 @@ def per_seed_scores(episodes: pd.DataFrame, placed: dict, best: float) -> pd.Dat
     return finals
 
 
+def larger_refusal(drivers: int) -> str | None:
+    """Why ``sumo_freeway`` at ``drivers`` is refused (the scenario check's one line), or None if it is not."""
+    from quicr_traffic import scenario as scenario_io
+    from quicr_traffic.errors import QuicrError
+
+    try:
+        scenario_io.with_overrides(scenario_io.builtin("sumo_freeway"), drivers=(drivers,))
+    except QuicrError as exc:
+        return str(exc).split(": ", 1)[-1].replace(f"{ROOT}/", "")
+    return None
+
+
 def sumo_curves(episodes: pd.DataFrame) -> pd.DataFrame:
     """The episodes with ``performance`` replaced by SUMO's score (measured / best measured)."""
     from quicr_traffic import plots
@@ -243,6 +256,8 @@ def paired_rows(finals: pd.DataFrame, rewards: str) -> list[dict]:
     for score, label in (("sumo", "SUMO, in the episodes"), ("placed", "SUMO, placed afresh"),
                          ("model", "model G/G*"), ("throughput", "throughput, veh·km/h")):
         wide = finals[score].unstack("algorithm")
+        if "quicr" not in wide:  # a study stopped before QUICR's runs
+            continue
         for rival in (a for a in ALGORITHMS if a != "quicr" and a in wide):
             pair = wide[["quicr", rival]].dropna()
             c = curves.compare(pair["quicr"].to_numpy(), pair[rival].to_numpy())
@@ -282,8 +297,11 @@ def source_rows(finals: dict[str, pd.DataFrame]) -> list[dict]:
 def answer(claims: pd.DataFrame, ok: bool) -> str:
     """The section's plain answer, from the verdicts under measured rewards (rule 1 first)."""
     if not ok:
-        return ("**No verdict** (rule 1): the study ran below 10 seeds × 2,000 episodes, so whether QUICR's "
-                "counterfactual helps on SUMO's own objective is not decided here; the tables describe what ran.")
+        from analysis.curves import MIN_SEEDS
+
+        return (f"**No verdict** (rule 1): the study ran below {MIN_SEEDS} seeds × {FULL.episodes:,} episodes, so "
+                "whether QUICR's counterfactual helps on SUMO's own objective is not decided here; the tables "
+                "describe what ran.")
     measured = claims[claims["rewards"] == "measured"].set_index("seed's claim")["verdict"]
     against = {"Q": "QUICR ends above Q (global reward)", "DL": "QUICR ends above DL",
                "Local Q": "QUICR ends above Local Q"}
@@ -291,12 +309,13 @@ def answer(claims: pd.DataFrame, ok: bool) -> str:
     lost = [name for name in against if name not in won]
     if not lost:
         return ("**Yes.** Taught by SUMO's own measurements, QUICR ends above Q, DL and Local Q on SUMO's "
-                "objective (paired by seed; table below).")
+                "objective (paired by seed; the verdicts above, every comparison below).")
     if not won:
         return ("**No.** Taught by SUMO's own measurements, QUICR does not end significantly above Q, DL or "
-                "Local Q on SUMO's objective (paired by seed; table below).")
+                "Local Q on SUMO's objective (paired by seed; the verdicts above, every comparison below).")
     return (f"**In part.** Taught by SUMO's own measurements, QUICR ends significantly above {', '.join(won)} "
-            f"on SUMO's objective, but not above {', '.join(lost)} (paired by seed; table below).")
+            f"on SUMO's objective, but not above {', '.join(lost)} (paired by seed; the verdicts above, every "
+            "comparison below).")
 
 
 # --------------------------------------------------------------------------- the section
@@ -352,15 +371,19 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     from analysis import curves
     from analysis.text import QUICK_DPI, markdown_table
     from quicr_traffic import plots
+    from quicr_traffic.stats import EXACT_LIMIT
+    from quicr_traffic.tables import training_rows
 
     dpi = QUICK_DPI if quick else plots.SAVE_DPI
     figures.mkdir(parents=True, exist_ok=True)
     best = judged["best"]
     normaliser = {r: float(e["measured_optimum"].iloc[0]) for r, (e, _, _) in learning.items()}
+    # The runs recorded their normaliser; the Tragedy table's is searched again here, the same way.
+    # They differ only if SUMO or the network changed between the runs and this write-up.
+    drift = {r: v for r, v in normaliser.items() if not np.isclose(v, best.value, rtol=1e-9)}
     finals = {r: per_seed_scores(e, judged["placed"], normaliser[r]) for r, (e, _, _) in learning.items()}
     runs = {r: e.groupby("algorithm")["seed"].nunique() for r, (e, _, _) in learning.items()}
-    seeds = {r: int(runs[r].min()) for r in learning}
-    episodes_run = {r: int(e["episode"].max()) + 1 for r, (e, _, _) in learning.items()}
+    episodes_run = {r: int(training_rows(e)["episode"].max()) + 1 for r, (e, _, _) in learning.items()}
     # Rule 1 per reward source, on the seed's four learners (per_driver is compared, never judged).
     ok = {r: all(curves.enough(int(runs[r].get(a, 0)), episodes_run[r], FULL.episodes) for a in JUDGED)
           for r in learning}
@@ -381,7 +404,10 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
         "",
         f"**Scores.** *In the episodes*: SUMO's throughput over the settled interval, mean of the last 10 % of "
         f"episodes, divided by the **best measured allocation** ({best.value:.1f} veh·m/s: a steepest ascent on "
-        f"SUMO's objective from the model optimum, {judged['seeds']} SUMO seeds per allocation). *Placed afresh*: "
+        f"SUMO's objective from the model optimum, {judged['seeds']} SUMO seeds per allocation"
+        + ("" if not drift else "; the runs recorded " + ", ".join(f"{v:.1f} (taught by {TEACHER[r]})"
+                                                                 for r, v in drift.items()) + ", and scores use those")
+        + "). *Placed afresh*: "
         "each run's final allocation (the mean of its last 10 % of episodes, rounded) placed on the loop without "
         "lane changes and measured on the same seeds as the normaliser. *Model*: the model's `G/G*`.",
         "",
@@ -421,6 +447,10 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
 
     starts = {r: {a: curves.curve_stats(sumo_curves(e), a).early for a in set(e["algorithm"])}
               for r, (e, _, _) in learning.items()}
+
+    def spread(values: pd.Series) -> str:
+        return f"{values.mean():.3f} ± {values.std(ddof=1):.3f}" if len(values) > 1 else f"{values.mean():.3f} ± n/a"
+
     table = []
     for r, frame in finals.items():
         for algorithm in (a for a in ALGORITHMS if a in frame.index.get_level_values("algorithm")):
@@ -428,22 +458,23 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
             common = rows["allocation"].mode().iloc[0]
             table.append({"taught by": TEACHER[r], "learner": algorithm,
                           "first 5 % of episodes": f"{starts[r][algorithm]:.3f}",
-                          "in the episodes": f"{rows['sumo'].mean():.3f} ± {rows['sumo'].std(ddof=1):.3f}",
-                          "placed afresh": f"{rows['placed'].mean():.3f} ± {rows['placed'].std(ddof=1):.3f}",
+                          "in the episodes": spread(rows["sumo"]), "placed afresh": spread(rows["placed"]),
                           "model G/G*": f"{rows['model'].mean():.3f}",
                           "throughput, veh·km/h": f"{rows['throughput'].mean():.0f}",
                           "most common final allocation": f"{common} ({(rows['allocation'] == common).sum()}/{len(rows)})"})
-    lines += ["**Final scores** (mean ± σ over seeds; the first column is SUMO's score over the first 5 % of "
-              "episodes, where the learners start from random lanes):", "", markdown_table(pd.DataFrame(table)), ""]
+    lines += ["**Final scores** (mean ± σ over seeds; \"first 5 % of episodes\" is SUMO's score at the start, "
+              "where the learners' Q-tables are still zero):", "", markdown_table(pd.DataFrame(table)), ""]
     lines += ["**The seed's claims on SUMO's objective** (score in the episodes; rules of the Scope, paired "
               "by seed; per_driver is this project's extension and is compared below, not judged):", "",
               markdown_table(claims), "",
               "**Does QUICR's counterfactual help on SUMO's own objective?** "
               + answer(claims, ok.get("measured", False)), ""]
     paired = pd.DataFrame([row for r, frame in finals.items() for row in paired_rows(frame, r)])
-    lines += ["**Every comparison, paired by seed** (QUICR − rival; 95 % bootstrap CI; sign-flip p, whose floor "
-              f"at n = {min(seeds.values())} seeds is {2 / 2 ** min(seeds.values()):.2g}). The throughput rows are "
-              "the same score unnormalised:", "", markdown_table(paired), ""]
+    smallest = int(paired["n"].min()) if not paired.empty else 0
+    floor = (f"; with n seeds the exact sign-flip test's smallest p is 2/2ⁿ, {2 / 2 ** smallest:.2g} at "
+             f"n = {smallest}" if 0 < smallest <= EXACT_LIMIT else "")
+    lines += [f"**Every comparison, paired by seed** (QUICR − rival; 95 % bootstrap CI; sign-flip p{floor}). "
+              "The throughput rows are the same score unnormalised:", "", markdown_table(paired), ""]
     sources = pd.DataFrame(source_rows(finals))
     if not sources.empty:
         lines += ["**Taught by SUMO against taught by the model** (SUMO's score in the episodes; same learner, "
@@ -460,11 +491,12 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
         "![Final scores per seed](figures/freeway_finals.png)", "",
         "*Each seed's final score in the episodes (circles) and its final allocation placed afresh (squares); "
         "the bar is the mean.*", "",
-        "**500 drivers** were not run: the neighbour-aware calibration shipped with `sumo_freeway` covers 50 "
-        "drivers (`networks/freeway3_n50_neighbours.csv`), and `--drivers 500` is refused with that reason. A "
-        "500-driver loop needs its own network and calibration first (docs/sumo-freeway-design.md gives the "
-        "cost; docs/sweeps-and-dask.md the cluster commands).", "",
     ]
+    refusal = larger_refusal(500)
+    lines += [f"**500 drivers** were not run: `sumo_freeway --drivers 500` is refused (\"{refusal}\"). A "
+              "500-driver loop needs its own network and neighbour calibration first (docs/sumo-freeway-design.md "
+              "gives the cost; docs/sweeps-and-dask.md the cluster commands).", ""] if refusal else [
+        "**500 drivers**: `sumo_freeway --drivers 500` is accepted now, but this study did not run it.", ""]
     lines.append(END)
     return "\n".join(lines) + "\n"
 
@@ -481,6 +513,8 @@ def _section(budget: Budget, data: Path, figures: Path, workers: int | None, qui
     learning = run_learning(budget, data, workers, compute=compute)
     allocations = [tuple(int(x) for x in row) for _, (e, _, _) in learning.items()
                    for row in final_allocations(e).to_numpy()]
+    if not learning:
+        raise SystemExit(f"freeway study: no finished run in {data}; run without --finished-only first")
     judged = sumo_judgements(next(iter(learning.values()))[1], allocations)
     section = write_section(learning, judged, budget, figures, quick)
     (data / "freeway_section.md").write_text(section, encoding="utf-8")
