@@ -209,12 +209,18 @@ def sumo_curves(episodes: pd.DataFrame) -> pd.DataFrame:
 # --------------------------------------------------------------------------- the claims
 
 
-def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, ok: bool, rewards: str) -> list[dict]:
-    """The seed's claims on SUMO's score, each a verdict by :mod:`analysis.curves` (rule 1 through ``ok``)."""
+def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: str) -> list[dict]:
+    """The seed's claims on SUMO's score, each a verdict by :mod:`analysis.curves`.
+
+    Rule 1 is applied per claim: ``enough(learners)`` says whether the learners a claim names all
+    ran the full budget (a study stopped part-way judges what it finished, and nothing else).
+    """
     from analysis import curves
     from analysis.text import verdict_words
 
-    word = verdict_words(ok)
+    def word(learners, holds: bool) -> str:
+        return verdict_words(enough(learners))(holds)
+
     scored = sumo_curves(episodes)
     stats = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
     wide = finals["sumo"].unstack("algorithm")
@@ -230,19 +236,20 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, ok: bool, rewards: 
         if {"quicr", rival} <= set(wide):
             pair = wide[["quicr", rival]].dropna()
             holds, c = curves.above(pair["quicr"].to_numpy(), pair[rival].to_numpy())
-            rows.append({"rewards": rewards, "seed's claim": claim, "verdict": word(holds), "effect": effect(c)})
+            rows.append({"rewards": rewards, "seed's claim": claim, "verdict": word(("quicr", rival), holds),
+                         "effect": effect(c)})
     if "local" in stats:
         holds, c = curves.rises_then_falls(stats["local"])
         s = stats["local"]
         rows.append({"rewards": rewards, "seed's claim": "Local Q rises, then falls (the Tragedy)",
-                     "verdict": word(holds),
+                     "verdict": word(("local",), holds),
                      "effect": f"peak {s.peak:.3f} at episode {s.peak_episode}, final {s.final_mean:.3f}; "
                                f"drop {effect(c)}"})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
         budget = stats["q"].episodes
         rows.append({"rewards": rewards, "seed's claim": "Q learns slowly (episodes to 90 % ≥ 3× QUICR's)",
-                     "verdict": word(holds),
+                     "verdict": word(("q", "quicr"), holds),
                      "effect": f"Q {curves.speed_text(stats['q'].to_level, budget)}; "
                                f"QUICR {curves.speed_text(stats['quicr'].to_level, budget)}"})
     return rows
@@ -294,28 +301,32 @@ def source_rows(finals: dict[str, pd.DataFrame]) -> list[dict]:
     return rows
 
 
-def answer(claims: pd.DataFrame, ok: bool) -> str:
-    """The section's plain answer, from the verdicts under measured rewards (rule 1 first)."""
-    if not ok:
-        from analysis.curves import MIN_SEEDS
+def answer(claims: pd.DataFrame) -> str:
+    """The section's plain answer, from the three verdicts of QUICR against its rivals under measured rewards."""
+    from analysis.curves import MIN_SEEDS
 
-        return (f"**No verdict** (rule 1): the study ran below {MIN_SEEDS} seeds × {FULL.episodes:,} episodes, so "
-                "whether QUICR's counterfactual helps on SUMO's own objective is not decided here; the tables "
-                "describe what ran.")
-    measured = claims[claims["rewards"] == "measured"].set_index("seed's claim")["verdict"]
+    measured = (claims[claims["rewards"] == "measured"].set_index("seed's claim")["verdict"]
+                if not claims.empty else pd.Series(dtype=object))
     against = {"Q": "QUICR ends above Q (global reward)", "DL": "QUICR ends above DL",
                "Local Q": "QUICR ends above Local Q"}
-    won = [name for name, claim in against.items() if measured.get(claim) == "**consistent**"]
-    lost = [name for name in against if name not in won]
-    if not lost:
-        return ("**Yes.** Taught by SUMO's own measurements, QUICR ends above Q, DL and Local Q on SUMO's "
-                "objective (paired by seed; the verdicts above, every comparison below).")
-    if not won:
-        return ("**No.** Taught by SUMO's own measurements, QUICR does not end significantly above Q, DL or "
-                "Local Q on SUMO's objective (paired by seed; the verdicts above, every comparison below).")
-    return (f"**In part.** Taught by SUMO's own measurements, QUICR ends significantly above {', '.join(won)} "
-            f"on SUMO's objective, but not above {', '.join(lost)} (paired by seed; the verdicts above, every "
-            "comparison below).")
+    verdict = {name: measured.get(claim, "**no verdict**") for name, claim in against.items()}
+    won = [name for name, v in verdict.items() if v == "**consistent**"]
+    lost = [name for name, v in verdict.items() if v == "**not consistent**"]
+    open_ = [name for name, v in verdict.items() if v == "**no verdict**"]
+    where = "(paired by seed; the verdicts above, every comparison below)"
+    if not won and not lost:
+        return (f"**No verdict** (rule 1): under measured rewards the learners ran below {MIN_SEEDS} seeds × "
+                f"{FULL.episodes:,} episodes, so whether QUICR's counterfactual helps on SUMO's own objective is not "
+                "decided here; the tables describe what ran.")
+    parts = []
+    if won:
+        parts.append(f"QUICR ends significantly above {', '.join(won)}")
+    if lost:
+        parts.append(f"{'but ' if won else ''}not above {', '.join(lost)}")
+    if open_:
+        parts.append(f"and against {', '.join(open_)} the runs that finished are too few for a verdict (rule 1)")
+    head = "**Yes.**" if not lost and not open_ else ("**No.**" if not won and not open_ else "**In part.**")
+    return f"{head} Taught by SUMO's own measurements, {', '.join(parts)}, on SUMO's objective {where}."
 
 
 # --------------------------------------------------------------------------- the section
@@ -384,10 +395,14 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     finals = {r: per_seed_scores(e, judged["placed"], normaliser[r]) for r, (e, _, _) in learning.items()}
     runs = {r: e.groupby("algorithm")["seed"].nunique() for r, (e, _, _) in learning.items()}
     episodes_run = {r: int(training_rows(e)["episode"].max()) + 1 for r, (e, _, _) in learning.items()}
-    # Rule 1 per reward source, on the seed's four learners (per_driver is compared, never judged).
-    ok = {r: all(curves.enough(int(runs[r].get(a, 0)), episodes_run[r], FULL.episodes) for a in JUDGED)
-          for r in learning}
-    claims = pd.DataFrame([row for r, (e, _, _) in learning.items() for row in claim_rows(e, finals[r], ok[r], r)])
+    # Rule 1 per claim: every learner it names ran the full budget (per_driver is compared, never judged).
+    def enough_for(r: str):
+        return lambda learners: all(curves.enough(int(runs[r].get(a, 0)), episodes_run[r], FULL.episodes)
+                                    for a in learners)
+
+    ok = {r: enough_for(r)(JUDGED) for r in learning}
+    claims = pd.DataFrame([row for r, (e, _, _) in learning.items()
+                           for row in claim_rows(e, finals[r], enough_for(r), r)])
     command = "python -m analysis.freeway_study" + (" --quick" if quick else "")
     lines = [START, "### 4.6 SUMO that teaches: the freeway test bed", ""]
     lines += [
@@ -422,9 +437,9 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     ]
     short = [TEACHER[r] for r in learning if not ok[r]]
     if short:
-        lines += [f"Rule 1: taught by {' and by '.join(short)}, the seed's learners ran below {curves.MIN_SEEDS} "
-                  f"seeds × {FULL.episodes} episodes, so those verdicts are **no verdict**; the numbers describe "
-                  "what ran.", ""]
+        lines += [f"Rule 1: taught by {' and by '.join(short)}, some of the seed's learners ran below "
+                  f"{curves.MIN_SEEDS} seeds × {FULL.episodes} episodes; a claim naming one of them is **no "
+                  "verdict**, and the numbers describe what ran.", ""]
 
     # The Tragedy on the test bed, measured as the learners are judged.
     opt, selfish = judged["model_optimum"], judged["selfish"]
@@ -468,7 +483,7 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
               "by seed; per_driver is this project's extension and is compared below, not judged):", "",
               markdown_table(claims), "",
               "**Does QUICR's counterfactual help on SUMO's own objective?** "
-              + answer(claims, ok.get("measured", False)), ""]
+              + answer(claims), ""]
     paired = pd.DataFrame([row for r, frame in finals.items() for row in paired_rows(frame, r)])
     smallest = int(paired["n"].min()) if not paired.empty else 0
     floor = (f"; with n seeds the exact sign-flip test's smallest p is 2/2ⁿ, {2 / 2 ** smallest:.2g} at "

@@ -48,13 +48,19 @@ def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
               "dl": list(0.93 + 0.01 * rng.standard_normal(10)), "quicr": list(0.93 + 0.01 * rng.standard_normal(10))}
     frame = episodes(finals, episodes=40)
     scores = fs.per_seed_scores(frame, {(20, 16, 14): 900.0}, best=900.0)
-    claims = pd.DataFrame(fs.claim_rows(frame, scores, True, "measured")).set_index("seed's claim")["verdict"]
+    claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "measured")).set_index(
+        "seed's claim")["verdict"]
     assert claims["QUICR ends above Q (global reward)"] == "**consistent**"
     assert claims["QUICR ends above Local Q"] == "**consistent**"
     assert claims["QUICR ends above DL"] == "**not consistent**"  # the same level: no difference
     assert claims["Local Q rises, then falls (the Tragedy)"] == "**not consistent**"  # a flat curve
-    withheld = fs.claim_rows(frame, scores, False, "measured")
+    withheld = fs.claim_rows(frame, scores, lambda learners: False, "measured")
     assert {row["verdict"] for row in withheld} == {"**no verdict**"}
+    # Rule 1 per claim: with Local Q's runs short, only the claims naming it are withheld.
+    partial = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: "local" not in learners, "measured"))
+    partial = partial.set_index("seed's claim")["verdict"]
+    assert partial["QUICR ends above Local Q"] == partial["Local Q rises, then falls (the Tragedy)"] == "**no verdict**"
+    assert partial["QUICR ends above Q (global reward)"] == "**consistent**"
 
 
 def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
@@ -66,12 +72,14 @@ def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
             {"rewards": "model", "seed's claim": "QUICR ends above Q (global reward)", "verdict": "**consistent**"},
         ])
 
-    yes, no = "**consistent**", "**not consistent**"
-    assert fs.answer(claims(yes, yes, yes), True).startswith("**Yes.**")
-    assert fs.answer(claims(no, no, no), True).startswith("**No.**")
-    partly = fs.answer(claims(yes, no, yes), True)
+    yes, no, none = "**consistent**", "**not consistent**", "**no verdict**"
+    assert fs.answer(claims(yes, yes, yes)).startswith("**Yes.**")
+    assert fs.answer(claims(no, no, no)).startswith("**No.**")
+    partly = fs.answer(claims(yes, no, yes))
     assert partly.startswith("**In part.**") and "not above DL" in partly and "above Q, Local Q" in partly
-    assert fs.answer(claims(yes, yes, yes), False).startswith("**No verdict** (rule 1)")
+    assert fs.answer(claims(none, none, none)).startswith("**No verdict** (rule 1)")
+    undecided = fs.answer(claims(yes, yes, none))
+    assert undecided.startswith("**In part.**") and "against Local Q the runs that finished are too few" in undecided
 
 
 def test_source_rows_pair_each_learner_taught_by_sumo_with_itself_taught_by_the_model():
