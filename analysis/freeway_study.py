@@ -243,7 +243,8 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
         s = stats["local"]
         rows.append({"rewards": rewards, "seed's claim": "Local Q rises, then falls (the Tragedy)",
                      "verdict": word(("local",), holds),
-                     "effect": f"peak {s.peak:.3f} at episode {s.peak_episode}, final {s.final_mean:.3f}; "
+                     "effect": f"first 5 % {s.early:.3f}, peak {s.peak:.3f} at episode {s.peak_episode}, "
+                               f"final {s.final_mean:.3f}; "
                                f"drop {effect(c)}"})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
