@@ -319,15 +319,21 @@ def answer(claims: pd.DataFrame) -> str:
         return (f"**No verdict** (rule 1): under measured rewards the learners ran below {MIN_SEEDS} seeds × "
                 f"{FULL.episodes:,} episodes, so whether QUICR's counterfactual helps on SUMO's own objective is not "
                 "decided here; the tables describe what ran.")
-    parts = []
+    said = []
     if won:
-        parts.append(f"QUICR ends significantly above {', '.join(won)}")
+        said.append(f"QUICR ends significantly above {', '.join(won)}")
     if lost:
-        parts.append(f"{'but ' if won else ''}not above {', '.join(lost)}")
+        said.append(("but not above " if won else "QUICR does not end significantly above ") + ", ".join(lost))
+    text = " ".join(said) if len(said) < 2 else f"{said[0]}, {said[1]}"
     if open_:
-        parts.append(f"and against {', '.join(open_)} the runs that finished are too few for a verdict (rule 1)")
-    head = "**Yes.**" if not lost and not open_ else ("**No.**" if not won and not open_ else "**In part.**")
-    return f"{head} Taught by SUMO's own measurements, {', '.join(parts)}, on SUMO's objective {where}."
+        text += f"; against {', '.join(open_)} the runs that finished are too few for a verdict (rule 1)"
+    if won and lost:
+        head = "**In part.**"
+    elif won:
+        head = "**Yes.**" if not open_ else "**Yes, where judged.**"
+    else:
+        head = "**No.**" if not open_ else "**No, where judged.**"
+    return f"{head} Taught by SUMO's own measurements, on SUMO's objective {where}: {text}."
 
 
 # --------------------------------------------------------------------------- the section

@@ -79,7 +79,9 @@ def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
     assert partly.startswith("**In part.**") and "not above DL" in partly and "above Q, Local Q" in partly
     assert fs.answer(claims(none, none, none)).startswith("**No verdict** (rule 1)")
     undecided = fs.answer(claims(yes, yes, none))
-    assert undecided.startswith("**In part.**") and "against Local Q the runs that finished are too few" in undecided
+    assert undecided.startswith("**Yes, where judged.**") and "against Local Q the runs that finished are too few" in undecided
+    assert fs.answer(claims(no, no, none)).startswith("**No, where judged.**")
+    assert "QUICR does not end significantly above Q, DL; against Local Q" in fs.answer(claims(no, no, none))
 
 
 def test_source_rows_pair_each_learner_taught_by_sumo_with_itself_taught_by_the_model():
