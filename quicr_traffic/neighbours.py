@@ -45,6 +45,8 @@ from quicr_traffic.rewards import counterfactual_rewards, flow_utility
 #: Bandwidths (vehicles) and reaches (lanes) the cross-validation chooses from.
 BANDWIDTHS: Final[tuple[float, ...]] = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
 REACHES: Final[tuple[int, ...]] = (0, 1, 2)
+#: The driver count :data:`BANDWIDTHS` were set for (``sumo_freeway``'s 50).
+BANDWIDTH_DRIVERS: Final = 50
 #: Ridge on the local plane's slopes, relative to the kernel mass: keeps the plane defined
 #: where the samples around a query are collinear (e.g. all with the same total).
 _RIDGE: Final = 1e-3
@@ -241,6 +243,18 @@ class FitChoice:
     reach: int
     bandwidth: float
     errors: dict[tuple[int, float], float]
+
+
+def bandwidths_for(drivers: int) -> tuple[float, ...]:
+    """The candidate bandwidths (vehicles) for a ring of ``drivers``: :data:`BANDWIDTHS`, scaled by
+    ``drivers / 50`` above 50 drivers.
+
+    A calibration measures a few hundred allocations whatever the count, so at ten times the
+    drivers its samples lie about ten times further apart in counts, and a kernel of a few
+    vehicles would see one sample at a time.
+    """
+    scale = max(1.0, drivers / BANDWIDTH_DRIVERS)
+    return tuple(h * scale for h in BANDWIDTHS)
 
 
 def choose_fit(counts: ArrayLike, speeds: ArrayLike, *, reaches: tuple[int, ...] = REACHES,

@@ -213,3 +213,12 @@ def test_a_per_lane_table_is_refused_as_made_without_neighbour_terms():
         load_neighbours(packaged)
     with pytest.raises(ConfigError, match="not found"):
         load_neighbours(packaged.with_name("nothing-here.csv"))
+
+
+def test_the_candidate_bandwidths_widen_with_the_drivers_past_fifty():
+    from quicr_traffic.neighbours import BANDWIDTHS, bandwidths_for
+
+    assert bandwidths_for(50) == BANDWIDTHS
+    assert bandwidths_for(12) == BANDWIDTHS
+    # 500 drivers: ten times the count, ten times the spacing of a few hundred samples.
+    assert bandwidths_for(500) == (5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 40.0, 60.0)

@@ -37,6 +37,7 @@ from quicr_traffic.rewards import objective_weights
 from quicr_traffic.neighbours import (
     FitChoice,
     NeighbourSpeeds,
+    bandwidths_for,
     choose_fit,
     compositions,
     neighbour_optimum,
@@ -224,7 +225,7 @@ def calibrate_neighbours(s, out: Path, *, drivers: int, uniform: int = 150, near
         r["round"] = "uniform"
     weight = objective_weights(s.roads.weight, s.sumo.objective)
     counts, speeds = fit_samples(pd.DataFrame(rows), m)
-    choice = choose_fit(counts, speeds)
+    choice = choose_fit(counts, speeds, bandwidths=bandwidths_for(drivers))
     model = NeighbourSpeeds(counts, speeds, choice.reach, choice.bandwidth)
     best = neighbour_optimum(model, drivers, weight).occupancy
     equilibrium = selfish_equilibrium(model, np.full(m, drivers // m) + (np.arange(m) < drivers % m), weight)
@@ -238,7 +239,7 @@ def calibrate_neighbours(s, out: Path, *, drivers: int, uniform: int = 150, near
         r["round"] = "near"
     samples = pd.DataFrame(rows + more)
     counts, speeds = fit_samples(samples, m)
-    choice = choose_fit(counts, speeds)
+    choice = choose_fit(counts, speeds, bandwidths=bandwidths_for(drivers))
     model = NeighbourSpeeds(counts, speeds, choice.reach, choice.bandwidth)
     from quicr_traffic.calibration import network_digest
     from quicr_traffic.sumo.ring import read_ring
