@@ -131,8 +131,13 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
         ax.set_ylabel(ylabel)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    axes.flat[0].figure.legend(*axes.flat[0].get_legend_handles_labels(), loc="center left",
-                               bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+    # One entry per learner over every panel: a learner that runs in a later panel only still gets one.
+    entries: dict[str, object] = {}
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    fig.legend(list(entries.values()), list(entries), loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8,
+               frameon=False)
     fig.suptitle(title or ", ".join(f"{m}, {d} {'agents' if m == 'gridworld' else 'drivers'}" for m, d, *_ in panels[:1]))
     fig.tight_layout()
     return fig
