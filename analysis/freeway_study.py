@@ -25,34 +25,27 @@ through :func:`quicr_traffic.study.run_study` into ``--data`` and resume.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from analysis.freeway_runs import (
+    ALGORITHMS,
+    JUDGED,
+    REWARDS,
+    TEACHER,
+    Budget,
+    final_allocations,
+    run_learning,
+    sumo_judgements,
+)
+
 ROOT = Path(__file__).resolve().parents[1]
-ALGORITHMS = ("q", "local", "quicr", "dl", "per_driver")
-REWARDS = ("model", "measured")
-#: The seed's learners, whose claims get verdicts; per_driver is this project's extension.
-JUDGED = ("q", "local", "quicr", "dl")
-#: Who teaches the learners under each reward source, as the section says it.
-TEACHER = {"model": "the model", "measured": "SUMO's measurements"}
 START, END = "<!-- freeway-study:start -->", "<!-- freeway-study:end -->"
 DRIVERS = 50
-
-
-@dataclass(frozen=True)
-class Budget:
-    """What the study runs."""
-
-    seeds: int
-    """Learning seeds per learner and reward source."""
-    episodes: int
-    """Episodes per run."""
 
 
 #: The issue's budget, the scenario's own: 10 seeds x 2,000 episodes.
@@ -75,98 +68,7 @@ def scenario_for(rewards: str, budget: Budget):
     return replace(s, name=f"freeway-study-{rewards}")
 
 
-def run_learning(budget: Budget, data: Path, workers: int | None, *, compute: bool = True) -> dict:
-    """Run (or resume) the learning runs; returns ``{rewards: (episodes, scenario, timing)}``.
-
-    With ``compute`` off, nothing runs: the finished runs in ``data`` are read as they are (a
-    study stopped part-way is written up from what it finished, and rule 1 judges that).
-    """
-    from quicr_traffic.results import ResultStore
-    from quicr_traffic.study import run_study
-
-    out = {}
-    for rewards in REWARDS:
-        s = scenario_for(rewards, budget)
-        folder = data / rewards
-        timing_file = folder / "timing.json"
-        if not compute:
-            with ResultStore(folder, s) as store:
-                episodes, _ = store.assemble()
-            if episodes.empty:
-                continue
-            timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
-            out[rewards] = (episodes, s, timing)
-            continue
-        started = time.perf_counter()
-        study = run_study(s, folder, workers=workers, plots=False, progress=True)
-        if study.failed:
-            raise SystemExit(f"freeway study: {study.failed} runs failed; see {folder / 'failures.csv'}")
-        if study.computed or not timing_file.exists():
-            # Only a pass that computed every run says how long the learning takes.
-            timing_file.write_text(json.dumps({"learning_s": time.perf_counter() - started,
-                                               "computed": study.computed, "complete": study.skipped == 0}))
-        out[rewards] = (study.episodes, s, json.loads(timing_file.read_text()))
-    return out
-
-
 # --------------------------------------------------------------------------- SUMO's own measurements
-
-
-def final_allocations(episodes: pd.DataFrame) -> pd.DataFrame:
-    """Per (algorithm, seed), the mean allocation of the last 10 % of training episodes, rounded to
-    whole drivers that still sum to the run's count (largest remainders), as ``k_0 ... k_{m-1}``."""
-    from quicr_traffic.curves import FINAL_FRACTION
-    from quicr_traffic.tables import training_rows
-
-    rows = training_rows(episodes)
-    n_episodes = int(rows["episode"].max()) + 1
-    last = rows[rows["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
-    lanes = sorted((c for c in last.columns if c.startswith("k_")), key=lambda c: int(c[2:]))
-    means = last.groupby(["algorithm", "seed"])[lanes].mean()
-    drivers = int(last["drivers"].iloc[0])
-    # Largest remainders; equal remainders go to the lower lane index (deterministic).
-    out = []
-    for key, mean in means.iterrows():
-        whole = np.floor(mean.to_numpy()).astype(np.int64)
-        short = drivers - int(whole.sum())
-        whole[np.argsort(-(mean.to_numpy() - whole), kind="stable")[:short]] += 1
-        out.append((*key, *whole))
-    return pd.DataFrame(out, columns=["algorithm", "seed", *lanes]).set_index(["algorithm", "seed"])
-
-
-def sumo_judgements(s, allocations: list[tuple[int, ...]]) -> dict:
-    """The normaliser and the Tragedy, measured as the learners are judged, and ``allocations`` placed afresh.
-
-    Every allocation is placed without lane changes and measured on the normaliser's own SUMO seeds
-    (:data:`quicr_traffic.sumo.measure.SEARCH_SEEDS` of them, common to every allocation compared).
-    """
-    from quicr_traffic.neighbours import neighbour_optimum, selfish_equilibrium
-    from quicr_traffic.rewards import objective_weights
-    from quicr_traffic.sumo.measure import SEARCH_SEEDS, best_measured_allocation, measure_allocation, measure_seeds
-    from quicr_traffic.sumo.training import open_backend
-
-    roads = s.problem(DRIVERS).roads
-    weight = np.asarray(roads.weight, dtype=np.float64)
-    judged = objective_weights(weight, s.sumo.objective)
-    optimum = neighbour_optimum(roads.neighbours, DRIVERS, weight)
-    uniform = np.full(len(weight), DRIVERS // len(weight))
-    uniform[: DRIVERS - int(uniform.sum())] += 1
-    selfish = selfish_equilibrium(roads.neighbours, uniform)
-    seeds = measure_seeds(s.learning.seed, SEARCH_SEEDS)
-    with open_backend(s, roads=len(weight), drivers=DRIVERS, seed=1) as backend:
-        def measure(occupancy) -> float:
-            return measure_allocation(backend, occupancy, horizon=s.episode.horizon, weight=judged, seeds=seeds,
-                                      settle=s.sumo.settle)[0]
-
-        best = best_measured_allocation(backend, optimum.occupancy, horizon=s.episode.horizon, weight=judged,
-                                        seeds=seeds, settle=s.sumo.settle)
-        placed = {tuple(int(x) for x in a): measure(a) for a in dict.fromkeys(allocations)}
-        selfish_measured = measure(selfish)
-    return {
-        "seeds": len(seeds), "best": best, "model_optimum": optimum, "selfish": selfish,
-        "selfish_model": float(roads.neighbours.utility(selfish, weight)), "selfish_measured": selfish_measured,
-        "placed": placed,
-    }
 
 
 def per_seed_scores(episodes: pd.DataFrame, placed: dict, best: float) -> pd.DataFrame:
@@ -384,8 +286,12 @@ def _hms(seconds: float) -> str:
     return f"{seconds / 60:.0f} min" if seconds >= 120 else f"{seconds:.0f} s"
 
 
-def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, quick: bool) -> str:
-    """The section's Markdown from the learning runs and SUMO's judgements; figures go to ``figures``."""
+def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, quick: bool,
+                  larger: list[str] | None = None) -> str:
+    """The section's Markdown from the learning runs and SUMO's judgements; figures go to ``figures``.
+
+    ``larger``: the 500-driver part's lines (:func:`analysis.freeway_larger.part`), placed last.
+    """
     from analysis import curves
     from analysis.text import QUICK_DPI, markdown_table
     from quicr_traffic import plots
@@ -515,10 +421,11 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
         "the bar is the mean.*", "",
     ]
     refusal = larger_refusal(500)
-    lines += [f"**500 drivers** were not run: `sumo_freeway --drivers 500` is refused (\"{refusal}\"). A "
-              "500-driver loop needs its own network and neighbour calibration first (docs/sumo-freeway-design.md "
-              "gives the cost; docs/sweeps-and-dask.md the cluster commands).", ""] if refusal else [
-        "**500 drivers**: `sumo_freeway --drivers 500` is accepted now, but this study did not run it.", ""]
+    larger = larger or ["#### 500 drivers, described only", "", "Not run.", ""]
+    if refusal:
+        larger = [*larger[:2], f"(The shipped `sumo_freeway` refuses `--drivers 500`: \"{refusal}\". This part loads "
+                  "the same file with the 500-driver calibration: `analysis/freeway_larger.py`.)", "", *larger[2:]]
+    lines += larger
     lines.append(END)
     return "\n".join(lines) + "\n"
 
@@ -532,13 +439,19 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
 
 def _section(budget: Budget, data: Path, figures: Path, workers: int | None, quick: bool,
              compute: bool = True) -> str:
-    learning = run_learning(budget, data, workers, compute=compute)
+    learning = run_learning(budget, data, workers, compute=compute, scenario=scenario_for)
     allocations = [tuple(int(x) for x in row) for _, (e, _, _) in learning.items()
                    for row in final_allocations(e).to_numpy()]
     if not learning:
         raise SystemExit(f"freeway study: no finished run in {data}; run without --finished-only first")
     judged = sumo_judgements(next(iter(learning.values()))[1], allocations)
-    section = write_section(learning, judged, budget, figures, quick)
+    if quick:
+        larger = ["#### 500 drivers, described only", "", "Not run with `--quick`.", ""]
+    else:
+        from analysis import freeway_larger
+
+        larger = freeway_larger.part(data.parent / f"{data.name}{freeway_larger.LARGER}", workers, compute=compute)
+    section = write_section(learning, judged, budget, figures, quick, larger)
     (data / "freeway_section.md").write_text(section, encoding="utf-8")
     return section
 
@@ -568,7 +481,7 @@ def main(argv: list[str] | None = None) -> int:
     budget = QUICK if args.quick else FULL
     data = args.data or args.out / "data" / "freeway"
     if args.learning_only:
-        run_learning(budget, data, args.workers)
+        run_learning(budget, data, args.workers, scenario=scenario_for)
         return 0
     section = _section(budget, data, args.out / "figures", args.workers, args.quick, compute=not args.finished_only)
     if not args.quick:
