@@ -277,8 +277,14 @@ class Scenario:
         return self.plugin.input_paths(self)
 
     def digest(self) -> str:
-        """A short hash of the resolved scenario (what makes its results)."""
-        return hashlib.sha256(to_toml(self).encode()).hexdigest()[:16]
+        """A short hash of the resolved scenario (what makes its results).
+
+        It names each input file (network, calibration table) but not its folder: a run's
+        fingerprint holds the files' contents, so a project folder moved or copied elsewhere
+        keeps its finished runs, and a file of the same name with other contents still
+        recomputes them.
+        """
+        return hashlib.sha256(to_toml(self, locations=False).encode()).hexdigest()[:16]
 
     def run_digest(self) -> str:
         """A hash of what one run's numbers depend on: everything but the seed count.
@@ -724,12 +730,13 @@ def with_overrides(
         raise ScenarioError(f"command-line override: {exc}") from None
 
 
-def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
+def to_toml(s: Scenario, *, relative_to: Path | None = None, locations: bool = True) -> str:
     """The fully resolved scenario as TOML.
 
     A packaged file (network, calibration table) is written as ``package:NAME``; any
     other as an absolute path, or, with ``relative_to``, as a path relative to that
-    folder (the results folder, where ``config.toml`` is read back from). A field marked
+    folder (the results folder, where ``config.toml`` is read back from), or, with
+    ``locations`` off, as its file name alone (the digest's form). A field marked
     :data:`WRITTEN_WHEN_SET` is left out at its default, so that adding an option leaves
     the scenarios (and digests) of studies without it as they were.
     """
@@ -746,7 +753,9 @@ def to_toml(s: Scenario, *, relative_to: Path | None = None) -> str:
                 continue
             if f.metadata.get("path") and value and not value.startswith(PACKAGED):
                 value = str(Path(value).resolve())
-                if relative_to is not None:
+                if not locations:
+                    value = Path(value).name
+                elif relative_to is not None:
                     value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
             lines.append(f"{_toml_key(f.name)} = {toml_value(value)}")
     return "\n".join(lines) + "\n"

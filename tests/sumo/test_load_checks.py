@@ -7,6 +7,7 @@ network) that main accepted and then failed on, or silently mis-ran, later.
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -168,6 +169,32 @@ def test_config_toml_stores_a_user_network_relative_to_the_results_folder(nets, 
                    "--workers", "1", "--no-plots")
     assert proc.returncode == 0, proc.stderr
     assert (moved / "rerun" / "episodes.parquet").read_bytes() == (moved / "results" / "episodes.parquet").read_bytes()
+
+
+def test_a_copied_project_resumes_its_finished_runs_on_its_own_network(nets, tmp_path: Path) -> None:
+    # The scenario digest named the network by absolute path, so a copy of a project folder
+    # recomputed every finished run of a user's network; it now names the file and the record
+    # holds its contents.
+    project = tmp_path / "project"
+    nets.straight(project / "nets", lengths=(6000.0,), lanes=3)
+    path = project / "own.toml"
+    path.write_text(scenario_text("nets/stretch.net.xml", 'route = ["e0"]', drivers=6))
+    proc = run_cli(tmp_path, str(path), "--out", str(project / "results"), "--workers", "1", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    copy = tmp_path / "copy"
+    shutil.copytree(project, copy)
+    before = (copy / "results" / "episodes.parquet").read_bytes()
+    proc = run_cli(tmp_path, str(copy / "results" / "config.toml"), "--out", str(copy / "results"),
+                   "--workers", "1", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    assert "0 runs computed" in proc.stdout + proc.stderr
+    assert (copy / "results" / "episodes.parquet").read_bytes() == before
+    # Another network of the same name, with other contents, is a change the copy must not miss.
+    network = copy / "nets" / "stretch.net.xml"
+    network.write_text(network.read_text().replace('speed="30.00"', 'speed="20.00"'))
+    proc = run_cli(tmp_path, str(copy / "results" / "config.toml"), "--out", str(copy / "results"),
+                   "--workers", "1", "--no-plots")
+    assert proc.returncode == 2 and "changed" in proc.stderr
 
 
 def test_drive_off_boundary_by_hand() -> None:
