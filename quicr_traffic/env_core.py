@@ -567,6 +567,16 @@ def _warn_no_render_mode() -> None:
     )
 
 
+def _warn_no_window() -> None:
+    import matplotlib
+
+    gymnasium, _ = pettingzoo()
+    gymnasium.logger.warn(
+        f"render_mode='human': matplotlib's backend {matplotlib.get_backend()!r} opens no window (no display?), "
+        "so nothing is shown; the figure is kept as env.window. Use render_mode='rgb_array' for frames, or run "
+        "with a display")
+
+
 def _figure_pixels(draw, size: tuple[float, float]) -> NDArray[np.uint8]:
     """An RGB array, shape ``(height, width, 3)``, of a figure ``draw(fig)`` fills (Agg, no window)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -583,12 +593,15 @@ def _figure_pixels(draw, size: tuple[float, float]) -> NDArray[np.uint8]:
 def _show(window, draw, size: tuple[float, float]):
     """Redraw ``draw(fig)`` in a matplotlib window (one per env, reused); returns the figure.
 
-    Under a non-interactive backend (Agg: no display) the figure is drawn but not shown.
+    Under a non-interactive backend (Agg: no display) the figure is drawn but not shown, and a
+    new window says so with a warning.
     """
     import matplotlib.pyplot as plt
 
     if window is None or not plt.fignum_exists(window.number):
         window = plt.figure(figsize=size)
+        if not window.canvas.required_interactive_framework:
+            _warn_no_window()  # once per window, i.e. per env
     window.clear()
     draw(window)
     window.tight_layout()

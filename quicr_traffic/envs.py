@@ -56,6 +56,8 @@ if TYPE_CHECKING:
 
 #: How a SUMO env drives SUMO (:func:`parallel_env`).
 BACKENDS: Final[tuple[str, ...]] = ("auto", "libsumo", "traci")
+#: The CLI's algorithm names that differ from the env's scheme names.
+ALGORITHM_SCHEMES: Final[dict[str, str]] = {"q": "global"}
 
 
 @functools.lru_cache(maxsize=None)
@@ -80,7 +82,8 @@ def parallel_env(
     Args:
         scenario: a built-in name (``traffic_50``, ``single_step``, ``sumo_highway``,
             ``grid_edge_40`` …), a scenario file, or a :class:`quicr_traffic.scenario.Scenario`.
-        reward: a scheme name (``quicr``, ``global``, ``local``, ``dl``, ``per_driver``) or a
+        reward: a scheme name (``quicr``, ``global``, ``local``, ``dl``, ``per_driver``; the
+            CLI's ``q`` is ``global``) or a
             reward function with the contract of :data:`quicr_traffic.rewards.RewardFunction`;
             the grid world takes ``global``, ``local``, ``quicr`` or ``dl``.
         drivers: driver (or agent) count; must be one of the scenario's counts (default: its first).
@@ -108,9 +111,14 @@ def parallel_env(
         counts = ", ".join(str(c) for c in s.drivers.count)
         raise ConfigError(f"drivers: {drivers!r} is not one of the scenario's driver counts ({counts})")
     if getattr(s.options, "rewards", "model") == "measured":
-        raise ConfigError('scenario: [sumo] rewards = "measured" runs in quicr-traffic run (it re-simulates SUMO '
-                          "after the episode); the env's rewards come from the reward layer's tables: use "
-                          'rewards = "model" here')
+        named = f"{str(scenario)!r}" if isinstance(scenario, (str, Path)) else "scenario"
+        raise ConfigError('scenario: [sumo] rewards = "measured" runs in quicr-traffic run only (SUMO re-simulates '
+                          "each episode after it ends); the env's rewards come from the reward layer. Open it on "
+                          f"the model: parallel_env(with_overrides(load_scenario({named}), rewards=\"model\")), "
+                          "both from quicr_traffic.scenario")
+    if isinstance(reward, str):
+        # The CLI's algorithm name for the global reward is q.
+        reward = ALGORITHM_SCHEMES.get(reward, reward)
     if backend not in BACKENDS:
         raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     # The model names its env's logic (a class of quicr_traffic.env_core) and the arguments it needs.

@@ -243,6 +243,43 @@ def test_sumo_highway_env_passes_the_parallel_checker_on_real_sumo() -> None:
         env.close()
 
 
+def test_the_measured_freeway_refusal_gives_a_line_that_opens_it_on_the_model_and_the_checkers_pass() -> None:
+    # sumo_freeway is taught by SUMO's measurements, which only quicr-traffic run makes; the
+    # refusal's own Python line opens it on the neighbour model instead.
+    pytest.importorskip("libsumo")
+    import re
+
+    from quicr_traffic import scenario
+
+    with pytest.raises(ConfigError, match="rewards = \"measured\" runs in quicr-traffic run only") as refused:
+        envs.parallel_env("sumo_freeway")
+    (line,) = re.findall(r"parallel_env\(with_overrides\(.*?\)\)", str(refused.value))
+    namespace = {"parallel_env": envs.parallel_env, "with_overrides": scenario.with_overrides,
+                 "load_scenario": scenario.load_scenario}
+    made = []
+
+    def make():
+        made.append(eval(line, namespace))  # noqa: S307 - the message's own call, as a user would paste it
+        return made[-1]
+
+    try:
+        parallel_api_test(make(), num_cycles=10)
+        with pytest.warns(RuntimeWarning, match="runs over TraCI"):
+            parallel_seed_test(make, num_cycles=10)
+    finally:
+        for env in made:
+            env.close()
+
+
+def test_the_env_takes_the_clis_name_q_for_the_global_reward() -> None:
+    env = envs.parallel_env("traffic_50", reward="q")
+    same = envs.parallel_env("traffic_50", reward="global")
+    for e in (env, same):
+        e.reset(seed=4)
+    actions = {a: i % env.action_space(a).n for i, a in enumerate(env.agents)}
+    assert env.step(actions)[1] == same.step(actions)[1]
+
+
 @pytest.mark.parametrize("scenario", ["sumo_ring", "sumo_highway"])
 def test_pettingzoos_seed_test_passes_on_sumo_with_two_envs_in_one_process(scenario: str) -> None:
     # parallel_seed_test opens two envs at once: the first takes libsumo, the second, by the
@@ -367,9 +404,13 @@ def test_human_render_draws_in_one_matplotlib_window(scenario: str) -> None:
     env = envs.parallel_env(scenario, render_mode="human")
     env.reset(seed=3)
     before = set(plt.get_fignums())
-    assert env.render() is None and env.window is not None
+    # Agg shows no window, and the first render says so (once: the second is silent).
+    with pytest.warns(UserWarning, match="opens no window"):
+        assert env.render() is None and env.window is not None
     env.step({a: 1 for a in env.agents})
-    assert env.render() is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert env.render() is None
     assert set(plt.get_fignums()) | before == before | {env.window.number}  # one window, redrawn
     (ax,) = env.window.axes
     if scenario == "traffic_50":

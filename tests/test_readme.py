@@ -151,7 +151,7 @@ def test_every_code_block_of_the_document_runs(document: Path, tmp_path: Path) -
 def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     pytest.importorskip("pettingzoo", reason="the env example needs the [envs] extra")
     document = ROOT / "docs" / "python.md"
-    assert len([b for b in blocks(document) if b.language == "python"]) == 8
+    assert len([b for b in blocks(document) if b.language == "python"]) == 9
     printed, _ = run_document(document, tmp_path)
     assert (tmp_path / "quicr.png").stat().st_size > 1000
     final = float(re.search(r"QUICR, last 30 episodes: ([0-9.]+)", printed).group(1))
@@ -166,6 +166,8 @@ def test_the_using_it_from_python_examples_run(tmp_path: Path) -> None:
     e = 2.718281828459045
     assert f"G = {2 * e ** -1 + 2 * 3 * e ** -0.75 + 5 * e ** -1:.4f}" in printed
     assert "random drivers: G/G* = " in printed
+    freeway = float(re.search(r"SUMO freeway, random drivers: model G/G\* = ([0-9.]+)", printed).group(1))
+    assert 0 < freeway <= 1
     grid = float(re.search(r"random agents: G/bound = ([0-9.]+)", printed).group(1))
     assert 0 < grid < 1
     # The quicr rewards of the allocation example, by hand: f_j(k) = w k exp(-k/c) with

@@ -254,12 +254,12 @@ class SumoHighway:
                     raise SimulatorError(
                         "a libsumo SumoHighway is already open in this process; libsumo holds one "
                         "simulation per process (a second start would silently wipe the first). "
-                        "close() the open one first, or pass use_traci=True"
+                        "close() the open one first, or pass use_traci=True (the PettingZoo env: backend=\"traci\")"
                     )
                 if libsumo.simulation.isLoaded():
                     raise SimulatorError(
                         "libsumo already runs a simulation in this process (started outside "
-                        "SumoHighway); close it first, or pass use_traci=True"
+                        "SumoHighway); close it first, or pass use_traci=True (the PettingZoo env: backend=\"traci\")"
                     )
                 _libsumo_in_use = True
                 self._holds_guard = True

@@ -38,13 +38,15 @@ def check_display(environ: dict[str, str] | None = None) -> None:
     """
     env = os.environ if environ is None else environ
     display = env.get("DISPLAY", "")
-    hint = "on a machine without a screen, run under a virtual X server: xvfb-run -a quicr-traffic run ..."
+    hint = ("on a machine without a screen, run under a virtual X server: xvfb-run -a quicr-traffic run ... "
+            "(or xvfb-run -a python your_script.py)")
     if not display:
-        raise SimulatorError(f"--gui needs a display, and DISPLAY is not set; {hint}")
+        raise SimulatorError(f"sumo-gui (--gui, or an env's render_mode=\"human\") needs a display, and DISPLAY is not set; {hint}")
     host, _, number = display.rpartition(":")
     number = number.split(".")[0]
     if host in ("", "unix") and number.isdigit() and not Path(f"/tmp/.X11-unix/X{number}").exists():
-        raise SimulatorError(f"--gui needs a display, and DISPLAY={display} has no X server; {hint}")
+        raise SimulatorError(f"sumo-gui (--gui, or an env's render_mode=\"human\") needs a display, and DISPLAY={display} "
+                             f"has no X server; {hint}")
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
