@@ -100,6 +100,12 @@ def analyze(
     if "roads" not in s.plugin.reads:
         raise ScenarioError(f"{directory}: analyze studies the road models' reward games (occupancy, equilibria, "
                             f"alignment); this folder's model is {s.model!r}, which has no roads")
+    if s.roads.utility == "neighbours":
+        raise ScenarioError(f"{directory}: its road utility is \"neighbours\" (each lane's speed reads the next lanes' "
+                            "counts), whose reward games have no per-lane tables, so analyze cannot solve them; the "
+                            "neighbour model's optimum and selfish equilibrium are what quicr-traffic calibrate "
+                            "--neighbours prints (for sumo_freeway: docs/sumo.md), and report section 4.6 measures "
+                            "its Tragedy on SUMO")
     episodes, summary = read_results(directory)
     if episodes.empty:
         raise ScenarioError(f"{directory}: episodes.parquet holds no runs")

@@ -107,3 +107,17 @@ def test_a_calibrated_folder_is_analysed_on_its_calibrated_utility(tmp_path: Pat
     row = result.equilibria[result.equilibria["scheme"] == "global"].iloc[0]
     assert row["price_of_anarchy"] == pytest.approx(expected.price_of_anarchy, rel=1e-12)
     assert (out / "analysis" / "occupancy-n50.png").stat().st_size > 1000
+
+
+def test_a_folder_on_the_neighbour_model_is_refused_with_where_its_games_are_solved(tmp_path: Path) -> None:
+    # sumo_freeway's lanes read their neighbours' counts: no per-lane tables for the games analyze
+    # solves. It said "this part of quicr-traffic reads per-lane tables only"; now it says where
+    # the neighbour model's optimum and equilibrium are.
+    from quicr_traffic.results import CONFIG_HEADER
+
+    s = sio.with_overrides(sio.builtin("sumo_freeway"), rewards="model")
+    out = tmp_path / "freeway"
+    out.mkdir()
+    (out / "config.toml").write_text(CONFIG_HEADER + "\n" + sio.to_toml(s, relative_to=out))
+    with pytest.raises(ScenarioError, match='road utility is "neighbours".*calibrate --neighbours.*section 4.6'):
+        analyze(out, starts=2, alignment_episodes=2, plots=False)
