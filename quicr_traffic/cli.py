@@ -234,14 +234,21 @@ def main(argv: list[str] | None = None) -> int:
         return _scenarios(args.show)
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
-        print(f"quicr-traffic: {what}; finished runs are saved; rerun the same command to resume",
-              file=sys.stderr)
+        print(f"quicr-traffic: {what}; {_what_was_kept(args.command)}", file=sys.stderr)
         return 143 if isinstance(exc, _Terminated) else 130
     except QuicrError as exc:
         print(f"quicr-traffic: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _what_was_kept(command: str) -> str:
+    """What an interrupted ``command`` leaves on disk, for its one line."""
+    if command == "calibrate":
+        # calibrate measures everything first and writes its files only at the end.
+        return "nothing was written (a calibration is written when it finishes)"
+    return "finished runs are saved; rerun the same command to resume"
 
 
 def _load_scenario(arg: str | None, *, calibration: bool = True):

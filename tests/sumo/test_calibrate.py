@@ -61,6 +61,34 @@ def test_calibrate_writes_the_table_samples_fit_and_figure(calibrated: Path) -> 
     assert cal.driving == (0.5, False)  # SUMO's default car's imperfection; no overtaking on the right
 
 
+def test_sigterm_during_calibrate_says_that_nothing_was_written(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    (tmp_path / "tiny.toml").write_text(scenario_text())
+    proc = subprocess.Popen([sys.executable, "-m", "quicr_traffic.cli", "calibrate", "tiny.toml", "--out", "cal",
+                             "--seeds", "20"], cwd=tmp_path, env={"PYTHONPATH": str(REPO), "PATH": os.environ["PATH"]},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        # Measuring: libsumo is loaded (calibrate writes nothing before it has measured everything).
+        while "libsumo" not in Path(f"/proc/{proc.pid}/maps").read_text():
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "calibrate did not start measuring within 60 s"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, (stdout, stderr)
+    assert stderr.strip().splitlines() == [
+        "quicr-traffic: terminated; nothing was written (a calibration is written when it finishes)"]
+    assert not (tmp_path / "cal").exists()
+
+
 def test_calibration_reproduces_the_fundamental_diagram(calibrated: Path) -> None:
     speed = load_calibration(calibrated / "cal" / "calibration.csv").speed_table(40)
     k = np.arange(42)
