@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from quicr_traffic import __version__
-from quicr_traffic.errors import QuicrError, ScenarioError
+from quicr_traffic.errors import ConfigError, QuicrError, ScenarioError
 
 
 def _int_at_least(low: int, high: int | None = None):
@@ -43,6 +43,10 @@ _positive_int = _int_at_least(1)
 #: million of either is already hours; beyond it a typo would just compute for ever.
 MAX_ANALYZE_SAMPLES = 1_000_000
 _non_negative_int = _int_at_least(0)
+#: ``calibrate --neighbours``: the allocations drawn uniformly (``--uniform``) and near the first
+#: fit's optimum and selfish equilibrium (``--near``) when not given.
+NEIGHBOUR_UNIFORM = 150
+NEIGHBOUR_NEAR = 90
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -195,11 +199,12 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--neighbours", action="store_true",
                      help="measure whole allocations and fit lane speeds on their neighbours' counts too "
                           "(needs [sumo] settle = true; writes neighbours.csv for [roads] utility = \"neighbours\")")
-    cal.add_argument("--uniform", type=_positive_int, default=150,
-                     help="with --neighbours: allocations drawn uniformly (default 150)")
-    cal.add_argument("--near", type=_positive_int, default=90,
+    # None when not given, so that either without --neighbours is refused rather than ignored.
+    cal.add_argument("--uniform", type=_positive_int, default=None,
+                     help=f"with --neighbours: allocations drawn uniformly (default {NEIGHBOUR_UNIFORM})")
+    cal.add_argument("--near", type=_positive_int, default=None,
                      help="with --neighbours: allocations nearest the first fit's optimum and selfish equilibrium "
-                          "(default 90)")
+                          f"(default {NEIGHBOUR_NEAR})")
 
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, or print one to copy and edit")
     scenarios.add_argument("--show", metavar="NAME",
@@ -262,6 +267,10 @@ def _calibrate(args: argparse.Namespace) -> int:
     from quicr_traffic.progress import Progress
     from quicr_traffic.sumo.calibrate import calibrate, episodes_needed
 
+    if not args.neighbours:
+        for flag, value in (("--uniform", args.uniform), ("--near", args.near)):
+            if value is not None:
+                raise ConfigError(f"{flag}: only with --neighbours (it sets how many allocations --neighbours measures)")
     s = scenario_io.with_overrides(_load_scenario(args.scenario, calibration=False), drivers=args.drivers)
     if s.sumo is None:
         raise ScenarioError(f"{args.scenario}: calibrate needs a SUMO ring scenario (model = \"sumo\")")
@@ -293,9 +302,11 @@ def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
                             f"{list(s.drivers.count)})")
     n = s.drivers.count[0]
     seeds = args.seeds
-    with Progress(total=episodes_needed(args.uniform, args.near, seeds), runs=1,
+    uniform = NEIGHBOUR_UNIFORM if args.uniform is None else args.uniform
+    near = NEIGHBOUR_NEAR if args.near is None else args.near
+    with Progress(total=episodes_needed(uniform, near, seeds), runs=1,
                   label=f"calibrate --neighbours {s.name}") as bar:
-        result = calibrate_neighbours(s, out, drivers=n, uniform=args.uniform, near=args.near, seeds=seeds,
+        result = calibrate_neighbours(s, out, drivers=n, uniform=uniform, near=near, seeds=seeds,
                                       workers=args.workers, progress=bar.advance)
     errors = result.choice.errors
     for r in sorted({r for r, _ in errors}):

@@ -222,6 +222,8 @@ CASES: list[Case] = [
     Case("plot: episodes.parquet links to /dev/zero", with_folder(replace_with("episodes.parquet", "zero")), ("plot", "out")),
     Case("analyze a folder without tables", lambda r, o: (r / "empty").mkdir(), ("analyze", "empty")),
     Case("calibrate an abstract scenario", toml(ROADS), ("calibrate", "s.toml", "--out", "cal")),
+    Case("calibrate --uniform without --neighbours", lambda r, o: None,
+         ("calibrate", "sumo_ring", "--uniform", "5", "--out", "cal")),
     # Results folders.
     Case("config.toml a FIFO", with_folder(replace_with("config.toml", "fifo")), run()),
     Case("config.toml links to /dev/zero", with_folder(replace_with("config.toml", "zero")), run()),

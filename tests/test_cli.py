@@ -174,6 +174,15 @@ def test_plot_of_a_missing_directory(tmp_path):
     assert_user_error(proc, "nowhere", "episodes.parquet")
 
 
+@pytest.mark.parametrize("scenario", ["sumo_ring", "traffic_50"])
+@pytest.mark.parametrize("flag", ["--uniform", "--near"])
+def test_calibrate_refuses_uniform_and_near_without_neighbours(scenario, flag, tmp_path):
+    # Before, the flag was ignored and the whole per-lane calibration of sumo_ring started.
+    proc = cli("calibrate", scenario, flag, "5", "--out", "cal3", cwd=tmp_path, timeout=60)
+    assert_user_error(proc, f"{flag}: only with --neighbours")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_plot_of_a_directory_without_finished_runs(tmp_path):
     import faulty_tasks
     from quicr_traffic.study import run_study
