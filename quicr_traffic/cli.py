@@ -289,8 +289,17 @@ def _calibrate(args: argparse.Namespace) -> int:
     for path in result.files:
         print(path)
     print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"calibrated\", "
-          f"calibration = \"{result.files[0]}\"")
+          f"calibration = {_calibration_key(result.files[0], s.source)}")
     return 0
+
+
+def _calibration_key(table: Path, source: Path | None) -> str:
+    """``[roads] calibration``'s value for ``table`` as TOML, as the scenario file ``source`` reads it
+    (relative to its folder; absolute for a built-in)."""
+    from quicr_traffic.paths import as_written_in
+    from quicr_traffic.scenario import toml_value
+
+    return toml_value(as_written_in(table, source))
 
 
 def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
@@ -317,7 +326,7 @@ def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
     for path in result.files:
         print(path)
     print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"neighbours\", "
-          f"calibration = \"{result.files[0]}\"")
+          f"calibration = {_calibration_key(result.files[0], s.source)}")
     return 0
 
 

@@ -7,6 +7,7 @@ source checkout has them in the repository's ``scenarios/`` and ``networks/``.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Final
 
@@ -57,3 +58,23 @@ def canonical(name: str, source: Path | None) -> str:
 def resolve(name: str) -> Path:
     """The file a ``package:NAME`` (or plain path) string names."""
     return packaged_networks() / name[len(PACKAGED):] if name.startswith(PACKAGED) else Path(name)
+
+
+def as_written_in(path: str | Path, source: Path | None) -> str:
+    """How the scenario file ``source`` names the file ``path``, so that :func:`canonical` finds it again.
+
+    ``package:NAME`` for a packaged file; a path relative to the scenario file's folder; an
+    absolute path when there is no scenario file, or it is a built-in (its folder is the package's,
+    and a copy of it lives elsewhere).
+    """
+    absolute = Path(path).resolve()
+    packaged = canonical(str(absolute), None)
+    if packaged.startswith(PACKAGED):
+        return packaged
+    source = None if source is None else Path(source)
+    if source is None or source.resolve() in {p.resolve() for p in builtin_paths()}:
+        return absolute.as_posix()
+    try:
+        return Path(os.path.relpath(absolute, source.parent.resolve())).as_posix()
+    except ValueError:  # another drive (Windows): no relative path
+        return absolute.as_posix()

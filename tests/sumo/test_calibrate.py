@@ -40,12 +40,15 @@ def cli(*args, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory) -> Path:
-    """A real calibration of 3 lanes of the 40-driver ring (1 seed, 3 intervals per episode)."""
+    """A real calibration of 3 lanes of the 40-driver ring (1 seed, 3 intervals per episode), of the
+    scenario ``my_nets/tiny.toml`` into ``cal``; the command's output is kept in ``stdout.txt``."""
     folder = tmp_path_factory.mktemp("calibration")
-    (folder / "tiny.toml").write_text(scenario_text())
-    proc = cli("calibrate", "tiny.toml", "--out", "cal", "--seeds", "1", cwd=folder)
+    (folder / "my_nets").mkdir()
+    (folder / "my_nets" / "tiny.toml").write_text(scenario_text())
+    proc = cli("calibrate", "my_nets/tiny.toml", "--out", "cal", "--seeds", "1", cwd=folder)
     assert proc.returncode == 0, proc.stderr
     assert "R² speed" in proc.stdout
+    (folder / "stdout.txt").write_text(proc.stdout)
     return folder
 
 
@@ -59,6 +62,17 @@ def test_calibrate_writes_the_table_samples_fit_and_figure(calibrated: Path) -> 
     assert cal.digests[40] == network_digest(RING40)
     assert cal.sumo_version.startswith("SUMO ")
     assert cal.driving == (0.5, False)  # SUMO's default car's imperfection; no overtaking on the right
+
+
+def test_the_printed_calibration_key_is_relative_to_the_scenario_file(calibrated: Path) -> None:
+    # The scenario is my_nets/tiny.toml and the table cal/calibration.csv, both from the current folder.
+    last = (calibrated / "stdout.txt").read_text().strip().splitlines()[-1]
+    assert last.endswith('use it with [roads] utility = "calibrated", calibration = "../cal/calibration.csv"')
+    # Pasted into the scenario file, the line reads that table.
+    key = last.split("calibration = ", 1)[1]
+    pasted = calibrated / "my_nets" / "pasted.toml"
+    pasted.write_text(scenario_text().replace("[drivers]", f'utility = "calibrated"\ncalibration = {key}\n\n[drivers]'))
+    assert scenario_io.load(pasted).roads.calibration_path() == (calibrated / "cal" / "calibration.csv").resolve()
 
 
 def test_sigterm_during_calibrate_says_that_nothing_was_written(tmp_path: Path) -> None:

@@ -180,3 +180,17 @@ def test_the_env_rewards_a_neighbour_scenario_with_the_models_differences(calibr
         assert env.unwrapped.global_reward() == pytest.approx(float(result.model.utility(k, np.ones(3))))
     finally:
         env.close()
+
+
+def test_the_command_prints_the_key_relative_to_the_scenario_file(calibrated, tmp_path):
+    _, network, _, _ = calibrated
+    (tmp_path / "my_nets").mkdir()
+    (tmp_path / "my_nets" / "s.toml").write_text(SMALL.format(network=network))
+    proc = subprocess.run([sys.executable, "-m", "quicr_traffic.cli", "calibrate", "my_nets/s.toml", "--neighbours",
+                           "--uniform", "4", "--near", "2", "--seeds", "1", "--out", "cal"], cwd=tmp_path,
+                          env={"PYTHONPATH": str(Path(__file__).resolve().parents[2]), "PATH": "/usr/bin:/bin"},
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1].endswith(
+        'use it with [roads] utility = "neighbours", calibration = "../cal/neighbours.csv"')
+    assert (tmp_path / "cal" / "neighbours.csv").is_file()
