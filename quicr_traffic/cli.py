@@ -476,10 +476,24 @@ def _folder_name(directory: Path) -> str | None:
         return None
 
 
+def _check_folder(command: str, directory: Path) -> None:
+    """Refuse a ``directory`` that is not a folder at all, before it is read as a results folder.
+
+    Raises:
+        ConfigError: ``directory`` does not exist, or is not a folder.
+    """
+    if not directory.exists():
+        raise ConfigError(f"{command}: {directory}: no such folder")
+    if not directory.is_dir():
+        raise ConfigError(f"{command}: {directory}: not a folder (expected a results directory written by "
+                          "quicr-traffic run)")
+
+
 def _plot(args: argparse.Namespace) -> int:
     from quicr_traffic import plots
     from quicr_traffic.results import read_results
 
+    _check_folder("plot", args.directory)
     episodes, summary = read_results(args.directory)
     if episodes.empty:
         raise ScenarioError(f"{args.directory}: episodes.parquet holds no runs")
@@ -494,6 +508,7 @@ def _plot(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from quicr_traffic.results import export_csv
 
+    _check_folder("export", args.directory)
     print(export_csv(args.directory))
     return 0
 
@@ -501,6 +516,7 @@ def _export(args: argparse.Namespace) -> int:
 def _analyze(args: argparse.Namespace) -> int:
     from quicr_traffic.analyze import analyze, report_text
 
+    _check_folder("analyze", args.directory)
     result = analyze(args.directory, starts=args.starts, alignment_episodes=args.alignment_episodes,
                      learned_policies=args.learned, plots=not args.no_plots)
     print(report_text(result))

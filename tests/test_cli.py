@@ -169,9 +169,12 @@ def test_out_that_is_not_a_results_directory_is_refused(tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["thesis.tex"]
 
 
-def test_plot_of_a_missing_directory(tmp_path):
-    proc = cli("plot", "nowhere", cwd=tmp_path)
-    assert_user_error(proc, "nowhere", "episodes.parquet")
+@pytest.mark.parametrize("command", ["plot", "analyze", "export"])
+def test_a_results_folder_that_does_not_exist_or_is_a_file_is_named_as_such(command, tmp_path):
+    assert_user_error(cli(command, "nowhere", cwd=tmp_path), f"{command}: nowhere: no such folder")
+    (tmp_path / "notes.txt").write_text("mine\n")
+    assert_user_error(cli(command, "notes.txt", cwd=tmp_path), f"{command}: notes.txt: not a folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
 
 
 @pytest.mark.parametrize("scenario", ["sumo_ring", "traffic_50"])
@@ -259,7 +262,8 @@ def test_export_and_run_csv_write_the_episode_table_as_csv(smoke, tmp_path):
     assert exported == pd.read_parquet(out / "episodes.parquet").to_csv(index=False)
     assert_ok(cli("run", "traffic_50", *TINY, "--out", tmp_path / "with-csv", "--no-plots", "--csv", cwd=tmp_path))
     assert (tmp_path / "with-csv" / "episodes.csv").read_text() == exported
-    assert_user_error(cli("export", tmp_path / "nowhere", cwd=tmp_path), "not a quicr-traffic results directory")
+    (tmp_path / "empty").mkdir()
+    assert_user_error(cli("export", "empty", cwd=tmp_path), "not a quicr-traffic results directory")
 
 
 def test_episodes_table(smoke):
