@@ -53,7 +53,8 @@ class SumoModel(RoadModel):
             network = s.options.network_path(n)
             problem = network_file_problem(network)  # a folder or /dev/zero is named for what it is
             if problem is not None:
-                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} {problem}")
+                raise ScenarioError(f"[sumo].network: SUMO network file {str(network)!r} {problem}"
+                                    + _other_counts(s.options, problem))
             horizons = s.episode.horizon if isinstance(s.episode.horizon, tuple) else (s.episode.horizon,)
             try:
                 for horizon in horizons:
@@ -155,6 +156,20 @@ class SumoModel(RoadModel):
 
 
 MODEL = SumoModel()
+
+
+def _other_counts(options: SumoSection, problem: str) -> str:
+    """``; the shipped networks ring9_n{drivers}.net.xml are for 40, 50 drivers`` after a missing
+    network of a ``{drivers}`` template that has files for other counts; else nothing."""
+    from quicr_traffic.paths import PACKAGED
+
+    counts = options.network_counts() if problem == "does not exist" else ()
+    if not counts:
+        return ""
+    template = options.network_path()
+    where = (f"the shipped networks {template.name}" if options.network.startswith(PACKAGED)
+             else f"the networks {template.name} in {str(template.parent)!r}")
+    return f"; {where} are for {', '.join(map(str, counts))} drivers"
 
 
 def _check_measurement(options: SumoSection, *, ring: bool) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
@@ -265,6 +266,24 @@ class SumoSection:
         if drivers is not None and DRIVERS_PLACEHOLDER in network:
             network = network.replace(DRIVERS_PLACEHOLDER, str(int(drivers)))
         return resolve(network)
+
+    def network_counts(self) -> tuple[int, ...]:
+        """The driver counts a ``{drivers}`` network has a file for, sorted (its folder globbed).
+
+        Empty when :attr:`network` has no placeholder in its file name, or the folder cannot be read.
+        """
+        template = self.network_path()
+        if DRIVERS_PLACEHOLDER not in template.name or DRIVERS_PLACEHOLDER in str(template.parent):
+            return ()
+        before, _, after = template.name.partition(DRIVERS_PLACEHOLDER)
+        pattern = re.compile(re.escape(before) + "([0-9]+)" + re.escape(after))
+        try:
+            names = [entry.name for entry in template.parent.iterdir()]
+        except OSError:
+            return ()
+        # str(n) is the file network_path(n) reads, so "ring9_n050" names no count.
+        counts = {int(match.group(1)) for name in names if (match := pattern.fullmatch(name))}
+        return tuple(sorted(n for n in counts if network_file_problem(self.network_path(n)) is None))
 
     def config(self, drivers: int | None = None) -> SumoConfig:
         """The backend's :class:`SumoConfig` of this table (its network for ``drivers``)."""

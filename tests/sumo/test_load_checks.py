@@ -170,6 +170,32 @@ def test_config_toml_stores_a_user_network_relative_to_the_results_folder(nets, 
     assert (moved / "rerun" / "episodes.parquet").read_bytes() == (moved / "results" / "episodes.parquet").read_bytes()
 
 
+def test_a_missing_network_of_a_drivers_template_names_the_counts_that_have_one(tmp_path: Path) -> None:
+    proc = run_cli(tmp_path, "sumo_ring", "--drivers", "60", "--out", "out")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("quicr-traffic: error: ")
+    assert lines[0].endswith("ring9_n60.net.xml' does not exist; the shipped networks ring9_n{drivers}.net.xml "
+                             "are for 40, 50, 100, 200, 300, 400, 500 drivers")
+    assert not (tmp_path / "out").exists()
+    # A template of the user's own: only regular files named for a count are counted.
+    nets = tmp_path / "nets"
+    nets.mkdir()
+    for name in ("own_n12.net.xml", "own_n30.net.xml", "own_nx.net.xml", "other_n5.net.xml"):
+        (nets / name).write_bytes(HIGHWAY3.read_bytes())
+    (nets / "own_n7.net.xml").mkdir()
+    path = tmp_path / "own.toml"
+    path.write_text(scenario_text("nets/own_n{drivers}.net.xml", 'edge = "highway"', drivers=20))
+    with pytest.raises(ScenarioError) as info:
+        scenario_io.load(path)
+    assert str(info.value).endswith(f"does not exist; the networks own_n{{drivers}}.net.xml in {str(nets.resolve())!r} "
+                                    "are for 12, 30 drivers")
+    # No count has a network: the message is as it was.
+    path.write_text(scenario_text("nets/none_n{drivers}.net.xml", 'edge = "highway"', drivers=20))
+    with pytest.raises(ScenarioError, match=r"none_n20.net.xml' does not exist$"):
+        scenario_io.load(path)
+
+
 def test_drive_off_boundary_by_hand() -> None:
     from quicr_traffic.errors import ConfigError
     from quicr_traffic.sumo import SumoConfig
