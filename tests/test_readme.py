@@ -255,3 +255,23 @@ def test_the_quickstart_quotes_what_its_first_command_prints(tmp_path: Path) -> 
         assert len(numbers) >= 3, segment
         printed = rows[name].replace("(", " ").replace(")", " ").split()
         assert all(n in printed for n in numbers), (name, numbers, rows[name])
+
+
+def test_the_cli_synopsis_names_every_subcommand_and_every_flag() -> None:
+    import argparse
+
+    from quicr_traffic.cli import build_parser
+
+    document = ROOT / "docs" / "cli.md"
+    (synopsis,) = [b for b in blocks(document) if b.not_run and "quicr-traffic run" in b.body]
+    (commands,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    numbers = ("one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
+    assert f"has {numbers[len(commands.choices) - 1]} subcommands" in document.read_text(encoding="utf-8")
+    parts = re.split(r"^quicr-traffic (\w+)", synopsis.body, flags=re.M)[1:]
+    shown = dict(zip(parts[::2], parts[1::2]))
+    assert sorted(shown) == sorted(commands.choices)
+    for name, parser in commands.choices.items():
+        flags = [flag for action in parser._actions for flag in action.option_strings
+                 if flag.startswith("--") and flag != "--help"]
+        missing = [flag for flag in flags if not re.search(re.escape(flag) + r"(?![\w-])", shown[name])]
+        assert not missing, f"docs/cli.md's synopsis of {name} leaves out {missing}"
