@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from quicr_traffic import __version__
-from quicr_traffic.errors import QuicrError, ScenarioError
+from quicr_traffic.errors import ConfigError, QuicrError, ScenarioError
 
 
 def _int_at_least(low: int, high: int | None = None):
@@ -43,6 +43,10 @@ _positive_int = _int_at_least(1)
 #: million of either is already hours; beyond it a typo would just compute for ever.
 MAX_ANALYZE_SAMPLES = 1_000_000
 _non_negative_int = _int_at_least(0)
+#: ``calibrate --neighbours``: the allocations drawn uniformly (``--uniform``) and near the first
+#: fit's optimum and selfish equilibrium (``--near``) when not given.
+NEIGHBOUR_UNIFORM = 150
+NEIGHBOUR_NEAR = 90
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -195,11 +199,12 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--neighbours", action="store_true",
                      help="measure whole allocations and fit lane speeds on their neighbours' counts too "
                           "(needs [sumo] settle = true; writes neighbours.csv for [roads] utility = \"neighbours\")")
-    cal.add_argument("--uniform", type=_positive_int, default=150,
-                     help="with --neighbours: allocations drawn uniformly (default 150)")
-    cal.add_argument("--near", type=_positive_int, default=90,
+    # None when not given, so that either without --neighbours is refused rather than ignored.
+    cal.add_argument("--uniform", type=_positive_int, default=None,
+                     help=f"with --neighbours: allocations drawn uniformly (default {NEIGHBOUR_UNIFORM})")
+    cal.add_argument("--near", type=_positive_int, default=None,
                      help="with --neighbours: allocations nearest the first fit's optimum and selfish equilibrium "
-                          "(default 90)")
+                          f"(default {NEIGHBOUR_NEAR})")
 
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, or print one to copy and edit")
     scenarios.add_argument("--show", metavar="NAME",
@@ -234,14 +239,21 @@ def main(argv: list[str] | None = None) -> int:
         return _scenarios(args.show)
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
-        print(f"quicr-traffic: {what}; finished runs are saved; rerun the same command to resume",
-              file=sys.stderr)
+        print(f"quicr-traffic: {what}; {_what_was_kept(args.command)}", file=sys.stderr)
         return 143 if isinstance(exc, _Terminated) else 130
     except QuicrError as exc:
         print(f"quicr-traffic: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _what_was_kept(command: str) -> str:
+    """What an interrupted ``command`` leaves on disk, for its one line."""
+    if command == "calibrate":
+        # calibrate measures everything first and writes its files only at the end.
+        return "nothing was written (a calibration is written when it finishes)"
+    return "finished runs are saved; rerun the same command to resume"
 
 
 def _load_scenario(arg: str | None, *, calibration: bool = True):
@@ -255,6 +267,10 @@ def _calibrate(args: argparse.Namespace) -> int:
     from quicr_traffic.progress import Progress
     from quicr_traffic.sumo.calibrate import calibrate, episodes_needed
 
+    if not args.neighbours:
+        for flag, value in (("--uniform", args.uniform), ("--near", args.near)):
+            if value is not None:
+                raise ConfigError(f"{flag}: only with --neighbours (it sets how many allocations --neighbours measures)")
     s = scenario_io.with_overrides(_load_scenario(args.scenario, calibration=False), drivers=args.drivers)
     if s.sumo is None:
         raise ScenarioError(f"{args.scenario}: calibrate needs a SUMO ring scenario (model = \"sumo\")")
@@ -273,8 +289,17 @@ def _calibrate(args: argparse.Namespace) -> int:
     for path in result.files:
         print(path)
     print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"calibrated\", "
-          f"calibration = \"{result.files[0]}\"")
+          f"calibration = {_calibration_key(result.files[0], s.source)}")
     return 0
+
+
+def _calibration_key(table: Path, source: Path | None) -> str:
+    """``[roads] calibration``'s value for ``table`` as TOML, as the scenario file ``source`` reads it
+    (relative to its folder; absolute for a built-in)."""
+    from quicr_traffic.paths import as_written_in
+    from quicr_traffic.scenario import toml_value
+
+    return toml_value(as_written_in(table, source))
 
 
 def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
@@ -286,9 +311,11 @@ def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
                             f"{list(s.drivers.count)})")
     n = s.drivers.count[0]
     seeds = args.seeds
-    with Progress(total=episodes_needed(args.uniform, args.near, seeds), runs=1,
+    uniform = NEIGHBOUR_UNIFORM if args.uniform is None else args.uniform
+    near = NEIGHBOUR_NEAR if args.near is None else args.near
+    with Progress(total=episodes_needed(uniform, near, seeds), runs=1,
                   label=f"calibrate --neighbours {s.name}") as bar:
-        result = calibrate_neighbours(s, out, drivers=n, uniform=args.uniform, near=args.near, seeds=seeds,
+        result = calibrate_neighbours(s, out, drivers=n, uniform=uniform, near=near, seeds=seeds,
                                       workers=args.workers, progress=bar.advance)
     errors = result.choice.errors
     for r in sorted({r for r, _ in errors}):
@@ -299,7 +326,7 @@ def _calibrate_neighbours(args: argparse.Namespace, s, out: Path) -> int:
     for path in result.files:
         print(path)
     print(f"calibrated in {result.seconds:.1f} s; use it with [roads] utility = \"neighbours\", "
-          f"calibration = \"{result.files[0]}\"")
+          f"calibration = {_calibration_key(result.files[0], s.source)}")
     return 0
 
 
@@ -449,10 +476,24 @@ def _folder_name(directory: Path) -> str | None:
         return None
 
 
+def _check_folder(command: str, directory: Path) -> None:
+    """Refuse a ``directory`` that is not a folder at all, before it is read as a results folder.
+
+    Raises:
+        ConfigError: ``directory`` does not exist, or is not a folder.
+    """
+    if not directory.exists():
+        raise ConfigError(f"{command}: {directory}: no such folder")
+    if not directory.is_dir():
+        raise ConfigError(f"{command}: {directory}: not a folder (expected a results directory written by "
+                          "quicr-traffic run)")
+
+
 def _plot(args: argparse.Namespace) -> int:
     from quicr_traffic import plots
     from quicr_traffic.results import read_results
 
+    _check_folder("plot", args.directory)
     episodes, summary = read_results(args.directory)
     if episodes.empty:
         raise ScenarioError(f"{args.directory}: episodes.parquet holds no runs")
@@ -467,6 +508,7 @@ def _plot(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from quicr_traffic.results import export_csv
 
+    _check_folder("export", args.directory)
     print(export_csv(args.directory))
     return 0
 
@@ -474,6 +516,7 @@ def _export(args: argparse.Namespace) -> int:
 def _analyze(args: argparse.Namespace) -> int:
     from quicr_traffic.analyze import analyze, report_text
 
+    _check_folder("analyze", args.directory)
     result = analyze(args.directory, starts=args.starts, alignment_episodes=args.alignment_episodes,
                      learned_policies=args.learned, plots=not args.no_plots)
     print(report_text(result))
