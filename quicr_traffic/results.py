@@ -816,7 +816,7 @@ def _read_table(path: Path, out: Path) -> pd.DataFrame | None:
     try:
         with open_regular(path) as handle:
             if path.suffix == RUN_TABLE:
-                table = read_bytes(handle.read())
+                table = read_bytes(handle.read(), threads=True)  # an assembled table: large
                 return None if table.empty and not len(table.columns) else table
             return pd.read_csv(handle)
     except pd.errors.EmptyDataError:

@@ -15,8 +15,10 @@ package stays light. This module imports nothing of the package but its errors.
 
 from __future__ import annotations
 
+import functools
 import io
 
+import numpy as np
 import pandas as pd
 
 from quicr_traffic.errors import DependencyError
@@ -57,9 +59,48 @@ def _write(table, sink) -> None:
 
 
 def arrow_table(frame: pd.DataFrame):
-    """``frame`` as an Arrow table (without its index)."""
+    """``frame`` as an Arrow table (without its index): the table ``pyarrow.Table.from_pandas`` makes.
+
+    The columns a run's table holds (numpy numbers; pandas' text and nullable integers, which
+    hold Arrow arrays or make them) go to pyarrow directly, under the schema that
+    ``from_pandas`` gives an empty table of the same names and dtypes (:func:`_empty_schema`,
+    made once per process); ``from_pandas`` inspects every column again for every table (about
+    1.4 ms of a run's table). Any other column (object, dates, categories), a name that is not
+    text, a repeated name, or an array of another type than that schema's goes through
+    ``from_pandas`` itself.
+    """
+    pa = _pyarrow()
+    signature, arrays = [], []
+    for name, column in frame.items():
+        dtype = column.dtype
+        if not isinstance(name, str):
+            break
+        if isinstance(dtype, np.dtype):
+            if dtype.kind not in "biuf":
+                break
+            arrays.append(pa.array(column.to_numpy(), from_pandas=True))  # NaN as null, as from_pandas
+        elif isinstance(dtype, pd.CategoricalDtype) or not hasattr(column.array, "__arrow_array__"):
+            break
+        else:
+            arrays.append(pa.array(column.array))
+        signature.append((name, dtype))
+    else:
+        schema = _empty_schema(tuple(signature))
+        if schema is not None and [array.type for array in arrays] == schema.types:
+            return pa.Table.from_arrays(arrays, schema=schema)
     # One thread: for a run's table the thread pool's start-up costs more than it saves (5.5 -> 2.5 ms).
-    return _pyarrow().Table.from_pandas(frame, preserve_index=False, nthreads=1)
+    return pa.Table.from_pandas(frame, preserve_index=False, nthreads=1)
+
+
+@functools.lru_cache(maxsize=64)
+def _empty_schema(signature: tuple):
+    """The schema (with pandas' metadata) ``from_pandas`` gives a table of these ``(name, dtype)``
+    columns and no rows; None for repeated names. For these dtypes neither depends on the rows."""
+    names = [name for name, _ in signature]
+    if len(set(names)) != len(names):
+        return None
+    empty = pd.DataFrame({name: pd.Series([], dtype=dtype) for name, dtype in signature})
+    return _pyarrow().Schema.from_pandas(empty, preserve_index=False)
 
 
 def table_bytes(frame: pd.DataFrame) -> bytes:
@@ -89,8 +130,11 @@ def concat_arrow(tables: list):
         raise ValueError(str(exc)) from None
 
 
-def read_arrow(data: bytes, columns: list[str] | None = None):
+def read_arrow(data: bytes, columns: list[str] | None = None, *, threads: bool = False):
     """The Arrow table of a Parquet file's bytes (only ``columns``, if given).
+
+    ``threads``: decode columns in pyarrow's thread pool (for an assembled episode table); a
+    run's small file decodes faster in one thread (1.4 -> 0.8 ms).
 
     Raises:
         ValueError: the bytes are not a Parquet file, or lack a column asked for.
@@ -98,18 +142,18 @@ def read_arrow(data: bytes, columns: list[str] | None = None):
     pa = _pyarrow()
     try:
         # ParquetFile, not read_table: a dataset's machinery doubles the time of a run's small file.
-        return pa.parquet.ParquetFile(pa.BufferReader(data)).read(columns=columns)
+        return pa.parquet.ParquetFile(pa.BufferReader(data)).read(columns=columns, use_threads=threads)
     except (pa.ArrowException, OSError, KeyError) as exc:
         raise ValueError(f"not a readable Parquet table ({type(exc).__name__}: {exc})") from None
 
 
-def read_bytes(data: bytes, columns: list[str] | None = None) -> pd.DataFrame:
-    """The table of a Parquet file's bytes, as pandas reads it.
+def read_bytes(data: bytes, columns: list[str] | None = None, *, threads: bool = False) -> pd.DataFrame:
+    """The table of a Parquet file's bytes, as pandas reads it (``threads``: as :func:`read_arrow`).
 
     Raises:
         ValueError: as :func:`read_arrow`.
     """
-    return read_arrow(data, columns).to_pandas()
+    return read_arrow(data, columns, threads=threads).to_pandas()
 
 
 def row_count(data: bytes) -> int:

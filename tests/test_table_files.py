@@ -32,6 +32,43 @@ def test_a_table_round_trips_value_for_value_and_dtype_for_dtype():
     assert np.array_equal(back["mean_speed"].to_numpy().view(np.int64), table["mean_speed"].to_numpy().view(np.int64))
 
 
+@pytest.mark.parametrize("kind", ["run", "plain", "object column", "dates", "number names"])
+def test_the_arrow_table_is_the_one_from_pandas_makes(kind):
+    # arrow_table hands the columns to pyarrow itself; the table, its pandas metadata and the
+    # file must be exactly from_pandas's, and columns it does not know go through from_pandas.
+    import pyarrow
+
+    table = _table()
+    if kind == "plain":
+        table = table.drop(columns=["phase", "eval_episode", "epsilon", "horizon"])
+    elif kind == "object column":
+        table["note"] = pd.Series([None, 3] * 25, dtype=object)
+    elif kind == "dates":
+        table["when"] = pd.Timestamp("2026-12-17") + pd.to_timedelta(np.arange(50), unit="s")
+    elif kind == "number names":
+        table = table.rename(columns={"seed": 7})
+    expected = pyarrow.Table.from_pandas(table, preserve_index=False, nthreads=1)
+    found = table_files.arrow_table(table)
+    assert found.equals(expected, check_metadata=True)
+    assert found.schema.metadata == expected.schema.metadata
+    if kind != "number names":
+        assert table_files.table_bytes(table) == _bytes_from_pandas(expected)
+
+
+def test_repeated_column_names_are_refused_as_from_pandas_refuses_them():
+    table = _table()
+    with pytest.raises(ValueError, match="Duplicate column names"):
+        table_files.arrow_table(pd.concat([table, table[["seed"]]], axis=1))
+
+
+def _bytes_from_pandas(table) -> bytes:
+    import io
+
+    sink = io.BytesIO()
+    table_files.write_arrow(table, sink)
+    return sink.getvalue()
+
+
 def test_its_csv_is_the_csv_of_the_table_itself():
     table = _table()
     assert table_files.csv_text(table_files.read_bytes(table_files.table_bytes(table))) == table.to_csv(index=False)
