@@ -239,6 +239,7 @@ class ResultStore:
         self._done: dict[RunId, str] | None = None  # run -> sha256 of its table file
         self._sizes: dict[RunId, int] = {}  # run -> bytes of its table file
         self._records: dict[RunId, dict] = {}
+        self._scenario_toml: str | None = None  # every record's copy of the scenario, made once
 
     # ------------------------------------------------------------------ setup
 
@@ -545,7 +546,9 @@ class ResultStore:
                 "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             }
             lines = [f"{key} = {scenario_io.toml_value(value)}" for key, value in meta.items()]
-            lines.append("scenario = '''\n" + scenario_io.to_toml(self.scenario) + "'''")
+            if self._scenario_toml is None:
+                self._scenario_toml = scenario_io.to_toml(self.scenario)
+            lines.append("scenario = '''\n" + self._scenario_toml + "'''")
             atomic_write_text(self.out / RUNS / f"{run.stem}.toml", "\n".join(lines) + "\n")
             self._done[run] = sha
             self._sizes[run] = len(data)
