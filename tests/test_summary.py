@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 import pandas as pd
+import pytest
 
-from quicr_traffic.tables import episode_table, summarize
+from quicr_traffic.tables import curve_matrix, episode_table, summarize
 
 
 def _table(performance: np.ndarray, algorithm: str = "quicr") -> pd.DataFrame:
@@ -49,3 +50,29 @@ def test_the_summary_is_the_reports_curve_statistics() -> None:
     assert row["episodes_to_90_median"] == curves.censored_median(stats.to_level)
     assert row["reached_90"] == int(np.isfinite(stats.to_level).sum())
     assert math.isclose(row["final_performance_mean"], stats.final_mean)
+
+
+@pytest.mark.parametrize("case", ["whole", "negative zero", "shuffled", "a cell missing", "a NaN", "a pair twice",
+                                  "a seed all NaN"])
+def test_the_curve_matrix_is_pandas_pivot_bit_for_bit(case) -> None:
+    rng = np.random.default_rng(5)
+    performance = rng.random((3, 40))
+    if case == "negative zero":
+        performance[1, 4] = -0.0
+    table = _table(performance)
+    if case == "shuffled":
+        table = table.sample(frac=1.0, random_state=2)
+    elif case == "a cell missing":
+        table = table.drop(index=7)
+    elif case == "a NaN":
+        table.loc[9, "performance"] = np.nan
+    elif case == "a pair twice":
+        table = pd.concat([table, table.iloc[[3]].assign(performance=0.25)], ignore_index=True)
+    elif case == "a seed all NaN":
+        table.loc[table["seed"] == 2, "performance"] = np.nan
+    expected = table.pivot_table(index="seed", columns="episode", values="performance", aggfunc="mean").to_numpy()
+    found = curve_matrix(table)
+    assert found.shape == expected.shape
+    assert np.array_equal(found.view(np.int64), expected.view(np.int64))  # every bit, NaN and the sign of 0 too
+    if case == "negative zero":
+        assert math.copysign(1.0, found[1, 4]) == -1.0  # pandas' mean of one -0.0 is -0.0
