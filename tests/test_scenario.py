@@ -274,6 +274,16 @@ def test_to_toml_loads_round_trip_is_exact(s):
     assert sio.to_toml(again) == text
 
 
+@settings(max_examples=300, deadline=None, database=None)
+@given(st.one_of(st.text(), st.text(alphabet=st.characters(min_codepoint=32, max_codepoint=126))))
+def test_a_toml_string_is_escaped_character_by_character(text):
+    # toml_value writes a string with nothing to escape at once; it must be the escaping loop's text.
+    escaped = "".join(sio._TOML_ESCAPES.get(ch, ch if ch.isprintable() or ch == " " else f"\\u{ord(ch):04X}")
+                      for ch in text)
+    assert sio.toml_value(text) == f'"{escaped}"'
+    assert sio.toml_value("a\\b\"c d") == '"a\\\\b\\"c d"'
+
+
 def test_digest_survives_the_round_trip_with_default_roads():
     s = sio.loads('name = "defaults"\n')
     again = sio.loads(sio.to_toml(s))
