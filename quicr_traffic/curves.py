@@ -52,11 +52,18 @@ def episodes_to_level(matrix: NDArray[np.float64], level: float = LEVEL) -> NDAr
     """Per seed: the first episode whose trailing W-episode mean reaches ``level``; ``inf`` if never (censored)."""
     window = window_size(matrix.shape[1])
     out = np.full(matrix.shape[0], math.inf)
-    for i, row in enumerate(matrix):
-        hit = np.flatnonzero(trailing(row, window) >= level)
+    for i, row in enumerate(trailing_rows(matrix, window)):
+        hit = np.flatnonzero(row >= level)
         if hit.size:
             out[i] = float(hit[0])
     return out
+
+
+def trailing_rows(matrix: ArrayLike, window: int) -> NDArray[np.float64]:
+    """:func:`trailing` of every row of a ``(seeds, episodes)`` matrix, in one pandas call (the same
+    running mean per column of the transposed frame, bit for bit)."""
+    rows = np.asarray(matrix, dtype=float)
+    return pd.DataFrame(rows.T).rolling(window, min_periods=1).mean().to_numpy().T
 
 
 def censored_median(values: ArrayLike) -> float:

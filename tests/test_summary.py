@@ -76,3 +76,16 @@ def test_the_curve_matrix_is_pandas_pivot_bit_for_bit(case) -> None:
     assert np.array_equal(found.view(np.int64), expected.view(np.int64))  # every bit, NaN and the sign of 0 too
     if case == "negative zero":
         assert math.copysign(1.0, found[1, 4]) == -1.0  # pandas' mean of one -0.0 is -0.0
+
+
+def test_the_trailing_means_of_a_matrix_are_each_rows_bit_for_bit() -> None:
+    from quicr_traffic import curves
+
+    rng = np.random.default_rng(11)
+    for case in range(40):
+        matrix = rng.random((int(rng.integers(1, 7)), int(rng.integers(1, 260)))) * 1.2
+        if case % 3 == 0:
+            matrix[rng.random(matrix.shape) < 0.05] = np.nan
+        window = curves.window_size(matrix.shape[1]) if case % 2 else int(rng.integers(1, 20))
+        expected = np.array([curves.trailing(row, window) for row in matrix])
+        assert np.array_equal(curves.trailing_rows(matrix, window).view(np.int64), expected.view(np.int64))
