@@ -18,12 +18,13 @@ machine wall time would also count other jobs) and its peak resident memory.
 The variants run interleaved, ``--repeats`` times; figures are medians. Wall time (start-up
 included) is given beside CPU time, and the ratios to the reference are given for both.
 ``--old PATH`` adds the numba variants of another checkout (``git worktree add /tmp/old46
-46da02d``), run through ``PYTHONPATH`` from a neutral folder with pyarrow hidden (as the issue
-measured it), interleaved with this one's.
+46da02d``), run through ``PYTHONPATH`` from a neutral folder (with pyarrow hidden from a checkout before the
+Parquet files, as the issue measured it), interleaved with this one's.
 
     python benchmarks/bench_cli.py             # about 2 CPU-minutes
     python benchmarks/bench_cli.py --quick
     python benchmarks/bench_cli.py --old /tmp/old46
+    python benchmarks/bench_cli.py --old /tmp/old46 --old /tmp/previous   # two older codes, interleaved
 """
 
 from __future__ import annotations
@@ -84,13 +85,21 @@ def run_cli(scenario: Path, out: Path, episodes: int, *extra: str,
     return cpu, usage.ru_maxrss / 1024, steps / cpu, wall, steps / wall
 
 
+def label(code: Path) -> str:
+    """A checkout's short commit (its folder's name if git cannot tell)."""
+    done = subprocess.run(["git", "-C", str(code), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          check=False)
+    return done.stdout.strip() or code.name
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=4000)
     parser.add_argument("--numpy-episodes", type=int, default=500)
     parser.add_argument("--quick", action="store_true", help="one repeat, a tenth of the episodes")
-    parser.add_argument("--old", type=Path, help="a checkout of the previous code, run beside this one")
+    parser.add_argument("--old", type=Path, action="append",
+                        help="a checkout of previous code, run beside this one (repeat it for several)")
     args = parser.parse_args()
     repeats, episodes, numpy_episodes = (1, 400, 50) if args.quick else (args.repeats, args.episodes,
                                                                           args.numpy_episodes)
@@ -104,29 +113,33 @@ def main() -> None:
             "numba --no-plots": (root / "numba.toml", episodes, ("--no-plots",), None),
             "numpy": (root / "numpy.toml", numpy_episodes, (), None),
         }
-        if args.old:
-            # pyarrow hidden: the old code wrote a Parquet copy beside its CSV when it was installed,
-            # which the issue's measurements (and its 294 MB) did not include.
-            hide = root / "no-pyarrow"
-            hide.mkdir()
-            (hide / "pyarrow.py").write_text("raise ImportError('hidden')\n")
-            old = f"{args.old.resolve()}{os.pathsep}{hide}"
+        for code in args.old or ():
+            # pyarrow hidden from a checkout before the Parquet files (46da02d): it wrote a Parquet copy
+            # beside its CSV when pyarrow was installed, which the issue's measurements (and its 294 MB)
+            # did not include. A checkout with Parquet files (quicr_traffic/table_files.py) needs it.
+            old = str(code.resolve())
+            if not (code / "quicr_traffic" / "table_files.py").exists():
+                hide = root / "no-pyarrow"
+                hide.mkdir(exist_ok=True)
+                (hide / "pyarrow.py").write_text("raise ImportError('hidden')\n")
+                old = f"{old}{os.pathsep}{hide}"
             run_cli(root / "numba.toml", root / "warm", 2, code=old)
-            variants["old numba"] = (root / "numba.toml", episodes, (), old)
-            variants["old numba --no-plots"] = (root / "numba.toml", episodes, ("--no-plots",), old)
+            name = f"old {label(code)}"
+            variants[f"{name} numba"] = (root / "numba.toml", episodes, (), old)
+            variants[f"{name} numba --no-plots"] = (root / "numba.toml", episodes, ("--no-plots",), old)
         measured: dict[str, list[tuple[float, ...]]] = {name: [] for name in variants}
         for _ in range(repeats):
             for name, (scenario, n_episodes, extra, code) in variants.items():
                 measured[name].append(run_cli(scenario, root / "out", n_episodes, *extra, code=code))
     print(f"quicr-traffic run, 500 drivers x 2 algorithms x 4 seeds, one worker; medians of {repeats}")
-    print(f"{'variant':<22} {'episodes':>8} {'CPU s':>7} {'wall s':>7} {'peak RSS MiB':>13} {'steps/CPU-s':>12} "
+    print(f"{'variant':<30} {'episodes':>8} {'CPU s':>7} {'wall s':>7} {'peak RSS MiB':>13} {'steps/CPU-s':>12} "
           f"{'steps/wall-s':>13}")
     rates, walls = {}, {}
     for name, rows in measured.items():
         cpu, rss, rate, wall, wall_rate = (statistics.median(x) for x in zip(*rows))
         rates[name], walls[name] = rate, wall_rate
-        print(f"{name:<22} {variants[name][1]:>8} {cpu:>7.2f} {wall:>7.2f} {rss:>13.0f} {rate:>12.3e} {wall_rate:>13.3e}")
-    for name in [n for n in variants if n.startswith(("numba", "old numba"))]:
+        print(f"{name:<30} {variants[name][1]:>8} {cpu:>7.2f} {wall:>7.2f} {rss:>13.0f} {rate:>12.3e} {wall_rate:>13.3e}")
+    for name in [n for n in variants if n.startswith(("numba", "old "))]:
         print(f"{name} / numpy reference: {rates[name] / rates['numpy']:.1f}x in CPU time, "
               f"{walls[name] / walls['numpy']:.1f}x in wall time")
 

@@ -12,10 +12,11 @@ on its own, and the time without it is given. The codes alternate, ``--repeats``
 
     python benchmarks/bench_results.py --old /tmp/old46          # 5 seeds: about a minute
     python benchmarks/bench_results.py --old /tmp/old46 --seeds 30
+    python benchmarks/bench_results.py --old /tmp/old46 --old /tmp/previous   # two older codes, interleaved
 
-``--old`` is a checkout of the previous code (``git worktree add /tmp/old46 46da02d``); it runs
-with pyarrow hidden, as the issue measured it (the old code also wrote a Parquet copy when pyarrow
-was installed).
+``--old`` is a checkout of the previous code (``git worktree add /tmp/old46 46da02d``); a checkout
+from before the Parquet files runs with pyarrow hidden, as the issue measured it (that code also
+wrote a Parquet copy when pyarrow was installed).
 """
 
 from __future__ import annotations
@@ -108,13 +109,22 @@ def measure(code: Path, payload: Path, out: Path, hide_pyarrow: Path | None) -> 
     return float(cpu), int(size), float(summary)
 
 
+def label(code: Path) -> str:
+    """A checkout's short commit (its folder's name if git cannot tell)."""
+    done = subprocess.run(["git", "-C", str(code), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          check=False)
+    return done.stdout.strip() or code.name
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--old", type=Path, required=True, help="a checkout of the previous code")
+    parser.add_argument("--old", type=Path, required=True, action="append",
+                        help="a checkout of previous code (repeat it for several, each interleaved with this one)")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     here = Path(__file__).resolve().parents[1]
+    olds = {f"old {label(code)}": code for code in args.old}
     with tempfile.TemporaryDirectory(prefix="bench-results-") as tmp:
         root = Path(tmp)
         hide = root / "no-pyarrow"
@@ -124,21 +134,26 @@ def main() -> None:
         payload = root / "tables.pickle"
         payload.write_bytes(pickle.dumps((args.seeds, tables_of(args.seeds))))
         print(f"trained the tables of {args.seeds} seeds in {time.process_time() - started:.1f} CPU-s")
-        rows: dict[str, list[tuple[float, int, float]]] = {"old": [], "new": []}
+        rows: dict[str, list[tuple[float, int, float]]] = {name: [] for name in (*olds, "new")}
         for _ in range(args.repeats):
-            rows["old"].append(measure(args.old, payload, root / "out", hide))
+            for name, code in olds.items():
+                # A checkout with Parquet files (quicr_traffic/table_files.py) needs pyarrow; one before them does not.
+                parquet = (code / "quicr_traffic" / "table_files.py").exists()
+                rows[name].append(measure(code, payload, root / "out", None if parquet else hide))
             rows["new"].append(measure(here, payload, root / "out", None))
     print(f"traffic_scaling, {args.seeds} seeds; write path of the whole study, one process; medians of {args.repeats}")
-    print(f"{'code':<5} {'CPU s':>7} {'of it the summary':>18} {'without it':>11} {'MB':>8}")
+    print(f"{'code':<12} {'CPU s':>7} {'of it the summary':>18} {'without it':>11} {'MB':>8}")
     medians = {}
     for name, values in rows.items():
         cpu, size, summary = (statistics.median(v[i] for v in values) for i in range(3))
         rest = statistics.median(v[0] - v[2] for v in values)
         medians[name] = (cpu, size, rest)
-        print(f"{name:<5} {cpu:>7.2f} {summary:>18.2f} {rest:>11.2f} {size / 1e6:>8.1f}")
-    (old_cpu, old_size, old_rest), (new_cpu, new_size, new_rest) = medians["old"], medians["new"]
-    print(f"new / old: time {new_cpu / old_cpu:.2f} (without the summary {new_rest / old_rest:.2f}), "
-          f"bytes {new_size / old_size:.3f}")
+        print(f"{name:<12} {cpu:>7.2f} {summary:>18.2f} {rest:>11.2f} {size / 1e6:>8.1f}")
+    new_cpu, new_size, new_rest = medians["new"]
+    for name in olds:
+        old_cpu, old_size, old_rest = medians[name]
+        print(f"new / {name}: time {new_cpu / old_cpu:.2f} (without the summary {new_rest / old_rest:.2f}), "
+              f"bytes {new_size / old_size:.3f}")
 
 
 if __name__ == "__main__":
