@@ -2,7 +2,8 @@
 
 Small functions that take a DataFrame and return a matplotlib Figure, so a user
 can restyle any of them; ``save`` writes PNG (and SVG on request). matplotlib
-is imported inside the functions with the non-interactive Agg backend.
+is imported inside the functions, through its object API: each figure is drawn on an
+Agg canvas of its own, pyplot is not imported, and no backend is chosen for the process.
 """
 
 from __future__ import annotations
@@ -24,13 +25,31 @@ LINESTYLES: Final = {"q": "-", "local": "--", "quicr": "-", "dl": "-.", "per_dri
 HATCHES: Final = {"q": "", "local": "//", "quicr": "", "dl": "..", "per_driver": "xx"}
 
 
-def _pyplot():
+def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **options):
+    """``(figure, axes)`` as ``pyplot.subplots`` makes them, on an Agg canvas of its own.
+
+    matplotlib's object API: pyplot is never imported (its import, a second of a short run's
+    start-up, is mostly machinery for windows), no backend is chosen for the whole process, and
+    the figure is in no global registry (nothing to close; it goes when its last reference does).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **options)
+
+
+def _colormap(name: str):
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return matplotlib.colormaps[name]
 
-    return plt
+
+def preload() -> None:
+    """Import what drawing the figures needs (a background thread's work while a study runs)."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
 
 
 def default_window(episodes: int) -> int:
@@ -94,7 +113,6 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
     """
     from quicr_traffic.tables import evaluation_rows
 
-    plt = _pyplot()
     stats = smoothed_curves(episodes, window=window)
     axes_names = _axes_of(stats)
     keys = ["model", "drivers", *axes_names]
@@ -104,7 +122,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
     last = stats[axes_names[-1]].nunique() if axes_names else 0
     cols = last if 1 < last <= 4 else min(3, len(panels))
     rows = int(np.ceil(len(panels) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols + 2.4, 3.8 * rows), squeeze=False, sharey=True)
+    fig, axes = _subplots(rows, cols, figsize=(5.2 * cols + 2.4, 3.8 * rows), squeeze=False, sharey=True)
     for ax, values in zip(axes.flat, panels):
         model, drivers = values[:2]
         panel = _rows_at(stats, keys, values)
@@ -143,10 +161,9 @@ def scaling(summary: pd.DataFrame, *, title: str | None = None, random_level: di
 
     A swept study gets one panel per sweep point (same y scale), titled by its values.
     """
-    plt = _pyplot()
     axes_names = _axes_of(summary)
     if not axes_names:
-        fig, ax = plt.subplots(figsize=(7.6, 4.2))
+        fig, ax = _subplots(figsize=(7.6, 4.2))
         _scaling_panel(ax, summary, random_level)
         ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
         if title:
@@ -157,7 +174,7 @@ def scaling(summary: pd.DataFrame, *, title: str | None = None, random_level: di
     last = summary[axes_names[-1]].nunique()
     cols = last if 1 < last <= 4 else min(3, len(points))
     rows = int(np.ceil(len(points) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols + 2.4, 3.9 * rows), squeeze=False, sharey=True)
+    fig, axes = _subplots(rows, cols, figsize=(5.2 * cols + 2.4, 3.9 * rows), squeeze=False, sharey=True)
     for ax, values in zip(axes.flat, points):
         _scaling_panel(ax, _rows_at(summary, axes_names, values), random_level)
         ax.set_title(_point_text(axes_names, values), fontsize=10)
@@ -203,13 +220,12 @@ def sweep(summary: pd.DataFrame, *, title: str | None = None):
     axes_names = _axes_of(summary)
     if not axes_names:
         raise ValueError("sweep: the summary has no swept axis (epsilon, alpha or horizon column)")
-    plt = _pyplot()
     layout = []
     for axis in axes_names:
         others = ["model", "drivers", *(a for a in axes_names if a != axis)]
         layout.append((axis, others, sorted(summary.groupby(others).groups)))
     cols = max(len(groups) for _, _, groups in layout)
-    fig, grid = plt.subplots(len(layout), cols, figsize=(4.8 * cols, 3.6 * len(layout)), squeeze=False, sharey=True)
+    fig, grid = _subplots(len(layout), cols, figsize=(4.8 * cols, 3.6 * len(layout)), squeeze=False, sharey=True)
     for row, (axis, others, groups) in enumerate(layout):
         for ax, values in zip(grid[row], groups):
             panel = _rows_at(summary, others, values)
@@ -238,15 +254,22 @@ SAVE_DPI: Final = 200
 
 
 def save(fig, path: Path, *, svg: bool = False, dpi: int = SAVE_DPI) -> list[Path]:
-    """Write a figure as PNG at ``dpi`` (and SVG), then close it; returns the paths written."""
-    plt = _pyplot()
+    """Write a figure as PNG at ``dpi`` (and SVG), then close it; returns the paths written.
+
+    A figure of pyplot's (a restyled one) is closed in pyplot; this module's own are in no
+    registry and need no closing, and pyplot is not imported for them.
+    """
+    import sys
+
     path = Path(path)
     written = [path.with_suffix(".png")]
     _save_replacing(fig, written[0], dpi=dpi, bbox_inches="tight")
     if svg:
         written.append(path.with_suffix(".svg"))
         _save_replacing(fig, written[1], bbox_inches="tight")
-    plt.close(fig)
+    pyplot = sys.modules.get("matplotlib.pyplot")
+    if pyplot is not None:
+        pyplot.close(fig)
     return written
 
 
@@ -297,12 +320,11 @@ def occupancy_against_capacity(occupancy: pd.DataFrame, *, title: str | None = N
         occupancy: rows of :func:`quicr_traffic.analyze.analyze` for one driver count
             (columns ``algorithm, road, weight, capacity, final_k, optimum_k``).
     """
-    plt = _pyplot()
     algorithms = sorted(occupancy["algorithm"].unique())
     roads = np.sort(occupancy["road"].unique())
     # A calibrated road set has no capacities (NaN): its bars are plain counts.
     per_capacity = bool(occupancy["capacity"].notna().all())
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * roads.size + 2), 4.0))
+    fig, ax = _subplots(figsize=(max(6.0, 0.9 * roads.size + 2), 4.0))
     width = 0.8 / max(1, len(algorithms))
     for i, algorithm in enumerate(algorithms):
         rows = occupancy[occupancy["algorithm"] == algorithm].groupby("road")[["final_k", "capacity"]].mean()
@@ -341,10 +363,9 @@ def fundamental_diagram(samples: pd.DataFrame, table: pd.DataFrame, fit: pd.Data
     One row of two panels per driver count (its own ring); lanes are coloured by
     speed limit, and the legend gives each lane's R² of the fitted speed.
     """
-    plt = _pyplot()
     counts = sorted(samples["drivers"].unique())
-    fig, axes = plt.subplots(len(counts), 2, figsize=(11.0, 3.9 * len(counts)), squeeze=False)
-    cmap = plt.get_cmap("viridis")
+    fig, axes = _subplots(len(counts), 2, figsize=(11.0, 3.9 * len(counts)), squeeze=False)
+    cmap = _colormap("viridis")
     for row, n in enumerate(counts):
         lap = float(fit[fit["drivers"] == n]["lap_m"].iloc[0])
         limits = fit[fit["drivers"] == n].set_index("lane")["speed_limit"]
@@ -383,14 +404,15 @@ def snapshot_figure(frame: pd.DataFrame, *, title: str | None = None):
     colour in every panel); a thin line points to the lane it asked for, and a red
     cross marks a change SUMO refused (the agent was not on that lane one interval later).
     """
-    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
     steps = sorted(frame["step"].unique())
     lanes = int(max(frame["lane"].max(), frame["target"].max())) + 1
     drivers = int(frame["driver"].max()) + 1
-    cmap = plt.get_cmap("hsv")
+    cmap = _colormap("hsv")
     cols = 3 if len(steps) > 4 else 1
     rows_n = int(np.ceil(len(steps) / cols))
-    fig, axes = plt.subplots(rows_n, cols, figsize=(5.2 * cols if cols > 1 else 11.0, (0.3 * lanes + 0.9) * rows_n + 0.8),
+    fig, axes = _subplots(rows_n, cols, figsize=(5.2 * cols if cols > 1 else 11.0, (0.3 * lanes + 0.9) * rows_n + 0.8),
                              sharex=True, sharey=True, squeeze=False)
     flat = list(axes.flat)
     for ax in flat[len(steps):]:
@@ -415,8 +437,8 @@ def snapshot_figure(frame: pd.DataFrame, *, title: str | None = None):
         ax.set_xlabel("position along the route (m)", fontsize=8)
     for ax in axes[:, 0]:
         ax.set_ylabel("lane (0 = right)", fontsize=8)
-    handles = [plt.Line2D([], [], marker="x", color="red", ls="", label="change refused"),
-               plt.Line2D([], [], color="0.45", label="lane asked for")]
+    handles = [Line2D([], [], marker="x", color="red", ls="", label="change refused"),
+               Line2D([], [], color="0.45", label="lane asked for")]
     fig.legend(handles=handles, loc="upper right", fontsize=8, ncol=2)
     if title:
         fig.suptitle(title, fontsize=10, x=0.02, ha="left")
