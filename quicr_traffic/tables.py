@@ -149,7 +149,10 @@ def summarize(episodes: pd.DataFrame, *, final_fraction: float = 0.1) -> pd.Data
     episodes = training_rows(episodes)
     axes = axis_columns(episodes)
     keys = ["model", "algorithm", "drivers", *axes]
-    for values, group in episodes.groupby(keys, sort=True):
+    # Only the columns read below: each group is a copy, and the occupancy columns are most of a row.
+    used = [*keys, "seed", "episode", "performance", *(c for c in ("measured_utility", "measured_optimum")
+                                                       if c in episodes.columns)]
+    for values, group in episodes[used].groupby(keys, sort=True):
         model, algorithm, drivers = values[:3]
         n_episodes = int(group["episode"].max()) + 1
         cutoff = n_episodes - max(1, int(round(final_fraction * n_episodes)))
