@@ -612,14 +612,12 @@ def snapshot_pixels(frame, title: str) -> NDArray[np.uint8]:
     table: :func:`quicr_traffic.plots.snapshot_figure`, saved as :func:`quicr_traffic.plots.save` saves."""
     import io
 
-    import matplotlib.pyplot as plt
     from matplotlib.image import imread
 
     from quicr_traffic import plots
 
-    fig = plots.snapshot_figure(frame, title=title)  # drawn on Agg (plots selects it), off-screen
+    fig = plots.snapshot_figure(frame, title=title)  # on an Agg canvas of its own, off-screen, in no registry
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=plots.SAVE_DPI, bbox_inches="tight")
-    plt.close(fig)
     buffer.seek(0)
     return np.round(imread(buffer)[:, :, :3] * 255).astype(np.uint8)
