@@ -51,6 +51,9 @@ def test_installed_package_runs_the_default_and_the_sumo_builtin(tmp_path: Path)
     proc = run_installed(tmp_path, "run", "sumo_highway", "--seeds", "1", "--episodes", "2", "--algorithms", "quicr",
                          "--workers", "1", "--no-plots", "--out", "sumo")
     assert proc.returncode == 0, proc.stderr
+    # libsumo warns on import when pyarrow is not the series it was built against, advising to
+    # uninstall it; pyproject pins that series (a libsumo built against another fails here).
+    assert "pyarrow" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
     config = (tmp_path / "sumo" / "config.toml").read_text()
     # Package-relative, so that a colleague's installation resolves it to its own copy.
     assert 'network = "package:highway9.net.xml"' in config
