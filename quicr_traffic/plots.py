@@ -102,8 +102,21 @@ def smoothed_curves(episodes: pd.DataFrame, *, window: int | None = None) -> pd.
     return stats.fillna({"std": 0.0})
 
 
+def performance_label(models, *, final: bool = False) -> str:
+    """The y label of ``performance`` for rows of these ``models``: the grid world divides by an
+    upper bound, not an optimum, and on SUMO ``performance`` is the lane model's ``G / G*`` (SUMO's
+    own score is ``measured_utility / measured_optimum``)."""
+    prefix = "final " if final else ""
+    kinds = set(models)
+    if kinds == {"gridworld"}:
+        return f"{prefix}performance  G / bound"
+    if kinds == {"sumo"}:
+        return f"{prefix}lane model's  G / G*"
+    return f"{prefix}performance  G / G*"
+
+
 def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window: int | None = None,
-                    ylabel: str = "performance  G / G*", random_level: float | dict | None = None):
+                    ylabel: str | None = None, random_level: float | dict | None = None):
     """Performance (G / G*) vs episode, mean ± σ over seeds, one panel per (model, drivers, sweep point).
 
     Curves are trailing running means (:func:`smoothed_curves`); the band is ± one
@@ -111,10 +124,14 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
     differ in the last swept axis. Greedy evaluation rows, where there are any,
     are drawn as markers: the mean over seeds and greedy episodes at each
     evaluation point. ``random_level`` (one value, or one per driver count) is
-    drawn as a dashed line. The legend sits outside the data, right of the panels.
+    drawn as a dashed line. The legend sits outside the data, right of the panels. ``ylabel``
+    defaults to :func:`performance_label` of the rows' models. Episode ticks are whole numbers.
     """
+    from matplotlib.ticker import MaxNLocator
+
     from quicr_traffic.tables import evaluation_rows
 
+    ylabel = ylabel or performance_label(episodes["model"])
     stats = smoothed_curves(episodes, window=window)
     axes_names = _axes_of(stats)
     keys = ["model", "drivers", *axes_names]
@@ -146,6 +163,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
             point = f"\n{_point_text(axes_names, values[2:])}" if axes_names else ""
             ax.set_title(f"{drivers} {_agent_noun(model)}{point}", fontsize=10)
         ax.set_xlabel("episode")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # a 5-episode run has no episode 2.5
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
@@ -207,7 +225,7 @@ def _scaling_panel(ax, summary: pd.DataFrame, random_level: dict | None = None) 
         x = sorted(random_level)
         ax.plot(x, [random_level[d] for d in x], color="0.3", ls="--", lw=1.0, label="random allocation")
     ax.set_xlabel("agents" if set(summary["model"]) == {"gridworld"} else "drivers")
-    ax.set_ylabel("final performance  G / G*")
+    ax.set_ylabel(performance_label(summary["model"], final=True))
     ax.grid(alpha=0.3)
 
 
@@ -248,7 +266,7 @@ def sweep(summary: pd.DataFrame, *, title: str | None = None):
             ax.grid(alpha=0.3)
         for ax in grid[row][len(groups):]:
             ax.set_visible(False)
-        grid[row][0].set_ylabel("final performance  G / G*")
+        grid[row][0].set_ylabel(performance_label(summary["model"], final=True))
     grid[0][0].legend(fontsize=9)
     if title:
         fig.suptitle(title)
