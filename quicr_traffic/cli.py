@@ -444,14 +444,20 @@ def _summary_text(summary) -> str:
     greedy = "greedy_final_mean" in summary.columns
     measured = "final_measured_mean" in summary and summary["final_measured_mean"].notna().any()
     axes = axis_columns(summary)
+    reference = "bound" if set(summary["model"]) == {"gridworld"} else "optimum"
     lines = ["final performance (mean ± σ over seeds, last 10 % of episodes"
              + ("; greedy: epsilon = 0 at the last evaluation" if greedy else "") + "); peak of the seed-mean "
-             "curve after a trailing mean, at its episode; episodes until a seed's trailing mean reaches 90 % of "
-             "the optimum (analysis/REPORT.md's definitions):",
+             f"curve after a trailing mean, at its episode; episodes until a seed's trailing mean reaches 90 % of "
+             f"the {reference} (analysis/REPORT.md's definitions):"]
+    if measured:
+        lines.append("on SUMO, final, peak and to 90 % are the lane model's G/G* of the lane counts; the last "
+                     "column is SUMO's own score, the measured utility over its measured reference ([sumo] "
+                     "normaliser), the score SUMO judges by")
+    lines += [
              f"{'model':<9} {'algorithm':<11} {'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
              + f"{'seeds':>5}  {'final':>15}  {'peak':>6} {'at':>6}  {'to 90 % (median)':>16}"
              + (f"  {'greedy':>15}" if greedy else "")
-             + ("  measured/measured optimum" if measured else "")]
+             + ("  SUMO: measured/reference" if measured else "")]
     for _, row in summary.iterrows():
         line = (
             f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} "

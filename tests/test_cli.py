@@ -802,3 +802,20 @@ def test_an_epsilon_by_alpha_sweep_runs_plots_and_analyzes(tmp_path):
     analyzed = cli("analyze", "out", "--starts", "3", "--alignment-episodes", "5", cwd=tmp_path)
     assert_ok(analyzed)
     assert "10 drivers (ε = 0.2, α = 0.1)" in analyzed.stdout
+
+
+def test_the_printed_summary_says_which_score_is_the_lane_models_and_which_is_sumos() -> None:
+    # A new user read sumo_freeway's "final 0.990" (the lane model's G/G*) as SUMO's score.
+    from quicr_traffic.cli import _summary_text
+
+    row = {"model": "sumo", "algorithm": "quicr", "drivers": 50, "seeds": 1, "episodes": 3,
+           "final_performance_mean": 0.99, "final_performance_std": 0.0, "peak_performance": 0.99,
+           "peak_episode": 2, "episodes_to_90_median": 0.0, "reached_90": 1,
+           "final_measured_mean": 0.816, "final_measured_std": 0.0}
+    text = _summary_text(pd.DataFrame([row]))
+    assert "final, peak and to 90 % are the lane model's G/G*" in text
+    header = next(line for line in text.splitlines() if line.startswith("model"))
+    assert header.endswith("SUMO: measured/reference")
+    assert text.splitlines()[-1].split()[-3:] == ["0.816", "±", "n/a"]
+    grid = _summary_text(pd.DataFrame([{**row, "model": "gridworld", "final_measured_mean": float("nan")}]))
+    assert "reaches 90 % of the bound" in grid and "lane model" not in grid
