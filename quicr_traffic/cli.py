@@ -253,7 +253,10 @@ def _what_was_kept(command: str) -> str:
     if command == "calibrate":
         # calibrate measures everything first and writes its files only at the end.
         return "nothing was written (a calibration is written when it finishes)"
-    return "finished runs are saved; rerun the same command to resume"
+    if command == "run":
+        return "finished runs are saved; rerun the same command to resume"
+    # plot, analyze, export: every file goes through an atomic rename.
+    return "stopped; each file it writes appears whole or not at all"
 
 
 def _load_scenario(arg: str | None, *, calibration: bool = True):

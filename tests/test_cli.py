@@ -819,3 +819,12 @@ def test_the_printed_summary_says_which_score_is_the_lane_models_and_which_is_su
     assert text.splitlines()[-1].split()[-3:] == ["0.816", "±", "n/a"]
     grid = _summary_text(pd.DataFrame([{**row, "model": "gridworld", "final_measured_mean": float("nan")}]))
     assert "reaches 90 % of the bound" in grid and "lane model" not in grid
+
+
+def test_an_interrupted_command_says_what_it_kept_as_that_command_keeps_it() -> None:
+    from quicr_traffic.cli import _what_was_kept
+
+    assert _what_was_kept("run") == "finished runs are saved; rerun the same command to resume"
+    assert _what_was_kept("calibrate").startswith("nothing was written")
+    for command in ("plot", "analyze", "export", "scenarios"):
+        assert "finished runs" not in _what_was_kept(command) and "whole or not at all" in _what_was_kept(command)
