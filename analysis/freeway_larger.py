@@ -136,8 +136,9 @@ def section_lines(learning: dict, judged: dict, budget: Budget, calibration: dic
 
 def _minutes(timing: dict) -> str:
     if "learning_s" not in timing:
-        return "not timed (resumed)"
-    return f"{timing['learning_s'] / 60:.0f} min wall on 2 workers"
+        return "resumed, not timed"
+    workers = f" on {timing['workers']} workers" if timing.get("workers") else ""
+    return f"{timing['learning_s'] / 60:.0f} min of wall time{workers}"
 
 
 def part(data: Path, workers: int | None, *, compute: bool = True, budget: Budget = BUDGET) -> list[str]:

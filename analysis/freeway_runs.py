@@ -65,7 +65,7 @@ def run_learning(budget: Budget, data: Path, workers: int | None, *, scenario: C
             raise SystemExit(f"freeway study: {study.failed} runs failed; see {folder / 'failures.csv'}")
         if study.computed or not timing_file.exists():
             # Only a pass that computed every run says how long the learning takes.
-            timing_file.write_text(json.dumps({"learning_s": time.perf_counter() - started,
+            timing_file.write_text(json.dumps({"learning_s": time.perf_counter() - started, "workers": workers,
                                                "computed": study.computed, "complete": study.skipped == 0}))
         out[rewards] = (study.episodes, s, json.loads(timing_file.read_text()))
     return out

@@ -60,4 +60,4 @@ def test_scores_are_divided_by_the_optimum_measured_here_and_nothing_is_a_verdic
     assert "**0.700** of the measured model optimum" in text  # 5600 / 8000
     assert "(the model says 0.700)" in text  # 6300 / 9000
     assert "| the model | quicr | 2 | 0.950 ± 0.000 | 1.050 ± 0.000 | 0.900 | 27360 | 199/162/139, 199/162/139 |" in text
-    assert "10 min wall" in text and "took 14 s here" in text
+    assert "10 min of wall time" in text and "took 14 s here" in text
