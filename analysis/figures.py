@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quicr_traffic.plots import COLORS, LABELS, _pyplot
+from quicr_traffic.plots import COLORS, LABELS
+from analysis.canvas import pyplot as _pyplot
 
 
 def occupancy_heatmaps(episodes: pd.DataFrame, capacity: np.ndarray, algorithms: tuple[str, ...], *, bins: int = 40,

@@ -255,7 +255,8 @@ def _fig_curves(learning: dict):
 
 
 def _fig_finals(finals: dict[str, pd.DataFrame]):
-    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+    from quicr_traffic.plots import COLORS, LABELS
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     scores = (("sumo", "in the episodes"), ("placed", "final allocation placed afresh"))

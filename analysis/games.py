@@ -17,7 +17,8 @@ import pandas as pd
 from quicr_traffic import equilibrium as nash
 from quicr_traffic.tables import training_rows
 from quicr_traffic.optimum import optimal_allocation
-from quicr_traffic.plots import COLORS, LABELS, _pyplot
+from quicr_traffic.plots import COLORS, LABELS
+from analysis.canvas import pyplot as _pyplot
 
 #: Learner -> the reward game it plays.
 GAME_OF = {"q": "global", "local": "local", "quicr": "quicr", "dl": "dl", "per_driver": "per_driver"}

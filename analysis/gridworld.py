@@ -24,7 +24,8 @@ from quicr_traffic import plots
 from quicr_traffic import scenario as scenario_io
 from quicr_traffic.gridworld import GridProblem, brute_force_optimum
 from quicr_traffic.learners import train_grid
-from quicr_traffic.plots import LABELS, _pyplot
+from quicr_traffic.plots import LABELS
+from analysis.canvas import pyplot as _pyplot
 from quicr_traffic.scenario import DriversSection, Scenario, to_toml
 
 HEADING = "## 8. The grid world (seed Sec. 4, Figs. 2–7)"

@@ -300,7 +300,7 @@ def _fig_measured_curves(learning: dict):
 
 
 def _fig_model_vs_sumo(pairs: pd.DataFrame):
-    from quicr_traffic.plots import _pyplot
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     counts = sorted(pairs["drivers"].unique())
@@ -324,7 +324,8 @@ def _fig_model_vs_sumo(pairs: pd.DataFrame):
 
 
 def _fig_refused(refused: pd.DataFrame):
-    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+    from quicr_traffic.plots import COLORS, LABELS
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     counts = sorted(refused["drivers"].unique())
@@ -731,7 +732,8 @@ def per_seed_final_density(episodes: pd.DataFrame, drivers: int, lap: float | No
 
 
 def _fig_side_by_side(nets: pd.DataFrame, learners: pd.DataFrame):
-    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+    from quicr_traffic.plots import COLORS, LABELS
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(12.5, 4.4), gridspec_kw={"width_ratios": [1, 2]})

@@ -418,7 +418,8 @@ def _heat(ax, values: np.ndarray, alphas, epsilons, cmap, vmin, vmax, fmt="{:.2f
 
 def fig_performance(summary: pd.DataFrame, budget: Budget, drivers: int):
     """Final G/G* of each learner: rows learners, columns (road set, T), cells (epsilon, alpha)."""
-    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+    from quicr_traffic.plots import COLORS, LABELS
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     sel = summary[summary["drivers"] == drivers]
@@ -448,7 +449,7 @@ def fig_performance(summary: pd.DataFrame, budget: Budget, drivers: int):
 
 def fig_margin(summary: pd.DataFrame, budget: Budget):
     """QUICR minus the best rival: rows (drivers, road set), columns T; '+'/'−' where the 95 % CI excludes 0."""
-    from quicr_traffic.plots import _pyplot
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     rows = [(n, r) for n in budget.runs for r in budget.roads]
@@ -489,7 +490,8 @@ def fig_margin(summary: pd.DataFrame, budget: Budget):
 
 def fig_curves(grid: pd.DataFrame, budget: Budget, window: int = 20):
     """Learning curves at the default alpha/epsilon/T on both road sets and both sizes (convergence check)."""
-    from quicr_traffic.plots import COLORS, LABELS, _pyplot
+    from quicr_traffic.plots import COLORS, LABELS
+    from analysis.canvas import pyplot as _pyplot
 
     plt = _pyplot()
     panels = [(n, r) for n in budget.runs for r in budget.roads]
@@ -528,7 +530,7 @@ DPI = 200
 
 def save_figure(fig, path: Path) -> Path:
     """Write ``fig`` as a PNG at :data:`DPI`, then close it."""
-    from quicr_traffic.plots import _pyplot
+    from analysis.canvas import pyplot as _pyplot
 
     fig.savefig(path, dpi=DPI)
     _pyplot().close(fig)
