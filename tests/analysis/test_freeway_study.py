@@ -53,14 +53,32 @@ def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
     assert claims["QUICR ends above Q (global reward)"] == "**consistent**"
     assert claims["QUICR ends above Local Q"] == "**consistent**"
     assert claims["QUICR ends above DL"] == "**not consistent**"  # the same level: no difference
-    assert claims["Local Q rises, then falls (the Tragedy)"] == "**not consistent**"  # a flat curve
+    assert claims["Local Q falls from an early peak (the Tragedy; rule 4)"] == "**not consistent**"  # a flat curve
+    assert claims["Local Q rises before it falls (peak ≥ episode 0 + 0.05)"] == "**not consistent**"
     withheld = fs.claim_rows(frame, scores, lambda learners: False, "measured")
     assert {row["verdict"] for row in withheld} == {"**no verdict**"}
     # Rule 1 per claim: with Local Q's runs short, only the claims naming it are withheld.
     partial = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: "local" not in learners, "measured"))
     partial = partial.set_index("seed's claim")["verdict"]
-    assert partial["QUICR ends above Local Q"] == partial["Local Q rises, then falls (the Tragedy)"] == "**no verdict**"
+    assert partial["QUICR ends above Local Q"] == partial["Local Q falls from an early peak (the Tragedy; rule 4)"] \
+        == "**no verdict**"
     assert partial["QUICR ends above Q (global reward)"] == "**consistent**"
+
+
+def test_a_local_q_that_starts_at_its_peak_falls_but_is_not_said_to_rise():
+    # The freeway's case: the random start is near the top, and Local Q only falls.
+    rows = []
+    for seed in range(10):
+        for e in range(200):
+            value = 0.82 - 0.3 * min(1.0, e / 100) + 0.002 * np.sin(seed + e)
+            rows.append({"model": "sumo", "algorithm": "local", "drivers": 50, "seed": seed, "episode": e,
+                         "performance": 0.7, "measured_utility": value * 900.0, "measured_optimum": 900.0,
+                         "throughput": value * 900.0 * 3.6, "mean_speed": 10.0, "k_0": 0, "k_1": 25, "k_2": 25})
+    frame = pd.DataFrame(rows)
+    scores = fs.per_seed_scores(frame, {(0, 25, 25): 470.0}, best=900.0)
+    claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "model")).set_index("seed's claim")
+    assert claims.loc["Local Q falls from an early peak (the Tragedy; rule 4)", "verdict"] == "**consistent**"
+    assert claims.loc["Local Q rises before it falls (peak ≥ episode 0 + 0.05)", "verdict"] == "**not consistent**"
 
 
 def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
