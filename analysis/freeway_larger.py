@@ -23,7 +23,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.freeway_runs import ALGORITHMS, TEACHER, Budget, final_allocations, run_learning, sumo_judgements
+from analysis.freeway_runs import (
+    ALGORITHMS,
+    TEACHER,
+    Budget,
+    final_allocations,
+    model_agreement,
+    run_learning,
+    sumo_judgements,
+)
 
 LARGER = 500
 #: The neighbour calibration at 500 drivers (``quicr-traffic calibrate sumo_freeway --neighbours
@@ -89,6 +97,7 @@ def section_lines(learning: dict, judged: dict, budget: Budget, calibration: dic
 
     optimum, selfish = judged["model_optimum"], judged["selfish"]
     reference = judged["optimum_measured"]
+    agreement = model_agreement(judged)
     errors = "; ".join(f"reach {r}: {rmse:.2f} m/s (bandwidth {h:g})" for r, (h, rmse) in sorted(calibration["errors"].items()))
     runs = "; ".join(f"taught by {TEACHER[r]}: " + ", ".join(LEARNERS[r]) for r in learning)
     lines = [
@@ -102,7 +111,9 @@ def section_lines(learning: dict, judged: dict, budget: Budget, calibration: dic
         "",
         f"**Its model**: the neighbour calibration at {LARGER} drivers (`{CALIBRATION}`), {calibration['intervals']} "
         f"settled intervals ({calibration['seeds']}); cross-validated RMSE of a lane's speed: {errors}; chosen "
-        f"reach {calibration['reach']}. It was not validated against fresh SUMO seeds as the 50-driver model was.",
+        f"reach {calibration['reach']}. On the learners' {agreement['n']} distinct final allocations, placed afresh "
+        f"(below), its `G` against SUMO's gives r = {agreement['r']:.3f} and a relative mean absolute error of "
+        f"{agreement['mae']:.1%}; it was not validated on near-optimal allocations as the 50-driver model was.",
         "",
         f"**Reference**: the model optimum {'/'.join(map(str, optimum.occupancy))} placed without lane changes and "
         f"measured on {judged['seeds']} SUMO seeds ({reference:.1f} veh·m/s); every score below is divided by it. "

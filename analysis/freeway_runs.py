@@ -124,6 +124,7 @@ def sumo_judgements(s, allocations: list[tuple[int, ...]], *, search: bool = Tru
                                          seeds=seeds, settle=s.sumo.settle) if search else None)
         started = time.perf_counter()
         placed = {tuple(int(x) for x in a): measure(a) for a in dict.fromkeys(allocations)}
+        modelled = {a: float(roads.neighbours.utility(np.asarray(a), judged)) for a in placed}
         selfish_measured = measure(selfish)
         optimum_measured = best.start_value if best is not None else measure(optimum.occupancy)
         # What one allocation on all the seeds costs (the search, cached per process, is not timed).
@@ -132,6 +133,16 @@ def sumo_judgements(s, allocations: list[tuple[int, ...]], *, search: bool = Tru
     return {
         "seeds": len(seeds), "best": best, "model_optimum": optimum, "selfish": selfish,
         "selfish_model": float(roads.neighbours.utility(selfish, weight)), "selfish_measured": selfish_measured,
-        "optimum_measured": optimum_measured, "placed": placed,
+        "optimum_measured": optimum_measured, "placed": placed, "modelled": modelled,
         "seconds_per_allocation": seconds,
     }
+
+
+def model_agreement(judged: dict) -> dict:
+    """How well the neighbour model's ``G`` predicts SUMO's on the allocations placed afresh:
+    their count ``n``, Pearson's ``r`` and the mean relative absolute error ``mae`` (a fraction)."""
+    keys = list(judged["placed"])
+    measured = np.array([judged["placed"][k] for k in keys])
+    modelled = np.array([judged["modelled"][k] for k in keys])
+    r = float(np.corrcoef(modelled, measured)[0, 1]) if len(keys) > 2 else float("nan")
+    return {"n": len(keys), "r": r, "mae": float(np.mean(np.abs(modelled - measured) / measured))}

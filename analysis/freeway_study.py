@@ -39,6 +39,7 @@ from analysis.freeway_runs import (
     TEACHER,
     Budget,
     final_allocations,
+    model_agreement,
     run_learning,
     sumo_judgements,
 )
@@ -383,6 +384,11 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
         f"allocation; the selfish equilibrium measures {judged['selfish_measured'] / best.value:.3f} of it "
         f"(the model says {judged['selfish_model'] / opt.value:.3f} of its own optimum).", "",
     ]
+    agreement = model_agreement(judged)
+    lines += [f"**The neighbour model on the learners' final allocations** (the {agreement['n']} distinct ones of "
+              f"both halves, placed afresh): its `G` against SUMO's, r = {agreement['r']:.3f}, relative mean "
+              f"absolute error {agreement['mae']:.1%} (docs/sumo-freeway-design.md validates it on 120 near-optimal "
+              "allocations too).", ""]
 
     starts = {r: {a: curves.curve_stats(sumo_curves(e), a).early for a in set(e["algorithm"])}
               for r, (e, _, _) in learning.items()}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from analysis import freeway_larger as fl
 from analysis.freeway_runs import Budget
@@ -48,7 +49,8 @@ def _learning(values: dict[str, float], allocation=(199, 162, 139)) -> dict:
 def test_scores_are_divided_by_the_optimum_measured_here_and_nothing_is_a_verdict():
     judged = {"optimum_measured": 8000.0, "model_optimum": _Optimum(), "selfish": np.array([0, 250, 250]),
               "selfish_measured": 5600.0, "selfish_model": 6300.0, "seeds": 12, "seconds_per_allocation": 14.0,
-              "placed": {(199, 162, 139): 8400.0}}
+              "placed": {(199, 162, 139): 8400.0, (37, 224, 239): 6000.0, (0, 250, 250): 5600.0},
+              "modelled": {(199, 162, 139): 8600.0, (37, 224, 239): 6300.0, (0, 250, 250): 5500.0}}
     learning = _learning({"quicr": 0.95, "q": 0.9})
     finals = fl.final_rows(learning, judged).set_index(["algorithm", "seed"])
     # 0.95 x 8000 / 8000 in the episodes (the runs' own 4-seed normaliser, 8800, is not used);
@@ -61,3 +63,14 @@ def test_scores_are_divided_by_the_optimum_measured_here_and_nothing_is_a_verdic
     assert "(the model says 0.700)" in text  # 6300 / 9000
     assert "| the model | quicr | 2 | 0.950 ± 0.000 | 1.050 ± 0.000 | 0.900 | 27360 | 199/162/139, 199/162/139 |" in text
     assert "10 min of wall time" in text and "took 14 s here" in text
+
+
+def test_the_models_agreement_with_sumo_is_computed_from_the_placed_allocations():
+    from analysis.freeway_runs import model_agreement
+
+    judged = {"placed": {(1, 2): 100.0, (2, 1): 200.0, (0, 3): 400.0},
+              "modelled": {(1, 2): 110.0, (2, 1): 190.0, (0, 3): 400.0}}
+    got = model_agreement(judged)
+    assert got["n"] == 3
+    assert got["mae"] == pytest.approx((0.1 + 0.05 + 0.0) / 3)
+    assert got["r"] == pytest.approx(np.corrcoef([110, 190, 400], [100, 200, 400])[0, 1])
