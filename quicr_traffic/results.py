@@ -286,7 +286,8 @@ class ResultStore:
             self._sign_lock()
             atomic_write_text(self.out / MARKER, f"quicr-traffic {__version__} results folder\n")
             header = (f"# Resolved scenario, written by quicr-traffic {__version__}.\n"
-                      f"# Rerun: quicr-traffic run {(self.out / CONFIG).resolve()}\n")
+                      f"# Rerun (resumes this folder): quicr-traffic run {(self.out / CONFIG).resolve()} "
+                      f"--out {self.out.resolve()}\n")
             atomic_write_text(self.out / CONFIG, header + scenario_io.to_toml(self.scenario, relative_to=self.out))
             (self.out / FAILURES).unlink(missing_ok=True)
         except OSError as exc:

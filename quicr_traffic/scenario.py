@@ -450,6 +450,12 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
             own = f"; it is set in [{model.section}]" if model.section else ""
             raise ScenarioError(f'[{name}]: not used with model = "{model.name}"{own}')
     sections = {name: _section(name, cls, data[name], source) for name, cls in _SECTIONS.items() if name in data}
+    learning = sections.get("learning")
+    if learning is not None and "lambda" in data["learning"] and learning.rule not in TRACE_RULES:
+        # The check on the section sees only a value other than the default (0.9); a lambda
+        # written out, even at 0.9, says its writer expected a trace rule.
+        raise ScenarioError(f"[learning].lambda: only used with rule = {' or '.join(TRACE_RULES)}, "
+                            f"not {learning.rule!r}")
     if model.options is not None:
         sections["options"] = _section(model.section, model.options, data.get(model.section, {}), source)
     return Scenario(**top, **sections, source=source)
@@ -736,7 +742,8 @@ def to_toml(s: Scenario, *, relative_to: Path | None = None, locations: bool = T
     A packaged file (network, calibration table) is written as ``package:NAME``; any
     other as an absolute path, or, with ``relative_to``, as a path relative to that
     folder (the results folder, where ``config.toml`` is read back from), or, with
-    ``locations`` off, as its file name alone (the digest's form). A field marked
+    ``locations`` off, as its file name alone, and a field marked ``display_only`` at its
+    default (the digest's form: watching a run in sumo-gui changes nothing in it). A field marked
     :data:`WRITTEN_WHEN_SET` is left out at its default, so that adding an option leaves
     the scenarios (and digests) of studies without it as they were.
     """
@@ -757,6 +764,8 @@ def to_toml(s: Scenario, *, relative_to: Path | None = None, locations: bool = T
                     value = Path(value).name
                 elif relative_to is not None:
                     value = Path(os.path.relpath(value, Path(relative_to).resolve())).as_posix()
+            if not locations and f.metadata.get("display_only"):
+                value = f.default  # watching a run changes nothing in it
             lines.append(f"{_toml_key(f.name)} = {toml_value(value)}")
     return "\n".join(lines) + "\n"
 

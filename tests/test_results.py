@@ -563,3 +563,12 @@ def test_a_forged_episode_table_is_refused_as_before(folder):
     (folder / "episodes.parquet").write_bytes(b"PAR1 not really")
     with pytest.raises(ScenarioError, match="episodes.parquet: is not a readable table"):
         results.read_results(folder)
+
+
+def test_config_toml_names_the_command_that_resumes_its_folder(tmp_path):
+    # "# Rerun: quicr-traffic run DIR/config.toml" wrote a new folder named after the scenario.
+    s = sio.with_overrides(sio.builtin("traffic_50"), seeds=1, episodes=2, algorithms=("quicr",))
+    out = tmp_path / "mine"
+    study(out, s)
+    rerun = (out / "config.toml").read_text().splitlines()[1]
+    assert rerun == f"# Rerun (resumes this folder): quicr-traffic run {out.resolve() / 'config.toml'} --out {out.resolve()}"

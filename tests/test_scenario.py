@@ -364,3 +364,18 @@ def test_bad_rule_keys_name_the_key(text, needles):
 def test_sumo_takes_every_rule():
     s = sio.loads('model = "sumo"\n[learning]\nrule = "monte_carlo"\neval_every = 3\n')
     assert (s.learning_config().rule, s.learning.eval_every) == ("monte_carlo", 3)
+
+
+def test_a_lambda_written_out_with_a_rule_without_traces_is_refused_even_at_its_default():
+    # lambda = 0.9 is the default, so the section alone could not tell it was asked for;
+    # rule = "sarsa" with it ran Sarsa(0) without a word.
+    with pytest.raises(ScenarioError, match=r"\[learning\]\.lambda: only used with rule = .*not 'sarsa'"):
+        sio.loads('[learning]\nrule = "sarsa"\nlambda = 0.9\n')
+    assert sio.loads('[learning]\nrule = "td_lambda"\nlambda = 0.9\n').learning.lambda_ == 0.9
+
+
+def test_watching_a_sumo_run_in_the_gui_is_not_part_of_its_digest():
+    s = sio.builtin("sumo_highway")
+    watched = sio.with_overrides(s, gui=True)
+    assert watched.digest() == s.digest() and watched.study_digest() == s.study_digest()
+    assert "gui = true" in sio.to_toml(watched)  # config.toml still says how it ran

@@ -179,8 +179,9 @@ class SumoSection:
     """Non-learning vehicles with SUMO's own lane changing, >= 0."""
     start_region: float = 1000.0
     """Metres from the route start over which vehicles are placed, > 0 (at most a ring's length)."""
-    gui: bool = False
-    """Watch in sumo-gui (TraCI) instead of running headless libsumo."""
+    gui: bool = field(default=False, metadata={"display_only": True})
+    """Watch in sumo-gui (TraCI) instead of running headless libsumo (not part of the digest: the
+    runs are the same bits either way)."""
     overtake_right: bool = field(default=False, metadata=_SET_ONLY)
     """Agents may pass a slower leader on their left (LC2013's ``lcOvertakeRight``; US rules);
     false keeps SUMO's European rule, which couples a lane to a slower lane on its left."""
