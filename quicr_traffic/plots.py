@@ -129,9 +129,10 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
     """
     from matplotlib.ticker import MaxNLocator
 
-    from quicr_traffic.tables import evaluation_rows
+    from quicr_traffic.tables import evaluation_rows, training_rows
 
     ylabel = ylabel or performance_label(episodes["model"])
+    window = window or default_window(int(training_rows(episodes)["episode"].max()) + 1)
     stats = smoothed_curves(episodes, window=window)
     axes_names = _axes_of(stats)
     keys = ["model", "drivers", *axes_names]
@@ -162,7 +163,7 @@ def learning_curves(episodes: pd.DataFrame, *, title: str | None = None, window:
         if len(panels) > 1:
             point = f"\n{_point_text(axes_names, values[2:])}" if axes_names else ""
             ax.set_title(f"{drivers} {_agent_noun(model)}{point}", fontsize=10)
-        ax.set_xlabel("episode")
+        ax.set_xlabel(f"episode  (trailing mean over {window} episodes)")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # a 5-episode run has no episode 2.5
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
@@ -329,7 +330,7 @@ def standard_figures(
     written = save(learning_curves(episodes, title=title), Path(out) / "learning_curves.png", svg=svg)
     measured = measured_performance(episodes)
     if measured is not None:
-        written += save(learning_curves(measured, title=title, ylabel="measured / measured optimum"),
+        written += save(learning_curves(measured, title=title, ylabel="SUMO: measured / reference"),
                         Path(out) / "measured_curves.png", svg=svg)
     if summary["drivers"].nunique() > 1:
         written += save(scaling(summary, title=title), Path(out) / "scaling.png", svg=svg)

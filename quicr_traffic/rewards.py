@@ -91,7 +91,8 @@ def _validate_road_index(name: str, road: ArrayLike, roads: int) -> NDArray[np.i
 
 def _validate_scheme(scheme: str) -> str:
     if scheme not in SCHEMES:
-        raise ConfigError(f"scheme must be one of {', '.join(SCHEMES)}; got {scheme!r}")
+        raise ConfigError(f"scheme must be one of {', '.join(SCHEMES)} (the env also takes the CLI's q for global); "
+                          f"got {scheme!r}")
     return scheme
 
 

@@ -701,8 +701,8 @@ def with_overrides(
     if gui is not None and not hasattr(s.options, "gui"):
         raise ScenarioError('command-line override: --gui needs a SUMO scenario (model = "sumo")')
     if rewards is not None and not hasattr(s.options, "rewards"):
-        raise ScenarioError('command-line override: --rewards needs a SUMO scenario (model = "sumo"); the abstract '
-                            "model's rewards are its formulas")
+        raise ScenarioError('command-line override: --rewards needs a SUMO scenario (model = "sumo"); the '
+                            f"{s.model} model's rewards are its own formulas")
     learning = s.learning
     if seeds is not None:
         learning = replace(learning, seeds=seeds)

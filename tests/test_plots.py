@@ -48,3 +48,12 @@ def test_the_scaling_figure_labels_the_grid_worlds_score_as_over_its_bound():
                              "final_performance_std": 0.01} for n in (40, 100)])
     fig = plots.scaling(summary)
     assert fig.axes[0].get_ylabel() == "final performance  G / bound"
+
+
+def test_the_learning_curves_state_their_smoothing():
+    from quicr_traffic import plots
+
+    fig = plots.learning_curves(_episodes("abstract", ("quicr",)), window=3)
+    assert fig.axes[0].get_xlabel() == "episode  (trailing mean over 3 episodes)"
+    # The default window of a 4-episode run: at least 5.
+    assert plots.learning_curves(_episodes("abstract", ("quicr",))).axes[0].get_xlabel().endswith("over 5 episodes)")
