@@ -48,10 +48,8 @@ def _colormap(name: str):
 
 def preload() -> None:
     """Import what drawing the figures needs (a background thread's work while a study runs)."""
-    import importlib
-
-    for name in ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.lines"):
-        importlib.import_module(name)
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
 
 
 def default_window(episodes: int) -> int:

@@ -149,15 +149,15 @@ def _preload_figures():
     Only imports run there (no figure is drawn off the main thread), and the caller joins the
     thread before drawing. A failed import is left to the drawing, which reports it.
     """
-    import contextlib
     import threading
 
     def preload() -> None:
-        # A failure here is the drawing's to report: it imports the same modules again.
-        with contextlib.suppress(Exception):
+        try:
             from quicr_traffic.plots import preload
 
             preload()
+        except Exception:  # noqa: BLE001 - the drawing imports it again and says what is missing
+            pass
 
     thread = threading.Thread(target=preload, name="quicr-traffic-figure-imports", daemon=True)
     thread.start()
