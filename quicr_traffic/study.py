@@ -105,8 +105,6 @@ def run_study(
             notice(f"{finished} run{'s' if finished != 1 else ''} already finished in {out}, not recomputed")
         tasks = plan_tasks(s, pending=pending, workers=count, snapshots=snapshots, save_q=save_q)
         computed = 0
-        # The figures' imports (about a second) run beside the training: the kernels release the GIL.
-        preloading = _preload_figures() if plots and tasks else None
         with Progress(total=len(pending) * s.learning.episodes, runs=len(pending), label=s.name,
                       enabled=progress) as bar:
             def on_result(task: Task, result: TaskResult) -> None:
@@ -120,8 +118,6 @@ def run_study(
         episodes, summary = store.assemble()
         if not plots and computed:
             store.remove_figures()  # they would show the tables as they were before these runs
-        if preloading is not None:
-            preloading.join()
         if plots and not episodes.empty:
             from quicr_traffic.plots import standard_figures
 
@@ -141,27 +137,6 @@ def run_study(
         failed=sum(len(task.runs) for task, _, _ in outcome.failures), seconds=time.perf_counter() - started,
         damaged=damaged,
     )
-
-
-def _preload_figures():
-    """Start importing matplotlib for the figures in a background thread; returns the thread.
-
-    Only imports run there (no figure is drawn off the main thread), and the caller joins the
-    thread before drawing. A failed import is left to the drawing, which reports it.
-    """
-    import threading
-
-    def preload() -> None:
-        try:
-            from quicr_traffic.plots import preload
-
-            preload()
-        except Exception:  # noqa: BLE001 - the drawing imports it again and says what is missing
-            pass
-
-    thread = threading.Thread(target=preload, name="quicr-traffic-figure-imports", daemon=True)
-    thread.start()
-    return thread
 
 
 #: The share of the machine's memory a study may plan to use.

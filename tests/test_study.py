@@ -206,33 +206,6 @@ def test_run_study_is_silent_by_default_off_a_terminal(tmp_path, capsys):
     assert captured.err == "" and captured.out == ""
 
 
-FIGURES_WITHOUT_PYPLOT = """
-import sys, threading
-from pathlib import Path
-from quicr_traffic import scenario as sio
-from quicr_traffic.study import run_study
-s = sio.loads(sys.stdin.read())
-run_study(s, Path(sys.argv[1]), workers=1, progress=False)
-imports = [t.name for t in threading.enumerate() if t.name == "quicr-traffic-figure-imports"]
-print("pyplot" if "matplotlib.pyplot" in sys.modules else "no pyplot", "threads left", len(imports))
-"""
-
-
-def test_a_study_draws_its_figures_without_pyplot_and_leaves_no_import_thread(tmp_path):
-    # The figures use matplotlib's object API (pyplot's import is a second of a short run), and
-    # their imports run in a thread beside the training that is joined before the drawing.
-    import subprocess
-
-    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
-    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
-    out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-c", FIGURES_WITHOUT_PYPLOT, str(out)],
-                          input=sio.to_toml(tiny(seeds=1, episodes=10)), capture_output=True, text=True, env=env,
-                          timeout=300, check=True)
-    assert proc.stdout.split() == ["no", "pyplot", "threads", "left", "0"]
-    assert (out / "learning_curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
 # --------------------------------------------------------------------------- memory, estimated up front
 
 
