@@ -46,12 +46,6 @@ def _colormap(name: str):
     return matplotlib.colormaps[name]
 
 
-def preload() -> None:
-    """Import what drawing the figures needs (a background thread's work while a study runs)."""
-    import matplotlib.backends.backend_agg  # noqa: F401
-    import matplotlib.figure  # noqa: F401
-
-
 def default_window(episodes: int) -> int:
     """The smoothing window of every learning curve: 2 % of the episodes, at least 5."""
     return max(5, episodes // 50)
