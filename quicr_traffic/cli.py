@@ -457,7 +457,7 @@ def _summary_text(summary) -> str:
                      "column is SUMO's own score, the measured utility over its measured reference ([sumo] "
                      "normaliser), the score SUMO judges by")
     lines += [
-             f"{'model':<9} {'algorithm':<11} {'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
+             f"{'model':<9} {'algorithm':<11} {'agents' if reference == 'bound' else 'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
              + f"{'seeds':>5}  {'final':>15}  {'peak':>6} {'at':>6}  {'to 90 % (median)':>16}"
              + (f"  {'greedy':>15}" if greedy else "")
              + ("  SUMO: measured/reference" if measured else "")]

@@ -819,6 +819,8 @@ def test_the_printed_summary_says_which_score_is_the_lane_models_and_which_is_su
     assert text.splitlines()[-1].split()[-3:] == ["0.816", "±", "n/a"]
     grid = _summary_text(pd.DataFrame([{**row, "model": "gridworld", "final_measured_mean": float("nan")}]))
     assert "reaches 90 % of the bound" in grid and "lane model" not in grid
+    assert next(line for line in grid.splitlines() if line.startswith("model")).split()[:3] == \
+        ["model", "algorithm", "agents"]
 
 
 def test_an_interrupted_command_says_what_it_kept_as_that_command_keeps_it() -> None:
