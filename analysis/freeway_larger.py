@@ -29,6 +29,7 @@ from analysis.freeway_runs import (
     Budget,
     final_allocations,
     model_agreement,
+    per_seed_scores,
     run_learning,
     sumo_judgements,
 )
@@ -68,27 +69,12 @@ def calibration_summary() -> dict:
 
 
 def final_rows(learning: dict, judged: dict) -> pd.DataFrame:
-    """Per (teacher, learner, seed), over the last 10 % of episodes: SUMO's measured utility in the
-    episodes and the final allocation placed afresh, both over the measured model optimum
-    (``sumo``, ``placed``), model ``G/G*`` (``model``), throughput in veh·km/h and the allocation."""
-    from quicr_traffic.curves import FINAL_FRACTION
-    from quicr_traffic.tables import training_rows
-
+    """Per (teacher, learner, seed): :func:`~analysis.freeway_runs.per_seed_scores` with the
+    in-episode and the placed score both over the model optimum measured here."""
     reference = judged["optimum_measured"]
-    rows = []
-    for rewards, (episodes, _, _) in learning.items():
-        train = training_rows(episodes)
-        n_episodes = int(train["episode"].max()) + 1
-        last = train[train["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
-        means = last.groupby(["algorithm", "seed"])[["measured_utility", "performance", "throughput"]].mean()
-        allocations = final_allocations(episodes)
-        for (algorithm, seed), row in means.iterrows():
-            allocation = tuple(int(x) for x in allocations.loc[(algorithm, seed)])
-            rows.append({"rewards": rewards, "algorithm": algorithm, "seed": seed,
-                         "sumo": row["measured_utility"] / reference,
-                         "placed": judged["placed"][allocation] / reference, "model": row["performance"],
-                         "throughput": row["throughput"], "allocation": "/".join(map(str, allocation))})
-    return pd.DataFrame(rows)
+    return pd.concat([per_seed_scores(episodes, judged["placed"], reference, reference=reference)
+                      .reset_index().assign(rewards=rewards) for rewards, (episodes, _, _) in learning.items()],
+                     ignore_index=True)
 
 
 def section_lines(learning: dict, judged: dict, budget: Budget, calibration: dict, timing: dict) -> list[str]:

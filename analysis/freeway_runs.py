@@ -93,6 +93,33 @@ def final_allocations(episodes: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out, columns=["algorithm", "seed", *lanes]).set_index(["algorithm", "seed"])
 
 
+def per_seed_scores(episodes: pd.DataFrame, placed: dict, best: float, *,
+                    reference: float | None = None) -> pd.DataFrame:
+    """Per (algorithm, seed), over the last 10 % of episodes: SUMO's score in the episodes
+    (``sumo``), the final allocation placed afresh over ``best`` (``placed``), model ``G/G*``
+    (``model``), the throughput in veh·km/h (``throughput``) and the allocation.
+
+    ``sumo`` is the measured utility over each run's recorded normaliser, or over ``reference``
+    when given (one reference measured for every run, as the 500-driver part does).
+    """
+    from analysis.ring_study import per_seed_final
+    from quicr_traffic.curves import FINAL_FRACTION
+    from quicr_traffic.tables import training_rows
+
+    finals = per_seed_final(episodes).rename(columns={"measured": "sumo", "performance": "model"})
+    rows = training_rows(episodes)
+    n_episodes = int(rows["episode"].max()) + 1
+    last = rows[rows["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
+    by_run = last.groupby(["algorithm", "seed"])
+    finals["throughput"] = by_run["throughput"].mean()
+    if reference is not None:
+        finals["sumo"] = by_run["measured_utility"].mean() / reference
+    allocations = final_allocations(episodes)
+    finals["placed"] = [placed[tuple(int(x) for x in allocations.loc[key])] / best for key in finals.index]
+    finals["allocation"] = ["/".join(map(str, allocations.loc[key])) for key in finals.index]
+    return finals
+
+
 def sumo_judgements(s, allocations: list[tuple[int, ...]], *, search: bool = True) -> dict:
     """The normaliser and the Tragedy, measured as the learners are judged, and ``allocations`` placed afresh.
 

@@ -40,6 +40,7 @@ from analysis.freeway_runs import (
     Budget,
     final_allocations,
     model_agreement,
+    per_seed_scores,
     run_learning,
     sumo_judgements,
 )
@@ -72,24 +73,6 @@ def scenario_for(rewards: str, budget: Budget):
 
 
 # --------------------------------------------------------------------------- SUMO's own measurements
-
-
-def per_seed_scores(episodes: pd.DataFrame, placed: dict, best: float) -> pd.DataFrame:
-    """Per (algorithm, seed): SUMO's score in the episodes (``sumo``), the final allocation placed
-    afresh (``placed``), model ``G/G*`` (``model``) and the throughput, veh·km/h (``throughput``)."""
-    from analysis.ring_study import per_seed_final
-    from quicr_traffic.curves import FINAL_FRACTION
-    from quicr_traffic.tables import training_rows
-
-    finals = per_seed_final(episodes).rename(columns={"measured": "sumo", "performance": "model"})
-    rows = training_rows(episodes)
-    n_episodes = int(rows["episode"].max()) + 1
-    last = rows[rows["episode"] >= n_episodes - max(1, round(FINAL_FRACTION * n_episodes))]
-    finals["throughput"] = last.groupby(["algorithm", "seed"])["throughput"].mean()
-    allocations = final_allocations(episodes)
-    finals["placed"] = [placed[tuple(int(x) for x in allocations.loc[key])] / best for key in finals.index]
-    finals["allocation"] = ["/".join(map(str, allocations.loc[key])) for key in finals.index]
-    return finals
 
 
 def larger_refusal(drivers: int) -> str | None:
