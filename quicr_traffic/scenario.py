@@ -425,6 +425,10 @@ _SECTIONS: Final = {
 _TOP_KEYS: Final = ("name", "model")
 
 
+def _lambda_without_traces(rule: str) -> ScenarioError:
+    return ScenarioError(f"[learning].lambda: only used with rule = {' or '.join(TRACE_RULES)}, not {rule!r}")
+
+
 def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
     top = {key: _typed(key, data[key], str) for key in _TOP_KEYS if key in data}
     model_name = top.get("model", Scenario.model)
@@ -454,8 +458,7 @@ def _from_dict(data: dict[str, Any], source: Path | None) -> Scenario:
     if learning is not None and "lambda" in data["learning"] and learning.rule not in TRACE_RULES:
         # The check on the section sees only a value other than the default (0.9); a lambda
         # written out, even at 0.9, says its writer expected a trace rule.
-        raise ScenarioError(f"[learning].lambda: only used with rule = {' or '.join(TRACE_RULES)}, "
-                            f"not {learning.rule!r}")
+        raise _lambda_without_traces(learning.rule)
     if model.options is not None:
         sections["options"] = _section(model.section, model.options, data.get(model.section, {}), source)
     return Scenario(**top, **sections, source=source)
@@ -615,7 +618,7 @@ def _validate(s: Scenario) -> None:
     if not 0.0 <= ln.lambda_ <= 1.0:
         fail("[learning].lambda", ln.lambda_, "a number in [0, 1]")
     if ln.lambda_ != LearningSection.lambda_ and ln.rule not in TRACE_RULES:
-        raise ScenarioError(f"[learning].lambda: only used with rule = {' or '.join(TRACE_RULES)}, not {ln.rule!r}")
+        raise _lambda_without_traces(ln.rule)
     if ln.first_visit and ln.rule != "monte_carlo":
         raise ScenarioError(f'[learning].first_visit: only used with rule = "monte_carlo", not {ln.rule!r}')
     for a in ln.algorithms:
