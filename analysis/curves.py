@@ -14,7 +14,7 @@ start roads and draws), so comparisons between learners are paired by seed
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -63,8 +63,9 @@ RULES = (
     f"3. \"A and B perform nearly identically\": the 95 % CI of the paired difference lies inside ±{MARGIN} of G* "
     "(an equivalence margin); a significant difference inside the margin is stated as such; **partly** when the CI "
     f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}.\n"
-    "4. \"rises, then falls\": the peak comes in the first half of the episodes and every seed's mean over the peak "
-    "window exceeds its final mean, with a paired 95 % CI of the drop above 0.05.\n"
+    "4. \"rises, then falls\": the peak window is located on the even-numbered seeds and tested on the odd-numbered "
+    "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes and "
+    "every test seed's mean over the peak window exceeds its final mean, with a paired 95 % CI of the drop above 0.05.\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not.\n"
     "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10."
@@ -107,6 +108,11 @@ class CurveStats:
     peak_window: np.ndarray
     to_level: np.ndarray
     greedy_final: float
+    #: Rule 4 without selection bias: the peak episode located on the even-numbered seeds, and the odd-numbered
+    #: seeds' means over that window and over the final 10 % (with fewer than 4 seeds: all seeds for both).
+    held_out_peak_episode: int = 0
+    held_out_window: np.ndarray = field(default_factory=lambda: np.empty(0))
+    held_out_final: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def final_mean(self) -> float:
@@ -128,7 +134,13 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
     if drivers is not None:
         greedy = greedy[greedy["drivers"] == drivers]
     greedy_final = float(greedy[greedy["episode"] == greedy["episode"].max()]["performance"].mean()) if len(greedy) else math.nan
+    locate, test = (matrix[0::2], matrix[1::2]) if matrix.shape[0] >= 4 else (matrix, matrix)
+    _, held_out_episode = peak(locate)
+    held_start = max(0, held_out_episode - window_size(n) + 1)
     return CurveStats(
+        held_out_peak_episode=held_out_episode,
+        held_out_window=test[:, held_start: held_out_episode + 1].mean(axis=1),
+        held_out_final=final_per_seed(test),
         algorithm=algorithm, seeds=matrix.shape[0], episodes=n, episode0=float(matrix[:, 0].mean()),
         early=float(matrix[:, : max(1, int(0.05 * n))].mean()), peak=peak_value,
         peak_episode=peak_episode, final=final_per_seed(matrix),
@@ -251,9 +263,14 @@ def identical(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Un
 
 
 def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
-    """Rule 4: early peak, and a paired drop from the peak window to the end, CI above 0.05."""
-    c = compare(s.peak_window, s.final)
-    return s.peak_episode < 0.5 * s.episodes and bool(np.all(s.peak_window > s.final)) and c.ci[0] > 0.05, c
+    """Rule 4: early peak, and a paired drop from the peak window to the end, CI above 0.05.
+
+    The peak is located on half the seeds and the drop is tested on the other half
+    (:attr:`CurveStats.held_out_window`), so that the window is not chosen by the seeds it is tested on.
+    """
+    c = compare(s.held_out_window, s.held_out_final)
+    return (s.held_out_peak_episode < 0.5 * s.episodes and bool(np.all(s.held_out_window > s.held_out_final))
+            and c.ci[0] > 0.05, c)
 
 
 def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool:

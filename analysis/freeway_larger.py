@@ -105,7 +105,7 @@ def section_lines(learning: dict, judged: dict, budget: Budget, calibration: dic
         f"measured on {judged['seeds']} SUMO seeds ({reference:.1f} veh·m/s); every score below is divided by it. "
         "The best measured allocation was not searched: one allocation on those seeds took "
         f"{judged['seconds_per_allocation']:.0f} s here, and each step of the steepest ascent measures 6 one-driver "
-        "moves. Scores above 1 are therefore possible: the model optimum is not SUMO's.",
+        "moves. A score above 1 would mean that the model optimum is not SUMO's.",
         "",
         f"**The Tragedy at {LARGER} drivers**: the model's selfish equilibrium {'/'.join(map(str, selfish))} measures "
         f"**{judged['selfish_measured'] / reference:.3f}** of the measured model optimum (the model says "

@@ -135,8 +135,9 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
         rows.append({"rewards": rewards, "seed's claim": "Local Q falls from an early peak (the Tragedy; rule 4)",
                      "verdict": word(("local",), holds),
                      "effect": f"first 5 % {s.early:.3f}, peak {s.peak:.3f} at episode {s.peak_episode}, "
-                               f"final {s.final_mean:.3f}; "
-                               f"drop {effect(c)}"})
+                               f"final {s.final_mean:.3f}; drop from the peak window at episode "
+                               f"{s.held_out_peak_episode} (located on the even seeds, tested on the odd) "
+                               f"{effect(c)}"})
         rise = s.peak - s.episode0
         rows.append({"rewards": rewards, "seed's claim": f"Local Q rises before it falls (peak ≥ episode 0 + {RISE})",
                      "verdict": word(("local",), rise >= RISE),

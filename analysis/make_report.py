@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from analysis import gridworld
+from analysis import gridworld, verdicts
 from analysis.markers import end_marker, split_sections, start_marker
 from analysis.sections import alignment, appendix, benchmarks, fig8, scaling, scope, single, sumo, timings, tragedy
 from analysis.sections import gridworld as gridworld_section
@@ -107,16 +107,25 @@ def legacy_sections(text: str) -> dict[str, str]:
     return out
 
 
+#: The verdict table's key: not a section of :data:`SECTIONS`, since it is rebuilt from the others at
+#: every assembly (``analysis/verdicts.py``); it stands right after the scope.
+VERDICTS = "verdicts"
+
+
 def assemble(existing: str, fresh: dict[str, str]) -> str:
-    """The report in :data:`ORDER`: fresh sections, else those of ``existing`` (marked or recoverable legacy)."""
+    """The report in :data:`ORDER`: fresh sections, else those of ``existing`` (marked or recoverable legacy),
+    with the verdict table gathered from them after the scope."""
     kept = split_sections(existing) or legacy_sections(existing)
-    parts = []
+    bodies = {}
     for key in ORDER:
         body = fresh.get(key, kept.get(key))
-        if body is None or not body.strip():
-            continue
-        parts.append(f"{start_marker(key)}\n{body.rstrip(chr(10))}\n{end_marker(key)}\n")
-    return "\n".join(parts)
+        if body is not None and body.strip():
+            bodies[key] = body
+    table = verdicts.section("\n".join(bodies.values()))
+    keys = list(bodies)
+    keys.insert(keys.index("scope") + 1 if "scope" in keys else 0, VERDICTS)
+    bodies[VERDICTS] = table
+    return "\n".join(f"{start_marker(key)}\n{bodies[key].rstrip(chr(10))}\n{end_marker(key)}\n" for key in keys)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,7 +16,7 @@ its figures in ``analysis/figures/ring_*.png``. Parts:
    (the learners' final episodes, with their lane changes) and the optimum;
 3. the Tragedy of the Commons in real speeds: the selfish game's equilibria from
    the calibrated table (best-response dynamics), placed in SUMO, against the
-   measured optimum: a price of anarchy measured in SUMO;
+   measured optimum: the placed DP optimum over each equilibrium, measured in SUMO;
 4. refused lane changes against density, per learner;
 5. the highway (``highway9``, free flow) and the ring side by side: density per
    lane, mean speed spread over the lanes and all on one lane, and per learner
@@ -379,8 +379,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     budget_text = "; ".join(f"{n} drivers: {seeds} seed(s) × {episodes} episodes"
                             for n, (seeds, episodes) in budget.runs.items())
     lines += [
-        "On the highway above, 50 vehicles on 9 lanes × 8 km are in free flow, so lane speed does not depend on "
-        "lane counts. Here the road is a closed 9-lane SUMO ring with 10 m of lane per driver "
+        "On the highway above, 50 vehicles on 9 lanes × 8 km are in free flow (measured below, in *The highway and the "
+        "ring side by side*). Here the road is a closed 9-lane SUMO ring with 10 m of lane per driver "
         "(`networks/ring9_n{N}.net.xml`, lane limits 12/20/30 m/s for the weights 1/5/10), and the road utility is "
         "`f_j(k) = w_j · k · v̂_j(k)` with `v̂_j` SUMO's own lane speeds "
         "(`networks/ring9_n50_calibration.csv` at 50 drivers, `networks/ring9_calibration.csv` for every ring; how "
@@ -454,15 +454,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "possible p is 2/2ⁿ) — `quicr_traffic.stats.paired_comparison`.", ""]
     if not paired.empty:
         lines += [markdown_table(paired), ""]
-    for drivers in learning:
-        sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
-        winner = sel.idxmax()
-        lines.append(
-            f"- **{drivers} drivers: {_verdict(paired, drivers, sel, judged[drivers])}.** "
-            f"Best mean is {winner} ({sel[winner]:.3f}); QUICR {sel.get('quicr', math.nan):.3f}, "
-            f"Q {sel.get('q', math.nan):.3f}, Local Q {sel.get('local', math.nan):.3f}, DL {sel.get('dl', math.nan):.3f}, "
-            f"selfish per_driver {sel.get('per_driver', math.nan):.3f}."
-        )
+    lines += claim_rows(paired, judged, budget)
     lines.append("")
 
     # 2. model vs SUMO
@@ -493,23 +485,32 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             f"- **{drivers} drivers: correlation {allr['correlation']:.3f} over all allocations "
             f"({'meets' if allr['correlation'] >= 0.9 else 'misses'} the 0.9 aim), relative MAE "
             f"{allr['MAE / mean measured']:.1%}.** Placed allocations (no lane changes, what the calibration "
-            f"measured) agree best: correlation {rand['correlation']:.3f}, relative MAE {rand['MAE / mean measured']:.1%}. "
+            f"measured): correlation {rand['correlation']:.3f}, relative MAE {rand['MAE / mean measured']:.1%}"
+            + (" (closer than over all allocations). " if rand["MAE / mean measured"] < allr["MAE / mean measured"] else ". ")
+            + 
             f"In the learners' final episodes SUMO measured {gap.mean():+.1%} against the model on average "
             f"(per learner: " + ", ".join(f"{a} {v:+.1%}" for a, v in per_algo.items()) + "); the learned policies "
             f"still request {mine['requested'].mean():.0f} lane changes per episode of {drivers} drivers × 8 decisions, "
-            f"and the shortfall grows with them (correlation of the relative gap with requested changes "
-            f"{_corr(mine['requested'], gap):+.2f}): lane changes right up to the final interval disturb the "
-            "lanes' flow, which the per-lane model does not see."
+            f"and the correlation of the relative gap with requested changes is {_corr(mine['requested'], gap):+.2f}"
+            + (" (more changes, a larger shortfall: changes up to the final interval disturb the lanes' flow, which the "
+               "per-lane model does not see)." if _corr(mine["requested"], gap) <= -0.3 else
+               " (|r| < 0.3 or positive: the shortfall is not explained by the number of changes).")
         )
     lines.append("")
 
     # 3. tragedy
     trag = pd.DataFrame(results["tragedy"])
+    # Measured, the DP optimum's placement can score below an equilibrium: the ratio is then below 1 and is no
+    # price of anarchy (whose optimum is the true one), so it is named for what it is.
+    ratio = "placed DP optimum / equilibrium, measured"
     lines += ["#### The Tragedy of the Commons in real speeds", "",
               "The selfish game pays each driver its own weighted speed `w_j v̂_j(k_j)` (the `per_driver` reward). "
               f"Its pure equilibria come from best-response dynamics on the calibrated table ({budget.equilibrium_starts} "
               "random starts); each distinct one is placed on the ring and measured like the optimum.", "",
-              markdown_table(trag), ""]
+              markdown_table(trag.rename(columns={"measured PoA": ratio})), "",
+              "*model PoA*: the model optimum G* over the equilibrium's model G (a price of anarchy of the model's game). "
+              f"*{ratio}*: SUMO's measured utility of the placed DP optimum over the equilibrium's; below 1 the "
+              "equilibrium measures more, so the model's optimum is not SUMO's and the ratio is no price of anarchy.", ""]
     for drivers in learning:
         sel = trag[(trag["drivers"] == drivers) & (trag["allocation"] != "DP optimum")]
         if sel.empty:
@@ -517,33 +518,24 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         worst = sel.loc[sel["measured PoA"].idxmax()]
         t = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
         text = (
-            f"- **{drivers} drivers: measured price of anarchy {worst['measured PoA']:.3f}** (model "
-            f"{worst['model PoA']:.3f}): the worst selfish equilibrium found reaches {1 / worst['measured PoA']:.3f} of "
-            f"the measured optimum, against learned QUICR {t.get('quicr', math.nan):.3f}, Local Q "
+            f"- **{drivers} drivers: {ratio} {worst['measured PoA']:.3f}** (model PoA "
+            f"{worst['model PoA']:.3f}): the selfish equilibrium with the highest ratio measures {1 / worst['measured PoA']:.3f} "
+            f"of the placed DP optimum, against learned QUICR {t.get('quicr', math.nan):.3f}, Local Q "
             f"{t.get('local', math.nan):.3f} and per_driver {t.get('per_driver', math.nan):.3f}."
         )
         if worst["measured PoA"] < 1:
-            text += " **A measured price of anarchy below 1 means the model's optimum is not SUMO's optimum.**"
-            weights = np.asarray(results["learning"][drivers][2].problem(drivers).roads.arrays()[1])
-            best_row = trag[(trag["drivers"] == drivers) & (trag["allocation"] == "DP optimum")].iloc[0]
-            occupancies = [np.array(r["occupancy"].split(), dtype=int) for r in (best_row, worst)]
-            if all((occ[weights != weights.max()] == 0).all() for occ in occupancies):
-                # The mechanism below holds only when both allocations use the fast lanes alone.
-                text += (
-                    " Both allocations leave the 12 and 20 m/s lanes empty. Then the interior 30 m/s lanes 2 and 5 "
-                    "drive like the unobstructed leftmost lane 8, faster than their calibrated v̂, which was measured "
-                    "beside loaded 12 m/s lanes on their left (SUMO's drivers do not overtake on the right). The DP, "
-                    "trusting v̂, loads lanes 2 and 5 beyond where their real flow peaks. The equilibrium splits the "
-                    "drivers more evenly and measures more."
-                )
-            text += " The per-lane table cannot represent this coupling between lanes."
+            text += " **Below 1: the model's optimum is not SUMO's optimum.**"
             coupling = results.get("coupling") if drivers == min(learning) else None
             if coupling:
+                # Only where the coupling was measured (the smallest ring); elsewhere it is not claimed.
                 text += (
-                    " Measured: 11 vehicles on lane 2 (30 m/s) drive "
-                    + ", ".join(f"{v:.1f} m/s with 10 vehicles on {k}" for k, v in coupling.items())
-                    + " (ring of 500 m; 8 intervals, mean over the last)."
+                    " One measured reason, beside the equilibrium: lanes are coupled. 11 vehicles on lane 2 (30 m/s) "
+                    "drive " + ", ".join(f"{v:.1f} m/s with 10 vehicles on {k}" for k, v in coupling.items())
+                    + " (ring of 500 m; 8 intervals, mean over the last), which a per-lane table v̂_j(k_j) cannot "
+                    "represent."
                 )
+            else:
+                text += f" Lane coupling was not measured at {drivers} drivers, so no reason is given here."
         lines.append(text)
     lines.append("")
 
@@ -565,12 +557,11 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             + ", ".join(f"{a} {r['refused']:.1%} ({r['corr(refused, measured)']:+.2f})" for a, r in per.iterrows()) + "."
         )
     lines.append("")
-    lines += ["- Refusals are rare at the densities the learners produce: SUMO completed "
+    lines += ["- At the densities the learners produce, SUMO completed "
               + ", ".join(f"{1 - np.nanmean(refused[refused['drivers'] == n]['refused']):.1%} of the requested changes "
                           f"at {n} drivers" for n in learning)
-              + " (a change is requested with a 5 s duration within a 10 s interval); they barely depend on density "
-                "and barely move measured performance, so on the ring refusals are not what separates the learners.",
-              ""]
+              + " (a change is requested with a 5 s duration within a 10 s interval). "
+              + refusal_reading(refused), ""]
 
     # 5. highway and ring side by side
     lines += side_by_side(results, figures, dpi)
@@ -588,12 +579,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                      "speed (the speed samples scatter at low load: a platoon drives at its slowest driver's desired "
                      f"speed); Underwood's exponential fits speed worse (R² {fit['underwood_r2_speed'].min():.2f}–"
                      f"{fit['underwood_r2_speed'].max():.2f}).")
-    for drivers in learning:
-        sel = table[table["drivers"] == drivers].set_index("algorithm")["measured_mean"]
-        n_seeds, n_episodes = budget.runs[drivers]
-        lines.append(f"- **QUICR on measured flow at {drivers} drivers: {_verdict(paired, drivers, sel, judged[drivers])}**"
-                     f" (best mean: {sel.idxmax()} {sel.max():.3f}, QUICR {sel['quicr']:.3f}; "
-                     f"{n_seeds} seeds × {n_episodes} episodes).")
+    lines.append("- **The seed's claims on the ring:** the claim table under *Learning on the ring* above (rule 2 on "
+                 "the SUMO-measured score; rule 1 for the budget).")
     def correlation(drivers: int, kind: str) -> float:
         return float(stats[(stats["drivers"] == drivers) & (stats["allocations"] == kind)]["correlation"].iloc[0])
 
@@ -604,9 +591,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                  + ", ".join(f"{v:.3f} at {n} drivers" for n, v in every.items())
                  + ", over placed allocations (no lane changes) "
                  + ", ".join(f"{v:.3f}" for v in placed.values())
-                 + ", against the 0.9 aim. The per-lane model overrates the learners' episodes (lane changes in the "
-                 "final interval) and its optimum is not SUMO's (lanes are coupled), so measured / measured-optimum "
-                 "is a conservative score and can exceed 1.")
+                 + ", against the 0.9 aim. The normaliser, the DP optimum placed and measured, lies below SUMO's true "
+                 "optimum wherever the model's optimum is not SUMO's (the equilibria above measure more), so measured / "
+                 "measured* *overstates* performance against SUMO's best and can exceed 1.")
     lines.append("")
     def learned(t: dict) -> str:
         what = f"{t['seeds']} seeds × {t['episodes']} episodes × {len(ALGORITHMS)} algorithms"
@@ -628,27 +615,85 @@ def _seed_counts() -> str:
     return str(low) if low == high else f"{low}–{high}"
 
 
-def _verdict(paired: pd.DataFrame, drivers: int, means: pd.Series, judged: bool) -> str:
-    """``QUICR wins`` / ``does not win`` on measured flow, with the paired evidence against the best rival;
-    no verdict where rule 1 withholds it (``judged`` false)."""
-    if not judged:
-        return f"no verdict (below {ASKED[0]} seeds × {ASKED[1]} episodes, rule 1)"
-    rivals = means.drop("quicr")
-    best = rivals.idxmax()
-    row = paired[(paired["drivers"] == drivers) & (paired["score"] == "measured / measured*")
-                 & (paired["QUICR vs"] == best)] if not paired.empty else paired
-    if row.empty:
-        evidence = "no paired test (fewer than 2 seeds)"
-    else:
-        r = row.iloc[0]
-        evidence = (f"QUICR − {best} = {r['QUICR − rival']:+.3f}, 95 % CI {r['95 % CI']}, sign-flip p = "
-                    f"{r['p (sign-flip)']:.3g}, n = {r['n (seeds)']}")
-    if means["quicr"] > rivals.max():
-        significant = not row.empty and row.iloc[0]["p (sign-flip)"] < 0.05
-        head = "QUICR wins on measured flow" + ("" if significant else " on the mean, not significantly")
-    else:
-        head = "QUICR does not win on measured flow"
-    return f"{head} ({evidence})"
+#: The seed's claims judged on the ring: QUICR against each of the seed's learners, on SUMO's measured score.
+RING_CLAIMS = (("q", "QUICR ends above Q (global reward)"), ("local", "QUICR ends above Local Q"),
+               ("dl", "QUICR ends above DL"))
+MEASURED = "measured / measured*"
+
+
+def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget) -> list[str]:
+    """The ring's claim table (rule 2 on SUMO's measured score, rule 1 per driver count), then per_driver apart.
+
+    per_driver, the selfish learner, is this project's extension, not one of the seed's learners: its
+    comparison with QUICR is reported beside the claims, with its effect, and no verdict word.
+    """
+    from analysis import curves
+    from analysis.text import markdown_table
+
+    rows, extension = [], []
+    for drivers in sorted(judged):
+        words = (curves.word if judged[drivers] else (lambda holds, partly=False: curves.NO_VERDICT))
+        seeds, episodes = budget.runs[drivers]
+        for rival, claim in RING_CLAIMS + (("per_driver", None),):
+            row = paired[(paired["drivers"] == drivers) & (paired["score"] == MEASURED)
+                         & (paired["QUICR vs"] == rival)] if not paired.empty else paired
+            model = paired[(paired["drivers"] == drivers) & (paired["score"] == "model G/G*")
+                           & (paired["QUICR vs"] == rival)] if not paired.empty else paired
+            if row.empty:
+                evidence, holds = "no paired test (fewer than 2 seeds)", False
+            else:
+                r = row.iloc[0]
+                low = float(r["95 % CI"].strip("[]").split(",")[0])
+                holds = bool(r["p (sign-flip)"] < curves.ALPHA and low > 0)
+                evidence = (f"QUICR − {rival} = {r['QUICR − rival']:+.3f} (95 % CI {r['95 % CI']}, sign-flip p = "
+                            f"{r['p (sign-flip)']:.3g}, n = {r['n (seeds)']})")
+                if not model.empty:
+                    m = model.iloc[0]
+                    evidence += (f"; on the model's G/G*: {m['QUICR − rival']:+.3f} (95 % CI {m['95 % CI']}, "
+                                 f"p = {m['p (sign-flip)']:.3g})")
+            if claim is None:
+                extension.append({"drivers": drivers, "comparison (this project's extension)": "QUICR against per_driver",
+                                  "measured here": evidence})
+            else:
+                rows.append({"drivers": drivers, "seed's claim": claim, "budget": f"{seeds} seeds × {episodes} episodes",
+                             "measured here": evidence, "rule": "2", "verdict": words(holds)})
+    lines = ["The seed's claims on the ring, judged on SUMO's measured score (rule 2; rule 1 withholds a verdict below "
+             f"{ASKED[0]} seeds × {ASKED[1]} episodes):", ""]
+    if rows:
+        lines += [markdown_table(pd.DataFrame(rows)), ""]
+    if extension:
+        lines += ["The selfish learner per_driver is this project's extension, not one of the seed's learners; its "
+                  "comparison with QUICR, without a verdict word:", "", markdown_table(pd.DataFrame(extension)), ""]
+        lines += [selfish_reading(paired), ""]
+    return lines
+
+
+def selfish_reading(paired: pd.DataFrame) -> str:
+    """Whether per_driver's lead over QUICR also holds on the model's objective, where no lanes are coupled."""
+    from analysis import curves
+
+    model = paired[(paired["score"] == "model G/G*") & (paired["QUICR vs"] == "per_driver")] if not paired.empty else paired
+    ahead = [int(r["drivers"]) for _, r in model.iterrows()
+             if r["p (sign-flip)"] < curves.ALPHA and float(r["95 % CI"].strip("[]").split(",")[1]) < 0]
+    if not ahead:
+        return "On the model's own G/G*, per_driver does not end significantly above QUICR at any size run here."
+    return (f"On the model's own G/G* too, per_driver ends significantly above QUICR (at {', '.join(map(str, ahead))} "
+            "drivers). The model has no coupling between lanes, so lane coupling does not explain that lead. "
+            "Conjecture (the authors'): QUICR's reward is a marginal G(k) − G(k − e_j) of a piecewise-constant (isotonic) "
+            "speed table, which jumps where the table steps, while per_driver's reward w_j v̂_j(k_j) is the table "
+            "itself; this is untested here.")
+
+
+def refusal_reading(refused: pd.DataFrame) -> str:
+    """What the refused changes say, computed: their link to density and to measured performance, by size."""
+    parts = []
+    for drivers, sel in refused.dropna(subset=["refused"]).groupby("drivers"):
+        with_density = _corr(sel["density"], sel["refused"])
+        with_score = _corr(sel["refused"], sel["measured_perf"])
+        strength = ("weakly" if abs(with_density) < 0.3 else "moderately" if abs(with_density) < 0.6 else "strongly")
+        parts.append(f"at {drivers} drivers they are {strength} correlated with end density (r = {with_density:+.2f}) "
+                     f"and correlate r = {with_score:+.2f} with the episode's measured performance")
+    return ("Refused shares: " + "; ".join(parts) + " (|r| < 0.3 weak, < 0.6 moderate).") if parts else ""
 
 
 def side_by_side(results: dict, figures: Path, dpi: int) -> list[str]:

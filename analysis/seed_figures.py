@@ -38,13 +38,19 @@ def claims_table(report: Report, claims: list[tuple[str, str, str, str]]) -> Non
     report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "rule", "verdict"]))
 
 
+def held_out_text(s: curves.CurveStats) -> str:
+    """Rule 4's test, said: where the even seeds put the peak, and that the odd seeds' drop is what is tested."""
+    return f"peak window at episode {s.held_out_peak_episode} (even seeds) − final, on the odd seeds"
+
+
 def all_stats(episodes: pd.DataFrame, drivers: int | None = None, algorithms=ALGORITHMS) -> dict[str, curves.CurveStats]:
     present = set(episodes["algorithm"])
     return {a: curves.curve_stats(episodes, a, drivers) for a in algorithms if a in present}
 
 
-def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int) -> dict:
-    """Seed Fig. 8 (multi-step, one driver count): curves, table, claims."""
+def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int,
+                 *, execution_check: bool = False) -> dict:
+    """Seed Fig. 8 (multi-step, one driver count): curves, table, claims (``execution_check``: none judged)."""
     drivers = int(s.drivers.count[0])
     level = random_level_of(s, drivers)
     stats = all_stats(episodes)
@@ -55,12 +61,13 @@ def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, 
                   f"{level:.3f}" + ("; markers: greedy (ε = 0) evaluation, mean of 10 episodes × seeds"
                                      if s.learning.eval_every else ""))
     report.table(curves.stats_table(stats, level))
-    claims = fig8_claims(stats, s, budget)
+    claims = fig8_claims(stats, s, budget, execution_check=execution_check)
     claims_table(report, claims)
     return stats
 
 
-def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int) -> list[tuple[str, str, str, str]]:
+def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
+                *, execution_check: bool = False) -> list[tuple[str, str, str, str]]:
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
     final = {a: st.final for a, st in stats.items()}
     best_other = max((a for a in final if a != "quicr"), key=lambda a: final[a].mean())
@@ -69,12 +76,12 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int) -
     slow = curves.learns_slowly(stats["q"], stats["quicr"])
     dl_below, dl_cmp = curves.above(final["quicr"], final["dl"])
     n = s.learning.episodes
-    v = verdict_words(ok)
+    v = verdict_words(ok, execution_check=execution_check)
     return [
         ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}", "2", v(top)),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
-         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode} of {n}; peak window − final: "
-         f"{falls_cmp.text()}", "4", v(falls)),
+         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode} of {n}; "
+         f"{held_out_text(stats['local'])}: {falls_cmp.text()}", "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
         ("DL has \"similar problems\" to local Q (not aligned through time): it ends below QUICR",
@@ -96,7 +103,7 @@ def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, st
 
 
 def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: pd.DataFrame, s: Scenario,
-                    label: str, budget: int) -> None:
+                    label: str, budget: int, *, execution_check: bool = False) -> None:
     """Seed Fig. 9: final performance vs drivers, each algorithm against its own start, the normalised gain."""
     counts = sorted(int(n) for n in s.drivers.count)
     levels = {n: random_level_of(s, n) for n in counts}
@@ -124,7 +131,7 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
                "ratio's interval resamples seeds in pairs (percentile bootstrap, 10,000 resamples).", "")
     report.table(pd.DataFrame(rows))
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
-    v = verdict_words(ok)
+    v = verdict_words(ok, execution_check=execution_check)
     first, last = counts[0], counts[-1]
     ratios = [gains[n]["ratio"] for n in counts]
     highs = [gains[n]["ci"][1] for n in counts if math.isfinite(gains[n]["ci"][1])] or [math.nan]
@@ -155,14 +162,13 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          "the 95 % CIs at the smallest and largest size apart, rising", v(quicr_ci[last][0] > quicr_ci[first][1])),
     ]
     claims_table(report, claims)
-    if not ok:
+    if not ok and not execution_check:
         report.add(f"**No verdicts here:** {budget_text(s)} is below the rule of {curves.MIN_SEEDS} seeds and the full "
-                   f"episode budget ({budget}); the abstract study (section 2) needs about 1,500 episodes before Local Q "
-                   "declines. The table is descriptive.", "")
+                   f"episode budget ({budget}). The table is descriptive.", "")
 
 
 def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int,
-                   variants: pd.DataFrame | None = None) -> dict:
+                   variants: pd.DataFrame | None = None, *, execution_check: bool = False) -> dict:
     """Seed Fig. 10: the single-step problem."""
     drivers = int(s.drivers.count[0])
     level = random_level_of(s, drivers)
@@ -173,7 +179,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
                   + ("; markers: greedy (ε = 0) evaluation" if s.learning.eval_every else ""))
     report.table(curves.stats_table(stats, level))
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
-    v = verdict_words(ok)
+    v = verdict_words(ok, execution_check=execution_check)
     final = {a: st.final for a, st in stats.items()}
     same, cmp = curves.identical(final["dl"], final["quicr"])
     falls, falls_cmp = curves.rises_then_falls(stats["local"])
@@ -186,7 +192,8 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
          + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else ""),
          "3", v(same, partly=significant and abs(cmp.difference) < 2 * curves.MARGIN)),
         ("Local Q reaches a reasonable level, then declines",
-         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode}; peak window − final: {falls_cmp.text()}",
+         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode}; {held_out_text(stats['local'])}: "
+         f"{falls_cmp.text()}",
          "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),
@@ -247,7 +254,7 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
                 final = curves.final_per_seed(result.global_reward / result.optimum)
                 np.save(path, final)
         same, cmp = curves.identical(final, quicr_final)
-        rows.append({"DL counterfactual": name,
+        rows.append({"seed's claim": f"DL performs nearly identically to QUICR, with DL's counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
                      "DL − QUICR (paired)": cmp.text(),

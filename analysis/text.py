@@ -114,12 +114,20 @@ def bracket(ci: tuple[float, float], digits: int = 3) -> str:
     return f" [{lo:.{digits}f}, {hi:.{digits}f}]" if math.isfinite(lo) and math.isfinite(hi) else ""
 
 
-def verdict_words(ok: bool) -> Callable[..., str]:
+#: The verdict of a claim in a study that checks execution, not the claim (the SUMO highway: free flow, with the
+#: abstract formula as its reward), whatever its budget.
+NOT_JUDGED = "**not judged** (lane-change execution check)"
+
+
+def verdict_words(ok: bool, *, execution_check: bool = False) -> Callable[..., str]:
     """Rule 1 for a claim table: the verdict word of each claim, or "no verdict" for all when ``ok`` is false.
 
     ``ok`` is :func:`analysis.curves.enough` of the study's budget; the returned function takes
-    ``(holds, partly=False)`` like :func:`analysis.curves.word`.
+    ``(holds, partly=False)`` like :func:`analysis.curves.word`. With ``execution_check`` every claim
+    is :data:`NOT_JUDGED`: the study is no independent evidence on the seed's claims.
     """
+    if execution_check:
+        return lambda holds, partly=False: NOT_JUDGED
     if ok:
         return curves.word
     return lambda holds, partly=False: curves.NO_VERDICT

@@ -96,9 +96,7 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
     wide["step"] = wide["step"].astype(float)
     report.table(wide[["step"] + [c for c in ("global", "local", "quicr", "dl") if c in wide.columns]])
     dl_steps = pooled[pooled["scheme"] == "dl"].set_index("step")["alignment"]
-    report.add(f"DL is aligned at the last step ({dl_steps.iloc[-1]:.3f}) and not before it "
-               f"({dl_steps.iloc[:-1].min():.3f}–{dl_steps.iloc[:-1].max():.3f}): aligned within a step, not through "
-               "time, as seed Sec. 3.4 argues. Local is not aligned at any step.", "")
+    report.add(through_time_reading(pooled), "")
 
     fig1 = alignment.figure1_example()
     report.add("**The seed's Fig. 1, exactly.** The figure gives no numbers; `quicr_traffic.alignment.figure1_example` "
@@ -143,6 +141,32 @@ def sumo_learned_episodes(s: Scenario, *, episodes: int, keep: int) -> dict:
         run_sumo(s, algorithm, n, 0, on_episode=collect)
         out[algorithm] = (np.stack(roads), np.stack(actions))
     return out
+
+
+#: An alignment at or above this is "aligned" in the reading below; under it, a reward's sign disagrees with ΔG's
+#: in at least one deviation in ten.
+ALIGNED = 0.9
+
+
+def through_time_reading(pooled: pd.DataFrame) -> str:
+    """DL's and local's alignment at the last step and before it, said as the numbers say it (``ALIGNED``)."""
+    parts = []
+    for scheme, name in (("dl", "DL"), ("local", "Local")):
+        steps = pooled[pooled["scheme"] == scheme].set_index("step")["alignment"].sort_index()
+        if steps.size < 2:
+            continue
+        last, before = float(steps.iloc[-1]), steps.iloc[:-1]
+        span = f"{before.min():.3f}–{before.max():.3f}"
+        if last >= ALIGNED and before.max() < ALIGNED:
+            parts.append(f"{name} is aligned at the last step ({last:.3f}) and not before it ({span}): aligned within a "
+                         "step, not through time, as seed Sec. 3.4 argues for DL.")
+        elif last >= ALIGNED and before.min() >= ALIGNED:
+            parts.append(f"{name} is aligned at every step ({span} before the last, {last:.3f} at it).")
+        elif last < ALIGNED and before.max() < ALIGNED:
+            parts.append(f"{name} is not aligned at any step ({span} before the last, {last:.3f} at it).")
+        else:
+            parts.append(f"{name}'s alignment is {span} before the last step and {last:.3f} at it.")
+    return " ".join(parts) + f" (Aligned here: at least {ALIGNED} of the deviations agree in sign with ΔG.)"
 
 
 def section(ctx: Context) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from analysis import curves
@@ -15,31 +16,75 @@ from quicr_traffic.scenario import Scenario
 SUMO_BUDGET = {"sumo_50": 1000, "sumo_scaling": 2000, "sumo_single": 1000}
 
 
+def _side_by_side(data: dict) -> pd.DataFrame:
+    """Per SUMO study, driver count and learner: the abstract and SUMO finals, paired, and SUMO's lane-change counts."""
+    rows = []
+    for key in SUMO:
+        sumo_ep, _ = data[key]
+        abs_ep, _ = data[key + "_abstract"]
+        for drivers in sorted(set(sumo_ep["drivers"])):
+            for algorithm in ALGORITHMS:
+                sumo_final = curves.final_per_seed(curves.seed_matrix(sumo_ep, algorithm, drivers)[0])
+                abs_final = curves.final_per_seed(curves.seed_matrix(abs_ep, algorithm, drivers)[0])
+                mine = sumo_ep[(sumo_ep["algorithm"] == algorithm) & (sumo_ep["drivers"] == drivers)]
+                requested = mine["requested_shifts"].sum()
+                rows.append({
+                    "study": f"{key} (n={drivers})", "algorithm": algorithm,
+                    "abstract_mean": abs_final.mean(), "abstract_std": abs_final.std(ddof=1) if abs_final.size > 1 else 0.0,
+                    "sumo_mean": sumo_final.mean(), "sumo_std": sumo_final.std(ddof=1) if sumo_final.size > 1 else 0.0,
+                    "SUMO − abstract (paired)": curves.compare(sumo_final, abs_final).text(),
+                    "gap": (sumo_final - abs_final).mean(),
+                    "requested": float(requested), "completed": float(mine["completed_shifts"].sum()),
+                    "shifts completed": mine["completed_shifts"].sum() / requested if requested else float("nan"),
+                    "requested / episode": requested / len(mine),
+                    "collisions": float(mine["collisions"].sum()), "teleports": float(mine["teleports"].sum()),
+                    "mean speed (m/s)": mine["mean_speed"].mean(),
+                })
+    return pd.DataFrame(rows)
+
+
+def _caveat(side: pd.DataFrame) -> str:
+    """What the highway can and cannot show, from its own numbers: the abstract reward, changes executed, the gap."""
+    n50 = side[side["study"].str.startswith(("sumo_50", "sumo_single"))]
+    requested = n50["requested"].sum()
+    completed = n50["completed"].sum() / requested if requested else float("nan")
+    gaps = n50["gap"].abs()
+    return (
+        "**What this section can show.** The SUMO highway is *not* independent evidence on the seed's claims, and its "
+        "claim tables carry no verdict words. Its reward is the abstract formula Σ_j w_j k_j e^(−k_j/c_j) on SUMO's lane "
+        "counts; at 50 drivers its 9 lanes × 8 km are in free flow (§4.5 measures how little a lane's count changes its "
+        f"speed there); and SUMO carried out {completed:.1%} of the requested lane changes in the 50-driver studies. So "
+        "the learners see nearly the abstract model: |SUMO − abstract| in final performance is "
+        f"{gaps.mean():.3f} on average (largest {gaps.max():.3f}) over the 50-driver studies' learners. §4.1–4.3 are "
+        "therefore a **lane-change execution check**: they test that driver decisions reach SUMO as lane changes and "
+        "that learning survives SUMO's execution of them. Verdicts on the seed's claims come from the abstract model "
+        "(sections 1–3) and from the congestible SUMO ring (§4.5) and freeway (§4.6), whose speeds depend on the counts."
+    )
+
+
 def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     """SUMO versions of the three experiments, side by side with the abstract model."""
     ep50, _ = data["sumo_50"]
+    side = _side_by_side(data)
+    report.add(_caveat(side), "")
     budgets = "; ".join(f"{k}: {budget_text(specs[k])}" for k in SUMO)
-    short = [k for k in SUMO if not curves.enough(specs[k].learning.seeds, specs[k].learning.episodes, SUMO_BUDGET[k])]
-    report.add(f"**What ran.** The SUMO highway studies ran at {budgets}. Rule 1 asks for ≥ {curves.MIN_SEEDS} seeds and "
-               "the scenario's full budget (10 seeds × 1,000 episodes for `sumo_highway`, 10 × 2,000 for scaling).", "")
-    if short:
-        report.add(
-            f"Below it: {', '.join(f'`{k}`' for k in short)}. Those claims get **no verdict** and their numbers, paired CIs "
-            "included, are descriptive: on the shared 2-core machine the full budget did not fit this revision's CPU time "
-            "(a 500-driver SUMO episode costs about 10× a 50-driver one).", "")
-    report.add("### 4.1 Fig. 8 on SUMO", "")
-    section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=SUMO_BUDGET["sumo_50"])
-    report.add("### 4.2 Fig. 9 on SUMO", "")
+    report.add(f"**What ran.** The SUMO highway studies ran at {budgets}.", "")
+    report.add("### 4.1 Fig. 8 on SUMO (lane-change execution check)", "")
+    section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=SUMO_BUDGET["sumo_50"],
+                 execution_check=True)
+    report.add("### 4.2 Fig. 9 on SUMO (lane-change execution check)", "")
     eps, sums = data["sumo_scaling"]
     s = specs["sumo_scaling"]
     report.add(
         f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
         "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
         f"cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time (§7.3).", "")
-    section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"])
-    report.add("### 4.3 Fig. 10 on SUMO", "")
+    section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"],
+                    execution_check=True)
+    report.add("### 4.3 Fig. 10 on SUMO (lane-change execution check)", "")
     ep1, _ = data["sumo_single"]
-    section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=SUMO_BUDGET["sumo_single"])
+    section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=SUMO_BUDGET["sumo_single"],
+                   execution_check=True)
 
     report.add(
         "### 4.4 Abstract model and SUMO side by side", "",
@@ -48,39 +93,21 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
         "SUMO's dynamics (refused or delayed lane changes, car following) made the difference. The paired column "
         "compares seed with seed (sign-flip test and 95 % bootstrap CI of SUMO − abstract).", "",
     )
-    rows = []
-    for key in SUMO:
-        sumo_ep, sumo_sum = data[key]
-        abs_ep, _ = data[key + "_abstract"]
-        for drivers in sorted(set(sumo_ep["drivers"])):
-            for algorithm in ALGORITHMS:
-                sumo_final = curves.final_per_seed(curves.seed_matrix(sumo_ep, algorithm, drivers)[0])
-                abs_final = curves.final_per_seed(curves.seed_matrix(abs_ep, algorithm, drivers)[0])
-                mine = sumo_ep[(sumo_ep["algorithm"] == algorithm) & (sumo_ep["drivers"] == drivers)]
-                requested = mine["requested_shifts"].sum()
-                gap = curves.compare(sumo_final, abs_final).text()
-                rows.append({
-                    "study": f"{key} (n={drivers})", "algorithm": algorithm,
-                    "abstract_mean": abs_final.mean(), "abstract_std": abs_final.std(ddof=1) if abs_final.size > 1 else 0.0,
-                    "sumo_mean": sumo_final.mean(), "sumo_std": sumo_final.std(ddof=1) if sumo_final.size > 1 else 0.0,
-                    "SUMO − abstract (paired)": gap, "gap": (sumo_final - abs_final).mean(),
-                    "shifts completed": mine["completed_shifts"].sum() / requested if requested else float("nan"),
-                    "requested / episode": requested / len(mine),
-                    "collisions": float(mine["collisions"].sum()), "teleports": float(mine["teleports"].sum()),
-                    "mean speed (m/s)": mine["mean_speed"].mean(),
-                })
-    side = pd.DataFrame(rows)
     focus = side[side["study"].str.startswith(("sumo_50", "sumo_single"))]
     report.figure(figures.abstract_vs_sumo(focus), "abstract_vs_sumo.png",
                   "Final performance (last 10 % of episodes), abstract model (light) vs SUMO (hatched), same seeds and "
                   "draws; bars: mean over seeds, whiskers: ± σ over seeds")
-    report.table(side.drop(columns=["abstract_std", "sumo_std", "gap"]).rename(
+    report.table(side.drop(columns=["abstract_std", "sumo_std", "gap", "requested", "completed"]).rename(
         columns={"abstract_mean": "abstract final", "sumo_mean": "SUMO final"}))
     side["drivers"] = side["study"].str.extract(r"n=(\d+)")[0].astype(int)
     completion = side[side["study"].str.startswith(("sumo_50", "sumo_scaling"))].groupby("drivers")["shifts completed"].mean()
     worst = side.loc[side["gap"].abs().idxmax()]
+    rates = completion.to_numpy()
+    trend = ("were measured at one driver count" if rates.size < 2 else
+             "fall as drivers are added" if (np.diff(rates) < 0).all() else
+             "rise as drivers are added" if (np.diff(rates) > 0).all() else "do not move one way with the driver count")
     report.add(
-        "Blocked lane changes grow with density: SUMO completed "
+        f"Completed lane changes {trend}: SUMO completed "
         + ", ".join(f"{rate:.1%} at {n} drivers" for n, rate in completion.items())
         + " of the requested shifts (multi-step studies, all algorithms). What this cost the learners: "
         f"the mean |SUMO − abstract| gap in final performance is {side['gap'].abs().mean():.3f}, "

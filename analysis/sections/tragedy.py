@@ -88,21 +88,38 @@ def _write_tragedy(report: Report, data: dict, specs: dict[str, Scenario], quick
     top = int(np.argmax(local_single["occupancy"]))
     heavy = np.argsort(local_multi["occupancy"])[::-1][:2]
     loc = eq.set_index("game").loc["local"]
-    report.add(
-        f"**Reading.** Single-step local Q puts {local_single['occupancy'][top]:.1f} of {n1} drivers on road {top}: its "
-        f"G/G* of {local_single['performance']:.3f} is the local game's equilibrium (G/G* {loc['worst G/G*']:.3f}, price "
-        f"of anarchy {loc['price of anarchy']:.1f}) plus exploration. The Tragedy of the Commons the seed describes is "
-        "this game, not the per-driver one (equilibrium "
-        f"{eq.set_index('game').loc['per_driver', 'worst G/G*']:.3f} of G*, which the selfish learner approaches). "
-        f"In the multi-step problem (T = 8, so every road is reachable from every start and the games on final "
-        f"allocations are the same) local Q ends at {local_multi['performance']:.3f} with "
-        f"{local_multi['occupancy'][heavy[0]]:.1f} drivers on road {heavy[0]} and {local_multi['occupancy'][heavy[1]]:.1f} "
-        f"on road {heavy[1]}: short of its game's equilibrium, a median of {local_multi['moves']:.0f} selfish moves away "
-        f"from it (which would end at {local_multi['equilibrium reached']:.3f} of G*). Reaching road 8 takes up to 8 consecutive right moves, each explored with ε = 0.05, and the "
-        "learners see only their own (time, road) state; the multi-step learners sit between the random level and "
-        "their games' equilibria rather than at them. The aligned learners' equilibria are local optima of G; QUICR "
-        "gets closest to the global one. DL's multi-step reward also depends on the road at step T − 1, which a game on "
-        "final allocations cannot express; its through-time misalignment is measured in section 6.", "")
+    report.add(_reading(eq, local_single, local_multi, reached, n1), "")
+
+
+def _reading(eq: pd.DataFrame, local_single: dict, local_multi: dict, reached: dict, drivers: int) -> str:
+    """The section's reading, each interpretive clause printed only where the numbers above bear it out."""
+    games_at = eq.set_index("game")
+    local_eq, selfish_eq = games_at.loc["local", "worst G/G*"], games_at.loc["per_driver", "worst G/G*"]
+    top = int(np.argmax(local_single["occupancy"]))
+    heavy = np.argsort(local_multi["occupancy"])[::-1][:2]
+    single = local_single["performance"]
+    text = (f"**Reading.** Single-step local Q puts {local_single['occupancy'][top]:.1f} of {drivers} drivers on road "
+            f"{top} and ends at G/G* {single:.3f}; the local game's equilibrium is at {local_eq:.3f} (price of anarchy "
+            f"{games_at.loc['local', 'price of anarchy']:.1f}), the per-driver game's at {selfish_eq:.3f}. ")
+    if abs(single - local_eq) < abs(single - selfish_eq):
+        text += ("Local Q ends nearer the local game's equilibrium than the per-driver one's: the Tragedy of the Commons "
+                 "it shows is the local game's. ")
+    else:
+        text += "Local Q ends nearer the per-driver game's equilibrium than the local game's. "
+    text += (f"In the multi-step problem (T = 8) local Q ends at {local_multi['performance']:.3f} with "
+             f"{local_multi['occupancy'][heavy[0]]:.1f} drivers on road {heavy[0]} and "
+             f"{local_multi['occupancy'][heavy[1]]:.1f} on road {heavy[1]}, a median of {local_multi['moves']:.0f} "
+             f"selfish moves from its game's equilibrium (which would end at {local_multi['equilibrium reached']:.3f} "
+             "of G*). ")
+    aligned = {a: reached[a]["multi-step"] for a in ("q", "quicr", "dl") if "multi-step" in reached.get(a, {})}
+    if aligned:
+        closest = max(aligned, key=aligned.get)
+        text += ("Of the aligned learners (whose games' equilibria are local optima of G), "
+                 + ", ".join(f"{a} {v:.3f}" for a, v in aligned.items())
+                 + f" in the multi-step problem: {closest} ends closest to G*. ")
+    text += ("DL's multi-step reward also depends on the road at step T − 1, which a game on final allocations cannot "
+             "express; its through-time alignment is measured in section 6.")
+    return text
 
 
 def section(ctx: Context) -> str:

@@ -87,7 +87,10 @@ def test_curve_stats_and_the_rise_and_fall_rule() -> None:
     # The first trailing window of 5 lying wholly on the plateau (episodes 19-23) ends at episode 23.
     assert s.peak == pytest.approx(0.9045, abs=1e-9) and s.peak_episode == 23
     ok, cmp = curves.rises_then_falls(s)
-    assert ok and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    # Rule 4 locates the window on the even seeds (the same episode 23 here) and tests the odd seeds' drop.
+    assert s.held_out_peak_episode == 23 and s.held_out_window.size == 5 == s.held_out_final.size
+    assert s.held_out_final == pytest.approx(0.6 + 0.001 * np.arange(1, 10, 2))
+    assert ok and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
     flat = curves.curve_stats(_episodes({"local": np.stack([np.full(100, 0.8) + 0.001 * i for i in range(10)])}), "local")
     assert not curves.rises_then_falls(flat)[0]
 
@@ -110,3 +113,19 @@ def test_learns_slowly_rule() -> None:
     assert curves.learns_slowly(stats([math.inf, math.inf]), stats([10.0, 20.0]))
     assert not curves.learns_slowly(stats([20.0, 30.0]), stats([10.0, 20.0]))
     assert not curves.learns_slowly(stats([math.inf, math.inf]), stats([math.inf, math.inf]))
+
+
+def test_rule_4_tests_its_peak_on_seeds_that_did_not_choose_it() -> None:
+    # Flat curves with noise: the window chosen on all seeds sits on their noise peak, so the in-sample drop is
+    # biased upwards (0.014 here, as computed with numpy's default_rng(3)); on seeds that did not choose it the
+    # drop is about its own noise (0.008 ± 0.0065 s.e.).
+    noise = 0.8 + 0.05 * np.random.default_rng(3).standard_normal((20, 200))
+    s = curves.curve_stats(_episodes({"local": noise}), "local")
+    in_sample = (s.peak_window - s.final).mean()
+    held_out = s.held_out_window - s.held_out_final
+    assert in_sample == pytest.approx(0.01406, abs=1e-4)
+    assert held_out.mean() == pytest.approx(0.00791, abs=1e-4) and held_out.mean() < in_sample
+    assert not curves.rises_then_falls(s)[0]
+    # With fewer than 4 seeds there is no half to hold out: both halves are all seeds.
+    few = curves.curve_stats(_episodes({"local": noise[:3]}), "local")
+    assert few.held_out_window == pytest.approx(few.peak_window)

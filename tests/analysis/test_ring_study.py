@@ -7,6 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pandas as pd
+
+from analysis import curves, ring_study, verdicts
 from analysis.ring_study import END, START, insert, random_allocations
 
 
@@ -66,3 +69,38 @@ def test_all_drivers_on_one_lane_jam_the_ring_but_not_the_highway() -> None:
     highway = free_and_loaded(highway_scenario(1, 1), 50, [7])
     assert ring["one lane"] < 0.5 * ring["spread"]
     assert highway["one lane"] > 0.8 * highway["spread"]
+
+
+def _paired_rows() -> pd.DataFrame:
+    """The 50- and 500-driver paired table of the report's ring run (2026-12-13), as ``paired_table`` gives it."""
+    rows = []
+    for drivers, score, rival, diff, ci, p in [
+        (50, "measured / measured*", "q", 0.166, "[+0.148, +0.183]", 0.002),
+        (50, "measured / measured*", "local", 0.187, "[+0.170, +0.206]", 0.002),
+        (50, "measured / measured*", "dl", 0.083, "[+0.070, +0.097]", 0.002),
+        (50, "measured / measured*", "per_driver", -0.019, "[-0.031, -0.008]", 0.014),
+        (50, "model G/G*", "per_driver", -0.020, "[-0.025, -0.014]", 0.002),
+        (500, "measured / measured*", "q", 0.221, "[+0.216, +0.227]", 0.002),
+        (500, "measured / measured*", "local", -0.004, "[-0.006, -0.002]", 0.006),
+        (500, "measured / measured*", "dl", 0.015, "[+0.010, +0.020]", 0.002),
+    ]:
+        rows.append({"drivers": drivers, "score": score, "QUICR vs": rival, "n (seeds)": 10, "QUICR": 0.8, "rival": 0.7,
+                     "QUICR − rival": diff, "95 % CI": ci, "p (sign-flip)": p})
+    return pd.DataFrame(rows)
+
+
+def test_the_ring_states_the_seeds_claims_as_verdicts_with_rule_1_and_per_driver_apart() -> None:
+    budget = ring_study.FULL
+    judged = {n: curves.enough(seeds, episodes, ring_study.ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
+    assert judged == {50: True, 500: False}  # 10 x 150 at 500 drivers is below the 2,000 episodes of rule 1
+    text = "\n".join(ring_study.claim_rows(_paired_rows(), judged, budget))
+    assert "| 50 | QUICR ends above Q (global reward) | 10 seeds × 2000 episodes | QUICR − q = +0.166" in text
+    assert text.count("**consistent**") == 3 and text.count("**no verdict**") == 3
+    assert "wins" not in text and "does not win" not in text
+    # per_driver is the project's extension: reported with its effect, outside the claim table, without a verdict.
+    extension = text.split("this project's extension", 1)[1]
+    assert "QUICR against per_driver | QUICR − per_driver = -0.019" in extension and "verdict" not in extension.split("\n", 1)[1]
+    assert "on the model's G/G*: -0.020" in extension
+    assert "per_driver ends significantly above QUICR (at 50 drivers)" in text and "Conjecture (the authors'):" in text
+    claims = verdicts.claims(text)
+    assert len(claims) == 6 and claims[0].claim == "QUICR ends above Q (global reward) (drivers: 50; budget: 10 seeds × 2000 episodes)"

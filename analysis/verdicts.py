@@ -1,0 +1,129 @@
+"""The report's verdict table: every claim table of the assembled report, gathered into one table up front.
+
+A *claim table* is any Markdown table of the report with a column naming a claim (its header
+contains "claim") and a column whose header starts with "verdict". Each of its rows becomes one row here: the
+claim, its verdict, the evidence printed beside it (the "measured here" or "effect" column)
+and a link to the section it stands in. The table is rebuilt from the report's text each time
+the report is assembled, so it always says what the sections below it say, whichever of them
+was rebuilt last (``python -m analysis --only KEY``).
+
+A verdict is *borderline* when its evidence holds a sign-flip p between 0.01 and the rule's
+0.05: there, the verdict could change with the seeds drawn or with a correction for the number
+of claims tested.
+"""
+
+from __future__ import annotations
+
+import re
+import unicodedata
+from dataclasses import dataclass
+
+from analysis import curves
+
+#: A p of 1e-05 is the floor of the 100,000 random sign flips, not a measured probability.
+RESAMPLING_FLOOR = 1e-5
+#: Below ALPHA but above this, a verdict resting on the p is marked borderline.
+BORDERLINE = 0.01
+
+_P_VALUE = re.compile(r"\bp = ([0-9.]+(?:e-?\d+)?)")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of a claim table: where it stands (heading and its anchor), the claim, its verdict, the evidence."""
+
+    heading: str
+    anchor: str
+    claim: str
+    verdict: str
+    evidence: str
+
+    @property
+    def p_values(self) -> list[float]:
+        return [float(p) for p in _P_VALUE.findall(self.evidence)]
+
+    @property
+    def borderline(self) -> bool:
+        """A verdict word (not "no verdict") resting on a p in [0.01, 0.05)."""
+        if "no verdict" in self.verdict.lower():
+            return False
+        return any(BORDERLINE <= p < curves.ALPHA for p in self.p_values)
+
+
+def anchor(heading: str) -> str:
+    """GitHub's anchor of a Markdown heading's text: lower case, punctuation dropped, spaces to hyphens."""
+    text = unicodedata.normalize("NFC", heading.strip().lower())
+    kept = "".join(ch for ch in text if ch.isalnum() or ch in " -_")
+    return kept.replace(" ", "-")
+
+
+def _cells(line: str) -> list[str]:
+    return [cell.strip() for cell in line.strip().strip("|").split("|")]
+
+
+def claims(markdown: str) -> list[Claim]:
+    """Every row of every claim table in ``markdown``, in order, each with its nearest heading above it."""
+    out: list[Claim] = []
+    heading = ""
+    lines = markdown.splitlines()
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        match = re.match(r"^#{1,4} (.+)$", line)
+        if match:
+            heading = match.group(1).strip()
+        elif line.startswith("|") and i + 1 < len(lines) and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]):
+            header = [cell.lower() for cell in _cells(line)]
+            claim_at = next((k for k, cell in enumerate(header) if "claim" in cell), None)
+            verdict_at = next((k for k, cell in enumerate(header) if cell.startswith("verdict")), None)
+            i += 2
+            while i < len(lines) and lines[i].startswith("|"):
+                if claim_at is not None and verdict_at is not None:
+                    row = _cells(lines[i])
+                    if len(row) == len(header):
+                        context = [f"{header[k]}: {row[k]}" for k in range(len(row))
+                                   if k not in (claim_at, verdict_at) and header[k] not in ("rule", "measured here", "effect")]
+                        evidence = " ".join(row[k] for k in range(len(row)) if header[k] in ("measured here", "effect"))
+                        claim = row[claim_at] + (f" ({'; '.join(context)})" if context else "")
+                        out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence))
+                i += 1
+            continue
+        i += 1
+    return out
+
+
+def section(markdown: str, *, report_name: str = "") -> str:
+    """The verdict table of ``markdown`` (the assembled report without this section), as Markdown.
+
+    ``report_name`` prefixes the links (empty: links within the same file).
+    """
+    found = claims(markdown)
+    lines = ["## Verdicts at a glance", ""]
+    if not found:
+        return "\n".join(lines + ["No claim table in this report.", ""])
+    counts: dict[str, int] = {}
+    for c in found:
+        key = re.sub(r"\*", "", c.verdict).strip().lower()
+        counts[key] = counts.get(key, 0) + 1
+    lines += [
+        "Every claim table below, gathered here (`analysis/verdicts.py` rebuilds this table from the sections each time "
+        "the report is assembled, so it says what they say). The verdict words and their rules are defined in "
+        "[Definitions and verdict rules](#definitions-and-verdict-rules). "
+        f"{len(found)} claims: " + ", ".join(f"{n} {word}" for word, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+        + ".", "",
+        f"**Multiplicity.** These are {len(found)} claims, each tested at α = {curves.ALPHA}, with no correction for "
+        "their number; a verdict resting on a p between "
+        f"{BORDERLINE} and {curves.ALPHA} is marked *borderline* (†), since a correction or other seeds could change it. "
+        f"A p printed as {RESAMPLING_FLOOR:g} is the floor of the random sign-flip test (100,000 flips), not a measured "
+        "probability: the true p is at most about that.", "",
+        "| seed's claim | verdict | evidence (effect, 95 % CI, test) | section |",
+        "|---|---|---|---|",
+    ]
+    for c in found:
+        mark = " †" if c.borderline else ""
+        evidence = c.evidence or "—"
+        lines.append(f"| {c.claim} | {c.verdict}{mark} | {evidence} | [{c.heading}]({report_name}#{c.anchor}) |")
+    borderline = [c for c in found if c.borderline]
+    lines += ["", f"Borderline (†): {len(borderline)} of {len(found)}." if borderline else
+              "No verdict rests on a p between "f"{BORDERLINE} and {curves.ALPHA}.", ""]
+    return "\n".join(lines)
