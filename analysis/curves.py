@@ -48,7 +48,9 @@ DEFINITIONS = (
     "road (drivers who act uniformly at random end there in both problems: uniform starts, and a symmetric walk "
     "keeps the uniform distribution), shown as a dashed line; **episode 0** is each algorithm's own first episode "
     "(all Q-tables zero, so all algorithms play the same random episode on a seed). "
-    "**normalised gain** (G − G_random)/(G* − G_random): 0 at random, 1 at the optimum. "
+    "**normalised gain** (G − G_random)/(G* − G_random): 0 at random, 1 at the optimum; the one other gain, "
+    "**gain over its own start** (final − episode 0)/(1 − episode 0), measures from a learner's own first episode "
+    "instead of the exact random level. "
     "**greedy**: the ε = 0 policy evaluated without learning (`eval_every`), drawn as markers."
 )
 

@@ -233,8 +233,12 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
         eq_allocs = np.array([list(k) for k in eqs["occupancy"]], dtype=np.int64)
         seeds_measure = measure_seeds(s.learning.seed, budget.measure_seeds)
         results["measure_seeds"] = seeds_measure
-        measured = measure_many(s, drivers, np.concatenate([allocs, eq_allocs]), seeds_measure)
+        # The DP optimum is measured again on the equilibria's own SUMO seeds, so that the two are compared on the
+        # same seeds; the learners' scores keep the study's normaliser (its own seeds, in every episode).
+        optimum_row = np.asarray(best.occupancy, dtype=np.int64)[None, :]
+        measured = measure_many(s, drivers, np.concatenate([allocs, eq_allocs, optimum_row]), seeds_measure)
         optimum_measured = float(study.episodes["measured_optimum"].iloc[0])
+        optimum_same_seeds = float(measured[-1])
         for occ, value in zip(allocs, measured[: len(allocs)]):
             results["model_vs_sumo"].append({"drivers": drivers, "kind": "random", "model": float(roads.utility(occ)),
                                              "measured": float(value)})
@@ -247,15 +251,15 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
                                          "measured": optimum_measured})
         results["tragedy"].append({
             "drivers": drivers, "allocation": "DP optimum", "occupancy": " ".join(map(str, best.occupancy)),
-            "model G": best.value, "G*": best.value, "model PoA": 1.0, "measured": optimum_measured,
-            "measured optimum": optimum_measured, "measured PoA": 1.0,
+            "model G": best.value, "G*": best.value, "model PoA": 1.0, "measured": optimum_same_seeds,
+            "measured optimum": optimum_same_seeds, "measured PoA": 1.0,
         })
-        for (occ, model), value in zip(zip(eq_allocs, eqs["model_utility"]), measured[len(allocs):]):
+        for (occ, model), value in zip(zip(eq_allocs, eqs["model_utility"]), measured[len(allocs):-1]):
             results["tragedy"].append({
                 "drivers": drivers, "allocation": "selfish equilibrium", "occupancy": " ".join(map(str, occ)),
                 "model G": model, "G*": best.value,
-                "model PoA": best.value / model, "measured": float(value), "measured optimum": optimum_measured,
-                "measured PoA": optimum_measured / float(value),
+                "model PoA": best.value / model, "measured": float(value), "measured optimum": optimum_same_seeds,
+                "measured PoA": optimum_same_seeds / float(value),
             })
         # ... and both networks' speeds spread over the lanes and all on one lane.
         ring_info = read_ring(s.sumo.network_path(drivers))
@@ -506,7 +510,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     lines += ["#### The Tragedy of the Commons in real speeds", "",
               "The selfish game pays each driver its own weighted speed `w_j v̂_j(k_j)` (the `per_driver` reward). "
               f"Its pure equilibria come from best-response dynamics on the calibrated table ({budget.equilibrium_starts} "
-              "random starts); each distinct one is placed on the ring and measured like the optimum.", "",
+              "random starts); each distinct one is placed on the ring and measured, and the DP optimum with it on the same "
+              f"{budget.measure_seeds} SUMO seed(s) (the learners' normaliser above is the optimum measured on the study's "
+              "own seeds).", "",
               markdown_table(trag.rename(columns={"measured PoA": ratio})), "",
               "*model PoA*: the model optimum G* over the equilibrium's model G (a price of anarchy of the model's game). "
               f"*{ratio}*: SUMO's measured utility of the placed DP optimum over the equilibrium's; below 1 the "

@@ -85,10 +85,10 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
         ("DL has \"similar problems\" to local Q (not aligned through time): it ends below QUICR",
-         f"QUICR − DL: {dl_cmp.text()}; DL's normalised gain ends at "
-         f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f} of QUICR's "
-         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}"
-         " (each from its own episode 0)", "2", v(dl_below)),
+         f"QUICR − DL: {dl_cmp.text()}; gain over its own start (final − episode 0)/(1 − episode 0): DL "
+         f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f}, QUICR "
+         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}",
+         "2", v(dl_below)),
     ]
 
 
