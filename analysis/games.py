@@ -89,21 +89,30 @@ def figure(table: pd.DataFrame, learned: dict[str, dict[str, float]]):
     games = list(table["game"])
     for i, row in table.iterrows():
         values = np.unique(np.round(row["_values"], 6))
-        ax.scatter(np.full(values.size, i), values, marker="_", s=900, color="0.25", lw=2,
-                   label="equilibria found (best response, random starts)" if i == 0 else None, zorder=2)
+        ax.scatter(np.full(values.size, i), values, marker="_", s=900, color="0.25", lw=2, zorder=2)
     for algorithm, game in GAME_OF.items():
         if game not in games:
             continue
         x = games.index(game)
         for (problem, value), dx, marker in zip(learned.get(algorithm, {}).items(), (-0.18, 0.18), ("o", "s")):
             ax.scatter(x + dx + (0.08 if algorithm == "dl" else 0), value, color=COLORS[algorithm], marker=marker,
-                       edgecolor="k", lw=0.5, s=55, zorder=3, label=f"{LABELS[algorithm]}, learned ({problem})")
+                       edgecolor="k", lw=0.5, s=55, zorder=3)
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xticks(range(len(games)), games)
     ax.set_xlabel("reward game (the payoff a driver is given)")
     ax.set_ylabel("G / G*")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    # One short legend beside the axes: the colour names the learner, the marker the problem (proxies, so
+    # that the long equilibrium bars and the ten learner-problem pairs do not each take a line).
+    from matplotlib.lines import Line2D
+
+    shown = [a for a, g in GAME_OF.items() if g in games and learned.get(a)]
+    handles = [Line2D([], [], color="0.25", lw=2, label="equilibria found\n(best response, random starts)")]
+    handles += [Line2D([], [], ls="", marker="o", color=COLORS[a], markeredgecolor="k", label=LABELS[a]) for a in shown]
+    handles += [Line2D([], [], ls="", marker="o", color="white", markeredgecolor="k", label="learned, single-step"),
+                Line2D([], [], ls="", marker="s", color="white", markeredgecolor="k", label="learned, multi-step")]
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+              frameon=False)
     fig.tight_layout()
     return fig

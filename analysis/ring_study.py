@@ -419,8 +419,11 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                         "interval from a standing start; `networks/ring9_single_calibration.csv`)")):
         if (figures / name).exists():
             lines += [f"![SUMO fundamental diagram](figures/{name})", "",
-                      f"*The calibration, {what}: per-lane speed-density and flow-density (dots: SUMO samples; "
-                      "lines: the isotonic fit v̂, R² in the legend).*", ""]
+                      f"*The calibration, {what}: per lane, mean speed against density (left) and flow q = ρ·v in "
+                      "vehicles per hour against density (right); dots: SUMO's samples of settled intervals, lines: "
+                      "the isotonic fit v̂ that the learners' utility uses. Each lane has its own colour; the line "
+                      "style gives its speed limit (solid 12, dashed 20, dotted 30 m/s); the legend gives each lane's "
+                      "R² of the fitted speed.*", ""]
 
     # 1. learning
     rows = []

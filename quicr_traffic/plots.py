@@ -378,30 +378,34 @@ def measured_performance(episodes: pd.DataFrame) -> pd.DataFrame | None:
 def fundamental_diagram(samples: pd.DataFrame, table: pd.DataFrame, fit: pd.DataFrame, *, title: str | None = None):
     """Speed-density and flow-density per lane of a ring calibration, samples and the fitted ``v̂``.
 
-    One row of two panels per driver count (its own ring); lanes are coloured by
-    speed limit, and the legend gives each lane's R² of the fitted speed.
+    One row of two panels per driver count (its own ring). Each lane has a colour of its own,
+    and a line style by its speed limit (lanes of one limit differ by colour); the legend
+    gives each lane's R² of the fitted speed. Flow is the traffic engineer's q = ρ·v in
+    vehicles per hour (``k·v / lap · 3600``).
     """
     counts = sorted(samples["drivers"].unique())
     fig, axes = _subplots(len(counts), 2, figsize=(11.0, 3.9 * len(counts)), squeeze=False)
-    cmap = _colormap("viridis")
+    cmap = _colormap("tab10")
+    styles = ("-", "--", ":")
     for row, n in enumerate(counts):
         lap = float(fit[fit["drivers"] == n]["lap_m"].iloc[0])
         limits = fit[fit["drivers"] == n].set_index("lane")["speed_limit"]
-        lo, hi = limits.min(), limits.max()
+        style_of = {limit: styles[i % len(styles)] for i, limit in enumerate(sorted(limits.unique()))}
         for lane, rows in samples[samples["drivers"] == n].groupby("lane"):
-            color = cmap(0.1 + 0.8 * (limits[lane] - lo) / max(hi - lo, 1e-9))
+            color = cmap(int(lane) % 10)
             curve = table[(table["drivers"] == n) & (table["lane"] == lane) & (table["k"] >= 1) & (table["k"] <= n)]
             r2 = float(fit[(fit["drivers"] == n) & (fit["lane"] == lane)]["r2_speed"].iloc[0])
             density = curve["k"] / lap * 1000.0
+            line = style_of[limits[lane]]
             axes[row, 0].scatter(rows["density_per_km"], rows["speed"], s=4, color=color, alpha=0.25, lw=0)
-            axes[row, 0].plot(density, curve["speed"], color=color, lw=1.3,
+            axes[row, 0].plot(density, curve["speed"], color=color, lw=1.3, ls=line,
                               label=f"lane {lane} ({limits[lane]:.0f} m/s) R²={r2:.3f}")
-            axes[row, 1].scatter(rows["density_per_km"], rows["flow"], s=4, color=color, alpha=0.25, lw=0)
-            axes[row, 1].plot(density, curve["k"] * curve["speed"], color=color, lw=1.3)
+            axes[row, 1].scatter(rows["density_per_km"], rows["flow"] / lap * 3600.0, s=4, color=color, alpha=0.25, lw=0)
+            axes[row, 1].plot(density, curve["k"] * curve["speed"] / lap * 3600.0, color=color, lw=1.3, ls=line)
         axes[row, 0].set_ylabel("mean lane speed  v (m/s)")
-        axes[row, 1].set_ylabel("lane flow  k·v (veh·m/s)")
+        axes[row, 1].set_ylabel("lane flow  q = ρ·v (vehicles per hour)")
         for ax in axes[row]:
-            ax.set_xlabel(f"density (vehicles per km), ring of {lap:.0f} m, {n} drivers")
+            ax.set_xlabel(f"density ρ (vehicles per km), ring of {lap:.0f} m, {n} drivers")
             ax.grid(alpha=0.3)
         axes[row, 0].legend(fontsize=7, ncol=1)
     if title:
