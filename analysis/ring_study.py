@@ -270,7 +270,11 @@ def run(budget: Budget, data: Path, workers: int | None) -> dict:
                                         "spread": speeds["spread"], "one lane": speeds["one lane"]})
         results["timing"][drivers]["measure_s"] = time.perf_counter() - started
     if 50 in budget.runs:
+        from analysis import ring_selfish
+
         results["coupling"] = lane_coupling(results["learning"][50][2], budget.measure_seeds)
+        # Seconds of model-only runs: why per_driver leads QUICR on the model's objective (quick: 2 x 200).
+        results["selfish"] = ring_selfish.run(data / "selfish", quick=budget is QUICK, workers=workers)
     return results
 
 
@@ -461,7 +465,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "possible p is 2/2ⁿ) — `quicr_traffic.stats.paired_comparison`.", ""]
     if not paired.empty:
         lines += [markdown_table(paired), ""]
-    lines += claim_rows(paired, judged, budget)
+    lines += claim_rows(paired, judged, budget, results.get("selfish"))
     lines.append("")
 
     # 2. model vs SUMO
@@ -630,7 +634,8 @@ RING_CLAIMS = (("q", "QUICR ends above Q (global reward)"), ("local", "QUICR end
 MEASURED = "measured / measured*"
 
 
-def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget) -> list[str]:
+def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
+               selfish: dict[str, pd.DataFrame] | None = None) -> list[str]:
     """The ring's claim table (rule 2 on SUMO's measured score, rule 1 per driver count), then per_driver apart.
 
     per_driver, the selfish learner, is this project's extension, not one of the seed's learners: its
@@ -674,6 +679,10 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget) ->
         lines += ["The selfish learner per_driver is this project's extension, not one of the seed's learners; its "
                   "comparison with QUICR, without a verdict word:", "", markdown_table(pd.DataFrame(extension)), ""]
         lines += [selfish_reading(paired), ""]
+        if selfish is not None:
+            from analysis import ring_selfish
+
+            lines += ring_selfish.reading(selfish)
     return lines
 
 
@@ -685,12 +694,12 @@ def selfish_reading(paired: pd.DataFrame) -> str:
     ahead = [int(r["drivers"]) for _, r in model.iterrows()
              if r["p (sign-flip)"] < curves.ALPHA and float(r["95 % CI"].strip("[]").split(",")[1]) < 0]
     if not ahead:
-        return "On the model's own G/G*, per_driver does not end significantly above QUICR at any size run here."
-    return (f"On the model's own G/G* too, per_driver ends significantly above QUICR (at {', '.join(map(str, ahead))} "
-            "drivers). The model has no coupling between lanes, so lane coupling does not explain that lead. "
-            "Conjecture (the authors'): QUICR's reward is a marginal G(k) − G(k − e_j) of a piecewise-constant (isotonic) "
-            "speed table, which jumps where the table steps, while per_driver's reward w_j v̂_j(k_j) is the table "
-            "itself; this is untested here.")
+        text = "On the model's own G/G*, per_driver does not end significantly above QUICR at any size run here."
+    else:
+        text = (f"On the model's own G/G* too, per_driver ends significantly above QUICR (at {', '.join(map(str, ahead))} "
+                "drivers). The model has no coupling between lanes, so lane coupling does not explain that lead; the "
+                "tests below look for what does.")
+    return text
 
 
 def refusal_reading(refused: pd.DataFrame) -> str:
