@@ -288,6 +288,7 @@ def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
         rival = max(RIVALS, key=lambda a: finals[a].mean())
         pc = paired_comparison(finals["quicr"], finals[rival])
         row |= {"rival": rival, "margin": pc.difference, "lo": pc.ci[0], "hi": pc.ci[1], "p": pc.p_value, "n": pc.n}
+        row |= evidence(finals["quicr"] - finals[rival], pc.ci)
         row["winner"] = max(ALGORITHMS, key=lambda a: finals[a].mean())
         for a in ALGORITHMS:
             mine = cell[cell["algorithm"] == a]
@@ -301,6 +302,24 @@ def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
         row["q_gain_lo"] = paired_comparison(q["final"].to_numpy(), q["start"].to_numpy()).ci[0]
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: Below this many seeds a bootstrap CI is too rough to call a cell (6 seeds at 500 drivers): there, a margin
+#: counts when every seed's difference has its sign (the sign-flip test's own floor, 2/2^n, is then 0.031).
+SIGN_AGREEMENT_BELOW = 10
+
+
+def evidence(differences: np.ndarray, ci: tuple[float, float]) -> dict:
+    """Whether a cell's margin counts as QUICR better or worse, and by which evidence.
+
+    With at least :data:`SIGN_AGREEMENT_BELOW` seeds: the paired 95 % CI excludes 0. With fewer:
+    every seed's paired difference has the same sign (sign agreement, ``k/n`` seeds positive).
+    """
+    n = differences.size
+    positive = int((differences > 0).sum())
+    if n >= SIGN_AGREEMENT_BELOW:
+        return {"better": bool(ci[0] > 0), "worse": bool(ci[1] < 0), "evidence": "CI"}
+    return {"better": positive == n, "worse": int((differences < 0).sum()) == n, "evidence": f"{positive}/{n} seeds > 0"}
 
 
 def _blocks(curve: np.ndarray, count: int = 100) -> np.ndarray:
@@ -321,8 +340,8 @@ def _nanmean(values: np.ndarray, axis=None):
 def claims(summary: pd.DataFrame) -> pd.DataFrame:
     """The seed's Sec. 5.2 claims, tested in every cell; one row per (claim, drivers): cells where it holds."""
     tests = {
-        "QUICR ends highest (margin's 95 % CI > 0)": lambda s: s["lo"] > 0,
-        "QUICR ends highest or tied (CI does not exclude 0 from above: hi ≥ 0)": lambda s: s["hi"] >= 0,
+        "QUICR ends highest (its margin counts: CI > 0, or every seed > 0 below 10 seeds)": lambda s: s["better"],
+        "QUICR ends highest or tied (its margin does not count as worse)": lambda s: ~s["worse"],
         "Q ends below QUICR (learns slowly)": lambda s: s["q"] < s["quicr"],
         "Q improves on its start (paired 95 % CI of final − episode 0 > 0)": lambda s: s["q_gain_lo"] > 0,
         f"Local Q rises, then falls (peak > random + {FALL}, final < peak − {FALL})": lambda s: s["local_falls"],
@@ -471,20 +490,22 @@ def fig_margin(summary: pd.DataFrame, budget: Budget):
                         continue
                     r = part.loc[(e, a)]
                     values[y, x] = r["margin"]
-                    sign = "+" if r["lo"] > 0 else ("−" if r["hi"] < 0 else "")
+                    sign = "+" if r["better"] else ("−" if r["worse"] else "")
                     marks[y][x] = f"{sign}\n{letter[r['rival']]}"
-            image = _heat(ax, values, budget.alphas, budget.epsilons, "PuOr", -bound, bound, fmt="{:+.3f}",
-                          marks=marks, size=6)
+            image = _heat(ax, values, budget.alphas, budget.epsilons, "PuOr", -bound, bound, fmt="{:+.2f}",
+                          marks=marks, size=9)
             for y in range(values.shape[0]):
                 for x in range(values.shape[1]):
                     if marks[y][x].startswith(("+", "−")):
                         ax.add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, lw=1.6, color="black"))
-            ax.set_title(f"{n} drivers, {roads} roads, T = {horizon}", fontsize=9)
-            ax.set_xlabel("α", fontsize=8)
-            ax.set_ylabel("ε", fontsize=8)
+            ax.set_title(f"{n} drivers, {roads} roads, T = {horizon}", fontsize=11)
+            ax.set_xlabel("α", fontsize=10)
+            ax.set_ylabel("ε", fontsize=10)
+            ax.tick_params(labelsize=9)
     fig.colorbar(image, ax=axes, shrink=0.6, label="QUICR − best rival, final G / G*")
-    fig.suptitle("QUICR's margin over the best rival (boxed, +/−: paired 95 % bootstrap CI excludes 0; "
-                 "letter: the rival, Q / L(ocal) / D(L))", fontsize=10)
+    fig.suptitle(f"QUICR's margin over the best rival (boxed, +/−: the margin counts: paired 95 % CI excludes 0, or "
+                 f"below {SIGN_AGREEMENT_BELOW} seeds every seed's difference has its sign; letter: the rival, "
+                 "Q / L(ocal) / D(L))", fontsize=11)
     return fig
 
 
@@ -656,7 +677,8 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
     save_figure(fig_margin(summary, budget), figures / f"{prefix}_margin.png")
     lines += [f"![QUICR's margin](figures/{prefix}_margin.png)", "",
               "*QUICR's final G/G* minus the best rival's (the rival with the highest mean in the cell, letter "
-              "Q / L / D); boxed cells and +/− mark a paired 95 % bootstrap CI of the difference that excludes 0.*", ""]
+              "Q / L / D); boxed cells and +/− mark a margin that counts: at 16 seeds a paired 95 % bootstrap CI that "
+              f"excludes 0, below {SIGN_AGREEMENT_BELOW} seeds (500 drivers) every seed's difference of that sign.*", ""]
 
     # counts
     rows = []
@@ -664,10 +686,11 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
         rows.append({
             "drivers": n, "roads": roads, "cells": len(sel),
             "QUICR best (mean)": int((sel["winner"] == "quicr").sum()),
-            "QUICR better, CI > 0": int((sel["lo"] > 0).sum()),
-            "no difference, CI ∋ 0": int(((sel["lo"] <= 0) & (sel["hi"] >= 0)).sum()),
-            "QUICR worse, CI < 0": int((sel["hi"] < 0).sum()),
-            "significant but < 0.01": int(((sel["lo"] > 0) & (sel["margin"] < 0.01)).sum()),
+            "evidence": "paired 95 % CI" if (sel["evidence"] == "CI").all() else "sign agreement of every seed",
+            "QUICR better": int(sel["better"].sum()),
+            "no difference": int((~sel["better"] & ~sel["worse"]).sum()),
+            "QUICR worse": int(sel["worse"].sum()),
+            "better but by < 0.01": int((sel["better"] & (sel["margin"] < 0.01)).sum()),
             "margin range": f"{sel['margin'].min():+.3f} … {sel['margin'].max():+.3f}",
             "best rival (cells)": ", ".join(f"{a} {c}" for a, c in sel["rival"].value_counts().items()),
         })
@@ -734,20 +757,21 @@ def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str
     """The short paragraph on where the seed's claims hold, written from the counts."""
     out = ["**Where the seed's claims hold and where they do not.**", ""]
     for (n, roads), sel in summary.groupby(["drivers", "roads"]):
-        better, worse = int((sel["lo"] > 0).sum()), int((sel["hi"] < 0).sum())
+        better, worse = int(sel["better"].sum()), int(sel["worse"].sum())
         tied = len(sel) - better - worse
-        by_t = ", ".join(f"T = {t}: {int((g['lo'] > 0).sum())}/{len(g)}" for t, g in sel.groupby("horizon"))
-        by_a = ", ".join(f"α = {a:g}: {int((g['lo'] > 0).sum())}/{len(g)}" for a, g in sel.groupby("alpha"))
+        by_t = ", ".join(f"T = {t}: {int(g['better'].sum())}/{len(g)}" for t, g in sel.groupby("horizon"))
+        by_a = ", ".join(f"α = {a:g}: {int(g['better'].sum())}/{len(g)}" for a, g in sel.groupby("alpha"))
+        how = "by the paired CI" if (sel["evidence"] == "CI").all() else "by every seed's sign"
         falls = int(sel["local_falls"].sum())
         out.append(
-            f"- **{n} drivers, {roads} roads:** QUICR is significantly best in {better} of {len(sel)} cells, "
-            f"tied with the best rival in {tied} and significantly worse in {worse} (by T: {by_t}; by α: {by_a}). "
+            f"- **{n} drivers, {roads} roads:** QUICR is best ({how}) in {better} of {len(sel)} cells, "
+            f"tied with the best rival in {tied} and worse in {worse} (by T: {by_t}; by α: {by_a}). "
             f"Local Q rises and falls in {falls} of {len(sel)} cells; DL ends below QUICR in "
             f"{int((sel['dl'] < sel['quicr']).sum())}; Q ends below QUICR in {int((sel['q'] < sel['quicr']).sum())}."
         )
-    weak = summary[summary["lo"] <= 0]
+    weak = summary[~summary["better"]]
     if not weak.empty:
-        out.append("- **Cells where QUICR is not significantly best** (margin over the best rival, 95 % CI): "
+        out.append("- **Cells where QUICR's margin does not count** (margin over the best rival, 95 % CI): "
                    + "; ".join(f"{r.drivers} drivers, {r.roads}, T = {r.horizon}, α = {r.alpha:g}, ε = {r.epsilon:g}: "
                                f"{r.margin:+.3f} [{r.lo:+.3f}, {r.hi:+.3f}] vs {r.rival}" for r in weak.itertuples()) + ".")
     for n, sel in summary.groupby("drivers"):
