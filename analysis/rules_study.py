@@ -8,20 +8,28 @@ The seed's last sentence says QUICR-learning "extends to TD(lambda), Sarsa-learn
 and Monte Carlo estimation". This study trains global Q (``q``), ``local``,
 ``quicr`` and ``dl`` under each rule of :data:`quicr_traffic.learners.RULES` on the
 traffic_50 problem (9 roads, 8 steps, capacities scaled with the drivers) at 50
-and 500 drivers, with greedy (epsilon = 0) evaluations during training, and
+and 500 drivers, with greedy (epsilon = 0) evaluations during training, then sweeps
+lambda (:data:`LAMBDAS`) under Sarsa(lambda) and Watkins's Q(lambda), and
 writes one section of ``analysis/REPORT.md`` between ``<!-- rules-study:start -->``
 and ``<!-- rules-study:end -->`` (replaced if present, else put before "## 7."),
-plus ``analysis/figures/rules_study.png``. The full budget ends with a small
-spot check on the SUMO ring (one non-TD(0) rule, :data:`RING_CHECK`).
+plus ``analysis/figures/rules_study.png`` and ``analysis/figures/rules_lambda.png``.
+The full budget ends with a small spot check on the SUMO ring (one non-TD(0) rule,
+:data:`RING_CHECK`).
 
 Seeds are common random numbers: trial ``i`` draws the same uniforms under every
-scheme and rule (:func:`quicr_traffic.learners.trial_seeds`), so comparisons pair
-seed with seed (:func:`quicr_traffic.stats.paired_comparison`).
+scheme, rule and lambda (:func:`quicr_traffic.learners.trial_seeds`), so comparisons
+pair seed with seed (:func:`quicr_traffic.stats.paired_comparison`).
+
+Every interpretive sentence of the section is computed from the results and worded
+by a gate (a paired CI and p, or :func:`trend`); a reading the data do not test is
+printed as "Conjecture (the authors'): ...".
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -33,12 +41,23 @@ from analysis.markers import insert_between
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMES = ("q", "local", "quicr", "dl")
+OTHERS = ("q", "local", "dl")
 RULE_ORDER = ("q", "sarsa", "q_lambda", "td_lambda", "monte_carlo")
 RULE_LABELS = {"q": "TD(0) Q", "sarsa": "Sarsa(0)", "q_lambda": "Watkins Q(λ)", "td_lambda": "Sarsa(λ)",
                "monte_carlo": "Monte Carlo"}
 SCHEME_LABELS = {"q": "global Q", "local": "local", "quicr": "QUICR", "dl": "DL"}
 START, END = "<!-- rules-study:start -->", "<!-- rules-study:end -->"
 FIGURE = "rules_study.png"
+LAMBDA_FIGURE = "rules_lambda.png"
+#: The lambda sweep: these values under each trace rule. lambda = 0 is the rule's one-step
+#: version (:data:`ONE_STEP`), and the main study's own lambda run is reused, not rerun.
+LAMBDAS = (0.0, 0.5, 0.9, 1.0)
+SWEEP_RULES = ("td_lambda", "q_lambda")
+#: The one-step rule each trace rule reduces to at lambda = 0.
+ONE_STEP = {"td_lambda": "sarsa", "q_lambda": "q"}
+SWEEP_LABELS = {"td_lambda": "Sarsa(λ)", "q_lambda": "Watkins Q(λ)"}
+#: A paired difference counts as shown when its 95 % CI excludes 0 and its sign-flip p is below this.
+ALPHA = 0.05
 
 
 @dataclass(frozen=True)
@@ -54,15 +73,17 @@ class Budget:
     engine: str = "numba"
     """``numba`` for the study; the quick budget uses the bit-identical numpy reference so
     that it pays no kernel compilation."""
+    sweep: tuple[int, ...] = ()
+    """Driver counts of ``runs`` at which lambda is swept (:data:`LAMBDAS`), with ``runs``'s seeds and episodes."""
 
 
-FULL = Budget(runs={50: (20, 2000), 500: (10, 2000)})
+FULL = Budget(runs={50: (20, 2000), 500: (10, 2000)}, sweep=(50, 500))
 #: The SUMO ring spot check: (seeds, episodes, eval_every, eval_episodes), 50 drivers, QUICR and DL
 #: under TD(0) and Monte Carlo. Not part of the quick budget (SUMO costs seconds per run).
 RING_CHECK = (2, 300, 100, 5)
 RING_RULES = ("q", "monte_carlo")
 RING_ALGORITHMS = ("quicr", "dl")
-QUICK = Budget(runs={50: (2, 60), 500: (2, 10)}, eval_points=2, eval_episodes=2, engine="numpy")
+QUICK = Budget(runs={50: (2, 60), 500: (2, 10)}, eval_points=2, eval_episodes=2, engine="numpy", sweep=(50,))
 
 
 def problem_for(drivers: int):
@@ -73,24 +94,48 @@ def problem_for(drivers: int):
     return s.problem(drivers), s.learning_config()
 
 
+def _digest(result) -> str:
+    """SHA-256 of a run's final Q-tables, final occupancies and greedy evaluations: equal runs, equal digests."""
+    h = hashlib.sha256()
+    for array in (result.q, result.occupancy, result.evaluation.performance):
+        h.update(np.ascontiguousarray(array).tobytes())
+    return h.hexdigest()
+
+
 def run(budget: Budget, *, progress: bool = True) -> dict:
-    """Train every (drivers, rule, scheme) for the budget's seeds.
+    """Train every (drivers, rule, scheme) for the budget's seeds, then the lambda sweep.
 
     Returns:
         ``{"final": {(n, rule, scheme): (seeds,)}, "greedy": same, "curves": {(n, rule, scheme):
-        (episodes,)}, "seconds": {n: s}}``; ``final`` is each seed's mean ``G/G*`` over the
-        last 10 % of training episodes (epsilon-greedy, as ``summary.csv``), ``greedy`` its mean
-        over the last greedy evaluation point (after the last training episode).
+        (episodes,)}, "digests": {(n, rule, scheme): str}, "seconds": {n: s}}``, and for the
+        sweep ``"sweep_final"``, ``"sweep_greedy"``, ``"sweep_curves"``, ``"sweep_digests"``
+        keyed ``(n, rule, lam, scheme)`` and ``"sweep_seconds"`` ``{n: s}``. ``final`` is each
+        seed's mean ``G/G*`` over the last 10 % of training episodes (epsilon-greedy, as
+        ``summary.csv``), ``greedy`` its mean over the last greedy evaluation point (after the
+        last training episode), ``curves`` the seed-mean ``G/G*`` of every episode. The sweep's
+        run at the main study's lambda is the main study's (the same configuration and draws).
     """
     from dataclasses import replace
 
     from quicr_traffic.learners import train
     from quicr_traffic.progress import Progress
 
-    final, greedy, curves, seconds = {}, {}, {}, {}
+    out: dict = {k: {} for k in ("final", "greedy", "curves", "digests", "seconds", "sweep_final", "sweep_greedy",
+                                 "sweep_curves", "sweep_digests", "sweep_seconds")}
+
+    def one(problem, config, scheme, seeds, episodes, bar):
+        result = train(problem, scheme, episodes, seed=0, trials=seeds, config=config, engine=budget.engine,
+                       eval_every=max(1, episodes // budget.eval_points), eval_episodes=budget.eval_episodes,
+                       progress=bar.advance)
+        bar.runs_done(1)
+        perf = result.performance
+        tail = max(1, round(0.1 * episodes))
+        return (perf[:, -tail:].mean(axis=1), result.evaluation.performance[:, -1].mean(axis=1), perf.mean(axis=0),
+                _digest(result))
+
+    kinds = ("final", "greedy", "curves", "digests")
     for n, (seeds, episodes) in budget.runs.items():
         problem, base = problem_for(n)
-        every = max(1, episodes // budget.eval_points)
         started = time.perf_counter()
         total = len(RULE_ORDER) * len(SCHEMES) * seeds * episodes
         with Progress(total=total, runs=len(RULE_ORDER) * len(SCHEMES), label=f"rules study n={n}",
@@ -98,17 +143,27 @@ def run(budget: Budget, *, progress: bool = True) -> dict:
             for rule in RULE_ORDER:
                 config = replace(base, rule=rule)
                 for scheme in SCHEMES:
-                    result = train(problem, scheme, episodes, seed=0, trials=seeds, config=config,
-                                   engine=budget.engine, eval_every=every, eval_episodes=budget.eval_episodes,
-                                   progress=bar.advance)
-                    bar.runs_done(1)
-                    perf = result.performance
-                    tail = max(1, round(0.1 * episodes))
-                    final[n, rule, scheme] = perf[:, -tail:].mean(axis=1)
-                    greedy[n, rule, scheme] = result.evaluation.performance[:, -1].mean(axis=1)
-                    curves[n, rule, scheme] = perf.mean(axis=0)
-        seconds[n] = time.perf_counter() - started
-    return {"final": final, "greedy": greedy, "curves": curves, "seconds": seconds}
+                    for kind, value in zip(kinds, one(problem, config, scheme, seeds, episodes, bar)):
+                        out[kind][n, rule, scheme] = value
+        out["seconds"][n] = time.perf_counter() - started
+    for n in budget.sweep:
+        seeds, episodes = budget.runs[n]
+        problem, base = problem_for(n)
+        todo = [(rule, lam) for rule in SWEEP_RULES for lam in LAMBDAS if lam != base.lam]
+        started = time.perf_counter()
+        with Progress(total=len(todo) * len(SCHEMES) * seeds * episodes, runs=len(todo) * len(SCHEMES),
+                      label=f"lambda sweep n={n}", enabled=None if progress else False) as bar:
+            for rule in SWEEP_RULES:
+                for lam in LAMBDAS:
+                    for scheme in SCHEMES:
+                        if lam == base.lam:
+                            values = tuple(out[kind][n, rule, scheme] for kind in kinds)
+                        else:
+                            values = one(problem, replace(base, rule=rule, lam=lam), scheme, seeds, episodes, bar)
+                        for kind, value in zip(kinds, values):
+                            out["sweep_" + kind][n, rule, lam, scheme] = value
+        out["sweep_seconds"][n] = time.perf_counter() - started
+    return out
 
 
 def ring_check(data: Path, *, progress: bool = True) -> dict:
@@ -116,15 +171,16 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
 
     Returns:
         ``{rule: summary rows}`` (``quicr_traffic.tables.summarize`` of each rule's runs, plus
-        ``greedy_untrained``: the greedy episodes before training) and ``"seconds"``: the wall time.
+        ``greedy_untrained``: the greedy episodes before training), ``"seconds"``: the wall time,
+        and ``"load"``: the 1-minute load average when it finished (None where the OS has none).
     """
     from dataclasses import replace
 
     import pandas as pd
 
     from quicr_traffic import scenario as scenario_io
-    from quicr_traffic.tables import evaluation_rows, summarize
     from quicr_traffic.study import run_study
+    from quicr_traffic.tables import evaluation_rows, summarize
 
     seeds, episodes, every, per_point = RING_CHECK
     started = time.perf_counter()
@@ -141,20 +197,102 @@ def ring_check(data: Path, *, progress: bool = True) -> dict:
         untrained = evals[evals["episode"] == 0].groupby("algorithm")["performance"].mean()
         out[rule] = summary.assign(greedy_untrained=summary["algorithm"].map(untrained))
     out["seconds"] = time.perf_counter() - started
+    out["load"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     return out
 
 
-# --------------------------------------------------------------------------- figure
+# --------------------------------------------------------------------------- the trend in lambda
+
+
+@dataclass(frozen=True)
+class Trend:
+    """How a per-seed quantity moves with lambda (:func:`trend`).
+
+    Attributes:
+        lambdas: the lambda values, increasing.
+        means: the mean over seeds at each lambda.
+        slope: mean over seeds of each seed's least-squares slope against lambda (per unit lambda).
+        ci: 95 % percentile bootstrap interval of ``slope`` (both ends ``slope`` with one seed).
+        p_value: two-sided sign-flip p of the per-seed slopes (1.0 with one seed).
+        direction: ``"shrinks"`` (CI below 0 and p < :data:`ALPHA`), ``"grows"`` (above), else ``"flat"``.
+        monotone: the means move the same way (or not at all) at every step of lambda.
+        largest: the lambda with the largest mean.
+    """
+
+    lambdas: tuple[float, ...]
+    means: tuple[float, ...]
+    slope: float
+    ci: tuple[float, float]
+    p_value: float
+    direction: str
+    monotone: bool
+    largest: float
+
+    def text(self) -> str:
+        """``shrinks (slope -0.021 per unit λ, 95 % CI [-0.030, -0.012], sign-flip p = 1e-05)``."""
+        lo, hi = self.ci
+        word = "flat (no trend shown)" if self.direction == "flat" else self.direction
+        return (f"{word} (slope {self.slope:+.3f} per unit λ, 95 % CI [{lo:+.3f}, {hi:+.3f}], sign-flip p = "
+                f"{self.p_value:.2g}" + ("" if self.monotone else "; not monotone") + ")")
+
+
+def trend(values: np.ndarray, lambdas) -> Trend:
+    """Classify how ``values`` (shape ``(seeds, len(lambdas))``, one row per seed) move as lambda rises.
+
+    Each seed's values get their least-squares slope against lambda; the slopes are
+    paired across lambda by construction (a seed is one set of draws), so their mean is
+    tested against 0 with the sign-flip test and a bootstrap CI, as every paired
+    difference of the report.
+    """
+    from quicr_traffic.stats import bootstrap_ci, sign_flip_test
+
+    x = np.asarray(lambdas, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != x.size or x.size < 2 or np.any(np.diff(x) <= 0):
+        raise ValueError(f"values must be (seeds, {x.size}) over increasing lambdas, got {v.shape} over {x.tolist()}")
+    centred = x - x.mean()
+    slopes = v @ centred / (centred @ centred)
+    means = v.mean(axis=0)
+    slope = float(slopes.mean())
+    if slopes.size > 1:
+        ci, p = bootstrap_ci(slopes), sign_flip_test(slopes)
+    else:
+        ci, p = (slope, slope), 1.0
+    direction = "shrinks" if ci[1] < 0 and p < ALPHA else "grows" if ci[0] > 0 and p < ALPHA else "flat"
+    steps = np.diff(means)
+    return Trend(lambdas=tuple(float(l) for l in x), means=tuple(float(m) for m in means), slope=slope,
+                 ci=(float(ci[0]), float(ci[1])), p_value=float(p), direction=direction,
+                 monotone=bool(np.all(steps <= 0) or np.all(steps >= 0)), largest=float(x[int(np.argmax(means))]))
+
+
+def shown(c) -> str:
+    """``"above"`` / ``"below"`` when a paired difference's CI excludes 0 on that side with p < :data:`ALPHA`, else ``"tie"``."""
+    if c.ci[0] > 0 and c.p_value < ALPHA:
+        return "above"
+    if c.ci[1] < 0 and c.p_value < ALPHA:
+        return "below"
+    return "tie"
+
+
+def advantages(results: dict, n: int, rule: str, other: str) -> np.ndarray:
+    """QUICR minus ``other`` per seed at each lambda of the sweep, shape ``(seeds, len(LAMBDAS))``."""
+    f = results["sweep_final"]
+    return np.stack([f[n, rule, lam, "quicr"] - f[n, rule, lam, other] for lam in LAMBDAS], axis=1)
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _ci(v: np.ndarray) -> tuple[float, float]:
+    from quicr_traffic.stats import bootstrap_ci
+
+    return bootstrap_ci(v) if v.size > 1 else (float(v.mean()), float(v.mean()))
 
 
 def _figure(results: dict, budget: Budget, path: Path) -> None:
-    import matplotlib
+    from analysis.canvas import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from quicr_traffic.stats import bootstrap_ci
-
+    plt = pyplot()
     drivers = list(budget.runs)
     fig, axes = plt.subplots(len(drivers), 2, figsize=(12, 3.4 * len(drivers)), squeeze=False, sharey=True)
     x = np.arange(len(RULE_ORDER))
@@ -167,7 +305,7 @@ def _figure(results: dict, budget: Budget, path: Path) -> None:
                 means, low, high = [], [], []
                 for rule in RULE_ORDER:
                     v = results[kind][n, rule, scheme]
-                    lo, hi = bootstrap_ci(v) if v.size > 1 else (v.mean(), v.mean())
+                    lo, hi = _ci(v)
                     means.append(v.mean())
                     low.append(v.mean() - lo)
                     high.append(hi - v.mean())
@@ -188,54 +326,283 @@ def _figure(results: dict, budget: Budget, path: Path) -> None:
     plt.close(fig)
 
 
+#: Colour, line style and marker of each QUICR − scheme line of the lambda figure (distinct styles, not colour alone).
+_STYLES = {"q": ("tab:blue", "-", "o"), "local": ("tab:orange", "--", "s"), "dl": ("tab:red", ":", "^")}
+
+
+def _lambda_figure(results: dict, budget: Budget, path: Path) -> None:
+    """QUICR minus each other scheme (final ε-greedy G/G*, paired by seed) against lambda, per trace rule."""
+    from analysis.canvas import pyplot
+
+    plt = pyplot()
+    drivers = list(budget.sweep)
+    fig, axes = plt.subplots(len(drivers), len(SWEEP_RULES), figsize=(11, 3.8 * len(drivers)), squeeze=False,
+                             sharey="row")
+    for row, n in enumerate(drivers):
+        seeds, episodes = budget.runs[n]
+        for col, rule in enumerate(SWEEP_RULES):
+            ax = axes[row, col]
+            for other in OTHERS:
+                color, style, marker = _STYLES[other]
+                a = advantages(results, n, rule, other)
+                means = a.mean(axis=0)
+                cis = np.array([_ci(a[:, j]) for j in range(a.shape[1])])
+                ax.errorbar(LAMBDAS, means, yerr=[means - cis[:, 0], cis[:, 1] - means], color=color, linestyle=style,
+                            marker=marker, capsize=3, label=f"QUICR − {SCHEME_LABELS[other]}")
+                ax.annotate(SCHEME_LABELS[other], (LAMBDAS[0], means[0]), xytext=(-6, 0), textcoords="offset points",
+                            ha="right", va="center", fontsize=8, color=color)
+                if rule == "td_lambda":
+                    mc = results["final"][n, "monte_carlo", "quicr"] - results["final"][n, "monte_carlo", other]
+                    lo, hi = _ci(mc)
+                    ax.errorbar([1.05], [mc.mean()], yerr=[[mc.mean() - lo], [hi - mc.mean()]], color=color,
+                                marker=marker, markerfacecolor="white", capsize=3, linestyle="none",
+                                label="Monte Carlo (at λ = 1.05)" if other == OTHERS[-1] else None)
+            ax.axhline(0.0, color="0.5", linewidth=0.8)
+            ax.set_xticks(LAMBDAS, [f"{lam:g}" for lam in LAMBDAS])
+            ax.set_xlim(-0.2, 1.12)
+            ax.set_xlabel("λ (0: one-step bootstrapping)")
+            ax.set_title(f"{n} drivers, {SWEEP_LABELS[rule]} ({seeds} seeds × {episodes} episodes)", fontsize=9)
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel("QUICR − scheme, final G / G*")
+            ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # --------------------------------------------------------------------------- section
 
 
 def _cell(values: np.ndarray) -> str:
-    from quicr_traffic.stats import bootstrap_ci
-
     if values.size < 2:
         return f"{values.mean():.3f}"
-    lo, hi = bootstrap_ci(values)
+    lo, hi = _ci(values)
     return f"{values.mean():.3f} [{lo:.3f}, {hi:.3f}]"
 
 
 def _holds(c) -> bool:
-    """A paired advantage counts as shown when its 95 % CI lies above 0 and the sign-flip p < 0.05."""
-    return c.ci[0] > 0 and c.p_value < 0.05
+    """A paired advantage counts as shown when its 95 % CI lies above 0 and the sign-flip p < :data:`ALPHA`."""
+    return shown(c) == "above"
+
+
+def _compare(a: np.ndarray, b: np.ndarray):
+    """:func:`quicr_traffic.stats.paired_comparison`, or None with fewer than 2 seeds."""
+    from quicr_traffic.stats import paired_comparison
+
+    return paired_comparison(a, b) if a.size > 1 else None
+
+
+def _text(c) -> str:
+    return "n = 1: no test" if c is None else c.text()
+
+
+def _p_floor(seeds: int) -> str:
+    """The smallest sign-flip p the study can print with ``seeds`` seeds."""
+    from quicr_traffic.stats import EXACT_LIMIT
+
+    return f"{2 / 2 ** seeds:.2g} (exact, 2 of 2^{seeds} sign vectors)" if seeds <= EXACT_LIMIT else \
+        "1e-05 (the resampling floor of 100,000 random sign vectors)"
+
+
+def _reduction_lines(results: dict, budget: Budget) -> list[str]:
+    """What lambda = 0 and lambda = 1 reduce to, checked on the study's own runs."""
+    lines = []
+    digests, sweep = results.get("digests", {}), results.get("sweep_digests", {})
+    for n in budget.sweep:
+        pairs = [(rule, scheme) for rule in SWEEP_RULES for scheme in SCHEMES
+                 if (n, rule, 0.0, scheme) in sweep and (n, ONE_STEP[rule], scheme) in digests]
+        if not pairs:
+            continue
+        differ = [f"{SWEEP_LABELS[r]} {SCHEME_LABELS[s]}" for r, s in pairs
+                  if sweep[n, r, 0.0, s] != digests[n, ONE_STEP[r], s]]
+        lines.append(
+            f"- λ = 0 at {n} drivers: {len(pairs) - len(differ)} of {len(pairs)} (rule, scheme) runs reproduce their "
+            "one-step rule (Sarsa(λ) → Sarsa(0), Watkins Q(λ) → TD(0) Q) bit for bit: the same SHA-256 of the final "
+            "Q-tables, every episode's final occupancy and every greedy evaluation"
+            + (f"; these differ: {', '.join(differ)}." if differ else "."))
+        same = [s for s in SCHEMES if sweep.get((n, "td_lambda", 1.0, s)) == digests.get((n, "monte_carlo", s))]
+        firsts, compared = [], []
+        for s in SCHEMES:
+            a, b = results["sweep_curves"][n, "td_lambda", 1.0, s], results["curves"][n, "monte_carlo", s]
+            where = np.flatnonzero(a != b)
+            firsts.append(f"{SCHEME_LABELS[s]} at episode {where[0] + 1}" if where.size else
+                          f"{SCHEME_LABELS[s]} at no episode")
+            c = _compare(results["sweep_final"][n, "td_lambda", 1.0, s], results["final"][n, "monte_carlo", s])
+            compared.append((s, c))
+        ties = [s for s, c in compared if c is not None and shown(c) == "tie"]
+        lines.append(
+            f"- λ = 1 at {n} drivers: Sarsa(1) and Monte Carlo are the same update in exact arithmetic (the errors "
+            "telescope; `tests/test_learning_rules.py::test_sarsa_lambda_one_is_every_visit_monte_carlo`), but they "
+            f"sum it in different float orders. Here {len(same)} of {len(SCHEMES)} runs coincide bit for bit; the "
+            f"two rules' seed-mean G/G* first differs for {', '.join(firsts)} (docs/learning-rules.md: a last-bit "
+            "difference in Q decides a tie, and the runs part there; `tests/analysis/test_rules_study.py` checks the "
+            "tables agree to 1e-12 while the actions do). Final Sarsa(1) − Monte Carlo, paired: "
+            + "; ".join(f"{SCHEME_LABELS[s]} {_text(c)}" for s, c in compared)
+            + f" ({len(ties)} of {len(compared)} not distinguishable from 0). So they are compared as two rules; "
+            "Monte Carlo is the clean non-bootstrapping end.")
+    return lines
+
+
+def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[str]]:
+    """The sweep's tables (first) and its verdict bullets (second)."""
+    if not budget.sweep:
+        return [], []
+    problem, _ = problem_for(budget.sweep[0])
+    horizon = problem.horizon
+    lines = [
+        "**The λ sweep: is QUICR's lead largest with one-step bootstrapping?** The seed's account of DL's weakness "
+        "(its Sec. 3.4) is that DL's values, not aligned through time, \"get propagated back to previous states "
+        "through Q-learning\": a mechanism through bootstrapping, which predicts that QUICR's lead over DL is largest "
+        "under one-step bootstrapping and shrinks as λ → 1. The main study's λ-rules do not test that cleanly: with "
+        f"λ = {base.lam:g} and T = {horizon} the last step's error reaches the first step's entry with weight "
+        f"λ^{horizon - 1} = {base.lam ** (horizon - 1):.3f} (0 under a one-step rule, 1 under Monte Carlo). Here λ runs "
+        f"over {', '.join(f'{lam:g}' for lam in LAMBDAS)} under Sarsa(λ) (λ = 0 is Sarsa(0); λ = 1 is Monte Carlo "
+        "in exact arithmetic) and Watkins Q(λ) (λ = 0 is TD(0) Q-learning; at λ = 1 its traces are still cut at "
+        "every non-greedy action, so it still bootstraps there), at "
+        + ", ".join(f"{n} drivers ({budget.runs[n][0]} seeds × {budget.runs[n][1]} episodes)" for n in budget.sweep)
+        + f", with the draws of the runs above; the λ = {base.lam:g} runs are the main study's. A trend is each seed's "
+        "least-squares slope of QUICR − scheme against λ, the slopes' mean with a 95 % bootstrap CI and sign-flip p: "
+        f"*shrinks* / *grows* when the CI excludes 0 on that side and p < {ALPHA}, else *flat (no trend shown)*; "
+        "*not monotone* when the means do not move one way at every step of λ.",
+        "",
+        f"![QUICR minus each scheme against λ](figures/{LAMBDA_FIGURE})",
+        "",
+        "*QUICR minus each other scheme (final ε-greedy G/G*, paired by seed; bars: 95 % bootstrap CI) against λ; "
+        "hollow markers at λ = 1.05: Monte Carlo.*",
+        "",
+        "| drivers | rule | QUICR − | " + " | ".join(f"λ = {lam:g}" for lam in LAMBDAS) + " | trend in λ | "
+        "λ = 1 minus λ = 0 |",
+        "|---|---|---|" + "---|" * len(LAMBDAS) + "---|---|",
+    ]
+    trends: dict = {}
+    for n in budget.sweep:
+        for rule in SWEEP_RULES:
+            for other in OTHERS:
+                a = advantages(results, n, rule, other)
+                t = trends[n, rule, other] = trend(a, LAMBDAS)
+                lines.append(f"| {n} | {SWEEP_LABELS[rule]} | {SCHEME_LABELS[other]} | "
+                             + " | ".join(_cell(a[:, j]) for j in range(len(LAMBDAS)))
+                             + f" | {t.text()} | {_text(_compare(a[:, -1], a[:, 0]))} |")
+    lines.append("")
+
+    # The clean contrast: Sarsa(0) (one-step, on-policy) against Monte Carlo (on-policy, no bootstrapping).
+    final = results["final"]
+    lines += ["**The clean contrast: Sarsa(0) against Monte Carlo.** Both are on-policy and differ only in "
+              "bootstrapping (Sarsa(λ) with λ = 0 and, in exact arithmetic, λ = 1). QUICR − scheme under each, and "
+              "the difference Sarsa(0) − Monte Carlo of those per-seed advantages:", "",
+              "| drivers | QUICR − | Sarsa(0) | Monte Carlo | Sarsa(0) − Monte Carlo | QUICR's lead under Sarsa(0) |",
+              "|---|---|---|---|---|---|"]
+    clean: dict = {}
+    for n in budget.runs:
+        for other in OTHERS:
+            a0 = final[n, "sarsa", "quicr"] - final[n, "sarsa", other]
+            a1 = final[n, "monte_carlo", "quicr"] - final[n, "monte_carlo", other]
+            c = clean[n, other] = _compare(a0, a1)
+            word = "no test" if c is None else {"above": "larger", "below": "smaller", "tie": "not distinguishable"}[
+                shown(c)]
+            lines.append(f"| {n} | {SCHEME_LABELS[other]} | {_cell(a0)} | {_cell(a1)} | {_text(c)} | {word} |")
+    lines.append("")
+
+    bullets = []
+    for n in budget.sweep:
+        for rule in SWEEP_RULES:
+            parts = [f"over {SCHEME_LABELS[o]}, {trends[n, rule, o].text()}" for o in OTHERS]
+            bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}, QUICR's lead as λ rises from 0 to 1: "
+                           + "; ".join(parts) + ".")
+        for rule in SWEEP_RULES:
+            a = advantages(results, n, rule, "dl")
+            above = [lam for j, lam in enumerate(LAMBDAS[1:], 1)
+                     if (c := _compare(a[:, 0], a[:, j])) is not None and shown(c) == "above"]
+            t = trends[n, rule, "dl"]
+            if t.largest == 0.0 and len(above) == len(LAMBDAS) - 1:
+                where = "largest at λ = 0, significantly above every other λ"
+            elif t.largest == 0.0:
+                where = (f"largest at λ = 0 by the means, significantly above λ = {', '.join(f'{l:g}' for l in above)}"
+                         if above else "largest at λ = 0 by the means, but not significantly above any other λ")
+            else:
+                where = f"largest at λ = {t.largest:g}, not at λ = 0"
+            bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}: QUICR's lead over DL is {where}.")
+        s = trends[n, "td_lambda", "dl"]
+        c = clean.get((n, "dl"))
+        if c is None:
+            continue
+        ends = shown(c)
+        if ends == "above" and s.direction == "shrinks":
+            reading = ("consistent with the seed's mechanism: QUICR's lead over DL is larger under one-step "
+                       "bootstrapping than under Monte Carlo, and shrinks as λ rises under Sarsa(λ)"
+                       + ("" if s.monotone else " (though not at every step of λ)"))
+        elif ends == "above":
+            reading = ("consistent with the seed's mechanism at the ends only: the lead is larger under Sarsa(0) than "
+                       f"under Monte Carlo, but across λ under Sarsa(λ) it is {s.text()}")
+        elif ends == "below":
+            reading = "against the seed's mechanism: QUICR's lead over DL is smaller under Sarsa(0) than under Monte Carlo"
+        else:
+            reading = "not distinguishable between Sarsa(0) and Monte Carlo, so it neither supports nor refutes the mechanism"
+        bullets.append(f"- {n} drivers, the mechanism: the clean Sarsa(0) − Monte Carlo contrast of QUICR − DL is "
+                       f"{c.text()}, {reading}. The issue's reading, that this contrast favours the seed's mechanism, "
+                       + ("holds here." if ends == "above" else "does not hold here."))
+        words = {"above": "larger under Sarsa(0) than under Monte Carlo", "below": "smaller under Sarsa(0) than under "
+                 "Monte Carlo", "tie": "not distinguishable between Sarsa(0) and Monte Carlo"}
+        others = [f"over {SCHEME_LABELS[o]} it is {words[shown(clean[n, o])]} ({clean[n, o].text()})"
+                  for o in OTHERS if o != "dl" and clean.get((n, o)) is not None]
+        bullets.append(f"- {n} drivers, beyond DL (the seed's mechanism predicts nothing here): QUICR's lead "
+                       + "; ".join(others) + ".")
+        near = []
+        for o in OTHERS:
+            a = advantages(results, n, "td_lambda", o)
+            mc = final[n, "monte_carlo", "quicr"] - final[n, "monte_carlo", o]
+            c_mc, c_0 = _compare(a[:, LAMBDAS.index(base.lam)], mc), _compare(a[:, LAMBDAS.index(base.lam)], a[:, 0])
+            if c_mc is None:
+                continue
+            near.append(f"{SCHEME_LABELS[o]}: {'indistinguishable from' if shown(c_mc) == 'tie' else 'distinguishable from'}"
+                        f" Monte Carlo's ({c_mc.text()}), {'indistinguishable from' if shown(c_0) == 'tie' else 'distinguishable from'}"
+                        f" Sarsa(0)'s ({c_0.text()})")
+        if near:
+            bullets.append(f"- {n} drivers, is λ = {base.lam:g} close to Monte Carlo? QUICR's lead under Sarsa("
+                           f"{base.lam:g}) against " + "; ".join(near) + ".")
+    return lines, bullets
 
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
-    """The markdown section (figure written to ``figures``)."""
-    from quicr_traffic.stats import paired_comparison
-
+    """The markdown section (figures written to ``figures``)."""
     _figure(results, budget, figures / FIGURE)
+    if budget.sweep:
+        _lambda_figure(results, budget, figures / LAMBDA_FIGURE)
     final, greedy = results["final"], results["greedy"]
     drivers = list(budget.runs)
+    problem, base = problem_for(drivers[0])
     runs = ", ".join(f"{n} drivers: {s} seeds × {e} episodes" for n, (s, e) in budget.runs.items())
     evals = ", ".join(f"every {max(1, e // budget.eval_points)} episodes at {n}" for n, (_, e) in budget.runs.items())
     command = "python -m analysis.rules_study" + (" --quick" if quick else "")
     timing = ", ".join(f"{results['seconds'][n]:.0f} s at {n} drivers" for n in drivers)
+    sweep_timing = ", ".join(f"{results['sweep_seconds'][n]:.0f} s at {n}" for n in budget.sweep
+                             if n in results.get("sweep_seconds", {}))
     lines = [START, "### 6.6 The learning rules: does QUICR's advantage survive Sarsa, Q(λ), TD(λ) and Monte Carlo?", ""]
     if quick:
         lines += ["*Quick budget (a smoke run): the numbers below are not the study's.*", ""]
     lines += [
         "The seed's last sentence claims that QUICR-learning \"extends to TD(λ), Sarsa-learning and Monte Carlo "
         "estimation\". Here the four reward schemes learn under each of the five rules of `[learning] rule` "
-        "(TD(0) Q-learning `q`, `sarsa`, Watkins's `q_lambda` and Sarsa(λ) `td_lambda` with λ = 0.9, "
+        f"(TD(0) Q-learning `q`, `sarsa`, Watkins's `q_lambda` and Sarsa(λ) `td_lambda` with λ = {base.lam:g}, "
         "constant-α `monte_carlo`) on the abstract multi-step model with traffic_50's settings "
-        "(9 roads, horizon 8, ε = 0.05, α = 0.5, capacities scaled with the drivers).",
+        f"({problem.m} roads, horizon {problem.horizon}, ε = {base.epsilon:g}, α = {base.alpha:g}, capacities scaled "
+        "with the drivers); then λ is swept under both trace rules.",
         "",
         f"Budget: {runs}. A seed's value is its mean G/G* over the last 10 % of training episodes (with ε-greedy "
         f"exploration, as `summary.csv`); *greedy* is the mean of {budget.eval_episodes} greedy (ε = 0) episodes "
         f"without updates after the last training episode (`[learning] eval_every`, {evals}). Cells: mean over seeds "
-        "[95 % percentile bootstrap CI]. The seeds are common random numbers (the same draws under every scheme "
-        "and rule), so every test below is paired by seed: the difference's 95 % bootstrap CI and the two-sided "
-        "sign-flip p (`quicr_traffic.stats.paired_comparison`).",
+        "[95 % percentile bootstrap CI]. The seeds are common random numbers (the same draws under every scheme, "
+        "rule and λ), so every test below is paired by seed: the difference's 95 % bootstrap CI and the two-sided "
+        "sign-flip p (`quicr_traffic.stats.paired_comparison`). Many tests are printed and none is corrected for "
+        "multiplicity; the smallest p printable is "
+        + ", ".join(f"{_p_floor(s)} at {n} drivers" for n, (s, _) in budget.runs.items()) + ".",
         "",
         f"![final G/G* per scheme and rule](figures/{FIGURE})",
         "",
-        f"Produced by `{command}` ({timing}, one process).",
+        f"Produced by `{command}` ({timing}" + (f"; λ sweep {sweep_timing}" if sweep_timing else "")
+        + ", one process).",
         "",
     ]
     header = "| rule | scheme | " + " | ".join(f"{n}: ε-greedy | {n}: greedy" for n in drivers) + " |"
@@ -251,29 +618,28 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     # QUICR against each other scheme, per rule.
     lines += ["**Does QUICR's advantage hold under each rule?** QUICR minus each other scheme, paired by seed "
               "(ε-greedy final performance). Rule for a verdict: *holds* when the difference's CI lies above 0 "
-              "and p < 0.05 against all three schemes; *ties* names the schemes it does not beat.", ""]
+              f"and p < {ALPHA} against all three schemes; otherwise the verdict names the schemes it is not shown "
+              "against.", ""]
     lines += ["| drivers | rule | QUICR − global Q | QUICR − local | QUICR − DL | verdict |", "|---|---|---|---|---|---|"]
     verdicts: dict[tuple[int, str], list[str]] = {}
     for n in drivers:
         for rule in RULE_ORDER:
-            cmp = {other: paired_comparison(final[n, rule, "quicr"], final[n, rule, other])
-                   if final[n, rule, "quicr"].size > 1 else None for other in ("q", "local", "dl")}
+            cmp = {other: _compare(final[n, rule, "quicr"], final[n, rule, other]) for other in OTHERS}
             if any(c is None for c in cmp.values()):
                 lines.append(f"| {n} | {RULE_LABELS[rule]} | – | – | – | one seed: no test |")
                 continue
             lost = [SCHEME_LABELS[o] for o, c in cmp.items() if not _holds(c)]
             verdicts[n, rule] = lost
             verdict = "holds" if not lost else "not shown against " + ", ".join(lost)
-            lines.append(f"| {n} | {RULE_LABELS[rule]} | " + " | ".join(cmp[o].text() for o in ("q", "local", "dl"))
+            lines.append(f"| {n} | {RULE_LABELS[rule]} | " + " | ".join(cmp[o].text() for o in OTHERS)
                          + f" | {verdict} |")
     lines.append("")
 
-    # DL's misalignment through time under Monte Carlo.
-    lines += ["**Does DL's misalignment through time matter less under Monte Carlo?** The seed's mechanism is "
-              "that DL's values, not aligned through time, are *propagated back* by bootstrapping; Monte Carlo "
-              "does not bootstrap. If that were the mechanism here, the QUICR − DL gap would shrink under Monte "
-              "Carlo. Below: the gap (QUICR − DL per seed) under each rule against the gap under TD(0), paired by "
-              "seed (the same draws), and DL itself under each rule against DL under TD(0).", ""]
+    # QUICR − DL under each rule against TD(0) Q-learning.
+    lines += ["**QUICR − DL under each rule, against TD(0) Q-learning.** The gap (QUICR − DL per seed) under each "
+              "rule against the gap under the seed's TD(0), paired by seed (the same draws), and DL itself under "
+              "each rule against DL under TD(0). TD(0) Q against Monte Carlo changes two things at once (the max "
+              "over actions and the bootstrapping); the λ sweep below separates them.", ""]
     lines += ["| drivers | rule | QUICR − DL gap | gap(rule) − gap(TD(0)) | DL(rule) − DL(TD(0)) |", "|---|---|---|---|---|"]
     mc_lines = []
     for n in drivers:
@@ -285,12 +651,18 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             if rule == "q":
                 lines.append(f"| {n} | {RULE_LABELS[rule]} | {_cell(gap)} | – | – |")
                 continue
-            dgap = paired_comparison(gap, gap0)
-            ddl = paired_comparison(final[n, rule, "dl"], final[n, "q", "dl"])
+            dgap = _compare(gap, gap0)
+            ddl = _compare(final[n, rule, "dl"], final[n, "q", "dl"])
             lines.append(f"| {n} | {RULE_LABELS[rule]} | {_cell(gap)} | {dgap.text()} | {ddl.text()} |")
             if rule == "monte_carlo":
-                mc_lines.append((n, gap0, gap, dgap, ddl))
+                mc_lines.append((n, gap0, gap, dgap))
     lines.append("")
+
+    sweep_tables, sweep_bullets = _sweep_lines(results, budget, base)
+    lines += sweep_tables
+    reductions = _reduction_lines(results, budget)
+    if reductions:
+        lines += ["**What λ = 0 and λ = 1 reduce to, on these runs.**", ""] + reductions + [""]
 
     lines += ["**Verdicts.**", ""]
     for n in drivers:
@@ -301,46 +673,19 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         if failed:
             text += "; it is not shown under " + "; ".join(f"{r} (against {', '.join(o)})" for r, o in failed.items())
         lines.append(text + ".")
-    for n, gap0, gap, dgap, ddl in mc_lines:
-        if dgap.ci[1] < 0 and dgap.p_value < 0.05:
-            what = "smaller under Monte Carlo than under TD(0), consistent with the seed's mechanism"
-        elif dgap.ci[0] > 0 and dgap.p_value < 0.05:
-            what = "larger under Monte Carlo than under TD(0), against the seed's mechanism"
-        else:
-            what = "not distinguishable between Monte Carlo and TD(0)"
+    for n, gap0, gap, dgap in mc_lines:
+        what = {"below": "smaller under Monte Carlo than under TD(0) Q", "above": "larger under Monte Carlo than under "
+                "TD(0) Q", "tie": "not distinguishable between Monte Carlo and TD(0) Q"}[shown(dgap)]
         lines.append(f"- {n} drivers, DL under Monte Carlo: the QUICR − DL gap is {gap.mean():+.3f} under Monte Carlo "
-                     f"against {gap0.mean():+.3f} under TD(0), {what} (difference {dgap.text()}).")
-    for n, gap0, gap, dgap, ddl in mc_lines:
-        smaller, larger = [], []
-        for rule in ("sarsa", "q_lambda", "td_lambda"):
-            c = paired_comparison(gap, final[n, rule, "quicr"] - final[n, rule, "dl"])
-            (smaller if c.ci[1] < 0 and c.p_value < 0.05 else larger if _holds(c) else []).append(
-                f"{RULE_LABELS[rule]} ({c.text()})")
-        lines.append(
-            f"- {n} drivers, is it the bootstrapping? Monte Carlo's QUICR − DL gap minus each bootstrapping rule's: "
-            f"significantly smaller than {', '.join(smaller) or 'none'}; significantly larger than "
-            f"{', '.join(larger) or 'none'}; the others are not distinguishable.")
-        narrowed = all(
-            (c := paired_comparison(final[n, r, "quicr"] - final[n, r, "dl"], gap0)).ci[1] < 0 and c.p_value < 0.05
-            for r in RULE_ORDER[1:])
-        if narrowed and larger:
-            lines.append(
-                f"- Reading at {n} drivers: the gap is widest under TD(0) Q-learning and narrows significantly "
-                "under every other rule, bootstrapping ones included, and a bootstrapping rule closes it further "
-                "than Monte Carlo does. So DL's misalignment does matter less under Monte Carlo than under TD(0), "
-                "but not because Monte Carlo does not bootstrap: not bootstrapping is not what closes the gap here.")
-        elif narrowed:
-            lines.append(
-                f"- Reading at {n} drivers: the gap is widest under TD(0) Q-learning and narrows significantly under "
-                "every other rule, bootstrapping ones included, about as much under Monte Carlo as under the "
-                "λ-rules. So DL's misalignment matters less under Monte Carlo than under TD(0), but no more so "
-                "than under rules that bootstrap: the comparison does not single out bootstrapping.")
+                     f"against {gap0.mean():+.3f} under TD(0) Q, {what} (difference {dgap.text()}); this contrast "
+                     "mixes on- and off-policy targets with bootstrapping, so the mechanism is read from the sweep.")
+    lines += sweep_bullets
     for n in drivers:
         held, lost = [], []
         for rule in RULE_ORDER:
             if greedy[n, rule, "quicr"].size < 2:
                 continue
-            cmp = [paired_comparison(greedy[n, rule, "quicr"], greedy[n, rule, o]) for o in ("q", "local", "dl")]
+            cmp = [_compare(greedy[n, rule, "quicr"], greedy[n, rule, o]) for o in OTHERS]
             (held if all(_holds(c) for c in cmp) else lost).append(RULE_LABELS[rule])
         drop = {SCHEME_LABELS[sc]: np.mean([greedy[n, r, sc].mean() - final[n, r, sc].mean() for r in RULE_ORDER])
                 for sc in SCHEMES}
@@ -349,20 +694,23 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             f"{', '.join(held) or 'no rule'}" + (f", not under {', '.join(lost)}" if lost else "")
             + ". Greedy minus ε-greedy, mean over rules: "
             + ", ".join(f"{k} {v:+.3f}" for k, v in drop.items()) + ".")
-    lines.append(
-        "- Local Q's greedy policy is far worse than its ε-greedy play; a likely reading (not tested here) is "
-        "that its selfish policy crowds the drivers and exploration spreads a few of them." if all(
-            np.mean([greedy[n, r, "local"].mean() - final[n, r, "local"].mean() for r in RULE_ORDER]) < -0.05
-            for n in drivers) else "- (Local Q's greedy policy is not clearly worse than its ε-greedy play.)")
+    local_drop = {n: [_compare(greedy[n, r, "local"], final[n, r, "local"]) for r in RULE_ORDER] for n in drivers}
+    if all(c is not None and shown(c) == "below" for cs in local_drop.values() for c in cs):
+        lines.append("- Local Q's greedy policy is worse than its ε-greedy play under every rule at every driver count "
+                     "(paired by seed, each CI below 0 with p < 0.05). Conjecture (the authors'): its selfish policy "
+                     "crowds the drivers onto the same roads, and exploration spreads a few of them; not tested here.")
+    else:
+        worse = sum(c is not None and shown(c) == "below" for cs in local_drop.values() for c in cs)
+        lines.append(f"- Local Q's greedy policy is shown worse than its ε-greedy play in {worse} of "
+                     f"{sum(len(cs) for cs in local_drop.values())} (drivers, rule) cells.")
     curves = results["curves"]
     for n, (_, episodes) in budget.runs.items():
         tail = max(1, round(0.1 * episodes))
-        change, rule, scheme = max((c[-tail:].mean() - c[-2 * tail:-tail].mean(), r, sc)
-                                   for (m, r, sc), c in curves.items() if m == n)
-        drop, rule_d, scheme_d = min((c[-tail:].mean() - c[-2 * tail:-tail].mean(), r, sc)
-                                     for (m, r, sc), c in curves.items() if m == n)
+        mine = [(c[-tail:].mean() - c[-2 * tail:-tail].mean(), r, sc) for (m, r, sc), c in curves.items() if m == n]
+        change, rule, scheme = max(mine)
+        drop, rule_d, scheme_d = min(mine)
         lines.append(f"- Convergence at {n} drivers: from the second-last to the last 10 % of episodes, the seed-mean "
-                     f"G/G* of the 20 (rule, scheme) pairs changes by {drop:+.3f} ({SCHEME_LABELS[scheme_d]}, "
+                     f"G/G* of the {len(mine)} (rule, scheme) pairs changes by {drop:+.3f} ({SCHEME_LABELS[scheme_d]}, "
                      f"{RULE_LABELS[rule_d]}) to {change:+.3f} ({SCHEME_LABELS[scheme]}, {RULE_LABELS[rule]}).")
     lines += _ring_lines(results.get("ring"))
     lines += ["", END]
@@ -372,17 +720,24 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 def _ring_lines(ring: dict | None) -> list[str]:
     import pandas as pd
 
+    from quicr_traffic.stats import EXACT_LIMIT
+
     seeds, episodes, every, per_point = RING_CHECK
     if ring is None:
         return ["", "*SUMO ring spot check: not run in this budget* (`--quick` skips it).", ""]
+    if ring.get("seconds") is None:
+        timed = "resumed from stored runs, not timed"
+    else:
+        load = ring.get("load")
+        timed = (f"{ring['seconds']:.0f} s of one process" + (
+            f", 1-minute load average {load:.1f} on the machine's {os.cpu_count()} cores when it finished"
+            if load is not None else ""))
     lines = ["", "**SUMO ring spot check (one non-TD(0) rule on real traffic).** The 9-lane SUMO ring at 50 drivers "
              f"(`scenarios/sumo_ring.toml`, calibrated utility), QUICR and DL under TD(0) and under Monte Carlo, "
              f"{seeds} seeds × {episodes} episodes, greedy evaluation every {every} episodes ({per_point} real SUMO "
-             f"episodes with ε = 0 and no updates), {ring['seconds']:.0f} s of one process on the shared machine "
-             "(load average about 10 on its 2 cores). Final = last 10 % of "
+             f"episodes with ε = 0 and no updates), {timed}. Final = last 10 % of "
              "training episodes; *SUMO-measured* is SUMO's measured utility over the measured optimum "
-             "(section 4.5). Mean ± sd over the seeds; with 2 seeds this is a spot check that the rule runs and "
-             "learns on SUMO, not a test.", "",
+             "(section 4.5). Mean ± sd over the seeds.", "",
              "| rule | scheme | greedy G/G* before training | model G/G* (ε-greedy) | greedy G/G* | "
              "SUMO-measured (ε-greedy) |", "|---|---|---|---|---|---|"]
     for rule in RING_RULES:
@@ -394,38 +749,78 @@ def _ring_lines(ring: dict | None) -> list[str]:
                 f"| {row['final_measured_mean']:.3f} ± {row['final_measured_std']:.3f} |")
     rows = pd.concat([ring[r] for r in RING_RULES])
     lo, hi = f"{rows['greedy_untrained'].min():.3f}", f"{rows['greedy_untrained'].max():.3f}"
-    lines += ["", f"On the ring, every (rule, scheme) pair's greedy G/G* rose from {lo if lo == hi else lo + '–' + hi}"
-              f" before training (the same draws, all-zero Q) to {rows['greedy_final_mean'].min():.3f}–"
-              f"{rows['greedy_final_mean'].max():.3f} after {episodes} episodes: Monte Carlo learns on real SUMO "
-              "traffic as TD(0) does. Two seeds cannot separate QUICR from DL here; the abstract study above is "
-              "where the verdicts come from."]
+    before = lo if lo == hi else lo + "–" + hi
+    after = f"{rows['greedy_final_mean'].min():.3f}–{rows['greedy_final_mean'].max():.3f}"
+    if rows["greedy_final_mean"].min() > rows["greedy_untrained"].max():
+        learned = (f"On the ring, every (rule, scheme) pair's greedy G/G* rose from {before} before training (the same "
+                   f"draws, all-zero Q) to {after} after {episodes} episodes: Monte Carlo, like TD(0), learns on real "
+                   "SUMO traffic.")
+    else:
+        stuck = [f"{RULE_LABELS[r]} {SCHEME_LABELS[a]}" for r in RING_RULES for a, g, u in
+                 ring[r][["algorithm", "greedy_final_mean", "greedy_untrained"]].itertuples(index=False) if g <= u]
+        learned = (f"On the ring, greedy G/G* went from {before} before training to {after} after {episodes} episodes; "
+                   f"not above its untrained level: {', '.join(stuck) or 'none, but the ranges overlap'}.")
+    floor = 2 / 2 ** seeds if seeds <= EXACT_LIMIT else None
+    lines += ["", learned + (f" With {seeds} seeds the smallest two-sided sign-flip p is {floor:.2g}, so no "
+              "comparison of QUICR with DL here can reach p < 0.05; the abstract study above is where the verdicts "
+              "come from." if floor is not None and floor >= ALPHA else "")]
     return lines
 
 
 def save(results: dict, path: Path) -> None:
     """Keep a finished study's per-seed values, so the section can be rewritten without rerunning it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {f"{kind}|{n}|{rule}|{scheme}": v for kind in ("final", "greedy", "curves")
-              for (n, rule, scheme), v in results[kind].items()}
-    arrays.update({f"seconds|{n}": np.array(s) for n, s in results["seconds"].items()})
+    arrays = {}
+    for kind in ("final", "greedy", "curves", "digests", "sweep_final", "sweep_greedy", "sweep_curves",
+                 "sweep_digests"):
+        for key, v in results.get(kind, {}).items():
+            arrays["|".join([kind, *map(str, key)])] = np.asarray(v)
+    for kind in ("seconds", "sweep_seconds"):
+        arrays.update({f"{kind}|{n}": np.array(s) for n, s in results.get(kind, {}).items()})
     np.savez_compressed(path, **arrays)
 
 
 def load(path: Path) -> dict:
     """The inverse of :func:`save`."""
-    results: dict = {"final": {}, "greedy": {}, "curves": {}, "seconds": {}}
+    results: dict = {k: {} for k in ("final", "greedy", "curves", "digests", "seconds", "sweep_final", "sweep_greedy",
+                                     "sweep_curves", "sweep_digests", "sweep_seconds")}
     with np.load(path) as data:
         for key in data.files:
-            parts = key.split("|")
-            if parts[0] == "seconds":
-                results["seconds"][int(parts[1])] = float(data[key])
+            kind, *parts = key.split("|")
+            value = data[key]
+            if kind.endswith("seconds"):
+                results[kind][int(parts[0])] = float(value)
+                continue
+            if kind.endswith("digests"):
+                value = str(value)
+            if kind.startswith("sweep_"):
+                results[kind][int(parts[0]), parts[1], float(parts[2]), parts[3]] = value
             else:
-                results[parts[0]][int(parts[1]), parts[2], parts[3]] = data[key]
+                results[kind][int(parts[0]), parts[1], parts[2]] = value
     return results
 
 
+def _ring(data: Path, *, progress: bool) -> dict:
+    """:func:`ring_check`, keeping its wall time and load in ``ring_seconds.json`` when it ran anything.
+
+    When every ring run was already stored, its time is the stored one (or None: resumed, not timed).
+    """
+    import json
+
+    stored = data / "ring_seconds.json"
+    done = all((data / f"ring-{rule}" / "episodes.parquet").exists() for rule in RING_RULES)
+    ring = ring_check(data, progress=progress)
+    if not done:
+        stored.write_text(json.dumps({"seconds": round(ring["seconds"], 1), "load": ring["load"]}))
+        return ring
+    text = stored.read_text() if stored.exists() else ""
+    kept = json.loads(text) if text.strip().startswith("{") else {"seconds": float(text)} if text.strip() else {}
+    ring["seconds"], ring["load"] = kept.get("seconds"), kept.get("load")
+    return ring
+
+
 def report_section(out: Path, quick: bool, workers: int | None) -> str:
-    """The section as ``python -m analysis`` includes it (figure into ``out/figures``, values into ``out/data/rules``).
+    """The section as ``python -m analysis`` includes it (figures into ``out/figures``, values into ``out/data/rules``).
 
     ``workers`` is accepted for the common signature; the study runs in this process
     (its runs are seconds each, a pool would cost more than it saves).
@@ -434,8 +829,7 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
     results = run(budget, progress=not quick)
     save(results, out / "data" / "rules" / ("quick.npz" if quick else "results.npz"))
     if not quick:
-        results["ring"] = ring_check(out / "data" / "rules")
-        (out / "data" / "rules" / "ring_seconds.json").write_text(f"{results['ring']['seconds']:.1f}")
+        results["ring"] = _ring(out / "data" / "rules", progress=True)
     return write_section(results, budget, out / "figures", quick)
 
 
@@ -459,11 +853,9 @@ def main(argv: list[str] | None = None) -> int:
     cached = out / "data" / "rules" / "results.npz"
     if args.reuse and not args.quick and cached.exists():
         results = load(cached)
-        # Finished ring runs are reused by run_study; its stored wall time is the one that ran them.
-        seconds = out / "data" / "rules" / "ring_seconds.json"
-        if seconds.exists():
-            results["ring"] = ring_check(out / "data" / "rules", progress=False)
-            results["ring"]["seconds"] = float(seconds.read_text())
+        if (out / "data" / "rules" / "ring-q").exists():
+            # Finished ring runs are reused by run_study, with the stored time of the run that made them.
+            results["ring"] = _ring(out / "data" / "rules", progress=False)
         section = write_section(results, FULL, out / "figures", False)
     else:
         section = report_section(out, args.quick, None)
