@@ -447,10 +447,13 @@ def _reduction_lines(results: dict, budget: Budget) -> list[str]:
 
 def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[str]]:
     """The sweep's tables (first) and its verdict bullets (second)."""
+    from analysis.curves import MIN_SEEDS
+
     if not budget.sweep:
         return [], []
     problem, _ = problem_for(budget.sweep[0])
     horizon = problem.horizon
+    full_episodes = "/".join(str(e) for e in sorted({e for _, e in FULL.runs.values()}))
     lines = [
         "**The λ sweep: is QUICR's lead largest with one-step bootstrapping?** The seed's account of DL's weakness "
         "(its Sec. 3.4) is that DL's values, not aligned through time, \"get propagated back to previous states "
@@ -465,7 +468,16 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
         + f", with the draws of the runs above; the λ = {base.lam:g} runs are the main study's. A trend is each seed's "
         "least-squares slope of QUICR − scheme against λ, the slopes' mean with a 95 % bootstrap CI and sign-flip p: "
         f"*shrinks* / *grows* when the CI excludes 0 on that side and p < {ALPHA}, else *flat (no trend shown)*; "
-        "*not monotone* when the means do not move one way at every step of λ.",
+        "*not monotone* when the means do not move one way at every step of λ. A lead over DL that shrinks with λ "
+        "is what the mechanism predicts, but it does not single the mechanism out: anything that lets DL gain more "
+        "than QUICR from longer traces would do the same. The mechanism's three predictions for QUICR − DL, each "
+        "paired by seed: the lead is larger with one-step bootstrapping at the ends (Sarsa(λ): Sarsa(0) against "
+        "Monte Carlo; Watkins: λ = 0 against λ = 1), it *shrinks* with λ, and it is largest at λ = 0 (significantly "
+        "above every other λ). Verdict: **consistent** when all three are shown, **partly consistent** when some "
+        "are, **not consistent** when none is and one is contradicted, **no verdict** when nothing is "
+        f"distinguishable or the budget is below rule 1's ({MIN_SEEDS} seeds, the full {full_episodes} "
+        "episodes); *borderline* marks a "
+        "supporting test with 0.01 ≤ p < 0.05.",
         "",
         f"![QUICR minus each scheme against λ](figures/{LAMBDA_FIGURE})",
         "",
@@ -512,40 +524,17 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
             bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}, QUICR's lead as λ rises from 0 to 1: "
                            + "; ".join(parts) + ".")
         for rule in SWEEP_RULES:
-            a = advantages(results, n, rule, "dl")
-            above = [lam for j, lam in enumerate(LAMBDAS[1:], 1)
-                     if (c := _compare(a[:, 0], a[:, j])) is not None and shown(c) == "above"]
-            t = trends[n, rule, "dl"]
-            if t.largest == 0.0 and len(above) == len(LAMBDAS) - 1:
-                where = "largest at λ = 0, significantly above every other λ"
-            elif t.largest == 0.0:
-                where = (f"largest at λ = 0 by the means, significantly above λ = {', '.join(f'{l:g}' for l in above)}"
-                         if above else "largest at λ = 0 by the means, but not significantly above any other λ")
-            else:
-                where = f"largest at λ = {t.largest:g}, not at λ = 0"
-            bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}: QUICR's lead over DL is {where}.")
-        s = trends[n, "td_lambda", "dl"]
+            bullets.append(_mechanism_line(results, budget, n, rule, trends[n, rule, "dl"], clean.get((n, "dl"))))
         c = clean.get((n, "dl"))
-        if c is None:
-            continue
-        ends = shown(c)
-        if ends == "above" and s.direction == "shrinks":
-            reading = ("consistent with the seed's mechanism: QUICR's lead over DL is larger under one-step "
-                       "bootstrapping than under Monte Carlo, and shrinks as λ rises under Sarsa(λ)"
-                       + ("" if s.monotone else " (though not at every step of λ)"))
-        elif ends == "above":
-            reading = ("consistent with the seed's mechanism at the ends only: the lead is larger under Sarsa(0) than "
-                       f"under Monte Carlo, but across λ under Sarsa(λ) it is {s.text()}")
-        elif ends == "below":
-            reading = "against the seed's mechanism: QUICR's lead over DL is smaller under Sarsa(0) than under Monte Carlo"
-        else:
-            reading = "not distinguishable between Sarsa(0) and Monte Carlo, so it neither supports nor refutes the mechanism"
-        bullets.append(f"- {n} drivers, the mechanism: the clean Sarsa(0) − Monte Carlo contrast of QUICR − DL is "
-                       f"{c.text()}, {reading}. The issue's reading, that this contrast favours the seed's mechanism, "
-                       + ("holds here." if ends == "above" else "does not hold here."))
+        if c is not None:
+            bullets.append(f"- {n} drivers: the issue reads the clean Sarsa(0) against Monte Carlo contrast as "
+                           "favouring the seed's mechanism; here QUICR − DL is "
+                           + {"above": "larger", "below": "smaller", "tie": "not distinguishable"}[shown(c)]
+                           + f" under Sarsa(0) ({c.text()}), so that reading "
+                           + ("holds here." if shown(c) == "above" else "does not hold here."))
         words = {"above": "larger under Sarsa(0) than under Monte Carlo", "below": "smaller under Sarsa(0) than under "
                  "Monte Carlo", "tie": "not distinguishable between Sarsa(0) and Monte Carlo"}
-        others = [f"over {SCHEME_LABELS[o]} it is {words[shown(clean[n, o])]} ({clean[n, o].text()})"
+        others = [f"over {SCHEME_LABELS[o]} is {words[shown(clean[n, o])]} ({clean[n, o].text()})"
                   for o in OTHERS if o != "dl" and clean.get((n, o)) is not None]
         bullets.append(f"- {n} drivers, beyond DL (the seed's mechanism predicts nothing here): QUICR's lead "
                        + "; ".join(others) + ".")
@@ -563,6 +552,62 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
             bullets.append(f"- {n} drivers, is λ = {base.lam:g} close to Monte Carlo? QUICR's lead under Sarsa("
                            f"{base.lam:g}) against " + "; ".join(near) + ".")
     return lines, bullets
+
+
+def _lambda_list(lams: list[float]) -> str:
+    return ", ".join(f"{lam:g}" for lam in lams)
+
+
+def _mechanism_line(results: dict, budget: Budget, n: int, rule: str, t: Trend, clean) -> str:
+    """The verdict on the seed's mechanism for QUICR − DL under one trace rule at ``n`` drivers.
+
+    The mechanism predicts three things, each tested paired by seed: the lead at the ends is larger
+    with one-step bootstrapping (Sarsa(λ): Sarsa(0) against Monte Carlo; Watkins: λ = 0 against
+    λ = 1), it shrinks as λ rises (:func:`trend`), and it is largest at λ = 0 (above every other
+    λ). **consistent**: all three shown; **not consistent**: none shown and one contradicted (the
+    ends the other way, a growing trend, or some λ > 0 above λ = 0); **partly consistent**: some
+    shown; **no verdict**: none shown or contradicted, or fewer seeds or episodes than rule 1 asks.
+    """
+    from analysis.curves import MIN_SEEDS
+
+    seeds, episodes = budget.runs[n]
+    a = advantages(results, n, rule, "dl")
+    versus = {lam: _compare(a[:, j], a[:, 0]) for j, lam in enumerate(LAMBDAS) if j > 0}  # lead(λ) − lead(0)
+    if rule == "td_lambda":
+        ends, ends_name = clean, "Sarsa(0) − Monte Carlo"
+    else:
+        ends, ends_name = _compare(a[:, 0], a[:, -1]), f"λ = 0 − λ = {LAMBDAS[-1]:g}"
+    if ends is None:
+        return f"- {n} drivers, {SWEEP_LABELS[rule]}: one seed, no test of the seed's mechanism."
+    below0 = [lam for lam, c in versus.items() if shown(c) == "below"]
+    above0 = [lam for lam, c in versus.items() if shown(c) == "above"]
+    if t.largest == 0.0:
+        peak = "largest at λ = 0" + (", significantly above every other λ" if len(below0) == len(versus) else
+                                      f", significantly above λ = {_lambda_list(below0)} only" if below0 else
+                                      ", but not significantly above any other λ")
+    else:
+        peak = (f"largest at λ = {t.largest:g}, not at λ = 0 ({versus[t.largest].text()} against λ = 0"
+                + ("" if shown(versus[t.largest]) == "above" else ", not distinguishable") + ")")
+    if above0:
+        peak += f"; significantly larger than at λ = 0 at λ = {_lambda_list(above0)}"
+    supports = [shown(ends) == "above", t.direction == "shrinks", len(below0) == len(versus)]
+    contradicts = [shown(ends) == "below", t.direction == "grows", bool(above0)]
+    borderline = [name for name, ok, p in (("ends", supports[0], ends.p_value), ("trend", supports[1], t.p_value))
+                  if ok and p >= 0.01]
+    if seeds < MIN_SEEDS or episodes < FULL.runs.get(n, (0, episodes))[1]:
+        verdict = f"**no verdict** (rule 1: {seeds} seeds × {episodes} episodes)"
+    elif all(supports):
+        verdict = "**consistent**"
+    elif any(supports):
+        verdict = "**partly consistent**"
+    elif any(contradicts):
+        verdict = "**not consistent**"
+    else:
+        verdict = "**no verdict** (nothing distinguishable)"
+    return (f"- {n} drivers, {SWEEP_LABELS[rule]}, the seed's mechanism (QUICR's lead over DL largest under one-step "
+            f"bootstrapping and shrinking as λ → 1): {verdict}. The ends, {ends_name}: {ends.text()}; the trend "
+            f"{t.text()}; the lead is {peak}."
+            + (f" Borderline (0.01 ≤ p < 0.05): {', '.join(borderline)}." if borderline else ""))
 
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
@@ -600,6 +645,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         + ", ".join(f"{_p_floor(s)} at {n} drivers" for n, (s, _) in budget.runs.items()) + ".",
         "",
         f"![final G/G* per scheme and rule](figures/{FIGURE})",
+        "",
+        "*Final G/G* of each scheme under each rule: left, the ε-greedy training episodes' last 10 %; right, greedy "
+        "(ε = 0) play after training; bars: 95 % bootstrap CI over seeds.*",
         "",
         f"Produced by `{command}` ({timing}" + (f"; λ sweep {sweep_timing}" if sweep_timing else "")
         + ", one process).",

@@ -118,7 +118,8 @@ def test_lambda_one_sarsa_is_monte_carlo_to_rounding_not_to_the_bit() -> None:
 
 # --------------------------------------------------------------------------- gated readings, on made-up results
 
-SYNTHETIC = Budget(runs={50: (6, 20)}, eval_points=2, eval_episodes=2, engine="numpy", sweep=(50,))
+# Rule 1 asks for 10 seeds and the full 2000 episodes; made-up curves cost nothing.
+SYNTHETIC = Budget(runs={50: (10, 2000)}, eval_points=2, eval_episodes=2, engine="numpy", sweep=(50,))
 
 
 def synthetic(dl_gap: dict[float, float], mc_gap: float, local_greedy_drop: float) -> dict:
@@ -153,9 +154,13 @@ def test_a_gap_that_shrinks_with_lambda_reads_as_the_mechanism(tmp_path: Path) -
     results = synthetic({0.0: 0.10, 0.5: 0.08, 0.9: 0.06, 1.0: 0.05}, mc_gap=0.05, local_greedy_drop=0.1)
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     assert "over DL, shrinks (slope" in section
-    assert "consistent with the seed's mechanism: QUICR's lead over DL is larger under one-step" in section
-    assert "this contrast favours the seed's mechanism, holds here." in section
+    for rule in ("Sarsa(λ)", "Watkins Q(λ)"):
+        assert f"50 drivers, {rule}, the seed's mechanism (QUICR's lead over DL largest under one-step " \
+               "bootstrapping and shrinking as λ → 1): **consistent**." in section
     assert "largest at λ = 0, significantly above every other λ" in section
+    assert "so that reading holds here." in section
+    # Ten equal paired differences: p = 2 / 2^10, far from borderline.
+    assert "Borderline" not in section
     # lambda = 0 digests equal the one-step runs' here, by construction.
     assert "8 of 8 (rule, scheme) runs reproduce their one-step rule" in section
     # Local's greedy play is below its epsilon-greedy play everywhere: the reading is printed, as a conjecture.
@@ -163,14 +168,23 @@ def test_a_gap_that_shrinks_with_lambda_reads_as_the_mechanism(tmp_path: Path) -
     assert (tmp_path / rules_study.LAMBDA_FIGURE).stat().st_size > 10_000
 
 
+def test_a_lead_that_peaks_past_lambda_zero_is_partly_consistent(tmp_path: Path) -> None:
+    # The ends and the slope favour the mechanism, but lambda = 0.5 beats lambda = 0 (the full study's pattern).
+    results = synthetic({0.0: 0.10, 0.5: 0.11, 0.9: 0.06, 1.0: 0.06}, mc_gap=0.06, local_greedy_drop=0.0)
+    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
+    assert "Sarsa(λ), the seed's mechanism (QUICR's lead over DL largest under one-step bootstrapping and " \
+           "shrinking as λ → 1): **partly consistent**." in section
+    assert "largest at λ = 0.5, not at λ = 0" in section and "significantly larger than at λ = 0 at λ = 0.5" in section
+    assert "so that reading holds here." in section
+
+
 def test_a_gap_that_grows_with_lambda_reads_against_it(tmp_path: Path) -> None:
     results = synthetic({0.0: 0.05, 0.5: 0.06, 0.9: 0.08, 1.0: 0.10}, mc_gap=0.10, local_greedy_drop=0.0)
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     assert "over DL, grows (slope" in section
-    assert "against the seed's mechanism: QUICR's lead over DL is smaller under Sarsa(0)" in section
-    assert "this contrast favours the seed's mechanism, does not hold here." in section
+    assert section.count("λ → 1): **not consistent**.") == 2 and "λ → 1): **consistent**" not in section
+    assert "so that reading does not hold here." in section
     assert "largest at λ = 1, not at λ = 0" in section
-    assert "consistent with the seed's mechanism" not in section
     assert "Conjecture (the authors')" not in section  # nothing to conjecture about: local's greedy play is not worse
 
 
@@ -193,7 +207,7 @@ def test_quick_section_runs_and_reports_every_rule_scheme_and_lambda(tmp_path: P
         assert label in section
     # Two seeds cannot reach p < 0.05, so no trend or contrast is shown, and the section says so.
     assert "shrinks (slope" not in section and "grows (slope" not in section
-    assert "does not hold here" in section
+    assert "does not hold here" in section and "**no verdict** (rule 1: 2 seeds × 60 episodes)" in section
     for name in (rules_study.FIGURE, rules_study.LAMBDA_FIGURE):
         assert (tmp_path / "figures" / name).stat().st_size > 10_000
     # The per-seed values are kept and reload as they were written.
