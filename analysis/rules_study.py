@@ -517,14 +517,14 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
             lines.append(f"| {n} | {SCHEME_LABELS[other]} | {_cell(a0)} | {_cell(a1)} | {_text(c)} | {word} |")
     lines.append("")
 
-    bullets = []
+    bullets, mechanism_rows = [], []
     for n in budget.sweep:
         for rule in SWEEP_RULES:
             parts = [f"over {SCHEME_LABELS[o]}, {trends[n, rule, o].text()}" for o in OTHERS]
             bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}, QUICR's lead as λ rises from 0 to 1: "
                            + "; ".join(parts) + ".")
         for rule in SWEEP_RULES:
-            bullets.append(_mechanism_line(results, budget, n, rule, trends[n, rule, "dl"], clean.get((n, "dl"))))
+            mechanism_rows.append(_mechanism_row(results, budget, n, rule, trends[n, rule, "dl"], clean.get((n, "dl"))))
         c = clean.get((n, "dl"))
         if c is not None:
             bullets.append(f"- {n} drivers: the issue reads the clean Sarsa(0) against Monte Carlo contrast as "
@@ -551,14 +551,22 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
         if near:
             bullets.append(f"- {n} drivers, is λ = {base.lam:g} close to Monte Carlo? QUICR's lead under Sarsa("
                            f"{base.lam:g}) against " + "; ".join(near) + ".")
-    return lines, bullets
+    return lines, mechanism_table(mechanism_rows) + bullets
 
 
 def _lambda_list(lams: list[float]) -> str:
     return ", ".join(f"{lam:g}" for lam in lams)
 
 
-def _mechanism_line(results: dict, budget: Budget, n: int, rule: str, t: Trend, clean) -> str:
+MECHANISM = "QUICR's lead over DL is largest under one-step bootstrapping and shrinks as λ → 1 (seed Sec. 3.4)"
+
+
+def mechanism_table(rows: list[str]) -> list[str]:
+    """The mechanism's claim rows (:func:`_mechanism_row`) as one table, which the report's verdict table gathers."""
+    return ["| drivers | trace rule | seed's claim | measured here | verdict |", "|---|---|---|---|---|", *rows, ""]
+
+
+def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend, clean) -> str:
     """The verdict on the seed's mechanism for QUICR − DL under one trace rule at ``n`` drivers.
 
     The mechanism predicts three things, each tested paired by seed: the lead at the ends is larger
@@ -578,7 +586,7 @@ def _mechanism_line(results: dict, budget: Budget, n: int, rule: str, t: Trend, 
     else:
         ends, ends_name = _compare(a[:, 0], a[:, -1]), f"λ = 0 − λ = {LAMBDAS[-1]:g}"
     if ends is None:
-        return f"- {n} drivers, {SWEEP_LABELS[rule]}: one seed, no test of the seed's mechanism."
+        return f"| {n} | {SWEEP_LABELS[rule]} | {MECHANISM} | one seed, no test | **no verdict** |"
     below0 = [lam for lam, c in versus.items() if shown(c) == "below"]
     above0 = [lam for lam, c in versus.items() if shown(c) == "above"]
     if t.largest == 0.0:
@@ -604,10 +612,9 @@ def _mechanism_line(results: dict, budget: Budget, n: int, rule: str, t: Trend, 
         verdict = "**not consistent**"
     else:
         verdict = "**no verdict** (nothing distinguishable)"
-    return (f"- {n} drivers, {SWEEP_LABELS[rule]}, the seed's mechanism (QUICR's lead over DL largest under one-step "
-            f"bootstrapping and shrinking as λ → 1): {verdict}. The ends, {ends_name}: {ends.text()}; the trend "
-            f"{t.text()}; the lead is {peak}."
-            + (f" Borderline (0.01 ≤ p < 0.05): {', '.join(borderline)}." if borderline else ""))
+    evidence = (f"the ends, {ends_name}: {ends.text()}; the trend {t.text()}; the lead is {peak}"
+                + (f"; borderline (0.01 ≤ p < 0.05): {', '.join(borderline)}" if borderline else ""))
+    return f"| {n} | {SWEEP_LABELS[rule]} | {MECHANISM} | {evidence} | {verdict} |"
 
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
@@ -668,7 +675,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "(ε-greedy final performance). Rule for a verdict: *holds* when the difference's CI lies above 0 "
               f"and p < {ALPHA} against all three schemes; otherwise the verdict names the schemes it is not shown "
               "against.", ""]
-    lines += ["| drivers | rule | QUICR − global Q | QUICR − local | QUICR − DL | verdict |", "|---|---|---|---|---|---|"]
+    lines += ["| drivers | seed's claim: QUICR's advantage holds under the rule | QUICR − global Q | QUICR − local "
+              "| QUICR − DL | verdict |", "|---|---|---|---|---|---|"]
     verdicts: dict[tuple[int, str], list[str]] = {}
     for n in drivers:
         for rule in RULE_ORDER:

@@ -61,6 +61,11 @@ def _cells(line: str) -> list[str]:
     return [cell.strip() for cell in line.strip().strip("|").split("|")]
 
 
+def _is_evidence(header: str) -> bool:
+    """A column that holds a claim's evidence: "measured here", "effect", or a difference ("QUICR − DL")."""
+    return header in ("measured here", "effect") or "−" in header
+
+
 def claims(markdown: str) -> list[Claim]:
     """Every row of every claim table in ``markdown``, in order, each with its nearest heading above it."""
     out: list[Claim] = []
@@ -81,10 +86,15 @@ def claims(markdown: str) -> list[Claim]:
                 if claim_at is not None and verdict_at is not None:
                     row = _cells(lines[i])
                     if len(row) == len(header):
+                        shown = [k for k in range(len(row)) if _is_evidence(header[k])]
                         context = [f"{header[k]}: {row[k]}" for k in range(len(row))
-                                   if k not in (claim_at, verdict_at) and header[k] not in ("rule", "measured here", "effect")]
-                        evidence = " ".join(row[k] for k in range(len(row)) if header[k] in ("measured here", "effect"))
-                        claim = row[claim_at] + (f" ({'; '.join(context)})" if context else "")
+                                   if k not in (claim_at, verdict_at, *shown) and header[k] != "rule"]
+                        evidence = "; ".join(row[k] if header[k] in ("measured here", "effect") else f"{header[k]}: {row[k]}"
+                                             for k in shown)
+                        # A header "seed's claim: X" names the claim, and its cells the case (e.g. the learning rule).
+                        named = _cells(line)[claim_at].split("claim:", 1)
+                        claim = (f"{named[1].strip()}: {row[claim_at]}" if len(named) == 2 else row[claim_at]) \
+                            + (f" ({'; '.join(context)})" if context else "")
                         out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence))
                 i += 1
             continue

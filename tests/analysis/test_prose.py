@@ -30,7 +30,6 @@ NOT_FINDINGS = {
     ("gridworld.py", "stagnates below it"): "the seed's claim, quoted",
     ("gridworld.py", "Q deteriorates as agents are added"): "the seed's claim, quoted",
     ("tragedy.py", "because the counterfactual term does not depend"): "a property of the reward, proved in the text",
-    ("rules_study.py", "names the schemes it does not beat"): "the verdict rule's definition",
     ("rules_study.py", "QUICR beats all three others (same rule as above) under"):
         "a computed list: the rules under which the rule just defined holds",
     ("sumo.py", "§4.1–4.3 are therefore a **lane-change execution check**"):

@@ -155,8 +155,12 @@ def test_a_gap_that_shrinks_with_lambda_reads_as_the_mechanism(tmp_path: Path) -
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     assert "over DL, shrinks (slope" in section
     for rule in ("Sarsa(λ)", "Watkins Q(λ)"):
-        assert f"50 drivers, {rule}, the seed's mechanism (QUICR's lead over DL largest under one-step " \
-               "bootstrapping and shrinking as λ → 1): **consistent**." in section
+        row = next(line for line in section.splitlines() if line.startswith(f"| 50 | {rule} | {rules_study.MECHANISM}"))
+        assert row.endswith("| **consistent** |")
+    # The mechanism's rows form a claim table, which the report's verdict table gathers.
+    from analysis import verdicts
+    gathered = [c for c in verdicts.claims(section) if c.claim.startswith(rules_study.MECHANISM)]
+    assert len(gathered) == 2 and {c.verdict for c in gathered} == {"**consistent**"}
     assert "largest at λ = 0, significantly above every other λ" in section
     assert "so that reading holds here." in section
     # Ten equal paired differences: p = 2 / 2^10, far from borderline.
@@ -172,8 +176,8 @@ def test_a_lead_that_peaks_past_lambda_zero_is_partly_consistent(tmp_path: Path)
     # The ends and the slope favour the mechanism, but lambda = 0.5 beats lambda = 0 (the full study's pattern).
     results = synthetic({0.0: 0.10, 0.5: 0.11, 0.9: 0.06, 1.0: 0.06}, mc_gap=0.06, local_greedy_drop=0.0)
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
-    assert "Sarsa(λ), the seed's mechanism (QUICR's lead over DL largest under one-step bootstrapping and " \
-           "shrinking as λ → 1): **partly consistent**." in section
+    row = next(line for line in section.splitlines() if line.startswith(f"| 50 | Sarsa(λ) | {rules_study.MECHANISM}"))
+    assert row.endswith("| **partly consistent** |")
     assert "largest at λ = 0.5, not at λ = 0" in section and "significantly larger than at λ = 0 at λ = 0.5" in section
     assert "so that reading holds here." in section
 
@@ -182,7 +186,8 @@ def test_a_gap_that_grows_with_lambda_reads_against_it(tmp_path: Path) -> None:
     results = synthetic({0.0: 0.05, 0.5: 0.06, 0.9: 0.08, 1.0: 0.10}, mc_gap=0.10, local_greedy_drop=0.0)
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     assert "over DL, grows (slope" in section
-    assert section.count("λ → 1): **not consistent**.") == 2 and "λ → 1): **consistent**" not in section
+    mechanism = [line for line in section.splitlines() if rules_study.MECHANISM in line]
+    assert len(mechanism) == 2 and all(line.endswith("| **not consistent** |") for line in mechanism)
     assert "so that reading does not hold here." in section
     assert "largest at λ = 1, not at λ = 0" in section
     assert "Conjecture (the authors')" not in section  # nothing to conjecture about: local's greedy play is not worse

@@ -76,3 +76,11 @@ def test_the_alignment_reading_follows_the_numbers() -> None:
     other = through_time_reading(pooled([0.95, 0.97, 1.0], [0.46, 0.95, 0.48]))
     assert "DL is aligned at every step" in other and "Sec. 3.4" not in other
     assert "Local's alignment is 0.460–0.950 before the last step and 0.480 at it" in other
+
+
+def test_a_claim_named_in_its_header_reads_with_its_case() -> None:
+    table = ("### 6.6 Rules\n\n| drivers | seed's claim: QUICR's advantage holds under the rule | QUICR − DL | verdict |\n"
+             "|---|---|---|---|\n| 50 | Sarsa(0) | +0.090 (p = 0.002) | holds |\n")
+    (claim,) = verdicts.claims(table)
+    assert claim.claim == "QUICR's advantage holds under the rule: Sarsa(0) (drivers: 50)"
+    assert claim.evidence == "QUICR − DL: +0.090 (p = 0.002)" and claim.verdict == "holds"
