@@ -78,7 +78,8 @@ def claims(markdown: str) -> list[Claim]:
         if match:
             heading = match.group(1).strip()
         elif line.startswith("|") and i + 1 < len(lines) and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]):
-            header = [cell.lower() for cell in _cells(line)]
+            names = _cells(line)
+            header = [cell.lower() for cell in names]
             claim_at = next((k for k, cell in enumerate(header) if "claim" in cell), None)
             verdict_at = next((k for k, cell in enumerate(header) if cell.startswith("verdict")), None)
             i += 2
@@ -87,12 +88,12 @@ def claims(markdown: str) -> list[Claim]:
                     row = _cells(lines[i])
                     if len(row) == len(header):
                         shown = [k for k in range(len(row)) if _is_evidence(header[k])]
-                        context = [f"{header[k]}: {row[k]}" for k in range(len(row))
+                        context = [f"{names[k]}: {row[k]}" for k in range(len(row))
                                    if k not in (claim_at, verdict_at, *shown) and header[k] != "rule"]
-                        evidence = "; ".join(row[k] if header[k] in ("measured here", "effect") else f"{header[k]}: {row[k]}"
+                        evidence = "; ".join(row[k] if header[k] in ("measured here", "effect") else f"{names[k]}: {row[k]}"
                                              for k in shown)
                         # A header "seed's claim: X" names the claim, and its cells the case (e.g. the learning rule).
-                        named = _cells(line)[claim_at].split("claim:", 1)
+                        named = names[claim_at].split("claim:", 1)
                         claim = (f"{named[1].strip()}: {row[claim_at]}" if len(named) == 2 else row[claim_at]) \
                             + (f" ({'; '.join(context)})" if context else "")
                         out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence))
