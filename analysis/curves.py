@@ -70,7 +70,12 @@ RULES = (
     "every test seed's mean over the peak window exceeds its final mean, with a paired 95 % CI of the drop above 0.05.\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not.\n"
-    "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10."
+    "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n\n"
+    "Other words in the claim tables: **not judged** (a study that checks execution rather than the claim: the SUMO "
+    "highway, section 4.1–4.3); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
+    "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
+    "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
+    "claim's count of the cells where it holds. The verdict table at the top gathers every claim table, whatever its words."
 )
 
 

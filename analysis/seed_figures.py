@@ -148,9 +148,10 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
          f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
         ("Q scales badly, ending below its initial level as drivers grow",
+         f"read as \"below its own start\": Q ends below its own episode 0 at {len(q_below)} of {len(counts)} sizes"
+         f"{' (the largest among them)' if q_below and q_below[-1] == last else ''}; read as \"its gain falls\": "
          f"Q's normalised gain {q_gain[first].mean():.3f}{bracket(q_ci[first])} at {first} → "
-         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers; Q ends below its own "
-         f"episode 0 at {len(q_below)} of {len(counts)} sizes",
+         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers",
          "below its start (mean paired difference < 0) at the largest size; partly: its gain falls (95 % CIs apart)",
          v(bool(q_below) and q_below[-1] == last, partly=q_ci[last][1] < q_ci[first][0])),
         ("Local Q is mostly unaffected by scaling, constant and low",

@@ -62,6 +62,17 @@ def _caveat(side: pd.DataFrame) -> str:
     )
 
 
+def one_seed_scaling(episodes: pd.DataFrame) -> str:
+    """One seed's scaling run in a sentence: each learner's final G/G* at the smallest and largest driver count."""
+    counts = sorted(int(n) for n in set(episodes["drivers"]))
+    first, last = counts[0], counts[-1]
+    finals = {(a, n): float(curves.final_per_seed(curves.seed_matrix(episodes, a, n)[0]).mean())
+              for a in ALGORITHMS for n in (first, last)}
+    return ("With one seed there is no spread to show and no test to make, so no figure or table either: final G/G* "
+            f"(last 10 % of episodes) at {first} → {last} drivers: "
+            + ", ".join(f"{a} {finals[a, first]:.3f} → {finals[a, last]:.3f}" for a in ALGORITHMS) + ".")
+
+
 def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     """SUMO versions of the three experiments, side by side with the abstract model."""
     ep50, _ = data["sumo_50"]
@@ -79,8 +90,11 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
         f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
         "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
         f"cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time (§7.3).", "")
-    section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"],
-                    execution_check=True)
+    if s.learning.seeds > 1:
+        section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"],
+                        execution_check=True)
+    else:
+        report.add(one_seed_scaling(eps), "")
     report.add("### 4.3 Fig. 10 on SUMO (lane-change execution check)", "")
     ep1, _ = data["sumo_single"]
     section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=SUMO_BUDGET["sumo_single"],
