@@ -158,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     for key in needed:
         ctx.data.update(run_all({key: specs[key]}, out / "data", args.workers)[0])
     fresh = {}
-    for key in wanted:
+    # A section that reads another's output is written after it: the Tragedy cites the robustness grid's cells.
+    for key in sorted(wanted, key=lambda k: (k == "tragedy" and "robustness" in wanted)):
         if key == "appendix":
             continue
         section = BY_KEY[key]

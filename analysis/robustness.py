@@ -799,6 +799,7 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
     budget = QUICK if quick else FULL
     data = out / "data" / ("robustness-quick" if quick else "robustness")
     grid = run_grid(budget, data, workers)
+    cell_summary(grid).to_csv(data / "summary.csv", index=False)  # the Tragedy section reads its unweighted cells
     return write_section(grid, budget, out / "figures", quick, wall_times(data))
 
 

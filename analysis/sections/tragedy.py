@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -89,6 +90,37 @@ def _write_tragedy(report: Report, data: dict, specs: dict[str, Scenario], quick
     heavy = np.argsort(local_multi["occupancy"])[::-1][:2]
     loc = eq.set_index("game").loc["local"]
     report.add(_reading(eq, local_single, local_multi, reached, n1), "")
+    unweighted = unweighted_tragedy(report.out / "data" / ("robustness-quick" if quick else "robustness") / "summary.csv")
+    if unweighted:
+        report.add(unweighted, "")
+
+
+def unweighted_tragedy(summary_csv: Path) -> str:
+    """What the robustness grid says of the Tragedy without weights, from its cell table (nothing if absent).
+
+    On the unweighted road set no road is more beneficial than another, so local Q's rise and fall there
+    cannot come from drivers crowding the high-weight roads, the seed's account of it (Sec. 5.2).
+    """
+    if not summary_csv.exists():
+        return ""
+    cells = pd.read_csv(summary_csv)
+    if "roads" not in cells or "local_falls" not in cells or "unweighted" not in set(cells["roads"]):
+        return ""
+    parts = []
+    for n, sel in cells[cells["roads"] == "unweighted"].groupby("drivers"):
+        parts.append(f"{int(sel['local_falls'].sum())} of {len(sel)} cells at {n} drivers")
+    weighted = cells[cells["roads"] == "default"]
+    base = (f" (on the default, weighted roads: {int(weighted['local_falls'].sum())} of {len(weighted)})"
+            if len(weighted) else "")
+    held = int(cells[cells["roads"] == "unweighted"]["local_falls"].sum())
+    text = (f"**Without weights.** The robustness grid (section 6.5) finds local Q's rise and fall on the unweighted "
+            f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. ")
+    if held:
+        text += ("There no road is more beneficial than another, so that Tragedy does not need drivers overusing "
+                 "high-weight roads, the seed's account of it (Sec. 5.2).")
+    else:
+        text += "Without weights the Tragedy does not appear, as the seed's account (overused high-weight roads) expects."
+    return text
 
 
 def _reading(eq: pd.DataFrame, local_single: dict, local_multi: dict, reached: dict, drivers: int) -> str:

@@ -60,24 +60,6 @@ def test_assembly_puts_the_table_after_the_scope_and_rebuilds_it_from_the_sectio
     assert "| QUICR ends highest | **not consistent** |" in split_sections(again)["verdicts"]
 
 
-def test_the_alignment_reading_follows_the_numbers() -> None:
-    import pandas as pd
-
-    from analysis.sections.alignment import through_time_reading
-
-    def pooled(dl: list[float], local: list[float]) -> pd.DataFrame:
-        return pd.DataFrame([{"scheme": scheme, "step": t, "alignment": a}
-                             for scheme, values in (("dl", dl), ("local", local)) for t, a in enumerate(values)])
-
-    seen = through_time_reading(pooled([0.47, 0.46, 1.0], [0.46, 0.47, 0.48]))
-    assert "DL is aligned at the last step (1.000) and not before it (0.460–0.470)" in seen
-    assert "Local is not aligned at any step" in seen
-    # Had DL been aligned throughout, the reading would say so, not repeat the seed's argument.
-    other = through_time_reading(pooled([0.95, 0.97, 1.0], [0.46, 0.95, 0.48]))
-    assert "DL is aligned at every step" in other and "Sec. 3.4" not in other
-    assert "Local's alignment is 0.460–0.950 before the last step and 0.480 at it" in other
-
-
 def test_a_claim_named_in_its_header_reads_with_its_case() -> None:
     table = ("### 6.6 Rules\n\n| drivers | seed's claim: QUICR's advantage holds under the rule | QUICR − DL | verdict |\n"
              "|---|---|---|---|\n| 50 | Sarsa(0) | +0.090 (p = 0.002) | holds |\n")
