@@ -7,6 +7,7 @@ PYTHONPATH at the repository root, so the subprocess imports this checkout.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -830,3 +831,61 @@ def test_an_interrupted_command_says_what_it_kept_as_that_command_keeps_it() -> 
     assert _what_was_kept("calibrate").startswith("nothing was written")
     for command in ("plot", "analyze", "export", "scenarios"):
         assert "finished runs" not in _what_was_kept(command) and "whole or not at all" in _what_was_kept(command)
+
+
+def test_run_prints_the_figures_the_reports_section_1_table_computes_from_the_same_runs(tmp_path) -> None:
+    """The Quickstart's command and the report's §1 table agree on final, peak and episodes to 90 %.
+
+    One small study run twice: ``quicr-traffic run traffic_50`` (the Quickstart's scenario) and the
+    report's own ``abstract_50`` spec at the quick report's budget (4 seeds × 400 episodes, greedy
+    evaluation every 50), through ``run_study`` as ``python -m analysis`` runs it. The report's
+    table is built by the code that writes §1 (``stats_table`` of ``all_stats``, as markdown).
+    """
+    from analysis import curves
+    from analysis.seed_figures import all_stats, random_level_of
+    from analysis.studies import studies
+    from analysis.text import markdown_table
+    from quicr_traffic.study import run_study
+    from quicr_traffic.tables import training_rows
+
+    spec = studies(quick=True)["abstract_50"]
+    seeds, episodes = spec.learning.seeds, spec.learning.episodes
+    assert spec.learning.eval_every and (seeds, episodes) == (4, 400)
+    printed = cli("run", "traffic_50", "--seeds", seeds, "--episodes", episodes, "--workers", "1", "--no-plots",
+                  "--out", "cli", cwd=tmp_path)
+    assert_ok(printed)
+    report_runs = run_study(spec, tmp_path / "report", workers=1, progress=False, plots=False)
+
+    # The same training episodes: the report's greedy evaluation draws nothing from the learners' streams.
+    cli_rows = training_rows(pd.read_parquet(tmp_path / "cli" / "episodes.parquet"))
+    report_rows = training_rows(report_runs.episodes)
+    key = ["algorithm", "seed", "episode"]
+    assert np.array_equal(cli_rows.sort_values(key)["performance"].to_numpy(),
+                          report_rows.sort_values(key)["performance"].to_numpy())
+
+    # The §1 table as the report writes it, row by row.
+    stats = all_stats(report_runs.episodes)
+    table = markdown_table(curves.stats_table(stats, random_level_of(spec, 50))).splitlines()
+    header = [c.strip() for c in table[0].strip("|").split("|")]
+    report = {cells[0]: dict(zip(header, cells))
+              for cells in ([c.strip() for c in line.strip("|").split("|")] for line in table[2:])}
+    line = re.compile(r"^abstract\s+(\w+)\s+50\s+(\d+)\s+(\d\.\d{3}) ± (\d\.\d{3})\s+(\d\.\d{3})\s+(\d+)\s+(.+?)\s*$")
+    shown = {m.group(1): m for m in map(line.match, printed.stdout.splitlines()) if m}
+    assert sorted(shown) == sorted(report) == ["dl", "local", "q", "quicr"]
+    for algorithm, m in shown.items():
+        row = report[algorithm]
+        assert int(m.group(2)) == seeds
+        assert f"{m.group(3)} ± {m.group(4)}" == row["final"]
+        assert m.group(5) == row["peak"] and m.group(6) == row["peak episode"]
+        assert m.group(7) == row["episodes to 90 % of G* (median)"].replace(" seeds reach it", ""), algorithm
+    # Not a vacuous match: at this budget QUICR's median is a number and some learner is censored.
+    assert not shown["quicr"].group(7).startswith(">") and any(m.group(7).startswith(">") for m in shown.values())
+
+    # summary.csv stores the same numbers, unrounded.
+    summary = pd.read_csv(tmp_path / "cli" / "summary.csv").set_index("algorithm")
+    for algorithm, s in stats.items():
+        stored = summary.loc[algorithm]
+        assert (stored["peak_performance"], stored["peak_episode"]) == (s.peak, s.peak_episode)
+        assert stored["episodes_to_90_median"] == curves.censored_median(s.to_level)
+        assert stored["reached_90"] == int(np.isfinite(s.to_level).sum())
+        assert np.isclose(stored["final_performance_mean"], s.final_mean, rtol=0, atol=1e-15)

@@ -89,3 +89,32 @@ def test_the_trailing_means_of_a_matrix_are_each_rows_bit_for_bit() -> None:
         window = curves.window_size(matrix.shape[1]) if case % 2 else int(rng.integers(1, 20))
         expected = np.array([curves.trailing(row, window) for row in matrix])
         assert np.array_equal(curves.trailing_rows(matrix, window).view(np.int64), expected.view(np.int64))
+
+
+def test_docs_cli_names_every_summary_column_and_no_other() -> None:
+    """docs/cli.md's summary.csv entry names each column summarize can write, and only those."""
+    import re
+    from pathlib import Path
+
+    performance = np.array([[0.5, 0.95, 0.95, 0.95, 0.95, 0.95], [0.4, 0.5, 0.6, 0.7, 0.8, 0.9]])
+    train = _table(performance).assign(phase="train", epsilon=0.05, measured_utility=0.8, measured_optimum=1.0)
+    greedy = train[train["episode"] == 5].assign(phase="eval")
+    summary = summarize(pd.concat([train, greedy], ignore_index=True))
+    assert {"greedy_after", "final_measured_mean", "epsilon"} <= set(summary.columns)
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text(encoding="utf-8")
+    entry = text.split("* `summary.csv`:", 1)[1].split("\n* `config.toml`:", 1)[0]
+    # One sub-entry per group of columns: "  * `a`, `b` ("printed name", ...): what they hold".
+    items = [" ".join(chunk.split()) for chunk in entry.split("\n\n", 1)[0].split("\n  * ")[1:]]
+    heads = [re.match(r"((?:`\w+`, )*`\w+`)(?: \((.*?)\))?: ", item) for item in items]
+    assert len(items) == 6 and all(heads), items
+    named = {name for head in heads for name in re.findall(r"`(\w+)`", head.group(1))}
+    # The swept axes are named as such ("each swept axis"), not one by one.
+    assert named == set(summary.columns) - {"model", "algorithm", "drivers", "epsilon"}
+    # And the names it gives the printed columns are the printed header's.
+    from quicr_traffic.cli import _summary_text
+
+    header = next(line for line in _summary_text(summary).splitlines() if line.startswith("model"))
+    printed = [label for head in heads for label in re.findall(r'"([^"]+)"', head.group(2) or "")]
+    assert {"final", "peak", "at", "to 90 % (median)", "greedy", "SUMO: measured/reference"} <= set(printed)
+    assert all(label in header for label in printed), (printed, header)
