@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.sections.timings import RESUMED, studies_time
 from analysis.studies import section_times
 from analysis.text import ROOT, Context
 from quicr_traffic.scenario import to_toml
@@ -30,9 +31,10 @@ def section(ctx: Context) -> str:
                "(one folder per study, resumable). Seeds are trial indices 0 … seeds−1 of run seed 0.", "")
     times = section_times(ctx.out)
 
-    def study_time(keys: tuple[str, ...]) -> float:
+    def study_time(keys: tuple[str, ...]) -> float | str:
+        # A section whose studies include a resumed one has no study time to print (see timings.RESUMED).
         files = [ctx.out / "data" / k / "timing.json" for k in keys]
-        return sum(json.loads(f.read_text())["seconds"] for f in files if f.exists()) if keys else math.nan
+        return studies_time([json.loads(f.read_text()) for f in files if f.exists()])
 
     rows = [{"key": s.key, "section": s.help, "studies": ", ".join(s.studies) or "—",
              "its studies: wall s (as last computed)": study_time(s.studies),
@@ -41,7 +43,8 @@ def section(ctx: Context) -> str:
     report.add("Sections, rebuilt one at a time with `python -m analysis --only KEY [KEY ...]`: wall time of the "
                "studies each reads (when they were computed; a study shared by two sections is listed under both) and "
                "of the section's own work (tests, training of its own, figures) at its last rebuild, measured on this "
-               "shared 2-core machine with other jobs running:", "")
+               f"shared 2-core machine with other jobs running; \"{RESUMED}\" where a study was resumed from earlier "
+               "runs, whose last pass timed only the runs it computed:", "")
     report.table(pd.DataFrame(rows), ".0f")
     for key, s in ctx.specs.items():
         report.add(f"<details><summary>{key}</summary>", "", "```toml", to_toml(s).strip(), "```", "</details>", "")
