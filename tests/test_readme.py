@@ -222,23 +222,58 @@ def test_every_link_between_the_documents_resolves() -> None:
                 assert fragment in {anchor(h) for h in headings}, f"{document.relative_to(ROOT)}: {target}"
 
 
-def test_the_readme_headline_figures_are_the_report_sections_own() -> None:
-    """Each number of the README's results table appears in the report section its row links to."""
-    report = (ROOT / "analysis" / "REPORT.md").read_text(encoding="utf-8")
+VERDICT_WORDS = ("consistent", "partly consistent", "not consistent", "no verdict")
+
+
+def _report_section(report: str, fragment: str) -> str:
+    """The text of the report's heading with GitHub anchor ``fragment``, down to the next heading at its level or above."""
     headings = [(m.start(), len(m.group(1)), anchor(m.group(2)))
                 for m in re.finditer(r"^(#{1,6}) (.*)$", report, flags=re.M)]
+    i = next(i for i, h in enumerate(headings) if h[2] == fragment)
+    start, level = headings[i][:2]
+    end = next((h[0] for h in headings[i + 1:] if h[1] <= level), len(report))
+    return report[start:end]
+
+
+def test_the_readme_headline_table_quotes_each_claims_verdict_and_effect_from_its_report_section() -> None:
+    """The README's results table is claim -> verdict -> effect, and each row's words and numbers are the
+    report section's own (the section its claim links to)."""
+    report = (ROOT / "analysis" / "REPORT.md").read_text(encoding="utf-8")
     table = README.read_text(encoding="utf-8").split("## Results\n", 1)[1].split("\n## ", 1)[0]
-    rows = [line for line in table.splitlines() if line.startswith("| `") or line.startswith("| the ")]
-    assert len(rows) >= 6
-    for row in rows:
-        figures = row.split(" | ")[2]
-        fragment = re.search(r"\(analysis/REPORT\.md#([^)]+)\)", row).group(1)
-        i = next(i for i, h in enumerate(headings) if h[2] == fragment)
-        start, level = headings[i][:2]
-        end = next((h[0] for h in headings[i + 1:] if h[1] <= level), len(report))
-        section = report[start:end]
-        for number in re.findall(r"[+−-]?\d+\.\d+", figures):
+    lines = [line for line in table.splitlines() if line.startswith("|")]
+    assert lines[0] == "| claim (seed figure, scenario) | verdict | effect |"
+    rows = [line.strip("|").split(" | ") for line in lines[2:]]
+    assert 6 <= len(rows) <= 12  # a headline, not the report's verdict table again
+    for claim, verdict, effect in rows:
+        fragment = re.fullmatch(r" ?\[[^]]+\]\(analysis/REPORT\.md#([^)]+)\)", claim).group(1)
+        section = _report_section(report, fragment)
+        for number in re.findall(r"[+−-]?\d+\.\d+", effect):
             assert number in section, f"README's {number} is not in report #{fragment}"
+        words = re.findall(r"\*\*([^*]+)\*\*", verdict)
+        assert words or verdict.startswith("—"), claim
+        for word in words:
+            # A rule's verdict word is the section's, in bold; any other verdict is the section's own phrase.
+            assert (f"**{word}**" if word in VERDICT_WORDS else word) in section, (word, fragment)
+
+
+def test_the_readme_times_come_from_named_runs_in_docs_performance() -> None:
+    """Every time or speed-up the README states is in the docs/performance.md entry of the run it names."""
+    text = README.read_text(encoding="utf-8")
+    performance = (ROOT / "docs" / "performance.md").read_text(encoding="utf-8")
+    speed = text.split("**Speed**, from one named run", 1)[1].split("\n\n", 1)[0]
+    date = re.search(r"(\d{4}-\d{2}-\d{2}) (\d{2}:\d{2}) UTC", speed)
+    entry = performance.split(f"**Run of {date.group(1)} {date.group(2)}", 1)[1].split("\n* ", 1)[0]
+    quoted = re.findall(r"(\d+(?:\.\d+)?)(?: s\b|×)", speed)
+    assert len(quoted) >= 3
+    measured = [float(m) for m in re.findall(r"(?<![\w.])\d+\.\d+|(?<![\w.])\d+(?![\d.])", entry)]
+    for number in quoted:
+        # Quoted at the README's precision: 4.9 s for the entry's 4.91, 22× for its 22.0×.
+        digits = len(number.partition(".")[2])
+        assert any(f"{m:.{digits}f}" == number for m in measured), number
+    # Elsewhere the README states no times of its own: it links to the dated runs instead.
+    rest = text.replace(speed, "")
+    assert not re.findall(r"\d+(?:\.\d+)? (?:s|min|seconds|minutes)\b", rest)
+    assert "docs/performance.md#the-quickstart" in text
 
 
 def test_the_quickstart_quotes_what_its_first_command_prints(tmp_path: Path) -> None:
