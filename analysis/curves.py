@@ -22,7 +22,8 @@ import pandas as pd
 # The definitions of "final", "peak" and "episodes to 90 %" live in the package, so that
 # quicr-traffic run's summary and this report print the same numbers under the same names.
 from quicr_traffic.curves import (  # noqa: F401 (re-exported for the report's sections)
-    FINAL_FRACTION, LEVEL, censored_median, episodes_to_level, final_per_seed, peak, trailing, window_size,
+    FINAL_FRACTION, LEVEL, censored_median, episodes_to_level, final_per_seed, median_text, peak, trailing,
+    window_size,
 )
 from quicr_traffic.tables import evaluation_rows, training_rows
 from quicr_traffic.stats import bootstrap_ci, paired_comparison, PairedComparison
@@ -87,9 +88,7 @@ def seed_matrix(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
 def speed_text(times: np.ndarray, budget: int) -> str:
     """``median 41 (30/30 seeds reach it)`` or ``> 2000 (13/30 reach it)``."""
     reached = int(np.isfinite(times).sum())
-    median = censored_median(times)
-    head = f"> {budget}" if math.isinf(median) else f"{median:.0f}"
-    return f"{head} ({reached}/{times.size} seeds reach it)"
+    return f"{median_text(censored_median(times), budget)} ({reached}/{times.size} seeds reach it)"
 
 
 @dataclass(frozen=True)

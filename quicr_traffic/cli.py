@@ -12,7 +12,6 @@ Ctrl-C exits with 130 and SIGTERM with 143, keeping every finished run.
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 from pathlib import Path
@@ -434,8 +433,9 @@ def _mean_sd(mean: float, sd: float, seeds: int) -> str:
 def _to_90(row) -> str:
     """``41 (30/30)``: the median over seeds of the episodes to 90 % of G*, and the seeds that reach it;
     ``> 2000 (13/30)`` when half of them or more never do (the report's censored median)."""
-    median = float(row["episodes_to_90_median"])
-    head = f"> {int(row['episodes'])}" if math.isinf(median) else f"{median:.0f}"
+    from quicr_traffic.curves import median_text
+
+    head = median_text(float(row["episodes_to_90_median"]), int(row["episodes"]))
     return f"{head} ({int(row['reached_90'])}/{int(row['seeds'])})"
 
 

@@ -75,3 +75,8 @@ def censored_median(values: ArrayLike) -> float:
     """
     ordered = np.sort(np.asarray(values, dtype=float))
     return float(np.median(ordered))  # an infinite middle value makes the median infinite
+
+
+def median_text(median: float, budget: int) -> str:
+    """A censored median of episodes to a level as printed: ``56``, or ``> 2000`` when it is beyond the budget."""
+    return f"> {budget}" if math.isinf(median) else f"{median:.0f}"

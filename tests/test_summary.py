@@ -118,3 +118,15 @@ def test_docs_cli_names_every_summary_column_and_no_other() -> None:
     printed = [label for head in heads for label in re.findall(r'"([^"]+)"', head.group(2) or "")]
     assert {"final", "peak", "at", "to 90 % (median)", "greedy", "SUMO: measured/reference"} <= set(printed)
     assert all(label in header for label in printed), (printed, header)
+
+
+def test_run_and_the_report_print_episodes_to_90_through_one_formatter() -> None:
+    from analysis.curves import speed_text
+    from quicr_traffic.cli import _to_90
+
+    times = np.array([40.0, 56.0, 71.0, math.inf])
+    row = {"episodes_to_90_median": 63.5, "episodes": 2000, "reached_90": 3, "seeds": 4}
+    assert _to_90(row) == "64 (3/4)" and speed_text(times, 2000) == "64 (3/4 seeds reach it)"
+    censored = np.array([40.0, math.inf, math.inf, math.inf])
+    assert _to_90({**row, "episodes_to_90_median": math.inf, "reached_90": 1}) == "> 2000 (1/4)"
+    assert speed_text(censored, 2000) == "> 2000 (1/4 seeds reach it)"
