@@ -51,9 +51,12 @@ class Claim:
 
 
 def anchor(heading: str) -> str:
-    """GitHub's anchor of a Markdown heading's text: lower case, punctuation dropped, spaces to hyphens."""
-    text = unicodedata.normalize("NFC", heading.strip().lower())
-    kept = "".join(ch for ch in text if ch.isalnum() or ch in " -_")
+    """GitHub's anchor of a Markdown heading's text: lower case, punctuation and symbols dropped, spaces to hyphens.
+
+    Letters, digits and combining marks (Unicode categories L, N, M) stay, so "λ" and "v̂" do.
+    """
+    text = heading.strip().lower().replace("`", "")
+    kept = "".join(ch for ch in text if ch in " -_" or unicodedata.category(ch)[0] in "LNM")
     return kept.replace(" ", "-")
 
 

@@ -24,11 +24,12 @@ import shlex
 import shutil
 import subprocess
 import sys
-import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from analysis.verdicts import anchor
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -198,13 +199,6 @@ def test_the_readme_lists_every_built_in_scenario_and_its_model() -> None:
     assert sorted(rows) == sorted(p.stem for p in builtin_paths())
     for name, model in rows.items():
         assert load_scenario(name, calibration=False).model == model, name
-
-
-def anchor(heading: str) -> str:
-    """GitHub's anchor of a heading: lower case, punctuation and symbols dropped, spaces to hyphens."""
-    text = re.sub(r"`", "", heading.strip().lower())
-    kept = "".join(c for c in text if c in " -_" or unicodedata.category(c)[0] in "LNM")
-    return kept.replace(" ", "-")
 
 
 def test_every_link_between_the_documents_resolves() -> None:
