@@ -3,12 +3,16 @@
     python -m analysis --only gridworld           # full budgets; replaces section 8 of analysis/REPORT.md
     python -m analysis --only gridworld --quick   # minutes; into analysis/quick/REPORT.md
 
-Studies are the shipped ``grid_*`` scenarios (quick mode shrinks them). Every
-verdict follows the rule written next to its claim below, and the report's rule 1
-(``curves.enough``: at least ten seeds). Two learners of one study share their
+Studies are the shipped ``grid_*`` scenarios and the budget test of Figs. 4 and 7
+(:data:`LONG`: local Q and QUICR at the largest size for :data:`LONG_FACTOR` times the
+budget; quick mode shrinks them all). Every verdict follows the rule written next to
+its claim below, and the report's rule 1 (``curves.enough``: at least ten seeds and
+the figure's budget, :data:`FIGURE_BUDGET`). Two learners of one study share their
 seeds' random streams, so they are compared seed by seed
-(:func:`quicr_traffic.stats.paired_comparison`: bootstrap CI and sign-flip p);
-one learner at two sizes is compared by a 95 % Welch interval.
+(:func:`quicr_traffic.stats.paired_comparison`: bootstrap CI and sign-flip p, rule 2
+asks for both); one learner at two sizes is compared by a 95 % Welch interval.
+Every figure draws the learners' start level and the exact level of uniformly random
+agents (:func:`random_level`).
 """
 
 from __future__ import annotations
@@ -44,9 +48,10 @@ BARELY = 0.10
 KEEPS = 0.80
 
 
-#: The budget test of Figs. 4 and 7 (is QUICR's fall with scale under-training?): local Q and QUICR at the
-#: largest size, LONG_FACTOR times the figures' episode budget, as many seeds as the scaling study.
-LONG = {"grid_edge_scaling": "grid_edge_400_long", "grid_random_scaling": "grid_random_400_long"}
+#: The budget test of Fig. 4 (is QUICR's fall with scale under-training?): local Q and QUICR at the largest
+#: size, LONG_FACTOR times the figures' episode budget, as many seeds as the scaling study. Fig. 7 gets the
+#: still-rising test only: on a 2-core machine shared three ways its long runs did not fit the compute budget.
+LONG = {"grid_edge_scaling": "grid_edge_400_long"}
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
 
@@ -303,9 +308,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"**Budget.** Figs. 3 and 6: {edge.learning.seeds} seeds × {edge.learning.episodes} episodes per learner "
         f"(40 agents, 20×20, T = 20; ε = {edge.learning.epsilon}, α = {edge.learning.alpha}). Figs. 4 and 7: "
         f"{scaling.learning.seeds} seeds × {scaling.learning.episodes} episodes "
-        f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR at "
-        f"{long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} episodes "
-        f"({LONG_FACTOR:g}× the figures' budget). Rule 1's budgets are fixed per figure ("
+        f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. The budget test of Fig. 4: local Q and QUICR "
+        f"at {long.drivers.count[0]} agents, Edge tokens, {long.learning.seeds} seeds × {long.learning.episodes} "
+        f"episodes ({LONG_FACTOR:g}× the figures' budget; Fig. 7 gets the still-rising test only). Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in 8.7). "
@@ -432,12 +437,14 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             table.append(row)
         table = pd.DataFrame(table)
         report.table(table)
-        long_key = LONG[key]
-        long_episodes = data[long_key][0]
+        long_key = LONG.get(key)
+        long_episodes = data[long_key][0] if long_key else None
+        long_spec = specs[long_key] if long_key else long_study(s, int(LONG_FACTOR * s.learning.episodes))
         claims = scaling_claims(episodes, table, counts, name)
-        claims.append(long_claim(long_episodes, episodes, counts, specs[long_key], key))
+        if long_key:
+            claims.append(long_claim(long_episodes, episodes, counts, long_spec, key))
         claims_table(report, claims, s, key, state_line)
-        budget_test(report, episodes, long_episodes, counts, specs[long_key], scale_levels, name, key)
+        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -657,9 +664,10 @@ def long_claim(long: pd.DataFrame, episodes: pd.DataFrame, counts: list[int], s:
             verdict(ratio >= KEEPS) if ok else curves.NO_VERDICT)
 
 
-def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame, counts: list[int], s: Scenario,
+def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, counts: list[int], s: Scenario,
                 levels: dict[int, float], name: str, key: str) -> None:
-    """Is QUICR's fall with scale under-training? Curves still rising at the figure's budget, and the long runs."""
+    """Is QUICR's fall with scale under-training? Curves still rising at the figure's budget, and the long runs
+    ``long`` of the study ``s`` (``None``: not run, and ``s`` is what they would have been)."""
     budget = int(episodes["episode"].max()) + 1
     large, small = s.drivers.count[0], counts[0]
     report.add(f"**Is the fall with scale under-training?** First, whether each curve is still rising at the end of "
@@ -674,6 +682,14 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame, counts: list
         rows.append(row)
     report.table(pd.DataFrame(rows))
     rising = {a: [n for n in counts if above(still_rising(episodes, a, n))] for a in ("local", "quicr")}
+    rising_text = (f"At the figure's budget QUICR is still rising (rule 2) at "
+                   f"{', '.join(map(str, rising['quicr'])) or 'no size'} and local Q at "
+                   f"{', '.join(map(str, rising['local'])) or 'no size'} (agents).")
+    if long is None:
+        report.add(f"{rising_text} No long runs for {name} tokens: local Q and QUICR at {large} agents for "
+                   f"{s.learning.episodes} episodes would add {study_cost(s) / 1e9:.2f} × 10⁹ agent-steps, more than "
+                   "this machine's share allowed; whether the fall closes with training is open here.", "")
+        return
     start = start_level(long)
     report.figure(with_levels(plots.learning_curves(long, title=f"Grid world, {name} tokens, {large} agents, "
                                                                  f"{s.learning.episodes} episodes"),
@@ -710,9 +726,7 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame, counts: list
                 "Reading (descriptive: the long runs are below rule 1): ")
                + f"at {large} agents, {reading}. At the end of the long runs {ci_text('QUICR', 'local', vs_local)}, "
                "so QUICR " + ("ends above local Q" if above(vs_local) else "ends below local Q" if below(vs_local)
-                             else "and local Q are not told apart (rule 2)") + f" at {large} agents. At the "
-               f"figure's budget QUICR is still rising at {', '.join(map(str, rising['quicr'])) or 'no size'} and "
-               f"local Q at {', '.join(map(str, rising['local'])) or 'no size'} (agents).", "")
+                             else "and local Q are not told apart (rule 2)") + f" at {large} agents. {rising_text}", "")
 
 
 def under_training(ratio_budget: float, ratio_long: float, gain: tuple, rising: tuple) -> str:
