@@ -139,6 +139,11 @@ def below(ci: tuple) -> bool:
     return ci[2] < 0 and (len(ci) < 5 or ci[3] < curves.ALPHA)
 
 
+def flat(ci: tuple) -> bool:
+    """Rule 3 on a difference: its CI lies inside ±``curves.MARGIN``."""
+    return -curves.MARGIN < ci[1] and ci[2] < curves.MARGIN
+
+
 def still_rising(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> tuple:
     """Each seed's mean over the last 10 % of episodes minus its mean over the 10 % before, paired over seeds.
 
@@ -584,11 +589,12 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
          f"early {ci_text('DL', 'QUICR', dl_early)}"
          + ("; QUICR is ahead early (rule 2)" if below(dl_early) else "")
          + f"; first 1 %: {ci_text('DL', 'QUICR', dl_first)} (highest there: {fastest})", verdict(above(dl_early))),
-        # Rule: QUICR − DL final above 0 (rule 2) and DL not still rising at the end (still_rising not above 0);
-        # partly: below QUICR but still rising.
-        ("DL stagnates below QUICR",
+        # Rule: QUICR − DL final above 0 (rule 2), and DL's last 10 % − the 10 % before (still_rising) has its CI
+        # inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR but not flat.
+        ("DL stagnates below QUICR (rule: ends below QUICR, and its last 10 % − the 10 % before lies inside "
+         f"±{curves.MARGIN:g})",
          f"final {ci_text('QUICR', 'DL', dl_final)}; DL's last 10 % − the 10 % before: {ci_text('last', 'before', dl_rising)}",
-         verdict(above(dl_final) and not above(dl_rising), partly=above(dl_final))),
+         verdict(above(dl_final) and flat(dl_rising), partly=above(dl_final))),
     ]
     return claims
 

@@ -121,10 +121,14 @@ def test_dl_rows_are_split_and_computed() -> None:
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat)}
     assert claims["DL learns faster than QUICR at first"][2] == "**not consistent**"
     assert "QUICR is ahead early" in claims["DL learns faster than QUICR at first"][1]
-    assert claims["DL stagnates below QUICR"][2] == "**consistent**"
-    rising = (0.01, 0.005, 0.015, 0.002, 10)
+    stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
+    assert claims[stagnates][2] == "**consistent**"
+    # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
+    small = (0.002, 0.0002, 0.0044, 0.047, 30)
+    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small)}[stagnates][2] == "**consistent**"
+    rising = (0.03, 0.025, 0.035, 0.002, 10)
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising)}
-    assert claims["DL stagnates below QUICR"][2] == "**partly consistent**"
+    assert claims[stagnates][2] == "**partly consistent**"
     faster = finals(q=0.26, local=0.544, quicr=0.553, dl=0.6)
     claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat)}
     assert claims["DL learns faster than QUICR at first"][2] == "**consistent**"
