@@ -48,10 +48,12 @@ BARELY = 0.10
 KEEPS = 0.80
 
 
-#: The budget test of Fig. 4 (is QUICR's fall with scale under-training?): local Q and QUICR at the largest
-#: size, LONG_FACTOR times the figures' episode budget, as many seeds as the scaling study. Fig. 7 gets the
-#: still-rising test only: on a 2-core machine shared three ways its long runs did not fit the compute budget.
-LONG = {"grid_edge_scaling": "grid_edge_400_long"}
+#: The 40-agent study of each scaling figure: the same problem as its smallest size, run longer.
+SMALL = {"grid_edge_scaling": "grid_edge_40", "grid_random_scaling": "grid_random_40"}
+#: The budget test of Figs. 4 and 7 (is QUICR's fall with scale under-training?): local Q and QUICR at the
+#: largest size, LONG_FACTOR times the figures' episode budget, as many seeds as the scaling study. A figure
+#: left out of it gets the still-rising test only (``budget_test`` says what its long runs would cost).
+LONG = {"grid_edge_scaling": "grid_edge_400_long", "grid_random_scaling": "grid_random_400_long"}
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
 
@@ -313,9 +315,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"**Budget.** Figs. 3 and 6: {edge.learning.seeds} seeds × {edge.learning.episodes} episodes per learner "
         f"(40 agents, 20×20, T = 20; ε = {edge.learning.epsilon}, α = {edge.learning.alpha}). Figs. 4 and 7: "
         f"{scaling.learning.seeds} seeds × {scaling.learning.episodes} episodes "
-        f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. The budget test of Fig. 4: local Q and QUICR "
-        f"at {long.drivers.count[0]} agents, Edge tokens, {long.learning.seeds} seeds × {long.learning.episodes} "
-        f"episodes ({LONG_FACTOR:g}× the figures' budget; Fig. 7 gets the still-rising test only). Rule 1's budgets are fixed per figure ("
+        f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR "
+        f"at {long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} "
+        f"episodes ({LONG_FACTOR:g}× the figures' budget). Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in 8.7). "
@@ -447,9 +449,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         long_spec = specs[long_key] if long_key else long_study(s, int(LONG_FACTOR * s.learning.episodes))
         claims = scaling_claims(episodes, table, counts, name)
         if long_key:
-            claims.append(long_claim(long_episodes, episodes, counts, long_spec, key))
+            claims.append(long_claim(long_episodes, episodes, counts, long_spec, key, data[SMALL[key]][0]))
         claims_table(report, claims, s, key, state_line)
-        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key)
+        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, data[SMALL[key]][0])
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -653,27 +655,50 @@ def long_finals(long: pd.DataFrame, budget: int, algorithm: str) -> tuple[np.nda
             per_seed(long, algorithm, 1 - FINAL, 1))
 
 
-def long_claim(long: pd.DataFrame, episodes: pd.DataFrame, counts: list[int], s: Scenario,
-               key: str) -> tuple[str, str, str]:
-    """The "not strongly affected by scale" rule again, with QUICR at the largest size given the long budget.
+def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: int, budget: int) -> np.ndarray | None:
+    """QUICR's per-seed mean over episodes ``0.9 budget .. budget − 1`` at the smallest size, read from the
+    40-agent study (:data:`SMALL`, the same problem run longer): its first seeds, when they begin as the scaling
+    study's runs bit for bit and run at least ``budget`` episodes; ``None`` otherwise."""
+    if small_study is None:
+        return None
+    longer, _ = curves.seed_matrix(small_study, "quicr")
+    short, _ = curves.seed_matrix(episodes, "quicr", small)
+    seeds, length = short.shape
+    if longer.shape[0] < seeds or longer.shape[1] < budget or not np.array_equal(longer[:seeds, :length], short):
+        return None
+    return longer[:seeds, int((1 - FINAL) * budget):budget].mean(axis=1)
 
-    ``s`` is the long study, ``key`` its figure's scaling study; rule 1 asks for ``LONG_FACTOR`` × that figure's budget.
+
+def long_claim(long: pd.DataFrame, episodes: pd.DataFrame, counts: list[int], s: Scenario,
+               key: str, small_study: pd.DataFrame | None) -> tuple[str, str, str]:
+    """The "not strongly affected by scale" rule again, QUICR at both sizes given the long budget.
+
+    ``s`` is the long study, ``key`` its figure's scaling study; rule 1 asks for ``LONG_FACTOR`` × that figure's
+    budget. The smallest size at the long budget comes from :func:`small_at`; without it, from the scaling study.
     """
     small, large = counts[0], s.drivers.count[0]
     budget = int(episodes["episode"].max()) + 1
     _, end = long_finals(long, budget, "quicr")
-    ratio = end.mean() / per_seed(episodes, "quicr", 1 - FINAL, 1, small).mean()
+    base = small_at(small_study, episodes, small, s.learning.episodes)
     ok = curves.enough(s.learning.seeds, s.learning.episodes, int(LONG_FACTOR * FIGURE_BUDGET[key]))
+    if base is None:
+        base, seen = per_seed(episodes, "quicr", 1 - FINAL, 1, small), f"at {small} after {budget}"
+    else:
+        seen = (f"at {small} after the same {s.learning.episodes} (the {SMALL[key]} study's first {base.size} seeds, "
+                "the scaling study's runs continued)")
+    ratio = end.mean() / base.mean()
     return (f"… the same, QUICR at {large} agents given {s.learning.episodes} episodes (the budget test; rule 1: "
             f"{curves.MIN_SEEDS} seeds × {LONG_FACTOR:g}× the figure's budget)",
-            f"QUICR at {large} after {s.learning.episodes} episodes / at {small} after {budget} = {ratio:.2f}",
+            f"QUICR at {large} after {s.learning.episodes} episodes / {seen} = {ratio:.2f}; "
+            f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', welch_ci(base, end))}",
             verdict(ratio >= KEEPS) if ok else curves.NO_VERDICT)
 
 
 def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, counts: list[int], s: Scenario,
-                levels: dict[int, float], name: str, key: str) -> None:
+                levels: dict[int, float], name: str, key: str, small_study: pd.DataFrame | None = None) -> None:
     """Is QUICR's fall with scale under-training? Curves still rising at the figure's budget, and the long runs
-    ``long`` of the study ``s`` (``None``: not run, and ``s`` is what they would have been)."""
+    ``long`` of the study ``s`` (``None``: not run, and ``s`` is what they would have been); ``small_study``
+    gives the smallest size at the long budget (:func:`small_at`)."""
     budget = int(episodes["episode"].max()) + 1
     large, small = s.drivers.count[0], counts[0]
     report.add(f"**Is the fall with scale under-training?** First, whether each curve is still rising at the end of "
@@ -725,8 +750,15 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
     report.table(pd.DataFrame(rows))
     vs_local = paired(ends["quicr"], ends["local"])
     at_small = per_seed(episodes, "quicr", 1 - FINAL, 1, small).mean()
+    small_long = small_at(small_study, episodes, small, s.learning.episodes)
+    # Equal budgets where the smallest size was run as long; else the smallest size at the figure's budget.
+    at_small_long = at_small if small_long is None else small_long.mean()
     reading = under_training(per_seed(episodes, "quicr", 1 - FINAL, 1, large).mean() / at_small,
-                             ends["quicr"].mean() / at_small, gains["quicr"], still_rising(long, "quicr"))
+                             ends["quicr"].mean() / at_small_long, gains["quicr"], still_rising(long, "quicr"))
+    reading += ("" if small_long is None else
+                f" (both sizes at {s.learning.episodes} episodes: QUICR at {small} reaches {at_small_long:.3f} there, "
+                f"against {at_small:.3f} at {budget}, in the {SMALL[key]} study's first {small_long.size} seeds, the "
+                "scaling study's runs continued bit for bit)")
     enough = curves.enough(s.learning.seeds, s.learning.episodes, int(LONG_FACTOR * FIGURE_BUDGET[key]))
     report.add(("Reading (computed from the rows above): " if enough else
                 "Reading (descriptive: the long runs are below rule 1): ")
@@ -757,6 +789,9 @@ def under_training(ratio_budget: float, ratio_long: float, gain: tuple, rising: 
     if above(gain):
         return (f"part of the fall is under-training (QUICR gains {gain[0]:+.3f}) and the rest is not: {keeps} "
                 f"({ratio_budget:.2f} at the budget) and has stopped rising")
+    if ratio_long >= KEEPS:
+        return (f"open: {keeps} ({ratio_budget:.2f} at the budget), but its gain over the longer budget is not "
+                "significant")
     return (f"the fall is not under-training: QUICR gains nothing significant over the longer budget; {keeps} "
             f"({ratio_budget:.2f} at the budget)")
 

@@ -11,7 +11,8 @@ import pytest
 from analysis.curves import MIN_SEEDS
 from analysis.gridworld import (
     FIGURE_BUDGET, GRID_NOTE, HEADING, LONG, LONG_ALGORITHMS, LONG_FACTOR, ablation_fails, ablation_reading, above,
-    fig_claims, grid_studies, insert_section, long_finals, poor, random_level, simulated_random_level, still_rising,
+    fig_claims, grid_studies, insert_section, long_finals, poor, random_level, simulated_random_level, small_at,
+    still_rising,
     t975, under_training, value_underfoot, walker_visits, welch_ci,
 )
 from quicr_traffic import scenario as sio
@@ -157,6 +158,7 @@ def test_under_training_reads_each_case() -> None:
     assert "how much is open" in under_training(0.64, 0.72, gain, rising)
     assert "the rest is not" in under_training(0.64, 0.72, gain, flat)
     assert under_training(0.64, 0.65, none, flat).startswith("the fall is not under-training")
+    assert under_training(0.64, 0.82, none, flat).startswith("open:")
 
 
 def test_long_finals_take_the_budget_window_of_the_same_runs() -> None:
@@ -186,3 +188,13 @@ def test_the_domain_note_states_no_result() -> None:
     assert "Conjecture (the authors'):" in GRID_NOTE
     text = re.sub(r"\b8\.\d\b", "§", GRID_NOTE)  # references to the section's parts
     assert not re.search(r"\d\.\d|\d+ ?%|fails|better|worse", text)
+
+
+def test_small_at_reads_the_longer_study_only_where_it_continues_the_scaling_runs() -> None:
+    longer = np.tile(np.arange(40, dtype=float), (3, 1)) + np.arange(3)[:, None]
+    scaling = episodes_frame({"quicr": longer[:2, :10]})
+    # Episodes 36-39 of the first two seeds: 37.5 and 38.5.
+    assert small_at(episodes_frame({"quicr": longer}), scaling, 40, 40) == pytest.approx([37.5, 38.5])
+    assert small_at(episodes_frame({"quicr": longer + 1e-9}), scaling, 40, 40) is None  # not the same runs
+    assert small_at(episodes_frame({"quicr": longer}), scaling, 40, 50) is None  # too short
+    assert small_at(None, scaling, 40, 40) is None
