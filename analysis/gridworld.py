@@ -323,7 +323,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in 8.7). "
         f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes, \"final\" over the last {FINAL:.0%}; "
         "brackets are 95 % intervals: paired over seeds (bootstrap, with the sign-flip p and n; rule 2 asks for both) "
-        "between learners of one study, Welch between sizes. p = 1e-05 is the resampling floor of the sign-flip test.", "",
+        "between learners of one study, Welch between sizes. The smallest sign-flip p over 10 seeds is "
+        f"2/2¹⁰ = {2 / 2**10:.3g} (all sign patterns); over 30 seeds p = 1e-05 is the floor of its resampling.", "",
     )
     report.add("### 8.1 The domain and its normaliser", "")
     report.figure(token_maps(problems), "grid_tokens.png",
