@@ -97,7 +97,8 @@ def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, st
     window = plots.default_window(s.learning.episodes)
     mean = {a: curves.trailing(curves.seed_matrix(episodes, a)[0].mean(axis=0), window) for a in ("dl", "quicr")}
     above = int((mean["dl"] > mean["quicr"]).sum())
-    return ("(a grid-world claim, not made for traffic) DL learns faster than QUICR at first",
+    return ("(the seed's grid-world claim, looked for on traffic, where the seed does not make it) DL learns faster "
+            "than QUICR at first",
             f"the smoothed DL curve is above QUICR's in {above} of {s.learning.episodes} episodes", "—",
             "**not seen**" if above == 0 else f"**seen in {above} episodes**")
 

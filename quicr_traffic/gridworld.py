@@ -27,9 +27,9 @@ away, i.e. about ``T``. The Edge distribution's valuable edge tokens are then
 
 **State.** By default (``[grid] observe_time = true``, every shipped grid
 scenario) the learner's state is (step, square): the seed says "the observable
-state space for the agent is its grid coordinate", and the report's ablation
-shows that on the square alone (``observe_time = false``) every learner fails,
-so the step index is this package's addition. This module defines the squares;
+state space for the agent is its grid coordinate"; the step index is this
+package's addition, and the report's state ablation measures what each learner
+makes of the square alone (``observe_time = false``). This module defines the squares;
 the learners (:mod:`quicr_traffic.learners.grid`) add the step.
 
 **Token distributions.**
