@@ -503,9 +503,9 @@ def fig_margin(summary: pd.DataFrame, budget: Budget):
             ax.set_ylabel("ε", fontsize=10)
             ax.tick_params(labelsize=9)
     fig.colorbar(image, ax=axes, shrink=0.6, label="QUICR − best rival, final G / G*")
-    fig.suptitle(f"QUICR's margin over the best rival (boxed, +/−: the margin counts: paired 95 % CI excludes 0, or "
-                 f"below {SIGN_AGREEMENT_BELOW} seeds every seed's difference has its sign; letter: the rival, "
-                 "Q / L(ocal) / D(L))", fontsize=11)
+    fig.suptitle(f"QUICR's margin over the best rival; letter: the rival, Q / L(ocal) / D(L)\nboxed, +/−: the margin "
+                 f"counts (a paired 95 % CI that excludes 0; below {SIGN_AGREEMENT_BELOW} seeds, every seed's difference "
+                 "of that sign)", fontsize=11)
     return fig
 
 

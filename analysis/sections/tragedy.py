@@ -106,12 +106,12 @@ def unweighted_tragedy(summary_csv: Path) -> str:
     cells = pd.read_csv(summary_csv)
     if "roads" not in cells or "local_falls" not in cells or "unweighted" not in set(cells["roads"]):
         return ""
-    parts = []
-    for n, sel in cells[cells["roads"] == "unweighted"].groupby("drivers"):
-        parts.append(f"{int(sel['local_falls'].sum())} of {len(sel)} cells at {n} drivers")
-    weighted = cells[cells["roads"] == "default"]
-    base = (f" (on the default, weighted roads: {int(weighted['local_falls'].sum())} of {len(weighted)})"
-            if len(weighted) else "")
+    def counts(roads: str) -> str:
+        return "; ".join(f"{int(sel['local_falls'].sum())} of {len(sel)} cells at {n} drivers"
+                         for n, sel in cells[cells["roads"] == roads].groupby("drivers"))
+
+    parts = [counts("unweighted")]
+    base = f" (on the default, weighted roads: {counts('default')})" if (cells["roads"] == "default").any() else ""
     held = int(cells[cells["roads"] == "unweighted"]["local_falls"].sum())
     text = (f"**Without weights.** The robustness grid (section 6.5) finds local Q's rise and fall on the unweighted "
             f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. ")
