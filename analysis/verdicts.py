@@ -19,6 +19,7 @@ import unicodedata
 from dataclasses import dataclass
 
 from analysis import curves
+from quicr_traffic.stats import EXACT_LIMIT
 
 #: A p of 1e-05 is the floor of the 100,000 random sign flips, not a measured probability.
 RESAMPLING_FLOOR = 1e-5
@@ -128,8 +129,10 @@ def section(markdown: str, *, report_name: str = "") -> str:
         f"**Multiplicity.** These are {len(found)} claims, each tested at α = {curves.ALPHA}, with no correction for "
         "their number; a verdict resting on a p between "
         f"{BORDERLINE} and {curves.ALPHA} is marked *borderline* (†), since a correction or other seeds could change it. "
-        f"A p printed as {RESAMPLING_FLOOR:g} is the floor of the random sign-flip test (100,000 flips), not a measured "
-        "probability: the true p is at most about that.", "",
+        f"A p printed as {RESAMPLING_FLOOR:g} is the floor of the random sign-flip test (100,000 random flips, used "
+        f"above {EXACT_LIMIT} seeds), not a measured probability: the true p is at most about that. Up to "
+        f"{EXACT_LIMIT} seeds the test is exact, and its floor is 2/2ⁿ ({2 / 2 ** 10:.2g} at 10 seeds, "
+        f"{2 / 2 ** 5:g} at 5).", "",
         "| seed's claim | verdict | evidence (effect, 95 % CI, test) | section |",
         "|---|---|---|---|",
     ]

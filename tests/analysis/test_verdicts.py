@@ -46,7 +46,7 @@ def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
     assert "| DL ends below QUICR | **consistent** † |" in text
     assert "Borderline (†): 2 of 4." in text and "4 claims: 2 **consistent**" not in text
     assert "4 claims: 2 consistent, 1 not consistent, 1 no verdict." in text
-    assert "1e-05 is the floor of the random sign-flip test" in text
+    assert "1e-05 is the floor of the random sign-flip test" in text and "its floor is 2/2ⁿ" in text
 
 
 def test_assembly_puts_the_table_after_the_scope_and_rebuilds_it_from_the_sections() -> None:
