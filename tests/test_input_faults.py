@@ -234,9 +234,15 @@ def test_a_sumo_study_is_costed_in_vehicle_steps():
     assert estimate.estimate_time(huge, workers=2).unit == "vehicle-steps"
 
 
-def test_a_study_of_days_needs_yes_when_stdin_is_not_a_terminal(tmp_path):
+#: A study estimated at about 10 h on this machine (2.9e12 agent-steps), so far past THRESHOLD that no
+#: kernel speed can bring it under: even BEST_RATE on 2 workers needs 2 h. (150,000 drivers at the
+#: default 2,000 episodes came to 53-67 min, and a quiet machine started it.)
+TEN_HOURS = ("--drivers", "150000", "--episodes", "20000")
+
+
+def test_a_study_of_hours_needs_yes_when_stdin_is_not_a_terminal(tmp_path):
     started = time.monotonic()
-    proc = cli("run", "--drivers", "150000", "--out", "out", cwd=tmp_path)
+    proc = cli("run", *TEN_HOURS, "--out", "out", cwd=tmp_path)
     line = one_line_error(proc, "would take about", "agent-steps", "--yes")
     assert time.monotonic() - started < 60
     assert not (tmp_path / "out").exists(), line
@@ -248,7 +254,7 @@ def test_a_long_study_typed_no_at_the_prompt_is_not_started(tmp_path):
 
     leader, follower = pty.openpty()
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-m", "quicr_traffic.cli", "run", "--drivers", "150000", "--out", "out"],
+    proc = subprocess.Popen([sys.executable, "-m", "quicr_traffic.cli", "run", *TEN_HOURS, "--out", "out"],
                             cwd=tmp_path, env=env, stdin=follower, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     os.close(follower)
