@@ -73,12 +73,17 @@ RULES = (
     f"{2 / 2 ** (MIN_SEEDS // 2):g}).\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not.\n"
-    "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n\n"
+    "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n"
+    "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
+    "\"at every size\", \"stagnates\") are defined at the top of [section 8](#8-the-grid-world-seed-sec-4-figs-27), "
+    "each from rules 2 and 3.\n\n"
     "Other words in the claim tables: **not judged** (a study that checks execution rather than the claim: the SUMO "
     "highway, section 4.1–4.3); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
     "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
     "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
-    "claim's count of the cells where it holds. The verdict table at the top gathers every claim table, whatever its words."
+    "claim's count of the cells where it holds (at 500 drivers, with fewer seeds than rule 1 asks: a description "
+    "by sign agreement, not a verdict). The verdict table at the top gathers every claim table, whatever its words, and counts "
+    "the verdict words of these rules apart from the other words."
 )
 
 
@@ -256,6 +261,8 @@ def word(ok: bool, partly: bool = False) -> str:
 
 
 NO_VERDICT = "**no verdict**"
+#: The verdict words of the rules, as printed without bold: :func:`word`'s three and :data:`NO_VERDICT`.
+VERDICT_WORDS = ("consistent", "partly consistent", "not consistent", "no verdict")
 
 
 def above(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Untested]:

@@ -405,7 +405,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     short = {n: r for n, r in budget.runs.items() if r[0] < ASKED[0] or r[1] < ASKED[1]}
     if short:
         lines += [
-            "Below the issue's ≥ 10 seeds × 2000 episodes at "
+            "Below rule 1's ≥ 10 seeds × 2000 episodes at "
             + " and ".join(f"{n} drivers" for n in short)
             + ": at this run's pace the asked budget would take "
             + " and ".join(

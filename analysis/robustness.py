@@ -620,12 +620,18 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
         "",
     ]
     if 500 in budget.runs:
+        from analysis.curves import MIN_SEEDS
+
         every = budget.optimum_every.get(500, 1)
         lines += [
             f"At 500 drivers the budget is {budget.runs[500][0]} seeds × {budget.runs[500][1]} episodes, "
             "cut to fit the CPU budget (one 500-driver run costs ten times a 50-driver one per episode); at T = 4, "
             f"where G* depends on each episode's start roads (a DP of 58 ms at 500 drivers), G* was computed for every "
-            f"{every}th episode and every episode of the last 10 %, so the final values are exact and the curves sampled.",
+            f"{every}th episode and every episode of the last 10 %, so the final values are exact and the curves sampled."
+            + (f" With {budget.runs[500][0]} seeds (below rule 1's {MIN_SEEDS}) the 500-driver cells and the scaling "
+               "claims that read them are **descriptions, not verdicts**: a cell's margin is counted by sign "
+               "agreement of every seed, and no claim of this section enters the verdict table."
+               if budget.runs[500][0] < MIN_SEEDS else ""),
             "",
         ]
     lines += [
@@ -712,7 +718,7 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
 
     # the issue's three fragility points, re-measured
     base = dict(roads="default", horizon=8, epsilon=0.05, drivers=50)
-    lines += ["**The three fragile points of the issue, re-measured** (50 drivers, default roads, T = 8; paired by seed):", ""]
+    lines += ["**The three fragile points of the first revision, re-measured** (50 drivers, default roads, T = 8; paired by seed):", ""]
     lines.append(f"- α = 1, ε = 0.05: {_pair(grid, 'quicr', 'q', alpha=1.0, **base)}.")
     lines.append(f"- α = 0.5, ε = 0.01: {_pair(grid, 'local', 'q', alpha=0.5, **(base | {'epsilon': 0.01}))}; "
                  f"{_pair(grid, 'q', 'dl', alpha=0.5, **(base | {'epsilon': 0.01}))}.")

@@ -471,8 +471,8 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
         "*not monotone* when the means do not move one way at every step of λ. A lead over DL that shrinks with λ "
         "is what the mechanism predicts, but it does not single the mechanism out: anything that lets DL gain more "
         "than QUICR from longer traces would do the same. The mechanism's three predictions for QUICR − DL, each "
-        "paired by seed: the lead is larger with one-step bootstrapping at the ends (Sarsa(λ): Sarsa(0) against "
-        "Monte Carlo; Watkins: λ = 0 against λ = 1), it *shrinks* with λ, and it is largest at λ = 0 (significantly "
+        "paired by seed: the lead is larger with one-step bootstrapping at the ends (the sweep's λ = 0 against its "
+        "λ = 1, under either rule), it *shrinks* with λ, and it is largest at λ = 0 (significantly "
         "above every other λ). Verdict: **consistent** when all three are shown, **partly consistent** when some "
         "are, **not consistent** when none is and one is contradicted, **no verdict** when nothing is "
         f"distinguishable or the budget is below rule 1's ({MIN_SEEDS} seeds, the full {full_episodes} "
@@ -524,10 +524,10 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
             bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}, QUICR's lead as λ rises from 0 to 1: "
                            + "; ".join(parts) + ".")
         for rule in SWEEP_RULES:
-            mechanism_rows.append(_mechanism_row(results, budget, n, rule, trends[n, rule, "dl"], clean.get((n, "dl"))))
+            mechanism_rows.append(_mechanism_row(results, budget, n, rule, trends[n, rule, "dl"]))
         c = clean.get((n, "dl"))
         if c is not None:
-            bullets.append(f"- {n} drivers: the issue reads the clean Sarsa(0) against Monte Carlo contrast as "
+            bullets.append(f"- {n} drivers: a review read the clean Sarsa(0) against Monte Carlo contrast as "
                            "favouring the seed's mechanism; here QUICR − DL is "
                            + {"above": "larger", "below": "smaller", "tie": "not distinguishable"}[shown(c)]
                            + f" under Sarsa(0) ({c.text()}), so that reading "
@@ -558,7 +558,9 @@ def _lambda_list(lams: list[float]) -> str:
     return ", ".join(f"{lam:g}" for lam in lams)
 
 
-MECHANISM = "QUICR's lead over DL is largest under one-step bootstrapping and shrinks as λ → 1 (seed Sec. 3.4)"
+#: Not a sentence of the seed: the prediction this project reads from its Sec. 3.4 account of DL (hence the name).
+MECHANISM = ("(this project's reading of seed Sec. 3.4, not a sentence of the seed) QUICR's lead over DL is largest "
+             "under one-step bootstrapping and shrinks as λ → 1")
 
 
 def mechanism_table(rows: list[str]) -> list[str]:
@@ -566,12 +568,11 @@ def mechanism_table(rows: list[str]) -> list[str]:
     return ["| drivers | trace rule | seed's claim | measured here | verdict |", "|---|---|---|---|---|", *rows, ""]
 
 
-def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend, clean) -> str:
+def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -> str:
     """The verdict on the seed's mechanism for QUICR − DL under one trace rule at ``n`` drivers.
 
     The mechanism predicts three things, each tested paired by seed: the lead at the ends is larger
-    with one-step bootstrapping (Sarsa(λ): Sarsa(0) against Monte Carlo; Watkins: λ = 0 against
-    λ = 1), it shrinks as λ rises (:func:`trend`), and it is largest at λ = 0 (above every other
+    with one-step bootstrapping (the sweep's λ = 0 against its λ = 1, under either rule), it shrinks as λ rises (:func:`trend`), and it is largest at λ = 0 (above every other
     λ). **consistent**: all three shown; **not consistent**: none shown and one contradicted (the
     ends the other way, a growing trend, or some λ > 0 above λ = 0); **partly consistent**: some
     shown; **no verdict**: none shown or contradicted, or fewer seeds or episodes than rule 1 asks.
@@ -581,10 +582,9 @@ def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend, c
     seeds, episodes = budget.runs[n]
     a = advantages(results, n, rule, "dl")
     versus = {lam: _compare(a[:, j], a[:, 0]) for j, lam in enumerate(LAMBDAS) if j > 0}  # lead(λ) − lead(0)
-    if rule == "td_lambda":
-        ends, ends_name = clean, "Sarsa(0) − Monte Carlo"
-    else:
-        ends, ends_name = _compare(a[:, 0], a[:, -1]), f"λ = 0 − λ = {LAMBDAS[-1]:g}"
+    # Both rules' ends come from the sweep itself (its λ = 0 and λ = 1 runs), so the two rows use one contrast;
+    # the main study's separate Sarsa(0) and Monte Carlo runs are the contrast table above.
+    ends, ends_name = _compare(a[:, 0], a[:, -1]), f"λ = 0 − λ = {LAMBDAS[-1]:g}"
     if ends is None:
         return f"| {n} | {SWEEP_LABELS[rule]} | {MECHANISM} | one seed, no test | **no verdict** |"
     below0 = [lam for lam, c in versus.items() if shown(c) == "below"]

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import curves
+from analysis.verdicts import REPEATED
 from analysis.text import Report, bracket, budget_text, verdict_words, window_text
 from quicr_traffic import plots
 from quicr_traffic.optimum import optimal_allocation
@@ -256,9 +257,11 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
                 final = curves.final_per_seed(result.global_reward / result.optimum)
                 np.save(path, final)
         same, cmp = curves.identical(final, quicr_final)
+        said = v(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)
+        # The built-in DL is the claim table's own row: the verdict table gathers it once.
         rows.append({"seed's claim": f"DL performs nearly identically to QUICR, with DL's counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
                      "DL − QUICR (paired)": cmp.text(),
-                     "verdict (rule 3)": v(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)})
+                     "verdict (rule 3)": (f"{REPEATED} ({said})" if road is None else said)})
     return pd.DataFrame(rows)

@@ -7,9 +7,11 @@ and a link to the section it stands in. The table is rebuilt from the report's t
 the report is assembled, so it always says what the sections below it say, whichever of them
 was rebuilt last (``python -m analysis --only KEY``).
 
-A verdict is *borderline* when its evidence holds a sign-flip p between 0.01 and the rule's
-0.05: there, the verdict could change with the seeds drawn or with a correction for the number
-of claims tested.
+A verdict that asserts (consistent, partly consistent, holds) *rests on* the largest p below
+the rules' 0.05 printed in its evidence: the weakest of the tests it needs. It is *borderline*
+when that p is at least 0.01, and it is checked against Holm's step-down correction over every
+asserting verdict that rests on a p (:func:`holm`). A row of a claim table whose verdict cell
+starts with :data:`REPEATED` repeats a claim of another table and is not gathered twice.
 """
 
 from __future__ import annotations
@@ -25,6 +27,12 @@ from quicr_traffic.stats import EXACT_LIMIT
 RESAMPLING_FLOOR = 1e-5
 #: Below ALPHA but above this, a verdict resting on the p is marked borderline.
 BORDERLINE = 0.01
+
+#: A claim-table row whose verdict cell starts with this repeats a row of another claim table (the
+#: single-step DL variants list the built-in DL beside the fixed roads): it is not gathered twice.
+REPEATED = "as in the claim table above"
+#: Verdicts that assert that the seed's sentence holds, in part or in full: they rest on their tests' p.
+ASSERTING = ("consistent", "partly consistent", "holds")
 
 _P_VALUE = re.compile(r"\bp = ([0-9.]+(?:e-?\d+)?)")
 
@@ -44,11 +52,38 @@ class Claim:
         return [float(p) for p in _P_VALUE.findall(self.evidence)]
 
     @property
+    def word(self) -> str:
+        """The verdict without its bold marks: ``consistent``, ``not judged (lane-change execution check)``."""
+        return re.sub(r"\*", "", self.verdict).strip().lower()
+
+    @property
+    def rests_on(self) -> float | None:
+        """The p an asserting verdict rests on: the largest printed p below ALPHA (the weakest test it needs);
+        None for a verdict that asserts nothing or prints no significant p."""
+        if self.word not in ASSERTING:
+            return None
+        below = [p for p in self.p_values if p < curves.ALPHA]
+        return max(below) if below else None
+
+    @property
     def borderline(self) -> bool:
-        """A verdict word (not "no verdict") resting on a p in [0.01, 0.05)."""
-        if "no verdict" in self.verdict.lower():
-            return False
-        return any(BORDERLINE <= p < curves.ALPHA for p in self.p_values)
+        """An asserting verdict resting on a p in [0.01, 0.05)."""
+        return self.rests_on is not None and self.rests_on >= BORDERLINE
+
+
+def holm(p_values: list[float], alpha: float = curves.ALPHA) -> list[bool]:
+    """Holm's step-down correction: which of ``p_values`` are kept at family-wise error ``alpha``.
+
+    Sorted ascending, the i-th smallest (i = 1 … K) is kept while every p up to it is at most
+    ``alpha / (K − i + 1)``; the first that is not, and all above it, are not kept. Returned in the input's order.
+    """
+    order = sorted(range(len(p_values)), key=lambda k: p_values[k])
+    kept = [False] * len(p_values)
+    for rank, k in enumerate(order):
+        if p_values[k] > alpha / (len(p_values) - rank):
+            break
+        kept[k] = True
+    return kept
 
 
 def anchor(heading: str) -> str:
@@ -90,7 +125,7 @@ def claims(markdown: str) -> list[Claim]:
             while i < len(lines) and lines[i].startswith("|"):
                 if claim_at is not None and verdict_at is not None:
                     row = _cells(lines[i])
-                    if len(row) == len(header):
+                    if len(row) == len(header) and not row[verdict_at].startswith(REPEATED):
                         shown = [k for k in range(len(row)) if _is_evidence(header[k])]
                         context = [f"{names[k]}: {row[k]}" for k in range(len(row))
                                    if k not in (claim_at, verdict_at, *shown) and header[k] != "rule"]
@@ -118,29 +153,46 @@ def section(markdown: str, *, report_name: str = "") -> str:
         return "\n".join(lines + ["No claim table in this report.", ""])
     counts: dict[str, int] = {}
     for c in found:
-        key = re.sub(r"\*", "", c.verdict).strip().lower()
-        counts[key] = counts.get(key, 0) + 1
+        counts[c.word] = counts.get(c.word, 0) + 1
+    words = [w for w in curves.VERDICT_WORDS if w in counts]
+    others = sorted((w for w in counts if w not in curves.VERDICT_WORDS), key=lambda w: -counts[w])
+    judged = sum(counts[w] for w in words)
+    tally = (f"{judged} of the {len(found)} claims have a verdict word of the rules: "
+             + ", ".join(f"{counts[w]} {w}" for w in words) + ".")
+    if others:
+        tally += (f" The other {len(found) - judged} use the other words of the Scope: "
+                  + ", ".join(f"{counts[w]} {w}" for w in others) + ".")
+    tested = [c for c in found if c.rests_on is not None]
+    kept = dict(zip(map(id, tested), holm([c.rests_on for c in tested])))
+    lost = [c for c in tested if not kept[id(c)]]
+    asserting = sum(1 for c in found if c.word in ASSERTING)
+    exact_floor = 2 / 2 ** 10
     lines += [
         "Every claim table below, gathered here (`analysis/verdicts.py` rebuilds this table from the sections each time "
         "the report is assembled, so it says what they say). The verdict words and their rules are defined in "
-        "[Definitions and verdict rules](#definitions-and-verdict-rules). "
-        f"{len(found)} claims: " + ", ".join(f"{n} {word}" for word, n in sorted(counts.items(), key=lambda kv: -kv[1]))
-        + ".", "",
-        f"**Multiplicity.** These are {len(found)} claims, each tested at α = {curves.ALPHA}, with no correction for "
-        "their number; a verdict resting on a p between "
-        f"{BORDERLINE} and {curves.ALPHA} is marked *borderline* (†), since a correction or other seeds could change it. "
+        "[Definitions and verdict rules](#definitions-and-verdict-rules). " + tally, "",
+        f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict that asserts (consistent, partly "
+        "consistent, holds) *rests on* the largest p below α printed in its row, the weakest of the tests it needs; it is "
+        f"marked *borderline* (†) when that p is at least {BORDERLINE}. "
+        f"{len(tested)} of the {asserting} asserting verdicts rest on a printed p (the others rest on medians, ratios "
+        "or CIs alone). **Holm's step-down correction** over those "
+        f"{len(tested)} (family-wise error {curves.ALPHA}) keeps {len(tested) - len(lost)} of them"
+        + (f"; the {len(lost)} it does not keep are marked ‡ (they rest on p = "
+           + ", ".join(f"{p:.2g}" for p in sorted(c.rests_on for c in lost)) + ")" if lost else ", every one")
+        + ". "
         f"A p printed as {RESAMPLING_FLOOR:g} is the floor of the random sign-flip test (100,000 random flips, used "
         f"above {EXACT_LIMIT} seeds), not a measured probability: the true p is at most about that. Up to "
-        f"{EXACT_LIMIT} seeds the test is exact, and its floor is 2/2ⁿ ({2 / 2 ** 10:.2g} at 10 seeds, "
+        f"{EXACT_LIMIT} seeds the test is exact, and its floor is 2/2ⁿ ({exact_floor:.2g} at 10 seeds, "
         f"{2 / 2 ** 5:g} at 5).", "",
         "| seed's claim | verdict | evidence (effect, 95 % CI, test) | section |",
         "|---|---|---|---|",
     ]
     for c in found:
-        mark = " †" if c.borderline else ""
+        mark = (" †" if c.borderline else "") + (" ‡" if c.rests_on is not None and not kept[id(c)] else "")
         evidence = c.evidence or "—"
         lines.append(f"| {c.claim} | {c.verdict}{mark} | {evidence} | [{c.heading}]({report_name}#{c.anchor}) |")
     borderline = [c for c in found if c.borderline]
-    lines += ["", f"Borderline (†): {len(borderline)} of {len(found)}." if borderline else
-              "No verdict rests on a p between "f"{BORDERLINE} and {curves.ALPHA}.", ""]
+    lines += ["", (f"Borderline (†): {len(borderline)} of {len(found)}. " if borderline else
+                   f"No verdict rests on a p between {BORDERLINE} and {curves.ALPHA}. ")
+              + f"Not kept by Holm's correction (‡): {len(lost)} of {len(tested)}.", ""]
     return "\n".join(lines)

@@ -33,6 +33,8 @@ NOT_FINDINGS = {
     ("tragedy.py", "because the counterfactual term does not depend"): "a property of the reward, proved in the text",
     ("rules_study.py", "QUICR beats all three others (same rule as above) under"):
         "a computed list: the rules under which the rule just defined holds",
+    ("curves.py", "The grid world's own rules (\"performs poorly\", \"barely above random\""):
+        "the names of rules defined in section 8, quoted",
     ("sumo.py", "§4.1–4.3 are therefore a **lane-change execution check**"):
         "the section's framing, following from the numbers printed before it",
 }

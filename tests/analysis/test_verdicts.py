@@ -34,8 +34,10 @@ def test_every_claim_row_is_gathered_with_its_heading_anchor_and_evidence() -> N
     assert found[0].anchor == "1-seed-fig-8-abstract-model-50-drivers"
     assert found[2].anchor == "46-sumo-that-teaches-the-freeway-test-bed"
     assert found[0].evidence.startswith("QUICR − q: +0.088") and found[2].evidence.startswith("−0.006")
-    # Borderline: a verdict word resting on 0.01 <= p < 0.05; the resampling floor and "no verdict" are not.
-    assert [c.borderline for c in found] == [False, True, True, False]
+    # Borderline: an asserting verdict resting on 0.01 <= p < 0.05; the resampling floor, "no verdict" and a
+    # "not consistent" (which asserts nothing) are not.
+    assert [c.borderline for c in found] == [False, True, False, False]
+    assert [c.rests_on for c in found] == [1e-05, 0.037, None, None]
 
 
 def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
@@ -44,8 +46,10 @@ def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
     assert "| QUICR ends highest | **consistent** | QUICR − q: +0.088" in text
     assert "[1. Seed Fig. 8: abstract model, 50 drivers](#1-seed-fig-8-abstract-model-50-drivers)" in text
     assert "| DL ends below QUICR | **consistent** † |" in text
-    assert "Borderline (†): 2 of 4." in text and "4 claims: 2 **consistent**" not in text
-    assert "4 claims: 2 consistent, 1 not consistent, 1 no verdict." in text
+    assert "Borderline (†): 1 of 4." in text and "2 **consistent**" not in text
+    assert "4 of the 4 claims have a verdict word of the rules: 2 consistent, 1 not consistent, 1 no verdict." in text
+    # Holm over the two asserting verdicts' p: 1e-05 <= 0.05/2 is kept, then 0.037 <= 0.05/1 is kept too.
+    assert "Holm's step-down correction** over those 2" in text and "keeps 2 of them, every one" in text
     assert "1e-05 is the floor of the random sign-flip test" in text and "its floor is 2/2ⁿ" in text
 
 
@@ -66,3 +70,30 @@ def test_a_claim_named_in_its_header_reads_with_its_case() -> None:
     (claim,) = verdicts.claims(table)
     assert claim.claim == "QUICR's advantage holds under the rule: Sarsa(0) (drivers: 50)"
     assert claim.evidence == "QUICR − DL: +0.090 (p = 0.002)" and claim.verdict == "holds"
+
+
+def test_holm_keeps_the_smallest_p_values_while_each_is_below_its_step_threshold() -> None:
+    # K = 4: thresholds 0.0125, 0.0167, 0.025, 0.05 for the sorted p 0.001, 0.012, 0.03, 0.04.
+    assert verdicts.holm([0.03, 0.001, 0.04, 0.012]) == [False, True, False, True]
+    # 0.012 <= 0.0167 and 0.02 <= 0.025 pass; so does 0.04 <= 0.05 once every smaller one passed.
+    assert verdicts.holm([0.04, 0.001, 0.02, 0.012]) == [True, True, True, True]
+    # The first failure stops the procedure: 0.014 > 0.0125 keeps nothing, however small the rest are later.
+    assert verdicts.holm([0.014, 0.015, 0.016, 0.017]) == [False, False, False, False]
+    assert verdicts.holm([]) == []
+
+
+def test_a_repeated_row_is_gathered_once_and_other_words_are_tallied_apart() -> None:
+    table = ("### 3. Fig. 10\n\n| seed's claim | DL − QUICR | verdict (rule 3) |\n|---|---|---|\n"
+             f"| DL nearly identical, start road | +0.012 (p = 1e-05) | {verdicts.REPEATED} (**consistent**) |\n"
+             "| DL nearly identical, road 0 | -0.040 (p = 1e-05) | **not consistent** |\n\n"
+             "### 6.6 Rules\n\n| seed's claim | QUICR − DL | verdict |\n|---|---|---|\n"
+             "| holds under Sarsa | +0.090 (p = 0.002) | holds |\n"
+             "| holds under MC | +0.010 (p = 0.02) | holds |\n")
+    found = verdicts.claims(table)
+    assert [c.claim for c in found] == ["DL nearly identical, road 0", "holds under Sarsa", "holds under MC"]
+    text = verdicts.section(table)
+    assert "1 of the 3 claims have a verdict word of the rules: 1 not consistent. The other 2 use the other words" in text
+    # Holm over the two "holds": 0.002 <= 0.025 kept, 0.02 <= 0.05 kept; the † marks the 0.02.
+    rows = [line for line in text.splitlines() if line.startswith("| holds")]
+    assert rows[1].startswith("| holds under MC | holds † |") and not any("‡" in row for row in rows)
+    assert "Not kept by Holm's correction (‡): 0 of 2." in text
