@@ -26,13 +26,15 @@ def _side_by_side(data: dict) -> pd.DataFrame:
             for algorithm in ALGORITHMS:
                 sumo_final = curves.final_per_seed(curves.seed_matrix(sumo_ep, algorithm, drivers)[0])
                 abs_final = curves.final_per_seed(curves.seed_matrix(abs_ep, algorithm, drivers)[0])
+                same, cmp = curves.identical(sumo_final, abs_final)
                 mine = sumo_ep[(sumo_ep["algorithm"] == algorithm) & (sumo_ep["drivers"] == drivers)]
                 requested = mine["requested_shifts"].sum()
                 rows.append({
                     "study": f"{key} (n={drivers})", "algorithm": algorithm,
                     "abstract_mean": abs_final.mean(), "abstract_std": abs_final.std(ddof=1) if abs_final.size > 1 else 0.0,
                     "sumo_mean": sumo_final.mean(), "sumo_std": sumo_final.std(ddof=1) if sumo_final.size > 1 else 0.0,
-                    "SUMO − abstract (paired)": curves.compare(sumo_final, abs_final).text(),
+                    "SUMO − abstract (paired)": cmp.text(),
+                    "execution check (rule 3)": execution_check(same, cmp, sumo_final.size),
                     "gap": (sumo_final - abs_final).mean(),
                     "requested": float(requested), "completed": float(mine["completed_shifts"].sum()),
                     "shifts completed": mine["completed_shifts"].sum() / requested if requested else float("nan"),
@@ -41,6 +43,35 @@ def _side_by_side(data: dict) -> pd.DataFrame:
                     "mean speed (m/s)": mine["mean_speed"].mean(),
                 })
     return pd.DataFrame(rows)
+
+
+def execution_check(same: bool, cmp, seeds: int) -> str:
+    """The highway's pass criterion, rule 3 on SUMO − abstract: *passes* when the paired 95 % CI lies inside
+    ±MARGIN; *not shown* when it leaves the margin (then says whether the difference is significant); no test
+    below rule 1's seeds."""
+    if seeds < curves.MIN_SEEDS:
+        return f"n = {seeds}: no test"
+    if same:
+        return "passes"
+    return ("not shown: CI leaves ±" + f"{curves.MARGIN:g}"
+            + (", a significant difference" if cmp.p_value < curves.ALPHA else ", no significant difference"))
+
+
+def check_summary(side: pd.DataFrame) -> str:
+    """One sentence: for how many learner-studies with enough seeds the execution check passes, and which not."""
+    tested = side[~side["execution check (rule 3)"].str.startswith("n = ")]
+    passed = tested[tested["execution check (rule 3)"] == "passes"]
+    failed = tested[tested["execution check (rule 3)"] != "passes"]
+    text = (f"**The check's criterion** is rule 3 on each learner's SUMO − abstract final (paired 95 % CI inside "
+            f"±{curves.MARGIN:g}), for the studies with at least {curves.MIN_SEEDS} seeds: it passes for "
+            f"{len(passed)} of {len(tested)} learner-studies")
+    if not failed.empty:
+        text += ("; it is not shown for " + ", ".join(f"{r['algorithm']} in {r['study']}" for _, r in failed.iterrows())
+                 + " (" + ("none of these differences is significant, so it is their CIs that are too wide at "
+                           f"{curves.MIN_SEEDS} seeds" if not failed["execution check (rule 3)"].str.contains(
+                               ", a significant").any() else "some of these differences are significant")
+                 + ")")
+    return text + "."
 
 
 def _caveat(side: pd.DataFrame) -> str:
@@ -128,7 +159,7 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
         f"the largest {worst['gap']:+.3f} ({worst['algorithm']}, {worst['study']}); "
         f"QUICR's largest is {side[side['algorithm'] == 'quicr']['gap'].abs().max():.3f}. "
         f"Collisions and teleports: {int(side['collisions'].sum())} and {int(side['teleports'].sum())}.",
-        "",
+        "", check_summary(side), "",
     )
     multi = pd.concat([data["sumo_50"][0], data["sumo_scaling"][0]], ignore_index=True)
     window = 20
