@@ -10,6 +10,7 @@ import pandas as pd
 
 from analysis import figures
 from analysis import games
+from analysis.robustness import FALL
 from analysis.seed_figures import road_arrays
 from analysis.text import Context, Report
 from quicr_traffic.optimum import optimal_allocation
@@ -86,13 +87,52 @@ def _write_tragedy(report: Report, data: dict, specs: dict[str, Scenario], quick
     report.table(pd.DataFrame(learned_rows))
     local_single = games.learned_outcome(data["abstract_single"][0], "local", cap1, w1)
     local_multi = games.learned_outcome(ep50, "local", capacity, weight)
-    top = int(np.argmax(local_single["occupancy"]))
-    heavy = np.argsort(local_multi["occupancy"])[::-1][:2]
-    loc = eq.set_index("game").loc["local"]
     report.add(_reading(eq, local_single, local_multi, reached, n1), "")
+    report.add(distance_reading(pd.DataFrame(learned_rows)), "")
+    report.add(overuse_reading(table["local k_j (final)"].to_numpy() - optimum.occupancy, weight, capacity), "")
     unweighted = unweighted_tragedy(report.out / "data" / ("robustness-quick" if quick else "robustness") / "summary.csv")
     if unweighted:
         report.add(unweighted, "")
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation (average ranks for ties)."""
+    ranks = [pd.Series(x).rank().to_numpy() for x in (a, b)]
+    return float(np.corrcoef(*ranks)[0, 1])
+
+
+def overuse_reading(overuse: np.ndarray, weight: np.ndarray, capacity: np.ndarray) -> str:
+    """Which road property multi-step local Q's overuse k_j − k*_j follows: the weight w_j, or w_j·c_j.
+
+    w_j·c_j/e is a road's largest utility (f_j(k) = w_j k e^(−k/c_j) peaks at k = c_j), what the local game
+    pays for; the seed's account of the Tragedy names the weight (Sec. 5.2).
+    """
+    by_weight, by_size = _spearman(overuse, weight), _spearman(overuse, weight * capacity)
+    text = (f"**Which roads are overused.** Multi-step local Q's overuse k_j − k*_j (table above) has Spearman "
+            f"ρ = {by_weight:+.2f} with the weight w_j and ρ = {by_size:+.2f} with w_j·c_j, the road's largest utility "
+            "(f_j peaks at k = c_j at w_j c_j/e). ")
+    if abs(by_size) > abs(by_weight):
+        text += ("The overuse follows w_j·c_j more closely than the weight alone: local Q crowds the roads whose whole "
+                 "utility is largest, not every high-weight road.")
+    else:
+        text += "The overuse follows the weight at least as closely as w_j·c_j, as the seed's account has it."
+    return text
+
+
+def distance_reading(learned: pd.DataFrame) -> str:
+    """How far each learner ends from an equilibrium of its own game, single-step against multi-step."""
+    single = learned["single-step: moves to an equilibrium (median)"].dropna()
+    multi = learned["multi-step: moves to an equilibrium (median)"].dropna()
+    text = (f"**How near the equilibria.** The learners end a median of {single.min():.0f}–{single.max():.0f} "
+            f"single-driver moves from an equilibrium of their own game in the single-step problem, "
+            f"{multi.min():.0f}–{multi.max():.0f} in the multi-step one (50 drivers). ")
+    if multi.min() > single.max():
+        text += ("In the multi-step problem every learner is further from its game's equilibrium than any is in the "
+                 "single-step one: there an equilibrium bounds where a learner could settle, and does not describe "
+                 "where it ends.")
+    elif multi.min() > 0:
+        text += "No multi-step learner sits at an equilibrium of its game."
+    return text
 
 
 def unweighted_tragedy(summary_csv: Path) -> str:
@@ -114,7 +154,9 @@ def unweighted_tragedy(summary_csv: Path) -> str:
     base = f" (on the default, weighted roads: {counts('default')})" if (cells["roads"] == "default").any() else ""
     held = int(cells[cells["roads"] == "unweighted"]["local_falls"].sum())
     text = (f"**Without weights.** The robustness grid (section 6.5) finds local Q's rise and fall on the unweighted "
-            f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. ")
+            f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. Its test is looser than rule 4: "
+            f"the seed-averaged curve's peak (in blocks of 1 % of the episodes) clears the random level by {FALL:g} and the final "
+            f"value is {FALL:g} below the peak, on all the cell's seeds at once, with no held-out seeds and no CI. ")
     if held:
         text += ("There no road is more beneficial than another, so that Tragedy does not need drivers overusing "
                  "high-weight roads, the seed's account of it (Sec. 5.2).")

@@ -36,3 +36,30 @@ def test_the_tragedy_cites_the_unweighted_cells_of_the_robustness_grid(tmp_path)
     assert "does not need drivers overusing high-weight roads" in text
     cells.assign(local_falls=[False, False, False, True, True]).to_csv(tmp_path / "summary.csv", index=False)
     assert "Without weights the Tragedy does not appear" in unweighted_tragedy(tmp_path / "summary.csv")
+
+
+def test_the_overuse_reading_names_the_road_property_it_follows() -> None:
+    import numpy as np
+
+    from analysis.sections.tragedy import overuse_reading
+
+    # Ranks: overuse (2, 1, 3); weight (1, 3, 2): rho = -1/2 by hand; w*c = (10, 1, 50): (2, 1, 3), rho = 1.
+    text = overuse_reading(np.array([3.0, 0.0, 5.0]), np.array([1.0, 10.0, 5.0]), np.array([10.0, 0.1, 10.0]))
+    assert "ρ = -0.50 with the weight w_j and ρ = +1.00 with w_j·c_j" in text
+    assert "follows w_j·c_j more closely than the weight alone" in text
+    same = overuse_reading(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0]), np.array([3.0, 1.0, 0.5]))
+    assert "ρ = +1.00 with the weight" in same and "as the seed's account has it" in same
+
+
+def test_the_distance_reading_says_a_multi_step_equilibrium_does_not_describe_the_learners() -> None:
+    import pandas as pd
+
+    from analysis.sections.tragedy import distance_reading
+
+    rows = pd.DataFrame({"single-step: moves to an equilibrium (median)": [10, 2, 4, 6, 3],
+                         "multi-step: moves to an equilibrium (median)": [15, 21, 7, 20, float("nan")]})
+    text = distance_reading(rows)
+    assert "2–10 single-driver moves" in text and "7–21 in the multi-step one" in text
+    assert "No multi-step learner sits at an equilibrium of its game." in text  # 7 is not above the single-step 10
+    far = distance_reading(rows.assign(**{"multi-step: moves to an equilibrium (median)": [15, 21, 12, 20, None]}))
+    assert "every learner is further from its game's equilibrium than any is in the single-step one" in far
