@@ -52,7 +52,11 @@ DEFINITIONS = (
     "**normalised gain** (G − G_random)/(G* − G_random): 0 at random, 1 at the optimum; the one other gain, "
     "**gain over its own start** (final − episode 0)/(1 − episode 0), measures from a learner's own first episode "
     "instead of the exact random level. "
-    "**greedy**: the ε = 0 policy evaluated without learning (`eval_every`), drawn as markers."
+    "**greedy**: the ε = 0 policy evaluated without learning (`eval_every`), drawn as markers. "
+    "**p floor**: the smallest p the two-sided sign-flip test can print. Up to 16 seeds the test is exact over all "
+    f"2ⁿ sign vectors and its floor is 2/2ⁿ ({2 / 2 ** 10:.2g} at n = 10, {2 / 2 ** 5:g} at n = 5); above 16 seeds it "
+    "draws 100,000 random "
+    "sign vectors, and a printed 1e-05 is that resampling's floor, not a measured probability."
 )
 
 RULES = (

@@ -289,9 +289,8 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     ``larger``: the 500-driver part's lines (:func:`analysis.freeway_larger.part`), placed last.
     """
     from analysis import curves
-    from analysis.text import QUICK_DPI, markdown_table
+    from analysis.text import QUICK_DPI, markdown_table, p_floor
     from quicr_traffic import plots
-    from quicr_traffic.stats import EXACT_LIMIT
     from quicr_traffic.tables import training_rows
 
     dpi = QUICK_DPI if quick else plots.SAVE_DPI
@@ -400,8 +399,7 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
               + answer(claims), ""]
     paired = pd.DataFrame([row for r, frame in finals.items() for row in paired_rows(frame, r)])
     smallest = int(paired["n"].min()) if not paired.empty else 0
-    floor = (f"; with n seeds the exact sign-flip test's smallest p is 2/2ⁿ, {2 / 2 ** smallest:.2g} at "
-             f"n = {smallest}" if 0 < smallest <= EXACT_LIMIT else "")
+    floor = f"; {p_floor(smallest)}" if smallest > 0 else ""
     lines += [f"**Every comparison, paired by seed** (QUICR − rival; 95 % bootstrap CI; sign-flip p{floor}). "
               "The throughput rows are the same score unnormalised:", "", markdown_table(paired), ""]
     sources = pd.DataFrame(source_rows(finals))

@@ -377,7 +377,7 @@ def _corr(a, b) -> float:
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
     """The section's Markdown; figures go to ``figures``."""
     from analysis import curves
-    from analysis.text import QUICK_DPI, markdown_table
+    from analysis.text import QUICK_DPI, markdown_table, p_floor
     from quicr_traffic import plots
 
     dpi = QUICK_DPI if quick else plots.SAVE_DPI
@@ -461,8 +461,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     judged = {n: curves.enough(seeds, episodes, ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
     lines += ["Paired by seed (trial i of every learner sees the same start lanes, draws and SUMO seeds): QUICR's "
               "per-seed final score minus each rival's, the mean difference with its 95 % percentile-bootstrap CI "
-              "and the two-sided sign-flip test (exact over all 2ⁿ sign flips; with n seeds the smallest "
-              "possible p is 2/2ⁿ) — `quicr_traffic.stats.paired_comparison`.", ""]
+              f"and the two-sided sign-flip test ({p_floor(min(s for s, _ in budget.runs.values()))}) — "
+              "`quicr_traffic.stats.paired_comparison`.", ""]
     if not paired.empty:
         lines += [markdown_table(paired), ""]
     lines += claim_rows(paired, judged, budget, results.get("selfish"))

@@ -398,14 +398,6 @@ def _text(c) -> str:
     return "n = 1: no test" if c is None else c.text()
 
 
-def _p_floor(seeds: int) -> str:
-    """The smallest sign-flip p the study can print with ``seeds`` seeds."""
-    from quicr_traffic.stats import EXACT_LIMIT
-
-    return f"{2 / 2 ** seeds:.2g} (exact, 2 of 2^{seeds} sign vectors)" if seeds <= EXACT_LIMIT else \
-        "1e-05 (the resampling floor of 100,000 random sign vectors)"
-
-
 def _reduction_lines(results: dict, budget: Budget) -> list[str]:
     """What lambda = 0 and lambda = 1 reduce to, checked on the study's own runs."""
     lines = []
@@ -619,6 +611,8 @@ def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -
 
 def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> str:
     """The markdown section (figures written to ``figures``)."""
+    from analysis.text import p_floor
+
     _figure(results, budget, figures / FIGURE)
     if budget.sweep:
         _lambda_figure(results, budget, figures / LAMBDA_FIGURE)
@@ -648,8 +642,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         "[95 % percentile bootstrap CI]. The seeds are common random numbers (the same draws under every scheme, "
         "rule and λ), so every test below is paired by seed: the difference's 95 % bootstrap CI and the two-sided "
         "sign-flip p (`quicr_traffic.stats.paired_comparison`). Many tests are printed and none is corrected for "
-        "multiplicity; the smallest p printable is "
-        + ", ".join(f"{_p_floor(s)} at {n} drivers" for n, (s, _) in budget.runs.items()) + ".",
+        "multiplicity (the verdict table's Holm correction covers this section's claims); "
+        + ", ".join(f"{n} drivers: {p_floor(s)}" for n, (s, _) in budget.runs.items()) + ".",
         "",
         f"![final G/G* per scheme and rule](figures/{FIGURE})",
         "",

@@ -75,6 +75,15 @@ class Context:
         return Report(out=self.out, quick=self.args.quick, svg=self.args.svg)
 
 
+def p_floor(seeds: int) -> str:
+    """The p floor (Definitions) of a test on ``seeds`` paired seeds, in the report's one wording."""
+    from quicr_traffic.stats import EXACT_LIMIT
+
+    if seeds <= EXACT_LIMIT:
+        return f"p floor {2 / 2 ** seeds:.2g} (exact test, 2/2ⁿ at n = {seeds})"
+    return f"p floor 1e-05 (random sign vectors, n = {seeds})"
+
+
 def markdown_table(frame: pd.DataFrame, floatfmt: str = ".3f") -> str:
     """A DataFrame as a GitHub-flavoured Markdown table."""
     # A column whose finite values are all whole (counts, episodes) prints as integers; any other

@@ -95,7 +95,6 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
     wide = pooled.pivot(index="step", columns="scheme", values="alignment").reset_index()
     wide["step"] = wide["step"].astype(float)
     report.table(wide[["step"] + [c for c in ("global", "local", "quicr", "dl") if c in wide.columns]])
-    dl_steps = pooled[pooled["scheme"] == "dl"].set_index("step")["alignment"]
     report.add(through_time_reading(pooled), "")
 
     fig1 = alignment.figure1_example()
