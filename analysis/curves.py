@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from analysis.outline import number
+
 # The definitions of "final", "peak" and "episodes to 90 %" live in the package, so that
 # quicr-traffic run's summary and this report print the same numbers under the same names.
 from quicr_traffic.curves import (  # noqa: F401 (re-exported for the report's sections)
@@ -79,10 +81,10 @@ RULES = (
     "while QUICR's is not.\n"
     "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
-    "\"at every size\", \"stagnates\") are defined at the top of [section 8](#8-the-grid-world-seed-sec-4-figs-27), "
-    "each from rules 2 and 3.\n\n"
+    f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
+    "and 3.\n\n"
     "Other words in the claim tables: **not judged** (a study that checks execution rather than the claim: the SUMO "
-    "highway, section 4.1–4.3); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
+    f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
     "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
     "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
     "claim's count of the cells where it holds (at 500 drivers, with fewer seeds than rule 1 asks: a description "

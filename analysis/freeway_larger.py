@@ -1,4 +1,4 @@
-"""The freeway test bed at 500 drivers, described only: the last part of report §4.6.
+"""The freeway test bed at 500 drivers, described only: the last part of the report's freeway section.
 
     python -m analysis.freeway_study            # runs (or resumes) this part too
     python -m analysis.freeway_larger --data DIR [--workers 2]   # this part alone, printed
@@ -78,7 +78,7 @@ def final_rows(learning: dict, judged: dict) -> pd.DataFrame:
 
 
 def section_lines(learning: dict, judged: dict, budget: Budget, calibration: dict, timing: dict) -> list[str]:
-    """The 500-driver part of §4.6 as Markdown lines."""
+    """The 500-driver part of the freeway section as Markdown lines."""
     from analysis.text import markdown_table
 
     optimum, selfish = judged["model_optimum"], judged["selfish"]

@@ -44,6 +44,7 @@ from analysis.freeway_runs import (
     run_learning,
     sumo_judgements,
 )
+from analysis.outline import number, subtitle
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- freeway-study:start -->", "<!-- freeway-study:end -->"
@@ -312,9 +313,10 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     claims = pd.DataFrame([row for r, (e, _, _) in learning.items()
                            for row in claim_rows(e, finals[r], enough_for(r), r)])
     command = "python -m analysis.freeway_study" + (" --quick" if quick else "")
-    lines = [START, "### 4.6 SUMO that teaches: the freeway test bed", ""]
+    lines = [START, subtitle("freeway", "SUMO that teaches: the freeway test bed"), ""]
     lines += [
-        "Sections 4.1–4.5 train the learners on a model and let SUMO only judge them. Here SUMO also teaches. "
+        f"Sections {number('sumo', 1)}–{number('ring')} train the learners on a model and let SUMO only judge them. "
+        "Here SUMO also teaches. "
         "The test bed is `sumo_freeway`: a closed 3-lane loop of 500 m per lane (a periodic test bed, not a "
         "road) whose lane limits rise from the rightmost lane, 12/30/30 m/s, as real roads' do; its design was "
         "chosen by measurement for a Tragedy of the Commons (docs/sumo-freeway-design.md). The objective is "

@@ -1,4 +1,4 @@
-"""Section 5 of the report: the reward games, their equilibria, and where the learners ended.
+"""The report's Tragedy section: the reward games, their equilibria, and where the learners ended.
 
 Each learner plays a game whose payoff is its own reward
 (:func:`quicr_traffic.equilibrium.payoff_table`): Q the global game, local Q

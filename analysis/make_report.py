@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="local worker processes (default: the machine's cores; 1 with --quick)")
     parser.add_argument("--svg", action="store_true", help="also write every figure as SVG")
     parser.add_argument("--skip-benchmarks", action="store_true",
-                        help="leave out section 7's benchmark runs (the test suite uses this)")
+                        help="leave out appendix A's benchmark runs (the test suite uses this)")
     parser.add_argument("--only", nargs="+", choices=ORDER, metavar="KEY",
                         help="rebuild these sections and keep the others of the existing REPORT.md "
                              f"(keys: {', '.join(ORDER)})")

@@ -5,7 +5,7 @@
 
 It runs on its own (the whole report takes ~24 minutes) and writes one section of
 ``analysis/REPORT.md``, between the markers ``<!-- ring-study:start -->`` and
-``<!-- ring-study:end -->`` (replaced if present, else put after section 4), plus
+``<!-- ring-study:end -->`` (replaced if present, else put before the Tragedy section), plus
 its figures in ``analysis/figures/ring_*.png``. Parts:
 
 1. learning on the ring at 50 and 500 drivers: the four learners and
@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.markers import insert_between
+from analysis.outline import subtitle, title
 
 ROOT = Path(__file__).resolve().parents[1]
 ALGORITHMS = ("q", "local", "quicr", "dl", "per_driver")
@@ -383,7 +384,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     dpi = QUICK_DPI if quick else plots.SAVE_DPI
     figures.mkdir(parents=True, exist_ok=True)
     learning = results["learning"]
-    lines = [START, "### 4.5 Real traffic on a congestible SUMO ring", ""]
+    lines = [START, subtitle("ring", "Real traffic on a congestible SUMO ring"), ""]
     budget_text = "; ".join(f"{n} drivers: {seeds} seed(s) × {episodes} episodes"
                             for n, (seeds, episodes) in budget.runs.items())
     lines += [
@@ -843,8 +844,8 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
 
 
 def insert(report: Path, section: str) -> None:
-    """Put ``section`` into ``report`` between the markers, or after section 4 (before "## 5.") if they are absent."""
-    insert_between(report, section, START, END, before="## 5.")
+    """Put ``section`` into ``report`` between the markers, or before the Tragedy section if they are absent."""
+    insert_between(report, section, START, END, before=title("tragedy", "").rstrip())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -40,6 +40,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.markers import insert_between
+from analysis.outline import title
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- robustness:start -->", "<!-- robustness:end -->"
@@ -602,7 +603,7 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
     cpu = grid["cpu_s"].sum()
     budget_text = "; ".join(f"{n} drivers: {s} seeds × {e} episodes" for n, (s, e) in budget.runs.items())
     cells = len(summary)
-    lines = [START, "### 6.5 Robustness of the ranking: α, ε, T and the road set", ""]
+    lines = [START, title("robustness", "Robustness of the ranking: α, ε, T and the road set"), ""]
     lines += [
         f"**What was run** (`{cmd}`, {cells} cells × 4 learners): α ∈ {{{', '.join(f'{a:g}' for a in budget.alphas)}}}, "
         f"ε ∈ {{{', '.join(f'{e:g}' for e in budget.epsilons)}}}, T ∈ {{{', '.join(map(str, budget.horizons))}}}, "
@@ -810,8 +811,8 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
 
 
 def insert(report: Path, section: str) -> None:
-    """Put ``section`` into ``report`` between the markers, or before "## 7." if they are absent."""
-    insert_between(report, section, START, END, before="## 7.")
+    """Put ``section`` into ``report`` between the markers, or before the learning rules' section if they are absent."""
+    insert_between(report, section, START, END, before=title("rules", "").rstrip())
 
 
 def main(argv: list[str] | None = None) -> int:

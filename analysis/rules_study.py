@@ -11,7 +11,7 @@ traffic_50 problem (9 roads, 8 steps, capacities scaled with the drivers) at 50
 and 500 drivers, with greedy (epsilon = 0) evaluations during training, then sweeps
 lambda (:data:`LAMBDAS`) under Sarsa(lambda) and Watkins's Q(lambda), and
 writes one section of ``analysis/REPORT.md`` between ``<!-- rules-study:start -->``
-and ``<!-- rules-study:end -->`` (replaced if present, else put before "## 7."),
+and ``<!-- rules-study:end -->`` (replaced if present, else put before appendix A),
 plus ``analysis/figures/rules_study.png`` and ``analysis/figures/rules_lambda.png``.
 The full budget ends with a small spot check on the SUMO ring (one non-TD(0) rule,
 :data:`RING_CHECK`).
@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.markers import insert_between
+from analysis.outline import number, title
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMES = ("q", "local", "quicr", "dl")
@@ -625,7 +626,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     timing = ", ".join(f"{results['seconds'][n]:.0f} s at {n} drivers" for n in drivers)
     sweep_timing = ", ".join(f"{results['sweep_seconds'][n]:.0f} s at {n}" for n in budget.sweep
                              if n in results.get("sweep_seconds", {}))
-    lines = [START, "### 6.6 The learning rules: does QUICR's advantage survive Sarsa, Q(λ), TD(λ) and Monte Carlo?", ""]
+    lines = [START, title("rules", "The learning rules: does QUICR's advantage survive Sarsa, Q(λ), TD(λ) and Monte Carlo?"), ""]
     if quick:
         lines += ["*Quick budget (a smoke run): the numbers below are not the study's.*", ""]
     lines += [
@@ -787,7 +788,7 @@ def _ring_lines(ring: dict | None) -> list[str]:
              f"{seeds} seeds × {episodes} episodes, greedy evaluation every {every} episodes ({per_point} real SUMO "
              f"episodes with ε = 0 and no updates), {timed}. Final = last 10 % of "
              "training episodes; *SUMO-measured* is SUMO's measured utility over the measured optimum "
-             "(section 4.5). Mean ± sd over the seeds.", "",
+             f"(section {number('ring')}). Mean ± sd over the seeds.", "",
              "| rule | scheme | greedy G/G* before training | model G/G* (ε-greedy) | greedy G/G* | "
              "SUMO-measured (ε-greedy) |", "|---|---|---|---|---|---|"]
     for rule in RING_RULES:
@@ -884,8 +885,8 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
 
 
 def insert(report: Path, section: str) -> None:
-    """Put ``section`` into ``report`` between the markers, or before "## 7." if they are absent."""
-    insert_between(report, section, START, END, before="## 7.")
+    """Put ``section`` into ``report`` between the markers, or before appendix A if they are absent."""
+    insert_between(report, section, START, END, before=title("benchmarks", "").rstrip())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import curves
+from analysis.outline import number
 from analysis.verdicts import REPEATED
 from analysis.text import Report, bracket, budget_text, verdict_words, window_text
 from quicr_traffic import plots
@@ -212,7 +213,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
             "road. With T = 1 there is no previous decision: the built-in `dl` uses the driver's random *start road* (drawn "
             "each episode, never observed by the learner); read literally, action 0 of the single-step problem is *road 0*; "
             "any other fixed road is as defensible. All are aligned within the step (the counterfactual term does not depend "
-            "on the driver's choice), so they share equilibria (section 5), but they differ in variance and sensitivity. "
+            f"on the driver's choice), so they share equilibria (section {number('tragedy')}), but they differ in variance and sensitivity. "
             "The option is `quicr_traffic.rewards.dl_counterfactual(kind, road)`; same seeds, draws and budget as above:", "")
         report.table(variants)
         verdicts = set(variants["verdict (rule 3)"])

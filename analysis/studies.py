@@ -59,7 +59,7 @@ def studies(quick: bool) -> dict[str, Scenario]:
                                         drivers=DriversSection((40, 100, 200))),
             "abstract_single": _greedy(_learning(single, seeds=4, episodes=400), 50),
             # SUMO's simulation steps are most of the quick report's time: 20 episodes still draw the
-            # curves and fill every table of section 4 (its verdicts are withheld by rule 1 anyway).
+            # curves and fill every table of the SUMO section (its verdicts are withheld by rule 1 anyway).
             "sumo_50": _learning(sumo, seeds=1, episodes=20),
             "sumo_scaling": replace(_learning(sumo_scaling, seeds=1, episodes=8),
                                     drivers=DriversSection((40, 100))),
@@ -71,7 +71,7 @@ def studies(quick: bool) -> dict[str, Scenario]:
         "abstract_single": _greedy(single, 50),
         # The 50-driver and single-step SUMO studies run the verdict rule's budget (analysis/curves.py:
         # >= 10 seeds and the scenario's full 1000 episodes). The scaling study runs far below its
-        # 10 x 2000 (about 20 core-hours at 40-500 drivers here): section 4.2 says so and gives no verdicts.
+        # 10 x 2000 (about 20 core-hours at 40-500 drivers here): the SUMO section says so and gives no verdicts.
         "sumo_50": _learning(sumo, seeds=10, episodes=1000),
         "sumo_scaling": _learning(sumo_scaling, seeds=1, episodes=50),
         "sumo_single": _learning(_sumo_single_step(sumo), seeds=10, episodes=1000),

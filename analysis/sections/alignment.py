@@ -1,4 +1,4 @@
-"""Report section ``alignment`` (6): alignment and sensitivity with intervals over seeds, through time, the seed's Fig. 1, and on SUMO."""
+"""Report section ``alignment`` (numbered in analysis/outline.py): alignment and sensitivity with intervals over seeds, through time, the seed's Fig. 1, and on SUMO."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import figures
+from analysis.outline import title
 from analysis.seed_figures import ALGORITHMS
 from analysis.text import Context, Report
 from quicr_traffic.scenario import Scenario
@@ -169,8 +170,8 @@ def through_time_reading(pooled: pd.DataFrame) -> str:
 
 
 def section(ctx: Context) -> str:
-    """Section 6: alignment and sensitivity, measured, and the seed's Fig. 1."""
+    """The alignment section: alignment and sensitivity, measured, and the seed's Fig. 1."""
     report = ctx.report()
-    report.add("## 6. Alignment and sensitivity, measured", "", ALIGNMENT_NOTE, "")
+    report.add(title("alignment", "Alignment and sensitivity, measured (seed Sec. 3.3–3.4, Fig. 1)"), "", ALIGNMENT_NOTE, "")
     _write_alignment(report, ctx.specs, ctx.args.quick)
     return report.text()

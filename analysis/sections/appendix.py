@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.outline import title
 from analysis.sections.timings import RESUMED, studies_time
 from analysis.studies import section_times
 from analysis.text import ROOT, Context
@@ -26,7 +27,7 @@ def section(ctx: Context) -> str:
     """The appendix: the sections with their times, and every study's scenario."""
     report = ctx.report()
     quick = " --quick" if ctx.args.quick else ""
-    report.add("## Appendix: the studies and the sections", "",
+    report.add(title("appendix", "The studies and the sections"), "",
                f"Produced by `python -m analysis{quick}`; results under `{_relative(ctx.out / 'data')}` "
                "(one folder per study, resumable). Seeds are trial indices 0 … seeds−1 of run seed 0.", "")
     times = section_times(ctx.out)

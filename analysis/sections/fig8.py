@@ -1,17 +1,18 @@
-"""Report section ``fig8`` (1): seed Fig. 8, the abstract model at 50 drivers."""
+"""Report section ``fig8`` (numbered in analysis/outline.py): seed Fig. 8, the abstract model at 50 drivers."""
 
 from __future__ import annotations
 
 import pandas as pd
 
+from analysis.outline import title
 from analysis.seed_figures import dl_early_row, section_fig8
 from analysis.text import Context
 
 
 def section(ctx: Context) -> str:
-    """Section 1: seed Fig. 8 on the abstract model at 50 drivers."""
+    """The Fig. 8 section: seed Fig. 8 on the abstract model at 50 drivers."""
     report = ctx.report()
-    report.add("## 1. Seed Fig. 8: abstract model, 50 drivers", "")
+    report.add(title("fig8", "Seed Fig. 8: abstract model, 50 drivers"), "")
     episodes, _ = ctx.data["abstract_50"]
     s = ctx.specs["abstract_50"]
     section_fig8(report, "abstract_50", episodes, s, "Abstract model", budget=2000)

@@ -1,4 +1,4 @@
-"""Report section ``gridworld`` (8): the grid-world studies (:mod:`analysis.gridworld`) and the kernel's speed."""
+"""Report section ``gridworld`` (numbered in analysis/outline.py): the grid-world studies (:mod:`analysis.gridworld`) and the kernel's speed."""
 
 from __future__ import annotations
 

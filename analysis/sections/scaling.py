@@ -1,9 +1,10 @@
-"""Report section ``scaling`` (2): seed Fig. 9, 40 to 500 drivers on the abstract model."""
+"""Report section ``scaling`` (numbered in analysis/outline.py): seed Fig. 9, 40 to 500 drivers on the abstract model."""
 
 from __future__ import annotations
 
 import pandas as pd
 
+from analysis.outline import title
 from analysis.seed_figures import random_level_of, section_scaling
 from analysis.text import Context
 from quicr_traffic.scenario import Scenario
@@ -27,9 +28,9 @@ def scaling_note(s: Scenario, episodes: pd.DataFrame) -> str:
 
 
 def section(ctx: Context) -> str:
-    """Section 2: seed Fig. 9, scaling from 40 to 500 drivers on the abstract model."""
+    """The Fig. 9 section: seed Fig. 9, scaling from 40 to 500 drivers on the abstract model."""
     report = ctx.report()
-    report.add("## 2. Seed Fig. 9: scaling from 40 to 500 drivers", "")
+    report.add(title("scaling", "Seed Fig. 9: scaling from 40 to 500 drivers"), "")
     section_scaling(report, "abstract_scaling", *ctx.data["abstract_scaling"], ctx.specs["abstract_scaling"],
                     "Abstract model scaling", budget=2000)
     report.add(scaling_note(ctx.specs["abstract_scaling"], ctx.data["abstract_scaling"][0]), "")

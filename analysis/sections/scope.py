@@ -8,6 +8,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from analysis import curves
+from analysis.outline import number
 from analysis.text import Context, Report
 from quicr_traffic import __version__
 
@@ -25,10 +26,14 @@ def _write_scope(report: Report, quick: bool) -> None:
         "* **What \"consistent\" means.** The seed paper (Sections 3–6) has no figure data and no road set; its traffic "
         "results are sentences about curves. A verdict here says whether the qualitative sentence holds in our runs. "
         "None of the seed's numbers can be *reproduced*, so the report says \"consistent with\", never \"reproduced\".",
-        "* **Covered:** the traffic experiments (seed Sec. 5–6, Figs. 8–10) on the abstract road model (sections 1–3) "
-        "and on SUMO (section 4: a free-flow 9-lane highway, 4.1–4.4, a congestible ring, 4.5, and the freeway "
-        "test bed where SUMO also teaches, 4.6); the reward games behind the Tragedy of the Commons (section 5); "
-        "alignment and sensitivity (Sec. 3.3–3.4, Fig. 1; section 6); the grid world (Sec. 4, Figs. 2–7) in section 8.",
+        "* **Covered**, in the seed's order: alignment and sensitivity (Sec. 3.3–3.4, Fig. 1; section "
+        f"{number('alignment')}); the grid world (Sec. 4, Figs. 2–7; section {number('gridworld')}); the traffic "
+        f"experiments (seed Sec. 5–6, Figs. 8–10) on the abstract road model (sections {number('fig8')}–"
+        f"{number('single')}) and on SUMO (section {number('sumo')}: a free-flow 9-lane highway, {number('sumo', 1)}–"
+        f"{number('sumo', 4)}, a congestible ring, {number('ring')}, and the freeway test bed where SUMO also teaches, "
+        f"{number('freeway')}); the reward games behind the Tragedy of the Commons (section {number('tragedy')}); the "
+        f"ranking's robustness (section {number('robustness')}) and the learning rules (section {number('rules')}). "
+        f"The software's speed and the studies' times are appendix {number('benchmarks')}.",
         "* **Not covered:** Sec. 2's centralised and full-state formulations (no experiment in the seed), and the "
         "seed's figures themselves (there is nothing to overlay).",
         "* **The project's choices, not the seed's:** the road set (9 roads, weights [1, 5, 10] repeated, capacities "

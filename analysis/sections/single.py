@@ -1,16 +1,17 @@
-"""Report section ``single`` (3): seed Fig. 10, the single-step problem, and DL's counterfactual road."""
+"""Report section ``single`` (numbered in analysis/outline.py): seed Fig. 10, the single-step problem, and DL's counterfactual road."""
 
 from __future__ import annotations
 
 from analysis import curves
+from analysis.outline import title
 from analysis.seed_figures import dl_variants, section_single
 from analysis.text import Context
 
 
 def section(ctx: Context) -> str:
-    """Section 3: seed Fig. 10, the single-step problem, with DL's counterfactual variants."""
+    """The Fig. 10 section: seed Fig. 10, the single-step problem, with DL's counterfactual variants."""
     report = ctx.report()
-    report.add("## 3. Seed Fig. 10: the single-step problem", "")
+    report.add(title("single", "Seed Fig. 10: the single-step problem"), "")
     episodes, _ = ctx.data["abstract_single"]
     s = ctx.specs["abstract_single"]
     quicr = curves.final_per_seed(curves.seed_matrix(episodes, "quicr")[0])

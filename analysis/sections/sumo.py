@@ -1,4 +1,4 @@
-"""Report section ``sumo`` (4.1-4.4): Figs. 8-10 on the SUMO highway, side by side with the abstract model."""
+"""Report section ``sumo`` (the SUMO highway, before the ring and the freeway): Figs. 8-10 on the SUMO highway, side by side with the abstract model."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import pandas as pd
 
 from analysis import curves
 from analysis import figures
+from analysis.outline import number, subtitle, title
 from analysis.seed_figures import ALGORITHMS, section_fig8, section_scaling, section_single
 from analysis.studies import SUMO
 from analysis.text import Context, Report, budget_text
@@ -83,13 +84,14 @@ def _caveat(side: pd.DataFrame) -> str:
     return (
         "**What this section can show.** The SUMO highway is *not* independent evidence on the seed's claims, and its "
         "claim tables carry no verdict words. Its reward is the abstract formula Σ_j w_j k_j e^(−k_j/c_j) on SUMO's lane "
-        "counts; at 50 drivers its 9 lanes × 8 km are in free flow (§4.5 measures how little a lane's count changes its "
+        f"counts; at 50 drivers its 9 lanes × 8 km are in free flow (§{number('ring')} measures how little a lane's count changes its "
         f"speed there); and SUMO carried out {completed:.1%} of the requested lane changes in the 50-driver studies. So "
         "the learners see nearly the abstract model: |SUMO − abstract| in final performance is "
-        f"{gaps.mean():.3f} on average (largest {gaps.max():.3f}) over the 50-driver studies' learners. §4.1–4.3 are "
-        "therefore a **lane-change execution check**: they test that driver decisions reach SUMO as lane changes and "
-        "that learning survives SUMO's execution of them. Verdicts on the seed's claims come from the abstract model "
-        "(sections 1–3) and from the congestible SUMO ring (§4.5) and freeway (§4.6), whose speeds depend on the counts."
+        f"{gaps.mean():.3f} on average (largest {gaps.max():.3f}) over the 50-driver studies' learners. "
+        f"§{number('sumo', 1)}–{number('sumo', 3)} are therefore a **lane-change execution check**: they test that "
+        "driver decisions reach SUMO as lane changes and that learning survives SUMO's execution of them. Verdicts on "
+        f"the seed's claims come from the abstract model (sections {number('fig8')}–{number('single')}) and from the "
+        f"congestible SUMO ring (§{number('ring')}) and freeway (§{number('freeway')}), whose speeds depend on the counts."
     )
 
 
@@ -111,28 +113,29 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     report.add(_caveat(side), "")
     budgets = "; ".join(f"{k}: {budget_text(specs[k])}" for k in SUMO)
     report.add(f"**What ran.** The SUMO highway studies ran at {budgets}.", "")
-    report.add("### 4.1 Fig. 8 on SUMO (lane-change execution check)", "")
+    report.add(subtitle("sumo", "Fig. 8 on SUMO (lane-change execution check)", 1), "")
     section_fig8(report, "sumo_50", ep50, specs["sumo_50"], "SUMO highway", budget=SUMO_BUDGET["sumo_50"],
                  execution_check=True)
-    report.add("### 4.2 Fig. 9 on SUMO (lane-change execution check)", "")
+    report.add(subtitle("sumo", "Fig. 9 on SUMO (lane-change execution check)", 2), "")
     eps, sums = data["sumo_scaling"]
     s = specs["sumo_scaling"]
     report.add(
         f"This study ran {budget_text(s)} at {', '.join(str(n) for n in s.drivers.count)} drivers: enough for the lane-"
-        "change statistics of 4.4 (500 drivers included), not for learning curves; 10 seeds × 2,000 episodes would "
-        f"cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time (§7.3).", "")
+        f"change statistics of {number('sumo', 4)} (500 drivers included), not for learning curves; 10 seeds × 2,000 "
+        f"episodes would cost {10 * 2000 / (s.learning.seeds * s.learning.episodes):.0f}× its CPU time "
+        f"(§{number('timings')}).", "")
     if s.learning.seeds > 1:
         section_scaling(report, "sumo_scaling", eps, sums, s, "SUMO highway scaling", budget=SUMO_BUDGET["sumo_scaling"],
                         execution_check=True)
     else:
         report.add(one_seed_scaling(eps), "")
-    report.add("### 4.3 Fig. 10 on SUMO (lane-change execution check)", "")
+    report.add(subtitle("sumo", "Fig. 10 on SUMO (lane-change execution check)", 3), "")
     ep1, _ = data["sumo_single"]
     section_single(report, "sumo_single", ep1, specs["sumo_single"], "SUMO single step", budget=SUMO_BUDGET["sumo_single"],
                    execution_check=True)
 
     report.add(
-        "### 4.4 Abstract model and SUMO side by side", "",
+        subtitle("sumo", "Abstract model and SUMO side by side", 4), "",
         "Each SUMO study is paired with an abstract run of the *same* scenario (roads, drivers, episodes, "
         "seeds). Both draw start roads and exploration from the same random streams, so where they differ, "
         "SUMO's dynamics (refused or delayed lane changes, car following) made the difference. The paired column "
@@ -170,8 +173,8 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
 
 
 def section(ctx: Context) -> str:
-    """Section 4.1-4.4: the three experiments on the SUMO highway, beside the abstract model."""
+    """The SUMO highway's subsections: the three experiments on the SUMO highway, beside the abstract model."""
     report = ctx.report()
-    report.add("## 4. The same on SUMO", "")
+    report.add(title("sumo", "The same on SUMO"), "")
     _write_sumo(report, ctx.data, ctx.specs)
     return report.text()

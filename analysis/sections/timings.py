@@ -1,4 +1,4 @@
-"""Report section ``timings`` (7.3): each study's wall time as last computed.
+"""Report section ``timings`` (numbered in analysis/outline.py): each study's wall time as last computed.
 
 A study's ``timing.json`` (written by :func:`analysis.studies.run_all`) holds the wall time of
 the last pass that computed runs, and ``complete``: whether that pass computed every run. A
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.outline import subtitle
 from analysis.text import Context, Report
 
 #: What a study's time reads when it was not computed in one go.
@@ -34,7 +35,7 @@ def studies_time(timings: list[dict]) -> float | str:
 
 
 def _write_timings(report: Report, data_dir: Path) -> None:
-    report.add("### 7.3 Time of the studies", "",
+    report.add(subtitle("timings", "Time of the studies"), "",
                "Wall time of each study's runs as last computed (`timing.json` in its data folder); the machine is "
                f"shared, so these are upper bounds of the work. A study resumed from earlier runs is \"{RESUMED}\": "
                "the pass that finished it timed only the runs it computed.", "")
@@ -58,7 +59,7 @@ def _write_timings(report: Report, data_dir: Path) -> None:
 
 
 def section(ctx: Context) -> str:
-    """Section 7.3: the wall time of each study as last computed."""
+    """Appendix A.3: the wall time of each study as last computed."""
     report = ctx.report()
     _write_timings(report, ctx.out / "data")
     return report.text()

@@ -1,4 +1,4 @@
-"""Report section ``tragedy`` (5): the reward games, their equilibria and price of anarchy, and where the learners ended."""
+"""Report section ``tragedy`` (numbered in analysis/outline.py): the reward games, their equilibria and price of anarchy, and where the learners ended."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import pandas as pd
 
 from analysis import figures
 from analysis import games
+from analysis.outline import number, title
 from analysis.robustness import FALL
 from analysis.seed_figures import road_arrays
 from analysis.text import Context, Report
@@ -153,7 +154,7 @@ def unweighted_tragedy(summary_csv: Path) -> str:
     parts = [counts("unweighted")]
     base = f" (on the default, weighted roads: {counts('default')})" if (cells["roads"] == "default").any() else ""
     held = int(cells[cells["roads"] == "unweighted"]["local_falls"].sum())
-    text = (f"**Without weights.** The robustness grid (section 6.5) finds local Q's rise and fall on the unweighted "
+    text = (f"**Without weights.** The robustness grid (section {number('robustness')}) finds local Q's rise and fall on the unweighted "
             f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. Its test is looser than rule 4: "
             f"the seed-averaged curve's peak (in blocks of 1 % of the episodes) clears the random level by {FALL:g} and the final "
             f"value is {FALL:g} below the peak, on all the cell's seeds at once, with no held-out seeds and no CI. ")
@@ -192,13 +193,13 @@ def _reading(eq: pd.DataFrame, local_single: dict, local_multi: dict, reached: d
                  + ", ".join(f"{a} {v:.3f}" for a, v in aligned.items())
                  + f" in the multi-step problem: {closest} ends closest to G*. ")
     text += ("DL's multi-step reward also depends on the road at step T − 1, which a game on final allocations cannot "
-             "express; its through-time alignment is measured in section 6.")
+             f"express; its through-time alignment is measured in section {number('alignment')}.")
     return text
 
 
 def section(ctx: Context) -> str:
-    """Section 5: the reward games, their equilibria and where the learners ended."""
+    """The Tragedy section: the reward games, their equilibria and where the learners ended."""
     report = ctx.report()
-    report.add("## 5. The Tragedy of the Commons: the reward games", "")
+    report.add(title("tragedy", "The Tragedy of the Commons: the reward games"), "")
     _write_tragedy(report, ctx.data, ctx.specs, ctx.args.quick)
     return report.text()

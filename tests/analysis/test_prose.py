@@ -35,7 +35,7 @@ NOT_FINDINGS = {
         "a computed list: the rules under which the rule just defined holds",
     ("curves.py", "The grid world's own rules (\"performs poorly\", \"barely above random\""):
         "the names of rules defined in section 8, quoted",
-    ("sumo.py", "§4.1–4.3 are therefore a **lane-change execution check**"):
+    ("sumo.py", "are therefore a **lane-change execution check**"):
         "the section's framing, following from the numbers printed before it",
 }
 

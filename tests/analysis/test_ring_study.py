@@ -20,16 +20,19 @@ def test_random_allocations_span_spread_to_concentrated_and_sum_to_the_drivers()
     assert allocs[0::5].max(axis=1).mean() > allocs[4::5].max(axis=1).mean()
 
 
-def test_insert_puts_the_section_after_section_4_then_replaces_it(tmp_path: Path) -> None:
+def test_insert_puts_the_section_before_the_tragedy_then_replaces_it(tmp_path: Path) -> None:
+    from analysis.outline import title
+
+    tragedy = title("tragedy", "Tragedy")
     report = tmp_path / "REPORT.md"
-    report.write_text("# R\n\n## 4. SUMO\n\ntext\n\n## 5. Tragedy\n\nsad\n")
-    insert(report, f"{START}\n## 4.5 Ring\n\nfirst\n{END}\n")
+    report.write_text(f"# R\n\n## 6. SUMO\n\ntext\n\n{tragedy}\n\nsad\n")
+    insert(report, f"{START}\n### 6.5 Ring\n\nfirst\n{END}\n")
     text = report.read_text()
-    assert text.index("## 4. SUMO") < text.index("first") < text.index("## 5. Tragedy")
-    insert(report, f"{START}\n## 4.5 Ring\n\nsecond\n{END}\n")
+    assert text.index("## 6. SUMO") < text.index("first") < text.index(tragedy)
+    insert(report, f"{START}\n### 6.5 Ring\n\nsecond\n{END}\n")
     text = report.read_text()
-    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index("## 5.")
-    assert text.endswith("## 5. Tragedy\n\nsad\n")
+    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index(tragedy)
+    assert text.endswith(f"{tragedy}\n\nsad\n")
 
 
 def test_paired_table_compares_quicr_with_each_rival_seed_by_seed_on_the_final_tenth() -> None:

@@ -98,13 +98,16 @@ def test_unweighted_roads_keep_the_default_capacities_with_unit_weights() -> Non
     assert flat.roads.weight == (1.0,) * 9 and default.roads.weight != flat.roads.weight
 
 
-def test_insert_puts_the_section_before_section_7_then_replaces_it(tmp_path: Path) -> None:
+def test_insert_puts_the_section_before_the_learning_rules_then_replaces_it(tmp_path: Path) -> None:
+    from analysis.outline import title
+
+    rules = title("rules", "Rules")
     report = tmp_path / "REPORT.md"
-    report.write_text("# R\n\n## 6. Alignment\n\ntext\n\n## 7. Performance\n\nfast\n")
-    insert(report, f"{START}\n### 6.5 Robustness\n\nfirst\n{END}\n")
+    report.write_text(f"# R\n\n## 7. Tragedy\n\ntext\n\n{rules}\n\nfast\n")
+    insert(report, f"{START}\n## 8. Robustness\n\nfirst\n{END}\n")
     text = report.read_text()
-    assert text.index("## 6. Alignment") < text.index("first") < text.index("## 7. Performance")
-    insert(report, f"{START}\n### 6.5 Robustness\n\nsecond\n{END}\n")
+    assert text.index("## 7. Tragedy") < text.index("first") < text.index(rules)
+    insert(report, f"{START}\n## 8. Robustness\n\nsecond\n{END}\n")
     text = report.read_text()
-    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index("## 7.")
-    assert text.endswith("## 7. Performance\n\nfast\n")
+    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index(rules)
+    assert text.endswith(f"{rules}\n\nfast\n")

@@ -249,13 +249,16 @@ def test_save_and_load_round_trip(tmp_path: Path) -> None:
     assert back["sweep_digests"] == {(50, "td_lambda", 0.5, "dl"): "cd34"}
 
 
-def test_insert_goes_before_section_7_then_replaces(tmp_path: Path) -> None:
+def test_insert_goes_before_appendix_a_then_replaces(tmp_path: Path) -> None:
+    from analysis.outline import title
+
+    appendix = title("benchmarks", "Performance")
     report = tmp_path / "REPORT.md"
-    report.write_text("# R\n\n## 6. Alignment\n\ntext\n\n## 7. Performance\n\nfast\n")
-    insert(report, f"{START}\n## 6.5 Rules\n\nfirst\n{END}\n")
+    report.write_text(f"# R\n\n## 8. Robustness\n\ntext\n\n{appendix}\n\nfast\n")
+    insert(report, f"{START}\n## 9. Rules\n\nfirst\n{END}\n")
     text = report.read_text()
-    assert text.index("## 6. Alignment") < text.index("first") < text.index("## 7. Performance")
-    insert(report, f"{START}\n## 6.5 Rules\n\nsecond\n{END}\n")
+    assert text.index("## 8. Robustness") < text.index("first") < text.index(appendix)
+    insert(report, f"{START}\n## 9. Rules\n\nsecond\n{END}\n")
     text = report.read_text()
-    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index("## 7.")
-    assert text.endswith("## 7. Performance\n\nfast\n")
+    assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index(appendix)
+    assert text.endswith(f"{appendix}\n\nfast\n")
