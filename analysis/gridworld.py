@@ -5,21 +5,22 @@
 
 Studies are the shipped ``grid_*`` scenarios and the budget test of Figs. 4 and 7
 (:data:`LONG`: local Q and QUICR at the largest size for :data:`LONG_FACTOR` times the
-budget; quick mode shrinks them all). Every verdict follows the rule written next to
-its claim below, and the report's rule 1 (``curves.enough``: at least ten seeds and
-the figure's budget, :data:`FIGURE_BUDGET`). Two learners of one study share their
+budget; quick mode shrinks them all). Every verdict follows the rule its claim names:
+the report's rules 1-6 (``analysis/curves.py``; rule 1, ``curves.enough``: at least ten
+seeds and the figure's budget, :data:`FIGURE_BUDGET`) or this section's rules 7-11
+(:data:`SECTION_RULES`, printed at the top of the section). Two learners of one study share their
 seeds' random streams, so they are compared seed by seed
 (:func:`quicr_traffic.stats.paired_comparison`: bootstrap CI and sign-flip p, rule 2
 asks for both); one learner at two sizes is compared by a 95 % Welch interval.
-Every figure draws the learners' start level and the exact level of uniformly random
-agents (:func:`random_level`).
+Every figure draws the learners' start level (their first :data:`START_EPISODES` episodes)
+and the exact level of uniformly random agents (:func:`random_level`).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -46,6 +47,11 @@ FIGURE_BUDGET = {"grid_edge_40": 10_000, "grid_random_40": 10_000, "grid_edge_sc
 BARELY = 0.10
 #: "Not strongly affected by scale" (seed, Figs. 4 and 7): at the largest size at least this share of the 40-agent final.
 KEEPS = 0.80
+#: Rule 9's bootstrap: resamples, and the seed of the generator each call makes (so a ratio's CI is reproducible).
+RATIO_RESAMPLES, RATIO_SEED = 10_000, 9
+#: The start level: each learner's mean over its first START_EPISODES episodes, a fixed count (not a share of the
+#: budget), so that the level of one problem is the same at 2,000 and at 4,000 episodes.
+START_EPISODES = 20
 
 
 #: The 40-agent study of each scaling figure: the same problem as its smallest size, run longer.
@@ -56,6 +62,34 @@ SMALL = {"grid_edge_scaling": "grid_edge_40", "grid_random_scaling": "grid_rando
 LONG = {"grid_edge_scaling": "grid_edge_400_long", "grid_random_scaling": "grid_random_400_long"}
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
+#: The rules of this section's claims, numbered on from the report's rules 1-6 (analysis/curves.py):
+#: (number, the seed's words they decide, where the seed says them, the rule). Each claim row names its rule.
+SECTION_RULES = (
+    (7, "performs poorly", "Figs. 3 and 6, local Q and Q",
+     ("the learner ends below every other learner but the one its claim excepts, by rule 2 against each; **partly "
+      "consistent** when it ends below the best of them only.")),
+    (8, "barely above random", "Fig. 4, Q and local Q",
+     (f"at every size, the learner's final minus the exact level of uniformly random agents lies in [0, +{BARELY:g}]. "
+      "A size where it is below 0 is named as below random and fails the claim there (below random is not above "
+      f"it), as does a size more than {BARELY:g} above. A claim on two learners is **consistent** when both meet the "
+      "rule at every size, **partly consistent** when one does, **not consistent** when neither does.")),
+    (9, "holds up with many agents",
+     "Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
+     "the problem\"",
+     ("QUICR's final at the largest size over its final at 40 agents, with a 95 % bootstrap CI (the two sizes are "
+      f"different runs, so each size's seeds are resampled independently; {RATIO_RESAMPLES:,} resamples, a fixed "
+      f"generator seed): **consistent** when the CI lies above {KEEPS:g}, **not consistent** when it lies below "
+      f"{KEEPS:g}, **partly consistent** when it contains {KEEPS:g}. The verdict is at the figure's budget (rule 1); "
+      f"the budget test (both sizes at {LONG_FACTOR:g}× that budget) is printed in the row's evidence and does not "
+      "change it.")),
+    (10, "at every size", "Figs. 4 and 7, QUICR outperforms local Q and Q",
+     ("**consistent** when QUICR ends above both by rule 2 at every size, **not consistent** when local Q or Q ends "
+      "above QUICR by rule 2 at some size, **partly consistent** otherwise.")),
+    (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
+     ("DL ends below QUICR by rule 2, and the 95 % CI of its last 10 % minus the 10 % before (paired over seeds) lies "
+      f"inside ±{curves.MARGIN:g} (rule 3's margin); **partly consistent** when it ends below QUICR but that CI leaves "
+      "the margin.")),
+)
 
 
 def long_study(s: Scenario, episodes: int) -> Scenario:
@@ -155,6 +189,82 @@ def still_rising(episodes: pd.DataFrame, algorithm: str, drivers: int | None = N
                   per_seed(episodes, algorithm, 1 - 2 * FINAL, 1 - FINAL, drivers))
 
 
+def first_episodes(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None,
+                   count: int = START_EPISODES) -> np.ndarray:
+    """Each seed's mean performance over its first ``count`` episodes (all of them when the run is shorter)."""
+    rows = episodes[episodes["algorithm"] == algorithm]
+    if drivers is not None:
+        rows = rows[rows["drivers"] == drivers]
+    return rows[rows["episode"] < count].groupby("seed")["performance"].mean().to_numpy()
+
+
+def ratio_ci(large: np.ndarray, small: np.ndarray, *, rng: np.random.Generator | None = None,
+             resamples: int = RATIO_RESAMPLES) -> tuple[float, float, float]:
+    """``mean(large) / mean(small)`` and its 95 % percentile bootstrap CI (rule 9).
+
+    ``large`` and ``small`` are per-seed finals of different runs (two sizes), so each is resampled on its own,
+    not in pairs. ``rng`` defaults to a new generator seeded with :data:`RATIO_SEED`.
+    """
+    large, small = np.asarray(large, dtype=float), np.asarray(small, dtype=float)
+    rng = np.random.default_rng(RATIO_SEED) if rng is None else rng
+    top = large[rng.integers(0, large.size, (resamples, large.size))].mean(axis=1)
+    bottom = small[rng.integers(0, small.size, (resamples, small.size))].mean(axis=1)
+    lo, hi = np.percentile(top / bottom, [2.5, 97.5])
+    return float(large.mean() / small.mean()), float(lo), float(hi)
+
+
+def keeps_side(ci: tuple[float, float, float]) -> str:
+    """Where a :func:`ratio_ci` lies against :data:`KEEPS`: ``"above"``, ``"below"`` or ``"contains"``."""
+    return "above" if ci[1] > KEEPS else "below" if ci[2] < KEEPS else "contains"
+
+
+def keeps_verdict(ci: tuple[float, float, float]) -> str:
+    """Rule 9: consistent when the ratio's CI lies above :data:`KEEPS`, not when below it, partly when it contains it."""
+    side = keeps_side(ci)
+    return verdict(side == "above", partly=side == "contains")
+
+
+def keeps_text(ci: tuple[float, float, float]) -> str:
+    """``0.64 [0.62, 0.66] (CI below the 80 % line)``."""
+    side = keeps_side(ci)
+    where = "contains the" if side == "contains" else f"{side} the"
+    return f"{ci[0]:.2f} [{ci[1]:.2f}, {ci[2]:.2f}] (CI {where} {KEEPS * 100:g} % line)"
+
+
+def every_size(wins: dict[tuple[str, int], tuple], counts: list[int],
+               rivals: tuple[str, ...] = ("local", "q")) -> tuple[list[int], list[tuple[str, int]], str]:
+    """Rule 10 on QUICR − rival at each size (``wins[(rival, n)]``, :func:`paired` tuples).
+
+    Returns the sizes where QUICR ends above every rival (rule 2), the (rival, size) pairs where the rival ends
+    above QUICR (rule 2), and the verdict: consistent when the first is every size, not consistent when the second
+    is not empty, partly otherwise.
+    """
+    won = [n for n in counts if all(above(wins[(r, n)]) for r in rivals)]
+    lost = [(r, n) for n in counts for r in rivals if below(wins[(r, n)])]
+    return won, lost, verdict(len(won) == len(counts) and not lost, partly=not lost)
+
+
+def barely_above(gains: dict[str, np.ndarray], counts: list[int]) -> tuple[str, str]:
+    """Rule 8: each learner's final minus the random agents' level at each size (``gains[a]``, one per size).
+
+    A size is *within* when its gain lies in [0, BARELY], *below random* when it is below 0, and *more than BARELY
+    above* otherwise; a learner meets the rule when every size is within. Returns (measured text, verdict):
+    consistent when every learner meets it, partly when some do, not consistent when none does.
+    """
+    parts, meets = [], []
+    for a, gain in gains.items():
+        gain = np.asarray(gain, dtype=float)
+        groups = ((f"within [0, +{BARELY:g}] at", (gain >= 0) & (gain <= BARELY)),
+                  ("ends below random at", gain < 0),
+                  (f"ends more than {BARELY:g} above random at", gain > BARELY))
+        text = "; ".join(f"{label} {', '.join(str(counts[i]) for i in np.flatnonzero(mask))} agents: "
+                         + ", ".join(f"{gain[i]:+.3f}" for i in np.flatnonzero(mask))
+                         for label, mask in groups if mask.any())
+        parts.append(f"{a} {text}")
+        meets.append(bool(((gain >= 0) & (gain <= BARELY)).all()))
+    return "; ".join(parts), verdict(all(meets), partly=any(meets))
+
+
 # --------------------------------------------------------------------------- the random-policy level
 
 
@@ -237,7 +347,7 @@ def visit_maps(problems: dict[str, GridProblem], visits: dict[tuple[str, str], n
 
 
 #: The reference lines of the grid figures: (label, colour, line style).
-START_LINE = ("start level (first 1 % of episodes, all learners)", "0.45", ":")
+START_LINE = (f"start level (first {START_EPISODES} episodes, all learners)", "0.45", ":")
 RANDOM_LINE = ("uniformly random agents (exact)", "0.2", "--")
 
 
@@ -294,9 +404,9 @@ def study_cost(s: Scenario) -> float:
 
 
 def start_level(episodes: pd.DataFrame, drivers: int | None = None) -> float:
-    """The learners' shared starting level: the mean over learners of each one's first 1 % of episodes."""
-    return float(np.mean([per_seed(episodes, a, 0, 0.01, drivers).mean()
-                          for a in sorted(set(episodes["algorithm"]))]))
+    """The learners' shared starting level: the mean over learners of each one's first :data:`START_EPISODES`
+    episodes (:func:`first_episodes`), the same window whatever the budget."""
+    return float(np.mean([first_episodes(episodes, a, drivers).mean() for a in sorted(set(episodes["algorithm"]))]))
 
 
 def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
@@ -326,6 +436,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         "between learners of one study, Welch between sizes. The smallest sign-flip p over 10 seeds is "
         f"2/2¹⁰ = {2 / 2**10:.3g} (all sign patterns); over 30 seeds p = 1e-05 is the floor of its resampling.", "",
     )
+    report.add("**Rules for this section's claims.** Rules 1–6 are the report's ([Definitions and verdict rules]"
+               "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
+               "(`analysis/gridworld.py`), and each claim row names its rule by number. Every claim row rests on the "
+               "learners' state (step, square), this package's addition (the seed's state is the square alone; 8.1), "
+               "and says so.", "",
+               "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
+               "")
     report.add("### 8.1 The domain and its normaliser", "")
     report.figure(token_maps(problems), "grid_tokens.png",
                   "Token values of the Edge (seed Fig. 2) and Random (Fig. 5) distributions, 40 agents")
@@ -367,16 +484,6 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                 "simulated": simulated_random_level(p, check_episodes, rng)}
                                for name, p in problems.items()]), ".4f")
 
-    report.add(f"**The state.** The learners here see (step, square); the seed's see the square alone (\"its grid "
-               f"coordinate\"). An ablation, Edge tokens, 40 agents, {ablation_seeds} seeds × {ablation_episodes} "
-               "episodes per learner and state, `train_grid(..., observe_time=...)`; \"with − without\" pairs the "
-               "final of seed i with the step and without it:", "")
-    ablation = state_ablation(problems["Edge"], edge, seeds=ablation_seeds, episodes=ablation_episodes)
-    report.table(ablation_table(ablation, levels["Edge"]))
-    state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
-                                  ablation_seeds >= curves.MIN_SEEDS)
-    report.add(state_line, "")
-
     visits = {}
     for name, s in (("Edge", edge), ("Random", rand)):
         for algorithm in ("local", "quicr"):
@@ -384,6 +491,18 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                 trials=visit_seeds, config=s.learning_config(),
                                 visit_episodes=max(1, s.learning.episodes // 10))
             visits[(name, algorithm)] = result.visits  # (seeds, squares)
+
+    report.add(f"**The state.** The learners here see (step, square); the seed's see the square alone (\"its grid "
+               f"coordinate\"). An ablation, Edge tokens, 40 agents, {ablation_seeds} seeds × {ablation_episodes} "
+               "episodes per learner and state, `train_grid(..., observe_time=...)`; \"with − without\" pairs the "
+               "final of seed i with the step and without it:", "")
+    ablation = state_ablation(problems["Edge"], edge, seeds=ablation_seeds, episodes=ablation_episodes)
+    report.table(ablation_table(ablation, levels["Edge"]))
+    alone = {a: float(_final(ablation[(a, False)]).mean()) for a in ALGORITHMS}
+    alone_label = f"square alone (8.1: 40 agents, {ablation_seeds} seeds × {ablation_episodes} episodes)"
+    state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
+                                  ablation_seeds >= curves.MIN_SEEDS)
+    report.add(state_line, "")
 
     for number, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
@@ -394,11 +513,11 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                   start, levels[name]),
                       f"{key}_curves.png",
                       f"{name} tokens, 40 agents: performance G / bound vs episode, mean ± σ over {s.learning.seeds} "
-                      f"seeds; dotted: the start level ({start:.3f}); dashed: uniformly random agents, computed "
+                      f"seeds; dotted: the start level (first {START_EPISODES} episodes, {start:.3f}); dashed: uniformly random agents, computed "
                       f"exactly ({levels[name]:.3f})")
         early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
         final = {a: per_seed(episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
-        first = {a: per_seed(episodes, a, 0, 0.01) for a in ALGORITHMS}
+        first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
         underfoot = {a: value_underfoot(problems[name], visits[(name, a)]) for a in ("local", "quicr")}
         report.table(pd.DataFrame([{
             "algorithm": a, "early": f"{early[a].mean():.3f} ± {early[a].std(ddof=1):.3f}",
@@ -408,7 +527,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         } for a in ALGORITHMS]))
         report.add(f"(Token value underfoot: the mean value of the squares the agents stand on, whether observed or "
                    f"not; {visit_seeds} further seeds of local Q and QUICR, last 10 % of episodes.)", "")
-        claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"))
+        claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"),
+                            alone=alone if name == "Edge" else None, alone_label=alone_label)
         claims_table(report, claims, s, key, state_line)
 
     report.add("### 8.4 Congregation: where the agents spend their steps", "")
@@ -432,15 +552,15 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                   scale_levels),
                       f"{key}_scaling.png",
                       f"{name} tokens: final performance G / bound vs agents (grid and T scaled), mean ± σ over "
-                      f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level at each "
-                      "size; dashed: uniformly random agents at each size, computed exactly")
+                      f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level (first "
+                      f"{START_EPISODES} episodes) at each size; dashed: uniformly random agents at each size, computed exactly")
         table = []
         for n in counts:
             p = s.problem(n)
             row = {"agents": n, "grid": f"{p.side}×{p.side}", "T": p.horizon}
             for a in ALGORITHMS:
                 row[a] = float(per_seed(episodes, a, 1 - FINAL, 1, n).mean())
-            row["start (first 1 %, all)"] = starts[n]
+            row[f"start (first {START_EPISODES} episodes, all)"] = starts[n]
             row["uniformly random agents"] = scale_levels[n]
             table.append(row)
         table = pd.DataFrame(table)
@@ -448,11 +568,12 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         long_key = LONG.get(key)
         long_episodes = data[long_key][0] if long_key else None
         long_spec = specs[long_key] if long_key else long_study(s, int(LONG_FACTOR * s.learning.episodes))
-        claims = scaling_claims(episodes, table, counts, name)
-        if long_key:
-            claims.append(long_claim(long_episodes, episodes, counts, long_spec, key, data[SMALL[key]][0]))
+        test = budget_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_spec, key)
+        claims = scaling_claims(episodes, table, counts, name, test,
+                                alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge"
+                                else None, alone_label=alone_label)
         claims_table(report, claims, s, key, state_line)
-        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, data[SMALL[key]][0])
+        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -467,7 +588,7 @@ def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) ->
 
 
 def _first(perf: np.ndarray) -> np.ndarray:
-    return perf[:, : max(1, perf.shape[1] // 100)].mean(axis=1)
+    return perf[:, :START_EPISODES].mean(axis=1)
 
 
 def _final(perf: np.ndarray) -> np.ndarray:
@@ -475,16 +596,17 @@ def _final(perf: np.ndarray) -> np.ndarray:
 
 
 def ablation_table(runs: dict[tuple[str, bool], np.ndarray], level: float) -> pd.DataFrame:
-    """First 1 % and last 10 % with and without the step, and the two tests of :func:`ablation_fails`."""
+    """First :data:`START_EPISODES` episodes and last 10 % with and without the step, and the two tests of
+    :func:`ablation_fails`."""
     fails = ablation_fails(runs, level)
     rows = []
     for a in ALGORITHMS:
         timed, alone = runs[(a, True)], runs[(a, False)]
         rows.append({
             "algorithm": a,
-            "(step, square): first 1 %": float(_first(timed).mean()),
+            f"(step, square): first {START_EPISODES} episodes": float(_first(timed).mean()),
             "(step, square): last 10 %": float(_final(timed).mean()),
-            "square alone: first 1 %": float(_first(alone).mean()),
+            f"square alone: first {START_EPISODES} episodes": float(_first(alone).mean()),
             "square alone: last 10 %": float(_final(alone).mean()),
             "with − without, last 10 %": diff_text(paired(_final(timed), _final(alone))),
             "square alone − random agents, last 10 %": diff_text(_above_level(_final(alone), level)),
@@ -508,22 +630,33 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
                      enough: bool) -> str:
     """The sentence on the state printed above every claim table, read from the ablation.
 
-    ``enough``: the ablation meets rule 1's seed count; below it the sentence says that it is descriptive.
+    Without the step a learner ends *above* the random agents' level when its final with the square alone is above
+    it by rule 2, *at or below* it when its mean is not above it and rule 2 does not put it above, and is *not told
+    apart* from it otherwise (a mean above, not by rule 2). ``enough``: the ablation meets rule 1's seed count; below
+    it the sentence says that it is descriptive.
     """
-    fails = ablation_fails(runs, level)
-    failing = [a for a in ALGORITHMS if fails[a]]
-    rest = [a for a in ALGORITHMS if not fails[a]]
-    head = ("**State:** these learners see (step, square), not the seed's state (the square alone). The ablation in "
-            f"8.1 ({seeds} seeds × {episodes} episodes, Edge, 40 agents"
-            + ("" if enough else f"; below rule 1's {curves.MIN_SEEDS} seeds, so descriptive") + ") ")
-    rule = f"(fails: no higher than uniformly random agents, {level:.3f}, and below its final with the step)"
-    if not rest:
-        return head + f"shows every learner failing without the step {rule}."
-    text = head + (f"shows {len(failing)} of {len(ALGORITHMS)} learners failing without the step {rule}"
-                   + (f": {', '.join(failing)}" if failing else "") + "; ")
-    return text + "; ".join(
-        f"{a} ends at {_final(runs[(a, False)]).mean():.3f} with the square alone against "
-        f"{_final(runs[(a, True)]).mean():.3f} with the step" for a in rest) + "."
+    alone = {a: float(_final(runs[(a, False)]).mean()) for a in ALGORITHMS}
+    timed = {a: float(_final(runs[(a, True)]).mean()) for a in ALGORITHMS}
+    high = [a for a in ALGORITHMS if above(_above_level(_final(runs[(a, False)]), level))]
+    low = [a for a in ALGORITHMS if a not in high and alone[a] <= level]
+    unclear = [a for a in ALGORITHMS if a not in high and a not in low]
+    head = ("**State:** every claim below rests on the learners' state (step, square), this package's addition; the "
+            f"seed's state is the square alone. In the ablation of 8.1 ({seeds} seeds × {episodes} episodes, Edge, "
+            "40 agents" + ("" if enough else f"; below rule 1's {curves.MIN_SEEDS} seeds, so descriptive") + "), "
+            "without the step ")
+    count = ("every learner ends" if len(low) == len(ALGORITHMS) else "no learner ends" if not low else
+             f"{len(low)} of {len(ALGORITHMS)} learners end")
+    parts = [f"{count} at or below the level of uniformly random agents, {level:.3f}"
+             + ((": " + ", ".join(f"{a} {alone[a]:.3f} (with the step {timed[a]:.3f})" for a in low)) if low else "")]
+    parts += [f"{a} ends at {alone[a]:.3f} against random agents' {level:.3f}, above it by rule 2 (with the step "
+              f"{timed[a]:.3f})" for a in high]
+    parts += [f"{a} ends at {alone[a]:.3f} against random agents' {level:.3f}, not above it by rule 2 (with the step "
+              f"{timed[a]:.3f})" for a in unclear]
+    return head + "; ".join(parts) + "."
+
+
+#: Appended to every claim of the section: the state its learners see (the seed's is the square alone).
+STATE = "state: step and square"
 
 
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, state_line: str) -> None:
@@ -538,8 +671,8 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
 
 
 def poor(final: dict, learner: str, other_baseline: str) -> tuple[str, str]:
-    """"``learner`` performs poorly": it ends below every learner but the other baseline (rule 2 against each);
-    **partly** when it ends below the best of them only. Returns (measured text, verdict)."""
+    """Rule 7, "``learner`` performs poorly": it ends below every learner but the other baseline (rule 2 against
+    each); **partly** when it ends below the best of them only. Returns (measured text, verdict)."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
@@ -547,15 +680,23 @@ def poor(final: dict, learner: str, other_baseline: str) -> tuple[str, str]:
     return text, verdict(all(above(c) for c in tests.values()), partly=above(tests[best]))
 
 
-def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict,
-               dl_rising: tuple) -> list[tuple[str, str, str]]:
+def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict, dl_rising: tuple,
+               alone: dict[str, float] | None = None, alone_label: str = "square alone") -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule.
 
     Args:
-        early, final, first: per-seed means over the first 5 %, the last 10 % and the first 1 % of episodes.
+        early, final, first: per-seed means over the first 5 %, the last 10 % and the first
+            :data:`START_EPISODES` episodes.
         underfoot: per-seed token value underfoot of local Q and QUICR (:func:`value_underfoot`).
         dl_rising: :func:`still_rising` of DL.
+        alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
+            problem; quoted in the rows it bears on (``alone_label`` names it), never part of a verdict.
     """
+    def seed_state(*learners: str) -> str:
+        if alone is None:
+            return ""
+        return f"; {alone_label}: " + ", ".join(f"{a} {alone[a]:.3f}" for a in learners)
+
     q_local = paired(final["q"], final["local"])
     crowd = paired(underfoot["local"], underfoot["quicr"])
     others = [a for a in ALGORITHMS if a != "quicr"]
@@ -567,84 +708,142 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     local_text, local_verdict = poor(final, "local", "q")
     q_text, q_verdict = poor(final, "q", "local")
     claims = [
-        # Rule (poor): below QUICR and DL, rule 2 against each; partly: below the better of them only.
-        ("Local Q performs poorly (rule: ends below every learner but Q)", local_text, local_verdict),
+        (f"Local Q performs poorly (rule: 7; {STATE})", local_text + seed_state("local", "quicr", "dl"), local_verdict),
         # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
-        ("… because all its agents go for the valuable tokens (token value underfoot, local above QUICR)",
-         ci_text("local", "QUICR", crowd), verdict(above(crowd))),
-        # Rule (poor): below QUICR and DL, rule 2 against each; partly: below the better of them only.
-        ("Q performs poorly, little influence on its reward (rule: ends below every learner but local Q)",
-         q_text, q_verdict),
+        (f"… because all its agents go for the valuable tokens (token value underfoot, local above QUICR; rule: 2; "
+         f"{STATE})", ci_text("local", "QUICR", crowd), verdict(above(crowd))),
+        (f"Q performs poorly, little influence on its reward (rule: 7; {STATE})",
+         q_text + seed_state("q", "quicr", "dl"), q_verdict),
     ]
     if name == "Edge":
         # Rule: Q's final above local's final (rule 2).
-        claims.append(("Q eventually outperforms local Q", ci_text("Q", "local", q_local), verdict(above(q_local))))
+        claims.append((f"Q eventually outperforms local Q (rule: 2; {STATE})",
+                       ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(above(q_local))))
     else:
         # Rule: Q's final below local's (rule 2 on local − Q).
-        claims.append(("Q does even worse than local Q", ci_text("Q", "local", q_local), verdict(below(q_local))))
+        claims.append((f"Q does even worse than local Q (rule: 2; {STATE})",
+                       ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(below(q_local))))
     claims += [
         # Rule: QUICR's final is the highest, rule 2 over the runner-up (partly: highest mean only).
-        ("QUICR learns quickly and ends highest",
-         f"{ci_text('QUICR', runner_up, best)} (runner-up {runner_up}); QUICR early {early['quicr'].mean():.3f}",
-         verdict(above(best), partly=best[0] > 0)),
+        (f"QUICR learns quickly and ends highest (rule: 2 over the runner-up; {STATE})",
+         f"{ci_text('QUICR', runner_up, best)} (runner-up {runner_up}); QUICR early {early['quicr'].mean():.3f}"
+         + seed_state(*ALGORITHMS), verdict(above(best), partly=best[0] > 0)),
         # Rule: DL's early window (first 5 %) above QUICR's (rule 2).
-        ("DL learns faster than QUICR at first",
+        (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes; {STATE})",
          f"early {ci_text('DL', 'QUICR', dl_early)}"
          + ("; QUICR is ahead early (rule 2)" if below(dl_early) else "")
-         + f"; first 1 %: {ci_text('DL', 'QUICR', dl_first)} (highest there: {fastest})", verdict(above(dl_early))),
-        # Rule: QUICR − DL final above 0 (rule 2), and DL's last 10 % − the 10 % before (still_rising) has its CI
+         + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: {fastest})",
+         verdict(above(dl_early))),
+        # Rule 11: QUICR − DL final above 0 (rule 2), and DL's last 10 % − the 10 % before (still_rising) has its CI
         # inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR but not flat.
-        ("DL stagnates below QUICR (rule: ends below QUICR, and its last 10 % − the 10 % before lies inside "
-         f"±{curves.MARGIN:g})",
-         f"final {ci_text('QUICR', 'DL', dl_final)}; DL's last 10 % − the 10 % before: {ci_text('last', 'before', dl_rising)}",
+        (f"DL stagnates below QUICR (rule: 11; {STATE})",
+         f"final {ci_text('QUICR', 'DL', dl_final)}; DL's last 10 % − the 10 % before: "
+         f"{ci_text('last', 'before', dl_rising)}" + seed_state("quicr", "dl"),
          verdict(above(dl_final) and flat(dl_rising), partly=above(dl_final))),
     ]
     return claims
 
 
-def scaling_claims(episodes: pd.DataFrame, table: pd.DataFrame, counts: list[int], name: str) -> list[tuple[str, str, str]]:
-    """The seed's claims on Figs. 4 and 7, each with its rule (``table``: the finals and levels by size)."""
+@dataclass(frozen=True)
+class BudgetTest:
+    """QUICR's per-seed finals (sorted by seed) in the budget test of one scaling figure.
+
+    ``small_budget`` and ``large_budget``: the scaling study's finals at the smallest and the largest size (the
+    figure's budget); ``large_budget_long``: the long runs' mean over the same window (the same runs, when they
+    continue the scaling study's); ``large_long``: the long runs' final at their end; ``small_long``: the smallest
+    size at the long budget (:func:`small_at`), ``None`` when no study ran it that long. ``enough``: rule 1 for the
+    long runs (``LONG_FACTOR`` × the figure's budget).
+    """
+
+
+    small: int
+    large: int
+    budget: int
+    long_episodes: int
+    small_budget: np.ndarray
+    large_budget: np.ndarray
+    large_budget_long: np.ndarray
+    large_long: np.ndarray
+    small_long: np.ndarray | None
+    enough: bool
+    #: :func:`still_rising` of QUICR at the end of the long runs.
+    rising: tuple = ()
+
+
+def budget_finals(episodes: pd.DataFrame, long: pd.DataFrame | None, small_study: pd.DataFrame | None,
+                  counts: list[int], s: Scenario, key: str) -> BudgetTest | None:
+    """The :class:`BudgetTest` of the scaling study ``episodes`` and its long runs ``long`` (study ``s``), or
+    ``None`` when the long runs were not run."""
+    if long is None:
+        return None
+    budget = int(episodes["episode"].max()) + 1
+    small, large = counts[0], s.drivers.count[0]
+    at_budget, end = long_finals(long, budget, "quicr")
+    return BudgetTest(
+        small=small, large=large, budget=budget, long_episodes=s.learning.episodes,
+        small_budget=per_seed(episodes, "quicr", 1 - FINAL, 1, small),
+        large_budget=per_seed(episodes, "quicr", 1 - FINAL, 1, large), large_budget_long=at_budget, large_long=end,
+        small_long=small_at(small_study, episodes, small, s.learning.episodes),
+        enough=curves.enough(s.learning.seeds, s.learning.episodes, int(LONG_FACTOR * FIGURE_BUDGET[key])),
+        rising=still_rising(long, "quicr"))
+
+
+def budget_evidence(test: BudgetTest | None) -> str:
+    """Rule 9's ratio at the long budget, for the evidence of the row that decides it at the figure's budget."""
+    if test is None:
+        return ""
+    tail = "" if test.enough else ", below rule 1 so descriptive"
+    if test.small_long is None:
+        return (f"; budget test (QUICR at {test.large} after {test.long_episodes} episodes over at {test.small} after "
+                f"{test.budget}{tail}): {keeps_text(ratio_ci(test.large_long, test.small_budget))}")
+    return (f"; budget test (both sizes at {test.long_episodes} episodes, {test.small_long.size} seeds{tail}): "
+            f"{keeps_text(ratio_ci(test.large_long, test.small_long))}")
+
+
+def scaling_claims(episodes: pd.DataFrame, table: pd.DataFrame, counts: list[int], name: str,
+                   test: BudgetTest | None = None, alone_gain: dict[str, float] | None = None,
+                   alone_label: str = "square alone") -> list[tuple[str, str, str]]:
+    """The seed's claims on Figs. 4 and 7, each with its rule (``table``: the finals and levels by size).
+
+    ``test``: the figure's budget test, quoted in rule 9's row. ``alone_gain``: Q's and local Q's finals with the
+    square alone minus the random agents' level, where the state ablation ran the figure's smallest problem.
+    """
     small, large = counts[0], counts[-1]
     final = {(a, n): per_seed(episodes, a, 1 - FINAL, 1, n) for a in ALGORITHMS for n in counts}
     q_drop = welch_ci(final[("q", small)], final[("q", large)])
     local_drop = welch_ci(final[("local", small)], final[("local", large)])
     quicr_drop = welch_ci(final[("quicr", small)], final[("quicr", large)])
-    quicr_ratio = final[("quicr", large)].mean() / final[("quicr", small)].mean()
+    ratio = ratio_ci(final[("quicr", large)], final[("quicr", small)])
     wins = {(a, n): paired(final[("quicr", n)], final[(a, n)]) for a in ("q", "local") for n in counts}
-    won = [n for n in counts if above(wins[("q", n)]) and above(wins[("local", n)])]
+    won, lost, every_word = every_size(wins, counts)
+    drop_rule = f"the drop {small} → {large} above 0, Welch; {STATE}"
     claims = [
-        # Rule: Q's final at the largest size below its final at 40 agents (Welch interval of the drop above 0).
-        ("Q deteriorates as agents are added", f"Q at {small}: {final[('q', small)].mean():.3f}, at {large}: "
-         f"{final[('q', large)].mean():.3f}; {ci_text(f'Q@{small}', f'Q@{large}', q_drop)}", verdict(above(q_drop))),
+        ("Q deteriorates as agents are added" f" ({drop_rule})", f"Q at {small}: {final[('q', small)].mean():.3f}, at "
+         f"{large}: {final[('q', large)].mean():.3f}; {ci_text(f'Q@{small}', f'Q@{large}', q_drop)}",
+         verdict(above(q_drop))),
     ]
     if name == "Edge":
-        # Rule: local's final at the largest size below its final at 40 agents (Welch interval of the drop above 0).
-        claims.append(("Local Q also scales poorly", f"local at {small}: {final[('local', small)].mean():.3f}, at "
-                       f"{large}: {final[('local', large)].mean():.3f}; "
+        claims.append((f"Local Q also scales poorly ({drop_rule})", f"local at {small}: "
+                       f"{final[('local', small)].mean():.3f}, at {large}: {final[('local', large)].mean():.3f}; "
                        f"{ci_text(f'local@{small}', f'local@{large}', local_drop)}", verdict(above(local_drop))))
-        # Rule: at every size, Q's and local's finals lie within BARELY of the uniformly random agents' level;
-        # partly: Q's only.
         gains = {a: (table[a] - table["uniformly random agents"]).to_numpy() for a in ("q", "local")}
-        claims.append((f"Q and local Q perform barely above random at every size (rule: within {BARELY:g} of "
-                       "uniformly random agents)",
-                       "final − random agents: " + "; ".join(f"{a} " + ", ".join(f"{g:+.3f}" for g in gains[a])
-                                                             for a in gains),
-                       verdict(all(abs(g) < BARELY for a in gains for g in gains[a]),
-                               partly=all(abs(g) < BARELY for g in gains["q"]))))
+        text, word = barely_above(gains, counts)
+        if alone_gain is not None:
+            text += f"; {alone_label}, minus random agents: " + ", ".join(f"{a} {g:+.3f}" for a, g in alone_gain.items())
+        claims.append((f"Q and local Q perform barely above random at every size (rule: 8; {STATE})", text, word))
     claims += [
-        # Rule: QUICR's final at the largest size is at least KEEPS of its final at 40 agents.
         ("QUICR " + ("achieves high performance even with many agents" if name == "Edge"
-                     else "is not strongly affected by the size of the problem")
-         + f" (rule: at {large} agents at least {KEEPS:.0%} of its {small}-agent final)",
-         f"QUICR at {large} / at {small} = {quicr_ratio:.2f}; {ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}",
-         verdict(quicr_ratio >= KEEPS)),
-        # Rule: at every size QUICR ends above Q and above local (rule 2 on each); partly: at some sizes.
+                     else "is not strongly affected by the size of the problem") + f" (rule: 9; {STATE})",
+         f"QUICR at {large} / at {small} = {keeps_text(ratio)}; "
+         f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}" + budget_evidence(test),
+         keeps_verdict(ratio)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
-         + " at every size",
-         "QUICR − local: " + ", ".join(f"{n}: {wins[('local', n)][0]:+.3f} [{wins[('local', n)][1]:+.3f}, "
-                                       f"{wins[('local', n)][2]:+.3f}]" for n in counts)
-         + f"; above both (rule 2) at: {', '.join(map(str, won)) or 'no size'}",
-         verdict(len(won) == len(counts), partly=bool(won))),
+         + f" at every size (rule: 10; {STATE})",
+         "QUICR − local: " + "; ".join(f"{n}: {diff_text(wins[('local', n)])}" for n in counts)
+         + "; QUICR − Q: " + ", ".join(f"{n}: {wins[('q', n)][0]:+.3f}" for n in counts)
+         + f"; QUICR above both (rule 2) at: {', '.join(map(str, won)) or 'no size'}"
+         + f"; a rival above QUICR (rule 2): {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}",
+         every_word),
     ]
     return claims
 
@@ -670,36 +869,11 @@ def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: in
     return longer[:seeds, int((1 - FINAL) * budget):budget].mean(axis=1)
 
 
-def long_claim(long: pd.DataFrame, episodes: pd.DataFrame, counts: list[int], s: Scenario,
-               key: str, small_study: pd.DataFrame | None) -> tuple[str, str, str]:
-    """The "not strongly affected by scale" rule again, QUICR at both sizes given the long budget.
-
-    ``s`` is the long study, ``key`` its figure's scaling study; rule 1 asks for ``LONG_FACTOR`` × that figure's
-    budget. The smallest size at the long budget comes from :func:`small_at`; without it, from the scaling study.
-    """
-    small, large = counts[0], s.drivers.count[0]
-    budget = int(episodes["episode"].max()) + 1
-    _, end = long_finals(long, budget, "quicr")
-    base = small_at(small_study, episodes, small, s.learning.episodes)
-    ok = curves.enough(s.learning.seeds, s.learning.episodes, int(LONG_FACTOR * FIGURE_BUDGET[key]))
-    if base is None:
-        base, seen = per_seed(episodes, "quicr", 1 - FINAL, 1, small), f"at {small} after {budget}"
-    else:
-        seen = (f"at {small} after the same {s.learning.episodes} (the {SMALL[key]} study's first {base.size} seeds, "
-                "the scaling study's runs continued)")
-    ratio = end.mean() / base.mean()
-    return (f"… the same, QUICR at {large} agents given {s.learning.episodes} episodes (the budget test; rule 1: "
-            f"{curves.MIN_SEEDS} seeds × {LONG_FACTOR:g}× the figure's budget)",
-            f"QUICR at {large} after {s.learning.episodes} episodes / {seen} = {ratio:.2f}; "
-            f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', welch_ci(base, end))}",
-            verdict(ratio >= KEEPS) if ok else curves.NO_VERDICT)
-
-
 def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, counts: list[int], s: Scenario,
-                levels: dict[int, float], name: str, key: str, small_study: pd.DataFrame | None = None) -> None:
+                levels: dict[int, float], name: str, key: str, test: BudgetTest | None) -> None:
     """Is QUICR's fall with scale under-training? Curves still rising at the figure's budget, and the long runs
-    ``long`` of the study ``s`` (``None``: not run, and ``s`` is what they would have been); ``small_study``
-    gives the smallest size at the long budget (:func:`small_at`)."""
+    ``long`` of the study ``s`` (``None``: not run, and ``s`` is what they would have been); ``test`` holds
+    QUICR's finals of both (:func:`budget_finals`)."""
     budget = int(episodes["episode"].max()) + 1
     large, small = s.drivers.count[0], counts[0]
     report.add(f"**Is the fall with scale under-training?** First, whether each curve is still rising at the end of "
@@ -717,7 +891,7 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
     rising_text = (f"At the figure's budget QUICR is still rising (rule 2) at "
                    f"{', '.join(map(str, rising['quicr'])) or 'no size'} and local Q at "
                    f"{', '.join(map(str, rising['local'])) or 'no size'} (agents).")
-    if long is None:
+    if long is None or test is None:
         report.add(f"{rising_text} No long runs for {name} tokens: local Q and QUICR at {large} agents for "
                    f"{s.learning.episodes} episodes would add {study_cost(s) / 1e9:.2f} × 10⁹ agent-steps, more than "
                    "this machine's share allowed; whether the fall closes with training is open here.", "")
@@ -728,19 +902,19 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
                               start, levels.get(large, random_level(s.problem(large))), budget=budget),
                   f"{LONG[key]}_curves.png",
                   f"{name} tokens, {large} agents: local Q and QUICR for {s.learning.episodes} episodes, mean ± σ "
-                  f"over {s.learning.seeds} seeds; dotted: the start level ({start:.3f}); dashed: uniformly random "
-                  "agents, computed exactly; dash-dot: the figures' budget")
+                  f"over {s.learning.seeds} seeds; dotted: the start level (first {START_EPISODES} episodes, "
+                  f"{start:.3f}); dashed: uniformly random agents, computed exactly; dash-dot: the figures' budget")
     scaling_runs = {a: curves.seed_matrix(episodes, a, large)[0] for a in LONG_ALGORITHMS}
     long_runs = {a: curves.seed_matrix(long, a)[0] for a in LONG_ALGORITHMS}
     prefix = all(long_runs[a].shape[0] == scaling_runs[a].shape[0]
                  and np.array_equal(long_runs[a][:, :budget], scaling_runs[a]) for a in LONG_ALGORITHMS)
-    rows, gains, ends = [], {}, {}
+    rows, ends = [], {}
     for a in LONG_ALGORITHMS:
         at_budget, end = long_finals(long, budget, a)
-        gains[a], ends[a] = paired(end, at_budget), end
+        ends[a] = end
         rows.append({"algorithm": a, f"final at {budget}": float(at_budget.mean()),
                      f"final at {s.learning.episodes}": float(end.mean()),
-                     "gain": ci_text(str(s.learning.episodes), str(budget), gains[a]),
+                     "gain": ci_text(str(s.learning.episodes), str(budget), paired(end, at_budget)),
                      "still rising at the end": ci_text("last", "before", still_rising(long, a))})
     report.add(f"Then the long runs: local Q and QUICR at {large} agents for {s.learning.episodes} episodes, "
                f"{s.learning.seeds} seeds; \"final at {budget}\" is each seed's mean over episodes "
@@ -750,51 +924,55 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
                   f"(Their first {budget} episodes differ from the scaling study's {large}-agent runs.)"), "")
     report.table(pd.DataFrame(rows))
     vs_local = paired(ends["quicr"], ends["local"])
-    at_small = per_seed(episodes, "quicr", 1 - FINAL, 1, small).mean()
-    small_long = small_at(small_study, episodes, small, s.learning.episodes)
-    # Equal budgets where the smallest size was run as long; else the smallest size at the figure's budget.
-    at_small_long = at_small if small_long is None else small_long.mean()
-    reading = under_training(per_seed(episodes, "quicr", 1 - FINAL, 1, large).mean() / at_small,
-                             ends["quicr"].mean() / at_small_long, gains["quicr"], still_rising(long, "quicr"))
-    reading += ("" if small_long is None else
-                f" (both sizes at {s.learning.episodes} episodes: QUICR at {small} reaches {at_small_long:.3f} there, "
-                f"against {at_small:.3f} at {budget}, in the {SMALL[key]} study's first {small_long.size} seeds, the "
-                "scaling study's runs continued bit for bit)")
-    enough = curves.enough(s.learning.seeds, s.learning.episodes, int(LONG_FACTOR * FIGURE_BUDGET[key]))
-    report.add(("Reading (computed from the rows above): " if enough else
+    if test.small_long is None:
+        reading = (f"QUICR at {small} agents was not run for {s.learning.episodes} episodes, so the gap between the "
+                   "sizes at the long budget is not measured here")
+    else:
+        reading = (under_training(test) + f" (QUICR at {small} at {s.learning.episodes} episodes: the {SMALL[key]} "
+                   f"study's first {test.small_long.size} seeds, the scaling study's runs continued bit for bit)")
+    report.add(("Reading (computed from the rows above): " if test.enough else
                 "Reading (descriptive: the long runs are below rule 1): ")
                + f"at {large} agents, {reading}. At the end of the long runs {ci_text('QUICR', 'local', vs_local)}, "
                "so QUICR " + ("ends above local Q" if above(vs_local) else "ends below local Q" if below(vs_local)
                              else "and local Q are not told apart (rule 2)") + f" at {large} agents. {rising_text}", "")
 
 
-def under_training(ratio_budget: float, ratio_long: float, gain: tuple, rising: tuple) -> str:
-    """Whether QUICR's fall with scale is under-training, from the long runs at the largest size.
+def under_training(test: BudgetTest) -> str:
+    """Whether QUICR's fall with scale is under-training, read from the budget test (``test.small_long`` given).
 
-    Args:
-        ratio_budget, ratio_long: QUICR's final at the largest size over its final at the smallest, at the
-            figure's budget and at the end of the long runs.
-        gain: :func:`paired` gain of the long runs' end over the same runs at the figure's budget.
-        rising: :func:`still_rising` of QUICR at the end of the long runs.
+    The gap QUICR@small − QUICR@large at the figure's budget and at the long budget, and the share of it that
+    closed; its narrowing is the per-seed gain at the largest size minus the per-seed gain at the smallest (the
+    same runs at both budgets), with a Welch interval. "Part of the fall is under-training" needs that narrowing
+    above 0; "the fall is under-training" needs, beyond it, rule 9's ratio at the long budget to pass (CI above
+    :data:`KEEPS`). Whether QUICR at the largest size is still rising at the end (:func:`still_rising`, rule 2)
+    is said either way.
     """
-    keeps = f"QUICR keeps {ratio_long:.2f} of its smallest-size final at the end of the long runs"
-    if ratio_budget >= KEEPS:
-        return (f"QUICR keeps {ratio_budget:.2f} of its smallest-size final already at the figure's budget, so there "
-                f"is no fall by the rule ({KEEPS:.0%}) to explain")
-    if above(gain) and ratio_long >= KEEPS:
-        return (f"the fall at the figure's budget is under-training: {keeps} ({ratio_budget:.2f} at the budget; the "
-                f"rule asks {KEEPS:.0%})")
-    if above(gain) and above(rising):
-        return (f"part of the fall is under-training (QUICR gains {gain[0]:+.3f}), and how much is open: {keeps} "
-                f"({ratio_budget:.2f} at the budget) and is still rising at the end")
-    if above(gain):
-        return (f"part of the fall is under-training (QUICR gains {gain[0]:+.3f}) and the rest is not: {keeps} "
-                f"({ratio_budget:.2f} at the budget) and has stopped rising")
-    if ratio_long >= KEEPS:
-        return (f"open: {keeps} ({ratio_budget:.2f} at the budget), but its gain over the longer budget is not "
-                "significant")
-    return (f"the fall is not under-training: QUICR gains nothing significant over the longer budget; {keeps} "
-            f"({ratio_budget:.2f} at the budget)")
+    small, large, budget, long_budget = test.small, test.large, test.budget, test.long_episodes
+    ratio_budget = ratio_ci(test.large_budget, test.small_budget)
+    ratio_long = ratio_ci(test.large_long, test.small_long)
+    gap_budget = float(test.small_budget.mean() - test.large_budget.mean())
+    gap_long = float(test.small_long.mean() - test.large_long.mean())
+    narrowing = welch_ci(test.large_long - test.large_budget_long, test.small_long - test.small_budget)
+    gap = (f"the gap QUICR@{small} − QUICR@{large} is {gap_budget:+.3f} at {budget} episodes and {gap_long:+.3f} at "
+           f"{long_budget} (both sizes)"
+           + (f", so {100 * (1 - gap_long / gap_budget):.0f} % of it closed" if gap_budget > 0 else "")
+           + f"; its narrowing, {narrowing[0]:+.3f} [{narrowing[1]:+.3f}, {narrowing[2]:+.3f}] (Welch), is "
+           + ("above 0" if above(narrowing) else "not above 0"))
+    rising = (f"QUICR at {large} is {'still' if above(test.rising) else 'not shown to be'} rising at the end "
+              f"(rule 2: {ci_text('last 10 %', 'the 10 % before', test.rising)})")
+    at_long = f"rule 9's ratio at {long_budget} episodes is {keeps_text(ratio_long)}"
+    if keeps_side(ratio_budget) == "above":
+        return f"there is no fall by rule 9 at the figure's budget (ratio {keeps_text(ratio_budget)}); {gap}"
+    if not above(narrowing):
+        return f"the long runs give no sign that the fall is under-training: {gap}; {at_long}; {rising}"
+    if keeps_side(ratio_long) == "above":
+        return (f"the fall below rule 9's line at the figure's budget is under-training: {gap}; {at_long}, which "
+                f"passes rule 9; {rising}")
+    if above(test.rising):
+        return (f"part of the fall is under-training: {gap}; {at_long}, which does not pass rule 9, and {rising}, "
+                "so how much of the rest more training would close is open")
+    return (f"part of the fall is under-training: {gap}; the rest is not closed within these runs: {at_long}, which "
+            f"does not pass rule 9, and {rising}")
 
 
 GRID_NOTE = (

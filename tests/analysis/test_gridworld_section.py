@@ -10,10 +10,11 @@ import pytest
 
 from analysis.curves import MIN_SEEDS
 from analysis.gridworld import (
-    FIGURE_BUDGET, GRID_NOTE, HEADING, LONG, LONG_ALGORITHMS, LONG_FACTOR, ablation_fails, ablation_reading, above,
-    fig_claims, grid_studies, insert_section, long_finals, poor, random_level, simulated_random_level, small_at,
-    still_rising,
-    t975, under_training, value_underfoot, walker_visits, welch_ci,
+    FIGURE_BUDGET, GRID_NOTE, HEADING, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, START_EPISODES, START_LINE,
+    BudgetTest, ablation_fails, ablation_reading, ablation_table, above, barely_above, every_size, fig_claims,
+    first_episodes, grid_studies, insert_section, keeps_text, keeps_verdict, long_finals, poor, random_level, ratio_ci,
+    scaling_claims, simulated_random_level, small_at, start_level, still_rising, t975,
+    under_training, value_underfoot, walker_visits, welch_ci,
 )
 from quicr_traffic import scenario as sio
 from quicr_traffic.gridworld import GridProblem
@@ -120,9 +121,13 @@ def test_dl_rows_are_split_and_computed() -> None:
     underfoot = finals(local=0.36, quicr=0.32)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat)}
-    assert claims["DL learns faster than QUICR at first"][2] == "**not consistent**"
-    assert "QUICR is ahead early" in claims["DL learns faster than QUICR at first"][1]
+    faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
+    assert claims[faster_at_first][2] == "**not consistent**"
+    assert "QUICR is ahead early" in claims[faster_at_first][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
+    # Every claim names the state its learners see, so the verdict table at the top carries it.
+    assert all(k.endswith("state: step and square)") for k in claims)
+    assert stagnates == "DL stagnates below QUICR (rule: 11; state: step and square)"
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
@@ -132,7 +137,13 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert claims[stagnates][2] == "**partly consistent**"
     faster = finals(q=0.26, local=0.544, quicr=0.553, dl=0.6)
     claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat)}
-    assert claims["DL learns faster than QUICR at first"][2] == "**consistent**"
+    assert claims[faster_at_first][2] == "**consistent**"
+    # The state ablation's finals are quoted where it ran the figure's problem, and never change a verdict.
+    alone = {"q": 0.17, "local": 0.176, "quicr": 0.25, "dl": 0.312}
+    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, alone=alone,
+                                          alone_label="square alone (8.1)")}
+    assert "square alone (8.1): quicr 0.250, dl 0.312" in quoted[stagnates][1]
+    assert [c[2] for c in quoted.values()] == [c[2] for c in claims.values()]
 
 
 def test_ablation_fails_only_at_or_below_random_and_below_the_step() -> None:
@@ -145,20 +156,162 @@ def test_ablation_fails_only_at_or_below_random_and_below_the_step() -> None:
     # local's 0.26 is not above the level 0.26; DL's 0.31 is above it, so DL does not fail.
     assert fails == {"q": True, "local": True, "quicr": True, "dl": False}
     text = ablation_reading(runs, 0.26, 10, 100, enough=True)
-    assert "3 of 4 learners failing" in text and "dl ends at 0.310" in text
+    assert "3 of 4 learners end at or below the level of uniformly random agents, 0.260: q 0.170" in text
+    assert "dl ends at 0.310 against random agents' 0.260, above it by rule 2 (with the step 0.700)" in text
+    assert "descriptive" not in text and "state (step, square)" in text
     runs[("dl", False)] = 0.2 * ones + noise
-    assert "every learner failing" in ablation_reading(runs, 0.26, 10, 100, enough=True)
+    assert "every learner ends at or below" in ablation_reading(runs, 0.26, 10, 100, enough=True)
+    # A mean above the level that rule 2 cannot tell from it (two seeds) is said so, not counted as at or below.
+    pair = np.array([[-0.001], [0.001]])
+    two = {k: v[:2] - noise[:2] + pair for k, v in runs.items()}
+    two[("dl", False)] = 0.31 * ones[:2] + pair
+    text = ablation_reading(two, 0.26, 2, 100, enough=False)
+    assert "3 of 4 learners end" in text and "dl ends at 0.310 against random agents' 0.260, not above it by rule 2" in text
+    assert "below rule 1's 10 seeds, so descriptive" in text
 
 
-def test_under_training_reads_each_case() -> None:
-    gain, none = (0.1, 0.08, 0.12, 0.002, 10), (0.001, -0.01, 0.012, 0.6, 10)
-    rising, flat = (0.01, 0.005, 0.015, 0.002, 10), (0.0, -0.002, 0.002, 0.9, 10)
-    assert "no fall by the rule" in under_training(0.85, 0.9, gain, flat)
-    assert under_training(0.64, 0.82, gain, flat).startswith("the fall at the figure's budget is under-training")
-    assert "how much is open" in under_training(0.64, 0.72, gain, rising)
-    assert "the rest is not" in under_training(0.64, 0.72, gain, flat)
-    assert under_training(0.64, 0.65, none, flat).startswith("the fall is not under-training")
-    assert under_training(0.64, 0.82, none, flat).startswith("open:")
+def test_the_start_level_is_the_first_twenty_episodes_whatever_the_budget() -> None:
+    assert START_EPISODES == 20 and "first 20 episodes" in START_LINE[0]
+    for budget in (40, 200, 4000):
+        curve = np.where(np.arange(budget) < 20, 0.3, 0.9)[None, :] + np.arange(2)[:, None] * 0.1
+        frame = episodes_frame({"q": curve, "quicr": curve + 0.02})
+        # Seeds 0 and 1 start at 0.3 and 0.4 (q), 0.32 and 0.42 (quicr): mean over learners of the seed means.
+        assert first_episodes(frame, "q") == pytest.approx([0.3, 0.4])
+        assert start_level(frame) == pytest.approx((0.35 + 0.37) / 2)
+    # The ablation table's first window is the same 20 episodes, at any length.
+    runs = {(a, timed): np.where(np.arange(500) < 20, 0.25, 0.6)[None, :].repeat(3, axis=0)
+            for a in ("q", "local", "quicr", "dl") for timed in (True, False)}
+    table = ablation_table(runs, level=0.2)
+    assert table["(step, square): first 20 episodes"].tolist() == pytest.approx([0.25] * 4)
+
+
+def budget_case(large_long: float, small_long: float = 0.80, large_budget: float = 0.50, small_budget: float = 0.78,
+                rising: tuple = (0.01, 0.005, 0.015, 0.002, 10)) -> BudgetTest:
+    """A budget test at 40 and 400 agents, 2000 and 4000 episodes, ten seeds with a little spread."""
+    noise = np.linspace(-0.002, 0.002, 10)
+    return BudgetTest(small=40, large=400, budget=2000, long_episodes=4000, small_budget=small_budget + noise,
+                      large_budget=large_budget + noise, large_budget_long=large_budget + noise,
+                      large_long=large_long + noise[::-1], small_long=small_long + noise, enough=True, rising=rising)
+
+
+def test_under_training_is_said_only_as_far_as_the_gap_closes_and_rule_nine_passes() -> None:
+    stopped = (0.0, -0.002, 0.002, 0.9, 10)
+    # Edge as measured: 0.765 / 0.492 at 2000 episodes, 0.816 / 0.610 at 4000. The gap +0.273 becomes +0.206,
+    # so 1 − 0.206/0.273 = 25 % of it closed; the ratio at 4000, 0.75, is below the 80 % line; still rising.
+    edge = budget_case(0.610, small_long=0.816, large_budget=0.492, small_budget=0.765)
+    text = under_training(edge)
+    assert text.startswith("part of the fall is under-training: the gap QUICR@40 − QUICR@400 is +0.273 at 2000 "
+                           "episodes and +0.206 at 4000 (both sizes), so 25 % of it closed")
+    assert "its narrowing, +0.067" in text and "is above 0" in text
+    assert "rule 9's ratio at 4000 episodes is 0.75 [0.75, 0.75] (CI below the 80 % line), which does not pass rule 9" in text
+    assert "QUICR at 400 is still rising at the end" in text and "how much of the rest" in text
+    assert "the fall below rule 9's line at the figure's budget is under-training" not in text
+    # The same gap with QUICR stopped at the end: the rest is not closed within these runs.
+    assert "the rest is not closed within these runs" in under_training(budget_case(
+        0.610, small_long=0.816, large_budget=0.492, small_budget=0.765, rising=stopped))
+    # Random as measured: 0.898 / 0.649, then 0.911 / 0.752: ratio 0.83 at 4000, above the line.
+    rand = under_training(budget_case(0.752, small_long=0.911, large_budget=0.649, small_budget=0.898))
+    assert rand.startswith("the fall below rule 9's line at the figure's budget is under-training")
+    assert "36 % of it closed" in rand and "which passes rule 9" in rand
+    # No narrowing: no reading of under-training at all.
+    same = under_training(budget_case(0.55, small_long=0.83, large_budget=0.50, small_budget=0.78))
+    assert same.startswith("the long runs give no sign that the fall is under-training") and "not above 0" in same
+    # Already above the line at the figure's budget.
+    assert under_training(budget_case(0.75, large_budget=0.70, small_budget=0.78)).startswith(
+        "there is no fall by rule 9 at the figure's budget")
+
+
+# --------------------------------------------------------------------------- rules 8-10
+
+
+def test_ratio_ci_resamples_each_size_on_its_own_by_hand() -> None:
+    # large = [0, 1]: its resampled means are 0, 0.5, 1 with chances 1/4, 1/2, 1/4; small = [1, 1] is fixed. The
+    # 2.5 % and 97.5 % points fall inside the masses at 0 and 1.
+    assert ratio_ci(np.array([0.0, 1.0]), np.array([1.0, 1.0])) == pytest.approx((0.5, 0.0, 1.0))
+    # [1, 3] over [1, 3]: resampled in pairs the ratio would be 1 every time; resampled independently each mean is
+    # 1, 2 or 3 (chances 1/4, 1/2, 1/4), so 1/3 and 3 each come with chance 1/16 > 2.5 %.
+    assert ratio_ci(np.array([1.0, 3.0]), np.array([1.0, 3.0])) == pytest.approx((1.0, 1 / 3, 3.0))
+    # A fixed generator: the same CI every call, and an explicit one gives its own draws.
+    a, b = np.array([0.5, 0.6, 0.55, 0.52]), np.array([0.7, 0.8, 0.75])
+    assert ratio_ci(a, b) == ratio_ci(a, b)
+    assert ratio_ci(a, b, rng=np.random.default_rng(1))[0] == pytest.approx(0.5425 / 0.75)
+
+
+def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
+    assert keeps_verdict((0.83, 0.81, 0.85)) == "**consistent**"
+    assert keeps_verdict((0.72, 0.70, 0.74)) == "**not consistent**"
+    assert keeps_verdict((0.79, 0.77, 0.81)) == "**partly consistent**"
+    assert keeps_text((0.72, 0.70, 0.74)) == "0.72 [0.70, 0.74] (CI below the 80 % line)"
+    assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
+
+
+def sig(diff: float) -> tuple:
+    """A paired tuple that rule 2 calls above 0 (diff > 0) or below it (diff < 0)."""
+    return (diff, diff - 0.003, diff + 0.003, 0.002, 10) if diff else (0.0, -0.004, 0.004, 0.7, 10)
+
+
+def test_rule_ten_every_size() -> None:
+    counts = [40, 100, 200, 400]
+    q = {("q", n): sig(0.4) for n in counts}
+    # Edge as measured: QUICR − local +0.047 at 40, indistinguishable at 100, −0.019 and −0.023 at 200 and 400.
+    edge = {**q, ("local", 40): sig(0.047), ("local", 100): sig(0.0), ("local", 200): sig(-0.019),
+            ("local", 400): sig(-0.023)}
+    assert every_size(edge, counts) == ([40], [("local", 200), ("local", 400)], "**not consistent**")
+    # Random: above both at 40, 100, 400; local not told apart at 200.
+    rand = {**q, ("local", 40): sig(0.137), ("local", 100): sig(0.021), ("local", 200): sig(0.0),
+            ("local", 400): sig(0.008)}
+    assert every_size(rand, counts) == ([40, 100, 400], [], "**partly consistent**")
+    everywhere = {**q, **{("local", n): sig(0.05) for n in counts}}
+    assert every_size(everywhere, counts) == (counts, [], "**consistent**")
+    # Q above QUICR at one size is enough for "not consistent".
+    assert every_size({**everywhere, ("q", 400): sig(-0.01)}, counts)[2] == "**not consistent**"
+
+
+def test_rule_eight_names_the_sizes_below_random() -> None:
+    counts = [40, 100, 200, 400]
+    # Edge as measured: Q +0.004 then below random; local far above at every size. Neither meets the rule.
+    text, word = barely_above({"q": np.array([0.004, -0.021, -0.022, -0.022]),
+                               "local": np.array([0.456, 0.465, 0.406, 0.275])}, counts)
+    assert word == "**not consistent**"
+    assert text == ("q within [0, +0.1] at 40 agents: +0.004; ends below random at 100, 200, 400 agents: -0.021, "
+                    "-0.022, -0.022; local ends more than 0.1 above random at 40, 100, 200, 400 agents: +0.456, "
+                    "+0.465, +0.406, +0.275")
+    # One learner meets it at every size (0 and +0.1 included): partly; both: consistent.
+    q_ok = np.array([0.0, 0.05, 0.1, 0.02])
+    assert barely_above({"q": q_ok, "local": np.array([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
+    assert barely_above({"q": q_ok, "local": q_ok}, counts)[1] == "**consistent**"
+    # A single size below random fails the learner there, however close.
+    assert barely_above({"q": np.array([0.01, -0.001, 0.02, 0.03])}, counts)[1] == "**not consistent**"
+
+
+def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
+    rows, counts = [], [40, 400]
+    finals = {("q", 40): 0.27, ("q", 400): 0.22, ("local", 40): 0.72, ("local", 400): 0.52, ("quicr", 40): 0.765,
+              ("quicr", 400): 0.492, ("dl", 40): 0.70, ("dl", 400): 0.49}
+    noise = np.linspace(-0.002, 0.002, 10)
+    for (a, n), m in finals.items():
+        for seed in range(10):
+            rows += [{"algorithm": a, "drivers": n, "seed": seed, "episode": e, "performance": m + noise[seed]}
+                     for e in range(10)]
+    episodes = pd.DataFrame(rows)
+    table = pd.DataFrame([{"agents": n, **{a: finals[(a, n)] for a in ("q", "local", "quicr", "dl")},
+                           "uniformly random agents": level} for n, level in ((40, 0.263), (400, 0.24))])
+    test = budget_case(0.610, small_long=0.816, large_budget=0.492, small_budget=0.765)
+    claims = scaling_claims(episodes, table, counts, "Edge", test)
+    assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
+    keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
+    assert keeps[0].endswith("(rule: 9; state: step and square)")
+    assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
+    assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
+    assert keeps[2] == "**not consistent**"
+    every = next(c for c in claims if "at every size (rule: 10" in c[0])
+    assert every[2] == "**not consistent**" and "a rival above QUICR (rule 2): local at 400" in every[1]
+
+
+def test_section_rules_continue_the_report_rules() -> None:
+    assert [number for number, *_ in SECTION_RULES] == [7, 8, 9, 10, 11]
+    words = {number: w for number, w, _, _ in SECTION_RULES}
+    assert words[8] == "barely above random" and words[11] == "stagnates"
 
 
 def test_long_finals_take_the_budget_window_of_the_same_runs() -> None:
