@@ -28,8 +28,9 @@ import pandas as pd
 from analysis import curves
 from quicr_traffic import plots
 from quicr_traffic import scenario as scenario_io
-from quicr_traffic.gridworld import GridProblem, brute_force_optimum, transition_table
+from quicr_traffic.gridworld import GridProblem, brute_force_optimum, step_outcome, transition_table
 from quicr_traffic.learners import train_grid
+from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.plots import LABELS
 from analysis.canvas import pyplot as _pyplot
 from quicr_traffic.scenario import DriversSection, Scenario, to_toml
@@ -52,6 +53,8 @@ RATIO_RESAMPLES, RATIO_SEED = 10_000, 9
 #: The start level: each learner's mean over its first START_EPISODES episodes, a fixed count (not a share of the
 #: budget), so that the level of one problem is the same at 2,000 and at 4,000 episodes.
 START_EPISODES = 20
+#: Episodes per seed replayed with final Q-tables to count tokens first observed by several agents at once.
+REPLAY_EPISODES = 50
 
 
 #: The 40-agent study of each scaling figure: the same problem as its smallest size, run longer.
@@ -397,6 +400,51 @@ def value_underfoot(p: GridProblem, visits: np.ndarray) -> float | np.ndarray:
     return float(value) if visits.ndim == 1 else value
 
 
+def shared_first_observations(p: GridProblem, q: np.ndarray, epsilon: float, episodes: int,
+                              rng: np.random.Generator) -> np.ndarray:
+    """Replay ``episodes`` ε-greedy episodes per trial with fixed Q-tables and count the tokens' first observations.
+
+    Args:
+        q: Q-tables, shape ``(trials, n, L, S, 4)`` (``L = T`` with the step in the state, else 1); all zeros with
+            ``epsilon = 1`` plays uniformly random agents.
+        rng: the replays' draws (one uniform per agent-step, as in training).
+
+    Returns:
+        Totals over all replayed episodes, shape ``(4,)``: tokens of value > 0 first observed; of them, those first
+        observed by two or more agents at the same step; the value the package paid for them all; the value the
+        seed's eq. 11 read literally (once per agent on the token) would add, sum of ``(count − 1) V``.
+    """
+    n, horizon = p.agents, p.horizon
+    agent = np.arange(n)
+    timed = q.shape[2] > 1
+    totals = np.zeros(4)
+    for table in q:
+        for _ in range(episodes):
+            u = rng.random((n, horizon))
+            remaining = p.token_values.copy()
+            square = np.full(n, p.start, dtype=np.int64)
+            for t in range(horizon):
+                action = select_actions(table[agent, t if timed else 0, square], u[:, t], epsilon)
+                square = p.next_square[square, action]
+                count, occupied = step_outcome(square, p.squares)
+                new = occupied[remaining[occupied] > 0]
+                totals += (new.size, np.count_nonzero(count[new] > 1), remaining[new].sum(),
+                           ((count[new] - 1) * remaining[new]).sum())
+                remaining[occupied] = 0.0
+    return totals
+
+
+def shared_table(shared: dict[tuple[str, str], np.ndarray]) -> pd.DataFrame:
+    """One row per (tokens, learner) of :func:`shared_first_observations` totals."""
+    rows = []
+    for (tokens, learner), (first, together, paid, extra) in shared.items():
+        rows.append({"tokens": tokens, "agents": learner,
+                     "first observations by two or more agents at once": f"{100 * together / max(first, 1):.1f} %",
+                     "eq. 11 read literally: extra pay in the same episodes":
+                         f"{100 * extra / paid:+.0f} % of G" if paid else "—"})
+    return pd.DataFrame(rows)
+
+
 def study_cost(s: Scenario) -> float:
     """Agent-steps of one study: episodes × agents × T, summed over sizes, times learners and seeds."""
     per_episode = sum(n * s.problem(n).horizon for n in s.drivers.count)
@@ -484,13 +532,27 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                 "simulated": simulated_random_level(p, check_episodes, rng)}
                                for name, p in problems.items()]), ".4f")
 
-    visits = {}
+    visits, shared = {}, {}
+    replay_rng = np.random.default_rng(2025)
     for name, s in (("Edge", edge), ("Random", rand)):
         for algorithm in ("local", "quicr"):
             result = train_grid(problems[name], algorithm, s.learning.episodes, seed=s.learning.seed,
                                 trials=visit_seeds, config=s.learning_config(),
                                 visit_episodes=max(1, s.learning.episodes // 10))
             visits[(name, algorithm)] = result.visits  # (seeds, squares)
+            shared[(name, algorithm)] = shared_first_observations(problems[name], result.q, s.learning.epsilon,
+                                                                  REPLAY_EPISODES, replay_rng)
+        shared[(name, "uniformly random agents")] = shared_first_observations(
+            problems[name], np.zeros((visit_seeds, problems[name].agents, 1, problems[name].squares, 4)), 1.0, REPLAY_EPISODES, replay_rng)
+    report.add("**The token rule departs from eq. 11 read literally.** The package pays a token once, however many "
+               "agents observe it at the same step (the `quicr_traffic/gridworld.py` docstring); the seed's eq. 11, "
+               "r_t = Σ_i Σ_j V_j I(s_{t,i} = L_j), read literally pays it once per agent standing on it at that step. "
+               "Paying it once is this project's reading of \"Rewards are only received on the first observation of "
+               "the token\"; the two differ (in G, and in QUICR's and DL's rewards, which lose nothing by removing one "
+               "of several agents on a token) where two or more agents first observe a token at the same step, "
+               f"counted here in {REPLAY_EPISODES} episodes per seed replayed with the final Q-tables of 8.4's runs "
+               f"(ε = {edge.learning.epsilon}, {visit_seeds} seeds, 40 agents) and for uniformly random agents:", "")
+    report.table(shared_table(shared))
 
     report.add(f"**The state.** The learners here see (step, square); the seed's see the square alone (\"its grid "
                f"coordinate\"). An ablation, Edge tokens, 40 agents, {ablation_seeds} seeds × {ablation_episodes} "

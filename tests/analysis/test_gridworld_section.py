@@ -13,7 +13,7 @@ from analysis.gridworld import (
     FIGURE_BUDGET, GRID_NOTE, HEADING, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, START_EPISODES, START_LINE,
     BudgetTest, ablation_fails, ablation_reading, ablation_table, above, barely_above, every_size, fig_claims,
     first_episodes, grid_studies, insert_section, keeps_text, keeps_verdict, long_finals, poor, random_level, ratio_ci,
-    scaling_claims, simulated_random_level, small_at, start_level, still_rising, t975,
+    scaling_claims, shared_first_observations, simulated_random_level, small_at, start_level, still_rising, t975,
     under_training, value_underfoot, walker_visits, welch_ci,
 )
 from quicr_traffic import scenario as sio
@@ -306,6 +306,17 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     assert keeps[2] == "**not consistent**"
     every = next(c for c in claims if "at every size (rule: 10" in c[0])
     assert every[2] == "**not consistent**" and "a rival above QUICR (rule 2): local at 400" in every[1]
+
+
+def test_shared_first_observations_by_hand() -> None:
+    # 2×2 grid, start square 3 (1, 1); one step. LEFT reaches square 2 (value 1.0), DOWN square 1 (value 0.5).
+    p = GridProblem(2, 2, 1, (0.0, 0.5, 1.0, 0.25))
+    q = np.zeros((2, 2, 1, 4, 4))
+    q[0, :, 0, 3, 2] = 1.0  # trial 0: both agents LEFT, onto one token together
+    q[1, 0, 0, 3, 2] = q[1, 1, 0, 3, 3] = 1.0  # trial 1: LEFT and DOWN, two tokens, one agent each
+    totals = shared_first_observations(p, q, 0.0, 1, np.random.default_rng(0))
+    # First observations 1 + 2, shared 1 + 0, paid 1.0 + 1.5, eq. 11 read literally adds (2 − 1) × 1.0.
+    assert totals == pytest.approx([3, 1, 2.5, 1.0])
 
 
 def test_section_rules_continue_the_report_rules() -> None:
