@@ -1,6 +1,6 @@
 """The report's grid-world section (seed Sec. 4, Figs. 2-7), runnable on its own.
 
-    python -m analysis --only gridworld           # full budgets; replaces section 8 of analysis/REPORT.md
+    python -m analysis --only gridworld           # full budgets; replaces the grid-world section of analysis/REPORT.md
     python -m analysis --only gridworld --quick   # minutes; into analysis/quick/REPORT.md
 
 Studies are the shipped ``grid_*`` scenarios and the budget test of Figs. 4 and 7
@@ -33,9 +33,10 @@ from quicr_traffic.learners import train_grid
 from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.plots import LABELS
 from analysis.canvas import pyplot as _pyplot
+from analysis.outline import number as section_number, subtitle, title
 from quicr_traffic.scenario import DriversSection, Scenario, to_toml
 
-HEADING = "## 8. The grid world (seed Sec. 4, Figs. 2–7)"
+HEADING = title("gridworld", "The grid world (seed Sec. 4, Figs. 2–7)")
 KEYS = ("grid_edge_40", "grid_random_40", "grid_edge_scaling", "grid_random_scaling")
 ALGORITHMS = ("q", "local", "quicr", "dl")
 #: Fraction of episodes that make "early" (the seed's "at first") and "final".
@@ -458,7 +459,9 @@ def start_level(episodes: pd.DataFrame, drivers: int | None = None) -> float:
 
 
 def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
-    """Append section 8 to ``report`` (an ``analysis.text.Report``)."""
+    """Append the grid-world section to ``report`` (an ``analysis.text.Report``)."""
+    from analysis.text import p_floor
+
     edge, rand = specs["grid_edge_40"], specs["grid_random_40"]
     problems = {"Edge": edge.problem(40), "Random": rand.problem(40)}
     scaling = specs["grid_edge_scaling"]
@@ -478,20 +481,19 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"episodes ({LONG_FACTOR:g}× the figures' budget). Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
-        f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in 8.7). "
+        f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
         f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes, \"final\" over the last {FINAL:.0%}; "
         "brackets are 95 % intervals: paired over seeds (bootstrap, with the sign-flip p and n; rule 2 asks for both) "
-        "between learners of one study, Welch between sizes. The smallest sign-flip p over 10 seeds is "
-        f"2/2¹⁰ = {2 / 2**10:.3g} (all sign patterns); over 30 seeds p = 1e-05 is the floor of its resampling.", "",
+        f"between learners of one study, Welch between sizes; {p_floor(10)}, {p_floor(30)} (Definitions).", "",
     )
     report.add("**Rules for this section's claims.** Rules 1–6 are the report's ([Definitions and verdict rules]"
                "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
                "(`analysis/gridworld.py`), and each claim row names its rule by number. Every claim row rests on the "
-               "learners' state (step, square), this package's addition (the seed's state is the square alone; 8.1), "
+               f"learners' state (step, square), this package's addition (the seed's state is the square alone; {section_number('gridworld', 1)}), "
                "and says so.", "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
-    report.add("### 8.1 The domain and its normaliser", "")
+    report.add(subtitle("gridworld", "The domain and its normaliser", 1), "")
     report.figure(token_maps(problems), "grid_tokens.png",
                   "Token values of the Edge (seed Fig. 2) and Random (Fig. 5) distributions, 40 agents")
     rows = []
@@ -550,7 +552,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "Paying it once is this project's reading of \"Rewards are only received on the first observation of "
                "the token\"; the two differ (in G, and in QUICR's and DL's rewards, which lose nothing by removing one "
                "of several agents on a token) where two or more agents first observe a token at the same step, "
-               f"counted here in {REPLAY_EPISODES} episodes per seed replayed with the final Q-tables of 8.4's runs "
+               f"counted here in {REPLAY_EPISODES} episodes per seed replayed with the final Q-tables of {section_number('gridworld', 4)}'s runs "
                f"(ε = {edge.learning.epsilon}, {visit_seeds} seeds, 40 agents) and for uniformly random agents:", "")
     report.table(shared_table(shared))
 
@@ -561,7 +563,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     ablation = state_ablation(problems["Edge"], edge, seeds=ablation_seeds, episodes=ablation_episodes)
     report.table(ablation_table(ablation, levels["Edge"]))
     alone = {a: float(_final(ablation[(a, False)]).mean()) for a in ALGORITHMS}
-    alone_label = f"square alone (8.1: 40 agents, {ablation_seeds} seeds × {ablation_episodes} episodes)"
+    alone_label = f"square alone ({section_number('gridworld', 1)}: 40 agents, {ablation_seeds} seeds × {ablation_episodes} episodes)"
     state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
                                   ablation_seeds >= curves.MIN_SEEDS)
     report.add(state_line, "")
@@ -569,7 +571,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     for number, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
         s = specs[key]
-        report.add(f"### 8.{number} Seed Fig. {fig}: 40 agents, {name} tokens", "")
+        report.add(subtitle("gridworld", f"Seed Fig. {fig}: 40 agents, {name} tokens", number), "")
         start = start_level(episodes)
         report.figure(with_levels(plots.learning_curves(episodes, title=f"Grid world, {name} tokens, 40 agents"),
                                   start, levels[name]),
@@ -593,7 +595,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                             alone=alone if name == "Edge" else None, alone_label=alone_label)
         claims_table(report, claims, s, key, state_line)
 
-    report.add("### 8.4 Congregation: where the agents spend their steps", "")
+    report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
     crowd = {name: paired(value_underfoot(problems[name], visits[(name, "local")]),
                           value_underfoot(problems[name], visits[(name, "quicr")])) for name in problems}
     report.figure(visit_maps(problems, {k: v.sum(axis=0) for k, v in visits.items()}, ("local", "quicr")),
@@ -609,7 +611,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         counts = sorted(s.drivers.count)
         scale_levels = {n: random_level(s.problem(n)) for n in counts}
         starts = {n: start_level(episodes, n) for n in counts}
-        report.add(f"### 8.{number} Seed Fig. {fig}: scaling, {name} tokens", "")
+        report.add(subtitle("gridworld", f"Seed Fig. {fig}: scaling, {name} tokens", number), "")
         report.figure(with_levels(plots.scaling(summary, title=f"Grid world scaling, {name} tokens"), starts,
                                   scale_levels),
                       f"{key}_scaling.png",
@@ -703,7 +705,7 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
     low = [a for a in ALGORITHMS if a not in high and alone[a] <= level]
     unclear = [a for a in ALGORITHMS if a not in high and a not in low]
     head = ("**State:** every claim below rests on the learners' state (step, square), this package's addition; the "
-            f"seed's state is the square alone. In the ablation of 8.1 ({seeds} seeds × {episodes} episodes, Edge, "
+            f"seed's state is the square alone. In the ablation of {section_number('gridworld', 1)} ({seeds} seeds × {episodes} episodes, Edge, "
             "40 agents" + ("" if enough else f"; below rule 1's {curves.MIN_SEEDS} seeds, so descriptive") + "), "
             "without the step ")
     count = ("every learner ends" if len(low) == len(ALGORITHMS) else "no learner ends" if not low else
@@ -1042,7 +1044,8 @@ GRID_NOTE = (
     "the centre square; four moves, action 0 = right; a move off the grid stays put; after each step an agent observes "
     "its square's token, which pays its value only the first time anyone observes it in the episode, once however "
     "many observe it at that step. The learners' state is (step, square), not the seed's (the square alone); the "
-    "ablation in 8.1 measures the difference (`observe_time = false` in a scenario's [grid] runs the seed's state). "
+    f"ablation in {section_number('gridworld', 1)} measures the difference (`observe_time = false` in a scenario's "
+    "[grid] runs the seed's state). "
     "Conjecture (the authors'): with undiscounted returns to a fixed final step the value of a square depends on the "
     "time left, and with the square alone the bootstrapped values of neighbouring squares feed each other (nothing "
     "pays on a revisit), so agents learn to shuttle. QUICR's counterfactual removes the agent at the current step only "
@@ -1050,18 +1053,19 @@ GRID_NOTE = (
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "
     "under local Q. Performance is G divided by an upper bound: the best assignment of distinct tokens to the n·T "
     "(agent, step) slots with a square at distance d only observable from step d on, solved exactly by the greedy "
-    "rule on its transversal matroid (8.1 says where it equals the total token value)."
+    f"rule on its transversal matroid ({section_number('gridworld', 1)} says where it equals the total token value)."
 )
 
 
 def insert_section(report_text: str, section_text: str) -> str:
-    """``report_text`` with its grid-world section replaced, or inserted before the appendix."""
+    """``report_text`` with its grid-world section replaced, or inserted before the traffic figures (or appendix B)."""
     lines = report_text.splitlines()
     if HEADING in lines:
         start = lines.index(HEADING)
         end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
         lines = lines[:start] + section_text.rstrip("\n").splitlines() + [""] + lines[end:]
     else:
-        at = next((i for i, line in enumerate(lines) if line.startswith("## Appendix")), len(lines))
+        before = (title("fig8", "").rstrip(), title("appendix", "").rstrip())
+        at = next((i for i, line in enumerate(lines) if line.startswith(before)), len(lines))
         lines = lines[:at] + section_text.rstrip("\n").splitlines() + [""] + lines[at:]
     return "\n".join(lines) + "\n"

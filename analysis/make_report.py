@@ -66,25 +66,28 @@ def _external(module: str) -> Callable[[Context], str]:
 
 
 SECTIONS: tuple[Section, ...] = (
+    # In the seed's order (analysis/outline.py numbers them): Sec. 3's alignment, Sec. 4's grid world, the traffic
+    # figures of Secs. 5-6, then SUMO, the reward games, robustness and the learning rules; the speed in appendix A.
     Section("scope", (), scope.section, "title, header, scope, definitions and verdict rules"),
-    Section("fig8", ("abstract_50",), fig8.section, "1. seed Fig. 8, abstract"),
-    Section("scaling", ("abstract_scaling",), scaling.section, "2. seed Fig. 9, abstract"),
-    Section("single", ("abstract_single",), single.section, "3. seed Fig. 10, abstract, DL counterfactuals"),
-    Section("sumo", SUMO + tuple(k + "_abstract" for k in SUMO), sumo.section, "4.1–4.4 the SUMO highway"),
-    Section("ring", (), _external("ring_study"), "4.5 the SUMO ring (analysis/ring_study.py)"),
-    Section("freeway", (), _external("freeway_study"), "4.6 SUMO that teaches: the freeway (analysis/freeway_study.py)"),
+    Section("alignment", (), alignment.section, "alignment and sensitivity, seed Fig. 1"),
+    Section("gridworld", (), gridworld_section.section, "the grid world, seed Figs. 2-7 (analysis/gridworld.py)"),
+    Section("fig8", ("abstract_50",), fig8.section, "seed Fig. 8, abstract"),
+    Section("scaling", ("abstract_scaling",), scaling.section, "seed Fig. 9, abstract"),
+    Section("single", ("abstract_single",), single.section, "seed Fig. 10, abstract, DL counterfactuals"),
+    Section("sumo", SUMO + tuple(k + "_abstract" for k in SUMO), sumo.section, "the SUMO highway"),
+    Section("ring", (), _external("ring_study"), "the SUMO ring (analysis/ring_study.py)"),
+    Section("freeway", (), _external("freeway_study"), "SUMO that teaches: the freeway (analysis/freeway_study.py)"),
     Section("tragedy", ("abstract_50", "abstract_single", "abstract_single_selfish"), tragedy.section,
-            "5. the reward games and their equilibria"),
-    Section("alignment", (), alignment.section, "6. alignment and sensitivity, seed Fig. 1"),
+            "the reward games and their equilibria"),
     # ---- The robustness grid and the rules study are other modules' sections (Major 7 and the rules issue):
     # ---- analysis.robustness.report_section(out, quick, workers) and analysis.rules_study.report_section(...).
     # ---- Each is called only once its module exists (importlib find_spec), so this branch runs without them.
     Section("robustness", (), _external("robustness"), "robustness grid (analysis/robustness.py)"),
     Section("rules", (), _external("rules_study"), "learning rules (analysis/rules_study.py)"),
-    Section("benchmarks", (), benchmarks.section, "7.1–7.2 benchmarks"),
-    Section("timings", (), timings.section, "7.3 time of the studies"),
-    Section("gridworld", (), gridworld_section.section, "8. the grid world (analysis/gridworld.py)"),
-    Section("appendix", (), appendix.section, "appendix: scenarios and section times"),
+    Section("benchmarks", (), benchmarks.section, "appendix A.1-A.2 benchmarks"),
+    Section("timings", (), timings.section, "appendix A.3 time of the studies"),
+    Section("grid_speed", (), gridworld_section.speed, "appendix A.4 the grid-world kernel and studies"),
+    Section("appendix", (), appendix.section, "appendix B: scenarios and section times"),
 )
 
 ORDER = tuple(s.key for s in SECTIONS)

@@ -104,7 +104,7 @@ def analyze(
         raise ScenarioError(f"{directory}: its road utility is \"neighbours\" (each lane's speed reads the next lanes' "
                             "counts), whose reward games have no per-lane tables, so analyze cannot solve them; the "
                             "neighbour model's optimum and selfish equilibrium are what quicr-traffic calibrate "
-                            "--neighbours prints (for sumo_freeway: docs/sumo.md), and report section 4.6 measures "
+                            "--neighbours prints (for sumo_freeway: docs/sumo.md), and the report's freeway section measures "
                             "its Tragedy on SUMO")
     episodes, summary = read_results(directory)
     if episodes.empty:

@@ -119,5 +119,5 @@ def test_a_folder_on_the_neighbour_model_is_refused_with_where_its_games_are_sol
     out = tmp_path / "freeway"
     out.mkdir()
     (out / "config.toml").write_text(CONFIG_HEADER + "\n" + sio.to_toml(s, relative_to=out))
-    with pytest.raises(ScenarioError, match='road utility is "neighbours".*calibrate --neighbours.*section 4.6'):
+    with pytest.raises(ScenarioError, match='road utility is "neighbours".*calibrate --neighbours.*freeway section'):
         analyze(out, starts=2, alignment_episodes=2, plots=False)

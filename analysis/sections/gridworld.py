@@ -1,4 +1,5 @@
-"""Report section ``gridworld`` (numbered in analysis/outline.py): the grid-world studies (:mod:`analysis.gridworld`) and the kernel's speed."""
+"""Report sections ``gridworld`` and ``grid_speed`` (numbered in analysis/outline.py): the grid-world studies
+(:mod:`analysis.gridworld`), and in appendix A the kernel's speed and the studies' wall times."""
 
 from __future__ import annotations
 
@@ -7,17 +8,26 @@ import sys
 import pandas as pd
 
 from analysis import gridworld
+from analysis.outline import subtitle
 from analysis.studies import run_all
 from analysis.text import Context, run_benchmark
 
 
 def section(ctx: Context) -> str:
-    """Section 8: the grid world, its studies and the kernel's speed."""
+    """The grid-world section: its studies, run (or resumed) now."""
     report = ctx.report()
     grid_specs = gridworld.grid_studies(ctx.args.quick)
-    grid_data, grid_timings = run_all(grid_specs, ctx.out / "data", ctx.args.workers)
+    grid_data, _ = run_all(grid_specs, ctx.out / "data", ctx.args.workers)
     gridworld.section(report, grid_data, grid_specs, ctx.args.quick)
-    report.add("### 8.7 Speed", "")
+    return report.text()
+
+
+def speed(ctx: Context) -> str:
+    """Appendix: the grid-world kernel's benchmark, and the wall time of each grid study as last computed."""
+    report = ctx.report()
+    grid_specs = gridworld.grid_studies(ctx.args.quick)
+    _, grid_timings = run_all(grid_specs, ctx.out / "data", ctx.args.workers)  # the runs the gridworld section stored
+    report.add(subtitle("grid_speed", "The grid-world kernel and studies"), "")
     if not ctx.args.skip_benchmarks:
         command = [sys.executable, "benchmarks/bench_grid.py"] + (["--quick"] if ctx.args.quick else [])
         report.add("`python benchmarks/bench_grid.py" + (" --quick" if ctx.args.quick else "") + "` (numba kernel vs the "

@@ -19,12 +19,12 @@ from analysis.gridworld import (
 from quicr_traffic import scenario as sio
 from quicr_traffic.gridworld import GridProblem
 
-REPORT = "# Title\n\n## 7. Performance\n\ntext\n\n## Appendix: the studies\n\nend\n"
+REPORT = "# Title\n\n## 1. Alignment\n\ntext\n\n## 3. Seed Fig. 8: abstract\n\nend\n"
 
 
-def test_section_is_inserted_before_the_appendix_then_replaced_in_place() -> None:
+def test_section_is_inserted_before_the_traffic_figures_then_replaced_in_place() -> None:
     first = insert_section(REPORT, f"{HEADING}\n\nold numbers\n")
-    assert first.index("## 7. Performance") < first.index(HEADING) < first.index("## Appendix")
+    assert first.index("## 1. Alignment") < first.index(HEADING) < first.index("## 3. Seed Fig. 8")
     second = insert_section(first, f"{HEADING}\n\nnew numbers\n")
     assert "old numbers" not in second and "new numbers" in second
     assert second.count(HEADING) == 1 and second.endswith("end\n")
@@ -350,7 +350,9 @@ def test_rule_one_budgets_are_fixed_per_figure_and_the_scaling_studies_meet_them
 def test_the_domain_note_states_no_result() -> None:
     # Interpretive text in the note is marked as a conjecture; it gives no number or direction of a result.
     assert "Conjecture (the authors'):" in GRID_NOTE
-    text = re.sub(r"\b8\.\d\b", "§", GRID_NOTE)  # references to the section's parts
+    from analysis.outline import NUMBER
+
+    text = re.sub(rf"\b{NUMBER['gridworld']}\.\d\b", "§", GRID_NOTE)  # references to the section's parts
     assert not re.search(r"\d\.\d|\d+ ?%|fails|better|worse", text)
 
 

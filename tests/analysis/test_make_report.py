@@ -18,17 +18,20 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = (out / "REPORT.md").read_text()
-    for heading in ("## Scope", "### Definitions and verdict rules", "## 1. Seed Fig. 8", "## 2. Seed Fig. 9",
-                    "## 3. Seed Fig. 10", "## 4. The same on SUMO", "## 5. The Tragedy of the Commons",
-                    "## 6. Alignment and sensitivity", "## 7. Performance", "## 8. The grid world"):
-        assert heading in report
+    # Every heading, in the seed's order: alignment, the grid world, the traffic figures, SUMO, the games, appendix A.
+    headings = ["## Scope", "### Definitions and verdict rules", "## 1. Alignment and sensitivity",
+                "## 2. The grid world", "## 3. Seed Fig. 8", "## 4. Seed Fig. 9", "## 5. Seed Fig. 10",
+                "## 6. The same on SUMO", "### 6.6 SUMO that teaches", "## 7. The Tragedy of the Commons",
+                "## Appendix A. Performance", "### A.4 The grid-world kernel", "## Appendix B. The studies"]
+    at = [report.index(heading) for heading in headings]
+    assert at == sorted(at)
     assert "mode: quick" in report
     # SUMO teaches on the freeway: both reward sources, the placed-afresh score and the plain answer, withheld.
-    freeway = report.split("### 4.6 SUMO that teaches", 1)[1].split("## 5.", 1)[0]
+    freeway = report.split("### 6.6 SUMO that teaches", 1)[1].split("## 7.", 1)[0]
     assert "| SUMO's measurements | quicr |" in freeway and "| the model | quicr |" in freeway
     assert "placed afresh" in freeway and "selfish equilibrium of the model" in freeway
     assert "**Does QUICR's counterfactual help on SUMO's own objective?** **No verdict** (rule 1)" in freeway
-    assert "reproduced**" not in report.split("## 8. The grid world")[0]  # "consistent with", not "reproduced"
+    assert "reproduced**" not in report.split("## Appendix A.")[0]  # "consistent with", not "reproduced"
     figures = re.findall(r"\]\((figures/[^)]+\.png)\)", report)
     assert len(figures) >= 13
     for figure in figures:
@@ -109,3 +112,19 @@ def test_markdown_table_prints_whole_columns_as_integers_and_others_at_full_prec
     assert lines[2] == "| 0 | 1.000 | a |"
     assert lines[3] == "| 9 | 0.937 | b |"
     assert lines[4] == "| 40 | 9.000 | c |"
+
+
+def test_the_outline_numbers_every_section_in_the_order_the_report_assembles_them() -> None:
+    from analysis.make_report import ORDER
+    from analysis.outline import NUMBER, title
+
+    numbered = [k for k in ORDER if k != "scope"]
+    assert set(numbered) == set(NUMBER)
+
+    def key(number: str) -> tuple:
+        # "6.5" -> (0, 6, 5); letters ("A.3") after every digit: appendices come last.
+        head, *rest = number.split(".")
+        return (1, head, *map(int, rest)) if head.isalpha() else (0, int(head), *map(int, rest))
+
+    assert [NUMBER[k] for k in numbered] == sorted((NUMBER[k] for k in numbered), key=key)
+    assert title("fig8", "Seed Fig. 8") == "## 3. Seed Fig. 8" and title("benchmarks", "Speed") == "## Appendix A. Speed"
