@@ -590,7 +590,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                       if a in underfoot else "—"),
         } for a in ALGORITHMS]))
         report.add(f"(Token value underfoot: the mean value of the squares the agents stand on, whether observed or "
-                   f"not; {visit_seeds} further seeds of local Q and QUICR, last 10 % of episodes.)", "")
+                   f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
+                   "of episodes.)", "")
         claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"),
                             alone=alone if name == "Edge" else None, alone_label=alone_label)
         claims_table(report, claims, s, key, state_line)
@@ -802,7 +803,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         # inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR but not flat.
         (f"DL stagnates below QUICR (rule: 11; {STATE})",
          f"final {ci_text('QUICR', 'DL', dl_final)}; DL's last 10 % − the 10 % before: "
-         f"{ci_text('last', 'before', dl_rising)}" + seed_state("quicr", "dl"),
+         # The flatness test is rule 3's margin, not a significance test: its CI is printed without the p, so that
+         # the verdict table does not read that p as one the verdict rests on.
+         f"{ci_text('last', 'before', dl_rising[:3])} ({'inside' if flat(dl_rising) else 'outside'} "
+         f"±{curves.MARGIN:g})" + seed_state("quicr", "dl"),
          verdict(above(dl_final) and flat(dl_rising), partly=above(dl_final))),
     ]
     return claims

@@ -403,6 +403,12 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         f"{budget.highway[0]} seed(s) × {budget.highway[1]} episodes.",
         "",
     ]
+    left_out = [n for n in FULL.runs if n not in budget.runs]
+    if left_out and not quick:
+        lines += ["Not run for this version of the section: "
+                  + ", ".join(f"the {n}-driver ring ({FULL.runs[n][0]} seeds × {FULL.runs[n][1]} episodes in the full "
+                              "budget)" for n in left_out)
+                  + f" (`python -m analysis.ring_study --drivers {' '.join(map(str, FULL.runs))}` adds it).", ""]
     short = {n: r for n, r in budget.runs.items() if r[0] < ASKED[0] or r[1] < ASKED[1]}
     if short:
         lines += [
