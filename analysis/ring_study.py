@@ -617,7 +617,12 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     lines.append("")
     def learned(t: dict) -> str:
         what = f"{t['seeds']} seeds × {t['episodes']} episodes × {len(ALGORITHMS)} algorithms"
-        return f"learning {t['learning_s']:.0f} s ({what})" if t["computed"] else f"learning resumed, not timed ({what})"
+        runs = t["seeds"] * len(ALGORITHMS)
+        if not t["computed"]:
+            return f"learning resumed, not timed ({what})"
+        if t["computed"] < runs:  # a resumed study: the time is that of its last part only
+            return f"learning resumed; its last part, {t['computed']} of the {runs} runs, took {t['learning_s']:.0f} s ({what})"
+        return f"learning {t['learning_s']:.0f} s ({what})"
 
     timing = "; ".join(f"{n} drivers: {learned(t)}, measurements {t['measure_s']:.0f} s"
                        for n, t in results["timing"].items() if n != "highway")
