@@ -41,7 +41,8 @@ DEFINITIONS = (
     "**Performance** is G/G*, with G* the exact optimum (1.0 is the best achievable). "
     "**final**: each seed's mean over the last 10 % of episodes; the tables give the mean over seeds ± σ over seeds. "
     "**Smoothing** is a *trailing* running mean of W episodes (W = 2 % of the episodes, at least 5), so a smoothed "
-    "value at episode e uses episodes e − W + 1 … e only (no look-ahead). "
+    "value at episode e uses episodes e − W + 1 … e only (no look-ahead); before episode W − 1 it is the mean of the "
+    "episodes so far (a partial window, which rule 4's rise test keeps from counting as a peak). "
     "**peak**: the maximum of the seed-averaged curve after that smoothing; **peak episode** is the last episode of "
     "the window where it occurs. "
     "**episodes to 90 %**: per seed, the first episode at which its trailing W-episode mean reaches 0.9·G*; seeds "
@@ -73,8 +74,9 @@ RULES = (
     "(an equivalence margin); a significant difference inside the margin is stated as such; **partly** when the CI "
     f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}.\n"
     "4. \"rises, then falls\": the peak window is located on the even-numbered seeds and tested on the odd-numbered "
-    "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes and "
-    "every test seed's mean over the peak window exceeds its final mean, with a paired 95 % CI of the drop above 0.05 "
+    "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes; it "
+    "rises, a paired 95 % CI of the peak window minus the first W episodes above 0.05; and it falls, every test "
+    "seed's mean over the peak window exceeds its final mean, with a paired 95 % CI of the drop above 0.05 "
     f"(the CI decides: with {MIN_SEEDS} seeds the {MIN_SEEDS // 2} test seeds' exact sign-flip p cannot fall below "
     f"{2 / 2 ** (MIN_SEEDS // 2):g}).\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
@@ -132,6 +134,8 @@ class CurveStats:
     held_out_peak_episode: int = 0
     held_out_window: np.ndarray = field(default_factory=lambda: np.empty(0))
     held_out_final: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: The same test seeds' means over the curve's first W episodes (W: :func:`window_size`), for the rise.
+    held_out_start: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def final_mean(self) -> float:
@@ -159,7 +163,7 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
     return CurveStats(
         held_out_peak_episode=held_out_episode,
         held_out_window=test[:, held_start: held_out_episode + 1].mean(axis=1),
-        held_out_final=final_per_seed(test),
+        held_out_final=final_per_seed(test), held_out_start=test[:, : window_size(n)].mean(axis=1),
         algorithm=algorithm, seeds=matrix.shape[0], episodes=n, episode0=float(matrix[:, 0].mean()),
         early=float(matrix[:, : max(1, int(0.05 * n))].mean()), peak=peak_value,
         peak_episode=peak_episode, final=final_per_seed(matrix),
@@ -283,15 +287,26 @@ def identical(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Un
     return -MARGIN < c.ci[0] and c.ci[1] < MARGIN, c
 
 
-def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
-    """Rule 4: early peak, and a paired drop from the peak window to the end, CI above 0.05.
+#: Rule 4's size: the paired rise and drop must each have a 95 % CI above this (in G/G*).
+RISE_AND_DROP = 0.05
 
-    The peak is located on half the seeds and the drop is tested on the other half
+
+def rise(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
+    """Rule 4's first half: the held-out peak window minus the same seeds' first W episodes, CI above 0.05."""
+    c = compare(s.held_out_window, s.held_out_start)
+    return c.ci[0] > RISE_AND_DROP, c
+
+
+def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
+    """Rule 4: an early peak that rises above the start and falls to the end, each by a paired CI above 0.05.
+
+    The peak is located on half the seeds and both changes are tested on the other half
     (:attr:`CurveStats.held_out_window`), so that the window is not chosen by the seeds it is tested on.
+    The comparison returned is the drop; :func:`rise` gives the rise.
     """
     c = compare(s.held_out_window, s.held_out_final)
     return (s.held_out_peak_episode < 0.5 * s.episodes and bool(np.all(s.held_out_window > s.held_out_final))
-            and c.ci[0] > 0.05, c)
+            and c.ci[0] > RISE_AND_DROP and rise(s)[0], c)
 
 
 def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool:

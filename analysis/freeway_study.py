@@ -48,8 +48,6 @@ from analysis.outline import number, subtitle
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- freeway-study:start -->", "<!-- freeway-study:end -->"
-#: How far Local Q's peak must rise above its first episode to count as a rise (rule 4's drop size).
-RISE = 0.05
 DRIVERS = 50
 
 
@@ -128,22 +126,17 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
             rows.append({"rewards": rewards, "seed's claim": claim, "verdict": word(("quicr", rival), holds),
                          "effect": effect(c)})
     if "local" in stats:
-        # The seed's sentence has two halves, and a curve can show one without the other: on the
-        # freeway the random start is already near the top. Rule 4 judges the fall from an early
-        # peak; the rise is judged on its own, by the size rule 4 asks of the drop.
+        # Rule 4 asks for both halves of the seed's sentence: on the freeway the random start is already
+        # near the top, so a curve may fall from its start without rising first.
         holds, c = curves.rises_then_falls(stats["local"])
         s = stats["local"]
-        rows.append({"rewards": rewards, "seed's claim": "Local Q falls from an early peak (the Tragedy; rule 4)",
+        up = curves.rise(s)[1]
+        rows.append({"rewards": rewards, "seed's claim": "Local Q rises early, then falls (the Tragedy; rule 4)",
                      "verdict": word(("local",), holds),
                      "effect": f"first 5 % {s.early:.3f}, peak {s.peak:.3f} at episode {s.peak_episode}, "
-                               f"final {s.final_mean:.3f}; drop from the peak window at episode "
-                               f"{s.held_out_peak_episode} (located on the even seeds, tested on the odd) "
-                               f"{effect(c)}"})
-        rise = s.peak - s.episode0
-        rows.append({"rewards": rewards, "seed's claim": f"Local Q rises before it falls (peak ≥ episode 0 + {RISE})",
-                     "verdict": word(("local",), rise >= RISE),
-                     "effect": f"episode 0 {s.episode0:.3f}, peak {s.peak:.3f} at episode {s.peak_episode}: "
-                               f"{rise:+.3f}"})
+                               f"final {s.final_mean:.3f}; on the odd seeds, from the peak window at episode "
+                               f"{s.held_out_peak_episode} (located on the even seeds): drop {effect(c)}; rise over "
+                               f"the first {curves.window_size(s.episodes)} episodes {effect(up)}"})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
         budget = stats["q"].episodes

@@ -40,9 +40,10 @@ def claims_table(report: Report, claims: list[tuple[str, str, str, str]]) -> Non
     report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "rule", "verdict"]))
 
 
-def held_out_text(s: curves.CurveStats) -> str:
-    """Rule 4's test, said: where the even seeds put the peak, and that the odd seeds' drop is what is tested."""
-    return f"peak window at episode {s.held_out_peak_episode} (even seeds) − final, on the odd seeds"
+def rule4_text(s: curves.CurveStats, drop) -> str:
+    """Rule 4's two tests, said: where the even seeds put the peak, and the odd seeds' drop and rise."""
+    return (f"peak window at episode {s.held_out_peak_episode} (even seeds) − final, on the odd seeds: {drop.text()}; "
+            f"rise, that window − the first {curves.window_size(s.episodes)} episodes: {curves.rise(s)[1].text()}")
 
 
 def all_stats(episodes: pd.DataFrame, drivers: int | None = None, algorithms=ALGORITHMS) -> dict[str, curves.CurveStats]:
@@ -83,7 +84,7 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
         ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}", "2", v(top)),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
          f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode} of {n}; "
-         f"{held_out_text(stats['local'])}: {falls_cmp.text()}", "4", v(falls)),
+         f"{rule4_text(stats['local'], falls_cmp)}", "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
         ("DL has \"similar problems\" to local Q (not aligned through time): it ends below QUICR",
@@ -196,8 +197,8 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
          + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else ""),
          "3", v(same, partly=significant and abs(cmp.difference) < 2 * curves.MARGIN)),
         ("Local Q reaches a reasonable level, then declines",
-         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode}; {held_out_text(stats['local'])}: "
-         f"{falls_cmp.text()}",
+         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode}; "
+         f"{rule4_text(stats['local'], falls_cmp)}",
          "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),

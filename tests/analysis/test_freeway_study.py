@@ -53,19 +53,17 @@ def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
     assert claims["QUICR ends above Q (global reward)"] == "**consistent**"
     assert claims["QUICR ends above Local Q"] == "**consistent**"
     assert claims["QUICR ends above DL"] == "**not consistent**"  # the same level: no difference
-    assert claims["Local Q falls from an early peak (the Tragedy; rule 4)"] == "**not consistent**"  # a flat curve
-    assert claims["Local Q rises before it falls (peak ≥ episode 0 + 0.05)"] == "**not consistent**"
+    assert claims["Local Q rises early, then falls (the Tragedy; rule 4)"] == "**not consistent**"  # a flat curve
     withheld = fs.claim_rows(frame, scores, lambda learners: False, "measured")
     assert {row["verdict"] for row in withheld} == {"**no verdict**"}
     # Rule 1 per claim: with Local Q's runs short, only the claims naming it are withheld.
     partial = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: "local" not in learners, "measured"))
     partial = partial.set_index("seed's claim")["verdict"]
-    assert partial["QUICR ends above Local Q"] == partial["Local Q falls from an early peak (the Tragedy; rule 4)"] \
-        == "**no verdict**"
+    assert partial["QUICR ends above Local Q"] == partial["Local Q rises early, then falls (the Tragedy; rule 4)"] == "**no verdict**"
     assert partial["QUICR ends above Q (global reward)"] == "**consistent**"
 
 
-def test_a_local_q_that_starts_at_its_peak_falls_but_is_not_said_to_rise():
+def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fall():
     # The freeway's case: the random start is near the top, and Local Q only falls.
     rows = []
     for seed in range(10):
@@ -77,8 +75,9 @@ def test_a_local_q_that_starts_at_its_peak_falls_but_is_not_said_to_rise():
     frame = pd.DataFrame(rows)
     scores = fs.per_seed_scores(frame, {(0, 25, 25): 470.0}, best=900.0)
     claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "model")).set_index("seed's claim")
-    assert claims.loc["Local Q falls from an early peak (the Tragedy; rule 4)", "verdict"] == "**consistent**"
-    assert claims.loc["Local Q rises before it falls (peak ≥ episode 0 + 0.05)", "verdict"] == "**not consistent**"
+    # Rule 4 asks for the rise too: a fall from the start alone is not the seed's "rises early, then falls".
+    assert claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "verdict"] == "**not consistent**"
+    assert "drop +0.300" in claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "effect"] and "rise over the first 5 episodes +0.007" in claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "effect"]
 
 
 def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
