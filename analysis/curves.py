@@ -80,11 +80,15 @@ RULES = (
     f"(the CI decides: with {MIN_SEEDS} seeds the {MIN_SEEDS // 2} test seeds' exact sign-flip p cannot fall below "
     f"{2 / 2 ** (MIN_SEEDS // 2):g}).\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
-    "while QUICR's is not.\n"
+    "while QUICR's is not; **no verdict** when QUICR's is censored too (neither reaches the level).\n"
     "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
-    "and 3.\n\n"
+    "and 3.\n"
+    "12. \"rises / falls / improves with drivers\": the 95 % CIs over seeds at the smallest and the largest size do "
+    "not overlap, in the claimed direction.\n"
+    "13. \"constant\" (unaffected by the number of drivers): the range of the means over the sizes is at most 0.05.\n"
+    "14. \"ends below its initial level\": at the largest size, episode 0 minus the final is above 0 by rule 2.\n\n"
     "Other words in the claim tables: **not judged** (a study that checks execution rather than the claim: the SUMO "
     f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
     "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
@@ -266,11 +270,16 @@ def enough(seeds: int, episodes: int, budget: int) -> bool:
     return seeds >= MIN_SEEDS and episodes >= budget
 
 
-def word(ok: bool, partly: bool = False) -> str:
+NO_VERDICT = "**no verdict**"
+
+
+def word(ok: bool | None, partly: bool = False) -> str:
+    """The verdict word of a rule's outcome; ``ok`` None when the data cannot decide it (e.g. rule 5 with both
+    learners censored), which is :data:`NO_VERDICT`."""
+    if ok is None:
+        return NO_VERDICT
     return "**consistent**" if ok else ("**partly consistent**" if partly else "**not consistent**")
 
-
-NO_VERDICT = "**no verdict**"
 #: The verdict words of the rules, as printed without bold: :func:`word`'s three and :data:`NO_VERDICT`.
 VERDICT_WORDS = ("consistent", "partly consistent", "not consistent", "no verdict")
 
@@ -309,9 +318,9 @@ def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
             and c.ci[0] > RISE_AND_DROP and rise(s)[0], c)
 
 
-def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool:
-    """Rule 5."""
+def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool | None:
+    """Rule 5; None when QUICR's median is censored too (neither reaches the level: nothing to compare)."""
     mq, mquicr = censored_median(q.to_level), censored_median(quicr.to_level)
     if math.isinf(mquicr):
-        return False
+        return None
     return math.isinf(mq) or mq >= 3 * max(mquicr, 1.0)

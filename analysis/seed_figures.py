@@ -14,6 +14,7 @@ import pandas as pd
 
 from analysis import curves
 from analysis.outline import number
+from analysis import verdicts
 from analysis.verdicts import REPEATED
 from analysis.text import Report, bracket, budget_text, verdict_words, window_text
 from quicr_traffic import plots
@@ -140,6 +141,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     ratios = [gains[n]["ratio"] for n in counts]
     highs = [gains[n]["ci"][1] for n in counts if math.isfinite(gains[n]["ci"][1])] or [math.nan]
     q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
+    # Rule 14 at the largest size: episode 0 minus the final above 0 by rule 2.
+    start_below, start_drop = curves.above(-gains[last]["q_vs_start"], np.zeros_like(gains[last]["q_vs_start"]))
     q_gain = {n: curves.normalised_gain(gains[n]["stats"]["q"].final, levels[n]) for n in (first, last)}
     q_ci = {n: curves.interval(q_gain[n]) for n in (first, last)}
     local = [gains[n]["stats"]["local"].final_mean for n in counts]
@@ -151,20 +154,21 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
          f"the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
          f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
-        ("Q scales badly, ending below its initial level as drivers grow",
-         f"read as \"below its own start\": Q ends below its own episode 0 at {len(q_below)} of {len(counts)} sizes"
-         f"{' (the largest among them)' if q_below and q_below[-1] == last else ''}; read as \"its gain falls\": "
+        # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
+        # each is a row of its own, under its own rule, as variants of the one sentence.
+        (f"Q scales badly, ending below its initial level as drivers grow {verdicts.VARIANT} read as: below its own start",
+         f"Q ends below its own episode 0 at {len(q_below)} of {len(counts)} sizes; at {last} drivers episode 0 − "
+         f"final: {start_drop.text()}", "14", v(start_below)),
+        (f"Q scales badly, ending below its initial level as drivers grow {verdicts.VARIANT} read as: its gain falls",
          f"Q's normalised gain {q_gain[first].mean():.3f}{bracket(q_ci[first])} at {first} → "
-         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers",
-         "below its start (mean paired difference < 0) at the largest size; partly: its gain falls (95 % CIs apart)",
-         v(bool(q_below) and q_below[-1] == last, partly=q_ci[last][1] < q_ci[first][0])),
+         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers", "12", v(q_ci[last][1] < q_ci[first][0])),
         ("Local Q is mostly unaffected by scaling, constant and low",
          f"Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}",
-         "range ≤ 0.05 and below QUICR at every size", v(max(local) - min(local) <= 0.05 and max(local) < min(r['quicr'] for r in rows))),
+         "13, and below QUICR at every size",
+         v(max(local) - min(local) <= 0.05 and max(local) < min(r['quicr'] for r in rows))),
         ("QUICR scales well, improving with more drivers",
          f"QUICR final {quicr[first].mean():.3f}{bracket(quicr_ci[first])} at {first} → "
-         f"{quicr[last].mean():.3f}{bracket(quicr_ci[last])} at {last}",
-         "the 95 % CIs at the smallest and largest size apart, rising", v(quicr_ci[last][0] > quicr_ci[first][1])),
+         f"{quicr[last].mean():.3f}{bracket(quicr_ci[last])} at {last}", "12", v(quicr_ci[last][0] > quicr_ci[first][1])),
     ]
     claims_table(report, claims)
     if not ok and not execution_check:
@@ -261,7 +265,8 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
         same, cmp = curves.identical(final, quicr_final)
         said = v(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)
         # The built-in DL is the claim table's own row: the verdict table gathers it once.
-        rows.append({"seed's claim": f"DL performs nearly identically to QUICR, with DL's counterfactual at the {name}",
+        rows.append({"seed's claim": f"DL performs nearly identically to QUICR {verdicts.VARIANT} with DL's "
+                                     f"counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
                      "DL − QUICR (paired)": cmp.text(),

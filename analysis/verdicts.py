@@ -31,6 +31,11 @@ BORDERLINE = 0.01
 #: A claim-table row whose verdict cell starts with this repeats a row of another claim table (the
 #: single-step DL variants list the built-in DL beside the fixed roads): it is not gathered twice.
 REPEATED = "as in the claim table above"
+#: Between a seed sentence and the variant a row tests ("DL performs nearly identically to QUICR — with DL's
+#: counterfactual at the fixed road 0"): rows of one sentence are tallied together per sentence.
+VARIANT = "—"
+#: A claim that begins so is this project's hypothesis, not a sentence of the seed: tallied apart.
+PROJECT_READING = "(this project's reading"
 #: Verdicts that assert that the seed's sentence holds, in part or in full: they rest on their tests' p.
 ASSERTING = ("consistent", "partly consistent", "holds")
 
@@ -46,6 +51,8 @@ class Claim:
     claim: str
     verdict: str
     evidence: str
+    #: The seed sentence the row tests: the claim cell up to :data:`VARIANT`, without the row's context columns.
+    sentence: str = ""
 
     @property
     def p_values(self) -> list[float]:
@@ -69,6 +76,35 @@ class Claim:
     def borderline(self) -> bool:
         """An asserting verdict resting on a p in [0.01, 0.05)."""
         return self.rests_on is not None and self.rests_on >= BORDERLINE
+
+
+def sentence_tally(found: list[Claim]) -> str:
+    """The tally per seed sentence: the rows of one sentence in one section (its variants, cases and teachers)
+    count once, with their common verdict or as *mixed*; this project's own readings are counted apart."""
+    groups: dict[tuple[str, str], set[str]] = {}
+    own = 0
+    for c in found:
+        if c.sentence.startswith(PROJECT_READING):
+            own += 1
+            continue
+        groups.setdefault((c.heading, c.sentence), set()).add(c.word)
+    words: dict[str, int] = {}
+    mixed = []
+    for (heading, sentence), said in groups.items():
+        if len(said) == 1:
+            word = next(iter(said))
+            words[word] = words.get(word, 0) + 1
+        else:
+            mixed.append(f"{sentence} ({heading.split(' ', 1)[0]})")
+    order = [w for w in curves.VERDICT_WORDS if w in words] + sorted(w for w in words if w not in curves.VERDICT_WORDS)
+    text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once): "
+            f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
+    if mixed:
+        text += f", {len(mixed)} mixed (the verdict depends on the variant: " + "; ".join(mixed) + ")"
+    text += "."
+    if own:
+        text += f" {own} rows test this project's own readings of the seed, not its sentences, and are not counted."
+    return text
 
 
 def holm(p_values: list[float], alpha: float = curves.ALPHA) -> list[bool]:
@@ -135,7 +171,8 @@ def claims(markdown: str) -> list[Claim]:
                         named = names[claim_at].split("claim:", 1)
                         claim = (f"{named[1].strip()}: {row[claim_at]}" if len(named) == 2 else row[claim_at]) \
                             + (f" ({'; '.join(context)})" if context else "")
-                        out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence))
+                        sentence = (named[1].strip() if len(named) == 2 else row[claim_at].split(f" {VARIANT} ")[0])
+                        out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence, sentence))
                 i += 1
             continue
         i += 1
@@ -162,6 +199,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
     if others:
         tally += (f" The other {len(found) - judged} use the other words of the Scope: "
                   + ", ".join(f"{counts[w]} {w}" for w in others) + ".")
+    tally += " " + sentence_tally(found)
     tested = [c for c in found if c.rests_on is not None]
     kept = dict(zip(map(id, tested), holm([c.rests_on for c in tested])))
     lost = [c for c in tested if not kept[id(c)]]

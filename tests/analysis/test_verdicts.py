@@ -97,3 +97,19 @@ def test_a_repeated_row_is_gathered_once_and_other_words_are_tallied_apart() -> 
     rows = [line for line in text.splitlines() if line.startswith("| holds")]
     assert rows[1].startswith("| holds under MC | holds † |") and not any("‡" in row for row in rows)
     assert "Not kept by Holm's correction (‡): 0 of 2." in text
+
+
+def test_the_tally_per_seed_sentence_counts_variants_once_and_the_projects_readings_apart() -> None:
+    v = verdicts.VARIANT
+    table = ("### 5. Fig. 10\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+             f"| DL nearly identical {v} road 0 | -0.040 (p = 1e-05) | **not consistent** |\n"
+             f"| DL nearly identical {v} road 4 | -0.017 (p = 1e-05) | **partly consistent** |\n"
+             "| Q learns slowly | Q > 2000 | **consistent** |\n\n"
+             "### 9. Rules\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+             f"| {verdicts.PROJECT_READING} of Sec. 3.4) the lead shrinks | +0.01 (p = 0.2) | **consistent** |\n")
+    found = verdicts.claims(table)
+    assert [c.sentence for c in found[:2]] == ["DL nearly identical", "DL nearly identical"]
+    text = verdicts.sentence_tally(found)
+    assert text.startswith("Counted per seed sentence")
+    assert "2 sentences, 1 consistent, 1 mixed (the verdict depends on the variant: DL nearly identical (5.))" in text
+    assert "1 rows test this project's own readings" in text
