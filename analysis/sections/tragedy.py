@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis import curves
 from analysis import figures
 from analysis import games
 from analysis.outline import number, title
@@ -102,21 +103,48 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(*ranks)[0, 1])
 
 
+def _permutation_p(a: np.ndarray, b: np.ndarray, draws: int = 20_000) -> float:
+    """Two-sided permutation p of Spearman's ρ between ``a`` and ``b`` (a fixed generator: reproducible)."""
+    rng = np.random.default_rng(0)
+    x, y = (pd.Series(v).rank().to_numpy() for v in (a, b))
+    x, y = x - x.mean(), y - y.mean()
+    scale = np.sqrt((x ** 2).sum() * (y ** 2).sum())
+    shuffled = rng.permuted(np.tile(x, (draws, 1)), axis=1)  # one permutation of a's ranks per row
+    hits = int((np.abs(shuffled @ y) / scale >= abs(x @ y) / scale - 1e-12).sum())
+    return (hits + 1) / (draws + 1)
+
+
 def overuse_reading(overuse: np.ndarray, weight: np.ndarray, capacity: np.ndarray) -> str:
-    """Which road property multi-step local Q's overuse k_j − k*_j follows: the weight w_j, or w_j·c_j.
+    """Which road property multi-step local Q's overuse k_j − k*_j follows: the weight w_j, w_j·c_j, or neither.
 
     w_j·c_j/e is a road's largest utility (f_j(k) = w_j k e^(−k/c_j) peaks at k = c_j), what the local game
-    pays for; the seed's account of the Tragedy names the weight (Sec. 5.2).
+    pays for; the seed's account of the Tragedy names the weight (Sec. 5.2). Each ρ gets a permutation p over
+    the roads, and roads with the same (w_j, c_j) show what the position on the line adds.
     """
     by_weight, by_size = _spearman(overuse, weight), _spearman(overuse, weight * capacity)
+    p_weight, p_size = _permutation_p(overuse, weight), _permutation_p(overuse, weight * capacity)
     text = (f"**Which roads are overused.** Multi-step local Q's overuse k_j − k*_j (table above) has Spearman "
-            f"ρ = {by_weight:+.2f} with the weight w_j and ρ = {by_size:+.2f} with w_j·c_j, the road's largest utility "
-            "(f_j peaks at k = c_j at w_j c_j/e). ")
-    if abs(by_size) > abs(by_weight):
-        text += ("The overuse follows w_j·c_j more closely than the weight alone: local Q crowds the roads whose whole "
-                 "utility is largest, not every high-weight road.")
+            f"ρ = {by_weight:+.2f} (permutation p = {p_weight:.2g}) with the weight w_j and ρ = {by_size:+.2f} "
+            f"(p = {p_size:.2g}) with w_j·c_j, the road's largest utility (f_j peaks at k = c_j at w_j c_j/e), over "
+            f"{overuse.size} roads. ")
+    twins = [(i, j) for i in range(overuse.size) for j in range(i + 1, overuse.size)
+             if weight[i] == weight[j] and capacity[i] == capacity[j]]
+    gaps = [(i, j, overuse[i] - overuse[j]) for i, j in twins]
+    if gaps:
+        i, j, gap = max(gaps, key=lambda g: abs(g[2]))
+        text += (f"Roads {i} and {j} have the same (w, c) = ({weight[i]:g}, {capacity[i]:.1f}) and overuse "
+                 f"{overuse[i]:+.2f} against {overuse[j]:+.2f}. ")
+    significant = [name for name, p in (("the weight", p_weight), ("w_j·c_j", p_size)) if p < curves.ALPHA]
+    if not significant:
+        text += ("Neither correlation is significant at 0.05, so these 9 roads do not show which property the overuse "
+                 "follows" + ("; the twin roads show that it depends on more than (w, c), for instance the road's "
+                              "place on the line (drivers start uniformly and move one road per step)" if gaps and
+                              abs(gap) > 1.0 else "") + ".")
+    elif len(significant) == 2:
+        text += ("Both correlations are significant; the overuse follows "
+                 + ("w_j·c_j more closely" if abs(by_size) > abs(by_weight) else "the weight at least as closely") + ".")
     else:
-        text += "The overuse follows the weight at least as closely as w_j·c_j, as the seed's account has it."
+        text += f"Only the correlation with {significant[0]} is significant at 0.05."
     return text
 
 
@@ -153,14 +181,18 @@ def unweighted_tragedy(summary_csv: Path) -> str:
 
     parts = [counts("unweighted")]
     base = f" (on the default, weighted roads: {counts('default')})" if (cells["roads"] == "default").any() else ""
-    held = int(cells[cells["roads"] == "unweighted"]["local_falls"].sum())
+    # The reading rests on the cells with rule 1's seeds only (the smallest driver count's; the 500-driver cells
+    # have fewer seeds and are descriptive).
+    smallest = int(cells["drivers"].min())
+    held = int(cells[(cells["roads"] == "unweighted") & (cells["drivers"] == smallest)]["local_falls"].sum())
     text = (f"**Without weights.** The robustness grid (section {number('robustness')}) finds local Q's rise and fall on the unweighted "
             f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. Its test is looser than rule 4: "
             f"the seed-averaged curve's peak (in blocks of 1 % of the episodes) clears the random level by {FALL:g} and the final "
             f"value is {FALL:g} below the peak, on all the cell's seeds at once, with no held-out seeds and no CI. ")
     if held:
-        text += ("There no road is more beneficial than another, so that Tragedy does not need drivers overusing "
-                 "high-weight roads, the seed's account of it (Sec. 5.2).")
+        text += (f"By that test, at {smallest} drivers, local Q rises and falls where no road is more beneficial than "
+                 "another: a rise and fall of that kind does not need drivers overusing high-weight roads, the seed's "
+                 "account of the Tragedy (Sec. 5.2); rule 4's held-out test was not run on these cells.")
     else:
         text += "Without weights the Tragedy does not appear, as the seed's account (overused high-weight roads) expects."
     return text

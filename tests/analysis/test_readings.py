@@ -45,10 +45,18 @@ def test_the_overuse_reading_names_the_road_property_it_follows() -> None:
 
     # Ranks: overuse (2, 1, 3); weight (1, 3, 2): rho = -1/2 by hand; w*c = (10, 1, 50): (2, 1, 3), rho = 1.
     text = overuse_reading(np.array([3.0, 0.0, 5.0]), np.array([1.0, 10.0, 5.0]), np.array([10.0, 0.1, 10.0]))
-    assert "ρ = -0.50 with the weight w_j and ρ = +1.00 with w_j·c_j" in text
-    assert "follows w_j·c_j more closely than the weight alone" in text
-    same = overuse_reading(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0]), np.array([3.0, 1.0, 0.5]))
-    assert "ρ = +1.00 with the weight" in same and "as the seed's account has it" in same
+    assert "ρ = -0.50 (permutation p = " in text and "ρ = +1.00 (p = " in text
+    # Over 3 roads a permutation p is at least 2/6: nothing is significant, and the text says so.
+    assert "Neither correlation is significant at 0.05" in text
+    # Eight roads, overuse rising with the weight and two twins (the same w and c) 6 apart.
+    weight = np.array([1.0, 2, 3, 4, 5, 6, 7, 8])
+    capacity = np.array([4.0, 4, 4, 4, 4, 4, 4, 4]) + np.array([0, 0, 0, 0, 0, 0, 0, 1.0])
+    overuse = np.array([1.0, 2, 3, 4, 5, 6, 7, 8])
+    strong = overuse_reading(overuse, weight, capacity)
+    assert "ρ = +1.00 (permutation p = " in strong and "Both correlations are significant" in strong
+    twins = overuse_reading(np.array([6.0, 0.0, 1.0]), np.array([1.0, 1.0, 2.0]), np.array([3.0, 3.0, 1.0]))
+    assert "Roads 0 and 1 have the same (w, c) = (1, 3.0) and overuse +6.00 against +0.00" in twins
+    assert "depends on more than (w, c)" in twins
 
 
 def test_the_distance_reading_says_a_multi_step_equilibrium_does_not_describe_the_learners() -> None:
