@@ -224,7 +224,9 @@ def answer(claims: pd.DataFrame) -> str:
         head = "**Yes.**" if not open_ else "**Yes, where judged.**"
     else:
         head = "**No.**" if not open_ else "**No, where judged.**"
-    return f"{head} Taught by SUMO's own measurements, on SUMO's objective {where}: {text}."
+    return (f"{head} Taught by SUMO's own measurements, on SUMO's objective {where}: {text}. (The answer is read off "
+            "the rule-2 verdicts against Q, Local Q and DL: yes when QUICR ends above all of them, no when above none, "
+            "in part otherwise.)")
 
 
 # --------------------------------------------------------------------------- the section

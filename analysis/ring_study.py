@@ -46,6 +46,8 @@ from analysis.outline import subtitle, title
 
 ROOT = Path(__file__).resolve().parents[1]
 ALGORITHMS = ("q", "local", "quicr", "dl", "per_driver")
+#: The ring's congestion aim: a lane with every driver on it drives at most this share of its free speed.
+CONGESTED = 0.5
 START, END = "<!-- ring-study:start -->", "<!-- ring-study:end -->"
 
 
@@ -588,11 +590,14 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
     # verdicts
     fit_path = ROOT / "networks" / "ring9_calibration_fit.csv"
-    lines += ["#### Verdicts", ""]
+    # The test bed's design aims, not the seed's claims: met or not, by the threshold each names.
+    lines += ["#### The test bed's aims, checked", ""]
     if fit_path.exists():
         fit = pd.read_csv(fit_path)
         ratio = (fit["full_lane_speed"] / fit["free_speed"]).max()
-        lines.append(f"- **The ring congests (yes):** on every lane of every ring the speed with all drivers on it is at "
+        congests = "met" if ratio <= CONGESTED else "not met"
+        lines.append(f"- **The ring congests ({congests}; aim: every lane's speed with all drivers on it at most "
+                     f"{CONGESTED:.0%} of its one-vehicle speed):** on every lane of every ring the speed with all drivers on it is at "
                      f"most {ratio:.0%} of its one-vehicle speed (`networks/ring9_calibration_fit.csv`); flow rises, "
                      f"peaks and falls (figures above). The isotonic fit has R² {fit['r2_flow'].min():.3f}–"
                      f"{fit['r2_flow'].max():.3f} on flow and {fit['r2_speed'].min():.2f}–{fit['r2_speed'].max():.2f} on "
@@ -606,8 +611,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
 
     every = {n: correlation(n, "all") for n in learning}
     placed = {n: correlation(n, "random") for n in learning}
-    word = "yes" if min(every.values()) >= 0.9 else ("partly" if min(placed.values()) >= 0.9 else "no")
-    lines.append(f"- **The model against SUMO ({word}):** correlation over all allocations "
+    word = ("met" if min(every.values()) >= 0.9 else
+            "met on placed allocations only" if min(placed.values()) >= 0.9 else "not met")
+    lines.append(f"- **The model against SUMO ({word}; aim: correlation ≥ 0.9):** correlation over all allocations "
                  + ", ".join(f"{v:.3f} at {n} drivers" for n, v in every.items())
                  + ", over placed allocations (no lane changes) "
                  + ", ".join(f"{v:.3f}" for v in placed.values())
@@ -672,11 +678,11 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
                 low = float(r["95 % CI"].strip("[]").split(",")[0])
                 holds = bool(r["p (sign-flip)"] < curves.ALPHA and low > 0)
                 evidence = (f"QUICR − {rival} = {r['QUICR − rival']:+.3f} (95 % CI {r['95 % CI']}, sign-flip p = "
-                            f"{r['p (sign-flip)']:.3g}, n = {r['n (seeds)']})")
+                            f"{r['p (sign-flip)']:.2g}, n = {r['n (seeds)']})")
                 if not model.empty:
                     m = model.iloc[0]
                     evidence += (f"; on the model's G/G*: {m['QUICR − rival']:+.3f} (95 % CI {m['95 % CI']}, "
-                                 f"p = {m['p (sign-flip)']:.3g})")
+                                 f"p = {m['p (sign-flip)']:.2g})")
             if claim is None:
                 extension.append({"drivers": drivers, "comparison (this project's extension)": "QUICR against per_driver",
                                   "measured here": evidence})

@@ -719,7 +719,7 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
 
     # the three fragility points, re-measured
     base = dict(roads="default", horizon=8, epsilon=0.05, drivers=50)
-    lines += ["**The three fragile points of the first revision, re-measured** (50 drivers, default roads, T = 8; paired by seed):", ""]
+    lines += ["**Three fragile points, re-measured** (50 drivers, default roads, T = 8; paired by seed):", ""]
     lines.append(f"- α = 1, ε = 0.05: {_pair(grid, 'quicr', 'q', alpha=1.0, **base)}.")
     lines.append(f"- α = 0.5, ε = 0.01: {_pair(grid, 'local', 'q', alpha=0.5, **(base | {'epsilon': 0.01}))}; "
                  f"{_pair(grid, 'q', 'dl', alpha=0.5, **(base | {'epsilon': 0.01}))}.")

@@ -520,11 +520,21 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
             mechanism_rows.append(_mechanism_row(results, budget, n, rule, trends[n, rule, "dl"]))
         c = clean.get((n, "dl"))
         if c is not None:
-            bullets.append(f"- {n} drivers: a review read the clean Sarsa(0) against Monte Carlo contrast as "
-                           "favouring the seed's mechanism; here QUICR − DL is "
-                           + {"above": "larger", "below": "smaller", "tie": "not distinguishable"}[shown(c)]
-                           + f" under Sarsa(0) ({c.text()}), so that reading "
-                           + ("holds here." if shown(c) == "above" else "does not hold here."))
+            # Two contrasts of one-step against no bootstrapping: the main study's separate Sarsa(0) and Monte
+            # Carlo runs, and the sweep's own Sarsa(λ) at λ = 0 and λ = 1 (Monte Carlo in exact arithmetic only).
+            a = advantages(results, n, "td_lambda", "dl")
+            sweep = _compare(a[:, 0], a[:, -1])
+            said = {"above": "larger", "below": "smaller", "tie": "not distinguishable"}
+            agree = sweep is not None and shown(sweep) == shown(c)
+            bullets.append(
+                f"- {n} drivers, QUICR − DL under one-step bootstrapping against none: "
+                f"{said[shown(c)]} under Sarsa(0) than under Monte Carlo ({c.text()})"
+                + (f"; {said[shown(sweep)]} at the sweep's Sarsa(λ = 0) than at its λ = 1 ({sweep.text()}); λ = 1 "
+                   f"is Monte Carlo in exact arithmetic, yet its QUICR − DL is {a[:, -1].mean():+.3f} against Monte "
+                   f"Carlo's {float(np.mean(final[n, 'monte_carlo', 'quicr'] - final[n, 'monte_carlo', 'dl'])):+.3f}"
+                   if sweep is not None else "")
+                + (". The two contrasts agree." if agree else
+                   ". The two contrasts do not agree, so neither settles the mechanism." if sweep is not None else "."))
         words = {"above": "larger under Sarsa(0) than under Monte Carlo", "below": "smaller under Sarsa(0) than under "
                  "Monte Carlo", "tie": "not distinguishable between Sarsa(0) and Monte Carlo"}
         others = [f"over {SCHEME_LABELS[o]} is {words[shown(clean[n, o])]} ({clean[n, o].text()})"

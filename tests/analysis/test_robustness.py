@@ -30,7 +30,7 @@ def test_quick_section_has_markers_figures_and_every_table(quick) -> None:
         ppm = int.from_bytes(png[png.index(b"pHYs") + 4: png.index(b"pHYs") + 8], "big")
         assert ppm == pytest.approx(200 / 0.0254, abs=1)
     for heading in ("Where the defaults come from", "Convergence", "QUICR against the best rival",
-                    "The seed's claims", "Scaling claims", "three fragile points", "Sensitivity of the project's choices",
+                    "The seed's claims", "Scaling claims", "Three fragile points", "Sensitivity of the project's choices",
                     "Where the seed's claims hold"):
         assert heading in section
     assert "/tmp/" not in section and "/work/" not in section

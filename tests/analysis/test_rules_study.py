@@ -162,7 +162,7 @@ def test_a_gap_that_shrinks_with_lambda_reads_as_the_mechanism(tmp_path: Path) -
     gathered = [c for c in verdicts.claims(section) if c.claim.startswith(rules_study.MECHANISM)]
     assert len(gathered) == 2 and {c.verdict for c in gathered} == {"**consistent**"}
     assert "largest at λ = 0, significantly above every other λ" in section
-    assert "so that reading holds here." in section
+    assert "larger under Sarsa(0) than under Monte Carlo" in section and "The two contrasts agree." in section
     # Ten equal paired differences: p = 2 / 2^10, far from borderline.
     assert "Borderline" not in section
     # lambda = 0 digests equal the one-step runs' here, by construction.
@@ -179,7 +179,7 @@ def test_a_lead_that_peaks_past_lambda_zero_is_partly_consistent(tmp_path: Path)
     row = next(line for line in section.splitlines() if line.startswith(f"| 50 | Sarsa(λ) | {rules_study.MECHANISM}"))
     assert row.endswith("| **partly consistent** |")
     assert "largest at λ = 0.5, not at λ = 0" in section and "significantly larger than at λ = 0 at λ = 0.5" in section
-    assert "so that reading holds here." in section
+    assert "larger at the sweep's Sarsa(λ = 0) than at its λ = 1" in section and "The two contrasts agree." in section
 
 
 def test_a_gap_that_grows_with_lambda_reads_against_it(tmp_path: Path) -> None:
@@ -188,7 +188,7 @@ def test_a_gap_that_grows_with_lambda_reads_against_it(tmp_path: Path) -> None:
     assert "over DL, grows (slope" in section
     mechanism = [line for line in section.splitlines() if rules_study.MECHANISM in line]
     assert len(mechanism) == 2 and all(line.endswith("| **not consistent** |") for line in mechanism)
-    assert "so that reading does not hold here." in section
+    assert "smaller under Sarsa(0) than under Monte Carlo" in section and "The two contrasts agree." in section
     assert "largest at λ = 1, not at λ = 0" in section
     assert "Conjecture (the authors')" not in section  # nothing to conjecture about: local's greedy play is not worse
 
@@ -212,7 +212,8 @@ def test_quick_section_runs_and_reports_every_rule_scheme_and_lambda(tmp_path: P
         assert label in section
     # Two seeds cannot reach p < 0.05, so no trend or contrast is shown, and the section says so.
     assert "shrinks (slope" not in section and "grows (slope" not in section
-    assert "does not hold here" in section and "**no verdict** (rule 1: 2 seeds × 60 episodes)" in section
+    assert "QUICR − DL under one-step bootstrapping against none: not distinguishable under Sarsa(0)" in section
+    assert "**no verdict** (rule 1: 2 seeds × 60 episodes)" in section
     for name in (rules_study.FIGURE, rules_study.LAMBDA_FIGURE):
         assert (tmp_path / "figures" / name).stat().st_size > 10_000
     # The per-seed values are kept and reload as they were written.
