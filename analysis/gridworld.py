@@ -493,6 +493,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "and says so.", "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
+    caveat_at = len(report.lines)  # the state caveat goes here, up front, once the ablation below has run
     report.add(subtitle("gridworld", "The domain and its normaliser", 1), "")
     report.figure(token_maps(problems), "grid_tokens.png",
                   "Token values of the Edge (seed Fig. 2) and Random (Fig. 5) distributions, 40 agents")
@@ -567,6 +568,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
                                   ablation_seeds >= curves.MIN_SEEDS)
     report.add(state_line, "")
+    report.lines[caveat_at:caveat_at] = [state_caveat(alone, levels["Edge"], ablation_seeds, ablation_episodes), ""]
 
     for number, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
@@ -594,7 +596,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    "of episodes.)", "")
         claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"),
                             alone=alone if name == "Edge" else None, alone_label=alone_label)
-        claims_table(report, claims, s, key, state_line)
+        claims_table(report, claims, s, key)
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
     crowd = {name: paired(value_underfoot(problems[name], visits[(name, "local")]),
@@ -637,7 +639,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         claims = scaling_claims(episodes, table, counts, name, test,
                                 alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge"
                                 else None, alone_label=alone_label)
-        claims_table(report, claims, s, key, state_line)
+        claims_table(report, claims, s, key)
         budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
@@ -724,10 +726,34 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
 STATE = "state: step and square"
 
 
-def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, state_line: str) -> None:
-    """The claims under the state sentence, each verdict withdrawn where the study is below rule 1 (``curves.enough``)."""
+def state_caveat(alone: dict[str, float], level: float, seeds: int, episodes: int) -> str:
+    """Up front: the section's verdicts are for the (step, square) state, and which of them the seed's state would
+    change, read from the ablation's finals with the square alone (means; the ablation is descriptive)."""
+    ranking = sorted(alone, key=alone.get, reverse=True)
+    changes = []
+    if ranking[0] != "quicr":
+        changes.append(f"QUICR would not end highest ({ranking[0]} does, {alone[ranking[0]]:.3f} against QUICR's "
+                       f"{alone['quicr']:.3f})")
+    if alone["dl"] >= alone["quicr"]:
+        changes.append("DL would not end below QUICR")
+    if alone["quicr"] <= level:
+        changes.append(f"QUICR would end at or below uniformly random agents ({alone['quicr']:.3f} against {level:.3f})")
+    text = ("**The verdicts of this section are for this package's learners, which see (step, square).** With the "
+            f"seed's state, the square alone (the ablation of {section_number('gridworld', 1)}: Edge tokens, 40 agents, "
+            f"{seeds} seeds × {episodes} episodes, descriptive), the learners end "
+            + ", ".join(f"{a} {alone[a]:.3f}" for a in ranking) + f" (uniformly random agents: {level:.3f})")
+    if changes:
+        text += "; on Fig. 3's claims, " + "; ".join(changes)
+    return text + ". Random tokens were not run with the square alone."
+
+
+def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str) -> None:
+    """The claims under the state sentence, each verdict withdrawn where the study is below rule 1 (``curves.enough``).
+
+    The full state sentence stands once, in the first subsection; above each table a line points to it."""
     full = FIGURE_BUDGET[key]
-    report.add(state_line, "")
+    report.add(f"*State:* every claim below rests on the learners' state (step, square), this package's addition; the "
+               f"square alone is measured in {section_number('gridworld', 1)} (Edge tokens only).", "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
@@ -878,22 +904,29 @@ def scaling_claims(episodes: pd.DataFrame, table: pd.DataFrame, counts: list[int
     """
     small, large = counts[0], counts[-1]
     final = {(a, n): per_seed(episodes, a, 1 - FINAL, 1, n) for a in ALGORITHMS for n in counts}
-    q_drop = welch_ci(final[("q", small)], final[("q", large)])
-    local_drop = welch_ci(final[("local", small)], final[("local", large)])
+    # The random agents' level itself falls with the size, so the drop is read on the normalised gain
+    # (final − random)/(1 − random) at each size, by rule 12 (the 95 % CIs at the two sizes apart).
+    level = dict(zip(counts, table["uniformly random agents"].to_numpy()))
+    gain = {(a, n): (final[(a, n)] - level[n]) / (1 - level[n]) for a in ("q", "local") for n in (small, large)}
+    gain_ci = {key: curves.interval(values) for key, values in gain.items()}
+
+    def falls(a: str) -> bool:
+        return gain_ci[(a, large)][1] < gain_ci[(a, small)][0]
+
+    def gain_text(a: str, label: str) -> str:
+        return (f"{label} at {small}: {final[(a, small)].mean():.3f}, at {large}: {final[(a, large)].mean():.3f}; "
+                f"normalised gain {gain[(a, small)].mean():+.3f} [{gain_ci[(a, small)][0]:+.3f}, "
+                f"{gain_ci[(a, small)][1]:+.3f}] at {small} → {gain[(a, large)].mean():+.3f} "
+                f"[{gain_ci[(a, large)][0]:+.3f}, {gain_ci[(a, large)][1]:+.3f}] at {large}")
     quicr_drop = welch_ci(final[("quicr", small)], final[("quicr", large)])
     ratio = ratio_ci(final[("quicr", large)], final[("quicr", small)])
     wins = {(a, n): paired(final[("quicr", n)], final[(a, n)]) for a in ("q", "local") for n in counts}
     won, lost, every_word = every_size(wins, counts)
-    drop_rule = f"the drop {small} → {large} above 0, Welch; {STATE}"
-    claims = [
-        ("Q deteriorates as agents are added" f" ({drop_rule})", f"Q at {small}: {final[('q', small)].mean():.3f}, at "
-         f"{large}: {final[('q', large)].mean():.3f}; {ci_text(f'Q@{small}', f'Q@{large}', q_drop)}",
-         verdict(above(q_drop))),
-    ]
+    drop_rule = f"rule: 12 on the normalised gain; {STATE}"
+    claims = [("Q deteriorates as agents are added" f" ({drop_rule})", gain_text("q", "Q"), verdict(falls("q")))]
     if name == "Edge":
-        claims.append((f"Local Q also scales poorly ({drop_rule})", f"local at {small}: "
-                       f"{final[('local', small)].mean():.3f}, at {large}: {final[('local', large)].mean():.3f}; "
-                       f"{ci_text(f'local@{small}', f'local@{large}', local_drop)}", verdict(above(local_drop))))
+        claims.append((f"Local Q also scales poorly ({drop_rule})", gain_text("local", "local"),
+                       verdict(falls("local"))))
         gains = {a: (table[a] - table["uniformly random agents"]).to_numpy() for a in ("q", "local")}
         text, word = barely_above(gains, counts)
         if alone_gain is not None:

@@ -364,3 +364,15 @@ def test_small_at_reads_the_longer_study_only_where_it_continues_the_scaling_run
     assert small_at(episodes_frame({"quicr": longer + 1e-9}), scaling, 40, 40) is None  # not the same runs
     assert small_at(episodes_frame({"quicr": longer}), scaling, 40, 50) is None  # too short
     assert small_at(None, scaling, 40, 40) is None
+
+
+def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> None:
+    from analysis.gridworld import state_caveat
+
+    # The ablation's pattern: with the square alone DL ends highest and QUICR below random agents.
+    text = state_caveat({"q": 0.170, "local": 0.176, "quicr": 0.250, "dl": 0.312}, 0.263, 10, 2000)
+    assert "learners end dl 0.312, quicr 0.250, local 0.176, q 0.170 (uniformly random agents: 0.263)" in text
+    assert "QUICR would not end highest (dl does, 0.312 against QUICR's 0.250)" in text
+    assert "DL would not end below QUICR" in text and "QUICR would end at or below uniformly random agents" in text
+    calm = state_caveat({"q": 0.2, "local": 0.3, "quicr": 0.6, "dl": 0.5}, 0.263, 10, 2000)
+    assert "would" not in calm and calm.endswith("Random tokens were not run with the square alone.")
