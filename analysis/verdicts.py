@@ -53,6 +53,8 @@ class Claim:
     evidence: str
     #: The seed sentence the row tests: the claim cell up to :data:`VARIANT`, without the row's context columns.
     sentence: str = ""
+    #: The number of the nearest numbered heading above the row ("6.5"), to name the section in short.
+    number: str = ""
 
     @property
     def p_values(self) -> list[float]:
@@ -87,17 +89,20 @@ def sentence_tally(found: list[Claim]) -> str:
         if c.sentence.startswith(PROJECT_READING):
             own += 1
             continue
-        groups.setdefault((c.heading, c.sentence), set()).add(c.word)
+        groups.setdefault((c.number, c.heading, c.sentence), set()).add(c.word)
     words: dict[str, int] = {}
     mixed = []
-    for (heading, sentence), said in groups.items():
-        if len(said) == 1:
-            word = next(iter(said))
+    for (number, _, sentence), said in groups.items():
+        # Rows withheld by rule 1 (another size, a shorter study) do not make a sentence mixed.
+        judged = said - {"no verdict"} or said
+        if len(judged) == 1:
+            word = next(iter(judged))
             words[word] = words.get(word, 0) + 1
         else:
-            mixed.append(f"{sentence} ({heading.split(' ', 1)[0]})")
+            mixed.append(f"{sentence} (section {number})")
     order = [w for w in curves.VERDICT_WORDS if w in words] + sorted(w for w in words if w not in curves.VERDICT_WORDS)
-    text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once): "
+    text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once, "
+            "with the verdict of the rows rule 1 lets judge): "
             f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
     if mixed:
         text += f", {len(mixed)} mixed (the verdict depends on the variant: " + "; ".join(mixed) + ")"
@@ -144,7 +149,7 @@ def _is_evidence(header: str) -> bool:
 def claims(markdown: str) -> list[Claim]:
     """Every row of every claim table in ``markdown``, in order, each with its nearest heading above it."""
     out: list[Claim] = []
-    heading = ""
+    heading = number = ""
     lines = markdown.splitlines()
     i = 0
     while i < len(lines):
@@ -152,6 +157,8 @@ def claims(markdown: str) -> list[Claim]:
         match = re.match(r"^#{1,4} (.+)$", line)
         if match:
             heading = match.group(1).strip()
+            numbered = re.match(r"^(?:Appendix )?([0-9A-Z]+(?:\.[0-9]+)*)\.? ", heading)
+            number = numbered.group(1) if numbered else number
         elif line.startswith("|") and i + 1 < len(lines) and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]):
             names = _cells(line)
             header = [cell.lower() for cell in names]
@@ -172,7 +179,7 @@ def claims(markdown: str) -> list[Claim]:
                         claim = (f"{named[1].strip()}: {row[claim_at]}" if len(named) == 2 else row[claim_at]) \
                             + (f" ({'; '.join(context)})" if context else "")
                         sentence = (named[1].strip() if len(named) == 2 else row[claim_at].split(f" {VARIANT} ")[0])
-                        out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence, sentence))
+                        out.append(Claim(heading, anchor(heading), claim, row[verdict_at], evidence, sentence, number))
                 i += 1
             continue
         i += 1

@@ -111,5 +111,5 @@ def test_the_tally_per_seed_sentence_counts_variants_once_and_the_projects_readi
     assert [c.sentence for c in found[:2]] == ["DL nearly identical", "DL nearly identical"]
     text = verdicts.sentence_tally(found)
     assert text.startswith("Counted per seed sentence")
-    assert "2 sentences, 1 consistent, 1 mixed (the verdict depends on the variant: DL nearly identical (5.))" in text
+    assert "2 sentences, 1 consistent, 1 mixed (the verdict depends on the variant: DL nearly identical (section 5))" in text
     assert "1 rows test this project's own readings" in text
