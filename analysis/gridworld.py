@@ -34,6 +34,7 @@ from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.plots import LABELS
 from analysis.canvas import pyplot as _pyplot
 from analysis.outline import number as section_number, subtitle, title
+from analysis.verdicts import VARIANT
 from quicr_traffic.scenario import DriversSection, Scenario, to_toml
 
 HEADING = title("gridworld", "The grid world (seed Sec. 4, Figs. 2–7)")
@@ -64,6 +65,10 @@ SMALL = {"grid_edge_scaling": "grid_edge_40", "grid_random_scaling": "grid_rando
 #: largest size, LONG_FACTOR times the figures' episode budget, as many seeds as the scaling study. A figure
 #: left out of it gets the still-rising test only (``budget_test`` says what its long runs would cost).
 LONG = {"grid_edge_scaling": "grid_edge_400_long", "grid_random_scaling": "grid_random_400_long"}
+#: Figs. 3 and 6 again with the seed's state, the square alone (``[grid] observe_time = false``), same budget.
+SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_40_square"}
+#: How the claims of those runs name their state.
+SQUARE_STATE = "state: the square alone (the seed's)"
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
 #: The rules of this section's claims, numbered on from the report's rules 1-6 (analysis/curves.py):
@@ -115,6 +120,9 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
     for key, long_key in LONG.items():
         s = specs[key]
         specs[long_key] = long_study(s, int(LONG_FACTOR * s.learning.episodes))
+    for key, square_key in SQUARE.items():
+        s = specs[key]
+        specs[square_key] = replace(s, name=f"{s.name}-square", options=replace(s.options, observe_time=False))
     return specs
 
 
@@ -478,7 +486,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"{scaling.learning.seeds} seeds × {scaling.learning.episodes} episodes "
         f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR "
         f"at {long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} "
-        f"episodes ({LONG_FACTOR:g}× the figures' budget). Rule 1's budgets are fixed per figure ("
+        f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3 and 6 again with the seed's state, the square "
+        "alone: the same budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
@@ -568,7 +577,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
                                   ablation_seeds >= curves.MIN_SEEDS)
     report.add(state_line, "")
-    report.lines[caveat_at:caveat_at] = [state_caveat(alone, levels["Edge"], ablation_seeds, ablation_episodes), ""]
+    square_means = {name: {a: float(per_seed(data[SQUARE[key]][0], a, 1 - FINAL, 1).mean()) for a in ALGORITHMS}
+                    for key, name in (("grid_edge_40", "Edge"), ("grid_random_40", "Random"))}
+    report.lines[caveat_at:caveat_at] = [state_caveat(square_means, levels, specs["grid_edge_40_square"].learning.seeds,
+                                                      specs["grid_edge_40_square"].learning.episodes), ""]
 
     for number, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
@@ -596,7 +608,20 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    "of episodes.)", "")
         claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"),
                             alone=alone if name == "Edge" else None, alone_label=alone_label)
-        claims_table(report, claims, s, key)
+        claims_table(report, claims, s, key, line="*State:* every claim below rests on the learners' state (step, "
+                     "square), this package's addition; the same claims with the seed's state follow the table.")
+        square_episodes, _ = data[SQUARE[key]]
+        square = specs[SQUARE[key]]
+        square_final = {a: per_seed(square_episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
+        report.add(f"**The same claims with the seed's state, the square alone** (`{SQUARE[key]}`: this figure's "
+                   f"scenario with `[grid] observe_time = false`, {square.learning.seeds} seeds × "
+                   f"{square.learning.episodes} episodes; final "
+                   + ", ".join(f"{a} {square_final[a].mean():.3f}" for a in ALGORITHMS)
+                   + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
+        square_claims = fig_claims(name, {a: per_seed(square_episodes, a, 0, EARLY) for a in ALGORITHMS}, square_final,
+                                   {a: first_episodes(square_episodes, a) for a in ALGORITHMS}, None,
+                                   still_rising(square_episodes, "dl"), state=SQUARE_STATE)
+        claims_table(report, square_claims, square, key, line="*State:* the square alone, as in the seed.")
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
     crowd = {name: paired(value_underfoot(problems[name], visits[(name, "local")]),
@@ -726,34 +751,34 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
 STATE = "state: step and square"
 
 
-def state_caveat(alone: dict[str, float], level: float, seeds: int, episodes: int) -> str:
-    """Up front: the section's verdicts are for the (step, square) state, and which of them the seed's state would
-    change, read from the ablation's finals with the square alone (means; the ablation is descriptive)."""
-    ranking = sorted(alone, key=alone.get, reverse=True)
-    changes = []
-    if ranking[0] != "quicr":
-        changes.append(f"QUICR would not end highest ({ranking[0]} does, {alone[ranking[0]]:.3f} against QUICR's "
-                       f"{alone['quicr']:.3f})")
-    if alone["dl"] >= alone["quicr"]:
-        changes.append("DL would not end below QUICR")
-    if alone["quicr"] <= level:
-        changes.append(f"QUICR would end at or below uniformly random agents ({alone['quicr']:.3f} against {level:.3f})")
-    text = ("**The verdicts of this section are for this package's learners, which see (step, square).** With the "
-            f"seed's state, the square alone (the ablation of {section_number('gridworld', 1)}: Edge tokens, 40 agents, "
-            f"{seeds} seeds × {episodes} episodes, descriptive), the learners end "
-            + ", ".join(f"{a} {alone[a]:.3f}" for a in ranking) + f" (uniformly random agents: {level:.3f})")
-    if changes:
-        text += "; on Fig. 3's claims, " + "; ".join(changes)
-    return text + ". Random tokens were not run with the square alone."
+def state_caveat(square: dict[str, dict[str, float]], levels: dict[str, float], seeds: int, episodes: int) -> str:
+    """Up front: the section's verdicts are for the (step, square) state, and what Figs. 3 and 6 rerun with the
+    seed's state (``square``: each distribution's finals with the square alone, means over seeds) change."""
+    figure = {"Edge": 3, "Random": 6}
+    parts = []
+    for name, alone in square.items():
+        ranking = sorted(alone, key=alone.get, reverse=True)
+        changes = []
+        if ranking[0] != "quicr":
+            changes.append(f"QUICR does not end highest ({ranking[0]} does)")
+        if alone["dl"] >= alone["quicr"]:
+            changes.append("DL does not end below QUICR")
+        if alone["quicr"] <= levels[name]:
+            changes.append("QUICR ends at or below uniformly random agents")
+        parts.append(f"Fig. {figure[name]} ({name}): " + ", ".join(f"{a} {alone[a]:.3f}" for a in ranking)
+                     + f", uniformly random agents {levels[name]:.3f}" + (f"; {'; '.join(changes)}" if changes else ""))
+    return ("**The verdicts of this section are for this package's learners, which see (step, square).** Figs. 3 and 6 "
+            f"are also run with the seed's state, the square alone ({seeds} seeds × {episodes} episodes, the same "
+            "budget), and their claims judged again below each figure's table. With the square alone the learners end: "
+            + "; ".join(parts) + ".")
 
 
-def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str) -> None:
-    """The claims under the state sentence, each verdict withdrawn where the study is below rule 1 (``curves.enough``).
-
-    The full state sentence stands once, in the first subsection; above each table a line points to it."""
+def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None) -> None:
+    """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
+    (``curves.enough``, at the budget of figure ``key``)."""
     full = FIGURE_BUDGET[key]
-    report.add(f"*State:* every claim below rests on the learners' state (step, square), this package's addition; the "
-               f"square alone is measured in {section_number('gridworld', 1)} (Edge tokens only).", "")
+    report.add(line or "*State:* every claim below rests on the learners' state (step, square), this package's addition.",
+               "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
@@ -771,8 +796,9 @@ def poor(final: dict, learner: str, other_baseline: str) -> tuple[str, str]:
     return text, verdict(all(above(c) for c in tests.values()), partly=above(tests[best]))
 
 
-def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict, dl_rising: tuple,
-               alone: dict[str, float] | None = None, alone_label: str = "square alone") -> list[tuple[str, str, str]]:
+def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_rising: tuple,
+               alone: dict[str, float] | None = None, alone_label: str = "square alone",
+               state: str = STATE) -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule.
 
     Args:
@@ -782,6 +808,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         dl_rising: :func:`still_rising` of DL.
         alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
             problem; quoted in the rows it bears on (``alone_label`` names it), never part of a verdict.
+        state: the learners' state, named in every claim after :data:`VARIANT`: the figure's runs with the
+            seed's state give the same claims' variants. Without ``underfoot`` (no visit runs) the "because"
+            claim is left out.
     """
     def seed_state(*learners: str) -> str:
         if alone is None:
@@ -789,7 +818,7 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         return f"; {alone_label}: " + ", ".join(f"{a} {alone[a]:.3f}" for a in learners)
 
     q_local = paired(final["q"], final["local"])
-    crowd = paired(underfoot["local"], underfoot["quicr"])
+    crowd = paired(underfoot["local"], underfoot["quicr"]) if underfoot else None
     others = [a for a in ALGORITHMS if a != "quicr"]
     runner_up = max(others, key=lambda a: final[a].mean())
     best = paired(final["quicr"], final[runner_up])
@@ -799,35 +828,36 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     local_text, local_verdict = poor(final, "local", "q")
     q_text, q_verdict = poor(final, "q", "local")
     claims = [
-        (f"Local Q performs poorly (rule: 7; {STATE})", local_text + seed_state("local", "quicr", "dl"), local_verdict),
-        # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
-        (f"… because all its agents go for the valuable tokens (token value underfoot, local above QUICR; rule: 2; "
-         f"{STATE})", ci_text("local", "QUICR", crowd), verdict(above(crowd))),
-        (f"Q performs poorly, little influence on its reward (rule: 7; {STATE})",
+        (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"), local_verdict),
+        (f"Q performs poorly, little influence on its reward (rule: 7) {VARIANT} {state}",
          q_text + seed_state("q", "quicr", "dl"), q_verdict),
     ]
+    if crowd is not None:
+        # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
+        claims.insert(1, (f"… because all its agents go for the valuable tokens (token value underfoot, local above "
+                          f"QUICR; rule: 2) {VARIANT} {state}", ci_text("local", "QUICR", crowd), verdict(above(crowd))))
     if name == "Edge":
         # Rule: Q's final above local's final (rule 2).
-        claims.append((f"Q eventually outperforms local Q (rule: 2; {STATE})",
+        claims.append((f"Q eventually outperforms local Q (rule: 2) {VARIANT} {state}",
                        ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(above(q_local))))
     else:
         # Rule: Q's final below local's (rule 2 on local − Q).
-        claims.append((f"Q does even worse than local Q (rule: 2; {STATE})",
+        claims.append((f"Q does even worse than local Q (rule: 2) {VARIANT} {state}",
                        ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(below(q_local))))
     claims += [
         # Rule: QUICR's final is the highest, rule 2 over the runner-up (partly: highest mean only).
-        (f"QUICR learns quickly and ends highest (rule: 2 over the runner-up; {STATE})",
+        (f"QUICR learns quickly and ends highest (rule: 2 over the runner-up) {VARIANT} {state}",
          f"{ci_text('QUICR', runner_up, best)} (runner-up {runner_up}); QUICR early {early['quicr'].mean():.3f}"
          + seed_state(*ALGORITHMS), verdict(above(best), partly=best[0] > 0)),
         # Rule: DL's early window (first 5 %) above QUICR's (rule 2).
-        (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes; {STATE})",
+        (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes) {VARIANT} {state}",
          f"early {ci_text('DL', 'QUICR', dl_early)}"
          + ("; QUICR is ahead early (rule 2)" if below(dl_early) else "")
          + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: {fastest})",
          verdict(above(dl_early))),
         # Rule 11: QUICR − DL final above 0 (rule 2), and DL's last 10 % − the 10 % before (still_rising) has its CI
         # inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR but not flat.
-        (f"DL stagnates below QUICR (rule: 11; {STATE})",
+        (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
          f"final {ci_text('QUICR', 'DL', dl_final)}; DL's last 10 % − the 10 % before: "
          # The flatness test is rule 3's margin, not a significance test: its CI is printed without the p, so that
          # the verdict table does not read that p as one the verdict rests on.

@@ -126,8 +126,11 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert "QUICR is ahead early" in claims[faster_at_first][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it.
-    assert all(k.endswith("state: step and square)") for k in claims)
-    assert stagnates == "DL stagnates below QUICR (rule: 11; state: step and square)"
+    assert all(k.endswith("— state: step and square") for k in claims)
+    assert stagnates == "DL stagnates below QUICR (rule: 11) — state: step and square"
+    # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
+    square = fig_claims("Edge", early, final, first, None, flat, state="state: the square alone")
+    assert not any("because" in c[0] for c in square) and all(c[0].endswith("— state: the square alone") for c in square)
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
@@ -370,9 +373,10 @@ def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> Non
     from analysis.gridworld import state_caveat
 
     # The ablation's pattern: with the square alone DL ends highest and QUICR below random agents.
-    text = state_caveat({"q": 0.170, "local": 0.176, "quicr": 0.250, "dl": 0.312}, 0.263, 10, 2000)
-    assert "learners end dl 0.312, quicr 0.250, local 0.176, q 0.170 (uniformly random agents: 0.263)" in text
-    assert "QUICR would not end highest (dl does, 0.312 against QUICR's 0.250)" in text
-    assert "DL would not end below QUICR" in text and "QUICR would end at or below uniformly random agents" in text
-    calm = state_caveat({"q": 0.2, "local": 0.3, "quicr": 0.6, "dl": 0.5}, 0.263, 10, 2000)
-    assert "would" not in calm and calm.endswith("Random tokens were not run with the square alone.")
+    text = state_caveat({"Edge": {"q": 0.170, "local": 0.176, "quicr": 0.250, "dl": 0.312},
+                         "Random": {"q": 0.2, "local": 0.3, "quicr": 0.6, "dl": 0.5}}, {"Edge": 0.263, "Random": 0.35},
+                        30, 10000)
+    assert "Fig. 3 (Edge): dl 0.312, quicr 0.250, local 0.176, q 0.170, uniformly random agents 0.263" in text
+    assert "QUICR does not end highest (dl does); DL does not end below QUICR; QUICR ends at or below" in text
+    # Random: QUICR highest and above random: nothing changes, so nothing is listed after its levels.
+    assert text.endswith("Fig. 6 (Random): quicr 0.600, dl 0.500, local 0.300, q 0.200, uniformly random agents 0.350.")

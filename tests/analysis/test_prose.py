@@ -27,7 +27,6 @@ THRESHOLDS = {"0.05", "0.02", "0.04", "0.01"}
 
 #: (module, a piece of the literal): why it is not a finding.
 NOT_FINDINGS = {
-    ("gridworld.py", "because all its agents go for the valuable tokens"): "the seed's claim, quoted",
     ("gridworld.py", "DL stagnates below QUICR (rule:"): "the seed's claim, with its rule",
     ("gridworld.py", "Q deteriorates as agents are added"): "the seed's claim, quoted",
     ("tragedy.py", "because the counterfactual term does not depend"): "a property of the reward, proved in the text",
