@@ -820,8 +820,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     q_local = paired(final["q"], final["local"])
     crowd = paired(underfoot["local"], underfoot["quicr"]) if underfoot else None
     others = [a for a in ALGORITHMS if a != "quicr"]
-    runner_up = max(others, key=lambda a: final[a].mean())
-    best = paired(final["quicr"], final[runner_up])
+    best_other = max(others, key=lambda a: final[a].mean())
+    best = paired(final["quicr"], final[best_other])
     dl_early, dl_final = paired(early["dl"], early["quicr"]), paired(final["quicr"], final["dl"])
     dl_first = paired(first["dl"], first["quicr"])
     fastest = max(ALGORITHMS, key=lambda a: first[a].mean())
@@ -845,9 +845,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         claims.append((f"Q does even worse than local Q (rule: 2) {VARIANT} {state}",
                        ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(below(q_local))))
     claims += [
-        # Rule: QUICR's final is the highest, rule 2 over the runner-up (partly: highest mean only).
-        (f"QUICR learns quickly and ends highest (rule: 2 over the runner-up) {VARIANT} {state}",
-         f"{ci_text('QUICR', runner_up, best)} (runner-up {runner_up}); QUICR early {early['quicr'].mean():.3f}"
+        # Rule: QUICR's final is the highest, rule 2 over the best of the others (partly: highest mean only).
+        (f"QUICR learns quickly and ends highest (rule: 2 over the best of the others) {VARIANT} {state}",
+         f"{ci_text('QUICR', best_other, best)} (the best of the others: {best_other}); QUICR early {early['quicr'].mean():.3f}"
          + seed_state(*ALGORITHMS), verdict(above(best), partly=best[0] > 0)),
         # Rule: DL's early window (first 5 %) above QUICR's (rule 2).
         (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes) {VARIANT} {state}",
