@@ -42,7 +42,7 @@ DEFINITIONS = (
     "**final**: each seed's mean over the last 10 % of episodes; the tables give the mean over seeds ± σ over seeds. "
     "**Smoothing** is a *trailing* running mean of W episodes (W = 2 % of the episodes, at least 5), so a smoothed "
     "value at episode e uses episodes e − W + 1 … e only (no look-ahead); before episode W − 1 it is the mean of the "
-    "episodes so far (a partial window, which rule 4's rise test keeps from counting as a peak). "
+    "episodes so far (a partial window; rule 4 does not count a peak whose window overlaps the first W episodes). "
     "**peak**: the maximum of the seed-averaged curve after that smoothing; **peak episode** is the last episode of "
     "the window where it occurs. "
     "**episodes to 90 %**: per seed, the first episode at which its trailing W-episode mean reaches 0.9·G*; seeds "
@@ -74,7 +74,8 @@ RULES = (
     "(an equivalence margin); a significant difference inside the margin is stated as such; **partly** when the CI "
     f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}.\n"
     "4. \"rises, then falls\": the peak window is located on the even-numbered seeds and tested on the odd-numbered "
-    "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes; it "
+    "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes, "
+    "after the first 2W − 1 (so that its window and the first W episodes do not overlap); it "
     "rises, a paired 95 % CI of the peak window minus the first W episodes above 0.05; and it falls, every test "
     "seed's mean over the peak window exceeds its final mean, with a paired 95 % CI of the drop above 0.05 "
     f"(the CI decides: with {MIN_SEEDS} seeds the {MIN_SEEDS // 2} test seeds' exact sign-flip p cannot fall below "
@@ -314,8 +315,10 @@ def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
     The comparison returned is the drop; :func:`rise` gives the rise.
     """
     c = compare(s.held_out_window, s.held_out_final)
-    return (s.held_out_peak_episode < 0.5 * s.episodes and bool(np.all(s.held_out_window > s.held_out_final))
-            and c.ci[0] > RISE_AND_DROP and rise(s)[0], c)
+    # A peak window overlapping the first W episodes is no rise from the start: the rise compares it with them.
+    clear_of_start = s.held_out_peak_episode >= 2 * window_size(s.episodes) - 1
+    return (clear_of_start and s.held_out_peak_episode < 0.5 * s.episodes
+            and bool(np.all(s.held_out_window > s.held_out_final)) and c.ci[0] > RISE_AND_DROP and rise(s)[0], c)
 
 
 def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool | None:

@@ -208,7 +208,12 @@ def section(markdown: str, *, report_name: str = "") -> str:
                   + ", ".join(f"{counts[w]} {w}" for w in others) + ".")
     tally += " " + sentence_tally(found)
     tested = [c for c in found if c.rests_on is not None]
-    kept = dict(zip(map(id, tested), holm([c.rests_on for c in tested])))
+    # Holm's family is every p the table prints, fixed before any verdict is read: a verdict is kept when the p it
+    # rests on is rejected in that family.
+    family = [p for c in found for p in c.p_values]
+    rejected = holm(family)
+    threshold = max((p for p, r in zip(family, rejected) if r), default=0.0)
+    kept = {id(c): c.rests_on <= threshold for c in tested}
     lost = [c for c in tested if not kept[id(c)]]
     asserting = sum(1 for c in found if c.word in ASSERTING)
     exact_floor = 2 / 2 ** 10
@@ -220,10 +225,14 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "consistent, holds) *rests on* the largest p below α printed in its row, the weakest of the tests it needs; it is "
         f"marked *borderline* (†) when that p is at least {BORDERLINE}. "
         f"{len(tested)} of the {asserting} asserting verdicts rest on a printed p (the others rest on medians, ratios "
-        "or CIs alone). **Holm's step-down correction** over those "
-        f"{len(tested)} (family-wise error {curves.ALPHA}) keeps {len(tested) - len(lost)} of them"
+        f"or CIs alone). **Holm's step-down correction** over every p the table prints ({len(family)} tests, "
+        f"family-wise error {curves.ALPHA}; it rejects those up to p = {threshold:.2g}) keeps {len(tested) - len(lost)} "
+        "of those verdicts"
         + (f"; the {len(lost)} it does not keep are marked ‡ (they rest on p = "
            + ", ".join(f"{p:.2g}" for p in sorted(c.rests_on for c in lost)) + ")" if lost else ", every one")
+        + (f"; among them every verdict that rests on the exact test at 10 seeds, whose floor {2 / 2 ** 10:.2g} is "
+           f"above the family's threshold: more seeds, not another test, would keep them"
+           if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
         + ". "
         f"A p printed as {RESAMPLING_FLOOR:g} is the floor of the random sign-flip test (100,000 random flips, used "
         f"above {EXACT_LIMIT} seeds), not a measured probability: the true p is at most about that. Up to "
