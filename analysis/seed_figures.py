@@ -14,8 +14,7 @@ import pandas as pd
 
 from analysis import curves
 from analysis.outline import number
-from analysis import verdicts
-from analysis.verdicts import REPEATED
+from analysis.verdicts import REPEATED, VARIANT
 from analysis.text import Report, bracket, budget_text, verdict_words, window_text
 from quicr_traffic import plots
 from quicr_traffic.optimum import optimal_allocation
@@ -156,10 +155,10 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
         # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
         # each is a row of its own, under its own rule, as variants of the one sentence.
-        (f"Q scales badly, ending below its initial level as drivers grow {verdicts.VARIANT} read as: below its own start",
+        (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: below its own start",
          f"Q ends below its own episode 0 at {len(q_below)} of {len(counts)} sizes; at {last} drivers episode 0 − "
          f"final: {start_drop.text()}", "14", v(start_below)),
-        (f"Q scales badly, ending below its initial level as drivers grow {verdicts.VARIANT} read as: its gain falls",
+        (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: its gain falls",
          f"Q's normalised gain {q_gain[first].mean():.3f}{bracket(q_ci[first])} at {first} → "
          f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers", "12", v(q_ci[last][1] < q_ci[first][0])),
         ("Local Q is mostly unaffected by scaling, constant and low",
@@ -219,16 +218,20 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
             "each episode, never observed by the learner); read literally, action 0 of the single-step problem is *road 0*; "
             "any other fixed road is as defensible. All are aligned within the step (the counterfactual term does not depend "
             f"on the driver's choice), so they share equilibria (section {number('tragedy')}), but they differ in variance and sensitivity. "
+            "The seed gives its reason for the claim: \"the local difference reward becomes identical to the difference "
+            "reward in the single-time-step case\" (its Sec. 6). Under none of these roads is it identical here: DL's "
+            "reward minus QUICR's is G(k − e_i) − G(k − e_i + e_c), with c the counterfactual road, which the driver's "
+            "own choice does not change but the other drivers' do; so the seed's sentence is tested on each choice of c. "
             "The option is `quicr_traffic.rewards.dl_counterfactual(kind, road)`; same seeds, draws and budget as above:", "")
         report.table(variants)
-        verdicts = set(variants["verdict (rule 3)"])
-        if verdicts == {curves.NO_VERDICT}:
+        said = set(variants["verdict (rule 3)"])
+        if said == {curves.NO_VERDICT}:
             report.add(f"Rule 1: {budget_text(s)} is below {curves.MIN_SEEDS} seeds × {budget} episodes, so every "
                        "variant gets **no verdict**, and whether the verdict depends on this choice is not judged here.", "")
         else:
             report.add("The verdict on \"DL ≈ QUICR in the single-step problem\" **depends on this choice**: "
-                       + ("the variants disagree (" + ", ".join(sorted(verdicts)) + ")." if len(verdicts) > 1
-                          else f"here every variant gives {next(iter(verdicts))}."), "")
+                       + ("the variants disagree (" + ", ".join(sorted(said)) + ")." if len(said) > 1
+                          else f"here every variant gives {next(iter(said))}."), "")
     return stats
 
 
@@ -265,7 +268,7 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
         same, cmp = curves.identical(final, quicr_final)
         said = v(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)
         # The built-in DL is the claim table's own row: the verdict table gathers it once.
-        rows.append({"seed's claim": f"DL performs nearly identically to QUICR {verdicts.VARIANT} with DL's "
+        rows.append({"seed's claim": f"DL performs nearly identically to QUICR {VARIANT} with DL's "
                                      f"counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
