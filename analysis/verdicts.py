@@ -201,8 +201,11 @@ def section(markdown: str, *, report_name: str = "") -> str:
     words = [w for w in curves.VERDICT_WORDS if w in counts]
     others = sorted((w for w in counts if w not in curves.VERDICT_WORDS), key=lambda w: -counts[w])
     judged = sum(counts[w] for w in words)
-    tally = (f"{judged} of the {len(found)} claims have a verdict word of the rules: "
-             + ", ".join(f"{counts[w]} {w}" for w in words) + ".")
+    own = sum(1 for c in found if c.sentence.startswith(PROJECT_READING))
+    tally = (f"{judged} of the {len(found)} rows have a verdict word of the rules: "
+             + ", ".join(f"{counts[w]} {w}" for w in words)
+             + (f" ({own} of these rows test this project's own readings, not the seed's sentences)" if own else "")
+             + ".")
     if others:
         tally += (f" The other {len(found) - judged} use the other words of the Scope: "
                   + ", ".join(f"{counts[w]} {w}" for w in others) + ".")

@@ -47,7 +47,7 @@ def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
     assert "[1. Seed Fig. 8: abstract model, 50 drivers](#1-seed-fig-8-abstract-model-50-drivers)" in text
     assert "| DL ends below QUICR | **consistent** † ‡ |" in text
     assert "Borderline (†): 1 of 4." in text and "2 **consistent**" not in text
-    assert "4 of the 4 claims have a verdict word of the rules: 2 consistent, 1 not consistent, 1 no verdict." in text
+    assert "4 of the 4 rows have a verdict word of the rules: 2 consistent, 1 not consistent, 1 no verdict." in text
     # Holm over every printed p (1e-05, 0.037, 0.037, 0.02): 1e-05 <= 0.05/4 is rejected, then 0.02 > 0.05/3
     # stops it; so the verdict on 1e-05 is kept and the one on 0.037 is not.
     assert "Holm's step-down correction** over every p the table prints (4 tests" in text
@@ -95,7 +95,7 @@ def test_a_repeated_row_is_gathered_once_and_other_words_are_tallied_apart() -> 
     found = verdicts.claims(table)
     assert [c.claim for c in found] == ["DL nearly identical, road 0", "holds under Sarsa", "holds under MC"]
     text = verdicts.section(table)
-    assert "1 of the 3 claims have a verdict word of the rules: 1 not consistent. The other 2 use the other words" in text
+    assert "1 of the 3 rows have a verdict word of the rules: 1 not consistent. The other 2 use the other words" in text
     # Holm over every printed p (1e-05, 1e-05, 0.002, 0.02): all four rejected (0.002 <= 0.025, 0.02 <= 0.05),
     # so both "holds" are kept; the † marks the 0.02.
     rows = [line for line in text.splitlines() if line.startswith("| holds")]
