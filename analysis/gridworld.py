@@ -607,7 +607,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
                    "of episodes.)", "")
         claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"),
-                            alone=alone if name == "Edge" else None, alone_label=alone_label)
+                            alone=alone if name == "Edge" else None, alone_label=alone_label, level=levels[name])
         claims_table(report, claims, s, key, line="*State:* every claim below rests on the learners' state (step, "
                      "square), this package's addition; the same claims with the seed's state follow the table.")
         square_episodes, _ = data[SQUARE[key]]
@@ -620,7 +620,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
         square_claims = fig_claims(name, {a: per_seed(square_episodes, a, 0, EARLY) for a in ALGORITHMS}, square_final,
                                    {a: first_episodes(square_episodes, a) for a in ALGORITHMS}, None,
-                                   still_rising(square_episodes, "dl"), state=SQUARE_STATE)
+                                   still_rising(square_episodes, "dl"), state=SQUARE_STATE, level=levels[name])
         claims_table(report, square_claims, square, key, line="*State:* the square alone, as in the seed.")
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
@@ -798,7 +798,7 @@ def poor(final: dict, learner: str, other_baseline: str) -> tuple[str, str]:
 
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_rising: tuple,
                alone: dict[str, float] | None = None, alone_label: str = "square alone",
-               state: str = STATE) -> list[tuple[str, str, str]]:
+               state: str = STATE, level: float | None = None) -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule.
 
     Args:
@@ -811,6 +811,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         state: the learners' state, named in every claim after :data:`VARIANT`: the figure's runs with the
             seed's state give the same claims' variants. Without ``underfoot`` (no visit runs) the "because"
             claim is left out.
+        level: the uniformly random agents' level; given, "QUICR learns quickly and ends highest" also asks
+            that QUICR ends above it by rule 2 (a learner below random agents has not learned).
     """
     def seed_state(*learners: str) -> str:
         if alone is None:
@@ -822,6 +824,7 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     others = [a for a in ALGORITHMS if a != "quicr"]
     best_other = max(others, key=lambda a: final[a].mean())
     best = paired(final["quicr"], final[best_other])
+    learned = _above_level(final["quicr"], level) if level is not None else None
     dl_early, dl_final = paired(early["dl"], early["quicr"]), paired(final["quicr"], final["dl"])
     dl_first = paired(first["dl"], first["quicr"])
     fastest = max(ALGORITHMS, key=lambda a: first[a].mean())
@@ -846,9 +849,12 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                        ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(below(q_local))))
     claims += [
         # Rule: QUICR's final is the highest, rule 2 over the best of the others (partly: highest mean only).
-        (f"QUICR learns quickly and ends highest (rule: 2 over the best of the others) {VARIANT} {state}",
+        (f"QUICR learns quickly and ends highest (rule: 2 over the best of the others and over random agents) "
+         f"{VARIANT} {state}",
          f"{ci_text('QUICR', best_other, best)} (the best of the others: {best_other}); QUICR early {early['quicr'].mean():.3f}"
-         + seed_state(*ALGORITHMS), verdict(above(best), partly=best[0] > 0)),
+         + (f"; {ci_text('QUICR', 'random agents', learned)}" if learned is not None else "")
+         + seed_state(*ALGORITHMS),
+         verdict(above(best) and (learned is None or above(learned)), partly=best[0] > 0)),
         # Rule: DL's early window (first 5 %) above QUICR's (rule 2).
         (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes) {VARIANT} {state}",
          f"early {ci_text('DL', 'QUICR', dl_early)}"

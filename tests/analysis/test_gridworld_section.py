@@ -380,3 +380,18 @@ def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> Non
     assert "QUICR does not end highest (dl does); DL does not end below QUICR; QUICR ends at or below" in text
     # Random: QUICR highest and above random: nothing changes, so nothing is listed after its levels.
     assert text.endswith("Fig. 6 (Random): quicr 0.600, dl 0.500, local 0.300, q 0.200, uniformly random agents 0.350.")
+
+
+def test_quicr_below_random_agents_does_not_learn_quickly_and_end_highest() -> None:
+    final = finals(q=0.28, local=0.78, quicr=0.85, dl=0.75)
+    early = finals(q=0.26, local=0.544, quicr=0.553, dl=0.535)
+    first = finals(q=0.26, local=0.30, quicr=0.29, dl=0.28)
+    flat = (0.001, -0.001, 0.003, 0.5, 10)
+
+    def quicr_row(level: float) -> tuple[str, str, str]:
+        claims = fig_claims("Edge", early, final, first, None, flat, level=level)
+        return next(c for c in claims if c[0].startswith("QUICR learns quickly and ends highest"))
+
+    assert quicr_row(0.263)[2] == "**consistent**"  # highest, and above random agents
+    below = quicr_row(0.9)  # highest of the four, yet below random agents: only half the sentence holds
+    assert below[2] == "**partly consistent**" and "QUICR − random agents = -0.050" in below[1]
