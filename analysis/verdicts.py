@@ -237,10 +237,9 @@ def section(markdown: str, *, report_name: str = "") -> str:
            f"above the family's threshold: more seeds, not another test, would keep them"
            if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
         + ". "
-        f"A p printed as {RESAMPLING_FLOOR:g} is the floor of the random sign-flip test (100,000 random flips, used "
-        f"above {EXACT_LIMIT} seeds), not a measured probability: the true p is at most about that. Up to "
-        f"{EXACT_LIMIT} seeds the test is exact, and its floor is 2/2ⁿ ({exact_floor:.2g} at 10 seeds, "
-        f"{2 / 2 ** 5:g} at 5).", "",
+        f"The smallest printable p, the *p floor*, is defined in [Definitions and verdict rules]"
+        f"(#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling floor, not a "
+        f"measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",
         "| seed's claim | verdict | evidence (effect, 95 % CI, test) | section |",
         "|---|---|---|---|",
     ]

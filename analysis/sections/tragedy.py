@@ -97,21 +97,16 @@ def _write_tragedy(report: Report, data: dict, specs: dict[str, Scenario], quick
         report.add(unweighted, "")
 
 
-def _spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Spearman's rank correlation (average ranks for ties)."""
-    ranks = [pd.Series(x).rank().to_numpy() for x in (a, b)]
-    return float(np.corrcoef(*ranks)[0, 1])
-
-
-def _permutation_p(a: np.ndarray, b: np.ndarray, draws: int = 20_000) -> float:
-    """Two-sided permutation p of Spearman's ρ between ``a`` and ``b`` (a fixed generator: reproducible)."""
-    rng = np.random.default_rng(0)
+def spearman(a: np.ndarray, b: np.ndarray, draws: int = 20_000) -> tuple[float, float]:
+    """Spearman's ρ between ``a`` and ``b`` (average ranks for ties) and its two-sided permutation p over
+    ``draws`` shuffles of ``a``'s ranks (a fixed generator: reproducible)."""
     x, y = (pd.Series(v).rank().to_numpy() for v in (a, b))
     x, y = x - x.mean(), y - y.mean()
     scale = np.sqrt((x ** 2).sum() * (y ** 2).sum())
-    shuffled = rng.permuted(np.tile(x, (draws, 1)), axis=1)  # one permutation of a's ranks per row
-    hits = int((np.abs(shuffled @ y) / scale >= abs(x @ y) / scale - 1e-12).sum())
-    return (hits + 1) / (draws + 1)
+    rho = float(x @ y / scale)
+    shuffled = np.random.default_rng(0).permuted(np.tile(x, (draws, 1)), axis=1)  # one permutation per row
+    hits = int((np.abs(shuffled @ y) / scale >= abs(rho) - 1e-12).sum())
+    return rho, (hits + 1) / (draws + 1)
 
 
 def overuse_reading(overuse: np.ndarray, weight: np.ndarray, capacity: np.ndarray) -> str:
@@ -121,8 +116,7 @@ def overuse_reading(overuse: np.ndarray, weight: np.ndarray, capacity: np.ndarra
     pays for; the seed's account of the Tragedy names the weight (Sec. 5.2). Each ρ gets a permutation p over
     the roads, and roads with the same (w_j, c_j) show what the position on the line adds.
     """
-    by_weight, by_size = _spearman(overuse, weight), _spearman(overuse, weight * capacity)
-    p_weight, p_size = _permutation_p(overuse, weight), _permutation_p(overuse, weight * capacity)
+    (by_weight, p_weight), (by_size, p_size) = spearman(overuse, weight), spearman(overuse, weight * capacity)
     text = (f"**Which roads are overused.** Multi-step local Q's overuse k_j − k*_j (table above) has Spearman "
             f"ρ = {by_weight:+.2f} (permutation p = {p_weight:.2g}) with the weight w_j and ρ = {by_size:+.2f} "
             f"(p = {p_size:.2g}) with w_j·c_j, the road's largest utility (f_j peaks at k = c_j at w_j c_j/e), over "

@@ -53,7 +53,8 @@ def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
     assert "Holm's step-down correction** over every p the table prints (4 tests" in text
     assert "rejects those up to p = 1e-05) keeps 1 of those verdicts; the 1 it does not keep are marked ‡" in text
     assert "| DL ends below QUICR | **consistent** † ‡ |" in text
-    assert "1e-05 is the floor of the random sign-flip test" in text and "its floor is 2/2ⁿ" in text
+    assert "the *p floor*, is defined in [Definitions and verdict rules]" in text
+    assert "1e-05 above 16 seeds (a resampling floor, not a measured probability), 2/2ⁿ up to 16 (0.002" in text
 
 
 def test_assembly_puts_the_table_after_the_scope_and_rebuilds_it_from_the_sections() -> None:
