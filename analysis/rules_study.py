@@ -22,7 +22,8 @@ pair seed with seed (:func:`quicr_traffic.stats.paired_comparison`).
 
 Every interpretive sentence of the section is computed from the results and worded
 by a gate (a paired CI and p, or :func:`trend`); a reading the data do not test is
-printed as "Conjecture (the authors'): ...".
+printed as "Conjecture (this report's, not tested here): ..."
+(this report's reading, not the seed's).
 """
 
 from __future__ import annotations
@@ -758,8 +759,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     local_drop = {n: [_compare(greedy[n, r, "local"], final[n, r, "local"]) for r in RULE_ORDER] for n in drivers}
     if all(c is not None and shown(c) == "below" for cs in local_drop.values() for c in cs):
         lines.append("- Local Q's greedy policy is worse than its ε-greedy play under every rule at every driver count "
-                     "(paired by seed, each CI below 0 with p < 0.05). Conjecture (the authors'): its selfish policy "
-                     "crowds the drivers onto the same roads, and exploration spreads a few of them; not tested here.")
+                     "(paired by seed, each CI below 0 with p < 0.05). Conjecture (this report's, not tested here): its "
+                     "selfish policy crowds the drivers onto the same roads, and exploration spreads a few of them.")
     else:
         worse = sum(c is not None and shown(c) == "below" for cs in local_drop.values() for c in cs)
         lines.append(f"- Local Q's greedy policy is shown worse than its ε-greedy play in {worse} of "

@@ -1,7 +1,7 @@
 """No fixed sentence in analysis/ states a finding the data could contradict (issue 22, M5).
 
 Every interpretive sentence of the report is computed from the data (its wording chosen by a test
-on the numbers: an ``if`` or a conditional expression), or it is marked "Conjecture (the authors'):".
+on the numbers: an ``if`` or a conditional expression), or it is marked as a conjecture (:data:`CONJECTURES`).
 This test reads every string literal of ``analysis/`` that is not a docstring and not inside such a
 branch, and fails on two kinds of fixed finding: a data-like fraction (``0.67``: a measured G/G*
 written in by hand) and the words by which a sentence interprets (``barely``, ``grows with``,
@@ -17,7 +17,9 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-CONJECTURE = "Conjecture (the authors'):"
+#: The marks of a reading the data do not test: this report's wording, and the grid world's older one, which
+#: analysis/gridworld.py keeps until it is renamed there (drop it then).
+CONJECTURES = ("Conjecture (this report's, not tested here):", "Conjecture (the authors'):")
 INTERPRETIVE = re.compile(
     r"\b(barely|rarely|rare|grows? with|declines? (?:after|before)|needs about|deteriorat\w+|overrates?|underrates?|"
     r"conservative|stagnates?|because|explains?|cannot be the|therefore|proves?|shows? that|wins?|beats?)\b", re.I)
@@ -74,7 +76,8 @@ def fixed_findings(root: Path) -> list[str]:
     found = []
     for path in sorted((root / "analysis").rglob("*.py")):
         for line, text in _literals(path):
-            if CONJECTURE in text or any(path.name == module and piece in text for module, piece in NOT_FINDINGS):
+            marked = any(mark in text for mark in CONJECTURES)
+            if marked or any(path.name == module and piece in text for module, piece in NOT_FINDINGS):
                 continue
             words = [m.group(0) for m in INTERPRETIVE.finditer(text)]
             fractions = [f for f in FRACTION.findall(text) if f not in THRESHOLDS]
@@ -96,7 +99,7 @@ def test_the_scan_catches_a_fixed_finding_and_spares_a_computed_one(tmp_path: Pa
         '    a = "Refusals barely depend on density in these runs."\n'
         '    b = f"the random level (0.67–0.72 here) and {x:.3f}"\n'
         '    c = "they barely depend on density" if x < 0.3 else "they depend on density"\n'
-        '    d = "Conjecture (the authors\'): the marginals are jumpy, which explains the gap."\n'
+        '    d = "Conjecture (this report\'s, not tested here): the marginals are jumpy, which explains the gap."\n'
         '    return a, b, c, d\n', encoding="utf-8")
     found = fixed_findings(tmp_path)
     assert len(found) == 2

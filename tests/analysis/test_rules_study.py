@@ -168,7 +168,7 @@ def test_a_gap_that_shrinks_with_lambda_reads_as_the_mechanism(tmp_path: Path) -
     # lambda = 0 digests equal the one-step runs' here, by construction.
     assert "8 of 8 (rule, scheme) runs reproduce their one-step rule" in section
     # Local's greedy play is below its epsilon-greedy play everywhere: the reading is printed, as a conjecture.
-    assert "Conjecture (the authors'): its selfish policy crowds the drivers" in section
+    assert "Conjecture (this report's, not tested here): its selfish policy crowds the drivers" in section
     assert (tmp_path / rules_study.LAMBDA_FIGURE).stat().st_size > 10_000
 
 
@@ -190,7 +190,7 @@ def test_a_gap_that_grows_with_lambda_reads_against_it(tmp_path: Path) -> None:
     assert len(mechanism) == 2 and all(line.endswith("| **not consistent** |") for line in mechanism)
     assert "smaller under Sarsa(0) than under Monte Carlo" in section and "The two contrasts agree." in section
     assert "largest at λ = 1, not at λ = 0" in section
-    assert "Conjecture (the authors')" not in section  # nothing to conjecture about: local's greedy play is not worse
+    assert "Conjecture" not in section  # nothing to conjecture about: local's greedy play is not worse
 
 
 def test_the_module_draws_through_the_canvas() -> None:
