@@ -343,7 +343,10 @@ def claims(summary: pd.DataFrame) -> pd.DataFrame:
     tests = {
         "QUICR ends highest (its margin counts: CI > 0, or every seed > 0 below 10 seeds)": lambda s: s["better"],
         "QUICR ends highest or tied (its margin does not count as worse)": lambda s: ~s["worse"],
-        "Q ends below QUICR (learns slowly)": lambda s: s["q"] < s["quicr"],
+        # The seed's sentence is Q "learns slowly", which rule 5 reads on episodes to 90 %; this row compares mean
+        # finals, so its label says that it reads the sentence on final performance instead.
+        "Q ends below QUICR (mean final: the seed's \"learns slowly\" read on final performance here, not on rule "
+        "5's episodes to 90 %)": lambda s: s["q"] < s["quicr"],
         "Q improves on its start (paired 95 % CI of final − episode 0 > 0)": lambda s: s["q_gain_lo"] > 0,
         f"Local Q rises, then falls (peak > random + {FALL}, final < peak − {FALL})": lambda s: s["local_falls"],
         "Local Q ends above random (episode 0)": lambda s: s["local"] > s["random"],

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from analysis import robustness
@@ -111,3 +112,16 @@ def test_insert_puts_the_section_before_the_learning_rules_then_replaces_it(tmp_
     text = report.read_text()
     assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index(rules)
     assert text.endswith(f"{rules}\n\nfast\n")
+
+
+def test_the_q_row_says_it_reads_learns_slowly_on_final_performance_not_rule_5() -> None:
+    # Two cells of one (drivers, roads): Q ends below QUICR in the first only.
+    cell = {"drivers": 50, "roads": "default", "horizon": 8, "alpha": 0.5, "epsilon": 0.05, "better": True,
+            "worse": False, "q_gain_lo": 0.01, "local_falls": True, "local": 0.8, "random": 0.7, "dl": 0.85}
+    summary = pd.DataFrame([{**cell, "q": 0.80, "quicr": 0.90}, {**cell, "alpha": 1.0, "q": 0.95, "quicr": 0.90}])
+    rows = robustness.claims(summary)
+    q_row = rows[rows["claim"].str.startswith("Q ends below QUICR")]
+    assert len(q_row) == 1 and q_row["holds in"].iloc[0] == "1 / 2"
+    assert q_row["claim"].iloc[0] == ("Q ends below QUICR (mean final: the seed's \"learns slowly\" read on final "
+                                      "performance here, not on rule 5's episodes to 90 %)")
+    assert q_row["fails at"].iloc[0] == "T 8×1; α 1×1; ε 0.05×1"
