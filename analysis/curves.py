@@ -36,6 +36,9 @@ ALPHA = 0.05
 MARGIN = 0.02
 #: A verdict needs at least this many seeds.
 MIN_SEEDS = 10
+#: Rule 3 is decided by which side of ±MARGIN a CI bound falls, and at 3 decimals 0.0196 and 0.0204 both print
+#: "0.020": a number this close to one of its lines prints with a fourth decimal (:func:`rule3_text`).
+NEAR_LINE = 0.0005
 
 DEFINITIONS = (
     "**Performance** is G/G*, with G* the exact optimum (1.0 is the best achievable). "
@@ -72,7 +75,9 @@ RULES = (
     "and a 95 % bootstrap CI above 0 (n seeds, the test and the CI are printed with it).\n"
     f"3. \"A and B perform nearly identically\": the 95 % CI of the paired difference lies inside ±{MARGIN} of G* "
     "(an equivalence margin); a significant difference inside the margin is stated as such; **partly** when the CI "
-    f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}.\n"
+    f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}. A CI bound within "
+    f"{NEAR_LINE:g} of ±{MARGIN} (and a difference within {NEAR_LINE:g} of ±{2 * MARGIN:g}) prints with 4 decimals, "
+    "so that the side of the line it falls on shows.\n"
     "4. \"rises, then falls\": the peak window is located on the even-numbered seeds and tested on the odd-numbered "
     "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes, "
     "after the first 2W − 1 (so that its window and the first W episodes do not overlap); it "
@@ -295,6 +300,20 @@ def identical(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Un
     """Rule 3: the paired difference's CI lies inside ±MARGIN."""
     c = compare(a, b)
     return -MARGIN < c.ci[0] and c.ci[1] < MARGIN, c
+
+
+def rule3_text(c: PairedComparison | Untested) -> str:
+    """A rule-3 comparison as :meth:`~quicr_traffic.stats.PairedComparison.text` prints it, except that a CI bound
+    within :data:`NEAR_LINE` of ±MARGIN, and a difference within it of ±2·MARGIN ("partly"), get 4 decimals."""
+    if isinstance(c, Untested):
+        return c.text()
+
+    def number(value: float, line: float) -> str:
+        return f"{value:+.{4 if abs(abs(value) - line) < NEAR_LINE else 3}f}"
+
+    lo, hi = c.ci
+    return (f"{number(c.difference, 2 * MARGIN)} (95 % CI [{number(lo, MARGIN)}, {number(hi, MARGIN)}], "
+            f"sign-flip p = {c.p_value:.2g}, n = {c.n})")
 
 
 #: Rule 4's size: the paired rise and drop must each have a 95 % CI above this (in G/G*).

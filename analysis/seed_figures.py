@@ -196,7 +196,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
     significant = cmp.p_value < curves.ALPHA
     claims = [
         ("DL performs nearly identically to QUICR",
-         f"DL − QUICR: {cmp.text()}" + (" — a significant difference" if significant else "")
+         f"DL − QUICR: {curves.rule3_text(cmp)}" + (" — a significant difference" if significant else "")
          + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else ""),
          "3", v(same, partly=significant and abs(cmp.difference) < 2 * curves.MARGIN)),
         ("Local Q reaches a reasonable level, then declines",
@@ -272,6 +272,6 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
                                      f"counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
-                     "DL − QUICR (paired)": cmp.text(),
+                     "DL − QUICR (paired)": curves.rule3_text(cmp),
                      "verdict (rule 3)": (f"{REPEATED} ({said})" if road is None else said)})
     return pd.DataFrame(rows)

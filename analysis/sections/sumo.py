@@ -34,7 +34,7 @@ def _side_by_side(data: dict) -> pd.DataFrame:
                     "study": f"{key} (n={drivers})", "algorithm": algorithm,
                     "abstract_mean": abs_final.mean(), "abstract_std": abs_final.std(ddof=1) if abs_final.size > 1 else 0.0,
                     "sumo_mean": sumo_final.mean(), "sumo_std": sumo_final.std(ddof=1) if sumo_final.size > 1 else 0.0,
-                    "SUMO − abstract (paired)": cmp.text(),
+                    "SUMO − abstract (paired)": curves.rule3_text(cmp),
                     "execution check (rule 3)": execution_check(same, cmp, sumo_final.size),
                     "gap": (sumo_final - abs_final).mean(),
                     "requested": float(requested), "completed": float(mine["completed_shifts"].sum()),

@@ -105,6 +105,27 @@ def test_the_comparison_rules() -> None:
     assert curves.enough(10, 2000, 2000) and not curves.enough(3, 2000, 2000) and not curves.enough(10, 500, 2000)
 
 
+def test_rule_3_prints_a_fourth_decimal_only_where_a_number_is_near_its_line() -> None:
+    from quicr_traffic.stats import PairedComparison
+
+    def pair(difference: float, lo: float, hi: float) -> PairedComparison:
+        return PairedComparison(n=30, mean_a=0.9, mean_b=0.9 - difference, difference=difference, ci=(lo, hi),
+                                p_value=1e-05)
+
+    # Both bounds read "-0.020" and "+0.021" at 3 decimals; -0.0196 is inside the margin, -0.0204 outside.
+    assert curves.rule3_text(pair(-0.017, -0.0196, -0.0134)) == "-0.017 (95 % CI [-0.0196, -0.013], sign-flip p = 1e-05, n = 30)"
+    assert curves.rule3_text(pair(-0.017, -0.0204, -0.0134)) == \
+        "-0.017 (95 % CI [-0.0204, -0.013], sign-flip p = 1e-05, n = 30)"
+    # The upper bound +0.0206 is 0.0006 from the line: 3 decimals, as every bound farther from it.
+    assert curves.rule3_text(pair(0.011, 0.003, 0.0206)) == "+0.011 (95 % CI [+0.003, +0.021], sign-flip p = 1e-05, n = 30)"
+    # "partly" reads the difference against ±0.04: +0.0398 is within 0.0005 of it.
+    assert curves.rule3_text(pair(0.0398, 0.03, 0.05)) == "+0.0398 (95 % CI [+0.030, +0.050], sign-flip p = 1e-05, n = 30)"
+    # Away from both lines it is the comparison's own text, word for word.
+    far = pair(0.011, 0.003, 0.015)
+    assert curves.rule3_text(far) == far.text()
+    assert curves.rule3_text(curves.Untested(0.012, 1)) == "+0.012 (n = 1: no test)"
+
+
 def test_learns_slowly_rule() -> None:
     def stats(times: list[float]) -> curves.CurveStats:
         return curves.CurveStats("x", len(times), 100, 0.7, 0.7, 0.9, 10, np.zeros(2), np.zeros(2), np.array(times), math.nan)
