@@ -75,17 +75,36 @@ def check_summary(side: pd.DataFrame) -> str:
     return text + "."
 
 
+#: The studies whose completed lane changes are quoted by driver count: the multi-step ones. The single-step study
+#: changes lanes under other settings (one decision per episode, 30 s to carry it out: analysis/studies.py), so
+#: its share is quoted apart, never pooled with theirs.
+MULTI_STEP = ("sumo_50", "sumo_scaling")
+
+
+def completed_share(rows: pd.DataFrame) -> float:
+    """The lane changes SUMO completed over those requested, every row's requests pooled (NaN where none were)."""
+    requested = rows["requested"].sum()
+    return float(rows["completed"].sum() / requested) if requested else float("nan")
+
+
+def completion_by_drivers(side: pd.DataFrame) -> pd.Series:
+    """:func:`completed_share` of the :data:`MULTI_STEP` studies at each driver count, every learner pooled."""
+    multi = side[side["study"].str.startswith(MULTI_STEP)]
+    drivers = multi["study"].str.extract(r"n=(\d+)")[0].astype(int)
+    return pd.Series({n: completed_share(rows) for n, rows in multi.groupby(drivers)}, dtype=float)
+
+
 def _caveat(side: pd.DataFrame) -> str:
     """What the highway can and cannot show, from its own numbers: the abstract reward, changes executed, the gap."""
     n50 = side[side["study"].str.startswith(("sumo_50", "sumo_single"))]
-    requested = n50["requested"].sum()
-    completed = n50["completed"].sum() / requested if requested else float("nan")
+    completed = {key: completed_share(side[side["study"].str.startswith(key)]) for key in ("sumo_50", "sumo_single")}
     gaps = n50["gap"].abs()
     return (
         "**What this section can show.** The SUMO highway is *not* independent evidence on the seed's claims, and its "
         "claim tables carry no verdict words. Its reward is the abstract formula Σ_j w_j k_j e^(−k_j/c_j) on SUMO's lane "
         f"counts; at 50 drivers its 9 lanes × 8 km are in free flow (§{number('ring')} measures how little a lane's count changes its "
-        f"speed there); and SUMO carried out {completed:.1%} of the requested lane changes in the 50-driver studies. So "
+        f"speed there); and SUMO carried out {completed['sumo_50']:.1%} of the requested lane changes in sumo_50 "
+        f"(multi-step) and {completed['sumo_single']:.1%} in sumo_single (single-step), each study's learners pooled. So "
         "the learners see nearly the abstract model: |SUMO − abstract| in final performance is "
         f"{gaps.mean():.3f} on average (largest {gaps.max():.3f}) over the 50-driver studies' learners. "
         f"§{number('sumo', 1)}–{number('sumo', 3)} are therefore a **lane-change execution check**: they test that "
@@ -147,8 +166,7 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
                   "draws; bars: mean over seeds, whiskers: ± σ over seeds")
     report.table(side.drop(columns=["abstract_std", "sumo_std", "gap", "requested", "completed"]).rename(
         columns={"abstract_mean": "abstract final", "sumo_mean": "SUMO final"}))
-    side["drivers"] = side["study"].str.extract(r"n=(\d+)")[0].astype(int)
-    completion = side[side["study"].str.startswith(("sumo_50", "sumo_scaling"))].groupby("drivers")["shifts completed"].mean()
+    completion = completion_by_drivers(side)
     worst = side.loc[side["gap"].abs().idxmax()]
     rates = completion.to_numpy()
     trend = ("were measured at one driver count" if rates.size < 2 else
@@ -157,7 +175,8 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     report.add(
         f"Completed lane changes {trend}: SUMO completed "
         + ", ".join(f"{rate:.1%} at {n} drivers" for n, rate in completion.items())
-        + " of the requested shifts (multi-step studies, all algorithms). What this cost the learners: "
+        + f" of the requested shifts (the multi-step studies, {' and '.join(MULTI_STEP)}; at each driver count every "
+        "learner's requests pooled). What this cost the learners: "
         f"the mean |SUMO − abstract| gap in final performance is {side['gap'].abs().mean():.3f}, "
         f"the largest {worst['gap']:+.3f} ({worst['algorithm']}, {worst['study']}); "
         f"QUICR's largest is {side[side['algorithm'] == 'quicr']['gap'].abs().max():.3f}. "

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import curves
+from analysis.sections import sumo
 from analysis.sections.sumo import check_summary, execution_check
 
 
@@ -32,3 +33,21 @@ def test_the_summary_counts_the_tested_learner_studies_only() -> None:
     text = check_summary(side)
     assert "it passes for 1 of 2 learner-studies" in text
     assert "not shown for q in sumo_50 (n=50) (none of these differences is significant" in text
+
+
+def test_each_completion_share_names_its_study_and_pools_its_learners_requests() -> None:
+    # Pooled, sumo_50 completes (990 + 480) / (1000 + 500) = 98.0 %, not the mean of the learners' 99.0 % and 96.0 %.
+    side = pd.DataFrame({"study": ["sumo_50 (n=50)"] * 2 + ["sumo_single (n=50)"] + ["sumo_scaling (n=40)"] * 2
+                         + ["sumo_scaling (n=500)"],
+                         "requested": [1000.0, 500.0, 200.0, 100.0, 300.0, 0.0],
+                         "completed": [990.0, 480.0, 200.0, 99.0, 297.0, 0.0],
+                         "gap": [0.01, -0.02, 0.0, 0.0, 0.0, 0.0]})
+    assert sumo.completed_share(side.iloc[:2]) == 1470 / 1500
+    by_drivers = sumo.completion_by_drivers(side)
+    # The single-step study is not in the multi-step shares; no requests give no share.
+    assert by_drivers.index.tolist() == [40, 50, 500]
+    assert by_drivers[40] == 396 / 400 and by_drivers[50] == 1470 / 1500 and np.isnan(by_drivers[500])
+    caveat = sumo._caveat(side)
+    # The caveat's sumo_50 share is the one quoted at 50 drivers: one number for one thing.
+    assert "98.0% of the requested lane changes in sumo_50 (multi-step) and 100.0% in sumo_single (single-step)" \
+        in caveat
