@@ -156,6 +156,11 @@ class CurveStats:
         return float(self.final.std(ddof=1)) if self.final.size > 1 else 0.0
 
 
+def early_episodes(n: int) -> int:
+    """How many of ``n`` episodes "early (first 5 %)" averages: 5 % of them, at least one."""
+    return max(1, int(0.05 * n))
+
+
 def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> CurveStats:
     """Statistics of one algorithm's runs (one driver count)."""
     matrix, _ = seed_matrix(episodes, algorithm, drivers)
@@ -175,7 +180,7 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
         held_out_window=test[:, held_start: held_out_episode + 1].mean(axis=1),
         held_out_final=final_per_seed(test), held_out_start=test[:, : window_size(n)].mean(axis=1),
         algorithm=algorithm, seeds=matrix.shape[0], episodes=n, episode0=float(matrix[:, 0].mean()),
-        early=float(matrix[:, : max(1, int(0.05 * n))].mean()), peak=peak_value,
+        early=float(matrix[:, : early_episodes(n)].mean()), peak=peak_value,
         peak_episode=peak_episode, final=final_per_seed(matrix),
         peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
         greedy_final=greedy_final,

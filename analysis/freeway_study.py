@@ -96,6 +96,30 @@ def sumo_curves(episodes: pd.DataFrame) -> pd.DataFrame:
 # --------------------------------------------------------------------------- the claims
 
 
+def _effect(c) -> str:
+    from analysis import curves
+
+    return c.text() if isinstance(c, curves.Untested) else (
+        f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], p = {c.p_value:.2g}, n = {c.n}")
+
+
+def local_fall(scored: pd.DataFrame, lead) -> str:
+    """Local Q's own fall, printed beside QUICR's lead over it (``lead``, rule 2's comparison): each seed's first
+    5 % of episodes minus its final, paired by seed, and the share of the lead it makes up when both are positive.
+
+    A lead over a learner that falls from its start is partly that fall, not QUICR's learning; the verdict stays
+    rule 2's on the finals, and this says how much of the lead the fall is.
+    """
+    from analysis import curves
+
+    matrix, _ = curves.seed_matrix(scored, "local")
+    start = matrix[:, : curves.early_episodes(matrix.shape[1])].mean(axis=1)
+    fall = curves.compare(start, curves.final_per_seed(matrix))
+    share = (f" ({fall.difference / lead.difference:.0%} of the lead)"
+             if fall.difference > 0 and lead.difference > 0 else "")
+    return f"Local Q's own fall, its first 5 % of episodes − its final: {_effect(fall)}{share}"
+
+
 def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: str) -> list[dict]:
     """The seed's claims on SUMO's score, each a verdict by :mod:`analysis.curves`.
 
@@ -112,19 +136,16 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
     stats = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
     wide = finals["sumo"].unstack("algorithm")
     rows = []
-
-    def effect(c) -> str:
-        return c.text() if isinstance(c, curves.Untested) else (
-            f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], p = {c.p_value:.2g}, n = {c.n}")
-
     for rival, claim in (("q", "QUICR ends above Q (global reward)"),
                          ("local", "QUICR ends above Local Q"),
                          ("dl", "QUICR ends above DL")):
         if {"quicr", rival} <= set(wide):
             pair = wide[["quicr", rival]].dropna()
             holds, c = curves.above(pair["quicr"].to_numpy(), pair[rival].to_numpy())
+            # Local Q is the rival the seed says collapses (the Tragedy): its own fall is printed with the lead.
+            fall = f"; {local_fall(scored, c)}" if rival == "local" else ""
             rows.append({"rewards": rewards, "seed's claim": claim, "verdict": word(("quicr", rival), holds),
-                         "effect": effect(c)})
+                         "effect": _effect(c) + fall})
     if "local" in stats:
         # Rule 4 asks for both halves of the seed's sentence: on the freeway the random start is already
         # near the top, so a curve may fall from its start without rising first.
@@ -135,8 +156,8 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
                      "verdict": word(("local",), holds),
                      "effect": f"first 5 % {s.early:.3f}, peak {s.peak:.3f} at episode {s.peak_episode}, "
                                f"final {s.final_mean:.3f}; on the odd seeds, from the peak window at episode "
-                               f"{s.held_out_peak_episode} (located on the even seeds): drop {effect(c)}; rise over "
-                               f"the first {curves.window_size(s.episodes)} episodes {effect(up)}"})
+                               f"{s.held_out_peak_episode} (located on the even seeds): drop {_effect(c)}; rise over "
+                               f"the first {curves.window_size(s.episodes)} episodes {_effect(up)}"})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
         budget = stats["q"].episodes
@@ -216,6 +237,8 @@ def answer(claims: pd.DataFrame) -> str:
     if lost:
         said.append(("but not above " if won else "QUICR does not end significantly above ") + ", ".join(lost))
     text = " ".join(said) if len(said) < 2 else f"{said[0]}, {said[1]}"
+    if "Local Q" in won:
+        text += "; beside that verdict, the claims table gives how much of the lead over Local Q is Local Q's own fall"
     if open_:
         text += f"; against {', '.join(open_)} the runs that finished are too few for a verdict (rule 1)"
     if won and lost:

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from analysis import curves
 from analysis import freeway_study as fs
 
 
@@ -80,6 +81,33 @@ def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fal
     assert "drop +0.300" in claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "effect"] and "rise over the first 5 episodes +0.007" in claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "effect"]
 
 
+def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share():
+    # Local Q scores 0.8 for its first 100 of 200 episodes and 0.5 after; QUICR 0.9 throughout, on every seed.
+    rows = []
+    for algorithm in ("local", "quicr"):
+        for seed in range(10):
+            for e in range(200):
+                value = 0.9 if algorithm == "quicr" else (0.8 if e < 100 else 0.5)
+                rows.append({"model": "sumo", "algorithm": algorithm, "drivers": 50, "seed": seed, "episode": e,
+                             "performance": 0.7, "measured_utility": value * 900.0, "measured_optimum": 900.0,
+                             "throughput": value * 900.0 * 3.6, "mean_speed": 10.0, "k_0": 20, "k_1": 16, "k_2": 14})
+    frame = pd.DataFrame(rows)
+    scores = fs.per_seed_scores(frame, {(20, 16, 14): 900.0}, best=900.0)
+    claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "measured")).set_index("seed's claim")
+    row = claims.loc["QUICR ends above Local Q"]
+    # The verdict is rule 2's on the finals, unchanged: 0.9 − 0.5 = +0.400 on every seed (p = 2/2^10).
+    assert row["verdict"] == "**consistent**"
+    # Its first 10 episodes (5 %) at 0.8, its last 20 (10 %) at 0.5: a fall of 0.300, 75 % of the 0.400 lead.
+    assert row["effect"] == ("+0.400 [+0.400, +0.400], p = 0.002, n = 10; Local Q's own fall, its first 5 % of "
+                             "episodes − its final: +0.300 [+0.300, +0.300], p = 0.002, n = 10 (75% of the lead)")
+    # A Local Q that rises instead (0.7, then 1.0) gives its negative change, and no share of a lead it does not trail.
+    rising = frame.assign(measured_utility=np.where(frame["algorithm"] == "local", 1350.0 - frame["measured_utility"],
+                                                    frame["measured_utility"]))
+    lead = curves.compare(np.full(10, 0.9), np.full(10, 1.0))
+    assert fs.local_fall(fs.sumo_curves(rising), lead) == ("Local Q's own fall, its first 5 % of episodes − its final: "
+                                                           "-0.300 [-0.300, -0.300], p = 0.002, n = 10")
+
+
 def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
     def claims(q: str, dl: str, local: str) -> pd.DataFrame:
         return pd.DataFrame([
@@ -94,6 +122,8 @@ def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
     assert fs.answer(claims(no, no, no)).startswith("**No.**")
     partly = fs.answer(claims(yes, no, yes))
     assert partly.startswith("**In part.**") and "not above DL" in partly and "above Q, Local Q" in partly
+    assert "how much of the lead over Local Q is Local Q's own fall" in partly
+    assert "own fall" not in fs.answer(claims(yes, yes, no))  # no lead over Local Q to qualify
     assert fs.answer(claims(none, none, none)).startswith("**No verdict** (rule 1)")
     undecided = fs.answer(claims(yes, yes, none))
     assert undecided.startswith("**Yes, where judged.**") and "against Local Q the runs that finished are too few" in undecided
