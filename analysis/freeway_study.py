@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -45,6 +46,7 @@ from analysis.freeway_runs import (
     sumo_judgements,
 )
 from analysis.outline import number, subtitle
+from analysis.studies import record_time
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- freeway-study:start -->", "<!-- freeway-study:end -->"
@@ -456,6 +458,13 @@ def report_section(out: Path, quick: bool, workers: int | None) -> str:
     return _section(budget, data, out / "figures", workers, quick)
 
 
+def larger_data(data: Path) -> Path:
+    """The 500-driver part's results folder, beside the 50-driver study's ``data``."""
+    from analysis import freeway_larger
+
+    return data.parent / f"{data.name}{freeway_larger.LARGER}"
+
+
 def _section(budget: Budget, data: Path, figures: Path, workers: int | None, quick: bool,
              compute: bool = True) -> str:
     learning = run_learning(budget, data, workers, compute=compute, scenario=scenario_for)
@@ -469,7 +478,7 @@ def _section(budget: Budget, data: Path, figures: Path, workers: int | None, qui
     else:
         from analysis import freeway_larger
 
-        larger = freeway_larger.part(data.parent / f"{data.name}{freeway_larger.LARGER}", workers, compute=compute)
+        larger = freeway_larger.part(larger_data(data), workers, compute=compute)
     section = write_section(learning, judged, budget, figures, quick, larger)
     (data / "freeway_section.md").write_text(section, encoding="utf-8")
     return section
@@ -502,9 +511,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.learning_only:
         run_learning(budget, data, args.workers, scenario=scenario_for)
         return 0
+    started = time.perf_counter()
     section = _section(budget, data, args.out / "figures", args.workers, args.quick, compute=not args.finished_only)
     if not args.quick:
         insert(args.out / "REPORT.md", section)
+        # As the report builder records every section's time; the folders too, since --data may lie outside
+        # OUT/data, where the study times (appendix A.3) would not find them.
+        record_time(args.out, "freeway", time.perf_counter() - started, data=(data, larger_data(data)))
         print(f"freeway study: inserted into {args.out / 'REPORT.md'}", file=sys.stderr)
     print(section)
     return 0

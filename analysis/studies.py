@@ -120,9 +120,13 @@ def section_times(out: Path) -> dict:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
-def record_time(out: Path, key: str, seconds: float) -> None:
+def record_time(out: Path, key: str, seconds: float, data: tuple[Path, ...] = ()) -> None:
+    """Keep a section's wall time, and the folders of its runs where they lie outside ``out/data`` (``data``),
+    so that the study times (appendix A.3) find them."""
     times = section_times(out)
     times[key] = {"seconds": round(seconds, 1), "at": f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M}"}
+    if data:
+        times[key]["data"] = [str(p.resolve()) for p in data]
     path = out / "data" / "section_times.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(times, indent=1, sort_keys=True))

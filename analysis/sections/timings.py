@@ -1,29 +1,79 @@
-"""Report section ``timings`` (numbered in analysis/outline.py): each study's wall time as last computed.
+"""Report section ``timings`` (numbered in analysis/outline.py): every study on disk, its runs' own times and its
+wall time as last computed.
 
-A study's ``timing.json`` (written by :func:`analysis.studies.run_all`) holds the wall time of
-the last pass that computed runs, and ``complete``: whether that pass computed every run. A
-pass that resumed a study timed only the runs it computed, so its seconds are not the study's
-time: such a study reads :data:`RESUMED` wherever a time is printed, never its seconds.
+The studies are found, not listed, so that a new one cannot be left out: every folder under the data folder
+(and under the data folders a section recorded in ``section_times.json``, as the freeway study does when its
+runs live elsewhere) is read by what it holds:
+
+* a study of :func:`quicr_traffic.study.run_study` (a ``config.toml``): its runs from their own records
+  (``runs/*.toml``, each charged its share of its task's time), and its ``timing.json``;
+* a folder of its own records: a ``timing.json`` of seconds summed over the passes that computed cells, with cell
+  files that record their process time (``cpu_s``, the robustness grid), or a ``results.npz`` with ``seconds|n``
+  entries (the learning-rules study, which trains in one process);
+* any other folder holding results (:data:`RESULTS`) and inside no study above: listed with :data:`UNTIMED`.
+
+A study's ``timing.json`` holds the wall time of the last pass that computed runs, and whether that pass
+computed every run; a pass that resumed a study timed only the runs it computed, so its seconds are not the
+study's time: such a study reads :data:`RESUMED` wherever a time is printed, never its seconds.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from analysis.outline import subtitle
+from analysis.studies import section_times
 from analysis.text import Context, Report
 
-#: What a study's time reads when it was not computed in one go.
+#: What a study's wall time reads when it was not computed in one go.
 RESUMED = "resumed, not timed"
+#: What a study without a time record of its own reads: its time, if any, is in its section's.
+UNTIMED = "no record of its own"
+#: The endings of files that hold learning results: a folder of them inside no study found is listed on its own.
+RESULTS = (".parquet", ".npz", ".npy")
 
 
-def wall_seconds(timing: dict) -> float | None:
-    """A study's wall seconds from its ``timing.json``, or ``None`` when it was not computed in one go."""
-    return float(timing["seconds"]) if timing.get("complete") else None
+@dataclass(frozen=True)
+class StudyTime:
+    """One row of A.3.
+
+    Attributes:
+        study: the folder's path under its data folder's parent (``ring/n50``), with what a row of it covers.
+        folder: the folder itself.
+        runs: the runs its records count (NaN where they do not say).
+        run_seconds: the sum of its runs' own times (NaN where they record none).
+        wall: the wall seconds of the last pass that computed it, :data:`RESUMED` or :data:`UNTIMED`.
+        workers: worker processes of that pass (NaN where not recorded).
+    """
+
+    study: str
+    folder: Path
+    runs: float = math.nan
+    run_seconds: float = math.nan
+    wall: float | str = UNTIMED
+    workers: float = math.nan
+
+
+def wall_seconds(timing: dict, stored_runs: int | None = None) -> float | None:
+    """A study's wall seconds from its ``timing.json``, or ``None`` when it was not computed in one go.
+
+    Two writers: :func:`analysis.studies.run_all` (``seconds`` and ``complete``) and the ring and freeway studies
+    (``learning_s``, the runs ``computed``, and ``complete`` where recorded; where not, the pass is whole when it
+    computed all ``stored_runs``).
+    """
+    if "seconds" in timing:
+        return float(timing["seconds"]) if timing.get("complete") else None
+    if "learning_s" in timing and timing.get("computed"):
+        whole = timing.get("complete", stored_runs is not None and timing["computed"] == stored_runs)
+        return float(timing["learning_s"]) if whole else None
+    return None
 
 
 def studies_time(timings: list[dict]) -> float | str:
@@ -34,32 +84,103 @@ def studies_time(timings: list[dict]) -> float | str:
     return RESUMED if None in seconds else float(sum(seconds))
 
 
-def _write_timings(report: Report, data_dir: Path) -> None:
-    report.add(subtitle("timings", "Time of the studies"), "",
-               "Wall time of each study's runs as last computed (`timing.json` in its data folder); the machine is "
-               f"shared, so these are upper bounds of the work. A study resumed from earlier runs is \"{RESUMED}\": "
-               "the pass that finished it timed only the runs it computed.", "")
+def _json(path: Path) -> dict | None:
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def _run_study(name: str, folder: Path) -> StudyTime:
+    records = [tomllib.loads(p.read_text(encoding="utf-8")) for p in sorted((folder / "runs").glob("*.toml"))]
+    timing = _json(folder / "timing.json")
+    seconds = None if timing is None else wall_seconds(timing, len(records))
+    return StudyTime(name, folder, runs=float(len(records)),
+                     run_seconds=float(sum(r["seconds"] for r in records)) if records else math.nan,
+                     wall=UNTIMED if timing is None else RESUMED if seconds is None else seconds,
+                     workers=float((timing or {}).get("workers") or math.nan))
+
+
+def _own_records(name: str, folder: Path) -> list[StudyTime]:
+    """The rows of a folder that is no run_study study but keeps time records of its own (none if it keeps none)."""
     rows = []
-    for path in sorted(data_dir.glob("*/timing.json")):
-        v = json.loads(path.read_text())
-        if "seconds" not in v:
-            continue
-        seconds = wall_seconds(v)
-        rows.append({"study": path.parent.name, "runs": float(v["runs"]),
-                     "wall seconds": RESUMED if seconds is None else seconds, "workers": float(v["workers"])})
-    if rows:
-        frame = pd.DataFrame(rows)
-        report.table(frame, ".1f")
-        timed = [s for s in frame["wall seconds"] if not isinstance(s, str)]
-        resumed = frame.loc[frame["wall seconds"] == RESUMED, "study"].tolist()
-        total = f"Total of the {len(timed)} studies computed in one go: {sum(timed):.0f} s."
-        if resumed:
-            total += f" {RESUMED.capitalize()}: {', '.join(resumed)}."
-        report.add(total, "")
+    timing = _json(folder / "timing.json")
+    if timing and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in timing.values()):
+        # The robustness grid's: wall seconds per invocation, summed over the passes that computed cells; each
+        # cell file holds its learners' runs (perf_<learner>, one row per seed) and their process time.
+        runs, cpu = 0, 0.0
+        for path in sorted(folder.rglob("*.npz")):
+            with np.load(path) as cell:
+                if "cpu_s" in cell.files:
+                    runs += int(cell["seeds"]) * sum(k.startswith("perf_") for k in cell.files)
+                    cpu += float(cell["cpu_s"])
+        rows.append(StudyTime(f"{name} (wall: its passes summed)", folder, runs=float(runs), run_seconds=cpu,
+                              wall=float(sum(timing.values()))))
+    if (folder / "results.npz").is_file():
+        # The learning-rules study's: one in-process pass per driver count, and one for its λ sweep.
+        with np.load(folder / "results.npz") as results:
+            for key in sorted(results.files):
+                kind, _, drivers = key.partition("|")
+                if kind in ("seconds", "sweep_seconds"):
+                    part = ", λ sweep" if kind == "sweep_seconds" else ""
+                    rows.append(StudyTime(f"{name}{part} ({drivers} drivers)", folder, wall=float(results[key])))
+    return rows
+
+
+def _studies(folder: Path, base: Path, covered: bool = False) -> list[StudyTime]:
+    """The rows of ``folder`` and the folders under it (named from ``base``); ``covered``: inside a listed study."""
+    name = folder.relative_to(base).as_posix()
+    if (folder / "config.toml").is_file():
+        return [_run_study(name, folder)]
+    own = _own_records(name, folder)
+    covered = covered or bool(own)
+    # Results lying in this folder itself belong to no study below it: listed, unless its own records cover them.
+    loose = not covered and any(p.is_file() and p.suffix in RESULTS for p in folder.iterdir())
+    rows = own + ([StudyTime(name, folder)] if loose else [])
+    for child in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        rows += _studies(child, base, covered)
+    return rows
+
+
+def study_times(data_dir: Path, elsewhere: tuple[Path, ...] = ()) -> list[StudyTime]:
+    """Every study under ``data_dir``, and under the folders ``elsewhere`` (each named by its own name), by name."""
+    inside = sorted(p for p in data_dir.iterdir() if p.is_dir()) if data_dir.is_dir() else []
+    seen = {p.resolve() for p in inside}
+    roots = inside + [p for p in dict.fromkeys(elsewhere) if p.is_dir() and p.resolve() not in seen]
+    return sorted((row for root in roots for row in _studies(root, root.parent)), key=lambda r: r.study)
+
+
+def recorded_data(out: Path) -> tuple[Path, ...]:
+    """The data folders the sections recorded in ``section_times.json`` (a section whose runs live elsewhere)."""
+    return tuple(Path(p) for entry in section_times(out).values() for p in entry.get("data", ()))
+
+
+def _write_timings(report: Report, out: Path) -> None:
+    report.add(subtitle("timings", "Time of the studies"), "",
+               "Every study found on disk, in the data folder and in the data folders a section recorded in "
+               "`section_times.json` (the freeway's, when its runs live elsewhere), so that none is left out. **runs** "
+               "and **runs' own seconds** come from the runs' own records: a run's `runs/*.toml` charges it its share "
+               "of its task's wall time, and a robustness cell records its process time; summed over workers, they "
+               "count a resumed study in full. **wall seconds** is the last pass that computed the study "
+               f"(`timing.json`); the machine is shared, so these are upper bounds of the work. \"{RESUMED}\": the "
+               f"pass that finished the study resumed it and timed only the runs it computed. \"{UNTIMED}\": the "
+               "study keeps no wall time; its runs ran within its section's time (appendix B).", "")
+    rows = study_times(out / "data", recorded_data(out))
+    if not rows:
+        return
+    frame = pd.DataFrame([{"study": r.study, "runs": r.runs, "runs' own seconds": r.run_seconds,
+                           "wall seconds": r.wall, "workers": r.workers} for r in rows])
+    report.table(frame, ".1f")
+    own = [r.run_seconds for r in rows if math.isfinite(r.run_seconds)]
+    timed = [r.wall for r in rows if not isinstance(r.wall, str)]
+    text = (f"Runs' own seconds, summed over the {len(own)} studies that record them: {sum(own):.0f} s "
+            f"({sum(own) / 3600:.1f} core-hours). Wall seconds of the {len(timed)} studies computed in one go: "
+            f"{sum(timed):.0f} s.")
+    for word in (RESUMED, UNTIMED):
+        if names := [r.study for r in rows if r.wall == word]:
+            text += f" {word.capitalize()}: {', '.join(names)}."
+    report.add(text, "")
 
 
 def section(ctx: Context) -> str:
-    """Appendix A.3: the wall time of each study as last computed."""
+    """Appendix A.3: every study on disk with its runs' own times and its wall time as last computed."""
     report = ctx.report()
-    _write_timings(report, ctx.out / "data")
+    _write_timings(report, ctx.out)
     return report.text()
