@@ -107,7 +107,8 @@ def _effect(c) -> str:
 
 def local_fall(scored: pd.DataFrame, lead) -> str:
     """Local Q's own fall, printed beside QUICR's lead over it (``lead``, rule 2's comparison): each seed's first
-    5 % of episodes minus its final, paired by seed, and the share of the lead it makes up when both are positive.
+    5 % of episodes minus its final, paired by seed, with its 95 % CI, and the share of the lead it makes up when
+    both are positive.
 
     A lead over a learner that falls from its start is partly that fall, not QUICR's learning; the verdict stays
     rule 2's on the finals, and this says how much of the lead the fall is.
@@ -119,7 +120,11 @@ def local_fall(scored: pd.DataFrame, lead) -> str:
     fall = curves.compare(start, curves.final_per_seed(matrix))
     share = (f" ({fall.difference / lead.difference:.0%} of the lead)"
              if fall.difference > 0 and lead.difference > 0 else "")
-    return f"Local Q's own fall, its first 5 % of episodes − its final: {_effect(fall)}{share}"
+    # A description, not a test of the claim: no p, so that the verdict table's multiplicity count (every p a row
+    # prints; analysis/verdicts.py) and the p the row's verdict rests on stay the lead's.
+    said = (fall.text() if isinstance(fall, curves.Untested)
+            else f"{fall.difference:+.3f} [{fall.ci[0]:+.3f}, {fall.ci[1]:+.3f}], n = {fall.n}")
+    return f"Local Q's own fall, its first 5 % of episodes − its final: {said}{share}"
 
 
 def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: str) -> list[dict]:

@@ -99,13 +99,15 @@ def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share()
     assert row["verdict"] == "**consistent**"
     # Its first 10 episodes (5 %) at 0.8, its last 20 (10 %) at 0.5: a fall of 0.300, 75 % of the 0.400 lead.
     assert row["effect"] == ("+0.400 [+0.400, +0.400], p = 0.002, n = 10; Local Q's own fall, its first 5 % of "
-                             "episodes − its final: +0.300 [+0.300, +0.300], p = 0.002, n = 10 (75% of the lead)")
+                             "episodes − its final: +0.300 [+0.300, +0.300], n = 10 (75% of the lead)")
+    # The fall prints no p: the verdict table counts every p of a row as a test of its claim.
+    assert row["effect"].count("p = ") == 1
     # A Local Q that rises instead (0.7, then 1.0) gives its negative change, and no share of a lead it does not trail.
     rising = frame.assign(measured_utility=np.where(frame["algorithm"] == "local", 1350.0 - frame["measured_utility"],
                                                     frame["measured_utility"]))
     lead = curves.compare(np.full(10, 0.9), np.full(10, 1.0))
     assert fs.local_fall(fs.sumo_curves(rising), lead) == ("Local Q's own fall, its first 5 % of episodes − its final: "
-                                                           "-0.300 [-0.300, -0.300], p = 0.002, n = 10")
+                                                           "-0.300 [-0.300, -0.300], n = 10")
 
 
 def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
