@@ -161,7 +161,8 @@ def _write_timings(report: Report, out: Path) -> None:
                "count a resumed study in full. **wall seconds** is the last pass that computed the study "
                f"(`timing.json`); the machine is shared, so these are upper bounds of the work. \"{RESUMED}\": the "
                f"pass that finished the study resumed it and timed only the runs it computed. \"{UNTIMED}\": the "
-               "study keeps no wall time; its runs ran within its section's time (appendix B).", "")
+               "study keeps no wall time; its runs were timed, if at all, within a rebuild of their section "
+               "(appendix B).", "")
     rows = study_times(out / "data", recorded_data(out))
     if not rows:
         return
