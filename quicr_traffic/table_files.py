@@ -71,18 +71,18 @@ def arrow_table(frame: pd.DataFrame):
     """
     pa = _pyarrow()
     signature, arrays = [], []
-    for name, column in frame.items():
+    for name, column in zip(frame.columns, _column_arrays(frame)):
         dtype = column.dtype
         if not isinstance(name, str):
             break
         if isinstance(dtype, np.dtype):
             if dtype.kind not in "biuf":
                 break
-            arrays.append(pa.array(column.to_numpy(), from_pandas=True))  # NaN as null, as from_pandas
-        elif isinstance(dtype, pd.CategoricalDtype) or not hasattr(column.array, "__arrow_array__"):
+            arrays.append(pa.array(column, from_pandas=True))  # NaN as null, as from_pandas
+        elif isinstance(dtype, pd.CategoricalDtype) or not hasattr(column, "__arrow_array__"):
             break
         else:
-            arrays.append(pa.array(column.array))
+            arrays.append(pa.array(column))
         signature.append((name, dtype))
     else:
         schema = _empty_schema(tuple(signature))
@@ -90,6 +90,20 @@ def arrow_table(frame: pd.DataFrame):
             return pa.Table.from_arrays(arrays, schema=schema)
     # One thread: for a run's table the thread pool's start-up costs more than it saves (5.5 -> 2.5 ms).
     return pa.Table.from_pandas(frame, preserve_index=False, nthreads=1)
+
+
+def _column_arrays(frame: pd.DataFrame):
+    """Each column's values (a numpy array or a pandas extension array), in column order.
+
+    pandas' own column iterator, when it has one: ``frame.items()`` builds a Series per column,
+    which was 0.4 of the 0.7 ms that reading a run table's 17 columns took (0.02 ms this way).
+    It is not public API, so another pandas falls back to ``items()``: the same arrays.
+    """
+    iterate = getattr(frame, "_iter_column_arrays", None)
+    if iterate is None:
+        return (column.array if not isinstance(column.dtype, np.dtype) else column.to_numpy()
+                for _, column in frame.items())
+    return iterate()
 
 
 @functools.lru_cache(maxsize=64)

@@ -55,6 +55,17 @@ def test_the_arrow_table_is_the_one_from_pandas_makes(kind):
         assert table_files.table_bytes(table) == _bytes_from_pandas(expected)
 
 
+def test_without_pandas_private_column_iterator_the_same_arrays_give_the_same_file(monkeypatch):
+    # arrow_table reads the columns through pandas' own iterator where it exists (a private
+    # method); a pandas without it goes through items(), and the file must not change.
+    table = _table()
+    fast = table_files.table_bytes(table)
+    assert hasattr(pd.DataFrame, "_iter_column_arrays")
+    monkeypatch.delattr(pd.DataFrame, "_iter_column_arrays")
+    assert table_files.table_bytes(table) == fast
+    pd.testing.assert_frame_equal(table_files.read_bytes(fast), table)
+
+
 def test_repeated_column_names_are_refused_as_from_pandas_refuses_them():
     table = _table()
     with pytest.raises(ValueError, match="Duplicate column names"):
