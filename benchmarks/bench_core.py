@@ -25,6 +25,10 @@ on a machine shared with other jobs, wall time would also count their time slice
 With ``--sizes`` it measures the kernel alone (``numba``) at each driver count, the sizes
 interleaved within each repetition, and the limit at the largest; each rate is then also given
 as a fraction of the largest size's rate (issue 26: at least 0.8) and of the limit.
+
+``numba / limit, paired`` is the median over repetitions of each repetition's learner rate over
+the limit measured beside it (issue 26: at least 0.5), which a shared machine's load disturbs
+less than the ratio of the two medians.
 """
 
 from __future__ import annotations
@@ -104,12 +108,15 @@ def sizes_table(sizes: list[int], trials: int, repeats: int, episodes: int) -> N
     limit = statistics.median(limits)
     print(f"workload: 9 roads, T = 8, {trials} seeds x {episodes} episodes; medians of {repeats} repeats, "
           f"agent-steps per CPU-second; limit at {top} drivers {limit:.3e}")
-    print(f"{'scheme':<8} " + " ".join(f"{n:>10}" for n in sizes) + f"  {'min / ' + str(top):>10} {top:>4}/limit")
+    print(f"{'scheme':<8} " + " ".join(f"{n:>10}" for n in sizes) + f"  {'min / ' + str(top):>10} {top:>4}/limit"
+          f" {'paired':>7}")
     for algorithm in ALGORITHMS:
         medians = [statistics.median(rates[algorithm, n]) for n in sizes]
         at_top = medians[sizes.index(top)]
+        # Each repetition's rate at the largest size over the limit measured in that repetition.
+        paired = statistics.median(a / b for a, b in zip(rates[algorithm, top], limits))
         print(f"{algorithm:<8} " + " ".join(f"{r:>10.3e}" for r in medians)
-              + f"  {min(medians) / at_top:>10.2f} {at_top / limit:>9.2f}")
+              + f"  {min(medians) / at_top:>10.2f} {at_top / limit:>9.2f} {paired:>7.2f}")
 
 
 def main() -> None:
@@ -138,7 +145,8 @@ def main() -> None:
     steps = n * problem.horizon * args.trials
     print(f"workload: {n} drivers, 9 roads, T = 8, {args.trials} seeds; medians of {repeats} repeats, "
           f"agent-steps per CPU-second")
-    print(f"{'scheme':<8} {'numba':>10} {'limit':>10} {'numpy':>10} {'numba/numpy':>12} {'limit/numba':>12}")
+    print(f"{'scheme':<8} {'numba':>10} {'limit':>10} {'numpy':>10} {'numba/numpy':>12} {'limit/numba':>12} "
+          f"{'numba/limit, paired':>20}")
     fast_all, limit_all, slow_all = [], [], []
     for algorithm in ALGORITHMS:
         fast, limit, slow = [], [], []
@@ -149,10 +157,13 @@ def main() -> None:
             slow.append(rate(lambda: train(problem, algorithm, slow_episodes, seed=1, trials=args.trials,
                                            engine="numpy"), steps * slow_episodes))
         f, lim, s = statistics.median(fast), statistics.median(limit), statistics.median(slow)
+        # Each repetition's learner over the limit measured right after it: a burst of load
+        # that slows one measurement slows its pair's too, so this ratio varies less.
+        paired = statistics.median(a / b for a, b in zip(fast, limit))
         fast_all.append(f)
         limit_all.append(lim)
         slow_all.append(s)
-        print(f"{algorithm:<8} {f:>10.3e} {lim:>10.3e} {s:>10.3e} {f / s:>11.1f}x {lim / f:>11.2f}x")
+        print(f"{algorithm:<8} {f:>10.3e} {lim:>10.3e} {s:>10.3e} {f / s:>11.1f}x {lim / f:>11.2f}x {paired:>20.2f}")
     f, lim, s = (statistics.median(x) for x in (fast_all, limit_all, slow_all))
     print(f"{'median':<8} {f:>10.3e} {lim:>10.3e} {s:>10.3e} {f / s:>11.1f}x {lim / f:>11.2f}x")
 
