@@ -101,7 +101,7 @@ def _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rul
 
 @numba.njit(cache=True, nogil=True)
 def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code,
-                     visit_from, value_out, visits):
+                     per_agent, visit_from, value_out, visits):
     """Run a block of episodes of one trial on the grid world.
 
     Args:
@@ -117,6 +117,7 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
         lam: trace decay of the trace rules.
         first_visit: first-visit Monte Carlo (a square may recur when the state has no step index).
         code: reward scheme, ``rewards.SCHEME_CODES`` (0..3).
+        per_agent: a token pays once per agent on it (eq. 11 read literally, ``[grid] token_pay``).
         visit_from: episodes ``e >= visit_from`` of this block add to ``visits``.
         value_out: out, ``(E,)`` the episode values ``G``.
         visits: ``(S,)`` int64, agent-steps spent on each square, accumulated.
@@ -166,8 +167,8 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
                     o += 1
                 count[x] += 1
             seen = occupied[:o]
-            r = _token_rewards(code, new, cf, count, seen, remaining)
-            total += _token_step_value(seen, remaining)
+            r = _token_rewards(code, new, cf, count, seen, remaining, per_agent)
+            total += _token_step_value(seen, remaining, count, per_agent)
             last = t + 1 == horizon
             for i in range(n):
                 if online:
@@ -201,9 +202,9 @@ def grid_kernel(rule: int = Q):
     digest = source_digest()
 
     @numba.njit(nogil=True)
-    def entry(q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code, visit_from, value_out,
-              visits):
+    def entry(q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code, per_agent, visit_from,
+              value_out, visits):
         train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code,
-                         visit_from, value_out, visits)
+                         per_agent, visit_from, value_out, visits)
 
     return entry

@@ -456,8 +456,9 @@ class GridEnvCore(_AgentsCore):
         table = self.problem.next_square
         new = table[self._squares, chosen]
         count, occupied = step_outcome(new, self.problem.squares)
-        values = token_rewards(self._code, new, table[self._squares, RIGHT], count, occupied, self._remaining)
-        self._value += token_step_value(occupied, self._remaining)
+        values = token_rewards(self._code, new, table[self._squares, RIGHT], count, occupied, self._remaining,
+                               self.problem.per_agent)
+        self._value += token_step_value(occupied, self._remaining, count, self.problem.per_agent)
         self._remaining[occupied] = 0.0
         self._squares = new
         self._t += 1

@@ -13,10 +13,14 @@ square's token, which has usually been observed already).
 **Tokens.** Every square holds one token of value ``V_x`` in ``[0, 1]`` (a value
 of 0 is the same as no token). After each step every agent observes the token
 of the square it is on; only the first observation in an episode pays, and it
-pays ``V_x`` once however many agents observe it at that step. The system
-reward ``r_t`` is the value of the tokens first observed at step ``t``
-(seed eq. 11); an episode's value is ``G = sum_t r_t``. The start square is not
-an observation: its token can be observed by moving back onto it.
+pays ``V_x`` once however many agents observe it at that step (``token_pay =
+"once"``, the default: this project's reading of the seed's "rewards are only
+received on the first observation of the token"). The system reward ``r_t`` is
+the value of the tokens first observed at step ``t`` (seed eq. 11); an
+episode's value is ``G = sum_t r_t``. The start square is not an observation:
+its token can be observed by moving back onto it. ``token_pay = "per_agent"``
+reads eq. 11, ``r_t = sum_i sum_j V_j I(s_{t,i} = L_j)``, literally: a token
+first observed at step ``t`` pays ``V_x`` to each agent on it at that step.
 
 **Start.** All agents start on the centre square ``(N // 2, N // 2)``. The
 seed scales "the furthest grid square from the agents' starting point" with
@@ -53,7 +57,10 @@ value solves exactly. Every real episode observes distinct tokens in distinct
 slots that obey the rule, so the bound is never below the true optimum
 (checked against brute force on tiny grids). When ``n T`` exceeds the number
 of squares and every square is reachable, as in all the seed's settings, the
-bound is the total token value.
+bound is the total token value. With ``token_pay = "per_agent"`` each agent is
+paid a token at most once (its own later visits find it observed), so the
+bound is ``n`` times the one-agent bound, ``n * upper_bound(values, distance,
+1, T)``; it is reached when every agent walks the best one-agent path together.
 """
 
 from __future__ import annotations
@@ -77,6 +84,9 @@ MOVES: Final[tuple[tuple[int, int], ...]] = ((1, 0), (0, 1), (-1, 0), (0, -1))
 ACTIONS: Final = 4
 
 DISTRIBUTIONS: Final[tuple[str, ...]] = ("edge", "random")
+#: How a token's first observation pays (``[grid] token_pay``): ``once`` however many agents observe it at that
+#: step (the default), or ``per_agent``, once per agent on it (seed eq. 11 read literally).
+TOKEN_PAYS: Final[tuple[str, ...]] = ("once", "per_agent")
 #: Width of the Edge distribution's central peak, in units of the centre-to-border distance.
 EDGE_PEAK_WIDTH: Final = 0.25
 #: Value of the Edge distribution's border ring.
@@ -150,12 +160,14 @@ class GridProblem:
         agents: number of agents ``n >= 1``.
         horizon: steps per episode ``T >= 1``.
         values: token value of each square, ``N * N`` numbers in ``[0, 1]``.
+        token_pay: ``once`` or ``per_agent`` (:data:`TOKEN_PAYS`, module docstring).
     """
 
     side: int
     agents: int
     horizon: int
     values: tuple[float, ...]
+    token_pay: str = "once"
     _next_square: NDArray[np.int64] = field(init=False, repr=False, compare=False)
     _values: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
@@ -168,6 +180,8 @@ class GridProblem:
             raise ConfigError(f"values must hold side * side = {self.side * self.side} numbers, got shape {values.shape}")
         if not np.all(np.isfinite(values)) or values.min() < 0 or values.max() > 1:
             raise ConfigError("values must lie in [0, 1]")
+        if self.token_pay not in TOKEN_PAYS:
+            raise ConfigError(f"token_pay must be one of {', '.join(TOKEN_PAYS)}; got {self.token_pay!r}")
         values.setflags(write=False)
         table = transition_table(self.side)
         table.setflags(write=False)
@@ -177,7 +191,7 @@ class GridProblem:
 
     @classmethod
     def build(cls, distribution: str, side: int, agents: int, horizon: int, *, token_seed: int = 0,
-              sigma: float = 1.5) -> GridProblem:
+              sigma: float = 1.5, token_pay: str = "once") -> GridProblem:
         """A problem with the ``edge`` or ``random`` token distribution.
 
         The ``random`` layout is drawn from ``token_seed`` alone, so every trial
@@ -190,12 +204,17 @@ class GridProblem:
             values = random_tokens(side, max(1, round(agents / 3)), sigma, rng)
         else:
             raise ConfigError(f"distribution must be one of {', '.join(DISTRIBUTIONS)}; got {distribution!r}")
-        return cls(side, agents, horizon, tuple(values))
+        return cls(side, agents, horizon, tuple(values), token_pay)
 
     @property
     def squares(self) -> int:
         """Number of squares ``S = N * N`` (the learner's states)."""
         return self.side * self.side
+
+    @property
+    def per_agent(self) -> bool:
+        """A token pays once per agent on it (``token_pay = "per_agent"``, eq. 11 read literally)."""
+        return self.token_pay == "per_agent"
 
     @property
     def start(self) -> int:
@@ -219,6 +238,8 @@ class GridProblem:
 
     def upper_bound(self) -> float:
         """The normaliser: an upper bound on the episode value ``G`` (module docstring)."""
+        if self.per_agent:
+            return self.agents * upper_bound(self.token_values, self.distance(), 1, self.horizon)
         return upper_bound(self.token_values, self.distance(), self.agents, self.horizon)
 
 
@@ -279,8 +300,8 @@ def episode_value(problem: GridProblem, actions: NDArray[np.int64]) -> float:
     total = 0.0
     for t in range(problem.horizon):
         square = problem.next_square[square, actions[:, t]]
-        _, occupied = step_outcome(square, problem.squares)
-        total += token_step_value(occupied, remaining)
+        count, occupied = step_outcome(square, problem.squares)
+        total += token_step_value(occupied, remaining, count, problem.per_agent)
         remaining[occupied] = 0.0
     return total
 

@@ -575,6 +575,11 @@ def resolve_reward(reward: str | RewardFunction) -> tuple[str, RewardFunction]:
 # the factual one (the absorbing state observes nothing, so removing agent i at
 # step t cannot change which tokens were observed before t).
 #
+# How a first observation pays is the model's ``[grid] token_pay`` (the
+# ``per_agent`` argument below). By default (``once``, this project's reading of
+# "rewards are only received on the first observation of the token") a token
+# pays its value once, however many agents observe it at that step:
+#
 #   global  r_t = sum of remaining[x] over the distinct occupied squares x
 #   local   remaining[x_i]: the token the agent itself observes, in full,
 #           even when other agents observe the same token at the same step
@@ -587,9 +592,18 @@ def resolve_reward(reward: str | RewardFunction) -> tuple[str, RewardFunction]:
 # Consequence: two agents entering an unobserved token's square at the same
 # step pay it once in r_t, twice under local, and zero times under quicr
 # (each one's removal leaves the token observed by the other).
+#
+# ``per_agent`` is eq. 11 read literally, r_t = sum_i sum_j V_j I(s_{t,i} = L_j):
+# a token first observed at step t pays its value once per agent on it then, so
+#
+#   global  r_t = sum of count[x] * remaining[x] over the occupied squares x
+#   local   remaining[x_i], as above
+#   quicr   remaining[x_i]: removing agent i removes exactly its own term, so
+#           QUICR's reward is local Q's
+#   dl      remaining[x_i] - remaining[c_i], or 0 if c_i == x_i
 
 
-def token_step_value(occupied, remaining):
+def token_step_value(occupied, remaining, count, per_agent):
     """``r_t``: the value of the tokens first observed at this step.
 
     Args:
@@ -597,14 +611,21 @@ def token_step_value(occupied, remaining):
             ``(o,)``, in order of their first agent (the sum runs in this order).
         remaining: value of each square's token if still unobserved before this
             step, else 0.0, float64, shape ``(S,)``.
+        count: agents on each square after the step, int64, shape ``(S,)`` (read
+            only with ``per_agent``).
+        per_agent: eq. 11 read literally: a token pays once per agent on it
+            (``[grid] token_pay = "per_agent"``); false, once (the default).
     """
     total = 0.0
     for j in range(occupied.shape[0]):
-        total += remaining[occupied[j]]
+        if per_agent:
+            total += count[occupied[j]] * remaining[occupied[j]]
+        else:
+            total += remaining[occupied[j]]
     return total
 
 
-def token_rewards(code, square, counterfactual, count, occupied, remaining):
+def token_rewards(code, square, counterfactual, count, occupied, remaining, per_agent):
     """Rewards of one step's agents in the token grid world, in O(n).
 
     Args:
@@ -615,19 +636,28 @@ def token_rewards(code, square, counterfactual, count, occupied, remaining):
         count: agents on each square after the step, int64, shape ``(S,)``.
         occupied: distinct occupied squares, as :func:`token_step_value`.
         remaining: as :func:`token_step_value`.
+        per_agent: as :func:`token_step_value`.
 
     Returns:
         float64 rewards, shape ``(n,)``.
     """
     if code == 0:  # global
-        return np.full(square.shape[0], token_step_value(occupied, remaining))
+        return np.full(square.shape[0], token_step_value(occupied, remaining, count, per_agent))
     own = remaining[square]
     if code == 1:  # local
         return own
-    # Removing agent i loses its token only if nobody else observes it too.
-    leave = np.where(count[square] == 1, own, 0.0)
+    if per_agent:
+        # Every agent on a token is paid, so removing agent i loses its own term and no other.
+        leave = own
+    else:
+        # Removing agent i loses its token only if nobody else observes it too.
+        leave = np.where(count[square] == 1, own, 0.0)
     if code == 2:  # quicr
         return leave
-    # dl: agent i on c_i instead gains that token only if nobody is there.
-    join = np.where(count[counterfactual] == 0, remaining[counterfactual], 0.0)
+    if per_agent:
+        # dl: agent i on c_i instead would be paid that token whoever else is there.
+        join = remaining[counterfactual]
+    else:
+        # dl: agent i on c_i instead gains that token only if nobody is there.
+        join = np.where(count[counterfactual] == 0, remaining[counterfactual], 0.0)
     return np.where(counterfactual == square, 0.0, leave - join)

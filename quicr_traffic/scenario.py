@@ -52,7 +52,7 @@ SWEEP_AXES: Final[dict[str, tuple[str, str, type]]] = dict(zip(AXES, (
 #: scenario file on loading and written absolute (or relative to the results folder).
 PATH_FIELD: Final = {"path": True}
 #: Marks an optional field that a resolved scenario lists only when it differs from its default.
-WRITTEN_WHEN_SET: Final = {"set_only": True}
+WRITTEN_WHEN_SET: Final = models.WRITTEN_WHEN_SET
 
 
 def _one_or_many(values: Any) -> Any:

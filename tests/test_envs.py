@@ -341,15 +341,16 @@ def test_the_ansi_bars_start_in_one_column() -> None:
     assert len(starts) == 1, rows
 
 
-def test_the_grid_env_plays_the_grid_engine_bit_for_bit() -> None:
+@pytest.mark.parametrize("token_pay", ["once", "per_agent"])
+def test_the_grid_env_plays_the_grid_engine_bit_for_bit(token_pay: str) -> None:
     # The engine's reference rule, play_grid_episode, and the env driven by the same actions agree
-    # on every step's rewards and on the episode value, for every scheme.
+    # on every step's rewards and on the episode value, for every scheme and either token pay.
     from quicr_traffic.gridworld import GridProblem
     from quicr_traffic.learners.config import LearningConfig
     from quicr_traffic.learners.grid import play_grid_episode
     from quicr_traffic.rewards import SCHEME_CODES
 
-    problem = GridProblem.build("random", 6, 5, 6, token_seed=2)
+    problem = GridProblem.build("random", 6, 5, 6, token_seed=2, token_pay=token_pay)
     rng = np.random.default_rng(8)
     for scheme in ("global", "local", "quicr", "dl"):
         env = envs.env_from_problem(problem, scheme)

@@ -21,6 +21,8 @@ VALUES_3X3 = tuple((s + 1) / 10 for s in range(9))
 #: 21 agents on the Random distribution of a 9 x 9 grid, 70 episodes: crosses two draw chunks.
 SMALL = GridProblem.build("random", 9, 21, 9, token_seed=5)
 SMALL_EPISODES = 70
+#: The same grid with eq. 11 read literally: a token pays once per agent on it.
+LITERAL = GridProblem.build("random", 9, 21, 9, token_seed=5, token_pay="per_agent")
 
 
 def assert_equal(a: GridTrainingResult, b: GridTrainingResult) -> None:
@@ -64,13 +66,15 @@ def test_untimed_state_shares_one_table_across_steps() -> None:
     assert q[0, 0, 4, 0] == pytest.approx(0.3) and q[0, 0, 5, 1] == pytest.approx(0.45)
 
 
+@pytest.mark.parametrize("problem", [SMALL, LITERAL], ids=["once", "per_agent"])
 @pytest.mark.parametrize("observe_time", [True, False])
 @pytest.mark.parametrize("algorithm", GRID_ALGORITHMS)
-def test_compiled_and_reference_engines_are_bit_identical(algorithm: str, observe_time: bool) -> None:
+def test_compiled_and_reference_engines_are_bit_identical(algorithm: str, observe_time: bool,
+                                                          problem: GridProblem) -> None:
     pytest.importorskip("numba")
     kwargs = dict(seed=3, trials=[0, 4], visit_episodes=25, observe_time=observe_time)
-    fast = train_grid(SMALL, algorithm, SMALL_EPISODES, engine="numba", **kwargs)
-    slow = train_grid(SMALL, algorithm, SMALL_EPISODES, engine="numpy", **kwargs)
+    fast = train_grid(problem, algorithm, SMALL_EPISODES, engine="numba", **kwargs)
+    slow = train_grid(problem, algorithm, SMALL_EPISODES, engine="numpy", **kwargs)
     assert_equal(fast, slow)
     assert fast.q.shape == (2, 21, 9 if observe_time else 1, 81, 4)
     assert fast.visits.sum() == 2 * 25 * 21 * 9
@@ -92,6 +96,21 @@ def test_trial_streams_do_not_depend_on_the_batch_and_runs_are_prefixes() -> Non
     assert np.array_equal(both.q[1], alone.q[0])
     short = train_grid(SMALL, "dl", DRAW_CHUNK + 3, seed=1, trials=[0, 1])
     assert np.array_equal(short.global_reward, both.global_reward[:, : DRAW_CHUNK + 3])
+
+
+def test_per_agent_pay_makes_quicr_local_q_bit_for_bit_and_changes_g() -> None:
+    # Eq. 11 read literally pays every agent on a new token, so QUICR's reward (r_t minus r_t without agent i) is
+    # local Q's; with the same draws the two learn the same tables. Paid once, they differ.
+    quicr, local = (train_grid(LITERAL, a, SMALL_EPISODES, seed=2, trials=2) for a in ("quicr", "local"))
+    assert_equal(quicr, local)
+    assert not np.array_equal(train_grid(SMALL, "quicr", SMALL_EPISODES, seed=2, trials=2).q,
+                              train_grid(SMALL, "local", SMALL_EPISODES, seed=2, trials=2).q)
+    # The same random agents (first episode, all-zero tables) observe the same tokens: paying per agent can only
+    # add, and the normaliser is the per-agent bound.
+    once = train_grid(SMALL, "q", 1, seed=2, trials=2)
+    literal = train_grid(LITERAL, "q", 1, seed=2, trials=2)
+    assert np.all(literal.global_reward >= once.global_reward) and np.any(literal.global_reward > once.global_reward)
+    assert np.all(literal.optimum == LITERAL.upper_bound()) and np.all(literal.performance <= 1.0)
 
 
 def test_normaliser_is_the_problems_bound() -> None:

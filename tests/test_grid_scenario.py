@@ -52,6 +52,19 @@ def test_grid_scenario_round_trips_without_road_tables() -> None:
     assert sio.loads(GRID.replace('"random"', '"edge"')).digest() != s.digest()
 
 
+def test_token_pay_is_written_only_when_set_so_existing_digests_stay() -> None:
+    s = sio.loads(GRID)
+    assert s.grid.token_pay == "once" and "token_pay" not in sio.to_toml(s)
+    assert sio.loads(GRID.replace("side = 8", 'side = 8\ntoken_pay = "once"')).digest() == s.digest()
+    literal = sio.loads(GRID.replace("side = 8", 'side = 8\ntoken_pay = "per_agent"'))
+    assert 'token_pay = "per_agent"' in sio.to_toml(literal) and literal.digest() != s.digest()
+    assert sio.loads(sio.to_toml(literal)) == literal
+    assert literal.problem(6).per_agent and not s.problem(6).per_agent
+    # The results of the built-in grid studies keep their digests: none of them sets the key.
+    for name in ("grid_edge_40", "grid_random_40", "grid_edge_scaling", "grid_random_scaling"):
+        assert "token_pay" not in sio.to_toml(sio.builtin(name))
+
+
 @pytest.mark.parametrize("change, needle", [
     (('distribution = "random"', 'distribution = "cross"'), "[grid].distribution"),
     (("side = 8", "side = 1"), "[grid].side"),
@@ -60,6 +73,8 @@ def test_grid_scenario_round_trips_without_road_tables() -> None:
     (("side = 8", "side = 8\nwidth = 3"), "[grid].width"),
     (("side = 8", "side = 8\nattractor_sigma = 0"), "[grid].attractor_sigma"),
     (("side = 8", "side = 8\ntoken_seed = -2"), "[grid].token_seed"),
+    (("side = 8", 'side = 8\ntoken_pay = "twice"'), "[grid].token_pay"),
+    (("side = 8", "side = 8\ntoken_pay = 1"), "[grid].token_pay"),
     (("epsilon = 0.15", 'epsilon = 0.15\nalgorithms = ["quicr", "per_driver"]'), "[learning].algorithms"),
     (("[drivers]", "[roads]\ncapacity = [1.0]\n[drivers]"), "[roads]"),
     (("[drivers]", "[episode]\nhorizon = 3\n[drivers]"), "[episode]"),

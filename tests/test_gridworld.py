@@ -89,6 +89,7 @@ def test_scaled_size_keeps_the_seeds_ratios() -> None:
 @pytest.mark.parametrize("kwargs, match", [
     ({"side": 1}, "side"), ({"agents": 0}, "agents"), ({"horizon": 0}, "horizon"),
     ({"values": (0.5,) * 8}, "values"), ({"values": (1.5,) + (0.0,) * 8}, r"\[0, 1\]"),
+    ({"token_pay": "twice"}, "token_pay"),
 ])
 def test_problem_rejects_bad_arguments(kwargs, match) -> None:
     args = {"side": 3, "agents": 2, "horizon": 2, "values": VALUES_3X3} | kwargs
@@ -117,6 +118,43 @@ def test_episode_value_pays_each_token_once() -> None:
     assert episode_value(p, actions) == pytest.approx(0.6 + 0.9 + 0.4 + 0.1 + 0.2)
     # Walking back onto the start square observes its token (0.5).
     assert episode_value(problem_3x3(1, 2), np.array([[RIGHT, LEFT]])) == pytest.approx(0.6 + 0.5)
+
+
+def test_per_agent_pay_is_eq_11_read_literally() -> None:
+    p = GridProblem(3, 2, 3, VALUES_3X3, token_pay="per_agent")
+    # Both agents right (5, 0.6) then up (8, 0.9) together: each token pays once per agent on it, 2 × 1.5;
+    # then down onto 5 again, observed: nothing.
+    together = np.array([[RIGHT, UP, DOWN], [RIGHT, UP, DOWN]])
+    assert episode_value(p, together) == pytest.approx(2 * (0.6 + 0.9))
+    # Apart (agent 1 left 0.4, down 0.1, right 0.2), no token is shared: the same value as paying once.
+    apart = np.array([[RIGHT, UP, DOWN], [LEFT, DOWN, RIGHT]])
+    assert episode_value(p, apart) == pytest.approx(episode_value(problem_3x3(2, 3), apart))
+    # An agent arriving after the first observation gets nothing: at step 3 each steps onto a square the other
+    # observed at step 1 (agent 0: 5, 4, 7; agent 1: 7, 8, 5).
+    late = np.array([[RIGHT, LEFT, UP], [UP, RIGHT, DOWN]])
+    assert episode_value(p, late) == pytest.approx(0.6 + 0.5 + 0.8 + 0.9)
+
+
+def test_per_agent_bound_is_n_times_the_one_agent_bound_and_the_pack_reaches_it() -> None:
+    one = problem_3x3(1, 2).upper_bound()  # 0.9 + 0.8
+    p = GridProblem(3, 3, 2, VALUES_3X3, token_pay="per_agent")
+    assert p.upper_bound() == pytest.approx(3 * one)
+    # Every agent up (7, 0.8) then right (8, 0.9), together: 3 × 1.7, the bound; brute force agrees.
+    assert episode_value(p, np.array([[UP, RIGHT]] * 3)) == pytest.approx(p.upper_bound())
+    assert brute_force_optimum(GridProblem(3, 2, 2, VALUES_3X3, token_pay="per_agent")) == pytest.approx(2 * one)
+    assert GridProblem.build("edge", 5, 2, 3, token_pay="per_agent").per_agent
+    assert not GridProblem.build("edge", 5, 2, 3).per_agent
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    values=st.lists(st.floats(0.0, 1.0), min_size=16, max_size=16),
+    agents=st.integers(1, 2),
+    horizon=st.integers(1, 3),
+)
+def test_per_agent_bound_dominates_brute_force_on_random_4x4(values, agents, horizon) -> None:
+    p = GridProblem(4, agents, horizon, tuple(values), token_pay="per_agent")
+    assert p.upper_bound() >= brute_force_optimum(p) - 1e-12
 
 
 def test_upper_bound_by_hand() -> None:

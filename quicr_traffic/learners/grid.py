@@ -94,8 +94,9 @@ def play_grid_episode(
         action = select_actions(q[agent, layer, square], u[:, t], config.epsilon)
         new = problem.next_square[square, action]
         count, occupied = step_outcome(new, squares)
-        rewards = token_rewards(code, new, problem.next_square[square, RIGHT], count, occupied, remaining)
-        total += token_step_value(occupied, remaining)
+        rewards = token_rewards(code, new, problem.next_square[square, RIGHT], count, occupied, remaining,
+                                problem.per_agent)
+        total += token_step_value(occupied, remaining, count, problem.per_agent)
         if online:
             future = q[agent, after, new].max(axis=-1) if t + 1 < horizon else 0.0
             q[agent, layer, square, action] += config.alpha * (rewards + future - q[agent, layer, square, action])
@@ -185,7 +186,8 @@ def train_grid(
                 if kernel is not None:
                     kernel(q[tr], draws[a:b], problem.next_square, problem.start, token_values,
                            float(config.epsilon), float(config.alpha), float(config.lam), bool(config.first_visit),
-                           code, visit_from - first - a, values[tr, first + a : first + b], visits[tr])
+                           code, problem.per_agent, visit_from - first - a, values[tr, first + a : first + b],
+                           visits[tr])
                 else:
                     for e in range(a, b):
                         counted = visits[tr] if first + e >= visit_from else None

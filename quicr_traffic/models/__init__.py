@@ -35,6 +35,10 @@ BUILTIN: Final[dict[str, str]] = {
 
 #: The shared scenario tables every model reads.
 ALWAYS_READ: Final = ("drivers", "learning")
+#: Marks an optional field that a resolved scenario lists only when it differs from its default, so that adding
+#: an option leaves the digests of scenarios without it as they were (here, below the scenario loader and the
+#: models' tables, which both use it).
+WRITTEN_WHEN_SET: Final = {"set_only": True}
 
 
 @dataclass(frozen=True)

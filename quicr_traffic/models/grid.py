@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from quicr_traffic.errors import ConfigError, ScenarioError
-from quicr_traffic.gridworld import DISTRIBUTIONS, GridProblem, scaled_size
+from quicr_traffic.gridworld import DISTRIBUTIONS, TOKEN_PAYS, GridProblem, scaled_size
 from quicr_traffic.learners.config import GRID_ALGORITHMS
-from quicr_traffic.models import Trained
+from quicr_traffic.models import WRITTEN_WHEN_SET, Trained
 
 
 #: The largest grid side: 1,024 x 1,024 squares, 16 times the seed's largest; beyond it a grid's
@@ -43,6 +43,9 @@ class GridSection:
     """Width of the ``random`` distribution's Gaussian attractors, squares, > 0."""
     token_seed: int = 0
     """Seed of the ``random`` layout, >= 0 (one instance per scenario)."""
+    token_pay: str = field(default="once", metadata=WRITTEN_WHEN_SET)
+    """How a token's first observation pays: ``once``, however many agents observe it at that step, or
+    ``per_agent``, once per agent on it (seed eq. 11 read literally); see :mod:`quicr_traffic.gridworld`."""
 
     def __post_init__(self) -> None:
         def fail(key: str, expected: str) -> None:
@@ -59,6 +62,8 @@ class GridSection:
             fail("attractor_sigma", "a number > 0")
         if self.token_seed < 0:
             fail("token_seed", "an integer >= 0")
+        if self.token_pay not in TOKEN_PAYS:
+            fail("token_pay", f"one of {', '.join(TOKEN_PAYS)}")
 
 
 class GridModel:
@@ -88,7 +93,8 @@ class GridModel:
     def problem(self, s: Any, agents: int) -> GridProblem:
         g = s.options
         side, horizon = scaled_size(agents, g.reference_agents, g.side, g.horizon) if g.scale else (g.side, g.horizon)
-        return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma)
+        return GridProblem.build(g.distribution, side, agents, horizon, token_seed=g.token_seed, sigma=g.attractor_sigma,
+                                 token_pay=g.token_pay)
 
     def extra_columns(self, s: Any, agents: int) -> tuple[str, ...]:
         return ()
