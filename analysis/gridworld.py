@@ -344,17 +344,24 @@ def token_maps(problems: dict[str, GridProblem]):
 
 
 def visit_maps(problems: dict[str, GridProblem], visits: dict[tuple[str, str], np.ndarray], algorithms: tuple[str, ...]):
-    """Share of agent-steps on each square, one row per distribution, one column per learner."""
+    """Share of agent-steps on each square, one row per distribution, one column per learner.
+
+    Every panel is drawn on one colour scale (the largest share of any panel), with one labelled colour bar, so
+    that a colour means the same share in every panel.
+    """
     plt = _pyplot()
     fig, axes = plt.subplots(len(problems), len(algorithms), figsize=(4.0 * len(algorithms), 3.7 * len(problems)),
                              squeeze=False)
+    shares = {key: v / v.sum() for key, v in visits.items()}
+    vmax = max(float(shares[(name, a)].max()) for name in problems for a in algorithms)
     for row, (name, p) in zip(axes, problems.items()):
-        vmax = max(float(visits[(name, a)].max() / visits[(name, a)].sum()) for a in algorithms)
         for ax, algorithm in zip(row, algorithms):
-            share = visits[(name, algorithm)] / visits[(name, algorithm)].sum()
-            image = ax.imshow(share.reshape(p.side, p.side), origin="lower", cmap="magma", vmin=0, vmax=vmax)
+            image = ax.imshow(shares[(name, algorithm)].reshape(p.side, p.side), origin="lower", cmap="magma",
+                              vmin=0, vmax=vmax)
             ax.set_title(f"{name}: {LABELS[algorithm]}")
-        fig.colorbar(image, ax=row.tolist(), label="share of agent-steps")
+            ax.set_xlabel("x (square)")
+            ax.set_ylabel("y (square)")
+    fig.colorbar(image, ax=axes.ravel().tolist(), label="share of agent-steps on the square (one scale, all panels)")
     return fig
 
 

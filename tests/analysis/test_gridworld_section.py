@@ -395,3 +395,19 @@ def test_quicr_below_random_agents_does_not_learn_quickly_and_end_highest() -> N
     assert quicr_row(0.263)[2] == "**consistent**"  # highest, and above random agents
     below = quicr_row(0.9)  # highest of the four, yet below random agents: only half the sentence holds
     assert below[2] == "**partly consistent**" and "QUICR − random agents = -0.050" in below[1]
+
+
+def test_visit_maps_share_one_labelled_colour_scale() -> None:
+    from analysis.gridworld import visit_maps
+
+    p = GridProblem(2, 1, 1, (0.0, 0.5, 1.0, 0.25))
+    # Shares: Edge local 1/2 at most, Edge QUICR 1/4 everywhere, Random local all on one square (1.0).
+    visits = {("Edge", "local"): np.array([2, 1, 1, 0]), ("Edge", "quicr"): np.array([1, 1, 1, 1]),
+              ("Random", "local"): np.array([0, 0, 3, 0]), ("Random", "quicr"): np.array([1, 0, 0, 1])}
+    fig = visit_maps({"Edge": p, "Random": p}, visits, ("local", "quicr"))
+    panels = [ax for ax in fig.axes if ax.images]
+    bars = [ax for ax in fig.axes if not ax.images]
+    assert len(panels) == 4 and len(bars) == 1
+    assert {ax.images[0].get_clim() for ax in panels} == {(0.0, 1.0)}  # the largest share of any panel
+    assert all(ax.get_xlabel() and ax.get_ylabel() for ax in panels)
+    assert "share of agent-steps" in bars[0].get_ylabel()
