@@ -65,39 +65,74 @@ SMALL = {"grid_edge_scaling": "grid_edge_40", "grid_random_scaling": "grid_rando
 #: largest size, LONG_FACTOR times the figures' episode budget, as many seeds as the scaling study. A figure
 #: left out of it gets the still-rising test only (``budget_test`` says what its long runs would cost).
 LONG = {"grid_edge_scaling": "grid_edge_400_long", "grid_random_scaling": "grid_random_400_long"}
-#: Figs. 3 and 6 again with the seed's state, the square alone (``[grid] observe_time = false``), same budget.
-SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_40_square"}
+#: Figs. 3, 6, 4 and 7 again with the seed's state, the square alone (``[grid] observe_time = false``), each at
+#: its figure's budget.
+SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_40_square",
+          "grid_edge_scaling": "grid_edge_scaling_square", "grid_random_scaling": "grid_random_scaling_square"}
+#: Appended to every claim of the section: the state its learners see (the seed's is the square alone).
+STATE = "state: step and square"
 #: How the claims of those runs name their state.
 SQUARE_STATE = "state: the square alone (the seed's)"
+#: Figs. 3 and 6 again with eq. 11 read literally (``[grid] token_pay = "per_agent"``: a token pays once per agent
+#: on it), the learners' state and the budget of the main runs.
+LITERAL = {"grid_edge_40": "grid_edge_40_eq11", "grid_random_40": "grid_random_40_eq11"}
+#: How the claims of those runs name their token rule (and the state they share with the main runs).
+LITERAL_STATE = "token pay: eq. 11 read literally, once per agent on the token; state: step and square"
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
 #: The rules of this section's claims, numbered on from the report's rules 1-6 (analysis/curves.py):
 #: (number, the seed's words they decide, where the seed says them, the rule). Each claim row names its rule.
 SECTION_RULES = (
     (7, "performs poorly", "Figs. 3 and 6, local Q and Q",
-     ("the learner ends below every other learner but the one its claim excepts, by rule 2 against each; **partly "
-      "consistent** when it ends below the best of them only.")),
+     ("the seed's sentence has two parts, \"perform poorly and only achieve a highly suboptimal solution\", and the "
+      "seed itself explains poor performance (Fig. 4) as \"barely above random\". So: *below the others*, the "
+      "learner ends below every other learner but the one its claim excepts, by rule 2 against each; and *poor "
+      "against random*, the 95 % bootstrap CI of its final minus the exact level of uniformly random agents lies "
+      f"below +{BARELY:g} (rule 8's line; a learner below random counts as poor). **consistent** when both hold, "
+      "**partly consistent** when it ends below the best of the others (rule 2) or is poor against random, but not "
+      "both in full, **not consistent** otherwise.")),
     (8, "barely above random", "Fig. 4, Q and local Q",
-     (f"at every size, the learner's final minus the exact level of uniformly random agents lies in [0, +{BARELY:g}]. "
-      "A size where it is below 0 is named as below random and fails the claim there (below random is not above "
-      f"it), as does a size more than {BARELY:g} above. A claim on two learners is **consistent** when both meet the "
-      "rule at every size, **partly consistent** when one does, **not consistent** when neither does.")),
+     (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
+      f"random agents lies inside [0, +{BARELY:g}]. A size where the CI lies below 0 is named as below random and "
+      f"fails the claim there (below random is not above it), as does one where it lies above +{BARELY:g}, or one "
+      f"where it straddles 0 or +{BARELY:g} (not shown to be barely above). A claim on two learners is "
+      "**consistent** when both meet the rule at every size, **partly consistent** when one does, **not "
+      "consistent** when neither does.")),
     (9, "holds up with many agents",
      "Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
      "the problem\"",
      ("QUICR's final at the largest size over its final at 40 agents, with a 95 % bootstrap CI (the two sizes are "
       f"different runs, so each size's seeds are resampled independently; {RATIO_RESAMPLES:,} resamples, a fixed "
-      f"generator seed): **consistent** when the CI lies above {KEEPS:g}, **not consistent** when it lies below "
-      f"{KEEPS:g}, **partly consistent** when it contains {KEEPS:g}. The verdict is at the figure's budget (rule 1); "
-      f"the budget test (both sizes at {LONG_FACTOR:g}× that budget) is printed in the row's evidence and does not "
-      "change it.")),
+      f"generator seed), read with QUICR's final at the largest size against uniformly random agents (rule 2; a level "
+      f"kept below random agents' is not \"high performance\"): **consistent** when the CI lies above {KEEPS:g} and "
+      f"QUICR ends above random agents there, **not consistent** when the CI lies below {KEEPS:g}, **partly "
+      f"consistent** otherwise (the CI contains {KEEPS:g}, or QUICR is not above random agents). The verdict is at the figure's budget (rule 1, "
+      f"with its budget test above); the long runs (both sizes at {LONG_FACTOR:g}× that budget, where run) are "
+      "printed in the row's evidence and do not change it.")),
     (10, "at every size", "Figs. 4 and 7, QUICR outperforms local Q and Q",
      ("**consistent** when QUICR ends above both by rule 2 at every size, **not consistent** when local Q or Q ends "
       "above QUICR by rule 2 at some size, **partly consistent** otherwise.")),
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
-     ("DL ends below QUICR by rule 2, and the 95 % CI of its last 10 % minus the 10 % before (paired over seeds) lies "
-      f"inside ±{curves.MARGIN:g} (rule 3's margin); **partly consistent** when it ends below QUICR but that CI leaves "
-      "the margin.")),
+     ("DL ends below QUICR by rule 2, at a learned level, above uniformly random agents by rule 2 (the seed's "
+      "\"reach a lower performing solution\"), and the 95 % CI of its last 10 % minus the 10 % before (paired over "
+      f"seeds) lies inside ±{curves.MARGIN:g} (rule 3's margin); **partly consistent** when it ends below QUICR but "
+      "one of the other two fails.")),
+)
+
+
+#: Rule 1 as this section applies it: beyond seeds and budget, the budget must be enough for the verdict
+#: (:class:`Settling`, :func:`budget_rule`). Printed with the rules at the top of the section.
+RULE1_BUDGET = (
+    "**Rule 1 here also asks that the budget be enough** (`Settling` and `budget_rule` in `analysis/gridworld.py`). "
+    "A learner is *still rising* at a size when its final minus its final at half the budget (each seed's mean over "
+    f"the last {FINAL:.0%} of the episodes minus its mean over the {FINAL:.0%} that ends at half the budget, paired "
+    f"over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's margin: doubling the budget from half to full "
+    "moved its final by more than the margin. A verdict read on finals is then computed again with every "
+    "still-rising learner's per-seed finals raised by that same gain once more (another half budget at the last "
+    "half's pace; a learning curve that flattens gains less); where the verdict changes it is withheld, **no "
+    "verdict**, and the row says what the extra gain would make it; where it cannot change (a learner rising away "
+    "from those it is compared with, or a claim on the first episodes) it stands. Each claim table has the gains of "
+    "its study above it."
 )
 
 
@@ -123,6 +158,9 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
     for key, square_key in SQUARE.items():
         s = specs[key]
         specs[square_key] = replace(s, name=f"{s.name}-square", options=replace(s.options, observe_time=False))
+    for key, literal_key in LITERAL.items():
+        s = specs[key]
+        specs[literal_key] = replace(s, name=f"{s.name}-eq11", options=replace(s.options, token_pay="per_agent"))
     return specs
 
 
@@ -192,13 +230,110 @@ def flat(ci: tuple) -> bool:
     return -curves.MARGIN < ci[1] and ci[2] < curves.MARGIN
 
 
-def still_rising(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> tuple:
-    """Each seed's mean over the last 10 % of episodes minus its mean over the 10 % before, paired over seeds.
-
-    The curve is "still rising at the end of the budget" when :func:`above` holds for it.
-    """
+def late_change(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> tuple:
+    """Each seed's mean over the last 10 % of episodes minus its mean over the 10 % before, paired over seeds
+    (rule 11's flatness reads its CI against rule 3's margin)."""
     return paired(per_seed(episodes, algorithm, 1 - FINAL, 1, drivers),
                   per_seed(episodes, algorithm, 1 - 2 * FINAL, 1 - FINAL, drivers))
+
+
+@dataclass(frozen=True)
+class Settling:
+    """Rule 1's budget test (this section) of one learner at one size: has its final settled within the budget?
+
+    Attributes:
+        final: each seed's final (mean over the last 10 % of the episodes), shape ``(seeds,)``.
+        half: the same seeds' mean over the 10 % of episodes that ends at half the budget: the final that rule 1
+            would have read with half the budget. Same shape and seed order.
+    """
+
+    final: np.ndarray
+    half: np.ndarray
+
+    def __post_init__(self) -> None:
+        final, half = np.asarray(self.final, dtype=float), np.asarray(self.half, dtype=float)
+        if final.ndim != 1 or final.shape != half.shape or final.size < 2:
+            raise ValueError(f"final and half must be per-seed arrays of one shape, at least 2 seeds; got shapes "
+                             f"{final.shape} and {half.shape}")
+        object.__setattr__(self, "final", final)
+        object.__setattr__(self, "half", half)
+
+    @functools.cached_property
+    def gain(self) -> tuple:
+        """``final − half`` paired over seeds (:func:`paired`): what the second half of the budget added."""
+        return paired(self.final, self.half)
+
+    @property
+    def rising(self) -> bool:
+        """*Still rising* (:func:`rises`)."""
+        return rises(self.gain)
+
+    @property
+    def extended(self) -> np.ndarray:
+        """The finals a verdict is re-read on: each seed's final plus its own second-half gain once more (another
+        half budget at the last half's pace) when :attr:`rising`; the finals themselves otherwise."""
+        return 2 * self.final - self.half if self.rising else self.final
+
+
+def rises(gain: tuple) -> bool:
+    """Rule 1's *still rising*: a second-half gain (:attr:`Settling.gain`) whose 95 % CI lies above
+    +``curves.MARGIN``: doubling the budget from half to full moved the final by more than rule 3's margin."""
+    return gain[1] > curves.MARGIN
+
+
+def settling(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> Settling:
+    """The :class:`Settling` of one learner (at one size) of a study."""
+    return Settling(per_seed(episodes, algorithm, 1 - FINAL, 1, drivers),
+                    per_seed(episodes, algorithm, 0.5 - FINAL, 0.5, drivers))
+
+
+def settling_table(report, settled: dict[tuple[str, int], Settling], counts: list[int], budget: int) -> None:
+    """Rule 1's budget test of one study, printed above its claims: each learner's second-half gain at each size."""
+    report.add(f"**Rule 1's budget test** at {budget} episodes (the rule at the top of the section): each learner's "
+               f"final minus its final at half the budget (episodes {int((0.5 - FINAL) * budget)}–"
+               f"{int(0.5 * budget) - 1}), paired over seeds; *still rising* when the 95 % CI lies above "
+               f"+{curves.MARGIN:g}. Still rising: {rising_names(settled)}.", "")
+    report.table(pd.DataFrame([{"agents": n, **{a: settling_text(settled[(a, n)]) for a in ALGORITHMS}}
+                               for n in counts]))
+
+
+def settling_text(s: Settling) -> str:
+    """``+0.031 [+0.029, +0.033] still rising``: the second-half gain, its CI, and the mark when still rising."""
+    return f"{s.gain[0]:+.3f} [{s.gain[1]:+.3f}, {s.gain[2]:+.3f}]" + (" still rising" if s.rising else "")
+
+
+def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
+    """The still-rising learners, grouped: ``quicr at 40, 400; local at 400`` (``none`` when there are none)."""
+    sizes: dict[str, list[int]] = {}
+    for (a, n), s in settled.items():
+        if s.rising:
+            sizes.setdefault(a, []).append(n)
+    return "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sizes.items()) or "none"
+
+
+def budget_rule(claims: list[tuple[str, str, str]], extended: list[tuple[str, str, str]],
+                settled: dict[tuple[str, int], Settling]) -> list[tuple[str, str, str]]:
+    """Rule 1's budget (this section): a verdict stands when the same claims, computed again on every still-rising
+    learner's :attr:`Settling.extended` finals (``extended``, row for row), give the same verdict; otherwise it is
+    withheld (**no verdict**), and the row says what the extension gives. A rise that cannot change a verdict (a
+    learner rising away from those it is compared with, or a claim on the first episodes) leaves it standing.
+
+    Args:
+        claims: (claim, measured text, verdict) rows on the finals as measured.
+        extended: the same rows on the extended finals.
+        settled: the :class:`Settling` of every (learner, size) the rows read.
+    """
+    out = []
+    for (claim, measured, word), (again, _, other) in zip(claims, extended, strict=True):
+        if claim != again:
+            raise ValueError(f"the extended claims are not the same rows: {claim!r} against {again!r}")
+        if word == other or word == curves.NO_VERDICT:
+            out.append((claim, measured, word))
+            continue
+        out.append((claim, f"{measured}; rule 1 (budget): not settled: with the second-half gain of every learner "
+                           f"still rising ({rising_names(settled)}) added once more, the verdict would be "
+                           f"{other.strip('*')}", curves.NO_VERDICT))
+    return out
 
 
 def first_episodes(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None,
@@ -230,10 +365,12 @@ def keeps_side(ci: tuple[float, float, float]) -> str:
     return "above" if ci[1] > KEEPS else "below" if ci[2] < KEEPS else "contains"
 
 
-def keeps_verdict(ci: tuple[float, float, float]) -> str:
-    """Rule 9: consistent when the ratio's CI lies above :data:`KEEPS`, not when below it, partly when it contains it."""
+def keeps_verdict(ci: tuple[float, float, float], learned: bool = True) -> str:
+    """Rule 9: consistent when the ratio's CI lies above :data:`KEEPS` and QUICR ends above uniformly random agents
+    at the largest size (``learned``, rule 2), not consistent when the CI lies below :data:`KEEPS`, partly otherwise
+    (the CI contains it, or QUICR keeps its level but that level is not above random agents')."""
     side = keeps_side(ci)
-    return verdict(side == "above", partly=side == "contains")
+    return verdict(side == "above" and learned, partly=side != "below")
 
 
 def keeps_text(ci: tuple[float, float, float]) -> str:
@@ -256,24 +393,29 @@ def every_size(wins: dict[tuple[str, int], tuple], counts: list[int],
     return won, lost, verdict(len(won) == len(counts) and not lost, partly=not lost)
 
 
-def barely_above(gains: dict[str, np.ndarray], counts: list[int]) -> tuple[str, str]:
-    """Rule 8: each learner's final minus the random agents' level at each size (``gains[a]``, one per size).
+def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple[str, str]:
+    """Rule 8: each learner's per-seed final minus the random agents' level, at each size (``gains[a][i]``, size
+    ``counts[i]``), decided on the 95 % bootstrap CI of its mean (:func:`_above_level`).
 
-    A size is *within* when its gain lies in [0, BARELY], *below random* when it is below 0, and *more than BARELY
-    above* otherwise; a learner meets the rule when every size is within. Returns (measured text, verdict):
-    consistent when every learner meets it, partly when some do, not consistent when none does.
+    A size is *within* when the CI lies inside [0, BARELY], *below random* when it lies below 0, *more than BARELY
+    above* when it lies above BARELY, and *not told apart* when it straddles 0 or BARELY; a learner meets the rule
+    when every size is within. Returns (measured text, verdict): consistent when every learner meets it, partly
+    when some do, not consistent when none does. The CIs are printed without their p: rule 8 reads the interval.
     """
     parts, meets = [], []
-    for a, gain in gains.items():
-        gain = np.asarray(gain, dtype=float)
-        groups = ((f"within [0, +{BARELY:g}] at", (gain >= 0) & (gain <= BARELY)),
-                  ("ends below random at", gain < 0),
-                  (f"ends more than {BARELY:g} above random at", gain > BARELY))
-        text = "; ".join(f"{label} {', '.join(str(counts[i]) for i in np.flatnonzero(mask))} agents: "
-                         + ", ".join(f"{gain[i]:+.3f}" for i in np.flatnonzero(mask))
-                         for label, mask in groups if mask.any())
+    for a, per_size in gains.items():
+        cis = [_above_level(np.asarray(g, dtype=float), 0.0)[:3] for g in per_size]
+        where = ["within" if ci[1] >= 0 and ci[2] <= BARELY else "below" if ci[2] < 0
+                 else "above" if ci[1] > BARELY else "straddles" for ci in cis]
+        labels = {"within": f"within [0, +{BARELY:g}] at", "below": "ends below random at",
+                  "above": f"ends more than {BARELY:g} above random at",
+                  "straddles": f"not told apart from 0 or +{BARELY:g} at"}
+        text = "; ".join(f"{label} {', '.join(str(counts[i]) for i, w in enumerate(where) if w == key)} agents: "
+                         + ", ".join(f"{cis[i][0]:+.3f} [{cis[i][1]:+.3f}, {cis[i][2]:+.3f}]"
+                                     for i, w in enumerate(where) if w == key)
+                         for key, label in labels.items() if key in where)
         parts.append(f"{a} {text}")
-        meets.append(bool(((gain >= 0) & (gain <= BARELY)).all()))
+        meets.append(all(w == "within" for w in where))
     return "; ".join(parts), verdict(all(meets), partly=any(meets))
 
 
@@ -281,12 +423,12 @@ def barely_above(gains: dict[str, np.ndarray], counts: list[int]) -> tuple[str, 
 
 
 @functools.lru_cache(maxsize=8)
-def walker_visits(side: int, horizon: int) -> np.ndarray:
-    """P(one agent moving uniformly at random from the centre stands on square j after some step 1..T), shape (S,).
+def walker_first_hits(side: int, horizon: int) -> np.ndarray:
+    """P(one agent moving uniformly at random from the centre first stands on square j at step t), shape (T, S).
 
     Exact, by dynamic programming: column j of ``alive`` is the distribution over squares of a walker
-    that has not yet stood on j; after each step the mass on j is moved into ``hit[j]``. The start
-    square counts only when the walker comes back to it, as in the model.
+    that has not yet stood on j; after each step the mass on j is its first hit then, and is moved out. The
+    start square counts only when the walker comes back to it, as in the model.
     """
     from scipy import sparse
 
@@ -295,24 +437,38 @@ def walker_visits(side: int, horizon: int) -> np.ndarray:
                              shape=(squares, squares))  # step[t, s]: P(s -> t)
     alive = np.zeros((squares, squares))
     alive[(side // 2) * side + side // 2, :] = 1.0
-    hit = np.zeros(squares)
+    first = np.zeros((horizon, squares))
     diagonal = np.arange(squares)
-    for _ in range(horizon):
+    for t in range(horizon):
         alive = step @ alive
-        hit += alive[diagonal, diagonal]
+        first[t] = alive[diagonal, diagonal]
         alive[diagonal, diagonal] = 0.0
-    hit.setflags(write=False)  # cached: shared by every caller
-    return hit
+    first.setflags(write=False)  # cached: shared by every caller
+    return first
+
+
+def walker_visits(side: int, horizon: int) -> np.ndarray:
+    """P(one random walker from the centre stands on square j after some step 1..T), shape (S,): the sum over
+    steps of :func:`walker_first_hits`."""
+    return walker_first_hits(side, horizon).sum(axis=0)
 
 
 def random_level(p: GridProblem) -> float:
     """Exact E[G] / bound when every agent moves uniformly at random (agents are then independent).
 
-    A token pays once if any agent stands on it after some step: E[G] = sum_j V_j (1 − (1 − h_j)^n),
-    with h_j from :func:`walker_visits`.
+    Paid once (the default), a token pays if any agent stands on it after some step:
+    E[G] = sum_j V_j (1 − (1 − h_j)^n), with h_j from :func:`walker_visits`. Paid once per agent on it (eq. 11
+    read literally), it pays V_j per agent standing on it at the first step anyone does: agent i is one of them
+    at step t when it first hits j then (f_jt, :func:`walker_first_hits`) and none of the n − 1 others hit j
+    before t, so E[G] = sum_j V_j sum_t n f_jt (1 − F_j,t−1)^(n−1), with F_j,t−1 the sum of f_js over s < t.
     """
-    hit = walker_visits(p.side, p.horizon)
-    return float(p.token_values @ (1.0 - (1.0 - hit) ** p.agents) / p.upper_bound())
+    first = walker_first_hits(p.side, p.horizon)
+    if p.per_agent:
+        before = np.cumsum(first, axis=0) - first
+        expected = p.agents * (first * (1.0 - before) ** (p.agents - 1)).sum(axis=0)
+    else:
+        expected = 1.0 - (1.0 - walker_visits(p.side, p.horizon)) ** p.agents
+    return float(p.token_values @ expected / p.upper_bound())
 
 
 def simulated_random_level(p: GridProblem, episodes: int, rng: np.random.Generator) -> float:
@@ -493,8 +649,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"{scaling.learning.seeds} seeds × {scaling.learning.episodes} episodes "
         f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR "
         f"at {long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} "
-        f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3 and 6 again with the seed's state, the square "
-        "alone: the same budget. Rule 1's budgets are fixed per figure ("
+        f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3, 6, 4 and 7 again with the seed's state, the "
+        "square alone, and Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it): each "
+        "at its figure's budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
@@ -506,7 +663,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
                "(`analysis/gridworld.py`), and each claim row names its rule by number. Every claim row rests on the "
                f"learners' state (step, square), this package's addition (the seed's state is the square alone; {section_number('gridworld', 1)}), "
-               "and says so.", "",
+               "and says so.", "", RULE1_BUDGET, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
     caveat_at = len(report.lines)  # the state caveat goes here, up front, once the ablation below has run
@@ -543,13 +700,21 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     check_episodes = 200 if quick else 2000
     rng = np.random.default_rng(2024)
     levels = {name: random_level(p) for name, p in problems.items()}
+    literal_problems = {name: specs[LITERAL[key]].problem(40)
+                        for key, name in (("grid_edge_40", "Edge"), ("grid_random_40", "Random"))}
+    literal_levels = {name: random_level(p) for name, p in literal_problems.items()}
     report.add("**The random-policy level** drawn in every grid figure is computed exactly: agents that move "
                "uniformly at random are independent, so E[G] = Σ_j V_j (1 − (1 − h_j)^n), with h_j the probability "
                "that one walker from the centre stands on square j after some step (a dynamic programme over the "
-               f"walk). Against {check_episodes} simulated episodes of uniformly random agents, 40 agents:", "")
-    report.table(pd.DataFrame([{"tokens": name, "exact": levels[name],
+               "walk). With eq. 11 read literally (`token_pay = \"per_agent\"`) a token pays V_j per agent on it at "
+               "the first step anyone is: E[G] = Σ_j V_j Σ_t n f_jt (1 − F_j,t−1)^(n−1), with f_jt the probability "
+               "that one walker first stands on j at step t and F_j,t−1 its sum over the steps before t; that G is "
+               "divided by its own bound, n times the one-agent bound. Against "
+               f"{check_episodes} simulated episodes of uniformly random agents, 40 agents:", "")
+    report.table(pd.DataFrame([{"tokens": name, "token pay": pay, "bound": p.upper_bound(), "exact": random_level(p),
                                 "simulated": simulated_random_level(p, check_episodes, rng)}
-                               for name, p in problems.items()]), ".4f")
+                               for pay, group in (("once", problems), ("per agent (eq. 11 literal)", literal_problems))
+                               for name, p in group.items()]), ".4f")
 
     visits, shared = {}, {}
     replay_rng = np.random.default_rng(2025)
@@ -570,7 +735,11 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "the token\"; the two differ (in G, and in QUICR's and DL's rewards, which lose nothing by removing one "
                "of several agents on a token) where two or more agents first observe a token at the same step, "
                f"counted here in {REPLAY_EPISODES} episodes per seed replayed with the final Q-tables of {section_number('gridworld', 4)}'s runs "
-               f"(ε = {edge.learning.epsilon}, {visit_seeds} seeds, 40 agents) and for uniformly random agents:", "")
+               f"(ε = {edge.learning.epsilon}, {visit_seeds} seeds, 40 agents) and for uniformly random agents. "
+               "`[grid] token_pay = \"per_agent\"` implements eq. 11 as written; under it QUICR's reward *is* local "
+               "Q's (removing agent i removes its own term only), and Figs. 3 and 6 run under it "
+               f"(`{LITERAL['grid_edge_40']}`, `{LITERAL['grid_random_40']}`) are judged as variants in "
+               f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}:", "")
     report.table(shared_table(shared))
 
     report.add(f"**The state.** The learners here see (step, square); the seed's see the square alone (\"its grid "
@@ -600,10 +769,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"{name} tokens, 40 agents: performance G / bound vs episode, mean ± σ over {s.learning.seeds} "
                       f"seeds; dotted: the start level (first {START_EPISODES} episodes, {start:.3f}); dashed: uniformly random agents, computed "
                       f"exactly ({levels[name]:.3f})")
+        underfoot = {a: value_underfoot(problems[name], visits[(name, a)]) for a in ("local", "quicr")}
         early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
         final = {a: per_seed(episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
-        first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
-        underfoot = {a: value_underfoot(problems[name], visits[(name, a)]) for a in ("local", "quicr")}
         report.table(pd.DataFrame([{
             "algorithm": a, "early": f"{early[a].mean():.3f} ± {early[a].std(ddof=1):.3f}",
             "final": f"{final[a].mean():.3f} ± {final[a].std(ddof=1):.3f}",
@@ -613,10 +781,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         report.add(f"(Token value underfoot: the mean value of the squares the agents stand on, whether observed or "
                    f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
                    "of episodes.)", "")
-        claims = fig_claims(name, early, final, first, underfoot, still_rising(episodes, "dl"),
-                            alone=alone if name == "Edge" else None, alone_label=alone_label, level=levels[name])
-        claims_table(report, claims, s, key, line="*State:* every claim below rests on the learners' state (step, "
-                     "square), this package's addition; the same claims with the seed's state follow the table.")
+        figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
+                      alone=alone if name == "Edge" else None, alone_label=alone_label,
+                      line="*State:* every claim below rests on the learners' state (step, square), this package's "
+                      "addition; the same claims with the seed's state, and with eq. 11 read literally, follow.")
         square_episodes, _ = data[SQUARE[key]]
         square = specs[SQUARE[key]]
         square_final = {a: per_seed(square_episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
@@ -625,10 +793,24 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"{square.learning.episodes} episodes; final "
                    + ", ".join(f"{a} {square_final[a].mean():.3f}" for a in ALGORITHMS)
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
-        square_claims = fig_claims(name, {a: per_seed(square_episodes, a, 0, EARLY) for a in ALGORITHMS}, square_final,
-                                   {a: first_episodes(square_episodes, a) for a in ALGORITHMS}, None,
-                                   still_rising(square_episodes, "dl"), state=SQUARE_STATE, level=levels[name])
-        claims_table(report, square_claims, square, key, line="*State:* the square alone, as in the seed.")
+        figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
+                      line="*State:* the square alone, as in the seed.")
+        literal_episodes, _ = data[LITERAL[key]]
+        literal = specs[LITERAL[key]]
+        literal_final = {a: per_seed(literal_episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
+        same = np.array_equal(curves.seed_matrix(literal_episodes, "quicr")[0],
+                              curves.seed_matrix(literal_episodes, "local")[0])
+        report.add(f"**The same claims with eq. 11 read literally** (`{LITERAL[key]}`: this figure's scenario with "
+                   f"`[grid] token_pay = \"per_agent\"`, {literal.learning.seeds} seeds × "
+                   f"{literal.learning.episodes} episodes, state (step, square); G / its bound, "
+                   f"{literal_problems[name].upper_bound():.1f}, n times the one-agent bound; final "
+                   + ", ".join(f"{a} {literal_final[a].mean():.3f}" for a in ALGORITHMS)
+                   + f"; uniformly random agents {literal_levels[name]:.3f}). QUICR's and local Q's runs are "
+                   + ("identical bit for bit, every seed and episode (under this pay QUICR's reward is local Q's, and "
+                      "the two share their seeds' draws)" if same else "not identical")
+                   + "; no visit runs, so the row on the token value underfoot is left out:", "")
+        figure_claims(report, literal_episodes, literal, key, name, literal_levels[name], state=LITERAL_STATE,
+                      line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the main runs.")
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
     crowd = {name: paired(value_underfoot(problems[name], visits[(name, "local")]),
@@ -653,30 +835,83 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"{name} tokens: final performance G / bound vs agents (grid and T scaled), mean ± σ over "
                       f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level (first "
                       f"{START_EPISODES} episodes) at each size; dashed: uniformly random agents at each size, computed exactly")
-        table = []
-        for n in counts:
-            p = s.problem(n)
-            row = {"agents": n, "grid": f"{p.side}×{p.side}", "T": p.horizon}
-            for a in ALGORITHMS:
-                row[a] = float(per_seed(episodes, a, 1 - FINAL, 1, n).mean())
-            row[f"start (first {START_EPISODES} episodes, all)"] = starts[n]
-            row["uniformly random agents"] = scale_levels[n]
-            table.append(row)
-        table = pd.DataFrame(table)
-        report.table(table)
+        report.table(scaling_table(episodes, s, counts, scale_levels, starts))
         long_key = LONG.get(key)
         long_episodes = data[long_key][0] if long_key else None
         long_spec = specs[long_key] if long_key else long_study(s, int(LONG_FACTOR * s.learning.episodes))
         test = budget_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_spec, key)
-        claims = scaling_claims(episodes, table, counts, name, test,
-                                alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge"
-                                else None, alone_label=alone_label)
-        claims_table(report, claims, s, key)
-        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test)
+        settled = scaling_figure_claims(
+            report, episodes, s, key, name, scale_levels, counts, test,
+            alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
+            alone_label=alone_label)
+        budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test, settled)
+        square_episodes, _ = data[SQUARE[key]]
+        square = specs[SQUARE[key]]
+        report.add(f"**The same claims with the seed's state, the square alone** (`{SQUARE[key]}`: this figure's "
+                   f"scenario with `[grid] observe_time = false`, {square.learning.seeds} seeds × "
+                   f"{square.learning.episodes} episodes; no long runs):", "")
+        report.table(scaling_table(square_episodes, square, counts, scale_levels,
+                                   {n: start_level(square_episodes, n) for n in counts}))
+        scaling_figure_claims(report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
+                              line="*State:* the square alone, as in the seed.")
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
     report.add("</details>", "")
+
+
+def scaling_table(episodes: pd.DataFrame, s: Scenario, counts: list[int], levels: dict[int, float],
+                  starts: dict[int, float]) -> pd.DataFrame:
+    """The finals (means over seeds) of a scaling study by size, beside its start and random-agent levels."""
+    rows = []
+    for n in counts:
+        p = s.problem(n)
+        row = {"agents": n, "grid": f"{p.side}×{p.side}", "T": p.horizon}
+        row.update({a: float(per_seed(episodes, a, 1 - FINAL, 1, n).mean()) for a in ALGORITHMS})
+        row[f"start (first {START_EPISODES} episodes, all)"] = starts[n]
+        row["uniformly random agents"] = levels[n]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, level: float, *,
+                  underfoot: dict | None = None, alone: dict[str, float] | None = None,
+                  alone_label: str = "square alone", state: str = STATE, line: str | None = None) -> None:
+    """Fig. 3's or 6's claims on one study (``key`` names the figure; ``s`` the study: the main runs or a
+    variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it."""
+    n = s.drivers.count[0]
+    settled = {(a, n): settling(episodes, a) for a in ALGORITHMS}
+    settling_table(report, settled, [n], s.learning.episodes)
+    early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
+    first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
+    dl_flat = late_change(episodes, "dl")
+
+    def rows(final: dict[str, np.ndarray]) -> list[tuple[str, str, str]]:
+        return fig_claims(name, early, final, first, underfoot, dl_flat, level, alone=alone, alone_label=alone_label,
+                          state=state)
+
+    claims = budget_rule(rows({a: settled[(a, n)].final for a in ALGORITHMS}),
+                         rows({a: settled[(a, n)].extended for a in ALGORITHMS}), settled)
+    claims_table(report, claims, s, key, line=line)
+
+
+def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, levels: dict[int, float],
+                          counts: list[int], test: BudgetTest | None = None, *,
+                          alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
+                          state: str = STATE, line: str | None = None) -> dict[tuple[str, int], Settling]:
+    """Fig. 4's or 7's claims on one study, as :func:`figure_claims`; returns rule 1's budget test of every
+    (learner, size)."""
+    settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
+    settling_table(report, settled, counts, s.learning.episodes)
+
+    def rows(final: dict[tuple[str, int], np.ndarray]) -> list[tuple[str, str, str]]:
+        return scaling_claims(final, levels, counts, name, test, alone_gain=alone_gain, alone_label=alone_label,
+                              state=state)
+
+    claims = budget_rule(rows({k: v.final for k, v in settled.items()}),
+                         rows({k: v.extended for k, v in settled.items()}), settled)
+    claims_table(report, claims, s, key, line=line)
+    return settled
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], np.ndarray]:
@@ -754,9 +989,6 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
     return head + "; ".join(parts) + "."
 
 
-#: Appended to every claim of the section: the state its learners see (the seed's is the square alone).
-STATE = "state: step and square"
-
 
 def state_caveat(square: dict[str, dict[str, float]], levels: dict[str, float], seeds: int, episodes: int) -> str:
     """Up front: the section's verdicts are for the (step, square) state, and what Figs. 3 and 6 rerun with the
@@ -775,9 +1007,9 @@ def state_caveat(square: dict[str, dict[str, float]], levels: dict[str, float], 
         parts.append(f"Fig. {figure[name]} ({name}): " + ", ".join(f"{a} {alone[a]:.3f}" for a in ranking)
                      + f", uniformly random agents {levels[name]:.3f}" + (f"; {'; '.join(changes)}" if changes else ""))
     return ("**The verdicts of this section are for this package's learners, which see (step, square).** Figs. 3 and 6 "
-            f"are also run with the seed's state, the square alone ({seeds} seeds × {episodes} episodes, the same "
-            "budget), and their claims judged again below each figure's table. With the square alone the learners end: "
-            + "; ".join(parts) + ".")
+            f"({seeds} seeds × {episodes} episodes, the same budget) and Figs. 4 and 7 (at their budget) are also run "
+            "with the seed's state, the square alone, and their claims judged again below each figure's table. With "
+            "the square alone the learners of Figs. 3 and 6 end: " + "; ".join(parts) + ".")
 
 
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None) -> None:
@@ -793,33 +1025,41 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
     report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "verdict"]))
 
 
-def poor(final: dict, learner: str, other_baseline: str) -> tuple[str, str]:
-    """Rule 7, "``learner`` performs poorly": it ends below every learner but the other baseline (rule 2 against
-    each); **partly** when it ends below the best of them only. Returns (measured text, verdict)."""
+def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:
+    """Rule 7, "``learner`` performs poorly": *below the others*, it ends below every learner but the other baseline
+    (rule 2 against each); *poor against random*, the CI of its final minus ``level`` (uniformly random agents) lies
+    below +BARELY. Consistent when both hold; partly when it ends below the best of the others or is poor against
+    random, but not both in full. Returns (measured text, verdict)."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
-    text = "; ".join(ci_text(a, learner, tests[a]) for a in rivals)
-    return text, verdict(all(above(c) for c in tests.values()), partly=above(tests[best]))
+    against = _above_level(final[learner], level)[:3]  # the CI decides: printed without its p
+    low = against[2] < BARELY
+    text = ("; ".join(ci_text(a, learner, tests[a]) for a in rivals)
+            + f"; {ci_text(learner, 'random agents', against)} ("
+            + (f"below +{BARELY:g}: poor against random" if low else f"not below +{BARELY:g}: not poor against random")
+            + ")")
+    below_all = all(above(c) for c in tests.values())
+    return text, verdict(below_all and low, partly=above(tests[best]) or low)
 
 
-def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_rising: tuple,
-               alone: dict[str, float] | None = None, alone_label: str = "square alone",
-               state: str = STATE, level: float | None = None) -> list[tuple[str, str, str]]:
+def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_flat: tuple,
+               level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
+               state: str = STATE) -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule.
 
     Args:
         early, final, first: per-seed means over the first 5 %, the last 10 % and the first
             :data:`START_EPISODES` episodes.
         underfoot: per-seed token value underfoot of local Q and QUICR (:func:`value_underfoot`).
-        dl_rising: :func:`still_rising` of DL.
+        dl_flat: :func:`late_change` of DL (rule 11).
+        level: the uniformly random agents' level, read by rules 7 and 11 and by "QUICR ends highest" (a learner
+            below random agents has not learned).
         alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
             problem; quoted in the rows it bears on (``alone_label`` names it), never part of a verdict.
-        state: the learners' state, named in every claim after :data:`VARIANT`: the figure's runs with the
-            seed's state give the same claims' variants. Without ``underfoot`` (no visit runs) the "because"
-            claim is left out.
-        level: the uniformly random agents' level; given, "QUICR learns quickly and ends highest" also asks
-            that QUICR ends above it by rule 2 (a learner below random agents has not learned).
+        state: the learners' state (and token pay), named in every claim after :data:`VARIANT`: the figure's runs
+            with the seed's state, or with eq. 11 read literally, give the same claims' variants. Without
+            ``underfoot`` (no visit runs) the "because" claim is left out.
     """
     def seed_state(*learners: str) -> str:
         if alone is None:
@@ -831,12 +1071,14 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     others = [a for a in ALGORITHMS if a != "quicr"]
     best_other = max(others, key=lambda a: final[a].mean())
     best = paired(final["quicr"], final[best_other])
-    learned = _above_level(final["quicr"], level) if level is not None else None
+    learned = _above_level(final["quicr"], level)
+    quick = {a: paired(early["quicr"], early[a]) for a in ("q", "local")}
     dl_early, dl_final = paired(early["dl"], early["quicr"]), paired(final["quicr"], final["dl"])
+    dl_learned = _above_level(final["dl"], level)
     dl_first = paired(first["dl"], first["quicr"])
     fastest = max(ALGORITHMS, key=lambda a: first[a].mean())
-    local_text, local_verdict = poor(final, "local", "q")
-    q_text, q_verdict = poor(final, "q", "local")
+    local_text, local_verdict = poor(final, "local", "q", level)
+    q_text, q_verdict = poor(final, "q", "local", level)
     claims = [
         (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"), local_verdict),
         (f"Q performs poorly, little influence on its reward (rule: 7) {VARIANT} {state}",
@@ -855,28 +1097,34 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         claims.append((f"Q does even worse than local Q (rule: 2) {VARIANT} {state}",
                        ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(below(q_local))))
     claims += [
-        # Rule: QUICR's final is the highest, rule 2 over the best of the others (partly: highest mean only).
-        (f"QUICR learns quickly and ends highest (rule: 2 over the best of the others and over random agents) "
-         f"{VARIANT} {state}",
-         f"{ci_text('QUICR', best_other, best)} (the best of the others: {best_other}); QUICR early {early['quicr'].mean():.3f}"
-         + (f"; {ci_text('QUICR', 'random agents', learned)}" if learned is not None else "")
-         + seed_state(*ALGORITHMS),
-         verdict(above(best) and (learned is None or above(learned)), partly=best[0] > 0)),
+        # Rule: QUICR's early window (first 5 %) above Q's and above local Q's (rule 2 against each); the seed
+        # itself says DL is faster at first, so "quickly" is against the two baselines (partly: one of them).
+        (f"QUICR learns quickly (rule: 2 on the first {EARLY * 100:g} % of episodes, above Q and local Q; the seed "
+         f"has DL faster at first) {VARIANT} {state}",
+         "; ".join(f"early {ci_text('QUICR', a, quick[a])}" for a in ("local", "q")),
+         verdict(all(above(c) for c in quick.values()), partly=any(above(c) for c in quick.values()))),
+        # Rule: QUICR's final is the highest, rule 2 over the best of the others, and above random agents
+        # (partly: the highest mean only, or above the others and not above random).
+        (f"QUICR ends highest (rule: 2 over the best of the others and over random agents) {VARIANT} {state}",
+         f"{ci_text('QUICR', best_other, best)} (the best of the others: {best_other}); "
+         f"{ci_text('QUICR', 'random agents', learned)}" + seed_state(*ALGORITHMS),
+         verdict(above(best) and above(learned), partly=best[0] > 0)),
         # Rule: DL's early window (first 5 %) above QUICR's (rule 2).
         (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes) {VARIANT} {state}",
          f"early {ci_text('DL', 'QUICR', dl_early)}"
          + ("; QUICR is ahead early (rule 2)" if below(dl_early) else "")
          + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: {fastest})",
          verdict(above(dl_early))),
-        # Rule 11: QUICR − DL final above 0 (rule 2), and DL's last 10 % − the 10 % before (still_rising) has its CI
-        # inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR but not flat.
+        # Rule 11: QUICR − DL final above 0 (rule 2), DL above random agents (rule 2), and DL's last 10 % − the 10 %
+        # before (late_change) has its CI inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR,
+        # but not flat or not above random.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
-         f"final {ci_text('QUICR', 'DL', dl_final)}; DL's last 10 % − the 10 % before: "
+         f"final {ci_text('QUICR', 'DL', dl_final)}; {ci_text('DL', 'random agents', dl_learned)}; DL's last 10 % − "
          # The flatness test is rule 3's margin, not a significance test: its CI is printed without the p, so that
          # the verdict table does not read that p as one the verdict rests on.
-         f"{ci_text('last', 'before', dl_rising[:3])} ({'inside' if flat(dl_rising) else 'outside'} "
+         f"the 10 % before: {ci_text('last', 'before', dl_flat[:3])} ({'inside' if flat(dl_flat) else 'outside'} "
          f"±{curves.MARGIN:g})" + seed_state("quicr", "dl"),
-         verdict(above(dl_final) and flat(dl_rising), partly=above(dl_final))),
+         verdict(above(dl_final) and above(dl_learned) and flat(dl_flat), partly=above(dl_final))),
     ]
     return claims
 
@@ -903,7 +1151,7 @@ class BudgetTest:
     large_long: np.ndarray
     small_long: np.ndarray | None
     enough: bool
-    #: :func:`still_rising` of QUICR at the end of the long runs.
+    #: QUICR's second-half gain in the long runs (:attr:`Settling.gain`), still rising by :func:`rises`.
     rising: tuple = ()
 
 
@@ -922,7 +1170,7 @@ def budget_finals(episodes: pd.DataFrame, long: pd.DataFrame | None, small_study
         large_budget=per_seed(episodes, "quicr", 1 - FINAL, 1, large), large_budget_long=at_budget, large_long=end,
         small_long=small_at(small_study, episodes, small, s.learning.episodes),
         enough=curves.enough(s.learning.seeds, s.learning.episodes, int(LONG_FACTOR * FIGURE_BUDGET[key])),
-        rising=still_rising(long, "quicr"))
+        rising=settling(long, "quicr").gain)
 
 
 def budget_evidence(test: BudgetTest | None) -> str:
@@ -937,19 +1185,23 @@ def budget_evidence(test: BudgetTest | None) -> str:
             f"{keeps_text(ratio_ci(test.large_long, test.small_long))}")
 
 
-def scaling_claims(episodes: pd.DataFrame, table: pd.DataFrame, counts: list[int], name: str,
+def scaling_claims(final: dict[tuple[str, int], np.ndarray], level: dict[int, float], counts: list[int], name: str,
                    test: BudgetTest | None = None, alone_gain: dict[str, float] | None = None,
-                   alone_label: str = "square alone") -> list[tuple[str, str, str]]:
-    """The seed's claims on Figs. 4 and 7, each with its rule (``table``: the finals and levels by size).
+                   alone_label: str = "square alone", state: str = STATE) -> list[tuple[str, str, str]]:
+    """The seed's claims on Figs. 4 and 7, each with its rule.
 
-    ``test``: the figure's budget test, quoted in rule 9's row. ``alone_gain``: Q's and local Q's finals with the
-    square alone minus the random agents' level, where the state ablation ran the figure's smallest problem.
+    Args:
+        final: each learner's per-seed finals at each size, ``final[(algorithm, agents)]``.
+        level: the uniformly random agents' level at each size.
+        test: the figure's budget test, quoted in rule 9's row.
+        alone_gain: Q's and local Q's finals with the square alone minus the random agents' level, where the state
+            ablation ran the figure's smallest problem.
+        state: the learners' state, named in every claim after :data:`VARIANT` (the runs with the seed's state give
+            the same claims' variants).
     """
     small, large = counts[0], counts[-1]
-    final = {(a, n): per_seed(episodes, a, 1 - FINAL, 1, n) for a in ALGORITHMS for n in counts}
     # The random agents' level itself falls with the size, so the drop is read on the normalised gain
     # (final − random)/(1 − random) at each size, by rule 12 (the 95 % CIs at the two sizes apart).
-    level = dict(zip(counts, table["uniformly random agents"].to_numpy()))
     gain = {(a, n): (final[(a, n)] - level[n]) / (1 - level[n]) for a in ("q", "local") for n in (small, large)}
     gain_ci = {key: curves.interval(values) for key, values in gain.items()}
 
@@ -963,26 +1215,29 @@ def scaling_claims(episodes: pd.DataFrame, table: pd.DataFrame, counts: list[int
                 f"[{gain_ci[(a, large)][0]:+.3f}, {gain_ci[(a, large)][1]:+.3f}] at {large}")
     quicr_drop = welch_ci(final[("quicr", small)], final[("quicr", large)])
     ratio = ratio_ci(final[("quicr", large)], final[("quicr", small)])
+    learned = _above_level(final[("quicr", large)], level[large])
     wins = {(a, n): paired(final[("quicr", n)], final[(a, n)]) for a in ("q", "local") for n in counts}
     won, lost, every_word = every_size(wins, counts)
-    drop_rule = f"rule: 12 on the normalised gain; {STATE}"
-    claims = [("Q deteriorates as agents are added" f" ({drop_rule})", gain_text("q", "Q"), verdict(falls("q")))]
+    drop_rule = "rule: 12 on the normalised gain"
+    claims = [(f"Q deteriorates as agents are added ({drop_rule}) {VARIANT} {state}", gain_text("q", "Q"),
+               verdict(falls("q")))]
     if name == "Edge":
-        claims.append((f"Local Q also scales poorly ({drop_rule})", gain_text("local", "local"),
+        claims.append((f"Local Q also scales poorly ({drop_rule}) {VARIANT} {state}", gain_text("local", "local"),
                        verdict(falls("local"))))
-        gains = {a: (table[a] - table["uniformly random agents"]).to_numpy() for a in ("q", "local")}
-        text, word = barely_above(gains, counts)
+        text, word = barely_above({a: [final[(a, n)] - level[n] for n in counts] for a in ("q", "local")}, counts)
         if alone_gain is not None:
             text += f"; {alone_label}, minus random agents: " + ", ".join(f"{a} {g:+.3f}" for a, g in alone_gain.items())
-        claims.append((f"Q and local Q perform barely above random at every size (rule: 8; {STATE})", text, word))
+        claims.append((f"Q and local Q perform barely above random at every size (rule: 8) {VARIANT} {state}", text,
+                       word))
     claims += [
         ("QUICR " + ("achieves high performance even with many agents" if name == "Edge"
-                     else "is not strongly affected by the size of the problem") + f" (rule: 9; {STATE})",
+                     else "is not strongly affected by the size of the problem") + f" (rule: 9) {VARIANT} {state}",
          f"QUICR at {large} / at {small} = {keeps_text(ratio)}; "
-         f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}" + budget_evidence(test),
-         keeps_verdict(ratio)),
+         f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: "
+         f"{ci_text('QUICR', 'random agents', learned)}" + budget_evidence(test),
+         keeps_verdict(ratio, above(learned))),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
-         + f" at every size (rule: 10; {STATE})",
+         + f" at every size (rule: 10) {VARIANT} {state}",
          "QUICR − local: " + "; ".join(f"{n}: {diff_text(wins[('local', n)])}" for n in counts)
          + "; QUICR − Q: " + ", ".join(f"{n}: {wins[('q', n)][0]:+.3f}" for n in counts)
          + f"; QUICR above both (rule 2) at: {', '.join(map(str, won)) or 'no size'}"
@@ -1014,27 +1269,18 @@ def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: in
 
 
 def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, counts: list[int], s: Scenario,
-                levels: dict[int, float], name: str, key: str, test: BudgetTest | None) -> None:
-    """Is QUICR's fall with scale under-training? Curves still rising at the figure's budget, and the long runs
-    ``long`` of the study ``s`` (``None``: not run, and ``s`` is what they would have been); ``test`` holds
-    QUICR's finals of both (:func:`budget_finals`)."""
+                levels: dict[int, float], name: str, key: str, test: BudgetTest | None,
+                settled: dict[tuple[str, int], Settling]) -> None:
+    """Is QUICR's fall with scale under-training? The long runs ``long`` of the study ``s`` (``None``: not run, and
+    ``s`` is what they would have been), after rule 1's budget test of the figure (``settled``, printed above the
+    claims); ``test`` holds QUICR's finals of both (:func:`budget_finals`)."""
     budget = int(episodes["episode"].max()) + 1
     large, small = s.drivers.count[0], counts[0]
-    report.add(f"**Is the fall with scale under-training?** First, whether each curve is still rising at the end of "
-               f"the figure's {budget} episodes: each seed's mean over the last 10 % minus its mean over the 10 % "
-               "before, paired over seeds (\"rising\" by rule 2):", "")
-    rows = []
-    for n in counts:
-        row = {"agents": n}
-        for a in ALGORITHMS:
-            c = still_rising(episodes, a, n)
-            row[a] = f"{c[0]:+.4f} [{c[1]:+.4f}, {c[2]:+.4f}]" + (" rising" if above(c) else "")
-        rows.append(row)
-    report.table(pd.DataFrame(rows))
-    rising = {a: [n for n in counts if above(still_rising(episodes, a, n))] for a in ("local", "quicr")}
-    rising_text = (f"At the figure's budget QUICR is still rising (rule 2) at "
+    rising = {a: [n for n in counts if settled[(a, n)].rising] for a in ("local", "quicr")}
+    rising_text = (f"At the figure's budget QUICR is still rising (rule 1) at "
                    f"{', '.join(map(str, rising['quicr'])) or 'no size'} and local Q at "
-                   f"{', '.join(map(str, rising['local'])) or 'no size'} (agents).")
+                   f"{', '.join(map(str, rising['local'])) or 'no size'} (agents; the budget test above the claims).")
+    report.add("**Is the fall with scale under-training?**", "")
     if long is None or test is None:
         report.add(f"{rising_text} No long runs for {name} tokens: local Q and QUICR at {large} agents for "
                    f"{s.learning.episodes} episodes would add {study_cost(s) / 1e9:.2f} × 10⁹ agent-steps, more than "
@@ -1059,8 +1305,8 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
         rows.append({"algorithm": a, f"final at {budget}": float(at_budget.mean()),
                      f"final at {s.learning.episodes}": float(end.mean()),
                      "gain": ci_text(str(s.learning.episodes), str(budget), paired(end, at_budget)),
-                     "still rising at the end": ci_text("last", "before", still_rising(long, a))})
-    report.add(f"Then the long runs: local Q and QUICR at {large} agents for {s.learning.episodes} episodes, "
+                     f"gain over the second half (rule 1)": settling_text(settling(long, a))})
+    report.add(f"The long runs: local Q and QUICR at {large} agents for {s.learning.episodes} episodes, "
                f"{s.learning.seeds} seeds; \"final at {budget}\" is each seed's mean over episodes "
                f"{int((1 - FINAL) * budget)}–{budget - 1} of the same runs. "
                + (f"Their first {budget} episodes are the scaling study's {large}-agent runs bit for bit (a run is a "
@@ -1088,8 +1334,8 @@ def under_training(test: BudgetTest) -> str:
     closed; its narrowing is the per-seed gain at the largest size minus the per-seed gain at the smallest (the
     same runs at both budgets), with a Welch interval. "Part of the fall is under-training" needs that narrowing
     above 0; "the fall is under-training" needs, beyond it, rule 9's ratio at the long budget to pass (CI above
-    :data:`KEEPS`). Whether QUICR at the largest size is still rising at the end (:func:`still_rising`, rule 2)
-    is said either way.
+    :data:`KEEPS`). Whether QUICR at the largest size is still rising at the end of the long runs (rule 1,
+    :func:`rises`) is said either way.
     """
     small, large, budget, long_budget = test.small, test.large, test.budget, test.long_episodes
     ratio_budget = ratio_ci(test.large_budget, test.small_budget)
@@ -1102,8 +1348,9 @@ def under_training(test: BudgetTest) -> str:
            + (f", so {100 * (1 - gap_long / gap_budget):.0f} % of it closed" if gap_budget > 0 else "")
            + f"; its narrowing, {narrowing[0]:+.3f} [{narrowing[1]:+.3f}, {narrowing[2]:+.3f}] (Welch), is "
            + ("above 0" if above(narrowing) else "not above 0"))
-    rising = (f"QUICR at {large} is {'still' if above(test.rising) else 'not shown to be'} rising at the end "
-              f"(rule 2: {ci_text('last 10 %', 'the 10 % before', test.rising)})")
+    rising = (f"QUICR at {large} is {'still' if rises(test.rising) else 'not shown to be'} rising at the end "
+              f"(rule 1: its final minus its final at half the budget is "
+              f"{test.rising[0]:+.3f} [{test.rising[1]:+.3f}, {test.rising[2]:+.3f}])")
     at_long = f"rule 9's ratio at {long_budget} episodes is {keeps_text(ratio_long)}"
     if keeps_side(ratio_budget) == "above":
         return f"there is no fall by rule 9 at the figure's budget (ratio {keeps_text(ratio_budget)}); {gap}"
@@ -1112,7 +1359,7 @@ def under_training(test: BudgetTest) -> str:
     if keeps_side(ratio_long) == "above":
         return (f"the fall below rule 9's line at the figure's budget is under-training: {gap}; {at_long}, which "
                 f"passes rule 9; {rising}")
-    if above(test.rising):
+    if rises(test.rising):
         return (f"part of the fall is under-training: {gap}; {at_long}, which does not pass rule 9, and {rising}, "
                 "so how much of the rest more training would close is open")
     return (f"part of the fall is under-training: {gap}; the rest is not closed within these runs: {at_long}, which "
@@ -1123,7 +1370,8 @@ GRID_NOTE = (
     "The domain as built in `quicr_traffic/gridworld.py` (its docstring is the full definition): all agents start on "
     "the centre square; four moves, action 0 = right; a move off the grid stays put; after each step an agent observes "
     "its square's token, which pays its value only the first time anyone observes it in the episode, once however "
-    "many observe it at that step. The learners' state is (step, square), not the seed's (the square alone); the "
+    "many observe it at that step (`token_pay = \"per_agent\"` in a scenario's [grid] pays it once per agent on it "
+    f"instead, eq. 11 read literally; {section_number('gridworld', 1)}). The learners' state is (step, square), not the seed's (the square alone); the "
     f"ablation in {section_number('gridworld', 1)} measures the difference (`observe_time = false` in a scenario's "
     "[grid] runs the seed's state). "
     "Conjecture (the authors'): with undiscounted returns to a fixed final step the value of a square depends on the "

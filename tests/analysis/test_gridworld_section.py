@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.curves import MIN_SEEDS
+from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
-    FIGURE_BUDGET, GRID_NOTE, HEADING, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, START_EPISODES, START_LINE,
-    BudgetTest, ablation_fails, ablation_reading, ablation_table, above, barely_above, every_size, fig_claims,
-    first_episodes, grid_studies, insert_section, keeps_text, keeps_verdict, long_finals, poor, random_level, ratio_ci,
-    scaling_claims, shared_first_observations, simulated_random_level, small_at, start_level, still_rising, t975,
-    under_training, value_underfoot, walker_visits, welch_ci,
+    FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
+    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, above,
+    barely_above, budget_rule, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    keeps_verdict, late_change, long_finals, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
+    settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
+    value_underfoot, walker_first_hits, walker_visits, welch_ci,
 )
 from quicr_traffic import scenario as sio
 from quicr_traffic.gridworld import GridProblem
@@ -70,8 +72,21 @@ def test_random_level_by_hand() -> None:
     assert random_level(p) == pytest.approx((0.5 * 0.4375 + 1.0 * 0.4375 + 0.25 * 0.75) / 1.5)
 
 
-def test_random_level_agrees_with_simulated_random_agents() -> None:
-    p = GridProblem.build("edge", 5, 3, 4)
+def test_random_level_with_eq_11_read_literally_by_hand() -> None:
+    p = GridProblem(2, 2, 1, (0.0, 0.5, 1.0, 0.25), token_pay="per_agent")
+    # Two walkers, one step, every token new: each agent is paid the token under it, 2 × (0.25 · 0.5 + 0.25 · 1.0 +
+    # 0.5 · 0.25) = 1.0. Bound: two agents times the one-agent bound, the best square at step 1 (1.0).
+    assert p.upper_bound() == pytest.approx(2.0)
+    assert random_level(p) == pytest.approx(1.0 / 2.0)
+    # Two steps on 2 × 2: first hits at step 1 are h(2, 1); at step 2, square 0 (1/8) and the others' second chances.
+    first = walker_first_hits(2, 2)
+    assert first.sum(axis=0) == pytest.approx(walker_visits(2, 2))
+    assert first[0] == pytest.approx([0.0, 0.25, 0.25, 0.5]) and first[1] == pytest.approx([0.125, 0.125, 0.125, 0.125])
+
+
+@pytest.mark.parametrize("token_pay", ["once", "per_agent"])
+def test_random_level_agrees_with_simulated_random_agents(token_pay: str) -> None:
+    p = GridProblem.build("edge", 5, 3, 4, token_pay=token_pay)
     rng = np.random.default_rng(7)
     values = np.array([simulated_random_level(p, 1, rng) for _ in range(3000)])
     assert random_level(p) == pytest.approx(values.mean(), abs=4 * values.std() / np.sqrt(values.size))
@@ -90,13 +105,48 @@ def episodes_frame(curves_by_algorithm: dict[str, np.ndarray]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_still_rising_is_the_last_tenth_minus_the_tenth_before() -> None:
+def test_late_change_is_the_last_tenth_minus_the_tenth_before() -> None:
     seeds = np.arange(10)[:, None] * 0.01
     rising = seeds + np.arange(20) / 100  # +0.02 from episodes 16-17 to 18-19 on every seed
     flat = seeds + np.where(np.arange(20) % 2 == 0, 0.5, 0.6)
-    c = still_rising(episodes_frame({"quicr": rising, "dl": flat}), "quicr")
+    c = late_change(episodes_frame({"quicr": rising, "dl": flat}), "quicr")
     assert c[0] == pytest.approx(0.02) and c[1] == pytest.approx(0.02) and above(c)
-    assert still_rising(episodes_frame({"quicr": rising, "dl": flat}), "dl")[0] == pytest.approx(0.0)
+    assert late_change(episodes_frame({"quicr": rising, "dl": flat}), "dl")[0] == pytest.approx(0.0)
+
+
+def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
+    seeds = np.arange(10)[:, None] * 0.01
+    # 40 episodes rising by 0.001 each: the last 10 % (36-39) average 0.0375 above the start, the 10 % ending at half
+    # the budget (16-19) 0.0175: a gain of +0.02 on every seed, not above the margin (its CI is [0.02, 0.02]).
+    slow = seeds + np.arange(40) / 1000
+    fast = seeds + np.arange(40) / 100  # ten times as steep: +0.2
+    frame = episodes_frame({"q": slow, "quicr": fast})
+    s = settling(frame, "quicr")
+    assert s.final == pytest.approx(seeds[:, 0] + 0.375) and s.half == pytest.approx(seeds[:, 0] + 0.175)
+    assert s.gain[0] == pytest.approx(0.2) and s.rising
+    # Still rising: the finals a verdict is re-read on add the same gain once more.
+    assert s.extended == pytest.approx(seeds[:, 0] + 0.575)
+    slow_s = settling(frame, "q")
+    assert slow_s.gain[0] == pytest.approx(0.02) and not slow_s.rising
+    assert np.array_equal(slow_s.extended, slow_s.final)
+    assert rises((0.03, 0.021, 0.04, 0.002, 10)) and not rises((0.03, 0.019, 0.04, 0.002, 10))
+    with pytest.raises(ValueError, match="per-seed"):
+        Settling(np.zeros(3), np.zeros(4))
+
+
+def test_budget_rule_withholds_only_the_verdicts_the_rise_would_change() -> None:
+    ten = np.linspace(-0.001, 0.001, 10)
+    # QUICR at 400 still rising by +0.10; local settled.
+    settled = {("quicr", 400): Settling(0.60 + ten, 0.50 + ten), ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
+    claims = [("A — s", "x", "**not consistent**"), ("B — s", "y", "**consistent**"), ("C — s", "z", NO_VERDICT)]
+    extended = [("A — s", "x'", "**consistent**"), ("B — s", "y'", "**consistent**"), ("C — s", "z'", "**consistent**")]
+    out = budget_rule(claims, extended, settled)
+    assert out[0] == ("A — s", "x; rule 1 (budget): not settled: with the second-half gain of every learner still "
+                      "rising (quicr at 400) added once more, the verdict would be consistent", NO_VERDICT)
+    assert out[1] == claims[1] and out[2] == claims[2]  # unchanged, or withheld already (rule 1's seeds)
+    assert rising_names(settled) == "quicr at 400"
+    with pytest.raises(ValueError, match="not the same rows"):
+        budget_rule(claims, extended[::-1], settled)
 
 
 def finals(**means: float) -> dict[str, np.ndarray]:
@@ -104,14 +154,23 @@ def finals(**means: float) -> dict[str, np.ndarray]:
     return {a: m + noise for a, m in means.items()}
 
 
-def test_poor_means_below_every_learner_but_the_other_baseline() -> None:
-    # Fig. 3 as measured: local 0.779 is runner-up above DL 0.751, below QUICR 0.853: partly.
-    text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q")
+def test_poor_means_below_the_others_and_at_most_barely_above_random() -> None:
+    # Fig. 3 as measured: local 0.779 is runner-up above DL 0.751, below QUICR 0.853, and 0.516 above random
+    # agents (0.263): below the best only, and not poor against random: partly.
+    text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q", 0.263)
     assert word == "**partly consistent**" and "quicr − local = +0.074" in text and "dl − local = -0.028" in text
-    assert poor(finals(q=0.429, local=0.731, quicr=0.915, dl=0.854), "local", "q")[1] == "**consistent**"
-    assert poor(finals(q=0.3, local=0.9, quicr=0.85, dl=0.8), "local", "q")[1] == "**not consistent**"
-    # Q is judged against QUICR and DL, not against local.
-    assert poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "q", "local")[1] == "**consistent**"
+    assert "local − random agents = +0.516 [+0.516, +0.516] (not below +0.1: not poor against random)" in text
+    # Fig. 6: local below QUICR and DL, but 0.385 above random agents: partly, no longer consistent.
+    assert poor(finals(q=0.429, local=0.731, quicr=0.915, dl=0.854), "local", "q", 0.346)[1] == "**partly consistent**"
+    # Below the others and within 0.1 of random agents: consistent; below random counts as poor.
+    assert poor(finals(q=0.429, local=0.40, quicr=0.915, dl=0.854), "local", "q", 0.346)[1] == "**consistent**"
+    assert poor(finals(q=0.429, local=0.20, quicr=0.915, dl=0.854), "local", "q", 0.346)[1] == "**consistent**"
+    # Above the others, but within 0.1 of random agents (everyone is poor): partly.
+    assert poor(finals(q=0.3, local=0.36, quicr=0.33, dl=0.32), "local", "q", 0.3)[1] == "**partly consistent**"
+    assert poor(finals(q=0.3, local=0.9, quicr=0.85, dl=0.8), "local", "q", 0.26)[1] == "**not consistent**"
+    # Q is judged against QUICR and DL, not against local: +0.018 above random agents, poor.
+    text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "q", "local", 0.263)
+    assert word == "**consistent**" and "(below +0.1: poor against random)" in text and "p =" not in text.split(";")[-1]
 
 
 def test_dl_rows_are_split_and_computed() -> None:
@@ -120,7 +179,7 @@ def test_dl_rows_are_split_and_computed() -> None:
     first = finals(q=0.26, local=0.30, quicr=0.29, dl=0.28)
     underfoot = finals(local=0.36, quicr=0.32)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat)}
+    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263)}
     faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
     assert claims[faster_at_first][2] == "**not consistent**"
     assert "QUICR is ahead early" in claims[faster_at_first][1]
@@ -129,21 +188,26 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert all(k.endswith("— state: step and square") for k in claims)
     assert stagnates == "DL stagnates below QUICR (rule: 11) — state: step and square"
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
-    square = fig_claims("Edge", early, final, first, None, flat, state="state: the square alone")
+    square = fig_claims("Edge", early, final, first, None, flat, 0.263, state="state: the square alone")
     assert not any("because" in c[0] for c in square) and all(c[0].endswith("— state: the square alone") for c in square)
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
-    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small)}[stagnates][2] == "**consistent**"
+    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small, 0.263)}[stagnates][2] \
+        == "**consistent**"
     rising = (0.03, 0.025, 0.035, 0.002, 10)
-    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising)}
+    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263)}
     assert claims[stagnates][2] == "**partly consistent**"
+    # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
+    random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
+                                             underfoot, flat, 0.263)}[stagnates]
+    assert random_dl[2] == "**partly consistent**" and "DL − random agents = +0.000" in random_dl[1]
     faster = finals(q=0.26, local=0.544, quicr=0.553, dl=0.6)
-    claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat)}
+    claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263)}
     assert claims[faster_at_first][2] == "**consistent**"
     # The state ablation's finals are quoted where it ran the figure's problem, and never change a verdict.
     alone = {"q": 0.17, "local": 0.176, "quicr": 0.25, "dl": 0.312}
-    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, alone=alone,
+    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, alone=alone,
                                           alone_label="square alone (8.1)")}
     assert "square alone (8.1): quicr 0.250, dl 0.312" in quoted[stagnates][1]
     assert [c[2] for c in quoted.values()] == [c[2] for c in claims.values()]
@@ -189,8 +253,9 @@ def test_the_start_level_is_the_first_twenty_episodes_whatever_the_budget() -> N
 
 
 def budget_case(large_long: float, small_long: float = 0.80, large_budget: float = 0.50, small_budget: float = 0.78,
-                rising: tuple = (0.01, 0.005, 0.015, 0.002, 10)) -> BudgetTest:
-    """A budget test at 40 and 400 agents, 2000 and 4000 episodes, ten seeds with a little spread."""
+                rising: tuple = (0.12, 0.11, 0.13, 0.002, 10)) -> BudgetTest:
+    """A budget test at 40 and 400 agents, 2000 and 4000 episodes, ten seeds with a little spread; QUICR at 400 still
+    rising at the end by default (a second-half gain of +0.12, as measured on Edge: +0.127)."""
     noise = np.linspace(-0.002, 0.002, 10)
     return BudgetTest(small=40, large=400, budget=2000, long_episodes=4000, small_budget=small_budget + noise,
                       large_budget=large_budget + noise, large_budget_long=large_budget + noise,
@@ -198,7 +263,7 @@ def budget_case(large_long: float, small_long: float = 0.80, large_budget: float
 
 
 def test_under_training_is_said_only_as_far_as_the_gap_closes_and_rule_nine_passes() -> None:
-    stopped = (0.0, -0.002, 0.002, 0.9, 10)
+    stopped = (0.015, 0.01, 0.02, 0.002, 10)  # a gain inside the margin: not still rising
     # Edge as measured: 0.765 / 0.492 at 2000 episodes, 0.816 / 0.610 at 4000. The gap +0.273 becomes +0.206,
     # so 1 − 0.206/0.273 = 25 % of it closed; the ratio at 4000, 0.75, is below the 80 % line; still rising.
     edge = budget_case(0.610, small_long=0.816, large_budget=0.492, small_budget=0.765)
@@ -207,11 +272,13 @@ def test_under_training_is_said_only_as_far_as_the_gap_closes_and_rule_nine_pass
                            "episodes and +0.206 at 4000 (both sizes), so 25 % of it closed")
     assert "its narrowing, +0.067" in text and "is above 0" in text
     assert "rule 9's ratio at 4000 episodes is 0.75 [0.75, 0.75] (CI below the 80 % line), which does not pass rule 9" in text
-    assert "QUICR at 400 is still rising at the end" in text and "how much of the rest" in text
+    assert "QUICR at 400 is still rising at the end (rule 1: its final minus its final at half the budget is " \
+           "+0.120 [+0.110, +0.130])" in text and "how much of the rest" in text
     assert "the fall below rule 9's line at the figure's budget is under-training" not in text
     # The same gap with QUICR stopped at the end: the rest is not closed within these runs.
-    assert "the rest is not closed within these runs" in under_training(budget_case(
-        0.610, small_long=0.816, large_budget=0.492, small_budget=0.765, rising=stopped))
+    stopped_text = under_training(budget_case(0.610, small_long=0.816, large_budget=0.492, small_budget=0.765,
+                                              rising=stopped))
+    assert "the rest is not closed within these runs" in stopped_text and "not shown to be rising" in stopped_text
     # Random as measured: 0.898 / 0.649, then 0.911 / 0.752: ratio 0.83 at 4000, above the line.
     rand = under_training(budget_case(0.752, small_long=0.911, large_budget=0.649, small_budget=0.898))
     assert rand.startswith("the fall below rule 9's line at the figure's budget is under-training")
@@ -244,6 +311,9 @@ def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
     assert keeps_verdict((0.83, 0.81, 0.85)) == "**consistent**"
     assert keeps_verdict((0.72, 0.70, 0.74)) == "**not consistent**"
     assert keeps_verdict((0.79, 0.77, 0.81)) == "**partly consistent**"
+    # A level kept at scale but not above random agents' is not "high performance": partly.
+    assert keeps_verdict((0.99, 0.91, 1.07), learned=False) == "**partly consistent**"
+    assert keeps_verdict((0.72, 0.70, 0.74), learned=False) == "**not consistent**"
     assert keeps_text((0.72, 0.70, 0.74)) == "0.72 [0.70, 0.74] (CI below the 80 % line)"
     assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
 
@@ -270,21 +340,31 @@ def test_rule_ten_every_size() -> None:
     assert every_size({**everywhere, ("q", 400): sig(-0.01)}, counts)[2] == "**not consistent**"
 
 
-def test_rule_eight_names_the_sizes_below_random() -> None:
+def per_size(means: list[float], spread: float = 0.001) -> list[np.ndarray]:
+    """Ten seeds per size around each mean, evenly spread over ±``spread``."""
+    return [m + np.linspace(-spread, spread, 10) for m in means]
+
+
+def test_rule_eight_decides_each_size_on_its_ci() -> None:
     counts = [40, 100, 200, 400]
-    # Edge as measured: Q +0.004 then below random; local far above at every size. Neither meets the rule.
-    text, word = barely_above({"q": np.array([0.004, -0.021, -0.022, -0.022]),
-                               "local": np.array([0.456, 0.465, 0.406, 0.275])}, counts)
+    # Edge as measured: Q +0.004 at 40 with a CI straddling 0 (not shown above random), then below random; local far
+    # above at every size. Neither meets the rule.
+    gains = {"q": per_size([0.004, -0.021, -0.022, -0.022], spread=0.03),
+             "local": per_size([0.456, 0.465, 0.406, 0.275])}
+    text, word = barely_above(gains, counts)
     assert word == "**not consistent**"
-    assert text == ("q within [0, +0.1] at 40 agents: +0.004; ends below random at 100, 200, 400 agents: -0.021, "
-                    "-0.022, -0.022; local ends more than 0.1 above random at 40, 100, 200, 400 agents: +0.456, "
-                    "+0.465, +0.406, +0.275")
-    # One learner meets it at every size (0 and +0.1 included): partly; both: consistent.
-    q_ok = np.array([0.0, 0.05, 0.1, 0.02])
-    assert barely_above({"q": q_ok, "local": np.array([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
+    assert text.startswith("q ends below random at 100, 200, 400 agents: -0.021 [")
+    assert "; not told apart from 0 or +0.1 at 40 agents: +0.004 [" in text
+    assert "local ends more than 0.1 above random at 40, 100, 200, 400 agents: +0.456 [+0.456, +0.456]" in text
+    assert "p =" not in text  # the CI decides; no p for the verdict table to read
+    # One learner meets it at every size (CIs inside [0, 0.1]): partly; both: consistent.
+    q_ok = per_size([0.002, 0.05, 0.098, 0.02])
+    assert barely_above({"q": q_ok, "local": per_size([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
     assert barely_above({"q": q_ok, "local": q_ok}, counts)[1] == "**consistent**"
+    # A mean inside [0, 0.1] whose CI crosses a line is not within: 0.0995 with seeds spread over ±0.01 crosses +0.1.
+    assert barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)[1] == "**not consistent**"
     # A single size below random fails the learner there, however close.
-    assert barely_above({"q": np.array([0.01, -0.001, 0.02, 0.03])}, counts)[1] == "**not consistent**"
+    assert barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)[1] == "**not consistent**"
 
 
 def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
@@ -297,16 +377,15 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
             rows += [{"algorithm": a, "drivers": n, "seed": seed, "episode": e, "performance": m + noise[seed]}
                      for e in range(10)]
     episodes = pd.DataFrame(rows)
-    table = pd.DataFrame([{"agents": n, **{a: finals[(a, n)] for a in ("q", "local", "quicr", "dl")},
-                           "uniformly random agents": level} for n, level in ((40, 0.263), (400, 0.24))])
+    final = {(a, n): per_seed(episodes, a, 0.9, 1, n) for a, n in finals}
     test = budget_case(0.610, small_long=0.816, large_budget=0.492, small_budget=0.765)
-    claims = scaling_claims(episodes, table, counts, "Edge", test)
+    claims = scaling_claims(final, {40: 0.263, 400: 0.24}, counts, "Edge", test)
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
-    assert keeps[0].endswith("(rule: 9; state: step and square)")
+    assert keeps[0].endswith("(rule: 9) — state: step and square")
     assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
     assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
-    assert keeps[2] == "**not consistent**"
+    assert "at 400: QUICR − random agents = +0.252 [" in keeps[1] and keeps[2] == "**not consistent**"
     every = next(c for c in claims if "at every size (rule: 10" in c[0])
     assert every[2] == "**not consistent**" and "a rival above QUICR (rule 2): local at 400" in every[1]
 
@@ -382,15 +461,15 @@ def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> Non
     assert text.endswith("Fig. 6 (Random): quicr 0.600, dl 0.500, local 0.300, q 0.200, uniformly random agents 0.350.")
 
 
-def test_quicr_below_random_agents_does_not_learn_quickly_and_end_highest() -> None:
+def test_quicr_below_random_agents_does_not_end_highest() -> None:
     final = finals(q=0.28, local=0.78, quicr=0.85, dl=0.75)
     early = finals(q=0.26, local=0.544, quicr=0.553, dl=0.535)
     first = finals(q=0.26, local=0.30, quicr=0.29, dl=0.28)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
 
     def quicr_row(level: float) -> tuple[str, str, str]:
-        claims = fig_claims("Edge", early, final, first, None, flat, level=level)
-        return next(c for c in claims if c[0].startswith("QUICR learns quickly and ends highest"))
+        claims = fig_claims("Edge", early, final, first, None, flat, level)
+        return next(c for c in claims if c[0].startswith("QUICR ends highest"))
 
     assert quicr_row(0.263)[2] == "**consistent**"  # highest, and above random agents
     below = quicr_row(0.9)  # highest of the four, yet below random agents: only half the sentence holds
@@ -411,3 +490,38 @@ def test_visit_maps_share_one_labelled_colour_scale() -> None:
     assert {ax.images[0].get_clim() for ax in panels} == {(0.0, 1.0)}  # the largest share of any panel
     assert all(ax.get_xlabel() and ax.get_ylabel() for ax in panels)
     assert "share of agent-steps" in bars[0].get_ylabel()
+
+
+def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
+    final = finals(q=0.28, local=0.78, quicr=0.85, dl=0.75)
+    first = finals(q=0.26, local=0.30, quicr=0.29, dl=0.28)
+    flat = (0.001, -0.001, 0.003, 0.5, 10)
+
+    def quick_row(early: dict) -> tuple[str, str, str]:
+        claims = fig_claims("Edge", early, final, first, None, flat, 0.263)
+        return next(c for c in claims if c[0].startswith("QUICR learns quickly"))
+
+    # Fig. 3 as measured: early QUICR 0.553 above local 0.544 and Q 0.261; DL's 0.6 does not count against it.
+    row = quick_row(finals(q=0.261, local=0.544, quicr=0.553, dl=0.6))
+    assert row[2] == "**consistent**" and row[1].startswith("early QUICR − local = +0.009")
+    assert quick_row(finals(q=0.261, local=0.56, quicr=0.553, dl=0.5))[2] == "**partly consistent**"
+    assert quick_row(finals(q=0.6, local=0.56, quicr=0.553, dl=0.5))[2] == "**not consistent**"
+    # "QUICR ends highest" no longer reads the early window.
+    ends = next(c for c in fig_claims("Edge", finals(q=0.6, local=0.6, quicr=0.1, dl=0.6), final, first, None, flat,
+                                      0.263) if c[0].startswith("QUICR ends highest"))
+    assert ends[2] == "**consistent**" and "early" not in ends[1]
+
+
+def test_the_variant_studies_are_the_figures_runs_with_one_option_changed() -> None:
+    specs = grid_studies(quick=False)
+    for key, square_key in SQUARE.items():
+        main, square = specs[key], specs[square_key]
+        assert square.options == dataclasses.replace(main.options, observe_time=False)
+        assert (square.learning, square.drivers) == (main.learning, main.drivers)
+    assert specs["grid_edge_scaling_square"].learning.seeds >= MIN_SEEDS
+    for key, literal_key in LITERAL.items():
+        main, literal = specs[key], specs[literal_key]
+        assert literal.options == dataclasses.replace(main.options, token_pay="per_agent")
+        assert (literal.learning.seeds, literal.learning.episodes) == (30, 10_000) == (main.learning.seeds,
+                                                                                       main.learning.episodes)
+        assert literal.problem(40).per_agent and not main.problem(40).per_agent
