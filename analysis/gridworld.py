@@ -510,13 +510,20 @@ def visit_maps(problems: dict[str, GridProblem], visits: dict[tuple[str, str], n
                              squeeze=False)
     shares = {key: v / v.sum() for key, v in visits.items()}
     vmax = max(float(shares[(name, a)].max()) for name in problems for a in algorithms)
-    for row, (name, p) in zip(axes, problems.items()):
-        for ax, algorithm in zip(row, algorithms):
+    from matplotlib.ticker import MaxNLocator
+
+    for r, (row, (name, p)) in enumerate(zip(axes, problems.items())):
+        for c, (ax, algorithm) in enumerate(zip(row, algorithms)):
             image = ax.imshow(shares[(name, algorithm)].reshape(p.side, p.side), origin="lower", cmap="magma",
                               vmin=0, vmax=vmax)
             ax.set_title(f"{name}: {LABELS[algorithm]}")
-            ax.set_xlabel("x (square)")
-            ax.set_ylabel("y (square)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+            # The outer panels carry the axis names (an inner y label would run into its left neighbour).
+            if r == len(problems) - 1:
+                ax.set_xlabel("x (square column)")
+            if c == 0:
+                ax.set_ylabel("y (square row)")
     fig.colorbar(image, ax=axes.ravel().tolist(), label="share of agent-steps on the square (one scale, all panels)")
     return fig
 

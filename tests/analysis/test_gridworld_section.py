@@ -488,7 +488,9 @@ def test_visit_maps_share_one_labelled_colour_scale() -> None:
     bars = [ax for ax in fig.axes if not ax.images]
     assert len(panels) == 4 and len(bars) == 1
     assert {ax.images[0].get_clim() for ax in panels} == {(0.0, 1.0)}  # the largest share of any panel
-    assert all(ax.get_xlabel() and ax.get_ylabel() for ax in panels)
+    # Row by row: the left column names y, the bottom row names x.
+    assert [bool(ax.get_ylabel()) for ax in panels] == [True, False, True, False]
+    assert [bool(ax.get_xlabel()) for ax in panels] == [False, False, True, True]
     assert "share of agent-steps" in bars[0].get_ylabel()
 
 
