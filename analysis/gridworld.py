@@ -95,7 +95,7 @@ SECTION_RULES = (
      (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
       f"random agents lies inside [0, +{BARELY:g}]. A size where the CI lies below 0 is named as below random and "
       f"fails the claim there (below random is not above it), as does one where it lies above +{BARELY:g}, or one "
-      f"where it straddles 0 or +{BARELY:g} (not shown to be barely above). A claim on two learners is "
+      f"where it straddles 0 or +{BARELY:g} (not shown to lie inside). A claim on two learners is "
       "**consistent** when both meet the rule at every size, **partly consistent** when one does, **not "
       "consistent** when neither does.")),
     (9, "holds up with many agents",
