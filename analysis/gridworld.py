@@ -1312,7 +1312,7 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
         rows.append({"algorithm": a, f"final at {budget}": float(at_budget.mean()),
                      f"final at {s.learning.episodes}": float(end.mean()),
                      "gain": ci_text(str(s.learning.episodes), str(budget), paired(end, at_budget)),
-                     f"gain over the second half (rule 1)": settling_text(settling(long, a))})
+                     "gain over the second half (rule 1)": settling_text(settling(long, a))})
     report.add(f"The long runs: local Q and QUICR at {large} agents for {s.learning.episodes} episodes, "
                f"{s.learning.seeds} seeds; \"final at {budget}\" is each seed's mean over episodes "
                f"{int((1 - FINAL) * budget)}–{budget - 1} of the same runs. "
