@@ -1381,7 +1381,7 @@ GRID_NOTE = (
     f"instead, eq. 11 read literally; {section_number('gridworld', 1)}). The learners' state is (step, square), not the seed's (the square alone); the "
     f"ablation in {section_number('gridworld', 1)} measures the difference (`observe_time = false` in a scenario's "
     "[grid] runs the seed's state). "
-    "Conjecture (the authors'): with undiscounted returns to a fixed final step the value of a square depends on the "
+    "Conjecture (this report's, not tested here): with undiscounted returns to a fixed final step the value of a square depends on the "
     "time left, and with the square alone the bootstrapped values of neighbouring squares feed each other (nothing "
     "pays on a revisit), so agents learn to shuttle. QUICR's counterfactual removes the agent at the current step only "
     "(the absorbing state observes nothing); DL's puts it on the square right of its previous one. A consequence of "

@@ -431,7 +431,7 @@ def test_rule_one_budgets_are_fixed_per_figure_and_the_scaling_studies_meet_them
 
 def test_the_domain_note_states_no_result() -> None:
     # Interpretive text in the note is marked as a conjecture; it gives no number or direction of a result.
-    assert "Conjecture (the authors'):" in GRID_NOTE
+    assert "Conjecture (this report's, not tested here):" in GRID_NOTE
     from analysis.outline import NUMBER
 
     text = re.sub(rf"\b{NUMBER['gridworld']}\.\d\b", "§", GRID_NOTE)  # references to the section's parts

@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 #: The marks of a reading the data do not test: this report's wording, and the grid world's older one, which
 #: analysis/gridworld.py keeps until it is renamed there (drop it then).
-CONJECTURES = ("Conjecture (this report's, not tested here):", "Conjecture (the authors'):")
+CONJECTURES = ("Conjecture (this report's, not tested here):",)
 INTERPRETIVE = re.compile(
     r"\b(barely|rarely|rare|grows? with|declines? (?:after|before)|needs about|deteriorat\w+|overrates?|underrates?|"
     r"conservative|stagnates?|because|explains?|cannot be the|therefore|proves?|shows? that|wins?|beats?)\b", re.I)
