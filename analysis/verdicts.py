@@ -80,6 +80,48 @@ class Claim:
         return self.rests_on is not None and self.rests_on >= BORDERLINE
 
 
+#: The settings a row can test, in the order the tally prints them: the seed's own setups first, then this
+#: project's additions. :func:`setting` places a row by its section number and the state or pay it names.
+SETTINGS = (
+    "grid world, the seed's state (the square alone)",
+    "grid world, eq. 11 read literally (a token pays once per agent on it; state step and square)",
+    "grid world, this package's state (step and square)",
+    "abstract road model (the seed's traffic domain, this project's road set)",
+    "SUMO highway (a lane-change execution check)",
+    "SUMO ring and freeway (this project's test beds and objectives)",
+)
+
+
+def setting(c: Claim) -> str:
+    """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state or token pay its claim names,
+    SUMO by its subsection (6.1–6.4 the highway, 6.5 on the ring and freeway), every other section the abstract model."""
+    if c.number.split(".")[0] == "2":
+        if "state: the square alone" in c.claim:
+            return SETTINGS[0]
+        if "token pay: eq. 11" in c.claim:
+            return SETTINGS[1]
+        return SETTINGS[2]
+    if c.number.split(".")[0] == "6":
+        return SETTINGS[5] if c.number in ("6.5", "6.6") else SETTINGS[4]
+    return SETTINGS[3]
+
+
+def setting_table(found: list[Claim]) -> list[str]:
+    """Markdown lines: the rows' verdict words counted per :func:`setting`, so that what holds under the seed's own
+    setups is read apart from what holds under this project's additions."""
+    words = [w for w in curves.VERDICT_WORDS if any(c.word == w for c in found)]
+    lines = ["| setting | rows | " + " | ".join(words) + " | other words |",
+             "|---|---|" + "---|" * len(words) + "---|"]
+    for label in SETTINGS:
+        rows = [c for c in found if setting(c) == label]
+        if not rows:
+            continue
+        counts = [sum(1 for c in rows if c.word == w) for w in words]
+        lines.append(f"| {label} | {len(rows)} | " + " | ".join(str(n) for n in counts)
+                     + f" | {len(rows) - sum(counts)} |")
+    return lines
+
+
 def sentence_tally(found: list[Claim]) -> str:
     """The tally per seed sentence: the rows of one sentence in one section (its variants, cases and teachers)
     count once, with their common verdict or as *mixed*; this project's own readings are counted apart."""
@@ -224,6 +266,10 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "Every claim table below, gathered here (`analysis/verdicts.py` rebuilds this table from the sections each time "
         "the report is assembled, so it says what they say). The verdict words and their rules are defined in "
         "[Definitions and verdict rules](#definitions-and-verdict-rules). " + tally, "",
+        "**By setting.** The same rows counted by what they test: the seed's own setups (its grid-world state, "
+        "eq. 11 as written, its traffic domain) apart from this project's additions (the grid world's step in the "
+        "state, the SUMO test beds), since a verdict under one says nothing of the other:", "",
+        *setting_table(found), "",
         f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict that asserts (consistent, partly "
         "consistent, holds) *rests on* the largest p below α printed in its row, the weakest of the tests it needs; it is "
         f"marked *borderline* (†) when that p is at least {BORDERLINE}. "

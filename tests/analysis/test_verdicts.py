@@ -118,3 +118,30 @@ def test_the_tally_per_seed_sentence_counts_variants_once_and_the_projects_readi
     assert text.startswith("Counted per seed sentence")
     assert "2 sentences, 1 consistent, 1 mixed (the verdict depends on the variant: DL nearly identical (section 5))" in text
     assert "1 rows test this project's own readings" in text
+
+
+def test_rows_are_counted_by_the_setting_they_test() -> None:
+    # Section 2 by the state or pay its claim names, 6.1-6.4 the highway, 6.5/6.6 the project's test beds, the rest
+    # the abstract model; a setting with no row is left out.
+    def claim(number: str, text: str, verdict: str) -> verdicts.Claim:
+        return verdicts.Claim(heading=f"{number} x", anchor="x", claim=text, verdict=verdict, evidence="",
+                              sentence=text, number=number)
+
+    found = [
+        claim("2.2", "QUICR ends highest — state: the square alone (the seed's)", "**not consistent**"),
+        claim("2.2", "QUICR ends highest — state: the square alone (the seed's)", "**consistent**"),
+        claim("2.3", "QUICR ends highest — token pay: eq. 11 read literally; state: step and square", "**consistent**"),
+        claim("2.5", "QUICR holds up — state: step and square", "**no verdict**"),
+        claim("3", "QUICR ends highest", "**consistent**"),
+        claim("6.1", "Q learns slowly", "**not judged** (lane-change execution check)"),
+        claim("6.5", "QUICR ends above Q", "**consistent**"),
+        claim("6.6", "QUICR ends above DL", "**not consistent**"),
+    ]
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 1, 2, 3, 4, 5, 5)]
+    table = verdicts.setting_table(found)
+    assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
+    assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
+    assert table[6] == f"| {verdicts.SETTINGS[4]} | 1 | 0 | 0 | 0 | 1 |"
+    assert table[7] == f"| {verdicts.SETTINGS[5]} | 2 | 1 | 1 | 0 | 0 |"
+    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[1]]
+    assert not any(verdicts.SETTINGS[1] in line for line in verdicts.setting_table(found))
