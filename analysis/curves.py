@@ -39,15 +39,21 @@ MIN_SEEDS = 10
 #: Rule 3 is decided by which side of ±MARGIN a CI bound falls, and at 3 decimals 0.0196 and 0.0204 both print
 #: "0.020": a number this close to one of its lines prints with a fourth decimal (:func:`rule3_text`).
 NEAR_LINE = 0.0005
+#: Rule 4's size: the paired rise and drop must each have a 95 % CI above this (in G/G*).
+RISE_AND_DROP = 0.05
+#: Rule 4 needs its sign-flip tests: the fewest held-out seeds whose exact floor 2/2ⁿ is below ALPHA (2/2⁶ = 0.031).
+MIN_TEST_SEEDS = 6
 
 DEFINITIONS = (
     "**Performance** is G/G*, with G* the exact optimum (1.0 is the best achievable). "
     "**final**: each seed's mean over the last 10 % of episodes; the tables give the mean over seeds ± σ over seeds. "
     "**Smoothing** is a *trailing* running mean of W episodes (W = 2 % of the episodes, at least 5), so a smoothed "
     "value at episode e uses episodes e − W + 1 … e only (no look-ahead); before episode W − 1 it is the mean of the "
-    "episodes so far (a partial window; rule 4 does not count a peak whose window overlaps the first W episodes). "
+    "episodes so far (a partial window). "
     "**peak**: the maximum of the seed-averaged curve after that smoothing; **peak episode** is the last episode of "
-    "the window where it occurs. "
+    "the window where it occurs. Rule 4 and its rows use the **clear peak** instead: the maximum over the windows "
+    "that do not overlap the first W episodes (those ending at episode 2W − 1 or later), so that a rise from the "
+    "start can be measured against them. "
     "**episodes to 90 %**: per seed, the first episode at which its trailing W-episode mean reaches 0.9·G*; seeds "
     "that never do are censored at the budget, and the tables give the median over seeds (\"> budget\" when half "
     "or more never reach it) beside the count of seeds that did. "
@@ -78,13 +84,14 @@ RULES = (
     f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}. A CI bound within "
     f"{NEAR_LINE:g} of ±{MARGIN} (and a difference within {NEAR_LINE:g} of ±{2 * MARGIN:g}) prints with 4 decimals, "
     "so that the side of the line it falls on shows.\n"
-    "4. \"rises, then falls\": the peak window is located on the even-numbered seeds and tested on the odd-numbered "
-    "ones (so the seeds that choose the window do not test it): the peak comes in the first half of the episodes, "
-    "after the first 2W − 1 (so that its window and the first W episodes do not overlap); it "
-    "rises, a paired 95 % CI of the peak window minus the first W episodes above 0.05; and it falls, every test "
-    "seed's mean over the peak window exceeds its final mean, with a paired 95 % CI of the drop above 0.05 "
-    f"(the CI decides: with {MIN_SEEDS} seeds the {MIN_SEEDS // 2} test seeds' exact sign-flip p cannot fall below "
-    f"{2 / 2 ** (MIN_SEEDS // 2):g}).\n"
+    "4. \"rises, then falls\": the clear peak's window is located on the even-numbered seeds and tested on the "
+    "odd-numbered ones (so the seeds that choose the window do not test it): the peak comes in the first half of the "
+    "episodes; it rises, the paired difference of the peak window minus the first W episodes has a 95 % CI above "
+    f"{RISE_AND_DROP} and a sign-flip p < 0.05; and it falls, every test seed's mean over the peak window exceeds its "
+    f"final mean, with a paired 95 % CI of the drop above {RISE_AND_DROP} and a sign-flip p < 0.05. The exact test "
+    f"on n test seeds cannot go below 2/2ⁿ, so with fewer than {MIN_TEST_SEEDS} test seeds (fewer than "
+    f"{2 * MIN_TEST_SEEDS} seeds; {2 / 2 ** (MIN_SEEDS // 2):g} at the {MIN_SEEDS // 2} of {MIN_SEEDS}) a curve that "
+    "meets every other condition gets **no verdict**; one that fails another condition is **not consistent**.\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not; **no verdict** when QUICR's is censored too (neither reaches the level).\n"
     "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n"
@@ -146,6 +153,9 @@ class CurveStats:
     held_out_final: np.ndarray = field(default_factory=lambda: np.empty(0))
     #: The same test seeds' means over the curve's first W episodes (W: :func:`window_size`), for the rise.
     held_out_start: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: The clear peak of all seeds (:func:`clear_peak`): what rule 4's rows print.
+    clear_peak: float = math.nan
+    clear_peak_episode: int = 0
 
     @property
     def final_mean(self) -> float:
@@ -161,6 +171,19 @@ def early_episodes(n: int) -> int:
     return max(1, int(0.05 * n))
 
 
+def clear_peak(matrix: np.ndarray) -> tuple[float, int]:
+    """``(peak, peak episode)`` over the trailing windows that do not overlap the first W episodes.
+
+    Rule 4 compares the peak window with the first W episodes, so a window that shares episodes with them (or a
+    partial window of the first W − 1) cannot be its peak. A curve too short to have such a window gives its last.
+    """
+    w = window_size(matrix.shape[1])
+    smooth = trailing(matrix.mean(axis=0), w)
+    first = min(2 * w - 1, smooth.size - 1)
+    episode = first + int(np.argmax(smooth[first:]))
+    return float(smooth[episode]), episode
+
+
 def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> CurveStats:
     """Statistics of one algorithm's runs (one driver count)."""
     matrix, _ = seed_matrix(episodes, algorithm, drivers)
@@ -173,7 +196,8 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
         greedy = greedy[greedy["drivers"] == drivers]
     greedy_final = float(greedy[greedy["episode"] == greedy["episode"].max()]["performance"].mean()) if len(greedy) else math.nan
     locate, test = (matrix[0::2], matrix[1::2]) if matrix.shape[0] >= 4 else (matrix, matrix)
-    _, held_out_episode = peak(locate)
+    _, held_out_episode = clear_peak(locate)
+    clear_value, clear_episode = clear_peak(matrix)
     held_start = max(0, held_out_episode - window_size(n) + 1)
     return CurveStats(
         held_out_peak_episode=held_out_episode,
@@ -183,7 +207,7 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
         early=float(matrix[:, : early_episodes(n)].mean()), peak=peak_value,
         peak_episode=peak_episode, final=final_per_seed(matrix),
         peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
-        greedy_final=greedy_final,
+        greedy_final=greedy_final, clear_peak=clear_value, clear_peak_episode=clear_episode,
     )
 
 
@@ -321,28 +345,37 @@ def rule3_text(c: PairedComparison | Untested) -> str:
             f"sign-flip p = {c.p_value:.2g}, n = {c.n})")
 
 
-#: Rule 4's size: the paired rise and drop must each have a 95 % CI above this (in G/G*).
-RISE_AND_DROP = 0.05
+
+def _tested(met: bool, tests: list[PairedComparison | Untested]) -> bool | None:
+    """Rule 4's outcome: False when a condition of size or shape fails; else its sign-flip tests decide, and None
+    (no verdict) when the test seeds are too few for the exact test to reach ALPHA at all."""
+    if not met:
+        return False
+    if min(c.n for c in tests) < MIN_TEST_SEEDS:
+        return None
+    return all(c.p_value < ALPHA for c in tests)
 
 
-def rise(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
-    """Rule 4's first half: the held-out peak window minus the same seeds' first W episodes, CI above 0.05."""
+def rise(s: CurveStats) -> tuple[bool | None, PairedComparison | Untested]:
+    """Rule 4's first half: the held-out clear-peak window minus the same seeds' first W episodes, with a CI above
+    0.05 and p < 0.05 (None: too few test seeds for the test, :func:`_tested`)."""
     c = compare(s.held_out_window, s.held_out_start)
-    return c.ci[0] > RISE_AND_DROP, c
+    return _tested(c.ci[0] > RISE_AND_DROP, [c]), c
 
 
-def rises_then_falls(s: CurveStats) -> tuple[bool, PairedComparison | Untested]:
-    """Rule 4: an early peak that rises above the start and falls to the end, each by a paired CI above 0.05.
+def rises_then_falls(s: CurveStats) -> tuple[bool | None, PairedComparison | Untested]:
+    """Rule 4: an early clear peak that rises above the start and falls to the end, each by a paired CI above 0.05
+    and a sign-flip p < 0.05; None (no verdict) when the shape holds but the test seeds are too few for the test.
 
     The peak is located on half the seeds and both changes are tested on the other half
     (:attr:`CurveStats.held_out_window`), so that the window is not chosen by the seeds it is tested on.
     The comparison returned is the drop; :func:`rise` gives the rise.
     """
     c = compare(s.held_out_window, s.held_out_final)
-    # A peak window overlapping the first W episodes is no rise from the start: the rise compares it with them.
-    clear_of_start = s.held_out_peak_episode >= 2 * window_size(s.episodes) - 1
-    return (clear_of_start and s.held_out_peak_episode < 0.5 * s.episodes
-            and bool(np.all(s.held_out_window > s.held_out_final)) and c.ci[0] > RISE_AND_DROP and rise(s)[0], c)
+    up = compare(s.held_out_window, s.held_out_start)
+    met = (s.held_out_peak_episode < 0.5 * s.episodes and bool(np.all(s.held_out_window > s.held_out_final))
+           and c.ci[0] > RISE_AND_DROP and up.ci[0] > RISE_AND_DROP)
+    return _tested(met, [c, up]), c
 
 
 def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool | None:

@@ -105,6 +105,30 @@ def _effect(c) -> str:
         f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], p = {c.p_value:.2g}, n = {c.n}")
 
 
+#: The two scores the rule-2 claims are judged on, as the claim cells name them (after the verdict table's variant
+#: dash). The score in the episodes is primary: the seed's sentences are about learning curves, what the drivers
+#: get in the episodes they learn in; the final allocation placed afresh is where they end, without exploration.
+PRIMARY = "score in the episodes (primary)"
+PLACED = "final allocation placed afresh"
+#: The seed's sentence of the Tragedy, split into its two halves (rule 2 on the fall, rule 4's rise).
+TRAGEDY = "Local Q rises early, then falls (the Tragedy)"
+
+
+def claim_name(claim: str, score: str) -> str:
+    """A rule-2 claim on one score, as its cell reads: ``QUICR ends above DL — score in the episodes (primary)``."""
+    from analysis.verdicts import VARIANT
+
+    return f"{claim} {VARIANT} {score}"
+
+
+def local_start_and_final(scored: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Local Q's mean per seed over its first 5 % of episodes and over its final 10 %, shape ``(seeds,)`` each."""
+    from analysis import curves
+
+    matrix, _ = curves.seed_matrix(scored, "local")
+    return matrix[:, : curves.early_episodes(matrix.shape[1])].mean(axis=1), curves.final_per_seed(matrix)
+
+
 def local_fall(scored: pd.DataFrame, lead) -> str:
     """Local Q's own fall, printed beside QUICR's lead over it (``lead``, rule 2's comparison): each seed's first
     5 % of episodes minus its final, paired by seed, with its 95 % CI, and the share of the lead it makes up when
@@ -115,9 +139,7 @@ def local_fall(scored: pd.DataFrame, lead) -> str:
     """
     from analysis import curves
 
-    matrix, _ = curves.seed_matrix(scored, "local")
-    start = matrix[:, : curves.early_episodes(matrix.shape[1])].mean(axis=1)
-    fall = curves.compare(start, curves.final_per_seed(matrix))
+    fall = curves.compare(*local_start_and_final(scored))
     share = (f" ({fall.difference / lead.difference:.0%} of the lead)"
              if fall.difference > 0 and lead.difference > 0 else "")
     # A description, not a test of the claim: no p, so that the verdict table's multiplicity count (every p a row
@@ -135,40 +157,50 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
     """
     from analysis import curves
     from analysis.text import verdict_words
+    from analysis.verdicts import VARIANT
 
-    def word(learners, holds: bool) -> str:
+    def word(learners, holds: bool | None) -> str:
         return verdict_words(enough(learners))(holds)
 
     scored = sumo_curves(episodes)
     stats = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
-    wide = finals["sumo"].unstack("algorithm")
     rows = []
     for rival, claim in (("q", "QUICR ends above Q (global reward)"),
                          ("local", "QUICR ends above Local Q"),
                          ("dl", "QUICR ends above DL")):
-        if {"quicr", rival} <= set(wide):
+        for score, name in (("sumo", PRIMARY), ("placed", PLACED)):
+            wide = finals[score].unstack("algorithm")
+            if not {"quicr", rival} <= set(wide):
+                continue
             pair = wide[["quicr", rival]].dropna()
             holds, c = curves.above(pair["quicr"].to_numpy(), pair[rival].to_numpy())
             # Local Q is the rival the seed says collapses (the Tragedy): its own fall is printed with the lead.
-            fall = f"; {local_fall(scored, c)}" if rival == "local" else ""
-            rows.append({"rewards": rewards, "seed's claim": claim, "verdict": word(("quicr", rival), holds),
-                         "effect": _effect(c) + fall})
+            fall = f"; {local_fall(scored, c)}" if rival == "local" and score == "sumo" else ""
+            rows.append({"rewards": rewards, "seed's claim": claim_name(claim, name),
+                         "verdict": word(("quicr", rival), holds), "effect": _effect(c) + fall})
     if "local" in stats:
-        # Rule 4 asks for both halves of the seed's sentence: on the freeway the random start is already
-        # near the top, so a curve may fall from its start without rising first.
-        holds, c = curves.rises_then_falls(stats["local"])
+        # The seed's sentence has two halves, judged apart: on the freeway the random start is already near the
+        # top, so Local Q may fall from its start without rising first.
         s = stats["local"]
-        up = curves.rise(s)[1]
-        rows.append({"rewards": rewards, "seed's claim": "Local Q rises early, then falls (the Tragedy; rule 4)",
-                     "verdict": word(("local",), holds),
-                     "effect": f"first 5 % {s.early:.3f}, peak {s.peak:.3f} at episode {s.peak_episode}, "
-                               f"final {s.final_mean:.3f}; on the odd seeds, from the peak window at episode "
-                               f"{s.held_out_peak_episode} (located on the even seeds): drop {_effect(c)}; rise over "
-                               f"the first {curves.window_size(s.episodes)} episodes {_effect(up)}"})
+        start, final = local_start_and_final(scored)
+        falls, fall = curves.above(start, final)
+        rows.append({"rewards": rewards, "seed's claim": f"{TRAGEDY} {VARIANT} it falls: its first 5 % of episodes "
+                                                         "end above its final (rule 2)",
+                     "verdict": word(("local",), falls),
+                     "effect": f"first 5 % {s.early:.3f}, final {s.final_mean:.3f}: {_effect(fall)}"})
+        rises, up = curves.rise(s)
+        w = curves.window_size(s.episodes)
+        rows.append({"rewards": rewards, "seed's claim": f"{TRAGEDY} {VARIANT} it first rises: its clear peak above "
+                                                         f"its first {w} episodes (rule 4's rise)",
+                     "verdict": word(("local",), rises),
+                     "effect": f"clear peak {s.clear_peak:.3f} at episode {s.clear_peak_episode} (windows ending at "
+                               f"episode {2 * w - 1} or later); on the odd seeds, the window at episode "
+                               f"{s.held_out_peak_episode} (located on the even seeds) − the first {w} episodes: "
+                               f"{_effect(up)}"})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
         budget = stats["q"].episodes
-        rows.append({"rewards": rewards, "seed's claim": "Q learns slowly (episodes to 90 % ≥ 3× QUICR's)",
+        rows.append({"rewards": rewards, "seed's claim": SLOW,
                      "verdict": word(("q", "quicr"), holds),
                      "effect": f"Q {curves.speed_text(stats['q'].to_level, budget)}; "
                                f"QUICR {curves.speed_text(stats['quicr'].to_level, budget)}"})
@@ -221,14 +253,58 @@ def source_rows(finals: dict[str, pd.DataFrame]) -> list[dict]:
     return rows
 
 
+#: The rule-5 claim of the claims table.
+SLOW = "Q learns slowly (episodes to 90 % ≥ 3× QUICR's)"
+
+
+def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims: pd.DataFrame) -> str:
+    """Why the score in the episodes is the primary one, and how little the aligned learners move on it (computed).
+
+    Args:
+        stats: per reward source, each learner's :class:`analysis.curves.CurveStats` on SUMO's score.
+        finals: per reward source, :func:`analysis.freeway_runs.per_seed_scores`.
+        claims: :func:`claim_rows` of every source, for rule 5's verdicts.
+    """
+    from analysis import curves
+
+    moves, dl = [], []
+    for r, frame in finals.items():
+        present = set(frame.index.get_level_values("algorithm"))
+        if {"quicr", "dl"} <= present:
+            gap = {score: (frame.xs("quicr", level="algorithm")[score].mean()
+                           - frame.xs("dl", level="algorithm")[score].mean()) for score in ("sumo", "placed")}
+            dl.append(f"taught by {TEACHER[r]}, {gap['sumo']:+.3f} in the episodes and {gap['placed']:+.3f} "
+                      "placed afresh")
+        said = [f"{a} {stats[r][a].early:.3f} → {frame.xs(a, level='algorithm')['sumo'].mean():.3f}"
+                for a in ("quicr", "q", "dl") if a in present and a in stats[r]]
+        if said:
+            moves.append(f"taught by {TEACHER[r]}: " + ", ".join(said))
+    slow = claims[claims["seed's claim"] == SLOW]["verdict"] if not claims.empty else pd.Series(dtype=object)
+    # Rule 5 withholds its verdict when QUICR's median seed never reaches the level: say so only when that is why.
+    censored = (f": QUICR's median seed does not reach {curves.LEVEL * 100:.0f} % of the best measured allocation in the "
+                "episodes, which is why rule 5 (\"Q learns slowly\") gives no verdict"
+                if len(slow) and (slow == curves.NO_VERDICT).all()
+                and all("quicr" in st and np.isinf(curves.censored_median(st["quicr"].to_level)) for st in stats.values())
+                else "")
+    return (
+        "**Which score decides.** The verdicts on the primary score, SUMO's in the episodes, are the section's "
+        "answer: the seed's sentences are about learning curves, what the drivers get in the episodes they learn in "
+        "(exploration and the traffic their own lane changes leave included). Placed afresh is the second reading: "
+        "where the learners' drivers end, placed without lane changes. They can disagree, as on QUICR − DL ("
+        f"{'; '.join(dl)}; the rows above give each its verdict). On the primary score the aligned learners move "
+        f"little from their start (first 5 % of episodes → final: {'; '.join(moves)}){censored}."
+    )
+
+
 def answer(claims: pd.DataFrame) -> str:
     """The section's plain answer, from the three verdicts of QUICR against its rivals under measured rewards."""
     from analysis.curves import MIN_SEEDS
 
     measured = (claims[claims["rewards"] == "measured"].set_index("seed's claim")["verdict"]
                 if not claims.empty else pd.Series(dtype=object))
-    against = {"Q": "QUICR ends above Q (global reward)", "DL": "QUICR ends above DL",
-               "Local Q": "QUICR ends above Local Q"}
+    against = {"Q": claim_name("QUICR ends above Q (global reward)", PRIMARY),
+               "DL": claim_name("QUICR ends above DL", PRIMARY),
+               "Local Q": claim_name("QUICR ends above Local Q", PRIMARY)}
     verdict = {name: measured.get(claim, "**no verdict**") for name, claim in against.items()}
     won = [name for name, v in verdict.items() if v == "**consistent**"]
     lost = [name for name, v in verdict.items() if v == "**not consistent**"]
@@ -255,7 +331,7 @@ def answer(claims: pd.DataFrame) -> str:
     else:
         head = "**No.**" if not open_ else "**No, where judged.**"
     return (f"{head} Taught by SUMO's own measurements, on SUMO's objective {where}: {text}. (The answer is read off "
-            "the rule-2 verdicts against Q, Local Q and DL: yes when QUICR ends above all of them, no when above none, "
+            "the rule-2 verdicts on the primary score against Q, Local Q and DL: yes when QUICR ends above all of them, no when above none, "
             "in part otherwise.)")
 
 
@@ -400,8 +476,8 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
               f"absolute error {agreement['mae']:.1%} (docs/sumo-freeway-design.md validates it on 120 near-optimal "
               "allocations too).", ""]
 
-    starts = {r: {a: curves.curve_stats(sumo_curves(e), a).early for a in set(e["algorithm"])}
-              for r, (e, _, _) in learning.items()}
+    stats = {r: {a: curves.curve_stats(sumo_curves(e), a) for a in set(e["algorithm"])}
+             for r, (e, _, _) in learning.items()}
 
     def spread(values: pd.Series) -> str:
         return f"{values.mean():.3f} ± {values.std(ddof=1):.3f}" if len(values) > 1 else f"{values.mean():.3f} ± n/a"
@@ -412,16 +488,17 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
             rows = frame.xs(algorithm, level="algorithm")
             common = rows["allocation"].mode().iloc[0]
             table.append({"taught by": TEACHER[r], "learner": algorithm,
-                          "first 5 % of episodes": f"{starts[r][algorithm]:.3f}",
+                          "first 5 % of episodes": f"{stats[r][algorithm].early:.3f}",
                           "in the episodes": spread(rows["sumo"]), "placed afresh": spread(rows["placed"]),
                           "model G/G*": f"{rows['model'].mean():.3f}",
                           "throughput, veh·km/h": f"{rows['throughput'].mean():.0f}",
                           "most common final allocation": f"{common} ({(rows['allocation'] == common).sum()}/{len(rows)})"})
     lines += ["**Final scores** (mean ± σ over seeds; \"first 5 % of episodes\" is SUMO's score at the start, "
               "where the learners' Q-tables are still zero):", "", markdown_table(pd.DataFrame(table)), ""]
-    lines += ["**The seed's claims on SUMO's objective** (score in the episodes; rules of the Scope, paired "
-              "by seed; per_driver is this project's extension and is compared below, not judged):", "",
+    lines += ["**The seed's claims on SUMO's objective** (rule 2's on both scores, the score in the episodes "
+              "primary; rules of the Scope, paired by seed; per_driver is this project's extension and is compared below, not judged):", "",
               markdown_table(claims), "",
+              primary_note(stats, finals, claims), "",
               "**Does QUICR's counterfactual help on SUMO's own objective?** "
               + answer(claims), ""]
     paired = pd.DataFrame([row for r, frame in finals.items() for row in paired_rows(frame, r)])

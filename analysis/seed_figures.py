@@ -83,7 +83,7 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
     return [
         ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}", "2", v(top)),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
-         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode} of {n}; "
+         f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode} of {n}; "
          f"{rule4_text(stats['local'], falls_cmp)}", "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
@@ -200,7 +200,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
          + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else ""),
          "3", v(same, partly=significant and abs(cmp.difference) < 2 * curves.MARGIN)),
         ("Local Q reaches a reasonable level, then declines",
-         f"peak {stats['local'].peak:.3f} at episode {stats['local'].peak_episode}; "
+         f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode}; "
          f"{rule4_text(stats['local'], falls_cmp)}",
          "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "

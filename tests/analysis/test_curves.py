@@ -90,7 +90,14 @@ def test_curve_stats_and_the_rise_and_fall_rule() -> None:
     # Rule 4 locates the window on the even seeds (the same episode 23 here) and tests the odd seeds' drop.
     assert s.held_out_peak_episode == 23 and s.held_out_window.size == 5 == s.held_out_final.size
     assert s.held_out_final == pytest.approx(0.6 + 0.001 * np.arange(1, 10, 2))
-    assert ok and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    # Every condition of size and shape holds, but 5 test seeds cannot reach p < 0.05 (floor 2/2^5): no verdict.
+    assert ok is None and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    assert cmp.p_value == pytest.approx(2 / 2 ** 5)
+    # 12 seeds give 6 test seeds, whose floor 2/2^6 = 0.031 is below 0.05: the rule decides, and the curve holds.
+    twelve = curves.curve_stats(_episodes({"local": np.stack([base + 0.001 * i for i in range(12)])}), "local")
+    ok12, cmp12 = curves.rises_then_falls(twelve)
+    assert ok12 is True and cmp12.n == 6 and cmp12.p_value == pytest.approx(2 / 2 ** 6)
+    assert curves.rise(twelve)[0] is True and curves.rise(s)[0] is None
     flat = curves.curve_stats(_episodes({"local": np.stack([np.full(100, 0.8) + 0.001 * i for i in range(10)])}), "local")
     assert not curves.rises_then_falls(flat)[0]
 
@@ -149,4 +156,23 @@ def test_rule_4_tests_its_peak_on_seeds_that_did_not_choose_it() -> None:
     assert not curves.rises_then_falls(s)[0]
     # With fewer than 4 seeds there is no half to hold out: both halves are all seeds.
     few = curves.curve_stats(_episodes({"local": noise[:3]}), "local")
-    assert few.held_out_window == pytest.approx(few.peak_window)
+    assert few.held_out_peak_episode == few.clear_peak_episode
+    w = curves.window_size(200)
+    clear = noise[:3, few.clear_peak_episode - w + 1: few.clear_peak_episode + 1].mean(axis=1)
+    assert few.held_out_window == pytest.approx(clear)
+
+
+def test_the_clear_peak_skips_the_windows_that_overlap_the_first_w_episodes() -> None:
+    # 10 seeds x 100 episodes (W = 5) falling from 0.9 at episode 0 by 0.001 an episode: the plain peak is episode 0's
+    # partial window, the clear peak the first full window after the first W episodes, episodes 5-9, ending at 9,
+    # whose mean is 0.9 - 0.001 * 7 = 0.893.
+    matrix = np.tile(0.9 - 0.001 * np.arange(100), (10, 1))
+    assert curves.peak(matrix) == (pytest.approx(0.9), 0)
+    value, episode = curves.clear_peak(matrix)
+    assert episode == 9 and value == pytest.approx(0.893)
+    s = curves.curve_stats(_episodes({"local": matrix}), "local")
+    assert (s.clear_peak_episode, s.held_out_peak_episode) == (9, 9)
+    # No rise from the start: the clear window is below the first W episodes' 0.898, so the rule fails on its
+    # shape (not consistent), whatever the number of test seeds.
+    assert curves.rise(s)[1].difference == pytest.approx(0.893 - 0.898)
+    assert curves.rises_then_falls(s)[0] is False

@@ -51,17 +51,26 @@ def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
     scores = fs.per_seed_scores(frame, {(20, 16, 14): 900.0}, best=900.0)
     claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "measured")).set_index(
         "seed's claim")["verdict"]
-    assert claims["QUICR ends above Q (global reward)"] == "**consistent**"
-    assert claims["QUICR ends above Local Q"] == "**consistent**"
-    assert claims["QUICR ends above DL"] == "**not consistent**"  # the same level: no difference
-    assert claims["Local Q rises early, then falls (the Tragedy; rule 4)"] == "**not consistent**"  # a flat curve
+    # Every rule-2 claim on both scores (the placed allocation here is the run's own, scored 1.0 for every learner).
+    for score in (fs.PRIMARY, fs.PLACED):
+        assert claims[fs.claim_name("QUICR ends above DL", score)] == "**not consistent**"  # the same level
+    assert claims[fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY)] == "**consistent**"
+    assert claims[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)] == "**consistent**"
+    assert claims[fs.claim_name("QUICR ends above Local Q", fs.PLACED)] == "**not consistent**"
+    # A flat curve neither falls nor rises.
+    assert claims[FALLS] == claims[RISES] == "**not consistent**"
     withheld = fs.claim_rows(frame, scores, lambda learners: False, "measured")
     assert {row["verdict"] for row in withheld} == {"**no verdict**"}
     # Rule 1 per claim: with Local Q's runs short, only the claims naming it are withheld.
     partial = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: "local" not in learners, "measured"))
     partial = partial.set_index("seed's claim")["verdict"]
-    assert partial["QUICR ends above Local Q"] == partial["Local Q rises early, then falls (the Tragedy; rule 4)"] == "**no verdict**"
-    assert partial["QUICR ends above Q (global reward)"] == "**consistent**"
+    assert partial[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)] == partial[FALLS] == "**no verdict**"
+    assert partial[fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY)] == "**consistent**"
+
+
+FALLS = f"{fs.TRAGEDY} — it falls: its first 5 % of episodes end above its final (rule 2)"
+RISES_W = "{tragedy} — it first rises: its clear peak above its first {w} episodes (rule 4's rise)"
+RISES = RISES_W.format(tragedy=fs.TRAGEDY, w=5)
 
 
 def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fall():
@@ -76,9 +85,15 @@ def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fal
     frame = pd.DataFrame(rows)
     scores = fs.per_seed_scores(frame, {(0, 25, 25): 470.0}, best=900.0)
     claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "model")).set_index("seed's claim")
-    # Rule 4 asks for the rise too: a fall from the start alone is not the seed's "rises early, then falls".
-    assert claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "verdict"] == "**not consistent**"
-    assert "drop +0.300" in claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "effect"] and "rise over the first 5 episodes +0.007" in claims.loc["Local Q rises early, then falls (the Tragedy; rule 4)", "effect"]
+    # The two halves apart: it falls (rule 2 on 10 seeds), it does not rise first (rule 4's rise fails on its size).
+    assert claims.loc[FALLS, "verdict"] == "**consistent**"
+    assert claims.loc[RISES, "verdict"] == "**not consistent**"
+    # The first 10 episodes (5 %) of 0.82 - 0.003 e average 0.8065, the last 20 sit at 0.52: a fall of 0.2865 (with
+    # the seeds' sine noise of amplitude 0.002, +0.287 at 3 decimals).
+    assert claims.loc[FALLS, "effect"].startswith("first 5 % 0.807, final 0.520: +0.287 [")
+    # The clear peak is the first window clear of the first 5 episodes (episodes 5-9, mean 0.82 - 0.003 * 7), not
+    # the partial window of episode 0: so the printed peak is the one rule 4 counts.
+    assert claims.loc[RISES, "effect"].startswith("clear peak 0.799 at episode 9 (windows ending at episode 9 or later)")
 
 
 def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share():
@@ -94,7 +109,7 @@ def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share()
     frame = pd.DataFrame(rows)
     scores = fs.per_seed_scores(frame, {(20, 16, 14): 900.0}, best=900.0)
     claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "measured")).set_index("seed's claim")
-    row = claims.loc["QUICR ends above Local Q"]
+    row = claims.loc[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)]
     # The verdict is rule 2's on the finals, unchanged: 0.9 − 0.5 = +0.400 on every seed (p = 2/2^10).
     assert row["verdict"] == "**consistent**"
     # Its first 10 episodes (5 %) at 0.8, its last 20 (10 %) at 0.5: a fall of 0.300, 75 % of the 0.400 lead.
@@ -113,10 +128,16 @@ def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share()
 def test_the_answer_is_computed_from_the_verdicts_under_measured_rewards():
     def claims(q: str, dl: str, local: str) -> pd.DataFrame:
         return pd.DataFrame([
-            {"rewards": "measured", "seed's claim": "QUICR ends above Q (global reward)", "verdict": q},
-            {"rewards": "measured", "seed's claim": "QUICR ends above DL", "verdict": dl},
-            {"rewards": "measured", "seed's claim": "QUICR ends above Local Q", "verdict": local},
-            {"rewards": "model", "seed's claim": "QUICR ends above Q (global reward)", "verdict": "**consistent**"},
+            {"rewards": "measured", "seed's claim": fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY),
+             "verdict": q},
+            {"rewards": "measured", "seed's claim": fs.claim_name("QUICR ends above DL", fs.PRIMARY), "verdict": dl},
+            {"rewards": "measured", "seed's claim": fs.claim_name("QUICR ends above Local Q", fs.PRIMARY),
+             "verdict": local},
+            # The answer reads the primary score only: a placed-afresh verdict does not change it.
+            {"rewards": "measured", "seed's claim": fs.claim_name("QUICR ends above DL", fs.PLACED),
+             "verdict": "**consistent**"},
+            {"rewards": "model", "seed's claim": fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY),
+             "verdict": "**consistent**"},
         ])
 
     yes, no, none = "**consistent**", "**not consistent**", "**no verdict**"
@@ -164,3 +185,18 @@ def test_the_500_driver_refusal_is_the_scenario_checks_own_line_with_a_relative_
     assert refusal is not None and "measured for 50 drivers" in refusal
     assert "networks/freeway3_n50_neighbours.csv" in refusal and str(fs.ROOT) not in refusal
     assert fs.larger_refusal(50) is None
+
+
+def test_the_primary_note_gives_both_scores_of_quicr_against_dl_and_why_rule_5_is_silent():
+    # Every episode at its final level, so the first 5 % equals the final; DL scores 0.85 in the episodes and QUICR
+    # 0.83, and both runs' allocation 20/16/14 places at 891/900 = 0.99, so the placed-afresh difference is 0.
+    frame = episodes({"q": [0.82] * 10, "quicr": [0.83] * 10, "dl": [0.85] * 10}, episodes=40)
+    finals = {"model": fs.per_seed_scores(frame, {(20, 16, 14): 891.0}, best=900.0)}
+    stats = {"model": {a: curves.curve_stats(fs.sumo_curves(frame), a) for a in ("q", "quicr", "dl")}}
+    claims = pd.DataFrame(fs.claim_rows(frame, finals["model"], lambda learners: True, "model"))
+    note = fs.primary_note(stats, finals, claims)
+    assert "taught by the model, -0.020 in the episodes and +0.000 placed afresh" in note
+    assert "taught by the model: quicr 0.830 → 0.830, q 0.820 → 0.820, dl 0.850 → 0.850" in note
+    # No seed reaches 0.9, so rule 5 gives no verdict, and the note says why.
+    assert claims.set_index("seed's claim").loc[fs.SLOW, "verdict"] == "**no verdict**"
+    assert "QUICR's median seed does not reach 90 %" in note
