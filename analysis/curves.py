@@ -41,6 +41,9 @@ MIN_SEEDS = 10
 NEAR_LINE = 0.0005
 #: Rule 4's size: the paired rise and drop must each have a 95 % CI above this (in G/G*).
 RISE_AND_DROP = 0.05
+#: Rule 6: QUICR's normalised gain is at most 1, so a ratio of 10 needs a rival gain of at most 1/10; below this
+#: the ratio is set by the rival's near-zero gain rather than by QUICR's, and is said to be unstable.
+SMALL_GAIN = 0.1
 #: Rule 4 needs its sign-flip tests: the fewest held-out seeds whose exact floor 2/2ⁿ is below ALPHA (2/2⁶ = 0.031).
 MIN_TEST_SEEDS = 6
 
@@ -94,7 +97,11 @@ RULES = (
     "meets every other condition gets **no verdict**; one that fails another condition is **not consistent**.\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not; **no verdict** when QUICR's is censored too (neither reaches the level).\n"
-    "6. \"up to ten times better\": the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds) reaches 10.\n"
+    "6. \"up to ten times better\" (the seed: \"over existing methods\"): against each rival (Q, local Q, DL) apart, "
+    "the ratio of normalised gains QUICR/rival (95 % bootstrap CI over seeds, resampled in pairs) reaches 10 at some "
+    f"size. QUICR's gain is at most 1, so a ratio of 10 needs a rival gain of at most {SMALL_GAIN:g}: against a "
+    "rival that barely learns the ratio is set by its near-zero denominator, not by QUICR, and is unstable (its row says so); the raw "
+    "ratio of final G/G* is printed beside.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
     "and 3.\n"

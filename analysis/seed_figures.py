@@ -106,6 +106,38 @@ def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, st
             "**not seen**" if above == 0 else f"**seen in {above} episodes**")
 
 
+#: Rule 6's rivals: the seed's "over existing methods", each its own variant row.
+RIVALS = ("q", "local", "dl")
+RIVAL_NAMES = {"q": "Q", "local": "local Q", "dl": "DL"}
+
+
+def gain_ratio_of(st: dict[str, curves.CurveStats], rival: str, level: float) -> tuple[float, tuple[float, float]]:
+    """QUICR's normalised gain over ``rival``'s at one size, with its paired bootstrap CI (none for one seed)."""
+    if st[rival].seeds > 1:
+        return curves.gain_ratio(st["quicr"].final, st[rival].final, level)
+    return (float(curves.normalised_gain(st["quicr"].final_mean, level)
+                  / curves.normalised_gain(st[rival].final_mean, level)), (math.nan, math.nan))
+
+
+def ten_times_row(rival: str, counts: list[int], gains: dict, levels: dict[int, float], v) -> tuple[str, str, str, str]:
+    """Rule 6 against one rival: its gain ratios over the sizes, the raw G/G* ratios beside, and where the rival's
+    gain is small enough (below :data:`analysis.curves.SMALL_GAIN`) that the ratio only measures how little the rival learned."""
+    name = RIVAL_NAMES[rival]
+    ratios = [gains[n]["ratios"][rival][0] for n in counts]
+    highs = [gains[n]["ratios"][rival][1][1] for n in counts if math.isfinite(gains[n]["ratios"][rival][1][1])]
+    raw = [gains[n]["stats"]["quicr"].final_mean / gains[n]["stats"][rival].final_mean for n in counts]
+    small = {n: float(curves.normalised_gain(gains[n]["stats"][rival].final_mean, levels[n])) for n in counts}
+    small = {n: g for n, g in small.items() if g < curves.SMALL_GAIN}
+    upper = f"largest upper 95 % bound {max(highs):.1f}" if highs else "no interval: one seed"
+    unstable = (f"; unstable: {name}'s own gain is below {curves.SMALL_GAIN:g} at {len(small)} of {len(counts)} sizes "
+                f"({min(small.values()):.3f}–{max(small.values()):.3f}), so the ratio is set by how little {name} "
+                "learns" if small else "")
+    return (f"QUICR up to ten times better than existing methods {VARIANT} against {name}",
+            f"ratio of normalised gains QUICR/{name} from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
+            f"raw ratio of final G/G* {min(raw):.2f}–{max(raw):.2f}{unstable}", "6",
+            v(bool(highs) and max(highs) >= 10))
+
+
 def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: pd.DataFrame, s: Scenario,
                     label: str, budget: int, *, execution_check: bool = False) -> None:
     """Seed Fig. 9: final performance vs drivers, each algorithm against its own start, the normalised gain."""
@@ -118,27 +150,25 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     for n in counts:
         st = all_stats(episodes, n)
         level = levels[n]
-        ratio, ci = (curves.gain_ratio(st["quicr"].final, st["q"].final, level) if st["q"].seeds > 1 else
-                     (float(curves.normalised_gain(st["quicr"].final_mean, level)
-                            / curves.normalised_gain(st["q"].final_mean, level)), (math.nan, math.nan)))
+        ratios = {rival: gain_ratio_of(st, rival, level) for rival in RIVALS}
         q_vs_start = np.array(st["q"].final) - curves.seed_matrix(episodes, "q", n)[0][:, 0]
         row = {"drivers": float(n), "random level": level, "episode 0 (every algorithm)": st["q"].episode0}
         for a in ALGORITHMS:
             row[a] = st[a].final_mean
         for a in ALGORITHMS:
             row[f"gain {a}"] = float(curves.normalised_gain(st[a].final_mean, level))
-        row["QUICR/Q gain ratio [95 % CI]"] = f"{ratio:.2f}{bracket(ci, 2)}"
+        for rival in RIVALS:
+            ratio, ci = ratios[rival]
+            row[f"QUICR/{RIVAL_NAMES[rival]} gain ratio [95 % CI]"] = f"{ratio:.2f}{bracket(ci, 2)}"
         row["Q final − Q episode 0 (mean, seeds above)"] = f"{q_vs_start.mean():+.3f} ({int((q_vs_start > 0).sum())}/{q_vs_start.size})"
         rows.append(row)
-        gains[n] = {"ratio": ratio, "ci": ci, "stats": st, "q_vs_start": q_vs_start}
+        gains[n] = {"ratios": ratios, "stats": st, "q_vs_start": q_vs_start}
     report.add("\"gain a\" is the normalised gain (G − G_random)/(G* − G_random) of a's final performance; the gain "
                "ratio's interval resamples seeds in pairs (percentile bootstrap, 10,000 resamples).", "")
     report.table(pd.DataFrame(rows))
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
     v = verdict_words(ok, execution_check=execution_check)
     first, last = counts[0], counts[-1]
-    ratios = [gains[n]["ratio"] for n in counts]
-    highs = [gains[n]["ci"][1] for n in counts if math.isfinite(gains[n]["ci"][1])] or [math.nan]
     q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
     # Rule 14 at the largest size: episode 0 minus the final above 0 by rule 2.
     start_below, start_drop = curves.above(-gains[last]["q_vs_start"], np.zeros_like(gains[last]["q_vs_start"]))
@@ -147,12 +177,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     local = [gains[n]["stats"]["local"].final_mean for n in counts]
     quicr = {n: gains[n]["stats"]["quicr"].final for n in (first, last)}
     quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
-    upper = f"largest upper 95 % bound {max(highs):.1f}" if math.isfinite(max(highs)) else "no interval: one seed"
     claims = [
-        ("QUICR up to ten times better than Q",
-         f"ratio of normalised gains QUICR/Q from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
-         f"the ratio of final performances is {min(r['quicr'] / r['q'] for r in rows):.2f}–"
-         f"{max(r['quicr'] / r['q'] for r in rows):.2f}", "6", v(max(highs) >= 10)),
+        *(ten_times_row(rival, counts, gains, levels, v) for rival in RIVALS),
         # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
         # each is a row of its own, under its own rule, as variants of the one sentence.
         (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: below its own start",

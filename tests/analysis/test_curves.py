@@ -176,3 +176,28 @@ def test_the_clear_peak_skips_the_windows_that_overlap_the_first_w_episodes() ->
     # shape (not consistent), whatever the number of test seeds.
     assert curves.rise(s)[1].difference == pytest.approx(0.893 - 0.898)
     assert curves.rises_then_falls(s)[0] is False
+
+
+def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns() -> None:
+    from analysis import seed_figures
+
+    def stats(final: float) -> curves.CurveStats:
+        values = np.full(3, final)
+        return curves.CurveStats("x", 3, 100, 0.7, 0.7, final, 10, values, values, np.full(3, math.inf), math.nan)
+
+    # Random level 0.7 at both sizes: QUICR's final 0.97 is a gain of 0.9; Q's 0.85 a gain of 0.5 (ratio 1.8),
+    # local Q's 0.715 a gain of 0.05 (ratio 18, below the 0.1 under which the ratio only says local Q barely learns).
+    levels = {40: 0.7, 500: 0.7}
+    st = {"quicr": stats(0.97), "q": stats(0.85), "local": stats(0.715), "dl": stats(0.85)}
+    gains = {n: {"stats": st, "ratios": {r: seed_figures.gain_ratio_of(st, r, levels[n]) for r in seed_figures.RIVALS}}
+             for n in levels}
+    assert gains[40]["ratios"]["local"][0] == pytest.approx(18.0)
+    verdict = curves.word
+    q = seed_figures.ten_times_row("q", [40, 500], gains, levels, verdict)
+    assert q[0] == "QUICR up to ten times better than existing methods — against Q"
+    assert q[1] == ("ratio of normalised gains QUICR/Q from 1.8 to 1.8× (largest upper 95 % bound 1.8); "
+                    "raw ratio of final G/G* 1.14–1.14") and q[3] == "**not consistent**"
+    local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
+    assert local[3] == "**consistent**"
+    assert local[1].endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own gain is below 0.1 at 2 of 2 "
+                             "sizes (0.050–0.050), so the ratio is set by how little local Q learns")
