@@ -36,7 +36,7 @@ def _side_by_side(data: dict) -> pd.DataFrame:
                     "sumo_mean": sumo_final.mean(), "sumo_std": sumo_final.std(ddof=1) if sumo_final.size > 1 else 0.0,
                     "SUMO − abstract (paired)": curves.rule3_text(cmp),
                     "execution check (rule 3)": execution_check(same, cmp, sumo_final.size),
-                    "gap": (sumo_final - abs_final).mean(),
+                    "gap": (sumo_final - abs_final).mean(), "ci_low": cmp.ci[0], "ci_high": cmp.ci[1],
                     "requested": float(requested), "completed": float(mine["completed_shifts"].sum()),
                     "shifts completed": mine["completed_shifts"].sum() / requested if requested else float("nan"),
                     "requested / episode": requested / len(mine),
@@ -99,14 +99,31 @@ def _caveat(side: pd.DataFrame) -> str:
     n50 = side[side["study"].str.startswith(("sumo_50", "sumo_single"))]
     completed = {key: completed_share(side[side["study"].str.startswith(key)]) for key in ("sumo_50", "sumo_single")}
     gaps = n50["gap"].abs()
+    # The mean gap alone overstates the match: rule 3's CIs say where it is shown, and the largest study is congested.
+    shown = n50[n50["execution check (rule 3)"] == "passes"]
+    open_ = n50[n50["execution check (rule 3)"] != "passes"]
+    widest = n50.loc[(n50["ci_high"] - n50["ci_low"]).idxmax()]
+    worst = side.loc[side["gap"].abs().idxmax()]
+    largest = side[side["study"].str.startswith("sumo_scaling")]
+    top = int(largest["study"].str.extract(r"n=(\d+)")[0].astype(int).max()) if not largest.empty else 0
+    at_top = largest[largest["study"] == f"sumo_scaling (n={top})"]
+    congested = (f" At {top} drivers (sumo_scaling, one seed) the highway is no longer in free flow: mean speed "
+                 f"{at_top['mean speed (m/s)'].mean():.1f} m/s, {completed_share(at_top):.0%} of requested lane changes "
+                 "completed." if not at_top.empty else "")
     return (
         "**What this section can show.** The SUMO highway is *not* independent evidence on the seed's claims, and its "
         "claim tables carry no verdict words. Its reward is the abstract formula Σ_j w_j k_j e^(−k_j/c_j) on SUMO's lane "
         f"counts; at 50 drivers its 9 lanes × 8 km are in free flow (§{number('ring')} measures how little a lane's count changes its "
         f"speed there); and SUMO carried out {completed['sumo_50']:.1%} of the requested lane changes in sumo_50 "
         f"(multi-step) and {completed['sumo_single']:.1%} in sumo_single (single-step), each study's learners pooled. So "
-        "the learners see nearly the abstract model: |SUMO − abstract| in final performance is "
-        f"{gaps.mean():.3f} on average (largest {gaps.max():.3f}) over the 50-driver studies' learners. "
+        "the learners see nearly the abstract model: over the 50-driver studies (sumo_50 and sumo_single, "
+        f"{len(n50)} learner-studies of 10 seeds), |SUMO − abstract| in final performance is {gaps.mean():.3f} on "
+        f"average (largest {gaps.max():.3f}); but rule 3's paired CI lies inside ±{curves.MARGIN:g} for {len(shown)} "
+        f"of {len(n50)} of them only, and is not shown for "
+        + ", ".join(f"{r['algorithm']} in {r['study'].split(' ')[0]}" for _, r in open_.iterrows())
+        + f" (the widest CI: {widest['algorithm']} in {widest['study'].split(' ')[0]}, [{widest['ci_low']:+.3f}, "
+        f"{widest['ci_high']:+.3f}]); over every SUMO study, the one-seed scaling runs included, the largest gap is "
+        f"{worst['gap']:+.3f} ({worst['algorithm']}, {worst['study']}).{congested} "
         f"§{number('sumo', 1)}–{number('sumo', 3)} are therefore a **lane-change execution check**: they test that "
         "driver decisions reach SUMO as lane changes and that learning survives SUMO's execution of them. Verdicts on "
         f"the seed's claims come from the abstract model (sections {number('fig8')}–{number('single')}) and from the "
@@ -164,7 +181,7 @@ def _write_sumo(report: Report, data: dict, specs: dict[str, Scenario]) -> None:
     report.figure(figures.abstract_vs_sumo(focus), "abstract_vs_sumo.png",
                   "Final performance (last 10 % of episodes), abstract model (light) vs SUMO (hatched), same seeds and "
                   "draws; bars: mean over seeds, whiskers: ± σ over seeds")
-    report.table(side.drop(columns=["abstract_std", "sumo_std", "gap", "requested", "completed"]).rename(
+    report.table(side.drop(columns=["abstract_std", "sumo_std", "gap", "ci_low", "ci_high", "requested", "completed"]).rename(
         columns={"abstract_mean": "abstract final", "sumo_mean": "SUMO final"}))
     completion = completion_by_drivers(side)
     worst = side.loc[side["gap"].abs().idxmax()]

@@ -47,7 +47,21 @@ def test_each_completion_share_names_its_study_and_pools_its_learners_requests()
     # The single-step study is not in the multi-step shares; no requests give no share.
     assert by_drivers.index.tolist() == [40, 50, 500]
     assert by_drivers[40] == 396 / 400 and by_drivers[50] == 1470 / 1500 and np.isnan(by_drivers[500])
+    side = side.assign(algorithm=["q", "dl", "q", "q", "dl", "q"],
+                       **{"execution check (rule 3)": ["passes", "not shown: CI leaves ±0.02, no significant difference",
+                                                       "passes", "n = 1: no test", "n = 1: no test", "n = 1: no test"],
+                          "ci_low": [0.0, -0.05, -0.01, np.nan, np.nan, np.nan],
+                          "ci_high": [0.02, 0.01, 0.01, np.nan, np.nan, np.nan],
+                          "mean speed (m/s)": [18.0, 18.0, 18.0, 18.0, 18.0, 7.5]})
+    side.loc[5, ["requested", "completed"]] = [1000.0, 810.0]
     caveat = sumo._caveat(side)
     # The caveat's sumo_50 share is the one quoted at 50 drivers: one number for one thing.
     assert "98.0% of the requested lane changes in sumo_50 (multi-step) and 100.0% in sumo_single (single-step)" \
+        in caveat
+    # The mean gap names its set (|0.01|, |-0.02|, 0: 0.010), and rule 3's CIs say where the match is shown.
+    assert ("over the 50-driver studies (sumo_50 and sumo_single, 3 learner-studies of 10 seeds), |SUMO − abstract| "
+            "in final performance is 0.010 on average (largest 0.020); but rule 3's paired CI lies inside ±0.02 for 2 "
+            "of 3 of them only, and is not shown for dl in sumo_50 (the widest CI: dl in sumo_50, [-0.050, +0.010])"
+            ) in caveat
+    assert "At 500 drivers (sumo_scaling, one seed) the highway is no longer in free flow: mean speed 7.5 m/s, 81% of" \
         in caveat
