@@ -474,7 +474,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "`quicr_traffic.stats.paired_comparison`.", ""]
     if not paired.empty:
         lines += [markdown_table(paired), ""]
-    lines += claim_rows(paired, judged, budget, results.get("selfish"))
+    lines += claim_rows(paired, judged, budget, results.get("selfish"), pd.DataFrame(results["tragedy"]))
     lines.append("")
 
     # 2. model vs SUMO
@@ -653,11 +653,12 @@ MEASURED = "measured / measured*"
 
 
 def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
-               selfish: dict[str, pd.DataFrame] | None = None) -> list[str]:
+               selfish: dict[str, pd.DataFrame] | None = None, tragedy: pd.DataFrame | None = None) -> list[str]:
     """The ring's claim table (rule 2 on SUMO's measured score, rule 1 per driver count), then per_driver apart.
 
     per_driver, the selfish learner, is this project's extension, not one of the seed's learners: its
-    comparison with QUICR is reported beside the claims, with its effect, and no verdict word.
+    comparison with QUICR is reported beside the claims, with its effect, and no verdict word. ``tragedy``: the
+    Tragedy table's rows (:func:`run`), for how far the normaliser lies below SUMO's optimum.
     """
     from analysis import curves
     from analysis.text import markdown_table
@@ -693,6 +694,8 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
              f"{ASKED[0]} seeds × {ASKED[1]} episodes):", ""]
     if rows:
         lines += [markdown_table(pd.DataFrame(rows)), ""]
+        beside = beside_verdicts(paired, judged, tragedy)
+        lines += [beside, ""] if beside else []
     if extension:
         lines += ["The selfish learner per_driver is this project's extension, not one of the seed's learners; its "
                   "comparison with QUICR, without a verdict word:", "", markdown_table(pd.DataFrame(extension)), ""]
@@ -702,6 +705,40 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
 
             lines += ring_selfish.reading(selfish)
     return lines
+
+
+def beside_verdicts(paired: pd.DataFrame, judged: dict[int, bool], tragedy: pd.DataFrame | None) -> str:
+    """What the judged rows leave out, per judged driver count: per_driver's lead over QUICR where it is significant,
+    and how far the normaliser (the placed DP optimum) lies below an allocation SUMO measures higher.
+
+    A consistent "QUICR ends above" row says nothing of the extension's selfish learner, and measured / measured*
+    divides by the placed model optimum: where a selfish equilibrium measures more, SUMO's own optimum is at least
+    that much higher, and every score is overstated by at least that factor.
+    """
+    from analysis import curves
+
+    said = []
+    for drivers in (n for n in sorted(judged) if judged[n]):
+        parts = []
+        ahead = paired[(paired["drivers"] == drivers) & (paired["score"] == MEASURED)
+                       & (paired["QUICR vs"] == "per_driver")] if not paired.empty else paired
+        if not ahead.empty:
+            r = ahead.iloc[0]
+            if r["p (sign-flip)"] < curves.ALPHA and float(r["95 % CI"].strip("[]").split(",")[1]) < 0:
+                parts.append(f"the selfish per_driver (compared below, not judged) ends above QUICR (QUICR − per_driver = "
+                             f"{r['QUICR − rival']:+.3f}, 95 % CI {r['95 % CI']}, sign-flip p = "
+                             f"{r['p (sign-flip)']:.2g}, n = {r['n (seeds)']})")
+        equilibria = (tragedy[(tragedy["drivers"] == drivers) & (tragedy["allocation"] != "DP optimum")]
+                      if tragedy is not None and not tragedy.empty else pd.DataFrame())
+        if not equilibria.empty:
+            above = 1 / float(equilibria["measured PoA"].min())
+            if above > 1:
+                parts.append(f"the normaliser, the placed DP optimum, lies below SUMO's optimum: a selfish equilibrium "
+                             f"measures {above:.3f} of it, so measured / measured* overstates every learner's score "
+                             f"against SUMO's best by a factor of at least {above:.3f}")
+        if parts:
+            said.append(f"at {drivers} drivers, " + "; and ".join(parts))
+    return ("**Beside the verdicts.** " + "; ".join(said)[0].upper() + "; ".join(said)[1:] + ".") if said else ""
 
 
 def selfish_reading(paired: pd.DataFrame) -> str:

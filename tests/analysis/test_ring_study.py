@@ -107,3 +107,21 @@ def test_the_ring_states_the_seeds_claims_as_verdicts_with_rule_1_and_per_driver
     assert "per_driver ends significantly above QUICR (at 50 drivers)" in text and "does not explain that lead" in text
     claims = verdicts.claims(text)
     assert len(claims) == 6 and claims[0].claim == "QUICR ends above Q (global reward) (drivers: 50; budget: 10 seeds × 2000 episodes)"
+
+
+def test_beside_the_verdicts_the_ring_says_per_driver_leads_and_the_normaliser_is_below_sumos_optimum() -> None:
+    judged = {50: True, 500: False}
+    # The 50-driver ring's equilibrium: the placed DP optimum measures 0.980 of it, so it measures 1/0.980 = 1.020.
+    tragedy = pd.DataFrame([{"drivers": 50, "allocation": "DP optimum", "measured PoA": 1.0},
+                            {"drivers": 50, "allocation": "selfish equilibrium", "measured PoA": 0.98},
+                            {"drivers": 500, "allocation": "selfish equilibrium", "measured PoA": 0.971}])
+    text = ring_study.beside_verdicts(_paired_rows(), judged, tragedy)
+    assert text == ("**Beside the verdicts.** At 50 drivers, the selfish per_driver (compared below, not judged) ends "
+                    "above QUICR (QUICR − per_driver = -0.019, 95 % CI [-0.031, -0.008], sign-flip p = 0.014, n = 10); "
+                    "and the normaliser, the placed DP optimum, lies below SUMO's optimum: a selfish equilibrium "
+                    "measures 1.020 of it, so measured / measured* overstates every learner's score against SUMO's "
+                    "best by a factor of at least 1.020.")
+    # Nothing judged (rule 1), nothing said; an optimum that measures highest gives no overstatement.
+    assert ring_study.beside_verdicts(_paired_rows(), {50: False, 500: False}, tragedy) == ""
+    assert "overstates" not in ring_study.beside_verdicts(
+        _paired_rows(), judged, tragedy.assign(**{"measured PoA": 1.0}))
