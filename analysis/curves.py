@@ -100,7 +100,7 @@ RULES = (
     "6. \"up to ten times better\" (the seed: \"over existing methods\"): against each rival (Q, local Q, DL) apart, "
     "the ratio of normalised gains QUICR/rival (95 % bootstrap CI over seeds, resampled in pairs) reaches 10 at some "
     f"size. QUICR's gain is at most 1, so a ratio of 10 needs a rival gain of at most {SMALL_GAIN:g}: against a "
-    "rival that barely learns the ratio is set by its near-zero denominator, not by QUICR, and is unstable (its row says so); the raw "
+    "rival that learns little the ratio is set by its near-zero denominator, not by QUICR, and is unstable (its row says so); the raw "
     "ratio of final G/G* is printed beside.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "

@@ -184,9 +184,11 @@ def unweighted_tragedy(summary_csv: Path) -> str:
             f"the seed-averaged curve's peak (in blocks of 1 % of the episodes) clears the random level by {FALL:g} and the final "
             f"value is {FALL:g} below the peak, on all the cell's seeds at once, with no held-out seeds and no CI. ")
     if held:
+        # The looser test is all there is on these cells, so what it suggests is marked as a conjecture.
         text += (f"By that test, at {smallest} drivers, local Q rises and falls where no road is more beneficial than "
-                 "another: a rise and fall of that kind does not need drivers overusing high-weight roads, the seed's "
-                 "account of the Tragedy (Sec. 5.2); rule 4's held-out test was not run on these cells.")
+                 "another. Conjecture (this report's, not tested here): a rise and fall of that kind does not need "
+                 "drivers overusing high-weight roads, the seed's account of the Tragedy (Sec. 5.2); rule 4's held-out "
+                 "test was not run on these cells.")
     else:
         text += "Without weights the Tragedy does not appear, as the seed's account (overused high-weight roads) expects."
     return text

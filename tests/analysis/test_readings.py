@@ -33,7 +33,8 @@ def test_the_tragedy_cites_the_unweighted_cells_of_the_robustness_grid(tmp_path)
     text = unweighted_tragedy(tmp_path / "summary.csv")
     assert ("in 1 of 2 cells at 50 drivers; 1 of 1 cells at 500 drivers (on the default, weighted roads: 2 of 2 cells "
             "at 50 drivers)") in text
-    assert "does not need drivers overusing high-weight roads" in text
+    # The looser test suggests it, nothing here tests it: the reading carries the house label of a conjecture.
+    assert "Conjecture (this report's, not tested here): a rise and fall of that kind does not need drivers overusing" in text
     cells.assign(local_falls=[False, False, False, True, True]).to_csv(tmp_path / "summary.csv", index=False)
     assert "Without weights the Tragedy does not appear" in unweighted_tragedy(tmp_path / "summary.csv")
 
