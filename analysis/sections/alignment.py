@@ -99,14 +99,17 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
     report.add(through_time_reading(pooled), "")
 
     fig1 = alignment.figure1_example()
-    report.add("**An instance of the seed's Fig. 1.** The figure gives no numbers; `quicr_traffic.alignment.figure1_example` "
-               "builds the two-step, two-action tree on the reward layer with leaf rewards G = 10, 8, 5, 0 (an instance "
-               "with the caption's properties; action 0 is \"right\", as in the seed), and "
-               "`tests/test_alignment.py::test_figure1_example_exactly` asserts every statement of the caption:", "")
+    report.add("**A constructed instance of the seed's Fig. 1.** The figure gives no numbers; "
+               "`quicr_traffic.alignment.figure1_example` builds the two-step, two-action tree on the reward layer with "
+               "leaf rewards G = 10, 8, 5, 0, chosen so that the caption's statements hold (action 0 is \"right\", as "
+               "in the seed), and `tests/test_alignment.py::test_figure1_example_exactly` asserts every statement of "
+               "the caption. It shows that such a tree exists on this reward layer, nothing more: its rewards were "
+               "picked to satisfy the caption, so it is no reproduction of the seed's figure, and no evidence that the "
+               "caption's situation is common:", "")
     report.table(fig1.rename(columns={"first_step_value_G": "Q(first move) under G", "first_step_value_d": "… under d",
                                       "first_step_value_dl": "… under dl"}))
     report.figure(figures.figure1_tree(fig1), "figure1_example.png",
-                  "An instance of seed Fig. 1: G, d (QUICR) and dl at the four leaves of the two-step tree; dotted: the dl "
+                  "A constructed instance of seed Fig. 1 (leaf rewards chosen to satisfy its caption): G, d (QUICR) and dl at the four leaves of the two-step tree; dotted: the dl "
                   "counterfactual (the leaf \"right\" reaches from the same node). G and d are maximised by left, left; "
                   "dl by right, left")
 
