@@ -124,8 +124,10 @@ def alignment_through_time(table: pd.DataFrame, horizon: int):
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     for scheme, rows in table.groupby("scheme", sort=False):
         algorithm = {"global": "q"}.get(scheme, scheme)
-        ax.plot(rows["step"], rows["alignment"], marker="o", color=COLORS.get(algorithm), label=scheme,
-                ls="--" if scheme == "global" else "-")
+        # Global's line can lie exactly on QUICR's: hollow squares on a dashed line drawn above it keep both seen.
+        style = ({"ls": "--", "marker": "s", "mfc": "none", "ms": 9, "mew": 1.6, "lw": 1.8, "zorder": 3}
+                 if scheme == "global" else {"ls": "-", "marker": "o", "ms": 5, "zorder": 2})
+        ax.plot(rows["step"], rows["alignment"], color=COLORS.get(algorithm), label=scheme, **style)
     ax.axhline(0.5, color="0.3", ls=":", lw=1.0, label="coin flip")
     ax.set_xticks(range(horizon))
     ax.set_xlabel("step t of the deviation (T − 1 = the rewarded step)")

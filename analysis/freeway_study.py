@@ -338,16 +338,33 @@ def answer(claims: pd.DataFrame) -> str:
 # --------------------------------------------------------------------------- the section
 
 
+#: The freeway curves' reference line: where every learner starts.
+START_LINE = "episode 0 (every learner's random start)"
+
+
 def _fig_curves(learning: dict):
     from quicr_traffic import plots
+    from quicr_traffic.tables import training_rows
 
     labels = {r: f"taught by {TEACHER[r]}" for r in learning}
     frames = [sumo_curves(episodes).assign(model=labels[r]) for r, (episodes, _, _) in learning.items()]
     fig = plots.learning_curves(pd.concat(frames), ylabel="SUMO throughput / best measured",
                                 title="SUMO freeway, 50 drivers: SUMO's score in the episodes")
+    # Episode 0 is the same random episode for every learner (all Q-tables zero): the start the Tragedy rows
+    # measure Local Q's fall from, drawn in each panel. The freeway has no exact random level to draw instead.
+    start = {labels[r]: float(training_rows(f)[lambda t: t["episode"] == 0]["performance"].mean())
+             for r, f in zip(learning, frames)}
     # The panels come in the sorted order of their labels; each is titled by who taught it.
     for ax, label in zip(fig.axes, sorted(labels.values())):
         ax.set_title(label, fontsize=10)
+        ax.axhline(start[label], color="0.3", ls=":", lw=1.2, label=START_LINE)
+    entries: dict[str, object] = {}
+    for ax in fig.axes:
+        for handle, name in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(name, handle)
+    fig.legends.clear()
+    fig.legend(list(entries.values()), list(entries), loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8,
+               frameon=False)
     return fig
 
 
@@ -518,7 +535,8 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     lines += [
         "![SUMO's score over the episodes](figures/freeway_curves.png)", "",
         f"*SUMO's throughput over the settled interval / best measured, mean ± σ over seeds of a trailing mean "
-        f"over {window} episodes; one panel per teacher.*", "",
+        f"over {window} episodes; one panel per teacher; dotted: episode 0, the one random episode every learner "
+        "starts from (all Q-tables zero), the start the Tragedy rows measure Local Q's fall from.*", "",
         "![Final scores per seed](figures/freeway_finals.png)", "",
         "*Each seed's final score in the episodes (circles) and its final allocation placed afresh (squares); "
         "the bar is the mean.*", "",

@@ -423,15 +423,15 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                 f"{ASKED[0] * ASKED[1] / (seeds * episodes):.0f})" for n, (seeds, episodes) in short.items())
             + " on this shared 2-core machine, so those learning curves are shorter and their verdicts weaker (see the "
             "paired tests).", ""]
-    for name, what in (("ring_fundamental_diagram_50.png",
-                        "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds; `networks/ring9_n50_calibration.csv`)"),
-                       ("ring_fundamental_diagram_scaling.png",
-                        f"`networks/ring9_calibration.csv` (every ring, {_seed_counts()} SUMO seeds per driver count)"),
-                       ("ring_fundamental_diagram_single.png",
-                        "`quicr-traffic calibrate sumo_ring_single` (the 50-driver ring in the single-step timing: one 60 s "
-                        "interval from a standing start; `networks/ring9_single_calibration.csv`)")):
+    for name, alt, what in (("ring_fundamental_diagram_50.png", "the 50-driver ring",
+                             "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds; `networks/ring9_n50_calibration.csv`)"),
+                            ("ring_fundamental_diagram_scaling.png", "every ring size",
+                             f"`networks/ring9_calibration.csv` (every ring, {_seed_counts()} SUMO seeds per driver count)"),
+                            ("ring_fundamental_diagram_single.png", "the 50-driver ring, single-step timing",
+                             "`quicr-traffic calibrate sumo_ring_single` (the 50-driver ring in the single-step timing: one "
+                             "60 s interval from a standing start; `networks/ring9_single_calibration.csv`)")):
         if (figures / name).exists():
-            lines += [f"![SUMO fundamental diagram](figures/{name})", "",
+            lines += [f"![SUMO fundamental diagram per lane, {alt}](figures/{name})", "",
                       f"*The calibration, {what}: per lane, mean speed against density (left) and flow q = ρ·v in "
                       "vehicles per hour against density (right); dots: SUMO's samples of settled intervals, lines: "
                       "the isotonic fit v̂ that the learners' utility uses. Each lane has its own colour; the line "

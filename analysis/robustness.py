@@ -501,7 +501,9 @@ def fig_margin(summary: pd.DataFrame, budget: Budget):
             for y in range(values.shape[0]):
                 for x in range(values.shape[1]):
                     if marks[y][x].startswith(("+", "−")):
-                        ax.add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, lw=1.6, color="black"))
+                        # A thick frame inset in the cell, so that it is not read as the grid between cells.
+                        ax.add_patch(plt.Rectangle((x - 0.44, y - 0.44), 0.88, 0.88, fill=False, lw=3.0,
+                                                   color="black", zorder=5))
             ax.set_title(f"{n} drivers, {roads} roads, T = {horizon}", fontsize=11)
             ax.set_xlabel("α", fontsize=10)
             ax.set_ylabel("ε", fontsize=10)
@@ -687,7 +689,7 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
     save_figure(fig_margin(summary, budget), figures / f"{prefix}_margin.png")
     lines += [f"![QUICR's margin](figures/{prefix}_margin.png)", "",
               "*QUICR's final G/G* minus the best rival's (the rival with the highest mean in the cell, letter "
-              "Q / L / D); boxed cells and +/− mark a margin that counts: at 16 seeds a paired 95 % bootstrap CI that "
+              "Q / L / D); boxed cells (a thick black frame inside the cell) and +/− mark a margin that counts: at 16 seeds a paired 95 % bootstrap CI that "
               f"excludes 0, below {SIGN_AGREEMENT_BELOW} seeds (500 drivers) every seed's difference of that sign.*", ""]
 
     # counts

@@ -18,7 +18,7 @@ from quicr_traffic.errors import ConfigError
 
 #: One colour per algorithm, the same in every figure: the colour-blind-safe Okabe-Ito palette.
 COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7"}
-LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "Selfish share"}
+LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "per_driver"}
 #: Line styles: learners whose curves coincide (local Q and QUICR early on, DL) stay apart.
 LINESTYLES: Final = {"q": "-", "local": "--", "quicr": "-", "dl": "-.", "per_driver": ":"}
 #: Bar hatches, so that learners stay apart in print and for colour-blind readers.
