@@ -129,9 +129,12 @@ def ten_times_row(rival: str, counts: list[int], gains: dict, levels: dict[int, 
     small = {n: float(curves.normalised_gain(gains[n]["stats"][rival].final_mean, levels[n])) for n in counts}
     small = {n: g for n, g in small.items() if g < curves.SMALL_GAIN}
     upper = f"largest upper 95 % bound {max(highs):.1f}" if highs else "no interval: one seed"
+    # A resampled rival gain that reaches 0 makes the ratio's interval run through infinity: said, by size.
+    unbounded = [n for n in counts if gains[n]["ratios"][rival][1][0] <= 0]
     unstable = (f"; unstable: {name}'s own gain is below {curves.SMALL_GAIN:g} at {len(small)} of {len(counts)} sizes "
                 f"({min(small.values()):.3f}–{max(small.values()):.3f}), so the ratio is set by how little {name} "
-                "learns" if small else "")
+                "learns" + (f", and its 95 % CI reaches 0 or below at {', '.join(map(str, unbounded))} drivers (no "
+                            "bound there)" if unbounded else "") if small else "")
     return (f"QUICR up to ten times better than existing methods {VARIANT} against {name}",
             f"ratio of normalised gains QUICR/{name} from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
             f"raw ratio of final G/G* {min(raw):.2f}–{max(raw):.2f}{unstable}", "6",

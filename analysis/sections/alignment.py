@@ -103,9 +103,9 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
                "`quicr_traffic.alignment.figure1_example` builds the two-step, two-action tree on the reward layer with "
                "leaf rewards G = 10, 8, 5, 0, chosen so that the caption's statements hold (action 0 is \"right\", as "
                "in the seed), and `tests/test_alignment.py::test_figure1_example_exactly` asserts every statement of "
-               "the caption. It shows that such a tree exists on this reward layer, nothing more: its rewards were "
-               "picked to satisfy the caption, so it is no reproduction of the seed's figure, and no evidence that the "
-               "caption's situation is common:", "")
+               "the caption. It is an existence check, nothing more (such a tree exists on this reward layer): its "
+               "rewards were picked to satisfy the caption, so it is no reproduction of the seed's figure, and no "
+               "evidence that the caption's situation is common:", "")
     report.table(fig1.rename(columns={"first_step_value_G": "Q(first move) under G", "first_step_value_d": "… under d",
                                       "first_step_value_dl": "… under dl"}))
     report.figure(figures.figure1_tree(fig1), "figure1_example.png",

@@ -201,3 +201,9 @@ def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns(
     assert local[3] == "**consistent**"
     assert local[1].endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own gain is below 0.1 at 2 of 2 "
                              "sizes (0.050–0.050), so the ratio is set by how little local Q learns")
+    # A CI whose lower bound reaches 0 (a resampled local Q gain at 0 or below) is said to have no bound, by size.
+    gains[500] = {"stats": st, "ratios": {**gains[500]["ratios"], "local": (18.0, (-5.0, 30.0))}}
+    local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
+    assert local[1].endswith("so the ratio is set by how little local Q learns, and its 95 % CI reaches 0 or below "
+                             "at 500 drivers (no bound there)")
+    assert "largest upper 95 % bound 30.0" in local[1]
