@@ -90,7 +90,14 @@ def test_curve_stats_and_the_rise_and_fall_rule() -> None:
     # Rule 4 locates the window on the even seeds (the same episode 23 here) and tests the odd seeds' drop.
     assert s.held_out_peak_episode == 23 and s.held_out_window.size == 5 == s.held_out_final.size
     assert s.held_out_final == pytest.approx(0.6 + 0.001 * np.arange(1, 10, 2))
-    assert ok and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    # Every condition of size and shape holds, but 5 test seeds cannot reach p < 0.05 (floor 2/2^5): no verdict.
+    assert ok is None and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    assert cmp.p_value == pytest.approx(2 / 2 ** 5)
+    # 12 seeds give 6 test seeds, whose floor 2/2^6 = 0.031 is below 0.05: the rule decides, and the curve holds.
+    twelve = curves.curve_stats(_episodes({"local": np.stack([base + 0.001 * i for i in range(12)])}), "local")
+    ok12, cmp12 = curves.rises_then_falls(twelve)
+    assert ok12 is True and cmp12.n == 6 and cmp12.p_value == pytest.approx(2 / 2 ** 6)
+    assert curves.rise(twelve)[0] is True and curves.rise(s)[0] is None
     flat = curves.curve_stats(_episodes({"local": np.stack([np.full(100, 0.8) + 0.001 * i for i in range(10)])}), "local")
     assert not curves.rises_then_falls(flat)[0]
 
@@ -149,4 +156,54 @@ def test_rule_4_tests_its_peak_on_seeds_that_did_not_choose_it() -> None:
     assert not curves.rises_then_falls(s)[0]
     # With fewer than 4 seeds there is no half to hold out: both halves are all seeds.
     few = curves.curve_stats(_episodes({"local": noise[:3]}), "local")
-    assert few.held_out_window == pytest.approx(few.peak_window)
+    assert few.held_out_peak_episode == few.clear_peak_episode
+    w = curves.window_size(200)
+    clear = noise[:3, few.clear_peak_episode - w + 1: few.clear_peak_episode + 1].mean(axis=1)
+    assert few.held_out_window == pytest.approx(clear)
+
+
+def test_the_clear_peak_skips_the_windows_that_overlap_the_first_w_episodes() -> None:
+    # 10 seeds x 100 episodes (W = 5) falling from 0.9 at episode 0 by 0.001 an episode: the plain peak is episode 0's
+    # partial window, the clear peak the first full window after the first W episodes, episodes 5-9, ending at 9,
+    # whose mean is 0.9 - 0.001 * 7 = 0.893.
+    matrix = np.tile(0.9 - 0.001 * np.arange(100), (10, 1))
+    assert curves.peak(matrix) == (pytest.approx(0.9), 0)
+    value, episode = curves.clear_peak(matrix)
+    assert episode == 9 and value == pytest.approx(0.893)
+    s = curves.curve_stats(_episodes({"local": matrix}), "local")
+    assert (s.clear_peak_episode, s.held_out_peak_episode) == (9, 9)
+    # No rise from the start: the clear window is below the first W episodes' 0.898, so the rule fails on its
+    # shape (not consistent), whatever the number of test seeds.
+    assert curves.rise(s)[1].difference == pytest.approx(0.893 - 0.898)
+    assert curves.rises_then_falls(s)[0] is False
+
+
+def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns() -> None:
+    from analysis import seed_figures
+
+    def stats(final: float) -> curves.CurveStats:
+        values = np.full(3, final)
+        return curves.CurveStats("x", 3, 100, 0.7, 0.7, final, 10, values, values, np.full(3, math.inf), math.nan)
+
+    # Random level 0.7 at both sizes: QUICR's final 0.97 is a gain of 0.9; Q's 0.85 a gain of 0.5 (ratio 1.8),
+    # local Q's 0.715 a gain of 0.05 (ratio 18, below the 0.1 under which the ratio only says local Q barely learns).
+    levels = {40: 0.7, 500: 0.7}
+    st = {"quicr": stats(0.97), "q": stats(0.85), "local": stats(0.715), "dl": stats(0.85)}
+    gains = {n: {"stats": st, "ratios": {r: seed_figures.gain_ratio_of(st, r, levels[n]) for r in seed_figures.RIVALS}}
+             for n in levels}
+    assert gains[40]["ratios"]["local"][0] == pytest.approx(18.0)
+    verdict = curves.word
+    q = seed_figures.ten_times_row("q", [40, 500], gains, levels, verdict)
+    assert q[0] == "QUICR up to ten times better than existing methods — against Q"
+    assert q[1] == ("ratio of normalised gains QUICR/Q from 1.8 to 1.8× (largest upper 95 % bound 1.8); "
+                    "raw ratio of final G/G* 1.14–1.14") and q[3] == "**not consistent**"
+    local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
+    assert local[3] == "**consistent**"
+    assert local[1].endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own gain is below 0.1 at 2 of 2 "
+                             "sizes (0.050–0.050), so the ratio is set by how little local Q learns")
+    # A CI whose lower bound reaches 0 (a resampled local Q gain at 0 or below) is said to have no bound, by size.
+    gains[500] = {"stats": st, "ratios": {**gains[500]["ratios"], "local": (18.0, (-5.0, 30.0))}}
+    local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
+    assert local[1].endswith("so the ratio is set by how little local Q learns, and its 95 % CI reaches 0 or below "
+                             "at 500 drivers (no bound there)")
+    assert "largest upper 95 % bound 30.0" in local[1]
