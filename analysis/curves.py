@@ -79,7 +79,12 @@ RULES = (
     "**partly consistent**, **not consistent**, or **no verdict** (the study is too small to judge). The seed's "
     "text has no figure data, so \"consistent\" means the qualitative sentence holds here, not that a number was "
     "reproduced. Rules, applied by `analysis/curves.py`:\n\n"
-    f"1. A verdict needs at least {MIN_SEEDS} seeds and the scenario's full episode budget; otherwise **no verdict**.\n"
+    f"1. A verdict needs at least {MIN_SEEDS} seeds and the scenario's full episode budget; otherwise **no verdict**. "
+    "The budget must also be enough: a learner is *still rising* when its final minus its final at half the budget "
+    f"(the 10 % of episodes that ends there), paired over seeds, has a 95 % CI above +{MARGIN}; a rule-2 verdict on "
+    "the abstract model (sections 3–5) is read again with each still-rising learner's finals raised by that gain "
+    "once more, and withheld (**no verdict**) where that changes it. Section 2 states its own form of the test, for "
+    "scaling.\n"
     "2. \"A ends above B\": the paired per-seed difference of final performance has a two-sided sign-flip p < 0.05 "
     "and a 95 % bootstrap CI above 0 (n seeds, the test and the CI are printed with it).\n"
     f"3. \"A and B perform nearly identically\": the 95 % CI of the paired difference lies inside ±{MARGIN} of G* "
@@ -163,6 +168,8 @@ class CurveStats:
     #: The clear peak of all seeds (:func:`clear_peak`): what rule 4's rows print.
     clear_peak: float = math.nan
     clear_peak_episode: int = 0
+    #: Each seed's mean over the 10 % of episodes that ends at half the budget (rule 1's budget test).
+    half_final: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def final_mean(self) -> float:
@@ -215,7 +222,51 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
         peak_episode=peak_episode, final=final_per_seed(matrix),
         peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
         greedy_final=greedy_final, clear_peak=clear_value, clear_peak_episode=clear_episode,
+        half_final=half_final_per_seed(matrix),
     )
+
+
+def half_final_per_seed(matrix: np.ndarray) -> np.ndarray:
+    """Each seed's mean over the last 10 % of the first half of the episodes: the final that half the budget gives."""
+    return final_per_seed(matrix[:, : max(1, matrix.shape[1] // 2)])
+
+
+def second_half_gain(s: CurveStats) -> PairedComparison | Untested:
+    """Rule 1's budget test: final minus the final at half the budget, paired over seeds."""
+    return compare(s.final, s.half_final)
+
+
+def still_rising(s: CurveStats) -> bool:
+    """Rule 1: the second half of the budget raised the final by more than rule 3's margin (its CI above it)."""
+    return s.half_final.size == s.final.size and s.final.size > 1 and second_half_gain(s).ci[0] > MARGIN
+
+
+def extended_final(s: CurveStats) -> np.ndarray:
+    """The finals rule 1 re-reads a verdict on: each seed's final plus its own second-half gain once more when the
+    learner is still rising (another half budget at the last half's pace), the finals themselves otherwise."""
+    return 2 * s.final - s.half_final if still_rising(s) else s.final
+
+
+def settled_above(a: CurveStats, b: CurveStats) -> tuple[bool | None, PairedComparison | Untested, str]:
+    """Rule 2 with rule 1's budget test: ``(holds, comparison, note)``; ``holds`` is None (no verdict) when the
+    verdict on :func:`extended_final` differs from the one on the finals, and ``note`` then says what it would be."""
+    holds, c = above(a.final, b.final)
+    rising = [x.algorithm for x in (a, b) if still_rising(x)]
+    if not rising:
+        return holds, c, ""
+    again, _ = above(extended_final(a), extended_final(b))
+    if again == holds:
+        return holds, c, f"; rule 1 (budget): {' and '.join(rising)} still rising, the verdict stands with its gain once more"
+    return None, c, (f"; rule 1 (budget): not settled, {' and '.join(rising)} still rising: with its gain once more "
+                     f"the verdict would be {word(again).strip('*')}")
+
+
+def budget_line(stats: dict[str, CurveStats]) -> str:
+    """Rule 1's budget test of a study, one line: every learner's second-half gain, the still-rising ones marked."""
+    parts = [f"{a} {second_half_gain(s).text()}" + (" **still rising**" if still_rising(s) else "")
+             for a, s in stats.items() if s.half_final.size == s.final.size]
+    return ("**Rule 1's budget test** (final minus the final at half the budget, paired over seeds; still rising when "
+            f"the CI lies above +{MARGIN}): " + "; ".join(parts) + ".")
 
 
 def stats_table(stats: dict[str, CurveStats], random_level: float) -> pd.DataFrame:

@@ -66,6 +66,7 @@ def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, 
     report.table(curves.stats_table(stats, level))
     claims = fig8_claims(stats, s, budget, execution_check=execution_check)
     claims_table(report, claims)
+    report.add(curves.budget_line(stats), "")
     return stats
 
 
@@ -74,14 +75,14 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
     final = {a: st.final for a, st in stats.items()}
     best_other = max((a for a in final if a != "quicr"), key=lambda a: final[a].mean())
-    top, top_cmp = curves.above(final["quicr"], final[best_other])
+    top, top_cmp, top_note = curves.settled_above(stats["quicr"], stats[best_other])
     falls, falls_cmp = curves.rises_then_falls(stats["local"])
     slow = curves.learns_slowly(stats["q"], stats["quicr"])
-    dl_below, dl_cmp = curves.above(final["quicr"], final["dl"])
+    dl_below, dl_cmp, dl_note = curves.settled_above(stats["quicr"], stats["dl"])
     n = s.learning.episodes
     v = verdict_words(ok, execution_check=execution_check)
     return [
-        ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}", "2", v(top)),
+        ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}{top_note}", "2", v(top)),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
          f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode} of {n}; "
          f"{rule4_text(stats['local'], falls_cmp)}", "4", v(falls)),
@@ -90,7 +91,7 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
         ("DL has \"similar problems\" to local Q (not aligned through time): it ends below QUICR",
          f"QUICR − DL: {dl_cmp.text()}; gain over its own start (final − episode 0)/(1 − episode 0): DL "
          f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f}, QUICR "
-         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}",
+         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}{dl_note}",
          "2", v(dl_below)),
     ]
 
@@ -220,7 +221,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
     final = {a: st.final for a, st in stats.items()}
     same, cmp = curves.identical(final["dl"], final["quicr"])
     falls, falls_cmp = curves.rises_then_falls(stats["local"])
-    high, high_cmp = curves.above(final["quicr"], final["q"])
+    high, high_cmp, high_note = curves.settled_above(stats["quicr"], stats["q"])
     n = s.learning.episodes
     significant = cmp.p_value < curves.ALPHA
     claims = [
@@ -236,9 +237,10 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),
         ("QUICR learns quickly to a high value",
          f"QUICR reaches 90 % at median episode {curves.censored_median(stats['quicr'].to_level):.0f}; QUICR − Q final: "
-         f"{high_cmp.text()}", "2 (against Q)", v(high)),
+         f"{high_cmp.text()}{high_note}", "2 (against Q)", v(high)),
     ]
     claims_table(report, claims)
+    report.add(curves.budget_line(stats), "")
     if variants is not None:
         report.add(
             "**DL's counterfactual in the single-step problem.** Eq. 10 replaces the driver's state by \"the state entered "

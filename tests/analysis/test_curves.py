@@ -207,3 +207,38 @@ def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns(
     assert local[1].endswith("so the ratio is set by how little local Q learns, and its 95 % CI reaches 0 or below "
                              "at 500 drivers (no bound there)")
     assert "largest upper 95 % bound 30.0" in local[1]
+
+
+def _settling(algorithm: str, final: list[float], half: list[float]) -> curves.CurveStats:
+    values = np.asarray(final)
+    return curves.CurveStats(algorithm, values.size, 100, 0.5, 0.5, values.max(), 50, values, values,
+                             np.full(values.size, math.inf), math.nan, half_final=np.asarray(half))
+
+
+def test_rule_1_reads_a_rule_2_verdict_again_with_a_still_rising_learners_gain_once_more() -> None:
+    # 12 seeds; "a" settled at 0.80 +- 0.01, "b" at 0.75 but it gained 0.10 in the second half (CI far above +0.02):
+    # once more, b's finals would be about 0.85, above a's, so "a ends above b" is withheld.
+    rng = np.random.default_rng(4)
+    noise = rng.normal(0, 0.005, 12)
+    a = _settling("a", list(0.80 + noise), list(0.80 + noise[::-1]))
+    b = _settling("b", list(0.75 + noise), list(0.65 + noise))
+    assert not curves.still_rising(a) and curves.still_rising(b)
+    assert curves.second_half_gain(b).difference == pytest.approx(0.10)
+    np.testing.assert_allclose(curves.extended_final(b), 0.85 + noise)
+    holds, comparison, note = curves.settled_above(a, b)
+    assert holds is None and comparison.difference == pytest.approx(0.05)
+    assert "not settled, b still rising" in note and "would be not consistent" in note
+    # A smaller rise (b from 0.72 to 0.75) leaves b below a once more (0.78 < 0.80): the verdict stands, said so.
+    b = _settling("b", list(0.75 + noise), list(0.72 + noise))
+    holds, _, note = curves.settled_above(a, b)
+    assert holds is True and note == "; rule 1 (budget): b still rising, the verdict stands with its gain once more"
+    # Neither rising: rule 2 alone, no note.
+    assert curves.settled_above(a, _settling("b", list(0.75 + noise), list(0.75 + noise)))[2] == ""
+
+
+def test_the_budget_line_marks_the_still_rising_learners() -> None:
+    flat = [0.5, 0.52, 0.49, 0.51]
+    line = curves.budget_line({"q": _settling("q", [0.7, 0.72, 0.71, 0.73], [0.5, 0.5, 0.52, 0.5]),
+                               "quicr": _settling("quicr", flat, flat)})
+    assert line.startswith("**Rule 1's budget test**")
+    assert "q +0.210" in line and line.count("**still rising**") == 1 and "quicr +0.000" in line
