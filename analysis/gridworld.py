@@ -103,36 +103,67 @@ SECTION_RULES = (
      "the problem\"",
      ("QUICR's final at the largest size over its final at 40 agents, with a 95 % bootstrap CI (the two sizes are "
       f"different runs, so each size's seeds are resampled independently; {RATIO_RESAMPLES:,} resamples, a fixed "
-      f"generator seed), read with QUICR's final at the largest size against uniformly random agents (rule 2; a level "
-      f"kept below random agents' is not \"high performance\"): **consistent** when the CI lies above {KEEPS:g} and "
-      f"QUICR ends above random agents there, **not consistent** when the CI lies below {KEEPS:g}, **partly "
-      f"consistent** otherwise (the CI contains {KEEPS:g}, or QUICR is not above random agents). The verdict is at the figure's budget (rule 1, "
-      f"with its budget test above); the long runs (both sizes at {LONG_FACTOR:g}× that budget, where run) are "
-      "printed in the row's evidence and do not change it.")),
+      f"generator seed), read with whether QUICR has *learned* at the largest size (the test at the top: above "
+      "uniformly random agents and above its own start; a level kept below random agents' is not \"high "
+      f"performance\"): **consistent** when the CI lies above {KEEPS:g} and QUICR has learned there, **not "
+      f"consistent** when the CI lies below {KEEPS:g}, **partly consistent** otherwise (the CI contains {KEEPS:g}, or "
+      "QUICR has not learned). The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
+      f"is still rising at 40 or at the largest size and the long runs, both sizes at {LONG_FACTOR:g}× that budget, "
+      "do not give the same verdict); the long runs' ratio is printed in the row's evidence.")),
     (10, "at every size", "Figs. 4 and 7, QUICR outperforms local Q and Q",
-     ("**consistent** when QUICR ends above both by rule 2 at every size, **not consistent** when local Q or Q ends "
-      "above QUICR by rule 2 at some size, **partly consistent** otherwise.")),
+     ("at each size, QUICR is *better* than local Q and than Q by the test at the top (difference clearing "
+      f"+{curves.MARGIN:g}, QUICR above random agents and above its own start there), and a rival is better than "
+      "QUICR by the same test: **consistent** when QUICR is better than both at every size, **not consistent** when "
+      "a rival is better than QUICR at some size, **partly consistent** otherwise.")),
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
-     ("DL ends below QUICR by rule 2, at a learned level, above uniformly random agents by rule 2 (the seed's "
-      "\"reach a lower performing solution\"), and the 95 % CI of its last 10 % minus the 10 % before (paired over "
-      f"seeds) lies inside ±{curves.MARGIN:g} (rule 3's margin); **partly consistent** when it ends below QUICR but "
-      "one of the other two fails.")),
+     ("QUICR is *better* than DL on the finals by the test at the top; DL has *learned* by the same test (above "
+      "uniformly random agents and above its own start: the seed's \"reach a lower performing solution\"); and DL "
+      "is flat: its gain over the second half of the budget, the statistic of rule 1's budget test printed above the "
+      f"table, has a 95 % CI inside ±{curves.MARGIN:g} (rule 3's margin). **partly consistent** when QUICR is better "
+      "but one of the other two fails.")),
+)
+
+
+#: The report's rule 12 ("falls with drivers") as the scaling claims on Q and local Q read it, printed with the rules.
+RULE12_HERE = (
+    "**Rule 12 here** (Figs. 4 and 7: \"Q deteriorates\", \"local Q also scales poorly\"): the report's rule 12 on "
+    "the normalised gain (final − random)/(1 − random) at 40 and at the largest size, with the raw finals and the "
+    "random agents' levels printed beside it. Where the learner ends below uniformly random agents (rule 2) at either "
+    "size, the normalised gain alone does not decide: **consistent** when it and the raw final (Welch, 40 minus the "
+    "largest size) both fall, **not consistent** when neither does, **partly consistent** when one does."
 )
 
 
 #: Rule 1 as this section applies it: beyond seeds and budget, the budget must be enough for the verdict
-#: (:class:`Settling`, :func:`budget_rule`). Printed with the rules at the top of the section.
+#: (:class:`Settling`, :func:`budget_rule`, :func:`scaling_budget_rule`). Printed with the rules at the top.
 RULE1_BUDGET = (
-    "**Rule 1 here also asks that the budget be enough** (`Settling` and `budget_rule` in `analysis/gridworld.py`). "
-    "A learner is *still rising* at a size when its final minus its final at half the budget (each seed's mean over "
-    f"the last {FINAL:.0%} of the episodes minus its mean over the {FINAL:.0%} that ends at half the budget, paired "
-    f"over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's margin: doubling the budget from half to full "
-    "moved its final by more than the margin. A verdict read on finals is then computed again with every "
-    "still-rising learner's per-seed finals raised by that same gain once more (another half budget at the last "
-    "half's pace; a learning curve that flattens gains less); where the verdict changes it is withheld, **no "
-    "verdict**, and the row says what the extra gain would make it; where it cannot change (a learner rising away "
-    "from those it is compared with, or a claim on the first episodes) it stands. Each claim table has the gains of "
+    "**Rule 1 here also asks that the budget be enough** (`Settling`, `budget_rule` and `scaling_budget_rule` in "
+    "`analysis/gridworld.py`). A learner is *still rising* at a size when its final minus its final at half the "
+    f"budget (each seed's mean over the last {FINAL:.0%} of the episodes minus its mean over the {FINAL:.0%} that "
+    f"ends at half the budget, paired over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's margin: doubling "
+    "the budget from half to full moved its final by more than the margin. *Scaling claims (Figs. 4 and 7):* a "
+    "verdict that reads a still-rising learner at a size it compares is withheld, **no verdict**, unless the long "
+    f"runs ({LONG_FACTOR:g}× the budget: local Q and QUICR at the largest size; every learner at 40 agents, read from "
+    "the 40-agent study whose first episodes are the scaling study's runs bit for bit) cover every still-rising "
+    "(learner, size) it reads and give the same verdict, computed again with every long final there is in place of "
+    "the final at the budget; the row names the rising learners and what the long runs give. *Figs. 3 and 6* "
+    "(10,000 episodes, no longer runs): a verdict is computed again with every still-rising learner's per-seed "
+    "finals raised by that same gain once more (another half budget at the last half's pace); where the verdict "
+    "changes it is withheld, and the row says what the extra gain would make it. Each claim table has the gains of "
     "its study above it."
+)
+#: The one test of every claim that a learner is better than another or has learned (:func:`better`,
+#: :func:`learned`). Printed with the rules at the top of the section.
+BETTER_RULE = (
+    "**Better, and learned: one test for every such claim** (`better` and `learned` in `analysis/gridworld.py`). A "
+    "claim that a learner does better than another (ends above it, outperforms it, learns faster or more quickly, "
+    "leaves it stagnating below) holds against that rival only when (i) the paired difference learner − rival "
+    f"(finals; the first {EARLY:.0%} of episodes for \"quickly\" and \"faster at first\") clears rule 3's margin: "
+    f"its 95 % CI lies entirely above +{curves.MARGIN:g}, with the sign-flip p below {curves.ALPHA:g} (a difference "
+    "inside the margin is, by rule 3, nearly none); and (ii) the learner has *learned*: its final lies above the "
+    "exact level of uniformly random agents and above its own start (each seed's mean over its first "
+    f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three. Rule 7's \"performs "
+    "poorly\" is a claim on the poor learner and keeps its own test."
 )
 
 
@@ -230,11 +261,39 @@ def flat(ci: tuple) -> bool:
     return -curves.MARGIN < ci[1] and ci[2] < curves.MARGIN
 
 
-def late_change(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> tuple:
-    """Each seed's mean over the last 10 % of episodes minus its mean over the 10 % before, paired over seeds
-    (rule 11's flatness reads its CI against rule 3's margin)."""
-    return paired(per_seed(episodes, algorithm, 1 - FINAL, 1, drivers),
-                  per_seed(episodes, algorithm, 1 - 2 * FINAL, 1 - FINAL, drivers))
+def clears(diff: tuple) -> bool:
+    """Rule 3's margin on a :func:`paired` difference: its CI lies entirely above +``curves.MARGIN``, with p < 0.05."""
+    return diff[1] > curves.MARGIN and diff[3] < curves.ALPHA
+
+
+def learned(name: str, final: np.ndarray, start: np.ndarray, level: float) -> tuple[bool, str]:
+    """Has learner ``name`` learned (:data:`BETTER_RULE`)? Its per-seed ``final`` above ``level`` (uniformly random
+    agents) and above its own ``start`` (:func:`first_episodes`, the same seeds), both by rule 2. Returns (whether,
+    the two differences as text)."""
+    vs_random, vs_start = _above_level(final, level), paired(final, start)
+    return above(vs_random) and above(vs_start), (f"{ci_text(name, 'random agents', vs_random)}; "
+                                                  f"{ci_text(f'{name} final', 'its start', vs_start)}")
+
+
+def better(name: str, diffs: dict[str, tuple], final: np.ndarray, start: np.ndarray, level: float,
+           window: str = "") -> tuple[list[str], str]:
+    """The section's one test that learner ``name`` is better than each rival (:data:`BETTER_RULE`).
+
+    Args:
+        diffs: ``name − rival`` by rival, :func:`paired` tuples (finals, or the windows ``window`` names).
+        final, start: ``name``'s per-seed final and start, for :func:`learned`.
+        level: the uniformly random agents' level.
+        window: a prefix naming the differences' window in the text (``"early "``).
+
+    Returns:
+        The rivals it is better than (those whose difference :func:`clears` the margin, and none when ``name`` has
+        not learned), and the text: each difference with whether it clears, then the learned test.
+    """
+    ok, text = learned(name, final, start, level)
+    parts = [f"{window}{ci_text(name, rival, d)} ({'clears' if clears(d) else 'does not clear'} +{curves.MARGIN:g})"
+             for rival, d in diffs.items()]
+    return ([rival for rival, d in diffs.items() if ok and clears(d)],
+            "; ".join(parts) + f"; {text} ({'learned' if ok else 'not learned'})")
 
 
 @dataclass(frozen=True)
@@ -380,17 +439,33 @@ def keeps_text(ci: tuple[float, float, float]) -> str:
     return f"{ci[0]:.2f} [{ci[1]:.2f}, {ci[2]:.2f}] (CI {where} {KEEPS * 100:g} % line)"
 
 
-def every_size(wins: dict[tuple[str, int], tuple], counts: list[int],
-               rivals: tuple[str, ...] = ("local", "q")) -> tuple[list[int], list[tuple[str, int]], str]:
-    """Rule 10 on QUICR − rival at each size (``wins[(rival, n)]``, :func:`paired` tuples).
+def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
+               level: dict[int, float], counts: list[int],
+               rivals: tuple[str, ...] = ("local", "q")) -> tuple[list[int], list[tuple[str, int]], str, str]:
+    """Rule 10: QUICR against each rival at each size, by :func:`better` both ways.
 
-    Returns the sizes where QUICR ends above every rival (rule 2), the (rival, size) pairs where the rival ends
-    above QUICR (rule 2), and the verdict: consistent when the first is every size, not consistent when the second
-    is not empty, partly otherwise.
+    Args:
+        final, first: per-seed finals and starts by (learner, size), the seeds of one size paired across learners.
+        level: the uniformly random agents' level by size.
+
+    Returns:
+        The sizes where QUICR is better than every rival, the (rival, size) pairs where the rival is better than
+        QUICR, the verdict (consistent when the first is every size, not consistent when the second is not empty,
+        partly otherwise), and the text, size by size.
     """
-    won = [n for n in counts if all(above(wins[(r, n)]) for r in rivals)]
-    lost = [(r, n) for n in counts for r in rivals if below(wins[(r, n)])]
-    return won, lost, verdict(len(won) == len(counts) and not lost, partly=not lost)
+    won, lost, parts = [], [], []
+    for n in counts:
+        beaten, text = better("QUICR", {r: paired(final[("quicr", n)], final[(r, n)]) for r in rivals},
+                              final[("quicr", n)], first[("quicr", n)], level[n])
+        if len(beaten) == len(rivals):
+            won.append(n)
+        ahead = [r for r in rivals if better(r, {"QUICR": paired(final[(r, n)], final[("quicr", n)])},
+                                             final[(r, n)], first[(r, n)], level[n])[0]]
+        lost += [(r, n) for r in ahead]
+        parts.append(f"{n}: {text}")
+    text = ("; ".join(parts) + f"; QUICR better than both at: {', '.join(map(str, won)) or 'no size'}"
+            + f"; a rival better than QUICR: {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}")
+    return won, lost, verdict(len(won) == len(counts) and not lost, partly=not lost), text
 
 
 def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple[str, str]:
@@ -613,6 +688,41 @@ def shared_first_observations(p: GridProblem, q: np.ndarray, epsilon: float, epi
     return totals
 
 
+def return_share(p: GridProblem, q: np.ndarray, epsilon: float, episodes: int, rng: np.random.Generator) -> np.ndarray:
+    """The shuttling measure: of the moves that change square, the share that go back to the square the agent
+    came from (``s_{t+1} = s_{t−1} ≠ s_t``), in ``episodes`` ε-greedy episodes per trial replayed with fixed Q-tables.
+
+    Args:
+        q: Q-tables, shape ``(trials, n, L, S, 4)`` (``L = T`` with the step in the state, else 1); all zeros with
+            ``epsilon = 1`` plays uniformly random agents.
+        rng: the replays' draws (one uniform per agent-step, as in training).
+
+    Returns:
+        One share per trial, shape ``(trials,)``: returns over moves that leave a square entered by a move.
+    """
+    n, horizon = p.agents, p.horizon
+    agent = np.arange(n)
+    timed = q.shape[2] > 1
+    shares = np.zeros(q.shape[0])
+    for k, table in enumerate(q):
+        back = moved = 0
+        for _ in range(episodes):
+            u = rng.random((n, horizon))
+            before = square = np.full(n, p.start, dtype=np.int64)
+            entered = np.zeros(n, dtype=bool)  # the square was entered by a move, so "back" is defined
+            for t in range(horizon):
+                nxt = p.next_square[square, select_actions(table[agent, t if timed else 0, square], u[:, t], epsilon)]
+                leaves = entered & (nxt != square)
+                back += int(np.count_nonzero(leaves & (nxt == before)))
+                moved += int(np.count_nonzero(leaves))
+                changed = nxt != square
+                before = np.where(changed, square, before)
+                entered |= changed
+                square = nxt
+        shares[k] = back / max(moved, 1)
+    return shares
+
+
 def shared_table(shared: dict[tuple[str, str], np.ndarray]) -> pd.DataFrame:
     """One row per (tokens, learner) of :func:`shared_first_observations` totals."""
     rows = []
@@ -644,8 +754,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     problems = {"Edge": edge.problem(40), "Random": rand.problem(40)}
     scaling = specs["grid_edge_scaling"]
     long = specs[LONG["grid_edge_scaling"]]
-    ablation_seeds, ablation_episodes = (2, 500) if quick else (10, 2000)
-    visit_seeds = 2 if quick else 10
+    # 20 seeds: a paired sign-flip test over 10 cannot fall below p = 0.002, above the Holm threshold of the
+    # verdict table; these runs cost seconds.
+    ablation_seeds, ablation_episodes = (2, 500) if quick else (20, 2000)
+    visit_seeds = 2 if quick else 20
     studies_cost = sum(study_cost(specs[k]) for k in specs)
     extra_cost = (2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2) \
         * 40 * edge.problem(40).horizon
@@ -664,13 +776,15 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
         f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes, \"final\" over the last {FINAL:.0%}; "
         "brackets are 95 % intervals: paired over seeds (bootstrap, with the sign-flip p and n; rule 2 asks for both) "
-        f"between learners of one study, Welch between sizes; {p_floor(10)}, {p_floor(30)} (Definitions).", "",
+        f"between learners of one study, Welch between sizes; {p_floor(20)}, {p_floor(30)} (Definitions). The Random "
+        "tokens are one layout (`token_seed = 0`) in every Random study, so their seeds sample learning noise only, "
+        "not the layout.", "",
     )
     report.add("**Rules for this section's claims.** Rules 1–6 are the report's ([Definitions and verdict rules]"
                "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
-               "(`analysis/gridworld.py`), and each claim row names its rule by number. Every claim row rests on the "
+               "(`analysis/gridworld.py`), and each claim row names its rule by number, or the test *better* defined below. Every claim row rests on the "
                f"learners' state (step, square), this package's addition (the seed's state is the square alone; {section_number('gridworld', 1)}), "
-               "and says so.", "", RULE1_BUDGET, "",
+               "and says so.", "", BETTER_RULE, "", RULE1_BUDGET, "", RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
     caveat_at = len(report.lines)  # the state caveat goes here, up front, once the ablation below has run
@@ -753,8 +867,38 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                f"coordinate\"). An ablation, Edge tokens, 40 agents, {ablation_seeds} seeds × {ablation_episodes} "
                "episodes per learner and state, `train_grid(..., observe_time=...)`; \"with − without\" pairs the "
                "final of seed i with the step and without it:", "")
-    ablation = state_ablation(problems["Edge"], edge, seeds=ablation_seeds, episodes=ablation_episodes)
+    trained = state_ablation(problems["Edge"], edge, seeds=ablation_seeds, episodes=ablation_episodes)
+    ablation = {k: r.performance for k, r in trained.items()}
     report.table(ablation_table(ablation, levels["Edge"]))
+    shuttle_rng = np.random.default_rng(2026)
+    shuttle = {k: return_share(problems["Edge"], r.q, edge.learning.epsilon, REPLAY_EPISODES, shuttle_rng)
+               for k, r in trained.items()}
+    walk = return_share(problems["Edge"], np.zeros((ablation_seeds, 40, 1, problems["Edge"].squares, 4)), 1.0,
+                        REPLAY_EPISODES, shuttle_rng)
+    report.add(f"**Does the square alone make agents shuttle?** (the conjecture above). The share of moves that go "
+               f"back to the square the agent came from, in {REPLAY_EPISODES} ε-greedy episodes per seed replayed "
+               f"with each ablation run's final Q-tables (ε = {edge.learning.epsilon}; `return_share`); uniformly "
+               f"random agents: {walk.mean():.3f}. \"alone − with\" pairs seed i's two runs:", "")
+    report.table(pd.DataFrame([{
+        "algorithm": a, "(step, square)": f"{shuttle[(a, True)].mean():.3f} ± {shuttle[(a, True)].std(ddof=1):.3f}",
+        "square alone": f"{shuttle[(a, False)].mean():.3f} ± {shuttle[(a, False)].std(ddof=1):.3f}",
+        "square alone − (step, square)": diff_text(paired(shuttle[(a, False)], shuttle[(a, True)])),
+        "square alone − random agents": diff_text(_above_level(shuttle[(a, False)], float(walk.mean()))),
+    } for a in ALGORITHMS]))
+    more = [a for a in ALGORITHMS if above(paired(shuttle[(a, False)], shuttle[(a, True)]))]
+    report.add(f"Read by rule 2: with the square alone the agents of {', '.join(more) or 'no learner'} go back more "
+               "often than with the step. This measures the behaviour the conjecture predicts; it does not show its "
+               "cause (the bootstrapped values feeding each other). A discounted run (γ < 1, which the seed's footnote "
+               "2 allows) would test the cause, but the learners are undiscounted throughout (the kernel and the "
+               "numpy reference alike), and a discount was not added here.", "")
+    report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
+                             {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
+                              for (a, timed), r in trained.items()}, ALGORITHMS),
+                  "grid_visits_ablation.png",
+                  f"The state ablation's runs (Edge, 40 agents, {ablation_seeds} seeds × {ablation_episodes} episodes): "
+                  "share of agent-steps on each square over the last 10 % of episodes, with the step in the state "
+                  "(top) and with the square alone (bottom); return shares (square alone): "
+                  + ", ".join(f"{a} {shuttle[(a, False)].mean():.3f}" for a in ALGORITHMS))
     alone = {a: float(_final(ablation[(a, False)]).mean()) for a in ALGORITHMS}
     alone_label = f"square alone ({section_number('gridworld', 1)}: 40 agents, {ablation_seeds} seeds × {ablation_episodes} episodes)"
     state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
@@ -847,8 +991,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         long_episodes = data[long_key][0] if long_key else None
         long_spec = specs[long_key] if long_key else long_study(s, int(LONG_FACTOR * s.learning.episodes))
         test = budget_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_spec, key)
+        long_budget = int(LONG_FACTOR * s.learning.episodes)
         settled = scaling_figure_claims(
             report, episodes, s, key, name, scale_levels, counts, test,
+            longer=long_run_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
             alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
             alone_label=alone_label)
         budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test, settled)
@@ -856,10 +1002,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         square = specs[SQUARE[key]]
         report.add(f"**The same claims with the seed's state, the square alone** (`{SQUARE[key]}`: this figure's "
                    f"scenario with `[grid] observe_time = false`, {square.learning.seeds} seeds × "
-                   f"{square.learning.episodes} episodes; no long runs):", "")
+                   f"{square.learning.episodes} episodes; no long runs at the larger sizes; at 40 agents the "
+                   f"long finals come from `{SQUARE[SMALL[key]]}`, whose first episodes are these runs):", "")
         report.table(scaling_table(square_episodes, square, counts, scale_levels,
                                    {n: start_level(square_episodes, n) for n in counts}))
         scaling_figure_claims(report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
+                              longer=long_run_finals(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts,
+                                                     long_budget),
                               line="*State:* the square alone, as in the seed.")
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
@@ -891,10 +1040,9 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     settling_table(report, settled, [n], s.learning.episodes)
     early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
-    dl_flat = late_change(episodes, "dl")
 
     def rows(final: dict[str, np.ndarray]) -> list[tuple[str, str, str]]:
-        return fig_claims(name, early, final, first, underfoot, dl_flat, level, alone=alone, alone_label=alone_label,
+        return fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone, alone_label=alone_label,
                           state=state)
 
     claims = budget_rule(rows({a: settled[(a, n)].final for a in ALGORITHMS}),
@@ -904,27 +1052,34 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
 
 def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, levels: dict[int, float],
                           counts: list[int], test: BudgetTest | None = None, *,
+                          longer: dict[tuple[str, int], np.ndarray] | None = None,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
                           state: str = STATE, line: str | None = None) -> dict[tuple[str, int], Settling]:
-    """Fig. 4's or 7's claims on one study, as :func:`figure_claims`; returns rule 1's budget test of every
+    """Fig. 4's or 7's claims on one study, under :func:`scaling_budget_rule` with the long finals ``longer``
+    (:func:`long_run_finals`; ``None`` or empty: no long runs); returns rule 1's budget test of every
     (learner, size)."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
+    first = {(a, n): first_episodes(episodes, a, n) for a in ALGORITHMS for n in counts}
+    longer = longer or {}
 
-    def rows(final: dict[tuple[str, int], np.ndarray]) -> list[tuple[str, str, str]]:
-        return scaling_claims(final, levels, counts, name, test, alone_gain=alone_gain, alone_label=alone_label,
-                              state=state)
+    def rows(final: dict[tuple[str, int], np.ndarray]) -> list[tuple[str, str, str, frozenset]]:
+        return scaling_claims(final, first, levels, counts, name, test, alone_gain=alone_gain,
+                              alone_label=alone_label, state=state)
 
-    claims = budget_rule(rows({k: v.final for k, v in settled.items()}),
-                         rows({k: v.extended for k, v in settled.items()}), settled)
+    finals = {k: v.final for k, v in settled.items()}
+    claims = scaling_budget_rule(rows(finals), rows({**finals, **longer}) if longer else None, settled,
+                                 frozenset(longer))
     claims_table(report, claims, s, key, line=line)
     return settled
 
 
-def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], np.ndarray]:
-    """Performance per (seed, episode) of every learner with the state (step, square) (``True``) and the square alone."""
+def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
+    """Every learner trained with the state (step, square) (``True``) and the square alone, as
+    :func:`~quicr_traffic.learners.train_grid` results (performance, final Q-tables, and visit counts over the
+    last 10 % of the episodes, for the shuttling measure and the visit maps)."""
     return {(a, timed): train_grid(p, a, episodes, seed=s.learning.seed, trials=seeds, config=s.learning_config(),
-                                   observe_time=timed).performance
+                                   observe_time=timed, visit_episodes=max(1, episodes // 10))
             for a in ALGORITHMS for timed in (True, False)}
 
 
@@ -1050,7 +1205,7 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     return text, verdict(below_all and low, partly=above(tests[best]) or low)
 
 
-def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_flat: tuple,
+def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
                level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
                state: str = STATE) -> list[tuple[str, str, str]]:
     """The seed's claims on Figs. 3 and 6, each with its rule.
@@ -1059,7 +1214,7 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         early, final, first: per-seed means over the first 5 %, the last 10 % and the first
             :data:`START_EPISODES` episodes.
         underfoot: per-seed token value underfoot of local Q and QUICR (:func:`value_underfoot`).
-        dl_flat: :func:`late_change` of DL (rule 11).
+        dl_gain: DL's second-half gain, :attr:`Settling.gain` (rule 11 reads its CI against rule 3's margin).
         level: the uniformly random agents' level, read by rules 7 and 11 and by "QUICR ends highest" (a learner
             below random agents has not learned).
         alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
@@ -1073,19 +1228,21 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
             return ""
         return f"; {alone_label}: " + ", ".join(f"{a} {alone[a]:.3f}" for a in learners)
 
-    q_local = paired(final["q"], final["local"])
     crowd = paired(underfoot["local"], underfoot["quicr"]) if underfoot else None
     others = [a for a in ALGORITHMS if a != "quicr"]
     best_other = max(others, key=lambda a: final[a].mean())
     best = paired(final["quicr"], final[best_other])
-    learned = _above_level(final["quicr"], level)
-    quick = {a: paired(early["quicr"], early[a]) for a in ("q", "local")}
-    dl_early, dl_final = paired(early["dl"], early["quicr"]), paired(final["quicr"], final["dl"])
-    dl_learned = _above_level(final["dl"], level)
     dl_first = paired(first["dl"], first["quicr"])
     fastest = max(ALGORITHMS, key=lambda a: first[a].mean())
     local_text, local_verdict = poor(final, "local", "q", level)
     q_text, q_verdict = poor(final, "q", "local", level)
+
+    def beats(learner: str, label: str, rivals: dict[str, str], window: dict = final,
+              prefix: str = "") -> tuple[list[str], str]:
+        # Every "better" claim goes through better(): rivals maps each rival's key to its label in the text.
+        return better(label, {rival_label: paired(window[learner], window[r]) for r, rival_label in rivals.items()},
+                      final[learner], first[learner], level, window=prefix)
+
     claims = [
         (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"), local_verdict),
         (f"Q performs poorly, little influence on its reward (rule: 7) {VARIANT} {state}",
@@ -1093,45 +1250,45 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     ]
     if crowd is not None:
         # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
-        claims.insert(1, (f"… because all its agents go for the valuable tokens (token value underfoot, local above "
-                          f"QUICR; rule: 2) {VARIANT} {state}", ci_text("local", "QUICR", crowd), verdict(above(crowd))))
+        # That is what the seed's cause would leave behind, not a test that it is the cause: labelled a signature.
+        claims.insert(1, (f"… because all its agents go for the valuable tokens (a signature only: token value "
+                          f"underfoot, local above QUICR; rule: 2) {VARIANT} {state}",
+                          ci_text("local", "QUICR", crowd) + "; a signature of the seed's cause, not a test of it",
+                          verdict(above(crowd))))
     if name == "Edge":
-        # Rule: Q's final above local's final (rule 2).
-        claims.append((f"Q eventually outperforms local Q (rule: 2) {VARIANT} {state}",
-                       ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(above(q_local))))
+        won, text = beats("q", "Q", {"local": "local"})
+        claims.append((f"Q eventually outperforms local Q (rule: better, at the top) {VARIANT} {state}",
+                       text + seed_state("q", "local"), verdict(bool(won))))
     else:
-        # Rule: Q's final below local's (rule 2 on local − Q).
-        claims.append((f"Q does even worse than local Q (rule: 2) {VARIANT} {state}",
-                       ci_text("Q", "local", q_local) + seed_state("q", "local"), verdict(below(q_local))))
+        won, text = beats("local", "local", {"q": "Q"})
+        claims.append((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
+                       f"{state}", text + seed_state("q", "local"), verdict(bool(won))))
+    quick, quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")
+    highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
+    has_learned = learned("QUICR", final["quicr"], first["quicr"], level)[0]
+    faster, faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")
+    stays, stays_text = beats("quicr", "QUICR", {"dl": "DL"})
+    dl_learned, dl_learned_text = learned("DL", final["dl"], first["dl"], level)
     claims += [
-        # Rule: QUICR's early window (first 5 %) above Q's and above local Q's (rule 2 against each); the seed
-        # itself says DL is faster at first, so "quickly" is against the two baselines (partly: one of them).
-        (f"QUICR learns quickly (rule: 2 on the first {EARLY * 100:g} % of episodes, above Q and local Q; the seed "
-         f"has DL faster at first) {VARIANT} {state}",
-         "; ".join(f"early {ci_text('QUICR', a, quick[a])}" for a in ("local", "q")),
-         verdict(all(above(c) for c in quick.values()), partly=any(above(c) for c in quick.values()))),
-        # Rule: QUICR's final is the highest, rule 2 over the best of the others, and above random agents
-        # (partly: the highest mean only, or above the others and not above random).
-        (f"QUICR ends highest (rule: 2 over the best of the others and over random agents) {VARIANT} {state}",
-         f"{ci_text('QUICR', best_other, best)} (the best of the others: {best_other}); "
-         f"{ci_text('QUICR', 'random agents', learned)}" + seed_state(*ALGORITHMS),
-         verdict(above(best) and above(learned), partly=best[0] > 0)),
-        # Rule: DL's early window (first 5 %) above QUICR's (rule 2).
-        (f"DL learns faster than QUICR at first (rule: 2 on the first {EARLY * 100:g} % of episodes) {VARIANT} {state}",
-         f"early {ci_text('DL', 'QUICR', dl_early)}"
-         + ("; QUICR is ahead early (rule 2)" if below(dl_early) else "")
-         + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: {fastest})",
-         verdict(above(dl_early))),
-        # Rule 11: QUICR − DL final above 0 (rule 2), DL above random agents (rule 2), and DL's last 10 % − the 10 %
-        # before (late_change) has its CI inside ±MARGIN (rule 3's equivalence margin: flat); partly: below QUICR,
-        # but not flat or not above random.
+        # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
+        (f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
+         f"local Q; the seed has DL faster at first) {VARIANT} {state}",
+         quick_text, verdict(len(quick) == 2, partly=bool(quick))),
+        # Partly: QUICR has learned and has the highest mean, but the difference does not clear the margin.
+        (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
+         f"{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS),
+         verdict(bool(highest), partly=has_learned and best[0] > 0)),
+        (f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
+         f"episodes) {VARIANT} {state}",
+         faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
+         f"{fastest})", verdict(bool(faster))),
+        # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
+        # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
-         f"final {ci_text('QUICR', 'DL', dl_final)}; {ci_text('DL', 'random agents', dl_learned)}; DL's last 10 % − "
-         # The flatness test is rule 3's margin, not a significance test: its CI is printed without the p, so that
-         # the verdict table does not read that p as one the verdict rests on.
-         f"the 10 % before: {ci_text('last', 'before', dl_flat[:3])} ({'inside' if flat(dl_flat) else 'outside'} "
+         f"{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
+         f"{ci_text('final', 'half', dl_gain[:3])} ({'inside' if flat(dl_gain) else 'outside'} "
          f"±{curves.MARGIN:g})" + seed_state("quicr", "dl"),
-         verdict(above(dl_final) and above(dl_learned) and flat(dl_flat), partly=above(dl_final))),
+         verdict(bool(stays) and dl_learned and flat(dl_gain), partly=bool(stays))),
     ]
     return claims
 
@@ -1192,19 +1349,25 @@ def budget_evidence(test: BudgetTest | None) -> str:
             f"{keeps_text(ratio_ci(test.large_long, test.small_long))}")
 
 
-def scaling_claims(final: dict[tuple[str, int], np.ndarray], level: dict[int, float], counts: list[int], name: str,
-                   test: BudgetTest | None = None, alone_gain: dict[str, float] | None = None,
-                   alone_label: str = "square alone", state: str = STATE) -> list[tuple[str, str, str]]:
-    """The seed's claims on Figs. 4 and 7, each with its rule.
+def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
+                   level: dict[int, float], counts: list[int], name: str, test: BudgetTest | None = None,
+                   alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
+                   state: str = STATE) -> list[tuple[str, str, str, frozenset]]:
+    """The seed's claims on Figs. 4 and 7, each with its rule and the (learner, size) pairs whose finals it reads.
 
     Args:
         final: each learner's per-seed finals at each size, ``final[(algorithm, agents)]``.
+        first: the same seeds' starts (:func:`first_episodes`), for :func:`learned`.
         level: the uniformly random agents' level at each size.
         test: the figure's budget test, quoted in rule 9's row.
         alone_gain: Q's and local Q's finals with the square alone minus the random agents' level, where the state
             ablation ran the figure's smallest problem.
         state: the learners' state, named in every claim after :data:`VARIANT` (the runs with the seed's state give
             the same claims' variants).
+
+    Returns:
+        (claim, measured text, verdict, the pairs read): :func:`scaling_budget_rule` withholds a row that reads a
+        still-rising pair.
     """
     small, large = counts[0], counts[-1]
     # The random agents' level itself falls with the size, so the drop is read on the normalised gain
@@ -1212,46 +1375,81 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], level: dict[int, fl
     gain = {(a, n): (final[(a, n)] - level[n]) / (1 - level[n]) for a in ("q", "local") for n in (small, large)}
     gain_ci = {key: curves.interval(values) for key, values in gain.items()}
 
-    def falls(a: str) -> bool:
-        return gain_ci[(a, large)][1] < gain_ci[(a, small)][0]
-
-    def gain_text(a: str, label: str) -> str:
-        return (f"{label} at {small}: {final[(a, small)].mean():.3f}, at {large}: {final[(a, large)].mean():.3f}; "
-                f"normalised gain {gain[(a, small)].mean():+.3f} [{gain_ci[(a, small)][0]:+.3f}, "
-                f"{gain_ci[(a, small)][1]:+.3f}] at {small} → {gain[(a, large)].mean():+.3f} "
-                f"[{gain_ci[(a, large)][0]:+.3f}, {gain_ci[(a, large)][1]:+.3f}] at {large}")
+    def drop(a: str, label: str) -> tuple[str, str]:
+        # Below random agents a normalised gain is negative and shrinks with the random level itself, so there
+        # it does not decide alone: the raw final must tell the same story (RULE12_HERE).
+        falls = gain_ci[(a, large)][1] < gain_ci[(a, small)][0]
+        raw = welch_ci(final[(a, small)], final[(a, large)])
+        below_at = [n for n in (small, large) if below(_above_level(final[(a, n)], level[n]))]
+        text = (f"{label} at {small}: {final[(a, small)].mean():.3f} (random agents {level[small]:.3f}), at {large}: "
+                f"{final[(a, large)].mean():.3f} (random agents {level[large]:.3f}); raw final "
+                f"{ci_text(f'@{small}', f'@{large}', raw)} (Welch); normalised gain {gain[(a, small)].mean():+.3f} "
+                f"[{gain_ci[(a, small)][0]:+.3f}, {gain_ci[(a, small)][1]:+.3f}] at {small} → "
+                f"{gain[(a, large)].mean():+.3f} [{gain_ci[(a, large)][0]:+.3f}, {gain_ci[(a, large)][1]:+.3f}] at "
+                f"{large}")
+        if not below_at:
+            return text, verdict(falls)
+        text += (f"; below random agents (rule 2) at {', '.join(map(str, below_at))}, so the normalised gain alone "
+                 f"does not decide: it {'falls' if falls else 'does not fall'}, the raw final "
+                 f"{'falls' if above(raw) else 'does not fall'}")
+        return text, verdict(falls and above(raw), partly=falls or above(raw))
     quicr_drop = welch_ci(final[("quicr", small)], final[("quicr", large)])
     ratio = ratio_ci(final[("quicr", large)], final[("quicr", small)])
-    learned = _above_level(final[("quicr", large)], level[large])
-    wins = {(a, n): paired(final[("quicr", n)], final[(a, n)]) for a in ("q", "local") for n in counts}
-    won, lost, every_word = every_size(wins, counts)
-    drop_rule = "rule: 12 on the normalised gain"
-    claims = [(f"Q deteriorates as agents are added ({drop_rule}) {VARIANT} {state}", gain_text("q", "Q"),
-               verdict(falls("q")))]
+    quicr_learned, learned_text = learned("QUICR", final[("quicr", large)], first[("quicr", large)], level[large])
+    _, _, every_word, every_text = every_size(final, first, level, counts)
+    drop_rule = "rule: 12 on the normalised gain, as read here"
+    ends = frozenset((small, large))
+    claims = [(f"Q deteriorates as agents are added ({drop_rule}) {VARIANT} {state}", *drop("q", "Q"),
+               frozenset(("q", n) for n in ends))]
     if name == "Edge":
-        claims.append((f"Local Q also scales poorly ({drop_rule}) {VARIANT} {state}", gain_text("local", "local"),
-                       verdict(falls("local"))))
+        claims.append((f"Local Q also scales poorly ({drop_rule}) {VARIANT} {state}", *drop("local", "local"),
+                       frozenset(("local", n) for n in ends)))
         text, word = barely_above({a: [final[(a, n)] - level[n] for n in counts] for a in ("q", "local")}, counts)
         if alone_gain is not None:
             text += f"; {alone_label}, minus random agents: " + ", ".join(f"{a} {g:+.3f}" for a, g in alone_gain.items())
         claims.append((f"Q and local Q perform barely above random at every size (rule: 8) {VARIANT} {state}", text,
-                       word))
+                       word, frozenset((a, n) for a in ("q", "local") for n in counts)))
     claims += [
         ("QUICR " + ("achieves high performance even with many agents" if name == "Edge"
                      else "is not strongly affected by the size of the problem") + f" (rule: 9) {VARIANT} {state}",
          f"QUICR at {large} / at {small} = {keeps_text(ratio)}; "
-         f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: "
-         f"{ci_text('QUICR', 'random agents', learned)}" + budget_evidence(test),
-         keeps_verdict(ratio, above(learned))),
+         f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: {learned_text} "
+         f"({'learned' if quicr_learned else 'not learned'})" + budget_evidence(test),
+         keeps_verdict(ratio, quicr_learned), frozenset(("quicr", n) for n in ends)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
-         + f" at every size (rule: 10) {VARIANT} {state}",
-         "QUICR − local: " + "; ".join(f"{n}: {diff_text(wins[('local', n)])}" for n in counts)
-         + "; QUICR − Q: " + ", ".join(f"{n}: {wins[('q', n)][0]:+.3f}" for n in counts)
-         + f"; QUICR above both (rule 2) at: {', '.join(map(str, won)) or 'no size'}"
-         + f"; a rival above QUICR (rule 2): {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}",
-         every_word),
+         + f" at every size (rule: 10) {VARIANT} {state}", every_text, every_word,
+         frozenset((a, n) for a in ("quicr", "local", "q") for n in counts)),
     ]
     return claims
+
+
+def scaling_budget_rule(claims: list[tuple[str, str, str, frozenset]],
+                        longer: list[tuple[str, str, str, frozenset]] | None,
+                        settled: dict[tuple[str, int], Settling], covered: frozenset) -> list[tuple[str, str, str]]:
+    """Rule 1's budget for the scaling claims (:data:`RULE1_BUDGET`): a row that reads a still-rising (learner,
+    size) is withheld (**no verdict**) unless the long runs cover every such pair it reads (``covered``) and the
+    same row computed with the long finals (``longer``, row for row; ``None`` when there are none) gives the same
+    verdict. Returns (claim, measured text, verdict) rows, the text saying what the rule found."""
+    out = []
+    for k, (claim, measured, word, reads) in enumerate(claims):
+        rising = sorted((a, n) for a, n in reads if settled[(a, n)].rising)
+        if not rising or word == curves.NO_VERDICT:
+            out.append((claim, measured, word))
+            continue
+        names = ", ".join(f"{a} at {n}" for a, n in rising)
+        missing = [f"{a} at {n}" for a, n in rising if (a, n) not in covered]
+        if longer is not None and longer[k][0] != claim:
+            raise ValueError(f"the long claims are not the same rows: {claim!r} against {longer[k][0]!r}")
+        if missing or longer is None:
+            out.append((claim, f"{measured}; rule 1 (budget): still rising: {names}; no long runs of "
+                                f"{', '.join(missing) if missing else names}, so withheld", curves.NO_VERDICT))
+        elif longer[k][2] == word:
+            out.append((claim, f"{measured}; rule 1 (budget): still rising: {names}; the long runs give the same "
+                                "verdict", word))
+        else:
+            out.append((claim, f"{measured}; rule 1 (budget): still rising: {names}; the long runs give "
+                                f"{longer[k][2].strip('*')}, so withheld", curves.NO_VERDICT))
+    return out
 
 
 def long_finals(long: pd.DataFrame, budget: int, algorithm: str) -> tuple[np.ndarray, np.ndarray]:
@@ -1261,18 +1459,40 @@ def long_finals(long: pd.DataFrame, budget: int, algorithm: str) -> tuple[np.nda
             per_seed(long, algorithm, 1 - FINAL, 1))
 
 
-def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: int, budget: int) -> np.ndarray | None:
-    """QUICR's per-seed mean over episodes ``0.9 budget .. budget − 1`` at the smallest size, read from the
+def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: int, budget: int,
+             algorithm: str = "quicr") -> np.ndarray | None:
+    """A learner's per-seed mean over episodes ``0.9 budget .. budget − 1`` at the smallest size, read from the
     40-agent study (:data:`SMALL`, the same problem run longer): its first seeds, when they begin as the scaling
     study's runs bit for bit and run at least ``budget`` episodes; ``None`` otherwise."""
     if small_study is None:
         return None
-    longer, _ = curves.seed_matrix(small_study, "quicr")
-    short, _ = curves.seed_matrix(episodes, "quicr", small)
+    longer, _ = curves.seed_matrix(small_study, algorithm)
+    short, _ = curves.seed_matrix(episodes, algorithm, small)
     seeds, length = short.shape
     if longer.shape[0] < seeds or longer.shape[1] < budget or not np.array_equal(longer[:seeds, :length], short):
         return None
     return longer[:seeds, int((1 - FINAL) * budget):budget].mean(axis=1)
+
+
+def long_run_finals(episodes: pd.DataFrame, long: pd.DataFrame | None, small_study: pd.DataFrame | None,
+                    counts: list[int], long_episodes: int) -> dict[tuple[str, int], np.ndarray]:
+    """The per-seed finals at ``long_episodes`` (the long budget) that rule 1's scaling check may use, by (learner,
+    size): local Q and QUICR at the largest size from the long runs ``long`` when their first episodes are the
+    scaling study's runs bit for bit, and every learner at the smallest size from the 40-agent study
+    (:func:`small_at`). A pair missing here has no long run."""
+    out = {}
+    budget = int(episodes["episode"].max()) + 1
+    if long is not None:
+        large = int(long["drivers"].iloc[0])
+        for a in LONG_ALGORITHMS:
+            runs, short = curves.seed_matrix(long, a)[0], curves.seed_matrix(episodes, a, large)[0]
+            if runs.shape[0] == short.shape[0] and np.array_equal(runs[:, :budget], short):
+                out[(a, large)] = per_seed(long, a, 1 - FINAL, 1)
+    for a in ALGORITHMS:
+        at = small_at(small_study, episodes, counts[0], long_episodes, a)
+        if at is not None:
+            out[(a, counts[0])] = at
+    return out
 
 
 def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, counts: list[int], s: Scenario,
@@ -1381,7 +1601,7 @@ GRID_NOTE = (
     f"instead, eq. 11 read literally; {section_number('gridworld', 1)}). The learners' state is (step, square), not the seed's (the square alone); the "
     f"ablation in {section_number('gridworld', 1)} measures the difference (`observe_time = false` in a scenario's "
     "[grid] runs the seed's state). "
-    "Conjecture (this report's, not tested here): with undiscounted returns to a fixed final step the value of a square depends on the "
+    f"Conjecture (this report's; {section_number('gridworld', 1)} measures the shuttling it predicts, not its cause): with undiscounted returns to a fixed final step the value of a square depends on the "
     "time left, and with the square alone the bootstrapped values of neighbouring squares feed each other (nothing "
     "pays on a revisit), so agents learn to shuttle. QUICR's counterfactual removes the agent at the current step only "
     "(the absorbing state observes nothing); DL's puts it on the square right of its previous one. A consequence of "

@@ -13,8 +13,8 @@ from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
     FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
     START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, above,
-    barely_above, budget_rule, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
-    keeps_verdict, late_change, long_finals, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
+    barely_above, better, budget_rule, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    keeps_verdict, learned, long_finals, long_run_finals, return_share, scaling_budget_rule, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
 )
@@ -105,13 +105,24 @@ def episodes_frame(curves_by_algorithm: dict[str, np.ndarray]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_late_change_is_the_last_tenth_minus_the_tenth_before() -> None:
-    seeds = np.arange(10)[:, None] * 0.01
-    rising = seeds + np.arange(20) / 100  # +0.02 from episodes 16-17 to 18-19 on every seed
-    flat = seeds + np.where(np.arange(20) % 2 == 0, 0.5, 0.6)
-    c = late_change(episodes_frame({"quicr": rising, "dl": flat}), "quicr")
-    assert c[0] == pytest.approx(0.02) and c[1] == pytest.approx(0.02) and above(c)
-    assert late_change(episodes_frame({"quicr": rising, "dl": flat}), "dl")[0] == pytest.approx(0.0)
+def test_better_needs_the_margin_and_a_learned_learner() -> None:
+    noise = np.linspace(-0.001, 0.001, 10)
+    # Fig. 3 early as measured: QUICR − local +0.009 is significant but inside rule 3's +0.02: not better.
+    assert not clears((0.009, 0.004, 0.015, 0.0023, 30)) and clears((0.03, 0.021, 0.04, 0.002, 10))
+    assert not clears((0.03, 0.021, 0.04, 0.06, 10))  # clears the margin, but p = 0.06 fails rule 2
+    # Final 0.5 over start 0.3 and random 0.26 (by +0.2 and +0.24 on every seed): learned.
+    ok, text = learned("QUICR", 0.5 + noise, 0.3 + noise, 0.26)
+    assert ok and "QUICR − random agents = +0.240 [+0.240, +0.240]" in text and "QUICR final − its start = +0.200" in text
+    # The referee's case: QUICR falls from its start 0.272 to 0.250, below random agents' 0.263: not learned.
+    assert not learned("QUICR", 0.25 + noise, 0.272 + noise, 0.263)[0]
+    assert not learned("QUICR", 0.30 + noise, 0.32 + noise, 0.263)[0]  # above random, below its own start
+    diffs = {"local": (0.05, 0.045, 0.055, 0.002, 10), "Q": (0.009, 0.004, 0.015, 0.002, 10)}
+    beaten, text = better("QUICR", diffs, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
+    assert beaten == ["local"] and text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
+                                                   "(clears +0.02); early QUICR − Q = +0.009")
+    assert "(does not clear +0.02)" in text and text.endswith("(learned)")
+    # Not learned: better than no one, however large the difference.
+    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == []
 
 
 def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
@@ -182,7 +193,7 @@ def test_dl_rows_are_split_and_computed() -> None:
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263)}
     faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
     assert claims[faster_at_first][2] == "**not consistent**"
-    assert "QUICR is ahead early" in claims[faster_at_first][1]
+    assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] and "(does not clear +0.02)" in claims[faster_at_first][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it.
     assert all(k.endswith("— state: step and square") for k in claims)
@@ -202,6 +213,9 @@ def test_dl_rows_are_split_and_computed() -> None:
     random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
                                              underfoot, flat, 0.263)}[stagnates]
     assert random_dl[2] == "**partly consistent**" and "DL − random agents = +0.000" in random_dl[1]
+    # Rule 11's flatness reads rule 1's second-half gain, the statistic of the budget table above the claims.
+    assert "DL's final − its final at half the budget (rule 1's gain): final − half = +0.001 [-0.001, +0.003]" \
+        in random_dl[1]
     faster = finals(q=0.26, local=0.544, quicr=0.553, dl=0.6)
     claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263)}
     assert claims[faster_at_first][2] == "**consistent**"
@@ -318,26 +332,25 @@ def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
     assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
 
 
-def sig(diff: float) -> tuple:
-    """A paired tuple that rule 2 calls above 0 (diff > 0) or below it (diff < 0)."""
-    return (diff, diff - 0.003, diff + 0.003, 0.002, 10) if diff else (0.0, -0.004, 0.004, 0.7, 10)
-
-
 def test_rule_ten_every_size() -> None:
     counts = [40, 100, 200, 400]
-    q = {("q", n): sig(0.4) for n in counts}
-    # Edge as measured: QUICR − local +0.047 at 40, indistinguishable at 100, −0.019 and −0.023 at 200 and 400.
-    edge = {**q, ("local", 40): sig(0.047), ("local", 100): sig(0.0), ("local", 200): sig(-0.019),
-            ("local", 400): sig(-0.023)}
-    assert every_size(edge, counts) == ([40], [("local", 200), ("local", 400)], "**not consistent**")
-    # Random: above both at 40, 100, 400; local not told apart at 200.
-    rand = {**q, ("local", 40): sig(0.137), ("local", 100): sig(0.021), ("local", 200): sig(0.0),
-            ("local", 400): sig(0.008)}
-    assert every_size(rand, counts) == ([40, 100, 400], [], "**partly consistent**")
-    everywhere = {**q, **{("local", n): sig(0.05) for n in counts}}
-    assert every_size(everywhere, counts) == (counts, [], "**consistent**")
-    # Q above QUICR at one size is enough for "not consistent".
-    assert every_size({**everywhere, ("q", 400): sig(-0.01)}, counts)[2] == "**not consistent**"
+    noise = np.linspace(-0.001, 0.001, 10)
+
+    def case(quicr: list[float], local: list[float], q: float = 0.27) -> tuple:
+        final = {("quicr", n): m + noise for n, m in zip(counts, quicr)}
+        final.update({("local", n): m + noise for n, m in zip(counts, local)})
+        final.update({("q", n): q + noise for n in counts})
+        first = {(a, n): 0.25 + noise for a in ("quicr", "local", "q") for n in counts}
+        return every_size(final, first, {n: 0.26 for n in counts}, counts)
+
+    # Edge-like: QUICR +0.047 over local at 40, +0.01 (inside the margin) at 100, local +0.03 and +0.05 ahead at 200
+    # and 400: local is better there (it has learned, 0.7 over its start 0.25).
+    won, lost, word, text = case([0.8, 0.75, 0.72, 0.70], [0.753, 0.74, 0.75, 0.75])
+    assert (won, lost, word) == ([40], [("local", 200), ("local", 400)], "**not consistent**")
+    assert "a rival better than QUICR: local at 200, local at 400" in text
+    # QUICR better than both everywhere: consistent; below random agents at 400 (0.25 < 0.26): not better there.
+    assert case([0.8] * 4, [0.7] * 4)[:3] == (counts, [], "**consistent**")
+    assert case([0.8, 0.8, 0.8, 0.25], [0.7, 0.7, 0.7, 0.2], q=0.2)[:3] == ([40, 100, 200], [], "**partly consistent**")
 
 
 def per_size(means: list[float], spread: float = 0.001) -> list[np.ndarray]:
@@ -378,16 +391,68 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
                      for e in range(10)]
     episodes = pd.DataFrame(rows)
     final = {(a, n): per_seed(episodes, a, 0.9, 1, n) for a, n in finals}
+    first = {k: 0.25 + noise for k in finals}
     test = budget_case(0.610, small_long=0.816, large_budget=0.492, small_budget=0.765)
-    claims = scaling_claims(final, {40: 0.263, 400: 0.24}, counts, "Edge", test)
+    claims = scaling_claims(final, first, {40: 0.263, 400: 0.24}, counts, "Edge", test)
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
     assert keeps[0].endswith("(rule: 9) — state: step and square")
     assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
     assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
     assert "at 400: QUICR − random agents = +0.252 [" in keeps[1] and keeps[2] == "**not consistent**"
+    assert keeps[3] == frozenset({("quicr", 40), ("quicr", 400)})
     every = next(c for c in claims if "at every size (rule: 10" in c[0])
-    assert every[2] == "**not consistent**" and "a rival above QUICR (rule 2): local at 400" in every[1]
+    assert every[2] == "**not consistent**" and "a rival better than QUICR: local at 400" in every[1]
+    assert every[3] == frozenset((a, n) for a in ("quicr", "local", "q") for n in counts)
+    # Q is above random agents at 40 (0.27 > 0.263) and below them at 400 (0.22 < 0.24): the raw levels are
+    # printed, and the normalised gain (+0.009 → −0.026, a fall) does not decide alone; the raw final falls too.
+    q_row = claims[0]
+    assert "Q at 40: 0.270 (random agents 0.263), at 400: 0.220 (random agents 0.240)" in q_row[1]
+    assert "below random agents (rule 2) at 400, so the normalised gain alone does not decide: it falls, the raw " \
+           "final falls" in q_row[1] and q_row[2] == "**consistent**"
+
+
+def test_scaling_budget_rule_withholds_rising_rows_unless_the_long_runs_agree() -> None:
+    flat_s = Settling(np.full(10, 0.5) + np.linspace(0, 0.01, 10), np.full(10, 0.5))
+    rising_s = Settling(np.full(10, 0.6) + np.linspace(0, 0.01, 10), np.full(10, 0.5))  # +0.1 per half: rising
+    settled = {("quicr", 40): flat_s, ("quicr", 400): rising_s, ("q", 100): rising_s}
+    rows = [("A — s", "x", "**consistent**", frozenset({("quicr", 40)})),
+            ("B — s", "y", "**consistent**", frozenset({("quicr", 400)})),
+            ("C — s", "z", "**consistent**", frozenset({("quicr", 400)})),
+            ("D — s", "w", "**partly consistent**", frozenset({("q", 100)}))]
+    longer = [rows[0], rows[1], ("C — s", "z'", "**not consistent**", rows[2][3]), rows[3]]
+    out = scaling_budget_rule(rows, longer, settled, frozenset({("quicr", 40), ("quicr", 400)}))
+    assert out[0] == ("A — s", "x", "**consistent**")  # reads no rising learner
+    assert out[1] == ("B — s", "y; rule 1 (budget): still rising: quicr at 400; the long runs give the same verdict",
+                      "**consistent**")
+    assert out[2] == ("C — s", "z; rule 1 (budget): still rising: quicr at 400; the long runs give not consistent, "
+                      "so withheld", NO_VERDICT)
+    assert out[3] == ("D — s", "w; rule 1 (budget): still rising: q at 100; no long runs of q at 100, so withheld",
+                      NO_VERDICT)
+    # Without long runs every row that reads a rising learner is withheld.
+    assert [r[2] for r in scaling_budget_rule(rows, None, settled, frozenset())] == \
+        ["**consistent**", NO_VERDICT, NO_VERDICT, NO_VERDICT]
+
+
+def test_long_run_finals_take_prefix_runs_only() -> None:
+    curve = np.tile(np.arange(40, dtype=float), (3, 1))
+    episodes = episodes_frame({"quicr": curve[:, :20], "local": curve[:, :20], "q": curve[:, :20],
+                               "dl": curve[:, :20]})
+    small = episodes_frame({"quicr": curve, "local": curve + 1.0, "q": curve, "dl": curve})
+    out = long_run_finals(episodes, None, small, [40], 40)
+    # Episodes 36-39 of each seed: 37.5; local's long runs do not begin as the scaling runs, so they are left out.
+    assert set(out) == {("quicr", 40), ("q", 40), ("dl", 40)} and out[("q", 40)] == pytest.approx([37.5] * 3)
+
+
+def test_return_share_by_hand() -> None:
+    # One agent on a 3×3 grid from the centre square 4, greedy: RIGHT to 5, LEFT back to 4 (a return), UP to 7 (not
+    # back to 5). The first move leaves the start, which no move entered: two counted moves, one return, each episode.
+    p = GridProblem(3, 1, 3, tuple([0.0] * 9))
+    q = np.zeros((1, 1, 3, 9, 4))
+    q[0, 0, 0, 4, 0] = 1.0  # step 0 at the centre: RIGHT to square 5
+    q[0, 0, 1, 5, 2] = 1.0  # step 1 at 5: LEFT, back to 4 (a return)
+    q[0, 0, 2, 4, 1] = 1.0  # step 2 at 4: UP to 7
+    assert return_share(p, q, 0.0, 2, np.random.default_rng(0)) == pytest.approx([0.5])
 
 
 def test_shared_first_observations_by_hand() -> None:
@@ -431,7 +496,7 @@ def test_rule_one_budgets_are_fixed_per_figure_and_the_scaling_studies_meet_them
 
 def test_the_domain_note_states_no_result() -> None:
     # Interpretive text in the note is marked as a conjecture; it gives no number or direction of a result.
-    assert "Conjecture (this report's, not tested here):" in GRID_NOTE
+    assert "Conjecture (this report's; 2.1 measures the shuttling it predicts, not its cause):" in GRID_NOTE
     from analysis.outline import NUMBER
 
     text = re.sub(rf"\b{NUMBER['gridworld']}\.\d\b", "§", GRID_NOTE)  # references to the section's parts
@@ -472,8 +537,8 @@ def test_quicr_below_random_agents_does_not_end_highest() -> None:
         return next(c for c in claims if c[0].startswith("QUICR ends highest"))
 
     assert quicr_row(0.263)[2] == "**consistent**"  # highest, and above random agents
-    below = quicr_row(0.9)  # highest of the four, yet below random agents: only half the sentence holds
-    assert below[2] == "**partly consistent**" and "QUICR − random agents = -0.050" in below[1]
+    below = quicr_row(0.9)  # highest of the four, yet below random agents: it has not learned, not highest
+    assert below[2] == "**not consistent**" and "QUICR − random agents = -0.050" in below[1]
 
 
 def test_visit_maps_share_one_labelled_colour_scale() -> None:
@@ -505,7 +570,10 @@ def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
 
     # Fig. 3 as measured: early QUICR 0.553 above local 0.544 and Q 0.261; DL's 0.6 does not count against it.
     row = quick_row(finals(q=0.261, local=0.544, quicr=0.553, dl=0.6))
-    assert row[2] == "**consistent**" and row[1].startswith("early QUICR − local = +0.009")
+    # +0.009 over local is inside rule 3's margin: QUICR is better than Q only, partly.
+    assert row[2] == "**partly consistent**" and row[1].startswith("early QUICR − local = +0.009")
+    assert "(does not clear +0.02)" in row[1]
+    assert quick_row(finals(q=0.261, local=0.52, quicr=0.553, dl=0.5))[2] == "**consistent**"
     assert quick_row(finals(q=0.261, local=0.56, quicr=0.553, dl=0.5))[2] == "**partly consistent**"
     assert quick_row(finals(q=0.6, local=0.56, quicr=0.553, dl=0.5))[2] == "**not consistent**"
     # "QUICR ends highest" no longer reads the early window.
