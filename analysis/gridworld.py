@@ -99,8 +99,8 @@ SECTION_RULES = (
       "**consistent** when both meet the rule at every size, **partly consistent** when one does, **not "
       "consistent** when neither does.")),
     (9, "holds up with many agents",
-     "Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
-     "the problem\"",
+     ("Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
+     "the problem\""),
      ("QUICR's final at the largest size over its final at 40 agents, with a 95 % bootstrap CI (the two sizes are "
       f"different runs, so each size's seeds are resampled independently; {RATIO_RESAMPLES:,} resamples, a fixed "
       f"generator seed), read with whether QUICR has *learned* at the largest size (the test at the top: above "
@@ -389,9 +389,9 @@ def budget_rule(claims: list[tuple[str, str, str]], extended: list[tuple[str, st
         if word == other or word == curves.NO_VERDICT:
             out.append((claim, measured, word))
             continue
-        out.append((claim, f"{measured}; rule 1 (budget): not settled: with the second-half gain of every learner "
+        out.append((claim, (f"{measured}; rule 1 (budget): not settled: with the second-half gain of every learner "
                            f"still rising ({rising_names(settled)}) added once more, the verdict would be "
-                           f"{other.strip('*')}", curves.NO_VERDICT))
+                           f"{other.strip('*')}"), curves.NO_VERDICT))
     return out
 
 
@@ -1251,8 +1251,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     if crowd is not None:
         # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
         # That is what the seed's cause would leave behind, not a test that it is the cause: labelled a signature.
-        claims.insert(1, (f"… because all its agents go for the valuable tokens (a signature only: token value "
-                          f"underfoot, local above QUICR; rule: 2) {VARIANT} {state}",
+        claims.insert(1, ((f"… because all its agents go for the valuable tokens (a signature only: token value "
+                          f"underfoot, local above QUICR; rule: 2) {VARIANT} {state}"),
                           ci_text("local", "QUICR", crowd) + "; a signature of the seed's cause, not a test of it",
                           verdict(above(crowd))))
     if name == "Edge":
@@ -1261,8 +1261,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                        text + seed_state("q", "local"), verdict(bool(won))))
     else:
         won, text = beats("local", "local", {"q": "Q"})
-        claims.append((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
-                       f"{state}", text + seed_state("q", "local"), verdict(bool(won))))
+        claims.append(((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
+                       f"{state}"), text + seed_state("q", "local"), verdict(bool(won))))
     quick, quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
     has_learned = learned("QUICR", final["quicr"], first["quicr"], level)[0]
@@ -1271,15 +1271,15 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     dl_learned, dl_learned_text = learned("DL", final["dl"], first["dl"], level)
     claims += [
         # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
-        (f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
-         f"local Q; the seed has DL faster at first) {VARIANT} {state}",
+        ((f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
+         f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
          quick_text, verdict(len(quick) == 2, partly=bool(quick))),
         # Partly: QUICR has learned and has the highest mean, but the difference does not clear the margin.
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
          f"{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS),
          verdict(bool(highest), partly=has_learned and best[0] > 0)),
-        (f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
-         f"episodes) {VARIANT} {state}",
+        ((f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
+         f"episodes) {VARIANT} {state}"),
          faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
          f"{fastest})", verdict(bool(faster))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
@@ -1441,14 +1441,14 @@ def scaling_budget_rule(claims: list[tuple[str, str, str, frozenset]],
         if longer is not None and longer[k][0] != claim:
             raise ValueError(f"the long claims are not the same rows: {claim!r} against {longer[k][0]!r}")
         if missing or longer is None:
-            out.append((claim, f"{measured}; rule 1 (budget): still rising: {names}; no long runs of "
-                                f"{', '.join(missing) if missing else names}, so withheld", curves.NO_VERDICT))
+            out.append((claim, (f"{measured}; rule 1 (budget): still rising: {names}; no long runs of "
+                                f"{', '.join(missing) if missing else names}, so withheld"), curves.NO_VERDICT))
         elif longer[k][2] == word:
-            out.append((claim, f"{measured}; rule 1 (budget): still rising: {names}; the long runs give the same "
-                                "verdict", word))
+            out.append((claim, (f"{measured}; rule 1 (budget): still rising: {names}; the long runs give the same "
+                                "verdict"), word))
         else:
-            out.append((claim, f"{measured}; rule 1 (budget): still rising: {names}; the long runs give "
-                                f"{longer[k][2].strip('*')}, so withheld", curves.NO_VERDICT))
+            out.append((claim, (f"{measured}; rule 1 (budget): still rising: {names}; the long runs give "
+                                f"{longer[k][2].strip('*')}, so withheld"), curves.NO_VERDICT))
     return out
 
 

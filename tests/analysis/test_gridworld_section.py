@@ -12,8 +12,7 @@ import pytest
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
     FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
-    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, above,
-    barely_above, better, budget_rule, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, budget_rule, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, scaling_budget_rule, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
@@ -152,8 +151,8 @@ def test_budget_rule_withholds_only_the_verdicts_the_rise_would_change() -> None
     claims = [("A — s", "x", "**not consistent**"), ("B — s", "y", "**consistent**"), ("C — s", "z", NO_VERDICT)]
     extended = [("A — s", "x'", "**consistent**"), ("B — s", "y'", "**consistent**"), ("C — s", "z'", "**consistent**")]
     out = budget_rule(claims, extended, settled)
-    assert out[0] == ("A — s", "x; rule 1 (budget): not settled: with the second-half gain of every learner still "
-                      "rising (quicr at 400) added once more, the verdict would be consistent", NO_VERDICT)
+    assert out[0] == ("A — s", ("x; rule 1 (budget): not settled: with the second-half gain of every learner still "
+                      "rising (quicr at 400) added once more, the verdict would be consistent"), NO_VERDICT)
     assert out[1] == claims[1] and out[2] == claims[2]  # unchanged, or withheld already (rule 1's seeds)
     assert rising_names(settled) == "quicr at 400"
     with pytest.raises(ValueError, match="not the same rows"):
@@ -425,8 +424,8 @@ def test_scaling_budget_rule_withholds_rising_rows_unless_the_long_runs_agree() 
     assert out[0] == ("A — s", "x", "**consistent**")  # reads no rising learner
     assert out[1] == ("B — s", "y; rule 1 (budget): still rising: quicr at 400; the long runs give the same verdict",
                       "**consistent**")
-    assert out[2] == ("C — s", "z; rule 1 (budget): still rising: quicr at 400; the long runs give not consistent, "
-                      "so withheld", NO_VERDICT)
+    assert out[2] == ("C — s", ("z; rule 1 (budget): still rising: quicr at 400; the long runs give not consistent, "
+                      "so withheld"), NO_VERDICT)
     assert out[3] == ("D — s", "w; rule 1 (budget): still rising: q at 100; no long runs of q at 100, so withheld",
                       NO_VERDICT)
     # Without long runs every row that reads a rising learner is withheld.
