@@ -37,6 +37,7 @@ def _side_by_side(data: dict) -> pd.DataFrame:
                     "SUMO − abstract (paired)": curves.rule3_text(cmp),
                     "execution check (rule 3)": execution_check(same, cmp, sumo_final.size),
                     "gap": (sumo_final - abs_final).mean(), "ci_low": cmp.ci[0], "ci_high": cmp.ci[1],
+                    "seeds": int(sumo_final.size),
                     "requested": float(requested), "completed": float(mine["completed_shifts"].sum()),
                     "shifts completed": mine["completed_shifts"].sum() / requested if requested else float("nan"),
                     "requested / episode": requested / len(mine),
@@ -102,7 +103,10 @@ def _caveat(side: pd.DataFrame) -> str:
     # The mean gap alone overstates the match: rule 3's CIs say where it is shown, and the largest study is congested.
     shown = n50[n50["execution check (rule 3)"] == "passes"]
     open_ = n50[n50["execution check (rule 3)"] != "passes"]
-    widest = n50.loc[(n50["ci_high"] - n50["ci_low"]).idxmax()]
+    widths = n50["ci_high"] - n50["ci_low"]
+    # A study of one seed has no CI (the quick report's): then there is no widest to name.
+    widest = n50.loc[widths.idxmax()] if widths.notna().any() else None
+    seeds = sorted(set(n50["seeds"]))
     worst = side.loc[side["gap"].abs().idxmax()]
     largest = side[side["study"].str.startswith("sumo_scaling")]
     top = int(largest["study"].str.extract(r"n=(\d+)")[0].astype(int).max()) if not largest.empty else 0
@@ -117,12 +121,14 @@ def _caveat(side: pd.DataFrame) -> str:
         f"speed there); and SUMO carried out {completed['sumo_50']:.1%} of the requested lane changes in sumo_50 "
         f"(multi-step) and {completed['sumo_single']:.1%} in sumo_single (single-step), each study's learners pooled. How "
         "close the learners come to the abstract model: over the 50-driver studies (sumo_50 and sumo_single, "
-        f"{len(n50)} learner-studies of 10 seeds), |SUMO − abstract| in final performance is {gaps.mean():.3f} on "
+        f"{len(n50)} learner-studies of {', '.join(map(str, seeds))} seeds), |SUMO − abstract| in final performance "
+        f"is {gaps.mean():.3f} on "
         f"average (largest {gaps.max():.3f}); but rule 3's paired CI lies inside ±{curves.MARGIN:g} for {len(shown)} "
         f"of {len(n50)} of them only, and is not shown for "
         + ", ".join(f"{r['algorithm']} in {r['study'].split(' ')[0]}" for _, r in open_.iterrows())
-        + f" (the widest CI: {widest['algorithm']} in {widest['study'].split(' ')[0]}, [{widest['ci_low']:+.3f}, "
-        f"{widest['ci_high']:+.3f}]); over every SUMO study, the one-seed scaling runs included, the largest gap is "
+        + (f" (the widest CI: {widest['algorithm']} in {widest['study'].split(' ')[0]}, [{widest['ci_low']:+.3f}, "
+           f"{widest['ci_high']:+.3f}])" if widest is not None else "")
+        + f"; over every SUMO study, the one-seed scaling runs included, the largest gap is "
         f"{worst['gap']:+.3f} ({worst['algorithm']}, {worst['study']}).{congested} "
         f"§{number('sumo', 1)}–{number('sumo', 3)} are therefore a **lane-change execution check**: they test that "
         "driver decisions reach SUMO as lane changes and that learning survives SUMO's execution of them. Verdicts on "

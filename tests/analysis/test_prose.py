@@ -32,6 +32,8 @@ NOT_FINDINGS = {
     ("gridworld.py", "DL stagnates below QUICR (rule:"): "the seed's claim, with its rule",
     ("gridworld.py", "Q deteriorates as agents are added"): "the seed's claim, quoted",
     ("gridworld.py", "the seed's sentence has two parts"): "rule 7's definition, quoting the seed's two sentences",
+    ("gridworld.py", "**Rule 12 here** (Figs. 4 and 7: \"Q deteriorates\""): "rule 12's reading here, quoting the "
+        "seed's two scaling claims it decides",
     ("tragedy.py", "because the counterfactual term does not depend"): "a property of the reward, proved in the text",
     ("rules_study.py", "QUICR beats all three others (same rule as above) under"):
         "a computed list: the rules under which the rule just defined holds",

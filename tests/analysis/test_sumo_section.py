@@ -52,6 +52,7 @@ def test_each_completion_share_names_its_study_and_pools_its_learners_requests()
                                                        "passes", "n = 1: no test", "n = 1: no test", "n = 1: no test"],
                           "ci_low": [0.0, -0.05, -0.01, np.nan, np.nan, np.nan],
                           "ci_high": [0.02, 0.01, 0.01, np.nan, np.nan, np.nan],
+                          "seeds": [10, 10, 10, 1, 1, 1],
                           "mean speed (m/s)": [18.0, 18.0, 18.0, 18.0, 18.0, 7.5]})
     side.loc[5, ["requested", "completed"]] = [1000.0, 810.0]
     caveat = sumo._caveat(side)
@@ -65,3 +66,14 @@ def test_each_completion_share_names_its_study_and_pools_its_learners_requests()
             ) in caveat
     assert "At 500 drivers (sumo_scaling, one seed) the highway is no longer in free flow: mean speed 7.5 m/s, 81% of" \
         in caveat
+
+
+def test_the_caveat_names_the_seeds_and_needs_no_ci_from_one_seed_studies() -> None:
+    # The quick report's SUMO studies have one seed: no CI, so no widest CI is named, and the seed count is printed.
+    side = pd.DataFrame({"study": ["sumo_50 (n=50)", "sumo_single (n=50)"], "algorithm": ["q", "quicr"],
+                         "gap": [0.01, -0.02], "ci_low": [np.nan, np.nan], "ci_high": [np.nan, np.nan],
+                         "seeds": [1, 1], "execution check (rule 3)": ["n = 1: no test"] * 2,
+                         "requested": [10.0, 10.0], "completed": [10.0, 9.0], "mean speed (m/s)": [18.0, 18.0]})
+    text = sumo._caveat(side)
+    assert "2 learner-studies of 1 seeds" in text and "widest CI" not in text
+    assert "largest gap is -0.020 (quicr, sumo_single (n=50))" in text
