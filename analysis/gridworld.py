@@ -86,10 +86,11 @@ SECTION_RULES = (
     (7, "performs poorly", "Figs. 3 and 6, local Q and Q",
      ("the seed's sentence has two parts, \"perform poorly and only achieve a highly suboptimal solution\", and the "
       "seed itself explains poor performance (Fig. 4) as \"barely above random\". So: *below the others*, the "
-      "learner ends below every other learner but the one its claim excepts, by rule 2 against each; and *poor "
+      "learner ends below every other learner but the one its claim excepts, by rule 2 against each with rule 3's "
+      f"margin (each difference's CI above +{curves.MARGIN:g}: a difference inside the margin is nearly none); and *poor "
       "against random*, the 95 % bootstrap CI of its final minus the exact level of uniformly random agents lies "
       f"below +{BARELY:g} (rule 8's line; a learner below random counts as poor). **consistent** when both hold, "
-      "**partly consistent** when it ends below the best of the others (rule 2) or is poor against random, but not "
+      "**partly consistent** when it ends below the best of the others (so tested) or is poor against random, but not "
       "both in full, **not consistent** otherwise.")),
     (8, "barely above random", "Fig. 4, Q and local Q",
      (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
@@ -106,15 +107,16 @@ SECTION_RULES = (
       f"generator seed), read with whether QUICR has *learned* at the largest size (the test at the top: above "
       "uniformly random agents and above its own start; a level kept below random agents' is not \"high "
       f"performance\"): **consistent** when the CI lies above {KEEPS:g} and QUICR has learned there, **not "
-      f"consistent** when the CI lies below {KEEPS:g}, **partly consistent** otherwise (the CI contains {KEEPS:g}, or "
-      "QUICR has not learned). The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
+      f"consistent** when the CI lies below {KEEPS:g} or QUICR has not learned there, **partly consistent** when "
+      f"the CI contains {KEEPS:g} and QUICR has learned. The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
       f"is still rising at 40 or at the largest size and the long runs, both sizes at {LONG_FACTOR:g}× that budget, "
       "do not give the same verdict); the long runs' ratio is printed in the row's evidence.")),
     (10, "at every size", "Figs. 4 and 7, QUICR outperforms local Q and Q",
      ("at each size, QUICR is *better* than local Q and than Q by the test at the top (difference clearing "
       f"+{curves.MARGIN:g}, QUICR above random agents and above its own start there), and a rival is better than "
       "QUICR by the same test: **consistent** when QUICR is better than both at every size, **not consistent** when "
-      "a rival is better than QUICR at some size, **partly consistent** otherwise.")),
+      "a rival is better than QUICR at some size or QUICR is better than both at no size, **partly consistent** "
+      "when QUICR is better than both at some sizes and no rival is better at any.")),
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
      ("QUICR is *better* than DL on the finals by the test at the top; DL has *learned* by the same test (above "
       "uniformly random agents and above its own start: the seed's \"reach a lower performing solution\"); and DL "
@@ -427,9 +429,9 @@ def keeps_side(ci: tuple[float, float, float]) -> str:
 def keeps_verdict(ci: tuple[float, float, float], learned: bool = True) -> str:
     """Rule 9: consistent when the ratio's CI lies above :data:`KEEPS` and QUICR ends above uniformly random agents
     at the largest size (``learned``, rule 2), not consistent when the CI lies below :data:`KEEPS`, partly otherwise
-    (the CI contains it, or QUICR keeps its level but that level is not above random agents')."""
+    when the CI contains it and QUICR has learned (a level kept below random agents' is no "high performance")."""
     side = keeps_side(ci)
-    return verdict(side == "above" and learned, partly=side != "below")
+    return verdict(side == "above" and learned, partly=side == "contains" and learned)
 
 
 def keeps_text(ci: tuple[float, float, float]) -> str:
@@ -450,8 +452,8 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
 
     Returns:
         The sizes where QUICR is better than every rival, the (rival, size) pairs where the rival is better than
-        QUICR, the verdict (consistent when the first is every size, not consistent when the second is not empty,
-        partly otherwise), and the text, size by size.
+        QUICR, the verdict (consistent when the first is every size, not consistent when the second is not empty
+        or the first is, partly otherwise), and the text, size by size.
     """
     won, lost, parts = [], [], []
     for n in counts:
@@ -465,7 +467,8 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
         parts.append(f"{n}: {text}")
     text = ("; ".join(parts) + f"; QUICR better than both at: {', '.join(map(str, won)) or 'no size'}"
             + f"; a rival better than QUICR: {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}")
-    return won, lost, verdict(len(won) == len(counts) and not lost, partly=not lost), text
+    # Better at no size is no support at all, even with no rival better: a setting where nothing learns.
+    return won, lost, verdict(len(won) == len(counts) and not lost, partly=bool(won) and not lost), text
 
 
 def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple[str, str]:
@@ -1189,7 +1192,7 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
 
 def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:
     """Rule 7, "``learner`` performs poorly": *below the others*, it ends below every learner but the other baseline
-    (rule 2 against each); *poor against random*, the CI of its final minus ``level`` (uniformly random agents) lies
+    (rule 2 against each, clearing rule 3's margin: :func:`clears`); *poor against random*, the CI of its final minus ``level`` (uniformly random agents) lies
     below +BARELY. Consistent when both hold; partly when it ends below the best of the others or is poor against
     random, but not both in full. Returns (measured text, verdict)."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
@@ -1201,8 +1204,8 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
             + f"; {ci_text(learner, 'random agents', against)} ("
             + (f"below +{BARELY:g}: poor against random" if low else f"not below +{BARELY:g}: not poor against random")
             + ")")
-    below_all = all(above(c) for c in tests.values())
-    return text, verdict(below_all and low, partly=above(tests[best]) or low)
+    below_all = all(clears(c) for c in tests.values())
+    return text, verdict(below_all and low, partly=clears(tests[best]) or low)
 
 
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,

@@ -136,10 +136,19 @@ def ten_times_row(rival: str, counts: list[int], gains: dict, levels: dict[int, 
                 f"({min(small.values()):.3f}–{max(small.values()):.3f}), so the ratio is set by how little {name} "
                 "learns" + (f", and its 95 % CI reaches 0 or below at {', '.join(map(str, unbounded))} drivers (no "
                             "bound there)" if unbounded else "") if small else "")
+    bounded = [gains[n]["ratios"][rival][1] for n in counts if n not in unbounded and math.isfinite(
+        gains[n]["ratios"][rival][1][0])]
+    lows = [lo for lo, _ in bounded]
+    # Rule 6 asserts only where the CI excludes the other side: its lower bound at 10 or above at a size where the
+    # interval is bounded; every upper bound below 10 refutes it; an interval that spans 10 or runs through
+    # infinity decides nothing.
+    reaches = bool(lows) and max(lows) >= 10
+    refuted = bool(highs) and max(highs) < 10 and not unbounded
+    lower = f"; largest lower 95 % bound where bounded {max(lows):.1f}" if lows else ""
     return (f"QUICR up to ten times better than existing methods {VARIANT} against {name}",
-            f"ratio of normalised gains QUICR/{name} from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}); "
+            f"ratio of normalised gains QUICR/{name} from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}{lower}); "
             f"raw ratio of final G/G* {min(raw):.2f}–{max(raw):.2f}{unstable}", "6",
-            v(bool(highs) and max(highs) >= 10))
+            v(True if reaches else (False if refuted else None)))
 
 
 def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: pd.DataFrame, s: Scenario,

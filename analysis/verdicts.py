@@ -245,9 +245,9 @@ def section(markdown: str, *, report_name: str = "") -> str:
     judged = sum(counts[w] for w in words)
     own = sum(1 for c in found if c.sentence.startswith(PROJECT_READING))
     tally = (f"{judged} of the {len(found)} rows have a verdict word of the rules: "
-             + ", ".join(f"{counts[w]} {w}" for w in words)
-             + (f" ({own} of these rows test this project's own readings, not the seed's sentences)" if own else "")
-             + ".")
+             + ", ".join(f"{counts[w]} {w}" for w in words) + "."
+             + (f" {own} of these {judged} rows, counted among them, test this project's own readings, not the seed's "
+                "sentences." if own else ""))
     if others:
         tally += (f" The other {len(found) - judged} use the other words of the Scope: "
                   + ", ".join(f"{counts[w]} {w}" for w in others) + ".")

@@ -178,6 +178,9 @@ def test_poor_means_below_the_others_and_at_most_barely_above_random() -> None:
     # Above the others, but within 0.1 of random agents (everyone is poor): partly.
     assert poor(finals(q=0.3, local=0.36, quicr=0.33, dl=0.32), "local", "q", 0.3)[1] == "**partly consistent**"
     assert poor(finals(q=0.3, local=0.9, quicr=0.85, dl=0.8), "local", "q", 0.26)[1] == "**not consistent**"
+    # Eq. 11 read literally, Edge: QUICR's reward is local Q's (a tie), DL only +0.007 ahead, inside rule 3's margin,
+    # and local +0.232 above random agents: neither part holds, not consistent (it was partly on rule 2 alone).
+    assert poor(finals(q=0.29, local=0.495, quicr=0.495, dl=0.502), "local", "q", 0.263)[1] == "**not consistent**"
     # Q is judged against QUICR and DL, not against local: +0.018 above random agents, poor.
     text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "q", "local", 0.263)
     assert word == "**consistent**" and "(below +0.1: poor against random)" in text and "p =" not in text.split(";")[-1]
@@ -324,8 +327,9 @@ def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
     assert keeps_verdict((0.83, 0.81, 0.85)) == "**consistent**"
     assert keeps_verdict((0.72, 0.70, 0.74)) == "**not consistent**"
     assert keeps_verdict((0.79, 0.77, 0.81)) == "**partly consistent**"
-    # A level kept at scale but not above random agents' is not "high performance": partly.
-    assert keeps_verdict((0.99, 0.91, 1.07), learned=False) == "**partly consistent**"
+    # A level kept at scale but not above random agents' is not "high performance": not consistent.
+    assert keeps_verdict((0.99, 0.91, 1.07), learned=False) == "**not consistent**"
+    assert keeps_verdict((0.79, 0.77, 0.81), learned=False) == "**not consistent**"
     assert keeps_verdict((0.72, 0.70, 0.74), learned=False) == "**not consistent**"
     assert keeps_text((0.72, 0.70, 0.74)) == "0.72 [0.70, 0.74] (CI below the 80 % line)"
     assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
@@ -350,6 +354,8 @@ def test_rule_ten_every_size() -> None:
     # QUICR better than both everywhere: consistent; below random agents at 400 (0.25 < 0.26): not better there.
     assert case([0.8] * 4, [0.7] * 4)[:3] == (counts, [], "**consistent**")
     assert case([0.8, 0.8, 0.8, 0.25], [0.7, 0.7, 0.7, 0.2], q=0.2)[:3] == ([40, 100, 200], [], "**partly consistent**")
+    # Nothing learns (every learner at or below random agents, 0.26): better at no size, no rival better either.
+    assert case([0.255] * 4, [0.25] * 4, q=0.24)[:3] == ([], [], "**not consistent**")
 
 
 def per_size(means: list[float], spread: float = 0.001) -> list[np.ndarray]:
