@@ -195,8 +195,8 @@ def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns(
     verdict = curves.word
     q = seed_figures.ten_times_row("q", [40, 500], gains, levels, verdict)
     assert q[0] == "QUICR up to ten times better than existing methods — against Q"
-    assert q[1] == ("ratio of normalised gains QUICR/Q from 1.8 to 1.8× (largest upper 95 % bound 1.8); "
-                    "raw ratio of final G/G* 1.14–1.14") and q[3] == "**not consistent**"
+    assert q[1] == ("ratio of normalised gains QUICR/Q from 1.8 to 1.8× (largest upper 95 % bound 1.8; largest lower "
+                    "95 % bound where bounded 1.8); raw ratio of final G/G* 1.14–1.14") and q[3] == "**not consistent**"
     local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
     assert local[3] == "**consistent**"
     assert local[1].endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own gain is below 0.1 at 2 of 2 "
@@ -207,6 +207,12 @@ def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns(
     assert local[1].endswith("so the ratio is set by how little local Q learns, and its 95 % CI reaches 0 or below "
                              "at 500 drivers (no bound there)")
     assert "largest upper 95 % bound 30.0" in local[1]
+    # Rule 6 asserts where the CI excludes the other side: a CI that spans 10 at every size decides nothing, and
+    # so does one that runs through infinity where no other size is bounded.
+    spans = {n: {"stats": st, "ratios": {**gains[n]["ratios"], "local": (12.0, (5.0, 30.0))}} for n in levels}
+    assert seed_figures.ten_times_row("local", [40, 500], spans, levels, verdict)[3] == "**no verdict**"
+    unbounded = {n: {"stats": st, "ratios": {**gains[n]["ratios"], "local": (18.0, (-5.0, 30.0))}} for n in levels}
+    assert seed_figures.ten_times_row("local", [40, 500], unbounded, levels, verdict)[3] == "**no verdict**"
 
 
 def _settling(algorithm: str, final: list[float], half: list[float]) -> curves.CurveStats:
