@@ -146,17 +146,6 @@ def test_per_agent_bound_is_n_times_the_one_agent_bound_and_the_pack_reaches_it(
     assert not GridProblem.build("edge", 5, 2, 3).per_agent
 
 
-@settings(max_examples=12, deadline=None)
-@given(
-    values=st.lists(st.floats(0.0, 1.0), min_size=16, max_size=16),
-    agents=st.integers(1, 2),
-    horizon=st.integers(1, 3),
-)
-def test_per_agent_bound_dominates_brute_force_on_random_4x4(values, agents, horizon) -> None:
-    p = GridProblem(4, agents, horizon, tuple(values), token_pay="per_agent")
-    assert p.upper_bound() >= brute_force_optimum(p) - 1e-12
-
-
 def test_upper_bound_by_hand() -> None:
     # One agent, one step: the best square at distance <= 1 (the bound may count the start).
     assert problem_3x3(1, 1).upper_bound() == pytest.approx(0.8)
@@ -180,14 +169,16 @@ def test_upper_bound_is_never_below_brute_force_on_3x3(agents, horizon) -> None:
         assert bound == pytest.approx(best)  # one step: the relaxation is exact
 
 
+@pytest.mark.parametrize("token_pay", ["once", "per_agent"])
 @settings(max_examples=12, deadline=None)
 @given(
     values=st.lists(st.floats(0.0, 1.0), min_size=16, max_size=16),
     agents=st.integers(1, 2),
     horizon=st.integers(1, 3),
 )
-def test_upper_bound_dominates_brute_force_on_random_4x4(values, agents, horizon) -> None:
-    p = GridProblem(4, agents, horizon, tuple(values))
+def test_upper_bound_dominates_brute_force_on_random_4x4(token_pay, values, agents, horizon) -> None:
+    # Under either pay: eq. 11 read literally pays each agent on a token, and its bound is n times one agent's.
+    p = GridProblem(4, agents, horizon, tuple(values), token_pay=token_pay)
     assert p.upper_bound() >= brute_force_optimum(p) - 1e-12
 
 
