@@ -148,7 +148,9 @@ RULE1_BUDGET = (
     f"runs ({LONG_FACTOR:g}× the budget: local Q and QUICR at the largest size; every learner at 40 agents, read from "
     "the 40-agent study whose first episodes are the scaling study's runs bit for bit) cover every still-rising "
     "(learner, size) it reads and give the same verdict, computed again with every long final there is in place of "
-    "the final at the budget; the row names the rising learners and what the long runs give. *Figs. 3 and 6* "
+    "the final at the budget; the row names the rising learners and what the long runs give. Rule 10's **not "
+    "consistent** is decided by any one size where a rival is better than QUICR, so that row reads the pairs of those "
+    "sizes alone: the other sizes cannot undo it. *Figs. 3 and 6* "
     "(10,000 episodes, no longer runs): a verdict is computed again with every still-rising learner's per-seed "
     "finals raised by that same gain once more (another half budget at the last half's pace); where the verdict "
     "changes it is withheld, and the row says what the extra gain would make it. Each claim table has the gains of "
@@ -1399,7 +1401,11 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
     quicr_drop = welch_ci(final[("quicr", small)], final[("quicr", large)])
     ratio = ratio_ci(final[("quicr", large)], final[("quicr", small)])
     quicr_learned, learned_text = learned("QUICR", final[("quicr", large)], first[("quicr", large)], level[large])
-    _, _, every_word, every_text = every_size(final, first, level, counts)
+    _, lost, every_word, every_text = every_size(final, first, level, counts)
+    # One size where a rival is better decides rule 10's "not consistent" whatever the other sizes do: the row reads
+    # those sizes' pairs alone, so that rule 1 withholds it only where more training could undo that lead.
+    every_reads = (frozenset(pair for rival, n in lost for pair in (("quicr", n), (rival, n))) if lost
+                   else frozenset((a, n) for a in ("quicr", "local", "q") for n in counts))
     drop_rule = "rule: 12 on the normalised gain, as read here"
     ends = frozenset((small, large))
     claims = [(f"Q deteriorates as agents are added ({drop_rule}) {VARIANT} {state}", *drop("q", "Q"),
@@ -1420,8 +1426,7 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
          f"({'learned' if quicr_learned else 'not learned'})" + budget_evidence(test),
          keeps_verdict(ratio, quicr_learned), frozenset(("quicr", n) for n in ends)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
-         + f" at every size (rule: 10) {VARIANT} {state}", every_text, every_word,
-         frozenset((a, n) for a in ("quicr", "local", "q") for n in counts)),
+         + f" at every size (rule: 10) {VARIANT} {state}", every_text, every_word, every_reads),
     ]
     return claims
 

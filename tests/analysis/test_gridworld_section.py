@@ -408,7 +408,8 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     assert keeps[3] == frozenset({("quicr", 40), ("quicr", 400)})
     every = next(c for c in claims if "at every size (rule: 10" in c[0])
     assert every[2] == "**not consistent**" and "a rival better than QUICR: local at 400" in every[1]
-    assert every[3] == frozenset((a, n) for a in ("quicr", "local", "q") for n in counts)
+    # Local better at 400 decides "not consistent" by itself: the row reads that size's two pairs alone.
+    assert every[3] == frozenset({("quicr", 400), ("local", 400)})
     # Q is above random agents at 40 (0.27 > 0.263) and below them at 400 (0.22 < 0.24): the raw levels are
     # printed, and the normalised gain (+0.009 → −0.026, a fall) does not decide alone; the raw final falls too.
     q_row = claims[0]
