@@ -229,24 +229,40 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
 
 
 def half_final_per_seed(matrix: np.ndarray) -> np.ndarray:
-    """Each seed's mean over the last 10 % of the first half of the episodes: the final that half the budget gives."""
-    return final_per_seed(matrix[:, : max(1, matrix.shape[1] // 2)])
+    """Each seed's mean over the 10 % of the episodes that ends at half the budget (episodes 0.4 n .. 0.5 n − 1):
+    the final that half the budget gives."""
+    n = matrix.shape[1]
+    stop = max(1, n // 2)
+    return matrix[:, max(0, stop - max(1, int(round(FINAL_FRACTION * n)))): stop].mean(axis=1)
+
+
+def rising(final: np.ndarray, half: np.ndarray) -> bool:
+    """Rule 1's *still rising*, on per-seed finals and the same seeds' finals at half the budget: their paired
+    difference (:func:`compare`) has a 95 % CI above rule 3's margin. The one test of every section."""
+    final, half = np.asarray(final, dtype=float), np.asarray(half, dtype=float)
+    return final.size == half.size and final.size > 1 and compare(final, half).ci[0] > MARGIN
+
+
+def extended(final: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """The finals rule 1 re-reads a verdict on: each seed's final plus its own second-half gain once more when
+    :func:`rising` (another half budget at the last half's pace), the finals themselves otherwise."""
+    final, half = np.asarray(final, dtype=float), np.asarray(half, dtype=float)
+    return 2 * final - half if rising(final, half) else final
 
 
 def second_half_gain(s: CurveStats) -> PairedComparison | Untested:
-    """Rule 1's budget test: final minus the final at half the budget, paired over seeds."""
+    """Rule 1's budget test of a curve: final minus the final at half the budget, paired over seeds."""
     return compare(s.final, s.half_final)
 
 
 def still_rising(s: CurveStats) -> bool:
-    """Rule 1: the second half of the budget raised the final by more than rule 3's margin (its CI above it)."""
-    return s.half_final.size == s.final.size and s.final.size > 1 and second_half_gain(s).ci[0] > MARGIN
+    """:func:`rising` of a curve's finals."""
+    return rising(s.final, s.half_final)
 
 
 def extended_final(s: CurveStats) -> np.ndarray:
-    """The finals rule 1 re-reads a verdict on: each seed's final plus its own second-half gain once more when the
-    learner is still rising (another half budget at the last half's pace), the finals themselves otherwise."""
-    return 2 * s.final - s.half_final if still_rising(s) else s.final
+    """:func:`extended` of a curve's finals."""
+    return extended(s.final, s.half_final)
 
 
 def settled_above(a: CurveStats, b: CurveStats) -> tuple[bool | None, PairedComparison | Untested, str]:

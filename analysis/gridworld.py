@@ -328,19 +328,18 @@ class Settling:
 
     @property
     def rising(self) -> bool:
-        """*Still rising* (:func:`rises`)."""
-        return rises(self.gain)
+        """*Still rising*: rule 1's one test, :func:`analysis.curves.rising`."""
+        return curves.rising(self.final, self.half)
 
     @property
     def extended(self) -> np.ndarray:
-        """The finals a verdict is re-read on: each seed's final plus its own second-half gain once more (another
-        half budget at the last half's pace) when :attr:`rising`; the finals themselves otherwise."""
-        return 2 * self.final - self.half if self.rising else self.final
+        """The finals a verdict is re-read on (:func:`analysis.curves.extended`)."""
+        return curves.extended(self.final, self.half)
 
 
 def rises(gain: tuple) -> bool:
-    """Rule 1's *still rising*: a second-half gain (:attr:`Settling.gain`) whose 95 % CI lies above
-    +``curves.MARGIN``: doubling the budget from half to full moved the final by more than rule 3's margin."""
+    """:func:`analysis.curves.rising`'s test on a second-half gain already computed (:func:`paired`): its 95 % CI
+    lies above +``curves.MARGIN``."""
     return gain[1] > curves.MARGIN
 
 

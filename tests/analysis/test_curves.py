@@ -248,3 +248,14 @@ def test_the_budget_line_marks_the_still_rising_learners() -> None:
                                "quicr": _settling("quicr", flat, flat)})
     assert line.startswith("**Rule 1's budget test**")
     assert "q +0.210" in line and line.count("**still rising**") == 1 and "quicr +0.000" in line
+
+
+def test_the_final_at_half_the_budget_is_the_10_percent_of_episodes_that_ends_there() -> None:
+    # Episode e scores e: with 100 episodes the window is episodes 40..49 (mean 44.5), the final 90..99 (94.5),
+    # the windows the grid world's budget test reads too.
+    matrix = np.arange(100, dtype=float)[None, :].repeat(2, axis=0)
+    assert curves.half_final_per_seed(matrix) == pytest.approx([44.5, 44.5])
+    assert curves.rising(np.array([0.9, 0.91, 0.92]), np.array([0.8, 0.8, 0.81]))
+    assert not curves.rising(np.array([0.9, 0.91, 0.92]), np.array([0.89, 0.9, 0.91]))
+    np.testing.assert_allclose(curves.extended(np.array([0.9, 0.91, 0.92]), np.array([0.8, 0.8, 0.81])),
+                               [1.0, 1.02, 1.03])
