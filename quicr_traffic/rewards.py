@@ -272,19 +272,27 @@ def driver_rewards(code, road, prev_road, k, utility, share):
         for j in range(k.shape[0]):
             total += flat[j * width + k[j]]
         return np.full(road.shape[0], total)
-    own = road * width + k[road]
+    # The other schemes read each road's table entries at that road's own count: m values for
+    # n drivers (n >> m). They are gathered once per road and then indexed by the drivers' roads,
+    # because per-driver arithmetic would allocate a dozen n-long temporaries per step.
+    roads = k.shape[0]
+    at_count = np.arange(roads) * width + k
+    term = flat[at_count]
     if code == 1:  # local: f_j(k_j)
-        return flat[own]
+        return term[road]
     if code == 4:  # per_driver: w_j exp(-k_j / c_j)
-        return share.ravel()[own]
-    # G(k) - G(k - e_j): removing the driver changes only its own road's term.
-    leave = flat[own] - flat[own - 1]
+        return share.ravel()[at_count][road]
+    # G(k) - G(k - e_j): removing the driver changes only its own road's term. An empty road's
+    # entry is never read (no driver is on it); clamping keeps its index inside the table.
+    leave = term - flat[np.maximum(at_count - 1, 0)]
     if code == 2:  # quicr
-        return leave
-    # dl: G(k) - G(k - e_j + e_p); a driver who stayed (p == j) changes nothing.
-    joined = prev_road * width + k[prev_road]
-    join = flat[joined + 1] - flat[joined]
-    return np.where(road == prev_road, 0.0, leave - join)
+        return leave[road]
+    # dl: G(k) - G(k - e_j + e_p), tabulated over (j, p); a driver who stayed (p == j) changes nothing.
+    join = flat[at_count + 1] - term
+    moved = leave.reshape(roads, 1) - join.reshape(1, roads)
+    for j in range(roads):
+        moved[j, j] = 0.0
+    return moved.ravel()[road * roads + prev_road]
 
 
 # --------------------------------------------------------------------------- utility
