@@ -601,3 +601,28 @@ def test_the_variant_studies_are_the_figures_runs_with_one_option_changed() -> N
         assert (literal.learning.seeds, literal.learning.episodes) == (30, 10_000) == (main.learning.seeds,
                                                                                        main.learning.episodes)
         assert literal.problem(40).per_agent and not main.problem(40).per_agent
+
+
+def test_the_grid_figures_legends_sit_outside_every_panel() -> None:
+    from analysis.canvas import pyplot
+    from analysis.gridworld import RANDOM_LINE, with_levels
+
+    random_label = RANDOM_LINE[0]
+    plt = pyplot()
+    for own_legend in (True, False):  # a scaling plot keeps its legend on the axes; a learning curve's is the figure's
+        fig, ax = plt.subplots(figsize=(7.6, 4.2))
+        ax.plot([40, 100, 400], [0.76, 0.71, 0.49], label="QUICR")
+        ax.plot([40, 100, 400], [0.27, 0.23, 0.22], label="Q (global)")
+        if own_legend:
+            ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5))
+            with_levels(fig, {40: 0.29, 400: 0.24}, {40: 0.26, 400: 0.24})
+        else:
+            with_levels(fig, 0.29, 0.26, budget=100)
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        legends = [ax.get_legend()] if own_legend else list(fig.legends)
+        assert len(legends) == 1 and (ax.get_legend() is None) != own_legend
+        box, panel = legends[0].get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert box.x0 >= panel.x1  # right of the data, covering none of it
+        assert {t.get_text() for t in legends[0].get_texts()} >= {"QUICR", "Q (global)", random_label}
+        plt.close(fig)
