@@ -19,6 +19,7 @@ and the exact level of uniformly random agents (:func:`random_level`).
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass, replace
 
@@ -85,20 +86,23 @@ LONG_FACTOR = 2
 SECTION_RULES = (
     (7, "performs poorly", "Figs. 3 and 6, local Q and Q",
      ("the seed's sentence has two parts, \"perform poorly and only achieve a highly suboptimal solution\", and the "
-      "seed itself explains poor performance (Fig. 4) as \"barely above random\". So: *below the others*, the "
-      "learner ends below every other learner but the one its claim excepts, by rule 2 against each with rule 3's "
-      f"margin (each difference's CI above +{curves.MARGIN:g}: a difference inside the margin is nearly none); and *poor "
-      "against random*, the 95 % bootstrap CI of its final minus the exact level of uniformly random agents lies "
-      f"below +{BARELY:g} (rule 8's line; a learner below random counts as poor). **consistent** when both hold, "
-      "**partly consistent** when it ends below the best of the others (so tested) or is poor against random, but not "
-      "both in full, **not consistent** otherwise.")),
+      "seed itself explains poor performance (Fig. 4) as \"barely above random\". So two parts, each printed in the "
+      "row with whether it holds. (a) *below the others*: each other learner but the one the claim excepts, minus "
+      f"the learner, clears rule 3's margin (rule 2 with the CI above +{curves.MARGIN:g}; a difference inside the "
+      "margin is nearly none); (a) holds *in part* when that is so against the best of them (the highest mean "
+      "final) but not against each. (b) *poor against random*: the 95 % bootstrap CI of its final minus the exact "
+      f"level of uniformly random agents lies below +{BARELY:g} (rule 8's line; a learner below random counts as "
+      f"poor; a CI at or above +{BARELY:g} fails it). **consistent** when (a) holds in full and (b) holds; "
+      "**partly consistent** when (a) holds in full or in part, or (b) holds, but not both in full; **not "
+      "consistent** when (a) fails against the best of the others and (b) fails.")),
     (8, "barely above random", "Fig. 4, Q and local Q",
      (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
       f"random agents lies inside [0, +{BARELY:g}]. A size where the CI lies below 0 is named as below random and "
-      f"fails the claim there (below random is not above it), as does one where it lies above +{BARELY:g}, or one "
-      f"where it straddles 0 or +{BARELY:g} (not shown to lie inside). A claim on two learners is "
-      "**consistent** when both meet the rule at every size, **partly consistent** when one does, **not "
-      "consistent** when neither does.")),
+      f"fails the claim there (below random is not above it), as does one where it lies above +{BARELY:g}; one "
+      f"where it straddles 0 or +{BARELY:g} is undecided there (not told apart). A learner meets the rule when every "
+      "size lies inside, and fails it when some size fails. A claim on two learners is **consistent** when both "
+      "meet the rule, **partly consistent** when one does and the other fails, **not consistent** when neither "
+      "does; an undecided learner is taken both ways (above).")),
     (9, "holds up with many agents",
      ("Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
      "the problem\""),
@@ -116,13 +120,16 @@ SECTION_RULES = (
       f"+{curves.MARGIN:g}, QUICR above random agents and above its own start there), and a rival is better than "
       "QUICR by the same test: **consistent** when QUICR is better than both at every size, **not consistent** when "
       "a rival is better than QUICR at some size or QUICR is better than both at no size, **partly consistent** "
-      "when QUICR is better than both at some sizes and no rival is better at any.")),
+      "when QUICR is better than both at some sizes and no rival is better at any; an undecided comparison (a CI "
+      f"straddling +{curves.MARGIN:g}) is taken both ways (above).")),
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
      ("QUICR is *better* than DL on the finals by the test at the top; DL has *learned* by the same test (above "
       "uniformly random agents and above its own start: the seed's \"reach a lower performing solution\"); and DL "
       "is flat: its gain over the second half of the budget, the statistic of rule 1's budget test printed above the "
-      f"table, has a 95 % CI inside ±{curves.MARGIN:g} (rule 3's margin). **partly consistent** when QUICR is better "
-      "but one of the other two fails.")),
+      f"table, has a 95 % CI inside ±{curves.MARGIN:g} (rule 3's margin; outside it when the CI lies at or beyond "
+      f"+{curves.MARGIN:g} or −{curves.MARGIN:g}, undecided when it straddles one). **consistent** when all three "
+      "hold, **partly consistent** when QUICR is better but one of the other two fails, **not consistent** when QUICR "
+      "is not better.")),
 )
 
 
@@ -166,8 +173,22 @@ BETTER_RULE = (
     f"its 95 % CI lies entirely above +{curves.MARGIN:g}, with the sign-flip p below {curves.ALPHA:g} (a difference "
     "inside the margin is, by rule 3, nearly none); and (ii) the learner has *learned*: its final lies above the "
     "exact level of uniformly random agents and above its own start (each seed's mean over its first "
-    f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three. Rule 7's \"performs "
-    "poorly\" is a claim on the poor learner and keeps its own test."
+    f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three. It fails when the "
+    f"learner has not learned or the difference's CI lies at or below +{curves.MARGIN:g}, and is undecided when the "
+    f"CI straddles +{curves.MARGIN:g} (next paragraph). Rule 7's \"performs poorly\" is a claim on the poor learner "
+    "and keeps its own test."
+)
+#: How a row's verdict treats a test whose CI lies on its line (:func:`decide`). Printed with the rules at the top.
+UNDECIDED_RULE = (
+    "**A test that cannot decide decides nothing** (`decide` in `analysis/gridworld.py`). A test read against a "
+    f"line (rule 3's margin: +{curves.MARGIN:g} for *better*, ±{curves.MARGIN:g} for rule 11's flatness; rules 7's "
+    f"and 8's +{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
+    "other side (the data contradict it), and is *undecided* when the CI straddles the line. A row's verdict is "
+    "computed with every undecided test taken both ways: it stands when they give the same word, and is **no "
+    "verdict** otherwise, the row naming the undecided test and the words it leaves open (the report's Definitions: "
+    "**not consistent** only where the data contradict the seed's sentence). A number within "
+    f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
+    "Rule 2's tests (*learned*, \"ends above\") keep the report's two outcomes."
 )
 
 
@@ -238,16 +259,29 @@ def paired(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float, in
     return c.difference, c.ci[0], c.ci[1], c.p_value, c.n
 
 
-def ci_text(name_a: str, name_b: str, ci: tuple) -> str:
-    """A difference and its interval; paired ones (:func:`paired`) also give p and n."""
+#: The lines a difference's CI is read against by rule 3's margin (the *better* test, rule 11's flatness, rule 1's
+#: still-rising test): a number within ``curves.NEAR_LINE`` of one prints with 4 decimals, as rule 3's do.
+MARGIN_LINES = (curves.MARGIN, -curves.MARGIN)
+
+
+def number(value: float, lines: tuple[float, ...] = MARGIN_LINES) -> str:
+    """``value`` signed, to 3 decimals, or to 4 when it lies within ``curves.NEAR_LINE`` of one of ``lines`` (so that
+    the side of the line it falls on shows: 0.0196 and 0.0204 both print "0.020" at 3)."""
+    near = any(abs(value - line) < curves.NEAR_LINE for line in lines)
+    return f"{value:+.{4 if near else 3}f}"
+
+
+def ci_text(name_a: str, name_b: str, ci: tuple, lines: tuple[float, ...] = MARGIN_LINES) -> str:
+    """A difference and its interval; paired ones (:func:`paired`) also give p and n. A number near one of ``lines``
+    gets a fourth decimal (:func:`number`)."""
     diff, lo, hi = ci[:3]
-    text = f"{name_a} − {name_b} = {diff:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+    text = f"{name_a} − {name_b} = {number(diff, lines)} [{number(lo, lines)}, {number(hi, lines)}]"
     return text + (f" (p = {ci[3]:.2g}, n = {ci[4]})" if len(ci) == 5 else "")
 
 
 def diff_text(ci: tuple) -> str:
     """A :func:`paired` difference in short: ``+0.094 [+0.088, +0.100], p = 0.002``."""
-    return f"{ci[0]:+.3f} [{ci[1]:+.3f}, {ci[2]:+.3f}], p = {ci[3]:.2g}"
+    return f"{number(ci[0])} [{number(ci[1])}, {number(ci[2])}], p = {ci[3]:.2g}"
 
 
 def above(ci: tuple) -> bool:
@@ -270,6 +304,63 @@ def clears(diff: tuple) -> bool:
     return diff[1] > curves.MARGIN and diff[3] < curves.ALPHA
 
 
+#: The outcome of a test read against a line: True (it holds), False (the data contradict it), None (undecided: the
+#: CI straddles the line, so the test cannot decide; :func:`decide` turns that into **no verdict** where it matters).
+Outcome = bool | None
+
+
+def clears_outcome(diff: tuple) -> Outcome:
+    """:func:`clears` three ways: True when it clears the margin; False when the CI lies at or below +MARGIN (the
+    difference is shown to be short of it); None when the CI straddles +MARGIN, or lies above it with p ≥ 0.05."""
+    if clears(diff):
+        return True
+    return False if diff[2] <= curves.MARGIN else None
+
+
+def flat_outcome(ci: tuple) -> Outcome:
+    """:func:`flat` three ways: True when the CI lies inside ±MARGIN; False when it lies entirely outside (at or above
+    +MARGIN, or at or below −MARGIN); None when it straddles +MARGIN or −MARGIN."""
+    if flat(ci):
+        return True
+    return False if ci[1] >= curves.MARGIN or ci[2] <= -curves.MARGIN else None
+
+
+def margin_text(outcome: Outcome) -> str:
+    """How a difference stands against rule 3's margin, for a row: ``clears +0.02``, ``does not clear +0.02``, or
+    undecided."""
+    return {True: f"clears +{curves.MARGIN:g}", False: f"does not clear +{curves.MARGIN:g}",
+            None: f"CI straddles +{curves.MARGIN:g}: not decided"}[outcome]
+
+
+def every(*outcomes: Outcome) -> Outcome:
+    """The conjunction of outcomes: False when one is False, True when all are True, None otherwise."""
+    if any(o is False for o in outcomes):
+        return False
+    return True if all(o is True for o in outcomes) else None
+
+
+def decide(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
+    """A rule's verdict from the outcomes of its tests, some of which may be undecided (None).
+
+    ``rule`` maps a dict of decided outcomes (the same keys, each True or False) to a verdict word. It is computed
+    with every undecided test taken both ways: the verdict stands when every way gives the same word, and is
+    **no verdict** otherwise (the report's Definitions: **not consistent** only where the data contradict the
+    sentence; a test that cannot decide decides nothing). Returns (verdict, text): the text is empty when the
+    verdict stands, else it names the undecided tests (the keys) and the words they leave open.
+    """
+    undecided = [k for k, v in outcomes.items() if v is None]
+    words: list[str] = []
+    for values in itertools.product((True, False), repeat=len(undecided)):
+        word = rule({**outcomes, **dict(zip(undecided, values))})
+        if word not in words:
+            words.append(word)
+    if len(words) == 1:
+        return words[0], ""
+    return curves.NO_VERDICT, (f"not decided: {', '.join(undecided)} (a CI on its line) leave"
+                               f"{'s' if len(undecided) == 1 else ''} "
+                               f"{' or '.join(w.strip('*') for w in words)} open, so no verdict")
+
+
 def learned(name: str, final: np.ndarray, start: np.ndarray, level: float) -> tuple[bool, str]:
     """Has learner ``name`` learned (:data:`BETTER_RULE`)? Its per-seed ``final`` above ``level`` (uniformly random
     agents) and above its own ``start`` (:func:`first_episodes`, the same seeds), both by rule 2. Returns (whether,
@@ -290,13 +381,14 @@ def better(name: str, diffs: dict[str, tuple], final: np.ndarray, start: np.ndar
         window: a prefix naming the differences' window in the text (``"early "``).
 
     Returns:
-        The rivals it is better than (those whose difference :func:`clears` the margin, and none when ``name`` has
-        not learned), and the text: each difference with whether it clears, then the learned test.
+        The outcome against each rival (:data:`Outcome`, by rival): True when the difference :func:`clears` the
+        margin and ``name`` has learned, False when ``name`` has not learned or the difference's CI lies at or below
+        the margin, None (undecided) when the CI straddles it (:func:`clears_outcome`); and the text: each
+        difference with where it stands against the margin, then the learned test.
     """
     ok, text = learned(name, final, start, level)
-    parts = [f"{window}{ci_text(name, rival, d)} ({'clears' if clears(d) else 'does not clear'} +{curves.MARGIN:g})"
-             for rival, d in diffs.items()]
-    return ([rival for rival, d in diffs.items() if ok and clears(d)],
+    parts = [f"{window}{ci_text(name, rival, d)} ({margin_text(clears_outcome(d))})" for rival, d in diffs.items()]
+    return ({rival: clears_outcome(d) if ok else False for rival, d in diffs.items()},
             "; ".join(parts) + f"; {text} ({'learned' if ok else 'not learned'})")
 
 
@@ -361,7 +453,7 @@ def settling_table(report, settled: dict[tuple[str, int], Settling], counts: lis
 
 def settling_text(s: Settling) -> str:
     """``+0.031 [+0.029, +0.033] still rising``: the second-half gain, its CI, and the mark when still rising."""
-    return f"{s.gain[0]:+.3f} [{s.gain[1]:+.3f}, {s.gain[2]:+.3f}]" + (" still rising" if s.rising else "")
+    return f"{number(s.gain[0])} [{number(s.gain[1])}, {number(s.gain[2])}]" + (" still rising" if s.rising else "")
 
 
 def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
@@ -454,22 +546,35 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
     Returns:
         The sizes where QUICR is better than every rival, the (rival, size) pairs where the rival is better than
         QUICR, the verdict (consistent when the first is every size, not consistent when the second is not empty
-        or the first is, partly otherwise), and the text, size by size.
+        or the first is, partly otherwise; no verdict where an undecided comparison, a CI on rule 3's margin, could
+        change it: :func:`decide`), and the text, size by size.
     """
-    won, lost, parts = [], [], []
+    parts = []
+    outcomes: dict[str, Outcome] = {}
     for n in counts:
         beaten, text = better("QUICR", {r: paired(final[("quicr", n)], final[(r, n)]) for r in rivals},
                               final[("quicr", n)], first[("quicr", n)], level[n])
-        if len(beaten) == len(rivals):
-            won.append(n)
-        ahead = [r for r in rivals if better(r, {"QUICR": paired(final[(r, n)], final[("quicr", n)])},
-                                             final[(r, n)], first[(r, n)], level[n])[0]]
-        lost += [(r, n) for r in ahead]
+        outcomes[f"QUICR better than both at {n}"] = every(*beaten.values())
+        for r in rivals:
+            outcomes[f"{r} better than QUICR at {n}"] = better(
+                r, {"QUICR": paired(final[(r, n)], final[("quicr", n)])}, final[(r, n)], first[(r, n)], level[n])[0]["QUICR"]
         parts.append(f"{n}: {text}")
+    won = [n for n in counts if outcomes[f"QUICR better than both at {n}"] is True]
+    lost = [(r, n) for n in counts for r in rivals if outcomes[f"{r} better than QUICR at {n}"] is True]
+
+    def rule(o: dict[str, bool]) -> str:
+        # Better at no size is no support at all, even with no rival better: a setting where nothing learns.
+        sizes = [n for n in counts if o[f"QUICR better than both at {n}"]]
+        behind = any(o[f"{r} better than QUICR at {n}"] for n in counts for r in rivals)
+        return verdict(len(sizes) == len(counts) and not behind, partly=bool(sizes) and not behind)
+
+    word, note = decide(rule, outcomes)
+    undecided = [k for k, v in outcomes.items() if v is None]
     text = ("; ".join(parts) + f"; QUICR better than both at: {', '.join(map(str, won)) or 'no size'}"
-            + f"; a rival better than QUICR: {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}")
-    # Better at no size is no support at all, even with no rival better: a setting where nothing learns.
-    return won, lost, verdict(len(won) == len(counts) and not lost, partly=bool(won) and not lost), text
+            + f"; a rival better than QUICR: {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}"
+            + (f"; undecided (a CI on rule 3's margin): {', '.join(undecided)}" if undecided else "")
+            + (f"; {note}" if note else ""))
+    return won, lost, word, text
 
 
 def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple[str, str]:
@@ -477,11 +582,14 @@ def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple
     ``counts[i]``), decided on the 95 % bootstrap CI of its mean (:func:`_above_level`).
 
     A size is *within* when the CI lies inside [0, BARELY], *below random* when it lies below 0, *more than BARELY
-    above* when it lies above BARELY, and *not told apart* when it straddles 0 or BARELY; a learner meets the rule
-    when every size is within. Returns (measured text, verdict): consistent when every learner meets it, partly
-    when some do, not consistent when none does. The CIs are printed without their p: rule 8 reads the interval.
+    above* when it lies above BARELY, and *not told apart* when it straddles 0 or BARELY (undecided); a learner
+    meets the rule when every size is within, fails it when some size is below or above, and is undecided
+    otherwise. Returns (measured text, verdict): consistent when every learner meets it, partly when some do, not
+    consistent when none does, no verdict where an undecided learner could change that (:func:`decide`). The CIs are
+    printed without their p: rule 8 reads the interval.
     """
-    parts, meets = [], []
+    parts = []
+    outcomes: dict[str, Outcome] = {}
     for a, per_size in gains.items():
         cis = [_above_level(np.asarray(g, dtype=float), 0.0)[:3] for g in per_size]
         where = ["within" if ci[1] >= 0 and ci[2] <= BARELY else "below" if ci[2] < 0
@@ -489,13 +597,16 @@ def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple
         labels = {"within": f"within [0, +{BARELY:g}] at", "below": "ends below random at",
                   "above": f"ends more than {BARELY:g} above random at",
                   "straddles": f"not told apart from 0 or +{BARELY:g} at"}
+        lines = (0.0, BARELY)
         text = "; ".join(f"{label} {', '.join(str(counts[i]) for i, w in enumerate(where) if w == key)} agents: "
-                         + ", ".join(f"{cis[i][0]:+.3f} [{cis[i][1]:+.3f}, {cis[i][2]:+.3f}]"
-                                     for i, w in enumerate(where) if w == key)
+                         + ", ".join(f"{number(cis[i][0], lines)} [{number(cis[i][1], lines)}, "
+                                     f"{number(cis[i][2], lines)}]" for i, w in enumerate(where) if w == key)
                          for key, label in labels.items() if key in where)
         parts.append(f"{a} {text}")
-        meets.append(all(w == "within" for w in where))
-    return "; ".join(parts), verdict(all(meets), partly=any(meets))
+        outcomes[f"{a} within [0, +{BARELY:g}] at every size"] = every(
+            *[True if w == "within" else None if w == "straddles" else False for w in where])
+    word, note = decide(lambda o: verdict(all(o.values()), partly=any(o.values())), outcomes)
+    return "; ".join(parts) + (f"; {note}" if note else ""), word
 
 
 # --------------------------------------------------------------------------- the random-policy level
@@ -788,7 +899,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
                "(`analysis/gridworld.py`), and each claim row names its rule by number, or the test *better* defined below. Every claim row rests on the "
                f"learners' state (step, square), this package's addition (the seed's state is the square alone; {section_number('gridworld', 1)}), "
-               "and says so.", "", BETTER_RULE, "", RULE1_BUDGET, "", RULE12_HERE, "",
+               "and says so.", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "", RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
     caveat_at = len(report.lines)  # the state caveat goes here, up front, once the ablation below has run
@@ -1192,21 +1303,44 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
 
 
 def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:
-    """Rule 7, "``learner`` performs poorly": *below the others*, it ends below every learner but the other baseline
-    (rule 2 against each, clearing rule 3's margin: :func:`clears`); *poor against random*, the CI of its final minus ``level`` (uniformly random agents) lies
-    below +BARELY. Consistent when both hold; partly when it ends below the best of the others or is poor against
-    random, but not both in full. Returns (measured text, verdict)."""
+    """Rule 7, "``learner`` performs poorly" (:data:`SECTION_RULES`): part (a), *below the others*, each rival but
+    the other baseline minus ``learner`` clearing rule 3's margin (:func:`clears_outcome`), in part when only
+    against the best of them (the highest mean final); part (b), *poor against random*, the CI of its final minus
+    ``level`` (uniformly random agents) below +BARELY. Consistent when both hold in full; partly when (a) holds in
+    part or in full, or (b) holds, but not both in full; not consistent when neither does; no verdict where an
+    undecided test (a CI on its line) leaves more than one of these open (:func:`decide`). Returns (measured text,
+    verdict): each difference with where it stands, then which part holds."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
     against = _above_level(final[learner], level)[:3]  # the CI decides: printed without its p
-    low = against[2] < BARELY
-    text = ("; ".join(ci_text(a, learner, tests[a]) for a in rivals)
-            + f"; {ci_text(learner, 'random agents', against)} ("
-            + (f"below +{BARELY:g}: poor against random" if low else f"not below +{BARELY:g}: not poor against random")
-            + ")")
-    below_all = all(clears(c) for c in tests.values())
-    return text, verdict(below_all and low, partly=clears(tests[best]) or low)
+    low: Outcome = True if against[2] < BARELY else False if against[1] >= BARELY else None
+    below = {a: clears_outcome(tests[a]) for a in rivals}
+    low_key = f"{learner} − random agents against +{BARELY:g}"
+    outcomes = {**{f"{a} − {learner}": below[a] for a in rivals}, low_key: low}
+
+    def rule(o: dict[str, bool]) -> str:
+        return verdict(all(o[f"{a} − {learner}"] for a in rivals) and o[low_key],
+                       partly=o[f"{best} − {learner}"] or o[low_key])
+
+    word, note = decide(rule, outcomes)
+    low_text = {True: f"below +{BARELY:g}: poor against random", False: f"not below +{BARELY:g}: not poor against random",
+                None: f"straddles +{BARELY:g}: not decided"}[low]
+    others = [a for a in rivals if a != best]
+    if all(below[a] is True for a in rivals):
+        part_a = f"holds (below each of {', '.join(rivals)})"
+    elif below[best] is True:
+        part_a = (f"holds in part (below {best}, the best of the others; "
+                  + "; ".join(("not below " if below[a] is False else "not decided against ") + a for a in others) + ")")
+    elif below[best] is False:
+        part_a = f"fails (not below {best}, the best of the others)"
+    else:
+        part_a = f"not decided (against {best}, the best of the others)"
+    part_b = {True: "holds", False: "fails", None: "not decided"}[low]
+    text = ("; ".join(f"{ci_text(a, learner, tests[a])} ({margin_text(below[a])})" for a in rivals)
+            + f"; {ci_text(learner, 'random agents', against, (BARELY,))} ({low_text})"
+            + f"; rule 7: (a) below the others {part_a}, (b) poor against random {part_b}" + (f"; {note}" if note else ""))
+    return text, word
 
 
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
@@ -1226,11 +1360,19 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         state: the learners' state (and token pay), named in every claim after :data:`VARIANT`: the figure's runs
             with the seed's state, or with eq. 11 read literally, give the same claims' variants. Without
             ``underfoot`` (no visit runs) the "because" claim is left out.
+
+    Returns:
+        (claim, measured text, verdict) rows; an undecided test leaves a row **no verdict** only where it could
+        change the word (:func:`decide`).
     """
     def seed_state(*learners: str) -> str:
         if alone is None:
             return ""
         return f"; {alone_label}: " + ", ".join(f"{a} {alone[a]:.3f}" for a in learners)
+
+    def judged(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
+        word, note = decide(rule, outcomes)
+        return word, (f"; {note}" if note else "")
 
     crowd = paired(underfoot["local"], underfoot["quicr"]) if underfoot else None
     others = [a for a in ALGORITHMS if a != "quicr"]
@@ -1242,13 +1384,16 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     q_text, q_verdict = poor(final, "q", "local", level)
 
     def beats(learner: str, label: str, rivals: dict[str, str], window: dict = final,
-              prefix: str = "") -> tuple[list[str], str]:
-        # Every "better" claim goes through better(): rivals maps each rival's key to its label in the text.
-        return better(label, {rival_label: paired(window[learner], window[r]) for r, rival_label in rivals.items()},
-                      final[learner], first[learner], level, window=prefix)
+              prefix: str = "") -> tuple[dict[str, Outcome], str]:
+        # Every "better" claim goes through better(): rivals maps each rival's key to its label in the text. The
+        # outcomes come back keyed by the difference they read ("early QUICR − local"), as decide() names them.
+        outcomes, text = better(label, {rival_label: paired(window[learner], window[r]) for r, rival_label in rivals.items()},
+                                final[learner], first[learner], level, window=prefix)
+        return {f"{prefix}{label} − {rival}": o for rival, o in outcomes.items()}, text
 
     claims = [
-        (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"), local_verdict),
+        (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"),
+         local_verdict),
         (f"Q performs poorly, little influence on its reward (rule: 7) {VARIANT} {state}",
          q_text + seed_state("q", "quicr", "dl"), q_verdict),
     ]
@@ -1261,38 +1406,50 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                           verdict(above(crowd))))
     if name == "Edge":
         won, text = beats("q", "Q", {"local": "local"})
+        word, note = judged(lambda o: verdict(o["Q − local"]), won)
         claims.append((f"Q eventually outperforms local Q (rule: better, at the top) {VARIANT} {state}",
-                       text + seed_state("q", "local"), verdict(bool(won))))
+                       text + seed_state("q", "local") + note, word))
     else:
         won, text = beats("local", "local", {"q": "Q"})
+        word, note = judged(lambda o: verdict(o["local − Q"]), won)
         claims.append(((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
-                       f"{state}"), text + seed_state("q", "local"), verdict(bool(won))))
+                       f"{state}"), text + seed_state("q", "local") + note, word))
     quick, quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
     has_learned = learned("QUICR", final["quicr"], first["quicr"], level)[0]
     faster, faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")
     stays, stays_text = beats("quicr", "QUICR", {"dl": "DL"})
     dl_learned, dl_learned_text = learned("DL", final["dl"], first["dl"], level)
+    flat_key = f"DL's second-half gain inside ±{curves.MARGIN:g}"
+    dl_flat = flat_outcome(dl_gain)
+    # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
+    quick_word, quick_note = judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick)
+    # Partly: QUICR has learned and has the highest mean, but the difference does not clear the margin.
+    highest_word, highest_note = judged(lambda o: verdict(o[f"QUICR − {best_other}"],
+                                                          partly=has_learned and best[0] > 0), highest)
+    faster_word, faster_note = judged(lambda o: verdict(o["early DL − QUICR"]), faster)
+    stays_word, stays_note = judged(lambda o: verdict(o["QUICR − DL"] and dl_learned and o[flat_key],
+                                                      partly=o["QUICR − DL"]), {**stays, flat_key: dl_flat})
+    flat_text = {True: "inside", False: "outside",
+                 None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
     claims += [
-        # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
         ((f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
-         quick_text, verdict(len(quick) == 2, partly=bool(quick))),
-        # Partly: QUICR has learned and has the highest mean, but the difference does not clear the margin.
+         quick_text + quick_note, quick_word),
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
-         f"{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS),
-         verdict(bool(highest), partly=has_learned and best[0] > 0)),
+         f"{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
+         highest_word),
         ((f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
          f"episodes) {VARIANT} {state}"),
          faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
-         f"{fastest})", verdict(bool(faster))),
+         f"{fastest})" + faster_note, faster_word),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
          f"{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
-         f"{ci_text('final', 'half', dl_gain[:3])} ({'inside' if flat(dl_gain) else 'outside'} "
-         f"±{curves.MARGIN:g})" + seed_state("quicr", "dl"),
-         verdict(bool(stays) and dl_learned and flat(dl_gain), partly=bool(stays))),
+         f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g})"
+         + seed_state("quicr", "dl")
+         + stays_note, stays_word),
     ]
     return claims
 

@@ -11,7 +11,7 @@ import pytest
 
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
-    FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
+    paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
     START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, budget_rule, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, scaling_budget_rule, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
@@ -117,11 +117,42 @@ def test_better_needs_the_margin_and_a_learned_learner() -> None:
     assert not learned("QUICR", 0.30 + noise, 0.32 + noise, 0.263)[0]  # above random, below its own start
     diffs = {"local": (0.05, 0.045, 0.055, 0.002, 10), "Q": (0.009, 0.004, 0.015, 0.002, 10)}
     beaten, text = better("QUICR", diffs, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
-    assert beaten == ["local"] and text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
-                                                   "(clears +0.02); early QUICR − Q = +0.009")
+    assert beaten == {"local": True, "Q": False}
+    assert text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
+                           "(clears +0.02); early QUICR − Q = +0.009")
     assert "(does not clear +0.02)" in text and text.endswith("(learned)")
     # Not learned: better than no one, however large the difference.
-    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == []
+    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == {"local": False, "Q": False}
+    # A CI that straddles the margin cannot decide (Fig. 6 under eq. 11 read literally, early DL − QUICR): undecided,
+    # and its bound prints with a fourth decimal, so that its side of +0.02 shows.
+    straddles = {"QUICR": (0.023, 0.0199, 0.027, 1e-5, 30)}
+    outcome, text = better("DL", straddles, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
+    assert outcome == {"QUICR": None}
+    assert "early DL − QUICR = +0.023 [+0.0199, +0.027] (p = 1e-05, n = 30) (CI straddles +0.02: not decided)" in text
+
+
+def test_an_undecided_test_withholds_only_the_verdicts_it_could_change() -> None:
+    from analysis.gridworld import clears_outcome, decide, every, flat_outcome, verdict
+
+    assert clears_outcome((0.03, 0.021, 0.04, 0.002, 10)) is True
+    assert clears_outcome((0.009, 0.004, 0.020, 0.002, 10)) is False  # at or below the margin: contradicted
+    assert clears_outcome((0.023, 0.019, 0.028, 1e-5, 20)) is None  # straddles it
+    assert clears_outcome((0.03, 0.021, 0.04, 0.06, 10)) is None  # above it, but p = 0.06
+    assert flat_outcome((0.0, -0.01, 0.01)) is True and flat_outcome((0.03, 0.02, 0.04)) is False
+    assert flat_outcome((0.018, 0.013, 0.022)) is None  # Fig. 3's DL gain: straddles +0.02
+    assert every(True, True) is True and every(True, None) is None and every(None, False) is False
+    # One test: undecided leaves both words open.
+    word, note = decide(lambda o: verdict(o["early DL − QUICR"]), {"early DL − QUICR": None})
+    assert word == "**no verdict**"
+    assert note == "not decided: early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no verdict"
+    # Two tests, one decided against: "partly" either way, so the verdict stands, with no note.
+    both = lambda o: verdict(o["a"] and o["b"], partly=o["a"] or o["b"])  # noqa: E731
+    assert decide(both, {"a": True, "b": None}) == ("**no verdict**", "not decided: b (a CI on its line) leaves "
+                                                    "consistent or partly consistent open, so no verdict")
+    assert decide(lambda o: verdict(o["a"] and o["b"], partly=o["a"]), {"a": True, "b": False}) == (
+        "**partly consistent**", "")
+    assert decide(lambda o: verdict(o["a"] and o["b"], partly=o["a"]), {"a": False, "b": None}) == (
+        "**not consistent**", "")
 
 
 def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
@@ -211,6 +242,13 @@ def test_dl_rows_are_split_and_computed() -> None:
     rising = (0.03, 0.025, 0.035, 0.002, 10)
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263)}
     assert claims[stagnates][2] == "**partly consistent**"
+    # Fig. 3 as measured: DL's gain +0.018 [+0.013, +0.022] straddles +0.02, so flatness is undecided, and it
+    # decides between consistent and partly: no verdict, the row says why.
+    on_line = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.018, 0.013, 0.022, 1e-5, 30),
+                                           0.263)}[stagnates]
+    assert on_line[2] == "**no verdict**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
+    assert on_line[1].endswith("not decided: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent "
+                               "or partly consistent open, so no verdict")
     # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
     random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
                                              underfoot, flat, 0.263)}[stagnates]
@@ -379,8 +417,16 @@ def test_rule_eight_decides_each_size_on_its_ci() -> None:
     q_ok = per_size([0.002, 0.05, 0.098, 0.02])
     assert barely_above({"q": q_ok, "local": per_size([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
     assert barely_above({"q": q_ok, "local": q_ok}, counts)[1] == "**consistent**"
-    # A mean inside [0, 0.1] whose CI crosses a line is not within: 0.0995 with seeds spread over ±0.01 crosses +0.1.
-    assert barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)[1] == "**not consistent**"
+    # A mean inside [0, 0.1] whose CI crosses a line is not within, and not shown outside: 0.0995 with seeds spread
+    # over ±0.01 crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
+    text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
+    assert word == "**no verdict**" and "not told apart from 0 or +0.1 at 100 agents" in text
+    assert text.endswith("leaves consistent or not consistent open, so no verdict")
+    # Beside a learner that fails, an undecided one decides between partly and not consistent: still no verdict; beside
+    # one that fails at some size outright, the undecided size does not matter (Edge as measured, above).
+    far = per_size([0.3, 0.2, 0.2, 0.2])
+    assert barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)[1] \
+        == "**no verdict**"
     # A single size below random fails the learner there, however close.
     assert barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)[1] == "**not consistent**"
 
@@ -530,6 +576,21 @@ def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> Non
     assert "QUICR does not end highest (dl does); DL does not end below QUICR; QUICR ends at or below" in text
     # Random: QUICR highest and above random: nothing changes, so nothing is listed after its levels.
     assert text.endswith("Fig. 6 (Random): quicr 0.600, dl 0.500, local 0.300, q 0.200, uniformly random agents 0.350.")
+
+
+def test_rule_seven_says_which_part_holds() -> None:
+    # Fig. 3 as measured: below QUICR (the best of the others), above DL, far above random agents: partly, and the
+    # row says that the first part holds in part.
+    text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q", 0.263)
+    assert word == "**partly consistent**"
+    assert text.endswith("rule 7: (a) below the others holds in part (below quicr, the best of the others; not below "
+                         "dl), (b) poor against random fails")
+    assert "quicr − local = +0.074 [+0.074, +0.074] (p = 0.002, n = 10) (clears +0.02)" in text
+    assert "dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (does not clear +0.02)" in text
+    # The same function decides every setting: the square alone, where local is below everyone and random agents.
+    text, word = poor(finals(q=0.171, local=0.176, quicr=0.257, dl=0.314), "local", "q", 0.263)
+    assert word == "**consistent**" and text.endswith("(a) below the others holds (below each of quicr, dl), (b) poor "
+                                                      "against random holds")
 
 
 def test_quicr_below_random_agents_does_not_end_highest() -> None:
