@@ -897,9 +897,12 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     )
     report.add("**Rules for this section's claims.** Rules 1–6 are the report's ([Definitions and verdict rules]"
                "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
-               "(`analysis/gridworld.py`), and each claim row names its rule by number, or the test *better* defined below. Every claim row rests on the "
-               f"learners' state (step, square), this package's addition (the seed's state is the square alone; {section_number('gridworld', 1)}), "
-               "and says so.", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "", RULE12_HERE, "",
+               "(`analysis/gridworld.py`), and each claim row names its rule by number, or the test *better* defined "
+               "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
+               f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
+               "it is eq. 11 read literally; and, in a row that reads QUICR, its counterfactual, this package's variant "
+               "of the seed's eq. 4 (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "",
+               RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
     caveat_at = len(report.lines)  # the state caveat goes here, up front, once the ablation below has run
@@ -1156,12 +1159,12 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
-    def rows(final: dict[str, np.ndarray]) -> list[tuple[str, str, str]]:
+    def rows(final: dict[str, np.ndarray]) -> list[tuple[str, str, str, frozenset]]:
         return fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone, alone_label=alone_label,
                           state=state)
 
-    claims = budget_rule(rows({a: settled[(a, n)].final for a in ALGORITHMS}),
-                         rows({a: settled[(a, n)].extended for a in ALGORITHMS}), settled)
+    claims = budget_rule([c[:3] for c in rows({a: settled[(a, n)].final for a in ALGORITHMS})],
+                         [c[:3] for c in rows({a: settled[(a, n)].extended for a in ALGORITHMS})], settled)
     claims_table(report, claims, s, key, line=line)
 
 
@@ -1343,10 +1346,15 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     return text, word
 
 
+#: Appended to the setting of every claim row that reads QUICR: its counterfactual is this package's variant of the
+#: seed's eq. 4 (the absorbing state), not the seed's definition (:data:`GRID_NOTE`).
+COUNTERFACTUAL = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
+
+
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
                level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
-               state: str = STATE) -> list[tuple[str, str, str]]:
-    """The seed's claims on Figs. 3 and 6, each with its rule.
+               state: str = STATE) -> list[tuple[str, str, str, frozenset]]:
+    """The seed's claims on Figs. 3 and 6, each with its rule and the learners it compares.
 
     Args:
         early, final, first: per-seed means over the first 5 %, the last 10 % and the first
@@ -1358,12 +1366,13 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
             problem; quoted in the rows it bears on (``alone_label`` names it), never part of a verdict.
         state: the learners' state (and token pay), named in every claim after :data:`VARIANT`: the figure's runs
-            with the seed's state, or with eq. 11 read literally, give the same claims' variants. Without
-            ``underfoot`` (no visit runs) the "because" claim is left out.
+            with the seed's state, or with eq. 11 read literally, give the same claims' variants. A row that reads
+            QUICR also names its counterfactual (:data:`COUNTERFACTUAL`). Without ``underfoot`` (no visit runs) the
+            "because" claim is left out.
 
     Returns:
-        (claim, measured text, verdict) rows; an undecided test leaves a row **no verdict** only where it could
-        change the word (:func:`decide`).
+        (claim, measured text, verdict, the learners the row compares) rows; an undecided test leaves a row
+        **no verdict** only where it could change the word (:func:`decide`).
     """
     def seed_state(*learners: str) -> str:
         if alone is None:
@@ -1393,9 +1402,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
 
     claims = [
         (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"),
-         local_verdict),
+         local_verdict, frozenset(("local", "quicr", "dl"))),
         (f"Q performs poorly, little influence on its reward (rule: 7) {VARIANT} {state}",
-         q_text + seed_state("q", "quicr", "dl"), q_verdict),
+         q_text + seed_state("q", "quicr", "dl"), q_verdict, frozenset(("q", "quicr", "dl"))),
     ]
     if crowd is not None:
         # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
@@ -1403,17 +1412,17 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         claims.insert(1, ((f"… because all its agents go for the valuable tokens (a signature only: token value "
                           f"underfoot, local above QUICR; rule: 2) {VARIANT} {state}"),
                           ci_text("local", "QUICR", crowd) + "; a signature of the seed's cause, not a test of it",
-                          verdict(above(crowd))))
+                          verdict(above(crowd)), frozenset(("local", "quicr"))))
     if name == "Edge":
         won, text = beats("q", "Q", {"local": "local"})
         word, note = judged(lambda o: verdict(o["Q − local"]), won)
         claims.append((f"Q eventually outperforms local Q (rule: better, at the top) {VARIANT} {state}",
-                       text + seed_state("q", "local") + note, word))
+                       text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
     else:
         won, text = beats("local", "local", {"q": "Q"})
         word, note = judged(lambda o: verdict(o["local − Q"]), won)
         claims.append(((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
-                       f"{state}"), text + seed_state("q", "local") + note, word))
+                       f"{state}"), text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
     quick, quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
     has_learned = learned("QUICR", final["quicr"], first["quicr"], level)[0]
@@ -1435,23 +1444,24 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     claims += [
         ((f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
-         quick_text + quick_note, quick_word),
+         quick_text + quick_note, quick_word, frozenset(("quicr", "local", "q"))),
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
          f"{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
-         highest_word),
+         highest_word, frozenset(ALGORITHMS)),
         ((f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
          f"episodes) {VARIANT} {state}"),
          faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
-         f"{fastest})" + faster_note, faster_word),
+         f"{fastest})" + faster_note, faster_word, frozenset(("dl", "quicr"))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
          f"{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
          f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g})"
          + seed_state("quicr", "dl")
-         + stays_note, stays_word),
+         + stays_note, stays_word, frozenset(("quicr", "dl"))),
     ]
-    return claims
+    return [((f"{claim}; {COUNTERFACTUAL}" if "quicr" in reads else claim), text, word, reads)
+            for claim, text, word, reads in claims]
 
 
 @dataclass(frozen=True)
@@ -1576,13 +1586,14 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
                        word, frozenset((a, n) for a in ("q", "local") for n in counts)))
     claims += [
         ("QUICR " + ("achieves high performance even with many agents" if name == "Edge"
-                     else "is not strongly affected by the size of the problem") + f" (rule: 9) {VARIANT} {state}",
+                     else "is not strongly affected by the size of the problem")
+         + f" (rule: 9) {VARIANT} {state}; {COUNTERFACTUAL}",
          f"QUICR at {large} / at {small} = {keeps_text(ratio)}; "
          f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: {learned_text} "
          f"({'learned' if quicr_learned else 'not learned'})" + budget_evidence(test),
          keeps_verdict(ratio, quicr_learned), frozenset(("quicr", n) for n in ends)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
-         + f" at every size (rule: 10) {VARIANT} {state}", every_text, every_word, every_reads),
+         + f" at every size (rule: 10) {VARIANT} {state}; {COUNTERFACTUAL}", every_text, every_word, every_reads),
     ]
     return claims
 
@@ -1767,8 +1778,14 @@ GRID_NOTE = (
     "[grid] runs the seed's state). "
     f"Conjecture (this report's; {section_number('gridworld', 1)} measures the shuttling it predicts, not its cause): with undiscounted returns to a fixed final step the value of a square depends on the "
     "time left, and with the square alone the bootstrapped values of neighbouring squares feed each other (nothing "
-    "pays on a revisit), so agents learn to shuttle. QUICR's counterfactual removes the agent at the current step only "
-    "(the absorbing state observes nothing); DL's puts it on the square right of its previous one. A consequence of "
+    "pays on a revisit), so agents learn to shuttle. No grid learner of this package discounts: every one, in the "
+    "numba kernel and the numpy reference alike, is undiscounted (γ = 1), and there is no setting for γ < 1, so the "
+    "cause the conjecture names is not tested here. QUICR's counterfactual is this package's variant of the seed's "
+    "eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which observes nothing, at the "
+    "current step only, not for the whole episode, so the tokens it observed at earlier steps stay observed in the "
+    "counterfactual (the seed's eq. 4 does not say which token history its counterfactual keeps); every claim row "
+    "that reads QUICR names this variant. DL's counterfactual puts the agent on the square right of its previous "
+    "one. A consequence of "
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "
     "under local Q. Performance is G divided by an upper bound: the best assignment of distinct tokens to the n·T "
     "(agent, step) slots with a square at distance d only observable from step d on, solved exactly by the greedy "

@@ -228,12 +228,18 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert claims[faster_at_first][2] == "**not consistent**"
     assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] and "(does not clear +0.02)" in claims[faster_at_first][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
-    # Every claim names the state its learners see, so the verdict table at the top carries it.
-    assert all(k.endswith("— state: step and square") for k in claims)
-    assert stagnates == "DL stagnates below QUICR (rule: 11) — state: step and square"
+    # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
+    # QUICR also names its counterfactual, this package's variant of the seed's eq. 4.
+    assert all(k.split("; QUICR's counterfactual")[0].endswith("— state: step and square") for k in claims)
+    assert all(k.endswith("a variant of the seed's eq. 4)") == ("quicr" in claims[k][3]) for k in claims)
+    assert stagnates == ("DL stagnates below QUICR (rule: 11) — state: step and square; QUICR's counterfactual: the "
+                         "agent removed at the current step only (a variant of the seed's eq. 4)")
+    assert claims[faster_at_first][3] == {"dl", "quicr"} and claims[next(k for k in claims if k.startswith(
+        "Q eventually"))][3] == {"q", "local"}
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
     square = fig_claims("Edge", early, final, first, None, flat, 0.263, state="state: the square alone")
-    assert not any("because" in c[0] for c in square) and all(c[0].endswith("— state: the square alone") for c in square)
+    assert not any("because" in c[0] for c in square)
+    assert all("— state: the square alone" in c[0] for c in square)
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
@@ -447,7 +453,8 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     claims = scaling_claims(final, first, {40: 0.263, 400: 0.24}, counts, "Edge", test)
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
-    assert keeps[0].endswith("(rule: 9) — state: step and square")
+    assert keeps[0].endswith("(rule: 9) — state: step and square; QUICR's counterfactual: the agent removed at the "
+                             "current step only (a variant of the seed's eq. 4)")
     assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
     assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
     assert "at 400: QUICR − random agents = +0.252 [" in keeps[1] and keeps[2] == "**not consistent**"
