@@ -876,7 +876,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     studies_cost = sum(study_cost(specs[k]) for k in specs)
     extra_cost = (2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2) \
         * 40 * edge.problem(40).horizon
-    report.add(HEADING, "", GRID_NOTE, "")
+    report.add(HEADING, "")
+    lead_at = len(report.lines)  # the seed's-state lead goes here, first, once its claims below are judged
+    report.add(GRID_NOTE, "")
     report.add(
         f"**Budget.** Figs. 3 and 6: {edge.learning.seeds} seeds × {edge.learning.episodes} episodes per learner "
         f"(40 agents, 20×20, T = 20; ε = {edge.learning.epsilon}, α = {edge.learning.alpha}). Figs. 4 and 7: "
@@ -905,7 +907,6 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
-    caveat_at = len(report.lines)  # the state caveat goes here, up front, once the ablation below has run
     report.add(subtitle("gridworld", "The domain and its normaliser", 1), "")
     report.figure(token_maps(problems), "grid_tokens.png",
                   "Token values of the Edge (seed Fig. 2) and Random (Fig. 5) distributions, 40 agents")
@@ -1022,15 +1023,12 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     state_line = ablation_reading(ablation, levels["Edge"], ablation_seeds, ablation_episodes,
                                   ablation_seeds >= curves.MIN_SEEDS)
     report.add(state_line, "")
-    square_means = {name: {a: float(per_seed(data[SQUARE[key]][0], a, 1 - FINAL, 1).mean()) for a in ALGORITHMS}
-                    for key, name in (("grid_edge_40", "Edge"), ("grid_random_40", "Random"))}
-    report.lines[caveat_at:caveat_at] = [state_caveat(square_means, levels, specs["grid_edge_40_square"].learning.seeds,
-                                                      specs["grid_edge_40_square"].learning.episodes), ""]
+    lead_runs: list[SeedStateRun] = []
 
-    for number, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
+    for part, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
         s = specs[key]
-        report.add(subtitle("gridworld", f"Seed Fig. {fig}: 40 agents, {name} tokens", number), "")
+        report.add(subtitle("gridworld", f"Seed Fig. {fig}: 40 agents, {name} tokens", part), "")
         start = start_level(episodes)
         report.figure(with_levels(plots.learning_curves(episodes, title=f"Grid world, {name} tokens, 40 agents"),
                                   start, levels[name]),
@@ -1050,7 +1048,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         report.add(f"(Token value underfoot: the mean value of the squares the agents stand on, whether observed or "
                    f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
                    "of episodes.)", "")
-        figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
+        main_rows = figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
                       alone=alone if name == "Edge" else None, alone_label=alone_label,
                       line="*State:* every claim below rests on the learners' state (step, square), this package's "
                       "addition; the same claims with the seed's state, and with eq. 11 read literally, follow.")
@@ -1062,8 +1060,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"{square.learning.episodes} episodes; final "
                    + ", ".join(f"{a} {square_final[a].mean():.3f}" for a in ALGORITHMS)
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
-        figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
-                      line="*State:* the square alone, as in the seed.")
+        square_rows = figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
+                                    line="*State:* the square alone, as in the seed.")
+        lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, {40: levels[name]}, square_rows,
+                                        main_rows))
         literal_episodes, _ = data[LITERAL[key]]
         literal = specs[LITERAL[key]]
         literal_final = {a: per_seed(literal_episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
@@ -1090,14 +1090,14 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                   f"{visit_seeds} seeds; token value underfoot, "
                   + "; ".join(f"{name}: {ci_text('local', 'QUICR', c)}" for name, c in crowd.items()))
 
-    for number, (key, name, fig) in enumerate((("grid_edge_scaling", "Edge", 4), ("grid_random_scaling", "Random", 7)),
-                                              start=5):
+    for part, (key, name, fig) in enumerate((("grid_edge_scaling", "Edge", 4), ("grid_random_scaling", "Random", 7)),
+                                            start=5):
         episodes, summary = data[key]
         s = specs[key]
         counts = sorted(s.drivers.count)
         scale_levels = {n: random_level(s.problem(n)) for n in counts}
         starts = {n: start_level(episodes, n) for n in counts}
-        report.add(subtitle("gridworld", f"Seed Fig. {fig}: scaling, {name} tokens", number), "")
+        report.add(subtitle("gridworld", f"Seed Fig. {fig}: scaling, {name} tokens", part), "")
         report.figure(with_levels(plots.scaling(summary, title=f"Grid world scaling, {name} tokens"), starts,
                                   scale_levels),
                       f"{key}_scaling.png",
@@ -1110,7 +1110,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         long_spec = specs[long_key] if long_key else long_study(s, int(LONG_FACTOR * s.learning.episodes))
         test = budget_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_spec, key)
         long_budget = int(LONG_FACTOR * s.learning.episodes)
-        settled = scaling_figure_claims(
+        settled, main_rows = scaling_figure_claims(
             report, episodes, s, key, name, scale_levels, counts, test,
             longer=long_run_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
             alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
@@ -1124,10 +1124,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"long finals come from `{SQUARE[SMALL[key]]}`, whose first episodes are these runs):", "")
         report.table(scaling_table(square_episodes, square, counts, scale_levels,
                                    {n: start_level(square_episodes, n) for n in counts}))
-        scaling_figure_claims(report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
-                              longer=long_run_finals(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts,
-                                                     long_budget),
-                              line="*State:* the square alone, as in the seed.")
+        _, square_rows = scaling_figure_claims(
+            report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
+            longer=long_run_finals(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
+            line="*State:* the square alone, as in the seed.")
+        lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows))
+    literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
+    report.lines[lead_at:lead_at] = seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -1150,9 +1153,11 @@ def scaling_table(episodes: pd.DataFrame, s: Scenario, counts: list[int], levels
 
 def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, level: float, *,
                   underfoot: dict | None = None, alone: dict[str, float] | None = None,
-                  alone_label: str = "square alone", state: str = STATE, line: str | None = None) -> None:
+                  alone_label: str = "square alone", state: str = STATE,
+                  line: str | None = None) -> list[tuple[str, str, str, bool]]:
     """Fig. 3's or 6's claims on one study (``key`` names the figure; ``s`` the study: the main runs or a
-    variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it."""
+    variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it, each
+    row marked where it is :func:`degenerate`. Returns the rows as printed (:func:`claims_table`)."""
     n = s.drivers.count[0]
     settled = {(a, n): settling(episodes, a) for a in ALGORITHMS}
     settling_table(report, settled, [n], s.learning.episodes)
@@ -1163,19 +1168,23 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
         return fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone, alone_label=alone_label,
                           state=state)
 
-    claims = budget_rule([c[:3] for c in rows({a: settled[(a, n)].final for a in ALGORITHMS})],
-                         [c[:3] for c in rows({a: settled[(a, n)].extended for a in ALGORITHMS})], settled)
-    claims_table(report, claims, s, key, line=line)
+    measured = rows({a: settled[(a, n)].final for a in ALGORITHMS})
+    claims = budget_rule([c[:3] for c in measured], [c[:3] for c in rows({a: settled[(a, n)].extended for a in ALGORITHMS})],
+                         settled)
+    has_learned = {(a, n): learned(a, settled[(a, n)].final, first[a], level)[0] for a in ALGORITHMS}
+    marks = [degenerate(frozenset((a, n) for a in c[3]), has_learned) for c in measured]
+    return claims_table(report, claims, s, key, line=line, marks=marks)
 
 
 def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, levels: dict[int, float],
                           counts: list[int], test: BudgetTest | None = None, *,
                           longer: dict[tuple[str, int], np.ndarray] | None = None,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
-                          state: str = STATE, line: str | None = None) -> dict[tuple[str, int], Settling]:
+                          state: str = STATE, line: str | None = None
+                          ) -> tuple[dict[tuple[str, int], Settling], list[tuple[str, str, str, bool]]]:
     """Fig. 4's or 7's claims on one study, under :func:`scaling_budget_rule` with the long finals ``longer``
-    (:func:`long_run_finals`; ``None`` or empty: no long runs); returns rule 1's budget test of every
-    (learner, size)."""
+    (:func:`long_run_finals`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
+    returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`)."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
     first = {(a, n): first_episodes(episodes, a, n) for a in ALGORITHMS for n in counts}
@@ -1186,10 +1195,40 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
                               alone_label=alone_label, state=state)
 
     finals = {k: v.final for k, v in settled.items()}
-    claims = scaling_budget_rule(rows(finals), rows({**finals, **longer}) if longer else None, settled,
+    measured = rows(finals)
+    claims = scaling_budget_rule(measured, rows({**finals, **longer}) if longer else None, settled,
                                  frozenset(longer))
-    claims_table(report, claims, s, key, line=line)
-    return settled
+    has_learned = {(a, n): learned(a, finals[(a, n)], first[(a, n)], levels[n])[0] for a in ALGORITHMS for n in counts}
+    marks = [degenerate(c[3], has_learned) for c in measured]
+    return settled, claims_table(report, claims, s, key, line=line, marks=marks)
+
+
+#: What a **degenerate** row is, said where the word is first used (the lead of the section).
+DEGENERATE = (
+    "a claim row is **degenerate** when no learner it compares has *learned* at any size it reads, a learner having "
+    "learned when its final lies above the exact level of uniformly random agents and above its own start (its mean "
+    f"over its first {START_EPISODES} episodes), both by rule 2, paired over seeds (`degenerate` in "
+    "`analysis/gridworld.py`): its verdict is then decided among learners none of which learned, and its evidence "
+    "cell begins with the mark and the learners' names"
+)
+
+
+def degenerate(reads: frozenset, has_learned: dict[tuple[str, int], bool]) -> str | None:
+    """The mark of a row that compares no learner that has learned (:data:`DEGENERATE`), or None.
+
+    Args:
+        reads: the (learner, size) pairs the row compares.
+        has_learned: :func:`learned` of every such pair, on the finals as measured.
+    """
+    if not reads or any(has_learned[pair] for pair in reads):
+        return None
+    sizes: dict[str, list[int]] = {}
+    for a, n in sorted(reads):
+        sizes.setdefault(a, []).append(n)
+    names = ", ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sorted(sizes.items(),
+                                                                           key=lambda kv: ALGORITHMS.index(kv[0])))
+    return (f"**degenerate**: no learner it compares has learned ({names}: none ends above both uniformly random "
+            "agents and its own start by rule 2)")
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
@@ -1270,31 +1309,105 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
 
 
 
-def state_caveat(square: dict[str, dict[str, float]], levels: dict[str, float], seeds: int, episodes: int) -> str:
-    """Up front: the section's verdicts are for the (step, square) state, and what Figs. 3 and 6 rerun with the
-    seed's state (``square``: each distribution's finals with the square alone, means over seeds) change."""
-    figure = {"Edge": 3, "Random": 6}
-    parts = []
-    for name, alone in square.items():
-        ranking = sorted(alone, key=alone.get, reverse=True)
-        changes = []
-        if ranking[0] != "quicr":
-            changes.append(f"QUICR does not end highest ({ranking[0]} does)")
-        if alone["dl"] >= alone["quicr"]:
-            changes.append("DL does not end below QUICR")
-        if alone["quicr"] <= levels[name]:
-            changes.append("QUICR ends at or below uniformly random agents")
-        parts.append(f"Fig. {figure[name]} ({name}): " + ", ".join(f"{a} {alone[a]:.3f}" for a in ranking)
-                     + f", uniformly random agents {levels[name]:.3f}" + (f"; {'; '.join(changes)}" if changes else ""))
-    return ("**The verdicts of this section are for this package's learners, which see (step, square).** Figs. 3 and 6 "
-            f"({seeds} seeds × {episodes} episodes, the same budget) and Figs. 4 and 7 (at their budget) are also run "
-            "with the seed's state, the square alone, and their claims judged again below each figure's table. With "
-            "the square alone the learners of Figs. 3 and 6 end: " + "; ".join(parts) + ".")
+@dataclass(frozen=True)
+class SeedStateRun:
+    """One figure's runs with the seed's state (the square alone), as the section's lead sums them up.
+
+    Attributes:
+        label: the figure, e.g. ``Fig. 3 (Edge)``.
+        quicr: at each size, (agents, QUICR's mean final, the uniformly random agents' level, QUICR's per-seed final
+            minus that level as a :func:`paired` tuple).
+        learned: the learners that have *learned* (:func:`learned`) and the sizes where they have.
+        rows: the figure's claim rows with the square alone, as printed (:func:`claims_table`).
+        main: the same figure's claim rows with (step, square), as printed.
+    """
+
+    label: str
+    quicr: list[tuple[int, float, float, tuple]]
+    learned: dict[str, list[int]]
+    rows: list[tuple[str, str, str, bool]]
+    main: list[tuple[str, str, str, bool]]
 
 
-def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None) -> None:
+def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float], rows: list, main: list) -> SeedStateRun:
+    """The :class:`SeedStateRun` of one figure's study with the square alone (``episodes``; ``levels``: the uniformly
+    random agents' level at each of its sizes)."""
+    quicr = []
+    has: dict[str, list[int]] = {}
+    sizes = sorted(levels)
+    for n in sizes:
+        at = n if len(sizes) > 1 else None
+        final = per_seed(episodes, "quicr", 1 - FINAL, 1, at)
+        quicr.append((n, float(final.mean()), levels[n], _above_level(final, levels[n])))
+        for a in ALGORITHMS:
+            if learned(a, per_seed(episodes, a, 1 - FINAL, 1, at), first_episodes(episodes, a, at), levels[n])[0]:
+                has.setdefault(a, []).append(n)
+    return SeedStateRun(label, quicr, has, rows, main)
+
+
+def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
+    """The lead of the section (Markdown lines): the claims judged with the seed's own state, computed from their
+    rows. Where QUICR ends against uniformly random agents at each figure's sizes (rule 2), which learners have
+    learned at all, the tally of the rows' verdicts and how many are :func:`degenerate` (the word defined here), and
+    the seed's sentences on QUICR with their verdict in both states. ``literal`` names where eq. 11 read literally
+    is judged. The table has no claim and verdict columns, so the verdict table does not gather it twice."""
+    def side(ci: tuple) -> str:
+        return "below" if below(ci) else "above" if above(ci) else "not told apart from"
+
+    places = []
+    for run in runs:
+        sizes = [n for n, *_ in run.quicr]
+        finals = ", ".join(f"{final:.3f}" for _, final, _, _ in run.quicr)
+        randoms = ", ".join(f"{level:.3f}" for _, _, level, _ in run.quicr)
+        sides = {side(ci) for *_, ci in run.quicr}
+        where = (f"{next(iter(sides))} them by rule 2" if len(sides) == 1 else
+                 "; ".join(f"{side(ci)} them at {n}" for n, *_, ci in run.quicr) + " (rule 2)")
+        cis = ", ".join(f"{ci_text('QUICR', 'random agents', ci[:3])}" for *_, ci in run.quicr) if len(sizes) == 1 else ""
+        agents = f"{sizes[0]} agents" if len(sizes) == 1 else f"{', '.join(map(str, sizes))} agents"
+        learners = "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in run.learned.items()) or "none"
+        places.append(f"* {run.label}, {agents}: QUICR at {finals} against uniformly random agents' {randoms}, "
+                      f"{where}" + (f" ({cis})" if cis else "") + f"; learners that have learned: {learners}.")
+    rows = [r for run in runs for r in run.rows]
+    counts = {w: sum(1 for r in rows if r[2].strip("*") == w) for w in curves.VERDICT_WORDS}
+    tally = ", ".join(f"{k} {w}" for w, k in counts.items() if k)
+    marked = sum(1 for r in rows if r[3])
+
+    def cell(row: tuple[str, str, str, bool] | None) -> str:
+        return "—" if row is None else row[2].strip("*") + (", **degenerate**" if row[3] else "")
+
+    table = []
+    for run in runs:
+        main = {r[0].split(f" {VARIANT} ")[0]: r for r in run.main}
+        for row in run.rows:
+            sentence = row[0].split(f" {VARIANT} ")[0]
+            if "QUICR" in sentence:
+                table.append({"figure": run.label, "the seed's sentence": sentence,
+                              "square alone (the seed's state)": cell(row),
+                              "(step, square) (this package's)": cell(main.get(sentence))})
+    lines = [
+        ("**The seed's own setting first: learners that see the square alone.** The seed's learners observe \"its grid "
+         "coordinate\", the square alone; this package's main runs add the step, so that a learner sees (step, "
+         "square). Every claim of this section is judged in both states (and with eq. 11 read literally, "
+         f"{literal}). With the square alone, at each figure's budget:"),
+        "",
+        *places,
+        "",
+        (f"Of the {len(rows)} claim rows with the square alone, {tally}; {marked} of them "
+         f"{'is' if marked == 1 else 'are'} degenerate, where, by this section's definition, {DEGENERATE}. The seed's "
+         "sentences on QUICR, as judged in the two states (the rows below each figure give the evidence):"),
+        "",
+    ]
+    from analysis.text import markdown_table
+
+    return lines + [markdown_table(pd.DataFrame(table)), ""] if table else lines
+
+
+def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
+                 marks: list[str | None] | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
-    (``curves.enough``, at the budget of figure ``key``)."""
+    (``curves.enough``, at the budget of figure ``key``); a row with a verdict and a :func:`degenerate` mark
+    (``marks``, row for row) has its evidence begin with it. Returns the rows as printed, (claim, measured, verdict,
+    whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
     report.add(line or "*State:* every claim below rests on the learners' state (step, square), this package's addition.",
                "")
@@ -1302,7 +1415,12 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
         claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
-    report.table(pd.DataFrame(claims, columns=["seed's claim", "measured here", "verdict"]))
+    marks = marks or [None] * len(claims)
+    rows = [(claim, f"{mark}; {measured}" if mark and word != curves.NO_VERDICT else measured, word,
+             bool(mark) and word != curves.NO_VERDICT)
+            for (claim, measured, word), mark in zip(claims, marks, strict=True)]
+    report.table(pd.DataFrame([r[:3] for r in rows], columns=["seed's claim", "measured here", "verdict"]))
+    return rows
 
 
 def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:

@@ -572,17 +572,61 @@ def test_small_at_reads_the_longer_study_only_where_it_continues_the_scaling_run
     assert small_at(None, scaling, 40, 40) is None
 
 
-def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> None:
-    from analysis.gridworld import state_caveat
+def test_a_row_is_degenerate_when_no_learner_it_compares_has_learned() -> None:
+    from analysis.gridworld import degenerate
 
-    # The ablation's pattern: with the square alone DL ends highest and QUICR below random agents.
-    text = state_caveat({"Edge": {"q": 0.170, "local": 0.176, "quicr": 0.250, "dl": 0.312},
-                         "Random": {"q": 0.2, "local": 0.3, "quicr": 0.6, "dl": 0.5}}, {"Edge": 0.263, "Random": 0.35},
-                        30, 10000)
-    assert "Fig. 3 (Edge): dl 0.312, quicr 0.250, local 0.176, q 0.170, uniformly random agents 0.263" in text
-    assert "QUICR does not end highest (dl does); DL does not end below QUICR; QUICR ends at or below" in text
-    # Random: QUICR highest and above random: nothing changes, so nothing is listed after its levels.
-    assert text.endswith("Fig. 6 (Random): quicr 0.600, dl 0.500, local 0.300, q 0.200, uniformly random agents 0.350.")
+    has = {("q", 40): False, ("local", 40): False, ("quicr", 40): False, ("dl", 40): True,
+           ("q", 400): False, ("quicr", 400): False}
+    assert degenerate(frozenset({("dl", 40), ("quicr", 40)}), has) is None  # DL has learned: a real comparison
+    mark = degenerate(frozenset({("quicr", 40), ("q", 40), ("local", 40)}), has)
+    assert mark == ("**degenerate**: no learner it compares has learned (q at 40, local at 40, quicr at 40: none ends "
+                    "above both uniformly random agents and its own start by rule 2)")
+    assert "q at 40, 400" in degenerate(frozenset({("q", 40), ("q", 400)}), has)
+
+
+def test_the_claims_table_marks_degenerate_rows_in_the_evidence_and_keeps_its_columns() -> None:
+    from analysis.gridworld import claims_table
+    from analysis.text import Report
+    from analysis.verdicts import claims as gathered
+
+    report = Report(out=None, quick=False)
+    spec = grid_studies(quick=False)["grid_edge_40_square"]
+    rows = [("A — state: the square alone (the seed's)", "x = +0.1", "**not consistent**"),
+            ("B — state: the square alone (the seed's)", "y", "**consistent**"),
+            ("C — state: the square alone (the seed's)", "z", NO_VERDICT)]
+    printed = claims_table(report, rows, spec, "grid_edge_40", marks=["**degenerate**: none", None, "**degenerate**: z"])
+    assert printed[0] == (rows[0][0], "**degenerate**: none; x = +0.1", "**not consistent**", True)
+    assert printed[1] == (*rows[1], False) and printed[2] == (*rows[2], False)  # no verdict: nothing to mark
+    found = gathered("## 2. The grid world\n\n### 2.2 Fig. 3\n\n" + report.text())
+    # The verdict table reads the same three columns: the mark is evidence, the verdict word is untouched.
+    assert [c.word for c in found] == ["not consistent", "consistent", "no verdict"]
+    assert found[0].evidence.startswith("**degenerate**")
+
+
+def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
+    from analysis.gridworld import SeedStateRun, seed_state_lead
+
+    ten = np.linspace(-0.001, 0.001, 10)
+    below = paired(0.257 + ten, np.full(10, 0.263))
+    square = [("QUICR ends highest (rule: better) — state: the square alone (the seed's)", "e", "**not consistent**", False),
+              ("QUICR learns quickly (rule: better) — state: the square alone (the seed's)", "**degenerate**: n; e",
+               "**not consistent**", True),
+              ("Q performs poorly (rule: 7) — state: the square alone (the seed's)", "e", "**consistent**", False)]
+    main = [("QUICR ends highest (rule: better) — state: step and square", "e", "**consistent**", False)]
+    runs = [SeedStateRun("Fig. 3 (Edge)", [(40, 0.257, 0.263, below)], {"dl": [40]}, square, main)]
+    lines = seed_state_lead(runs, "2.2 and 2.3")
+    text = "\n".join(lines)
+    assert lines[0].startswith("**The seed's own setting first: learners that see the square alone.**")
+    assert ("\n* Fig. 3 (Edge), 40 agents: QUICR at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
+            "(QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have learned: dl at 40.\n") in text
+    assert "Of the 3 claim rows with the square alone, 1 consistent, 2 not consistent; 1 of them is degenerate, where" in text
+    assert "a claim row is **degenerate** when no learner it compares has *learned*" in text
+    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent |" in text
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | not consistent, **degenerate** | — |" in text)
+    assert "Q performs poorly" not in text  # the table: the sentences on QUICR only
+    from analysis.verdicts import claims as gathered
+
+    assert gathered(text) == []  # not a claim table: the verdict table does not gather these rows twice
 
 
 def test_rule_seven_says_which_part_holds() -> None:
