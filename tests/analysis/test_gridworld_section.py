@@ -11,7 +11,7 @@ import pytest
 
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
-    FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
+    paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
     START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, budget_rule, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, scaling_budget_rule, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
@@ -117,11 +117,42 @@ def test_better_needs_the_margin_and_a_learned_learner() -> None:
     assert not learned("QUICR", 0.30 + noise, 0.32 + noise, 0.263)[0]  # above random, below its own start
     diffs = {"local": (0.05, 0.045, 0.055, 0.002, 10), "Q": (0.009, 0.004, 0.015, 0.002, 10)}
     beaten, text = better("QUICR", diffs, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
-    assert beaten == ["local"] and text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
-                                                   "(clears +0.02); early QUICR − Q = +0.009")
+    assert beaten == {"local": True, "Q": False}
+    assert text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
+                           "(clears +0.02); early QUICR − Q = +0.009")
     assert "(does not clear +0.02)" in text and text.endswith("(learned)")
     # Not learned: better than no one, however large the difference.
-    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == []
+    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == {"local": False, "Q": False}
+    # A CI that straddles the margin cannot decide (Fig. 6 under eq. 11 read literally, early DL − QUICR): undecided,
+    # and its bound prints with a fourth decimal, so that its side of +0.02 shows.
+    straddles = {"QUICR": (0.023, 0.0199, 0.027, 1e-5, 30)}
+    outcome, text = better("DL", straddles, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
+    assert outcome == {"QUICR": None}
+    assert "early DL − QUICR = +0.023 [+0.0199, +0.027] (p = 1e-05, n = 30) (CI straddles +0.02: not decided)" in text
+
+
+def test_an_undecided_test_withholds_only_the_verdicts_it_could_change() -> None:
+    from analysis.gridworld import clears_outcome, decide, every, flat_outcome, verdict
+
+    assert clears_outcome((0.03, 0.021, 0.04, 0.002, 10)) is True
+    assert clears_outcome((0.009, 0.004, 0.020, 0.002, 10)) is False  # at or below the margin: contradicted
+    assert clears_outcome((0.023, 0.019, 0.028, 1e-5, 20)) is None  # straddles it
+    assert clears_outcome((0.03, 0.021, 0.04, 0.06, 10)) is None  # above it, but p = 0.06
+    assert flat_outcome((0.0, -0.01, 0.01)) is True and flat_outcome((0.03, 0.02, 0.04)) is False
+    assert flat_outcome((0.018, 0.013, 0.022)) is None  # Fig. 3's DL gain: straddles +0.02
+    assert every(True, True) is True and every(True, None) is None and every(None, False) is False
+    # One test: undecided leaves both words open.
+    word, note = decide(lambda o: verdict(o["early DL − QUICR"]), {"early DL − QUICR": None})
+    assert word == "**no verdict**"
+    assert note == "not decided: early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no verdict"
+    # Two tests, one decided against: "partly" either way, so the verdict stands, with no note.
+    both = lambda o: verdict(o["a"] and o["b"], partly=o["a"] or o["b"])  # noqa: E731
+    assert decide(both, {"a": True, "b": None}) == ("**no verdict**", "not decided: b (a CI on its line) leaves "
+                                                    "consistent or partly consistent open, so no verdict")
+    assert decide(lambda o: verdict(o["a"] and o["b"], partly=o["a"]), {"a": True, "b": False}) == (
+        "**partly consistent**", "")
+    assert decide(lambda o: verdict(o["a"] and o["b"], partly=o["a"]), {"a": False, "b": None}) == (
+        "**not consistent**", "")
 
 
 def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
@@ -197,12 +228,18 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert claims[faster_at_first][2] == "**not consistent**"
     assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] and "(does not clear +0.02)" in claims[faster_at_first][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
-    # Every claim names the state its learners see, so the verdict table at the top carries it.
-    assert all(k.endswith("— state: step and square") for k in claims)
-    assert stagnates == "DL stagnates below QUICR (rule: 11) — state: step and square"
+    # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
+    # QUICR also names its counterfactual, this package's variant of the seed's eq. 4.
+    assert all(k.split("; QUICR's counterfactual")[0].endswith("— state: step and square") for k in claims)
+    assert all(k.endswith("a variant of the seed's eq. 4)") == ("quicr" in claims[k][3]) for k in claims)
+    assert stagnates == ("DL stagnates below QUICR (rule: 11) — state: step and square; QUICR's counterfactual: the "
+                         "agent removed at the current step only (a variant of the seed's eq. 4)")
+    assert claims[faster_at_first][3] == {"dl", "quicr"} and claims[next(k for k in claims if k.startswith(
+        "Q eventually"))][3] == {"q", "local"}
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
     square = fig_claims("Edge", early, final, first, None, flat, 0.263, state="state: the square alone")
-    assert not any("because" in c[0] for c in square) and all(c[0].endswith("— state: the square alone") for c in square)
+    assert not any("because" in c[0] for c in square)
+    assert all("— state: the square alone" in c[0] for c in square)
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
@@ -211,6 +248,13 @@ def test_dl_rows_are_split_and_computed() -> None:
     rising = (0.03, 0.025, 0.035, 0.002, 10)
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263)}
     assert claims[stagnates][2] == "**partly consistent**"
+    # Fig. 3 as measured: DL's gain +0.018 [+0.013, +0.022] straddles +0.02, so flatness is undecided, and it
+    # decides between consistent and partly: no verdict, the row says why.
+    on_line = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.018, 0.013, 0.022, 1e-5, 30),
+                                           0.263)}[stagnates]
+    assert on_line[2] == "**no verdict**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
+    assert on_line[1].endswith("not decided: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent "
+                               "or partly consistent open, so no verdict")
     # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
     random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
                                              underfoot, flat, 0.263)}[stagnates]
@@ -379,8 +423,16 @@ def test_rule_eight_decides_each_size_on_its_ci() -> None:
     q_ok = per_size([0.002, 0.05, 0.098, 0.02])
     assert barely_above({"q": q_ok, "local": per_size([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
     assert barely_above({"q": q_ok, "local": q_ok}, counts)[1] == "**consistent**"
-    # A mean inside [0, 0.1] whose CI crosses a line is not within: 0.0995 with seeds spread over ±0.01 crosses +0.1.
-    assert barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)[1] == "**not consistent**"
+    # A mean inside [0, 0.1] whose CI crosses a line is not within, and not shown outside: 0.0995 with seeds spread
+    # over ±0.01 crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
+    text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
+    assert word == "**no verdict**" and "not told apart from 0 or +0.1 at 100 agents" in text
+    assert text.endswith("leaves consistent or not consistent open, so no verdict")
+    # Beside a learner that fails, an undecided one decides between partly and not consistent: still no verdict; beside
+    # one that fails at some size outright, the undecided size does not matter (Edge as measured, above).
+    far = per_size([0.3, 0.2, 0.2, 0.2])
+    assert barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)[1] \
+        == "**no verdict**"
     # A single size below random fails the learner there, however close.
     assert barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)[1] == "**not consistent**"
 
@@ -401,7 +453,8 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     claims = scaling_claims(final, first, {40: 0.263, 400: 0.24}, counts, "Edge", test)
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
-    assert keeps[0].endswith("(rule: 9) — state: step and square")
+    assert keeps[0].endswith("(rule: 9) — state: step and square; QUICR's counterfactual: the agent removed at the "
+                             "current step only (a variant of the seed's eq. 4)")
     assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
     assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
     assert "at 400: QUICR − random agents = +0.252 [" in keeps[1] and keeps[2] == "**not consistent**"
@@ -519,17 +572,76 @@ def test_small_at_reads_the_longer_study_only_where_it_continues_the_scaling_run
     assert small_at(None, scaling, 40, 40) is None
 
 
-def test_the_state_caveat_names_the_claims_the_seeds_state_would_change() -> None:
-    from analysis.gridworld import state_caveat
+def test_a_row_is_degenerate_when_no_learner_it_compares_has_learned() -> None:
+    from analysis.gridworld import degenerate
 
-    # The ablation's pattern: with the square alone DL ends highest and QUICR below random agents.
-    text = state_caveat({"Edge": {"q": 0.170, "local": 0.176, "quicr": 0.250, "dl": 0.312},
-                         "Random": {"q": 0.2, "local": 0.3, "quicr": 0.6, "dl": 0.5}}, {"Edge": 0.263, "Random": 0.35},
-                        30, 10000)
-    assert "Fig. 3 (Edge): dl 0.312, quicr 0.250, local 0.176, q 0.170, uniformly random agents 0.263" in text
-    assert "QUICR does not end highest (dl does); DL does not end below QUICR; QUICR ends at or below" in text
-    # Random: QUICR highest and above random: nothing changes, so nothing is listed after its levels.
-    assert text.endswith("Fig. 6 (Random): quicr 0.600, dl 0.500, local 0.300, q 0.200, uniformly random agents 0.350.")
+    has = {("q", 40): False, ("local", 40): False, ("quicr", 40): False, ("dl", 40): True,
+           ("q", 400): False, ("quicr", 400): False}
+    assert degenerate(frozenset({("dl", 40), ("quicr", 40)}), has) is None  # DL has learned: a real comparison
+    mark = degenerate(frozenset({("quicr", 40), ("q", 40), ("local", 40)}), has)
+    assert mark == ("**degenerate**: no learner it compares has learned (q at 40, local at 40, quicr at 40: none ends "
+                    "above both uniformly random agents and its own start by rule 2)")
+    assert "q at 40, 400" in degenerate(frozenset({("q", 40), ("q", 400)}), has)
+
+
+def test_the_claims_table_marks_degenerate_rows_in_the_evidence_and_keeps_its_columns() -> None:
+    from analysis.gridworld import claims_table
+    from analysis.text import Report
+    from analysis.verdicts import claims as gathered
+
+    report = Report(out=None, quick=False)
+    spec = grid_studies(quick=False)["grid_edge_40_square"]
+    rows = [("A — state: the square alone (the seed's)", "x = +0.1", "**not consistent**"),
+            ("B — state: the square alone (the seed's)", "y", "**consistent**"),
+            ("C — state: the square alone (the seed's)", "z", NO_VERDICT)]
+    printed = claims_table(report, rows, spec, "grid_edge_40", marks=["**degenerate**: none", None, "**degenerate**: z"])
+    assert printed[0] == (rows[0][0], "**degenerate**: none; x = +0.1", "**not consistent**", True)
+    assert printed[1] == (*rows[1], False) and printed[2] == (*rows[2], False)  # no verdict: nothing to mark
+    found = gathered("## 2. The grid world\n\n### 2.2 Fig. 3\n\n" + report.text())
+    # The verdict table reads the same three columns: the mark is evidence, the verdict word is untouched.
+    assert [c.word for c in found] == ["not consistent", "consistent", "no verdict"]
+    assert found[0].evidence.startswith("**degenerate**")
+
+
+def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
+    from analysis.gridworld import SeedStateRun, seed_state_lead
+
+    ten = np.linspace(-0.001, 0.001, 10)
+    below = paired(0.257 + ten, np.full(10, 0.263))
+    square = [("QUICR ends highest (rule: better) — state: the square alone (the seed's)", "e", "**not consistent**", False),
+              ("QUICR learns quickly (rule: better) — state: the square alone (the seed's)", "**degenerate**: n; e",
+               "**not consistent**", True),
+              ("Q performs poorly (rule: 7) — state: the square alone (the seed's)", "e", "**consistent**", False)]
+    main = [("QUICR ends highest (rule: better) — state: step and square", "e", "**consistent**", False)]
+    runs = [SeedStateRun("Fig. 3 (Edge)", [(40, 0.257, 0.263, below)], {"dl": [40]}, square, main)]
+    lines = seed_state_lead(runs, "2.2 and 2.3")
+    text = "\n".join(lines)
+    assert lines[0].startswith("**The seed's own setting first: learners that see the square alone.**")
+    assert ("\n* Fig. 3 (Edge), 40 agents: QUICR at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
+            "(QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have learned: dl at 40.\n") in text
+    assert "Of the 3 claim rows with the square alone, 1 consistent, 2 not consistent; 1 of them is degenerate, where" in text
+    assert "a claim row is **degenerate** when no learner it compares has *learned*" in text
+    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent |" in text
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | not consistent, **degenerate** | — |" in text)
+    assert "Q performs poorly" not in text  # the table: the sentences on QUICR only
+    from analysis.verdicts import claims as gathered
+
+    assert gathered(text) == []  # not a claim table: the verdict table does not gather these rows twice
+
+
+def test_rule_seven_says_which_part_holds() -> None:
+    # Fig. 3 as measured: below QUICR (the best of the others), above DL, far above random agents: partly, and the
+    # row says that the first part holds in part.
+    text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q", 0.263)
+    assert word == "**partly consistent**"
+    assert text.endswith("rule 7: (a) below the others holds in part (below quicr, the best of the others; not below "
+                         "dl), (b) poor against random fails")
+    assert "quicr − local = +0.074 [+0.074, +0.074] (p = 0.002, n = 10) (clears +0.02)" in text
+    assert "dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (does not clear +0.02)" in text
+    # The same function decides every setting: the square alone, where local is below everyone and random agents.
+    text, word = poor(finals(q=0.171, local=0.176, quicr=0.257, dl=0.314), "local", "q", 0.263)
+    assert word == "**consistent**" and text.endswith("(a) below the others holds (below each of quicr, dl), (b) poor "
+                                                      "against random holds")
 
 
 def test_quicr_below_random_agents_does_not_end_highest() -> None:
@@ -601,3 +713,28 @@ def test_the_variant_studies_are_the_figures_runs_with_one_option_changed() -> N
         assert (literal.learning.seeds, literal.learning.episodes) == (30, 10_000) == (main.learning.seeds,
                                                                                        main.learning.episodes)
         assert literal.problem(40).per_agent and not main.problem(40).per_agent
+
+
+def test_the_grid_figures_legends_sit_outside_every_panel() -> None:
+    from analysis.canvas import pyplot
+    from analysis.gridworld import RANDOM_LINE, with_levels
+
+    random_label = RANDOM_LINE[0]
+    plt = pyplot()
+    for own_legend in (True, False):  # a scaling plot keeps its legend on the axes; a learning curve's is the figure's
+        fig, ax = plt.subplots(figsize=(7.6, 4.2))
+        ax.plot([40, 100, 400], [0.76, 0.71, 0.49], label="QUICR")
+        ax.plot([40, 100, 400], [0.27, 0.23, 0.22], label="Q (global)")
+        if own_legend:
+            ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5))
+            with_levels(fig, {40: 0.29, 400: 0.24}, {40: 0.26, 400: 0.24})
+        else:
+            with_levels(fig, 0.29, 0.26, budget=100)
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        legends = [ax.get_legend()] if own_legend else list(fig.legends)
+        assert len(legends) == 1 and (ax.get_legend() is None) != own_legend
+        box, panel = legends[0].get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert box.x0 >= panel.x1  # right of the data, covering none of it
+        assert {t.get_text() for t in legends[0].get_texts()} >= {"QUICR", "Q (global)", random_label}
+        plt.close(fig)
