@@ -14,6 +14,7 @@ start roads and draws), so comparisons between learners are paired by seed
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,17 +82,30 @@ RULES = (
     "reproduced. Rules, applied by `analysis/curves.py`:\n\n"
     f"1. A verdict needs at least {MIN_SEEDS} seeds and the scenario's full episode budget; otherwise **no verdict**. "
     "The budget must also be enough: a learner is *still rising* when its final minus its final at half the budget "
-    f"(the 10 % of episodes that ends there), paired over seeds, has a 95 % CI above +{MARGIN}; a rule-2 verdict of "
-    f"seed Figs. 8 and 10 (sections {number('fig8')} and {number('single')}) is read again with each still-rising "
-    "learner's finals raised by that gain once more, and withheld (**no verdict**) where that changes it. Section "
+    f"(the 10 % of episodes that ends there), paired over seeds, has a 95 % CI above +{MARGIN}. Every verdict read "
+    "on learners' finals (rules 2, 3, 6 and 12–14) is read again with each still-rising learner's finals raised by "
+    "that gain once more (another half budget at the last half's pace), and withheld (**no verdict**) where that "
+    f"changes it: in sections {number('fig8')}–{number('single')}, on the SUMO ring and freeway "
+    f"({number('ring')}, {number('freeway')}: on the score in the episodes, the one measured along the way; an "
+    f"allocation placed afresh has no half-budget value, and is read as settled when its learners' scores in the "
+    f"episodes are) and in the learning rules (section {number('rules')}); the robustness grid (section "
+    f"{number('robustness')}) counts its cells so. Each section prints the gains. Rules 4 and 5 read a curve's "
+    "shape and speed, not its end, and are not read again. Section "
     f"{number('gridworld')} states its own form of the test, for scaling.\n"
     "2. \"A ends above B\": the paired per-seed difference of final performance has a two-sided sign-flip p < 0.05 "
-    "and a 95 % bootstrap CI above 0 (n seeds, the test and the CI are printed with it).\n"
-    f"3. \"A and B perform nearly identically\": the 95 % CI of the paired difference lies inside ±{MARGIN} of G* "
-    "(an equivalence margin); a significant difference inside the margin is stated as such; **partly** when the CI "
-    f"leaves the margin but the mean difference is significant and within ±{2 * MARGIN:g}. A CI bound within "
-    f"{NEAR_LINE:g} of ±{MARGIN} (and a difference within {NEAR_LINE:g} of ±{2 * MARGIN:g}) prints with 4 decimals, "
-    "so that the side of the line it falls on shows.\n"
+    "and a 95 % bootstrap CI above 0 (n seeds, the test and the CI are printed with it). A claim that a learner ends "
+    "above or outperforms another also needs that learner to have **learned** (`curves.learned`, the grid world's "
+    "test of section " + number("gridworld") + "): its final above the random level (the exact one; on SUMO's "
+    "measured scores, which have none, each seed's episode 0, the same uniformly random episode for every learner) "
+    "and above its own start (each seed's mean over its first W episodes), both by rule 2, paired over seeds; where "
+    "it has not learned, the claim is **not consistent**. The row prints the test.\n"
+    f"3. \"A and B perform nearly identically\": **consistent** when the 95 % CI of the paired difference lies "
+    f"inside ±{MARGIN} of G* (an equivalence margin; a significant difference inside the margin is stated as such). "
+    "When the CI leaves the margin, the difference is *significant* when it passes rule 2 in either direction: "
+    f"**partly consistent** when significant with its mean within ±{2 * MARGIN:g}, **not consistent** when "
+    f"significant beyond ±{2 * MARGIN:g}, and **no verdict** (not shown either way) when not significant. A CI bound "
+    f"within {NEAR_LINE:g} of ±{MARGIN} (and a difference within {NEAR_LINE:g} of ±{2 * MARGIN:g}) prints with 4 "
+    "decimals, so that the side of the line it falls on shows.\n"
     "4. \"rises, then falls\": the clear peak's window is located on the even-numbered seeds and tested on the "
     "odd-numbered ones (so the seeds that choose the window do not test it): the peak comes in the first half of the "
     "episodes; it rises, the paired difference of the peak window minus the first W episodes has a 95 % CI above "
@@ -102,13 +116,14 @@ RULES = (
     "meets every other condition gets **no verdict**; one that fails another condition is **not consistent**.\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not; **no verdict** when QUICR's is censored too (neither reaches the level).\n"
-    "6. \"up to ten times better\" (the seed: \"over existing methods\"): against each rival (Q, local Q, DL) apart, "
-    "the ratio of normalised gains QUICR/rival (95 % bootstrap CI over seeds, resampled in pairs) reaches 10 at some "
-    "size: **consistent** when the CI's lower bound is at least 10 at a size where the CI is bounded, **not "
-    "consistent** when every upper bound is below 10, **no verdict** when the CIs span 10 or run through infinity "
-    f"(a rival gain that resamples to 0 or below). QUICR's gain is at most 1, so a ratio of 10 needs a rival gain of at most {SMALL_GAIN:g}: against a "
-    "rival that learns little the ratio is set by its near-zero denominator, not by QUICR, and is unstable (its row says so); the raw "
-    "ratio of final G/G* is printed beside.\n"
+    "6. \"up to ten times better than existing methods\" (the seed's introduction: \"than standard Q-learning\"), "
+    "judged against Q: the ratio of normalised gains QUICR/Q (95 % bootstrap CI over seeds, resampled in pairs) at "
+    "each size: **consistent** when the CI's lower bound is at least 10 at a size where the CI is bounded and QUICR "
+    "has learned (rule 2), **not consistent** when every upper bound is below 10, **no verdict** when the CIs span "
+    "10 or run through infinity (a Q gain that resamples to 0 or below). Local Q and DL are described beside it, not "
+    f"judged: QUICR's gain is at most 1, so a ratio of 10 needs a rival gain of at most {SMALL_GAIN:g}, and where a "
+    f"rival's own gain has a 95 % CI reaching {SMALL_GAIN:g} or below the ratio is set by that near-zero denominator, "
+    "not by QUICR, and is unstable (its row says so); the raw ratio of final G/G* is printed beside.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
     "and 3.\n"
@@ -172,6 +187,10 @@ class CurveStats:
     clear_peak_episode: int = 0
     #: Each seed's mean over the 10 % of episodes that ends at half the budget (rule 1's budget test).
     half_final: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: Each seed's mean over its first W episodes (:func:`window_size`): its own start, for :func:`learned`.
+    start: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: Each seed's episode 0 (all Q-tables zero: the same uniformly random episode for every learner on a seed).
+    first: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def final_mean(self) -> float:
@@ -224,7 +243,7 @@ def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = No
         peak_episode=peak_episode, final=final_per_seed(matrix),
         peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
         greedy_final=greedy_final, clear_peak=clear_value, clear_peak_episode=clear_episode,
-        half_final=half_final_per_seed(matrix),
+        half_final=half_final_per_seed(matrix), start=matrix[:, : window_size(n)].mean(axis=1), first=matrix[:, 0],
     )
 
 
@@ -265,18 +284,50 @@ def extended_final(s: CurveStats) -> np.ndarray:
     return extended(s.final, s.half_final)
 
 
+def settle(judge: Callable[[dict], object], finals: dict, halves: dict) -> tuple[object, str]:
+    """Rule 1's budget test of any verdict: ``judge`` (finals by key -> its outcome: True, False or None) read on
+    the per-seed ``finals`` and again on :func:`extended` finals, every key's finals at half the budget in
+    ``halves`` (a key without them is read as settled).
+
+    An outcome may also be a tuple of :func:`word`'s arguments (``(outcome, partly)``, rule 3).
+    Returns ``(outcome, note)``: the outcome on the finals, or None (no verdict) when the outcome on the extended
+    finals differs from it; ``note`` names the still-rising keys and what the extension gives ("" when none rises).
+    The one test of every section's budget (sections 3-6, 8, 9; the grid world's :class:`Settling` reads
+    :func:`rising` and :func:`extended` too).
+    """
+    outcome = judge(finals)
+    up = [k for k in finals if k in halves and rising(finals[k], halves[k])]
+    if not up:
+        return outcome, ""
+    again = judge({k: extended(v, halves[k]) if k in halves else v for k, v in finals.items()})
+    names = _key_names(up)
+    if again == outcome:
+        return outcome, f"rule 1 (budget): {names} still rising, the verdict stands with its gain once more"
+    said = word(*again) if isinstance(again, tuple) else word(again)
+    return None, (f"rule 1 (budget): not settled, {names} still rising: with its gain once more the verdict would "
+                  f"be {said.strip('*')}")
+
+
+def _key_names(keys: list) -> str:
+    """:func:`settle`'s still-rising keys as its note names them: ``q and dl``, or ``q at 40, 100`` for
+    ``("q", 40), ("q", 100)`` (a key ``(learner, size)``)."""
+    if not all(isinstance(k, tuple) for k in keys):
+        return " and ".join(map(str, keys))
+    sizes: dict = {}
+    for learner, *rest in keys:
+        sizes.setdefault(learner, []).append(" ".join(map(str, rest)))
+    return " and ".join(f"{learner} at {', '.join(at)}" for learner, at in sizes.items())
+
+
 def settled_above(a: CurveStats, b: CurveStats) -> tuple[bool | None, PairedComparison | Untested, str]:
-    """Rule 2 with rule 1's budget test: ``(holds, comparison, note)``; ``holds`` is None (no verdict) when the
-    verdict on :func:`extended_final` differs from the one on the finals, and ``note`` then says what it would be."""
+    """Rule 2 with rule 1's budget test (:func:`settle`): ``(holds, comparison, note)``; ``holds`` is None (no
+    verdict) when the verdict on :func:`extended_final` differs from the one on the finals, and ``note`` then says
+    what it would be."""
     holds, c = above(a.final, b.final)
-    rising = [x.algorithm for x in (a, b) if still_rising(x)]
-    if not rising:
-        return holds, c, ""
-    again, _ = above(extended_final(a), extended_final(b))
-    if again == holds:
-        return holds, c, f"; rule 1 (budget): {' and '.join(rising)} still rising, the verdict stands with its gain once more"
-    return None, c, (f"; rule 1 (budget): not settled, {' and '.join(rising)} still rising: with its gain once more "
-                     f"the verdict would be {word(again).strip('*')}")
+    settled, note = settle(lambda f: above(f[a.algorithm], f[b.algorithm])[0],
+                           {a.algorithm: a.final, b.algorithm: b.final},
+                           {x.algorithm: x.half_final for x in (a, b) if x.half_final.size == x.final.size})
+    return settled, c, f"; {note}" if note else ""
 
 
 def budget_line(stats: dict[str, CurveStats]) -> str:
@@ -405,6 +456,95 @@ def identical(a: np.ndarray, b: np.ndarray) -> tuple[bool, PairedComparison | Un
     """Rule 3: the paired difference's CI lies inside ±MARGIN."""
     c = compare(a, b)
     return -MARGIN < c.ci[0] and c.ci[1] < MARGIN, c
+
+
+def nearly_identical(a: np.ndarray, b: np.ndarray) -> tuple[bool | None, bool, PairedComparison | Untested]:
+    """Rule 3 in full, as the Scope states it: ``(outcome, partly, comparison)`` for :func:`word`.
+
+    Consistent when the paired difference's 95 % CI lies inside ±MARGIN; when it leaves the margin, the difference
+    is *significant* when it passes rule 2 in either direction (sign-flip p < ALPHA and a CI that excludes 0):
+    partly consistent when the significant mean difference is within ±2·MARGIN, not consistent when it is beyond;
+    a CI that leaves the margin without a significant difference is no verdict (outcome None: not shown either way).
+    """
+    inside, c = identical(a, b)
+    if inside:
+        return True, False, c
+    if not significant(c):
+        return None, False, c
+    return False, abs(c.difference) <= 2 * MARGIN, c
+
+
+def significant(c: PairedComparison | Untested) -> bool:
+    """Rule 2 in either direction: sign-flip p < ALPHA and a 95 % CI that excludes 0."""
+    return c.p_value < ALPHA and (c.ci[0] > 0 or c.ci[1] < 0)
+
+
+def rule3_outcome(c: PairedComparison | Untested) -> str:
+    """What :func:`nearly_identical` read off a comparison, in words (for the row's evidence)."""
+    if -MARGIN < c.ci[0] and c.ci[1] < MARGIN:
+        return (f"CI inside ±{MARGIN:g}" + (", a significant difference inside the margin" if significant(c) else ""))
+    if not significant(c):
+        return f"CI leaves ±{MARGIN:g} with no significant difference: not shown either way"
+    return (f"CI leaves ±{MARGIN:g}, a significant difference "
+            + (f"within ±{2 * MARGIN:g}" if abs(c.difference) <= 2 * MARGIN else f"beyond ±{2 * MARGIN:g}"))
+
+
+@dataclass(frozen=True)
+class Learned:
+    """The *learned* test of a learner (:func:`learned`): its final against the random level and against its start."""
+
+    name: str
+    vs_random: PairedComparison | Untested
+    vs_start: PairedComparison | Untested
+    #: How the random level was read, as the text names it ("the exact random level 0.691", "episode 0").
+    random: str
+    #: W, the episodes its start averages.
+    window: int
+
+    @property
+    def ok(self) -> bool:
+        """Rule 2 on both: the final above the random level and above its own start."""
+        return all(c.p_value < ALPHA and c.ci[0] > 0 for c in (self.vs_random, self.vs_start))
+
+    def text(self) -> str:
+        return (f"{self.name} learned? final − {self.random}: {short_text(self.vs_random)}; final − its first "
+                f"{self.window} episodes: {short_text(self.vs_start)} ({'learned' if self.ok else 'not learned'})")
+
+
+def short_text(c: PairedComparison | Untested) -> str:
+    """A comparison in short: ``+0.094 [+0.088, +0.100], p = 0.002, n = 10``."""
+    if isinstance(c, Untested):
+        return c.text()
+    return f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], p = {c.p_value:.2g}, n = {c.n}"
+
+
+def learned(name: str, final: np.ndarray, start: np.ndarray, random: float | np.ndarray, window: int) -> Learned:
+    """Has learner ``name`` learned? The one test of every traffic claim that a learner ends above or outperforms
+    another (sections 3-6, 8 and 9; section 2's ``learned`` is the same test on the grid): its per-seed ``final``
+    above the random level and above its own ``start`` (each seed's mean over its first ``window`` episodes), both
+    by rule 2, paired over seeds.
+
+    ``random`` is the exact random level (a number; the one-sample test against it), or, where there is none (the
+    SUMO scores), each seed's episode 0, in which every learner plays the same uniformly random episode.
+    """
+    final = np.asarray(final, dtype=float)
+    exact = np.ndim(random) == 0
+    level = np.full(final.shape, float(random)) if exact else np.asarray(random, dtype=float)
+    return Learned(name, compare(final, level), compare(final, start),
+                   f"the exact random level {float(random):.3f}" if exact else "its episode 0 (random)", window)
+
+
+def learned_of(s: CurveStats, random: float | None = None, name: str | None = None) -> Learned:
+    """:func:`learned` of a curve: its finals against ``random`` (the exact level; None: each seed's episode 0)
+    and against its first W episodes."""
+    return learned(name or s.algorithm, s.final, s.start, s.first if random is None else random,
+                   window_size(s.episodes))
+
+
+def favoured(outcome: bool | None, *learners: Learned) -> bool | None:
+    """A claim's outcome with the learners it favours checked: not consistent (False) when one has not learned,
+    the outcome itself otherwise."""
+    return False if not all(x.ok for x in learners) else outcome
 
 
 def rule3_text(c: PairedComparison | Untested) -> str:

@@ -73,26 +73,36 @@ def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, 
 def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
                 *, execution_check: bool = False) -> list[tuple[str, str, str, str]]:
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
+    level = random_level_of(s, int(s.drivers.count[0]))
     final = {a: st.final for a, st in stats.items()}
     best_other = max((a for a in final if a != "quicr"), key=lambda a: final[a].mean())
+    quicr = curves.learned_of(stats["quicr"], level, "QUICR")
     top, top_cmp, top_note = curves.settled_above(stats["quicr"], stats[best_other])
     falls, falls_cmp = curves.rises_then_falls(stats["local"])
+    dl_falls, dl_falls_cmp = curves.rises_then_falls(stats["dl"])
     slow = curves.learns_slowly(stats["q"], stats["quicr"])
     dl_below, dl_cmp, dl_note = curves.settled_above(stats["quicr"], stats["dl"])
     n = s.learning.episodes
     v = verdict_words(ok, execution_check=execution_check)
+    similar = "DL has \"similar problems\" to local Q (not aligned through time)"
     return [
-        ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}{top_note}", "2", v(top)),
+        ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}{top_note}; {quicr.text()}",
+         "2", v(curves.favoured(top, quicr))),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
          f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode} of {n}; "
          f"{rule4_text(stats['local'], falls_cmp)}", "4", v(falls)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
-        ("DL has \"similar problems\" to local Q (not aligned through time): it ends below QUICR",
+        # The seed's "similar problems" are local Q's: read as its rise and fall (rule 4), and as ending below QUICR.
+        (f"{similar} {VARIANT} read as: it rises, then falls, as local Q does",
+         f"DL's clear peak {stats['dl'].clear_peak:.3f} at episode {stats['dl'].clear_peak_episode} of {n}; "
+         f"{rule4_text(stats['dl'], dl_falls_cmp)}", "4", v(dl_falls)),
+        (f"{similar} {VARIANT} read as: it ends below QUICR",
          f"QUICR − DL: {dl_cmp.text()}; gain over its own start (final − episode 0)/(1 − episode 0): DL "
          f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f}, QUICR "
-         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}{dl_note}",
-         "2", v(dl_below)),
+         f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}{dl_note}; "
+         f"{quicr.text()}",
+         "2", v(curves.favoured(dl_below, quicr))),
     ]
 
 
@@ -114,41 +124,83 @@ RIVAL_NAMES = {"q": "Q", "local": "local Q", "dl": "DL"}
 
 def gain_ratio_of(st: dict[str, curves.CurveStats], rival: str, level: float) -> tuple[float, tuple[float, float]]:
     """QUICR's normalised gain over ``rival``'s at one size, with its paired bootstrap CI (none for one seed)."""
-    if st[rival].seeds > 1:
-        return curves.gain_ratio(st["quicr"].final, st[rival].final, level)
-    return (float(curves.normalised_gain(st["quicr"].final_mean, level)
-                  / curves.normalised_gain(st[rival].final_mean, level)), (math.nan, math.nan))
+    return gain_ratio_finals(st["quicr"].final, st[rival].final, level)
 
 
-def ten_times_row(rival: str, counts: list[int], gains: dict, levels: dict[int, float], v) -> tuple[str, str, str, str]:
-    """Rule 6 against one rival: its gain ratios over the sizes, the raw G/G* ratios beside, and where the rival's
-    gain is small enough (below :data:`analysis.curves.SMALL_GAIN`) that the ratio only measures how little the rival learned."""
-    name = RIVAL_NAMES[rival]
-    ratios = [gains[n]["ratios"][rival][0] for n in counts]
-    highs = [gains[n]["ratios"][rival][1][1] for n in counts if math.isfinite(gains[n]["ratios"][rival][1][1])]
+def gain_ratio_finals(quicr: np.ndarray, rival: np.ndarray, level: float) -> tuple[float, tuple[float, float]]:
+    """:func:`gain_ratio_of` on per-seed finals (rule 1 re-reads it on the extended ones)."""
+    if quicr.size > 1:
+        return curves.gain_ratio(quicr, rival, level)
+    return (float(curves.normalised_gain(quicr.mean(), level) / curves.normalised_gain(rival.mean(), level)),
+            (math.nan, math.nan))
+
+
+def ten_times(ratios: dict[int, tuple[float, tuple[float, float]]], learned: dict[int, bool]) -> bool | None:
+    """Rule 6 on the gain ratios by size: True when the lower bound is at least 10 at a size where the CI is
+    bounded and QUICR has learned, False when every upper bound is below 10 (and none runs through infinity),
+    None (no verdict) when the CIs span 10 or run through infinity."""
+    unbounded = [n for n, (_, (lo, _)) in ratios.items() if not lo > 0]
+    highs = [hi for _, (_, hi) in ratios.values() if math.isfinite(hi)]
+    if any(ci[0] >= 10 and math.isfinite(ci[0]) and learned[n] for n, (_, ci) in ratios.items() if n not in unbounded):
+        return True
+    if highs and max(highs) < 10 and not unbounded:
+        return False
+    return None
+
+
+def ratio_text(name: str, counts: list[int], gains: dict, levels: dict[int, float]) -> str:
+    """The gain ratios QUICR/``name``'s rival over the sizes, the raw G/G* ratios beside, and how stable the rival's
+    own gain makes them: unstable where its 95 % CI reaches :data:`analysis.curves.SMALL_GAIN` or below."""
+    rival = next(r for r, label in RIVAL_NAMES.items() if label == name)
+    ratios = {n: gains[n]["ratios"][rival] for n in counts}
+    highs = [ci[1] for _, ci in ratios.values() if math.isfinite(ci[1])]
+    unbounded = [n for n, (_, ci) in ratios.items() if not ci[0] > 0]
+    lows = [ci[0] for n, (_, ci) in ratios.items() if n not in unbounded and math.isfinite(ci[0])]
     raw = [gains[n]["stats"]["quicr"].final_mean / gains[n]["stats"][rival].final_mean for n in counts]
-    small = {n: float(curves.normalised_gain(gains[n]["stats"][rival].final_mean, levels[n])) for n in counts}
-    small = {n: g for n, g in small.items() if g < curves.SMALL_GAIN}
+    own = {n: curves.normalised_gain(gains[n]["stats"][rival].final, levels[n]) for n in counts}
+    cis = {n: curves.interval(g) for n, g in own.items()}
+    small = [n for n in counts if not cis[n][0] > curves.SMALL_GAIN]
     upper = f"largest upper 95 % bound {max(highs):.1f}" if highs else "no interval: one seed"
-    # A resampled rival gain that reaches 0 makes the ratio's interval run through infinity: said, by size.
-    unbounded = [n for n in counts if gains[n]["ratios"][rival][1][0] <= 0]
-    unstable = (f"; unstable: {name}'s own gain is below {curves.SMALL_GAIN:g} at {len(small)} of {len(counts)} sizes "
-                f"({min(small.values()):.3f}–{max(small.values()):.3f}), so the ratio is set by how little {name} "
-                "learns" + (f", and its 95 % CI reaches 0 or below at {', '.join(map(str, unbounded))} drivers (no "
-                            "bound there)" if unbounded else "") if small else "")
-    bounded = [gains[n]["ratios"][rival][1] for n in counts if n not in unbounded and math.isfinite(
-        gains[n]["ratios"][rival][1][0])]
-    lows = [lo for lo, _ in bounded]
-    # Rule 6 asserts only where the CI excludes the other side: its lower bound at 10 or above at a size where the
-    # interval is bounded; every upper bound below 10 refutes it; an interval that spans 10 or runs through
-    # infinity decides nothing.
-    reaches = bool(lows) and max(lows) >= 10
-    refuted = bool(highs) and max(highs) < 10 and not unbounded
     lower = f"; largest lower 95 % bound where bounded {max(lows):.1f}" if lows else ""
-    return (f"QUICR up to ten times better than existing methods {VARIANT} against {name}",
-            f"ratio of normalised gains QUICR/{name} from {min(ratios):.1f} to {max(ratios):.1f}× ({upper}{lower}); "
-            f"raw ratio of final G/G* {min(raw):.2f}–{max(raw):.2f}{unstable}", "6",
-            v(True if reaches else (False if refuted else None)))
+    mean = [float(g.mean()) for g in own.values()]
+    stable = (f"; unstable: {name}'s own normalised gain ({min(mean):.3f}–{max(mean):.3f}) has a 95 % CI reaching "
+              f"{curves.SMALL_GAIN:g} or below at {len(small)} of {len(counts)} sizes, so the ratio is set by how "
+              f"little {name} learns" + (f", and its CI reaches 0 or below at {', '.join(map(str, unbounded))} "
+                                         "drivers (no bound there)" if unbounded else "")
+              if small else
+              f"; {name}'s own normalised gain ({min(mean):.3f}–{max(mean):.3f}) has a 95 % CI above "
+              f"{curves.SMALL_GAIN:g} at every size")
+    return (f"ratio of normalised gains QUICR/{name} from {min(r for r, _ in ratios.values()):.1f} to "
+            f"{max(r for r, _ in ratios.values()):.1f}× ({upper}{lower}); raw ratio of final G/G* "
+            f"{min(raw):.2f}–{max(raw):.2f}{stable}")
+
+
+def learned_sizes(learned: dict[int, curves.Learned]) -> str:
+    """QUICR's learned test over the sizes, in one phrase with the largest p of its tests."""
+    ok = [n for n, x in learned.items() if x.ok]
+    p = max(c.p_value for x in learned.values() for c in (x.vs_random, x.vs_start))
+    window = next(iter(learned.values())).window
+    return (f"QUICR learned (final above the exact random level and above its first {window} episodes, rule 2) at "
+            f"{len(ok)} of {len(learned)} sizes, largest p = {p:.2g}"
+            + ("" if len(ok) == len(learned) else f"; not at {', '.join(str(n) for n in learned if n not in ok)}"))
+
+
+def budget_table(report: Report, counts: list[int], gains: dict) -> None:
+    """Rule 1's budget test at every size: each learner's final minus its final at half the budget."""
+    rows = []
+    for n in counts:
+        row = {"drivers": float(n)}
+        for a in ALGORITHMS:
+            st = gains[n]["stats"][a]
+            c = curves.second_half_gain(st)
+            row[a] = (f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}]" if not isinstance(c, curves.Untested)
+                      else c.text()) \
+                + (" **still rising**" if curves.still_rising(st) else "")
+        rows.append(row)
+    report.add(f"**Rule 1's budget test** at every size (final minus the final at half the budget, paired over seeds, "
+               f"mean [95 % CI]; still rising when the CI lies above +{curves.MARGIN}; each claim below is read again "
+               "with every still-rising learner's gain once more, and withheld where that changes it):", "")
+    report.table(pd.DataFrame(rows))
 
 
 def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: pd.DataFrame, s: Scenario,
@@ -179,36 +231,75 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     report.add("\"gain a\" is the normalised gain (G − G_random)/(G* − G_random) of a's final performance; the gain "
                "ratio's interval resamples seeds in pairs (percentile bootstrap, 10,000 resamples).", "")
     report.table(pd.DataFrame(rows))
+    budget_table(report, counts, gains)
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
     v = verdict_words(ok, execution_check=execution_check)
     first, last = counts[0], counts[-1]
+    finals = {(a, n): gains[n]["stats"][a].final for n in counts for a in ALGORITHMS}
+    halves = {(a, n): gains[n]["stats"][a].half_final for n in counts for a in ALGORITHMS}
+    starts = {n: gains[n]["stats"]["q"].first for n in counts}
+    quicr_learned = {n: curves.learned_of(gains[n]["stats"]["quicr"], levels[n], "QUICR") for n in counts}
+    learned = {n: x.ok for n, x in quicr_learned.items()}
+
+    def pick(*keys) -> tuple[dict, dict]:
+        return {k: finals[k] for k in keys}, {k: halves[k] for k in keys}
+
+    def judged(judge, *keys) -> tuple[object, str]:
+        outcome, note = curves.settle(judge, *pick(*keys))
+        return outcome, f"; {note}" if note else ""
+
+    # Rule 6, against Q alone: the seed's "existing methods" are "standard Q-learning" (its introduction).
+    ten, ten_note = judged(lambda f: ten_times({n: gain_ratio_finals(f[("quicr", n)], f[("q", n)], levels[n])
+                                                for n in counts}, learned),
+                           *[(a, n) for n in counts for a in ("quicr", "q")])
     q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
     # Rule 14 at the largest size: episode 0 minus the final above 0 by rule 2.
     start_below, start_drop = curves.above(-gains[last]["q_vs_start"], np.zeros_like(gains[last]["q_vs_start"]))
+    below, below_note = judged(lambda f: curves.above(starts[last], f[("q", last)])[0], ("q", last))
+
+    def gain_ci(values: np.ndarray, n: int) -> tuple[float, float]:
+        return curves.interval(curves.normalised_gain(values, levels[n]))
+
     q_gain = {n: curves.normalised_gain(gains[n]["stats"]["q"].final, levels[n]) for n in (first, last)}
     q_ci = {n: curves.interval(q_gain[n]) for n in (first, last)}
+    falls, falls_note = judged(lambda f: gain_ci(f[("q", last)], last)[1] < gain_ci(f[("q", first)], first)[0],
+                               ("q", first), ("q", last))
     local = [gains[n]["stats"]["local"].final_mean for n in counts]
+    constant, constant_note = judged(
+        lambda f: (max(f[("local", n)].mean() for n in counts) - min(f[("local", n)].mean() for n in counts) <= 0.05
+                   and max(f[("local", n)].mean() for n in counts) < min(f[("quicr", n)].mean() for n in counts)),
+        *[(a, n) for n in counts for a in ("local", "quicr")])
     quicr = {n: gains[n]["stats"]["quicr"].final for n in (first, last)}
     quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
+    improves, improves_note = judged(lambda f: curves.interval(f[("quicr", last)])[0]
+                                     > curves.interval(f[("quicr", first)])[1], ("quicr", first), ("quicr", last))
     claims = [
-        *(ten_times_row(rival, counts, gains, levels, v) for rival in RIVALS),
+        (f"QUICR up to ten times better than existing methods {VARIANT} against Q (the seed's \"standard "
+         "Q-learning\")", f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6",
+         v(ten)),
         # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
         # each is a row of its own, under its own rule, as variants of the one sentence.
         (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: below its own start",
          f"Q ends below its own episode 0 at {len(q_below)} of {len(counts)} sizes; at {last} drivers episode 0 − "
-         f"final: {start_drop.text()}", "14", v(start_below)),
+         f"final: {start_drop.text()}{below_note}", "14", v(below)),
         (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: its gain falls",
          f"Q's normalised gain {q_gain[first].mean():.3f}{bracket(q_ci[first])} at {first} → "
-         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers", "12", v(q_ci[last][1] < q_ci[first][0])),
+         f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers{falls_note}", "12", v(falls)),
         ("Local Q is mostly unaffected by scaling, constant and low",
-         f"Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}",
-         "13, and below QUICR at every size",
-         v(max(local) - min(local) <= 0.05 and max(local) < min(r['quicr'] for r in rows))),
+         f"Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}; "
+         f"{learned_sizes(quicr_learned)}{constant_note}",
+         "13, and below QUICR at every size", v(curves.favoured(constant, *quicr_learned.values()))),
         ("QUICR scales well, improving with more drivers",
          f"QUICR final {quicr[first].mean():.3f}{bracket(quicr_ci[first])} at {first} → "
-         f"{quicr[last].mean():.3f}{bracket(quicr_ci[last])} at {last}", "12", v(quicr_ci[last][0] > quicr_ci[first][1])),
+         f"{quicr[last].mean():.3f}{bracket(quicr_ci[last])} at {last}{improves_note}", "12", v(improves)),
     ]
     claims_table(report, claims)
+    others = [{"rival (described; rule 6 is judged against Q above)": RIVAL_NAMES[rival],
+               "measured here": ratio_text(RIVAL_NAMES[rival], counts, gains, levels)} for rival in RIVALS if rival != "q"]
+    report.add("Rule 6 against the other rivals, described without a verdict (the seed's \"existing methods\" is "
+               "standard Q-learning; a rival whose own gain is small makes the ratio unstable, its size set by the "
+               "denominator):", "")
+    report.table(pd.DataFrame(others))
     if not ok and not execution_check:
         report.add(f"**No verdicts here:** {budget_text(s)} is below the rule of {curves.MIN_SEEDS} seeds and the full "
                    f"episode budget ({budget}). The table is descriptive.", "")
@@ -228,16 +319,21 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
     v = verdict_words(ok, execution_check=execution_check)
     final = {a: st.final for a, st in stats.items()}
-    same, cmp = curves.identical(final["dl"], final["quicr"])
+    same, partly, cmp = curves.nearly_identical(final["dl"], final["quicr"])
+    # Rule 1 on rule 3's verdict too: read again with each still-rising learner's gain once more.
+    settled, same_note = curves.settle(lambda f: curves.nearly_identical(f["dl"], f["quicr"])[:2],
+                                       {a: final[a] for a in ("dl", "quicr")},
+                                       {a: stats[a].half_final for a in ("dl", "quicr")})
     falls, falls_cmp = curves.rises_then_falls(stats["local"])
     high, high_cmp, high_note = curves.settled_above(stats["quicr"], stats["q"])
+    quicr = curves.learned_of(stats["quicr"], level, "QUICR")
     n = s.learning.episodes
-    significant = cmp.p_value < curves.ALPHA
     claims = [
         ("DL performs nearly identically to QUICR",
-         f"DL − QUICR: {curves.rule3_text(cmp)}" + (" — a significant difference" if significant else "")
-         + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else ""),
-         "3", v(same, partly=significant and abs(cmp.difference) < 2 * curves.MARGIN)),
+         f"DL − QUICR: {curves.rule3_text(cmp)} ({curves.rule3_outcome(cmp)})"
+         + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else "")
+         + (f"; {same_note}" if same_note else ""),
+         "3", v(None, False) if settled is None else v(same, partly=partly)),
         ("Local Q reaches a reasonable level, then declines",
          f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode}; "
          f"{rule4_text(stats['local'], falls_cmp)}",
@@ -246,7 +342,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),
         ("QUICR learns quickly to a high value",
          f"QUICR reaches 90 % at median episode {curves.censored_median(stats['quicr'].to_level):.0f}; QUICR − Q final: "
-         f"{high_cmp.text()}{high_note}", "2 (against Q)", v(high)),
+         f"{high_cmp.text()}{high_note}; {quicr.text()}", "2 (against Q)", v(curves.favoured(high, quicr))),
     ]
     claims_table(report, claims)
     report.add(curves.budget_line(stats), "")
@@ -305,13 +401,13 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
                                trials=s.learning.seeds, config=s.learning_config())
                 final = curves.final_per_seed(result.global_reward / result.optimum)
                 np.save(path, final)
-        same, cmp = curves.identical(final, quicr_final)
-        said = v(same, partly=cmp.p_value < curves.ALPHA and abs(cmp.difference) < 2 * curves.MARGIN)
+        same, partly, cmp = curves.nearly_identical(final, quicr_final)
+        said = v(same, partly=partly)
         # The built-in DL is the claim table's own row: the verdict table gathers it once.
         rows.append({"seed's claim": f"DL performs nearly identically to QUICR {VARIANT} with DL's "
                                      f"counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
-                     "DL − QUICR (paired)": curves.rule3_text(cmp),
+                     "DL − QUICR (paired)": f"{curves.rule3_text(cmp)} ({curves.rule3_outcome(cmp)})",
                      "verdict (rule 3)": (f"{REPEATED} ({said})" if road is None else said)})
     return pd.DataFrame(rows)

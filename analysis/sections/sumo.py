@@ -49,14 +49,18 @@ def _side_by_side(data: dict) -> pd.DataFrame:
 
 def execution_check(same: bool, cmp, seeds: int) -> str:
     """The highway's pass criterion, rule 3 on SUMO − abstract: *passes* when the paired 95 % CI lies inside
-    ±MARGIN; *not shown* when it leaves the margin (then says whether the difference is significant); no test
-    below rule 1's seeds."""
+    ±MARGIN; as rule 3 reads the other cases (:func:`analysis.curves.nearly_identical`), *not shown* when the CI
+    leaves the margin with no significant difference, and *fails* when the difference is significant (partly, when
+    within ±2·MARGIN); no test below rule 1's seeds."""
     if seeds < curves.MIN_SEEDS:
         return f"n = {seeds}: no test"
     if same:
         return "passes"
-    return ("not shown: CI leaves ±" + f"{curves.MARGIN:g}"
-            + (", a significant difference" if cmp.p_value < curves.ALPHA else ", no significant difference"))
+    if not curves.significant(cmp):
+        return f"not shown: CI leaves ±{curves.MARGIN:g}, no significant difference"
+    return (f"fails: CI leaves ±{curves.MARGIN:g}, a significant difference "
+            + (f"within ±{2 * curves.MARGIN:g} (partly)" if abs(cmp.difference) <= 2 * curves.MARGIN
+               else f"beyond ±{2 * curves.MARGIN:g}"))
 
 
 def check_summary(side: pd.DataFrame) -> str:
@@ -68,7 +72,8 @@ def check_summary(side: pd.DataFrame) -> str:
             f"±{curves.MARGIN:g}), for the studies with at least {curves.MIN_SEEDS} seeds: it passes for "
             f"{len(passed)} of {len(tested)} learner-studies")
     if not failed.empty:
-        text += ("; it is not shown for " + ", ".join(f"{r['algorithm']} in {r['study']}" for _, r in failed.iterrows())
+        some = failed["execution check (rule 3)"].str.startswith("fails").any()
+        text += (("; it fails or is not shown for " if some else "; it is not shown for ") + ", ".join(f"{r['algorithm']} in {r['study']}" for _, r in failed.iterrows())
                  + " (" + ("none of these differences is significant, so it is their CIs that are too wide at "
                            f"{curves.MIN_SEEDS} seeds" if not failed["execution check (rule 3)"].str.contains(
                                ", a significant").any() else "some of these differences are significant")
@@ -124,7 +129,9 @@ def _caveat(side: pd.DataFrame) -> str:
         f"{len(n50)} learner-studies of {', '.join(map(str, seeds))} seeds), |SUMO − abstract| in final performance "
         f"is {gaps.mean():.3f} on "
         f"average (largest {gaps.max():.3f}); but rule 3's paired CI lies inside ±{curves.MARGIN:g} for {len(shown)} "
-        f"of {len(n50)} of them only, and is not shown for "
+        f"of {len(n50)} of them only, and "
+        + ("fails or is not shown" if open_["execution check (rule 3)"].str.startswith("fails").any() else "is not shown")
+        + " for "
         + ", ".join(f"{r['algorithm']} in {r['study'].split(' ')[0]}" for _, r in open_.iterrows())
         + (f" (the widest CI: {widest['algorithm']} in {widest['study'].split(' ')[0]}, [{widest['ci_low']:+.3f}, "
            f"{widest['ci_high']:+.3f}])" if widest is not None else "")

@@ -178,41 +178,43 @@ def test_the_clear_peak_skips_the_windows_that_overlap_the_first_w_episodes() ->
     assert curves.rises_then_falls(s)[0] is False
 
 
-def test_rule_6_is_read_against_each_rival_and_flags_a_rival_that_barely_learns() -> None:
+def test_rule_6_is_judged_against_q_and_describes_a_rival_that_barely_learns_as_unstable() -> None:
     from analysis import seed_figures
 
-    def stats(final: float) -> curves.CurveStats:
-        values = np.full(3, final)
+    def stats(final: float, spread: float = 0.0) -> curves.CurveStats:
+        values = final + spread * np.array([-1.0, 0.0, 1.0])
         return curves.CurveStats("x", 3, 100, 0.7, 0.7, final, 10, values, values, np.full(3, math.inf), math.nan)
 
     # Random level 0.7 at both sizes: QUICR's final 0.97 is a gain of 0.9; Q's 0.85 a gain of 0.5 (ratio 1.8),
-    # local Q's 0.715 a gain of 0.05 (ratio 18, below the 0.1 under which the ratio only says local Q barely learns).
+    # local Q's 0.715 a gain of 0.05 (ratio 18, its gain's CI below the 0.1 under which the ratio is unstable).
     levels = {40: 0.7, 500: 0.7}
-    st = {"quicr": stats(0.97), "q": stats(0.85), "local": stats(0.715), "dl": stats(0.85)}
+    st = {"quicr": stats(0.97), "q": stats(0.85, 0.01), "local": stats(0.715), "dl": stats(0.85)}
     gains = {n: {"stats": st, "ratios": {r: seed_figures.gain_ratio_of(st, r, levels[n]) for r in seed_figures.RIVALS}}
              for n in levels}
     assert gains[40]["ratios"]["local"][0] == pytest.approx(18.0)
-    verdict = curves.word
-    q = seed_figures.ten_times_row("q", [40, 500], gains, levels, verdict)
-    assert q[0] == "QUICR up to ten times better than existing methods — against Q"
-    assert q[1] == ("ratio of normalised gains QUICR/Q from 1.8 to 1.8× (largest upper 95 % bound 1.8; largest lower "
-                    "95 % bound where bounded 1.8); raw ratio of final G/G* 1.14–1.14") and q[3] == "**not consistent**"
-    local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
-    assert local[3] == "**consistent**"
-    assert local[1].endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own gain is below 0.1 at 2 of 2 "
-                             "sizes (0.050–0.050), so the ratio is set by how little local Q learns")
-    # A CI whose lower bound reaches 0 (a resampled local Q gain at 0 or below) is said to have no bound, by size.
+    learned = {40: True, 500: True}
+    # Against Q every upper bound is below 10: not consistent.
+    assert seed_figures.ten_times({n: gains[n]["ratios"]["q"] for n in levels}, learned) is False
+    q = seed_figures.ratio_text("Q", [40, 500], gains, levels)
+    assert q.startswith("ratio of normalised gains QUICR/Q from 1.8 to 1.8×")
+    assert q.endswith("Q's own normalised gain (0.500–0.500) has a 95 % CI above 0.1 at every size")
+    # Local Q's ratio reaches 10, but only through its own near-zero gain: described, flagged unstable.
+    local = seed_figures.ratio_text("local Q", [40, 500], gains, levels)
+    assert local.endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own normalised gain (0.050–0.050) "
+                          "has a 95 % CI reaching 0.1 or below at 2 of 2 sizes, so the ratio is set by how little local "
+                          "Q learns")
+    assert seed_figures.ten_times({n: gains[n]["ratios"]["local"] for n in levels}, learned) is True
+    # ... and not where QUICR has not learned.
+    assert seed_figures.ten_times({n: gains[n]["ratios"]["local"] for n in levels}, {40: False, 500: False}) is None
+    # A CI whose lower bound reaches 0 (a resampled rival gain at 0 or below) is said to have no bound, by size.
     gains[500] = {"stats": st, "ratios": {**gains[500]["ratios"], "local": (18.0, (-5.0, 30.0))}}
-    local = seed_figures.ten_times_row("local", [40, 500], gains, levels, verdict)
-    assert local[1].endswith("so the ratio is set by how little local Q learns, and its 95 % CI reaches 0 or below "
-                             "at 500 drivers (no bound there)")
-    assert "largest upper 95 % bound 30.0" in local[1]
+    local = seed_figures.ratio_text("local Q", [40, 500], gains, levels)
+    assert local.endswith("and its CI reaches 0 or below at 500 drivers (no bound there)")
+    assert "largest upper 95 % bound 30.0" in local
     # Rule 6 asserts where the CI excludes the other side: a CI that spans 10 at every size decides nothing, and
     # so does one that runs through infinity where no other size is bounded.
-    spans = {n: {"stats": st, "ratios": {**gains[n]["ratios"], "local": (12.0, (5.0, 30.0))}} for n in levels}
-    assert seed_figures.ten_times_row("local", [40, 500], spans, levels, verdict)[3] == "**no verdict**"
-    unbounded = {n: {"stats": st, "ratios": {**gains[n]["ratios"], "local": (18.0, (-5.0, 30.0))}} for n in levels}
-    assert seed_figures.ten_times_row("local", [40, 500], unbounded, levels, verdict)[3] == "**no verdict**"
+    assert seed_figures.ten_times({n: (12.0, (5.0, 30.0)) for n in levels}, learned) is None
+    assert seed_figures.ten_times({n: (18.0, (-5.0, 30.0)) for n in levels}, learned) is None
 
 
 def _settling(algorithm: str, final: list[float], half: list[float]) -> curves.CurveStats:
@@ -259,3 +261,46 @@ def test_the_final_at_half_the_budget_is_the_10_percent_of_episodes_that_ends_th
     assert not curves.rising(np.array([0.9, 0.91, 0.92]), np.array([0.89, 0.9, 0.91]))
     np.testing.assert_allclose(curves.extended(np.array([0.9, 0.91, 0.92]), np.array([0.8, 0.8, 0.81])),
                                [1.0, 1.02, 1.03])
+
+
+def test_rule_3_is_consistent_inside_the_margin_no_verdict_without_a_significant_difference_partly_within_twice() -> None:
+    rng = np.random.default_rng(5)
+    base = rng.uniform(0.7, 0.9, size=12)
+    assert curves.nearly_identical(base + 0.001, base)[:2] == (True, False)
+    wide = base + np.array([0.06, -0.05, 0.04, -0.06, 0.05, -0.04, 0.06, -0.05, 0.05, -0.06, 0.04, -0.04])
+    outcome, partly, c = curves.nearly_identical(wide, base)
+    assert outcome is None and not partly and curves.word(outcome) == "**no verdict**"
+    assert curves.rule3_outcome(c) == "CI leaves ±0.02 with no significant difference: not shown either way"
+    assert curves.nearly_identical(base + 0.03 + 0.002 * rng.normal(size=12), base)[:2] == (False, True)
+    outcome, partly, c = curves.nearly_identical(base + 0.06, base)
+    assert (outcome, partly) == (False, False) and curves.rule3_outcome(c).endswith("beyond ±0.04")
+
+
+def test_a_learner_has_learned_when_its_final_clears_the_random_level_and_its_own_start() -> None:
+    noise = np.array([0.0, 0.01, -0.01, 0.005, -0.005, 0.002, -0.002, 0.004, -0.004, 0.001])
+    final, start = 0.9 + noise, 0.8 + noise[::-1]
+    assert curves.learned("QUICR", final, start, 0.7, 40).ok
+    # Above random but not above its own start (the freeway's aligned learners): not learned.
+    flat = curves.learned("QUICR", final, final - 0.001 * noise, 0.7, 40)
+    assert not flat.ok and flat.text().endswith("(not learned)")
+    assert "final − the exact random level 0.700: +0.200" in flat.text()
+    # Without an exact level, each seed's episode 0 stands for it.
+    per_seed = curves.learned("QUICR", final, start, final - 0.01 * (1 + np.arange(10)), 40)
+    assert per_seed.ok and "its episode 0 (random)" in per_seed.text()
+    assert curves.favoured(True, flat) is False and curves.favoured(None, per_seed) is None
+
+
+def test_rule_1_settles_any_verdict_and_withholds_it_only_where_the_extension_changes_it() -> None:
+    noise = np.array([0.0, 0.01, -0.01, 0.005, -0.005, 0.002, -0.002, 0.004, -0.004, 0.001])
+    finals = {("q", 40): 0.80 + noise, ("quicr", 40): 0.85 + noise}
+    halves = {("q", 40): 0.70 + noise, ("quicr", 40): 0.85 + noise}
+
+    def judge(f):
+        return curves.above(f[("quicr", 40)], f[("q", 40)])[0]
+
+    outcome, note = curves.settle(judge, finals, halves)
+    # Q, still rising by +0.10, would end at 0.90 with its gain once more: QUICR no longer above it.
+    assert outcome is None and note == ("rule 1 (budget): not settled, q at 40 still rising: with its gain once more "
+                                        "the verdict would be not consistent")
+    assert curves.settle(judge, finals, {})[0] is True
+    assert curves.settle(lambda f: (False, True), finals, halves)[1].endswith("the verdict stands with its gain once more")

@@ -10,7 +10,7 @@ from analysis.sections import sumo
 from analysis.sections.sumo import check_summary, execution_check
 
 
-def test_the_check_passes_inside_the_margin_and_is_not_shown_outside_it() -> None:
+def test_the_check_passes_inside_the_margin_is_not_shown_outside_it_and_fails_on_a_significant_difference() -> None:
     rng = np.random.default_rng(3)
     base = rng.uniform(0.7, 0.9, size=10)
     tight = base + rng.normal(0.0, 0.002, size=10)  # differences of ~0.002: CI well inside ±0.02
@@ -21,7 +21,10 @@ def test_the_check_passes_inside_the_margin_and_is_not_shown_outside_it() -> Non
     assert not same and execution_check(same, cmp, 10) == "not shown: CI leaves ±0.02, no significant difference"
     shifted = base + 0.05  # every seed +0.05: significant, outside the margin
     same, cmp = curves.identical(shifted, base)
-    assert execution_check(same, cmp, 10) == "not shown: CI leaves ±0.02, a significant difference"
+    # Rule 3's other cases (curves.nearly_identical): a significant difference fails, partly when within ±0.04.
+    assert execution_check(same, cmp, 10) == "fails: CI leaves ±0.02, a significant difference beyond ±0.04"
+    same, cmp = curves.identical(base + 0.03, base)
+    assert execution_check(same, cmp, 10) == "fails: CI leaves ±0.02, a significant difference within ±0.04 (partly)"
     assert execution_check(True, cmp, 1) == "n = 1: no test"
 
 
