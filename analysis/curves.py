@@ -330,11 +330,12 @@ def settled_above(a: CurveStats, b: CurveStats) -> tuple[bool | None, PairedComp
     return settled, c, f"; {note}" if note else ""
 
 
-def budget_line(stats: dict[str, CurveStats]) -> str:
-    """Rule 1's budget test of a study, one line: every learner's second-half gain, the still-rising ones marked."""
+def budget_line(stats: dict[str, CurveStats], label: str = "") -> str:
+    """Rule 1's budget test of a study, one line: every learner's second-half gain, the still-rising ones marked
+    (``label`` follows the line's bold name: ``", taught by SUMO"``)."""
     parts = [f"{a} {second_half_gain(s).text()}" + (" **still rising**" if still_rising(s) else "")
              for a, s in stats.items() if s.half_final.size == s.final.size]
-    return ("**Rule 1's budget test** (final minus the final at half the budget, paired over seeds; still rising when "
+    return (f"**Rule 1's budget test{label}** (final minus the final at half the budget, paired over seeds; still rising when "
             f"the CI lies above +{MARGIN}): " + "; ".join(parts) + ".")
 
 

@@ -110,8 +110,10 @@ def _effect(c) -> str:
 #: get in the episodes they learn in; the final allocation placed afresh is where they end, without exploration.
 PRIMARY = "score in the episodes (primary)"
 PLACED = "final allocation placed afresh"
-#: The seed's sentence of the Tragedy, split into its two halves (rule 2 on the fall, rule 4's rise).
+#: The seed's sentence of the Tragedy, judged by rule 4 (its fall from the start printed beside, as evidence).
 TRAGEDY = "Local Q rises early, then falls (the Tragedy)"
+#: Columns of :func:`claim_rows` that :func:`answer` reads and the claim table does not print.
+HIDDEN = ("rule 2 alone", "QUICR learned")
 
 
 def claim_name(claim: str, score: str) -> str:
@@ -129,6 +131,15 @@ def local_start_and_final(scored: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]
     return matrix[:, : curves.early_episodes(matrix.shape[1])].mean(axis=1), curves.final_per_seed(matrix)
 
 
+def _no_p(c) -> str:
+    """A comparison printed as a description: no p, so that the verdict table's multiplicity count (every p a row
+    prints; analysis/verdicts.py) and the p the row's verdict rests on stay those of the row's own tests."""
+    from analysis import curves
+
+    return (c.text() if isinstance(c, curves.Untested)
+            else f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], n = {c.n}")
+
+
 def local_fall(scored: pd.DataFrame, lead) -> str:
     """Local Q's own fall, printed beside QUICR's lead over it (``lead``, rule 2's comparison): each seed's first
     5 % of episodes minus its final, paired by seed, with its 95 % CI, and the share of the lead it makes up when
@@ -142,28 +153,28 @@ def local_fall(scored: pd.DataFrame, lead) -> str:
     fall = curves.compare(*local_start_and_final(scored))
     share = (f" ({fall.difference / lead.difference:.0%} of the lead)"
              if fall.difference > 0 and lead.difference > 0 else "")
-    # A description, not a test of the claim: no p, so that the verdict table's multiplicity count (every p a row
-    # prints; analysis/verdicts.py) and the p the row's verdict rests on stay the lead's.
-    said = (fall.text() if isinstance(fall, curves.Untested)
-            else f"{fall.difference:+.3f} [{fall.ci[0]:+.3f}, {fall.ci[1]:+.3f}], n = {fall.n}")
-    return f"Local Q's own fall, its first 5 % of episodes − its final: {said}{share}"
+    return f"Local Q's own fall, its first 5 % of episodes − its final: {_no_p(fall)}{share}"
 
 
 def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: str) -> list[dict]:
     """The seed's claims on SUMO's score, each a verdict by :mod:`analysis.curves`.
 
     Rule 1 is applied per claim: ``enough(learners)`` says whether the learners a claim names all
-    ran the full budget (a study stopped part-way judges what it finished, and nothing else).
+    ran the full budget (a study stopped part-way judges what it finished, and nothing else); its budget test
+    reads the score in the episodes (:func:`analysis.curves.settle`), and a placed-afresh row is settled when both
+    its learners' scores in the episodes are. A claim that QUICR ends above a rival needs QUICR to have learned
+    on its score in the episodes (:func:`analysis.curves.learned_of`, each seed's episode 0 for the random level:
+    the freeway has no exact one). The rows carry :data:`HIDDEN` columns for :func:`answer`.
     """
     from analysis import curves
     from analysis.text import verdict_words
-    from analysis.verdicts import VARIANT
 
     def word(learners, holds: bool | None) -> str:
         return verdict_words(enough(learners))(holds)
 
     scored = sumo_curves(episodes)
     stats = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
+    quicr = curves.learned_of(stats["quicr"], None, "QUICR") if "quicr" in stats else None
     rows = []
     for rival, claim in (("q", "QUICR ends above Q (global reward)"),
                          ("local", "QUICR ends above Local Q"),
@@ -174,36 +185,48 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
                 continue
             pair = wide[["quicr", rival]].dropna()
             holds, c = curves.above(pair["quicr"].to_numpy(), pair[rival].to_numpy())
+            pairs = ("quicr", rival)
+            # Rule 1's halves, where the pair's seeds are the curves' (a study stopped part-way is rule 1's anyway).
+            halves = {a: stats[a].half_final for a in pairs if stats[a].half_final.size == len(pair)}
+            if score == "sumo":
+                settled, note = curves.settle(lambda f: curves.above(f["quicr"], f[rival])[0],
+                                              {a: pair[a].to_numpy() for a in pairs}, halves)
+            else:
+                up = [a for a in pairs if a in halves and curves.still_rising(stats[a])]
+                settled, note = ((holds, "") if not up else
+                                 (None, f"rule 1 (budget): {' and '.join(up)} still rising in the episodes, and a "
+                                        "placed allocation has no half-budget value: not settled"))
             # Local Q is the rival the seed says collapses (the Tragedy): its own fall is printed with the lead.
             fall = f"; {local_fall(scored, c)}" if rival == "local" and score == "sumo" else ""
+            said = f"; {note}" if note else ""
             rows.append({"rewards": rewards, "seed's claim": claim_name(claim, name),
-                         "verdict": word(("quicr", rival), holds), "effect": _effect(c) + fall})
+                         "verdict": word(pairs, curves.favoured(settled, quicr)),
+                         "effect": _effect(c) + fall + said + f"; {quicr.text()}",
+                         "rule 2 alone": bool(holds), "QUICR learned": quicr.ok})
     if "local" in stats:
-        # The seed's sentence has two halves, judged apart: on the freeway the random start is already near the
-        # top, so Local Q may fall from its start without rising first.
+        # Rule 4, the seed's sentence whole; on the freeway the random start is already near the top, so Local Q may
+        # fall from its start without rising first: that fall is printed beside, as evidence, without a test.
         s = stats["local"]
-        start, final = local_start_and_final(scored)
-        falls, fall = curves.above(start, final)
-        rows.append({"rewards": rewards, "seed's claim": f"{TRAGEDY} {VARIANT} it falls: its first 5 % of episodes "
-                                                         "end above its final (rule 2)",
-                     "verdict": word(("local",), falls),
-                     "effect": f"first 5 % {s.early:.3f}, final {s.final_mean:.3f}: {_effect(fall)}"})
-        rises, up = curves.rise(s)
+        falls, drop = curves.rises_then_falls(s)
+        _, up = curves.rise(s)
         w = curves.window_size(s.episodes)
-        rows.append({"rewards": rewards, "seed's claim": f"{TRAGEDY} {VARIANT} it first rises: its clear peak above "
-                                                         f"its first {w} episodes (rule 4's rise)",
-                     "verdict": word(("local",), rises),
+        start, final = local_start_and_final(scored)
+        rows.append({"rewards": rewards, "seed's claim": TRAGEDY, "verdict": word(("local",), falls),
                      "effect": f"clear peak {s.clear_peak:.3f} at episode {s.clear_peak_episode} (windows ending at "
                                f"episode {2 * w - 1} or later); on the odd seeds, the window at episode "
-                               f"{s.held_out_peak_episode} (located on the even seeds) − the first {w} episodes: "
-                               f"{_effect(up)}"})
+                               f"{s.held_out_peak_episode} (located on the even seeds) − final: {_effect(drop)}; it "
+                               f"rises, that window − the first {w} episodes: {_effect(up)}; beside rule 4, its fall "
+                               f"from its start: first 5 % {s.early:.3f}, final {s.final_mean:.3f}, first 5 % − final "
+                               f"{_no_p(curves.compare(start, final))}",
+                     "rule 2 alone": False, "QUICR learned": None})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
         budget = stats["q"].episodes
         rows.append({"rewards": rewards, "seed's claim": SLOW,
                      "verdict": word(("q", "quicr"), holds),
                      "effect": f"Q {curves.speed_text(stats['q'].to_level, budget)}; "
-                               f"QUICR {curves.speed_text(stats['quicr'].to_level, budget)}"})
+                               f"QUICR {curves.speed_text(stats['quicr'].to_level, budget)}",
+                     "rule 2 alone": False, "QUICR learned": None})
     return rows
 
 
@@ -268,6 +291,7 @@ def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims
     from analysis import curves
 
     moves, dl = [], []
+    window = curves.window_size(max(st.episodes for by in stats.values() for st in by.values()))
     for r, frame in finals.items():
         present = set(frame.index.get_level_values("algorithm"))
         if {"quicr", "dl"} <= present:
@@ -278,10 +302,13 @@ def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims
         said = [f"{a} {stats[r][a].early:.3f} → {frame.xs(a, level='algorithm')['sumo'].mean():.3f}"
                 for a in ("quicr", "q", "dl") if a in present and a in stats[r]]
         if said:
-            moves.append(f"taught by {TEACHER[r]}: " + ", ".join(said))
+            tested = {a: curves.learned_of(stats[r][a], None).ok for a in ("quicr", "q", "dl") if a in stats[r]}
+            done = [a for a, ok in tested.items() if ok]
+            moves.append(f"taught by {TEACHER[r]}: " + ", ".join(said) + "; "
+                         + (f"learned: {', '.join(done)}" if done else f"none of {', '.join(tested)} has learned"))
     slow = claims[claims["seed's claim"] == SLOW]["verdict"] if not claims.empty else pd.Series(dtype=object)
     # Rule 5 withholds its verdict when QUICR's median seed never reaches the level: say so only when that is why.
-    censored = (f": QUICR's median seed does not reach {curves.LEVEL * 100:.0f} % of the best measured allocation in the "
+    censored = (f". QUICR's median seed does not reach {curves.LEVEL * 100:.0f} % of the best measured allocation in the "
                 "episodes, which is why rule 5 (\"Q learns slowly\") gives no verdict"
                 if len(slow) and (slow == curves.NO_VERDICT).all()
                 and all("quicr" in st and np.isinf(curves.censored_median(st["quicr"].to_level)) for st in stats.values())
@@ -291,17 +318,22 @@ def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims
         "answer: the seed's sentences are about learning curves, what the drivers get in the episodes they learn in "
         "(exploration and the traffic their own lane changes leave included). Placed afresh is the second reading: "
         "where the learners' drivers end, placed without lane changes. They can disagree, as on QUICR − DL ("
-        f"{'; '.join(dl)}; the rows above give each its verdict). On the primary score the aligned learners move "
-        f"little from their start (first 5 % of episodes → final: {'; '.join(moves)}){censored}."
+        f"{'; '.join(dl)}; the rows above give each its verdict). On the primary score, the aligned learners' first "
+        "5 % of episodes → final, and rule 2's learned test of each (its final above each seed's episode 0 and above "
+        f"its first {window} episodes, both paired over seeds; the rows give QUICR's): {'; '.join(moves)}{censored}."
     )
 
 
 def answer(claims: pd.DataFrame) -> str:
-    """The section's plain answer, from the three verdicts of QUICR against its rivals under measured rewards."""
+    """The section's plain answer, from the three verdicts of QUICR against its rivals under measured rewards.
+
+    Where the claim rows say that QUICR has not learned (their ``QUICR learned`` column), the answer says so first,
+    and names the rivals it ends above by rule 2 alone, which the verdicts do not count.
+    """
     from analysis.curves import MIN_SEEDS
 
-    measured = (claims[claims["rewards"] == "measured"].set_index("seed's claim")["verdict"]
-                if not claims.empty else pd.Series(dtype=object))
+    mine = claims[claims["rewards"] == "measured"].set_index("seed's claim") if not claims.empty else pd.DataFrame()
+    measured = mine["verdict"] if not mine.empty else pd.Series(dtype=object)
     against = {"Q": claim_name("QUICR ends above Q (global reward)", PRIMARY),
                "DL": claim_name("QUICR ends above DL", PRIMARY),
                "Local Q": claim_name("QUICR ends above Local Q", PRIMARY)}
@@ -314,6 +346,18 @@ def answer(claims: pd.DataFrame) -> str:
         return (f"**No verdict** (rule 1): under measured rewards the learners ran below {MIN_SEEDS} seeds × "
                 f"{FULL.episodes:,} episodes, so whether QUICR's counterfactual helps on SUMO's own objective is not "
                 "decided here; the tables describe what ran.")
+    learned = mine["QUICR learned"] if "QUICR learned" in mine else pd.Series(dtype=object)
+    learned = learned[[c for c in against.values() if c in learned.index]]
+    if len(learned) and not learned.astype(bool).any():
+        ahead = [name for name, claim in against.items() if claim in mine.index and bool(mine.loc[claim, "rule 2 alone"])]
+        return (f"**No.** Taught by SUMO's own measurements, on SUMO's objective {where}: QUICR has not learned (its "
+                "final in the episodes is not above its episode 0 and its first episodes, rule 2), so no lead over a "
+                "rival is the seed's \"better\""
+                + (f"; by rule 2 alone it ends above {', '.join(ahead)}, and the claims table sets Local Q's own fall "
+                   "from its start beside that lead" if "Local Q" in ahead else
+                   f"; by rule 2 alone it ends above {', '.join(ahead)}" if ahead else "")
+                + ". (The answer is read off the rule-2 verdicts on the primary score against Q, Local Q and DL, with "
+                "QUICR's learned test: yes when QUICR ends above all of them, no when above none, in part otherwise.)")
     said = []
     if won:
         said.append(f"QUICR ends significantly above {', '.join(won)}")
@@ -513,8 +557,13 @@ def write_section(learning: dict, judged: dict, budget: Budget, figures: Path, q
     lines += ["**Final scores** (mean ± σ over seeds; \"first 5 % of episodes\" is SUMO's score at the start, "
               "where the learners' Q-tables are still zero):", "", markdown_table(pd.DataFrame(table)), ""]
     lines += ["**The seed's claims on SUMO's objective** (rule 2's on both scores, the score in the episodes "
-              "primary; rules of the Scope, paired by seed; per_driver is this project's extension and is compared below, not judged):", "",
-              markdown_table(claims), "",
+              "primary, each with QUICR's learned test on its score in the episodes; the Tragedy by rule 4, its fall "
+              "from the start beside it; rules of the Scope, paired by seed; per_driver is this project's extension "
+              "and is compared below, not judged):", "",
+              markdown_table(claims.drop(columns=[c for c in HIDDEN if c in claims])), "",
+              *[line for r in learning if stats[r] for line in
+                (curves.budget_line({a: stats[r][a] for a in ALGORITHMS if a in stats[r]},
+                                    f", SUMO's score in the episodes, taught by {TEACHER[r]}"), "")],
               primary_note(stats, finals, claims), "",
               "**Does QUICR's counterfactual help on SUMO's own objective?** "
               + answer(claims), ""]

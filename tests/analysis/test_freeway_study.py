@@ -10,15 +10,18 @@ from analysis import curves
 from analysis import freeway_study as fs
 
 
-def episodes(finals: dict[str, list[float]], episodes: int = 20, allocation=(20, 16, 14)) -> pd.DataFrame:
-    """Training rows of 50 drivers whose SUMO score is ``finals[algorithm][seed]`` in every episode."""
+def episodes(finals: dict[str, list[float]], episodes: int = 20, allocation=(20, 16, 14),
+             start: float | None = None) -> pd.DataFrame:
+    """Training rows of 50 drivers whose SUMO score is ``finals[algorithm][seed]`` in every episode (with ``start``,
+    from the first quarter on: that quarter scores ``start``, a learner that learns and has settled by half)."""
     rows = []
     for algorithm, values in finals.items():
         for seed, value in enumerate(values):
             for e in range(episodes):
+                score = start + 0.001 * seed if start is not None and e < episodes // 4 else value
                 rows.append({"model": "sumo", "algorithm": algorithm, "drivers": 50, "seed": seed, "episode": e,
-                             "performance": 0.9, "measured_utility": value * 900.0, "measured_optimum": 900.0,
-                             "throughput": value * 900.0 * 3.6, "mean_speed": 10.0,
+                             "performance": 0.9, "measured_utility": score * 900.0, "measured_optimum": 900.0,
+                             "throughput": score * 900.0 * 3.6, "mean_speed": 10.0,
                              "k_0": allocation[0], "k_1": allocation[1], "k_2": allocation[2]})
     return pd.DataFrame(rows)
 
@@ -47,30 +50,34 @@ def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
     rng = np.random.default_rng(1)
     finals = {"q": list(0.80 + 0.01 * rng.standard_normal(10)), "local": list(0.70 + 0.01 * rng.standard_normal(10)),
               "dl": list(0.93 + 0.01 * rng.standard_normal(10)), "quicr": list(0.93 + 0.01 * rng.standard_normal(10))}
-    frame = episodes(finals, episodes=40)
+    # Every learner starts at 0.6 and scores its final from the first quarter on: QUICR has learned.
+    frame = episodes(finals, episodes=40, start=0.6)
     scores = fs.per_seed_scores(frame, {(20, 16, 14): 900.0}, best=900.0)
-    claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "measured")).set_index(
-        "seed's claim")["verdict"]
+    rows = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "measured")).set_index("seed's claim")
+    claims = rows["verdict"]
     # Every rule-2 claim on both scores (the placed allocation here is the run's own, scored 1.0 for every learner).
     for score in (fs.PRIMARY, fs.PLACED):
         assert claims[fs.claim_name("QUICR ends above DL", score)] == "**not consistent**"  # the same level
     assert claims[fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY)] == "**consistent**"
     assert claims[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)] == "**consistent**"
     assert claims[fs.claim_name("QUICR ends above Local Q", fs.PLACED)] == "**not consistent**"
-    # A flat curve neither falls nor rises.
-    assert claims[FALLS] == claims[RISES] == "**not consistent**"
+    assert rows.loc[fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY), "effect"].endswith("(learned)")
+    # Every learner jumps from its start to its final: no early peak that falls after it.
+    assert claims[fs.TRAGEDY] == "**not consistent**"
     withheld = fs.claim_rows(frame, scores, lambda learners: False, "measured")
     assert {row["verdict"] for row in withheld} == {"**no verdict**"}
     # Rule 1 per claim: with Local Q's runs short, only the claims naming it are withheld.
     partial = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: "local" not in learners, "measured"))
     partial = partial.set_index("seed's claim")["verdict"]
-    assert partial[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)] == partial[FALLS] == "**no verdict**"
+    assert partial[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)] == partial[fs.TRAGEDY] == "**no verdict**"
     assert partial[fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY)] == "**consistent**"
-
-
-FALLS = f"{fs.TRAGEDY} — it falls: its first 5 % of episodes end above its final (rule 2)"
-RISES_W = "{tragedy} — it first rises: its clear peak above its first {w} episodes (rule 4's rise)"
-RISES = RISES_W.format(tragedy=fs.TRAGEDY, w=5)
+    # A QUICR that never leaves its start (flat curves) has not learned: no lead over a rival is consistent.
+    flat = episodes(finals, episodes=40)
+    flat_scores = fs.per_seed_scores(flat, {(20, 16, 14): 900.0}, best=900.0)
+    still = pd.DataFrame(fs.claim_rows(flat, flat_scores, lambda learners: True, "measured")).set_index("seed's claim")
+    row = still.loc[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)]
+    assert row["verdict"] == "**not consistent**" and row["effect"].endswith("(not learned)")
+    assert row["rule 2 alone"] and not row["QUICR learned"]
 
 
 def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fall():
@@ -85,24 +92,25 @@ def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fal
     frame = pd.DataFrame(rows)
     scores = fs.per_seed_scores(frame, {(0, 25, 25): 470.0}, best=900.0)
     claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "model")).set_index("seed's claim")
-    # The two halves apart: it falls (rule 2 on 10 seeds), it does not rise first (rule 4's rise fails on its size).
-    assert claims.loc[FALLS, "verdict"] == "**consistent**"
-    assert claims.loc[RISES, "verdict"] == "**not consistent**"
+    # Rule 4 on the sentence whole: it does not rise first, so it is not consistent, whatever its fall.
+    effect = claims.loc[fs.TRAGEDY, "effect"]
+    assert claims.loc[fs.TRAGEDY, "verdict"] == "**not consistent**"
     # The first 10 episodes (5 %) of 0.82 - 0.003 e average 0.8065, the last 20 sit at 0.52: a fall of 0.2865 (with
-    # the seeds' sine noise of amplitude 0.002, +0.287 at 3 decimals).
-    assert claims.loc[FALLS, "effect"].startswith("first 5 % 0.807, final 0.520: +0.287 [")
+    # the seeds' sine noise of amplitude 0.002, +0.287 at 3 decimals), printed beside rule 4 without a p.
+    assert "beside rule 4, its fall from its start: first 5 % 0.807, final 0.520, first 5 % − final +0.287 [" in effect
+    assert effect.count("p = ") == 2  # rule 4's two tests only
     # The clear peak is the first window clear of the first 5 episodes (episodes 5-9, mean 0.82 - 0.003 * 7), not
     # the partial window of episode 0: so the printed peak is the one rule 4 counts.
-    assert claims.loc[RISES, "effect"].startswith("clear peak 0.799 at episode 9 (windows ending at episode 9 or later)")
+    assert effect.startswith("clear peak 0.799 at episode 9 (windows ending at episode 9 or later)")
 
 
 def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share():
-    # Local Q scores 0.8 for its first 100 of 200 episodes and 0.5 after; QUICR 0.9 throughout, on every seed.
+    # Local Q scores 0.8 for its first 100 of 200 episodes and 0.5 after; QUICR 0.6 for 50, then 0.9, on every seed.
     rows = []
     for algorithm in ("local", "quicr"):
         for seed in range(10):
             for e in range(200):
-                value = 0.9 if algorithm == "quicr" else (0.8 if e < 100 else 0.5)
+                value = (0.6 if e < 50 else 0.9) if algorithm == "quicr" else (0.8 if e < 100 else 0.5)
                 rows.append({"model": "sumo", "algorithm": algorithm, "drivers": 50, "seed": seed, "episode": e,
                              "performance": 0.7, "measured_utility": value * 900.0, "measured_optimum": 900.0,
                              "throughput": value * 900.0 * 3.6, "mean_speed": 10.0, "k_0": 20, "k_1": 16, "k_2": 14})
@@ -113,10 +121,12 @@ def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share()
     # The verdict is rule 2's on the finals, unchanged: 0.9 − 0.5 = +0.400 on every seed (p = 2/2^10).
     assert row["verdict"] == "**consistent**"
     # Its first 10 episodes (5 %) at 0.8, its last 20 (10 %) at 0.5: a fall of 0.300, 75 % of the 0.400 lead.
-    assert row["effect"] == ("+0.400 [+0.400, +0.400], p = 0.002, n = 10; Local Q's own fall, its first 5 % of "
-                             "episodes − its final: +0.300 [+0.300, +0.300], n = 10 (75% of the lead)")
-    # The fall prints no p: the verdict table counts every p of a row as a test of its claim.
-    assert row["effect"].count("p = ") == 1
+    assert row["effect"].startswith("+0.400 [+0.400, +0.400], p = 0.002, n = 10; Local Q's own fall, its first 5 % of "
+                                    "episodes − its final: +0.300 [+0.300, +0.300], n = 10 (75% of the lead); QUICR "
+                                    "learned? ")
+    # The fall prints no p: the verdict table counts every p of a row as a test of its claim (the lead's and the
+    # learned test's two).
+    assert row["effect"].count("p = ") == 3
     # A Local Q that rises instead (0.7, then 1.0) gives its negative change, and no share of a lead it does not trail.
     rising = frame.assign(measured_utility=np.where(frame["algorithm"] == "local", 1350.0 - frame["measured_utility"],
                                                     frame["measured_utility"]))
@@ -200,3 +210,15 @@ def test_the_primary_note_gives_both_scores_of_quicr_against_dl_and_why_rule_5_i
     # No seed reaches 0.9, so rule 5 gives no verdict, and the note says why.
     assert claims.set_index("seed's claim").loc[fs.SLOW, "verdict"] == "**no verdict**"
     assert "QUICR's median seed does not reach 90 %" in note
+
+
+def test_the_answer_says_first_that_quicr_has_not_learned_and_what_rule_2_alone_gives():
+    no = "**not consistent**"
+    claims = pd.DataFrame([
+        {"rewards": "measured", "seed's claim": fs.claim_name(claim, fs.PRIMARY), "verdict": no,
+         "rule 2 alone": alone, "QUICR learned": False}
+        for claim, alone in (("QUICR ends above Q (global reward)", False), ("QUICR ends above DL", False),
+                             ("QUICR ends above Local Q", True))])
+    said = fs.answer(claims)
+    assert said.startswith("**No.**") and "QUICR has not learned" in said
+    assert "by rule 2 alone it ends above Local Q, and the claims table sets Local Q's own fall" in said
