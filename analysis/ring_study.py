@@ -421,8 +421,8 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                 f"{ASKED[0] * ASKED[1] / (seeds * episodes) * results['timing'][n]['learning_s'] / 3600:.1f} hours "
                 f"at {n} drivers (this run's {results['timing'][n]['learning_s'] / 60:.0f} minutes of wall time × "
                 f"{ASKED[0] * ASKED[1] / (seeds * episodes):.0f})" for n, (seeds, episodes) in short.items())
-            + " on this shared 2-core machine, so those learning curves are shorter and their verdicts weaker (see the "
-            "paired tests).", ""]
+            + " on this shared 2-core machine, so those learning curves are shorter, and rule 1 gives their claims no "
+            "verdict (the paired tests describe them).", ""]
     for name, alt, what in (("ring_fundamental_diagram_50.png", "the 50-driver ring",
                              "`quicr-traffic calibrate sumo_ring` (50 drivers, 3 seeds; `networks/ring9_n50_calibration.csv`)"),
                             ("ring_fundamental_diagram_scaling.png", "every ring size",
@@ -474,7 +474,7 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "`quicr_traffic.stats.paired_comparison`.", ""]
     if not paired.empty:
         lines += [markdown_table(paired), ""]
-    lines += claim_rows(paired, judged, budget, results.get("selfish"), pd.DataFrame(results["tragedy"]))
+    lines += claim_rows(paired, judged, budget, results.get("selfish"), pd.DataFrame(results["tragedy"]), learning)
     lines.append("")
 
     # 2. model vs SUMO
@@ -512,9 +512,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             f"(per learner: " + ", ".join(f"{a} {v:+.1%}" for a, v in per_algo.items()) + "); the learned policies "
             f"still request {mine['requested'].mean():.0f} lane changes per episode of {drivers} drivers × 8 decisions, "
             f"and the correlation of the relative gap with requested changes is {_corr(mine['requested'], gap):+.2f}"
-            + (" (more changes, a larger shortfall: changes up to the final interval disturb the lanes' flow, which the "
-               "per-lane model does not see)." if _corr(mine["requested"], gap) <= -0.3 else
-               " (|r| < 0.3 or positive: the shortfall is not explained by the number of changes).")
+            + (" (more changes, a larger shortfall. Conjecture (this report's, not tested here): changes up to the final "
+               "interval disturb the lanes' flow, which the per-lane model does not see)." if _corr(mine["requested"], gap) <= -0.3 else
+               " (|r| < 0.3 or positive: the shortfall does not grow with the number of changes).")
         )
     lines.append("")
 
@@ -551,10 +551,11 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             if coupling:
                 # Only where the coupling was measured (the smallest ring); elsewhere it is not claimed.
                 text += (
-                    " One measured reason, beside the equilibrium: lanes are coupled. 11 vehicles on lane 2 (30 m/s) "
+                    " Measured beside the equilibrium: lanes are coupled. 11 vehicles on lane 2 (30 m/s) "
                     "drive " + ", ".join(f"{v:.1f} m/s with 10 vehicles on {k}" for k, v in coupling.items())
                     + " (ring of 500 m; 8 intervals, mean over the last), which a per-lane table v̂_j(k_j) cannot "
-                    "represent."
+                    "represent. Conjecture (this report's, not tested here): that coupling is one reason the model's "
+                    "optimum is not SUMO's."
                 )
             else:
                 text += f" Lane coupling was not measured at {drivers} drivers, so no reason is given here."
@@ -601,11 +602,12 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                      f"most {ratio:.0%} of its one-vehicle speed (`networks/ring9_calibration_fit.csv`); flow rises, "
                      f"peaks and falls (figures above). The isotonic fit has R² {fit['r2_flow'].min():.3f}–"
                      f"{fit['r2_flow'].max():.3f} on flow and {fit['r2_speed'].min():.2f}–{fit['r2_speed'].max():.2f} on "
-                     "speed (the speed samples scatter at low load: a platoon drives at its slowest driver's desired "
-                     f"speed); Underwood's exponential fits speed worse (R² {fit['underwood_r2_speed'].min():.2f}–"
+                     "speed (the speed samples scatter at low load; Conjecture (this report's, not tested here): a "
+                     "platoon drives at its slowest driver's desired speed); Underwood's exponential fits speed worse "
+                     f"(R² {fit['underwood_r2_speed'].min():.2f}–"
                      f"{fit['underwood_r2_speed'].max():.2f}).")
     lines.append("- **The seed's claims on the ring:** the claim table under *Learning on the ring* above (rule 2 on "
-                 "the SUMO-measured score; rule 1 for the budget).")
+                 "the SUMO-measured score, with QUICR's learned test; rule 1 for the budget).")
     def correlation(drivers: int, kind: str) -> float:
         return float(stats[(stats["drivers"] == drivers) & (stats["allocations"] == kind)]["correlation"].iloc[0])
 
@@ -652,21 +654,42 @@ RING_CLAIMS = (("q", "QUICR ends above Q (global reward)"), ("local", "QUICR end
 MEASURED = "measured / measured*"
 
 
+def measured_stats(learning: dict | None) -> dict[int, dict]:
+    """Per driver count, each learner's :class:`analysis.curves.CurveStats` on SUMO's measured score (measured /
+    measured*, every episode): the curves of the learned test and of rule 1's budget test."""
+    from analysis import curves
+    from quicr_traffic import plots
+
+    out = {}
+    for drivers, (episodes, _, _) in (learning or {}).items():
+        scored = plots.measured_performance(episodes)
+        if scored is not None:
+            out[drivers] = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
+    return out
+
+
 def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
-               selfish: dict[str, pd.DataFrame] | None = None, tragedy: pd.DataFrame | None = None) -> list[str]:
+               selfish: dict[str, pd.DataFrame] | None = None, tragedy: pd.DataFrame | None = None,
+               learning: dict | None = None) -> list[str]:
     """The ring's claim table (rule 2 on SUMO's measured score, rule 1 per driver count), then per_driver apart.
 
     per_driver, the selfish learner, is this project's extension, not one of the seed's learners: its
     comparison with QUICR is reported beside the claims, with its effect, and no verdict word. ``tragedy``: the
-    Tragedy table's rows (:func:`run`), for how far the normaliser lies below SUMO's optimum.
+    Tragedy table's rows (:func:`run`), for how far the normaliser lies below SUMO's optimum. ``learning`` (the
+    study's runs) gives each row QUICR's learned test (:func:`analysis.curves.learned_of`, each seed's episode 0
+    for the random level: SUMO's score has no exact one; not consistent where QUICR has not learned) and rule 1's
+    budget test (:func:`analysis.curves.settle`), whose gains are printed under the table.
     """
     from analysis import curves
     from analysis.text import markdown_table
 
     rows, extension = [], []
+    stats = measured_stats(learning)
     for drivers in sorted(judged):
         words = (curves.word if judged[drivers] else (lambda holds, partly=False: curves.NO_VERDICT))
         seeds, episodes = budget.runs[drivers]
+        mine = stats.get(drivers, {})
+        quicr = curves.learned_of(mine["quicr"], None, "QUICR") if "quicr" in mine else None
         for rival, claim in RING_CLAIMS + (("per_driver", None),):
             row = paired[(paired["drivers"] == drivers) & (paired["score"] == MEASURED)
                          & (paired["QUICR vs"] == rival)] if not paired.empty else paired
@@ -684,16 +707,25 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
                     m = model.iloc[0]
                     evidence += (f"; on the model's G/G*: {m['QUICR − rival']:+.3f} (95 % CI {m['95 % CI']}, "
                                  f"p = {m['p (sign-flip)']:.2g})")
+                if claim is not None and quicr is not None and rival in mine:
+                    pair = ("quicr", rival)
+                    settled, note = curves.settle(lambda f: curves.above(f["quicr"], f[rival])[0],
+                                                  {a: mine[a].final for a in pair}, {a: mine[a].half_final for a in pair})
+                    holds = curves.favoured(None if settled is None else holds, quicr)
+                    evidence += (f"; {note}" if note else "") + f"; {quicr.text()}"
             if claim is None:
                 extension.append({"drivers": drivers, "comparison (this project's extension)": "QUICR against per_driver",
                                   "measured here": evidence})
             else:
                 rows.append({"drivers": drivers, "seed's claim": claim, "budget": f"{seeds} seeds × {episodes} episodes",
                              "measured here": evidence, "rule": "2", "verdict": words(holds)})
-    lines = ["The seed's claims on the ring, judged on SUMO's measured score (rule 2; rule 1 withholds a verdict below "
-             f"{ASKED[0]} seeds × {ASKED[1]} episodes):", ""]
+    lines = ["The seed's claims on the ring, judged on SUMO's measured score (rule 2, with QUICR's learned test; rule 1 "
+             f"withholds a verdict below {ASKED[0]} seeds × {ASKED[1]} episodes, and where a still-rising learner's "
+             "gain once more would change it):", ""]
     if rows:
         lines += [markdown_table(pd.DataFrame(rows)), ""]
+        lines += [line for drivers in sorted(stats) for line in
+                  (curves.budget_line(stats[drivers], f", SUMO's measured score, {drivers} drivers"), "")]
         beside = beside_verdicts(paired, judged, tragedy)
         lines += [beside, ""] if beside else []
     if extension:
@@ -820,10 +852,12 @@ def side_by_side(results: dict, figures: Path, dpi: int) -> list[str]:
             f"of its free speed ({hw['lane 2 speed, all on it (m/s)']:.1f} against {hw['lane 2 speed, spread (m/s)']:.1f} "
             f"m/s), the ring's {ring['loaded / free']:.0%} ({ring['lane 2 speed, all on it (m/s)']:.1f} against "
             f"{ring['lane 2 speed, spread (m/s)']:.1f} m/s)."
-            + (" The highway is in free flow here: a lane's count barely changes its speed, so its capacities are "
-               "the model's, not SUMO's." if hw["loaded / free"] > 0.8 else
-               " The highway congests too, but only while the vehicles are packed in the start region; they spread "
-               "out as they drive, so its density is not a property of the lane."))
+            + (" The highway is in free flow here: with every driver on one lane, that lane keeps more than 80 % of "
+               "its free speed; the highway's reward takes its capacities from the abstract model, not from SUMO."
+               if hw["loaded / free"] > 0.8 else
+               " The highway's lane 2 slows too with every driver on it. Conjecture (this report's, not tested here): "
+               "only while the vehicles are packed in the start region; they spread out as they drive, so its density "
+               "is not a property of the lane."))
     for network, drivers in {(r["network"], r["drivers"]) for r in rows}:
         sel = learners[(learners["network"] == network) & (learners["drivers"] == drivers)].set_index("algorithm")
         score = "measured / measured*" if network == "ring" else "model G/G*"
@@ -861,7 +895,7 @@ def _fig_side_by_side(nets: pd.DataFrame, learners: pd.DataFrame):
     left.bar(x + 0.2, nets["lane 2 speed, all on it (m/s)"], 0.4, label="loaded: all on lane 2", color="#de2d26")
     left.set_xticks(x, labels)
     left.set_ylabel("mean speed on lane 2 (m/s)")
-    left.legend(fontsize=8)
+    left.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=2, frameon=False)
     left.grid(alpha=0.3, axis="y")
     groups = [(r["network"], r["drivers"]) for _, r in learners[["network", "drivers"]].drop_duplicates().iterrows()]
     algos = [a for a in ALGORITHMS if a in set(learners["algorithm"])]
@@ -885,7 +919,8 @@ def _fig_side_by_side(nets: pd.DataFrame, learners: pd.DataFrame):
                      fontsize=7)
     right.set_ylabel("score")
     right.grid(alpha=0.3, axis="y")
-    right.legend(fontsize=8, ncol=len(algos))
+    # Above the axes, so that no legend covers a bar.
+    right.legend(fontsize=8, ncol=len(algos), loc="lower center", bbox_to_anchor=(0.5, 1.01), frameon=False)
     fig.tight_layout()
     return fig
 

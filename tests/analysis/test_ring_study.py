@@ -125,3 +125,33 @@ def test_beside_the_verdicts_the_ring_says_per_driver_leads_and_the_normaliser_i
     assert ring_study.beside_verdicts(_paired_rows(), {50: False, 500: False}, tragedy) == ""
     assert "overstates" not in ring_study.beside_verdicts(
         _paired_rows(), judged, tragedy.assign(**{"measured PoA": 1.0}))
+
+
+def _ring_episodes(quicr_start: float, first: float | None = 0.6) -> pd.DataFrame:
+    """Measured ring scores per episode: QUICR at ``quicr_start`` for its first 20 of 100 episodes, 0.8 after; Q at
+    0.7 throughout; episode 0 of every learner on a seed is the same random episode (``first``; None: no such
+    episode, QUICR's first is like its others)."""
+    rows = []
+    for algorithm in ("q", "quicr"):
+        for seed in range(10):
+            for e in range(100):
+                level = (0.7 if algorithm == "q" else quicr_start if e < 20 else 0.8)
+                value = (first if e == 0 and first is not None else level) + 0.001 * seed
+                rows.append({"model": "sumo", "algorithm": algorithm, "drivers": 50, "seed": seed, "episode": e,
+                             "performance": 0.8, "measured_utility": value * 1000.0, "measured_optimum": 1000.0})
+    return pd.DataFrame(rows)
+
+
+def test_a_ring_claim_carries_quicrs_learned_test_and_rule_1s_budget_test() -> None:
+    budget = ring_study.Budget(runs={50: (10, 100)}, random_allocations={50: 1})
+    paired = _paired_rows()[lambda t: t["drivers"] == 50]
+    learned = {50: (_ring_episodes(0.5), None, None)}
+    text = "\n".join(ring_study.claim_rows(paired, {50: True}, budget, learning=learned))
+    row = next(line for line in text.splitlines() if "QUICR ends above Q (global reward)" in line)
+    assert row.endswith("(learned) | 2 | **consistent** |")
+    assert "**Rule 1's budget test, SUMO's measured score, 50 drivers**" in text
+    # A QUICR that scores 0.8 from its first episode on does not end above its start: not learned.
+    flat = {50: (_ring_episodes(0.8, first=None), None, None)}
+    row = next(line for line in "\n".join(ring_study.claim_rows(paired, {50: True}, budget, learning=flat)).splitlines()
+               if "QUICR ends above Q (global reward)" in line)
+    assert row.endswith("(not learned) | 2 | **not consistent** |")
