@@ -96,6 +96,20 @@ def problem_for(drivers: int):
     return s.problem(drivers), s.learning_config()
 
 
+#: What :func:`run` keeps of every run (and, prefixed ``sweep_``, of every sweep run): each seed's final, greedy
+#: value, the seed-mean curve, the run's digest, each seed's final at half the budget (rule 1's budget test) and its
+#: mean over its first W episodes (its start, for the learned test).
+PER_RUN = ("final", "greedy", "curves", "digests", "half", "start")
+
+
+def random_level(drivers: int) -> float:
+    """The exact random level of the study's problem at ``drivers`` (:func:`analysis.seed_figures.random_level_of`)."""
+    from analysis.seed_figures import random_level_of
+    from quicr_traffic import scenario as scenario_io
+
+    return random_level_of(scenario_io.with_overrides(scenario_io.builtin("traffic_50"), drivers=(drivers,)), drivers)
+
+
 def _digest(result) -> str:
     """SHA-256 of a run's final Q-tables, final occupancies and greedy evaluations: equal runs, equal digests."""
     h = hashlib.sha256()
@@ -119,11 +133,11 @@ def run(budget: Budget, *, progress: bool = True) -> dict:
     """
     from dataclasses import replace
 
+    from analysis import curves
     from quicr_traffic.learners import train
     from quicr_traffic.progress import Progress
 
-    out: dict = {k: {} for k in ("final", "greedy", "curves", "digests", "seconds", "sweep_final", "sweep_greedy",
-                                 "sweep_curves", "sweep_digests", "sweep_seconds")}
+    out: dict = {k: {} for k in ("seconds", "sweep_seconds", *PER_RUN, *(f"sweep_{k}" for k in PER_RUN))}
 
     def one(problem, config, scheme, seeds, episodes, bar):
         result = train(problem, scheme, episodes, seed=0, trials=seeds, config=config, engine=budget.engine,
@@ -133,9 +147,9 @@ def run(budget: Budget, *, progress: bool = True) -> dict:
         perf = result.performance
         tail = max(1, round(0.1 * episodes))
         return (perf[:, -tail:].mean(axis=1), result.evaluation.performance[:, -1].mean(axis=1), perf.mean(axis=0),
-                _digest(result))
+                _digest(result), curves.half_final_per_seed(perf), perf[:, : curves.window_size(episodes)].mean(axis=1))
 
-    kinds = ("final", "greedy", "curves", "digests")
+    kinds = PER_RUN
     for n, (seeds, episodes) in budget.runs.items():
         problem, base = problem_for(n)
         started = time.perf_counter()
@@ -400,6 +414,53 @@ def _text(c) -> str:
     return "n = 1: no test" if c is None else c.text()
 
 
+def _learned_and_settled(results: dict, n: int, rule: str, level: float):
+    """QUICR's learned test under ``rule`` at ``n`` drivers (None when the results predate it), and rule 1's note on
+    the *holds* verdict (:func:`analysis.curves.settle` over the four schemes; "" when none is still rising)."""
+    from analysis import curves
+
+    final, half, start = results["final"], results.get("half", {}), results.get("start", {})
+    key = (n, rule, "quicr")
+    learned = (curves.learned("QUICR", final[key], start[key], level, curves.window_size(_episodes(results, n)))
+               if key in start else None)
+    finals = {sc: final[n, rule, sc] for sc in SCHEMES}
+    halves = {sc: half[n, rule, sc] for sc in SCHEMES if (n, rule, sc) in half}
+    _, note = curves.settle(lambda f: all(_holds(_compare(f["quicr"], f[o])) for o in OTHERS), finals, halves)
+    return learned, note
+
+
+def _episodes(results: dict, n: int) -> int:
+    """The episodes of the runs at ``n`` drivers, read off their stored curves."""
+    return next(c.size for (m, *_), c in results["curves"].items() if m == n)
+
+
+def budget_lines(results: dict, budget: Budget) -> list[str]:
+    """Rule 1's budget test of every (rule, scheme), per driver count: final minus the final at half the budget."""
+    from analysis import curves
+
+    half = results.get("half", {})
+    if not half:
+        return ["*Rule 1's budget test: the stored results predate it (no finals at half the budget).*", ""]
+    drivers = list(budget.runs)
+    lines = [f"**Rule 1's budget test** (each seed's final minus its final at half the budget, paired over seeds, mean "
+             f"[95 % CI]; **still rising** when the CI lies above +{curves.MARGIN}):", "",
+             "| rule | scheme | " + " | ".join(f"{n} drivers" for n in drivers) + " |",
+             "|---|---|" + "---|" * len(drivers)]
+    for rule in RULE_ORDER:
+        for scheme in SCHEMES:
+            cells = []
+            for n in drivers:
+                key = (n, rule, scheme)
+                if key not in half or results["final"][key].size < 2:
+                    cells.append("–")
+                    continue
+                c = curves.compare(results["final"][key], half[key])
+                cells.append(f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}]"
+                             + (" **still rising**" if curves.rising(results["final"][key], half[key]) else ""))
+            lines.append(f"| {RULE_LABELS[rule]} | {SCHEME_LABELS[scheme]} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _reduction_lines(results: dict, budget: Budget) -> list[str]:
     """What lambda = 0 and lambda = 1 reduce to, checked on the study's own runs."""
     lines = []
@@ -518,7 +579,7 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
             bullets.append(f"- {n} drivers, {SWEEP_LABELS[rule]}, QUICR's lead as λ rises from 0 to 1: "
                            + "; ".join(parts) + ".")
         for rule in SWEEP_RULES:
-            mechanism_rows.append(_mechanism_row(results, budget, n, rule, trends[n, rule, "dl"]))
+            mechanism_rows.append(_settled_mechanism_row(results, budget, n, rule, trends[n, rule, "dl"]))
         c = clean.get((n, "dl"))
         if c is not None:
             # Two contrasts of one-step against no bootstrapping: the main study's separate Sarsa(0) and Monte
@@ -570,6 +631,31 @@ MECHANISM = ("(this project's reading of seed Sec. 3.4, not a sentence of the se
 def mechanism_table(rows: list[str]) -> list[str]:
     """The mechanism's claim rows (:func:`_mechanism_row`) as one table, which the report's verdict table gathers."""
     return ["| drivers | trace rule | seed's claim | measured here | verdict |", "|---|---|---|---|---|", *rows, ""]
+
+
+def _settled_mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -> str:
+    """:func:`_mechanism_row` under rule 1's budget test: read again with every still-rising sweep run of QUICR and
+    DL raised by its second-half gain once more (:func:`analysis.curves.extended`), and withheld where that changes
+    the verdict."""
+    from analysis import curves
+
+    row = _mechanism_row(results, budget, n, rule, t)
+    half = results.get("sweep_half", {})
+    keys = [(n, rule, lam, sc) for lam in LAMBDAS for sc in ("quicr", "dl") if (n, rule, lam, sc) in half]
+    up = [k for k in keys if curves.rising(results["sweep_final"][k], half[k])]
+    if not up:
+        return row
+    extended = dict(results, sweep_final={k: (curves.extended(v, half[k]) if k in up else v)
+                                          for k, v in results["sweep_final"].items()})
+    again = _mechanism_row(extended, budget, n, rule, trend(advantages(extended, n, rule, "dl"), LAMBDAS))
+    head, evidence, verdict = row.rsplit(" | ", 2)
+    verdict = verdict.rstrip(" |")
+    named = " and ".join(f"{SCHEME_LABELS[sc]} at λ = {lam:g}" for _, _, lam, sc in up)
+    was = again.rsplit(" | ", 1)[1].rstrip(" |")
+    if was == verdict:
+        return f"{head} | {evidence}; rule 1 (budget): {named} still rising, the verdict stands with its gain once more | {verdict} |"
+    return (f"{head} | {evidence}; rule 1 (budget): not settled, {named} still rising: with its gain once more the "
+            f"verdict would be {was.replace('*', '')} | **no verdict** |")
 
 
 def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -> str:
@@ -677,24 +763,39 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     lines.append("")
 
     # QUICR against each other scheme, per rule.
+    lines += budget_lines(results, budget)
     lines += ["**Does QUICR's advantage hold under each rule?** QUICR minus each other scheme, paired by seed "
               "(ε-greedy final performance). Rule for a verdict: *holds* when the difference's CI lies above 0 "
-              f"and p < {ALPHA} against all three schemes; otherwise the verdict names the schemes it is not shown "
-              "against.", ""]
+              f"and p < {ALPHA} against all three schemes and QUICR has learned under the rule (rule 2's learned "
+              "test of the Scope: its final above the exact random level and above its own first episodes); "
+              "otherwise the verdict names the schemes it is not shown against, or says that QUICR has not learned; "
+              "rule 1 reads it again with every still-rising scheme's gain once more, and gives **no verdict** where "
+              "that changes it.", ""]
     lines += ["| drivers | seed's claim: QUICR's advantage holds under the rule | QUICR − global Q | QUICR − local "
-              "| QUICR − DL | verdict |", "|---|---|---|---|---|---|"]
+              "| QUICR − DL | QUICR's learned test (final − random level; final − its start); rule 1 | verdict |",
+              "|---|---|---|---|---|---|---|"]
     verdicts: dict[tuple[int, str], list[str]] = {}
     for n in drivers:
+        level = random_level(n)
         for rule in RULE_ORDER:
             cmp = {other: _compare(final[n, rule, "quicr"], final[n, rule, other]) for other in OTHERS}
             if any(c is None for c in cmp.values()):
-                lines.append(f"| {n} | {RULE_LABELS[rule]} | – | – | – | one seed: no test |")
+                lines.append(f"| {n} | {RULE_LABELS[rule]} | – | – | – | – | one seed: no test |")
                 continue
             lost = [SCHEME_LABELS[o] for o, c in cmp.items() if not _holds(c)]
+            learned, note = _learned_and_settled(results, n, rule, level)
             verdicts[n, rule] = lost
-            verdict = "holds" if not lost else "not shown against " + ", ".join(lost)
+            if note.startswith("rule 1 (budget): not settled"):
+                verdict = "**no verdict**"
+            elif learned is not None and not learned.ok:
+                verdict = "not shown: QUICR has not learned" + (f" (nor against {', '.join(lost)})" if lost else "")
+                verdicts[n, rule] = lost or ["QUICR has not learned"]
+            else:
+                verdict = "holds" if not lost else "not shown against " + ", ".join(lost)
+            test = (learned.text().split("? ", 1)[1] if learned is not None else
+                    "not stored (these results predate the test)")
             lines.append(f"| {n} | {RULE_LABELS[rule]} | " + " | ".join(cmp[o].text() for o in OTHERS)
-                         + f" | {verdict} |")
+                         + f" | {test}{'; ' + note if note else ''} | {verdict} |")
     lines.append("")
 
     # QUICR − DL under each rule against TD(0) Q-learning.
@@ -765,15 +866,17 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
         worse = sum(c is not None and shown(c) == "below" for cs in local_drop.values() for c in cs)
         lines.append(f"- Local Q's greedy policy is shown worse than its ε-greedy play in {worse} of "
                      f"{sum(len(cs) for cs in local_drop.values())} (drivers, rule) cells.")
-    curves = results["curves"]
-    for n, (_, episodes) in budget.runs.items():
-        tail = max(1, round(0.1 * episodes))
-        mine = [(c[-tail:].mean() - c[-2 * tail:-tail].mean(), r, sc) for (m, r, sc), c in curves.items() if m == n]
-        change, rule, scheme = max(mine)
-        drop, rule_d, scheme_d = min(mine)
-        lines.append(f"- Convergence at {n} drivers: from the second-last to the last 10 % of episodes, the seed-mean "
-                     f"G/G* of the {len(mine)} (rule, scheme) pairs changes by {drop:+.3f} ({SCHEME_LABELS[scheme_d]}, "
-                     f"{RULE_LABELS[rule_d]}) to {change:+.3f} ({SCHEME_LABELS[scheme]}, {RULE_LABELS[rule]}).")
+    from analysis import curves
+
+    half = results.get("half", {})
+    for n in drivers:
+        keys = [(n, r, sc) for r in RULE_ORDER for sc in SCHEMES if (n, r, sc) in half]
+        if not keys:
+            continue
+        up = [k for k in keys if curves.rising(final[k], half[k])]
+        lines.append(f"- Rule 1's budget test at {n} drivers (table above): {len(up)} of {len(keys)} (rule, scheme) "
+                     "pairs still rising" + (": " + ", ".join(f"{SCHEME_LABELS[sc]} under {RULE_LABELS[r]}"
+                                                              for _, r, sc in up) if up else "") + ".")
     lines += _ring_lines(results.get("ring"))
     lines += ["", END]
     return "\n".join(lines) + "\n"
@@ -833,8 +936,7 @@ def save(results: dict, path: Path) -> None:
     """Keep a finished study's per-seed values, so the section can be rewritten without rerunning it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {}
-    for kind in ("final", "greedy", "curves", "digests", "sweep_final", "sweep_greedy", "sweep_curves",
-                 "sweep_digests"):
+    for kind in (*PER_RUN, *(f"sweep_{k}" for k in PER_RUN)):
         for key, v in results.get(kind, {}).items():
             arrays["|".join([kind, *map(str, key)])] = np.asarray(v)
     for kind in ("seconds", "sweep_seconds"):
@@ -844,8 +946,7 @@ def save(results: dict, path: Path) -> None:
 
 def load(path: Path) -> dict:
     """The inverse of :func:`save`."""
-    results: dict = {k: {} for k in ("final", "greedy", "curves", "digests", "seconds", "sweep_final", "sweep_greedy",
-                                     "sweep_curves", "sweep_digests", "sweep_seconds")}
+    results: dict = {k: {} for k in ("seconds", "sweep_seconds", *PER_RUN, *(f"sweep_{k}" for k in PER_RUN))}
     with np.load(path) as data:
         for key in data.files:
             kind, *parts = key.split("|")

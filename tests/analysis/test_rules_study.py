@@ -263,3 +263,27 @@ def test_insert_goes_before_appendix_a_then_replaces(tmp_path: Path) -> None:
     text = report.read_text()
     assert "first" not in text and text.count(START) == 1 and text.index("second") < text.index(appendix)
     assert text.endswith(f"{appendix}\n\nfast\n")
+
+
+def test_the_advantage_needs_quicr_to_have_learned_and_rule_1_withholds_an_unsettled_one(tmp_path: Path) -> None:
+    results = synthetic({0.0: 0.10, 0.5: 0.08, 0.9: 0.06, 1.0: 0.05}, mc_gap=0.05, local_greedy_drop=0.1)
+    # Every run settled at its final by half the budget, from a start at the random level.
+    results["half"] = dict(results["final"])
+    results["sweep_half"] = dict(results["sweep_final"])
+    results["start"] = {k: np.full(v.shape, 0.7) for k, v in results["final"].items()}
+    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
+    row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
+    assert row.endswith("(learned) | holds |")
+    assert "**Rule 1's budget test**" in section and "0 of 20 (rule, scheme) pairs still rising" in section
+    # QUICR that ends where it started has not learned: the advantage is not shown, whatever the differences.
+    results["start"] = dict(results["final"])
+    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
+    row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
+    assert row.endswith("(not learned) | not shown: QUICR has not learned |")
+    # Global Q still rising by +0.2 under TD(0): with that gain once more it would end above QUICR (0.8 + 0.2).
+    results["start"] = {k: np.full(v.shape, 0.7) for k, v in results["final"].items()}
+    results["half"] = {**results["half"], (50, "q", "q"): results["final"][50, "q", "q"] - 0.2}
+    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
+    row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
+    assert "rule 1 (budget): not settled, q still rising" in row and row.endswith("| **no verdict** |")
+    assert "1 of 20 (rule, scheme) pairs still rising: global Q under TD(0) Q" in section
