@@ -135,8 +135,9 @@ RULES = (
     f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
     "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
     "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
-    "claim's count of the cells where it holds (at 500 drivers, with fewer seeds than rule 1 asks: a description "
-    "by sign agreement, not a verdict). The verdict table at the top gathers every claim table, whatever its words, and counts "
+    "claim's count of the cells where it holds, and of those that rule 1 (a still-rising learner) or rule 4 (too "
+    "few seeds) leaves undecided (at 500 drivers, with fewer seeds than rule 1 asks: a description by sign "
+    "agreement, not a verdict). The verdict table at the top gathers every claim table, whatever its words, and counts "
     "the verdict words of these rules apart from the other words."
 )
 
@@ -222,14 +223,19 @@ def clear_peak(matrix: np.ndarray) -> tuple[float, int]:
 def curve_stats(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None) -> CurveStats:
     """Statistics of one algorithm's runs (one driver count)."""
     matrix, _ = seed_matrix(episodes, algorithm, drivers)
-    n = matrix.shape[1]
-    peak_value, peak_episode = peak(matrix)
-    start = max(0, peak_episode - window_size(n) + 1)
     greedy = evaluation_rows(episodes)
     greedy = greedy[greedy["algorithm"] == algorithm]
     if drivers is not None:
         greedy = greedy[greedy["drivers"] == drivers]
     greedy_final = float(greedy[greedy["episode"] == greedy["episode"].max()]["performance"].mean()) if len(greedy) else math.nan
+    return matrix_stats(matrix, algorithm, greedy_final)
+
+
+def matrix_stats(matrix: np.ndarray, algorithm: str, greedy_final: float = math.nan) -> CurveStats:
+    """:func:`curve_stats` of a performance matrix (seeds × episodes) given directly (the robustness grid's cells)."""
+    n = matrix.shape[1]
+    peak_value, peak_episode = peak(matrix)
+    start = max(0, peak_episode - window_size(n) + 1)
     locate, test = (matrix[0::2], matrix[1::2]) if matrix.shape[0] >= 4 else (matrix, matrix)
     _, held_out_episode = clear_peak(locate)
     clear_value, clear_episode = clear_peak(matrix)

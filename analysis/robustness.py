@@ -41,6 +41,7 @@ import pandas as pd
 
 from analysis.markers import insert_between
 from analysis.outline import title
+from quicr_traffic.curves import window_size
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- robustness:start -->", "<!-- robustness:end -->"
@@ -256,12 +257,17 @@ def load_grid(budget: Budget, data: Path) -> pd.DataFrame:
                 perf = z[f"perf_{algorithm}"].astype(np.float64)
                 occ = z[f"occ_{algorithm}"]
                 k = final_count(episodes)
+                half = episodes // 2
+                w = window_size(episodes)
                 for seed in range(perf.shape[0]):
                     rows.append({
                         "drivers": n, "roads": roads, "horizon": horizon, "alpha": alpha, "epsilon": epsilon,
                         "algorithm": algorithm, "seed": seed,
                         "final": float(_nanmean(perf[seed, -k:])),
                         "before": float(_nanmean(perf[seed, -2 * k:-k])),
+                        # Rule 1's final at half the budget, and the learner's own start (its first W episodes).
+                        "half": float(_nanmean(perf[seed, max(0, half - k):half])),
+                        "first": float(_nanmean(perf[seed, :w])),
                         "start": float(perf[seed, 0]),
                         "top_road": int(np.argmax(occ[seed])), "top_share": float(occ[seed].max() / n),
                         "curve": perf[seed], "cpu_s": cpu / (len(ALGORITHMS) * perf.shape[0]),
@@ -275,14 +281,39 @@ def load_grid(budget: Budget, data: Path) -> pd.DataFrame:
 CELL = ["drivers", "roads", "horizon", "alpha", "epsilon"]
 
 
+def _better(finals: dict[str, np.ndarray]) -> bool:
+    """QUICR's margin over the best rival (by mean) counts as better (:func:`evidence`): rule 1's re-read judge."""
+    from quicr_traffic.stats import paired_comparison
+
+    rival = max(RIVALS, key=lambda a: finals[a].mean())
+    return evidence(finals["quicr"] - finals[rival], paired_comparison(finals["quicr"], finals[rival]).ci)["better"]
+
+
+def _rule4(cell: pd.DataFrame, algorithm: str) -> float:
+    """Rule 4 (rises, then falls; :func:`analysis.curves.rises_then_falls`) on one learner of a cell: 1 holds, 0 not
+    consistent, NaN no verdict (fewer than 12 seeds, too few for its held-out test, or a sampled curve with gaps)."""
+    from analysis import curves
+
+    matrix = np.stack(cell[cell["algorithm"] == algorithm].sort_values("seed")["curve"].to_list())
+    if matrix.shape[0] < 2 * curves.MIN_TEST_SEEDS or np.isnan(matrix).any():
+        return math.nan
+    outcome, _ = curves.rises_then_falls(curves.matrix_stats(matrix, algorithm))
+    return math.nan if outcome is None else float(outcome)
+
+
 def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
-    """Per cell: each learner's mean final, QUICR's margin over the best rival with its paired 95 % CI,
-    Local Q's fall from its peak and each learner's drift over the last 20 % of episodes."""
+    """Per cell: each learner's mean final, QUICR's margin over the best rival with its paired 95 % CI, whether
+    QUICR has learned (:func:`analysis.curves.learned`, each seed's episode 0 for the random level) and whether the
+    margin is settled (rule 1, :func:`analysis.curves.settle`), each learner's second-half gain (rule 1's budget
+    test), rule 4 on Local Q and DL, and Local Q's fall from its peak by the looser test of :data:`FALL`."""
+    from analysis import curves
     from quicr_traffic.stats import paired_comparison
 
     rows = []
     for key, cell in grid.groupby(CELL, sort=True):
-        finals = {a: cell[cell["algorithm"] == a].sort_values("seed")["final"].to_numpy() for a in ALGORITHMS}
+        by = {a: cell[cell["algorithm"] == a].sort_values("seed") for a in ALGORITHMS}
+        finals = {a: v["final"].to_numpy() for a, v in by.items()}
+        halves = {a: v["half"].to_numpy() for a, v in by.items()}
         row = dict(zip(CELL, key))
         row |= {a: float(v.mean()) for a, v in finals.items()}
         row["random"] = float(cell["start"].mean())
@@ -291,13 +322,27 @@ def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
         row |= {"rival": rival, "margin": pc.difference, "lo": pc.ci[0], "hi": pc.ci[1], "p": pc.p_value, "n": pc.n}
         row |= evidence(finals["quicr"] - finals[rival], pc.ci)
         row["winner"] = max(ALGORITHMS, key=lambda a: finals[a].mean())
+        # A sampled curve (G* of every k-th episode) may have no episode at half the budget: no budget test there.
+        halves = {a: v for a, v in halves.items() if np.isfinite(v).all()}
         for a in ALGORITHMS:
-            mine = cell[cell["algorithm"] == a]
+            mine = by[a]
             row[f"drift_{a}"] = float((mine["final"] - mine["before"]).mean())
-        local = np.stack(cell[cell["algorithm"] == "local"]["curve"].to_list())
+            gain = curves.compare(finals[a], halves[a]) if a in halves else None
+            row[f"gain_{a}"] = gain.difference if gain is not None else math.nan
+            row[f"rising_{a}"] = a in halves and curves.rising(finals[a], halves[a])
+            row[f"falling_{a}"] = gain is not None and bool(gain.ci[1] < -curves.MARGIN)
+        episodes = by["quicr"]["curve"].iloc[0].size
+        row["quicr_learned"] = curves.learned("QUICR", finals["quicr"], by["quicr"]["first"].to_numpy(),
+                                              by["quicr"]["start"].to_numpy(), curves.window_size(episodes)).ok
+        settled, _ = curves.settle(_better, finals, halves)
+        row["unsettled"] = settled is None
+        # The seed's "QUICR ends highest": its margin counts, QUICR has learned, and rule 1 leaves it standing.
+        row["highest"] = bool(settled) and row["quicr_learned"]
+        row["local_rule4"], row["dl_rule4"] = _rule4(cell, "local"), _rule4(cell, "dl")
+        local = np.stack(by["local"]["curve"].to_list())
         curve = _blocks(_nanmean(local, axis=0))
         row["local_peak"] = float(np.nanmax(curve))
-        # "Rises, then falls" (seed Sec. 5.2): the peak clears the random level and the end is below the peak.
+        # The looser "rises, then falls": the seed-mean peak clears the random level and the end is below the peak.
         row["local_falls"] = bool(row["local_peak"] > row["random"] + FALL and row["local"] < row["local_peak"] - FALL)
         q = cell[cell["algorithm"] == "q"].sort_values("seed")
         row["q_gain_lo"] = paired_comparison(q["final"].to_numpy(), q["start"].to_numpy()).ci[0]
@@ -338,27 +383,44 @@ def _nanmean(values: np.ndarray, axis=None):
         return np.nanmean(values, axis=axis)
 
 
-def claims(summary: pd.DataFrame) -> pd.DataFrame:
-    """The seed's Sec. 5.2 claims, tested in every cell; one row per (claim, drivers): cells where it holds."""
-    tests = {
-        "QUICR ends highest (its margin counts: CI > 0, or every seed > 0 below 10 seeds)": lambda s: s["better"],
-        "QUICR ends highest or tied (its margin does not count as worse)": lambda s: ~s["worse"],
+#: The claims' tests on a cell summary: (holds, undecided) per cell, undecided being rule 1's or rule 4's no verdict.
+def _claim_tests() -> dict:
+    learned = "QUICR has learned"
+    return {
+        f"QUICR ends highest (its margin counts: CI > 0, or every seed > 0 below 10 seeds; {learned}; rule 1 leaves it "
+        "standing)": lambda s: (s["highest"], s["unsettled"]),
+        f"QUICR ends highest or tied (its margin does not count as worse; {learned})":
+            lambda s: (~s["worse"] & s["quicr_learned"], None),
         # The seed's sentence is Q "learns slowly", which rule 5 reads on episodes to 90 %; this row compares mean
         # finals, so its label says that it reads the sentence on final performance instead.
         "Q ends below QUICR (mean final: the seed's \"learns slowly\" read on final performance here, not on rule "
-        "5's episodes to 90 %)": lambda s: s["q"] < s["quicr"],
-        "Q improves on its start (paired 95 % CI of final − episode 0 > 0)": lambda s: s["q_gain_lo"] > 0,
-        f"Local Q rises, then falls (peak > random + {FALL}, final < peak − {FALL})": lambda s: s["local_falls"],
-        "Local Q ends above random (episode 0)": lambda s: s["local"] > s["random"],
-        "Local Q ends below QUICR": lambda s: s["local"] < s["quicr"],
-        "DL ends below QUICR (\"similar problems\" to Local Q)": lambda s: s["dl"] < s["quicr"],
+        f"5's episodes to 90 %; {learned})": lambda s: ((s["q"] < s["quicr"]) & s["quicr_learned"], None),
+        "Q improves on its start (paired 95 % CI of final − episode 0 > 0)": lambda s: (s["q_gain_lo"] > 0, None),
+        "Local Q rises, then falls (rule 4: a held-out early peak, its rise and fall each with a CI above 0.05 and "
+        "p < 0.05; 12 seeds or more)": lambda s: (s["local_rule4"] == 1, s["local_rule4"].isna()),
+        f"Local Q rises, then falls (a looser test: seed-mean peak > random + {FALL}, final < peak − {FALL}; no "
+        "held-out seeds, no CI)": lambda s: (s["local_falls"], None),
+        "Local Q ends above random (episode 0)": lambda s: (s["local"] > s["random"], None),
+        f"Local Q ends below QUICR ({learned})": lambda s: ((s["local"] < s["quicr"]) & s["quicr_learned"], None),
+        f"DL ends below QUICR (\"similar problems\" to Local Q, read as ending below; {learned})":
+            lambda s: ((s["dl"] < s["quicr"]) & s["quicr_learned"], None),
+        "DL rises, then falls (\"similar problems\" to Local Q, read by rule 4; 12 seeds or more)":
+            lambda s: (s["dl_rule4"] == 1, s["dl_rule4"].isna()),
     }
+
+
+def claims(summary: pd.DataFrame) -> pd.DataFrame:
+    """The seed's Sec. 5.2 claims, tested in every cell; one row per (claim, drivers): cells where it holds, where
+    rule 1 or rule 4 leaves it undecided, and where the failing cells lie."""
     rows = []
-    for name, test in tests.items():
+    for name, test in _claim_tests().items():
         for (n, roads), sel in summary.groupby(["drivers", "roads"]):
-            held = test(sel)
+            held, open_ = test(sel)
+            held = held.astype(bool)
+            open_ = pd.Series(False, index=sel.index) if open_ is None else open_.astype(bool)
             rows.append({"claim": name, "drivers": n, "roads": roads, "holds in": f"{int(held.sum())} / {len(sel)}",
-                         "fails at": _where_fails(sel[~held.astype(bool)])})
+                         "undecided (rule 1 or rule 4: no verdict)": int(open_.sum()),
+                         "fails at": _where_fails(sel[~held & ~open_])})
     return pd.DataFrame(rows)
 
 
@@ -664,18 +726,21 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
               "*G/G* per episode at α = 0.5, ε = 0.05, T = 8 on both road sets and sizes: a trailing 20-episode mean "
               "of each seed's curve, then the mean (line) and ± σ over seeds (band); dashed: the random level "
               "(episode 0, where every learner's Q-table is zero).*", ""]
+    from analysis.curves import MARGIN
+
     drift_rows = []
     for n in budget.runs:
         sel = summary[summary["drivers"] == n]
         drift_rows.append({"drivers": n, "cells": len(sel), **{
-            f"{a}: still rising / falling": f"{int((sel[f'drift_{a}'] > DRIFT).sum())} / "
-                                            f"{int((sel[f'drift_{a}'] < -DRIFT).sum())} "
-                                            f"(largest {sel[f'drift_{a}'].abs().max():.3f})" for a in ALGORITHMS}})
-    lines += [f"**Convergence.** Drift = a cell's mean over the last 10 % of episodes minus its mean over the 10 % "
-              f"before; a learner is still rising (falling) where drift > {DRIFT} (< −{DRIFT}). QUICR is still moving in "
-              f"{int((summary['drift_quicr'].abs() > DRIFT).sum())} of {cells} cells. Where Local Q is still falling, its final value overstates where it settles, and "
-              "QUICR's margin over it would only grow; where Q or DL is still rising, a longer run could narrow "
-              "QUICR's margin over them, so cells won against a rising rival are the least secure.", "",
+            f"{a}: still rising / falling": f"{int(sel[f'rising_{a}'].sum())} / {int(sel[f'falling_{a}'].sum())} "
+                                            f"(largest |gain| {sel[f'gain_{a}'].abs().max():.3f})" for a in ALGORITHMS}})
+    moving = int((summary["rising_quicr"] | summary["falling_quicr"]).sum())
+    lines += [f"**Convergence: rule 1's budget test in every cell.** A learner's gain is each seed's final minus its "
+              "final at half the budget (the 10 % of episodes that ends there), paired over seeds; it is still rising "
+              f"(falling) where the gain's 95 % CI lies above +{MARGIN} (below −{MARGIN}). QUICR is still moving in "
+              f"{moving} of {cells} cells. The claim \"QUICR ends highest\" below is read again in every cell with "
+              "each still-rising learner's finals raised by its gain once more, and a cell where that changes it is "
+              f"counted as undecided ({int(summary['unsettled'].sum())} of {cells} cells).", "",
               _table(pd.DataFrame(drift_rows)), ""]
 
     # heatmaps
@@ -700,6 +765,7 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
             "QUICR best (mean)": int((sel["winner"] == "quicr").sum()),
             "evidence": "paired 95 % CI" if (sel["evidence"] == "CI").all() else "sign agreement of every seed",
             "QUICR better": int(sel["better"].sum()),
+            "of them, QUICR learned and settled": int(sel["highest"].sum()),
             "no difference": int((~sel["better"] & ~sel["worse"]).sum()),
             "QUICR worse": int(sel["worse"].sum()),
             "better but by < 0.01": int((sel["better"] & (sel["margin"] < 0.01)).sum()),
@@ -716,7 +782,11 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
               f"{min(s for s, _ in budget.runs.values())} seeds a cell is significant only when every seed's "
               "difference has the same sign.", ""]
 
-    lines += ["**The seed's claims, cell by cell** (Sec. 5.2; \"fails at\" counts the failing cells by T, α and ε).", "",
+    lines += ["**The seed's claims, cell by cell** (Sec. 5.2; \"fails at\" counts the failing cells by T, α and ε). A "
+              "claim that QUICR ends above a rival holds in a cell only where QUICR has also learned there (rule 2's "
+              "learned test of the Scope, on each seed's episode 0 for the random level and its first episodes for "
+              "its start); rule 4 needs 12 seeds for its held-out tests, so at 500 drivers (6 seeds) it decides no "
+              "cell.", "",
               _table(claims(summary)), ""]
     sc = scaling_claims(summary)
     if not sc.empty:
@@ -769,27 +839,37 @@ def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str
     """The short paragraph on where the seed's claims hold, written from the counts."""
     out = ["**Where the seed's claims hold and where they do not.**", ""]
     for (n, roads), sel in summary.groupby(["drivers", "roads"]):
-        better, worse = int(sel["better"].sum()), int(sel["worse"].sum())
-        tied = len(sel) - better - worse
-        by_t = ", ".join(f"T = {t}: {int(g['better'].sum())}/{len(g)}" for t, g in sel.groupby("horizon"))
-        by_a = ", ".join(f"α = {a:g}: {int(g['better'].sum())}/{len(g)}" for a, g in sel.groupby("alpha"))
+        better, worse = int(sel["highest"].sum()), int(sel["worse"].sum())
+        tied = len(sel) - int(sel["better"].sum()) - worse
+        by_t = ", ".join(f"T = {t}: {int(g['highest'].sum())}/{len(g)}" for t, g in sel.groupby("horizon"))
+        by_a = ", ".join(f"α = {a:g}: {int(g['highest'].sum())}/{len(g)}" for a, g in sel.groupby("alpha"))
+        lost = int((sel["better"] & ~sel["highest"]).sum())
         how = "by the paired CI" if (sel["evidence"] == "CI").all() else "by every seed's sign"
         falls = int(sel["local_falls"].sum())
+        rule4 = (f"by rule 4 in {int((sel['local_rule4'] == 1).sum())} of {len(sel)} cells, by the looser test in {falls}"
+                 if sel["local_rule4"].notna().any() else
+                 f"by the looser test in {falls} of {len(sel)} cells (rule 4 decides none at these seeds)")
         out.append(
-            f"- **{n} drivers, {roads} roads:** QUICR is best ({how}) in {better} of {len(sel)} cells, "
-            f"tied with the best rival in {tied} and worse in {worse} (by T: {by_t}; by α: {by_a}). "
-            f"Local Q rises and falls in {falls} of {len(sel)} cells; DL ends below QUICR in "
+            f"- **{n} drivers, {roads} roads:** QUICR is best ({how}, having learned, rule 1 settled) in {better} of "
+            f"{len(sel)} cells" + (f" ({lost} more where its margin counts but it has not learned or rule 1 leaves it "
+                                   "open)" if lost else "")
+            + f", tied with the best rival in {tied} and worse in {worse} (by T: {by_t}; by α: {by_a}). "
+            f"Local Q rises and falls {rule4}; DL ends below QUICR in "
             f"{int((sel['dl'] < sel['quicr']).sum())}; Q ends below QUICR in {int((sel['q'] < sel['quicr']).sum())}."
         )
-    weak = summary[~summary["better"]]
+    weak = summary[~summary["highest"]]
     if not weak.empty:
-        out.append("- **Cells where QUICR's margin does not count** (margin over the best rival, 95 % CI): "
+        out.append("- **Cells where QUICR does not end highest** (margin over the best rival, 95 % CI; and why, where "
+                   "its margin counts): "
                    + "; ".join(f"{r.drivers} drivers, {r.roads}, T = {r.horizon}, α = {r.alpha:g}, ε = {r.epsilon:g}: "
-                               f"{r.margin:+.3f} [{r.lo:+.3f}, {r.hi:+.3f}] vs {r.rival}" for r in weak.itertuples()) + ".")
+                               f"{r.margin:+.3f} [{r.lo:+.3f}, {r.hi:+.3f}] vs {r.rival}"
+                               + ("" if not r.better else " (QUICR has not learned)" if not r.quicr_learned
+                                  else " (rule 1: not settled)") for r in weak.itertuples()) + ".")
     for n, sel in summary.groupby("drivers"):
         by_alpha = factors[(factors["drivers"] == n) & (factors["factor"] == "α")].set_index("level")
         closest = {a: sel.loc[(sel["quicr"] - sel[a]).idxmin()] for a in RIVALS}
         falls = sel.groupby("alpha")["local_falls"].agg(["sum", "size"])
+        held4 = sel.assign(held=sel["local_rule4"] == 1).groupby("alpha")["held"].agg(["sum", "size"])
         name, spread = strongest_factor(factors, n)
         out.append(
             f"- **{n} drivers, what moves the ranking:** QUICR's mean margin varies most with {name} (spread "
@@ -799,8 +879,11 @@ def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str
             + ". Each rival's best cell against QUICR (smallest QUICR − rival): "
             + "; ".join(f"{a} {r[a]:.3f} vs QUICR {r['quicr']:.3f} ({r['roads']}, T = {r['horizon']}, α = {r['alpha']:g}, "
                         f"ε = {r['epsilon']:g})" for a, r in closest.items())
-            + ". Local Q's rise-and-fall shows in "
-            + ", ".join(f"{int(f['sum'])}/{int(f['size'])} cells at α = {a:g}" for a, f in falls.iterrows()) + "."
+            + ". Local Q's rise-and-fall by the looser test shows in "
+            + ", ".join(f"{int(f['sum'])}/{int(f['size'])} cells at α = {a:g}" for a, f in falls.iterrows())
+            + ("; by rule 4 in " + ", ".join(f"{int(f['sum'])}/{int(f['size'])} at α = {a:g}"
+                                              for a, f in held4.iterrows()) if sel["local_rule4"].notna().any() else "")
+            + "."
         )
     out.append("")
     return out

@@ -162,27 +162,61 @@ def unweighted_tragedy(summary_csv: Path) -> str:
     """What the robustness grid says of the Tragedy without weights, from its cell table (nothing if absent).
 
     On the unweighted road set no road is more beneficial than another, so local Q's rise and fall there
-    cannot come from drivers crowding the high-weight roads, the seed's account of it (Sec. 5.2).
+    cannot come from drivers crowding the high-weight roads, the seed's account of it (Sec. 5.2). The grid decides
+    it by rule 4 (``local_rule4``: 1 holds, 0 not, empty no verdict) in the cells with rule 4's seeds, and describes
+    it by a looser test (``local_falls``) in every cell; a table without rule 4's column gives the looser test alone.
     """
     if not summary_csv.exists():
         return ""
     cells = pd.read_csv(summary_csv)
     if "roads" not in cells or "local_falls" not in cells or "unweighted" not in set(cells["roads"]):
         return ""
-    def counts(roads: str) -> str:
-        return "; ".join(f"{int(sel['local_falls'].sum())} of {len(sel)} cells at {n} drivers"
-                         for n, sel in cells[cells["roads"] == roads].groupby("drivers"))
 
-    parts = [counts("unweighted")]
-    base = f" (on the default, weighted roads: {counts('default')})" if (cells["roads"] == "default").any() else ""
+    def counts(roads: str, column: str, decided: bool = False, at: list[int] | None = None) -> str:
+        sel = cells[cells["roads"] == roads]
+        if decided:
+            sel = sel[sel[column].notna()]
+        if at is not None:
+            sel = sel[sel["drivers"].isin(at)]
+        return "; ".join(f"{int((g[column] == 1).sum())} of {len(g)} cells at {n} drivers" for n, g in sel.groupby("drivers"))
+
+    weighted = (cells["roads"] == "default").any()
+    loose = (f"the seed-averaged curve's peak (in blocks of 1 % of the episodes) clears the random level by {FALL:g} "
+             f"and the final value is {FALL:g} below the peak, on all the cell's seeds at once, with no held-out "
+             "seeds and no CI")
+    rule4 = "local_rule4" in cells and cells["local_rule4"].notna().any()
+    if rule4:
+        judged = cells[cells["local_rule4"].notna()]
+        sizes = sorted(int(n) for n in judged["drivers"].unique())
+        rest = sorted(int(n) for n in set(cells["drivers"]) - set(sizes))
+        held = int(((cells["roads"] == "unweighted") & (cells["local_rule4"] == 1)).sum())
+        text = (f"**Without weights.** The robustness grid (section {number('robustness')}) applies rule 4 to local Q "
+                f"in every cell with its seeds ({', '.join(map(str, sizes))} drivers): on the unweighted road set, "
+                f"where every road has weight 1, local Q rises and then falls by rule 4 in "
+                f"{counts('unweighted', 'local_rule4', True)}"
+                + (f" (on the default, weighted roads: {counts('default', 'local_rule4', True)})" if weighted else "")
+                + ". "
+                + (f"At {', '.join(map(str, rest))} drivers rule 4 decides no cell (too few seeds for its held-out "
+                   f"test); a looser test there ({loose}) finds it in {counts('unweighted', 'local_falls', at=rest)}"
+                   + (f" (weighted: {counts('default', 'local_falls', at=rest)})" if weighted else "") + ". "
+                   if rest else ""))
+        if held:
+            text += ("By rule 4, local Q rises and falls where no road is more beneficial than another: such a rise "
+                     "and fall occurs without high-weight roads to overuse, the seed's account of the Tragedy (Sec. "
+                     "5.2). Whether the weighted roads' rise and fall comes from that overuse is not tested here.")
+        else:
+            text += ("By rule 4, without weights local Q does not rise and fall in any cell, as the seed's account "
+                     "(overused high-weight roads) expects.")
+        return text
+    parts = [counts("unweighted", "local_falls")]
+    base = f" (on the default, weighted roads: {counts('default', 'local_falls')})" if weighted else ""
     # The reading rests on the cells with rule 1's seeds only (the smallest driver count's; the 500-driver cells
     # have fewer seeds and are descriptive).
     smallest = int(cells["drivers"].min())
     held = int(cells[(cells["roads"] == "unweighted") & (cells["drivers"] == smallest)]["local_falls"].sum())
     text = (f"**Without weights.** The robustness grid (section {number('robustness')}) finds local Q's rise and fall on the unweighted "
             f"road set, where every road has weight 1, in {'; '.join(parts)}{base}. Its test is looser than rule 4: "
-            f"the seed-averaged curve's peak (in blocks of 1 % of the episodes) clears the random level by {FALL:g} and the final "
-            f"value is {FALL:g} below the peak, on all the cell's seeds at once, with no held-out seeds and no CI. ")
+            f"{loose}. ")
     if held:
         # The looser test is all there is on these cells, so what it suggests is marked as a conjecture.
         text += (f"By that test, at {smallest} drivers, local Q rises and falls where no road is more beneficial than "

@@ -72,3 +72,24 @@ def test_the_distance_reading_says_a_multi_step_equilibrium_does_not_describe_th
     assert "No multi-step learner sits at an equilibrium of its game." in text  # 7 is not above the single-step 10
     far = distance_reading(rows.assign(**{"multi-step: moves to an equilibrium (median)": [15, 21, 12, 20, None]}))
     assert "every learner is further from its game's equilibrium than any is in the single-step one" in far
+
+
+def test_the_tragedy_reads_the_unweighted_cells_by_rule_4_where_the_grid_decides_it(tmp_path) -> None:
+    import math
+
+    import pandas as pd
+
+    from analysis.sections.tragedy import unweighted_tragedy
+
+    nan = math.nan
+    cells = pd.DataFrame({"roads": ["unweighted"] * 3 + ["default"] * 3, "drivers": [50, 50, 500, 50, 50, 500],
+                          "local_falls": [True, True, True, True, False, False],
+                          "local_rule4": [1.0, 0.0, nan, 0.0, 0.0, nan]})
+    cells.to_csv(tmp_path / "summary.csv", index=False)
+    text = unweighted_tragedy(tmp_path / "summary.csv")
+    assert ("local Q rises and then falls by rule 4 in 1 of 2 cells at 50 drivers (on the default, weighted roads: 0 "
+            "of 2 cells at 50 drivers)") in text
+    assert "At 500 drivers rule 4 decides no cell" in text and "finds it in 1 of 1 cells at 500 drivers" in text
+    assert "such a rise and fall occurs without high-weight roads to overuse" in text and "Conjecture" not in text
+    cells.assign(local_rule4=[0.0, 0.0, nan, 1.0, 0.0, nan]).to_csv(tmp_path / "summary.csv", index=False)
+    assert "without weights local Q does not rise and fall in any cell" in unweighted_tragedy(tmp_path / "summary.csv")

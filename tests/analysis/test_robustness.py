@@ -117,11 +117,31 @@ def test_insert_puts_the_section_before_the_learning_rules_then_replaces_it(tmp_
 def test_the_q_row_says_it_reads_learns_slowly_on_final_performance_not_rule_5() -> None:
     # Two cells of one (drivers, roads): Q ends below QUICR in the first only.
     cell = {"drivers": 50, "roads": "default", "horizon": 8, "alpha": 0.5, "epsilon": 0.05, "better": True,
-            "worse": False, "q_gain_lo": 0.01, "local_falls": True, "local": 0.8, "random": 0.7, "dl": 0.85}
+            "worse": False, "q_gain_lo": 0.01, "local_falls": True, "local": 0.8, "random": 0.7, "dl": 0.85,
+            "quicr_learned": True, "highest": True, "unsettled": False, "local_rule4": 1.0, "dl_rule4": 0.0}
     summary = pd.DataFrame([{**cell, "q": 0.80, "quicr": 0.90}, {**cell, "alpha": 1.0, "q": 0.95, "quicr": 0.90}])
     rows = robustness.claims(summary)
     q_row = rows[rows["claim"].str.startswith("Q ends below QUICR")]
     assert len(q_row) == 1 and q_row["holds in"].iloc[0] == "1 / 2"
     assert q_row["claim"].iloc[0] == ("Q ends below QUICR (mean final: the seed's \"learns slowly\" read on final "
-                                      "performance here, not on rule 5's episodes to 90 %)")
+                                      "performance here, not on rule 5's episodes to 90 %; QUICR has learned)")
     assert q_row["fails at"].iloc[0] == "T 8×1; α 1×1; ε 0.05×1"
+
+
+def test_a_claim_that_quicr_ends_above_needs_it_to_have_learned_and_rule_1_and_rule_4_may_leave_a_cell_open() -> None:
+    cell = {"drivers": 50, "roads": "default", "horizon": 8, "epsilon": 0.05, "better": True, "worse": False,
+            "q_gain_lo": 0.01, "local_falls": True, "local": 0.8, "random": 0.7, "dl": 0.85, "q": 0.8, "quicr": 0.9,
+            "dl_rule4": 0.0}
+    summary = pd.DataFrame([
+        {**cell, "alpha": 0.1, "quicr_learned": True, "highest": True, "unsettled": False, "local_rule4": 1.0},
+        {**cell, "alpha": 0.5, "quicr_learned": False, "highest": False, "unsettled": False, "local_rule4": 0.0},
+        {**cell, "alpha": 1.0, "quicr_learned": True, "highest": False, "unsettled": True,
+         "local_rule4": float("nan")}])
+    rows = robustness.claims(summary).set_index("claim")
+    highest = rows.loc[rows.index.str.startswith("QUICR ends highest (")].iloc[0]
+    assert highest["holds in"] == "1 / 3" and highest["undecided (rule 1 or rule 4: no verdict)"] == 1
+    assert highest["fails at"] == "T 8×1; α 0.5×1; ε 0.05×1"  # the unlearned cell fails; the unsettled one is open
+    dl = rows.loc[rows.index.str.startswith("DL ends below QUICR")].iloc[0]
+    assert dl["holds in"] == "2 / 3"
+    local = rows.loc[rows.index.str.startswith("Local Q rises, then falls (rule 4")].iloc[0]
+    assert local["holds in"] == "1 / 3" and local["undecided (rule 1 or rule 4: no verdict)"] == 1
