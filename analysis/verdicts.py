@@ -122,23 +122,35 @@ def setting_table(found: list[Claim]) -> list[str]:
     return lines
 
 
-def sentence_tally(found: list[Claim]) -> str:
-    """The tally per seed sentence: the rows of one sentence in one section (its variants, cases and teachers)
-    count once, with their common verdict or as *mixed*; this project's own readings are counted apart."""
-    groups: dict[tuple[str, str], set[str]] = {}
-    own = 0
+#: The word :func:`sentence_words` gives a sentence whose rows disagree.
+MIXED = "mixed"
+
+
+def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
+    """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
+    (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
+    Rows withheld (no verdict: another size, a shorter study) do not make a sentence mixed; this project's own
+    readings are no sentence of the seed and are left out."""
+    groups: dict[tuple[str, str, str], set[str]] = {}
     for c in found:
-        if c.sentence.startswith(PROJECT_READING):
-            own += 1
-            continue
-        groups.setdefault((c.number, c.heading, c.sentence), set()).add(c.word)
+        if not c.sentence.startswith(PROJECT_READING):
+            groups.setdefault((c.number, c.heading, c.sentence), set()).add(word_of(c))
+    out = {}
+    for key, said in groups.items():
+        judged = said - {"no verdict"} or said
+        out[key] = next(iter(judged)) if len(judged) == 1 else MIXED
+    return out
+
+
+def sentence_tally(found: list[Claim]) -> str:
+    """The tally per seed sentence (:func:`sentence_words`), the mixed ones named; this project's own readings are
+    counted apart."""
+    own = sum(1 for c in found if c.sentence.startswith(PROJECT_READING))
+    groups = sentence_words(found)
     words: dict[str, int] = {}
     mixed = []
-    for (number, _, sentence), said in groups.items():
-        # Rows withheld by rule 1 (another size, a shorter study) do not make a sentence mixed.
-        judged = said - {"no verdict"} or said
-        if len(judged) == 1:
-            word = next(iter(judged))
+    for (number, _, sentence), word in groups.items():
+        if word != MIXED:
             words[word] = words.get(word, 0) + 1
         else:
             mixed.append(f"{sentence} (section {number})")
@@ -152,6 +164,21 @@ def sentence_tally(found: list[Claim]) -> str:
     if own:
         text += f" {own} rows test this project's own readings of the seed, not its sentences, and are not counted."
     return text
+
+
+def holm_changes(found: list[Claim], lost: set[int]) -> str:
+    """One sentence: how many sentence verdicts (:func:`sentence_words`) would change if every verdict Holm's
+    correction does not keep (``lost``: the rows' ids) were read as no verdict, and which. The verdicts themselves
+    stay as the rules give them."""
+    before = sentence_words(found)
+    after = sentence_words(found, lambda c: "no verdict" if id(c) in lost else c.word)
+    changed = [(key, before[key], after[key]) for key in before if before[key] != after[key]]
+    text = (f"Read as **no verdict** (the verdicts themselves are left as the rules give them), the ‡ verdicts would "
+            f"change {len(changed)} of the {len(before)} sentence verdicts")
+    if changed:
+        text += (": " + "; ".join(f"{sentence} (section {number}): {was} → {now}"
+                                  for (number, _, sentence), was, now in changed))
+    return text + "."
 
 
 def holm(p_values: list[float], alpha: float = curves.ALPHA) -> list[bool]:
@@ -261,6 +288,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
     kept = {id(c): c.rests_on <= threshold for c in tested}
     lost = [c for c in tested if not kept[id(c)]]
     asserting = sum(1 for c in found if c.word in ASSERTING)
+    changes = holm_changes(found, {id(c) for c in lost})
     exact_floor = 2 / 2 ** 10
     lines += [
         "Every claim table below, gathered here (`analysis/verdicts.py` rebuilds this table from the sections each time "
@@ -282,7 +310,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
         + (f"; among them every verdict that rests on the exact test at 10 seeds, whose floor {2 / 2 ** 10:.2g} is "
            f"above the family's threshold: more seeds, not another test, would keep them"
            if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
-        + ". "
+        + ". " + changes + " "
         f"The smallest printable p, the *p floor*, is defined in [Definitions and verdict rules]"
         f"(#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling floor, not a "
         f"measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",

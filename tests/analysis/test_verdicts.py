@@ -145,3 +145,19 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
     assert table[7] == f"| {verdicts.SETTINGS[5]} | 2 | 1 | 1 | 0 | 0 |"
     found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[1]]
     assert not any(verdicts.SETTINGS[1] in line for line in verdicts.setting_table(found))
+
+
+def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leaves_the_verdicts_alone() -> None:
+    v = verdicts.VARIANT
+    # 300 more printed tests (p = 0.5) put Holm's first step at 0.05/303, below 0.002: no row resting on 0.002 is kept.
+    filler = "; ".join(["p = 0.5"] * 300)
+    table = ("### 3. Fig. 8\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+             f"| Q learns slowly | {filler} | **consistent** |\n"
+             "| QUICR ends highest | +0.1 (p = 0.002) | **consistent** |\n"
+             f"| DL ends below {v} at 50 | +0.1 (p = 0.002) | **consistent** |\n"
+             f"| DL ends below {v} at 500 | -0.1 (p = 0.002) | **not consistent** |\n")
+    text = verdicts.section(table)
+    # Read as no verdict, "QUICR ends highest" loses its verdict and "DL ends below" is no longer mixed.
+    assert ("the ‡ verdicts would change 2 of the 3 sentence verdicts: QUICR ends highest (section 3): consistent → "
+            "no verdict; DL ends below (section 3): mixed → not consistent.") in text
+    assert text.count("| **consistent** ‡ |") == 2
