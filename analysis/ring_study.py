@@ -784,8 +784,8 @@ def selfish_reading(paired: pd.DataFrame) -> str:
         text = "On the model's own G/G*, per_driver does not end significantly above QUICR at any size run here."
     else:
         text = (f"On the model's own G/G* too, per_driver ends significantly above QUICR (at {', '.join(map(str, ahead))} "
-                "drivers). The model has no coupling between lanes, so lane coupling does not explain that lead; the "
-                "tests below look for what does.")
+                "drivers). The model has no coupling between lanes, so that lead does not need lane coupling; the "
+                "tests below look for what it does need.")
     return text
 
 

@@ -825,7 +825,14 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
     full = summary[CELL + ["random", *ALGORITHMS, "rival"]].copy()
     full["margin [95 % CI]"] = [f"{m:+.3f} [{lo:+.3f}, {hi:+.3f}]" for m, lo, hi in zip(summary["margin"], summary["lo"], summary["hi"])]
     full["p"] = [f"{p:.2g}" for p in summary["p"]]
-    lines += ["<details><summary>Every cell (final G/G*, mean over seeds; QUICR's margin over the best rival)</summary>",
+    full["QUICR learned"] = ["yes" if x else "no" for x in summary["quicr_learned"]]
+    # Rule 1's budget test per cell: the still-rising learners with their gains, and whether the margin stands.
+    full["rule 1: still rising (gain)"] = [
+        ", ".join(f"{a} {r[f'gain_{a}']:+.3f}" for a in ALGORITHMS if r[f"rising_{a}"]) or "—"
+        for _, r in summary.iterrows()]
+    full["rule 1: margin settled"] = ["no" if x else "yes" for x in summary["unsettled"]]
+    lines += ["<details><summary>Every cell (final G/G*, mean over seeds; QUICR's margin over the best rival; QUICR's "
+              "learned test; rule 1's budget test)</summary>",
               "", _table(full), "", "</details>", "", END]
     return "\n".join(lines) + "\n"
 

@@ -104,7 +104,7 @@ def test_the_ring_states_the_seeds_claims_as_verdicts_with_rule_1_and_per_driver
     extension = text.split("this project's extension", 1)[1]
     assert "QUICR against per_driver | QUICR − per_driver = -0.019" in extension and "verdict" not in extension.split("\n", 1)[1]
     assert "on the model's G/G*: -0.020" in extension
-    assert "per_driver ends significantly above QUICR (at 50 drivers)" in text and "does not explain that lead" in text
+    assert "per_driver ends significantly above QUICR (at 50 drivers)" in text and "that lead does not need lane coupling" in text
     claims = verdicts.claims(text)
     assert len(claims) == 6 and claims[0].claim == "QUICR ends above Q (global reward) (drivers: 50; budget: 10 seeds × 2000 episodes)"
 
