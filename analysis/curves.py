@@ -77,7 +77,8 @@ DEFINITIONS = (
 
 RULES = (
     "Verdict words compare a measurement with the seed's sentence: **consistent** (the sentence holds), "
-    "**partly consistent**, **not consistent**, or **no verdict** (the study is too small to judge). The seed's "
+    "**partly consistent**, **not consistent**, or **no verdict** (the study is too small to judge, or its test "
+    "cannot decide: a CI that straddles the line the rule draws, where either side would give a different word). The seed's "
     "text has no figure data, so \"consistent\" means the qualitative sentence holds here, not that a number was "
     "reproduced. Rules, applied by `analysis/curves.py`:\n\n"
     f"1. A verdict needs at least {MIN_SEEDS} seeds and the scenario's full episode budget; otherwise **no verdict**. "
