@@ -144,24 +144,25 @@ RULE12_HERE = (
 
 
 #: Rule 1 as this section applies it: beyond seeds and budget, the budget must be enough for the verdict
-#: (:class:`Settling`, :func:`budget_rule`, :func:`scaling_budget_rule`). Printed with the rules at the top.
+#: (:class:`Settling`, :func:`rule1_budget`). Printed with the rules at the top.
 RULE1_BUDGET = (
-    "**Rule 1 here also asks that the budget be enough** (`Settling`, `budget_rule` and `scaling_budget_rule` in "
-    "`analysis/gridworld.py`). A learner is *still rising* at a size when its final minus its final at half the "
-    f"budget (each seed's mean over the last {FINAL:.0%} of the episodes minus its mean over the {FINAL:.0%} that "
-    f"ends at half the budget, paired over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's margin: doubling "
-    "the budget from half to full moved its final by more than the margin. *Scaling claims (Figs. 4 and 7):* a "
-    "verdict that reads a still-rising learner at a size it compares is withheld, **no verdict**, unless the long "
-    f"runs ({LONG_FACTOR:g}× the budget: local Q and QUICR at the largest size; every learner at 40 agents, read from "
-    "the 40-agent study whose first episodes are the scaling study's runs bit for bit) cover every still-rising "
-    "(learner, size) it reads and give the same verdict, computed again with every long final there is in place of "
-    "the final at the budget; the row names the rising learners and what the long runs give. Rule 10's **not "
-    "consistent** is decided by any one size where a rival is better than QUICR, so that row reads the pairs of those "
-    "sizes alone: the other sizes cannot undo it. *Figs. 3 and 6* "
-    "(10,000 episodes, no longer runs): a verdict is computed again with every still-rising learner's per-seed "
-    "finals raised by that same gain once more (another half budget at the last half's pace); where the verdict "
-    "changes it is withheld, and the row says what the extra gain would make it. Each claim table has the gains of "
-    "its study above it."
+    "**Rule 1 here also asks that the budget be enough** (`Settling` and `rule1_budget` in `analysis/gridworld.py`, "
+    "one function for Figs. 3, 6, 4 and 7). A learner is *still rising* at a size when its final minus its final at "
+    f"half the budget (each seed's mean over the last {FINAL:.0%} of the episodes minus its mean over the "
+    f"{FINAL:.0%} that ends at half the budget, paired over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's "
+    "margin: doubling the budget from half to full moved its final by more than the margin. A verdict is computed "
+    "again with every still-rising learner's per-seed finals raised by that same gain once more (another half budget "
+    "at the last half's pace; the form sections 3–9 use) and, in Figs. 4 and 7, again with every long final there is "
+    f"in place of the final at the budget (long runs, {LONG_FACTOR:g}× the budget: local Q and QUICR at the largest "
+    "size; every learner at 40 agents, read from the 40-agent study whose first episodes are the scaling study's "
+    "runs bit for bit). The verdict **stands** where the extension leaves it unchanged and no long run it reads gives "
+    "another; it also stands where the extension would change it but long runs cover every still-rising (learner, "
+    "size) it reads, give the same verdict and have themselves passed the budget test (none of the long finals it "
+    "reads still rising at the long runs' end): long runs that are still rising cannot confirm a verdict. Otherwise "
+    "it is withheld, **no verdict**, and the row names the rising learners and what the extension and the long runs "
+    "give. Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row "
+    "reads the pairs of those sizes alone: the other sizes cannot undo it. Each claim table has the gains of its "
+    "study above it."
 )
 #: The one test of every claim that a learner is better than another or has learned (:func:`better`,
 #: :func:`learned`). Printed with the rules at the top of the section.
@@ -465,28 +466,68 @@ def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
     return "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sizes.items()) or "none"
 
 
-def budget_rule(claims: list[tuple[str, str, str]], extended: list[tuple[str, str, str]],
-                settled: dict[tuple[str, int], Settling]) -> list[tuple[str, str, str]]:
-    """Rule 1's budget (this section): a verdict stands when the same claims, computed again on every still-rising
-    learner's :attr:`Settling.extended` finals (``extended``, row for row), give the same verdict; otherwise it is
-    withheld (**no verdict**), and the row says what the extension gives. A rise that cannot change a verdict (a
-    learner rising away from those it is compared with, or a claim on the first episodes) leaves it standing.
+def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[tuple[str, str, str, frozenset]],
+                 settled: dict[tuple[str, int], Settling],
+                 longer: list[tuple[str, str, str, frozenset]] | None = None,
+                 long_settled: dict[tuple[str, int], Settling] | None = None) -> list[tuple[str, str, str]]:
+    """Rule 1's budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7: a verdict is read again on
+    every still-rising (learner, size)'s :attr:`Settling.extended` finals (``extended``, row for row) and, where
+    there are long runs, on the long finals (``longer``). It stands when the extension leaves it unchanged and no
+    long run the row reads gives another verdict; it also stands when the extension would change it but long runs
+    cover every still-rising pair the row reads, give the same verdict and have themselves settled (none of the
+    long finals the row reads is still rising, ``long_settled``). Otherwise it is withheld (**no verdict**), and the
+    row says what the extension and the long runs give.
 
     Args:
-        claims: (claim, measured text, verdict) rows on the finals as measured.
+        claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
+            measured.
         extended: the same rows on the extended finals.
-        settled: the :class:`Settling` of every (learner, size) the rows read.
+        settled: the :class:`Settling` of every (learner, size) at the figure's budget.
+        longer: the same rows with every long final there is in place of the final at the budget; ``None``: no
+            long runs.
+        long_settled: the :class:`Settling` of every (learner, size) the long runs cover, in the long runs.
     """
+    long_settled = long_settled or {}
     out = []
-    for (claim, measured, word), (again, _, other) in zip(claims, extended, strict=True):
-        if claim != again:
-            raise ValueError(f"the extended claims are not the same rows: {claim!r} against {again!r}")
-        if word == other or word == curves.NO_VERDICT:
+    for k, (claim, measured, word, reads) in enumerate(claims):
+        for other in (extended, longer):
+            if other is not None and other[k][0] != claim:
+                raise ValueError(f"the re-read claims are not the same rows: {claim!r} against {other[k][0]!r}")
+        if word == curves.NO_VERDICT:
             out.append((claim, measured, word))
             continue
-        out.append((claim, (f"{measured}; rule 1 (budget): not settled: with the second-half gain of every learner "
-                           f"still rising ({rising_names(settled)}) added once more, the verdict would be "
-                           f"{other.strip('*')}"), curves.NO_VERDICT))
+        rising = sorted((a, n) for a, n in reads if settled[(a, n)].rising)
+        ext_word = extended[k][2]
+        if not rising and ext_word == word:
+            out.append((claim, measured, word))
+            continue
+        names = ", ".join(f"{a} at {n}" for a, n in rising) or rising_names(settled)
+        note = f"{measured}; rule 1 (budget): still rising: {names}; "
+        ext_text = ("with their second-half gain once more the verdict is unchanged" if ext_word == word else
+                    f"with their second-half gain once more the verdict would be {ext_word.strip('*')}")
+        covered = longer is not None and bool(rising) and all(pair in long_settled for pair in rising)
+        if not covered:
+            stands = ext_word == word
+            long_text = "" if longer is None or not rising else (
+                "; no long runs of " + ", ".join(f"{a} at {n}" for a, n in rising if (a, n) not in long_settled))
+            out.append((claim, note + ext_text + long_text + ("" if stands else ", so withheld"),
+                        word if stands else curves.NO_VERDICT))
+            continue
+        long_word = longer[k][2]
+        long_rising = sorted(pair for pair in reads if pair in long_settled and long_settled[pair].rising)
+        rising_text = ("" if not long_rising else
+                       " (still rising at their own end: " + ", ".join(f"{a} at {n}" for a, n in long_rising) + ")")
+        if long_word != word:
+            out.append((claim, note + ext_text + f"; the long runs give {long_word.strip('*')}{rising_text}, so withheld",
+                        curves.NO_VERDICT))
+        elif ext_word == word:
+            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}", word))
+        elif long_rising:
+            out.append((claim, note + ext_text + f"; the long runs give the same verdict but have not settled"
+                        f"{rising_text}, so they cannot confirm it: withheld", curves.NO_VERDICT))
+        else:
+            out.append((claim, note + ext_text + "; the long runs, settled (none still rising), give the same verdict",
+                        word))
     return out
 
 
@@ -719,7 +760,7 @@ def visit_maps(problems: dict[str, GridProblem], visits: dict[tuple[str, str], n
 
 
 #: The reference lines of the grid figures: (label, colour, line style).
-START_LINE = (f"start level (first {START_EPISODES} episodes, all learners)", "0.45", ":")
+START_LINE = (f"start level (first {START_EPISODES} episodes, pooled over learners)", "0.45", ":")
 RANDOM_LINE = ("uniformly random agents (exact)", "0.2", "--")
 
 
@@ -895,7 +936,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         "brackets are 95 % intervals: paired over seeds (bootstrap, with the sign-flip p and n; rule 2 asks for both) "
         f"between learners of one study, Welch between sizes; {p_floor(20)}, {p_floor(30)} (Definitions). The Random "
         "tokens are one layout (`token_seed = 0`) in every Random study, so their seeds sample learning noise only, "
-        "not the layout.", "",
+        "not the layout. " + START_NOTE, "",
     )
     report.add("**Rules for this section's claims.** Rules 1–6 are the report's ([Definitions and verdict rules]"
                "(#definitions-and-verdict-rules)); rules 7–11 decide the seed's words in this section's claim tables "
@@ -920,6 +961,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     report.add("The bound against the true optimum by brute force over all 4^(nT) joint action sequences "
                "(tests/test_gridworld.py asserts bound ≥ optimum on these and on random 4×4 grids):", "")
     report.table(pd.DataFrame(rows))
+    over = [r for r in rows if r["optimum / bound"] < 1 - 1e-9]
+    report.add("So the normaliser is an upper bound, not the exact optimum G* of the traffic sections: it exceeds the "
+               f"brute-force optimum in {len(over)} of these {len(rows)} small cases"
+               + (": " + ", ".join(f"{r['grid']}, {r['agents']} agents, T = {r['T']}, {r['tokens']} tokens "
+                                    f"(optimum / bound {r['optimum / bound']:.3f})" for r in over) if over else "")
+               + ", and equals it in the others. Where it exceeds the optimum, a performance is lower than the "
+               "share of the optimum it is; at the studies' sizes the optimum is not computed.", "")
     sizes = [(key, n) for key in ("grid_edge_40", "grid_random_40", "grid_edge_scaling", "grid_random_scaling")
              for n in specs[key].drivers.count]
     equal = [abs(specs[k].problem(n).upper_bound() - specs[k].problem(n).token_values.sum()) < 1e-9 for k, n in sizes]
@@ -1034,13 +1082,16 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                   start, levels[name]),
                       f"{key}_curves.png",
                       f"{name} tokens, 40 agents: performance G / bound vs episode, mean ± σ over {s.learning.seeds} "
-                      f"seeds; dotted: the start level (first {START_EPISODES} episodes, {start:.3f}); dashed: uniformly random agents, computed "
+                      f"seeds; dotted: the start level (first {START_EPISODES} episodes, {start:.3f}), pooled over the "
+                      "four learners, not each learner's own start (the table below gives each learner's; the learned "
+                      "test compares a learner with its own); dashed: uniformly random agents, computed "
                       f"exactly ({levels[name]:.3f})")
         underfoot = {a: value_underfoot(problems[name], visits[(name, a)]) for a in ("local", "quicr")}
         early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
         final = {a: per_seed(episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
         report.table(pd.DataFrame([{
-            "algorithm": a, "early": f"{early[a].mean():.3f} ± {early[a].std(ddof=1):.3f}",
+            "algorithm": a, f"own start (first {START_EPISODES} episodes)": f"{first_episodes(episodes, a).mean():.3f}",
+            "early": f"{early[a].mean():.3f} ± {early[a].std(ddof=1):.3f}",
             "final": f"{final[a].mean():.3f} ± {final[a].std(ddof=1):.3f}",
             "token value underfoot": (f"{underfoot[a].mean():.3f} ± {underfoot[a].std(ddof=1):.3f}"
                                       if a in underfoot else "—"),
@@ -1103,7 +1154,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"{key}_scaling.png",
                       f"{name} tokens: final performance G / bound vs agents (grid and T scaled), mean ± σ over "
                       f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level (first "
-                      f"{START_EPISODES} episodes) at each size; dashed: uniformly random agents at each size, computed exactly")
+                      f"{START_EPISODES} episodes, pooled over learners) at each size; dashed: uniformly random agents at each size, computed exactly")
         report.table(scaling_table(episodes, s, counts, scale_levels, starts))
         long_key = LONG.get(key)
         long_episodes = data[long_key][0] if long_key else None
@@ -1112,7 +1163,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         long_budget = int(LONG_FACTOR * s.learning.episodes)
         settled, main_rows = scaling_figure_claims(
             report, episodes, s, key, name, scale_levels, counts, test,
-            longer=long_run_finals(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
+            longer=long_run_settling(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
             alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
             alone_label=alone_label)
         budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test, settled)
@@ -1126,7 +1177,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                    {n: start_level(square_episodes, n) for n in counts}))
         _, square_rows = scaling_figure_claims(
             report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
-            longer=long_run_finals(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
+            longer=long_run_settling(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
             line="*State:* the square alone, as in the seed.")
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
@@ -1168,22 +1219,25 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
         return fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone, alone_label=alone_label,
                           state=state)
 
+    def pairs(rows_: list) -> list:
+        return [(*c[:3], frozenset((a, n) for a in c[3])) for c in rows_]
+
     measured = rows({a: settled[(a, n)].final for a in ALGORITHMS})
-    claims = budget_rule([c[:3] for c in measured], [c[:3] for c in rows({a: settled[(a, n)].extended for a in ALGORITHMS})],
-                         settled)
+    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS})), settled)
     has_learned = {(a, n): learned(a, settled[(a, n)].final, first[a], level)[0] for a in ALGORITHMS}
     marks = [degenerate(frozenset((a, n) for a in c[3]), has_learned) for c in measured]
+    line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
     return claims_table(report, claims, s, key, line=line, marks=marks)
 
 
 def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, levels: dict[int, float],
                           counts: list[int], test: BudgetTest | None = None, *,
-                          longer: dict[tuple[str, int], np.ndarray] | None = None,
+                          longer: dict[tuple[str, int], Settling] | None = None,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
                           state: str = STATE, line: str | None = None
                           ) -> tuple[dict[tuple[str, int], Settling], list[tuple[str, str, str, bool]]]:
-    """Fig. 4's or 7's claims on one study, under :func:`scaling_budget_rule` with the long finals ``longer``
-    (:func:`long_run_finals`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
+    """Fig. 4's or 7's claims on one study, under :func:`rule1_budget` with the long runs ``longer``
+    (:func:`long_run_settling`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
     returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`)."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
@@ -1196,11 +1250,20 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
 
     finals = {k: v.final for k, v in settled.items()}
     measured = rows(finals)
-    claims = scaling_budget_rule(measured, rows({**finals, **longer}) if longer else None, settled,
-                                 frozenset(longer))
+    long_finals_ = {k: v.final for k, v in longer.items()}
+    claims = rule1_budget(measured, rows({k: v.extended for k, v in settled.items()}), settled,
+                          rows({**finals, **long_finals_}) if longer else None, longer)
     has_learned = {(a, n): learned(a, finals[(a, n)], first[(a, n)], levels[n])[0] for a in ALGORITHMS for n in counts}
     marks = [degenerate(c[3], has_learned) for c in measured]
+    line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
     return settled, claims_table(report, claims, s, key, line=line, marks=marks)
+
+
+#: The line above a claim table when the caller names no other.
+STATE_LINE = "*State:* every claim below rests on the learners' state (step, square), this package's addition."
+#: Said above every Random claim table (the referee's minor 6): the studies fix one token layout.
+RANDOM_LAYOUT = (" *Layout:* every Random study uses one token layout (`token_seed = 0`), so the CIs below cover "
+                 "learning noise only, not the layout: each result is for that one layout.")
 
 
 #: What a **degenerate** row is, said where the word is first used (the lead of the section).
@@ -1208,8 +1271,10 @@ DEGENERATE = (
     "a claim row is **degenerate** when no learner it compares has *learned* at any size it reads, a learner having "
     "learned when its final lies above the exact level of uniformly random agents and above its own start (its mean "
     f"over its first {START_EPISODES} episodes), both by rule 2, paired over seeds (`degenerate` in "
-    "`analysis/gridworld.py`): its verdict is then decided among learners none of which learned, and its evidence "
-    "cell begins with the mark and the learners' names"
+    "`analysis/gridworld.py`). A degenerate row gets **no verdict**, in every setting and whatever the row asserts "
+    "(QUICR's own success included: where QUICR ends below uniformly random agents the lead and the row say so, but "
+    "a test among learners none of which learned decides nothing); its numbers are kept, and its evidence cell "
+    "begins with the reason, \"degenerate: no learner it compares has learned\", and the learners' names"
 )
 
 
@@ -1228,7 +1293,7 @@ def degenerate(reads: frozenset, has_learned: dict[tuple[str, int], bool]) -> st
     names = ", ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sorted(sizes.items(),
                                                                            key=lambda kv: ALGORITHMS.index(kv[0])))
     return (f"**degenerate**: no learner it compares has learned ({names}: none ends above both uniformly random "
-            "agents and its own start by rule 2)")
+            "agents and its own start by rule 2), so no verdict")
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
@@ -1392,9 +1457,11 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
         "",
         *places,
         "",
-        (f"Of the {len(rows)} claim rows with the square alone, {tally}; {marked} of them "
-         f"{'is' if marked == 1 else 'are'} degenerate, where, by this section's definition, {DEGENERATE}. The seed's "
-         "sentences on QUICR, as judged in the two states (the rows below each figure give the evidence):"),
+        (f"Of the {len(rows)} claim rows with the square alone, {marked} "
+         f"{'is' if marked == 1 else 'are'} degenerate and so get{'s' if marked == 1 else ''} **no verdict**, where, "
+         f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally} (every "
+         "row with a verdict compares at least one learner that has learned). The seed's sentences on QUICR, as judged in the two states (the rows below each figure give the "
+         "evidence):"),
         "",
     ]
     from analysis.text import markdown_table
@@ -1405,19 +1472,18 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
                  marks: list[str | None] | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
-    (``curves.enough``, at the budget of figure ``key``); a row with a verdict and a :func:`degenerate` mark
-    (``marks``, row for row) has its evidence begin with it. Returns the rows as printed, (claim, measured, verdict,
-    whether marked degenerate)."""
+    (``curves.enough``, at the budget of figure ``key``); a row with a :func:`degenerate` mark (``marks``, row for
+    row) gets **no verdict** and has its evidence begin with the mark. Returns the rows as printed, (claim, measured,
+    verdict, whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
-    report.add(line or "*State:* every claim below rests on the learners' state (step, square), this package's addition.",
-               "")
+    report.add(line or STATE_LINE, "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
         claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
     marks = marks or [None] * len(claims)
-    rows = [(claim, f"{mark}; {measured}" if mark and word != curves.NO_VERDICT else measured, word,
-             bool(mark) and word != curves.NO_VERDICT)
+    # A degenerate row gets no verdict whatever it asserts (DEGENERATE); its numbers stay.
+    rows = [(claim, f"{mark}; {measured}" if mark else measured, curves.NO_VERDICT if mark else word, bool(mark))
             for (claim, measured, word), mark in zip(claims, marks, strict=True)]
     report.table(pd.DataFrame([r[:3] for r in rows], columns=["seed's claim", "measured here", "verdict"]))
     return rows
@@ -1655,7 +1721,7 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
             the same claims' variants).
 
     Returns:
-        (claim, measured text, verdict, the pairs read): :func:`scaling_budget_rule` withholds a row that reads a
+        (claim, measured text, verdict, the pairs read): :func:`rule1_budget` re-reads a row that reads a
         still-rising pair.
     """
     small, large = counts[0], counts[-1]
@@ -1716,35 +1782,6 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
     return claims
 
 
-def scaling_budget_rule(claims: list[tuple[str, str, str, frozenset]],
-                        longer: list[tuple[str, str, str, frozenset]] | None,
-                        settled: dict[tuple[str, int], Settling], covered: frozenset) -> list[tuple[str, str, str]]:
-    """Rule 1's budget for the scaling claims (:data:`RULE1_BUDGET`): a row that reads a still-rising (learner,
-    size) is withheld (**no verdict**) unless the long runs cover every such pair it reads (``covered``) and the
-    same row computed with the long finals (``longer``, row for row; ``None`` when there are none) gives the same
-    verdict. Returns (claim, measured text, verdict) rows, the text saying what the rule found."""
-    out = []
-    for k, (claim, measured, word, reads) in enumerate(claims):
-        rising = sorted((a, n) for a, n in reads if settled[(a, n)].rising)
-        if not rising or word == curves.NO_VERDICT:
-            out.append((claim, measured, word))
-            continue
-        names = ", ".join(f"{a} at {n}" for a, n in rising)
-        missing = [f"{a} at {n}" for a, n in rising if (a, n) not in covered]
-        if longer is not None and longer[k][0] != claim:
-            raise ValueError(f"the long claims are not the same rows: {claim!r} against {longer[k][0]!r}")
-        if missing or longer is None:
-            out.append((claim, (f"{measured}; rule 1 (budget): still rising: {names}; no long runs of "
-                                f"{', '.join(missing) if missing else names}, so withheld"), curves.NO_VERDICT))
-        elif longer[k][2] == word:
-            out.append((claim, (f"{measured}; rule 1 (budget): still rising: {names}; the long runs give the same "
-                                "verdict"), word))
-        else:
-            out.append((claim, (f"{measured}; rule 1 (budget): still rising: {names}; the long runs give "
-                                f"{longer[k][2].strip('*')}, so withheld"), curves.NO_VERDICT))
-    return out
-
-
 def long_finals(long: pd.DataFrame, budget: int, algorithm: str) -> tuple[np.ndarray, np.ndarray]:
     """Per-seed finals of a long run at the figures' budget (its episodes ``0.9 budget .. budget − 1``) and at its end."""
     n = int(long["episode"].max()) + 1
@@ -1753,10 +1790,11 @@ def long_finals(long: pd.DataFrame, budget: int, algorithm: str) -> tuple[np.nda
 
 
 def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: int, budget: int,
-             algorithm: str = "quicr") -> np.ndarray | None:
+             algorithm: str = "quicr", half: bool = False) -> np.ndarray | None:
     """A learner's per-seed mean over episodes ``0.9 budget .. budget − 1`` at the smallest size, read from the
     40-agent study (:data:`SMALL`, the same problem run longer): its first seeds, when they begin as the scaling
-    study's runs bit for bit and run at least ``budget`` episodes; ``None`` otherwise."""
+    study's runs bit for bit and run at least ``budget`` episodes; ``None`` otherwise. ``half``: the same seeds' mean
+    over the 10 % of episodes that ends at ``budget / 2`` instead (rule 1's budget test of that long final)."""
     if small_study is None:
         return None
     longer, _ = curves.seed_matrix(small_study, algorithm)
@@ -1764,15 +1802,16 @@ def small_at(small_study: pd.DataFrame | None, episodes: pd.DataFrame, small: in
     seeds, length = short.shape
     if longer.shape[0] < seeds or longer.shape[1] < budget or not np.array_equal(longer[:seeds, :length], short):
         return None
-    return longer[:seeds, int((1 - FINAL) * budget):budget].mean(axis=1)
+    stop = budget // 2 if half else budget
+    return longer[:seeds, int(stop - FINAL * budget):stop].mean(axis=1)
 
 
-def long_run_finals(episodes: pd.DataFrame, long: pd.DataFrame | None, small_study: pd.DataFrame | None,
-                    counts: list[int], long_episodes: int) -> dict[tuple[str, int], np.ndarray]:
-    """The per-seed finals at ``long_episodes`` (the long budget) that rule 1's scaling check may use, by (learner,
-    size): local Q and QUICR at the largest size from the long runs ``long`` when their first episodes are the
-    scaling study's runs bit for bit, and every learner at the smallest size from the 40-agent study
-    (:func:`small_at`). A pair missing here has no long run."""
+def long_run_settling(episodes: pd.DataFrame, long: pd.DataFrame | None, small_study: pd.DataFrame | None,
+                      counts: list[int], long_episodes: int) -> dict[tuple[str, int], Settling]:
+    """Rule 1's budget test (:class:`Settling`) of the long finals at ``long_episodes`` (the long budget) that rule 1's
+    scaling check may use, by (learner, size): local Q and QUICR at the largest size from the long runs ``long`` when
+    their first episodes are the scaling study's runs bit for bit, and every learner at the smallest size from the
+    40-agent study (:func:`small_at`). A pair missing here has no long run."""
     out = {}
     budget = int(episodes["episode"].max()) + 1
     if long is not None:
@@ -1780,12 +1819,18 @@ def long_run_finals(episodes: pd.DataFrame, long: pd.DataFrame | None, small_stu
         for a in LONG_ALGORITHMS:
             runs, short = curves.seed_matrix(long, a)[0], curves.seed_matrix(episodes, a, large)[0]
             if runs.shape[0] == short.shape[0] and np.array_equal(runs[:, :budget], short):
-                out[(a, large)] = per_seed(long, a, 1 - FINAL, 1)
+                out[(a, large)] = settling(long, a)
     for a in ALGORITHMS:
         at = small_at(small_study, episodes, counts[0], long_episodes, a)
         if at is not None:
-            out[(a, counts[0])] = at
+            out[(a, counts[0])] = Settling(at, small_at(small_study, episodes, counts[0], long_episodes, a, half=True))
     return out
+
+
+def long_run_finals(episodes: pd.DataFrame, long: pd.DataFrame | None, small_study: pd.DataFrame | None,
+                    counts: list[int], long_episodes: int) -> dict[tuple[str, int], np.ndarray]:
+    """The per-seed long finals of :func:`long_run_settling`, by (learner, size)."""
+    return {k: v.final for k, v in long_run_settling(episodes, long, small_study, counts, long_episodes).items()}
 
 
 def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, counts: list[int], s: Scenario,
@@ -1813,7 +1858,7 @@ def budget_test(report, episodes: pd.DataFrame, long: pd.DataFrame | None, count
                   f"{LONG[key]}_curves.png",
                   f"{name} tokens, {large} agents: local Q and QUICR for {s.learning.episodes} episodes, mean ± σ "
                   f"over {s.learning.seeds} seeds; dotted: the start level (first {START_EPISODES} episodes, "
-                  f"{start:.3f}); dashed: uniformly random agents, computed exactly; dash-dot: the figures' budget")
+                  f"{start:.3f}, pooled over the two learners); dashed: uniformly random agents, computed exactly; dash-dot: the figures' budget")
     scaling_runs = {a: curves.seed_matrix(episodes, a, large)[0] for a in LONG_ALGORITHMS}
     long_runs = {a: curves.seed_matrix(long, a)[0] for a in LONG_ALGORITHMS}
     prefix = all(long_runs[a].shape[0] == scaling_runs[a].shape[0]
@@ -1907,7 +1952,17 @@ GRID_NOTE = (
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "
     "under local Q. Performance is G divided by an upper bound: the best assignment of distinct tokens to the n·T "
     "(agent, step) slots with a square at distance d only observable from step d on, solved exactly by the greedy "
-    f"rule on its transversal matroid ({section_number('gridworld', 1)} says where it equals the total token value)."
+    f"rule on its transversal matroid ({section_number('gridworld', 1)} says where it equals the total token value). "
+    "This normaliser is an upper bound, not the exact optimum G* the traffic sections divide by: it can exceed the "
+    f"optimum ({section_number('gridworld', 1)} compares it with the brute-force optimum on small grids and says "
+    "where it exceeds it)."
+)
+#: What "its own start" is in this section (the referee's minor 3), said in the budget paragraph.
+START_NOTE = (
+    f"A learner's *own start* in this section is its mean over its first {START_EPISODES} episodes, a fixed count, "
+    "not the first W = 2 % of the budget that sections 3–9 use (`START_EPISODES` in `analysis/gridworld.py`): so "
+    "that the start level of one problem is the same at every budget it is run at (2,000, 4,000 and 10,000 "
+    "episodes here), and the long runs and the figures share it."
 )
 
 

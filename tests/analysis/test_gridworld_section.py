@@ -12,8 +12,8 @@ import pytest
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
-    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, budget_rule, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
-    keeps_verdict, learned, long_finals, long_run_finals, return_share, scaling_budget_rule, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
+    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
 )
@@ -175,19 +175,55 @@ def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
         Settling(np.zeros(3), np.zeros(4))
 
 
-def test_budget_rule_withholds_only_the_verdicts_the_rise_would_change() -> None:
+def test_rule1_budget_withholds_only_the_verdicts_the_rise_would_change() -> None:
     ten = np.linspace(-0.001, 0.001, 10)
     # QUICR at 400 still rising by +0.10; local settled.
     settled = {("quicr", 400): Settling(0.60 + ten, 0.50 + ten), ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
-    claims = [("A — s", "x", "**not consistent**"), ("B — s", "y", "**consistent**"), ("C — s", "z", NO_VERDICT)]
-    extended = [("A — s", "x'", "**consistent**"), ("B — s", "y'", "**consistent**"), ("C — s", "z'", "**consistent**")]
-    out = budget_rule(claims, extended, settled)
-    assert out[0] == ("A — s", ("x; rule 1 (budget): not settled: with the second-half gain of every learner still "
-                      "rising (quicr at 400) added once more, the verdict would be consistent"), NO_VERDICT)
-    assert out[1] == claims[1] and out[2] == claims[2]  # unchanged, or withheld already (rule 1's seeds)
+    both = frozenset({("quicr", 400), ("local", 400)})
+    claims = [("A — s", "x", "**not consistent**", both), ("B — s", "y", "**consistent**", both),
+              ("C — s", "z", NO_VERDICT, both), ("D — s", "w", "**consistent**", frozenset({("local", 400)}))]
+    extended = [("A — s", "x'", "**consistent**", both), ("B — s", "y'", "**consistent**", both),
+                ("C — s", "z'", "**consistent**", both), ("D — s", "w'", "**consistent**", claims[3][3])]
+    out = rule1_budget(claims, extended, settled)
+    assert out[0] == ("A — s", ("x; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
+                      "the verdict would be consistent, so withheld"), NO_VERDICT)
+    # The extension leaves it unchanged: the verdict stands, the row says so.
+    assert out[1] == ("B — s", "y; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
+                      "the verdict is unchanged", "**consistent**")
+    assert out[2] == claims[2][:3] and out[3] == claims[3][:3]  # withheld already; reads no rising learner
     assert rising_names(settled) == "quicr at 400"
     with pytest.raises(ValueError, match="not the same rows"):
-        budget_rule(claims, extended[::-1], settled)
+        rule1_budget(claims, extended[::-1], settled)
+
+
+def test_rule1_budget_lets_long_runs_confirm_a_verdict_only_when_they_have_settled() -> None:
+    ten = np.linspace(-0.001, 0.001, 10)
+    rising_s, flat_s = Settling(0.60 + ten, 0.50 + ten), Settling(0.50 + ten, 0.50 + ten)
+    settled = {("quicr", 40): flat_s, ("quicr", 400): rising_s, ("q", 100): rising_s}
+    q4, qq = frozenset({("quicr", 400)}), frozenset({("q", 100)})
+    rows = [("A — s", "a", "**consistent**", q4), ("B — s", "b", "**consistent**", q4),
+            ("C — s", "c", "**consistent**", q4), ("D — s", "d", "**partly consistent**", qq),
+            ("E — s", "e", "**consistent**", q4)]
+    extended = [rows[0], (*rows[1][:2], "**not consistent**", q4), (*rows[2][:2], "**not consistent**", q4),
+                (*rows[3][:2], "**consistent**", qq), rows[4]]
+    longer = [(*rows[0][:2], "**not consistent**", q4), rows[1], rows[2], rows[3], rows[4]]
+    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s})
+    assert out[0][2] == NO_VERDICT and out[0][1].endswith("the long runs give not consistent, so withheld")
+    assert out[1] == ("B — s", ("b; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
+                      "the verdict would be not consistent; the long runs, settled (none still rising), give the "
+                      "same verdict"), "**consistent**")
+    assert out[3] == ("D — s", ("d; rule 1 (budget): still rising: q at 100; with their second-half gain once more the "
+                      "verdict would be consistent; no long runs of q at 100, so withheld"), NO_VERDICT)
+    assert out[4][2] == "**consistent**" and out[4][1].endswith("the long runs give the same verdict")
+    # Long runs still rising at their own end cannot confirm a verdict the extension would change.
+    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
+    assert out[2] == ("C — s", ("c; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
+                      "the verdict would be not consistent; the long runs give the same verdict but have not settled "
+                      "(still rising at their own end: quicr at 400), so they cannot confirm it: withheld"), NO_VERDICT)
+    assert out[4][2] == "**consistent**"  # the extension leaves it: it stands, long runs rising or not
+    # Without long runs a verdict stands exactly where the extension leaves it.
+    assert [r[2] for r in rule1_budget(rows, extended, settled)] == \
+        ["**consistent**", NO_VERDICT, NO_VERDICT, NO_VERDICT, "**consistent**"]
 
 
 def finals(**means: float) -> dict[str, np.ndarray]:
@@ -471,28 +507,6 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
            "final falls" in q_row[1] and q_row[2] == "**consistent**"
 
 
-def test_scaling_budget_rule_withholds_rising_rows_unless_the_long_runs_agree() -> None:
-    flat_s = Settling(np.full(10, 0.5) + np.linspace(0, 0.01, 10), np.full(10, 0.5))
-    rising_s = Settling(np.full(10, 0.6) + np.linspace(0, 0.01, 10), np.full(10, 0.5))  # +0.1 per half: rising
-    settled = {("quicr", 40): flat_s, ("quicr", 400): rising_s, ("q", 100): rising_s}
-    rows = [("A — s", "x", "**consistent**", frozenset({("quicr", 40)})),
-            ("B — s", "y", "**consistent**", frozenset({("quicr", 400)})),
-            ("C — s", "z", "**consistent**", frozenset({("quicr", 400)})),
-            ("D — s", "w", "**partly consistent**", frozenset({("q", 100)}))]
-    longer = [rows[0], rows[1], ("C — s", "z'", "**not consistent**", rows[2][3]), rows[3]]
-    out = scaling_budget_rule(rows, longer, settled, frozenset({("quicr", 40), ("quicr", 400)}))
-    assert out[0] == ("A — s", "x", "**consistent**")  # reads no rising learner
-    assert out[1] == ("B — s", "y; rule 1 (budget): still rising: quicr at 400; the long runs give the same verdict",
-                      "**consistent**")
-    assert out[2] == ("C — s", ("z; rule 1 (budget): still rising: quicr at 400; the long runs give not consistent, "
-                      "so withheld"), NO_VERDICT)
-    assert out[3] == ("D — s", "w; rule 1 (budget): still rising: q at 100; no long runs of q at 100, so withheld",
-                      NO_VERDICT)
-    # Without long runs every row that reads a rising learner is withheld.
-    assert [r[2] for r in scaling_budget_rule(rows, None, settled, frozenset())] == \
-        ["**consistent**", NO_VERDICT, NO_VERDICT, NO_VERDICT]
-
-
 def test_long_run_finals_take_prefix_runs_only() -> None:
     curve = np.tile(np.arange(40, dtype=float), (3, 1))
     episodes = episodes_frame({"quicr": curve[:, :20], "local": curve[:, :20], "q": curve[:, :20],
@@ -501,6 +515,9 @@ def test_long_run_finals_take_prefix_runs_only() -> None:
     out = long_run_finals(episodes, None, small, [40], 40)
     # Episodes 36-39 of each seed: 37.5; local's long runs do not begin as the scaling runs, so they are left out.
     assert set(out) == {("quicr", 40), ("q", 40), ("dl", 40)} and out[("q", 40)] == pytest.approx([37.5] * 3)
+    # Their budget test: episodes 16-19 (the 10 % that ends at half the long budget) average 17.5, so +20: rising.
+    settled = long_run_settling(episodes, None, small, [40], 40)
+    assert settled[("q", 40)].half == pytest.approx([17.5] * 3) and settled[("q", 40)].rising
 
 
 def test_return_share_by_hand() -> None:
@@ -580,7 +597,7 @@ def test_a_row_is_degenerate_when_no_learner_it_compares_has_learned() -> None:
     assert degenerate(frozenset({("dl", 40), ("quicr", 40)}), has) is None  # DL has learned: a real comparison
     mark = degenerate(frozenset({("quicr", 40), ("q", 40), ("local", 40)}), has)
     assert mark == ("**degenerate**: no learner it compares has learned (q at 40, local at 40, quicr at 40: none ends "
-                    "above both uniformly random agents and its own start by rule 2)")
+                    "above both uniformly random agents and its own start by rule 2), so no verdict")
     assert "q at 40, 400" in degenerate(frozenset({("q", 40), ("q", 400)}), has)
 
 
@@ -595,11 +612,12 @@ def test_the_claims_table_marks_degenerate_rows_in_the_evidence_and_keeps_its_co
             ("B — state: the square alone (the seed's)", "y", "**consistent**"),
             ("C — state: the square alone (the seed's)", "z", NO_VERDICT)]
     printed = claims_table(report, rows, spec, "grid_edge_40", marks=["**degenerate**: none", None, "**degenerate**: z"])
-    assert printed[0] == (rows[0][0], "**degenerate**: none; x = +0.1", "**not consistent**", True)
-    assert printed[1] == (*rows[1], False) and printed[2] == (*rows[2], False)  # no verdict: nothing to mark
+    # A degenerate row gets no verdict, whatever it asserted; its numbers stay, after the mark.
+    assert printed[0] == (rows[0][0], "**degenerate**: none; x = +0.1", NO_VERDICT, True)
+    assert printed[1] == (*rows[1], False) and printed[2] == (rows[2][0], "**degenerate**: z; z", NO_VERDICT, True)
     found = gathered("## 2. The grid world\n\n### 2.2 Fig. 3\n\n" + report.text())
-    # The verdict table reads the same three columns: the mark is evidence, the verdict word is untouched.
-    assert [c.word for c in found] == ["not consistent", "consistent", "no verdict"]
+    # The verdict table reads the same three columns: the mark is evidence, the verdict is no verdict.
+    assert [c.word for c in found] == ["no verdict", "consistent", "no verdict"]
     assert found[0].evidence.startswith("**degenerate**")
 
 
@@ -610,7 +628,7 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     below = paired(0.257 + ten, np.full(10, 0.263))
     square = [("QUICR ends highest (rule: better) — state: the square alone (the seed's)", "e", "**not consistent**", False),
               ("QUICR learns quickly (rule: better) — state: the square alone (the seed's)", "**degenerate**: n; e",
-               "**not consistent**", True),
+               "**no verdict**", True),
               ("Q performs poorly (rule: 7) — state: the square alone (the seed's)", "e", "**consistent**", False)]
     main = [("QUICR ends highest (rule: better) — state: step and square", "e", "**consistent**", False)]
     runs = [SeedStateRun("Fig. 3 (Edge)", [(40, 0.257, 0.263, below)], {"dl": [40]}, square, main)]
@@ -619,10 +637,12 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     assert lines[0].startswith("**The seed's own setting first: learners that see the square alone.**")
     assert ("\n* Fig. 3 (Edge), 40 agents: QUICR at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
             "(QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have learned: dl at 40.\n") in text
-    assert "Of the 3 claim rows with the square alone, 1 consistent, 2 not consistent; 1 of them is degenerate, where" in text
+    assert ("Of the 3 claim rows with the square alone, 1 is degenerate and so gets **no verdict**, where" in text
+            and "All 3 rows: 1 consistent, 1 not consistent, 1 no verdict (every row with a verdict" in text)
+    assert "A degenerate row gets **no verdict**, in every setting" in text
     assert "a claim row is **degenerate** when no learner it compares has *learned*" in text
     assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent |" in text
-            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | not consistent, **degenerate** | — |" in text)
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — |" in text)
     assert "Q performs poorly" not in text  # the table: the sentences on QUICR only
     from analysis.verdicts import claims as gathered
 
