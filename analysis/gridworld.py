@@ -155,8 +155,9 @@ RULE1_BUDGET = (
     "at the last half's pace; the form sections 3–9 use) and, in Figs. 4 and 7, again with every long final there is "
     f"in place of the final at the budget (long runs, {LONG_FACTOR:g}× the budget: local Q and QUICR at the largest "
     "size; every learner at 40 agents, read from the 40-agent study whose first episodes are the scaling study's "
-    "runs bit for bit). The verdict **stands** where the extension leaves it unchanged and no long run it reads gives "
-    "another; it also stands where the extension would change it but long runs cover every still-rising (learner, "
+    "runs bit for bit). The verdict **stands** where the extension leaves it unchanged and the long runs it reads give "
+    "the same verdict, as measured and, where they are still rising at their own end, with their own gain once more "
+    "in the same way; it also stands where the extension would change it but long runs cover every still-rising (learner, "
     "size) it reads, give the same verdict and have themselves passed the budget test (none of the long finals it "
     "reads still rising at the long runs' end): long runs that are still rising cannot confirm a verdict. Otherwise "
     "it is withheld, **no verdict**, and the row names the rising learners and what the extension and the long runs "
@@ -469,14 +470,17 @@ def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
 def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[tuple[str, str, str, frozenset]],
                  settled: dict[tuple[str, int], Settling],
                  longer: list[tuple[str, str, str, frozenset]] | None = None,
-                 long_settled: dict[tuple[str, int], Settling] | None = None) -> list[tuple[str, str, str]]:
+                 long_settled: dict[tuple[str, int], Settling] | None = None,
+                 longer_extended: list[tuple[str, str, str, frozenset]] | None = None) -> list[tuple[str, str, str]]:
     """Rule 1's budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7: a verdict is read again on
     every still-rising (learner, size)'s :attr:`Settling.extended` finals (``extended``, row for row) and, where
-    there are long runs, on the long finals (``longer``). It stands when the extension leaves it unchanged and no
-    long run the row reads gives another verdict; it also stands when the extension would change it but long runs
-    cover every still-rising pair the row reads, give the same verdict and have themselves settled (none of the
-    long finals the row reads is still rising, ``long_settled``). Otherwise it is withheld (**no verdict**), and the
-    row says what the extension and the long runs give.
+    there are long runs, on the long finals (``longer``) and on the long finals extended the same way where they
+    are still rising at their own end (``longer_extended``). It stands when the extension leaves it unchanged and
+    the long runs the row reads, as measured and extended, give the same verdict; it also stands when the extension
+    would change it but long runs cover every still-rising pair the row reads, give the same verdict and have
+    themselves settled (none of the long finals the row reads is still rising, ``long_settled``): long runs still
+    rising cannot confirm a verdict. Otherwise it is withheld (**no verdict**), and the row says what the extension
+    and the long runs give.
 
     Args:
         claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
@@ -490,7 +494,7 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
     long_settled = long_settled or {}
     out = []
     for k, (claim, measured, word, reads) in enumerate(claims):
-        for other in (extended, longer):
+        for other in (extended, longer, longer_extended):
             if other is not None and other[k][0] != claim:
                 raise ValueError(f"the re-read claims are not the same rows: {claim!r} against {other[k][0]!r}")
         if word == curves.NO_VERDICT:
@@ -517,11 +521,17 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         long_rising = sorted(pair for pair in reads if pair in long_settled and long_settled[pair].rising)
         rising_text = ("" if not long_rising else
                        " (still rising at their own end: " + ", ".join(f"{a} at {n}" for a, n in long_rising) + ")")
+        long_ext = longer_extended[k][2] if longer_extended is not None and long_rising else long_word
         if long_word != word:
             out.append((claim, note + ext_text + f"; the long runs give {long_word.strip('*')}{rising_text}, so withheld",
                         curves.NO_VERDICT))
+        elif ext_word == word and long_ext != word:
+            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}, but with their "
+                        f"own second-half gain once more they would give {long_ext.strip('*')}, so withheld",
+                        curves.NO_VERDICT))
         elif ext_word == word:
-            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}", word))
+            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}"
+                        + (", and so they do with their own second-half gain once more" if long_rising else ""), word))
         elif long_rising:
             out.append((claim, note + ext_text + f"; the long runs give the same verdict but have not settled"
                         f"{rising_text}, so they cannot confirm it: withheld", curves.NO_VERDICT))
@@ -1251,8 +1261,9 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
     finals = {k: v.final for k, v in settled.items()}
     measured = rows(finals)
     long_finals_ = {k: v.final for k, v in longer.items()}
-    claims = rule1_budget(measured, rows({k: v.extended for k, v in settled.items()}), settled,
-                          rows({**finals, **long_finals_}) if longer else None, longer)
+    extended = {k: v.extended for k, v in settled.items()}
+    claims = rule1_budget(measured, rows(extended), settled, rows({**finals, **long_finals_}) if longer else None,
+                          longer, rows({**extended, **{k: v.extended for k, v in longer.items()}}) if longer else None)
     has_learned = {(a, n): learned(a, finals[(a, n)], first[(a, n)], levels[n])[0] for a in ALGORITHMS for n in counts}
     marks = [degenerate(c[3], has_learned) for c in measured]
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")

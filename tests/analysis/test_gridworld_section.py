@@ -220,7 +220,17 @@ def test_rule1_budget_lets_long_runs_confirm_a_verdict_only_when_they_have_settl
     assert out[2] == ("C — s", ("c; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
                       "the verdict would be not consistent; the long runs give the same verdict but have not settled "
                       "(still rising at their own end: quicr at 400), so they cannot confirm it: withheld"), NO_VERDICT)
-    assert out[4][2] == "**consistent**"  # the extension leaves it: it stands, long runs rising or not
+    assert out[4][2] == "**consistent**"  # the extension leaves it, and so do the rising long runs extended
+    # Long runs still rising, whose own extension would change the verdict: withheld, the extension of the budget's
+    # finals leaving it or not.
+    long_ext = [*rows[:4], (*rows[4][:2], "**not consistent**", q4)]
+    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s}, long_ext)
+    assert out[4] == ("E — s", ("e; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
+                      "the verdict is unchanged; the long runs give the same verdict (still rising at their own end: "
+                      "quicr at 400), but with their own second-half gain once more they would give not consistent, "
+                      "so withheld"), NO_VERDICT)
+    # Settled long runs are not extended: the same rows with them settled keep E's verdict.
+    assert rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s}, long_ext)[4][2] == "**consistent**"
     # Without long runs a verdict stands exactly where the extension leaves it.
     assert [r[2] for r in rule1_budget(rows, extended, settled)] == \
         ["**consistent**", NO_VERDICT, NO_VERDICT, NO_VERDICT, "**consistent**"]
