@@ -514,9 +514,24 @@ class Learned:
         """Rule 2 on both: the final above the random level and above its own start."""
         return all(c.p_value < ALPHA and c.ci[0] > 0 for c in (self.vs_random, self.vs_start))
 
+    @property
+    def below(self) -> bool:
+        """Rule 2 reversed on either: the final significantly below the random level or below its own start (the
+        data contradict that it learned)."""
+        return any(c.p_value < ALPHA and c.ci[1] < 0 for c in (self.vs_random, self.vs_start))
+
+    @property
+    def decided(self) -> bool | None:
+        """True when it has learned (:attr:`ok`), False when the data say it has not (:attr:`below`), None when
+        the test cannot decide (a CI that straddles 0: not shown to have learned, not shown below)."""
+        return True if self.ok else (False if self.below else None)
+
+    def status(self) -> str:
+        return {True: "learned", False: "not learned: below", None: "cannot decide"}[self.decided]
+
     def text(self) -> str:
         return (f"{self.name} learned? final − {self.random}: {short_text(self.vs_random)}; final − its first "
-                f"{self.window} episodes: {short_text(self.vs_start)} ({'learned' if self.ok else 'not learned'})")
+                f"{self.window} episodes: {short_text(self.vs_start)} ({self.status()})")
 
 
 def short_text(c: PairedComparison | Untested) -> str:
@@ -549,10 +564,41 @@ def learned_of(s: CurveStats, random: float | None = None, name: str | None = No
                    window_size(s.episodes))
 
 
-def favoured(outcome: bool | None, *learners: Learned) -> bool | None:
-    """A claim's outcome with the learners it favours checked: not consistent (False) when one has not learned,
-    the outcome itself otherwise."""
-    return False if not all(x.ok for x in learners) else outcome
+def favoured(outcome: bool | None, *learners: Learned, contradicted: bool | None = None) -> bool | None:
+    """A claim's outcome with the learners it favours checked, the one rule of every traffic section.
+
+    Not consistent (False) when the data say a favoured learner has not learned (its final significantly below the
+    random level or its own start, :attr:`Learned.below`). When a favoured learner's test cannot decide (a CI
+    straddling 0), the row is *degenerate* (:func:`degenerate_note`) and gets no verdict (None), unless the data
+    contradict the sentence anyway: ``contradicted`` (the claim's own comparison significantly against it, e.g. a
+    rival significantly above) keeps a False outcome False. Otherwise the outcome itself. ``contradicted`` None (not
+    given) keeps every False outcome False.
+    """
+    if any(x.decided is False for x in learners):
+        return False
+    if any(x.decided is None for x in learners):
+        return False if outcome is False and contradicted is not False else None
+    return outcome
+
+
+def against(c: PairedComparison | Untested) -> bool:
+    """The comparison significantly against the claim (rule 2 reversed: p < ALPHA and a CI below 0)."""
+    return c.p_value < ALPHA and c.ci[1] < 0
+
+
+#: The mark that opens the evidence of a degenerate row, as section 2's rows open theirs.
+DEGENERATE = "**degenerate**"
+
+
+def degenerate_note(outcome: bool | None, *learners: Learned, contradicted: bool | None = None) -> str:
+    """The mark and reason that open a row's evidence when :func:`favoured` withholds its verdict because a
+    favoured learner's learned test cannot decide; "" otherwise."""
+    if outcome is None or favoured(outcome, *learners, contradicted=contradicted) is not None:
+        return ""
+    open_ = [x.name for x in learners if x.decided is None]
+    return (f"{DEGENERATE}: the learned test of {', '.join(open_)} cannot decide (its final is neither shown above "
+            "both its random level and its own start nor shown below either: a CI straddles 0), and the comparison "
+            "does not contradict the sentence, so no verdict; ")
 
 
 def rule3_text(c: PairedComparison | Untested) -> str:

@@ -113,7 +113,7 @@ PLACED = "final allocation placed afresh"
 #: The seed's sentence of the Tragedy, judged by rule 4 (its fall from the start printed beside, as evidence).
 TRAGEDY = "Local Q rises early, then falls (the Tragedy)"
 #: Columns of :func:`claim_rows` that :func:`answer` reads and the claim table does not print.
-HIDDEN = ("rule 2 alone", "QUICR learned")
+HIDDEN = ("rule 2 alone", "QUICR learned", "episode 0", "QUICR final")
 
 
 def claim_name(claim: str, score: str) -> str:
@@ -200,9 +200,13 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
             fall = f"; {local_fall(scored, c)}" if rival == "local" and score == "sumo" else ""
             said = f"; {note}" if note else ""
             rows.append({"rewards": rewards, "seed's claim": claim_name(claim, name),
-                         "verdict": word(pairs, curves.favoured(settled, quicr)),
-                         "effect": _effect(c) + fall + said + f"; {quicr.text()}",
-                         "rule 2 alone": bool(holds), "QUICR learned": quicr.ok})
+                         "verdict": word(pairs, curves.favoured(settled, quicr, contradicted=curves.against(c))),
+                         "effect": (curves.degenerate_note(settled, quicr, contradicted=curves.against(c))
+                                    if enough(pairs) else "")
+                                   + _effect(c) + fall + said + f"; {quicr.text()}",
+                         "rule 2 alone": bool(holds), "QUICR learned": quicr.decided,
+                         "episode 0": float(stats["quicr"].first.mean()),
+                         "QUICR final": float(stats["quicr"].final_mean)})
     if "local" in stats:
         # Rule 4, the seed's sentence whole; on the freeway the random start is already near the top, so Local Q may
         # fall from its start without rising first: that fall is printed beside, as evidence, without a test.
@@ -342,22 +346,38 @@ def answer(claims: pd.DataFrame) -> str:
     lost = [name for name, v in verdict.items() if v == "**not consistent**"]
     open_ = [name for name, v in verdict.items() if v == "**no verdict**"]
     where = "(paired by seed; the verdicts above, every comparison below)"
+    learned = mine["QUICR learned"] if "QUICR learned" in mine else pd.Series(dtype=object)
+    learned = learned[[c for c in against.values() if c in learned.index]]
+    ahead = [name for name, claim in against.items()
+             if "rule 2 alone" in mine and claim in mine.index and bool(mine.loc[claim, "rule 2 alone"])]
+    alone = (f"; by rule 2 alone it ends above {', '.join(ahead)}"
+             + (", and the claims table sets Local Q's own fall from its start beside that lead" if "Local Q" in ahead
+                else "") if ahead else "")
+    rule = ("(The answer is read off the rule-2 verdicts on the primary score against Q, Local Q and DL, with QUICR's "
+            "learned test: yes when QUICR ends above all of them, no when above none, in part otherwise; no answer "
+            "when the learned test cannot decide.)")
+    marked = [c for c in against.values() if "effect" in mine and c in mine.index
+              and str(mine.loc[c, "effect"]).startswith("**degenerate**")]
+    if len(learned) and learned.isna().all() and marked:
+        start = mine["episode 0"].dropna() if "episode 0" in mine else pd.Series(dtype=float)
+        final = mine["QUICR final"].dropna() if "QUICR final" in mine else pd.Series(dtype=float)
+        level = (f": episode 0, every learner's uniformly random start, already scores {start.iloc[0]:.3f}, and "
+                 f"QUICR ends at {final.iloc[0]:.3f}" if len(start) and len(final) else "")
+        return (f"**Not decided: the test bed cannot separate the aligned learners.** Taught by SUMO's own "
+                f"measurements, on SUMO's objective {where}: QUICR's learned test cannot decide (its final in the "
+                "episodes is neither shown above nor shown below its episode 0 and its first episodes, rule 2)"
+                f"{level}; so its rows are degenerate and no verdict says whether QUICR's counterfactual helps"
+                + (f"; not consistent against {' and '.join(lost)}, which end{'s' if len(lost) == 1 else ''} "
+                   "significantly above it" if lost else "")
+                + f"{alone}. {rule}")
+    if len(learned) and all(x is False or x == False for x in learned):  # noqa: E712 (numpy booleans too)
+        return (f"**No.** Taught by SUMO's own measurements, on SUMO's objective {where}: QUICR has not learned (its "
+                "final in the episodes is significantly below its episode 0 or its first episodes, rule 2), so no "
+                f"lead over a rival is the seed's \"better\"{alone}. {rule}")
     if not won and not lost:
         return (f"**No verdict** (rule 1): under measured rewards the learners ran below {MIN_SEEDS} seeds × "
                 f"{FULL.episodes:,} episodes, so whether QUICR's counterfactual helps on SUMO's own objective is not "
                 "decided here; the tables describe what ran.")
-    learned = mine["QUICR learned"] if "QUICR learned" in mine else pd.Series(dtype=object)
-    learned = learned[[c for c in against.values() if c in learned.index]]
-    if len(learned) and not learned.astype(bool).any():
-        ahead = [name for name, claim in against.items() if claim in mine.index and bool(mine.loc[claim, "rule 2 alone"])]
-        return (f"**No.** Taught by SUMO's own measurements, on SUMO's objective {where}: QUICR has not learned (its "
-                "final in the episodes is not above its episode 0 and its first episodes, rule 2), so no lead over a "
-                "rival is the seed's \"better\""
-                + (f"; by rule 2 alone it ends above {', '.join(ahead)}, and the claims table sets Local Q's own fall "
-                   "from its start beside that lead" if "Local Q" in ahead else
-                   f"; by rule 2 alone it ends above {', '.join(ahead)}" if ahead else "")
-                + ". (The answer is read off the rule-2 verdicts on the primary score against Q, Local Q and DL, with "
-                "QUICR's learned test: yes when QUICR ends above all of them, no when above none, in part otherwise.)")
     said = []
     if won:
         said.append(f"QUICR ends significantly above {', '.join(won)}")

@@ -711,8 +711,18 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
                     pair = ("quicr", rival)
                     settled, note = curves.settle(lambda f: curves.above(f["quicr"], f[rival])[0],
                                                   {a: mine[a].final for a in pair}, {a: mine[a].half_final for a in pair})
-                    holds = curves.favoured(None if settled is None else holds, quicr)
-                    evidence += (f"; {note}" if note else "") + f"; {quicr.text()}"
+                    outcome = None if settled is None else holds
+                    high = float(r["95 % CI"].strip("[]").split(",")[1])
+                    contra = bool(r["p (sign-flip)"] < curves.ALPHA and high < 0)
+                    holds = curves.favoured(outcome, quicr, contradicted=contra)
+                    evidence = ((curves.degenerate_note(outcome, quicr, contradicted=contra) if judged[drivers] else "") + evidence + (f"; {note}" if note else "")
+                                + f"; {quicr.text()}")
+            if claim is not None and not judged[drivers]:
+                # Rule 1's reason first: the budget, not the budget test printed after it.
+                short = [f"{episodes} < {ASKED[1]} episodes"] if episodes < ASKED[1] else []
+                short += [f"{seeds} < {curves.MIN_SEEDS} seeds"] if seeds < curves.MIN_SEEDS else []
+                evidence = (f"no verdict by rule 1: {' and '.join(short) or 'below the budget'} (the budget a verdict "
+                            f"needs is {curves.MIN_SEEDS} seeds × {ASKED[1]} episodes); " + evidence)
             if claim is None:
                 extension.append({"drivers": drivers, "comparison (this project's extension)": "QUICR against per_driver",
                                   "measured here": evidence})

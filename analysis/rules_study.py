@@ -768,7 +768,9 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
               "(ε-greedy final performance). Rule for a verdict: *holds* when the difference's CI lies above 0 "
               f"and p < {ALPHA} against all three schemes and QUICR has learned under the rule (rule 2's learned "
               "test of the Scope: its final above the exact random level and above its own first episodes); "
-              "otherwise the verdict names the schemes it is not shown against, or says that QUICR has not learned; "
+              "otherwise the verdict names the schemes it is not shown against, or says that QUICR has not learned "
+              "(its final significantly below the random level or its start); where its learned test cannot decide "
+              "(a CI straddling 0), **no verdict**, marked degenerate; "
               "rule 1 reads it again with every still-rising scheme's gain once more, and gives **no verdict** where "
               "that changes it.", ""]
     lines += ["| drivers | seed's claim: QUICR's advantage holds under the rule | QUICR − global Q | QUICR − local "
@@ -787,9 +789,14 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             verdicts[n, rule] = lost
             if note.startswith("rule 1 (budget): not settled"):
                 verdict = "**no verdict**"
-            elif learned is not None and not learned.ok:
+            elif learned is not None and learned.decided is False:
                 verdict = "not shown: QUICR has not learned" + (f" (nor against {', '.join(lost)})" if lost else "")
                 verdicts[n, rule] = lost or ["QUICR has not learned"]
+            elif learned is not None and learned.decided is None:
+                # curves.favoured's rule: a learned test that cannot decide withholds the verdict (degenerate).
+                verdict = ("**no verdict** (degenerate: QUICR's learned test cannot decide)"
+                           + (f"; not shown against {', '.join(lost)}" if lost else ""))
+                verdicts[n, rule] = lost or ["QUICR's learned test cannot decide"]
             else:
                 verdict = "holds" if not lost else "not shown against " + ", ".join(lost)
             test = (learned.text().split("? ", 1)[1] if learned is not None else

@@ -86,8 +86,9 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
     v = verdict_words(ok, execution_check=execution_check)
     similar = "DL has \"similar problems\" to local Q (not aligned through time)"
     return [
-        ("QUICR ends highest", f"QUICR − {best_other} (the best other): {top_cmp.text()}{top_note}; {quicr.text()}",
-         "2", v(curves.favoured(top, quicr))),
+        ("QUICR ends highest", f"{_degenerate(ok and not execution_check, top, quicr, contradicted=curves.against(top_cmp))}QUICR − {best_other} (the best other): "
+         f"{top_cmp.text()}{top_note}; {quicr.text()}",
+         "2", v(curves.favoured(top, quicr, contradicted=curves.against(top_cmp)))),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
          f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode} of {n}; "
          f"{rule4_text(stats['local'], falls_cmp)}", "4", v(falls)),
@@ -98,12 +99,17 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
          f"DL's clear peak {stats['dl'].clear_peak:.3f} at episode {stats['dl'].clear_peak_episode} of {n}; "
          f"{rule4_text(stats['dl'], dl_falls_cmp)}", "4", v(dl_falls)),
         (f"{similar} {VARIANT} read as: it ends below QUICR",
-         f"QUICR − DL: {dl_cmp.text()}; gain over its own start (final − episode 0)/(1 − episode 0): DL "
+         f"{_degenerate(ok and not execution_check, dl_below, quicr, contradicted=curves.against(dl_cmp))}QUICR − DL: {dl_cmp.text()}; gain over its own start (final − episode 0)/(1 − episode 0): DL "
          f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f}, QUICR "
          f"{(stats['quicr'].final_mean - stats['quicr'].episode0) / (1 - stats['quicr'].episode0):.2f}{dl_note}; "
          f"{quicr.text()}",
-         "2", v(curves.favoured(dl_below, quicr))),
+         "2", v(curves.favoured(dl_below, quicr, contradicted=curves.against(dl_cmp)))),
     ]
+
+
+def _degenerate(judged: bool, outcome, *learners, contradicted: bool | None = None) -> str:
+    """:func:`analysis.curves.degenerate_note`, where the study is judged at all (rule 1 met, no execution check)."""
+    return curves.degenerate_note(outcome, *learners, contradicted=contradicted) if judged else ""
 
 
 def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, str]:
@@ -286,7 +292,7 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"Q's normalised gain {q_gain[first].mean():.3f}{bracket(q_ci[first])} at {first} → "
          f"{q_gain[last].mean():.3f}{bracket(q_ci[last])} at {last} drivers{falls_note}", "12", v(falls)),
         ("Local Q is mostly unaffected by scaling, constant and low",
-         f"Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}; "
+         f"{_degenerate(ok and not execution_check, constant, *quicr_learned.values())}Local final from {min(local):.3f} to {max(local):.3f}; QUICR's lowest {min(r['quicr'] for r in rows):.3f}; "
          f"{learned_sizes(quicr_learned)}{constant_note}",
          "13, and below QUICR at every size", v(curves.favoured(constant, *quicr_learned.values()))),
         ("QUICR scales well, improving with more drivers",
@@ -341,8 +347,8 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),
         ("QUICR learns quickly to a high value",
-         f"QUICR reaches 90 % at median episode {curves.censored_median(stats['quicr'].to_level):.0f}; QUICR − Q final: "
-         f"{high_cmp.text()}{high_note}; {quicr.text()}", "2 (against Q)", v(curves.favoured(high, quicr))),
+         f"{_degenerate(ok and not execution_check, high, quicr, contradicted=curves.against(high_cmp))}QUICR reaches 90 % at median episode {curves.censored_median(stats['quicr'].to_level):.0f}; QUICR − Q final: "
+         f"{high_cmp.text()}{high_note}; {quicr.text()}", "2 (against Q)", v(curves.favoured(high, quicr, contradicted=curves.against(high_cmp)))),
     ]
     claims_table(report, claims)
     report.add(curves.budget_line(stats), "")

@@ -282,12 +282,18 @@ def test_a_learner_has_learned_when_its_final_clears_the_random_level_and_its_ow
     assert curves.learned("QUICR", final, start, 0.7, 40).ok
     # Above random but not above its own start (the freeway's aligned learners): not learned.
     flat = curves.learned("QUICR", final, final - 0.001 * noise, 0.7, 40)
-    assert not flat.ok and flat.text().endswith("(not learned)")
+    assert not flat.ok and flat.decided is None and flat.text().endswith("(cannot decide)")
     assert "final − the exact random level 0.700: +0.200" in flat.text()
     # Without an exact level, each seed's episode 0 stands for it.
     per_seed = curves.learned("QUICR", final, start, final - 0.01 * (1 + np.arange(10)), 40)
     assert per_seed.ok and "its episode 0 (random)" in per_seed.text()
-    assert curves.favoured(True, flat) is False and curves.favoured(None, per_seed) is None
+    assert curves.favoured(True, flat) is None and curves.favoured(None, per_seed) is None
+    assert curves.favoured(False, flat) is False and curves.favoured(False, flat, contradicted=False) is None
+    assert curves.degenerate_note(True, flat).startswith("**degenerate**: the learned test of QUICR cannot decide")
+    # Significantly below its own start: the data contradict that it learned.
+    fell = curves.learned("QUICR", final, final + 0.05 + 0.001 * noise, 0.7, 40)
+    assert fell.below and fell.decided is False and curves.favoured(True, fell) is False
+    assert curves.degenerate_note(True, fell) == ""
 
 
 def test_rule_1_settles_any_verdict_and_withholds_it_only_where_the_extension_changes_it() -> None:

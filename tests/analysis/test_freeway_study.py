@@ -71,13 +71,15 @@ def test_claims_follow_the_rules_and_rule_1_withholds_every_verdict():
     partial = partial.set_index("seed's claim")["verdict"]
     assert partial[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)] == partial[fs.TRAGEDY] == "**no verdict**"
     assert partial[fs.claim_name("QUICR ends above Q (global reward)", fs.PRIMARY)] == "**consistent**"
-    # A QUICR that never leaves its start (flat curves) has not learned: no lead over a rival is consistent.
+    # A QUICR that never leaves its start (flat curves): its learned test cannot decide, so a lead over a rival is
+    # no verdict, the row marked degenerate (not consistent only where the data contradict the sentence).
     flat = episodes(finals, episodes=40)
     flat_scores = fs.per_seed_scores(flat, {(20, 16, 14): 900.0}, best=900.0)
     still = pd.DataFrame(fs.claim_rows(flat, flat_scores, lambda learners: True, "measured")).set_index("seed's claim")
     row = still.loc[fs.claim_name("QUICR ends above Local Q", fs.PRIMARY)]
-    assert row["verdict"] == "**not consistent**" and row["effect"].endswith("(not learned)")
-    assert row["rule 2 alone"] and not row["QUICR learned"]
+    assert row["verdict"] == "**no verdict**" and row["effect"].endswith("(cannot decide)")
+    assert row["effect"].startswith("**degenerate**: the learned test of QUICR cannot decide")
+    assert row["rule 2 alone"] and row["QUICR learned"] is None
 
 
 def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fall():
@@ -221,4 +223,11 @@ def test_the_answer_says_first_that_quicr_has_not_learned_and_what_rule_2_alone_
                              ("QUICR ends above Local Q", True))])
     said = fs.answer(claims)
     assert said.startswith("**No.**") and "QUICR has not learned" in said
+    # A learned test that cannot decide: the rows are degenerate, and the answer says the test bed cannot separate.
+    open_ = claims.assign(**{"QUICR learned": None, "verdict": "**no verdict**", "effect": "**degenerate**: x",
+                             "episode 0": 0.816, "QUICR final": 0.821})
+    open_.loc[0, "verdict"] = no
+    undecided = fs.answer(open_)
+    assert undecided.startswith("**Not decided: the test bed cannot separate the aligned learners.**")
+    assert "already scores 0.816, and QUICR ends at 0.821;" in undecided and "not consistent against Q, which ends" in undecided
     assert "by rule 2 alone it ends above Local Q, and the claims table sets Local Q's own fall" in said

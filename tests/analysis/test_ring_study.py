@@ -154,4 +154,5 @@ def test_a_ring_claim_carries_quicrs_learned_test_and_rule_1s_budget_test() -> N
     flat = {50: (_ring_episodes(0.8, first=None), None, None)}
     row = next(line for line in "\n".join(ring_study.claim_rows(paired, {50: True}, budget, learning=flat)).splitlines()
                if "QUICR ends above Q (global reward)" in line)
-    assert row.endswith("(not learned) | 2 | **not consistent** |")
+    # Its learned test cannot decide (a zero difference): no verdict, the row marked degenerate.
+    assert row.endswith("(cannot decide) | 2 | **no verdict** |") and "| **degenerate**: the learned test of QUICR" in row

@@ -275,11 +275,16 @@ def test_the_advantage_needs_quicr_to_have_learned_and_rule_1_withholds_an_unset
     row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
     assert row.endswith("(learned) | holds |")
     assert "**Rule 1's budget test**" in section and "0 of 20 (rule, scheme) pairs still rising" in section
-    # QUICR that ends where it started has not learned: the advantage is not shown, whatever the differences.
+    # QUICR that ends where it started: its learned test cannot decide, so no verdict (degenerate).
     results["start"] = dict(results["final"])
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
-    assert row.endswith("(not learned) | not shown: QUICR has not learned |")
+    assert row.endswith("(cannot decide) | **no verdict** (degenerate: QUICR's learned test cannot decide) |")
+    # QUICR that ends below where it started has not learned: the advantage is not shown, whatever the differences.
+    results["start"] = {k: v + 0.05 for k, v in results["final"].items()}
+    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
+    row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
+    assert row.endswith("(not learned: below) | not shown: QUICR has not learned |")
     # Global Q still rising by +0.2 under TD(0): with that gain once more it would end above QUICR (0.8 + 0.2).
     results["start"] = {k: np.full(v.shape, 0.7) for k, v in results["final"].items()}
     results["half"] = {**results["half"], (50, "q", "q"): results["final"][50, "q", "q"] - 0.2}
