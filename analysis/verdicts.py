@@ -39,6 +39,9 @@ PROJECT_READING = "(this project's reading"
 #: Verdicts that assert that the seed's sentence holds, in part or in full: they rest on their tests' p.
 ASSERTING = ("consistent", "partly consistent", "holds")
 
+#: Words with which a part of a row's evidence says that its comparison failed: its p supports no verdict.
+FAILED = ("does not clear", "(not learned", "(cannot decide)", "straddles", "not shown")
+
 _P_VALUE = re.compile(r"\bp = ([0-9.]+(?:e-?\d+)?)")
 
 
@@ -66,12 +69,20 @@ class Claim:
         return re.sub(r"\*", "", self.verdict).strip().lower()
 
     @property
+    def supporting_p_values(self) -> list[float]:
+        """The printed p of the tests that support the verdict: those of every ";"-separated part of the evidence
+        that does not say its comparison failed (:data:`FAILED`, e.g. "does not clear +0.02")."""
+        return [float(p) for part in self.evidence.split(";") if not any(f in part for f in FAILED)
+                for p in _P_VALUE.findall(part)]
+
+    @property
     def rests_on(self) -> float | None:
-        """The p an asserting verdict rests on: the largest printed p below ALPHA (the weakest test it needs);
-        None for a verdict that asserts nothing or prints no significant p."""
+        """The p an asserting verdict rests on: the largest p below ALPHA among the tests that support it
+        (:attr:`supporting_p_values`; the weakest test it needs); None for a verdict that asserts nothing or prints
+        no significant supporting p."""
         if self.word not in ASSERTING:
             return None
-        below = [p for p in self.p_values if p < curves.ALPHA]
+        below = [p for p in self.supporting_p_values if p < curves.ALPHA]
         return max(below) if below else None
 
     @property
@@ -106,20 +117,81 @@ def setting(c: Claim) -> str:
     return SETTINGS[3]
 
 
-def setting_table(found: list[Claim]) -> list[str]:
+#: The kinds of row :func:`set_apart` counts apart from the substantive ones, in the order the header names them.
+APART = ("degenerate", "by construction", "signature", "own reading")
+#: The evidence of a signature row says so (section 2's token-value-underfoot rows).
+SIGNATURE = "a signature of the seed's cause, not a test of it"
+_QUICR_LOCAL = re.compile(r"\bquicr − local\b", re.IGNORECASE)
+
+
+def by_construction(c: Claim) -> bool:
+    """A row of the eq.-11-literal setting (:data:`SETTINGS` [1]) whose test sets QUICR against local Q: under that
+    pay QUICR's runs are local Q's bit for bit (section 2.2), so the comparison is decided by construction. The row
+    prints a QUICR − local difference, or compares QUICR with "the best of the others" (local Q among them)."""
+    return setting(c) == SETTINGS[1] and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
+
+
+def set_apart(c: Claim) -> str | None:
+    """Which of :data:`APART` a row is, the first that applies, or None for a substantive row: *degenerate* (its
+    evidence opens with :data:`analysis.curves.DEGENERATE`: no learner it compares learned, or a favoured learner's
+    learned test cannot decide), *by construction* (:func:`by_construction`), *signature* (:data:`SIGNATURE`: a
+    signature of the seed's cause, not a test), *own reading* (:data:`PROJECT_READING`: this project's hypothesis)."""
+    if c.evidence.startswith(curves.DEGENERATE):
+        return APART[0]
+    if by_construction(c):
+        return APART[1]
+    if SIGNATURE in c.evidence:
+        return APART[2]
+    if c.sentence.startswith(PROJECT_READING):
+        return APART[3]
+    return None
+
+
+def setting_table(found: list[Claim], *, apart: bool = True) -> list[str]:
     """Markdown lines: the rows' verdict words counted per :func:`setting`, so that what holds under the seed's own
-    setups is read apart from what holds under this project's additions."""
+    setups is read apart from what holds under this project's additions; with ``apart``, a last column counts the
+    rows :func:`set_apart` sets apart, by kind."""
     words = [w for w in curves.VERDICT_WORDS if any(c.word == w for c in found)]
-    lines = ["| setting | rows | " + " | ".join(words) + " | other words |",
-             "|---|---|" + "---|" * len(words) + "---|"]
+    lines = ["| setting | rows | " + " | ".join(words) + " | other words |" + (" set apart |" if apart else ""),
+             "|---|---|" + "---|" * len(words) + "---|" + ("---|" if apart else "")]
     for label in SETTINGS:
         rows = [c for c in found if setting(c) == label]
         if not rows:
             continue
         counts = [sum(1 for c in rows if c.word == w) for w in words]
+        kinds = [(k, sum(1 for c in rows if set_apart(c) == k)) for k in APART]
+        said = ", ".join(f"{n} {k}" for k, n in kinds if n) or "none"
         lines.append(f"| {label} | {len(rows)} | " + " | ".join(str(n) for n in counts)
-                     + f" | {len(rows) - sum(counts)} |")
+                     + f" | {len(rows) - sum(counts)} |" + (f" {said} |" if apart else ""))
     return lines
+
+
+def apart_tally(found: list[Claim]) -> str:
+    """One paragraph: the rows set apart (:func:`set_apart`), each kind with its verdict words, and the substantive
+    rest with theirs. The verdict words are the sections'; only the counting differs."""
+    def words_of(rows: list[Claim]) -> str:
+        counts: dict[str, int] = {}
+        for c in rows:
+            counts[c.word] = counts.get(c.word, 0) + 1
+        order = [w for w in curves.VERDICT_WORDS if w in counts] + sorted(w for w in counts if w not in curves.VERDICT_WORDS)
+        return ", ".join(f"{counts[w]} {w}" for w in order)
+
+    meaning = {
+        "degenerate": "no learner the row compares has learned, or a learner it favours has a learned test that "
+                      "cannot decide; the evidence opens with the mark",
+        "by construction": "eq. 11 read literally, where QUICR's runs are local Q's bit for bit, and the row sets "
+                           "QUICR against local Q",
+        "signature": "a signature of the seed's cause, not a test of it",
+        "own reading": "this project's own readings, not the seed's sentences",
+    }
+    parts = []
+    for kind in APART:
+        rows = [c for c in found if set_apart(c) == kind]
+        if rows:
+            parts.append(f"{len(rows)} {kind} ({meaning[kind]}: {words_of(rows)})")
+    rest = [c for c in found if set_apart(c) is None]
+    return (f"**Counted apart.** Of the {len(found)} rows, " + "; ".join(parts)
+            + f". The other {len(rest)} rows are the substantive ones: {words_of(rest)}.")
 
 
 #: The word :func:`sentence_words` gives a sentence whose rows disagree.
@@ -298,9 +370,13 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "eq. 11 as written, its traffic domain) apart from this project's additions (the grid world's step in the "
         "state, the SUMO test beds), since a verdict under one says nothing of the other:", "",
         *setting_table(found), "",
+        apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
+        "the rows set apart are left out):", "",
+        *setting_table([c for c in found if set_apart(c) is None], apart=False), "",
         f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict that asserts (consistent, partly "
-        "consistent, holds) *rests on* the largest p below α printed in its row, the weakest of the tests it needs; it is "
-        f"marked *borderline* (†) when that p is at least {BORDERLINE}. "
+        "consistent, holds) *rests on* the largest p below α among the tests in its row that support it, the weakest "
+        "of the tests it needs (a p printed beside a comparison that failed, e.g. one that \"does not clear +0.02\", "
+        f"supports nothing and is not read); it is marked *borderline* (†) when that p is at least {BORDERLINE}. "
         f"{len(tested)} of the {asserting} asserting verdicts rest on a printed p (the others rest on medians, ratios "
         f"or CIs alone). **Holm's step-down correction** over every p the table prints ({len(family)} tests, "
         f"family-wise error {curves.ALPHA}; it rejects those up to p = {threshold:.2g}) keeps {len(tested) - len(lost)} "
@@ -310,7 +386,9 @@ def section(markdown: str, *, report_name: str = "") -> str:
         + (f"; among them every verdict that rests on the exact test at 10 seeds, whose floor {2 / 2 ** 10:.2g} is "
            f"above the family's threshold: more seeds, not another test, would keep them"
            if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
-        + ". " + changes + " "
+        + ". Holm's correction is read for the asserting verdicts only: a not consistent row rests on a test that "
+        "did not reject (or rejected against the sentence), and a no verdict row asserts nothing, so neither is "
+        "corrected. " + changes + " "
         f"The smallest printable p, the *p floor*, is defined in [Definitions and verdict rules]"
         f"(#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling floor, not a "
         f"measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",

@@ -138,7 +138,7 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
     assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 1, 2, 3, 4, 5, 5)]
-    table = verdicts.setting_table(found)
+    table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
     assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
     assert table[6] == f"| {verdicts.SETTINGS[4]} | 1 | 0 | 0 | 0 | 1 |"
@@ -161,3 +161,40 @@ def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leav
     assert ("the ‡ verdicts would change 2 of the 3 sentence verdicts: QUICR ends highest (section 3): consistent → "
             "no verdict; DL ends below (section 3): mixed → not consistent.") in text
     assert text.count("| **consistent** ‡ |") == 2
+
+
+def test_a_verdict_rests_only_on_the_p_of_the_tests_that_support_it() -> None:
+    # 2.2's "QUICR learns quickly": partly consistent on QUICR − Q; the failed comparison's p is not read.
+    row = verdicts.Claim(heading="2.2 x", anchor="x", claim="QUICR learns quickly", verdict="**partly consistent**",
+                         evidence="early QUICR − local = +0.009 [+0.004, +0.015] (p = 0.0023, n = 30) (does not clear "
+                                  "+0.02); early QUICR − Q = +0.293 [+0.288, +0.297] (p = 1e-05, n = 30) (clears +0.02)",
+                         sentence="QUICR learns quickly", number="2.2")
+    assert row.p_values == [0.0023, 1e-05] and row.supporting_p_values == [1e-05] and row.rests_on == 1e-05
+
+
+def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_apart() -> None:
+    def claim(number: str, text: str, verdict: str, evidence: str = "") -> verdicts.Claim:
+        return verdicts.Claim(heading=f"{number} x", anchor="x", claim=text, verdict=verdict, evidence=evidence,
+                              sentence=text.split(" — ")[0], number=number)
+
+    found = [
+        claim("2.2", "Q beats local — state: the square alone (the seed's)", "**not consistent**",
+              "**degenerate**: no learner it compares has learned"),
+        claim("2.2", "Local Q performs poorly — token pay: eq. 11 read literally; state: step and square",
+              "**not consistent**", "quicr − local = +0.000 [+0.000, +0.000] (p = 1, n = 30)"),
+        claim("2.2", "QUICR ends highest (rule: better than the best of the others) — token pay: eq. 11 read "
+                     "literally", "**not consistent**", "QUICR − dl = -0.007"),
+        claim("2.2", "Q does worse than local Q — token pay: eq. 11 read literally", "**consistent**", "local − Q"),
+        claim("2.2", "… tokens (a signature only) — state: step and square", "**consistent**",
+              "local − QUICR = +0.04; a signature of the seed's cause, not a test of it"),
+        claim("3", "(this project's reading) DL rises", "**consistent**"),
+        claim("3", "QUICR ends highest", "**consistent**"),
+    ]
+    assert [verdicts.set_apart(c) for c in found] == ["degenerate", "by construction", "by construction", None,
+                                                     "signature", "own reading", None]
+    tally = verdicts.apart_tally(found)
+    assert "1 degenerate (" in tally and "2 by construction (" in tally and ": 2 not consistent)" in tally
+    assert tally.endswith("The other 2 rows are the substantive ones: 2 consistent.")
+    table = verdicts.setting_table(found)
+    assert table[3].endswith("| 2 by construction |")
+    assert "set apart" not in verdicts.setting_table(found, apart=False)[0]
