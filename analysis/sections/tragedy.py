@@ -161,8 +161,8 @@ def distance_reading(learned: pd.DataFrame) -> str:
 def unweighted_tragedy(summary_csv: Path) -> str:
     """What the robustness grid says of the Tragedy without weights, from its cell table (nothing if absent).
 
-    On the unweighted road set no road is more beneficial than another, so local Q's rise and fall there
-    cannot come from drivers crowding the high-weight roads, the seed's account of it (Sec. 5.2). The grid decides
+    The unweighted road set drops the weights but keeps the unequal capacities, so some roads remain more beneficial
+    than others: a rise and fall there shows only that it does not need unequal weights. The grid decides
     it by rule 4 (``local_rule4``: 1 holds, 0 not, empty no verdict) in the cells with rule 4's seeds, and describes
     it by a looser test (``local_falls``) in every cell; a table without rule 4's column gives the looser test alone.
     """
@@ -201,9 +201,19 @@ def unweighted_tragedy(summary_csv: Path) -> str:
                    + (f" (weighted: {counts('default', 'local_falls', at=rest)})" if weighted else "") + ". "
                    if rest else ""))
         if held:
-            text += ("By rule 4, local Q rises and falls where no road is more beneficial than another: such a rise "
-                     "and fall occurs without high-weight roads to overuse, the seed's account of the Tragedy (Sec. "
-                     "5.2). Whether the weighted roads' rise and fall comes from that overuse is not tested here.")
+            from analysis.robustness import road_sets
+
+            capacity = road_sets()["unweighted"][0]
+            low, high = min(capacity) * sizes[0] / 500, max(capacity) * sizes[0] / 500
+            n_cells = int(((judged["roads"] == "unweighted") & (judged["drivers"] == sizes[0])).sum())
+            text += (f"By rule 4, then, local Q rises and falls with every weight 1. The unweighted set keeps the default "
+                     f"set's unequal capacities ({low:.1f} to {high:.1f} at {sizes[0]} drivers), so a road's reward "
+                     "k·exp(−k/c_j) still differs from road to road (its largest value, c_j/e at k = c_j, grows with "
+                     "the capacity): some roads remain more beneficial than others, and the seed's account of the "
+                     "Tragedy (drivers overusing the more beneficial roads, Sec. 5.2) is not removed by dropping the "
+                     "weights. What is measured is only that the rise and fall does not need unequal weights; whether "
+                     "it needs unequal roads at all (equal capacities and weights) was not run. The cell counts are "
+                     f"each over {n_cells} cells, without a correction for the {n_cells} tests.")
         else:
             text += ("By rule 4, without weights local Q does not rise and fall in any cell, as the seed's account "
                      "(overused high-weight roads) expects.")

@@ -90,6 +90,9 @@ def test_the_tragedy_reads_the_unweighted_cells_by_rule_4_where_the_grid_decides
     assert ("local Q rises and then falls by rule 4 in 1 of 2 cells at 50 drivers (on the default, weighted roads: 0 "
             "of 2 cells at 50 drivers)") in text
     assert "At 500 drivers rule 4 decides no cell" in text and "finds it in 1 of 1 cells at 500 drivers" in text
-    assert "such a rise and fall occurs without high-weight roads to overuse" in text and "Conjecture" not in text
+    # Only what was measured: the unweighted set keeps unequal capacities, so some roads remain more beneficial.
+    assert "some roads remain more beneficial than others" in text and "Conjecture" not in text
+    assert "does not need unequal weights" in text and "each over 2 cells, without a correction" in text
+    assert "no road is more beneficial" not in text
     cells.assign(local_rule4=[0.0, 0.0, nan, 1.0, 0.0, nan]).to_csv(tmp_path / "summary.csv", index=False)
     assert "without weights local Q does not rise and fall in any cell" in unweighted_tragedy(tmp_path / "summary.csv")
