@@ -861,8 +861,11 @@ def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str
             f"{len(sel)} cells" + (f" ({lost} more where its margin counts but it has not learned or rule 1 leaves it "
                                    "open)" if lost else "")
             + f", tied with the best rival in {tied} and worse in {worse} (by T: {by_t}; by α: {by_a}). "
-            f"Local Q rises and falls {rule4}; DL ends below QUICR in "
-            f"{int((sel['dl'] < sel['quicr']).sum())}; Q ends below QUICR in {int((sel['q'] < sel['quicr']).sum())}."
+            f"Local Q rises and falls {rule4}; DL's mean final below QUICR's in "
+            f"{int((sel['dl'] < sel['quicr']).sum())} and Q's in {int((sel['q'] < sel['quicr']).sum())} (means alone; "
+            "the claims table's rows also need QUICR to have learned: "
+            f"{int(((sel['dl'] < sel['quicr']) & sel['quicr_learned']).sum())} and "
+            f"{int(((sel['q'] < sel['quicr']) & sel['quicr_learned']).sum())})."
         )
     weak = summary[~summary["highest"]]
     if not weak.empty:
@@ -872,6 +875,16 @@ def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str
                                f"{r.margin:+.3f} [{r.lo:+.3f}, {r.hi:+.3f}] vs {r.rival}"
                                + ("" if not r.better else " (QUICR has not learned)" if not r.quicr_learned
                                   else " (rule 1: not settled)") for r in weak.itertuples()) + ".")
+    fast = summary[(summary["alpha"] == summary["alpha"].max()) & ~summary["quicr_learned"]]
+    if not fast.empty:
+        out.append(f"- **QUICR \"not learned\" at α = {summary['alpha'].max():g}** ({len(fast)} cells): the learned "
+                   "test needs the final above the learner's own start, its mean over its first W episodes (W = 2 % of "
+                   "the budget), so it cannot see learning done within that window. These cells (final against "
+                   "episode 0, the random start): "
+                   + "; ".join(f"{r.drivers} drivers, {r.roads}, T = {r.horizon}, ε = {r.epsilon:g}: {r.quicr:.3f} "
+                               f"against {r.random:.3f}" for r in fast.itertuples())
+                   + ". A curve that has already reached its level within its first W episodes fails that half of "
+                   "the test, whatever the level.")
     for n, sel in summary.groupby("drivers"):
         by_alpha = factors[(factors["drivers"] == n) & (factors["factor"] == "α")].set_index("level")
         closest = {a: sel.loc[(sel["quicr"] - sel[a]).idxmin()] for a in RIVALS}
