@@ -112,6 +112,11 @@ def _degenerate(judged: bool, outcome, *learners, contradicted: bool | None = No
     return curves.degenerate_note(outcome, *learners, contradicted=contradicted) if judged else ""
 
 
+#: The single-step DL's counterfactual as built in: this project's choice, not the seed's (its eq. 10 says action 0).
+BUILT_IN = ("DL's counterfactual at the driver's unobserved random start road (built-in `dl`: this project's choice; "
+            "eq. 10 read literally is the fixed road 0)")
+
+
 def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, str]:
     """The grid world's "DL faster than QUICR at first", which the seed does not claim for traffic: is it seen?"""
     window = plots.default_window(s.learning.episodes)
@@ -335,7 +340,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
     quicr = curves.learned_of(stats["quicr"], level, "QUICR")
     n = s.learning.episodes
     claims = [
-        ("DL performs nearly identically to QUICR",
+        (f"DL performs nearly identically to QUICR {VARIANT} with {BUILT_IN}",
          f"DL − QUICR: {curves.rule3_text(cmp)} ({curves.rule3_outcome(cmp)})"
          + ("; it depends on DL's counterfactual road, see the next table" if variants is not None else "")
          + (f"; {same_note}" if same_note else ""),
@@ -391,7 +396,7 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
     cache = data_dir / "dl_counterfactual"
     cache.mkdir(parents=True, exist_ok=True)
     rows = []
-    options = [("start road (built-in `dl`)", None)] + [(f"fixed road {r}" + (" (literal eq. 10)" if r == 0 else ""), r)
+    options = [("start road (built-in `dl`, this project's choice)", None)] + [(f"fixed road {r}" + (" (literal eq. 10)" if r == 0 else ""), r)
                                                         for r in (0, 4, 8)]
     cap, wts = road_arrays(s, drivers)
     v = verdict_words(curves.enough(s.learning.seeds, s.learning.episodes, budget))
