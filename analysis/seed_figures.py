@@ -285,8 +285,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     improves, improves_note = judged(lambda f: curves.interval(f[("quicr", last)])[0]
                                      > curves.interval(f[("quicr", first)])[1], ("quicr", first), ("quicr", last))
     claims = [
-        (f"QUICR up to ten times better than existing methods {VARIANT} against Q (the seed's \"standard "
-         "Q-learning\")", f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6",
+        (f"QUICR up to ten times better than standard Q-learning (the seed's introduction; its abstract: \"existing "
+         f"methods\") {VARIANT} against Q, by choice: local Q and DL are described below the table, not judged", f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6",
          v(ten)),
         # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
         # each is a row of its own, under its own rule, as variants of the one sentence.
