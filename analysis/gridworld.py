@@ -111,8 +111,10 @@ SECTION_RULES = (
       f"generator seed), read with whether QUICR has *learned* at the largest size (the test at the top: above "
       "uniformly random agents and above its own start; a level kept below random agents' is not \"high "
       f"performance\"): **consistent** when the CI lies above {KEEPS:g} and QUICR has learned there, **not "
-      f"consistent** when the CI lies below {KEEPS:g} or QUICR has not learned there, **partly consistent** when "
-      f"the CI contains {KEEPS:g} and QUICR has learned. The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
+      f"consistent** when the CI lies below {KEEPS:g} or the data say QUICR has not learned there (its final "
+      f"significantly below either), **partly consistent** when the CI contains {KEEPS:g} and QUICR has learned; "
+      f"where QUICR's learned test cannot decide, **no verdict** (degenerate, the Scope's rule 2) unless the CI lies "
+      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
       f"is still rising at 40 or at the largest size and the long runs, both sizes at {LONG_FACTOR:g}× that budget, "
       "do not give the same verdict); the long runs' ratio is printed in the row's evidence.")),
     (10, "at every size", "Figs. 4 and 7, QUICR outperforms local Q and Q",
@@ -176,9 +178,13 @@ BETTER_RULE = (
     "inside the margin is, by rule 3, nearly none); and (ii) the learner has *learned*: its final lies above the "
     "exact level of uniformly random agents and above its own start (each seed's mean over its first "
     f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three. It fails when the "
-    f"learner has not learned or the difference's CI lies at or below +{curves.MARGIN:g}, and is undecided when the "
-    f"CI straddles +{curves.MARGIN:g} (next paragraph). Rule 7's \"performs poorly\" is a claim on the poor learner "
-    "and keeps its own test."
+    f"difference's CI lies at or below +{curves.MARGIN:g}, and is undecided when the CI straddles "
+    f"+{curves.MARGIN:g} (next paragraph). The learned test of the learner a row favours is the Scope's rule 2 "
+    "(`favour`): the row is **not consistent** when the data say that learner has not learned (its final "
+    "significantly below the random level or its own start), **no verdict** (degenerate) when the test cannot "
+    "decide unless the row's own comparison is significantly against the sentence, and otherwise decided by the "
+    "row's rule. A rival's *better* (rule 10's \"a rival is better than QUICR\") asks that the rival has learned. "
+    "Rules 7 (\"performs poorly\"), 8 and 12 are claims on poor performance and keep their own tests."
 )
 #: How a row's verdict treats a test whose CI lies on its line (:func:`decide`). Printed with the rules at the top.
 UNDECIDED_RULE = (
@@ -190,7 +196,8 @@ UNDECIDED_RULE = (
     "verdict** otherwise, the row naming the undecided test and the words it leaves open (the report's Definitions: "
     "**not consistent** only where the data contradict the seed's sentence). A number within "
     f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
-    "Rule 2's tests (*learned*, \"ends above\") keep the report's two outcomes."
+    "Rule 2's tests (\"ends above\") keep the report's two outcomes; the learned test of a favoured learner has the "
+    "Scope's three (above)."
 )
 
 
@@ -372,8 +379,47 @@ def learned(name: str, final: np.ndarray, start: np.ndarray, level: float) -> tu
                                                   f"{ci_text(f'{name} final', 'its start', vs_start)}")
 
 
+def learned_status(final: np.ndarray, start: np.ndarray, level: float) -> Outcome:
+    """The Scope's rule 2 on a learner (``curves.Learned.decided``, with this section's own paired tests of
+    :func:`learned`): True when its final lies above ``level`` and above its own ``start``, False when the data say
+    it has not learned (its final significantly below ``level`` or below its start), None when the test cannot
+    decide (a CI straddling 0)."""
+    vs_random, vs_start = _above_level(final, level), paired(final, start)
+    if above(vs_random) and above(vs_start):
+        return True
+    return False if below(vs_random) or below(vs_start) else None
+
+
+#: The words of :func:`learned_status`, as a row prints them.
+STATUS = {True: "learned", False: "not learned: below", None: "cannot decide"}
+#: The mark that opens the evidence of a degenerate row (:data:`DEGENERATE`).
+DEGENERATE_MARK = curves.DEGENERATE
+#: The verdict word "not consistent".
+NOT_CONSISTENT = curves.word(False)
+
+
+def favour(word: str, status: dict[str, Outcome], contradicted: bool) -> tuple[str, str]:
+    """The Scope's rule 2 on a row that favours a learner (``curves.favoured``, on this section's tests):
+    **not consistent** when a favoured learner has not learned (``status`` False: its final significantly below
+    uniformly random agents or its own start); when a favoured learner's learned test cannot decide (None), the row
+    is degenerate and gets **no verdict**, unless ``word`` (the row's own rule) is not consistent and the data
+    contradict the sentence (``contradicted``: the row's own comparison significantly against it), which keeps it;
+    otherwise ``word``. Returns (verdict, the text that opens the row's evidence, "" when none)."""
+    if any(v is False for v in status.values()):
+        names = ", ".join(k for k, v in status.items() if v is False)
+        verb = "has" if sum(v is False for v in status.values()) == 1 else "have"
+        return NOT_CONSISTENT, f"rule 2: {names} {verb} not learned (the data say so), so not consistent; "
+    undecided = [k for k, v in status.items() if v is None]
+    if not undecided:
+        return word, ""
+    if word == NOT_CONSISTENT and contradicted:
+        return word, ""
+    return curves.NO_VERDICT, (f"{DEGENERATE_MARK}: the learned test of {', '.join(undecided)} cannot decide (a CI "
+                               "straddles 0), and the row's comparison is not significantly against it, so no verdict; ")
+
+
 def better(name: str, diffs: dict[str, tuple], final: np.ndarray, start: np.ndarray, level: float,
-           window: str = "") -> tuple[list[str], str]:
+           window: str = "", gate: bool = True) -> tuple[list[str], str]:
     """The section's one test that learner ``name`` is better than each rival (:data:`BETTER_RULE`).
 
     Args:
@@ -386,12 +432,15 @@ def better(name: str, diffs: dict[str, tuple], final: np.ndarray, start: np.ndar
         The outcome against each rival (:data:`Outcome`, by rival): True when the difference :func:`clears` the
         margin and ``name`` has learned, False when ``name`` has not learned or the difference's CI lies at or below
         the margin, None (undecided) when the CI straddles it (:func:`clears_outcome`); and the text: each
-        difference with where it stands against the margin, then the learned test.
+        difference with where it stands against the margin, then the learned test. With ``gate`` False the
+        outcomes are the differences' alone, for a row that favours ``name`` and reads its learned test by
+        :func:`favour`.
     """
     ok, text = learned(name, final, start, level)
+    status = learned_status(final, start, level)
     parts = [f"{window}{ci_text(name, rival, d)} ({margin_text(clears_outcome(d))})" for rival, d in diffs.items()]
-    return ({rival: clears_outcome(d) if ok else False for rival, d in diffs.items()},
-            "; ".join(parts) + f"; {text} ({'learned' if ok else 'not learned'})")
+    return ({rival: clears_outcome(d) if ok or not gate else False for rival, d in diffs.items()},
+            "; ".join(parts) + f"; {text} ({STATUS[status]})")
 
 
 @dataclass(frozen=True)
@@ -604,7 +653,7 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
     outcomes: dict[str, Outcome] = {}
     for n in counts:
         beaten, text = better("QUICR", {r: paired(final[("quicr", n)], final[(r, n)]) for r in rivals},
-                              final[("quicr", n)], first[("quicr", n)], level[n])
+                              final[("quicr", n)], first[("quicr", n)], level[n], gate=False)
         outcomes[f"QUICR better than both at {n}"] = every(*beaten.values())
         for r in rivals:
             outcomes[f"{r} better than QUICR at {n}"] = better(
@@ -620,8 +669,13 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
         return verdict(len(sizes) == len(counts) and not behind, partly=bool(sizes) and not behind)
 
     word, note = decide(rule, outcomes)
+    # The Scope's rule 2 on QUICR, the learner the row favours, at every size (favour).
+    status = {n: learned_status(final[("quicr", n)], first[("quicr", n)], level[n]) for n in counts}
+    word, mark = favour(word, {f"QUICR at {n}": status[n] for n in counts},
+                        any(below(paired(final[("quicr", n)], final[(r, n)])) for n in counts for r in rivals))
+    won = [n for n in won if status[n] is True]
     undecided = [k for k, v in outcomes.items() if v is None]
-    text = ("; ".join(parts) + f"; QUICR better than both at: {', '.join(map(str, won)) or 'no size'}"
+    text = (mark + "; ".join(parts) + f"; QUICR better than both at: {', '.join(map(str, won)) or 'no size'}"
             + f"; a rival better than QUICR: {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}"
             + (f"; undecided (a CI on rule 3's margin): {', '.join(undecided)}" if undecided else "")
             + (f"; {note}" if note else ""))
@@ -1234,8 +1288,7 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
 
     measured = rows({a: settled[(a, n)].final for a in ALGORITHMS})
     claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS})), settled)
-    has_learned = {(a, n): learned(a, settled[(a, n)].final, first[a], level)[0] for a in ALGORITHMS}
-    marks = [degenerate(frozenset((a, n) for a in c[3]), has_learned) for c in measured]
+    marks = [degenerate(c) for c in measured]
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
     return claims_table(report, claims, s, key, line=line, marks=marks)
 
@@ -1264,8 +1317,7 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
     extended = {k: v.extended for k, v in settled.items()}
     claims = rule1_budget(measured, rows(extended), settled, rows({**finals, **long_finals_}) if longer else None,
                           longer, rows({**extended, **{k: v.extended for k, v in longer.items()}}) if longer else None)
-    has_learned = {(a, n): learned(a, finals[(a, n)], first[(a, n)], levels[n])[0] for a in ALGORITHMS for n in counts}
-    marks = [degenerate(c[3], has_learned) for c in measured]
+    marks = [degenerate(c) for c in measured]
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
     return settled, claims_table(report, claims, s, key, line=line, marks=marks)
 
@@ -1277,34 +1329,26 @@ RANDOM_LAYOUT = (" *Layout:* every Random study uses one token layout (`token_se
                  "learning noise only, not the layout: each result is for that one layout.")
 
 
-#: What a **degenerate** row is, said where the word is first used (the lead of the section).
+#: What a **degenerate** row is, said where the word is first used (the lead of the section): the Scope's rule 2,
+#: the one rule of the traffic sections (``curves.favoured``), applied by :func:`favour`.
 DEGENERATE = (
-    "a claim row is **degenerate** when no learner it compares has *learned* at any size it reads, a learner having "
-    "learned when its final lies above the exact level of uniformly random agents and above its own start (its mean "
-    f"over its first {START_EPISODES} episodes), both by rule 2, paired over seeds (`degenerate` in "
-    "`analysis/gridworld.py`). A degenerate row gets **no verdict**, in every setting and whatever the row asserts "
-    "(QUICR's own success included: where QUICR ends below uniformly random agents the lead and the row say so, but "
-    "a test among learners none of which learned decides nothing); its numbers are kept, and its evidence cell "
-    "begins with the reason, \"degenerate: no learner it compares has learned\", and the learners' names"
+    "a claim row that favours a learner (it ends above, outperforms, learns faster or more quickly, keeps high "
+    "performance: the *better* rows and rules 9, 10 and 11) reads that learner's *learned* test, the Scope's rule 2 "
+    "(`favour` in `analysis/gridworld.py`, the rule of the traffic sections): its final against the exact level of "
+    f"uniformly random agents and against its own start (its mean over its first {START_EPISODES} episodes), paired "
+    "over seeds. The row is **not consistent** when the data say the learner has not learned (its final significantly "
+    "below either), and when the test cannot decide (a CI straddling 0) it is **degenerate** and gets **no verdict**, "
+    "unless the row's own comparison is significantly against the sentence, which keeps its not consistent; "
+    "otherwise the row's own rule decides. Its evidence cell then begins with \"degenerate\" and the learner whose "
+    "test cannot decide. Rules 7 (\"performs poorly\"), 8 (a level near random agents') and 12 (a fall with the "
+    "size) are claims on poor performance, decided by their own printed tests, with no degenerate override"
 )
 
 
-def degenerate(reads: frozenset, has_learned: dict[tuple[str, int], bool]) -> str | None:
-    """The mark of a row that compares no learner that has learned (:data:`DEGENERATE`), or None.
-
-    Args:
-        reads: the (learner, size) pairs the row compares.
-        has_learned: :func:`learned` of every such pair, on the finals as measured.
-    """
-    if not reads or any(has_learned[pair] for pair in reads):
-        return None
-    sizes: dict[str, list[int]] = {}
-    for a, n in sorted(reads):
-        sizes.setdefault(a, []).append(n)
-    names = ", ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sorted(sizes.items(),
-                                                                           key=lambda kv: ALGORITHMS.index(kv[0])))
-    return (f"**degenerate**: no learner it compares has learned ({names}: none ends above both uniformly random "
-            "agents and its own start by rule 2), so no verdict")
+def degenerate(row: tuple) -> bool:
+    """Whether a claim row (claim, evidence, verdict, ...) was marked degenerate by :func:`favour` (its evidence
+    opens with :data:`DEGENERATE_MARK` and it has no verdict)."""
+    return row[2] == curves.NO_VERDICT and row[1].startswith(DEGENERATE_MARK)
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
@@ -1470,8 +1514,7 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
         "",
         (f"Of the {len(rows)} claim rows with the square alone, {marked} "
          f"{'is' if marked == 1 else 'are'} degenerate and so get{'s' if marked == 1 else ''} **no verdict**, where, "
-         f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally} (every "
-         "row with a verdict compares at least one learner that has learned). The seed's sentences on QUICR, as judged in the two states (the rows below each figure give the "
+         f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally}. The seed's sentences on QUICR, as judged in the two states (the rows below each figure give the "
          "evidence):"),
         "",
     ]
@@ -1481,11 +1524,11 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
 
 
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
-                 marks: list[str | None] | None = None) -> list[tuple[str, str, str, bool]]:
+                 marks: list[bool] | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
-    (``curves.enough``, at the budget of figure ``key``); a row with a :func:`degenerate` mark (``marks``, row for
-    row) gets **no verdict** and has its evidence begin with the mark. Returns the rows as printed, (claim, measured,
-    verdict, whether marked degenerate)."""
+    (``curves.enough``, at the budget of figure ``key``); ``marks`` (row for row) say which rows :func:`favour` made
+    degenerate (their evidence already opens with the mark and their verdict is **no verdict**). Returns the rows as
+    printed, (claim, measured, verdict, whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
     report.add(line or STATE_LINE, "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
@@ -1493,9 +1536,8 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
         claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
     marks = marks or [None] * len(claims)
-    # A degenerate row gets no verdict whatever it asserts (DEGENERATE); its numbers stay.
-    rows = [(claim, f"{mark}; {measured}" if mark else measured, curves.NO_VERDICT if mark else word, bool(mark))
-            for (claim, measured, word), mark in zip(claims, marks, strict=True)]
+    # A degenerate row (DEGENERATE) has its mark and its no verdict from favour(); its numbers stay.
+    rows = [(claim, measured, word, bool(mark)) for (claim, measured, word), mark in zip(claims, marks, strict=True)]
     report.table(pd.DataFrame([r[:3] for r in rows], columns=["seed's claim", "measured here", "verdict"]))
     return rows
 
@@ -1592,8 +1634,18 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         # Every "better" claim goes through better(): rivals maps each rival's key to its label in the text. The
         # outcomes come back keyed by the difference they read ("early QUICR − local"), as decide() names them.
         outcomes, text = better(label, {rival_label: paired(window[learner], window[r]) for r, rival_label in rivals.items()},
-                                final[learner], first[learner], level, window=prefix)
+                                final[learner], first[learner], level, window=prefix, gate=False)
         return {f"{prefix}{label} − {rival}": o for rival, o in outcomes.items()}, text
+
+    def favoured(word: str, note: str, learner: str, label: str, *diffs: tuple) -> tuple[str, str, str]:
+        # The Scope's rule 2 on the favoured learner (favour): its learned test, and the row's differences
+        # significantly against it.
+        status = learned_status(final[learner], first[learner], level)
+        word, mark = favour(word, {label: status}, any(below(d) for d in diffs))
+        return word, mark, note
+
+    def against(learner: str, rivals, window: dict = final) -> list[tuple]:
+        return [paired(window[learner], window[r]) for r in rivals]
 
     claims = [
         (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"),
@@ -1610,47 +1662,51 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                           verdict(above(crowd)), frozenset(("local", "quicr"))))
     if name == "Edge":
         won, text = beats("q", "Q", {"local": "local"})
-        word, note = judged(lambda o: verdict(o["Q − local"]), won)
+        word, mark, note = favoured(*judged(lambda o: verdict(o["Q − local"]), won), "q", "Q", *against("q", ["local"]))
         claims.append((f"Q eventually outperforms local Q (rule: better, at the top) {VARIANT} {state}",
-                       text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
+                       mark + text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
     else:
         won, text = beats("local", "local", {"q": "Q"})
-        word, note = judged(lambda o: verdict(o["local − Q"]), won)
+        word, mark, note = favoured(*judged(lambda o: verdict(o["local − Q"]), won), "local", "local",
+                                    *against("local", ["q"]))
         claims.append(((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
-                       f"{state}"), text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
+                       f"{state}"), mark + text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
     quick, quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
-    has_learned = learned("QUICR", final["quicr"], first["quicr"], level)[0]
     faster, faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")
     stays, stays_text = beats("quicr", "QUICR", {"dl": "DL"})
     dl_learned, dl_learned_text = learned("DL", final["dl"], first["dl"], level)
     flat_key = f"DL's second-half gain inside ±{curves.MARGIN:g}"
     dl_flat = flat_outcome(dl_gain)
     # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
-    quick_word, quick_note = judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick)
-    # Partly: QUICR has learned and has the highest mean, but the difference does not clear the margin.
-    highest_word, highest_note = judged(lambda o: verdict(o[f"QUICR − {best_other}"],
-                                                          partly=has_learned and best[0] > 0), highest)
-    faster_word, faster_note = judged(lambda o: verdict(o["early DL − QUICR"]), faster)
-    stays_word, stays_note = judged(lambda o: verdict(o["QUICR − DL"] and dl_learned and o[flat_key],
-                                                      partly=o["QUICR − DL"]), {**stays, flat_key: dl_flat})
+    quick_word, quick_mark, quick_note = favoured(
+        *judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick), "quicr", "QUICR",
+        *against("quicr", ["local", "q"], early))
+    # Partly: QUICR has the highest mean, but the difference does not clear the margin (rule 2 on QUICR: favour).
+    highest_word, highest_mark, highest_note = favoured(
+        *judged(lambda o: verdict(o[f"QUICR − {best_other}"], partly=best[0] > 0), highest), "quicr", "QUICR", best)
+    faster_word, faster_mark, faster_note = favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), faster),
+                                                     "dl", "DL", *against("dl", ["quicr"], early))
+    stays_word, stays_mark, stays_note = favoured(
+        *judged(lambda o: verdict(o["QUICR − DL"] and dl_learned and o[flat_key], partly=o["QUICR − DL"]),
+                {**stays, flat_key: dl_flat}), "quicr", "QUICR", *against("quicr", ["dl"]))
     flat_text = {True: "inside", False: "outside",
                  None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
     claims += [
         ((f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
-         quick_text + quick_note, quick_word, frozenset(("quicr", "local", "q"))),
+         quick_mark + quick_text + quick_note, quick_word, frozenset(("quicr", "local", "q"))),
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
-         f"{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
+         f"{highest_mark}{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
          highest_word, frozenset(ALGORITHMS)),
         ((f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
          f"episodes) {VARIANT} {state}"),
-         faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
+         faster_mark + faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
          f"{fastest})" + faster_note, faster_word, frozenset(("dl", "quicr"))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
-         f"{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
+         f"{stays_mark}{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
          f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g})"
          + seed_state("quicr", "dl")
          + stays_note, stays_word, frozenset(("quicr", "dl"))),
@@ -1761,7 +1817,12 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
         return text, verdict(falls and above(raw), partly=falls or above(raw))
     quicr_drop = welch_ci(final[("quicr", small)], final[("quicr", large)])
     ratio = ratio_ci(final[("quicr", large)], final[("quicr", small)])
-    quicr_learned, learned_text = learned("QUICR", final[("quicr", large)], first[("quicr", large)], level[large])
+    learned_text = learned("QUICR", final[("quicr", large)], first[("quicr", large)], level[large])[1]
+    quicr_status = learned_status(final[("quicr", large)], first[("quicr", large)], level[large])
+    # The Scope's rule 2 on QUICR at the largest size (favour); the ratio's CI below the line is the row's own
+    # comparison against it.
+    keeps_word, keeps_mark = favour(keeps_verdict(ratio), {f"QUICR at {large}": quicr_status},
+                                    keeps_side(ratio) == "below")
     _, lost, every_word, every_text = every_size(final, first, level, counts)
     # One size where a rival is better decides rule 10's "not consistent" whatever the other sizes do: the row reads
     # those sizes' pairs alone, so that rule 1 withholds it only where more training could undo that lead.
@@ -1783,10 +1844,10 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
         ("QUICR " + ("achieves high performance even with many agents" if name == "Edge"
                      else "is not strongly affected by the size of the problem")
          + f" (rule: 9) {VARIANT} {state}; {COUNTERFACTUAL}",
-         f"QUICR at {large} / at {small} = {keeps_text(ratio)}; "
+         f"{keeps_mark}QUICR at {large} / at {small} = {keeps_text(ratio)}; "
          f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: {learned_text} "
-         f"({'learned' if quicr_learned else 'not learned'})" + budget_evidence(test),
-         keeps_verdict(ratio, quicr_learned), frozenset(("quicr", n) for n in ends)),
+         f"({STATUS[quicr_status]})" + budget_evidence(test),
+         keeps_word, frozenset(("quicr", n) for n in ends)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
          + f" at every size (rule: 10) {VARIANT} {state}; {COUNTERFACTUAL}", every_text, every_word, every_reads),
     ]

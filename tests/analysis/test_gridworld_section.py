@@ -441,9 +441,21 @@ def test_rule_ten_every_size() -> None:
     won, lost, word, text = case([0.8, 0.75, 0.72, 0.70], [0.753, 0.74, 0.75, 0.75])
     assert (won, lost, word) == ([40], [("local", 200), ("local", 400)], "**not consistent**")
     assert "a rival better than QUICR: local at 200, local at 400" in text
-    # QUICR better than both everywhere: consistent; below random agents at 400 (0.25 < 0.26): not better there.
+    # QUICR better than both everywhere: consistent; below random agents at 400 (0.25 < 0.26): the data say it has
+    # not learned there, so by the Scope's rule 2 the row is not consistent, whatever the other sizes give.
     assert case([0.8] * 4, [0.7] * 4)[:3] == (counts, [], "**consistent**")
-    assert case([0.8, 0.8, 0.8, 0.25], [0.7, 0.7, 0.7, 0.2], q=0.2)[:3] == ([40, 100, 200], [], "**partly consistent**")
+    won, lost, word, text = case([0.8, 0.8, 0.8, 0.25], [0.7, 0.7, 0.7, 0.2], q=0.2)
+    assert (won, lost, word) == ([40, 100, 200], [], "**not consistent**")
+    assert text.startswith("rule 2: QUICR at 400 has not learned (the data say so), so not consistent; ")
+    # QUICR's learned test cannot decide at 400 (its final straddles random agents' 0.26): degenerate, no verdict.
+    wide = np.linspace(-0.05, 0.05, 10)
+    final = {("quicr", n): m + wide for n, m in zip(counts, [0.8, 0.8, 0.8, 0.26])}
+    final.update({("local", n): m + noise for n, m in zip(counts, [0.7, 0.7, 0.7, 0.2])})
+    final.update({("q", n): 0.2 + noise for n in counts})
+    first = {(a, n): 0.25 + noise for a in ("quicr", "local", "q") for n in counts}
+    first[("quicr", 400)] = 0.26 + wide[::-1]
+    won, lost, word, text = every_size(final, first, {n: 0.26 for n in counts}, counts)
+    assert word == "**no verdict**" and text.startswith("**degenerate**: the learned test of QUICR at 400 cannot decide")
     # Nothing learns (every learner at or below random agents, 0.26): better at no size, no rival better either.
     assert case([0.255] * 4, [0.25] * 4, q=0.24)[:3] == ([], [], "**not consistent**")
 
@@ -599,16 +611,57 @@ def test_small_at_reads_the_longer_study_only_where_it_continues_the_scaling_run
     assert small_at(None, scaling, 40, 40) is None
 
 
-def test_a_row_is_degenerate_when_no_learner_it_compares_has_learned() -> None:
-    from analysis.gridworld import degenerate
+def test_a_favoured_learner_is_judged_by_the_scopes_rule_two_three_ways() -> None:
+    from analysis.gridworld import favour, learned_status
 
-    has = {("q", 40): False, ("local", 40): False, ("quicr", 40): False, ("dl", 40): True,
-           ("q", 400): False, ("quicr", 400): False}
-    assert degenerate(frozenset({("dl", 40), ("quicr", 40)}), has) is None  # DL has learned: a real comparison
-    mark = degenerate(frozenset({("quicr", 40), ("q", 40), ("local", 40)}), has)
-    assert mark == ("**degenerate**: no learner it compares has learned (q at 40, local at 40, quicr at 40: none ends "
-                    "above both uniformly random agents and its own start by rule 2), so no verdict")
-    assert "q at 40, 400" in degenerate(frozenset({("q", 40), ("q", 400)}), has)
+    noise = np.linspace(-0.001, 0.001, 10)
+    wide = np.linspace(-0.05, 0.05, 10)
+    assert learned_status(0.5 + noise, 0.3 + noise, 0.26) is True
+    assert learned_status(0.25 + noise, 0.3 + noise, 0.263) is False  # below random agents
+    assert learned_status(0.30 + noise, 0.32 + noise, 0.263) is False  # above random, below its own start
+    assert learned_status(0.263 + wide, 0.2 + noise, 0.263) is None  # straddles random agents: cannot decide
+    # Not learned: not consistent, whatever the row's own rule gives.
+    for word in ("**consistent**", "**partly consistent**", "**not consistent**"):
+        verdict_, text = favour(word, {"QUICR": False}, contradicted=False)
+        assert verdict_ == "**not consistent**" and text.startswith("rule 2: QUICR has not learned")
+    # Cannot decide: degenerate, no verdict, unless the row's comparison is significantly against it.
+    verdict_, text = favour("**consistent**", {"QUICR": None}, contradicted=False)
+    assert verdict_ == "**no verdict**" and text.startswith("**degenerate**: the learned test of QUICR cannot decide")
+    assert favour("**not consistent**", {"QUICR": None}, contradicted=False)[0] == "**no verdict**"
+    assert favour("**not consistent**", {"QUICR": None}, contradicted=True) == ("**not consistent**", "")
+    assert favour("**partly consistent**", {"QUICR": None}, contradicted=True)[0] == "**no verdict**"
+    # Learned: the row's own rule decides.
+    for word in ("**consistent**", "**partly consistent**", "**not consistent**", "**no verdict**"):
+        assert favour(word, {"QUICR": True}, contradicted=False) == (word, "")
+
+
+def test_rules_seven_eight_and_twelve_get_no_degenerate_override() -> None:
+    # The square alone as measured: no learner has learned (each ends below random agents, 0.263, and its start);
+    # rules 7, 8 and 12 are claims on poor performance and keep their own tests' verdicts.
+    final = finals(q=0.171, local=0.176, quicr=0.257, dl=0.250)
+    first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
+    early = finals(q=0.2, local=0.2, quicr=0.26, dl=0.26)
+    flat = (0.001, -0.001, 0.003, 0.5, 10)
+    claims = {c[0].split(" (rule")[0]: c for c in fig_claims("Edge", early, final, first, None, flat, 0.263)}
+    assert claims["Local Q performs poorly"][2] == "**consistent**"
+    assert not claims["Local Q performs poorly"][1].startswith("**degenerate**")
+    # QUICR ends below random agents and its start: the rows that favour it are not consistent (rule 2), not degenerate.
+    assert claims["QUICR ends highest"][2] == "**not consistent**"
+    assert claims["QUICR ends highest"][1].startswith("rule 2: QUICR has not learned")
+    counts = [40, 400]
+    noise = np.linspace(-0.002, 0.002, 10)
+    means = {("q", 40): 0.20, ("q", 400): 0.15, ("local", 40): 0.21, ("local", 400): 0.16, ("quicr", 40): 0.25,
+             ("quicr", 400): 0.17, ("dl", 40): 0.25, ("dl", 400): 0.17}
+    final = {k: m + noise for k, m in means.items()}
+    first = {k: 0.26 + noise for k in means}
+    rows = {c[0].split(" (rule")[0]: c for c in scaling_claims(final, first, {40: 0.263, 400: 0.24}, counts, "Edge")}
+    # Rule 8: below random at every size fails the claim; rule 12: both fall, below random: consistent.
+    assert rows["Q and local Q perform barely above random at every size"][2] == "**not consistent**"
+    assert rows["Q deteriorates as agents are added"][2] == "**consistent**"
+    assert not any(c[1].startswith("**degenerate**") for c in rows.values())
+    # Rule 9: QUICR below random agents at 400 has not learned: not consistent.
+    keeps = rows["QUICR achieves high performance even with many agents"]
+    assert keeps[2] == "**not consistent**" and keeps[1].startswith("rule 2: QUICR at 400 has not learned")
 
 
 def test_the_claims_table_marks_degenerate_rows_in_the_evidence_and_keeps_its_columns() -> None:
@@ -621,10 +674,11 @@ def test_the_claims_table_marks_degenerate_rows_in_the_evidence_and_keeps_its_co
     rows = [("A — state: the square alone (the seed's)", "x = +0.1", "**not consistent**"),
             ("B — state: the square alone (the seed's)", "y", "**consistent**"),
             ("C — state: the square alone (the seed's)", "z", NO_VERDICT)]
-    printed = claims_table(report, rows, spec, "grid_edge_40", marks=["**degenerate**: none", None, "**degenerate**: z"])
-    # A degenerate row gets no verdict, whatever it asserted; its numbers stay, after the mark.
-    assert printed[0] == (rows[0][0], "**degenerate**: none; x = +0.1", NO_VERDICT, True)
-    assert printed[1] == (*rows[1], False) and printed[2] == (rows[2][0], "**degenerate**: z; z", NO_VERDICT, True)
+    rows[0] = (rows[0][0], "**degenerate**: the learned test of QUICR cannot decide; x = +0.1", NO_VERDICT)
+    printed = claims_table(report, rows, spec, "grid_edge_40", marks=[True, False, False])
+    # favour() gave the degenerate row its mark and its no verdict; the table keeps them and flags the row.
+    assert printed[0] == (*rows[0], True)
+    assert printed[1] == (*rows[1], False) and printed[2] == (*rows[2], False)
     found = gathered("## 2. The grid world\n\n### 2.2 Fig. 3\n\n" + report.text())
     # The verdict table reads the same three columns: the mark is evidence, the verdict is no verdict.
     assert [c.word for c in found] == ["no verdict", "consistent", "no verdict"]
@@ -648,9 +702,9 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     assert ("\n* Fig. 3 (Edge), 40 agents: QUICR at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
             "(QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have learned: dl at 40.\n") in text
     assert ("Of the 3 claim rows with the square alone, 1 is degenerate and so gets **no verdict**, where" in text
-            and "All 3 rows: 1 consistent, 1 not consistent, 1 no verdict (every row with a verdict" in text)
-    assert "A degenerate row gets **no verdict**, in every setting" in text
-    assert "a claim row is **degenerate** when no learner it compares has *learned*" in text
+            and "All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. " in text)
+    assert "when the test cannot decide (a CI straddling 0) it is **degenerate** and gets **no verdict**" in text
+    assert "Rules 7 (\"performs poorly\"), 8 (a level near random agents') and 12 (a fall with the size)" in text
     assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent |" in text
             and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — |" in text)
     assert "Q performs poorly" not in text  # the table: the sentences on QUICR only
