@@ -578,9 +578,16 @@ def favoured(outcome: bool | None, *learners: Learned, contradicted: bool | None
     rival significantly above) keeps a False outcome False. Otherwise the outcome itself. ``contradicted`` None (not
     given) keeps every False outcome False.
     """
-    if any(x.decided is False for x in learners):
+    return favoured_decision(outcome, [x.decided for x in learners], contradicted)
+
+
+def favoured_decision(outcome: bool | None, decided: list[bool | None], contradicted: bool | None = None
+                      ) -> bool | None:
+    """:func:`favoured` on the favoured learners' :attr:`Learned.decided` values alone, for a section that runs
+    its own learned tests (section 2): the one place the rule is written."""
+    if any(d is False for d in decided):
         return False
-    if any(x.decided is None for x in learners):
+    if any(d is None for d in decided):
         return False if outcome is False and contradicted is not False else None
     return outcome
 

@@ -405,15 +405,17 @@ def favour(word: str, status: dict[str, Outcome], contradicted: bool) -> tuple[s
     is degenerate and gets **no verdict**, unless ``word`` (the row's own rule) is not consistent and the data
     contradict the sentence (``contradicted``: the row's own comparison significantly against it), which keeps it;
     otherwise ``word``. Returns (verdict, the text that opens the row's evidence, "" when none)."""
-    if any(v is False for v in status.values()):
-        names = ", ".join(k for k, v in status.items() if v is False)
-        verb = "has" if sum(v is False for v in status.values()) == 1 else "have"
-        return NOT_CONSISTENT, f"rule 2: {names} {verb} not learned (the data say so), so not consistent; "
+    # The row's own word stands in for the outcome: whatever it is, curves' rule keeps it or overrides it.
+    decision = curves.favoured_decision(word != NOT_CONSISTENT, list(status.values()), contradicted)
+    if decision:
+        return word, ""
+    not_learned = [k for k, v in status.items() if v is False]
+    if not_learned:
+        verb = "has" if len(not_learned) == 1 else "have"
+        return NOT_CONSISTENT, f"rule 2: {', '.join(not_learned)} {verb} not learned (the data say so), so not consistent; "
+    if decision is False:
+        return word, ""
     undecided = [k for k, v in status.items() if v is None]
-    if not undecided:
-        return word, ""
-    if word == NOT_CONSISTENT and contradicted:
-        return word, ""
     return curves.NO_VERDICT, (f"{DEGENERATE_MARK}: the learned test of {', '.join(undecided)} cannot decide (a CI "
                                "straddles 0), and the row's comparison is not significantly against it, so no verdict; ")
 
