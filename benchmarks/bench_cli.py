@@ -9,11 +9,13 @@ machine wall time would also count other jobs) and its peak resident memory.
 
 * ``numba``: the default engine, with the default figures, and with ``--no-plots``;
 * ``numpy``: the same CLI with ``[learning] engine = "numpy"``, the straightforward
-  reference (vectorised over drivers, one step at a time). It runs a proportional
-  sub-sweep (``--numpy-episodes``, default 500 of the 4,000 episodes) whose
-  agent-steps per CPU-second are compared. Its fixed costs (startup, figures) then
-  weigh 8x more than on the full sweep, which flatters the reference: the ratio
-  is a lower bound.
+  reference (vectorised over drivers, one step at a time), on the same whole workload by
+  default (about a minute a run). ``--numpy-episodes N`` runs a proportional sub-sweep
+  instead, whose agent-steps per second are compared; that is quicker, but it charges the
+  reference's fixed costs (start-up, figures) to fewer steps, which lowers its rate and so
+  *inflates* every ratio: on 2026-12-18 a 500-episode eighth took 9.93 s of wall time and
+  the whole workload 58.47 s, not 8 x 9.93 = 79.4 s, so the eighth overstated the ratios
+  by 1.36x. Ratios from a sub-sweep are upper bounds, and the output says so.
 
 The variants run interleaved, ``--repeats`` times; figures are medians. Wall time (start-up
 included) is given beside CPU time, and the ratios to the reference are given for both.
@@ -21,7 +23,7 @@ included) is given beside CPU time, and the ratios to the reference are given fo
 46da02d``), run through ``PYTHONPATH`` from a neutral folder (with pyarrow hidden from a checkout before the
 Parquet files, as the issue measured it), interleaved with this one's.
 
-    python benchmarks/bench_cli.py             # about 2 CPU-minutes
+    python benchmarks/bench_cli.py             # about 4 minutes: 3 reference runs of a minute each
     python benchmarks/bench_cli.py --quick
     python benchmarks/bench_cli.py --old /tmp/old46
     python benchmarks/bench_cli.py --old /tmp/old46 --old /tmp/previous   # two older codes, interleaved
@@ -96,13 +98,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=4000)
-    parser.add_argument("--numpy-episodes", type=int, default=500)
+    parser.add_argument("--numpy-episodes", type=int,
+                        help="episodes of the numpy reference (default: all of --episodes; fewer inflate the ratios)")
     parser.add_argument("--quick", action="store_true", help="one repeat, a tenth of the episodes")
     parser.add_argument("--old", type=Path, action="append",
                         help="a checkout of previous code, run beside this one (repeat it for several)")
     args = parser.parse_args()
     repeats, episodes, numpy_episodes = (1, 400, 50) if args.quick else (args.repeats, args.episodes,
-                                                                          args.numpy_episodes)
+                                                                          args.numpy_episodes or args.episodes)
+    if not 0 < numpy_episodes <= episodes:
+        parser.error(f"--numpy-episodes must lie in 1..{episodes} (the numba runs' episodes), got {numpy_episodes}")
     with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
         root = Path(tmp)
         for engine in ("numba", "numpy"):
@@ -139,6 +144,9 @@ def main() -> None:
         cpu, rss, rate, wall, wall_rate = (statistics.median(x) for x in zip(*rows))
         rates[name], walls[name] = rate, wall_rate
         print(f"{name:<30} {variants[name][1]:>8} {cpu:>7.2f} {wall:>7.2f} {rss:>13.0f} {rate:>12.3e} {wall_rate:>13.3e}")
+    bound = (f" (upper bounds: the reference ran {numpy_episodes} of the {episodes} episodes, so its fixed costs "
+             f"weigh {episodes / numpy_episodes:.1f}x more)" if numpy_episodes < episodes else "")
+    print(f"ratios to the numpy reference, in agent-steps per second{bound}:")
     for name in [n for n in variants if n.startswith(("numba", "old "))]:
         print(f"{name} / numpy reference: {rates[name] / rates['numpy']:.1f}x in CPU time, "
               f"{walls[name] / walls['numpy']:.1f}x in wall time")
