@@ -71,13 +71,14 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
                "percentile bootstrap CIs over seeds (the seed is the unit).", "")
     report.table(pd.DataFrame(table))
 
-    own_rows = []
+    own_rows, contrasts = [], {}
     for policy in ("quicr", "dl"):
         mine = measured[measured["policy"] == policy]
         dl = mine[mine["scheme"] == "dl"].sort_values("seed")["sensitivity"].to_numpy()
         qu = mine[mine["scheme"] == "quicr"].sort_values("seed")["sensitivity"].to_numpy()
+        contrasts[policy] = paired_comparison(dl, qu)
         own_rows.append({"states of": policy, "DL sensitivity": ci_text(dl), "QUICR sensitivity": ci_text(qu),
-                         "DL − QUICR (paired by seed)": paired_comparison(dl, qu).text()})
+                         "DL − QUICR (paired by seed)": contrasts[policy].text()})
     dl_own = measured[(measured["policy"] == "dl") & (measured["scheme"] == "dl")]["sensitivity"].to_numpy()
     qu_own = measured[(measured["policy"] == "quicr") & (measured["scheme"] == "quicr")]["sensitivity"].to_numpy()
     report.add("**DL against QUICR sensitivity.** The comparison depends on whose states are sampled, so both are "
@@ -85,6 +86,12 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
     report.table(pd.DataFrame(own_rows))
     report.add(f"Each under its own policy: DL {ci_text(dl_own)} on DL's states, QUICR {ci_text(qu_own)} on QUICR's "
                "(different states: not paired).", "")
+    on_quicr, on_dl = contrasts["quicr"], contrasts["dl"]
+    report.add("**Not judged: the seed's \"dl_t … even more sensitive to the agent's actions than the d reward\"** "
+               "(its Sec. 4.2). The seed gives that sentence as the reason for the grid world's Fig. 3, whose sensitivities this report does not "
+               "measure, so it has no verdict row. Measured here, in the traffic model, the answer depends on whose states "
+               f"are sampled: DL − QUICR = {on_quicr.difference:+.3f} (p = {on_quicr.p_value:.2g}) on QUICR's states and "
+               f"{on_dl.difference:+.3f} (p = {on_dl.p_value:.2g}) on DL's.", "")
 
     pooled = by_step.groupby(["scheme", "step"], sort=False).apply(
         lambda g: pd.Series({"alignment": np.average(g["alignment"].fillna(0), weights=g["samples"]) if g["samples"].sum() else np.nan,
