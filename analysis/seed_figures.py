@@ -112,9 +112,10 @@ def _degenerate(judged: bool, outcome, *learners, contradicted: bool | None = No
     return curves.degenerate_note(outcome, *learners, contradicted=contradicted) if judged else ""
 
 
-#: The single-step DL's counterfactual as built in: this project's choice, not the seed's (its eq. 10 says action 0).
-BUILT_IN = ("DL's counterfactual at the driver's unobserved random start road (built-in `dl`: this project's choice; "
-            "eq. 10 read literally is the fixed road 0)")
+#: The single-step DL's counterfactual as built in: eq. 10's action 0 read as *stay* (its meaning in the multi-step
+#: problem); read as a road number it is road 0, the next table's first row. Neither reading is the seed's stated one.
+BUILT_IN = ("DL's counterfactual at the driver's unobserved random start road (built-in `dl`: eq. 10's action 0 read "
+            "as *stay*; read as road 0, see the next table)")
 
 
 def dl_early_row(episodes: pd.DataFrame, s: Scenario) -> tuple[str, str, str, str]:
@@ -361,9 +362,11 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
         report.add(
             "**DL's counterfactual in the single-step problem.** Eq. 10 replaces the driver's state by \"the state entered "
             "by taking action zero\". In the multi-step problem action 0 is *stay*, so the counterfactual is the previous "
-            "road. With T = 1 there is no previous decision: the built-in `dl` uses the driver's random *start road* (drawn "
-            "each episode, never observed by the learner); read literally, action 0 of the single-step problem is *road 0*; "
-            "any other fixed road is as defensible. All are aligned within the step (the counterfactual term does not depend "
+            "road. With T = 1 there is no previous decision, and eq. 10 has two literal readings. Read as *stay*, action 0 keeps "
+            "the driver where it was: the built-in `dl` uses the driver's random *start road* (drawn each episode, never "
+            "observed by the learner), the seed's Sec. 6 speaking of the drivers' \"previous lane\" in this problem too. "
+            "Read as a road number, action 0 is *road 0*. Neither reading is primary: the verdict is given under each "
+            "below, and any other fixed road is as defensible. All are aligned within the step (the counterfactual term does not depend "
             f"on the driver's choice), so they share equilibria (section {number('tragedy')}), but they differ in variance and sensitivity. "
             "The seed gives its reason for the claim: \"the local difference reward becomes identical to the difference "
             "reward in the single-time-step case\" (its Sec. 6). Under none of these roads is it identical here: DL's "
@@ -396,7 +399,7 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
     cache = data_dir / "dl_counterfactual"
     cache.mkdir(parents=True, exist_ok=True)
     rows = []
-    options = [("start road (built-in `dl`, this project's choice)", None)] + [(f"fixed road {r}" + (" (literal eq. 10)" if r == 0 else ""), r)
+    options = [("start road (built-in `dl`: action 0 read as stay)", None)] + [(f"fixed road {r}" + (" (action 0 read as road 0)" if r == 0 else ""), r)
                                                         for r in (0, 4, 8)]
     cap, wts = road_arrays(s, drivers)
     v = verdict_words(curves.enough(s.learning.seeds, s.learning.episodes, budget))

@@ -51,7 +51,7 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     local = re.search(r"\| local \| \d+ \| \d+ \| ([0-9.]+) \| [0-9.]+ \| ([0-9.]+) \|", report)
     assert float(local.group(2)) > 2.0  # the local game's tragedy
     # DL's single-step counterfactual, side by side.
-    assert "fixed road 0 (literal eq. 10)" in report and "start road (built-in `dl`, this project's choice)" in report
+    assert "fixed road 0 (action 0 read as road 0)" in report and "start road (built-in `dl`: action 0 read as stay)" in report
     # The header names the software and the machine; every section is marked for --only.
     assert "numpy " in report and "numba " in report and "eclipse-sumo " in report and "cores)" in report
     for key in ("scope", "fig8", "scaling", "single", "sumo", "ring", "freeway", "tragedy", "alignment", "gridworld",
