@@ -238,6 +238,53 @@ def sentence_tally(found: list[Claim]) -> str:
     return text
 
 
+def short_sentence(sentence: str) -> str:
+    """A seed sentence without the rule the row names (``"QUICR ends highest (rule: 11)"`` → ``"QUICR ends highest"``)."""
+    return re.sub(r"\s*\(rule:[^()]*(?:\([^()]*\)[^()]*)*\)", "", sentence).strip()
+
+
+def sentences_by_setting(found: list[Claim]) -> dict[str, dict[str, list[str]]]:
+    """Per :data:`SETTINGS` label, the seed sentences of its substantive rows (:func:`set_apart` None) grouped by
+    their verdict (:func:`sentence_words`, within the setting); each sentence once, with the sections that judge it."""
+    out: dict[str, dict[str, list[str]]] = {}
+    for label in SETTINGS:
+        rows = [c for c in found if setting(c) == label and set_apart(c) is None]
+        where: dict[tuple[str, str], list[str]] = {}
+        for (number, _, sentence), word in sentence_words(rows).items():
+            where.setdefault((word, short_sentence(sentence)), []).append(number)
+        if where:
+            out[label] = {}
+            for (word, sentence), numbers in where.items():
+                numbered = ", ".join(n for n in numbers if n)
+                out[label].setdefault(word, []).append(f"{sentence} ({numbered})" if numbered else sentence)
+    return out
+
+
+def sentence_setting_table(found: list[Claim]) -> list[str]:
+    """Markdown lines: the seed sentences (:func:`sentence_words`) counted per setting, from the substantive rows,
+    so that a sentence judged in two settings counts once in each, not as "mixed"."""
+    grouped = sentences_by_setting(found)
+    words = [w for w in (*curves.VERDICT_WORDS, MIXED) if any(w in g for g in grouped.values())]
+    others = sorted({w for g in grouped.values() for w in g} - set(words))
+    lines = ["| setting | sentences | " + " | ".join([*words, *others]) + " |",
+             "|---|---|" + "---|" * (len(words) + len(others))]
+    for label, by_word in grouped.items():
+        counts = [len(by_word.get(w, [])) for w in (*words, *others)]
+        lines.append(f"| {label} | {sum(counts)} | " + " | ".join(str(n) for n in counts) + " |")
+    return lines
+
+
+def in_short(found: list[Claim]) -> list[str]:
+    """Markdown lines: one bullet per setting naming its seed sentences by verdict (:func:`sentences_by_setting`),
+    the consistent first, so that what holds and what does not can be read without the table."""
+    lines = []
+    for label, by_word in sentences_by_setting(found).items():
+        order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in by_word] + sorted(
+            w for w in by_word if w not in (*curves.VERDICT_WORDS, MIXED))
+        lines.append(f"- *{label}*: " + " ".join(f"**{w}**: " + "; ".join(by_word[w]) + "." for w in order))
+    return lines
+
+
 def holm_changes(found: list[Claim], lost: set[int]) -> str:
     """One sentence: how many sentence verdicts (:func:`sentence_words`) would change if every verdict Holm's
     correction does not keep (``lost``: the rows' ids) were read as no verdict, and which. The verdicts themselves
@@ -373,6 +420,13 @@ def section(markdown: str, *, report_name: str = "") -> str:
         apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
         "the rows set apart are left out):", "",
         *setting_table([c for c in found if set_apart(c) is None], apart=False), "",
+        "**Per sentence and setting.** The seed sentences of the substantive rows, each counted once per setting "
+        "(its rows in one section count once, as in the tally above; a sentence judged in two settings is counted in "
+        "each, so the settings do not mix):", "",
+        *sentence_setting_table(found), "",
+        "**In short.** The same sentences named, by setting and verdict (the section that judges each in brackets; "
+        "the rows, with their evidence, are in the table below):", "",
+        *in_short(found), "",
         f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict that asserts (consistent, partly "
         "consistent, holds) *rests on* the largest p below α among the tests in its row that support it, the weakest "
         "of the tests it needs (a p printed beside a comparison that failed, e.g. one that \"does not clear +0.02\", "

@@ -147,6 +147,40 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
     assert not any(verdicts.SETTINGS[1] in line for line in verdicts.setting_table(found))
 
 
+def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() -> None:
+    # The same sentence in two settings counts once in each (never "mixed" across settings); within a setting,
+    # its two sections' rows with one word are named once with both sections, and the rule in brackets goes.
+    def claim(number: str, sentence: str, context: str, verdict: str) -> verdicts.Claim:
+        return verdicts.Claim(heading=f"{number} x", anchor="x", claim=f"{sentence} — {context}", verdict=verdict,
+                              evidence="", sentence=sentence, number=number)
+
+    seed, package = "state: the square alone (the seed's)", "state: step and square"
+    found = [
+        claim("2.2", "QUICR ends highest (rule: better, at the top, than the best (of the others))", seed,
+              "**not consistent**"),
+        claim("2.3", "QUICR ends highest (rule: better, at the top, than the best (of the others))", seed,
+              "**not consistent**"),
+        claim("2.2", "QUICR ends highest (rule: better, at the top, than the best (of the others))", package,
+              "**consistent**"),
+        claim("2.2", "DL stagnates below QUICR (rule: 11)", package, "**no verdict**"),
+        claim("3", "Q learns slowly", "", "**consistent**"),
+    ]
+    assert verdicts.short_sentence("DL stagnates below QUICR (rule: 11)") == "DL stagnates below QUICR"
+    assert verdicts.short_sentence("Q learns slowly (episodes to 90 %)") == "Q learns slowly (episodes to 90 %)"
+    grouped = verdicts.sentences_by_setting(found)
+    assert grouped == {
+        verdicts.SETTINGS[0]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
+        verdicts.SETTINGS[2]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
+        verdicts.SETTINGS[3]: {"consistent": ["Q learns slowly (3)"]},
+    }
+    table = verdicts.sentence_setting_table(found)
+    assert table[0] == "| setting | sentences | consistent | not consistent | no verdict |"
+    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 1 | 0 | 1 | 0 |", f"| {verdicts.SETTINGS[2]} | 2 | 1 | 0 | 1 |",
+                         f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 |"]
+    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[2]}*: **consistent**: QUICR ends highest (2.2). "
+                                           "**no verdict**: DL stagnates below QUICR (2.2).")
+
+
 def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leaves_the_verdicts_alone() -> None:
     v = verdicts.VARIANT
     # 300 more printed tests (p = 0.5) put Holm's first step at 0.05/303, below 0.002: no row resting on 0.002 is kept.
