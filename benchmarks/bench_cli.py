@@ -17,6 +17,12 @@ machine wall time would also count other jobs) and its peak resident memory.
   the whole workload 58.47 s, not 8 x 9.93 = 79.4 s, so the eighth overstated the ratios
   by 1.36x. Ratios from a sub-sweep are upper bounds, and the output says so.
 
+* ``numba, 1 episode`` (with and without figures): the same command on one episode, which is
+  start-up and fixed work (imports, numba's cache loads, tables, result files, figures) with
+  next to no training. The reference's time over it is the ratio no kernel could beat; with
+  ``--limit RATE`` (the memory-and-RNG limit, agent-steps per second, from ``bench_core.py``)
+  the output also gives the ratio at that limit.
+
 The variants run interleaved, ``--repeats`` times; figures are medians. Wall time (start-up
 included) is given beside CPU time, and the ratios to the reference are given for both.
 ``--old PATH`` adds the numba variants of another checkout (``git worktree add /tmp/old46
@@ -101,6 +107,8 @@ def main() -> None:
     parser.add_argument("--numpy-episodes", type=int,
                         help="episodes of the numpy reference (default: all of --episodes; fewer inflate the ratios)")
     parser.add_argument("--quick", action="store_true", help="one repeat, a tenth of the episodes")
+    parser.add_argument("--limit", type=float,
+                        help="the kernel's memory-and-RNG limit in agent-steps/s (bench_core.py), for the bound")
     parser.add_argument("--old", type=Path, action="append",
                         help="a checkout of previous code, run beside this one (repeat it for several)")
     args = parser.parse_args()
@@ -117,6 +125,8 @@ def main() -> None:
             "numba": (root / "numba.toml", episodes, (), None),
             "numba --no-plots": (root / "numba.toml", episodes, ("--no-plots",), None),
             "numpy": (root / "numpy.toml", numpy_episodes, (), None),
+            "numba, 1 episode": (root / "numba.toml", 1, (), None),
+            "numba --no-plots, 1 episode": (root / "numba.toml", 1, ("--no-plots",), None),
         }
         for code in args.old or ():
             # pyarrow hidden from a checkout before the Parquet files (46da02d): it wrote a Parquet copy
@@ -147,9 +157,20 @@ def main() -> None:
     bound = (f" (upper bounds: the reference ran {numpy_episodes} of the {episodes} episodes, so its fixed costs "
              f"weigh {episodes / numpy_episodes:.1f}x more)" if numpy_episodes < episodes else "")
     print(f"ratios to the numpy reference, in agent-steps per second{bound}:")
-    for name in [n for n in variants if n.startswith(("numba", "old "))]:
+    for name in [n for n in variants if n.startswith(("numba", "old ")) and not n.endswith("1 episode")]:
         print(f"{name} / numpy reference: {rates[name] / rates['numpy']:.1f}x in CPU time, "
               f"{walls[name] / walls['numpy']:.1f}x in wall time")
+    # The reference's whole-workload wall time, from its measured rate (a sub-sweep's rate scaled to the workload).
+    steps = 500 * 2 * 4 * 8 * episodes
+    reference = steps / walls["numpy"]
+    for figures, name in (("with its figures", "numba, 1 episode"), ("with --no-plots", "numba --no-plots, 1 episode")):
+        fixed = statistics.median(row[3] for row in measured[name])
+        line = (f"fixed work {figures} (the 1-episode run): {fixed:.2f} s of wall time; no kernel could beat "
+                f"{reference / fixed:.1f}x")
+        if args.limit:
+            line += (f"; a kernel at its limit ({args.limit:.3g} agent-steps/s, {steps / args.limit:.2f} s) would give "
+                     f"{reference / (fixed + steps / args.limit):.1f}x")
+        print(line)
 
 
 if __name__ == "__main__":
