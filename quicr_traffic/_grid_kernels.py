@@ -5,7 +5,9 @@ choice (``_kernels._choose``), the TD(0) step (``_kernels._td_step``) and the
 trace rules' update (``_kernels._apply_traces``) are shared, and the rewards
 are the reward layer's own :func:`quicr_traffic.rewards.token_rewards`,
 compiled here. The grid world differs only in paying a reward at every step,
-so its TD(0) updates (rule ``q``, the seed's) run online, one step at a time.
+so its TD(0) updates (rule ``q``, the seed's) run online, one step at a time,
+with the target ``r + gamma max_a Q(s', a)`` (``[grid] discount``; ``gamma = 1``,
+the default, is the undiscounted rule, bit for bit, since ``1.0 * x == x``).
 The other rules of ``learners.RULES`` record the episode and apply its
 updates at its end (:func:`_update_agent`, the float operations of
 ``learners.apply_rule`` with a reward at every step); with the step index in
@@ -101,7 +103,7 @@ def _update_agent(flat, i, layers, squares, horizon, path, acts, rew, alpha, rul
 
 @numba.njit(cache=True, nogil=True)
 def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code,
-                     per_agent, visit_from, value_out, visits):
+                     per_agent, visit_from, value_out, visits, gamma):
     """Run a block of episodes of one trial on the grid world.
 
     Args:
@@ -121,6 +123,8 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
         visit_from: episodes ``e >= visit_from`` of this block add to ``visits``.
         value_out: out, ``(E,)`` the episode values ``G``.
         visits: ``(S,)`` int64, agent-steps spent on each square, accumulated.
+        gamma: the discount of rule ``q``'s target, in ``(0, 1]`` (the trainer refuses it below 1 for the other
+            rules, whose end-of-episode updates are undiscounted).
     """
     numba.literally(rule)
     numba.literally(digest)
@@ -178,8 +182,8 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
                         future = flat[nxt]
                         for b in range(1, N_ACTIONS):
                             future = max(future, flat[nxt + b])
-                    _td_step(flat, ((i * layers + layer) * squares + pos[i]) * N_ACTIONS + act[i], r[i] + future,
-                             alpha)
+                    _td_step(flat, ((i * layers + layer) * squares + pos[i]) * N_ACTIONS + act[i],
+                             r[i] + gamma * future, alpha)
                 else:
                     rew[i, t] = r[i]
                 count[new[i]] = 0
@@ -203,8 +207,8 @@ def grid_kernel(rule: int = Q):
 
     @numba.njit(nogil=True)
     def entry(q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code, per_agent, visit_from,
-              value_out, visits):
+              value_out, visits, gamma):
         train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, alpha, lam, first_visit, code,
-                         per_agent, visit_from, value_out, visits)
+                         per_agent, visit_from, value_out, visits, gamma)
 
     return entry

@@ -59,6 +59,57 @@ def test_second_episode_bootstraps_from_the_first() -> None:
     assert q[0, 1, 5, 1] == pytest.approx(0.45 + 0.5 * (0.9 - 0.45))
 
 
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_a_discount_scales_the_bootstrapped_term_by_hand(engine: str) -> None:
+    # Two episodes on the path 4 -> 5 -> 8 of test_second_episode_bootstraps_from_the_first, gamma = 0.9. The first
+    # episode bootstraps from zeros: Q(0, 4, right) = 0.5 * 0.6 = 0.3 and Q(1, 5, up) = 0.5 * 0.9 = 0.45, as
+    # undiscounted. The second reads Q(1, 5, up) = 0.45 at step 0: 0.3 + 0.5 * (0.6 + 0.9 * 0.45 - 0.3) = 0.6525
+    # (0.675 undiscounted); the last step has no future, so 0.45 + 0.5 * (0.9 - 0.45) = 0.675 either way.
+    p = GridProblem(3, 1, 2, VALUES_3X3)
+    q = np.zeros((1, 2, 9, 4))
+    u = np.array([[0.1, 0.3]])
+    config = LearningConfig(epsilon=0.0, alpha=0.5)
+    if engine == "numpy":
+        values = [play_grid_episode(q, u, p, config, SCHEME_CODES["local"], discount=0.9) for _ in range(2)]
+    else:
+        pytest.importorskip("numba")
+        from quicr_traffic import _grid_kernels
+
+        out = np.zeros(2)
+        _grid_kernels.grid_kernel()(q, np.stack([u, u]), p.next_square, p.start, np.ascontiguousarray(p.token_values),
+                                    0.0, 0.5, 0.9, False, SCHEME_CODES["local"], False, 2, out,
+                                    np.zeros(9, dtype=np.int64), 0.9)
+        values = out.tolist()
+    assert values == pytest.approx([1.5, 1.5])
+    assert q[0, 0, 4, 0] == pytest.approx(0.3 + 0.5 * (0.6 + 0.9 * 0.45 - 0.3)) == pytest.approx(0.6525)
+    assert q[0, 1, 5, 1] == pytest.approx(0.675)
+    assert np.count_nonzero(q) == 2
+
+
+@pytest.mark.parametrize("observe_time", [True, False])
+def test_discount_one_is_the_undiscounted_rule_bit_for_bit_and_below_one_engines_agree(observe_time: bool) -> None:
+    pytest.importorskip("numba")
+    kwargs = dict(seed=3, trials=[0, 4], visit_episodes=25, observe_time=observe_time)
+    default = train_grid(SMALL, "quicr", SMALL_EPISODES, **kwargs)
+    assert_equal(default, train_grid(SMALL, "quicr", SMALL_EPISODES, discount=1.0, **kwargs))
+    assert_equal(default, train_grid(SMALL, "quicr", SMALL_EPISODES, discount=1, engine="numpy", **kwargs))
+    fast = train_grid(SMALL, "quicr", SMALL_EPISODES, discount=0.9, **kwargs)
+    assert_equal(fast, train_grid(SMALL, "quicr", SMALL_EPISODES, discount=0.9, engine="numpy", **kwargs))
+    assert not np.array_equal(fast.q, default.q)
+
+
+@pytest.mark.parametrize("discount", [0, 0.0, -0.5, 1.01, float("nan"), True, "0.9"])
+def test_train_grid_rejects_a_discount_outside_0_1(discount) -> None:
+    with pytest.raises(ConfigError, match="discount"):
+        train_grid(SMALL, "quicr", 5, discount=discount)
+
+
+def test_a_discount_below_one_needs_rule_q() -> None:
+    with pytest.raises(ConfigError, match="discount.*rule 'q'"):
+        train_grid(SMALL, "quicr", 5, discount=0.9, config=LearningConfig(epsilon=0.15, rule="sarsa"))
+    train_grid(SMALL, "quicr", 5, discount=1.0, config=LearningConfig(epsilon=0.15, rule="sarsa"))
+
+
 def test_untimed_state_shares_one_table_across_steps() -> None:
     p = GridProblem(3, 1, 2, VALUES_3X3)
     q = np.zeros((1, 1, 9, 4))

@@ -89,7 +89,7 @@ def test_untimed_trace_errors_read_the_table_the_episode_was_played_with(engine:
         out = np.zeros(1)
         _grid_kernels.grid_kernel(RULES["td_lambda"])(
             q, u[None], p.next_square, p.start, np.ascontiguousarray(p.token_values), 0.0, 0.5, 0.5, False,
-            SCHEME_CODES["local"], False, 1, out, np.zeros(9, dtype=np.int64))
+            SCHEME_CODES["local"], False, 1, out, np.zeros(9, dtype=np.int64), 1.0)
         value = out[0]
     assert value == pytest.approx(0.7)
     assert (q[0, 0, 4, 3], q[0, 0, 1, 3], q[0, 0, 1, 1]) == pytest.approx((0.1625, 0.125, 0.25), abs=1e-15)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -65,6 +66,25 @@ def test_token_pay_is_written_only_when_set_so_existing_digests_stay() -> None:
         assert "token_pay" not in sio.to_toml(sio.builtin(name))
 
 
+def test_discount_is_written_only_when_set_and_reaches_the_learners(tmp_path: Path) -> None:
+    s = sio.loads(GRID)
+    assert s.grid.discount == 1.0 and "discount" not in sio.to_toml(s)
+    assert sio.loads(GRID.replace("side = 8", "side = 8\ndiscount = 1.0")).digest() == s.digest()
+    discounted = sio.loads(GRID.replace("side = 8", "side = 8\ndiscount = 0.9"))
+    assert "discount = 0.9" in sio.to_toml(discounted) and discounted.digest() != s.digest()
+    assert sio.loads(sio.to_toml(discounted)) == discounted
+    for name in ("grid_edge_40", "grid_random_40", "grid_edge_scaling", "grid_random_scaling"):
+        assert "discount" not in sio.to_toml(sio.builtin(name))
+    # The scenario's discount is the one the learners use: its tables are train_grid's with that discount.
+    from quicr_traffic.learners import train_grid
+
+    tables = run_study(discounted, tmp_path / "d", workers=1, plots=False, progress=False).episodes
+    rows = tables[(tables["algorithm"] == "quicr") & (tables["seed"] == 0)].sort_values("episode")
+    direct = train_grid(discounted.problem(6), "quicr", 20, seed=discounted.learning.seed, trials=[0],
+                        config=discounted.learning_config(), discount=0.9)
+    assert np.array_equal(rows["global_reward"].to_numpy(), direct.global_reward[0])
+
+
 @pytest.mark.parametrize("change, needle", [
     (('distribution = "random"', 'distribution = "cross"'), "[grid].distribution"),
     (("side = 8", "side = 1"), "[grid].side"),
@@ -75,6 +95,9 @@ def test_token_pay_is_written_only_when_set_so_existing_digests_stay() -> None:
     (("side = 8", "side = 8\ntoken_seed = -2"), "[grid].token_seed"),
     (("side = 8", 'side = 8\ntoken_pay = "twice"'), "[grid].token_pay"),
     (("side = 8", "side = 8\ntoken_pay = 1"), "[grid].token_pay"),
+    (("side = 8", "side = 8\ndiscount = 0"), "[grid].discount"),
+    (("side = 8", "side = 8\ndiscount = 1.5"), "[grid].discount"),
+    (("side = 8", 'side = 8\ndiscount = "high"'), "[grid].discount"),
     (("epsilon = 0.15", 'epsilon = 0.15\nalgorithms = ["quicr", "per_driver"]'), "[learning].algorithms"),
     (("[drivers]", "[roads]\ncapacity = [1.0]\n[drivers]"), "[roads]"),
     (("[drivers]", "[episode]\nhorizon = 3\n[drivers]"), "[episode]"),
@@ -83,6 +106,12 @@ def test_bad_grid_keys_name_the_key(change, needle) -> None:
     with pytest.raises(ScenarioError) as info:
         sio.loads(GRID.replace(*change))
     assert needle in str(info.value)
+
+
+def test_a_discount_below_one_with_another_rule_names_both_keys() -> None:
+    text = GRID.replace("side = 8", "side = 8\ndiscount = 0.9").replace("epsilon = 0.15", 'epsilon = 0.15\nrule = "sarsa"')
+    with pytest.raises(ScenarioError, match=r"\[grid\]\.discount.*\[learning\]\.rule"):
+        sio.loads(text)
 
 
 def test_grid_table_is_refused_outside_the_gridworld_model() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -30,7 +31,11 @@ from quicr_traffic.rewards import SCHEME_CODES, token_rewards, token_step_value
 # table only when the step is in the state. The random stream of a trial is one
 # uniform per agent-step, drawn as ``(DRAW_CHUNK, n, T)`` blocks of the trial's
 # generator (:func:`trial_generators`); greedy evaluations draw from
-# :func:`evaluation_generators`, as on the road model.
+# :func:`evaluation_generators`, as on the road model. A discount ``gamma < 1``
+# (``[grid] discount``, which the seed's footnote 2 allows) scales rule ``q``'s
+# bootstrapped term only; the other rules' end-of-episode updates
+# (:func:`apply_rule`, shared with the road model) are undiscounted, so
+# :func:`train_grid` refuses ``gamma < 1`` for them rather than ignore it.
 
 @dataclass(frozen=True)
 class GridTrainingResult:
@@ -61,7 +66,7 @@ class GridTrainingResult:
 
 def play_grid_episode(
     q: NDArray[np.float64], u: NDArray[np.float64], problem: GridProblem, config: LearningConfig, code: int,
-    visits: NDArray[np.int64] | None = None, *, learn: bool = True,
+    visits: NDArray[np.int64] | None = None, *, learn: bool = True, discount: float = 1.0,
 ) -> float:
     """Play and learn one grid-world episode of one trial (the reference rule, vectorised over agents).
 
@@ -74,6 +79,8 @@ def play_grid_episode(
         code: reward scheme, ``rewards.SCHEME_CODES`` (``global``, ``local``, ``quicr``, ``dl``).
         visits: if given, shape ``(S,)``; each agent-step adds 1 on the square it ends on.
         learn: update ``q``; ``False`` only plays (greedy evaluation, with ``epsilon = 0``).
+        discount: ``gamma`` of rule ``q``'s target ``r + gamma max_a Q(s', a)``, in ``(0, 1]``
+            (checked by :func:`train_grid`; 1, the default, is the undiscounted rule bit for bit).
 
     Returns:
         The episode value ``G``.
@@ -99,7 +106,8 @@ def play_grid_episode(
         total += token_step_value(occupied, remaining, count, problem.per_agent)
         if online:
             future = q[agent, after, new].max(axis=-1) if t + 1 < horizon else 0.0
-            q[agent, layer, square, action] += config.alpha * (rewards + future - q[agent, layer, square, action])
+            q[agent, layer, square, action] += config.alpha * (rewards + discount * future
+                                                               - q[agent, layer, square, action])
         remaining[occupied] = 0.0
         if visits is not None:
             np.add.at(visits, new, 1)
@@ -122,6 +130,7 @@ def train_grid(
     engine: Engine = "numba",
     visit_episodes: int = 0,
     observe_time: bool = True,
+    discount: float = 1.0,
     progress: Callable[[int], None] | None = None,
     eval_every: int | None = None,
     eval_episodes: int = 10,
@@ -139,6 +148,8 @@ def train_grid(
         engine: ``"numba"`` or ``"numpy"``; bit-identical results.
         visit_episodes: count square visits over this many final episodes.
         observe_time: the state is ``(t, square)`` (default) rather than the square alone.
+        discount: ``gamma`` in ``(0, 1]`` of rule ``q``'s target (``[grid] discount``); below 1 only with
+            rule ``q``. The default, 1, is the undiscounted rule, bit for bit.
         progress: called with a number of trial-episodes just finished.
         eval_every, eval_episodes: greedy evaluation, as :func:`train` (the reference
             rule plays them for both engines; training is unchanged).
@@ -152,6 +163,12 @@ def train_grid(
         raise ConfigError(f"visit_episodes must be an integer in [0, episodes], got {visit_episodes!r}")
     if engine not in ENGINES:
         raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    if (isinstance(discount, bool) or not isinstance(discount, (int, float)) or not math.isfinite(discount)
+            or not 0.0 < discount <= 1.0):
+        raise ConfigError(f"discount must be a number in (0, 1], got {discount!r}")
+    if discount < 1.0 and config.rule != "q":
+        raise ConfigError(f"discount {discount!r} < 1 needs rule 'q' (the other rules are undiscounted); got rule "
+                          f"{config.rule!r}")
     trial_ids = list(range(trials)) if isinstance(trials, (int, np.integer)) else list(trials)
     if not trial_ids:
         raise ConfigError("trials must name at least one trial")
@@ -187,11 +204,12 @@ def train_grid(
                     kernel(q[tr], draws[a:b], problem.next_square, problem.start, token_values,
                            float(config.epsilon), float(config.alpha), float(config.lam), bool(config.first_visit),
                            code, problem.per_agent, visit_from - first - a, values[tr, first + a : first + b],
-                           visits[tr])
+                           visits[tr], float(discount))
                 else:
                     for e in range(a, b):
                         counted = visits[tr] if first + e >= visit_from else None
-                        values[tr, first + e] = play_grid_episode(q[tr], draws[e], problem, config, code, counted)
+                        values[tr, first + e] = play_grid_episode(q[tr], draws[e], problem, config, code, counted,
+                                                                 discount=discount)
                 if points.size and first + b in points and first + b > 0:
                     evaluate(tr, first + b, eval_stream)
             if progress is not None:

@@ -46,6 +46,9 @@ class GridSection:
     token_pay: str = field(default="once", metadata=WRITTEN_WHEN_SET)
     """How a token's first observation pays: ``once``, however many agents observe it at that step, or
     ``per_agent``, once per agent on it (seed eq. 11 read literally); see :mod:`quicr_traffic.gridworld`."""
+    discount: float = field(default=1.0, metadata=WRITTEN_WHEN_SET)
+    """The learners' discount gamma, in (0, 1]: rule ``q``'s target is ``r + gamma max_a Q(s', a)`` (the seed's
+    footnote 2 allows one). 1, the default, is undiscounted; below 1 only with ``[learning] rule = "q"``."""
 
     def __post_init__(self) -> None:
         def fail(key: str, expected: str) -> None:
@@ -64,6 +67,9 @@ class GridSection:
             fail("token_seed", "an integer >= 0")
         if self.token_pay not in TOKEN_PAYS:
             fail("token_pay", f"one of {', '.join(TOKEN_PAYS)}")
+        if (isinstance(self.discount, bool) or not isinstance(self.discount, (int, float))
+                or not math.isfinite(self.discount) or not 0 < self.discount <= 1):
+            fail("discount", "a number in (0, 1]")
 
 
 class GridModel:
@@ -81,6 +87,9 @@ class GridModel:
     def check(self, s: Any) -> None:
         """The grid of every agent count, scaled, stays within ``MAX_SIDE`` (it reads no file)."""
         g = s.options
+        if g.discount < 1 and s.learning.rule != "q":
+            raise ScenarioError(f"[grid].discount: {g.discount!r} < 1 needs [learning].rule = \"q\" (the other rules "
+                                f"are undiscounted); got rule {s.learning.rule!r}")
         for n in s.drivers.count:
             side = scaled_size(n, g.reference_agents, g.side, g.horizon)[0] if g.scale else g.side
             if side > MAX_SIDE:
@@ -118,7 +127,7 @@ class GridModel:
         for run, seed in zip(task.runs, task.seeds):
             result = train_grid(
                 problem, task.algorithm, ln.episodes, seed=ln.seed, trials=[seed], config=s.learning_config(),
-                engine=ln.engine, observe_time=s.options.observe_time, progress=progress,
+                engine=ln.engine, observe_time=s.options.observe_time, discount=s.options.discount, progress=progress,
                 eval_every=ln.eval_every or None, eval_episodes=ln.eval_episodes,
             )
             table = episode_table(
