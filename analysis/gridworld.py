@@ -79,6 +79,12 @@ SQUARE_STATE = "state: the square alone (the seed's)"
 LITERAL = {"grid_edge_40": "grid_edge_40_eq11", "grid_random_40": "grid_random_40_eq11"}
 #: How the claims of those runs name their token rule (and the state they share with the main runs).
 LITERAL_STATE = "token pay: eq. 11 read literally, once per agent on the token; state: step and square"
+#: The square-alone studies of Figs. 3 and 6 again with a discount ``gamma < 1`` (``[grid] discount``, which the seed's
+#: footnote 2 allows), each at its figure's budget and seeds: does the square alone fail with undiscounted TD(0) only?
+#: (figure key, gamma) -> study key.
+DISCOUNTS = (0.9, 0.95)
+DISCOUNTED = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}" for key in ("grid_edge_40", "grid_random_40")
+              for g in DISCOUNTS}
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
 #: The rules of this section's claims, numbered on from the report's rules 1-6 (analysis/curves.py):
@@ -88,13 +94,12 @@ SECTION_RULES = (
      ("the seed's sentence has two parts, \"perform poorly and only achieve a highly suboptimal solution\", and the "
       "seed itself explains poor performance (Fig. 4) as \"barely above random\". So two parts, each printed in the "
       "row with whether it holds. (a) *below the others*: each other learner but the one the claim excepts, minus "
-      f"the learner, clears rule 3's margin (rule 2 with the CI above +{curves.MARGIN:g}; a difference inside the "
-      "margin is nearly none); (a) holds *in part* when that is so against the best of them (the highest mean "
-      "final) but not against each. (b) *poor against random*: the 95 % bootstrap CI of its final minus the exact "
-      f"level of uniformly random agents lies below +{BARELY:g} (rule 8's line; a learner below random counts as "
-      f"poor; a CI at or above +{BARELY:g} fails it). **consistent** when (a) holds in full and (b) holds; "
-      "**partly consistent** when (a) holds in full or in part, or (b) holds, but not both in full; **not "
-      "consistent** when (a) fails against the best of the others and (b) fails.")),
+      "the learner, is above 0 by the Scope's rule 2 (the *better* test at the top); (a) holds *in part* when that "
+      "is so against the best of them (the highest mean final) but not against each, which every learner but the "
+      "best does, so the row prints it but it is no support. (b) *poor against random*: the 95 % bootstrap CI of its "
+      f"final minus the exact level of uniformly random agents lies below +{BARELY:g} (rule 8's line; a learner "
+      f"below random counts as poor; a CI at or above +{BARELY:g} fails it). **consistent** when (a) holds in full "
+      "and (b) holds; **partly consistent** when one of them holds in full; **not consistent** otherwise.")),
     (8, "barely above random", "Fig. 4, Q and local Q",
      (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
       f"random agents lies inside [0, +{BARELY:g}]. A size where the CI lies below 0 is named as below random and "
@@ -116,14 +121,17 @@ SECTION_RULES = (
       f"where QUICR's learned test cannot decide, **no verdict** (degenerate, the Scope's rule 2) unless the CI lies "
       f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
       f"is still rising at 40 or at the largest size and the long runs, both sizes at {LONG_FACTOR:g}× that budget, "
-      "do not give the same verdict); the long runs' ratio is printed in the row's evidence.")),
+      "do not give the same verdict); the long runs' ratio is printed in the row's evidence. The ratio is of "
+      f"performances over the normaliser, an upper bound ({section_number('gridworld', 1)} says at which study sizes it "
+      "is the total token value), not over the optimum: the bound's slack against the optimum at the largest size is not computed, and where it exceeds the "
+      "slack at 40 agents the ratio lies below the same ratio of shares of the optimum, so the verdict against the "
+      f"{KEEPS:g} line can be biased downward.")),
     (10, "at every size", "Figs. 4 and 7, QUICR outperforms local Q and Q",
-     ("at each size, QUICR is *better* than local Q and than Q by the test at the top (difference clearing "
-      f"+{curves.MARGIN:g}, QUICR above random agents and above its own start there), and a rival is better than "
+     ("at each size, QUICR is *better* than local Q and than Q by the test at the top (difference above 0 by the "
+      "Scope's rule 2, QUICR above random agents and above its own start there), and a rival is better than "
       "QUICR by the same test: **consistent** when QUICR is better than both at every size, **not consistent** when "
       "a rival is better than QUICR at some size or QUICR is better than both at no size, **partly consistent** "
-      "when QUICR is better than both at some sizes and no rival is better at any; an undecided comparison (a CI "
-      f"straddling +{curves.MARGIN:g}) is taken both ways (above).")),
+      "when QUICR is better than both at some sizes and no rival is better at any.")),
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
      ("QUICR is *better* than DL on the finals by the test at the top; DL has *learned* by the same test (above "
       "uniformly random agents and above its own start: the seed's \"reach a lower performing solution\"); and DL "
@@ -157,13 +165,12 @@ RULE1_BUDGET = (
     "at the last half's pace; the form sections 3–9 use) and, in Figs. 4 and 7, again with every long final there is "
     f"in place of the final at the budget (long runs, {LONG_FACTOR:g}× the budget: local Q and QUICR at the largest "
     "size; every learner at 40 agents, read from the 40-agent study whose first episodes are the scaling study's "
-    "runs bit for bit). The verdict **stands** where the extension leaves it unchanged and the long runs it reads give "
-    "the same verdict, as measured and, where they are still rising at their own end, with their own gain once more "
-    "in the same way; it also stands where the extension would change it but long runs cover every still-rising (learner, "
-    "size) it reads, give the same verdict and have themselves passed the budget test (none of the long finals it "
-    "reads still rising at the long runs' end): long runs that are still rising cannot confirm a verdict. Otherwise "
-    "it is withheld, **no verdict**, and the row names the rising learners and what the extension and the long runs "
-    "give. Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row "
+    "runs bit for bit). Where no long runs cover every still-rising (learner, size) a verdict reads, it **stands** "
+    "when the extension leaves it unchanged. Where they do, the long runs decide in the extension's place, since they "
+    "measure what it extrapolates (a measurement overrides the extrapolation it contradicts): the verdict stands "
+    "when the long runs give it, as measured and, where they are still rising at their own end, with their own gain "
+    "once more in the same way. Otherwise it is withheld, **no verdict**, and the row names the rising learners and "
+    "what the extension and the long runs give. Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row "
     "reads the pairs of those sizes alone: the other sizes cannot undo it. Each claim table has the gains of its "
     "study above it."
 )
@@ -173,13 +180,14 @@ BETTER_RULE = (
     "**Better, and learned: one test for every such claim** (`better` and `learned` in `analysis/gridworld.py`). A "
     "claim that a learner does better than another (ends above it, outperforms it, learns faster or more quickly, "
     "leaves it stagnating below) holds against that rival only when (i) the paired difference learner − rival "
-    f"(finals; the first {EARLY:.0%} of episodes for \"quickly\" and \"faster at first\") clears rule 3's margin: "
-    f"its 95 % CI lies entirely above +{curves.MARGIN:g}, with the sign-flip p below {curves.ALPHA:g} (a difference "
-    "inside the margin is, by rule 3, nearly none); and (ii) the learner has *learned*: its final lies above the "
+    f"(finals; the first {EARLY:.0%} of episodes for \"quickly\" and \"faster at first\") is above 0 by the Scope's "
+    f"rule 2: its 95 % CI lies above 0, with the sign-flip p below {curves.ALPHA:g}, the one test of \"A ends above "
+    "B\" in every section of the report; and (ii) the learner has *learned*: its final lies above the "
     "exact level of uniformly random agents and above its own start (each seed's mean over its first "
-    f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three. It fails when the "
-    f"difference's CI lies at or below +{curves.MARGIN:g}, and is undecided when the CI straddles "
-    f"+{curves.MARGIN:g} (next paragraph). The learned test of the learner a row favours is the Scope's rule 2 "
+    f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three, and beside a "
+    f"difference above 0 whether its CI also lies above rule 3's margin, +{curves.MARGIN:g}: a description of its "
+    "size, not a second test. Rule 2 has two outcomes: a difference not above 0 by it fails (\"not shown\"). The "
+    "learned test of the learner a row favours is the Scope's rule 2 "
     "(`favour`): the row is **not consistent** when the data say that learner has not learned (its final "
     "significantly below the random level or its own start), **no verdict** (degenerate) when the test cannot "
     "decide unless the row's own comparison is significantly against the sentence, and otherwise decided by the "
@@ -188,16 +196,20 @@ BETTER_RULE = (
 )
 #: How a row's verdict treats a test whose CI lies on its line (:func:`decide`). Printed with the rules at the top.
 UNDECIDED_RULE = (
-    "**A test that cannot decide decides nothing** (`decide` in `analysis/gridworld.py`). A test read against a "
-    f"line (rule 3's margin: +{curves.MARGIN:g} for *better*, ±{curves.MARGIN:g} for rule 11's flatness; rules 7's "
-    f"and 8's +{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
+    "**A test that cannot decide decides nothing beyond its bound** (`decide` in `analysis/gridworld.py`). A test "
+    f"read against a line (rule 3's margin ±{curves.MARGIN:g} for rule 11's flatness; rules 7's and 8's "
+    f"+{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
     "other side (the data contradict it), and is *undecided* when the CI straddles the line. A row's verdict is "
-    "computed with every undecided test taken both ways: it stands when they give the same word, and is **no "
-    "verdict** otherwise, the row naming the undecided test and the words it leaves open (the report's Definitions: "
-    "**not consistent** only where the data contradict the seed's sentence). A number within "
+    "computed with every undecided test taken both ways: it stands when they give the same word. When they give two "
+    "neighbouring words the row prints the bound they share as the lower of the two, so that it claims no more "
+    "support for the seed's sentence than the data give: *at least partly consistent* (consistent or partly "
+    "consistent) prints **partly consistent**, and *at most partly consistent* (partly consistent or not consistent: "
+    "the sentence fails in full either way) prints **not consistent**; the row names the undecided test, the words "
+    "it leaves open and the bound. When they give consistent and not consistent the row gets **no verdict** (the "
+    "report's Definitions: **not consistent** only where the data contradict the seed's sentence). A number within "
     f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
-    "Rule 2's tests (\"ends above\") keep the report's two outcomes; the learned test of a favoured learner has the "
-    "Scope's three (above)."
+    "Rule 2's tests (*better*, \"ends above\") keep the report's two outcomes; the learned test of a favoured "
+    "learner has the Scope's three (above)."
 )
 
 
@@ -226,6 +238,10 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
     for key, literal_key in LITERAL.items():
         s = specs[key]
         specs[literal_key] = replace(s, name=f"{s.name}-eq11", options=replace(s.options, token_pay="per_agent"))
+    for (key, gamma), discounted_key in DISCOUNTED.items():
+        s = specs[key]
+        specs[discounted_key] = replace(s, name=f"{s.name}-square-discount{round(gamma * 100):03d}",
+                                        options=replace(s.options, observe_time=False, discount=gamma))
     return specs
 
 
@@ -308,22 +324,9 @@ def flat(ci: tuple) -> bool:
     return -curves.MARGIN < ci[1] and ci[2] < curves.MARGIN
 
 
-def clears(diff: tuple) -> bool:
-    """Rule 3's margin on a :func:`paired` difference: its CI lies entirely above +``curves.MARGIN``, with p < 0.05."""
-    return diff[1] > curves.MARGIN and diff[3] < curves.ALPHA
-
-
 #: The outcome of a test read against a line: True (it holds), False (the data contradict it), None (undecided: the
-#: CI straddles the line, so the test cannot decide; :func:`decide` turns that into **no verdict** where it matters).
+#: CI straddles the line, so the test cannot decide; :func:`decide` turns that into a bound or **no verdict**).
 Outcome = bool | None
-
-
-def clears_outcome(diff: tuple) -> Outcome:
-    """:func:`clears` three ways: True when it clears the margin; False when the CI lies at or below +MARGIN (the
-    difference is shown to be short of it); None when the CI straddles +MARGIN, or lies above it with p ≥ 0.05."""
-    if clears(diff):
-        return True
-    return False if diff[2] <= curves.MARGIN else None
 
 
 def flat_outcome(ci: tuple) -> Outcome:
@@ -334,11 +337,14 @@ def flat_outcome(ci: tuple) -> Outcome:
     return False if ci[1] >= curves.MARGIN or ci[2] <= -curves.MARGIN else None
 
 
-def margin_text(outcome: Outcome) -> str:
-    """How a difference stands against rule 3's margin, for a row: ``clears +0.02``, ``does not clear +0.02``, or
-    undecided."""
-    return {True: f"clears +{curves.MARGIN:g}", False: f"does not clear +{curves.MARGIN:g}",
-            None: f"CI straddles +{curves.MARGIN:g}: not decided"}[outcome]
+def above_text(diff: tuple) -> str:
+    """How a :func:`paired` difference stands by the Scope's rule 2 (:func:`above`), for a row, with whether its CI
+    also clears rule 3's margin: a description printed beside the test, not a second test. A difference not above 0
+    says "not shown", so that the verdict table reads no p of it as one a verdict rests on."""
+    if not above(diff):
+        return "not shown above 0 by rule 2"
+    return "above 0 by rule 2, " + (f"its CI above +{curves.MARGIN:g} too" if diff[1] > curves.MARGIN else
+                                    f"its CI not clear of +{curves.MARGIN:g}")
 
 
 def every(*outcomes: Outcome) -> Outcome:
@@ -348,14 +354,21 @@ def every(*outcomes: Outcome) -> Outcome:
     return True if all(o is True for o in outcomes) else None
 
 
+#: The verdict words of the rules in order of the support they give the seed's sentence, most first.
+GRADES = tuple(curves.word(ok, partly) for ok, partly in ((True, False), (False, True), (False, False)))
+
+
 def decide(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
     """A rule's verdict from the outcomes of its tests, some of which may be undecided (None).
 
     ``rule`` maps a dict of decided outcomes (the same keys, each True or False) to a verdict word. It is computed
-    with every undecided test taken both ways: the verdict stands when every way gives the same word, and is
-    **no verdict** otherwise (the report's Definitions: **not consistent** only where the data contradict the
-    sentence; a test that cannot decide decides nothing). Returns (verdict, text): the text is empty when the
-    verdict stands, else it names the undecided tests (the keys) and the words they leave open.
+    with every undecided test taken both ways: the verdict stands when every way gives the same word. When they
+    give two neighbouring words (consistent or partly consistent; partly consistent or not consistent) the row
+    prints the *bound*, the lower of the two, so that it never claims more support for the sentence than the data
+    give: "at least partly consistent" prints **partly consistent**, "at most partly consistent" (the sentence fails
+    in full either way) prints **not consistent**. It is **no verdict** when they give consistent and not
+    consistent (a test that cannot decide decides nothing). Returns (verdict, text): the text is empty when the
+    verdict stands, else it names the undecided tests (the keys), the words they leave open, and the bound.
     """
     undecided = [k for k, v in outcomes.items() if v is None]
     words: list[str] = []
@@ -365,9 +378,13 @@ def decide(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
             words.append(word)
     if len(words) == 1:
         return words[0], ""
-    return curves.NO_VERDICT, (f"not decided: {', '.join(undecided)} (a CI on its line) leave"
-                               f"{'s' if len(undecided) == 1 else ''} "
-                               f"{' or '.join(w.strip('*') for w in words)} open, so no verdict")
+    open_words = sorted(words, key=GRADES.index)
+    keys = f"{', '.join(undecided)} (a CI on its line) leave{'s' if len(undecided) == 1 else ''}"
+    left = " or ".join(w.strip("*") for w in open_words)
+    if len(open_words) == 2 and GRADES.index(open_words[1]) - GRADES.index(open_words[0]) == 1:
+        bound = "at least partly consistent" if open_words[0] == GRADES[0] else "at most partly consistent"
+        return open_words[1], f"bound: {keys} {left} open, so {bound}, printed as {open_words[1].strip('*')}"
+    return curves.NO_VERDICT, f"not decided: {keys} {left} open, so no verdict"
 
 
 def learned(name: str, final: np.ndarray, start: np.ndarray, level: float) -> tuple[bool, str]:
@@ -431,17 +448,16 @@ def better(name: str, diffs: dict[str, tuple], final: np.ndarray, start: np.ndar
         window: a prefix naming the differences' window in the text (``"early "``).
 
     Returns:
-        The outcome against each rival (:data:`Outcome`, by rival): True when the difference :func:`clears` the
-        margin and ``name`` has learned, False when ``name`` has not learned or the difference's CI lies at or below
-        the margin, None (undecided) when the CI straddles it (:func:`clears_outcome`); and the text: each
-        difference with where it stands against the margin, then the learned test. With ``gate`` False the
-        outcomes are the differences' alone, for a row that favours ``name`` and reads its learned test by
-        :func:`favour`.
+        The outcome against each rival, by rival: True when the difference is above 0 by the Scope's rule 2
+        (:func:`above`: the report's one test of "ends above") and ``name`` has learned, False otherwise (rule 2
+        has two outcomes); and the text: each difference with where it stands (:func:`above_text`), then the
+        learned test. With ``gate`` False the outcomes are the differences' alone, for a row that favours ``name``
+        and reads its learned test by :func:`favour`.
     """
     ok, text = learned(name, final, start, level)
     status = learned_status(final, start, level)
-    parts = [f"{window}{ci_text(name, rival, d)} ({margin_text(clears_outcome(d))})" for rival, d in diffs.items()]
-    return ({rival: clears_outcome(d) if ok or not gate else False for rival, d in diffs.items()},
+    parts = [f"{window}{ci_text(name, rival, d)} ({above_text(d)})" for rival, d in diffs.items()]
+    return ({rival: above(d) and (ok or not gate) for rival, d in diffs.items()},
             "; ".join(parts) + f"; {text} ({STATUS[status]})")
 
 
@@ -529,9 +545,10 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
     are still rising at their own end (``longer_extended``). It stands when the extension leaves it unchanged and
     the long runs the row reads, as measured and extended, give the same verdict; it also stands when the extension
     would change it but long runs cover every still-rising pair the row reads, give the same verdict and have
-    themselves settled (none of the long finals the row reads is still rising, ``long_settled``): long runs still
-    rising cannot confirm a verdict. Otherwise it is withheld (**no verdict**), and the row says what the extension
-    and the long runs give.
+    Where long runs cover every still-rising pair the row reads, they decide in the extension's place (they measure
+    what it extrapolates): the verdict stands when the long finals give it, as measured and, where they are still
+    rising at their own end (``long_settled``), extended by their own gain once more. Otherwise it is withheld
+    (**no verdict**), and the row says what the extension and the long runs give.
 
     Args:
         claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
@@ -573,22 +590,20 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         rising_text = ("" if not long_rising else
                        " (still rising at their own end: " + ", ".join(f"{a} at {n}" for a, n in long_rising) + ")")
         long_ext = longer_extended[k][2] if longer_extended is not None and long_rising else long_word
+        # The long runs measure what the extension extrapolates: where they cover every still-rising pair, they
+        # decide in its place, as measured and with their own gain once more where they are still rising.
+        over = "" if ext_word == word else " (they measure what the extension extrapolates, and override it)"
         if long_word != word:
             out.append((claim, note + ext_text + f"; the long runs give {long_word.strip('*')}{rising_text}, so withheld",
                         curves.NO_VERDICT))
-        elif ext_word == word and long_ext != word:
+        elif long_ext != word:
             out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}, but with their "
                         f"own second-half gain once more they would give {long_ext.strip('*')}, so withheld",
                         curves.NO_VERDICT))
-        elif ext_word == word:
-            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}"
-                        + (", and so they do with their own second-half gain once more" if long_rising else ""), word))
-        elif long_rising:
-            out.append((claim, note + ext_text + f"; the long runs give the same verdict but have not settled"
-                        f"{rising_text}, so they cannot confirm it: withheld", curves.NO_VERDICT))
         else:
-            out.append((claim, note + ext_text + "; the long runs, settled (none still rising), give the same verdict",
-                        word))
+            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}"
+                        + (", and so they do with their own second-half gain once more" if long_rising else "")
+                        + over, word))
     return out
 
 
@@ -648,8 +663,7 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
     Returns:
         The sizes where QUICR is better than every rival, the (rival, size) pairs where the rival is better than
         QUICR, the verdict (consistent when the first is every size, not consistent when the second is not empty
-        or the first is, partly otherwise; no verdict where an undecided comparison, a CI on rule 3's margin, could
-        change it: :func:`decide`), and the text, size by size.
+        or the first is, partly otherwise; *better* is rule 2's, with two outcomes), and the text, size by size.
     """
     parts = []
     outcomes: dict[str, Outcome] = {}
@@ -676,10 +690,8 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
     word, mark = favour(word, {f"QUICR at {n}": status[n] for n in counts},
                         any(below(paired(final[("quicr", n)], final[(r, n)])) for n in counts for r in rivals))
     won = [n for n in won if status[n] is True]
-    undecided = [k for k, v in outcomes.items() if v is None]
     text = (mark + "; ".join(parts) + f"; QUICR better than both at: {', '.join(map(str, won)) or 'no size'}"
             + f"; a rival better than QUICR: {', '.join(f'{r} at {n}' for r, n in lost) or 'none'}"
-            + (f"; undecided (a CI on rule 3's margin): {', '.join(undecided)}" if undecided else "")
             + (f"; {note}" if note else ""))
     return won, lost, word, text
 
@@ -993,12 +1005,16 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR "
         f"at {long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} "
         f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3, 6, 4 and 7 again with the seed's state, the "
-        "square alone, and Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it): each "
-        "at its figure's budget. Rule 1's budgets are fixed per figure ("
+        "square alone, Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it), and Figs. 3 "
+        "and 6 with the square alone and a discount, γ = " + ", ".join(f"{g:g}" for g in DISCOUNTS)
+        + f" ({section_number('gridworld', 1)}): each at its figure's budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
-        f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes, \"final\" over the last {FINAL:.0%}; "
+        f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes ("
+        + ", ".join(f"{int(EARLY * b)} episodes at {b}" for b in sorted(set(FIGURE_BUDGET.values()), reverse=True))
+        + "), a share of the budget this project chose, so the rows on the first episodes (\"learns quickly\", "
+        f"\"faster at first\") depend on that budget; \"final\" over the last {FINAL:.0%}; "
         "brackets are 95 % intervals: paired over seeds (bootstrap, with the sign-flip p and n; rule 2 asks for both) "
         f"between learners of one study, Welch between sizes; {p_floor(20)}, {p_floor(30)} (Definitions). The Random "
         "tokens are one layout (`token_seed = 0`) in every Random study, so their seeds sample learning noise only, "
@@ -1108,7 +1124,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                for k, r in trained.items()}
     walk = return_share(problems["Edge"], np.zeros((ablation_seeds, 40, 1, problems["Edge"].squares, 4)), 1.0,
                         REPLAY_EPISODES, shuttle_rng)
-    report.add(f"**Does the square alone make agents shuttle?** (the conjecture above). The share of moves that go "
+    report.add(f"**Do agents that see the square alone shuttle?** The share of moves that go "
                f"back to the square the agent came from, in {REPLAY_EPISODES} ε-greedy episodes per seed replayed "
                f"with each ablation run's final Q-tables (ε = {edge.learning.epsilon}; `return_share`); uniformly "
                f"random agents: {walk.mean():.3f}. \"alone − with\" pairs seed i's two runs:", "")
@@ -1120,10 +1136,18 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     } for a in ALGORITHMS]))
     more = [a for a in ALGORITHMS if above(paired(shuttle[(a, False)], shuttle[(a, True)]))]
     report.add(f"Read by rule 2: with the square alone the agents of {', '.join(more) or 'no learner'} go back more "
-               "often than with the step. This measures the behaviour the conjecture predicts; it does not show its "
-               "cause (the bootstrapped values feeding each other). A discounted run (γ < 1, which the seed's footnote "
-               "2 allows) would test the cause, but the learners are undiscounted throughout (the kernel and the "
-               "numpy reference alike), and a discount was not added here.", "")
+               "often than with the step.", "")
+    discounted = discount_runs(data, specs, levels)
+    report.add(f"**The square alone with a discount.** The learners above are undiscounted (γ = 1); the seed's "
+               "footnote 2 allows a discount. Figs. 3 and 6 with the square alone again, with `[grid] discount` γ = "
+               + ", ".join(f"{g:g}" for g in DISCOUNTS) + " (rule q's target r + γ max Q(s′, ·); "
+               + ", ".join(f"`{k}`" for k in DISCOUNTED.values()) + f"), at the figures' budget and seeds; γ = 1 is "
+               f"`{SQUARE['grid_edge_40']}` and `{SQUARE['grid_random_40']}`, the runs the square-alone claim rows "
+               f"of {section_number('gridworld', 2)} and {section_number('gridworld', 3)} read. Every run of one learner and seed shares its draws across γ, so \"− at γ = 1\" "
+               "is paired by seed; each learner's final against the uniformly random agents' level and against its "
+               f"own start (first {START_EPISODES} episodes), both by rule 2, is the *learned* test:", "")
+    report.table(discount_table(discounted))
+    report.add(discount_reading(discounted), "")
     report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
                              {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
                               for (a, timed), r in trained.items()}, ALGORITHMS),
@@ -1247,7 +1271,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             line="*State:* the square alone, as in the seed.")
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
-    report.lines[lead_at:lead_at] = seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at)
+    report.lines[lead_at:lead_at] = seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -1351,6 +1375,86 @@ def degenerate(row: tuple) -> bool:
     """Whether a claim row (claim, evidence, verdict, ...) was marked degenerate by :func:`favour` (its evidence
     opens with :data:`DEGENERATE_MARK` and it has no verdict)."""
     return row[2] == curves.NO_VERDICT and row[1].startswith(DEGENERATE_MARK)
+
+
+@dataclass(frozen=True)
+class DiscountRun:
+    """One learner's per-seed finals and starts in a square-alone study of Fig. 3 or 6 at one discount.
+
+    Attributes:
+        tokens: ``Edge`` or ``Random``.
+        gamma: the learners' discount (1: the undiscounted square-alone study, :data:`SQUARE`).
+        algorithm: the learner.
+        final, start: per-seed means over the last 10 % and the first :data:`START_EPISODES` episodes, by seed.
+        undiscounted: the same seeds' finals at γ = 1 (the same draws), for the paired difference.
+        level: the uniformly random agents' level.
+    """
+
+    tokens: str
+    gamma: float
+    algorithm: str
+    final: np.ndarray
+    start: np.ndarray
+    undiscounted: np.ndarray
+    level: float
+
+    @property
+    def status(self) -> Outcome:
+        """The Scope's rule 2 on the learner (:func:`learned_status`)."""
+        return learned_status(self.final, self.start, self.level)
+
+
+def discount_runs(data: dict, specs: dict[str, Scenario], levels: dict[str, float]) -> list[DiscountRun]:
+    """The :class:`DiscountRun` of every learner of Figs. 3 and 6 with the square alone, at γ = 1 and at each of
+    :data:`DISCOUNTS`."""
+    runs = []
+    for key, tokens in (("grid_edge_40", "Edge"), ("grid_random_40", "Random")):
+        studies = [(1.0, SQUARE[key])] + [(g, DISCOUNTED[(key, g)]) for g in DISCOUNTS]
+        base = data[SQUARE[key]][0]
+        for gamma, study in studies:
+            if specs[study].options.discount != gamma:
+                raise ValueError(f"{study} runs with discount {specs[study].options.discount}, expected {gamma}")
+            episodes = data[study][0]
+            for a in ALGORITHMS:
+                runs.append(DiscountRun(tokens, gamma, a, per_seed(episodes, a, 1 - FINAL, 1),
+                                        first_episodes(episodes, a), per_seed(base, a, 1 - FINAL, 1), levels[tokens]))
+    return runs
+
+
+def discount_table(runs: list[DiscountRun]) -> pd.DataFrame:
+    """The square-alone runs by tokens, γ and learner: start, final, the learned test and the change from γ = 1."""
+    return pd.DataFrame([{
+        "tokens": r.tokens, "γ": f"{r.gamma:g}", "algorithm": r.algorithm,
+        f"own start (first {START_EPISODES})": f"{r.start.mean():.3f}",
+        "final": f"{r.final.mean():.3f} ± {r.final.std(ddof=1):.3f}",
+        "final − random agents": diff_text(_above_level(r.final, r.level)),
+        "final − own start": diff_text(paired(r.final, r.start)),
+        "learned (rule 2)": STATUS[r.status],
+        "final − final at γ = 1": "—" if r.gamma == 1 else diff_text(paired(r.final, r.undiscounted)),
+    } for r in runs])
+
+
+def discount_reading(runs: list[DiscountRun]) -> str:
+    """What the discounted square-alone runs give, read by rule 2 (computed from :func:`discount_runs`): at each γ,
+    the learners that have learned, and those whose final lies above their final at γ = 1."""
+    parts = []
+    for gamma in (1.0, *DISCOUNTS):
+        at = [r for r in runs if r.gamma == gamma]
+        has = [f"{r.algorithm} ({r.tokens})" for r in at if r.status is True]
+        not_yet = [f"{r.algorithm} ({r.tokens})" for r in at if r.status is False]
+        text = (f"at γ = {gamma:g} the learners that have learned (final above random agents and above their own "
+                f"start) are {', '.join(has) or 'none'}; not learned (below either): {', '.join(not_yet) or 'none'}")
+        if gamma != 1:
+            up = [f"{r.algorithm} ({r.tokens})" for r in at if above(paired(r.final, r.undiscounted))]
+            text += f"; final above the same learner's at γ = 1 (rule 2, paired): {', '.join(up) or 'none'}"
+        parts.append(text)
+    pairs = [f"{r.tokens} at γ = {r.gamma:g}" for r in runs if r.algorithm == "quicr" and r.status is True]
+    tail = ("QUICR has learned with the square alone in: " + ", ".join(pairs) if pairs else
+            "QUICR has learned with the square alone at no (tokens, γ) run here")
+    return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows of "
+            f"{section_number('gridworld', 2)}, {section_number('gridworld', 3)}, {section_number('gridworld', 5)} "
+            f"and {section_number('gridworld', 6)} read the undiscounted runs (γ = 1, the seed's notation), and stand "
+            "as they are; the discounted runs are not judged against the seed's sentences here.")
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
@@ -1467,12 +1571,14 @@ def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float],
     return SeedStateRun(label, quicr, has, rows, main)
 
 
-def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
+def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = ()) -> list[str]:
     """The lead of the section (Markdown lines): the claims judged with the seed's own state, computed from their
     rows. Where QUICR ends against uniformly random agents at each figure's sizes (rule 2), which learners have
     learned at all, the tally of the rows' verdicts and how many are :func:`degenerate` (the word defined here), and
     the seed's sentences on QUICR with their verdict in both states. ``literal`` names where eq. 11 read literally
-    is judged. The table has no claim and verdict columns, so the verdict table does not gather it twice."""
+    is judged; ``discounted``: the square-alone runs of Figs. 3 and 6 with a discount (:func:`discount_runs`), whose
+    QUICR finals a last item sums up. The table has no claim and verdict columns, so the verdict table does not gather
+    it twice."""
     def side(ci: tuple) -> str:
         return "below" if below(ci) else "above" if above(ci) else "not told apart from"
 
@@ -1489,6 +1595,12 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str) -> list[str]:
         learners = "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in run.learned.items()) or "none"
         places.append(f"* {run.label}, {agents}: QUICR at {finals} against uniformly random agents' {randoms}, "
                       f"{where}" + (f" ({cis})" if cis else "") + f"; learners that have learned: {learners}.")
+    quicr = [r for r in discounted if r.algorithm == "quicr" and r.gamma != 1]
+    if quicr:
+        places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}; not "
+                      "judged against the seed's sentences): QUICR at "
+                      + "; ".join(f"{r.tokens}, γ = {r.gamma:g}: {r.final.mean():.3f} against random agents' "
+                                  f"{r.level:.3f} ({STATUS[r.status]})" for r in quicr) + ".")
     rows = [r for run in runs for r in run.rows]
     counts = {w: sum(1 for r in rows if r[2].strip("*") == w) for w in curves.VERDICT_WORDS}
     tally = ", ".join(f"{k} {w}" for w, k in counts.items() if k)
@@ -1546,24 +1658,25 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
 
 def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:
     """Rule 7, "``learner`` performs poorly" (:data:`SECTION_RULES`): part (a), *below the others*, each rival but
-    the other baseline minus ``learner`` clearing rule 3's margin (:func:`clears_outcome`), in part when only
-    against the best of them (the highest mean final); part (b), *poor against random*, the CI of its final minus
-    ``level`` (uniformly random agents) below +BARELY. Consistent when both hold in full; partly when (a) holds in
-    part or in full, or (b) holds, but not both in full; not consistent when neither does; no verdict where an
-    undecided test (a CI on its line) leaves more than one of these open (:func:`decide`). Returns (measured text,
-    verdict): each difference with where it stands, then which part holds."""
+    the other baseline minus ``learner`` above 0 by the Scope's rule 2 (:func:`above`), *in part* when only against
+    the best of them (the highest mean final), which every learner but the best is; part (b), *poor against random*,
+    the CI of its final minus ``level`` (uniformly random agents) below +BARELY. Consistent when both hold in full;
+    partly when one of them holds in full; not consistent when neither does (part (a) in part alone is not
+    support); a bound where an undecided test (a CI on +BARELY) leaves two of these open (:func:`decide`). Returns
+    (measured text, verdict): each difference with where it stands, then which part holds."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
     against = _above_level(final[learner], level)[:3]  # the CI decides: printed without its p
     low: Outcome = True if against[2] < BARELY else False if against[1] >= BARELY else None
-    below = {a: clears_outcome(tests[a]) for a in rivals}
+    below = {a: above(tests[a]) for a in rivals}
     low_key = f"{learner} − random agents against +{BARELY:g}"
     outcomes = {**{f"{a} − {learner}": below[a] for a in rivals}, low_key: low}
 
     def rule(o: dict[str, bool]) -> str:
-        return verdict(all(o[f"{a} − {learner}"] for a in rivals) and o[low_key],
-                       partly=o[f"{best} − {learner}"] or o[low_key])
+        # Below the best of the others alone is not support: every learner but the best is (minor 3).
+        below_all = all(o[f"{a} − {learner}"] for a in rivals)
+        return verdict(below_all and o[low_key], partly=below_all or o[low_key])
 
     word, note = decide(rule, outcomes)
     low_text = {True: f"below +{BARELY:g}: poor against random", False: f"not below +{BARELY:g}: not poor against random",
@@ -1572,14 +1685,12 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     if all(below[a] is True for a in rivals):
         part_a = f"holds (below each of {', '.join(rivals)})"
     elif below[best] is True:
-        part_a = (f"holds in part (below {best}, the best of the others; "
-                  + "; ".join(("not below " if below[a] is False else "not decided against ") + a for a in others) + ")")
-    elif below[best] is False:
-        part_a = f"fails (not below {best}, the best of the others)"
+        part_a = (f"holds in part only (below {best}, the best of the others, not below "
+                  + ", ".join(a for a in others if not below[a]) + "; in part alone it is no support)")
     else:
-        part_a = f"not decided (against {best}, the best of the others)"
+        part_a = f"fails (not below {best}, the best of the others)"
     part_b = {True: "holds", False: "fails", None: "not decided"}[low]
-    text = ("; ".join(f"{ci_text(a, learner, tests[a])} ({margin_text(below[a])})" for a in rivals)
+    text = ("; ".join(f"{ci_text(a, learner, tests[a])} ({above_text(tests[a])})" for a in rivals)
             + f"; {ci_text(learner, 'random agents', against, (BARELY,))} ({low_text})"
             + f"; rule 7: (a) below the others {part_a}, (b) poor against random {part_b}" + (f"; {note}" if note else ""))
     return text, word
@@ -1684,9 +1795,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     quick_word, quick_mark, quick_note = favoured(
         *judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick), "quicr", "QUICR",
         *against("quicr", ["local", "q"], early))
-    # Partly: QUICR has the highest mean, but the difference does not clear the margin (rule 2 on QUICR: favour).
     highest_word, highest_mark, highest_note = favoured(
-        *judged(lambda o: verdict(o[f"QUICR − {best_other}"], partly=best[0] > 0), highest), "quicr", "QUICR", best)
+        *judged(lambda o: verdict(o[f"QUICR − {best_other}"]), highest), "quicr", "QUICR", best)
     faster_word, faster_mark, faster_note = favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), faster),
                                                      "dl", "DL", *against("dl", ["quicr"], early))
     stays_word, stays_mark, stays_note = favoured(
@@ -2013,15 +2123,16 @@ GRID_NOTE = (
     f"instead, eq. 11 read literally; {section_number('gridworld', 1)}). The learners' state is (step, square), not the seed's (the square alone); the "
     f"ablation in {section_number('gridworld', 1)} measures the difference (`observe_time = false` in a scenario's "
     "[grid] runs the seed's state). "
-    f"Conjecture (this report's; {section_number('gridworld', 1)} measures the shuttling it predicts, not its cause): with undiscounted returns to a fixed final step the value of a square depends on the "
-    "time left, and with the square alone the bootstrapped values of neighbouring squares feed each other (nothing "
-    "pays on a revisit), so agents learn to shuttle. No grid learner of this package discounts: every one, in the "
-    "numba kernel and the numpy reference alike, is undiscounted (γ = 1), and there is no setting for γ < 1, so the "
-    "cause the conjecture names is not tested here. QUICR's counterfactual is this package's variant of the seed's "
+    "The learners of every claim row are undiscounted (γ = 1, the seed's notation); "
+    f"{section_number('gridworld', 1)} runs Figs. 3 and 6 with the square alone again with a discount "
+    "(`[grid] discount`, which the seed's footnote 2 allows) and says what it changes. QUICR's counterfactual is this package's variant of the seed's "
     "eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which observes nothing, at the "
     "current step only, not for the whole episode, so the tokens it observed at earlier steps stay observed in the "
     "counterfactual (the seed's eq. 4 does not say which token history its counterfactual keeps); every claim row "
-    "that reads QUICR names this variant. DL's counterfactual puts the agent on the square right of its previous "
+    "that reads QUICR names this variant. No row runs the alternative, the agent removed for the whole episode (the "
+    "seed's r_t(s_t − s_{t,i} + c) can be read either way). With eq. 11 read literally, QUICR's reward equals local "
+    "Q's under the current-step variant (removing agent i removes its own term only); the rows set apart as *by "
+    "construction* follow from that choice, and none of them tests the whole-episode reading. DL's counterfactual puts the agent on the square right of its previous "
     "one. A consequence of "
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "
     "under local Q. Performance is G divided by an upper bound: the best assignment of distinct tokens to the n·T "

@@ -11,8 +11,9 @@ import pytest
 
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
+    DISCOUNTED, DISCOUNTS, above, above_text, decide, discount_reading, discount_runs, discount_table,
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
-    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, clears, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
@@ -104,40 +105,44 @@ def episodes_frame(curves_by_algorithm: dict[str, np.ndarray]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_better_needs_the_margin_and_a_learned_learner() -> None:
+def test_better_is_the_scopes_rule_two_and_needs_a_learned_learner() -> None:
     noise = np.linspace(-0.001, 0.001, 10)
-    # Fig. 3 early as measured: QUICR − local +0.009 is significant but inside rule 3's +0.02: not better.
-    assert not clears((0.009, 0.004, 0.015, 0.0023, 30)) and clears((0.03, 0.021, 0.04, 0.002, 10))
-    assert not clears((0.03, 0.021, 0.04, 0.06, 10))  # clears the margin, but p = 0.06 fails rule 2
+    # Fig. 3 early as measured: QUICR − local +0.009 [+0.004, +0.015], p = 0.0023: above 0 by rule 2, so better,
+    # as "A ends above B" is in every section; the row says its CI does not clear rule 3's +0.02 (a description).
+    assert above((0.009, 0.004, 0.015, 0.0023, 30)) and above((0.03, 0.021, 0.04, 0.002, 10))
+    assert not above((0.03, 0.021, 0.04, 0.06, 10))  # p = 0.06 fails rule 2
+    assert not above((0.01, -0.001, 0.02, 0.01, 10))  # a CI reaching 0 fails it
+    assert above_text((0.009, 0.004, 0.015, 0.0023, 30)) == "above 0 by rule 2, its CI not clear of +0.02"
+    assert above_text((0.03, 0.021, 0.04, 0.002, 10)) == "above 0 by rule 2, its CI above +0.02 too"
+    assert above_text((0.03, 0.021, 0.04, 0.06, 10)) == "not shown above 0 by rule 2"
     # Final 0.5 over start 0.3 and random 0.26 (by +0.2 and +0.24 on every seed): learned.
     ok, text = learned("QUICR", 0.5 + noise, 0.3 + noise, 0.26)
     assert ok and "QUICR − random agents = +0.240 [+0.240, +0.240]" in text and "QUICR final − its start = +0.200" in text
     # The referee's case: QUICR falls from its start 0.272 to 0.250, below random agents' 0.263: not learned.
     assert not learned("QUICR", 0.25 + noise, 0.272 + noise, 0.263)[0]
     assert not learned("QUICR", 0.30 + noise, 0.32 + noise, 0.263)[0]  # above random, below its own start
-    diffs = {"local": (0.05, 0.045, 0.055, 0.002, 10), "Q": (0.009, 0.004, 0.015, 0.002, 10)}
+    diffs = {"local": (0.05, 0.045, 0.055, 0.002, 10), "Q": (0.009, 0.004, 0.015, 0.002, 10),
+             "DL": (0.004, -0.001, 0.009, 0.2, 10)}
     beaten, text = better("QUICR", diffs, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
-    assert beaten == {"local": True, "Q": False}
+    assert beaten == {"local": True, "Q": True, "DL": False}
     assert text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
-                           "(clears +0.02); early QUICR − Q = +0.009")
-    assert "(does not clear +0.02)" in text and text.endswith("(learned)")
+                           "(above 0 by rule 2, its CI above +0.02 too); early QUICR − Q = +0.009")
+    assert "early QUICR − DL = +0.004 [-0.001, +0.009] (p = 0.2, n = 10) (not shown above 0 by rule 2)" in text
+    assert text.endswith("(learned)")
     # Not learned: better than no one, however large the difference.
-    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == {"local": False, "Q": False}
-    # A CI that straddles the margin cannot decide (Fig. 6 under eq. 11 read literally, early DL − QUICR): undecided,
-    # and its bound prints with a fourth decimal, so that its side of +0.02 shows.
-    straddles = {"QUICR": (0.023, 0.0199, 0.027, 1e-5, 30)}
-    outcome, text = better("DL", straddles, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
-    assert outcome == {"QUICR": None}
-    assert "early DL − QUICR = +0.023 [+0.0199, +0.027] (p = 1e-05, n = 30) (CI straddles +0.02: not decided)" in text
+    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == {"local": False, "Q": False, "DL": False}
+    # Rule 2 has two outcomes: a CI on +0.02 (Fig. 6 under eq. 11 read literally, early DL − QUICR) is above 0, so
+    # better; its bound still prints with a fourth decimal, so that its side of +0.02 shows.
+    outcome, text = better("DL", {"QUICR": (0.023, 0.0199, 0.027, 1e-5, 30)}, 0.5 + noise, 0.3 + noise, 0.26,
+                           window="early ")
+    assert outcome == {"QUICR": True}
+    assert "early DL − QUICR = +0.023 [+0.0199, +0.027] (p = 1e-05, n = 30) (above 0 by rule 2, its CI not clear of " \
+           "+0.02)" in text
 
 
-def test_an_undecided_test_withholds_only_the_verdicts_it_could_change() -> None:
-    from analysis.gridworld import clears_outcome, decide, every, flat_outcome, verdict
+def test_an_undecided_test_gives_its_bound_or_withholds_the_verdict() -> None:
+    from analysis.gridworld import every, flat_outcome, verdict
 
-    assert clears_outcome((0.03, 0.021, 0.04, 0.002, 10)) is True
-    assert clears_outcome((0.009, 0.004, 0.020, 0.002, 10)) is False  # at or below the margin: contradicted
-    assert clears_outcome((0.023, 0.019, 0.028, 1e-5, 20)) is None  # straddles it
-    assert clears_outcome((0.03, 0.021, 0.04, 0.06, 10)) is None  # above it, but p = 0.06
     assert flat_outcome((0.0, -0.01, 0.01)) is True and flat_outcome((0.03, 0.02, 0.04)) is False
     assert flat_outcome((0.018, 0.013, 0.022)) is None  # Fig. 3's DL gain: straddles +0.02
     assert every(True, True) is True and every(True, None) is None and every(None, False) is False
@@ -145,10 +150,18 @@ def test_an_undecided_test_withholds_only_the_verdicts_it_could_change() -> None
     word, note = decide(lambda o: verdict(o["early DL − QUICR"]), {"early DL − QUICR": None})
     assert word == "**no verdict**"
     assert note == "not decided: early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no verdict"
-    # Two tests, one decided against: "partly" either way, so the verdict stands, with no note.
+    # Consistent or partly consistent: the bound "at least partly", printed as its lower word (Fig. 3's DL row).
     both = lambda o: verdict(o["a"] and o["b"], partly=o["a"] or o["b"])  # noqa: E731
-    assert decide(both, {"a": True, "b": None}) == ("**no verdict**", "not decided: b (a CI on its line) leaves "
-                                                    "consistent or partly consistent open, so no verdict")
+    assert decide(both, {"a": True, "b": None}) == (
+        "**partly consistent**", "bound: b (a CI on its line) leaves consistent or partly consistent open, so at least "
+        "partly consistent, printed as partly consistent")
+    # Partly or not consistent: "at most partly", printed as not consistent (the sentence fails in full either way).
+    assert decide(both, {"a": False, "b": None}) == (
+        "**not consistent**", "bound: b (a CI on its line) leaves partly consistent or not consistent open, so at most "
+        "partly consistent, printed as not consistent")
+    # All three words open: no bound a word can print, no verdict.
+    three = lambda o: verdict(o["a"] and o["b"], partly=o["a"] != o["b"])  # noqa: E731
+    assert decide(three, {"a": None, "b": None})[0] == "**no verdict**"
     assert decide(lambda o: verdict(o["a"] and o["b"], partly=o["a"]), {"a": True, "b": False}) == (
         "**partly consistent**", "")
     assert decide(lambda o: verdict(o["a"] and o["b"], partly=o["a"]), {"a": False, "b": None}) == (
@@ -210,16 +223,18 @@ def test_rule1_budget_lets_long_runs_confirm_a_verdict_only_when_they_have_settl
     out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s})
     assert out[0][2] == NO_VERDICT and out[0][1].endswith("the long runs give not consistent, so withheld")
     assert out[1] == ("B — s", ("b; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict would be not consistent; the long runs, settled (none still rising), give the "
-                      "same verdict"), "**consistent**")
+                      "the verdict would be not consistent; the long runs give the same verdict (they measure what the "
+                      "extension extrapolates, and override it)"), "**consistent**")
     assert out[3] == ("D — s", ("d; rule 1 (budget): still rising: q at 100; with their second-half gain once more the "
                       "verdict would be consistent; no long runs of q at 100, so withheld"), NO_VERDICT)
     assert out[4][2] == "**consistent**" and out[4][1].endswith("the long runs give the same verdict")
-    # Long runs still rising at their own end cannot confirm a verdict the extension would change.
-    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
+    # Long runs still rising at their own end decide in the extension's place when they give the verdict as measured
+    # and with their own gain once more (the referee's Fig. 4: local above QUICR at 2000 and at 4000 episodes).
+    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s}, longer)
     assert out[2] == ("C — s", ("c; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict would be not consistent; the long runs give the same verdict but have not settled "
-                      "(still rising at their own end: quicr at 400), so they cannot confirm it: withheld"), NO_VERDICT)
+                      "the verdict would be not consistent; the long runs give the same verdict (still rising at their "
+                      "own end: quicr at 400), and so they do with their own second-half gain once more (they measure "
+                      "what the extension extrapolates, and override it)"), "**consistent**")
     assert out[4][2] == "**consistent**"  # the extension leaves it, and so do the rising long runs extended
     # Long runs still rising, whose own extension would change the verdict: withheld, the extension of the budget's
     # finals leaving it or not.
@@ -243,9 +258,10 @@ def finals(**means: float) -> dict[str, np.ndarray]:
 
 def test_poor_means_below_the_others_and_at_most_barely_above_random() -> None:
     # Fig. 3 as measured: local 0.779 is runner-up above DL 0.751, below QUICR 0.853, and 0.516 above random
-    # agents (0.263): below the best only, and not poor against random: partly.
+    # agents (0.263): below the best only, which every learner but the best is, and not poor against random: neither
+    # part holds in full, not consistent (the referee's minor 3; it was partly).
     text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q", 0.263)
-    assert word == "**partly consistent**" and "quicr − local = +0.074" in text and "dl − local = -0.028" in text
+    assert word == "**not consistent**" and "quicr − local = +0.074" in text and "dl − local = -0.028" in text
     assert "local − random agents = +0.516 [+0.516, +0.516] (not below +0.1: not poor against random)" in text
     # Fig. 6: local below QUICR and DL, but 0.385 above random agents: partly, no longer consistent.
     assert poor(finals(q=0.429, local=0.731, quicr=0.915, dl=0.854), "local", "q", 0.346)[1] == "**partly consistent**"
@@ -255,8 +271,8 @@ def test_poor_means_below_the_others_and_at_most_barely_above_random() -> None:
     # Above the others, but within 0.1 of random agents (everyone is poor): partly.
     assert poor(finals(q=0.3, local=0.36, quicr=0.33, dl=0.32), "local", "q", 0.3)[1] == "**partly consistent**"
     assert poor(finals(q=0.3, local=0.9, quicr=0.85, dl=0.8), "local", "q", 0.26)[1] == "**not consistent**"
-    # Eq. 11 read literally, Edge: QUICR's reward is local Q's (a tie), DL only +0.007 ahead, inside rule 3's margin,
-    # and local +0.232 above random agents: neither part holds, not consistent (it was partly on rule 2 alone).
+    # Eq. 11 read literally, Edge: QUICR's reward is local Q's (a tie), DL +0.007 ahead (above 0 by rule 2), and
+    # local +0.232 above random agents: below the best only, neither part in full, not consistent.
     assert poor(finals(q=0.29, local=0.495, quicr=0.495, dl=0.502), "local", "q", 0.263)[1] == "**not consistent**"
     # Q is judged against QUICR and DL, not against local: +0.018 above random agents, poor.
     text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "q", "local", 0.263)
@@ -272,7 +288,8 @@ def test_dl_rows_are_split_and_computed() -> None:
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263)}
     faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
     assert claims[faster_at_first][2] == "**not consistent**"
-    assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] and "(does not clear +0.02)" in claims[faster_at_first][1]
+    assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] \
+        and "(not shown above 0 by rule 2)" in claims[faster_at_first][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
     # QUICR also names its counterfactual, this package's variant of the seed's eq. 4.
@@ -295,12 +312,12 @@ def test_dl_rows_are_split_and_computed() -> None:
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263)}
     assert claims[stagnates][2] == "**partly consistent**"
     # Fig. 3 as measured: DL's gain +0.018 [+0.013, +0.022] straddles +0.02, so flatness is undecided, and it
-    # decides between consistent and partly: no verdict, the row says why.
+    # decides between consistent and partly: the bound, at least partly consistent, the row says why.
     on_line = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.018, 0.013, 0.022, 1e-5, 30),
                                            0.263)}[stagnates]
-    assert on_line[2] == "**no verdict**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
-    assert on_line[1].endswith("not decided: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent "
-                               "or partly consistent open, so no verdict")
+    assert on_line[2] == "**partly consistent**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
+    assert on_line[1].endswith("bound: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent or "
+                               "partly consistent open, so at least partly consistent, printed as partly consistent")
     # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
     random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
                                              underfoot, flat, 0.263)}[stagnates]
@@ -436,10 +453,12 @@ def test_rule_ten_every_size() -> None:
         first = {(a, n): 0.25 + noise for a in ("quicr", "local", "q") for n in counts}
         return every_size(final, first, {n: 0.26 for n in counts}, counts)
 
-    # Edge-like: QUICR +0.047 over local at 40, +0.01 (inside the margin) at 100, local +0.03 and +0.05 ahead at 200
-    # and 400: local is better there (it has learned, 0.7 over its start 0.25).
+    # Edge-like: QUICR +0.047 over local at 40, +0.01 at 100 (above 0 by rule 2: better), local +0.03 and +0.05
+    # ahead at 200 and 400: local is better there (it has learned, 0.7 over its start 0.25).
     won, lost, word, text = case([0.8, 0.75, 0.72, 0.70], [0.753, 0.74, 0.75, 0.75])
-    assert (won, lost, word) == ([40], [("local", 200), ("local", 400)], "**not consistent**")
+    assert (won, lost, word) == ([40, 100], [("local", 200), ("local", 400)], "**not consistent**")
+    # The referee's Fig. 7: local −0.006 ahead at 200 alone, by rule 2, is enough (it was partly on the margin).
+    assert case([0.9, 0.86, 0.79, 0.65], [0.77, 0.83, 0.796, 0.64])[1:3] == ([("local", 200)], "**not consistent**")
     assert "a rival better than QUICR: local at 200, local at 400" in text
     # QUICR better than both everywhere: consistent; below random agents at 400 (0.25 < 0.26): the data say it has
     # not learned there, so by the Scope's rule 2 the row is not consistent, whatever the other sizes give.
@@ -486,11 +505,12 @@ def test_rule_eight_decides_each_size_on_its_ci() -> None:
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
     assert word == "**no verdict**" and "not told apart from 0 or +0.1 at 100 agents" in text
     assert text.endswith("leaves consistent or not consistent open, so no verdict")
-    # Beside a learner that fails, an undecided one decides between partly and not consistent: still no verdict; beside
-    # one that fails at some size outright, the undecided size does not matter (Edge as measured, above).
+    # Beside a learner that fails, an undecided one decides between partly and not consistent: the bound, at most
+    # partly, printed as not consistent; beside one that fails at some size outright, the undecided size does not
+    # matter (Edge as measured, above).
     far = per_size([0.3, 0.2, 0.2, 0.2])
-    assert barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)[1] \
-        == "**no verdict**"
+    text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)
+    assert word == "**not consistent**" and text.endswith("so at most partly consistent, printed as not consistent")
     # A single size below random fails the learner there, however close.
     assert barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)[1] == "**not consistent**"
 
@@ -593,8 +613,9 @@ def test_rule_one_budgets_are_fixed_per_figure_and_the_scaling_studies_meet_them
 
 
 def test_the_domain_note_states_no_result() -> None:
-    # Interpretive text in the note is marked as a conjecture; it gives no number or direction of a result.
-    assert "Conjecture (this report's; 2.1 measures the shuttling it predicts, not its cause):" in GRID_NOTE
+    # The note gives no number or direction of a result: the discounted runs' outcome is said in 2.1, computed.
+    assert "Conjecture" not in GRID_NOTE and "`[grid] discount`" in GRID_NOTE
+    assert "No row runs the alternative, the agent removed for the whole episode" in GRID_NOTE
     from analysis.outline import NUMBER
 
     text = re.sub(rf"\b{NUMBER['gridworld']}\.\d\b", "§", GRID_NOTE)  # references to the section's parts
@@ -717,11 +738,11 @@ def test_rule_seven_says_which_part_holds() -> None:
     # Fig. 3 as measured: below QUICR (the best of the others), above DL, far above random agents: partly, and the
     # row says that the first part holds in part.
     text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q", 0.263)
-    assert word == "**partly consistent**"
-    assert text.endswith("rule 7: (a) below the others holds in part (below quicr, the best of the others; not below "
-                         "dl), (b) poor against random fails")
-    assert "quicr − local = +0.074 [+0.074, +0.074] (p = 0.002, n = 10) (clears +0.02)" in text
-    assert "dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (does not clear +0.02)" in text
+    assert word == "**not consistent**"
+    assert text.endswith("rule 7: (a) below the others holds in part only (below quicr, the best of the others, not "
+                         "below dl; in part alone it is no support), (b) poor against random fails")
+    assert "quicr − local = +0.074 [+0.074, +0.074] (p = 0.002, n = 10) (above 0 by rule 2, its CI above +0.02 too)" in text
+    assert "dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (not shown above 0 by rule 2)" in text
     # The same function decides every setting: the square alone, where local is below everyone and random agents.
     text, word = poor(finals(q=0.171, local=0.176, quicr=0.257, dl=0.314), "local", "q", 0.263)
     assert word == "**consistent**" and text.endswith("(a) below the others holds (below each of quicr, dl), (b) poor "
@@ -772,9 +793,9 @@ def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
 
     # Fig. 3 as measured: early QUICR 0.553 above local 0.544 and Q 0.261; DL's 0.6 does not count against it.
     row = quick_row(finals(q=0.261, local=0.544, quicr=0.553, dl=0.6))
-    # +0.009 over local is inside rule 3's margin: QUICR is better than Q only, partly.
-    assert row[2] == "**partly consistent**" and row[1].startswith("early QUICR − local = +0.009")
-    assert "(does not clear +0.02)" in row[1]
+    # +0.009 over local is above 0 by rule 2: QUICR is better than both, consistent (partly on the margin before).
+    assert row[2] == "**consistent**" and row[1].startswith("early QUICR − local = +0.009")
+    assert "(above 0 by rule 2, its CI not clear of +0.02)" in row[1]
     assert quick_row(finals(q=0.261, local=0.52, quicr=0.553, dl=0.5))[2] == "**consistent**"
     assert quick_row(finals(q=0.261, local=0.56, quicr=0.553, dl=0.5))[2] == "**partly consistent**"
     assert quick_row(finals(q=0.6, local=0.56, quicr=0.553, dl=0.5))[2] == "**not consistent**"
@@ -797,6 +818,54 @@ def test_the_variant_studies_are_the_figures_runs_with_one_option_changed() -> N
         assert (literal.learning.seeds, literal.learning.episodes) == (30, 10_000) == (main.learning.seeds,
                                                                                        main.learning.episodes)
         assert literal.problem(40).per_agent and not main.problem(40).per_agent
+
+
+def test_the_discounted_studies_are_the_square_alone_runs_with_a_discount() -> None:
+    specs = grid_studies(quick=False)
+    assert DISCOUNTS == (0.9, 0.95) and len(DISCOUNTED) == 4
+    for (key, gamma), study in DISCOUNTED.items():
+        square, discounted = specs[SQUARE[key]], specs[study]
+        assert discounted.options == dataclasses.replace(square.options, discount=gamma)
+        assert (discounted.learning, discounted.drivers) == (square.learning, square.drivers)
+        assert "discount = " in sio.to_toml(discounted) and "discount" not in sio.to_toml(square)
+    # The studies the claim rows read keep their digests: the discount is written only when set.
+    assert all(specs[k].options.discount == 1.0 for k in (*SQUARE.values(), *LITERAL.values(), "grid_edge_40"))
+
+
+def test_the_discounted_runs_are_read_by_the_learned_test_and_paired_with_gamma_one() -> None:
+    seeds, noise = 10, np.linspace(-0.001, 0.001, 10)
+    # Each study: every learner's first 20 episodes at 0.25, the rest at its final; γ = 1 ends at 0.2 (below random
+    # agents' 0.26 and its start), γ = 0.9 at 0.5 (learned), γ = 0.95 at 0.26 (on random agents' level: undecided).
+    def study(final: float) -> pd.DataFrame:
+        curve = np.where(np.arange(100) < 20, 0.25, final)[None, :] + noise[:, None]
+        return episodes_frame({a: curve for a in ("q", "local", "quicr", "dl")})
+
+    specs = grid_studies(quick=False)
+    data = {}
+    for key in ("grid_edge_40", "grid_random_40"):
+        data[SQUARE[key]] = (study(0.2), None)
+        data[DISCOUNTED[(key, 0.9)]] = (study(0.5), None)
+        data[DISCOUNTED[(key, 0.95)]] = (study(0.26), None)
+    runs = discount_runs(data, specs, {"Edge": 0.26, "Random": 0.26})
+    assert len(runs) == 2 * 3 * 4 and {r.gamma for r in runs} == {1.0, 0.9, 0.95}
+    quicr = {(r.tokens, r.gamma): r for r in runs if r.algorithm == "quicr"}
+    assert quicr[("Edge", 1.0)].status is False and quicr[("Edge", 0.9)].status is True
+    assert quicr[("Edge", 0.95)].status is None  # 0.26 against 0.26: the CI straddles 0
+    table = discount_table(runs)
+    row = table[(table["tokens"] == "Edge") & (table["γ"] == "0.9") & (table["algorithm"] == "quicr")].iloc[0]
+    assert row["final − final at γ = 1"] == "+0.300 [+0.300, +0.300], p = 0.002"
+    assert row["final − random agents"].startswith("+0.240 [+0.240, +0.240]") and row["learned (rule 2)"] == "learned"
+    assert table[table["γ"] == "1"]["final − final at γ = 1"].eq("—").all()
+    text = discount_reading(runs)
+    assert "at γ = 0.9 the learners that have learned (final above random agents and above their own start) are q " \
+           "(Edge), local (Edge), quicr (Edge), dl (Edge), q (Random)" in text
+    assert "So QUICR has learned with the square alone in: Edge at γ = 0.9, Random at γ = 0.9." in text
+    assert "at γ = 1 the learners that have learned (final above random agents and above their own start) are none" in text
+    # A study run with another discount than its key says is refused.
+    wrong = dict(specs)
+    wrong[DISCOUNTED[("grid_edge_40", 0.9)]] = specs[DISCOUNTED[("grid_edge_40", 0.95)]]
+    with pytest.raises(ValueError, match="discount"):
+        discount_runs(data, wrong, {"Edge": 0.26, "Random": 0.26})
 
 
 def test_the_grid_figures_legends_sit_outside_every_panel() -> None:
