@@ -42,6 +42,8 @@ MIN_SEEDS = 10
 NEAR_LINE = 0.0005
 #: Rule 4's size: the paired rise and drop must each have a 95 % CI above this (in G/G*).
 RISE_AND_DROP = 0.05
+#: Rule 4's word where its rise cannot be measured (:func:`room_to_rise`): not a verdict of the rules.
+NOT_TESTABLE = "not testable here"
 #: Rule 6: QUICR's normalised gain is at most 1, so a ratio of 10 needs a rival gain of at most 1/10; below this
 #: the ratio is set by the rival's near-zero gain rather than by QUICR's, and is said to be unstable.
 SMALL_GAIN = 0.1
@@ -95,15 +97,17 @@ RULES = (
     f"{number('gridworld')} states its own form of the test, for scaling.\n"
     "2. \"A ends above B\": the paired per-seed difference of final performance has a two-sided sign-flip p < 0.05 "
     "and a 95 % bootstrap CI above 0 (n seeds, the test and the CI are printed with it). A claim that a learner ends "
-    "above or outperforms another also needs that learner to have **learned** (`curves.learned`, the grid world's "
-    "test of section " + number("gridworld") + "): its final above the random level (the exact one; on SUMO's "
-    "measured scores, which have none, each seed's episode 0, the same uniformly random episode for every learner) "
-    "and above its own start (each seed's mean over its first W episodes), both by rule 2, paired over seeds; where "
-    "the data say it has not learned (its final significantly below the random level or its own start), the claim "
-    "is **not consistent**; where its test cannot decide (a CI straddling 0), the row is **degenerate** and gets "
-    "**no verdict**, unless the claim's own comparison is significantly against it (e.g. a rival significantly "
-    "above), which stays **not consistent** (`curves.favoured`, the one rule of every traffic section). The row "
-    "prints the test.\n"
+    "above or outperforms another also needs that learner to have **learned** (`curves.learned`): its final above "
+    "the random level by rule 2, paired over seeds (the exact level; on SUMO's measured scores, which have none, "
+    "and in the robustness grid's cells at T = 4, whose G* varies with each episode's start roads, each seed's "
+    "episode 0, the same uniformly random episode for every learner). No later baseline is read: every learner "
+    "updates from its first episode, so its first episodes can already contain learning, and a learner that reached "
+    "its level within them would fail a test against them whatever its level. Where the data say it has not learned "
+    "(its final significantly below the random level), the claim is **not consistent**; where its test cannot "
+    "decide (a CI straddling 0), the row is **degenerate** and gets **no verdict**, unless the claim's own "
+    "comparison is significantly against it (e.g. a rival significantly above), which stays **not consistent**, the "
+    "row marked *against the sentence* (`curves.favoured`, the one rule of every traffic section; section "
+    + number("gridworld") + " states its own learned test). The row prints the test.\n"
     f"3. \"A and B perform nearly identically\": **consistent** when the 95 % CI of the paired difference lies "
     f"inside ±{MARGIN} of G* (an equivalence margin; a significant difference inside the margin is stated as such). "
     "When the CI leaves the margin, the difference is *significant* when it passes rule 2 in either direction: "
@@ -112,13 +116,18 @@ RULES = (
     f"within {NEAR_LINE:g} of ±{MARGIN} (and a difference within {NEAR_LINE:g} of ±{2 * MARGIN:g}) prints with 4 "
     "decimals, so that the side of the line it falls on shows.\n"
     "4. \"rises, then falls\": the clear peak's window is located on the even-numbered seeds and tested on the "
-    "odd-numbered ones (so the seeds that choose the window do not test it): the peak comes in the first half of the "
-    "episodes; it rises, the paired difference of the peak window minus the first W episodes has a 95 % CI above "
-    f"{RISE_AND_DROP} and a sign-flip p < 0.05; and it falls, every test seed's mean over the peak window exceeds its "
-    f"final mean, with a paired 95 % CI of the drop above {RISE_AND_DROP} and a sign-flip p < 0.05. The exact test "
-    f"on n test seeds cannot go below 2/2ⁿ, so with fewer than {MIN_TEST_SEEDS} test seeds (fewer than "
-    f"{2 * MIN_TEST_SEEDS} seeds; {2 / 2 ** (MIN_SEEDS // 2):g} at the {MIN_SEEDS // 2} of {MIN_SEEDS}) a curve that "
-    "meets every other condition gets **no verdict**; one that fails another condition is **not consistent**.\n"
+    "odd-numbered ones (so the seeds that choose the window do not test it), by two paired changes: the rise, the "
+    "peak window minus the first W episodes, and the drop, the peak window minus the final. Each change is *above* "
+    f"rule 4's line when its 95 % CI lies above {RISE_AND_DROP} with a sign-flip p < 0.05, *below* it when its CI "
+    f"lies wholly below {RISE_AND_DROP}, and otherwise *straddles* it. **Not consistent** when the data contradict "
+    "the shape: the peak is not in the first half of the episodes, or a change lies below the line. Otherwise **no "
+    "verdict** when a change straddles the line (either side would give a different word), or when the test seeds "
+    f"are too few for the exact test, which on n test seeds cannot go below 2/2ⁿ, to reach 0.05 (fewer than "
+    f"{MIN_TEST_SEEDS} test seeds, fewer than {2 * MIN_TEST_SEEDS} seeds; {2 / 2 ** (MIN_SEEDS // 2):g} at the "
+    f"{MIN_SEEDS // 2} of {MIN_SEEDS}). Otherwise, both changes above the line: **consistent** when every test "
+    "seed's mean over the peak window exceeds its final mean, **partly consistent** when only their mean does. "
+    f"Rule 4 is *{NOT_TESTABLE}* (in place of a verdict) where no learner of the study ends more than {RISE_AND_DROP} "
+    "above the seeds' episode 0 on the score read: a rise of the line's size is then not shown to be possible.\n"
     "5. \"learns slowly\" (Q against QUICR): Q's median episodes to 90 % is at least 3× QUICR's, or Q's is censored "
     "while QUICR's is not; **no verdict** when QUICR's is censored too (neither reaches the level).\n"
     "6. \"up to ten times better than existing methods\" (the seed's introduction: \"than standard Q-learning\"), "
@@ -137,7 +146,7 @@ RULES = (
     "13. \"constant\" (unaffected by the number of drivers): the range of the means over the sizes is at most 0.05.\n"
     "14. \"ends below its initial level\": at the largest size, episode 0 minus the final is above 0 by rule 2.\n\n"
     "Other words in the claim tables: **not judged** (a study that checks execution rather than the claim: the SUMO "
-    f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
+    f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **{NOT_TESTABLE}** (rule 4 without room to rise); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
     "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
     "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
     "claim's count of the cells where it holds, and of those that rule 1 (a still-rising learner) or rule 4 (too "
@@ -193,8 +202,6 @@ class CurveStats:
     clear_peak_episode: int = 0
     #: Each seed's mean over the 10 % of episodes that ends at half the budget (rule 1's budget test).
     half_final: np.ndarray = field(default_factory=lambda: np.empty(0))
-    #: Each seed's mean over its first W episodes (:func:`window_size`): its own start, for :func:`learned`.
-    start: np.ndarray = field(default_factory=lambda: np.empty(0))
     #: Each seed's episode 0 (all Q-tables zero: the same uniformly random episode for every learner on a seed).
     first: np.ndarray = field(default_factory=lambda: np.empty(0))
 
@@ -254,7 +261,7 @@ def matrix_stats(matrix: np.ndarray, algorithm: str, greedy_final: float = math.
         peak_episode=peak_episode, final=final_per_seed(matrix),
         peak_window=matrix[:, start: peak_episode + 1].mean(axis=1), to_level=episodes_to_level(matrix),
         greedy_final=greedy_final, clear_peak=clear_value, clear_peak_episode=clear_episode,
-        half_final=half_final_per_seed(matrix), start=matrix[:, : window_size(n)].mean(axis=1), first=matrix[:, 0],
+        half_final=half_final_per_seed(matrix), first=matrix[:, 0],
     )
 
 
@@ -503,26 +510,22 @@ def rule3_outcome(c: PairedComparison | Untested) -> str:
 
 @dataclass(frozen=True)
 class Learned:
-    """The *learned* test of a learner (:func:`learned`): its final against the random level and against its start."""
+    """The *learned* test of a learner (:func:`learned`): its final against the random level."""
 
     name: str
     vs_random: PairedComparison | Untested
-    vs_start: PairedComparison | Untested
     #: How the random level was read, as the text names it ("the exact random level 0.691", "episode 0").
     random: str
-    #: W, the episodes its start averages.
-    window: int
 
     @property
     def ok(self) -> bool:
-        """Rule 2 on both: the final above the random level and above its own start."""
-        return all(c.p_value < ALPHA and c.ci[0] > 0 for c in (self.vs_random, self.vs_start))
+        """Rule 2: the final above the random level."""
+        return self.vs_random.p_value < ALPHA and self.vs_random.ci[0] > 0
 
     @property
     def below(self) -> bool:
-        """Rule 2 reversed on either: the final significantly below the random level or below its own start (the
-        data contradict that it learned)."""
-        return any(c.p_value < ALPHA and c.ci[1] < 0 for c in (self.vs_random, self.vs_start))
+        """Rule 2 reversed: the final significantly below the random level (the data contradict that it learned)."""
+        return against(self.vs_random)
 
     @property
     def decided(self) -> bool | None:
@@ -531,11 +534,15 @@ class Learned:
         return True if self.ok else (False if self.below else None)
 
     def status(self) -> str:
-        return {True: "learned", False: "not learned: below", None: "cannot decide"}[self.decided]
+        return {True: "learned", False: NOT_LEARNED, None: "cannot decide"}[self.decided]
 
     def text(self) -> str:
-        return (f"{self.name} learned? final − {self.random}: {short_text(self.vs_random)}; final − its first "
-                f"{self.window} episodes: {short_text(self.vs_start)} ({self.status()})")
+        return f"{self.name} learned? final − {self.random}: {short_text(self.vs_random)} ({self.status()})"
+
+
+#: :meth:`Learned.status` of a learner significantly below its random level: the words with which a row's evidence
+#: says that a test went significantly against the sentence (:mod:`analysis.verdicts` reads them).
+NOT_LEARNED = "not learned: below"
 
 
 def short_text(c: PairedComparison | Untested) -> str:
@@ -545,34 +552,35 @@ def short_text(c: PairedComparison | Untested) -> str:
     return f"{c.difference:+.3f} [{c.ci[0]:+.3f}, {c.ci[1]:+.3f}], p = {c.p_value:.2g}, n = {c.n}"
 
 
-def learned(name: str, final: np.ndarray, start: np.ndarray, random: float | np.ndarray, window: int) -> Learned:
+def learned(name: str, final: np.ndarray, random: float | np.ndarray) -> Learned:
     """Has learner ``name`` learned? The one test of every traffic claim that a learner ends above or outperforms
-    another (sections 3-6, 8 and 9; section 2's ``learned`` is the same test on the grid): its per-seed ``final``
-    above the random level and above its own ``start`` (each seed's mean over its first ``window`` episodes), both
-    by rule 2, paired over seeds.
+    another (sections 3-6, 8 and 9): its per-seed ``final`` above the random level by rule 2, paired over seeds.
 
     ``random`` is the exact random level (a number; the one-sample test against it), or, where there is none (the
-    SUMO scores), each seed's episode 0, in which every learner plays the same uniformly random episode.
+    SUMO scores; the robustness grid's cells at T = 4, whose G* varies with each episode's start roads), each seed's
+    episode 0, in which every learner plays the same uniformly random episode.
+
+    The test reads no later baseline, such as the learner's mean over its first W episodes: every learner here
+    updates from its first episode, so that window can already contain learning, and a learner that reached its
+    level within it would fail a test against it whatever its level (the robustness grid's cells at α = 1).
     """
     final = np.asarray(final, dtype=float)
     exact = np.ndim(random) == 0
     level = np.full(final.shape, float(random)) if exact else np.asarray(random, dtype=float)
-    return Learned(name, compare(final, level), compare(final, start),
-                   f"the exact random level {float(random):.3f}" if exact else "its episode 0 (random)", window)
+    return Learned(name, compare(final, level),
+                   f"the exact random level {float(random):.3f}" if exact else "its episode 0 (random)")
 
 
 def learned_of(s: CurveStats, random: float | None = None, name: str | None = None) -> Learned:
-    """:func:`learned` of a curve: its finals against ``random`` (the exact level; None: each seed's episode 0)
-    and against its first W episodes."""
-    return learned(name or s.algorithm, s.final, s.start, s.first if random is None else random,
-                   window_size(s.episodes))
+    """:func:`learned` of a curve: its finals against ``random`` (the exact level; None: each seed's episode 0)."""
+    return learned(name or s.algorithm, s.final, s.first if random is None else random)
 
 
 def favoured(outcome: bool | None, *learners: Learned, contradicted: bool | None = None) -> bool | None:
     """A claim's outcome with the learners it favours checked, the one rule of every traffic section.
 
     Not consistent (False) when the data say a favoured learner has not learned (its final significantly below the
-    random level or its own start, :attr:`Learned.below`). When a favoured learner's test cannot decide (a CI
+    random level, :attr:`Learned.below`). When a favoured learner's test cannot decide (a CI
     straddling 0), the row is *degenerate* (:func:`degenerate_note`) and gets no verdict (None), unless the data
     contradict the sentence anyway: ``contradicted`` (the claim's own comparison significantly against it, e.g. a
     rival significantly above) keeps a False outcome False. Otherwise the outcome itself. ``contradicted`` None (not
@@ -599,17 +607,28 @@ def against(c: PairedComparison | Untested) -> bool:
 
 #: The mark that opens the evidence of a degenerate row, as section 2's rows open theirs.
 DEGENERATE = "**degenerate**"
+#: The mark that opens the evidence of a row that :func:`favoured` reads as not consistent only because its
+#: comparison is significantly against the sentence (a favoured learner's learned test cannot decide): the row's
+#: verdict rests on that comparison, printed right after the mark (:mod:`analysis.verdicts` reads its p).
+CONTRADICTED = "**against the sentence**"
 
 
 def degenerate_note(outcome: bool | None, *learners: Learned, contradicted: bool | None = None) -> str:
-    """The mark and reason that open a row's evidence when :func:`favoured` withholds its verdict because a
-    favoured learner's learned test cannot decide; "" otherwise."""
-    if outcome is None or favoured(outcome, *learners, contradicted=contradicted) is not None:
+    """The mark and reason that open a row's evidence when a favoured learner's learned test cannot decide: the
+    :data:`DEGENERATE` mark when :func:`favoured` withholds the verdict, the :data:`CONTRADICTED` mark when it gives
+    not consistent only because ``contradicted``; "" otherwise."""
+    if outcome is None or not any(x.decided is None for x in learners) or any(x.decided is False for x in learners):
         return ""
-    open_ = [x.name for x in learners if x.decided is None]
-    return (f"{DEGENERATE}: the learned test of {', '.join(open_)} cannot decide (its final is neither shown above "
-            "both its random level and its own start nor shown below either: a CI straddles 0), and the comparison "
-            "does not contradict the sentence, so no verdict; ")
+    open_ = ", ".join(x.name for x in learners if x.decided is None)
+    held = favoured(outcome, *learners, contradicted=contradicted)
+    if held is None:
+        return (f"{DEGENERATE}: the learned test of {open_} cannot decide (its final is neither shown above nor "
+                "below its random level: the CI straddles 0), and the comparison does not contradict the sentence, "
+                "so no verdict; ")
+    if held is False and contradicted:
+        return (f"{CONTRADICTED}: the learned test of {open_} cannot decide, but the comparison is significantly "
+                "against the sentence, so not consistent (it rests on that comparison); ")
+    return ""
 
 
 def rule3_text(c: PairedComparison | Untested) -> str:
@@ -627,26 +646,46 @@ def rule3_text(c: PairedComparison | Untested) -> str:
 
 
 
-def _tested(met: bool, tests: list[PairedComparison | Untested]) -> bool | None:
-    """Rule 4's outcome: False when a condition of size or shape fails; else its sign-flip tests decide, and None
-    (no verdict) when the test seeds are too few for the exact test to reach ALPHA at all."""
-    if not met:
-        return False
-    if min(c.n for c in tests) < MIN_TEST_SEEDS:
-        return None
-    return all(c.p_value < ALPHA for c in tests)
+def _side(c: PairedComparison | Untested) -> str:
+    """Where one of rule 4's changes (the rise or the drop) falls against its line :data:`RISE_AND_DROP`: "above"
+    (a 95 % CI above the line and a sign-flip p < ALPHA), "below" (a CI wholly below the line: the change is shown
+    smaller than the rule asks, or absent), or "straddles" (neither: the test cannot decide which side)."""
+    if c.ci[0] > RISE_AND_DROP and c.p_value < ALPHA:
+        return "above"
+    return "below" if c.ci[1] < RISE_AND_DROP else "straddles"
+
+
+def _rule4(early: bool, sides: list[str], every: bool, n: int) -> tuple[bool | None, bool]:
+    """Rule 4's outcome ``(outcome, partly)`` for :func:`word`: not consistent when the data contradict the shape (the
+    peak not in the first half, or a change wholly below the line); otherwise no verdict when a change straddles the
+    line or the test seeds are too few for the exact test to reach ALPHA at all; otherwise consistent when every test
+    seed falls from the peak window to its final, partly consistent when only their mean does."""
+    if not early or "below" in sides:
+        return False, False
+    if n < MIN_TEST_SEEDS or "straddles" in sides:
+        return None, False
+    return (True, False) if every else (False, True)
+
+
+def rule4_reading(s: CurveStats) -> str:
+    """What rule 4 read, in words: where each change falls against its line and whether every test seed falls."""
+    up, drop = compare(s.held_out_window, s.held_out_start), compare(s.held_out_window, s.held_out_final)
+    every = bool(np.all(s.held_out_window > s.held_out_final))
+    return (f"against rule 4's line {RISE_AND_DROP}: the rise {_side(up)}, the drop {_side(drop)}; "
+            f"{'every' if every else 'not every'} test seed falls")
 
 
 def rise(s: CurveStats) -> tuple[bool | None, PairedComparison | Untested]:
-    """Rule 4's first half: the held-out clear-peak window minus the same seeds' first W episodes, with a CI above
-    0.05 and p < 0.05 (None: too few test seeds for the test, :func:`_tested`)."""
+    """Rule 4's first half: the held-out clear-peak window minus the same seeds' first W episodes: True above the
+    line (:func:`_side`), False wholly below it, None when it straddles it or the test seeds are too few."""
     c = compare(s.held_out_window, s.held_out_start)
-    return _tested(c.ci[0] > RISE_AND_DROP, [c]), c
+    side = _side(c)
+    return (False if side == "below" else None if side == "straddles" or c.n < MIN_TEST_SEEDS else True), c
 
 
-def rises_then_falls(s: CurveStats) -> tuple[bool | None, PairedComparison | Untested]:
+def rises_then_falls(s: CurveStats) -> tuple[bool | None, bool, PairedComparison | Untested]:
     """Rule 4: an early clear peak that rises above the start and falls to the end, each by a paired CI above 0.05
-    and a sign-flip p < 0.05; None (no verdict) when the shape holds but the test seeds are too few for the test.
+    and a sign-flip p < 0.05: ``(outcome, partly, drop)`` for :func:`word` (:func:`_rule4`).
 
     The peak is located on half the seeds and both changes are tested on the other half
     (:attr:`CurveStats.held_out_window`), so that the window is not chosen by the seeds it is tested on.
@@ -654,9 +693,27 @@ def rises_then_falls(s: CurveStats) -> tuple[bool | None, PairedComparison | Unt
     """
     c = compare(s.held_out_window, s.held_out_final)
     up = compare(s.held_out_window, s.held_out_start)
-    met = (s.held_out_peak_episode < 0.5 * s.episodes and bool(np.all(s.held_out_window > s.held_out_final))
-           and c.ci[0] > RISE_AND_DROP and up.ci[0] > RISE_AND_DROP)
-    return _tested(met, [c, up]), c
+    outcome, partly = _rule4(s.held_out_peak_episode < 0.5 * s.episodes, [_side(up), _side(c)],
+                             bool(np.all(s.held_out_window > s.held_out_final)), min(c.n, up.n))
+    return outcome, partly, c
+
+
+def room_to_rise(stats: dict[str, CurveStats]) -> bool:
+    """Rule 4's room: some learner of the study ends more than :data:`RISE_AND_DROP` above the seeds' episode 0 (the
+    same random episode for every learner). Where none does, a rise of the line's size is not shown to be possible
+    on that score, and rule 4 is :data:`NOT_TESTABLE` for every learner of the study."""
+    start = float(np.mean([s.first.mean() for s in stats.values()]))
+    return max(s.final_mean for s in stats.values()) - start > RISE_AND_DROP
+
+
+def rule4_word(stats: dict[str, CurveStats], algorithm: str, words: Callable[..., str]) -> str:
+    """Rule 4's word for one learner of a study: ``words(outcome, partly)`` (:func:`word`, or a section's
+    :func:`analysis.text.verdict_words`), or :data:`NOT_TESTABLE` in place of a verdict where the study has no
+    :func:`room_to_rise`."""
+    # A section's words that judge at all (rule 1 met, no execution check) give word(True) for a holding outcome.
+    if words(True, False) == word(True) and not room_to_rise(stats):
+        return NOT_TESTABLE
+    return words(*rises_then_falls(stats[algorithm])[:2])
 
 
 def learns_slowly(q: CurveStats, quicr: CurveStats) -> bool | None:

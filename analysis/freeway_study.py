@@ -131,6 +131,19 @@ def local_start_and_final(scored: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]
     return matrix[:, : curves.early_episodes(matrix.shape[1])].mean(axis=1), curves.final_per_seed(matrix)
 
 
+def _room(stats: dict) -> str:
+    """Rule 4's room to rise on the score (:func:`analysis.curves.room_to_rise`), said where there is none."""
+    from analysis import curves
+
+    if curves.room_to_rise(stats):
+        return ""
+    start = float(np.mean([s.first.mean() for s in stats.values()]))
+    best = max(stats, key=lambda a: stats[a].final_mean)
+    return (f"; no room to rise: the best final, {best}'s {stats[best].final_mean:.3f}, is "
+            f"{stats[best].final_mean - start:+.3f} from episode 0's {start:.3f}, not more than rule 4's "
+            f"{curves.RISE_AND_DROP}")
+
+
 def _no_p(c) -> str:
     """A comparison printed as a description: no p, so that the verdict table's multiplicity count (every p a row
     prints; analysis/verdicts.py) and the p the row's verdict rests on stay those of the row's own tests."""
@@ -169,8 +182,8 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
     from analysis import curves
     from analysis.text import verdict_words
 
-    def word(learners, holds: bool | None) -> str:
-        return verdict_words(enough(learners))(holds)
+    def word(learners, holds: bool | None, partly: bool = False) -> str:
+        return verdict_words(enough(learners))(holds, partly)
 
     scored = sumo_curves(episodes)
     stats = {a: curves.curve_stats(scored, a) for a in ALGORITHMS if a in set(scored["algorithm"])}
@@ -211,17 +224,18 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
         # Rule 4, the seed's sentence whole; on the freeway the random start is already near the top, so Local Q may
         # fall from its start without rising first: that fall is printed beside, as evidence, without a test.
         s = stats["local"]
-        falls, drop = curves.rises_then_falls(s)
+        _, _, drop = curves.rises_then_falls(s)
         _, up = curves.rise(s)
         w = curves.window_size(s.episodes)
         start, final = local_start_and_final(scored)
-        rows.append({"rewards": rewards, "seed's claim": TRAGEDY, "verdict": word(("local",), falls),
+        rows.append({"rewards": rewards, "seed's claim": TRAGEDY,
+                     "verdict": curves.rule4_word(stats, "local", lambda *a: word(("local",), *a)),
                      "effect": f"clear peak {s.clear_peak:.3f} at episode {s.clear_peak_episode} (windows ending at "
                                f"episode {2 * w - 1} or later); on the odd seeds, the window at episode "
                                f"{s.held_out_peak_episode} (located on the even seeds) − final: {_effect(drop)}; it "
                                f"rises, that window − the first {w} episodes: {_effect(up)}; beside rule 4, its fall "
                                f"from its start: first 5 % {s.early:.3f}, final {s.final_mean:.3f}, first 5 % − final "
-                               f"{_no_p(curves.compare(start, final))}",
+                               f"{_no_p(curves.compare(start, final))}" + _room(stats),
                      "rule 2 alone": False, "QUICR learned": None})
     if {"q", "quicr"} <= set(stats):
         holds = curves.learns_slowly(stats["q"], stats["quicr"])
@@ -295,7 +309,6 @@ def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims
     from analysis import curves
 
     moves, dl = [], []
-    window = curves.window_size(max(st.episodes for by in stats.values() for st in by.values()))
     for r, frame in finals.items():
         present = set(frame.index.get_level_values("algorithm"))
         if {"quicr", "dl"} <= present:
@@ -323,9 +336,25 @@ def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims
         "(exploration and the traffic their own lane changes leave included). Placed afresh is the second reading: "
         "where the learners' drivers end, placed without lane changes. They can disagree, as on QUICR − DL ("
         f"{'; '.join(dl)}; the rows above give each its verdict). On the primary score, the aligned learners' first "
-        "5 % of episodes → final, and rule 2's learned test of each (its final above each seed's episode 0 and above "
-        f"its first {window} episodes, both paired over seeds; the rows give QUICR's): {'; '.join(moves)}{censored}."
+        "5 % of episodes → final, and rule 2's learned test of each (its final above each seed's episode 0, paired "
+        f"over seeds; the rows give QUICR's): {'; '.join(moves)}{censored}."
     )
+
+
+def _rests(mine: pd.DataFrame, against: dict[str, str], lost: list[str]) -> str:
+    """The p each not consistent row rests on (its comparison, the first p of its effect), and whether it is
+    borderline, as the verdict table marks it (:mod:`analysis.verdicts`)."""
+    import re
+
+    from analysis.verdicts import BORDERLINE
+
+    said = []
+    for name in lost:
+        p = float(re.search(r"\bp = ([0-9.]+(?:e-?\d+)?)", str(mine.loc[against[name], "effect"])).group(1))
+        said.append(f"against {name} on p = {p:.2g}" + (f", borderline ({BORDERLINE:g} ≤ p < 0.05)"
+                                                      if p >= BORDERLINE else ""))
+    return ("each verdict rests on its comparison: " + "; ".join(said)
+            + "; the verdict table marks which Holm's correction over the report keeps")
 
 
 def answer(claims: pd.DataFrame) -> str:
@@ -365,14 +394,14 @@ def answer(claims: pd.DataFrame) -> str:
                  f"QUICR ends at {final.iloc[0]:.3f}" if len(start) and len(final) else "")
         return (f"**Not decided: the test bed cannot separate the aligned learners.** Taught by SUMO's own "
                 f"measurements, on SUMO's objective {where}: QUICR's learned test cannot decide (its final in the "
-                "episodes is neither shown above nor shown below its episode 0 and its first episodes, rule 2)"
+                "episodes is neither shown above nor shown below its episode 0, rule 2)"
                 f"{level}; so its rows are degenerate and no verdict says whether QUICR's counterfactual helps"
                 + (f"; not consistent against {' and '.join(lost)}, which end{'s' if len(lost) == 1 else ''} "
-                   "significantly above it" if lost else "")
+                   f"significantly above it ({_rests(mine, against, lost)})" if lost else "")
                 + f"{alone}. {rule}")
     if len(learned) and all(x is False or x == False for x in learned):  # noqa: E712 (numpy booleans too)
         return (f"**No.** Taught by SUMO's own measurements, on SUMO's objective {where}: QUICR has not learned (its "
-                "final in the episodes is significantly below its episode 0 or its first episodes, rule 2), so no "
+                "final in the episodes is significantly below its episode 0, rule 2), so no "
                 f"lead over a rival is the seed's \"better\"{alone}. {rule}")
     if not won and not lost:
         return (f"**No verdict** (rule 1): under measured rewards the learners ran below {MIN_SEEDS} seeds × "

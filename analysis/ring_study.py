@@ -668,6 +668,22 @@ def measured_stats(learning: dict | None) -> dict[int, dict]:
     return out
 
 
+def _floor_note(budget: Budget, judged: dict) -> str:
+    """What the exact test's floor at the judged sizes' seeds means for the verdict table's Holm correction: a
+    verdict resting on p = 2/2ⁿ can be kept only in a family of at most ALPHA/(2/2ⁿ) tests."""
+    from analysis import curves
+    from quicr_traffic.stats import EXACT_LIMIT
+
+    seeds = sorted({budget.runs[n][0] for n, ok in judged.items() if ok and budget.runs[n][0] <= EXACT_LIMIT})
+    if not seeds:
+        return ""
+    parts = [f"at {n} seeds the exact sign-flip test cannot print a p below its floor 2/2^{n} = {2 / 2 ** n:.2g}, so "
+             f"a verdict resting on it is kept by Holm's correction only in a family of at most "
+             f"{int(curves.ALPHA / (2 / 2 ** n))} tests (the verdict table gives the report's family and marks the "
+             "verdicts it does not keep); more seeds, not another test, would keep them" for n in seeds]
+    return "; " + "; ".join(parts)
+
+
 def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
                selfish: dict[str, pd.DataFrame] | None = None, tragedy: pd.DataFrame | None = None,
                learning: dict | None = None) -> list[str]:
@@ -731,7 +747,7 @@ def claim_rows(paired: pd.DataFrame, judged: dict[int, bool], budget: Budget,
                              "measured here": evidence, "rule": "2", "verdict": words(holds)})
     lines = ["The seed's claims on the ring, judged on SUMO's measured score (rule 2, with QUICR's learned test; rule 1 "
              f"withholds a verdict below {ASKED[0]} seeds × {ASKED[1]} episodes, and where a still-rising learner's "
-             "gain once more would change it):", ""]
+             "gain once more would change it)" + _floor_note(budget, judged) + ":", ""]
     if rows:
         lines += [markdown_table(pd.DataFrame(rows)), ""]
         lines += [line for drivers in sorted(stats) for line in

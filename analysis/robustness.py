@@ -40,7 +40,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.markers import insert_between
-from analysis.outline import title
+from analysis.outline import number, title
 from quicr_traffic.curves import window_size
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -258,7 +258,10 @@ def load_grid(budget: Budget, data: Path) -> pd.DataFrame:
                 occ = z[f"occ_{algorithm}"]
                 k = final_count(episodes)
                 half = episodes // 2
-                w = window_size(episodes)
+                # The scaling claims compare driver counts at one budget, the smallest of the grid: each run's final
+                # over the last 10 % of its first `equal` episodes (α and ε are constant, so a run's first `equal`
+                # episodes are the run that budget would give).
+                equal = min(e for _, e in budget.runs.values())
                 for seed in range(perf.shape[0]):
                     rows.append({
                         "drivers": n, "roads": roads, "horizon": horizon, "alpha": alpha, "epsilon": epsilon,
@@ -267,7 +270,7 @@ def load_grid(budget: Budget, data: Path) -> pd.DataFrame:
                         "before": float(_nanmean(perf[seed, -2 * k:-k])),
                         # Rule 1's final at half the budget, and the learner's own start (its first W episodes).
                         "half": float(_nanmean(perf[seed, max(0, half - k):half])),
-                        "first": float(_nanmean(perf[seed, :w])),
+                        "equal": float(_nanmean(perf[seed, equal - final_count(equal): equal])),
                         "start": float(perf[seed, 0]),
                         "top_road": int(np.argmax(occ[seed])), "top_share": float(occ[seed].max() / n),
                         "curve": perf[seed], "cpu_s": cpu / (len(ALGORITHMS) * perf.shape[0]),
@@ -290,20 +293,36 @@ def _better(finals: dict[str, np.ndarray]) -> bool:
 
 
 def _rule4(cell: pd.DataFrame, algorithm: str) -> float:
-    """Rule 4 (rises, then falls; :func:`analysis.curves.rises_then_falls`) on one learner of a cell: 1 holds, 0 not
-    consistent, NaN no verdict (fewer than 12 seeds, too few for its held-out test, or a sampled curve with gaps)."""
+    """Rule 4 (rises, then falls; :func:`analysis.curves.rule4_word`) on one learner of a cell: 1 consistent, 0.5
+    partly consistent, 0 not consistent, NaN no verdict or not testable (fewer than 12 seeds, too few for its
+    held-out test; a sampled curve with gaps; a change straddling rule 4's line; no room to rise)."""
     from analysis import curves
 
-    matrix = np.stack(cell[cell["algorithm"] == algorithm].sort_values("seed")["curve"].to_list())
-    if matrix.shape[0] < 2 * curves.MIN_TEST_SEEDS or np.isnan(matrix).any():
+    matrices = {a: np.stack(cell[cell["algorithm"] == a].sort_values("seed")["curve"].to_list()) for a in ALGORITHMS}
+    if matrices[algorithm].shape[0] < 2 * curves.MIN_TEST_SEEDS or any(np.isnan(m).any() for m in matrices.values()):
         return math.nan
-    outcome, _ = curves.rises_then_falls(curves.matrix_stats(matrix, algorithm))
-    return math.nan if outcome is None else float(outcome)
+    said = curves.rule4_word({a: curves.matrix_stats(m, a) for a, m in matrices.items()}, algorithm, curves.word)
+    return {"**consistent**": 1.0, "**partly consistent**": 0.5, "**not consistent**": 0.0}.get(said, math.nan)
+
+
+def random_level(drivers: int, roads: str, horizon: int) -> float | None:
+    """The exact random level of a cell (:func:`analysis.curves.random_level`), or None where G* varies with each
+    episode's start roads (T < m − 1, not every road reachable), which has no one level."""
+    from analysis import curves
+    from quicr_traffic.optimum import optimal_allocation
+
+    problem = problem_for(drivers, roads, horizon)
+    if not problem.all_reachable:
+        return None
+    cap, wts = problem.roads.arrays()
+    utility, _ = problem.roads.tables(drivers)
+    return curves.random_level(drivers, utility, optimal_allocation(drivers, cap, wts).value)
 
 
 def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
     """Per cell: each learner's mean final, QUICR's margin over the best rival with its paired 95 % CI, whether
-    QUICR has learned (:func:`analysis.curves.learned`, each seed's episode 0 for the random level) and whether the
+    QUICR has learned (:func:`analysis.curves.learned`, against the exact random level; at T = 4, each seed's
+    episode 0), each learner's mean final at the grid's smallest budget (the scaling claims'), and whether the
     margin is settled (rule 1, :func:`analysis.curves.settle`), each learner's second-half gain (rule 1's budget
     test), rule 4 on Local Q and DL, and Local Q's fall from its peak by the looser test of :data:`FALL`."""
     from analysis import curves
@@ -316,7 +335,11 @@ def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
         halves = {a: v["half"].to_numpy() for a, v in by.items()}
         row = dict(zip(CELL, key))
         row |= {a: float(v.mean()) for a, v in finals.items()}
-        row["random"] = float(cell["start"].mean())
+        row |= {f"{a}_equal": float(v["equal"].mean()) for a, v in by.items()}
+        # The exact random level where G* is one number; at T = 4 (G* per episode) the seeds' episode 0 stands for it.
+        level = random_level(*key[:3])
+        row["random"] = float(cell["start"].mean()) if level is None else level
+        row["random_exact"] = level is not None
         rival = max(RIVALS, key=lambda a: finals[a].mean())
         pc = paired_comparison(finals["quicr"], finals[rival])
         row |= {"rival": rival, "margin": pc.difference, "lo": pc.ci[0], "hi": pc.ci[1], "p": pc.p_value, "n": pc.n}
@@ -331,9 +354,8 @@ def cell_summary(grid: pd.DataFrame) -> pd.DataFrame:
             row[f"gain_{a}"] = gain.difference if gain is not None else math.nan
             row[f"rising_{a}"] = a in halves and curves.rising(finals[a], halves[a])
             row[f"falling_{a}"] = gain is not None and bool(gain.ci[1] < -curves.MARGIN)
-        episodes = by["quicr"]["curve"].iloc[0].size
-        row["quicr_learned"] = curves.learned("QUICR", finals["quicr"], by["quicr"]["first"].to_numpy(),
-                                              by["quicr"]["start"].to_numpy(), curves.window_size(episodes)).ok
+        row["quicr_learned"] = curves.learned("QUICR", finals["quicr"],
+                                              by["quicr"]["start"].to_numpy() if level is None else level).ok
         settled, _ = curves.settle(_better, finals, halves)
         row["unsettled"] = settled is None
         # The seed's "QUICR ends highest": its margin counts, QUICR has learned, and rule 1 leaves it standing.
@@ -383,7 +405,8 @@ def _nanmean(values: np.ndarray, axis=None):
         return np.nanmean(values, axis=axis)
 
 
-#: The claims' tests on a cell summary: (holds, undecided) per cell, undecided being rule 1's or rule 4's no verdict.
+#: The claims' tests on a cell summary: (holds, undecided) per cell, undecided being rule 1's or rule 4's no verdict;
+#: rule 4's rows add a third, the cells where it is partly consistent (only the test seeds' mean falls).
 def _claim_tests() -> dict:
     learned = "QUICR has learned"
     return {
@@ -397,16 +420,36 @@ def _claim_tests() -> dict:
         f"5's episodes to 90 %; {learned})": lambda s: ((s["q"] < s["quicr"]) & s["quicr_learned"], None),
         "Q improves on its start (paired 95 % CI of final − episode 0 > 0)": lambda s: (s["q_gain_lo"] > 0, None),
         "Local Q rises, then falls (rule 4: a held-out early peak, its rise and fall each with a CI above 0.05 and "
-        "p < 0.05; 12 seeds or more)": lambda s: (s["local_rule4"] == 1, s["local_rule4"].isna()),
+        "p < 0.05; 12 seeds or more)": lambda s: (s["local_rule4"] == 1, s["local_rule4"].isna(),
+                                                 s["local_rule4"] == 0.5),
         f"Local Q rises, then falls (a looser test: seed-mean peak > random + {FALL}, final < peak − {FALL}; no "
         "held-out seeds, no CI)": lambda s: (s["local_falls"], None),
-        "Local Q ends above random (episode 0)": lambda s: (s["local"] > s["random"], None),
+        "Local Q ends above random (the exact random level; at T = 4, where G* varies with each episode's start "
+        "roads, the seeds' mean episode 0)": lambda s: (s["local"] > s["random"], None),
         f"Local Q ends below QUICR ({learned})": lambda s: ((s["local"] < s["quicr"]) & s["quicr_learned"], None),
         f"DL ends below QUICR (\"similar problems\" to Local Q, read as ending below; {learned})":
             lambda s: ((s["dl"] < s["quicr"]) & s["quicr_learned"], None),
         "DL rises, then falls (\"similar problems\" to Local Q, read by rule 4; 12 seeds or more)":
-            lambda s: (s["dl_rule4"] == 1, s["dl_rule4"].isna()),
+            lambda s: (s["dl_rule4"] == 1, s["dl_rule4"].isna(), s["dl_rule4"] == 0.5),
     }
+
+
+def rule4_cells(summary_csv: Path, algorithm: str = "local", drivers: int = 50, roads: str = "default") -> str:
+    """Rule 4 on ``algorithm`` over the grid's cells at ``drivers`` on ``roads`` (from the section's cell table), in
+    one phrase for a row that reads rule 4 at the default cell alone; "" when the table is absent."""
+    if not summary_csv.exists():
+        return ""
+    cells = pd.read_csv(summary_csv)
+    column = f"{algorithm}_rule4"
+    if column not in cells:
+        return ""
+    sel = cells[(cells["drivers"] == drivers) & (cells["roads"] == roads)][column]
+    if sel.empty:
+        return ""
+    return (f"across the robustness grid's {len(sel)} cells at {drivers} drivers on the {roads} roads (α, ε and T "
+            f"varied, section {number('robustness')}), rule 4 gives consistent in {int((sel == 1).sum())}, partly "
+            f"consistent in {int((sel == 0.5).sum())}, no verdict in {int(sel.isna().sum())} and not consistent in "
+            f"{int((sel == 0).sum())}")
 
 
 def claims(summary: pd.DataFrame) -> pd.DataFrame:
@@ -415,12 +458,14 @@ def claims(summary: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for name, test in _claim_tests().items():
         for (n, roads), sel in summary.groupby(["drivers", "roads"]):
-            held, open_ = test(sel)
+            held, open_, *part = test(sel)
             held = held.astype(bool)
             open_ = pd.Series(False, index=sel.index) if open_ is None else open_.astype(bool)
+            partly = part[0].astype(bool) if part else pd.Series(False, index=sel.index)
             rows.append({"claim": name, "drivers": n, "roads": roads, "holds in": f"{int(held.sum())} / {len(sel)}",
+                         "in part (rule 4: only the mean falls)": str(int(partly.sum())) if part else "—",
                          "undecided (rule 1 or rule 4: no verdict)": int(open_.sum()),
-                         "fails at": _where_fails(sel[~held & ~open_])})
+                         "fails at": _where_fails(sel[~held & ~open_ & ~partly])})
     return pd.DataFrame(rows)
 
 
@@ -435,7 +480,8 @@ def _where_fails(sel: pd.DataFrame, limit: int = 4) -> str:
 
 
 def scaling_claims(summary: pd.DataFrame) -> pd.DataFrame:
-    """The seed's scaling claims (Sec. 5.2), cell by cell from 50 to 500 drivers."""
+    """The seed's scaling claims (Sec. 5.2), cell by cell from 50 to 500 drivers, on the learners' finals at the
+    grid's smallest budget (``{learner}_equal``: both sizes at one episode count)."""
     if set(summary["drivers"]) != {50, 500}:
         return pd.DataFrame()
     key = ["roads", "horizon", "alpha", "epsilon"]
@@ -446,11 +492,11 @@ def scaling_claims(summary: pd.DataFrame) -> pd.DataFrame:
         s, big = small.xs(roads, level="roads"), large.xs(roads, level="roads")
         rows += [
             {"claim": "QUICR improves from 50 to 500 drivers", "roads": roads,
-             "holds in": f"{int((big['quicr'] > s['quicr']).sum())} / {len(s)}"},
+             "holds in": f"{int((big['quicr_equal'] > s['quicr_equal']).sum())} / {len(s)}"},
             {"claim": "Q falls from 50 to 500 drivers", "roads": roads,
-             "holds in": f"{int((big['q'] < s['q']).sum())} / {len(s)}"},
+             "holds in": f"{int((big['q_equal'] < s['q_equal']).sum())} / {len(s)}"},
             {"claim": "Local Q stays within ±0.05 from 50 to 500 drivers", "roads": roads,
-             "holds in": f"{int(((big['local'] - s['local']).abs() <= 0.05).sum())} / {len(s)}"},
+             "holds in": f"{int(((big['local_equal'] - s['local_equal']).abs() <= 0.05).sum())} / {len(s)}"},
         ]
     return pd.DataFrame(rows)
 
@@ -784,13 +830,18 @@ def write_section(grid: pd.DataFrame, budget: Budget, figures: Path, quick: bool
 
     lines += ["**The seed's claims, cell by cell** (Sec. 5.2; \"fails at\" counts the failing cells by T, α and ε). A "
               "claim that QUICR ends above a rival holds in a cell only where QUICR has also learned there (rule 2's "
-              "learned test of the Scope, on each seed's episode 0 for the random level and its first episodes for "
-              "its start); rule 4 needs 12 seeds for its held-out tests, so at 500 drivers (6 seeds) it decides no "
-              "cell.", "",
+              "learned test of the Scope: its final above the exact random level; at T = 4, where G* varies with each "
+              "episode's start roads, above each seed's episode 0); rule 4 needs 12 seeds for its held-out tests, so "
+              "at 500 drivers (6 seeds) it decides no cell, and it leaves undecided a cell where its rise or its drop "
+              "straddles its line.", "",
               _table(claims(summary)), ""]
     sc = scaling_claims(summary)
     if not sc.empty:
-        lines += ["**Scaling claims, cell by cell (50 → 500 drivers, same road set, T, α, ε).**", "", _table(sc), ""]
+        equal = min(e for _, e in budget.runs.values())
+        lines += [f"**Scaling claims, cell by cell (50 → 500 drivers, same road set, T, α, ε), at equal budgets:** "
+                  f"every run's final read at episode {equal:,}, the smallest budget of the grid (the mean G/G* over "
+                  f"the last 10 % of its first {equal:,} episodes; α and ε are constant, so those episodes are the run "
+                  "that budget would give).", "", _table(sc), ""]
 
     # the issue's three fragility points, re-measured
     base = dict(roads="default", horizon=8, epsilon=0.05, drivers=50)
@@ -875,16 +926,6 @@ def _verdict_paragraph(summary: pd.DataFrame, factors: pd.DataFrame) -> list[str
                                f"{r.margin:+.3f} [{r.lo:+.3f}, {r.hi:+.3f}] vs {r.rival}"
                                + ("" if not r.better else " (QUICR has not learned)" if not r.quicr_learned
                                   else " (rule 1: not settled)") for r in weak.itertuples()) + ".")
-    fast = summary[(summary["alpha"] == summary["alpha"].max()) & ~summary["quicr_learned"]]
-    if not fast.empty:
-        out.append(f"- **QUICR \"not learned\" at α = {summary['alpha'].max():g}** ({len(fast)} cells): the learned "
-                   "test needs the final above the learner's own start, its mean over its first W episodes (W = 2 % of "
-                   "the budget), so it cannot see learning done within that window. These cells (final against "
-                   "episode 0, the random start): "
-                   + "; ".join(f"{r.drivers} drivers, {r.roads}, T = {r.horizon}, ε = {r.epsilon:g}: {r.quicr:.3f} "
-                               f"against {r.random:.3f}" for r in fast.itertuples())
-                   + ". A curve that has already reached its level within its first W episodes fails that half of "
-                   "the test, whatever the level.")
     for n, sel in summary.groupby("drivers"):
         by_alpha = factors[(factors["drivers"] == n) & (factors["factor"] == "α")].set_index("level")
         closest = {a: sel.loc[(sel["quicr"] - sel[a]).idxmin()] for a in RIVALS}

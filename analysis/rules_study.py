@@ -415,14 +415,12 @@ def _text(c) -> str:
 
 
 def _learned_and_settled(results: dict, n: int, rule: str, level: float):
-    """QUICR's learned test under ``rule`` at ``n`` drivers (None when the results predate it), and rule 1's note on
+    """QUICR's learned test under ``rule`` at ``n`` drivers, and rule 1's note on
     the *holds* verdict (:func:`analysis.curves.settle` over the four schemes; "" when none is still rising)."""
     from analysis import curves
 
-    final, half, start = results["final"], results.get("half", {}), results.get("start", {})
-    key = (n, rule, "quicr")
-    learned = (curves.learned("QUICR", final[key], start[key], level, curves.window_size(_episodes(results, n)))
-               if key in start else None)
+    final, half = results["final"], results.get("half", {})
+    learned = curves.learned("QUICR", final[n, rule, "quicr"], level)
     finals = {sc: final[n, rule, sc] for sc in SCHEMES}
     halves = {sc: half[n, rule, sc] for sc in SCHEMES if (n, rule, sc) in half}
     _, note = curves.settle(lambda f: all(_holds(_compare(f["quicr"], f[o])) for o in OTHERS), finals, halves)
@@ -767,14 +765,14 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
     lines += ["**Does QUICR's advantage hold under each rule?** QUICR minus each other scheme, paired by seed "
               "(ε-greedy final performance). Rule for a verdict: *holds* when the difference's CI lies above 0 "
               f"and p < {ALPHA} against all three schemes and QUICR has learned under the rule (rule 2's learned "
-              "test of the Scope: its final above the exact random level and above its own first episodes); "
+              "test of the Scope: its final above the exact random level); "
               "otherwise the verdict names the schemes it is not shown against, or says that QUICR has not learned "
-              "(its final significantly below the random level or its start); where its learned test cannot decide "
+              "(its final significantly below the random level); where its learned test cannot decide "
               "(a CI straddling 0), **no verdict**, marked degenerate; "
               "rule 1 reads it again with every still-rising scheme's gain once more, and gives **no verdict** where "
               "that changes it.", ""]
     lines += ["| drivers | seed's claim: QUICR's advantage holds under the rule | QUICR − global Q | QUICR − local "
-              "| QUICR − DL | QUICR's learned test (final − random level; final − its start); rule 1 | verdict |",
+              "| QUICR − DL | QUICR's learned test (final − random level); rule 1 | verdict |",
               "|---|---|---|---|---|---|---|"]
     verdicts: dict[tuple[int, str], list[str]] = {}
     for n in drivers:
@@ -789,18 +787,17 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
             verdicts[n, rule] = lost
             if note.startswith("rule 1 (budget): not settled"):
                 verdict = "**no verdict**"
-            elif learned is not None and learned.decided is False:
+            elif learned.decided is False:
                 verdict = "not shown: QUICR has not learned" + (f" (nor against {', '.join(lost)})" if lost else "")
                 verdicts[n, rule] = lost or ["QUICR has not learned"]
-            elif learned is not None and learned.decided is None:
+            elif learned.decided is None:
                 # curves.favoured's rule: a learned test that cannot decide withholds the verdict (degenerate).
                 verdict = ("**no verdict** (degenerate: QUICR's learned test cannot decide)"
                            + (f"; not shown against {', '.join(lost)}" if lost else ""))
                 verdicts[n, rule] = lost or ["QUICR's learned test cannot decide"]
             else:
                 verdict = "holds" if not lost else "not shown against " + ", ".join(lost)
-            test = (learned.text().split("? ", 1)[1] if learned is not None else
-                    "not stored (these results predate the test)")
+            test = learned.text().split("? ", 1)[1]
             lines.append(f"| {n} | {RULE_LABELS[rule]} | " + " | ".join(cmp[o].text() for o in OTHERS)
                          + f" | {test}{'; ' + note if note else ''} | {verdict} |")
     lines.append("")

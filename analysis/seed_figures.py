@@ -43,7 +43,8 @@ def claims_table(report: Report, claims: list[tuple[str, str, str, str]]) -> Non
 def rule4_text(s: curves.CurveStats, drop) -> str:
     """Rule 4's two tests, said: where the even seeds put the peak, and the odd seeds' drop and rise."""
     return (f"peak window at episode {s.held_out_peak_episode} (even seeds) − final, on the odd seeds: {drop.text()}; "
-            f"rise, that window − the first {curves.window_size(s.episodes)} episodes: {curves.rise(s)[1].text()}")
+            f"rise, that window − the first {curves.window_size(s.episodes)} episodes: {curves.rise(s)[1].text()}; "
+            f"{curves.rule4_reading(s)}")
 
 
 def all_stats(episodes: pd.DataFrame, drivers: int | None = None, algorithms=ALGORITHMS) -> dict[str, curves.CurveStats]:
@@ -52,8 +53,9 @@ def all_stats(episodes: pd.DataFrame, drivers: int | None = None, algorithms=ALG
 
 
 def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int,
-                 *, execution_check: bool = False) -> dict:
-    """Seed Fig. 8 (multi-step, one driver count): curves, table, claims (``execution_check``: none judged)."""
+                 *, execution_check: bool = False, tragedy_cells: str = "") -> dict:
+    """Seed Fig. 8 (multi-step, one driver count): curves, table, claims (``execution_check``: none judged;
+    ``tragedy_cells``: rule 4 on local Q across the robustness grid, printed with its row)."""
     drivers = int(s.drivers.count[0])
     level = random_level_of(s, drivers)
     stats = all_stats(episodes)
@@ -64,22 +66,22 @@ def section_fig8(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, 
                   f"{level:.3f}" + ("; markers: greedy (ε = 0) evaluation, mean of 10 episodes × seeds"
                                      if s.learning.eval_every else ""))
     report.table(curves.stats_table(stats, level))
-    claims = fig8_claims(stats, s, budget, execution_check=execution_check)
+    claims = fig8_claims(stats, s, budget, execution_check=execution_check, tragedy_cells=tragedy_cells)
     claims_table(report, claims)
     report.add(curves.budget_line(stats), "")
     return stats
 
 
 def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
-                *, execution_check: bool = False) -> list[tuple[str, str, str, str]]:
+                *, execution_check: bool = False, tragedy_cells: str = "") -> list[tuple[str, str, str, str]]:
     ok = curves.enough(s.learning.seeds, s.learning.episodes, budget)
     level = random_level_of(s, int(s.drivers.count[0]))
     final = {a: st.final for a, st in stats.items()}
     best_other = max((a for a in final if a != "quicr"), key=lambda a: final[a].mean())
     quicr = curves.learned_of(stats["quicr"], level, "QUICR")
     top, top_cmp, top_note = curves.settled_above(stats["quicr"], stats[best_other])
-    falls, falls_cmp = curves.rises_then_falls(stats["local"])
-    dl_falls, dl_falls_cmp = curves.rises_then_falls(stats["dl"])
+    falls, falls_partly, falls_cmp = curves.rises_then_falls(stats["local"])
+    dl_falls, dl_partly, dl_falls_cmp = curves.rises_then_falls(stats["dl"])
     slow = curves.learns_slowly(stats["q"], stats["quicr"])
     dl_below, dl_cmp, dl_note = curves.settled_above(stats["quicr"], stats["dl"])
     n = s.learning.episodes
@@ -91,13 +93,14 @@ def fig8_claims(stats: dict[str, curves.CurveStats], s: Scenario, budget: int,
          "2", v(curves.favoured(top, quicr, contradicted=curves.against(top_cmp)))),
         ("Local Q rises early, then falls (Tragedy of the Commons)",
          f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode} of {n}; "
-         f"{rule4_text(stats['local'], falls_cmp)}", "4", v(falls)),
+         f"{rule4_text(stats['local'], falls_cmp)}" + (f"; this row is the default cell's: {tragedy_cells}"
+                                                        if tragedy_cells else ""), "4", v(falls, falls_partly)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(slow)),
         # The seed's "similar problems" are local Q's: read as its rise and fall (rule 4), and as ending below QUICR.
         (f"{similar} {VARIANT} read as: it rises, then falls, as local Q does",
          f"DL's clear peak {stats['dl'].clear_peak:.3f} at episode {stats['dl'].clear_peak_episode} of {n}; "
-         f"{rule4_text(stats['dl'], dl_falls_cmp)}", "4", v(dl_falls)),
+         f"{rule4_text(stats['dl'], dl_falls_cmp)}", "4", v(dl_falls, dl_partly)),
         (f"{similar} {VARIANT} read as: it ends below QUICR",
          f"{_degenerate(ok and not execution_check, dl_below, quicr, contradicted=curves.against(dl_cmp))}QUICR − DL: {dl_cmp.text()}; gain over its own start (final − episode 0)/(1 − episode 0): DL "
          f"{(stats['dl'].final_mean - stats['dl'].episode0) / (1 - stats['dl'].episode0):.2f}, QUICR "
@@ -189,9 +192,8 @@ def ratio_text(name: str, counts: list[int], gains: dict, levels: dict[int, floa
 def learned_sizes(learned: dict[int, curves.Learned]) -> str:
     """QUICR's learned test over the sizes, in one phrase with the largest p of its tests."""
     ok = [n for n, x in learned.items() if x.ok]
-    p = max(c.p_value for x in learned.values() for c in (x.vs_random, x.vs_start))
-    window = next(iter(learned.values())).window
-    return (f"QUICR learned (final above the exact random level and above its first {window} episodes, rule 2) at "
+    p = max(x.vs_random.p_value for x in learned.values())
+    return (f"QUICR learned (final above the exact random level, rule 2) at "
             f"{len(ok)} of {len(learned)} sizes, largest p = {p:.2g}"
             + ("" if len(ok) == len(learned) else f"; not at {', '.join(str(n) for n in learned if n not in ok)}"))
 
@@ -335,7 +337,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
     settled, same_note = curves.settle(lambda f: curves.nearly_identical(f["dl"], f["quicr"])[:2],
                                        {a: final[a] for a in ("dl", "quicr")},
                                        {a: stats[a].half_final for a in ("dl", "quicr")})
-    falls, falls_cmp = curves.rises_then_falls(stats["local"])
+    falls, falls_partly, falls_cmp = curves.rises_then_falls(stats["local"])
     high, high_cmp, high_note = curves.settled_above(stats["quicr"], stats["q"])
     quicr = curves.learned_of(stats["quicr"], level, "QUICR")
     n = s.learning.episodes
@@ -348,7 +350,7 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
         ("Local Q reaches a reasonable level, then declines",
          f"clear peak {stats['local'].clear_peak:.3f} at episode {stats['local'].clear_peak_episode}; "
          f"{rule4_text(stats['local'], falls_cmp)}",
-         "4", v(falls)),
+         "4", v(falls, falls_partly)),
         ("Q learns slowly", f"episodes to 90 % (median): Q {curves.speed_text(stats['q'].to_level, n)}, QUICR "
          f"{curves.speed_text(stats['quicr'].to_level, n)}", "5", v(curves.learns_slowly(stats["q"], stats["quicr"]))),
         ("QUICR learns quickly to a high value",

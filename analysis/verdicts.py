@@ -7,10 +7,13 @@ and a link to the section it stands in. The table is rebuilt from the report's t
 the report is assembled, so it always says what the sections below it say, whichever of them
 was rebuilt last (``python -m analysis --only KEY``).
 
-A verdict that asserts (consistent, partly consistent, holds) *rests on* the largest p below
-the rules' 0.05 printed in its evidence: the weakest of the tests it needs. It is *borderline*
-when that p is at least 0.01, and it is checked against Holm's step-down correction over every
-asserting verdict that rests on a p (:func:`holm`). A row of a claim table whose verdict cell
+A verdict *rests on* a p whichever way it points. One that asserts (consistent, partly consistent,
+holds) rests on the largest p below the rules' 0.05 printed in its evidence: the weakest of the
+tests it needs. One that denies (not consistent) rests on a p only where its rule needs a test
+significantly against the sentence to give that word rather than no verdict (:data:`AGAINST`), and
+then on the smallest such p (any one of them gives the word). A verdict is *borderline* when that
+p is at least 0.01, and every verdict that rests on a p is checked against Holm's step-down
+correction (:func:`holm`). A row of a claim table whose verdict cell
 starts with :data:`REPEATED` repeats a claim of another table and is not gathered twice.
 """
 
@@ -41,6 +44,14 @@ ASSERTING = ("consistent", "partly consistent", "holds")
 
 #: Words with which a part of a row's evidence says that its comparison failed: its p supports no verdict.
 FAILED = ("does not clear", "(not learned", "(cannot decide)", "straddles", "not shown")
+#: Words with which a part of a row's evidence says that its test went significantly against the sentence, where
+#: the rule needs that to deny rather than withhold: a learner's learned test significantly below its random level
+#: (rule 2) and rule 3's significant difference beyond ±0.04. A row whose evidence opens with
+#: :data:`analysis.curves.CONTRADICTED` (rule 2's comparison significantly against, a favoured learner's test
+#: undecided) rests on the comparison printed right after the mark, the first p of its evidence.
+AGAINST = (curves.NOT_LEARNED, "a significant difference beyond")
+#: The verdict that denies; with :data:`AGAINST` it may rest on a p.
+DENYING = "not consistent"
 
 _P_VALUE = re.compile(r"\bp = ([0-9.]+(?:e-?\d+)?)")
 
@@ -76,18 +87,31 @@ class Claim:
                 for p in _P_VALUE.findall(part)]
 
     @property
+    def against_p_values(self) -> list[float]:
+        """The printed p of the tests significantly against the sentence that a not consistent verdict needs
+        (:data:`AGAINST`; after a :data:`analysis.curves.CONTRADICTED` mark, the first p of the evidence)."""
+        if self.evidence.startswith(curves.CONTRADICTED):
+            return self.p_values[:1]
+        return [float(p) for part in self.evidence.split(";") if any(a in part for a in AGAINST)
+                for p in _P_VALUE.findall(part)]
+
+    @property
     def rests_on(self) -> float | None:
-        """The p an asserting verdict rests on: the largest p below ALPHA among the tests that support it
-        (:attr:`supporting_p_values`; the weakest test it needs); None for a verdict that asserts nothing or prints
-        no significant supporting p."""
-        if self.word not in ASSERTING:
-            return None
-        below = [p for p in self.supporting_p_values if p < curves.ALPHA]
-        return max(below) if below else None
+        """The p a verdict rests on: for one that asserts, the largest p below ALPHA among the tests that support
+        it (:attr:`supporting_p_values`; the weakest test it needs); for a not consistent verdict, the smallest p
+        below ALPHA among the tests against the sentence it needs (:attr:`against_p_values`; any one gives the
+        word); None for a verdict that prints no such p (e.g. not consistent because a test failed)."""
+        if self.word in ASSERTING:
+            below = [p for p in self.supporting_p_values if p < curves.ALPHA]
+            return max(below) if below else None
+        if self.word == DENYING:
+            below = [p for p in self.against_p_values if p < curves.ALPHA]
+            return min(below) if below else None
+        return None
 
     @property
     def borderline(self) -> bool:
-        """An asserting verdict resting on a p in [0.01, 0.05)."""
+        """A verdict resting on a p in [0.01, 0.05)."""
         return self.rests_on is not None and self.rests_on >= BORDERLINE
 
 
@@ -360,6 +384,9 @@ def section(markdown: str, *, report_name: str = "") -> str:
     kept = {id(c): c.rests_on <= threshold for c in tested}
     lost = [c for c in tested if not kept[id(c)]]
     asserting = sum(1 for c in found if c.word in ASSERTING)
+    denying = sum(1 for c in found if c.word == DENYING)
+    n_asserting = sum(1 for c in tested if c.word in ASSERTING)
+    n_denying = len(tested) - n_asserting
     changes = holm_changes(found, {id(c) for c in lost})
     exact_floor = 2 / 2 ** 10
     lines += [
@@ -373,12 +400,18 @@ def section(markdown: str, *, report_name: str = "") -> str:
         apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
         "the rows set apart are left out):", "",
         *setting_table([c for c in found if set_apart(c) is None], apart=False), "",
-        f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict that asserts (consistent, partly "
-        "consistent, holds) *rests on* the largest p below α among the tests in its row that support it, the weakest "
-        "of the tests it needs (a p printed beside a comparison that failed, e.g. one that \"does not clear +0.02\", "
-        f"supports nothing and is not read); it is marked *borderline* (†) when that p is at least {BORDERLINE}. "
-        f"{len(tested)} of the {asserting} asserting verdicts rest on a printed p (the others rest on medians, ratios "
-        f"or CIs alone). **Holm's step-down correction** over every p the table prints ({len(family)} tests, "
+        f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict *rests on* a p whichever way it "
+        "points. One that asserts (consistent, partly consistent, holds) rests on the largest p below α among the "
+        "tests in its row that support it, the weakest of the tests it needs (a p printed beside a comparison that "
+        "failed, e.g. one that \"does not clear +0.02\", supports nothing and is not read). One that denies (not "
+        "consistent) rests on a p only where its rule needs a test significantly against the sentence to deny "
+        "rather than withhold (rule 2's comparison significantly against the sentence where the favoured learner's "
+        "learned test cannot decide, the row marked *against the sentence*; a favoured learner significantly below "
+        "its random level; rule 3's significant difference beyond ±0.04), and then on the smallest such p; one that "
+        "is not consistent where a test failed rests on none. A verdict is marked *borderline* (†) when the p it "
+        f"rests on is at least {BORDERLINE}. {len(tested)} verdicts rest on a printed p: {n_asserting} of the "
+        f"{asserting} asserting verdicts (the others rest on medians, ratios or CIs alone) and {n_denying} of the "
+        f"{denying} not consistent ones. **Holm's step-down correction** over every p the table prints ({len(family)} tests, "
         f"family-wise error {curves.ALPHA}; it rejects those up to p = {threshold:.2g}) keeps {len(tested) - len(lost)} "
         "of those verdicts"
         + (f"; the {len(lost)} it does not keep are marked ‡ (they rest on p = "
@@ -386,9 +419,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
         + (f"; among them every verdict that rests on the exact test at 10 seeds, whose floor {2 / 2 ** 10:.2g} is "
            f"above the family's threshold: more seeds, not another test, would keep them"
            if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
-        + ". Holm's correction is read for the asserting verdicts only: a not consistent row rests on a test that "
-        "did not reject (or rejected against the sentence), and a no verdict row asserts nothing, so neither is "
-        "corrected. " + changes + " "
+        + ". A no verdict row rests on no test and is not corrected. " + changes + " "
         f"The smallest printable p, the *p floor*, is defined in [Definitions and verdict rules]"
         f"(#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling floor, not a "
         f"measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",

@@ -120,7 +120,8 @@ def overuse_reading(overuse: np.ndarray, weight: np.ndarray, capacity: np.ndarra
     text = (f"**Which roads are overused.** Multi-step local Q's overuse k_j − k*_j (table above) has Spearman "
             f"ρ = {by_weight:+.2f} (permutation p = {p_weight:.2g}) with the weight w_j and ρ = {by_size:+.2f} "
             f"(p = {p_size:.2g}) with w_j·c_j, the road's largest utility (f_j peaks at k = c_j at w_j c_j/e), over "
-            f"{overuse.size} roads. ")
+            f"{overuse.size} roads; ρ is computed on the unrounded mean occupancies (the table prints them rounded, "
+            "and ranks of rounded values can tie where the unrounded ones do not). ")
     twins = [(i, j) for i in range(overuse.size) for j in range(i + 1, overuse.size)
              if weight[i] == weight[j] and capacity[i] == capacity[j]]
     gaps = [(i, j, overuse[i] - overuse[j]) for i, j in twins]
@@ -163,7 +164,7 @@ def unweighted_tragedy(summary_csv: Path) -> str:
 
     The unweighted road set drops the weights but keeps the unequal capacities, so some roads remain more beneficial
     than others: a rise and fall there shows only that it does not need unequal weights. The grid decides
-    it by rule 4 (``local_rule4``: 1 holds, 0 not, empty no verdict) in the cells with rule 4's seeds, and describes
+    it by rule 4 (``local_rule4``: 1 holds, 0.5 in part, 0 not, empty no verdict) in the cells with rule 4's seeds, and describes
     it by a looser test (``local_falls``) in every cell; a table without rule 4's column gives the looser test alone.
     """
     if not summary_csv.exists():

@@ -86,20 +86,52 @@ def test_curve_stats_and_the_rise_and_fall_rule() -> None:
     assert s.final == pytest.approx(0.6 + 0.001 * np.arange(10))
     # The first trailing window of 5 lying wholly on the plateau (episodes 19-23) ends at episode 23.
     assert s.peak == pytest.approx(0.9045, abs=1e-9) and s.peak_episode == 23
-    ok, cmp = curves.rises_then_falls(s)
+    ok, partly, cmp = curves.rises_then_falls(s)
     # Rule 4 locates the window on the even seeds (the same episode 23 here) and tests the odd seeds' drop.
     assert s.held_out_peak_episode == 23 and s.held_out_window.size == 5 == s.held_out_final.size
     assert s.held_out_final == pytest.approx(0.6 + 0.001 * np.arange(1, 10, 2))
     # Every condition of size and shape holds, but 5 test seeds cannot reach p < 0.05 (floor 2/2^5): no verdict.
-    assert ok is None and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
+    assert ok is None and not partly and cmp.n == 5 and cmp.difference == pytest.approx(0.3, abs=1e-9)
     assert cmp.p_value == pytest.approx(2 / 2 ** 5)
     # 12 seeds give 6 test seeds, whose floor 2/2^6 = 0.031 is below 0.05: the rule decides, and the curve holds.
     twelve = curves.curve_stats(_episodes({"local": np.stack([base + 0.001 * i for i in range(12)])}), "local")
-    ok12, cmp12 = curves.rises_then_falls(twelve)
-    assert ok12 is True and cmp12.n == 6 and cmp12.p_value == pytest.approx(2 / 2 ** 6)
+    ok12, partly12, cmp12 = curves.rises_then_falls(twelve)
+    assert (ok12, partly12) == (True, False) and cmp12.n == 6 and cmp12.p_value == pytest.approx(2 / 2 ** 6)
     assert curves.rise(twelve)[0] is True and curves.rise(s)[0] is None
     flat = curves.curve_stats(_episodes({"local": np.stack([np.full(100, 0.8) + 0.001 * i for i in range(10)])}), "local")
     assert not curves.rises_then_falls(flat)[0]
+
+
+def test_rule_4_denies_below_its_line_withholds_across_it_and_grades_a_fall_not_on_every_seed() -> None:
+    # 12 seeds x 100 episodes (W = 5): 0.7 for the first 10 episodes, a plateau at 0.7 + r from episode 10 to 39,
+    # then 0.7 to the end. The held-out window (on the plateau) rises and drops by r on the odd seeds, each seed's
+    # plateau shifted by +-0.01, +-0.005 or +-0.008 (mean 0): a CI of about r +- 0.006.
+    def stats(r: float) -> curves.CurveStats:
+        base = np.concatenate([np.full(10, 0.7), np.full(30, 0.7 + r), np.full(60, 0.7)])
+        noise = 0.01 * np.array([0, 1, 0, -1, 0, 0.5, 0, -0.5, 0, 0.8, 0, -0.8])
+        return curves.matrix_stats(base + noise[:, None] * ((np.arange(100) >= 10) & (np.arange(100) < 40)), "local")
+
+    assert curves.rises_then_falls(stats(0.10))[:2] == (True, False)
+    # A rise and drop of 0.05: each CI straddles the line (either side would give a different word): no verdict.
+    outcome, partly, drop = curves.rises_then_falls(stats(0.05))
+    assert drop.ci[0] < curves.RISE_AND_DROP < drop.ci[1] and (outcome, partly) == (None, False)
+    # Of 0.02: wholly below the line, though significantly above 0: not consistent.
+    outcome, _, drop = curves.rises_then_falls(stats(0.02))
+    assert drop.ci[1] < curves.RISE_AND_DROP and drop.p_value < curves.ALPHA and outcome is False
+    assert curves._rule4(True, ["above", "above"], False, 6) == (False, True)  # only the mean falls: partly
+    assert curves._rule4(False, ["above", "above"], True, 6) == (False, False)  # the peak in the second half
+    assert curves._rule4(True, ["above", "straddles"], True, 5) == (None, False)
+
+
+def test_rule_4_is_not_testable_without_room_to_rise() -> None:
+    # Every learner starts at 0.80 (episode 0); the best ends at 0.84, 0.04 above: no room for a rise of 0.05.
+    flat = {a: curves.matrix_stats(np.tile(np.r_[0.80, np.full(99, end)], (12, 1)), a)
+            for a, end in (("local", 0.70), ("quicr", 0.84))}
+    assert not curves.room_to_rise(flat)
+    assert curves.rule4_word(flat, "local", curves.word) == curves.NOT_TESTABLE
+    assert curves.rule4_word(flat, "local", lambda *a: curves.NO_VERDICT) == curves.NO_VERDICT
+    room = {**flat, "quicr": curves.matrix_stats(np.tile(np.r_[0.80, np.full(99, 0.86)], (12, 1)), "quicr")}
+    assert curves.room_to_rise(room) and curves.rule4_word(room, "local", curves.word) == "**not consistent**"
 
 
 def test_the_comparison_rules() -> None:
@@ -153,7 +185,7 @@ def test_rule_4_tests_its_peak_on_seeds_that_did_not_choose_it() -> None:
     held_out = s.held_out_window - s.held_out_final
     assert in_sample == pytest.approx(0.01406, abs=1e-4)
     assert held_out.mean() == pytest.approx(0.00791, abs=1e-4) and held_out.mean() < in_sample
-    assert not curves.rises_then_falls(s)[0]
+    assert curves.rises_then_falls(s)[0] is False
     # With fewer than 4 seeds there is no half to hold out: both halves are all seeds.
     few = curves.curve_stats(_episodes({"local": noise[:3]}), "local")
     assert few.held_out_peak_episode == few.clear_peak_episode
@@ -276,24 +308,28 @@ def test_rule_3_is_consistent_inside_the_margin_no_verdict_without_a_significant
     assert (outcome, partly) == (False, False) and curves.rule3_outcome(c).endswith("beyond ±0.04")
 
 
-def test_a_learner_has_learned_when_its_final_clears_the_random_level_and_its_own_start() -> None:
+def test_a_learner_has_learned_when_its_final_clears_the_random_level() -> None:
     noise = np.array([0.0, 0.01, -0.01, 0.005, -0.005, 0.002, -0.002, 0.004, -0.004, 0.001])
-    final, start = 0.9 + noise, 0.8 + noise[::-1]
-    assert curves.learned("QUICR", final, start, 0.7, 40).ok
-    # Above random but not above its own start (the freeway's aligned learners): not learned.
-    flat = curves.learned("QUICR", final, final - 0.001 * noise, 0.7, 40)
+    final = 0.9 + noise
+    quick = curves.learned("QUICR", final, 0.7)
+    # Every seed above: the exact test's floor, 2/2^10 = 0.002.
+    assert quick.ok and quick.text().startswith("QUICR learned? final − the exact random level 0.700: +0.200 [")
+    assert quick.text().endswith("], p = 0.002, n = 10 (learned)")
+    # Without an exact level, each seed's episode 0 stands for it; a final straddling it cannot decide.
+    flat = curves.learned("QUICR", final, final - noise)  # differences of both signs, mean +0.0001
     assert not flat.ok and flat.decided is None and flat.text().endswith("(cannot decide)")
-    assert "final − the exact random level 0.700: +0.200" in flat.text()
-    # Without an exact level, each seed's episode 0 stands for it.
-    per_seed = curves.learned("QUICR", final, start, final - 0.01 * (1 + np.arange(10)), 40)
-    assert per_seed.ok and "its episode 0 (random)" in per_seed.text()
-    assert curves.favoured(True, flat) is None and curves.favoured(None, per_seed) is None
+    assert "its episode 0 (random)" in flat.text()
+    assert curves.favoured(True, flat) is None and curves.favoured(None, quick) is None
     assert curves.favoured(False, flat) is False and curves.favoured(False, flat, contradicted=False) is None
     assert curves.degenerate_note(True, flat).startswith("**degenerate**: the learned test of QUICR cannot decide")
-    # Significantly below its own start: the data contradict that it learned.
-    fell = curves.learned("QUICR", final, final + 0.05 + 0.001 * noise, 0.7, 40)
+    # Not consistent only because the comparison is significantly against the sentence: the row says so.
+    assert curves.degenerate_note(False, flat, contradicted=True).startswith(
+        "**against the sentence**: the learned test of QUICR cannot decide, but the comparison is significantly")
+    assert curves.degenerate_note(False, quick, contradicted=True) == ""
+    # Significantly below its random level: the data contradict that it learned.
+    fell = curves.learned("QUICR", final, 0.95)
     assert fell.below and fell.decided is False and curves.favoured(True, fell) is False
-    assert curves.degenerate_note(True, fell) == ""
+    assert fell.text().endswith("(not learned: below)") and curves.degenerate_note(True, fell) == ""
 
 
 def test_rule_1_settles_any_verdict_and_withholds_it_only_where_the_extension_changes_it() -> None:

@@ -94,9 +94,12 @@ def test_a_local_q_that_starts_at_its_peak_and_only_falls_does_not_rise_then_fal
     frame = pd.DataFrame(rows)
     scores = fs.per_seed_scores(frame, {(0, 25, 25): 470.0}, best=900.0)
     claims = pd.DataFrame(fs.claim_rows(frame, scores, lambda learners: True, "model")).set_index("seed's claim")
-    # Rule 4 on the sentence whole: it does not rise first, so it is not consistent, whatever its fall.
+    # Rule 4 on the sentence whole: no learner ends more than 0.05 above episode 0's 0.82 (the one learner ends at
+    # 0.52), so a rise of rule 4's size is not shown to be possible: not testable here, whatever its fall.
     effect = claims.loc[fs.TRAGEDY, "effect"]
-    assert claims.loc[fs.TRAGEDY, "verdict"] == "**not consistent**"
+    assert claims.loc[fs.TRAGEDY, "verdict"] == "not testable here"
+    assert effect.endswith("; no room to rise: the best final, local's 0.520, is -0.300 from episode 0's 0.820, not "
+                           "more than rule 4's 0.05")
     # The first 10 episodes (5 %) of 0.82 - 0.003 e average 0.8065, the last 20 sit at 0.52: a fall of 0.2865 (with
     # the seeds' sine noise of amplitude 0.002, +0.287 at 3 decimals), printed beside rule 4 without a p.
     assert "beside rule 4, its fall from its start: first 5 % 0.807, final 0.520, first 5 % − final +0.287 [" in effect
@@ -127,8 +130,8 @@ def test_the_lead_over_local_q_is_printed_with_local_qs_own_fall_and_its_share()
                                     "episodes − its final: +0.300 [+0.300, +0.300], n = 10 (75% of the lead); QUICR "
                                     "learned? ")
     # The fall prints no p: the verdict table counts every p of a row as a test of its claim (the lead's and the
-    # learned test's two).
-    assert row["effect"].count("p = ") == 3
+    # learned test's one).
+    assert row["effect"].count("p = ") == 2
     # A Local Q that rises instead (0.7, then 1.0) gives its negative change, and no share of a lead it does not trail.
     rising = frame.assign(measured_utility=np.where(frame["algorithm"] == "local", 1350.0 - frame["measured_utility"],
                                                     frame["measured_utility"]))
@@ -227,7 +230,11 @@ def test_the_answer_says_first_that_quicr_has_not_learned_and_what_rule_2_alone_
     open_ = claims.assign(**{"QUICR learned": None, "verdict": "**no verdict**", "effect": "**degenerate**: x",
                              "episode 0": 0.816, "QUICR final": 0.821})
     open_.loc[0, "verdict"] = no
+    open_.loc[0, "effect"] = "**against the sentence**: x; -0.006 [-0.012, -0.002], p = 0.037, n = 10"
     undecided = fs.answer(open_)
+    # The not consistent row's p is said, and that it is borderline, as the verdict table marks it.
+    assert "not consistent against Q, which ends significantly above it (each verdict rests on its comparison: " \
+           "against Q on p = 0.037, borderline (0.01 ≤ p < 0.05);" in undecided
     assert undecided.startswith("**Not decided: the test bed cannot separate the aligned learners.**")
     assert "already scores 0.816, and QUICR ends at 0.821;" in undecided and "not consistent against Q, which ends" in undecided
     assert "by rule 2 alone it ends above Local Q, and the claims table sets Local Q's own fall" in said

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import robustness
+from analysis import robustness, rules_study
 from analysis.robustness import END, QUICK, START, SharedOptimum, insert, needed_episodes, problem_for
 
 
@@ -145,3 +145,29 @@ def test_a_claim_that_quicr_ends_above_needs_it_to_have_learned_and_rule_1_and_r
     assert dl["holds in"] == "2 / 3"
     local = rows.loc[rows.index.str.startswith("Local Q rises, then falls (rule 4")].iloc[0]
     assert local["holds in"] == "1 / 3" and local["undecided (rule 1 or rule 4: no verdict)"] == 1
+    assert local["in part (rule 4: only the mean falls)"] == "0" and highest["in part (rule 4: only the mean falls)"] == "—"
+    # A cell where only the test seeds' mean falls is counted in part, neither holding nor failing.
+    partly = robustness.claims(summary.assign(local_rule4=[1.0, 0.5, float("nan")])).set_index("claim")
+    local = partly.loc[partly.index.str.startswith("Local Q rises, then falls (rule 4")].iloc[0]
+    assert (local["holds in"], local["in part (rule 4: only the mean falls)"], local["fails at"]) == ("1 / 3", "1", "—")
+
+
+def test_the_scaling_claims_compare_both_sizes_at_the_grids_smallest_budget() -> None:
+    # One cell: at its full budget local Q moves 0.70 -> 0.80 (outside ±0.05), at the equal budget 0.74 -> 0.78.
+    key = {"roads": "default", "horizon": 8, "alpha": 0.5, "epsilon": 0.05}
+    summary = pd.DataFrame([
+        {**key, "drivers": 50, "quicr": 0.93, "q": 0.85, "local": 0.70, "quicr_equal": 0.92, "q_equal": 0.80,
+         "local_equal": 0.74},
+        {**key, "drivers": 500, "quicr": 0.99, "q": 0.75, "local": 0.80, "quicr_equal": 0.99, "q_equal": 0.75,
+         "local_equal": 0.78}])
+    rows = robustness.scaling_claims(summary).set_index("claim")["holds in"]
+    assert rows["Local Q stays within ±0.05 from 50 to 500 drivers"] == "1 / 1"
+    assert rows["Q falls from 50 to 500 drivers"] == "1 / 1" and rows["QUICR improves from 50 to 500 drivers"] == "1 / 1"
+
+
+def test_the_exact_random_level_of_a_cell_exists_where_every_road_is_reachable() -> None:
+    # T = 8 on 9 roads reaches every road (one G*); T = 4 does not (G* per episode).
+    assert robustness.random_level(50, "default", 4) is None
+    # The default cell is the traffic_50 scenario's problem: the learning rules' exact level, 0.691.
+    assert robustness.random_level(50, "default", 8) == pytest.approx(rules_study.random_level(50))
+    assert robustness.random_level(50, "default", 8) == pytest.approx(0.691, abs=5e-4)

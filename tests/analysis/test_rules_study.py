@@ -23,6 +23,7 @@ from analysis.rules_study import (
     insert,
     load,
     problem_for,
+    random_level,
     report_section,
     save,
     shown,
@@ -267,26 +268,34 @@ def test_insert_goes_before_appendix_a_then_replaces(tmp_path: Path) -> None:
 
 def test_the_advantage_needs_quicr_to_have_learned_and_rule_1_withholds_an_unsettled_one(tmp_path: Path) -> None:
     results = synthetic({0.0: 0.10, 0.5: 0.08, 0.9: 0.06, 1.0: 0.05}, mc_gap=0.05, local_greedy_drop=0.1)
-    # Every run settled at its final by half the budget, from a start at the random level.
+    # Every run settled at its final by half the budget.
     results["half"] = dict(results["final"])
     results["sweep_half"] = dict(results["sweep_final"])
-    results["start"] = {k: np.full(v.shape, 0.7) for k, v in results["final"].items()}
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
-    assert row.endswith("(learned) | holds |")
+    assert row.endswith("final − the exact random level 0.691: +0.209 [+0.209, +0.209], p = 0.002, n = 10 (learned) "
+                        "| holds |")
     assert "**Rule 1's budget test**" in section and "0 of 20 (rule, scheme) pairs still rising" in section
-    # QUICR that ends where it started: its learned test cannot decide, so no verdict (degenerate).
-    results["start"] = dict(results["final"])
-    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
-    row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
+
+    def shifted(to: float) -> dict:
+        """The results with every scheme's finals under TD(0) Q at 50 drivers moved so that QUICR's mean is ``to``
+        (the mean differences kept), QUICR's seeds spread by ±0.01 around it."""
+        by = to - results["final"][50, "q", "quicr"].mean()
+        spread = 0.01 * (-1.0) ** np.arange(10)
+        final = {k: v + by + (spread if k == (50, "q", "quicr") else 0) if k[:2] == (50, "q") else v
+                 for k, v in results["final"].items()}
+        return {**results, "final": final, "half": dict(final)}
+
+    # QUICR that ends at the random level: its learned test cannot decide.
+    row = next(line for line in write_section(shifted(random_level(50)), SYNTHETIC, tmp_path, quick=False).splitlines()
+               if line.startswith("| 50 | TD(0) Q | +0.100"))
     assert row.endswith("(cannot decide) | **no verdict** (degenerate: QUICR's learned test cannot decide) |")
-    # QUICR that ends below where it started has not learned: the advantage is not shown, whatever the differences.
-    results["start"] = {k: v + 0.05 for k, v in results["final"].items()}
-    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
-    row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
+    # QUICR that ends 0.05 below it has not learned: the advantage is not shown, whatever the differences.
+    row = next(line for line in write_section(shifted(random_level(50) - 0.05), SYNTHETIC, tmp_path,
+                                              quick=False).splitlines()
+               if line.startswith("| 50 | TD(0) Q | +0.100"))
     assert row.endswith("(not learned: below) | not shown: QUICR has not learned |")
     # Global Q still rising by +0.2 under TD(0): with that gain once more it would end above QUICR (0.8 + 0.2).
-    results["start"] = {k: np.full(v.shape, 0.7) for k, v in results["final"].items()}
     results["half"] = {**results["half"], (50, "q", "q"): results["final"][50, "q", "q"] - 0.2}
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))

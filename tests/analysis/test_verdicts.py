@@ -34,8 +34,8 @@ def test_every_claim_row_is_gathered_with_its_heading_anchor_and_evidence() -> N
     assert found[0].anchor == "1-seed-fig-8-abstract-model-50-drivers"
     assert found[2].anchor == "46-sumo-that-teaches-the-freeway-test-bed"
     assert found[0].evidence.startswith("QUICR − q: +0.088") and found[2].evidence.startswith("−0.006")
-    # Borderline: an asserting verdict resting on 0.01 <= p < 0.05; the resampling floor, "no verdict" and a
-    # "not consistent" (which asserts nothing) are not.
+    # Borderline: a verdict resting on 0.01 <= p < 0.05; the resampling floor, "no verdict" and a "not consistent"
+    # whose evidence marks no test as against the sentence (it rests on a failed test, no p) are not.
     assert [c.borderline for c in found] == [False, True, False, False]
     assert [c.rests_on for c in found] == [1e-05, 0.037, None, None]
 
@@ -170,6 +170,35 @@ def test_a_verdict_rests_only_on_the_p_of_the_tests_that_support_it() -> None:
                                   "+0.02); early QUICR − Q = +0.293 [+0.288, +0.297] (p = 1e-05, n = 30) (clears +0.02)",
                          sentence="QUICR learns quickly", number="2.2")
     assert row.p_values == [0.0023, 1e-05] and row.supporting_p_values == [1e-05] and row.rests_on == 1e-05
+
+
+def test_a_not_consistent_verdict_rests_on_the_tests_against_the_sentence_it_needs() -> None:
+    def row(evidence: str) -> verdicts.Claim:
+        return verdicts.Claim(heading="6.6 x", anchor="x", claim="QUICR ends above DL", verdict="**not consistent**",
+                              evidence=evidence, sentence="QUICR ends above DL", number="6.6")
+
+    # The freeway's case: QUICR's learned test cannot decide, and only the comparison against the sentence (the first
+    # p after the mark) makes the row not consistent rather than no verdict.
+    contra = row("**against the sentence**: the learned test of QUICR cannot decide, but ...; -0.006 [-0.011, -0.001], "
+                 "p = 0.045, n = 10; QUICR learned? final − its episode 0 (random): +0.004 [-0.025, +0.032], p = 0.8, "
+                 "n = 10 (cannot decide)")
+    assert contra.rests_on == 0.045 and contra.borderline
+    # A learner significantly below its random level, or rule 3's significant difference beyond ±0.04: the smallest.
+    below = row("QUICR − DL: +0.01 (p = 0.3); QUICR learned? final − the exact random level 0.691: -0.020 [-0.030, "
+                "-0.010], p = 0.004, n = 10 (not learned: below)")
+    assert below.rests_on == 0.004 and not below.borderline
+    beyond = row("DL − QUICR (paired): -0.0404 (95 % CI [-0.050, -0.031], sign-flip p = 1e-05, n = 30) (CI leaves "
+                 "±0.02, a significant difference beyond ±0.04)")
+    assert beyond.rests_on == 1e-05
+    # Not consistent because a test failed: the significant learned test beside it is no test against the sentence.
+    failed = row("+0.003 [-0.004, +0.010], p = 0.4, n = 10; QUICR learned? final − the exact random level 0.691: "
+                 "+0.2 [+0.1, +0.3], p = 0.002, n = 10 (learned)")
+    assert failed.rests_on is None
+    text = verdicts.section("### 6.6 x\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+                            f"| QUICR ends above DL | {contra.evidence} | **not consistent** |\n")
+    # Holm over its two printed p (0.045, 0.8): 0.045 > 0.05/2 is not rejected, so the verdict is not kept either.
+    assert "| QUICR ends above DL | **not consistent** † ‡ |" in text and "1 verdicts rest on a printed p: 0 of the 0 " \
+        "asserting verdicts (the others rest on medians, ratios or CIs alone) and 1 of the 1 not consistent ones" in text
 
 
 def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_apart() -> None:
