@@ -14,7 +14,7 @@ import pandas as pd
 
 from analysis import curves
 from analysis.outline import number
-from analysis.verdicts import REPEATED, VARIANT
+from analysis.verdicts import REPEATED, SENSITIVITY, VARIANT
 from analysis.text import Report, bracket, budget_text, verdict_words, window_text
 from quicr_traffic import plots
 from quicr_traffic.optimum import optimal_allocation
@@ -115,8 +115,9 @@ def _degenerate(judged: bool, outcome, *learners, contradicted: bool | None = No
     return curves.degenerate_note(outcome, *learners, contradicted=contradicted) if judged else ""
 
 
-#: The single-step DL's counterfactual as built in: eq. 10's action 0 read as *stay* (its meaning in the multi-step
-#: problem); read as a road number it is road 0, the next table's first row. Neither reading is the seed's stated one.
+#: The single-step DL's counterfactual as built in, the reading that gives the sentence its verdict: eq. 10's action 0
+#: read as *stay* (its meaning in the multi-step problem; the seed's Sec. 6 speaks of the drivers' "previous lane" in
+#: this problem too). Read as a road number it is road 0, the next table's first row, a sensitivity reading.
 BUILT_IN = ("DL's counterfactual at the driver's unobserved random start road (built-in `dl`: eq. 10's action 0 read "
             "as *stay*; read as road 0, see the next table)")
 
@@ -366,9 +367,10 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
             "by taking action zero\". In the multi-step problem action 0 is *stay*, so the counterfactual is the previous "
             "road. With T = 1 there is no previous decision, and eq. 10 has two literal readings. Read as *stay*, action 0 keeps "
             "the driver where it was: the built-in `dl` uses the driver's random *start road* (drawn each episode, never "
-            "observed by the learner), the seed's Sec. 6 speaking of the drivers' \"previous lane\" in this problem too. "
-            "Read as a road number, action 0 is *road 0*. Neither reading is primary: the verdict is given under each "
-            "below, and any other fixed road is as defensible. All are aligned within the step (the counterfactual term does not depend "
+            "observed by the learner), the seed's Sec. 6 speaking of the drivers' \"previous lane\" in this problem too; "
+            "this reading gives the sentence its verdict (the claim table above). Read as a road number, action 0 is "
+            "*road 0*, and any other fixed road is as defensible: these are *sensitivity readings*, judged below by the "
+            "same rule and counted apart in the verdict table. All are aligned within the step (the counterfactual term does not depend "
             f"on the driver's choice), so they share equilibria (section {number('tragedy')}), but they differ in variance and sensitivity. "
             "The seed gives its reason for the claim: \"the local difference reward becomes identical to the difference "
             "reward in the single-time-step case\" (its Sec. 6). Under none of these roads is it identical here: DL's "
@@ -381,9 +383,11 @@ def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario
             report.add(f"Rule 1: {budget_text(s)} is below {curves.MIN_SEEDS} seeds × {budget} episodes, so every "
                        "variant gets **no verdict**, and whether the verdict depends on this choice is not judged here.", "")
         else:
-            report.add("The verdict on \"DL ≈ QUICR in the single-step problem\" **depends on this choice**: "
-                       + ("the variants disagree (" + ", ".join(sorted(said)) + ")." if len(said) > 1
-                          else f"here every variant gives {next(iter(said))}."), "")
+            report.add("The verdict on \"DL ≈ QUICR in the single-step problem\" is the start road's, the built-in "
+                       "reading's; "
+                       + ("it **depends on the reading of action 0**: the readings give " + ", ".join(sorted(said)) + "."
+                          if len(said) > 1 else f"every reading gives {next(iter(said))}, so it does not depend on it."),
+                       "")
     return stats
 
 
@@ -424,6 +428,7 @@ def dl_variants(s: Scenario, data_dir: Path, quicr_final: np.ndarray, start_fina
                                      f"counterfactual at the {name}",
                      "road (w, c)": "—" if road is None else f"{road} ({wts[road]:g}, {cap[road]:.2f})",
                      "final": f"{final.mean():.3f} ± {final.std(ddof=1):.3f}",
-                     "DL − QUICR (paired)": f"{curves.rule3_text(cmp)} ({curves.rule3_outcome(cmp)})",
+                     "DL − QUICR (paired)": ("" if road is None else f"{SENSITIVITY} ")
+                                            + f"{curves.rule3_text(cmp)} ({curves.rule3_outcome(cmp)})",
                      "verdict (rule 3)": (f"{REPEATED} ({said})" if road is None else said)})
     return pd.DataFrame(rows)

@@ -142,9 +142,12 @@ def setting(c: Claim) -> str:
 
 
 #: The kinds of row :func:`set_apart` counts apart from the substantive ones, in the order the header names them.
-APART = ("degenerate", "by construction", "signature", "own reading")
+APART = ("degenerate", "by construction", "signature", "own reading", "sensitivity")
 #: The evidence of a signature row says so (section 2's token-value-underfoot rows).
 SIGNATURE = "a signature of the seed's cause, not a test of it"
+#: The mark in the evidence of a row reading a definition otherwise than the row that gives the sentence its
+#: verdict (the single-step DL's fixed counterfactual roads): how much the verdict depends on that reading.
+SENSITIVITY = "a sensitivity reading, not the sentence's verdict:"
 _QUICR_LOCAL = re.compile(r"\bquicr − local\b", re.IGNORECASE)
 
 
@@ -159,7 +162,8 @@ def set_apart(c: Claim) -> str | None:
     """Which of :data:`APART` a row is, the first that applies, or None for a substantive row: *degenerate* (its
     evidence opens with :data:`analysis.curves.DEGENERATE`: no learner it compares learned, or a favoured learner's
     learned test cannot decide), *by construction* (:func:`by_construction`), *signature* (:data:`SIGNATURE`: a
-    signature of the seed's cause, not a test), *own reading* (:data:`PROJECT_READING`: this project's hypothesis)."""
+    signature of the seed's cause, not a test), *own reading* (:data:`PROJECT_READING`: this project's hypothesis),
+    *sensitivity* (:data:`SENSITIVITY`: another reading of a definition, beside the row that gives the verdict)."""
     if c.evidence.startswith(curves.DEGENERATE):
         return APART[0]
     if by_construction(c):
@@ -168,6 +172,8 @@ def set_apart(c: Claim) -> str | None:
         return APART[2]
     if c.sentence.startswith(PROJECT_READING):
         return APART[3]
+    if SENSITIVITY in c.evidence:
+        return APART[4]
     return None
 
 
@@ -207,6 +213,7 @@ def apart_tally(found: list[Claim]) -> str:
                            "QUICR against local Q",
         "signature": "a signature of the seed's cause, not a test of it",
         "own reading": "this project's own readings, not the seed's sentences",
+        "sensitivity": "another reading of a definition, beside the row that gives the sentence its verdict",
     }
     parts = []
     for kind in APART:
@@ -225,11 +232,12 @@ MIXED = "mixed"
 def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
     """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
     (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
-    Rows withheld (no verdict: another size, a shorter study) do not make a sentence mixed; this project's own
-    readings are no sentence of the seed and are left out."""
+    Rows withheld (no verdict: another size, a shorter study) do not make a sentence mixed; the rows
+    :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings, sensitivity
+    readings) test no sentence of the seed and are left out."""
     groups: dict[tuple[str, str, str], set[str]] = {}
     for c in found:
-        if not c.sentence.startswith(PROJECT_READING):
+        if set_apart(c) is None:
             groups.setdefault((c.number, c.heading, c.sentence), set()).add(word_of(c))
     out = {}
     for key, said in groups.items():
@@ -239,9 +247,9 @@ def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[s
 
 
 def sentence_tally(found: list[Claim]) -> str:
-    """The tally per seed sentence (:func:`sentence_words`), the mixed ones named; this project's own readings are
-    counted apart."""
-    own = sum(1 for c in found if c.sentence.startswith(PROJECT_READING))
+    """The tally per seed sentence (:func:`sentence_words`), the mixed ones named; the rows set apart are not
+    counted."""
+    apart = sum(1 for c in found if set_apart(c) is not None)
     groups = sentence_words(found)
     words: dict[str, int] = {}
     mixed = []
@@ -257,8 +265,8 @@ def sentence_tally(found: list[Claim]) -> str:
     if mixed:
         text += f", {len(mixed)} mixed (the verdict depends on the variant: " + "; ".join(mixed) + ")"
     text += "."
-    if own:
-        text += f" {own} rows test this project's own readings of the seed, not its sentences, and are not counted."
+    if apart:
+        text += f" The {apart} rows set apart (below) are not counted."
     return text
 
 
@@ -267,42 +275,51 @@ def short_sentence(sentence: str) -> str:
     return re.sub(r"\s*\(rule:[^()]*(?:\([^()]*\)[^()]*)*\)", "", sentence).strip()
 
 
-def sentences_by_setting(found: list[Claim]) -> dict[str, dict[str, list[str]]]:
-    """Per :data:`SETTINGS` label, the seed sentences of its substantive rows (:func:`set_apart` None) grouped by
-    their verdict (:func:`sentence_words`, within the setting); each sentence once, with the sections that judge it."""
+def sentences_by_setting(found: list[Claim], lost: frozenset[int] = frozenset()) -> dict[str, dict[str, list[str]]]:
+    """Per :data:`SETTINGS` label, the seed sentences of its substantive rows grouped by their verdict
+    (:func:`sentence_words`, within the setting), each named once with the sections that judge it; a name ends in ‡
+    when every row behind it that carries its verdict rests on a p Holm's correction does not keep (``lost``: ids)."""
     out: dict[str, dict[str, list[str]]] = {}
     for label in SETTINGS:
-        rows = [c for c in found if setting(c) == label and set_apart(c) is None]
+        rows = [c for c in found if setting(c) == label]
         where: dict[tuple[str, str], list[str]] = {}
-        for (number, _, sentence), word in sentence_words(rows).items():
-            where.setdefault((word, short_sentence(sentence)), []).append(number)
+        marked: dict[tuple[str, str], bool] = {}
+        for (number, heading, sentence), word in sentence_words(rows).items():
+            key = (word, short_sentence(sentence))
+            where.setdefault(key, []).append(number)
+            behind = [c for c in rows if (c.number, c.heading, c.sentence) == (number, heading, sentence)
+                      and set_apart(c) is None and c.word == word]
+            marked[key] = marked.get(key, True) and bool(behind) and all(id(c) in lost for c in behind)
         if where:
             out[label] = {}
             for (word, sentence), numbers in where.items():
                 numbered = ", ".join(n for n in numbers if n)
-                out[label].setdefault(word, []).append(f"{sentence} ({numbered})" if numbered else sentence)
+                name = (f"{sentence} ({numbered})" if numbered else sentence) + (" ‡" if marked[word, sentence] else "")
+                out[label].setdefault(word, []).append(name)
     return out
 
 
 def sentence_setting_table(found: list[Claim]) -> list[str]:
-    """Markdown lines: the seed sentences (:func:`sentence_words`) counted per setting, from the substantive rows,
-    so that a sentence judged in two settings counts once in each, not as "mixed"."""
-    grouped = sentences_by_setting(found)
-    words = [w for w in (*curves.VERDICT_WORDS, MIXED) if any(w in g for g in grouped.values())]
-    others = sorted({w for g in grouped.values() for w in g} - set(words))
+    """Markdown lines: the seed sentences counted per setting in the tally's unit (:func:`sentence_words`: a
+    sentence in one section counts once), from the substantive rows, so that the settings do not mix."""
+    counted = {label: list(sentence_words([c for c in found if setting(c) == label]).values()) for label in SETTINGS}
+    said = [w for ws in counted.values() for w in ws]
+    words = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in said]
+    others = sorted(set(said) - set(words))
     lines = ["| setting | sentences | " + " | ".join([*words, *others]) + " |",
              "|---|---|" + "---|" * (len(words) + len(others))]
-    for label, by_word in grouped.items():
-        counts = [len(by_word.get(w, [])) for w in (*words, *others)]
-        lines.append(f"| {label} | {sum(counts)} | " + " | ".join(str(n) for n in counts) + " |")
+    for label, ws in counted.items():
+        if ws:
+            counts = [ws.count(w) for w in (*words, *others)]
+            lines.append(f"| {label} | {len(ws)} | " + " | ".join(str(n) for n in counts) + " |")
     return lines
 
 
-def in_short(found: list[Claim]) -> list[str]:
+def in_short(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str]:
     """Markdown lines: one bullet per setting naming its seed sentences by verdict (:func:`sentences_by_setting`),
     the consistent first, so that what holds and what does not can be read without the table."""
     lines = []
-    for label, by_word in sentences_by_setting(found).items():
+    for label, by_word in sentences_by_setting(found, lost).items():
         order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in by_word] + sorted(
             w for w in by_word if w not in (*curves.VERDICT_WORDS, MIXED))
         lines.append(f"- *{label}*: " + " ".join(f"**{w}**: " + "; ".join(by_word[w]) + "." for w in order))
@@ -447,13 +464,14 @@ def section(markdown: str, *, report_name: str = "") -> str:
         apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
         "the rows set apart are left out):", "",
         *setting_table([c for c in found if set_apart(c) is None], apart=False), "",
-        "**Per sentence and setting.** The seed sentences of the substantive rows, each counted once per setting "
-        "(its rows in one section count once, as in the tally above; a sentence judged in two settings is counted in "
-        "each, so the settings do not mix):", "",
+        "**Per sentence and setting.** The seed sentences of the substantive rows in the tally's unit (a sentence's "
+        "rows in one section count once), counted per setting (a sentence judged in two settings counts in each, so "
+        "the settings do not mix):", "",
         *sentence_setting_table(found), "",
-        "**In short.** The same sentences named, by setting and verdict (the section that judges each in brackets; "
-        "the rows, with their evidence, are in the table below):", "",
-        *in_short(found), "",
+        "**In short.** The same sentences named, by setting and verdict; a sentence judged alike in two sections is "
+        "named once, with both sections in brackets, and ends in ‡ when every row behind its verdict is one Holm's "
+        "correction does not keep (see Multiplicity; the rows, with their evidence, are in the table below):", "",
+        *in_short(found, frozenset(id(c) for c in lost)), "",
         f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict *rests on* a p whichever way it "
         "points. One that asserts (consistent, partly consistent, holds) rests on the largest p below α among the "
         "tests in its row that support it, the weakest of the tests it needs (a p printed beside a comparison that "

@@ -117,7 +117,13 @@ def test_the_tally_per_seed_sentence_counts_variants_once_and_the_projects_readi
     text = verdicts.sentence_tally(found)
     assert text.startswith("Counted per seed sentence")
     assert "2 sentences, 1 consistent, 1 mixed (the verdict depends on the variant: DL nearly identical (section 5))" in text
-    assert "1 rows test this project's own readings" in text
+    assert text.endswith("The 1 rows set apart (below) are not counted.")
+    # A sensitivity reading (another reading of the definition, beside the row that gives the verdict) is set
+    # apart too: with road 4 read so, the sentence is road 0's alone.
+    marked = table.replace("| -0.017 (p = 1e-05) |", f"| {verdicts.SENSITIVITY} -0.017 (p = 1e-05) |")
+    found = verdicts.claims(marked)
+    assert verdicts.set_apart(found[1]) == "sensitivity" and verdicts.set_apart(found[0]) is None
+    assert "2 sentences, 1 consistent, 1 not consistent." in verdicts.sentence_tally(found)
 
 
 def test_rows_are_counted_by_the_setting_they_test() -> None:
@@ -173,12 +179,21 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
         verdicts.SETTINGS[2]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
         verdicts.SETTINGS[3]: {"consistent": ["Q learns slowly (3)"]},
     }
+    # The table counts in the tally's unit: the sentence in 2.2 and in 2.3 is two.
     table = verdicts.sentence_setting_table(found)
     assert table[0] == "| setting | sentences | consistent | not consistent | no verdict |"
-    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 1 | 0 | 1 | 0 |", f"| {verdicts.SETTINGS[2]} | 2 | 1 | 0 | 1 |",
+    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[2]} | 2 | 1 | 0 | 1 |",
                          f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 |"]
     assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[2]}*: **consistent**: QUICR ends highest (2.2). "
                                            "**no verdict**: DL stagnates below QUICR (2.2).")
+    # A name ends in ‡ only when every row behind its verdict is one Holm's correction does not keep.
+    lost = frozenset({id(found[0])})
+    assert verdicts.sentences_by_setting(found, lost)[verdicts.SETTINGS[0]] == {
+        "not consistent": ["QUICR ends highest (2.2, 2.3)"]}
+    lost = frozenset({id(found[0]), id(found[1]), id(found[4])})
+    grouped = verdicts.sentences_by_setting(found, lost)
+    assert grouped[verdicts.SETTINGS[0]] == {"not consistent": ["QUICR ends highest (2.2, 2.3) ‡"]}
+    assert grouped[verdicts.SETTINGS[3]] == {"consistent": ["Q learns slowly (3) ‡"]}
 
 
 def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leaves_the_verdicts_alone() -> None:
