@@ -20,9 +20,11 @@ ALIGNMENT_NOTE = (
     "mean |Δ reward| when all other drivers deviate once.\n\n"
     "**QUICR's alignment of 1.000 is an identity here, not a measurement.** Only the last step pays, and QUICR's "
     "reward is d_i = G(k) − G(k − e_i): the second term does not contain driver i, so any change of driver i alone "
-    "changes d_i by exactly ΔG. The same holds for Q (its reward is G). What is measured, not implied, is the "
-    "alignment of local and DL, all sensitivities, and how alignment depends on the step of the deviation (alignment "
-    "through time)."
+    "changes d_i by exactly ΔG. The same holds for Q (its reward is G), and for DL *within the last step*: a deviation "
+    "there leaves DL's counterfactual road (the road the driver held before that step) as it was, so it too changes "
+    "dl_i by exactly ΔG, and DL's 1.000 in that column is implied. What is measured, not implied, is the alignment of "
+    "local, DL's over the earlier steps, all sensitivities, and how alignment depends on the step of the deviation "
+    "(alignment through time)."
 )
 
 
