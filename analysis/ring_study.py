@@ -432,11 +432,11 @@ def write_section(results: dict, budget: Budget, figures: Path, quick: bool) -> 
                              "60 s interval from a standing start; `networks/ring9_single_calibration.csv`)")):
         if (figures / name).exists():
             lines += [f"![SUMO fundamental diagram per lane, {alt}](figures/{name})", "",
-                      f"*The calibration, {what}: per lane, mean speed against density (left) and flow q = ρ·v in "
-                      "vehicles per hour against density (right); dots: SUMO's samples of settled intervals, lines: "
-                      "the isotonic fit v̂ that the learners' utility uses. Each lane has its own colour; the line "
-                      "style gives its speed limit (solid 12, dashed 20, dotted 30 m/s); the legend gives each lane's "
-                      "R² of the fitted speed.*", ""]
+                      f"*The calibration, {what}: per lane, mean speed against density (left) and flow against "
+                      "density (right, in the unit its axis names); dots: SUMO's samples of settled intervals, lines: "
+                      "the isotonic fit v̂ that the learners' utility uses; the legend gives each lane's speed limit "
+                      "and the R² of its fitted speed. The image is the one `quicr-traffic calibrate` drew when the "
+                      "calibration ran (the samples are not kept in the repository, so it is not redrawn here).*", ""]
 
     # 1. learning
     rows = []
