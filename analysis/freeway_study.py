@@ -46,6 +46,7 @@ from analysis.freeway_runs import (
     sumo_judgements,
 )
 from analysis.outline import number, subtitle
+from analysis.verdicts import SENSITIVITY
 from analysis.studies import record_time
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -216,7 +217,9 @@ def claim_rows(episodes: pd.DataFrame, finals: pd.DataFrame, enough, rewards: st
                          "verdict": word(pairs, curves.favoured(settled, quicr, contradicted=curves.against(c))),
                          "effect": (curves.degenerate_note(settled, quicr, contradicted=curves.against(c))
                                     if enough(pairs) else "")
-                                   + _effect(c) + fall + said + f"; {quicr.text()}",
+                                   + _effect(c) + fall + said + f"; {quicr.text()}"
+                                   # The primary score gives the sentence its verdict; placed afresh is read beside it.
+                                   + ("" if score == "sumo" else f"; {SENSITIVITY} the score placed afresh"),
                          "rule 2 alone": bool(holds), "QUICR learned": quicr.decided,
                          "episode 0": float(stats["quicr"].first.mean()),
                          "QUICR final": float(stats["quicr"].final_mean)})
@@ -335,7 +338,9 @@ def primary_note(stats: dict[str, dict], finals: dict[str, pd.DataFrame], claims
         "answer: the seed's sentences are about learning curves, what the drivers get in the episodes they learn in "
         "(exploration and the traffic their own lane changes leave included). Placed afresh is the second reading: "
         "where the learners' drivers end, placed without lane changes. They can disagree, as on QUICR − DL ("
-        f"{'; '.join(dl)}; the rows above give each its verdict). On the primary score, the aligned learners' first "
+        f"{'; '.join(dl)}; the rows above give each its verdict, and the verdict table counts the placed-afresh rows "
+        "apart, as sensitivity readings, so that the seed's sentences take their verdicts from the primary score "
+        "alone). On the primary score, the aligned learners' first "
         "5 % of episodes → final, and rule 2's learned test of each (its final above each seed's episode 0, paired "
         f"over seeds; the rows give QUICR's): {'; '.join(moves)}{censored}."
     )
