@@ -206,15 +206,16 @@ def unweighted_tragedy(summary_csv: Path) -> str:
 
             capacity = road_sets()["unweighted"][0]
             low, high = min(capacity) * sizes[0] / 500, max(capacity) * sizes[0] / 500
-            n_cells = int(((judged["roads"] == "unweighted") & (judged["drivers"] == sizes[0])).sum())
-            text += (f"By rule 4, then, local Q rises and falls with every weight 1. The unweighted set keeps the default "
+            decided = int((judged["roads"] == "unweighted").sum())
+            text += (f"By rule 4, then, local Q can rise and fall with every weight 1: in {held} of the {decided} "
+                     "unweighted cells rule 4 decides, not in every one. The unweighted set keeps the default "
                      f"set's unequal capacities ({low:.1f} to {high:.1f} at {sizes[0]} drivers), so a road's reward "
                      "k·exp(−k/c_j) still differs from road to road (its largest value, c_j/e at k = c_j, grows with "
                      "the capacity): some roads remain more beneficial than others, and the seed's account of the "
                      "Tragedy (drivers overusing the more beneficial roads, Sec. 5.2) is not removed by dropping the "
                      "weights. What is measured is only that the rise and fall does not need unequal weights; whether "
-                     "it needs unequal roads at all (equal capacities and weights) was not run. The cell counts are "
-                     f"each over {n_cells} cells, without a correction for the {n_cells} tests.")
+                     "it needs unequal roads at all (equal capacities and weights) was not run. The counts are over "
+                     "the cells rule 4 decides (one test per cell), without a correction for the number of tests.")
         else:
             text += ("By rule 4, without weights local Q does not rise and fall in any cell, as the seed's account "
                      "(overused high-weight roads) expects.")
