@@ -219,8 +219,12 @@ def budget_table(report: Report, counts: list[int], gains: dict) -> None:
 
 
 def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: pd.DataFrame, s: Scenario,
-                    label: str, budget: int, *, execution_check: bool = False) -> None:
-    """Seed Fig. 9: final performance vs drivers, each algorithm against its own start, the normalised gain."""
+                    label: str, budget: int, *, execution_check: bool = False,
+                    variant: str = "") -> list[tuple[str, str, str, str]]:
+    """Seed Fig. 9: final performance vs drivers, each algorithm against its own start, the normalised gain.
+
+    ``variant`` (e.g. ``"roads: unweighted"``) is appended to every claim cell after :data:`VARIANT`, so the rows
+    are read as variants of the same seed sentences (analysis/verdicts.py). Returns the claim rows printed."""
     counts = sorted(int(n) for n in s.drivers.count)
     levels = {n: random_level_of(s, n) for n in counts}
     report.figure(plots.scaling(summary, title=label, random_level=levels), f"{key}_scaling.png",
@@ -308,6 +312,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"QUICR final {quicr[first].mean():.3f}{bracket(quicr_ci[first])} at {first} → "
          f"{quicr[last].mean():.3f}{bracket(quicr_ci[last])} at {last}{improves_note}", "12", v(improves)),
     ]
+    if variant:
+        claims = as_variant(claims, variant)
     claims_table(report, claims)
     others = [{"rival (described; rule 6 is judged against Q above)": RIVAL_NAMES[rival],
                "measured here": ratio_text(RIVAL_NAMES[rival], counts, gains, levels)} for rival in RIVALS if rival != "q"]
@@ -318,6 +324,54 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     if not ok and not execution_check:
         report.add(f"**No verdicts here:** {budget_text(s)} is below the rule of {curves.MIN_SEEDS} seeds and the full "
                    f"episode budget ({budget}). The table is descriptive.", "")
+    return claims
+
+
+def as_variant(claims: list[tuple[str, str, str, str]], variant: str) -> list[tuple[str, str, str, str]]:
+    """The claim rows with ``variant`` named after :data:`VARIANT` in each claim cell: the verdict table then reads
+    each as a variant of its row's seed sentence (the cell up to the first :data:`VARIANT`)."""
+    return [(f"{claim} {VARIANT} {variant}", *rest) for claim, *rest in claims]
+
+
+def _bare(verdict: str) -> str:
+    return verdict.replace("*", "").strip()
+
+
+def _agreement(a: str, b: str) -> str:
+    """Two verdicts of one claim: "same", "differ", or "undecided" when either is no verdict (withheld)."""
+    if _bare(curves.NO_VERDICT) in (_bare(a), _bare(b)):
+        return "undecided"
+    return "same" if _bare(a) == _bare(b) else "differ"
+
+
+def road_set_dependence(weighted: list[tuple[str, str, str, str]], unweighted: list[tuple[str, str, str, str]],
+                        names: tuple[str, str] = ("the weighted road set", "the unweighted road set")) -> str:
+    """Whether each Fig. 9 verdict depends on the road set, in one paragraph: the claim rows of
+    :func:`section_scaling` on two road sets (``names``), in the same order, the first being rule 6's ten-times row.
+
+    A pair of which one verdict is no verdict (rule 1 or the row's rule withholding it) decides nothing.
+    """
+    if len(weighted) != len(unweighted) or not weighted:
+        raise ValueError(f"two claim lists of one length expected, got {len(weighted)} and {len(unweighted)}")
+    said = [(row[3], other[3], _agreement(row[3], other[3])) for row, other in zip(weighted, unweighted)]
+    a, b, first = said[0]
+    text = (f"**Does the ten-times verdict depend on the road set?** Rule 6 on \"{weighted[0][0].split(' (')[0]}\" "
+            f"gives {a} on {names[0]} and {b} on {names[1]}: "
+            + {"same": "it does not depend on the road set.",
+               "differ": "it **depends on the road set**.",
+               "undecided": "with no verdict on at least one of them, these runs do not decide whether it depends "
+                            "on the road set."}[first])
+    rest = list(zip(weighted[1:], said[1:]))
+    if not rest:
+        return text
+    same = sum(1 for _, (*_, k) in rest if k == "same")
+    parts = [f"{same} {'gives' if same == 1 else 'give'} the same verdict on both"]
+    for kind, one, many in (("differ", "differs", "differ"),
+                            ("undecided", "has no verdict on one of them", "have no verdict on one of them")):
+        rows = [f"\"{row[0]}\" ({_bare(x)} → {_bare(y)})" for row, (x, y, k) in rest if k == kind]
+        if rows:
+            parts.append(f"{len(rows)} {one if len(rows) == 1 else many}: " + "; ".join(rows))
+    return text + f" Of the other {len(rest)} Fig. 9 rows, " + "; ".join(parts) + "."
 
 
 def section_single(report: Report, key: str, episodes: pd.DataFrame, s: Scenario, label: str, budget: int,

@@ -45,6 +45,12 @@ def _sumo_single_step(s: Scenario) -> Scenario:
     )
 
 
+def unweighted(s: Scenario) -> Scenario:
+    """``s`` on its road set with every weight 1 and the same capacities: the seed's eq. 13 as printed,
+    ``r = sum_j k_j exp(-k_j / c_j)``, which has no weights (the robustness grid's ``unweighted`` road set)."""
+    return replace(s, name=s.name + "-unweighted", roads=replace(s.roads, weight=(1.0,) * len(s.roads.capacity)))
+
+
 def studies(quick: bool) -> dict[str, Scenario]:
     """The report's studies by key."""
     t50 = scenario_io.builtin("traffic_50")
@@ -53,10 +59,11 @@ def studies(quick: bool) -> dict[str, Scenario]:
     sumo = scenario_io.builtin("sumo_highway")
     sumo_scaling = replace(sumo, name="sumo-scaling", drivers=DriversSection((40, 100, 200, 500)))
     if quick:
+        quick_scaling = replace(_learning(scaling, seeds=3, episodes=400), drivers=DriversSection((40, 100, 200)))
         return {
             "abstract_50": _greedy(_learning(t50, seeds=4, episodes=400), 50),
-            "abstract_scaling": replace(_learning(scaling, seeds=3, episodes=400),
-                                        drivers=DriversSection((40, 100, 200))),
+            "abstract_scaling": quick_scaling,
+            "abstract_scaling_unweighted": unweighted(quick_scaling),
             "abstract_single": _greedy(_learning(single, seeds=4, episodes=400), 50),
             # SUMO's simulation steps are most of the quick report's time: 20 episodes still draw the
             # curves and fill every table of the SUMO section (its verdicts are withheld by rule 1 anyway).
@@ -68,6 +75,8 @@ def studies(quick: bool) -> dict[str, Scenario]:
     return {
         "abstract_50": _greedy(t50, 50),
         "abstract_scaling": scaling,
+        # Seed Fig. 9 again on eq. 13 as printed (no weights), at the weighted study's budget: a referee's question.
+        "abstract_scaling_unweighted": unweighted(scaling),
         "abstract_single": _greedy(single, 50),
         # The 50-driver and single-step SUMO studies run the verdict rule's budget (analysis/curves.py:
         # >= 10 seeds and the scenario's full 1000 episodes). The scaling study runs far below its

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from analysis.outline import title
-from analysis.seed_figures import random_level_of, section_scaling
-from analysis.text import Context
+from analysis.outline import number, title
+from analysis.seed_figures import random_level_of, road_set_dependence, section_scaling
+from analysis.text import Context, budget_text
 from quicr_traffic.scenario import Scenario
 
 
@@ -27,11 +27,36 @@ def scaling_note(s: Scenario, episodes: pd.DataFrame) -> str:
     )
 
 
+#: The variant the unweighted study's claim rows name (analysis/verdicts.py reads them as variants of one sentence).
+UNWEIGHTED = "roads: unweighted (eq. 13 as printed)"
+
+
+def unweighted_intro(s: Scenario) -> str:
+    """What the unweighted study is: the weighted study's scenario with every weight 1."""
+    counts = sorted(int(n) for n in s.drivers.count)
+    capacity = ", ".join(f"{c:g}" for c in s.roads.capacity)
+    return (
+        "**The unweighted road set (eq. 13 as printed).** The seed's eq. 13, `r = Σ_j k_j exp(−k_j/c_j)`, has no "
+        "weight; this project's road set above weighs each road by w_j. The same study, its sizes "
+        f"({', '.join(map(str, counts))} drivers), {budget_text(s)}, learners and run seed {s.learning.seed}, on the "
+        f"road set of section {number('robustness')}'s `unweighted` cells: the same capacities ({capacity} at "
+        f"{s.roads.reference_drivers} drivers, scaled with n), every w_j = "
+        f"{', '.join(sorted({f'{w:g}' for w in s.roads.weight}))}. Its rows are judged by the same functions and rules "
+        f"as those above, as variants of the same sentences (\"{UNWEIGHTED}\"):"
+    )
+
+
 def section(ctx: Context) -> str:
-    """The Fig. 9 section: seed Fig. 9, scaling from 40 to 500 drivers on the abstract model."""
+    """The Fig. 9 section: seed Fig. 9, scaling from 40 to 500 drivers on the abstract model, on both road sets."""
     report = ctx.report()
     report.add(title("scaling", "Seed Fig. 9: scaling from 40 to 500 drivers"), "")
-    section_scaling(report, "abstract_scaling", *ctx.data["abstract_scaling"], ctx.specs["abstract_scaling"],
-                    "Abstract model scaling", budget=2000)
+    weighted = section_scaling(report, "abstract_scaling", *ctx.data["abstract_scaling"], ctx.specs["abstract_scaling"],
+                               "Abstract model scaling", budget=2000)
     report.add(scaling_note(ctx.specs["abstract_scaling"], ctx.data["abstract_scaling"][0]), "")
+    s = ctx.specs["abstract_scaling_unweighted"]
+    report.add(unweighted_intro(s), "")
+    unweighted = section_scaling(report, "abstract_scaling_unweighted", *ctx.data["abstract_scaling_unweighted"], s,
+                                 "Abstract model scaling, unweighted roads", budget=2000, variant=UNWEIGHTED)
+    report.add(road_set_dependence(weighted, unweighted, ("this project's weighted road set",
+                                                                 "the unweighted road set")), "")
     return report.text()
