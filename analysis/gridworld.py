@@ -85,6 +85,14 @@ LITERAL_STATE = "token pay: eq. 11 read literally, once per agent on the token; 
 DISCOUNTS = (0.9, 0.95)
 DISCOUNTED = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}" for key in ("grid_edge_40", "grid_random_40")
               for g in DISCOUNTS}
+
+
+def discounted_state(gamma: float) -> str:
+    """How the claims of a square-alone study with discount ``gamma`` (:data:`DISCOUNTED`) name their state: the
+    seed's state, and the discount, so that the verdict table counts them apart from the undiscounted rows."""
+    return f"{SQUARE_STATE}, discount γ = {gamma:g}"
+
+
 LONG_ALGORITHMS = ("local", "quicr")
 LONG_FACTOR = 2
 #: The rules of this section's claims, numbered on from the report's rules 1-6 (analysis/curves.py):
@@ -1025,8 +1033,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "(`analysis/gridworld.py`), and each claim row names its rule by number, or the test *better* defined "
                "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
-               "it is eq. 11 read literally; and, in a row that reads QUICR, its counterfactual, this package's variant "
-               "of the seed's eq. 4 (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "",
+               "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
+               "counterfactual, this package's variant of the seed's eq. 4 (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
@@ -1147,7 +1155,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "is paired by seed; each learner's final against the uniformly random agents' level and against its "
                f"own start (first {START_EPISODES} episodes), both by rule 2, is the *learned* test:", "")
     report.table(discount_table(discounted))
-    report.add(discount_reading(discounted), "")
+    judged = [section_number("gridworld", part) for part, key in ((2, "grid_edge_40"), (3, "grid_random_40"),
+                                                                   (5, "grid_edge_scaling"), (6, "grid_random_scaling"))
+              if (key, DISCOUNTS[0]) in DISCOUNTED]
+    report.add(discount_reading(discounted, judged), "")
     report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
                              {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
                               for (a, timed), r in trained.items()}, ALGORITHMS),
@@ -1203,8 +1214,23 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
         square_rows = figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
                                     line="*State:* the square alone, as in the seed.")
+        discounted_rows = []
+        for gamma in DISCOUNTS:
+            study = DISCOUNTED[(key, gamma)]
+            gamma_episodes, _ = data[study]
+            gamma_spec = specs[study]
+            gamma_final = {a: per_seed(gamma_episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
+            report.add(f"**The same claims with the seed's state and a discount, γ = {gamma:g}** (`{study}`: "
+                       f"`{SQUARE[key]}` with `[grid] discount = {gamma:g}`, which the seed's footnote 2 allows; "
+                       f"{gamma_spec.learning.seeds} seeds × {gamma_spec.learning.episodes} episodes; final "
+                       + ", ".join(f"{a} {gamma_final[a].mean():.3f}" for a in ALGORITHMS)
+                       + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value "
+                       "underfoot is left out):", "")
+            discounted_rows.append((gamma, figure_claims(
+                report, gamma_episodes, gamma_spec, key, name, levels[name], state=discounted_state(gamma),
+                line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.")))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, {40: levels[name]}, square_rows,
-                                        main_rows))
+                                        main_rows, tuple(discounted_rows)))
         literal_episodes, _ = data[LITERAL[key]]
         literal = specs[LITERAL[key]]
         literal_final = {a: per_seed(literal_episodes, a, 1 - FINAL, 1) for a in ALGORITHMS}
@@ -1434,9 +1460,10 @@ def discount_table(runs: list[DiscountRun]) -> pd.DataFrame:
     } for r in runs])
 
 
-def discount_reading(runs: list[DiscountRun]) -> str:
+def discount_reading(runs: list[DiscountRun], judged: list[str]) -> str:
     """What the discounted square-alone runs give, read by rule 2 (computed from :func:`discount_runs`): at each γ,
-    the learners that have learned, and those whose final lies above their final at γ = 1."""
+    the learners that have learned, and those whose final lies above their final at γ = 1; ``judged``: the parts of
+    the section that judge the seed's claims on discounted runs."""
     parts = []
     for gamma in (1.0, *DISCOUNTS):
         at = [r for r in runs if r.gamma == gamma]
@@ -1451,10 +1478,10 @@ def discount_reading(runs: list[DiscountRun]) -> str:
     pairs = [f"{r.tokens} at γ = {r.gamma:g}" for r in runs if r.algorithm == "quicr" and r.status is True]
     tail = ("QUICR has learned with the square alone in: " + ", ".join(pairs) if pairs else
             "QUICR has learned with the square alone at no (tokens, γ) run here")
-    return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows of "
-            f"{section_number('gridworld', 2)}, {section_number('gridworld', 3)}, {section_number('gridworld', 5)} "
-            f"and {section_number('gridworld', 6)} read the undiscounted runs (γ = 1, the seed's notation), and stand "
-            "as they are; the discounted runs are not judged against the seed's sentences here.")
+    where = ", ".join(judged[:-1]) + (" and " if len(judged) > 1 else "") + judged[-1] if judged else "no part"
+    return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows at γ = 1 (the seed's "
+            "notation) read the undiscounted runs, and stand as they are; the same claims, by the same rules, are "
+            f"judged on the discounted runs as rows of their own, whose claim names the discount, in {where}.")
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
@@ -1546,6 +1573,8 @@ class SeedStateRun:
         learned: the learners that have *learned* (:func:`learned`) and the sizes where they have.
         rows: the figure's claim rows with the square alone, as printed (:func:`claims_table`).
         main: the same figure's claim rows with (step, square), as printed.
+        discounted: (γ, the figure's claim rows with the square alone and that discount, as printed), one per
+            discount the figure was judged at (:data:`DISCOUNTED`); empty when none.
     """
 
     label: str
@@ -1553,11 +1582,13 @@ class SeedStateRun:
     learned: dict[str, list[int]]
     rows: list[tuple[str, str, str, bool]]
     main: list[tuple[str, str, str, bool]]
+    discounted: tuple[tuple[float, list[tuple[str, str, str, bool]]], ...] = ()
 
 
-def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float], rows: list, main: list) -> SeedStateRun:
+def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float], rows: list, main: list,
+                   discounted: tuple[tuple[float, list], ...] = ()) -> SeedStateRun:
     """The :class:`SeedStateRun` of one figure's study with the square alone (``episodes``; ``levels``: the uniformly
-    random agents' level at each of its sizes)."""
+    random agents' level at each of its sizes; ``discounted``: the figure's rows at each discount)."""
     quicr = []
     has: dict[str, list[int]] = {}
     sizes = sorted(levels)
@@ -1568,7 +1599,7 @@ def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float],
         for a in ALGORITHMS:
             if learned(a, per_seed(episodes, a, 1 - FINAL, 1, at), first_episodes(episodes, a, at), levels[n])[0]:
                 has.setdefault(a, []).append(n)
-    return SeedStateRun(label, quicr, has, rows, main)
+    return SeedStateRun(label, quicr, has, rows, main, discounted)
 
 
 def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = ()) -> list[str]:
@@ -1597,39 +1628,59 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
                       f"{where}" + (f" ({cis})" if cis else "") + f"; learners that have learned: {learners}.")
     quicr = [r for r in discounted if r.algorithm == "quicr" and r.gamma != 1]
     if quicr:
-        places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}; not "
-                      "judged against the seed's sentences): QUICR at "
+        places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR at "
                       + "; ".join(f"{r.tokens}, γ = {r.gamma:g}: {r.final.mean():.3f} against random agents' "
                                   f"{r.level:.3f} ({STATUS[r.status]})" for r in quicr) + ".")
     rows = [r for run in runs for r in run.rows]
-    counts = {w: sum(1 for r in rows if r[2].strip("*") == w) for w in curves.VERDICT_WORDS}
-    tally = ", ".join(f"{k} {w}" for w, k in counts.items() if k)
+
+    def tally(rows_: list) -> str:
+        counts = {w: sum(1 for r in rows_ if r[2].strip("*") == w) for w in curves.VERDICT_WORDS}
+        return ", ".join(f"{k} {w}" for w, k in counts.items() if k)
+
     marked = sum(1 for r in rows if r[3])
+    gammas = sorted({g for run in runs for g, _ in run.discounted})
+    at_gamma = {g: [r for run in runs for h, rows_ in run.discounted if h == g for r in rows_] for g in gammas}
+    figures = {g: [run.label for run in runs if any(h == g for h, _ in run.discounted)] for g in gammas}
+    judged: dict[tuple[str, ...], list[float]] = {}  # the discounts by the figures judged at them
+    for g in gammas:
+        judged.setdefault(tuple(figures[g]), []).append(g)
+    with_discount = "".join(
+        f" With the square alone and γ = {g:g} ({' and '.join(figures[g])}): {len(at_gamma[g])} row{'' if len(at_gamma[g]) == 1 else 's'}, "
+        f"{sum(1 for r in at_gamma[g] if r[3])} degenerate; {tally(at_gamma[g])}." for g in gammas)
 
     def cell(row: tuple[str, str, str, bool] | None) -> str:
         return "—" if row is None else row[2].strip("*") + (", **degenerate**" if row[3] else "")
 
+    def by_sentence(rows_: list) -> dict[str, tuple]:
+        return {r[0].split(f" {VARIANT} ")[0]: r for r in rows_}
+
     table = []
     for run in runs:
-        main = {r[0].split(f" {VARIANT} ")[0]: r for r in run.main}
+        main = by_sentence(run.main)
+        gamma_rows = {g: by_sentence(rows_) for g, rows_ in run.discounted}
         for row in run.rows:
             sentence = row[0].split(f" {VARIANT} ")[0]
             if "QUICR" in sentence:
                 table.append({"figure": run.label, "the seed's sentence": sentence,
                               "square alone (the seed's state)": cell(row),
+                              **{f"square alone, γ = {g:g}": cell(gamma_rows.get(g, {}).get(sentence)) for g in gammas},
                               "(step, square) (this package's)": cell(main.get(sentence))})
     lines = [
         ("**The seed's own setting first: learners that see the square alone.** The seed's learners observe \"its grid "
          "coordinate\", the square alone; this package's main runs add the step, so that a learner sees (step, "
          "square). Every claim of this section is judged in both states (and with eq. 11 read literally, "
-         f"{literal}). With the square alone, at each figure's budget:"),
+         f"{literal})" + "".join(f"; the claims of {' and '.join(labels)} also with the square alone and a discount, "
+                                 f"γ = {' and '.join(f'{g:g}' for g in gs)}, which the seed's footnote 2 allows"
+                                 for labels, gs in judged.items())
+         + ". With the square alone, undiscounted (γ = 1, the seed's notation), at each figure's budget:"),
         "",
         *places,
         "",
-        (f"Of the {len(rows)} claim rows with the square alone, {marked} "
+        (f"Of the {len(rows)} claim rows with the square alone and γ = 1, {marked} "
          f"{'is' if marked == 1 else 'are'} degenerate and so get{'s' if marked == 1 else ''} **no verdict**, where, "
-         f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally}. The seed's sentences on QUICR, as judged in the two states (the rows below each figure give the "
-         "evidence):"),
+         f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally(rows)}.{with_discount} The "
+         "seed's sentences on QUICR, as judged in the two states" + (", and in the seed's with a discount" if gammas else "")
+         + " (the rows below each figure give the evidence):"),
         "",
     ]
     from analysis.text import markdown_table
@@ -2123,9 +2174,9 @@ GRID_NOTE = (
     f"instead, eq. 11 read literally; {section_number('gridworld', 1)}). The learners' state is (step, square), not the seed's (the square alone); the "
     f"ablation in {section_number('gridworld', 1)} measures the difference (`observe_time = false` in a scenario's "
     "[grid] runs the seed's state). "
-    "The learners of every claim row are undiscounted (γ = 1, the seed's notation); "
-    f"{section_number('gridworld', 1)} runs Figs. 3 and 6 with the square alone again with a discount "
-    "(`[grid] discount`, which the seed's footnote 2 allows) and says what it changes. QUICR's counterfactual is this package's variant of the seed's "
+    "The learners of every claim row are undiscounted (γ = 1, the seed's notation) but in the rows whose claim names "
+    "a discount: the square-alone runs again with a discount (`[grid] discount`, which the seed's footnote 2 allows), "
+    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's counterfactual is this package's variant of the seed's "
     "eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which observes nothing, at the "
     "current step only, not for the whole episode, so the tokens it observed at earlier steps stay observed in the "
     "counterfactual (the seed's eq. 4 does not say which token history its counterfactual keeps); every claim row "

@@ -95,6 +95,7 @@ class Claim:
 #: project's additions. :func:`setting` places a row by its section number and the state or pay it names.
 SETTINGS = (
     "grid world, the seed's state (the square alone)",
+    "grid world, the seed's state with a discount (γ < 1, the seed's footnote 2)",
     "grid world, eq. 11 read literally (a token pays once per agent on it; state step and square)",
     "grid world, this package's state (step and square)",
     "abstract road model (the seed's traffic domain, this project's road set)",
@@ -104,17 +105,17 @@ SETTINGS = (
 
 
 def setting(c: Claim) -> str:
-    """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state or token pay its claim names,
+    """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state, discount or token pay its claim names,
     SUMO by its subsection (6.1–6.4 the highway, 6.5 on the ring and freeway), every other section the abstract model."""
     if c.number.split(".")[0] == "2":
         if "state: the square alone" in c.claim:
-            return SETTINGS[0]
+            return SETTINGS[1] if "discount γ = " in c.claim else SETTINGS[0]
         if "token pay: eq. 11" in c.claim:
-            return SETTINGS[1]
-        return SETTINGS[2]
+            return SETTINGS[2]
+        return SETTINGS[3]
     if c.number.split(".")[0] == "6":
-        return SETTINGS[5] if c.number in ("6.5", "6.6") else SETTINGS[4]
-    return SETTINGS[3]
+        return SETTINGS[6] if c.number in ("6.5", "6.6") else SETTINGS[5]
+    return SETTINGS[4]
 
 
 #: The kinds of row :func:`set_apart` counts apart from the substantive ones, in the order the header names them.
@@ -125,10 +126,10 @@ _QUICR_LOCAL = re.compile(r"\bquicr − local\b", re.IGNORECASE)
 
 
 def by_construction(c: Claim) -> bool:
-    """A row of the eq.-11-literal setting (:data:`SETTINGS` [1]) whose test sets QUICR against local Q: under that
+    """A row of the eq.-11-literal setting (:data:`SETTINGS` [2]) whose test sets QUICR against local Q: under that
     pay QUICR's runs are local Q's bit for bit (section 2.2), so the comparison is decided by construction. The row
     prints a QUICR − local difference, or compares QUICR with "the best of the others" (local Q among them)."""
-    return setting(c) == SETTINGS[1] and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
+    return setting(c) == SETTINGS[2] and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
 
 
 def set_apart(c: Claim) -> str | None:

@@ -722,7 +722,7 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     assert lines[0].startswith("**The seed's own setting first: learners that see the square alone.**")
     assert ("\n* Fig. 3 (Edge), 40 agents: QUICR at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
             "(QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have learned: dl at 40.\n") in text
-    assert ("Of the 3 claim rows with the square alone, 1 is degenerate and so gets **no verdict**, where" in text
+    assert ("Of the 3 claim rows with the square alone and γ = 1, 1 is degenerate and so gets **no verdict**, where" in text
             and "All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. " in text)
     assert "when the test cannot decide (a CI straddling 0) it is **degenerate** and gets **no verdict**" in text
     assert "Rules 7 (\"performs poorly\"), 8 (a level near random agents') and 12 (a fall with the size)" in text
@@ -732,6 +732,27 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     from analysis.verdicts import claims as gathered
 
     assert gathered(text) == []  # not a claim table: the verdict table does not gather these rows twice
+    assert "γ = 0.9" not in text and "also with the square alone and a discount" not in text  # none: no column, no tally
+    # With the figure's rows at γ = 0.9: their tally beside the undiscounted one, and a column of their own.
+    discounted = [("QUICR ends highest (rule: better) — state: the square alone (the seed's), discount γ = 0.9", "e",
+                   "**consistent**", False),
+                  ("Q performs poorly (rule: 7) — state: the square alone (the seed's), discount γ = 0.9", "e",
+                   "**not consistent**", False)]
+    at_95 = [(discounted[0][0].replace("0.9", "0.95"), "e", "**partly consistent**", False)]
+    runs = [SeedStateRun("Fig. 3 (Edge)", [(40, 0.257, 0.263, below)], {"dl": [40]}, square, main,
+                         ((0.9, discounted), (0.95, at_95)))]
+    text = "\n".join(seed_state_lead(runs, "2.2 and 2.3"))
+    assert ("; the claims of Fig. 3 (Edge) also with the square alone and a discount, γ = 0.9 and 0.95, which the "
+            "seed's footnote 2 allows. With the square alone, undiscounted") in text
+    assert ("All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. With the square alone and γ = 0.9 (Fig. 3 "
+            "(Edge)): 2 rows, 0 degenerate; 1 consistent, 1 not consistent. With the square alone and γ = 0.95 (Fig. 3 "
+            "(Edge)): 1 row, 0 degenerate; 1 partly consistent. " in text)
+    assert ("| figure | the seed's sentence | square alone (the seed's state) | square alone, γ = 0.9 | square alone, "
+            "γ = 0.95 | (step, square) (this package's) |") in text
+    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent | partly consistent | "
+            "consistent |" in text
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — | — | — |" in text)
+    assert gathered(text) == []
 
 
 def test_rule_seven_says_which_part_holds() -> None:
@@ -856,7 +877,9 @@ def test_the_discounted_runs_are_read_by_the_learned_test_and_paired_with_gamma_
     assert row["final − final at γ = 1"] == "+0.300 [+0.300, +0.300], p = 0.002"
     assert row["final − random agents"].startswith("+0.240 [+0.240, +0.240]") and row["learned (rule 2)"] == "learned"
     assert table[table["γ"] == "1"]["final − final at γ = 1"].eq("—").all()
-    text = discount_reading(runs)
+    text = discount_reading(runs, ["2.2", "2.3"])
+    assert text.endswith("judged on the discounted runs as rows of their own, whose claim names the discount, in 2.2 "
+                         "and 2.3.")
     assert "at γ = 0.9 the learners that have learned (final above random agents and above their own start) are q " \
            "(Edge), local (Edge), quicr (Edge), dl (Edge), q (Random)" in text
     assert "So QUICR has learned with the square alone in: Edge at γ = 0.9, Random at γ = 0.9." in text
@@ -866,6 +889,30 @@ def test_the_discounted_runs_are_read_by_the_learned_test_and_paired_with_gamma_
     wrong[DISCOUNTED[("grid_edge_40", 0.9)]] = specs[DISCOUNTED[("grid_edge_40", 0.95)]]
     with pytest.raises(ValueError, match="discount"):
         discount_runs(data, wrong, {"Edge": 0.26, "Random": 0.26})
+
+
+def test_the_discounted_rows_are_the_square_alone_rows_with_their_discount_named() -> None:
+    # The same function, rules and data give the same rows; only the claim's setting names the discount, and the
+    # verdict table counts such a row in its own setting, not in the undiscounted seed's state.
+    from analysis import verdicts
+    from analysis.gridworld import SQUARE_STATE, discounted_state
+
+    assert discounted_state(0.9) == "state: the square alone (the seed's), discount γ = 0.9"
+    final = finals(q=0.171, local=0.176, quicr=0.569, dl=0.5)
+    first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
+    early = finals(q=0.2, local=0.2, quicr=0.3, dl=0.3)
+    flat = (0.001, -0.001, 0.003, 0.5, 10)
+    plain = fig_claims("Edge", early, final, first, None, flat, 0.263, state=SQUARE_STATE)
+    gamma = fig_claims("Edge", early, final, first, None, flat, 0.263, state=discounted_state(0.9))
+    assert [c[0] for c in gamma] == [c[0].replace(SQUARE_STATE, discounted_state(0.9)) for c in plain]
+    assert [c[1:] for c in gamma] == [c[1:] for c in plain]
+
+    def setting(claim: str) -> str:
+        return verdicts.setting(verdicts.Claim(heading="2.2 x", anchor="x", claim=claim, verdict="**consistent**",
+                                               evidence="", sentence=claim, number="2.2"))
+
+    assert {setting(c[0]) for c in gamma} == {verdicts.SETTINGS[1]}
+    assert {setting(c[0]) for c in plain} == {verdicts.SETTINGS[0]}
 
 
 def test_the_grid_figures_legends_sit_outside_every_panel() -> None:

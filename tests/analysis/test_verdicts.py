@@ -121,8 +121,9 @@ def test_the_tally_per_seed_sentence_counts_variants_once_and_the_projects_readi
 
 
 def test_rows_are_counted_by_the_setting_they_test() -> None:
-    # Section 2 by the state or pay its claim names, 6.1-6.4 the highway, 6.5/6.6 the project's test beds, the rest
-    # the abstract model; a setting with no row is left out.
+    # Section 2 by the state, discount or pay its claim names (a discounted square-alone row is not the undiscounted
+    # seed's state), 6.1-6.4 the highway, 6.5/6.6 the project's test beds, the rest the abstract model; a setting
+    # with no row is left out.
     def claim(number: str, text: str, verdict: str) -> verdicts.Claim:
         return verdicts.Claim(heading=f"{number} x", anchor="x", claim=text, verdict=verdict, evidence="",
                               sentence=text, number=number)
@@ -130,6 +131,8 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
     found = [
         claim("2.2", "QUICR ends highest — state: the square alone (the seed's)", "**not consistent**"),
         claim("2.2", "QUICR ends highest — state: the square alone (the seed's)", "**consistent**"),
+        claim("2.3", "QUICR ends highest — state: the square alone (the seed's), discount γ = 0.9; QUICR's "
+              "counterfactual: the agent removed at the current step only", "**consistent**"),
         claim("2.3", "QUICR ends highest — token pay: eq. 11 read literally; state: step and square", "**consistent**"),
         claim("2.5", "QUICR holds up — state: step and square", "**no verdict**"),
         claim("3", "QUICR ends highest", "**consistent**"),
@@ -137,14 +140,16 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.5", "QUICR ends above Q", "**consistent**"),
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 1, 2, 3, 4, 5, 5)]
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 1, 2, 3, 4, 5, 6, 6)]
+    assert verdicts.SETTINGS[1] == "grid world, the seed's state with a discount (γ < 1, the seed's footnote 2)"
     table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
     assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
-    assert table[6] == f"| {verdicts.SETTINGS[4]} | 1 | 0 | 0 | 0 | 1 |"
-    assert table[7] == f"| {verdicts.SETTINGS[5]} | 2 | 1 | 1 | 0 | 0 |"
-    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[1]]
-    assert not any(verdicts.SETTINGS[1] in line for line in verdicts.setting_table(found))
+    assert table[3] == f"| {verdicts.SETTINGS[1]} | 1 | 1 | 0 | 0 | 0 |"
+    assert table[7] == f"| {verdicts.SETTINGS[5]} | 1 | 0 | 0 | 0 | 1 |"
+    assert table[8] == f"| {verdicts.SETTINGS[6]} | 2 | 1 | 1 | 0 | 0 |"
+    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[2]]
+    assert not any(verdicts.SETTINGS[2] in line for line in verdicts.setting_table(found))
 
 
 def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() -> None:
@@ -170,14 +175,14 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
     grouped = verdicts.sentences_by_setting(found)
     assert grouped == {
         verdicts.SETTINGS[0]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
-        verdicts.SETTINGS[2]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
-        verdicts.SETTINGS[3]: {"consistent": ["Q learns slowly (3)"]},
+        verdicts.SETTINGS[3]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
+        verdicts.SETTINGS[4]: {"consistent": ["Q learns slowly (3)"]},
     }
     table = verdicts.sentence_setting_table(found)
     assert table[0] == "| setting | sentences | consistent | not consistent | no verdict |"
-    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 1 | 0 | 1 | 0 |", f"| {verdicts.SETTINGS[2]} | 2 | 1 | 0 | 1 |",
-                         f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 |"]
-    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[2]}*: **consistent**: QUICR ends highest (2.2). "
+    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 1 | 0 | 1 | 0 |", f"| {verdicts.SETTINGS[3]} | 2 | 1 | 0 | 1 |",
+                         f"| {verdicts.SETTINGS[4]} | 1 | 1 | 0 | 0 |"]
+    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[3]}*: **consistent**: QUICR ends highest (2.2). "
                                            "**no verdict**: DL stagnates below QUICR (2.2).")
 
 
