@@ -85,6 +85,10 @@ LITERAL_STATE = "token pay: eq. 11 read literally, once per agent on the token; 
 DISCOUNTS = (0.9, 0.95)
 DISCOUNTED = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}" for key in ("grid_edge_40", "grid_random_40")
               for g in DISCOUNTS}
+#: Figs. 4 and 7 with the square alone and the same discounts, each at its figure's budget, sizes and seeds (the
+#: square-alone scaling studies of :data:`SQUARE` with ``[grid] discount``). (figure key, gamma) -> study key.
+DISCOUNTED_SCALING = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}"
+                      for key in ("grid_edge_scaling", "grid_random_scaling") for g in DISCOUNTS}
 
 
 def discounted_state(gamma: float) -> str:
@@ -246,7 +250,7 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
     for key, literal_key in LITERAL.items():
         s = specs[key]
         specs[literal_key] = replace(s, name=f"{s.name}-eq11", options=replace(s.options, token_pay="per_agent"))
-    for (key, gamma), discounted_key in DISCOUNTED.items():
+    for (key, gamma), discounted_key in {**DISCOUNTED, **DISCOUNTED_SCALING}.items():
         s = specs[key]
         specs[discounted_key] = replace(s, name=f"{s.name}-square-discount{round(gamma * 100):03d}",
                                         options=replace(s.options, observe_time=False, discount=gamma))
@@ -1013,8 +1017,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR "
         f"at {long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} "
         f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3, 6, 4 and 7 again with the seed's state, the "
-        "square alone, Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it), and Figs. 3 "
-        "and 6 with the square alone and a discount, γ = " + ", ".join(f"{g:g}" for g in DISCOUNTS)
+        "square alone, Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it), and Figs. 3, "
+        "6, 4 and 7 with the square alone and a discount, γ = " + ", ".join(f"{g:g}" for g in DISCOUNTS)
         + f" ({section_number('gridworld', 1)}): each at its figure's budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
@@ -1157,7 +1161,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     report.table(discount_table(discounted))
     judged = [section_number("gridworld", part) for part, key in ((2, "grid_edge_40"), (3, "grid_random_40"),
                                                                    (5, "grid_edge_scaling"), (6, "grid_random_scaling"))
-              if (key, DISCOUNTS[0]) in DISCOUNTED]
+              if (key, DISCOUNTS[0]) in {**DISCOUNTED, **DISCOUNTED_SCALING}]
     report.add(discount_reading(discounted, judged), "")
     report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
                              {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
@@ -1295,7 +1299,27 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
             longer=long_run_settling(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
             line="*State:* the square alone, as in the seed.")
-        lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows))
+        discounted_rows = []
+        for gamma in DISCOUNTS:
+            study, small_study = DISCOUNTED_SCALING[(key, gamma)], DISCOUNTED[(SMALL[key], gamma)]
+            gamma_episodes, _ = data[study]
+            gamma_spec = specs[study]
+            continued = all(small_at(data[small_study][0], gamma_episodes, counts[0], long_budget, a) is not None
+                            for a in ALGORITHMS)
+            report.add(f"**The same claims with the seed's state and a discount, γ = {gamma:g}** (`{study}`: "
+                       f"`{SQUARE[key]}` with `[grid] discount = {gamma:g}`, which the seed's footnote 2 allows; "
+                       f"{gamma_spec.learning.seeds} seeds × {gamma_spec.learning.episodes} episodes; no long runs at "
+                       "the larger sizes; at 40 agents the long finals come from "
+                       + (f"`{small_study}`, whose first episodes are these runs):" if continued else
+                          f"none, since `{small_study}`'s first episodes are not these runs):"), "")
+            report.table(scaling_table(gamma_episodes, gamma_spec, counts, scale_levels,
+                                       {n: start_level(gamma_episodes, n) for n in counts}))
+            discounted_rows.append((gamma, scaling_figure_claims(
+                report, gamma_episodes, gamma_spec, key, name, scale_levels, counts, state=discounted_state(gamma),
+                longer=long_run_settling(gamma_episodes, None, data[small_study][0], counts, long_budget),
+                line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.")[1]))
+        lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows,
+                                        tuple(discounted_rows)))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
     report.lines[lead_at:lead_at] = seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
     report.add("<details><summary>grid-world studies</summary>", "")
@@ -1574,7 +1598,7 @@ class SeedStateRun:
         rows: the figure's claim rows with the square alone, as printed (:func:`claims_table`).
         main: the same figure's claim rows with (step, square), as printed.
         discounted: (γ, the figure's claim rows with the square alone and that discount, as printed), one per
-            discount the figure was judged at (:data:`DISCOUNTED`); empty when none.
+            discount the figure was judged at (:data:`DISCOUNTED`, :data:`DISCOUNTED_SCALING`); empty when none.
     """
 
     label: str

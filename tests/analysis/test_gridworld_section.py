@@ -11,7 +11,7 @@ import pytest
 
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
-    DISCOUNTED, DISCOUNTS, above, above_text, decide, discount_reading, discount_runs, discount_table,
+    DISCOUNTED, DISCOUNTED_SCALING, DISCOUNTS, above, above_text, decide, discount_reading, discount_runs, discount_table,
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
     START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
@@ -843,8 +843,8 @@ def test_the_variant_studies_are_the_figures_runs_with_one_option_changed() -> N
 
 def test_the_discounted_studies_are_the_square_alone_runs_with_a_discount() -> None:
     specs = grid_studies(quick=False)
-    assert DISCOUNTS == (0.9, 0.95) and len(DISCOUNTED) == 4
-    for (key, gamma), study in DISCOUNTED.items():
+    assert DISCOUNTS == (0.9, 0.95) and len(DISCOUNTED) == len(DISCOUNTED_SCALING) == 4
+    for (key, gamma), study in {**DISCOUNTED, **DISCOUNTED_SCALING}.items():
         square, discounted = specs[SQUARE[key]], specs[study]
         assert discounted.options == dataclasses.replace(square.options, discount=gamma)
         assert (discounted.learning, discounted.drivers) == (square.learning, square.drivers)
