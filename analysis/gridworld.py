@@ -1484,6 +1484,11 @@ def discount_table(runs: list[DiscountRun]) -> pd.DataFrame:
     } for r in runs])
 
 
+def listed(items: list[str] | tuple[str, ...]) -> str:
+    """``a, b and c``: the items in order, the last two joined by "and"."""
+    return ", ".join(items[:-1]) + (" and " if len(items) > 1 else "") + items[-1]
+
+
 def discount_reading(runs: list[DiscountRun], judged: list[str]) -> str:
     """What the discounted square-alone runs give, read by rule 2 (computed from :func:`discount_runs`): at each γ,
     the learners that have learned, and those whose final lies above their final at γ = 1; ``judged``: the parts of
@@ -1502,7 +1507,7 @@ def discount_reading(runs: list[DiscountRun], judged: list[str]) -> str:
     pairs = [f"{r.tokens} at γ = {r.gamma:g}" for r in runs if r.algorithm == "quicr" and r.status is True]
     tail = ("QUICR has learned with the square alone in: " + ", ".join(pairs) if pairs else
             "QUICR has learned with the square alone at no (tokens, γ) run here")
-    where = ", ".join(judged[:-1]) + (" and " if len(judged) > 1 else "") + judged[-1] if judged else "no part"
+    where = listed(judged) if judged else "no part"
     return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows at γ = 1 (the seed's "
             "notation) read the undiscounted runs, and stand as they are; the same claims, by the same rules, are "
             f"judged on the discounted runs as rows of their own, whose claim names the discount, in {where}.")
@@ -1669,7 +1674,8 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
     for g in gammas:
         judged.setdefault(tuple(figures[g]), []).append(g)
     with_discount = "".join(
-        f" With the square alone and γ = {g:g} ({' and '.join(figures[g])}): {len(at_gamma[g])} row{'' if len(at_gamma[g]) == 1 else 's'}, "
+        f" With the square alone and γ = {g:g} ({listed(figures[g])}): {len(at_gamma[g])} "
+        f"row{'' if len(at_gamma[g]) == 1 else 's'}, "
         f"{sum(1 for r in at_gamma[g] if r[3])} degenerate; {tally(at_gamma[g])}." for g in gammas)
 
     def cell(row: tuple[str, str, str, bool] | None) -> str:
@@ -1693,8 +1699,8 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
         ("**The seed's own setting first: learners that see the square alone.** The seed's learners observe \"its grid "
          "coordinate\", the square alone; this package's main runs add the step, so that a learner sees (step, "
          "square). Every claim of this section is judged in both states (and with eq. 11 read literally, "
-         f"{literal})" + "".join(f"; the claims of {' and '.join(labels)} also with the square alone and a discount, "
-                                 f"γ = {' and '.join(f'{g:g}' for g in gs)}, which the seed's footnote 2 allows"
+         f"{literal})" + "".join(f"; the claims of {listed(labels)} also with the square alone and a discount, "
+                                 f"γ = {listed([f'{g:g}' for g in gs])}, which the seed's footnote 2 allows"
                                  for labels, gs in judged.items())
          + ". With the square alone, undiscounted (γ = 1, the seed's notation), at each figure's budget:"),
         "",

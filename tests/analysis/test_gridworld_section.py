@@ -877,6 +877,9 @@ def test_the_discounted_runs_are_read_by_the_learned_test_and_paired_with_gamma_
     assert row["final − final at γ = 1"] == "+0.300 [+0.300, +0.300], p = 0.002"
     assert row["final − random agents"].startswith("+0.240 [+0.240, +0.240]") and row["learned (rule 2)"] == "learned"
     assert table[table["γ"] == "1"]["final − final at γ = 1"].eq("—").all()
+    from analysis.gridworld import listed
+
+    assert (listed(["a"]), listed(("a", "b")), listed(["a", "b", "c"])) == ("a", "a and b", "a, b and c")
     text = discount_reading(runs, ["2.2", "2.3"])
     assert text.endswith("judged on the discounted runs as rows of their own, whose claim names the discount, in 2.2 "
                          "and 2.3.")
