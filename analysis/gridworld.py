@@ -1206,7 +1206,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    "of episodes.)", "")
         main_rows = figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
                       alone=alone if name == "Edge" else None, alone_label=alone_label,
-                      line="*State:* every claim below rests on the learners' state (step, square), this package's "
+                      line="*State:* the claim table that follows rests on the learners' state (step, square), this package's "
                       "addition; the same claims with the seed's state, and with eq. 11 read literally, follow.")
         square_episodes, _ = data[SQUARE[key]]
         square = specs[SQUARE[key]]
@@ -1399,7 +1399,7 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
 
 
 #: The line above a claim table when the caller names no other.
-STATE_LINE = "*State:* every claim below rests on the learners' state (step, square), this package's addition."
+STATE_LINE = "*State:* the claim table that follows rests on the learners' state (step, square), this package's addition."
 #: Said above every Random claim table (the referee's minor 6): the studies fix one token layout.
 RANDOM_LAYOUT = (" *Layout:* every Random study uses one token layout (`token_seed = 0`), so the CIs below cover "
                  "learning noise only, not the layout: each result is for that one layout.")
@@ -1575,8 +1575,8 @@ def ablation_reading(runs: dict[tuple[str, bool], np.ndarray], level: float, see
     high = [a for a in ALGORITHMS if above(_above_level(_final(runs[(a, False)]), level))]
     low = [a for a in ALGORITHMS if a not in high and alone[a] <= level]
     unclear = [a for a in ALGORITHMS if a not in high and a not in low]
-    head = ("**State:** every claim below rests on the learners' state (step, square), this package's addition; the "
-            f"seed's state is the square alone. In the ablation of {section_number('gridworld', 1)} ({seeds} seeds × {episodes} episodes, Edge, "
+    head = ("**State:** each figure's first claim table below rests on the learners' state (step, square), this "
+            f"package's addition; the seed's state is the square alone, judged in the tables after it. In the ablation of {section_number('gridworld', 1)} ({seeds} seeds × {episodes} episodes, Edge, "
             "40 agents" + ("" if enough else f"; below rule 1's {curves.MIN_SEEDS} seeds, so descriptive") + "), "
             "without the step ")
     count = ("every learner ends" if len(low) == len(ALGORITHMS) else "no learner ends" if not low else
