@@ -69,8 +69,11 @@ class Budget:
 
 #: The issue's budget for the learning runs: at least this many seeds x episodes.
 ASKED = (10, 2000)
+# 50 drivers: 14 seeds, not 10, so that the exact sign-flip test's floor 2/2^14 = 1.2e-4 lies below what Holm's
+# correction over the verdict table keeps (p <= 0.00018); at 10 seeds the floor 2/2^10 = 0.002 does not (fixed by
+# that arithmetic before the 4 new seeds ran; seeds 0-9 are reused bit for bit, trial i's streams depend on (seed, i)).
 # 500 drivers: a ring episode costs ~10x a 50-driver one, so 10 x 2000 there (~9 core-hours) is out of reach.
-FULL = Budget(runs={50: (10, 2000), 500: (10, 150)}, random_allocations={50: 40, 500: 20})
+FULL = Budget(runs={50: (14, 2000), 500: (10, 150)}, random_allocations={50: 40, 500: 20})
 QUICK = Budget(runs={50: (1, 10), 500: (1, 2)}, random_allocations={50: 6, 500: 2}, measure_seeds=1,
                equilibrium_starts=4, highway=(1, 5))
 

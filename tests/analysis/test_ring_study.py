@@ -97,7 +97,8 @@ def test_the_ring_states_the_seeds_claims_as_verdicts_with_rule_1_and_per_driver
     judged = {n: curves.enough(seeds, episodes, ring_study.ASKED[1]) for n, (seeds, episodes) in budget.runs.items()}
     assert judged == {50: True, 500: False}  # 10 x 150 at 500 drivers is below the 2,000 episodes of rule 1
     text = "\n".join(ring_study.claim_rows(_paired_rows(), judged, budget))
-    assert "| 50 | QUICR ends above Q (global reward) | 10 seeds × 2000 episodes | QUICR − q = +0.166" in text
+    seeds = budget.runs[50][0]
+    assert f"| 50 | QUICR ends above Q (global reward) | {seeds} seeds × 2000 episodes | QUICR − q = +0.166" in text
     assert text.count("**consistent**") == 3 and text.count("**no verdict**") == 3
     assert "wins" not in text and "does not win" not in text
     # per_driver is the project's extension: reported with its effect, outside the claim table, without a verdict.
@@ -106,7 +107,7 @@ def test_the_ring_states_the_seeds_claims_as_verdicts_with_rule_1_and_per_driver
     assert "on the model's G/G*: -0.020" in extension
     assert "per_driver ends significantly above QUICR (at 50 drivers)" in text and "that lead does not need lane coupling" in text
     claims = verdicts.claims(text)
-    assert len(claims) == 6 and claims[0].claim == "QUICR ends above Q (global reward) (drivers: 50; budget: 10 seeds × 2000 episodes)"
+    assert len(claims) == 6 and claims[0].claim == f"QUICR ends above Q (global reward) (drivers: 50; budget: {seeds} seeds × 2000 episodes)"
 
 
 def test_beside_the_verdicts_the_ring_says_per_driver_leads_and_the_normaliser_is_below_sumos_optimum() -> None:
