@@ -79,7 +79,7 @@ class Budget:
     """Driver counts of ``runs`` at which lambda is swept (:data:`LAMBDAS`), with ``runs``'s seeds and episodes."""
 
 
-FULL = Budget(runs={50: (20, 2000), 500: (10, 2000)}, sweep=(50, 500))
+FULL = Budget(runs={50: (20, 2000), 500: (14, 2000)}, sweep=(50, 500))
 #: The SUMO ring spot check: (seeds, episodes, eval_every, eval_episodes), 50 drivers, QUICR and DL
 #: under TD(0) and Monte Carlo. Not part of the quick budget (SUMO costs seconds per run).
 RING_CHECK = (2, 300, 100, 5)
