@@ -186,3 +186,11 @@ def test_quicr_learns_and_global_q_barely_moves_on_the_edge_grid() -> None:
     perf = {a: train_grid(p, a, 1500, trials=2).performance.mean(axis=0) for a in ("q", "quicr")}
     assert perf["quicr"][-200:].mean() > perf["quicr"][:50].mean() + 0.15
     assert perf["quicr"][-200:].mean() > perf["q"][-200:].mean() + 0.2
+
+
+def test_is_discount_takes_finite_reals_in_the_half_open_unit_interval() -> None:
+    from quicr_traffic.learners.config import is_discount
+
+    assert is_discount(1) and is_discount(1.0) and is_discount(0.9) and is_discount(1e-9)
+    for bad in (0, 0.0, -0.1, 1.0000001, float("nan"), float("inf"), True, "0.9", None):
+        assert not is_discount(bad), bad

@@ -7,6 +7,7 @@ trainers live beside them (:mod:`.rule`, :mod:`.traces`, :mod:`.traffic`, :mod:`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Final, Literal
 
@@ -99,3 +100,9 @@ def scheme_for(algorithm: str) -> str:
 
 #: Study algorithms the grid world has (the selfish share is a road-model notion).
 GRID_ALGORITHMS: Final[tuple[str, ...]] = ("q", "local", "quicr", "dl")
+
+
+def is_discount(value: object) -> bool:
+    """Whether ``value`` is a grid learner's discount gamma: a finite real number in (0, 1] (a bool is not)."""
+    return (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+            and 0.0 < value <= 1.0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -11,7 +10,8 @@ from numpy.typing import NDArray
 
 from quicr_traffic.errors import ConfigError, DependencyError
 from quicr_traffic.gridworld import RIGHT, GridProblem, step_outcome
-from quicr_traffic.learners.config import DRAW_CHUNK, ENGINES, GRID_ALGORITHMS, RULES, Engine, LearningConfig, scheme_for
+from quicr_traffic.learners.config import (DRAW_CHUNK, ENGINES, GRID_ALGORITHMS, RULES, Engine, LearningConfig,
+                                           is_discount, scheme_for)
 from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.learners.traces import apply_rule
 from quicr_traffic.learners.trials import Evaluation, evaluation_generators, evaluation_points, trial_generators
@@ -163,8 +163,7 @@ def train_grid(
         raise ConfigError(f"visit_episodes must be an integer in [0, episodes], got {visit_episodes!r}")
     if engine not in ENGINES:
         raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
-    if (isinstance(discount, bool) or not isinstance(discount, (int, float)) or not math.isfinite(discount)
-            or not 0.0 < discount <= 1.0):
+    if not is_discount(discount):
         raise ConfigError(f"discount must be a number in (0, 1], got {discount!r}")
     if discount < 1.0 and config.rule != "q":
         raise ConfigError(f"discount {discount!r} < 1 needs rule 'q' (the other rules are undiscounted); got rule "

@@ -14,7 +14,7 @@ from typing import Any
 
 from quicr_traffic.errors import ConfigError, ScenarioError
 from quicr_traffic.gridworld import DISTRIBUTIONS, TOKEN_PAYS, GridProblem, scaled_size
-from quicr_traffic.learners.config import GRID_ALGORITHMS
+from quicr_traffic.learners.config import GRID_ALGORITHMS, is_discount
 from quicr_traffic.models import WRITTEN_WHEN_SET, Trained
 
 
@@ -67,8 +67,7 @@ class GridSection:
             fail("token_seed", "an integer >= 0")
         if self.token_pay not in TOKEN_PAYS:
             fail("token_pay", f"one of {', '.join(TOKEN_PAYS)}")
-        if (isinstance(self.discount, bool) or not isinstance(self.discount, (int, float))
-                or not math.isfinite(self.discount) or not 0 < self.discount <= 1):
+        if not is_discount(self.discount):
             fail("discount", "a number in (0, 1]")
 
 
