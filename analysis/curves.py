@@ -151,8 +151,9 @@ RULES = (
     "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
     "claim's count of the cells where it holds, and of those that rule 1 (a still-rising learner) or rule 4 (too "
     "few seeds) leaves undecided (at 500 drivers, with fewer seeds than rule 1 asks: a description by sign "
-    "agreement, not a verdict). The verdict table at the top gathers every claim table, whatever its words, and counts "
-    "the verdict words of these rules apart from the other words."
+    "agreement, not a verdict). The verdicts at a glance, after this Scope, gather every claim table, whatever its "
+    "words, per seed sentence and setting, counting the verdict words of these rules apart from the other words; "
+    "appendix C, the verdict table, lists every row with its evidence and the multiplicity correction."
 )
 
 

@@ -111,24 +111,27 @@ def legacy_sections(text: str) -> dict[str, str]:
     return out
 
 
-#: The verdict table's key: not a section of :data:`SECTIONS`, since it is rebuilt from the others at
-#: every assembly (``analysis/verdicts.py``); it stands right after the scope.
+#: The verdicts' keys: not sections of :data:`SECTIONS`, since they are rebuilt from the others at every
+#: assembly (``analysis/verdicts.py``): the glance right after the scope, every claim row after the last section.
 VERDICTS = "verdicts"
+CLAIM_ROWS = "claim_rows"
 
 
 def assemble(existing: str, fresh: dict[str, str]) -> str:
     """The report in :data:`ORDER`: fresh sections, else those of ``existing`` (marked or recoverable legacy),
-    with the verdict table gathered from them after the scope."""
+    with the verdicts gathered from them: at a glance after the scope, every claim row at the end."""
     kept = split_sections(existing) or legacy_sections(existing)
     bodies = {}
     for key in ORDER:
         body = fresh.get(key, kept.get(key))
         if body is not None and body.strip():
             bodies[key] = body
-    table = verdicts.section("\n".join(bodies.values()))
+    gathered = "\n".join(bodies.values())
     keys = list(bodies)
     keys.insert(keys.index("scope") + 1 if "scope" in keys else 0, VERDICTS)
-    bodies[VERDICTS] = table
+    bodies[VERDICTS] = verdicts.section(gathered)
+    keys.append(CLAIM_ROWS)
+    bodies[CLAIM_ROWS] = verdicts.rows_appendix(gathered)
     return "\n".join(f"{start_marker(key)}\n{bodies[key].rstrip(chr(10))}\n{end_marker(key)}\n" for key in keys)
 
 

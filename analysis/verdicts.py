@@ -1,4 +1,6 @@
-"""The report's verdict table: every claim table of the assembled report, gathered into one table up front.
+"""The report's verdicts: every claim table of the assembled report, gathered into the answer up front (the seed's
+sentences by setting and verdict, where the answer turns, the sentences counted) and into one table of every row in
+an appendix, with the multiplicity correction.
 
 A *claim table* is any Markdown table of the report with a column naming a claim (its header
 contains "claim") and a column whose header starts with "verdict". Each of its rows becomes one row here: the
@@ -228,28 +230,43 @@ def apart_tally(found: list[Claim]) -> str:
 
 #: The word :func:`sentence_words` gives a sentence whose rows disagree.
 MIXED = "mixed"
+#: Words with which a no verdict row's evidence says that rule 1 withheld it (the study too small, or a learner it
+#: reads still rising) rather than that a test could not decide.
+WITHHELD = ("no verdict by rule 1", "so withheld", "unconverged")
+
+
+def withheld(c: Claim) -> bool:
+    """A no verdict row that rule 1 withheld (:data:`WITHHELD`): it was not judged, so its sentence's verdict is
+    that of the rows that were."""
+    return c.word == "no verdict" and any(w in c.evidence for w in WITHHELD)
 
 
 def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
     """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
     (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
-    Rows withheld (no verdict: another size, a shorter study) do not make a sentence mixed; the rows
+    Rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner still rising) do not make a
+    sentence mixed, but a no verdict of another rule (a test that cannot decide) beside a decided row does; the rows
     :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings, sensitivity
     readings) test no sentence of the seed and are left out."""
-    groups: dict[tuple[str, str, str], set[str]] = {}
+    groups: dict[tuple[str, str, str], set[tuple[str, bool]]] = {}
     for c in found:
         if set_apart(c) is None:
-            groups.setdefault((c.number, c.heading, c.sentence), set()).add(word_of(c))
+            # A verdict that the reading (``word_of``) withholds, as Holm's does, is not judged either.
+            said = word_of(c)
+            groups.setdefault((c.number, c.heading, c.sentence), set()).add((said, withheld(c) or said != c.word))
     out = {}
     for key, said in groups.items():
-        judged = said - {"no verdict"} or said
+        # A row rule 1 withholds (too few seeds or episodes, a learner still rising) has not been judged, so it
+        # leaves the verdict to the rows that were; a no verdict of another rule (a CI straddling its line) was
+        # judged, and makes the sentence mixed where another row decides it.
+        judged = {w for w, held in said if not (held and w == "no verdict")} or {w for w, _ in said}
         out[key] = next(iter(judged)) if len(judged) == 1 else MIXED
     return out
 
 
-def sentence_tally(found: list[Claim]) -> str:
-    """The tally per seed sentence (:func:`sentence_words`), the mixed ones named; the rows set apart are not
-    counted."""
+def sentence_tally(found: list[Claim], *, named: bool = True) -> str:
+    """The tally per seed sentence (:func:`sentence_words`), the mixed ones named (``named``); the rows set apart are
+    not counted."""
     apart = sum(1 for c in found if set_apart(c) is not None)
     groups = sentence_words(found)
     words: dict[str, int] = {}
@@ -261,10 +278,12 @@ def sentence_tally(found: list[Claim]) -> str:
             mixed.append(f"{sentence} (section {number})")
     order = [w for w in curves.VERDICT_WORDS if w in words] + sorted(w for w in words if w not in curves.VERDICT_WORDS)
     text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once, "
-            "with the verdict of the rows rule 1 lets judge): "
+            "with the verdict of the rows rule 1 lets judge; a no verdict of another rule, a test that cannot decide, "
+            "beside a row that decides makes the sentence mixed): "
             f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
     if mixed:
-        text += f", {len(mixed)} mixed (the verdict depends on the variant: " + "; ".join(mixed) + ")"
+        text += f", {len(mixed)} mixed" + (" (the verdict depends on the variant: " + "; ".join(mixed) + ")"
+                                           if named else "")
     text += "."
     if apart:
         text += f" The {apart} rows set apart (below) are not counted."
@@ -416,15 +435,183 @@ def claims(markdown: str) -> list[Claim]:
     return out
 
 
+#: The heading of the appendix that holds every claim row (:func:`rows_appendix`) and its anchor.
+ROWS_HEADING = "Appendix C. The verdict table: every claim row, counted and corrected"
+#: A table of the robustness grid's cell counts: its header's first four cells.
+CELL_COUNTS = ["claim", "drivers", "roads", "holds in"]
+#: A column header that names this project's extension (per_driver on the ring): compared, not judged.
+EXTENSION = "this project's extension"
+#: The grid world's settings, the first four of :data:`SETTINGS`.
+GRID_SETTINGS = SETTINGS[:4]
+
+
+@dataclass(frozen=True)
+class Tally:
+    """What both the glance and the appendix read: the rows, the verdicts resting on a p, Holm's correction."""
+
+    found: list[Claim]
+    family: list[float]
+    threshold: float
+    tested: list[Claim]
+    lost: list[Claim]
+
+    @property
+    def lost_ids(self) -> frozenset[int]:
+        return frozenset(id(c) for c in self.lost)
+
+
+def tally(markdown: str) -> Tally:
+    """The claim rows of ``markdown`` and Holm's correction over every p they print, fixed before any verdict is
+    read: a verdict is kept when the p it rests on is rejected in that family."""
+    found = claims(markdown)
+    tested = [c for c in found if c.rests_on is not None]
+    family = test_family(found)
+    rejected = holm(family)
+    threshold = max((p for p, r in zip(family, rejected) if r), default=0.0)
+    return Tally(found, family, threshold, tested, [c for c in tested if c.rests_on > threshold])
+
+
+def test_family(found: list[Claim]) -> list[float]:
+    """The p of every distinct test the rows print: a test printed in several rows of one section (the same
+    comparison, interval and p, e.g. QUICR against random agents beside each claim that reads it) is one test of
+    the family, not one per row."""
+    seen: dict[tuple[str, str], list[float]] = {}
+    for c in found:
+        for part in c.evidence.split(";"):
+            ps = [float(p) for p in _P_VALUE.findall(part)]
+            if ps:
+                seen.setdefault((c.heading, part.strip()), ps)
+    return [p for ps in seen.values() for p in ps]
+
+
+def _tables(markdown: str) -> list[tuple[list[str], list[list[str]]]]:
+    """Every Markdown table of ``markdown``: its header cells and its rows' cells."""
+    out = []
+    lines = markdown.splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i].startswith("|") and i + 1 < len(lines) and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]):
+            header = _cells(lines[i])
+            i += 2
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append(_cells(lines[i]))
+                i += 1
+            out.append((header, rows))
+            continue
+        i += 1
+    return out
+
+
+def grid_turns(found: list[Claim]) -> str:
+    """One sentence: of the grid world's seed sentences judged in more than one of its settings, how many get
+    different verdicts across them (the rows' words per :func:`sentence_words`, within each setting)."""
+    words: dict[tuple[str, str], dict[str, str]] = {}
+    for label in GRID_SETTINGS:
+        for (number, _, sentence), word in sentence_words([c for c in found if setting(c) == label]).items():
+            words.setdefault((number, short_sentence(sentence)), {})[label] = word
+    several = {key: by for key, by in words.items() if len(by) > 1}
+    if not several:
+        return ""
+    turning = [key for key, by in several.items() if len(set(by.values())) > 1]
+    return (f"*The grid world's answer depends on its setting*: {len(turning)} of the {len(several)} seed sentences "
+            "that section 2 judges in more than one setting (the learners' state, the discount, the token pay) get "
+            "different verdicts across them; section 2 opens with them side by side.")
+
+
+def robustness_counts(markdown: str) -> list[str]:
+    """Bullets: each claim of the robustness grid's cell-count table (:data:`CELL_COUNTS`) at the size whose seeds
+    rule 1 accepts, with the cells where it holds on each road set, so that a verdict of the default cell can be
+    read against the 45 cells around it."""
+    out = []
+    for header, rows in _tables(markdown):
+        if [h.lower() for h in header[:4]] != CELL_COUNTS:
+            continue
+        counts: dict[str, list[str]] = {}
+        for row in rows:
+            if len(row) < 4:
+                continue
+            # The claim without its rule's statement, but with the name of its test where the table reads a
+            # claim two ways ("Local Q rises, then falls (rule 4)" and "(a looser test)").
+            named = re.match(r"^(.*?)\s*\(([^:;()]*)[:;]", row[0])
+            claim = f"{named.group(1)} ({named.group(2).strip()})" if named else re.sub(r"\s*\(.*$", "", row[0])
+            counts.setdefault((claim, row[1]), []).append(f"{row[3]} ({row[2]} roads)")
+        sizes = sorted({size for _, size in counts}, key=lambda x: int(x) if x.isdigit() else 0)
+        if not sizes:
+            continue
+        size = sizes[0]
+        out.append(f"*Across the robustness grid* (section 8, {size} drivers, cells of α, ε and T; the larger size "
+                   "has fewer seeds than rule 1 asks): each claim holds in")
+        seen = set()
+        for (claim, at), said in counts.items():
+            if at == size and claim not in seen:
+                seen.add(claim)
+                out.append(f"  - {claim}: " + ", ".join(said))
+    return out
+
+
+def extensions(markdown: str) -> list[str]:
+    """Bullets: the comparisons of this project's extensions (a column header naming :data:`EXTENSION`), each with
+    its first measurement, compared and not judged."""
+    out = []
+    for header, rows in _tables(markdown):
+        at = next((k for k, h in enumerate(header) if EXTENSION in h), None)
+        shown = next((k for k, h in enumerate(header) if h == "measured here"), None)
+        if at is None or shown is None:
+            continue
+        for row in rows:
+            if len(row) == len(header):
+                context = "; ".join(f"{header[k]} {row[k]}" for k in range(len(row)) if k not in (at, shown))
+                out.append(f"*Beside the seed's learners* ({EXTENSION}, compared, not judged; {context}): "
+                           f"{row[at]}: {row[shown].split(';')[0]}")
+    return out
+
+
 def section(markdown: str, *, report_name: str = "") -> str:
-    """The verdict table of ``markdown`` (the assembled report without this section), as Markdown.
+    """The verdicts up front (``markdown``: the assembled report without this section and :func:`rows_appendix`):
+    the answer by setting, where it turns, and the sentences counted; the rows are in the appendix.
 
     ``report_name`` prefixes the links (empty: links within the same file).
     """
-    found = claims(markdown)
+    t = tally(markdown)
     lines = ["## Verdicts at a glance", ""]
+    if not t.found:
+        return "\n".join(lines + ["No claim table in this report.", ""])
+    rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
+    before = sentence_words(t.found)
+    after = sentence_words(t.found, lambda c: "no verdict" if id(c) in t.lost_ids else c.word)
+    changed = sum(1 for key in before if before[key] != after[key])
+    turns = [grid_turns(t.found), *robustness_counts(markdown), *extensions(markdown)]
+    lines += [
+        "The seed's sentences, each judged in the claim tables of its section by the rules of "
+        f"[Definitions and verdict rules]({report_name}#definitions-and-verdict-rules), gathered here at each assembly "
+        "(`analysis/verdicts.py`, so this says what the sections say). A sentence counts once per section and "
+        f"setting, with the verdict of its rows; every row, with its evidence, and the multiplicity correction are in "
+        f"{rows_link}, the verdict table.", "",
+        "**The answer, by setting.** The seed sentences of the substantive rows, by verdict; *mixed* where the rows "
+        "of one sentence (its variants, cases or a test that cannot decide) disagree; ‡ where every row behind the "
+        "verdict rests on a p that Holm's correction does not keep:", "",
+        *in_short(t.found, t.lost_ids), "",
+        "**Where the answer turns.**", "",
+        *[f"- {line}" if not line.startswith("  - ") else line for line in turns if line],
+        f"- *Multiplicity*: {len(t.lost)} of the {len(t.tested)} verdicts that rest on a printed p are not kept by "
+        f"Holm's correction (‡); read as no verdict, they would change {changed} of the {len(before)} sentence "
+        f"verdicts ({rows_link} names them).", "",
+        "**Per sentence and setting.** " + sentence_tally(t.found, named=False), "",
+        *sentence_setting_table(t.found), "",
+    ]
+    return "\n".join(lines)
+
+
+def rows_appendix(markdown: str, *, report_name: str = "") -> str:
+    """Every claim row of ``markdown`` (the assembled report without the verdict sections), counted by setting and
+    kind, with the multiplicity correction, as the appendix :data:`ROWS_HEADING`."""
+    t = tally(markdown)
+    found, tested, lost, family, threshold = t.found, t.tested, t.lost, t.family, t.threshold
+    lines = [f"## {ROWS_HEADING}", ""]
     if not found:
         return "\n".join(lines + ["No claim table in this report.", ""])
+    kept = {id(c): id(c) not in t.lost_ids for c in tested}
     counts: dict[str, int] = {}
     for c in found:
         counts[c.word] = counts.get(c.word, 0) + 1
@@ -432,47 +619,30 @@ def section(markdown: str, *, report_name: str = "") -> str:
     others = sorted((w for w in counts if w not in curves.VERDICT_WORDS), key=lambda w: -counts[w])
     judged = sum(counts[w] for w in words)
     own = sum(1 for c in found if c.sentence.startswith(PROJECT_READING))
-    tally = (f"{judged} of the {len(found)} rows have a verdict word of the rules: "
-             + ", ".join(f"{counts[w]} {w}" for w in words) + "."
-             + (f" {own} of these {judged} rows, counted among them, test this project's own readings, not the seed's "
-                "sentences." if own else ""))
+    rows_tally = (f"{judged} of the {len(found)} rows have a verdict word of the rules: "
+                  + ", ".join(f"{counts[w]} {w}" for w in words) + "."
+                  + (f" {own} of these {judged} rows, counted among them, test this project's own readings, not the "
+                     "seed's sentences." if own else ""))
     if others:
-        tally += (f" The other {len(found) - judged} use the other words of the Scope: "
-                  + ", ".join(f"{counts[w]} {w}" for w in others) + ".")
-    tally += " " + sentence_tally(found)
-    tested = [c for c in found if c.rests_on is not None]
-    # Holm's family is every p the table prints, fixed before any verdict is read: a verdict is kept when the p it
-    # rests on is rejected in that family.
-    family = [p for c in found for p in c.p_values]
-    rejected = holm(family)
-    threshold = max((p for p, r in zip(family, rejected) if r), default=0.0)
-    kept = {id(c): c.rests_on <= threshold for c in tested}
-    lost = [c for c in tested if not kept[id(c)]]
+        rows_tally += (f" The other {len(found) - judged} use the other words of the Scope: "
+                       + ", ".join(f"{counts[w]} {w}" for w in others) + ".")
     asserting = sum(1 for c in found if c.word in ASSERTING)
     denying = sum(1 for c in found if c.word == DENYING)
     n_asserting = sum(1 for c in tested if c.word in ASSERTING)
     n_denying = len(tested) - n_asserting
-    changes = holm_changes(found, {id(c) for c in lost})
+    changes = holm_changes(found, set(t.lost_ids))
     exact_floor = 2 / 2 ** 10
     lines += [
-        "Every claim table below, gathered here (`analysis/verdicts.py` rebuilds this table from the sections each time "
-        "the report is assembled, so it says what they say). The verdict words and their rules are defined in "
-        "[Definitions and verdict rules](#definitions-and-verdict-rules). " + tally, "",
-        "**By setting.** The same rows counted by what they test: the seed's own setups (its grid-world state, "
-        "eq. 11 as written, its traffic domain) apart from this project's additions (the grid world's step in the "
-        "state, the SUMO test beds), since a verdict under one says nothing of the other:", "",
+        "Every row of every claim table of the report, gathered (`analysis/verdicts.py`, at each assembly); "
+        f"[Verdicts at a glance]({report_name}#verdicts-at-a-glance) counts them per sentence. " + rows_tally, "",
+        "**By setting.** The rows counted by what they test: the grid world's settings (the learners' state, the "
+        "discount, the token pay), the abstract road model, and the SUMO test beds, since a verdict under one says "
+        "nothing of another. A row is one comparison, so a setting judged at two discounts or with two scores counts "
+        "its sentences in rows once for each; the glance counts sentences instead:", "",
         *setting_table(found), "",
         apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
         "the rows set apart are left out):", "",
         *setting_table([c for c in found if set_apart(c) is None], apart=False), "",
-        "**Per sentence and setting.** The seed sentences of the substantive rows in the tally's unit (a sentence's "
-        "rows in one section count once), counted per setting (a sentence judged in two settings counts in each, so "
-        "the settings do not mix):", "",
-        *sentence_setting_table(found), "",
-        "**In short.** The same sentences named, by setting and verdict; a sentence judged alike in two sections is "
-        "named once, with both sections in brackets, and ends in ‡ when every row behind its verdict is one Holm's "
-        "correction does not keep (see Multiplicity; the rows, with their evidence, are in the table below):", "",
-        *in_short(found, frozenset(id(c) for c in lost)), "",
         f"**Multiplicity.** Each claim is tested at α = {curves.ALPHA}. A verdict *rests on* a p whichever way it "
         "points. One that asserts (consistent, partly consistent, holds) rests on the largest p below α among the "
         "tests in its row that support it, the weakest of the tests it needs (a p printed beside a comparison that "
@@ -484,7 +654,8 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "is not consistent where a test failed rests on none. A verdict is marked *borderline* (†) when the p it "
         f"rests on is at least {BORDERLINE}. {len(tested)} verdicts rest on a printed p: {n_asserting} of the "
         f"{asserting} asserting verdicts (the others rest on medians, ratios or CIs alone) and {n_denying} of the "
-        f"{denying} not consistent ones. **Holm's step-down correction** over every p the table prints ({len(family)} tests, "
+        f"{denying} not consistent ones. **Holm's step-down correction** over every distinct test the table prints "
+        f"({len(family)} tests: one printed in several rows of a section counts once; "
         f"family-wise error {curves.ALPHA}; it rejects those up to p = {threshold:.2g}) keeps {len(tested) - len(lost)} "
         "of those verdicts"
         + (f"; the {len(lost)} it does not keep are marked ‡ (they rest on p = "
@@ -494,8 +665,8 @@ def section(markdown: str, *, report_name: str = "") -> str:
            if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
         + ". A no verdict row rests on no test and is not corrected. " + changes + " "
         f"The smallest printable p, the *p floor*, is defined in [Definitions and verdict rules]"
-        f"(#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling floor, not a "
-        f"measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",
+        f"({report_name}#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling "
+        f"floor, not a measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",
         "| seed's claim | verdict | evidence (effect, 95 % CI, test) | section |",
         "|---|---|---|---|",
     ]

@@ -83,8 +83,9 @@ def test_sections_are_replaced_in_place_and_kept_in_order() -> None:
     second = assemble(first, {"fig8": "## 1. new\n"})
     assert "## 1. one" not in second and "## 1. new" in second
     assert split_sections(second)["tragedy"] == split_sections(first)["tragedy"]
-    # The verdict table is rebuilt at every assembly and stands right after the scope.
-    assert list(split_sections(second)) == ["scope", "verdicts"] + [k for k in ORDER if k in ("fig8", "tragedy")]
+    # The verdicts are rebuilt at every assembly: at a glance right after the scope, every row at the end.
+    assert list(split_sections(second)) == (["scope", "verdicts"] + [k for k in ORDER if k in ("fig8", "tragedy")]
+                                            + ["claim_rows"])
 
 
 def test_a_report_without_markers_keeps_its_ring_benchmark_and_grid_sections() -> None:

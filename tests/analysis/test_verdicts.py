@@ -41,8 +41,8 @@ def test_every_claim_row_is_gathered_with_its_heading_anchor_and_evidence() -> N
 
 
 def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
-    text = verdicts.section(REPORT)
-    assert text.startswith("## Verdicts at a glance")
+    text = verdicts.rows_appendix(REPORT)
+    assert text.startswith(f"## {verdicts.ROWS_HEADING}")
     assert "| QUICR ends highest | **consistent** | QUICR − q: +0.088" in text
     assert "[1. Seed Fig. 8: abstract model, 50 drivers](#1-seed-fig-8-abstract-model-50-drivers)" in text
     assert "| DL ends below QUICR | **consistent** † ‡ |" in text
@@ -50,7 +50,7 @@ def test_the_table_links_each_claim_and_counts_the_borderline_ones() -> None:
     assert "4 of the 4 rows have a verdict word of the rules: 2 consistent, 1 not consistent, 1 no verdict." in text
     # Holm over every printed p (1e-05, 0.037, 0.037, 0.02): 1e-05 <= 0.05/4 is rejected, then 0.02 > 0.05/3
     # stops it; so the verdict on 1e-05 is kept and the one on 0.037 is not.
-    assert "Holm's step-down correction** over every p the table prints (4 tests" in text
+    assert "Holm's step-down correction** over every distinct test the table prints (4 tests" in text
     assert "rejects those up to p = 1e-05) keeps 1 of those verdicts; the 1 it does not keep are marked ‡" in text
     assert "| DL ends below QUICR | **consistent** † ‡ |" in text
     assert "the *p floor*, is defined in [Definitions and verdict rules]" in text
@@ -61,11 +61,14 @@ def test_assembly_puts_the_table_after_the_scope_and_rebuilds_it_from_the_sectio
     fresh = {"scope": "# Title\n\n## Scope\n", "fig8": REPORT.split("### 4.6")[0]}
     report = assemble("", fresh)
     sections = split_sections(report)
-    assert list(sections) == ["scope", "verdicts", "fig8"]
-    assert "QUICR ends highest" in sections["verdicts"] and "QUICR ends above Q" not in sections["verdicts"]
-    # A stale table in the existing report is not kept: it is rebuilt from the sections as they now stand.
+    assert list(sections) == ["scope", "verdicts", "fig8", "claim_rows"]
+    assert "QUICR ends highest (1)" in sections["verdicts"] and "QUICR ends above Q" not in sections["verdicts"]
+    assert "| QUICR ends highest | **consistent** |" in sections["claim_rows"]
+    # A stale table in the existing report is not kept: it is rebuilt from the sections as they now stand, and the
+    # gathered rows are not gathered again as a claim table of their own.
     again = assemble(report.replace("**consistent** |\n| DL", "**not consistent** |\n| DL"), {})
-    assert "| QUICR ends highest | **not consistent** |" in split_sections(again)["verdicts"]
+    assert "| QUICR ends highest | **not consistent** |" in split_sections(again)["claim_rows"]
+    assert split_sections(assemble(again, {}))["claim_rows"].count("| QUICR ends highest |") == 1
 
 
 def test_a_claim_named_in_its_header_reads_with_its_case() -> None:
@@ -95,7 +98,7 @@ def test_a_repeated_row_is_gathered_once_and_other_words_are_tallied_apart() -> 
              "| holds under MC | +0.010 (p = 0.02) | holds |\n")
     found = verdicts.claims(table)
     assert [c.claim for c in found] == ["DL nearly identical, road 0", "holds under Sarsa", "holds under MC"]
-    text = verdicts.section(table)
+    text = verdicts.rows_appendix(table)
     assert "1 of the 3 rows have a verdict word of the rules: 1 not consistent. The other 2 use the other words" in text
     # Holm over every printed p (1e-05, 1e-05, 0.002, 0.02): all four rejected (0.002 <= 0.025, 0.02 <= 0.05),
     # so both "holds" are kept; the † marks the 0.02.
@@ -204,13 +207,13 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
 def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leaves_the_verdicts_alone() -> None:
     v = verdicts.VARIANT
     # 300 more printed tests (p = 0.5) put Holm's first step at 0.05/303, below 0.002: no row resting on 0.002 is kept.
-    filler = "; ".join(["p = 0.5"] * 300)
+    filler = "; ".join(f"test {k}: p = 0.5" for k in range(300))
     table = ("### 3. Fig. 8\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
              f"| Q learns slowly | {filler} | **consistent** |\n"
              "| QUICR ends highest | +0.1 (p = 0.002) | **consistent** |\n"
              f"| DL ends below {v} at 50 | +0.1 (p = 0.002) | **consistent** |\n"
              f"| DL ends below {v} at 500 | -0.1 (p = 0.002) | **not consistent** |\n")
-    text = verdicts.section(table)
+    text = verdicts.rows_appendix(table)
     # Read as no verdict, "QUICR ends highest" loses its verdict and "DL ends below" is no longer mixed.
     assert ("the ‡ verdicts would change 2 of the 3 sentence verdicts: QUICR ends highest (section 3): consistent → "
             "no verdict; DL ends below (section 3): mixed → not consistent.") in text
@@ -249,7 +252,7 @@ def test_a_not_consistent_verdict_rests_on_the_tests_against_the_sentence_it_nee
     failed = row("+0.003 [-0.004, +0.010], p = 0.4, n = 10; QUICR learned? final − the exact random level 0.691: "
                  "+0.2 [+0.1, +0.3], p = 0.002, n = 10 (learned)")
     assert failed.rests_on is None
-    text = verdicts.section("### 6.6 x\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+    text = verdicts.rows_appendix("### 6.6 x\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
                             f"| QUICR ends above DL | {contra.evidence} | **not consistent** |\n")
     # Holm over its two printed p (0.045, 0.8): 0.045 > 0.05/2 is not rejected, so the verdict is not kept either.
     assert "| QUICR ends above DL | **not consistent** † ‡ |" in text and "1 verdicts rest on a printed p: 0 of the 0 " \
@@ -282,3 +285,49 @@ def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_a
     table = verdicts.setting_table(found)
     assert table[3].endswith("| 2 by construction |")
     assert "set apart" not in verdicts.setting_table(found, apart=False)[0]
+
+
+def test_only_rows_rule_1_withholds_leave_a_sentence_to_the_rows_that_were_judged() -> None:
+    v = verdicts.VARIANT
+    table = ("### 3. Fig. 8\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+             f"| DL has similar problems {v} rises, then falls | against rule 4's line: the rise straddles | **no verdict** |\n"
+             f"| DL has similar problems {v} ends below QUICR | +0.01 (p = 0.001) | **consistent** |\n"
+             f"| QUICR ends above Q {v} at 50 | +0.1 (p = 0.001) | **consistent** |\n"
+             f"| QUICR ends above Q {v} at 500 | no verdict by rule 1: 150 < 2000 episodes | **no verdict** |\n"
+             f"| Q is poor {v} at 40 | rule 1 (budget): still rising: q at 40 …, so withheld | **no verdict** |\n")
+    found = verdicts.claims(table)
+    assert [verdicts.withheld(c) for c in found] == [False, False, False, True, True]
+    words = {key[2]: word for key, word in verdicts.sentence_words(found).items()}
+    # A straddle of rule 4 was judged and could not decide: beside a consistent row, the sentence is mixed.
+    assert words == {"DL has similar problems": "mixed", "QUICR ends above Q": "consistent", "Q is poor": "no verdict"}
+
+
+def test_the_glance_gives_the_answer_by_setting_where_it_turns_and_the_rows_in_an_appendix() -> None:
+    robustness = ("## 8. Robustness\n\n| claim | drivers | roads | holds in | undecided | fails at |\n|---|---|---|---|---|---|\n"
+                  "| Local Q rises, then falls (rule 4: a held-out peak) | 50 | default | 20 / 45 | 6 | T 4×11 |\n"
+                  "| Local Q rises, then falls (a looser test: no CI) | 50 | default | 34 / 45 | 0 | T 4×5 |\n"
+                  "| Local Q rises, then falls (rule 4: a held-out peak) | 500 | default | 0 / 45 | 45 | — |\n\n"
+                  "### 6.5 Ring\n\n| drivers | comparison (this project's extension) | measured here |\n|---|---|---|\n"
+                  "| 50 | QUICR against per_driver | QUICR − per_driver = -0.023 (p = 0.00085, n = 14); on the model: x |\n")
+    text = verdicts.section(REPORT + "\n" + robustness)
+    assert text.index("**The answer, by setting.**") < text.index("**Where the answer turns.**") \
+        < text.index("**Per sentence and setting.**")
+    assert "**consistent**: QUICR ends highest (1); DL ends below QUICR (1) ‡." in text
+    # The robustness grid at the size rule 1 accepts, each reading of a claim apart; the extension, not judged.
+    assert "  - Local Q rises, then falls (rule 4): 20 / 45 (default roads)\n" in text
+    assert "  - Local Q rises, then falls (a looser test): 34 / 45 (default roads)\n" in text and ": 0 / 45" not in text
+    assert ("*Beside the seed's learners* (this project's extension, compared, not judged; drivers 50): QUICR against "
+            "per_driver: QUICR − per_driver = -0.023 (p = 0.00085, n = 14)") in text
+    # Rows and their evidence are in the appendix, not here.
+    assert "| seed's claim | verdict |" not in text and f"#{verdicts.anchor(verdicts.ROWS_HEADING)}" in text
+
+
+def test_a_test_printed_in_several_rows_of_a_section_is_one_test_of_holms_family() -> None:
+    same = "QUICR − random agents = +0.590 [+0.589, +0.592] (p = 1e-05, n = 30)"
+    table = ("### 2.2 Fig. 3\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
+             f"| QUICR learns quickly | early: +0.1 (p = 0.001); {same} | **consistent** |\n"
+             f"| QUICR ends highest | final: +0.2 (p = 0.003); {same} | **consistent** |\n\n"
+             "### 2.3 Fig. 6\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
+             f"| QUICR ends highest | {same} | **consistent** |\n")
+    # The same comparison twice in 2.2 is one test; in 2.3 it is another section's test.
+    assert sorted(verdicts.test_family(verdicts.claims(table))) == [1e-05, 1e-05, 0.001, 0.003]
