@@ -145,3 +145,24 @@ def test_the_appendix_gives_no_study_time_to_a_section_with_a_resumed_study(out:
     # tragedy reads abstract_50 (timed) and abstract_single (resumed): no sum of the two.
     assert "abstract_single" in rows["tragedy"][1] and rows["tragedy"][column] == "resumed, not timed"
     assert rows["scope"][column] == "—"  # no studies
+
+
+def test_a_section_not_rebuilt_on_this_machine_keeps_the_times_the_report_printed(tmp_path: Path) -> None:
+    from analysis.make_report import SECTIONS
+
+    # A new clone: no data folder, but a report whose appendix printed the times of its sections' last rebuilds.
+    (tmp_path / "REPORT.md").write_text(
+        "## Appendix B. The studies and the sections\n\nSections:\n\n"
+        "| key | section | studies | its studies: wall s (as last computed) | the section itself: wall s | "
+        "last generated (UTC) |\n|---|---|---|---|---|---|\n"
+        "| fig8 | seed Fig. 8, abstract | abstract_50 | 258 | 4 | 2026-12-18 07:57 |\n"
+        "| scope | title | — | — | 0 | 2026-12-18 07:57 |\n", encoding="utf-8")
+    record_time(tmp_path, "scope", 0.4)  # rebuilt here: its own time, not the report's
+    ctx = Context(args=argparse.Namespace(quick=False, svg=False), out=tmp_path, specs={}, sections=SECTIONS)
+    text = appendix.section(ctx)
+    rows = _rows(text)
+    assert rows["fig8"][2:] == ["258", "4", "2026-12-18 07:57"]
+    assert rows["scope"][3] == "0" and rows["scope"][4] != "2026-12-18 07:57"
+    assert "The rows of `fig8` were not rebuilt where this appendix was" in text
+    # A section the report never printed has nothing to carry over.
+    assert rows["sumo"][4] == "—" and "`sumo`" not in text
