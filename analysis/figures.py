@@ -158,8 +158,11 @@ def figure1_tree(table: pd.DataFrame):
         x, y = leaves[row["path"]]
         ax.scatter(x, y, s=700, color="#F0E442" if row["path"] == best["G"] else "white", edgecolor="k", zorder=2)
         ax.text(x, y, f"{row['G']:g}", ha="center", va="center", fontsize=9, zorder=3)
-        text = f"d = {row['d']:.0f}\ndl = {row['dl']:.0f}"
-        ax.text(x, y - 0.14, text, ha="center", va="top", fontsize=9,
+        # Each reward's maximum is marked on its own line, so that d's (with G's, the yellow leaf) and dl's
+        # (elsewhere) cannot be read as one.
+        ax.text(x, y - 0.14, f"d = {row['d']:.0f}", ha="center", va="top", fontsize=9, color="k",
+                fontweight="bold" if row["path"] == best["d"] else "normal")
+        ax.text(x, y - 0.22, f"dl = {row['dl']:.0f}", ha="center", va="top", fontsize=9,
                 color=COLORS["dl"] if row["path"] == best["dl"] else "k",
                 fontweight="bold" if row["path"] == best["dl"] else "normal")
     for parent in ("L", "R"):
@@ -168,8 +171,10 @@ def figure1_tree(table: pd.DataFrame):
         ax.annotate("", xy=(x1 + 0.02, y1 + 0.06), xytext=(x0 + 0.02, y0 - 0.04),
                     arrowprops=dict(arrowstyle="->", ls=":", color=COLORS["dl"]))
     ax.text(0.5, 1.1, "two steps, actions left / right; leaf value: G (only the last step pays)", ha="center", fontsize=9)
-    ax.text(0.02, -0.28, f"G and d are maximised by {best['G']}; dl by {best['dl']} (dotted: dl's counterfactual, "
-            "action 0 = right)", fontsize=8.5)
+    maxima = (f"G and d (bold) are maximised by {best['G']}" if best["G"] == best["d"] else
+              f"G is maximised by {best['G']}, d (bold) by {best['d']}")
+    ax.text(0.02, -0.28, f"{maxima}; dl (bold, coloured) by {best['dl']} (dotted: dl's counterfactual, action 0 = "
+            "right)", fontsize=8.5)
     ax.set_xlim(0, 1)
     ax.set_ylim(-0.32, 1.18)
     ax.axis("off")

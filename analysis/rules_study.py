@@ -526,8 +526,9 @@ def _sweep_lines(results: dict, budget: Budget, base) -> tuple[list[str], list[s
         "than QUICR from longer traces would do the same. The mechanism's three predictions for QUICR − DL, each "
         "paired by seed: the lead is larger with one-step bootstrapping at the ends (the sweep's λ = 0 against its "
         "λ = 1, under either rule), it *shrinks* with λ, and it is largest at λ = 0 (significantly "
-        "above every other λ). Verdict: **consistent** when all three are shown, **partly consistent** when some "
-        "are, **not consistent** when none is and one is contradicted, **no verdict** when nothing is "
+        "above every other λ). Verdict: **consistent** when all three are shown, **not consistent** when one is "
+        "contradicted (whatever the others show), **partly consistent** when some are shown and none is "
+        "contradicted, **no verdict** when nothing is "
         f"distinguishable or the budget is below rule 1's ({MIN_SEEDS} seeds, the full {full_episodes} "
         "episodes); *borderline* marks a "
         "supporting test with 0.01 ≤ p < 0.05.",
@@ -661,9 +662,10 @@ def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -
 
     The mechanism predicts three things, each tested paired by seed: the lead at the ends is larger
     with one-step bootstrapping (the sweep's λ = 0 against its λ = 1, under either rule), it shrinks as λ rises (:func:`trend`), and it is largest at λ = 0 (above every other
-    λ). **consistent**: all three shown; **not consistent**: none shown and one contradicted (the
-    ends the other way, a growing trend, or some λ > 0 above λ = 0); **partly consistent**: some
-    shown; **no verdict**: none shown or contradicted, or fewer seeds or episodes than rule 1 asks.
+    λ). **consistent**: all three shown; **not consistent**: one contradicted (the ends the other way,
+    a growing trend, or some λ > 0 significantly above λ = 0), whatever the others show; **partly
+    consistent**: some shown, none contradicted; **no verdict**: none shown or contradicted, or fewer
+    seeds or episodes than rule 1 asks.
     """
     from analysis.curves import MIN_SEEDS
 
@@ -694,10 +696,11 @@ def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -
         verdict = f"**no verdict** (rule 1: {seeds} seeds × {episodes} episodes)"
     elif all(supports):
         verdict = "**consistent**"
+    elif any(contradicts):
+        # A prediction the data contradict fails the mechanism, whatever the others show.
+        verdict = "**not consistent**"
     elif any(supports):
         verdict = "**partly consistent**"
-    elif any(contradicts):
-        verdict = "**not consistent**"
     else:
         verdict = "**no verdict** (nothing distinguishable)"
     evidence = (f"the ends, {ends_name}: {ends.text()}; the trend {t.text()}; the lead is {peak}"

@@ -173,12 +173,13 @@ def test_a_gap_that_shrinks_with_lambda_reads_as_the_mechanism(tmp_path: Path) -
     assert (tmp_path / rules_study.LAMBDA_FIGURE).stat().st_size > 10_000
 
 
-def test_a_lead_that_peaks_past_lambda_zero_is_partly_consistent(tmp_path: Path) -> None:
-    # The ends and the slope favour the mechanism, but lambda = 0.5 beats lambda = 0 (the full study's pattern).
+def test_a_lead_that_peaks_past_lambda_zero_contradicts_the_mechanism(tmp_path: Path) -> None:
+    # The ends and the slope favour the mechanism, but lambda = 0.5 beats lambda = 0 significantly (the full study's
+    # pattern): one prediction contradicted fails it, whatever the other two show.
     results = synthetic({0.0: 0.10, 0.5: 0.11, 0.9: 0.06, 1.0: 0.06}, mc_gap=0.06, local_greedy_drop=0.0)
     section = write_section(results, SYNTHETIC, tmp_path, quick=False)
     row = next(line for line in section.splitlines() if line.startswith(f"| 50 | Sarsa(λ) | {rules_study.MECHANISM}"))
-    assert row.endswith("| **partly consistent** |")
+    assert row.endswith("| **not consistent** |")
     assert "largest at λ = 0.5, not at λ = 0" in section and "significantly larger than at λ = 0 at λ = 0.5" in section
     assert "larger at the sweep's Sarsa(λ = 0) than at its λ = 1" in section and "The two contrasts agree." in section
 
@@ -301,3 +302,13 @@ def test_the_advantage_needs_quicr_to_have_learned_and_rule_1_withholds_an_unset
     row = next(line for line in section.splitlines() if line.startswith("| 50 | TD(0) Q | +0.100"))
     assert "rule 1 (budget): not settled, q still rising" in row and row.endswith("| **no verdict** |")
     assert "1 of 20 (rule, scheme) pairs still rising: global Q under TD(0) Q" in section
+
+
+def test_a_lead_that_is_shown_in_part_and_contradicted_nowhere_is_partly_consistent(tmp_path: Path) -> None:
+    # The ends and the slope favour the mechanism; lambda = 0 ties lambda = 0.5, so "largest at 0" is not shown, and
+    # no lambda > 0 is significantly above it: nothing contradicts it.
+    results = synthetic({0.0: 0.10, 0.5: 0.10, 0.9: 0.07, 1.0: 0.06}, mc_gap=0.06, local_greedy_drop=0.0)
+    section = write_section(results, SYNTHETIC, tmp_path, quick=False)
+    row = next(line for line in section.splitlines() if line.startswith(f"| 50 | Sarsa(λ) | {rules_study.MECHANISM}"))
+    assert row.endswith("| **partly consistent** |")
+    assert "significantly larger than at λ = 0" not in row
