@@ -216,6 +216,24 @@ def test_every_link_between_the_documents_resolves() -> None:
                 assert fragment in {anchor(h) for h in headings}, f"{document.relative_to(ROOT)}: {target}"
 
 
+def test_a_link_that_names_a_report_section_names_the_one_it_links_to() -> None:
+    """"[report §6.6](…REPORT.md#66-…)": the number a link's text gives is its heading's, so that a renumbering of
+    the report cannot leave the guides pointing at one section while naming another."""
+    link = re.compile(r"\[[^\]]*?(§|appendix )([0-9A-Z](?:\.?[0-9]+)*)[^\]]*\]\((?:\.\./)?analysis/REPORT\.md#([^)]+)\)")
+    for document in DOCUMENTS:
+        for kind, said, fragment in link.findall(document.read_text(encoding="utf-8")):
+            numbered = re.match(r"^(a?)(\d+)-", fragment)
+            lettered = re.match(r"^appendix-([a-z])-", fragment)
+            if numbered:
+                digits = numbered.group(2)
+                heading = ("A." if numbered.group(1) else "") + ".".join(digits)
+            elif lettered:
+                heading = lettered.group(1).upper()
+            else:
+                continue
+            assert said == heading, f"{document.relative_to(ROOT)}: {kind}{said} links to #{fragment}"
+
+
 VERDICT_WORDS = ("consistent", "partly consistent", "not consistent", "no verdict")
 
 
