@@ -74,7 +74,11 @@ DEFINITIONS = (
     "**p floor**: the smallest p the two-sided sign-flip test can print. Up to 16 seeds the test is exact over all "
     f"2ⁿ sign vectors and its floor is 2/2ⁿ ({2 / 2 ** 10:.2g} at n = 10, {2 / 2 ** 5:g} at n = 5); above 16 seeds it "
     "draws 100,000 random "
-    "sign vectors, and a printed 1e-05 is that resampling's floor, not a measured probability."
+    "sign vectors, and a printed 1e-05 is that resampling's floor, not a measured probability. At 10 seeds a "
+    "percentile bootstrap interval is narrower than it should be (it under-covers at small n), which is one reason "
+    "rule 2 also asks for the exact test's p; that p cannot go below 2/2¹⁰, above the Holm threshold of the report's "
+    "family of tests, so a verdict resting on it is marked ‡ in appendix C: more seeds, not another test, would keep "
+    "it."
 )
 
 RULES = (
@@ -140,7 +144,11 @@ RULES = (
     "not by QUICR, and is unstable (its row says so); the raw ratio of final G/G* is printed beside.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
-    "and 3.\n"
+    "and 3. **Local forms**, each stated in full where it is applied: section "
+    f"{number('gridworld')} states its own form of rule 1 (its long runs) and of rule 12 (raw finals beside the "
+    "normalised gain, partly consistent when only one falls), and its own learned test; section 6.6 states which of its "
+    "two scores gives its answer; section 9 states the rule of its λ sweep for the seed's mechanism, "
+    "whose rows are this project's readings and are counted apart.\n"
     "12. \"rises / falls / improves with drivers\": the 95 % CIs over seeds at the smallest and the largest size do "
     "not overlap, in the claimed direction.\n"
     "13. \"constant\" (unaffected by the number of drivers): the range of the means over the sizes is at most 0.05.\n"
