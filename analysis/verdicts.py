@@ -580,7 +580,8 @@ def section(markdown: str, *, report_name: str = "") -> str:
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
     before = sentence_words(t.found)
     after = sentence_words(t.found, lambda c: "no verdict" if id(c) in t.lost_ids else c.word)
-    changed = sum(1 for key in before if before[key] != after[key])
+    changed = [f"{short_sentence(sentence)} ({number}): {before[key]} → {after[key]}"
+               for key in before if before[key] != after[key] for number, _, sentence in [key]]
     turns = [grid_turns(t.found), *robustness_counts(markdown), *extensions(markdown)]
     lines += [
         "The seed's sentences, each judged in the claim tables of its section by the rules of "
@@ -595,8 +596,8 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "**Where the answer turns.**", "",
         *[f"- {line}" if not line.startswith("  - ") else line for line in turns if line],
         f"- *Multiplicity*: {len(t.lost)} of the {len(t.tested)} verdicts that rest on a printed p are not kept by "
-        f"Holm's correction (‡); read as no verdict, they would change {changed} of the {len(before)} sentence "
-        f"verdicts ({rows_link} names them).", "",
+        f"Holm's correction (‡); read as no verdict, they would change {len(changed)} of the {len(before)} sentence "
+        "verdicts" + (": " + "; ".join(changed) if changed else "") + ".", "",
         "**Per sentence and setting.** " + sentence_tally(t.found, named=False), "",
         *sentence_setting_table(t.found), "",
     ]
