@@ -23,7 +23,7 @@ def scaling_note(s: Scenario, episodes: pd.DataFrame) -> str:
         "without saying how; the ratio of normalised gains (each learner's improvement over the random level, as a "
         "fraction of the possible improvement) is the closest reading of its claim we can measure. Episode 0 (all "
         "Q-tables zero, so every learner plays the same random episode) differs from the exact random level by at most "
-        f"{max(gaps):.3f} over the sizes."
+        f"{max(gaps):.4f} over the sizes (to four decimals: the tables round both to three)."
     )
 
 
