@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -35,7 +36,7 @@ from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.plots import LABELS
 from analysis.canvas import pyplot as _pyplot
 from analysis.outline import number as section_number, subtitle, title
-from analysis.verdicts import VARIANT
+from analysis.verdicts import SENSITIVITY, VARIANT
 from quicr_traffic.scenario import DriversSection, Scenario, to_toml
 
 HEADING = title("gridworld", "The grid world (seed Sec. 4, Figs. 2–7)")
@@ -51,6 +52,8 @@ FIGURE_BUDGET = {"grid_edge_40": 10_000, "grid_random_40": 10_000, "grid_edge_sc
 BARELY = 0.10
 #: "Not strongly affected by scale" (seed, Figs. 4 and 7): at the largest size at least this share of the 40-agent final.
 KEEPS = 0.80
+#: Rule 9's line moved, as a sensitivity printed in its row (the rule's line stays :data:`KEEPS`).
+KEEPS_LINES = (0.7, KEEPS, 0.9)
 #: Rule 9's bootstrap: resamples, and the seed of the generator each call makes (so a ratio's CI is reproducible).
 RATIO_RESAMPLES, RATIO_SEED = 10_000, 9
 #: The start level: each learner's mean over its first START_EPISODES episodes, a fixed count (not a share of the
@@ -81,24 +84,40 @@ LITERAL = {"grid_edge_40": "grid_edge_40_eq11", "grid_random_40": "grid_random_4
 LITERAL_STATE = "token pay: eq. 11 read literally, once per agent on the token; state: step and square"
 #: The square-alone studies of Figs. 3 and 6 again with a discount ``gamma < 1`` (``[grid] discount``, which the seed's
 #: footnote 2 allows), each at its figure's budget and seeds: does the square alone fail with undiscounted TD(0) only?
-#: (figure key, gamma) -> study key.
-DISCOUNTS = (0.9, 0.95)
+#: One sensitivity over gamma, not one verdict setting per gamma (:data:`GAMMA_MARK`). (figure key, gamma) -> study key.
+DISCOUNTS = (0.8, 0.9, 0.95, 0.99)
 DISCOUNTED = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}" for key in ("grid_edge_40", "grid_random_40")
               for g in DISCOUNTS}
-#: Figs. 4 and 7 with the square alone and the same discounts, each at its figure's budget, sizes and seeds (the
+#: The discounts Figs. 4 and 7 run at: fewer than at 40 agents, since a scaling study costs some ten times as much.
+SCALING_DISCOUNTS = (0.9, 0.95)
+#: Figs. 4 and 7 with the square alone and those discounts, each at its figure's budget, sizes and seeds (the
 #: square-alone scaling studies of :data:`SQUARE` with ``[grid] discount``). (figure key, gamma) -> study key.
 DISCOUNTED_SCALING = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}"
-                      for key in ("grid_edge_scaling", "grid_random_scaling") for g in DISCOUNTS}
+                      for key in ("grid_edge_scaling", "grid_random_scaling") for g in SCALING_DISCOUNTS}
+
+
+#: In the claim of every row with a discount (:func:`discounted_state`): the rows of one figure and seed sentence at
+#: the several discounts are one γ sensitivity, to be counted once, not one verdict setting per γ (the lead's table
+#: gives the sentence's word across the discounts, :func:`across_gammas`).
+GAMMA_MARK = "γ sensitivity"
 
 
 def discounted_state(gamma: float) -> str:
     """How the claims of a square-alone study with discount ``gamma`` (:data:`DISCOUNTED`) name their state: the
-    seed's state, and the discount, so that the verdict table counts them apart from the undiscounted rows."""
-    return f"{SQUARE_STATE}, discount γ = {gamma:g}"
+    seed's state, the discount and :data:`GAMMA_MARK`, so that the verdict table counts them apart from the
+    undiscounted rows, and the discounts of one sentence once."""
+    return f"{SQUARE_STATE}, discount γ = {gamma:g} ({GAMMA_MARK})"
 
 
 LONG_ALGORITHMS = ("local", "quicr")
+#: The scaling figures' long runs are this many times their budget. Rule 1 lets only a long run that has settled
+#: decide (:func:`rule1_budget`); at 2x local Q and QUICR at 400 agents still rise by some +0.1 over their second
+#: half, and 4x would cost this machine over half an hour per figure.
 LONG_FACTOR = 2
+#: Figs. 3 and 6 again, every learner, the same seeds, for LONG_FACTOR_40 times their budget (their first episodes
+#: are the figures' runs bit for bit): rule 1's long runs at 40 agents. (figure key) -> study key.
+LONG_40 = {"grid_edge_40": "grid_edge_40_long", "grid_random_40": "grid_random_40_long"}
+LONG_FACTOR_40 = 2
 #: The rules of this section's claims, numbered on from the report's rules 1-6 (analysis/curves.py):
 #: (number, the seed's words they decide, where the seed says them, the rule). Each claim row names its rule.
 SECTION_RULES = (
@@ -106,7 +125,8 @@ SECTION_RULES = (
      ("the seed's sentence has two parts, \"perform poorly and only achieve a highly suboptimal solution\", and the "
       "seed itself explains poor performance (Fig. 4) as \"barely above random\". So two parts, each printed in the "
       "row with whether it holds. (a) *below the others*: each other learner but the one the claim excepts, minus "
-      "the learner, is above 0 by the Scope's rule 2 (the *better* test at the top); (a) holds *in part* when that "
+      "the learner, is above 0 by the Scope's rule 2 (the *better* test at the top, three ways: an undecided difference "
+      "is taken both ways); (a) holds *in part* when that "
       "is so against the best of them (the highest mean final) but not against each, which every learner but the "
       "best does, so the row prints it but it is no support. (b) *poor against random*: the 95 % bootstrap CI of its "
       f"final minus the exact level of uniformly random agents lies below +{BARELY:g} (rule 8's line; a learner "
@@ -119,7 +139,9 @@ SECTION_RULES = (
       f"where it straddles 0 or +{BARELY:g} is undecided there (not told apart). A learner meets the rule when every "
       "size lies inside, and fails it when some size fails. A claim on two learners is **consistent** when both "
       "meet the rule, **partly consistent** when one does and the other fails, **not consistent** when neither "
-      "does; an undecided learner is taken both ways (above).")),
+      "does; an undecided learner is taken both ways (above). Rule 7 counts a final below random as poor; the row "
+      "also prints, computed, the verdict with a size below random counted as within the line, and says whether "
+      "the verdict turns on the word \"above\".")),
     (9, "holds up with many agents",
      ("Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
      "the problem\""),
@@ -131,9 +153,11 @@ SECTION_RULES = (
       f"consistent** when the CI lies below {KEEPS:g} or the data say QUICR has not learned there (its final "
       f"significantly below either), **partly consistent** when the CI contains {KEEPS:g} and QUICR has learned; "
       f"where QUICR's learned test cannot decide, **no verdict** (degenerate, the Scope's rule 2) unless the CI lies "
-      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1's budget test (withheld when QUICR "
-      f"is still rising at 40 or at the largest size and the long runs, both sizes at {LONG_FACTOR:g}× that budget, "
-      "do not give the same verdict); the long runs' ratio is printed in the row's evidence. The ratio is of "
+      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1's budget test (where QUICR is still "
+      f"rising at 40 or at the largest size, the long runs, both sizes at {LONG_FACTOR:g}× that budget, decide if "
+      "they show it settled, and the row has no verdict otherwise); the long runs' ratio is printed in the row's "
+      "evidence, and so is the verdict at the lines " + ", ".join(f"{line:g}" for line in KEEPS_LINES)
+      + f", a sensitivity of the line ({KEEPS:g} decides). The ratio is of "
       f"performances over the normaliser, an upper bound ({section_number('gridworld', 1)} says at which study sizes it "
       "is the total token value), not over the optimum: the bound's slack against the optimum at the largest size is not computed, and where it exceeds the "
       "slack at 40 agents the ratio lies below the same ratio of shares of the optimum, so the verdict against the "
@@ -172,19 +196,19 @@ RULE1_BUDGET = (
     "one function for Figs. 3, 6, 4 and 7). A learner is *still rising* at a size when its final minus its final at "
     f"half the budget (each seed's mean over the last {FINAL:.0%} of the episodes minus its mean over the "
     f"{FINAL:.0%} that ends at half the budget, paired over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's "
-    "margin: doubling the budget from half to full moved its final by more than the margin. A verdict is computed "
-    "again with every still-rising learner's per-seed finals raised by that same gain once more (another half budget "
-    "at the last half's pace; the form sections 3–9 use) and, in Figs. 4 and 7, again with every long final there is "
-    f"in place of the final at the budget (long runs, {LONG_FACTOR:g}× the budget: local Q and QUICR at the largest "
-    "size; every learner at 40 agents, read from the 40-agent study whose first episodes are the scaling study's "
-    "runs bit for bit). Where no long runs cover every still-rising (learner, size) a verdict reads, it **stands** "
-    "when the extension leaves it unchanged. Where they do, the long runs decide in the extension's place, since they "
-    "measure what it extrapolates (a measurement overrides the extrapolation it contradicts): the verdict stands "
-    "when the long runs give it, as measured and, where they are still rising at their own end, with their own gain "
-    "once more in the same way. Otherwise it is withheld, **no verdict**, and the row names the rising learners and "
-    "what the extension and the long runs give. Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row "
-    "reads the pairs of those sizes alone: the other sizes cannot undo it. Each claim table has the gains of its "
-    "study above it."
+    "margin: doubling the budget from half to full moved its final by more than the margin. A verdict that reads no "
+    "still-rising learner stands. One that reads a still-rising learner at a size is decided by the long runs where "
+    "they show it settled: they continue the same runs (their first episodes are these runs bit for bit) and the "
+    "learner is not still rising by the same test at their own end; the verdict is then read on the long finals "
+    f"(long runs: in Figs. 4 and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every "
+    f"learner at 40 agents read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for "
+    f"{LONG_FACTOR_40:g}× the budget, in the main runs only). Where no long run shows a still-rising learner the "
+    "verdict reads settled, the verdict is **no verdict**, its evidence opened by \"unconverged\": a verdict is not "
+    "decided by extrapolation. The row prints what the rule gives at the budget and, labelled a sensitivity reading "
+    "that never decides, the verdict with every still-rising learner's per-seed finals raised by that same gain "
+    "once more (another half budget at the last half's pace). Rule 10's **not consistent** is decided by any one "
+    "size where a rival is better than QUICR, so that row reads the pairs of those sizes alone: the other sizes "
+    "cannot undo it. Each claim table has the gains of its study above it."
 )
 #: The one test of every claim that a learner is better than another or has learned (:func:`better`,
 #: :func:`learned`). Printed with the rules at the top of the section.
@@ -198,7 +222,10 @@ BETTER_RULE = (
     "exact level of uniformly random agents and above its own start (each seed's mean over its first "
     f"{START_EPISODES} episodes), both by rule 2, paired over seeds. The row prints all three, and beside a "
     f"difference above 0 whether its CI also lies above rule 3's margin, +{curves.MARGIN:g}: a description of its "
-    "size, not a second test. Rule 2 has two outcomes: a difference not above 0 by it fails (\"not shown\"). The "
+    "size, not a second test. Rule 2 has the Scope's three outcomes (`better_outcome`): the difference *holds* "
+    "(above 0 as just said), is *contradicted* (below 0 by the same test the other way: its CI below 0, p below "
+    f"{curves.ALPHA:g}), or is *undecided* (neither: \"not shown above or below 0\"), and an undecided difference is "
+    "taken both ways, as every test that cannot decide (below). The "
     "learned test of the learner a row favours is the Scope's rule 2 "
     "(`favour`): the row is **not consistent** when the data say that learner has not learned (its final "
     "significantly below the random level or its own start), **no verdict** (degenerate) when the test cannot "
@@ -209,8 +236,8 @@ BETTER_RULE = (
 #: How a row's verdict treats a test whose CI lies on its line (:func:`decide`). Printed with the rules at the top.
 UNDECIDED_RULE = (
     "**A test that cannot decide decides nothing beyond its bound** (`decide` in `analysis/gridworld.py`). A test "
-    f"read against a line (rule 3's margin ±{curves.MARGIN:g} for rule 11's flatness; rules 7's and 8's "
-    f"+{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
+    f"read against a line (rule 2's 0 for *better*; rule 3's margin ±{curves.MARGIN:g} for rule 11's flatness; "
+    f"rules 7's and 8's +{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
     "other side (the data contradict it), and is *undecided* when the CI straddles the line. A row's verdict is "
     "computed with every undecided test taken both ways: it stands when they give the same word. When they give two "
     "neighbouring words the row prints the bound they share as the lower of the two, so that it claims no more "
@@ -220,8 +247,19 @@ UNDECIDED_RULE = (
     "it leaves open and the bound. When they give consistent and not consistent the row gets **no verdict** (the "
     "report's Definitions: **not consistent** only where the data contradict the seed's sentence). A number within "
     f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
-    "Rule 2's tests (*better*, \"ends above\") keep the report's two outcomes; the learned test of a favoured "
-    "learner has the Scope's three (above)."
+    "Rule 2's tests, *better* and the learned test, have the Scope's three outcomes (above)."
+)
+#: Where no learner has learned, a claim that favours one is not testable (:func:`untestable`), as rule 4 is not
+#: testable where no learner rises. Printed with the rules at the top.
+NOT_TESTABLE_RULE = (
+    f"**Not testable here** (`untestable` in `analysis/gridworld.py`). In a setting (a figure, the learners' state, "
+    "the token pay and the discount) where no learner has learned, every learner's final (at every size) "
+    "significantly below the uniformly random agents' level or its own start by rule 2, a claim row that favours a "
+    "learner (the *better* rows, rules 9, 10 and 11) reads **not testable here** in place of a verdict, as rule 4 does "
+    "where no learner rises: such a setting measures a failure of every learner at once, not how one compares with "
+    "its rivals, and a *better* or *keeps high performance* verdict there would read that failure as the claim's. The "
+    "row keeps its numbers, its evidence opened by the mark. The rows that claim poor performance (rules 7, 8 and "
+    "12) and the signature row keep their tests."
 )
 
 
@@ -244,6 +282,10 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
     for key, long_key in LONG.items():
         s = specs[key]
         specs[long_key] = long_study(s, int(LONG_FACTOR * s.learning.episodes))
+    for key, long_key in LONG_40.items():
+        s = specs[key]
+        specs[long_key] = replace(s, name=f"{s.name}-long",
+                                  learning=replace(s.learning, episodes=LONG_FACTOR_40 * s.learning.episodes))
     for key, square_key in SQUARE.items():
         s = specs[key]
         specs[square_key] = replace(s, name=f"{s.name}-square", options=replace(s.options, observe_time=False))
@@ -349,12 +391,23 @@ def flat_outcome(ci: tuple) -> Outcome:
     return False if ci[1] >= curves.MARGIN or ci[2] <= -curves.MARGIN else None
 
 
+def better_outcome(diff: tuple) -> Outcome:
+    """The Scope's rule 2 three ways on a :func:`paired` difference learner − rival (:data:`BETTER_RULE`): True when
+    it is above 0 (:func:`above`), False when it is below 0 by the same test the other way (:func:`below`: the data
+    contradict "better"), None when neither (undecided: :func:`decide` takes it both ways)."""
+    return True if above(diff) else False if below(diff) else None
+
+
 def above_text(diff: tuple) -> str:
-    """How a :func:`paired` difference stands by the Scope's rule 2 (:func:`above`), for a row, with whether its CI
-    also clears rule 3's margin: a description printed beside the test, not a second test. A difference not above 0
-    says "not shown", so that the verdict table reads no p of it as one a verdict rests on."""
-    if not above(diff):
-        return "not shown above 0 by rule 2"
+    """How a :func:`paired` difference stands by the Scope's rule 2 (:func:`better_outcome`), for a row, with whether
+    its CI also clears rule 3's margin where it is above 0: a description printed beside the test, not a second
+    test. A difference not above 0 says "not shown above 0", so that the verdict table reads no p of it as one a
+    verdict that asserts rests on."""
+    outcome = better_outcome(diff)
+    if outcome is None:
+        return "not shown above or below 0 by rule 2: undecided"
+    if outcome is False:
+        return "below 0 by rule 2: contradicted, not shown above 0"
     return "above 0 by rule 2, " + (f"its CI above +{curves.MARGIN:g} too" if diff[1] > curves.MARGIN else
                                     f"its CI not clear of +{curves.MARGIN:g}")
 
@@ -399,24 +452,28 @@ def decide(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
     return curves.NO_VERDICT, f"not decided: {keys} {left} open, so no verdict"
 
 
-def learned(name: str, final: np.ndarray, start: np.ndarray, level: float) -> tuple[bool, str]:
+def learned(name: str, final: np.ndarray, start: np.ndarray | None, level: float) -> tuple[bool, str]:
     """Has learner ``name`` learned (:data:`BETTER_RULE`)? Its per-seed ``final`` above ``level`` (uniformly random
-    agents) and above its own ``start`` (:func:`first_episodes`, the same seeds), both by rule 2. Returns (whether,
-    the two differences as text)."""
-    vs_random, vs_start = _above_level(final, level), paired(final, start)
+    agents) and above its own ``start`` (:func:`first_episodes`, the same seeds), both by rule 2; ``start`` None
+    reads the random level alone, as the Scope's rule 2 does (:data:`START_READING`). Returns (whether, the
+    differences as text)."""
+    vs_random = _above_level(final, level)
+    if start is None:
+        return above(vs_random), ci_text(name, "random agents", vs_random)
+    vs_start = paired(final, start)
     return above(vs_random) and above(vs_start), (f"{ci_text(name, 'random agents', vs_random)}; "
                                                   f"{ci_text(f'{name} final', 'its start', vs_start)}")
 
 
-def learned_status(final: np.ndarray, start: np.ndarray, level: float) -> Outcome:
+def learned_status(final: np.ndarray, start: np.ndarray | None, level: float) -> Outcome:
     """The Scope's rule 2 on a learner (``curves.Learned.decided``, with this section's own paired tests of
     :func:`learned`): True when its final lies above ``level`` and above its own ``start``, False when the data say
     it has not learned (its final significantly below ``level`` or below its start), None when the test cannot
-    decide (a CI straddling 0)."""
-    vs_random, vs_start = _above_level(final, level), paired(final, start)
-    if above(vs_random) and above(vs_start):
+    decide (a CI straddling 0). ``start`` None reads ``level`` alone."""
+    tests = [_above_level(final, level)] + ([] if start is None else [paired(final, start)])
+    if all(above(t) for t in tests):
         return True
-    return False if below(vs_random) or below(vs_start) else None
+    return False if any(below(t) for t in tests) else None
 
 
 #: The words of :func:`learned_status`, as a row prints them.
@@ -460,16 +517,17 @@ def better(name: str, diffs: dict[str, tuple], final: np.ndarray, start: np.ndar
         window: a prefix naming the differences' window in the text (``"early "``).
 
     Returns:
-        The outcome against each rival, by rival: True when the difference is above 0 by the Scope's rule 2
-        (:func:`above`: the report's one test of "ends above") and ``name`` has learned, False otherwise (rule 2
-        has two outcomes); and the text: each difference with where it stands (:func:`above_text`), then the
-        learned test. With ``gate`` False the outcomes are the differences' alone, for a row that favours ``name``
-        and reads its learned test by :func:`favour`.
+        The outcome against each rival, by rival, three ways (:func:`better_outcome` on the difference, joined by
+        :func:`every` with ``name``'s :func:`learned_status`): True when the difference is above 0 by the Scope's
+        rule 2 and ``name`` has learned, False when the difference is below 0 by the same test or ``name`` has not
+        learned, None otherwise (undecided, for :func:`decide`); and the text: each difference with where it stands
+        (:func:`above_text`), then the learned test. With ``gate`` False the outcomes are the differences' alone,
+        for a row that favours ``name`` and reads its learned test by :func:`favour`.
     """
-    ok, text = learned(name, final, start, level)
+    _, text = learned(name, final, start, level)
     status = learned_status(final, start, level)
     parts = [f"{window}{ci_text(name, rival, d)} ({above_text(d)})" for rival, d in diffs.items()]
-    return ({rival: above(d) and (ok or not gate) for rival, d in diffs.items()},
+    return ({rival: every(better_outcome(d), status) if gate else better_outcome(d) for rival, d in diffs.items()},
             "; ".join(parts) + f"; {text} ({STATUS[status]})")
 
 
@@ -546,21 +604,23 @@ def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
     return "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sizes.items()) or "none"
 
 
+#: The mark that opens the evidence of a row rule 1 withholds because a learner it reads is still rising with no
+#: long run showing it settled (:func:`rule1_budget`): its word is **no verdict**, the reason this mark.
+UNCONVERGED_MARK = "**unconverged**"
+
+
 def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[tuple[str, str, str, frozenset]],
                  settled: dict[tuple[str, int], Settling],
                  longer: list[tuple[str, str, str, frozenset]] | None = None,
-                 long_settled: dict[tuple[str, int], Settling] | None = None,
-                 longer_extended: list[tuple[str, str, str, frozenset]] | None = None) -> list[tuple[str, str, str]]:
-    """Rule 1's budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7: a verdict is read again on
-    every still-rising (learner, size)'s :attr:`Settling.extended` finals (``extended``, row for row) and, where
-    there are long runs, on the long finals (``longer``) and on the long finals extended the same way where they
-    are still rising at their own end (``longer_extended``). It stands when the extension leaves it unchanged and
-    the long runs the row reads, as measured and extended, give the same verdict; it also stands when the extension
-    would change it but long runs cover every still-rising pair the row reads, give the same verdict and have
-    Where long runs cover every still-rising pair the row reads, they decide in the extension's place (they measure
-    what it extrapolates): the verdict stands when the long finals give it, as measured and, where they are still
-    rising at their own end (``long_settled``), extended by their own gain once more. Otherwise it is withheld
-    (**no verdict**), and the row says what the extension and the long runs give.
+                 long_settled: dict[tuple[str, int], Settling] | None = None) -> list[tuple[str, str, str]]:
+    """Rule 1's budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
+
+    A row that reads no still-rising (learner, size) keeps its verdict. A row that reads one is decided by the long
+    runs where they show every such pair settled (in ``long_settled`` and not still rising at their own end): the
+    verdict is the one ``longer`` gives (the row read with every long final there is). Otherwise it is **no
+    verdict**, its evidence opened by :data:`UNCONVERGED_MARK`. Either way the row also prints the verdict that
+    ``extended`` gives (every still-rising pair's :attr:`Settling.extended` finals: another half budget at the last
+    half's pace), labelled a sensitivity reading: an extrapolation, never deciding.
 
     Args:
         claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
@@ -574,48 +634,33 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
     long_settled = long_settled or {}
     out = []
     for k, (claim, measured, word, reads) in enumerate(claims):
-        for other in (extended, longer, longer_extended):
+        for other in (extended, longer):
             if other is not None and other[k][0] != claim:
                 raise ValueError(f"the re-read claims are not the same rows: {claim!r} against {other[k][0]!r}")
-        if word == curves.NO_VERDICT:
-            out.append((claim, measured, word))
-            continue
         rising = sorted((a, n) for a, n in reads if settled[(a, n)].rising)
-        ext_word = extended[k][2]
-        if not rising and ext_word == word:
+        if word == curves.NO_VERDICT or not rising:
             out.append((claim, measured, word))
             continue
-        names = ", ".join(f"{a} at {n}" for a, n in rising) or rising_names(settled)
-        note = f"{measured}; rule 1 (budget): still rising: {names}; "
-        ext_text = ("with their second-half gain once more the verdict is unchanged" if ext_word == word else
-                    f"with their second-half gain once more the verdict would be {ext_word.strip('*')}")
-        covered = longer is not None and bool(rising) and all(pair in long_settled for pair in rising)
-        if not covered:
-            stands = ext_word == word
-            long_text = "" if longer is None or not rising else (
-                "; no long runs of " + ", ".join(f"{a} at {n}" for a, n in rising if (a, n) not in long_settled))
-            out.append((claim, note + ext_text + long_text + ("" if stands else ", so withheld"),
-                        word if stands else curves.NO_VERDICT))
+        names = ", ".join(f"{a} at {n}" for a, n in rising)
+        ext_word = extended[k][2]
+        extrapolation = ("extrapolation, a sensitivity reading that never decides (each still-rising learner's "
+                         "second-half gain once more: another half budget at the last half's pace): "
+                         + ("the same verdict" if ext_word == word else ext_word.strip("*")))
+        unsettled = [pair for pair in rising if pair not in long_settled or long_settled[pair].rising]
+        if unsettled or longer is None:
+            why = ", ".join(f"{a} at {n} " + ("still rising at the long runs' own end" if (a, n) in long_settled
+                                              else "has no long run") for a, n in unsettled)
+            out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: {names}; "
+                        f"no long run shows it settled ({why}), so no verdict; at the budget the rule would give "
+                        f"{word.strip('*')}; {extrapolation}; {measured}", curves.NO_VERDICT))
             continue
-        long_word = longer[k][2]
-        long_rising = sorted(pair for pair in reads if pair in long_settled and long_settled[pair].rising)
-        rising_text = ("" if not long_rising else
-                       " (still rising at their own end: " + ", ".join(f"{a} at {n}" for a, n in long_rising) + ")")
-        long_ext = longer_extended[k][2] if longer_extended is not None and long_rising else long_word
-        # The long runs measure what the extension extrapolates: where they cover every still-rising pair, they
-        # decide in its place, as measured and with their own gain once more where they are still rising.
-        over = "" if ext_word == word else " (they measure what the extension extrapolates, and override it)"
-        if long_word != word:
-            out.append((claim, note + ext_text + f"; the long runs give {long_word.strip('*')}{rising_text}, so withheld",
-                        curves.NO_VERDICT))
-        elif long_ext != word:
-            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}, but with their "
-                        f"own second-half gain once more they would give {long_ext.strip('*')}, so withheld",
-                        curves.NO_VERDICT))
-        else:
-            out.append((claim, note + ext_text + f"; the long runs give the same verdict{rising_text}"
-                        + (", and so they do with their own second-half gain once more" if long_rising else "")
-                        + over, word))
+        # The long runs decide, so their reading (and any mark it opens with) comes first; the budget's follows.
+        long_text, long_word = longer[k][1:3]
+        out.append((claim, f"{long_text}; rule 1 (budget): still rising at the figure's budget: {names}; the long "
+                    f"runs show {'it' if len(rising) == 1 else 'them'} settled (not still rising at their own end), "
+                    f"so they decide, as read above on the long finals"
+                    + ("" if long_word == word else f" (at the budget the rule would give {word.strip('*')})")
+                    + f"; {extrapolation}; at the figure's budget: {measured}", long_word))
     return out
 
 
@@ -643,16 +688,18 @@ def ratio_ci(large: np.ndarray, small: np.ndarray, *, rng: np.random.Generator |
     return float(large.mean() / small.mean()), float(lo), float(hi)
 
 
-def keeps_side(ci: tuple[float, float, float]) -> str:
-    """Where a :func:`ratio_ci` lies against :data:`KEEPS`: ``"above"``, ``"below"`` or ``"contains"``."""
-    return "above" if ci[1] > KEEPS else "below" if ci[2] < KEEPS else "contains"
+def keeps_side(ci: tuple[float, float, float], line: float = KEEPS) -> str:
+    """Where a :func:`ratio_ci` lies against ``line`` (rule 9's, :data:`KEEPS`): ``"above"``, ``"below"`` or
+    ``"contains"``."""
+    return "above" if ci[1] > line else "below" if ci[2] < line else "contains"
 
 
-def keeps_verdict(ci: tuple[float, float, float], learned: bool = True) -> str:
-    """Rule 9: consistent when the ratio's CI lies above :data:`KEEPS` and QUICR ends above uniformly random agents
-    at the largest size (``learned``, rule 2), not consistent when the CI lies below :data:`KEEPS`, partly otherwise
-    when the CI contains it and QUICR has learned (a level kept below random agents' is no "high performance")."""
-    side = keeps_side(ci)
+def keeps_verdict(ci: tuple[float, float, float], learned: bool = True, line: float = KEEPS) -> str:
+    """Rule 9: consistent when the ratio's CI lies above ``line`` (:data:`KEEPS`) and QUICR ends above uniformly
+    random agents at the largest size (``learned``, rule 2), not consistent when the CI lies below it, partly
+    otherwise when the CI contains it and QUICR has learned (a level kept below random agents' is no "high
+    performance")."""
+    side = keeps_side(ci, line)
     return verdict(side == "above" and learned, partly=side == "contains" and learned)
 
 
@@ -666,7 +713,7 @@ def keeps_text(ci: tuple[float, float, float]) -> str:
 def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
                level: dict[int, float], counts: list[int],
                rivals: tuple[str, ...] = ("local", "q")) -> tuple[list[int], list[tuple[str, int]], str, str]:
-    """Rule 10: QUICR against each rival at each size, by :func:`better` both ways.
+    """Rule 10: QUICR against each rival at each size, by :func:`better`'s three outcomes on QUICR − rival.
 
     Args:
         final, first: per-seed finals and starts by (learner, size), the seeds of one size paired across learners.
@@ -674,27 +721,37 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
 
     Returns:
         The sizes where QUICR is better than every rival, the (rival, size) pairs where the rival is better than
-        QUICR, the verdict (consistent when the first is every size, not consistent when the second is not empty
-        or the first is, partly otherwise; *better* is rule 2's, with two outcomes), and the text, size by size.
+        QUICR (QUICR − rival below 0 by rule 2 and the rival learned), the verdict (consistent when the first is
+        every size, not consistent when the second is not empty or the first is, partly otherwise; an undecided
+        difference or learned test is taken both ways, :func:`decide`), and the text, size by size.
     """
     parts = []
     outcomes: dict[str, Outcome] = {}
     for n in counts:
         beaten, text = better("QUICR", {r: paired(final[("quicr", n)], final[(r, n)]) for r in rivals},
                               final[("quicr", n)], first[("quicr", n)], level[n], gate=False)
-        outcomes[f"QUICR better than both at {n}"] = every(*beaten.values())
         for r in rivals:
-            outcomes[f"{r} better than QUICR at {n}"] = better(
-                r, {"QUICR": paired(final[(r, n)], final[("quicr", n)])}, final[(r, n)], first[(r, n)], level[n])[0]["QUICR"]
+            outcomes[f"QUICR − {r} at {n}"] = beaten[r]
+            if beaten[r] is not True:
+                # A rival is better than QUICR only when it has learned (BETTER_RULE); read where it could be.
+                outcomes[f"{r} learned at {n}"] = learned_status(final[(r, n)], first[(r, n)], level[n])
+                text += f"; {r} at {n}: {STATUS[outcomes[f'{r} learned at {n}']]}"
         parts.append(f"{n}: {text}")
-    won = [n for n in counts if outcomes[f"QUICR better than both at {n}"] is True]
-    lost = [(r, n) for n in counts for r in rivals if outcomes[f"{r} better than QUICR at {n}"] is True]
+
+    def ahead(o: dict[str, Outcome], n: int) -> bool:
+        return all(o[f"QUICR − {r} at {n}"] is True for r in rivals)
+
+    def behind(o: dict[str, Outcome], r: str, n: int) -> bool:
+        return o[f"QUICR − {r} at {n}"] is False and o.get(f"{r} learned at {n}") is True
+
+    won = [n for n in counts if ahead(outcomes, n)]
+    lost = [(r, n) for n in counts for r in rivals if behind(outcomes, r, n)]
 
     def rule(o: dict[str, bool]) -> str:
         # Better at no size is no support at all, even with no rival better: a setting where nothing learns.
-        sizes = [n for n in counts if o[f"QUICR better than both at {n}"]]
-        behind = any(o[f"{r} better than QUICR at {n}"] for n in counts for r in rivals)
-        return verdict(len(sizes) == len(counts) and not behind, partly=bool(sizes) and not behind)
+        sizes = [n for n in counts if ahead(o, n)]
+        lagging = any(behind(o, r, n) for n in counts for r in rivals)
+        return verdict(len(sizes) == len(counts) and not lagging, partly=bool(sizes) and not lagging)
 
     word, note = decide(rule, outcomes)
     # The Scope's rule 2 on QUICR, the learner the row favours, at every size (favour).
@@ -721,6 +778,7 @@ def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple
     """
     parts = []
     outcomes: dict[str, Outcome] = {}
+    lenient: dict[str, Outcome] = {}
     for a, per_size in gains.items():
         cis = [_above_level(np.asarray(g, dtype=float), 0.0)[:3] for g in per_size]
         where = ["within" if ci[1] >= 0 and ci[2] <= BARELY else "below" if ci[2] < 0
@@ -736,8 +794,18 @@ def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple
         parts.append(f"{a} {text}")
         outcomes[f"{a} within [0, +{BARELY:g}] at every size"] = every(
             *[True if w == "within" else None if w == "straddles" else False for w in where])
-    word, note = decide(lambda o: verdict(all(o.values()), partly=any(o.values())), outcomes)
-    return "; ".join(parts) + (f"; {note}" if note else ""), word
+        # Rule 7 counts a final below random as poor; read so here, a size below random would meet rule 8 too.
+        lenient[f"{a} at or below +{BARELY:g} at every size"] = every(
+            *[True if w in ("within", "below") else None if w == "straddles" else False for w in where])
+    def rule(o: dict[str, bool]) -> str:
+        return verdict(all(o.values()), partly=any(o.values()))
+
+    word, note = decide(rule, outcomes)
+    other = decide(rule, lenient)[0]
+    said = (f"; with a final below random counted as within [0, +{BARELY:g}] (as rule 7 counts below random as poor) "
+            f"the verdict would be {other.strip('*')}"
+            + (", so it turns on the word \"above\"" if other != word else ", the same"))
+    return "; ".join(parts) + (f"; {note}" if note else "") + said, word
 
 
 # --------------------------------------------------------------------------- the random-policy level
@@ -1004,9 +1072,12 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     # verdict table; these runs cost seconds.
     ablation_seeds, ablation_episodes = (2, 500) if quick else (20, 2000)
     visit_seeds = 2 if quick else 20
+    layout_seeds = 2 if quick else specs["grid_random_40"].learning.seeds
     studies_cost = sum(study_cost(specs[k]) for k in specs)
-    extra_cost = (2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2) \
-        * 40 * edge.problem(40).horizon
+    solo_seeds, solo_episodes = (2, 400) if quick else (SOLO_SEEDS, edge.learning.episodes)
+    extra_cost = ((2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2
+                   + layout_seeds * rand.learning.episodes * len(ALGORITHMS)) * 40
+                  + 2 * 2 * solo_seeds * solo_episodes) * edge.problem(40).horizon
     report.add(HEADING, "")
     lead_at = len(report.lines)  # the seed's-state lead goes here, first, once its claims below are judged
     report.add(GRID_NOTE, "")
@@ -1016,13 +1087,15 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"{scaling.learning.seeds} seeds × {scaling.learning.episodes} episodes "
         f"at {', '.join(str(n) for n in scaling.drivers.count)} agents. Their budget test: local Q and QUICR "
         f"at {long.drivers.count[0]} agents, {long.learning.seeds} seeds × {long.learning.episodes} "
-        f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3, 6, 4 and 7 again with the seed's state, the "
-        "square alone, Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it), and Figs. 3, "
-        "6, 4 and 7 with the square alone and a discount, γ = " + ", ".join(f"{g:g}" for g in DISCOUNTS)
+        f"episodes ({LONG_FACTOR:g}× the figures' budget); Figs. 3 and 6 run on for {LONG_FACTOR_40:g}× their "
+        "budget, every learner, the same seeds (rule 1's long runs at 40 agents). Figs. 3, 6, 4 and 7 again with the "
+        "seed's state, the square alone, Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent "
+        "on it), and with the square alone and a discount, Figs. 3 and 6 at γ = " + listed([f"{g:g}" for g in DISCOUNTS])
+        + ", Figs. 4 and 7 at γ = " + listed([f"{g:g}" for g in SCALING_DISCOUNTS])
         + f" ({section_number('gridworld', 1)}): each at its figure's budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
-        f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
+        f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation, visit, single-agent and layout runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
         f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes ("
         + ", ".join(f"{int(EARLY * b)} episodes at {b}" for b in sorted(set(FIGURE_BUDGET.values()), reverse=True))
         + "), a share of the budget this project chose, so the rows on the first episodes (\"learns quickly\", "
@@ -1038,10 +1111,11 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
                "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
-               "counterfactual, this package's variant of the seed's eq. 4 (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "",
+               "counterfactual, this package's variant of the seed's eq. 4 (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
+    rules_at = len(report.lines)  # START_READING's count goes here, once every claim table is judged
     report.add(subtitle("gridworld", "The domain and its normaliser", 1), "")
     report.figure(token_maps(problems), "grid_tokens.png",
                   "Token values of the Edge (seed Fig. 2) and Random (Fig. 5) distributions, 40 agents")
@@ -1161,8 +1235,19 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     report.table(discount_table(discounted))
     judged = [section_number("gridworld", part) for part, key in ((2, "grid_edge_40"), (3, "grid_random_40"),
                                                                    (5, "grid_edge_scaling"), (6, "grid_random_scaling"))
-              if (key, DISCOUNTS[0]) in {**DISCOUNTED, **DISCOUNTED_SCALING}]
+              if any(k == key for k, _ in {**DISCOUNTED, **DISCOUNTED_SCALING})]
     report.add(discount_reading(discounted, judged), "")
+    solo = single_agent_runs(problems, edge, seeds=solo_seeds, episodes=solo_episodes)
+    solo_levels = {name: random_level(lone(p)) for name, p in problems.items()}
+    report.add(f"**A single-agent control.** One Q-learner alone (n = 1) on the same 20×20 grid, T = 20, the same "
+               f"tokens (the 40-agent Random layout), undiscounted, {solo_seeds} seeds × {solo_episodes} episodes"
+               + (" (the figures' budget)" if solo_episodes == FIGURE_BUDGET["grid_edge_40"] else "")
+               + ", with the square alone and with (step, square) (`single_agent_runs`, computed with "
+               "the section). With one agent Q's, local Q's and QUICR's rewards are the same, so no multiagent reward "
+               "is in it; uniformly random agents here are one random walker, exactly "
+               + ", ".join(f"{v:.3f} ({k})" for k, v in solo_levels.items()) + ":", "")
+    report.table(single_agent_table(solo, solo_levels))
+    report.add(single_agent_reading(solo, solo_levels), "")
     report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
                              {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
                               for (a, timed), r in trained.items()}, ALGORITHMS),
@@ -1177,6 +1262,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                   ablation_seeds >= curves.MIN_SEEDS)
     report.add(state_line, "")
     lead_runs: list[SeedStateRun] = []
+    effect: list[tuple[int, int]] = []  # START_READING's count, figure by figure
 
     for part, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
@@ -1205,8 +1291,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
                    "of episodes.)", "")
         main_rows = figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
-                      alone=alone if name == "Edge" else None, alone_label=alone_label,
-                      line="*State:* the claim table that follows rests on the learners' state (step, square), this package's "
+                      alone=alone if name == "Edge" else None, alone_label=alone_label, long=data[LONG_40[key]][0],
+                      start_effect=effect, line="*State:* the claim table that follows rests on the learners' state (step, square), this package's "
                       "addition; the same claims with the seed's state, and with eq. 11 read literally, follow.")
         square_episodes, _ = data[SQUARE[key]]
         square = specs[SQUARE[key]]
@@ -1217,7 +1303,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    + ", ".join(f"{a} {square_final[a].mean():.3f}" for a in ALGORITHMS)
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
         square_rows = figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
-                                    line="*State:* the square alone, as in the seed.")
+                                    line="*State:* the square alone, as in the seed.", start_effect=effect)
         discounted_rows = []
         for gamma in DISCOUNTS:
             study = DISCOUNTED[(key, gamma)]
@@ -1232,7 +1318,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                        "underfoot is left out):", "")
             discounted_rows.append((gamma, figure_claims(
                 report, gamma_episodes, gamma_spec, key, name, levels[name], state=discounted_state(gamma),
-                line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.")))
+                line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.",
+                start_effect=effect)))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, {40: levels[name]}, square_rows,
                                         main_rows, tuple(discounted_rows)))
         literal_episodes, _ = data[LITERAL[key]]
@@ -1250,7 +1337,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       "the two share their seeds' draws)" if same else "not identical")
                    + "; no visit runs, so the row on the token value underfoot is left out:", "")
         figure_claims(report, literal_episodes, literal, key, name, literal_levels[name], state=LITERAL_STATE,
-                      line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the main runs.")
+                      line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the main runs.",
+                      start_effect=effect)
+        if name == "Random":
+            layouts(report, s, main_rows, layout_seeds, effect)
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
     crowd = {name: paired(value_underfoot(problems[name], visits[(name, "local")]),
@@ -1285,7 +1375,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             report, episodes, s, key, name, scale_levels, counts, test,
             longer=long_run_settling(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
             alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
-            alone_label=alone_label)
+            alone_label=alone_label, start_effect=effect)
         budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test, settled)
         square_episodes, _ = data[SQUARE[key]]
         square = specs[SQUARE[key]]
@@ -1298,9 +1388,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         _, square_rows = scaling_figure_claims(
             report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
             longer=long_run_settling(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
-            line="*State:* the square alone, as in the seed.")
+            line="*State:* the square alone, as in the seed.", start_effect=effect)
         discounted_rows = []
-        for gamma in DISCOUNTS:
+        for gamma in SCALING_DISCOUNTS:
             study, small_study = DISCOUNTED_SCALING[(key, gamma)], DISCOUNTED[(SMALL[key], gamma)]
             gamma_episodes, _ = data[study]
             gamma_spec = specs[study]
@@ -1317,10 +1407,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             discounted_rows.append((gamma, scaling_figure_claims(
                 report, gamma_episodes, gamma_spec, key, name, scale_levels, counts, state=discounted_state(gamma),
                 longer=long_run_settling(gamma_episodes, None, data[small_study][0], counts, long_budget),
-                line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.")[1]))
+                line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.",
+                start_effect=effect)[1]))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows,
                                         tuple(discounted_rows)))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
+    # The later insertion first, so that the earlier one does not move its place.
+    report.lines[rules_at:rules_at] = [start_reading(effect), ""]
     report.lines[lead_at:lead_at] = seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
@@ -1342,60 +1435,108 @@ def scaling_table(episodes: pd.DataFrame, s: Scenario, counts: list[int], levels
     return pd.DataFrame(rows)
 
 
-def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, level: float, *,
+def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, level: float | np.ndarray, *,
                   underfoot: dict | None = None, alone: dict[str, float] | None = None,
-                  alone_label: str = "square alone", state: str = STATE,
-                  line: str | None = None) -> list[tuple[str, str, str, bool]]:
+                  alone_label: str = "square alone", state: str = STATE, line: str | None = None,
+                  long: pd.DataFrame | None = None, start_effect: list[tuple[int, int]] | None = None,
+                  mark: str = "") -> list[tuple[str, str, str, bool]]:
     """Fig. 3's or 6's claims on one study (``key`` names the figure; ``s`` the study: the main runs or a
-    variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it, each
-    row marked where it is :func:`degenerate`. Returns the rows as printed (:func:`claims_table`)."""
+    variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it (``long``:
+    the same study run longer, :data:`LONG_40`, whose settled learners decide), each row marked where it is
+    :func:`degenerate`, the rows that favour a learner not testable where no learner has learned
+    (:func:`untestable`). ``level``: the uniformly random agents' level, or one per seed (a layout per seed).
+    ``start_effect`` gets (rows whose verdict at the budget the learned test's own-start part changes, rows): the
+    count of :data:`START_READING`; ``mark`` opens every row's evidence (a sensitivity row's). Returns the rows as
+    printed (:func:`claims_table`)."""
     n = s.drivers.count[0]
     settled = {(a, n): settling(episodes, a) for a in ALGORITHMS}
     settling_table(report, settled, [n], s.learning.episodes)
+    longer = prefix_settling(episodes, long, ALGORITHMS)
+    if longer:
+        report.add(f"Rule 1's long runs: the same seeds for {int(long['episode'].max()) + 1} episodes, whose first "
+                   f"{s.learning.episodes} are these runs bit for bit; each learner's final at their end minus its "
+                   "final at their half, and still rising by the same test: "
+                   + ", ".join(f"{a} {settling_text(longer[a])}" for a in longer) + ".", "")
     early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
-    def rows(final: dict[str, np.ndarray]) -> list[tuple[str, str, str, frozenset]]:
-        return fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone, alone_label=alone_label,
-                          state=state)
+    def rows(final: dict[str, np.ndarray], dl_gain: tuple, own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
+        return fig_claims(name, early, final, first, underfoot, dl_gain, level, alone=alone, alone_label=alone_label,
+                          state=state, own_start=own_start)
 
     def pairs(rows_: list) -> list:
         return [(*c[:3], frozenset((a, n) for a in c[3])) for c in rows_]
 
-    measured = rows({a: settled[(a, n)].final for a in ALGORITHMS})
-    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS})), settled)
-    marks = [degenerate(c) for c in measured]
-    line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
-    return claims_table(report, claims, s, key, line=line, marks=marks)
+    finals = {a: settled[(a, n)].final for a in ALGORITHMS}
+    dl_gain = settled[("dl", n)].gain
+    measured = rows(finals, dl_gain)
+    if start_effect is not None:
+        start_effect.append((changed(measured, rows(finals, dl_gain, own_start=False)), len(measured)))
+    long_rows = pairs(rows({**finals, **{a: v.final for a, v in longer.items()}},
+                           longer["dl"].gain if "dl" in longer else dl_gain)) if longer else None
+    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS}, dl_gain)),
+                          settled, long_rows, {(a, n): v for a, v in longer.items()})
+    reason = untestable({a: learned_status(finals[a], first[a], level) for a in ALGORITHMS})
+    line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" and np.ndim(level) == 0 else "")
+    marks = [degenerate(c) for c in claims]
+    claims = [(claim, mark + text, word) for claim, text, word in claims]
+    return claims_table(report, claims, s, key, line=line, marks=marks, untestable=reason)
+
+
+def changed(rows: list[tuple], others: list[tuple]) -> int:
+    """How many of ``rows`` (claim, text, verdict, ...) have another verdict in ``others``, row for row."""
+    return sum(1 for a, b in zip(rows, others, strict=True) if a[2] != b[2])
+
+
+def prefix_settling(episodes: pd.DataFrame, long: pd.DataFrame | None, algorithms: tuple[str, ...],
+                    drivers: int | None = None) -> dict[str, Settling]:
+    """Rule 1's budget test of the long runs ``long`` (:class:`Settling` at their own end), by learner, for each of
+    ``algorithms`` whose long runs begin as its runs in ``episodes`` bit for bit (at ``drivers``, when given) and
+    have as many seeds: a run is a prefix of a longer one, so only then do they continue what rule 1 tested."""
+    out = {}
+    if long is None:
+        return out
+    for a in algorithms:
+        runs, short = curves.seed_matrix(long, a)[0], curves.seed_matrix(episodes, a, drivers)[0]
+        if runs.shape[0] == short.shape[0] and runs.shape[1] >= short.shape[1] \
+                and np.array_equal(runs[:, :short.shape[1]], short):
+            out[a] = settling(long, a)
+    return out
 
 
 def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, levels: dict[int, float],
                           counts: list[int], test: BudgetTest | None = None, *,
                           longer: dict[tuple[str, int], Settling] | None = None,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
-                          state: str = STATE, line: str | None = None
+                          state: str = STATE, line: str | None = None,
+                          start_effect: list[tuple[int, int]] | None = None
                           ) -> tuple[dict[tuple[str, int], Settling], list[tuple[str, str, str, bool]]]:
     """Fig. 4's or 7's claims on one study, under :func:`rule1_budget` with the long runs ``longer``
     (:func:`long_run_settling`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
-    returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`)."""
+    returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`).
+    ``start_effect``: as :func:`figure_claims`'s."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
     first = {(a, n): first_episodes(episodes, a, n) for a in ALGORITHMS for n in counts}
     longer = longer or {}
 
-    def rows(final: dict[tuple[str, int], np.ndarray]) -> list[tuple[str, str, str, frozenset]]:
+    def rows(final: dict[tuple[str, int], np.ndarray], own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
         return scaling_claims(final, first, levels, counts, name, test, alone_gain=alone_gain,
-                              alone_label=alone_label, state=state)
+                              alone_label=alone_label, state=state, own_start=own_start)
 
     finals = {k: v.final for k, v in settled.items()}
     measured = rows(finals)
+    if start_effect is not None:
+        start_effect.append((changed(measured, rows(finals, own_start=False)), len(measured)))
     long_finals_ = {k: v.final for k, v in longer.items()}
     extended = {k: v.extended for k, v in settled.items()}
     claims = rule1_budget(measured, rows(extended), settled, rows({**finals, **long_finals_}) if longer else None,
-                          longer, rows({**extended, **{k: v.extended for k, v in longer.items()}}) if longer else None)
-    marks = [degenerate(c) for c in measured]
+                          longer)
+    reason = untestable({f"{a} at {n}": learned_status(finals[(a, n)], first[(a, n)], levels[n])
+                         for a in ALGORITHMS for n in counts})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
-    return settled, claims_table(report, claims, s, key, line=line, marks=marks)
+    return settled, claims_table(report, claims, s, key, line=line, marks=[degenerate(c) for c in claims],
+                                 untestable=reason)
 
 
 #: The line above a claim table when the caller names no other.
@@ -1510,7 +1651,108 @@ def discount_reading(runs: list[DiscountRun], judged: list[str]) -> str:
     where = listed(judged) if judged else "no part"
     return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows at γ = 1 (the seed's "
             "notation) read the undiscounted runs, and stand as they are; the same claims, by the same rules, are "
-            f"judged on the discounted runs as rows of their own, whose claim names the discount, in {where}.")
+            f"judged on the discounted runs as rows of their own, whose claim names the discount, in {where}: one "
+            f"sensitivity over γ, each such claim marked \"{GAMMA_MARK}\", not one verdict setting per discount (the "
+            "lead's table gives each sentence's word across the discounts).")
+
+
+#: Seeds of the single-agent control (:func:`single_agent_runs`): 20, so that a paired sign-flip p can fall below
+#: the Holm thresholds of the verdict table (over 10 it cannot go below 0.002).
+SOLO_SEEDS = 20
+
+
+def lone(p: GridProblem) -> GridProblem:
+    """``p``'s grid, horizon, token values and pay with one agent (the Random layout is the 40-agent one, not the
+    layout one agent would draw)."""
+    return GridProblem(p.side, 1, p.horizon, p.values, p.token_pay)
+
+
+def single_agent_runs(problems: dict[str, GridProblem], s: Scenario, *, seeds: int,
+                      episodes: int) -> dict[tuple[str, bool], np.ndarray]:
+    """The single-agent control: a lone Q-learner (:func:`lone`) on each problem, undiscounted, with the state (step,
+    square) (``True``) and the square alone; its performance by (problem name, state), shape ``(seeds, episodes)``.
+    With one agent Q's, local Q's and QUICR's rewards are the same (the counterfactual without the agent observes
+    nothing), so the control has no multiagent reward in it."""
+    return {(name, timed): train_grid(lone(p), "q", episodes, seed=s.learning.seed, trials=seeds,
+                                      config=s.learning_config(), observe_time=timed).performance
+            for name, p in problems.items() for timed in (True, False)}
+
+
+def single_agent_table(runs: dict[tuple[str, bool], np.ndarray], levels: dict[str, float]) -> pd.DataFrame:
+    """The control by problem and state: own start, final, final against random agents and its own start, learned."""
+    return pd.DataFrame([{
+        "tokens": name, "state": "(step, square)" if timed else "square alone",
+        f"own start (first {START_EPISODES})": f"{_first(perf).mean():.3f}",
+        "final": f"{_final(perf).mean():.3f} ± {_final(perf).std(ddof=1):.3f}",
+        "final − random agents": diff_text(_above_level(_final(perf), levels[name])),
+        "final − own start": diff_text(paired(_final(perf), _first(perf))),
+        "learned (rule 2)": STATUS[learned_status(_final(perf), _first(perf), levels[name])],
+    } for (name, timed), perf in runs.items()])
+
+
+def single_agent_reading(runs: dict[tuple[str, bool], np.ndarray], levels: dict[str, float]) -> str:
+    """Where the lone learner ends against uniformly random agents (rule 2, paired over seeds), by problem and
+    state, and what that says of the square alone at γ = 1, computed."""
+    def side(perf: np.ndarray, level: float) -> str:
+        ci = _above_level(_final(perf), level)
+        return "below" if below(ci) else "above" if above(ci) else "not told apart from"
+
+    parts = [f"{name}, {'(step, square)' if timed else 'the square alone'}: {side(perf, levels[name])} them"
+             for (name, timed), perf in runs.items()]
+    low = [name for (name, timed), perf in runs.items() if not timed and side(perf, levels[name]) == "below"]
+    text = "Read by rule 2, a lone Q-learner ends against uniformly random agents (one agent): " + "; ".join(parts) + "."
+    if low:
+        text += (f" So with the square alone and γ = 1 a lone Q-learner also ends below uniformly random agents "
+                 f"({listed(low)} tokens): there the failure of the square-alone rows at γ = 1 is found with no other "
+                 "agent and no multiagent reward, a failure of undiscounted TD(0) on a state without time.")
+    else:
+        text += (" So with the square alone and γ = 1 a lone Q-learner does not end below uniformly random agents: "
+                 "the control does not place the square-alone failure at γ = 1 in undiscounted TD(0) alone.")
+    return text
+
+
+def layout_runs(s: Scenario, seeds: int) -> tuple[pd.DataFrame, np.ndarray]:
+    """Fig. 6 with one token layout per seed (the referee's minor 14): seed ``k``'s runs, every learner, on the
+    Random layout of ``token_seed = k``, trial ``k`` of the study's seed, for the study's episodes, state (step,
+    square). Returns the tidy episodes table (a study's columns) and each seed's uniformly random agents' level,
+    shape ``(seeds,)``; the rows of one seed are paired across learners, as in a study."""
+    n = s.drivers.count[0]
+    frames, levels = [], np.zeros(seeds)
+    for k in range(seeds):
+        p = replace(s, options=replace(s.options, token_seed=k)).problem(n)
+        levels[k] = random_level(p)
+        for a in ALGORITHMS:
+            perf = train_grid(p, a, s.learning.episodes, seed=s.learning.seed, trials=[k],
+                              config=s.learning_config()).performance[0]
+            frames.append(pd.DataFrame({"algorithm": a, "drivers": n, "seed": k, "episode": np.arange(perf.size),
+                                        "performance": perf}))
+    return pd.concat(frames, ignore_index=True), levels
+
+
+#: How the claims of :func:`layout_runs` name their setting: the main runs' state, a layout per seed.
+LAYOUT_STATE = "state: step and square; tokens: one Random layout per seed"
+
+
+def layouts(report, s: Scenario, main: list[tuple[str, str, str, bool]], seeds: int,
+            effect: list[tuple[int, int]]) -> None:
+    """Fig. 6's claims again on :func:`layout_runs`, each row marked a sensitivity of the main table's (whose one
+    layout gives the verdict), and which of the seed's sentences change their verdict, computed (``main``: the main
+    runs' rows as printed; ``effect``: :func:`figure_claims`'s count)."""
+    episodes, levels = layout_runs(s, seeds)
+    report.add(f"**Fig. 6 with one token layout per seed** (`layout_runs`: seed k on the Random layout of "
+               f"`token_seed = k`, k = 0–{seeds - 1}, every learner, {s.learning.episodes} episodes, state (step, "
+               "square), computed with the section; each seed's final is read against its own layout's uniformly "
+               f"random agents' level, {levels.min():.3f} to {levels.max():.3f}). Each row is a sensitivity of the "
+               "main table's, whose one layout gives the sentence's verdict:", "")
+    rows = figure_claims(report, episodes, s, "grid_random_40", "Random", levels, state=LAYOUT_STATE,
+                         line="*Layout:* one Random layout per seed; the state is (step, square), as in the main runs.",
+                         start_effect=effect, mark=f"{SENSITIVITY} ")
+    one = {r[0].split(f" {VARIANT} ")[0]: r[2] for r in main}
+    each = {r[0].split(f" {VARIANT} ")[0]: r[2] for r in rows}
+    shared = [k for k in each if k in one]
+    moved = [f"{k}: {one[k].strip('*')} → {each[k].strip('*')}" for k in shared if one[k] != each[k]]
+    report.add(f"With one layout per seed, {len(shared) - len(moved)} of Fig. 6's {len(shared)} sentences judged both "
+               "ways keep their verdict" + ("; changed: " + "; ".join(moved) if moved else "") + ".", "")
 
 
 def state_ablation(p: GridProblem, s: Scenario, *, seeds: int, episodes: int) -> dict[tuple[str, bool], object]:
@@ -1663,7 +1905,7 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
     rows = [r for run in runs for r in run.rows]
 
     def tally(rows_: list) -> str:
-        counts = {w: sum(1 for r in rows_ if r[2].strip("*") == w) for w in curves.VERDICT_WORDS}
+        counts = {w: sum(1 for r in rows_ if r[2].strip("*") == w) for w in (*curves.VERDICT_WORDS, curves.NOT_TESTABLE)}
         return ", ".join(f"{k} {w}" for w, k in counts.items() if k)
 
     marked = sum(1 for r in rows if r[3])
@@ -1691,9 +1933,12 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
         for row in run.rows:
             sentence = row[0].split(f" {VARIANT} ")[0]
             if "QUICR" in sentence:
+                at = {g: gamma_rows.get(g, {}).get(sentence) for g in gammas}
                 table.append({"figure": run.label, "the seed's sentence": sentence,
                               "square alone (the seed's state)": cell(row),
-                              **{f"square alone, γ = {g:g}": cell(gamma_rows.get(g, {}).get(sentence)) for g in gammas},
+                              **{f"square alone, γ = {g:g}": cell(r) for g, r in at.items()},
+                              **({"across the discounts (γ < 1)": across_gammas(
+                                  {g: r[2].strip("*") for g, r in at.items() if r is not None})} if gammas else {}),
                               "(step, square) (this package's)": cell(main.get(sentence))})
     lines = [
         ("**The seed's own setting first: learners that see the square alone.** The seed's learners observe \"its grid "
@@ -1718,18 +1963,59 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
     return lines + [markdown_table(pd.DataFrame(table)), ""] if table else lines
 
 
+#: The rules of the rows that favour a learner (it ends above, outperforms, learns faster, keeps high performance),
+#: as a claim names its rule ("(rule: 9)"): the rows :data:`NOT_TESTABLE_RULE` reads as not testable here. The other
+#: rules (7, 8, 12, and the signature's 2) are claims on poor performance or on where agents stand.
+FAVOURING = ("better", "9", "10", "11")
+#: The mark that opens the evidence of a row :data:`NOT_TESTABLE_RULE` sets aside.
+NOT_TESTABLE_MARK = f"**{curves.NOT_TESTABLE}**"
+
+
+def favours(claim: str) -> bool:
+    """Whether a claim row favours a learner: the rule it names (``(rule: 10)``) is one of :data:`FAVOURING`."""
+    named = re.search(r"\(rule: (\w+)", claim)
+    return named is not None and named.group(1) in FAVOURING
+
+
+def untestable(status: dict[str, Outcome]) -> str | None:
+    """:data:`NOT_TESTABLE_RULE` on one setting: the reason its rows that favour a learner are not testable here,
+    when every learner (at every size; ``status`` by name, :func:`learned_status`) has not learned, the data say
+    so (its final significantly below the uniformly random agents' level or its own start); None otherwise."""
+    if not status or any(v is not False for v in status.values()):
+        return None
+    return (f"no learner has learned in this setting (every one's final is significantly below the uniformly random "
+            f"agents' level or its own start, by rule 2: {', '.join(status)}), so a claim that favours one is not "
+            "testable here; ")
+
+
+def across_gammas(words: dict[float, str]) -> str:
+    """One seed sentence's verdict words at the discounts it was judged at (``words`` by γ), as the γ sensitivity
+    counts them once: the word, when every γ gives it; otherwise ``depends on γ`` and each γ's word."""
+    if not words:
+        return "—"
+    if len(set(words.values())) == 1:
+        return f"{next(iter(words.values()))} at every γ ({listed([f'{g:g}' for g in words])})"
+    return "depends on γ: " + ", ".join(f"{w} at {g:g}" for g, w in words.items())
+
+
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
-                 marks: list[bool] | None = None) -> list[tuple[str, str, str, bool]]:
+                 marks: list[bool] | None = None, untestable: str | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
     (``curves.enough``, at the budget of figure ``key``); ``marks`` (row for row) say which rows :func:`favour` made
-    degenerate (their evidence already opens with the mark and their verdict is **no verdict**). Returns the rows as
-    printed, (claim, measured, verdict, whether marked degenerate)."""
+    degenerate (their evidence already opens with the mark and their verdict is **no verdict**); ``untestable``
+    (the reason, :func:`untestable`) sets every row that :func:`favours` a learner to **not testable here**, its
+    evidence opened by :data:`NOT_TESTABLE_MARK` and the reason, its numbers kept. Returns the rows as printed,
+    (claim, measured, verdict, whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
     report.add(line or STATE_LINE, "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
         claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
+    elif untestable:
+        claims = [(claim, f"{NOT_TESTABLE_MARK}: {untestable}{measured}", NOT_TESTABLE_MARK) if favours(claim)
+                  else (claim, measured, word) for claim, measured, word in claims]
+        marks = [m and not favours(c[0]) for m, c in zip(marks or [False] * len(claims), claims, strict=True)]
     marks = marks or [None] * len(claims)
     # A degenerate row (DEGENERATE) has its mark and its no verdict from favour(); its numbers stay.
     rows = [(claim, measured, word, bool(mark)) for (claim, measured, word), mark in zip(claims, marks, strict=True)]
@@ -1739,18 +2025,19 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
 
 def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:
     """Rule 7, "``learner`` performs poorly" (:data:`SECTION_RULES`): part (a), *below the others*, each rival but
-    the other baseline minus ``learner`` above 0 by the Scope's rule 2 (:func:`above`), *in part* when only against
-    the best of them (the highest mean final), which every learner but the best is; part (b), *poor against random*,
-    the CI of its final minus ``level`` (uniformly random agents) below +BARELY. Consistent when both hold in full;
-    partly when one of them holds in full; not consistent when neither does (part (a) in part alone is not
-    support); a bound where an undecided test (a CI on +BARELY) leaves two of these open (:func:`decide`). Returns
-    (measured text, verdict): each difference with where it stands, then which part holds."""
+    the other baseline minus ``learner`` above 0 by the Scope's rule 2, three ways (:func:`better_outcome`: above,
+    below, undecided), *in part* when only against the best of them (the highest mean final), which every learner
+    but the best is; part (b), *poor against random*, the CI of its final minus ``level`` (uniformly random agents)
+    below +BARELY. Consistent when both hold in full; partly when one of them holds in full; not consistent when
+    neither does (part (a) in part alone is not support); a bound or no verdict where an undecided test (a
+    difference not told from 0, a CI on +BARELY) leaves two of these open (:func:`decide`). Returns (measured text,
+    verdict): each difference with where it stands, then which part holds."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
     against = _above_level(final[learner], level)[:3]  # the CI decides: printed without its p
     low: Outcome = True if against[2] < BARELY else False if against[1] >= BARELY else None
-    below = {a: above(tests[a]) for a in rivals}
+    below = {a: better_outcome(tests[a]) for a in rivals}
     low_key = f"{learner} − random agents against +{BARELY:g}"
     outcomes = {**{f"{a} − {learner}": below[a] for a in rivals}, low_key: low}
 
@@ -1766,10 +2053,12 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     if all(below[a] is True for a in rivals):
         part_a = f"holds (below each of {', '.join(rivals)})"
     elif below[best] is True:
-        part_a = (f"holds in part only (below {best}, the best of the others, not below "
-                  + ", ".join(a for a in others if not below[a]) + "; in part alone it is no support)")
+        part_a = (f"holds in part only (below {best}, the best of the others, not shown below "
+                  + ", ".join(a for a in others if below[a] is not True) + "; in part alone it is no support)")
+    elif below[best] is None:
+        part_a = f"not decided (not told apart from {best}, the best of the others)"
     else:
-        part_a = f"fails (not below {best}, the best of the others)"
+        part_a = f"fails (above {best}, the best of the others, by rule 2)"
     part_b = {True: "holds", False: "fails", None: "not decided"}[low]
     text = ("; ".join(f"{ci_text(a, learner, tests[a])} ({above_text(tests[a])})" for a in rivals)
             + f"; {ci_text(learner, 'random agents', against, (BARELY,))} ({low_text})"
@@ -1784,7 +2073,7 @@ COUNTERFACTUAL = "QUICR's counterfactual: the agent removed at the current step 
 
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
                level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
-               state: str = STATE) -> list[tuple[str, str, str, frozenset]]:
+               state: str = STATE, own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 3 and 6, each with its rule and the learners it compares.
 
     Args:
@@ -1800,11 +2089,14 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
             with the seed's state, or with eq. 11 read literally, give the same claims' variants. A row that reads
             QUICR also names its counterfactual (:data:`COUNTERFACTUAL`). Without ``underfoot`` (no visit runs) the
             "because" claim is left out.
+        own_start: the learned test reads the learner's own start; False: the random level alone (the count of
+            :data:`START_READING`).
 
     Returns:
         (claim, measured text, verdict, the learners the row compares) rows; an undecided test leaves a row
         **no verdict** only where it could change the word (:func:`decide`).
     """
+    start = first if own_start else dict.fromkeys(first)
     def seed_state(*learners: str) -> str:
         if alone is None:
             return ""
@@ -1828,13 +2120,13 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         # Every "better" claim goes through better(): rivals maps each rival's key to its label in the text. The
         # outcomes come back keyed by the difference they read ("early QUICR − local"), as decide() names them.
         outcomes, text = better(label, {rival_label: paired(window[learner], window[r]) for r, rival_label in rivals.items()},
-                                final[learner], first[learner], level, window=prefix, gate=False)
+                                final[learner], start[learner], level, window=prefix, gate=False)
         return {f"{prefix}{label} − {rival}": o for rival, o in outcomes.items()}, text
 
     def favoured(word: str, note: str, learner: str, label: str, *diffs: tuple) -> tuple[str, str, str]:
         # The Scope's rule 2 on the favoured learner (favour): its learned test, and the row's differences
         # significantly against it.
-        status = learned_status(final[learner], first[learner], level)
+        status = learned_status(final[learner], start[learner], level)
         word, mark = favour(word, {label: status}, any(below(d) for d in diffs))
         return word, mark, note
 
@@ -1848,12 +2140,13 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
          q_text + seed_state("q", "quicr", "dl"), q_verdict, frozenset(("q", "quicr", "dl"))),
     ]
     if crowd is not None:
+        crowd_word, crowd_note = judged(lambda o: verdict(o["local − QUICR"]), {"local − QUICR": better_outcome(crowd)})
         # Rule: local's agents stand on more valuable squares than QUICR's (rule 2, paired over the visit seeds).
         # That is what the seed's cause would leave behind, not a test that it is the cause: labelled a signature.
         claims.insert(1, ((f"… because all its agents go for the valuable tokens (a signature only: token value "
                           f"underfoot, local above QUICR; rule: 2) {VARIANT} {state}"),
-                          ci_text("local", "QUICR", crowd) + "; a signature of the seed's cause, not a test of it",
-                          verdict(above(crowd)), frozenset(("local", "quicr"))))
+                          ci_text("local", "QUICR", crowd) + f" ({above_text(crowd)}); a signature of the seed's "
+                          "cause, not a test of it" + crowd_note, crowd_word, frozenset(("local", "quicr"))))
     if name == "Edge":
         won, text = beats("q", "Q", {"local": "local"})
         word, mark, note = favoured(*judged(lambda o: verdict(o["Q − local"]), won), "q", "Q", *against("q", ["local"]))
@@ -1869,7 +2162,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
     faster, faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")
     stays, stays_text = beats("quicr", "QUICR", {"dl": "DL"})
-    dl_learned, dl_learned_text = learned("DL", final["dl"], first["dl"], level)
+    dl_learned_text = learned("DL", final["dl"], start["dl"], level)[1]
+    dl_key = "DL learned"
     flat_key = f"DL's second-half gain inside ±{curves.MARGIN:g}"
     dl_flat = flat_outcome(dl_gain)
     # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
@@ -1881,8 +2175,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     faster_word, faster_mark, faster_note = favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), faster),
                                                      "dl", "DL", *against("dl", ["quicr"], early))
     stays_word, stays_mark, stays_note = favoured(
-        *judged(lambda o: verdict(o["QUICR − DL"] and dl_learned and o[flat_key], partly=o["QUICR − DL"]),
-                {**stays, flat_key: dl_flat}), "quicr", "QUICR", *against("quicr", ["dl"]))
+        *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key], partly=o["QUICR − DL"]),
+                {**stays, dl_key: learned_status(final["dl"], start["dl"], level), flat_key: dl_flat}),
+        "quicr", "QUICR", *against("quicr", ["dl"]))
     flat_text = {True: "inside", False: "outside",
                  None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
     claims += [
@@ -1967,7 +2262,7 @@ def budget_evidence(test: BudgetTest | None) -> str:
 def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
                    level: dict[int, float], counts: list[int], name: str, test: BudgetTest | None = None,
                    alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
-                   state: str = STATE) -> list[tuple[str, str, str, frozenset]]:
+                   state: str = STATE, own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 4 and 7, each with its rule and the (learner, size) pairs whose finals it reads.
 
     Args:
@@ -1979,12 +2274,14 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
             ablation ran the figure's smallest problem.
         state: the learners' state, named in every claim after :data:`VARIANT` (the runs with the seed's state give
             the same claims' variants).
+        own_start: the learned test reads the learner's own start; False: the random level alone.
 
     Returns:
         (claim, measured text, verdict, the pairs read): :func:`rule1_budget` re-reads a row that reads a
         still-rising pair.
     """
     small, large = counts[0], counts[-1]
+    first = first if own_start else dict.fromkeys(first)
     # The random agents' level itself falls with the size, so the drop is read on the normalised gain
     # (final − random)/(1 − random) at each size, by rule 12 (the 95 % CIs at the two sizes apart).
     gain = {(a, n): (final[(a, n)] - level[n]) / (1 - level[n]) for a in ("q", "local") for n in (small, large)}
@@ -2016,6 +2313,10 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
     # comparison against it.
     keeps_word, keeps_mark = favour(keeps_verdict(ratio), {f"QUICR at {large}": quicr_status},
                                     keeps_side(ratio) == "below")
+    at_lines = {line: favour(keeps_verdict(ratio, line=line), {f"QUICR at {large}": quicr_status},
+                             keeps_side(ratio, line) == "below")[0].strip("*") for line in KEEPS_LINES}
+    lines_text = (f"; the line moved (a sensitivity of rule 9's line, {KEEPS:g}, which decides): "
+                  + ", ".join(f"at {line:g} {w}" for line, w in at_lines.items()))
     _, lost, every_word, every_text = every_size(final, first, level, counts)
     # One size where a rival is better decides rule 10's "not consistent" whatever the other sizes do: the row reads
     # those sizes' pairs alone, so that rule 1 withholds it only where more training could undo that lead.
@@ -2039,7 +2340,7 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
          + f" (rule: 9) {VARIANT} {state}; {COUNTERFACTUAL}",
          f"{keeps_mark}QUICR at {large} / at {small} = {keeps_text(ratio)}; "
          f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: {learned_text} "
-         f"({STATUS[quicr_status]})" + budget_evidence(test),
+         f"({STATUS[quicr_status]})" + budget_evidence(test) + lines_text,
          keeps_word, frozenset(("quicr", n) for n in ends)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
          + f" at every size (rule: 10) {VARIANT} {state}; {COUNTERFACTUAL}", every_text, every_word, every_reads),
@@ -2078,13 +2379,9 @@ def long_run_settling(episodes: pd.DataFrame, long: pd.DataFrame | None, small_s
     their first episodes are the scaling study's runs bit for bit, and every learner at the smallest size from the
     40-agent study (:func:`small_at`). A pair missing here has no long run."""
     out = {}
-    budget = int(episodes["episode"].max()) + 1
     if long is not None:
         large = int(long["drivers"].iloc[0])
-        for a in LONG_ALGORITHMS:
-            runs, short = curves.seed_matrix(long, a)[0], curves.seed_matrix(episodes, a, large)[0]
-            if runs.shape[0] == short.shape[0] and np.array_equal(runs[:, :budget], short):
-                out[(a, large)] = settling(long, a)
+        out = {(a, large): v for a, v in prefix_settling(episodes, long, LONG_ALGORITHMS, large).items()}
     for a in ALGORITHMS:
         at = small_at(small_study, episodes, counts[0], long_episodes, a)
         if at is not None:
@@ -2230,6 +2527,28 @@ START_NOTE = (
     "that the start level of one problem is the same at every budget it is run at (2,000, 4,000 and 10,000 "
     "episodes here), and the long runs and the figures share it."
 )
+
+
+#: Why the learned test also reads a learner's own start, which the Scope's rule 2 does not (the referee's minor 4);
+#: :func:`start_reading` adds how many rows it changes.
+START_READING = (
+    "**Why the learned test here also reads the learner's own start.** The Scope's rule 2 reads no later baseline "
+    "than the random level, since a learner's first episodes can already hold learning. Here every learner starts "
+    f"from all-zero Q-tables on the same problem, and a final below its own first {START_EPISODES} episodes, even "
+    "one above the random level, is a learner that lost what its first episodes held: no learned solution, which the "
+    "seed's \"reach a lower performing solution\" asks for. The part can fail a learner that reached its level "
+    f"within its first {START_EPISODES} episodes, the Scope's reason to read no later baseline; the count says how "
+    "much it moves here."
+)
+
+
+def start_reading(effect: list[tuple[int, int]]) -> str:
+    """:data:`START_READING` with its count: ``effect`` holds, claim table by claim table, (rows whose verdict at the
+    figure's budget the own-start part changes, rows) (:func:`figure_claims`)."""
+    moved, rows = sum(m for m, _ in effect), sum(n for _, n in effect)
+    return (f"{START_READING} Computed: read with the random level alone, {moved} of the {rows} claim rows of this "
+            f"section would get another verdict at the figure's budget (before rule 1's budget test and the "
+            f"not-testable guard), in {sum(1 for m, _ in effect if m)} of its {len(effect)} claim tables.")
 
 
 def insert_section(report_text: str, section_text: str) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -11,7 +12,7 @@ import pytest
 
 from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
-    DISCOUNTED, DISCOUNTED_SCALING, DISCOUNTS, above, above_text, decide, discount_reading, discount_runs, discount_table,
+    DISCOUNTED, DISCOUNTED_SCALING, DISCOUNTS, SCALING_DISCOUNTS, above, keeps_side, above_text, better_outcome, decide, discount_reading, discount_runs, discount_table,
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
     START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
@@ -105,7 +106,7 @@ def episodes_frame(curves_by_algorithm: dict[str, np.ndarray]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_better_is_the_scopes_rule_two_and_needs_a_learned_learner() -> None:
+def test_better_is_the_scopes_rule_two_three_ways_and_needs_a_learned_learner() -> None:
     noise = np.linspace(-0.001, 0.001, 10)
     # Fig. 3 early as measured: QUICR − local +0.009 [+0.004, +0.015], p = 0.0023: above 0 by rule 2, so better,
     # as "A ends above B" is in every section; the row says its CI does not clear rule 3's +0.02 (a description).
@@ -114,7 +115,14 @@ def test_better_is_the_scopes_rule_two_and_needs_a_learned_learner() -> None:
     assert not above((0.01, -0.001, 0.02, 0.01, 10))  # a CI reaching 0 fails it
     assert above_text((0.009, 0.004, 0.015, 0.0023, 30)) == "above 0 by rule 2, its CI not clear of +0.02"
     assert above_text((0.03, 0.021, 0.04, 0.002, 10)) == "above 0 by rule 2, its CI above +0.02 too"
-    assert above_text((0.03, 0.021, 0.04, 0.06, 10)) == "not shown above 0 by rule 2"
+    # Three outcomes, as the Scope's rule 2: above 0 holds, below 0 by the same test contradicts, else undecided.
+    assert better_outcome((0.03, 0.021, 0.04, 0.002, 10)) is True
+    assert better_outcome((-0.03, -0.04, -0.021, 0.002, 10)) is False
+    assert better_outcome((0.03, 0.021, 0.04, 0.06, 10)) is None  # CI above 0, p = 0.06: not shown either way
+    assert better_outcome((-0.03, -0.04, -0.021, 0.06, 10)) is None
+    assert better_outcome((0.003, -0.001, 0.007, 0.16, 30)) is None  # Fig. 6 at γ = 0.9, early DL − QUICR
+    assert above_text((0.03, 0.021, 0.04, 0.06, 10)) == "not shown above or below 0 by rule 2: undecided"
+    assert above_text((-0.03, -0.04, -0.021, 0.002, 10)) == "below 0 by rule 2: contradicted, not shown above 0"
     # Final 0.5 over start 0.3 and random 0.26 (by +0.2 and +0.24 on every seed): learned.
     ok, text = learned("QUICR", 0.5 + noise, 0.3 + noise, 0.26)
     assert ok and "QUICR − random agents = +0.240 [+0.240, +0.240]" in text and "QUICR final − its start = +0.200" in text
@@ -124,15 +132,22 @@ def test_better_is_the_scopes_rule_two_and_needs_a_learned_learner() -> None:
     diffs = {"local": (0.05, 0.045, 0.055, 0.002, 10), "Q": (0.009, 0.004, 0.015, 0.002, 10),
              "DL": (0.004, -0.001, 0.009, 0.2, 10)}
     beaten, text = better("QUICR", diffs, 0.5 + noise, 0.3 + noise, 0.26, window="early ")
-    assert beaten == {"local": True, "Q": True, "DL": False}
+    assert beaten == {"local": True, "Q": True, "DL": None}
     assert text.startswith("early QUICR − local = +0.050 [+0.045, +0.055] (p = 0.002, n = 10) "
                            "(above 0 by rule 2, its CI above +0.02 too); early QUICR − Q = +0.009")
-    assert "early QUICR − DL = +0.004 [-0.001, +0.009] (p = 0.2, n = 10) (not shown above 0 by rule 2)" in text
+    assert ("early QUICR − DL = +0.004 [-0.001, +0.009] (p = 0.2, n = 10) (not shown above or below 0 by rule 2: "
+            "undecided)") in text
     assert text.endswith("(learned)")
-    # Not learned: better than no one, however large the difference.
+    # A rival significantly above: contradicted, learned or not.
+    assert better("QUICR", {"local": (-0.05, -0.055, -0.045, 0.002, 10)}, 0.5 + noise, 0.3 + noise, 0.26)[0] == {
+        "local": False}
+    # Not learned (the data say so): better than no one, however large the difference; gate=False leaves the
+    # differences' outcomes alone, for favour() to read the learned test.
     assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263)[0] == {"local": False, "Q": False, "DL": False}
-    # Rule 2 has two outcomes: a CI on +0.02 (Fig. 6 under eq. 11 read literally, early DL − QUICR) is above 0, so
-    # better; its bound still prints with a fourth decimal, so that its side of +0.02 shows.
+    assert better("QUICR", diffs, 0.25 + noise, 0.272 + noise, 0.263, gate=False)[0] == {
+        "local": True, "Q": True, "DL": None}
+    # A CI on +0.02 (Fig. 6 under eq. 11 read literally, early DL − QUICR) is above 0, so better; its bound still
+    # prints with a fourth decimal, so that its side of +0.02 shows.
     outcome, text = better("DL", {"QUICR": (0.023, 0.0199, 0.027, 1e-5, 30)}, 0.5 + noise, 0.3 + noise, 0.26,
                            window="early ")
     assert outcome == {"QUICR": True}
@@ -188,7 +203,7 @@ def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
         Settling(np.zeros(3), np.zeros(4))
 
 
-def test_rule1_budget_withholds_only_the_verdicts_the_rise_would_change() -> None:
+def test_rule1_budget_withholds_every_verdict_that_reads_an_unconverged_learner() -> None:
     ten = np.linspace(-0.001, 0.001, 10)
     # QUICR at 400 still rising by +0.10; local settled.
     settled = {("quicr", 400): Settling(0.60 + ten, 0.50 + ten), ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
@@ -198,57 +213,40 @@ def test_rule1_budget_withholds_only_the_verdicts_the_rise_would_change() -> Non
     extended = [("A — s", "x'", "**consistent**", both), ("B — s", "y'", "**consistent**", both),
                 ("C — s", "z'", "**consistent**", both), ("D — s", "w'", "**consistent**", claims[3][3])]
     out = rule1_budget(claims, extended, settled)
-    assert out[0] == ("A — s", ("x; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict would be consistent, so withheld"), NO_VERDICT)
-    # The extension leaves it unchanged: the verdict stands, the row says so.
-    assert out[1] == ("B — s", "y; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict is unchanged", "**consistent**")
+    sensitivity = ("extrapolation, a sensitivity reading that never decides (each still-rising learner's second-half "
+                   "gain once more: another half budget at the last half's pace): ")
+    assert out[0] == ("A — s", ("**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400; no "
+                      "long run shows it settled (quicr at 400 has no long run), so no verdict; at the budget the rule "
+                      f"would give not consistent; {sensitivity}consistent; x"), NO_VERDICT)
+    # The extension would leave it unchanged: an extrapolation decides nothing, so no verdict all the same.
+    assert out[1][2] == NO_VERDICT and f"{sensitivity}the same verdict; y" in out[1][1]
     assert out[2] == claims[2][:3] and out[3] == claims[3][:3]  # withheld already; reads no rising learner
     assert rising_names(settled) == "quicr at 400"
     with pytest.raises(ValueError, match="not the same rows"):
         rule1_budget(claims, extended[::-1], settled)
 
 
-def test_rule1_budget_lets_long_runs_confirm_a_verdict_only_when_they_have_settled() -> None:
+def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     ten = np.linspace(-0.001, 0.001, 10)
     rising_s, flat_s = Settling(0.60 + ten, 0.50 + ten), Settling(0.50 + ten, 0.50 + ten)
     settled = {("quicr", 40): flat_s, ("quicr", 400): rising_s, ("q", 100): rising_s}
     q4, qq = frozenset({("quicr", 400)}), frozenset({("q", 100)})
-    rows = [("A — s", "a", "**consistent**", q4), ("B — s", "b", "**consistent**", q4),
-            ("C — s", "c", "**consistent**", q4), ("D — s", "d", "**partly consistent**", qq),
-            ("E — s", "e", "**consistent**", q4)]
-    extended = [rows[0], (*rows[1][:2], "**not consistent**", q4), (*rows[2][:2], "**not consistent**", q4),
-                (*rows[3][:2], "**consistent**", qq), rows[4]]
-    longer = [(*rows[0][:2], "**not consistent**", q4), rows[1], rows[2], rows[3], rows[4]]
+    rows = [("A — s", "a", "**consistent**", q4), ("D — s", "d", "**partly consistent**", qq)]
+    extended = [(*rows[0][:2], "**not consistent**", q4), (*rows[1][:2], "**consistent**", qq)]
+    longer = [("A — s", "a-long", "**not consistent**", q4), ("D — s", "d-long", "**consistent**", qq)]
+    # Long runs that have settled decide, whatever the budget gave: their reading opens the evidence.
     out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s})
-    assert out[0][2] == NO_VERDICT and out[0][1].endswith("the long runs give not consistent, so withheld")
-    assert out[1] == ("B — s", ("b; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict would be not consistent; the long runs give the same verdict (they measure what the "
-                      "extension extrapolates, and override it)"), "**consistent**")
-    assert out[3] == ("D — s", ("d; rule 1 (budget): still rising: q at 100; with their second-half gain once more the "
-                      "verdict would be consistent; no long runs of q at 100, so withheld"), NO_VERDICT)
-    assert out[4][2] == "**consistent**" and out[4][1].endswith("the long runs give the same verdict")
-    # Long runs still rising at their own end decide in the extension's place when they give the verdict as measured
-    # and with their own gain once more (the referee's Fig. 4: local above QUICR at 2000 and at 4000 episodes).
-    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s}, longer)
-    assert out[2] == ("C — s", ("c; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict would be not consistent; the long runs give the same verdict (still rising at their "
-                      "own end: quicr at 400), and so they do with their own second-half gain once more (they measure "
-                      "what the extension extrapolates, and override it)"), "**consistent**")
-    assert out[4][2] == "**consistent**"  # the extension leaves it, and so do the rising long runs extended
-    # Long runs still rising, whose own extension would change the verdict: withheld, the extension of the budget's
-    # finals leaving it or not.
-    long_ext = [*rows[:4], (*rows[4][:2], "**not consistent**", q4)]
-    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s}, long_ext)
-    assert out[4] == ("E — s", ("e; rule 1 (budget): still rising: quicr at 400; with their second-half gain once more "
-                      "the verdict is unchanged; the long runs give the same verdict (still rising at their own end: "
-                      "quicr at 400), but with their own second-half gain once more they would give not consistent, "
-                      "so withheld"), NO_VERDICT)
-    # Settled long runs are not extended: the same rows with them settled keep E's verdict.
-    assert rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s}, long_ext)[4][2] == "**consistent**"
-    # Without long runs a verdict stands exactly where the extension leaves it.
-    assert [r[2] for r in rule1_budget(rows, extended, settled)] == \
-        ["**consistent**", NO_VERDICT, NO_VERDICT, NO_VERDICT, "**consistent**"]
+    assert out[0] == ("A — s", ("a-long; rule 1 (budget): still rising at the figure's budget: quicr at 400; the long "
+                      "runs show it settled (not still rising at their own end), so they decide, as read above on the "
+                      "long finals (at the budget the rule would give consistent); extrapolation, a sensitivity "
+                      "reading that never decides (each still-rising learner's second-half gain once more: another half "
+                      "budget at the last half's pace): not consistent; at the figure's budget: a"), "**not consistent**")
+    # A pair with no long run: no verdict (unconverged), whatever the long runs of other pairs give.
+    assert out[1][2] == NO_VERDICT and "(q at 100 has no long run)" in out[1][1]
+    # Long runs still rising at their own end decide nothing.
+    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
+    assert out[0][2] == NO_VERDICT and "(quicr at 400 still rising at the long runs' own end)" in out[0][1]
+    assert out[0][1].startswith("**unconverged**")
 
 
 def finals(**means: float) -> dict[str, np.ndarray]:
@@ -289,7 +287,14 @@ def test_dl_rows_are_split_and_computed() -> None:
     faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
     assert claims[faster_at_first][2] == "**not consistent**"
     assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] \
-        and "(not shown above 0 by rule 2)" in claims[faster_at_first][1]
+        and "(below 0 by rule 2: contradicted, not shown above 0)" in claims[faster_at_first][1]
+    # The referee's Fig. 6 at γ = 0.9: early DL − QUICR not told apart from 0 (a CI straddling it) is undecided,
+    # taken both ways: consistent or not consistent, so no verdict, not "not consistent".
+    tied = finals(q=0.26, local=0.544, quicr=0.553, dl=0.553)
+    undecided = {c[0]: c for c in fig_claims("Edge", tied, final, first, underfoot, flat, 0.263)}[faster_at_first]
+    assert undecided[2] == NO_VERDICT and "(not shown above or below 0 by rule 2: undecided)" in undecided[1]
+    assert undecided[1].endswith("early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no "
+                                 "verdict")
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
     # QUICR also names its counterfactual, this package's variant of the seed's eq. 4.
@@ -440,6 +445,10 @@ def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
     assert keeps_verdict((0.72, 0.70, 0.74), learned=False) == "**not consistent**"
     assert keeps_text((0.72, 0.70, 0.74)) == "0.72 [0.70, 0.74] (CI below the 80 % line)"
     assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
+    # The line moved, a sensitivity: the Edge ratio 0.75 [0.73, 0.77] passes 0.7, fails 0.8 and 0.9.
+    assert [keeps_verdict((0.75, 0.73, 0.77), line=line) for line in (0.7, 0.8, 0.9)] == [
+        "**consistent**", "**not consistent**", "**not consistent**"]
+    assert keeps_side((0.75, 0.73, 0.77), 0.74) == "contains"
 
 
 def test_rule_ten_every_size() -> None:
@@ -477,6 +486,13 @@ def test_rule_ten_every_size() -> None:
     assert word == "**no verdict**" and text.startswith("**degenerate**: the learned test of QUICR at 400 cannot decide")
     # Nothing learns (every learner at or below random agents, 0.26): better at no size, no rival better either.
     assert case([0.255] * 4, [0.25] * 4, q=0.24)[:3] == ([], [], "**not consistent**")
+    # A tie at 400 (QUICR − local = 0, not told apart): taken both ways, QUICR better there (consistent) or local,
+    # which has learned, better (not consistent): no verdict; the row names the undecided difference.
+    won, lost, word, text = case([0.8, 0.8, 0.8, 0.7], [0.7, 0.7, 0.7, 0.7])
+    assert (won, lost, word) == ([40, 100, 200], [], "**no verdict**")
+    assert "QUICR − local at 400 (a CI on its line)" in text and "local at 400: learned" in text
+    # The same tie beside a size where local is better: not consistent either way, so it stands.
+    assert case([0.8, 0.8, 0.6, 0.7], [0.7, 0.7, 0.7, 0.7])[1:3] == ([("local", 200)], "**not consistent**")
 
 
 def per_size(means: list[float], spread: float = 0.001) -> list[np.ndarray]:
@@ -504,15 +520,20 @@ def test_rule_eight_decides_each_size_on_its_ci() -> None:
     # over ±0.01 crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
     assert word == "**no verdict**" and "not told apart from 0 or +0.1 at 100 agents" in text
-    assert text.endswith("leaves consistent or not consistent open, so no verdict")
+    assert "leaves consistent or not consistent open, so no verdict; with a final below random" in text
     # Beside a learner that fails, an undecided one decides between partly and not consistent: the bound, at most
     # partly, printed as not consistent; beside one that fails at some size outright, the undecided size does not
     # matter (Edge as measured, above).
     far = per_size([0.3, 0.2, 0.2, 0.2])
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)
-    assert word == "**not consistent**" and text.endswith("so at most partly consistent, printed as not consistent")
-    # A single size below random fails the learner there, however close.
-    assert barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)[1] == "**not consistent**"
+    assert word == "**not consistent**" and "so at most partly consistent, printed as not consistent; " in text
+    # A single size below random fails the learner there, however close; the row says the verdict turns on the word
+    # "above": counted as rule 7 counts a final below random (poor), that size would be within the line.
+    text, word = barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)
+    assert word == "**not consistent**"
+    assert text.endswith("with a final below random counted as within [0, +0.1] (as rule 7 counts below random as "
+                         "poor) the verdict would be consistent, so it turns on the word \"above\"")
+    assert barely_above({"q": q_ok, "local": q_ok}, counts)[0].endswith("the verdict would be consistent, the same")
 
 
 def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
@@ -747,11 +768,13 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     assert ("All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. With the square alone and γ = 0.9 (Fig. 3 "
             "(Edge)): 2 rows, 0 degenerate; 1 consistent, 1 not consistent. With the square alone and γ = 0.95 (Fig. 3 "
             "(Edge)): 1 row, 0 degenerate; 1 partly consistent. " in text)
+    # The γ sensitivity: a sentence's word at each discount, and across them, as one count.
     assert ("| figure | the seed's sentence | square alone (the seed's state) | square alone, γ = 0.9 | square alone, "
-            "γ = 0.95 | (step, square) (this package's) |") in text
+            "γ = 0.95 | across the discounts (γ < 1) | (step, square) (this package's) |") in text
     assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent | partly consistent | "
-            "consistent |" in text
-            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — | — | — |" in text)
+            "depends on γ: consistent at 0.9, partly consistent at 0.95 | consistent |" in text
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — | — | — | — |"
+            in text)
     assert gathered(text) == []
 
 
@@ -761,9 +784,15 @@ def test_rule_seven_says_which_part_holds() -> None:
     text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "local", "q", 0.263)
     assert word == "**not consistent**"
     assert text.endswith("rule 7: (a) below the others holds in part only (below quicr, the best of the others, not "
-                         "below dl; in part alone it is no support), (b) poor against random fails")
+                         "shown below dl; in part alone it is no support), (b) poor against random fails")
     assert "quicr − local = +0.074 [+0.074, +0.074] (p = 0.002, n = 10) (above 0 by rule 2, its CI above +0.02 too)" in text
-    assert "dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (not shown above 0 by rule 2)" in text
+    assert ("dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (below 0 by rule 2: contradicted, not shown above "
+            "0)") in text
+    # Not told apart from the best of the others: part (a) undecided, taken both ways with part (b) (poor against
+    # random: holds), consistent or partly consistent, so the bound, partly consistent.
+    text, word = poor(finals(q=0.281, local=0.30, quicr=0.281, dl=0.35), "q", "local", 0.263)
+    assert word == "**partly consistent**" and "quicr − q = +0.000" in text
+    assert "(a) below the others holds in part only (below dl, the best of the others, not shown below quicr" in text
     # The same function decides every setting: the square alone, where local is below everyone and random agents.
     text, word = poor(finals(q=0.171, local=0.176, quicr=0.257, dl=0.314), "local", "q", 0.263)
     assert word == "**consistent**" and text.endswith("(a) below the others holds (below each of quicr, dl), (b) poor "
@@ -843,7 +872,9 @@ def test_the_variant_studies_are_the_figures_runs_with_one_option_changed() -> N
 
 def test_the_discounted_studies_are_the_square_alone_runs_with_a_discount() -> None:
     specs = grid_studies(quick=False)
-    assert DISCOUNTS == (0.9, 0.95) and len(DISCOUNTED) == len(DISCOUNTED_SCALING) == 4
+    # A γ sensitivity at 40 agents (four discounts); the scaling studies, ten times the cost, at two of them.
+    assert DISCOUNTS == (0.8, 0.9, 0.95, 0.99) and SCALING_DISCOUNTS == (0.9, 0.95)
+    assert len(DISCOUNTED) == 8 and len(DISCOUNTED_SCALING) == 4
     for (key, gamma), study in {**DISCOUNTED, **DISCOUNTED_SCALING}.items():
         square, discounted = specs[SQUARE[key]], specs[study]
         assert discounted.options == dataclasses.replace(square.options, discount=gamma)
@@ -867,8 +898,10 @@ def test_the_discounted_runs_are_read_by_the_learned_test_and_paired_with_gamma_
         data[SQUARE[key]] = (study(0.2), None)
         data[DISCOUNTED[(key, 0.9)]] = (study(0.5), None)
         data[DISCOUNTED[(key, 0.95)]] = (study(0.26), None)
+        for gamma in (0.8, 0.99):
+            data[DISCOUNTED[(key, gamma)]] = (study(0.2), None)
     runs = discount_runs(data, specs, {"Edge": 0.26, "Random": 0.26})
-    assert len(runs) == 2 * 3 * 4 and {r.gamma for r in runs} == {1.0, 0.9, 0.95}
+    assert len(runs) == 2 * 5 * 4 and {r.gamma for r in runs} == {1.0, 0.8, 0.9, 0.95, 0.99}
     quicr = {(r.tokens, r.gamma): r for r in runs if r.algorithm == "quicr"}
     assert quicr[("Edge", 1.0)].status is False and quicr[("Edge", 0.9)].status is True
     assert quicr[("Edge", 0.95)].status is None  # 0.26 against 0.26: the CI straddles 0
@@ -882,7 +915,8 @@ def test_the_discounted_runs_are_read_by_the_learned_test_and_paired_with_gamma_
     assert (listed(["a"]), listed(("a", "b")), listed(["a", "b", "c"])) == ("a", "a and b", "a, b and c")
     text = discount_reading(runs, ["2.2", "2.3"])
     assert text.endswith("judged on the discounted runs as rows of their own, whose claim names the discount, in 2.2 "
-                         "and 2.3.")
+                         "and 2.3: one sensitivity over γ, each such claim marked \"γ sensitivity\", not one verdict "
+                         "setting per discount (the lead's table gives each sentence's word across the discounts).")
     assert "at γ = 0.9 the learners that have learned (final above random agents and above their own start) are q " \
            "(Edge), local (Edge), quicr (Edge), dl (Edge), q (Random)" in text
     assert "So QUICR has learned with the square alone in: Edge at γ = 0.9, Random at γ = 0.9." in text
@@ -900,7 +934,7 @@ def test_the_discounted_rows_are_the_square_alone_rows_with_their_discount_named
     from analysis import verdicts
     from analysis.gridworld import SQUARE_STATE, discounted_state
 
-    assert discounted_state(0.9) == "state: the square alone (the seed's), discount γ = 0.9"
+    assert discounted_state(0.9) == "state: the square alone (the seed's), discount γ = 0.9 (γ sensitivity)"
     final = finals(q=0.171, local=0.176, quicr=0.569, dl=0.5)
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.2, quicr=0.3, dl=0.3)
@@ -941,3 +975,79 @@ def test_the_grid_figures_legends_sit_outside_every_panel() -> None:
         assert box.x0 >= panel.x1  # right of the data, covering none of it
         assert {t.get_text() for t in legends[0].get_texts()} >= {"QUICR", "Q (global)", random_label}
         plt.close(fig)
+
+
+def test_rows_that_favour_a_learner_are_not_testable_where_no_learner_has_learned() -> None:
+    from analysis.gridworld import NOT_TESTABLE_MARK, claims_table, favours, untestable
+    from analysis.text import Report
+
+    assert favours("QUICR ends highest (rule: better, at the top, than the best of the others) — s")
+    assert favours("QUICR outperforms local and Q at every size (rule: 10) — s") and favours("x (rule: 9) — s")
+    assert favours("DL stagnates below QUICR (rule: 11) — s")
+    assert not favours("Local Q performs poorly (rule: 7) — s") and not favours("Q and local Q (rule: 8) — s")
+    assert not favours("Q deteriorates as agents are added (rule: 12 on the normalised gain, as read here) — s")
+    assert not favours("… because (a signature only; rule: 2) — s")
+    # Every learner below (False): not testable; one that cannot decide (None) or has learned keeps the verdicts.
+    assert untestable({"q": False, "dl": False}).startswith("no learner has learned in this setting")
+    assert untestable({"q": False, "dl": None}) is None and untestable({"q": False, "dl": True}) is None
+    report = Report(out=Path("unused"), quick=True)
+    s = grid_studies(quick=False)["grid_edge_40_square"]
+    rows = [("QUICR ends highest (rule: better) — s", "e", "**not consistent**"),
+            ("Local Q performs poorly (rule: 7) — s", "p", "**consistent**")]
+    out = claims_table(report, rows, s, "grid_edge_40", untestable=untestable({"q": False, "dl": False}))
+    assert out[0][2] == NOT_TESTABLE_MARK == "**not testable here**"
+    assert out[0][1].startswith("**not testable here**: no learner has learned") and out[0][1].endswith("; e")
+    assert out[1] == ("Local Q performs poorly (rule: 7) — s", "p", "**consistent**", False)
+
+
+def test_the_gamma_sensitivity_counts_a_sentence_once() -> None:
+    from analysis.gridworld import across_gammas
+
+    assert across_gammas({0.8: "not consistent", 0.9: "not consistent"}) == "not consistent at every γ (0.8 and 0.9)"
+    assert across_gammas({0.8: "consistent", 0.99: "no verdict"}) == \
+        "depends on γ: consistent at 0.8, no verdict at 0.99"
+    assert across_gammas({}) == "—"
+
+
+def test_long_runs_count_only_where_they_continue_the_runs_bit_for_bit() -> None:
+    from analysis.gridworld import prefix_settling
+
+    noise = np.linspace(-0.001, 0.001, 10)
+    short = np.tile(np.linspace(0.3, 0.6, 100), (10, 1)) + noise[:, None]
+    longer = np.concatenate([short, np.full((10, 300), 0.6) + noise[:, None]], axis=1)
+    episodes = episodes_frame({"q": short, "dl": short})
+    long = episodes_frame({"q": longer, "dl": longer + 0.001})  # DL's long runs are other runs
+    out = prefix_settling(episodes, long, ("q", "dl"))
+    assert list(out) == ["q"] and not out["q"].rising  # flat at 0.6 from episode 100 of 400: settled
+    assert prefix_settling(episodes, None, ("q",)) == {}
+
+
+def test_the_single_agent_control_is_one_learner_on_the_same_problem() -> None:
+    from analysis.gridworld import lone, single_agent_reading, single_agent_table
+
+    p = GridProblem.build("random", 6, 12, 5, token_seed=3)
+    one = lone(p)
+    assert (one.agents, one.side, one.horizon, one.values) == (1, 6, 5, p.values)
+    noise = np.linspace(-0.001, 0.001, 10)
+    # With the step: 0.5 after a start of 0.2, above random agents' 0.1; alone: 0.05, below it (and its start).
+    runs = {("Edge", True): np.where(np.arange(100) < 20, 0.2, 0.5)[None, :] + noise[:, None],
+            ("Edge", False): np.where(np.arange(100) < 20, 0.2, 0.05)[None, :] + noise[:, None]}
+    table = single_agent_table(runs, {"Edge": 0.1})
+    assert list(table["learned (rule 2)"]) == ["learned", "not learned: below"]
+    assert table.iloc[1]["final − random agents"] == "-0.050 [-0.050, -0.050], p = 0.002"
+    text = single_agent_reading(runs, {"Edge": 0.1})
+    assert "Edge, (step, square): above them; Edge, the square alone: below them." in text
+    assert "a lone Q-learner also ends below uniformly random agents (Edge tokens)" in text
+    runs[("Edge", False)] = runs[("Edge", True)]
+    assert "does not end below uniformly random agents" in single_agent_reading(runs, {"Edge": 0.1})
+
+
+def test_the_own_start_count_is_computed() -> None:
+    from analysis.gridworld import START_READING, changed, start_reading
+
+    assert changed([("a", "x", "**consistent**"), ("b", "y", "**no verdict**")],
+                   [("a", "x", "**consistent**"), ("b", "y", "**not consistent**")]) == 1
+    text = start_reading([(0, 9), (2, 8), (1, 5)])
+    assert text.startswith(START_READING) and text.endswith(
+        "3 of the 22 claim rows of this section would get another verdict at the figure's budget (before rule 1's "
+        "budget test and the not-testable guard), in 2 of its 3 claim tables.")
