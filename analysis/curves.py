@@ -154,7 +154,7 @@ RULES = (
     "13. \"constant\" (unaffected by the number of drivers): the range of the means over the sizes is at most 0.05.\n"
     "14. \"ends below its initial level\": at the largest size, episode 0 minus the final is above 0 by rule 2.\n\n"
     "Other words in the claim tables: **not judged** (a study that checks execution rather than the claim: the SUMO "
-    f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **{NOT_TESTABLE}** (rule 4 without room to rise); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
+    f"highway, sections {number('sumo', 1)}–{number('sumo', 3)}); **{NOT_TESTABLE}** (rule 4 without room to rise; in section {number('gridworld')}, a claim that favours a learner in a setting where no learner has learned); **seen in N episodes** / **not seen** (a description, for a claim the seed makes of "
     "another domain); in the learning-rules section *holds* (rule 2 against each of the three other schemes) and "
     "*not shown against …* (names the schemes against which rule 2 fails); in the robustness section a "
     "claim's count of the cells where it holds, and of those that rule 1 (a still-rising learner) or rule 4 (too "

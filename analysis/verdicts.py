@@ -48,10 +48,11 @@ ASSERTING = ("consistent", "partly consistent", "holds")
 FAILED = ("(not learned", "(cannot decide)", "straddles", "not shown")
 #: Words with which a part of a row's evidence says that its test went significantly against the sentence, where
 #: the rule needs that to deny rather than withhold: a learner's learned test significantly below its random level
-#: (rule 2) and rule 3's significant difference beyond ±0.04. A row whose evidence opens with
+#: (rule 2), rule 3's significant difference beyond ±0.04, and section 2's difference significantly below 0 (its
+#: *better* test contradicted). A row whose evidence opens with
 #: :data:`analysis.curves.CONTRADICTED` (rule 2's comparison significantly against, a favoured learner's test
 #: undecided) rests on the comparison printed right after the mark, the first p of its evidence.
-AGAINST = (curves.NOT_LEARNED, "a significant difference beyond")
+AGAINST = (curves.NOT_LEARNED, "a significant difference beyond", "by rule 2: contradicted")
 #: The verdict that denies; with :data:`AGAINST` it may rest on a p.
 DENYING = "not consistent"
 
