@@ -48,7 +48,8 @@ def main() -> None:
         (large, False, 8 if args.quick else 30, 2 if args.quick else 4),
     ]
     print(f"medians of {repeats} repeats, one core; agent-steps per second")
-    print(f"{'agents':>6} {'grid':>7} {'T':>3} {'state':<13} {'reward':<6} {'numba':>10} {'numpy':>10} {'ratio':>7}")
+    width = max(len(a) for a in GRID_ALGORITHMS)  # quicr_episode's, so the columns line up
+    print(f"{'agents':>6} {'grid':>7} {'T':>3} {'state':<13} {'reward':<{width}} {'numba':>10} {'numpy':>10} {'ratio':>7}")
     for problem, timed, fast_episodes, slow_episodes in workloads:
         for algorithm in GRID_ALGORITHMS:
             fast, slow = [], []
@@ -58,7 +59,7 @@ def main() -> None:
             f, s = statistics.median(fast), statistics.median(slow)
             grid = f"{problem.side}x{problem.side}"
             state = "(step,square)" if timed else "square"
-            print(f"{problem.agents:>6} {grid:>7} {problem.horizon:>3} {state:<13} {algorithm:<6} {f:>10.3e} {s:>10.3e} "
+            print(f"{problem.agents:>6} {grid:>7} {problem.horizon:>3} {state:<13} {algorithm:<{width}} {f:>10.3e} {s:>10.3e} "
                   f"{f / s:>6.0f}x",
                   flush=True)
 

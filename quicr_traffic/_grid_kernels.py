@@ -35,6 +35,9 @@ from quicr_traffic import _kernels, rewards, traces
 
 _token_rewards = register_jitable(rewards.token_rewards)
 _token_step_value = register_jitable(rewards.token_step_value)
+_track_sole_observers = register_jitable(rewards.track_sole_observers)
+#: ``rewards.SCHEME_CODES["quicr_episode"]``, the one scheme with per-token state to advance.
+QUICR_EPISODE = rewards.SCHEME_CODES["quicr_episode"]
 _choose = _kernels._choose
 _td_step = _kernels._td_step
 _apply_traces = _kernels._apply_traces
@@ -47,7 +50,7 @@ N_ACTIONS = 4
 
 def source_digest() -> int:
     """A digest of the shared source compiled into this kernel (a literal argument; see ``_kernels``)."""
-    parts = (rewards.token_rewards, rewards.token_step_value, _kernels._choice, _kernels._choose, _kernels._td_step,
+    parts = (rewards.token_rewards, rewards.token_step_value, rewards.track_sole_observers, _kernels._choice, _kernels._choose, _kernels._td_step,
              _kernels._apply_traces, traces.trace_sums)
     source = "".join(inspect.getsource(getattr(f, "py_func", f)) for f in parts).encode()
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
@@ -118,7 +121,7 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
         epsilon, alpha: exploration probability and learning rate.
         lam: trace decay of the trace rules.
         first_visit: first-visit Monte Carlo (a square may recur when the state has no step index).
-        code: reward scheme, ``rewards.SCHEME_CODES`` (0..3).
+        code: reward scheme, ``rewards.SCHEME_CODES`` of one of ``rewards.GRID_SCHEMES``.
         per_agent: a token pays once per agent on it (eq. 11 read literally, ``[grid] token_pay``).
         visit_from: episodes ``e >= visit_from`` of this block add to ``visits``.
         value_out: out, ``(E,)`` the episode values ``G``.
@@ -139,6 +142,7 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
     occupied = np.empty(n, dtype=np.int64)
     count = np.zeros(squares, dtype=np.int64)
     remaining = np.empty(squares)
+    sole = np.empty(squares, dtype=np.int64)  # quicr_episode's per-token state (rewards.track_sole_observers)
     online = rule == Q
     # The recorded episode of the rules applied at its end.
     path = np.empty((n, horizon + 1), dtype=np.int64)
@@ -150,6 +154,7 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
     ret = np.empty(horizon)
     for e in range(u.shape[0]):
         remaining[:] = values
+        sole[:] = -1
         pos[:] = start
         total = 0.0
         for t in range(horizon):
@@ -171,8 +176,10 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
                     o += 1
                 count[x] += 1
             seen = occupied[:o]
-            r = _token_rewards(code, new, cf, count, seen, remaining, per_agent)
+            r = _token_rewards(code, new, cf, count, seen, remaining, per_agent, sole, values)
             total += _token_step_value(seen, remaining, count, per_agent)
+            if code == QUICR_EPISODE:
+                _track_sole_observers(sole, new, count, seen, remaining)
             last = t + 1 == horizon
             for i in range(n):
                 if online:

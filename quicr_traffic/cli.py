@@ -448,6 +448,8 @@ def _summary_text(summary) -> str:
     measured = "final_measured_mean" in summary and summary["final_measured_mean"].notna().any()
     axes = axis_columns(summary)
     reference = "bound" if set(summary["model"]) == {"gridworld"} else "optimum"
+    # The column fits the longest name (the grid world's quicr_episode); 11 otherwise, as it always was.
+    width = max(11, *(len(str(a)) for a in summary["algorithm"]))
     lines = ["final performance (mean ± σ over seeds, last 10 % of episodes"
              + ("; greedy: epsilon = 0 at the last evaluation" if greedy else "") + "); peak of the seed-mean "
              f"curve after a trailing mean, at its episode; episodes until a seed's trailing mean reaches 90 % of "
@@ -457,13 +459,13 @@ def _summary_text(summary) -> str:
                      "column is SUMO's own score, the measured utility over its measured reference ([sumo] "
                      "normaliser), the score SUMO judges by")
     lines += [
-             f"{'model':<9} {'algorithm':<11} {'agents' if reference == 'bound' else 'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
+             f"{'model':<9} {'algorithm':<{width}} {'agents' if reference == 'bound' else 'drivers':>7} " + "".join(f"{axis:>8} " for axis in axes)
              + f"{'seeds':>5}  {'final':>15}  {'peak':>6} {'at':>6}  {'to 90 % (median)':>16}"
              + (f"  {'greedy':>15}" if greedy else "")
              + ("  SUMO: measured/reference" if measured else "")]
     for _, row in summary.iterrows():
         line = (
-            f"{row['model']:<9} {row['algorithm']:<11} {int(row['drivers']):>7} "
+            f"{row['model']:<9} {row['algorithm']:<{width}} {int(row['drivers']):>7} "
             + "".join(f"{row[axis]:>8g} " for axis in axes) + f"{int(row['seeds']):>5}  "
             f"{_mean_sd(row['final_performance_mean'], row['final_performance_std'], row['seeds'])}  "
             f"{row['peak_performance']:>6.3f} {int(row['peak_episode']):>6}  {_to_90(row):>16}"

@@ -22,15 +22,14 @@ from quicr_traffic.dynamics import RoadDynamics, SumoDynamics, episode_streams
 from quicr_traffic.errors import ConfigError, DependencyError
 from quicr_traffic.gridworld import ACTIONS, RIGHT, GridProblem, step_outcome
 from quicr_traffic.optimum import EpisodeOptimum
-from quicr_traffic.rewards import SCHEME_CODES, RewardFunction, occupancy, resolve_reward, token_rewards, token_step_value
+from quicr_traffic.rewards import (GRID_SCHEMES, SCHEME_CODES, RewardFunction, occupancy, resolve_reward, token_rewards,
+                                   token_step_value, track_sole_observers)
 from quicr_traffic.road import RoadProblem, start_roads
 
 OBSERVATIONS: Final[tuple[str, ...]] = ("position", "occupancy")
 RENDER_MODES: Final[tuple[str, ...]] = ("ansi", "rgb_array", "human")
 #: Frames per second of a ``human`` render's matplotlib window.
 RENDER_FPS: Final = 4
-#: The grid world's reward schemes (the road model's ``per_driver`` and reward functions have no grid form).
-GRID_SCHEMES: Final[tuple[str, ...]] = ("global", "local", "quicr", "dl")
 
 
 def pettingzoo():
@@ -398,6 +397,7 @@ class GridEnvCore(_AgentsCore):
         self._bound = float(problem.upper_bound())
         self._squares = np.full(n, problem.start, dtype=np.int64)
         self._remaining = problem.token_values.copy()
+        self._sole = np.full(squares, -1, dtype=np.int64)  # quicr_episode's per-token state
         self._t = 0
         self._started = False
         self._value = 0.0
@@ -424,6 +424,7 @@ class GridEnvCore(_AgentsCore):
         _check_seed(seed)
         self._squares = np.full(self.problem.agents, self.problem.start, dtype=np.int64)
         self._remaining = self.problem.token_values.copy()
+        self._sole = np.full(self.problem.squares, -1, dtype=np.int64)
         self._t = 0
         self._started = True
         self._value = 0.0
@@ -457,8 +458,9 @@ class GridEnvCore(_AgentsCore):
         new = table[self._squares, chosen]
         count, occupied = step_outcome(new, self.problem.squares)
         values = token_rewards(self._code, new, table[self._squares, RIGHT], count, occupied, self._remaining,
-                               self.problem.per_agent)
+                               self.problem.per_agent, self._sole, self.problem.token_values)
         self._value += token_step_value(occupied, self._remaining, count, self.problem.per_agent)
+        track_sole_observers(self._sole, new, count, occupied, self._remaining)
         self._remaining[occupied] = 0.0
         self._squares = new
         self._t += 1

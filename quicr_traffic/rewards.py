@@ -42,6 +42,10 @@ from quicr_traffic.errors import ConfigError
 
 Scheme = Literal["global", "local", "quicr", "dl", "per_driver"]
 SCHEMES: Final[tuple[str, ...]] = ("global", "local", "quicr", "dl", "per_driver")
+#: The grid world's schemes (:func:`token_rewards`): the road model's but ``per_driver``, and ``quicr_episode``,
+#: QUICR with the agent in the absorbing state for the whole episode. The road model has no such scheme: it pays
+#: only at the last step, where removing a driver for the episode and for that step give the same counterfactual.
+GRID_SCHEMES: Final[tuple[str, ...]] = ("global", "local", "quicr", "dl", "quicr_episode")
 
 
 # --------------------------------------------------------------------------- validation
@@ -106,8 +110,8 @@ def _validate_scheme(scheme: str) -> str:
 # drivers, and the compiled kernel (``quicr_traffic._kernels``) compiles this
 # very function with numba. Both engines therefore add the very same floats.
 
-#: Integer codes of the schemes, as the compiled kernel takes them.
-SCHEME_CODES: Final[dict[str, int]] = {name: code for code, name in enumerate(SCHEMES)}
+#: Integer codes of the schemes, as the compiled kernels take them (the grid-only ``quicr_episode`` after the rest).
+SCHEME_CODES: Final[dict[str, int]] = {name: code for code, name in enumerate((*SCHEMES, "quicr_episode"))}
 
 
 def exponential_speed(k, capacity):
@@ -574,14 +578,18 @@ def resolve_reward(reward: str | RewardFunction) -> tuple[str, RewardFunction]:
 # The seed's grid world (Sec. 4, eq. 11) pays for tokens: each square holds a
 # token of value V_x in [0, 1], and only its first observation in an episode
 # pays. The model (quicr_traffic.gridworld) tracks what is still unobserved as
-# ``remaining[x]`` (V_x, or 0.0 once observed), so the four schemes below are
-# functions of one step's outcome only. Like ``driver_rewards`` they use only
-# indexing, loops and ``np.where``: numpy runs them vectorised over agents and
-# the grid kernel (quicr_traffic._grid_kernels) compiles these very functions.
+# ``remaining[x]`` (V_x, or 0.0 once observed), so four of the five schemes below
+# are functions of one step's outcome only (``quicr_episode`` also reads one int
+# per square, ``sole``, below). Like ``driver_rewards`` they use only indexing,
+# loops and ``np.where``: numpy runs them vectorised over agents and the grid
+# kernel (quicr_traffic._grid_kernels) compiles these very functions.
 #
-# Counterfactuals act on the current step only; the observation history stays
-# the factual one (the absorbing state observes nothing, so removing agent i at
-# step t cannot change which tokens were observed before t).
+# ``quicr``'s and ``dl``'s counterfactuals act on the current step only; the
+# observation history stays the factual one (the absorbing state observes
+# nothing, so removing agent i at step t cannot change which tokens were
+# observed before t). ``quicr_episode`` is the other reading of the seed's
+# r_t(s_t - s_{t,i} + c): agent i in the absorbing state for the whole episode,
+# so the counterfactual's token history is the other agents' alone (below).
 #
 # How a first observation pays is the model's ``[grid] token_pay`` (the
 # ``per_agent`` argument below). By default (``once``, this project's reading of
@@ -609,6 +617,24 @@ def resolve_reward(reward: str | RewardFunction) -> tuple[str, RewardFunction]:
 #   quicr   remaining[x_i]: removing agent i removes exactly its own term, so
 #           QUICR's reward is local Q's
 #   dl      remaining[x_i] - remaining[c_i], or 0 if c_i == x_i
+#
+# ``quicr_episode``: r_t(s_t) - r_t^{-i}, where r_t^{-i} is the step-t system
+# reward of the world in which agent i observed nothing at any step. Summed over
+# an episode it is G - G_{-i}, the episode's difference reward. The two worlds
+# differ only on the tokens that i alone first observed: in the other world such
+# a token is first observed at the first later step at which another agent
+# stands on it, by the agents there then (or never). So agent i gets
+#
+#   at step t   quicr's reward (above, under either pay), and
+#   minus       V_x for each token x it alone first observed before t that
+#               another agent stands on at t for the first time since; with
+#               ``per_agent``, V_x times the number of those agents (each of
+#               them would have been paid it then)
+#
+# O(n) per step with one int per square of state, ``sole[x]``: the agent that
+# alone first observed x while no other agent has stood on it since, else -1
+# (unobserved, first observed by several at once, or charged already).
+# :func:`track_sole_observers` is the one place that state changes.
 
 
 def token_step_value(occupied, remaining, count, per_agent):
@@ -633,11 +659,11 @@ def token_step_value(occupied, remaining, count, per_agent):
     return total
 
 
-def token_rewards(code, square, counterfactual, count, occupied, remaining, per_agent):
+def token_rewards(code, square, counterfactual, count, occupied, remaining, per_agent, sole, values):
     """Rewards of one step's agents in the token grid world, in O(n).
 
     Args:
-        code: ``SCHEME_CODES`` of ``global``, ``local``, ``quicr`` or ``dl``.
+        code: ``SCHEME_CODES`` of one of :data:`GRID_SCHEMES`.
         square: each agent's square after the step, int64, shape ``(n,)``.
         counterfactual: the square action 0 would have reached from the agent's
             previous square (read by ``dl`` only), int64, shape ``(n,)``.
@@ -645,6 +671,11 @@ def token_rewards(code, square, counterfactual, count, occupied, remaining, per_
         occupied: distinct occupied squares, as :func:`token_step_value`.
         remaining: as :func:`token_step_value`.
         per_agent: as :func:`token_step_value`.
+        sole: the sole first observer of each square's token with no other
+            agent on it since, else -1, as of the step before, int64, shape
+            ``(S,)`` (:func:`track_sole_observers`; read by ``quicr_episode`` only).
+        values: the token values ``V_x``, float64, shape ``(S,)`` (read by
+            ``quicr_episode`` only).
 
     Returns:
         float64 rewards, shape ``(n,)``.
@@ -662,6 +693,16 @@ def token_rewards(code, square, counterfactual, count, occupied, remaining, per_
         leave = np.where(count[square] == 1, own, 0.0)
     if code == 2:  # quicr
         return leave
+    if code == 5:  # quicr_episode: quicr's reward, less what the world without agent k pays others now
+        out = leave.copy()
+        for j in range(occupied.shape[0]):
+            x = occupied[j]
+            k = sole[x]
+            if k >= 0:
+                others = count[x] - (1 if square[k] == x else 0)
+                if others > 0:
+                    out[k] -= values[x] * others if per_agent else values[x]
+        return out
     if per_agent:
         # dl: agent i on c_i instead would be paid that token whoever else is there.
         join = remaining[counterfactual]
@@ -669,3 +710,26 @@ def token_rewards(code, square, counterfactual, count, occupied, remaining, per_
         # dl: agent i on c_i instead gains that token only if nobody is there.
         join = np.where(count[counterfactual] == 0, remaining[counterfactual], 0.0)
     return np.where(counterfactual == square, 0.0, leave - join)
+
+
+def track_sole_observers(sole, square, count, occupied, remaining):
+    """Advance ``quicr_episode``'s per-token state by one step, in place, in O(n).
+
+    Call it after :func:`token_rewards` and before the step's tokens are marked
+    observed. A token whose sole first observer another agent now stands beside
+    (or in place of) has been charged and settles to -1; a token first observed
+    at this step by one agent alone records that agent.
+
+    Args:
+        sole: as :func:`token_rewards`, shape ``(S,)``; updated in place.
+        square, count, occupied, remaining: this step's, as :func:`token_rewards`.
+    """
+    for j in range(occupied.shape[0]):
+        x = occupied[j]
+        k = sole[x]
+        if k >= 0 and count[x] - (1 if square[k] == x else 0) > 0:
+            sole[x] = -1
+    for i in range(square.shape[0]):
+        x = square[i]
+        if count[x] == 1 and remaining[x] > 0:
+            sole[x] = i

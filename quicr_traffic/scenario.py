@@ -25,7 +25,7 @@ from typing import Any, Final
 
 from quicr_traffic import models
 from quicr_traffic.errors import ConfigError, ScenarioError
-from quicr_traffic.learners.config import ALGORITHMS, ENGINES, RULES, TRACE_RULES, LearningConfig
+from quicr_traffic.learners.config import ALGORITHM_SCHEMES, ENGINES, RULES, TRACE_RULES, LearningConfig
 from quicr_traffic.paths import PACKAGED, builtin_paths, canonical, packaged_networks, resolve
 from quicr_traffic.road import DEFAULT_CAPACITY, DEFAULT_WEIGHT, EPISODE_KINDS, REFERENCE_DRIVERS, RoadSet
 from quicr_traffic.tables import AXES, Point
@@ -141,7 +141,8 @@ class LearningSection:
     """``[learning]``."""
 
     algorithms: tuple[str, ...] = ("q", "local", "quicr", "dl")
-    """Learners to compare: ``q``, ``local``, ``quicr``, ``dl``, ``per_driver``."""
+    """Learners to compare: ``q``, ``local``, ``quicr``, ``dl``, ``per_driver`` (road models); the grid world's
+    ``q``, ``local``, ``quicr``, ``dl`` and ``quicr_episode``."""
     episodes: int = 2000
     """Episodes per run, >= 1."""
     epsilon: float | tuple[float, ...] = 0.05
@@ -587,8 +588,8 @@ def _validate(s: Scenario) -> None:
     if not ln.algorithms:
         fail("[learning].algorithms", [], "at least one algorithm")
     for a in ln.algorithms:
-        if a not in ALGORITHMS:
-            fail("[learning].algorithms", a, f"algorithms among {', '.join(ALGORITHMS)}")
+        if a not in ALGORITHM_SCHEMES:
+            fail("[learning].algorithms", a, f"algorithms among {', '.join(ALGORITHM_SCHEMES)}")
     if len(set(ln.algorithms)) != len(ln.algorithms):
         fail("[learning].algorithms", list(ln.algorithms), "distinct algorithms")
     if ln.episodes < 1:

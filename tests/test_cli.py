@@ -822,6 +822,13 @@ def test_the_printed_summary_says_which_score_is_the_lane_models_and_which_is_su
     assert "reaches 90 % of the bound" in grid and "lane model" not in grid
     assert next(line for line in grid.splitlines() if line.startswith("model")).split()[:3] == \
         ["model", "algorithm", "agents"]
+    # The algorithm column fits the grid world's longest name, so every column still lines up under its header.
+    rows = [{**row, "model": "gridworld", "algorithm": a, "final_measured_mean": float("nan")}
+            for a in ("quicr", "quicr_episode")]
+    lines = [line for line in _summary_text(pd.DataFrame(rows)).splitlines() if line.startswith(("model", "gridworld"))]
+    header, *printed = lines
+    ends = {header.index("agents") + len("agents")} | {line.index(" 50 ") + len(" 50") for line in printed}
+    assert len(printed) == 2 and len(ends) == 1  # the agent count ends under its right-aligned header
 
 
 def test_an_interrupted_command_says_what_it_kept_as_that_command_keeps_it() -> None:

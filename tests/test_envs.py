@@ -345,14 +345,14 @@ def test_the_ansi_bars_start_in_one_column() -> None:
 def test_the_grid_env_plays_the_grid_engine_bit_for_bit(token_pay: str) -> None:
     # The engine's reference rule, play_grid_episode, and the env driven by the same actions agree
     # on every step's rewards and on the episode value, for every scheme and either token pay.
-    from quicr_traffic.gridworld import GridProblem
+    from quicr_traffic.gridworld import GridProblem, episode_value
     from quicr_traffic.learners.config import LearningConfig
     from quicr_traffic.learners.grid import play_grid_episode
-    from quicr_traffic.rewards import SCHEME_CODES
+    from quicr_traffic.rewards import GRID_SCHEMES, SCHEME_CODES
 
     problem = GridProblem.build("random", 6, 5, 6, token_seed=2, token_pay=token_pay)
     rng = np.random.default_rng(8)
-    for scheme in ("global", "local", "quicr", "dl"):
+    for scheme in GRID_SCHEMES:
         env = envs.env_from_problem(problem, scheme)
         obs, info = env.reset(seed=0)
         assert {o[1] for o in obs.values()} == {problem.start} and info["agent_0"]["G"] == 0.0
@@ -362,9 +362,10 @@ def test_the_grid_env_plays_the_grid_engine_bit_for_bit(token_pay: str) -> None:
         expected_value = play_grid_episode(q.copy(), rng.random((problem.agents, problem.horizon)), problem, config,
                                            SCHEME_CODES[scheme], learn=False)
         total = np.zeros(problem.agents)
+        taken = np.empty((problem.agents, problem.horizon), dtype=np.int64)
         for t in range(problem.horizon):
             squares = np.array([obs[f"agent_{i}"][1] for i in range(problem.agents)])
-            actions = q[np.arange(problem.agents), t, squares].argmax(axis=1)
+            taken[:, t] = actions = q[np.arange(problem.agents), t, squares].argmax(axis=1)
             obs, rewards, term, trunc, info = env.step({f"agent_{i}": int(a) for i, a in enumerate(actions)})
             total += [rewards[f"agent_{i}"] for i in range(problem.agents)]
         assert all(term.values()) and not any(trunc.values()) and env.agents == []
@@ -372,6 +373,10 @@ def test_the_grid_env_plays_the_grid_engine_bit_for_bit(token_pay: str) -> None:
         assert info["agent_0"]["G_star"] == problem.upper_bound()
         if scheme == "global":
             assert total[0] == pytest.approx(expected_value)
+        if scheme == "quicr_episode":  # each agent's episode sums to G − G_{-i}, the others' replay without it
+            rest = GridProblem(problem.side, problem.agents - 1, problem.horizon, problem.values, token_pay)
+            without = [episode_value(rest, np.delete(taken, i, axis=0)) for i in range(problem.agents)]
+            assert total == pytest.approx(expected_value - np.array(without))
 
 
 def test_the_grid_env_is_made_through_the_model_registry_and_checks_its_arguments() -> None:

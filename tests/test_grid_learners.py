@@ -132,12 +132,24 @@ def test_compiled_and_reference_engines_are_bit_identical(algorithm: str, observ
     assert np.count_nonzero(fast.q) > 0
 
 
-def test_same_seed_same_bits_other_seed_other_bits() -> None:
-    a = train_grid(SMALL, "quicr", 40, seed=1, trials=2)
-    b = train_grid(SMALL, "quicr", 40, seed=1, trials=2)
-    c = train_grid(SMALL, "quicr", 40, seed=2, trials=2)
+@pytest.mark.parametrize("algorithm", ["quicr", "quicr_episode"])
+def test_same_seed_same_bits_other_seed_other_bits(algorithm: str) -> None:
+    a = train_grid(SMALL, algorithm, 40, seed=1, trials=2)
+    b = train_grid(SMALL, algorithm, 40, seed=1, trials=2)
+    c = train_grid(SMALL, algorithm, 40, seed=2, trials=2)
     assert_equal(a, b)
     assert not np.array_equal(a.global_reward, c.global_reward)
+
+
+@pytest.mark.parametrize("problem", [SMALL, LITERAL], ids=["once", "per_agent"])
+def test_quicr_episode_learns_its_own_tables_under_either_pay(problem: GridProblem) -> None:
+    # Removing the agent for the whole episode charges it when another agent later reaches a token it alone took,
+    # so its tables are neither quicr's nor (paid per agent, where quicr's reward is local Q's) local Q's; the
+    # first episode, played on all-zero tables, is the same random walk for every learner.
+    episode, quicr, local = (train_grid(problem, a, SMALL_EPISODES, seed=2, trials=2)
+                             for a in ("quicr_episode", "quicr", "local"))
+    assert not np.array_equal(episode.q, quicr.q) and not np.array_equal(episode.q, local.q)
+    assert np.array_equal(episode.global_reward[:, 0], quicr.global_reward[:, 0])
 
 
 def test_trial_streams_do_not_depend_on_the_batch_and_runs_are_prefixes() -> None:

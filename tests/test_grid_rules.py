@@ -127,11 +127,12 @@ def replay_grid(q: np.ndarray, u: np.ndarray, code: int, config: LearningConfig)
     """Play without learning, recording the episode, then apply_rule; returns the nonzero updates."""
     from quicr_traffic.gridworld import RIGHT, step_outcome
     from quicr_traffic.learners import select_actions
-    from quicr_traffic.rewards import token_rewards
+    from quicr_traffic.rewards import token_rewards, track_sole_observers
 
     n, horizon = SMALL.agents, SMALL.horizon
     agent = np.arange(n)
     remaining = SMALL.token_values.copy()
+    sole = np.full(SMALL.squares, -1, dtype=np.int64)
     path = np.empty((n, horizon + 1), dtype=np.int64)
     actions = np.empty((n, horizon), dtype=np.int64)
     rewards = np.empty((n, horizon))
@@ -141,7 +142,8 @@ def replay_grid(q: np.ndarray, u: np.ndarray, code: int, config: LearningConfig)
         path[:, t + 1] = SMALL.next_square[path[:, t], actions[:, t]]
         count, occupied = step_outcome(path[:, t + 1], SMALL.squares)
         rewards[:, t] = token_rewards(code, path[:, t + 1], SMALL.next_square[path[:, t], RIGHT], count, occupied,
-                                      remaining, False)
+                                      remaining, False, sole, SMALL.token_values)
+        track_sole_observers(sole, path[:, t + 1], count, occupied, remaining)
         remaining[occupied] = 0.0
     before = q.copy()
     apply_rule(q, path, actions, rewards, config)

@@ -108,6 +108,24 @@ def test_bad_grid_keys_name_the_key(change, needle) -> None:
     assert needle in str(info.value)
 
 
+def test_quicr_episode_is_a_grid_algorithm_only_and_its_runs_are_train_grids(tmp_path: Path) -> None:
+    s = sio.loads(GRID.replace("epsilon = 0.15", 'epsilon = 0.15\nalgorithms = ["quicr", "quicr_episode"]'))
+    assert s.learning.algorithms == ("quicr", "quicr_episode")
+    tables = run_study(s, tmp_path / "e", workers=1, plots=False, progress=False).episodes
+    from quicr_traffic.learners import train_grid
+
+    rows = tables[(tables["algorithm"] == "quicr_episode") & (tables["seed"] == 1)].sort_values("episode")
+    direct = train_grid(s.problem(6), "quicr_episode", 20, seed=s.learning.seed, trials=[1], config=s.learning_config())
+    assert np.array_equal(rows["global_reward"].to_numpy(), direct.global_reward[0])
+    # The road models have no such learner (their reward is paid at the last step only, where both readings of
+    # the counterfactual coincide): refused with the key, the value and the model's own algorithms.
+    with pytest.raises(ScenarioError, match=r"\[learning\]\.algorithms: expected algorithms of model 'abstract' among q, local, quicr, dl, "
+                       r"per_driver, got 'quicr_episode'"):
+        sio.loads('model = "abstract"\n[learning]\nalgorithms = ["quicr_episode"]\n')
+    with pytest.raises(ScenarioError, match=r"\[learning\]\.algorithms.*among q, local, quicr, dl, per_driver, quicr_episode"):
+        sio.loads(GRID.replace("epsilon = 0.15", 'epsilon = 0.15\nalgorithms = ["quicr_whole"]'))
+
+
 def test_a_discount_below_one_with_another_rule_names_both_keys() -> None:
     text = GRID.replace("side = 8", "side = 8\ndiscount = 0.9").replace("epsilon = 0.15", 'epsilon = 0.15\nrule = "sarsa"')
     with pytest.raises(ScenarioError, match=r"\[grid\]\.discount.*\[learning\]\.rule"):

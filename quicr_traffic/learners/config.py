@@ -20,8 +20,10 @@ ALGORITHM_SCHEMES: Final[dict[str, str]] = {
     "quicr": "quicr",
     "dl": "dl",
     "per_driver": "per_driver",
+    "quicr_episode": "quicr_episode",
 }
-ALGORITHMS: Final[tuple[str, ...]] = tuple(ALGORITHM_SCHEMES)
+#: The road models' algorithms: all but the grid world's ``quicr_episode`` (:data:`GRID_ALGORITHMS`).
+ALGORITHMS: Final[tuple[str, ...]] = ("q", "local", "quicr", "dl", "per_driver")
 
 Engine = Literal["numba", "numpy"]
 ENGINES: Final[tuple[str, ...]] = ("numba", "numpy")
@@ -94,12 +96,14 @@ def scheme_for(algorithm: str) -> str:
     try:
         return ALGORITHM_SCHEMES[algorithm]
     except KeyError:
-        raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}; got {algorithm!r}") from None
+        raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHM_SCHEMES)}; got {algorithm!r}") from None
 
 
 
-#: Study algorithms the grid world has (the selfish share is a road-model notion).
-GRID_ALGORITHMS: Final[tuple[str, ...]] = ("q", "local", "quicr", "dl")
+#: Study algorithms the grid world has (the selfish share is a road-model notion). ``quicr_episode`` is QUICR with
+#: the agent in the absorbing state for the whole episode (``rewards.token_rewards``); ``quicr`` removes it at the
+#: current step only.
+GRID_ALGORITHMS: Final[tuple[str, ...]] = ("q", "local", "quicr", "dl", "quicr_episode")
 
 
 def is_discount(value: object) -> bool:

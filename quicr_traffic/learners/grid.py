@@ -15,7 +15,7 @@ from quicr_traffic.learners.config import (DRAW_CHUNK, ENGINES, GRID_ALGORITHMS,
 from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.learners.traces import apply_rule
 from quicr_traffic.learners.trials import Evaluation, evaluation_generators, evaluation_points, trial_generators
-from quicr_traffic.rewards import SCHEME_CODES, token_rewards, token_step_value
+from quicr_traffic.rewards import SCHEME_CODES, token_rewards, token_step_value, track_sole_observers
 
 # The same rules on the seed's grid world (Sec. 4; quicr_traffic.gridworld).
 # Its reward arrives at every step. TD(0) (rule ``q``, the seed's) applies its
@@ -76,7 +76,7 @@ def play_grid_episode(
         u: the episode's draws, shape ``(n, T)``.
         problem: the grid world.
         config: epsilon, alpha and the learning rule (:func:`apply_rule`).
-        code: reward scheme, ``rewards.SCHEME_CODES`` (``global``, ``local``, ``quicr``, ``dl``).
+        code: reward scheme, ``rewards.SCHEME_CODES`` of one of ``rewards.GRID_SCHEMES``.
         visits: if given, shape ``(S,)``; each agent-step adds 1 on the square it ends on.
         learn: update ``q``; ``False`` only plays (greedy evaluation, with ``epsilon = 0``).
         discount: ``gamma`` of rule ``q``'s target ``r + gamma max_a Q(s', a)``, in ``(0, 1]``
@@ -88,6 +88,7 @@ def play_grid_episode(
     n, horizon, squares = problem.agents, problem.horizon, problem.squares
     agent = np.arange(n)
     remaining = problem.token_values.copy()
+    sole = np.full(squares, -1, dtype=np.int64)  # quicr_episode's per-token state
     square = np.full(n, problem.start, dtype=np.int64)
     total = 0.0
     timed = q.shape[1] > 1
@@ -102,8 +103,10 @@ def play_grid_episode(
         new = problem.next_square[square, action]
         count, occupied = step_outcome(new, squares)
         rewards = token_rewards(code, new, problem.next_square[square, RIGHT], count, occupied, remaining,
-                                problem.per_agent)
+                                problem.per_agent, sole, problem.token_values)
         total += token_step_value(occupied, remaining, count, problem.per_agent)
+        if code == SCHEME_CODES["quicr_episode"]:
+            track_sole_observers(sole, new, count, occupied, remaining)
         if online:
             future = q[agent, after, new].max(axis=-1) if t + 1 < horizon else 0.0
             q[agent, layer, square, action] += config.alpha * (rewards + discount * future
@@ -139,7 +142,8 @@ def train_grid(
 
     Args:
         problem: the grid world.
-        algorithm: ``q``, ``local``, ``quicr`` or ``dl``.
+        algorithm: one of ``GRID_ALGORITHMS``: ``q``, ``local``, ``quicr``, ``dl`` or ``quicr_episode`` (QUICR with
+            the agent in the absorbing state for the whole episode, ``rewards.token_rewards``).
         episodes: number of episodes ``>= 1``.
         seed: run seed; trial streams derive from it (:func:`trial_seeds`).
         trials: the trial indices to run, or a count ``N`` meaning ``0..N-1``.
