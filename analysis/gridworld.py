@@ -35,7 +35,7 @@ from quicr_traffic.learners.rule import select_actions
 from quicr_traffic.plots import LABELS
 from analysis.canvas import pyplot as _pyplot
 from analysis.outline import number as section_number, subtitle, title
-from analysis.verdicts import VARIANT
+from analysis.verdicts import VARIANT, short_sentence
 from quicr_traffic.scenario import DriversSection, Scenario, to_toml
 
 HEADING = title("gridworld", "The grid world (seed Sec. 4, Figs. 2–7)")
@@ -74,6 +74,20 @@ SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_
 STATE = "state: step and square"
 #: How the claims of those runs name their state.
 SQUARE_STATE = "state: the square alone (the seed's)"
+#: Appended to the setting of every claim row that reads QUICR: its counterfactual is this package's variant of the
+#: seed's eq. 4 (the absorbing state), not the seed's definition (:data:`GRID_NOTE`).
+COUNTERFACTUAL = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
+#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``), the other reading of eq. 4.
+EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the other reading of the "
+                          "seed's eq. 4)")
+
+
+def reads_quicr(row: tuple) -> bool:
+    """Whether a claim row (claim, text, verdict, the learners or (learner, size) pairs it reads) reads QUICR: the
+    rows that name QUICR's counterfactual, and the only ones the :data:`WHOLE` studies judge again."""
+    return any((r[0] if isinstance(r, tuple) else r) == "quicr" for r in row[3])
+
+
 #: Figs. 3 and 6 again with eq. 11 read literally (``[grid] token_pay = "per_agent"``: a token pays once per agent
 #: on it), the learners' state and the budget of the main runs.
 LITERAL = {"grid_edge_40": "grid_edge_40_eq11", "grid_random_40": "grid_random_40_eq11"}
@@ -89,6 +103,18 @@ DISCOUNTED = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}" for key in
 #: square-alone scaling studies of :data:`SQUARE` with ``[grid] discount``). (figure key, gamma) -> study key.
 DISCOUNTED_SCALING = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}"
                       for key in ("grid_edge_scaling", "grid_random_scaling") for g in DISCOUNTS}
+
+
+#: QUICR with the agent in the absorbing state for the whole episode (the learner ``quicr_episode``, the other reading
+#: of the seed's r_t(s_t − s_{t,i} + c)): every study whose rows read QUICR, and the budget test's long runs, again with
+#: that learner alone, every other option, seed and budget unchanged. A trial's random stream derives from the run seed
+#: and the trial alone, whatever the learner, so these runs share each seed's draws with the base study's learners, and
+#: the base study read with QUICR's runs replaced by these is the study with the whole-episode counterfactual
+#: (:func:`whole_episode`). Base study key -> study key.
+WHOLE = {key: f"{key}_quicr_episode" for key in (*KEYS, *LONG.values(), *SQUARE.values(), *LITERAL.values(),
+                                                   *DISCOUNTED.values(), *DISCOUNTED_SCALING.values())}
+#: The learner of the :data:`WHOLE` studies.
+WHOLE_LEARNER = "quicr_episode"
 
 
 def discounted_state(gamma: float) -> str:
@@ -254,7 +280,29 @@ def grid_studies(quick: bool) -> dict[str, Scenario]:
         s = specs[key]
         specs[discounted_key] = replace(s, name=f"{s.name}-square-discount{round(gamma * 100):03d}",
                                         options=replace(s.options, observe_time=False, discount=gamma))
+    for key, whole_key in WHOLE.items():
+        s = specs[key]
+        specs[whole_key] = replace(s, name=f"{s.name}-quicr-episode",
+                                   learning=replace(s.learning, algorithms=(WHOLE_LEARNER,)))
     return specs
+
+
+def whole_episode(base: pd.DataFrame, whole: pd.DataFrame) -> pd.DataFrame:
+    """The study ``base`` read with QUICR's counterfactual for the whole episode: its episode rows with QUICR's runs
+    replaced by the ``quicr_episode`` runs of its :data:`WHOLE` study ``whole``, labelled ``quicr``, so that every
+    claim function of the section reads them as QUICR and pairs them with the same seeds' rivals.
+
+    Raises:
+        ValueError: the two studies do not cover the same (agents, seed, episode) rows.
+    """
+    mine = whole[whole["algorithm"] == WHOLE_LEARNER]
+    theirs = base[base["algorithm"] == "quicr"]
+    keys = ["drivers", "seed", "episode"]
+    if len(mine) != len(theirs) or not mine[keys].sort_values(keys).reset_index(drop=True).equals(
+            theirs[keys].sort_values(keys).reset_index(drop=True)):
+        raise ValueError(f"the {WHOLE_LEARNER} runs ({len(mine)} rows) do not cover the base study's QUICR runs "
+                         f"({len(theirs)} rows) episode for episode")
+    return pd.concat([base[base["algorithm"] != "quicr"], mine.assign(algorithm="quicr")], ignore_index=True)
 
 
 # --------------------------------------------------------------------------- statistics
@@ -1019,7 +1067,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         f"episodes ({LONG_FACTOR:g}× the figures' budget). Figs. 3, 6, 4 and 7 again with the seed's state, the "
         "square alone, Figs. 3 and 6 again with eq. 11 read literally (a token paid once per agent on it), and Figs. 3, "
         "6, 4 and 7 with the square alone and a discount, γ = " + ", ".join(f"{g:g}" for g in DISCOUNTS)
-        + f" ({section_number('gridworld', 1)}): each at its figure's budget. Rule 1's budgets are fixed per figure ("
+        + f" ({section_number('gridworld', 1)}), and each of these studies and the budget test's long runs again with "
+        "QUICR's agent removed for the whole episode (`quicr_episode` alone; the other learners' runs reused): each at "
+        "its figure's budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
         f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation and visit runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
@@ -1038,7 +1088,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
                "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
-               "counterfactual, this package's variant of the seed's eq. 4 (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "",
+               "counterfactual: the agent removed at the current step only, this package's variant of the seed's eq. 4, "
+               "or for the whole episode, the other reading (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
@@ -1118,8 +1169,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "of several agents on a token) where two or more agents first observe a token at the same step, "
                f"counted here in {REPLAY_EPISODES} episodes per seed replayed with the final Q-tables of {section_number('gridworld', 4)}'s runs "
                f"(ε = {edge.learning.epsilon}, {visit_seeds} seeds, 40 agents) and for uniformly random agents. "
-               "`[grid] token_pay = \"per_agent\"` implements eq. 11 as written; under it QUICR's reward *is* local "
-               "Q's (removing agent i removes its own term only), and Figs. 3 and 6 run under it "
+               "`[grid] token_pay = \"per_agent\"` implements eq. 11 as written; under it the current-step QUICR's reward "
+               "*is* local Q's (removing agent i removes its own term only), and Figs. 3 and 6 run under it "
                f"(`{LITERAL['grid_edge_40']}`, `{LITERAL['grid_random_40']}`) are judged as variants in "
                f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}:", "")
     report.table(shared_table(shared))
@@ -1177,6 +1228,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                   ablation_seeds >= curves.MIN_SEEDS)
     report.add(state_line, "")
     lead_runs: list[SeedStateRun] = []
+    whole_runs: list[WholeEpisodeRun] = []
 
     for part, (key, name, fig) in enumerate((("grid_edge_40", "Edge", 3), ("grid_random_40", "Random", 6)), start=2):
         episodes, summary = data[key]
@@ -1246,11 +1298,36 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"{literal_problems[name].upper_bound():.1f}, n times the one-agent bound; final "
                    + ", ".join(f"{a} {literal_final[a].mean():.3f}" for a in ALGORITHMS)
                    + f"; uniformly random agents {literal_levels[name]:.3f}). QUICR's and local Q's runs are "
-                   + ("identical bit for bit, every seed and episode (under this pay QUICR's reward is local Q's, and "
+                   + ("identical bit for bit, every seed and episode (under this pay the current-step QUICR's reward is local Q's, and "
                       "the two share their seeds' draws)" if same else "not identical")
                    + "; no visit runs, so the row on the token value underfoot is left out:", "")
-        figure_claims(report, literal_episodes, literal, key, name, literal_levels[name], state=LITERAL_STATE,
-                      line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the main runs.")
+        literal_rows = figure_claims(report, literal_episodes, literal, key, name, literal_levels[name],
+                                     state=LITERAL_STATE,
+                                     line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the "
+                                          "main runs.")
+        settings = [("(step, square)", key, STATE, main_rows, levels[name]),
+                    ("square alone", SQUARE[key], SQUARE_STATE, square_rows, levels[name]),
+                    *((f"square alone, γ = {g:g}", DISCOUNTED[(key, g)], discounted_state(g), rows_g, levels[name])
+                      for g, rows_g in discounted_rows),
+                    ("eq. 11 read literally", LITERAL[key], LITERAL_STATE, literal_rows, literal_levels[name])]
+        report.add(whole_intro(s.learning.seeds, s.learning.episodes), "")
+        both = pd.concat([episodes, data[WHOLE[key]][0]], ignore_index=True)
+        report.figure(with_levels(plots.learning_curves(both, title=f"Grid world, {name} tokens, 40 agents: QUICR's two "
+                                                                    "counterfactuals"), start, levels[name]),
+                      f"{WHOLE[key]}_curves.png",
+                      f"{name} tokens, 40 agents, state (step, square): the figure's four learners and QUICR with the "
+                      f"agent removed for the whole episode (`quicr_episode`), mean ± σ over {s.learning.seeds} seeds; "
+                      "dotted: the start level of the figure above (pooled over its four learners); dashed: uniformly "
+                      "random agents, computed exactly")
+        for setting, study, state, rows_now, level in settings:
+            base = data[study][0]
+            combined = whole_episode(base, data[WHOLE[study]][0])
+            run_label = f"Fig. {fig} ({name})"
+            report.add(whole_setting_text(setting, study, base, combined), "")
+            rows_whole = figure_claims(report, combined, specs[study], key, name, level, state=state,
+                                       counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True,
+                                       line=whole_line(setting))
+            whole_runs.append(whole_episode_run(run_label, setting, base, combined, rows_now, rows_whole))
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
     crowd = {name: paired(value_underfoot(problems[name], visits[(name, "local")]),
@@ -1320,8 +1397,40 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                 line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.")[1]))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows,
                                         tuple(discounted_rows)))
+        # The whole-episode reading of each of the figure's studies, with the long finals the base study's rows read:
+        # at 40 agents the 40-agent study's (its first episodes are these runs), at the largest size the long runs'.
+        report.add(whole_intro(s.learning.seeds, s.learning.episodes), "")
+        report.figure(with_levels(plots.scaling(pd.concat([summary, data[WHOLE[key]][1]], ignore_index=True),
+                                                title=f"Grid world scaling, {name} tokens: QUICR's two counterfactuals"),
+                                  starts, scale_levels),
+                      f"{WHOLE[key]}_scaling.png",
+                      f"{name} tokens, state (step, square): final performance vs agents of the figure's four learners "
+                      f"and of QUICR with the agent removed for the whole episode (`quicr_episode`), mean ± σ over "
+                      f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level of the figure "
+                      "above at each size; dashed: uniformly random agents at each size, computed exactly")
+        settings = [("(step, square)", key, SMALL[key], STATE, main_rows),
+                    ("square alone", SQUARE[key], SQUARE[SMALL[key]], SQUARE_STATE, square_rows),
+                    *((f"square alone, γ = {g:g}", DISCOUNTED_SCALING[(key, g)], DISCOUNTED[(SMALL[key], g)],
+                       discounted_state(g), rows_g) for g, rows_g in discounted_rows)]
+        for setting, study, small_study, state, rows_now in settings:
+            base = data[study][0]
+            combined = whole_episode(base, data[WHOLE[study]][0])
+            small_combined = whole_episode(data[small_study][0], data[WHOLE[small_study]][0])
+            long_combined = (whole_episode(long_episodes, data[WHOLE[long_key]][0])
+                             if study == key and long_key else None)
+            report.add(whole_setting_text(setting, study, base, combined), "")
+            report.table(scaling_table(combined, specs[study], counts, scale_levels,
+                                       {n: start_level(combined, n) for n in counts}))
+            whole_test = (budget_finals(combined, long_combined, small_combined, counts, long_spec, key)
+                          if long_combined is not None else None)
+            _, rows_whole = scaling_figure_claims(
+                report, combined, specs[study], key, name, scale_levels, counts, whole_test, state=state,
+                longer=long_run_settling(combined, long_combined, small_combined, counts, long_budget),
+                counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting))
+            whole_runs.append(whole_episode_run(f"Fig. {fig} ({name})", setting, base, combined, rows_now, rows_whole))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
-    report.lines[lead_at:lead_at] = seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
+    report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
+                                     + whole_episode_lead(sorted(whole_runs, key=lambda r: r.label)))
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
@@ -1345,10 +1454,13 @@ def scaling_table(episodes: pd.DataFrame, s: Scenario, counts: list[int], levels
 def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: str, level: float, *,
                   underfoot: dict | None = None, alone: dict[str, float] | None = None,
                   alone_label: str = "square alone", state: str = STATE,
-                  line: str | None = None) -> list[tuple[str, str, str, bool]]:
+                  line: str | None = None, counterfactual: str = COUNTERFACTUAL,
+                  quicr_only: bool = False) -> list[tuple[str, str, str, bool]]:
     """Fig. 3's or 6's claims on one study (``key`` names the figure; ``s`` the study: the main runs or a
     variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it, each
-    row marked where it is :func:`degenerate`. Returns the rows as printed (:func:`claims_table`)."""
+    row marked where it is :func:`degenerate`; ``quicr_only``: the rows that read QUICR (:func:`reads_quicr`) alone,
+    for a :func:`whole_episode` study, whose other rows are the base study's. Returns the rows as printed
+    (:func:`claims_table`)."""
     n = s.drivers.count[0]
     settled = {(a, n): settling(episodes, a) for a in ALGORITHMS}
     settling_table(report, settled, [n], s.learning.episodes)
@@ -1356,8 +1468,9 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
     def rows(final: dict[str, np.ndarray]) -> list[tuple[str, str, str, frozenset]]:
-        return fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone, alone_label=alone_label,
-                          state=state)
+        return [c for c in fig_claims(name, early, final, first, underfoot, settled[("dl", n)].gain, level, alone=alone,
+                                      alone_label=alone_label, state=state, counterfactual=counterfactual)
+                if reads_quicr(c) or not quicr_only]
 
     def pairs(rows_: list) -> list:
         return [(*c[:3], frozenset((a, n) for a in c[3])) for c in rows_]
@@ -1373,19 +1486,22 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
                           counts: list[int], test: BudgetTest | None = None, *,
                           longer: dict[tuple[str, int], Settling] | None = None,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
-                          state: str = STATE, line: str | None = None
+                          state: str = STATE, line: str | None = None, counterfactual: str = COUNTERFACTUAL,
+                          quicr_only: bool = False
                           ) -> tuple[dict[tuple[str, int], Settling], list[tuple[str, str, str, bool]]]:
     """Fig. 4's or 7's claims on one study, under :func:`rule1_budget` with the long runs ``longer``
     (:func:`long_run_settling`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
-    returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`)."""
+    ``counterfactual`` and ``quicr_only`` as :func:`figure_claims`. Returns rule 1's budget test of every (learner,
+    size), and the rows as printed (:func:`claims_table`)."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
     first = {(a, n): first_episodes(episodes, a, n) for a in ALGORITHMS for n in counts}
     longer = longer or {}
 
     def rows(final: dict[tuple[str, int], np.ndarray]) -> list[tuple[str, str, str, frozenset]]:
-        return scaling_claims(final, first, levels, counts, name, test, alone_gain=alone_gain,
-                              alone_label=alone_label, state=state)
+        return [c for c in scaling_claims(final, first, levels, counts, name, test, alone_gain=alone_gain,
+                                          alone_label=alone_label, state=state, counterfactual=counterfactual)
+                if reads_quicr(c) or not quicr_only]
 
     finals = {k: v.final for k, v in settled.items()}
     measured = rows(finals)
@@ -1718,6 +1834,157 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
     return lines + [markdown_table(pd.DataFrame(table)), ""] if table else lines
 
 
+def whole_intro(seeds: int, episodes: int) -> str:
+    """The paragraph that opens a figure's rows with the whole-episode counterfactual (:data:`WHOLE`)."""
+    return (f"**The same claims with the agent removed for the whole episode** (QUICR's counterfactual read the other "
+            "way: `quicr_episode`, agent i in the absorbing state at every step, so the counterfactual's token history "
+            "is the other agents' alone; the note at the head of the section). Each of this figure's studies above was "
+            f"run again with `quicr_episode` alone ({seeds} seeds × {episodes} episodes, every other option the "
+            "same); a trial's draws do not depend on the learner, so its runs pair seed by seed with the study's other "
+            "learners, whose runs are reused as they are. The rows are the claims above that read QUICR, by the same "
+            "rules; the claims that do not read QUICR read the same runs as above and are not repeated. Each table's "
+            "rule 1 budget test has the other learners' gains of the study above:")
+
+
+def whole_setting_text(setting: str, study: str, base: pd.DataFrame, combined: pd.DataFrame) -> str:
+    """The line above one study's whole-episode rows: the study, and QUICR's final under both readings at each size,
+    paired by seed (:func:`paired`: whole episode − current step)."""
+    parts = []
+    for n in sorted(set(base["drivers"])):
+        now, whole = per_seed(base, "quicr", 1 - FINAL, 1, n), per_seed(combined, "quicr", 1 - FINAL, 1, n)
+        parts.append(f"at {n} agents {now.mean():.3f} → {whole.mean():.3f} ({ci_text('whole episode', 'current step', paired(whole, now))})")
+    return (f"*{setting}* (`{WHOLE[study]}` with the other learners of `{study}`): QUICR's final, agent removed at the "
+            "current step → for the whole episode, " + "; ".join(parts) + ":")
+
+
+def whole_line(setting: str) -> str:
+    """The line above a claim table on a :func:`whole_episode` study."""
+    return (f"*Setting:* {setting}; QUICR's agent removed for the whole episode (`quicr_episode`). Only the rows that "
+            "read QUICR.")
+
+
+@dataclass(frozen=True)
+class WholeEpisodeRun:
+    """One figure's study read with both of QUICR's counterfactuals (:data:`WHOLE`), as the section's lead sums it up.
+
+    Attributes:
+        label: the figure, e.g. ``Fig. 3 (Edge)``.
+        setting: the study's state, discount or token pay, e.g. ``square alone, γ = 0.9``.
+        finals: at each size, (agents, QUICR's per-seed final with the agent removed at the current step, the same
+            seeds' final with it removed for the whole episode).
+        current: the study's rows that read QUICR, with the current-step counterfactual, as printed
+            (:func:`claims_table`).
+        whole: the same claims on the :func:`whole_episode` study, as printed.
+    """
+
+    label: str
+    setting: str
+    finals: tuple[tuple[int, np.ndarray, np.ndarray], ...]
+    current: list[tuple[str, str, str, bool]]
+    whole: list[tuple[str, str, str, bool]]
+
+
+def whole_episode_run(label: str, setting: str, base: pd.DataFrame, combined: pd.DataFrame, current: list,
+                      whole: list) -> WholeEpisodeRun:
+    """The :class:`WholeEpisodeRun` of the base study ``base`` and its :func:`whole_episode` reading ``combined``;
+    ``current``: the base study's rows as printed, of which those that name the current-step counterfactual are kept."""
+    finals = tuple((n, per_seed(base, "quicr", 1 - FINAL, 1, n), per_seed(combined, "quicr", 1 - FINAL, 1, n))
+                   for n in sorted(set(base["drivers"])))
+    return WholeEpisodeRun(label, setting, finals, [r for r in current if COUNTERFACTUAL in r[0]], whole)
+
+
+def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
+    """The section lead's part on QUICR's two counterfactuals (Markdown lines), computed from the runs and their rows:
+    QUICR's finals under both, paired by seed and read by rule 2; the seed's sentences that read QUICR with both
+    verdicts side by side; and how many verdicts the reading changes, and which. Its tables have no claim and verdict
+    columns, so the verdict table does not gather the rows twice."""
+    if not runs:
+        return []
+    finals, sides = [], {"above": [], "below": [], "not told apart from": []}
+    for run in runs:
+        for n, now, whole in run.finals:
+            diff = paired(whole, now)
+            finals.append({"figure": run.label, "setting": run.setting, "agents": n,
+                           "QUICR, current step (`quicr`)": f"{now.mean():.3f}",
+                           "QUICR, whole episode (`quicr_episode`)": f"{whole.mean():.3f}",
+                           "whole episode − current step (paired)": diff_text(diff)})
+            side = "above" if above(diff) else "below" if below(diff) else "not told apart from"
+            sides[side].append((run.label, run.setting, n))
+
+    def cells(items: list[tuple[str, str, int]]) -> str:
+        grouped: dict[tuple[str, str], list[int]] = {}
+        for label, setting, n in items:
+            grouped.setdefault((label, setting), []).append(n)
+        return "; ".join(f"{label}, {setting}" + (f" at {', '.join(map(str, ns))}" if len(ns) < 4 else " at every size")
+                         for (label, setting), ns in grouped.items())
+
+    up, down, apart = sides["above"], sides["below"], sides["not told apart from"]
+    reading = (f"Read by rule 2 (paired over seeds), of these {len(finals)} (figure, setting, agents) cells the "
+               f"whole-episode QUICR's final lies above the current-step QUICR's in {len(up)}"
+               + (f" ({cells(up)})" if up else "") + f", below it in {len(down)}" + (f" ({cells(down)})" if down else "")
+               + f", and is not told apart from it in {len(apart)}.")
+    settings = list(dict.fromkeys(run.setting for run in runs))
+
+    def word(row: tuple | None) -> str:
+        return "—" if row is None else row[2].strip("*") + (", degenerate" if row[3] else "")
+
+    def sentence(row: tuple) -> str:
+        return row[0].split(f" {VARIANT} ")[0]
+
+    table: dict[tuple[str, str], dict[str, str]] = {}
+    same, changed, tally_now, tally_whole = 0, [], {}, {}
+    for run in runs:
+        now = {sentence(r): r for r in run.current}
+        for row in run.whole:
+            key = sentence(row)
+            before = now.get(key)
+            a, b = word(before), word(row)
+            table.setdefault((run.label, key), {})[run.setting] = a if a == b else f"{a} → {b}"
+            tally_whole[b] = tally_whole.get(b, 0) + 1
+            if before is not None:
+                tally_now[a] = tally_now.get(a, 0) + 1
+                if a == b:
+                    same += 1
+                else:
+                    changed.append(f"{run.label}, {run.setting}: {short_sentence(key)}: {a} → {b}")
+    rows = [{"figure": label, "the seed's sentence": key, **{f"{setting}": cells_.get(setting, "—") for setting in settings}}
+            for (label, key), cells_ in table.items()]
+
+    def tally(counts: dict[str, int]) -> str:
+        return ", ".join(f"{k} {w}" for w, k in sorted(counts.items(), key=lambda item: (-item[1], item[0])))
+
+    judged = same + len(changed)
+    from analysis.text import markdown_table
+
+    return [
+        ("**QUICR with the agent removed for the whole episode.** The seed's r_t(s_t − s_{t,i} + c) does not say "
+         "which token history its counterfactual keeps. This package's `quicr` removes agent i at the current step "
+         "only (the tokens it observed before stay observed); `quicr_episode` removes it for the whole episode, so "
+         "that an agent is paid for a token it alone first observes and charged it again when another agent first "
+         "reaches it later (in the world without it, that agent would have been paid then); an agent's episode then "
+         "sums to G − G_{−i}, the episode's difference reward. Every study whose rows read QUICR was run again with "
+         "`quicr_episode` alone, at its figure's budget and seeds, and its rows are judged by the same rules (each "
+         "figure's part has them, after the current-step rows). QUICR's finals under the two readings, paired by "
+         "seed (the runs share each seed's draws):"),
+        "",
+        markdown_table(pd.DataFrame(finals)),
+        "",
+        reading,
+        "",
+        ("The seed's sentences that read QUICR under the two readings, by setting (one word where both give it, "
+         "else current step → whole episode):"),
+        "",
+        markdown_table(pd.DataFrame(rows)),
+        "",
+        (f"Of the {judged} verdicts judged both ways, {same} are the same under both readings"
+         + (f" and {len(changed)} change{'s' if len(changed) == 1 else ''}: " + "; ".join(changed) if changed
+            else ", and none changes") + ". "
+         + f"With the current-step counterfactual these rows are {tally(tally_now) or 'none'}; with the whole-episode "
+           f"one, {tally(tally_whole) or 'none'}."),
+        "",
+    ]
+
+
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
                  marks: list[bool] | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
@@ -1777,14 +2044,9 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     return text, word
 
 
-#: Appended to the setting of every claim row that reads QUICR: its counterfactual is this package's variant of the
-#: seed's eq. 4 (the absorbing state), not the seed's definition (:data:`GRID_NOTE`).
-COUNTERFACTUAL = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
-
-
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
                level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
-               state: str = STATE) -> list[tuple[str, str, str, frozenset]]:
+               state: str = STATE, counterfactual: str = COUNTERFACTUAL) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 3 and 6, each with its rule and the learners it compares.
 
     Args:
@@ -1798,8 +2060,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
             problem; quoted in the rows it bears on (``alone_label`` names it), never part of a verdict.
         state: the learners' state (and token pay), named in every claim after :data:`VARIANT`: the figure's runs
             with the seed's state, or with eq. 11 read literally, give the same claims' variants. A row that reads
-            QUICR also names its counterfactual (:data:`COUNTERFACTUAL`). Without ``underfoot`` (no visit runs) the
-            "because" claim is left out.
+            QUICR also names its counterfactual, ``counterfactual`` (:data:`COUNTERFACTUAL`, or
+            :data:`EPISODE_COUNTERFACTUAL` on a :func:`whole_episode` study). Without ``underfoot`` (no visit runs)
+            the "because" claim is left out.
 
     Returns:
         (claim, measured text, verdict, the learners the row compares) rows; an undecided test leaves a row
@@ -1904,7 +2167,7 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
          + seed_state("quicr", "dl")
          + stays_note, stays_word, frozenset(("quicr", "dl"))),
     ]
-    return [((f"{claim}; {COUNTERFACTUAL}" if "quicr" in reads else claim), text, word, reads)
+    return [((f"{claim}; {counterfactual}" if "quicr" in reads else claim), text, word, reads)
             for claim, text, word, reads in claims]
 
 
@@ -1967,7 +2230,7 @@ def budget_evidence(test: BudgetTest | None) -> str:
 def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
                    level: dict[int, float], counts: list[int], name: str, test: BudgetTest | None = None,
                    alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
-                   state: str = STATE) -> list[tuple[str, str, str, frozenset]]:
+                   state: str = STATE, counterfactual: str = COUNTERFACTUAL) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 4 and 7, each with its rule and the (learner, size) pairs whose finals it reads.
 
     Args:
@@ -1979,6 +2242,7 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
             ablation ran the figure's smallest problem.
         state: the learners' state, named in every claim after :data:`VARIANT` (the runs with the seed's state give
             the same claims' variants).
+        counterfactual: QUICR's counterfactual, named in the rows that read QUICR (:func:`fig_claims`).
 
     Returns:
         (claim, measured text, verdict, the pairs read): :func:`rule1_budget` re-reads a row that reads a
@@ -2036,13 +2300,13 @@ def scaling_claims(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[s
     claims += [
         ("QUICR " + ("achieves high performance even with many agents" if name == "Edge"
                      else "is not strongly affected by the size of the problem")
-         + f" (rule: 9) {VARIANT} {state}; {COUNTERFACTUAL}",
+         + f" (rule: 9) {VARIANT} {state}; {counterfactual}",
          f"{keeps_mark}QUICR at {large} / at {small} = {keeps_text(ratio)}; "
          f"{ci_text(f'QUICR@{small}', f'QUICR@{large}', quicr_drop)}; at {large}: {learned_text} "
          f"({STATUS[quicr_status]})" + budget_evidence(test),
          keeps_word, frozenset(("quicr", n) for n in ends)),
         ("QUICR outperforms local and Q" + (" (Fig. 4: \"in contrast\")" if name == "Edge" else "")
-         + f" at every size (rule: 10) {VARIANT} {state}; {COUNTERFACTUAL}", every_text, every_word, every_reads),
+         + f" at every size (rule: 10) {VARIANT} {state}; {counterfactual}", every_text, every_word, every_reads),
     ]
     return claims
 
@@ -2206,15 +2470,18 @@ GRID_NOTE = (
     "[grid] runs the seed's state). "
     "The learners of every claim row are undiscounted (γ = 1, the seed's notation) but in the rows whose claim names "
     "a discount: the square-alone runs again with a discount (`[grid] discount`, which the seed's footnote 2 allows), "
-    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's counterfactual is this package's variant of the seed's "
-    "eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which observes nothing, at the "
-    "current step only, not for the whole episode, so the tokens it observed at earlier steps stay observed in the "
-    "counterfactual (the seed's eq. 4 does not say which token history its counterfactual keeps); every claim row "
-    "that reads QUICR names this variant. No row runs the alternative, the agent removed for the whole episode (the "
-    "seed's r_t(s_t − s_{t,i} + c) can be read either way). With eq. 11 read literally, QUICR's reward equals local "
-    "Q's under the current-step variant (removing agent i removes its own term only); the rows set apart as *by "
-    "construction* follow from that choice, and none of them tests the whole-episode reading. DL's counterfactual puts the agent on the square right of its previous "
-    "one. A consequence of "
+    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's counterfactual, in the main rows, is this package's "
+    "variant of the seed's eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which "
+    "observes nothing, at the current step only, not for the whole episode, so the tokens it observed at earlier "
+    "steps stay observed in the counterfactual (the seed's eq. 4 does not say which token history its "
+    "counterfactual keeps; its r_t(s_t − s_{t,i} + c) can be read either way). The other reading, agent i in the "
+    "absorbing state for the whole episode (the learner `quicr_episode`), is run in every study whose rows read "
+    "QUICR and judged in rows of their own; every claim row that reads QUICR names its counterfactual, and the "
+    "section's lead (above) says what the whole-episode reading gives. With eq. 11 read literally, QUICR's reward "
+    "equals local Q's under the current-step variant (removing agent i removes its own term only); the rows set "
+    "apart as *by construction* follow from that choice, while the whole-episode reading's reward is not local Q's "
+    "under that pay and its rows are judged as any other. DL's counterfactual puts the agent on the square right of "
+    "its previous one. A consequence of "
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "
     "under local Q. Performance is G divided by an upper bound: the best assignment of distinct tokens to the n·T "
     "(agent, step) slots with a square at distance d only observable from step d on, solved exactly by the greedy "

@@ -115,13 +115,22 @@ class Claim:
         return self.rests_on is not None and self.rests_on >= BORDERLINE
 
 
-#: The settings a row can test, in the order the tally prints them: the seed's own setups first, then this
-#: project's additions. :func:`setting` places a row by its section number and the state or pay it names.
-SETTINGS = (
+#: The grid world's settings by the state, discount or token pay a row's claim names.
+GRID_SETTINGS = (
     "grid world, the seed's state (the square alone)",
     "grid world, the seed's state with a discount (γ < 1, the seed's footnote 2)",
     "grid world, eq. 11 read literally (a token pays once per agent on it; state step and square)",
     "grid world, this package's state (step and square)",
+)
+#: What a grid-world row's claim says when its QUICR is removed for the whole episode (section 2's ``quicr_episode``),
+#: and what its setting adds to the grid setting it names: the other reading of the seed's eq. 4 counts apart.
+WHOLE_EPISODE = "the agent removed for the whole episode"
+WHOLE_EPISODE_SETTING = ", QUICR's agent removed for the whole episode"
+#: The settings a row can test, in the order the tally prints them: the seed's own setups first, then this
+#: project's additions, each grid setting followed by its rows with the whole-episode counterfactual. :func:`setting`
+#: places a row by its section number and the state, pay or counterfactual it names.
+SETTINGS = (
+    *(label for grid in GRID_SETTINGS for label in (grid, grid + WHOLE_EPISODE_SETTING)),
     "abstract road model (the seed's traffic domain; this project's road set, and its capacities unweighted: eq. 13 as printed)",
     "SUMO highway (a lane-change execution check)",
     "SUMO ring and freeway (this project's test beds and objectives)",
@@ -129,17 +138,20 @@ SETTINGS = (
 
 
 def setting(c: Claim) -> str:
-    """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state, discount or token pay its claim names,
-    SUMO by its subsection (6.1–6.4 the highway, 6.5 on the ring and freeway), every other section the abstract model."""
+    """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state, discount or token pay its claim
+    names (:data:`GRID_SETTINGS`), and by QUICR's counterfactual where it is the whole episode; SUMO by its subsection
+    (6.1–6.4 the highway, 6.5 on the ring and freeway), every other section the abstract model."""
     if c.number.split(".")[0] == "2":
         if "state: the square alone" in c.claim:
-            return SETTINGS[1] if "discount γ = " in c.claim else SETTINGS[0]
-        if "token pay: eq. 11" in c.claim:
-            return SETTINGS[2]
-        return SETTINGS[3]
+            grid = GRID_SETTINGS[1] if "discount γ = " in c.claim else GRID_SETTINGS[0]
+        elif "token pay: eq. 11" in c.claim:
+            grid = GRID_SETTINGS[2]
+        else:
+            grid = GRID_SETTINGS[3]
+        return grid + (WHOLE_EPISODE_SETTING if WHOLE_EPISODE in c.claim else "")
     if c.number.split(".")[0] == "6":
-        return SETTINGS[6] if c.number in ("6.5", "6.6") else SETTINGS[5]
-    return SETTINGS[4]
+        return SETTINGS[-1] if c.number in ("6.5", "6.6") else SETTINGS[-2]
+    return SETTINGS[-3]
 
 
 #: The kinds of row :func:`set_apart` counts apart from the substantive ones, in the order the header names them.
@@ -153,10 +165,11 @@ _QUICR_LOCAL = re.compile(r"\bquicr − local\b", re.IGNORECASE)
 
 
 def by_construction(c: Claim) -> bool:
-    """A row of the eq.-11-literal setting (:data:`SETTINGS` [2]) whose test sets QUICR against local Q: under that
-    pay QUICR's runs are local Q's bit for bit (section 2.2), so the comparison is decided by construction. The row
-    prints a QUICR − local difference, or compares QUICR with "the best of the others" (local Q among them)."""
-    return setting(c) == SETTINGS[2] and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
+    """A row of the eq.-11-literal setting (:data:`GRID_SETTINGS` [2]) whose test sets QUICR against local Q: under
+    that pay the current-step QUICR's runs are local Q's bit for bit (section 2.2), so the comparison is decided by
+    construction. The row prints a QUICR − local difference, or compares QUICR with "the best of the others" (local Q
+    among them). The same rows with QUICR removed for the whole episode are not: that reward is not local Q's."""
+    return setting(c) == GRID_SETTINGS[2] and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
 
 
 def set_apart(c: Claim) -> str | None:
@@ -460,7 +473,9 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "[Definitions and verdict rules](#definitions-and-verdict-rules). " + tally, "",
         "**By setting.** The same rows counted by what they test: the seed's own setups (its grid-world state, "
         "eq. 11 as written, its traffic domain) apart from this project's additions (the grid world's step in the "
-        "state, the SUMO test beds), since a verdict under one says nothing of the other:", "",
+        "state, the SUMO test beds), since a verdict under one says nothing of the other; each grid setting's rows "
+        "whose QUICR is removed for the whole episode (the other reading of the seed's eq. 4) count apart, after it:",
+        "",
         *setting_table(found), "",
         apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
         "the rows set apart are left out):", "",

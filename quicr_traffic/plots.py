@@ -17,12 +17,14 @@ import pandas as pd
 from quicr_traffic.errors import ConfigError
 
 #: One colour per algorithm, the same in every figure: the colour-blind-safe Okabe-Ito palette.
-COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7"}
-LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "per_driver"}
+COLORS: Final = {"q": "#0072B2", "local": "#D55E00", "quicr": "#009E73", "dl": "#E69F00", "per_driver": "#CC79A7",
+                  "quicr_episode": "#56B4E9"}
+LABELS: Final = {"q": "Q (global)", "local": "Local Q", "quicr": "QUICR", "dl": "DL", "per_driver": "per_driver",
+                  "quicr_episode": "QUICR, agent removed for the episode"}
 #: Line styles: learners whose curves coincide (local Q and QUICR early on, DL) stay apart.
-LINESTYLES: Final = {"q": "-", "local": "--", "quicr": "-", "dl": "-.", "per_driver": ":"}
+LINESTYLES: Final = {"q": "-", "local": "--", "quicr": "-", "dl": "-.", "per_driver": ":", "quicr_episode": ":"}
 #: Bar hatches, so that learners stay apart in print and for colour-blind readers.
-HATCHES: Final = {"q": "", "local": "//", "quicr": "", "dl": "..", "per_driver": "xx"}
+HATCHES: Final = {"q": "", "local": "//", "quicr": "", "dl": "..", "per_driver": "xx", "quicr_episode": "\\\\"}
 
 
 def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **options):

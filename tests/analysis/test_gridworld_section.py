@@ -615,7 +615,9 @@ def test_rule_one_budgets_are_fixed_per_figure_and_the_scaling_studies_meet_them
 def test_the_domain_note_states_no_result() -> None:
     # The note gives no number or direction of a result: the discounted runs' outcome is said in 2.1, computed.
     assert "Conjecture" not in GRID_NOTE and "`[grid] discount`" in GRID_NOTE
-    assert "No row runs the alternative, the agent removed for the whole episode" in GRID_NOTE
+    # The whole-episode reading is run, and the note says where its outcome is told (the lead, computed), not what.
+    assert "No row runs the alternative" not in GRID_NOTE and "`quicr_episode`" in GRID_NOTE
+    assert "the section's lead (above) says what the whole-episode reading gives" in GRID_NOTE
     from analysis.outline import NUMBER
 
     text = re.sub(rf"\b{NUMBER['gridworld']}\.\d\b", "§", GRID_NOTE)  # references to the section's parts
@@ -914,8 +916,8 @@ def test_the_discounted_rows_are_the_square_alone_rows_with_their_discount_named
         return verdicts.setting(verdicts.Claim(heading="2.2 x", anchor="x", claim=claim, verdict="**consistent**",
                                                evidence="", sentence=claim, number="2.2"))
 
-    assert {setting(c[0]) for c in gamma} == {verdicts.SETTINGS[1]}
-    assert {setting(c[0]) for c in plain} == {verdicts.SETTINGS[0]}
+    assert {setting(c[0]) for c in gamma} == {verdicts.GRID_SETTINGS[1]}
+    assert {setting(c[0]) for c in plain} == {verdicts.GRID_SETTINGS[0]}
 
 
 def test_the_grid_figures_legends_sit_outside_every_panel() -> None:
@@ -941,3 +943,92 @@ def test_the_grid_figures_legends_sit_outside_every_panel() -> None:
         assert box.x0 >= panel.x1  # right of the data, covering none of it
         assert {t.get_text() for t in legends[0].get_texts()} >= {"QUICR", "Q (global)", random_label}
         plt.close(fig)
+
+
+# --------------------------------------------------------------------------- QUICR removed for the whole episode
+
+
+def test_every_study_read_for_quicr_is_run_again_with_quicr_episode_alone_and_nothing_else_changed() -> None:
+    from analysis.gridworld import KEYS, WHOLE, WHOLE_LEARNER
+
+    for quick in (False, True):
+        specs = grid_studies(quick=quick)
+        assert set(WHOLE) == {*KEYS, *LONG.values(), *SQUARE.values(), *LITERAL.values(), *DISCOUNTED.values(),
+                              *DISCOUNTED_SCALING.values()}
+        for base, key in WHOLE.items():
+            s, whole = specs[base], specs[key]
+            # The learner alone differs: the run seed, seeds, budget, sizes and options are the base study's, so a
+            # trial's draws (the run seed's and the trial's) are the same and its runs pair with the base's by seed.
+            assert whole.learning == dataclasses.replace(s.learning, algorithms=(WHOLE_LEARNER,))
+            assert (whole.options, whole.drivers, whole.model) == (s.options, s.drivers, s.model)
+            assert key == f"{base}_quicr_episode" and "quicr" in s.learning.algorithms
+    assert grid_studies(quick=False)["grid_edge_40_quicr_episode"].learning.seeds == 30
+
+
+def test_whole_episode_reads_the_base_study_with_quicrs_runs_replaced() -> None:
+    from analysis.gridworld import whole_episode
+
+    base = episodes_frame({"q": np.zeros((2, 3)), "quicr": np.ones((2, 3)), "dl": np.full((2, 3), 2.0)})
+    whole = episodes_frame({"quicr_episode": np.full((2, 3), 5.0)})
+    combined = whole_episode(base, whole)
+    assert sorted(set(combined["algorithm"])) == ["dl", "q", "quicr"] and len(combined) == len(base)
+    assert (combined[combined["algorithm"] == "quicr"]["performance"] == 5.0).all()
+    assert combined[combined["algorithm"] != "quicr"].equals(base[base["algorithm"] != "quicr"].reset_index(drop=True))
+    with pytest.raises(ValueError, match="do not cover"):
+        whole_episode(base, episodes_frame({"quicr_episode": np.full((2, 2), 5.0)}))
+
+
+def test_the_whole_episode_rows_are_the_quicr_rows_with_their_counterfactual_named() -> None:
+    from analysis.gridworld import COUNTERFACTUAL, EPISODE_COUNTERFACTUAL, reads_quicr
+
+    final = finals(q=0.281, local=0.779, quicr=0.853, dl=0.751)
+    first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
+    early = finals(q=0.2, local=0.3, quicr=0.35, dl=0.36)
+    flat = (0.001, -0.001, 0.003, 0.5, 10)
+    now = fig_claims("Edge", early, final, first, None, flat, 0.263)
+    whole = fig_claims("Edge", early, final, first, None, flat, 0.263, counterfactual=EPISODE_COUNTERFACTUAL)
+    assert [c[0] for c in whole] == [c[0].replace(COUNTERFACTUAL, EPISODE_COUNTERFACTUAL) for c in now]
+    assert [c[1:] for c in whole] == [c[1:] for c in now]
+    # The rows that read QUICR are exactly those that name its counterfactual; "Q eventually outperforms local Q"
+    # reads Q and local Q only, so the whole-episode studies leave it to the base study's rows.
+    assert [reads_quicr(c) for c in now] == [COUNTERFACTUAL in c[0] for c in now]
+    assert [c[0].split(" (rule")[0] for c in now if not reads_quicr(c)] == ["Q eventually outperforms local Q"]
+    assert reads_quicr(("x", "", "", frozenset({("quicr", 40), ("q", 40)}))) and not reads_quicr(
+        ("x", "", "", frozenset({("local", 400)})))
+
+
+def test_the_lead_puts_the_two_readings_of_the_counterfactual_side_by_side() -> None:
+    from analysis.gridworld import COUNTERFACTUAL, EPISODE_COUNTERFACTUAL, WholeEpisodeRun, whole_episode_lead
+    from analysis.verdicts import claims as gathered
+
+    noise = np.linspace(-0.001, 0.001, 10)
+
+    def row(sentence: str, counterfactual: str, word: str, marked: bool = False) -> tuple:
+        return (f"{sentence} — state: step and square; {counterfactual}", "e", f"**{word}**", marked)
+
+    ends, quick = "QUICR ends highest (rule: better)", "QUICR learns quickly (rule: better)"
+    runs = [
+        # Fig. 3: the whole-episode QUICR ends 0.05 below (paired, above the noise): "ends highest" changes.
+        WholeEpisodeRun("Fig. 3 (Edge)", "(step, square)", ((40, 0.85 + noise, 0.80 + noise),),
+                        [row(ends, COUNTERFACTUAL, "consistent"), row(quick, COUNTERFACTUAL, "consistent")],
+                        [row(ends, EPISODE_COUNTERFACTUAL, "not consistent"),
+                         row(quick, EPISODE_COUNTERFACTUAL, "consistent")]),
+        # The same figure in the seed's state: the two readings not told apart (the same finals), one word.
+        WholeEpisodeRun("Fig. 3 (Edge)", "square alone", ((40, 0.25 + noise, 0.25 + noise[::-1]),),
+                        [row(ends, COUNTERFACTUAL, "not consistent")],
+                        [row(ends, EPISODE_COUNTERFACTUAL, "not consistent")]),
+    ]
+    text = "\n".join(whole_episode_lead(runs))
+    assert text.startswith("**QUICR with the agent removed for the whole episode.**")
+    assert "| Fig. 3 (Edge) | (step, square) | 40 | 0.850 | 0.800 | -0.050 [-0.050, -0.050], p = 0.002 |" in text
+    assert ("of these 2 (figure, setting, agents) cells the whole-episode QUICR's final lies above the current-step "
+            "QUICR's in 0, below it in 1 (Fig. 3 (Edge), (step, square) at 40), and is not told apart from it in 1.") in text
+    assert ("| figure | the seed's sentence | (step, square) | square alone |\n|---|---|---|---|\n"
+            f"| Fig. 3 (Edge) | {ends} | consistent → not consistent | not consistent |\n"
+            f"| Fig. 3 (Edge) | {quick} | consistent | — |") in text
+    assert ("Of the 3 verdicts judged both ways, 2 are the same under both readings and 1 changes: Fig. 3 (Edge), "
+            "(step, square): QUICR ends highest: consistent → not consistent. With the current-step counterfactual "
+            "these rows are 2 consistent, 1 not consistent; with the whole-episode one, 2 not consistent, "
+            "1 consistent.") in text
+    assert gathered(text) == []  # not claim tables: the verdict table gathers the figures' rows once
+    assert whole_episode_lead([]) == []

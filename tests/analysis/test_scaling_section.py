@@ -60,7 +60,7 @@ def test_variant_rows_are_one_sentence_with_the_original_rows_in_the_verdict_tab
     # The ten-times sentence's two rows disagree: mixed; "Q scales badly" agrees over both readings and road sets.
     assert words[("4", "4. Seed Fig. 9", TEN[0].split(" — ")[0])] == verdicts.MIXED
     assert words[("4", "4. Seed Fig. 9", "Q scales badly")] == "mixed"  # consistent and not consistent readings
-    assert all(verdicts.setting(c) == verdicts.SETTINGS[4] for c in found)
+    assert all(verdicts.setting(c) == verdicts.SETTINGS[-3] for c in found)
 
 
 def test_the_dependence_sentence_says_same_differ_or_undecided() -> None:

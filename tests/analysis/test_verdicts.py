@@ -146,16 +146,41 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.5", "QUICR ends above Q", "**consistent**"),
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 1, 2, 3, 4, 5, 6, 6)]
-    assert verdicts.SETTINGS[1] == "grid world, the seed's state with a discount (γ < 1, the seed's footnote 2)"
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 2, 4, 6, 8, 9, 10, 10)]
+    assert verdicts.SETTINGS[2] == "grid world, the seed's state with a discount (γ < 1, the seed's footnote 2)"
     table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
     assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
-    assert table[3] == f"| {verdicts.SETTINGS[1]} | 1 | 1 | 0 | 0 | 0 |"
-    assert table[7] == f"| {verdicts.SETTINGS[5]} | 1 | 0 | 0 | 0 | 1 |"
-    assert table[8] == f"| {verdicts.SETTINGS[6]} | 2 | 1 | 1 | 0 | 0 |"
-    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[2]]
-    assert not any(verdicts.SETTINGS[2] in line for line in verdicts.setting_table(found))
+    assert table[3] == f"| {verdicts.SETTINGS[2]} | 1 | 1 | 0 | 0 | 0 |"
+    assert table[7] == f"| {verdicts.SETTINGS[9]} | 1 | 0 | 0 | 0 | 1 |"
+    assert table[8] == f"| {verdicts.SETTINGS[10]} | 2 | 1 | 1 | 0 | 0 |"
+    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[4]]
+    assert not any(verdicts.SETTINGS[4] in line for line in verdicts.setting_table(found))
+
+
+def test_rows_with_quicr_removed_for_the_whole_episode_count_beside_their_grid_setting() -> None:
+    # The same claim with the other counterfactual counts in its grid setting's whole-episode twin, in every grid
+    # setting; with eq. 11 read literally such a row is not "by construction" (its QUICR is not local Q).
+    whole = "QUICR's counterfactual: the agent removed for the whole episode (the other reading of the seed's eq. 4)"
+    now = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
+
+    def claim(context: str, counterfactual: str) -> verdicts.Claim:
+        text = f"QUICR ends highest (rule: better, than the best of the others) — {context}; {counterfactual}"
+        return verdicts.Claim(heading="2.2 x", anchor="x", claim=text, verdict="**consistent**",
+                              evidence="QUICR − local = +0.1 [+0.09, +0.11] (p = 1e-05, n = 30)",
+                              sentence=text.split(" — ")[0], number="2.2")
+
+    contexts = ("state: the square alone (the seed's)", "state: the square alone (the seed's), discount γ = 0.9",
+                "token pay: eq. 11 read literally, once per agent on the token; state: step and square",
+                "state: step and square")
+    for k, context in enumerate(contexts):
+        assert verdicts.setting(claim(context, now)) == verdicts.SETTINGS[2 * k] == verdicts.GRID_SETTINGS[k]
+        assert verdicts.setting(claim(context, whole)) == verdicts.SETTINGS[2 * k + 1] == (
+            verdicts.GRID_SETTINGS[k] + ", QUICR's agent removed for the whole episode")
+    assert verdicts.set_apart(claim(contexts[2], now)) == "by construction"
+    assert verdicts.set_apart(claim(contexts[2], whole)) is None
+    table = verdicts.setting_table([claim(contexts[3], now), claim(contexts[3], whole)])
+    assert [line.split(" | ")[0] for line in table[2:]] == [f"| {verdicts.SETTINGS[6]}", f"| {verdicts.SETTINGS[7]}"]
 
 
 def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() -> None:
@@ -181,15 +206,15 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
     grouped = verdicts.sentences_by_setting(found)
     assert grouped == {
         verdicts.SETTINGS[0]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
-        verdicts.SETTINGS[3]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
-        verdicts.SETTINGS[4]: {"consistent": ["Q learns slowly (3)"]},
+        verdicts.SETTINGS[6]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
+        verdicts.SETTINGS[8]: {"consistent": ["Q learns slowly (3)"]},
     }
     # The table counts in the tally's unit: the sentence in 2.2 and in 2.3 is two.
     table = verdicts.sentence_setting_table(found)
     assert table[0] == "| setting | sentences | consistent | not consistent | no verdict |"
-    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[3]} | 2 | 1 | 0 | 1 |",
-                         f"| {verdicts.SETTINGS[4]} | 1 | 1 | 0 | 0 |"]
-    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[3]}*: **consistent**: QUICR ends highest (2.2). "
+    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[6]} | 2 | 1 | 0 | 1 |",
+                         f"| {verdicts.SETTINGS[8]} | 1 | 1 | 0 | 0 |"]
+    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[6]}*: **consistent**: QUICR ends highest (2.2). "
                                            "**no verdict**: DL stagnates below QUICR (2.2).")
     # A name ends in ‡ only when every row behind its verdict is one Holm's correction does not keep.
     lost = frozenset({id(found[0])})
@@ -198,7 +223,7 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
     lost = frozenset({id(found[0]), id(found[1]), id(found[4])})
     grouped = verdicts.sentences_by_setting(found, lost)
     assert grouped[verdicts.SETTINGS[0]] == {"not consistent": ["QUICR ends highest (2.2, 2.3) ‡"]}
-    assert grouped[verdicts.SETTINGS[4]] == {"consistent": ["Q learns slowly (3) ‡"]}
+    assert grouped[verdicts.SETTINGS[8]] == {"consistent": ["Q learns slowly (3) ‡"]}
 
 
 def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leaves_the_verdicts_alone() -> None:
