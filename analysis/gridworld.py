@@ -1842,8 +1842,8 @@ def whole_intro(seeds: int, episodes: int) -> str:
             f"run again with `quicr_episode` alone ({seeds} seeds × {episodes} episodes, every other option the "
             "same); a trial's draws do not depend on the learner, so its runs pair seed by seed with the study's other "
             "learners, whose runs are reused as they are. The rows are the claims above that read QUICR, by the same "
-            "rules; the claims that do not read QUICR read the same runs as above and are not repeated. Each table's "
-            "rule 1 budget test has the other learners' gains of the study above:")
+            "rules; the claims that do not read QUICR read the same runs as above and are not repeated. Rule 1's budget "
+            "test is printed again above each table; its other learners' gains are those of the study above:")
 
 
 def whole_setting_text(setting: str, study: str, base: pd.DataFrame, combined: pd.DataFrame) -> str:
@@ -1915,8 +1915,7 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
         grouped: dict[tuple[str, str], list[int]] = {}
         for label, setting, n in items:
             grouped.setdefault((label, setting), []).append(n)
-        return "; ".join(f"{label}, {setting}" + (f" at {', '.join(map(str, ns))}" if len(ns) < 4 else " at every size")
-                         for (label, setting), ns in grouped.items())
+        return "; ".join(f"{label}, {setting} at {', '.join(map(str, ns))}" for (label, setting), ns in grouped.items())
 
     up, down, apart = sides["above"], sides["below"], sides["not told apart from"]
     reading = (f"Read by rule 2 (paired over seeds), of these {len(finals)} (figure, setting, agents) cells the "
@@ -1947,11 +1946,15 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
                     same += 1
                 else:
                     changed.append(f"{run.label}, {run.setting}: {short_sentence(key)}: {a} → {b}")
-    rows = [{"figure": label, "the seed's sentence": key, **{f"{setting}": cells_.get(setting, "—") for setting in settings}}
+    rows = [{"figure": label, "the seed's sentence": key, **{setting: cells_.get(setting, "—") for setting in settings}}
             for (label, key), cells_ in table.items()]
 
     def tally(counts: dict[str, int]) -> str:
-        return ", ".join(f"{k} {w}" for w, k in sorted(counts.items(), key=lambda item: (-item[1], item[0])))
+        # In the verdict words' order, as every tally of the report; "degenerate" rows after their word.
+        order = {w: k for k, w in enumerate(curves.VERDICT_WORDS)}
+        return ", ".join(f"{k} {w}" for w, k in sorted(counts.items(),
+                                                        key=lambda item: (order.get(item[0].split(",")[0], len(order)),
+                                                                          item[0])))
 
     judged = same + len(changed)
     from analysis.text import markdown_table

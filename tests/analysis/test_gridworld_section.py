@@ -1028,7 +1028,7 @@ def test_the_lead_puts_the_two_readings_of_the_counterfactual_side_by_side() -> 
             f"| Fig. 3 (Edge) | {quick} | consistent | — |") in text
     assert ("Of the 3 verdicts judged both ways, 2 are the same under both readings and 1 changes: Fig. 3 (Edge), "
             "(step, square): QUICR ends highest: consistent → not consistent. With the current-step counterfactual "
-            "these rows are 2 consistent, 1 not consistent; with the whole-episode one, 2 not consistent, "
-            "1 consistent.") in text
+            "these rows are 2 consistent, 1 not consistent; with the whole-episode one, 1 consistent, "
+            "2 not consistent.") in text
     assert gathered(text) == []  # not claim tables: the verdict table gathers the figures' rows once
     assert whole_episode_lead([]) == []
