@@ -404,6 +404,11 @@ def _cells(line: str) -> list[str]:
     return [cell.strip() for cell in line.strip().strip("|").split("|")]
 
 
+def _table_starts(lines: list[str], i: int) -> bool:
+    """Whether a Markdown table's header row is ``lines[i]``: a row of cells over a separator row."""
+    return lines[i].startswith("|") and i + 1 < len(lines) and bool(re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]))
+
+
 def _is_evidence(header: str) -> bool:
     """A column that holds a claim's evidence: "measured here", "effect", or a difference ("QUICR − DL")."""
     return header in ("measured here", "effect") or "−" in header
@@ -422,7 +427,7 @@ def claims(markdown: str) -> list[Claim]:
             heading = match.group(1).strip()
             numbered = re.match(r"^(?:Appendix )?([0-9A-Z]+(?:\.[0-9]+)*)\.? ", heading)
             number = numbered.group(1) if numbered else number
-        elif line.startswith("|") and i + 1 < len(lines) and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]):
+        elif _table_starts(lines, i):
             names = _cells(line)
             header = [cell.lower() for cell in names]
             claim_at = next((k for k, cell in enumerate(header) if "claim" in cell), None)
@@ -502,7 +507,7 @@ def _tables(markdown: str) -> list[tuple[list[str], list[list[str]]]]:
     lines = markdown.splitlines()
     i = 0
     while i < len(lines):
-        if lines[i].startswith("|") and i + 1 < len(lines) and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", lines[i + 1]):
+        if _table_starts(lines, i):
             header = _cells(lines[i])
             i += 2
             rows = []
