@@ -887,7 +887,9 @@ def side_by_side(results: dict, figures: Path, dpi: int) -> list[str]:
                " The highway's lane 2 slows too with every driver on it. Conjecture (this report's, not tested here): "
                "only while the vehicles are packed in the start region; they spread out as they drive, so its density "
                "is not a property of the lane."))
-    for network, drivers in {(r["network"], r["drivers"]) for r in rows}:
+    # In the order the rows were built (the highway, then the ring by size): a set's order would follow the
+    # interpreter's string hashing and move the lines between runs.
+    for network, drivers in dict.fromkeys((r["network"], r["drivers"]) for r in rows):
         sel = learners[(learners["network"] == network) & (learners["drivers"] == drivers)].set_index("algorithm")
         score = "measured / measured*" if network == "ring" else "model G/G*"
         order = sel[score].sort_values(ascending=False).index.tolist()

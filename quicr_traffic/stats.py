@@ -107,17 +107,30 @@ def bootstrap_ci(
     x = _sample("values", values)
     if not 0.0 < level < 1.0:
         raise ConfigError(f"level must be in (0, 1), got {level!r}")
-    from scipy.stats import bootstrap
-
     rng = rng if rng is not None else np.random.default_rng(0)
-    if statistic is None:
-        vectorized = _mean
-    else:
-        def vectorized(r: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
-            return statistic(np.atleast_2d(r))  # SciPy resamples along the last axis: (resamples, n)
-    result = bootstrap((x,), vectorized, confidence_level=level, n_resamples=resamples, method="percentile",
-                       vectorized=True, rng=rng)
-    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+    # SciPy's percentile bootstrap step by step: the same index draws and the same quantile arithmetic, so the
+    # interval is bit-identical to ``scipy.stats.bootstrap(..., method="percentile")`` (a test compares them), at
+    # under half its cost (its input checks, broadcasting and full sort), paid some 10,000 times per report.
+    resampled = x[rng.integers(0, x.size, (resamples, x.size), dtype=np.int64)]
+    theta = _mean(resampled) if statistic is None else statistic(np.atleast_2d(resampled))
+    alpha = (1.0 - level) / 2
+    low, high = _linear_quantiles(np.asarray(theta, dtype=np.float64), np.array([alpha, 1.0 - alpha]))
+    return float(low), float(high)
+
+
+def _linear_quantiles(values: NDArray[np.float64], probabilities: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``scipy.stats.quantile(values, probabilities)`` (method "linear", Hyndman and Fan's type 7) in the same
+    floating-point steps, on a partial sort: shape ``(k,)`` for ``values`` of shape ``(n,)``."""
+    n = values.size
+    position = probabilities * n + (1 - probabilities)
+    upper = position // 1
+    lower = upper - 1
+    fraction = position % 1
+    fraction[lower < 0] = 0
+    lower = np.clip(lower, 0.0, n - 1).astype(np.int64)
+    upper = np.clip(upper, 0.0, n - 1).astype(np.int64)
+    ordered = np.partition(values, np.unique(np.concatenate([lower, upper])))
+    return (1 - fraction) * ordered[lower] + fraction * ordered[upper]
 
 
 @dataclass(frozen=True)

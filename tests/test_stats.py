@@ -142,3 +142,15 @@ def test_the_bootstrap_interval_is_scipys_percentile_bootstrap() -> None:
     # A statistic over resamples of shape (resamples, n) still works.
     lo, hi = bootstrap_ci([1.0, 2.0, 3.0, 10.0], statistic=lambda r: np.median(r, axis=1))
     assert 1.0 <= lo <= hi <= 10.0
+    # Bit for bit SciPy's, step by step, for another statistic, level and generator too, and on rounded values
+    # (ties): every interval the report prints is the one SciPy's bootstrap gives.
+    for k, n in enumerate((2, 3, 7, 14, 40, 2, 5, 11)):
+        x = np.round(rng.normal(size=n) * 10 ** rng.uniform(-4, 2), 2 + k % 3)
+        for level, statistic in ((0.95, None), (0.9, lambda r: np.median(r, axis=1)), (0.5, None), (0.99, None)):
+            def vectorized(r, axis=-1, statistic=statistic):
+                return r.mean(axis=axis) if statistic is None else statistic(np.atleast_2d(r))
+
+            ci = stats.bootstrap((x,), vectorized, method="percentile", n_resamples=2_000, confidence_level=level,
+                                 vectorized=True, rng=np.random.default_rng(k)).confidence_interval
+            assert bootstrap_ci(x, statistic=statistic, level=level, resamples=2_000,
+                                rng=np.random.default_rng(k)) == (ci.low, ci.high)
