@@ -191,6 +191,29 @@ def ratio_text(name: str, counts: list[int], gains: dict, levels: dict[int, floa
             f"{min(raw):.2f}–{max(raw):.2f}{stable}")
 
 
+def decisive_pairs(counts: list[int], gains: dict, levels: dict[int, float]) -> str:
+    """Where rule 6 on every rival stands, by rival: the sizes whose gain-ratio CI is bounded with its lower bound at
+    least 10 (where the sentence would hold), those spanning 10 or unbounded (undecided), and the rest below 10; a
+    rival that reaches 10 has its own gain beside, since a ratio of 10 needs that gain to be at most 0.1."""
+    parts = []
+    for rival in RIVALS:
+        cis = {n: gains[n]["ratios"][rival][1] for n in counts}
+        unbounded = [n for n, (lo, _) in cis.items() if not lo > 0]
+        reach = [n for n, (lo, _) in cis.items() if n not in unbounded and math.isfinite(lo) and lo >= 10]
+        below = [n for n, (lo, hi) in cis.items() if n not in unbounded and math.isfinite(hi) and hi < 10]
+        rest = [n for n in counts if n not in reach + below]
+        said = [f"lower 95 % bound at least 10 at {', '.join(map(str, reach))}" if reach else "",
+                f"upper bound below 10 at {', '.join(map(str, below))}" if below else "",
+                f"spanning 10 or unbounded at {', '.join(map(str, rest))}" if rest else ""]
+        own = ""
+        if reach:
+            gain = [float(curves.normalised_gain(gains[n]["stats"][rival].final, levels[n]).mean()) for n in reach]
+            own = (f" ({RIVAL_NAMES[rival]}'s own normalised gain there {min(gain):.3f}–{max(gain):.3f}: the ratio is "
+                   f"set by how little {RIVAL_NAMES[rival]} learns)")
+        parts.append(f"QUICR/{RIVAL_NAMES[rival]}: " + ", ".join(x for x in said if x) + own)
+    return "ratio of normalised gains by rival and drivers: " + "; ".join(parts)
+
+
 def learned_sizes(learned: dict[int, curves.Learned]) -> str:
     """QUICR's learned test over the sizes, in one phrase with the largest p of its tests."""
     ok = [n for n, x in learned.items() if x.ok]
@@ -292,10 +315,18 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
     improves, improves_note = judged(lambda f: curves.interval(f[("quicr", last)])[0]
                                      > curves.interval(f[("quicr", first)])[1], ("quicr", first), ("quicr", last))
+    # Rule 6 again for the abstract's sentence, against every existing method the seed ran (Q, local Q, DL) at
+    # every size: the same test, keyed by (rival, size).
+    pairs = [(rival, n) for rival in RIVALS for n in counts]
+    fold, fold_note = judged(lambda f: ten_times({(r, n): gain_ratio_finals(f[("quicr", n)], f[(r, n)], levels[n])
+                                                  for r, n in pairs}, {(r, n): learned[n] for r, n in pairs}),
+                             *[(a, n) for n in counts for a in ("quicr", *RIVALS)])
     claims = [
-        (f"QUICR up to ten times better than standard Q-learning (the seed's introduction; its abstract: \"existing "
-         f"methods\") {VARIANT} against Q, by choice: local Q and DL are described below the table, not judged", f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6",
-         v(ten)),
+        (f"QUICR up to ten times better than standard Q-learning (the seed's introduction) {VARIANT} against Q",
+         f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6", v(ten)),
+        (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
+         "against Q, local Q and DL, each at every size",
+         f"{decisive_pairs(counts, gains, levels)}; {learned_sizes(quicr_learned)}{fold_note}", "6", v(fold)),
         # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
         # each is a row of its own, under its own rule, as variants of the one sentence.
         (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: below its own start",
@@ -315,11 +346,11 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     if variant:
         claims = as_variant(claims, variant)
     claims_table(report, claims)
-    others = [{"rival (described; rule 6 is judged against Q above)": RIVAL_NAMES[rival],
+    others = [{"rival (rule 6 on the abstract's sentence above reads every rival)": RIVAL_NAMES[rival],
                "measured here": ratio_text(RIVAL_NAMES[rival], counts, gains, levels)} for rival in RIVALS if rival != "q"]
-    report.add("Rule 6 against the other rivals, described without a verdict (the seed's \"existing methods\" is "
-               "standard Q-learning; a rival whose own gain is small makes the ratio unstable, its size set by the "
-               "denominator):", "")
+    report.add("Rule 6's ratios against the other rivals, which the abstract's sentence (\"existing methods\") "
+               "names and the introduction's (\"standard Q-learning\") does not; a rival whose own gain is small "
+               "makes the ratio unstable, its size set by the denominator:", "")
     report.table(pd.DataFrame(others))
     if not ok and not execution_check:
         report.add(f"**No verdicts here:** {budget_text(s)} is below the rule of {curves.MIN_SEEDS} seeds and the full "
@@ -354,14 +385,19 @@ def road_set_dependence(weighted: list[tuple[str, str, str, str]], unweighted: l
     if len(weighted) != len(unweighted) or not weighted:
         raise ValueError(f"two claim lists of one length expected, got {len(weighted)} and {len(unweighted)}")
     said = [(row[3], other[3], _agreement(row[3], other[3])) for row, other in zip(weighted, unweighted)]
-    a, b, first = said[0]
-    text = (f"**Does the ten-times verdict depend on the road set?** Rule 6 on \"{weighted[0][0].split(' (')[0]}\" "
-            f"gives {a} on {names[0]} and {b} on {names[1]}: "
-            + {"same": "it does not depend on the road set.",
-               "differ": "it **depends on the road set**.",
-               "undecided": "with no verdict on at least one of them, these runs do not decide whether it depends "
-                            "on the road set."}[first])
-    rest = list(zip(weighted[1:], said[1:]))
+    # The rule-6 rows lead (the introduction's ten times, then the abstract's ten fold): a sentence each.
+    lead = next((k for k, row in enumerate(weighted) if row[2] != "6"), len(weighted)) or 1
+    sentences = []
+    for row, (a, b, kind) in zip(weighted[:lead], said[:lead]):
+        sentences.append(f"Rule 6 on \"{row[0].split(' (')[0]}\" gives {a} on {names[0]} and {b} on {names[1]}: "
+                         + {"same": "it does not depend on the road set.",
+                            "differ": "it **depends on the road set**.",
+                            "undecided": "with no verdict on at least one of them, these runs do not decide whether "
+                                         "it depends on the road set."}[kind])
+    heading = ("**Does the ten-times verdict depend on the road set?** " if lead == 1 else
+               "**Do the ten-fold verdicts depend on the road set?** ")
+    text = heading + " ".join(sentences)
+    rest = list(zip(weighted[lead:], said[lead:]))
     if not rest:
         return text
     same = sum(1 for _, (*_, k) in rest if k == "same")

@@ -180,8 +180,13 @@ def set_apart(c: Claim) -> str | None:
     evidence opens with :data:`analysis.curves.DEGENERATE`: no learner it compares learned, or a favoured learner's
     learned test cannot decide), *by construction* (:func:`by_construction`), *signature* (:data:`SIGNATURE`: a
     signature of the seed's cause, not a test), *own reading* (:data:`PROJECT_READING`: this project's hypothesis),
-    *sensitivity* (:data:`SENSITIVITY`: another reading of a definition, beside the row that gives the verdict)."""
-    if c.evidence.startswith(curves.DEGENERATE):
+    *sensitivity* (:data:`SENSITIVITY`: another reading of a definition, beside the row that gives the verdict).
+
+    A favoured learner whose learned test cannot decide makes a row degenerate whichever way its comparison points:
+    opened by :data:`analysis.curves.DEGENERATE` (no verdict) or by :data:`analysis.curves.CONTRADICTED` (not
+    consistent, resting on the comparison alone). What sets the row apart is the test bed, which cannot show that
+    learner learned, not the direction of the result, so both are counted the same way."""
+    if c.evidence.startswith((curves.DEGENERATE, curves.CONTRADICTED)):
         return APART[0]
     if by_construction(c):
         return APART[1]
@@ -225,7 +230,8 @@ def apart_tally(found: list[Claim]) -> str:
 
     meaning = {
         "degenerate": "no learner the row compares has learned, or a learner it favours has a learned test that "
-                      "cannot decide; the evidence opens with the mark",
+                      "cannot decide, whichever way the comparison points; the evidence opens with the mark "
+                      "(degenerate, or against the sentence)",
         "by construction": "eq. 11 read literally, where QUICR's runs are local Q's bit for bit, and the row sets "
                            "QUICR against local Q",
         "signature": "a signature of the seed's cause, not a test of it",
@@ -278,11 +284,18 @@ def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[s
     return out
 
 
-def sentence_tally(found: list[Claim], *, named: bool = True) -> str:
-    """The tally per seed sentence (:func:`sentence_words`), the mixed ones named (``named``); the rows set apart are
-    not counted."""
+def corrected(lost: frozenset[int] | set[int]):
+    """The reading of a row's word that Holm's correction gives: **no verdict** where the row's verdict rests on a p
+    the correction does not keep (``lost``: the rows' ids), its own word otherwise. :func:`sentence_words` counts a
+    row so read as not judged, as it does a row rule 1 withholds."""
+    return lambda c: curves.NO_VERDICT.strip("*") if id(c) in lost else c.word
+
+
+def sentence_tally(found: list[Claim], *, named: bool = True, word_of=lambda c: c.word) -> str:
+    """The tally per seed sentence (:func:`sentence_words`, rows read by ``word_of``), the mixed ones named
+    (``named``); the rows set apart are not counted."""
     apart = sum(1 for c in found if set_apart(c) is not None)
-    groups = sentence_words(found)
+    groups = sentence_words(found, word_of)
     words: dict[str, int] = {}
     mixed = []
     for (number, _, sentence), word in groups.items():
@@ -311,19 +324,29 @@ def short_sentence(sentence: str) -> str:
 
 def sentences_by_setting(found: list[Claim], lost: frozenset[int] = frozenset()) -> dict[str, dict[str, list[str]]]:
     """Per :data:`SETTINGS` label, the seed sentences of its substantive rows grouped by their verdict
-    (:func:`sentence_words`, within the setting), each named once with the sections that judge it; a name ends in ‡
-    when every row behind it that carries its verdict rests on a p Holm's correction does not keep (``lost``: ids)."""
+    (:func:`sentence_words`, within the setting, with Holm's correction read in: :func:`corrected`), each named once
+    with the sections that judge it; a name ends in ‡ where the correction changed its verdict (``lost``: the ids of
+    the rows whose p it does not keep)."""
     out: dict[str, dict[str, list[str]]] = {}
     for label in SETTINGS:
         rows = [c for c in found if setting(c) == label]
         where: dict[tuple[str, str], list[str]] = {}
         marked: dict[tuple[str, str], bool] = {}
-        for (number, heading, sentence), word in sentence_words(rows).items():
+        uncorrected = sentence_words(rows)
+        for (number, heading, sentence), word in sentence_words(rows, corrected(lost)).items():
             key = (word, short_sentence(sentence))
             where.setdefault(key, []).append(number)
-            behind = [c for c in rows if (c.number, c.heading, c.sentence) == (number, heading, sentence)
-                      and set_apart(c) is None and c.word == word]
-            marked[key] = marked.get(key, True) and bool(behind) and all(id(c) in lost for c in behind)
+            marked[key] = marked.get(key, False) or uncorrected[number, heading, sentence] != word
+        # A sentence whose every row in this setting is set apart is named too, under the kind that sets it apart,
+        # so that the glance does not drop it silently (the freeway's comparisons where QUICR's learning is unshown).
+        judged = {(c.number, short_sentence(c.sentence)) for c in rows if set_apart(c) is None}
+        for c in rows:
+            kind = set_apart(c)
+            if kind is not None and (c.number, short_sentence(c.sentence)) not in judged:
+                numbers = where.setdefault((f"set apart ({kind})", short_sentence(c.sentence)), [])
+                if c.number not in numbers:
+                    numbers.append(c.number)
+                marked[f"set apart ({kind})", short_sentence(c.sentence)] = False
         if where:
             out[label] = {}
             for (word, sentence), numbers in where.items():
@@ -333,10 +356,12 @@ def sentences_by_setting(found: list[Claim], lost: frozenset[int] = frozenset())
     return out
 
 
-def sentence_setting_table(found: list[Claim]) -> list[str]:
+def sentence_setting_table(found: list[Claim], word_of=lambda c: c.word) -> list[str]:
     """Markdown lines: the seed sentences counted per setting in the tally's unit (:func:`sentence_words`: a
-    sentence in one section counts once), from the substantive rows, so that the settings do not mix."""
-    counted = {label: list(sentence_words([c for c in found if setting(c) == label]).values()) for label in SETTINGS}
+    sentence in one section counts once; rows read by ``word_of``), from the substantive rows, so that the settings
+    do not mix."""
+    counted = {label: list(sentence_words([c for c in found if setting(c) == label], word_of).values())
+               for label in SETTINGS}
     said = [w for ws in counted.values() for w in ws]
     words = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in said]
     others = sorted(set(said) - set(words))
@@ -354,25 +379,46 @@ def in_short(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str
     the consistent first, so that what holds and what does not can be read without the table."""
     lines = []
     for label, by_word in sentences_by_setting(found, lost).items():
+        others = [w for w in by_word if w not in (*curves.VERDICT_WORDS, MIXED)]
         order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in by_word] + sorted(
-            w for w in by_word if w not in (*curves.VERDICT_WORDS, MIXED))
+            others, key=lambda w: (w.startswith("set apart"), w))
         lines.append(f"- *{label}*: " + " ".join(f"**{w}**: " + "; ".join(by_word[w]) + "." for w in order))
     return lines
 
 
+def setting_changes(found: list[Claim], lost: frozenset[int] | set[int]) -> tuple[list[str], int]:
+    """The sentence verdicts, in the glance's unit (a sentence of one section in one setting), that Holm's correction
+    changes (:func:`corrected`, ``lost``: the rows' ids): ``"sentence (number; setting): before → after"`` each, and
+    how many such verdicts there are."""
+    changed, cells = [], 0
+    for label in SETTINGS:
+        rows = [c for c in found if setting(c) == label]
+        before, after = sentence_words(rows), sentence_words(rows, corrected(lost))
+        cells += len(before)
+        changed += [f"{short_sentence(sentence)} ({number}; {label}): {before[key]} → {after[key]}"
+                    for key in before if before[key] != after[key] for number, _, sentence in [key]]
+    return changed, cells
+
+
+def sentence_list(found: list[Claim], word_of=lambda c: c.word) -> str:
+    """Every seed sentence's verdict, the settings together (:func:`sentence_words`, rows read by ``word_of``), named
+    under its word: ``**consistent**: QUICR ends highest (3); ... **mixed**: ...``."""
+    by_word: dict[str, list[str]] = {}
+    for (number, _, sentence), word in sentence_words(found, word_of).items():
+        by_word.setdefault(word, []).append(f"{short_sentence(sentence)} ({number})")
+    order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in by_word] + sorted(
+        w for w in by_word if w not in (*curves.VERDICT_WORDS, MIXED))
+    return " ".join(f"**{w}**: " + "; ".join(by_word[w]) + "." for w in order)
+
+
 def holm_changes(found: list[Claim], lost: set[int]) -> str:
-    """One sentence: how many sentence verdicts (:func:`sentence_words`) would change if every verdict Holm's
-    correction does not keep (``lost``: the rows' ids) were read as no verdict, and which. The verdicts themselves
-    stay as the rules give them."""
-    before = sentence_words(found)
-    after = sentence_words(found, lambda c: "no verdict" if id(c) in lost else c.word)
-    changed = [(key, before[key], after[key]) for key in before if before[key] != after[key]]
-    text = (f"Read as **no verdict** (the verdicts themselves are left as the rules give them), the ‡ verdicts would "
-            f"change {len(changed)} of the {len(before)} sentence verdicts")
-    if changed:
-        text += (": " + "; ".join(f"{sentence} (section {number}): {was} → {now}"
-                                  for (number, _, sentence), was, now in changed))
-    return text + "."
+    """One sentence: how many sentence verdicts (:func:`sentence_words`) change when every verdict Holm's correction
+    does not keep (``lost``: the rows' ids) is read as no verdict (:func:`corrected`), as the glance reads them, and
+    which. The rows below keep the words their rules give, with the mark."""
+    changed, cells = setting_changes(found, lost)
+    text = (f"Read as **no verdict**, as the glance reads them (the rows below keep the words their rules give, "
+            f"marked), the ‡ verdicts change {len(changed)} of the {cells} sentence verdicts by setting")
+    return text + (": " + "; ".join(changed) if changed else "") + "."
 
 
 def holm(p_values: list[float], alpha: float = curves.ALPHA) -> list[bool]:
@@ -595,10 +641,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
     if not t.found:
         return "\n".join(lines + ["No claim table in this report.", ""])
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
-    before = sentence_words(t.found)
-    after = sentence_words(t.found, lambda c: "no verdict" if id(c) in t.lost_ids else c.word)
-    changed = [f"{short_sentence(sentence)} ({number}): {before[key]} → {after[key]}"
-               for key in before if before[key] != after[key] for number, _, sentence in [key]]
+    changed, cells = setting_changes(t.found, t.lost_ids)
     turns = [grid_turns(t.found), *robustness_counts(markdown), *extensions(markdown)]
     lines += [
         "The seed's sentences, each judged in the claim tables of its section by the rules of "
@@ -606,17 +649,22 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "(`analysis/verdicts.py`, so this says what the sections say). A sentence counts once per section and "
         f"setting, with the verdict of its rows; every row, with its evidence, and the multiplicity correction are in "
         f"{rows_link}, the verdict table.", "",
-        "**The answer, by setting.** The seed sentences of the substantive rows, by verdict; *mixed* where the rows "
-        "of one sentence (its variants, cases or a test that cannot decide) disagree; ‡ where every row behind the "
-        "verdict rests on a p that Holm's correction does not keep:", "",
+        "**The answer, by setting.** The seed sentences of the substantive rows, by verdict, with Holm's correction "
+        "read in (a row whose verdict rests on a p the correction does not keep counts as not judged); *mixed* where "
+        "the rows of one sentence (its variants, cases or a test that cannot decide) disagree; ‡ where the "
+        "correction changed the sentence's verdict:", "",
         *in_short(t.found, t.lost_ids), "",
         "**Where the answer turns.**", "",
         *[f"- {line}" if not line.startswith("  - ") else line for line in turns if line],
         f"- *Multiplicity*: {len(t.lost)} of the {len(t.tested)} verdicts that rest on a printed p are not kept by "
-        f"Holm's correction (‡); read as no verdict, they would change {len(changed)} of the {len(before)} sentence "
-        "verdicts" + (": " + "; ".join(changed) if changed else "") + ".", "",
-        "**Per sentence and setting.** " + sentence_tally(t.found, named=False), "",
-        *sentence_setting_table(t.found), "",
+        f"Holm's correction (‡); read as no verdict, as above, they change {len(changed)} of the {cells} sentence "
+        "verdicts by setting" + (" (uncorrected → corrected): " + "; ".join(changed) if changed else "") + ".", "",
+        "**Per sentence, the settings together**, with Holm's correction read in. "
+        + sentence_tally(t.found, named=False, word_of=corrected(t.lost_ids)) + " "
+        + sentence_list(t.found, corrected(t.lost_ids)), "",
+        f"**Per setting.** The same sentences counted in each setting that judges them, as in the answer above "
+        f"({cells} verdicts by setting):", "",
+        *sentence_setting_table(t.found, corrected(t.lost_ids)), "",
     ]
     return "\n".join(lines)
 

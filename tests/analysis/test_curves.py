@@ -248,6 +248,19 @@ def test_rule_6_is_judged_against_q_and_describes_a_rival_that_barely_learns_as_
     assert seed_figures.ten_times({n: (12.0, (5.0, 30.0)) for n in levels}, learned) is None
     assert seed_figures.ten_times({n: (18.0, (-5.0, 30.0)) for n in levels}, learned) is None
 
+    # The abstract's sentence reads every rival at every size, keyed by (rival, size): local Q's bounded ratio of
+    # 18 at 40 drivers makes it consistent, though Q's and DL's stay below 10.
+    gains[500] = {"stats": st, "ratios": {**gains[500]["ratios"], "local": (18.0, (-5.0, 30.0))}}
+    every = {(r, n): gains[n]["ratios"][r] for r in seed_figures.RIVALS for n in levels}
+    assert seed_figures.ten_times(every, {(r, n): True for r, n in every}) is True
+    assert seed_figures.ten_times({k: v for k, v in every.items() if k[0] != "local"},
+                                  {(r, n): True for r, n in every}) is False
+    where = seed_figures.decisive_pairs([40, 500], gains, levels)
+    assert where.startswith("ratio of normalised gains by rival and drivers: QUICR/Q: upper bound below 10 at 40, "
+                            "500; QUICR/local Q: lower 95 % bound at least 10 at 40, spanning 10 or unbounded at 500 "
+                            "(local Q's own normalised gain there 0.050–0.050: the ratio is set by how little local Q "
+                            "learns); QUICR/DL: upper bound below 10 at 40, 500")
+
 
 def _settling(algorithm: str, final: list[float], half: list[float]) -> curves.CurveStats:
     values = np.asarray(final)

@@ -63,6 +63,21 @@ def test_variant_rows_are_one_sentence_with_the_original_rows_in_the_verdict_tab
     assert all(verdicts.setting(c) == verdicts.SETTINGS[-3] for c in found)
 
 
+def test_each_rule_6_row_leads_the_dependence_sentence_with_a_sentence_of_its_own() -> None:
+    fold = ("QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) — against "
+            "Q, local Q and DL", "ratio", "6")
+    weighted = [(*TEN, "**not consistent**"), (*fold, "**consistent**"), (*BELOW, "**not consistent**")]
+    plain = [(*TEN, "**not consistent**"), (*fold, "**no verdict**"), (*BELOW, "**not consistent**")]
+    text = road_set_dependence(weighted, plain)
+    assert text.startswith("**Do the ten-fold verdicts depend on the road set?** Rule 6 on \"QUICR up to ten times "
+                           "better than standard Q-learning\" gives **not consistent** on the weighted road set and "
+                           "**not consistent** on the unweighted road set: it does not depend on the road set. Rule 6 "
+                           "on \"QUICR up to a ten fold increase in performance over existing methods\" gives "
+                           "**consistent** on the weighted road set and **no verdict** on the unweighted road set: "
+                           "with no verdict on at least one of them")
+    assert text.endswith("Of the other 1 Fig. 9 rows, 1 gives the same verdict on both.")
+
+
 def test_the_dependence_sentence_says_same_differ_or_undecided() -> None:
     weighted = [(*TEN, "**not consistent**"), (*BELOW, "**not consistent**"), (*GAIN, "**consistent**")]
     differ = road_set_dependence(weighted, [(*TEN, "**consistent**"), (*BELOW, "**not consistent**"),

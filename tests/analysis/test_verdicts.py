@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from analysis import verdicts
+from analysis import curves, verdicts
 from analysis.make_report import assemble
 from analysis.markers import split_sections
 
@@ -219,14 +219,23 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
                          f"| {verdicts.SETTINGS[8]} | 1 | 1 | 0 | 0 |"]
     assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[6]}*: **consistent**: QUICR ends highest (2.2). "
                                            "**no verdict**: DL stagnates below QUICR (2.2).")
-    # A name ends in ‡ only when every row behind its verdict is one Holm's correction does not keep.
+    # Holm's correction is read in: a row it does not keep counts as not judged, and a name whose verdict that
+    # changes ends in ‡ (2.2's sentence loses its one row; 2.3's keeps its own).
     lost = frozenset({id(found[0])})
     assert verdicts.sentences_by_setting(found, lost)[verdicts.SETTINGS[0]] == {
-        "not consistent": ["QUICR ends highest (2.2, 2.3)"]}
+        "no verdict": ["QUICR ends highest (2.2) ‡"], "not consistent": ["QUICR ends highest (2.3)"]}
     lost = frozenset({id(found[0]), id(found[1]), id(found[4])})
     grouped = verdicts.sentences_by_setting(found, lost)
-    assert grouped[verdicts.SETTINGS[0]] == {"not consistent": ["QUICR ends highest (2.2, 2.3) ‡"]}
-    assert grouped[verdicts.SETTINGS[8]] == {"consistent": ["Q learns slowly (3) ‡"]}
+    assert grouped[verdicts.SETTINGS[0]] == {"no verdict": ["QUICR ends highest (2.2, 2.3) ‡"]}
+    assert grouped[verdicts.SETTINGS[8]] == {"no verdict": ["Q learns slowly (3) ‡"]}
+    assert verdicts.setting_changes(found, lost) == ([
+        f"QUICR ends highest (2.2; {verdicts.SETTINGS[0]}): not consistent → no verdict",
+        f"QUICR ends highest (2.3; {verdicts.SETTINGS[0]}): not consistent → no verdict",
+        f"Q learns slowly (3; {verdicts.SETTINGS[8]}): consistent → no verdict"], 5)
+    # The sentences the settings together, named under their words.
+    assert verdicts.sentence_list(found) == ("**consistent**: Q learns slowly (3). **not consistent**: QUICR ends "
+                                             "highest (2.3). **no verdict**: DL stagnates below QUICR (2.2). "
+                                             "**mixed**: QUICR ends highest (2.2).")
 
 
 def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leaves_the_verdicts_alone() -> None:
@@ -240,8 +249,9 @@ def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leav
              f"| DL ends below {v} at 500 | -0.1 (p = 0.002) | **not consistent** |\n")
     text = verdicts.rows_appendix(table)
     # Read as no verdict, "QUICR ends highest" loses its verdict and "DL ends below" is no longer mixed.
-    assert ("the ‡ verdicts would change 2 of the 3 sentence verdicts: QUICR ends highest (section 3): consistent → "
-            "no verdict; DL ends below (section 3): mixed → not consistent.") in text
+    abstract = verdicts.SETTINGS[-3]
+    assert (f"the ‡ verdicts change 2 of the 3 sentence verdicts by setting: QUICR ends highest (3; {abstract}): "
+            f"consistent → no verdict; DL ends below (3; {abstract}): mixed → not consistent.") in text
     assert text.count("| **consistent** ‡ |") == 2
 
 
@@ -312,6 +322,25 @@ def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_a
     assert "set apart" not in verdicts.setting_table(found, apart=False)[0]
 
 
+def test_a_degenerate_row_is_set_apart_whichever_way_its_comparison_points_and_still_named() -> None:
+    # The freeway's case: QUICR's learned test cannot decide in both rows; one comparison does not contradict the
+    # sentence (no verdict), the other does (not consistent). Both are set apart, and the glance names the sentences.
+    def row(sentence: str, verdict: str, mark: str) -> verdicts.Claim:
+        return verdicts.Claim(heading="6.6 Freeway", anchor="x", claim=f"{sentence} — score in the episodes",
+                              verdict=verdict, evidence=f"{mark}: the learned test of QUICR cannot decide; -0.006 "
+                              "[-0.012, -0.002], p = 0.037, n = 10", sentence=sentence, number="6.6")
+
+    found = [row("QUICR ends above Local Q", "**no verdict**", curves.DEGENERATE),
+             row("QUICR ends above Q", "**not consistent**", curves.CONTRADICTED),
+             verdicts.Claim(heading="6.5 Ring", anchor="y", claim="QUICR ends above DL", verdict="**consistent**",
+                            evidence="+0.08 (p = 0.00012, n = 14)", sentence="QUICR ends above DL", number="6.5")]
+    assert [verdicts.set_apart(c) for c in found] == ["degenerate", "degenerate", None]
+    assert verdicts.sentence_words(found) == {("6.5", "6.5 Ring", "QUICR ends above DL"): "consistent"}
+    assert verdicts.in_short(found) == [
+        f"- *{verdicts.SETTINGS[-1]}*: **consistent**: QUICR ends above DL (6.5). **set apart (degenerate)**: "
+        "QUICR ends above Local Q (6.6); QUICR ends above Q (6.6)."]
+
+
 def test_only_rows_rule_1_withholds_leave_a_sentence_to_the_rows_that_were_judged() -> None:
     v = verdicts.VARIANT
     table = ("### 3. Fig. 8\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
@@ -336,8 +365,12 @@ def test_the_glance_gives_the_answer_by_setting_where_it_turns_and_the_rows_in_a
                   "| 50 | QUICR against per_driver | QUICR − per_driver = -0.023 (p = 0.00085, n = 14); on the model: x |\n")
     text = verdicts.section(REPORT + "\n" + robustness)
     assert text.index("**The answer, by setting.**") < text.index("**Where the answer turns.**") \
-        < text.index("**Per sentence and setting.**")
-    assert "**consistent**: QUICR ends highest (1); DL ends below QUICR (1) ‡." in text
+        < text.index("**Per sentence, the settings together**") < text.index("**Per setting.**")
+    # Holm's correction is read in: the sentence resting on the p it does not keep has no verdict, marked, and the
+    # collapsed list names every sentence under its word.
+    assert "**consistent**: QUICR ends highest (1). **no verdict**: DL ends below QUICR (1) ‡." in text
+    assert "**consistent**: QUICR ends highest (1). **no verdict**: DL ends below QUICR (1). **mixed**" in text
+    assert "they change 1 of the 3 sentence verdicts by setting (uncorrected → corrected): DL ends below QUICR (1; " in text
     # The robustness grid at the size rule 1 accepts, each reading of a claim apart; the extension, not judged.
     assert "  - Local Q rises, then falls (rule 4): 20 / 45 (default roads)\n" in text
     assert "  - Local Q rises, then falls (a looser test): 34 / 45 (default roads)\n" in text and ": 0 / 45" not in text
