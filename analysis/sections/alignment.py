@@ -114,13 +114,17 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
                "in the seed), and `tests/test_alignment.py::test_figure1_example_exactly` asserts every statement of "
                "the caption. It is an existence check, nothing more (such a tree exists on this reward layer): its "
                "rewards were picked to satisfy the caption, so it is no reproduction of the seed's figure, and no "
-               "evidence that the caption's situation is common:", "")
+               "evidence that the caption's situation is common. "
+               + ("With one agent, the world without it pays 0, so d equals G at every leaf by construction: that d "
+                  "keeps G's ranking is trivial here, and the example's content is that dl, whose counterfactual is "
+                  "another leaf, does not:" if bool((fig1["d"] == fig1["G"]).all()) else
+                  "d differs from G at some leaf, so d's ranking is a property of this tree:"), "")
     report.table(fig1.rename(columns={"first_step_value_G": "Q(first move) under G", "first_step_value_d": "… under d",
                                       "first_step_value_dl": "… under dl"}))
     report.figure(figures.figure1_tree(fig1), "figure1_example.png",
                   "A constructed instance of seed Fig. 1 (leaf rewards chosen to satisfy its caption): G, d (QUICR) and dl at the four leaves of the two-step tree; dotted: the dl "
-                  "counterfactual (the leaf \"right\" reaches from the same node). G and d are maximised by left, left; "
-                  "dl by right, left")
+                  "counterfactual (the leaf \"right\" reaches from the same node). G and d (equal here: one agent) are maximised "
+                  "by left, left; dl by right, left")
 
     sumo_episodes, sumo_kept = (10, 5) if quick else (300, 100)
     sumo = sumo_learned_episodes(specs["sumo_50"], episodes=sumo_episodes, keep=sumo_kept)

@@ -9,6 +9,7 @@ import pandas as pd
 
 from analysis import gridworld
 from analysis.outline import subtitle
+from analysis.sections.timings import RESUMED
 from analysis.studies import run_all
 from analysis.text import Context, run_benchmark
 
@@ -33,7 +34,9 @@ def speed(ctx: Context) -> str:
         report.add("`python benchmarks/bench_grid.py" + (" --quick" if ctx.args.quick else "") + "` (numba kernel vs the "
                    "vectorised numpy reference, one core):", "")
         report.add("```", run_benchmark(command), "```", "")
-    rows = [{"study": k, "runs": v["runs"], "wall seconds": v["seconds"], "workers": v["workers"],
-             "computed in one go": "yes" if v.get("complete") else "no (resumed)"} for k, v in grid_timings.items()]
+    # A resumed study's last pass timed only the runs it computed: its seconds are not the study's (A.3's rule).
+    rows = [{"study": k, "runs": v["runs"], "wall seconds (the last pass)": v["seconds"] if v.get("complete") else RESUMED,
+             "workers": v["workers"], "computed in one go": "yes" if v.get("complete") else "no (resumed)"}
+            for k, v in grid_timings.items()]
     report.table(pd.DataFrame(rows), ".1f")
     return report.text()

@@ -152,6 +152,43 @@ def recorded_data(out: Path) -> tuple[Path, ...]:
     return tuple(Path(p) for entry in section_times(out).values() for p in entry.get("data", ()))
 
 
+#: What a row carried over from the report's previous build says after its study's name.
+CARRIED = "carried over: its data folder is not on this machine"
+
+
+def previous_rows(report_text: str) -> list[dict[str, str]]:
+    """The rows of A.3's table in an existing report, as printed (its cells by column)."""
+    if "### A.3 " not in report_text:
+        return []
+    part = report_text.split("### A.3 ", 1)[1].split("\n### ", 1)[0]
+    lines = [line for line in part.splitlines() if line.startswith("|")]
+    if len(lines) < 2:
+        return []
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
+    return [dict(zip(cells[0], row)) for row in cells[2:]]
+
+
+def carried_rows(previous: list[dict[str, str]], roots: set[str]) -> list[dict[str, str]]:
+    """The rows of ``previous`` (:func:`previous_rows`) whose study's data folder, its first path part, is none of
+    ``roots`` (the folders found on disk): a data folder is local to the machine that computed it, so a study
+    computed elsewhere keeps the row the report printed, marked :data:`CARRIED`, rather than vanish. A row already
+    carried keeps its mark once."""
+    out = []
+    for row in previous:
+        name = row.get("study", "").split(" (")[0]
+        if name and name.split("/")[0] not in roots:
+            study = row["study"] if CARRIED in row["study"] else f"{row['study']} ({CARRIED})"
+            out.append({**row, "study": study})
+    return out
+
+
+def _number(cell: str) -> float:
+    try:
+        return float(cell)
+    except ValueError:
+        return math.nan
+
+
 def _write_timings(report: Report, out: Path) -> None:
     report.add(subtitle("timings", "Time of the studies"), "",
                "Every study found on disk, in the data folder and in the data folders a section recorded in "
@@ -164,16 +201,28 @@ def _write_timings(report: Report, out: Path) -> None:
                "study keeps no wall time; its runs were timed, if at all, within a rebuild of their section "
                "(appendix B).", "")
     rows = study_times(out / "data", recorded_data(out))
-    if not rows:
+    existing = out / "REPORT.md"
+    roots = {r.study.split(" (")[0].split("/")[0] for r in rows}
+    carried = carried_rows(previous_rows(existing.read_text(encoding="utf-8")) if existing.is_file() else [], roots)
+    if not rows and not carried:
         return
     frame = pd.DataFrame([{"study": r.study, "runs": r.runs, "runs' own seconds": r.run_seconds,
-                           "wall seconds": r.wall, "workers": r.workers} for r in rows])
+                           "wall seconds": r.wall, "workers": r.workers} for r in rows]
+                         + [{"study": c["study"], "runs": _number(c.get("runs", "")),
+                             "runs' own seconds": _number(c.get("runs' own seconds", "")),
+                             "wall seconds": (c.get("wall seconds", "—") if math.isnan(_number(c.get("wall seconds", "")))
+                                              else _number(c["wall seconds"])),
+                             "workers": _number(c.get("workers", ""))} for c in carried]).sort_values("study")
     report.table(frame, ".1f")
-    own = [r.run_seconds for r in rows if math.isfinite(r.run_seconds)]
-    timed = [r.wall for r in rows if not isinstance(r.wall, str)]
+    own = [x for x in frame["runs' own seconds"] if math.isfinite(x)]
+    timed = [x for x in frame["wall seconds"] if not isinstance(x, str) and math.isfinite(x)]
     text = (f"Runs' own seconds, summed over the {len(own)} studies that record them: {sum(own):.0f} s "
             f"({sum(own) / 3600:.1f} core-hours). Wall seconds of the {len(timed)} studies computed in one go: "
             f"{sum(timed):.0f} s.")
+    if carried:
+        text += (f" {len(carried)} rows, marked, are carried over from the report's previous build: their studies' "
+                 "data folders are local to the machine that computed them, and are not on this one.")
+    rows = rows + [StudyTime(c["study"], out, wall=c.get("wall seconds", UNTIMED)) for c in carried]
     for word in (RESUMED, UNTIMED):
         if names := [r.study for r in rows if r.wall == word]:
             text += f" {word.capitalize()}: {', '.join(names)}."

@@ -31,6 +31,8 @@ def test_quick_report_regenerates_every_section_figure_and_verdict(tmp_path: Pat
     assert "| SUMO's measurements | quicr |" in freeway and "| the model | quicr |" in freeway
     assert "placed afresh" in freeway and "selfish equilibrium of the model" in freeway
     assert "**Does QUICR's counterfactual help on SUMO's own objective?** **No verdict** (rule 1)" in freeway
+    # A.4's wall seconds are the last pass's, said so (a resumed study reads "resumed, not timed" there, as in A.3).
+    assert "| study | runs | wall seconds (the last pass) | workers | computed in one go |" in report
     # The ring's rankings come in the order the networks were run, whatever the string hashing of this process.
     assert report.index("- ring, 50 drivers: ranked by") < report.index("- ring, 500 drivers: ranked by")
     assert "reproduced**" not in report.split("## Appendix A.")[0]  # "consistent with", not "reproduced"

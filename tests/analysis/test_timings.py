@@ -166,3 +166,25 @@ def test_a_section_not_rebuilt_on_this_machine_keeps_the_times_the_report_printe
     assert "The rows of `fig8` were not rebuilt where this appendix was" in text
     # A section the report never printed has nothing to carry over.
     assert rows["sumo"][4] == "—" and "`sumo`" not in text
+
+
+def test_a_study_whose_data_folder_is_not_on_this_machine_keeps_the_row_the_report_printed(out: Path) -> None:
+    # The previous build printed the ring's and the freeway's studies, whose data folders are not here, and
+    # abstract_50, which is here and is read afresh.
+    carried = timings.CARRIED
+    (out / "REPORT.md").write_text(
+        "### A.3 Time of the studies\n\nEvery study.\n\n| study | runs | runs' own seconds | wall seconds | workers |\n"
+        "|---|---|---|---|---|\n| abstract_50 | 120 | 254.2 | 257.8 | 1 |\n"
+        "| freeway/model | 50 | 6671.1 | resumed, not timed | — |\n| ring/n50 | 140 | 3000.0 | 1500.0 | 2 |\n"
+        f"| ring/selfish/smoothed ({carried}) | 20 | 2.4 | no record of its own | — |\n\n### A.4 Next\n",
+        encoding="utf-8")
+    rows = _rows(text := _section(out))
+    assert rows["abstract_50"] == ["8", "8.0", "677.7", "1"]  # on disk: its own records, not the report's
+    assert rows[f"freeway/model ({carried})"] == ["50", "6671.1", "resumed, not timed", "—"]
+    assert rows[f"ring/n50 ({carried})"] == ["140", "3000.0", "1500.0", "2"]
+    assert rows[f"ring/selfish/smoothed ({carried})"][2] == "no record of its own"  # the mark once, not twice
+    # The totals count them (40 s on disk + 6671.1 + 3000.0 + 2.4), and say that 3 rows are carried.
+    assert "summed over the 8 studies that record them: 9714 s (2.7 core-hours)" in text
+    assert "Wall seconds of the 3 studies computed in one go: 4030 s." in text
+    assert "3 rows, marked, are carried over from the report's previous build" in text
+    assert f"freeway/model ({carried})" in text.split("Resumed, not timed:")[1]
