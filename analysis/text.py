@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The quick report draws its figures at half the report's resolution: rasterising and PNG-encoding
 #: them at 200 dpi took about a sixth of its time. (The robustness section keeps its 200 dpi, which
 #: tests/analysis/test_robustness.py asserts for legibility.)
-QUICK_DPI = 100
+QUICK_DPI = 72
 
 
 @dataclass
