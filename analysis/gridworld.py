@@ -77,12 +77,14 @@ SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_
 STATE = "state: step and square"
 #: How the claims of those runs name their state.
 SQUARE_STATE = "state: the square alone (the seed's)"
-#: Appended to the setting of every claim row that reads QUICR: its counterfactual is this package's variant of the
-#: seed's eq. 4 (the absorbing state), not the seed's definition (:data:`GRID_NOTE`).
-COUNTERFACTUAL = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
-#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``), the other reading of eq. 4.
-EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the other reading of the "
-                          "seed's eq. 4)")
+#: Appended to the setting of every claim row that reads QUICR: its counterfactual. The seed's eq. 4 admits two
+#: readings of which token history the counterfactual keeps (:data:`GRID_NOTE`); the package's ``quicr`` is the
+#: current-step reading, the one the primary verdicts use.
+COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed at the current step only (the current-step reading of "
+                  "the seed's eq. 4, the primary one)")
+#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``), the whole-episode reading of eq. 4.
+EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the whole-episode reading "
+                          "of the seed's eq. 4)")
 
 
 def reads_quicr(row: tuple) -> bool:
@@ -154,20 +156,22 @@ SECTION_RULES = (
       "the learner, is above 0 by the Scope's rule 2 (the *better* test at the top, three ways: an undecided difference "
       "is taken both ways); (a) holds *in part* when that "
       "is so against the best of them (the highest mean final) but not against each, which every learner but the "
-      "best does, so the row prints it but it is no support. (b) *poor against random*: the 95 % bootstrap CI of its "
-      f"final minus the exact level of uniformly random agents lies below +{BARELY:g} (rule 8's line; a learner "
-      f"below random counts as poor; a CI at or above +{BARELY:g} fails it). **consistent** when (a) holds in full "
-      "and (b) holds; **partly consistent** when one of them holds in full; **not consistent** otherwise.")),
+      "best does, so the row prints it but it is no support. (b) *poor against random*: the learner's final is at most "
+      f"+{BARELY:g} above random agents', the 95 % bootstrap CI of its final minus their exact level lying below "
+      f"+{BARELY:g}, as in rule 8 and by the one reading of \"below random\" the two rules share: the seed's \"barely "
+      "above random\" is its description of poor performance, so a final below random (its CI below 0) is poorer "
+      f"still and meets (b) here and rule 8's line there; a CI at or above +{BARELY:g} fails it, one straddling "
+      f"+{BARELY:g} leaves it undecided. **consistent** when (a) holds in full and (b) holds; **partly consistent** "
+      "when one of them holds in full; **not consistent** otherwise.")),
     (8, "barely above random", "Fig. 4, Q and local Q",
-     (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
-      f"random agents lies inside [0, +{BARELY:g}]. A size where the CI lies below 0 is named as below random and "
-      f"fails the claim there (below random is not above it), as does one where it lies above +{BARELY:g}; one "
-      f"where it straddles 0 or +{BARELY:g} is undecided there (not told apart). A learner meets the rule when every "
-      "size lies inside, and fails it when some size fails. A claim on two learners is **consistent** when both "
-      "meet the rule, **partly consistent** when one does and the other fails, **not consistent** when neither "
-      "does; an undecided learner is taken both ways (above). Rule 7 counts a final below random as poor; the row "
-      "also prints, computed, the verdict with a size below random counted as within the line, and says whether "
-      "the verdict turns on the word \"above\".")),
+     (f"at every size, the learner's final is at most +{BARELY:g} above uniformly random agents': the 95 % bootstrap "
+      f"CI (over seeds) of its final minus their exact level lies below +{BARELY:g}. This is rule 7's part (b) at "
+      "each size, by the one reading of \"below random\" the two rules share (rule 7 states it): a size where the "
+      "CI lies below 0 meets the line, and the row names it as below random. A size fails when the CI lies at or "
+      f"above +{BARELY:g}, and is undecided there (not told apart) when it straddles +{BARELY:g}. A learner meets "
+      "the rule when every size meets it, and fails it when some size fails. A claim on two learners is "
+      "**consistent** when both meet the rule, **partly consistent** when one does and the other fails, **not "
+      "consistent** when neither does; an undecided learner is taken both ways (above).")),
     (9, "holds up with many agents",
      ("Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
      "the problem\""),
@@ -263,7 +267,7 @@ BETTER_RULE = (
 UNDECIDED_RULE = (
     "**A test that cannot decide decides nothing beyond its bound** (`decide` in `analysis/gridworld.py`). A test "
     f"read against a line (rule 2's 0 for *better*; rule 3's margin ±{curves.MARGIN:g} for rule 11's flatness; "
-    f"rules 7's and 8's +{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
+    f"rules 7's and 8's +{BARELY:g}) holds when its CI lies on the claimed side, fails when the CI lies on the "
     "other side (the data contradict it), and is *undecided* when the CI straddles the line. A row's verdict is "
     "computed with every undecided test taken both ways: it stands when they give the same word. When they give two "
     "neighbouring words the row prints the bound they share as the lower of the two, so that it claims no more "
@@ -752,10 +756,11 @@ def keeps_verdict(ci: tuple[float, float, float], learned: bool = True, line: fl
 
 
 def keeps_text(ci: tuple[float, float, float]) -> str:
-    """``0.64 [0.62, 0.66] (CI below the 80 % line)``."""
+    """``0.640 [0.622, 0.659] (CI below the 80 % line)``: a ratio and its CI to three decimals, so that a narrow CI
+    shows its width."""
     side = keeps_side(ci)
     where = "contains the" if side == "contains" else f"{side} the"
-    return f"{ci[0]:.2f} [{ci[1]:.2f}, {ci[2]:.2f}] (CI {where} {KEEPS * 100:g} % line)"
+    return f"{ci[0]:.3f} [{ci[1]:.3f}, {ci[2]:.3f}] (CI {where} {KEEPS * 100:g} % line)"
 
 
 def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
@@ -813,47 +818,49 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
     return won, lost, word, text
 
 
+def at_most_barely(ci: tuple) -> Outcome:
+    """The one reading of "below random" in rules 7 and 8 (:data:`SECTION_RULES`): a final at most ``BARELY`` above
+    the uniformly random agents' level, on the CI of final − level: True when the CI lies below +BARELY (a CI below 0,
+    below random, included: poorer still), False when it lies at or above +BARELY, None when it straddles +BARELY."""
+    return True if ci[2] < BARELY else False if ci[1] >= BARELY else None
+
+
 def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple[str, str]:
     """Rule 8: each learner's per-seed final minus the random agents' level, at each size (``gains[a][i]``, size
-    ``counts[i]``), decided on the 95 % bootstrap CI of its mean (:func:`_above_level`).
+    ``counts[i]``), decided on the 95 % bootstrap CI of its mean (:func:`_above_level`) by :func:`at_most_barely`,
+    rule 7's part (b) at each size.
 
-    A size is *within* when the CI lies inside [0, BARELY], *below random* when it lies below 0, *more than BARELY
-    above* when it lies above BARELY, and *not told apart* when it straddles 0 or BARELY (undecided); a learner
-    meets the rule when every size is within, fails it when some size is below or above, and is undecided
-    otherwise. Returns (measured text, verdict): consistent when every learner meets it, partly when some do, not
-    consistent when none does, no verdict where an undecided learner could change that (:func:`decide`). The CIs are
-    printed without their p: rule 8 reads the interval.
+    A size *meets the line* when the CI lies below BARELY (named *below random* when it lies below 0, which meets it
+    too), is *more than BARELY above* when it lies at or above BARELY, and is *not told apart* when it straddles
+    BARELY (undecided); a learner meets the rule when every size meets the line, fails it when some size is more than
+    BARELY above, and is undecided otherwise. Returns (measured text, verdict): consistent when every learner meets
+    it, partly when some do, not consistent when none does, no verdict where an undecided learner could change that
+    (:func:`decide`). The CIs are printed without their p: rule 8 reads the interval.
     """
     parts = []
     outcomes: dict[str, Outcome] = {}
-    lenient: dict[str, Outcome] = {}
+    lines = (0.0, BARELY)
     for a, per_size in gains.items():
         cis = [_above_level(np.asarray(g, dtype=float), 0.0)[:3] for g in per_size]
-        where = ["within" if ci[1] >= 0 and ci[2] <= BARELY else "below" if ci[2] < 0
-                 else "above" if ci[1] > BARELY else "straddles" for ci in cis]
-        labels = {"within": f"within [0, +{BARELY:g}] at", "below": "ends below random at",
-                  "above": f"ends more than {BARELY:g} above random at",
-                  "straddles": f"not told apart from 0 or +{BARELY:g} at"}
-        lines = (0.0, BARELY)
+        meets = [at_most_barely(ci) for ci in cis]
+        where = ["below" if ci[2] < 0 else {True: "within", False: "above", None: "straddles"}[m]
+                 for ci, m in zip(cis, meets)]
+        labels = {"within": f"at most +{BARELY:g} above random at",
+                  "below": f"below random (so at most +{BARELY:g} above it, rules 7 and 8's one reading) at",
+                  "above": f"more than {BARELY:g} above random at",
+                  "straddles": f"not told apart from +{BARELY:g} at"}
         text = "; ".join(f"{label} {', '.join(str(counts[i]) for i, w in enumerate(where) if w == key)} agents: "
                          + ", ".join(f"{number(cis[i][0], lines)} [{number(cis[i][1], lines)}, "
                                      f"{number(cis[i][2], lines)}]" for i, w in enumerate(where) if w == key)
                          for key, label in labels.items() if key in where)
         parts.append(f"{a} {text}")
-        outcomes[f"{a} within [0, +{BARELY:g}] at every size"] = every(
-            *[True if w == "within" else None if w == "straddles" else False for w in where])
-        # Rule 7 counts a final below random as poor; read so here, a size below random would meet rule 8 too.
-        lenient[f"{a} at or below +{BARELY:g} at every size"] = every(
-            *[True if w in ("within", "below") else None if w == "straddles" else False for w in where])
+        outcomes[f"{a} at most +{BARELY:g} above random at every size"] = every(*meets)
+
     def rule(o: dict[str, bool]) -> str:
         return verdict(all(o.values()), partly=any(o.values()))
 
     word, note = decide(rule, outcomes)
-    other = decide(rule, lenient)[0]
-    said = (f"; with a final below random counted as within [0, +{BARELY:g}] (as rule 7 counts below random as poor) "
-            f"the verdict would be {other.strip('*')}"
-            + (", so it turns on the word \"above\"" if other != word else ", the same"))
-    return "; ".join(parts) + (f"; {note}" if note else "") + said, word
+    return "; ".join(parts) + (f"; {note}" if note else ""), word
 
 
 # --------------------------------------------------------------------------- the random-policy level
@@ -1161,8 +1168,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
                "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
-               "counterfactual: the agent removed at the current step only, this package's variant of the seed's eq. 4, "
-               "or for the whole episode, the other reading (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
+               "counterfactual: the agent removed at the current step only (the current-step reading of the seed's eq. 4, "
+               "which the primary verdicts use) or for the whole episode (the whole-episode reading; the note above).",
+               "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
@@ -2116,8 +2124,8 @@ def across_gammas(words: dict[float, str]) -> str:
 
 def whole_intro(seeds: int, episodes: int) -> str:
     """The paragraph that opens a figure's rows with the whole-episode counterfactual (:data:`WHOLE`)."""
-    return (f"**The same claims with the agent removed for the whole episode** (QUICR's counterfactual read the other "
-            "way: `quicr_episode`, agent i in the absorbing state at every step, so the counterfactual's token history "
+    return (f"**The same claims with the agent removed for the whole episode** (QUICR's counterfactual in the whole-episode "
+            "reading of the seed's eq. 4: `quicr_episode`, agent i in the absorbing state at every step, so the counterfactual's token history "
             "is the other agents' alone; the note at the head of the section). Each of this figure's studies above was "
             f"run again with `quicr_episode` alone ({seeds} seeds × {episodes} episodes, every other option the "
             "same); a trial's draws do not depend on the learner, so its runs pair seed by seed with the study's other "
@@ -2241,8 +2249,9 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
 
     return [
         ("**QUICR with the agent removed for the whole episode.** The seed's r_t(s_t − s_{t,i} + c) does not say "
-         "which token history its counterfactual keeps. This package's `quicr` removes agent i at the current step "
-         "only (the tokens it observed before stay observed); `quicr_episode` removes it for the whole episode, so "
+         "which token history its counterfactual keeps, and admits two readings. This package's `quicr`, the "
+         "current-step reading that the primary verdicts use, removes agent i at the current step only (the tokens "
+         "it observed before stay observed); the whole-episode reading, `quicr_episode`, removes it for the whole episode, so "
          "that an agent is paid for a token it alone first observes and charged it again when another agent first "
          "reaches it later (in the world without it, that agent would have been paid then); an agent's episode then "
          "sums to G − G_{−i}, the episode's difference reward. Every study whose rows read QUICR was run again with "
@@ -2306,7 +2315,7 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
     against = _above_level(final[learner], level)[:3]  # the CI decides: printed without its p
-    low: Outcome = True if against[2] < BARELY else False if against[1] >= BARELY else None
+    low = at_most_barely(against)  # the one reading of "below random" that rule 8 shares
     below = {a: better_outcome(tests[a]) for a in rivals}
     low_key = f"{learner} − random agents against +{BARELY:g}"
     outcomes = {**{f"{a} − {learner}": below[a] for a in rivals}, low_key: low}
@@ -2319,6 +2328,8 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     word, note = decide(rule, outcomes)
     low_text = {True: f"below +{BARELY:g}: poor against random", False: f"not below +{BARELY:g}: not poor against random",
                 None: f"straddles +{BARELY:g}: not decided"}[low]
+    if against[2] < 0:
+        low_text = "below random: poor against random, by rules 7 and 8's one reading"
     others = [a for a in rivals if a != best]
     if all(below[a] is True for a in rivals):
         part_a = f"holds (below each of {', '.join(rivals)})"
@@ -2772,15 +2783,16 @@ GRID_NOTE = (
     "[grid] runs the seed's state). "
     "The learners of every claim row are undiscounted (γ = 1, the seed's notation) but in the rows whose claim names "
     "a discount: the square-alone runs again with a discount (`[grid] discount`, which the seed's footnote 2 allows), "
-    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's counterfactual, in the main rows, is this package's "
-    "variant of the seed's eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which "
-    "observes nothing, at the current step only, not for the whole episode, so the tokens it observed at earlier "
-    "steps stay observed in the counterfactual (the seed's eq. 4 does not say which token history its "
-    "counterfactual keeps; its r_t(s_t − s_{t,i} + c) can be read either way). The other reading, agent i in the "
-    "absorbing state for the whole episode (the learner `quicr_episode`), is run in every study whose rows read "
-    "QUICR and judged in rows of their own; every claim row that reads QUICR names its counterfactual, and the "
-    "section's lead (above) says what the whole-episode reading gives. With eq. 11 read literally, QUICR's reward "
-    "equals local Q's under the current-step variant (removing agent i removes its own term only); the rows set "
+    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's "
+    "counterfactual: the seed's eq. 4, r_t(s_t − s_{t,i} + c), does not say which token history the counterfactual "
+    "keeps, and admits two readings. In the current-step reading, the package's `quicr`, agent i is replaced by the "
+    "absorbing state, which observes nothing, at the current step only, so the tokens it observed at earlier steps "
+    "stay observed in the counterfactual; in the whole-episode reading, the learner `quicr_episode`, it is in the "
+    "absorbing state for the whole episode. The primary verdicts, those of every claim table but the ones whose "
+    "setting line names `quicr_episode`, use the current-step reading; the whole-episode reading is run in "
+    "every study whose rows read QUICR and judged in rows of their own. Every claim row that reads QUICR names its reading, and the section's lead (above) says what the "
+    "whole-episode reading gives. With eq. 11 read literally, QUICR's reward equals local Q's under the "
+    "current-step reading (removing agent i removes its own term only); the rows set "
     "apart as *by construction* follow from that choice, while the whole-episode reading's reward is not local Q's "
     "under that pay and its rows are judged as any other. DL's counterfactual puts the agent on the square right of "
     "its previous one. A consequence of "

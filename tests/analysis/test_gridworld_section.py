@@ -14,7 +14,7 @@ from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
     DISCOUNTED, DISCOUNTED_SCALING, DISCOUNTS, SCALING_DISCOUNTS, above, keeps_side, above_text, better_outcome, decide, discount_reading, discount_runs, discount_table,
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
-    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    START_EPISODES, START_LINE, BudgetTest, Settling, _above_level, ablation_fails, at_most_barely, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
     settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
@@ -297,11 +297,13 @@ def test_dl_rows_are_split_and_computed() -> None:
                                  "verdict")
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
-    # QUICR also names its counterfactual, this package's variant of the seed's eq. 4.
+    # QUICR also names its counterfactual, the current-step reading of the seed's eq. 4.
     assert all(k.split("; QUICR's counterfactual")[0].endswith("— state: step and square") for k in claims)
-    assert all(k.endswith("a variant of the seed's eq. 4)") == ("quicr" in claims[k][3]) for k in claims)
+    assert all(k.endswith("the current-step reading of the seed's eq. 4, the primary one)") == ("quicr" in claims[k][3])
+               for k in claims)
     assert stagnates == ("DL stagnates below QUICR (rule: 11) — state: step and square; QUICR's counterfactual: the "
-                         "agent removed at the current step only (a variant of the seed's eq. 4)")
+                         "agent removed at the current step only (the current-step reading of the seed's eq. 4, the "
+                         "primary one)")
     assert claims[faster_at_first][3] == {"dl", "quicr"} and claims[next(k for k in claims if k.startswith(
         "Q eventually"))][3] == {"q", "local"}
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
@@ -399,7 +401,9 @@ def test_under_training_is_said_only_as_far_as_the_gap_closes_and_rule_nine_pass
     assert text.startswith("part of the fall is under-training: the gap QUICR@40 − QUICR@400 is +0.273 at 2000 "
                            "episodes and +0.206 at 4000 (both sizes), so 25 % of it closed")
     assert "its narrowing, +0.067" in text and "is above 0" in text
-    assert "rule 9's ratio at 4000 episodes is 0.75 [0.75, 0.75] (CI below the 80 % line), which does not pass rule 9" in text
+    # 0.610 / 0.816 = 0.7475, printed to three decimals with its narrow CI (ten seeds spread over ±0.002).
+    assert "rule 9's ratio at 4000 episodes is 0.748 [0.746, 0.749] (CI below the 80 % line), which does not pass " \
+           "rule 9" in text
     assert "QUICR at 400 is still rising at the end (rule 1: its final minus its final at half the budget is " \
            "+0.120 [+0.110, +0.130])" in text and "how much of the rest" in text
     assert "the fall below rule 9's line at the figure's budget is under-training" not in text
@@ -443,8 +447,10 @@ def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
     assert keeps_verdict((0.99, 0.91, 1.07), learned=False) == "**not consistent**"
     assert keeps_verdict((0.79, 0.77, 0.81), learned=False) == "**not consistent**"
     assert keeps_verdict((0.72, 0.70, 0.74), learned=False) == "**not consistent**"
-    assert keeps_text((0.72, 0.70, 0.74)) == "0.72 [0.70, 0.74] (CI below the 80 % line)"
-    assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
+    assert keeps_text((0.72, 0.70, 0.74)) == "0.720 [0.700, 0.740] (CI below the 80 % line)"
+    assert keeps_text((0.79, 0.77, 0.81)) == "0.790 [0.770, 0.810] (CI contains the 80 % line)"
+    # Three decimals, so that a narrow CI shows its width (at two, this one printed "0.75 [0.75, 0.75]").
+    assert keeps_text((0.7463, 0.7451, 0.7478)) == "0.746 [0.745, 0.748] (CI below the 80 % line)"
     # The line moved, a sensitivity: the Edge ratio 0.75 [0.73, 0.77] passes 0.7, fails 0.8 and 0.9.
     assert [keeps_verdict((0.75, 0.73, 0.77), line=line) for line in (0.7, 0.8, 0.9)] == [
         "**consistent**", "**not consistent**", "**not consistent**"]
@@ -502,38 +508,42 @@ def per_size(means: list[float], spread: float = 0.001) -> list[np.ndarray]:
 
 def test_rule_eight_decides_each_size_on_its_ci() -> None:
     counts = [40, 100, 200, 400]
-    # Edge as measured: Q +0.004 at 40 with a CI straddling 0 (not shown above random), then below random; local far
-    # above at every size. Neither meets the rule.
+    # Edge as measured: Q +0.004 at 40 with a CI straddling 0, then 0.02 below random; local far above at every
+    # size. Rules 7 and 8 read "below random" one way (at most +0.1 above it, poorer still): Q meets the line at
+    # every size, local fails it at every size, so partly consistent.
     gains = {"q": per_size([0.004, -0.021, -0.022, -0.022], spread=0.03),
              "local": per_size([0.456, 0.465, 0.406, 0.275])}
     text, word = barely_above(gains, counts)
-    assert word == "**not consistent**"
-    assert text.startswith("q ends below random at 100, 200, 400 agents: -0.021 [")
-    assert "; not told apart from 0 or +0.1 at 40 agents: +0.004 [" in text
-    assert "local ends more than 0.1 above random at 40, 100, 200, 400 agents: +0.456 [+0.456, +0.456]" in text
+    assert word == "**partly consistent**"
+    assert text.startswith("q at most +0.1 above random at 40 agents: +0.004 [")
+    assert "; below random (so at most +0.1 above it, rules 7 and 8's one reading) at 100, 200, 400 agents: -0.021 [" \
+        in text
+    assert "local more than 0.1 above random at 40, 100, 200, 400 agents: +0.456 [+0.456, +0.456]" in text
     assert "p =" not in text  # the CI decides; no p for the verdict table to read
-    # One learner meets it at every size (CIs inside [0, 0.1]): partly; both: consistent.
+    assert "above\"" not in text and "turns on" not in text  # one reading: no second verdict on the word "above"
+    # One learner meets it at every size (CIs below +0.1): partly; both: consistent.
     q_ok = per_size([0.002, 0.05, 0.098, 0.02])
     assert barely_above({"q": q_ok, "local": per_size([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
     assert barely_above({"q": q_ok, "local": q_ok}, counts)[1] == "**consistent**"
-    # A mean inside [0, 0.1] whose CI crosses a line is not within, and not shown outside: 0.0995 with seeds spread
-    # over ±0.01 crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
+    # A mean below 0.1 whose CI crosses the line is not shown on either side: 0.0995 with seeds spread over ±0.01
+    # crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
-    assert word == "**no verdict**" and "not told apart from 0 or +0.1 at 100 agents" in text
-    assert "leaves consistent or not consistent open, so no verdict; with a final below random" in text
+    assert word == "**no verdict**" and "not told apart from +0.1 at 100 agents" in text
+    assert text.endswith("leaves consistent or not consistent open, so no verdict")
     # Beside a learner that fails, an undecided one decides between partly and not consistent: the bound, at most
-    # partly, printed as not consistent; beside one that fails at some size outright, the undecided size does not
-    # matter (Edge as measured, above).
+    # partly, printed as not consistent.
     far = per_size([0.3, 0.2, 0.2, 0.2])
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)
-    assert word == "**not consistent**" and "so at most partly consistent, printed as not consistent; " in text
-    # A single size below random fails the learner there, however close; the row says the verdict turns on the word
-    # "above": counted as rule 7 counts a final below random (poor), that size would be within the line.
+    assert word == "**not consistent**" and text.endswith("so at most partly consistent, printed as not consistent")
+    # A size below random meets the line, as rule 7's part (b) counts it poor: the same function decides both.
     text, word = barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)
-    assert word == "**not consistent**"
-    assert text.endswith("with a final below random counted as within [0, +0.1] (as rule 7 counts below random as "
-                         "poor) the verdict would be consistent, so it turns on the word \"above\"")
-    assert barely_above({"q": q_ok, "local": q_ok}, counts)[0].endswith("the verdict would be consistent, the same")
+    assert word == "**consistent**" and "below random (so at most +0.1 above it" in text
+    level = 0.3
+    for final in (0.2, 0.35, 0.45):
+        seeds = final + np.linspace(-0.001, 0.001, 10)
+        ci = _above_level(seeds, level)
+        rule8 = barely_above({"q": [seeds - level]}, [40])[1]
+        assert at_most_barely(ci) is (final < level + 0.1) and (rule8 == "**consistent**") is (final < level + 0.1)
 
 
 def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
@@ -553,9 +563,11 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
     assert keeps[0].endswith("(rule: 9) — state: step and square; QUICR's counterfactual: the agent removed at the "
-                             "current step only (a variant of the seed's eq. 4)")
-    assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
-    assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
+                             "current step only (the current-step reading of the seed's eq. 4, the primary one)")
+    # 0.492 / 0.765 = 0.643 and 0.610 / 0.816 = 0.748, to three decimals.
+    assert "QUICR at 400 / at 40 = 0.643 [0.642, 0.644] (CI below the 80 % line)" in keeps[1]
+    assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.748 [0.746, 0.749] (CI below the 80 % line)" \
+        in keeps[1]
     assert "at 400: QUICR − random agents = +0.252 [" in keeps[1] and keeps[2] == "**not consistent**"
     assert keeps[3] == frozenset({("quicr", 40), ("quicr", 400)})
     every = next(c for c in claims if "at every size (rule: 10" in c[0])
@@ -699,8 +711,9 @@ def test_rules_seven_eight_and_twelve_get_no_degenerate_override() -> None:
     final = {k: m + noise for k, m in means.items()}
     first = {k: 0.26 + noise for k in means}
     rows = {c[0].split(" (rule")[0]: c for c in scaling_claims(final, first, {40: 0.263, 400: 0.24}, counts, "Edge")}
-    # Rule 8: below random at every size fails the claim; rule 12: both fall, below random: consistent.
-    assert rows["Q and local Q perform barely above random at every size"][2] == "**not consistent**"
+    # Rule 8: below random at every size is at most +0.1 above it (rules 7 and 8's one reading), so consistent by
+    # its own test, with no override; rule 12: both fall, below random: consistent.
+    assert rows["Q and local Q perform barely above random at every size"][2] == "**consistent**"
     assert rows["Q deteriorates as agents are added"][2] == "**consistent**"
     assert not any(c[1].startswith("**degenerate**") for c in rows.values())
     # Rule 9: QUICR below random agents at 400 has not learned: not consistent.
