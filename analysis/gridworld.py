@@ -201,11 +201,14 @@ SECTION_RULES = (
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
      ("QUICR is *better* than DL on the finals by the test at the top; DL has *learned* by the same test (above "
       "uniformly random agents and above its own start: the seed's \"reach a lower performing solution\"); and DL "
-      "is flat: its gain over the second half of the budget, the statistic of rule 1's budget test printed above the "
-      f"table, has a 95 % CI inside ±{curves.MARGIN:g} (rule 3's margin; outside it when the CI lies at or beyond "
-      f"+{curves.MARGIN:g} or −{curves.MARGIN:g}, undecided when it straddles one). **consistent** when all three "
-      "hold, **partly consistent** when QUICR is better but one of the other two fails, **not consistent** when QUICR "
-      "is not better.")),
+      "is flat, by two tests on its gain over the second half of the budget (the statistic of rule 1's budget test "
+      "printed above the table; the long runs' where they decide): that gain has a 95 % CI inside "
+      f"±{curves.MARGIN:g} (rule 3's margin; outside it when the CI lies at or beyond +{curves.MARGIN:g} or "
+      f"−{curves.MARGIN:g}, undecided when it straddles one), and it does not exceed QUICR's: DL's gain minus QUICR's "
+      "over the same half, paired over seeds, is not above 0 by rule 2 (above 0, DL still gains on QUICR and is not "
+      "flat beside it, however small its gain; a difference not shown above 0 meets the test, since two flat "
+      "learners differ by about 0). **consistent** when all three hold, **partly consistent** when QUICR is better "
+      "but one of the other two fails, **not consistent** when QUICR is not better.")),
 )
 
 
@@ -618,6 +621,12 @@ class Settling:
     def extended(self) -> np.ndarray:
         """The finals a verdict is re-read on (:func:`analysis.curves.extended`)."""
         return curves.extended(self.final, self.half)
+
+
+def gain_gap(a: Settling, b: Settling) -> tuple:
+    """``a``'s second-half gain minus ``b``'s, seed by seed, paired over seeds (:func:`paired`; the two share their
+    seeds' order): rule 11's test that DL's gain does not exceed QUICR's."""
+    return paired(a.final - a.half, b.final - b.half)
 
 
 def rises(gain: tuple) -> bool:
@@ -1579,8 +1588,9 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
-    def rows(final: dict[str, np.ndarray], dl_gain: tuple, own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
-        return [c for c in fig_claims(name, early, final, first, underfoot, dl_gain, level, alone=alone,
+    def rows(final: dict[str, np.ndarray], dl_gain: tuple, gap: tuple,
+             own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
+        return [c for c in fig_claims(name, early, final, first, underfoot, dl_gain, level, gain_gap=gap, alone=alone,
                                       alone_label=alone_label, state=state, own_start=own_start,
                                       counterfactual=counterfactual)
                 if reads_quicr(c) or not quicr_only]
@@ -1590,12 +1600,15 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
 
     finals = {a: settled[(a, n)].final for a in ALGORITHMS}
     dl_gain = settled[("dl", n)].gain
-    measured = rows(finals, dl_gain)
+    gap = gain_gap(settled[("dl", n)], settled[("quicr", n)])
+    measured = rows(finals, dl_gain, gap)
     if start_effect is not None:
-        start_effect.append((changed(measured, rows(finals, dl_gain, own_start=False)), len(measured)))
-    long_rows = pairs(rows({**finals, **{a: v.final for a, v in longer.items()}},
-                           longer["dl"].gain if "dl" in longer else dl_gain)) if longer else None
-    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS}, dl_gain)),
+        start_effect.append((changed(measured, rows(finals, dl_gain, gap, own_start=False)), len(measured)))
+    long_rows = (pairs(rows({**finals, **{a: v.final for a, v in longer.items()}},
+                            longer["dl"].gain if "dl" in longer else dl_gain,
+                            gain_gap(longer["dl"], longer["quicr"]) if {"dl", "quicr"} <= set(longer) else gap))
+                 if longer else None)
+    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS}, dl_gain, gap)),
                           settled, long_rows, {(a, n): v for a, v in longer.items()})
     reason = untestable({a: learned_status(finals[a], first[a], level) for a in ALGORITHMS})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" and np.ndim(level) == 0 else "")
@@ -2348,7 +2361,7 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
 
 
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
-               level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
+               level: float, *, gain_gap: tuple, alone: dict[str, float] | None = None, alone_label: str = "square alone",
                state: str = STATE, own_start: bool = True,
                counterfactual: str = COUNTERFACTUAL) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 3 and 6, each with its rule and the learners it compares.
@@ -2358,6 +2371,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
             :data:`START_EPISODES` episodes.
         underfoot: per-seed token value underfoot of local Q and QUICR (:func:`value_underfoot`).
         dl_gain: DL's second-half gain, :attr:`Settling.gain` (rule 11 reads its CI against rule 3's margin).
+        gain_gap: DL's second-half gain minus QUICR's, paired over seeds (:func:`gain_gap`): rule 11's flatness
+            fails where it is above 0 by rule 2 (DL still gains on QUICR).
         level: the uniformly random agents' level, read by rules 7 and 11 and by "QUICR ends highest" (a learner
             below random agents has not learned).
         alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
@@ -2444,6 +2459,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     dl_key = "DL learned"
     flat_key = f"DL's second-half gain inside ±{curves.MARGIN:g}"
     dl_flat = flat_outcome(dl_gain)
+    gap_key = "DL's second-half gain not above QUICR's"
+    # One-sided: only a gain shown above QUICR's (DL still closing on it) fails; a flat DL beside a flat QUICR has a
+    # difference near 0, which must not make the row undecided.
+    dl_gaining = above(gain_gap)
     # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
     quick_word, quick_mark, quick_note = favoured(
         *judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick), "quicr", "QUICR",
@@ -2453,8 +2472,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     faster_word, faster_mark, faster_note = favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), faster),
                                                      "dl", "DL", *against("dl", ["quicr"], early))
     stays_word, stays_mark, stays_note = favoured(
-        *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key], partly=o["QUICR − DL"]),
-                {**stays, dl_key: learned_status(final["dl"], start["dl"], level), flat_key: dl_flat}),
+        *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key] and o[gap_key],
+                                  partly=o["QUICR − DL"]),
+                {**stays, dl_key: learned_status(final["dl"], start["dl"], level), flat_key: dl_flat,
+                 gap_key: not dl_gaining}),
         "quicr", "QUICR", *against("quicr", ["dl"]))
     flat_text = {True: "inside", False: "outside",
                  None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
@@ -2473,7 +2494,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
          f"{stays_mark}{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
-         f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g})"
+         f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g}); "
+         f"DL's gain against QUICR's over the same half: {ci_text('DL gain', 'QUICR gain', gain_gap)} ("
+         + ("above 0 by rule 2: DL still gains on QUICR, so not shown flat" if dl_gaining else
+            "not shown above 0 by rule 2: DL's gain does not exceed QUICR's") + ")"
          + seed_state("quicr", "dl")
          + stays_note, stays_word, frozenset(("quicr", "dl"))),
     ]

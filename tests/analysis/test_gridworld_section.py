@@ -16,7 +16,7 @@ from analysis.gridworld import (
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
     START_EPISODES, START_LINE, BudgetTest, Settling, _above_level, ablation_fails, at_most_barely, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
-    settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
+    settling, gain_gap, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
 )
 from quicr_traffic import scenario as sio
@@ -201,6 +201,11 @@ def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
     assert rises((0.03, 0.021, 0.04, 0.002, 10)) and not rises((0.03, 0.019, 0.04, 0.002, 10))
     with pytest.raises(ValueError, match="per-seed"):
         Settling(np.zeros(3), np.zeros(4))
+    # Rule 11's second test: DL's gain minus QUICR's, seed by seed. Gains 0.03 + 0.001 k against 0.02 on every seed:
+    # a difference of +0.0145 on average, every seed above 0.
+    k = np.arange(10)
+    gap = gain_gap(Settling(0.5 + 0.03 + 0.001 * k, np.full(10, 0.5)), Settling(np.full(10, 0.72), np.full(10, 0.70)))
+    assert gap[0] == pytest.approx(0.0145) and gap[1] > 0 and gap[3] == pytest.approx(2 / 2**10) and gap[4] == 10
 
 
 def test_rule1_budget_withholds_every_verdict_that_reads_an_unconverged_learner() -> None:
@@ -249,6 +254,10 @@ def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     assert out[0][1].startswith("**unconverged**")
 
 
+#: Rule 11's second test as most rows here leave it: DL's second-half gain minus QUICR's, not above 0.
+EVEN = (-0.0005, -0.002, 0.001, 0.6, 10)
+
+
 def finals(**means: float) -> dict[str, np.ndarray]:
     noise = np.linspace(-0.001, 0.001, 10)
     return {a: m + noise for a, m in means.items()}
@@ -283,7 +292,7 @@ def test_dl_rows_are_split_and_computed() -> None:
     first = finals(q=0.26, local=0.30, quicr=0.29, dl=0.28)
     underfoot = finals(local=0.36, quicr=0.32)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263)}
+    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263, gain_gap=EVEN)}
     faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
     assert claims[faster_at_first][2] == "**not consistent**"
     assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] \
@@ -291,7 +300,7 @@ def test_dl_rows_are_split_and_computed() -> None:
     # The referee's Fig. 6 at γ = 0.9: early DL − QUICR not told apart from 0 (a CI straddling it) is undecided,
     # taken both ways: consistent or not consistent, so no verdict, not "not consistent".
     tied = finals(q=0.26, local=0.544, quicr=0.553, dl=0.553)
-    undecided = {c[0]: c for c in fig_claims("Edge", tied, final, first, underfoot, flat, 0.263)}[faster_at_first]
+    undecided = {c[0]: c for c in fig_claims("Edge", tied, final, first, underfoot, flat, 0.263, gain_gap=EVEN)}[faster_at_first]
     assert undecided[2] == NO_VERDICT and "(not shown above or below 0 by rule 2: undecided)" in undecided[1]
     assert undecided[1].endswith("early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no "
                                  "verdict")
@@ -307,37 +316,48 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert claims[faster_at_first][3] == {"dl", "quicr"} and claims[next(k for k in claims if k.startswith(
         "Q eventually"))][3] == {"q", "local"}
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
-    square = fig_claims("Edge", early, final, first, None, flat, 0.263, state="state: the square alone")
+    square = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, state="state: the square alone")
     assert not any("because" in c[0] for c in square)
     assert all("— state: the square alone" in c[0] for c in square)
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
-    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small, 0.263)}[stagnates][2] \
+    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small, 0.263, gain_gap=EVEN)}[stagnates][2] \
         == "**consistent**"
     rising = (0.03, 0.025, 0.035, 0.002, 10)
-    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263)}
+    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263, gain_gap=EVEN)}
     assert claims[stagnates][2] == "**partly consistent**"
     # Fig. 3 as measured: DL's gain +0.018 [+0.013, +0.022] straddles +0.02, so flatness is undecided, and it
     # decides between consistent and partly: the bound, at least partly consistent, the row says why.
     on_line = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.018, 0.013, 0.022, 1e-5, 30),
-                                           0.263)}[stagnates]
+                                           0.263, gain_gap=EVEN)}[stagnates]
     assert on_line[2] == "**partly consistent**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
     assert on_line[1].endswith("bound: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent or "
                                "partly consistent open, so at least partly consistent, printed as partly consistent")
     # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
+    # The referee's Fig. 3: DL's long-run gain +0.015 [+0.012, +0.018] lies inside ±0.02 but exceeds QUICR's, by
+    # +0.003 [+0.001, +0.005] with p = 1e-05: DL still gains on QUICR, so not flat beside it; partly consistent.
+    gaining = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.015, 0.012, 0.018, 1e-5, 30),
+                                           0.263, gain_gap=(0.003, 0.001, 0.005, 1e-5, 30))}[stagnates]
+    assert gaining[2] == "**partly consistent**"
+    assert ("DL's gain against QUICR's over the same half: DL gain − QUICR gain = +0.003 [+0.001, +0.005] (p = 1e-05, "
+            "n = 30) (above 0 by rule 2: DL still gains on QUICR, so not shown flat)") in gaining[1]
+    # Not shown above 0, whichever its sign, meets the test: the same gain beside an even one is flat.
+    even = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.015, 0.012, 0.018, 1e-5, 30),
+                                        0.263, gain_gap=(0.001, -0.001, 0.003, 0.3, 30))}[stagnates]
+    assert even[2] == "**consistent**" and "(not shown above 0 by rule 2: DL's gain does not exceed QUICR's)" in even[1]
     random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
-                                             underfoot, flat, 0.263)}[stagnates]
+                                             underfoot, flat, 0.263, gain_gap=EVEN)}[stagnates]
     assert random_dl[2] == "**partly consistent**" and "DL − random agents = +0.000" in random_dl[1]
     # Rule 11's flatness reads rule 1's second-half gain, the statistic of the budget table above the claims.
     assert "DL's final − its final at half the budget (rule 1's gain): final − half = +0.001 [-0.001, +0.003]" \
         in random_dl[1]
     faster = finals(q=0.26, local=0.544, quicr=0.553, dl=0.6)
-    claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263)}
+    claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, gain_gap=EVEN)}
     assert claims[faster_at_first][2] == "**consistent**"
     # The state ablation's finals are quoted where it ran the figure's problem, and never change a verdict.
     alone = {"q": 0.17, "local": 0.176, "quicr": 0.25, "dl": 0.312}
-    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, alone=alone,
+    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, gain_gap=EVEN, alone=alone,
                                           alone_label="square alone (8.1)")}
     assert "square alone (8.1): quicr 0.250, dl 0.312" in quoted[stagnates][1]
     assert [c[2] for c in quoted.values()] == [c[2] for c in claims.values()]
@@ -698,7 +718,7 @@ def test_rules_seven_eight_and_twelve_get_no_degenerate_override() -> None:
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.2, quicr=0.26, dl=0.26)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    claims = {c[0].split(" (rule")[0]: c for c in fig_claims("Edge", early, final, first, None, flat, 0.263)}
+    claims = {c[0].split(" (rule")[0]: c for c in fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN)}
     assert claims["Local Q performs poorly"][2] == "**consistent**"
     assert not claims["Local Q performs poorly"][1].startswith("**degenerate**")
     # QUICR ends below random agents and its start: the rows that favour it are not consistent (rule 2), not degenerate.
@@ -821,7 +841,7 @@ def test_quicr_below_random_agents_does_not_end_highest() -> None:
     flat = (0.001, -0.001, 0.003, 0.5, 10)
 
     def quicr_row(level: float) -> tuple[str, str, str]:
-        claims = fig_claims("Edge", early, final, first, None, flat, level)
+        claims = fig_claims("Edge", early, final, first, None, flat, level, gain_gap=EVEN)
         return next(c for c in claims if c[0].startswith("QUICR ends highest"))
 
     assert quicr_row(0.263)[2] == "**consistent**"  # highest, and above random agents
@@ -853,7 +873,7 @@ def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
     flat = (0.001, -0.001, 0.003, 0.5, 10)
 
     def quick_row(early: dict) -> tuple[str, str, str]:
-        claims = fig_claims("Edge", early, final, first, None, flat, 0.263)
+        claims = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN)
         return next(c for c in claims if c[0].startswith("QUICR learns quickly"))
 
     # Fig. 3 as measured: early QUICR 0.553 above local 0.544 and Q 0.261; DL's 0.6 does not count against it.
@@ -866,7 +886,7 @@ def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
     assert quick_row(finals(q=0.6, local=0.56, quicr=0.553, dl=0.5))[2] == "**not consistent**"
     # "QUICR ends highest" no longer reads the early window.
     ends = next(c for c in fig_claims("Edge", finals(q=0.6, local=0.6, quicr=0.1, dl=0.6), final, first, None, flat,
-                                      0.263) if c[0].startswith("QUICR ends highest"))
+                                      0.263, gain_gap=EVEN) if c[0].startswith("QUICR ends highest"))
     assert ends[2] == "**consistent**" and "early" not in ends[1]
 
 
@@ -954,8 +974,8 @@ def test_the_discounted_rows_are_the_square_alone_rows_with_their_discount_named
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.2, quicr=0.3, dl=0.3)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    plain = fig_claims("Edge", early, final, first, None, flat, 0.263, state=SQUARE_STATE)
-    gamma = fig_claims("Edge", early, final, first, None, flat, 0.263, state=discounted_state(0.9))
+    plain = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, state=SQUARE_STATE)
+    gamma = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, state=discounted_state(0.9))
     assert [c[0] for c in gamma] == [c[0].replace(SQUARE_STATE, discounted_state(0.9)) for c in plain]
     assert [c[1:] for c in gamma] == [c[1:] for c in plain]
 
@@ -1108,8 +1128,8 @@ def test_the_whole_episode_rows_are_the_quicr_rows_with_their_counterfactual_nam
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.3, quicr=0.35, dl=0.36)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    now = fig_claims("Edge", early, final, first, None, flat, 0.263)
-    whole = fig_claims("Edge", early, final, first, None, flat, 0.263, counterfactual=EPISODE_COUNTERFACTUAL)
+    now = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN)
+    whole = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, counterfactual=EPISODE_COUNTERFACTUAL)
     assert [c[0] for c in whole] == [c[0].replace(COUNTERFACTUAL, EPISODE_COUNTERFACTUAL) for c in now]
     assert [c[1:] for c in whole] == [c[1:] for c in now]
     # The rows that read QUICR are exactly those that name its counterfactual; "Q eventually outperforms local Q"
