@@ -138,9 +138,9 @@ def discounted_state(gamma: float) -> str:
 
 
 LONG_ALGORITHMS = ("local", "quicr")
-#: The scaling figures' long runs are this many times their budget. Rule 1 lets only a long run that has settled
-#: decide (:func:`rule1_budget`); at 2x local Q and QUICR at 400 agents still rise by some +0.1 over their second
-#: half, and 4x would cost this machine over half an hour per figure.
+#: The scaling figures' long runs are this many times their budget. A long run decides only where it has settled
+#: (:func:`rule1_budget`; elsewhere the Scope's extended re-read does); at 2x local Q and QUICR at 400 agents still
+#: rise by some +0.1 over their second half, and 4x would cost this machine over half an hour per figure.
 LONG_FACTOR = 2
 #: Figs. 3 and 6 again, every learner, the same seeds, for LONG_FACTOR_40 times their budget (their first episodes
 #: are the figures' runs bit for bit): rule 1's long runs at 40 agents. (figure key) -> study key.
@@ -183,9 +183,10 @@ SECTION_RULES = (
       f"consistent** when the CI lies below {KEEPS:g} or the data say QUICR has not learned there (its final "
       f"significantly below either), **partly consistent** when the CI contains {KEEPS:g} and QUICR has learned; "
       f"where QUICR's learned test cannot decide, **no verdict** (degenerate, the Scope's rule 2) unless the CI lies "
-      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1's budget test (where QUICR is still "
-      f"rising at 40 or at the largest size, the long runs, both sizes at {LONG_FACTOR:g}× that budget, decide if "
-      "they show it settled, and the row has no verdict otherwise); the long runs' ratio is printed in the row's "
+      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1 (where QUICR is still rising at 40 or "
+      f"at the largest size, the long runs, both sizes at {LONG_FACTOR:g}× that budget, decide if they show it "
+      "settled; otherwise the row keeps its verdict where the Scope's extended re-read gives the same, and has no "
+      "verdict where it does not); the long runs' ratio is printed in the row's "
       "evidence, and so is the verdict at the lines " + ", ".join(f"{line:g}" for line in KEEPS_LINES)
       + f", a sensitivity of the line ({KEEPS:g} decides). The ratio is of "
       f"performances over the normaliser, an upper bound ({section_number('gridworld', 1)} says at which study sizes it "
@@ -222,26 +223,29 @@ RULE12_HERE = (
 )
 
 
-#: Rule 1 as this section applies it: beyond seeds and budget, the budget must be enough for the verdict
-#: (:class:`Settling`, :func:`rule1_budget`). Printed with the rules at the top.
+#: Rule 1 as this section applies it: the Scope's rule 1 on the budget, with its long runs (:class:`Settling`,
+#: :func:`rule1_budget`). Printed with the rules at the top.
 RULE1_BUDGET = (
-    "**Rule 1 here also asks that the budget be enough** (`Settling` and `rule1_budget` in `analysis/gridworld.py`, "
-    "one function for Figs. 3, 6, 4 and 7). A learner is *still rising* at a size when its final minus its final at "
-    f"half the budget (each seed's mean over the last {FINAL:.0%} of the episodes minus its mean over the "
-    f"{FINAL:.0%} that ends at half the budget, paired over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's "
-    "margin: doubling the budget from half to full moved its final by more than the margin. A verdict that reads no "
-    "still-rising learner stands. One that reads a still-rising learner at a size is decided by the long runs where "
-    "they show it settled: they continue the same runs (their first episodes are these runs bit for bit) and the "
-    "learner is not still rising by the same test at their own end; the verdict is then read on the long finals "
-    f"(long runs: in Figs. 4 and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every "
-    f"learner at 40 agents read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for "
-    f"{LONG_FACTOR_40:g}× the budget, in the main runs only). Where no long run shows a still-rising learner the "
-    "verdict reads settled, the verdict is **no verdict**, its evidence opened by \"unconverged\": a verdict is not "
-    "decided by extrapolation. The row prints what the rule gives at the budget and, labelled a sensitivity reading "
-    "that never decides, the verdict with every still-rising learner's per-seed finals raised by that same gain "
-    "once more (another half budget at the last half's pace). Rule 10's **not consistent** is decided by any one "
-    "size where a rival is better than QUICR, so that row reads the pairs of those sizes alone: the other sizes "
-    "cannot undo it. Each claim table has the gains of its study above it."
+    "**Rule 1 here is the Scope's rule 1, with the early-window exemption and the long runs** (`Settling` and "
+    "`rule1_budget` in `analysis/gridworld.py`, one function for Figs. 3, 6, 4 and 7). A learner is *still rising* "
+    f"at a size when its final minus its final at half the budget (each seed's mean over the last {FINAL:.0%} of the "
+    f"episodes minus its mean over the {FINAL:.0%} that ends at half the budget, paired over seeds) has a 95 % CI "
+    f"above +{curves.MARGIN:g}, rule 3's margin. A verdict that reads no still-rising learner stands. A row read on "
+    f"the first episodes (\"learns quickly\", \"faster at first\": the first {EARLY:.0%} of episodes) reads a "
+    "curve's speed, which more budget does not move: as the Scope's rules on a curve's shape and speed, it is not "
+    "re-read, and keeps its verdict (its evidence names the still-rising learners). A verdict on the finals that "
+    "reads a still-rising learner at a size is decided by the long runs where they show every such learner settled: "
+    "they continue the same runs (their first episodes are these runs bit for bit) and the learner is not still "
+    "rising by the same test at their own end; the verdict is then read on the long finals (long runs: in Figs. 4 "
+    f"and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every learner at 40 agents "
+    f"read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for {LONG_FACTOR_40:g}× the "
+    "budget, in the main runs only). Elsewhere the Scope's re-read decides: the verdict is read again with each "
+    "still-rising learner's per-seed finals raised by its own second-half gain once more (another half budget at "
+    "the last half's pace; `Settling.extended`); where that gives the same verdict the row keeps it, and says so, "
+    "and where it gives another the row is **no verdict**, its evidence opened by \"unconverged\" and both words. "
+    "Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row reads "
+    "the pairs of those sizes alone: the other sizes cannot undo it. Each claim table has the gains of its study "
+    "above it."
 )
 #: The one test of every claim that a learner is better than another or has learned (:func:`better`,
 #: :func:`learned`). Printed with the rules at the top of the section.
@@ -665,23 +669,35 @@ def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
     return "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sizes.items()) or "none"
 
 
-#: The mark that opens the evidence of a row rule 1 withholds because a learner it reads is still rising with no
-#: long run showing it settled (:func:`rule1_budget`): its word is **no verdict**, the reason this mark.
+#: The mark that opens the evidence of a row rule 1 withholds (:func:`rule1_budget`): a learner it reads is still
+#: rising, no long run shows it settled, and the Scope's extended re-read changes the verdict; its word is **no
+#: verdict**, the reason this mark.
 UNCONVERGED_MARK = "**unconverged**"
+#: How a claim on the first episodes names its window ("learns quickly", "faster at first"): such a row reads a
+#: curve's speed, not its end, and the Scope's rule 1 does not re-read it (:func:`early_window`).
+EARLY_WINDOW = f"on the first {EARLY * 100:g} % of episodes"
+
+
+def early_window(claim: str) -> bool:
+    """Whether a claim row is read on the first episodes (its claim names :data:`EARLY_WINDOW`), and so exempt from
+    rule 1's budget test: more budget does not change a curve's first episodes."""
+    return EARLY_WINDOW in claim
 
 
 def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[tuple[str, str, str, frozenset]],
                  settled: dict[tuple[str, int], Settling],
                  longer: list[tuple[str, str, str, frozenset]] | None = None,
                  long_settled: dict[tuple[str, int], Settling] | None = None) -> list[tuple[str, str, str]]:
-    """Rule 1's budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
+    """The Scope's rule 1 on the budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
 
-    A row that reads no still-rising (learner, size) keeps its verdict. A row that reads one is decided by the long
-    runs where they show every such pair settled (in ``long_settled`` and not still rising at their own end): the
-    verdict is the one ``longer`` gives (the row read with every long final there is). Otherwise it is **no
-    verdict**, its evidence opened by :data:`UNCONVERGED_MARK`. Either way the row also prints the verdict that
-    ``extended`` gives (every still-rising pair's :attr:`Settling.extended` finals: another half budget at the last
-    half's pace), labelled a sensitivity reading: an extrapolation, never deciding.
+    A row that reads no still-rising (learner, size) keeps its verdict, and so does a row on the first episodes
+    (:func:`early_window`), whose window more budget does not move; its evidence names the still-rising learners it
+    is exempt from. A row on the finals that reads one is decided by the long runs where they show every such pair
+    settled (in ``long_settled`` and not still rising at their own end): the verdict is the one ``longer`` gives (the
+    row read with every long final there is). Otherwise the Scope's re-read decides: ``extended`` (every
+    still-rising pair's :attr:`Settling.extended` finals: its second-half gain once more) giving the same verdict,
+    the row keeps it, and its evidence says so; giving another, the row is **no verdict**, its evidence opened by
+    :data:`UNCONVERGED_MARK` and both words.
 
     Args:
         claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
@@ -703,17 +719,26 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
             out.append((claim, measured, word))
             continue
         names = ", ".join(f"{a} at {n}" for a, n in rising)
+        if early_window(claim):
+            out.append((claim, f"{measured}; rule 1 (budget): a row on the first episodes, which more budget does "
+                        f"not move, so not re-read (still rising at the figure's budget: {names})", word))
+            continue
         ext_word = extended[k][2]
-        extrapolation = ("extrapolation, a sensitivity reading that never decides (each still-rising learner's "
-                         "second-half gain once more: another half budget at the last half's pace): "
-                         + ("the same verdict" if ext_word == word else ext_word.strip("*")))
+        re_read = ("re-read with each still-rising learner's finals raised by its second-half gain once more "
+                   "(another half budget at the last half's pace, the Scope's rule 1)")
         unsettled = [pair for pair in rising if pair not in long_settled or long_settled[pair].rising]
         if unsettled or longer is None:
             why = ", ".join(f"{a} at {n} " + ("still rising at the long runs' own end" if (a, n) in long_settled
                                               else "has no long run") for a, n in unsettled)
-            out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: {names}; "
-                        f"no long run shows it settled ({why}), so no verdict; at the budget the rule would give "
-                        f"{word.strip('*')}; {extrapolation}; {measured}", curves.NO_VERDICT))
+            if ext_word == word:
+                out.append((claim, f"{measured}; rule 1 (budget): still rising at the figure's budget: {names}, and no "
+                            f"long run shows it settled ({why}); {re_read}, the verdict is the same, so it stands",
+                            word))
+            else:
+                out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: "
+                            f"{names}, and no long run shows it settled ({why}); at the budget the rule gives "
+                            f"{word.strip('*')}, {re_read} it gives {ext_word.strip('*')}: the extended re-read "
+                            f"changes it, so no verdict; {measured}", curves.NO_VERDICT))
             continue
         # The long runs decide, so their reading (and any mark it opens with) comes first; the budget's follows.
         long_text, long_word = longer[k][1:3]
@@ -721,7 +746,7 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
                     f"runs show {'it' if len(rising) == 1 else 'them'} settled (not still rising at their own end), "
                     f"so they decide, as read above on the long finals"
                     + ("" if long_word == word else f" (at the budget the rule would give {word.strip('*')})")
-                    + f"; {extrapolation}; at the figure's budget: {measured}", long_word))
+                    + f"; at the figure's budget: {measured}", long_word))
     return out
 
 
@@ -2480,14 +2505,13 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     flat_text = {True: "inside", False: "outside",
                  None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
     claims += [
-        ((f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
+        ((f"QUICR learns quickly (rule: better, at the top, {EARLY_WINDOW}, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
          quick_mark + quick_text + quick_note, quick_word, frozenset(("quicr", "local", "q"))),
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
          f"{highest_mark}{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
          highest_word, frozenset(ALGORITHMS)),
-        ((f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
-         f"episodes) {VARIANT} {state}"),
+        ((f"DL learns faster than QUICR at first (rule: better, at the top, {EARLY_WINDOW}) {VARIANT} {state}"),
          faster_mark + faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
          f"{fastest})" + faster_note, faster_word, frozenset(("dl", "quicr"))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is

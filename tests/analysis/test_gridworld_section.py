@@ -208,27 +208,49 @@ def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
     assert gap[0] == pytest.approx(0.0145) and gap[1] > 0 and gap[3] == pytest.approx(2 / 2**10) and gap[4] == 10
 
 
-def test_rule1_budget_withholds_every_verdict_that_reads_an_unconverged_learner() -> None:
+def test_rule1_budget_withholds_only_where_the_extended_re_read_changes_the_verdict() -> None:
     ten = np.linspace(-0.001, 0.001, 10)
-    # QUICR at 400 still rising by +0.10; local settled.
-    settled = {("quicr", 400): Settling(0.60 + ten, 0.50 + ten), ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
+    # QUICR at 400 still rising by +0.10 (final 0.60, at half the budget 0.50: extended 0.70); local settled.
+    rising_s = Settling(0.60 + ten, 0.50 + ten)
+    settled = {("quicr", 400): rising_s, ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
+    assert rising_s.rising and rising_s.extended == pytest.approx(0.70 + ten)
     both = frozenset({("quicr", 400), ("local", 400)})
     claims = [("A — s", "x", "**not consistent**", both), ("B — s", "y", "**consistent**", both),
-              ("C — s", "z", NO_VERDICT, both), ("D — s", "w", "**consistent**", frozenset({("local", 400)}))]
+              ("C — s", "z", NO_VERDICT, both), ("D — s", "w", "**consistent**", frozenset({("local", 400)})),
+              ("E (rule: better, on the first 5 % of episodes) — s", "v", "**not consistent**", both)]
+    # A: QUICR (0.60) below local (0.65) at the budget, above it (0.70) when re-read: the re-read changes it.
+    # B: consistent either way. E: the same re-read would change it, but E is read on the first episodes.
     extended = [("A — s", "x'", "**consistent**", both), ("B — s", "y'", "**consistent**", both),
-                ("C — s", "z'", "**consistent**", both), ("D — s", "w'", "**consistent**", claims[3][3])]
+                ("C — s", "z'", "**consistent**", both), ("D — s", "w'", "**consistent**", claims[3][3]),
+                (claims[4][0], "v'", "**consistent**", both)]
     out = rule1_budget(claims, extended, settled)
-    sensitivity = ("extrapolation, a sensitivity reading that never decides (each still-rising learner's second-half "
-                   "gain once more: another half budget at the last half's pace): ")
-    assert out[0] == ("A — s", ("**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400; no "
-                      "long run shows it settled (quicr at 400 has no long run), so no verdict; at the budget the rule "
-                      f"would give not consistent; {sensitivity}consistent; x"), NO_VERDICT)
-    # The extension would leave it unchanged: an extrapolation decides nothing, so no verdict all the same.
-    assert out[1][2] == NO_VERDICT and f"{sensitivity}the same verdict; y" in out[1][1]
+    re_read = ("re-read with each still-rising learner's finals raised by its second-half gain once more (another half "
+               "budget at the last half's pace, the Scope's rule 1)")
+    assert out[0] == ("A — s", ("**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400, "
+                      "and no long run shows it settled (quicr at 400 has no long run); at the budget the rule gives "
+                      f"not consistent, {re_read} it gives consistent: the extended re-read changes it, so no verdict; "
+                      "x"), NO_VERDICT)
+    # The re-read agrees: the row keeps its word, and says why.
+    assert out[1] == ("B — s", ("y; rule 1 (budget): still rising at the figure's budget: quicr at 400, and no long run "
+                      f"shows it settled (quicr at 400 has no long run); {re_read}, the verdict is the same, so it "
+                      "stands"), "**consistent**")
     assert out[2] == claims[2][:3] and out[3] == claims[3][:3]  # withheld already; reads no rising learner
+    # A row on the first episodes keeps its word with a learner still rising: more budget does not move that window.
+    assert out[4] == (claims[4][0], "v; rule 1 (budget): a row on the first episodes, which more budget does not move, "
+                      "so not re-read (still rising at the figure's budget: quicr at 400)", "**not consistent**")
     assert rising_names(settled) == "quicr at 400"
     with pytest.raises(ValueError, match="not the same rows"):
         rule1_budget(claims, extended[::-1], settled)
+
+
+def test_the_early_rows_are_the_ones_exempt_from_the_budget_test() -> None:
+    from analysis.gridworld import early_window
+
+    claims = [c[0] for c in fig_claims("Edge", finals(q=0.2, local=0.3, quicr=0.4, dl=0.4), finals(q=0.3, local=0.7,
+                                       quicr=0.8, dl=0.7), finals(q=0.2, local=0.2, quicr=0.2, dl=0.2), None,
+                                       (0.001, -0.001, 0.003, 0.5, 10), 0.263, gain_gap=EVEN)]
+    assert [c.split(" (rule")[0] for c in claims if early_window(c)] == ["QUICR learns quickly",
+                                                                         "DL learns faster than QUICR at first"]
 
 
 def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
@@ -243,15 +265,21 @@ def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s})
     assert out[0] == ("A — s", ("a-long; rule 1 (budget): still rising at the figure's budget: quicr at 400; the long "
                       "runs show it settled (not still rising at their own end), so they decide, as read above on the "
-                      "long finals (at the budget the rule would give consistent); extrapolation, a sensitivity "
-                      "reading that never decides (each still-rising learner's second-half gain once more: another half "
-                      "budget at the last half's pace): not consistent; at the figure's budget: a"), "**not consistent**")
-    # A pair with no long run: no verdict (unconverged), whatever the long runs of other pairs give.
+                      "long finals (at the budget the rule would give consistent); at the figure's budget: a"),
+                      "**not consistent**")
+    # A pair with no long run: the Scope's re-read decides (partly → consistent: it changes, so no verdict),
+    # whatever the long runs of other pairs give.
     assert out[1][2] == NO_VERDICT and "(q at 100 has no long run)" in out[1][1]
-    # Long runs still rising at their own end decide nothing.
+    assert out[1][1].startswith("**unconverged**") and "it gives consistent: the extended re-read changes it" in out[1][1]
+    # Long runs still rising at their own end decide nothing: the re-read does (consistent → not consistent).
     out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
     assert out[0][2] == NO_VERDICT and "(quicr at 400 still rising at the long runs' own end)" in out[0][1]
     assert out[0][1].startswith("**unconverged**")
+    # The same, with a re-read that agrees: the budget's word stands.
+    agree = [rows[0][:2] + ("**consistent**", q4), extended[1]]
+    out = rule1_budget(rows, agree, settled, longer, {("quicr", 400): rising_s})
+    assert out[0][2] == "**consistent**" and out[0][1].startswith("a; rule 1 (budget)") \
+        and out[0][1].endswith("the verdict is the same, so it stands")
 
 
 #: Rule 11's second test as most rows here leave it: DL's second-half gain minus QUICR's, not above 0.
