@@ -286,17 +286,25 @@ UNDECIDED_RULE = (
     f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
     "Rule 2's tests, *better* and the learned test, have the Scope's three outcomes (above)."
 )
-#: Where no learner has learned, a claim that favours one is not testable (:func:`untestable`), as rule 4 is not
-#: testable where no learner rises. Printed with the rules at the top.
+#: The two guards that set a setting's claim rows aside as not testable (:class:`Control`, :func:`untestable`), as
+#: rule 4 is not testable where no learner rises. Printed with the rules at the top.
 NOT_TESTABLE_RULE = (
-    f"**Not testable here** (`untestable` in `analysis/gridworld.py`). In a setting (a figure, the learners' state, "
-    "the token pay and the discount) where no learner has learned, every learner's final (at every size) "
-    "significantly below the uniformly random agents' level or its own start by rule 2, a claim row that favours a "
-    "learner (the *better* rows, rules 9, 10 and 11) reads **not testable here** in place of a verdict, as rule 4 does "
-    "where no learner rises: such a setting measures a failure of every learner at once, not how one compares with "
-    "its rivals, and a *better* or *keeps high performance* verdict there would read that failure as the claim's. The "
-    "row keeps its numbers, its evidence opened by the mark. The rows that claim poor performance (rules 7, 8 and "
-    "12) and the signature row keep their tests."
+    "**Not testable here: two guards, each applied per setting** (a figure's tokens, the learners' state, the token "
+    "pay and the discount; `Control` and `untestable` in `analysis/gridworld.py`). (i) *The single-agent control "
+    f"fails.* Every setting judged has its control ({section_number('gridworld', 1)}): a lone Q-learner with the "
+    "setting's tokens, state, discount and token pay, where Q's, local Q's and QUICR's rewards are the same. Where its "
+    "final lies significantly below one uniformly random walker's level (rule 2, paired over seeds), Q-learning "
+    "ends below random on the setting's problem with no other agent and no multiagent reward in it, and every "
+    "claim row of the setting "
+    "(at every size, with either counterfactual, whatever its rule) reads **not testable here** in place of a "
+    "verdict: its comparisons and levels measure that failure, not the seed's sentences. (ii) *No learner has "
+    "learned.* Where the control does not fail but every learner's final (at every size) lies significantly below "
+    "the uniformly random agents' level or its own start by rule 2, a claim row that favours a learner (the *better* "
+    "rows, rules 9, 10 and 11) reads **not testable here**, as rule 4 does where no learner rises: such a setting "
+    "measures a failure of every learner at once, not how one compares with its rivals; the rows that claim poor "
+    "performance (rules 7, 8 and 12) and the signature row keep their tests there. Either way the row keeps its "
+    "numbers, its evidence opened by the mark and the reason (the control's figures, or the learners'). Where the "
+    "control does not fail and some learner has learned, the setting is judged by the rules as stated."
 )
 
 
@@ -1166,7 +1174,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     solo_seeds, solo_episodes = (2, 400) if quick else (SOLO_SEEDS, edge.learning.episodes)
     extra_cost = ((2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2
                    + layout_seeds * rand.learning.episodes * len(ALGORITHMS)) * 40
-                  + 2 * 2 * solo_seeds * solo_episodes) * edge.problem(40).horizon
+                  + 2 * len(CONTROL_SETTINGS) * solo_seeds * solo_episodes
+                  + layout_seeds * rand.learning.episodes) * edge.problem(40).horizon
     report.add(HEADING, "")
     lead_at = len(report.lines)  # the seed's-state lead goes here, first, once its claims below are judged
     report.add(GRID_NOTE, "")
@@ -1330,17 +1339,38 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                                                    (5, "grid_edge_scaling"), (6, "grid_random_scaling"))
               if any(k == key for k, _ in {**DISCOUNTED, **DISCOUNTED_SCALING})]
     report.add(discount_reading(discounted, judged), "")
-    solo = single_agent_runs(problems, edge, seeds=solo_seeds, episodes=solo_episodes)
-    solo_levels = {name: random_level(lone(p)) for name, p in problems.items()}
-    report.add(f"**A single-agent control.** One Q-learner alone (n = 1) on the same 20×20 grid, T = 20, the same "
-               f"tokens (the 40-agent Random layout), undiscounted, {solo_seeds} seeds × {solo_episodes} episodes"
+    controls = single_agent_controls({(name, per_agent): p for group, per_agent in ((problems, False),
+                                                                                   (literal_problems, True))
+                                      for name, p in group.items()}, edge, seeds=solo_seeds, episodes=solo_episodes)
+    solo_layouts = layout_control(rand, layout_seeds)
+    once = [c for c in controls.values() if not c.per_agent]
+    same_pay = all(np.array_equal(controls[(name, True, 1.0, True)].performance,
+                                  controls[(name, True, 1.0, False)].performance) for name in problems)
+    report.add(f"**A single-agent control in every setting judged.** One Q-learner alone (n = 1) on each setting's "
+               "40-agent problem: the same 20×20 grid, T = 20, the same tokens (Edge, and the 40-agent Random layout, "
+               "`token_seed = 0`), and the setting's state, discount and token pay, "
+               f"{solo_seeds} seeds × {solo_episodes} episodes"
                + (" (the figures' budget)" if solo_episodes == FIGURE_BUDGET["grid_edge_40"] else "")
-               + ", with the square alone and with (step, square) (`single_agent_runs`, computed with "
-               "the section). With one agent Q's, local Q's and QUICR's rewards are the same, so no multiagent reward "
-               "is in it; uniformly random agents here are one random walker, exactly "
-               + ", ".join(f"{v:.3f} ({k})" for k, v in solo_levels.items()) + ":", "")
-    report.table(single_agent_table(solo, solo_levels))
-    report.add(single_agent_reading(solo, solo_levels), "")
+               + ": every state, discount and pay a claim table of this section is judged in ("
+               + "; ".join(f"{state} at γ = {listed([f'{g:g}' for g in gammas])}"
+                           for state, gammas in control_states(once).items())
+               + ", each with the token paid once; and (step, square) at γ = 1 with eq. 11 read literally), for "
+               f"both token sets; and for Fig. 6's rows with one layout per seed ({section_number('gridworld', 3)}), "
+               "seed k "
+               f"alone on the Random layout of `token_seed = k`, {layout_seeds} seeds × {rand.learning.episodes} "
+               "episodes (`single_agent_controls`, `layout_control`, computed with the section). With one agent Q's, "
+               "local Q's and QUICR's rewards are the same, so no multiagent reward is in it; uniformly random agents "
+               "here are one random walker, exactly "
+               + ", ".join(f"{random_level(lone(p)):.3f} ({name})" for name, p in problems.items())
+               + f" (and {solo_layouts.level_text()} over the layouts). "
+               + ("With one agent a token is never shared, so eq. 11 read literally pays as the default does, and "
+                  "those controls' runs equal the (step, square) ones bit for bit. " if same_pay else
+                  "The eq. 11 controls' runs differ from the (step, square) ones. ")
+               + f"Figs. 4 and 7 ({section_number('gridworld', 5)}, {section_number('gridworld', 6)}) take the "
+               "control of their setting, run on this 40-agent problem (their larger sizes, on larger grids with a "
+               "longer T, have none of their own):", "")
+    report.table(single_agent_table([*controls.values(), solo_layouts]))
+    report.add(single_agent_reading([*controls.values(), solo_layouts]), "")
     report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
                              {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
                               for (a, timed), r in trained.items()}, ALGORITHMS),
@@ -1385,6 +1415,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
                    "of episodes.)", "")
         main_rows = figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
+                      control=controls[(name, True, 1.0, False)],
                       alone=alone if name == "Edge" else None, alone_label=alone_label, long=data[LONG_40[key]][0],
                       start_effect=effect, line="*State:* the claim table that follows rests on the learners' state (step, square), this package's "
                       "addition; the same claims with the seed's state, and with eq. 11 read literally, follow.")
@@ -1397,6 +1428,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    + ", ".join(f"{a} {square_final[a].mean():.3f}" for a in ALGORITHMS)
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
         square_rows = figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
+                                    control=controls[(name, False, 1.0, False)],
                                     line="*State:* the square alone, as in the seed.", start_effect=effect)
         discounted_rows = []
         for gamma in DISCOUNTS:
@@ -1412,6 +1444,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                        "underfoot is left out):", "")
             discounted_rows.append((gamma, figure_claims(
                 report, gamma_episodes, gamma_spec, key, name, levels[name], state=discounted_state(gamma),
+                control=controls[(name, False, gamma, False)],
                 line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.",
                 start_effect=effect)))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, {40: levels[name]}, square_rows,
@@ -1431,16 +1464,19 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       "the two share their seeds' draws)" if same else "not identical")
                    + "; no visit runs, so the row on the token value underfoot is left out:", "")
         literal_rows = figure_claims(report, literal_episodes, literal, key, name, literal_levels[name],
+                                     control=controls[(name, True, 1.0, True)],
                                      state=LITERAL_STATE,
                                      line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the "
                                           "main runs.", start_effect=effect)
         if name == "Random":
-            layouts(report, s, main_rows, layout_seeds, effect)
-        settings = [("(step, square)", key, STATE, main_rows, levels[name]),
-                    ("square alone", SQUARE[key], SQUARE_STATE, square_rows, levels[name]),
-                    *((f"square alone, γ = {g:g}", DISCOUNTED[(key, g)], discounted_state(g), rows_g, levels[name])
-                      for g, rows_g in discounted_rows),
-                    ("eq. 11 read literally", LITERAL[key], LITERAL_STATE, literal_rows, literal_levels[name])]
+            layouts(report, s, main_rows, layout_seeds, effect, solo_layouts)
+        settings = [("(step, square)", key, STATE, main_rows, levels[name], controls[(name, True, 1.0, False)]),
+                    ("square alone", SQUARE[key], SQUARE_STATE, square_rows, levels[name],
+                     controls[(name, False, 1.0, False)]),
+                    *((f"square alone, γ = {g:g}", DISCOUNTED[(key, g)], discounted_state(g), rows_g, levels[name],
+                       controls[(name, False, g, False)]) for g, rows_g in discounted_rows),
+                    ("eq. 11 read literally", LITERAL[key], LITERAL_STATE, literal_rows, literal_levels[name],
+                     controls[(name, True, 1.0, True)])]
         report.add(whole_intro(s.learning.seeds, s.learning.episodes), "")
         both = pd.concat([episodes, data[WHOLE[key]][0]], ignore_index=True)
         report.figure(with_levels(plots.learning_curves(both, title=f"Grid world, {name} tokens, 40 agents: QUICR's two "
@@ -1450,12 +1486,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"agent removed for the whole episode (`quicr_episode`), mean ± σ over {s.learning.seeds} seeds; "
                       "dotted: the start level of the figure above (pooled over its four learners); dashed: uniformly "
                       "random agents, computed exactly")
-        for setting, study, state, rows_now, level in settings:
+        for setting, study, state, rows_now, level, control in settings:
             base = data[study][0]
             combined = whole_episode(base, data[WHOLE[study]][0])
             run_label = f"Fig. {fig} ({name})"
             report.add(whole_setting_text(setting, study, base, combined), "")
             rows_whole = figure_claims(report, combined, specs[study], key, name, level, state=state,
+                                       control=control, start_effect=effect,
                                        counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True,
                                        line=whole_line(setting))
             whole_runs.append(whole_episode_run(run_label, setting, base, combined, rows_now, rows_whole))
@@ -1493,7 +1530,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             report, episodes, s, key, name, scale_levels, counts, test,
             longer=long_run_settling(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
             alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
-            alone_label=alone_label, start_effect=effect)
+            alone_label=alone_label, start_effect=effect, control=controls[(name, True, 1.0, False)])
         budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test, settled)
         square_episodes, _ = data[SQUARE[key]]
         square = specs[SQUARE[key]]
@@ -1506,7 +1543,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         _, square_rows = scaling_figure_claims(
             report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
             longer=long_run_settling(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
-            line="*State:* the square alone, as in the seed.", start_effect=effect)
+            line="*State:* the square alone, as in the seed.", start_effect=effect,
+            control=controls[(name, False, 1.0, False)])
         discounted_rows = []
         for gamma in SCALING_DISCOUNTS:
             study, small_study = DISCOUNTED_SCALING[(key, gamma)], DISCOUNTED[(SMALL[key], gamma)]
@@ -1526,7 +1564,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                 report, gamma_episodes, gamma_spec, key, name, scale_levels, counts, state=discounted_state(gamma),
                 longer=long_run_settling(gamma_episodes, None, data[small_study][0], counts, long_budget),
                 line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.",
-                start_effect=effect)[1]))
+                start_effect=effect, control=controls[(name, False, gamma, False)])[1]))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows,
                                         tuple(discounted_rows)))
         # The whole-episode reading of each of the figure's studies, with the long finals the base study's rows read:
@@ -1540,11 +1578,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"and of QUICR with the agent removed for the whole episode (`quicr_episode`), mean ± σ over "
                       f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level of the figure "
                       "above at each size; dashed: uniformly random agents at each size, computed exactly")
-        settings = [("(step, square)", key, SMALL[key], STATE, main_rows),
-                    ("square alone", SQUARE[key], SQUARE[SMALL[key]], SQUARE_STATE, square_rows),
+        settings = [("(step, square)", key, SMALL[key], STATE, main_rows, controls[(name, True, 1.0, False)]),
+                    ("square alone", SQUARE[key], SQUARE[SMALL[key]], SQUARE_STATE, square_rows,
+                     controls[(name, False, 1.0, False)]),
                     *((f"square alone, γ = {g:g}", DISCOUNTED_SCALING[(key, g)], DISCOUNTED[(SMALL[key], g)],
-                       discounted_state(g), rows_g) for g, rows_g in discounted_rows)]
-        for setting, study, small_study, state, rows_now in settings:
+                       discounted_state(g), rows_g, controls[(name, False, g, False)])
+                      for g, rows_g in discounted_rows)]
+        for setting, study, small_study, state, rows_now, control in settings:
             base = data[study][0]
             combined = whole_episode(base, data[WHOLE[study]][0])
             small_combined = whole_episode(data[small_study][0], data[WHOLE[small_study]][0])
@@ -1558,12 +1598,14 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             _, rows_whole = scaling_figure_claims(
                 report, combined, specs[study], key, name, scale_levels, counts, whole_test, state=state,
                 longer=long_run_settling(combined, long_combined, small_combined, counts, long_budget),
-                counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting))
+                counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting),
+                start_effect=effect, control=control)
             whole_runs.append(whole_episode_run(f"Fig. {fig} ({name})", setting, base, combined, rows_now, rows_whole))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
     # The later insertion first, so that the earlier one does not move its place.
     report.lines[rules_at:rules_at] = [start_reading(effect), ""]
-    report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
+    report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted,
+                                                     control_lead([*controls.values(), solo_layouts]))
                                      + whole_episode_lead(sorted(whole_runs, key=lambda r: r.label)))
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
@@ -1590,7 +1632,7 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
                   alone_label: str = "square alone", state: str = STATE, line: str | None = None,
                   long: pd.DataFrame | None = None, start_effect: list[tuple[int, int]] | None = None,
                   mark: str = "", counterfactual: str = COUNTERFACTUAL,
-                  quicr_only: bool = False) -> list[tuple[str, str, str, bool]]:
+                  quicr_only: bool = False, control: Control | None) -> list[tuple[str, str, str, bool]]:
     """Fig. 3's or 6's claims on one study (``key`` names the figure; ``s`` the study: the main runs or a
     variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it (``long``:
     the same study run longer, :data:`LONG_40`, whose settled learners decide), each row marked where it is
@@ -1599,7 +1641,8 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     ``start_effect`` gets (rows whose verdict at the budget the learned test's own-start part changes, rows): the
     count of :data:`START_READING`; ``mark`` opens every row's evidence (a sensitivity row's); ``counterfactual``:
     QUICR's, named in the rows that read it; ``quicr_only``: those rows (:func:`reads_quicr`) alone, for a
-    :func:`whole_episode` study, whose other rows are the base study's. Returns the rows as printed
+    :func:`whole_episode` study, whose other rows are the base study's; ``control``: the setting's single-agent
+    control (:class:`Control`), whose failure sets every row aside. Returns the rows as printed
     (:func:`claims_table`)."""
     n = s.drivers.count[0]
     settled = {(a, n): settling(episodes, a) for a in ALGORITHMS}
@@ -1639,7 +1682,7 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" and np.ndim(level) == 0 else "")
     marks = [degenerate(c) for c in claims]
     claims = [(claim, mark + text, word) for claim, text, word in claims]
-    return claims_table(report, claims, s, key, line=line, marks=marks, untestable=reason)
+    return claims_table(report, claims, s, key, line=line, marks=marks, untestable=reason, control=control)
 
 
 def changed(rows: list[tuple], others: list[tuple]) -> int:
@@ -1669,12 +1712,13 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
                           state: str = STATE, line: str | None = None,
                           start_effect: list[tuple[int, int]] | None = None, counterfactual: str = COUNTERFACTUAL,
-                          quicr_only: bool = False
+                          quicr_only: bool = False, control: Control | None
                           ) -> tuple[dict[tuple[str, int], Settling], list[tuple[str, str, str, bool]]]:
     """Fig. 4's or 7's claims on one study, under :func:`rule1_budget` with the long runs ``longer``
     (:func:`long_run_settling`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
     returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`).
-    ``start_effect``, ``counterfactual`` and ``quicr_only``: as :func:`figure_claims`'s."""
+    ``start_effect``, ``counterfactual``, ``quicr_only`` and ``control`` (the setting's, run on its 40-agent
+    problem): as :func:`figure_claims`'s."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
     first = {(a, n): first_episodes(episodes, a, n) for a in ALGORITHMS for n in counts}
@@ -1698,7 +1742,7 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
                          for a in ALGORITHMS for n in counts})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
     return settled, claims_table(report, claims, s, key, line=line, marks=[degenerate(c) for c in claims],
-                                 untestable=reason)
+                                 untestable=reason, control=control)
 
 
 #: The line above a claim table when the caller names no other.
@@ -1812,15 +1856,21 @@ def discount_reading(runs: list[DiscountRun], judged: list[str]) -> str:
             "QUICR has learned with the square alone at no (tokens, γ) run here")
     where = listed(judged) if judged else "no part"
     return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows at γ = 1 (the seed's "
-            "notation) read the undiscounted runs, and stand as they are; the same claims, by the same rules, are "
+            "notation) read the undiscounted runs; the same claims, by the same rules and under the same guards (the "
+            "single-agent control of each setting, below), are "
             f"judged on the discounted runs as rows of their own, whose claim names the discount, in {where}: one "
             f"sensitivity over γ, each such claim marked \"{GAMMA_MARK}\", not one verdict setting per discount (the "
             "lead's table gives each sentence's word across the discounts).")
 
 
-#: Seeds of the single-agent control (:func:`single_agent_runs`): 20, so that a paired sign-flip p can fall below
+#: Seeds of the single-agent control (:func:`single_agent_controls`): 20, so that a paired sign-flip p can fall below
 #: the Holm thresholds of the verdict table (over 10 it cannot go below 0.002).
 SOLO_SEEDS = 20
+#: The settings the section's claim rows are judged in, as the single-agent control varies them: (the state is
+#: (step, square), the discount γ, the token pay is eq. 11 read literally). Every one is run for Edge and Random
+#: tokens (:func:`single_agent_controls`); the discounts of Figs. 4 and 7 are among those of Figs. 3 and 6.
+CONTROL_SETTINGS = ((True, 1.0, False), (False, 1.0, False), *((False, g, False) for g in DISCOUNTS),
+                    (True, 1.0, True))
 
 
 def lone(p: GridProblem) -> GridProblem:
@@ -1829,47 +1879,157 @@ def lone(p: GridProblem) -> GridProblem:
     return GridProblem(p.side, 1, p.horizon, p.values, p.token_pay)
 
 
-def single_agent_runs(problems: dict[str, GridProblem], s: Scenario, *, seeds: int,
-                      episodes: int) -> dict[tuple[str, bool], np.ndarray]:
-    """The single-agent control: a lone Q-learner (:func:`lone`) on each problem, undiscounted, with the state (step,
-    square) (``True``) and the square alone; its performance by (problem name, state), shape ``(seeds, episodes)``.
-    With one agent Q's, local Q's and QUICR's rewards are the same (the counterfactual without the agent observes
-    nothing), so the control has no multiagent reward in it."""
-    return {(name, timed): train_grid(lone(p), "q", episodes, seed=s.learning.seed, trials=seeds,
-                                      config=s.learning_config(), observe_time=timed).performance
-            for name, p in problems.items() for timed in (True, False)}
+@dataclass(frozen=True)
+class Control:
+    """The single-agent control of one setting: a lone Q-learner (:func:`lone`) with the setting's tokens, state,
+    discount and token pay. With one agent Q's, local Q's and QUICR's rewards are the same (the counterfactual
+    without the agent observes nothing), so it has no multiagent reward in it: where it ends below uniformly random
+    agents (one random walker), Q-learning itself fails on the setting's problem, and no claim of the setting is
+    testable here (:data:`NOT_TESTABLE_RULE`).
+
+    Attributes:
+        tokens: ``Edge`` or ``Random``.
+        timed: the state is (step, square); False: the square alone.
+        gamma: the discount.
+        per_agent: the token pay is eq. 11 read literally (``token_pay = "per_agent"``).
+        performance: the lone learner's performance, shape ``(seeds, episodes)``.
+        level: one random walker's exact level (:func:`random_level`), or one per seed, shape ``(seeds,)``, when
+            each seed has its own token layout (``layouts``).
+        layouts: seed k runs on the Random layout of ``token_seed = k`` (Fig. 6's layout rows).
+    """
+
+    tokens: str
+    timed: bool
+    gamma: float
+    per_agent: bool
+    performance: np.ndarray
+    level: float | np.ndarray
+    layouts: bool = False
+
+    @property
+    def final(self) -> np.ndarray:
+        return _final(self.performance)
+
+    @property
+    def start(self) -> np.ndarray:
+        return _first(self.performance)
+
+    @property
+    def vs_random(self) -> tuple:
+        """Final − the random walker's level, paired over seeds (:func:`paired`)."""
+        return paired(self.final, np.broadcast_to(np.asarray(self.level, dtype=float), self.final.shape))
+
+    @property
+    def fails(self) -> bool:
+        """The control fails: its final lies below the random walker's level by rule 2 (:func:`below`)."""
+        return below(self.vs_random)
+
+    @property
+    def state(self) -> str:
+        return "(step, square)" if self.timed else "square alone"
+
+    @property
+    def pay(self) -> str:
+        return "once per agent on it (eq. 11 read literally)" if self.per_agent else "once"
+
+    @property
+    def setting(self) -> str:
+        """``Edge, square alone, γ = 1, token paid once``."""
+        tokens = "Random, one layout per seed" if self.layouts else self.tokens
+        return f"{tokens}, {self.state}, γ = {self.gamma:g}, token paid {self.pay}"
+
+    def level_text(self) -> str:
+        level = np.asarray(self.level, dtype=float)
+        return f"{float(level):.3f}" if level.ndim == 0 else f"{level.min():.3f}–{level.max():.3f}"
+
+    def reason(self) -> str:
+        """The text that opens the evidence of a row this control sets aside (:func:`claims_table`)."""
+        return (f"the single-agent control of this setting fails ({section_number('gridworld', 1)}: a lone "
+                f"Q-learner with the same tokens, state, discount and token pay ends at {self.final.mean():.3f} "
+                f"against one random walker's {self.level_text()}, {ci_text('lone Q', 'random walker', self.vs_random)}"
+                ", below it by rule 2), so no claim of this setting is testable here; ")
 
 
-def single_agent_table(runs: dict[tuple[str, bool], np.ndarray], levels: dict[str, float]) -> pd.DataFrame:
-    """The control by problem and state: own start, final, final against random agents and its own start, learned."""
+def single_agent_controls(problems: dict[tuple[str, bool], GridProblem], s: Scenario, *, seeds: int,
+                          episodes: int) -> dict[tuple[str, bool, float, bool], Control]:
+    """The single-agent control of every setting judged (:data:`CONTROL_SETTINGS`), for each problem of
+    ``problems`` (keyed (tokens, whether eq. 11 is read literally), the 40-agent problems): ``seeds`` trials of the
+    study's seed, ``episodes`` episodes. Keyed (tokens, timed, γ, per agent)."""
+    out = {}
+    for (tokens, per_agent), p in problems.items():
+        one = lone(p)
+        level = random_level(one)
+        for timed, gamma, literal in CONTROL_SETTINGS:
+            if literal == per_agent:
+                perf = train_grid(one, "q", episodes, seed=s.learning.seed, trials=seeds, config=s.learning_config(),
+                                  observe_time=timed, discount=gamma).performance
+                out[(tokens, timed, gamma, per_agent)] = Control(tokens, timed, gamma, per_agent, perf, level)
+    return out
+
+
+def layout_control(s: Scenario, seeds: int) -> Control:
+    """The single-agent control of Fig. 6's layout rows (:func:`layout_runs`): seed k's lone Q-learner on the Random
+    layout of ``token_seed = k``, trial k of the study's seed, the study's episodes, state (step, square), each seed
+    read against its own layout's random walker."""
+    n = s.drivers.count[0]
+    perf, levels = [], []
+    for k in range(seeds):
+        one = lone(replace(s, options=replace(s.options, token_seed=k)).problem(n))
+        levels.append(random_level(one))
+        perf.append(train_grid(one, "q", s.learning.episodes, seed=s.learning.seed, trials=[k],
+                               config=s.learning_config()).performance[0])
+    return Control("Random", True, 1.0, False, np.array(perf), np.array(levels), layouts=True)
+
+
+def single_agent_table(controls: list[Control]) -> pd.DataFrame:
+    """The controls by setting: own start, final, final against the random walker and its own start, learned, and
+    whether the control fails (below the random walker by rule 2), which sets the setting's claim rows aside."""
     return pd.DataFrame([{
-        "tokens": name, "state": "(step, square)" if timed else "square alone",
-        f"own start (first {START_EPISODES})": f"{_first(perf).mean():.3f}",
-        "final": f"{_final(perf).mean():.3f} ± {_final(perf).std(ddof=1):.3f}",
-        "final − random agents": diff_text(_above_level(_final(perf), levels[name])),
-        "final − own start": diff_text(paired(_final(perf), _first(perf))),
-        "learned (rule 2)": STATUS[learned_status(_final(perf), _first(perf), levels[name])],
-    } for (name, timed), perf in runs.items()])
+        "tokens": "Random, a layout per seed" if c.layouts else c.tokens, "state": c.state, "γ": f"{c.gamma:g}",
+        "token pay": c.pay, "seeds × episodes": f"{c.performance.shape[0]} × {c.performance.shape[1]}",
+        f"own start (first {START_EPISODES})": f"{c.start.mean():.3f}",
+        "final": f"{c.final.mean():.3f} ± {c.final.std(ddof=1):.3f}",
+        "random walker": c.level_text(),
+        "final − random walker": diff_text(c.vs_random),
+        "final − own start": diff_text(paired(c.final, c.start)),
+        "learned (rule 2)": STATUS[learned_status(c.final, c.start, c.level)],
+        "fails (below the walker): its setting's rows not testable": "yes" if c.fails else "no",
+    } for c in controls])
 
 
-def single_agent_reading(runs: dict[tuple[str, bool], np.ndarray], levels: dict[str, float]) -> str:
-    """Where the lone learner ends against uniformly random agents (rule 2, paired over seeds), by problem and
-    state, and what that says of the square alone at γ = 1, computed."""
-    def side(perf: np.ndarray, level: float) -> str:
-        ci = _above_level(_final(perf), level)
-        return "below" if below(ci) else "above" if above(ci) else "not told apart from"
+def control_states(controls: list[Control]) -> dict[str, list[float]]:
+    """The states of ``controls`` and the discounts each is run at, in :data:`CONTROL_SETTINGS`' order."""
+    out: dict[str, list[float]] = {}
+    for c in controls:
+        if c.gamma not in out.setdefault(c.state, []):
+            out[c.state].append(c.gamma)
+    return out
 
-    parts = [f"{name}, {'(step, square)' if timed else 'the square alone'}: {side(perf, levels[name])} them"
-             for (name, timed), perf in runs.items()]
-    low = [name for (name, timed), perf in runs.items() if not timed and side(perf, levels[name]) == "below"]
-    text = "Read by rule 2, a lone Q-learner ends against uniformly random agents (one agent): " + "; ".join(parts) + "."
-    if low:
-        text += (f" So with the square alone and γ = 1 a lone Q-learner also ends below uniformly random agents "
-                 f"({listed(low)} tokens): there the failure of the square-alone rows at γ = 1 is found with no other "
-                 "agent and no multiagent reward, a failure of undiscounted TD(0) on a state without time.")
+
+def single_agent_reading(controls: list[Control]) -> str:
+    """Where each control ends against the random walker (rule 2, paired over seeds), and which settings that sets
+    aside, computed."""
+    def side(c: Control) -> str:
+        return "below" if c.fails else "above" if above(c.vs_random) else "not told apart from"
+
+    groups: dict[str, list[str]] = {}
+    for c in controls:
+        groups.setdefault(side(c), []).append(c.setting)
+    order = [w for w in ("below", "above", "not told apart from") if w in groups]
+    text = ("Read by rule 2 (paired over seeds), the lone Q-learner ends "
+            + ", ".join(f"{where} the random walker in {len(groups[where])} setting"
+                        f"{'' if len(groups[where]) == 1 else 's'} ({'; '.join(groups[where])})" for where in order)
+            + ".")
+    failed = groups.get("below", [])
+    if failed:
+        text += (f" So in {'that setting' if len(failed) == 1 else f'those {len(failed)} settings'} a lone Q-learner "
+                 "ends below one random walker, with no other agent and no multiagent reward in the problem, and "
+                 f"every claim row of {'it' if len(failed) == 1 else 'them'} (each figure's, at every size, with "
+                 "either counterfactual, whatever its "
+                 "rule) reads **not testable here** (the rule at the top of the section); the other settings are "
+                 "judged as they are.")
     else:
-        text += (" So with the square alone and γ = 1 a lone Q-learner does not end below uniformly random agents: "
-                 "the control does not place the square-alone failure at γ = 1 in undiscounted TD(0) alone.")
+        text += " So no setting's control fails, and every setting is judged as it is."
     return text
 
 
@@ -1896,10 +2056,10 @@ LAYOUT_STATE = "state: step and square; tokens: one Random layout per seed"
 
 
 def layouts(report, s: Scenario, main: list[tuple[str, str, str, bool]], seeds: int,
-            effect: list[tuple[int, int]]) -> None:
+            effect: list[tuple[int, int]], control: Control) -> None:
     """Fig. 6's claims again on :func:`layout_runs`, each row marked a sensitivity of the main table's (whose one
     layout gives the verdict), and which of the seed's sentences change their verdict, computed (``main``: the main
-    runs' rows as printed; ``effect``: :func:`figure_claims`'s count)."""
+    runs' rows as printed; ``effect``: :func:`figure_claims`'s count; ``control``: :func:`layout_control`)."""
     episodes, levels = layout_runs(s, seeds)
     report.add(f"**Fig. 6 with one token layout per seed** (`layout_runs`: seed k on the Random layout of "
                f"`token_seed = k`, k = 0–{seeds - 1}, every learner, {s.learning.episodes} episodes, state (step, "
@@ -1908,7 +2068,7 @@ def layouts(report, s: Scenario, main: list[tuple[str, str, str, bool]], seeds: 
                "main table's, whose one layout gives the sentence's verdict:", "")
     rows = figure_claims(report, episodes, s, "grid_random_40", "Random", levels, state=LAYOUT_STATE,
                          line="*Layout:* one Random layout per seed; the state is (step, square), as in the main runs.",
-                         start_effect=effect, mark=f"{SENSITIVITY} ")
+                         start_effect=effect, mark=f"{SENSITIVITY} ", control=control)
     one = {r[0].split(f" {VARIANT} ")[0]: r[2] for r in main}
     each = {r[0].split(f" {VARIANT} ")[0]: r[2] for r in rows}
     shared = [k for k in each if k in one]
@@ -2035,14 +2195,33 @@ def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float],
     return SeedStateRun(label, quicr, has, rows, main, discounted)
 
 
-def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = ()) -> list[str]:
+def control_lead(controls: list[Control]) -> str:
+    """The lead's item on the single-agent controls (:class:`Control`): the settings whose control fails, with its
+    figures, and so are not testable here, and how the others end, computed."""
+    failed = [c for c in controls if c.fails]
+    others = [c for c in controls if not c.fails]
+    ends = ("above" if all(above(c.vs_random) for c in others) else "not below") if others else ""
+    text = (f"* The single-agent control of every setting judged ({section_number('gridworld', 1)}: a lone Q-learner "
+            "with the setting's tokens, state, discount and token pay) ")
+    if failed:
+        text += ("ends below one uniformly random walker by rule 2 in "
+                 + "; ".join(f"{c.setting} ({c.final.mean():.3f} against {c.level_text()})" for c in failed)
+                 + f", so every claim row of {'that setting' if len(failed) == 1 else 'those settings'} reads **not "
+                 "testable here**")
+    else:
+        text += "ends below one uniformly random walker in no setting"
+    return text + (f"; in the other {len(others)} it ends {ends} the walker by rule 2." if others else ".")
+
+
+def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = (),
+                    control: str = "") -> list[str]:
     """The lead of the section (Markdown lines): the claims judged with the seed's own state, computed from their
     rows. Where QUICR ends against uniformly random agents at each figure's sizes (rule 2), which learners have
     learned at all, the tally of the rows' verdicts and how many are :func:`degenerate` (the word defined here), and
     the seed's sentences on QUICR with their verdict in both states. ``literal`` names where eq. 11 read literally
     is judged; ``discounted``: the square-alone runs of Figs. 3 and 6 with a discount (:func:`discount_runs`), whose
-    QUICR finals a last item sums up. The table has no claim and verdict columns, so the verdict table does not gather
-    it twice."""
+    QUICR finals a last item sums up; ``control``: the item on the single-agent controls (:func:`control_lead`), last.
+    The table has no claim and verdict columns, so the verdict table does not gather it twice."""
     def side(ci: tuple) -> str:
         return "below" if below(ci) else "above" if above(ci) else "not told apart from"
 
@@ -2064,6 +2243,8 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
         places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR at "
                       + "; ".join(f"{r.tokens}, γ = {r.gamma:g}: {r.final.mean():.3f} against random agents' "
                                   f"{r.level:.3f} ({STATUS[r.status]})" for r in quicr) + ".")
+    if control:
+        places.append(control)
     rows = [r for run in runs for r in run.rows]
 
     def tally(rows_: list) -> str:
@@ -2316,19 +2497,26 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
 
 
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
-                 marks: list[bool] | None = None, untestable: str | None = None) -> list[tuple[str, str, str, bool]]:
+                 marks: list[bool] | None = None, untestable: str | None = None,
+                 control: Control | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
     (``curves.enough``, at the budget of figure ``key``); ``marks`` (row for row) say which rows :func:`favour` made
     degenerate (their evidence already opens with the mark and their verdict is **no verdict**); ``untestable``
     (the reason, :func:`untestable`) sets every row that :func:`favours` a learner to **not testable here**, its
-    evidence opened by :data:`NOT_TESTABLE_MARK` and the reason, its numbers kept. Returns the rows as printed,
-    (claim, measured, verdict, whether marked degenerate)."""
+    evidence opened by :data:`NOT_TESTABLE_MARK` and the reason, its numbers kept; a ``control`` that fails
+    (:attr:`Control.fails`, the setting's single-agent control) sets every row so, whatever its rule, its evidence
+    opened by the mark and the control's figures (:meth:`Control.reason`). Returns the rows as printed, (claim,
+    measured, verdict, whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
     report.add(line or STATE_LINE, "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
         claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
+    elif control is not None and control.fails:
+        claims = [(claim, f"{NOT_TESTABLE_MARK}: {control.reason()}{measured}", NOT_TESTABLE_MARK)
+                  for claim, measured, _ in claims]
+        marks = [False] * len(claims)
     elif untestable:
         claims = [(claim, f"{NOT_TESTABLE_MARK}: {untestable}{measured}", NOT_TESTABLE_MARK) if favours(claim)
                   else (claim, measured, word) for claim, measured, word in claims]
@@ -2880,7 +3068,7 @@ def start_reading(effect: list[tuple[int, int]]) -> str:
     moved, rows = sum(m for m, _ in effect), sum(n for _, n in effect)
     return (f"{START_READING} Computed: read with the random level alone, {moved} of the {rows} claim rows of this "
             f"section would get another verdict at the figure's budget (before rule 1's budget test and the "
-            f"not-testable guard), in {sum(1 for m, _ in effect if m)} of its {len(effect)} claim tables.")
+            f"not-testable guards), in {sum(1 for m, _ in effect if m)} of its {len(effect)} claim tables.")
 
 
 def insert_section(report_text: str, section_text: str) -> str:

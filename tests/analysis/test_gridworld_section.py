@@ -1086,23 +1086,84 @@ def test_long_runs_count_only_where_they_continue_the_runs_bit_for_bit() -> None
 
 
 def test_the_single_agent_control_is_one_learner_on_the_same_problem() -> None:
-    from analysis.gridworld import lone, single_agent_reading, single_agent_table
+    from analysis.gridworld import Control, lone, single_agent_reading, single_agent_table
 
     p = GridProblem.build("random", 6, 12, 5, token_seed=3)
     one = lone(p)
     assert (one.agents, one.side, one.horizon, one.values) == (1, 6, 5, p.values)
     noise = np.linspace(-0.001, 0.001, 10)
-    # With the step: 0.5 after a start of 0.2, above random agents' 0.1; alone: 0.05, below it (and its start).
-    runs = {("Edge", True): np.where(np.arange(100) < 20, 0.2, 0.5)[None, :] + noise[:, None],
-            ("Edge", False): np.where(np.arange(100) < 20, 0.2, 0.05)[None, :] + noise[:, None]}
-    table = single_agent_table(runs, {"Edge": 0.1})
+    # With the step: 0.5 after a start of 0.2, above the walker's 0.1; alone: 0.05, below it (and its start).
+    up = Control("Edge", True, 1.0, False, np.where(np.arange(100) < 20, 0.2, 0.5)[None, :] + noise[:, None], 0.1)
+    down = Control("Edge", False, 1.0, False, np.where(np.arange(100) < 20, 0.2, 0.05)[None, :] + noise[:, None], 0.1)
+    assert not up.fails and down.fails
+    assert down.vs_random[0] == pytest.approx(-0.05) and down.final == pytest.approx(0.05 + noise)
+    assert down.setting == "Edge, square alone, γ = 1, token paid once"
+    assert down.reason().startswith("the single-agent control of this setting fails (2.1: a lone Q-learner with the "
+                                    "same tokens, state, discount and token pay ends at 0.050 against one random "
+                                    "walker's 0.100, lone Q − random walker = -0.050 [-0.050, -0.050] (p = 0.002, "
+                                    "n = 10), below it by rule 2)")
+    table = single_agent_table([up, down])
     assert list(table["learned (rule 2)"]) == ["learned", "not learned: below"]
-    assert table.iloc[1]["final − random agents"] == "-0.050 [-0.050, -0.050], p = 0.002"
-    text = single_agent_reading(runs, {"Edge": 0.1})
-    assert "Edge, (step, square): above them; Edge, the square alone: below them." in text
-    assert "a lone Q-learner also ends below uniformly random agents (Edge tokens)" in text
-    runs[("Edge", False)] = runs[("Edge", True)]
-    assert "does not end below uniformly random agents" in single_agent_reading(runs, {"Edge": 0.1})
+    assert list(table["fails (below the walker): its setting's rows not testable"]) == ["no", "yes"]
+    assert table.iloc[1]["final − random walker"] == "-0.050 [-0.050, -0.050], p = 0.002"
+    text = single_agent_reading([up, down])
+    assert text.startswith("Read by rule 2 (paired over seeds), the lone Q-learner ends below the random walker in "
+                           "1 setting (Edge, square alone, γ = 1, token paid once), above the random walker in 1 "
+                           "setting (Edge, (step, square), γ = 1, token paid once).")
+    assert "every claim row of it (each figure's, at every size" in text
+    assert "no setting's control fails" in single_agent_reading([up])
+    # One layout per seed: each seed read against its own walker's level.
+    per_seed_level = Control("Random", True, 1.0, False, up.performance, np.full(10, 0.1) + noise, layouts=True)
+    assert per_seed_level.level_text() == "0.099–0.101" and not per_seed_level.fails
+    assert per_seed_level.setting.startswith("Random, one layout per seed, (step, square)")
+
+
+def test_a_failing_control_sets_every_row_of_its_setting_aside() -> None:
+    from analysis.gridworld import NOT_TESTABLE_MARK, Control, claims_table, control_lead, untestable
+    from analysis.text import Report
+
+    noise = np.linspace(-0.001, 0.001, 10)
+    down = Control("Edge", False, 1.0, False, np.full((10, 100), 0.05) + noise[:, None], 0.1)
+    up = Control("Edge", True, 1.0, False, np.full((10, 100), 0.5) + noise[:, None], 0.1)
+    s = grid_studies(quick=False)["grid_edge_40_square"]
+    rows = [("QUICR ends highest (rule: better) — s", "e", "**not consistent**"),
+            ("Local Q performs poorly (rule: 7) — s", "p", "**consistent**"),
+            ("Q deteriorates as agents are added (rule: 12 on the normalised gain, as read here) — s", "d",
+             NO_VERDICT)]
+    out = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=down,
+                       marks=[False, False, True])
+    # Every row, whatever its rule (7 and 12 too, which guard (ii) leaves judged), reads not testable here, its
+    # numbers kept after the control's figures.
+    assert [r[2] for r in out] == [NOT_TESTABLE_MARK] * 3 and not any(r[3] for r in out)
+    assert all(r[1].startswith(f"{NOT_TESTABLE_MARK}: the single-agent control of this setting fails") for r in out)
+    assert [r[1].rsplit("; ", 1)[1] for r in out] == ["e", "p", "d"]
+    # A control that does not fail leaves the setting judged as before, guard (ii) included.
+    kept = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=up)
+    assert [r[:3] for r in kept] == rows
+    guarded = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=up,
+                           untestable=untestable({"q": False}))
+    assert [r[2] for r in guarded] == [NOT_TESTABLE_MARK, "**consistent**", NO_VERDICT]
+    lead = control_lead([up, down])
+    assert lead.startswith("* The single-agent control of every setting judged (2.1: a lone Q-learner")
+    assert ("ends below one uniformly random walker by rule 2 in Edge, square alone, γ = 1, token paid once (0.050 "
+            "against 0.100), so every claim row of that setting reads **not testable here**; in the other 1 it ends "
+            "above the walker by rule 2.") in lead
+
+
+def test_the_controls_cover_every_setting_judged_and_one_agent_pays_alike() -> None:
+    from analysis.gridworld import CONTROL_SETTINGS, single_agent_controls
+
+    assert {g for timed, g, literal in CONTROL_SETTINGS if not timed} == {1.0, *DISCOUNTS} >= set(SCALING_DISCOUNTS)
+    assert (True, 1.0, False) in CONTROL_SETTINGS and (True, 1.0, True) in CONTROL_SETTINGS
+    s = grid_studies(quick=True)["grid_edge_40"]
+    once = GridProblem.build("edge", 4, 3, 4)
+    literal = GridProblem(once.side, once.agents, once.horizon, once.values, "per_agent")
+    controls = single_agent_controls({("Edge", False): once, ("Edge", True): literal}, s, seeds=2, episodes=30)
+    assert set(controls) == {("Edge", t, g, lit) for t, g, lit in CONTROL_SETTINGS}
+    assert all(c.performance.shape == (2, 30) for c in controls.values())
+    # One agent never shares a token, so eq. 11 read literally pays as the default: the same runs bit for bit.
+    assert np.array_equal(controls[("Edge", True, 1.0, True)].performance,
+                          controls[("Edge", True, 1.0, False)].performance)
 
 
 def test_the_own_start_count_is_computed() -> None:
@@ -1113,7 +1174,7 @@ def test_the_own_start_count_is_computed() -> None:
     text = start_reading([(0, 9), (2, 8), (1, 5)])
     assert text.startswith(START_READING) and text.endswith(
         "3 of the 22 claim rows of this section would get another verdict at the figure's budget (before rule 1's "
-        "budget test and the not-testable guard), in 2 of its 3 claim tables.")
+        "budget test and the not-testable guards), in 2 of its 3 claim tables.")
 
 
 # --------------------------------------------------------------------------- QUICR removed for the whole episode
