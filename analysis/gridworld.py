@@ -2200,7 +2200,10 @@ def control_lead(controls: list[Control]) -> str:
     figures, and so are not testable here, and how the others end, computed."""
     failed = [c for c in controls if c.fails]
     others = [c for c in controls if not c.fails]
-    ends = ("above" if all(above(c.vs_random) for c in others) else "not below") if others else ""
+    up = sum(1 for c in others if above(c.vs_random))
+    ends = " and ".join(part for part, k in ((f"ends above the walker in {up}", up),
+                                               (f"is not told apart from it in {len(others) - up}",
+                                                len(others) - up)) if k)
     text = (f"* The single-agent control of every setting judged ({section_number('gridworld', 1)}: a lone Q-learner "
             "with the setting's tokens, state, discount and token pay) ")
     if failed:
@@ -2210,7 +2213,7 @@ def control_lead(controls: list[Control]) -> str:
                  "testable here**")
     else:
         text += "ends below one uniformly random walker in no setting"
-    return text + (f"; in the other {len(others)} it ends {ends} the walker by rule 2." if others else ".")
+    return text + (f"; of the other {len(others)} it {ends} (rule 2)." if others else ".")
 
 
 def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = (),

@@ -1146,8 +1146,13 @@ def test_a_failing_control_sets_every_row_of_its_setting_aside() -> None:
     lead = control_lead([up, down])
     assert lead.startswith("* The single-agent control of every setting judged (2.1: a lone Q-learner")
     assert ("ends below one uniformly random walker by rule 2 in Edge, square alone, γ = 1, token paid once (0.050 "
-            "against 0.100), so every claim row of that setting reads **not testable here**; in the other 1 it ends "
-            "above the walker by rule 2.") in lead
+            "against 0.100), so every claim row of that setting reads **not testable here**; of the other 1 it ends "
+            "above the walker in 1 (rule 2).") in lead
+    # A control above the walker and one not told apart from it (a CI straddling the level) are counted apart.
+    tied = Control("Random", False, 0.99, False, np.full((10, 100), 0.1) + np.linspace(-0.01, 0.01, 10)[:, None], 0.1)
+    assert not tied.fails and control_lead([up, tied]).endswith(
+        "ends below one uniformly random walker in no setting; of the other 2 it ends above the walker in 1 and is not "
+        "told apart from it in 1 (rule 2).")
 
 
 def test_the_controls_cover_every_setting_judged_and_one_agent_pays_alike() -> None:
@@ -1264,3 +1269,20 @@ def test_the_lead_puts_the_two_readings_of_the_counterfactual_side_by_side() -> 
             "2 not consistent.") in text
     assert gathered(text) == []  # not claim tables: the verdict table gathers the figures' rows once
     assert whole_episode_lead([]) == []
+
+
+def test_the_reports_own_start_count_covers_every_claim_table_of_the_section() -> None:
+    # The count printed with START_READING names every claim table and row of section 2 as the report prints them,
+    # the whole-episode tables included (the referee's minor 1: it once missed those).
+    report = Path(__file__).resolve().parents[2] / "analysis" / "REPORT.md"
+    text = report.read_text(encoding="utf-8")
+    if HEADING not in text:
+        pytest.skip("the report has no grid-world section")
+    section = text.split(HEADING, 1)[1].split("\n## ", 1)[0]
+    lines = section.splitlines()
+    starts = [i for i, line in enumerate(lines) if line.startswith("| seed's claim | measured here | verdict |")]
+    rows = sum(next((j for j in range(i + 2, len(lines)) if not lines[j].startswith("|")), len(lines)) - i - 2
+               for i in starts)
+    printed = re.search(r"of the (\d+) claim rows of this section would get another verdict .* of its (\d+) claim "
+                        r"tables\.", section)
+    assert printed is not None and (int(printed.group(1)), int(printed.group(2))) == (rows, len(starts))
