@@ -77,12 +77,14 @@ SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_
 STATE = "state: step and square"
 #: How the claims of those runs name their state.
 SQUARE_STATE = "state: the square alone (the seed's)"
-#: Appended to the setting of every claim row that reads QUICR: its counterfactual is this package's variant of the
-#: seed's eq. 4 (the absorbing state), not the seed's definition (:data:`GRID_NOTE`).
-COUNTERFACTUAL = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
-#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``), the other reading of eq. 4.
-EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the other reading of the "
-                          "seed's eq. 4)")
+#: Appended to the setting of every claim row that reads QUICR: its counterfactual. The seed's eq. 4 admits two
+#: readings of which token history the counterfactual keeps (:data:`GRID_NOTE`); the package's ``quicr`` is the
+#: current-step reading, the one the primary verdicts use.
+COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed at the current step only (the current-step reading of "
+                  "the seed's eq. 4, the primary one)")
+#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``), the whole-episode reading of eq. 4.
+EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the whole-episode reading "
+                          "of the seed's eq. 4)")
 
 
 def reads_quicr(row: tuple) -> bool:
@@ -136,9 +138,9 @@ def discounted_state(gamma: float) -> str:
 
 
 LONG_ALGORITHMS = ("local", "quicr")
-#: The scaling figures' long runs are this many times their budget. Rule 1 lets only a long run that has settled
-#: decide (:func:`rule1_budget`); at 2x local Q and QUICR at 400 agents still rise by some +0.1 over their second
-#: half, and 4x would cost this machine over half an hour per figure.
+#: The scaling figures' long runs are this many times their budget. A long run decides only where it has settled
+#: (:func:`rule1_budget`; elsewhere the Scope's extended re-read does); at 2x local Q and QUICR at 400 agents still
+#: rise by some +0.1 over their second half, and 4x would cost this machine over half an hour per figure.
 LONG_FACTOR = 2
 #: Figs. 3 and 6 again, every learner, the same seeds, for LONG_FACTOR_40 times their budget (their first episodes
 #: are the figures' runs bit for bit): rule 1's long runs at 40 agents. (figure key) -> study key.
@@ -154,20 +156,22 @@ SECTION_RULES = (
       "the learner, is above 0 by the Scope's rule 2 (the *better* test at the top, three ways: an undecided difference "
       "is taken both ways); (a) holds *in part* when that "
       "is so against the best of them (the highest mean final) but not against each, which every learner but the "
-      "best does, so the row prints it but it is no support. (b) *poor against random*: the 95 % bootstrap CI of its "
-      f"final minus the exact level of uniformly random agents lies below +{BARELY:g} (rule 8's line; a learner "
-      f"below random counts as poor; a CI at or above +{BARELY:g} fails it). **consistent** when (a) holds in full "
-      "and (b) holds; **partly consistent** when one of them holds in full; **not consistent** otherwise.")),
+      "best does, so the row prints it but it is no support. (b) *poor against random*: the learner's final is at most "
+      f"+{BARELY:g} above random agents', the 95 % bootstrap CI of its final minus their exact level lying below "
+      f"+{BARELY:g}, as in rule 8 and by the one reading of \"below random\" the two rules share: the seed's \"barely "
+      "above random\" is its description of poor performance, so a final below random (its CI below 0) is poorer "
+      f"still and meets (b) here and rule 8's line there; a CI at or above +{BARELY:g} fails it, one straddling "
+      f"+{BARELY:g} leaves it undecided. **consistent** when (a) holds in full and (b) holds; **partly consistent** "
+      "when one of them holds in full; **not consistent** otherwise.")),
     (8, "barely above random", "Fig. 4, Q and local Q",
-     (f"at every size, the 95 % bootstrap CI (over seeds) of the learner's final minus the exact level of uniformly "
-      f"random agents lies inside [0, +{BARELY:g}]. A size where the CI lies below 0 is named as below random and "
-      f"fails the claim there (below random is not above it), as does one where it lies above +{BARELY:g}; one "
-      f"where it straddles 0 or +{BARELY:g} is undecided there (not told apart). A learner meets the rule when every "
-      "size lies inside, and fails it when some size fails. A claim on two learners is **consistent** when both "
-      "meet the rule, **partly consistent** when one does and the other fails, **not consistent** when neither "
-      "does; an undecided learner is taken both ways (above). Rule 7 counts a final below random as poor; the row "
-      "also prints, computed, the verdict with a size below random counted as within the line, and says whether "
-      "the verdict turns on the word \"above\".")),
+     (f"at every size, the learner's final is at most +{BARELY:g} above uniformly random agents': the 95 % bootstrap "
+      f"CI (over seeds) of its final minus their exact level lies below +{BARELY:g}. This is rule 7's part (b) at "
+      "each size, by the one reading of \"below random\" the two rules share (rule 7 states it): a size where the "
+      "CI lies below 0 meets the line, and the row names it as below random. A size fails when the CI lies at or "
+      f"above +{BARELY:g}, and is undecided there (not told apart) when it straddles +{BARELY:g}. A learner meets "
+      "the rule when every size meets it, and fails it when some size fails. A claim on two learners is "
+      "**consistent** when both meet the rule, **partly consistent** when one does and the other fails, **not "
+      "consistent** when neither does; an undecided learner is taken both ways (above).")),
     (9, "holds up with many agents",
      ("Fig. 4: \"achieves high performance even with many agents\"; Fig. 7: \"is not strongly affected by the size of "
      "the problem\""),
@@ -179,9 +183,10 @@ SECTION_RULES = (
       f"consistent** when the CI lies below {KEEPS:g} or the data say QUICR has not learned there (its final "
       f"significantly below either), **partly consistent** when the CI contains {KEEPS:g} and QUICR has learned; "
       f"where QUICR's learned test cannot decide, **no verdict** (degenerate, the Scope's rule 2) unless the CI lies "
-      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1's budget test (where QUICR is still "
-      f"rising at 40 or at the largest size, the long runs, both sizes at {LONG_FACTOR:g}× that budget, decide if "
-      "they show it settled, and the row has no verdict otherwise); the long runs' ratio is printed in the row's "
+      f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1 (where QUICR is still rising at 40 or "
+      f"at the largest size, the long runs, both sizes at {LONG_FACTOR:g}× that budget, decide if they show it "
+      "settled; otherwise the row keeps its verdict where the Scope's extended re-read gives the same, and has no "
+      "verdict where it does not); the long runs' ratio is printed in the row's "
       "evidence, and so is the verdict at the lines " + ", ".join(f"{line:g}" for line in KEEPS_LINES)
       + f", a sensitivity of the line ({KEEPS:g} decides). The ratio is of "
       f"performances over the normaliser, an upper bound ({section_number('gridworld', 1)} says at which study sizes it "
@@ -197,11 +202,14 @@ SECTION_RULES = (
     (11, "stagnates", "Figs. 3 and 6, DL below QUICR",
      ("QUICR is *better* than DL on the finals by the test at the top; DL has *learned* by the same test (above "
       "uniformly random agents and above its own start: the seed's \"reach a lower performing solution\"); and DL "
-      "is flat: its gain over the second half of the budget, the statistic of rule 1's budget test printed above the "
-      f"table, has a 95 % CI inside ±{curves.MARGIN:g} (rule 3's margin; outside it when the CI lies at or beyond "
-      f"+{curves.MARGIN:g} or −{curves.MARGIN:g}, undecided when it straddles one). **consistent** when all three "
-      "hold, **partly consistent** when QUICR is better but one of the other two fails, **not consistent** when QUICR "
-      "is not better.")),
+      "is flat, by two tests on its gain over the second half of the budget (the statistic of rule 1's budget test "
+      "printed above the table; the long runs' where they decide): that gain has a 95 % CI inside "
+      f"±{curves.MARGIN:g} (rule 3's margin; outside it when the CI lies at or beyond +{curves.MARGIN:g} or "
+      f"−{curves.MARGIN:g}, undecided when it straddles one), and it does not exceed QUICR's: DL's gain minus QUICR's "
+      "over the same half, paired over seeds, is not above 0 by rule 2 (above 0, DL still gains on QUICR and is not "
+      "flat beside it, however small its gain; a difference not shown above 0 meets the test, since two flat "
+      "learners differ by about 0). **consistent** when all three hold, **partly consistent** when QUICR is better "
+      "but one of the other two fails, **not consistent** when QUICR is not better.")),
 )
 
 
@@ -215,26 +223,29 @@ RULE12_HERE = (
 )
 
 
-#: Rule 1 as this section applies it: beyond seeds and budget, the budget must be enough for the verdict
-#: (:class:`Settling`, :func:`rule1_budget`). Printed with the rules at the top.
+#: Rule 1 as this section applies it: the Scope's rule 1 on the budget, with its long runs (:class:`Settling`,
+#: :func:`rule1_budget`). Printed with the rules at the top.
 RULE1_BUDGET = (
-    "**Rule 1 here also asks that the budget be enough** (`Settling` and `rule1_budget` in `analysis/gridworld.py`, "
-    "one function for Figs. 3, 6, 4 and 7). A learner is *still rising* at a size when its final minus its final at "
-    f"half the budget (each seed's mean over the last {FINAL:.0%} of the episodes minus its mean over the "
-    f"{FINAL:.0%} that ends at half the budget, paired over seeds) has a 95 % CI above +{curves.MARGIN:g}, rule 3's "
-    "margin: doubling the budget from half to full moved its final by more than the margin. A verdict that reads no "
-    "still-rising learner stands. One that reads a still-rising learner at a size is decided by the long runs where "
-    "they show it settled: they continue the same runs (their first episodes are these runs bit for bit) and the "
-    "learner is not still rising by the same test at their own end; the verdict is then read on the long finals "
-    f"(long runs: in Figs. 4 and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every "
-    f"learner at 40 agents read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for "
-    f"{LONG_FACTOR_40:g}× the budget, in the main runs only). Where no long run shows a still-rising learner the "
-    "verdict reads settled, the verdict is **no verdict**, its evidence opened by \"unconverged\": a verdict is not "
-    "decided by extrapolation. The row prints what the rule gives at the budget and, labelled a sensitivity reading "
-    "that never decides, the verdict with every still-rising learner's per-seed finals raised by that same gain "
-    "once more (another half budget at the last half's pace). Rule 10's **not consistent** is decided by any one "
-    "size where a rival is better than QUICR, so that row reads the pairs of those sizes alone: the other sizes "
-    "cannot undo it. Each claim table has the gains of its study above it."
+    "**Rule 1 here is the Scope's rule 1, with the early-window exemption and the long runs** (`Settling` and "
+    "`rule1_budget` in `analysis/gridworld.py`, one function for Figs. 3, 6, 4 and 7). A learner is *still rising* "
+    f"at a size when its final minus its final at half the budget (each seed's mean over the last {FINAL:.0%} of the "
+    f"episodes minus its mean over the {FINAL:.0%} that ends at half the budget, paired over seeds) has a 95 % CI "
+    f"above +{curves.MARGIN:g}, rule 3's margin. A verdict that reads no still-rising learner stands. A row read on "
+    f"the first episodes (\"learns quickly\", \"faster at first\": the first {EARLY:.0%} of episodes) reads a "
+    "curve's speed, which more budget does not move: as the Scope's rules on a curve's shape and speed, it is not "
+    "re-read, and keeps its verdict (its evidence names the still-rising learners). A verdict on the finals that "
+    "reads a still-rising learner at a size is decided by the long runs where they show every such learner settled: "
+    "they continue the same runs (their first episodes are these runs bit for bit) and the learner is not still "
+    "rising by the same test at their own end; the verdict is then read on the long finals (long runs: in Figs. 4 "
+    f"and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every learner at 40 agents "
+    f"read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for {LONG_FACTOR_40:g}× the "
+    "budget, in the main runs only). Elsewhere the Scope's re-read decides: the verdict is read again with each "
+    "still-rising learner's per-seed finals raised by its own second-half gain once more (another half budget at "
+    "the last half's pace; `Settling.extended`); where that gives the same verdict the row keeps it, and says so, "
+    "and where it gives another the row is **no verdict**, its evidence opened by \"unconverged\" and both words. "
+    "Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row reads "
+    "the pairs of those sizes alone: the other sizes cannot undo it. Each claim table has the gains of its study "
+    "above it."
 )
 #: The one test of every claim that a learner is better than another or has learned (:func:`better`,
 #: :func:`learned`). Printed with the rules at the top of the section.
@@ -263,7 +274,7 @@ BETTER_RULE = (
 UNDECIDED_RULE = (
     "**A test that cannot decide decides nothing beyond its bound** (`decide` in `analysis/gridworld.py`). A test "
     f"read against a line (rule 2's 0 for *better*; rule 3's margin ±{curves.MARGIN:g} for rule 11's flatness; "
-    f"rules 7's and 8's +{BARELY:g}, and rule 8's 0) holds when its CI lies on the claimed side, fails when the CI lies on the "
+    f"rules 7's and 8's +{BARELY:g}) holds when its CI lies on the claimed side, fails when the CI lies on the "
     "other side (the data contradict it), and is *undecided* when the CI straddles the line. A row's verdict is "
     "computed with every undecided test taken both ways: it stands when they give the same word. When they give two "
     "neighbouring words the row prints the bound they share as the lower of the two, so that it claims no more "
@@ -275,17 +286,25 @@ UNDECIDED_RULE = (
     f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
     "Rule 2's tests, *better* and the learned test, have the Scope's three outcomes (above)."
 )
-#: Where no learner has learned, a claim that favours one is not testable (:func:`untestable`), as rule 4 is not
-#: testable where no learner rises. Printed with the rules at the top.
+#: The two guards that set a setting's claim rows aside as not testable (:class:`Control`, :func:`untestable`), as
+#: rule 4 is not testable where no learner rises. Printed with the rules at the top.
 NOT_TESTABLE_RULE = (
-    f"**Not testable here** (`untestable` in `analysis/gridworld.py`). In a setting (a figure, the learners' state, "
-    "the token pay and the discount) where no learner has learned, every learner's final (at every size) "
-    "significantly below the uniformly random agents' level or its own start by rule 2, a claim row that favours a "
-    "learner (the *better* rows, rules 9, 10 and 11) reads **not testable here** in place of a verdict, as rule 4 does "
-    "where no learner rises: such a setting measures a failure of every learner at once, not how one compares with "
-    "its rivals, and a *better* or *keeps high performance* verdict there would read that failure as the claim's. The "
-    "row keeps its numbers, its evidence opened by the mark. The rows that claim poor performance (rules 7, 8 and "
-    "12) and the signature row keep their tests."
+    "**Not testable here: two guards, each applied per setting** (a figure's tokens, the learners' state, the token "
+    "pay and the discount; `Control` and `untestable` in `analysis/gridworld.py`). (i) *The single-agent control "
+    f"fails.* Every setting judged has its control ({section_number('gridworld', 1)}): a lone Q-learner with the "
+    "setting's tokens, state, discount and token pay, where Q's, local Q's and QUICR's rewards are the same. Where its "
+    "final lies significantly below one uniformly random walker's level (rule 2, paired over seeds), Q-learning "
+    "ends below random on the setting's problem with no other agent and no multiagent reward in it, and every "
+    "claim row of the setting "
+    "(at every size, with either counterfactual, whatever its rule) reads **not testable here** in place of a "
+    "verdict: its comparisons and levels measure that failure, not the seed's sentences. (ii) *No learner has "
+    "learned.* Where the control does not fail but every learner's final (at every size) lies significantly below "
+    "the uniformly random agents' level or its own start by rule 2, a claim row that favours a learner (the *better* "
+    "rows, rules 9, 10 and 11) reads **not testable here**, as rule 4 does where no learner rises: such a setting "
+    "measures a failure of every learner at once, not how one compares with its rivals; the rows that claim poor "
+    "performance (rules 7, 8 and 12) and the signature row keep their tests there. Either way the row keeps its "
+    "numbers, its evidence opened by the mark and the reason (the control's figures, or the learners'). Where the "
+    "control does not fail and some learner has learned, the setting is judged by the rules as stated."
 )
 
 
@@ -616,6 +635,12 @@ class Settling:
         return curves.extended(self.final, self.half)
 
 
+def gain_gap(a: Settling, b: Settling) -> tuple:
+    """``a``'s second-half gain minus ``b``'s, seed by seed, paired over seeds (:func:`paired`; the two share their
+    seeds' order): rule 11's test that DL's gain does not exceed QUICR's."""
+    return paired(a.final - a.half, b.final - b.half)
+
+
 def rises(gain: tuple) -> bool:
     """:func:`analysis.curves.rising`'s test on a second-half gain already computed (:func:`paired`): its 95 % CI
     lies above +``curves.MARGIN``."""
@@ -652,23 +677,35 @@ def rising_names(settled: dict[tuple[str, int], Settling]) -> str:
     return "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in sizes.items()) or "none"
 
 
-#: The mark that opens the evidence of a row rule 1 withholds because a learner it reads is still rising with no
-#: long run showing it settled (:func:`rule1_budget`): its word is **no verdict**, the reason this mark.
+#: The mark that opens the evidence of a row rule 1 withholds (:func:`rule1_budget`): a learner it reads is still
+#: rising, no long run shows it settled, and the Scope's extended re-read changes the verdict; its word is **no
+#: verdict**, the reason this mark.
 UNCONVERGED_MARK = "**unconverged**"
+#: How a claim on the first episodes names its window ("learns quickly", "faster at first"): such a row reads a
+#: curve's speed, not its end, and the Scope's rule 1 does not re-read it (:func:`early_window`).
+EARLY_WINDOW = f"on the first {EARLY * 100:g} % of episodes"
+
+
+def early_window(claim: str) -> bool:
+    """Whether a claim row is read on the first episodes (its claim names :data:`EARLY_WINDOW`), and so exempt from
+    rule 1's budget test: more budget does not change a curve's first episodes."""
+    return EARLY_WINDOW in claim
 
 
 def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[tuple[str, str, str, frozenset]],
                  settled: dict[tuple[str, int], Settling],
                  longer: list[tuple[str, str, str, frozenset]] | None = None,
                  long_settled: dict[tuple[str, int], Settling] | None = None) -> list[tuple[str, str, str]]:
-    """Rule 1's budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
+    """The Scope's rule 1 on the budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
 
-    A row that reads no still-rising (learner, size) keeps its verdict. A row that reads one is decided by the long
-    runs where they show every such pair settled (in ``long_settled`` and not still rising at their own end): the
-    verdict is the one ``longer`` gives (the row read with every long final there is). Otherwise it is **no
-    verdict**, its evidence opened by :data:`UNCONVERGED_MARK`. Either way the row also prints the verdict that
-    ``extended`` gives (every still-rising pair's :attr:`Settling.extended` finals: another half budget at the last
-    half's pace), labelled a sensitivity reading: an extrapolation, never deciding.
+    A row that reads no still-rising (learner, size) keeps its verdict, and so does a row on the first episodes
+    (:func:`early_window`), whose window more budget does not move; its evidence names the still-rising learners it
+    is exempt from. A row on the finals that reads one is decided by the long runs where they show every such pair
+    settled (in ``long_settled`` and not still rising at their own end): the verdict is the one ``longer`` gives (the
+    row read with every long final there is). Otherwise the Scope's re-read decides: ``extended`` (every
+    still-rising pair's :attr:`Settling.extended` finals: its second-half gain once more) giving the same verdict,
+    the row keeps it, and its evidence says so; giving another, the row is **no verdict**, its evidence opened by
+    :data:`UNCONVERGED_MARK` and both words.
 
     Args:
         claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
@@ -690,17 +727,26 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
             out.append((claim, measured, word))
             continue
         names = ", ".join(f"{a} at {n}" for a, n in rising)
+        if early_window(claim):
+            out.append((claim, f"{measured}; rule 1 (budget): a row on the first episodes, which more budget does "
+                        f"not move, so not re-read (still rising at the figure's budget: {names})", word))
+            continue
         ext_word = extended[k][2]
-        extrapolation = ("extrapolation, a sensitivity reading that never decides (each still-rising learner's "
-                         "second-half gain once more: another half budget at the last half's pace): "
-                         + ("the same verdict" if ext_word == word else ext_word.strip("*")))
+        re_read = ("re-read with each still-rising learner's finals raised by its second-half gain once more "
+                   "(another half budget at the last half's pace, the Scope's rule 1)")
         unsettled = [pair for pair in rising if pair not in long_settled or long_settled[pair].rising]
         if unsettled or longer is None:
             why = ", ".join(f"{a} at {n} " + ("still rising at the long runs' own end" if (a, n) in long_settled
                                               else "has no long run") for a, n in unsettled)
-            out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: {names}; "
-                        f"no long run shows it settled ({why}), so no verdict; at the budget the rule would give "
-                        f"{word.strip('*')}; {extrapolation}; {measured}", curves.NO_VERDICT))
+            if ext_word == word:
+                out.append((claim, f"{measured}; rule 1 (budget): still rising at the figure's budget: {names}, and no "
+                            f"long run shows it settled ({why}); {re_read}, the verdict is the same, so it stands",
+                            word))
+            else:
+                out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: "
+                            f"{names}, and no long run shows it settled ({why}); at the budget the rule gives "
+                            f"{word.strip('*')}, {re_read} it gives {ext_word.strip('*')}: the extended re-read "
+                            f"changes it, so no verdict; {measured}", curves.NO_VERDICT))
             continue
         # The long runs decide, so their reading (and any mark it opens with) comes first; the budget's follows.
         long_text, long_word = longer[k][1:3]
@@ -708,7 +754,7 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
                     f"runs show {'it' if len(rising) == 1 else 'them'} settled (not still rising at their own end), "
                     f"so they decide, as read above on the long finals"
                     + ("" if long_word == word else f" (at the budget the rule would give {word.strip('*')})")
-                    + f"; {extrapolation}; at the figure's budget: {measured}", long_word))
+                    + f"; at the figure's budget: {measured}", long_word))
     return out
 
 
@@ -752,10 +798,11 @@ def keeps_verdict(ci: tuple[float, float, float], learned: bool = True, line: fl
 
 
 def keeps_text(ci: tuple[float, float, float]) -> str:
-    """``0.64 [0.62, 0.66] (CI below the 80 % line)``."""
+    """``0.640 [0.622, 0.659] (CI below the 80 % line)``: a ratio and its CI to three decimals, so that a narrow CI
+    shows its width."""
     side = keeps_side(ci)
     where = "contains the" if side == "contains" else f"{side} the"
-    return f"{ci[0]:.2f} [{ci[1]:.2f}, {ci[2]:.2f}] (CI {where} {KEEPS * 100:g} % line)"
+    return f"{ci[0]:.3f} [{ci[1]:.3f}, {ci[2]:.3f}] (CI {where} {KEEPS * 100:g} % line)"
 
 
 def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, int], np.ndarray],
@@ -813,47 +860,49 @@ def every_size(final: dict[tuple[str, int], np.ndarray], first: dict[tuple[str, 
     return won, lost, word, text
 
 
+def at_most_barely(ci: tuple) -> Outcome:
+    """The one reading of "below random" in rules 7 and 8 (:data:`SECTION_RULES`): a final at most ``BARELY`` above
+    the uniformly random agents' level, on the CI of final − level: True when the CI lies below +BARELY (a CI below 0,
+    below random, included: poorer still), False when it lies at or above +BARELY, None when it straddles +BARELY."""
+    return True if ci[2] < BARELY else False if ci[1] >= BARELY else None
+
+
 def barely_above(gains: dict[str, list[np.ndarray]], counts: list[int]) -> tuple[str, str]:
     """Rule 8: each learner's per-seed final minus the random agents' level, at each size (``gains[a][i]``, size
-    ``counts[i]``), decided on the 95 % bootstrap CI of its mean (:func:`_above_level`).
+    ``counts[i]``), decided on the 95 % bootstrap CI of its mean (:func:`_above_level`) by :func:`at_most_barely`,
+    rule 7's part (b) at each size.
 
-    A size is *within* when the CI lies inside [0, BARELY], *below random* when it lies below 0, *more than BARELY
-    above* when it lies above BARELY, and *not told apart* when it straddles 0 or BARELY (undecided); a learner
-    meets the rule when every size is within, fails it when some size is below or above, and is undecided
-    otherwise. Returns (measured text, verdict): consistent when every learner meets it, partly when some do, not
-    consistent when none does, no verdict where an undecided learner could change that (:func:`decide`). The CIs are
-    printed without their p: rule 8 reads the interval.
+    A size *meets the line* when the CI lies below BARELY (named *below random* when it lies below 0, which meets it
+    too), is *more than BARELY above* when it lies at or above BARELY, and is *not told apart* when it straddles
+    BARELY (undecided); a learner meets the rule when every size meets the line, fails it when some size is more than
+    BARELY above, and is undecided otherwise. Returns (measured text, verdict): consistent when every learner meets
+    it, partly when some do, not consistent when none does, no verdict where an undecided learner could change that
+    (:func:`decide`). The CIs are printed without their p: rule 8 reads the interval.
     """
     parts = []
     outcomes: dict[str, Outcome] = {}
-    lenient: dict[str, Outcome] = {}
+    lines = (0.0, BARELY)
     for a, per_size in gains.items():
         cis = [_above_level(np.asarray(g, dtype=float), 0.0)[:3] for g in per_size]
-        where = ["within" if ci[1] >= 0 and ci[2] <= BARELY else "below" if ci[2] < 0
-                 else "above" if ci[1] > BARELY else "straddles" for ci in cis]
-        labels = {"within": f"within [0, +{BARELY:g}] at", "below": "ends below random at",
-                  "above": f"ends more than {BARELY:g} above random at",
-                  "straddles": f"not told apart from 0 or +{BARELY:g} at"}
-        lines = (0.0, BARELY)
+        meets = [at_most_barely(ci) for ci in cis]
+        where = ["below" if ci[2] < 0 else {True: "within", False: "above", None: "straddles"}[m]
+                 for ci, m in zip(cis, meets)]
+        labels = {"within": f"at most +{BARELY:g} above random at",
+                  "below": f"below random (so at most +{BARELY:g} above it, rules 7 and 8's one reading) at",
+                  "above": f"more than {BARELY:g} above random at",
+                  "straddles": f"not told apart from +{BARELY:g} at"}
         text = "; ".join(f"{label} {', '.join(str(counts[i]) for i, w in enumerate(where) if w == key)} agents: "
                          + ", ".join(f"{number(cis[i][0], lines)} [{number(cis[i][1], lines)}, "
                                      f"{number(cis[i][2], lines)}]" for i, w in enumerate(where) if w == key)
                          for key, label in labels.items() if key in where)
         parts.append(f"{a} {text}")
-        outcomes[f"{a} within [0, +{BARELY:g}] at every size"] = every(
-            *[True if w == "within" else None if w == "straddles" else False for w in where])
-        # Rule 7 counts a final below random as poor; read so here, a size below random would meet rule 8 too.
-        lenient[f"{a} at or below +{BARELY:g} at every size"] = every(
-            *[True if w in ("within", "below") else None if w == "straddles" else False for w in where])
+        outcomes[f"{a} at most +{BARELY:g} above random at every size"] = every(*meets)
+
     def rule(o: dict[str, bool]) -> str:
         return verdict(all(o.values()), partly=any(o.values()))
 
     word, note = decide(rule, outcomes)
-    other = decide(rule, lenient)[0]
-    said = (f"; with a final below random counted as within [0, +{BARELY:g}] (as rule 7 counts below random as poor) "
-            f"the verdict would be {other.strip('*')}"
-            + (", so it turns on the word \"above\"" if other != word else ", the same"))
-    return "; ".join(parts) + (f"; {note}" if note else "") + said, word
+    return "; ".join(parts) + (f"; {note}" if note else ""), word
 
 
 # --------------------------------------------------------------------------- the random-policy level
@@ -1125,7 +1174,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     solo_seeds, solo_episodes = (2, 400) if quick else (SOLO_SEEDS, edge.learning.episodes)
     extra_cost = ((2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2
                    + layout_seeds * rand.learning.episodes * len(ALGORITHMS)) * 40
-                  + 2 * 2 * solo_seeds * solo_episodes) * edge.problem(40).horizon
+                  + 2 * len(CONTROL_SETTINGS) * solo_seeds * solo_episodes
+                  + layout_seeds * rand.learning.episodes) * edge.problem(40).horizon
     report.add(HEADING, "")
     lead_at = len(report.lines)  # the seed's-state lead goes here, first, once its claims below are judged
     report.add(GRID_NOTE, "")
@@ -1161,8 +1211,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
                "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
-               "counterfactual: the agent removed at the current step only, this package's variant of the seed's eq. 4, "
-               "or for the whole episode, the other reading (the note above).", "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
+               "counterfactual: the agent removed at the current step only (the current-step reading of the seed's eq. 4, "
+               "which the primary verdicts use) or for the whole episode (the whole-episode reading; the note above).",
+               "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
                "")
@@ -1288,17 +1339,38 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                                                                    (5, "grid_edge_scaling"), (6, "grid_random_scaling"))
               if any(k == key for k, _ in {**DISCOUNTED, **DISCOUNTED_SCALING})]
     report.add(discount_reading(discounted, judged), "")
-    solo = single_agent_runs(problems, edge, seeds=solo_seeds, episodes=solo_episodes)
-    solo_levels = {name: random_level(lone(p)) for name, p in problems.items()}
-    report.add(f"**A single-agent control.** One Q-learner alone (n = 1) on the same 20×20 grid, T = 20, the same "
-               f"tokens (the 40-agent Random layout), undiscounted, {solo_seeds} seeds × {solo_episodes} episodes"
+    controls = single_agent_controls({(name, per_agent): p for group, per_agent in ((problems, False),
+                                                                                   (literal_problems, True))
+                                      for name, p in group.items()}, edge, seeds=solo_seeds, episodes=solo_episodes)
+    solo_layouts = layout_control(rand, layout_seeds)
+    once = [c for c in controls.values() if not c.per_agent]
+    same_pay = all(np.array_equal(controls[(name, True, 1.0, True)].performance,
+                                  controls[(name, True, 1.0, False)].performance) for name in problems)
+    report.add(f"**A single-agent control in every setting judged.** One Q-learner alone (n = 1) on each setting's "
+               "40-agent problem: the same 20×20 grid, T = 20, the same tokens (Edge, and the 40-agent Random layout, "
+               "`token_seed = 0`), and the setting's state, discount and token pay, "
+               f"{solo_seeds} seeds × {solo_episodes} episodes"
                + (" (the figures' budget)" if solo_episodes == FIGURE_BUDGET["grid_edge_40"] else "")
-               + ", with the square alone and with (step, square) (`single_agent_runs`, computed with "
-               "the section). With one agent Q's, local Q's and QUICR's rewards are the same, so no multiagent reward "
-               "is in it; uniformly random agents here are one random walker, exactly "
-               + ", ".join(f"{v:.3f} ({k})" for k, v in solo_levels.items()) + ":", "")
-    report.table(single_agent_table(solo, solo_levels))
-    report.add(single_agent_reading(solo, solo_levels), "")
+               + ": every state, discount and pay a claim table of this section is judged in ("
+               + "; ".join(f"{state} at γ = {listed([f'{g:g}' for g in gammas])}"
+                           for state, gammas in control_states(once).items())
+               + ", each with the token paid once; and (step, square) at γ = 1 with eq. 11 read literally), for "
+               f"both token sets; and for Fig. 6's rows with one layout per seed ({section_number('gridworld', 3)}), "
+               "seed k "
+               f"alone on the Random layout of `token_seed = k`, {layout_seeds} seeds × {rand.learning.episodes} "
+               "episodes (`single_agent_controls`, `layout_control`, computed with the section). With one agent Q's, "
+               "local Q's and QUICR's rewards are the same, so no multiagent reward is in it; uniformly random agents "
+               "here are one random walker, exactly "
+               + ", ".join(f"{random_level(lone(p)):.3f} ({name})" for name, p in problems.items())
+               + f" (and {solo_layouts.level_text()} over the layouts). "
+               + ("With one agent a token is never shared, so eq. 11 read literally pays as the default does, and "
+                  "those controls' runs equal the (step, square) ones bit for bit. " if same_pay else
+                  "The eq. 11 controls' runs differ from the (step, square) ones. ")
+               + f"Figs. 4 and 7 ({section_number('gridworld', 5)}, {section_number('gridworld', 6)}) take the "
+               "control of their setting, run on this 40-agent problem (their larger sizes, on larger grids with a "
+               "longer T, have none of their own):", "")
+    report.table(single_agent_table([*controls.values(), solo_layouts]))
+    report.add(single_agent_reading([*controls.values(), solo_layouts]), "")
     report.figure(visit_maps({"Edge, (step, square)": problems["Edge"], "Edge, square alone": problems["Edge"]},
                              {(f"Edge, {'(step, square)' if timed else 'square alone'}", a): r.visits.sum(axis=0)
                               for (a, timed), r in trained.items()}, ALGORITHMS),
@@ -1343,6 +1415,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    f"not; local Q and QUICR re-run on trials 0–{visit_seeds - 1} of the study's seed with visit counts, last 10 % "
                    "of episodes.)", "")
         main_rows = figure_claims(report, episodes, s, key, name, levels[name], underfoot=underfoot,
+                      control=controls[(name, True, 1.0, False)],
                       alone=alone if name == "Edge" else None, alone_label=alone_label, long=data[LONG_40[key]][0],
                       start_effect=effect, line="*State:* the claim table that follows rests on the learners' state (step, square), this package's "
                       "addition; the same claims with the seed's state, and with eq. 11 read literally, follow.")
@@ -1355,6 +1428,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                    + ", ".join(f"{a} {square_final[a].mean():.3f}" for a in ALGORITHMS)
                    + f"; uniformly random agents {levels[name]:.3f}; no visit runs, so the row on the token value underfoot is left out):", "")
         square_rows = figure_claims(report, square_episodes, square, key, name, levels[name], state=SQUARE_STATE,
+                                    control=controls[(name, False, 1.0, False)],
                                     line="*State:* the square alone, as in the seed.", start_effect=effect)
         discounted_rows = []
         for gamma in DISCOUNTS:
@@ -1370,6 +1444,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                        "underfoot is left out):", "")
             discounted_rows.append((gamma, figure_claims(
                 report, gamma_episodes, gamma_spec, key, name, levels[name], state=discounted_state(gamma),
+                control=controls[(name, False, gamma, False)],
                 line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.",
                 start_effect=effect)))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, {40: levels[name]}, square_rows,
@@ -1389,16 +1464,19 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       "the two share their seeds' draws)" if same else "not identical")
                    + "; no visit runs, so the row on the token value underfoot is left out:", "")
         literal_rows = figure_claims(report, literal_episodes, literal, key, name, literal_levels[name],
+                                     control=controls[(name, True, 1.0, True)],
                                      state=LITERAL_STATE,
                                      line="*Token pay:* eq. 11 read literally; the state is (step, square), as in the "
                                           "main runs.", start_effect=effect)
         if name == "Random":
-            layouts(report, s, main_rows, layout_seeds, effect)
-        settings = [("(step, square)", key, STATE, main_rows, levels[name]),
-                    ("square alone", SQUARE[key], SQUARE_STATE, square_rows, levels[name]),
-                    *((f"square alone, γ = {g:g}", DISCOUNTED[(key, g)], discounted_state(g), rows_g, levels[name])
-                      for g, rows_g in discounted_rows),
-                    ("eq. 11 read literally", LITERAL[key], LITERAL_STATE, literal_rows, literal_levels[name])]
+            layouts(report, s, main_rows, layout_seeds, effect, solo_layouts)
+        settings = [("(step, square)", key, STATE, main_rows, levels[name], controls[(name, True, 1.0, False)]),
+                    ("square alone", SQUARE[key], SQUARE_STATE, square_rows, levels[name],
+                     controls[(name, False, 1.0, False)]),
+                    *((f"square alone, γ = {g:g}", DISCOUNTED[(key, g)], discounted_state(g), rows_g, levels[name],
+                       controls[(name, False, g, False)]) for g, rows_g in discounted_rows),
+                    ("eq. 11 read literally", LITERAL[key], LITERAL_STATE, literal_rows, literal_levels[name],
+                     controls[(name, True, 1.0, True)])]
         report.add(whole_intro(s.learning.seeds, s.learning.episodes), "")
         both = pd.concat([episodes, data[WHOLE[key]][0]], ignore_index=True)
         report.figure(with_levels(plots.learning_curves(both, title=f"Grid world, {name} tokens, 40 agents: QUICR's two "
@@ -1408,12 +1486,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"agent removed for the whole episode (`quicr_episode`), mean ± σ over {s.learning.seeds} seeds; "
                       "dotted: the start level of the figure above (pooled over its four learners); dashed: uniformly "
                       "random agents, computed exactly")
-        for setting, study, state, rows_now, level in settings:
+        for setting, study, state, rows_now, level, control in settings:
             base = data[study][0]
             combined = whole_episode(base, data[WHOLE[study]][0])
             run_label = f"Fig. {fig} ({name})"
             report.add(whole_setting_text(setting, study, base, combined), "")
             rows_whole = figure_claims(report, combined, specs[study], key, name, level, state=state,
+                                       control=control, start_effect=effect,
                                        counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True,
                                        line=whole_line(setting))
             whole_runs.append(whole_episode_run(run_label, setting, base, combined, rows_now, rows_whole))
@@ -1451,7 +1530,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             report, episodes, s, key, name, scale_levels, counts, test,
             longer=long_run_settling(episodes, long_episodes, data[SMALL[key]][0], counts, long_budget),
             alone_gain={a: alone[a] - levels["Edge"] for a in ("q", "local")} if name == "Edge" else None,
-            alone_label=alone_label, start_effect=effect)
+            alone_label=alone_label, start_effect=effect, control=controls[(name, True, 1.0, False)])
         budget_test(report, episodes, long_episodes, counts, long_spec, scale_levels, name, key, test, settled)
         square_episodes, _ = data[SQUARE[key]]
         square = specs[SQUARE[key]]
@@ -1464,7 +1543,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         _, square_rows = scaling_figure_claims(
             report, square_episodes, square, key, name, scale_levels, counts, state=SQUARE_STATE,
             longer=long_run_settling(square_episodes, None, data[SQUARE[SMALL[key]]][0], counts, long_budget),
-            line="*State:* the square alone, as in the seed.", start_effect=effect)
+            line="*State:* the square alone, as in the seed.", start_effect=effect,
+            control=controls[(name, False, 1.0, False)])
         discounted_rows = []
         for gamma in SCALING_DISCOUNTS:
             study, small_study = DISCOUNTED_SCALING[(key, gamma)], DISCOUNTED[(SMALL[key], gamma)]
@@ -1484,7 +1564,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                 report, gamma_episodes, gamma_spec, key, name, scale_levels, counts, state=discounted_state(gamma),
                 longer=long_run_settling(gamma_episodes, None, data[small_study][0], counts, long_budget),
                 line=f"*State:* the square alone, as in the seed; the learners discount by γ = {gamma:g}.",
-                start_effect=effect)[1]))
+                start_effect=effect, control=controls[(name, False, gamma, False)])[1]))
         lead_runs.append(seed_state_run(f"Fig. {fig} ({name})", square_episodes, scale_levels, square_rows, main_rows,
                                         tuple(discounted_rows)))
         # The whole-episode reading of each of the figure's studies, with the long finals the base study's rows read:
@@ -1498,11 +1578,13 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                       f"and of QUICR with the agent removed for the whole episode (`quicr_episode`), mean ± σ over "
                       f"{s.learning.seeds} seeds × {s.learning.episodes} episodes; dotted: the start level of the figure "
                       "above at each size; dashed: uniformly random agents at each size, computed exactly")
-        settings = [("(step, square)", key, SMALL[key], STATE, main_rows),
-                    ("square alone", SQUARE[key], SQUARE[SMALL[key]], SQUARE_STATE, square_rows),
+        settings = [("(step, square)", key, SMALL[key], STATE, main_rows, controls[(name, True, 1.0, False)]),
+                    ("square alone", SQUARE[key], SQUARE[SMALL[key]], SQUARE_STATE, square_rows,
+                     controls[(name, False, 1.0, False)]),
                     *((f"square alone, γ = {g:g}", DISCOUNTED_SCALING[(key, g)], DISCOUNTED[(SMALL[key], g)],
-                       discounted_state(g), rows_g) for g, rows_g in discounted_rows)]
-        for setting, study, small_study, state, rows_now in settings:
+                       discounted_state(g), rows_g, controls[(name, False, g, False)])
+                      for g, rows_g in discounted_rows)]
+        for setting, study, small_study, state, rows_now, control in settings:
             base = data[study][0]
             combined = whole_episode(base, data[WHOLE[study]][0])
             small_combined = whole_episode(data[small_study][0], data[WHOLE[small_study]][0])
@@ -1516,12 +1598,14 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             _, rows_whole = scaling_figure_claims(
                 report, combined, specs[study], key, name, scale_levels, counts, whole_test, state=state,
                 longer=long_run_settling(combined, long_combined, small_combined, counts, long_budget),
-                counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting))
+                counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting),
+                start_effect=effect, control=control)
             whole_runs.append(whole_episode_run(f"Fig. {fig} ({name})", setting, base, combined, rows_now, rows_whole))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
     # The later insertion first, so that the earlier one does not move its place.
     report.lines[rules_at:rules_at] = [start_reading(effect), ""]
-    report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted)
+    report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted,
+                                                     control_lead([*controls.values(), solo_layouts]))
                                      + whole_episode_lead(sorted(whole_runs, key=lambda r: r.label)))
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
@@ -1548,7 +1632,7 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
                   alone_label: str = "square alone", state: str = STATE, line: str | None = None,
                   long: pd.DataFrame | None = None, start_effect: list[tuple[int, int]] | None = None,
                   mark: str = "", counterfactual: str = COUNTERFACTUAL,
-                  quicr_only: bool = False) -> list[tuple[str, str, str, bool]]:
+                  quicr_only: bool = False, control: Control | None) -> list[tuple[str, str, str, bool]]:
     """Fig. 3's or 6's claims on one study (``key`` names the figure; ``s`` the study: the main runs or a
     variant): rule 1's budget test, then the claims, each verdict standing only as far as rule 1 lets it (``long``:
     the same study run longer, :data:`LONG_40`, whose settled learners decide), each row marked where it is
@@ -1557,7 +1641,8 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     ``start_effect`` gets (rows whose verdict at the budget the learned test's own-start part changes, rows): the
     count of :data:`START_READING`; ``mark`` opens every row's evidence (a sensitivity row's); ``counterfactual``:
     QUICR's, named in the rows that read it; ``quicr_only``: those rows (:func:`reads_quicr`) alone, for a
-    :func:`whole_episode` study, whose other rows are the base study's. Returns the rows as printed
+    :func:`whole_episode` study, whose other rows are the base study's; ``control``: the setting's single-agent
+    control (:class:`Control`), whose failure sets every row aside. Returns the rows as printed
     (:func:`claims_table`)."""
     n = s.drivers.count[0]
     settled = {(a, n): settling(episodes, a) for a in ALGORITHMS}
@@ -1571,8 +1656,9 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
-    def rows(final: dict[str, np.ndarray], dl_gain: tuple, own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
-        return [c for c in fig_claims(name, early, final, first, underfoot, dl_gain, level, alone=alone,
+    def rows(final: dict[str, np.ndarray], dl_gain: tuple, gap: tuple,
+             own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
+        return [c for c in fig_claims(name, early, final, first, underfoot, dl_gain, level, gain_gap=gap, alone=alone,
                                       alone_label=alone_label, state=state, own_start=own_start,
                                       counterfactual=counterfactual)
                 if reads_quicr(c) or not quicr_only]
@@ -1582,18 +1668,21 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
 
     finals = {a: settled[(a, n)].final for a in ALGORITHMS}
     dl_gain = settled[("dl", n)].gain
-    measured = rows(finals, dl_gain)
+    gap = gain_gap(settled[("dl", n)], settled[("quicr", n)])
+    measured = rows(finals, dl_gain, gap)
     if start_effect is not None:
-        start_effect.append((changed(measured, rows(finals, dl_gain, own_start=False)), len(measured)))
-    long_rows = pairs(rows({**finals, **{a: v.final for a, v in longer.items()}},
-                           longer["dl"].gain if "dl" in longer else dl_gain)) if longer else None
-    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS}, dl_gain)),
+        start_effect.append((changed(measured, rows(finals, dl_gain, gap, own_start=False)), len(measured)))
+    long_rows = (pairs(rows({**finals, **{a: v.final for a, v in longer.items()}},
+                            longer["dl"].gain if "dl" in longer else dl_gain,
+                            gain_gap(longer["dl"], longer["quicr"]) if {"dl", "quicr"} <= set(longer) else gap))
+                 if longer else None)
+    claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS}, dl_gain, gap)),
                           settled, long_rows, {(a, n): v for a, v in longer.items()})
     reason = untestable({a: learned_status(finals[a], first[a], level) for a in ALGORITHMS})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" and np.ndim(level) == 0 else "")
     marks = [degenerate(c) for c in claims]
     claims = [(claim, mark + text, word) for claim, text, word in claims]
-    return claims_table(report, claims, s, key, line=line, marks=marks, untestable=reason)
+    return claims_table(report, claims, s, key, line=line, marks=marks, untestable=reason, control=control)
 
 
 def changed(rows: list[tuple], others: list[tuple]) -> int:
@@ -1623,12 +1712,13 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
                           alone_gain: dict[str, float] | None = None, alone_label: str = "square alone",
                           state: str = STATE, line: str | None = None,
                           start_effect: list[tuple[int, int]] | None = None, counterfactual: str = COUNTERFACTUAL,
-                          quicr_only: bool = False
+                          quicr_only: bool = False, control: Control | None
                           ) -> tuple[dict[tuple[str, int], Settling], list[tuple[str, str, str, bool]]]:
     """Fig. 4's or 7's claims on one study, under :func:`rule1_budget` with the long runs ``longer``
     (:func:`long_run_settling`; ``None`` or empty: no long runs), each row marked where it is :func:`degenerate`;
     returns rule 1's budget test of every (learner, size), and the rows as printed (:func:`claims_table`).
-    ``start_effect``, ``counterfactual`` and ``quicr_only``: as :func:`figure_claims`'s."""
+    ``start_effect``, ``counterfactual``, ``quicr_only`` and ``control`` (the setting's, run on its 40-agent
+    problem): as :func:`figure_claims`'s."""
     settled = {(a, n): settling(episodes, a, n) for a in ALGORITHMS for n in counts}
     settling_table(report, settled, counts, s.learning.episodes)
     first = {(a, n): first_episodes(episodes, a, n) for a in ALGORITHMS for n in counts}
@@ -1652,7 +1742,7 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
                          for a in ALGORITHMS for n in counts})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
     return settled, claims_table(report, claims, s, key, line=line, marks=[degenerate(c) for c in claims],
-                                 untestable=reason)
+                                 untestable=reason, control=control)
 
 
 #: The line above a claim table when the caller names no other.
@@ -1766,15 +1856,21 @@ def discount_reading(runs: list[DiscountRun], judged: list[str]) -> str:
             "QUICR has learned with the square alone at no (tokens, γ) run here")
     where = listed(judged) if judged else "no part"
     return ("Read by rule 2: " + "; ".join(parts) + f". So {tail}. The square-alone claim rows at γ = 1 (the seed's "
-            "notation) read the undiscounted runs, and stand as they are; the same claims, by the same rules, are "
+            "notation) read the undiscounted runs; the same claims, by the same rules and under the same guards (the "
+            "single-agent control of each setting, below), are "
             f"judged on the discounted runs as rows of their own, whose claim names the discount, in {where}: one "
             f"sensitivity over γ, each such claim marked \"{GAMMA_MARK}\", not one verdict setting per discount (the "
             "lead's table gives each sentence's word across the discounts).")
 
 
-#: Seeds of the single-agent control (:func:`single_agent_runs`): 20, so that a paired sign-flip p can fall below
+#: Seeds of the single-agent control (:func:`single_agent_controls`): 20, so that a paired sign-flip p can fall below
 #: the Holm thresholds of the verdict table (over 10 it cannot go below 0.002).
 SOLO_SEEDS = 20
+#: The settings the section's claim rows are judged in, as the single-agent control varies them: (the state is
+#: (step, square), the discount γ, the token pay is eq. 11 read literally). Every one is run for Edge and Random
+#: tokens (:func:`single_agent_controls`); the discounts of Figs. 4 and 7 are among those of Figs. 3 and 6.
+CONTROL_SETTINGS = ((True, 1.0, False), (False, 1.0, False), *((False, g, False) for g in DISCOUNTS),
+                    (True, 1.0, True))
 
 
 def lone(p: GridProblem) -> GridProblem:
@@ -1783,47 +1879,157 @@ def lone(p: GridProblem) -> GridProblem:
     return GridProblem(p.side, 1, p.horizon, p.values, p.token_pay)
 
 
-def single_agent_runs(problems: dict[str, GridProblem], s: Scenario, *, seeds: int,
-                      episodes: int) -> dict[tuple[str, bool], np.ndarray]:
-    """The single-agent control: a lone Q-learner (:func:`lone`) on each problem, undiscounted, with the state (step,
-    square) (``True``) and the square alone; its performance by (problem name, state), shape ``(seeds, episodes)``.
-    With one agent Q's, local Q's and QUICR's rewards are the same (the counterfactual without the agent observes
-    nothing), so the control has no multiagent reward in it."""
-    return {(name, timed): train_grid(lone(p), "q", episodes, seed=s.learning.seed, trials=seeds,
-                                      config=s.learning_config(), observe_time=timed).performance
-            for name, p in problems.items() for timed in (True, False)}
+@dataclass(frozen=True)
+class Control:
+    """The single-agent control of one setting: a lone Q-learner (:func:`lone`) with the setting's tokens, state,
+    discount and token pay. With one agent Q's, local Q's and QUICR's rewards are the same (the counterfactual
+    without the agent observes nothing), so it has no multiagent reward in it: where it ends below uniformly random
+    agents (one random walker), Q-learning itself fails on the setting's problem, and no claim of the setting is
+    testable here (:data:`NOT_TESTABLE_RULE`).
+
+    Attributes:
+        tokens: ``Edge`` or ``Random``.
+        timed: the state is (step, square); False: the square alone.
+        gamma: the discount.
+        per_agent: the token pay is eq. 11 read literally (``token_pay = "per_agent"``).
+        performance: the lone learner's performance, shape ``(seeds, episodes)``.
+        level: one random walker's exact level (:func:`random_level`), or one per seed, shape ``(seeds,)``, when
+            each seed has its own token layout (``layouts``).
+        layouts: seed k runs on the Random layout of ``token_seed = k`` (Fig. 6's layout rows).
+    """
+
+    tokens: str
+    timed: bool
+    gamma: float
+    per_agent: bool
+    performance: np.ndarray
+    level: float | np.ndarray
+    layouts: bool = False
+
+    @property
+    def final(self) -> np.ndarray:
+        return _final(self.performance)
+
+    @property
+    def start(self) -> np.ndarray:
+        return _first(self.performance)
+
+    @property
+    def vs_random(self) -> tuple:
+        """Final − the random walker's level, paired over seeds (:func:`paired`)."""
+        return paired(self.final, np.broadcast_to(np.asarray(self.level, dtype=float), self.final.shape))
+
+    @property
+    def fails(self) -> bool:
+        """The control fails: its final lies below the random walker's level by rule 2 (:func:`below`)."""
+        return below(self.vs_random)
+
+    @property
+    def state(self) -> str:
+        return "(step, square)" if self.timed else "square alone"
+
+    @property
+    def pay(self) -> str:
+        return "once per agent on it (eq. 11 read literally)" if self.per_agent else "once"
+
+    @property
+    def setting(self) -> str:
+        """``Edge, square alone, γ = 1, token paid once``."""
+        tokens = "Random, one layout per seed" if self.layouts else self.tokens
+        return f"{tokens}, {self.state}, γ = {self.gamma:g}, token paid {self.pay}"
+
+    def level_text(self) -> str:
+        level = np.asarray(self.level, dtype=float)
+        return f"{float(level):.3f}" if level.ndim == 0 else f"{level.min():.3f}–{level.max():.3f}"
+
+    def reason(self) -> str:
+        """The text that opens the evidence of a row this control sets aside (:func:`claims_table`)."""
+        return (f"the single-agent control of this setting fails ({section_number('gridworld', 1)}: a lone "
+                f"Q-learner with the same tokens, state, discount and token pay ends at {self.final.mean():.3f} "
+                f"against one random walker's {self.level_text()}, {ci_text('lone Q', 'random walker', self.vs_random)}"
+                ", below it by rule 2), so no claim of this setting is testable here; ")
 
 
-def single_agent_table(runs: dict[tuple[str, bool], np.ndarray], levels: dict[str, float]) -> pd.DataFrame:
-    """The control by problem and state: own start, final, final against random agents and its own start, learned."""
+def single_agent_controls(problems: dict[tuple[str, bool], GridProblem], s: Scenario, *, seeds: int,
+                          episodes: int) -> dict[tuple[str, bool, float, bool], Control]:
+    """The single-agent control of every setting judged (:data:`CONTROL_SETTINGS`), for each problem of
+    ``problems`` (keyed (tokens, whether eq. 11 is read literally), the 40-agent problems): ``seeds`` trials of the
+    study's seed, ``episodes`` episodes. Keyed (tokens, timed, γ, per agent)."""
+    out = {}
+    for (tokens, per_agent), p in problems.items():
+        one = lone(p)
+        level = random_level(one)
+        for timed, gamma, literal in CONTROL_SETTINGS:
+            if literal == per_agent:
+                perf = train_grid(one, "q", episodes, seed=s.learning.seed, trials=seeds, config=s.learning_config(),
+                                  observe_time=timed, discount=gamma).performance
+                out[(tokens, timed, gamma, per_agent)] = Control(tokens, timed, gamma, per_agent, perf, level)
+    return out
+
+
+def layout_control(s: Scenario, seeds: int) -> Control:
+    """The single-agent control of Fig. 6's layout rows (:func:`layout_runs`): seed k's lone Q-learner on the Random
+    layout of ``token_seed = k``, trial k of the study's seed, the study's episodes, state (step, square), each seed
+    read against its own layout's random walker."""
+    n = s.drivers.count[0]
+    perf, levels = [], []
+    for k in range(seeds):
+        one = lone(replace(s, options=replace(s.options, token_seed=k)).problem(n))
+        levels.append(random_level(one))
+        perf.append(train_grid(one, "q", s.learning.episodes, seed=s.learning.seed, trials=[k],
+                               config=s.learning_config()).performance[0])
+    return Control("Random", True, 1.0, False, np.array(perf), np.array(levels), layouts=True)
+
+
+def single_agent_table(controls: list[Control]) -> pd.DataFrame:
+    """The controls by setting: own start, final, final against the random walker and its own start, learned, and
+    whether the control fails (below the random walker by rule 2), which sets the setting's claim rows aside."""
     return pd.DataFrame([{
-        "tokens": name, "state": "(step, square)" if timed else "square alone",
-        f"own start (first {START_EPISODES})": f"{_first(perf).mean():.3f}",
-        "final": f"{_final(perf).mean():.3f} ± {_final(perf).std(ddof=1):.3f}",
-        "final − random agents": diff_text(_above_level(_final(perf), levels[name])),
-        "final − own start": diff_text(paired(_final(perf), _first(perf))),
-        "learned (rule 2)": STATUS[learned_status(_final(perf), _first(perf), levels[name])],
-    } for (name, timed), perf in runs.items()])
+        "tokens": "Random, a layout per seed" if c.layouts else c.tokens, "state": c.state, "γ": f"{c.gamma:g}",
+        "token pay": c.pay, "seeds × episodes": f"{c.performance.shape[0]} × {c.performance.shape[1]}",
+        f"own start (first {START_EPISODES})": f"{c.start.mean():.3f}",
+        "final": f"{c.final.mean():.3f} ± {c.final.std(ddof=1):.3f}",
+        "random walker": c.level_text(),
+        "final − random walker": diff_text(c.vs_random),
+        "final − own start": diff_text(paired(c.final, c.start)),
+        "learned (rule 2)": STATUS[learned_status(c.final, c.start, c.level)],
+        "fails (below the walker): its setting's rows not testable": "yes" if c.fails else "no",
+    } for c in controls])
 
 
-def single_agent_reading(runs: dict[tuple[str, bool], np.ndarray], levels: dict[str, float]) -> str:
-    """Where the lone learner ends against uniformly random agents (rule 2, paired over seeds), by problem and
-    state, and what that says of the square alone at γ = 1, computed."""
-    def side(perf: np.ndarray, level: float) -> str:
-        ci = _above_level(_final(perf), level)
-        return "below" if below(ci) else "above" if above(ci) else "not told apart from"
+def control_states(controls: list[Control]) -> dict[str, list[float]]:
+    """The states of ``controls`` and the discounts each is run at, in :data:`CONTROL_SETTINGS`' order."""
+    out: dict[str, list[float]] = {}
+    for c in controls:
+        if c.gamma not in out.setdefault(c.state, []):
+            out[c.state].append(c.gamma)
+    return out
 
-    parts = [f"{name}, {'(step, square)' if timed else 'the square alone'}: {side(perf, levels[name])} them"
-             for (name, timed), perf in runs.items()]
-    low = [name for (name, timed), perf in runs.items() if not timed and side(perf, levels[name]) == "below"]
-    text = "Read by rule 2, a lone Q-learner ends against uniformly random agents (one agent): " + "; ".join(parts) + "."
-    if low:
-        text += (f" So with the square alone and γ = 1 a lone Q-learner also ends below uniformly random agents "
-                 f"({listed(low)} tokens): there the failure of the square-alone rows at γ = 1 is found with no other "
-                 "agent and no multiagent reward, a failure of undiscounted TD(0) on a state without time.")
+
+def single_agent_reading(controls: list[Control]) -> str:
+    """Where each control ends against the random walker (rule 2, paired over seeds), and which settings that sets
+    aside, computed."""
+    def side(c: Control) -> str:
+        return "below" if c.fails else "above" if above(c.vs_random) else "not told apart from"
+
+    groups: dict[str, list[str]] = {}
+    for c in controls:
+        groups.setdefault(side(c), []).append(c.setting)
+    order = [w for w in ("below", "above", "not told apart from") if w in groups]
+    text = ("Read by rule 2 (paired over seeds), the lone Q-learner ends "
+            + ", ".join(f"{where} the random walker in {len(groups[where])} setting"
+                        f"{'' if len(groups[where]) == 1 else 's'} ({'; '.join(groups[where])})" for where in order)
+            + ".")
+    failed = groups.get("below", [])
+    if failed:
+        text += (f" So in {'that setting' if len(failed) == 1 else f'those {len(failed)} settings'} a lone Q-learner "
+                 "ends below one random walker, with no other agent and no multiagent reward in the problem, and "
+                 f"every claim row of {'it' if len(failed) == 1 else 'them'} (each figure's, at every size, with "
+                 "either counterfactual, whatever its "
+                 "rule) reads **not testable here** (the rule at the top of the section); the other settings are "
+                 "judged as they are.")
     else:
-        text += (" So with the square alone and γ = 1 a lone Q-learner does not end below uniformly random agents: "
-                 "the control does not place the square-alone failure at γ = 1 in undiscounted TD(0) alone.")
+        text += " So no setting's control fails, and every setting is judged as it is."
     return text
 
 
@@ -1850,10 +2056,10 @@ LAYOUT_STATE = "state: step and square; tokens: one Random layout per seed"
 
 
 def layouts(report, s: Scenario, main: list[tuple[str, str, str, bool]], seeds: int,
-            effect: list[tuple[int, int]]) -> None:
+            effect: list[tuple[int, int]], control: Control) -> None:
     """Fig. 6's claims again on :func:`layout_runs`, each row marked a sensitivity of the main table's (whose one
     layout gives the verdict), and which of the seed's sentences change their verdict, computed (``main``: the main
-    runs' rows as printed; ``effect``: :func:`figure_claims`'s count)."""
+    runs' rows as printed; ``effect``: :func:`figure_claims`'s count; ``control``: :func:`layout_control`)."""
     episodes, levels = layout_runs(s, seeds)
     report.add(f"**Fig. 6 with one token layout per seed** (`layout_runs`: seed k on the Random layout of "
                f"`token_seed = k`, k = 0–{seeds - 1}, every learner, {s.learning.episodes} episodes, state (step, "
@@ -1862,7 +2068,7 @@ def layouts(report, s: Scenario, main: list[tuple[str, str, str, bool]], seeds: 
                "main table's, whose one layout gives the sentence's verdict:", "")
     rows = figure_claims(report, episodes, s, "grid_random_40", "Random", levels, state=LAYOUT_STATE,
                          line="*Layout:* one Random layout per seed; the state is (step, square), as in the main runs.",
-                         start_effect=effect, mark=f"{SENSITIVITY} ")
+                         start_effect=effect, mark=f"{SENSITIVITY} ", control=control)
     one = {r[0].split(f" {VARIANT} ")[0]: r[2] for r in main}
     each = {r[0].split(f" {VARIANT} ")[0]: r[2] for r in rows}
     shared = [k for k in each if k in one]
@@ -1989,14 +2195,36 @@ def seed_state_run(label: str, episodes: pd.DataFrame, levels: dict[int, float],
     return SeedStateRun(label, quicr, has, rows, main, discounted)
 
 
-def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = ()) -> list[str]:
+def control_lead(controls: list[Control]) -> str:
+    """The lead's item on the single-agent controls (:class:`Control`): the settings whose control fails, with its
+    figures, and so are not testable here, and how the others end, computed."""
+    failed = [c for c in controls if c.fails]
+    others = [c for c in controls if not c.fails]
+    up = sum(1 for c in others if above(c.vs_random))
+    ends = " and ".join(part for part, k in ((f"ends above the walker in {up}", up),
+                                               (f"is not told apart from it in {len(others) - up}",
+                                                len(others) - up)) if k)
+    text = (f"* The single-agent control of every setting judged ({section_number('gridworld', 1)}: a lone Q-learner "
+            "with the setting's tokens, state, discount and token pay) ")
+    if failed:
+        text += ("ends below one uniformly random walker by rule 2 in "
+                 + "; ".join(f"{c.setting} ({c.final.mean():.3f} against {c.level_text()})" for c in failed)
+                 + f", so every claim row of {'that setting' if len(failed) == 1 else 'those settings'} reads **not "
+                 "testable here**")
+    else:
+        text += "ends below one uniformly random walker in no setting"
+    return text + (f"; of the other {len(others)} it {ends} (rule 2)." if others else ".")
+
+
+def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = (),
+                    control: str = "") -> list[str]:
     """The lead of the section (Markdown lines): the claims judged with the seed's own state, computed from their
     rows. Where QUICR ends against uniformly random agents at each figure's sizes (rule 2), which learners have
     learned at all, the tally of the rows' verdicts and how many are :func:`degenerate` (the word defined here), and
     the seed's sentences on QUICR with their verdict in both states. ``literal`` names where eq. 11 read literally
     is judged; ``discounted``: the square-alone runs of Figs. 3 and 6 with a discount (:func:`discount_runs`), whose
-    QUICR finals a last item sums up. The table has no claim and verdict columns, so the verdict table does not gather
-    it twice."""
+    QUICR finals a last item sums up; ``control``: the item on the single-agent controls (:func:`control_lead`), last.
+    The table has no claim and verdict columns, so the verdict table does not gather it twice."""
     def side(ci: tuple) -> str:
         return "below" if below(ci) else "above" if above(ci) else "not told apart from"
 
@@ -2018,6 +2246,8 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
         places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR at "
                       + "; ".join(f"{r.tokens}, γ = {r.gamma:g}: {r.final.mean():.3f} against random agents' "
                                   f"{r.level:.3f} ({STATUS[r.status]})" for r in quicr) + ".")
+    if control:
+        places.append(control)
     rows = [r for run in runs for r in run.rows]
 
     def tally(rows_: list) -> str:
@@ -2116,8 +2346,8 @@ def across_gammas(words: dict[float, str]) -> str:
 
 def whole_intro(seeds: int, episodes: int) -> str:
     """The paragraph that opens a figure's rows with the whole-episode counterfactual (:data:`WHOLE`)."""
-    return (f"**The same claims with the agent removed for the whole episode** (QUICR's counterfactual read the other "
-            "way: `quicr_episode`, agent i in the absorbing state at every step, so the counterfactual's token history "
+    return (f"**The same claims with the agent removed for the whole episode** (QUICR's counterfactual in the whole-episode "
+            "reading of the seed's eq. 4: `quicr_episode`, agent i in the absorbing state at every step, so the counterfactual's token history "
             "is the other agents' alone; the note at the head of the section). Each of this figure's studies above was "
             f"run again with `quicr_episode` alone ({seeds} seeds × {episodes} episodes, every other option the "
             "same); a trial's draws do not depend on the learner, so its runs pair seed by seed with the study's other "
@@ -2241,8 +2471,9 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
 
     return [
         ("**QUICR with the agent removed for the whole episode.** The seed's r_t(s_t − s_{t,i} + c) does not say "
-         "which token history its counterfactual keeps. This package's `quicr` removes agent i at the current step "
-         "only (the tokens it observed before stay observed); `quicr_episode` removes it for the whole episode, so "
+         "which token history its counterfactual keeps, and admits two readings. This package's `quicr`, the "
+         "current-step reading that the primary verdicts use, removes agent i at the current step only (the tokens "
+         "it observed before stay observed); the whole-episode reading, `quicr_episode`, removes it for the whole episode, so "
          "that an agent is paid for a token it alone first observes and charged it again when another agent first "
          "reaches it later (in the world without it, that agent would have been paid then); an agent's episode then "
          "sums to G − G_{−i}, the episode's difference reward. Every study whose rows read QUICR was run again with "
@@ -2269,19 +2500,26 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
 
 
 def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: str, line: str | None = None,
-                 marks: list[bool] | None = None, untestable: str | None = None) -> list[tuple[str, str, str, bool]]:
+                 marks: list[bool] | None = None, untestable: str | None = None,
+                 control: Control | None = None) -> list[tuple[str, str, str, bool]]:
     """The claims under a line naming their state, each verdict withdrawn where the study is below rule 1
     (``curves.enough``, at the budget of figure ``key``); ``marks`` (row for row) say which rows :func:`favour` made
     degenerate (their evidence already opens with the mark and their verdict is **no verdict**); ``untestable``
     (the reason, :func:`untestable`) sets every row that :func:`favours` a learner to **not testable here**, its
-    evidence opened by :data:`NOT_TESTABLE_MARK` and the reason, its numbers kept. Returns the rows as printed,
-    (claim, measured, verdict, whether marked degenerate)."""
+    evidence opened by :data:`NOT_TESTABLE_MARK` and the reason, its numbers kept; a ``control`` that fails
+    (:attr:`Control.fails`, the setting's single-agent control) sets every row so, whatever its rule, its evidence
+    opened by the mark and the control's figures (:meth:`Control.reason`). Returns the rows as printed, (claim,
+    measured, verdict, whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
     report.add(line or STATE_LINE, "")
     if not curves.enough(s.learning.seeds, s.learning.episodes, full):
         report.add(f"Rule 1: {s.learning.seeds} seeds × {s.learning.episodes} episodes is below {curves.MIN_SEEDS} seeds "
                    f"× {full} episodes, so these claims get **no verdict**; the numbers are descriptive.", "")
         claims = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in claims]
+    elif control is not None and control.fails:
+        claims = [(claim, f"{NOT_TESTABLE_MARK}: {control.reason()}{measured}", NOT_TESTABLE_MARK)
+                  for claim, measured, _ in claims]
+        marks = [False] * len(claims)
     elif untestable:
         claims = [(claim, f"{NOT_TESTABLE_MARK}: {untestable}{measured}", NOT_TESTABLE_MARK) if favours(claim)
                   else (claim, measured, word) for claim, measured, word in claims]
@@ -2306,7 +2544,7 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     tests = {a: paired(final[a], final[learner]) for a in rivals}
     best = max(rivals, key=lambda a: final[a].mean())
     against = _above_level(final[learner], level)[:3]  # the CI decides: printed without its p
-    low: Outcome = True if against[2] < BARELY else False if against[1] >= BARELY else None
+    low = at_most_barely(against)  # the one reading of "below random" that rule 8 shares
     below = {a: better_outcome(tests[a]) for a in rivals}
     low_key = f"{learner} − random agents against +{BARELY:g}"
     outcomes = {**{f"{a} − {learner}": below[a] for a in rivals}, low_key: low}
@@ -2319,6 +2557,8 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     word, note = decide(rule, outcomes)
     low_text = {True: f"below +{BARELY:g}: poor against random", False: f"not below +{BARELY:g}: not poor against random",
                 None: f"straddles +{BARELY:g}: not decided"}[low]
+    if against[2] < 0:
+        low_text = "below random: poor against random, by rules 7 and 8's one reading"
     others = [a for a in rivals if a != best]
     if all(below[a] is True for a in rivals):
         part_a = f"holds (below each of {', '.join(rivals)})"
@@ -2337,7 +2577,7 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
 
 
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
-               level: float, alone: dict[str, float] | None = None, alone_label: str = "square alone",
+               level: float, *, gain_gap: tuple, alone: dict[str, float] | None = None, alone_label: str = "square alone",
                state: str = STATE, own_start: bool = True,
                counterfactual: str = COUNTERFACTUAL) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 3 and 6, each with its rule and the learners it compares.
@@ -2347,6 +2587,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
             :data:`START_EPISODES` episodes.
         underfoot: per-seed token value underfoot of local Q and QUICR (:func:`value_underfoot`).
         dl_gain: DL's second-half gain, :attr:`Settling.gain` (rule 11 reads its CI against rule 3's margin).
+        gain_gap: DL's second-half gain minus QUICR's, paired over seeds (:func:`gain_gap`): rule 11's flatness
+            fails where it is above 0 by rule 2 (DL still gains on QUICR).
         level: the uniformly random agents' level, read by rules 7 and 11 and by "QUICR ends highest" (a learner
             below random agents has not learned).
         alone: the state ablation's finals with the square alone (mean over seeds), where it ran the figure's
@@ -2433,6 +2675,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     dl_key = "DL learned"
     flat_key = f"DL's second-half gain inside ±{curves.MARGIN:g}"
     dl_flat = flat_outcome(dl_gain)
+    gap_key = "DL's second-half gain not above QUICR's"
+    # One-sided: only a gain shown above QUICR's (DL still closing on it) fails; a flat DL beside a flat QUICR has a
+    # difference near 0, which must not make the row undecided.
+    dl_gaining = above(gain_gap)
     # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
     quick_word, quick_mark, quick_note = favoured(
         *judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick), "quicr", "QUICR",
@@ -2442,27 +2688,31 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     faster_word, faster_mark, faster_note = favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), faster),
                                                      "dl", "DL", *against("dl", ["quicr"], early))
     stays_word, stays_mark, stays_note = favoured(
-        *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key], partly=o["QUICR − DL"]),
-                {**stays, dl_key: learned_status(final["dl"], start["dl"], level), flat_key: dl_flat}),
+        *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key] and o[gap_key],
+                                  partly=o["QUICR − DL"]),
+                {**stays, dl_key: learned_status(final["dl"], start["dl"], level), flat_key: dl_flat,
+                 gap_key: not dl_gaining}),
         "quicr", "QUICR", *against("quicr", ["dl"]))
     flat_text = {True: "inside", False: "outside",
                  None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
     claims += [
-        ((f"QUICR learns quickly (rule: better, at the top, on the first {EARLY * 100:g} % of episodes, than Q and "
+        ((f"QUICR learns quickly (rule: better, at the top, {EARLY_WINDOW}, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
          quick_mark + quick_text + quick_note, quick_word, frozenset(("quicr", "local", "q"))),
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
          f"{highest_mark}{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
          highest_word, frozenset(ALGORITHMS)),
-        ((f"DL learns faster than QUICR at first (rule: better, at the top, on the first {EARLY * 100:g} % of "
-         f"episodes) {VARIANT} {state}"),
+        ((f"DL learns faster than QUICR at first (rule: better, at the top, {EARLY_WINDOW}) {VARIANT} {state}"),
          faster_mark + faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
          f"{fastest})" + faster_note, faster_word, frozenset(("dl", "quicr"))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",
          f"{stays_mark}{stays_text}; {dl_learned_text}; DL's final − its final at half the budget (rule 1's gain): "
-         f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g})"
+         f"{ci_text('final', 'half', dl_gain[:3])} ({flat_text}{'' if dl_flat is None else ' ±'}{curves.MARGIN:g}); "
+         f"DL's gain against QUICR's over the same half: {ci_text('DL gain', 'QUICR gain', gain_gap)} ("
+         + ("above 0 by rule 2: DL still gains on QUICR, so not shown flat" if dl_gaining else
+            "not shown above 0 by rule 2: DL's gain does not exceed QUICR's") + ")"
          + seed_state("quicr", "dl")
          + stays_note, stays_word, frozenset(("quicr", "dl"))),
     ]
@@ -2772,15 +3022,16 @@ GRID_NOTE = (
     "[grid] runs the seed's state). "
     "The learners of every claim row are undiscounted (γ = 1, the seed's notation) but in the rows whose claim names "
     "a discount: the square-alone runs again with a discount (`[grid] discount`, which the seed's footnote 2 allows), "
-    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's counterfactual, in the main rows, is this package's "
-    "variant of the seed's eq. 4, not the seed's definition: agent i is replaced by the absorbing state, which "
-    "observes nothing, at the current step only, not for the whole episode, so the tokens it observed at earlier "
-    "steps stay observed in the counterfactual (the seed's eq. 4 does not say which token history its "
-    "counterfactual keeps; its r_t(s_t − s_{t,i} + c) can be read either way). The other reading, agent i in the "
-    "absorbing state for the whole episode (the learner `quicr_episode`), is run in every study whose rows read "
-    "QUICR and judged in rows of their own; every claim row that reads QUICR names its counterfactual, and the "
-    "section's lead (above) says what the whole-episode reading gives. With eq. 11 read literally, QUICR's reward "
-    "equals local Q's under the current-step variant (removing agent i removes its own term only); the rows set "
+    f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's "
+    "counterfactual: the seed's eq. 4, r_t(s_t − s_{t,i} + c), does not say which token history the counterfactual "
+    "keeps, and admits two readings. In the current-step reading, the package's `quicr`, agent i is replaced by the "
+    "absorbing state, which observes nothing, at the current step only, so the tokens it observed at earlier steps "
+    "stay observed in the counterfactual; in the whole-episode reading, the learner `quicr_episode`, it is in the "
+    "absorbing state for the whole episode. The primary verdicts, those of every claim table but the ones whose "
+    "setting line names `quicr_episode`, use the current-step reading; the whole-episode reading is run in "
+    "every study whose rows read QUICR and judged in rows of their own. Every claim row that reads QUICR names its reading, and the section's lead (above) says what the "
+    "whole-episode reading gives. With eq. 11 read literally, QUICR's reward equals local Q's under the "
+    "current-step reading (removing agent i removes its own term only); the rows set "
     "apart as *by construction* follow from that choice, while the whole-episode reading's reward is not local Q's "
     "under that pay and its rows are judged as any other. DL's counterfactual puts the agent on the square right of "
     "its previous one. A consequence of "
@@ -2820,7 +3071,7 @@ def start_reading(effect: list[tuple[int, int]]) -> str:
     moved, rows = sum(m for m, _ in effect), sum(n for _, n in effect)
     return (f"{START_READING} Computed: read with the random level alone, {moved} of the {rows} claim rows of this "
             f"section would get another verdict at the figure's budget (before rule 1's budget test and the "
-            f"not-testable guard), in {sum(1 for m, _ in effect if m)} of its {len(effect)} claim tables.")
+            f"not-testable guards), in {sum(1 for m, _ in effect if m)} of its {len(effect)} claim tables.")
 
 
 def insert_section(report_text: str, section_text: str) -> str:

@@ -264,8 +264,10 @@ def withheld(c: Claim) -> bool:
 def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
     """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
     (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
-    Rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner still rising) do not make a
-    sentence mixed, but a no verdict of another rule (a test that cannot decide) beside a decided row does; the rows
+    Rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner still rising) and rows *not
+    testable here* (a setting where the test cannot be made: no learner learned, or a lone learner fails) do not
+    make a sentence mixed: neither was judged. A no verdict of another rule (a test that cannot decide) beside a
+    decided row does; the rows
     :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings, sensitivity
     readings) test no sentence of the seed and are left out."""
     groups: dict[tuple[str, str, str], set[tuple[str, bool]]] = {}
@@ -273,13 +275,15 @@ def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[s
         if set_apart(c) is None:
             # A verdict that the reading (``word_of``) withholds, as Holm's does, is not judged either.
             said = word_of(c)
-            groups.setdefault((c.number, c.heading, c.sentence), set()).add((said, withheld(c) or said != c.word))
+            held = withheld(c) or said != c.word or said == curves.NOT_TESTABLE
+            groups.setdefault((c.number, c.heading, c.sentence), set()).add((said, held))
     out = {}
     for key, said in groups.items():
         # A row rule 1 withholds (too few seeds or episodes, a learner still rising) has not been judged, so it
         # leaves the verdict to the rows that were; a no verdict of another rule (a CI straddling its line) was
         # judged, and makes the sentence mixed where another row decides it.
-        judged = {w for w, held in said if not (held and w == "no verdict")} or {w for w, _ in said}
+        judged = {w for w, held in said if not (held and w in ("no verdict", curves.NOT_TESTABLE))} or {
+            w for w, _ in said}
         out[key] = next(iter(judged)) if len(judged) == 1 else MIXED
     return out
 
@@ -305,7 +309,8 @@ def sentence_tally(found: list[Claim], *, named: bool = True, word_of=lambda c: 
             mixed.append(f"{sentence} (section {number})")
     order = [w for w in curves.VERDICT_WORDS if w in words] + sorted(w for w in words if w not in curves.VERDICT_WORDS)
     text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once, "
-            "with the verdict of the rows rule 1 lets judge; a no verdict of another rule, a test that cannot decide, "
+            "with the verdict of the rows rule 1 lets judge and their setting can test; a no verdict of another rule, "
+            "a test that cannot decide, "
             "beside a row that decides makes the sentence mixed): "
             f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
     if mixed:
@@ -650,9 +655,10 @@ def section(markdown: str, *, report_name: str = "") -> str:
         f"setting, with the verdict of its rows; every row, with its evidence, and the multiplicity correction are in "
         f"{rows_link}, the verdict table.", "",
         "**The answer, by setting.** The seed sentences of the substantive rows, by verdict, with Holm's correction "
-        "read in (a row whose verdict rests on a p the correction does not keep counts as not judged); *mixed* where "
-        "the rows of one sentence (its variants, cases or a test that cannot decide) disagree; ‡ where the "
-        "correction changed the sentence's verdict:", "",
+        "read in (a row whose verdict rests on a p the correction does not keep counts as not judged, as do rows rule "
+        "1 withholds and rows not testable in their setting, whose sentence takes the verdict of the rows judged); "
+        "*mixed* where the judged rows of one sentence (its variants, cases or a test that cannot decide) disagree; ‡ "
+        "where the correction changed the sentence's verdict:", "",
         *in_short(t.found, t.lost_ids), "",
         "**Where the answer turns.**", "",
         *[f"- {line}" if not line.startswith("  - ") else line for line in turns if line],

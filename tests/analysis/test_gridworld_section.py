@@ -14,9 +14,9 @@ from analysis.curves import MIN_SEEDS, NO_VERDICT
 from analysis.gridworld import (
     DISCOUNTED, DISCOUNTED_SCALING, DISCOUNTS, SCALING_DISCOUNTS, above, keeps_side, above_text, better_outcome, decide, discount_reading, discount_runs, discount_table,
     paired, FIGURE_BUDGET, GRID_NOTE, HEADING, LITERAL, LONG, LONG_ALGORITHMS, LONG_FACTOR, SECTION_RULES, SQUARE,
-    START_EPISODES, START_LINE, BudgetTest, Settling, ablation_fails, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
+    START_EPISODES, START_LINE, BudgetTest, Settling, _above_level, ablation_fails, at_most_barely, ablation_reading, ablation_table, barely_above, better, every_size, fig_claims, first_episodes, grid_studies, insert_section, keeps_text,
     keeps_verdict, learned, long_finals, long_run_finals, return_share, rule1_budget, long_run_settling, per_seed, poor, random_level, ratio_ci, rises, rising_names, scaling_claims,
-    settling, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
+    settling, gain_gap, shared_first_observations, simulated_random_level, small_at, start_level, t975, under_training,
     value_underfoot, walker_first_hits, walker_visits, welch_ci,
 )
 from quicr_traffic import scenario as sio
@@ -201,29 +201,56 @@ def test_settling_is_the_final_minus_the_final_at_half_the_budget() -> None:
     assert rises((0.03, 0.021, 0.04, 0.002, 10)) and not rises((0.03, 0.019, 0.04, 0.002, 10))
     with pytest.raises(ValueError, match="per-seed"):
         Settling(np.zeros(3), np.zeros(4))
+    # Rule 11's second test: DL's gain minus QUICR's, seed by seed. Gains 0.03 + 0.001 k against 0.02 on every seed:
+    # a difference of +0.0145 on average, every seed above 0.
+    k = np.arange(10)
+    gap = gain_gap(Settling(0.5 + 0.03 + 0.001 * k, np.full(10, 0.5)), Settling(np.full(10, 0.72), np.full(10, 0.70)))
+    assert gap[0] == pytest.approx(0.0145) and gap[1] > 0 and gap[3] == pytest.approx(2 / 2**10) and gap[4] == 10
 
 
-def test_rule1_budget_withholds_every_verdict_that_reads_an_unconverged_learner() -> None:
+def test_rule1_budget_withholds_only_where_the_extended_re_read_changes_the_verdict() -> None:
     ten = np.linspace(-0.001, 0.001, 10)
-    # QUICR at 400 still rising by +0.10; local settled.
-    settled = {("quicr", 400): Settling(0.60 + ten, 0.50 + ten), ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
+    # QUICR at 400 still rising by +0.10 (final 0.60, at half the budget 0.50: extended 0.70); local settled.
+    rising_s = Settling(0.60 + ten, 0.50 + ten)
+    settled = {("quicr", 400): rising_s, ("local", 400): Settling(0.65 + ten, 0.64 + ten)}
+    assert rising_s.rising and rising_s.extended == pytest.approx(0.70 + ten)
     both = frozenset({("quicr", 400), ("local", 400)})
     claims = [("A — s", "x", "**not consistent**", both), ("B — s", "y", "**consistent**", both),
-              ("C — s", "z", NO_VERDICT, both), ("D — s", "w", "**consistent**", frozenset({("local", 400)}))]
+              ("C — s", "z", NO_VERDICT, both), ("D — s", "w", "**consistent**", frozenset({("local", 400)})),
+              ("E (rule: better, on the first 5 % of episodes) — s", "v", "**not consistent**", both)]
+    # A: QUICR (0.60) below local (0.65) at the budget, above it (0.70) when re-read: the re-read changes it.
+    # B: consistent either way. E: the same re-read would change it, but E is read on the first episodes.
     extended = [("A — s", "x'", "**consistent**", both), ("B — s", "y'", "**consistent**", both),
-                ("C — s", "z'", "**consistent**", both), ("D — s", "w'", "**consistent**", claims[3][3])]
+                ("C — s", "z'", "**consistent**", both), ("D — s", "w'", "**consistent**", claims[3][3]),
+                (claims[4][0], "v'", "**consistent**", both)]
     out = rule1_budget(claims, extended, settled)
-    sensitivity = ("extrapolation, a sensitivity reading that never decides (each still-rising learner's second-half "
-                   "gain once more: another half budget at the last half's pace): ")
-    assert out[0] == ("A — s", ("**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400; no "
-                      "long run shows it settled (quicr at 400 has no long run), so no verdict; at the budget the rule "
-                      f"would give not consistent; {sensitivity}consistent; x"), NO_VERDICT)
-    # The extension would leave it unchanged: an extrapolation decides nothing, so no verdict all the same.
-    assert out[1][2] == NO_VERDICT and f"{sensitivity}the same verdict; y" in out[1][1]
+    re_read = ("re-read with each still-rising learner's finals raised by its second-half gain once more (another half "
+               "budget at the last half's pace, the Scope's rule 1)")
+    assert out[0] == ("A — s", ("**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400, "
+                      "and no long run shows it settled (quicr at 400 has no long run); at the budget the rule gives "
+                      f"not consistent, {re_read} it gives consistent: the extended re-read changes it, so no verdict; "
+                      "x"), NO_VERDICT)
+    # The re-read agrees: the row keeps its word, and says why.
+    assert out[1] == ("B — s", ("y; rule 1 (budget): still rising at the figure's budget: quicr at 400, and no long run "
+                      f"shows it settled (quicr at 400 has no long run); {re_read}, the verdict is the same, so it "
+                      "stands"), "**consistent**")
     assert out[2] == claims[2][:3] and out[3] == claims[3][:3]  # withheld already; reads no rising learner
+    # A row on the first episodes keeps its word with a learner still rising: more budget does not move that window.
+    assert out[4] == (claims[4][0], "v; rule 1 (budget): a row on the first episodes, which more budget does not move, "
+                      "so not re-read (still rising at the figure's budget: quicr at 400)", "**not consistent**")
     assert rising_names(settled) == "quicr at 400"
     with pytest.raises(ValueError, match="not the same rows"):
         rule1_budget(claims, extended[::-1], settled)
+
+
+def test_the_early_rows_are_the_ones_exempt_from_the_budget_test() -> None:
+    from analysis.gridworld import early_window
+
+    claims = [c[0] for c in fig_claims("Edge", finals(q=0.2, local=0.3, quicr=0.4, dl=0.4), finals(q=0.3, local=0.7,
+                                       quicr=0.8, dl=0.7), finals(q=0.2, local=0.2, quicr=0.2, dl=0.2), None,
+                                       (0.001, -0.001, 0.003, 0.5, 10), 0.263, gain_gap=EVEN)]
+    assert [c.split(" (rule")[0] for c in claims if early_window(c)] == ["QUICR learns quickly",
+                                                                         "DL learns faster than QUICR at first"]
 
 
 def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
@@ -238,15 +265,25 @@ def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): flat_s})
     assert out[0] == ("A — s", ("a-long; rule 1 (budget): still rising at the figure's budget: quicr at 400; the long "
                       "runs show it settled (not still rising at their own end), so they decide, as read above on the "
-                      "long finals (at the budget the rule would give consistent); extrapolation, a sensitivity "
-                      "reading that never decides (each still-rising learner's second-half gain once more: another half "
-                      "budget at the last half's pace): not consistent; at the figure's budget: a"), "**not consistent**")
-    # A pair with no long run: no verdict (unconverged), whatever the long runs of other pairs give.
+                      "long finals (at the budget the rule would give consistent); at the figure's budget: a"),
+                      "**not consistent**")
+    # A pair with no long run: the Scope's re-read decides (partly → consistent: it changes, so no verdict),
+    # whatever the long runs of other pairs give.
     assert out[1][2] == NO_VERDICT and "(q at 100 has no long run)" in out[1][1]
-    # Long runs still rising at their own end decide nothing.
+    assert out[1][1].startswith("**unconverged**") and "it gives consistent: the extended re-read changes it" in out[1][1]
+    # Long runs still rising at their own end decide nothing: the re-read does (consistent → not consistent).
     out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
     assert out[0][2] == NO_VERDICT and "(quicr at 400 still rising at the long runs' own end)" in out[0][1]
     assert out[0][1].startswith("**unconverged**")
+    # The same, with a re-read that agrees: the budget's word stands.
+    agree = [rows[0][:2] + ("**consistent**", q4), extended[1]]
+    out = rule1_budget(rows, agree, settled, longer, {("quicr", 400): rising_s})
+    assert out[0][2] == "**consistent**" and out[0][1].startswith("a; rule 1 (budget)") \
+        and out[0][1].endswith("the verdict is the same, so it stands")
+
+
+#: Rule 11's second test as most rows here leave it: DL's second-half gain minus QUICR's, not above 0.
+EVEN = (-0.0005, -0.002, 0.001, 0.6, 10)
 
 
 def finals(**means: float) -> dict[str, np.ndarray]:
@@ -283,7 +320,7 @@ def test_dl_rows_are_split_and_computed() -> None:
     first = finals(q=0.26, local=0.30, quicr=0.29, dl=0.28)
     underfoot = finals(local=0.36, quicr=0.32)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263)}
+    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263, gain_gap=EVEN)}
     faster_at_first = next(k for k in claims if k.startswith("DL learns faster than QUICR at first"))
     assert claims[faster_at_first][2] == "**not consistent**"
     assert "early DL − QUICR = -0.018" in claims[faster_at_first][1] \
@@ -291,51 +328,64 @@ def test_dl_rows_are_split_and_computed() -> None:
     # The referee's Fig. 6 at γ = 0.9: early DL − QUICR not told apart from 0 (a CI straddling it) is undecided,
     # taken both ways: consistent or not consistent, so no verdict, not "not consistent".
     tied = finals(q=0.26, local=0.544, quicr=0.553, dl=0.553)
-    undecided = {c[0]: c for c in fig_claims("Edge", tied, final, first, underfoot, flat, 0.263)}[faster_at_first]
+    undecided = {c[0]: c for c in fig_claims("Edge", tied, final, first, underfoot, flat, 0.263, gain_gap=EVEN)}[faster_at_first]
     assert undecided[2] == NO_VERDICT and "(not shown above or below 0 by rule 2: undecided)" in undecided[1]
     assert undecided[1].endswith("early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no "
                                  "verdict")
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
-    # QUICR also names its counterfactual, this package's variant of the seed's eq. 4.
+    # QUICR also names its counterfactual, the current-step reading of the seed's eq. 4.
     assert all(k.split("; QUICR's counterfactual")[0].endswith("— state: step and square") for k in claims)
-    assert all(k.endswith("a variant of the seed's eq. 4)") == ("quicr" in claims[k][3]) for k in claims)
+    assert all(k.endswith("the current-step reading of the seed's eq. 4, the primary one)") == ("quicr" in claims[k][3])
+               for k in claims)
     assert stagnates == ("DL stagnates below QUICR (rule: 11) — state: step and square; QUICR's counterfactual: the "
-                         "agent removed at the current step only (a variant of the seed's eq. 4)")
+                         "agent removed at the current step only (the current-step reading of the seed's eq. 4, the "
+                         "primary one)")
     assert claims[faster_at_first][3] == {"dl", "quicr"} and claims[next(k for k in claims if k.startswith(
         "Q eventually"))][3] == {"q", "local"}
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
-    square = fig_claims("Edge", early, final, first, None, flat, 0.263, state="state: the square alone")
+    square = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, state="state: the square alone")
     assert not any("because" in c[0] for c in square)
     assert all("— state: the square alone" in c[0] for c in square)
     assert claims[stagnates][2] == "**consistent**"
     # A significant rise inside ±0.02 is still flat (Fig. 3: +0.002 [+0.000, +0.004], p = 0.047); one leaving it is not.
     small = (0.002, 0.0002, 0.0044, 0.047, 30)
-    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small, 0.263)}[stagnates][2] \
+    assert {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, small, 0.263, gain_gap=EVEN)}[stagnates][2] \
         == "**consistent**"
     rising = (0.03, 0.025, 0.035, 0.002, 10)
-    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263)}
+    claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263, gain_gap=EVEN)}
     assert claims[stagnates][2] == "**partly consistent**"
     # Fig. 3 as measured: DL's gain +0.018 [+0.013, +0.022] straddles +0.02, so flatness is undecided, and it
     # decides between consistent and partly: the bound, at least partly consistent, the row says why.
     on_line = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.018, 0.013, 0.022, 1e-5, 30),
-                                           0.263)}[stagnates]
+                                           0.263, gain_gap=EVEN)}[stagnates]
     assert on_line[2] == "**partly consistent**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
     assert on_line[1].endswith("bound: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent or "
                                "partly consistent open, so at least partly consistent, printed as partly consistent")
     # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
+    # The referee's Fig. 3: DL's long-run gain +0.015 [+0.012, +0.018] lies inside ±0.02 but exceeds QUICR's, by
+    # +0.003 [+0.001, +0.005] with p = 1e-05: DL still gains on QUICR, so not flat beside it; partly consistent.
+    gaining = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.015, 0.012, 0.018, 1e-5, 30),
+                                           0.263, gain_gap=(0.003, 0.001, 0.005, 1e-5, 30))}[stagnates]
+    assert gaining[2] == "**partly consistent**"
+    assert ("DL's gain against QUICR's over the same half: DL gain − QUICR gain = +0.003 [+0.001, +0.005] (p = 1e-05, "
+            "n = 30) (above 0 by rule 2: DL still gains on QUICR, so not shown flat)") in gaining[1]
+    # Not shown above 0, whichever its sign, meets the test: the same gain beside an even one is flat.
+    even = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.015, 0.012, 0.018, 1e-5, 30),
+                                        0.263, gain_gap=(0.001, -0.001, 0.003, 0.3, 30))}[stagnates]
+    assert even[2] == "**consistent**" and "(not shown above 0 by rule 2: DL's gain does not exceed QUICR's)" in even[1]
     random_dl = {c[0]: c for c in fig_claims("Edge", early, finals(q=0.28, local=0.78, quicr=0.85, dl=0.263), first,
-                                             underfoot, flat, 0.263)}[stagnates]
+                                             underfoot, flat, 0.263, gain_gap=EVEN)}[stagnates]
     assert random_dl[2] == "**partly consistent**" and "DL − random agents = +0.000" in random_dl[1]
     # Rule 11's flatness reads rule 1's second-half gain, the statistic of the budget table above the claims.
     assert "DL's final − its final at half the budget (rule 1's gain): final − half = +0.001 [-0.001, +0.003]" \
         in random_dl[1]
     faster = finals(q=0.26, local=0.544, quicr=0.553, dl=0.6)
-    claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263)}
+    claims = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, gain_gap=EVEN)}
     assert claims[faster_at_first][2] == "**consistent**"
     # The state ablation's finals are quoted where it ran the figure's problem, and never change a verdict.
     alone = {"q": 0.17, "local": 0.176, "quicr": 0.25, "dl": 0.312}
-    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, alone=alone,
+    quoted = {c[0]: c for c in fig_claims("Edge", faster, final, first, underfoot, flat, 0.263, gain_gap=EVEN, alone=alone,
                                           alone_label="square alone (8.1)")}
     assert "square alone (8.1): quicr 0.250, dl 0.312" in quoted[stagnates][1]
     assert [c[2] for c in quoted.values()] == [c[2] for c in claims.values()]
@@ -399,7 +449,9 @@ def test_under_training_is_said_only_as_far_as_the_gap_closes_and_rule_nine_pass
     assert text.startswith("part of the fall is under-training: the gap QUICR@40 − QUICR@400 is +0.273 at 2000 "
                            "episodes and +0.206 at 4000 (both sizes), so 25 % of it closed")
     assert "its narrowing, +0.067" in text and "is above 0" in text
-    assert "rule 9's ratio at 4000 episodes is 0.75 [0.75, 0.75] (CI below the 80 % line), which does not pass rule 9" in text
+    # 0.610 / 0.816 = 0.7475, printed to three decimals with its narrow CI (ten seeds spread over ±0.002).
+    assert "rule 9's ratio at 4000 episodes is 0.748 [0.746, 0.749] (CI below the 80 % line), which does not pass " \
+           "rule 9" in text
     assert "QUICR at 400 is still rising at the end (rule 1: its final minus its final at half the budget is " \
            "+0.120 [+0.110, +0.130])" in text and "how much of the rest" in text
     assert "the fall below rule 9's line at the figure's budget is under-training" not in text
@@ -443,8 +495,10 @@ def test_rule_nine_decides_on_the_ratio_ci_against_eighty_percent() -> None:
     assert keeps_verdict((0.99, 0.91, 1.07), learned=False) == "**not consistent**"
     assert keeps_verdict((0.79, 0.77, 0.81), learned=False) == "**not consistent**"
     assert keeps_verdict((0.72, 0.70, 0.74), learned=False) == "**not consistent**"
-    assert keeps_text((0.72, 0.70, 0.74)) == "0.72 [0.70, 0.74] (CI below the 80 % line)"
-    assert keeps_text((0.79, 0.77, 0.81)) == "0.79 [0.77, 0.81] (CI contains the 80 % line)"
+    assert keeps_text((0.72, 0.70, 0.74)) == "0.720 [0.700, 0.740] (CI below the 80 % line)"
+    assert keeps_text((0.79, 0.77, 0.81)) == "0.790 [0.770, 0.810] (CI contains the 80 % line)"
+    # Three decimals, so that a narrow CI shows its width (at two, this one printed "0.75 [0.75, 0.75]").
+    assert keeps_text((0.7463, 0.7451, 0.7478)) == "0.746 [0.745, 0.748] (CI below the 80 % line)"
     # The line moved, a sensitivity: the Edge ratio 0.75 [0.73, 0.77] passes 0.7, fails 0.8 and 0.9.
     assert [keeps_verdict((0.75, 0.73, 0.77), line=line) for line in (0.7, 0.8, 0.9)] == [
         "**consistent**", "**not consistent**", "**not consistent**"]
@@ -502,38 +556,42 @@ def per_size(means: list[float], spread: float = 0.001) -> list[np.ndarray]:
 
 def test_rule_eight_decides_each_size_on_its_ci() -> None:
     counts = [40, 100, 200, 400]
-    # Edge as measured: Q +0.004 at 40 with a CI straddling 0 (not shown above random), then below random; local far
-    # above at every size. Neither meets the rule.
+    # Edge as measured: Q +0.004 at 40 with a CI straddling 0, then 0.02 below random; local far above at every
+    # size. Rules 7 and 8 read "below random" one way (at most +0.1 above it, poorer still): Q meets the line at
+    # every size, local fails it at every size, so partly consistent.
     gains = {"q": per_size([0.004, -0.021, -0.022, -0.022], spread=0.03),
              "local": per_size([0.456, 0.465, 0.406, 0.275])}
     text, word = barely_above(gains, counts)
-    assert word == "**not consistent**"
-    assert text.startswith("q ends below random at 100, 200, 400 agents: -0.021 [")
-    assert "; not told apart from 0 or +0.1 at 40 agents: +0.004 [" in text
-    assert "local ends more than 0.1 above random at 40, 100, 200, 400 agents: +0.456 [+0.456, +0.456]" in text
+    assert word == "**partly consistent**"
+    assert text.startswith("q at most +0.1 above random at 40 agents: +0.004 [")
+    assert "; below random (so at most +0.1 above it, rules 7 and 8's one reading) at 100, 200, 400 agents: -0.021 [" \
+        in text
+    assert "local more than 0.1 above random at 40, 100, 200, 400 agents: +0.456 [+0.456, +0.456]" in text
     assert "p =" not in text  # the CI decides; no p for the verdict table to read
-    # One learner meets it at every size (CIs inside [0, 0.1]): partly; both: consistent.
+    assert "above\"" not in text and "turns on" not in text  # one reading: no second verdict on the word "above"
+    # One learner meets it at every size (CIs below +0.1): partly; both: consistent.
     q_ok = per_size([0.002, 0.05, 0.098, 0.02])
     assert barely_above({"q": q_ok, "local": per_size([0.3, 0.2, 0.1, 0.0])}, counts)[1] == "**partly consistent**"
     assert barely_above({"q": q_ok, "local": q_ok}, counts)[1] == "**consistent**"
-    # A mean inside [0, 0.1] whose CI crosses a line is not within, and not shown outside: 0.0995 with seeds spread
-    # over ±0.01 crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
+    # A mean below 0.1 whose CI crosses the line is not shown on either side: 0.0995 with seeds spread over ±0.01
+    # crosses +0.1, so the claim on that one learner is undecided: no verdict, not "not consistent".
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
-    assert word == "**no verdict**" and "not told apart from 0 or +0.1 at 100 agents" in text
-    assert "leaves consistent or not consistent open, so no verdict; with a final below random" in text
+    assert word == "**no verdict**" and "not told apart from +0.1 at 100 agents" in text
+    assert text.endswith("leaves consistent or not consistent open, so no verdict")
     # Beside a learner that fails, an undecided one decides between partly and not consistent: the bound, at most
-    # partly, printed as not consistent; beside one that fails at some size outright, the undecided size does not
-    # matter (Edge as measured, above).
+    # partly, printed as not consistent.
     far = per_size([0.3, 0.2, 0.2, 0.2])
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)
-    assert word == "**not consistent**" and "so at most partly consistent, printed as not consistent; " in text
-    # A single size below random fails the learner there, however close; the row says the verdict turns on the word
-    # "above": counted as rule 7 counts a final below random (poor), that size would be within the line.
+    assert word == "**not consistent**" and text.endswith("so at most partly consistent, printed as not consistent")
+    # A size below random meets the line, as rule 7's part (b) counts it poor: the same function decides both.
     text, word = barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)
-    assert word == "**not consistent**"
-    assert text.endswith("with a final below random counted as within [0, +0.1] (as rule 7 counts below random as "
-                         "poor) the verdict would be consistent, so it turns on the word \"above\"")
-    assert barely_above({"q": q_ok, "local": q_ok}, counts)[0].endswith("the verdict would be consistent, the same")
+    assert word == "**consistent**" and "below random (so at most +0.1 above it" in text
+    level = 0.3
+    for final in (0.2, 0.35, 0.45):
+        seeds = final + np.linspace(-0.001, 0.001, 10)
+        ci = _above_level(seeds, level)
+        rule8 = barely_above({"q": [seeds - level]}, [40])[1]
+        assert at_most_barely(ci) is (final < level + 0.1) and (rule8 == "**consistent**") is (final < level + 0.1)
 
 
 def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
@@ -553,9 +611,11 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
     assert keeps[0].endswith("(rule: 9) — state: step and square; QUICR's counterfactual: the agent removed at the "
-                             "current step only (a variant of the seed's eq. 4)")
-    assert "QUICR at 400 / at 40 = 0.64 [0.64, 0.64] (CI below the 80 % line)" in keeps[1]
-    assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.75 [0.75, 0.75] (CI below the 80 % line)" in keeps[1]
+                             "current step only (the current-step reading of the seed's eq. 4, the primary one)")
+    # 0.492 / 0.765 = 0.643 and 0.610 / 0.816 = 0.748, to three decimals.
+    assert "QUICR at 400 / at 40 = 0.643 [0.642, 0.644] (CI below the 80 % line)" in keeps[1]
+    assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.748 [0.746, 0.749] (CI below the 80 % line)" \
+        in keeps[1]
     assert "at 400: QUICR − random agents = +0.252 [" in keeps[1] and keeps[2] == "**not consistent**"
     assert keeps[3] == frozenset({("quicr", 40), ("quicr", 400)})
     every = next(c for c in claims if "at every size (rule: 10" in c[0])
@@ -686,7 +746,7 @@ def test_rules_seven_eight_and_twelve_get_no_degenerate_override() -> None:
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.2, quicr=0.26, dl=0.26)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    claims = {c[0].split(" (rule")[0]: c for c in fig_claims("Edge", early, final, first, None, flat, 0.263)}
+    claims = {c[0].split(" (rule")[0]: c for c in fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN)}
     assert claims["Local Q performs poorly"][2] == "**consistent**"
     assert not claims["Local Q performs poorly"][1].startswith("**degenerate**")
     # QUICR ends below random agents and its start: the rows that favour it are not consistent (rule 2), not degenerate.
@@ -699,8 +759,9 @@ def test_rules_seven_eight_and_twelve_get_no_degenerate_override() -> None:
     final = {k: m + noise for k, m in means.items()}
     first = {k: 0.26 + noise for k in means}
     rows = {c[0].split(" (rule")[0]: c for c in scaling_claims(final, first, {40: 0.263, 400: 0.24}, counts, "Edge")}
-    # Rule 8: below random at every size fails the claim; rule 12: both fall, below random: consistent.
-    assert rows["Q and local Q perform barely above random at every size"][2] == "**not consistent**"
+    # Rule 8: below random at every size is at most +0.1 above it (rules 7 and 8's one reading), so consistent by
+    # its own test, with no override; rule 12: both fall, below random: consistent.
+    assert rows["Q and local Q perform barely above random at every size"][2] == "**consistent**"
     assert rows["Q deteriorates as agents are added"][2] == "**consistent**"
     assert not any(c[1].startswith("**degenerate**") for c in rows.values())
     # Rule 9: QUICR below random agents at 400 has not learned: not consistent.
@@ -808,7 +869,7 @@ def test_quicr_below_random_agents_does_not_end_highest() -> None:
     flat = (0.001, -0.001, 0.003, 0.5, 10)
 
     def quicr_row(level: float) -> tuple[str, str, str]:
-        claims = fig_claims("Edge", early, final, first, None, flat, level)
+        claims = fig_claims("Edge", early, final, first, None, flat, level, gain_gap=EVEN)
         return next(c for c in claims if c[0].startswith("QUICR ends highest"))
 
     assert quicr_row(0.263)[2] == "**consistent**"  # highest, and above random agents
@@ -840,7 +901,7 @@ def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
     flat = (0.001, -0.001, 0.003, 0.5, 10)
 
     def quick_row(early: dict) -> tuple[str, str, str]:
-        claims = fig_claims("Edge", early, final, first, None, flat, 0.263)
+        claims = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN)
         return next(c for c in claims if c[0].startswith("QUICR learns quickly"))
 
     # Fig. 3 as measured: early QUICR 0.553 above local 0.544 and Q 0.261; DL's 0.6 does not count against it.
@@ -853,7 +914,7 @@ def test_quicr_learns_quickly_is_its_own_row_against_q_and_local() -> None:
     assert quick_row(finals(q=0.6, local=0.56, quicr=0.553, dl=0.5))[2] == "**not consistent**"
     # "QUICR ends highest" no longer reads the early window.
     ends = next(c for c in fig_claims("Edge", finals(q=0.6, local=0.6, quicr=0.1, dl=0.6), final, first, None, flat,
-                                      0.263) if c[0].startswith("QUICR ends highest"))
+                                      0.263, gain_gap=EVEN) if c[0].startswith("QUICR ends highest"))
     assert ends[2] == "**consistent**" and "early" not in ends[1]
 
 
@@ -941,8 +1002,8 @@ def test_the_discounted_rows_are_the_square_alone_rows_with_their_discount_named
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.2, quicr=0.3, dl=0.3)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    plain = fig_claims("Edge", early, final, first, None, flat, 0.263, state=SQUARE_STATE)
-    gamma = fig_claims("Edge", early, final, first, None, flat, 0.263, state=discounted_state(0.9))
+    plain = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, state=SQUARE_STATE)
+    gamma = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, state=discounted_state(0.9))
     assert [c[0] for c in gamma] == [c[0].replace(SQUARE_STATE, discounted_state(0.9)) for c in plain]
     assert [c[1:] for c in gamma] == [c[1:] for c in plain]
 
@@ -1025,23 +1086,89 @@ def test_long_runs_count_only_where_they_continue_the_runs_bit_for_bit() -> None
 
 
 def test_the_single_agent_control_is_one_learner_on_the_same_problem() -> None:
-    from analysis.gridworld import lone, single_agent_reading, single_agent_table
+    from analysis.gridworld import Control, lone, single_agent_reading, single_agent_table
 
     p = GridProblem.build("random", 6, 12, 5, token_seed=3)
     one = lone(p)
     assert (one.agents, one.side, one.horizon, one.values) == (1, 6, 5, p.values)
     noise = np.linspace(-0.001, 0.001, 10)
-    # With the step: 0.5 after a start of 0.2, above random agents' 0.1; alone: 0.05, below it (and its start).
-    runs = {("Edge", True): np.where(np.arange(100) < 20, 0.2, 0.5)[None, :] + noise[:, None],
-            ("Edge", False): np.where(np.arange(100) < 20, 0.2, 0.05)[None, :] + noise[:, None]}
-    table = single_agent_table(runs, {"Edge": 0.1})
+    # With the step: 0.5 after a start of 0.2, above the walker's 0.1; alone: 0.05, below it (and its start).
+    up = Control("Edge", True, 1.0, False, np.where(np.arange(100) < 20, 0.2, 0.5)[None, :] + noise[:, None], 0.1)
+    down = Control("Edge", False, 1.0, False, np.where(np.arange(100) < 20, 0.2, 0.05)[None, :] + noise[:, None], 0.1)
+    assert not up.fails and down.fails
+    assert down.vs_random[0] == pytest.approx(-0.05) and down.final == pytest.approx(0.05 + noise)
+    assert down.setting == "Edge, square alone, γ = 1, token paid once"
+    assert down.reason().startswith("the single-agent control of this setting fails (2.1: a lone Q-learner with the "
+                                    "same tokens, state, discount and token pay ends at 0.050 against one random "
+                                    "walker's 0.100, lone Q − random walker = -0.050 [-0.050, -0.050] (p = 0.002, "
+                                    "n = 10), below it by rule 2)")
+    table = single_agent_table([up, down])
     assert list(table["learned (rule 2)"]) == ["learned", "not learned: below"]
-    assert table.iloc[1]["final − random agents"] == "-0.050 [-0.050, -0.050], p = 0.002"
-    text = single_agent_reading(runs, {"Edge": 0.1})
-    assert "Edge, (step, square): above them; Edge, the square alone: below them." in text
-    assert "a lone Q-learner also ends below uniformly random agents (Edge tokens)" in text
-    runs[("Edge", False)] = runs[("Edge", True)]
-    assert "does not end below uniformly random agents" in single_agent_reading(runs, {"Edge": 0.1})
+    assert list(table["fails (below the walker): its setting's rows not testable"]) == ["no", "yes"]
+    assert table.iloc[1]["final − random walker"] == "-0.050 [-0.050, -0.050], p = 0.002"
+    text = single_agent_reading([up, down])
+    assert text.startswith("Read by rule 2 (paired over seeds), the lone Q-learner ends below the random walker in "
+                           "1 setting (Edge, square alone, γ = 1, token paid once), above the random walker in 1 "
+                           "setting (Edge, (step, square), γ = 1, token paid once).")
+    assert "every claim row of it (each figure's, at every size" in text
+    assert "no setting's control fails" in single_agent_reading([up])
+    # One layout per seed: each seed read against its own walker's level.
+    per_seed_level = Control("Random", True, 1.0, False, up.performance, np.full(10, 0.1) + noise, layouts=True)
+    assert per_seed_level.level_text() == "0.099–0.101" and not per_seed_level.fails
+    assert per_seed_level.setting.startswith("Random, one layout per seed, (step, square)")
+
+
+def test_a_failing_control_sets_every_row_of_its_setting_aside() -> None:
+    from analysis.gridworld import NOT_TESTABLE_MARK, Control, claims_table, control_lead, untestable
+    from analysis.text import Report
+
+    noise = np.linspace(-0.001, 0.001, 10)
+    down = Control("Edge", False, 1.0, False, np.full((10, 100), 0.05) + noise[:, None], 0.1)
+    up = Control("Edge", True, 1.0, False, np.full((10, 100), 0.5) + noise[:, None], 0.1)
+    s = grid_studies(quick=False)["grid_edge_40_square"]
+    rows = [("QUICR ends highest (rule: better) — s", "e", "**not consistent**"),
+            ("Local Q performs poorly (rule: 7) — s", "p", "**consistent**"),
+            ("Q deteriorates as agents are added (rule: 12 on the normalised gain, as read here) — s", "d",
+             NO_VERDICT)]
+    out = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=down,
+                       marks=[False, False, True])
+    # Every row, whatever its rule (7 and 12 too, which guard (ii) leaves judged), reads not testable here, its
+    # numbers kept after the control's figures.
+    assert [r[2] for r in out] == [NOT_TESTABLE_MARK] * 3 and not any(r[3] for r in out)
+    assert all(r[1].startswith(f"{NOT_TESTABLE_MARK}: the single-agent control of this setting fails") for r in out)
+    assert [r[1].rsplit("; ", 1)[1] for r in out] == ["e", "p", "d"]
+    # A control that does not fail leaves the setting judged as before, guard (ii) included.
+    kept = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=up)
+    assert [r[:3] for r in kept] == rows
+    guarded = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=up,
+                           untestable=untestable({"q": False}))
+    assert [r[2] for r in guarded] == [NOT_TESTABLE_MARK, "**consistent**", NO_VERDICT]
+    lead = control_lead([up, down])
+    assert lead.startswith("* The single-agent control of every setting judged (2.1: a lone Q-learner")
+    assert ("ends below one uniformly random walker by rule 2 in Edge, square alone, γ = 1, token paid once (0.050 "
+            "against 0.100), so every claim row of that setting reads **not testable here**; of the other 1 it ends "
+            "above the walker in 1 (rule 2).") in lead
+    # A control above the walker and one not told apart from it (a CI straddling the level) are counted apart.
+    tied = Control("Random", False, 0.99, False, np.full((10, 100), 0.1) + np.linspace(-0.01, 0.01, 10)[:, None], 0.1)
+    assert not tied.fails and control_lead([up, tied]).endswith(
+        "ends below one uniformly random walker in no setting; of the other 2 it ends above the walker in 1 and is not "
+        "told apart from it in 1 (rule 2).")
+
+
+def test_the_controls_cover_every_setting_judged_and_one_agent_pays_alike() -> None:
+    from analysis.gridworld import CONTROL_SETTINGS, single_agent_controls
+
+    assert {g for timed, g, literal in CONTROL_SETTINGS if not timed} == {1.0, *DISCOUNTS} >= set(SCALING_DISCOUNTS)
+    assert (True, 1.0, False) in CONTROL_SETTINGS and (True, 1.0, True) in CONTROL_SETTINGS
+    s = grid_studies(quick=True)["grid_edge_40"]
+    once = GridProblem.build("edge", 4, 3, 4)
+    literal = GridProblem(once.side, once.agents, once.horizon, once.values, "per_agent")
+    controls = single_agent_controls({("Edge", False): once, ("Edge", True): literal}, s, seeds=2, episodes=30)
+    assert set(controls) == {("Edge", t, g, lit) for t, g, lit in CONTROL_SETTINGS}
+    assert all(c.performance.shape == (2, 30) for c in controls.values())
+    # One agent never shares a token, so eq. 11 read literally pays as the default: the same runs bit for bit.
+    assert np.array_equal(controls[("Edge", True, 1.0, True)].performance,
+                          controls[("Edge", True, 1.0, False)].performance)
 
 
 def test_the_own_start_count_is_computed() -> None:
@@ -1052,7 +1179,7 @@ def test_the_own_start_count_is_computed() -> None:
     text = start_reading([(0, 9), (2, 8), (1, 5)])
     assert text.startswith(START_READING) and text.endswith(
         "3 of the 22 claim rows of this section would get another verdict at the figure's budget (before rule 1's "
-        "budget test and the not-testable guard), in 2 of its 3 claim tables.")
+        "budget test and the not-testable guards), in 2 of its 3 claim tables.")
 
 
 # --------------------------------------------------------------------------- QUICR removed for the whole episode
@@ -1095,8 +1222,8 @@ def test_the_whole_episode_rows_are_the_quicr_rows_with_their_counterfactual_nam
     first = finals(q=0.26, local=0.28, quicr=0.27, dl=0.27)
     early = finals(q=0.2, local=0.3, quicr=0.35, dl=0.36)
     flat = (0.001, -0.001, 0.003, 0.5, 10)
-    now = fig_claims("Edge", early, final, first, None, flat, 0.263)
-    whole = fig_claims("Edge", early, final, first, None, flat, 0.263, counterfactual=EPISODE_COUNTERFACTUAL)
+    now = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN)
+    whole = fig_claims("Edge", early, final, first, None, flat, 0.263, gain_gap=EVEN, counterfactual=EPISODE_COUNTERFACTUAL)
     assert [c[0] for c in whole] == [c[0].replace(COUNTERFACTUAL, EPISODE_COUNTERFACTUAL) for c in now]
     assert [c[1:] for c in whole] == [c[1:] for c in now]
     # The rows that read QUICR are exactly those that name its counterfactual; "Q eventually outperforms local Q"
@@ -1142,3 +1269,20 @@ def test_the_lead_puts_the_two_readings_of_the_counterfactual_side_by_side() -> 
             "2 not consistent.") in text
     assert gathered(text) == []  # not claim tables: the verdict table gathers the figures' rows once
     assert whole_episode_lead([]) == []
+
+
+def test_the_reports_own_start_count_covers_every_claim_table_of_the_section() -> None:
+    # The count printed with START_READING names every claim table and row of section 2 as the report prints them,
+    # the whole-episode tables included (the referee's minor 1: it once missed those).
+    report = Path(__file__).resolve().parents[2] / "analysis" / "REPORT.md"
+    text = report.read_text(encoding="utf-8")
+    if HEADING not in text:
+        pytest.skip("the report has no grid-world section")
+    section = text.split(HEADING, 1)[1].split("\n## ", 1)[0]
+    lines = section.splitlines()
+    starts = [i for i, line in enumerate(lines) if line.startswith("| seed's claim | measured here | verdict |")]
+    rows = sum(next((j for j in range(i + 2, len(lines)) if not lines[j].startswith("|")), len(lines)) - i - 2
+               for i in starts)
+    printed = re.search(r"of the (\d+) claim rows of this section would get another verdict .* of its (\d+) claim "
+                        r"tables\.", section)
+    assert printed is not None and (int(printed.group(1)), int(printed.group(2))) == (rows, len(starts))

@@ -354,6 +354,14 @@ def test_only_rows_rule_1_withholds_leave_a_sentence_to_the_rows_that_were_judge
     words = {key[2]: word for key, word in verdicts.sentence_words(found).items()}
     # A straddle of rule 4 was judged and could not decide: beside a consistent row, the sentence is mixed.
     assert words == {"DL has similar problems": "mixed", "QUICR ends above Q": "consistent", "Q is poor": "no verdict"}
+    # A row not testable in its setting (a lone learner fails there) was not judged either: beside a judged row it
+    # leaves the sentence to it, and alone it gives the sentence its word.
+    table = ("### 2.2 Fig. 3\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+             + f"| QUICR ends highest {v} γ = 0.95 | the lone learner ends below one walker | **not testable here** |\n"
+             f"| QUICR ends highest {v} γ = 0.9 | +0.05 (p = 0.001) | **consistent** |\n"
+             f"| DL stagnates {v} γ = 0.95 | the lone learner ends below one walker | **not testable here** |\n")
+    words = {key[2]: word for key, word in verdicts.sentence_words(verdicts.claims(table)).items()}
+    assert words == {"QUICR ends highest": "consistent", "DL stagnates": "not testable here"}
 
 
 def test_the_glance_gives_the_answer_by_setting_where_it_turns_and_the_rows_in_an_appendix() -> None:
