@@ -143,7 +143,9 @@ RULES = (
     "below 10, **no verdict** when the CIs span 10 or run through infinity (a rival gain that resamples to 0 or "
     f"below). QUICR's gain is at most 1, so a ratio of 10 needs a rival gain of at most {SMALL_GAIN:g}: where a "
     f"rival's own gain has a 95 % CI reaching {SMALL_GAIN:g} or below the ratio is set by that near-zero denominator, "
-    "not by QUICR, and is unstable (its row says so); the raw ratio of final G/G* is printed beside.\n"
+    "not by QUICR, and is unstable (its row says so); the raw ratio of final G/G* is printed beside. Rule 1 reads "
+    "rule 6 both ways: a ratio moves with its denominator, so a learner still falling (its final minus its final "
+    "at half the budget has a CI below −0.02) is read again with that change once more too, as a rising one is.\n"
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
     "and 3. **Local forms**, each stated in full where it is applied: section "
@@ -291,6 +293,12 @@ def rising(final: np.ndarray, half: np.ndarray) -> bool:
     return final.size == half.size and final.size > 1 and compare(final, half).ci[0] > MARGIN
 
 
+def falling(final: np.ndarray, half: np.ndarray) -> bool:
+    """*Still falling*, :func:`rising`'s mirror: the paired difference final − half has a 95 % CI below −MARGIN."""
+    final, half = np.asarray(final, dtype=float), np.asarray(half, dtype=float)
+    return final.size == half.size and final.size > 1 and compare(final, half).ci[1] < -MARGIN
+
+
 def extended(final: np.ndarray, half: np.ndarray) -> np.ndarray:
     """The finals rule 1 re-reads a verdict on: each seed's final plus its own second-half gain once more when
     :func:`rising` (another half budget at the last half's pace), the finals themselves otherwise."""
@@ -313,7 +321,8 @@ def extended_final(s: CurveStats) -> np.ndarray:
     return extended(s.final, s.half_final)
 
 
-def settle(judge: Callable[[dict], object], finals: dict, halves: dict) -> tuple[object, str]:
+def settle(judge: Callable[[dict], object], finals: dict, halves: dict, *,
+           both_ways: bool = False) -> tuple[object, str]:
     """Rule 1's budget test of any verdict: ``judge`` (finals by key -> its outcome: True, False or None) read on
     the per-seed ``finals`` and again on :func:`extended` finals, every key's finals at half the budget in
     ``halves`` (a key without them is read as settled).
@@ -323,17 +332,25 @@ def settle(judge: Callable[[dict], object], finals: dict, halves: dict) -> tuple
     finals differs from it; ``note`` names the still-rising keys and what the extension gives ("" when none rises).
     The one test of every section's budget (sections 3-6, 8, 9; the grid world's :class:`Settling` reads
     :func:`rising` and :func:`extended` too).
+
+    With ``both_ways`` a key still falling (:func:`falling`) is read again with its second-half change once more
+    too: rule 6 reads a ratio whose denominator is a rival's gain, which a fall moves as much as a rise does.
     """
     outcome = judge(finals)
     up = [k for k in finals if k in halves and rising(finals[k], halves[k])]
-    if not up:
+    down = [k for k in finals if both_ways and k in halves and falling(finals[k], halves[k])]
+    if not up and not down:
         return outcome, ""
-    again = judge({k: extended(v, halves[k]) if k in halves else v for k, v in finals.items()})
-    names = _key_names(up)
+    moved = {k: 2 * np.asarray(v, dtype=float) - np.asarray(halves[k], dtype=float) if k in down
+             else extended(v, halves[k]) if k in halves else v for k, v in finals.items()}
+    again = judge(moved)
+    names = "; ".join(part for part in (f"{_key_names(up)} still rising" if up else "",
+                                        f"{_key_names(down)} still falling" if down else "") if part)
+    change = "gain" if not down else "second-half change"
     if again == outcome:
-        return outcome, f"rule 1 (budget): {names} still rising, the verdict stands with its gain once more"
+        return outcome, f"rule 1 (budget): {names}, the verdict stands with its {change} once more"
     said = word(*again) if isinstance(again, tuple) else word(again)
-    return None, (f"rule 1 (budget): not settled, {names} still rising: with its gain once more the verdict would "
+    return None, (f"rule 1 (budget): not settled, {names}: with its {change} once more the verdict would "
                   f"be {said.strip('*')}")
 
 

@@ -286,14 +286,15 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     def pick(*keys) -> tuple[dict, dict]:
         return {k: finals[k] for k in keys}, {k: halves[k] for k in keys}
 
-    def judged(judge, *keys) -> tuple[object, str]:
-        outcome, note = curves.settle(judge, *pick(*keys))
+    def judged(judge, *keys, both_ways: bool = False) -> tuple[object, str]:
+        outcome, note = curves.settle(judge, *pick(*keys), both_ways=both_ways)
         return outcome, f"; {note}" if note else ""
 
     # Rule 6, against Q alone: the seed's "existing methods" are "standard Q-learning" (its introduction).
+    # Rule 6's ratios move with their denominators either way: a rival still falling is re-read too.
     ten, ten_note = judged(lambda f: ten_times({n: gain_ratio_finals(f[("quicr", n)], f[("q", n)], levels[n])
                                                 for n in counts}, learned),
-                           *[(a, n) for n in counts for a in ("quicr", "q")])
+                           *[(a, n) for n in counts for a in ("quicr", "q")], both_ways=True)
     q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
     # Rule 14 at the largest size: episode 0 minus the final above 0 by rule 2.
     start_below, start_drop = curves.above(-gains[last]["q_vs_start"], np.zeros_like(gains[last]["q_vs_start"]))
@@ -320,7 +321,7 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     pairs = [(rival, n) for rival in RIVALS for n in counts]
     fold, fold_note = judged(lambda f: ten_times({(r, n): gain_ratio_finals(f[("quicr", n)], f[(r, n)], levels[n])
                                                   for r, n in pairs}, {(r, n): learned[n] for r, n in pairs}),
-                             *[(a, n) for n in counts for a in ("quicr", *RIVALS)])
+                             *[(a, n) for n in counts for a in ("quicr", *RIVALS)], both_ways=True)
     claims = [
         (f"QUICR up to ten times better than standard Q-learning (the seed's introduction) {VARIANT} against Q",
          f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6", v(ten)),

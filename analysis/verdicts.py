@@ -182,11 +182,10 @@ def set_apart(c: Claim) -> str | None:
     signature of the seed's cause, not a test), *own reading* (:data:`PROJECT_READING`: this project's hypothesis),
     *sensitivity* (:data:`SENSITIVITY`: another reading of a definition, beside the row that gives the verdict).
 
-    A favoured learner whose learned test cannot decide makes a row degenerate whichever way its comparison points:
-    opened by :data:`analysis.curves.DEGENERATE` (no verdict) or by :data:`analysis.curves.CONTRADICTED` (not
-    consistent, resting on the comparison alone). What sets the row apart is the test bed, which cannot show that
-    learner learned, not the direction of the result, so both are counted the same way."""
-    if c.evidence.startswith((curves.DEGENERATE, curves.CONTRADICTED)):
+    A row marked :data:`analysis.curves.CONTRADICTED` (a favoured learner's learned test cannot decide, but the
+    comparison is significantly against the sentence) is substantive, as the Scope's rule 2 says: it stays not
+    consistent, and counts, its p corrected by Holm's like any other."""
+    if c.evidence.startswith(curves.DEGENERATE):
         return APART[0]
     if by_construction(c):
         return APART[1]
@@ -230,8 +229,9 @@ def apart_tally(found: list[Claim]) -> str:
 
     meaning = {
         "degenerate": "no learner the row compares has learned, or a learner it favours has a learned test that "
-                      "cannot decide, whichever way the comparison points; the evidence opens with the mark "
-                      "(degenerate, or against the sentence)",
+                      "cannot decide and the comparison does not contradict the sentence (rule 2); the evidence opens "
+                      "with the mark. A row whose comparison is significantly against the sentence there is marked "
+                      "*against the sentence* and counted, as rule 2 says",
         "by construction": "eq. 11 read literally, where QUICR's runs are local Q's bit for bit, and the row sets "
                            "QUICR against local Q",
         "signature": "a signature of the seed's cause, not a test of it",
@@ -252,7 +252,7 @@ def apart_tally(found: list[Claim]) -> str:
 MIXED = "mixed"
 #: Words with which a no verdict row's evidence says that rule 1 withheld it (the study too small, or a learner it
 #: reads still rising) rather than that a test could not decide.
-WITHHELD = ("no verdict by rule 1", "so withheld", "unconverged")
+WITHHELD = ("no verdict by rule 1", "so withheld", "unconverged", "rule 1 (budget): not settled")
 
 
 def withheld(c: Claim) -> bool:

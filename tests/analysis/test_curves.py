@@ -359,3 +359,27 @@ def test_rule_1_settles_any_verdict_and_withholds_it_only_where_the_extension_ch
                                         "the verdict would be not consistent")
     assert curves.settle(judge, finals, {})[0] is True
     assert curves.settle(lambda f: (False, True), finals, halves)[1].endswith("the verdict stands with its gain once more")
+
+
+def test_rule_1_both_ways_reads_a_falling_denominator_again_too() -> None:
+    # Local Q falling by 0.03 over the second half (0.75 → 0.72 at a random level of 0.70: gain 0.167 → 0.067);
+    # QUICR settled at 0.97 (gain 0.9). The ratio 13.5 has a bounded CI above 10, but with the fall once more local
+    # ends at 0.69, below random: the ratio has no bound, and rule 6 both ways withholds it.
+    from analysis import seed_figures
+
+    noise = np.array([0.0, 0.001, -0.001, 0.0005, -0.0005, 0.0002, -0.0002, 0.0004, -0.0004, 0.0001])
+    finals = {("quicr", 40): 0.97 + noise, ("local", 40): 0.72 + noise}
+    halves = {("quicr", 40): 0.97 + noise, ("local", 40): 0.75 + noise}
+    assert curves.falling(finals[("local", 40)], halves[("local", 40)])
+    assert not curves.rising(finals[("local", 40)], halves[("local", 40)])
+
+    def judge(f):
+        return seed_figures.ten_times({40: seed_figures.gain_ratio_finals(f[("quicr", 40)], f[("local", 40)], 0.70)},
+                                      {40: True})
+
+    assert judge(finals) is True
+    # One way (rule 1 as the other rules read it), a fall does not move a verdict; both ways, it withholds this one.
+    assert curves.settle(judge, finals, halves) == (True, "")
+    outcome, note = curves.settle(judge, finals, halves, both_ways=True)
+    assert outcome is None and note == ("rule 1 (budget): not settled, local at 40 still falling: with its "
+                                        "second-half change once more the verdict would be no verdict")

@@ -322,9 +322,10 @@ def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_a
     assert "set apart" not in verdicts.setting_table(found, apart=False)[0]
 
 
-def test_a_degenerate_row_is_set_apart_whichever_way_its_comparison_points_and_still_named() -> None:
+def test_a_degenerate_row_is_set_apart_and_named_but_one_against_the_sentence_counts() -> None:
     # The freeway's case: QUICR's learned test cannot decide in both rows; one comparison does not contradict the
-    # sentence (no verdict), the other does (not consistent). Both are set apart, and the glance names the sentences.
+    # sentence (degenerate: no verdict, set apart but named), the other does (not consistent, counted as rule 2
+    # says; with Holm's correction read in, a p it does not keep makes it no verdict).
     def row(sentence: str, verdict: str, mark: str) -> verdicts.Claim:
         return verdicts.Claim(heading="6.6 Freeway", anchor="x", claim=f"{sentence} — score in the episodes",
                               verdict=verdict, evidence=f"{mark}: the learned test of QUICR cannot decide; -0.006 "
@@ -334,11 +335,12 @@ def test_a_degenerate_row_is_set_apart_whichever_way_its_comparison_points_and_s
              row("QUICR ends above Q", "**not consistent**", curves.CONTRADICTED),
              verdicts.Claim(heading="6.5 Ring", anchor="y", claim="QUICR ends above DL", verdict="**consistent**",
                             evidence="+0.08 (p = 0.00012, n = 14)", sentence="QUICR ends above DL", number="6.5")]
-    assert [verdicts.set_apart(c) for c in found] == ["degenerate", "degenerate", None]
-    assert verdicts.sentence_words(found) == {("6.5", "6.5 Ring", "QUICR ends above DL"): "consistent"}
-    assert verdicts.in_short(found) == [
-        f"- *{verdicts.SETTINGS[-1]}*: **consistent**: QUICR ends above DL (6.5). **set apart (degenerate)**: "
-        "QUICR ends above Local Q (6.6); QUICR ends above Q (6.6)."]
+    assert [verdicts.set_apart(c) for c in found] == ["degenerate", None, None]
+    assert verdicts.sentence_words(found) == {("6.6", "6.6 Freeway", "QUICR ends above Q"): "not consistent",
+                                              ("6.5", "6.5 Ring", "QUICR ends above DL"): "consistent"}
+    assert verdicts.in_short(found, frozenset({id(found[1])})) == [
+        f"- *{verdicts.SETTINGS[-1]}*: **consistent**: QUICR ends above DL (6.5). **no verdict**: QUICR ends above Q "
+        "(6.6) ‡. **set apart (degenerate)**: QUICR ends above Local Q (6.6)."]
 
 
 def test_only_rows_rule_1_withholds_leave_a_sentence_to_the_rows_that_were_judged() -> None:
@@ -348,9 +350,10 @@ def test_only_rows_rule_1_withholds_leave_a_sentence_to_the_rows_that_were_judge
              f"| DL has similar problems {v} ends below QUICR | +0.01 (p = 0.001) | **consistent** |\n"
              f"| QUICR ends above Q {v} at 50 | +0.1 (p = 0.001) | **consistent** |\n"
              f"| QUICR ends above Q {v} at 500 | no verdict by rule 1: 150 < 2000 episodes | **no verdict** |\n"
-             f"| Q is poor {v} at 40 | rule 1 (budget): still rising: q at 40 …, so withheld | **no verdict** |\n")
+             f"| Q is poor {v} at 40 | rule 1 (budget): still rising: q at 40 …, so withheld | **no verdict** |\n"
+             f"| Q is poor {v} at 500 | rule 1 (budget): not settled, local at 500 still falling: … | **no verdict** |\n")
     found = verdicts.claims(table)
-    assert [verdicts.withheld(c) for c in found] == [False, False, False, True, True]
+    assert [verdicts.withheld(c) for c in found] == [False, False, False, True, True, True]
     words = {key[2]: word for key, word in verdicts.sentence_words(found).items()}
     # A straddle of rule 4 was judged and could not decide: beside a consistent row, the sentence is mixed.
     assert words == {"DL has similar problems": "mixed", "QUICR ends above Q": "consistent", "Q is poor": "no verdict"}
