@@ -575,16 +575,26 @@ def grid_turns(found: list[Claim]) -> str:
     """One sentence: of the grid world's seed sentences judged in more than one of its settings, how many get
     different verdicts across them (the rows' words per :func:`sentence_words`, within each setting)."""
     words: dict[tuple[str, str], dict[str, str]] = {}
+    untestable: list[str] = []
     for label in (label for label in SETTINGS if label.startswith("grid world")):
-        for (number, _, sentence), word in sentence_words([c for c in found if setting(c) == label]).items():
-            words.setdefault((number, short_sentence(sentence)), {})[label] = word
+        said = sentence_words([c for c in found if setting(c) == label])
+        if said and set(said.values()) == {curves.NOT_TESTABLE}:
+            # A setting where nothing is testable says no verdict differs from another's: left out of the count.
+            untestable.append(label)
+            continue
+        for (number, _, sentence), word in said.items():
+            if word != curves.NOT_TESTABLE:
+                words.setdefault((number, short_sentence(sentence)), {})[label] = word
     several = {key: by for key, by in words.items() if len(by) > 1}
     if not several:
         return ""
     turning = [key for key, by in several.items() if len(set(by.values())) > 1]
+    left_out = (f" Left out of the count, as every sentence there is {curves.NOT_TESTABLE}: "
+                + "; ".join(f"*{label}*" for label in untestable) + "." if untestable else "")
     return (f"*The grid world's answer depends on its setting*: {len(turning)} of the {len(several)} seed sentences "
-            "that section 2 judges in more than one setting (the learners' state, the discount, the token pay, QUICR's counterfactual) get "
-            "different verdicts across them; section 2 opens with them side by side.")
+            "that section 2 judges in more than one setting (the learners' state, the discount, the token pay, QUICR's "
+            "counterfactual), counting only the verdicts a setting could give, get different verdicts across them; "
+            "section 2 opens with them side by side." + left_out)
 
 
 def robustness_counts(markdown: str) -> list[str]:

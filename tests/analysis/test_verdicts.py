@@ -400,3 +400,24 @@ def test_a_test_printed_in_several_rows_of_a_section_is_one_test_of_holms_family
              f"| QUICR ends highest | {same} | **consistent** |\n")
     # The same comparison twice in 2.2 is one test; in 2.3 it is another section's test.
     assert sorted(verdicts.test_family(verdicts.claims(table))) == [1e-05, 1e-05, 0.001, 0.003]
+
+
+def test_the_grid_turns_count_leaves_out_verdicts_a_setting_could_not_give() -> None:
+    def claim(sentence: str, context: str, verdict: str) -> verdicts.Claim:
+        return verdicts.Claim(heading="2.2 x", anchor="x", claim=f"{sentence} — {context}", verdict=verdict,
+                              evidence="", sentence=sentence, number="2.2")
+
+    seed, discount, package = ("state: the square alone (the seed's)", "state: the square alone (the seed's), "
+                               "discount γ = 0.9", "state: step and square")
+    found = [claim("QUICR ends highest", seed, "**not testable here**"),
+             claim("DL stagnates", seed, "**not testable here**"),
+             claim("QUICR ends highest", discount, "**consistent**"),
+             claim("QUICR ends highest", package, "**consistent**"),
+             claim("DL stagnates", discount, "**not testable here**"),
+             claim("DL stagnates", package, "**not consistent**")]
+    text = verdicts.grid_turns(found)
+    # The seed's setting is not testable throughout and DL's discounted row could not be judged: of the one sentence
+    # judged in two settings, none differs. Without the guard the count would be 2 of 2.
+    assert text.startswith("*The grid world's answer depends on its setting*: 0 of the 1 seed sentences")
+    assert text.endswith(f"Left out of the count, as every sentence there is not testable here: "
+                         f"*{verdicts.GRID_SETTINGS[0]}*.")
