@@ -311,7 +311,7 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     constant, constant_note = judged(
         lambda f: (max(f[("local", n)].mean() for n in counts) - min(f[("local", n)].mean() for n in counts) <= 0.05
                    and max(f[("local", n)].mean() for n in counts) < min(f[("quicr", n)].mean() for n in counts)),
-        *[(a, n) for n in counts for a in ("local", "quicr")])
+        *[(a, n) for n in counts for a in ("local", "quicr")], both_ways=True)  # a level moves with a fall too
     quicr = {n: gains[n]["stats"]["quicr"].final for n in (first, last)}
     quicr_ci = {n: curves.interval(quicr[n]) for n in (first, last)}
     improves, improves_note = judged(lambda f: curves.interval(f[("quicr", last)])[0]
