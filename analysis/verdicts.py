@@ -597,6 +597,31 @@ def grid_turns(found: list[Claim]) -> str:
             "section 2 opens with them side by side." + left_out)
 
 
+def sensitivity_turns(found: list[Claim]) -> list[str]:
+    """Bullets: each seed sentence whose sensitivity readings (rows :func:`set_apart` calls *sensitivity*: another
+    reading of a definition) give other words than its verdict in the same setting (a verdict that is not mixed),
+    each reading named by what its claim says that the verdict rows' claims do not, so that what the verdict turns
+    on is read beside it."""
+    def parts(c: Claim) -> list[str]:
+        return [p.strip() for p in c.claim.split(VARIANT, 1)[-1].split(";")] if VARIANT in c.claim else []
+
+    out = []
+    for label in SETTINGS:
+        rows = [c for c in found if setting(c) == label]
+        for (number, heading, sentence), word in sentence_words(rows).items():
+            if word == MIXED:
+                continue
+            same = [c for c in rows if (c.number, c.heading, c.sentence) == (number, heading, sentence)]
+            shared = {p for c in same if set_apart(c) is None for p in parts(c)}
+            readings = [c for c in same if set_apart(c) == "sensitivity"]
+            if any(c.word != word for c in readings):
+                said = "; ".join(f"{', '.join(p for p in parts(c) if p not in shared) or c.claim}: {c.word}"
+                                 for c in readings)
+                out.append(f"*It turns on a reading*: {short_sentence(sentence)} ({number}; {label}) is {word}; "
+                           f"read otherwise ({SENSITIVITY.rstrip(':')}): {said}.")
+    return out
+
+
 def robustness_counts(markdown: str) -> list[str]:
     """Bullets: each claim of the robustness grid's cell-count table (:data:`CELL_COUNTS`) at the size whose seeds
     rule 1 accepts, with the cells where it holds on each road set, so that a verdict of the default cell can be
@@ -657,7 +682,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
         return "\n".join(lines + ["No claim table in this report.", ""])
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
     changed, cells = setting_changes(t.found, t.lost_ids)
-    turns = [grid_turns(t.found), *robustness_counts(markdown), *extensions(markdown)]
+    turns = [grid_turns(t.found), *sensitivity_turns(t.found), *robustness_counts(markdown), *extensions(markdown)]
     lines += [
         "The seed's sentences, each judged in the claim tables of its section by the rules of "
         f"[Definitions and verdict rules]({report_name}#definitions-and-verdict-rules), gathered here at each assembly "

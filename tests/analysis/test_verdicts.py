@@ -421,3 +421,17 @@ def test_the_grid_turns_count_leaves_out_verdicts_a_setting_could_not_give() -> 
     assert text.startswith("*The grid world's answer depends on its setting*: 0 of the 1 seed sentences")
     assert text.endswith(f"Left out of the count, as every sentence there is not testable here: "
                          f"*{verdicts.GRID_SETTINGS[0]}*.")
+
+
+def test_a_sentence_whose_sensitivity_readings_differ_from_its_verdict_is_named_with_them() -> None:
+    v, sense = verdicts.VARIANT, verdicts.SENSITIVITY
+    table = ("### 5. Fig. 10\n\n| seed's claim | effect | verdict |\n|---|---|---|\n"
+             f"| DL nearly identical to QUICR {v} with DL's counterfactual at the start road | +0.012 | **consistent** |\n"
+             f"| DL nearly identical to QUICR {v} with DL's counterfactual at road 0 | {sense} -0.040 | **not consistent** |\n"
+             f"| DL nearly identical to QUICR {v} with DL's counterfactual at road 4 | {sense} -0.017 | **partly consistent** |\n"
+             f"| Q learns slowly {v} at 50 | 3× | **consistent** |\n"
+             f"| Q learns slowly {v} on the other roads | {sense} 4× | **consistent** |\n")
+    assert verdicts.sensitivity_turns(verdicts.claims(table)) == [
+        f"*It turns on a reading*: DL nearly identical to QUICR (5; {verdicts.SETTINGS[-3]}) is consistent; read "
+        "otherwise (a sensitivity reading, not the sentence's verdict): with DL's counterfactual at road 0: not "
+        "consistent; with DL's counterfactual at road 4: partly consistent."]
