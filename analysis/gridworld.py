@@ -77,14 +77,19 @@ SQUARE = {"grid_edge_40": "grid_edge_40_square", "grid_random_40": "grid_random_
 STATE = "state: step and square"
 #: How the claims of those runs name their state.
 SQUARE_STATE = "state: the square alone (the seed's)"
-#: Appended to the setting of every claim row that reads QUICR: its counterfactual. The seed's eq. 4 admits two
-#: readings of which token history the counterfactual keeps (:data:`GRID_NOTE`); the package's ``quicr`` is the
-#: current-step reading, the one the primary verdicts use.
-COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed at the current step only (the current-step reading of "
-                  "the seed's eq. 4, the primary one)")
-#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``), the whole-episode reading of eq. 4.
-EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the whole-episode reading "
-                          "of the seed's eq. 4)")
+#: The seed's Sec. 3.3 on the counterfactual state, quoted where the section says whose definition is whose.
+SEED_COUNTERFACTUAL = ("the seed's Sec. 3.3: the counterfactual \"should be independent of all the previous states\", "
+                       "and \"(s_t − s_{t,i} + c) is independent of the actions of agent i, since it is formed by "
+                       "moving agent i to the absorbing state c from which it cannot emerge\"")
+#: Appended to the setting of every claim row that reads QUICR: its counterfactual (:data:`GRID_NOTE`). The package's
+#: ``quicr`` removes the agent at the current step only, keeping the tokens it observed before: this package's
+#: variant, whose counterfactual state depends on the agent's past actions, which the seed's definition rules out.
+COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed at the current step only (this package's variant, "
+                  "not the seed's definition)")
+#: The same for the rows that read the :data:`WHOLE` studies (``quicr_episode``): the seed's definition (Sec. 3.3).
+#: Keeps analysis.verdicts.WHOLE_EPISODE ("the agent removed for the whole episode"), by which it places the rows.
+EPISODE_COUNTERFACTUAL = ("QUICR's counterfactual: the agent removed for the whole episode (the seed's definition, "
+                          "Sec. 3.3)")
 
 
 def reads_quicr(row: tuple) -> bool:
@@ -118,8 +123,8 @@ DISCOUNTED_SCALING = {(key, g): f"{SQUARE[key]}_discount{round(g * 100):03d}"
 GAMMA_MARK = "γ sensitivity"
 
 
-#: QUICR with the agent in the absorbing state for the whole episode (the learner ``quicr_episode``, the other reading
-#: of the seed's r_t(s_t − s_{t,i} + c)): every study whose rows read QUICR, and the budget test's long runs, again with
+#: QUICR with the agent in the absorbing state for the whole episode (the learner ``quicr_episode``, the seed's
+#: definition of r_t(s_t − s_{t,i} + c), Sec. 3.3): every study whose rows read QUICR, and the budget test's long runs, again with
 #: that learner alone, every other option, seed and budget unchanged. A trial's random stream derives from the run seed
 #: and the trial alone, whatever the learner, so these runs share each seed's draws with the base study's learners, and
 #: the base study read with QUICR's runs replaced by these is the study with the whole-episode counterfactual
@@ -184,9 +189,10 @@ SECTION_RULES = (
       f"significantly below either), **partly consistent** when the CI contains {KEEPS:g} and QUICR has learned; "
       f"where QUICR's learned test cannot decide, **no verdict** (degenerate, the Scope's rule 2) unless the CI lies "
       f"below {KEEPS:g}. The verdict is at the figure's budget, under rule 1 (where QUICR is still rising at 40 or "
-      f"at the largest size, the long runs, both sizes at {LONG_FACTOR:g}× that budget, decide if they show it "
-      "settled; otherwise the row keeps its verdict where the Scope's extended re-read gives the same, and has no "
-      "verdict where it does not); the long runs' ratio is printed in the row's "
+      f"at the largest size and the long runs, both sizes at {LONG_FACTOR:g}× that budget, cover it, the row is read "
+      "on the long finals, and where QUICR is still rising at their own end it keeps that verdict only where the "
+      "Scope's re-read of the long finals gives the same; without long runs it keeps its verdict where the Scope's "
+      "re-read at the budget gives the same; elsewhere no verdict); the long runs' ratio is printed in the row's "
       "evidence, and so is the verdict at the lines " + ", ".join(f"{line:g}" for line in KEEPS_LINES)
       + f", a sensitivity of the line ({KEEPS:g} decides). The ratio is of "
       f"performances over the normaliser, an upper bound ({section_number('gridworld', 1)} says at which study sizes it "
@@ -234,15 +240,20 @@ RULE1_BUDGET = (
     f"the first episodes (\"learns quickly\", \"faster at first\": the first {EARLY:.0%} of episodes) reads a "
     "curve's speed, which more budget does not move: as the Scope's rules on a curve's shape and speed, it is not "
     "re-read, and keeps its verdict (its evidence names the still-rising learners). A verdict on the finals that "
-    "reads a still-rising learner at a size is decided by the long runs where they show every such learner settled: "
-    "they continue the same runs (their first episodes are these runs bit for bit) and the learner is not still "
-    "rising by the same test at their own end; the verdict is then read on the long finals (long runs: in Figs. 4 "
-    f"and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every learner at 40 agents "
-    f"read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for {LONG_FACTOR_40:g}× the "
-    "budget, in the main runs only). Elsewhere the Scope's re-read decides: the verdict is read again with each "
-    "still-rising learner's per-seed finals raised by its own second-half gain once more (another half budget at "
-    "the last half's pace; `Settling.extended`); where that gives the same verdict the row keeps it, and says so, "
-    "and where it gives another the row is **no verdict**, its evidence opened by \"unconverged\" and both words. "
+    "reads a still-rising learner at a size is read on the long runs where they cover every such learner (long runs: "
+    f"in Figs. 4 and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every learner at "
+    f"40 agents read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for {LONG_FACTOR_40:g}× "
+    "the budget, in the main runs only; they continue the same runs, their first episodes these runs bit for bit): "
+    "the verdict is read on the long finals, the furthest data there is. Where no learner the row reads is still "
+    "rising at the long runs' own end (by the same test), that verdict decides. Where one is, the Scope's re-read is "
+    "applied to the long runs: the row is read again with each such learner's long finals raised by its own "
+    "second-half gain in the long runs once more (another half of the long budget at their last half's pace; "
+    "`Settling.extended`); where the two agree the row keeps the long finals' verdict, and says so, and where they "
+    "differ it is **no verdict**, its evidence opened by \"unconverged\" and both words. A row that reads a "
+    "still-rising learner with no long run is read by the Scope's re-read at the figure's budget: the verdict is read "
+    "again with each still-rising learner's per-seed finals raised by its own second-half gain once more; where that "
+    "gives the same verdict the row keeps it, and says so, and where it gives another the row is **no verdict**, "
+    "its evidence opened by \"unconverged\" and both words. "
     "Rule 10's **not consistent** is decided by any one size where a rival is better than QUICR, so that row reads "
     "the pairs of those sizes alone: the other sizes cannot undo it. Each claim table has the gains of its study "
     "above it."
@@ -292,8 +303,14 @@ NOT_TESTABLE_RULE = (
     "**Not testable here: two guards, each applied per setting** (a figure's tokens, the learners' state, the token "
     "pay and the discount; `Control` and `untestable` in `analysis/gridworld.py`). (i) *The single-agent control "
     f"fails.* Every setting judged has its control ({section_number('gridworld', 1)}): a lone Q-learner with the "
-    "setting's tokens, state, discount and token pay, where Q's, local Q's and QUICR's rewards are the same. Where its "
-    "final lies significantly below one uniformly random walker's level (rule 2, paired over seeds), Q-learning "
+    "setting's tokens, state, discount and token pay, where Q's, local Q's and QUICR's rewards are the same. It "
+    "*fails* where its final lies below one uniformly random walker's level by rule 2 (paired over seeds) and by more "
+    f"than rule 3's margin: the 95 % CI of its final minus the walker's level lies wholly below −{curves.MARGIN:g}. "
+    "The margin: the guard sets a whole setting aside, so it asks for a failure of practical "
+    "size, not a shortfall of a few hundredths whose CI reaches inside rule 3's equivalence margin "
+    f"(±{curves.MARGIN:g}). A control below the walker "
+    "by less than the margin does not fail: its setting is judged as usual, and each of its claim rows (and the "
+    "section's lead) notes the shortfall. Where the control fails, Q-learning "
     "ends below random on the setting's problem with no other agent and no multiagent reward in it, and every "
     "claim row of the setting "
     "(at every size, with either counterfactual, whatever its rule) reads **not testable here** in place of a "
@@ -695,17 +712,21 @@ def early_window(claim: str) -> bool:
 def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[tuple[str, str, str, frozenset]],
                  settled: dict[tuple[str, int], Settling],
                  longer: list[tuple[str, str, str, frozenset]] | None = None,
-                 long_settled: dict[tuple[str, int], Settling] | None = None) -> list[tuple[str, str, str]]:
+                 long_settled: dict[tuple[str, int], Settling] | None = None,
+                 long_extended: list[tuple[str, str, str, frozenset]] | None = None) -> list[tuple[str, str, str]]:
     """The Scope's rule 1 on the budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
 
     A row that reads no still-rising (learner, size) keeps its verdict, and so does a row on the first episodes
     (:func:`early_window`), whose window more budget does not move; its evidence names the still-rising learners it
-    is exempt from. A row on the finals that reads one is decided by the long runs where they show every such pair
-    settled (in ``long_settled`` and not still rising at their own end): the verdict is the one ``longer`` gives (the
-    row read with every long final there is). Otherwise the Scope's re-read decides: ``extended`` (every
-    still-rising pair's :attr:`Settling.extended` finals: its second-half gain once more) giving the same verdict,
-    the row keeps it, and its evidence says so; giving another, the row is **no verdict**, its evidence opened by
-    :data:`UNCONVERGED_MARK` and both words.
+    is exempt from. A row on the finals that reads one is read on the long runs where they cover every such pair (each
+    in ``long_settled``): the verdict is the one ``longer`` gives (the row read with every long final there is) when
+    no pair the row reads is still rising at the long runs' own end; where one is, the row is read again on
+    ``long_extended`` (the long finals of every pair still rising there raised by the long runs' own second-half gain
+    once more: the Scope's re-read on the furthest data there is), and keeps the long finals' verdict when the two
+    agree, else is **no verdict**, its evidence opened by :data:`UNCONVERGED_MARK` and both words. A row with a
+    still-rising pair that has no long run is read by the Scope's re-read at the figure's budget: ``extended`` (every
+    still-rising pair's :attr:`Settling.extended` finals) giving the same verdict, the row keeps it, and its evidence
+    says so; giving another, the row is **no verdict**, opened by :data:`UNCONVERGED_MARK` and both words.
 
     Args:
         claims: (claim, measured text, verdict, the (learner, size) pairs whose finals it reads) on the finals as
@@ -715,11 +736,17 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         longer: the same rows with every long final there is in place of the final at the budget; ``None``: no
             long runs.
         long_settled: the :class:`Settling` of every (learner, size) the long runs cover, in the long runs.
+        long_extended: the rows of ``longer`` with each long final :attr:`Settling.extended` in the long runs (a
+            pair still rising at their own end raised by its gain there once more); needed where a row's long runs
+            are still rising at their end.
+
+    Raises:
+        ValueError: the re-read rows are not the same rows, or a row needs ``long_extended`` and none is given.
     """
     long_settled = long_settled or {}
     out = []
     for k, (claim, measured, word, reads) in enumerate(claims):
-        for other in (extended, longer):
+        for other in (extended, longer, long_extended):
             if other is not None and other[k][0] != claim:
                 raise ValueError(f"the re-read claims are not the same rows: {claim!r} against {other[k][0]!r}")
         rising = sorted((a, n) for a, n in reads if settled[(a, n)].rising)
@@ -734,27 +761,45 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         ext_word = extended[k][2]
         re_read = ("re-read with each still-rising learner's finals raised by its second-half gain once more "
                    "(another half budget at the last half's pace, the Scope's rule 1)")
-        unsettled = [pair for pair in rising if pair not in long_settled or long_settled[pair].rising]
-        if unsettled or longer is None:
-            why = ", ".join(f"{a} at {n} " + ("still rising at the long runs' own end" if (a, n) in long_settled
-                                              else "has no long run") for a, n in unsettled)
+        missing = [pair for pair in rising if pair not in long_settled]
+        if missing or longer is None:
+            why = ", ".join(f"{a} at {n} has no long run" for a, n in missing or rising)
             if ext_word == word:
                 out.append((claim, f"{measured}; rule 1 (budget): still rising at the figure's budget: {names}, and no "
-                            f"long run shows it settled ({why}); {re_read}, the verdict is the same, so it stands",
-                            word))
+                            f"long run covers it ({why}); {re_read}, the verdict is the same, so it stands", word))
             else:
                 out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: "
-                            f"{names}, and no long run shows it settled ({why}); at the budget the rule gives "
+                            f"{names}, and no long run covers it ({why}); at the budget the rule gives "
                             f"{word.strip('*')}, {re_read} it gives {ext_word.strip('*')}: the extended re-read "
                             f"changes it, so no verdict; {measured}", curves.NO_VERDICT))
             continue
-        # The long runs decide, so their reading (and any mark it opens with) comes first; the budget's follows.
+        # The long runs cover every still-rising pair: the row is read on the long finals, their reading first.
         long_text, long_word = longer[k][1:3]
-        out.append((claim, f"{long_text}; rule 1 (budget): still rising at the figure's budget: {names}; the long "
-                    f"runs show {'it' if len(rising) == 1 else 'them'} settled (not still rising at their own end), "
-                    f"so they decide, as read above on the long finals"
-                    + ("" if long_word == word else f" (at the budget the rule would give {word.strip('*')})")
-                    + f"; at the figure's budget: {measured}", long_word))
+        budget_word = "" if long_word == word else f" (at the budget the rule would give {word.strip('*')})"
+        still = sorted(pair for pair in reads if pair in long_settled and long_settled[pair].rising)
+        if not still:
+            out.append((claim, f"{long_text}; rule 1 (budget): still rising at the figure's budget: {names}; the long "
+                        f"runs show {'it' if len(rising) == 1 else 'them'} settled (not still rising at their own "
+                        f"end), so they decide, as read above on the long finals{budget_word}; at the figure's "
+                        f"budget: {measured}", long_word))
+            continue
+        if long_extended is None:
+            raise ValueError(f"{claim!r} reads long runs still rising at their own end, and no long_extended rows")
+        still_names = ", ".join(f"{a} at {n}" for a, n in still)
+        long_re_read = ("re-read on the long finals with each learner still rising there raised by its own "
+                        "second-half gain in the long runs once more (the Scope's re-read on the furthest data)")
+        ext_long_word = long_extended[k][2]
+        head = (f"rule 1 (budget): still rising at the figure's budget: {names}; the long runs cover "
+                f"{'it' if len(rising) == 1 else 'them'} and are still rising at their own end: {still_names}")
+        if ext_long_word == long_word:
+            out.append((claim, f"{long_text}; {head}; on the long finals the rule gives {long_word.strip('*')}, "
+                        f"{long_re_read} the same, so the long finals' verdict stands{budget_word}; at the figure's "
+                        f"budget: {measured}", long_word))
+        else:
+            out.append((claim, f"{UNCONVERGED_MARK}: {head}; on the long finals the rule gives "
+                        f"{long_word.strip('*')}, {long_re_read} it gives {ext_long_word.strip('*')}: the re-read "
+                        f"changes it, so no verdict{budget_word}; on the long finals: {long_text}; at the figure's "
+                        f"budget: {measured}", curves.NO_VERDICT))
     return out
 
 
@@ -1211,8 +1256,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                "below. Every claim row names its setting after the dash: the learners' state, (step, square), this "
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
                "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
-               "counterfactual: the agent removed at the current step only (the current-step reading of the seed's eq. 4, "
-               "which the primary verdicts use) or for the whole episode (the whole-episode reading; the note above).",
+               "counterfactual: the agent removed for the whole episode (the seed's definition, Sec. 3.3) or at the "
+               "current step only (this package's variant; the note above).",
                "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
@@ -1672,12 +1717,14 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     measured = rows(finals, dl_gain, gap)
     if start_effect is not None:
         start_effect.append((changed(measured, rows(finals, dl_gain, gap, own_start=False)), len(measured)))
-    long_rows = (pairs(rows({**finals, **{a: v.final for a, v in longer.items()}},
-                            longer["dl"].gain if "dl" in longer else dl_gain,
-                            gain_gap(longer["dl"], longer["quicr"]) if {"dl", "quicr"} <= set(longer) else gap))
-                 if longer else None)
+    long_gain = longer["dl"].gain if "dl" in longer else dl_gain
+    long_gap = gain_gap(longer["dl"], longer["quicr"]) if {"dl", "quicr"} <= set(longer) else gap
+    long_rows = pairs(rows({**finals, **{a: v.final for a, v in longer.items()}}, long_gain, long_gap)) if longer else None
+    # The Scope's re-read on the long runs: each learner still rising at their end raised by its gain there once more.
+    long_extended = (pairs(rows({**finals, **{a: v.extended for a, v in longer.items()}}, long_gain, long_gap))
+                     if longer else None)
     claims = rule1_budget(pairs(measured), pairs(rows({a: settled[(a, n)].extended for a in ALGORITHMS}, dl_gain, gap)),
-                          settled, long_rows, {(a, n): v for a, v in longer.items()})
+                          settled, long_rows, {(a, n): v for a, v in longer.items()}, long_extended)
     reason = untestable({a: learned_status(finals[a], first[a], level) for a in ALGORITHMS})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" and np.ndim(level) == 0 else "")
     marks = [degenerate(c) for c in claims]
@@ -1736,8 +1783,9 @@ def scaling_figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str,
         start_effect.append((changed(measured, rows(finals, own_start=False)), len(measured)))
     long_finals_ = {k: v.final for k, v in longer.items()}
     extended = {k: v.extended for k, v in settled.items()}
+    long_extended = {k: v.extended for k, v in longer.items()}
     claims = rule1_budget(measured, rows(extended), settled, rows({**finals, **long_finals_}) if longer else None,
-                          longer)
+                          longer, rows({**finals, **long_extended}) if longer else None)
     reason = untestable({f"{a} at {n}": learned_status(finals[(a, n)], first[(a, n)], levels[n])
                          for a in ALGORITHMS for n in counts})
     line = (line or STATE_LINE) + (RANDOM_LAYOUT if name == "Random" else "")
@@ -1920,9 +1968,22 @@ class Control:
         return paired(self.final, np.broadcast_to(np.asarray(self.level, dtype=float), self.final.shape))
 
     @property
-    def fails(self) -> bool:
-        """The control fails: its final lies below the random walker's level by rule 2 (:func:`below`)."""
+    def below_walker(self) -> bool:
+        """Its final lies below the random walker's level by rule 2 (:func:`below`), by whatever amount."""
         return below(self.vs_random)
+
+    @property
+    def fails(self) -> bool:
+        """The control fails (:data:`NOT_TESTABLE_RULE`): its final lies below the random walker's level by rule 2
+        and by more than rule 3's margin, the CI of final − walker wholly below −``curves.MARGIN``: a failure of
+        practical size, not a shortfall of a few hundredths."""
+        return self.below_walker and self.vs_random[2] < -curves.MARGIN
+
+    @property
+    def short(self) -> bool:
+        """Below the walker by rule 2 but not by the margin (:attr:`fails` False): its setting is judged as usual,
+        its rows noting the shortfall (:meth:`short_note`)."""
+        return self.below_walker and not self.fails
 
     @property
     def state(self) -> str:
@@ -1947,7 +2008,15 @@ class Control:
         return (f"the single-agent control of this setting fails ({section_number('gridworld', 1)}: a lone "
                 f"Q-learner with the same tokens, state, discount and token pay ends at {self.final.mean():.3f} "
                 f"against one random walker's {self.level_text()}, {ci_text('lone Q', 'random walker', self.vs_random)}"
-                ", below it by rule 2), so no claim of this setting is testable here; ")
+                f", below it by rule 2 and by more than rule 3's margin, its CI wholly below −{curves.MARGIN:g}), so no "
+                "claim of this setting is testable here; ")
+
+    def short_note(self) -> str:
+        """The text that closes the evidence of a row whose setting's control is below the walker by less than the
+        margin (:attr:`short`): the row is judged as usual. Its CI is printed without its p, which no verdict rests on."""
+        return (f"; the single-agent control of this setting ends below one random walker by less than rule 3's margin "
+                f"({ci_text('lone Q', 'random walker', self.vs_random[:3])}, its CI not wholly below "
+                f"−{curves.MARGIN:g}; {section_number('gridworld', 1)}), so the setting is judged as usual")
 
 
 def single_agent_controls(problems: dict[tuple[str, bool], GridProblem], s: Scenario, *, seeds: int,
@@ -1993,7 +2062,8 @@ def single_agent_table(controls: list[Control]) -> pd.DataFrame:
         "final − random walker": diff_text(c.vs_random),
         "final − own start": diff_text(paired(c.final, c.start)),
         "learned (rule 2)": STATUS[learned_status(c.final, c.start, c.level)],
-        "fails (below the walker): its setting's rows not testable": "yes" if c.fails else "no",
+        f"fails (below the walker, CI wholly below −{curves.MARGIN:g}): its setting's rows not testable":
+            "yes" if c.fails else "no, below by less than the margin" if c.short else "no",
     } for c in controls])
 
 
@@ -2010,26 +2080,36 @@ def single_agent_reading(controls: list[Control]) -> str:
     """Where each control ends against the random walker (rule 2, paired over seeds), and which settings that sets
     aside, computed."""
     def side(c: Control) -> str:
-        return "below" if c.fails else "above" if above(c.vs_random) else "not told apart from"
+        return "below" if c.fails else "short" if c.short else "above" if above(c.vs_random) else "not told apart from"
 
+    labels = {"below": f"below the random walker by more than rule 3's margin (its CI wholly below −{curves.MARGIN:g})",
+              "short": f"below the random walker by less than rule 3's margin (its CI not wholly below "
+                       f"−{curves.MARGIN:g})",
+              "above": "above the random walker", "not told apart from": "not told apart from the random walker"}
     groups: dict[str, list[str]] = {}
     for c in controls:
         groups.setdefault(side(c), []).append(c.setting)
-    order = [w for w in ("below", "above", "not told apart from") if w in groups]
+    order = [w for w in labels if w in groups]
     text = ("Read by rule 2 (paired over seeds), the lone Q-learner ends "
-            + ", ".join(f"{where} the random walker in {len(groups[where])} setting"
+            + ", ".join(f"{labels[where]} in {len(groups[where])} setting"
                         f"{'' if len(groups[where]) == 1 else 's'} ({'; '.join(groups[where])})" for where in order)
             + ".")
     failed = groups.get("below", [])
     if failed:
         text += (f" So in {'that setting' if len(failed) == 1 else f'those {len(failed)} settings'} a lone Q-learner "
-                 "ends below one random walker, with no other agent and no multiagent reward in the problem, and "
+                 "ends below one random walker by a difference of practical size, with no other agent and no "
+                 "multiagent reward in the problem, and "
                  f"every claim row of {'it' if len(failed) == 1 else 'them'} (each figure's, at every size, with "
                  "either counterfactual, whatever its "
                  "rule) reads **not testable here** (the rule at the top of the section); the other settings are "
                  "judged as they are.")
     else:
         text += " So no setting's control fails, and every setting is judged as it is."
+    if "short" in groups:
+        text += (f" A control below the walker by less than the margin ({'; '.join(groups['short'])}) does not fail: "
+                 f"its CI reaches inside rule 3's equivalence margin, ±{curves.MARGIN:g}, so the shortfall is not "
+                 "shown to be of practical size, and its setting is judged as usual, each of its claim rows noting "
+                 "the shortfall.")
     return text
 
 
@@ -2201,18 +2281,24 @@ def control_lead(controls: list[Control]) -> str:
     failed = [c for c in controls if c.fails]
     others = [c for c in controls if not c.fails]
     up = sum(1 for c in others if above(c.vs_random))
-    ends = " and ".join(part for part, k in ((f"ends above the walker in {up}", up),
-                                               (f"is not told apart from it in {len(others) - up}",
-                                                len(others) - up)) if k)
+    short = [c for c in others if c.short]
+    apart = len(others) - up - len(short)
+    ends = listed([part for part, k in (
+        (f"ends above the walker in {up}", up),
+        (f"ends below it by less than rule 3's margin in {len(short)} ("
+         + "; ".join(f"{c.setting}: {ci_text('lone Q', 'random walker', c.vs_random[:3])}" for c in short)
+         + "), so judged as usual, each of its rows noting it", len(short)),
+        (f"is not told apart from it in {apart}", apart)) if k]) if others else ""
     text = (f"* The single-agent control of every setting judged ({section_number('gridworld', 1)}: a lone Q-learner "
             "with the setting's tokens, state, discount and token pay) ")
     if failed:
-        text += ("ends below one uniformly random walker by rule 2 in "
+        text += (f"ends below one uniformly random walker by rule 2 and by more than rule 3's margin (its CI wholly "
+                 f"below −{curves.MARGIN:g}) in "
                  + "; ".join(f"{c.setting} ({c.final.mean():.3f} against {c.level_text()})" for c in failed)
                  + f", so every claim row of {'that setting' if len(failed) == 1 else 'those settings'} reads **not "
                  "testable here**")
     else:
-        text += "ends below one uniformly random walker in no setting"
+        text += f"ends below one uniformly random walker by more than rule 3's margin in no setting"
     return text + (f"; of the other {len(others)} it {ends} (rule 2)." if others else ".")
 
 
@@ -2293,7 +2379,10 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
          f"{literal})" + "".join(f"; the claims of {listed(labels)} also with the square alone and a discount, "
                                  f"γ = {listed([f'{g:g}' for g in gs])}, which the seed's footnote 2 allows"
                                  for labels, gs in judged.items())
-         + ". With the square alone, undiscounted (γ = 1, the seed's notation), at each figure's budget:"),
+         + ". The rows on QUICR summed up here and in the table below use this package's variant of QUICR's "
+         "counterfactual (the agent removed at the current step only); the seed's definition (Sec. 3.3: the agent "
+         "removed for the whole episode) is judged in every such setting too, and the next part of this lead gives "
+         "what it yields. With the square alone, undiscounted (γ = 1, the seed's notation), at each figure's budget:"),
         "",
         *places,
         "",
@@ -2301,7 +2390,7 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
          f"{'is' if marked == 1 else 'are'} degenerate and so get{'s' if marked == 1 else ''} **no verdict**, where, "
          f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally(rows)}.{with_discount} The "
          "seed's sentences on QUICR, as judged in the two states" + (", and in the seed's with a discount" if gammas else "")
-         + " (the rows below each figure give the evidence):"),
+         + ", with this package's variant of the counterfactual (the rows below each figure give the evidence):"),
         "",
     ]
     from analysis.text import markdown_table
@@ -2346,9 +2435,11 @@ def across_gammas(words: dict[float, str]) -> str:
 
 def whole_intro(seeds: int, episodes: int) -> str:
     """The paragraph that opens a figure's rows with the whole-episode counterfactual (:data:`WHOLE`)."""
-    return (f"**The same claims with the agent removed for the whole episode** (QUICR's counterfactual in the whole-episode "
-            "reading of the seed's eq. 4: `quicr_episode`, agent i in the absorbing state at every step, so the counterfactual's token history "
-            "is the other agents' alone; the note at the head of the section). Each of this figure's studies above was "
+    return (f"**The same claims with the agent removed for the whole episode: QUICR as the seed defines it** "
+            f"(`quicr_episode`: agent i in the absorbing state at every step, so the counterfactual's token history is "
+            f"the other agents' alone, as {SEED_COUNTERFACTUAL} ask; the rows above use this package's variant, the "
+            "agent removed at the current step only; the note at the head of the section). Each of this figure's "
+            "studies above was "
             f"run again with `quicr_episode` alone ({seeds} seeds × {episodes} episodes, every other option the "
             "same); a trial's draws do not depend on the learner, so its runs pair seed by seed with the study's other "
             "learners, whose runs are reused as they are. The rows are the claims above that read QUICR, by the same "
@@ -2369,8 +2460,8 @@ def whole_setting_text(setting: str, study: str, base: pd.DataFrame, combined: p
 
 def whole_line(setting: str) -> str:
     """The line above a claim table on a :func:`whole_episode` study."""
-    return (f"*Setting:* {setting}; QUICR's agent removed for the whole episode (`quicr_episode`). Only the rows that "
-            "read QUICR.")
+    return (f"*Setting:* {setting}; QUICR's agent removed for the whole episode (`quicr_episode`, the seed's "
+            "definition). Only the rows that read QUICR.")
 
 
 @dataclass(frozen=True)
@@ -2385,6 +2476,8 @@ class WholeEpisodeRun:
         current: the study's rows that read QUICR, with the current-step counterfactual, as printed
             (:func:`claims_table`).
         whole: the same claims on the :func:`whole_episode` study, as printed.
+        rivals: at each size, (agents, the other learners' per-seed finals by learner, the same seeds), for the
+            lead's headline (:func:`seed_definition_headline`); empty when not given.
     """
 
     label: str
@@ -2392,15 +2485,60 @@ class WholeEpisodeRun:
     finals: tuple[tuple[int, np.ndarray, np.ndarray], ...]
     current: list[tuple[str, str, str, bool]]
     whole: list[tuple[str, str, str, bool]]
+    rivals: tuple[tuple[int, dict[str, np.ndarray]], ...] = ()
 
 
 def whole_episode_run(label: str, setting: str, base: pd.DataFrame, combined: pd.DataFrame, current: list,
                       whole: list) -> WholeEpisodeRun:
     """The :class:`WholeEpisodeRun` of the base study ``base`` and its :func:`whole_episode` reading ``combined``;
     ``current``: the base study's rows as printed, of which those that name the current-step counterfactual are kept."""
+    sizes = sorted(set(base["drivers"]))
     finals = tuple((n, per_seed(base, "quicr", 1 - FINAL, 1, n), per_seed(combined, "quicr", 1 - FINAL, 1, n))
-                   for n in sorted(set(base["drivers"])))
-    return WholeEpisodeRun(label, setting, finals, [r for r in current if COUNTERFACTUAL in r[0]], whole)
+                   for n in sizes)
+    rivals = tuple((n, {a: per_seed(base, a, 1 - FINAL, 1, n) for a in ALGORITHMS if a != "quicr"}) for n in sizes)
+    return WholeEpisodeRun(label, setting, finals, [r for r in current if COUNTERFACTUAL in r[0]], whole, rivals)
+
+
+#: The learners as the lead's headline names them.
+NAMES = {"q": "Q", "local": "local Q", "dl": "DL", "quicr": "QUICR"}
+#: The setting whose rows the lead's headline on the seed's counterfactual reads: the main runs.
+HEADLINE_SETTING = "(step, square)"
+
+
+def seed_definition_headline(runs: list[WholeEpisodeRun], setting: str = HEADLINE_SETTING) -> str:
+    """What the seed's definition of QUICR's counterfactual (``quicr_episode``) gives for the section's headline
+    sentences, computed from the runs of ``setting``: at each figure and size, QUICR's final under the seed's
+    definition and under this package's variant against the best of the other learners there (the highest mean
+    final), by rule 2 paired over seeds; then the word of each of the figure's sentences on QUICR under the seed's
+    definition, with the variant's where it differs. "" when no run of ``setting`` has its rivals."""
+    chosen = [run for run in runs if run.setting == setting and run.rivals]
+    if not chosen:
+        return ""
+
+    def side(ci: tuple) -> str:
+        return "above" if above(ci) else "below" if below(ci) else "not told apart from"
+
+    def word(row: tuple | None) -> str:
+        return "—" if row is None else row[2].strip("*") + (", degenerate" if row[3] else "")
+
+    parts, words = [], []
+    for run in chosen:
+        rivals = dict(run.rivals)
+        for n, now, whole in run.finals:
+            best = max(rivals[n], key=lambda a: rivals[n][a].mean())
+            vs, label = paired(whole, rivals[n][best]), NAMES.get(best, best)
+            parts.append(f"{run.label} at {n} agents: QUICR {whole.mean():.3f} against {label}'s "
+                         f"{rivals[n][best].mean():.3f} (the best of the others), {side(vs)} it by rule 2 "
+                         f"({ci_text('QUICR', label, vs)}); with this "
+                         f"package's variant {now.mean():.3f}, {side(paired(now, rivals[n][best]))} it")
+        now_rows = {r[0].split(f" {VARIANT} ")[0]: r for r in run.current}
+        for row in run.whole:
+            key = row[0].split(f" {VARIANT} ")[0]
+            a, b = word(now_rows.get(key)), word(row)
+            words.append(f"{run.label}: {short_sentence(key)}: {b}" + ("" if a == b else f" (this package's variant: {a})"))
+    return (f"**What the seed's definition gives for the headline sentences.** In the main runs, state {setting}, with "
+            "QUICR's agent removed for the whole episode as the seed defines it: " + "; ".join(parts) + ". So, under the "
+            "seed's definition, the seed's sentences on QUICR there read: " + "; ".join(words) + ".")
 
 
 def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
@@ -2415,9 +2553,9 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
         for n, now, whole in run.finals:
             diff = paired(whole, now)
             finals.append({"figure": run.label, "setting": run.setting, "agents": n,
-                           "QUICR, current step (`quicr`)": f"{now.mean():.3f}",
-                           "QUICR, whole episode (`quicr_episode`)": f"{whole.mean():.3f}",
-                           "whole episode − current step (paired)": diff_text(diff)})
+                           "QUICR, this package's variant (`quicr`, current step)": f"{now.mean():.3f}",
+                           "QUICR, the seed's definition (`quicr_episode`, whole episode)": f"{whole.mean():.3f}",
+                           "seed's definition − variant (paired)": diff_text(diff)})
             side = "above" if above(diff) else "below" if below(diff) else "not told apart from"
             sides[side].append((run.label, run.setting, n))
 
@@ -2428,8 +2566,8 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
         return "; ".join(f"{label}, {setting} at {', '.join(map(str, ns))}" for (label, setting), ns in grouped.items())
 
     up, down, apart = sides["above"], sides["below"], sides["not told apart from"]
-    reading = (f"Read by rule 2 (paired over seeds), of these {len(finals)} (figure, setting, agents) cells the "
-               f"whole-episode QUICR's final lies above the current-step QUICR's in {len(up)}"
+    reading = (f"Read by rule 2 (paired over seeds), of these {len(finals)} (figure, setting, agents) cells QUICR's "
+               f"final under the seed's definition lies above its final under this package's variant in {len(up)}"
                + (f" ({cells(up)})" if up else "") + f", below it in {len(down)}" + (f" ({cells(down)})" if down else "")
                + f", and is not told apart from it in {len(apart)}.")
     settings = list(dict.fromkeys(run.setting for run in runs))
@@ -2470,31 +2608,35 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
     from analysis.text import markdown_table
 
     return [
-        ("**QUICR with the agent removed for the whole episode.** The seed's r_t(s_t − s_{t,i} + c) does not say "
-         "which token history its counterfactual keeps, and admits two readings. This package's `quicr`, the "
-         "current-step reading that the primary verdicts use, removes agent i at the current step only (the tokens "
-         "it observed before stay observed); the whole-episode reading, `quicr_episode`, removes it for the whole episode, so "
-         "that an agent is paid for a token it alone first observes and charged it again when another agent first "
-         "reaches it later (in the world without it, that agent would have been paid then); an agent's episode then "
-         "sums to G − G_{−i}, the episode's difference reward. Every study whose rows read QUICR was run again with "
-         "`quicr_episode` alone, at its figure's budget and seeds, and its rows are judged by the same rules (each "
-         "figure's part has them, after the current-step rows). QUICR's finals under the two readings, paired by "
-         "seed (the runs share each seed's draws):"),
+        ("**QUICR as the seed defines it: the agent removed for the whole episode.** In the seed's r_t(s_t − s_{t,i} "
+         f"+ c) agent i is moved to the absorbing state c, and {SEED_COUNTERFACTUAL}. Only the whole-episode "
+         "counterfactual, `quicr_episode`, meets that: agent i is in the absorbing state at every step, so the "
+         "counterfactual's token history is the other agents' alone, and an agent's rewards over an episode sum to "
+         "G − G_{−i}, the episode's difference reward; it is paid for a token it alone first observes and charged it "
+         "again when another agent first reaches it later (in the world without it, that agent would have been paid "
+         "then). This package's `quicr` is a variant: it removes agent i at the current step only, so the tokens it "
+         "observed before stay observed in the counterfactual, which then depends on agent i's past actions; it is "
+         "cheaper, and kept beside the seed's definition, as the package's `quicr` learner and this project's "
+         "earlier studies use it (the tallies above and each figure's first claim tables are the variant's). Every "
+         "study whose rows read QUICR was run again with `quicr_episode` alone, at its figure's budget and seeds, and "
+         "its rows are judged by the same rules (each figure's part has them, after the variant's rows). QUICR's "
+         "finals under the two, paired by seed (the runs share each seed's draws), follow the headline:"),
         "",
+        *([headline, ""] if (headline := seed_definition_headline(runs)) else []),
         markdown_table(pd.DataFrame(finals)),
         "",
         reading,
         "",
-        ("The seed's sentences that read QUICR under the two readings, by setting (one word where both give it, "
-         "else current step → whole episode):"),
+        ("The seed's sentences that read QUICR under the two counterfactuals, by setting (one word where both give "
+         "it, else this package's variant → the seed's definition):"),
         "",
         markdown_table(pd.DataFrame(rows)),
         "",
-        (f"Of the {judged} verdicts judged both ways, {same} are the same under both readings"
+        (f"Of the {judged} verdicts judged both ways, {same} are the same under both counterfactuals"
          + (f" and {len(changed)} change{'s' if len(changed) == 1 else ''}: " + "; ".join(changed) if changed
             else ", and none changes") + ". "
-         + f"With the current-step counterfactual these rows are {tally(tally_now) or 'none'}; with the whole-episode "
-           f"one, {tally(tally_whole) or 'none'}."),
+         + f"With this package's variant (current step) these rows are {tally(tally_now) or 'none'}; with the seed's "
+           f"definition (whole episode), {tally(tally_whole) or 'none'}."),
         "",
     ]
 
@@ -2508,7 +2650,9 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
     (the reason, :func:`untestable`) sets every row that :func:`favours` a learner to **not testable here**, its
     evidence opened by :data:`NOT_TESTABLE_MARK` and the reason, its numbers kept; a ``control`` that fails
     (:attr:`Control.fails`, the setting's single-agent control) sets every row so, whatever its rule, its evidence
-    opened by the mark and the control's figures (:meth:`Control.reason`). Returns the rows as printed, (claim,
+    opened by the mark and the control's figures (:meth:`Control.reason`); a ``control`` below the walker by less
+    than rule 3's margin (:attr:`Control.short`) leaves the rows judged, each closed by :meth:`Control.short_note`.
+    Returns the rows as printed, (claim,
     measured, verdict, whether marked degenerate)."""
     full = FIGURE_BUDGET[key]
     report.add(line or STATE_LINE, "")
@@ -2524,6 +2668,9 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
         claims = [(claim, f"{NOT_TESTABLE_MARK}: {untestable}{measured}", NOT_TESTABLE_MARK) if favours(claim)
                   else (claim, measured, word) for claim, measured, word in claims]
         marks = [m and not favours(c[0]) for m, c in zip(marks or [False] * len(claims), claims, strict=True)]
+    if control is not None and control.short:
+        # Below the walker by less than rule 3's margin: judged as usual, each row noting it.
+        claims = [(claim, measured + control.short_note(), word) for claim, measured, word in claims]
     marks = marks or [None] * len(claims)
     # A degenerate row (DEGENERATE) has its mark and its no verdict from favour(); its numbers stay.
     rows = [(claim, measured, word, bool(mark)) for (claim, measured, word), mark in zip(claims, marks, strict=True)]
@@ -3023,16 +3170,20 @@ GRID_NOTE = (
     "The learners of every claim row are undiscounted (γ = 1, the seed's notation) but in the rows whose claim names "
     "a discount: the square-alone runs again with a discount (`[grid] discount`, which the seed's footnote 2 allows), "
     f"judged as rows of their own; {section_number('gridworld', 1)} says what the discount changes. QUICR's "
-    "counterfactual: the seed's eq. 4, r_t(s_t − s_{t,i} + c), does not say which token history the counterfactual "
-    "keeps, and admits two readings. In the current-step reading, the package's `quicr`, agent i is replaced by the "
-    "absorbing state, which observes nothing, at the current step only, so the tokens it observed at earlier steps "
-    "stay observed in the counterfactual; in the whole-episode reading, the learner `quicr_episode`, it is in the "
-    "absorbing state for the whole episode. The primary verdicts, those of every claim table but the ones whose "
-    "setting line names `quicr_episode`, use the current-step reading; the whole-episode reading is run in "
-    "every study whose rows read QUICR and judged in rows of their own. Every claim row that reads QUICR names its reading, and the section's lead (above) says what the "
-    "whole-episode reading gives. With eq. 11 read literally, QUICR's reward equals local Q's under the "
-    "current-step reading (removing agent i removes its own term only); the rows set "
-    "apart as *by construction* follow from that choice, while the whole-episode reading's reward is not local Q's "
+    "counterfactual: in the seed's eq. 4, r_t(s_t − s_{t,i} + c), agent i is moved to the absorbing state c, which "
+    f"observes nothing, and {SEED_COUNTERFACTUAL}. That is the seed's definition: agent i in the absorbing state for "
+    "the whole episode, the learner `quicr_episode`, so that the counterfactual's token history is the other agents' "
+    "alone and does not depend on anything agent i did (an agent's rewards over an episode then sum to G − G_{−i}). "
+    "The package's `quicr` is this package's variant: agent i is removed at the current step only, so the tokens it "
+    "observed at earlier steps stay observed in the counterfactual, which then depends on agent i's past actions; it "
+    "is cheaper, and kept beside the seed's definition, as the package's `quicr` learner and this project's "
+    "earlier studies use it. Each figure's claim tables give the rows with this package's variant first, then the "
+    "rows that read QUICR with the seed's definition (their setting line names `quicr_episode`); both are run in "
+    "every study whose rows read QUICR and judged by the same rules. Every claim row that reads QUICR names its "
+    "counterfactual, and the section's lead (above) says what the seed's definition gives. With eq. 11 read "
+    "literally, QUICR's reward equals local Q's under this package's variant (removing agent i removes its own term "
+    "only); the rows set apart as *by construction* follow from that variant, while under the seed's definition "
+    "the reward is not local Q's "
     "under that pay and its rows are judged as any other. DL's counterfactual puts the agent on the square right of "
     "its previous one. A consequence of "
     "first-observation pay: two agents reaching a new token together get nothing under QUICR, both get it in full "

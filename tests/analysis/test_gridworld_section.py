@@ -227,12 +227,12 @@ def test_rule1_budget_withholds_only_where_the_extended_re_read_changes_the_verd
     re_read = ("re-read with each still-rising learner's finals raised by its second-half gain once more (another half "
                "budget at the last half's pace, the Scope's rule 1)")
     assert out[0] == ("A — s", ("**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400, "
-                      "and no long run shows it settled (quicr at 400 has no long run); at the budget the rule gives "
+                      "and no long run covers it (quicr at 400 has no long run); at the budget the rule gives "
                       f"not consistent, {re_read} it gives consistent: the extended re-read changes it, so no verdict; "
                       "x"), NO_VERDICT)
     # The re-read agrees: the row keeps its word, and says why.
     assert out[1] == ("B — s", ("y; rule 1 (budget): still rising at the figure's budget: quicr at 400, and no long run "
-                      f"shows it settled (quicr at 400 has no long run); {re_read}, the verdict is the same, so it "
+                      f"covers it (quicr at 400 has no long run); {re_read}, the verdict is the same, so it "
                       "stands"), "**consistent**")
     assert out[2] == claims[2][:3] and out[3] == claims[3][:3]  # withheld already; reads no rising learner
     # A row on the first episodes keeps its word with a learner still rising: more budget does not move that window.
@@ -271,15 +271,33 @@ def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     # whatever the long runs of other pairs give.
     assert out[1][2] == NO_VERDICT and "(q at 100 has no long run)" in out[1][1]
     assert out[1][1].startswith("**unconverged**") and "it gives consistent: the extended re-read changes it" in out[1][1]
-    # Long runs still rising at their own end decide nothing: the re-read does (consistent → not consistent).
-    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
-    assert out[0][2] == NO_VERDICT and "(quicr at 400 still rising at the long runs' own end)" in out[0][1]
-    assert out[0][1].startswith("**unconverged**")
-    # The same, with a re-read that agrees: the budget's word stands.
-    agree = [rows[0][:2] + ("**consistent**", q4), extended[1]]
-    out = rule1_budget(rows, agree, settled, longer, {("quicr", 400): rising_s})
-    assert out[0][2] == "**consistent**" and out[0][1].startswith("a; rule 1 (budget)") \
-        and out[0][1].endswith("the verdict is the same, so it stands")
+    # Long runs that cover the pair but are still rising at their own end: the row is read on the long finals, and
+    # again on the long finals extended by the long runs' own gain once more; the re-read at the budget (here
+    # not consistent) no longer decides.
+    with pytest.raises(ValueError, match="no long_extended rows"):
+        rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s})
+    # The two long readings agree (not consistent both): the long finals' word stands, though the budget gave
+    # consistent and its own re-read not consistent.
+    long_agree = [("A — s", "a-long'", "**not consistent**", q4), ("D — s", "d-long'", "**consistent**", qq)]
+    out = rule1_budget(rows, extended, settled, longer, {("quicr", 400): rising_s}, long_agree)
+    assert out[0] == ("A — s", ("a-long; rule 1 (budget): still rising at the figure's budget: quicr at 400; the long "
+                      "runs cover it and are still rising at their own end: quicr at 400; on the long finals the rule "
+                      "gives not consistent, re-read on the long finals with each learner still rising there raised "
+                      "by its own second-half gain in the long runs once more (the Scope's re-read on the furthest "
+                      "data) the same, so the long finals' verdict stands (at the budget the rule would give "
+                      "consistent); at the figure's budget: a"), "**not consistent**")
+    # They differ (not consistent on the long finals, partly consistent extended): no verdict, both words, the mark.
+    long_differ = [("A — s", "a-long'", "**partly consistent**", q4), long_agree[1]]
+    # (The budget's own re-read here agrees with the budget, consistent: it does not rescue the row.)
+    budget_agrees = [rows[0][:2] + ("**consistent**", q4), extended[1]]
+    out = rule1_budget(rows, budget_agrees, settled, longer, {("quicr", 400): rising_s}, long_differ)
+    assert out[0][2] == NO_VERDICT and out[0][1].startswith(
+        "**unconverged**: rule 1 (budget): still rising at the figure's budget: quicr at 400; the long runs cover it "
+        "and are still rising at their own end: quicr at 400; on the long finals the rule gives not consistent, ")
+    assert "it gives partly consistent: the re-read changes it, so no verdict" in out[0][1]
+    assert "on the long finals: a-long; at the figure's budget: a" in out[0][1]
+    # A row whose still-rising pair has no long run keeps the budget's re-read whatever the long runs of others.
+    assert out[1][2] == NO_VERDICT and "(q at 100 has no long run)" in out[1][1]
 
 
 #: Rule 11's second test as most rows here leave it: DL's second-half gain minus QUICR's, not above 0.
@@ -334,13 +352,13 @@ def test_dl_rows_are_split_and_computed() -> None:
                                  "verdict")
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
-    # QUICR also names its counterfactual, the current-step reading of the seed's eq. 4.
+    # QUICR also names its counterfactual, the current step only: this package's variant, not the seed's definition.
     assert all(k.split("; QUICR's counterfactual")[0].endswith("— state: step and square") for k in claims)
-    assert all(k.endswith("the current-step reading of the seed's eq. 4, the primary one)") == ("quicr" in claims[k][3])
+    assert all(k.endswith("(this package's variant, not the seed's definition)") == ("quicr" in claims[k][3])
                for k in claims)
     assert stagnates == ("DL stagnates below QUICR (rule: 11) — state: step and square; QUICR's counterfactual: the "
-                         "agent removed at the current step only (the current-step reading of the seed's eq. 4, the "
-                         "primary one)")
+                         "agent removed at the current step only (this package's variant, not the seed's "
+                         "definition)")
     assert claims[faster_at_first][3] == {"dl", "quicr"} and claims[next(k for k in claims if k.startswith(
         "Q eventually"))][3] == {"q", "local"}
     # The same claims for the seed's state, without visit runs: no "because" row, every row names that state.
@@ -611,7 +629,7 @@ def test_scaling_rows_one_per_claim_with_the_budget_test_in_rule_nine() -> None:
     assert len(claims) == 5 and not any("budget test" in c[0] or "4000 episodes" in c[0] for c in claims)
     keeps = next(c for c in claims if c[0].startswith("QUICR achieves high performance even with many agents"))
     assert keeps[0].endswith("(rule: 9) — state: step and square; QUICR's counterfactual: the agent removed at the "
-                             "current step only (the current-step reading of the seed's eq. 4, the primary one)")
+                             "current step only (this package's variant, not the seed's definition)")
     # 0.492 / 0.765 = 0.643 and 0.610 / 0.816 = 0.748, to three decimals.
     assert "QUICR at 400 / at 40 = 0.643 [0.642, 0.644] (CI below the 80 % line)" in keeps[1]
     assert "budget test (both sizes at 4000 episodes, 10 seeds): 0.748 [0.746, 0.749] (CI below the 80 % line)" \
@@ -698,10 +716,15 @@ def test_the_domain_note_states_no_result() -> None:
     assert "Conjecture" not in GRID_NOTE and "`[grid] discount`" in GRID_NOTE
     # The whole-episode reading is run, and the note says where its outcome is told (the lead, computed), not what.
     assert "No row runs the alternative" not in GRID_NOTE and "`quicr_episode`" in GRID_NOTE
-    assert "the section's lead (above) says what the whole-episode reading gives" in GRID_NOTE
+    assert "the section's lead (above) says what the seed's definition gives" in GRID_NOTE
+    # The seed's definition of the counterfactual is named and quoted (Sec. 3.3), the package's `quicr` a variant.
+    assert "That is the seed's definition: agent i in the absorbing state for the whole episode" in GRID_NOTE
+    assert "\"should be independent of all the previous states\"" in GRID_NOTE
+    assert "The package's `quicr` is this package's variant" in GRID_NOTE
     from analysis.outline import NUMBER
 
     text = re.sub(rf"\b{NUMBER['gridworld']}\.\d\b", "§", GRID_NOTE)  # references to the section's parts
+    text = text.replace("Sec. 3.3", "§")  # the seed's section quoted
     assert not re.search(r"\d\.\d|\d+ ?%|fails|better|worse", text)
 
 
@@ -827,7 +850,10 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
                          ((0.9, discounted), (0.95, at_95)))]
     text = "\n".join(seed_state_lead(runs, "2.2 and 2.3"))
     assert ("; the claims of Fig. 3 (Edge) also with the square alone and a discount, γ = 0.9 and 0.95, which the "
-            "seed's footnote 2 allows. With the square alone, undiscounted") in text
+            "seed's footnote 2 allows. The rows on QUICR summed up here and in the table below use this package's "
+            "variant of QUICR's counterfactual (the agent removed at the current step only); the seed's definition "
+            "(Sec. 3.3: the agent removed for the whole episode) is judged in every such setting too, and the next part "
+            "of this lead gives what it yields. With the square alone, undiscounted") in text
     assert ("All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. With the square alone and γ = 0.9 (Fig. 3 "
             "(Edge)): 2 rows, 0 degenerate; 1 consistent, 1 not consistent. With the square alone and γ = 0.95 (Fig. 3 "
             "(Edge)): 1 row, 0 degenerate; 1 partly consistent. " in text)
@@ -1101,15 +1127,17 @@ def test_the_single_agent_control_is_one_learner_on_the_same_problem() -> None:
     assert down.reason().startswith("the single-agent control of this setting fails (2.1: a lone Q-learner with the "
                                     "same tokens, state, discount and token pay ends at 0.050 against one random "
                                     "walker's 0.100, lone Q − random walker = -0.050 [-0.050, -0.050] (p = 0.002, "
-                                    "n = 10), below it by rule 2)")
+                                    "n = 10), below it by rule 2 and by more than rule 3's margin, its CI wholly below "
+                                    "−0.02)")
     table = single_agent_table([up, down])
     assert list(table["learned (rule 2)"]) == ["learned", "not learned: below"]
-    assert list(table["fails (below the walker): its setting's rows not testable"]) == ["no", "yes"]
+    assert list(table["fails (below the walker, CI wholly below −0.02): its setting's rows not testable"]) == ["no", "yes"]
     assert table.iloc[1]["final − random walker"] == "-0.050 [-0.050, -0.050], p = 0.002"
     text = single_agent_reading([up, down])
-    assert text.startswith("Read by rule 2 (paired over seeds), the lone Q-learner ends below the random walker in "
-                           "1 setting (Edge, square alone, γ = 1, token paid once), above the random walker in 1 "
-                           "setting (Edge, (step, square), γ = 1, token paid once).")
+    assert text.startswith("Read by rule 2 (paired over seeds), the lone Q-learner ends below the random walker by "
+                           "more than rule 3's margin (its CI wholly below −0.02) in 1 setting (Edge, square alone, "
+                           "γ = 1, token paid once), above the random walker in 1 setting (Edge, (step, square), "
+                           "γ = 1, token paid once).")
     assert "every claim row of it (each figure's, at every size" in text
     assert "no setting's control fails" in single_agent_reading([up])
     # One layout per seed: each seed read against its own walker's level.
@@ -1145,14 +1173,58 @@ def test_a_failing_control_sets_every_row_of_its_setting_aside() -> None:
     assert [r[2] for r in guarded] == [NOT_TESTABLE_MARK, "**consistent**", NO_VERDICT]
     lead = control_lead([up, down])
     assert lead.startswith("* The single-agent control of every setting judged (2.1: a lone Q-learner")
-    assert ("ends below one uniformly random walker by rule 2 in Edge, square alone, γ = 1, token paid once (0.050 "
-            "against 0.100), so every claim row of that setting reads **not testable here**; of the other 1 it ends "
-            "above the walker in 1 (rule 2).") in lead
+    assert ("ends below one uniformly random walker by rule 2 and by more than rule 3's margin (its CI wholly below "
+            "−0.02) in Edge, square alone, γ = 1, token paid once (0.050 against 0.100), so every claim row of that "
+            "setting reads **not testable here**; of the other 1 it ends above the walker in 1 (rule 2).") in lead
     # A control above the walker and one not told apart from it (a CI straddling the level) are counted apart.
     tied = Control("Random", False, 0.99, False, np.full((10, 100), 0.1) + np.linspace(-0.01, 0.01, 10)[:, None], 0.1)
     assert not tied.fails and control_lead([up, tied]).endswith(
-        "ends below one uniformly random walker in no setting; of the other 2 it ends above the walker in 1 and is not "
-        "told apart from it in 1 (rule 2).")
+        "ends below one uniformly random walker by more than rule 3's margin in no setting; of the other 2 it ends "
+        "above the walker in 1 and is not told apart from it in 1 (rule 2).")
+
+
+def test_a_control_fails_only_below_the_walker_by_more_than_rule_threes_margin() -> None:
+    from analysis.gridworld import Control, claims_table, control_lead, single_agent_reading, single_agent_table
+    from analysis.text import Report
+
+    noise = np.linspace(-0.001, 0.001, 10)[:, None]
+
+    def control(final: float, gamma: float, spread=noise) -> Control:
+        return Control("Edge", False, gamma, False, np.full((10, 100), final) + spread, 0.1)
+
+    # 0.015 below the walker (CI about [-0.0155, -0.0145]): below by rule 2, not by the margin; 0.025 below (CI wholly below
+    # -0.02): fails; 0.02 below with a spread of ±0.005 (the CI straddles -0.02): not wholly below, so no failure.
+    short, failed = control(0.085, 0.95), control(0.075, 0.99)
+    straddling = control(0.080, 0.9, np.linspace(-0.005, 0.005, 10)[:, None])
+    assert short.below_walker and short.vs_random[2] > -0.02 and not short.fails and short.short
+    assert failed.below_walker and failed.vs_random[2] < -0.02 and failed.fails and not failed.short
+    assert straddling.vs_random[1] < -0.02 < straddling.vs_random[2] and straddling.short and not straddling.fails
+    rows = [("QUICR ends highest (rule: better) — s", "e", "**consistent**"),
+            ("Local Q performs poorly (rule: 7) — s", "p", "**not consistent**")]
+    s = grid_studies(quick=False)["grid_edge_40_square"]
+    # Below by less than the margin: judged as usual, each row's evidence closed by the shortfall, printed without p.
+    out = claims_table(Report(out=Path("unused"), quick=True), rows, s, "grid_edge_40", control=short)
+    assert [r[2] for r in out] == ["**consistent**", "**not consistent**"]
+    note = ("; the single-agent control of this setting ends below one random walker by less than rule 3's margin "
+            "(lone Q − random walker = -0.015 [-0.015, -0.015], its CI not wholly below −0.02; 2.1), so the setting is "
+            "judged as usual")
+    assert [r[1] for r in out] == ["e" + note, "p" + note] and "p = " not in note
+    # By more than the margin: not testable here.
+    assert all(r[2] == "**not testable here**" for r in claims_table(Report(out=Path("unused"), quick=True), rows, s,
+                                                                    "grid_edge_40", control=failed))
+    lead = control_lead([failed, short])
+    assert ("by more than rule 3's margin (its CI wholly below −0.02) in Edge, square alone, γ = 0.99, token paid once "
+            "(0.075 against 0.100), so every claim row of that setting reads **not testable here**; of the other 1 it "
+            "ends below it by less than rule 3's margin in 1 (Edge, square alone, γ = 0.95, token paid once: lone Q − "
+            "random walker = -0.015 [-0.015, -0.015]), so judged as usual, each of its rows noting it (rule 2).") in lead
+    text = single_agent_reading([failed, short])
+    assert ("below the random walker by less than rule 3's margin (its CI not wholly below −0.02) in 1 setting (Edge, "
+            "square alone, γ = 0.95, token paid once)") in text
+    assert "A control below the walker by less than the margin (Edge, square alone, γ = 0.95, token paid once) does " \
+           "not fail" in text
+    table = single_agent_table([failed, short])
+    assert list(table["fails (below the walker, CI wholly below −0.02): its setting's rows not testable"]) == [
+        "yes", "no, below by less than the margin"]
 
 
 def test_the_controls_cover_every_setting_judged_and_one_agent_pays_alike() -> None:
@@ -1246,27 +1318,43 @@ def test_the_lead_puts_the_two_readings_of_the_counterfactual_side_by_side() -> 
     ends, quick = "QUICR ends highest (rule: better)", "QUICR learns quickly (rule: better)"
     runs = [
         # Fig. 3: the whole-episode QUICR ends 0.05 below (paired, above the noise): "ends highest" changes.
+        # Local Q at 0.83 (the best of the others) lies between the two: above the seed's, below the variant's QUICR.
         WholeEpisodeRun("Fig. 3 (Edge)", "(step, square)", ((40, 0.85 + noise, 0.80 + noise),),
                         [row(ends, COUNTERFACTUAL, "consistent"), row(quick, COUNTERFACTUAL, "consistent")],
                         [row(ends, EPISODE_COUNTERFACTUAL, "not consistent"),
-                         row(quick, EPISODE_COUNTERFACTUAL, "consistent")]),
+                         row(quick, EPISODE_COUNTERFACTUAL, "consistent")],
+                        ((40, {"q": 0.3 + noise, "local": 0.83 + noise, "dl": 0.75 + noise}),)),
         # The same figure in the seed's state: the two readings not told apart (the same finals), one word.
         WholeEpisodeRun("Fig. 3 (Edge)", "square alone", ((40, 0.25 + noise, 0.25 + noise[::-1]),),
                         [row(ends, COUNTERFACTUAL, "not consistent")],
                         [row(ends, EPISODE_COUNTERFACTUAL, "not consistent")]),
     ]
     text = "\n".join(whole_episode_lead(runs))
-    assert text.startswith("**QUICR with the agent removed for the whole episode.**")
+    assert text.startswith("**QUICR as the seed defines it: the agent removed for the whole episode.** In the seed's "
+                           "r_t(s_t − s_{t,i} + c) agent i is moved to the absorbing state c, and the seed's Sec. 3.3: "
+                           "the counterfactual \"should be independent of all the previous states\"")
+    assert "This package's `quicr` is a variant: it removes agent i at the current step only" in text
     assert "| Fig. 3 (Edge) | (step, square) | 40 | 0.850 | 0.800 | -0.050 [-0.050, -0.050], p = 0.002 |" in text
-    assert ("of these 2 (figure, setting, agents) cells the whole-episode QUICR's final lies above the current-step "
-            "QUICR's in 0, below it in 1 (Fig. 3 (Edge), (step, square) at 40), and is not told apart from it in 1.") in text
+    assert ("of these 2 (figure, setting, agents) cells QUICR's final under the seed's definition lies above its final "
+            "under this package's variant in 0, below it in 1 (Fig. 3 (Edge), (step, square) at 40), and is not told "
+            "apart from it in 1.") in text
+    # The headline, computed: in the main runs QUICR under the seed's definition ends below local Q (0.80 against
+    # 0.83), the variant's above it; each sentence's word under the seed's definition, the variant's where it differs.
+    assert ("**What the seed's definition gives for the headline sentences.** In the main runs, state (step, square), "
+            "with QUICR's agent removed for the whole episode as the seed defines it: Fig. 3 (Edge) at 40 agents: "
+            "QUICR 0.800 against local Q's 0.830 (the best of the others), below it by rule 2 (QUICR − local Q = "
+            "-0.030 [-0.030, -0.030] (p = 0.002, n = 10)); with this package's variant 0.850, above it. So, under the seed's "
+            "definition, the seed's sentences on QUICR there read: Fig. 3 (Edge): QUICR ends highest: not consistent "
+            "(this package's variant: consistent); Fig. 3 (Edge): QUICR learns quickly: consistent.") in text
+    # The square-alone run has no rivals given and another setting: not in the headline.
+    assert text.count("What the seed's definition gives") == 1 and "square alone at 40 agents" not in text
     assert ("| figure | the seed's sentence | (step, square) | square alone |\n|---|---|---|---|\n"
             f"| Fig. 3 (Edge) | {ends} | consistent → not consistent | not consistent |\n"
             f"| Fig. 3 (Edge) | {quick} | consistent | — |") in text
-    assert ("Of the 3 verdicts judged both ways, 2 are the same under both readings and 1 changes: Fig. 3 (Edge), "
-            "(step, square): QUICR ends highest: consistent → not consistent. With the current-step counterfactual "
-            "these rows are 2 consistent, 1 not consistent; with the whole-episode one, 1 consistent, "
-            "2 not consistent.") in text
+    assert ("Of the 3 verdicts judged both ways, 2 are the same under both counterfactuals and 1 changes: Fig. 3 "
+            "(Edge), (step, square): QUICR ends highest: consistent → not consistent. With this package's variant "
+            "(current step) these rows are 2 consistent, 1 not consistent; with the seed's definition (whole "
+            "episode), 1 consistent, 2 not consistent.") in text
     assert gathered(text) == []  # not claim tables: the verdict table gathers the figures' rows once
     assert whole_episode_lead([]) == []
 
