@@ -2287,8 +2287,10 @@ def control_lead(controls: list[Control]) -> str:
         (f"ends above the walker in {up}", up),
         (f"ends below it by less than rule 3's margin in {len(short)} ("
          + "; ".join(f"{c.setting}: {ci_text('lone Q', 'random walker', c.vs_random[:3])}" for c in short)
-         + "), so judged as usual, each of its rows noting it", len(short)),
+         + ")", len(short)),
         (f"is not told apart from it in {apart}", apart)) if k]) if others else ""
+    judged = (f" {'That setting is' if len(short) == 1 else 'Those settings are'} judged as usual, each of "
+              "its rows noting the shortfall." if short else "")
     text = (f"* The single-agent control of every setting judged ({section_number('gridworld', 1)}: a lone Q-learner "
             "with the setting's tokens, state, discount and token pay) ")
     if failed:
@@ -2299,7 +2301,7 @@ def control_lead(controls: list[Control]) -> str:
                  "testable here**")
     else:
         text += f"ends below one uniformly random walker by more than rule 3's margin in no setting"
-    return text + (f"; of the other {len(others)} it {ends} (rule 2)." if others else ".")
+    return text + (f"; of the other {len(others)} it {ends} (rule 2)." if others else ".") + judged
 
 
 def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = (),
@@ -2437,7 +2439,7 @@ def whole_intro(seeds: int, episodes: int) -> str:
     """The paragraph that opens a figure's rows with the whole-episode counterfactual (:data:`WHOLE`)."""
     return (f"**The same claims with the agent removed for the whole episode: QUICR as the seed defines it** "
             f"(`quicr_episode`: agent i in the absorbing state at every step, so the counterfactual's token history is "
-            f"the other agents' alone, as {SEED_COUNTERFACTUAL} ask; the rows above use this package's variant, the "
+            f"the other agents' alone, as the seed asks ({SEED_COUNTERFACTUAL}); the rows above use this package's variant, the "
             "agent removed at the current step only; the note at the head of the section). Each of this figure's "
             "studies above was "
             f"run again with `quicr_episode` alone ({seeds} seeds × {episodes} episodes, every other option the "

@@ -1216,7 +1216,8 @@ def test_a_control_fails_only_below_the_walker_by_more_than_rule_threes_margin()
     assert ("by more than rule 3's margin (its CI wholly below −0.02) in Edge, square alone, γ = 0.99, token paid once "
             "(0.075 against 0.100), so every claim row of that setting reads **not testable here**; of the other 1 it "
             "ends below it by less than rule 3's margin in 1 (Edge, square alone, γ = 0.95, token paid once: lone Q − "
-            "random walker = -0.015 [-0.015, -0.015]), so judged as usual, each of its rows noting it (rule 2).") in lead
+            "random walker = -0.015 [-0.015, -0.015]) (rule 2). That setting is judged as usual, each of its rows "
+            "noting the shortfall.") in lead
     text = single_agent_reading([failed, short])
     assert ("below the random walker by less than rule 3's margin (its CI not wholly below −0.02) in 1 setting (Edge, "
             "square alone, γ = 0.95, token paid once)") in text
