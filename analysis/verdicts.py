@@ -126,14 +126,18 @@ GRID_SETTINGS = (
     "grid world, this package's state (step and square)",
 )
 #: What a grid-world row's claim says when its QUICR is removed for the whole episode (section 2's ``quicr_episode``),
-#: and what its setting adds to the grid setting it names: the other reading of the seed's eq. 4 counts apart.
+#: and what its setting adds to the grid setting it names: the seed's definition of the counterfactual (Sec. 3.3),
+#: counted apart from the rows of this package's current-step variant, and first.
 WHOLE_EPISODE = "the agent removed for the whole episode"
-WHOLE_EPISODE_SETTING = ", QUICR's agent removed for the whole episode"
+WHOLE_EPISODE_SETTING = ", QUICR as the seed defines it (Sec. 3.3: the agent removed for the whole episode)"
+#: What the other grid rows' setting adds: their QUICR is this package's variant (the agent removed at the current
+#: step only), and the rows on Q, local Q and DL are read in the same runs.
+VARIANT_SETTING = ", QUICR as this package's current-step variant"
 #: The settings a row can test, in the order the tally prints them: the seed's own setups first, then this
 #: project's additions, each grid setting followed by its rows with the whole-episode counterfactual. :func:`setting`
 #: places a row by its section number and the state, pay or counterfactual it names.
 SETTINGS = (
-    *(label for grid in GRID_SETTINGS for label in (grid, grid + WHOLE_EPISODE_SETTING)),
+    *(label for grid in GRID_SETTINGS for label in (grid + WHOLE_EPISODE_SETTING, grid + VARIANT_SETTING)),
     "abstract road model (the seed's traffic domain; this project's road set, and its capacities unweighted: eq. 13 as printed)",
     "SUMO highway (a lane-change execution check)",
     "SUMO ring and freeway (this project's test beds and objectives)",
@@ -151,7 +155,7 @@ def setting(c: Claim) -> str:
             grid = GRID_SETTINGS[2]
         else:
             grid = GRID_SETTINGS[3]
-        return grid + (WHOLE_EPISODE_SETTING if WHOLE_EPISODE in c.claim else "")
+        return grid + (WHOLE_EPISODE_SETTING if WHOLE_EPISODE in c.claim else VARIANT_SETTING)
     if c.number.split(".")[0] == "6":
         return SETTINGS[-1] if c.number in ("6.5", "6.6") else SETTINGS[-2]
     return SETTINGS[-3]
@@ -169,10 +173,10 @@ _QUICR_LOCAL = re.compile(r"\bquicr − local\b", re.IGNORECASE)
 
 def by_construction(c: Claim) -> bool:
     """A row of the eq.-11-literal setting (:data:`GRID_SETTINGS` [2]) whose test sets QUICR against local Q: under
-    that pay the current-step QUICR's runs are local Q's bit for bit (section 2.2), so the comparison is decided by
+    that pay the runs of QUICR's current-step variant are local Q's bit for bit (section 2.2), so the comparison is decided by
     construction. The row prints a QUICR − local difference, or compares QUICR with "the best of the others" (local Q
     among them). The same rows with QUICR removed for the whole episode are not: that reward is not local Q's."""
-    return setting(c) == GRID_SETTINGS[2] and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
+    return setting(c) == GRID_SETTINGS[2] + VARIANT_SETTING and (bool(_QUICR_LOCAL.search(c.evidence)) or "best of the others" in c.claim)
 
 
 def set_apart(c: Claim) -> str | None:
@@ -746,7 +750,8 @@ def rows_appendix(markdown: str, *, report_name: str = "") -> str:
         "discount, the token pay), the abstract road model, and the SUMO test beds, since a verdict under one says "
         "nothing of another. A row is one comparison, so a setting judged at two discounts or with two scores counts "
         "its sentences in rows once for each; the glance counts sentences instead. Each grid setting's rows whose "
-        "QUICR is removed for the whole episode (the other reading of the seed's eq. 4) count apart, after it:", "",
+        "QUICR is removed for the whole episode (the seed's definition, Sec. 3.3) count apart, before the rows of this "
+        "package's current-step variant:", "",
         *setting_table(found), "",
         apart_tally(found) + " The substantive rows by setting (the verdict words are the sections', unchanged; only "
         "the rows set apart are left out):", "",

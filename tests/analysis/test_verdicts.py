@@ -149,23 +149,24 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.5", "QUICR ends above Q", "**consistent**"),
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 2, 4, 6, 8, 9, 10, 10)]
-    assert verdicts.SETTINGS[2] == "grid world, the seed's state with a discount (γ < 1, the seed's footnote 2)"
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (1, 1, 3, 5, 7, 8, 9, 10, 10)]
+    assert verdicts.SETTINGS[3] == ("grid world, the seed's state with a discount (γ < 1, the seed's footnote 2), QUICR "
+                                    "as this package's current-step variant")
     table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
-    assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
-    assert table[3] == f"| {verdicts.SETTINGS[2]} | 1 | 1 | 0 | 0 | 0 |"
+    assert table[2] == f"| {verdicts.SETTINGS[1]} | 2 | 1 | 1 | 0 | 0 |"
+    assert table[3] == f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 | 0 |"
     assert table[7] == f"| {verdicts.SETTINGS[9]} | 1 | 0 | 0 | 0 | 1 |"
     assert table[8] == f"| {verdicts.SETTINGS[10]} | 2 | 1 | 1 | 0 | 0 |"
-    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[4]]
-    assert not any(verdicts.SETTINGS[4] in line for line in verdicts.setting_table(found))
+    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[5]]
+    assert not any(verdicts.SETTINGS[5] in line for line in verdicts.setting_table(found))
 
 
 def test_rows_with_quicr_removed_for_the_whole_episode_count_beside_their_grid_setting() -> None:
     # The same claim with the other counterfactual counts in its grid setting's whole-episode twin, in every grid
     # setting; with eq. 11 read literally such a row is not "by construction" (its QUICR is not local Q).
-    whole = "QUICR's counterfactual: the agent removed for the whole episode (the other reading of the seed's eq. 4)"
-    now = "QUICR's counterfactual: the agent removed at the current step only (a variant of the seed's eq. 4)"
+    whole = "QUICR's counterfactual: the agent removed for the whole episode (the seed's definition, Sec. 3.3)"
+    now = "QUICR's counterfactual: the agent removed at the current step only (this package's variant)"
 
     def claim(context: str, counterfactual: str) -> verdicts.Claim:
         text = f"QUICR ends highest (rule: better, than the best of the others) — {context}; {counterfactual}"
@@ -177,9 +178,12 @@ def test_rows_with_quicr_removed_for_the_whole_episode_count_beside_their_grid_s
                 "token pay: eq. 11 read literally, once per agent on the token; state: step and square",
                 "state: step and square")
     for k, context in enumerate(contexts):
-        assert verdicts.setting(claim(context, now)) == verdicts.SETTINGS[2 * k] == verdicts.GRID_SETTINGS[k]
-        assert verdicts.setting(claim(context, whole)) == verdicts.SETTINGS[2 * k + 1] == (
-            verdicts.GRID_SETTINGS[k] + ", QUICR's agent removed for the whole episode")
+        # The seed's definition first, then this package's variant, in every grid setting.
+        assert verdicts.setting(claim(context, now)) == verdicts.SETTINGS[2 * k + 1] == (
+            verdicts.GRID_SETTINGS[k] + ", QUICR as this package's current-step variant")
+        assert verdicts.setting(claim(context, whole)) == verdicts.SETTINGS[2 * k] == (
+            verdicts.GRID_SETTINGS[k] + ", QUICR as the seed defines it (Sec. 3.3: the agent removed for the whole "
+            "episode)")
     assert verdicts.set_apart(claim(contexts[2], now)) == "by construction"
     assert verdicts.set_apart(claim(contexts[2], whole)) is None
     table = verdicts.setting_table([claim(contexts[3], now), claim(contexts[3], whole)])
@@ -208,29 +212,29 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
     assert verdicts.short_sentence("Q learns slowly (episodes to 90 %)") == "Q learns slowly (episodes to 90 %)"
     grouped = verdicts.sentences_by_setting(found)
     assert grouped == {
-        verdicts.SETTINGS[0]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
-        verdicts.SETTINGS[6]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
+        verdicts.SETTINGS[1]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
+        verdicts.SETTINGS[7]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
         verdicts.SETTINGS[8]: {"consistent": ["Q learns slowly (3)"]},
     }
     # The table counts in the tally's unit: the sentence in 2.2 and in 2.3 is two.
     table = verdicts.sentence_setting_table(found)
     assert table[0] == "| setting | sentences | consistent | not consistent | no verdict |"
-    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[6]} | 2 | 1 | 0 | 1 |",
+    assert table[2:] == [f"| {verdicts.SETTINGS[1]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[7]} | 2 | 1 | 0 | 1 |",
                          f"| {verdicts.SETTINGS[8]} | 1 | 1 | 0 | 0 |"]
-    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[6]}*: **consistent**: QUICR ends highest (2.2). "
+    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[7]}*: **consistent**: QUICR ends highest (2.2). "
                                            "**no verdict**: DL stagnates below QUICR (2.2).")
     # Holm's correction is read in: a row it does not keep counts as not judged, and a name whose verdict that
     # changes ends in ‡ (2.2's sentence loses its one row; 2.3's keeps its own).
     lost = frozenset({id(found[0])})
-    assert verdicts.sentences_by_setting(found, lost)[verdicts.SETTINGS[0]] == {
+    assert verdicts.sentences_by_setting(found, lost)[verdicts.SETTINGS[1]] == {
         "no verdict": ["QUICR ends highest (2.2) ‡"], "not consistent": ["QUICR ends highest (2.3)"]}
     lost = frozenset({id(found[0]), id(found[1]), id(found[4])})
     grouped = verdicts.sentences_by_setting(found, lost)
-    assert grouped[verdicts.SETTINGS[0]] == {"no verdict": ["QUICR ends highest (2.2, 2.3) ‡"]}
+    assert grouped[verdicts.SETTINGS[1]] == {"no verdict": ["QUICR ends highest (2.2, 2.3) ‡"]}
     assert grouped[verdicts.SETTINGS[8]] == {"no verdict": ["Q learns slowly (3) ‡"]}
     assert verdicts.setting_changes(found, lost) == ([
-        f"QUICR ends highest (2.2; {verdicts.SETTINGS[0]}): not consistent → no verdict",
-        f"QUICR ends highest (2.3; {verdicts.SETTINGS[0]}): not consistent → no verdict",
+        f"QUICR ends highest (2.2; {verdicts.SETTINGS[1]}): not consistent → no verdict",
+        f"QUICR ends highest (2.3; {verdicts.SETTINGS[1]}): not consistent → no verdict",
         f"Q learns slowly (3; {verdicts.SETTINGS[8]}): consistent → no verdict"], 5)
     # The sentences the settings together, named under their words.
     assert verdicts.sentence_list(found) == ("**consistent**: Q learns slowly (3). **not consistent**: QUICR ends "
@@ -420,7 +424,7 @@ def test_the_grid_turns_count_leaves_out_verdicts_a_setting_could_not_give() -> 
     # judged in two settings, none differs. Without the guard the count would be 2 of 2.
     assert text.startswith("*The grid world's answer depends on its setting*: 0 of the 1 seed sentences")
     assert text.endswith(f"Left out of the count, as every sentence there is not testable here: "
-                         f"*{verdicts.GRID_SETTINGS[0]}*.")
+                         f"*{verdicts.SETTINGS[1]}*.")
 
 
 def test_a_sentence_whose_sensitivity_readings_differ_from_its_verdict_is_named_with_them() -> None:
