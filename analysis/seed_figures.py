@@ -151,15 +151,33 @@ def gain_ratio_finals(quicr: np.ndarray, rival: np.ndarray, level: float) -> tup
             (math.nan, math.nan))
 
 
-def ten_times(ratios: dict[int, tuple[float, tuple[float, float]]], learned: dict[int, bool]) -> bool | None:
-    """Rule 6 on the gain ratios by size: True when the lower bound is at least 10 at a size where the CI is
-    bounded and QUICR has learned, False when every upper bound is below 10 (and none runs through infinity),
-    None (no verdict) when the CIs span 10 or run through infinity."""
-    unbounded = [n for n, (_, (lo, _)) in ratios.items() if not lo > 0]
-    highs = [hi for _, (_, hi) in ratios.values() if math.isfinite(hi)]
-    if any(ci[0] >= 10 and math.isfinite(ci[0]) and learned[n] for n, (_, ci) in ratios.items() if n not in unbounded):
+def ten_fold_margin(quicr: np.ndarray, rival: np.ndarray, level: float) -> tuple[float, tuple[float, float]]:
+    """Rule 6's statistic at one size: QUICR's normalised gain minus ten times the rival's, per seed (paired over
+    seeds), its mean and 95 % bootstrap CI (NaNs for one seed). Above 0 is "ten times the improvement on random",
+    and it only grows as the rival does worse, a rival below random included: no ratio, no near-zero denominator."""
+    d = (np.asarray(curves.normalised_gain(quicr, level), dtype=float)
+         - 10 * np.asarray(curves.normalised_gain(rival, level), dtype=float))
+    return float(d.mean()), curves.interval(d)
+
+
+def ten_times(margins: dict, learned: dict) -> bool | None:
+    """Rule 6 on :func:`ten_fold_margin` by key (a size, or a (rival, size)): True when the CI lies above 0 at a key
+    where QUICR has learned (``learned`` by the same key), False when it lies below 0 at every key, None (no
+    verdict) otherwise."""
+    if any(ci[0] > 0 and learned[k] for k, (_, ci) in margins.items()):
         return True
-    if highs and max(highs) < 10 and not unbounded:
+    if margins and all(ci[1] < 0 for _, ci in margins.values()):
+        return False
+    return None
+
+
+def raw_ten_times(quicr: dict, rivals: dict) -> bool | None:
+    """Rule 6 read on raw final G/G* (a sensitivity reading): per key, the paired per-seed ratio QUICR/rival of
+    finals; True when some CI lies above 10, False when every CI lies below 10, None otherwise."""
+    cis = {k: curves.interval(np.asarray(quicr[k], dtype=float) / np.asarray(v, dtype=float)) for k, v in rivals.items()}
+    if any(lo > 10 for lo, _ in cis.values()):
+        return True
+    if cis and all(hi < 10 for _, hi in cis.values()):
         return False
     return None
 
@@ -191,27 +209,26 @@ def ratio_text(name: str, counts: list[int], gains: dict, levels: dict[int, floa
             f"{min(raw):.2f}–{max(raw):.2f}{stable}")
 
 
-def decisive_pairs(counts: list[int], gains: dict, levels: dict[int, float]) -> str:
-    """Where rule 6 on every rival stands, by rival: the sizes whose gain-ratio CI is bounded with its lower bound at
-    least 10 (where the sentence would hold), those spanning 10 or unbounded (undecided), and the rest below 10; a
-    rival that reaches 10 has its own gain beside, since a ratio of 10 needs that gain to be at most 0.1."""
+def decisive_pairs(counts: list[int], gains: dict, levels: dict[int, float], rivals: tuple[str, ...] = RIVALS) -> str:
+    """Where rule 6 stands against each of ``rivals``: the sizes where QUICR's normalised gain minus ten times the
+    rival's (:func:`ten_fold_margin`) has a CI above 0 (the sentence holds there), below 0, or across it, and the
+    rival's own gain where it holds."""
     parts = []
-    for rival in RIVALS:
-        cis = {n: gains[n]["ratios"][rival][1] for n in counts}
-        unbounded = [n for n, (lo, _) in cis.items() if not lo > 0]
-        reach = [n for n, (lo, _) in cis.items() if n not in unbounded and math.isfinite(lo) and lo >= 10]
-        below = [n for n, (lo, hi) in cis.items() if n not in unbounded and math.isfinite(hi) and hi < 10]
-        rest = [n for n in counts if n not in reach + below]
-        said = [f"lower 95 % bound at least 10 at {', '.join(map(str, reach))}" if reach else "",
-                f"upper bound below 10 at {', '.join(map(str, below))}" if below else "",
-                f"spanning 10 or unbounded at {', '.join(map(str, rest))}" if rest else ""]
+    for rival in rivals:
+        cis = {n: ten_fold_margin(gains[n]["stats"]["quicr"].final, gains[n]["stats"][rival].final, levels[n])[1]
+               for n in counts}
+        above_ = [n for n, (lo, _) in cis.items() if lo > 0]
+        below_ = [n for n, (_, hi) in cis.items() if hi < 0]
+        rest = [n for n in counts if n not in above_ + below_]
+        said = [f"above 0 at {', '.join(map(str, above_))}" if above_ else "",
+                f"below 0 at {', '.join(map(str, below_))}" if below_ else "",
+                f"not told from 0 at {', '.join(map(str, rest))}" if rest else ""]
         own = ""
-        if reach:
-            gain = [float(curves.normalised_gain(gains[n]["stats"][rival].final, levels[n]).mean()) for n in reach]
-            own = (f" ({RIVAL_NAMES[rival]}'s own normalised gain there {min(gain):.3f}–{max(gain):.3f}: the ratio is "
-                   f"set by how little {RIVAL_NAMES[rival]} learns)")
-        parts.append(f"QUICR/{RIVAL_NAMES[rival]}: " + ", ".join(x for x in said if x) + own)
-    return "ratio of normalised gains by rival and drivers: " + "; ".join(parts)
+        if above_:
+            gain = [float(curves.normalised_gain(gains[n]["stats"][rival].final, levels[n]).mean()) for n in above_]
+            own = f" ({RIVAL_NAMES[rival]}'s own normalised gain there {min(gain):.3f}–{max(gain):.3f})"
+        parts.append(f"against {RIVAL_NAMES[rival]}: " + ", ".join(x for x in said if x) + own)
+    return "QUICR's normalised gain − 10 × the rival's (95 % CI over seeds), " + "; ".join(parts)
 
 
 def learned_sizes(learned: dict[int, curves.Learned]) -> str:
@@ -292,7 +309,7 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
 
     # Rule 6, against Q alone: the seed's "existing methods" are "standard Q-learning" (its introduction).
     # Rule 6's ratios move with their denominators either way: a rival still falling is re-read too.
-    ten, ten_note = judged(lambda f: ten_times({n: gain_ratio_finals(f[("quicr", n)], f[("q", n)], levels[n])
+    ten, ten_note = judged(lambda f: ten_times({n: ten_fold_margin(f[("quicr", n)], f[("q", n)], levels[n])
                                                 for n in counts}, learned),
                            *[(a, n) for n in counts for a in ("quicr", "q")], both_ways=True)
     q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
@@ -319,15 +336,26 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     # Rule 6 again for the abstract's sentence, against every existing method the seed ran (Q, local Q, DL) at
     # every size: the same test, keyed by (rival, size).
     pairs = [(rival, n) for rival in RIVALS for n in counts]
-    fold, fold_note = judged(lambda f: ten_times({(r, n): gain_ratio_finals(f[("quicr", n)], f[(r, n)], levels[n])
+    fold, fold_note = judged(lambda f: ten_times({(r, n): ten_fold_margin(f[("quicr", n)], f[(r, n)], levels[n])
                                                   for r, n in pairs}, {(r, n): learned[n] for r, n in pairs}),
                              *[(a, n) for n in counts for a in ("quicr", *RIVALS)], both_ways=True)
+    raw, raw_note = judged(lambda f: raw_ten_times({(r, n): f[("quicr", n)] for r, n in pairs},
+                                                   {(r, n): f[(r, n)] for r, n in pairs}),
+                           *[(a, n) for n in counts for a in ("quicr", *RIVALS)], both_ways=True)
+    raw_ratios = {(r, n): gains[n]["stats"]["quicr"].final_mean / gains[n]["stats"][r].final_mean for r, n in pairs}
     claims = [
         (f"QUICR up to ten times better than standard Q-learning (the seed's introduction) {VARIANT} against Q",
-         f"{ratio_text('Q', counts, gains, levels)}; {learned_sizes(quicr_learned)}{ten_note}", "6", v(ten)),
+         f"{decisive_pairs(counts, gains, levels, ('q',))}; {ratio_text('Q', counts, gains, levels)}; "
+         f"{learned_sizes(quicr_learned)}{ten_note}", "6", v(ten)),
         (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
          "against Q, local Q and DL, each at every size",
          f"{decisive_pairs(counts, gains, levels)}; {learned_sizes(quicr_learned)}{fold_note}", "6", v(fold)),
+        (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
+         "read on raw final G/G*, against Q, local Q and DL",
+         f"{SENSITIVITY} the paired ratio of raw finals QUICR/rival from {min(raw_ratios.values()):.2f} to "
+         f"{max(raw_ratios.values()):.2f} over the rivals and sizes; the seed's \"performance\" read as G/G*, which "
+         f"random drivers already bring to {min(levels.values()):.2f}–{max(levels.values()):.2f}{raw_note}", "6",
+         v(raw)),
         # The seed's sentence has two readings (its "initial level" may be Q's own start or the random level);
         # each is a row of its own, under its own rule, as variants of the one sentence.
         (f"Q scales badly, ending below its initial level as drivers grow {VARIANT} read as: below its own start",

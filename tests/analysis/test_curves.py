@@ -225,42 +225,47 @@ def test_rule_6_is_judged_against_q_and_describes_a_rival_that_barely_learns_as_
              for n in levels}
     assert gains[40]["ratios"]["local"][0] == pytest.approx(18.0)
     learned = {40: True, 500: True}
-    # Against Q every upper bound is below 10: not consistent.
-    assert seed_figures.ten_times({n: gains[n]["ratios"]["q"] for n in levels}, learned) is False
+    # Rule 6 reads QUICR's gain minus ten times the rival's: against Q, 0.9 − 10 × 0.5 = −4.1 < 0 at both sizes.
+    q_margins = {n: seed_figures.ten_fold_margin(st["quicr"].final, st["q"].final, levels[n]) for n in levels}
+    assert q_margins[40][0] == pytest.approx(0.9 - 10 * 0.5)
+    assert seed_figures.ten_times(q_margins, learned) is False
     q = seed_figures.ratio_text("Q", [40, 500], gains, levels)
     assert q.startswith("ratio of normalised gains QUICR/Q from 1.8 to 1.8×")
     assert q.endswith("Q's own normalised gain (0.500–0.500) has a 95 % CI above 0.1 at every size")
-    # Local Q's ratio reaches 10, but only through its own near-zero gain: described, flagged unstable.
+    # Local Q's ratio reaches 10 only through its own near-zero gain: described, flagged unstable ...
     local = seed_figures.ratio_text("local Q", [40, 500], gains, levels)
     assert local.endswith("raw ratio of final G/G* 1.36–1.36; unstable: local Q's own normalised gain (0.050–0.050) "
                           "has a 95 % CI reaching 0.1 or below at 2 of 2 sizes, so the ratio is set by how little local "
                           "Q learns")
-    assert seed_figures.ten_times({n: gains[n]["ratios"]["local"] for n in levels}, learned) is True
-    # ... and not where QUICR has not learned.
-    assert seed_figures.ten_times({n: gains[n]["ratios"]["local"] for n in levels}, {40: False, 500: False}) is None
-    # A CI whose lower bound reaches 0 (a resampled rival gain at 0 or below) is said to have no bound, by size.
+    # ... while the difference is 0.9 − 10 × 0.05 = +0.4 > 0: consistent, and not where QUICR has not learned.
+    local_margins = {n: seed_figures.ten_fold_margin(st["quicr"].final, st["local"].final, levels[n]) for n in levels}
+    assert local_margins[40][0] == pytest.approx(0.4)
+    assert seed_figures.ten_times(local_margins, learned) is True
+    assert seed_figures.ten_times(local_margins, {40: False, 500: False}) is None
+    # Monotone in the rival: one ending below random (gain −0.1) only makes the margin larger, +1.9.
+    below = {40: seed_figures.ten_fold_margin(st["quicr"].final, np.full(3, 0.67), 0.7)}
+    assert below[40][0] == pytest.approx(1.9) and seed_figures.ten_times(below, {40: True}) is True
+    # A CI across 0 at every key decides nothing.
+    assert seed_figures.ten_times({n: (0.1, (-0.2, 0.4)) for n in levels}, learned) is None
+    # A ratio CI whose lower bound reaches 0 is still said to have no bound, by size (a description).
     gains[500] = {"stats": st, "ratios": {**gains[500]["ratios"], "local": (18.0, (-5.0, 30.0))}}
     local = seed_figures.ratio_text("local Q", [40, 500], gains, levels)
     assert local.endswith("and its CI reaches 0 or below at 500 drivers (no bound there)")
-    assert "largest upper 95 % bound 30.0" in local
-    # Rule 6 asserts where the CI excludes the other side: a CI that spans 10 at every size decides nothing, and
-    # so does one that runs through infinity where no other size is bounded.
-    assert seed_figures.ten_times({n: (12.0, (5.0, 30.0)) for n in levels}, learned) is None
-    assert seed_figures.ten_times({n: (18.0, (-5.0, 30.0)) for n in levels}, learned) is None
 
-    # The abstract's sentence reads every rival at every size, keyed by (rival, size): local Q's bounded ratio of
-    # 18 at 40 drivers makes it consistent, though Q's and DL's stay below 10.
-    gains[500] = {"stats": st, "ratios": {**gains[500]["ratios"], "local": (18.0, (-5.0, 30.0))}}
-    every = {(r, n): gains[n]["ratios"][r] for r in seed_figures.RIVALS for n in levels}
+    # The abstract's sentence reads every rival at every size, keyed by (rival, size): local Q makes it consistent,
+    # though Q and DL do not; the evidence says where, with local Q's own gain.
+    every = {(r, n): seed_figures.ten_fold_margin(st["quicr"].final, st[r].final, levels[n])
+             for r in seed_figures.RIVALS for n in levels}
     assert seed_figures.ten_times(every, {(r, n): True for r, n in every}) is True
     assert seed_figures.ten_times({k: v for k, v in every.items() if k[0] != "local"},
                                   {(r, n): True for r, n in every}) is False
     where = seed_figures.decisive_pairs([40, 500], gains, levels)
-    assert where.startswith("ratio of normalised gains by rival and drivers: QUICR/Q: upper bound below 10 at 40, "
-                            "500; QUICR/local Q: lower 95 % bound at least 10 at 40, spanning 10 or unbounded at 500 "
-                            "(local Q's own normalised gain there 0.050–0.050: the ratio is set by how little local Q "
-                            "learns); QUICR/DL: upper bound below 10 at 40, 500")
-
+    assert where == ("QUICR's normalised gain − 10 × the rival's (95 % CI over seeds), against Q: below 0 at 40, 500; "
+                     "against local Q: above 0 at 40, 500 (local Q's own normalised gain there 0.050–0.050); against "
+                     "DL: below 0 at 40, 500")
+    # Read on raw final G/G* instead (the sensitivity reading): 0.97 / 0.715 = 1.36, far below 10.
+    assert seed_figures.raw_ten_times({40: st["quicr"].final + 1e-3 * np.arange(3)},
+                                      {40: st["local"].final + 1e-3 * np.arange(3)}) is False
 
 def _settling(algorithm: str, final: list[float], half: list[float]) -> curves.CurveStats:
     values = np.asarray(final)
@@ -361,25 +366,21 @@ def test_rule_1_settles_any_verdict_and_withholds_it_only_where_the_extension_ch
     assert curves.settle(lambda f: (False, True), finals, halves)[1].endswith("the verdict stands with its gain once more")
 
 
-def test_rule_1_both_ways_reads_a_falling_denominator_again_too() -> None:
-    # Local Q falling by 0.03 over the second half (0.75 → 0.72 at a random level of 0.70: gain 0.167 → 0.067);
-    # QUICR settled at 0.97 (gain 0.9). The ratio 13.5 has a bounded CI above 10, but with the fall once more local
-    # ends at 0.69, below random: the ratio has no bound, and rule 6 both ways withholds it.
-    from analysis import seed_figures
-
+def test_rule_1_both_ways_reads_a_falling_learner_again_too() -> None:
+    # Local Q falling by 0.03 over the second half (0.75 → 0.72); QUICR settled at 0.97. A claim on local Q's level
+    # (at least 0.71) holds at the budget, but with the fall once more local ends at 0.69: both ways, it is withheld.
     noise = np.array([0.0, 0.001, -0.001, 0.0005, -0.0005, 0.0002, -0.0002, 0.0004, -0.0004, 0.0001])
     finals = {("quicr", 40): 0.97 + noise, ("local", 40): 0.72 + noise}
     halves = {("quicr", 40): 0.97 + noise, ("local", 40): 0.75 + noise}
     assert curves.falling(finals[("local", 40)], halves[("local", 40)])
     assert not curves.rising(finals[("local", 40)], halves[("local", 40)])
 
-    def judge(f):
-        return seed_figures.ten_times({40: seed_figures.gain_ratio_finals(f[("quicr", 40)], f[("local", 40)], 0.70)},
-                                      {40: True})
+    def judge(f):  # a level claim, as rule 13's: local Q's final at least 0.71
+        return bool(f[("local", 40)].mean() >= 0.71)
 
     assert judge(finals) is True
-    # One way (rule 1 as the other rules read it), a fall does not move a verdict; both ways, it withholds this one.
+    # One way (rule 1 as the comparisons read it), a fall does not move a verdict; both ways, it withholds this one.
     assert curves.settle(judge, finals, halves) == (True, "")
     outcome, note = curves.settle(judge, finals, halves, both_ways=True)
     assert outcome is None and note == ("rule 1 (budget): not settled, local at 40 still falling: with its "
-                                        "second-half change once more the verdict would be no verdict")
+                                        "second-half change once more the verdict would be not consistent")
