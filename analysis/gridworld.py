@@ -1650,7 +1650,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     # The later insertion first, so that the earlier one does not move its place.
     report.lines[rules_at:rules_at] = [start_reading(effect), ""]
     report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted,
-                                                     control_lead([*controls.values(), solo_layouts]))
+                                                     control_lead([*controls.values(), solo_layouts]), whole_runs)
                                      + whole_episode_lead(sorted(whole_runs, key=lambda r: r.label)))
     report.add("<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
@@ -2305,17 +2305,21 @@ def control_lead(controls: list[Control]) -> str:
 
 
 def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[DiscountRun] = (),
-                    control: str = "") -> list[str]:
+                    control: str = "", whole: list[WholeEpisodeRun] = ()) -> list[str]:
     """The lead of the section (Markdown lines): the claims judged with the seed's own state, computed from their
     rows. Where QUICR ends against uniformly random agents at each figure's sizes (rule 2), which learners have
     learned at all, the tally of the rows' verdicts and how many are :func:`degenerate` (the word defined here), and
     the seed's sentences on QUICR with their verdict in both states. ``literal`` names where eq. 11 read literally
     is judged; ``discounted``: the square-alone runs of Figs. 3 and 6 with a discount (:func:`discount_runs`), whose
-    QUICR finals a last item sums up; ``control``: the item on the single-agent controls (:func:`control_lead`), last.
-    The table has no claim and verdict columns, so the verdict table does not gather it twice."""
+    QUICR finals a last item sums up; ``control``: the item on the single-agent controls (:func:`control_lead`), last;
+    ``whole``: the figures' runs read with the seed's definition of QUICR's counterfactual (:class:`WholeEpisodeRun`),
+    whose words the table gives, this package's variant's beside them where they differ (a sensitivity reading), and
+    whose QUICR finals each figure's item gives beside the variant's. The table has no claim and verdict columns, so
+    the verdict table does not gather it twice."""
     def side(ci: tuple) -> str:
         return "below" if below(ci) else "above" if above(ci) else "not told apart from"
 
+    seed_runs = {(w.label, w.setting): w for w in whole}
     places = []
     for run in runs:
         sizes = [n for n, *_ in run.quicr]
@@ -2327,8 +2331,19 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
         cis = ", ".join(f"{ci_text('QUICR', 'random agents', ci[:3])}" for *_, ci in run.quicr) if len(sizes) == 1 else ""
         agents = f"{sizes[0]} agents" if len(sizes) == 1 else f"{', '.join(map(str, sizes))} agents"
         learners = "; ".join(f"{a} at {', '.join(map(str, ns))}" for a, ns in run.learned.items()) or "none"
-        places.append(f"* {run.label}, {agents}: QUICR at {finals} against uniformly random agents' {randoms}, "
-                      f"{where}" + (f" ({cis})" if cis else "") + f"; learners that have learned: {learners}.")
+        seed_reading = ""
+        if (w := seed_runs.get((run.label, "square alone"))) is not None:
+            at_level = {n: level for n, _, level, _ in run.quicr}
+            seed_sides = {side(_above_level(final, at_level[n])) for n, _, final in w.finals}
+            seed_reading = (", with the seed's definition of its counterfactual at "
+                            + ", ".join(f"{final.mean():.3f}" for _, _, final in w.finals) + (
+                                f", {next(iter(seed_sides))} them" if len(seed_sides) == 1 else "; "
+                                + "; ".join(f"{side(_above_level(final, at_level[n]))} them at {n}"
+                                            for n, _, final in w.finals))
+                            + " by rule 2")
+        places.append(f"* {run.label}, {agents}: QUICR (this package's variant) at {finals} against uniformly random "
+                      f"agents' {randoms}, {where}" + (f" ({cis})" if cis else "") + seed_reading
+                      + f"; learners that have learned: {learners}.")
     quicr = [r for r in discounted if r.algorithm == "quicr" and r.gamma != 1]
     if quicr:
         places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR at "
@@ -2357,6 +2372,21 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
     def cell(row: tuple[str, str, str, bool] | None) -> str:
         return "—" if row is None else row[2].strip("*") + (", **degenerate**" if row[3] else "")
 
+    def seed_word(label: str, setting: str, sentence: str) -> tuple | None:
+        run_ = seed_runs.get((label, setting))
+        return None if run_ is None else next((r for r in run_.whole if r[0].split(f" {VARIANT} ")[0] == sentence), None)
+
+    def both(label: str, setting: str, sentence: str, row: tuple | None) -> str:
+        # The seed's definition's word, and this package's variant's in brackets where it gives another.
+        seed_row = seed_word(label, setting, sentence)
+        if seed_row is None:
+            return cell(row) + " (this package's variant)" if row is not None else "—"
+        return cell(seed_row) + ("" if row is None or cell(row) == cell(seed_row) else f" (variant: {cell(row)})")
+
+    def seed_or_variant(label: str, setting: str, sentence: str, row: tuple) -> str:
+        seed_row = seed_word(label, setting, sentence)
+        return (seed_row or row)[2].strip("*")
+
     def by_sentence(rows_: list) -> dict[str, tuple]:
         return {r[0].split(f" {VARIANT} ")[0]: r for r in rows_}
 
@@ -2369,11 +2399,14 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
             if "QUICR" in sentence:
                 at = {g: gamma_rows.get(g, {}).get(sentence) for g in gammas}
                 table.append({"figure": run.label, "the seed's sentence": sentence,
-                              "square alone (the seed's state)": cell(row),
-                              **{f"square alone, γ = {g:g}": cell(r) for g, r in at.items()},
-                              **({"across the discounts (γ < 1)": across_gammas(
-                                  {g: r[2].strip("*") for g, r in at.items() if r is not None})} if gammas else {}),
-                              "(step, square) (this package's)": cell(main.get(sentence))})
+                              "square alone (the seed's state)": both(run.label, "square alone", sentence, row),
+                              **{f"square alone, γ = {g:g}": both(run.label, f"square alone, γ = {g:g}", sentence, r)
+                                 for g, r in at.items()},
+                              **({"across the discounts (γ < 1), the seed's definition": across_gammas(
+                                  {g: seed_or_variant(run.label, f"square alone, γ = {g:g}", sentence, r)
+                                   for g, r in at.items() if r is not None})} if gammas else {}),
+                              "(step, square) (this package's)": both(run.label, "(step, square)", sentence,
+                                                                      main.get(sentence))})
     lines = [
         ("**The seed's own setting first: learners that see the square alone.** The seed's learners observe \"its grid "
          "coordinate\", the square alone; this package's main runs add the step, so that a learner sees (step, "
@@ -2381,18 +2414,20 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
          f"{literal})" + "".join(f"; the claims of {listed(labels)} also with the square alone and a discount, "
                                  f"γ = {listed([f'{g:g}' for g in gs])}, which the seed's footnote 2 allows"
                                  for labels, gs in judged.items())
-         + ". The rows on QUICR summed up here and in the table below use this package's variant of QUICR's "
-         "counterfactual (the agent removed at the current step only); the seed's definition (Sec. 3.3: the agent "
-         "removed for the whole episode) is judged in every such setting too, and the next part of this lead gives "
-         "what it yields. With the square alone, undiscounted (γ = 1, the seed's notation), at each figure's budget:"),
+         + ". QUICR's verdicts in the table below are those of the seed's definition of its counterfactual (Sec. 3.3: "
+         "the agent removed for the whole episode); this package's variant (the agent removed at the current step "
+         "only), judged in every such setting too, is a sensitivity reading, its word in brackets where it gives "
+         "another, and the next part of this lead compares the two. With the square alone, undiscounted (γ = 1, the "
+         "seed's notation), at each figure's budget:"),
         "",
         *places,
         "",
-        (f"Of the {len(rows)} claim rows with the square alone and γ = 1, {marked} "
+        (f"Of the {len(rows)} claim rows with the square alone and γ = 1 (QUICR's with this package's variant), {marked} "
          f"{'is' if marked == 1 else 'are'} degenerate and so get{'s' if marked == 1 else ''} **no verdict**, where, "
          f"by this section's definition, {DEGENERATE}. All {len(rows)} rows: {tally(rows)}.{with_discount} The "
          "seed's sentences on QUICR, as judged in the two states" + (", and in the seed's with a discount" if gammas else "")
-         + ", with this package's variant of the counterfactual (the rows below each figure give the evidence):"),
+         + ", with the seed's definition of the counterfactual and this package's variant's word in brackets where "
+           "it differs (the rows below each figure give the evidence):"),
         "",
     ]
     from analysis.text import markdown_table
@@ -2618,8 +2653,9 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
          "again when another agent first reaches it later (in the world without it, that agent would have been paid "
          "then). This package's `quicr` is a variant: it removes agent i at the current step only, so the tokens it "
          "observed before stay observed in the counterfactual, which then depends on agent i's past actions; it is "
-         "cheaper, and kept beside the seed's definition, as the package's `quicr` learner and this project's "
-         "earlier studies use it (the tallies above and each figure's first claim tables are the variant's). Every "
+         "cheaper, and kept beside the seed's definition as a sensitivity reading, as the package's `quicr` learner and "
+         "this project's earlier studies use it (each figure's first claim tables and the row tallies above are the "
+         "variant's; the table above gives the seed's definition's words). Every "
          "study whose rows read QUICR was run again with `quicr_episode` alone, at its figure's budget and seeds, and "
          "its rows are judged by the same rules (each figure's part has them, after the variant's rows). QUICR's "
          "finals under the two, paired by seed (the runs share each seed's draws), follow the headline:"),

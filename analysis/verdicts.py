@@ -127,12 +127,16 @@ GRID_SETTINGS = (
 )
 #: What a grid-world row's claim says when its QUICR is removed for the whole episode (section 2's ``quicr_episode``),
 #: and what its setting adds to the grid setting it names: the seed's definition of the counterfactual (Sec. 3.3),
-#: counted apart from the rows of this package's current-step variant, and first.
+#: which gives the grid world's verdicts. The rows that do not read QUICR (Q against local Q, rules 8 and 12 on Q and
+#: local Q) read the same runs whichever counterfactual QUICR has, and count in this setting too.
 WHOLE_EPISODE = "the agent removed for the whole episode"
 WHOLE_EPISODE_SETTING = ", QUICR as the seed defines it (Sec. 3.3: the agent removed for the whole episode)"
-#: What the other grid rows' setting adds: their QUICR is this package's variant (the agent removed at the current
-#: step only), and the rows on Q, local Q and DL are read in the same runs.
-VARIANT_SETTING = ", QUICR as this package's current-step variant"
+#: What a grid-world row's claim says when its QUICR is this package's variant (section 2's ``COUNTERFACTUAL``).
+CURRENT_STEP = "the agent removed at the current step only"
+#: What the setting of those rows adds: this package's variant (the agent removed at the current step only), read
+#: beside the seed's definition as a sensitivity reading. Its rows count in their own setting, never in a verdict
+#: pooled over settings (:func:`verdict_rows`).
+VARIANT_SETTING = ", QUICR as this package's current-step variant (a sensitivity reading)"
 #: The settings a row can test, in the order the tally prints them: the seed's own setups first, then this
 #: project's additions, each grid setting followed by its rows with the whole-episode counterfactual. :func:`setting`
 #: places a row by its section number and the state, pay or counterfactual it names.
@@ -146,8 +150,10 @@ SETTINGS = (
 
 def setting(c: Claim) -> str:
     """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state, discount or token pay its claim
-    names (:data:`GRID_SETTINGS`), and by QUICR's counterfactual where it is the whole episode; SUMO by its subsection
-    (6.1–6.4 the highway, 6.5 on the ring and freeway), every other section the abstract model."""
+    names (:data:`GRID_SETTINGS`), and by QUICR's counterfactual: the variant's setting where the claim reads QUICR
+    removed at the current step only (:data:`CURRENT_STEP`), the seed's definition's otherwise (a row that does not
+    read QUICR is the same under both); SUMO by its subsection (6.1–6.4 the highway, 6.5 on the ring and freeway),
+    every other section the abstract model."""
     if c.number.split(".")[0] == "2":
         if "state: the square alone" in c.claim:
             grid = GRID_SETTINGS[1] if "discount γ = " in c.claim else GRID_SETTINGS[0]
@@ -155,7 +161,8 @@ def setting(c: Claim) -> str:
             grid = GRID_SETTINGS[2]
         else:
             grid = GRID_SETTINGS[3]
-        return grid + (WHOLE_EPISODE_SETTING if WHOLE_EPISODE in c.claim else VARIANT_SETTING)
+        return grid + (VARIANT_SETTING if CURRENT_STEP in c.claim and WHOLE_EPISODE not in c.claim
+                       else WHOLE_EPISODE_SETTING)
     if c.number.split(".")[0] == "6":
         return SETTINGS[-1] if c.number in ("6.5", "6.6") else SETTINGS[-2]
     return SETTINGS[-3]
@@ -257,6 +264,12 @@ MIXED = "mixed"
 #: Words with which a no verdict row's evidence says that rule 1 withheld it (the study too small, or a learner it
 #: reads still rising) rather than that a test could not decide.
 WITHHELD = ("no verdict by rule 1", "so withheld", "unconverged", "rule 1 (budget): not settled")
+
+
+def verdict_rows(found: list[Claim]) -> list[Claim]:
+    """The rows a verdict pooled over settings reads: every row but those of QUICR's current-step variant in the grid
+    world (:data:`VARIANT_SETTING`), a sensitivity reading beside the seed's definition, counted in its own setting."""
+    return [c for c in found if not setting(c).endswith(VARIANT_SETTING)]
 
 
 def withheld(c: Claim) -> bool:
@@ -380,6 +393,45 @@ def sentence_setting_table(found: list[Claim], word_of=lambda c: c.word) -> list
         if ws:
             counts = [ws.count(w) for w in (*words, *others)]
             lines.append(f"| {label} | {len(ws)} | " + " | ".join(str(n) for n in counts) + " |")
+    return lines
+
+
+#: The seed sentence on QUICR's standing that the summary names in each setting: its headline.
+HEADLINE = re.compile(r"^QUICR (ends highest|ends above)")
+
+
+def in_brief(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str]:
+    """Markdown lines: per setting that gives verdicts (not the sensitivity readings of :data:`VARIANT_SETTING`), how
+    many of its seed sentences get each word (:func:`sentence_words` within the setting, Holm's correction read in:
+    :func:`corrected`), and the word of its headline sentences on where QUICR ends (:data:`HEADLINE`), so that the
+    answer can be read in a few lines before the sentences are named."""
+    lines = []
+    for label in SETTINGS:
+        if label.endswith(VARIANT_SETTING):
+            continue
+        rows = [c for c in found if setting(c) == label]
+        said = sentence_words(rows, corrected(lost))
+        if not said:
+            continue
+        if set(said.values()) == {curves.NOT_TESTABLE}:
+            # Why nothing could be tested, as the rows' evidence opens: "**not testable here**: the reason (…".
+            reasons = dict.fromkeys(c.evidence.split(": ", 1)[-1].split(" (")[0] for c in rows
+                                    if c.word == curves.NOT_TESTABLE)
+            lines.append(f"- *{label}*: {len(said)} sentence verdicts, every one {curves.NOT_TESTABLE} ("
+                         + "; ".join(reasons) + ").")
+            continue
+        counts: dict[str, int] = {}
+        for word in said.values():
+            counts[word] = counts.get(word, 0) + 1
+        order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in counts] + sorted(
+            w for w in counts if w not in (*curves.VERDICT_WORDS, MIXED))
+        head: dict[str, list[str]] = {}
+        for (number, _, sentence), word in said.items():
+            if HEADLINE.match(short_sentence(sentence)):
+                head.setdefault(f"{short_sentence(sentence)}: {word}", []).append(number)
+        headline = "; ".join(f"{name} ({', '.join(numbers)})" for name, numbers in head.items())
+        lines.append(f"- *{label}*: {len(said)} sentence verdicts, " + ", ".join(f"{counts[w]} {w}" for w in order)
+                     + (f". Where QUICR ends: {headline}." if headline else "."))
     return lines
 
 
@@ -577,10 +629,11 @@ def _tables(markdown: str) -> list[tuple[list[str], list[list[str]]]]:
 
 def grid_turns(found: list[Claim]) -> str:
     """One sentence: of the grid world's seed sentences judged in more than one of its settings, how many get
-    different verdicts across them (the rows' words per :func:`sentence_words`, within each setting)."""
+    different verdicts across them (the rows' words per :func:`sentence_words`, within each setting), QUICR read as
+    the seed defines it (:func:`counterfactual_turns` compares the variant)."""
     words: dict[tuple[str, str], dict[str, str]] = {}
     untestable: list[str] = []
-    for label in (label for label in SETTINGS if label.startswith("grid world")):
+    for label in (grid + WHOLE_EPISODE_SETTING for grid in GRID_SETTINGS):
         said = sentence_words([c for c in found if setting(c) == label])
         if said and set(said.values()) == {curves.NOT_TESTABLE}:
             # A setting where nothing is testable says no verdict differs from another's: left out of the count.
@@ -596,9 +649,35 @@ def grid_turns(found: list[Claim]) -> str:
     left_out = (f" Left out of the count, as every sentence there is {curves.NOT_TESTABLE}: "
                 + "; ".join(f"*{label}*" for label in untestable) + "." if untestable else "")
     return (f"*The grid world's answer depends on its setting*: {len(turning)} of the {len(several)} seed sentences "
-            "that section 2 judges in more than one setting (the learners' state, the discount, the token pay, QUICR's "
-            "counterfactual), counting only the verdicts a setting could give, get different verdicts across them; "
+            "that section 2 judges in more than one setting (the learners' state, the discount, the token pay; QUICR as the "
+            "seed defines it), counting only the verdicts a setting could give, get different verdicts across them; "
             "section 2 opens with them side by side." + left_out)
+
+
+def counterfactual_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
+    """One sentence: of the grid world's seed sentences judged with both of QUICR's counterfactuals in one setting
+    (:func:`sentence_words` within each, rows read by ``word_of``), how many this package's current-step variant
+    would give another verdict than the seed's definition, and which (seed's definition → variant). A sentence not
+    testable under both is left out: neither reading could judge it."""
+    pairs, changed = 0, []
+    for grid in GRID_SETTINGS:
+        seed = sentence_words([c for c in found if setting(c) == grid + WHOLE_EPISODE_SETTING], word_of)
+        variant = sentence_words([c for c in found if setting(c) == grid + VARIANT_SETTING], word_of)
+        for key in seed.keys() & variant.keys():
+            if seed[key] == variant[key] == curves.NOT_TESTABLE:
+                continue
+            pairs += 1
+            if seed[key] != variant[key]:
+                number, _, sentence = key
+                changed.append((grid, number, f"{short_sentence(sentence)} ({number}; {grid}): {seed[key]} → "
+                                              f"{variant[key]}"))
+    if not pairs:
+        return ""
+    return (f"*QUICR's counterfactual* (a sensitivity reading, not the sentences' verdicts): of the {pairs} grid-world "
+            "sentence verdicts that a setting judges with both counterfactuals, this package's current-step variant "
+            f"gives another word than the seed's definition in {len(changed)}" + (
+                " (the seed's definition → the variant): " + "; ".join(t for *_, t in sorted(changed)) if changed
+                else "") + ".")
 
 
 def sensitivity_turns(found: list[Claim]) -> list[str]:
@@ -686,13 +765,19 @@ def section(markdown: str, *, report_name: str = "") -> str:
         return "\n".join(lines + ["No claim table in this report.", ""])
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
     changed, cells = setting_changes(t.found, t.lost_ids)
-    turns = [grid_turns(t.found), *sensitivity_turns(t.found), *robustness_counts(markdown), *extensions(markdown)]
+    turns = [grid_turns(t.found), counterfactual_turns(t.found, corrected(t.lost_ids)), *sensitivity_turns(t.found),
+             *robustness_counts(markdown), *extensions(markdown)]
+    pooled = verdict_rows(t.found)
     lines += [
         "The seed's sentences, each judged in the claim tables of its section by the rules of "
         f"[Definitions and verdict rules]({report_name}#definitions-and-verdict-rules), gathered here at each assembly "
         "(`analysis/verdicts.py`, so this says what the sections say). A sentence counts once per section and "
         f"setting, with the verdict of its rows; every row, with its evidence, and the multiplicity correction are in "
         f"{rows_link}, the verdict table.", "",
+        "**In brief.** Per setting, how many of its seed sentences (one sentence of one section) get each word, with "
+        "Holm's correction read in, and where QUICR ends; in the grid world with QUICR as the seed defines it (this "
+        "package's current-step variant, a sensitivity reading, is named below):", "",
+        *in_brief(t.found, t.lost_ids), "",
         "**The answer, by setting.** The seed sentences of the substantive rows, by verdict, with Holm's correction "
         "read in (a row whose verdict rests on a p the correction does not keep counts as not judged, as do rows rule "
         "1 withholds and rows not testable in their setting, whose sentence takes the verdict of the rows judged); "
@@ -704,9 +789,11 @@ def section(markdown: str, *, report_name: str = "") -> str:
         f"- *Multiplicity*: {len(t.lost)} of the {len(t.tested)} verdicts that rest on a printed p are not kept by "
         f"Holm's correction (‡); read as no verdict, as above, they change {len(changed)} of the {cells} sentence "
         "verdicts by setting" + (" (uncorrected → corrected): " + "; ".join(changed) if changed else "") + ".", "",
-        "**Per sentence, the settings together**, with Holm's correction read in. "
-        + sentence_tally(t.found, named=False, word_of=corrected(t.lost_ids)) + " "
-        + sentence_list(t.found, corrected(t.lost_ids)), "",
+        "**Per sentence, the settings together**, with Holm's correction read in, and in the grid world with QUICR "
+        "as the seed defines it (the rows of this package's current-step variant, a sensitivity reading, count in "
+        "their own settings, above and below, not here). "
+        + sentence_tally(pooled, named=False, word_of=corrected(t.lost_ids)) + " "
+        + sentence_list(pooled, corrected(t.lost_ids)), "",
         f"**Per setting.** The same sentences counted in each setting that judges them, as in the answer above "
         f"({cells} verdicts by setting):", "",
         *sentence_setting_table(t.found, corrected(t.lost_ids)), "",

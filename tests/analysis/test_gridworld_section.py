@@ -827,14 +827,19 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     lines = seed_state_lead(runs, "2.2 and 2.3")
     text = "\n".join(lines)
     assert lines[0].startswith("**The seed's own setting first: learners that see the square alone.**")
-    assert ("\n* Fig. 3 (Edge), 40 agents: QUICR at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
-            "(QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have learned: dl at 40.\n") in text
-    assert ("Of the 3 claim rows with the square alone and γ = 1, 1 is degenerate and so gets **no verdict**, where" in text
+    assert ("\n* Fig. 3 (Edge), 40 agents: QUICR (this package's variant) at 0.257 against uniformly random agents' "
+            "0.263, below them by rule 2 (QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have "
+            "learned: dl at 40.\n") in text
+    assert ("Of the 3 claim rows with the square alone and γ = 1 (QUICR's with this package's variant), 1 is "
+            "degenerate and so gets **no verdict**, where" in text
             and "All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. " in text)
     assert "when the test cannot decide (a CI straddling 0) it is **degenerate** and gets **no verdict**" in text
     assert "Rules 7 (\"performs poorly\"), 8 (a level near random agents') and 12 (a fall with the size)" in text
-    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent |" in text
-            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — |" in text)
+    # Without the seed's definition's runs, the variant's words, named as such.
+    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent (this package's variant) | "
+            "consistent (this package's variant) |" in text
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** (this package's "
+                "variant) | — |" in text)
     assert "Q performs poorly" not in text  # the table: the sentences on QUICR only
     from analysis.verdicts import claims as gathered
 
@@ -850,20 +855,38 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
                          ((0.9, discounted), (0.95, at_95)))]
     text = "\n".join(seed_state_lead(runs, "2.2 and 2.3"))
     assert ("; the claims of Fig. 3 (Edge) also with the square alone and a discount, γ = 0.9 and 0.95, which the "
-            "seed's footnote 2 allows. The rows on QUICR summed up here and in the table below use this package's "
-            "variant of QUICR's counterfactual (the agent removed at the current step only); the seed's definition "
-            "(Sec. 3.3: the agent removed for the whole episode) is judged in every such setting too, and the next part "
-            "of this lead gives what it yields. With the square alone, undiscounted") in text
+            "seed's footnote 2 allows. QUICR's verdicts in the table below are those of the seed's definition of its "
+            "counterfactual (Sec. 3.3: the agent removed for the whole episode); this package's variant (the agent "
+            "removed at the current step only), judged in every such setting too, is a sensitivity reading, its word "
+            "in brackets where it gives another, and the next part of this lead compares the two. With the square "
+            "alone, undiscounted") in text
     assert ("All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. With the square alone and γ = 0.9 (Fig. 3 "
             "(Edge)): 2 rows, 0 degenerate; 1 consistent, 1 not consistent. With the square alone and γ = 0.95 (Fig. 3 "
             "(Edge)): 1 row, 0 degenerate; 1 partly consistent. " in text)
     # The γ sensitivity: a sentence's word at each discount, and across them, as one count.
     assert ("| figure | the seed's sentence | square alone (the seed's state) | square alone, γ = 0.9 | square alone, "
-            "γ = 0.95 | across the discounts (γ < 1) | (step, square) (this package's) |") in text
-    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent | partly consistent | "
-            "depends on γ: consistent at 0.9, partly consistent at 0.95 | consistent |" in text
-            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | no verdict, **degenerate** | — | — | — | — |"
-            in text)
+            "γ = 0.95 | across the discounts (γ < 1), the seed's definition | (step, square) (this package's) |") in text
+    # The seed's definition's runs: their words lead, the variant's in brackets where they differ, and each figure's
+    # item gives QUICR's finals under the seed's definition beside the variant's.
+    from analysis.gridworld import WholeEpisodeRun
+
+    def seed_rows(rows: list, word: str) -> list:
+        return [(r[0] + "; QUICR's counterfactual: the agent removed for the whole episode", "e", word, False)
+                for r in rows if "QUICR" in r[0].split(" — ")[0]]
+
+    whole = [WholeEpisodeRun("Fig. 3 (Edge)", "square alone", ((40, 0.257 + ten, 0.291 + ten),), [],
+                             seed_rows(square, "**not consistent**")),
+             WholeEpisodeRun("Fig. 3 (Edge)", "square alone, γ = 0.9", (), [], seed_rows(discounted, "**consistent**")),
+             WholeEpisodeRun("Fig. 3 (Edge)", "(step, square)", (), [], seed_rows(main, "**not consistent**"))]
+    text = "\n".join(seed_state_lead(runs, "2.2 and 2.3", whole=whole))
+    assert ("QUICR (this package's variant) at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
+            "(QUICR − random agents = -0.006 [-0.006, -0.006]), with the seed's definition of its counterfactual at "
+            "0.291, above them by rule 2; learners") in text
+    assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent | partly consistent "
+            "(this package's variant) | depends on γ: consistent at 0.9, partly consistent at 0.95 | not consistent "
+            "(variant: consistent) |" in text
+            and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | not consistent (variant: no verdict, "
+                "**degenerate**) | — | — | — | — |" in text)
     assert gathered(text) == []
 
 
@@ -1037,8 +1060,14 @@ def test_the_discounted_rows_are_the_square_alone_rows_with_their_discount_named
         return verdicts.setting(verdicts.Claim(heading="2.2 x", anchor="x", claim=claim, verdict="**consistent**",
                                                evidence="", sentence=claim, number="2.2"))
 
-    assert {setting(c[0]) for c in gamma} == {verdicts.GRID_SETTINGS[1] + verdicts.VARIANT_SETTING}
-    assert {setting(c[0]) for c in plain} == {verdicts.GRID_SETTINGS[0] + verdicts.VARIANT_SETTING}
+    # A row that reads QUICR names its current-step counterfactual and counts as the variant's sensitivity reading;
+    # the others count with the seed's definition, which they read the same runs as.
+    from analysis.gridworld import COUNTERFACTUAL
+
+    for rows, grid in ((gamma, verdicts.GRID_SETTINGS[1]), (plain, verdicts.GRID_SETTINGS[0])):
+        assert {setting(c[0]) for c in rows if COUNTERFACTUAL in c[0]} == {grid + verdicts.VARIANT_SETTING}
+        assert {setting(c[0]) for c in rows if COUNTERFACTUAL not in c[0]} == {grid + verdicts.WHOLE_EPISODE_SETTING}
+        assert any(COUNTERFACTUAL in c[0] for c in rows) and any(COUNTERFACTUAL not in c[0] for c in rows)
 
 
 def test_the_grid_figures_legends_sit_outside_every_panel() -> None:

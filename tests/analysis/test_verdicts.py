@@ -131,8 +131,9 @@ def test_the_tally_per_seed_sentence_counts_variants_once_and_the_projects_readi
 
 def test_rows_are_counted_by_the_setting_they_test() -> None:
     # Section 2 by the state, discount or pay its claim names (a discounted square-alone row is not the undiscounted
-    # seed's state), 6.1-6.4 the highway, 6.5/6.6 the project's test beds, the rest the abstract model; a setting
-    # with no row is left out.
+    # seed's state), and by QUICR's counterfactual: a row naming the current-step variant counts in the variant's
+    # setting, one that names none (it reads no QUICR) in the seed's definition's; 6.1-6.4 the highway, 6.5/6.6 the
+    # project's test beds, the rest the abstract model; a setting with no row is left out.
     def claim(number: str, text: str, verdict: str) -> verdicts.Claim:
         return verdicts.Claim(heading=f"{number} x", anchor="x", claim=text, verdict=verdict, evidence="",
                               sentence=text, number=number)
@@ -149,17 +150,17 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.5", "QUICR ends above Q", "**consistent**"),
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (1, 1, 3, 5, 7, 8, 9, 10, 10)]
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 3, 4, 6, 8, 9, 10, 10)]
     assert verdicts.SETTINGS[3] == ("grid world, the seed's state with a discount (γ < 1, the seed's footnote 2), QUICR "
-                                    "as this package's current-step variant")
+                                    "as this package's current-step variant (a sensitivity reading)")
     table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
-    assert table[2] == f"| {verdicts.SETTINGS[1]} | 2 | 1 | 1 | 0 | 0 |"
+    assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
     assert table[3] == f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 | 0 |"
     assert table[7] == f"| {verdicts.SETTINGS[9]} | 1 | 0 | 0 | 0 | 1 |"
     assert table[8] == f"| {verdicts.SETTINGS[10]} | 2 | 1 | 1 | 0 | 0 |"
-    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[5]]
-    assert not any(verdicts.SETTINGS[5] in line for line in verdicts.setting_table(found))
+    found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[4]]
+    assert not any(verdicts.SETTINGS[4] in line for line in verdicts.setting_table(found))
 
 
 def test_rows_with_quicr_removed_for_the_whole_episode_count_beside_their_grid_setting() -> None:
@@ -180,7 +181,7 @@ def test_rows_with_quicr_removed_for_the_whole_episode_count_beside_their_grid_s
     for k, context in enumerate(contexts):
         # The seed's definition first, then this package's variant, in every grid setting.
         assert verdicts.setting(claim(context, now)) == verdicts.SETTINGS[2 * k + 1] == (
-            verdicts.GRID_SETTINGS[k] + ", QUICR as this package's current-step variant")
+            verdicts.GRID_SETTINGS[k] + ", QUICR as this package's current-step variant (a sensitivity reading)")
         assert verdicts.setting(claim(context, whole)) == verdicts.SETTINGS[2 * k] == (
             verdicts.GRID_SETTINGS[k] + ", QUICR as the seed defines it (Sec. 3.3: the agent removed for the whole "
             "episode)")
@@ -212,29 +213,29 @@ def test_sentences_are_counted_and_named_once_per_setting_with_their_sections() 
     assert verdicts.short_sentence("Q learns slowly (episodes to 90 %)") == "Q learns slowly (episodes to 90 %)"
     grouped = verdicts.sentences_by_setting(found)
     assert grouped == {
-        verdicts.SETTINGS[1]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
-        verdicts.SETTINGS[7]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
+        verdicts.SETTINGS[0]: {"not consistent": ["QUICR ends highest (2.2, 2.3)"]},
+        verdicts.SETTINGS[6]: {"consistent": ["QUICR ends highest (2.2)"], "no verdict": ["DL stagnates below QUICR (2.2)"]},
         verdicts.SETTINGS[8]: {"consistent": ["Q learns slowly (3)"]},
     }
     # The table counts in the tally's unit: the sentence in 2.2 and in 2.3 is two.
     table = verdicts.sentence_setting_table(found)
     assert table[0] == "| setting | sentences | consistent | not consistent | no verdict |"
-    assert table[2:] == [f"| {verdicts.SETTINGS[1]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[7]} | 2 | 1 | 0 | 1 |",
+    assert table[2:] == [f"| {verdicts.SETTINGS[0]} | 2 | 0 | 2 | 0 |", f"| {verdicts.SETTINGS[6]} | 2 | 1 | 0 | 1 |",
                          f"| {verdicts.SETTINGS[8]} | 1 | 1 | 0 | 0 |"]
-    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[7]}*: **consistent**: QUICR ends highest (2.2). "
+    assert verdicts.in_short(found)[1] == (f"- *{verdicts.SETTINGS[6]}*: **consistent**: QUICR ends highest (2.2). "
                                            "**no verdict**: DL stagnates below QUICR (2.2).")
     # Holm's correction is read in: a row it does not keep counts as not judged, and a name whose verdict that
     # changes ends in ‡ (2.2's sentence loses its one row; 2.3's keeps its own).
     lost = frozenset({id(found[0])})
-    assert verdicts.sentences_by_setting(found, lost)[verdicts.SETTINGS[1]] == {
+    assert verdicts.sentences_by_setting(found, lost)[verdicts.SETTINGS[0]] == {
         "no verdict": ["QUICR ends highest (2.2) ‡"], "not consistent": ["QUICR ends highest (2.3)"]}
     lost = frozenset({id(found[0]), id(found[1]), id(found[4])})
     grouped = verdicts.sentences_by_setting(found, lost)
-    assert grouped[verdicts.SETTINGS[1]] == {"no verdict": ["QUICR ends highest (2.2, 2.3) ‡"]}
+    assert grouped[verdicts.SETTINGS[0]] == {"no verdict": ["QUICR ends highest (2.2, 2.3) ‡"]}
     assert grouped[verdicts.SETTINGS[8]] == {"no verdict": ["Q learns slowly (3) ‡"]}
     assert verdicts.setting_changes(found, lost) == ([
-        f"QUICR ends highest (2.2; {verdicts.SETTINGS[1]}): not consistent → no verdict",
-        f"QUICR ends highest (2.3; {verdicts.SETTINGS[1]}): not consistent → no verdict",
+        f"QUICR ends highest (2.2; {verdicts.SETTINGS[0]}): not consistent → no verdict",
+        f"QUICR ends highest (2.3; {verdicts.SETTINGS[0]}): not consistent → no verdict",
         f"Q learns slowly (3; {verdicts.SETTINGS[8]}): consistent → no verdict"], 5)
     # The sentences the settings together, named under their words.
     assert verdicts.sentence_list(found) == ("**consistent**: Q learns slowly (3). **not consistent**: QUICR ends "
@@ -306,10 +307,11 @@ def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_a
     found = [
         claim("2.2", "Q beats local — state: the square alone (the seed's)", "**not consistent**",
               "**degenerate**: no learner it compares has learned"),
-        claim("2.2", "Local Q performs poorly — token pay: eq. 11 read literally; state: step and square",
+        claim("2.2", "Local Q performs poorly — token pay: eq. 11 read literally; state: step and square; QUICR's "
+                     "counterfactual: the agent removed at the current step only",
               "**not consistent**", "quicr − local = +0.000 [+0.000, +0.000] (p = 1, n = 30)"),
         claim("2.2", "QUICR ends highest (rule: better than the best of the others) — token pay: eq. 11 read "
-                     "literally", "**not consistent**", "QUICR − dl = -0.007"),
+                     "literally; QUICR's counterfactual: the agent removed at the current step only", "**not consistent**", "QUICR − dl = -0.007"),
         claim("2.2", "Q does worse than local Q — token pay: eq. 11 read literally", "**consistent**", "local − Q"),
         claim("2.2", "… tokens (a signature only) — state: step and square", "**consistent**",
               "local − QUICR = +0.04; a signature of the seed's cause, not a test of it"),
@@ -322,7 +324,8 @@ def test_degenerate_by_construction_signature_and_own_reading_rows_are_counted_a
     assert "1 degenerate (" in tally and "2 by construction (" in tally and ": 2 not consistent)" in tally
     assert tally.endswith("The other 2 rows are the substantive ones: 2 consistent.")
     table = verdicts.setting_table(found)
-    assert table[3].endswith("| 2 by construction |")
+    # The eq.-11 rows without QUICR count with the seed's definition; the two by construction with the variant.
+    assert table[3].endswith("| none |") and table[4].endswith("| 2 by construction |")
     assert "set apart" not in verdicts.setting_table(found, apart=False)[0]
 
 
@@ -424,7 +427,7 @@ def test_the_grid_turns_count_leaves_out_verdicts_a_setting_could_not_give() -> 
     # judged in two settings, none differs. Without the guard the count would be 2 of 2.
     assert text.startswith("*The grid world's answer depends on its setting*: 0 of the 1 seed sentences")
     assert text.endswith(f"Left out of the count, as every sentence there is not testable here: "
-                         f"*{verdicts.SETTINGS[1]}*.")
+                         f"*{verdicts.SETTINGS[0]}*.")
 
 
 def test_a_sentence_whose_sensitivity_readings_differ_from_its_verdict_is_named_with_them() -> None:
@@ -439,3 +442,54 @@ def test_a_sentence_whose_sensitivity_readings_differ_from_its_verdict_is_named_
         f"*It turns on a reading*: DL nearly identical to QUICR (5; {verdicts.SETTINGS[-3]}) is consistent; read "
         "otherwise (a sensitivity reading, not the sentence's verdict): with DL's counterfactual at road 0: not "
         "consistent; with DL's counterfactual at road 4: partly consistent."]
+
+
+def test_the_current_step_variant_is_a_sensitivity_reading_beside_the_seeds_definition() -> None:
+    # One grid setting: QUICR's rows under both counterfactuals, and a row that reads no QUICR. The variant's rows
+    # count in their own setting and in the counterfactual bullet, never in the verdict pooled over settings; the row
+    # on Q alone counts with the seed's definition.
+    now = "QUICR's counterfactual: the agent removed at the current step only (this package's variant)"
+    whole = "QUICR's counterfactual: the agent removed for the whole episode (the seed's definition, Sec. 3.3)"
+
+    def claim(sentence: str, context: str, verdict: str) -> verdicts.Claim:
+        return verdicts.Claim(heading="2.2 x", anchor="x", claim=f"{sentence} — state: step and square{context}",
+                              verdict=verdict, evidence="+0.1 (p = 1e-05, n = 30)", sentence=sentence, number="2.2")
+
+    found = [claim("QUICR ends highest", f"; {now}", "**consistent**"),
+             claim("QUICR ends highest", f"; {whole}", "**not consistent**"),
+             claim("DL stagnates", f"; {now}", "**consistent**"),
+             claim("DL stagnates", f"; {whole}", "**consistent**"),
+             claim("Q outperforms local Q", "", "**not consistent**")]
+    seed, variant = (verdicts.GRID_SETTINGS[3] + verdicts.WHOLE_EPISODE_SETTING,
+                     verdicts.GRID_SETTINGS[3] + verdicts.VARIANT_SETTING)
+    assert [verdicts.setting(c) for c in found] == [variant, seed, variant, seed, seed]
+    assert verdicts.verdict_rows(found) == [found[1], found[3], found[4]]
+    # Of the two sentences judged both ways, one changes; the bullet names it, the seed's definition first.
+    assert verdicts.counterfactual_turns(found) == (
+        "*QUICR's counterfactual* (a sensitivity reading, not the sentences' verdicts): of the 2 grid-world sentence "
+        "verdicts that a setting judges with both counterfactuals, this package's current-step variant gives another "
+        "word than the seed's definition in 1 (the seed's definition → the variant): QUICR ends highest (2.2; "
+        f"{verdicts.GRID_SETTINGS[3]}): not consistent → consistent.")
+    text = verdicts.section("### 2.2 Fig. 3\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
+                            + "".join(f"| {c.claim} | {c.evidence} | {c.verdict} |\n" for c in found))
+    pooled = text.split("**Per sentence, the settings together**")[1].split("**Per setting.**")[0]
+    # Pooled, QUICR ends highest is the seed's definition's not consistent, not mixed with the variant's consistent.
+    assert "3 sentences, 1 consistent, 2 not consistent." in pooled
+    assert "**not consistent**: QUICR ends highest (2.2); Q outperforms local Q (2.2)." in pooled
+    assert f"- *{variant}*: **consistent**: QUICR ends highest (2.2); DL stagnates (2.2)." in text
+    # In brief: the seed's definition's setting counted, and where QUICR ends; the variant is not a line of its own.
+    brief = text.split("**In brief.**")[1].split("**The answer, by setting.**")[0]
+    assert (f"- *{seed}*: 3 sentence verdicts, 1 consistent, 2 not consistent. Where QUICR ends: QUICR ends highest: "
+            "not consistent (2.2).") in brief
+    assert variant not in brief
+
+
+def test_in_brief_says_why_a_setting_tests_nothing() -> None:
+    evidence = ("**not testable here**: the single-agent control of this setting fails (2.1: a lone Q-learner ends "
+                "at 0.307 against one random walker's 0.396)")
+    found = [verdicts.Claim(heading="2.2 x", anchor="x", claim=f"{s} — state: the square alone (the seed's)",
+                            verdict="**not testable here**", evidence=evidence, sentence=s, number="2.2")
+             for s in ("QUICR ends highest", "DL stagnates")]
+    assert verdicts.in_brief(found) == [
+        f"- *{verdicts.SETTINGS[0]}*: 2 sentence verdicts, every one not testable here (the single-agent control of "
+        "this setting fails)."]
