@@ -393,7 +393,10 @@ _SHUTDOWN_LOGGERS = ("distributed", "distributed.nanny", "distributed.worker", "
 
 @contextlib.contextmanager
 def _dask_logs_quiet(quiet: bool):
-    """Raise Dask's loggers to ERROR for the block (if ``quiet``), then restore their levels."""
+    """Raise Dask's loggers to CRITICAL for the block (if ``quiet``), then restore their levels.
+
+    CRITICAL, not ERROR: a stop that lands while a result is on its way leaves the scheduler logging "Couldn't
+    gather keys" for the abandoned transfer, an error of the stop itself, not of the study."""
     if not quiet:
         yield
         return
@@ -402,7 +405,7 @@ def _dask_logs_quiet(quiet: bool):
     loggers = [logging.getLogger(name) for name in _SHUTDOWN_LOGGERS]
     levels = [logger.level for logger in loggers]
     for logger in loggers:
-        logger.setLevel(logging.ERROR)
+        logger.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
@@ -411,10 +414,25 @@ def _dask_logs_quiet(quiet: bool):
 
 
 def _quiet_cancellations() -> None:
-    """In a local Dask worker: no warning for a task cancelled by a stop (the CLI prints one line)."""
+    """In a local Dask worker: no warning for a task cancelled by a stop (the CLI prints one line), and no error for
+    a result transfer the client abandoned (:func:`_abandoned_transfer`)."""
     import logging
 
     logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+    worker = logging.getLogger("distributed.worker")
+    if _abandoned_transfer not in worker.filters:
+        worker.addFilter(_abandoned_transfer)
+
+
+def _abandoned_transfer(record) -> bool:
+    """A logging filter (False: drop the record) for a worker's "failed during get data" on a closed comm: the client
+    stopped waiting for a result mid-transfer (Ctrl-C or SIGTERM in its wait), which the client's own exit reports.
+    A transfer that fails for another reason, or a client that did not stop, fails the client's wait and is reported
+    there too, so the worker's record adds nothing but a traceback after the tool's one line."""
+    from distributed.comm.core import CommClosedError
+
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (record.getMessage().startswith("failed during get data") and isinstance(exc, CommClosedError))
 
 
 class DaskCluster:

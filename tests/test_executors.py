@@ -362,3 +362,24 @@ def test_abandoning_a_pool_whose_result_reader_waits_on_half_a_message_does_not_
     manager.join(timeout=20)
     assert not manager.is_alive(), "the manager thread still waits for the rest of the message"
     assert future.done()
+
+
+def test_a_worker_drops_only_the_record_of_a_result_transfer_on_a_closed_comm():
+    # A stop that lands mid-transfer closes the client's comm; the worker's "failed during get data" traceback on
+    # it followed the CLI's one line on SIGTERM. Any other record, or that message on another error, is kept.
+    import logging
+
+    pytest.importorskip("dask.distributed")
+    from distributed.comm.core import CommClosedError
+
+    from quicr_traffic.executors import _abandoned_transfer
+
+    def record(message: str, exc: BaseException | None) -> logging.LogRecord:
+        info = (type(exc), exc, None) if exc is not None else None
+        return logging.LogRecord("distributed.worker", logging.ERROR, __file__, 1, message, (), info)
+
+    closed = CommClosedError("in <TCP (closed)>: Stream is closed")
+    assert _abandoned_transfer(record("failed during get data with tcp://127.0.0.1:1 -> None", closed)) is False
+    assert _abandoned_transfer(record("failed during get data with tcp://127.0.0.1:1 -> None", OSError("disk"))) is True
+    assert _abandoned_transfer(record("Compute Failed", closed)) is True
+    assert _abandoned_transfer(record("failed during get data", None)) is True

@@ -281,7 +281,7 @@ count = [100]
 
 [learning]
 algorithms = ["q", "local", "quicr", "dl"]
-episodes = 300
+episodes = 5000
 seeds = 40
 """
 
@@ -300,6 +300,9 @@ def test_sigterm_on_a_dask_run_prints_only_the_tools_line(tmp_path):
             assert time.monotonic() < deadline, "no run finished within 180 s"
             time.sleep(0.1)
         time.sleep(1.0)  # both workers busy with their next tasks
+        # The study must still be running: a run that finished first would take the signal while the interpreter
+        # shuts down, with the default action (at 300 episodes the 160 runs once ended within that second).
+        assert proc.poll() is None, "the study finished before the signal; LONG must run longer"
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
