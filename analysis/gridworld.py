@@ -22,6 +22,7 @@ import functools
 import itertools
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -44,6 +45,9 @@ KEYS = ("grid_edge_40", "grid_random_40", "grid_edge_scaling", "grid_random_scal
 ALGORITHMS = ("q", "local", "quicr", "dl")
 #: Fraction of episodes that make "early" (the seed's "at first") and "final".
 EARLY, FINAL = 0.05, 0.10
+#: The other early windows the rows on the first episodes are read at (a sensitivity of the window, printed in the
+#: row; the verdict is :data:`EARLY`'s): half and twice it.
+EARLY_SENSITIVITY = (0.025, 0.10)
 #: Rule 1's episode budget of each figure's study, fixed here rather than read from the scenario files
 #: (the seed gives no budget for Figs. 4 and 7; 2,000 is this project's choice, and tests pin the scenarios to it).
 FIGURE_BUDGET = {"grid_edge_40": 10_000, "grid_random_40": 10_000, "grid_edge_scaling": 2_000,
@@ -1536,10 +1540,12 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
             combined = whole_episode(base, data[WHOLE[study]][0])
             run_label = f"Fig. {fig} ({name})"
             report.add(whole_setting_text(setting, study, base, combined), "")
+            # The main runs' long runs continue Q's, local Q's and DL's runs here too (prefix_settling keeps the
+            # learners whose runs they continue bit for bit; QUICR's, the variant's, are not these).
             rows_whole = figure_claims(report, combined, specs[study], key, name, level, state=state,
                                        control=control, start_effect=effect,
                                        counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True,
-                                       line=whole_line(setting))
+                                       line=whole_line(setting), long=data[LONG_40[key]][0] if study == key else None)
             whole_runs.append(whole_episode_run(run_label, setting, base, combined, rows_now, rows_whole))
 
     report.add(subtitle("gridworld", "Congregation: where the agents spend their steps", 4), "")
@@ -1697,15 +1703,18 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
         report.add(f"Rule 1's long runs: the same seeds for {int(long['episode'].max()) + 1} episodes, whose first "
                    f"{s.learning.episodes} are these runs bit for bit; each learner's final at their end minus its "
                    "final at their half, and still rising by the same test: "
-                   + ", ".join(f"{a} {settling_text(longer[a])}" for a in longer) + ".", "")
+                   + ", ".join(f"{a} {settling_text(longer[a])}" for a in longer)
+                   + "".join(f"; no long runs of {a} (the long runs do not continue its runs here)"
+                             for a in ALGORITHMS if a not in longer) + ".", "")
     early = {a: per_seed(episodes, a, 0, EARLY) for a in ALGORITHMS}
+    windows = {w: {a: per_seed(episodes, a, 0, w) for a in ALGORITHMS} for w in EARLY_SENSITIVITY}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
     def rows(final: dict[str, np.ndarray], dl_gain: tuple, gap: tuple,
              own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
         return [c for c in fig_claims(name, early, final, first, underfoot, dl_gain, level, gain_gap=gap, alone=alone,
                                       alone_label=alone_label, state=state, own_start=own_start,
-                                      counterfactual=counterfactual)
+                                      counterfactual=counterfactual, early_windows=windows)
                 if reads_quicr(c) or not quicr_only]
 
     def pairs(rows_: list) -> list:
@@ -2334,13 +2343,14 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
         seed_reading = ""
         if (w := seed_runs.get((run.label, "square alone"))) is not None:
             at_level = {n: level for n, _, level, _ in run.quicr}
-            seed_sides = {side(_above_level(final, at_level[n])) for n, _, final in w.finals}
+            by_side: dict[str, list[int]] = {}
+            for n, _, final in w.finals:
+                by_side.setdefault(side(_above_level(final, at_level[n])), []).append(n)
             seed_reading = (", with the seed's definition of its counterfactual at "
                             + ", ".join(f"{final.mean():.3f}" for _, _, final in w.finals) + (
-                                f", {next(iter(seed_sides))} them" if len(seed_sides) == 1 else "; "
-                                + "; ".join(f"{side(_above_level(final, at_level[n]))} them at {n}"
-                                            for n, _, final in w.finals))
-                            + " by rule 2")
+                                f", {next(iter(by_side))} them by rule 2" if len(by_side) == 1 else " ("
+                                + ", ".join(f"{where_} them at {listed([str(n) for n in ns])}"
+                                            for where_, ns in by_side.items()) + ", by rule 2)"))
         places.append(f"* {run.label}, {agents}: QUICR (this package's variant) at {finals} against uniformly random "
                       f"agents' {randoms}, {where}" + (f" ({cis})" if cis else "") + seed_reading
                       + f"; learners that have learned: {learners}.")
@@ -2651,7 +2661,14 @@ def whole_episode_lead(runs: list[WholeEpisodeRun]) -> list[str]:
          "counterfactual's token history is the other agents' alone, and an agent's rewards over an episode sum to "
          "G − G_{−i}, the episode's difference reward; it is paid for a token it alone first observes and charged it "
          "again when another agent first reaches it later (in the world without it, that agent would have been paid "
-         "then). This package's `quicr` is a variant: it removes agent i at the current step only, so the tokens it "
+         "then). The seed's formula itself, eq. 4 (d_t^i(s_t) = r_t(s_t) − r_t(s_t − s_{t,i} + c), with the grid "
+         "world's r_t of eq. 11 paying for *unobserved* tokens), is written per step and does not say whether the "
+         "tokens agent i observed before step t stay observed in the counterfactual: the current-step variant is a "
+         "literal reading of that formula too. This report takes the whole-episode counterfactual as the seed's "
+         "definition: of the two, only it meets the conditions the seed states in Sec. 3.3, on which its alignment "
+         "argument rests. The choice is an interpretation, and every verdict it turns is named (the glance's "
+         "*QUICR's counterfactual* bullet, and the table below). "
+         "This package's `quicr` is a variant: it removes agent i at the current step only, so the tokens it "
          "observed before stay observed in the counterfactual, which then depends on agent i's past actions; it is "
          "cheaper, and kept beside the seed's definition as a sensitivity reading, as the package's `quicr` learner and "
          "this project's earlier studies use it (each figure's first claim tables and the row tallies above are the "
@@ -2764,7 +2781,8 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
 def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict | None, dl_gain: tuple,
                level: float, *, gain_gap: tuple, alone: dict[str, float] | None = None, alone_label: str = "square alone",
                state: str = STATE, own_start: bool = True,
-               counterfactual: str = COUNTERFACTUAL) -> list[tuple[str, str, str, frozenset]]:
+               counterfactual: str = COUNTERFACTUAL,
+               early_windows: dict[float, dict] | None = None) -> list[tuple[str, str, str, frozenset]]:
     """The seed's claims on Figs. 3 and 6, each with its rule and the learners it compares.
 
     Args:
@@ -2785,6 +2803,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
             the "because" claim is left out.
         own_start: the learned test reads the learner's own start; False: the random level alone (the count of
             :data:`START_READING`).
+        early_windows: per other fraction of the episodes (:data:`EARLY_SENSITIVITY`), the per-seed means over that
+            first window, like ``early``: the rows on the first episodes print the word each gives (the window
+            moved; the verdict is ``early``'s). None: not printed.
 
     Returns:
         (claim, measured text, verdict, the learners the row compares) rows; an undecided test leaves a row
@@ -2852,9 +2873,9 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                                     *against("local", ["q"]))
         claims.append(((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
                        f"{state}"), mark + text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
-    quick, quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")
+    quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")[1]
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
-    faster, faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")
+    faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")[1]
     stays, stays_text = beats("quicr", "QUICR", {"dl": "DL"})
     dl_learned_text = learned("DL", final["dl"], start["dl"], level)[1]
     dl_key = "DL learned"
@@ -2865,13 +2886,28 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     # difference near 0, which must not make the row undecided.
     dl_gaining = above(gain_gap)
     # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
-    quick_word, quick_mark, quick_note = favoured(
-        *judged(lambda o: verdict(all(o.values()), partly=any(o.values())), quick), "quicr", "QUICR",
-        *against("quicr", ["local", "q"], early))
+    def quick_at(window: dict) -> tuple[str, str, str]:
+        outcomes = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, window, "early ")[0]
+        return favoured(*judged(lambda o: verdict(all(o.values()), partly=any(o.values())), outcomes), "quicr",
+                        "QUICR", *against("quicr", ["local", "q"], window))
+
+    def faster_at(window: dict) -> tuple[str, str, str]:
+        outcomes = beats("dl", "DL", {"quicr": "QUICR"}, window, "early ")[0]
+        return favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), outcomes), "dl", "DL",
+                        *against("dl", ["quicr"], window))
+
+    def window_moved(at: Callable[[dict], tuple[str, str, str]]) -> str:
+        # The window's sensitivity, as rule 9's line's: each other window's word, the verdict staying EARLY's.
+        if not early_windows:
+            return ""
+        return (f"; the window moved (a sensitivity of the early window, the first {EARLY * 100:g} % of episodes, "
+                "which decides): " + ", ".join(f"on the first {w * 100:g} % {at(window)[0].strip('*')}"
+                                                for w, window in early_windows.items()))
+
+    quick_word, quick_mark, quick_note = quick_at(early)
     highest_word, highest_mark, highest_note = favoured(
         *judged(lambda o: verdict(o[f"QUICR − {best_other}"]), highest), "quicr", "QUICR", best)
-    faster_word, faster_mark, faster_note = favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), faster),
-                                                     "dl", "DL", *against("dl", ["quicr"], early))
+    faster_word, faster_mark, faster_note = faster_at(early)
     stays_word, stays_mark, stays_note = favoured(
         *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key] and o[gap_key],
                                   partly=o["QUICR − DL"]),
@@ -2883,13 +2919,13 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     claims += [
         ((f"QUICR learns quickly (rule: better, at the top, {EARLY_WINDOW}, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
-         quick_mark + quick_text + quick_note, quick_word, frozenset(("quicr", "local", "q"))),
+         quick_mark + quick_text + quick_note + window_moved(quick_at), quick_word, frozenset(("quicr", "local", "q"))),
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
          f"{highest_mark}{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
          highest_word, frozenset(ALGORITHMS)),
         ((f"DL learns faster than QUICR at first (rule: better, at the top, {EARLY_WINDOW}) {VARIANT} {state}"),
          faster_mark + faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
-         f"{fastest})" + faster_note, faster_word, frozenset(("dl", "quicr"))),
+         f"{fastest})" + faster_note + window_moved(faster_at), faster_word, frozenset(("dl", "quicr"))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.
         (f"DL stagnates below QUICR (rule: 11) {VARIANT} {state}",

@@ -160,13 +160,23 @@ def ten_fold_margin(quicr: np.ndarray, rival: np.ndarray, level: float) -> tuple
     return float(d.mean()), curves.interval(d)
 
 
-def ten_times(margins: dict, learned: dict) -> bool | None:
-    """Rule 6 on :func:`ten_fold_margin` by key (a size, or a (rival, size)): True when the CI lies above 0 at a key
-    where QUICR has learned (``learned`` by the same key), False when it lies below 0 at every key, None (no
-    verdict) otherwise."""
-    if any(ci[0] > 0 and learned[k] for k, (_, ci) in margins.items()):
+def rival_learned(rival: np.ndarray, level: float) -> bool:
+    """Whether a rival counts for rule 6: its normalised gain's 95 % CI (over seeds) lies above
+    :data:`analysis.curves.SMALL_GAIN`. Otherwise its gain may be that or less, and ten times it at most QUICR's best
+    possible gain, 1: the sentence would hold against it for any learner that learned, and so says nothing about
+    QUICR."""
+    return bool(curves.interval(np.asarray(curves.normalised_gain(rival, level), dtype=float))[0] > curves.SMALL_GAIN)
+
+
+def ten_times(margins: dict, learned: dict, counted: dict | None = None) -> bool | None:
+    """Rule 6 on :func:`ten_fold_margin` by key (a size, or a (rival, size)), read at the keys ``counted`` lets count
+    (:func:`rival_learned` by the same key; None: every key): True when the CI lies above 0 at such a key where QUICR
+    has learned (``learned`` by the same key), False when it lies below 0 at every such key, None (no verdict)
+    otherwise, and where no key counts."""
+    keys = [k for k in margins if counted is None or counted[k]]
+    if any(margins[k][1][0] > 0 and learned[k] for k in keys):
         return True
-    if margins and all(ci[1] < 0 for _, ci in margins.values()):
+    if keys and all(margins[k][1][1] < 0 for k in keys):
         return False
     return None
 
@@ -227,6 +237,12 @@ def decisive_pairs(counts: list[int], gains: dict, levels: dict[int, float], riv
         if above_:
             gain = [float(curves.normalised_gain(gains[n]["stats"][rival].final, levels[n]).mean()) for n in above_]
             own = f" ({RIVAL_NAMES[rival]}'s own normalised gain there {min(gain):.3f}–{max(gain):.3f})"
+        left = [n for n in counts if not rival_learned(gains[n]["stats"][rival].final, levels[n])]
+        if left:
+            own += (f"; not counted at {', '.join(map(str, left))} ({RIVAL_NAMES[rival]}'s own normalised gain has a "
+                    f"95 % CI reaching {curves.SMALL_GAIN:g} or below: its gain may be {curves.SMALL_GAIN:g} or less, "
+                    "and ten times that is at most the best possible gain, so the sentence would hold there for any "
+                    "learner that learned)")
         parts.append(f"against {RIVAL_NAMES[rival]}: " + ", ".join(x for x in said if x) + own)
     return "QUICR's normalised gain − 10 × the rival's (95 % CI over seeds), " + "; ".join(parts)
 
@@ -310,7 +326,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     # Rule 6, against Q alone: the seed's "existing methods" are "standard Q-learning" (its introduction).
     # Rule 6's ratios move with their denominators either way: a rival still falling is re-read too.
     ten, ten_note = judged(lambda f: ten_times({n: ten_fold_margin(f[("quicr", n)], f[("q", n)], levels[n])
-                                                for n in counts}, learned),
+                                                for n in counts}, learned,
+                                               {n: rival_learned(f[("q", n)], levels[n]) for n in counts}),
                            *[(a, n) for n in counts for a in ("quicr", "q")], both_ways=True)
     q_below = [n for n in counts if gains[n]["q_vs_start"].mean() < 0]
     # Rule 14 at the largest size: episode 0 minus the final above 0 by rule 2.
@@ -336,9 +353,15 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
     # Rule 6 again for the abstract's sentence, against every existing method the seed ran (Q, local Q, DL) at
     # every size: the same test, keyed by (rival, size).
     pairs = [(rival, n) for rival in RIVALS for n in counts]
-    fold, fold_note = judged(lambda f: ten_times({(r, n): ten_fold_margin(f[("quicr", n)], f[(r, n)], levels[n])
-                                                  for r, n in pairs}, {(r, n): learned[n] for r, n in pairs}),
-                             *[(a, n) for n in counts for a in ("quicr", *RIVALS)], both_ways=True)
+    def fold_of(f: dict, counted: bool) -> bool | None:
+        return ten_times({(r, n): ten_fold_margin(f[("quicr", n)], f[(r, n)], levels[n]) for r, n in pairs},
+                         {(r, n): learned[n] for r, n in pairs},
+                         {(r, n): rival_learned(f[(r, n)], levels[n]) for r, n in pairs} if counted else None)
+
+    every_learner = [(a, n) for n in counts for a in ("quicr", *RIVALS)]
+    fold, fold_note = judged(lambda f: fold_of(f, True), *every_learner, both_ways=True)
+    # The same with every rival counted, one that has not learned included (the reading before rival_learned).
+    fold_all, fold_all_note = judged(lambda f: fold_of(f, False), *every_learner, both_ways=True)
     raw, raw_note = judged(lambda f: raw_ten_times({(r, n): f[("quicr", n)] for r, n in pairs},
                                                    {(r, n): f[(r, n)] for r, n in pairs}),
                            *[(a, n) for n in counts for a in ("quicr", *RIVALS)], both_ways=True)
@@ -350,6 +373,11 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
         (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
          "against Q, local Q and DL, each at every size",
          f"{decisive_pairs(counts, gains, levels)}; {learned_sizes(quicr_learned)}{fold_note}", "6", v(fold)),
+        (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
+         "with every rival counted, one that has not learned included",
+         f"{SENSITIVITY} rule 6 at every (rival, size), a rival whose own normalised gain has a CI reaching "
+         f"{curves.SMALL_GAIN:g} or below counted too; {learned_sizes(quicr_learned)}{fold_all_note}", "6",
+         v(fold_all)),
         (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
          "read on raw final G/G*, against Q, local Q and DL",
          f"{SENSITIVITY} the paired ratio of raw finals QUICR/rival from {min(raw_ratios.values()):.2f} to "
@@ -418,7 +446,10 @@ def road_set_dependence(weighted: list[tuple[str, str, str, str]], unweighted: l
     lead = next((k for k, row in enumerate(weighted) if row[2] != "6"), len(weighted)) or 1
     sentences = []
     for row, (a, b, kind) in zip(weighted[:lead], said[:lead]):
-        sentences.append(f"Rule 6 on \"{row[0].split(' (')[0]}\" gives {a} on {names[0]} and {b} on {names[1]}: "
+        # Each reading named, as the sentence's rows are its readings (against which rivals, on which score).
+        reading = row[0].split(f" {VARIANT} ", 1)[1] if f" {VARIANT} " in row[0] else ""
+        sentences.append(f"Rule 6 on \"{row[0].split(' (')[0]}\"" + (f" ({reading})" if reading else "")
+                         + f" gives {a} on {names[0]} and {b} on {names[1]}: "
                          + {"same": "it does not depend on the road set.",
                             "differ": "it **depends on the road set**.",
                             "undecided": "with no verdict on at least one of them, these runs do not decide whether "

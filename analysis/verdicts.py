@@ -400,6 +400,16 @@ def sentence_setting_table(found: list[Claim], word_of=lambda c: c.word) -> list
 HEADLINE = re.compile(r"^QUICR (ends highest|ends above)")
 
 
+def where_quicr_ends(said: dict[tuple[str, str, str], str]) -> str:
+    """The words of the headline sentences (:data:`HEADLINE`) among ``said`` (:func:`sentence_words`), each with the
+    sections that give it: ``"QUICR ends highest: consistent (2.2, 2.3)"``."""
+    head: dict[str, list[str]] = {}
+    for (number, _, sentence), word in said.items():
+        if HEADLINE.match(short_sentence(sentence)):
+            head.setdefault(f"{short_sentence(sentence)}: {word}", []).append(number)
+    return "; ".join(f"{name} ({', '.join(numbers)})" for name, numbers in head.items())
+
+
 def in_brief(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str]:
     """Markdown lines: per setting that gives verdicts (not the sensitivity readings of :data:`VARIANT_SETTING`), how
     many of its seed sentences get each word (:func:`sentence_words` within the setting, Holm's correction read in:
@@ -425,13 +435,14 @@ def in_brief(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str
             counts[word] = counts.get(word, 0) + 1
         order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in counts] + sorted(
             w for w in counts if w not in (*curves.VERDICT_WORDS, MIXED))
-        head: dict[str, list[str]] = {}
-        for (number, _, sentence), word in said.items():
-            if HEADLINE.match(short_sentence(sentence)):
-                head.setdefault(f"{short_sentence(sentence)}: {word}", []).append(number)
-        headline = "; ".join(f"{name} ({', '.join(numbers)})" for name, numbers in head.items())
+        headline = where_quicr_ends(said)
+        # The grid world's other reading of QUICR's counterfactual, where it says otherwise: beside, not instead.
+        variant = (where_quicr_ends(sentence_words([c for c in found if setting(c) == label.replace(
+            WHOLE_EPISODE_SETTING, VARIANT_SETTING)], corrected(lost))) if label.endswith(WHOLE_EPISODE_SETTING) else "")
         lines.append(f"- *{label}*: {len(said)} sentence verdicts, " + ", ".join(f"{counts[w]} {w}" for w in order)
-                     + (f". Where QUICR ends: {headline}." if headline else "."))
+                     + (f". Where QUICR ends: {headline}" if headline else "")
+                     + (f" (with this package's current-step variant, a sensitivity reading: {variant})"
+                        if variant and variant != headline else "") + ".")
     return lines
 
 
@@ -627,20 +638,31 @@ def _tables(markdown: str) -> list[tuple[list[str], list[list[str]]]]:
     return out
 
 
-def grid_turns(found: list[Claim]) -> str:
+def judged_sentences(rows: list[Claim], word_of=lambda c: c.word) -> set[tuple[str, str, str]]:
+    """The keys of :func:`sentence_words` (rows read by ``word_of``) with at least one row that was judged: not set
+    apart, not withheld by rule 1, not not testable here, and not made no verdict by the reading (Holm's)."""
+    return {(c.number, c.heading, c.sentence) for c in rows
+            if set_apart(c) is None and not withheld(c) and c.word != curves.NOT_TESTABLE and word_of(c) == c.word}
+
+
+def grid_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
     """One sentence: of the grid world's seed sentences judged in more than one of its settings, how many get
-    different verdicts across them (the rows' words per :func:`sentence_words`, within each setting), QUICR read as
-    the seed defines it (:func:`counterfactual_turns` compares the variant)."""
+    different verdicts across them (the rows' words per :func:`sentence_words`, within each setting, read by
+    ``word_of``), QUICR read as the seed defines it (:func:`counterfactual_turns` compares the variant). A setting
+    counts for a sentence only where one of its rows was judged (:func:`judged_sentences`), as in the glance."""
     words: dict[tuple[str, str], dict[str, str]] = {}
     untestable: list[str] = []
     for label in (grid + WHOLE_EPISODE_SETTING for grid in GRID_SETTINGS):
-        said = sentence_words([c for c in found if setting(c) == label])
+        rows = [c for c in found if setting(c) == label]
+        said = sentence_words(rows, word_of)
         if said and set(said.values()) == {curves.NOT_TESTABLE}:
             # A setting where nothing is testable says no verdict differs from another's: left out of the count.
             untestable.append(label)
             continue
-        for (number, _, sentence), word in said.items():
-            if word != curves.NOT_TESTABLE:
+        judged = judged_sentences(rows, word_of)
+        for key, word in said.items():
+            if key in judged:
+                number, _, sentence = key
                 words.setdefault((number, short_sentence(sentence)), {})[label] = word
     several = {key: by for key, by in words.items() if len(by) > 1}
     if not several:
@@ -650,22 +672,23 @@ def grid_turns(found: list[Claim]) -> str:
                 + "; ".join(f"*{label}*" for label in untestable) + "." if untestable else "")
     return (f"*The grid world's answer depends on its setting*: {len(turning)} of the {len(several)} seed sentences "
             "that section 2 judges in more than one setting (the learners' state, the discount, the token pay; QUICR as the "
-            "seed defines it), counting only the verdicts a setting could give, get different verdicts across them; "
+            "seed defines it), counting only the settings that judged the sentence (with Holm's correction read in, a row "
+            "rule 1 withholds or one not testable there is not judged), get different verdicts across them; "
             "section 2 opens with them side by side." + left_out)
 
 
 def counterfactual_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
     """One sentence: of the grid world's seed sentences judged with both of QUICR's counterfactuals in one setting
     (:func:`sentence_words` within each, rows read by ``word_of``), how many this package's current-step variant
-    would give another verdict than the seed's definition, and which (seed's definition → variant). A sentence not
-    testable under both is left out: neither reading could judge it."""
+    would give another verdict than the seed's definition, and which (seed's definition → variant). A sentence counts
+    only where both readings judged it (:func:`judged_sentences`), as :func:`grid_turns` counts."""
     pairs, changed = 0, []
     for grid in GRID_SETTINGS:
-        seed = sentence_words([c for c in found if setting(c) == grid + WHOLE_EPISODE_SETTING], word_of)
-        variant = sentence_words([c for c in found if setting(c) == grid + VARIANT_SETTING], word_of)
-        for key in seed.keys() & variant.keys():
-            if seed[key] == variant[key] == curves.NOT_TESTABLE:
-                continue
+        seed_rows = [c for c in found if setting(c) == grid + WHOLE_EPISODE_SETTING]
+        variant_rows = [c for c in found if setting(c) == grid + VARIANT_SETTING]
+        seed, variant = sentence_words(seed_rows, word_of), sentence_words(variant_rows, word_of)
+        both = judged_sentences(seed_rows, word_of) & judged_sentences(variant_rows, word_of)
+        for key in seed.keys() & variant.keys() & both:
             pairs += 1
             if seed[key] != variant[key]:
                 number, _, sentence = key
@@ -674,7 +697,8 @@ def counterfactual_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
     if not pairs:
         return ""
     return (f"*QUICR's counterfactual* (a sensitivity reading, not the sentences' verdicts): of the {pairs} grid-world "
-            "sentence verdicts that a setting judges with both counterfactuals, this package's current-step variant "
+            "sentence verdicts that a setting judges with both counterfactuals (rows judged under both, as above), "
+            "this package's current-step variant "
             f"gives another word than the seed's definition in {len(changed)}" + (
                 " (the seed's definition → the variant): " + "; ".join(t for *_, t in sorted(changed)) if changed
                 else "") + ".")
@@ -765,7 +789,7 @@ def section(markdown: str, *, report_name: str = "") -> str:
         return "\n".join(lines + ["No claim table in this report.", ""])
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
     changed, cells = setting_changes(t.found, t.lost_ids)
-    turns = [grid_turns(t.found), counterfactual_turns(t.found, corrected(t.lost_ids)), *sensitivity_turns(t.found),
+    turns = [grid_turns(t.found, corrected(t.lost_ids)), counterfactual_turns(t.found, corrected(t.lost_ids)), *sensitivity_turns(t.found),
              *robustness_counts(markdown), *extensions(markdown)]
     pooled = verdict_rows(t.found)
     lines += [

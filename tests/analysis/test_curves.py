@@ -259,10 +259,16 @@ def test_rule_6_is_judged_against_q_and_describes_a_rival_that_barely_learns_as_
     assert seed_figures.ten_times(every, {(r, n): True for r, n in every}) is True
     assert seed_figures.ten_times({k: v for k, v in every.items() if k[0] != "local"},
                                   {(r, n): True for r, n in every}) is False
+    # A rival counts only where it has learned (its gain's CI above 0.1): local Q's 0.05 does not, so the abstract's
+    # sentence rests on Q and DL alone, not consistent; with no rival counted there is no verdict.
+    counted = {(r, n): seed_figures.rival_learned(st[r].final, levels[n]) for r, n in every}
+    assert counted == {(r, n): r != "local" for r, n in every}
+    assert seed_figures.ten_times(every, {(r, n): True for r, n in every}, counted) is False
+    assert seed_figures.ten_times(local_margins, learned, {40: False, 500: False}) is None
+    assert seed_figures.rival_learned(np.full(3, 0.7 + 0.3 * 0.11) + 1e-3 * np.arange(3), 0.7)
     where = seed_figures.decisive_pairs([40, 500], gains, levels)
-    assert where == ("QUICR's normalised gain − 10 × the rival's (95 % CI over seeds), against Q: below 0 at 40, 500; "
-                     "against local Q: above 0 at 40, 500 (local Q's own normalised gain there 0.050–0.050); against "
-                     "DL: below 0 at 40, 500")
+    assert "against local Q: above 0 at 40, 500 (local Q's own normalised gain there 0.050–0.050); not counted at " \
+           "40, 500 (local Q's own normalised gain has a 95 % CI reaching 0.1 or below" in where
     # Read on raw final G/G* instead (the sensitivity reading): 0.97 / 0.715 = 1.36, far below 10.
     assert seed_figures.raw_ten_times({40: st["quicr"].final + 1e-3 * np.arange(3)},
                                       {40: st["local"].final + 1e-3 * np.arange(3)}) is False

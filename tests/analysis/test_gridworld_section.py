@@ -350,6 +350,17 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert undecided[2] == NO_VERDICT and "(not shown above or below 0 by rule 2: undecided)" in undecided[1]
     assert undecided[1].endswith("early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no "
                                  "verdict")
+    # The early window's sensitivity: each other window's word is printed, the verdict stays the 5 % window's.
+    ahead = finals(q=0.26, local=0.544, quicr=0.553, dl=0.60)
+    moved = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263, gain_gap=EVEN,
+                                         early_windows={0.025: ahead, 0.1: tied})}
+    assert moved[faster_at_first][2] == "**not consistent**"
+    assert moved[faster_at_first][1].endswith(
+        "; the window moved (a sensitivity of the early window, the first 5 % of episodes, which decides): on the "
+        "first 2.5 % consistent, on the first 10 % no verdict")
+    quickly = next(k for k in moved if k.startswith("QUICR learns quickly"))
+    assert moved[quickly][2] == claims[quickly][2] and "the window moved" in moved[quickly][1]
+    assert "the window moved" not in claims[quickly][1]
     stagnates = next(k for k in claims if k.startswith("DL stagnates below QUICR"))
     # Every claim names the state its learners see, so the verdict table at the top carries it; a row that reads
     # QUICR also names its counterfactual, the current step only: this package's variant, not the seed's definition.
@@ -888,6 +899,15 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
             and "| Fig. 3 (Edge) | QUICR learns quickly (rule: better) | not consistent (variant: no verdict, "
                 "**degenerate**) | — | — | — | — |" in text)
     assert gathered(text) == []
+    # At several sizes, the sides are grouped: above random agents at 40, below them at 100 and 400.
+    sizes = [(n, 0.25, 0.263, below) for n in (40, 100, 400)]
+    scaled = [SeedStateRun("Fig. 4 (Edge)", sizes, {}, square, main)]
+    seed = [WholeEpisodeRun("Fig. 4 (Edge)", "square alone",
+                            tuple((n, 0.25 + ten, level + ten) for n, level in ((40, 0.29), (100, 0.2), (400, 0.1))),
+                            [], [])]
+    text = "\n".join(seed_state_lead(scaled, "2.2 and 2.3", whole=seed))
+    assert ("with the seed's definition of its counterfactual at 0.290, 0.200, 0.100 (above them at 40, below them "
+            "at 100 and 400, by rule 2); learners that have learned: none.") in text
 
 
 def test_rule_seven_says_which_part_holds() -> None:

@@ -70,9 +70,10 @@ def test_each_rule_6_row_leads_the_dependence_sentence_with_a_sentence_of_its_ow
     plain = [(*TEN, "**not consistent**"), (*fold, "**no verdict**"), (*BELOW, "**not consistent**")]
     text = road_set_dependence(weighted, plain)
     assert text.startswith("**Do the ten-fold verdicts depend on the road set?** Rule 6 on \"QUICR up to ten times "
-                           "better than standard Q-learning\" gives **not consistent** on the weighted road set and "
+                           "better than standard Q-learning\" (against Q) gives **not consistent** on the weighted road set and "
                            "**not consistent** on the unweighted road set: it does not depend on the road set. Rule 6 "
-                           "on \"QUICR up to a ten fold increase in performance over existing methods\" gives "
+                           "on \"QUICR up to a ten fold increase in performance over existing methods\" (against "
+                           "Q, local Q and DL) gives "
                            "**consistent** on the weighted road set and **no verdict** on the unweighted road set: "
                            "with no verdict on at least one of them")
     assert text.endswith("Of the other 1 Fig. 9 rows, 1 gives the same verdict on both.")
@@ -83,7 +84,7 @@ def test_the_dependence_sentence_says_same_differ_or_undecided() -> None:
     differ = road_set_dependence(weighted, [(*TEN, "**consistent**"), (*BELOW, "**not consistent**"),
                                             (*GAIN, "**no verdict**")])
     assert differ.startswith("**Does the ten-times verdict depend on the road set?** Rule 6 on \"QUICR up to ten "
-                             "times better than standard Q-learning\" gives **not consistent** on the weighted road "
+                             "times better than standard Q-learning\" (against Q) gives **not consistent** on the weighted road "
                              "set and **consistent** on the unweighted road set: it **depends on the road set**.")
     assert differ.endswith("Of the other 2 Fig. 9 rows, 1 gives the same verdict on both; 1 has no verdict on one of "
                            "them: \"Q scales badly — read as: its gain falls\" (consistent → no verdict).")

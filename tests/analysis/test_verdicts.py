@@ -467,8 +467,8 @@ def test_the_current_step_variant_is_a_sensitivity_reading_beside_the_seeds_defi
     # Of the two sentences judged both ways, one changes; the bullet names it, the seed's definition first.
     assert verdicts.counterfactual_turns(found) == (
         "*QUICR's counterfactual* (a sensitivity reading, not the sentences' verdicts): of the 2 grid-world sentence "
-        "verdicts that a setting judges with both counterfactuals, this package's current-step variant gives another "
-        "word than the seed's definition in 1 (the seed's definition → the variant): QUICR ends highest (2.2; "
+        "verdicts that a setting judges with both counterfactuals (rows judged under both, as above), this package's "
+        "current-step variant gives another word than the seed's definition in 1 (the seed's definition → the variant): QUICR ends highest (2.2; "
         f"{verdicts.GRID_SETTINGS[3]}): not consistent → consistent.")
     text = verdicts.section("### 2.2 Fig. 3\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
                             + "".join(f"| {c.claim} | {c.evidence} | {c.verdict} |\n" for c in found))
@@ -480,7 +480,8 @@ def test_the_current_step_variant_is_a_sensitivity_reading_beside_the_seeds_defi
     # In brief: the seed's definition's setting counted, and where QUICR ends; the variant is not a line of its own.
     brief = text.split("**In brief.**")[1].split("**The answer, by setting.**")[0]
     assert (f"- *{seed}*: 3 sentence verdicts, 1 consistent, 2 not consistent. Where QUICR ends: QUICR ends highest: "
-            "not consistent (2.2).") in brief
+            "not consistent (2.2) (with this package's current-step variant, a sensitivity reading: QUICR ends "
+            "highest: consistent (2.2)).") in brief
     assert variant not in brief
 
 
@@ -493,3 +494,27 @@ def test_in_brief_says_why_a_setting_tests_nothing() -> None:
     assert verdicts.in_brief(found) == [
         f"- *{verdicts.SETTINGS[0]}*: 2 sentence verdicts, every one not testable here (the single-agent control of "
         "this setting fails)."]
+
+
+def test_the_grid_turns_count_only_settings_that_judged_the_sentence() -> None:
+    # A row rule 1 withholds, and one whose p Holm's correction does not keep, leave their setting out of the count:
+    # as the glance reads them, neither was judged there.
+    def claim(sentence: str, context: str, verdict: str, evidence: str = "+0.1 (p = 1e-05, n = 30)") -> verdicts.Claim:
+        return verdicts.Claim(heading="2.2 x", anchor="x", claim=f"{sentence} — {context}", verdict=verdict,
+                              evidence=evidence, sentence=sentence, number="2.2")
+
+    discount, package = "state: the square alone (the seed's), discount γ = 0.9", "state: step and square"
+    held = "**unconverged**: rule 1 (budget): still rising"
+    found = [claim("QUICR ends highest", discount, "**consistent**"),
+             claim("QUICR ends highest", package, "**no verdict**", held),
+             claim("DL stagnates", discount, "**consistent**"),
+             claim("DL stagnates", package, "**not consistent**"),
+             claim("Q is poor", discount, "**consistent**"),
+             claim("Q is poor", package, "**not consistent**", "+0.1 (p = 0.02, n = 10)")]
+    assert verdicts.judged_sentences(found) == {("2.2", "2.2 x", s) for s in ("QUICR ends highest", "DL stagnates",
+                                                                            "Q is poor")}
+    text = verdicts.grid_turns(found)
+    assert text.startswith("*The grid world's answer depends on its setting*: 2 of the 2 seed sentences")
+    lost = frozenset({id(found[5])})
+    text = verdicts.grid_turns(found, verdicts.corrected(lost))
+    assert text.startswith("*The grid world's answer depends on its setting*: 1 of the 1 seed sentences")
