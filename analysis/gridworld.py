@@ -1710,11 +1710,11 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     windows = {w: {a: per_seed(episodes, a, 0, w) for a in ALGORITHMS} for w in EARLY_SENSITIVITY}
     first = {a: first_episodes(episodes, a) for a in ALGORITHMS}
 
-    def rows(final: dict[str, np.ndarray], dl_gain: tuple, gap: tuple,
-             own_start: bool = True) -> list[tuple[str, str, str, frozenset]]:
+    def rows(final: dict[str, np.ndarray], dl_gain: tuple, gap: tuple, own_start: bool = True,
+             early_windows: dict | None = None) -> list[tuple[str, str, str, frozenset]]:
         return [c for c in fig_claims(name, early, final, first, underfoot, dl_gain, level, gain_gap=gap, alone=alone,
                                       alone_label=alone_label, state=state, own_start=own_start,
-                                      counterfactual=counterfactual, early_windows=windows)
+                                      counterfactual=counterfactual, early_windows=early_windows)
                 if reads_quicr(c) or not quicr_only]
 
     def pairs(rows_: list) -> list:
@@ -1723,7 +1723,9 @@ def figure_claims(report, episodes: pd.DataFrame, s: Scenario, key: str, name: s
     finals = {a: settled[(a, n)].final for a in ALGORITHMS}
     dl_gain = settled[("dl", n)].gain
     gap = gain_gap(settled[("dl", n)], settled[("quicr", n)])
-    measured = rows(finals, dl_gain, gap)
+    # The early window's sensitivity is printed in the rows as measured: the rows on the first episodes are not
+    # re-read (rule 1 exempts them), so the re-reads below do without it.
+    measured = rows(finals, dl_gain, gap, early_windows=windows)
     if start_effect is not None:
         start_effect.append((changed(measured, rows(finals, dl_gain, gap, own_start=False)), len(measured)))
     long_gain = longer["dl"].gain if "dl" in longer else dl_gain
@@ -2924,7 +2926,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
          f"{highest_mark}{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
          highest_word, frozenset(ALGORITHMS)),
         ((f"DL learns faster than QUICR at first (rule: better, at the top, {EARLY_WINDOW}) {VARIANT} {state}"),
-         faster_mark + faster_text + f"; first {START_EPISODES} episodes: {ci_text('DL', 'QUICR', dl_first)} (highest there: "
+         # The first episodes' difference is a description beside the rule's early window: printed without its p,
+         # so that the verdict table does not read it as a p the verdict rests on.
+         faster_mark + faster_text + f"; first {START_EPISODES} episodes (a description): "
+         f"{ci_text('DL', 'QUICR', dl_first[:3])} (highest there: "
          f"{fastest})" + faster_note + window_moved(faster_at), faster_word, frozenset(("dl", "quicr"))),
         # Rule 11. The flatness is rule 3's margin on rule 1's second-half gain, not a significance test: its CI is
         # printed without the p, so that the verdict table does not read that p as one the verdict rests on.

@@ -161,11 +161,11 @@ def ten_fold_margin(quicr: np.ndarray, rival: np.ndarray, level: float) -> tuple
 
 
 def rival_learned(rival: np.ndarray, level: float) -> bool:
-    """Whether a rival counts for rule 6: its normalised gain's 95 % CI (over seeds) lies above
-    :data:`analysis.curves.SMALL_GAIN`. Otherwise its gain may be that or less, and ten times it at most QUICR's best
-    possible gain, 1: the sentence would hold against it for any learner that learned, and so says nothing about
-    QUICR."""
-    return bool(curves.interval(np.asarray(curves.normalised_gain(rival, level), dtype=float))[0] > curves.SMALL_GAIN)
+    """Whether a rival counts for rule 6: it has learned, by rule 2 (:func:`analysis.curves.learned`: its per-seed
+    final above the exact random level ``level``). A rival not shown above it may have a gain of 0 or less, and
+    ten times that is at most 0: the sentence would hold against it for any learner that learned, and so would say
+    nothing about QUICR. A small positive gain is a hard test, not a vacuous one, and counts."""
+    return curves.learned("rival", rival, level).ok
 
 
 def ten_times(margins: dict, learned: dict, counted: dict | None = None) -> bool | None:
@@ -239,10 +239,9 @@ def decisive_pairs(counts: list[int], gains: dict, levels: dict[int, float], riv
             own = f" ({RIVAL_NAMES[rival]}'s own normalised gain there {min(gain):.3f}–{max(gain):.3f})"
         left = [n for n in counts if not rival_learned(gains[n]["stats"][rival].final, levels[n])]
         if left:
-            own += (f"; not counted at {', '.join(map(str, left))} ({RIVAL_NAMES[rival]}'s own normalised gain has a "
-                    f"95 % CI reaching {curves.SMALL_GAIN:g} or below: its gain may be {curves.SMALL_GAIN:g} or less, "
-                    "and ten times that is at most the best possible gain, so the sentence would hold there for any "
-                    "learner that learned)")
+            own += (f"; not counted at {', '.join(map(str, left))} ({RIVAL_NAMES[rival]} has not learned there: its "
+                    "final is not above the random level by rule 2, so ten times its gain may be 0 or less, and the "
+                    "sentence would hold there for any learner that learned)")
         parts.append(f"against {RIVAL_NAMES[rival]}: " + ", ".join(x for x in said if x) + own)
     return "QUICR's normalised gain − 10 × the rival's (95 % CI over seeds), " + "; ".join(parts)
 
@@ -375,8 +374,8 @@ def section_scaling(report: Report, key: str, episodes: pd.DataFrame, summary: p
          f"{decisive_pairs(counts, gains, levels)}; {learned_sizes(quicr_learned)}{fold_note}", "6", v(fold)),
         (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
          "with every rival counted, one that has not learned included",
-         f"{SENSITIVITY} rule 6 at every (rival, size), a rival whose own normalised gain has a CI reaching "
-         f"{curves.SMALL_GAIN:g} or below counted too; {learned_sizes(quicr_learned)}{fold_all_note}", "6",
+         f"{SENSITIVITY} rule 6 at every (rival, size), a rival not shown above the random level counted too; "
+         f"{learned_sizes(quicr_learned)}{fold_all_note}", "6",
          v(fold_all)),
         (f"QUICR up to a ten fold increase in performance over existing methods (the seed's abstract) {VARIANT} "
          "read on raw final G/G*, against Q, local Q and DL",

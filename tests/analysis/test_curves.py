@@ -259,16 +259,20 @@ def test_rule_6_is_judged_against_q_and_describes_a_rival_that_barely_learns_as_
     assert seed_figures.ten_times(every, {(r, n): True for r, n in every}) is True
     assert seed_figures.ten_times({k: v for k, v in every.items() if k[0] != "local"},
                                   {(r, n): True for r, n in every}) is False
-    # A rival counts only where it has learned (its gain's CI above 0.1): local Q's 0.05 does not, so the abstract's
-    # sentence rests on Q and DL alone, not consistent; with no rival counted there is no verdict.
-    counted = {(r, n): seed_figures.rival_learned(st[r].final, levels[n]) for r, n in every}
-    assert counted == {(r, n): r != "local" for r, n in every}
+    # A rival counts only where it has learned by rule 2 (final above the random level, 10 seeds): a small positive
+    # gain (0.02) counts, a hard test; one not shown above random (a CI across it) does not, nor one below it.
+    ten_seeds = np.linspace(-0.001, 0.001, 10)
+    assert seed_figures.rival_learned(0.706 + ten_seeds, 0.7)  # gain 0.02
+    assert not seed_figures.rival_learned(0.7 + 10 * ten_seeds, 0.7)
+    assert not seed_figures.rival_learned(0.69 + ten_seeds, 0.7)
+    # With local Q not counted, the abstract's sentence rests on Q and DL: not consistent; none counted: no verdict.
+    counted = {(r, n): r != "local" for r, n in every}
     assert seed_figures.ten_times(every, {(r, n): True for r, n in every}, counted) is False
     assert seed_figures.ten_times(local_margins, learned, {40: False, 500: False}) is None
-    assert seed_figures.rival_learned(np.full(3, 0.7 + 0.3 * 0.11) + 1e-3 * np.arange(3), 0.7)
+    # Three seeds cannot pass rule 2's exact test (its floor 2/2³), so no rival has learned in these stats.
     where = seed_figures.decisive_pairs([40, 500], gains, levels)
     assert "against local Q: above 0 at 40, 500 (local Q's own normalised gain there 0.050–0.050); not counted at " \
-           "40, 500 (local Q's own normalised gain has a 95 % CI reaching 0.1 or below" in where
+           "40, 500 (local Q has not learned there: its final is not above the random level by rule 2" in where
     # Read on raw final G/G* instead (the sensitivity reading): 0.97 / 0.715 = 1.36, far below 10.
     assert seed_figures.raw_ten_times({40: st["quicr"].final + 1e-3 * np.arange(3)},
                                       {40: st["local"].final + 1e-3 * np.arange(3)}) is False

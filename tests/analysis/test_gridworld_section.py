@@ -350,6 +350,9 @@ def test_dl_rows_are_split_and_computed() -> None:
     assert undecided[2] == NO_VERDICT and "(not shown above or below 0 by rule 2: undecided)" in undecided[1]
     assert undecided[1].endswith("early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no "
                                  "verdict")
+    # The first episodes' difference is a description: printed without its p, so Holm's family does not read it.
+    described = claims[faster_at_first][1].split("first 20 episodes (a description): ")[1].split(" (highest there")[0]
+    assert described.startswith("DL − QUICR = ") and "p =" not in described
     # The early window's sensitivity: each other window's word is printed, the verdict stays the 5 % window's.
     ahead = finals(q=0.26, local=0.544, quicr=0.553, dl=0.60)
     moved = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, flat, 0.263, gain_gap=EVEN,
