@@ -789,7 +789,8 @@ def section(markdown: str, *, report_name: str = "") -> str:
         return "\n".join(lines + ["No claim table in this report.", ""])
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
     changed, cells = setting_changes(t.found, t.lost_ids)
-    turns = [grid_turns(t.found, corrected(t.lost_ids)), counterfactual_turns(t.found, corrected(t.lost_ids)), *sensitivity_turns(t.found),
+    holm = corrected(t.lost_ids)
+    turns = [grid_turns(t.found, holm), counterfactual_turns(t.found, holm), *sensitivity_turns(t.found),
              *robustness_counts(markdown), *extensions(markdown)]
     pooled = verdict_rows(t.found)
     lines += [
