@@ -248,7 +248,9 @@ RULE1_BUDGET = (
     f"in Figs. 4 and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every learner at "
     f"40 agents read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for {LONG_FACTOR_40:g}× "
     "the budget, in the main runs only; they continue the same runs, their first episodes these runs bit for bit): "
-    "the verdict is read on the long finals, the furthest data there is. Where no learner the row reads is still "
+    "the verdict is read on the long finals, the furthest data there is (a learner the row reads that has no long "
+    "run there, then not still rising, is read at the figure's budget beside them, paired by seed: its level has "
+    "settled by the same test). Where no learner the row reads is still "
     "rising at the long runs' own end (by the same test), that verdict decides. Where one is, the Scope's re-read is "
     "applied to the long runs: the row is read again with each such learner's long finals raised by its own "
     "second-half gain in the long runs once more (another half of the long budget at their last half's pace; "
@@ -2355,7 +2357,8 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
                                             for where_, ns in by_side.items()) + ", by rule 2)"))
         places.append(f"* {run.label}, {agents}: QUICR (this package's variant) at {finals} against uniformly random "
                       f"agents' {randoms}, {where}" + (f" ({cis})" if cis else "") + seed_reading
-                      + f"; learners that have learned: {learners}.")
+                      + f"; learners that have learned (Q, local Q, DL and this package's variant of QUICR): "
+                      f"{learners}.")
     quicr = [r for r in discounted if r.algorithm == "quicr" and r.gamma != 1]
     if quicr:
         places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR at "

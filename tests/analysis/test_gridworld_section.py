@@ -843,7 +843,7 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     assert lines[0].startswith("**The seed's own setting first: learners that see the square alone.**")
     assert ("\n* Fig. 3 (Edge), 40 agents: QUICR (this package's variant) at 0.257 against uniformly random agents' "
             "0.263, below them by rule 2 (QUICR − random agents = -0.006 [-0.006, -0.006]); learners that have "
-            "learned: dl at 40.\n") in text
+            "learned (Q, local Q, DL and this package's variant of QUICR): dl at 40.\n") in text
     assert ("Of the 3 claim rows with the square alone and γ = 1 (QUICR's with this package's variant), 1 is "
             "degenerate and so gets **no verdict**, where" in text
             and "All 3 rows: 1 consistent, 1 not consistent, 1 no verdict. " in text)
@@ -895,7 +895,8 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
     text = "\n".join(seed_state_lead(runs, "2.2 and 2.3", whole=whole))
     assert ("QUICR (this package's variant) at 0.257 against uniformly random agents' 0.263, below them by rule 2 "
             "(QUICR − random agents = -0.006 [-0.006, -0.006]), with the seed's definition of its counterfactual at "
-            "0.291, above them by rule 2; learners") in text
+            "0.291, above them by rule 2; learners that have learned (Q, local Q, DL and this package's variant of "
+            "QUICR)") in text
     assert ("| Fig. 3 (Edge) | QUICR ends highest (rule: better) | not consistent | consistent | partly consistent "
             "(this package's variant) | depends on γ: consistent at 0.9, partly consistent at 0.95 | not consistent "
             "(variant: consistent) |" in text
@@ -910,7 +911,8 @@ def test_the_lead_sums_up_the_seeds_state_from_its_rows() -> None:
                             [], [])]
     text = "\n".join(seed_state_lead(scaled, "2.2 and 2.3", whole=seed))
     assert ("with the seed's definition of its counterfactual at 0.290, 0.200, 0.100 (above them at 40, below them "
-            "at 100 and 400, by rule 2); learners that have learned: none.") in text
+            "at 100 and 400, by rule 2); learners that have learned (Q, local Q, DL and this package's variant of "
+            "QUICR): none.") in text
 
 
 def test_rule_seven_says_which_part_holds() -> None:
