@@ -770,14 +770,12 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         missing = [pair for pair in rising if pair not in long_settled]
         if missing or longer is None:
             why = ", ".join(f"{a} at {n} has no long run" for a, n in missing or rising)
-            if ext_word == word:
-                out.append((claim, f"{measured}; rule 1 (budget): still rising at the figure's budget: {names}, and no "
-                            f"long run covers it ({why}); {re_read}, the verdict is the same, so it stands", word))
-            else:
-                out.append((claim, f"{UNCONVERGED_MARK}: rule 1 (budget): still rising at the figure's budget: "
-                            f"{names}, and no long run covers it ({why}); at the budget the rule gives "
-                            f"{word.strip('*')}, {re_read} it gives {ext_word.strip('*')}: the extended re-read "
-                            f"changes it, so no verdict; {measured}", curves.NO_VERDICT))
+            head = f"rule 1 (budget): still rising at the figure's budget: {names}, and no long run covers it ({why})"
+            out.append(_re_read(claim, word, ext_word,
+                                stands=f"{measured}; {head}; {re_read}, the verdict is the same, so it stands",
+                                changes=f"{head}; at the budget the rule gives {word.strip('*')}, {re_read} it gives "
+                                        f"{ext_word.strip('*')}: the extended re-read changes it, so no verdict; "
+                                        f"{measured}"))
             continue
         # The long runs cover every still-rising pair: the row is read on the long finals, their reading first.
         long_text, long_word = longer[k][1:3]
@@ -797,16 +795,24 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         ext_long_word = long_extended[k][2]
         head = (f"rule 1 (budget): still rising at the figure's budget: {names}; the long runs cover "
                 f"{'it' if len(rising) == 1 else 'them'} and are still rising at their own end: {still_names}")
-        if ext_long_word == long_word:
-            out.append((claim, f"{long_text}; {head}; on the long finals the rule gives {long_word.strip('*')}, "
-                        f"{long_re_read} the same, so the long finals' verdict stands{budget_word}; at the figure's "
-                        f"budget: {measured}", long_word))
-        else:
-            out.append((claim, f"{UNCONVERGED_MARK}: {head}; on the long finals the rule gives "
-                        f"{long_word.strip('*')}, {long_re_read} it gives {ext_long_word.strip('*')}: the re-read "
-                        f"changes it, so no verdict{budget_word}; on the long finals: {long_text}; at the figure's "
-                        f"budget: {measured}", curves.NO_VERDICT))
+        out.append(_re_read(claim, long_word, ext_long_word,
+                            stands=f"{long_text}; {head}; on the long finals the rule gives {long_word.strip('*')}, "
+                                   f"{long_re_read} the same, so the long finals' verdict stands{budget_word}; at the "
+                                   f"figure's budget: {measured}",
+                            changes=f"{head}; on the long finals the rule gives {long_word.strip('*')}, "
+                                    f"{long_re_read} it gives {ext_long_word.strip('*')}: the re-read changes it, so "
+                                    f"no verdict{budget_word}; on the long finals: {long_text}; at the figure's "
+                                    f"budget: {measured}"))
     return out
+
+
+def _re_read(claim: str, word: str, re_word: str, *, stands: str, changes: str) -> tuple[str, str, str]:
+    """The Scope's re-read of one row: its verdict ``word`` stands, with the evidence ``stands``, where the re-read
+    gives the same word (``re_word``); otherwise the row is **no verdict**, its evidence ``changes`` opened by
+    :data:`UNCONVERGED_MARK`."""
+    if re_word == word:
+        return claim, stands, word
+    return claim, f"{UNCONVERGED_MARK}: {changes}", curves.NO_VERDICT
 
 
 def first_episodes(episodes: pd.DataFrame, algorithm: str, drivers: int | None = None,
@@ -2878,9 +2884,7 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                                     *against("local", ["q"]))
         claims.append(((f"Q does even worse than local Q (rule: better, at the top: local better than Q) {VARIANT} "
                        f"{state}"), mark + text + seed_state("q", "local") + note, word, frozenset(("q", "local"))))
-    quick_text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, early, "early ")[1]
     highest, highest_text = beats("quicr", "QUICR", {best_other: best_other})
-    faster_text = beats("dl", "DL", {"quicr": "QUICR"}, early, "early ")[1]
     stays, stays_text = beats("quicr", "QUICR", {"dl": "DL"})
     dl_learned_text = learned("DL", final["dl"], start["dl"], level)[1]
     dl_key = "DL learned"
@@ -2891,17 +2895,18 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     # difference near 0, which must not make the row undecided.
     dl_gaining = above(gain_gap)
     # The seed itself says DL is faster at first, so "quickly" is against the two baselines (partly: one).
-    def quick_at(window: dict) -> tuple[str, str, str]:
-        outcomes = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, window, "early ")[0]
-        return favoured(*judged(lambda o: verdict(all(o.values()), partly=any(o.values())), outcomes), "quicr",
-                        "QUICR", *against("quicr", ["local", "q"], window))
+    # The rows on the first episodes at one window: (word, mark, note, the test's text).
+    def quick_at(window: dict) -> tuple[str, str, str, str]:
+        outcomes, text = beats("quicr", "QUICR", {"local": "local", "q": "Q"}, window, "early ")
+        return (*favoured(*judged(lambda o: verdict(all(o.values()), partly=any(o.values())), outcomes), "quicr",
+                          "QUICR", *against("quicr", ["local", "q"], window)), text)
 
-    def faster_at(window: dict) -> tuple[str, str, str]:
-        outcomes = beats("dl", "DL", {"quicr": "QUICR"}, window, "early ")[0]
-        return favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), outcomes), "dl", "DL",
-                        *against("dl", ["quicr"], window))
+    def faster_at(window: dict) -> tuple[str, str, str, str]:
+        outcomes, text = beats("dl", "DL", {"quicr": "QUICR"}, window, "early ")
+        return (*favoured(*judged(lambda o: verdict(o["early DL − QUICR"]), outcomes), "dl", "DL",
+                          *against("dl", ["quicr"], window)), text)
 
-    def window_moved(at: Callable[[dict], tuple[str, str, str]]) -> str:
+    def window_moved(at: Callable[[dict], tuple[str, str, str, str]]) -> str:
         # The window's sensitivity, as rule 9's line's: each other window's word, the verdict staying EARLY's.
         if not early_windows:
             return ""
@@ -2909,10 +2914,10 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
                 "which decides): " + ", ".join(f"on the first {w * 100:g} % {at(window)[0].strip('*')}"
                                                 for w, window in early_windows.items()))
 
-    quick_word, quick_mark, quick_note = quick_at(early)
+    quick_word, quick_mark, quick_note, quick_text = quick_at(early)
     highest_word, highest_mark, highest_note = favoured(
         *judged(lambda o: verdict(o[f"QUICR − {best_other}"]), highest), "quicr", "QUICR", best)
-    faster_word, faster_mark, faster_note = faster_at(early)
+    faster_word, faster_mark, faster_note, faster_text = faster_at(early)
     stays_word, stays_mark, stays_note = favoured(
         *judged(lambda o: verdict(o["QUICR − DL"] and o[dl_key] and o[flat_key] and o[gap_key],
                                   partly=o["QUICR − DL"]),

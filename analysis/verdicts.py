@@ -278,6 +278,13 @@ def withheld(c: Claim) -> bool:
     return c.word == "no verdict" and any(w in c.evidence for w in WITHHELD)
 
 
+def was_judged(c: Claim, word_of=lambda c: c.word) -> bool:
+    """Whether a row was judged: not withheld by rule 1 (:func:`withheld`), not not testable here, and not made no
+    verdict by the reading ``word_of`` (Holm's, :func:`corrected`)."""
+    said = word_of(c)
+    return not withheld(c) and said == c.word and said != curves.NOT_TESTABLE
+
+
 def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
     """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
     (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
@@ -291,9 +298,7 @@ def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[s
     for c in found:
         if set_apart(c) is None:
             # A verdict that the reading (``word_of``) withholds, as Holm's does, is not judged either.
-            said = word_of(c)
-            held = withheld(c) or said != c.word or said == curves.NOT_TESTABLE
-            groups.setdefault((c.number, c.heading, c.sentence), set()).add((said, held))
+            groups.setdefault((c.number, c.heading, c.sentence), set()).add((word_of(c), not was_judged(c, word_of)))
     out = {}
     for key, said in groups.items():
         # A row rule 1 withholds (too few seeds or episodes, a learner still rising) has not been judged, so it
@@ -639,10 +644,9 @@ def _tables(markdown: str) -> list[tuple[list[str], list[list[str]]]]:
 
 
 def judged_sentences(rows: list[Claim], word_of=lambda c: c.word) -> set[tuple[str, str, str]]:
-    """The keys of :func:`sentence_words` (rows read by ``word_of``) with at least one row that was judged: not set
-    apart, not withheld by rule 1, not not testable here, and not made no verdict by the reading (Holm's)."""
-    return {(c.number, c.heading, c.sentence) for c in rows
-            if set_apart(c) is None and not withheld(c) and c.word != curves.NOT_TESTABLE and word_of(c) == c.word}
+    """The keys of :func:`sentence_words` (rows read by ``word_of``) with at least one substantive row that
+    :func:`was_judged`."""
+    return {(c.number, c.heading, c.sentence) for c in rows if set_apart(c) is None and was_judged(c, word_of)}
 
 
 def grid_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
