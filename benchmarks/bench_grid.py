@@ -11,7 +11,7 @@ is bound by memory (each run also first-touches a fresh table); the last rows
 rerun it with the square-alone state (a 51 MB table) to show how much.
 
     python benchmarks/bench_grid.py            # about four minutes
-    python benchmarks/bench_grid.py --quick
+    python benchmarks/bench_grid.py --quick    # seconds; without the 3.2 GB workload
 """
 
 from __future__ import annotations
@@ -44,10 +44,12 @@ def main() -> None:
     large = GridProblem.build("edge", 63, 400, 63)
     workloads = [  # (problem, state includes the step, numba episodes, numpy episodes)
         (small, True, 200 if args.quick else 1000, 10 if args.quick else 40),
-        (large, True, 8 if args.quick else 100, 2 if args.quick else 4),
         (large, False, 8 if args.quick else 30, 2 if args.quick else 4),
     ]
-    print(f"medians of {repeats} repeats, one core; agent-steps per second")
+    if not args.quick:  # 20 first touches of a 3.2 GB table: most of a quick run's time, and none of its purpose
+        workloads.insert(1, (large, True, 100, 4))
+    print(f"medians of {repeats} repeats, one core; agent-steps per second"
+          + ("; --quick leaves out 400 agents with the (step, square) state" if args.quick else ""))
     width = max(len(a) for a in GRID_ALGORITHMS)  # quicr_episode's, so the columns line up
     print(f"{'agents':>6} {'grid':>7} {'T':>3} {'state':<13} {'reward':<{width}} {'numba':>10} {'numpy':>10} {'ratio':>7}")
     for problem, timed, fast_episodes, slow_episodes in workloads:

@@ -16,8 +16,10 @@ def _write_benchmarks(report: Report, quick: bool, run: bool) -> None:
     report.add(subtitle("benchmarks", "Core learners", 1), "", "`python benchmarks/bench_core.py" + (" --quick" if quick else "") + "`:", "")
     report.add("```", run_benchmark([sys.executable, "benchmarks/bench_core.py"] + (["--quick"] if quick else [])), "```", "")
     report.add(subtitle("benchmarks", "SUMO: learning loop against raw libsumo, and TraCI", 2), "")
-    command = [sys.executable, "-m", "benchmarks.bench_sumo", "--reps", "3" if quick else "15"]
-    report.add(f"`python -m benchmarks.bench_sumo --reps {command[-1]}`:", "")
+    # A quick run's SUMO benchmark is a smoke check: its time is mostly SUMO's start-ups, one per repetition.
+    options = ["--reps", "2", "--episodes", "2"] if quick else ["--reps", "15"]
+    command = [sys.executable, "-m", "benchmarks.bench_sumo", *options]
+    report.add(f"`python -m benchmarks.bench_sumo {' '.join(options)}`:", "")
     report.add("```", run_benchmark(command), "```", "")
 
 
