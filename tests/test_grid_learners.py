@@ -152,6 +152,22 @@ def test_quicr_episode_learns_its_own_tables_under_either_pay(problem: GridProbl
     assert np.array_equal(episode.global_reward[:, 0], quicr.global_reward[:, 0])
 
 
+@pytest.mark.parametrize("token_pay", ["once", "per_agent"])
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_a_lone_agent_learns_the_same_bits_under_every_reward_but_dl(engine: str, token_pay: str) -> None:
+    # With one agent the world without it pays nothing, at one step or for the episode, so quicr, quicr_episode and
+    # local Q are all paid the global reward: their runs are Q's bit for bit. DL's counterfactual keeps the agent
+    # (it takes action 0), so its reward and its runs differ.
+    if engine == "numba":
+        pytest.importorskip("numba")
+    lone = GridProblem.build("random", 9, 1, 9, token_seed=5, token_pay=token_pay)
+    runs = {a: train_grid(lone, a, SMALL_EPISODES, seed=3, trials=[0, 1], engine=engine) for a in GRID_ALGORITHMS}
+    for algorithm in ("local", "quicr", "quicr_episode"):
+        assert_equal(runs[algorithm], runs["q"])
+    assert not np.array_equal(runs["dl"].q, runs["q"].q)
+    assert np.count_nonzero(runs["q"].q) > 0
+
+
 def test_trial_streams_do_not_depend_on_the_batch_and_runs_are_prefixes() -> None:
     both = train_grid(SMALL, "dl", SMALL_EPISODES, seed=1, trials=[0, 1])
     alone = train_grid(SMALL, "dl", SMALL_EPISODES, seed=1, trials=[1])
