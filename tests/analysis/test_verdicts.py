@@ -409,6 +409,26 @@ def test_a_test_printed_in_several_rows_of_a_section_is_one_test_of_holms_family
     assert sorted(verdicts.test_family(verdicts.claims(table))) == [1e-05, 1e-05, 0.001, 0.003]
 
 
+def test_holms_family_can_be_recounted_from_the_appendix_table_alone() -> None:
+    same = "QUICR − random agents = +0.590 [+0.589, +0.592] (p = 1e-05, n = 30)"
+    table = ("### 2.2 Fig. 3\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
+             f"| QUICR learns quickly | early: +0.1 (p = 0.001); {same} | **consistent** |\n"
+             f"| QUICR ends highest | final: +0.2 (p = 0.003), start: +0.3 (p = 0.004); {same} | **consistent** |\n\n"
+             "### 2.3 Fig. 6\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
+             f"| QUICR ends highest | {same} | **consistent** |\n")
+    appendix = verdicts.rows_appendix(table)
+    # A reader's count: per section (the last column), each distinct clause between semicolons, each p in it.
+    clauses = set()
+    for line in appendix.splitlines():
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        if line.startswith("| ") and len(cells) == 4 and "p = " in cells[2]:
+            clauses |= {(cells[3], part.strip()) for part in cells[2].split(";") if "p = " in part}
+    recounted = sum(part.count("p = ") for _, part in clauses)
+    assert recounted == 5 == len(verdicts.test_family(verdicts.claims(table)))
+    assert "(5 tests: every p the evidence column below prints, where an evidence clause (the text between two " \
+           "semicolons) printed in several rows of one section counts once;" in appendix
+
+
 def test_the_grid_turns_count_leaves_out_verdicts_a_setting_could_not_give() -> None:
     def claim(sentence: str, context: str, verdict: str) -> verdicts.Claim:
         return verdicts.Claim(heading="2.2 x", anchor="x", claim=f"{sentence} — {context}", verdict=verdict,
