@@ -27,13 +27,15 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("math and data", {
         "rewards", "calibration", "neighbours", "stats", "road", "gridworld", "optimum", "equilibrium", "plots",
         "learners.config", "learners.rule", "learners.traces", "learners.trials", "_kernels", "_grid_kernels",
+        "_grid_alignment_kernels",
     }),
     ("simulator", {
         "sumo", "sumo.config", "sumo.network", "sumo.process", "sumo.checks", "sumo.highway", "sumo.ring",
         "sumo.measure", "sumo.calibrate", "sumo.neighbours",
     }),
     ("scenario (only data)", {"scenario"}),
-    ("trainers", {"learners", "learners.traffic", "learners.grid", "sumo.training", "dynamics", "alignment", "env_core"}),
+    ("trainers", {"learners", "learners.traffic", "learners.grid", "sumo.training", "dynamics", "alignment",
+                  "grid_alignment", "env_core"}),
     ("models", {"models.abstract", "models.grid", "models.sumo", "policy"}),
     ("runner", {"experiment", "executors", "results", "study", "estimate"}),
     ("surfaces", {"", "envs", "analyze", "cli"}),

@@ -67,6 +67,7 @@ class GridTrainingResult:
 def play_grid_episode(
     q: NDArray[np.float64], u: NDArray[np.float64], problem: GridProblem, config: LearningConfig, code: int,
     visits: NDArray[np.int64] | None = None, *, learn: bool = True, discount: float = 1.0,
+    record: NDArray[np.int64] | None = None,
 ) -> float:
     """Play and learn one grid-world episode of one trial (the reference rule, vectorised over agents).
 
@@ -81,6 +82,8 @@ def play_grid_episode(
         learn: update ``q``; ``False`` only plays (greedy evaluation, with ``epsilon = 0``).
         discount: ``gamma`` of rule ``q``'s target ``r + gamma max_a Q(s', a)``, in ``(0, 1]``
             (checked by :func:`train_grid`; 1, the default, is the undiscounted rule bit for bit).
+        record: if given, int64 of shape ``(n, T)``; receives each agent's action at each step (what
+            :mod:`quicr_traffic.grid_alignment` samples a learned policy's episodes with).
 
     Returns:
         The episode value ``G``.
@@ -119,6 +122,8 @@ def play_grid_episode(
     if learn and not online:
         layers = np.arange(horizon + 1) if timed else np.zeros(horizon + 1, dtype=np.int64)
         apply_rule(q, path, actions, step_rewards, config, layers)
+    if record is not None:
+        record[...] = actions
     return total
 
 
