@@ -289,17 +289,15 @@ BETTER_RULE = (
 )
 #: How a row's verdict treats a test whose CI lies on its line (:func:`decide`). Printed with the rules at the top.
 UNDECIDED_RULE = (
-    "**A test that cannot decide decides nothing beyond its bound** (`decide` in `analysis/gridworld.py`). A test "
+    "**A test that cannot decide decides nothing** (`decide` in `analysis/gridworld.py`). A test "
     f"read against a line (rule 2's 0 for *better*; rule 3's margin ±{curves.MARGIN:g} for rule 11's flatness; "
     f"rules 7's and 8's +{BARELY:g}) holds when its CI lies on the claimed side, fails when the CI lies on the "
     "other side (the data contradict it), and is *undecided* when the CI straddles the line. A row's verdict is "
     "computed with every undecided test taken both ways: it stands when they give the same word. When they give two "
-    "neighbouring words the row prints the bound they share as the lower of the two, so that it claims no more "
-    "support for the seed's sentence than the data give: *at least partly consistent* (consistent or partly "
-    "consistent) prints **partly consistent**, and *at most partly consistent* (partly consistent or not consistent: "
-    "the sentence fails in full either way) prints **not consistent**; the row names the undecided test, the words "
-    "it leaves open and the bound. When they give consistent and not consistent the row gets **no verdict** (the "
-    "report's Definitions: **not consistent** only where the data contradict the seed's sentence). A number within "
+    "words, neighbouring ones (consistent or partly consistent; partly consistent or not consistent) included, the "
+    "row gets **no verdict**, as the Scope's no verdict reads a CI that straddles its rule's line, and names the "
+    "undecided test and the words it leaves open (the report's Definitions: **not consistent** only where the data "
+    "contradict the seed's sentence, **partly consistent** only where they show the part it holds). A number within "
     f"{curves.NEAR_LINE:g} of ±{curves.MARGIN:g} prints with 4 decimals, as in rule 3, so that its side shows. "
     "Rule 2's tests, *better* and the learned test, have the Scope's three outcomes (above)."
 )
@@ -517,13 +515,10 @@ def decide(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
     """A rule's verdict from the outcomes of its tests, some of which may be undecided (None).
 
     ``rule`` maps a dict of decided outcomes (the same keys, each True or False) to a verdict word. It is computed
-    with every undecided test taken both ways: the verdict stands when every way gives the same word. When they
-    give two neighbouring words (consistent or partly consistent; partly consistent or not consistent) the row
-    prints the *bound*, the lower of the two, so that it never claims more support for the sentence than the data
-    give: "at least partly consistent" prints **partly consistent**, "at most partly consistent" (the sentence fails
-    in full either way) prints **not consistent**. It is **no verdict** when they give consistent and not
-    consistent (a test that cannot decide decides nothing). Returns (verdict, text): the text is empty when the
-    verdict stands, else it names the undecided tests (the keys), the words they leave open, and the bound.
+    with every undecided test taken both ways: the verdict stands when every way gives the same word, and it is
+    **no verdict** when they give two words, neighbouring ones included (the Scope's no verdict: a CI that straddles
+    the line its rule draws, where either side would give a different word). Returns (verdict, text): the text is
+    empty when the verdict stands, else it names the undecided tests (the keys) and the words they leave open.
     """
     undecided = [k for k, v in outcomes.items() if v is None]
     words: list[str] = []
@@ -533,12 +528,8 @@ def decide(rule, outcomes: dict[str, Outcome]) -> tuple[str, str]:
             words.append(word)
     if len(words) == 1:
         return words[0], ""
-    open_words = sorted(words, key=GRADES.index)
     keys = f"{', '.join(undecided)} (a CI on its line) leave{'s' if len(undecided) == 1 else ''}"
-    left = " or ".join(w.strip("*") for w in open_words)
-    if len(open_words) == 2 and GRADES.index(open_words[1]) - GRADES.index(open_words[0]) == 1:
-        bound = "at least partly consistent" if open_words[0] == GRADES[0] else "at most partly consistent"
-        return open_words[1], f"bound: {keys} {left} open, so {bound}, printed as {open_words[1].strip('*')}"
+    left = " or ".join(w.strip("*") for w in sorted(words, key=GRADES.index))
     return curves.NO_VERDICT, f"not decided: {keys} {left} open, so no verdict"
 
 
@@ -3260,7 +3251,10 @@ GRID_NOTE = (
     "counterfactual: in the seed's eq. 4, r_t(s_t − s_{t,i} + c), agent i is moved to the absorbing state c, which "
     f"observes nothing, and {SEED_COUNTERFACTUAL}. That is the seed's definition: agent i in the absorbing state for "
     "the whole episode, the learner `quicr_episode`, so that the counterfactual's token history is the other agents' "
-    "alone and does not depend on anything agent i did (an agent's rewards over an episode then sum to G − G_{−i}). "
+    "alone and does not depend on anything agent i did (an agent's rewards over an episode then sum to G − G_{−i}, "
+    "which `tests/test_token_rewards.py` checks against a replay without the agent; with one agent, both readings "
+    "of QUICR and local Q pay the global reward, and `tests/test_grid_learners.py` checks that their runs are Q's bit "
+    "for bit under either token pay). "
     "The package's `quicr` is this package's variant: agent i is removed at the current step only, so the tokens it "
     "observed at earlier steps stay observed in the counterfactual, which then depends on agent i's past actions; it "
     "is cheaper, and kept beside the seed's definition, as the package's `quicr` learner and this project's "

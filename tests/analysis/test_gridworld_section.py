@@ -165,15 +165,14 @@ def test_an_undecided_test_gives_its_bound_or_withholds_the_verdict() -> None:
     word, note = decide(lambda o: verdict(o["early DL − QUICR"]), {"early DL − QUICR": None})
     assert word == "**no verdict**"
     assert note == "not decided: early DL − QUICR (a CI on its line) leaves consistent or not consistent open, so no verdict"
-    # Consistent or partly consistent: the bound "at least partly", printed as its lower word (Fig. 3's DL row).
+    # Two neighbouring words open are no verdict too, as the Scope's no verdict reads a CI on its line: consistent
+    # or partly consistent (Fig. 3's DL row), and partly or not consistent.
     both = lambda o: verdict(o["a"] and o["b"], partly=o["a"] or o["b"])  # noqa: E731
     assert decide(both, {"a": True, "b": None}) == (
-        "**partly consistent**", "bound: b (a CI on its line) leaves consistent or partly consistent open, so at least "
-        "partly consistent, printed as partly consistent")
-    # Partly or not consistent: "at most partly", printed as not consistent (the sentence fails in full either way).
+        "**no verdict**", "not decided: b (a CI on its line) leaves consistent or partly consistent open, so no verdict")
     assert decide(both, {"a": False, "b": None}) == (
-        "**not consistent**", "bound: b (a CI on its line) leaves partly consistent or not consistent open, so at most "
-        "partly consistent, printed as not consistent")
+        "**no verdict**", "not decided: b (a CI on its line) leaves partly consistent or not consistent open, so no "
+        "verdict")
     # All three words open: no bound a word can print, no verdict.
     three = lambda o: verdict(o["a"] and o["b"], partly=o["a"] != o["b"])  # noqa: E731
     assert decide(three, {"a": None, "b": None})[0] == "**no verdict**"
@@ -325,8 +324,9 @@ def test_poor_means_below_the_others_and_at_most_barely_above_random() -> None:
     assert poor(finals(q=0.3, local=0.36, quicr=0.33, dl=0.32), "local", "q", 0.3)[1] == "**partly consistent**"
     assert poor(finals(q=0.3, local=0.9, quicr=0.85, dl=0.8), "local", "q", 0.26)[1] == "**not consistent**"
     # Eq. 11 read literally, Edge: QUICR's reward is local Q's (a tie), DL +0.007 ahead (above 0 by rule 2), and
-    # local +0.232 above random agents: below the best only, neither part in full, not consistent.
-    assert poor(finals(q=0.29, local=0.495, quicr=0.495, dl=0.502), "local", "q", 0.263)[1] == "**not consistent**"
+    # local +0.232 above random agents: the tie leaves "below quicr" undecided, so part (a) holds in part or not at
+    # all, (b) fails: partly or not consistent open, no verdict.
+    assert poor(finals(q=0.29, local=0.495, quicr=0.495, dl=0.502), "local", "q", 0.263)[1] == "**no verdict**"
     # Q is judged against QUICR and DL, not against local: +0.018 above random agents, poor.
     text, word = poor(finals(q=0.281, local=0.779, quicr=0.853, dl=0.751), "q", "local", 0.263)
     assert word == "**consistent**" and "(below +0.1: poor against random)" in text and "p =" not in text.split(";")[-1]
@@ -388,12 +388,12 @@ def test_dl_rows_are_split_and_computed() -> None:
     claims = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, rising, 0.263, gain_gap=EVEN)}
     assert claims[stagnates][2] == "**partly consistent**"
     # Fig. 3 as measured: DL's gain +0.018 [+0.013, +0.022] straddles +0.02, so flatness is undecided, and it
-    # decides between consistent and partly: the bound, at least partly consistent, the row says why.
+    # leaves consistent and partly consistent open: no verdict, the row says why.
     on_line = {c[0]: c for c in fig_claims("Edge", early, final, first, underfoot, (0.018, 0.013, 0.022, 1e-5, 30),
                                            0.263, gain_gap=EVEN)}[stagnates]
-    assert on_line[2] == "**partly consistent**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
-    assert on_line[1].endswith("bound: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent or "
-                               "partly consistent open, so at least partly consistent, printed as partly consistent")
+    assert on_line[2] == "**no verdict**" and "final − half = +0.018 [+0.013, +0.022] (straddles +0.02)" in on_line[1]
+    assert on_line[1].endswith("not decided: DL's second-half gain inside ±0.02 (a CI on its line) leaves consistent "
+                               "or partly consistent open, so no verdict")
     # Flat and below QUICR, but at the level of random agents: no learned solution to stagnate at, partly.
     # The referee's Fig. 3: DL's long-run gain +0.015 [+0.012, +0.018] lies inside ±0.02 but exceeds QUICR's, by
     # +0.003 [+0.001, +0.005] with p = 1e-05: DL still gains on QUICR, so not flat beside it; partly consistent.
@@ -610,11 +610,10 @@ def test_rule_eight_decides_each_size_on_its_ci() -> None:
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01)}, counts)
     assert word == "**no verdict**" and "not told apart from +0.1 at 100 agents" in text
     assert text.endswith("leaves consistent or not consistent open, so no verdict")
-    # Beside a learner that fails, an undecided one decides between partly and not consistent: the bound, at most
-    # partly, printed as not consistent.
+    # Beside a learner that fails, an undecided one leaves partly and not consistent open: no verdict either.
     far = per_size([0.3, 0.2, 0.2, 0.2])
     text, word = barely_above({"q": per_size([0.05, 0.0995, 0.05, 0.05], spread=0.01), "local": far}, counts)
-    assert word == "**not consistent**" and text.endswith("so at most partly consistent, printed as not consistent")
+    assert word == "**no verdict**" and text.endswith("leaves partly consistent or not consistent open, so no verdict")
     # A size below random meets the line, as rule 7's part (b) counts it poor: the same function decides both.
     text, word = barely_above({"q": per_size([0.01, -0.003, 0.02, 0.03])}, counts)
     assert word == "**consistent**" and "below random (so at most +0.1 above it" in text
@@ -926,9 +925,9 @@ def test_rule_seven_says_which_part_holds() -> None:
     assert ("dl − local = -0.028 [-0.028, -0.028] (p = 0.002, n = 10) (below 0 by rule 2: contradicted, not shown above "
             "0)") in text
     # Not told apart from the best of the others: part (a) undecided, taken both ways with part (b) (poor against
-    # random: holds), consistent or partly consistent, so the bound, partly consistent.
+    # random: holds), consistent or partly consistent open: no verdict.
     text, word = poor(finals(q=0.281, local=0.30, quicr=0.281, dl=0.35), "q", "local", 0.263)
-    assert word == "**partly consistent**" and "quicr − q = +0.000" in text
+    assert word == "**no verdict**" and "quicr − q = +0.000" in text
     assert "(a) below the others holds in part only (below dl, the best of the others, not shown below quicr" in text
     # The same function decides every setting: the square alone, where local is below everyone and random agents.
     text, word = poor(finals(q=0.171, local=0.176, quicr=0.257, dl=0.314), "local", "q", 0.263)
