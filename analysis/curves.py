@@ -144,7 +144,10 @@ RULES = (
     "0, so the sentence would hold against it for any learner that learned and would say nothing about QUICR; a "
     "small positive gain is a hard test, and counts): **consistent** "
     "when the CI lies above 0 at a counted (size, rival) where QUICR has learned (rule 2), **not consistent** when "
-    "it lies below 0 at every counted one, **no verdict** otherwise or where none counts. A difference, not a "
+    "it lies below 0 at every counted one, **no verdict** otherwise or where none counts. The count moves with the "
+    "rivals: a rival that falls to the random level leaves it, and the sentence is then read on the others, so a "
+    "rival doing worse can turn consistent into not consistent (the every-rival reading below is printed beside for "
+    "that reason). A difference, not a "
     "ratio: it grows as the rival does worse (a rival below random included), with no near-zero denominator to "
     f"make it unstable; the ratio of normalised gains is printed beside, flagged unstable where the rival's own gain "
     f"has a CI reaching {SMALL_GAIN:g} or below, and the abstract's sentence is read again with every rival counted "
@@ -155,11 +158,8 @@ RULES = (
     "7.–11. The grid world's own rules (\"performs poorly\", \"barely above random\", \"holds up with many agents\", "
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
     "and 3. **Local forms**, each stated in full where it is applied: section "
-    f"{number('gridworld')} states how its long runs enter rule 1, and its own form of rule 12 (raw finals beside the "
-    "normalised gain, partly consistent when only one falls), its own learned test, and its rule for a row whose "
-    "undecided test leaves two neighbouring words open (partly consistent or not consistent, consistent or partly "
-    "consistent): it prints the lower of the two, naming the test and the words, where the no verdict above would "
-    "print neither (consistent or not consistent open is no verdict there too); section 6.6 states which of its "
+    f"{number('gridworld')} states how its long runs enter rule 1, its own form of rule 12 (raw finals beside the "
+    "normalised gain, partly consistent when only one falls) and its own learned test; section 6.6 states which of its "
     "two scores gives its answer; section 9 states the rule of its λ sweep for the seed's mechanism, "
     "whose rows are this project's readings and are counted apart.\n"
     "12. \"rises / falls / improves with drivers\": the 95 % CIs over seeds at the smallest and the largest size do "
@@ -339,7 +339,8 @@ def settle(judge: Callable[[dict], object], finals: dict, halves: dict, *,
 
     An outcome may also be a tuple of :func:`word`'s arguments (``(outcome, partly)``, rule 3).
     Returns ``(outcome, note)``: the outcome on the finals, or None (no verdict) when the outcome on the extended
-    finals differs from it; ``note`` names the still-rising keys and what the extension gives ("" when none rises).
+    finals differs from it; ``note`` names the still-rising keys, the word at the budget and what the extension gives ("" when none
+    rises).
     The one test of every section's budget (sections 3-6, 8, 9; the grid world's :class:`Settling` reads
     :func:`rising` and :func:`extended` too).
 
@@ -359,9 +360,9 @@ def settle(judge: Callable[[dict], object], finals: dict, halves: dict, *,
     change = "gain" if not down else "second-half change"
     if again == outcome:
         return outcome, f"rule 1 (budget): {names}, the verdict stands with its {change} once more"
-    said = word(*again) if isinstance(again, tuple) else word(again)
-    return None, (f"rule 1 (budget): not settled, {names}: with its {change} once more the verdict would "
-                  f"be {said.strip('*')}")
+    said, now = (word(*o) if isinstance(o, tuple) else word(o) for o in (again, outcome))
+    return None, (f"rule 1 (budget): not settled, {names}: at the budget the rule gives {now.strip('*')}, with its "
+                  f"{change} once more {said.strip('*')}")
 
 
 def _key_names(keys: list) -> str:

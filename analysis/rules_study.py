@@ -653,8 +653,8 @@ def _settled_mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: 
     was = again.rsplit(" | ", 1)[1].rstrip(" |")
     if was == verdict:
         return f"{head} | {evidence}; rule 1 (budget): {named} still rising, the verdict stands with its gain once more | {verdict} |"
-    return (f"{head} | {evidence}; rule 1 (budget): not settled, {named} still rising: with its gain once more the "
-            f"verdict would be {was.replace('*', '')} | **no verdict** |")
+    return (f"{head} | {evidence}; rule 1 (budget): not settled, {named} still rising: at the budget the rule gives "
+            f"{verdict.replace('*', '')}, with its gain once more {was.replace('*', '')} | **no verdict** |")
 
 
 def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -> str:

@@ -125,6 +125,9 @@ GRID_SETTINGS = (
     "grid world, eq. 11 read literally (a token pays once per agent on it; state step and square)",
     "grid world, this package's state (step and square)",
 )
+#: What an abstract-model row's claim says when it reads the road set unweighted, the seed's eq. 13 as printed
+#: (section 4): a setting of its own, as the grid world's eq. 11 read literally is.
+UNWEIGHTED_ROADS = "roads: unweighted (eq. 13 as printed)"
 #: What a grid-world row's claim says when its QUICR is removed for the whole episode (section 2's ``quicr_episode``),
 #: and what its setting adds to the grid setting it names: the seed's definition of the counterfactual (Sec. 3.3),
 #: which gives the grid world's verdicts. The rows that do not read QUICR (Q against local Q, rules 8 and 12 on Q and
@@ -142,7 +145,8 @@ VARIANT_SETTING = ", QUICR as this package's current-step variant (a sensitivity
 #: places a row by its section number and the state, pay or counterfactual it names.
 SETTINGS = (
     *(label for grid in GRID_SETTINGS for label in (grid + WHOLE_EPISODE_SETTING, grid + VARIANT_SETTING)),
-    "abstract road model (the seed's traffic domain; this project's road set, and its capacities unweighted: eq. 13 as printed)",
+    "abstract road model (the seed's traffic domain; this project's road set)",
+    "abstract road model, eq. 13 as printed (this project's road set with every weight 1)",
     "SUMO highway (a lane-change execution check)",
     "SUMO ring and freeway (this project's test beds and objectives)",
 )
@@ -153,7 +157,7 @@ def setting(c: Claim) -> str:
     names (:data:`GRID_SETTINGS`), and by QUICR's counterfactual: the variant's setting where the claim reads QUICR
     removed at the current step only (:data:`CURRENT_STEP`), the seed's definition's otherwise (a row that does not
     read QUICR is the same under both); SUMO by its subsection (6.1–6.4 the highway, 6.5 on the ring and freeway),
-    every other section the abstract model."""
+    every other section the abstract model, on this project's road set or unweighted (:data:`UNWEIGHTED_ROADS`)."""
     if c.number.split(".")[0] == "2":
         if "state: the square alone" in c.claim:
             grid = GRID_SETTINGS[1] if "discount γ = " in c.claim else GRID_SETTINGS[0]
@@ -165,7 +169,7 @@ def setting(c: Claim) -> str:
                        else WHOLE_EPISODE_SETTING)
     if c.number.split(".")[0] == "6":
         return SETTINGS[-1] if c.number in ("6.5", "6.6") else SETTINGS[-2]
-    return SETTINGS[-3]
+    return SETTINGS[-3] if UNWEIGHTED_ROADS in c.claim else SETTINGS[-4]
 
 
 #: The kinds of row :func:`set_apart` counts apart from the substantive ones, in the order the header names them.
@@ -288,25 +292,32 @@ def was_judged(c: Claim, word_of=lambda c: c.word) -> bool:
 def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
     """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
     (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
-    Rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner still rising) and rows *not
-    testable here* (a setting where the test cannot be made: no learner learned, or a lone learner fails) do not
-    make a sentence mixed: neither was judged. A no verdict of another rule (a test that cannot decide) beside a
-    decided row does; the rows
-    :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings, sensitivity
-    readings) test no sentence of the seed and are left out."""
-    groups: dict[tuple[str, str, str], set[tuple[str, bool]]] = {}
+    Within one :func:`setting`, rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner
+    still rising) and rows *not testable here* do not make a sentence mixed: neither was judged, so they leave the
+    setting's word to the rows that were. A no verdict of another rule (a test that cannot decide) beside a decided
+    row does. Across settings, each setting gives its word first: a setting whose every row rule 1 withheld gives
+    **no verdict**, which beside another setting's word makes the sentence mixed (another setting's data do not
+    judge it), while a setting where the test cannot be made (*not testable here*) leaves the word to the others.
+    The rows :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings,
+    sensitivity readings) test no sentence of the seed and are left out."""
+    groups: dict[tuple[str, str, str], dict[str, set[tuple[str, bool]]]] = {}
     for c in found:
         if set_apart(c) is None:
             # A verdict that the reading (``word_of``) withholds, as Holm's does, is not judged either.
-            groups.setdefault((c.number, c.heading, c.sentence), set()).add((word_of(c), not was_judged(c, word_of)))
+            groups.setdefault((c.number, c.heading, c.sentence), {}).setdefault(setting(c), set()).add(
+                (word_of(c), not was_judged(c, word_of)))
     out = {}
-    for key, said in groups.items():
-        # A row rule 1 withholds (too few seeds or episodes, a learner still rising) has not been judged, so it
-        # leaves the verdict to the rows that were; a no verdict of another rule (a CI straddling its line) was
-        # judged, and makes the sentence mixed where another row decides it.
-        judged = {w for w, held in said if not (held and w in ("no verdict", curves.NOT_TESTABLE))} or {
-            w for w, _ in said}
-        out[key] = next(iter(judged)) if len(judged) == 1 else MIXED
+    for key, by_setting in groups.items():
+        words = set()
+        for said in by_setting.values():
+            # A row rule 1 withholds (too few seeds or episodes, a learner still rising) has not been judged, so it
+            # leaves the verdict to the rows of its setting that were; a no verdict of another rule (a CI
+            # straddling its line) was judged, and makes the sentence mixed where another row decides it.
+            judged = {w for w, held in said if not (held and w in ("no verdict", curves.NOT_TESTABLE))} or {
+                w for w, _ in said}
+            words.add(next(iter(judged)) if len(judged) == 1 else MIXED)
+        words = words - {curves.NOT_TESTABLE} or words
+        out[key] = next(iter(words)) if len(words) == 1 else MIXED
     return out
 
 
@@ -332,8 +343,9 @@ def sentence_tally(found: list[Claim], *, named: bool = True, word_of=lambda c: 
     order = [w for w in curves.VERDICT_WORDS if w in words] + sorted(w for w in words if w not in curves.VERDICT_WORDS)
     text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once, "
             "with the verdict of the rows rule 1 lets judge and their setting can test; a no verdict of another rule, "
-            "a test that cannot decide, "
-            "beside a row that decides makes the sentence mixed): "
+            "a test that cannot decide, beside a row that decides makes the sentence mixed; where a section judges "
+            "the sentence in several settings, each gives its word first, and a setting whose every row rule 1 "
+            "withholds is no verdict there, which beside another setting's word makes it mixed): "
             f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
     if mixed:
         text += f", {len(mixed)} mixed" + (" (the verdict depends on the variant: " + "; ".join(mixed) + ")"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from analysis import verdicts
 from analysis.outline import number, title
 from analysis.seed_figures import random_level_of, road_set_dependence, section_scaling
 from analysis.text import Context, budget_text
@@ -28,7 +29,7 @@ def scaling_note(s: Scenario, episodes: pd.DataFrame) -> str:
 
 
 #: The variant the unweighted study's claim rows name (analysis/verdicts.py reads them as variants of one sentence).
-UNWEIGHTED = "roads: unweighted (eq. 13 as printed)"
+UNWEIGHTED = verdicts.UNWEIGHTED_ROADS
 
 
 def unweighted_intro(s: Scenario) -> str:

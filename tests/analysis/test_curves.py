@@ -295,7 +295,7 @@ def test_rule_1_reads_a_rule_2_verdict_again_with_a_still_rising_learners_gain_o
     np.testing.assert_allclose(curves.extended_final(b), 0.85 + noise)
     holds, comparison, note = curves.settled_above(a, b)
     assert holds is None and comparison.difference == pytest.approx(0.05)
-    assert "not settled, b still rising" in note and "would be not consistent" in note
+    assert "not settled, b still rising: at the budget the rule gives consistent, with its gain once more not consistent" in note
     # A smaller rise (b from 0.72 to 0.75) leaves b below a once more (0.78 < 0.80): the verdict stands, said so.
     b = _settling("b", list(0.75 + noise), list(0.72 + noise))
     holds, _, note = curves.settled_above(a, b)
@@ -370,8 +370,8 @@ def test_rule_1_settles_any_verdict_and_withholds_it_only_where_the_extension_ch
 
     outcome, note = curves.settle(judge, finals, halves)
     # Q, still rising by +0.10, would end at 0.90 with its gain once more: QUICR no longer above it.
-    assert outcome is None and note == ("rule 1 (budget): not settled, q at 40 still rising: with its gain once more "
-                                        "the verdict would be not consistent")
+    assert outcome is None and note == ("rule 1 (budget): not settled, q at 40 still rising: at the budget the rule "
+                                        "gives consistent, with its gain once more not consistent")
     assert curves.settle(judge, finals, {})[0] is True
     assert curves.settle(lambda f: (False, True), finals, halves)[1].endswith("the verdict stands with its gain once more")
 
@@ -392,5 +392,5 @@ def test_rule_1_both_ways_reads_a_falling_learner_again_too() -> None:
     # One way (rule 1 as the comparisons read it), a fall does not move a verdict; both ways, it withholds this one.
     assert curves.settle(judge, finals, halves) == (True, "")
     outcome, note = curves.settle(judge, finals, halves, both_ways=True)
-    assert outcome is None and note == ("rule 1 (budget): not settled, local at 40 still falling: with its "
-                                        "second-half change once more the verdict would be not consistent")
+    assert outcome is None and note == ("rule 1 (budget): not settled, local at 40 still falling: at the budget the "
+                                        "rule gives consistent, with its second-half change once more not consistent")

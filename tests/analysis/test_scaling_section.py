@@ -60,7 +60,9 @@ def test_variant_rows_are_one_sentence_with_the_original_rows_in_the_verdict_tab
     # The ten-times sentence's two rows disagree: mixed; "Q scales badly" agrees over both readings and road sets.
     assert words[("4", "4. Seed Fig. 9", TEN[0].split(" — ")[0])] == verdicts.MIXED
     assert words[("4", "4. Seed Fig. 9", "Q scales badly")] == "mixed"  # consistent and not consistent readings
-    assert all(verdicts.setting(c) == verdicts.SETTINGS[-3] for c in found)
+    # The unweighted road set is a setting of its own, as the grid world's eq. 11 read literally is.
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[-4]] * 3 + [verdicts.SETTINGS[-3]] * 3
+    assert verdicts.SETTINGS[-3] == "abstract road model, eq. 13 as printed (this project's road set with every weight 1)"
 
 
 def test_each_rule_6_row_leads_the_dependence_sentence_with_a_sentence_of_its_own() -> None:

@@ -150,15 +150,15 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.5", "QUICR ends above Q", "**consistent**"),
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 3, 4, 6, 8, 9, 10, 10)]
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 3, 4, 6, 8, 10, 11, 11)]
     assert verdicts.SETTINGS[3] == ("grid world, the seed's state with a discount (γ < 1, the seed's footnote 2), QUICR "
                                     "as this package's current-step variant (a sensitivity reading)")
     table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
     assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
     assert table[3] == f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 | 0 |"
-    assert table[7] == f"| {verdicts.SETTINGS[9]} | 1 | 0 | 0 | 0 | 1 |"
-    assert table[8] == f"| {verdicts.SETTINGS[10]} | 2 | 1 | 1 | 0 | 0 |"
+    assert table[7] == f"| {verdicts.SETTINGS[10]} | 1 | 0 | 0 | 0 | 1 |"
+    assert table[8] == f"| {verdicts.SETTINGS[11]} | 2 | 1 | 1 | 0 | 0 |"
     found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[4]]
     assert not any(verdicts.SETTINGS[4] in line for line in verdicts.setting_table(found))
 
@@ -254,7 +254,7 @@ def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leav
              f"| DL ends below {v} at 500 | -0.1 (p = 0.002) | **not consistent** |\n")
     text = verdicts.rows_appendix(table)
     # Read as no verdict, "QUICR ends highest" loses its verdict and "DL ends below" is no longer mixed.
-    abstract = verdicts.SETTINGS[-3]
+    abstract = verdicts.SETTINGS[-4]
     assert (f"the ‡ verdicts change 2 of the 3 sentence verdicts by setting: QUICR ends highest (3; {abstract}): "
             f"consistent → no verdict; DL ends below (3; {abstract}): mixed → not consistent.") in text
     assert text.count("| **consistent** ‡ |") == 2
@@ -409,6 +409,27 @@ def test_a_test_printed_in_several_rows_of_a_section_is_one_test_of_holms_family
     assert sorted(verdicts.test_family(verdicts.claims(table))) == [1e-05, 1e-05, 0.001, 0.003]
 
 
+def test_a_setting_rule_1_withholds_in_full_is_no_verdict_beside_another_settings_word() -> None:
+    def claim(text: str, verdict: str, evidence: str = "") -> verdicts.Claim:
+        return verdicts.Claim(heading="4. Fig. 9", anchor="x", claim=text, verdict=verdict, evidence=evidence,
+                              sentence="QUICR ten times better", number="4")
+
+    withheld = claim("QUICR ten times better", "**no verdict**", "rule 1 (budget): not settled, local still falling")
+    judged = claim(f"QUICR ten times better — {verdicts.UNWEIGHTED_ROADS}", "**not consistent**")
+    key = ("4", "4. Fig. 9", "QUICR ten times better")
+    # Each setting alone: the withheld one has no verdict, the judged one its word.
+    assert verdicts.sentence_words([withheld])[key] == "no verdict"
+    assert verdicts.sentence_words([judged])[key] == "not consistent"
+    # Together, the other road set's data do not judge the withheld one: mixed, not the judged word.
+    assert verdicts.sentence_words([withheld, judged])[key] == verdicts.MIXED
+    # Within one setting, a withheld row still leaves the word to the row that was judged (another size, say).
+    same = claim("QUICR ten times better", "**not consistent**")
+    assert verdicts.sentence_words([withheld, same])[key] == "not consistent"
+    # A setting where the test cannot be made leaves the word to the others.
+    untestable = claim(f"QUICR ten times better — {verdicts.UNWEIGHTED_ROADS}", "**not testable here**")
+    assert verdicts.sentence_words([same, untestable])[key] == "not consistent"
+
+
 def test_holms_family_can_be_recounted_from_the_appendix_table_alone() -> None:
     same = "QUICR − random agents = +0.590 [+0.589, +0.592] (p = 1e-05, n = 30)"
     table = ("### 2.2 Fig. 3\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
@@ -459,7 +480,7 @@ def test_a_sentence_whose_sensitivity_readings_differ_from_its_verdict_is_named_
              f"| Q learns slowly {v} at 50 | 3× | **consistent** |\n"
              f"| Q learns slowly {v} on the other roads | {sense} 4× | **consistent** |\n")
     assert verdicts.sensitivity_turns(verdicts.claims(table)) == [
-        f"*It turns on a reading*: DL nearly identical to QUICR (5; {verdicts.SETTINGS[-3]}) is consistent; read "
+        f"*It turns on a reading*: DL nearly identical to QUICR (5; {verdicts.SETTINGS[-4]}) is consistent; read "
         "otherwise (a sensitivity reading, not the sentence's verdict): with DL's counterfactual at road 0: not "
         "consistent; with DL's counterfactual at road 4: partly consistent."]
 
