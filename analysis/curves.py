@@ -44,6 +44,11 @@ NEAR_LINE = 0.0005
 RISE_AND_DROP = 0.05
 #: Rule 4's word where its rise cannot be measured (:func:`room_to_rise`): not a verdict of the rules.
 NOT_TESTABLE = "not testable here"
+#: A grid-world learner's *own start* (section 2): its mean over this many first episodes, at every budget.
+GRID_START_EPISODES = 20
+#: An alignment at or above this is "aligned" (sections 1 and 2.7); under it, a reward's sign disagrees with ΔG's in
+#: at least one deviation in ten.
+ALIGNED = 0.9
 #: Rule 6: QUICR's normalised gain is at most 1, so a ratio of 10 needs a rival gain of at most 1/10; below this
 #: the ratio is set by the rival's near-zero gain rather than by QUICR's, and is said to be unstable.
 SMALL_GAIN = 0.1
@@ -159,7 +164,10 @@ RULES = (
     f"\"at every size\", \"stagnates\") are defined at the top of section {number('gridworld')}, each from rules 2 "
     "and 3. **Local forms**, each stated in full where it is applied: section "
     f"{number('gridworld')} states how its long runs enter rule 1, its own form of rule 12 (raw finals beside the "
-    "normalised gain, partly consistent when only one falls) and its own learned test; section 6.6 states which of its "
+    "normalised gain, partly consistent when only one falls) and its own learned test (the final above the exact "
+    f"random level and above the learner's own start, its mean over its first {GRID_START_EPISODES} episodes, both "
+    "by rule 2; rule 2 "
+    "here reads the random level alone); section 6.6 states which of its "
     "two scores gives its answer; section 9 states the rule of its λ sweep for the seed's mechanism, "
     "whose rows are this project's readings and are counted apart.\n"
     "12. \"rises / falls / improves with drivers\": the 95 % CIs over seeds at the smallest and the largest size do "

@@ -52,6 +52,9 @@ EARLY_SENSITIVITY = (0.025, 0.10)
 #: (the seed gives no budget for Figs. 4 and 7; 2,000 is this project's choice, and tests pin the scenarios to it).
 FIGURE_BUDGET = {"grid_edge_40": 10_000, "grid_random_40": 10_000, "grid_edge_scaling": 2_000,
                  "grid_random_scaling": 2_000}
+#: Part 2.7's mechanism runs, (seeds, episodes, sampled episodes per seed), by ``quick``: 20 seeds, above the exact
+#: test's 16, so that a p can reach the resampling floor; Fig. 3's budget.
+MECHANISM_RUNS = {True: (3, 300, 10), False: (20, FIGURE_BUDGET["grid_edge_40"], 50)}
 #: "Barely above random" (seed, Fig. 4): a final within this much of the uniformly random agents' level.
 BARELY = 0.10
 #: "Not strongly affected by scale" (seed, Figs. 4 and 7): at the largest size at least this share of the 40-agent final.
@@ -62,7 +65,7 @@ KEEPS_LINES = (0.7, KEEPS, 0.9)
 RATIO_RESAMPLES, RATIO_SEED = 10_000, 9
 #: The start level: each learner's mean over its first START_EPISODES episodes, a fixed count (not a share of the
 #: budget), so that the level of one problem is the same at 2,000 and at 4,000 episodes.
-START_EPISODES = 20
+START_EPISODES = curves.GRID_START_EPISODES
 #: Episodes per seed replayed with final Q-tables to count tokens first observed by several agents at once.
 REPLAY_EPISODES = 50
 
@@ -1223,7 +1226,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     extra_cost = ((2 * ablation_seeds * ablation_episodes * len(ALGORITHMS) + 2 * visit_seeds * edge.learning.episodes * 2
                    + layout_seeds * rand.learning.episodes * len(ALGORITHMS)) * 40
                   + 2 * len(CONTROL_SETTINGS) * solo_seeds * solo_episodes
-                  + layout_seeds * rand.learning.episodes) * edge.problem(40).horizon
+                  + layout_seeds * rand.learning.episodes
+                  # 2.7 trains 4 policies (analysis.grid_mechanism.POLICIES) of 40 agents
+                  + MECHANISM_RUNS[quick][0] * MECHANISM_RUNS[quick][1] * 4 * 40) * edge.problem(40).horizon
     report.add(HEADING, "")
     lead_at = len(report.lines)  # the seed's-state lead goes here, first, once its claims below are judged
     report.add(GRID_NOTE, "")
@@ -1243,7 +1248,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
         "learners' runs reused): each at its figure's budget. Rule 1's budgets are fixed per figure ("
         + ", ".join(f"{k}: {v}" for k, v in FIGURE_BUDGET.items()) + " episodes, at least "
         f"{curves.MIN_SEEDS} seeds). Cost: {studies_cost / 1e9:.2f} × 10⁹ agent-steps in the studies, and "
-        f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation, visit, single-agent and layout runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
+        f"{extra_cost / 1e9:.2f} × 10⁹ in the ablation, visit, single-agent, layout and mechanism runs computed with the section (wall times in appendix {section_number('grid_speed')}). "
         f"\"early\" is each seed's mean over the first {EARLY:.0%} of episodes ("
         + ", ".join(f"{int(EARLY * b)} episodes at {b}" for b in sorted(set(FIGURE_BUDGET.values()), reverse=True))
         + "), a share of the budget this project chose, so the rows on the first episodes (\"learns quickly\", "
@@ -1651,6 +1656,7 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                 counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting),
                 start_effect=effect, control=control)
             whole_runs.append(whole_episode_run(f"Fig. {fig} ({name})", setting, base, combined, rows_now, rows_whole))
+    mechanism_part(report, problems["Edge"], edge, quick)
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
     # The later insertion first, so that the earlier one does not move its place.
     report.lines[rules_at:rules_at] = [start_reading(effect), ""]
@@ -1661,6 +1667,43 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
     report.add("</details>", "")
+
+
+def mechanism_part(report, problem: GridProblem, s: Scenario, quick: bool) -> None:
+    """Part 2.7: the seed's Sec. 4.2 mechanism sentences on Fig. 3's problem (:mod:`analysis.grid_mechanism`)."""
+    from analysis import grid_mechanism
+
+    seeds, episodes, samples = MECHANISM_RUNS[quick]
+    m = grid_mechanism.measure_mechanism(problem, s.learning_config(), s.learning.seed, seeds, episodes, samples)
+    report.add(subtitle("gridworld", "Alignment and sensitivity: the seed's Sec. 4.2 mechanism", 7), "")
+    report.add(
+        "The seed explains Fig. 3 by its rewards: Q's agents have \"little influence on the value of [their] reward\", "
+        "QUICR's reward is \"both aligned to the system goal and also highly sensitive to the agent's actions\", and "
+        "DL's dl_t is \"even more sensitive to the agent's actions than the d reward, but not being aligned with the "
+        "system level goals\". Measured here on Fig. 3's problem (Edge, 40 agents, 20×20, T = 20, state (step, "
+        f"square); with the square alone the setting is not testable, {section_number('gridworld', 1)}), as section "
+        f"{section_number('alignment')} measures them on traffic, with an agent's reward read as its episode return "
+        "(the grid world pays at every step; `quicr_traffic/grid_alignment.py`): a deviation changes one agent's move "
+        "at one random step and replays its later moves; *alignment* is the share of deviations (with ΔG ≠ 0) that "
+        "move the agent's return with the sign of ΔG, *sensitivity* the mean |Δ return| from the agent's own "
+        "deviation over that from every other agent's deviating once. "
+        f"{seeds} seeds × {episodes} episodes per policy (Fig. 3's scenario, seed and budget; trained here), "
+        f"{samples} sampled episodes per seed and source of states, one own and one others' deviation per (episode, "
+        "agent). QUICR's reward is read with both counterfactuals: the agent removed at the current step only (this "
+        "package's variant, `quicr`) and for the whole episode (the seed's definition, `quicr_episode`, whose "
+        "alignment is 1 by construction: its return is G − G₋ᵢ).", "", grid_mechanism.MECHANISM_RULE, "")
+    report.table(grid_mechanism.summary_table(m))
+    report.figure(grid_mechanism.sensitivity_figure(m), "grid_sensitivity.png",
+                  f"Grid world, Fig. 3's problem: sensitivity of each reward (own over others' mean |Δ return|, log "
+                  f"scale) on the states of uniformly random agents and of each learned policy, mean and 95 % CI over "
+                  f"{seeds} seeds; dashed: 1, own deviation and every other agent's weighing the same")
+    rows = grid_mechanism.claim_rows(m)
+    if not curves.enough(seeds, episodes, FIGURE_BUDGET["grid_edge_40"]):
+        report.add(f"Rule 1: {seeds} seeds × {episodes} episodes is below {curves.MIN_SEEDS} seeds × "
+                   f"{FIGURE_BUDGET['grid_edge_40']} episodes, so these claims get **no verdict**; the numbers are "
+                   "descriptive.", "")
+        rows = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in rows]
+    report.table(pd.DataFrame(rows, columns=["seed's claim", "measured here", "verdict"]))
 
 
 def scaling_table(episodes: pd.DataFrame, s: Scenario, counts: list[int], levels: dict[int, float],
@@ -2358,7 +2401,9 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
                       f"{learners}.")
     quicr = [r for r in discounted if r.algorithm == "quicr" and r.gamma != 1]
     if quicr:
-        places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR at "
+        places.append(f"* Figs. 3 and 6 with the square alone and a discount ({section_number('gridworld', 1)}): QUICR "
+                      "(this package's variant; the seed's definition's finals are in the comparison of the two "
+                      "below) at "
                       + "; ".join(f"{r.tokens}, γ = {r.gamma:g}: {r.final.mean():.3f} against random agents' "
                                   f"{r.level:.3f} ({STATUS[r.status]})" for r in quicr) + ".")
     if control:
@@ -2741,8 +2786,8 @@ def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[
     below, undecided), *in part* when only against the best of them (the highest mean final), which every learner
     but the best is; part (b), *poor against random*, the CI of its final minus ``level`` (uniformly random agents)
     below +BARELY. Consistent when both hold in full; partly when one of them holds in full; not consistent when
-    neither does (part (a) in part alone is not support); a bound or no verdict where an undecided test (a
-    difference not told from 0, a CI on +BARELY) leaves two of these open (:func:`decide`). Returns (measured text,
+    neither does (part (a) in part alone is not support); no verdict where an undecided test (a difference not
+    told from 0, a CI on +BARELY) leaves two of these open (:func:`decide`). Returns (measured text,
     verdict): each difference with where it stands, then which part holds."""
     rivals = [a for a in ALGORITHMS if a not in (learner, other_baseline)]
     tests = {a: paired(final[a], final[learner]) for a in rivals}
@@ -2853,7 +2898,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
     claims = [
         (f"Local Q performs poorly (rule: 7) {VARIANT} {state}", local_text + seed_state("local", "quicr", "dl"),
          local_verdict, frozenset(("local", "quicr", "dl"))),
-        (f"Q performs poorly, little influence on its reward (rule: 7) {VARIANT} {state}",
+        (f"Q performs poorly (its performance; the cause the seed gives, little influence on its reward, is judged "
+         f"in {section_number('gridworld', 7)}) (rule: 7) {VARIANT} {state}",
          q_text + seed_state("q", "quicr", "dl"), q_verdict, frozenset(("q", "quicr", "dl"))),
     ]
     if crowd is not None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from analysis import figures
-from analysis.outline import title
+from analysis import curves, figures
+from analysis.outline import number, title
 from analysis.seed_figures import ALGORITHMS
 from analysis.text import Context, Report
 from quicr_traffic.scenario import Scenario
@@ -89,9 +89,10 @@ def _write_alignment(report: Report, specs: dict[str, Scenario], quick: bool) ->
     report.add(f"Each under its own policy: DL {ci_text(dl_own)} on DL's states, QUICR {ci_text(qu_own)} on QUICR's "
                "(different states: not paired).", "")
     on_quicr, on_dl = contrasts["quicr"], contrasts["dl"]
-    report.add("**Not judged: the seed's \"dl_t … even more sensitive to the agent's actions than the d reward\"** "
-               "(its Sec. 4.2). The seed gives that sentence as the reason for the grid world's Fig. 3, whose sensitivities this report does not "
-               "measure, so it has no verdict row. Measured here, in the traffic model, the answer depends on whose states "
+    report.add("**Not judged here: the seed's \"dl_t … even more sensitive to the agent's actions than the d "
+               "reward\"** (its Sec. 4.2). The seed gives that sentence as the reason for the grid world's Fig. 3, so "
+               f"its verdict rows are the grid world's ({number('gridworld', 7)}, where the sensitivities are measured "
+               "on Fig. 3's problem). Measured here, in the traffic model, the answer depends on whose states "
                f"are sampled: DL − QUICR = {on_quicr.difference:+.3f} (p = {on_quicr.p_value:.2g}) on QUICR's states and "
                f"{on_dl.difference:+.3f} (p = {on_dl.p_value:.2g}) on DL's.", "")
 
@@ -159,9 +160,8 @@ def sumo_learned_episodes(s: Scenario, *, episodes: int, keep: int) -> dict:
     return out
 
 
-#: An alignment at or above this is "aligned" in the reading below; under it, a reward's sign disagrees with ΔG's
-#: in at least one deviation in ten.
-ALIGNED = 0.9
+#: "Aligned" in the reading below (the rules' line, shared with the grid world's part 2.7).
+ALIGNED = curves.ALIGNED
 
 
 def through_time_reading(pooled: pd.DataFrame) -> str:
