@@ -684,8 +684,11 @@ def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -
                                       f", significantly above λ = {_lambda_list(below0)} only" if below0 else
                                       ", but not significantly above any other λ")
     else:
+        # "by rule 2: contradicted" marks a test against the prediction, on which a not consistent word rests
+        # (the verdict table's multiplicity count reads it, as it does every section's).
         peak = (f"largest at λ = {t.largest:g}, not at λ = 0 ({versus[t.largest].text()} against λ = 0"
-                + ("" if shown(versus[t.largest]) == "above" else ", not distinguishable") + ")")
+                + (", by rule 2: contradicted" if shown(versus[t.largest]) == "above" else ", not distinguishable")
+                + ")")
     if above0:
         peak += f"; significantly larger than at λ = 0 at λ = {_lambda_list(above0)}"
     supports = [shown(ends) == "above", t.direction == "shrinks", len(below0) == len(versus)]
@@ -703,7 +706,9 @@ def _mechanism_row(results: dict, budget: Budget, n: int, rule: str, t: Trend) -
         verdict = "**partly consistent**"
     else:
         verdict = "**no verdict** (nothing distinguishable)"
-    evidence = (f"the ends, {ends_name}: {ends.text()}; the trend {t.text()}; the lead is {peak}"
+    evidence = (f"the ends, {ends_name}: {ends.text()}" + (", by rule 2: contradicted" if contradicts[0] else "")
+                + f"; the trend {t.text()}" + (", by rule 2: contradicted" if contradicts[1] else "")
+                + f"; the lead is {peak}"
                 + (f"; borderline (0.01 ≤ p < 0.05): {', '.join(borderline)}" if borderline else ""))
     return f"| {n} | {SWEEP_LABELS[rule]} | {MECHANISM} | {evidence} | {verdict} |"
 

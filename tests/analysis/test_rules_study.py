@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis import rules_study
+from analysis import rules_study, verdicts
 from analysis.rules_study import (
     END,
     LAMBDAS,
@@ -182,6 +182,13 @@ def test_a_lead_that_peaks_past_lambda_zero_contradicts_the_mechanism(tmp_path: 
     assert row.endswith("| **not consistent** |")
     assert "largest at λ = 0.5, not at λ = 0" in section and "significantly larger than at λ = 0 at λ = 0.5" in section
     assert "larger at the sweep's Sarsa(λ = 0) than at its λ = 1" in section and "The two contrasts agree." in section
+    # The not consistent word rests on the test against the prediction (λ = 0.5 above λ = 0), so the verdict
+    # table's multiplicity count reads its p, as it reads every section's tests against a sentence.
+    claim = next(c for c in verdicts.claims("### 9. Rules\n\n" + section) if c.word == "not consistent"
+                 and "Sarsa" in c.claim)
+    peak = next(part for part in claim.evidence.split(";") if "not at λ = 0" in part)
+    assert "by rule 2: contradicted" in peak and claim.against_p_values
+    assert claim.rests_on == min(claim.against_p_values) < 0.05
 
 
 def test_a_gap_that_grows_with_lambda_reads_against_it(tmp_path: Path) -> None:
