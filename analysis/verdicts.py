@@ -720,6 +720,37 @@ def counterfactual_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
                 else "") + ".")
 
 
+#: What closes the evidence of a row whose setting's single-agent control ends below one random walker by less than
+#: rule 3's margin (section 2's ``Control.short_note``): the setting is judged, on a knife edge.
+SHORT_CONTROL = "the single-agent control of this setting ends below one random walker by less than rule 3's margin"
+
+
+def control_margin_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
+    """One sentence: the sentence verdicts (per setting, :func:`sentence_words` read by ``word_of``) that would
+    change if every row whose setting's control ends below the walker by less than the margin (:data:`SHORT_CONTROL`)
+    were not testable too, the guard's margin read at 0: how much the grid world's words rest on that margin."""
+    edge = [c for c in found if SHORT_CONTROL in c.evidence]
+    if not edge:
+        return ""
+    strict = {id(c) for c in edge}
+
+    def strict_word(c: Claim) -> str:
+        return curves.NOT_TESTABLE if id(c) in strict else word_of(c)
+
+    changed = []
+    for label in dict.fromkeys(setting(c) for c in edge):
+        rows = [c for c in found if setting(c) == label]
+        before, after = sentence_words(rows, word_of), sentence_words(rows, strict_word)
+        for (number, heading, sentence), word in before.items():
+            if after[(number, heading, sentence)] != word:
+                changed.append(f"{short_sentence(sentence)} ({number}; {label}): {word} → "
+                               f"{after[(number, heading, sentence)]}")
+    return (f"*The control's margin* (a sensitivity reading, not the sentences' verdicts): {len(edge)} claim rows "
+            "stand in a setting whose single-agent control ends below one random walker by less than rule 3's margin "
+            "(judged, as section 2's guard reads it); set aside as not testable too, with the margin at 0, they "
+            f"would change {len(changed)} sentence verdicts" + (": " + "; ".join(changed) if changed else "") + ".")
+
+
 def sensitivity_turns(found: list[Claim]) -> list[str]:
     """Bullets: each seed sentence whose sensitivity readings (rows :func:`set_apart` calls *sensitivity*: another
     reading of a definition) give other words than its verdict in the same setting (a verdict that is not mixed),
@@ -806,7 +837,8 @@ def section(markdown: str, *, report_name: str = "") -> str:
     rows_link = f"[appendix C]({report_name}#{anchor(ROWS_HEADING)})"
     changed, cells = setting_changes(t.found, t.lost_ids)
     holm = corrected(t.lost_ids)
-    turns = [grid_turns(t.found, holm), counterfactual_turns(t.found, holm), *sensitivity_turns(t.found),
+    turns = [grid_turns(t.found, holm), counterfactual_turns(t.found, holm), control_margin_turns(t.found, holm),
+             *sensitivity_turns(t.found),
              *robustness_counts(markdown), *extensions(markdown)]
     pooled = verdict_rows(t.found)
     lines += [
@@ -819,6 +851,9 @@ def section(markdown: str, *, report_name: str = "") -> str:
         "Holm's correction read in, and where QUICR ends; in the grid world with QUICR as the seed defines it (this "
         "package's current-step variant, a sensitivity reading, is named below):", "",
         *in_brief(t.found, t.lost_ids), "",
+        "**One screen: each seed sentence in each setting** (the words of the answer below, coded; the settings "
+        "are numbered in the order of the tables below):", "",
+        *sentence_matrix(t.found, t.lost_ids), "",
         "**The answer, by setting.** The seed sentences of the substantive rows, by verdict, with Holm's correction "
         "read in (a row whose verdict rests on a p the correction does not keep counts as not judged, as do rows rule "
         "1 withholds and rows not testable in their setting, whose sentence takes the verdict of the rows judged); "
@@ -840,6 +875,41 @@ def section(markdown: str, *, report_name: str = "") -> str:
         *sentence_setting_table(t.found, corrected(t.lost_ids)), "",
     ]
     return "\n".join(lines)
+
+
+#: A sentence's "(rule: ...)" naming, left out of the one-screen matrix (its rows in the sections name it).
+_RULE_NAMED = re.compile(r"\s*\(rule:[^()]*\)")
+#: The codes of the one-screen matrix (:func:`sentence_matrix`): a word not listed is printed in full.
+SHORT_WORDS = {"consistent": "C", "partly consistent": "P", "not consistent": "NC", "no verdict": "NV",
+               curves.NOT_TESTABLE: "NT", MIXED: "M", "not judged (lane-change execution check)": "NJ"}
+
+
+def sentence_matrix(found: list[Claim], lost: frozenset[int]) -> list[str]:
+    """Markdown lines: one row per seed sentence (a sentence of one section, in the report's order), one column per
+    setting that judges any, each cell the sentence's word there (:func:`sentence_words`, Holm's correction read in;
+    ‡ where it changed the word), coded by :data:`SHORT_WORDS`, then the legend of columns and codes."""
+    labels = [label for label in SETTINGS if any(setting(c) == label for c in found)]
+    codes = {label: f"S{k}" for k, label in enumerate(labels, start=1)}
+    cells: dict[tuple[str, str], dict[str, str]] = {}
+    for label in labels:
+        rows = [c for c in found if setting(c) == label]
+        before, after = sentence_words(rows), sentence_words(rows, corrected(lost))
+        for (number, heading, sentence), word in after.items():
+            mark = " ‡" if before[(number, heading, sentence)] != word else ""
+            cells.setdefault((number, sentence), {})[codes[label]] = SHORT_WORDS.get(word, word) + mark
+
+    def place(key: tuple[str, str]) -> tuple[int, ...]:
+        return tuple(int(part) for part in re.findall(r"\d+", key[0]))
+
+    order = sorted(cells, key=place)  # stable: within a section, the order the rows first appear in
+    lines = ["| seed sentence (section) | " + " | ".join(codes.values()) + " |",
+             "|---|" + "---|" * len(codes)]
+    lines += [f"| {_RULE_NAMED.sub('', sentence)} ({number}) | " + " | ".join(cells[(number, sentence)].get(code, "")
+                                                     for code in codes.values()) + " |"
+              for number, sentence in order]
+    legend = "; ".join(f"{code}: {label}" for label, code in codes.items())
+    words = ", ".join(f"{code} {word}" for word, code in SHORT_WORDS.items())
+    return lines + ["", f"Columns: {legend}. Words: {words}; an empty cell: the setting does not judge the sentence."]
 
 
 def rows_appendix(markdown: str, *, report_name: str = "") -> str:

@@ -430,6 +430,45 @@ def test_a_setting_rule_1_withholds_in_full_is_no_verdict_beside_another_setting
     assert verdicts.sentence_words([same, untestable])[key] == "not consistent"
 
 
+def test_the_one_screen_matrix_gives_each_sentence_its_word_in_each_setting() -> None:
+    def claim(number: str, text: str, verdict: str, evidence: str = "") -> verdicts.Claim:
+        return verdicts.Claim(heading=f"{number} x", anchor="x", claim=text, verdict=verdict, evidence=evidence,
+                              sentence=text.split(" — ")[0], number=number)
+
+    found = [claim("2.2", "QUICR ends highest (rule: better, at the top) — state: step and square", "**consistent**"),
+             claim("2.2", "QUICR ends highest (rule: better, at the top) — state: the square alone (the seed's)",
+                   "**not testable here**"),
+             claim("3", "Q learns slowly", "**consistent**", "p = 0.04"),
+             claim("3", "Q learns slowly — case two", "**no verdict**"),
+             claim("10", "Late sentence", "**not consistent**")]
+    lost = frozenset({id(found[2])})
+    lines = verdicts.sentence_matrix(found, lost)
+    step, seed_state = (verdicts.GRID_SETTINGS[3] + verdicts.WHOLE_EPISODE_SETTING,
+                        verdicts.GRID_SETTINGS[0] + verdicts.WHOLE_EPISODE_SETTING)
+    assert lines[0] == "| seed sentence (section) | S1 | S2 | S3 |"
+    # Sections in their numeric order (10 after 3); Holm's lost row leaves "no verdict", marked; the rule naming goes.
+    assert lines[2:] [:3] == ["| QUICR ends highest (2.2) | NT | C |  |", "| Q learns slowly (3) |  |  | NV ‡ |",
+                              "| Late sentence (10) |  |  | NC |"]
+    assert lines[-1].startswith(f"Columns: S1: {seed_state}; S2: {step}; S3: {verdicts.SETTINGS[-4]}. Words: C "
+                                "consistent, P partly consistent")
+
+
+def test_the_control_margin_bullet_names_the_verdicts_a_strict_guard_would_turn() -> None:
+    def claim(text: str, verdict: str, evidence: str) -> verdicts.Claim:
+        return verdicts.Claim(heading="2.2 x", anchor="x", claim=text, verdict=verdict, evidence=evidence,
+                              sentence=text.split(" — ")[0], number="2.2")
+
+    edge = f"+0.1 (p = 0.001); {verdicts.SHORT_CONTROL} (lone Q − random walker = -0.019 [-0.022, -0.016])"
+    gamma = "state: the square alone (the seed's), discount γ = "
+    found = [claim(f"QUICR ends highest — {gamma}0.9", "**consistent**", "+0.1 (p = 0.001)"),
+             claim(f"QUICR ends highest — {gamma}0.95", "**not consistent**", edge)]
+    text = verdicts.control_margin_turns(found)
+    assert text.startswith("*The control's margin* (a sensitivity reading, not the sentences' verdicts): 1 claim rows")
+    assert text.endswith(f"would change 1 sentence verdicts: QUICR ends highest (2.2; {verdicts.SETTINGS[2]}): mixed → "
+                         "consistent.")
+    assert verdicts.control_margin_turns(found[:1]) == ""
+
+
 def test_holms_family_can_be_recounted_from_the_appendix_table_alone() -> None:
     same = "QUICR − random agents = +0.590 [+0.589, +0.592] (p = 1e-05, n = 30)"
     table = ("### 2.2 Fig. 3\n\n| seed's claim | measured here | verdict |\n|---|---|---|\n"
@@ -519,7 +558,7 @@ def test_the_current_step_variant_is_a_sensitivity_reading_beside_the_seeds_defi
     assert "**not consistent**: QUICR ends highest (2.2); Q outperforms local Q (2.2)." in pooled
     assert f"- *{variant}*: **consistent**: QUICR ends highest (2.2); DL stagnates (2.2)." in text
     # In brief: the seed's definition's setting counted, and where QUICR ends; the variant is not a line of its own.
-    brief = text.split("**In brief.**")[1].split("**The answer, by setting.**")[0]
+    brief = text.split("**In brief.**")[1].split("**One screen:")[0]
     assert (f"- *{seed}*: 3 sentence verdicts, 1 consistent, 2 not consistent. Where QUICR ends: QUICR ends highest: "
             "not consistent (2.2) (with this package's current-step variant, a sensitivity reading: QUICR ends "
             "highest: consistent (2.2)).") in brief
