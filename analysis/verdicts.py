@@ -444,8 +444,11 @@ def in_brief(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str
             # Why nothing could be tested, as the rows' evidence opens: "**not testable here**: the reason (…".
             reasons = dict.fromkeys(c.evidence.split(": ", 1)[-1].split(" (")[0] for c in rows
                                     if c.word == curves.NOT_TESTABLE)
+            finding = ("; a finding on the seed, not a test of its sentences: in its own setting as this report "
+                       "reads it, Q-learning with no other agent ends below uniformly random moves" if label.startswith(GRID_SETTINGS[0]) and any(
+                           LONE_FAILS in reason for reason in reasons) else "")
             lines.append(f"- *{label}*: {len(said)} sentence verdicts, every one {curves.NOT_TESTABLE} ("
-                         + "; ".join(reasons) + ").")
+                         + "; ".join(reasons) + finding + ").")
             continue
         counts: dict[str, int] = {}
         for word in said.values():
@@ -720,6 +723,8 @@ def counterfactual_turns(found: list[Claim], word_of=lambda c: c.word) -> str:
                 else "") + ".")
 
 
+#: What opens the evidence of a row whose setting's single-agent control fails (section 2's ``Control.reason``).
+LONE_FAILS = "the single-agent control of this setting fails"
 #: What closes the evidence of a row whose setting's single-agent control ends below one random walker by less than
 #: rule 3's margin (section 2's ``Control.short_note``): the setting is judged, on a knife edge.
 SHORT_CONTROL = "the single-agent control of this setting ends below one random walker by less than rule 3's margin"

@@ -573,7 +573,14 @@ def test_in_brief_says_why_a_setting_tests_nothing() -> None:
              for s in ("QUICR ends highest", "DL stagnates")]
     assert verdicts.in_brief(found) == [
         f"- *{verdicts.SETTINGS[0]}*: 2 sentence verdicts, every one not testable here (the single-agent control of "
-        "this setting fails)."]
+        "this setting fails; a finding on the seed, not a test of its sentences: in its own setting as this report "
+        "reads it, Q-learning with no other agent ends below uniformly random moves)."]
+    # In another setting the same guard is named without the finding, which is about the seed's own setting.
+    discounted = [verdicts.Claim(heading=c.heading, anchor="x", claim=c.claim + ", discount γ = 0.99",
+                                 verdict=c.verdict, evidence=c.evidence, sentence=c.sentence, number="2.2")
+                  for c in found]
+    assert verdicts.in_brief(discounted)[0].endswith("every one not testable here (the single-agent control of this "
+                                                     "setting fails).")
 
 
 def test_the_grid_turns_count_only_settings_that_judged_the_sentence() -> None:
