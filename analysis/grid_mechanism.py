@@ -20,6 +20,8 @@ from analysis.canvas import pyplot
 from analysis.gridworld import (
     COUNTERFACTUAL,
     EPISODE_COUNTERFACTUAL,
+    FIGURE_BUDGET,
+    MECHANISM_RUNS,
     STATE,
     _above_level,
     above,
@@ -30,8 +32,11 @@ from analysis.gridworld import (
     paired,
     verdict,
 )
+from analysis.outline import number as section_number
+from analysis.outline import subtitle
 from quicr_traffic.gridworld import GridProblem
 from quicr_traffic.learners import LearningConfig
+from quicr_traffic.scenario import Scenario
 
 #: The policies whose states are sampled, beside uniformly random agents' (``random``).
 POLICIES = ("q", "quicr", "quicr_episode", "dl")
@@ -194,29 +199,73 @@ def summary_table(m: Mechanism) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: The x labels of :func:`sensitivity_figure`, one per scheme, short enough to sit side by side.
+SCHEME_TICKS = {"global": "Q\n(global)", "local": "Local Q", "quicr": "QUICR\n(variant)",
+                "quicr_episode": "QUICR\n(seed's definition)", "dl": "DL"}
+
+
 def sensitivity_figure(m: Mechanism):
-    """Sensitivity of each scheme (log scale) on each source of states, mean and 95 % CI over seeds."""
+    """Sensitivity of each scheme (log scale) on each source of states, mean and 95 % CI over seeds; each learned
+    policy's bars in that learner's colour (``plots.COLORS``), random agents' in grey."""
     from quicr_traffic import plots
 
     plt = pyplot()
-    schemes = ("global", "local", "quicr", "quicr_episode", "dl")
     sources = ("random", *POLICIES)
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    fig, ax = plt.subplots(figsize=(9.0, 4.2))
     width = 0.8 / len(sources)
     for k, states in enumerate(sources):
         means, errors = [], [[], []]
-        for scheme in schemes:
+        for scheme in SCHEME_TICKS:
             diff = _above_level(m.of(states, scheme), 0.0)
             means.append(diff[0])
             errors[0].append(diff[0] - diff[1])
             errors[1].append(diff[2] - diff[0])
-        ax.bar(np.arange(len(schemes)) + (k - (len(sources) - 1) / 2) * width, means, width, yerr=errors,
-               label=STATES_OF[states], capsize=2)
+        ax.bar(np.arange(len(SCHEME_TICKS)) + (k - (len(sources) - 1) / 2) * width, means, width, yerr=errors,
+               label=STATES_OF[states], capsize=2, color=plots.COLORS.get(states, "#999999"),
+               hatch=plots.HATCHES.get(states, ""), edgecolor="white", linewidth=0.3)
     ax.axhline(SENSITIVE, color="black", linestyle="--", linewidth=0.8)
     ax.set_yscale("log")
-    ax.set_xticks(np.arange(len(schemes)), [plots.LABELS.get(s, s) if s != "global" else "Q (global)"
-                                            for s in schemes], fontsize=8)
+    ax.set_xticks(np.arange(len(SCHEME_TICKS)), list(SCHEME_TICKS.values()), fontsize=8)
+    ax.set_xlabel("reward whose sensitivity is measured")
     ax.set_ylabel("sensitivity (own / others' |Δ return|)")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(title="states sampled", fontsize=7, title_fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.22),
+              ncol=3, frameon=False)
     fig.tight_layout()
     return fig
+
+
+def part(report, problem: GridProblem, s: Scenario, quick: bool) -> int:
+    """Part 2.7: the seed's Sec. 4.2 mechanism sentences on Fig. 3's problem (:mod:`analysis.grid_mechanism`).
+    Returns the number of claim rows it printed."""
+    seeds, episodes, samples = MECHANISM_RUNS[quick]
+    m = measure_mechanism(problem, s.learning_config(), s.learning.seed, seeds, episodes, samples)
+    report.add(subtitle("gridworld", "Alignment and sensitivity: the seed's Sec. 4.2 mechanism", 7), "")
+    report.add(
+        "The seed gives its rewards as the cause of Fig. 3: Q's agents have \"little influence on the value of [their] reward\", "
+        "QUICR's reward is \"both aligned to the system goal and also highly sensitive to the agent's actions\", and "
+        "DL's dl_t is \"even more sensitive to the agent's actions than the d reward, but not being aligned with the "
+        "system level goals\". Measured here on Fig. 3's problem (Edge, 40 agents, 20×20, T = 20, state (step, "
+        f"square); with the square alone the setting is not testable, {section_number('gridworld', 1)}), as section "
+        f"{section_number('alignment')} measures them on traffic, with an agent's reward read as its episode return "
+        "(the grid world pays at every step; `quicr_traffic/grid_alignment.py`): a deviation changes one agent's move "
+        "at one random step and replays its later moves; *alignment* is the share of deviations (with ΔG ≠ 0) that "
+        "move the agent's return with the sign of ΔG, *sensitivity* the mean |Δ return| from the agent's own "
+        "deviation over that from every other agent's deviating once. "
+        f"{seeds} seeds × {episodes} episodes per policy (Fig. 3's scenario, seed and budget; trained here), "
+        f"{samples} sampled episodes per seed and source of states, one own and one others' deviation per (episode, "
+        "agent). QUICR's reward is read with both counterfactuals: the agent removed at the current step only (this "
+        "package's variant, `quicr`) and for the whole episode (the seed's definition, `quicr_episode`, whose "
+        "alignment is 1 by construction: its return is G − G₋ᵢ).", "", MECHANISM_RULE, "")
+    report.table(summary_table(m))
+    report.figure(sensitivity_figure(m), "grid_sensitivity.png",
+                  f"Grid world, Fig. 3's problem: sensitivity of each reward (own over others' mean |Δ return|, log "
+                  f"scale) on the states of uniformly random agents and of each learned policy, mean and 95 % CI over "
+                  f"{seeds} seeds; dashed: 1, own deviation and every other agent's weighing the same")
+    rows = claim_rows(m)
+    if not curves.enough(seeds, episodes, FIGURE_BUDGET["grid_edge_40"]):
+        report.add(f"Rule 1: {seeds} seeds × {episodes} episodes is below {curves.MIN_SEEDS} seeds × "
+                   f"{FIGURE_BUDGET['grid_edge_40']} episodes, so these claims get **no verdict**; the numbers are "
+                   "descriptive.", "")
+        rows = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in rows]
+    report.table(pd.DataFrame(rows, columns=["seed's claim", "measured here", "verdict"]))
+    return len(rows)

@@ -22,7 +22,7 @@ import functools
 import itertools
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -1208,8 +1208,12 @@ def start_level(episodes: pd.DataFrame, drivers: int | None = None) -> float:
     return float(np.mean([first_episodes(episodes, a, drivers).mean() for a in sorted(set(episodes["algorithm"]))]))
 
 
-def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None:
-    """Append the grid-world section to ``report`` (an ``analysis.text.Report``)."""
+def section(report, data: dict, specs: dict[str, Scenario], quick: bool,
+            parts: Sequence[Callable[..., int]] = ()) -> None:
+    """Append the grid-world section to ``report`` (an ``analysis.text.Report``). ``parts`` are the parts after
+    the figures' (e.g. :func:`analysis.grid_mechanism.part`), each called as ``part(report, problem, scenario,
+    quick)`` on Fig. 3's problem and scenario, returning how many claim rows it printed; they live in modules of
+    their own, which read this one."""
     from analysis.text import p_floor
 
     edge, rand = specs["grid_edge_40"], specs["grid_random_40"]
@@ -1656,7 +1660,9 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
                 counterfactual=EPISODE_COUNTERFACTUAL, quicr_only=True, line=whole_line(setting),
                 start_effect=effect, control=control)
             whole_runs.append(whole_episode_run(f"Fig. {fig} ({name})", setting, base, combined, rows_now, rows_whole))
-    mechanism_part(report, problems["Edge"], edge, quick)
+    for part in parts:
+        # Their rows read no learned test: the own-start part changes none of them, and the count says so.
+        effect.append((0, part(report, problems["Edge"], edge, quick)))
     literal_at = f"{section_number('gridworld', 2)} and {section_number('gridworld', 3)}"
     # The later insertion first, so that the earlier one does not move its place.
     report.lines[rules_at:rules_at] = [start_reading(effect), ""]
@@ -1667,43 +1673,6 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool) -> None
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
     report.add("</details>", "")
-
-
-def mechanism_part(report, problem: GridProblem, s: Scenario, quick: bool) -> None:
-    """Part 2.7: the seed's Sec. 4.2 mechanism sentences on Fig. 3's problem (:mod:`analysis.grid_mechanism`)."""
-    from analysis import grid_mechanism
-
-    seeds, episodes, samples = MECHANISM_RUNS[quick]
-    m = grid_mechanism.measure_mechanism(problem, s.learning_config(), s.learning.seed, seeds, episodes, samples)
-    report.add(subtitle("gridworld", "Alignment and sensitivity: the seed's Sec. 4.2 mechanism", 7), "")
-    report.add(
-        "The seed explains Fig. 3 by its rewards: Q's agents have \"little influence on the value of [their] reward\", "
-        "QUICR's reward is \"both aligned to the system goal and also highly sensitive to the agent's actions\", and "
-        "DL's dl_t is \"even more sensitive to the agent's actions than the d reward, but not being aligned with the "
-        "system level goals\". Measured here on Fig. 3's problem (Edge, 40 agents, 20×20, T = 20, state (step, "
-        f"square); with the square alone the setting is not testable, {section_number('gridworld', 1)}), as section "
-        f"{section_number('alignment')} measures them on traffic, with an agent's reward read as its episode return "
-        "(the grid world pays at every step; `quicr_traffic/grid_alignment.py`): a deviation changes one agent's move "
-        "at one random step and replays its later moves; *alignment* is the share of deviations (with ΔG ≠ 0) that "
-        "move the agent's return with the sign of ΔG, *sensitivity* the mean |Δ return| from the agent's own "
-        "deviation over that from every other agent's deviating once. "
-        f"{seeds} seeds × {episodes} episodes per policy (Fig. 3's scenario, seed and budget; trained here), "
-        f"{samples} sampled episodes per seed and source of states, one own and one others' deviation per (episode, "
-        "agent). QUICR's reward is read with both counterfactuals: the agent removed at the current step only (this "
-        "package's variant, `quicr`) and for the whole episode (the seed's definition, `quicr_episode`, whose "
-        "alignment is 1 by construction: its return is G − G₋ᵢ).", "", grid_mechanism.MECHANISM_RULE, "")
-    report.table(grid_mechanism.summary_table(m))
-    report.figure(grid_mechanism.sensitivity_figure(m), "grid_sensitivity.png",
-                  f"Grid world, Fig. 3's problem: sensitivity of each reward (own over others' mean |Δ return|, log "
-                  f"scale) on the states of uniformly random agents and of each learned policy, mean and 95 % CI over "
-                  f"{seeds} seeds; dashed: 1, own deviation and every other agent's weighing the same")
-    rows = grid_mechanism.claim_rows(m)
-    if not curves.enough(seeds, episodes, FIGURE_BUDGET["grid_edge_40"]):
-        report.add(f"Rule 1: {seeds} seeds × {episodes} episodes is below {curves.MIN_SEEDS} seeds × "
-                   f"{FIGURE_BUDGET['grid_edge_40']} episodes, so these claims get **no verdict**; the numbers are "
-                   "descriptive.", "")
-        rows = [(claim, measured, curves.NO_VERDICT) for claim, measured, _ in rows]
-    report.table(pd.DataFrame(rows, columns=["seed's claim", "measured here", "verdict"]))
 
 
 def scaling_table(episodes: pd.DataFrame, s: Scenario, counts: list[int], levels: dict[int, float],

@@ -295,8 +295,8 @@ def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[s
     Within one :func:`setting`, rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner
     still rising) and rows *not testable here* do not make a sentence mixed: neither was judged, so they leave the
     setting's word to the rows that were. A no verdict of another rule (a test that cannot decide) beside a decided
-    row does. Across settings, each setting gives its word first: a setting whose every row rule 1 withheld gives
-    **no verdict**, which beside another setting's word makes the sentence mixed (another setting's data do not
+    row does. Across settings, each setting gives its word first: a setting whose every row rule 1 (or the reading
+    ``word_of``, as Holm's correction) withheld gives **no verdict**, which beside another setting's word makes the sentence mixed (another setting's data do not
     judge it), while a setting where the test cannot be made (*not testable here*) leaves the word to the others.
     The rows :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings,
     sensitivity readings) test no sentence of the seed and are left out."""
@@ -344,8 +344,8 @@ def sentence_tally(found: list[Claim], *, named: bool = True, word_of=lambda c: 
     text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once, "
             "with the verdict of the rows rule 1 lets judge and their setting can test; a no verdict of another rule, "
             "a test that cannot decide, beside a row that decides makes the sentence mixed; where a section judges "
-            "the sentence in several settings, each gives its word first, and a setting whose every row rule 1 "
-            "withholds is no verdict there, which beside another setting's word makes it mixed): "
+            "the sentence in several settings, each gives its word first, and a setting whose every row rule 1 or "
+            "Holm's correction withholds is no verdict there, which beside another setting's word makes it mixed): "
             f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
     if mixed:
         text += f", {len(mixed)} mixed" + (" (the verdict depends on the variant: " + "; ".join(mixed) + ")"
@@ -803,7 +803,8 @@ def robustness_counts(markdown: str) -> list[str]:
             continue
         size = sizes[0]
         out.append(f"*Across the robustness grid* (section 8, {size} drivers, cells of α, ε and T; the larger size "
-                   "has fewer seeds than rule 1 asks): each claim holds in")
+                   "has fewer seeds than rule 1 asks; cell counts, each cell's test uncorrected for the 45 cells, "
+                   "and a sentence's verdict above is the default cell's): each claim holds in")
         seen = set()
         for (claim, at), said in counts.items():
             if at == size and claim not in seen:

@@ -7,7 +7,7 @@ import sys
 
 import pandas as pd
 
-from analysis import gridworld
+from analysis import grid_mechanism, gridworld
 from analysis.outline import subtitle
 from analysis.sections.timings import RESUMED
 from analysis.studies import run_all
@@ -19,7 +19,7 @@ def section(ctx: Context) -> str:
     report = ctx.report()
     grid_specs = gridworld.grid_studies(ctx.args.quick)
     grid_data, _ = run_all(grid_specs, ctx.out / "data", ctx.args.workers)
-    gridworld.section(report, grid_data, grid_specs, ctx.args.quick)
+    gridworld.section(report, grid_data, grid_specs, ctx.args.quick, parts=(grid_mechanism.part,))
     return report.text()
 
 

@@ -43,7 +43,10 @@ def _write_scope(report: Report, quick: bool) -> None:
         "in the seed to check these numbers against, so they are the project's choice: high-weight roads of every "
         "size, so that selfish drivers crowd the beneficial ones). T = 8 is the smallest horizon at which every one of the 9 roads is "
         "reachable from every start road, so the optimum does not depend on where drivers start; the seed gives no T. "
-        "Both are sensitivity-tested in the robustness section. The seed is inconsistent on Fig. 8's driver count: "
+        "Both are sensitivity-tested in the robustness section. A driver's state is (step, its own road), with 3 "
+        "actions (stay, or move to an adjacent road), and one state with an action per road in the single-step "
+        "problem; a driver sees no other driver and no aggregate of them (the seed's Sec. 5 gives the moves but not "
+        "the learners' state; this state is not ablated on traffic, as it is in the grid world). The seed is inconsistent on Fig. 8's driver count: "
         "its caption says 50 agents, its text that a driver may suffer from \"the fifty nine other drivers\" (60 in "
         "all). We follow the caption (50 drivers for Figs. 8 and 10; 40–500 for Fig. 9, as the seed states).",
         "",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from analysis import verdicts
 from analysis.grid_mechanism import (
@@ -118,3 +119,15 @@ def test_measured_on_a_small_grid_deterministically_with_every_source_of_states(
         assert np.all(a.of(states, "global", "alignment") == 1.0)
         assert np.all(a.of(states, "quicr_episode", "alignment") == 1.0)
     assert a.performance["random"].shape == (2,) and np.all(a.performance["random"] > 0)
+
+
+def test_the_sensitivity_figure_has_a_bar_per_scheme_and_source_on_a_log_scale() -> None:
+    from analysis.grid_mechanism import SCHEME_TICKS, sensitivity_figure
+
+    fig = sensitivity_figure(mechanism())
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log" and len(ax.patches) == len(SCHEME_TICKS) * (1 + len(POLICIES))
+    assert [t.get_text() for t in ax.get_xticklabels()] == list(SCHEME_TICKS.values())
+    # Global's bars stand at its 0.05 level; the dashed line at 1 marks own and others' deviations weighing the same.
+    assert ax.patches[0].get_height() == pytest.approx(0.05, abs=1e-3)
+    assert any(line.get_ydata()[0] == 1.0 for line in ax.get_lines())
