@@ -34,29 +34,17 @@ from quicr_traffic.grid_alignment import (
     sample_learned_episodes,
     summarize,
 )
-from quicr_traffic.gridworld import DOWN, LEFT, RIGHT, UP, GridProblem, episode_value, step_outcome
+from quicr_traffic.gridworld import DOWN, LEFT, RIGHT, UP, GridProblem, episode_value
 from quicr_traffic.learners import LearningConfig, train_grid
-from quicr_traffic.rewards import GRID_SCHEMES, SCHEME_CODES, token_rewards, track_sole_observers
+from quicr_traffic.rewards import GRID_SCHEMES
+from tests.test_token_rewards import episode_rewards as token_reference_rewards
 
 # --------------------------------------------------------------------------- references
 
+#: Every step's rewards of one episode, shape ``(n, T)``: the reward layer driven as the engines drive it, the
+#: token-reward tests' own reference (independent of the module under test).
+episode_rewards_ref = token_reference_rewards
 
-def episode_rewards_ref(problem: GridProblem, scheme: str, actions) -> np.ndarray:
-    """Every step's rewards of one episode, shape ``(n, T)``, as tests/test_token_rewards.py drives the layer."""
-    actions = np.asarray(actions, dtype=np.int64)
-    remaining = problem.token_values.copy()
-    sole = np.full(problem.squares, -1, dtype=np.int64)
-    square = np.full(problem.agents, problem.start, dtype=np.int64)
-    out = np.empty(actions.shape)
-    for t in range(actions.shape[1]):
-        new = problem.next_square[square, actions[:, t]]
-        count, occupied = step_outcome(new, problem.squares)
-        out[:, t] = token_rewards(SCHEME_CODES[scheme], new, problem.next_square[square, RIGHT], count, occupied,
-                                  remaining, problem.per_agent, sole, problem.token_values)
-        track_sole_observers(sole, new, count, occupied, remaining)
-        remaining[occupied] = 0.0
-        square = new
-    return out
 
 
 def g_without(p: GridProblem, actions: np.ndarray, i: int) -> float:
