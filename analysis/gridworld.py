@@ -247,7 +247,8 @@ RULE1_BUDGET = (
     f"the first episodes (\"learns quickly\", \"faster at first\": the first {EARLY:.0%} of episodes) reads a "
     "curve's speed, which more budget does not move: as the Scope's rules on a curve's shape and speed, it is not "
     "re-read, and keeps its verdict (its evidence names the still-rising learners). A verdict on the finals that "
-    "reads a still-rising learner at a size is read on the long runs where they cover every such learner (long runs: "
+    "reads a still-rising learner at a size is read on the long runs where they cover every such learner (a no "
+    "verdict at the budget too: more data may decide it; long runs: "
     f"in Figs. 4 and 7, local Q and QUICR at the largest size for {LONG_FACTOR:g}× the budget, and every learner at "
     f"40 agents read at that budget from the 40-agent study; in Figs. 3 and 6, every learner for {LONG_FACTOR_40:g}× "
     "the budget, in the main runs only; they continue the same runs, their first episodes these runs bit for bit): "
@@ -716,7 +717,8 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
                  long_extended: list[tuple[str, str, str, frozenset]] | None = None) -> list[tuple[str, str, str]]:
     """The Scope's rule 1 on the budget (:data:`RULE1_BUDGET`), one function for Figs. 3, 6, 4 and 7.
 
-    A row that reads no still-rising (learner, size) keeps its verdict, and so does a row on the first episodes
+    A row that reads no still-rising (learner, size) keeps its verdict, as does a no verdict row whose still-rising
+    pairs the long runs do not all cover, and so does a row on the first episodes
     (:func:`early_window`), whose window more budget does not move; its evidence names the still-rising learners it
     is exempt from. A row on the finals that reads one is read on the long runs where they cover every such pair (each
     in ``long_settled``): the verdict is the one ``longer`` gives (the row read with every long final there is) when
@@ -750,7 +752,10 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
             if other is not None and other[k][0] != claim:
                 raise ValueError(f"the re-read claims are not the same rows: {claim!r} against {other[k][0]!r}")
         rising = sorted((a, n) for a, n in reads if settled[(a, n)].rising)
-        if word == curves.NO_VERDICT or not rising:
+        covered = longer is not None and all(pair in long_settled for pair in rising)
+        # A no verdict at the budget is kept unless long runs cover its still-rising learners: more data may decide
+        # it (a re-read at the budget, a hypothetical, decides nothing).
+        if not rising or (word == curves.NO_VERDICT and not covered):
             out.append((claim, measured, word))
             continue
         names = ", ".join(f"{a} at {n}" for a, n in rising)
@@ -1669,7 +1674,8 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool,
     report.lines[lead_at:lead_at] = (seed_state_lead(sorted(lead_runs, key=lambda r: r.label), literal_at, discounted,
                                                      control_lead([*controls.values(), solo_layouts]), whole_runs)
                                      + whole_episode_lead(sorted(whole_runs, key=lambda r: r.label)))
-    report.add("<details><summary>grid-world studies</summary>", "")
+    report.add("**The grid-world studies' scenarios**, every study of this section (its runs, their seeds and "
+               "budgets), as run:", "", "<details><summary>grid-world studies</summary>", "")
     for key, s in specs.items():
         report.add(f"{key}:", "", "```toml", to_toml(s).strip(), "```", "")
     report.add("</details>", "")

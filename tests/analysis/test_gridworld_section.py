@@ -297,6 +297,15 @@ def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     assert "on the long finals: a-long; at the figure's budget: a" in out[0][1]
     # A row whose still-rising pair has no long run keeps the budget's re-read whatever the long runs of others.
     assert out[1][2] == NO_VERDICT and "(q at 100 has no long run)" in out[1][1]
+    # A no verdict at the budget (a test on its line there) is read on settled long runs too: more data decide it
+    # (the fifteenth referee's M1: Fig. 3's DL row); without long runs it stays no verdict.
+    undecided = [("N — s", "n", NO_VERDICT, q4)]
+    out = rule1_budget(undecided, [("N — s", "n'", "**consistent**", q4)], settled,
+                       [("N — s", "n-long", "**consistent**", q4)], {("quicr", 400): flat_s})
+    assert out[0][2] == "**consistent**" and out[0][1].startswith("n-long; rule 1 (budget): still rising at the "
+                                                                 "figure's budget: quicr at 400; the long runs show")
+    assert "(at the budget the rule would give no verdict)" in out[0][1]
+    assert rule1_budget(undecided, [("N — s", "n'", "**consistent**", q4)], settled) == [undecided[0][:3]]
 
 
 #: Rule 11's second test as most rows here leave it: DL's second-half gain minus QUICR's, not above 0.
