@@ -25,6 +25,7 @@ from analysis.gridworld import (
     STATE,
     _above_level,
     above,
+    above_text,
     below,
     better_outcome,
     ci_text,
@@ -61,9 +62,13 @@ MECHANISM_RULE = (
     "sensitivities is above 0 by the Scope's rule 2. A test whose CI straddles its line is undecided, and a row "
     "whose words an undecided test leaves open has no verdict, as in the rest of this section. \"Aligned and "
     "highly sensitive\" is consistent when both hold, partly consistent when one does, not consistent when neither "
-    "does. Each sentence is read on two kinds of states, each a case of it: uniformly random agents' (the start of "
-    "learning, what \"at first\" reads) and the learned states of the policy it names; the sentence's verdict is "
-    "their common word, or mixed."
+    "does. Each sentence is read on the states of uniformly random agents (the start of learning, what \"at "
+    "first\" reads) and on the learned states of the policy it names (the DL-against-QUICR sentence on DL's and on "
+    "QUICR's, three in all), each a case of it; the sentence's verdict is their common word, or mixed. Two readings "
+    "follow from the definitions, not from the data, and are printed as such: QUICR's alignment with the seed's "
+    "definition is 1 by construction (its return is G − G₋ᵢ, and G₋ᵢ does not hold agent i), and a reward that "
+    "every agent's action moves alike, as the global reward, has a sensitivity near 1/(n − 1) with the n − 1 other "
+    "agents deviating at once, so the sentence on Q reads how far below 1 it lies, not whether."
 )
 
 
@@ -123,11 +128,19 @@ def _line_outcome(values: np.ndarray, line: float) -> tuple[bool | None, tuple]:
     return better_outcome(diff), diff
 
 
-def _property_text(name: str, values: np.ndarray, line: float) -> str:
+def _property_text(name: str, values: np.ndarray, line: float, claimed: str) -> str:
+    """A property's mean [CI] and where it stands against ``line``, the side the sentence ``claimed`` ("above" or
+    "below") named: a test against the sentence says "by rule 2: contradicted" (a not consistent word rests on its p)
+    and "not shown" (an asserting word does not), as every section's rows say it (the verdict table reads them)."""
     diff = _above_level(values, line)
     mean, lo, hi = line + diff[0], line + diff[1], line + diff[2]
-    side = "above" if above(diff) else "below" if below(diff) else "not told apart from"
-    return f"{name} {mean:.3f} [{lo:.3f}, {hi:.3f}] ({side} {line:g}, p = {diff[3]:.2g}, n = {diff[4]})"
+    side = "above" if above(diff) else "below" if below(diff) else None
+    stats = f"p = {diff[3]:.2g}, n = {diff[4]}"
+    other = "below" if claimed == "above" else "above"
+    where = (f"{side} {line:g}, {stats}" if side == claimed else
+             f"{side} {line:g}, {stats}: by rule 2: contradicted, not shown {claimed} it" if side else
+             f"not told apart from {line:g}, {stats}: not shown {claimed} or {other} it")
+    return f"{name} {mean:.3f} [{lo:.3f}, {hi:.3f}] ({where})"
 
 
 def little_influence_row(m: Mechanism, states: str) -> tuple[str, str, str]:
@@ -135,7 +148,7 @@ def little_influence_row(m: Mechanism, states: str) -> tuple[str, str, str]:
     outcome, _ = _line_outcome(m.of(states, "global"), SENSITIVE)
     word, why = decide(lambda o: verdict(o["sensitivity below 1"]),
                        {"sensitivity below 1": None if outcome is None else not outcome})
-    text = _property_text("global reward's sensitivity", m.of(states, "global"), SENSITIVE)
+    text = _property_text("global reward's sensitivity", m.of(states, "global"), SENSITIVE, "below")
     claim = f"Q: each agent has little influence on its reward (Sec. 4.2) — {STATES_OF[states]}; {STATE}"
     return claim, text + (f"; {why}" if why else ""), word
 
@@ -146,8 +159,9 @@ def aligned_and_sensitive_row(m: Mechanism, states: str, scheme: str, counterfac
     sensitive, _ = _line_outcome(m.of(states, scheme), SENSITIVE)
     word, why = decide(lambda o: verdict(o["aligned"] and o["sensitive"], partly=o["aligned"] or o["sensitive"]),
                        {"aligned": aligned, "sensitive": sensitive})
-    text = "; ".join((_property_text("alignment", m.of(states, scheme, "alignment"), curves.ALIGNED),
-                      _property_text("sensitivity", m.of(states, scheme), SENSITIVE)))
+    identity = " (1 by construction: the return is G − G₋ᵢ)" if scheme == "quicr_episode" else ""
+    text = "; ".join((_property_text("alignment", m.of(states, scheme, "alignment"), curves.ALIGNED, "above")
+                      + identity, _property_text("sensitivity", m.of(states, scheme), SENSITIVE, "above")))
     claim = (f"QUICR's reward is aligned with the system goal and highly sensitive (Sec. 4.2) — {STATES_OF[states]}; "
              f"{STATE}; {counterfactual}")
     return claim, text + (f"; {why}" if why else ""), word
@@ -159,7 +173,7 @@ def dl_more_sensitive_row(m: Mechanism, states: str, scheme: str, counterfactual
     outcome = better_outcome(diff)
     word, why = decide(lambda o: verdict(o["DL − QUICR"]), {"DL − QUICR": outcome})
     text = (f"sensitivity: DL {m.of(states, 'dl').mean():.3f}, QUICR {m.of(states, scheme).mean():.3f}; "
-            + ci_text("DL", "QUICR", diff))
+            + ci_text("DL", "QUICR", diff) + f" ({above_text(diff)})")
     claim = (f"DL's reward is even more sensitive to the agent's actions than QUICR's (Sec. 4.2) — "
              f"{STATES_OF[states]}; {STATE}; {counterfactual}")
     return claim, text + (f"; {why}" if why else ""), word
@@ -169,7 +183,7 @@ def dl_not_aligned_row(m: Mechanism, states: str) -> tuple[str, str, str]:
     """"[dl_t is] not being aligned with the system level goals": DL's alignment below the line."""
     outcome, _ = _line_outcome(m.of(states, "dl", "alignment"), curves.ALIGNED)
     word, why = decide(lambda o: verdict(o["not aligned"]), {"not aligned": None if outcome is None else not outcome})
-    text = (_property_text("DL's alignment", m.of(states, "dl", "alignment"), curves.ALIGNED)
+    text = (_property_text("DL's alignment", m.of(states, "dl", "alignment"), curves.ALIGNED, "below")
             + f"; at the last step {np.nanmean(m.of(states, 'dl', 'alignment_last_step')):.3f}")
     claim = f"DL's reward is not aligned with the system goal (Sec. 4.2) — {STATES_OF[states]}; {STATE}"
     return claim, text + (f"; {why}" if why else ""), word
@@ -251,7 +265,8 @@ def part(report, problem: GridProblem, s: Scenario, quick: bool) -> int:
         "at one random step and replays its later moves; *alignment* is the share of deviations (with ΔG ≠ 0) that "
         "move the agent's return with the sign of ΔG, *sensitivity* the mean |Δ return| from the agent's own "
         "deviation over that from every other agent's deviating once. "
-        f"{seeds} seeds × {episodes} episodes per policy (Fig. 3's scenario, seed and budget; trained here), "
+        f"{seeds} seeds × {episodes} episodes per policy (Fig. 3's scenario, seed and budget, with {seeds} of its "
+        f"{s.learning.seeds} seeds; trained here), "
         f"{samples} sampled episodes per seed and source of states, one own and one others' deviation per (episode, "
         "agent). QUICR's reward is read with both counterfactuals: the agent removed at the current step only (this "
         "package's variant, `quicr`) and for the whole episode (the seed's definition, `quicr_episode`, whose "

@@ -131,3 +131,25 @@ def test_the_sensitivity_figure_has_a_bar_per_scheme_and_source_on_a_log_scale()
     # Global's bars stand at its 0.05 level; the dashed line at 1 marks own and others' deviations weighing the same.
     assert ax.patches[0].get_height() == pytest.approx(0.05, abs=1e-3)
     assert any(line.get_ydata()[0] == 1.0 for line in ax.get_lines())
+
+
+def test_a_verdict_rests_on_the_p_of_the_tests_that_support_it_or_deny_it() -> None:
+    # The fifteenth referee's M2: aligned (p at the floor) but a sensitivity below 1 is partly consistent, and rests
+    # on the alignment's p, not on the failed sensitivity test's.
+    def as_claim(row: tuple[str, str, str]) -> verdicts.Claim:
+        return verdicts.Claim(heading="2.7 x", anchor="x", claim=row[0], verdict=row[2], evidence=row[1],
+                              sentence=row[0].split(" — ")[0], number="2.7")
+
+    m = mechanism(quicr_episode_sensitivity=0.97)
+    partly = as_claim(aligned_and_sensitive_row(m, "quicr_episode", "quicr_episode", EPISODE_COUNTERFACTUAL))
+    assert partly.word == "partly consistent" and "by rule 2: contradicted, not shown above it" in partly.evidence
+    alignment_p = float(partly.evidence.split("(above 0.9, p = ")[1].split(",")[0])
+    assert partly.rests_on == alignment_p
+    # A DL less sensitive than QUICR is not consistent, resting on the test against the sentence.
+    denied = as_claim(dl_more_sensitive_row(mechanism(), "dl", "quicr", COUNTERFACTUAL))
+    assert denied.word == "not consistent" and denied.rests_on is not None and denied.rests_on < 0.05
+    # Neither property: not consistent, resting on the smaller p of the two tests against the sentence.
+    neither = as_claim(aligned_and_sensitive_row(mechanism(quicr_sensitivity=0.8, quicr_alignment=0.8), "random",
+                                                 "quicr", COUNTERFACTUAL))
+    assert neither.word == "not consistent" and neither.rests_on == min(neither.against_p_values)
+    assert len(neither.against_p_values) == 2
