@@ -140,15 +140,18 @@ CURRENT_STEP = "the agent removed at the current step only"
 #: beside the seed's definition as a sensitivity reading. Its rows count in their own setting, never in a verdict
 #: pooled over settings (:func:`verdict_rows`).
 VARIANT_SETTING = ", QUICR as this package's current-step variant (a sensitivity reading)"
+#: The traffic settings, each the rows of its sections (:func:`setting`).
+ABSTRACT_SETTING = "abstract road model (the seed's traffic domain; this project's road set)"
+UNWEIGHTED_SETTING = "abstract road model, eq. 13 as printed (this project's road set with every weight 1)"
+HIGHWAY_SETTING = "SUMO highway (a lane-change execution check)"
+RING_SETTING = "SUMO ring (this project's test bed, taught by the model, judged by SUMO's measured score)"
+FREEWAY_SETTING = "SUMO freeway (this project's test bed, where SUMO also teaches)"
 #: The settings a row can test, in the order the tally prints them: the seed's own setups first, then this
 #: project's additions, each grid setting followed by its rows with the whole-episode counterfactual. :func:`setting`
 #: places a row by its section number and the state, pay or counterfactual it names.
 SETTINGS = (
     *(label for grid in GRID_SETTINGS for label in (grid + WHOLE_EPISODE_SETTING, grid + VARIANT_SETTING)),
-    "abstract road model (the seed's traffic domain; this project's road set)",
-    "abstract road model, eq. 13 as printed (this project's road set with every weight 1)",
-    "SUMO highway (a lane-change execution check)",
-    "SUMO ring and freeway (this project's test beds and objectives)",
+    ABSTRACT_SETTING, UNWEIGHTED_SETTING, HIGHWAY_SETTING, RING_SETTING, FREEWAY_SETTING,
 )
 
 
@@ -156,7 +159,7 @@ def setting(c: Claim) -> str:
     """Which of :data:`SETTINGS` a row tests: the grid world (section 2) by the state, discount or token pay its claim
     names (:data:`GRID_SETTINGS`), and by QUICR's counterfactual: the variant's setting where the claim reads QUICR
     removed at the current step only (:data:`CURRENT_STEP`), the seed's definition's otherwise (a row that does not
-    read QUICR is the same under both); SUMO by its subsection (6.1–6.4 the highway, 6.5 on the ring and freeway),
+    read QUICR is the same under both); SUMO by its subsection (6.1–6.4 the highway, 6.5 the ring, 6.6 the freeway),
     every other section the abstract model, on this project's road set or unweighted (:data:`UNWEIGHTED_ROADS`)."""
     if c.number.split(".")[0] == "2":
         if "state: the square alone" in c.claim:
@@ -168,8 +171,8 @@ def setting(c: Claim) -> str:
         return grid + (VARIANT_SETTING if CURRENT_STEP in c.claim and WHOLE_EPISODE not in c.claim
                        else WHOLE_EPISODE_SETTING)
     if c.number.split(".")[0] == "6":
-        return SETTINGS[-1] if c.number in ("6.5", "6.6") else SETTINGS[-2]
-    return SETTINGS[-3] if UNWEIGHTED_ROADS in c.claim else SETTINGS[-4]
+        return {"6.5": RING_SETTING, "6.6": FREEWAY_SETTING}.get(c.number, HIGHWAY_SETTING)
+    return UNWEIGHTED_SETTING if UNWEIGHTED_ROADS in c.claim else ABSTRACT_SETTING
 
 
 #: The kinds of row :func:`set_apart` counts apart from the substantive ones, in the order the header names them.
@@ -289,35 +292,56 @@ def was_judged(c: Claim, word_of=lambda c: c.word) -> bool:
     return not withheld(c) and said == c.word and said != curves.NOT_TESTABLE
 
 
-def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
-    """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
-    (its variants, cases and teachers) count once, with their common word (``word_of`` a row), or :data:`MIXED`.
-    Within one :func:`setting`, rows rule 1 withholds (:func:`withheld`: another size, a shorter study, a learner
-    still rising) and rows *not testable here* do not make a sentence mixed: neither was judged, so they leave the
-    setting's word to the rows that were. A no verdict of another rule (a test that cannot decide) beside a decided
-    row does. Across settings, each setting gives its word first: a setting whose every row rule 1 (or the reading
-    ``word_of``, as Holm's correction) withheld gives **no verdict**, which beside another setting's word makes the sentence mixed (another setting's data do not
-    judge it), while a setting where the test cannot be made (*not testable here*) leaves the word to the others.
-    The rows :func:`set_apart` sets apart (degenerate, by construction, a signature, this project's own readings,
-    sensitivity readings) test no sentence of the seed and are left out."""
+def setting_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], dict[str, tuple[str, bool]]]:
+    """Per seed sentence (keyed as :func:`sentence_words`), per :func:`setting`: (the setting's word, whether any of
+    its rows there was judged). Within a setting, rows rule 1 withholds (:func:`withheld`) and rows *not testable
+    here* (or made no verdict by the reading ``word_of``, as Holm's correction) are not judged, and leave the word to
+    the rows that were; a no verdict of another rule (a test that cannot decide) beside a decided row makes it
+    :data:`MIXED`. A setting none of whose rows was judged gives their common word (no verdict, not testable here).
+    The rows :func:`set_apart` sets apart test no sentence of the seed and are left out."""
     groups: dict[tuple[str, str, str], dict[str, set[tuple[str, bool]]]] = {}
     for c in found:
         if set_apart(c) is None:
-            # A verdict that the reading (``word_of``) withholds, as Holm's does, is not judged either.
             groups.setdefault((c.number, c.heading, c.sentence), {}).setdefault(setting(c), set()).add(
-                (word_of(c), not was_judged(c, word_of)))
-    out = {}
+                (word_of(c), was_judged(c, word_of)))
+    out: dict[tuple[str, str, str], dict[str, tuple[str, bool]]] = {}
     for key, by_setting in groups.items():
-        words = set()
-        for said in by_setting.values():
+        for label, said in by_setting.items():
             # A row rule 1 withholds (too few seeds or episodes, a learner still rising) has not been judged, so it
             # leaves the verdict to the rows of its setting that were; a no verdict of another rule (a CI
             # straddling its line) was judged, and makes the sentence mixed where another row decides it.
-            judged = {w for w, held in said if not (held and w in ("no verdict", curves.NOT_TESTABLE))} or {
-                w for w, _ in said}
-            words.add(next(iter(judged)) if len(judged) == 1 else MIXED)
-        words = words - {curves.NOT_TESTABLE} or words
+            judged = {w for w, ok in said if ok or w not in ("no verdict", curves.NOT_TESTABLE)}
+            words = judged or {w for w, _ in said}
+            out.setdefault(key, {})[label] = (next(iter(words)) if len(words) == 1 else MIXED, bool(judged))
+    return out
+
+
+def sentence_words(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], str]:
+    """Each seed sentence's verdict (keyed ``(number, heading, sentence)``): the rows of one sentence in one section
+    (its variants, cases and teachers, in one setting or several) count once, with their common word (``word_of`` a
+    row), or :data:`MIXED`. Rows that were not judged (rule 1 withheld them, their setting cannot test them, or the
+    reading ``word_of`` withholds them, as Holm's correction) leave the verdict to the rows that were, in their
+    setting and across settings (:func:`setting_words`; :func:`withheld_settings` names the settings that judged
+    nothing beside ones that did). A no verdict of another rule (a test that cannot decide) beside a decided row
+    makes the sentence mixed; the rows :func:`set_apart` sets apart are left out."""
+    out = {}
+    for key, by_setting in setting_words(found, word_of).items():
+        judged = {word for word, ok in by_setting.values() if ok}
+        words = judged or {word for word, _ in by_setting.values()}
         out[key] = next(iter(words)) if len(words) == 1 else MIXED
+    return out
+
+
+def withheld_settings(found: list[Claim], word_of=lambda c: c.word) -> dict[tuple[str, str, str], list[str]]:
+    """Per seed sentence judged in some setting, the settings where none of its rows was judged other than for
+    being not testable there (rule 1 withheld them, or the reading ``word_of``): the word pooled over settings
+    (:func:`sentence_words`) is the judged settings', and these are named beside it."""
+    out = {}
+    for key, by_setting in setting_words(found, word_of).items():
+        if any(ok for _, ok in by_setting.values()):
+            held = [label for label, (word, ok) in by_setting.items() if not ok and word != curves.NOT_TESTABLE]
+            if held:
+                out[key] = held
     return out
 
 
@@ -344,8 +368,8 @@ def sentence_tally(found: list[Claim], *, named: bool = True, word_of=lambda c: 
     text = (f"Counted per seed sentence (the rows of one sentence in one section, its variants and cases, count once, "
             "with the verdict of the rows rule 1 lets judge and their setting can test; a no verdict of another rule, "
             "a test that cannot decide, beside a row that decides makes the sentence mixed; where a section judges "
-            "the sentence in several settings, each gives its word first, and a setting whose every row rule 1 or "
-            "Holm's correction withholds is no verdict there, which beside another setting's word makes it mixed): "
+            "the sentence in several settings and rule 1 or Holm's correction withholds every row of one, the word "
+            "is the other settings' and the withheld setting is named beside it): "
             f"{len(groups)} sentences, " + ", ".join(f"{words[w]} {w}" for w in order))
     if mixed:
         text += f", {len(mixed)} mixed" + (" (the verdict depends on the variant: " + "; ".join(mixed) + ")"
@@ -444,8 +468,9 @@ def in_brief(found: list[Claim], lost: frozenset[int] = frozenset()) -> list[str
             # Why nothing could be tested, as the rows' evidence opens: "**not testable here**: the reason (…".
             reasons = dict.fromkeys(c.evidence.split(": ", 1)[-1].split(" (")[0] for c in rows
                                     if c.word == curves.NOT_TESTABLE)
-            finding = ("; a finding on the seed, not a test of its sentences: in its own setting as this report "
-                       "reads it, Q-learning with no other agent ends below uniformly random moves" if label.startswith(GRID_SETTINGS[0]) and any(
+            finding = ("; a finding on this reading of the seed's setting (these learners, their α and ε, the "
+                       "square as the state), not a test of its sentences: Q-learning with no other agent ends below "
+                       "uniformly random moves there" if label.startswith(GRID_SETTINGS[0]) and any(
                            LONE_FAILS in reason for reason in reasons) else "")
             lines.append(f"- *{label}*: {len(said)} sentence verdicts, every one {curves.NOT_TESTABLE} ("
                          + "; ".join(reasons) + finding + ").")
@@ -496,8 +521,12 @@ def sentence_list(found: list[Claim], word_of=lambda c: c.word) -> str:
     """Every seed sentence's verdict, the settings together (:func:`sentence_words`, rows read by ``word_of``), named
     under its word: ``**consistent**: QUICR ends highest (3); ... **mixed**: ...``."""
     by_word: dict[str, list[str]] = {}
-    for (number, _, sentence), word in sentence_words(found, word_of).items():
-        by_word.setdefault(word, []).append(f"{short_sentence(sentence)} ({number})")
+    held = withheld_settings(found, word_of)
+    for key, word in sentence_words(found, word_of).items():
+        number, _, sentence = key
+        note = (f", with {len(held[key])} setting{'s' if len(held[key]) > 1 else ''} withheld: "
+                + "; ".join(held[key]) if key in held else "")
+        by_word.setdefault(word, []).append(f"{short_sentence(sentence)} ({number}{note})")
     order = [w for w in (*curves.VERDICT_WORDS, MIXED) if w in by_word] + sorted(
         w for w in by_word if w not in (*curves.VERDICT_WORDS, MIXED))
     return " ".join(f"**{w}**: " + "; ".join(by_word[w]) + "." for w in order)
@@ -981,7 +1010,9 @@ def rows_appendix(markdown: str, *, report_name: str = "") -> str:
         + (f"; among them every verdict that rests on the exact test at 10 seeds, whose floor {2 / 2 ** 10:.2g} is "
            f"above the family's threshold: more seeds, not another test, would keep them"
            if any(abs(c.rests_on - 2 / 2 ** 10) < 1e-4 for c in lost) and threshold < 2 / 2 ** 10 else "")
-        + ". A no verdict row rests on no test and is not corrected. " + changes + " "
+        + f". Read over the verdict-bearing tests alone (the p each of the {len(tested)} verdicts rests on, a "
+        f"smaller family), Holm's correction keeps {sum(holm([c.rests_on for c in tested]))} of them. "
+        "A no verdict row rests on no test and is not corrected. " + changes + " "
         f"The smallest printable p, the *p floor*, is defined in [Definitions and verdict rules]"
         f"({report_name}#definitions-and-verdict-rules): {RESAMPLING_FLOOR:g} above {EXACT_LIMIT} seeds (a resampling "
         f"floor, not a measured probability), 2/2ⁿ up to {EXACT_LIMIT} ({exact_floor:.2g} at 10 seeds).", "",

@@ -61,8 +61,8 @@ def test_variant_rows_are_one_sentence_with_the_original_rows_in_the_verdict_tab
     assert words[("4", "4. Seed Fig. 9", TEN[0].split(" — ")[0])] == verdicts.MIXED
     assert words[("4", "4. Seed Fig. 9", "Q scales badly")] == "mixed"  # consistent and not consistent readings
     # The unweighted road set is a setting of its own, as the grid world's eq. 11 read literally is.
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[-4]] * 3 + [verdicts.SETTINGS[-3]] * 3
-    assert verdicts.SETTINGS[-3] == "abstract road model, eq. 13 as printed (this project's road set with every weight 1)"
+    assert [verdicts.setting(c) for c in found] == [verdicts.ABSTRACT_SETTING] * 3 + [verdicts.UNWEIGHTED_SETTING] * 3
+    assert verdicts.UNWEIGHTED_SETTING == "abstract road model, eq. 13 as printed (this project's road set with every weight 1)"
 
 
 def test_each_rule_6_row_leads_the_dependence_sentence_with_a_sentence_of_its_own() -> None:

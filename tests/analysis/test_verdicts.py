@@ -150,15 +150,16 @@ def test_rows_are_counted_by_the_setting_they_test() -> None:
         claim("6.5", "QUICR ends above Q", "**consistent**"),
         claim("6.6", "QUICR ends above DL", "**not consistent**"),
     ]
-    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 3, 4, 6, 8, 10, 11, 11)]
+    assert [verdicts.setting(c) for c in found] == [verdicts.SETTINGS[i] for i in (0, 0, 3, 4, 6, 8, 10, 11, 12)]
     assert verdicts.SETTINGS[3] == ("grid world, the seed's state with a discount (γ < 1, the seed's footnote 2), QUICR "
                                     "as this package's current-step variant (a sensitivity reading)")
     table = verdicts.setting_table(found, apart=False)
     assert table[0] == "| setting | rows | consistent | not consistent | no verdict | other words |"
     assert table[2] == f"| {verdicts.SETTINGS[0]} | 2 | 1 | 1 | 0 | 0 |"
     assert table[3] == f"| {verdicts.SETTINGS[3]} | 1 | 1 | 0 | 0 | 0 |"
-    assert table[7] == f"| {verdicts.SETTINGS[10]} | 1 | 0 | 0 | 0 | 1 |"
-    assert table[8] == f"| {verdicts.SETTINGS[11]} | 2 | 1 | 1 | 0 | 0 |"
+    assert table[7] == f"| {verdicts.HIGHWAY_SETTING} | 1 | 0 | 0 | 0 | 1 |"
+    assert table[8] == f"| {verdicts.RING_SETTING} | 1 | 1 | 0 | 0 | 0 |"
+    assert table[9] == f"| {verdicts.FREEWAY_SETTING} | 1 | 0 | 1 | 0 | 0 |"
     found = [c for c in found if verdicts.setting(c) != verdicts.SETTINGS[4]]
     assert not any(verdicts.SETTINGS[4] in line for line in verdicts.setting_table(found))
 
@@ -254,7 +255,7 @@ def test_the_header_counts_the_sentence_verdicts_that_holm_would_change_and_leav
              f"| DL ends below {v} at 500 | -0.1 (p = 0.002) | **not consistent** |\n")
     text = verdicts.rows_appendix(table)
     # Read as no verdict, "QUICR ends highest" loses its verdict and "DL ends below" is no longer mixed.
-    abstract = verdicts.SETTINGS[-4]
+    abstract = verdicts.ABSTRACT_SETTING
     assert (f"the ‡ verdicts change 2 of the 3 sentence verdicts by setting: QUICR ends highest (3; {abstract}): "
             f"consistent → no verdict; DL ends below (3; {abstract}): mixed → not consistent.") in text
     assert text.count("| **consistent** ‡ |") == 2
@@ -346,8 +347,9 @@ def test_a_degenerate_row_is_set_apart_and_named_but_one_against_the_sentence_co
     assert verdicts.sentence_words(found) == {("6.6", "6.6 Freeway", "QUICR ends above Q"): "not consistent",
                                               ("6.5", "6.5 Ring", "QUICR ends above DL"): "consistent"}
     assert verdicts.in_short(found, frozenset({id(found[1])})) == [
-        f"- *{verdicts.SETTINGS[-1]}*: **consistent**: QUICR ends above DL (6.5). **no verdict**: QUICR ends above Q "
-        "(6.6) ‡. **set apart (degenerate)**: QUICR ends above Local Q (6.6)."]
+        f"- *{verdicts.RING_SETTING}*: **consistent**: QUICR ends above DL (6.5).",
+        f"- *{verdicts.FREEWAY_SETTING}*: **no verdict**: QUICR ends above Q (6.6) ‡. **set apart (degenerate)**: "
+        "QUICR ends above Local Q (6.6)."]
 
 
 def test_only_rows_rule_1_withholds_leave_a_sentence_to_the_rows_that_were_judged() -> None:
@@ -409,7 +411,7 @@ def test_a_test_printed_in_several_rows_of_a_section_is_one_test_of_holms_family
     assert sorted(verdicts.test_family(verdicts.claims(table))) == [1e-05, 1e-05, 0.001, 0.003]
 
 
-def test_a_setting_rule_1_withholds_in_full_is_no_verdict_beside_another_settings_word() -> None:
+def test_a_setting_rule_1_withholds_in_full_leaves_the_word_to_the_others_and_is_named() -> None:
     def claim(text: str, verdict: str, evidence: str = "") -> verdicts.Claim:
         return verdicts.Claim(heading="4. Fig. 9", anchor="x", claim=text, verdict=verdict, evidence=evidence,
                               sentence="QUICR ten times better", number="4")
@@ -420,14 +422,20 @@ def test_a_setting_rule_1_withholds_in_full_is_no_verdict_beside_another_setting
     # Each setting alone: the withheld one has no verdict, the judged one its word.
     assert verdicts.sentence_words([withheld])[key] == "no verdict"
     assert verdicts.sentence_words([judged])[key] == "not consistent"
-    # Together, the other road set's data do not judge the withheld one: mixed, not the judged word.
-    assert verdicts.sentence_words([withheld, judged])[key] == verdicts.MIXED
-    # Within one setting, a withheld row still leaves the word to the row that was judged (another size, say).
+    # Together: the judged setting's word (withheld is not judged, as everywhere in the glance; the fifteenth
+    # referee's M3), and the withheld setting named beside it (the fourteenth's M1).
+    assert verdicts.sentence_words([withheld, judged])[key] == "not consistent"
+    assert verdicts.withheld_settings([withheld, judged]) == {key: [verdicts.ABSTRACT_SETTING]}
+    assert verdicts.sentence_list([withheld, judged]) == (
+        f"**not consistent**: QUICR ten times better (4, with 1 setting withheld: {verdicts.ABSTRACT_SETTING}).")
+    # Within one setting, a withheld row leaves the word to the row that was judged (another size, say).
     same = claim("QUICR ten times better", "**not consistent**")
-    assert verdicts.sentence_words([withheld, same])[key] == "not consistent"
-    # A setting where the test cannot be made leaves the word to the others.
+    assert verdicts.sentence_words([withheld, same])[key] == "not consistent" and not verdicts.withheld_settings(
+        [withheld, same])
+    # A setting where the test cannot be made leaves the word to the others, and is not named as withheld.
     untestable = claim(f"QUICR ten times better — {verdicts.UNWEIGHTED_ROADS}", "**not testable here**")
     assert verdicts.sentence_words([same, untestable])[key] == "not consistent"
+    assert not verdicts.withheld_settings([same, untestable])
 
 
 def test_the_one_screen_matrix_gives_each_sentence_its_word_in_each_setting() -> None:
@@ -449,7 +457,7 @@ def test_the_one_screen_matrix_gives_each_sentence_its_word_in_each_setting() ->
     # Sections in their numeric order (10 after 3); Holm's lost row leaves "no verdict", marked; the rule naming goes.
     assert lines[2:] [:3] == ["| QUICR ends highest (2.2) | NT | C |  |", "| Q learns slowly (3) |  |  | NV ‡ |",
                               "| Late sentence (10) |  |  | NC |"]
-    assert lines[-1].startswith(f"Columns: S1: {seed_state}; S2: {step}; S3: {verdicts.SETTINGS[-4]}. Words: C "
+    assert lines[-1].startswith(f"Columns: S1: {seed_state}; S2: {step}; S3: {verdicts.ABSTRACT_SETTING}. Words: C "
                                 "consistent, P partly consistent")
 
 
@@ -487,6 +495,9 @@ def test_holms_family_can_be_recounted_from_the_appendix_table_alone() -> None:
     assert recounted == 5 == len(verdicts.test_family(verdicts.claims(table)))
     assert "(5 tests: every p the evidence column below prints, where an evidence clause (the text between two " \
            "semicolons) printed in several rows of one section counts once;" in appendix
+    # The smaller family, the p each verdict rests on (its largest supporting one: 0.001, 0.004, 1e-05), all kept.
+    assert ("Read over the verdict-bearing tests alone (the p each of the 3 verdicts rests on, a smaller family), "
+            "Holm's correction keeps 3 of them.") in appendix
 
 
 def test_the_grid_turns_count_leaves_out_verdicts_a_setting_could_not_give() -> None:
@@ -519,7 +530,7 @@ def test_a_sentence_whose_sensitivity_readings_differ_from_its_verdict_is_named_
              f"| Q learns slowly {v} at 50 | 3× | **consistent** |\n"
              f"| Q learns slowly {v} on the other roads | {sense} 4× | **consistent** |\n")
     assert verdicts.sensitivity_turns(verdicts.claims(table)) == [
-        f"*It turns on a reading*: DL nearly identical to QUICR (5; {verdicts.SETTINGS[-4]}) is consistent; read "
+        f"*It turns on a reading*: DL nearly identical to QUICR (5; {verdicts.ABSTRACT_SETTING}) is consistent; read "
         "otherwise (a sensitivity reading, not the sentence's verdict): with DL's counterfactual at road 0: not "
         "consistent; with DL's counterfactual at road 4: partly consistent."]
 
@@ -573,8 +584,9 @@ def test_in_brief_says_why_a_setting_tests_nothing() -> None:
              for s in ("QUICR ends highest", "DL stagnates")]
     assert verdicts.in_brief(found) == [
         f"- *{verdicts.SETTINGS[0]}*: 2 sentence verdicts, every one not testable here (the single-agent control of "
-        "this setting fails; a finding on the seed, not a test of its sentences: in its own setting as this report "
-        "reads it, Q-learning with no other agent ends below uniformly random moves)."]
+        "this setting fails; a finding on this reading of the seed's setting (these learners, their α and ε, the "
+        "square as the state), not a test of its sentences: Q-learning with no other agent ends below uniformly "
+        "random moves there)."]
     # In another setting the same guard is named without the finding, which is about the seed's own setting.
     discounted = [verdicts.Claim(heading=c.heading, anchor="x", claim=c.claim + ", discount γ = 0.99",
                                  verdict=c.verdict, evidence=c.evidence, sentence=c.sentence, number="2.2")
