@@ -755,10 +755,14 @@ def rule1_budget(claims: list[tuple[str, str, str, frozenset]], extended: list[t
         covered = longer is not None and all(pair in long_settled for pair in rising)
         # A no verdict at the budget is kept unless long runs cover its still-rising learners: more data may decide
         # it (a re-read at the budget, a hypothetical, decides nothing).
-        if not rising or (word == curves.NO_VERDICT and not covered):
+        if not rising:
             out.append((claim, measured, word))
             continue
         names = ", ".join(f"{a} at {n}" for a, n in rising)
+        if word == curves.NO_VERDICT and not covered:
+            out.append((claim, f"{measured}; rule 1 (budget): still rising at the figure's budget: {names}, and no "
+                        "long run covers it all; a no verdict at the budget stands", word))
+            continue
         if early_window(claim):
             out.append((claim, f"{measured}; rule 1 (budget): a row on the first episodes, which more budget does "
                         f"not move, so not re-read (still rising at the figure's budget: {names})", word))

@@ -233,7 +233,10 @@ def test_rule1_budget_withholds_only_where_the_extended_re_read_changes_the_verd
     assert out[1] == ("B — s", ("y; rule 1 (budget): still rising at the figure's budget: quicr at 400, and no long run "
                       f"covers it (quicr at 400 has no long run); {re_read}, the verdict is the same, so it "
                       "stands"), "**consistent**")
-    assert out[2] == claims[2][:3] and out[3] == claims[3][:3]  # withheld already; reads no rising learner
+    # C: a no verdict already, and no long run covers its rising learner: it stands, and says so; D reads none.
+    assert out[2] == ("C — s", "z; rule 1 (budget): still rising at the figure's budget: quicr at 400, and no long "
+                      "run covers it all; a no verdict at the budget stands", NO_VERDICT)
+    assert out[3] == claims[3][:3]
     # A row on the first episodes keeps its word with a learner still rising: more budget does not move that window.
     assert out[4] == (claims[4][0], "v; rule 1 (budget): a row on the first episodes, which more budget does not move, "
                       "so not re-read (still rising at the figure's budget: quicr at 400)", "**not consistent**")
@@ -305,7 +308,7 @@ def test_rule1_budget_lets_settled_long_runs_decide_and_no_other() -> None:
     assert out[0][2] == "**consistent**" and out[0][1].startswith("n-long; rule 1 (budget): still rising at the "
                                                                  "figure's budget: quicr at 400; the long runs show")
     assert "(at the budget the rule would give no verdict)" in out[0][1]
-    assert rule1_budget(undecided, [("N — s", "n'", "**consistent**", q4)], settled) == [undecided[0][:3]]
+    assert rule1_budget(undecided, [("N — s", "n'", "**consistent**", q4)], settled)[0][2] == NO_VERDICT
 
 
 #: Rule 11's second test as most rows here leave it: DL's second-half gain minus QUICR's, not above 0.
