@@ -325,7 +325,7 @@ NOT_TESTABLE_RULE = (
     "verdict: its comparisons and levels measure that failure, not the seed's sentences. (ii) *No learner has "
     "learned.* Where the control does not fail but every learner's final (at every size) lies significantly below "
     "the uniformly random agents' level or its own start by rule 2, a claim row that favours a learner (the *better* "
-    "rows, rules 9, 10 and 11) reads **not testable here**, as rule 4 does where no learner rises: such a setting "
+    "rows, rules 6, 9, 10 and 11) reads **not testable here**, as rule 4 does where no learner rises: such a setting "
     "measures a failure of every learner at once, not how one compares with its rivals; the rows that claim poor "
     "performance (rules 7, 8 and 12) and the signature row keep their tests there. Either way the row keeps its "
     "numbers, its evidence opened by the mark and the reason (the control's figures, or the learners'). Where the "
@@ -1278,7 +1278,10 @@ def section(report, data: dict, specs: dict[str, Scenario], quick: bool,
                f"package's addition, or the square alone, the seed's ({section_number('gridworld', 1)}); the token pay where "
                "it is eq. 11 read literally; the discount γ where it is below 1; and, in a row that reads QUICR, its "
                "counterfactual: the agent removed for the whole episode (the seed's definition, Sec. 3.3) or at the "
-               "current step only (this package's variant; the note above).",
+               "current step only (this package's variant; the note above). Rule 6 reads the introduction's \"up to "
+               "ten times better than standard Q-learning\", which covers both of the seed's problems, at Figs. 3 "
+               "and 6: the normalised gain is (final − random agents' level) / (1 − that level) on G / bound, and Q "
+               "counts where it has learned by this section's learned test (`ten_times_q`).",
                "", BETTER_RULE, "", UNDECIDED_RULE, "", NOT_TESTABLE_RULE, "", RULE1_BUDGET, "",
                RULE12_HERE, "",
                "\n".join(f"{number}. \"{words}\" ({where}): {rule}" for number, words, where, rule in SECTION_RULES),
@@ -1836,7 +1839,7 @@ RANDOM_LAYOUT = (" *Layout:* every Random study uses one token layout (`token_se
 #: the one rule of the traffic sections (``curves.favoured``), applied by :func:`favour`.
 DEGENERATE = (
     "a claim row that favours a learner (it ends above, outperforms, learns faster or more quickly, keeps high "
-    "performance: the *better* rows and rules 9, 10 and 11) reads that learner's *learned* test, the Scope's rule 2 "
+    "performance: the *better* rows and rules 6, 9, 10 and 11) reads that learner's *learned* test, the Scope's rule 2 "
     "(`favour` in `analysis/gridworld.py`, the rule of the traffic sections): its final against the exact level of "
     f"uniformly random agents and against its own start (its mean over its first {START_EPISODES} episodes), paired "
     "over seeds. The row is **not consistent** when the data say the learner has not learned (its final significantly "
@@ -2474,7 +2477,7 @@ def seed_state_lead(runs: list[SeedStateRun], literal: str, discounted: list[Dis
 #: The rules of the rows that favour a learner (it ends above, outperforms, learns faster, keeps high performance),
 #: as a claim names its rule ("(rule: 9)"): the rows :data:`NOT_TESTABLE_RULE` reads as not testable here. The other
 #: rules (7, 8, 12, and the signature's 2) are claims on poor performance or on where agents stand.
-FAVOURING = ("better", "9", "10", "11")
+FAVOURING = ("better", "6", "9", "10", "11")
 #: The mark that opens the evidence of a row :data:`NOT_TESTABLE_RULE` sets aside.
 NOT_TESTABLE_MARK = f"**{curves.NOT_TESTABLE}**"
 
@@ -2759,6 +2762,33 @@ def claims_table(report, claims: list[tuple[str, str, str]], s: Scenario, key: s
     return rows
 
 
+def normalised_gain(final: np.ndarray, level: float | np.ndarray) -> np.ndarray:
+    """Per seed, the final's improvement on the uniformly random agents' level as a share of what is left above it:
+    ``(final − level) / (1 − level)``, G / bound read as the traffic sections read G / G* (the Scope's rule 6)."""
+    return (np.asarray(final, dtype=float) - level) / (1.0 - np.asarray(level, dtype=float))
+
+
+def ten_times_q(final: dict, start: dict, level: float | np.ndarray) -> tuple[str, str, str]:
+    """The Scope's rule 6 on the introduction's "up to ten times better than standard Q-learning" at one size:
+    per seed, QUICR's normalised gain minus ten times Q's (:func:`normalised_gain`), above 0 by rule 2, counted
+    only where Q has learned (this section's learned test) and read where QUICR has (:func:`favour`). Returns
+    (verdict, the mark of a degenerate or against-the-sentence row, the evidence)."""
+    gain = {a: normalised_gain(final[a], level) for a in ("quicr", "q")}
+    diff = _above_level(gain["quicr"] - 10 * gain["q"], 0.0)
+    q_status = learned_status(final["q"], start["q"], level)
+    ratio = float(gain["quicr"].mean() / gain["q"].mean()) if gain["q"].mean() > 0 else None
+    text = (f"QUICR's normalised gain − 10 × Q's = {number(diff[0])} [{number(diff[1])}, {number(diff[2])}] (p = "
+            f"{diff[3]:.2g}, n = {diff[4]}) ({above_text(diff)}); normalised gains on the random level: QUICR "
+            f"{gain['quicr'].mean():.3f}, Q {gain['q'].mean():.3f}"
+            + (f" (ratio {ratio:.2f}, printed beside, not read)" if ratio is not None else "")
+            + f"; Q {STATUS[q_status]} (rule 6 counts a rival that has learned)")
+    if q_status is not True:
+        return curves.NO_VERDICT, "", text + "; Q not counted, so no (size, rival) counts: no verdict"
+    word, note = decide(lambda o: verdict(o["QUICR − 10 × Q"]), {"QUICR − 10 × Q": better_outcome(diff)})
+    word, mark = favour(word, {"QUICR": learned_status(final["quicr"], start["quicr"], level)}, below(diff))
+    return word, mark, text + (f"; {note}" if note else "")
+
+
 def poor(final: dict, learner: str, other_baseline: str, level: float) -> tuple[str, str]:
     """Rule 7, "``learner`` performs poorly" (:data:`SECTION_RULES`): part (a), *below the others*, each rival but
     the other baseline minus ``learner`` above 0 by the Scope's rule 2, three ways (:func:`better_outcome`: above,
@@ -2942,6 +2972,7 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         "quicr", "QUICR", *against("quicr", ["dl"]))
     flat_text = {True: "inside", False: "outside",
                  None: f"straddles {'+' if dl_gain[1] < curves.MARGIN < dl_gain[2] else '−'}"}[dl_flat]
+    ten_word, ten_mark, ten_text = ten_times_q(final, start, level)
     claims += [
         ((f"QUICR learns quickly (rule: better, at the top, {EARLY_WINDOW}, than Q and "
          f"local Q; the seed has DL faster at first) {VARIANT} {state}"),
@@ -2949,6 +2980,8 @@ def fig_claims(name: str, early: dict, final: dict, first: dict, underfoot: dict
         (f"QUICR ends highest (rule: better, at the top, than the best of the others) {VARIANT} {state}",
          f"{highest_mark}{highest_text} (the best of the others: {best_other})" + seed_state(*ALGORITHMS) + highest_note,
          highest_word, frozenset(ALGORITHMS)),
+        (f"QUICR up to ten times better than standard Q-learning (the seed's introduction; rule: 6) {VARIANT} {state}",
+         ten_mark + ten_text, ten_word, frozenset(("quicr", "q"))),
         ((f"DL learns faster than QUICR at first (rule: better, at the top, {EARLY_WINDOW}) {VARIANT} {state}"),
          # The first episodes' difference is a description beside the rule's early window: printed without its p,
          # so that the verdict table does not read it as a p the verdict rests on.

@@ -164,7 +164,7 @@ def rival_learned(rival: np.ndarray, level: float) -> bool:
     """Whether a rival counts for rule 6: it has learned, by rule 2 (:func:`analysis.curves.learned`: its per-seed
     final above the exact random level ``level``). A rival not shown above it may have a gain of 0 or less, and
     ten times that is at most 0: the sentence would hold against it for any learner that learned, and so would say
-    nothing about QUICR. A small positive gain is a hard test, not a vacuous one, and counts."""
+    nothing about QUICR. A small positive gain is a real test, not a vacuous one, and counts."""
     return curves.learned("rival", rival, level).ok
 
 

@@ -260,7 +260,7 @@ def test_rule_6_is_judged_against_q_and_describes_a_rival_that_barely_learns_as_
     assert seed_figures.ten_times({k: v for k, v in every.items() if k[0] != "local"},
                                   {(r, n): True for r, n in every}) is False
     # A rival counts only where it has learned by rule 2 (final above the random level, 10 seeds): a small positive
-    # gain (0.02) counts, a hard test; one not shown above random (a CI across it) does not, nor one below it.
+    # gain (0.02) counts, a real test; one not shown above random (a CI across it) does not, nor one below it.
     ten_seeds = np.linspace(-0.001, 0.001, 10)
     assert seed_figures.rival_learned(0.706 + ten_seeds, 0.7)  # gain 0.02
     assert not seed_figures.rival_learned(0.7 + 10 * ten_seeds, 0.7)

@@ -1440,3 +1440,22 @@ def test_the_reports_own_start_count_covers_every_claim_table_of_the_section() -
     printed = re.search(r"of the (\d+) claim rows of this section would get another verdict .* of its (\d+) claim "
                         r"tables\.", section)
     assert printed is not None and (int(printed.group(1)), int(printed.group(2))) == (rows, len(starts))
+
+
+def test_rule_6_in_the_grid_world_reads_ten_times_q_on_the_normalised_gain() -> None:
+    from analysis.gridworld import normalised_gain, ten_times_q
+
+    start = finals(q=0.26, quicr=0.26)
+    # Random agents at 0.263: QUICR 0.853 has gain 0.800, Q 0.300 has 0.050; 0.800 − 10 × 0.050 = +0.300 > 0.
+    assert normalised_gain(np.array([0.853]), 0.263)[0] == pytest.approx(0.8, abs=1e-3)
+    word, mark, text = ten_times_q(finals(q=0.2999, quicr=0.853), start, 0.263)
+    assert word == "**consistent**" and mark == "" and "QUICR's normalised gain − 10 × Q's = +0.300 [" in text
+    assert "Q learned (rule 6 counts a rival that has learned)" in text
+    # Q at 0.40 has gain 0.186: ten times that is above QUICR's 0.800, not consistent.
+    assert ten_times_q(finals(q=0.40, quicr=0.853), start, 0.263)[0] == "**not consistent**"
+    # Q at the random level has not learned: it does not count, and with no rival counted there is no verdict.
+    word, _, text = ten_times_q(finals(q=0.263, quicr=0.853), start, 0.263)
+    assert word == NO_VERDICT and text.endswith("Q not counted, so no (size, rival) counts: no verdict")
+    # QUICR below random agents has not learned: not consistent whatever the difference, as rule 2 says.
+    word, mark, _ = ten_times_q(finals(q=0.2999, quicr=0.20), finals(q=0.26, quicr=0.26), 0.263)
+    assert word == "**not consistent**" and mark.startswith("rule 2: QUICR has not learned")
