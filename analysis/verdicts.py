@@ -936,7 +936,7 @@ def sentence_matrix(found: list[Claim], lost: frozenset[int]) -> list[str]:
     def place(key: tuple[str, str]) -> tuple[int, ...]:
         return tuple(int(part) for part in re.findall(r"\d+", key[0]))
 
-    order = sorted(cells, key=place)  # stable: within a section, the order the rows first appear in
+    order = sorted(cells, key=place)  # stable: within a section, the order the settings, then their rows, give
     lines = ["| seed sentence (section) | " + " | ".join(codes.values()) + " |",
              "|---|" + "---|" * len(codes)]
     lines += [f"| {_RULE_NAMED.sub('', sentence)} ({number}) | " + " | ".join(cells[(number, sentence)].get(code, "")
