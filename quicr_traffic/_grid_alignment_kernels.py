@@ -20,30 +20,27 @@ same agents clear afterwards, occupied squares listed in agent order).
 from __future__ import annotations
 
 import functools
-import hashlib
-import inspect
 
 import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from quicr_traffic import _grid_kernels, rewards
+from quicr_traffic import _grid_kernels
 
 # The reward layer's functions as _grid_kernels registers them for numba (the same Python objects).
 _token_rewards = _grid_kernels._token_rewards
 _token_step_value = _grid_kernels._token_step_value
 _track_sole_observers = _grid_kernels._track_sole_observers
+_count_arrivals = _grid_kernels._count_arrivals
 
 #: ``mode`` of :func:`world_returns`: the recorded episodes, each agent's own deviation, every other agent's.
 RECORDED, OWN, OTHERS = 0, 1, 2
 
 
 def source_digest() -> int:
-    """A digest of the reward-layer source compiled into the kernel (a literal argument, so that numba's disk
-    cache misses when that source changes instead of serving stale machine code)."""
-    parts = (rewards.token_rewards, rewards.token_step_value, rewards.track_sole_observers)
-    source = "".join(inspect.getsource(f) for f in parts).encode()
-    return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
+    """The digest of the shared source compiled into this kernel: ``_grid_kernels``' (a literal argument, so that
+    numba's disk cache misses when that source changes instead of serving stale machine code)."""
+    return _grid_kernels.source_digest()
 
 
 @register_jitable
@@ -62,13 +59,7 @@ def _play(codes, moves, next_square, start, values, per_agent, ret, pos, new, cf
             s = pos[i]
             new[i] = next_square[s, moves[i, t]]
             cf[i] = next_square[s, 0]  # dl's counterfactual: action 0 (right) from the previous square
-        o = 0
-        for i in range(n):
-            x = new[i]
-            if count[x] == 0:
-                occupied[o] = x
-                o += 1
-            count[x] += 1
+        o = _count_arrivals(new, count, occupied)
         seen = occupied[:o]
         for k in range(codes.shape[0]):
             r = _token_rewards(codes[k], new, cf, count, seen, remaining, per_agent, sole, values)

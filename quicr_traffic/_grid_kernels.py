@@ -50,10 +50,25 @@ N_ACTIONS = 4
 
 def source_digest() -> int:
     """A digest of the shared source compiled into this kernel (a literal argument; see ``_kernels``)."""
-    parts = (rewards.token_rewards, rewards.token_step_value, rewards.track_sole_observers, _kernels._choice, _kernels._choose, _kernels._td_step,
-             _kernels._apply_traces, traces.trace_sums)
+    parts = (rewards.token_rewards, rewards.token_step_value, rewards.track_sole_observers, _count_arrivals,
+             _kernels._choice, _kernels._choose, _kernels._td_step, _kernels._apply_traces, traces.trace_sums)
     source = "".join(inspect.getsource(getattr(f, "py_func", f)) for f in parts).encode()
     return int.from_bytes(hashlib.sha256(source).digest()[:7], "little")
+
+
+@register_jitable(inline="always")
+def _count_arrivals(new, count, occupied):
+    """Count the agents on each square they moved to (``count``, a scratch array of zeros the caller clears by the
+    same agents afterwards) and list the occupied squares in ``occupied`` as their first agent arrives; returns how
+    many squares are occupied."""
+    o = 0
+    for i in range(new.shape[0]):
+        x = new[i]
+        if count[x] == 0:
+            occupied[o] = x
+            o += 1
+        count[x] += 1
+    return o
 
 
 @register_jitable(inline="always")
@@ -168,13 +183,7 @@ def train_grid_trial(rule, digest, q, u, next_square, start, values, epsilon, al
                 acts[i, t] = a
                 new[i] = next_square[s, a]
                 cf[i] = next_square[s, 0]
-            o = 0
-            for i in range(n):
-                x = new[i]
-                if count[x] == 0:
-                    occupied[o] = x
-                    o += 1
-                count[x] += 1
+            o = _count_arrivals(new, count, occupied)
             seen = occupied[:o]
             r = _token_rewards(code, new, cf, count, seen, remaining, per_agent, sole, values)
             total += _token_step_value(seen, remaining, count, per_agent)
