@@ -136,9 +136,11 @@ def kill_siblings_on_first_attempt(task: Task, progress=None) -> TaskResult:
     progress helper process), then compute normally, reporting progress as usual."""
     if is_target(task) and _first_attempt(task):
         killed = _siblings()
+        # Logged before the kills: a pool that sees a worker die may end this process too before a later line runs,
+        # and the retry is no longer a first attempt (CI saw the log missing once).
+        _log_attempt(task, f"killed={len(killed)}")
         for pid in killed:
             os.kill(pid, 9)
-        _log_attempt(task, f"killed={len(killed)}")
     return execute_task(task, progress)
 
 
